@@ -1,4 +1,14 @@
 # Admissibility Atlas. `make help` lists the targets.
+#
+# Cubes are file targets: each depends on its input cube(s), the configuration's content and
+# the code of its stage, so a rerun with nothing changed does nothing and editing a criterion
+# module rebuilds only the cubes downstream of it. Phony aggregates (atlas, atlas-quick, ...)
+# only name file targets; no name is both.
+#
+#   make atlas                       default configuration -> outputs/*.nc
+#   make atlas CONFIG=my.toml        keys of my.toml override the default
+#   make atlas RUNFLAGS='--workers 2'  (or --scheduler ADDR, --serial, --threads N)
+#   make atlas-quick                 small grid -> outputs/quick/*.nc
 SHELL := /bin/bash
 .DELETE_ON_ERROR:
 PY ?= python3
@@ -8,7 +18,15 @@ STAMP := $(VENV)/.installed
 export MPLBACKEND := Agg
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: help venv test check lint bench clean
+DEFAULT_CONFIG := pipelines/config/default.toml
+QUICK_CONFIG := pipelines/config/quick.toml
+CONFIG ?= $(DEFAULT_CONFIG)
+OUT ?= outputs
+RUNFLAGS ?=
+ATLAS := $(BIN)/atlas
+
+.PHONY: help venv test check lint bench clean atlas atlas-quick cubes figures verify
+
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | sort
 
@@ -30,3 +48,78 @@ check: lint test  ## lint + tests
 
 clean:  ## remove generated outputs (keeps outputs/README.md)
 	find outputs -mindepth 1 ! -name README.md -exec rm -rf {} +
+
+# --- configuration --------------------------------------------------------------------------
+# The cubes depend on the configuration's *content*: $(CFG_STAMP) holds the default and the
+# user file concatenated, and is rewritten (forcing a rebuild) only when that text changes, so
+# switching CONFIG rebuilds everything and touching a file without editing it rebuilds nothing.
+CFG_STAMP := $(OUT)/.config.stamp
+CFG_TEXT_CMD := cat $(DEFAULT_CONFIG) $(CONFIG)
+ifneq ($(shell $(CFG_TEXT_CMD) 2>/dev/null | cmp -s - $(CFG_STAMP) && echo same),same)
+.PHONY: $(CFG_STAMP)
+endif
+$(CFG_STAMP):
+	@test -f $(CONFIG) || { echo "make: CONFIG=$(CONFIG) does not exist" >&2; exit 2; }
+	@mkdir -p $(@D)
+	@$(CFG_TEXT_CMD) > $@.tmp && mv $@.tmp $@
+
+# --- code each stage depends on -------------------------------------------------------------
+# Shared cube infrastructure: any change rewrites every cube.
+INFRA_SRC := atlas/__init__.py atlas/config.py atlas/metadata.py atlas/io.py atlas/parallel.py \
+	atlas/cli.py
+# Steady-state core: every atlas/*.py that is neither infrastructure nor downstream of the
+# profiles (criteria, admissibility summaries, time-domain simulation, plotting).
+CORE_SRC := $(filter-out $(INFRA_SRC) atlas/simulate.py atlas/admissibility.py,$(wildcard atlas/*.py))
+CRIT_COMMON := $(wildcard atlas/criteria/__init__.py atlas/criteria/_*.py)
+BRITTLE_SRC := $(wildcard atlas/criteria/brittle.py)
+INCUBATION_SRC := $(CRIT_COMMON) $(wildcard atlas/criteria/incubation.py)
+TB_SRC := $(CRIT_COMMON) $(wildcard atlas/criteria/tuler_butcher.py)
+ADMISSIBILITY_SRC := $(CRIT_COMMON) $(wildcard atlas/admissibility.py atlas/criteria/admissibility.py)
+PLOTTING_SRC := $(wildcard atlas/plotting/*.py atlas/plotting/*.mplstyle atlas/*.mplstyle)
+
+PROFILES_NC := $(OUT)/profiles.nc
+INCUBATION_NC := $(OUT)/incubation.nc
+TB_NC := $(OUT)/tuler_butcher.nc
+ADMISSIBILITY_NC := $(OUT)/admissibility.nc
+CUBES := $(PROFILES_NC) $(INCUBATION_NC) $(TB_NC) $(ADMISSIBILITY_NC)
+FIGURES_STAMP := $(OUT)/figures/.stamp
+
+STAGE = $(ATLAS) stage $(1) --config $(CONFIG) --output-dir $(OUT) $(RUNFLAGS)
+
+# --- cubes (file targets) -------------------------------------------------------------------
+$(PROFILES_NC): $(CFG_STAMP) pipelines/profiles.py $(CORE_SRC) $(BRITTLE_SRC) $(INFRA_SRC) | $(STAMP)
+	$(call STAGE,profiles)
+
+$(INCUBATION_NC): $(PROFILES_NC) $(CFG_STAMP) pipelines/incubation.py $(INCUBATION_SRC) $(INFRA_SRC) | $(STAMP)
+	$(call STAGE,incubation)
+
+$(TB_NC): $(PROFILES_NC) $(CFG_STAMP) pipelines/tuler_butcher.py $(TB_SRC) $(INFRA_SRC) | $(STAMP)
+	$(call STAGE,tuler_butcher)
+
+$(ADMISSIBILITY_NC): $(PROFILES_NC) $(INCUBATION_NC) $(TB_NC) $(CFG_STAMP) pipelines/admissibility.py \
+		$(ADMISSIBILITY_SRC) $(INFRA_SRC) | $(STAMP)
+	$(call STAGE,admissibility)
+
+# Figures read cubes only; the stamp records a successful render of all of them.
+$(FIGURES_STAMP): $(CUBES) pipelines/figures.py $(PLOTTING_SRC) | $(STAMP)
+	$(BIN)/python -m pipelines.figures --output-dir $(OUT)
+	@mkdir -p $(@D) && touch $@
+
+# --- aggregates (phony) ---------------------------------------------------------------------
+cubes: $(CUBES)  ## build the cubes only (CONFIG=..., OUT=..., RUNFLAGS=...)
+
+figures: $(FIGURES_STAMP)  ## render the figures from the cubes
+
+atlas: cubes figures  ## build every cube and figure from CONFIG (default: embedded config)
+
+atlas-quick: | $(STAMP)  ## small-grid atlas in outputs/quick (pipelines/config/quick.toml)
+	$(MAKE) atlas CONFIG=$(QUICK_CONFIG) OUT=$(OUT)/quick
+
+SIMULATION_NC := $(OUT)/simulation.nc
+$(SIMULATION_NC): pipelines/verify.py atlas/simulate.py $(PROFILES_NC) $(INFRA_SRC) | $(STAMP)
+	$(BIN)/python -m pipelines.verify --output-dir $(OUT)
+
+verify: $(SIMULATION_NC)  ## time-domain simulation check of the steady states -> outputs/simulation.nc
+
+bench: $(STAMP)  ## benchmarks (wall time, peak memory) -> outputs/
+	$(BIN)/python -m pipelines.bench

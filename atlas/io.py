@@ -1,0 +1,365 @@
+"""Atlas cubes on disk: assemble labelled CF datasets, write them atomically, read them checked.
+
+- ``make_cube`` builds an ``xr.Dataset`` for one stage from plain arrays: it takes every
+  attribute from ``atlas.metadata`` (nothing inherited from computations), stores masks as int8
+  with ``flag_values``/``flag_meanings``, checks the stage schema, and writes the CF global
+  attributes (title, source with the atlas version, history with one line per stage, references,
+  Conventions) plus the configuration and the numerical settings.
+- ``write_cube`` encodes (no ``_FillValue`` on coordinates, zlib + shuffle, chunks along ``v``,
+  load labels as char arrays), renders the whole file in memory, and publishes it with one
+  ``os.replace``: the target is either the previous cube or the new complete one, never a partial
+  file, whatever moment the process is killed.
+- ``read_cube`` checks that a file is a cube of the expected stage, has every variable of the
+  schema with the right dimensions, and (given a configuration) was made on the same grids.
+
+Every problem raises ``CubeError`` (a ``ValueError``) naming the file and what is wrong.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import os
+import secrets
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from atlas import __version__
+from atlas import metadata as md
+
+__all__ = [
+    "CubeError",
+    "history_line",
+    "make_cube",
+    "read_cube",
+    "stage_of",
+    "write_cube",
+]
+
+GRID_COORDS = ("v", "eta", "tau", "D")
+
+
+class CubeError(ValueError):
+    """A cube that is missing, from the wrong stage, incomplete, or on other grids."""
+
+
+def _timestamp() -> str:
+    # SOURCE_DATE_EPOCH (reproducible-builds convention) pins the history timestamps; they are the
+    # only time-dependent bytes in a cube.
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    if epoch is not None:
+        t = _dt.datetime.fromtimestamp(int(epoch), tz=_dt.UTC)
+    else:
+        t = _dt.datetime.now(tz=_dt.UTC)
+    return t.strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def history_line(stage: str, config: Any, detail: str = "") -> str:
+    """One history entry: timestamp, package version, stage, grids, configuration hash."""
+    text = f"{_timestamp()} atlas {__version__} stage {stage}: {config.describe()}"
+    text += f" config_sha256={config.sha256[:16]}"
+    if detail:
+        text += f"; {detail}"
+    return text
+
+
+def _inherited_history(inputs: Iterable[xr.Dataset]) -> list[str]:
+    lines: list[str] = []
+    for ds in inputs:
+        for line in str(ds.attrs.get("history", "")).splitlines():
+            if line and line not in lines:
+                lines.append(line)
+    return lines
+
+
+def _as_kind(stage: str, name: str, values: Any) -> np.ndarray:
+    kind = md.kind(stage, name)
+    arr = np.asarray(values)
+    if kind == "mask":
+        if arr.dtype != bool and not (
+            np.issubdtype(arr.dtype, np.integer) and np.isin(arr, (0, 1)).all()
+        ):
+            raise CubeError(f"{stage}.{name}: a mask must be boolean (or 0/1), got {arr.dtype}")
+        return arr.astype(np.int8)
+    if kind == "count":
+        if not np.issubdtype(arr.dtype, np.integer):
+            raise CubeError(f"{stage}.{name}: expected integers, got {arr.dtype}")
+        return arr.astype(np.int32)
+    if kind == "label":
+        return np.asarray([str(x) for x in np.ravel(arr)], dtype=object).reshape(arr.shape)
+    arr = arr.astype(np.float64)
+    return arr
+
+
+def make_cube(
+    stage: str,
+    coords: Mapping[str, Any],
+    variables: Mapping[str, Any],
+    *,
+    config: Any,
+    inputs: Sequence[xr.Dataset] = (),
+    numerics: Mapping[str, Any] | None = None,
+    detail: str = "",
+) -> xr.Dataset:
+    """Assemble the labelled cube of ``stage``.
+
+    Parameters
+    ----------
+    stage : str
+        One of ``atlas.metadata.STAGES``.
+    coords, variables : mapping name -> array
+        Values only; dimensions come from ``atlas.metadata.SCHEMA`` (extra coordinates for
+        data-dependent dimensions, e.g. interval indices, may be given here too).
+    config : AtlasConfig
+        Stored as JSON with its hash; its title becomes the cube title.
+    inputs : sequence of Dataset
+        The cubes this stage read; their history lines are carried over.
+    numerics : mapping, optional
+        Numerical settings and achieved error estimates (str or numbers), stored as global
+        attributes prefixed ``numerics_``.
+    """
+    if stage not in md.SCHEMA:
+        raise CubeError(f"stage must be one of {md.STAGES}, got {stage!r}")
+    schema = md.SCHEMA[stage]
+    missing = [
+        n for n in (*schema["coords"], *schema["variables"]) if n not in {**coords, **variables}
+    ]
+    if missing:
+        raise CubeError(f"stage {stage}: missing {missing} to build the cube")
+    extra = [n for n in variables if n not in schema["variables"]]
+    if extra:
+        raise CubeError(f"stage {stage}: variables {extra} are not in the schema")
+
+    ds = xr.Dataset()
+    for name, values in coords.items():
+        arr = _as_kind(stage, name, values)
+        ds = ds.assign_coords({name: xr.Variable((name,), arr, md.attributes(stage, name))})
+    for name, dims in schema["variables"].items():
+        arr = _as_kind(stage, name, variables[name])
+        if arr.ndim != len(dims):
+            raise CubeError(f"stage {stage}: {name} has {arr.ndim} dims, expected {dims}")
+        ds[name] = xr.Variable(dims, arr, md.attributes(stage, name))
+    for dim, size in ds.sizes.items():
+        if dim in ds.coords and ds[dim].size != size:
+            raise CubeError(f"stage {stage}: dimension {dim} has inconsistent sizes")
+
+    history = _inherited_history(inputs)
+    history.append(history_line(stage, config, detail))
+    attrs = {
+        "Conventions": md.CONVENTIONS,
+        "title": f"{config.title} [{stage}]",
+        "institution": "Admissibility Atlas project",
+        "source": f"admissibility-atlas {__version__} (python package atlas), stage {stage}",
+        "history": "\n".join(history),
+        "references": md.REFERENCES,
+        "comment": f"Unit system: {md.UNIT_SYSTEM}.",
+        "unit_system": md.UNIT_SYSTEM,
+        "atlas_stage": stage,
+        "atlas_version": __version__,
+        "atlas_config": config.to_json(),
+        "atlas_config_sha256": config.sha256,
+    }
+    if stage == "admissibility":
+        attrs["intervals_layout"] = md.INTERVALS_LAYOUT
+    for key, val in (numerics or {}).items():
+        if isinstance(val, bool):
+            val = int(val)
+        if not isinstance(val, str | int | float | np.integer | np.floating):
+            raise CubeError(f"numerics[{key!r}] must be a string or a number, got {type(val)}")
+        attrs[f"numerics_{key}"] = val
+    ds.attrs = attrs
+    return ds
+
+
+def _encoding(ds: xr.Dataset, chunk_v: int) -> dict[str, dict]:
+    enc: dict[str, dict] = {}
+    for name, var in ds.variables.items():
+        if var.dtype == object:  # string labels: CF char arrays (checkers reject vlen strings)
+            enc[name] = {"dtype": "S1"}
+            continue
+        e: dict[str, Any] = {}
+        if name in ds.coords or not np.issubdtype(var.dtype, np.floating):
+            e["_FillValue"] = None  # no fill value on coordinates, masks or counts
+        if name not in ds.coords and var.ndim > 0:
+            e.update(zlib=True, complevel=4, shuffle=True)
+            e["chunksizes"] = tuple(
+                min(chunk_v, n) if d == "v" else n for d, n in zip(var.dims, var.shape, strict=True)
+            )
+        enc[name] = e
+    return enc
+
+
+def _sweep_stale(path: Path) -> None:
+    """Remove temporary files left by writers of ``path`` that no longer run."""
+    for tmp in path.parent.glob(f".{path.name}.*.tmp"):
+        try:
+            pid = int(tmp.name.split(".")[-2])
+        except (ValueError, IndexError):
+            continue
+        if pid != os.getpid() and not _alive(pid):
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _publish(data: memoryview | bytes, path: Path) -> None:
+    """Write ``data`` to ``path`` atomically.
+
+    The bytes go to an anonymous file (O_TMPFILE) that gets a name only once it is complete
+    and synced, and is then renamed over the target: a process killed at any moment leaves
+    either the old cube or the new one, and no partial file. Where anonymous files are
+    unsupported, a hidden named temporary file is used instead (removed on any Python-level
+    error; a SIGKILL can leave it behind, and the next write of the same cube sweeps it).
+    """
+    directory = path.parent
+    directory.mkdir(parents=True, exist_ok=True)
+    tmp = directory / f".{path.name}.{secrets.token_hex(4)}.{os.getpid()}.tmp"
+    dfd = os.open(directory, os.O_RDONLY)
+    try:
+        try:
+            if not _publish_anonymous(data, dfd, tmp.name):
+                _publish_named(data, tmp)
+            os.replace(tmp, path)
+        except BaseException:
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
+            raise
+        os.fsync(dfd)  # make the rename durable
+    finally:
+        os.close(dfd)
+
+
+def _write_all(fd: int, data: memoryview | bytes) -> None:
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view) :]
+    os.fsync(fd)
+
+
+def _publish_anonymous(data, dfd: int, name: str) -> bool:
+    """Write into an O_TMPFILE and link it as ``name`` in ``dfd``; False if unsupported."""
+    if not hasattr(os, "O_TMPFILE"):
+        return False
+    try:
+        fd = os.open(".", os.O_TMPFILE | os.O_WRONLY, 0o644, dir_fd=dfd)
+    except OSError:
+        return False
+    try:
+        _write_all(fd, data)
+        try:
+            # linkat(AT_SYMLINK_FOLLOW) on the /proc magic link names the complete file
+            # (passing dst_dir_fd makes Python call linkat rather than link).
+            os.link(f"/proc/self/fd/{fd}", name, dst_dir_fd=dfd, follow_symlinks=True)
+        except OSError:
+            return False
+    finally:
+        os.close(fd)
+    return True
+
+
+def _publish_named(data, tmp: Path) -> None:
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    try:
+        _write_all(fd, data)
+    finally:
+        os.close(fd)
+
+
+def write_cube(ds: xr.Dataset, path: str | Path, *, chunk_v: int = 32) -> Path:
+    """Encode ``ds`` as NetCDF-4 (CF) and publish it atomically at ``path``.
+
+    The file is rendered in memory first (cubes are tens of MB at most), so a failure anywhere
+    in encoding leaves the previous cube untouched.
+    """
+    path = Path(path)
+    stage = ds.attrs.get("atlas_stage")
+    if stage not in md.SCHEMA:
+        raise CubeError(f"refusing to write {path}: dataset has no valid atlas_stage attribute")
+    check_schema(ds, stage, source="dataset to write")
+    for name, var in ds.variables.items():
+        for attr in ("long_name",) + (() if var.dtype == object else ("units",)):
+            if attr not in var.attrs:
+                raise CubeError(f"refusing to write {path}: variable {name!r} has no {attr}")
+    data = ds.to_netcdf(None, engine="netcdf4", format="NETCDF4", encoding=_encoding(ds, chunk_v))
+    _sweep_stale(path)
+    _publish(data, path)
+    return path
+
+
+def check_schema(ds: xr.Dataset, stage: str, *, source: str) -> None:
+    """Raise ``CubeError`` unless ``ds`` has every coordinate and variable of ``stage``."""
+    schema = md.SCHEMA[stage]
+    for group in ("coords", "variables"):
+        for name, dims in schema[group].items():
+            if name not in ds.variables:
+                raise CubeError(f"{source}: missing variable {name!r} required for stage {stage}")
+            if tuple(ds[name].dims) != tuple(dims):
+                raise CubeError(
+                    f"{source}: variable {name!r} has dims {tuple(ds[name].dims)}, expected {dims}"
+                )
+
+
+def stage_of(ds: xr.Dataset) -> str | None:
+    return ds.attrs.get("atlas_stage")
+
+
+def read_cube(path: str | Path, stage: str, *, config: Any = None) -> xr.Dataset:
+    """Open the cube written by ``stage`` at ``path``, fully loaded and checked.
+
+    Checks: the file exists and is NetCDF; its ``atlas_stage`` is ``stage``; every variable of
+    the stage schema is present with its dimensions; with ``config``, its grids (v, eta, tau, D
+    where present) equal the configuration's exactly and its load cases match.
+    """
+    path = Path(path)
+    if stage not in md.SCHEMA:
+        raise CubeError(f"stage must be one of {md.STAGES}, got {stage!r}")
+    if not path.is_file():
+        raise CubeError(f"input cube {path} does not exist: run stage {stage!r} first")
+    try:
+        with xr.open_dataset(path, engine="netcdf4") as ds:
+            ds = ds.load()
+    except (OSError, ValueError) as exc:
+        raise CubeError(f"cannot read {path} as a NetCDF cube: {exc}") from None
+    found = stage_of(ds)
+    if found != stage:
+        raise CubeError(
+            f"{path} was written by stage {found!r}, expected a cube of stage {stage!r}"
+        )
+    check_schema(ds, stage, source=str(path))
+    if config is not None:
+        for name in GRID_COORDS:
+            if name not in ds.coords:
+                continue
+            have, want = ds[name].values, config.grid(name)
+            if have.shape != want.shape or not np.array_equal(have, want):
+                raise CubeError(
+                    f"{path}: grid {name!r} ({_grid_text(have)}) differs from the configuration "
+                    f"({_grid_text(want)}); rerun stage {stage!r} with this configuration"
+                )
+        if "load" in ds.coords:
+            have = tuple(str(x) for x in ds["load"].values)
+            if have != tuple(config.loads):
+                raise CubeError(
+                    f"{path}: load cases {list(have)} differ from the configuration "
+                    f"{list(config.loads)}; rerun stage {stage!r}"
+                )
+    return ds
+
+
+def _grid_text(x: np.ndarray) -> str:
+    if x.size == 0:
+        return "empty"
+    return f"{x.size} points, {x[0]:.6g}..{x[-1]:.6g}"

@@ -1,0 +1,306 @@
+"""One table of CF metadata for every variable the atlas writes, and the cube schema.
+
+Computations set values only; this module owns ``long_name``, ``units``, ``description`` and the
+flag attributes of masks, so all cubes describe a quantity the same way (the xclim split between
+indices and indicators). ``SCHEMA`` is the contract between stages and with downstream readers:
+the stage that writes each cube, its coordinates and its variables with their dimensions.
+
+Units: every quantity is dimensionless in the unit system k = M = lattice spacing = v_c = 1
+(``UNIT_SYSTEM``), so ``units = "1"`` throughout, and ``description`` says what the number is
+measured in.
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+
+import numpy as np
+
+__all__ = [
+    "CONVENTIONS",
+    "FLAG_MEANINGS",
+    "FLAG_VALUES",
+    "INTERVALS_LAYOUT",
+    "REFERENCES",
+    "SCHEMA",
+    "STAGES",
+    "UNIT_SYSTEM",
+    "VARIABLES",
+    "attributes",
+    "is_mask",
+]
+
+CONVENTIONS = "CF-1.11"
+UNIT_SYSTEM = (
+    "dimensionless units: lattice spacing = 1, bond stiffness k = 1, mass M = 1, "
+    "v_c = sqrt(k/M) = 1; speeds in units of v_c, lengths (eta) in lattice spacings, "
+    "times (tau, D) in units of spacing/v_c, displacements normalised by the tip opening u0 "
+    "or the static strength u_s, forces by k u0 or k u_s"
+)
+REFERENCES = (
+    "N. Gorbushin, G. Vitucci, G. Volkov, G. Mishuris (2017), Influence of fracture criteria on "
+    "dynamic fracture propagation in a discrete chain, arXiv:1701.02725; "
+    "L. I. Slepyan (2002), Models and Phenomena in Fracture Mechanics, Springer"
+)
+
+FLAG_VALUES = np.array([0, 1], dtype=np.int8)
+FLAG_MEANINGS = "not_admissible admissible"
+
+INTERVALS_LAYOUT = (
+    "Admissible speed intervals are stored as padded arrays: for a criterion C, "
+    "C_interval_lo(..., C_interval) and C_interval_hi(..., C_interval) hold the first and last "
+    "grid speed of each maximal run of admissible speeds, in increasing order; "
+    "C_interval_count(...) says how many entries are used; unused entries are NaN. "
+    "Example (xarray): ds.incubation_interval_lo.sel(tau=3.0)[: int(ds.incubation_interval_count"
+    ".sel(tau=3.0))]."
+)
+
+STAGES = ("profiles", "incubation", "tuler_butcher", "admissibility")
+
+_MASK = "mask"
+_COUNT = "count"
+
+
+def _var(long_name: str, description: str, *, kind: str = "float", units: str = "1") -> dict:
+    return {"long_name": long_name, "units": units, "description": description, "kind": kind}
+
+
+_COORDS = {
+    "v": _var("crack speed", "steady crack-tip speed v/v_c, in units of v_c = sqrt(k/M)"),
+    "eta": _var(
+        "moving coordinate",
+        "eta = x - v t in lattice spacings; crack tip at eta = 0, intact chain for eta >= 0",
+    ),
+    "load": _var(
+        "load case",
+        "how the chain is loaded (names from atlas.LOAD_CASES): far_field_tension = tension in "
+        "the detached far field; remote_point_force = point force far behind the tip; "
+        "incident_wave = step wave of strain a arriving from far behind (the value is a/u0); "
+        "paper_eq5 = the paper's eq:fove0 convention Phi = sqrt(2 (G/G0)(1+v)/(1-v))",
+        kind="label",
+        units="",
+    ),
+    "tau": _var("incubation time", "incubation time tau of eq:itor0, in units of spacing/v_c"),
+    "D": _var(
+        "Tuler-Butcher damage parameter",
+        "maximum overstretch work D of eq:TBcrit0, in units of spacing/v_c",
+    ),
+}
+
+
+def _interval_vars(crit: str, label: str, over: str) -> dict:
+    return {
+        f"{crit}_interval_lo": _var(
+            f"lower end of {label} admissible speed interval",
+            f"first grid speed v/v_c of each maximal run of {label}-admissible speeds{over}; "
+            "NaN past the count",
+        ),
+        f"{crit}_interval_hi": _var(
+            f"upper end of {label} admissible speed interval",
+            f"last grid speed v/v_c of each maximal run of {label}-admissible speeds{over}; "
+            "NaN past the count",
+        ),
+        f"{crit}_interval_count": _var(
+            f"number of {label} admissible speed intervals",
+            f"how many entries of {crit}_interval_lo/hi are used{over}",
+            kind=_COUNT,
+        ),
+    }
+
+
+_STAGE_VARS = {
+    "profiles": {
+        "w": _var(
+            "normalised displacement profile",
+            "steady-state displacement u(eta)/u0, u0 = u(0), solving eq:orig by Wiener-Hopf",
+        ),
+        "energy_ratio": _var(
+            "energy release ratio G/G0",
+            "G/G0, G0 = k u0^2/2 the bond energy released at the tip; closed form",
+        ),
+        "force_ratio": _var(
+            "load per unit tip opening",
+            "F/(k u0) for each load case (incident_wave: strain amplitude a/u0)",
+        ),
+        "tip_slope": _var("crack-tip slope", "u'(0)/u0 (u is C^1 at the tip)"),
+        "peak_ahead": _var(
+            "peak displacement ahead of the tip",
+            "sup of w = u/u0 over eta > 0, far-field radiated waves included",
+        ),
+        "brittle_admissible": _var(
+            "ideally brittle admissibility",
+            "1 where w < 1 for all eta > 0 (no bond ahead of the tip reaches u_s = u0 first)",
+            kind=_MASK,
+        ),
+    },
+    "incubation": {
+        "Psi": _var(
+            "incubation-time strength ratio Psi = u_s/u0",
+            "Psi(v, tau) = (1/(v tau)) int_0^{v tau} w d eta, eq:itchain",
+        ),
+        "opening": _var(
+            "crack-tip opening u0/u_s (incubation time)",
+            "u0/u_s = 1/Psi, eq:uous; NaN where Psi <= 0 (no positive opening)",
+        ),
+        "force": _var(
+            "load per unit static strength (incubation time)",
+            "F/(k u_s) = force_ratio/Psi for each load case, eq:itforce; NaN where Psi <= 0",
+        ),
+        "admissible": _var(
+            "incubation-time admissibility",
+            "1 where Psi > 0 and every window mean of w over (eta', eta' + v tau), eta' > 0, "
+            "stays below Psi",
+            kind=_MASK,
+        ),
+    },
+    "tuler_butcher": {
+        "Lambda": _var(
+            "Tuler-Butcher strength ratio Lambda = u_s/u0",
+            "root of (1/(v D)) int_0^inf (w - Lambda)_+^2 d eta = Lambda^2, eq:tbcr",
+        ),
+        "opening": _var("crack-tip opening u0/u_s (Tuler-Butcher)", "u0/u_s = 1/Lambda"),
+        "force": _var(
+            "load per unit static strength (Tuler-Butcher)",
+            "F/(k u_s) = force_ratio/Lambda for each load case, eq:TBforce",
+        ),
+        "admissible": _var(
+            "Tuler-Butcher admissibility",
+            "1 where Lambda <= 1, i.e. D >= D_star(v) (u0 >= u_s)",
+            kind=_MASK,
+        ),
+        "D_star": _var(
+            "critical Tuler-Butcher parameter",
+            "D*(v) = J(v)/v, J = int_0^inf (w - 1)_+^2 d eta; admissible iff D >= D*; "
+            "0 at brittle-admissible speeds, inf where undamped waves ahead exceed u0",
+        ),
+    },
+    "admissibility": {
+        "brittle": _var(
+            "ideally brittle admissibility", "1 where w < 1 for all eta > 0", kind=_MASK
+        ),
+        "incubation": _var(
+            "incubation-time admissibility", "admissible(v, tau) of incubation.nc", kind=_MASK
+        ),
+        "tuler_butcher": _var(
+            "Tuler-Butcher admissibility", "admissible(v, D) of tuler_butcher.nc", kind=_MASK
+        ),
+        "v_min_incubation": _var(
+            "slowest incubation-admissible speed",
+            "smallest speed v/v_c at which the incubation-time criterion admits steady "
+            "propagation, per tau",
+        ),
+        "tau_star": _var(
+            "critical incubation time",
+            "smallest tau (spacing/v_c) at which speed v becomes incubation-admissible",
+        ),
+        "D_star": _var(
+            "critical Tuler-Butcher parameter",
+            "D*(v) = J(v)/v: speed v is Tuler-Butcher admissible iff D >= D*",
+        ),
+        **_interval_vars("brittle", "brittle", ""),
+        **_interval_vars("incubation", "incubation-time", " at each tau"),
+        **_interval_vars("tuler_butcher", "Tuler-Butcher", " at each D"),
+        "brittle_interval": _var(
+            "brittle interval index", "index of an admissible interval", kind=_COUNT
+        ),
+        "incubation_interval": _var(
+            "incubation interval index", "index of an admissible interval", kind=_COUNT
+        ),
+        "tuler_butcher_interval": _var(
+            "Tuler-Butcher interval index", "index of an admissible interval", kind=_COUNT
+        ),
+    },
+}
+
+# name -> dims; coords first. The interval dimensions have data-dependent lengths.
+_SCHEMA = {
+    "profiles": {
+        "coords": {"v": ("v",), "eta": ("eta",), "load": ("load",)},
+        "variables": {
+            "w": ("v", "eta"),
+            "energy_ratio": ("v",),
+            "force_ratio": ("v", "load"),
+            "tip_slope": ("v",),
+            "peak_ahead": ("v",),
+            "brittle_admissible": ("v",),
+        },
+    },
+    "incubation": {
+        "coords": {"v": ("v",), "tau": ("tau",), "load": ("load",)},
+        "variables": {
+            "Psi": ("v", "tau"),
+            "opening": ("v", "tau"),
+            "force": ("v", "tau", "load"),
+            "admissible": ("v", "tau"),
+        },
+    },
+    "tuler_butcher": {
+        "coords": {"v": ("v",), "D": ("D",), "load": ("load",)},
+        "variables": {
+            "Lambda": ("v", "D"),
+            "opening": ("v", "D"),
+            "force": ("v", "D", "load"),
+            "admissible": ("v", "D"),
+            "D_star": ("v",),
+        },
+    },
+    "admissibility": {
+        "coords": {"v": ("v",), "tau": ("tau",), "D": ("D",)},
+        "variables": {
+            "brittle": ("v",),
+            "incubation": ("v", "tau"),
+            "tuler_butcher": ("v", "D"),
+            "v_min_incubation": ("tau",),
+            "tau_star": ("v",),
+            "D_star": ("v",),
+            "brittle_interval_lo": ("brittle_interval",),
+            "brittle_interval_hi": ("brittle_interval",),
+            "brittle_interval_count": (),
+            "incubation_interval_lo": ("tau", "incubation_interval"),
+            "incubation_interval_hi": ("tau", "incubation_interval"),
+            "incubation_interval_count": ("tau",),
+            "tuler_butcher_interval_lo": ("D", "tuler_butcher_interval"),
+            "tuler_butcher_interval_hi": ("D", "tuler_butcher_interval"),
+            "tuler_butcher_interval_count": ("D",),
+        },
+    },
+}
+
+SCHEMA = MappingProxyType(
+    {
+        s: MappingProxyType({k: MappingProxyType(v) for k, v in d.items()})
+        for s, d in _SCHEMA.items()
+    }
+)
+VARIABLES = MappingProxyType({s: MappingProxyType({**_COORDS, **_STAGE_VARS[s]}) for s in STAGES})
+
+
+def attributes(stage: str, name: str) -> dict:
+    """CF attributes of variable ``name`` in the cube of ``stage`` (a fresh dict).
+
+    Masks get ``flag_values``/``flag_meanings``; labels (strings) get no ``units``.
+    """
+    if stage not in VARIABLES:
+        raise ValueError(f"stage must be one of {STAGES}, got {stage!r}")
+    try:
+        entry = VARIABLES[stage][name]
+    except KeyError:
+        raise ValueError(
+            f"variable {name!r} is not in the metadata table of stage {stage!r}"
+        ) from None
+    attrs = {"long_name": entry["long_name"], "description": entry["description"]}
+    if entry["kind"] != "label":
+        attrs["units"] = entry["units"]
+    if entry["kind"] == _MASK:
+        attrs["flag_values"] = FLAG_VALUES.copy()
+        attrs["flag_meanings"] = FLAG_MEANINGS
+    return attrs
+
+
+def is_mask(stage: str, name: str) -> bool:
+    return VARIABLES[stage][name]["kind"] == _MASK
+
+
+def kind(stage: str, name: str) -> str:
+    """ "float", "mask" (int8 0/1), "count" (integer) or "label" (string)."""
+    return VARIABLES[stage][name]["kind"]

@@ -1,0 +1,227 @@
+"""Run a stage's work in chunks of speeds with dask: serial, local threads, or a cluster.
+
+The split into chunks is fixed by the configuration (``numerics.chunk_v``), never by the number
+of workers, and every chunk runs the same pure function on the same inputs; so serial, threaded
+and distributed runs produce bit-identical results (tested).
+
+Scheduler choice (``executor``):
+- default: dask's threaded scheduler in this process (NumPy/SciPy release the GIL in the heavy
+  loops); ``threads`` sets the pool size;
+- ``serial=True``: dask's synchronous scheduler (debugging, reference runs);
+- ``workers=N``: a ``distributed.LocalCluster`` of N single-threaded worker processes, started
+  and closed here;
+- ``scheduler=ADDRESS`` (or the environment variable ``DASK_SCHEDULER_ADDRESS``): an existing
+  dask.distributed cluster; its workers must have this package installed.
+
+A tqdm bar per stage counts speeds done and their rate; it is silent when stderr is not a
+terminal or when ``CI`` is set.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import dask
+from dask.callbacks import Callback
+from tqdm.auto import tqdm
+
+__all__ = [
+    "Executor",
+    "chunk_slices",
+    "concat_chunks",
+    "executor",
+    "map_speeds",
+    "progress_enabled",
+]
+
+
+def chunk_slices(n: int, size: int) -> list[slice]:
+    """Consecutive slices of length ``size`` (the last may be shorter) covering ``range(n)``."""
+    if size < 1:
+        raise ValueError(f"chunk size must be >= 1, got {size}")
+    return [slice(i, min(i + size, n)) for i in range(0, n, size)]
+
+
+def progress_enabled() -> bool:
+    """Progress bars only on an interactive terminal, never under CI."""
+    if os.environ.get("CI"):
+        return False
+    return bool(getattr(sys.stderr, "isatty", lambda: False)())
+
+
+@dataclass
+class Executor:
+    """Where chunks run. Use through ``executor(...)``."""
+
+    mode: str  # "serial" | "threads" | "distributed"
+    threads: int | None = None
+    client: Any = None
+    description: str = ""
+    _closers: list[Callable[[], None]] = field(default_factory=list, repr=False)
+
+    def map(
+        self,
+        func: Callable[..., Any],
+        chunk_args: Sequence[tuple],
+        *,
+        sizes: Sequence[int],
+        desc: str,
+    ) -> list[Any]:
+        """``[func(*args) for args in chunk_args]``, computed by this executor, in order.
+
+        ``sizes[i]`` is the number of speeds in chunk ``i`` (for the progress bar).
+        """
+        if len(sizes) != len(chunk_args):
+            raise ValueError("sizes and chunk_args must have the same length")
+        bar = tqdm(
+            total=int(sum(sizes)),
+            desc=desc,
+            unit="speed",
+            disable=not progress_enabled(),
+            leave=True,
+            dynamic_ncols=True,
+        )
+        with bar:
+            if self.mode == "distributed":
+                return self._map_distributed(func, chunk_args, sizes, bar)
+            return self._map_local(func, chunk_args, sizes, bar)
+
+    def _map_local(self, func, chunk_args, sizes, bar) -> list[Any]:
+        tasks = [
+            dask.delayed(func, pure=True)(*args, dask_key_name=f"chunk-{i}")
+            for i, args in enumerate(chunk_args)
+        ]
+        done_sizes = {f"chunk-{i}": s for i, s in enumerate(sizes)}
+
+        def posttask(key, result, dsk, state, worker_id):
+            n = done_sizes.get(key if isinstance(key, str) else str(key))
+            if n:
+                bar.update(n)
+
+        scheduler = "synchronous" if self.mode == "serial" else "threads"
+        kwargs = {"num_workers": self.threads} if self.mode == "threads" and self.threads else {}
+        with Callback(posttask=posttask):
+            return list(dask.compute(*tasks, scheduler=scheduler, **kwargs))
+
+    def _map_distributed(self, func, chunk_args, sizes, bar) -> list[Any]:
+        from distributed import as_completed
+
+        futures = [
+            self.client.submit(func, *args, key=f"{desc_key(func)}-{i}", pure=False)
+            for i, args in enumerate(chunk_args)
+        ]
+        index = {f.key: i for i, f in enumerate(futures)}
+        for fut in as_completed(futures):
+            bar.update(sizes[index[fut.key]])
+        return self.client.gather(futures)
+
+    def close(self) -> None:
+        while self._closers:
+            self._closers.pop()()
+
+
+def desc_key(func: Callable) -> str:
+    return f"{getattr(func, '__module__', 'atlas')}.{getattr(func, '__name__', 'task')}"
+
+
+@contextlib.contextmanager
+def executor(
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    threads: int | None = None,
+    serial: bool = False,
+) -> Iterator[Executor]:
+    """Context manager yielding an ``Executor``; closes any cluster or client it opened."""
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    if threads is not None and (not isinstance(threads, int) or threads < 1):
+        raise ValueError(f"threads must be an integer >= 1, got {threads!r}")
+    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+    chosen = sum(bool(x) for x in (workers, scheduler, serial))
+    if chosen > 1:
+        raise ValueError("choose at most one of serial, workers=N and scheduler=ADDRESS")
+    if serial:
+        ex = Executor("serial", description="dask synchronous scheduler (serial)")
+    elif workers:
+        from distributed import Client, LocalCluster
+
+        # host pinned to loopback (no network exposure); see ecosystem.md for the
+        # processes=False + host pitfall avoided here by using worker processes.
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs="error",
+        )
+        client = Client(cluster)
+        ex = Executor(
+            "distributed",
+            client=client,
+            description=f"dask LocalCluster with {workers} worker process(es)",
+        )
+        ex._closers += [cluster.close, client.close]
+    elif address:
+        from distributed import Client
+
+        try:
+            client = Client(address, timeout="10s")
+        except OSError as exc:
+            raise ValueError(f"cannot connect to dask scheduler at {address!r}: {exc}") from None
+        ex = Executor("distributed", client=client, description=f"dask cluster at {address}")
+        ex._closers.append(client.close)
+    else:
+        n = threads or os.cpu_count() or 1
+        ex = Executor("threads", threads=n, description=f"dask threaded scheduler, {n} threads")
+    try:
+        yield ex
+    finally:
+        ex.close()
+
+
+def concat_chunks(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Join per-chunk result dicts along the first axis (speeds), in chunk order."""
+    import numpy as np
+
+    if not parts:
+        raise ValueError("no chunks to join")
+    return {key: np.concatenate([np.asarray(p[key]) for p in parts], axis=0) for key in parts[0]}
+
+
+def map_speeds(
+    ex: Executor,
+    func: Callable[..., dict],
+    chunk_v: int,
+    sliced: Sequence[Any],
+    shared: Sequence[Any] = (),
+    *,
+    desc: str,
+) -> dict:
+    """Run ``func(*sliced_chunk, *shared)`` over consecutive chunks of speeds; join the results.
+
+    ``sliced`` are arrays whose first axis runs over the speeds (e.g. ``v`` itself, or the
+    profiles ``w(v, eta)``); each task gets the same rows of each. ``func`` returns a dict of
+    arrays whose first axis runs over the chunk's speeds. Chunk boundaries depend only on the
+    number of speeds and ``chunk_v``, never on the scheduler.
+    """
+    import numpy as np
+
+    sliced = [np.asarray(a) for a in sliced]
+    n = sliced[0].shape[0]
+    if any(a.shape[0] != n for a in sliced):
+        raise ValueError("sliced arrays must share their first (speed) axis")
+    slices = chunk_slices(n, chunk_v)
+    parts = ex.map(
+        func,
+        [(*(a[s].copy() for a in sliced), *shared) for s in slices],
+        sizes=[s.stop - s.start for s in slices],
+        desc=desc,
+    )
+    return concat_chunks(parts)
