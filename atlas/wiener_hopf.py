@@ -1,0 +1,645 @@
+"""Wiener-Hopf solution of the steady crack in the chain: factorisation and profile transform.
+
+Notation (physics.md, paper eq:orig): U(k) = int u exp(i k eta) d eta = U+ + U-, kernel
+L = h/g, L = [(0-ik)/(1-ik)] [(0+ik)/(1+ik)] L0, L0 = L (1+k^2)/k^2 -> 1, L0(0) = 1 - v^2,
+L0 = L0+ L0-. With u0 = u(0) = 1,
+
+    U+(k) = L0+(k)/(1 - i k),     U(k) = U+ + U- = -U+(k)/h(k)              (1)
+
+(the second form because U+ + L U- = 0 and 1 - 1/L = -g/h + 1 ... = -1/h * h/g * g ...; see
+`profile_transform`). So one boundary value, L0+ on the real axis, gives the whole profile.
+
+Factorisation route (physics.md): L0 = S T with T an exact rational product over the real roots,
+
+    T(k) = prod_j ((k^2 - r_j^2)/(k^2 + 1))^e_j ,   e = +1 for roots of h, -1 for roots of g,
+
+split as T+ = prod_{lower} ((k^2 - r^2)/(k + i)^2)^e and T- = prod_{upper} ((k^2-r^2)/(k-i)^2)^e
+(exact because sum_lower e = sum_upper e: the index of L is zero, checked at run time). S is
+smooth, positive and even; ln S+ is its projection onto eta > 0 of the inverse transform,
+computed by FFT after removing the analytic tail a2/(k^2+l^2) + b4/(k^2+l^2)^2 whose
+projection is known in closed form.
+
+The profile is then the inverse transform of (1) with every real singularity removed
+analytically: each real pole p (waves behind: upper roots of h; waves ahead: lower roots of g)
+by the exactly transformable term  i R exp(-i p eta) H(-eta) (1 - e^{beta eta})^m  (or its
+mirror ahead), the double pole at k = 0 by the far field (C - B eta) H(-eta) (1 - e^{beta eta})^m,
+and the jumps of u'' and u''' at eta = 0 (from eq:orig: [u''] = -u0/v^2, [u'''] = -u'(0)/v^2) by
+H(eta) e^{-eta} (alpha eta^2 + gamma eta^3). The remainder decays like k^-5 and is inverted by
+FFT on a grid fine enough that the neglected tail is below 1e-7.
+
+All lengths in lattice spacings, speeds in units of v_c, u normalised by u0.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from functools import lru_cache
+from math import comb, factorial
+
+import numpy as np
+
+from .dispersion import RealRoots, dh, g, h, h_over_k2, real_roots
+
+__all__ = ["Resolution", "SteadyState", "steady_state", "DEFAULT_RESOLUTION", "AccuracyWarning"]
+
+
+class AccuracyWarning(UserWarning):
+    """The requested accuracy could not be guaranteed (e.g. near a double root)."""
+
+
+@dataclass(frozen=True)
+class Resolution:
+    """Numerical settings of the transform (all defaults give |error in w| < 1e-6).
+
+    xi_min: smallest Nyquist wavenumber of the FFT grid.
+    k_over_v: the Nyquist wavenumber is at least k_over_v / v (the profile's finest scale is
+        ~ v: roots of g reach sqrt(5)/v and the tail decays like (v k)^-4).
+    period_min: smallest FFT period in eta (lattice spacings).
+    decay_periods: the period is at least 40 + decay_periods / d, d the distance of the
+        nearest complex root from the real axis, so the aliased remainder is < e^-decay_periods.
+    max_points: cap on the FFT length; beyond it an AccuracyWarning states the estimated error.
+    beta, order: rate and order of the smooth cut-off (1 - e^{-beta |eta|})^order used in the
+        analytic subtraction terms.
+    keep: half-width of the eta range in which the remainder is stored (beyond it, it is below
+        the estimated aliasing error and is dropped).
+    """
+
+    xi_min: float = 256.0
+    k_over_v: float = 32.0
+    period_min: float = 256.0
+    decay_periods: float = 20.0
+    max_points: int = 2**22
+    beta: float = 1.0
+    order: int = 6
+    keep: float = 128.0
+
+    def scaled(self, factor: float) -> Resolution:
+        """A finer (factor > 1) or coarser grid, for convergence studies."""
+        return Resolution(
+            xi_min=self.xi_min * factor,
+            k_over_v=self.k_over_v * factor,
+            period_min=self.period_min * factor,
+            decay_periods=self.decay_periods * factor,
+            max_points=self.max_points * max(1, int(np.ceil(factor**2))),
+            beta=self.beta,
+            order=self.order,
+            keep=self.keep,
+        )
+
+
+DEFAULT_RESOLUTION = Resolution()
+
+
+@dataclass(frozen=True)
+class Pole:
+    """A real pole of U: a non-decaying wave exp(-i p eta) behind (side=+1) or ahead (-1)."""
+
+    p: float
+    residue: complex  # residue of U at p (u0 = 1)
+    side: int
+
+
+@dataclass(frozen=True, eq=False)
+class SteadyState:
+    """Everything needed to evaluate the steady profile w = u/u0 at one speed.
+
+    Attributes (units: u0 = 1, spacing 1, v_c = 1): `L0p0` = L0+(0); `B` far-field slope behind
+    (u ~ C - B eta); `C`; `tip_slope` = u'(0)/u0; `poles` the real poles (waves);
+    `deta` and the stored remainder grid; `error_estimate` a bound on |w error| from the
+    neglected spectral tail and the aliasing.
+    """
+
+    v: float
+    roots: RealRoots
+    L0p0: float
+    B: float
+    C: float
+    tip_slope: float
+    poles: tuple[Pole, ...]
+    bumps: tuple[tuple[float, tuple[float, ...]], ...]  # (centre c, coefficients a_n of x^n)
+    beta: float
+    order: int
+    deta: float
+    period: float
+    n_points: int
+    eta0: float  # first stored grid point
+    reg: np.ndarray = field(repr=False)  # (4, n): u_reg, u_reg', u_reg'', u_reg'''
+    reg_int: np.ndarray = field(repr=False)  # W_reg = int_0^eta u_reg
+    error_estimate: float = 0.0
+
+    # ---- analytic parts -------------------------------------------------------------
+    def _cutoff_terms(self):
+        m, b = self.order, self.beta
+        return [(comb(m, j) * (-1) ** j, j * b) for j in range(m + 1)]
+
+    def analytic(self, eta: np.ndarray, derivative: int = 0) -> np.ndarray:
+        """Sum of the analytically subtracted parts (waves, far field, tip jumps) at eta."""
+        eta = np.asarray(eta, dtype=float)
+        out = np.zeros(eta.shape, dtype=complex)
+        behind = eta < 0
+        ahead = ~behind
+        d = derivative
+        terms = self._cutoff_terms()
+        for pole in self.poles:
+            # behind: i R e^{-ip eta} e^{j beta eta} H(-eta); ahead: -i R e^{-ip eta} e^{-j b eta} H
+            sel = behind if pole.side > 0 else ahead
+            sgn = 1.0 if pole.side > 0 else -1.0
+            x = eta[sel]
+            acc = np.zeros(x.shape, dtype=complex)
+            for c, jb in terms:
+                a = -1j * pole.p + sgn * jb
+                acc += c * a**d * np.exp(a * x)
+            out[sel] += sgn * 1j * pole.residue * acc
+        # far field (C - B eta) H(-eta) (1 - e^{beta eta})^m
+        x = eta[behind]
+        acc = np.zeros(x.shape, dtype=complex)
+        for c, jb in terms:
+            e = np.exp(jb * x)
+            if d == 0:
+                acc += c * (self.C - self.B * x) * e
+            elif d == 1:
+                acc += c * (jb * (self.C - self.B * x) - self.B) * e
+            else:
+                acc += c * (jb * jb * (self.C - self.B * x) - 2 * jb * self.B) * e
+        out[behind] += acc
+        # derivative jumps: sum over bumps of H(x) e^{-x} P(x), x = eta - c
+        for c, coeffs in self.bumps:
+            x = eta - c
+            sel = x >= 0
+            out[sel] += _bump(x[sel], coeffs, d)
+        return out.real
+
+    def analytic_integral(self, eta: np.ndarray) -> np.ndarray:
+        """int_0^eta of the analytic parts (closed form: every term is a sum of exponentials)."""
+        eta = np.asarray(eta, dtype=float)
+        out = np.zeros(eta.shape, dtype=complex)
+        behind = eta < 0
+        ahead = ~behind
+        terms = self._cutoff_terms()
+        for pole in self.poles:
+            sel = behind if pole.side > 0 else ahead
+            sgn = 1.0 if pole.side > 0 else -1.0
+            x = eta[sel]
+            acc = np.zeros(x.shape, dtype=complex)
+            for c, jb in terms:
+                a = -1j * pole.p + sgn * jb
+                acc += c * np.expm1(a * x) / a
+            out[sel] += sgn * 1j * pole.residue * acc
+        x = eta[behind]
+        acc = np.zeros(x.shape, dtype=complex)
+        for c, jb in terms:
+            if jb == 0.0:
+                acc += c * (self.C * x - 0.5 * self.B * x**2)
+            else:
+                # int_0^x (C - B t) e^{a t} dt
+                a = jb
+                ex = np.exp(a * x)
+                acc += c * (((self.C - self.B * x) * ex - self.C) / a + self.B * (ex - 1.0) / a**2)
+        out[behind] += acc
+        for c, coeffs in self.bumps:
+            out += _bump_integral(eta - c, coeffs) - _bump_integral(np.array(-c), coeffs)
+        return out.real
+
+    # ---- remainder on the grid ----------------------------------------------------------
+    def _reg_interp(self, eta: np.ndarray, derivative: int) -> np.ndarray:
+        """Quintic Hermite interpolation of the smooth remainder (exact on grid points)."""
+        n = self.reg.shape[1]
+        t = (eta - self.eta0) / self.deta
+        inside = (t >= 0) & (t <= n - 1)
+        out = np.zeros(eta.shape)
+        if not np.any(inside):
+            return out
+        ti = t[inside]
+        i0 = np.clip(np.floor(ti).astype(int), 0, n - 2)
+        s = ti - i0
+        hstep = self.deta
+        d = derivative
+        if d <= 1:
+            f, f1, f2 = self.reg[d], self.reg[d + 1], self.reg[d + 2]
+            y0, y1 = f[i0], f[i0 + 1]
+            d0, d1 = f1[i0] * hstep, f1[i0 + 1] * hstep
+            c0, c1 = f2[i0] * hstep**2, f2[i0 + 1] * hstep**2
+            s2, s3 = s * s, s * s * s
+            s4, s5 = s3 * s, s3 * s * s
+            h0 = 1 - 10 * s3 + 15 * s4 - 6 * s5
+            h1 = s - 6 * s3 + 8 * s4 - 3 * s5
+            h2 = 0.5 * (s2 - 3 * s3 + 3 * s4 - s5)
+            h3 = 10 * s3 - 15 * s4 + 6 * s5
+            h4 = -4 * s3 + 7 * s4 - 3 * s5
+            h5 = 0.5 * (s3 - 2 * s4 + s5)
+            out[inside] = y0 * h0 + d0 * h1 + c0 * h2 + y1 * h3 + d1 * h4 + c1 * h5
+        else:
+            f, f1 = self.reg[2], self.reg[3]
+            y0, y1 = f[i0], f[i0 + 1]
+            d0, d1 = f1[i0] * hstep, f1[i0 + 1] * hstep
+            s2, s3 = s * s, s * s * s
+            out[inside] = (
+                y0 * (2 * s3 - 3 * s2 + 1)
+                + d0 * (s3 - 2 * s2 + s)
+                + y1 * (-2 * s3 + 3 * s2)
+                + d1 * (s3 - s2)
+            )
+        return out
+
+    def _reg_int_interp(self, eta: np.ndarray) -> np.ndarray:
+        n = self.reg.shape[1]
+        t = (eta - self.eta0) / self.deta
+        inside = (t >= 0) & (t <= n - 1)
+        out = np.zeros(eta.shape)
+        # beyond the stored range the remainder is negligible, so W_reg is constant there
+        out[t > n - 1] = self.reg_int[-1]
+        out[t < 0] = self.reg_int[0]
+        ti = t[inside]
+        i0 = np.clip(np.floor(ti).astype(int), 0, n - 2)
+        s = ti - i0
+        hs = self.deta
+        y0, y1 = self.reg_int[i0], self.reg_int[i0 + 1]
+        d0, d1 = self.reg[0][i0] * hs, self.reg[0][i0 + 1] * hs
+        c0, c1 = self.reg[1][i0] * hs**2, self.reg[1][i0 + 1] * hs**2
+        s2, s3 = s * s, s * s * s
+        s4, s5 = s3 * s, s3 * s * s
+        out[inside] = (
+            y0 * (1 - 10 * s3 + 15 * s4 - 6 * s5)
+            + d0 * (s - 6 * s3 + 8 * s4 - 3 * s5)
+            + c0 * 0.5 * (s2 - 3 * s3 + 3 * s4 - s5)
+            + y1 * (10 * s3 - 15 * s4 + 6 * s5)
+            + d1 * (-4 * s3 + 7 * s4 - 3 * s5)
+            + c1 * 0.5 * (s3 - 2 * s4 + s5)
+        )
+        return out
+
+    # ---- public evaluation ----------------------------------------------------------------
+    def w(self, eta, derivative: int = 0) -> np.ndarray:
+        """w = u/u0 (or its first/second derivative) at any eta (lattice spacings)."""
+        eta = np.asarray(eta, dtype=float)
+        return self.analytic(eta, derivative) + self._reg_interp(eta, derivative)
+
+    def integral(self, eta) -> np.ndarray:
+        """W(eta) = int_0^eta w d eta' (lattice spacings)."""
+        eta = np.asarray(eta, dtype=float)
+        return self.analytic_integral(eta) + self._reg_int_interp(eta) - self._reg_int_interp(
+            np.zeros(1)
+        )[0]
+
+    @property
+    def waves(self) -> tuple[Pole, ...]:
+        """Poles with p > 0 (each real wave is the pair +-p)."""
+        return tuple(p for p in self.poles if p.p > 0)
+
+    @property
+    def energy_ratio_numeric(self) -> float:
+        """G/G0 from the factor at the origin, G/G0 = L0+(0)^2/(1 - v^2) (far-field route)."""
+        return self.L0p0**2 / (1.0 - self.v**2)
+
+
+# ---------------------------------------------------------------------------------------
+def _bump_from_jumps(jumps) -> tuple[float, ...]:
+    """Coefficients a_n of P with e^{-x} P(x) having the n-th derivative `jumps[n]` at 0+.
+
+    e^{-x} P = T (Taylor polynomial, t_n = jumps[n]/n!) to that order, so P = e^{x} T truncated:
+    a_n = sum_{k<=n} t_k/(n-k)!.
+    """
+    t = [j / factorial(n) for n, j in enumerate(jumps)]
+    return tuple(
+        float(sum(t[k] / factorial(n - k) for k in range(n + 1))) for n in range(len(t))
+    )
+
+
+@dataclass(frozen=True)
+class _Analytic:
+    """The analytic parts alone (used before the remainder is known)."""
+
+    poles: tuple
+    B: float
+    C: float
+    beta: float
+    order: int
+    bumps: tuple
+
+    _cutoff_terms = None  # filled below from SteadyState
+    analytic = None
+
+
+def _bump(x: np.ndarray, coeffs, d: int) -> np.ndarray:
+    """d-th derivative of e^{-x} sum_n a_n x^n (x >= 0)."""
+    P = np.polynomial.Polynomial(coeffs)
+    # (e^{-x} P)^(d) = e^{-x} sum_k C(d,k) (-1)^(d-k) P^(k)
+    acc = np.zeros_like(x)
+    for k in range(d + 1):
+        acc += comb(d, k) * (-1) ** (d - k) * P.deriv(k)(x)
+    return np.exp(-x) * acc
+
+
+def _bump_integral(x: np.ndarray, coeffs) -> np.ndarray:
+    """int_0^x H(t) e^{-t} sum_n a_n t^n dt = sum_n a_n n! (1 - e^{-x} sum_{k<=n} x^k/k!)."""
+    x = np.maximum(np.asarray(x, dtype=float), 0.0)
+    out = np.zeros_like(x)
+    e = np.exp(-x)
+    for n, a in enumerate(coeffs):
+        if a == 0.0:
+            continue
+        partial = np.zeros_like(x)
+        term = np.ones_like(x)
+        for k in range(n + 1):
+            if k:
+                term = term * x / k
+            partial += term
+        out += a * factorial(n) * (1.0 - e * partial)
+    return out
+
+
+def _bump_transform(k: np.ndarray, c: float, coeffs) -> np.ndarray:
+    """Fourier transform int e^{ik eta} H(x) e^{-x} sum a_n x^n d eta, x = eta - c."""
+    q = 1.0 / (1.0 - 1j * k)
+    out = np.zeros(k.shape, dtype=complex)
+    for n, a in enumerate(coeffs):
+        if a:
+            out += a * factorial(n) * q ** (n + 1)
+    return np.exp(1j * k * c) * out
+
+
+_Analytic._cutoff_terms = SteadyState._cutoff_terms
+_Analytic.analytic = SteadyState.analytic
+
+
+def _grid(v: float, roots: RealRoots, res: Resolution):
+    xi_nyq = max(res.xi_min, res.k_over_v / v)
+    deta = 2.0 ** np.floor(np.log2(np.pi / xi_nyq))  # power of two so eta grids nest
+    d = _complex_distance(roots)
+    period = max(res.period_min, 40.0 + res.decay_periods / d)
+    period = 2.0 ** np.ceil(np.log2(period))
+    n = int(round(period / deta))
+    capped = False
+    while n > res.max_points:
+        period /= 2
+        n //= 2
+        capped = True
+    return deta, period, n, d, capped
+
+
+def _complex_distance(roots: RealRoots) -> float:
+    """Distance from the real axis of the nearest complex root (near a tangency).
+
+    At an extremum k_c of f (= h or g = h + 1) with f(k_c) f''(k_c) > 0 there is no real root
+    nearby and the complex pair sits at Im k ~ sqrt(2 f/f''). Far complex roots have
+    |Im k| >~ 1; 1.0 caps the estimate.
+    """
+    v = roots.v
+    k = roots.extrema_k
+    if k.size == 0:
+        return 1.0
+    f2 = 2.0 * np.cos(k) - 2.0 * v * v
+    out = [1.0]
+    for f in (roots.extrema_h, roots.extrema_h + 1.0):
+        sel = f * f2 > 0
+        if np.any(sel):
+            out.append(float(np.min(np.sqrt(2.0 * f[sel] / f2[sel]))))
+    return min(out)
+
+
+def _root_table(roots: RealRoots):
+    """(r, e, side) for every positive real root; e = +1 for h, -1 for g."""
+    r = np.concatenate([roots.h_roots, roots.g_roots])
+    e = np.concatenate([np.ones(roots.h_roots.size), -np.ones(roots.g_roots.size)])
+    side = np.concatenate([roots.h_side, roots.g_side])
+    return r, e, side
+
+
+def _log_T_plus(k: np.ndarray, r, e, side) -> np.ndarray:
+    """ln T+(k) = sum_lower e [ln(k^2 - r^2) - 2 ln(k + i)] (k real or complex)."""
+    k = np.asarray(k, dtype=complex)
+    out = np.zeros(k.shape, dtype=complex)
+    for rj, ej, sj in zip(r, e, side, strict=True):
+        if sj < 0:
+            out += ej * (np.log(k - rj) + np.log(k + rj) - 2.0 * np.log(k + 1j))
+    return out
+
+
+def steady_state(v: float, resolution: Resolution = DEFAULT_RESOLUTION) -> SteadyState:
+    """Solve the steady problem at one speed 0 < v < 1 (see module docstring)."""
+    return _steady_state_cached(float(v), resolution)
+
+
+@lru_cache(maxsize=8)
+def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
+    roots = real_roots(v)
+    r, e, side = _root_table(roots)
+    lower_e = float(np.sum(e[side < 0]))
+    upper_e = float(np.sum(e[side > 0]))
+    if lower_e != upper_e:  # would mean a nonzero index: the factorisation below is invalid
+        raise RuntimeError(f"kernel index is not zero at v={v}: {lower_e} != {upper_e}")
+
+    deta, period, n, d_complex, capped = _grid(v, roots, res)
+    dxi = 2.0 * np.pi / period
+    j = np.fft.fftfreq(n, d=1.0 / n)  # signed integers
+    xi = (j + 0.5) * dxi  # half-shifted grid: never hits k = 0
+    eta = j * deta
+    shift = np.exp(-0.5j * dxi * eta)  # phase of the half shift, e^{-i dxi eta/2}
+
+    # ---- ln S on the grid ---------------------------------------------------------------
+    ax = np.abs(xi)
+    log_L0 = np.log(np.abs(h_over_k2(xi, v))) - np.log(np.abs(g(xi, v))) + np.log1p(xi * xi)
+    log_T = np.zeros(n)
+    bad = np.zeros(n, dtype=bool)
+    for rj, ej in zip(r, e, strict=True):
+        dist = np.abs(ax - rj)
+        bad |= dist < 1e-9 * max(1.0, rj)
+        log_T += ej * (np.log(dist) + np.log(ax + rj) - np.log1p(xi * xi))
+    log_S = log_L0 - log_T
+    if np.any(bad):  # within 1e-9 of a root the two logs cancel badly: S is smooth, interpolate
+        idx = np.flatnonzero(~bad)
+        log_S[bad] = np.interp(xi[bad], xi[idx], log_S[idx])
+
+    # analytic tail model M = a2/(k^2+l^2) + b4/(k^2+l^2)^2 matching ln S to O(k^-4)
+    lam = np.sqrt(5.0) / v + 1.0
+    a2 = 1.0 + 1.0 / v**2 + float(np.sum(e * (r**2 + 1.0)))
+    a4 = -0.5 + 2.5 / v**4 + float(np.sum(e * (r**4 - 1.0))) / 2.0
+    b4 = a4 + a2 * lam**2
+    den = xi * xi + lam * lam
+    rho = log_S - a2 / den - b4 / den**2
+    # A third term c6/(k^2+l^2)^3 (O(k^-6), so the tail match is kept) makes sigma_rho(0) = 0:
+    # otherwise H(eta) sigma_rho jumps at eta = 0 and the discrete projection (trapezoid on
+    # eta >= 0) is only first-order accurate near the Nyquist wavenumber.
+    sigma0_rho = float(np.real(np.sum(rho))) * dxi / (2 * np.pi)
+    c6 = sigma0_rho / (3.0 / (16.0 * lam**5))
+    rho = rho - c6 / den**3
+
+    def M_plus(k):
+        k = np.asarray(k, dtype=complex)
+        q = 1.0 / (lam - 1j * k)
+        return (
+            a2 / (2 * lam) * q
+            + b4 / (4 * lam**3) * (q + lam * q * q)
+            + c6 / (16 * lam**5) * (3 * q + 3 * lam * q * q + 2 * lam**2 * q**3)
+        )
+
+    # sigma(eta) = (1/2pi) int rho e^{-i k eta} dk on the grid; rho_+ = F[H sigma]
+    sigma = (dxi / (2 * np.pi)) * shift * np.fft.fft(rho)
+    mask = (j > 0).astype(float)
+    mask[j == 0] = 0.5
+    sig_plus = sigma * mask
+    rho_plus = np.fft.ifft(sig_plus / shift) * n * deta
+    log_Sp = M_plus(xi) + rho_plus
+
+    # compact support of sigma_+ for point evaluations
+    keep_s = np.flatnonzero(np.abs(sig_plus) > 1e-17 * np.max(np.abs(sig_plus)))
+    sp_eta, sp_val = eta[keep_s], sig_plus[keep_s] * deta
+
+    def log_Sp_at(k):
+        k = np.atleast_1d(np.asarray(k, dtype=complex))
+        return M_plus(k) + np.exp(1j * np.outer(k, sp_eta)) @ sp_val
+
+    # ---- U on the grid -------------------------------------------------------------------
+    log_Tp = _log_T_plus(xi, r, e, side)
+    Tp = np.exp(log_Tp)
+    Sp = np.exp(log_Sp)
+    hx = h(xi, v)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        U = -Sp * Tp / ((1.0 - 1j * xi) * hx)
+
+    # ---- real poles and residues ---------------------------------------------------------
+    poles = []
+    for rj, ej, sj in zip(r, e, side, strict=True):
+        if ej > 0 and sj > 0:  # upper root of h: wave behind, pole of 1/h
+            for p in (rj, -rj):
+                resQ = np.exp(_log_T_plus(p, r, e, side)) / dh(p, v)
+                R = -np.exp(log_Sp_at(p)[0]) * resQ / (1.0 - 1j * p)
+                poles.append(Pole(float(p), complex(R), +1))
+        elif ej < 0 and sj < 0:  # lower root of g: wave ahead, pole of T+
+            mask_r = ~((r == rj) & (e == ej))
+            for p in (rj, -rj):
+                rest = np.exp(_log_T_plus(p, r[mask_r], e[mask_r], side[mask_r]))
+                resQ = (p + 1j) ** 2 * rest / (2.0 * p) / h(p, v)
+                R = -np.exp(log_Sp_at(p)[0]) * resQ / (1.0 - 1j * p)
+                poles.append(Pole(float(p), complex(R), -1))
+
+    # ---- far field from the Laurent expansion at 0 -----------------------------------------
+    log_Sp0 = log_Sp_at(0.0)[0]
+    dlog_Sp0 = (
+        1j * a2 / (2 * lam**3)
+        + 3j * b4 / (4 * lam**5)
+        + 1j * c6 / (16 * lam**5) * (3 + 6 + 6) / lam**2
+        + np.sum(1j * sp_eta * sp_val)
+    )
+    dlog_Tp0 = 2j * lower_e
+    L0p0 = np.exp(log_Sp0 + _log_T_plus(0.0, r, e, side))
+    Phi0 = L0p0
+    a_m2 = -Phi0 / (1.0 - v * v)
+    a_m1 = -Phi0 * (dlog_Sp0 + dlog_Tp0 + 1j) / (1.0 - v * v)
+    B = -a_m2
+    C = 1j * a_m1
+    if abs(B.imag) > 1e-8 * abs(B) or abs(C.imag) > 1e-6 * max(1.0, abs(C)):
+        warnings.warn(
+            f"far field not real at v={v}: B={B}, C={C}", AccuracyWarning, stacklevel=2
+        )
+    B, C = float(B.real), float(C.real)
+
+    # ---- tip jumps ----------------------------------------------------------------------
+    sigma0 = (
+        a2 / (2 * lam)
+        + b4 / (4 * lam**3)
+        + 3 * c6 / (16 * lam**5)
+        + float(np.real(sigma[j == 0][0]))
+    )
+    A = sigma0 - 2.0 * lower_e  # L0+ ~ 1 + i A/k at infinity
+    tip = A - 1.0
+    # Jumps of derivatives implied by eq:orig: v^2 [u''](0) = -u0, v^2 [u'''](0) = -u'(0),
+    # v^2 [u^(n+2)](0) = -2 [u^(n)](0) - u^(n)(0+), v^2 [u^(n+2)](+-1) = [u^(n)](0). Each is
+    # removed by a one-sided bump H(x) e^{-x} P(x) with the same jumps, so the remainder
+    # decays like k^-7.
+    J2 = -1.0 / v**2
+    J3 = -tip / v**2
+    bumps = [(0.0, _bump_from_jumps([0.0, 0.0, J2, J3]))]
+
+    # ---- subtract the analytic parts in k space ------------------------------------------
+    m, beta = res.order, res.beta
+    terms = [(comb(m, jj) * (-1) ** jj, jj * beta) for jj in range(m + 1)]
+    sub = np.zeros(n, dtype=complex)
+    near = np.zeros(n, dtype=bool)
+    for pole in poles:
+        sgn = 1.0 if pole.side > 0 else -1.0
+        near |= np.abs(xi - pole.p) < 1e-7 * dxi
+        for c, jb in terms:
+            sub += 1j * pole.residue * c / (1j * (xi - pole.p) + sgn * jb)
+    ik = 1j * xi
+    for c, jb in terms:
+        sub += c * (C / (ik + jb) + B / (ik + jb) ** 2)
+    U_sub = U - sub
+
+    def remainder(bumps):
+        out = U_sub.copy()
+        for c, coeffs in bumps:
+            out -= _bump_transform(xi, c, coeffs)
+        return out
+
+    def to_eta(F):
+        return ((dxi / (2 * np.pi)) * shift * np.fft.fft(F)).real
+
+    # first pass gives u and u' at +-1, which fix the u'''' and u''''' jumps at the tip
+    U_reg = remainder(bumps)
+    U_reg[~np.isfinite(U_reg)] = 0.0
+    probe = _Analytic(tuple(poles), B, C, beta, m, tuple(bumps))
+    i_p, i_m = (int(np.argmin(np.abs(eta - x0))) for x0 in (1.0, -1.0))
+    pm = np.array([1.0, -1.0])
+    u1 = to_eta(U_reg)[[i_p, i_m]] + probe.analytic(pm, 0)
+    du1 = to_eta(-1j * xi * U_reg)[[i_p, i_m]] + probe.analytic(pm, 1)
+    upp0 = (u1[0] + u1[1] - 3.0) / v**2  # u''(0+) from eq:orig
+    uppp0 = (du1[0] + du1[1] - 3.0 * tip) / v**2  # u'''(0+)
+    J4 = (-2.0 * J2 - upp0) / v**2
+    J5 = (-2.0 * J3 - uppp0) / v**2
+    side = _bump_from_jumps([0.0, 0.0, 0.0, 0.0, J2 / v**2, J3 / v**2])
+    bumps = [
+        (0.0, _bump_from_jumps([0.0, 0.0, J2, J3, J4, J5])),
+        (1.0, side),
+        (-1.0, side),
+    ]
+    U_reg = remainder(bumps)
+    near |= ~np.isfinite(U_reg)
+    if np.any(near):  # a grid point on a pole: the remainder is smooth there, interpolate
+        idx = np.flatnonzero(~near)
+        U_reg[near] = np.interp(xi[near], xi[idx], U_reg[idx].real) + 1j * np.interp(
+            xi[near], xi[idx], U_reg[idx].imag
+        )
+
+    # ---- inverse transforms of the remainder ---------------------------------------------
+    mik = -1j * xi
+    reg = np.stack([to_eta(U_reg * mik**q) for q in range(4)])
+    Uint = U_reg / mik
+    reg_int = to_eta(Uint) - float(np.real(np.sum(Uint))) * dxi / (2 * np.pi)
+
+    # error estimate: spectral tail beyond Nyquist (U_reg ~ k^-5) + aliasing at the period
+    top = np.abs(xi) > 0.9 * np.max(np.abs(xi))
+    tail = float(np.max(np.abs(U_reg[top]))) * np.max(np.abs(xi)) / (4 * np.pi)
+    order_idx = np.argsort(eta)
+    eta_s, reg_s, int_s = eta[order_idx], reg[:, order_idx], reg_int[order_idx]
+    edge = np.abs(eta_s) > 0.45 * period
+    alias = float(np.max(np.abs(reg_s[0][edge])))
+    err = tail + alias
+    if capped or err > 1e-6:
+        warnings.warn(
+            f"profile at v={v:.6g}: estimated error {err:.2e} (nearest complex root at "
+            f"distance {d_complex:.2e} from the real axis: a near-double root)",
+            AccuracyWarning,
+            stacklevel=3,
+        )
+    keep = np.abs(eta_s) <= res.keep
+    return SteadyState(
+        v=v,
+        roots=roots,
+        L0p0=float(np.real(L0p0)),
+        B=B,
+        C=C,
+        tip_slope=float(tip),
+        poles=tuple(poles),
+        bumps=tuple((float(c), tuple(float(a) for a in co)) for c, co in bumps),
+        beta=beta,
+        order=m,
+        deta=float(deta),
+        period=float(period),
+        n_points=n,
+        eta0=float(eta_s[keep][0]),
+        reg=np.ascontiguousarray(reg_s[:, keep]),
+        reg_int=np.ascontiguousarray(int_s[keep]),
+        error_estimate=err,
+    )
