@@ -175,12 +175,15 @@ class _Pseudo(_Brittle):
 
 
 class _Incubation:
-    """g = (1/tau) int_{t-tau}^{t} u dtheta - u_s (eq:itor0), ring buffer, O(1) per bond per step.
+    """Window mean of eq:itor0, ring buffer, O(1) per bond per step.
 
     The window [t - tau, t] holds m + 1 grid samples (tau = m dt); the trapezoidal integral is
     dt (S - (u(t) + u(t - tau))/2), S the sum of the m + 1 samples, updated by adding the newest
     sample and dropping the oldest. The history before t = 0 is the initial state (the chain was
     at rest there forever). S is re-summed every ``resum`` steps to keep round-off bounded.
+
+    The functional handed to the event finder is scaled by m = tau/dt to save array passes:
+    g = S - (u(t) + u(t - tau))/2 - m u_s = m [(1/tau) int u dtheta - u_s]; the root is the same.
     """
 
     name = "incubation"
@@ -192,48 +195,52 @@ class _Incubation:
             raise ValueError(f"tau={tau} must be a positive multiple of dt={dt}")
         self.m, self.tau, self.dt = m, tau, dt
         self.R = m + 1
-        self.buf = np.tile(np.asarray(u_init, dtype=float), (self.R, 1))
-        self.S = self.R * np.asarray(u_init, dtype=float)
+        u_init = np.asarray(u_init, dtype=float)
+        self.buf = np.tile(u_init, (self.R, 1))
+        self.S = self.R * u_init
+        self.S_new = self.S.copy()
         self.k = 0  # row of the newest sample
         self.resum, self.count = resum, 0
-        self.g = self._value(self.S, u_init, self.buf[(self.k + 1) % self.R])
-        self._Snew = None
-
-    def _value(self, S, u_new, u_old):
-        return (self.dt * (S - 0.5 * (u_new + u_old))) / self.tau - _U_S
+        self.c = m * _U_S
+        self.g = self.S - u_init - self.c  # committed functional at t_n (all bonds)
+        self.g_new = self.g.copy()
 
     def trial(self, u, v, lo, hi):
         out_row = self.buf[(self.k + 1) % self.R, lo:hi]  # sample t_{n-m}, leaves the window
         end_row = self.buf[(self.k + 2) % self.R, lo:hi]  # sample t_{n+1-m} = t_{n+1} - tau
         un = u[lo:hi]
+        Sn = self.S_new[lo:hi]
         if self.reintegrate:
-            # reference: re-sum the whole window every step, O(m) per bond
-            S_new = self.buf[:, lo:hi].sum(axis=0) - out_row + un
+            # reference implementation: re-sum the whole window every step, O(m) per bond
+            np.sum(self.buf[:, lo:hi], axis=0, out=Sn)
         else:
-            S_new = self.S[lo:hi] - out_row + un
-        self._Snew = (lo, hi, S_new)
-        return self._value(S_new, un, end_row)
+            np.copyto(Sn, self.S[lo:hi])
+        Sn -= out_row
+        Sn += un
+        gn = self.g_new[lo:hi]
+        np.add(un, end_row, out=gn)
+        gn *= -0.5
+        gn += Sn
+        gn -= self.c
+        return gn
 
     def start(self, idx, u0, v0, dt):
-        # value and derivative at t_n from the committed window: d/dt = (u(t) - u(t - tau))/tau
+        # derivative of the window sum: (u(t) - u(t - tau))/dt per unit time, times dt
         u_old = self.buf[(self.k + 1) % self.R, idx]
-        return self.g[idx], (u0[idx] - u_old) / self.tau * dt
+        return self.g[idx], u0[idx] - u_old
 
     def end_deriv(self, idx, u, v, dt):
-        return (u[idx] - self.buf[(self.k + 2) % self.R, idx]) / self.tau * dt
+        return u[idx] - self.buf[(self.k + 2) % self.R, idx]
 
     def commit(self, u, v, lo, hi):
-        lo_t, hi_t, S_new = self._Snew
-        assert (lo_t, hi_t) == (lo, hi)
         k1 = (self.k + 1) % self.R
-        end_row = self.buf[(self.k + 2) % self.R, lo:hi]
-        self.g[lo:hi] = self._value(S_new, u[lo:hi], end_row)
         self.buf[k1, lo:hi] = u[lo:hi]
-        self.S[lo:hi] = S_new
+        self.S, self.S_new = self.S_new, self.S
+        self.g, self.g_new = self.g_new, self.g
         self.k = k1
         self.count += 1
         if not self.reintegrate and self.count % self.resum == 0:
-            self.S[lo:hi] = self.buf[:, lo:hi].sum(axis=0)
+            np.sum(self.buf[:, lo:hi], axis=0, out=self.S[lo:hi])
 
     def on_failure(self, i, t, history):
         pass
@@ -250,33 +257,38 @@ class _TulerButcher:
     name = "tuler_butcher"
 
     def __init__(self, n, u_init, dt, D):
-        self.D, self.dt = D, dt
-        self.dmg = np.zeros(n)
+        self.D, self.hdt = D, 0.5 * dt
+        self.g = np.full(n, -float(D))  # damage - D, committed
+        self.g_new = self.g.copy()
         self.rate = self._rate(np.asarray(u_init, dtype=float))
-        self._new = None
+        self.rate_new = self.rate.copy()
 
     @staticmethod
-    def _rate(u):
-        r = np.maximum(u / _U_S - 1.0, 0.0)
-        return r * r
+    def _rate(u, out=None):
+        r = np.subtract(u, _U_S, out=out)
+        np.maximum(r, 0.0, out=r)
+        r *= r
+        return r
 
     def trial(self, u, v, lo, hi):
-        r = self._rate(u[lo:hi])
-        d = self.dmg[lo:hi] + (0.5 * self.dt) * (self.rate[lo:hi] + r)
-        self._new = (lo, hi, r, d)
-        return d - self.D
+        r = self._rate(u[lo:hi], out=self.rate_new[lo:hi])
+        gn = self.g_new[lo:hi]
+        np.add(self.rate[lo:hi], r, out=gn)
+        gn *= self.hdt
+        gn += self.g[lo:hi]
+        return gn
 
     def start(self, idx, u0, v0, dt):
-        return self.dmg[idx] - self.D, self.rate[idx] * dt
+        return self.g[idx], self.rate[idx] * dt
 
     def end_deriv(self, idx, u, v, dt):
         return self._rate(u[idx]) * dt
 
     def commit(self, u, v, lo, hi):
-        lo_t, hi_t, r, d = self._new
-        assert (lo_t, hi_t) == (lo, hi)
-        self.rate[lo:hi] = r
-        self.dmg[lo:hi] = d
+        # swap instead of copy: outside [lo, hi) both arrays hold the same values (bonds ahead
+        # of the window were never touched; bonds behind it are broken and never read again)
+        self.rate, self.rate_new = self.rate_new, self.rate
+        self.g, self.g_new = self.g_new, self.g
 
     def on_failure(self, i, t, history):
         pass
@@ -316,7 +328,12 @@ class SimulationResult:
 
     def observables(self, **kw) -> dict:
         return crack_observables(
-            self.fail_index, self.fail_time, self.t_end, ahead=self.ahead, opening=self.opening, **kw
+            self.fail_index,
+            self.fail_time,
+            self.t_end,
+            ahead=self.ahead,
+            opening=self.opening,
+            **kw,
         )
 
 
@@ -346,8 +363,15 @@ def crack_observables(
     """
     idx = np.asarray(fail_index, dtype=float)
     t = np.asarray(fail_time, dtype=float)
-    out = dict(speed=np.nan, speed_spread=np.nan, regime="arrested", n_fit=0, interval_cv=np.nan,
-               opening=np.nan, n_failures=int(t.size))
+    out = dict(
+        speed=np.nan,
+        speed_spread=np.nan,
+        regime="arrested",
+        n_fit=0,
+        interval_cv=np.nan,
+        opening=np.nan,
+        n_failures=int(t.size),
+    )
     if t.size < min_failures:
         return out
     n_fit = max(int(math.ceil(fit_fraction * t.size)), 4)
@@ -434,9 +458,11 @@ def simulate_chain(
     right_layer: int = 40,
     right_layer_strength: float = 0.5,
     initial: str = "rest",
+    initial_displacement=None,
+    tension_end: str = "matched",
     prescribed_speed: float | None = None,
     prescribed_start: float | None = None,
-    window: int | None = None,
+    window: int | None = 256,
     snapshot_times=(),
 ) -> SimulationResult:
     """Simulate the chain (eq:dorig) with a running crack and return the failure history.
@@ -472,6 +498,17 @@ def simulate_chain(
         dashpot coefficient grows quadratically to ``left_layer_strength`` at mass 0.
     right_layer, right_layer_strength : int, float
         Graded dashpots to the substrate over the last ``right_layer`` masses.
+    initial_displacement : array of shape (n_masses,), optional
+        Start at rest from this displacement instead (overrides ``initial``; used to test the
+        integrator).
+    tension_end : {"matched", "free"}
+        far_field_tension only. ``free``: a free end under the force F; the steady state needs
+        the reverberations between the tip and the end to die out, and each round trip takes
+        (1 + v)/(1 - v) times longer than the previous one. ``matched``: the end also carries a
+        dashpot (impedance 1) relative to the steady far-field velocity v~ F, v~ the crack
+        speed over the last 10 failures: the end force is F + v~ F - u_0', non-reflecting for
+        the waves coming from the tip, and exactly F once the far field moves steadily
+        (u_0' = v F). Before 11 failures v~ = 0.
     initial : {"rest", "static"}
         Chain at rest with zero displacement, or (far_field_tension only) at rest in the static
         equilibrium under F with the initial crack (see ``static_initial_state``).
@@ -481,10 +518,13 @@ def simulate_chain(
     prescribed_start : float
         Time of the first prescribed failure; default: the arrival time of the load wave at the
         tip (n0 - load_site for the point force, n0 for the end loads).
-    window : int
+    window : int or None
         Criterion work is done on the bonds [tip, tip + window) only (tip = first intact bond);
-        default: all intact bonds. With a window, bonds further ahead are assumed to carry no
-        history (exact when the intact chain ahead is at rest).
+        None: all intact bonds. Bonds further ahead are assumed to carry no history (exact when
+        the intact chain ahead is at rest, as it is to round-off for v > 0.23 where the field
+        ahead decays exponentially). ``settings["max_u_beyond_window"]`` (max |u| beyond the
+        window, sampled every 50 steps) tells whether that held; rerun with a larger window or
+        None if it is not small against u_s.
     snapshot_times : sequence of float
         Times (rounded to the grid) at which u is recorded in ``settings["snapshots"]``.
 
@@ -510,6 +550,8 @@ def simulate_chain(
     _check("dt", dt, 0.0, 0.1, lo_open=True)
     if initial not in ("rest", "static"):
         raise ValueError(f"initial={initial!r}: valid ('rest', 'static')")
+    if tension_end not in ("matched", "free"):
+        raise ValueError(f"tension_end={tension_end!r}: valid ('matched', 'free')")
     if initial == "static" and load != "far_field_tension":
         raise ValueError("initial='static' is only defined for load='far_field_tension'")
     N, n0 = int(n_masses), int(n0)
@@ -541,15 +583,22 @@ def simulate_chain(
     if free_left or load in ("remote_point_force", "incident_wave"):
         diag[0] += 1.0  # mass 0 has no left neighbour (free end, or the end of the dashpot chain)
     u = static_initial_state(N, n0, force) if initial == "static" else np.zeros(N)
+    if initial_displacement is not None:
+        u = np.array(initial_displacement, dtype=float)
+        if u.shape != (N,) or not np.all(np.isfinite(u)):
+            raise ValueError(f"initial_displacement must be finite with shape ({N},)")
     v = np.zeros(N)
 
     f_site, f_val = 0, 0.0
+    matched = load == "far_field_tension" and tension_end == "matched"
     ground = {}  # index -> dashpot coefficient to the substrate (implicit)
     if load == "remote_point_force":
         f_site, f_val = load_site, float(force)
         ground[0] = 1.0
     elif load == "far_field_tension":
         f_site, f_val = 0, float(force)
+        if matched:
+            ground[0] = 1.0
     else:  # incident_wave: force 2a - u_0' on mass 0
         f_site, f_val = 0, 2.0 * float(force)
         ground[0] = 1.0
@@ -566,11 +615,13 @@ def simulate_chain(
         kv = np.zeros(0)
     L = int(left_layer)
 
+    f_load = [f_val]  # mutable: the matched tension end adapts it
+
     def forces(uu, vh, out):
         np.multiply(diag, uu, out=out)
         out[1:] += uu[:-1]
         out[:-1] += uu[1:]
-        out[f_site] += f_val
+        out[f_site] += f_load[0]
         if L:
             dv = vh[1 : L + 1] - vh[:L]  # relative velocity across dashpot j
             fk = kv * dv
@@ -632,6 +683,9 @@ def simulate_chain(
     n_done = 0
     wall0 = time.perf_counter()
     mass_steps = 0
+    crit_time = 0.0
+    beyond = 0.0
+    perf = time.perf_counter
 
     def _undo(state):
         nonlocal tip
@@ -657,6 +711,10 @@ def simulate_chain(
         while tip < N and not intact[tip]:
             tip += 1
         crit.on_failure(i, tf, history)
+        if matched and len(history) > 10:
+            (i1, t1), (i2, t2) = history[-11], history[-1]
+            if t2 > t1:
+                f_load[0] = float(force) * (1.0 + min(abs(i2 - i1) / (t2 - t1), 1.0))
 
     next_presc = n0
     for step in range(n_steps):
@@ -666,6 +724,8 @@ def simulate_chain(
         np.copyto(v0b, v)
         np.copyto(a0b, a)
         substep(dt)
+        if hi < N and step % 50 == 0:
+            beyond = max(beyond, float(np.max(np.abs(u[hi:]))))
         if prescribed_speed is not None:
             events = []
             while next_presc < N:
@@ -688,8 +748,13 @@ def simulate_chain(
                     substep((1.0 - done) * dt)
             g = crit.trial(u, v, lo, hi)
         else:
+            c0 = perf()
             g = crit.trial(u, v, lo, hi)
-            cross = np.flatnonzero((g >= 0) & intact[lo:hi]) + lo
+            crit_time += perf() - c0
+            if g.size and g.max() >= 0:  # fast path: no crossing anywhere in the window
+                cross = np.flatnonzero((g >= 0) & intact[lo:hi]) + lo
+            else:
+                cross = np.zeros(0, dtype=int)
             events = {}  # bond -> theta in [0, 1] (fraction of the step)
             undo = None
             thr0 = getattr(crit, "thr", None)
@@ -724,7 +789,9 @@ def simulate_chain(
                     substep((1.0 - done) * dt)
                 g = crit.trial(u, v, lo, hi)
                 cross = np.flatnonzero((g >= 0) & intact[lo:hi]) + lo
+        c0 = perf()
         crit.commit(u, v, lo, hi)
+        crit_time += perf() - c0
         t = (step + 1) * dt
         mass_steps += N
         if step + 1 in snap_steps:
@@ -735,10 +802,26 @@ def simulate_chain(
 
     wall = time.perf_counter() - wall0
     settings = dict(
-        criterion=criterion, load=load, force=float(force), tau=tau, D=D, n_masses=N, n0=n0,
-        load_site=load_site, dt=dt, t_end=t, left_layer=L, right_layer=right_layer,
-        initial=initial, prescribed_speed=prescribed_speed, prescribed_start=prescribed_start,
-        window=window, snapshots=snapshots,
+        criterion=criterion,
+        load=load,
+        force=float(force),
+        tau=tau,
+        D=D,
+        n_masses=N,
+        n0=n0,
+        load_site=load_site,
+        dt=dt,
+        t_end=t,
+        left_layer=L,
+        right_layer=right_layer,
+        initial=initial,
+        tension_end=tension_end if load == "far_field_tension" else None,
+        prescribed_speed=prescribed_speed,
+        prescribed_start=prescribed_start,
+        window=window,
+        snapshots=snapshots,
+        max_u_beyond_window=beyond,
+        criterion_wall_s=crit_time,
     )
     order = np.argsort(np.asarray(fail_t), kind="stable")
     return SimulationResult(
@@ -754,3 +837,136 @@ def simulate_chain(
         wall_time=wall,
         mass_steps=mass_steps,
     )
+
+
+# ----------------------------------------------------------------------------------------------
+# Single bond under a ramp, through the same criterion kernels
+# ----------------------------------------------------------------------------------------------
+def single_bond_failure_time(
+    criterion: str,
+    rate: float,
+    *,
+    tau: float | None = None,
+    D: float | None = None,
+    dt: float = 0.01,
+    t_max: float | None = None,
+) -> float:
+    """Failure time of one bond with the prescribed ramp u = rate * t (u = 0 for t < 0).
+
+    Runs the simulator's criterion kernels (ring buffer, damage integral, Hermite event
+    location) on a single bond. Closed forms (paper introduction; u_s = 1):
+    brittle t_f = 1/r; incubation t_f = 1/r + tau/2 if r < 2/tau, else sqrt(2 tau / r);
+    Tuler-Butcher, from eq:TBcrit0, int_{1/r}^{t} (r theta - 1)^2 dtheta = (r t - 1)^3/(3 r) = D,
+    t_f = 1/r + (3 D / r^2)^(1/3) (the paper prints (3 D^2/r^2)^(1/3), which is not even
+    dimensionally consistent).
+    """
+    _check("rate", rate, 0.0, 1e6, lo_open=True)
+    _check("dt", dt, 0.0, 0.1, lo_open=True)
+    u = np.zeros(1)
+    if criterion == "brittle":
+        crit = _Brittle(1, u, dt)
+    elif criterion in ("incubation", "incubation_reintegrate"):
+        if tau is None:
+            raise ValueError("tau is required for the incubation criterion: valid (0, 1e3]")
+        _check("tau", tau, 0.0, 1e3, lo_open=True)
+        dt = tau / math.ceil(tau / dt - 1e-9)
+        cls = _Incubation if criterion == "incubation" else _IncubationReintegrate
+        crit = cls(1, u, dt, tau)
+    elif criterion == "tuler_butcher":
+        if D is None:
+            raise ValueError("D is required for criterion='tuler_butcher': valid (0, 1e3]")
+        _check("D", D, 0.0, 1e3, lo_open=True)
+        crit = _TulerButcher(1, u, dt, D)
+    else:
+        raise ValueError(
+            f"criterion={criterion!r}: valid ('brittle', 'incubation', "
+            "'incubation_reintegrate', 'tuler_butcher')"
+        )
+    if t_max is None:
+        t_max = 10.0 / rate + 10.0 * (tau or 0.0) + 10.0 * (D or 0.0) ** (1 / 3) + 10.0
+    vel = np.array([float(rate)])
+    n = 0
+    while n * dt < t_max:
+        u0 = u.copy()
+        u = np.array([rate * (n + 1) * dt])
+        g = crit.trial(u, vel, 0, 1)
+        if g[0] >= 0:
+            idx = np.array([0])
+            g0, d0 = crit.start(idx, u0, vel, dt)
+            d1 = crit.end_deriv(idx, u, vel, dt)
+            return float((n + _first_root(g0, d0, g[0:1], d1)[0]) * dt)
+        crit.commit(u, vel, 0, 1)
+        n += 1
+    return float("inf")
+
+
+# ----------------------------------------------------------------------------------------------
+# Benchmark
+# ----------------------------------------------------------------------------------------------
+def bench_simulation(
+    n_masses: int = 2000,
+    t_end: float = 150.0,
+    force: float = 3.0,
+    tau: float = 5.0,
+    D: float = 0.1,
+    dt: float = 0.01,
+    repeat: int = 2,
+    psi: Callable | None = None,
+    window: int | None = 256,
+) -> dict:
+    """Mass-steps per second per criterion and the incubation-time overheads.
+
+    Same chain, load (remote point force), step and duration for every criterion; best of
+    ``repeat`` runs. Returns mass_steps_per_s[criterion], it_over_brittle (wall-time ratio of the
+    ring-buffer IT to brittle; target <= 1.5) and reintegrate_over_ring (re-integrating the
+    window every step against the ring buffer at the same tau, whole run; target >= 10),
+    reintegrate_over_ring_kernel (the same for the time spent in the criterion kernels only)
+    and, if ``psi`` is given, pseudo_over_ring. ``window`` is the criterion window of
+    ``simulate_chain`` (None: every intact bond, as in the paper's integral scheme).
+    """
+    cases = {
+        "brittle": {},
+        "incubation": {"tau": tau},
+        "incubation_reintegrate": {"tau": tau},
+        "tuler_butcher": {"D": D},
+    }
+    if psi is not None:
+        cases["incubation_pseudo"] = {"tau": tau, "psi": psi}
+    out = {
+        "mass_steps_per_s": {},
+        "wall_s": {},
+        "criterion_wall_s": {},
+        "settings": dict(
+            n_masses=n_masses, t_end=t_end, force=force, tau=tau, D=D, dt=dt, repeat=repeat
+        ),
+    }
+    for name, kw in cases.items():
+        best = np.inf
+        ms = 0
+        for _ in range(repeat):
+            r = simulate_chain(
+                force,
+                criterion=name,
+                n_masses=n_masses,
+                n0=60,
+                dt=dt,
+                t_end=t_end,
+                left_layer=20,
+                window=window,
+                **kw,
+            )
+            if r.wall_time < best:
+                best, ms = r.wall_time, r.mass_steps
+                kern = r.settings["criterion_wall_s"]
+        out["wall_s"][name] = best
+        out["criterion_wall_s"][name] = kern
+        out["mass_steps_per_s"][name] = ms / best
+    w = out["wall_s"]
+    out["it_over_brittle"] = w["incubation"] / w["brittle"]
+    out["reintegrate_over_ring"] = w["incubation_reintegrate"] / w["incubation"]
+    k = out["criterion_wall_s"]
+    out["reintegrate_over_ring_kernel"] = k["incubation_reintegrate"] / k["incubation"]
+    out["tb_over_brittle"] = w["tuler_butcher"] / w["brittle"]
+    if psi is not None:
+        out["pseudo_over_ring"] = w["incubation_pseudo"] / w["incubation"]
+    return out
