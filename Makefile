@@ -116,8 +116,8 @@ atlas-quick: | $(STAMP)  ## small-grid atlas in outputs/quick (pipelines/config/
 	$(MAKE) atlas CONFIG=$(QUICK_CONFIG) OUT=$(OUT)/quick
 
 SIMULATION_NC := $(OUT)/simulation.nc
-$(SIMULATION_NC): pipelines/verify.py atlas/simulate.py $(PROFILES_NC) $(INFRA_SRC) | $(STAMP)
-	$(BIN)/python -m pipelines.verify --output-dir $(OUT)
+$(SIMULATION_NC): pipelines/verify.py atlas/simulate.py $(CORE_SRC) | $(STAMP)
+	$(BIN)/python -m pipelines.verify --out $@
 
 verify: $(SIMULATION_NC)  ## time-domain simulation check of the steady states -> outputs/simulation.nc
 
