@@ -2,6 +2,49 @@
 
 Units throughout: lattice spacing 1, k = M = 1, v_c = sqrt(k/M) = 1; speeds are v/v_c,
 lengths are in lattice spacings, times (tau, D) are in units of 1/v_c.
+
+The flat public API (see docs/API.md):
+
+>>> from atlas import energy_ratio, profile, force_ratio
+>>> round(float(energy_ratio(0.3)), 6)
+1.155079
 """
 
 __version__ = "0.1.0"
+
+from .dispersion import real_roots
+from .energy import RadiatedWaves, energy_ratio, energy_ratio_numeric, radiated_waves
+from .loads import DEFAULT_LOAD, LOAD_CASES, LOAD_DESCRIPTIONS, force_ratio
+from .profile import (
+    brittle_admissible,
+    brittle_threshold,
+    far_field,
+    peak_ahead,
+    profile,
+    profile_integral,
+    tip_slope,
+)
+from .wiener_hopf import AccuracyWarning, Resolution, steady_state
+
+__all__ = [
+    "__version__",
+    "AccuracyWarning",
+    "DEFAULT_LOAD",
+    "LOAD_CASES",
+    "LOAD_DESCRIPTIONS",
+    "RadiatedWaves",
+    "Resolution",
+    "brittle_admissible",
+    "brittle_threshold",
+    "energy_ratio",
+    "energy_ratio_numeric",
+    "far_field",
+    "force_ratio",
+    "peak_ahead",
+    "profile",
+    "profile_integral",
+    "radiated_waves",
+    "real_roots",
+    "steady_state",
+    "tip_slope",
+]

@@ -1,0 +1,124 @@
+"""Energy release ratio G/G0 and the energy carried away by the radiated waves.
+
+G0 = k u0^2 / 2 is the energy of the breaking bond; G the energy release rate. Units: k = M = 1,
+spacing 1, v_c = 1; fluxes are per unit crack advance, in units of k u0^2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .dispersion import g, h, real_roots
+from .parameters import as_speeds
+from .wiener_hopf import steady_state
+
+__all__ = [
+    "energy_ratio",
+    "energy_ratio_numeric",
+    "RadiatedWaves",
+    "radiated_waves",
+    "negative_kernel_intervals",
+]
+
+
+def negative_kernel_intervals(v: float) -> np.ndarray:
+    """Intervals (a, b) of xi > 0 where L = h/g < 0, i.e. h < 0 < g; shape (n, 2)."""
+    r = real_roots(v)
+    ks = np.sort(np.concatenate([r.h_roots, r.g_roots]))
+    pts = np.concatenate([[0.0], ks, [ks[-1] + 1.0]]) if ks.size else np.array([0.0, 1.0])
+    mid = 0.5 * (pts[1:] + pts[:-1])
+    neg = (h(mid, v) < 0.0) & (g(mid, v) > 0.0)
+    return np.stack([pts[:-1][neg], pts[1:][neg]], axis=1)
+
+
+def energy_ratio(v) -> np.ndarray:
+    """Energy release ratio G/G0 (dimensionless) by the closed form over the real roots.
+
+    Notes
+    -----
+    G/G0 = (1 - v^2)/L0-(0)^2 = exp[(2/pi) int_0^inf Arg L(xi)/xi dxi], and Arg L = pi exactly
+    on the intervals (a, b) where h < 0 < g (0 elsewhere), so
+
+        G/G0 = prod over those intervals of (b/a)^2.
+
+    (physics.md; Slepyan 1984.) Tends to (3 + sqrt 5)/2 as v -> 0 and to infinity as v -> 1.
+
+    Examples
+    --------
+    >>> round(float(energy_ratio(0.3)), 6)
+    1.155079
+    """
+    vv = as_speeds(v)
+    out = np.array([np.prod((iv[:, 1] / iv[:, 0]) ** 2) for iv in
+                    (negative_kernel_intervals(x) for x in np.atleast_1d(vv))])
+    return out.reshape(vv.shape)
+
+
+def energy_ratio_numeric(v) -> np.ndarray:
+    """G/G0 by an independent route: the far-field slope of the computed profile.
+
+    G = (1/2) k B^2 (1 - v^2) for a far field of slope B moving at speed v (physics.md), and
+    B/u0 = L0+(0)/(1 - v^2) from the numerical factorisation, so G/G0 = B^2 (1 - v^2).
+    Agrees with `energy_ratio` to ~1e-10 relative (tests).
+    """
+    vv = as_speeds(v)
+    out = np.array([steady_state(x).B ** 2 * (1.0 - x * x) for x in np.atleast_1d(vv)])
+    return out.reshape(vv.shape)
+
+
+@dataclass(frozen=True)
+class RadiatedWaves:
+    """Non-decaying waves of the steady state at one speed (u0 = 1).
+
+    Each wave is A cos(k eta + phase) on its side of the tip.
+
+    wavenumber : k > 0 (1/spacing); amplitude : A (units of u0); side : "behind" (eta < 0) or
+    "ahead" (eta > 0); group_velocity : c_g (units of v_c); flux : energy left per unit crack
+    advance, (1/2) (v k)^2 A^2 |c_g - v| / v, in units of k u0^2.
+    """
+
+    v: float
+    wavenumber: np.ndarray
+    amplitude: np.ndarray
+    phase: np.ndarray
+    side: np.ndarray
+    group_velocity: np.ndarray
+    flux: np.ndarray
+
+    @property
+    def total_flux(self) -> float:
+        return float(np.sum(self.flux))
+
+
+def _waves_one(v: float) -> RadiatedWaves:
+    s = steady_state(v)
+    ks, amps, phases, sides, cgs = [], [], [], [], []
+    for pole in s.waves:
+        k = pole.p
+        # the pair +-k gives 2 Re(+- i R e^{-ik eta}): amplitude 2|R|
+        c = (1j if pole.side > 0 else -1j) * pole.residue
+        ks.append(k)
+        amps.append(2.0 * abs(c))
+        phases.append(-np.angle(c))  # A cos(k eta - arg c) ... written as cos(k eta + phase)
+        if pole.side > 0:  # broken chain: omega = 2 |sin(k/2)|
+            sides.append("behind")
+            cgs.append(np.cos(k / 2.0) * np.sign(np.sin(k / 2.0)))
+        else:  # intact chain: omega = sqrt(1 + 4 sin^2(k/2))
+            sides.append("ahead")
+            cgs.append(np.sin(k) / np.sqrt(1.0 + 4.0 * np.sin(k / 2.0) ** 2))
+    ks, amps, cgs = np.array(ks), np.array(amps), np.array(cgs)
+    flux = 0.5 * (v * ks) ** 2 * amps**2 * np.abs(cgs - v) / v
+    return RadiatedWaves(v, ks, amps, np.array(phases), np.array(sides, dtype=object), cgs, flux)
+
+
+def radiated_waves(v):
+    """Radiated waves at speed v (a RadiatedWaves), or a list of them for an array of speeds.
+
+    Energy balance (tested): G/G0 = 1 + 2 * total_flux (G0 = 1/2 with u0 = 1).
+    """
+    vv = as_speeds(v)
+    if vv.ndim == 0:
+        return _waves_one(float(vv))
+    return [_waves_one(float(x)) for x in vv]

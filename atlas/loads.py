@@ -1,0 +1,63 @@
+"""Force against speed: how the remote load is applied decides the relation.
+
+G/G0 and the profile shape do not depend on the load; the force does (physics.md). With B the
+far-field slope behind the tip, B/u0 = sqrt[(G/G0)/(1 - v^2)] (from G = k B^2 (1 - v^2)/2 and
+G0 = k u0^2/2). Units: F/(k u0), dimensionless; for `incident_wave` the "force" is the tension
+k a carried by the incident step wave of strain a, so the ratio is a/u0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .energy import energy_ratio
+from .parameters import as_speeds
+
+__all__ = ["LOAD_CASES", "DEFAULT_LOAD", "force_ratio", "LOAD_DESCRIPTIONS"]
+
+LOAD_CASES = ("far_field_tension", "remote_point_force", "incident_wave", "paper_eq5")
+DEFAULT_LOAD = "remote_point_force"
+LOAD_DESCRIPTIONS = {
+    "far_field_tension": "tension F at a free end of the detached chain, reflections settled: "
+    "F/(k u0) = sqrt[(G/G0)/(1-v^2)]",
+    "remote_point_force": "point force F on an infinite detached chain far behind the tip "
+    "(half of the input runs away behind the load point): F/(k u0) = sqrt[(G/G0)(1+v)/(1-v)]",
+    "incident_wave": "step wave of strain a arriving from far behind through a non-reflecting "
+    "boundary; force k a: a/u0 = (1/2) sqrt[(G/G0)(1+v)/(1-v)]",
+    "paper_eq5": "the paper's eq:fove0, Phi = sqrt[2 (G/G0)(1+v)/(1-v)]: sqrt(2) times the "
+    "point-force relation; kept only as a labelled convention to reproduce the paper's figures",
+}
+
+
+def force_ratio(v, load: str = DEFAULT_LOAD) -> np.ndarray:
+    """Remote load over k u0 needed for a steady crack at speed v (dimensionless).
+
+    Parameters
+    ----------
+    v : speed(s) in (0, 1), units of v_c.
+    load : one of LOAD_CASES (default "remote_point_force", the paper's setting).
+
+    Notes
+    -----
+    far_field_tension:   F/(k u0) = B/u0            = sqrt[(G/G0)/(1 - v^2)]
+    remote_point_force:  F/(k u0) = (1 + v) B/u0    = sqrt[(G/G0)(1 + v)/(1 - v)]
+    incident_wave:       a/u0     = (1 + v) B/(2u0) = (1/2) sqrt[(G/G0)(1 + v)/(1 - v)]
+    paper_eq5:           Phi      = sqrt[2 (G/G0)(1 + v)/(1 - v)]            (paper eq:fove0)
+
+    Examples
+    --------
+    >>> round(float(force_ratio(0.3, "far_field_tension")), 6)
+    1.12664
+    """
+    if load not in LOAD_CASES:
+        raise ValueError(f"load must be one of {LOAD_CASES}; got {load!r}")
+    vv = as_speeds(v)
+    gg = energy_ratio(vv)
+    point = np.sqrt(gg * (1.0 + vv) / (1.0 - vv))
+    if load == "far_field_tension":
+        return np.sqrt(gg / (1.0 - vv * vv))
+    if load == "remote_point_force":
+        return point
+    if load == "incident_wave":
+        return 0.5 * point
+    return np.sqrt(2.0) * point

@@ -1,0 +1,65 @@
+"""Validation of physical inputs. Every error names the argument and its valid range.
+
+Units: speeds in units of v_c = sqrt(k/M) = 1; lengths in lattice spacings; tau and D in units
+of 1/v_c (spacing / v_c).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+__all__ = ["as_speeds", "as_positive", "as_finite", "SLOW_SPEED", "FAST_SPEED"]
+
+#: below/above these speeds results stay valid but the kernel's scales are extreme
+SLOW_SPEED = 0.01
+FAST_SPEED = 0.995
+
+
+def _as_float_array(x, name: str) -> np.ndarray:
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a real number or an array of real numbers") from exc
+    if arr.ndim > 1:
+        raise ValueError(f"{name} must be a scalar or a 1-D array, got shape {arr.shape}")
+    if arr.size == 0:
+        raise ValueError(f"{name} must not be empty")
+    return arr
+
+
+def as_speeds(v, name: str = "v") -> np.ndarray:
+    """Validate crack speeds 0 < v < 1 (units of v_c); returns a float array (0-d or 1-D)."""
+    arr = _as_float_array(v, name)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite and in the open interval (0, 1) (units of v_c)")
+    if np.any(arr <= 0.0) or np.any(arr >= 1.0):
+        bad = arr[(arr <= 0.0) | (arr >= 1.0)].ravel()[0]
+        raise ValueError(
+            f"{name} must lie in the open interval (0, 1) (units of v_c = sqrt(k/M)); got {bad}"
+        )
+    if np.any(arr < SLOW_SPEED) or np.any(arr > FAST_SPEED):
+        warnings.warn(
+            f"{name} outside [{SLOW_SPEED}, {FAST_SPEED}]: the profile's scales (~v near 0, "
+            "1/(1-v) near 1) make the transform expensive; accuracy is still checked",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+    return arr
+
+
+def as_positive(x, name: str, unit: str = "1/v_c") -> np.ndarray:
+    """Validate a strictly positive, finite parameter (tau or D, units of 1/v_c)."""
+    arr = _as_float_array(x, name)
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0.0):
+        raise ValueError(f"{name} must be finite and > 0 (units of {unit}); got {arr.ravel()}")
+    return arr
+
+
+def as_finite(x, name: str) -> np.ndarray:
+    """Validate a finite coordinate array (e.g. eta, lattice spacings)."""
+    arr = _as_float_array(x, name)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite (any real value, lattice spacings)")
+    return arr

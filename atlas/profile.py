@@ -1,0 +1,163 @@
+"""The invariant steady profile w(eta, v) = u(eta, v)/u0 and the brittle criterion on it.
+
+The shape does not depend on the fracture criterion or the load (paper, section "Incubation
+time criterion"): every criterion only fixes u0. Units: eta in lattice spacings (tip at 0,
+intact chain for eta > 0), v in units of v_c, w dimensionless.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .parameters import as_finite, as_speeds
+from .wiener_hopf import steady_state
+
+__all__ = [
+    "profile",
+    "profile_integral",
+    "tip_slope",
+    "far_field",
+    "peak_ahead",
+    "brittle_admissible",
+    "brittle_threshold",
+    "NEAR_FIELD",
+]
+
+#: eta range (lattice spacings) over which the decaying part of w is resolved explicitly;
+#: beyond it only the radiated waves remain (the remainder is < 1e-9 there).
+NEAR_FIELD = 120.0
+
+
+def _per_speed(v, fn):
+    vv = as_speeds(v)
+    rows = [fn(steady_state(float(x))) for x in np.atleast_1d(vv)]
+    return vv, rows
+
+
+def profile(v, eta, *, derivative: int = 0) -> np.ndarray:
+    """Steady profile w = u/u0 (paper eq:orig solved by Wiener-Hopf), or its derivative.
+
+    Parameters
+    ----------
+    v : speed(s) in (0, 1), units of v_c.
+    eta : positions (lattice spacings) relative to the tip, any finite values.
+    derivative : 0, 1 or 2 (d^n w / d eta^n).
+
+    Returns
+    -------
+    ndarray of shape (len(v), len(eta)); a scalar v gives shape (len(eta),).
+
+    Notes
+    -----
+    Accuracy (tests): |w error| < 1e-7 on eta in [-20, 40] for v in [0.02, 0.98] (the
+    equation residual v^2 w'' - [w(eta+1) + w(eta-1) - (2 + H) w] is below 1e-6 there, and
+    doubling every resolution changes w by < 1e-7). w(0) = 1 to 1e-7.
+
+    Examples
+    --------
+    >>> round(float(profile(0.3, [0.0])[0]), 7)
+    1.0
+    """
+    if derivative not in (0, 1, 2):
+        raise ValueError(f"derivative must be 0, 1 or 2; got {derivative}")
+    e = as_finite(eta, "eta")
+    vv, rows = _per_speed(v, lambda s: s.w(np.atleast_1d(e), derivative))
+    out = np.array(rows)
+    if e.ndim == 0:
+        out = out[:, 0]
+    return out[0] if vv.ndim == 0 else out
+
+
+def profile_integral(v, eta) -> np.ndarray:
+    """W(eta) = int_0^eta w d eta' (lattice spacings), in closed form plus a spectral remainder.
+
+    Same shape rules as `profile`. Used by the incubation-time functional Psi = W(v tau)/(v tau)
+    (paper eq:itchain).
+    """
+    e = as_finite(eta, "eta")
+    vv, rows = _per_speed(v, lambda s: s.integral(np.atleast_1d(e)))
+    out = np.array(rows)
+    if e.ndim == 0:
+        out = out[:, 0]
+    return out[0] if vv.ndim == 0 else out
+
+
+def tip_slope(v) -> np.ndarray:
+    """u'(0)/u0 (1/spacing; u is C^1 at the tip so the two sides agree).
+
+    Notes
+    -----
+    u'(0)/u0 = (1/pi) int_0^inf ln|L0(xi)| dxi - 1 (physics.md), evaluated from the large-k
+    behaviour of the numerical factor L0+ ~ 1 + iA/k; an independent adaptive quadrature of the
+    integral agrees to 1e-8 (tests). The brittle threshold is where it changes sign.
+    """
+    vv, rows = _per_speed(v, lambda s: s.tip_slope)
+    out = np.array(rows)
+    return out[0] if vv.ndim == 0 else out
+
+
+def far_field(v) -> tuple[np.ndarray, np.ndarray]:
+    """(B/u0, C/u0): the profile behind the tip tends to (C - B eta)/u0 plus waves."""
+    vv, rows = _per_speed(v, lambda s: (s.B, s.C))
+    arr = np.array(rows)
+    if vv.ndim == 0:
+        return arr[0, 0], arr[0, 1]
+    return arr[:, 0], arr[:, 1]
+
+
+def _peak_ahead_one(s) -> float:
+    """Largest local maximum of w on eta > 0, the far field included."""
+    waves_ahead = [p for p in s.waves if p.side < 0]
+    far = float(sum(2.0 * abs(p.residue) for p in waves_ahead))  # sup of the quasi-periodic sum
+    step = min(s.deta, 1.0 / 64.0)
+    x = np.arange(0.0, NEAR_FIELD, step)  # w'(0) = tip slope: a maximum next to the tip counts
+    w0, d1 = s.w(x), s.w(x, 1)
+    # local maxima: w' changes sign from + to -
+    idx = np.flatnonzero((d1[:-1] > 0) & (d1[1:] <= 0))
+    best = far
+    if idx.size:
+        # a maximum inside [x_i, x_i+1] exceeds the sampled values by at most step*|w'|;
+        # refine (brentq on w') only the candidates that could beat the best sample
+        sampled = np.maximum(w0[idx], w0[idx + 1])
+        bound = sampled + step * np.maximum(np.abs(d1[idx]), np.abs(d1[idx + 1]))
+        for i in idx[bound >= max(best, sampled.max())]:
+            xm = brentq(lambda t: float(s.w(np.array([t]), 1)[0]), x[i], x[i + 1], xtol=1e-13)
+            best = max(best, float(s.w(np.array([xm]))[0]))
+    return best
+
+
+def peak_ahead(v) -> np.ndarray:
+    """sup of w over eta > 0 away from the tip value (dimensionless).
+
+    The largest local maximum of w on eta > 0, with the far field's supremum (the sum of the
+    amplitudes of the waves running ahead) included; w(0) = 1 itself is excluded, so a value
+    below 1 together with a negative tip slope means w < 1 for every eta > 0.
+    """
+    vv, rows = _per_speed(v, _peak_ahead_one)
+    out = np.array(rows)
+    return out[0] if vv.ndim == 0 else out
+
+
+def brittle_admissible(v) -> np.ndarray:
+    """Ideally brittle admissibility (paper eq:idbrit): w(eta) < 1 for every eta > 0.
+
+    True iff the tip slope is negative (w drops below 1 just ahead of the tip) and no local
+    maximum ahead, far field included, reaches 1.
+    """
+    vv, rows = _per_speed(v, lambda s: s.tip_slope < 0 and _peak_ahead_one(s) < 1.0)
+    out = np.array(rows, dtype=bool)
+    return out[0] if vv.ndim == 0 else out
+
+
+def brittle_threshold(lo: float = 0.24, hi: float = 0.32, *, method: str = "tip_slope") -> float:
+    """Speed (units of v_c) above which the brittle steady state is admissible.
+
+    method="tip_slope": the sign change of u'(0) (physics.md); method="peak": where the
+    largest maximum ahead crosses 1. The paper quotes "about 0.27".
+    """
+    if method == "tip_slope":
+        return brentq(lambda x: float(tip_slope(x)), lo, hi, xtol=1e-10)
+    if method == "peak":
+        return brentq(lambda x: float(peak_ahead(x)) - 1.0, lo, hi, xtol=1e-10)
+    raise ValueError(f"method must be 'tip_slope' or 'peak'; got {method!r}")
