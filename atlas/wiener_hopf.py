@@ -416,6 +416,31 @@ def _log_T_plus(k: np.ndarray, r, e, side) -> np.ndarray:
     return out
 
 
+def _T_plus_real(k: np.ndarray, r, e, side) -> np.ndarray:
+    """T+(k) = prod_lower (k^2 - r^2)^e / (k + i)^(2 sum_lower e) for real k (products, no logs)."""
+    k = np.asarray(k, dtype=float)
+    num = np.ones(k.shape)
+    k2 = k * k
+    sel = side < 0
+    for rj, ej in zip(r[sel], e[sel], strict=True):
+        f = k2 - rj * rj
+        num = num * f if ej > 0 else num / np.where(f == 0.0, 1.0, f)
+    return num / (k + 1j) ** (2 * float(np.sum(e[sel])))
+
+
+def _barycentric(x: np.ndarray, y: np.ndarray, x0: float) -> complex:
+    """Barycentric Lagrange interpolation of (x, y) at x0 (x sorted, distinct)."""
+    d = x0 - x
+    hit = np.flatnonzero(d == 0.0)
+    if hit.size:
+        return complex(y[hit[0]])
+    diff = x[:, None] - x[None, :]
+    np.fill_diagonal(diff, 1.0)
+    wts = 1.0 / np.prod(diff, axis=1)
+    t = wts / d
+    return complex(np.sum(t * y) / np.sum(t))
+
+
 def steady_state(v: float, resolution: Resolution = DEFAULT_RESOLUTION) -> SteadyState:
     """Solve the steady problem at one speed 0 < v < 1 (see module docstring)."""
     return _steady_state_cached(float(v), resolution)
@@ -440,12 +465,18 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     # ---- ln S on the grid ---------------------------------------------------------------
     ax = np.abs(xi)
     log_L0 = np.log(np.abs(h_over_k2(xi, v))) - np.log(np.abs(g(xi, v))) + np.log1p(xi * xi)
-    log_T = np.zeros(n)
+    # ln|T| = ln|prod (xi^2 - r^2)^e| - (sum e) ln(1 + xi^2); the product is formed in real
+    # arithmetic (one log instead of three per root), alternating h and g roots so that it
+    # stays far from overflow
+    order_r = np.argsort(-e * 0.5 + np.arange(r.size) % 2, kind="stable")
+    prod = np.ones(n)
     bad = np.zeros(n, dtype=bool)
-    for rj, ej in zip(r, e, strict=True):
-        dist = np.abs(ax - rj)
-        bad |= dist < 1e-9 * max(1.0, rj)
-        log_T += ej * (np.log(dist) + np.log(ax + rj) - np.log1p(xi * xi))
+    xi2 = xi * xi
+    for rj, ej in zip(r[order_r], e[order_r], strict=True):
+        f = xi2 - rj * rj
+        bad |= np.abs(ax - rj) < 1e-9 * max(1.0, rj)
+        prod = prod * f if ej > 0 else prod / np.where(f == 0.0, 1.0, f)
+    log_T = np.log(np.abs(prod)) - float(np.sum(e)) * np.log1p(xi2)
     log_S = log_L0 - log_T
     if np.any(bad):  # within 1e-9 of a root the two logs cancel badly: S is smooth, interpolate
         idx = np.flatnonzero(~bad)
@@ -482,17 +513,30 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     rho_plus = np.fft.ifft(sig_plus / shift) * n * deta
     log_Sp = M_plus(xi) + rho_plus
 
-    # compact support of sigma_+ for point evaluations
+    # point values of ln S+: the direct sum over sigma_+ at k = 0 (value and slope), and
+    # 20-point barycentric interpolation of the grid values at the real poles. ln S+ is analytic
+    # within ~d (nearest complex root) of the real axis and the grid step is 2 pi/P <= 0.31 d,
+    # so the interpolation error is ~0.3^20 ~ 1e-11.
     keep_s = np.flatnonzero(np.abs(sig_plus) > 1e-17 * np.max(np.abs(sig_plus)))
     sp_eta, sp_val = eta[keep_s], sig_plus[keep_s] * deta
+    order_xi = np.argsort(xi)
+    xi_sorted, rho_plus_sorted = xi[order_xi], rho_plus[order_xi]
 
     def log_Sp_at(k):
+        k = np.atleast_1d(np.asarray(k, dtype=float))
+        out = np.empty(k.shape, dtype=complex)
+        for i, kk in enumerate(k):
+            c = int(np.searchsorted(xi_sorted, kk))
+            sl = slice(max(c - 10, 0), min(c + 10, n))
+            out[i] = _barycentric(xi_sorted[sl], rho_plus_sorted[sl], kk)
+        return M_plus(k) + out
+
+    def log_Sp_direct(k):
         k = np.atleast_1d(np.asarray(k, dtype=complex))
         return M_plus(k) + np.exp(1j * np.outer(k, sp_eta)) @ sp_val
 
     # ---- U on the grid -------------------------------------------------------------------
-    log_Tp = _log_T_plus(xi, r, e, side)
-    Tp = np.exp(log_Tp)
+    Tp = _T_plus_real(xi, r, e, side)
     Sp = np.exp(log_Sp)
     hx = h(xi, v)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -515,7 +559,7 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
                 poles.append(Pole(float(p), complex(R), -1))
 
     # ---- far field from the Laurent expansion at 0 -----------------------------------------
-    log_Sp0 = log_Sp_at(0.0)[0]
+    log_Sp0 = log_Sp_direct(0.0)[0]
     dlog_Sp0 = (
         1j * a2 / (2 * lam**3)
         + 3j * b4 / (4 * lam**5)
@@ -557,11 +601,20 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     terms = [(comb(m, jj) * (-1) ** jj, jj * beta) for jj in range(m + 1)]
     sub = np.zeros(n, dtype=complex)
     near = np.zeros(n, dtype=bool)
+    # sum_j C(m,j) (-1)^j / (z + j b) = m! b^m / prod_j (z + j b)  (partial fractions), with
+    # z = i (xi - p) and b = +-beta; it falls like |xi - p|^-(m+1), so beyond a window where it is
+    # below 1e-13 |R| it is dropped (the jump this leaves is far below the FFT's round-off).
+    mfact = float(factorial(m))
+    window = (mfact * 1e13) ** (1.0 / (m + 1)) * beta
     for pole in poles:
         sgn = 1.0 if pole.side > 0 else -1.0
-        near |= np.abs(xi - pole.p) < 1e-7 * dxi
-        for c, jb in terms:
-            sub += 1j * pole.residue * c / (1j * (xi - pole.p) + sgn * jb)
+        sel = np.flatnonzero(np.abs(xi - pole.p) < window)
+        near[sel] |= np.abs(xi[sel] - pole.p) < 1e-7 * dxi
+        z = 1j * (xi[sel] - pole.p)
+        den = np.ones(sel.size, dtype=complex)
+        for jj in range(m + 1):
+            den *= z + sgn * jj * beta
+        sub[sel] += 1j * pole.residue * mfact * (sgn * beta) ** m / den
     ik = 1j * xi
     for c, jb in terms:
         sub += c * (C / (ik + jb) + B / (ik + jb) ** 2)
