@@ -31,33 +31,59 @@ from atlas.simulate import simulate_chain
 # measured speed errors against longer runs < 2e-4 (see tests/test_simulate.py).
 QUICK_CONFIG = {
     "cases": [
-        {"criterion": "brittle", "parameter": None, "load": "remote_point_force",
-         "forces": [1.5, 2.0, 3.0]},
-        {"criterion": "brittle", "parameter": None, "load": "incident_wave",
-         "forces": [1.0, 1.5]},
+        {
+            "criterion": "brittle",
+            "parameter": None,
+            "load": "remote_point_force",
+            "forces": [1.5, 2.0, 3.0],
+        },
+        {"criterion": "brittle", "parameter": None, "load": "incident_wave", "forces": [1.0, 1.5]},
     ],
-    "sim": {"n_masses": 400, "n0": 40, "dt": 0.02, "left_layer": 15, "right_layer": 30,
-            "stop_margin": 40, "t_end": 1500.0},
+    "sim": {
+        "n_masses": 400,
+        "n0": 40,
+        "dt": 0.02,
+        "left_layer": 15,
+        "right_layer": 30,
+        "stop_margin": 40,
+        "t_end": 1500.0,
+    },
 }
 
 # Full configuration (``make verify``): the issue-6 acceptance set, 2000-mass chains as in the
 # paper; about 10-20 minutes on one core.
 FULL_CONFIG = {
     "cases": [
-        {"criterion": "brittle", "parameter": None, "load": load,
-         "forces": list(np.round(np.linspace(1.3, 3.5, 12), 3) * (0.5 if load == "incident_wave"
-                                                                   else 1.0))}
+        {
+            "criterion": "brittle",
+            "parameter": None,
+            "load": load,
+            "forces": list(
+                np.round(np.linspace(1.3, 3.5, 12), 3) * (0.5 if load == "incident_wave" else 1.0)
+            ),
+        }
         for load in ("remote_point_force", "incident_wave", "far_field_tension")
     ]
     + [
-        {"criterion": c, "parameter": p, "load": load,
-         "forces": [2.0, 2.5, 3.0, 3.5, 4.0, 5.0]}
-        for c, p in (("incubation", 1.0), ("incubation", 5.0), ("incubation_pseudo", 1.0),
-                     ("incubation_pseudo", 5.0), ("tuler_butcher", 0.1))
+        {"criterion": c, "parameter": p, "load": load, "forces": [2.0, 2.5, 3.0, 3.5, 4.0, 5.0]}
+        for c, p in (
+            ("incubation", 1.0),
+            ("incubation", 5.0),
+            ("incubation_pseudo", 1.0),
+            ("incubation_pseudo", 5.0),
+            ("tuler_butcher", 0.1),
+        )
         for load in ("remote_point_force", "incident_wave")
     ],
-    "sim": {"n_masses": 2000, "n0": 100, "dt": 0.01, "left_layer": 40, "right_layer": 40,
-            "stop_margin": 80, "t_end": 8000.0},
+    "sim": {
+        "n_masses": 2000,
+        "n0": 100,
+        "dt": 0.01,
+        "left_layer": 40,
+        "right_layer": 40,
+        "stop_margin": 80,
+        "t_end": 8000.0,
+    },
 }
 
 
@@ -141,47 +167,88 @@ def run_verify(config=None) -> xr.Dataset:
                 fp = float(np.asarray(atlas.force_ratio(v, load="paper_eq5")).ravel()[0]) / ratio
                 if load == "incident_wave":
                     fp = fp / 2.0  # eq:fove0 read as a point force; the wave carries F/2
-            rows.append(dict(
-                criterion=c, load=load, parameter=np.nan if p is None else float(p),
-                force=float(F), speed=v, speed_spread=o["speed_spread"], regime=o["regime"],
-                predicted_speed=vp, force_atlas_at_speed=fa, force_paper_eq5=fp,
-                opening=o["opening"], n_failures=o["n_failures"], wall_time=r.wall_time,
-                max_u_beyond_window=r.settings["max_u_beyond_window"],
-            ))
+            rows.append(
+                dict(
+                    criterion=c,
+                    load=load,
+                    parameter=np.nan if p is None else float(p),
+                    force=float(F),
+                    speed=v,
+                    speed_spread=o["speed_spread"],
+                    regime=o["regime"],
+                    predicted_speed=vp,
+                    force_atlas_at_speed=fa,
+                    force_paper_eq5=fp,
+                    opening=o["opening"],
+                    n_failures=o["n_failures"],
+                    wall_time=r.wall_time,
+                    max_u_beyond_window=r.settings["max_u_beyond_window"],
+                )
+            )
     return _to_dataset(rows, config)
 
 
 _META = {
-    "criterion": ("fracture criterion", None,
-                  "brittle (eq:idbrit0), incubation (eq:itor0, ring-buffer window sum), "
-                  "incubation_pseudo (threshold u_s/Psi(v~, tau), eq:uous, v~ from the last two "
-                  "failures), tuler_butcher (eq:TBcrit0)"),
-    "load": ("load case", None,
-             "remote_point_force, far_field_tension (matched end), incident_wave"),
-    "parameter": ("criterion parameter", "1",
-                  "tau (incubation) or D (tuler_butcher) in units of spacing/v_c; NaN for brittle"),
-    "force": ("applied force", "1",
-              "F/(k u_s); for incident_wave the strain amplitude a/u_s of the step wave (force k a)"),
-    "speed": ("measured crack speed", "1",
-              "slope of failure index against failure time over the last half of the failures, "
-              "in units of v_c"),
-    "speed_spread": ("spread of the crack speed", "1",
-                     "speed times the relative standard deviation of the failure intervals in "
-                     "the fitted window, in units of v_c"),
+    "criterion": (
+        "fracture criterion",
+        None,
+        "brittle (eq:idbrit0), incubation (eq:itor0, ring-buffer window sum), "
+        "incubation_pseudo (threshold u_s/Psi(v~, tau), eq:uous, v~ from the last two "
+        "failures), tuler_butcher (eq:TBcrit0)",
+    ),
+    "load": (
+        "load case",
+        None,
+        "remote_point_force, far_field_tension (matched end), incident_wave",
+    ),
+    "parameter": (
+        "criterion parameter",
+        "1",
+        "tau (incubation) or D (tuler_butcher) in units of spacing/v_c; NaN for brittle",
+    ),
+    "force": (
+        "applied force",
+        "1",
+        "F/(k u_s); incident_wave: the strain amplitude a/u_s of the step wave (force k a)",
+    ),
+    "speed": (
+        "measured crack speed",
+        "1",
+        "slope of failure index against failure time over the last half of the failures, "
+        "in units of v_c",
+    ),
+    "speed_spread": (
+        "spread of the crack speed",
+        "1",
+        "speed times the relative standard deviation of the failure intervals in "
+        "the fitted window, in units of v_c",
+    ),
     "regime": ("propagation regime", None, "steady, clustered, arrested or ahead"),
-    "predicted_speed": ("atlas steady speed", "1",
-                        "highest admissible speed where the atlas force relation of the same load "
-                        "case and criterion equals the applied force; NaN if none; units of v_c"),
-    "force_atlas_at_speed": ("atlas force at the measured speed", "1",
-                             "Phi_load(v) u_s/u0(v) at the measured v, F/(k u_s)"),
-    "force_paper_eq5": ("paper eq:fove0 force at the measured speed", "1",
-                        "sqrt(2 (G/G0)(1+v)/(1-v)) u_s/u0 at the measured v, read as a point "
-                        "force (halved for incident_wave), F/(k u_s)"),
+    "predicted_speed": (
+        "atlas steady speed",
+        "1",
+        "highest admissible speed where the atlas force relation of the same load "
+        "case and criterion equals the applied force; NaN if none; units of v_c",
+    ),
+    "force_atlas_at_speed": (
+        "atlas force at the measured speed",
+        "1",
+        "Phi_load(v) u_s/u0(v) at the measured v, F/(k u_s)",
+    ),
+    "force_paper_eq5": (
+        "paper eq:fove0 force at the measured speed",
+        "1",
+        "sqrt(2 (G/G0)(1+v)/(1-v)) u_s/u0 at the measured v, read as a point "
+        "force (halved for incident_wave), F/(k u_s)",
+    ),
     "opening": ("mean opening at failure", "1", "u at failure over the fitted window, u/u_s"),
     "n_failures": ("number of failures", "1", "bond failures during the run"),
     "wall_time": ("simulation wall time", "s", "wall-clock time of the run"),
-    "max_u_beyond_window": ("max |u| beyond the criterion window", "1",
-                            "largest |u|/u_s ahead of the criterion window during the run"),
+    "max_u_beyond_window": (
+        "max |u| beyond the criterion window",
+        "1",
+        "largest |u|/u_s ahead of the criterion window during the run",
+    ),
 }
 
 
@@ -200,20 +267,30 @@ def _to_dataset(rows, config) -> xr.Dataset:
         if units is not None:
             attrs["units"] = units
         data[name] = xr.Variable(("run",), arr, attrs)
-    ds = xr.Dataset(data, coords={"run": ("run", np.arange(n, dtype=np.int32),
-                                          {"long_name": "simulation run index", "units": "1"})})
+    ds = xr.Dataset(
+        data,
+        coords={
+            "run": (
+                "run",
+                np.arange(n, dtype=np.int32),
+                {"long_name": "simulation run index", "units": "1"},
+            )
+        },
+    )
     sim = config["sim"]
-    ds.attrs.update({
-        "Conventions": "CF-1.11",
-        "title": "Admissibility Atlas: time-domain verification of the steady-state atlas",
-        "institution": "Admissibility Atlas project",
-        "source": f"atlas {atlas.__version__} simulate_chain (velocity Verlet chain, eq:dorig)",
-        "history": f"{_dt.datetime.now(_dt.UTC):%Y-%m-%dT%H:%M:%SZ} atlas {atlas.__version__} "
-                   f"stage verify: {n} runs",
-        "references": "Gorbushin, Vitucci, Volkov, Mishuris (2017), arXiv:1701.02725",
-        "comment": "units: spacing = k = M = v_c = 1, u_s = 1",
-        "atlas_stage": "verify",
-    })
+    ds.attrs.update(
+        {
+            "Conventions": "CF-1.11",
+            "title": "Admissibility Atlas: time-domain verification of the steady-state atlas",
+            "institution": "Admissibility Atlas project",
+            "source": f"atlas {atlas.__version__} simulate_chain (velocity Verlet chain, eq:dorig)",
+            "history": f"{_dt.datetime.now(_dt.UTC):%Y-%m-%dT%H:%M:%SZ} atlas {atlas.__version__} "
+            f"stage verify: {n} runs",
+            "references": "Gorbushin, Vitucci, Volkov, Mishuris (2017), arXiv:1701.02725",
+            "comment": "units: spacing = k = M = v_c = 1, u_s = 1",
+            "atlas_stage": "verify",
+        }
+    )
     for k, v in sim.items():
         ds.attrs[f"sim_{k}"] = v if v is not None else "None"
     return ds

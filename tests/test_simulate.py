@@ -10,8 +10,6 @@ changes it by < 1e-5, so 0.5% tolerances have a margin of > 30.
 
 from __future__ import annotations
 
-import importlib
-
 import numpy as np
 import pytest
 from scipy.optimize import brentq
@@ -53,11 +51,14 @@ def _point_force_reference(v):
     return np.sqrt(_gg0_reference(v) * (1 + v) / (1 - v))
 
 
-def test_reference_gg0_limits():
-    # static lattice trapping (3 + sqrt 5)/2 as v -> 0 (physics.md); 1e-3 at v = 0.02 is the
-    # size of the O(v^2) correction... checked only loosely, the point is the v -> 0 value.
-    assert _gg0_reference(0.35) > 1.0
-    assert _gg0_reference(0.95) > _gg0_reference(0.6)
+def test_reference_gg0_matches_atlas():
+    # two independent routes to G/G0 (root product here, the atlas' own closed form); 1e-10
+    # is round-off plus brentq tolerance on the roots
+    atlas = pytest.importorskip("atlas")
+    for v in (0.1, 0.3, 0.5, 0.8):
+        assert _gg0_reference(v) == pytest.approx(
+            float(np.squeeze(atlas.energy_ratio(v))), rel=1e-10
+        )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -133,8 +134,15 @@ def test_energy_conserved_without_failures():
     errs = []
     for dt in (0.02, 0.01):
         r = simulate_chain(
-            0.0, load="far_field_tension", tension_end="free", n_masses=N, n0=40, dt=dt,
-            t_end=100.0, right_layer=0, initial_displacement=u0,
+            0.0,
+            load="far_field_tension",
+            tension_end="free",
+            n_masses=N,
+            n0=40,
+            dt=dt,
+            t_end=100.0,
+            right_layer=0,
+            initial_displacement=u0,
         )
         assert r.fail_index.size == 0
         errs.append(abs(_energy(r.u, r.v, intact) / e0 - 1))
@@ -215,8 +223,7 @@ def test_load_wave_amplitude(load, strain, velocity):
     assert np.mean(eps) == pytest.approx(strain, abs=2e-2)
     assert np.mean(r.v[sl]) == pytest.approx(velocity, abs=2e-2)
     if load == "remote_point_force":
-        # left-running half absorbed by the dashpot end: nothing comes back (t = 100 > 150/1
-        # is not yet... use the region left of the load: uniform velocity 1/2, strain -1/2)
+        # the half running left: uniform velocity 1/2 and strain -1/2 (compression)
         left = slice(150 - 60, 150 - 30)
         assert np.mean(-np.diff(r.u)[left]) == pytest.approx(-0.5, abs=2e-2)
 
@@ -225,8 +232,17 @@ def test_dashpot_end_absorbs():
     # point force F = 1 at mass 60, dashpot end at mass 0: after the left-running step wave has
     # been absorbed (t = 200 >> 60), the region left of the load is uniform (strain -1/2,
     # velocity 1/2) to the size of the lattice tail; a free end would have doubled the velocity
-    r = simulate_chain(1.0, load="remote_point_force", n_masses=600, n0=500, load_site=60,
-                       dt=0.02, t_end=200.0, right_layer=30, stop_margin=10)
+    r = simulate_chain(
+        1.0,
+        load="remote_point_force",
+        n_masses=600,
+        n0=500,
+        load_site=60,
+        dt=0.02,
+        t_end=200.0,
+        right_layer=30,
+        stop_margin=10,
+    )
     sl = slice(5, 50)
     assert np.mean(r.v[sl]) == pytest.approx(0.5, abs=1e-2)
     assert np.mean(-np.diff(r.u)[sl]) == pytest.approx(-0.5, abs=1e-2)
@@ -285,9 +301,119 @@ def test_bad_input():
         simulate_chain(float("nan"))
 
 
-def _atlas_core():
-    try:
-        atlas = importlib.import_module("atlas")
-        return atlas if all(hasattr(atlas, n) for n in ("profile", "force_ratio")) else None
-    except ImportError:
-        return None
+# ---------------------------------------------------------------------------------------------
+# acceptance (issue 6): the simulation against the atlas
+# ---------------------------------------------------------------------------------------------
+atlas = pytest.importorskip("atlas")
+if not all(hasattr(atlas, n) for n in ("profile", "force_ratio", "energy_ratio")):
+    pytest.skip("atlas core not available", allow_module_level=True)
+
+
+@pytest.mark.parametrize("v", [0.3, 0.5])
+def test_prescribed_tip_profile(v):
+    # bond i fails at t_i = n0 + (i - n0)/v under an incident step wave; late in the run the
+    # displacements, normalised by the opening at the last failure, are the Wiener-Hopf profile
+    # w(eta), eta = i - n0 - v (t - n0). Measured max error over |eta| <= 30: 3.7e-4 (v = 0.5)
+    # and 1.2e-4 (v = 0.3) at dt = 0.01 (dt = 0.02: 9e-4, Verlet phase error of the waves
+    # trailing behind); tolerance 1e-3 (issue 6).
+    N, n0 = 800, 50
+    T = (N - 150 - n0) / v + n0
+    r = simulate_chain(
+        1.0,
+        load="incident_wave",
+        n_masses=N,
+        n0=n0,
+        dt=0.01,
+        t_end=T,
+        prescribed_speed=v,
+        left_layer=30,
+        stop_margin=10,
+    )
+    eta = np.arange(N) - n0 - v * (r.t_end - n0)
+    sel = np.abs(eta) <= 30
+    w = atlas.profile(v, eta[sel])
+    np.testing.assert_allclose(r.u[sel] / r.opening[-1], w, rtol=0, atol=1e-3)
+
+
+BRITTLE_FORCES = {
+    "remote_point_force": [1.7, 2.0, 2.5, 3.0, 3.5],
+    "incident_wave": [0.85, 1.0, 1.25, 1.5, 1.75],
+}
+
+
+def _brittle_speed(F, load):
+    from pipelines.verify import predict_speed
+
+    o = simulate_chain(F, load=load, **QUICK).observables()
+    return o, predict_speed(F, "brittle", None, load)
+
+
+@pytest.mark.parametrize("load", list(BRITTLE_FORCES))
+def test_brittle_speed_matches_atlas_force_relation(load):
+    # issue 6 acceptance: steady speeds within 0.5% of the atlas relation of the same load
+    # case (measured: < 5e-4 at N = 400; errors shrink with N, see module docstring)
+    for F in BRITTLE_FORCES[load]:
+        o, vp = _brittle_speed(F, load)
+        assert o["regime"] == "steady", (F, o)
+        assert o["speed"] == pytest.approx(vp, rel=5e-3), (F, o["speed"], vp)
+
+
+def test_paper_eq_fove0_is_sqrt2_too_large():
+    # eq:fove0 (atlas load "paper_eq5") against the simulated point-force runs: it asks for
+    # sqrt(2) times the force that actually drives the crack at the measured speed (the
+    # physics.md point-force relation); measured ratio 1.41421 +- 2e-4 at F = 2, 3.
+    for F in (2.0, 3.0):
+        v = simulate_chain(F, **QUICK).observables()["speed"]
+        paper = float(np.squeeze(atlas.force_ratio(v, load="paper_eq5")))
+        point = float(np.squeeze(atlas.force_ratio(v, load="remote_point_force")))
+        assert point == pytest.approx(F, rel=2e-3)
+        assert paper / F == pytest.approx(np.sqrt(2), rel=2e-3)
+
+
+def test_far_field_strain_gives_tension_relation():
+    # far_field_tension: F = k B. Measure the strain B behind the tip in a point-force run (mean
+    # over 100 masses between the load point and the tip, which averages out the trailing
+    # lattice waves) and compare B/u0 with atlas.force_ratio(v, "far_field_tension"); also
+    # F = k B (1 + v). Tolerance 1% (residual trailing-wave ripple in the average, measured
+    # ~1e-3).
+    F = 2.5
+    r = simulate_chain(
+        F,
+        n_masses=900,
+        n0=400,
+        load_site=100,
+        dt=0.02,
+        left_layer=30,
+        right_layer=30,
+        stop_margin=40,
+        t_end=1100.0,
+    )
+    v = r.observables()["speed"]
+    tip = int(np.flatnonzero(r.intact)[0])
+    sl = slice(max(tip - 200, 110), tip - 100)
+    B = float(np.mean(-np.diff(r.u)[sl]))
+    assert B * (1 + v) == pytest.approx(F, rel=1e-2)
+    ff = float(np.squeeze(atlas.force_ratio(v, load="far_field_tension")))
+    assert B == pytest.approx(ff, rel=1e-2)
+
+
+def test_verify_quick_dataset(tmp_path):
+    from pipelines.verify import QUICK_CONFIG, run_verify, write_dataset
+
+    ds = run_verify(QUICK_CONFIG)
+    assert ds.sizes["run"] == 5
+    for name, var in ds.data_vars.items():
+        assert "long_name" in var.attrs, name
+        if var.dtype.kind == "f":
+            assert var.attrs["units"] in ("1", "s"), name
+    assert ds.attrs["Conventions"] == "CF-1.11"
+    assert set(ds.criterion.values) == {"brittle"}
+    steady = ds.regime.values == "steady"
+    rel = np.abs(ds.speed.values[steady] / ds.predicted_speed.values[steady] - 1)
+    assert np.all(rel < 5e-3)
+    out = write_dataset(ds, tmp_path / "simulation.nc")
+    import xarray as xr
+
+    back = xr.open_dataset(out)
+    np.testing.assert_array_equal(back.speed.values, ds.speed.values)
+    assert not list(tmp_path.glob("*.tmp"))
