@@ -1,0 +1,42 @@
+"""Fracture criteria on the invariant profile: brittle, incubation time, Tuler-Butcher."""
+
+from .incubation import (
+    incubation_admissible,
+    incubation_force,
+    incubation_opening,
+    incubation_table,
+    psi,
+    tau_star,
+)
+from .single_bond import failure_time_quadrature, paper_tb_ramp_time, ramp_failure_time
+from .tuler_butcher import (
+    D_star,
+    lambda_,
+    overstretch_integral,
+    tuler_butcher_admissible,
+    tuler_butcher_force,
+    tuler_butcher_opening,
+    tuler_butcher_table,
+)
+
+CRITERIA = ("brittle", "incubation", "tuler_butcher")
+
+__all__ = [
+    "CRITERIA",
+    "D_star",
+    "failure_time_quadrature",
+    "incubation_admissible",
+    "incubation_force",
+    "incubation_opening",
+    "incubation_table",
+    "lambda_",
+    "overstretch_integral",
+    "paper_tb_ramp_time",
+    "psi",
+    "ramp_failure_time",
+    "tau_star",
+    "tuler_butcher_admissible",
+    "tuler_butcher_force",
+    "tuler_butcher_opening",
+    "tuler_butcher_table",
+]

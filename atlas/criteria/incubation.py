@@ -1,0 +1,190 @@
+"""Incubation-time criterion on the steady profile (paper eq:itor0 -> eq:itchain).
+
+A bond breaks when its elongation averaged over the last tau reaches u_s. In the steady state
+the bond now at eta' > 0 has seen u over [eta', eta' + v tau] during the last tau, so the tip
+bond breaks when
+
+    Psi(v, tau) = (1/(v tau)) int_0^{v tau} w d eta = u_s/u0          (eq:itchain, eq:uous)
+
+and the steady state is admissible iff Psi > 0 and every bond ahead has a smaller window mean:
+m(eta') = (1/(v tau)) int_{eta'}^{eta'+v tau} w < Psi for all eta' > 0 (far field included).
+Units: tau in 1/v_c, v in v_c, lengths in lattice spacings.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..loads import force_ratio
+from ..parameters import as_positive, as_speeds
+from ._samples import EXTENT, STEP, ahead_samples, hermite_W
+
+__all__ = [
+    "psi",
+    "incubation_opening",
+    "incubation_force",
+    "incubation_admissible",
+    "incubation_table",
+    "tau_star",
+    "window_mean_excess",
+]
+
+#: coarse step (lattice spacings) of the screening of window means; maxima within
+#: SCREEN_MARGIN of Psi are refined with the exact closed-form W
+SCREEN_STEP = 1.0 / 64.0
+SCREEN_MARGIN = 1e-3
+
+
+def _psi_one(s, tau: np.ndarray) -> np.ndarray:
+    L = s.v * tau
+    return s.state.integral(L) / L
+
+
+def psi(v, tau) -> np.ndarray:
+    """Psi(v, tau) = u_s/u0 (paper eq:itchain), dimensionless; shape (len(v), len(tau)).
+
+    Exact up to the profile's accuracy: W = int_0 w is a closed form plus a spectrally
+    integrated remainder (no storage grid is involved). Psi -> 1 as tau -> 0 (brittle limit).
+
+    Examples
+    --------
+    >>> round(float(psi(0.5, 1e-6)), 6)
+    1.0
+    """
+    vv = as_speeds(v)
+    tt = as_positive(tau, "tau")
+    tt1 = np.atleast_1d(tt)
+    out = np.array([_psi_one(ahead_samples(float(x)), tt1) for x in np.atleast_1d(vv)])
+    return _shape(out, vv, tt)
+
+
+def incubation_opening(v, tau) -> np.ndarray:
+    """u0/u_s = 1/Psi (eq:uous); +inf where Psi <= 0 (the criterion is never met there)."""
+    p = psi(v, tau)
+    with np.errstate(divide="ignore"):
+        return np.where(p > 0, 1.0 / np.where(p > 0, p, 1.0), np.inf)
+
+
+def incubation_force(v, tau, load: str = "remote_point_force") -> np.ndarray:
+    """F/(k u_s) = Phi(v)/Psi(v, tau) (eq:itforce) for the named load case; inf where Psi <= 0."""
+    vv = as_speeds(v)
+    phi = np.atleast_1d(force_ratio(vv, load))[:, None]
+    out = phi * np.atleast_1d(incubation_opening(vv, tau)).reshape(phi.shape[0], -1)
+    return _shape(out, vv, as_positive(tau, "tau"))
+
+
+def window_mean_excess(s, tau: np.ndarray, psi_vals: np.ndarray) -> np.ndarray:
+    """max over eta' > 0 of m(eta') - Psi (far field included), one value per tau.
+
+    Negative means admissible (besides Psi > 0). The window means are screened on a
+    SCREEN_STEP grid of eta' for all tau at once, with W from cubic Hermite on the fine samples
+    (W error below 1e-12 times the third derivative of w); every interior local maximum coming
+    within SCREEN_MARGIN of Psi is refined by a vectorised golden-section search on the same
+    representation. Right next to the tip m(0) = Psi and m'(0+) = (w(v tau) - 1)/(v tau):
+    w(v tau) >= 1 means the window mean rises above Psi just ahead of the tip.
+    """
+    tau = np.atleast_1d(np.asarray(tau, dtype=float))
+    psi_vals = np.atleast_1d(psi_vals)
+    L = s.v * tau
+    if np.any(L > EXTENT - 10.0):
+        raise ValueError(f"v*tau must stay below {EXTENT - 10.0} lattice spacings; got {L.max()}")
+    stride = int(round(SCREEN_STEP / STEP))
+    nx = int((EXTENT - 10.0) / STEP)
+    x = s.eta[1:nx:stride]
+    Wx = s.W[1:nx:stride]
+    m = (hermite_W(s, x[None, :] + L[:, None]) - Wx[None, :]) / L[:, None]
+    inner = (m[:, 1:-1] >= m[:, :-2]) & (m[:, 1:-1] >= m[:, 2:])
+    cand = np.where(inner, m[:, 1:-1], -np.inf)
+    j = np.argmax(cand, axis=1) + 1
+    best = cand[np.arange(tau.size), j - 1]
+    need = best > psi_vals - SCREEN_MARGIN  # maxima that could decide admissibility
+    if np.any(need):
+        rows = np.flatnonzero(need)
+        a, b = x[j[rows] - 1], x[j[rows] + 1]
+        Lr = L[rows]
+
+        def mean(e):
+            return (hermite_W(s, e + Lr) - hermite_W(s, e)) / Lr
+
+        g = 0.5 * (np.sqrt(5.0) - 1.0)
+        c, d = b - g * (b - a), a + g * (b - a)
+        fc, fd = mean(c), mean(d)
+        for _ in range(40):  # the bracket shrinks to 2^-5 * 0.618^40 ~ 1e-10
+            left = fc > fd
+            b = np.where(left, d, b)
+            a = np.where(left, a, c)
+            c, d = b - g * (b - a), a + g * (b - a)
+            fc, fd = mean(c), mean(d)
+        best[rows] = np.maximum(best[rows], np.maximum(fc, fd))
+    excess = np.maximum(best, s.window_far_sup(L)) - psi_vals
+    w_L = s.state.w(L)
+    return np.where(w_L >= 1.0, np.maximum(excess, w_L - 1.0), excess)
+
+
+def incubation_table(v, tau) -> tuple[np.ndarray, np.ndarray]:
+    """(Psi, admissible) on the grid (len(v), len(tau)) in one pass over the speeds."""
+    vv = as_speeds(v)
+    tt = np.atleast_1d(as_positive(tau, "tau"))
+    P, A = [], []
+    for x in np.atleast_1d(vv):
+        s = ahead_samples(float(x))
+        p = _psi_one(s, tt)
+        P.append(p)
+        ok = p > 0
+        exc = np.full(tt.size, np.inf)
+        if np.any(ok):
+            exc[ok] = window_mean_excess(s, tt[ok], p[ok])
+        A.append(ok & (exc < 0.0))
+    return np.array(P), np.array(A, dtype=bool)
+
+
+def incubation_admissible(v, tau) -> np.ndarray:
+    """IT admissibility mask (bool, shape (len(v), len(tau))): Psi > 0 and m(eta') < Psi."""
+    vv = as_speeds(v)
+    tt = as_positive(tau, "tau")
+    return _shape(incubation_table(vv, tt)[1], vv, tt)
+
+
+def tau_star(v, *, tau_max: float = 10.0, tol: float = 1e-6) -> np.ndarray:
+    """Smallest tau (units of 1/v_c) that admits speed v; +inf if none up to tau_max.
+
+    Admissibility grows with tau (tests check monotonicity on the grid), so the boundary is
+    located by bisection on the admissibility indicator after a scan of 0.05 steps.
+    """
+    vv = as_speeds(v)
+    out = []
+    grid = np.arange(0.05, tau_max + 1e-12, 0.05)
+    for x in np.atleast_1d(vv):
+        s = ahead_samples(float(x))
+
+        def adm(t, s=s):
+            p = _psi_one(s, np.array([t]))
+            return bool(p[0] > 0 and window_mean_excess(s, np.array([t]), p)[0] < 0)
+
+        if adm(1e-4):
+            out.append(0.0)
+            continue
+        hits = [t for t in grid if adm(t)]
+        if not hits:
+            out.append(np.inf)
+            continue
+        hi = hits[0]
+        lo = max(hi - 0.05, 1e-4)
+        while hi - lo > tol:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if adm(mid) else (mid, hi)
+        out.append(hi)
+    out = np.array(out)
+    return out[0] if vv.ndim == 0 else out
+
+
+def _shape(out: np.ndarray, vv: np.ndarray, pp: np.ndarray) -> np.ndarray:
+    if vv.ndim == 0 and pp.ndim == 0:
+        return out[0, 0]
+    if vv.ndim == 0:
+        return out[0]
+    if pp.ndim == 0:
+        return out[:, 0]
+    return out
+
+

@@ -1,0 +1,178 @@
+"""Tuler-Butcher criterion on the steady profile (paper eq:TBcrit0 -> eq:tbcr, eq:lambda).
+
+A bond breaks when its cumulated overstretch damage int H(u - u_s)(u/u_s - 1)^2 dt reaches D.
+In the steady state the tip bond has collected (1/v) int_0^inf (w/Lambda - 1)_+^2 d eta with
+Lambda = u_s/u0, so Lambda(v, D) solves
+
+    F(Lambda)/(v D) = Lambda^2,   F(Lambda) = int_0^inf (w - Lambda)_+^2 d eta      (eq:tbcr)
+
+F decreases and Lambda^2 increases: at most one root. F is infinite for Lambda below the sup of
+the waves running ahead (v < ~0.23): infinite damage ahead of the tip. Admissible iff the root
+exists and Lambda <= 1 (u0 >= u_s: otherwise the bond completed its damage while still ahead of
+the tip), i.e. D >= D*(v) = J(v)/v with J = F(1). Units: D in 1/v_c.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from ..loads import force_ratio
+from ..parameters import as_positive, as_speeds
+from ._samples import STEP, ahead_samples
+
+__all__ = [
+    "lambda_",
+    "tuler_butcher_table",
+    "tuler_butcher_admissible",
+    "tuler_butcher_opening",
+    "tuler_butcher_force",
+    "overstretch_integral",
+    "D_star",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class _Sorted:
+    """Samples sorted by w (descending) with trapezoid-weighted cumulative sums."""
+
+    w_desc: np.ndarray
+    c: np.ndarray  # cumulative trapezoid weights
+    s1: np.ndarray  # cumulative sum of weight * w
+    s2: np.ndarray  # cumulative sum of weight * w^2
+    w0: float
+    dw0: float
+    lam_min: float  # far-field sup: F = inf below it
+    v: float
+
+
+@lru_cache(maxsize=16)
+def _sorted(v: float) -> _Sorted:
+    s = ahead_samples(v)
+    wt = np.full(s.w.size, STEP)
+    wt[0] = wt[-1] = 0.5 * STEP
+    order = np.argsort(-s.w, kind="stable")
+    w = s.w[order]
+    wt = wt[order]
+    return _Sorted(
+        w_desc=w,
+        c=np.concatenate([[0.0], np.cumsum(wt)]),
+        s1=np.concatenate([[0.0], np.cumsum(wt * w)]),
+        s2=np.concatenate([[0.0], np.cumsum(wt * w * w)]),
+        w0=float(s.w[0]),
+        dw0=float(s.dw[0]),
+        lam_min=s.far_sup if s.wave_k.size else 0.0,
+        v=v,
+    )
+
+
+def _F(t: _Sorted, lam: np.ndarray) -> np.ndarray:
+    """F(Lambda) = int_0^inf (w - Lambda)_+^2 by the trapezoid rule on the fine samples, with
+    the Euler-Maclaurin end correction at eta = 0 (the integrand's slope there is
+    2 (1 - Lambda)_+ w'(0)); +inf below the far-field sup."""
+    lam = np.asarray(lam, dtype=float)
+    k = np.searchsorted(-t.w_desc, -lam, side="left")  # number of samples with w > lam
+    F = t.s2[k] - 2 * lam * t.s1[k] + lam * lam * t.c[k]
+    F = F + STEP**2 / 12.0 * 2.0 * np.maximum(t.w0 - lam, 0.0) * t.dw0
+    return np.where(lam < t.lam_min, np.inf, np.maximum(F, 0.0))
+
+
+def overstretch_integral(v, lam) -> np.ndarray:
+    """F(v, Lambda) = int_0^inf (w - Lambda)_+^2 d eta (lattice spacings), shape (nv, nlam)."""
+    vv = as_speeds(v)
+    ll = np.atleast_1d(np.asarray(lam, dtype=float))
+    return np.array([_F(_sorted(float(x)), ll) for x in np.atleast_1d(vv)])
+
+
+def _solve(t: _Sorted, D: np.ndarray):
+    """Root Lambda of F/(vD) = Lambda^2 for every D (vectorised bisection, 60 halvings)."""
+    lo = np.full(D.size, t.lam_min)
+    hi = np.full(D.size, max(float(t.w_desc[0]), 1.0) + 1e-12)
+    vD = t.v * D
+    g_lo = _F(t, lo + 1e-15) / vD - (lo + 1e-15) ** 2
+    has_root = g_lo > 0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        g = _F(t, mid) / vD - mid * mid
+        lo = np.where(g > 0, mid, lo)
+        hi = np.where(g > 0, hi, mid)
+    lam = 0.5 * (lo + hi)
+    # no root above the far-field sup: the damage ahead diverges for every smaller Lambda
+    lam = np.where(has_root, lam, t.lam_min)
+    return lam, has_root
+
+
+def tuler_butcher_table(v, D) -> tuple[np.ndarray, np.ndarray]:
+    """(Lambda, admissible) on the grid (len(v), len(D)) in one pass over the speeds.
+
+    Where no root exists (waves ahead, damage diverges), Lambda is reported as the far-field
+    sup (the limit of finite damage) and the mask says non-admissible: never NaN.
+    """
+    vv = as_speeds(v)
+    dd = np.atleast_1d(as_positive(D, "D"))
+    L, A = [], []
+    for x in np.atleast_1d(vv):
+        lam, ok = _solve(_sorted(float(x)), dd)
+        L.append(lam)
+        A.append(ok & (lam <= 1.0))
+    return np.array(L), np.array(A, dtype=bool)
+
+
+def lambda_(v, D) -> np.ndarray:
+    """Lambda(v, D) = u_s/u0 for the Tuler-Butcher criterion (eq:tbcr), dimensionless.
+
+    Shape (len(v), len(D)). D -> 0 gives Lambda -> max(1, sup_{eta>0} w) (the brittle limit);
+    D = D*(v) gives Lambda = 1.
+
+    Examples
+    --------
+    >>> round(float(lambda_(0.5, 1e-9)), 6)
+    1.0
+    """
+    vv = as_speeds(v)
+    dd = as_positive(D, "D")
+    return _shape(tuler_butcher_table(vv, dd)[0], vv, dd)
+
+
+def tuler_butcher_admissible(v, D) -> np.ndarray:
+    """TB admissibility mask: the root exists and Lambda <= 1 (equivalently D >= D*(v))."""
+    vv = as_speeds(v)
+    dd = as_positive(D, "D")
+    return _shape(tuler_butcher_table(vv, dd)[1], vv, dd)
+
+
+def tuler_butcher_opening(v, D) -> np.ndarray:
+    """u0/u_s = 1/Lambda."""
+    return 1.0 / lambda_(v, D)
+
+
+def tuler_butcher_force(v, D, load: str = "remote_point_force") -> np.ndarray:
+    """F/(k u_s) = Phi(v)/Lambda(v, D) (eq:TBforce) for the named load case."""
+    vv = as_speeds(v)
+    dd = as_positive(D, "D")
+    lam = np.atleast_1d(tuler_butcher_table(vv, dd)[0]).reshape(np.atleast_1d(vv).size, -1)
+    out = np.atleast_1d(force_ratio(vv, load))[:, None] / lam
+    return _shape(out, vv, dd)
+
+
+def D_star(v) -> np.ndarray:
+    """D*(v) = J(v)/v, J = int_0^inf (w - 1)_+^2 d eta: smallest D admitting speed v (1/v_c).
+
+    0 where the brittle criterion already admits v; +inf if the waves ahead alone reach 1.
+    """
+    vv = as_speeds(v)
+    out = np.array([float(_F(_sorted(float(x)), np.array([1.0]))[0]) / x
+                    for x in np.atleast_1d(vv)])
+    return out[0] if vv.ndim == 0 else out
+
+
+def _shape(out, vv, pp):
+    if vv.ndim == 0 and pp.ndim == 0:
+        return out[0, 0]
+    if vv.ndim == 0:
+        return out[0]
+    if pp.ndim == 0:
+        return out[:, 0]
+    return out
