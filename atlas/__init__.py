@@ -12,6 +12,20 @@ The flat public API (see docs/API.md):
 
 __version__ = "0.1.0"
 
+from .admissibility import admissible_intervals, v_min
+from .criteria import (
+    D_star,
+    incubation_admissible,
+    incubation_force,
+    incubation_opening,
+    lambda_,
+    psi,
+    ramp_failure_time,
+    tau_star,
+    tuler_butcher_admissible,
+    tuler_butcher_force,
+    tuler_butcher_opening,
+)
 from .dispersion import real_roots
 from .energy import RadiatedWaves, energy_ratio, energy_ratio_numeric, radiated_waves
 from .loads import DEFAULT_LOAD, LOAD_CASES, LOAD_DESCRIPTIONS, force_ratio
@@ -22,12 +36,26 @@ from .profile import (
     peak_ahead,
     profile,
     profile_integral,
+    profile_summary,
     tip_slope,
 )
 from .wiener_hopf import AccuracyWarning, Resolution, steady_state
 
 __all__ = [
     "__version__",
+    "D_star",
+    "admissible_intervals",
+    "incubation_admissible",
+    "incubation_force",
+    "incubation_opening",
+    "lambda_",
+    "psi",
+    "ramp_failure_time",
+    "tau_star",
+    "tuler_butcher_admissible",
+    "tuler_butcher_force",
+    "tuler_butcher_opening",
+    "v_min",
     "AccuracyWarning",
     "DEFAULT_LOAD",
     "LOAD_CASES",
@@ -43,6 +71,7 @@ __all__ = [
     "peak_ahead",
     "profile",
     "profile_integral",
+    "profile_summary",
     "radiated_waves",
     "real_roots",
     "steady_state",

@@ -22,6 +22,7 @@ __all__ = [
     "brittle_admissible",
     "brittle_threshold",
     "NEAR_FIELD",
+    "profile_summary",
 ]
 
 #: eta range (lattice spacings) over which the decaying part of w is resolved explicitly;
@@ -161,3 +162,49 @@ def brittle_threshold(lo: float = 0.24, hi: float = 0.32, *, method: str = "tip_
     if method == "peak":
         return brentq(lambda x: float(peak_ahead(x)) - 1.0, lo, hi, xtol=1e-10)
     raise ValueError(f"method must be 'tip_slope' or 'peak'; got {method!r}")
+
+
+def profile_summary(v, eta, *, ahead_step: float = 1.0 / 256.0, ahead_extent: float = 40.0) -> dict:
+    """Everything the profiles stage stores, from one Wiener-Hopf solution per speed.
+
+    Returns arrays with speeds along the first axis: w (profile on eta), tip_slope,
+    peak_ahead, brittle_admissible, error_estimate, B (far-field slope), and the samples the
+    criteria stages read (`w_ahead`, `W_ahead` on 0..ahead_extent with step ahead_step,
+    `wave_number_ahead`, `wave_amplitude_ahead` padded with zeros along a `wave` axis,
+    `remainder_bound`). Units as in `profile`.
+    """
+    from .samples import samples_from_state
+
+    e = np.atleast_1d(as_finite(eta, "eta"))
+    vv = np.atleast_1d(as_speeds(v))
+    rows = []
+    for x in vv:
+        s = steady_state(float(x))
+        smp = samples_from_state(s, ahead_step, ahead_extent)
+        peak = _peak_ahead_one(s)
+        rows.append(
+            dict(
+                w=s.w(e),
+                tip_slope=s.tip_slope,
+                peak_ahead=peak,
+                brittle_admissible=bool(s.tip_slope < 0 and peak < 1.0),
+                error_estimate=s.error_estimate,
+                B=s.B,
+                w_ahead=smp.w,
+                W_ahead=smp.W,
+                wave_number_ahead=smp.wave_k,
+                wave_amplitude_ahead=smp.wave_amp,
+                remainder_bound=smp.remainder_bound,
+            )
+        )
+    nwave = max(1, max(r["wave_number_ahead"].size for r in rows))
+    out = {}
+    for key in rows[0]:
+        if key in ("wave_number_ahead", "wave_amplitude_ahead"):
+            arr = np.zeros((vv.size, nwave))
+            for i, r in enumerate(rows):
+                arr[i, : r[key].size] = r[key]
+            out[key] = arr
+        else:
+            out[key] = np.array([r[key] for r in rows])
+    return out

@@ -446,7 +446,7 @@ def steady_state(v: float, resolution: Resolution = DEFAULT_RESOLUTION) -> Stead
     return _steady_state_cached(float(v), resolution)
 
 
-@lru_cache(maxsize=8)
+@lru_cache(maxsize=64)
 def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     roots = real_roots(v)
     r, e, side = _root_table(roots)

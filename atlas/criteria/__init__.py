@@ -1,11 +1,14 @@
 """Fracture criteria on the invariant profile: brittle, incubation time, Tuler-Butcher."""
 
+from ..samples import AheadSamples, ahead_samples, samples_from_state
 from .incubation import (
     incubation_admissible,
     incubation_force,
+    incubation_from_samples,
     incubation_opening,
     incubation_table,
     psi,
+    psi_from_samples,
     tau_star,
 )
 from .single_bond import failure_time_quadrature, paper_tb_ramp_time, ramp_failure_time
@@ -15,6 +18,7 @@ from .tuler_butcher import (
     overstretch_integral,
     tuler_butcher_admissible,
     tuler_butcher_force,
+    tuler_butcher_from_samples,
     tuler_butcher_opening,
     tuler_butcher_table,
 )
@@ -22,7 +26,13 @@ from .tuler_butcher import (
 CRITERIA = ("brittle", "incubation", "tuler_butcher")
 
 __all__ = [
+    "AheadSamples",
     "CRITERIA",
+    "ahead_samples",
+    "samples_from_state",
+    "incubation_from_samples",
+    "psi_from_samples",
+    "tuler_butcher_from_samples",
     "D_star",
     "failure_time_quadrature",
     "incubation_admissible",

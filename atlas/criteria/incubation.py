@@ -17,7 +17,8 @@ import numpy as np
 
 from ..loads import force_ratio
 from ..parameters import as_positive, as_speeds
-from ._samples import EXTENT, STEP, ahead_samples, hermite_W
+from ..samples import AheadSamples, ahead_samples
+from ..wiener_hopf import steady_state
 
 __all__ = [
     "psi",
@@ -27,6 +28,8 @@ __all__ = [
     "incubation_table",
     "tau_star",
     "window_mean_excess",
+    "psi_from_samples",
+    "incubation_from_samples",
 ]
 
 #: coarse step (lattice spacings) of the screening of window means; maxima within
@@ -35,9 +38,10 @@ SCREEN_STEP = 1.0 / 64.0
 SCREEN_MARGIN = 1e-3
 
 
-def _psi_one(s, tau: np.ndarray) -> np.ndarray:
-    L = s.v * tau
-    return s.state.integral(L) / L
+def psi_from_samples(s: AheadSamples, tau) -> np.ndarray:
+    """Psi for one speed from profile samples: W(v tau)/(v tau) with W by cubic Hermite."""
+    L = s.v * np.atleast_1d(np.asarray(tau, dtype=float))
+    return s.W_at(L) / L
 
 
 def psi(v, tau) -> np.ndarray:
@@ -54,7 +58,21 @@ def psi(v, tau) -> np.ndarray:
     vv = as_speeds(v)
     tt = as_positive(tau, "tau")
     tt1 = np.atleast_1d(tt)
-    out = np.array([_psi_one(ahead_samples(float(x)), tt1) for x in np.atleast_1d(vv)])
+    rows = []
+    for x in np.atleast_1d(vv):
+        st = steady_state(float(x))
+        L = float(x) * tt1
+        row = st.integral(L) / L  # closed form, no sampling
+        # for v tau < 1e-3 the quotient loses digits (|W error| ~ 1e-12): Taylor instead,
+        # Psi = 1 + L w'(0)/2 + L^2 w''(0+)/6 + O(L^3), w''(0+) from eq:orig
+        small = L < 1e-3
+        if np.any(small):
+            w_pm = st.w(np.array([1.0, -1.0]))
+            d2 = (w_pm[0] + w_pm[1] - 3.0) / x**2
+            Ls = L[small]
+            row[small] = 1.0 + Ls * st.tip_slope / 2.0 + Ls**2 * d2 / 6.0
+        rows.append(row)
+    out = np.array(rows)
     return _shape(out, vv, tt)
 
 
@@ -86,13 +104,19 @@ def window_mean_excess(s, tau: np.ndarray, psi_vals: np.ndarray) -> np.ndarray:
     tau = np.atleast_1d(np.asarray(tau, dtype=float))
     psi_vals = np.atleast_1d(psi_vals)
     L = s.v * tau
-    if np.any(L > EXTENT - 10.0):
-        raise ValueError(f"v*tau must stay below {EXTENT - 10.0} lattice spacings; got {L.max()}")
-    stride = int(round(SCREEN_STEP / STEP))
-    nx = int((EXTENT - 10.0) / STEP)
-    x = s.eta[1:nx:stride]
+    top = s.extent - 10.0
+    if np.any(L > top):
+        raise ValueError(f"v*tau must stay below {top} lattice spacings; got {L.max()}")
+    stride = max(1, int(round(SCREEN_STEP / s.step)))
+    # only eta' where w can still reach Psi matter: beyond the last eta with
+    # sup_{eta >= eta'} w >= min Psi - margin the window means are below every Psi
+    run_sup = np.maximum.accumulate(s.w[::-1])[::-1]
+    reach = np.flatnonzero(run_sup >= np.min(psi_vals) - SCREEN_MARGIN)
+    nx = int(min(top / s.step, (reach[-1] + 2) if reach.size else 3))
+    nx = max(nx, 4 * stride)
+    x = np.arange(1, nx, stride) * s.step
     Wx = s.W[1:nx:stride]
-    m = (hermite_W(s, x[None, :] + L[:, None]) - Wx[None, :]) / L[:, None]
+    m = (s.W_at(x[None, :] + L[:, None]) - Wx[None, :]) / L[:, None]
     inner = (m[:, 1:-1] >= m[:, :-2]) & (m[:, 1:-1] >= m[:, 2:])
     cand = np.where(inner, m[:, 1:-1], -np.inf)
     j = np.argmax(cand, axis=1) + 1
@@ -104,7 +128,7 @@ def window_mean_excess(s, tau: np.ndarray, psi_vals: np.ndarray) -> np.ndarray:
         Lr = L[rows]
 
         def mean(e):
-            return (hermite_W(s, e + Lr) - hermite_W(s, e)) / Lr
+            return (s.W_at(e + Lr) - s.W_at(e)) / Lr
 
         g = 0.5 * (np.sqrt(5.0) - 1.0)
         c, d = b - g * (b - a), a + g * (b - a)
@@ -117,24 +141,27 @@ def window_mean_excess(s, tau: np.ndarray, psi_vals: np.ndarray) -> np.ndarray:
             fc, fd = mean(c), mean(d)
         best[rows] = np.maximum(best[rows], np.maximum(fc, fd))
     excess = np.maximum(best, s.window_far_sup(L)) - psi_vals
-    w_L = s.state.w(L)
+    w_L = s.w_at(L)
     return np.where(w_L >= 1.0, np.maximum(excess, w_L - 1.0), excess)
+
+
+def incubation_from_samples(s: AheadSamples, tau) -> tuple[np.ndarray, np.ndarray]:
+    """(Psi, admissible) for one speed from its profile samples (the pipeline's entry point)."""
+    tt = np.atleast_1d(np.asarray(tau, dtype=float))
+    p = psi_from_samples(s, tt)
+    ok = p > 0
+    exc = np.full(tt.size, np.inf)
+    if np.any(ok):
+        exc[ok] = window_mean_excess(s, tt[ok], p[ok])
+    return p, ok & (exc < 0.0)
 
 
 def incubation_table(v, tau) -> tuple[np.ndarray, np.ndarray]:
     """(Psi, admissible) on the grid (len(v), len(tau)) in one pass over the speeds."""
     vv = as_speeds(v)
     tt = np.atleast_1d(as_positive(tau, "tau"))
-    P, A = [], []
-    for x in np.atleast_1d(vv):
-        s = ahead_samples(float(x))
-        p = _psi_one(s, tt)
-        P.append(p)
-        ok = p > 0
-        exc = np.full(tt.size, np.inf)
-        if np.any(ok):
-            exc[ok] = window_mean_excess(s, tt[ok], p[ok])
-        A.append(ok & (exc < 0.0))
+    P, A = zip(*(incubation_from_samples(ahead_samples(float(x)), tt)
+                 for x in np.atleast_1d(vv)), strict=True)
     return np.array(P), np.array(A, dtype=bool)
 
 
@@ -158,8 +185,7 @@ def tau_star(v, *, tau_max: float = 10.0, tol: float = 1e-6) -> np.ndarray:
         s = ahead_samples(float(x))
 
         def adm(t, s=s):
-            p = _psi_one(s, np.array([t]))
-            return bool(p[0] > 0 and window_mean_excess(s, np.array([t]), p)[0] < 0)
+            return bool(incubation_from_samples(s, np.array([t]))[1][0])
 
         if adm(1e-4):
             out.append(0.0)

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..loads import force_ratio
 from ..parameters import as_positive, as_speeds
-from ._samples import STEP, ahead_samples
+from ..samples import AheadSamples, ahead_samples
 
 __all__ = [
     "lambda_",
@@ -31,6 +31,8 @@ __all__ = [
     "tuler_butcher_force",
     "overstretch_integral",
     "D_star",
+    "sorted_samples",
+    "tuler_butcher_from_samples",
 ]
 
 
@@ -46,13 +48,13 @@ class _Sorted:
     dw0: float
     lam_min: float  # far-field sup: F = inf below it
     v: float
+    step: float
 
 
-@lru_cache(maxsize=16)
-def _sorted(v: float) -> _Sorted:
-    s = ahead_samples(v)
-    wt = np.full(s.w.size, STEP)
-    wt[0] = wt[-1] = 0.5 * STEP
+def sorted_samples(s: AheadSamples) -> _Sorted:
+    """Prepare one speed's samples for fast evaluation of F at many Lambda."""
+    wt = np.full(s.w.size, s.step)
+    wt[0] = wt[-1] = 0.5 * s.step
     order = np.argsort(-s.w, kind="stable")
     w = s.w[order]
     wt = wt[order]
@@ -62,10 +64,16 @@ def _sorted(v: float) -> _Sorted:
         s1=np.concatenate([[0.0], np.cumsum(wt * w)]),
         s2=np.concatenate([[0.0], np.cumsum(wt * w * w)]),
         w0=float(s.w[0]),
-        dw0=float(s.dw[0]),
+        dw0=float(s.tip_slope),
         lam_min=s.far_sup if s.wave_k.size else 0.0,
-        v=v,
+        v=s.v,
+        step=s.step,
     )
+
+
+@lru_cache(maxsize=16)
+def _sorted(v: float) -> _Sorted:
+    return sorted_samples(ahead_samples(v))
 
 
 def _F(t: _Sorted, lam: np.ndarray) -> np.ndarray:
@@ -75,7 +83,7 @@ def _F(t: _Sorted, lam: np.ndarray) -> np.ndarray:
     lam = np.asarray(lam, dtype=float)
     k = np.searchsorted(-t.w_desc, -lam, side="left")  # number of samples with w > lam
     F = t.s2[k] - 2 * lam * t.s1[k] + lam * lam * t.c[k]
-    F = F + STEP**2 / 12.0 * 2.0 * np.maximum(t.w0 - lam, 0.0) * t.dw0
+    F = F + t.step**2 / 12.0 * 2.0 * np.maximum(t.w0 - lam, 0.0) * t.dw0
     return np.where(lam < t.lam_min, np.inf, np.maximum(F, 0.0))
 
 
@@ -102,6 +110,14 @@ def _solve(t: _Sorted, D: np.ndarray):
     # no root above the far-field sup: the damage ahead diverges for every smaller Lambda
     lam = np.where(has_root, lam, t.lam_min)
     return lam, has_root
+
+
+def tuler_butcher_from_samples(s: AheadSamples, D) -> tuple[np.ndarray, np.ndarray, float]:
+    """(Lambda, admissible, D*) for one speed from its profile samples (pipeline entry point)."""
+    t = sorted_samples(s)
+    dd = np.atleast_1d(np.asarray(D, dtype=float))
+    lam, ok = _solve(t, dd)
+    return lam, ok & (lam <= 1.0), float(_F(t, np.array([1.0]))[0]) / s.v
 
 
 def tuler_butcher_table(v, D) -> tuple[np.ndarray, np.ndarray]:
