@@ -1,0 +1,176 @@
+"""Figure style, deterministic saving and small display helpers shared by every figure.
+
+Nothing here computes physics: helpers select values from cubes (nearest grid point, with the
+value actually used returned for the label) and turn 0/1 masks into drawable pieces.
+
+Units: the unit system of the cubes (k = M = lattice spacing = v_c = 1); axis labels say what
+each number is measured in, with the paper's symbols.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+
+import matplotlib as mpl
+import matplotlib.style
+import numpy as np
+import xarray as xr
+
+__all__ = [
+    "COLUMN_WIDTH",
+    "STYLE",
+    "LABELS",
+    "COLORS",
+    "PNG_METADATA",
+    "PDF_METADATA",
+    "figure_style",
+    "new_figure",
+    "finish",
+    "save_figure",
+    "nearest",
+    "nearest_values",
+    "mask_runs",
+    "thick_thin",
+    "fmt",
+]
+
+#: the paper's column width (two-column A4 article), inches
+COLUMN_WIDTH = 3.4
+STYLE = Path(__file__).with_name("atlas.mplstyle")
+
+#: axis labels with the paper's symbols and the unit each number is measured in
+LABELS = {
+    "v": r"crack speed $v/v_c$",
+    "eta": r"$\eta$ (lattice spacings)",
+    "w": r"$u/u_0$",
+    "u_us": r"$u/u_s$",
+    "G0_G": r"$G_0/G$",
+    "F_u0": r"$F/(k u_0)$",
+    "F_us": r"$F/(k u_s)$",
+    "tau": r"incubation time $\tau v_c$",
+    "D": r"damage parameter $D v_c$",
+    "Psi": r"$\Psi(v,\tau) = u_s/u_0$",
+    "opening_tb": r"$u_0/u_s = 1/\Lambda(v,D)$",
+    "amp": r"wave amplitude $A/u_0$",
+}
+
+#: the paper's caption of fig:admiss: grey not admissible, blue IT, red TB
+COLORS = {
+    "brittle": "#222222",
+    "incubation": "#1f5fbf",
+    "tuler_butcher": "#c8102e",
+    "not_admissible": "#c8c8c8",
+    "threshold": "#777777",
+}
+
+# Deterministic bytes: no software version or timestamp in the files.
+PNG_METADATA = {"Software": None}
+PDF_METADATA = {"CreationDate": None, "Producer": None, "Creator": None}
+
+
+@contextlib.contextmanager
+def figure_style() -> Iterator[None]:
+    """The package style (atlas.mplstyle) on top of matplotlib's defaults."""
+    with mpl.rc_context():
+        mpl.style.use(["default", str(STYLE)])
+        yield
+
+
+def new_figure(height: float = 2.5, width: float = COLUMN_WIDTH, **subplots_kw):
+    """A figure at column width with ``plt.subplots``-like axes (call inside figure_style)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height))
+    axes = fig.subplots(**subplots_kw)
+    return fig, axes
+
+
+def finish(fig):
+    """Lay out and draw once inside the style, so ticks and text take the package style.
+
+    Matplotlib creates tick labels lazily at draw time; drawing here (still inside
+    ``figure_style``) fixes their sizes even if the caller saves under another style.
+    """
+    fig.draw_without_rendering()
+    return fig
+
+
+def save_figure(fig, stem: str | Path, *, formats: Sequence[str] = ("png", "pdf")) -> list[Path]:
+    """Write ``stem.png`` / ``stem.pdf`` with fixed metadata (identical bytes on rerun)."""
+    stem = Path(stem)
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    out = []
+    with figure_style():
+        for ext in formats:
+            path = stem.with_suffix(f".{ext}")
+            meta = {"png": PNG_METADATA, "pdf": PDF_METADATA}.get(ext)
+            if meta is None:
+                raise ValueError(f"formats must be among ('png', 'pdf'), got {ext!r}")
+            tmp = path.with_name(f".{path.name}.tmp")
+            fig.savefig(tmp, format=ext, metadata=meta, dpi=300)
+            tmp.replace(path)  # readers (make, viewers) never see a half-written figure
+            out.append(path)
+    return out
+
+
+def nearest(ds: xr.Dataset | xr.DataArray, **where: float):
+    """``ds.sel(..., method="nearest")`` and the coordinate values actually selected.
+
+    >>> import xarray as xr
+    >>> d = xr.DataArray([1.0, 2.0], coords={"tau": [0.5, 1.0]}, dims="tau")
+    >>> sel, got = nearest(d, tau=0.8)
+    >>> got
+    {'tau': 1.0}
+    """
+    sel = ds.sel(where, method="nearest")
+    return sel, {k: float(sel[k]) for k in where}
+
+
+def nearest_values(coord: xr.DataArray, wanted: Sequence[float]) -> list[float]:
+    """Grid values nearest to each wanted value, in order, without duplicates."""
+    grid = np.asarray(coord.values, dtype=float)
+    out: list[float] = []
+    for w in wanted:
+        g = float(grid[np.argmin(np.abs(grid - w))])
+        if g not in out:
+            out.append(g)
+    return out
+
+
+def mask_runs(mask, v) -> list[tuple[float, float]]:
+    """Admissible runs of a 0/1 mask on the speed grid as (left edge, width) for broken_barh.
+
+    Each grid speed stands for the cell between the midpoints to its neighbours (clipped to the
+    grid ends), so adjacent admissible speeds join into one bar and a lone one keeps a width.
+    """
+    m = np.asarray(mask).astype(bool)
+    v = np.asarray(v, dtype=float)
+    if m.shape != v.shape:
+        raise ValueError(f"mask and v must have the same shape, got {m.shape} and {v.shape}")
+    mid = 0.5 * (v[1:] + v[:-1])
+    lo = np.concatenate([[v[0]], mid])
+    hi = np.concatenate([mid, [v[-1]]])
+    edges = np.diff(np.concatenate([[0], m.astype(int), [0]]))
+    starts = np.flatnonzero(edges == 1)
+    ends = np.flatnonzero(edges == -1) - 1
+    return [(float(lo[a]), float(hi[b] - lo[a])) for a, b in zip(starts, ends, strict=True)]
+
+
+def thick_thin(ax, x, y, mask, *, color, label=None, thick=1.6, thin=0.6, **kw):
+    """Draw y(x) thin everywhere and thick where ``mask`` (admissible), the paper's convention."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    m = np.asarray(mask).astype(bool)
+    # thin where not admissible, reaching one point into each admissible run so the pieces
+    # join; thick where admissible. No segment is drawn twice except at the joins.
+    bad = ~m
+    near_bad = bad | np.concatenate([bad[1:], [False]]) | np.concatenate([[False], bad[:-1]])
+    ax.plot(x, np.where(near_bad, y, np.nan), color=color, lw=thin, **kw)
+    ax.plot(x, np.where(m, y, np.nan), color=color, lw=thick, label=label, **kw)
+
+
+def fmt(x: float) -> str:
+    """Short label text for a grid value (the value actually plotted)."""
+    return f"{x:.3g}"

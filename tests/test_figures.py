@@ -1,0 +1,399 @@
+"""Figures from the cubes: every figure renders, reads only the cubes, shows the right data,
+is byte-identical on rerun, and matches its pytest-mpl baseline image.
+
+The cubes come from a small fixed grid (``TEST_GRID``), built once per module. Stages that
+exist in ``pipelines/`` build their own cube (``build(config, inputs, executor)``); for a stage
+that has not landed yet the fixture assembles the same schema from the public physics
+functions, so the figures are always drawn from real numbers with the contract's names.
+
+Baselines: ``pytest --mpl-generate-path=tests/baseline -k baseline tests/test_figures.py``
+(see docs/figures.md); ``make test`` compares with ``--mpl``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+import pytest
+import xarray as xr
+
+matplotlib.use("Agg")
+
+import atlas  # noqa: E402
+from atlas import metadata as md  # noqa: E402
+from atlas.admissibility import admissible_intervals, first_true, v_min  # noqa: E402
+from atlas.config import config_from_mapping, load_config, merge_config  # noqa: E402
+from atlas.criteria import incubation_table, tuler_butcher_table  # noqa: E402
+from atlas.io import make_cube, write_cube  # noqa: E402
+from atlas.parallel import executor  # noqa: E402
+from atlas.plotting import FIGURES, save_figure  # noqa: E402
+from atlas.plotting import style as st  # noqa: E402
+from atlas.plotting.registry import get  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT = ROOT / "pipelines" / "config" / "default.toml"
+
+# Speeds: a 0.03 grid over (0, 1) plus the paper's named speeds (0.14, 0.2 in fig:itdipara and
+# fig:tbdipara; 0.2, 0.3, 0.47 in fig:dispb), so the nearest-value selections hit them exactly.
+# tau and D contain every value of fig:admiss. 33 speeds keep the Wiener-Hopf solves within the
+# steady_state cache (64) and the module under ~30 s.
+_V = sorted({round(0.08 + 0.03 * i, 3) for i in range(30)} | {0.14, 0.2, 0.3, 0.47})
+TEST_GRID = {
+    "title": "figures test atlas (small grid)",
+    "grid": {
+        "v": {"values": _V},
+        "eta": {"start": -10.0, "stop": 20.0, "step": 0.0625},
+        "tau": {"start": 0.5, "stop": 10.0, "step": 0.5},
+        "D": {"values": [0.01, 0.02, 0.03, 0.05, 0.07, 0.1, 0.13, 0.2, 0.3, 0.5, 1.0]},
+    },
+    "numerics": {"chunk_v": 8},
+}
+
+
+def test_config():
+    base = load_config(None, default=DEFAULT).to_mapping()
+    return config_from_mapping(merge_config(base, TEST_GRID))
+
+
+def _stage_build(name):
+    """The stage's own ``build`` if that stage has landed in pipelines/, else None."""
+    if importlib.util.find_spec(f"pipelines.{name}") is None:
+        return None
+    return getattr(importlib.import_module(f"pipelines.{name}"), "build", None)
+
+
+def _add_waves(prof: xr.Dataset) -> xr.Dataset:
+    """Radiated-wave variables (ahead and behind) if the profiles stage does not write them yet."""
+    waves = atlas.radiated_waves(prof["v"].values)
+    out = prof
+    for side in ("ahead", "behind"):
+        if f"wave_amplitude_{side}" in prof:
+            continue
+        dim = "wave" if side == "ahead" else "wave_behind"
+        n = max(1, max(int(np.sum(w.side == side)) for w in waves))
+        amp = np.zeros((len(waves), n))
+        k = np.zeros((len(waves), n))
+        for i, w in enumerate(waves):
+            sel = w.side == side
+            amp[i, : sel.sum()] = w.amplitude[sel]
+            k[i, : sel.sum()] = w.wavenumber[sel]
+        out = out.assign(
+            {
+                f"wave_amplitude_{side}": (("v", dim), amp, {"units": "1"}),
+                f"wave_number_{side}": (("v", dim), k, {"units": "1"}),
+            }
+        )
+    return out
+
+
+def _physics_incubation(config, prof):
+    psi, adm = incubation_table(config.v, config.tau)
+    pos = psi > 0
+    opening = np.where(pos, 1.0 / np.where(pos, psi, 1.0), np.nan)
+    force = prof["force_ratio"].values[:, None, :] * opening[:, :, None]
+    return make_cube(
+        "incubation",
+        coords={"v": config.v, "tau": config.tau, "load": list(config.loads)},
+        variables={"Psi": psi, "opening": opening, "force": force, "admissible": adm},
+        config=config, inputs=[prof],
+    )
+
+
+def _physics_tuler_butcher(config, prof):
+    lam, adm = tuler_butcher_table(config.v, config.D)
+    force = prof["force_ratio"].values[:, None, :] / lam[:, :, None]
+    return make_cube(
+        "tuler_butcher",
+        coords={"v": config.v, "D": config.D, "load": list(config.loads)},
+        variables={"Lambda": lam, "opening": 1.0 / lam, "force": force, "admissible": adm,
+                   "D_star": atlas.D_star(config.v)},
+        config=config, inputs=[prof],
+    )
+
+
+def _padded(masks, v):
+    runs = [admissible_intervals(m, v) for m in masks]
+    n = max(1, max(len(r) for r in runs))
+    lo = np.full((len(runs), n), np.nan)
+    hi = np.full((len(runs), n), np.nan)
+    for i, r in enumerate(runs):
+        for j, (a, b) in enumerate(r):
+            lo[i, j], hi[i, j] = a, b
+    return lo, hi, np.array([len(r) for r in runs], dtype=np.int32), n
+
+
+def _physics_admissibility(config, prof, inc, tb):
+    v = config.v
+    brittle = prof["brittle_admissible"].values.astype(bool)
+    it = inc["admissible"].values.astype(bool)
+    tbm = tb["admissible"].values.astype(bool)
+    b_lo, b_hi, b_n, nb = _padded([brittle], v)
+    i_lo, i_hi, i_n, ni = _padded(it.T, v)
+    t_lo, t_hi, t_n, nt = _padded(tbm.T, v)
+    return make_cube(
+        "admissibility",
+        coords={"v": v, "tau": config.tau, "D": config.D, "brittle_interval": np.arange(nb),
+                "incubation_interval": np.arange(ni), "tuler_butcher_interval": np.arange(nt)},
+        variables={
+            "brittle": brittle, "incubation": it, "tuler_butcher": tbm,
+            "v_min_incubation": v_min(it, v),
+            # on-grid tau* (first admissible grid tau): the stage may refine it by bisection
+            "tau_star": first_true(it, config.tau),
+            "D_star": tb["D_star"].values,
+            "brittle_interval_lo": b_lo[0], "brittle_interval_hi": b_hi[0],
+            "brittle_interval_count": np.int32(b_n[0]),
+            "incubation_interval_lo": i_lo, "incubation_interval_hi": i_hi,
+            "incubation_interval_count": i_n,
+            "tuler_butcher_interval_lo": t_lo, "tuler_butcher_interval_hi": t_hi,
+            "tuler_butcher_interval_count": t_n,
+        },
+        config=config, inputs=[prof, inc, tb],
+    )
+
+
+def build_test_cubes(config) -> dict[str, xr.Dataset]:
+    """The four cubes on ``config``'s grids: stage ``build`` where it exists, physics otherwise."""
+    cubes: dict[str, xr.Dataset] = {}
+    fallback = {"incubation": _physics_incubation, "tuler_butcher": _physics_tuler_butcher}
+    with executor(serial=True) as ex:
+        cubes["profiles"] = _stage_build("profiles")(config, {}, ex)
+        for name in ("incubation", "tuler_butcher"):
+            build = _stage_build(name)
+            cubes[name] = (build(config, {"profiles": cubes["profiles"]}, ex) if build
+                           else fallback[name](config, cubes["profiles"]))
+        build = _stage_build("admissibility")
+        cubes["admissibility"] = (
+            build(config, {s: cubes[s] for s in ("profiles", "incubation", "tuler_butcher")}, ex)
+            if build else _physics_admissibility(config, cubes["profiles"], cubes["incubation"],
+                                                 cubes["tuler_butcher"])
+        )
+    cubes["profiles"] = _add_waves(cubes["profiles"])
+    return cubes
+
+
+@pytest.fixture(scope="module")
+def cubes():
+    return build_test_cubes(test_config())
+
+
+@pytest.fixture(scope="module")
+def cube_dir(cubes, tmp_path_factory):
+    """The test cubes on disk, as the figures stage reads them."""
+    d = tmp_path_factory.mktemp("figcubes")
+    for name, ds in cubes.items():
+        if name == "profiles":  # the wave variables are not in the schema yet: plain write
+            ds.to_netcdf(d / "profiles.nc", engine="netcdf4")
+        else:
+            write_cube(ds, d / f"{name}.nc")
+    return d
+
+
+# --- baselines ----------------------------------------------------------------------------
+# Tolerance: RMS difference 2 on the 0-255 scale (pytest-mpl's default). matplotlib is pinned
+# (3.11.2) with its bundled FreeType, so the same data render to identical pixels here (the
+# byte-identity test below proves it) and the tolerance only absorbs last-bit floating-point
+# differences between machines in the physics feeding the curves. It is small enough to fail
+# on any visible change: a curve shifted by one pixel, a bar end moved by one grid speed, or a
+# changed label each give RMS above 3 at these image sizes (measured when the baselines were
+# made; see docs/figures.md).
+MPL_TOL = 2.0
+
+
+@pytest.mark.parametrize("name", [f.name for f in FIGURES])
+@pytest.mark.mpl_image_compare(tolerance=MPL_TOL, savefig_kwargs={"dpi": 100})
+def test_baseline(cubes, name):
+    return get(name).render(cubes)
+
+
+# --- contents -----------------------------------------------------------------------------
+def test_figures_never_call_the_physics(cubes, monkeypatch):
+    """Every figure renders with the physics functions disabled: plotting reads cubes only."""
+
+    def boom(*a, **k):
+        raise AssertionError("a figure called the physics")
+
+    for name in ("profile", "energy_ratio", "force_ratio", "psi", "lambda_", "D_star",
+                 "radiated_waves", "steady_state", "tau_star"):
+        monkeypatch.setattr(atlas, name, boom)
+    import atlas.wiener_hopf as wh
+
+    monkeypatch.setattr(wh, "steady_state", boom)
+    for spec in FIGURES:
+        spec.render(cubes)
+
+
+def _lines(fig):
+    return [ln for ax in fig.axes for ln in ax.get_lines()]
+
+
+def test_err1_plots_the_inverse_of_the_stored_energy_ratio(cubes):
+    fig = get("err1").render(cubes)
+    line = _lines(fig)[0]
+    prof = cubes["profiles"]
+    # exact: the figure divides 1 by the stored G/G0, no other arithmetic
+    np.testing.assert_allclose(line.get_ydata(), 1.0 / prof["energy_ratio"].values, rtol=0)
+    # G0/G -> 2/(3 + sqrt 5) = 0.382 as v -> 0 (physics.md) and below it at every speed
+    assert np.all(line.get_ydata() <= 2.0 / (3.0 + np.sqrt(5.0)) + 1e-9)
+
+
+def test_fvs1_draws_every_load_and_labels_the_paper_convention(cubes):
+    fig = get("fvs1").render(cubes)
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert len(labels) == cubes["profiles"].sizes["load"]
+    assert any("paper" in t and "convention" in t for t in labels)
+    dashed = [ln for ln in _lines(fig) if ln.get_linestyle() == "--"]
+    eq5 = cubes["profiles"]["force_ratio"].sel(load="paper_eq5").values
+    assert any(np.allclose(ln.get_ydata(), eq5, rtol=0, equal_nan=True) for ln in dashed)
+
+
+def test_dispb_profiles_and_threshold(cubes):
+    fig = get("dispb").render(cubes)
+    ax = fig.axes[0]
+    assert ax.get_xlim() == (-10.0, 10.0)
+    texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    # brittle threshold v ~ 0.27 (paper section 2.1): 0.2 not admissible, 0.3 and 0.47 are
+    assert "0.2$ (not admissible)" in texts[0]
+    assert "0.3$ (admissible)" in texts[1] and "0.47$ (admissible)" in texts[2]
+    w = _lines(fig)[0].get_ydata()
+    assert np.max(np.asarray(w)[np.asarray(_lines(fig)[0].get_xdata()) > 0]) > 1.0
+
+
+def test_admiss_bars_follow_the_masks(cubes):
+    fig = get("admiss").render(cubes)
+    a = cubes["admissibility"]
+    ax_it = fig.axes[1]
+    # one grey and one blue collection per IT row; the blue runs cover exactly the admissible
+    # grid cells (cell = midpoints to the neighbours)
+    colls = ax_it.collections
+    assert len(colls) == 2 * 6
+    v = a["v"].values
+    for i, tau in enumerate((0.5, 1.0, 2.0, 3.0, 5.0, 10.0)):
+        blue = colls[2 * i + 1]
+        covered = sum(p.get_extents().width for p in blue.get_paths())
+        mask = a["incubation"].sel(tau=tau).values.astype(bool)
+        expect = sum(w for _, w in st.mask_runs(mask, v))
+        np.testing.assert_allclose(covered, expect, rtol=1e-12, atol=1e-12)
+    assert np.allclose(matplotlib.colors.to_rgb(colls[1].get_facecolor()[0]),
+                       matplotlib.colors.to_rgb(st.COLORS["incubation"]))
+    assert np.allclose(matplotlib.colors.to_rgb(colls[0].get_facecolor()[0]),
+                       matplotlib.colors.to_rgb(st.COLORS["not_admissible"]))
+
+
+def test_mask_runs_cells():
+    v = np.array([0.1, 0.2, 0.3, 0.4, 0.5])
+    # runs {0.2, 0.3} -> [0.15, 0.35]; {0.5} -> [0.45, 0.5] (clipped at the grid end)
+    runs = st.mask_runs([0, 1, 1, 0, 1], v)
+    np.testing.assert_allclose(runs, [(0.15, 0.2), (0.45, 0.05)], rtol=0, atol=1e-15)
+    assert st.mask_runs([0, 0, 0, 0, 0], v) == []
+    with pytest.raises(ValueError, match="same shape"):
+        st.mask_runs([1, 0], v)
+
+
+def test_nearest_labels_the_value_used(cubes):
+    sel, got = st.nearest(cubes["incubation"], tau=9.8)
+    assert got == {"tau": 10.0}
+    assert st.nearest_values(cubes["tuler_butcher"]["D"], [0.011, 0.012, 0.2]) == [0.01, 0.2]
+
+
+def test_thick_lines_only_where_admissible(cubes):
+    fig = get("usu0it").render(cubes)
+    inc = cubes["incubation"]
+    thick = [ln for ln in _lines(fig) if ln.get_linewidth() > 1.0][1:]  # [0]: brittle reference
+    for ln, tau in zip(thick, (0.5, 1.0, 2.0, 3.0, 5.0, 10.0), strict=True):
+        y = np.asarray(ln.get_ydata(), dtype=float)
+        adm = inc["admissible"].sel(tau=tau).values.astype(bool)
+        assert np.array_equal(np.isfinite(y), adm & np.isfinite(inc["Psi"].sel(tau=tau).values))
+
+
+def test_itdipara_window_is_v_tau(cubes):
+    fig = get("itdipara").render(cubes)
+    spans = [p for p in fig.axes[0].patches]
+    widths = sorted(round(p.get_width(), 12) for p in spans)
+    # windows [0, v tau] at tau = 5 for v = 0.14 and 0.2
+    np.testing.assert_allclose(widths, [0.7, 1.0], rtol=1e-12)
+
+
+def test_tbdipara_shades_only_overstretch_ahead(cubes):
+    fig = get("tbdipara").render(cubes)
+    polys = fig.axes[0].collections
+    assert polys, "no overstretch area drawn"
+    for p in polys:
+        xy = np.concatenate([path.vertices for path in p.get_paths()])
+        assert xy[:, 0].min() >= -1e-12  # eta >= 0 only
+        assert xy[:, 1].min() >= 1.0 - 1e-12  # above u = u_s
+
+
+def test_waves_figure_needs_the_variable(cubes):
+    prof = cubes["profiles"].drop_vars(["wave_amplitude_ahead", "wave_number_ahead"])
+    with pytest.raises(ValueError, match="wave_amplitude_ahead"):
+        get("waves").render({**cubes, "profiles": prof})
+
+
+def test_labels_carry_symbols_and_units(cubes):
+    for spec in FIGURES:
+        fig = spec.render(cubes)
+        xl = [ax.get_xlabel() for ax in fig.axes if ax.get_xlabel()]
+        assert xl and all(("v/v_c" in x) or ("lattice spacings" in x) for x in xl), spec.name
+        w, h = fig.get_size_inches()
+        assert w == pytest.approx(st.COLUMN_WIDTH), spec.name  # the paper's column width
+        assert h <= 4.0, spec.name
+
+
+# --- files ---------------------------------------------------------------------------------
+def _digest(paths):
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in paths}
+
+
+def test_saved_files_are_deterministic(cubes, tmp_path):
+    fig = get("admiss").render(cubes)
+    a = save_figure(fig, tmp_path / "a" / "admiss")
+    b = save_figure(get("admiss").render(cubes), tmp_path / "b" / "admiss")
+    assert _digest(a) == _digest(b)
+    pdf = a[1].read_bytes()
+    assert b"CreationDate" not in pdf and b"Producer" not in pdf
+    assert b"matplotlib" not in a[0].read_bytes().lower()
+
+
+def test_stage_writes_every_figure_and_index_identically(cube_dir, tmp_path):
+    figs = cube_dir / "figures"
+
+    def run():
+        r = subprocess.run([sys.executable, "-m", "pipelines.figures", "--output-dir",
+                            str(cube_dir)], capture_output=True, text=True, cwd=ROOT,
+                           env={"MPLBACKEND": "Agg", "PATH": "/usr/bin:/bin",
+                                "MPLCONFIGDIR": str(tmp_path / "mpl")})
+        assert r.returncode == 0, r.stderr
+        return _digest(sorted(figs.glob("*.p*")) + [figs / "index.md"])
+
+    first = run()
+    assert {f"{s.name}.{e}" for s in FIGURES for e in ("png", "pdf")} <= set(first)
+    assert run() == first  # rerun: identical bytes
+    index = (figs / "index.md").read_text()
+    for spec in FIGURES:
+        assert f"{spec.name}.png" in index
+        if spec.paper:
+            assert spec.paper in index
+    assert "figures test atlas (small grid)" in index  # the configuration that made them
+
+
+def test_stage_only_and_bad_input(cube_dir, tmp_path):
+    from pipelines import figures
+
+    out = tmp_path / "o"
+    out.mkdir()
+    for name in md.STAGES:
+        (out / f"{name}.nc").symlink_to(cube_dir / f"{name}.nc")
+    assert figures.main(["--output-dir", str(out), "--only", "err1"]) == 0
+    assert sorted(p.name for p in (out / "figures").iterdir()) == ["err1.pdf", "err1.png"]
+    assert figures.main(["--output-dir", str(out), "--only", "nope"]) == 2
+    (out / "incubation.nc").unlink()
+    # a figure whose cube is missing: clear error, nothing written
+    assert figures.main(["--output-dir", str(out), "--only", "usu0it"]) == 2
+    assert not (out / "figures" / "usu0it.png").exists()
