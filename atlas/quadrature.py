@@ -111,19 +111,22 @@ def _tail_coefficients(v: float) -> tuple[float, float]:
 # ---------------------------------------------------------------------------------------------
 # tip slope by adaptive quadrature
 # ---------------------------------------------------------------------------------------------
-def tip_slope_quad(v: float, *, x_max: float = 400.0, epsabs: float = 1e-13) -> float:
+def tip_slope_quad(v: float, *, x_max: float | None = None, epsabs: float = 1e-12) -> float:
     """u'(0)/u0 = (1/pi) int_0^inf ln|L0(xi)| d xi - 1 by scipy quad (physics.md).
 
     Breakpoints at the real roots (log singularities of the integrand) and at every multiple
     of pi (the integrand oscillates with period 2 pi); analytic tail beyond x_max from
-    m ~ c2/xi^2 + (c4 - 2 cos xi / v^4)/xi^4.
+    m ~ c2/xi^2 + (c4 - 2 cos xi / v^4)/xi^4; the default x_max = max(400, 60/v) keeps the
+    neglected O(1/(v^6 x_max^5)) term below 1e-8.
     """
+    if x_max is None:
+        x_max = max(400.0, 60.0 / v)
     roots = kernel_roots(v)
     grid = np.unique(np.concatenate([[0.0], roots, np.arange(np.pi, x_max, np.pi), [x_max]]))
     total = 0.0
     for a, b in zip(grid[:-1], grid[1:], strict=True):
         val, _ = quad(lambda x: float(kernel_log_modulus(x, v)), a, b, epsabs=epsabs,
-                      epsrel=1e-13, limit=200)
+                      epsrel=1e-12, limit=200)
         total += val
     c2, c4 = _tail_coefficients(v)
     # int_X^inf cos(x)/x^4 dx = -sin X/X^4 + O(X^-5)
@@ -147,9 +150,10 @@ def _xi_rule(v: float, roots: np.ndarray, x_max: float, width: float):
     pts = [np.arange(0.0, x_max, width), [x_max], roots]
     grade = width * 0.2 ** np.arange(0, 24)
     for r in roots:
-        # geometric grading onto the log singularity, down to panels of ~1e-14 r (below that
-        # the panel's contribution, ~ eps ln eps, is negligible and its nodes would round to r)
-        gr = grade[grade > 1e-14 * max(r, 1.0)]
+        # geometric grading onto the log singularity, down to panels of ~1e-12 r: the last
+        # panel [r, r + 1e-12 r] is still integrated (GL error ~ 1e-14 r for ln), and its
+        # nodes stay distinct from r in floating point (narrower panels would round onto r)
+        gr = grade[grade > 1e-12 * max(r, 1.0)]
         pts.append(r - gr)
         pts.append(r + gr)
     br = np.unique(np.concatenate(pts))
