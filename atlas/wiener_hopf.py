@@ -66,7 +66,7 @@ class Resolution:
     """
 
     xi_min: float = 256.0
-    k_over_v: float = 32.0
+    k_over_v: float = 48.0
     period_min: float = 256.0
     decay_periods: float = 20.0
     max_points: int = 2**22
@@ -117,7 +117,7 @@ class SteadyState:
     C: float
     tip_slope: float
     poles: tuple[Pole, ...]
-    bumps: tuple[tuple[float, tuple[float, ...]], ...]  # (centre c, coefficients a_n of x^n)
+    bumps: tuple  # (centre c, coefficients a_n of y^n, scale ell), y = (eta - c)/ell
     beta: float
     order: int
     deta: float
@@ -164,10 +164,10 @@ class SteadyState:
                 acc += c * (jb * jb * (self.C - self.B * x) - 2 * jb * self.B) * e
         out[behind] += acc
         # derivative jumps: sum over bumps of H(x) e^{-x} P(x), x = eta - c
-        for c, coeffs in self.bumps:
-            x = eta - c
+        for c, coeffs, ell in self.bumps:
+            x = (eta - c) / ell
             sel = x >= 0
-            out[sel] += _bump(x[sel], coeffs, d)
+            out[sel] += _bump(x[sel], coeffs, d) / ell**d
         return out.real
 
     def analytic_integral(self, eta: np.ndarray) -> np.ndarray:
@@ -197,8 +197,10 @@ class SteadyState:
                 ex = np.exp(a * x)
                 acc += c * (((self.C - self.B * x) * ex - self.C) / a + self.B * (ex - 1.0) / a**2)
         out[behind] += acc
-        for c, coeffs in self.bumps:
-            out += _bump_integral(eta - c, coeffs) - _bump_integral(np.array(-c), coeffs)
+        for c, coeffs, ell in self.bumps:
+            out += ell * (
+                _bump_integral((eta - c) / ell, coeffs) - _bump_integral(np.array(-c / ell), coeffs)
+            )
         return out.real
 
     # ---- remainder on the grid ----------------------------------------------------------
@@ -294,6 +296,37 @@ class SteadyState:
 
 
 # ---------------------------------------------------------------------------------------
+MAX_JUMP = 7
+
+
+def _jump_bumps(v: float, tip_vals) -> list:
+    """Bumps removing the derivative jumps of orders 2..MAX_JUMP at eta = 0, +-1, +-2, +-3.
+
+    tip_vals[n] = u^(n)(0+) for n = 0..len-1 (higher unknown orders are taken as 0 and only
+    affect jumps beyond those known).
+    """
+    centres = list(range(-3, 4))
+    J = {c: [0.0] * (MAX_JUMP + 1) for c in centres}  # J[c][n] = [u^(n)](c)
+    for n in range(0, MAX_JUMP - 1):
+        for c in centres:
+            up = J[c + 1][n] if c + 1 in J else 0.0
+            dn = J[c - 1][n] if c - 1 in J else 0.0
+            if c == 0:
+                if n < len(tip_vals):  # an unknown tip value: leave that jump in the remainder
+                    J[c][n + 2] = (up + dn - 2.0 * J[c][n] - tip_vals[n]) / v**2
+            else:
+                J[c][n + 2] = (up + dn - (3.0 if c > 0 else 2.0) * J[c][n]) / v**2
+    # each bump is e^{-y} P(y), y = (eta - c)/ell: its n-th eta-derivative jump is that of the
+    # y-derivative over ell^n. ell ~ 2v keeps the bumps O(1) although the jumps grow like v^-n
+    ell = min(1.0, 2.0 * v)
+    out = []
+    for c in centres:
+        if any(J[c]):
+            scaled = [jn * ell**n for n, jn in enumerate(J[c])]
+            out.append((float(c), _bump_from_jumps(scaled), ell))
+    return out
+
+
 def _bump_from_jumps(jumps) -> tuple[float, ...]:
     """Coefficients a_n of P with e^{-x} P(x) having the n-th derivative `jumps[n]` at 0+.
 
@@ -349,14 +382,14 @@ def _bump_integral(x: np.ndarray, coeffs) -> np.ndarray:
     return out
 
 
-def _bump_transform(k: np.ndarray, c: float, coeffs) -> np.ndarray:
-    """Fourier transform int e^{ik eta} H(x) e^{-x} sum a_n x^n d eta, x = eta - c."""
-    q = 1.0 / (1.0 - 1j * k)
+def _bump_transform(k: np.ndarray, c: float, coeffs, ell: float = 1.0) -> np.ndarray:
+    """Fourier transform int e^{ik eta} H(y) e^{-y} sum a_n y^n d eta, y = (eta - c)/ell."""
+    q = 1.0 / (1.0 - 1j * k * ell)
     out = np.zeros(k.shape, dtype=complex)
     for n, a in enumerate(coeffs):
         if a:
             out += a * factorial(n) * q ** (n + 1)
-    return np.exp(1j * k * c) * out
+    return ell * np.exp(1j * k * c) * out
 
 
 _Analytic._cutoff_terms = SteadyState._cutoff_terms
@@ -580,21 +613,15 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     B, C = float(B.real), float(C.real)
 
     # ---- tip jumps ----------------------------------------------------------------------
-    sigma0 = (
-        a2 / (2 * lam)
-        + b4 / (4 * lam**3)
-        + 3 * c6 / (16 * lam**5)
-        + float(np.real(sigma[j == 0][0]))
-    )
+    # sigma(0) = (1/2pi) int ln S: the c6 term is only a device for the projection (its grid
+    # sum misses a tail ~ c6/Xi^5 that can be large), so take the sum of rho before it
+    sigma0 = a2 / (2 * lam) + b4 / (4 * lam**3) + sigma0_rho
     A = sigma0 - 2.0 * lower_e  # L0+ ~ 1 + i A/k at infinity
     tip = A - 1.0
     # Jumps of derivatives implied by eq:orig: v^2 [u''](0) = -u0, v^2 [u'''](0) = -u'(0),
     # v^2 [u^(n+2)](0) = -2 [u^(n)](0) - u^(n)(0+), v^2 [u^(n+2)](+-1) = [u^(n)](0). Each is
     # removed by a one-sided bump H(x) e^{-x} P(x) with the same jumps, so the remainder
     # decays like k^-7.
-    J2 = -1.0 / v**2
-    J3 = -tip / v**2
-    bumps = [(0.0, _bump_from_jumps([0.0, 0.0, J2, J3]))]
 
     # ---- subtract the analytic parts in k space ------------------------------------------
     m, beta = res.order, res.beta
@@ -620,33 +647,54 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
         sub += c * (C / (ik + jb) + B / (ik + jb) ** 2)
     U_sub = U - sub
 
+    # bump transforms share q = 1/(1 - i k ell) and e^{ik}: Horner in q, powers of e^{ik}
+    ell_b = min(1.0, 2.0 * v)
+    q_b = 1.0 / (1.0 - 1j * xi * ell_b)
+    eik = np.exp(1j * xi)
+    eik_pow = {0: np.ones(n, dtype=complex)}
+    for c_ in range(1, 4):
+        eik_pow[c_] = eik_pow[c_ - 1] * eik
+        eik_pow[-c_] = np.conj(eik_pow[c_])
+
     def remainder(bumps):
         out = U_sub.copy()
-        for c, coeffs in bumps:
-            out -= _bump_transform(xi, c, coeffs)
+        for c, coeffs, ell in bumps:
+            if ell != ell_b or c != round(c):  # not expected; keep the general formula
+                out -= _bump_transform(xi, c, coeffs, ell)
+                continue
+            acc = np.zeros(n, dtype=complex)
+            for nn in range(len(coeffs) - 1, -1, -1):
+                acc = (acc + coeffs[nn] * factorial(nn)) * q_b
+            out -= ell * eik_pow[int(c)] * acc
         return out
 
     def to_eta(F):
         return ((dxi / (2 * np.pi)) * shift * np.fft.fft(F)).real
 
-    # first pass gives u and u' at +-1, which fix the u'''' and u''''' jumps at the tip
-    U_reg = remainder(bumps)
-    U_reg[~np.isfinite(U_reg)] = 0.0
-    probe = _Analytic(tuple(poles), B, C, beta, m, tuple(bumps))
-    i_p, i_m = (int(np.argmin(np.abs(eta - x0))) for x0 in (1.0, -1.0))
+    # Jumps of the derivatives: differentiating eq:orig n times,
+    #   v^2 [u^(n+2)](c) = [u^(n)](c+1) + [u^(n)](c-1) - (2 + H(c)) [u^(n)](c)   (c != 0)
+    #   v^2 [u^(n+2)](0) = [u^(n)](1) + [u^(n)](-1) - 2 [u^(n)](0) - u^(n)(0+)
+    # with u in C^1. The one-sided tip values u^(n)(0+) follow from eq:orig at 0+ and u^(n) at
+    # +-1 (one-sided from the right), which an inversion with the lower orders removed gives
+    # accurately; two rounds make them consistent. Removing jumps up to order MAX_JUMP leaves a
+    # remainder decaying like k^-(MAX_JUMP+2).
     pm = np.array([1.0, -1.0])
-    u1 = to_eta(U_reg)[[i_p, i_m]] + probe.analytic(pm, 0)
-    du1 = to_eta(-1j * xi * U_reg)[[i_p, i_m]] + probe.analytic(pm, 1)
-    upp0 = (u1[0] + u1[1] - 3.0) / v**2  # u''(0+) from eq:orig
-    uppp0 = (du1[0] + du1[1] - 3.0 * tip) / v**2  # u'''(0+)
-    J4 = (-2.0 * J2 - upp0) / v**2
-    J5 = (-2.0 * J3 - uppp0) / v**2
-    side = _bump_from_jumps([0.0, 0.0, 0.0, 0.0, J2 / v**2, J3 / v**2])
-    bumps = [
-        (0.0, _bump_from_jumps([0.0, 0.0, J2, J3, J4, J5])),
-        (1.0, side),
-        (-1.0, side),
-    ]
+    tip_vals = [1.0, tip]  # u(0), u'(0); higher ones filled in below
+    for _ in range(3):
+        bumps = _jump_bumps(v, tip_vals)
+        U_reg = remainder(bumps)
+        U_reg[~np.isfinite(U_reg)] = 0.0
+        probe = _Analytic(tuple(poles), B, C, beta, m, tuple(bumps))
+        # u^(q)(+-1) of the remainder by direct sums (two points: cheaper than FFTs)
+        ph = np.stack([np.conj(eik), eik]) * (dxi / (2 * np.pi))  # e^{-i xi eta}, eta = +-1
+        at_pm = []
+        for q in range(4):
+            vals = (ph @ ((-1j * xi) ** q * U_reg)).real
+            at_pm.append(vals + probe.analytic(pm + 1e-13, q))
+        tip_vals = [1.0, tip]
+        for q in range(4):  # u^(q+2)(0+) = [u^(q)(1+) + u^(q)(-1+) - 3 u^(q)(0+)]/v^2
+            tip_vals.append((at_pm[q][0] + at_pm[q][1] - 3.0 * tip_vals[q]) / v**2)
+    bumps = _jump_bumps(v, tip_vals)
     U_reg = remainder(bumps)
     near |= ~np.isfinite(U_reg)
     if np.any(near):  # a grid point on a pole: the remainder is smooth there, interpolate
@@ -685,7 +733,7 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
         C=C,
         tip_slope=float(tip),
         poles=tuple(poles),
-        bumps=tuple((float(c), tuple(float(a) for a in co)) for c, co in bumps),
+        bumps=tuple((float(c), tuple(float(a) for a in co), float(ell)) for c, co, ell in bumps),
         beta=beta,
         order=m,
         deta=float(deta),
