@@ -60,6 +60,8 @@ __all__ = [
     "crack_observables",
     "single_bond_failure_time",
     "static_initial_state",
+    "steady_initial_state",
+    "psi_table",
     "bench_simulation",
 ]
 
@@ -156,22 +158,45 @@ class _Pseudo(_Brittle):
     """
 
     name = "incubation_pseudo"
+    GRACE = 1.5  # see advance()
 
-    def __init__(self, n, u_init, dt, psi_table, psi_floor=1e-3):
+    def __init__(self, n, u_init, dt, psi_table, psi_floor=1e-3, span=1):
+        self.span = int(span)
         self.vgrid, self.psigrid = psi_table
         self.psi_floor = psi_floor
         self.thr = _U_S
+        self.v_last, self.t_last, self.grace = None, None, self.GRACE
+
+    def _set_speed(self, vt):
+        vt = min(max(vt, self.vgrid[0]), self.vgrid[-1])
+        p = float(np.interp(vt, self.vgrid, self.psigrid))
+        self.thr = _U_S / max(p, self.psi_floor)
 
     def on_failure(self, i, t, history):
         if len(history) < 2:
             return
-        (i1, t1), (i2, t2) = history[-2], history[-1]
+        n = min(self.span, len(history) - 1)  # speed over the last n intervals (paper: n = 1)
+        (i1, t1), (i2, t2) = history[-1 - n], history[-1]
+        self.t_last = t2
         if t2 <= t1:
             return  # simultaneous failures: keep the previous estimate
-        vt = abs(i2 - i1) / (t2 - t1)
-        vt = min(max(vt, self.vgrid[0]), self.vgrid[-1])
-        p = float(np.interp(vt, self.vgrid, self.psigrid))
-        self.thr = _U_S / max(p, self.psi_floor)
+        self.v_last = abs(i2 - i1) / (t2 - t1)
+        self._set_speed(self.v_last)
+
+    def advance(self, t):
+        """Relax v~ while no bond fails: v~(t) = min(v~, grace/(t - t_last)).
+
+        Without it the scheme can deadlock: from rest the first failures come in quick
+        succession, v~ is near 1, Psi(v~, tau) small, the threshold u_s/Psi is out of reach and
+        no later failure ever corrects v~. The time since the last failure bounds the current
+        interval from below; the ``grace`` factor (1.5) leaves a steady sequence, whose next
+        failure comes after exactly one interval, untouched.
+        """
+        if self.v_last is None:
+            return
+        wait = t - self.t_last
+        if wait * self.v_last > self.grace:
+            self._set_speed(self.grace / wait)
 
 
 class _Incubation:
@@ -294,16 +319,42 @@ class _TulerButcher:
         pass
 
 
-def _tabulate_psi(psi, tau, v_lo=0.02, v_hi=0.98, n=400):
-    """Tabulate Psi(v, tau) once, so the pseudo scheme interpolates instead of calling the atlas."""
-    vg = np.linspace(v_lo, v_hi, n)
+def psi_table(psi, tau, v_grid=None, n_fine=4000):
+    """Tabulate Psi(v, tau) once for the pseudo-instantaneous scheme (v in units of v_c).
+
+    ``psi(v, tau)`` (e.g. ``atlas.psi``) is evaluated on ``v_grid`` (default: step 0.01 on
+    [0.2, 0.45], where Psi varies fastest, then 14 points up to 0.98) and a cubic spline through
+    those values is sampled on ``n_fine`` points, which the simulator interpolates linearly
+    (np.interp, one call per failure). Below about 0.26 Psi oscillates with the waves ahead
+    (the steady states there are mostly not admissible) and v~ is clipped to the grid.
+    Evaluating the atlas is the expensive part (~0.1 s per speed): build the table once per
+    tau and pass it as ``psi=`` to every run. Returns (v_fine, psi_fine).
+    """
+    from scipy.interpolate import CubicSpline
+
+    _check("tau", tau, 0.0, 1e3, lo_open=True)
+    if v_grid is None:
+        v_grid = np.concatenate([np.arange(0.2, 0.445, 0.01), np.linspace(0.45, 0.98, 14)])
+    vg = np.asarray(v_grid, dtype=float)
+    v_lo, v_hi = float(vg[0]), float(vg[-1])
     try:
         p = np.asarray(psi(vg, tau), dtype=float).reshape(-1)
         if p.size != vg.size:
             raise ValueError
     except (ValueError, TypeError):
         p = np.array([float(np.squeeze(psi(float(x), tau))) for x in vg])
-    p = np.where(np.isfinite(p), p, 0.0)
+    if not np.all(np.isfinite(p)):
+        raise ValueError(f"psi(v, tau={tau}) is not finite on [{v_lo}, {v_hi}]")
+    vf = np.linspace(v_lo, v_hi, n_fine)
+    return vf, CubicSpline(vg, p)(vf)
+
+
+def _as_table(psi, tau):
+    if callable(psi):
+        return psi_table(psi, tau)
+    vg, p = (np.asarray(x, dtype=float) for x in psi)
+    if vg.ndim != 1 or vg.shape != p.shape or vg.size < 2 or np.any(np.diff(vg) <= 0):
+        raise ValueError("psi table must be (v_grid increasing, psi_values) of equal 1-D shape")
     return vg, p
 
 
@@ -426,6 +477,25 @@ def static_initial_state(n_masses: int, n0: int, force: float) -> np.ndarray:
     return solve_banded((1, 1), ab, rhs)
 
 
+def steady_initial_state(v: float, n_masses: int, n0: int, u0: float, *, profile=None):
+    """Displacements and velocities of the steady crack at speed v, tip between n0-1 and n0.
+
+    u_i = u0 w(eta_i), du_i/dt = -v u0 w'(eta_i), eta_i = i - n0 + 1/2 (half an interval after
+    bond n0 - 1 failed), w = u/u0 the Wiener-Hopf profile (eq:orig; ``atlas.profile`` by
+    default, or a callable ``profile(v, eta, derivative=0|1)``). u0 = u_s for the brittle
+    criterion, u_s/Psi (IT), u_s/Lambda (TB). Units: u_s, v_c, lattice spacing.
+    Started this way, a run isolates the stability of the steady state from the transient
+    that leads to it from rest.
+    """
+    _check("v", v, 0.0, 1.0, lo_open=True)
+    if profile is None:
+        from .profile import profile
+    eta = np.arange(int(n_masses)) - int(n0) + 0.5
+    w = np.asarray(profile(float(v), eta), dtype=float).reshape(-1)
+    dw = np.asarray(profile(float(v), eta, derivative=1), dtype=float).reshape(-1)
+    return u0 * w, -float(v) * u0 * dw
+
+
 # ----------------------------------------------------------------------------------------------
 # The simulator
 # ----------------------------------------------------------------------------------------------
@@ -446,6 +516,7 @@ def simulate_chain(
     tau: float | None = None,
     D: float | None = None,
     psi: Callable | None = None,
+    pseudo_span: int = 1,
     n_masses: int = 2000,
     n0: int = 200,
     load_site: int | None = None,
@@ -459,6 +530,7 @@ def simulate_chain(
     right_layer_strength: float = 0.5,
     initial: str = "rest",
     initial_displacement=None,
+    initial_velocity=None,
     tension_end: str = "matched",
     prescribed_speed: float | None = None,
     prescribed_start: float | None = None,
@@ -480,8 +552,9 @@ def simulate_chain(
         integral form (dt is reduced to tau/ceil(tau/dt) automatically).
     D : float
         Tuler-Butcher damage threshold (1/v_c).
-    psi : callable
-        ``psi(v, tau)`` (e.g. ``atlas.psi``) for ``incubation_pseudo``; tabulated once.
+    psi : callable or (v_grid, psi_values)
+        ``psi(v, tau)`` (e.g. ``atlas.psi``) for ``incubation_pseudo``, tabulated at the start
+        of the run by ``psi_table``; or such a table (build it once per tau for many runs).
     n_masses, n0 : int
         Chain length and number of initially broken bonds (masses 0 .. n0-1 detached).
     load_site : int
@@ -499,8 +572,10 @@ def simulate_chain(
     right_layer, right_layer_strength : int, float
         Graded dashpots to the substrate over the last ``right_layer`` masses.
     initial_displacement : array of shape (n_masses,), optional
-        Start at rest from this displacement instead (overrides ``initial``; used to test the
-        integrator).
+        Start from this displacement instead (overrides ``initial``).
+    initial_velocity : array of shape (n_masses,), optional
+        Initial velocities (default 0). With ``initial_displacement`` and ``n0`` this starts a
+        running crack, e.g. from the Wiener-Hopf steady state.
     tension_end : {"matched", "free"}
         far_field_tension only. ``free``: a free end under the force F; the steady state needs
         the reverberations between the tip and the end to die out, and each round trip takes
@@ -588,6 +663,10 @@ def simulate_chain(
         if u.shape != (N,) or not np.all(np.isfinite(u)):
             raise ValueError(f"initial_displacement must be finite with shape ({N},)")
     v = np.zeros(N)
+    if initial_velocity is not None:
+        v = np.array(initial_velocity, dtype=float)
+        if v.shape != (N,) or not np.all(np.isfinite(v)):
+            raise ValueError(f"initial_velocity must be finite with shape ({N},)")
 
     f_site, f_val = 0, 0.0
     matched = load == "far_field_tension" and tension_end == "matched"
@@ -656,8 +735,9 @@ def simulate_chain(
     elif criterion == "incubation_reintegrate":
         crit = _IncubationReintegrate(N, u, dt, tau)
     elif criterion == "incubation_pseudo":
-        table = _tabulate_psi(psi, tau) if psi is not None else (np.array([0.5]), np.array([1.0]))
-        crit = _Pseudo(N, u, dt, table)
+        table = _as_table(psi, tau) if psi is not None else (np.array([0.5]), np.array([1.0]))
+        _check("pseudo_span", pseudo_span, 1, 100, integer=True)
+        crit = _Pseudo(N, u, dt, table, span=pseudo_span)
     else:
         crit = _TulerButcher(N, u, dt, D)
 
@@ -717,12 +797,15 @@ def simulate_chain(
                 f_load[0] = float(force) * (1.0 + min(abs(i2 - i1) / (t2 - t1), 1.0))
 
     next_presc = n0
+    advance = getattr(crit, "advance", None) if prescribed_speed is None else None
     for step in range(n_steps):
         lo = tip
         hi = min(N, lo + win)
         np.copyto(u0b, u)
         np.copyto(v0b, v)
         np.copyto(a0b, a)
+        if advance is not None:
+            advance(t + dt)  # pseudo scheme: threshold for this step (constant within it)
         substep(dt)
         if hi < N and step % 50 == 0:
             beyond = max(beyond, float(np.max(np.abs(u[hi:]))))
@@ -819,6 +902,7 @@ def simulate_chain(
         prescribed_speed=prescribed_speed,
         prescribed_start=prescribed_start,
         window=window,
+        pseudo_span=pseudo_span if criterion == "incubation_pseudo" else None,
         snapshots=snapshots,
         max_u_beyond_window=beyond,
         criterion_wall_s=crit_time,
