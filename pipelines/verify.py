@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import json
 import os
 import tempfile
 from pathlib import Path
@@ -25,10 +26,12 @@ import xarray as xr
 from scipy.optimize import brentq
 
 import atlas
-from atlas.simulate import simulate_chain
+from atlas.simulate import psi_table, simulate_chain, steady_initial_state
 
-# Quick configuration: part of the test suite (a few seconds). Chains of 400 masses, dt = 0.02:
-# measured speed errors against longer runs < 2e-4 (see tests/test_simulate.py).
+# Quick configuration: part of the test suite. Chains of 400 masses, dt = 0.02; measured speed
+# errors against the atlas < 5e-4 for v <= 0.76 (tests/test_simulate.py). The atlas curves are
+# tabulated coarsely (step 0.025) to keep the stage fast; predicted speeds are refined on the
+# exact atlas functions.
 QUICK_CONFIG = {
     "cases": [
         {
@@ -37,7 +40,19 @@ QUICK_CONFIG = {
             "load": "remote_point_force",
             "forces": [1.5, 2.0, 3.0],
         },
-        {"criterion": "brittle", "parameter": None, "load": "incident_wave", "forces": [1.0, 1.5]},
+        {
+            "criterion": "incubation",
+            "parameter": 1.0,
+            "load": "remote_point_force",
+            "forces": [2.0, 3.0],
+        },
+        {
+            "criterion": "incubation_pseudo",
+            "parameter": 1.0,
+            "load": "remote_point_force",
+            "forces": [2.0],
+        },
+        {"criterion": "tuler_butcher", "parameter": 0.1, "load": "incident_wave", "forces": [1.25]},
     ],
     "sim": {
         "n_masses": 400,
@@ -47,34 +62,72 @@ QUICK_CONFIG = {
         "right_layer": 30,
         "stop_margin": 40,
         "t_end": 1500.0,
+        "pseudo_span": 2,
     },
+    "curve_v": [round(x, 4) for x in np.arange(0.2, 0.951, 0.025)],
 }
 
-# Full configuration (``make verify``): the issue-6 acceptance set, 2000-mass chains as in the
-# paper; about 10-20 minutes on one core.
+_IT_FORCES = {1.0: [1.8, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0], 5.0: [2.5, 3.0, 4.0, 5.0, 6.0, 8.0]}
+_TB_FORCES = [1.9, 2.2, 2.5, 3.0, 3.5, 4.0]
+
+# Full configuration (``make verify``): every criterion and load case, 2000-mass chains as in the
+# paper, dt = 0.01. incident_wave forces are strain amplitudes a = F/2 of the point-force set
+# (same crack). far_field_tension runs start from the Wiener-Hopf steady state at the predicted
+# speed ("start": "steady"): from rest the reverberations between the tip and the free end die
+# out too slowly. The brittle incident_wave a = 0.75 (point force 1.5) is run from rest and from
+# the steady state: the regime finding (lattice trapping). pseudo_span 2: the paper's
+# two-failure estimate (span 1) is period-2 unstable at tau = 5. Roughly an hour on one core.
 FULL_CONFIG = {
-    "cases": [
-        {
-            "criterion": "brittle",
-            "parameter": None,
-            "load": load,
-            "forces": list(
-                np.round(np.linspace(1.3, 3.5, 12), 3) * (0.5 if load == "incident_wave" else 1.0)
-            ),
-        }
-        for load in ("remote_point_force", "incident_wave", "far_field_tension")
-    ]
-    + [
-        {"criterion": c, "parameter": p, "load": load, "forces": [2.0, 2.5, 3.0, 3.5, 4.0, 5.0]}
-        for c, p in (
-            ("incubation", 1.0),
-            ("incubation", 5.0),
-            ("incubation_pseudo", 1.0),
-            ("incubation_pseudo", 5.0),
-            ("tuler_butcher", 0.1),
-        )
-        for load in ("remote_point_force", "incident_wave")
-    ],
+    "cases": (
+        [
+            {
+                "criterion": "brittle",
+                "parameter": None,
+                "load": "remote_point_force",
+                "forces": [1.3, 1.5, 1.7, 2.0, 2.5, 3.0, 3.5, 4.0],
+            },
+            {
+                "criterion": "brittle",
+                "parameter": None,
+                "load": "incident_wave",
+                "forces": [0.65, 0.75, 0.85, 1.0, 1.25, 1.5, 1.75, 2.0],
+            },
+            {
+                "criterion": "brittle",
+                "parameter": None,
+                "load": "incident_wave",
+                "forces": [0.75],
+                "start": "steady",
+            },
+            {
+                "criterion": "brittle",
+                "parameter": None,
+                "load": "far_field_tension",
+                "forces": [1.15, 1.25, 1.4, 1.6],
+                "start": "steady",
+            },
+        ]
+        + [
+            {
+                "criterion": c,
+                "parameter": tau,
+                "load": load,
+                "forces": [f * (0.5 if load == "incident_wave" else 1.0) for f in _IT_FORCES[tau]],
+            }
+            for c in ("incubation", "incubation_pseudo")
+            for tau in (1.0, 5.0)
+            for load in ("remote_point_force", "incident_wave")
+        ]
+        + [
+            {
+                "criterion": "tuler_butcher",
+                "parameter": 0.1,
+                "load": load,
+                "forces": [f * (0.5 if load == "incident_wave" else 1.0) for f in _TB_FORCES],
+            }
+            for load in ("remote_point_force", "incident_wave")
+        ]
+    ),
     "sim": {
         "n_masses": 2000,
         "n0": 100,
@@ -83,7 +136,9 @@ FULL_CONFIG = {
         "right_layer": 40,
         "stop_margin": 80,
         "t_end": 8000.0,
+        "pseudo_span": 2,
     },
+    "curve_v": [round(x, 4) for x in np.arange(0.1, 0.9701, 0.01)],
 }
 
 
@@ -115,51 +170,100 @@ def force_curve(criterion, parameter, load, v):
     return phi / _criterion_ratio(criterion, parameter, v)
 
 
-def predict_speed(force, criterion, parameter, load, *, v_grid=None):
+def _curve_kind(criterion):
+    return "incubation" if criterion == "incubation_pseudo" else criterion
+
+
+def atlas_curve(criterion, parameter, load, v) -> tuple[np.ndarray, np.ndarray]:
+    """(force F/(k u_s), admissible) of the atlas on the speeds ``v`` (one criterion, load)."""
+    v = np.atleast_1d(np.asarray(v, dtype=float))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = force_curve(criterion, parameter, load, v)
+    adm = _admissible(criterion, parameter, v)
+    f = np.where(np.isfinite(f) & (f > 0), f, np.nan)
+    return f, adm & np.isfinite(f)
+
+
+def predict_speed(force, criterion, parameter, load, *, v_grid=None, curve=None):
     """Highest admissible speed whose atlas force equals ``force`` (NaN if there is none).
 
-    The highest root is the branch on which F increases with v (the stable one). Roots are
-    bracketed on a grid of 0.002 and refined with brentq on the atlas functions; admissibility
-    (expensive: it needs the profile ahead) is evaluated at the roots only.
+    Roots of force_curve(v) - F are bracketed on the tabulated curve (``curve`` = (v, force)
+    from ``atlas_curve``, or computed on ``v_grid``, default step 0.01 on [0.1, 0.97]) and
+    refined with brentq on the exact atlas functions (xtol 1e-10). The highest root is the
+    branch on which F increases with v (the stable one); admissibility is evaluated at the
+    root itself.
     """
-    vg = np.linspace(0.05, 0.99, 471) if v_grid is None else np.asarray(v_grid)
-    fc = force_curve(criterion, parameter, load, vg) - force
+    if curve is None:
+        vg = np.arange(0.1, 0.9701, 0.01) if v_grid is None else np.asarray(v_grid, float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            fg = force_curve(criterion, parameter, load, vg)
+    else:
+        vg, fg = (np.asarray(x, dtype=float) for x in curve)
+    fc = fg - force
     ok = np.isfinite(fc)
     f = lambda x: float(force_curve(criterion, parameter, load, x)[0] - force)  # noqa: E731
     roots = []
-    for j in range(vg.size - 1):
-        if ok[j] and ok[j + 1] and fc[j] * fc[j + 1] <= 0:
-            roots.append(brentq(f, vg[j], vg[j + 1], xtol=1e-10) if fc[j] != fc[j + 1] else vg[j])
+    for jj in range(vg.size - 1):
+        if ok[jj] and ok[jj + 1] and fc[jj] * fc[jj + 1] <= 0:
+            if fc[jj] == fc[jj + 1]:
+                roots.append(float(vg[jj]))
+            else:
+                roots.append(brentq(f, vg[jj], vg[jj + 1], xtol=1e-10))
     for r in sorted(roots, reverse=True):
         if bool(_admissible(criterion, parameter, r)[0]):
             return float(r)
     return float("nan")
 
 
-def _one_run(criterion, parameter, load, force, sim):
+def _one_run(criterion, parameter, load, force, sim, *, psi_tables, start="rest", v_start=None):
     kw = dict(sim)
+    if criterion != "incubation_pseudo":
+        kw.pop("pseudo_span", None)
     if criterion in ("incubation", "incubation_pseudo"):
         kw["tau"] = parameter
     if criterion == "incubation_pseudo":
-        kw["psi"] = atlas.psi
+        if parameter not in psi_tables:
+            psi_tables[parameter] = psi_table(atlas.psi, parameter)
+        kw["psi"] = psi_tables[parameter]
     if criterion == "tuler_butcher":
         kw["D"] = parameter
+    if load == "far_field_tension":
+        kw["tension_end"] = "free" if start == "steady" else "matched"
+    if start == "steady" and np.isfinite(v_start):
+        # u0 from F = Phi_load(v) u0 (u_s = 1), whatever the criterion
+        u0 = force / float(np.asarray(atlas.force_ratio(v_start, load=load)).ravel()[0])
+        u, vel = steady_initial_state(v_start, kw["n_masses"], kw["n0"], u0)
+        kw.update(initial_displacement=u, initial_velocity=vel)
     r = simulate_chain(force, criterion=criterion, load=load, **kw)
-    o = r.observables()
-    return o, r
+    return r.observables(), r
 
 
 def run_verify(config=None) -> xr.Dataset:
-    """Run every configured simulation and return the ``run`` Dataset (see module doc)."""
+    """Run every configured simulation and return the ``run`` Dataset (see module doc).
+
+    Also tabulates, once per (criterion family, parameter, load), the atlas force-speed curve
+    on ``config["curve_v"]`` (variables ``curve_*``) that the figure overlays the runs on.
+    """
     config = QUICK_CONFIG if config is None else config
     sim = config["sim"]
+    cv = np.asarray(config.get("curve_v", np.arange(0.1, 0.9701, 0.01)), dtype=float)
+    curves = {}  # (criterion family, parameter, load) -> (force, admissible)
+    for case in config["cases"]:
+        key = (_curve_kind(case["criterion"]), case["parameter"], case["load"])
+        if key not in curves:
+            curves[key] = atlas_curve(key[0], key[1], key[2], cv)
+    psi_tables = {}
     rows = []
     for case in config["cases"]:
         c, p, load = case["criterion"], case["parameter"], case["load"]
+        start = case.get("start", "rest")
+        fcur = curves[(_curve_kind(c), p, load)][0]
         for F in case["forces"]:
-            o, r = _one_run(c, p, load, float(F), sim)
+            vp = predict_speed(float(F), _curve_kind(c), p, load, curve=(cv, fcur))
+            o, r = _one_run(
+                c, p, load, float(F), sim, psi_tables=psi_tables, start=start, v_start=vp
+            )
             v = o["speed"]
-            vp = predict_speed(float(F), c, p, load)
             fa = fp = np.nan
             if np.isfinite(v) and 0 < v < 1:
                 fa = float(force_curve(c, p, load, v)[0])
@@ -167,12 +271,15 @@ def run_verify(config=None) -> xr.Dataset:
                 fp = float(np.asarray(atlas.force_ratio(v, load="paper_eq5")).ravel()[0]) / ratio
                 if load == "incident_wave":
                     fp = fp / 2.0  # eq:fove0 read as a point force; the wave carries F/2
+                elif load == "far_field_tension":
+                    fp = np.nan  # eq:fove0 is a remote-force relation; no tension reading
             rows.append(
                 dict(
                     criterion=c,
                     load=load,
                     parameter=np.nan if p is None else float(p),
                     force=float(F),
+                    start=start,
                     speed=v,
                     speed_spread=o["speed_spread"],
                     regime=o["regime"],
@@ -182,10 +289,11 @@ def run_verify(config=None) -> xr.Dataset:
                     opening=o["opening"],
                     n_failures=o["n_failures"],
                     wall_time=r.wall_time,
+                    mass_steps_per_s=r.mass_steps / r.wall_time if r.wall_time > 0 else np.nan,
                     max_u_beyond_window=r.settings["max_u_beyond_window"],
                 )
             )
-    return _to_dataset(rows, config)
+    return _to_dataset(rows, config, cv, curves)
 
 
 _META = {
@@ -223,6 +331,12 @@ _META = {
         "speed times the relative standard deviation of the failure intervals in "
         "the fitted window, in units of v_c",
     ),
+    "start": (
+        "initial state",
+        None,
+        "rest (chain at rest, undeformed) or steady (Wiener-Hopf steady state at the "
+        "predicted speed, scaled so that F = Phi_load(v) u0)",
+    ),
     "regime": ("propagation regime", None, "steady, clustered, arrested or ahead"),
     "predicted_speed": (
         "atlas steady speed",
@@ -244,6 +358,11 @@ _META = {
     "opening": ("mean opening at failure", "1", "u at failure over the fitted window, u/u_s"),
     "n_failures": ("number of failures", "1", "bond failures during the run"),
     "wall_time": ("simulation wall time", "s", "wall-clock time of the run"),
+    "mass_steps_per_s": (
+        "simulation throughput",
+        "s-1",
+        "masses times Verlet steps per second of wall time (machine dependent)",
+    ),
     "max_u_beyond_window": (
         "max |u| beyond the criterion window",
         "1",
@@ -252,7 +371,7 @@ _META = {
 }
 
 
-def _to_dataset(rows, config) -> xr.Dataset:
+def _to_dataset(rows, config, curve_v, curves) -> xr.Dataset:
     n = len(rows)
     data = {}
     for name, (long_name, units, desc) in _META.items():
@@ -267,6 +386,53 @@ def _to_dataset(rows, config) -> xr.Dataset:
         if units is not None:
             attrs["units"] = units
         data[name] = xr.Variable(("run",), arr, attrs)
+    keys = list(curves)
+    nc = len(keys)
+    data["curve_criterion"] = xr.Variable(
+        ("curve",),
+        np.array([k[0] for k in keys], dtype=str),
+        {
+            "long_name": "criterion of the atlas curve",
+            "description": "brittle, incubation (also the curve of incubation_pseudo runs), "
+            "tuler_butcher",
+        },
+    )
+    data["curve_load"] = xr.Variable(
+        ("curve",),
+        np.array([k[2] for k in keys], dtype=str),
+        {"long_name": "load case of the atlas curve"},
+    )
+    data["curve_parameter"] = xr.Variable(
+        ("curve",),
+        np.array([np.nan if k[1] is None else float(k[1]) for k in keys]),
+        {
+            "long_name": "criterion parameter of the atlas curve",
+            "units": "1",
+            "description": "tau or D in units of spacing/v_c; NaN for brittle",
+        },
+    )
+    cf = np.array([curves[k][0] for k in keys]).reshape(nc, curve_v.size)
+    ca = np.array([curves[k][1] for k in keys]).reshape(nc, curve_v.size).astype(np.int8)
+    data["curve_force"] = xr.Variable(
+        ("curve", "curve_v"),
+        cf,
+        {
+            "long_name": "atlas force at steady speed",
+            "units": "1",
+            "description": "Phi_load(v) u_s/u0(v) (eq:fove, eq:itforce, eq:TBforce), F/(k u_s); "
+            "incident_wave: strain amplitude a/u_s; NaN where the steady state has no finite "
+            "force",
+        },
+    )
+    data["curve_admissible"] = xr.Variable(
+        ("curve", "curve_v"),
+        ca,
+        {
+            "long_name": "atlas admissibility of the steady state",
+            "flag_values": np.array([0, 1], dtype=np.int8),
+            "flag_meanings": "not_admissible admissible",
+        },
+    )
     ds = xr.Dataset(
         data,
         coords={
@@ -274,7 +440,21 @@ def _to_dataset(rows, config) -> xr.Dataset:
                 "run",
                 np.arange(n, dtype=np.int32),
                 {"long_name": "simulation run index", "units": "1"},
-            )
+            ),
+            "curve": (
+                "curve",
+                np.arange(nc, dtype=np.int32),
+                {"long_name": "atlas curve index", "units": "1"},
+            ),
+            "curve_v": (
+                "curve_v",
+                curve_v,
+                {
+                    "long_name": "crack speed of the atlas curve",
+                    "units": "1",
+                    "description": "v/v_c",
+                },
+            ),
         },
     )
     sim = config["sim"]
@@ -293,6 +473,7 @@ def _to_dataset(rows, config) -> xr.Dataset:
     )
     for k, v in sim.items():
         ds.attrs[f"sim_{k}"] = v if v is not None else "None"
+    ds.attrs["verify_cases"] = json.dumps(config["cases"])
     return ds
 
 
@@ -303,7 +484,7 @@ def write_dataset(ds: xr.Dataset, path) -> Path:
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
-        enc = {"run": {"_FillValue": None}}
+        enc = {c: {"_FillValue": None} for c in ("run", "curve", "curve_v") if c in ds.coords}
         ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=enc)
         os.replace(tmp, path)
     finally:
