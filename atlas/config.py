@@ -55,7 +55,12 @@ _RANGES = {
 }
 
 _TOP_KEYS = {"title", "grid", "loads", "numerics"}
-_NUMERIC_KEYS = {"chunk_v"}
+_NUMERIC_KEYS = {"chunk_v", "ahead_step", "ahead_extent"}
+# The criteria read w and W ahead of the tip on 0..ahead_extent (atlas.samples.AheadSamples);
+# window means need v*tau <= ahead_extent - AHEAD_MARGIN (the far-field check of
+# atlas.criteria.incubation.window_mean_excess uses the last 10 spacings).
+AHEAD_MARGIN = 10.0
+MAX_AHEAD_POINTS = 100_001
 
 
 @dataclass(frozen=True)
@@ -164,12 +169,17 @@ class AtlasConfig:
     chunk_v : int
         Speeds per parallel task. Part of the configuration, not of the scheduler choice, so
         serial, threaded and distributed runs split the work identically.
+    ahead_step, ahead_extent : float
+        Sampling of w and W = int_0 w ahead of the tip stored for the criteria (lattice
+        spacings): eta = 0, ahead_step, ..., ahead_extent.
     """
 
     title: str
     grids: dict[str, GridSpec] = field(hash=False)
     loads: tuple[str, ...]
     chunk_v: int
+    ahead_step: float = 1.0 / 128.0
+    ahead_extent: float = 40.0
 
     def __post_init__(self) -> None:
         arrays = {name: self.grids[name].values() for name in GRID_NAMES}
@@ -179,12 +189,31 @@ class AtlasConfig:
                 f"grid: v x eta = {v.size} x {eta.size} profile points exceeds the limit of "
                 f"{MAX_PROFILE_POINTS}"
             )
-        # The incubation window [0, v tau] must lie inside the tabulated profile.
-        reach = float(v[-1] * tau[-1])
-        if eta[-1] < reach:
+        step, extent = self.ahead_step, self.ahead_extent
+        for key, val in (("ahead_step", step), ("ahead_extent", extent)):
+            if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
+                raise ValueError(f"numerics.{key} must be a finite number, got {val!r}")
+        if not 0 < step <= 0.25:
             raise ValueError(
-                f"grid.eta: stop must be >= max(v) * max(tau) = {reach:.6g} so the incubation "
-                f"window lies on the grid; got {eta[-1]}"
+                f"numerics.ahead_step must be in (0, 0.25] lattice spacings, got {step}"
+            )
+        n_ahead = extent / step
+        if not 1 <= n_ahead <= MAX_AHEAD_POINTS or abs(n_ahead - round(n_ahead)) > 1e-9 * n_ahead:
+            raise ValueError(
+                f"numerics.ahead_extent / ahead_step must be an integer in [1, {MAX_AHEAD_POINTS}],"
+                f" got {extent} / {step}"
+            )
+        if v.size * (round(n_ahead) + 1) > MAX_PROFILE_POINTS:
+            raise ValueError(
+                f"numerics: v x eta_ahead = {v.size} x {round(n_ahead) + 1} samples exceeds the "
+                f"limit of {MAX_PROFILE_POINTS}"
+            )
+        # The incubation window [eta', eta' + v tau] must fit inside the stored samples.
+        reach = float(v[-1] * tau[-1]) + AHEAD_MARGIN
+        if extent < reach:
+            raise ValueError(
+                f"numerics.ahead_extent must be >= max(v) * max(tau) + {AHEAD_MARGIN:g} = "
+                f"{reach:.6g} lattice spacings; got {extent}"
             )
         if not isinstance(self.chunk_v, int) or isinstance(self.chunk_v, bool):
             raise ValueError(
@@ -197,6 +226,11 @@ class AtlasConfig:
         if len(set(self.loads)) != len(self.loads):
             raise ValueError(f"loads: duplicate load cases in {list(self.loads)}")
         object.__setattr__(self, "_arrays", arrays)
+
+    @property
+    def eta_ahead(self) -> np.ndarray:
+        """Sample points eta = 0..ahead_extent of the stored w, W ahead of the tip."""
+        return np.arange(round(self.ahead_extent / self.ahead_step) + 1) * self.ahead_step
 
     @property
     def v(self) -> np.ndarray:
@@ -225,7 +259,11 @@ class AtlasConfig:
             "title": self.title,
             "grid": {name: self.grids[name].to_mapping() for name in GRID_NAMES},
             "loads": list(self.loads),
-            "numerics": {"chunk_v": self.chunk_v},
+            "numerics": {
+                "chunk_v": self.chunk_v,
+                "ahead_step": self.ahead_step,
+                "ahead_extent": self.ahead_extent,
+            },
         }
 
     def to_json(self) -> str:
@@ -242,7 +280,10 @@ class AtlasConfig:
         for name in GRID_NAMES:
             x = self._arrays[name]
             parts.append(f"{name}=[{x[0]:g}..{x[-1]:g}]x{x.size}")
-        return " ".join(parts) + f" loads={','.join(self.loads)}"
+        return (
+            " ".join(parts)
+            + f" loads={','.join(self.loads)} ahead=0..{self.ahead_extent:g}/{self.ahead_step:g}"
+        )
 
 
 def merge_config(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
@@ -281,12 +322,13 @@ def config_from_mapping(data: Mapping[str, Any]) -> AtlasConfig:
     if unknown:
         raise ValueError(f"numerics: unknown keys {sorted(unknown)}; valid {sorted(_NUMERIC_KEYS)}")
     chunk_v = numerics.get("chunk_v", 32)
+    ahead = {k: numerics[k] for k in ("ahead_step", "ahead_extent") if k in numerics}
 
     loads = _validate_loads(data.get("loads", "all"))
     title = data.get("title", "Admissibility atlas of Slepyan's chain")
     if not isinstance(title, str) or not title.strip():
         raise ValueError("title: must be a non-empty string")
-    return AtlasConfig(title=title, grids=grids, loads=loads, chunk_v=chunk_v)
+    return AtlasConfig(title=title, grids=grids, loads=loads, chunk_v=chunk_v, **ahead)
 
 
 def _validate_loads(loads: Any) -> tuple[str, ...]:

@@ -32,7 +32,11 @@ from atlas import __version__
 from atlas import metadata as md
 
 __all__ = [
+    "SAMPLE_VARS",
     "CubeError",
+    "ahead_step",
+    "sample_arrays",
+    "samples_from_rows",
     "history_line",
     "make_cube",
     "read_cube",
@@ -40,7 +44,7 @@ __all__ = [
     "write_cube",
 ]
 
-GRID_COORDS = ("v", "eta", "tau", "D")
+GRID_COORDS = ("v", "eta", "tau", "D", "eta_ahead")
 
 
 class CubeError(ValueError):
@@ -343,7 +347,8 @@ def read_cube(path: str | Path, stage: str, *, config: Any = None) -> xr.Dataset
         for name in GRID_COORDS:
             if name not in ds.coords:
                 continue
-            have, want = ds[name].values, config.grid(name)
+            have = ds[name].values
+            want = config.eta_ahead if name == "eta_ahead" else config.grid(name)
             if have.shape != want.shape or not np.array_equal(have, want):
                 raise CubeError(
                     f"{path}: grid {name!r} ({_grid_text(have)}) differs from the configuration "
@@ -363,3 +368,46 @@ def _grid_text(x: np.ndarray) -> str:
     if x.size == 0:
         return "empty"
     return f"{x.size} points, {x[0]:.6g}..{x[-1]:.6g}"
+
+
+# --- profile samples stored in profiles.nc -> the criteria's AheadSamples ---------------------
+
+#: profiles.nc variables that, per speed, rebuild ``atlas.samples.AheadSamples``
+SAMPLE_VARS = (
+    "w_ahead",
+    "w_integral_ahead",
+    "tip_slope",
+    "wave_number_ahead",
+    "wave_amplitude_ahead",
+    "remainder_bound",
+)
+
+
+def sample_arrays(prof: xr.Dataset) -> tuple[np.ndarray, ...]:
+    """``(v, *SAMPLE_VARS)`` from a profiles cube, each with speeds on the first axis (the
+    arrays a chunked criteria stage slices and ships to its workers)."""
+    return (prof["v"].values, *(prof[k].values for k in SAMPLE_VARS))
+
+
+def ahead_step(prof: xr.Dataset) -> float:
+    """Sample spacing of ``eta_ahead`` (lattice spacings)."""
+    eta = prof["eta_ahead"].values
+    return float(eta[1] - eta[0])
+
+
+def samples_from_rows(v, w, W, tip_slope, wave_k, wave_amp, remainder, step):
+    """``AheadSamples`` of one speed from its rows of ``sample_arrays`` (zero padding of the
+    wave arrays dropped: a real wave has a positive amplitude)."""
+    from atlas.samples import AheadSamples
+
+    real = np.asarray(wave_amp) > 0
+    return AheadSamples(
+        v=float(v),
+        step=float(step),
+        w=np.asarray(w, dtype=float),
+        W=np.asarray(W, dtype=float),
+        tip_slope=float(tip_slope),
+        wave_k=np.asarray(wave_k, dtype=float)[real],
+        wave_amp=np.asarray(wave_amp, dtype=float)[real],
+        remainder_bound=float(remainder),
+    )

@@ -80,6 +80,11 @@ _COORDS = {
         kind="label",
         units="",
     ),
+    "eta_ahead": _var(
+        "moving coordinate ahead of the tip (criteria samples)",
+        "eta = x - v t >= 0 in lattice spacings, uniform samples 0..ahead_extent on which w and "
+        "W are stored for the criteria stages",
+    ),
     "tau": _var("incubation time", "incubation time tau of eq:itor0, in units of spacing/v_c"),
     "D": _var(
         "Tuler-Butcher damage parameter",
@@ -132,6 +137,37 @@ _STAGE_VARS = {
             "1 where w < 1 for all eta > 0 (no bond ahead of the tip reaches u_s = u0 first)",
             kind=_MASK,
         ),
+        "far_field_slope": _var(
+            "far-field slope behind the tip", "B/u0: behind the tip u ~ C - B eta (plus waves)"
+        ),
+        "w_error_estimate": _var(
+            "estimated error bound of w",
+            "bound on |error in w| of the Wiener-Hopf transform (neglected spectral tail and "
+            "aliasing), per speed",
+        ),
+        "w_ahead": _var(
+            "normalised displacement ahead of the tip",
+            "w = u/u0 on eta_ahead (input of the criteria stages)",
+        ),
+        "w_integral_ahead": _var(
+            "integrated displacement ahead of the tip",
+            "W(eta) = int_0^eta w d eta' on eta_ahead, in lattice spacings (closed form plus "
+            "spectral remainder; input of the criteria stages)",
+        ),
+        "wave_number_ahead": _var(
+            "wavenumber of undamped waves ahead",
+            "wavenumbers (1/spacing) of the non-decaying waves radiated ahead of the tip "
+            "(v < ~0.23); padded with 0 where wave_amplitude_ahead = 0",
+        ),
+        "wave_amplitude_ahead": _var(
+            "amplitude of undamped waves ahead",
+            "amplitudes (units of u0) of the waves ahead that fill the far field beyond "
+            "eta_ahead; 0 = padding (no wave)",
+        ),
+        "remainder_bound": _var(
+            "far-field remainder bound",
+            "bound on |w - waves ahead| beyond the last eta_ahead sample",
+        ),
     },
     "incubation": {
         "Psi": _var(
@@ -140,11 +176,11 @@ _STAGE_VARS = {
         ),
         "opening": _var(
             "crack-tip opening u0/u_s (incubation time)",
-            "u0/u_s = 1/Psi, eq:uous; NaN where Psi <= 0 (no positive opening)",
+            "u0/u_s = 1/Psi, eq:uous; +inf where Psi <= 0 (the criterion is never met)",
         ),
         "force": _var(
             "load per unit static strength (incubation time)",
-            "F/(k u_s) = force_ratio/Psi for each load case, eq:itforce; NaN where Psi <= 0",
+            "F/(k u_s) = force_ratio/Psi for each load case, eq:itforce; +inf where Psi <= 0",
         ),
         "admissible": _var(
             "incubation-time admissibility",
@@ -156,7 +192,9 @@ _STAGE_VARS = {
     "tuler_butcher": {
         "Lambda": _var(
             "Tuler-Butcher strength ratio Lambda = u_s/u0",
-            "root of (1/(v D)) int_0^inf (w - Lambda)_+^2 d eta = Lambda^2, eq:tbcr",
+            "root of (1/(v D)) int_0^inf (w - Lambda)_+^2 d eta = Lambda^2, eq:tbcr; where no "
+            "root exists (undamped waves ahead make the damage diverge) the far-field sup of w, "
+            "with admissible = 0",
         ),
         "opening": _var("crack-tip opening u0/u_s (Tuler-Butcher)", "u0/u_s = 1/Lambda"),
         "force": _var(
@@ -186,12 +224,13 @@ _STAGE_VARS = {
         ),
         "v_min_incubation": _var(
             "slowest incubation-admissible speed",
-            "smallest speed v/v_c at which the incubation-time criterion admits steady "
-            "propagation, per tau",
+            "smallest grid speed v/v_c at which the incubation-time criterion admits steady "
+            "propagation, per tau; +inf if none",
         ),
         "tau_star": _var(
             "critical incubation time",
-            "smallest tau (spacing/v_c) at which speed v becomes incubation-admissible",
+            "smallest grid tau (spacing/v_c) at which speed v is incubation-admissible; "
+            "+inf if none on the grid",
         ),
         "D_star": _var(
             "critical Tuler-Butcher parameter",
@@ -215,7 +254,7 @@ _STAGE_VARS = {
 # name -> dims; coords first. The interval dimensions have data-dependent lengths.
 _SCHEMA = {
     "profiles": {
-        "coords": {"v": ("v",), "eta": ("eta",), "load": ("load",)},
+        "coords": {"v": ("v",), "eta": ("eta",), "load": ("load",), "eta_ahead": ("eta_ahead",)},
         "variables": {
             "w": ("v", "eta"),
             "energy_ratio": ("v",),
@@ -223,6 +262,13 @@ _SCHEMA = {
             "tip_slope": ("v",),
             "peak_ahead": ("v",),
             "brittle_admissible": ("v",),
+            "far_field_slope": ("v",),
+            "w_error_estimate": ("v",),
+            "w_ahead": ("v", "eta_ahead"),
+            "w_integral_ahead": ("v", "eta_ahead"),
+            "wave_number_ahead": ("v", "wave"),
+            "wave_amplitude_ahead": ("v", "wave"),
+            "remainder_bound": ("v",),
         },
     },
     "incubation": {

@@ -20,6 +20,7 @@ terminal or when ``CI`` is set.
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import sys
 from collections.abc import Callable, Iterator, Sequence
@@ -159,7 +160,7 @@ def executor(
             processes=True,
             host="127.0.0.1",
             dashboard_address=None,
-            silence_logs="error",
+            silence_logs=logging.ERROR,
         )
         client = Client(cluster)
         ex = Executor(
@@ -203,13 +204,15 @@ def map_speeds(
     shared: Sequence[Any] = (),
     *,
     desc: str,
+    join: Callable[[list[dict]], dict] | None = None,
 ) -> dict:
     """Run ``func(*sliced_chunk, *shared)`` over consecutive chunks of speeds; join the results.
 
     ``sliced`` are arrays whose first axis runs over the speeds (e.g. ``v`` itself, or the
     profiles ``w(v, eta)``); each task gets the same rows of each. ``func`` returns a dict of
     arrays whose first axis runs over the chunk's speeds. Chunk boundaries depend only on the
-    number of speeds and ``chunk_v``, never on the scheduler.
+    number of speeds and ``chunk_v``, never on the scheduler. ``join`` replaces
+    ``concat_chunks`` for results that need more than concatenation.
     """
     import numpy as np
 
@@ -224,4 +227,4 @@ def map_speeds(
         sizes=[s.stop - s.start for s in slices],
         desc=desc,
     )
-    return concat_chunks(parts)
+    return (join or concat_chunks)(list(parts))

@@ -105,10 +105,6 @@ def test_merge_replaces_a_grid_of_another_form():
             {"eta": {"start": 1.0, "stop": 8.0, "step": 0.25}},
             r"grid\.eta: must be finite values containing the tip",
         ),
-        (
-            {"eta": {"start": -4.0, "stop": 1.0, "step": 0.25}},
-            r"grid\.eta: stop must be >= max\(v\) \* max\(tau\)",
-        ),
         ({"v": {"values": [0.5, float("nan")]}}, r"grid\.v: values must be finite"),
         ({"v": {"start": 0.2, "stop": 0.8}}, r"grid\.v: expected keys"),
         ({"v": {"values": ["a"]}}, r"grid\.v\.values: expected a list of numbers"),
@@ -137,6 +133,20 @@ def test_too_many_profile_points():
         ({"numerics": {"chunk_v": 0}}, r"numerics\.chunk_v must be in \[1, 100000\]"),
         ({"numerics": {"chunk_v": 2.5}}, r"numerics\.chunk_v must be an integer"),
         ({"numerics": {"fft": 3}}, r"numerics: unknown keys \['fft'\]"),
+        # tau up to 2 at v = 0.8 needs samples to 1.6 + 10 spacings ahead of the tip
+        (
+            {"numerics": {"chunk_v": 2, "ahead_extent": 11.0}},
+            r"numerics\.ahead_extent must be >= max\(v\) \* max\(tau\) \+ 10 = 11\.6",
+        ),
+        ({"numerics": {"ahead_step": 0.0}}, r"numerics\.ahead_step must be in \(0, 0\.25\]"),
+        (
+            {"numerics": {"ahead_step": 0.3}},
+            r"numerics\.ahead_step must be in \(0, 0\.25\]",
+        ),
+        (
+            {"numerics": {"ahead_step": 0.03, "ahead_extent": 40.0}},
+            r"ahead_extent / ahead_step must be an integer",
+        ),
         ({"colour": "red"}, r"config: unknown keys \['colour'\]"),
         ({"grid": {"v": {"values": [0.5]}}}, r"grid: missing grids \['eta', 'tau', 'D'\]"),
     ],

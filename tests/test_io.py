@@ -36,7 +36,8 @@ def tiny_config(**grid):
         "D": {"values": [0.2]},
     }
     g.update(grid)
-    return config_from_mapping({"grid": g, "loads": "all", "numerics": {"chunk_v": 4}})
+    numerics = {"chunk_v": 4, "ahead_step": 0.125, "ahead_extent": 12.0}
+    return config_from_mapping({"grid": g, "loads": "all", "numerics": numerics})
 
 
 def synthetic_profiles(cfg, seed=0):
@@ -49,8 +50,15 @@ def synthetic_profiles(cfg, seed=0):
         "tip_slope": rng.normal(size=nv),
         "peak_ahead": rng.uniform(0, 2, nv),
         "brittle_admissible": rng.uniform(size=nv) > 0.5,
+        "far_field_slope": rng.uniform(size=nv),
+        "w_error_estimate": rng.uniform(size=nv),
+        "w_ahead": rng.normal(size=(nv, cfg.eta_ahead.size)),
+        "w_integral_ahead": rng.normal(size=(nv, cfg.eta_ahead.size)),
+        "wave_number_ahead": rng.uniform(size=(nv, 2)),
+        "wave_amplitude_ahead": rng.uniform(size=(nv, 2)),
+        "remainder_bound": rng.uniform(size=nv),
     }
-    coords = {"v": cfg.v, "eta": cfg.eta, "load": list(cfg.loads)}
+    coords = {"v": cfg.v, "eta": cfg.eta, "load": list(cfg.loads), "eta_ahead": cfg.eta_ahead}
     return make_cube("profiles", coords, variables, config=cfg, numerics={"setting": 1.5})
 
 
@@ -98,13 +106,26 @@ def test_synthetic_cube_is_cf_compliant(tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
 
 
-def test_rewrite_is_byte_identical_with_pinned_time(tmp_path, monkeypatch):
+def _content(path):
+    """Every variable's raw bytes and every attribute, as netCDF sees them."""
+    with netCDF4.Dataset(path) as nc:
+        nc.set_auto_mask(False)
+        out = {"": {k: str(nc.getncattr(k)) for k in nc.ncattrs()}}
+        for name, var in nc.variables.items():
+            attrs = {k: str(var.getncattr(k)) for k in var.ncattrs()}
+            out[name] = (np.asarray(var[...]).tobytes(), attrs, var.filters(), var.chunking())
+    return out
+
+
+def test_rewrite_is_identical_with_pinned_time(tmp_path, monkeypatch):
+    # HDF5 object headers carry their own modification times, so whole files differ between
+    # seconds; the data, attributes and encoding must not.
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
     cfg = tiny_config()
-    a = write_cube(synthetic_profiles(cfg), tmp_path / "a.nc").read_bytes()
-    b = write_cube(synthetic_profiles(cfg), tmp_path / "b.nc").read_bytes()
+    a = _content(write_cube(synthetic_profiles(cfg), tmp_path / "a.nc"))
+    b = _content(write_cube(synthetic_profiles(cfg), tmp_path / "b.nc"))
     assert a == b
-    assert b"2023-11-14T22:13:20Z" in a  # the pinned timestamp is the history's only clock
+    assert a[""]["history"].startswith("2023-11-14T22:13:20Z")  # the pinned clock
 
 
 def test_history_accumulates_one_line_per_stage():
@@ -152,10 +173,10 @@ def test_read_errors_name_the_problem(tmp_path):
 
 def test_make_and_write_refuse_bad_cubes(tmp_path):
     cfg = tiny_config()
-    with pytest.raises(CubeError, match=r"missing \['energy_ratio', .*'brittle_admissible'\]"):
+    with pytest.raises(CubeError, match=r"missing \['energy_ratio', .*'remainder_bound'\]"):
         make_cube(
             "profiles",
-            {"v": cfg.v, "eta": cfg.eta, "load": list(cfg.loads)},
+            {"v": cfg.v, "eta": cfg.eta, "load": list(cfg.loads), "eta_ahead": cfg.eta_ahead},
             {"w": np.zeros((cfg.v.size, cfg.eta.size))},
             config=cfg,
         )
@@ -167,7 +188,7 @@ def test_make_and_write_refuse_bad_cubes(tmp_path):
     with pytest.raises(CubeError, match="a mask must be boolean"):
         make_cube(
             "profiles",
-            {"v": cfg.v, "eta": cfg.eta, "load": list(cfg.loads)},
+            {"v": cfg.v, "eta": cfg.eta, "load": list(cfg.loads), "eta_ahead": cfg.eta_ahead},
             {**{k: ds[k].values for k in ds.data_vars}, "brittle_admissible": cfg.v},
             config=cfg,
         )
@@ -180,43 +201,43 @@ WRITER = textwrap.dedent(
     from atlas.io import write_cube
     cfg = tiny_config(eta={"start": -50.0, "stop": 200.0, "step": 0.005})
     cubes = [synthetic_profiles(cfg, seed=s) for s in (1, 2)]
-    print("ready", flush=True)
     i = 0
     while True:
         write_cube(cubes[i % 2], sys.argv[1])
         i += 1
+        print("wrote", i, flush=True)
     """
 )
 
 
 def test_killed_writer_never_leaves_a_partial_file(tmp_path):
-    """SIGKILL a process that rewrites a 3 MB cube in a loop, at random moments.
+    """SIGKILL a process that rewrites a 3 MB cube in a loop, at random moments of a write.
 
-    After each kill the target must be one of the two complete cubes (or absent if the first
-    write never finished) and no temporary file may remain in the directory.
+    The writer reports each completed write; the kill lands a random fraction of one write
+    period after a report, i.e. while the next cube is being encoded or written. After each
+    kill the target must be one of the two complete cubes and no other file may remain.
     """
     target = tmp_path / "profiles.nc"
     cfg = tiny_config(eta={"start": -50.0, "stop": 200.0, "step": 0.005})
     expected = [synthetic_profiles(cfg, seed=s)["w"].values for s in (1, 2)]
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     rng = np.random.default_rng(7)
-    kills_with_file = 0
-    for _ in range(6):
+    for fraction in rng.uniform(0.0, 1.0, 5):
         proc = subprocess.Popen(
             [sys.executable, "-c", WRITER, str(target)],
             cwd=root,
             stdout=subprocess.PIPE,
             text=True,
         )
-        assert proc.stdout.readline().strip() == "ready"
-        time.sleep(rng.uniform(0.05, 0.6))
+        assert proc.stdout.readline().split() == ["wrote", "1"]
+        t1 = time.perf_counter()
+        assert proc.stdout.readline().split() == ["wrote", "2"]
+        period = time.perf_counter() - t1
+        time.sleep(fraction * period)
         proc.send_signal(signal.SIGKILL)
         proc.wait()
         proc.stdout.close()
-        assert sorted(p.name for p in tmp_path.iterdir()) in ([], ["profiles.nc"])
-        if target.exists():
-            kills_with_file += 1
-            with xr.open_dataset(target) as ds:
-                w = ds["w"].values
-            assert any(np.array_equal(w, e) for e in expected)
-    assert kills_with_file >= 3  # the kills did land while cubes were being rewritten
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["profiles.nc"]
+        with xr.open_dataset(target) as ds:
+            w = ds["w"].values
+        assert any(np.array_equal(w, e) for e in expected)
