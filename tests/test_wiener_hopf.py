@@ -1,0 +1,178 @@
+"""Factorisation invariants of the Wiener-Hopf core (atlas.wiener_hopf, atlas.energy).
+
+Units: u0 = 1, eta in lattice spacings, v in units of v_c. Reference values are closed forms
+(physics.md), the paper's equation eq:orig, and the same code at doubled resolution.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import atlas
+from atlas import AccuracyWarning, Resolution, steady_state
+
+GRID = np.round(np.concatenate([[0.02, 0.03, 0.05], np.arange(0.08, 0.98, 0.06), [0.98]]), 4)
+# the default eta grid of the issue: [-20, 40] with step 1/32, without eta = 0 where w'' jumps
+ETA = np.arange(-20.0, 40.0 + 1e-12, 1.0 / 32.0)
+ETA = ETA[ETA != 0.0]
+ED_SPEEDS = [0.02, 0.05, 0.1, 0.2, 0.27, 0.38, 0.5, 0.7, 0.9, 0.98]
+
+
+@pytest.mark.parametrize("v", GRID)
+def test_energy_ratio_closed_form_vs_far_field(v):
+    # closed form (product over roots) vs G/G0 = B^2 (1 - v^2) from the computed far field;
+    # measured agreement ~1e-15 to 1e-13 relative, the issue asks 1e-9
+    np.testing.assert_allclose(atlas.energy_ratio_numeric(v), atlas.energy_ratio(v), rtol=1e-9)
+
+
+@pytest.mark.parametrize("v", GRID)
+def test_energy_balance(v):
+    # G = G0 + radiated fluxes (G0 = 1/2 with u0 = 1, fluxes per unit advance in k u0^2):
+    # G/G0 = 1 + 2 sum(flux). The wave amplitudes come from residues of the FFT factor; 1e-6
+    # is the accuracy the issue asks (measured <= 1e-10)
+    waves = atlas.radiated_waves(v)
+    np.testing.assert_allclose(1.0 + 2.0 * waves.total_flux, atlas.energy_ratio(v), rtol=1e-6)
+    assert np.all(waves.flux > 0)
+
+
+@pytest.mark.parametrize("v", GRID)
+def test_tip_value_is_one(v):
+    # normalisation u0 = u(0): w(0) = 1 on both sides; measured |w(0) - 1| <= 9e-8 (v = 0.1),
+    # inside the 1e-7 the profile docstring claims
+    w = atlas.profile(v, [-1e-12, 0.0, 1e-12])
+    np.testing.assert_allclose(w, 1.0, rtol=0, atol=1e-7)
+
+
+@pytest.mark.parametrize("v", ED_SPEEDS)
+def test_advance_delay_equation(v):
+    """paper eq:orig: v^2 w'' = w(eta+1) + w(eta-1) - (2 + H(eta)) w, on [-20, 40]."""
+    s = steady_state(v)
+    w = s.w(ETA)
+    lhs = v * v * s.w(ETA, 2)
+    rhs = s.w(ETA + 1.0) + s.w(ETA - 1.0) - (2.0 + (ETA > 0)) * w
+    # 1e-6 is the issue's accuracy target (measured max residual 5e-7 at v = 0.1, 1e-9 at 0.5);
+    # an error in the factorisation would show up at O(1e-3) or worse
+    np.testing.assert_allclose(lhs, rhs, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("v", [0.02, 0.03, 0.1, 0.3, 0.7, 0.98])
+def test_resolution_study(v):
+    """Doubling every resolution changes w on [-20, 40] by < 1e-6 (the 1e-6 accuracy claim)."""
+    w1 = steady_state(v).w(ETA)
+    w2 = steady_state(v, Resolution().scaled(2)).w(ETA)
+    # 1e-6 absolute is the issue's accuracy contract for w
+    np.testing.assert_allclose(w1, w2, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("v", [0.03, 0.05])
+def test_resolution_convergence(v):
+    """The change from refining falls as the resolution grows (x1 -> x2 -> x3).
+
+    At low speed the default error is resolvable (~1e-7, measured 2.2e-7 -> 1.1e-9 at 0.03);
+    at higher speeds both differences sit at rounding level, so the check is made here.
+    """
+    ws = [steady_state(v, Resolution().scaled(f)).w(ETA) for f in (1, 2, 3)]
+    d12 = np.max(np.abs(ws[1] - ws[0]))
+    d23 = np.max(np.abs(ws[2] - ws[1]))
+    assert d23 < 0.5 * d12  # at least a factor 2 per refinement (measured > 10)
+    assert d23 < 1e-7
+
+
+@pytest.mark.parametrize("v", [0.1, 0.3, 0.8])
+def test_far_field_slope(v):
+    # behind the tip u ~ C - B eta + waves; B/u0 = sqrt[(G/G0)/(1 - v^2)] (physics.md). The
+    # average of w' over a long window far behind removes the waves (they average to O(1/L))
+    B, _ = atlas.far_field(v)
+    np.testing.assert_allclose(B, np.sqrt(atlas.energy_ratio(v) / (1 - v * v)), rtol=1e-9)
+    s = steady_state(v)
+    x = np.linspace(-120.0, -100.0, 20001)
+    slope = np.polyfit(x, s.w(x), 1)[0]
+    # waves of amplitude ~0.1-1 and wavenumber >~ 1 bias a least-squares slope over a window
+    # of 20 by ~ amplitude/20^2 ~ 1e-3 at most
+    np.testing.assert_allclose(-slope, B, rtol=0, atol=5e-3)
+
+
+# ---------------------------------------------------------------------------------------------
+# property tests
+# ---------------------------------------------------------------------------------------------
+speeds = st.floats(min_value=0.05, max_value=0.95, allow_nan=False)
+
+
+@settings(max_examples=6, deadline=None)
+@given(speeds)
+def test_property_tip_value(v):
+    # w(0) = 1 (shape invariance: w = u/u0); 1e-7 as in test_tip_value_is_one
+    np.testing.assert_allclose(atlas.profile(v, [0.0]), 1.0, rtol=0, atol=1e-7)
+
+
+@settings(max_examples=6, deadline=None)
+@given(speeds)
+def test_property_energy(v):
+    with warnings.catch_warnings():
+        # a random speed may land near a tangency: a warning with an estimate is allowed, the
+        # numbers must still satisfy the invariants (same tolerances as above)
+        warnings.simplefilter("ignore", AccuracyWarning)
+        gg = atlas.energy_ratio(v)
+        np.testing.assert_allclose(atlas.energy_ratio_numeric(v), gg, rtol=1e-9)
+        np.testing.assert_allclose(1 + 2 * atlas.radiated_waves(v).total_flux, gg, rtol=1e-6)
+
+
+# ---------------------------------------------------------------------------------------------
+# near a double root (tangency of the dispersion curves)
+# ---------------------------------------------------------------------------------------------
+# Found by scanning v in steps of 5e-4 for a change in the number of real roots and bisecting
+# (60 steps): g has a double root between these two doubles (a pair of real roots on the low
+# side, a complex pair on the high side). Tangencies found the same way below 0.25:
+# 0.052977, 0.054833, 0.057972, 0.064842, 0.070913, 0.091325, 0.102212, 0.128375, 0.143830,
+# 0.157173, 0.217234, 0.244415.
+V_TANGENT_LO, V_TANGENT_HI = 0.1022124423994771, 0.10221244239947712
+
+
+def _check_accurate_or_warned(v, tol=1e-6):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        s = steady_state(v)
+        fine = steady_state(v, Resolution().scaled(2))
+    diff = float(np.max(np.abs(s.w(ETA) - fine.w(ETA))))
+    warned = [w for w in caught if issubclass(w.category, AccuracyWarning)]
+    if warned:
+        # the warning must carry an estimate, and the estimate must not understate the error
+        assert "estimated error" in str(warned[0].message)
+        assert s.error_estimate >= diff
+    else:
+        assert diff < tol  # silent means accurate to the 1e-6 contract
+    return diff, bool(warned)
+
+
+@pytest.mark.parametrize("dv", [-1e-6, -1e-10])
+def test_near_tangency_real_pair_side(dv):
+    # measured: two real roots 2e-4 apart (dv = -1e-10), no warning, |w - w(x2)| = 4.7e-8
+    assert atlas.real_roots(V_TANGENT_LO + dv).tangency_distance() < 1e-2
+    _check_accurate_or_warned(V_TANGENT_LO + dv)
+
+
+@pytest.mark.slow
+def test_near_tangency_complex_pair_side():
+    # dv = +1e-6: complex pair at ~1e-2 from the real axis; measured no warning, diff 1e-8 and a
+    # 2^20-point grid (~5 s). Closer (dv = 1e-8, 1e-10) it warns with estimates 5.7e-5, 3.1e-2
+    # against actual differences 1.8e-5, 1.4e-3 (too slow to keep here: ~3 min each)
+    v = V_TANGENT_HI + 1e-6
+    assert atlas.real_roots(v).tangency_distance() < 2e-2
+    _check_accurate_or_warned(v)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="at v = 0.10221244239947712 (a double root of g to rounding) real_roots returns one "
+    "root of the pair at the extremum with side +1 and steady_state raises RuntimeError "
+    "'kernel index is not zero' instead of warning; reported to the lead",
+)
+def test_exact_tangency_does_not_raise():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AccuracyWarning)
+        steady_state(V_TANGENT_HI)
