@@ -176,10 +176,12 @@ def fig_itdipara(profiles: xr.Dataset, incubation: xr.Dataset, *, tau=5.0, speed
     """fig:itdipara: u/u_s at tau = 5, v = 0.14 and 0.2, incubation window [0, v tau] shaded."""
 
     def shade(ax, eta, u_us, color, sel, v, p):
-        ax.axvspan(0.0, v * p, color=color, alpha=0.15, lw=0)
+        # the area under u/u_s over the window is what eq:itchain averages
+        win = (eta >= 0.0) & (eta <= v * p + 1e-12)
+        ax.fill_between(eta[win], 0.0, u_us[win], color=color, alpha=0.25, lw=0)
 
     return _dipara(profiles, incubation, "tau", tau, speeds, eta_range, shade,
-                   lambda p: rf"incubation time $\tau v_c = {fmt(p)}$; shaded: window $[0, v\tau]$")
+                   lambda p: rf"$\tau v_c = {fmt(p)}$; shaded: $u/u_s$ on $[0, v\tau]$")
 
 
 def fig_tbdipara(profiles: xr.Dataset, tuler_butcher: xr.Dataset, *, D=0.03,  # noqa: N803

@@ -93,7 +93,9 @@ def _map(cube, par, boundary, boundary_label, color, ylabel, load, logy):
                             colors="k", linewidths=0.5)
             ax.clabel(cs, fontsize=5, fmt="%g", inline_spacing=2)
         b = np.asarray(boundary, dtype=float)
-        b = np.where(np.isfinite(b) & (b > 0), b, np.nan)  # 0: admissible for every parameter
+        # 0 or the grid's first value: admissible over the whole plotted range, no boundary
+        # inside it; +inf: not admissible anywhere on the grid
+        b = np.where(np.isfinite(b) & (b > p[0]), b, np.nan)
         ax.plot(boundary["v"].values, b, color="w", lw=2.2)
         ax.plot(boundary["v"].values, b, color="k", lw=1.0, ls="--", label=boundary_label)
         if logy:

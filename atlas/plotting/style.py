@@ -162,6 +162,7 @@ def thick_thin(ax, x, y, mask, *, color, label=None, thick=1.6, thin=0.6, **kw):
     """Draw y(x) thin everywhere and thick where ``mask`` (admissible), the paper's convention."""
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
+    y = np.where(np.isfinite(y), y, np.nan)  # +inf (criterion never met) is a gap, not a spike
     m = np.asarray(mask).astype(bool)
     # thin where not admissible, reaching one point into each admissible run so the pieces
     # join; thick where admissible. No segment is drawn twice except at the joins.
