@@ -45,11 +45,12 @@ def test_psi_brittle_limit(v):
     u0 = u_s), with the slope of the Taylor law Psi - 1 ~ v tau w'(0)/2."""
     tau = np.array([1e-7, 1e-6, 1e-5])
     p = psi(v, tau)
-    # |Psi - 1| <= v tau |w'(0)|/2 + O((v tau)^2) <= 1e-5 * 1.6 / 2 here; 1e-5 is a bound
+    # |Psi - 1| <= v tau |w'(0)|/2 + O((v tau)^2) <= 1e-5 * 1.7 / 2 here (|w'(0)| <= 1.64 at
+    # these speeds); 1e-5 is a bound
     np.testing.assert_allclose(p, 1.0, rtol=0, atol=1e-5)
     slope = (p - 1.0) / (v * tau)
-    # the next Taylor term is v tau w''(0+)/6 with |w''(0+)| < 50 for v >= 0.14 (eq:orig at
-    # eta = 0+: v^2 w'' = w(1) + w(-1) - 3): at v tau <= 1e-5 it changes the slope by < 1e-4
+    # the next Taylor term is v tau w''(0+)/6 with |w''(0+)| <= 7.5 at these speeds (eq:orig at
+    # eta = 0+: v^2 w'' = w(1) + w(-1) - 3): at v tau <= 1e-5 it changes the slope by < 2e-5
     np.testing.assert_allclose(slope, atlas.tip_slope(v) / 2.0, rtol=0, atol=2e-4)
 
 
