@@ -170,8 +170,9 @@ def profile_summary(v, eta, *, ahead_step: float = 1.0 / 256.0, ahead_extent: fl
     Returns arrays with speeds along the first axis: w (profile on eta), tip_slope,
     peak_ahead, brittle_admissible, error_estimate, B (far-field slope), and the samples the
     criteria stages read (`w_ahead`, `W_ahead` on 0..ahead_extent with step ahead_step,
-    `wave_number_ahead`, `wave_amplitude_ahead` padded with zeros along a `wave` axis,
-    `remainder_bound`). Units as in `profile`.
+    `wave_number_ahead`, `wave_amplitude_ahead` padded with zeros along a wave axis,
+    `remainder_bound`) and the waves behind (`wave_number_behind`, `wave_amplitude_behind`).
+    Wavenumbers in 1/spacing, amplitudes in units of u0; other units as in `profile`.
     """
     from .samples import samples_from_state
 
@@ -194,13 +195,16 @@ def profile_summary(v, eta, *, ahead_step: float = 1.0 / 256.0, ahead_extent: fl
                 W_ahead=smp.W,
                 wave_number_ahead=smp.wave_k,
                 wave_amplitude_ahead=smp.wave_amp,
+                wave_number_behind=np.array([p.p for p in s.waves if p.side > 0]),
+                wave_amplitude_behind=np.array([2 * abs(p.residue) for p in s.waves if p.side > 0]),
                 remainder_bound=smp.remainder_bound,
             )
         )
-    nwave = max(1, max(r["wave_number_ahead"].size for r in rows))
     out = {}
     for key in rows[0]:
-        if key in ("wave_number_ahead", "wave_amplitude_ahead"):
+        if key.startswith("wave_"):
+            side = key.rsplit("_", 1)[1]
+            nwave = max(1, max(r[f"wave_number_{side}"].size for r in rows))
             arr = np.zeros((vv.size, nwave))
             for i, r in enumerate(rows):
                 arr[i, : r[key].size] = r[key]
