@@ -36,8 +36,8 @@ def test_profile_matches_independent_quadrature(v):
 
 LOW_SPEED_TIP_BUG = pytest.mark.xfail(
     strict=True,
-    reason="atlas.tip_slope at default Resolution is off by 1.2e-5 (v=0.05) and 1.6e-7 "
-    "(v=0.15); Resolution().scaled(2) gives 3.9e-7 and 4.8e-10, and two independent "
+    reason="atlas.tip_slope at v=0.05 is off by 1.2e-5 at commit da78a13 (1.3e-7 with the "
+    "lead's later working copy), Resolution().scaled(2) gives 3.9e-7, while two independent "
     "quadratures (scipy quad, graded Gauss-Legendre) agree to 6e-13: reported to the lead",
 )
 
@@ -46,7 +46,7 @@ LOW_SPEED_TIP_BUG = pytest.mark.xfail(
     "v",
     [
         pytest.param(0.05, marks=LOW_SPEED_TIP_BUG),
-        pytest.param(0.15, marks=LOW_SPEED_TIP_BUG),
+        0.15,
         0.2,
         0.27,
         0.3,

@@ -1,0 +1,76 @@
+"""The paper's statements on the brittle profile (section "Ideally brittle links") and bad input.
+
+Units: eta in lattice spacings, v in units of v_c, w = u/u0 dimensionless.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import atlas
+
+
+def test_paper_brittle_examples():
+    # paper: "the speed 0.2 v_c does not fulfill such requirement ... 0.3 v_c and 0.47 v_c are
+    # admissible": w > 1 somewhere ahead at 0.2, w < 1 for all eta > 0 at 0.3 and 0.47
+    assert atlas.peak_ahead(0.2) > 1.0
+    assert not atlas.brittle_admissible(0.2)
+    for v in (0.3, 0.47):
+        assert atlas.brittle_admissible(v)
+        assert atlas.peak_ahead(v) < 1.0
+        eta = np.linspace(1e-3, 60.0, 60001)
+        assert np.max(atlas.profile(v, eta)) < 1.0  # directly on a grid, independent of peak_ahead
+    # and at 0.2 the exceedance is visible on a plain grid too
+    assert np.max(atlas.profile(0.2, np.linspace(1e-3, 60.0, 60001))) > 1.0
+
+
+def test_brittle_threshold_two_ways():
+    # paper: "the minimum velocity of the crack corresponds to about 0.27 v_c"; measured
+    # 0.274137 by both the tip-slope sign change and the peak-ahead crossing
+    a = atlas.brittle_threshold(method="tip_slope")
+    b = atlas.brittle_threshold(method="peak")
+    # both are brentq roots to xtol 1e-10 of functions accurate to ~1e-8 with slopes O(1):
+    # 1e-6 is the issue's agreement target
+    assert abs(a - b) < 1e-6
+    assert 0.26 < a < 0.28  # "about 0.27"
+    np.testing.assert_allclose(a, 0.274137, atol=2e-6)  # the lead's measurement, 6 digits
+    assert atlas.tip_slope(a - 1e-3) > 0 > atlas.tip_slope(a + 1e-3)
+
+
+@pytest.mark.parametrize("v", [0.05, 0.2, 0.274, 0.38, 0.6, 0.9])
+def test_shape_invariance_tip_value(v):
+    # w = u/u0 is the same for every criterion (paper): w(0) = 1 to the 1e-7 the docstring claims
+    np.testing.assert_allclose(atlas.profile(v, 0.0), 1.0, atol=1e-7)
+
+
+def test_profile_shapes_and_integral():
+    eta = np.array([-3.0, 0.0, 0.5, 2.0])
+    assert atlas.profile(0.3, eta).shape == (4,)
+    assert atlas.profile([0.3, 0.5], eta).shape == (2, 4)
+    # W(eta) = int_0^eta w: Simpson on a fine grid; error ~ h^4 w'''' ~ 1e-13, so 1e-9
+    x = np.linspace(0.0, 5.0, 4001)
+    w = atlas.profile(0.4, x)
+    simpson = (x[1] - x[0]) / 3 * (w[0] + w[-1] + 4 * w[1:-1:2].sum() + 2 * w[2:-1:2].sum())
+    np.testing.assert_allclose(atlas.profile_integral(0.4, 5.0), simpson, atol=1e-9)
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.1, 1.0, 1.5, float("nan"), float("inf")])
+def test_bad_speed(bad):
+    for fn in (atlas.energy_ratio, atlas.tip_slope, atlas.peak_ahead, atlas.radiated_waves,
+               lambda v: atlas.profile(v, [1.0]), lambda v: atlas.force_ratio(v)):
+        with pytest.raises(ValueError, match=r"\bv\b.*\(0, 1\)"):
+            fn(bad)
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+def test_bad_eta(bad):
+    with pytest.raises(ValueError, match="eta.*finite"):
+        atlas.profile(0.3, [0.0, bad])
+    with pytest.raises(ValueError, match="eta.*finite"):
+        atlas.profile_integral(0.3, bad)
+
+
+def test_bad_load():
+    with pytest.raises(ValueError, match="load.*far_field_tension"):
+        atlas.force_ratio(0.3, load="nonsense")
