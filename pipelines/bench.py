@@ -1,0 +1,922 @@
+"""``make bench``: the benchmark report (issue 7) -> ``outputs/bench/report.{json,md}``.
+
+Speed targets live here, never in timed tests: a missed target is *reported*, the run never
+fails because a machine is slow. Every figure is the median and spread (quartiles, min/max) of
+at least ``--runs`` (default 5) runs; every comparison is measured side by side in the same
+process with the runs interleaved (A, B, A, B, ...) so that a change of load on this shared
+machine hits both sides alike. Wall time (``time.perf_counter``) and the process's CPU time
+(``time.process_time``) are both recorded: on a loaded machine the CPU time is the better
+measure of "one core", the wall time is what a user waits. The load average is recorded at
+the start and the end of the run.
+
+Figures (units: seconds unless stated; physics units k = M = spacing = v_c = 1):
+
+1. ``profile_one``: one Wiener-Hopf profile at 1e-6 on the default eta grid (-20..40 step 1/32),
+   uncached (``_steady_state_cached.__wrapped__``) + ``w(eta)``, at several speeds (target
+   <= 30 ms on one core); against (a) the prescribed-tip time-domain simulation (at the
+   accuracy it reaches, measured against the atlas) and (b) the direct contour quadrature
+   ``atlas.quadrature.profile_quad`` (timed on a few eta points and scaled per point).
+2. ``velocity_grid``: the default 961-speed grid through the profile stage's chunk function on
+   a 2-worker dask LocalCluster (target <= 40 s); and the Psi (200 tau) and Lambda (200 D)
+   evaluation as a fraction of building state + samples for the same speeds (target <= 20%).
+3. ``make_atlas``: ``make atlas`` end to end into a temporary output directory (venv set-up
+   excluded with ``make -o``), wall time and peak RSS (target <= 60 s, <= 2 GB).
+4. ``scaling``: cost against the number of speeds and of eta points, log-log fitted exponents.
+5. ``simulation``: ``atlas.simulate.bench_simulation`` (mass-steps per second per criterion,
+   IT ring buffer / brittle <= 1.5x, window re-integration / ring buffer >= 10x at tau = 5).
+6. ``dask``: one worker against two for the same chunked profile job.
+
+Run: ``python -m pipelines.bench [--quick] [--out outputs/bench] [--runs N] [--skip FIG,...]``.
+"""
+
+from __future__ import annotations
+
+import os
+
+# One BLAS/OpenMP thread per process: the "one core" figures must not borrow the second core.
+# (Set before NumPy is imported; the Makefile exports the same.)
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import datetime as _dt  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import re  # noqa: E402
+import resource  # noqa: E402
+import shutil  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+SCHEMA = "atlas-bench/1"
+ROOT = Path(__file__).resolve().parents[1]
+FIGURES = ("profile_one", "velocity_grid", "make_atlas", "scaling", "simulation", "dask")
+
+# Default eta grid of the atlas (pipelines/config/default.toml): -20..40, step 1/32.
+ETA_DEFAULT = np.arange(-20.0, 40.0 + 1e-9, 1.0 / 32.0)
+V_DEFAULT = np.round(np.arange(0.020, 0.980 + 1e-9, 0.001), 3)
+N_TAU = N_D = 200
+TAU_DEFAULT = np.round(np.arange(1, N_TAU + 1) * 0.05, 4)
+D_DEFAULT = np.round(np.arange(1, N_D + 1) * 0.005, 4)
+
+TARGETS = {
+    "profile_one_s": 0.030,
+    "velocity_grid_s": 40.0,
+    "criteria_fraction": 0.20,
+    "make_atlas_s": 60.0,
+    "make_atlas_rss_bytes": 2 * 1024**3,
+    "it_over_brittle": 1.5,
+    "reintegrate_over_ring": 10.0,
+}
+
+#: settings of the two modes; --quick is a smoke run (< 60 s), not a measurement
+SETTINGS = {
+    "full": dict(
+        speeds_one=(0.1, 0.3, 0.6, 0.9),
+        sim=dict(v=0.3, n_masses=800, n0=50),
+        quad_eta=(-5.0, 2.0, 7.0),
+        grid_stride=16,  # Psi/Lambda fraction and 1-vs-2 worker job: every 16th grid speed
+        grid_full_runs=1,
+        chunk_v=8,
+        n_speeds=(4, 8, 16, 32),
+        n_eta=(500, 1000, 2000, 4000, 8000),
+        sim_bench=dict(n_masses=2000, t_end=150.0),
+        make_target="full",
+    ),
+    "quick": dict(
+        speeds_one=(0.3, 0.6),
+        sim=dict(v=0.6, n_masses=250, n0=40),
+        quad_eta=(2.0,),
+        grid_stride=120,
+        grid_full_runs=0,
+        chunk_v=2,
+        n_speeds=(1, 2, 4),
+        n_eta=(500, 2000, 8000),
+        sim_bench=dict(n_masses=300, t_end=15.0),
+        make_target="quick",
+    ),
+}
+
+
+# ------------------------------------------------------------------------------------------
+# measurement helpers
+# ------------------------------------------------------------------------------------------
+def stats(values) -> dict:
+    """Median and spread of a sample (quartiles by linear interpolation, min, max, n)."""
+    x = np.asarray(values, dtype=float)
+    if x.size == 0:
+        raise ValueError("stats of an empty sample")
+    q1, med, q3 = np.percentile(x, [25, 50, 75])
+    return {
+        "median": float(med),
+        "q1": float(q1),
+        "q3": float(q3),
+        "iqr": float(q3 - q1),
+        "min": float(x.min()),
+        "max": float(x.max()),
+        "n": int(x.size),
+        "values": [float(v) for v in x],
+    }
+
+
+def timed(func: Callable[[], object]) -> tuple[float, float, object]:
+    """(wall s, CPU s of this process, result) of one call."""
+    c0, t0 = time.process_time(), time.perf_counter()
+    out = func()
+    return time.perf_counter() - t0, time.process_time() - c0, out
+
+
+def interleave(cases: dict[str, Callable[[], object]], runs: int) -> dict[str, dict]:
+    """Run the cases A, B, C, A, B, C, ... ``runs`` times; wall/CPU samples and last results."""
+    res = {k: {"wall": [], "cpu": [], "result": None} for k in cases}
+    for _ in range(runs):
+        for name, f in cases.items():
+            w, c, out = timed(f)
+            res[name]["wall"].append(w)
+            res[name]["cpu"].append(c)
+            res[name]["result"] = out
+    return res
+
+
+def timing(r: dict) -> dict:
+    return {"wall_s": stats(r["wall"]), "cpu_s": stats(r["cpu"])}
+
+
+def fit_exponent(n, t) -> float:
+    """Slope of log t against log n (least squares): cost ~ n^slope."""
+    n, t = np.log(np.asarray(n, float)), np.log(np.asarray(t, float))
+    return float(np.polyfit(n, t, 1)[0])
+
+
+def loadavg() -> list[float]:
+    try:
+        return [float(x) for x in os.getloadavg()]
+    except OSError:
+        return []
+
+
+def machine_info() -> dict:
+    import scipy
+
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    mem = None
+    try:
+        m = re.search(r"MemTotal:\s+(\d+) kB", Path("/proc/meminfo").read_text())
+        mem = int(m.group(1)) * 1024 if m else None
+    except OSError:
+        pass
+    try:
+        import dask
+
+        dask_version = dask.__version__
+    except ImportError:  # pragma: no cover
+        dask_version = None
+    try:
+        affinity = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover
+        affinity = None
+    return {
+        "cpu_model": cpu,
+        "logical_cpus": os.cpu_count(),
+        "cpus_usable": affinity,
+        "memory_bytes": mem,
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "dask": dask_version,
+        "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
+    }
+
+
+class Report:
+    """Collects figures, ratios, targets and notes; writes JSON + Markdown atomically."""
+
+    def __init__(self, mode: str, runs: int):
+        self.data = {
+            "schema": SCHEMA,
+            "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+            "mode": mode,
+            "runs": runs,
+            "units": "seconds (wall: perf_counter; cpu: process_time of the measuring process), "
+            "bytes; physics in lattice spacing 1, k = M = 1, v_c = 1",
+            "machine": machine_info(),
+            "loadavg_start": loadavg(),
+            "loadavg_end": None,
+            "duration_s": None,
+            "figures": {},
+            "ratios": {},
+            "targets": [],
+            "notes": [],
+            "errors": {},
+        }
+        self._t0 = time.perf_counter()
+
+    def figure(self, name: str, **content) -> None:
+        self.data["figures"].setdefault(name, {}).update(content)
+
+    def ratio(self, name: str, numerator: float, denominator: float, description: str) -> float:
+        value = float(numerator) / float(denominator)
+        self.data["ratios"][name] = {
+            "value": value,
+            "numerator": float(numerator),
+            "denominator": float(denominator),
+            "description": description,
+        }
+        return value
+
+    def target(self, name: str, figure: str, measured: float, target: float, *,
+               sense: str = "<=", unit: str = "s", basis: str = "wall median",
+               measured_cpu: float | None = None) -> None:
+        def ok(x):
+            return bool(x <= target) if sense == "<=" else bool(x >= target)
+
+        entry = {
+            "name": name,
+            "figure": figure,
+            "target": float(target),
+            "sense": sense,
+            "unit": unit,
+            "measured": float(measured),
+            "basis": basis,
+            "met": ok(measured),
+        }
+        if measured_cpu is not None:
+            entry["measured_cpu"] = float(measured_cpu)
+            entry["met_cpu"] = ok(measured_cpu)
+        self.data["targets"].append(entry)
+
+    def note(self, text: str) -> None:
+        self.data["notes"].append(text)
+
+    def finish(self) -> dict:
+        self.data["loadavg_end"] = loadavg()
+        self.data["duration_s"] = time.perf_counter() - self._t0
+        return self.data
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same directory + rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+# ------------------------------------------------------------------------------------------
+# figure 1: one profile
+# ------------------------------------------------------------------------------------------
+def _atlas_profile(v: float, eta: np.ndarray):
+    """Uncached steady state at the default resolution + w on eta: what one profile costs."""
+    from atlas import wiener_hopf as wh
+
+    st = wh._steady_state_cached.__wrapped__(float(v), wh.DEFAULT_RESOLUTION)
+    return st, st.w(eta)
+
+
+def _prescribed_tip(v: float, n_masses: int, n0: int):
+    """Prescribed-tip run (bond i fails at t_i = n0 + (i - n0)/v) under an incident step wave,
+    normalised by the last opening: the time-domain steady profile (as in test_simulate)."""
+    from atlas.simulate import simulate_chain
+
+    T = (n_masses - 150 - n0) / v + n0 if n_masses > 300 else (n_masses - 60 - n0) / v + n0
+    r = simulate_chain(
+        1.0,
+        load="incident_wave",
+        n_masses=n_masses,
+        n0=n0,
+        dt=0.01,
+        t_end=T,
+        prescribed_speed=v,
+        left_layer=30 if n_masses > 300 else 15,
+        stop_margin=10,
+    )
+    eta = np.arange(n_masses) - n0 - v * (r.t_end - n0)
+    sel = np.abs(eta) <= 30
+    return eta[sel], r.u[sel] / r.opening[-1], r.mass_steps
+
+
+def bench_profile_one(rep: Report, cfg: dict, runs: int) -> None:
+    import atlas
+    from atlas.quadrature import profile_quad
+
+    eta = ETA_DEFAULT
+    sim = cfg["sim"]
+    vs = float(sim["v"])
+    qeta = np.asarray(cfg["quad_eta"], dtype=float)
+    _atlas_profile(0.5, eta)  # warm-up: imports and first-call costs, not measured
+    cases = {f"atlas_v{v:g}": (lambda v=v: _atlas_profile(v, eta)) for v in cfg["speeds_one"]}
+    if f"atlas_v{vs:g}" not in cases:
+        cases[f"atlas_v{vs:g}"] = lambda: _atlas_profile(vs, eta)
+    cases["simulation"] = lambda: _prescribed_tip(vs, sim["n_masses"], sim["n0"])
+    cases["quadrature"] = lambda: profile_quad(vs, qeta)
+    r = interleave(cases, runs)
+
+    per_speed = {}
+    for v in sorted({*cfg["speeds_one"], vs}):
+        rr = r[f"atlas_v{v:g}"]
+        st = rr["result"][0]
+        per_speed[f"{v:g}"] = {**timing(rr), "error_estimate": float(st.error_estimate)}
+        rep.target(f"one profile at v={v:g} (1e-6, {eta.size} eta points, one core)",
+                   "profile_one", per_speed[f"{v:g}"]["wall_s"]["median"],
+                   TARGETS["profile_one_s"],
+                   measured_cpu=per_speed[f"{v:g}"]["cpu_s"]["median"])
+
+    # accuracy of the simulated profile, measured against the atlas at the same points
+    e_sim, w_sim, mass_steps = r["simulation"]["result"]
+    sim_err = float(np.max(np.abs(w_sim - atlas.profile(vs, e_sim))))
+    q = r["quadrature"]["result"]
+    quad_err = float(np.max(np.abs(q.w - atlas.profile(vs, qeta))))
+    t_atlas = per_speed[f"{vs:g}"]["wall_s"]["median"]
+    t_sim = timing(r["simulation"])
+    t_quad = timing(r["quadrature"])
+    scale = eta.size / qeta.size
+    quad_full = t_quad["wall_s"]["median"] * scale
+    rep.figure(
+        "profile_one",
+        description="one steady profile w(eta) = u/u0 at accuracy 1e-6 on eta = -20..40 step "
+        "1/32 (uncached Wiener-Hopf solve + evaluation), against the time-domain and the "
+        f"direct-quadrature routes at v = {vs:g}",
+        eta_points=int(eta.size),
+        atlas=per_speed,
+        simulation={
+            **t_sim,
+            "v": vs,
+            **sim,
+            "dt": 0.01,
+            "mass_steps": int(mass_steps),
+            "points_compared": int(e_sim.size),
+            "max_abs_error_vs_atlas": sim_err,
+            "what": "prescribed-tip run (atlas.simulate.simulate_chain, prescribed_speed) "
+            "normalised by the last opening; its accuracy is its max |w - atlas| on the lattice "
+            "points with |eta| <= 30 (it gives the profile only at lattice points)",
+        },
+        quadrature={
+            **t_quad,
+            "v": vs,
+            "eta": [float(x) for x in qeta],
+            "error_estimate": float(q.error_estimate),
+            "max_abs_error_vs_atlas": quad_err,
+            "scaled_to_grid_s": quad_full,
+            "what": f"atlas.quadrature.profile_quad timed on {qeta.size} eta point(s), scaled "
+            f"per point to the {eta.size}-point grid; a lower bound, since the full grid's "
+            "|eta| <= 40 forces a contour nearer the real axis (delta = 4/max|eta|) and more "
+            "panels",
+        },
+    )
+    rep.ratio("simulation_over_atlas", t_sim["wall_s"]["median"], t_atlas,
+              f"prescribed-tip simulation (accuracy {sim_err:.1e}) / atlas profile at v={vs:g}")
+    rep.ratio("quadrature_over_atlas", quad_full, t_atlas,
+              f"direct contour quadrature scaled to {eta.size} points (accuracy "
+              f"{max(quad_err, 1e-16):.1e} vs atlas) / atlas profile at v={vs:g}")
+
+
+# ------------------------------------------------------------------------------------------
+# figures 2 and 6: the velocity grid, criteria fraction, dask 1 vs 2 workers
+# ------------------------------------------------------------------------------------------
+def profile_chunk(v: np.ndarray, eta: np.ndarray) -> dict:
+    """Chunk job of the dask comparison: uncached state + w(eta) per speed (so repeated runs on
+    the same worker never hit the steady-state cache)."""
+    return {"w": np.stack([_atlas_profile(float(x), eta)[1] for x in np.atleast_1d(v)])}
+
+
+def _criteria_split(speeds: np.ndarray):
+    """Per run: (state + samples time, Psi+admissibility time, Lambda time), summed over speeds.
+    Each speed's three parts run back to back, so load changes hit them alike."""
+    from atlas import wiener_hopf as wh
+    from atlas.criteria.incubation import incubation_from_samples
+    from atlas.criteria.tuler_butcher import tuler_butcher_from_samples
+    from atlas.samples import samples_from_state
+
+    tot = np.zeros((3, 2))
+    for v in speeds:
+        w0, c0, s = timed(lambda v=v: samples_from_state(
+            wh._steady_state_cached.__wrapped__(float(v), wh.DEFAULT_RESOLUTION), 1 / 256, 40))
+        w1, c1, _ = timed(lambda s=s: incubation_from_samples(s, TAU_DEFAULT))
+        w2, c2, _ = timed(lambda s=s: tuler_butcher_from_samples(s, D_DEFAULT))
+        tot += [[w0, c0], [w1, c1], [w2, c2]]
+    return tot
+
+
+def bench_criteria_fraction(rep: Report, cfg: dict, runs: int) -> None:
+    speeds = V_DEFAULT[:: cfg["grid_stride"]]
+    parts = np.array([_criteria_split(speeds) for _ in range(runs)])  # (runs, 3, 2)
+    names = ("state_and_samples", "psi_incubation", "lambda_tuler_butcher")
+    out = {n: {"wall_s": stats(parts[:, i, 0]), "cpu_s": stats(parts[:, i, 1])}
+           for i, n in enumerate(names)}
+    frac_w = (parts[:, 1, 0] + parts[:, 2, 0]) / parts[:, 0, 0]
+    frac_c = (parts[:, 1, 1] + parts[:, 2, 1]) / parts[:, 0, 1]
+    rep.figure(
+        "velocity_grid",
+        criteria={
+            **out,
+            "speeds": int(speeds.size),
+            "speed_stride": cfg["grid_stride"],
+            "n_tau": N_TAU,
+            "n_D": N_D,
+            "fraction_wall": stats(frac_w),
+            "fraction_cpu": stats(frac_c),
+            "what": "Psi (atlas.criteria.incubation_from_samples, 200 tau, with admissibility) "
+            "and Lambda (tuler_butcher_from_samples, 200 D) on samples_from_state(state, 1/256, "
+            f"40) against building the state + samples, serial, summed over every "
+            f"{cfg['grid_stride']}-th speed of the default grid ({speeds.size} speeds; the "
+            "fraction is per speed, so the subsample stands for the grid)",
+        },
+    )
+    rep.ratio("criteria_over_profiles", float(np.median(frac_w)), 1.0,
+              "(Psi + Lambda) time / (state + samples) time, per-run ratio, median")
+    rep.target("Psi and Lambda cubes as a fraction of the profile stage", "velocity_grid",
+               float(np.median(frac_w)), TARGETS["criteria_fraction"], unit="1",
+               basis="median of per-run wall ratios", measured_cpu=float(np.median(frac_c)))
+
+
+def _cluster(n: int):
+    from atlas.parallel import executor
+
+    cm = executor(workers=n)
+    return cm, cm.__enter__()
+
+
+def bench_dask_and_grid(rep: Report, cfg: dict, runs: int, do_dask: bool, do_grid: bool) -> None:
+    from atlas.parallel import map_speeds
+
+    speeds = V_DEFAULT[:: cfg["grid_stride"]]
+    clusters = {}
+    try:
+        t0 = time.perf_counter()
+        clusters[2] = _cluster(2)
+        start2 = time.perf_counter() - t0
+        if do_dask:
+            t0 = time.perf_counter()
+            clusters[1] = _cluster(1)
+            start1 = time.perf_counter() - t0
+
+            def job(n):
+                return lambda: map_speeds(clusters[n][1], profile_chunk, cfg["chunk_v"],
+                                          (speeds,), (ETA_DEFAULT,), desc="bench")
+
+            # warm-up (imports on the workers), excluded from the figures
+            for n in (1, 2):
+                map_speeds(clusters[n][1], profile_chunk, 1, (speeds[-1:],), (ETA_DEFAULT,),
+                           desc="warm-up")
+            r = interleave({"one_worker": job(1), "two_workers": job(2)}, runs)
+            t1, t2 = timing(r["one_worker"]), timing(r["two_workers"])
+            np.testing.assert_array_equal(r["one_worker"]["result"]["w"],
+                                          r["two_workers"]["result"]["w"])
+            rep.figure(
+                "dask",
+                description=f"the same chunked profile job (every {cfg['grid_stride']}-th "
+                f"speed of the default grid, {speeds.size} speeds, chunks of {cfg['chunk_v']}, "
+                "uncached solves, default eta grid) on a dask LocalCluster of one and of two "
+                "single-threaded worker processes; results identical",
+                one_worker=t1,
+                two_workers=t2,
+                cluster_start_s={"one_worker": start1, "two_workers": start2},
+                speeds=int(speeds.size),
+            )
+            rep.ratio("dask_one_over_two_workers", t1["wall_s"]["median"],
+                      t2["wall_s"]["median"], "wall time, 1 worker / 2 workers (ideal 2)")
+            est = t2["wall_s"]["median"] * V_DEFAULT.size / speeds.size
+            rep.figure("velocity_grid", estimate_from_subsample_s={
+                "value": est,
+                "what": f"two-worker time of the {speeds.size}-speed subsample x "
+                f"961/{speeds.size} (stratified subsample; the per-speed cost varies ~10x "
+                "over the grid)"})
+        if do_grid and cfg["grid_full_runs"] > 0:
+            _full_grid(rep, clusters[2][1], cfg)
+        elif do_grid:
+            rep.note("velocity_grid: full 961-speed run skipped in this mode; see the estimate "
+                     "from the subsample")
+    finally:
+        for cm, _ in clusters.values():
+            cm.__exit__(None, None, None)
+
+
+def _full_grid(rep: Report, ex, cfg: dict) -> None:
+    """The whole default grid through the profiles stage's chunk function (fresh workers: each
+    speed solved once, as in the stage)."""
+    from atlas import LOAD_CASES
+    from atlas.parallel import map_speeds
+    from pipelines.profiles import compute_chunk
+
+    walls = []
+    for _ in range(cfg["grid_full_runs"]):
+        # the workers' steady-state caches (64 entries) hold speeds of the previous run: clear
+        ex.client.run(_clear_caches)
+        t0 = time.perf_counter()
+        map_speeds(ex, compute_chunk, 32, (V_DEFAULT,), (ETA_DEFAULT, LOAD_CASES), desc="grid")
+        walls.append(time.perf_counter() - t0)
+    rep.figure(
+        "velocity_grid",
+        description="the default velocity grid 0.020..0.980 step 0.001 (961 speeds) through "
+        "the profiles stage's chunk function (pipelines.profiles.compute_chunk: w on the "
+        "default eta grid, G/G0, force ratios, tip slope, peak ahead, brittle mask) in chunks "
+        "of 32 on a dask LocalCluster of 2 worker processes",
+        full_grid={"wall_s": stats(walls), "speeds": int(V_DEFAULT.size)},
+    )
+    if len(walls) < 5:
+        rep.note(f"velocity_grid: the full 961-speed grid was run {len(walls)} time(s) only "
+                 "(each run takes minutes on this shared machine); the 5-run subsample "
+                 "estimate gives the spread")
+    rep.target("default velocity grid (961 speeds) on 2 workers", "velocity_grid",
+               float(np.median(walls)), TARGETS["velocity_grid_s"],
+               basis=f"wall median of {len(walls)} run(s)")
+
+
+def _clear_caches() -> None:
+    from atlas import samples, wiener_hopf
+
+    wiener_hopf._steady_state_cached.cache_clear()
+    samples.ahead_samples.cache_clear()
+
+
+# ------------------------------------------------------------------------------------------
+# figure 3: make atlas
+# ------------------------------------------------------------------------------------------
+def _parse_time_v(text: str) -> dict:
+    out = {}
+    m = re.search(r"Maximum resident set size \(kbytes\): (\d+)", text)
+    if m:
+        out["max_rss_bytes"] = int(m.group(1)) * 1024
+    m = re.search(r"Elapsed \(wall clock\) time \(h:mm:ss or m:ss\): ([\d:.]+)", text)
+    if m:
+        parts = [float(p) for p in m.group(1).split(":")]
+        sec = 0.0
+        for p in parts:
+            sec = sec * 60 + p
+        out["elapsed_s"] = sec
+    return out
+
+
+def bench_make_atlas(rep: Report, cfg: dict, runs: int) -> None:
+    make = shutil.which("make")
+    if make is None:
+        rep.note("make_atlas: no make on PATH, skipped")
+        return
+    quick = cfg["make_target"] == "quick"
+    gtime = "/usr/bin/time" if os.access("/usr/bin/time", os.X_OK) else None
+    walls, rss = [], []
+    for _ in range(runs):
+        tmp = Path(tempfile.mkdtemp(prefix="atlas-bench-"))
+        try:
+            cmd = [make, "-C", str(ROOT), "-o", ".venv/.installed", "atlas", f"OUT={tmp}"]
+            if quick:
+                cmd.append("CONFIG=pipelines/config/quick.toml")
+            if gtime:
+                cmd = [gtime, "-v", *cmd]
+            env = dict(os.environ, CI="1")  # no progress bars
+            before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+            t0 = time.perf_counter()
+            p = subprocess.run(cmd, env=env, capture_output=True, text=True)
+            wall = time.perf_counter() - t0
+            if p.returncode != 0:
+                rep.data["errors"]["make_atlas"] = (
+                    f"exit {p.returncode}: " + (p.stderr or p.stdout)[-2000:])
+                return
+            info = _parse_time_v(p.stderr) if gtime else {}
+            peak = info.get("max_rss_bytes")
+            if peak is None:
+                after = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+                peak = max(after, before) * 1024
+            walls.append(wall)
+            rss.append(peak)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    rep.figure(
+        "make_atlas",
+        description="`make atlas` end to end (%s configuration: every cube and figure) into a "
+        "fresh temporary OUT directory; venv set-up excluded (make -o .venv/.installed); peak "
+        "memory = max RSS of the largest single process (GNU time -v; the stages run one after "
+        "another, each in its own process, with the default threaded scheduler)"
+        % ("quick" if quick else "default"),
+        wall_s=stats(walls),
+        peak_rss_bytes=stats(rss),
+        measured_with="/usr/bin/time -v" if gtime else "resource.getrusage(RUSAGE_CHILDREN)",
+        configuration="quick" if quick else "default",
+    )
+    if len(walls) < 5:
+        rep.note(f"make_atlas: {len(walls)} run(s) (a full atlas takes minutes on this shared "
+                 "machine; use --atlas-runs 5 for a spread)")
+    if not quick:
+        rep.target("make atlas, default configuration, wall", "make_atlas",
+                   float(np.median(walls)), TARGETS["make_atlas_s"],
+                   basis=f"wall median of {len(walls)} run(s)")
+        rep.target("make atlas, default configuration, peak memory", "make_atlas",
+                   float(np.max(rss)), TARGETS["make_atlas_rss_bytes"], unit="bytes",
+                   basis="max over runs of peak RSS")
+
+
+# ------------------------------------------------------------------------------------------
+# figure 4: scaling
+# ------------------------------------------------------------------------------------------
+def bench_scaling(rep: Report, cfg: dict, runs: int) -> None:
+    from atlas import wiener_hopf as wh
+
+    # speeds: equally spaced on [0.25, 0.95], where the per-speed cost is nearly uniform, so
+    # the exponent measures the scaling, not the mix of cheap and dear speeds
+    sizes = cfg["n_speeds"]
+    cases = {}
+    for n in sizes:
+        vv = np.linspace(0.25, 0.95, n)
+        cases[f"speeds_{n}"] = lambda vv=vv: [_atlas_profile(v, ETA_DEFAULT) for v in vv]
+    r = interleave(cases, runs)
+    t_v = [float(np.median(r[f"speeds_{n}"]["wall"])) for n in sizes]
+    c_v = [float(np.median(r[f"speeds_{n}"]["cpu"])) for n in sizes]
+
+    neta = cfg["n_eta"]
+    grids = {n: np.linspace(-20.0, 40.0, n) for n in neta}
+    st = wh._steady_state_cached.__wrapped__(0.5, wh.DEFAULT_RESOLUTION)
+    cases = {}
+    for n in neta:
+        cases[f"solve_eta_{n}"] = lambda g=grids[n]: _atlas_profile(0.5, g)
+        cases[f"eval_eta_{n}"] = lambda g=grids[n]: st.w(g)
+    re_ = interleave(cases, runs)
+    t_full = [float(np.median(re_[f"solve_eta_{n}"]["wall"])) for n in neta]
+    t_eval = [float(np.median(re_[f"eval_eta_{n}"]["wall"])) for n in neta]
+    rep.figure(
+        "scaling",
+        description="cost against the number of speeds (uncached solve + w on the default eta "
+        "grid, serial, speeds equally spaced on [0.25, 0.95]) and against the number of eta "
+        "points on [-20, 40] at v = 0.5 (solve + evaluation, and evaluation of a solved state "
+        "alone); exponents from log-log least squares on the medians",
+        speeds={"n": list(sizes), **{f"n={n}": timing(r[f"speeds_{n}"]) for n in sizes},
+                "exponent_wall": fit_exponent(sizes, t_v),
+                "exponent_cpu": fit_exponent(sizes, c_v)},
+        eta_points={"n": list(neta),
+                    **{f"solve n={n}": timing(re_[f"solve_eta_{n}"]) for n in neta},
+                    **{f"eval n={n}": timing(re_[f"eval_eta_{n}"]) for n in neta},
+                    "exponent_solve_and_eval_wall": fit_exponent(neta, t_full),
+                    "exponent_eval_wall": fit_exponent(neta, t_eval)},
+    )
+
+
+# ------------------------------------------------------------------------------------------
+# figure 5: simulation
+# ------------------------------------------------------------------------------------------
+def bench_sim(rep: Report, cfg: dict, runs: int) -> None:
+    import atlas
+    from atlas.simulate import bench_simulation, psi_table
+
+    sb = cfg["sim_bench"]
+    # a coarse Psi table for the pseudo-instantaneous scheme: its accuracy does not matter
+    # for the speed figure, and the default table costs ~40 atlas solves
+    table = psi_table(atlas.psi, 5.0, v_grid=np.linspace(0.3, 0.98, 6))
+    calls = [bench_simulation(repeat=1, psi=table, tau=5.0, **sb) for _ in range(runs)]
+    crit = list(calls[0]["mass_steps_per_s"])
+    keys = ("it_over_brittle", "reintegrate_over_ring", "reintegrate_over_ring_kernel",
+            "tb_over_brittle", "pseudo_over_ring")
+    rep.figure(
+        "simulation",
+        description="atlas.simulate.bench_simulation (remote point force F = 3, tau = 5, "
+        "D = 0.1, dt = 0.01; every criterion in turn within one call, so the runs are "
+        f"interleaved), called {runs} times with repeat=1",
+        settings=calls[0]["settings"],
+        mass_steps_per_s={c: stats([x["mass_steps_per_s"][c] for x in calls]) for c in crit},
+        wall_s={c: stats([x["wall_s"][c] for x in calls]) for c in crit},
+        ratios={k: stats([x[k] for x in calls]) for k in keys if k in calls[0]},
+    )
+    it = float(np.median([x["it_over_brittle"] for x in calls]))
+    ri = float(np.median([x["reintegrate_over_ring"] for x in calls]))
+    rk = float(np.median([x["reintegrate_over_ring_kernel"] for x in calls]))
+    rep.ratio("sim_it_over_brittle", it, 1.0, "IT ring buffer / brittle, whole-run wall, median")
+    rep.ratio("sim_reintegrate_over_ring", ri, 1.0,
+              "window re-integration / ring buffer at tau = 5, whole-run wall, median")
+    rep.ratio("sim_reintegrate_over_ring_kernel", rk, 1.0,
+              "the same, time in the criterion kernels only, median")
+    if "pseudo_over_ring" in calls[0]:
+        rep.ratio("sim_pseudo_over_ring",
+                  float(np.median([x["pseudo_over_ring"] for x in calls])), 1.0,
+                  "IT pseudo-instantaneous / IT ring buffer, whole-run wall, median")
+    rep.target("IT integral overhead over brittle", "simulation", it,
+               TARGETS["it_over_brittle"], unit="1", basis="median of per-call wall ratios")
+    rep.target("ring buffer vs window re-integration at tau = 5 (whole run)", "simulation", ri,
+               TARGETS["reintegrate_over_ring"], sense=">=", unit="1",
+               basis="median of per-call wall ratios")
+    rep.target("ring buffer vs window re-integration at tau = 5 (criterion kernels)",
+               "simulation", rk, TARGETS["reintegrate_over_ring"], sense=">=", unit="1",
+               basis="median of per-call kernel-time ratios")
+
+
+# ------------------------------------------------------------------------------------------
+# report writing
+# ------------------------------------------------------------------------------------------
+def _fmt(x: float, unit: str = "s") -> str:
+    if unit == "bytes":
+        return f"{x / 1024**2:.0f} MiB"
+    if unit == "s":
+        return f"{x * 1e3:.1f} ms" if x < 1 else f"{x:.2f} s"
+    return f"{x:.3g}"
+
+
+def _med(st: dict, unit: str = "s") -> str:
+    return f"{_fmt(st['median'], unit)} [{_fmt(st['q1'], unit)}, {_fmt(st['q3'], unit)}]"
+
+
+def summary_rows(data: dict) -> list[tuple[str, str, str]]:
+    """(quantity, measured, target) rows of the headline table."""
+    rows = []
+    f = data["figures"]
+    if "profile_one" in f:
+        for v, d in f["profile_one"]["atlas"].items():
+            rows.append((f"one profile, v = {v} (wall / CPU)",
+                         f"{_fmt(d['wall_s']['median'])} / {_fmt(d['cpu_s']['median'])}",
+                         "<= 30 ms"))
+        s, q = f["profile_one"]["simulation"], f["profile_one"]["quadrature"]
+        rows.append((f"prescribed-tip simulation, v = {s['v']:g} (accuracy "
+                     f"{s['max_abs_error_vs_atlas']:.1e})", _fmt(s["wall_s"]["median"]), ""))
+        rows.append((f"contour quadrature, {len(q['eta'])} pt(s) / scaled to grid",
+                     f"{_fmt(q['wall_s']['median'])} / {_fmt(q['scaled_to_grid_s'])}", ""))
+    for k, r in data["ratios"].items():
+        rows.append((f"ratio {k}", f"{r['value']:.3g}", ""))
+    if "velocity_grid" in f:
+        g = f["velocity_grid"]
+        if "full_grid" in g:
+            rows.append(("961-speed grid, 2 workers", _fmt(g["full_grid"]["wall_s"]["median"]),
+                         "<= 40 s"))
+        if "estimate_from_subsample_s" in g:
+            rows.append(("961-speed grid, 2 workers (from subsample)",
+                         _fmt(g["estimate_from_subsample_s"]["value"]), "<= 40 s"))
+        if "criteria" in g:
+            rows.append(("Psi + Lambda / profile stage (wall / CPU)",
+                         f"{g['criteria']['fraction_wall']['median']:.1%} / "
+                         f"{g['criteria']['fraction_cpu']['median']:.1%}", "<= 20%"))
+    if "make_atlas" in f:
+        m = f["make_atlas"]
+        rows.append((f"make atlas ({m['configuration']}) wall", _fmt(m["wall_s"]["median"]),
+                     "<= 60 s" if m["configuration"] == "default" else ""))
+        rows.append((f"make atlas ({m['configuration']}) peak RSS",
+                     _fmt(m["peak_rss_bytes"]["max"], "bytes"),
+                     "<= 2 GB" if m["configuration"] == "default" else ""))
+    if "scaling" in f:
+        s = f["scaling"]
+        rows.append(("exponent: cost vs number of speeds", f"{s['speeds']['exponent_wall']:.2f}",
+                     ""))
+        rows.append(("exponent: cost vs eta points (solve+eval / eval)",
+                     f"{s['eta_points']['exponent_solve_and_eval_wall']:.2f} / "
+                     f"{s['eta_points']['exponent_eval_wall']:.2f}", ""))
+    if "simulation" in f:
+        for c, st in f["simulation"]["mass_steps_per_s"].items():
+            rows.append((f"simulation {c}, mass-steps/s", f"{st['median']:.3g}", ""))
+    if "dask" in f:
+        d = f["dask"]
+        rows.append(("dask job, 1 worker / 2 workers",
+                     f"{_fmt(d['one_worker']['wall_s']['median'])} / "
+                     f"{_fmt(d['two_workers']['wall_s']['median'])}", ""))
+    return rows
+
+
+def to_markdown(data: dict) -> str:
+    m = data["machine"]
+    lines = [
+        "# Benchmark report (`make bench`)",
+        "",
+        f"Created {data['created']}, mode `{data['mode']}`, {data['runs']} runs per figure "
+        f"(median [quartiles]); took {data['duration_s']:.0f} s.",
+        "",
+        f"Machine: {m['cpu_model']}, {m['logical_cpus']} logical CPUs, Python {m['python']}, "
+        f"NumPy {m['numpy']}, SciPy {m['scipy']}, dask {m['dask']}, "
+        f"OMP_NUM_THREADS={m['omp_num_threads']}.",
+        f"Load average (1, 5, 15 min) at start {data['loadavg_start']}, at end "
+        f"{data['loadavg_end']}: the machine is shared, so wall times include other users' "
+        "load; CPU times (process_time) are given where they are the fairer measure.",
+        "",
+        f"Units: {data['units']}.",
+        "",
+        "## Headline figures",
+        "",
+        "| quantity | measured | target |",
+        "|---|---|---|",
+        *[f"| {a} | {b} | {c} |" for a, b, c in summary_rows(data)],
+        "",
+        "## Targets",
+        "",
+        "| target | measured | limit | met (wall) | met (CPU) |",
+        "|---|---|---|---|---|",
+    ]
+    for t in data["targets"]:
+        cpu = "" if "met_cpu" not in t else (
+            f"{'yes' if t['met_cpu'] else '**MISSED**'} ({_fmt(t['measured_cpu'], t['unit'])})")
+        lines.append(
+            f"| {t['name']} | {_fmt(t['measured'], t['unit'])} ({t['basis']}) | "
+            f"{t['sense']} {_fmt(t['target'], t['unit'])} | "
+            f"{'yes' if t['met'] else '**MISSED**'} | {cpu} |")
+    missed = [t["name"] for t in data["targets"] if not t["met"]]
+    lines += ["", "Missed: " + ("; ".join(missed) if missed else "none") + ".", ""]
+    lines += ["## Ratios (side by side, same process)", "", "| ratio | value | what |",
+              "|---|---|---|"]
+    lines += [f"| {k} | {r['value']:.3g} | {r['description']} |"
+              for k, r in data["ratios"].items()]
+    lines += ["", "## Figures", ""]
+    for name, fig in data["figures"].items():
+        lines += [f"### {name}", "", fig.get("description", ""), ""]
+        lines += ["```json", json.dumps(_strip_values(fig), indent=1), "```", ""]
+    if data["notes"]:
+        lines += ["## Notes", "", *[f"- {n}" for n in data["notes"]], ""]
+    if data["errors"]:
+        lines += ["## Errors (figure not measured)", "",
+                  *[f"- {k}: {v}" for k, v in data["errors"].items()], ""]
+    return "\n".join(lines)
+
+
+def _strip_values(obj):
+    """Figure dicts without the raw per-run samples and long strings (kept in the JSON)."""
+    if isinstance(obj, dict):
+        return {k: _strip_values(v) for k, v in obj.items()
+                if k not in ("values", "description", "what")}
+    return obj
+
+
+def run(mode: str = "full", out: Path | str = "outputs/bench", runs: int = 5,
+        skip: tuple[str, ...] = (), atlas_runs: int | None = None) -> dict:
+    """Measure every figure not in ``skip``; write report.json and report.md; return the data."""
+    if mode not in SETTINGS:
+        raise ValueError(f"mode must be one of {list(SETTINGS)}, got {mode!r}")
+    if runs < 1:
+        raise ValueError(f"runs must be >= 1, got {runs}")
+    bad = set(skip) - set(FIGURES)
+    if bad:
+        raise ValueError(f"skip must name figures in {list(FIGURES)}, got {sorted(bad)}")
+    cfg = SETTINGS[mode]
+    rep = Report(mode, runs)
+    if runs < 5:
+        rep.note(f"only {runs} runs per figure (the report asks for >= 5)")
+    def wanted(*names):
+        return any(n not in skip for n in names)
+
+    steps = [
+        ("profile_one", wanted("profile_one"), lambda: bench_profile_one(rep, cfg, runs)),
+        ("velocity_grid", wanted("velocity_grid"),
+         lambda: bench_criteria_fraction(rep, cfg, runs)),
+        ("dask", wanted("dask", "velocity_grid"), lambda: bench_dask_and_grid(
+            rep, cfg, runs, "dask" not in skip, "velocity_grid" not in skip)),
+        ("scaling", wanted("scaling"), lambda: bench_scaling(rep, cfg, runs)),
+        ("simulation", wanted("simulation"), lambda: bench_sim(rep, cfg, runs)),
+        ("make_atlas", wanted("make_atlas"),
+         lambda: bench_make_atlas(rep, cfg, 1 if atlas_runs is None else atlas_runs)),
+    ]
+    for name in skip:
+        rep.note(f"{name}: skipped (--skip)")
+    for name, todo, step in steps:
+        if not todo:
+            continue
+        t0 = time.perf_counter()
+        try:
+            step()
+        except Exception as exc:  # a broken figure is reported, the others still run
+            rep.data["errors"][name] = f"{type(exc).__name__}: {exc}"
+        print(f"bench: {name} done in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    data = rep.finish()
+    out = Path(out)
+    write_atomic(out / "report.json", json.dumps(data, indent=1) + "\n")
+    write_atomic(out / "report.md", to_markdown(data) + "\n")
+    return data
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m pipelines.bench",
+                                description=__doc__.split("\n")[0])
+    p.add_argument("--quick", action="store_true", help="small smoke run (< 60 s)")
+    p.add_argument("--out", default="outputs/bench", help="output directory (default %(default)s)")
+    p.add_argument("--runs", type=int, default=5, help="runs per figure (default 5)")
+    p.add_argument("--atlas-runs", type=int, default=None, help="runs of make atlas (default 1)")
+    p.add_argument("--skip", default="", help=f"comma-separated figures to skip, of {FIGURES}")
+    a = p.parse_args(argv)
+    skip = tuple(s for s in a.skip.split(",") if s)
+    try:
+        data = run("quick" if a.quick else "full", a.out, a.runs, skip, a.atlas_runs)
+    except ValueError as exc:
+        p.error(str(exc))
+    print(f"bench: wrote {Path(a.out) / 'report.json'} and report.md "
+          f"({data['duration_s']:.0f} s)", file=sys.stderr)
+    for t in data["targets"]:
+        if not t["met"]:
+            print(f"bench: target missed: {t['name']}: {t['measured']:.4g} {t['unit']} "
+                  f"(target {t['sense']} {t['target']:.4g})", file=sys.stderr)
+    for k, v in data["errors"].items():
+        print(f"bench: {k} not measured: {v}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
