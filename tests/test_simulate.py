@@ -341,20 +341,59 @@ BRITTLE_FORCES = {
 }
 
 
-def _brittle_speed(F, load):
-    from pipelines.verify import predict_speed
+def _ratio(criterion, p, v):
+    """u_s/u0 of the atlas: 1, Psi (eq:itchain) or Lambda (eq:tbcr)."""
+    if criterion == "brittle":
+        return 1.0
+    if criterion.startswith("incubation"):
+        return float(np.squeeze(atlas.psi(v, p)))
+    return float(np.squeeze(atlas.lambda_(v, p)))
 
-    o = simulate_chain(F, load=load, **QUICK).observables()
-    return o, predict_speed(F, "brittle", None, load)
+
+def _atlas_force(criterion, p, load, v):
+    return float(np.squeeze(atlas.force_ratio(v, load))) / _ratio(criterion, p, v)
+
+
+def _admissible(criterion, p, v):
+    if criterion == "brittle":
+        return bool(np.squeeze(atlas.brittle_admissible(v)))
+    if criterion.startswith("incubation"):
+        return bool(np.squeeze(atlas.incubation_admissible(v, p)))
+    return bool(np.squeeze(atlas.tuler_butcher_admissible(v, p)))
+
+
+def _predicted_speed(criterion, p, load, F, v_start):
+    """Root of atlas force(v) = F next to v_start (secant iterations on the exact atlas).
+
+    Cheaper than the grid search of pipelines.verify.predict_speed (a few atlas evaluations
+    instead of a curve); the root is accepted only on the admissible, rising branch (dF/dv > 0),
+    which is the branch predict_speed selects.
+    """
+    v0, v1 = v_start, v_start * (1 + 1e-3)
+    f0, f1 = _atlas_force(criterion, p, load, v0) - F, _atlas_force(criterion, p, load, v1) - F
+    for _ in range(6):
+        if f1 == f0:
+            break
+        v0, v1, f0 = v1, v1 - f1 * (v1 - v0) / (f1 - f0), f1
+        f1 = _atlas_force(criterion, p, load, v1) - F
+        if abs(v1 - v0) < 1e-10:
+            break
+    assert f1 == pytest.approx(0.0, abs=1e-8)
+    h = 1e-5
+    slope = _atlas_force(criterion, p, load, v1 + h) - _atlas_force(criterion, p, load, v1 - h)
+    assert slope > 0  # rising branch
+    assert _admissible(criterion, p, v1), (criterion, p, load, F, v1)
+    return v1
 
 
 @pytest.mark.parametrize("load", list(BRITTLE_FORCES))
 def test_brittle_speed_matches_atlas_force_relation(load):
     # issue 6 acceptance: steady speeds within 0.5% of the atlas relation of the same load
-    # case (measured: < 5e-4 at N = 400; errors shrink with N, see module docstring)
+    # case (measured: < 1.3e-4 at N = 400; errors shrink with N, see module docstring)
     for F in BRITTLE_FORCES[load]:
-        o, vp = _brittle_speed(F, load)
+        o = simulate_chain(F, load=load, **QUICK).observables()
         assert o["regime"] == "steady", (F, o)
+        vp = _predicted_speed("brittle", None, load, F, o["speed"])
         assert o["speed"] == pytest.approx(vp, rel=5e-3), (F, o["speed"], vp)
 
 
@@ -401,14 +440,44 @@ def test_verify_quick_dataset(tmp_path):
     from pipelines.verify import QUICK_CONFIG, run_verify, write_dataset
 
     ds = run_verify(QUICK_CONFIG)
-    assert ds.sizes["run"] == 5
+    assert ds.sizes["run"] == 7
     for name, var in ds.data_vars.items():
         assert "long_name" in var.attrs, name
         if var.dtype.kind == "f":
-            assert var.attrs["units"] in ("1", "s"), name
+            assert var.attrs["units"] in ("1", "s", "s-1"), name
     assert ds.attrs["Conventions"] == "CF-1.11"
-    assert set(ds.criterion.values) == {"brittle"}
+    assert set(ds.criterion.values) == {
+        "brittle",
+        "incubation",
+        "incubation_pseudo",
+        "tuler_butcher",
+    }
+    assert ds.attrs["sim_n_masses"] == 400 and "verify_cases" in ds.attrs
+    # the stored curves are the atlas relation: at the predicted speed the curve interpolates
+    # to the applied force (curve step 0.025, curvature error < 2%)
+    for j in range(ds.sizes["run"]):
+        vp = float(ds.predicted_speed[j])
+        if not np.isfinite(vp):
+            continue
+        fam = (
+            "incubation"
+            if ds.criterion.values[j] == "incubation_pseudo"
+            else ds.criterion.values[j]
+        )
+        k = [
+            i
+            for i in range(ds.sizes["curve"])
+            if ds.curve_criterion.values[i] == fam
+            and ds.curve_load.values[i] == ds["load"].values[j]
+        ][0]
+        f_int = np.interp(vp, ds.curve_v.values, ds.curve_force.values[k])
+        assert f_int == pytest.approx(float(ds.force[j]), rel=2e-2)
+    # F = 1.5 point force from rest: arrested although the atlas predicts 0.3232 (trapping)
+    r0 = ds.isel(run=0)
+    assert str(r0.regime.values) == "arrested"
+    assert float(r0.predicted_speed) == pytest.approx(0.3232, abs=1e-3)
     steady = ds.regime.values == "steady"
+    assert steady.sum() == 6
     rel = np.abs(ds.speed.values[steady] / ds.predicted_speed.values[steady] - 1)
     assert np.all(rel < 5e-3)
     out = write_dataset(ds, tmp_path / "simulation.nc")
@@ -416,4 +485,133 @@ def test_verify_quick_dataset(tmp_path):
 
     back = xr.open_dataset(out)
     np.testing.assert_array_equal(back.speed.values, ds.speed.values)
+    np.testing.assert_array_equal(back.curve_admissible.values, ds.curve_admissible.values)
     assert not list(tmp_path.glob("*.tmp"))
+
+
+# ---------------------------------------------------------------------------------------------
+# acceptance (issue 6): incubation time and Tuler-Butcher against the atlas criteria
+# ---------------------------------------------------------------------------------------------
+# Point forces F/(k u_s); the incident_wave amplitudes are a = F/2 (same crack, see
+# test_incident_wave_equals_point_force_of_twice_the_amplitude). Speeds 0.26 .. 0.70.
+# N = 400 (QUICK) is accurate enough: measured against the atlas while writing these tests,
+# |v_sim/v_atlas - 1| < 3.5e-5 for all of them at v <= 0.65 and 3e-4 at v = 0.70 (IT, tau = 1,
+# F = 4), so the 0.5% tolerance has a margin > 15; N = 250 is not (-3e-3 at v = 0.76: the
+# crack is still accelerating when the fit window starts).
+CRITERION_FORCES = {
+    ("incubation", 1.0): [1.8, 2.0, 2.5, 3.0, 4.0],
+    ("incubation", 5.0): [2.5, 3.0, 4.0, 5.0, 6.0],
+    ("tuler_butcher", 0.1): [1.9, 2.2, 2.5, 3.0, 4.0],
+}
+
+
+def _kw(criterion, p):
+    return {"tau": p} if criterion.startswith("incubation") else {"D": p}
+
+
+@pytest.mark.parametrize("load", ["remote_point_force", "incident_wave"])
+@pytest.mark.parametrize(("criterion", "p"), list(CRITERION_FORCES))
+def test_criterion_speed_matches_atlas_force_relation(criterion, p, load):
+    # issue 6: F/(k u_s) = Phi_load(v)/Psi(v, tau) (eq:itforce) and Phi_load/Lambda(v, D)
+    # (eq:TBforce); simulated steady speed within 0.5% of the admissible root
+    scale = 0.5 if load == "incident_wave" else 1.0
+    for F in CRITERION_FORCES[(criterion, p)]:
+        o = simulate_chain(F * scale, criterion=criterion, load=load, **_kw(criterion, p), **QUICK)
+        o = o.observables()
+        assert o["regime"] == "steady", (F, o)
+        vp = _predicted_speed(criterion, p, load, F * scale, o["speed"])
+        assert o["speed"] == pytest.approx(vp, rel=5e-3), (F, o["speed"], vp)
+
+
+@pytest.fixture(scope="module")
+def psi_tables():
+    from atlas.simulate import psi_table
+
+    return {tau: psi_table(atlas.psi, tau) for tau in (1.0, 5.0)}
+
+
+@pytest.mark.parametrize(("tau", "F"), [(1.0, 2.0), (1.0, 3.0), (5.0, 5.0)])
+def test_pseudo_scheme_speed_equals_integral_scheme(psi_tables, tau, F):
+    # paper, section "Incubation time criterion": the pseudo-instantaneous threshold
+    # u_s/Psi(v~, tau) gives the same steady states as the integral criterion. With v~ over the
+    # last two intervals (pseudo_span = 2) it does to < 1e-5 (measured); 0.5% is the issue's claim.
+    ref = simulate_chain(F, criterion="incubation", tau=tau, **QUICK).observables()
+    o = simulate_chain(
+        F, criterion="incubation_pseudo", tau=tau, psi=psi_tables[tau], pseudo_span=2, **QUICK
+    ).observables()
+    assert ref["regime"] == o["regime"] == "steady"
+    assert o["speed"] == pytest.approx(ref["speed"], rel=5e-3)
+
+
+def test_pseudo_scheme_last_two_failures(psi_tables):
+    # the paper's literal estimate (v~ from the last two failures, pseudo_span = 1): steady and
+    # equal to the integral scheme at tau = 1, but period-2 unstable at tau = 5 (alternating
+    # intervals 2.69/1.46 at F = 5: interval CV ~ 0.3, measured) -> regime "clustered"
+    o1 = simulate_chain(2.0, criterion="incubation_pseudo", tau=1.0, psi=psi_tables[1.0], **QUICK)
+    ref = simulate_chain(2.0, criterion="incubation", tau=1.0, **QUICK)
+    assert o1.observables()["speed"] == pytest.approx(ref.observables()["speed"], rel=5e-3)
+    o5 = simulate_chain(5.0, criterion="incubation_pseudo", tau=5.0, psi=psi_tables[5.0], **QUICK)
+    obs = o5.observables()
+    assert obs["regime"] == "clustered"
+    d = np.diff(o5.fail_time)[-20:]
+    assert np.all(np.abs(np.diff(d)) > 0.5)  # successive intervals alternate long/short
+
+
+def test_incubation_trapped_from_rest():
+    # tau = 1, point force 1.5: the atlas root v = 0.268 is IT-admissible (the IT admissible
+    # range starts near 0.25), but the run from rest arrests, like the brittle F = 1.5 run:
+    # static lattice trapping (v -> 0 force 1.618 > 1.5) stops the crack before it runs.
+    from pipelines.verify import predict_speed
+
+    vp = predict_speed(1.5, "incubation", 1.0, "remote_point_force")
+    assert vp == pytest.approx(0.2684, abs=1e-3)
+    o = simulate_chain(1.5, criterion="incubation", tau=1.0, **dict(QUICK, t_end=600.0))
+    assert o.observables()["regime"] == "arrested"
+
+
+def test_brittle_f15_steady_state_exists_but_not_reached_from_rest():
+    # point force 1.5 (= incident wave a = 0.75): the atlas steady speed 0.3232 is brittle-
+    # admissible, yet from rest the crack arrests (test_brittle_below_threshold...): from rest
+    # it must first overcome static lattice trapping, F > (1 + sqrt5)/2 = 1.618 (the v -> 0
+    # limit of the point-force relation). Started from the Wiener-Hopf steady state it keeps
+    # running at the predicted speed (measured rel. error 5.6e-6 over 430 failures, N = 600).
+    from atlas.simulate import steady_initial_state
+
+    vp = _predicted_speed("brittle", None, "incident_wave", 0.75, 0.323)
+    assert vp == pytest.approx(0.3232, abs=1e-4)
+    N, n0 = 400, 100
+    u0 = 0.75 / float(np.squeeze(atlas.force_ratio(vp, "incident_wave")))
+    assert u0 == pytest.approx(1.0, rel=1e-9)  # brittle: u0 = u_s
+    u, vel = steady_initial_state(vp, N, n0, u0)
+    kw = dict(QUICK, n0=n0, left_layer=40, initial_displacement=u, initial_velocity=vel)
+    o = simulate_chain(0.75, load="incident_wave", **kw).observables()
+    assert o["regime"] == "steady"
+    assert o["speed"] == pytest.approx(vp, rel=1e-3)
+    rest = simulate_chain(1.5, **dict(QUICK, t_end=600.0)).observables()  # point force 1.5
+    assert rest["regime"] == "arrested"
+    # ... but the same steady state IS reached from rest under the incident step wave a = 0.75
+    # (measured 0.323205, 180 failures by t = 600): which start reaches it depends on the
+    # loading history (the point-force wave arrives after a 2:1 split and a free-flight of the
+    # load site), not only on the static trapping bound: a history-dependent (bistable) regime
+    iw = simulate_chain(0.75, load="incident_wave", **dict(QUICK, t_end=600.0)).observables()
+    assert iw["regime"] == "steady"
+    assert iw["speed"] == pytest.approx(vp, rel=1e-3)
+
+
+@pytest.mark.parametrize("F", [1.25, 1.4])
+def test_far_field_tension_from_steady_state(F):
+    # far_field_tension: F/(k u0) = sqrt[(G/G0)/(1 - v^2)]. Start from the steady state at the
+    # predicted speed, free end under F, Kelvin-Voigt layer (acts on relative motion only, so
+    # the uniformly moving far field is untouched): the speed stays at the prediction within
+    # 0.5% (measured 4e-6 at F = 1.25, 5e-5 at F = 1.4, N = 500).
+    from atlas.simulate import steady_initial_state
+
+    v_guess = {1.25: 0.5057, 1.4: 0.6184}[F]
+    vp = _predicted_speed("brittle", None, "far_field_tension", F, v_guess)
+    N, n0 = 400, 100
+    u, vel = steady_initial_state(vp, N, n0, 1.0)
+    kw = dict(QUICK, n0=n0, left_layer=40, initial_displacement=u, initial_velocity=vel)
+    r = simulate_chain(F, load="far_field_tension", tension_end="free", **kw)
+    o = r.observables()
+    assert o["regime"] == "steady"
+    assert o["speed"] == pytest.approx(vp, rel=5e-3)
