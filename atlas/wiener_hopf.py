@@ -474,9 +474,40 @@ def _barycentric(x: np.ndarray, y: np.ndarray, x0: float) -> complex:
     return complex(np.sum(t * y) / np.sum(t))
 
 
+class _DoubleRoot(ArithmeticError):
+    """The speed sits (to round-off) on a double root of h or g."""
+
+
 def steady_state(v: float, resolution: Resolution = DEFAULT_RESOLUTION) -> SteadyState:
-    """Solve the steady problem at one speed 0 < v < 1 (see module docstring)."""
-    return _steady_state_cached(float(v), resolution)
+    """Solve the steady problem at one speed 0 < v < 1 (see module docstring).
+
+    Exactly at a double root of the dispersion relations (a tangency, a window of ~1e-16 in v)
+    the causality side of the merging roots is undefined; the speed is then moved by 1e-12
+    relative, to the side where the pair is real (accurate there, see tests), with an
+    AccuracyWarning saying so.
+    """
+    v = float(v)
+    try:
+        return _steady_state_cached(v, resolution)
+    except _DoubleRoot:
+        tried = []
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", AccuracyWarning)
+            for dv in (1e-12, -1e-12, 1e-10, -1e-10):
+                try:
+                    tried.append((dv, _steady_state_cached(v * (1.0 + dv), resolution)))
+                except _DoubleRoot:
+                    continue
+        if not tried:
+            raise
+        dv, out = min(tried, key=lambda t: t[1].error_estimate)  # the side where it is real
+        warnings.warn(
+            f"v={v!r} is on a double root of the dispersion relation (tangency); returning "
+            f"the steady state at v*(1{dv:+.0e}), estimated error {out.error_estimate:.1e}",
+            AccuracyWarning,
+            stacklevel=2,
+        )
+        return out
 
 
 @lru_cache(maxsize=64)
@@ -486,7 +517,7 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     lower_e = float(np.sum(e[side < 0]))
     upper_e = float(np.sum(e[side > 0]))
     if lower_e != upper_e:  # would mean a nonzero index: the factorisation below is invalid
-        raise RuntimeError(f"kernel index is not zero at v={v}: {lower_e} != {upper_e}")
+        raise _DoubleRoot(f"kernel index is not zero at v={v}: {lower_e} != {upper_e}")
 
     deta, period, n, d_complex, capped = _grid(v, roots, res)
     dxi = 2.0 * np.pi / period
