@@ -164,6 +164,15 @@ _STAGE_VARS = {
             "amplitudes (units of u0) of the waves ahead that fill the far field beyond "
             "eta_ahead; 0 = padding (no wave)",
         ),
+        "wave_number_behind": _var(
+            "wavenumber of undamped waves behind",
+            "wavenumbers (1/spacing) of the non-decaying waves radiated behind the tip into the "
+            "broken chain; padded with 0 where wave_amplitude_behind = 0",
+        ),
+        "wave_amplitude_behind": _var(
+            "amplitude of undamped waves behind",
+            "amplitudes (units of u0) of the waves behind the tip; 0 = padding (no wave)",
+        ),
         "remainder_bound": _var(
             "far-field remainder bound",
             "bound on |w - waves ahead| beyond the last eta_ahead sample",
@@ -268,6 +277,8 @@ _SCHEMA = {
             "w_integral_ahead": ("v", "eta_ahead"),
             "wave_number_ahead": ("v", "wave"),
             "wave_amplitude_ahead": ("v", "wave"),
+            "wave_number_behind": ("v", "wave_behind"),
+            "wave_amplitude_behind": ("v", "wave_behind"),
             "remainder_bound": ("v",),
         },
     },

@@ -31,7 +31,10 @@ _RENAME = {
     "error_estimate": "w_error_estimate",
     "W_ahead": "w_integral_ahead",
 }
-_WAVES = ("wave_number_ahead", "wave_amplitude_ahead")
+_WAVES = (
+    ("wave_number_ahead", "wave_amplitude_ahead"),
+    ("wave_number_behind", "wave_amplitude_behind"),
+)
 
 
 def compute_chunk(
@@ -48,11 +51,12 @@ def compute_chunk(
 
 def _pad_waves(parts: list[dict]) -> list[dict]:
     """Chunks list as many waves as their speeds radiate: pad all to the widest with zeros."""
-    n = max(p[_WAVES[0]].shape[1] for p in parts)
-    for p in parts:
-        for key in _WAVES:
-            a = p[key]
-            p[key] = np.pad(a, ((0, 0), (0, n - a.shape[1])))
+    for pair in _WAVES:
+        n = max(p[pair[0]].shape[1] for p in parts)
+        for p in parts:
+            for key in pair:
+                a = p[key]
+                p[key] = np.pad(a, ((0, 0), (0, n - a.shape[1])))
     return parts
 
 
