@@ -24,6 +24,9 @@ CONFIG ?= $(DEFAULT_CONFIG)
 OUT ?= outputs
 RUNFLAGS ?=
 ATLAS := $(BIN)/atlas
+# Order-only prerequisite of every stage: the installed venv. The tests, already running inside
+# it, pass VENV_DEP= so that a nested make never reinstalls it.
+VENV_DEP ?= $(STAMP)
 
 .PHONY: help venv test check lint bench clean atlas atlas-quick cubes figures verify
 
@@ -87,21 +90,21 @@ FIGURES_STAMP := $(OUT)/figures/.stamp
 STAGE = $(ATLAS) stage $(1) --config $(CONFIG) --output-dir $(OUT) $(RUNFLAGS)
 
 # --- cubes (file targets) -------------------------------------------------------------------
-$(PROFILES_NC): $(CFG_STAMP) pipelines/profiles.py $(CORE_SRC) $(BRITTLE_SRC) $(INFRA_SRC) | $(STAMP)
+$(PROFILES_NC): $(CFG_STAMP) pipelines/profiles.py $(CORE_SRC) $(BRITTLE_SRC) $(INFRA_SRC) | $(VENV_DEP)
 	$(call STAGE,profiles)
 
-$(INCUBATION_NC): $(PROFILES_NC) $(CFG_STAMP) pipelines/incubation.py $(INCUBATION_SRC) $(INFRA_SRC) | $(STAMP)
+$(INCUBATION_NC): $(PROFILES_NC) $(CFG_STAMP) pipelines/incubation.py $(INCUBATION_SRC) $(INFRA_SRC) | $(VENV_DEP)
 	$(call STAGE,incubation)
 
-$(TB_NC): $(PROFILES_NC) $(CFG_STAMP) pipelines/tuler_butcher.py $(TB_SRC) $(INFRA_SRC) | $(STAMP)
+$(TB_NC): $(PROFILES_NC) $(CFG_STAMP) pipelines/tuler_butcher.py $(TB_SRC) $(INFRA_SRC) | $(VENV_DEP)
 	$(call STAGE,tuler_butcher)
 
 $(ADMISSIBILITY_NC): $(PROFILES_NC) $(INCUBATION_NC) $(TB_NC) $(CFG_STAMP) pipelines/admissibility.py \
-		$(ADMISSIBILITY_SRC) $(INFRA_SRC) | $(STAMP)
+		$(ADMISSIBILITY_SRC) $(INFRA_SRC) | $(VENV_DEP)
 	$(call STAGE,admissibility)
 
 # Figures read cubes only; the stamp records a successful render of all of them.
-$(FIGURES_STAMP): $(CUBES) pipelines/figures.py $(PLOTTING_SRC) | $(STAMP)
+$(FIGURES_STAMP): $(CUBES) pipelines/figures.py $(PLOTTING_SRC) | $(VENV_DEP)
 	$(BIN)/python -m pipelines.figures --output-dir $(OUT)
 	@mkdir -p $(@D) && touch $@
 

@@ -56,6 +56,8 @@ def synthetic_profiles(cfg, seed=0):
         "w_integral_ahead": rng.normal(size=(nv, cfg.eta_ahead.size)),
         "wave_number_ahead": rng.uniform(size=(nv, 2)),
         "wave_amplitude_ahead": rng.uniform(size=(nv, 2)),
+        "wave_number_behind": rng.uniform(size=(nv, 3)),
+        "wave_amplitude_behind": rng.uniform(size=(nv, 3)),
         "remainder_bound": rng.uniform(size=nv),
     }
     coords = {"v": cfg.v, "eta": cfg.eta, "load": list(cfg.loads), "eta_ahead": cfg.eta_ahead}

@@ -59,6 +59,7 @@ def env(**extra) -> dict:
 
 def make(*args, out: Path, config: Path, check=True) -> subprocess.CompletedProcess:
     cmd = ["make", "--no-print-directory", "-C", str(ROOT), *args, f"OUT={out}", f"CONFIG={config}"]
+    cmd.append("VENV_DEP=")  # the venv is the one running these tests: never reinstall it
     r = subprocess.run(cmd, capture_output=True, text=True, env=env())
     if check and r.returncode != 0:
         raise AssertionError(f"{cmd} failed:\n{r.stdout}\n{r.stderr}")
@@ -192,30 +193,23 @@ def test_interval_lists_reproduce_the_masks(cubes):
 
 
 def test_serial_threaded_and_localcluster_cubes_are_identical(built, tmp_path):
-    """The same stage under three schedulers, each in a fresh process (no shared caches)."""
+    """`atlas run` (every stage) under three schedulers, each in a fresh process (no shared
+    caches): every variable of every cube has identical bytes, and equals the cubes make built
+    earlier; only the history timestamps may differ."""
     out, cfg = built
-    results = {}
+    runs = {}
     for mode, flags in (
         ("serial", ["--serial"]),
         ("threads", ["--threads", "2"]),
         ("cluster", ["--workers", "2"]),
     ):
-        d = tmp_path / mode
-        d.mkdir()
-        shutil.copy(out / "profiles.nc", d / "profiles.nc")
-        r = run_atlas("stage", "incubation", "--config", cfg, "--output-dir", d, *flags)
+        r = run_atlas("run", "--config", cfg, "--output-dir", tmp_path / mode, *flags)
         assert r.returncode == 0, r.stderr
-        results[mode] = data_bytes(d / "incubation.nc")
-    assert results["serial"] == results["threads"] == results["cluster"]
-    # and equal to the cube make built earlier (default threaded scheduler)
-    assert results["serial"] == data_bytes(out / "incubation.nc")
-
-
-def test_rerun_gives_byte_identical_data(built, tmp_path):
-    out, cfg = built
-    r = run_atlas("stage", "profiles", "--config", cfg, "--output-dir", tmp_path, "--serial")
-    assert r.returncode == 0, r.stderr
-    assert data_bytes(tmp_path / "profiles.nc") == data_bytes(out / "profiles.nc")
+        runs[mode] = {s: data_bytes(tmp_path / mode / f"{s}.nc") for s in md.STAGES}
+    reference = {s: data_bytes(out / f"{s}.nc") for s in md.STAGES}
+    for stage in md.STAGES:
+        for mode in runs:
+            assert runs[mode][stage] == reference[stage], (mode, stage)
 
 
 # --- make ------------------------------------------------------------------------------------
