@@ -83,6 +83,7 @@ SETTINGS = {
         sim=dict(v=0.3, n_masses=800, n0=50),
         quad_eta=(-5.0, 2.0, 7.0),
         grid_stride=16,  # Psi/Lambda fraction and 1-vs-2 worker job: every 16th grid speed
+        grid_offset=0,
         grid_full_runs=1,
         chunk_v=8,
         n_speeds=(4, 8, 16, 32),
@@ -94,7 +95,8 @@ SETTINGS = {
         speeds_one=(0.3, 0.6),
         sim=dict(v=0.6, n_masses=250, n0=40),
         quad_eta=(2.0,),
-        grid_stride=120,
+        grid_stride=240,  # 0.12, 0.36, 0.60, 0.84 (skips the dear v = 0.02)
+        grid_offset=100,
         grid_full_runs=0,
         chunk_v=2,
         n_speeds=(1, 2, 4),
@@ -420,7 +422,7 @@ def _criteria_split(speeds: np.ndarray):
 
 
 def bench_criteria_fraction(rep: Report, cfg: dict, runs: int) -> None:
-    speeds = V_DEFAULT[:: cfg["grid_stride"]]
+    speeds = V_DEFAULT[cfg["grid_offset"]:: cfg["grid_stride"]]
     parts = np.array([_criteria_split(speeds) for _ in range(runs)])  # (runs, 3, 2)
     names = ("state_and_samples", "psi_incubation", "lambda_tuler_butcher")
     out = {n: {"wall_s": stats(parts[:, i, 0]), "cpu_s": stats(parts[:, i, 1])}
@@ -429,6 +431,8 @@ def bench_criteria_fraction(rep: Report, cfg: dict, runs: int) -> None:
     frac_c = (parts[:, 1, 1] + parts[:, 2, 1]) / parts[:, 0, 1]
     rep.figure(
         "velocity_grid",
+        description="the default velocity grid (961 speeds) through the profile computation, "
+        "and the criteria cubes as a fraction of it",
         criteria={
             **out,
             "speeds": int(speeds.size),
@@ -461,7 +465,13 @@ def _cluster(n: int):
 def bench_dask_and_grid(rep: Report, cfg: dict, runs: int, do_dask: bool, do_grid: bool) -> None:
     from atlas.parallel import map_speeds
 
-    speeds = V_DEFAULT[:: cfg["grid_stride"]]
+    speeds = V_DEFAULT[cfg["grid_offset"]:: cfg["grid_stride"]]
+    full = do_grid and cfg["grid_full_runs"] > 0
+    if do_grid and not full:
+        rep.note("velocity_grid: full 961-speed run skipped in this mode"
+                 + ("; see the estimate from the subsample" if do_dask else ""))
+    if not (do_dask or full):
+        return
     clusters = {}
     try:
         t0 = time.perf_counter()
@@ -503,37 +513,36 @@ def bench_dask_and_grid(rep: Report, cfg: dict, runs: int, do_dask: bool, do_gri
                 "what": f"two-worker time of the {speeds.size}-speed subsample x "
                 f"961/{speeds.size} (stratified subsample; the per-speed cost varies ~10x "
                 "over the grid)"})
-        if do_grid and cfg["grid_full_runs"] > 0:
+        if full:
             _full_grid(rep, clusters[2][1], cfg)
-        elif do_grid:
-            rep.note("velocity_grid: full 961-speed run skipped in this mode; see the estimate "
-                     "from the subsample")
     finally:
         for cm, _ in clusters.values():
             cm.__exit__(None, None, None)
 
 
 def _full_grid(rep: Report, ex, cfg: dict) -> None:
-    """The whole default grid through the profiles stage's chunk function (fresh workers: each
-    speed solved once, as in the stage)."""
-    from atlas import LOAD_CASES
-    from atlas.parallel import map_speeds
-    from pipelines.profiles import compute_chunk
+    """The whole default grid through the profiles stage's own ``build`` (everything the stage
+    computes, no file written), on fresh worker caches: each speed solved once, as in the stage."""
+    from atlas.config import load_config
+    from pipelines import profiles
 
+    config = load_config(default=ROOT / "pipelines" / "config" / "default.toml")
     walls = []
     for _ in range(cfg["grid_full_runs"]):
         # the workers' steady-state caches (64 entries) hold speeds of the previous run: clear
         ex.client.run(_clear_caches)
         t0 = time.perf_counter()
-        map_speeds(ex, compute_chunk, 32, (V_DEFAULT,), (ETA_DEFAULT, LOAD_CASES), desc="grid")
+        profiles.build(config, {}, ex)
         walls.append(time.perf_counter() - t0)
     rep.figure(
         "velocity_grid",
         description="the default velocity grid 0.020..0.980 step 0.001 (961 speeds) through "
-        "the profiles stage's chunk function (pipelines.profiles.compute_chunk: w on the "
-        "default eta grid, G/G0, force ratios, tip slope, peak ahead, brittle mask) in chunks "
-        "of 32 on a dask LocalCluster of 2 worker processes",
-        full_grid={"wall_s": stats(walls), "speeds": int(V_DEFAULT.size)},
+        "the profiles stage (pipelines.profiles.build on the default configuration: w on the "
+        "default eta grid, G/G0, force ratios, tip slope, peak ahead, samples ahead, brittle "
+        "mask; cube assembled in memory, not written) on a dask LocalCluster of 2 worker "
+        "processes",
+        full_grid={"wall_s": stats(walls), "speeds": int(config.v.size),
+                   "chunk_v": int(config.chunk_v)},
     )
     if len(walls) < 5:
         rep.note(f"velocity_grid: the full 961-speed grid was run {len(walls)} time(s) only "
