@@ -61,13 +61,13 @@ class Resolution:
     max_points: cap on the FFT length; beyond it an AccuracyWarning states the estimated error.
     beta, order: rate and order of the smooth cut-off (1 - e^{-beta |eta|})^order used in the
         analytic subtraction terms.
-    keep: half-width of the eta range in which the remainder is stored (beyond it, it is below
-        the estimated aliasing error and is dropped).
+    keep: half-width of the eta range in which the remainder is stored, at most 0.45 period
+        (beyond it, it is below the estimated aliasing error and is dropped).
     """
 
     xi_min: float = 256.0
     k_over_v: float = 48.0
-    period_min: float = 256.0
+    period_min: float = 128.0
     decay_periods: float = 20.0
     max_points: int = 2**22
     beta: float = 1.0
@@ -134,41 +134,55 @@ class SteadyState:
         return [(comb(m, j) * (-1) ** j, j * b) for j in range(m + 1)]
 
     def analytic(self, eta: np.ndarray, derivative: int = 0) -> np.ndarray:
-        """Sum of the analytically subtracted parts (waves, far field, tip jumps) at eta."""
+        """Sum of the analytically subtracted parts (waves, far field, tip jumps) at eta.
+
+        Each wave is +-i R e^{-ip eta} g(eta) with the cut-off g = (1 - E)^m, E = e^{beta eta}
+        behind (e^{-beta eta} ahead): the binomial sum of the k-space terms collapses to it.
+        The poles come in pairs +-p with R(-p) = -conj(R(p)) (u is real), so each pair is
+        2 Re of its p > 0 member.
+        """
         eta = np.asarray(eta, dtype=float)
-        out = np.zeros(eta.shape, dtype=complex)
-        behind = eta < 0
-        ahead = ~behind
+        out = np.zeros(eta.shape)
         d = derivative
-        terms = self._cutoff_terms()
-        for pole in self.poles:
-            # behind: i R e^{-ip eta} e^{j beta eta} H(-eta); ahead: -i R e^{-ip eta} e^{-j b eta} H
-            sel = behind if pole.side > 0 else ahead
-            sgn = 1.0 if pole.side > 0 else -1.0
+        m, beta = self.order, self.beta
+        for side in (+1, -1):
+            sel = eta < 0 if side > 0 else eta >= 0
+            if not np.any(sel):
+                continue
             x = eta[sel]
+            sb = side * beta
+            E = np.exp(sb * x)
+            one = 1.0 - E
+            g = [one**m, -m * sb * E * one ** (m - 1)]
+            g.append(-m * beta**2 * E * one ** (m - 2) * (one - (m - 1) * E))
             acc = np.zeros(x.shape, dtype=complex)
-            for c, jb in terms:
-                a = -1j * pole.p + sgn * jb
-                acc += c * a**d * np.exp(a * x)
-            out[sel] += sgn * 1j * pole.residue * acc
-        # far field (C - B eta) H(-eta) (1 - e^{beta eta})^m
-        x = eta[behind]
-        acc = np.zeros(x.shape, dtype=complex)
-        for c, jb in terms:
-            e = np.exp(jb * x)
-            if d == 0:
-                acc += c * (self.C - self.B * x) * e
-            elif d == 1:
-                acc += c * (jb * (self.C - self.B * x) - self.B) * e
-            else:
-                acc += c * (jb * jb * (self.C - self.B * x) - 2 * jb * self.B) * e
-        out[behind] += acc
-        # derivative jumps: sum over bumps of H(x) e^{-x} P(x), x = eta - c
+            for pole in self.poles:
+                if pole.side != side or pole.p < 0:
+                    continue
+                p = pole.p
+                if d == 0:
+                    shape = g[0]
+                elif d == 1:
+                    shape = g[1] - 1j * p * g[0]
+                else:
+                    shape = g[2] - 2j * p * g[1] - p * p * g[0]
+                acc += (side * 1j * pole.residue) * np.exp(-1j * p * x) * shape
+            part = 2.0 * acc.real
+            if side > 0:  # far field (C - B eta) g(eta)
+                lin, dlin = self.C - self.B * x, -self.B
+                if d == 0:
+                    part += lin * g[0]
+                elif d == 1:
+                    part += dlin * g[0] + lin * g[1]
+                else:
+                    part += 2 * dlin * g[1] + lin * g[2]
+            out[sel] += part
+        # derivative jumps: sum over bumps of H(y) e^{-y} P(y), y = (eta - c)/ell
         for c, coeffs, ell in self.bumps:
-            x = (eta - c) / ell
-            sel = x >= 0
-            out[sel] += _bump(x[sel], coeffs, d) / ell**d
-        return out.real
+            y = (eta - c) / ell
+            sel = y >= 0
+            out[sel] += _bump(y[sel], coeffs, d) / ell**d
+        return out
 
     def analytic_integral(self, eta: np.ndarray) -> np.ndarray:
         """int_0^eta of the analytic parts (closed form: every term is a sum of exponentials)."""
@@ -297,6 +311,8 @@ class SteadyState:
 
 # ---------------------------------------------------------------------------------------
 MAX_JUMP = 7
+#: rounds of the tip-value iteration (round 1 knows u, u' at the tip; round 2 all of them)
+N_ROUNDS = 2
 
 
 def _jump_bumps(v: float, tip_vals) -> list:
@@ -356,11 +372,16 @@ class _Analytic:
 
 def _bump(x: np.ndarray, coeffs, d: int) -> np.ndarray:
     """d-th derivative of e^{-x} sum_n a_n x^n (x >= 0)."""
-    P = np.polynomial.Polynomial(coeffs)
-    # (e^{-x} P)^(d) = e^{-x} sum_k C(d,k) (-1)^(d-k) P^(k)
-    acc = np.zeros_like(x)
+    # (e^{-x} P)^(d) = e^{-x} sum_k C(d,k) (-1)^(d-k) P^(k): one polynomial Q, Horner
+    a = list(coeffs)
+    q = [0.0] * len(a)
     for k in range(d + 1):
-        acc += comb(d, k) * (-1) ** (d - k) * P.deriv(k)(x)
+        ck = comb(d, k) * (-1) ** (d - k)
+        for n in range(k, len(a)):  # P^(k) coefficients: a_n n!/(n-k)! x^(n-k)
+            q[n - k] += ck * a[n] * factorial(n) / factorial(n - k)
+    acc = np.zeros_like(x)
+    for cq in reversed(q):
+        acc = acc * x + cq
     return np.exp(-x) * acc
 
 
@@ -711,7 +732,7 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     # remainder decaying like k^-(MAX_JUMP+2).
     pm = np.array([1.0, -1.0])
     tip_vals = [1.0, tip]  # u(0), u'(0); higher ones filled in below
-    for _ in range(3):
+    for _ in range(N_ROUNDS):
         bumps = _jump_bumps(v, tip_vals)
         U_reg = remainder(bumps)
         U_reg[~np.isfinite(U_reg)] = 0.0
@@ -755,7 +776,7 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
             AccuracyWarning,
             stacklevel=3,
         )
-    keep = np.abs(eta_s) <= res.keep
+    keep = np.abs(eta_s) <= min(res.keep, 0.45 * period)
     return SteadyState(
         v=v,
         roots=roots,

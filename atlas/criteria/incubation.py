@@ -96,8 +96,10 @@ def window_mean_excess(s, tau: np.ndarray, psi_vals: np.ndarray) -> np.ndarray:
 
     Negative means admissible (besides Psi > 0). The sign is always decided correctly; the
     value is the true maximum only where it lies within SCREEN_MARGIN of zero (elsewhere it is
-    the largest screened interior maximum, which may differ, since only the sign matters). The window means are screened on a
-    SCREEN_STEP grid of eta' for all tau at once, with W from cubic Hermite on the fine samples
+    the largest screened interior maximum, which may differ, since only the sign matters).
+
+    The window means are screened on a SCREEN_STEP grid of eta' for all tau at once, with W
+    from cubic Hermite on the fine samples
     (W error below 1e-12 times the third derivative of w); every interior local maximum coming
     within SCREEN_MARGIN of Psi is refined by a vectorised golden-section search on the same
     representation. Right next to the tip m(0) = Psi and m'(0+) = (w(v tau) - 1)/(v tau):
