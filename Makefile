@@ -116,7 +116,7 @@ figures: $(FIGURES_STAMP)  ## render the figures from the cubes
 atlas: cubes figures  ## build every cube and figure from CONFIG (default: embedded config)
 
 atlas-quick: | $(STAMP)  ## small-grid atlas in outputs/quick (pipelines/config/quick.toml)
-	$(MAKE) atlas CONFIG=$(QUICK_CONFIG) OUT=$(OUT)/quick
+	$(MAKE) --no-print-directory atlas CONFIG=$(QUICK_CONFIG) OUT=$(OUT)/quick
 
 SIMULATION_NC := $(OUT)/simulation.nc
 $(SIMULATION_NC): pipelines/verify.py atlas/simulate.py $(CORE_SRC) | $(STAMP)

@@ -57,6 +57,9 @@ def build(config, inputs, ex):
         "ahead_step": ahead_step(prof),
         "ahead_extent": float(prof["eta_ahead"].values[-1]),
         "n_nonpositive_psi": int(np.count_nonzero(~positive)),
+        # Psi is a window mean of w, so |error in Psi| <= sup |error in w| (plus the cubic
+        # Hermite error of W between samples, ~1e-11 at step 1/128: atlas/samples.py)
+        "Psi_error_estimate_max": float(np.max(prof["w_error_estimate"].values)),
         "chunk_v": config.chunk_v,
     }
     return make_cube(

@@ -50,6 +50,9 @@ def build(config, inputs, ex):
         "ahead_step": ahead_step(prof),
         "ahead_extent": float(prof["eta_ahead"].values[-1]),
         "n_infinite_D_star": int(np.count_nonzero(np.isinf(data["D_star"]))),
+        # bisection to 2^-60 of the bracket; the profile's own error bound carries over
+        "Lambda_bisection_tolerance": 2.0**-60,
+        "w_error_estimate_max": float(np.max(prof["w_error_estimate"].values)),
         "chunk_v": config.chunk_v,
     }
     return make_cube(
