@@ -91,7 +91,7 @@ def tip_slope(v) -> np.ndarray:
     -----
     u'(0)/u0 = (1/pi) int_0^inf ln|L0(xi)| dxi - 1 (physics.md), evaluated from the large-k
     behaviour of the numerical factor L0+ ~ 1 + iA/k; an independent adaptive quadrature of the
-    integral agrees to 1e-8 (tests). The brittle threshold is where it changes sign.
+    integral agrees to 5e-8 (tests). The brittle threshold is where it changes sign.
     """
     vv, rows = _per_speed(v, lambda s: s.tip_slope)
     out = np.array(rows)

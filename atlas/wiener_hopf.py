@@ -667,7 +667,14 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     # ---- tip jumps ----------------------------------------------------------------------
     # sigma(0) = (1/2pi) int ln S: the c6 term is only a device for the projection (its grid
     # sum misses a tail ~ c6/Xi^5 that can be large), so take the sum of rho before it
+    # The grid sum of rho misses its tail beyond the Nyquist wavenumber; rho ~ a6r/k^6 there
+    # (non-oscillating part; ln S = ... + a6/k^6 with a6 = 1/3 + 25/(3 v^6) + sum e (r^6+1)/3,
+    # minus the model's a2 l^4 - 2 b4 l^2), so add 2 a6r/(5 Xi^5)/(2 pi).
+    a6 = 1.0 / 3.0 + 25.0 / (3.0 * v**6) + float(np.sum(e * (r**6 + 1.0))) / 3.0
+    a6r = a6 - a2 * lam**4 + 2.0 * b4 * lam**2
+    xi_edge = float(np.max(np.abs(xi))) + 0.5 * dxi
     sigma0 = a2 / (2 * lam) + b4 / (4 * lam**3) + sigma0_rho
+    sigma0 += 2.0 * a6r / (5.0 * xi_edge**5) / (2.0 * np.pi)
     A = sigma0 - 2.0 * lower_e  # L0+ ~ 1 + i A/k at infinity
     tip = A - 1.0
     # Jumps of derivatives implied by eq:orig: v^2 [u''](0) = -u0, v^2 [u'''](0) = -u'(0),

@@ -34,18 +34,11 @@ def test_profile_matches_independent_quadrature(v):
     np.testing.assert_allclose(q.coefficients["behind"][7], 1.0 / v**4, rtol=1e-3)
 
 
-LOW_SPEED_TIP_BUG = pytest.mark.xfail(
-    strict=True,
-    reason="atlas.tip_slope at v=0.05 is off by 1.2e-5 at commit da78a13 (1.3e-7 with the "
-    "lead's later working copy), Resolution().scaled(2) gives 3.9e-7, while two independent "
-    "quadratures (scipy quad, graded Gauss-Legendre) agree to 6e-13: reported to the lead",
-)
-
-
 @pytest.mark.parametrize(
     "v",
     [
-        pytest.param(0.05, marks=LOW_SPEED_TIP_BUG),
+        0.02,
+        0.05,
         0.15,
         0.2,
         0.27,
@@ -58,7 +51,9 @@ LOW_SPEED_TIP_BUG = pytest.mark.xfail(
 def test_tip_slope_adaptive_quadrature(v):
     # scipy quad with the real roots as breakpoints and the analytic 1/xi^2 tail (physics.md:
     # u'(0)/u0 = (1/pi) int_0^inf ln|L0| - 1). Measured gap <= 1e-9 for v >= 0.3 and the quad
-    # tolerance is 1e-13 per piece (~130 pieces): 1e-7 is the accuracy the tip slope claims
+    # tolerance is 1e-13 per piece (~130 pieces); the FFT route's sigma(0) carries the tail of
+    # ln S beyond the Nyquist wavenumber in closed form (measured gap 3e-8 at v = 0.02,
+    # 1.3e-8 at 0.05): 1e-7 is the accuracy the tip slope claims
     np.testing.assert_allclose(tip_slope_quad(v), atlas.tip_slope(v), rtol=0, atol=1e-7)
 
 

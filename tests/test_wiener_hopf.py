@@ -166,13 +166,17 @@ def test_near_tangency_complex_pair_side():
     _check_accurate_or_warned(v)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="at v = 0.10221244239947712 (a double root of g to rounding) real_roots returns one "
-    "root of the pair at the extremum with side +1 and steady_state raises RuntimeError "
-    "'kernel index is not zero' instead of warning; reported to the lead",
-)
-def test_exact_tangency_does_not_raise():
+def test_exact_tangency_warns_and_stays_accurate():
+    # v = 0.10221244239947712 is a double root of g to rounding: the causality side of the
+    # merging pair is undefined there, so steady_state solves at v (1 +- 1e-12 .. 1e-10) on the
+    # side with the smaller error estimate and says so. The profile moves by O(dv) there, far
+    # below 1e-6, so comparing with a solve 1e-9 away on the real-root side (accurate, no
+    # warning) at 1e-6 checks that nothing silently wrong comes back.
+    with pytest.warns(AccuracyWarning, match="double root"):
+        s = steady_state(V_TANGENT_HI)
+    eta = np.linspace(-10, 20, 301)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", AccuracyWarning)
-        steady_state(V_TANGENT_HI)
+        near = [steady_state(V_TANGENT_HI * (1 + d)) for d in (1e-9, -1e-9)]
+    best = min(near, key=lambda t: t.error_estimate)
+    np.testing.assert_allclose(s.w(eta), best.w(eta), rtol=0, atol=1e-6)
