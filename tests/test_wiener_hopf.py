@@ -169,14 +169,15 @@ def test_near_tangency_complex_pair_side():
 def test_exact_tangency_warns_and_stays_accurate():
     # v = 0.10221244239947712 is a double root of g to rounding: the causality side of the
     # merging pair is undefined there, so steady_state solves at v (1 +- 1e-12 .. 1e-10) on the
-    # side with the smaller error estimate and says so. The profile moves by O(dv) there, far
-    # below 1e-6, so comparing with a solve 1e-9 away on the real-root side (accurate, no
-    # warning) at 1e-6 checks that nothing silently wrong comes back.
+    # side with the smaller error estimate and says so in an AccuracyWarning. Near a tangency
+    # the wave amplitudes vary like |v - v_t|^(-1/4) (finite flux with c_g -> v), so the
+    # returned state is only meaningful for the speed it reports: check that speed and that
+    # its profile is converged there (default vs doubled resolution within 1e-6).
     with pytest.warns(AccuracyWarning, match="double root"):
         s = steady_state(V_TANGENT_HI)
+    assert s.v != V_TANGENT_HI and abs(s.v / V_TANGENT_HI - 1.0) <= 1.000001e-10
     eta = np.linspace(-10, 20, 301)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", AccuracyWarning)
-        near = [steady_state(V_TANGENT_HI * (1 + d)) for d in (1e-9, -1e-9)]
-    best = min(near, key=lambda t: t.error_estimate)
-    np.testing.assert_allclose(s.w(eta), best.w(eta), rtol=0, atol=1e-6)
+        fine = steady_state(s.v, Resolution().scaled(2))
+    np.testing.assert_allclose(s.w(eta), fine.w(eta), rtol=0, atol=1e-6)
