@@ -212,6 +212,30 @@ def test_serial_threaded_and_localcluster_cubes_are_identical(built, tmp_path):
             assert runs[mode][stage] == reference[stage], (mode, stage)
 
 
+def test_existing_cluster_by_flag_and_by_environment(built, tmp_path):
+    """--scheduler ADDRESS and DASK_SCHEDULER_ADDRESS run a stage on an existing cluster."""
+    from distributed import LocalCluster
+
+    out, cfg = built
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
+        for how in ("flag", "env"):
+            d = tmp_path / how
+            d.mkdir()
+            shutil.copy(out / "profiles.nc", d / "profiles.nc")
+            args = [ATLAS, "stage", "tuler_butcher", "--config", str(cfg), "--output-dir", str(d)]
+            e = env()
+            if how == "flag":
+                args += ["--scheduler", cluster.scheduler_address]
+            else:
+                e["DASK_SCHEDULER_ADDRESS"] = cluster.scheduler_address
+            r = subprocess.run(args, capture_output=True, text=True, env=e, cwd=ROOT)
+            assert r.returncode == 0, r.stderr
+            assert f"dask cluster at {cluster.scheduler_address}" in r.stderr
+            assert data_bytes(d / "tuler_butcher.nc") == data_bytes(out / "tuler_butcher.nc")
+
+
 # --- make ------------------------------------------------------------------------------------
 
 
