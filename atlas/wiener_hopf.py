@@ -370,15 +370,21 @@ class _Analytic:
     analytic = None
 
 
-def _bump(x: np.ndarray, coeffs, d: int) -> np.ndarray:
-    """d-th derivative of e^{-x} sum_n a_n x^n (x >= 0)."""
-    # (e^{-x} P)^(d) = e^{-x} sum_k C(d,k) (-1)^(d-k) P^(k): one polynomial Q, Horner
+@lru_cache(maxsize=4096)
+def _bump_derivative_coeffs(coeffs: tuple, d: int) -> tuple:
+    """Coefficients of Q with (e^{-x} P)^(d) = e^{-x} Q: Q = sum_k C(d,k) (-1)^(d-k) P^(k)."""
     a = list(coeffs)
     q = [0.0] * len(a)
     for k in range(d + 1):
         ck = comb(d, k) * (-1) ** (d - k)
         for n in range(k, len(a)):  # P^(k) coefficients: a_n n!/(n-k)! x^(n-k)
             q[n - k] += ck * a[n] * factorial(n) / factorial(n - k)
+    return tuple(q)
+
+
+def _bump(x: np.ndarray, coeffs, d: int) -> np.ndarray:
+    """d-th derivative of e^{-x} sum_n a_n x^n (x >= 0), by Horner on the cached Q."""
+    q = _bump_derivative_coeffs(tuple(coeffs), d)
     acc = np.zeros_like(x)
     for cq in reversed(q):
         acc = acc * x + cq
