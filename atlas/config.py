@@ -178,7 +178,7 @@ class AtlasConfig:
     grids: dict[str, GridSpec] = field(hash=False)
     loads: tuple[str, ...]
     chunk_v: int
-    ahead_step: float = 1.0 / 128.0
+    ahead_step: float = 1.0 / 256.0
     ahead_extent: float = 40.0
 
     def __post_init__(self) -> None:

@@ -55,15 +55,17 @@ def sorted_samples(s: AheadSamples) -> _Sorted:
     """Prepare one speed's samples for fast evaluation of F at many Lambda."""
     wt = np.full(s.w.size, s.step)
     wt[0] = wt[-1] = 0.5 * s.step
-    order = np.argsort(-s.w, kind="stable")
-    w = s.w[order]
+    w_eta = s.w.copy()
+    w_eta[0] = 1.0  # w(0) = 1 by the normalisation u0 = u(0); the sample's 1e-10 is round-off
+    order = np.argsort(-w_eta, kind="stable")
+    w = w_eta[order]
     wt = wt[order]
     return _Sorted(
         w_desc=w,
         c=np.concatenate([[0.0], np.cumsum(wt)]),
         s1=np.concatenate([[0.0], np.cumsum(wt * w)]),
         s2=np.concatenate([[0.0], np.cumsum(wt * w * w)]),
-        w0=float(s.w[0]),
+        w0=1.0,
         dw0=float(s.tip_slope),
         lam_min=s.far_sup if s.wave_k.size else 0.0,
         v=s.v,
