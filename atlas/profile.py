@@ -25,8 +25,8 @@ __all__ = [
     "profile_summary",
 ]
 
-#: eta range (lattice spacings) over which the decaying part of w is resolved explicitly;
-#: beyond it only the radiated waves remain (the remainder is < 1e-9 there).
+#: largest eta (lattice spacings) scanned for maxima of w ahead; the scan also stops where the
+#: stored remainder ends (0.45 of the FFT period); beyond, only the radiated waves remain.
 NEAR_FIELD = 120.0
 
 
@@ -111,8 +111,11 @@ def _peak_ahead_one(s) -> float:
     """Largest local maximum of w on eta > 0, the far field included."""
     waves_ahead = [p for p in s.waves if p.side < 0]
     far = float(sum(2.0 * abs(p.residue) for p in waves_ahead))  # sup of the quasi-periodic sum
-    step = min(s.deta, 1.0 / 64.0)
-    x = np.arange(0.0, NEAR_FIELD, step)  # w'(0) = tip slope: a maximum next to the tip counts
+    step = 1.0 / 64.0
+    # scan as far as the remainder is stored (0.45 of the FFT period, >= 57.6); w'(0) is the
+    # tip slope, so a maximum next to the tip counts
+    reach = min(NEAR_FIELD, s.eta0 + (s.reg.shape[1] - 1) * s.deta)
+    x = np.arange(0.0, reach, step)
     w0, d1 = s.w(x), s.w(x, 1)
     # local maxima: w' changes sign from + to -
     idx = np.flatnonzero((d1[:-1] > 0) & (d1[1:] <= 0))
@@ -122,7 +125,10 @@ def _peak_ahead_one(s) -> float:
         # refine (brentq on w') only the candidates that could beat the best sample
         sampled = np.maximum(w0[idx], w0[idx + 1])
         bound = sampled + step * np.maximum(np.abs(d1[idx]), np.abs(d1[idx + 1]))
-        for i in idx[bound >= max(best, sampled.max())]:
+        for j in np.argsort(-sampled):  # best candidates first; skip those that cannot win
+            if bound[j] < best:
+                continue
+            i = idx[j]
             xm = brentq(lambda t: float(s.w(np.array([t]), 1)[0]), x[i], x[i + 1], xtol=1e-13)
             best = max(best, float(s.w(np.array([xm]))[0]))
     return best
