@@ -7,7 +7,8 @@
 #
 #   make atlas                       default configuration -> outputs/*.nc
 #   make atlas CONFIG=my.toml        keys of my.toml override the default
-#   make atlas RUNFLAGS='--workers 2'  (or --scheduler ADDR, --serial, --threads N)
+#   make atlas RUNFLAGS='--workers 2'  (default --processes 2; or --scheduler ADDR, --serial,
+#                                      --threads N)
 #   make atlas-quick                 small grid -> outputs/quick/*.nc
 SHELL := /bin/bash
 .DELETE_ON_ERROR:
@@ -22,7 +23,8 @@ DEFAULT_CONFIG := pipelines/config/default.toml
 QUICK_CONFIG := pipelines/config/quick.toml
 CONFIG ?= $(DEFAULT_CONFIG)
 OUT ?= outputs
-RUNFLAGS ?=
+# 2 processes: the stages' many small NumPy calls hold the GIL, so threads gain little
+RUNFLAGS ?= --processes 2
 ATLAS := $(BIN)/atlas
 # Order-only prerequisite of every stage: the installed venv. The tests, already running inside
 # it, pass VENV_DEP= so that a nested make never reinstalls it.

@@ -5,7 +5,8 @@ configuration, cube I/O) and the stage sequence in the ``pipelines`` package. Th
 the one place in ``atlas`` that reaches into ``pipelines`` (by stage name, at run time): the
 library modules never do.
 
-    atlas run   [--config FILE] [--output-dir DIR] [--workers N | --scheduler ADDR | --serial]
+    atlas run   [--config FILE] [--output-dir DIR]
+                [--workers N | --scheduler ADDR | --serial | --processes N]
                 [--threads N]
     atlas stage NAME [same options]      NAME in profiles, incubation, tuler_butcher, admissibility
     atlas info FILE                      grids, variables, provenance, admissible intervals
@@ -82,7 +83,11 @@ def _cmd_run(args, stages: Sequence[str]) -> int:
 
     config = _load(args)
     with executor(
-        workers=args.workers, scheduler=args.scheduler, threads=args.threads, serial=args.serial
+        workers=args.workers,
+        scheduler=args.scheduler,
+        threads=args.threads,
+        serial=args.serial,
+        processes=args.processes,
     ) as ex:
         for name in stages:
             run_stage(name, config, args.output_dir, ex)
@@ -234,6 +239,13 @@ def _parser() -> argparse.ArgumentParser:
             help="address of an existing dask.distributed scheduler (else $DASK_SCHEDULER_ADDRESS)",
         )
         g.add_argument("--serial", action="store_true", help="run chunks one after another")
+        g.add_argument(
+            "--processes",
+            type=int,
+            default=None,
+            help="dask's local multiprocessing scheduler with N processes (no cluster; the "
+            "fastest on one machine: the stages' Python loops do not share the GIL)",
+        )
         sp.add_argument("--threads", type=int, default=None, help="threads for the local scheduler")
 
     run = sub.add_parser("run", help="run every stage in order")

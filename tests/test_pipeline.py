@@ -193,7 +193,7 @@ def test_interval_lists_reproduce_the_masks(cubes):
 
 
 def test_serial_threaded_and_localcluster_cubes_are_identical(built, tmp_path):
-    """`atlas run` (every stage) under three schedulers, each in a fresh process (no shared
+    """`atlas run` (every stage) under four schedulers, each in a fresh process (no shared
     caches): every variable of every cube has identical bytes, and equals the cubes make built
     earlier; only the history timestamps may differ."""
     out, cfg = built
@@ -201,6 +201,7 @@ def test_serial_threaded_and_localcluster_cubes_are_identical(built, tmp_path):
     for mode, flags in (
         ("serial", ["--serial"]),
         ("threads", ["--threads", "2"]),
+        ("processes", ["--processes", "2"]),
         ("cluster", ["--workers", "2"]),
     ):
         r = run_atlas("run", "--config", cfg, "--output-dir", tmp_path / mode, *flags)
