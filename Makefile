@@ -30,7 +30,7 @@ ATLAS := $(BIN)/atlas
 # it, pass VENV_DEP= so that a nested make never reinstalls it.
 VENV_DEP ?= $(STAMP)
 
-.PHONY: help venv test check lint bench clean atlas atlas-quick cubes figures verify
+.PHONY: help venv test check lint bench clean atlas atlas-quick cubes figures verify verify-quick
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | sort
@@ -124,7 +124,10 @@ SIMULATION_NC := $(OUT)/simulation.nc
 $(SIMULATION_NC): pipelines/verify.py atlas/simulate.py $(CORE_SRC) | $(STAMP)
 	$(BIN)/python -m pipelines.verify --out $@
 
-verify: $(SIMULATION_NC)  ## time-domain simulation check of the steady states -> outputs/simulation.nc
+verify: $(SIMULATION_NC)  ## time-domain simulation check (full: N = 2000, ~1 h) -> outputs/simulation.nc
+
+verify-quick: | $(STAMP)  ## quick simulation check (7 runs, ~30 s) -> outputs/quick/simulation.nc
+	$(BIN)/python -m pipelines.verify --quick --out $(OUT)/quick/simulation.nc
 
 bench: $(STAMP)  ## benchmarks (wall time, peak memory) -> outputs/
 	$(BIN)/python -m pipelines.bench

@@ -497,10 +497,27 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="the quick configuration")
     ap.add_argument("--out", default="outputs/simulation.nc")
+    ap.add_argument(
+        "--figure",
+        default=None,
+        help="also draw the simulated points on the atlas curves to FIGURE.png/.pdf "
+        "(default: figures/verification next to --out)",
+    )
     args = ap.parse_args(argv)
     ds = run_verify(QUICK_CONFIG if args.quick else FULL_CONFIG)
     write_dataset(ds, args.out)
     print(f"wrote {args.out}: {ds.sizes['run']} runs")
+    # the figure reads the dataset just written (plotting computes no physics)
+    import xarray as xr
+
+    from atlas.plotting.style import save_figure
+    from atlas.plotting.verification import plot_verification
+
+    stem = args.figure or os.path.join(os.path.dirname(args.out) or ".", "figures", "verification")
+    os.makedirs(os.path.dirname(stem) or ".", exist_ok=True)
+    with xr.open_dataset(args.out) as written:
+        for path in save_figure(plot_verification(written.load()), stem):
+            print(f"wrote {path}")
     return 0
 
 
