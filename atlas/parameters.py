@@ -10,7 +10,7 @@ import warnings
 
 import numpy as np
 
-__all__ = ["as_speeds", "as_positive", "as_finite", "SLOW_SPEED", "FAST_SPEED"]
+__all__ = ["as_speeds", "as_positive", "as_finite", "squeeze_grid", "SLOW_SPEED", "FAST_SPEED"]
 
 #: below/above these speeds results stay valid but the kernel's scales are extreme
 SLOW_SPEED = 0.01
@@ -63,3 +63,14 @@ def as_finite(x, name: str) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite (any real value, lattice spacings)")
     return arr
+
+
+def squeeze_grid(out: np.ndarray, vv: np.ndarray, pp: np.ndarray) -> np.ndarray:
+    """Drop the axes of a (speeds, parameters) result whose input was a scalar."""
+    if vv.ndim == 0 and pp.ndim == 0:
+        return out[0, 0]
+    if vv.ndim == 0:
+        return out[0]
+    if pp.ndim == 0:
+        return out[:, 0]
+    return out

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..loads import force_ratio
-from ..parameters import as_positive, as_speeds
+from ..parameters import as_positive, as_speeds, squeeze_grid
 from ..samples import AheadSamples, ahead_samples
 from ..wiener_hopf import steady_state
 
@@ -73,7 +73,7 @@ def psi(v, tau) -> np.ndarray:
             row[small] = 1.0 + Ls * st.tip_slope / 2.0 + Ls**2 * d2 / 6.0
         rows.append(row)
     out = np.array(rows)
-    return _shape(out, vv, tt)
+    return squeeze_grid(out, vv, tt)
 
 
 def incubation_opening(v, tau) -> np.ndarray:
@@ -88,7 +88,7 @@ def incubation_force(v, tau, load: str = "remote_point_force") -> np.ndarray:
     vv = as_speeds(v)
     phi = np.atleast_1d(force_ratio(vv, load))[:, None]
     out = phi * np.atleast_1d(incubation_opening(vv, tau)).reshape(phi.shape[0], -1)
-    return _shape(out, vv, as_positive(tau, "tau"))
+    return squeeze_grid(out, vv, as_positive(tau, "tau"))
 
 
 def window_mean_excess(s, tau: np.ndarray, psi_vals: np.ndarray) -> np.ndarray:
@@ -173,7 +173,7 @@ def incubation_admissible(v, tau) -> np.ndarray:
     """IT admissibility mask (bool, shape (len(v), len(tau))): Psi > 0 and m(eta') < Psi."""
     vv = as_speeds(v)
     tt = as_positive(tau, "tau")
-    return _shape(incubation_table(vv, tt)[1], vv, tt)
+    return squeeze_grid(incubation_table(vv, tt)[1], vv, tt)
 
 
 def tau_star(v, *, tau_max: float = 10.0, tol: float = 1e-6) -> np.ndarray:
@@ -206,15 +206,3 @@ def tau_star(v, *, tau_max: float = 10.0, tol: float = 1e-6) -> np.ndarray:
         out.append(hi)
     out = np.array(out)
     return out[0] if vv.ndim == 0 else out
-
-
-def _shape(out: np.ndarray, vv: np.ndarray, pp: np.ndarray) -> np.ndarray:
-    if vv.ndim == 0 and pp.ndim == 0:
-        return out[0, 0]
-    if vv.ndim == 0:
-        return out[0]
-    if pp.ndim == 0:
-        return out[:, 0]
-    return out
-
-

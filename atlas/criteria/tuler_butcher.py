@@ -20,7 +20,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..loads import force_ratio
-from ..parameters import as_positive, as_speeds
+from ..parameters import as_positive, as_speeds, squeeze_grid
 from ..samples import AheadSamples, ahead_samples
 
 __all__ = [
@@ -151,14 +151,14 @@ def lambda_(v, D) -> np.ndarray:
     """
     vv = as_speeds(v)
     dd = as_positive(D, "D")
-    return _shape(tuler_butcher_table(vv, dd)[0], vv, dd)
+    return squeeze_grid(tuler_butcher_table(vv, dd)[0], vv, dd)
 
 
 def tuler_butcher_admissible(v, D) -> np.ndarray:
     """TB admissibility mask: the root exists and Lambda <= 1 (equivalently D >= D*(v))."""
     vv = as_speeds(v)
     dd = as_positive(D, "D")
-    return _shape(tuler_butcher_table(vv, dd)[1], vv, dd)
+    return squeeze_grid(tuler_butcher_table(vv, dd)[1], vv, dd)
 
 
 def tuler_butcher_opening(v, D) -> np.ndarray:
@@ -172,7 +172,7 @@ def tuler_butcher_force(v, D, load: str = "remote_point_force") -> np.ndarray:
     dd = as_positive(D, "D")
     lam = np.atleast_1d(tuler_butcher_table(vv, dd)[0]).reshape(np.atleast_1d(vv).size, -1)
     out = np.atleast_1d(force_ratio(vv, load))[:, None] / lam
-    return _shape(out, vv, dd)
+    return squeeze_grid(out, vv, dd)
 
 
 def D_star(v) -> np.ndarray:
@@ -184,13 +184,3 @@ def D_star(v) -> np.ndarray:
     out = np.array([float(_F(_sorted(float(x)), np.array([1.0]))[0]) / x
                     for x in np.atleast_1d(vv)])
     return out[0] if vv.ndim == 0 else out
-
-
-def _shape(out, vv, pp):
-    if vv.ndim == 0 and pp.ndim == 0:
-        return out[0, 0]
-    if vv.ndim == 0:
-        return out[0]
-    if pp.ndim == 0:
-        return out[:, 0]
-    return out
