@@ -57,7 +57,9 @@ class Resolution:
         ~ v: roots of g reach sqrt(5)/v and the tail decays like (v k)^-4).
     period_min: smallest FFT period in eta (lattice spacings).
     decay_periods: the period is at least 40 + decay_periods / d, d the distance of the
-        nearest complex root from the real axis, so the aliased remainder is < e^-decay_periods.
+        nearest complex root from the real axis: the inverse transform of ln S decays like
+        e^{-d |eta|} from eta = 0 and wraps at half the period, so its aliasing is
+        < e^{-decay_periods/2} (20 gave 5e-6 errors at v = 0.1565, d = 0.095).
     max_points: cap on the FFT length; beyond it an AccuracyWarning states the estimated error.
     beta, order: rate and order of the smooth cut-off (1 - e^{-beta |eta|})^order used in the
         analytic subtraction terms.
@@ -68,7 +70,7 @@ class Resolution:
     xi_min: float = 256.0
     k_over_v: float = 48.0
     period_min: float = 128.0
-    decay_periods: float = 20.0
+    decay_periods: float = 40.0
     max_points: int = 2**22
     beta: float = 1.0
     order: int = 6
