@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -91,6 +92,30 @@ def render(spec: FigureSpec, cubes: dict, fig_dir: Path) -> list[Path]:
     return save_figure(fig, fig_dir / spec.name)
 
 
+# Figures are independent, so they are drawn by 2 forked processes that inherit the cubes
+# (nothing is pickled); ATLAS_FIGURE_PROCESSES=1 draws them in this process.
+_FORK_STATE: dict = {}
+
+
+def _render_forked(name: str) -> list[Path]:
+    cubes, fig_dir = _FORK_STATE["cubes"], _FORK_STATE["fig_dir"]
+    return render(get(name), cubes, fig_dir)
+
+
+def _render_all(specs, cubes, fig_dir) -> list[list[Path]]:
+    import multiprocessing as mp
+
+    n = int(os.environ.get("ATLAS_FIGURE_PROCESSES", "2"))
+    if n <= 1 or len(specs) <= 1 or "fork" not in mp.get_all_start_methods():
+        return [render(spec, cubes, fig_dir) for spec in specs]
+    _FORK_STATE.update(cubes=cubes, fig_dir=fig_dir)
+    try:
+        with mp.get_context("fork").Pool(n) as pool:
+            return pool.map(_render_forked, [spec.name for spec in specs], chunksize=1)
+    finally:
+        _FORK_STATE.clear()
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m pipelines.figures",
                                 description=__doc__.split("\n\n")[0])
@@ -120,6 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     fig_dir = args.output_dir / "figures"
     skipped: dict[str, str] = {}
     if not args.index:
+        todo = []
         for spec in specs:
             missing = spec.missing(cubes)
             if missing:
@@ -130,7 +156,9 @@ def main(argv: list[str] | None = None) -> int:
                 skipped[spec.name] = msg
                 print(f"figures: skipped {spec.name}: {msg}", file=sys.stderr)
                 continue
-            for path in render(spec, cubes, fig_dir):
+            todo.append(spec)
+        for paths in _render_all(todo, cubes, fig_dir):
+            for path in paths:
                 print(f"figures: wrote {path}", file=sys.stderr)
     else:
         skipped = {s.name: f"cubes lack {', '.join(s.missing(cubes))}"
