@@ -75,26 +75,25 @@ class AheadSamples:
         i = np.floor(t).astype(np.intp)
         return i, t - i
 
-    def W_at(self, x) -> np.ndarray:
-        """W at 0 <= x <= extent by cubic Hermite on (W, w)."""
+    def _hermite(self, x):
+        """Cell offset u and the Horner coefficients of the cubic Hermite interpolant of W
+        on (W, w): W(x) = ((a u + b) u + d0) u + y0 inside each cell."""
         i, u = self._locate(x)
-        h = self.step
         y0, y1 = self.W[i], self.W[i + 1]
-        d0, d1 = self.w[i] * h, self.w[i + 1] * h
-        # Horner form of the cubic Hermite basis
+        d0, d1 = self.w[i] * self.step, self.w[i + 1] * self.step
         a = 2 * (y0 - y1) + d0 + d1
         b = 3 * (y1 - y0) - 2 * d0 - d1
+        return u, a, b, d0, y0
+
+    def W_at(self, x) -> np.ndarray:
+        """W at 0 <= x <= extent by cubic Hermite on (W, w)."""
+        u, a, b, d0, y0 = self._hermite(x)
         return ((a * u + b) * u + d0) * u + y0
 
     def w_at(self, x) -> np.ndarray:
         """w at 0 <= x <= extent: derivative of the Hermite interpolant of W (error O(step^3))."""
-        i, u = self._locate(x)
-        h = self.step
-        y0, y1 = self.W[i], self.W[i + 1]
-        d0, d1 = self.w[i] * h, self.w[i + 1] * h
-        a = 2 * (y0 - y1) + d0 + d1
-        b = 3 * (y1 - y0) - 2 * d0 - d1
-        return ((3 * a * u + 2 * b) * u + d0) / h
+        u, a, b, d0, _ = self._hermite(x)
+        return ((3 * a * u + 2 * b) * u + d0) / self.step
 
 
 def samples_from_state(state: SteadyState, step: float = STEP, extent: float = EXTENT):
