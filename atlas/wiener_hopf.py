@@ -41,7 +41,14 @@ import numpy as np
 
 from .dispersion import RealRoots, dh, g, h, h_over_k2, real_roots
 
-__all__ = ["Resolution", "SteadyState", "steady_state", "DEFAULT_RESOLUTION", "AccuracyWarning"]
+__all__ = [
+    "AccuracyWarning",
+    "AnalyticParts",
+    "DEFAULT_RESOLUTION",
+    "Resolution",
+    "SteadyState",
+    "steady_state",
+]
 
 
 class AccuracyWarning(UserWarning):
@@ -103,32 +110,20 @@ class Pole:
 
 
 @dataclass(frozen=True, eq=False)
-class SteadyState:
-    """Everything needed to evaluate the steady profile w = u/u0 at one speed.
+class AnalyticParts:
+    """The analytically subtracted parts of the profile: waves, far field, derivative jumps.
 
-    Attributes (units: u0 = 1, spacing 1, v_c = 1): `L0p0` = L0+(0); `B` far-field slope behind
-    (u ~ C - B eta); `C`; `tip_slope` = u'(0)/u0; `poles` the real poles (waves);
-    `deta` and the stored remainder grid; `error_estimate` a bound on |w error| from the
-    neglected spectral tail and the aliasing.
+    poles: the real poles (waves); B, C: far field u ~ C - B eta behind; beta, order: the
+    cut-off (1 - e^{-beta |eta|})^order; bumps: (centre c, coefficients a_n of y^n, scale ell),
+    y = (eta - c)/ell, each H(y) e^{-y} P(y). Used alone while the remainder is not yet known.
     """
 
-    v: float
-    roots: RealRoots
-    L0p0: float
+    poles: tuple[Pole, ...]
     B: float
     C: float
-    tip_slope: float
-    poles: tuple[Pole, ...]
-    bumps: tuple  # (centre c, coefficients a_n of y^n, scale ell), y = (eta - c)/ell
     beta: float
     order: int
-    deta: float
-    period: float
-    n_points: int
-    eta0: float  # first stored grid point
-    reg: np.ndarray = field(repr=False)  # (4, n): u_reg, u_reg', u_reg'', u_reg'''
-    reg_int: np.ndarray = field(repr=False)  # W_reg = int_0^eta u_reg
-    error_estimate: float = 0.0
+    bumps: tuple
 
     # ---- analytic parts -------------------------------------------------------------
     def _cutoff_terms(self):
@@ -218,6 +213,29 @@ class SteadyState:
                 _bump_integral((eta - c) / ell, coeffs) - _bump_integral(np.array(-c / ell), coeffs)
             )
         return out.real
+
+
+@dataclass(frozen=True, eq=False)
+class SteadyState(AnalyticParts):
+    """Everything needed to evaluate the steady profile w = u/u0 at one speed.
+
+    Attributes (units: u0 = 1, spacing 1, v_c = 1): `L0p0` = L0+(0); `B` far-field slope behind
+    (u ~ C - B eta); `C`; `tip_slope` = u'(0)/u0; `poles` the real poles (waves);
+    `deta` and the stored remainder grid; `error_estimate` a bound on |w error| from the
+    neglected spectral tail and the aliasing.
+    """
+
+    v: float
+    roots: RealRoots
+    L0p0: float
+    tip_slope: float
+    deta: float
+    period: float
+    n_points: int
+    eta0: float  # first stored grid point
+    reg: np.ndarray = field(repr=False)  # (4, n): u_reg, u_reg', u_reg'', u_reg'''
+    reg_int: np.ndarray = field(repr=False)  # W_reg = int_0^eta u_reg
+    error_estimate: float = 0.0
 
     # ---- remainder on the grid ----------------------------------------------------------
     def _reg_interp(self, eta: np.ndarray, derivative: int) -> np.ndarray:
@@ -357,21 +375,6 @@ def _bump_from_jumps(jumps) -> tuple[float, ...]:
     )
 
 
-@dataclass(frozen=True)
-class _Analytic:
-    """The analytic parts alone (used before the remainder is known)."""
-
-    poles: tuple
-    B: float
-    C: float
-    beta: float
-    order: int
-    bumps: tuple
-
-    _cutoff_terms = None  # filled below from SteadyState
-    analytic = None
-
-
 @lru_cache(maxsize=4096)
 def _bump_derivative_coeffs(coeffs: tuple, d: int) -> tuple:
     """Coefficients of Q with (e^{-x} P)^(d) = e^{-x} Q: Q = sum_k C(d,k) (-1)^(d-k) P^(k)."""
@@ -421,8 +424,6 @@ def _bump_transform(k: np.ndarray, c: float, coeffs, ell: float = 1.0) -> np.nda
     return ell * np.exp(1j * k * c) * out
 
 
-_Analytic._cutoff_terms = SteadyState._cutoff_terms
-_Analytic.analytic = SteadyState.analytic
 
 
 def _grid(v: float, roots: RealRoots, res: Resolution):
@@ -751,7 +752,7 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
         bumps = _jump_bumps(v, tip_vals)
         U_reg = remainder(bumps)
         U_reg[~np.isfinite(U_reg)] = 0.0
-        probe = _Analytic(tuple(poles), B, C, beta, m, tuple(bumps))
+        probe = AnalyticParts(poles=tuple(poles), B=B, C=C, beta=beta, order=m, bumps=tuple(bumps))
         # u^(q)(+-1) of the remainder by direct sums (two points: cheaper than FFTs)
         ph = np.stack([np.conj(eik), eik]) * (dxi / (2 * np.pi))  # e^{-i xi eta}, eta = +-1
         at_pm = []
