@@ -57,6 +57,7 @@ __all__ = [
     "REGIMES",
     "SimulationResult",
     "simulate_chain",
+    "prescribed_tip_profile",
     "crack_observables",
     "single_bond_failure_time",
     "static_initial_state",
@@ -921,6 +922,31 @@ def simulate_chain(
         wall_time=wall,
         mass_steps=mass_steps,
     )
+
+
+def prescribed_tip_profile(v: float, n_masses: int = 800, n0: int = 50, half_width: float = 30.0):
+    """Time-domain steady profile: bond i fails at t_i = n0 + (i - n0)/v under an incident
+    step wave; late in the run the displacements normalised by the opening at the last failure
+    are w(eta), eta = i - n0 - v (t - n0). Returns (eta, w, mass_steps) for |eta| <= half_width.
+    Accuracy against the Wiener-Hopf profile at N = 800, dt = 0.01: 1.2e-4 (v = 0.3), 3.7e-4
+    (v = 0.5) (tests).
+    """
+    big = n_masses > 300  # small chains (benchmark scaling) need a shorter run and layer
+    T = (n_masses - (150 if big else 60) - n0) / v + n0
+    r = simulate_chain(
+        1.0,
+        load="incident_wave",
+        n_masses=n_masses,
+        n0=n0,
+        dt=0.01,
+        t_end=T,
+        prescribed_speed=v,
+        left_layer=30 if big else 15,
+        stop_margin=10,
+    )
+    eta = np.arange(n_masses) - n0 - v * (r.t_end - n0)
+    sel = np.abs(eta) <= half_width
+    return eta[sel], r.u[sel] / r.opening[-1], r.mass_steps
 
 
 # ----------------------------------------------------------------------------------------------

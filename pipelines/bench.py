@@ -298,25 +298,10 @@ def _atlas_profile(v: float, eta: np.ndarray):
 
 
 def _prescribed_tip(v: float, n_masses: int, n0: int):
-    """Prescribed-tip run (bond i fails at t_i = n0 + (i - n0)/v) under an incident step wave,
-    normalised by the last opening: the time-domain steady profile (as in test_simulate)."""
-    from atlas.simulate import simulate_chain
+    """The time-domain steady profile (atlas.simulate.prescribed_tip_profile)."""
+    from atlas.simulate import prescribed_tip_profile
 
-    T = (n_masses - 150 - n0) / v + n0 if n_masses > 300 else (n_masses - 60 - n0) / v + n0
-    r = simulate_chain(
-        1.0,
-        load="incident_wave",
-        n_masses=n_masses,
-        n0=n0,
-        dt=0.01,
-        t_end=T,
-        prescribed_speed=v,
-        left_layer=30 if n_masses > 300 else 15,
-        stop_margin=10,
-    )
-    eta = np.arange(n_masses) - n0 - v * (r.t_end - n0)
-    sel = np.abs(eta) <= 30
-    return eta[sel], r.u[sel] / r.opening[-1], r.mass_steps
+    return prescribed_tip_profile(v, n_masses, n0)
 
 
 def bench_profile_one(rep: Report, cfg: dict, runs: int) -> None:

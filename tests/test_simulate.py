@@ -16,6 +16,7 @@ from scipy.optimize import brentq
 
 from atlas.simulate import (
     crack_observables,
+    prescribed_tip_profile,
     simulate_chain,
     single_bond_failure_time,
     static_initial_state,
@@ -316,23 +317,8 @@ def test_prescribed_tip_profile(v):
     # w(eta), eta = i - n0 - v (t - n0). Measured max error over |eta| <= 30: 3.7e-4 (v = 0.5)
     # and 1.2e-4 (v = 0.3) at dt = 0.01 (dt = 0.02: 9e-4, Verlet phase error of the waves
     # trailing behind); tolerance 1e-3 (issue 6).
-    N, n0 = 800, 50
-    T = (N - 150 - n0) / v + n0
-    r = simulate_chain(
-        1.0,
-        load="incident_wave",
-        n_masses=N,
-        n0=n0,
-        dt=0.01,
-        t_end=T,
-        prescribed_speed=v,
-        left_layer=30,
-        stop_margin=10,
-    )
-    eta = np.arange(N) - n0 - v * (r.t_end - n0)
-    sel = np.abs(eta) <= 30
-    w = atlas.profile(v, eta[sel])
-    np.testing.assert_allclose(r.u[sel] / r.opening[-1], w, rtol=0, atol=1e-3)
+    eta, w_sim, _ = prescribed_tip_profile(v, n_masses=800, n0=50, half_width=30.0)
+    np.testing.assert_allclose(w_sim, atlas.profile(v, eta), rtol=0, atol=1e-3)
 
 
 BRITTLE_FORCES = {
