@@ -797,6 +797,21 @@ def simulate_chain(
             if t2 > t1:
                 f_load[0] = float(force) * (1.0 + min(abs(i2 - i1) / (t2 - t1), 1.0))
 
+    def replay_step(t, events):
+        """Redo the step from its start as sub-steps ending at each failure (theta, bond),
+        theta in [0, 1] sorted, so a bond's force acts only before it fails."""
+        np.copyto(u, u0b)
+        np.copyto(v, v0b)
+        np.copyto(a, a0b)
+        done = 0.0
+        for th, i in events:
+            if th > done:
+                substep((th - done) * dt)
+                done = th
+            break_bond(i, t + th * dt)
+        if done < 1.0:
+            substep((1.0 - done) * dt)
+
     next_presc = n0
     advance = getattr(crit, "advance", None) if prescribed_speed is None else None
     for step in range(n_steps):
@@ -819,17 +834,7 @@ def simulate_chain(
                 events.append((max(tf - t, 0.0) / dt, next_presc))
                 next_presc += 1
             if events:
-                np.copyto(u, u0b)
-                np.copyto(v, v0b)
-                np.copyto(a, a0b)
-                done = 0.0
-                for th, i in events:
-                    if th > done:
-                        substep((th - done) * dt)
-                        done = th
-                    break_bond(i, t + th * dt)
-                if done < 1.0:
-                    substep((1.0 - done) * dt)
+                replay_step(t, events)
             g = crit.trial(u, v, lo, hi)
         else:
             c0 = perf()
@@ -858,19 +863,9 @@ def simulate_chain(
                     _undo(undo)
                 undo = (len(fail_i), tip, list(events))
                 # redo the step as sub-steps that end at the failure times
-                np.copyto(u, u0b)
-                np.copyto(v, v0b)
-                np.copyto(a, a0b)
                 if thr0 is not None:
                     crit.thr = thr0
-                done = 0.0
-                for i, x in sorted(events.items(), key=lambda e: e[1]):
-                    if x > done:
-                        substep((x - done) * dt)
-                        done = x
-                    break_bond(i, t + x * dt)
-                if done < 1.0:
-                    substep((1.0 - done) * dt)
+                replay_step(t, sorted(((x, i) for i, x in events.items()), key=lambda e: e[0]))
                 g = crit.trial(u, v, lo, hi)
                 cross = np.flatnonzero((g >= 0) & intact[lo:hi]) + lo
         c0 = perf()
