@@ -19,8 +19,8 @@ STAMP := $(VENV)/.installed
 export MPLBACKEND := Agg
 export OMP_NUM_THREADS ?= 1
 
-DEFAULT_CONFIG := pipelines/config/default.toml
-QUICK_CONFIG := pipelines/config/quick.toml
+DEFAULT_CONFIG := atlas/configs/default.toml
+QUICK_CONFIG := atlas/configs/quick.toml
 CONFIG ?= $(DEFAULT_CONFIG)
 OUT ?= outputs
 # 2 processes: the stages' many small NumPy calls hold the GIL, so threads gain little
@@ -70,7 +70,7 @@ $(CFG_STAMP):
 
 # --- code each stage depends on -------------------------------------------------------------
 # Shared cube infrastructure: any change rewrites every cube.
-INFRA_SRC := atlas/__init__.py atlas/config.py atlas/metadata.py atlas/io.py atlas/parallel.py \
+INFRA_SRC := atlas/__init__.py atlas/stages/__init__.py atlas/config.py atlas/metadata.py atlas/io.py atlas/parallel.py \
 	atlas/cli.py
 # Steady-state core: every atlas/*.py that is neither infrastructure nor downstream of the
 # profiles (criteria, admissibility summaries, time-domain simulation, plotting).
@@ -92,21 +92,21 @@ FIGURES_STAMP := $(OUT)/figures/.stamp
 STAGE = $(ATLAS) stage $(1) --config $(CONFIG) --output-dir $(OUT) $(RUNFLAGS)
 
 # --- cubes (file targets) -------------------------------------------------------------------
-$(PROFILES_NC): $(CFG_STAMP) pipelines/profiles.py $(CORE_SRC) $(BRITTLE_SRC) $(INFRA_SRC) | $(VENV_DEP)
+$(PROFILES_NC): $(CFG_STAMP) atlas/stages/profiles.py $(CORE_SRC) $(BRITTLE_SRC) $(INFRA_SRC) | $(VENV_DEP)
 	$(call STAGE,profiles)
 
-$(INCUBATION_NC): $(PROFILES_NC) $(CFG_STAMP) pipelines/incubation.py $(INCUBATION_SRC) $(INFRA_SRC) | $(VENV_DEP)
+$(INCUBATION_NC): $(PROFILES_NC) $(CFG_STAMP) atlas/stages/incubation.py $(INCUBATION_SRC) $(INFRA_SRC) | $(VENV_DEP)
 	$(call STAGE,incubation)
 
-$(TB_NC): $(PROFILES_NC) $(CFG_STAMP) pipelines/tuler_butcher.py $(TB_SRC) $(INFRA_SRC) | $(VENV_DEP)
+$(TB_NC): $(PROFILES_NC) $(CFG_STAMP) atlas/stages/tuler_butcher.py $(TB_SRC) $(INFRA_SRC) | $(VENV_DEP)
 	$(call STAGE,tuler_butcher)
 
-$(ADMISSIBILITY_NC): $(PROFILES_NC) $(INCUBATION_NC) $(TB_NC) $(CFG_STAMP) pipelines/admissibility.py \
+$(ADMISSIBILITY_NC): $(PROFILES_NC) $(INCUBATION_NC) $(TB_NC) $(CFG_STAMP) atlas/stages/admissibility.py \
 		$(ADMISSIBILITY_SRC) $(INFRA_SRC) | $(VENV_DEP)
 	$(call STAGE,admissibility)
 
 # Figures read cubes only; the stamp records a successful render of all of them.
-$(FIGURES_STAMP): $(CUBES) pipelines/figures.py $(PLOTTING_SRC) | $(VENV_DEP)
+$(FIGURES_STAMP): $(CUBES) atlas/stages/figures.py $(PLOTTING_SRC) | $(VENV_DEP)
 	$(BIN)/python -m pipelines.figures --output-dir $(OUT)
 	@mkdir -p $(@D) && touch $@
 
@@ -117,7 +117,7 @@ figures: $(FIGURES_STAMP)  ## render the figures from the cubes
 
 atlas: cubes figures  ## build every cube and figure from CONFIG (default: embedded config)
 
-atlas-quick: | $(STAMP)  ## small-grid atlas in outputs/quick (pipelines/config/quick.toml)
+atlas-quick: | $(STAMP)  ## small-grid atlas in outputs/quick (atlas/configs/quick.toml)
 	$(MAKE) --no-print-directory atlas CONFIG=$(QUICK_CONFIG) OUT=$(OUT)/quick
 
 SIMULATION_NC := $(OUT)/simulation.nc

@@ -1,9 +1,9 @@
 """Command line: ``atlas run``, ``atlas stage NAME``, ``atlas info FILE``, ``atlas config``.
 
 ``atlas`` is the application shell over two layers: the library (``atlas.*``: physics,
-configuration, cube I/O) and the stage sequence in the ``pipelines`` package. This module is
-the one place in ``atlas`` that reaches into ``pipelines`` (by stage name, at run time): the
-library modules never do.
+configuration, cube I/O) and the stage sequence in ``atlas.stages`` (imported by stage name at
+run time). The repository's ``pipelines/`` folder only holds entry points to those stages and
+the checkout-only jobs (verify, bench); nothing in ``atlas`` imports it.
 
     atlas run   [--config FILE] [--output-dir DIR]
                 [--workers N | --scheduler ADDR | --serial | --processes N]
@@ -40,14 +40,14 @@ STAGES = md.STAGES
 
 
 def default_config_path() -> Path:
-    """The configuration embedded in the package (``pipelines/config/default.toml``)."""
-    return Path(str(resources.files("pipelines") / "config" / "default.toml"))
+    """The configuration embedded in the package (``atlas/configs/default.toml``)."""
+    return Path(str(resources.files("atlas") / "configs" / "default.toml"))
 
 
 def stage_module(name: str):
     if name not in STAGES:
         raise ValueError(f"stage must be one of {list(STAGES)}, got {name!r}")
-    return importlib.import_module(f"pipelines.{name}")
+    return importlib.import_module(f"atlas.stages.{name}")
 
 
 def cube_path(output_dir: str | Path, stage: str) -> Path:

@@ -1,7 +1,7 @@
 """Validated, immutable configuration of an atlas run: the grids and the numerical settings.
 
-A configuration is read from TOML. The embedded default lives in the ``pipelines`` package
-(``pipelines/config/default.toml``); a user file overrides any subset of its keys (deep merge),
+A configuration is read from TOML. The embedded default lives in the package
+(``atlas/configs/default.toml``); a user file overrides any subset of its keys (deep merge),
 so ``make atlas CONFIG=file.toml`` with a file holding only ``[grid.tau]`` changes only tau.
 
 Units: lattice spacing 1, k = M = 1, v_c = 1. Speeds ``v`` are v/v_c in (0, 1); ``eta`` is the

@@ -509,9 +509,9 @@ def _full_grid(rep: Report, ex, cfg: dict) -> None:
     """The whole default grid through the profiles stage's own ``build`` (everything the stage
     computes, no file written), on fresh worker caches: each speed solved once, as in the stage."""
     from atlas.config import load_config
-    from pipelines import profiles
+    from atlas.stages import profiles
 
-    config = load_config(default=ROOT / "pipelines" / "config" / "default.toml")
+    config = load_config(default=ROOT / "atlas" / "configs" / "default.toml")
     walls = []
     for _ in range(cfg["grid_full_runs"]):
         # the workers' steady-state caches (64 entries) hold speeds of the previous run: clear
@@ -522,7 +522,7 @@ def _full_grid(rep: Report, ex, cfg: dict) -> None:
     rep.figure(
         "velocity_grid",
         description="the default velocity grid 0.020..0.980 step 0.001 (961 speeds) through "
-        "the profiles stage (pipelines.profiles.build on the default configuration: w on the "
+        "the profiles stage (atlas.stages.profiles.build on the default configuration: w on the "
         "default eta grid, G/G0, force ratios, tip slope, peak ahead, samples ahead, brittle "
         "mask; cube assembled in memory, not written) on a dask LocalCluster of 2 worker "
         "processes",
@@ -576,7 +576,7 @@ def bench_make_atlas(rep: Report, cfg: dict, runs: int) -> None:
         try:
             cmd = [make, "-C", str(ROOT), "-o", ".venv/.installed", "atlas", f"OUT={tmp}"]
             if quick:
-                cmd.append("CONFIG=pipelines/config/quick.toml")
+                cmd.append("CONFIG=atlas/configs/quick.toml")
             if gtime:
                 cmd = [gtime, "-v", *cmd]
             env = dict(os.environ, CI="1")  # no progress bars

@@ -38,7 +38,7 @@ from atlas.plotting import style as st  # noqa: E402
 from atlas.plotting.registry import get  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT = ROOT / "pipelines" / "config" / "default.toml"
+DEFAULT = ROOT / "atlas" / "configs" / "default.toml"
 
 # Speeds: a 0.03 grid over (0, 1) plus the paper's named speeds (0.14, 0.2 in fig:itdipara and
 # fig:tbdipara; 0.2, 0.3, 0.47 in fig:dispb), so the nearest-value selections hit them exactly.
@@ -64,9 +64,9 @@ def small_config():
 
 def _stage_build(name):
     """The stage's own ``build`` if that stage has landed in pipelines/, else None."""
-    if importlib.util.find_spec(f"pipelines.{name}") is None:
+    if importlib.util.find_spec(f"atlas.stages.{name}") is None:
         return None
-    return getattr(importlib.import_module(f"pipelines.{name}"), "build", None)
+    return getattr(importlib.import_module(f"atlas.stages.{name}"), "build", None)
 
 
 def _add_waves(prof: xr.Dataset) -> xr.Dataset:
@@ -425,7 +425,7 @@ def test_stage_writes_every_figure_and_index_identically(cube_dir, tmp_path):
 
 
 def test_stage_only_and_bad_input(cube_dir, tmp_path):
-    from pipelines import figures
+    from atlas.stages import figures
 
     out = tmp_path / "o"
     out.mkdir()

@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 ATLAS = str(BIN / "atlas")
 CHECKER = str(BIN / "compliance-checker")
-DEFAULT = ROOT / "pipelines" / "config" / "default.toml"
+DEFAULT = ROOT / "atlas" / "configs" / "default.toml"
 
 # Speeds on both sides of the brittle threshold (~0.27, paper section 2.1), two per task so
 # every stage runs several chunks; tau and D span the paper's admissibility changes.
@@ -262,8 +262,8 @@ def _would_run(out, cfg, changed: str) -> set[str]:
     [
         ("atlas/criteria/incubation.py", {"incubation", "admissibility"}),
         ("atlas/criteria/tuler_butcher.py", {"tuler_butcher", "admissibility"}),
-        ("pipelines/admissibility.py", {"admissibility"}),
-        ("pipelines/profiles.py", set(md.STAGES)),
+        ("atlas/stages/admissibility.py", {"admissibility"}),
+        ("atlas/stages/profiles.py", set(md.STAGES)),
         ("atlas/wiener_hopf.py", set(md.STAGES)),
         ("atlas/io.py", set(md.STAGES)),
     ],

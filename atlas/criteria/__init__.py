@@ -1,6 +1,14 @@
 """Fracture criteria on the invariant profile: brittle, incubation time, Tuler-Butcher."""
 
 from ..samples import AheadSamples, ahead_samples, samples_from_state
+from .base import (
+    Criterion,
+    Evaluation,
+    ExtraVariable,
+    Parameter,
+    force_from_ratio,
+    opening_from_ratio,
+)
 from .incubation import (
     incubation_admissible,
     incubation_force,
@@ -11,6 +19,7 @@ from .incubation import (
     psi_from_samples,
     tau_star,
 )
+from .registry import ENTRY_POINT_GROUP, get_criterion, load_criterion, register, registered
 from .single_bond import failure_time_quadrature, paper_tb_ramp_time, ramp_failure_time
 from .tuler_butcher import (
     D_star,
@@ -26,6 +35,17 @@ from .tuler_butcher import (
 CRITERIA = ("brittle", "incubation", "tuler_butcher")
 
 __all__ = [
+    "Criterion",
+    "ENTRY_POINT_GROUP",
+    "Evaluation",
+    "ExtraVariable",
+    "Parameter",
+    "force_from_ratio",
+    "get_criterion",
+    "load_criterion",
+    "opening_from_ratio",
+    "register",
+    "registered",
     "AheadSamples",
     "CRITERIA",
     "ahead_samples",

@@ -19,6 +19,7 @@ from ..loads import force_ratio
 from ..parameters import as_positive, as_speeds, squeeze_grid
 from ..samples import AheadSamples, ahead_samples
 from ..wiener_hopf import steady_state
+from .base import Criterion, Evaluation, Parameter
 
 __all__ = [
     "psi",
@@ -206,3 +207,35 @@ def tau_star(v, *, tau_max: float = 10.0, tol: float = 1e-6) -> np.ndarray:
         out.append(hi)
     out = np.array(out)
     return out[0] if vv.ndim == 0 else out
+
+
+class IncubationTime(Criterion):
+    """The incubation-time criterion (paper eq:itor0 -> eq:itchain) as an atlas criterion."""
+
+    name = "incubation"
+    label = "IT"
+    long_name = "incubation time"
+    references = "Petrov & Morozov (1994); the paper's eq:itor0, eq:itchain"
+    ratio_name = "Psi"
+    ratio_long_name = "incubation-time strength ratio Psi = u_s/u0"
+    ratio_description = "Psi(v, tau) = (1/(v tau)) int_0^{v tau} w d eta, eq:itchain"
+    admissible_description = (
+        "1 where Psi > 0 and every window mean of w over (eta', eta' + v tau), eta' > 0, "
+        "stays below Psi"
+    )
+    parameters = (
+        Parameter(
+            "tau",
+            "incubation time",
+            "incubation time tau of eq:itor0, in units of spacing/v_c",
+            default_grid={"start": 0.05, "stop": 10.0, "step": 0.05},
+        ),
+    )
+    brittle_limit = {"tau": 0.0}
+
+    def evaluate(self, samples, grid) -> Evaluation:
+        ratio, admissible = incubation_from_samples(samples, grid["tau"])
+        return Evaluation(ratio=ratio, admissible=admissible)
+
+
+INCUBATION = IncubationTime()

@@ -22,6 +22,7 @@ import numpy as np
 from ..loads import force_ratio
 from ..parameters import as_positive, as_speeds, squeeze_grid
 from ..samples import AheadSamples, ahead_samples
+from .base import Criterion, Evaluation, ExtraVariable, Parameter
 
 __all__ = [
     "lambda_",
@@ -184,3 +185,44 @@ def D_star(v) -> np.ndarray:
     out = np.array([float(_F(_sorted(float(x)), np.array([1.0]))[0]) / x
                     for x in np.atleast_1d(vv)])
     return out[0] if vv.ndim == 0 else out
+
+
+class TulerButcher(Criterion):
+    """The Tuler-Butcher criterion (paper eq:TBcrit0 -> eq:tbcr) as an atlas criterion."""
+
+    name = "tuler_butcher"
+    label = "TB"
+    long_name = "Tuler-Butcher"
+    references = "Tuler & Butcher (1968); the paper's eq:TBcrit0, eq:tbcr"
+    ratio_name = "Lambda"
+    ratio_long_name = "Tuler-Butcher strength ratio Lambda = u_s/u0"
+    ratio_description = (
+        "root of (1/(v D)) int_0^inf (w - Lambda)_+^2 d eta = Lambda^2, eq:tbcr; where no "
+        "root exists (undamped waves ahead make the damage diverge) the far-field sup of w, "
+        "with admissible = 0"
+    )
+    admissible_description = "1 where Lambda <= 1, i.e. D >= D_star(v) (u0 >= u_s)"
+    parameters = (
+        Parameter(
+            "D",
+            "Tuler-Butcher damage parameter",
+            "maximum overstretch work D of eq:TBcrit0, in units of spacing/v_c",
+            default_grid={"start": 0.005, "stop": 1.0, "step": 0.005},
+        ),
+    )
+    extra_variables = {
+        "D_star": ExtraVariable(
+            "critical Tuler-Butcher parameter",
+            "D*(v) = J(v)/v, J = int_0^inf (w - 1)_+^2 d eta; admissible iff D >= D*; "
+            "0 at brittle-admissible speeds, inf where undamped waves ahead exceed u0",
+            dims=("v",),
+        ),
+    }
+    brittle_limit = {"D": 0.0}
+
+    def evaluate(self, samples, grid) -> Evaluation:
+        lam, admissible, d_star = tuler_butcher_from_samples(samples, grid["D"])
+        return Evaluation(ratio=lam, admissible=admissible, extras={"D_star": np.float64(d_star)})
+
+
+TULER_BUTCHER = TulerButcher()

@@ -1,0 +1,191 @@
+"""The criterion interface: what a fracture criterion declares so the whole atlas follows from it.
+
+A criterion is one object (a subclass of ``Criterion``). It declares
+
+- its ``name`` (cube file ``<name>.nc``, configuration key, CLI name), a short ``label`` for
+  legends ("IT", "TB"), a ``long_name`` and ``references``;
+- the name and CF text of its strength ratio ``ratio = u_s/u0`` (``Psi`` for incubation time,
+  ``Lambda`` for Tuler-Butcher) and of its admissibility mask;
+- its parameter coordinates (``Parameter``: name, units text, valid range, default grid), one or
+  more, spanning the outer grid on which it is evaluated;
+- the steady-state functional ``evaluate(samples, grid)`` on the stored profile samples ahead of
+  the tip (``atlas.samples.AheadSamples``), vectorised over the parameter points: it returns the
+  strength ratio and the admissibility (no bond ahead of the tip meets the criterion first, the
+  undamped waves ahead included), plus any extra variables it declares;
+- ``brittle_limit``: the parameter values in which it reduces to the ideally brittle criterion
+  (checked by the tests of every registered criterion);
+- optionally ``kernel(**params)``: its time-domain kernel for the simulator (``None``: the
+  simulator cannot run this criterion).
+
+Opening u0/u_s = 1/ratio and force F/(k u_s) = (F/(k u0))/ratio are computed here, once
+(``opening_from_ratio``, ``force_from_ratio``), for every criterion.
+
+Units: k = M = lattice spacing = v_c = 1; parameters declare their own units text (times such
+as tau and D are in units of spacing/v_c).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+__all__ = [
+    "Criterion",
+    "Evaluation",
+    "ExtraVariable",
+    "Parameter",
+    "force_from_ratio",
+    "opening_from_ratio",
+]
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One parameter coordinate of a criterion.
+
+    ``name`` is the coordinate name in cubes and the configuration key (``[grid.<name>]``);
+    ``lower``/``upper`` bound the valid range (open ends unless ``*_closed``); ``default_grid``
+    is ``{"start", "stop", "step"}`` (stop included) or ``{"values": [...]}``.
+    """
+
+    name: str
+    long_name: str
+    description: str  # what the number is and its units, e.g. "... in units of spacing/v_c"
+    default_grid: Mapping[str, Any]
+    lower: float = 0.0
+    upper: float = math.inf
+    lower_closed: bool = False
+    upper_closed: bool = False
+    units: str = "1"  # CF units: everything is dimensionless in the atlas unit system
+
+    @property
+    def range_text(self) -> str:
+        lo = "[" if self.lower_closed else "("
+        hi = "]" if self.upper_closed else ")"
+        return f"{self.name} in {lo}{self.lower:g}, {self.upper:g}{hi}"
+
+    def validate(self, values, where: str = "") -> np.ndarray:
+        """Finite float array inside the valid range, else ValueError naming the parameter."""
+        prefix = f"{where}{self.name}"
+        try:
+            x = np.asarray(values, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"{prefix} must be real numbers; valid range {self.range_text}"
+            ) from None
+        bad = ~np.isfinite(x)
+        bad |= (x < self.lower) if self.lower_closed else (x <= self.lower)
+        bad |= (x > self.upper) if self.upper_closed else (x >= self.upper)
+        if np.any(bad):
+            raise ValueError(
+                f"{prefix} = {x[bad].ravel()[0]!r} is outside the valid range {self.range_text}"
+            )
+        return x
+
+
+@dataclass(frozen=True)
+class ExtraVariable:
+    """An extra cube variable a criterion writes (e.g. D_star(v)); dims are cube dims."""
+
+    long_name: str
+    description: str
+    dims: tuple[str, ...]  # e.g. ("v",) or ("v", "D")
+    units: str = "1"
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Result of ``Criterion.evaluate`` for one speed.
+
+    ``ratio`` (u_s/u0) and ``admissible`` have the shape of the outer parameter grid
+    (len(p1), len(p2), ...); ``extras`` maps each declared extra variable to its value for this
+    speed, shaped like its dims without the leading "v".
+    """
+
+    ratio: np.ndarray
+    admissible: np.ndarray
+    extras: Mapping[str, np.ndarray] = field(default_factory=dict)
+
+
+class Criterion:
+    """Base class of every fracture criterion (see the module docstring for the contract)."""
+
+    name: ClassVar[str]
+    label: ClassVar[str]
+    long_name: ClassVar[str]
+    references: ClassVar[str] = ""
+    ratio_name: ClassVar[str]  # cube variable of u_s/u0, e.g. "Psi"
+    ratio_long_name: ClassVar[str]
+    ratio_description: ClassVar[str]  # the defining equation (paper label) in words
+    admissible_description: ClassVar[str]
+    parameters: ClassVar[tuple[Parameter, ...]] = ()
+    extra_variables: ClassVar[Mapping[str, ExtraVariable]] = {}
+    #: parameter values in which the criterion reduces to the ideally brittle one
+    brittle_limit: ClassVar[Mapping[str, float]] = {}
+    #: whether the generic criterion stage writes a cube ``<name>.nc`` for it
+    has_cube: ClassVar[bool] = True
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.parameters)
+
+    def parameter(self, name: str) -> Parameter:
+        for p in self.parameters:
+            if p.name == name:
+                return p
+        raise ValueError(
+            f"criterion {self.name!r} has no parameter {name!r}; it has {self.parameter_names}"
+        )
+
+    def validate_grid(self, grid: Mapping[str, Any]) -> dict[str, np.ndarray]:
+        """Each declared parameter as a validated 1-D array (unknown or missing keys refused)."""
+        unknown = set(grid) - set(self.parameter_names)
+        if unknown:
+            raise ValueError(
+                f"criterion {self.name!r}: unknown parameters {sorted(unknown)}; "
+                f"it takes {list(self.parameter_names)}"
+            )
+        out = {}
+        for p in self.parameters:
+            if p.name not in grid:
+                raise ValueError(f"criterion {self.name!r}: missing parameter {p.name!r}")
+            out[p.name] = np.atleast_1d(p.validate(grid[p.name], where=f"{self.name}: "))
+        return out
+
+    def evaluate(self, samples, grid: Mapping[str, np.ndarray]) -> Evaluation:
+        """Strength ratio u_s/u0 and admissibility at one speed on the outer parameter grid."""
+        raise NotImplementedError
+
+    def kernel(self, **params):
+        """The simulator's criterion kernel at these parameters, or None if there is none."""
+        return None
+
+    def __repr__(self) -> str:
+        return f"<criterion {self.name} ({', '.join(self.parameter_names)})>"
+
+
+def opening_from_ratio(ratio) -> np.ndarray:
+    """u0/u_s = 1/ratio; +inf where ratio <= 0 (the criterion is never met there)."""
+    r = np.asarray(ratio, dtype=float)
+    positive = r > 0
+    with np.errstate(divide="ignore"):
+        return np.where(positive, 1.0 / np.where(positive, r, 1.0), np.inf)
+
+
+def force_from_ratio(ratio, force_ratio) -> np.ndarray:
+    """F/(k u_s) = (F/(k u0)) / ratio for each load case (paper eq:itforce, eq:TBforce).
+
+    ``ratio`` has shape (nv, ...params); ``force_ratio`` (nv, nload); the result
+    (nv, ...params, nload); +inf where ratio <= 0.
+    """
+    r = np.asarray(ratio, dtype=float)
+    fr = np.asarray(force_ratio, dtype=float)
+    shape = (fr.shape[0],) + (1,) * (r.ndim - 1) + (fr.shape[1],)
+    positive = (r > 0)[..., None]
+    # a division, not a product with 1/ratio: the cubes' bytes predate this helper
+    with np.errstate(divide="ignore"):
+        return np.where(positive, fr.reshape(shape) / np.where(positive, r[..., None], 1.0), np.inf)

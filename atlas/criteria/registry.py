@@ -1,0 +1,130 @@
+"""The registry of fracture criteria: built-ins, entry points, and plug-ins named in a config.
+
+Lookup order of ``get_criterion(spec)``:
+
+1. a registered name (the built-ins, anything passed to ``register``);
+2. a Python entry point of the group ``atlas.criteria`` (``pip install`` of a package that
+   declares ``[project.entry-points."atlas.criteria"] myname = "mypkg.mod:CRITERION"``);
+3. ``"module:attribute"`` (an importable module) or ``"path/to/file.py:attribute"`` (a file of
+   the user's own, imported without touching ``sys.path``).
+
+The attribute may be a ``Criterion`` instance or a ``Criterion`` subclass (instantiated with no
+arguments). Every failure is a ``ValueError`` in one line naming the spec and the cause.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+from importlib.metadata import entry_points
+from pathlib import Path
+
+from .base import Criterion
+
+__all__ = ["ENTRY_POINT_GROUP", "get_criterion", "load_criterion", "register", "registered"]
+
+ENTRY_POINT_GROUP = "atlas.criteria"
+
+_REGISTRY: dict[str, Criterion] = {}
+
+
+def register(criterion: Criterion | type[Criterion]) -> Criterion:
+    """Add a criterion (instance or class) under its ``name``; returns the instance."""
+    crit = _as_instance(criterion, repr(criterion))
+    _REGISTRY[crit.name] = crit
+    return crit
+
+
+def registered() -> tuple[str, ...]:
+    """Names of the registered criteria (built-ins first, in registration order)."""
+    _load_builtins()
+    return tuple(_REGISTRY)
+
+
+def get_criterion(spec: str | Criterion) -> Criterion:
+    """The criterion named by ``spec`` (see the module docstring for the lookup order)."""
+    if isinstance(spec, Criterion):
+        return spec
+    if not isinstance(spec, str) or not spec.strip():
+        raise ValueError(f"criterion must be a name or 'module:attribute', got {spec!r}")
+    _load_builtins()
+    if spec in _REGISTRY:
+        return _REGISTRY[spec]
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name == spec:
+            try:
+                obj = ep.load()
+            except Exception as exc:  # noqa: BLE001 - any import failure is the plug-in's
+                raise ValueError(
+                    f"criterion {spec!r}: entry point cannot be loaded: {exc}"
+                ) from None
+            return register(_as_instance(obj, spec))
+    if ":" in spec:
+        return register(load_criterion(spec))
+    raise ValueError(
+        f"unknown criterion {spec!r}; registered: {list(_REGISTRY)} "
+        "(or give 'module:attribute' or 'file.py:attribute')"
+    )
+
+
+def load_criterion(spec: str) -> Criterion:
+    """Import ``module:attribute`` or ``file.py:attribute`` and return the criterion."""
+    target, _, attr = spec.rpartition(":")
+    if not target or not attr:
+        raise ValueError(f"criterion {spec!r}: expected 'module:attribute' or 'file.py:attribute'")
+    try:
+        if target.endswith(".py"):
+            path = Path(target).expanduser()
+            if not path.is_file():
+                raise ValueError(f"criterion {spec!r}: file {path} does not exist")
+            mod_spec = importlib.util.spec_from_file_location(f"_atlas_plugin_{path.stem}", path)
+            module = importlib.util.module_from_spec(mod_spec)
+            mod_spec.loader.exec_module(module)
+        else:
+            module = importlib.import_module(target)
+    except ValueError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - any import failure is the plug-in's
+        raise ValueError(
+            f"criterion {spec!r} cannot be imported: {type(exc).__name__}: {exc}"
+        ) from None
+    try:
+        obj = getattr(module, attr)
+    except AttributeError:
+        raise ValueError(f"criterion {spec!r}: {target} has no attribute {attr!r}") from None
+    return _as_instance(obj, spec)
+
+
+def _as_instance(obj, spec: str) -> Criterion:
+    if isinstance(obj, type) and issubclass(obj, Criterion):
+        obj = obj()
+    if not isinstance(obj, Criterion):
+        raise ValueError(
+            f"criterion {spec!r} is not an atlas.criteria.Criterion (got {type(obj).__name__})"
+        )
+    for attr in ("name", "label", "ratio_name"):
+        if not isinstance(getattr(obj, attr, None), str):
+            raise ValueError(f"criterion {spec!r} does not declare {attr!r}")
+    return obj
+
+
+_BUILTINS_LOADED = False
+
+
+def _load_builtins() -> None:
+    """Register the built-in criteria once (imported lazily: their modules import this one)."""
+    global _BUILTINS_LOADED
+    if _BUILTINS_LOADED:
+        return
+    _BUILTINS_LOADED = True
+    for module, attr in BUILTINS:
+        crit = getattr(importlib.import_module(module), attr)
+        _REGISTRY.setdefault(crit.name, crit)
+
+
+#: (module, attribute) of every built-in criterion, in registry order
+BUILTINS: tuple[tuple[str, str], ...] = (
+    ("atlas.criteria.brittle", "BRITTLE"),
+    ("atlas.criteria.incubation", "INCUBATION"),
+    ("atlas.criteria.tuler_butcher", "TULER_BUTCHER"),
+)
