@@ -95,6 +95,7 @@ class ExtraVariable:
     description: str
     dims: tuple[str, ...]  # e.g. ("v",) or ("v", "D")
     units: str = "1"
+    kind: str = "float"  # "float", "mask" (bool -> int8 with flag_values) or "count"
 
 
 @dataclass(frozen=True)
@@ -128,6 +129,12 @@ class Criterion:
     brittle_limit: ClassVar[Mapping[str, float]] = {}
     #: whether the generic criterion stage writes a cube ``<name>.nc`` for it
     has_cube: ClassVar[bool] = True
+    #: a ratio <= 0 is legitimate (the criterion is never met: opening and force +inf), e.g.
+    #: Psi when the window mean of w is negative; otherwise ratio must be > 0
+    ratio_may_be_nonpositive: ClassVar[bool] = False
+    #: NaN marks "no root" at points that must then be non-admissible (declare a flag extra
+    #: saying so); otherwise a NaN ratio is a defect and the stage refuses it
+    ratio_may_be_nan: ClassVar[bool] = False
 
     @property
     def parameter_names(self) -> tuple[str, ...]:

@@ -232,6 +232,7 @@ class IncubationTime(Criterion):
         ),
     )
     brittle_limit = {"tau": 0.0}
+    ratio_may_be_nonpositive = True
 
     def evaluate(self, samples, grid) -> Evaluation:
         ratio, admissible = incubation_from_samples(samples, grid["tau"])
