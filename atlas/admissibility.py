@@ -8,7 +8,29 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["admissible_intervals", "v_min", "first_true"]
+__all__ = [
+    "admissible_intervals",
+    "admissible_runs",
+    "first_true",
+    "padded_intervals",
+    "v_min",
+]
+
+
+def admissible_runs(mask) -> list[tuple[int, int]]:
+    """Maximal runs of True in a 1-D mask as [(first index, last index), ...] (inclusive): the
+    one place that finds admissible intervals (cubes, ``atlas info`` and the figures' bars).
+
+    >>> admissible_runs([0, 1, 1, 0, 1])
+    [(1, 2), (4, 4)]
+    """
+    m = np.asarray(mask).astype(bool)
+    if m.ndim != 1:
+        raise ValueError(f"mask must be 1-D (one value per grid speed), got shape {m.shape}")
+    edges = np.diff(np.concatenate([[0], m.astype(np.int8), [0]]))
+    starts = np.flatnonzero(edges == 1)
+    ends = np.flatnonzero(edges == -1) - 1
+    return [(int(a), int(b)) for a, b in zip(starts, ends, strict=True)]
 
 
 def admissible_intervals(mask, v) -> list[tuple[float, float]]:
@@ -17,14 +39,29 @@ def admissible_intervals(mask, v) -> list[tuple[float, float]]:
     >>> admissible_intervals([0, 1, 1, 0, 1], [0.1, 0.2, 0.3, 0.4, 0.5])
     [(0.2, 0.3), (0.5, 0.5)]
     """
-    m = np.asarray(mask, dtype=bool)
+    m = np.asarray(mask).astype(bool)
     v = np.asarray(v, dtype=float)
     if m.shape != v.shape:
         raise ValueError(f"mask and v must have the same shape; got {m.shape} and {v.shape}")
-    edges = np.diff(np.concatenate([[0], m.astype(int), [0]]))
-    starts = np.flatnonzero(edges == 1)
-    ends = np.flatnonzero(edges == -1) - 1
-    return [(float(v[a]), float(v[b])) for a, b in zip(starts, ends, strict=True)]
+    return [(float(v[a]), float(v[b])) for a, b in admissible_runs(m)]
+
+
+def padded_intervals(mask, v) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Intervals of every parameter point of ``mask`` (nv, *params) as padded arrays
+    (lo (*params, m), hi (*params, m), count (*params)); m is the largest number of intervals
+    of any point (at least 1) and unused entries are NaN."""
+    m = np.asarray(mask).astype(bool)
+    shape = m.shape[1:]
+    columns = m.reshape(m.shape[0], -1)
+    lists = [admissible_intervals(columns[:, j], v) for j in range(columns.shape[1])]
+    width = max(1, *(len(iv) for iv in lists)) if lists else 1
+    lo = np.full((len(lists), width), np.nan)
+    hi = np.full((len(lists), width), np.nan)
+    for j, iv in enumerate(lists):
+        for k, (a, b) in enumerate(iv):
+            lo[j, k], hi[j, k] = a, b
+    count = np.array([len(iv) for iv in lists], dtype=np.int32)
+    return lo.reshape(*shape, width), hi.reshape(*shape, width), count.reshape(shape)
 
 
 def first_true(mask2d, axis_values, axis: int = 1) -> np.ndarray:
@@ -38,6 +75,9 @@ def first_true(mask2d, axis_values, axis: int = 1) -> np.ndarray:
     return np.where(any_, vals[idx], np.inf)
 
 
-def v_min(mask2d, v) -> np.ndarray:
-    """Smallest admissible grid speed for each parameter column of mask2d (nv, np); inf if none."""
-    return first_true(mask2d, v, axis=0)
+def v_min(mask, v) -> np.ndarray:
+    """Smallest admissible grid speed at each parameter point of ``mask`` (nv, *params); +inf
+    where none."""
+    m = np.asarray(mask).astype(bool)
+    flat = first_true(m.reshape(m.shape[0], -1), v, axis=0)
+    return flat.reshape(m.shape[1:])

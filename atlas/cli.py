@@ -1,4 +1,5 @@
-"""Command line: ``atlas run``, ``atlas stage NAME``, ``atlas info FILE``, ``atlas config``.
+"""Command line: ``atlas run``, ``atlas stage NAME``, ``atlas info FILE``, ``atlas config``,
+``atlas list-criteria``.
 
 ``atlas`` is the application shell over two layers: the library (``atlas.*``: physics,
 configuration, cube I/O) and the stage sequence in ``atlas.stages`` (imported by stage name at
@@ -8,9 +9,14 @@ the checkout-only jobs (verify, bench); nothing in ``atlas`` imports it.
     atlas run   [--config FILE] [--output-dir DIR]
                 [--workers N | --scheduler ADDR | --serial | --processes N]
                 [--threads N]
-    atlas stage NAME [same options]      NAME in profiles, incubation, tuler_butcher, admissibility
+    atlas stage NAME [same options]      NAME: profiles, admissibility or a configured criterion
+                                         (incubation, tuler_butcher, ...: the generic stage)
     atlas info FILE                      grids, variables, provenance, admissible intervals
     atlas config [--config FILE]         the resolved configuration (JSON) and its hash
+    atlas list-criteria [--config FILE] [--cubes]   the configured criteria (or their cube
+                                         names, for the Makefile)
+
+``atlas run`` runs profiles, the stage of every criterion in the configuration, admissibility.
 
 Each stage reads the cubes of its inputs from the output directory, checks their stage, schema
 and grids against the configuration, computes, and writes its own cube atomically. Any error
@@ -33,9 +39,11 @@ import numpy as np
 
 from atlas import __version__
 from atlas import metadata as md
+from atlas.admissibility import admissible_intervals
 
-__all__ = ["STAGES", "default_config_path", "main", "run_stage"]
+__all__ = ["STAGES", "default_config_path", "main", "run_stage", "stage_names"]
 
+#: the fixed stages; every configured criterion is a stage too (``stage_names``)
 STAGES = md.STAGES
 
 
@@ -44,10 +52,36 @@ def default_config_path() -> Path:
     return Path(str(resources.files("atlas") / "configs" / "default.toml"))
 
 
-def stage_module(name: str):
-    if name not in STAGES:
-        raise ValueError(f"stage must be one of {list(STAGES)}, got {name!r}")
-    return importlib.import_module(f"atlas.stages.{name}")
+def stage_names(config) -> tuple[str, ...]:
+    """The stages of ``atlas run`` for ``config``: profiles, each criterion, admissibility."""
+    return md.stage_names(config.cube_criteria)
+
+
+def stage_module(name: str, config=None):
+    """The module of a fixed stage, or the generic criterion stage bound to a criterion."""
+    if name in STAGES:
+        return importlib.import_module(f"atlas.stages.{name}")
+    valid = list(stage_names(config)) if config is not None else list(STAGES)
+    if config is None or name not in [c.name for c in config.cube_criteria]:
+        raise ValueError(
+            f"stage must be one of {valid} (a criterion stage must be in the configuration's "
+            f"criteria), got {name!r}"
+        )
+    return _CriterionStage(config.criterion(name))
+
+
+class _CriterionStage:
+    """``atlas.stages.criterion`` bound to one criterion: the interface of a stage module."""
+
+    def __init__(self, criterion) -> None:
+        from atlas.stages import criterion as module
+
+        self.NAME = criterion.name
+        self.INPUTS = module.INPUTS
+        self._module, self._criterion = module, criterion
+
+    def build(self, config, inputs, ex):
+        return self._module.build(config, inputs, ex, self._criterion)
 
 
 def cube_path(output_dir: str | Path, stage: str) -> Path:
@@ -58,9 +92,10 @@ def run_stage(name: str, config, output_dir: str | Path, ex, *, verbose: bool = 
     """Read the inputs of stage ``name``, build its cube, write it; return the path."""
     from atlas.io import read_cube, write_cube
 
-    mod = stage_module(name)
+    mod = stage_module(name, config)
     t0 = time.perf_counter()
-    inputs = {s: read_cube(cube_path(output_dir, s), s, config=config) for s in mod.INPUTS}
+    names = mod.inputs(config) if hasattr(mod, "inputs") else mod.INPUTS
+    inputs = {s: read_cube(cube_path(output_dir, s), s, config=config) for s in names}
     ds = mod.build(config, inputs, ex)
     out = write_cube(ds, cube_path(output_dir, name), chunk_v=config.chunk_v)
     if verbose:
@@ -78,10 +113,13 @@ def _load(args) -> object:
     return load_config(args.config, default=default_config_path())
 
 
-def _cmd_run(args, stages: Sequence[str]) -> int:
+def _cmd_run(args, stages: Sequence[str] | None) -> int:
     from atlas.parallel import executor
 
     config = _load(args)
+    stages = stage_names(config) if stages is None else stages
+    for name in stages:
+        stage_module(name, config)  # an unknown stage fails before anything runs
     with executor(
         workers=args.workers,
         scheduler=args.scheduler,
@@ -115,12 +153,15 @@ def _grid_line(name: str, x: np.ndarray) -> str:
     return text
 
 
-def _runs(mask: np.ndarray, v: np.ndarray) -> list[tuple[float, float]]:
-    """Maximal runs of True in ``mask`` as (first, last) grid speeds."""
-    m = np.asarray(mask).astype(bool)
-    edges = np.diff(np.concatenate([[0], m.view(np.int8), [0]]))
-    lo, hi = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
-    return [(float(v[a]), float(v[b])) for a, b in zip(lo, hi, strict=True)]
+def _cmd_list_criteria(args) -> int:
+    config = _load(args)
+    for crit in config.cube_criteria:
+        if args.cubes:
+            print(crit.name)
+        else:
+            params = ", ".join(crit.parameter_names) or "-"
+            print(f"{crit.name}\t{crit.label}\t{crit.ratio_name}({params})\t{crit.long_name}")
+    return 0
 
 
 def _fmt_intervals(iv: list[tuple[float, float]]) -> str:
@@ -172,8 +213,24 @@ def _cmd_info(args) -> int:
     return 0
 
 
+def _sampled_points(shape: tuple[int, ...], n: int = 8) -> list[tuple[int, ...]]:
+    """About ``n`` sampled index tuples of a parameter grid (each axis sampled evenly)."""
+    if not shape:
+        return [()]
+    per_axis = max(2, round(n ** (1.0 / len(shape))))
+    axes = [_sampled(np.arange(size), per_axis) for size in shape]
+    return [tuple(int(a[i]) for a, i in zip(axes, idx, strict=True))
+            for idx in np.ndindex(*(len(a) for a in axes))]
+
+
+def _point_text(ds, dims, index) -> str:
+    return " ".join(f"{d}={ds[d].values[i]:.4g}" for d, i in zip(dims, index, strict=True))
+
+
 def _info_intervals(ds) -> list[str]:
-    """Admissible speed intervals, from whatever masks the cube holds."""
+    """Admissible speed intervals, from whatever masks the cube holds: the brittle mask of a
+    profiles cube, the ``admissible`` mask of any criterion cube (at sampled parameter points),
+    and the stored interval lists of an admissibility cube."""
     lines: list[str] = []
     stage = ds.attrs.get("atlas_stage")
     v = ds["v"].values if "v" in ds.coords else None
@@ -181,33 +238,24 @@ def _info_intervals(ds) -> list[str]:
         return lines
     lines.append("admissible intervals of v/v_c:")
     if stage == "profiles" and "brittle_admissible" in ds:
-        lines.append(f"  brittle: {_fmt_intervals(_runs(ds['brittle_admissible'].values, v))}")
-    masks = {
-        "incubation": ("admissible", "tau"),
-        "tuler_butcher": ("admissible", "D"),
-    }
-    if stage in masks and masks[stage][0] in ds:
-        var, par = masks[stage]
-        p = ds[par].values
-        for i in _sampled(p):
-            iv = _runs(ds[var].values[:, i], v)
-            lines.append(f"  {stage} {par}={p[i]:.4g}: {_fmt_intervals(iv)}")
-    if stage == "admissibility":
-        for crit, par in (("brittle", None), ("incubation", "tau"), ("tuler_butcher", "D")):
-            lo, hi = f"{crit}_interval_lo", f"{crit}_interval_hi"
-            cnt = f"{crit}_interval_count"
-            if lo not in ds:
-                continue
-            if par is None:
-                n = int(ds[cnt].values)
-                iv = list(zip(ds[lo].values[:n], ds[hi].values[:n], strict=True))
-                lines.append(f"  {crit}: {_fmt_intervals(iv)}")
-                continue
-            p = ds[par].values
-            for i in _sampled(p):
-                n = int(ds[cnt].values[i])
-                iv = list(zip(ds[lo].values[i, :n], ds[hi].values[i, :n], strict=True))
-                lines.append(f"  {crit} {par}={p[i]:.4g}: {_fmt_intervals(iv)}")
+        iv = admissible_intervals(ds["brittle_admissible"].values, v)
+        lines.append(f"  brittle: {_fmt_intervals(iv)}")
+    elif stage != md.ADMISSIBILITY and "admissible" in ds and ds["admissible"].dims[:1] == ("v",):
+        mask = ds["admissible"]
+        dims = mask.dims[1:]
+        for index in _sampled_points(mask.shape[1:]):
+            iv = admissible_intervals(mask.values[(slice(None), *index)], v)
+            lines.append(f"  {stage} {_point_text(ds, dims, index)}: {_fmt_intervals(iv)}")
+    if stage == md.ADMISSIBILITY:
+        for count in [n for n in ds.data_vars if n.endswith("_interval_count")]:
+            crit = count.removesuffix("_interval_count")
+            lo, hi = ds[f"{crit}_interval_lo"].values, ds[f"{crit}_interval_hi"].values
+            dims = ds[count].dims
+            for index in _sampled_points(ds[count].shape):
+                n = int(ds[count].values[index])
+                iv = list(zip(lo[index][:n], hi[index][:n], strict=True))
+                point = _point_text(ds, dims, index)
+                lines.append(f"  {crit}{' ' + point if point else ''}: {_fmt_intervals(iv)}")
     return lines
 
 
@@ -251,8 +299,11 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run every stage in order")
     common(run)
     st = sub.add_parser("stage", help="run one stage")
-    st.add_argument("name", choices=list(STAGES))
+    st.add_argument("name", help="profiles, admissibility or a configured criterion's name")
     common(st)
+    lc = sub.add_parser("list-criteria", help="the configured criteria")
+    lc.add_argument("--config", type=Path, default=None)
+    lc.add_argument("--cubes", action="store_true", help="print only the cube (stage) names")
     info = sub.add_parser("info", help="summarise a cube")
     info.add_argument("file", type=Path)
     cfg = sub.add_parser("config", help="print the resolved configuration")
@@ -264,13 +315,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         if args.command == "run":
-            return _cmd_run(args, STAGES)
+            return _cmd_run(args, None)
         if args.command == "stage":
             return _cmd_run(args, (args.name,))
         if args.command == "info":
             return _cmd_info(args)
         if args.command == "config":
             return _cmd_config(args)
+        if args.command == "list-criteria":
+            return _cmd_list_criteria(args)
     except ValueError as exc:  # bad input: one clear line, nothing written
         print(f"atlas: error: {exc}", file=sys.stderr)
         return 2

@@ -7,6 +7,14 @@ so ``make atlas CONFIG=file.toml`` with a file holding only ``[grid.tau]`` chang
 Units: lattice spacing 1, k = M = 1, v_c = 1. Speeds ``v`` are v/v_c in (0, 1); ``eta`` is the
 moving coordinate x - vt in lattice spacings; ``tau`` and ``D`` are in units of spacing/v_c.
 
+The configuration follows the criteria registry (``atlas.criteria.registry``): ``criteria`` lists
+the criteria to build cubes for (registered names, ``"module:attribute"`` or
+``"path/file.py:attribute"``, a relative file path being taken relative to the configuration file
+that names it; default: the built-in criteria that have cubes), and each parameter of each listed
+criterion gets a grid ``[grid.<parameter>]``, by default the parameter's ``default_grid``,
+validated against its declared range. Grids of registered criteria that are not listed are
+ignored (so the embedded defaults may carry them).
+
 A grid is given either as ``{start, stop, step}`` (stop included) or as an explicit
 ``values = [...]`` list. Every grid must be non-empty, finite, strictly increasing and of a
 sane size; every bad value raises ``ValueError`` naming the key and its valid range.
@@ -38,11 +46,15 @@ __all__ = [
     "merge_config",
 ]
 
+#: the grids every configuration has; the criteria's parameter grids follow them
+BASE_GRIDS = ("v", "eta")
+#: the grids of the default configuration (kept for readers that list them)
 GRID_NAMES = ("v", "eta", "tau", "D")
 
 # Largest number of points per grid. The default atlas uses 961 / 1921 / 200 / 200; ten times
 # finer is still a legitimate study, a million speeds is a typo.
 MAX_GRID_POINTS = {"v": 20_001, "eta": 200_001, "tau": 20_001, "D": 20_001}
+MAX_PARAMETER_POINTS = 20_001  # any other criterion parameter
 # w(v, eta) is held in memory as float64: 2.5e7 points = 200 MB, a tenth of the 2 GB budget.
 MAX_PROFILE_POINTS = 25_000_000
 
@@ -54,7 +66,7 @@ _RANGES = {
     "D": (0.0, math.inf, "D > 0 (units of spacing/v_c)"),
 }
 
-_TOP_KEYS = {"title", "grid", "loads", "numerics"}
+_TOP_KEYS = {"title", "criteria", "grid", "loads", "numerics"}
 _NUMERIC_KEYS = {"chunk_v", "ahead_step", "ahead_extent"}
 # The criteria read w and W ahead of the tip on 0..ahead_extent (atlas.samples.AheadSamples);
 # window means need v*tau <= ahead_extent - AHEAD_MARGIN (the far-field check of
@@ -113,10 +125,10 @@ class GridSpec:
                     f"grid.{name}: stop ({stop}) must be >= start ({start}) (grid must be sorted)"
                 )
             nsteps = (stop - start) / step
-            if nsteps + 1 > MAX_GRID_POINTS[name]:
+            if nsteps + 1 > _max_points(name):
                 raise ValueError(
                     f"grid.{name}: {math.floor(nsteps) + 1} points exceeds the limit of "
-                    f"{MAX_GRID_POINTS[name]}"
+                    f"{_max_points(name)}"
                 )
             n = round(nsteps)
             # The step must divide the range: a silent truncation of the last point would
@@ -130,15 +142,16 @@ class GridSpec:
             x = np.round(start + step * np.arange(n + 1, dtype=np.float64), 12)
         if x.ndim != 1 or x.size == 0:
             raise ValueError(f"grid.{name}: the grid is empty")
-        if x.size > MAX_GRID_POINTS[name]:
+        if x.size > _max_points(name):
             raise ValueError(
-                f"grid.{name}: {x.size} points exceeds the limit of {MAX_GRID_POINTS[name]}"
+                f"grid.{name}: {x.size} points exceeds the limit of {_max_points(name)}"
             )
         if not np.all(np.isfinite(x)):
             raise ValueError(f"grid.{name}: values must be finite")
         if x.size > 1 and not np.all(np.diff(x) > 0):
             raise ValueError(f"grid.{name}: values must be sorted, strictly increasing")
-        lo, hi, text = _RANGES[name]
+        # criterion parameters without an entry here are checked against their declared range
+        lo, hi, text = _RANGES.get(name, (-math.inf, math.inf, ""))
         if name == "eta":
             if not (x[0] < 0.0 < x[-1]):
                 raise ValueError(f"grid.eta: must be {text}, got [{x[0]}, {x[-1]}]")
@@ -172,6 +185,10 @@ class AtlasConfig:
     ahead_step, ahead_extent : float
         Sampling of w and W = int_0 w ahead of the tip stored for the criteria (lattice
         spacings): eta = 0, ahead_step, ..., ahead_extent.
+    criteria : tuple of str
+        The criteria with cubes, as named in the configuration (registry names,
+        ``module:attribute`` or an absolute ``file.py:attribute``); ``grids`` holds a grid for
+        each of their parameters. ``None``: the built-in criteria that have cubes.
     """
 
     title: str
@@ -180,10 +197,29 @@ class AtlasConfig:
     chunk_v: int
     ahead_step: float = 1.0 / 256.0
     ahead_extent: float = 40.0
+    criteria: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
-        arrays = {name: self.grids[name].values() for name in GRID_NAMES}
-        v, eta, tau = arrays["v"], arrays["eta"], arrays["tau"]
+        from atlas.criteria.registry import default_criteria
+
+        specs = default_criteria() if self.criteria is None else tuple(self.criteria)
+        object.__setattr__(self, "criteria", specs)
+        objects = _criteria_objects(specs)
+        names = _grid_names(objects)
+        missing = [n for n in names if n not in self.grids]
+        if missing:
+            raise ValueError(f"grid: missing grids {missing}")
+        unknown = sorted(set(self.grids) - set(names))
+        if unknown:
+            raise ValueError(
+                f"grid: unknown grids {unknown}; valid {list(names)} (v, eta and the parameters "
+                "of the configured criteria)"
+            )
+        arrays = {name: self.grids[name].values() for name in names}
+        for crit in objects:
+            for par in crit.parameters:
+                par.validate(arrays[par.name], where="grid.")
+        v, eta = arrays["v"], arrays["eta"]
         if v.size * eta.size > MAX_PROFILE_POINTS:
             raise ValueError(
                 f"grid: v x eta = {v.size} x {eta.size} profile points exceeds the limit of "
@@ -208,13 +244,16 @@ class AtlasConfig:
                 f"numerics: v x eta_ahead = {v.size} x {round(n_ahead) + 1} samples exceeds the "
                 f"limit of {MAX_PROFILE_POINTS}"
             )
-        # The incubation window [eta', eta' + v tau] must fit inside the stored samples.
-        reach = float(v[-1] * tau[-1]) + AHEAD_MARGIN
-        if extent < reach:
-            raise ValueError(
-                f"numerics.ahead_extent must be >= max(v) * max(tau) + {AHEAD_MARGIN:g} = "
-                f"{reach:.6g} lattice spacings; got {extent}"
-            )
+        # Each criterion's windows (e.g. [eta', eta' + v tau]) must fit inside the samples.
+        for crit in objects:
+            grid = {p: arrays[p] for p in crit.parameter_names}
+            reach = float(crit.required_ahead_extent(float(v[-1]), grid))
+            if extent < reach:
+                rule = getattr(crit, "ahead_extent_rule", "")
+                raise ValueError(
+                    f"numerics.ahead_extent must be >= {rule + ' = ' if rule else ''}"
+                    f"{reach:.6g} lattice spacings (criterion {crit.name}); got {extent}"
+                )
         if not isinstance(self.chunk_v, int) or isinstance(self.chunk_v, bool):
             raise ValueError(
                 f"numerics.chunk_v must be an integer in [1, 100000], got {self.chunk_v!r}"
@@ -226,6 +265,31 @@ class AtlasConfig:
         if len(set(self.loads)) != len(self.loads):
             raise ValueError(f"loads: duplicate load cases in {list(self.loads)}")
         object.__setattr__(self, "_arrays", arrays)
+        object.__setattr__(self, "_criteria", objects)
+
+    @property
+    def grid_names(self) -> tuple[str, ...]:
+        """v, eta, then the parameters of the criteria in their order (no repeats)."""
+        return tuple(self._arrays)
+
+    @property
+    def cube_criteria(self) -> tuple:
+        """The configured criteria (``atlas.criteria.Criterion`` objects), in order."""
+        return self._criteria
+
+    def criterion(self, name: str):
+        """The configured criterion called ``name`` (its cube stage)."""
+        for crit in self._criteria:
+            if crit.name == name:
+                return crit
+        raise ValueError(
+            f"criterion {name!r} is not in the configuration's criteria "
+            f"{[c.name for c in self._criteria]}; add it to the `criteria` list"
+        )
+
+    def parameter_grid(self, criterion) -> dict[str, np.ndarray]:
+        """The outer grid of ``criterion``: its parameters' arrays, in declaration order."""
+        return {p: self._arrays[p] for p in criterion.parameter_names}
 
     @property
     def eta_ahead(self) -> np.ndarray:
@@ -242,22 +306,23 @@ class AtlasConfig:
 
     @property
     def tau(self) -> np.ndarray:
-        return self._arrays["tau"]
+        return self.grid("tau")
 
     @property
     def D(self) -> np.ndarray:  # noqa: N802 - the paper's symbol
-        return self._arrays["D"]
+        return self.grid("D")
 
     def grid(self, name: str) -> np.ndarray:
-        if name not in GRID_NAMES:
-            raise ValueError(f"grid name must be one of {GRID_NAMES}, got {name!r}")
+        if name not in self._arrays:
+            raise ValueError(f"grid name must be one of {list(self._arrays)}, got {name!r}")
         return self._arrays[name]
 
     def to_mapping(self) -> dict[str, Any]:
         """A plain mapping that round-trips through ``config_from_mapping``."""
         return {
             "title": self.title,
-            "grid": {name: self.grids[name].to_mapping() for name in GRID_NAMES},
+            "criteria": list(self.criteria),
+            "grid": {name: self.grids[name].to_mapping() for name in self._arrays},
             "loads": list(self.loads),
             "numerics": {
                 "chunk_v": self.chunk_v,
@@ -277,8 +342,7 @@ class AtlasConfig:
     def describe(self) -> str:
         """One-line summary of the grids, for history lines and progress output."""
         parts = []
-        for name in GRID_NAMES:
-            x = self._arrays[name]
+        for name, x in self._arrays.items():
             parts.append(f"{name}=[{x[0]:g}..{x[-1]:g}]x{x.size}")
         return (
             " ".join(parts)
@@ -292,13 +356,17 @@ def merge_config(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[s
     for key, val in override.items():
         if isinstance(val, Mapping) and isinstance(out.get(key), Mapping):
             # A grid is replaced as a whole: {values} must not mix with {start, stop, step}.
-            if key in GRID_NAMES and set(val) != set(out[key]):
+            if _is_grid(val) and _is_grid(out[key]) and set(val) != set(out[key]):
                 out[key] = copy.deepcopy(dict(val))
             else:
                 out[key] = merge_config(out[key], val)
         else:
             out[key] = copy.deepcopy(val)
     return out
+
+
+def _is_grid(table: Mapping[str, Any]) -> bool:
+    return bool(table) and set(table) <= {"values", "start", "stop", "step"}
 
 
 def config_from_mapping(data: Mapping[str, Any]) -> AtlasConfig:
@@ -309,13 +377,8 @@ def config_from_mapping(data: Mapping[str, Any]) -> AtlasConfig:
     grid = data.get("grid")
     if not isinstance(grid, Mapping):
         raise ValueError("config: missing table [grid]")
-    unknown = set(grid) - set(GRID_NAMES)
-    if unknown:
-        raise ValueError(f"grid: unknown grids {sorted(unknown)}; valid {list(GRID_NAMES)}")
-    missing = [g for g in GRID_NAMES if g not in grid]
-    if missing:
-        raise ValueError(f"grid: missing grids {missing}")
-    grids = {name: GridSpec.from_mapping(name, grid[name]) for name in GRID_NAMES}
+    criteria = _validate_criteria(data.get("criteria"))
+    grids = _criteria_grids(grid, criteria)
 
     numerics = data.get("numerics", {})
     unknown = set(numerics) - _NUMERIC_KEYS
@@ -328,7 +391,95 @@ def config_from_mapping(data: Mapping[str, Any]) -> AtlasConfig:
     title = data.get("title", "Admissibility atlas of Slepyan's chain")
     if not isinstance(title, str) or not title.strip():
         raise ValueError("title: must be a non-empty string")
-    return AtlasConfig(title=title, grids=grids, loads=loads, chunk_v=chunk_v, **ahead)
+    return AtlasConfig(
+        title=title, grids=grids, loads=loads, chunk_v=chunk_v, criteria=criteria, **ahead
+    )
+
+
+def _max_points(name: str) -> int:
+    return MAX_GRID_POINTS.get(name, MAX_PARAMETER_POINTS)
+
+
+def _criteria_objects(specs) -> tuple:
+    from atlas.criteria.registry import get_criterion
+
+    objects = tuple(get_criterion(s) for s in specs)
+    names = [c.name for c in objects]
+    for crit in objects:
+        if not crit.has_cube:
+            raise ValueError(
+                f"criteria: {crit.name!r} has no cube of its own (the brittle mask is in "
+                "profiles.nc); list only criteria with cubes"
+            )
+        if names.count(crit.name) > 1:
+            raise ValueError(f"criteria: {crit.name!r} is listed twice")
+    return objects
+
+
+def _grid_names(objects) -> tuple[str, ...]:
+    names = list(BASE_GRIDS)
+    for crit in objects:
+        names += [p for p in crit.parameter_names if p not in names]
+    return tuple(names)
+
+
+def _validate_criteria(criteria: Any) -> tuple[str, ...] | None:
+    """The ``criteria`` list (None: the default); each entry resolved through the registry."""
+    if criteria is None:
+        return None
+    if not isinstance(criteria, list | tuple) or not all(
+        isinstance(x, str) and x.strip() for x in criteria
+    ):
+        raise ValueError(
+            "criteria: expected a list of criterion names, 'module:attribute' or "
+            "'file.py:attribute' strings"
+        )
+    return tuple(criteria)
+
+
+def _criteria_grids(grid: Mapping[str, Any], criteria) -> dict[str, GridSpec]:
+    """GridSpecs of v, eta and every parameter of the listed criteria (declared defaults for
+    the parameters the configuration does not give)."""
+    from atlas.criteria.registry import default_criteria, get_criterion, registered
+
+    specs = default_criteria() if criteria is None else criteria
+    objects = _criteria_objects(specs)
+    names = _grid_names(objects)
+    # grids of registered criteria that are not listed are ignored; anything else is a typo
+    known = set(names) | {
+        p for n in registered() for p in get_criterion(n).parameter_names
+    }
+    unknown = sorted(set(grid) - known)
+    if unknown:
+        raise ValueError(
+            f"grid: unknown grids {unknown}; valid {list(names)} (v, eta and the parameters "
+            "of the configured criteria)"
+        )
+    missing = [g for g in BASE_GRIDS if g not in grid]
+    if missing:
+        raise ValueError(f"grid: missing grids {missing}")
+    defaults = {}
+    for crit in objects:
+        for par in crit.parameters:
+            defaults.setdefault(par.name, par.default_grid)
+    return {
+        name: GridSpec.from_mapping(name, grid[name] if name in grid else defaults[name])
+        for name in names
+    }
+
+
+def _resolve_plugin_paths(criteria: Any, base: Path) -> Any:
+    """``file.py:attribute`` entries of a configuration file, made absolute relative to it."""
+    if not isinstance(criteria, list | tuple):
+        return criteria
+    out = []
+    for spec in criteria:
+        if isinstance(spec, str) and ":" in spec:
+            target, _, attr = spec.rpartition(":")
+            if target.endswith(".py") and not Path(target).expanduser().is_absolute():
+                spec = f"{(base / target).resolve()}:{attr}"
+        out.append(spec)
+    return out
 
 
 def _validate_loads(loads: Any) -> tuple[str, ...]:
@@ -370,5 +521,7 @@ def load_config(
                 layer = tomllib.load(fh)
         except tomllib.TOMLDecodeError as exc:
             raise ValueError(f"config file {str(p)!r} is not valid TOML: {exc}") from None
+        if "criteria" in layer:  # plug-in files are named relative to the file naming them
+            layer["criteria"] = _resolve_plugin_paths(layer["criteria"], p.resolve().parent)
         data = merge_config(data, layer)
     return config_from_mapping(data)

@@ -11,6 +11,11 @@
   file, whatever moment the process is killed.
 - ``read_cube`` checks that a file is a cube of the expected stage, has every variable of the
   schema with the right dimensions, and (given a configuration) was made on the same grids.
+- ``atomic_write`` publishes any bytes or text the same way (figures' index, reports).
+
+The schema of a criterion cube and of the admissibility cube follows the configured criteria
+(``atlas.metadata.stage_tables``): from the configuration when one is given, else from the
+``criteria`` list in the cube's stored configuration.
 
 Every problem raises ``CubeError`` (a ``ValueError``) naming the file and what is wrong.
 """
@@ -35,6 +40,7 @@ __all__ = [
     "SAMPLE_VARS",
     "CubeError",
     "ahead_step",
+    "atomic_write",
     "sample_arrays",
     "samples_from_rows",
     "history_line",
@@ -44,7 +50,8 @@ __all__ = [
     "write_cube",
 ]
 
-GRID_COORDS = ("v", "eta", "tau", "D", "eta_ahead")
+#: grid coordinates besides the criteria parameters (which are grids of the configuration too)
+GRID_COORDS = ("v", "eta", "eta_ahead")
 
 
 class CubeError(ValueError):
@@ -80,8 +87,10 @@ def _inherited_history(inputs: Iterable[xr.Dataset]) -> list[str]:
     return lines
 
 
-def _as_kind(stage: str, name: str, values: Any) -> np.ndarray:
-    kind = md.kind(stage, name)
+def _as_kind(stage: str, name: str, values: Any, entries: Mapping[str, dict]) -> np.ndarray:
+    if name not in entries:
+        raise CubeError(f"variable {name!r} is not in the metadata table of stage {stage!r}")
+    kind = entries[name]["kind"]
     arr = np.asarray(values)
     if kind == "mask":
         if arr.dtype != bool and not (
@@ -126,9 +135,8 @@ def make_cube(
         Numerical settings and achieved error estimates (str or numbers), stored as global
         attributes prefixed ``numerics_``.
     """
-    if stage not in md.SCHEMA:
-        raise CubeError(f"stage must be one of {md.STAGES}, got {stage!r}")
-    schema = md.SCHEMA[stage]
+    tables = _tables(stage, config.cube_criteria)
+    schema = {"coords": tables.coords, "variables": tables.variables}
     missing = [
         n for n in (*schema["coords"], *schema["variables"]) if n not in {**coords, **variables}
     ]
@@ -139,14 +147,16 @@ def make_cube(
         raise CubeError(f"stage {stage}: variables {extra} are not in the schema")
 
     ds = xr.Dataset()
+    entries = tables.entries
     for name, values in coords.items():
-        arr = _as_kind(stage, name, values)
-        ds = ds.assign_coords({name: xr.Variable((name,), arr, md.attributes(stage, name))})
+        arr = _as_kind(stage, name, values, entries)
+        attrs = md.entry_attributes(entries[name])
+        ds = ds.assign_coords({name: xr.Variable((name,), arr, attrs)})
     for name, dims in schema["variables"].items():
-        arr = _as_kind(stage, name, variables[name])
+        arr = _as_kind(stage, name, variables[name], entries)
         if arr.ndim != len(dims):
             raise CubeError(f"stage {stage}: {name} has {arr.ndim} dims, expected {dims}")
-        ds[name] = xr.Variable(dims, arr, md.attributes(stage, name))
+        ds[name] = xr.Variable(dims, arr, md.entry_attributes(entries[name]))
     for dim, size in ds.sizes.items():
         if dim in ds.coords and ds[dim].size != size:
             raise CubeError(f"stage {stage}: dimension {dim} has inconsistent sizes")
@@ -167,7 +177,7 @@ def make_cube(
         "atlas_config": config.to_json(),
         "atlas_config_sha256": config.sha256,
     }
-    if stage == "admissibility":
+    if stage == md.ADMISSIBILITY:
         attrs["intervals_layout"] = md.INTERVALS_LAYOUT
     for key, val in (numerics or {}).items():
         if isinstance(val, bool):
@@ -217,6 +227,17 @@ def _alive(pid: int) -> bool:
     except PermissionError:
         return True
     return True
+
+
+def atomic_write(path: str | Path, data: bytes | str) -> Path:
+    """Write ``data`` (bytes, or text as UTF-8) to ``path`` atomically (see ``_publish``):
+    readers see the previous file or the complete new one, never a partial file."""
+    path = Path(path)
+    if isinstance(data, str):
+        data = data.encode("utf-8")
+    _sweep_stale(path)
+    _publish(data, path)
+    return path
 
 
 def _publish(data: memoryview | bytes, path: Path) -> None:
@@ -290,7 +311,7 @@ def write_cube(ds: xr.Dataset, path: str | Path, *, chunk_v: int = 32) -> Path:
     """
     path = Path(path)
     stage = ds.attrs.get("atlas_stage")
-    if stage not in md.SCHEMA:
+    if not isinstance(stage, str) or not stage:
         raise CubeError(f"refusing to write {path}: dataset has no valid atlas_stage attribute")
     check_schema(ds, stage, source="dataset to write")
     for name, var in ds.variables.items():
@@ -298,16 +319,41 @@ def write_cube(ds: xr.Dataset, path: str | Path, *, chunk_v: int = 32) -> Path:
             if attr not in var.attrs:
                 raise CubeError(f"refusing to write {path}: variable {name!r} has no {attr}")
     data = ds.to_netcdf(None, engine="netcdf4", format="NETCDF4", encoding=_encoding(ds, chunk_v))
-    _sweep_stale(path)
-    _publish(data, path)
-    return path
+    return atomic_write(path, data)
 
 
-def check_schema(ds: xr.Dataset, stage: str, *, source: str) -> None:
-    """Raise ``CubeError`` unless ``ds`` has every coordinate and variable of ``stage``."""
-    schema = md.SCHEMA[stage]
-    for group in ("coords", "variables"):
-        for name, dims in schema[group].items():
+def _tables(stage: str, criteria) -> md.StageTables:
+    try:
+        return md.stage_tables(stage, criteria)
+    except ValueError as exc:
+        raise CubeError(str(exc)) from None
+
+
+def stored_criteria(ds: xr.Dataset) -> tuple | None:
+    """The criteria named in a cube's stored configuration (None if it names none)."""
+    import json
+
+    from atlas.criteria.registry import get_criterion
+
+    try:
+        specs = json.loads(ds.attrs.get("atlas_config", "{}")).get("criteria")
+    except (TypeError, ValueError, AttributeError):
+        return None
+    if not isinstance(specs, list):
+        return None
+    return tuple(get_criterion(s) for s in specs)
+
+
+def check_schema(ds: xr.Dataset, stage: str, *, source: str, criteria=None) -> None:
+    """Raise ``CubeError`` unless ``ds`` has every coordinate and variable of ``stage``.
+
+    ``criteria``: the configured criteria (default: those of the cube's stored configuration).
+    """
+    if criteria is None:
+        criteria = stored_criteria(ds)
+    tables = _tables(stage, criteria)
+    for group, table in (("coords", tables.coords), ("variables", tables.variables)):
+        for name, dims in table.items():
             if name not in ds.variables:
                 raise CubeError(f"{source}: missing variable {name!r} required for stage {stage}")
             if tuple(ds[name].dims) != tuple(dims):
@@ -328,8 +374,8 @@ def read_cube(path: str | Path, stage: str, *, config: Any = None) -> xr.Dataset
     where present) equal the configuration's exactly and its load cases match.
     """
     path = Path(path)
-    if stage not in md.SCHEMA:
-        raise CubeError(f"stage must be one of {md.STAGES}, got {stage!r}")
+    if not isinstance(stage, str) or not stage:
+        raise CubeError(f"stage must be a stage name, got {stage!r}")
     if not path.is_file():
         raise CubeError(f"input cube {path} does not exist: run stage {stage!r} first")
     try:
@@ -342,9 +388,10 @@ def read_cube(path: str | Path, stage: str, *, config: Any = None) -> xr.Dataset
         raise CubeError(
             f"{path} was written by stage {found!r}, expected a cube of stage {stage!r}"
         )
-    check_schema(ds, stage, source=str(path))
+    check_schema(ds, stage, source=str(path),
+                 criteria=None if config is None else config.cube_criteria)
     if config is not None:
-        for name in GRID_COORDS:
+        for name in dict.fromkeys((*config.grid_names, "eta_ahead")):
             if name not in ds.coords:
                 continue
             have = ds[name].values

@@ -2,8 +2,16 @@
 
 Computations set values only; this module owns ``long_name``, ``units``, ``description`` and the
 flag attributes of masks, so all cubes describe a quantity the same way (the xclim split between
-indices and indicators). ``SCHEMA`` is the contract between stages and with downstream readers:
+indices and indicators). The schema is the contract between stages and with downstream readers:
 the stage that writes each cube, its coordinates and its variables with their dimensions.
+
+Two kinds of tables:
+
+- fixed stages (``profiles``, and any stage added to ``_STAGE_VARS``/``_SCHEMA``): written out
+  below, one entry per variable;
+- the criteria: the cube ``<name>.nc`` of every criterion and the ``admissibility`` summary are
+  generated from the ``atlas.criteria.Criterion`` declarations (ratio, parameters, extras), so a
+  new criterion needs no edit here (``stage_tables``).
 
 Units: every quantity is dimensionless in the unit system k = M = lattice spacing = v_c = 1
 (``UNIT_SYSTEM``), so ``units = "1"`` throughout, and ``description`` says what the number is
@@ -12,11 +20,14 @@ measured in.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from types import MappingProxyType
+from typing import Any, NamedTuple
 
 import numpy as np
 
 __all__ = [
+    "ADMISSIBILITY",
     "CONVENTIONS",
     "FLAG_MEANINGS",
     "FLAG_VALUES",
@@ -26,8 +37,13 @@ __all__ = [
     "STAGES",
     "UNIT_SYSTEM",
     "VARIABLES",
+    "StageTables",
     "attributes",
     "is_mask",
+    "kind",
+    "schema",
+    "stage_names",
+    "stage_tables",
 ]
 
 CONVENTIONS = "CF-1.11"
@@ -39,7 +55,8 @@ UNIT_SYSTEM = (
 )
 REFERENCES = (
     "N. Gorbushin, G. Vitucci, G. Volkov, G. Mishuris (2017), Influence of fracture criteria on "
-    "dynamic fracture propagation in a discrete chain, arXiv:1701.02725; "
+    "dynamic fracture propagation in a discrete chain, International Journal of Fracture "
+    "(2017), arXiv:1704.08222; "
     "L. I. Slepyan (2002), Models and Phenomena in Fracture Mechanics, Springer"
 )
 
@@ -55,7 +72,11 @@ INTERVALS_LAYOUT = (
     ".sel(tau=3.0))]."
 )
 
-STAGES = ("profiles", "incubation", "tuler_butcher", "admissibility")
+#: stages with a fixed table below; every criterion with a cube is a stage of its own name
+#: (between profiles and admissibility: ``stage_names``)
+STAGES = ("profiles", "admissibility")
+#: the summary stage, generated from the configured criteria
+ADMISSIBILITY = "admissibility"
 
 _MASK = "mask"
 _COUNT = "count"
@@ -84,11 +105,6 @@ _COORDS = {
         "moving coordinate ahead of the tip (criteria samples)",
         "eta = x - v t >= 0 in lattice spacings, uniform samples 0..ahead_extent on which w and "
         "W are stored for the criteria stages",
-    ),
-    "tau": _var("incubation time", "incubation time tau of eq:itor0, in units of spacing/v_c"),
-    "D": _var(
-        "Tuler-Butcher damage parameter",
-        "maximum overstretch work D of eq:TBcrit0, in units of spacing/v_c",
     ),
 }
 
@@ -178,86 +194,6 @@ _STAGE_VARS = {
             "bound on |w - waves ahead| beyond the last eta_ahead sample",
         ),
     },
-    "incubation": {
-        "Psi": _var(
-            "incubation-time strength ratio Psi = u_s/u0",
-            "Psi(v, tau) = (1/(v tau)) int_0^{v tau} w d eta, eq:itchain",
-        ),
-        "opening": _var(
-            "crack-tip opening u0/u_s (incubation time)",
-            "u0/u_s = 1/Psi, eq:uous; +inf where Psi <= 0 (the criterion is never met)",
-        ),
-        "force": _var(
-            "load per unit static strength (incubation time)",
-            "F/(k u_s) = force_ratio/Psi for each load case, eq:itforce; +inf where Psi <= 0",
-        ),
-        "admissible": _var(
-            "incubation-time admissibility",
-            "1 where Psi > 0 and every window mean of w over (eta', eta' + v tau), eta' > 0, "
-            "stays below Psi",
-            kind=_MASK,
-        ),
-    },
-    "tuler_butcher": {
-        "Lambda": _var(
-            "Tuler-Butcher strength ratio Lambda = u_s/u0",
-            "root of (1/(v D)) int_0^inf (w - Lambda)_+^2 d eta = Lambda^2, eq:tbcr; where no "
-            "root exists (undamped waves ahead make the damage diverge) the far-field sup of w, "
-            "with admissible = 0",
-        ),
-        "opening": _var("crack-tip opening u0/u_s (Tuler-Butcher)", "u0/u_s = 1/Lambda"),
-        "force": _var(
-            "load per unit static strength (Tuler-Butcher)",
-            "F/(k u_s) = force_ratio/Lambda for each load case, eq:TBforce",
-        ),
-        "admissible": _var(
-            "Tuler-Butcher admissibility",
-            "1 where Lambda <= 1, i.e. D >= D_star(v) (u0 >= u_s)",
-            kind=_MASK,
-        ),
-        "D_star": _var(
-            "critical Tuler-Butcher parameter",
-            "D*(v) = J(v)/v, J = int_0^inf (w - 1)_+^2 d eta; admissible iff D >= D*; "
-            "0 at brittle-admissible speeds, inf where undamped waves ahead exceed u0",
-        ),
-    },
-    "admissibility": {
-        "brittle": _var(
-            "ideally brittle admissibility", "1 where w < 1 for all eta > 0", kind=_MASK
-        ),
-        "incubation": _var(
-            "incubation-time admissibility", "admissible(v, tau) of incubation.nc", kind=_MASK
-        ),
-        "tuler_butcher": _var(
-            "Tuler-Butcher admissibility", "admissible(v, D) of tuler_butcher.nc", kind=_MASK
-        ),
-        "v_min_incubation": _var(
-            "slowest incubation-admissible speed",
-            "smallest grid speed v/v_c at which the incubation-time criterion admits steady "
-            "propagation, per tau; +inf if none",
-        ),
-        "tau_star": _var(
-            "critical incubation time",
-            "smallest grid tau (spacing/v_c) at which speed v is incubation-admissible; "
-            "+inf if none on the grid",
-        ),
-        "D_star": _var(
-            "critical Tuler-Butcher parameter",
-            "D*(v) = J(v)/v: speed v is Tuler-Butcher admissible iff D >= D*",
-        ),
-        **_interval_vars("brittle", "brittle", ""),
-        **_interval_vars("incubation", "incubation-time", " at each tau"),
-        **_interval_vars("tuler_butcher", "Tuler-Butcher", " at each D"),
-        "brittle_interval": _var(
-            "brittle interval index", "index of an admissible interval", kind=_COUNT
-        ),
-        "incubation_interval": _var(
-            "incubation interval index", "index of an admissible interval", kind=_COUNT
-        ),
-        "tuler_butcher_interval": _var(
-            "Tuler-Butcher interval index", "index of an admissible interval", kind=_COUNT
-        ),
-    },
 }
 
 # name -> dims; coords first. The interval dimensions have data-dependent lengths.
@@ -282,45 +218,6 @@ _SCHEMA = {
             "remainder_bound": ("v",),
         },
     },
-    "incubation": {
-        "coords": {"v": ("v",), "tau": ("tau",), "load": ("load",)},
-        "variables": {
-            "Psi": ("v", "tau"),
-            "opening": ("v", "tau"),
-            "force": ("v", "tau", "load"),
-            "admissible": ("v", "tau"),
-        },
-    },
-    "tuler_butcher": {
-        "coords": {"v": ("v",), "D": ("D",), "load": ("load",)},
-        "variables": {
-            "Lambda": ("v", "D"),
-            "opening": ("v", "D"),
-            "force": ("v", "D", "load"),
-            "admissible": ("v", "D"),
-            "D_star": ("v",),
-        },
-    },
-    "admissibility": {
-        "coords": {"v": ("v",), "tau": ("tau",), "D": ("D",)},
-        "variables": {
-            "brittle": ("v",),
-            "incubation": ("v", "tau"),
-            "tuler_butcher": ("v", "D"),
-            "v_min_incubation": ("tau",),
-            "tau_star": ("v",),
-            "D_star": ("v",),
-            "brittle_interval_lo": ("brittle_interval",),
-            "brittle_interval_hi": ("brittle_interval",),
-            "brittle_interval_count": (),
-            "incubation_interval_lo": ("tau", "incubation_interval"),
-            "incubation_interval_hi": ("tau", "incubation_interval"),
-            "incubation_interval_count": ("tau",),
-            "tuler_butcher_interval_lo": ("D", "tuler_butcher_interval"),
-            "tuler_butcher_interval_hi": ("D", "tuler_butcher_interval"),
-            "tuler_butcher_interval_count": ("D",),
-        },
-    },
 }
 
 SCHEMA = MappingProxyType(
@@ -329,22 +226,227 @@ SCHEMA = MappingProxyType(
         for s, d in _SCHEMA.items()
     }
 )
-VARIABLES = MappingProxyType({s: MappingProxyType({**_COORDS, **_STAGE_VARS[s]}) for s in STAGES})
+VARIABLES = MappingProxyType(
+    {s: MappingProxyType({**_COORDS, **_STAGE_VARS[s]}) for s in _SCHEMA}
+)
 
 
-def attributes(stage: str, name: str) -> dict:
-    """CF attributes of variable ``name`` in the cube of ``stage`` (a fresh dict).
+# --- tables generated from the criteria declarations ----------------------------------------
 
-    Masks get ``flag_values``/``flag_meanings``; labels (strings) get no ``units``.
+
+class StageTables(NamedTuple):
+    """The schema of one cube: coordinate and variable dims, and each name's metadata entry."""
+
+    coords: Mapping[str, tuple[str, ...]]
+    variables: Mapping[str, tuple[str, ...]]
+    entries: Mapping[str, dict]
+
+
+def _adjective(crit) -> str:
+    """'incubation-time', 'Tuler-Butcher': the criterion as an adjective in CF text."""
+    name = crit.admissible_long_name or f"{crit.long_name} admissibility"
+    return name.removesuffix(" admissibility")
+
+
+def _parameter_entry(par) -> dict:
+    return _var(par.long_name, par.description, units=par.units)
+
+
+def criterion_tables(crit) -> StageTables:
+    """The cube of one criterion: v, its parameters (declaration order), load; the ratio,
+    opening, force, admissible and the declared extras (eq labels from the declaration)."""
+    params = crit.parameter_names
+    grid = ("v", *params)
+    ratio = crit.ratio_name
+    never = f"; +inf where {ratio} <= 0 (the criterion is never met)" if (
+        crit.ratio_may_be_nonpositive) else ""
+    opening_eq = f", {crit.opening_equation}" if crit.opening_equation else ""
+    force_eq = f", {crit.force_equation}" if crit.force_equation else ""
+    entries = {
+        "v": _COORDS["v"],
+        **{p.name: _parameter_entry(p) for p in crit.parameters},
+        "load": _COORDS["load"],
+        ratio: _var(crit.ratio_long_name, crit.ratio_description),
+        "opening": _var(
+            f"crack-tip opening u0/u_s ({crit.long_name})",
+            f"u0/u_s = 1/{ratio}{opening_eq}{never}",
+        ),
+        "force": _var(
+            f"load per unit static strength ({crit.long_name})",
+            f"F/(k u_s) = force_ratio/{ratio} for each load case{force_eq}"
+            + (f"; +inf where {ratio} <= 0" if crit.ratio_may_be_nonpositive else ""),
+        ),
+        "admissible": _var(
+            crit.admissible_long_name or f"{crit.long_name} admissibility",
+            crit.admissible_description,
+            kind=_MASK,
+        ),
+    }
+    variables = {ratio: grid, "opening": grid, "force": (*grid, "load"), "admissible": grid}
+    for name, extra in crit.extra_variables.items():
+        entries[name] = _var(extra.long_name, extra.description, kind=extra.kind,
+                             units=extra.units)
+        variables[name] = tuple(extra.dims)
+    coords = {n: (n,) for n in ("v", *params, "load")}
+    return StageTables(coords, variables, entries)
+
+
+def star_parameter(crit) -> str | None:
+    """The parameter of a one-parameter criterion whose threshold ``<p>_star(v)`` the
+    admissibility cube carries (None for criteria with several parameters)."""
+    return crit.parameters[0].name if len(crit.parameters) == 1 else None
+
+
+def admissibility_extras(criteria: Sequence) -> dict[str, tuple[Any, str, str | None]]:
+    """The (v)-only thresholds of the admissibility cube: name -> (criterion, source, extra).
+
+    Every extra with dims ("v",) is copied from its criterion cube (``source = "extra"``); a
+    one-parameter criterion whose ``<p>_star`` no criterion declares gets the grid-snapped
+    threshold, the smallest grid value of p admitting v (``source = "grid"``). A name declared
+    by two criteria is prefixed with the second criterion's name.
     """
-    if stage not in VARIABLES:
-        raise ValueError(f"stage must be one of {STAGES}, got {stage!r}")
+    out: dict[str, tuple[Any, str, str | None]] = {}
+    for crit in criteria:
+        for name, extra in crit.extra_variables.items():
+            if tuple(extra.dims) == ("v",):
+                key = name if name not in out else f"{crit.name}_{name}"
+                out[key] = (crit, "extra", name)
+    for crit in criteria:
+        par = star_parameter(crit)
+        if par is not None and f"{par}_star" not in out:
+            out[f"{par}_star"] = (crit, "grid", None)
+    return out
+
+
+def _interval_tables(label: str, prefix: str, over_dims: tuple[str, ...]):
+    over = f" at each {', '.join(over_dims)}" if over_dims else ""
+    entries = _interval_vars(prefix, label, over)
+    entries[f"{prefix}_interval"] = _var(
+        f"{label} interval index", "index of an admissible interval", kind=_COUNT
+    )
+    variables = {
+        f"{prefix}_interval_lo": (*over_dims, f"{prefix}_interval"),
+        f"{prefix}_interval_hi": (*over_dims, f"{prefix}_interval"),
+        f"{prefix}_interval_count": over_dims,
+    }
+    return entries, variables
+
+
+def admissibility_tables(criteria: Sequence) -> StageTables:
+    """The summary cube: the brittle mask and, for every criterion, its mask, v_min per
+    parameter point, padded interval lists, and the (v)-only thresholds."""
+    entries = {"v": _COORDS["v"]}
+    coords = {"v": ("v",)}
+    for crit in criteria:
+        for par in crit.parameters:
+            if par.name not in coords:
+                coords[par.name] = (par.name,)
+                entries[par.name] = _parameter_entry(par)
+    entries["brittle"] = _var(
+        "ideally brittle admissibility", "1 where w < 1 for all eta > 0", kind=_MASK
+    )
+    variables = {"brittle": ("v",)}
+    more, dims = _interval_tables("brittle", "brittle", ())
+    entries |= more
+    variables |= dims
+    for crit in criteria:
+        params = crit.parameter_names
+        label = _adjective(crit)
+        entries[crit.name] = _var(
+            crit.admissible_long_name or f"{crit.long_name} admissibility",
+            f"admissible(v, {', '.join(params)}) of {crit.name}.nc",
+            kind=_MASK,
+        )
+        variables[crit.name] = ("v", *params)
+        entries[f"v_min_{crit.name}"] = _var(
+            f"slowest {crit.name.replace('_', ' ')}-admissible speed",
+            f"smallest grid speed v/v_c at which the {label} criterion admits steady "
+            f"propagation, per {', '.join(params) or 'cube'}; +inf if none",
+        )
+        variables[f"v_min_{crit.name}"] = params
+        more, dims = _interval_tables(label, crit.name, params)
+        entries |= more
+        variables |= dims
+    for name, (crit, source, extra) in admissibility_extras(criteria).items():
+        if source == "extra":
+            e = crit.extra_variables[extra]
+            entries[name] = _var(e.long_name, f"{e.description} (from {crit.name}.nc)",
+                                 kind=e.kind, units=e.units)
+        else:
+            par = crit.parameters[0]
+            entries[name] = _var(
+                f"critical {par.long_name}",
+                f"smallest grid {par.name} at which speed v is "
+                f"{crit.name.replace('_', ' ')}-admissible; +inf if none on the grid "
+                f"({par.description})",
+            )
+        variables[name] = ("v",)
+    return StageTables(coords, variables, entries)
+
+
+def stage_names(criteria: Sequence) -> tuple[str, ...]:
+    """The stages of a run, in order: profiles, each criterion cube, admissibility."""
+    return ("profiles", *(c.name for c in criteria if c.has_cube), ADMISSIBILITY)
+
+
+def _default_criteria() -> tuple:
+    from atlas.criteria.registry import default_criteria, get_criterion
+
+    return tuple(get_criterion(n) for n in default_criteria())
+
+
+def stage_tables(stage: str, criteria: Sequence | None = None) -> StageTables:
+    """Schema and metadata of the cube of ``stage``.
+
+    ``criteria`` are the configured criteria (``AtlasConfig.cube_criteria``; default: the
+    built-in ones with cubes): they define the admissibility cube, and a criterion stage is
+    looked up among them first, then among the registered criteria.
+    """
+    if stage in _SCHEMA:
+        sch = _SCHEMA[stage]
+        return StageTables(sch["coords"], sch["variables"], VARIABLES[stage])
+    criteria = _default_criteria() if criteria is None else tuple(criteria)
+    if stage == ADMISSIBILITY:
+        return admissibility_tables(criteria)
+    for crit in criteria:
+        if crit.name == stage:
+            return criterion_tables(crit)
+    from atlas.criteria.registry import _REGISTRY, registered
+
+    if stage in registered() and _REGISTRY[stage].has_cube:
+        return criterion_tables(_REGISTRY[stage])
+    raise ValueError(
+        f"stage must be one of {list(stage_names(criteria))} or the name of a registered "
+        f"criterion with a cube, got {stage!r}"
+    )
+
+
+def schema(stage: str, criteria: Sequence | None = None) -> dict:
+    """``{"coords": name -> dims, "variables": name -> dims}`` of the cube of ``stage``."""
+    t = stage_tables(stage, criteria)
+    return {"coords": dict(t.coords), "variables": dict(t.variables)}
+
+
+def _entry(stage: str, name: str, criteria) -> dict:
+    entries = stage_tables(stage, criteria).entries
     try:
-        entry = VARIABLES[stage][name]
+        return entries[name]
     except KeyError:
         raise ValueError(
             f"variable {name!r} is not in the metadata table of stage {stage!r}"
         ) from None
+
+
+def attributes(stage: str, name: str, criteria: Sequence | None = None) -> dict:
+    """CF attributes of variable ``name`` in the cube of ``stage`` (a fresh dict).
+
+    Masks get ``flag_values``/``flag_meanings``; labels (strings) get no ``units``.
+    """
+    return entry_attributes(_entry(stage, name, criteria))
+
+
+def entry_attributes(entry: Mapping[str, str]) -> dict:
+    """CF attributes of one metadata entry (see ``attributes``)."""
     attrs = {"long_name": entry["long_name"], "description": entry["description"]}
     if entry["kind"] != "label":
         attrs["units"] = entry["units"]
@@ -354,10 +456,10 @@ def attributes(stage: str, name: str) -> dict:
     return attrs
 
 
-def is_mask(stage: str, name: str) -> bool:
-    return VARIABLES[stage][name]["kind"] == _MASK
+def is_mask(stage: str, name: str, criteria: Sequence | None = None) -> bool:
+    return _entry(stage, name, criteria)["kind"] == _MASK
 
 
-def kind(stage: str, name: str) -> str:
+def kind(stage: str, name: str, criteria: Sequence | None = None) -> str:
     """ "float", "mask" (int8 0/1), "count" (integer) or "label" (string)."""
-    return VARIABLES[stage][name]["kind"]
+    return _entry(stage, name, criteria)["kind"]

@@ -19,7 +19,14 @@ from .incubation import (
     psi_from_samples,
     tau_star,
 )
-from .registry import ENTRY_POINT_GROUP, get_criterion, load_criterion, register, registered
+from .registry import (
+    ENTRY_POINT_GROUP,
+    default_criteria,
+    get_criterion,
+    load_criterion,
+    register,
+    registered,
+)
 from .single_bond import failure_time_quadrature, paper_tb_ramp_time, ramp_failure_time
 from .tuler_butcher import (
     D_star,
@@ -37,6 +44,7 @@ CRITERIA = ("brittle", "incubation", "tuler_butcher")
 __all__ = [
     "Criterion",
     "ENTRY_POINT_GROUP",
+    "default_criteria",
     "Evaluation",
     "ExtraVariable",
     "Parameter",

@@ -135,6 +135,13 @@ class Criterion:
     #: NaN marks "no root" at points that must then be non-admissible (declare a flag extra
     #: saying so); otherwise a NaN ratio is a defect and the stage refuses it
     ratio_may_be_nan: ClassVar[bool] = False
+    #: optional CF text of the cube's mask and of opening/force (the paper's equation labels);
+    #: empty means "derived from long_name / ratio_name" (atlas.metadata)
+    admissible_long_name: ClassVar[str] = ""
+    opening_equation: ClassVar[str] = ""  # e.g. "eq:uous"
+    force_equation: ClassVar[str] = ""  # e.g. "eq:itforce"
+    #: the cube's numerics_method attribute: how the functional is computed
+    numerics_method: ClassVar[str] = ""
 
     @property
     def parameter_names(self) -> tuple[str, ...]:
@@ -166,6 +173,16 @@ class Criterion:
     def evaluate(self, samples, grid: Mapping[str, np.ndarray]) -> Evaluation:
         """Strength ratio u_s/u0 and admissibility at one speed on the outer parameter grid."""
         raise NotImplementedError
+
+    def required_ahead_extent(self, v_max: float, grid: Mapping[str, np.ndarray]) -> float:
+        """How far ahead of the tip (lattice spacings) the stored samples must reach for this
+        grid; the configuration refuses a shorter ``numerics.ahead_extent``. Default 0."""
+        return 0.0
+
+    def numerics(self, data: Mapping[str, np.ndarray], profiles) -> dict:
+        """Criterion-specific ``numerics_*`` attributes of its cube (achieved error estimates,
+        counts) from the assembled cube arrays ``data`` and the profiles cube. Default none."""
+        return {}
 
     def kernel(self, **params):
         """The simulator's criterion kernel at these parameters, or None if there is none."""

@@ -233,10 +233,33 @@ class IncubationTime(Criterion):
     )
     brittle_limit = {"tau": 0.0}
     ratio_may_be_nonpositive = True
+    admissible_long_name = "incubation-time admissibility"
+    opening_equation = "eq:uous"
+    force_equation = "eq:itforce"
+    numerics_method = (
+        "Psi = W(v tau)/(v tau) with W by cubic Hermite on the stored samples; window "
+        "means screened and refined by golden section, far field from the waves ahead "
+        "(atlas.criteria.incubation)"
+    )
+    #: the far-field check of window_mean_excess uses the last 10 spacings of the samples
+    AHEAD_MARGIN = 10.0
+    ahead_extent_rule = "max(v) * max(tau) + 10"
 
     def evaluate(self, samples, grid) -> Evaluation:
         ratio, admissible = incubation_from_samples(samples, grid["tau"])
         return Evaluation(ratio=ratio, admissible=admissible)
+
+    def required_ahead_extent(self, v_max, grid) -> float:
+        # the windows [eta', eta' + v tau] must fit inside the stored samples
+        return float(v_max * np.max(grid["tau"])) + self.AHEAD_MARGIN
+
+    def numerics(self, data, profiles) -> dict:
+        return {
+            "n_nonpositive_psi": int(np.count_nonzero(~(data["Psi"] > 0))),
+            # Psi is a window mean of w, so |error in Psi| <= sup |error in w| (plus the cubic
+            # Hermite error of W between samples, ~1e-11 at step 1/128: atlas/samples.py)
+            "Psi_error_estimate_max": float(np.max(profiles["w_error_estimate"].values)),
+        }
 
 
 INCUBATION = IncubationTime()

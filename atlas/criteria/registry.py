@@ -19,20 +19,45 @@ import importlib.util
 from importlib.metadata import entry_points
 from pathlib import Path
 
-from .base import Criterion
+from .base import Criterion, ExtraVariable, Parameter
 
-__all__ = ["ENTRY_POINT_GROUP", "get_criterion", "load_criterion", "register", "registered"]
+__all__ = [
+    "ENTRY_POINT_GROUP",
+    "default_criteria",
+    "get_criterion",
+    "load_criterion",
+    "register",
+    "registered",
+]
 
 ENTRY_POINT_GROUP = "atlas.criteria"
 
 _REGISTRY: dict[str, Criterion] = {}
+#: plug-in specs already imported ("module:attribute", "file.py:attribute", entry-point names):
+#: a file is executed once per process, however often a configuration names it
+_BY_SPEC: dict[str, Criterion] = {}
 
 
 def register(criterion: Criterion | type[Criterion]) -> Criterion:
-    """Add a criterion (instance or class) under its ``name``; returns the instance."""
+    """Add a criterion (instance or class) under its ``name``; returns the instance.
+
+    A plug-in may not take the name of a built-in (its cube would overwrite the built-in's).
+    """
     crit = _as_instance(criterion, repr(criterion))
+    _load_builtins()
+    builtin = _REGISTRY.get(crit.name)
+    if crit.name in _BUILTIN_NAMES and builtin is not crit:
+        raise ValueError(
+            f"criterion {crit.name!r} is the name of a built-in criterion; choose another name"
+        )
     _REGISTRY[crit.name] = crit
     return crit
+
+
+def default_criteria() -> tuple[str, ...]:
+    """The configuration's default ``criteria``: the built-ins that have a cube."""
+    _load_builtins()
+    return tuple(n for n in _BUILTIN_NAMES if _REGISTRY[n].has_cube)
 
 
 def registered() -> tuple[str, ...]:
@@ -50,6 +75,14 @@ def get_criterion(spec: str | Criterion) -> Criterion:
     _load_builtins()
     if spec in _REGISTRY:
         return _REGISTRY[spec]
+    if spec in _BY_SPEC:
+        return _BY_SPEC[spec]
+    crit = _resolve_plugin(spec)
+    _BY_SPEC[spec] = crit
+    return crit
+
+
+def _resolve_plugin(spec: str) -> Criterion:
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         if ep.name == spec:
             try:
@@ -105,10 +138,41 @@ def _as_instance(obj, spec: str) -> Criterion:
     for attr in ("name", "label", "ratio_name"):
         if not isinstance(getattr(obj, attr, None), str):
             raise ValueError(f"criterion {spec!r} does not declare {attr!r}")
+    _check_declarations(obj, spec)
     return obj
 
 
+# names the generic stage writes into every criterion cube besides the ratio and the extras
+_RESERVED = ("v", "load", "opening", "force", "admissible")
+
+
+def _check_declarations(crit: Criterion, spec: str) -> None:
+    """What the generic stage relies on: identifiers, distinct names, extras over known dims."""
+    where = f"criterion {spec!r}"
+    if not crit.name.isidentifier():
+        raise ValueError(f"{where}: name {crit.name!r} must be a Python identifier")
+    for p in crit.parameters:
+        if not isinstance(p, Parameter):
+            raise ValueError(f"{where}: parameters must be atlas.criteria.Parameter objects")
+    names = [crit.ratio_name, *crit.parameter_names, *crit.extra_variables]
+    clash = sorted({n for n in names if names.count(n) > 1 or n in _RESERVED})
+    if clash:
+        raise ValueError(f"{where}: names {clash} are repeated or reserved {list(_RESERVED)}")
+    dims_ok = {"v", *crit.parameter_names}
+    for name, extra in crit.extra_variables.items():
+        if not isinstance(extra, ExtraVariable):
+            raise ValueError(f"{where}: extra {name!r} must be an atlas.criteria.ExtraVariable")
+        if extra.dims[:1] != ("v",) or not set(extra.dims) <= dims_ok:
+            raise ValueError(
+                f"{where}: extra {name!r} has dims {extra.dims}; they must start with 'v' and "
+                f"use only {sorted(dims_ok)}"
+            )
+        if extra.kind not in ("float", "mask", "count"):
+            raise ValueError(f"{where}: extra {name!r} kind must be float, mask or count")
+
+
 _BUILTINS_LOADED = False
+_BUILTIN_NAMES: list[str] = []
 
 
 def _load_builtins() -> None:
@@ -120,6 +184,7 @@ def _load_builtins() -> None:
     for module, attr in BUILTINS:
         crit = getattr(importlib.import_module(module), attr)
         _REGISTRY.setdefault(crit.name, crit)
+        _BUILTIN_NAMES.append(crit.name)
 
 
 #: (module, attribute) of every built-in criterion, in registry order

@@ -219,6 +219,20 @@ class TulerButcher(Criterion):
         ),
     }
     brittle_limit = {"D": 0.0}
+    force_equation = "eq:TBforce"
+    numerics_method = (
+        "Lambda by vectorised bisection (60 halvings) of F(Lambda)/(v D) - Lambda^2, "
+        "F by the trapezoid rule on the stored samples with the far field from the waves ahead "
+        "(atlas.criteria.tuler_butcher)"
+    )
+
+    def numerics(self, data, profiles) -> dict:
+        return {
+            "n_infinite_D_star": int(np.count_nonzero(np.isinf(data["D_star"]))),
+            # bisection to 2^-60 of the bracket; the profile's own error bound carries over
+            "Lambda_bisection_tolerance": 2.0**-60,
+            "w_error_estimate_max": float(np.max(profiles["w_error_estimate"].values)),
+        }
 
     def evaluate(self, samples, grid) -> Evaluation:
         lam, admissible, d_star = tuler_butcher_from_samples(samples, grid["D"])

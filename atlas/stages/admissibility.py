@@ -1,12 +1,16 @@
-"""Stage ``admissibility``: the summary cube of all three criteria -> ``admissibility.nc``.
+"""Stage ``admissibility``: the summary cube of every configured criterion -> ``admissibility.nc``.
 
-Reads ``profiles.nc``, ``incubation.nc`` and ``tuler_butcher.nc`` and writes, on the same grids:
+Reads ``profiles.nc`` and the cube ``<name>.nc`` of every criterion in the configuration and
+writes, on the same grids (metadata from the criteria declarations, ``atlas.metadata``):
 
-- the masks ``brittle(v)``, ``incubation(v, tau)``, ``tuler_butcher(v, D)`` (unchanged copies);
-- ``v_min_incubation(tau)``: the smallest admissible grid speed at each tau (+inf if none);
-- ``tau_star(v)``: the smallest grid tau admitting v (+inf if none on the grid);
-- ``D_star(v)`` = J(v)/v from the Tuler-Butcher stage (exact, not grid-limited);
-- the admissible speed intervals of every criterion and parameter as padded arrays
+- the masks ``brittle(v)`` and ``<name>(v, *params)`` for each criterion (unchanged copies);
+- ``v_min_<name>(*params)``: the smallest admissible grid speed at each parameter point (+inf
+  if none);
+- the thresholds over v alone: every extra variable with dims ("v",) of a criterion cube is
+  copied (``D_star(v)`` = J(v)/v of Tuler-Butcher, exact, not grid-limited); a one-parameter
+  criterion whose ``<p>_star`` no criterion declares gets the grid-snapped one, the smallest
+  grid p admitting v (+inf if none on the grid): ``tau_star(v)`` today;
+- the admissible speed intervals of every criterion and parameter point as padded arrays
   ``C_interval_lo/hi(..., C_interval)`` with ``C_interval_count(...)`` entries used and NaN
   beyond (layout in the global attribute ``intervals_layout``).
 
@@ -19,69 +23,63 @@ import sys
 
 import numpy as np
 
-from atlas.admissibility import admissible_intervals, first_true, v_min
+from atlas import metadata as md
+from atlas.admissibility import first_true, padded_intervals, v_min
 from atlas.io import make_cube
 
 NAME = "admissibility"
-INPUTS: tuple[str, ...] = ("profiles", "incubation", "tuler_butcher")
+#: the fixed inputs; ``inputs(config)`` adds every configured criterion's cube
+INPUTS: tuple[str, ...] = ("profiles",)
 
 
-def padded_intervals(mask: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Intervals of each column of ``mask`` (nv, n) as (lo (n, m), hi (n, m), count (n,)).
+def inputs(config) -> tuple[str, ...]:
+    return (*INPUTS, *(c.name for c in config.cube_criteria))
 
-    m is the largest number of intervals of any column (at least 1); unused entries are NaN.
-    """
-    lists = [admissible_intervals(mask[:, j], v) for j in range(mask.shape[1])]
-    width = max(1, *(len(iv) for iv in lists)) if lists else 1
-    lo = np.full((len(lists), width), np.nan)
-    hi = np.full((len(lists), width), np.nan)
-    for j, iv in enumerate(lists):
-        for k, (a, b) in enumerate(iv):
-            lo[j, k], hi[j, k] = a, b
-    return lo, hi, np.array([len(iv) for iv in lists], dtype=np.int32)
+
+def _intervals(prefix: str, mask: np.ndarray, v: np.ndarray) -> dict:
+    # the interval dimensions stay index dimensions without coordinate variables
+    lo, hi, count = padded_intervals(mask, v)
+    return {
+        f"{prefix}_interval_lo": lo,
+        f"{prefix}_interval_hi": hi,
+        f"{prefix}_interval_count": count,
+    }
 
 
 def build(config, inputs, ex):
-    prof, inc, tb = (inputs[s] for s in INPUTS)
+    prof = inputs["profiles"]
+    criteria = config.cube_criteria
     v = config.v
     brittle = prof["brittle_admissible"].values.astype(bool)
-    incub = inc["admissible"].values.astype(bool)
-    tuler = tb["admissible"].values.astype(bool)
-
-    variables = {
-        "brittle": brittle,
-        "incubation": incub,
-        "tuler_butcher": tuler,
-        "v_min_incubation": v_min(incub, v),
-        "tau_star": first_true(incub, config.tau, axis=1),
-        "D_star": tb["D_star"].values,
-    }
-    lo, hi, n = padded_intervals(brittle[:, None], v)
-    variables |= {
-        "brittle_interval_lo": lo[0],
-        "brittle_interval_hi": hi[0],
-        "brittle_interval_count": np.int32(n[0]),
-    }
-    for crit, mask in (("incubation", incub), ("tuler_butcher", tuler)):
-        lo, hi, n = padded_intervals(mask, v)
-        variables |= {
-            f"{crit}_interval_lo": lo,
-            f"{crit}_interval_hi": hi,
-            f"{crit}_interval_count": n,
-        }
-    numerics = {
-        "tau_star_resolution": "grid: smallest configured tau that admits v",
-        "v_min_resolution": "grid: smallest configured speed admitted at each tau",
-        "D_star_source": "tuler_butcher.nc D_star = J(v)/v (independent of the D grid)",
-    }
+    variables = _intervals("brittle", brittle, v)
+    variables["brittle"] = brittle
+    numerics = {}
+    masks = {}
+    for crit in criteria:
+        mask = inputs[crit.name]["admissible"].values.astype(bool)
+        masks[crit.name] = mask
+        variables[crit.name] = mask
+        variables[f"v_min_{crit.name}"] = v_min(mask, v)
+        variables |= _intervals(crit.name, mask, v)
+    numerics["v_min_resolution"] = "grid: smallest configured speed admitted at each point"
+    for name, (crit, source, extra) in md.admissibility_extras(criteria).items():
+        if source == "extra":
+            variables[name] = inputs[crit.name][extra].values
+            numerics[f"{name}_source"] = f"{crit.name}.nc {extra} (independent of the grids)"
+        else:
+            par = crit.parameter_names[0]
+            variables[name] = first_true(masks[crit.name], config.grid(par), axis=1)
+            numerics[f"{name}_resolution"] = f"grid: smallest configured {par} that admits v"
+    grids = {p: config.grid(p) for p in config.grid_names if p not in ("v", "eta")}
     return make_cube(
         NAME,
-        coords={"v": v, "tau": config.tau, "D": config.D},
+        coords={"v": v, **grids},
         variables=variables,
         config=config,
-        inputs=[prof, inc, tb],
+        inputs=[prof, *(inputs[c.name] for c in criteria)],
         numerics=numerics,
-        detail="masks, v_min(tau), tau*(v), D*(v) and interval lists",
+        detail="masks, v_min, thresholds over v and interval lists of "
+        + ", ".join(["brittle", *(c.name for c in criteria)]),
     )
 
 
