@@ -75,33 +75,44 @@ INFRA_SRC := atlas/__init__.py atlas/stages/__init__.py atlas/config.py atlas/me
 # Steady-state core: every atlas/*.py that is neither infrastructure nor downstream of the
 # profiles (criteria, admissibility summaries, time-domain simulation, plotting).
 CORE_SRC := $(filter-out $(INFRA_SRC) atlas/simulate.py atlas/admissibility.py,$(wildcard atlas/*.py))
-CRIT_COMMON := $(wildcard atlas/criteria/__init__.py atlas/criteria/_*.py)
+# the criterion interface and registry: every criterion cube depends on them
+CRIT_COMMON := $(wildcard atlas/criteria/__init__.py atlas/criteria/base.py atlas/criteria/registry.py)
 BRITTLE_SRC := $(wildcard atlas/criteria/brittle.py)
-INCUBATION_SRC := $(CRIT_COMMON) $(wildcard atlas/criteria/incubation.py)
-TB_SRC := $(CRIT_COMMON) $(wildcard atlas/criteria/tuler_butcher.py)
-ADMISSIBILITY_SRC := $(CRIT_COMMON) $(wildcard atlas/admissibility.py atlas/criteria/admissibility.py)
-PLOTTING_SRC := $(wildcard atlas/plotting/*.py atlas/plotting/*.mplstyle atlas/*.mplstyle)
+ADMISSIBILITY_SRC := $(CRIT_COMMON) $(wildcard atlas/admissibility.py)
+PLOTTING_SRC := $(wildcard atlas/plotting/*.py atlas/plotting/*.mplstyle)
 
 PROFILES_NC := $(OUT)/profiles.nc
-INCUBATION_NC := $(OUT)/incubation.nc
-TB_NC := $(OUT)/tuler_butcher.nc
 ADMISSIBILITY_NC := $(OUT)/admissibility.nc
-CUBES := $(PROFILES_NC) $(INCUBATION_NC) $(TB_NC) $(ADMISSIBILITY_NC)
 FIGURES_STAMP := $(OUT)/figures/.stamp
 
 STAGE = $(ATLAS) stage $(1) --config $(CONFIG) --output-dir $(OUT) $(RUNFLAGS)
+
+# --- criterion cubes, from the registry -----------------------------------------------------
+# `atlas list-criteria --make` writes, for the configured criteria, CRITERIA_CUBES (one
+# $(OUT)/<name>.nc each) and each cube's extra prerequisites: the source files of its
+# criterion's module (and of the atlas.criteria modules it uses). make rebuilds this file when
+# the configuration or the registry changes and then rereads the Makefile. Only goals that need
+# cubes read it (so `make help` or `make test` never run the registry).
+CRITERIA_MK := $(OUT)/.criteria.mk
+NEEDS_CUBES := $(filter-out help venv test lint check clean bench verify verify-quick atlas-quick,$(or $(MAKECMDGOALS),help))
+ifneq ($(NEEDS_CUBES),)
+include $(CRITERIA_MK)
+endif
+$(CRITERIA_MK): $(CFG_STAMP) atlas/criteria/registry.py | $(VENV_DEP)
+	@mkdir -p $(@D)
+	@$(ATLAS) list-criteria --make --config $(CONFIG) > $@.tmp && mv $@.tmp $@
+
+CUBES := $(PROFILES_NC) $(CRITERIA_CUBES) $(ADMISSIBILITY_NC)
 
 # --- cubes (file targets) -------------------------------------------------------------------
 $(PROFILES_NC): $(CFG_STAMP) atlas/stages/profiles.py $(CORE_SRC) $(BRITTLE_SRC) $(INFRA_SRC) | $(VENV_DEP)
 	$(call STAGE,profiles)
 
-$(INCUBATION_NC): $(PROFILES_NC) $(CFG_STAMP) atlas/stages/incubation.py $(INCUBATION_SRC) $(INFRA_SRC) | $(VENV_DEP)
-	$(call STAGE,incubation)
+# every criterion through the one generic stage (atlas/stages/criterion.py)
+$(OUT)/%.nc: $(PROFILES_NC) $(CFG_STAMP) atlas/stages/criterion.py $(CRIT_COMMON) $(INFRA_SRC) | $(VENV_DEP)
+	$(call STAGE,$*)
 
-$(TB_NC): $(PROFILES_NC) $(CFG_STAMP) atlas/stages/tuler_butcher.py $(TB_SRC) $(INFRA_SRC) | $(VENV_DEP)
-	$(call STAGE,tuler_butcher)
-
-$(ADMISSIBILITY_NC): $(PROFILES_NC) $(INCUBATION_NC) $(TB_NC) $(CFG_STAMP) atlas/stages/admissibility.py \
+$(ADMISSIBILITY_NC): $(PROFILES_NC) $(CRITERIA_CUBES) $(CFG_STAMP) atlas/stages/admissibility.py \
 		$(ADMISSIBILITY_SRC) $(INFRA_SRC) | $(VENV_DEP)
 	$(call STAGE,admissibility)
 
