@@ -352,7 +352,7 @@ def check_schema(ds: xr.Dataset, stage: str, *, source: str, criteria=None) -> N
     if criteria is None:
         criteria = stored_criteria(ds)
     tables = _tables(stage, criteria)
-    for group, table in (("coords", tables.coords), ("variables", tables.variables)):
+    for table in (tables.coords, tables.variables):
         for name, dims in table.items():
             if name not in ds.variables:
                 raise CubeError(f"{source}: missing variable {name!r} required for stage {stage}")

@@ -1,10 +1,9 @@
 """Figures from the cubes: every figure renders, reads only the cubes, shows the right data,
 is byte-identical on rerun, and matches its pytest-mpl baseline image.
 
-The cubes come from a small fixed grid (``TEST_GRID``), built once per module. Stages that
-exist in ``pipelines/`` build their own cube (``build(config, inputs, executor)``); for a stage
-that has not landed yet the fixture assembles the same schema from the public physics
-functions, so the figures are always drawn from real numbers with the contract's names.
+The cubes come from a small fixed grid (``TEST_GRID``), built once per module by the stages
+themselves (``build(config, inputs, executor)``; the criteria through the generic criterion
+stage), so the figures are always drawn from real numbers with the contract's names.
 
 Baselines: ``pytest --mpl-generate-path=tests/baseline -k baseline tests/test_figures.py``
 (see docs/figures.md); ``make test`` compares with ``--mpl``.
@@ -13,8 +12,6 @@ Baselines: ``pytest --mpl-generate-path=tests/baseline -k baseline tests/test_fi
 from __future__ import annotations
 
 import hashlib
-import importlib
-import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -28,10 +25,8 @@ matplotlib.use("Agg")
 
 import atlas  # noqa: E402
 from atlas import metadata as md  # noqa: E402
-from atlas.admissibility import admissible_intervals, first_true, v_min  # noqa: E402
 from atlas.config import config_from_mapping, load_config, merge_config  # noqa: E402
-from atlas.criteria import incubation_table, tuler_butcher_table  # noqa: E402
-from atlas.io import make_cube, write_cube  # noqa: E402
+from atlas.io import write_cube  # noqa: E402
 from atlas.parallel import executor  # noqa: E402
 from atlas.plotting import FIGURES  # noqa: E402
 from atlas.plotting import style as st  # noqa: E402
@@ -62,13 +57,6 @@ def small_config():
     return config_from_mapping(merge_config(base, TEST_GRID))
 
 
-def _stage_build(name):
-    """The stage's own ``build`` if that stage has landed in pipelines/, else None."""
-    if importlib.util.find_spec(f"atlas.stages.{name}") is None:
-        return None
-    return getattr(importlib.import_module(f"atlas.stages.{name}"), "build", None)
-
-
 def _add_waves(prof: xr.Dataset) -> xr.Dataset:
     """Radiated-wave variables (ahead and behind) if the profiles stage does not write them yet."""
     waves = atlas.radiated_waves(prof["v"].values)
@@ -93,119 +81,16 @@ def _add_waves(prof: xr.Dataset) -> xr.Dataset:
     return out
 
 
-def _physics_incubation(config, prof):
-    psi, adm = incubation_table(config.v, config.tau)
-    pos = psi > 0
-    opening = np.where(pos, 1.0 / np.where(pos, psi, 1.0), np.inf)  # contract: +inf if Psi <= 0
-    force = prof["force_ratio"].values[:, None, :] * opening[:, :, None]
-    return make_cube(
-        "incubation",
-        coords={"v": config.v, "tau": config.tau, "load": list(config.loads)},
-        variables={"Psi": psi, "opening": opening, "force": force, "admissible": adm},
-        config=config, inputs=[prof],
-    )
-
-
-def _physics_tuler_butcher(config, prof):
-    lam, adm = tuler_butcher_table(config.v, config.D)
-    force = prof["force_ratio"].values[:, None, :] / lam[:, :, None]
-    return make_cube(
-        "tuler_butcher",
-        coords={"v": config.v, "D": config.D, "load": list(config.loads)},
-        variables={"Lambda": lam, "opening": 1.0 / lam, "force": force, "admissible": adm,
-                   "D_star": atlas.D_star(config.v)},
-        config=config, inputs=[prof],
-    )
-
-
-def _padded(masks, v):
-    runs = [admissible_intervals(m, v) for m in masks]
-    n = max(1, max(len(r) for r in runs))
-    lo = np.full((len(runs), n), np.nan)
-    hi = np.full((len(runs), n), np.nan)
-    for i, r in enumerate(runs):
-        for j, (a, b) in enumerate(r):
-            lo[i, j], hi[i, j] = a, b
-    return lo, hi, np.array([len(r) for r in runs], dtype=np.int32), n
-
-
-def _physics_admissibility(config, prof, inc, tb):
-    v = config.v
-    brittle = prof["brittle_admissible"].values.astype(bool)
-    it = inc["admissible"].values.astype(bool)
-    tbm = tb["admissible"].values.astype(bool)
-    b_lo, b_hi, b_n, nb = _padded([brittle], v)
-    i_lo, i_hi, i_n, ni = _padded(it.T, v)
-    t_lo, t_hi, t_n, nt = _padded(tbm.T, v)
-    return make_cube(
-        "admissibility",
-        coords={"v": v, "tau": config.tau, "D": config.D, "brittle_interval": np.arange(nb),
-                "incubation_interval": np.arange(ni), "tuler_butcher_interval": np.arange(nt)},
-        variables={
-            "brittle": brittle, "incubation": it, "tuler_butcher": tbm,
-            "v_min_incubation": v_min(it, v),
-            # on-grid tau* (first admissible grid tau): the stage may refine it by bisection
-            "tau_star": first_true(it, config.tau),
-            "D_star": tb["D_star"].values,
-            "brittle_interval_lo": b_lo[0], "brittle_interval_hi": b_hi[0],
-            "brittle_interval_count": np.int32(b_n[0]),
-            "incubation_interval_lo": i_lo, "incubation_interval_hi": i_hi,
-            "incubation_interval_count": i_n,
-            "tuler_butcher_interval_lo": t_lo, "tuler_butcher_interval_hi": t_hi,
-            "tuler_butcher_interval_count": t_n,
-        },
-        config=config, inputs=[prof, inc, tb],
-    )
-
-
-def _physics_profiles(config):
-    """The profiles cube from ``atlas.profile_summary``, with whatever the current schema lists."""
-    v, eta = config.v, config.eta
-    s = atlas.profile_summary(v, eta)
-    n_ahead = s["w_ahead"].shape[1]
-    candidates = {
-        "w": s["w"], "energy_ratio": atlas.energy_ratio(v),
-        "force_ratio": np.stack([atlas.force_ratio(v, ld) for ld in config.loads], axis=1),
-        "tip_slope": s["tip_slope"], "peak_ahead": s["peak_ahead"],
-        "brittle_admissible": s["brittle_admissible"], "far_field_slope": s["B"],
-        "w_error_estimate": s["error_estimate"], "w_ahead": s["w_ahead"],
-        "w_integral_ahead": s["W_ahead"], "W_ahead": s["W_ahead"],
-        "wave_number_ahead": s["wave_number_ahead"],
-        "wave_amplitude_ahead": s["wave_amplitude_ahead"],
-        "remainder_bound": s["remainder_bound"],
-    }
-    coords = {"v": v, "eta": eta, "load": list(config.loads),
-              "eta_ahead": np.arange(n_ahead) / 256.0}  # profile_summary's default step
-    schema = md.SCHEMA["profiles"]
-    return make_cube(
-        "profiles",
-        coords={k: c for k, c in coords.items() if k in schema["coords"]},
-        variables={k: candidates[k] for k in schema["variables"]},
-        config=config,
-    )
-
-
 def build_test_cubes(config) -> dict[str, xr.Dataset]:
-    """The four cubes on ``config``'s grids: stage ``build`` where it exists and agrees with the
-    current schema, the physics functions otherwise."""
-    cubes: dict[str, xr.Dataset] = {}
-    fallback = {"profiles": lambda c, inputs: _physics_profiles(c),
-                "incubation": lambda c, i: _physics_incubation(c, i["profiles"]),
-                "tuler_butcher": lambda c, i: _physics_tuler_butcher(c, i["profiles"]),
-                "admissibility": lambda c, i: _physics_admissibility(
-                    c, i["profiles"], i["incubation"], i["tuler_butcher"])}
-    needs = {"profiles": (), "incubation": ("profiles",), "tuler_butcher": ("profiles",),
-             "admissibility": ("profiles", "incubation", "tuler_butcher")}
+    """The cubes on ``config``'s grids, by the stages themselves: profiles, the generic
+    criterion stage for every configured criterion, admissibility."""
+    from atlas.stages import admissibility, criterion, profiles
+
     with executor(serial=True) as ex:
-        for name in md.STAGES:
-            inputs = {s: cubes[s] for s in needs[name]}
-            build = _stage_build(name)
-            try:
-                cubes[name] = build(config, inputs, ex) if build else None
-            except (ValueError, TypeError, KeyError):  # stage and schema out of step: physics
-                cubes[name] = None
-            if cubes[name] is None:
-                cubes[name] = fallback[name](config, inputs)
+        cubes = {"profiles": profiles.build(config, {}, ex)}
+        for crit in config.cube_criteria:
+            cubes[crit.name] = criterion.build(config, {"profiles": cubes["profiles"]}, ex, crit)
+        cubes["admissibility"] = admissibility.build(config, cubes, ex)
     cubes["profiles"] = _add_waves(cubes["profiles"])
     return cubes
 
@@ -220,7 +105,7 @@ def cube_dir(cubes, tmp_path_factory):
     """The test cubes on disk, as the figures stage reads them."""
     d = tmp_path_factory.mktemp("figcubes")
     for name, ds in cubes.items():
-        extra = [n for n in ds.data_vars if n not in md.SCHEMA[name]["variables"]]
+        extra = [n for n in ds.data_vars if n not in md.schema(name)["variables"]]
         if extra:  # variables beyond the schema (waves behind): plain write keeps them
             ds.to_netcdf(d / f"{name}.nc", engine="netcdf4")
         else:
@@ -429,8 +314,8 @@ def test_stage_only_and_bad_input(cube_dir, tmp_path):
 
     out = tmp_path / "o"
     out.mkdir()
-    for name in md.STAGES:
-        (out / f"{name}.nc").symlink_to(cube_dir / f"{name}.nc")
+    for path in cube_dir.glob("*.nc"):
+        (out / path.name).symlink_to(path)
     assert figures.main(["--output-dir", str(out), "--only", "err1"]) == 0
     assert sorted(p.name for p in (out / "figures").iterdir()) == ["err1.pdf", "err1.png"]
     assert figures.main(["--output-dir", str(out), "--only", "nope"]) == 2

@@ -1,7 +1,12 @@
-"""Figures of the history-dependent criteria, from ``incubation.nc``, ``tuler_butcher.nc`` and
-``profiles.nc``: Psi and 1/Lambda versus v (fig:usu0it, fig:usu0tb), the force versus v
-(fig:fvsit, fig:fvstb; thick = admissible), and the profiles that show u0 < u_s at low speed
-(fig:itdipara with the incubation window, fig:tbdipara with the overstretch areas).
+"""Figures of the history-dependent criteria, from the criterion cubes and ``profiles.nc``: the
+strength ratio (or opening) versus v for any criterion (``fig_ratio``; the paper's fig:usu0it,
+fig:usu0tb), the force versus v (``fig_force``; fig:fvsit, fig:fvstb; thick = admissible), and
+the profiles that show u0 < u_s at low speed (fig:itdipara with the incubation window,
+fig:tbdipara with the overstretch areas).
+
+A criterion with one parameter gives one family of curves; with two, one panel per drawn value
+of the second parameter (the same colours per value of the first, legend once); further
+parameters are held at their first grid value (said in the panel title).
 
 Values are read from the cubes and selected at the nearest grid point; the value actually
 used is the one in the legend. Units: v in v_c, tau and D in spacing/v_c, eta in lattice
@@ -28,7 +33,13 @@ from .style import (
 
 __all__ = [
     "IT_TAUS",
+    "PAPER_VALUES",
     "TB_DS",
+    "curve_values",
+    "fig_force",
+    "fig_ratio",
+    "panels",
+    "symbol",
     "fig_usu0it",
     "fig_fvsit",
     "fig_itdipara",
@@ -42,10 +53,42 @@ IT_TAUS = (0.5, 1.0, 2.0, 3.0, 5.0, 10.0)
 TB_DS = (0.01, 0.03, 0.05, 0.1, 0.13, 0.2)
 PAPER_LOAD = "paper_eq5"
 
-_CRIT = {
-    "incubation": {"par": "tau", "sym": r"\tau", "ratio": "Psi"},
-    "tuler_butcher": {"par": "D", "sym": "D", "ratio": "opening"},
-}
+#: the paper's parameter values per built-in criterion (first parameter)
+PAPER_VALUES = {"incubation": IT_TAUS, "tuler_butcher": TB_DS}
+#: TeX symbol of a parameter and of its value in the atlas units (times are tau v_c, D v_c)
+SYMBOLS = {"tau": (r"\tau", r"\tau v_c"), "D": ("D", "D v_c")}
+
+
+def symbol(par: str, value: bool = False) -> str:
+    """TeX symbol of parameter ``par`` (``value=True``: the dimensionless value, e.g. tau v_c)."""
+    sym, val = SYMBOLS.get(par, (par, par))
+    return val if value else sym
+
+
+def curve_values(crit, coord: xr.DataArray, n: int = 6) -> list[float]:
+    """Grid values of a parameter to draw: the paper's for the built-ins' first parameter, else
+    about ``n`` values evenly spread over the grid's indices."""
+    wanted = PAPER_VALUES.get(crit.name)
+    if wanted is not None and coord.name == crit.parameter_names[0]:
+        return nearest_values(coord, wanted)
+    grid = np.asarray(coord.values, dtype=float)
+    index = np.unique(np.linspace(0, grid.size - 1, min(n, grid.size)).round().astype(int))
+    return [float(grid[i]) for i in index]
+
+
+def panels(crit, cube: xr.Dataset, n: int = 4) -> list[tuple[str | None, dict]]:
+    """(title, selection) per panel: one panel for a one-parameter criterion, else one per drawn
+    value of the second parameter, further parameters at their first grid value."""
+    params = crit.parameter_names
+    if len(params) < 2:
+        return [(None, {})]
+    fixed = {p: float(cube[p].values[0]) for p in params[2:]}
+    out = []
+    for value in curve_values(crit, cube[params[1]], n):
+        sel = {params[1]: value, **fixed}
+        title = ", ".join(f"${symbol(p, True)} = {fmt(x)}$" for p, x in sel.items())
+        out.append((title, sel))
+    return out
 
 
 def _pick_load(ds: xr.Dataset, load: str | None) -> str:
@@ -69,53 +112,93 @@ def _brittle_reference(ax, profiles, y, label):
                color=COLORS["brittle"], ls="--", label=label)
 
 
-def _ratio_figure(crit: str, cube: xr.Dataset, profiles: xr.Dataset, wanted, ylabel, note):
-    c = _CRIT[crit]
-    par, sym = c["par"], c["sym"]
-    v = cube["v"].values
-    with figure_style():
+def _panel_axes(n: int):
+    """One axis (the paper's single-panel layout) or ``n`` stacked panels sharing v."""
+    if n == 1:
         fig, ax = new_figure(2.9)
-        _brittle_reference(ax, profiles, np.ones(profiles["v"].size),
-                           rf"${sym} \to 0$ (ideally brittle)")
-        for i, p in enumerate(nearest_values(cube[par], wanted)):
-            sel = cube.sel({par: p})
-            thick_thin(ax, v, sel[c["ratio"]].values, sel["admissible"].values,
-                       color=f"C{i + 1}", label=rf"${sym} v_c = {fmt(p)}$")
-        ax.set_xlim(0, 1)
-        ax.set_xlabel(LABELS["v"])
-        ax.set_ylabel(ylabel)
-        _legend_above(fig, ax, note)
+        return fig, [ax]
+    fig, axes = new_figure(1.5 * n + 0.9, nrows=n, sharex=True)
+    return fig, list(axes)
+
+
+def _brittle_label(crit) -> str:
+    limit = ", ".join(rf"{symbol(p)} \to {fmt(x)}" for p, x in crit.brittle_limit.items())
+    return rf"${limit}$ (ideally brittle)" if limit else "ideally brittle"
+
+
+def _curve_figure(crit, cube, profiles, wanted, variable, brittle_y, ylabel, note, *,
+                  ylim=None):
+    """Curves ``variable`` versus v for the drawn values of the first parameter, one panel per
+    value of the second; thick where admissible; the brittle reference dashed."""
+    par = crit.parameter_names[0]
+    v = cube["v"].values
+    values = nearest_values(cube[par], wanted) if wanted is not None else curve_values(
+        crit, cube[par])
+    with figure_style():
+        layout = panels(crit, cube)
+        fig, axes = _panel_axes(len(layout))
+        for k, (ax, (title, fixed)) in enumerate(zip(axes, layout, strict=True)):
+            sub = cube.sel(fixed) if fixed else cube
+            first = k == 0  # legend entries once: the colours mean the same in every panel
+            _brittle_reference(ax, profiles, brittle_y, _brittle_label(crit) if first else None)
+            for i, p in enumerate(values):
+                sel = sub.sel({par: p})
+                thick_thin(ax, v, sel[variable].values, sel["admissible"].values,
+                           color=f"C{i + 1}",
+                           label=rf"${symbol(par, True)} = {fmt(p)}$" if first else None)
+            ax.set_xlim(0, 1)
+            if ylim is not None:
+                ax.set_ylim(*ylim(sub.sel({par: values})[variable].values))
+            if len(layout) == 1:
+                ax.set_xlabel(LABELS["v"])
+            if title:
+                ax.set_title(title, loc="left", pad=2, fontsize=6)
+            ax.set_ylabel(ylabel)
+        if len(layout) > 1:
+            axes[-1].set_xlabel(LABELS["v"])
+        _legend_above(fig, axes[0], note)
         return finish(fig)
 
 
-def _force_figure(crit: str, cube: xr.Dataset, profiles: xr.Dataset, wanted, load):
-    c = _CRIT[crit]
-    par, sym = c["par"], c["sym"]
+def fig_ratio(crit, cube: xr.Dataset, profiles: xr.Dataset, *, wanted=None, variable=None,
+              ylabel=None, note="thick: admissible"):
+    """The strength ratio u_s/u0 (or ``variable``, e.g. the opening) of any criterion versus v;
+    thick where admissible, the brittle criterion (ratio 1) dashed."""
+    variable = variable or crit.ratio_name
+    if ylabel is None:
+        args = ", ".join(["v", *(symbol(p) for p in crit.parameter_names)])
+        ylabel = (rf"$u_0/u_s = 1/{crit.ratio_name}({args})$" if variable == "opening"
+                  else rf"${crit.ratio_name}({args}) = u_s/u_0$")
+    return _curve_figure(crit, cube, profiles, wanted, variable, np.ones(profiles["v"].size),
+                         ylabel, note)
+
+
+def fig_force(crit, cube: xr.Dataset, profiles: xr.Dataset, *, wanted=None, load=None):
+    """F/(k u_s) = (F/(k u0))/ratio of any criterion versus v for one load case (default the
+    paper's eq:fove0 convention when the cube has it); thick where admissible."""
     load = _pick_load(cube, load)
-    v = cube["v"].values
-    force = cube["force"].sel(load=load)
     brittle = profiles["force_ratio"].sel(load=load).values  # u0 = u_s: F/(k u_s) = F/(k u0)
-    params = nearest_values(cube[par], wanted)
-    with figure_style():
-        fig, ax = new_figure(2.9)
-        _brittle_reference(ax, profiles, brittle, rf"${sym} \to 0$ (ideally brittle)")
-        for i, p in enumerate(params):
-            sel = cube.sel({par: p})
-            thick_thin(ax, v, force.sel({par: p}).values, sel["admissible"].values,
-                       color=f"C{i + 1}", label=rf"${sym} v_c = {fmt(p)}$")
-        ax.set_xlim(0, 1)
+    sub = cube.drop_vars("force").assign(force=cube["force"].sel(load=load, drop=True))
+    v = cube["v"].values
+
+    def ylim(values):
         # the low-speed, non-monotonic part is the paper's point; large tau/D diverge early
-        ax.set_ylim(*force_ylim([force.sel({par: params}).values, brittle], v, v_max=0.6))
-        ax.set_xlabel(LABELS["v"])
-        ax.set_ylabel(LABELS["F_us"])
-        _legend_above(fig, ax, f"load: {LOAD_LABELS.get(load, load)}; thick: admissible")
-        return finish(fig)
+        return force_ylim([values, brittle], v, v_max=0.6)
+
+    return _curve_figure(crit, sub, profiles, wanted, "force", brittle, LABELS["F_us"],
+                         f"load: {LOAD_LABELS.get(load, load)}; thick: admissible", ylim=ylim)
+
+
+def _criterion(name: str):
+    from atlas.criteria.registry import get_criterion
+
+    return get_criterion(name)
 
 
 def fig_usu0it(incubation: xr.Dataset, profiles: xr.Dataset, *, taus=IT_TAUS):
     """fig:usu0it: Psi(v, tau) = u_s/u0 (eq:itchain) versus v; thick where IT-admissible."""
-    return _ratio_figure("incubation", incubation, profiles, taus, LABELS["Psi"],
-                         "thick: admissible")
+    return fig_ratio(_criterion("incubation"), incubation, profiles, wanted=taus,
+                     ylabel=LABELS["Psi"])
 
 
 def fig_fvsit(incubation: xr.Dataset, profiles: xr.Dataset, *, taus=IT_TAUS, load=None):
@@ -124,18 +207,18 @@ def fig_fvsit(incubation: xr.Dataset, profiles: xr.Dataset, *, taus=IT_TAUS, loa
     ``load`` defaults to the paper's eq:fove0 convention when the cube has it (the paper's
     figure); the legend names the load case.
     """
-    return _force_figure("incubation", incubation, profiles, taus, load)
+    return fig_force(_criterion("incubation"), incubation, profiles, wanted=taus, load=load)
 
 
 def fig_usu0tb(tuler_butcher: xr.Dataset, profiles: xr.Dataset, *, Ds=TB_DS):  # noqa: N803
     """fig:usu0tb: the opening u0/u_s = 1/Lambda(v, D) (eq:lambda) versus v; thick = admissible."""
-    return _ratio_figure("tuler_butcher", tuler_butcher, profiles, Ds, LABELS["opening_tb"],
-                         "thin: unphysical")
+    return fig_ratio(_criterion("tuler_butcher"), tuler_butcher, profiles, wanted=Ds,
+                     variable="opening", ylabel=LABELS["opening_tb"], note="thin: unphysical")
 
 
 def fig_fvstb(tuler_butcher: xr.Dataset, profiles: xr.Dataset, *, Ds=TB_DS, load=None):  # noqa: N803
     """fig:fvstb: F/(k u_s) = Phi/Lambda (eq:TBforce) versus v; thick where TB-admissible."""
-    return _force_figure("tuler_butcher", tuler_butcher, profiles, Ds, load)
+    return fig_force(_criterion("tuler_butcher"), tuler_butcher, profiles, wanted=Ds, load=load)
 
 
 def _dipara(profiles, cube, par, p_want, speeds, eta_range, shade, title, y_max=2.2):

@@ -1,5 +1,6 @@
-"""Admissibility figures: the paper's bars (fig:admiss, from ``admissibility.nc``) and the
-atlas maps over (v, tau) and (v, D) with force contours and the tau*(v), D*(v) boundaries.
+"""Admissibility figures: the paper's bars (fig:admiss, from ``admissibility.nc``, one block per
+criterion) and the atlas map of any criterion over (v, parameter) with force contours and its
+threshold p*(v) (for a two-parameter criterion, one panel per drawn value of the second).
 
 Masks are drawn as they are stored on the speed grid (each grid speed covers the cell between
 the midpoints to its neighbours). Units: v in v_c, tau and D in spacing/v_c, F/(k u_s).
@@ -9,18 +10,32 @@ from __future__ import annotations
 
 import numpy as np
 import xarray as xr
-from matplotlib.colors import ListedColormap
+from matplotlib.colors import ListedColormap, to_hex, to_rgb
 from matplotlib.ticker import MaxNLocator
 
-from .criteria import IT_TAUS, TB_DS
+from .criteria import IT_TAUS, TB_DS, curve_values, panels, symbol
 from .steady import LOAD_LABELS
 from .style import COLORS, LABELS, figure_style, finish, fmt, mask_runs, nearest_values, new_figure
 
-__all__ = ["fig_admiss", "fig_map_incubation", "fig_map_tuler_butcher"]
+__all__ = ["criterion_color", "fig_admiss", "fig_map", "fig_map_incubation",
+           "fig_map_tuler_butcher"]
 
 MAP_LOAD = "remote_point_force"
 #: admissible colour of the maps: tints of the fig:admiss blue and red
 MAP_TINTS = {"incubation": "#9ec3ec", "tuler_butcher": "#f0a3ad"}
+#: bar colours of criteria beyond the paper's two, in configuration order (Okabe-Ito)
+EXTRA_COLORS = ("#009E73", "#E69F00", "#56B4E9", "#CC79A7", "#D55E00", "#0072B2")
+
+
+def criterion_color(name: str, index: int = 0, *, tint: bool = False) -> str:
+    """The bar colour of a criterion (its map tint with ``tint``); ``index`` counts the
+    criteria without a colour of their own."""
+    if name in COLORS:
+        return MAP_TINTS[name] if tint and name in MAP_TINTS else COLORS[name]
+    color = EXTRA_COLORS[index % len(EXTRA_COLORS)]
+    if not tint:
+        return color
+    return to_hex(0.45 * np.array(to_rgb(color)) + 0.55)  # towards white, as the paper's tints
 
 
 def _bars(ax, rows, v, color):
@@ -38,25 +53,55 @@ def _bars(ax, rows, v, color):
     ax.set_xlim(0, 1)
 
 
-def fig_admiss(admissibility: xr.Dataset, *, taus=IT_TAUS, Ds=TB_DS):  # noqa: N803
-    """fig:admiss: admissible speeds; brittle on top, then IT (blue) and TB (red) bars, grey =
-    not admissible (the paper's caption). Parameters are the grid values nearest the paper's."""
+def _bar_rows(crit, a: xr.Dataset, wanted) -> list[tuple[str, np.ndarray]]:
+    """(label, mask over v) per drawn parameter point of one criterion's block of bars."""
+    params = crit.parameter_names
+    if not params:
+        return [(crit.label, a[crit.name].values)]
+    first = params[0]
+    values = nearest_values(a[first], wanted) if wanted is not None else curve_values(
+        crit, a[first], 6 if len(params) == 1 else 3)
+    rows = []
+    for _, fixed in panels(crit, a, 3):
+        sub = a[crit.name].sel(fixed) if fixed else a[crit.name]
+        for x in values:
+            text = ", ".join(f"{symbol(p, True)} = {fmt(y)}"
+                             for p, y in {first: x, **fixed}.items())
+            rows.append((f"${text}$", sub.sel({first: x}).values))
+    return rows
+
+
+def fig_admiss(admissibility: xr.Dataset, criteria=None, *, taus=IT_TAUS, Ds=TB_DS):  # noqa: N803
+    """fig:admiss: admissible speeds; brittle on top, then one block of bars per criterion (IT
+    blue, TB red, as the paper; others in their own colours), grey = not admissible (the
+    paper's caption). IT and TB use the grid values nearest the paper's ``taus``/``Ds``.
+
+    ``criteria``: the criteria to draw, in order (default: those whose masks the cube holds,
+    in the order of its stored configuration).
+    """
+    from atlas.io import stored_criteria
+
     a = admissibility
     v = a["v"].values
-    it = [(rf"$\tau v_c = {fmt(t)}$", a["incubation"].sel(tau=t).values)
-          for t in nearest_values(a["tau"], taus)]
-    tb = [(rf"$D v_c = {fmt(d)}$", a["tuler_butcher"].sel(D=d).values)
-          for d in nearest_values(a["D"], Ds)]
+    if criteria is None:
+        criteria = [c for c in (stored_criteria(a) or ()) if c.name in a]
+    wanted = {"incubation": taus, "tuler_butcher": Ds}
+    blocks = [(c, _bar_rows(c, a, wanted.get(c.name))) for c in criteria]
+    n_rows = sum(len(rows) for _, rows in blocks)
     with figure_style():
-        fig, axes = new_figure(3.4, nrows=3, sharex=True,
-                               gridspec_kw={"height_ratios": [1.3, len(it), len(tb)]})
+        # 3.4 in for the paper's 1 + 6 + 6 rows; the same height per row for other sets
+        fig, axes = new_figure(3.4 * (1.3 + n_rows) / 13.3, nrows=1 + len(blocks), sharex=True,
+                               gridspec_kw={"height_ratios": [1.3, *(len(r) for _, r in blocks)]})
+        axes = np.atleast_1d(axes)
         _bars(axes[0], [("brittle", a["brittle"].values)], v, COLORS["brittle"])
         axes[0].set_title("ideally brittle", loc="left", pad=2)
-        _bars(axes[1], it, v, COLORS["incubation"])
-        axes[1].set_title("incubation time (IT)", loc="left", pad=2)
-        _bars(axes[2], tb, v, COLORS["tuler_butcher"])
-        axes[2].set_title("Tuler-Butcher (TB)", loc="left", pad=2)
-        axes[2].set_xlabel(LABELS["v"])
+        extra = 0
+        for ax, (crit, rows) in zip(axes[1:], blocks, strict=True):
+            color = criterion_color(crit.name, extra)
+            extra += crit.name not in COLORS
+            _bars(ax, rows, v, color)
+            ax.set_title(f"{crit.long_name} ({crit.label})", loc="left", pad=2)
+        axes[-1].set_xlabel(LABELS["v"])
         for ax in axes:
             ax.tick_params(axis="x", top=False)
         return finish(fig)
@@ -77,37 +122,89 @@ def _map(cube, par, boundary, boundary_label, color, ylabel, load, logy):
     names = [str(x) for x in cube["load"].values]
     if load not in names:
         load = names[0]
+    with figure_style():
+        fig, ax = new_figure(2.7)
+        _map_axes(ax, cube, par, boundary, boundary_label, color, ylabel, load, logy)
+        return finish(fig)
+
+
+def _map_axes(ax, cube, par, boundary, boundary_label, color, ylabel, load, logy, title=None):
+    """One (v, par) map on ``ax``: admissible tint / grey, force contours, the boundary."""
     v = cube["v"].values
     p = cube[par].values
     adm = cube["admissible"].transpose(par, "v").values.astype(float)
     force = cube["force"].sel(load=load).transpose(par, "v").values
-    with figure_style():
-        fig, ax = new_figure(2.7)
-        # light tints of the bar colours, so the contours and their labels stay readable
-        cmap = ListedColormap([COLORS["not_admissible"], color])
-        ax.pcolormesh(v, p, adm, cmap=cmap, vmin=0, vmax=1, shading="nearest",
-                      rasterized=True)
-        levels = _force_levels(force)
-        if levels.size:
-            cs = ax.contour(v, p, np.where(np.isfinite(force), force, np.nan), levels=levels,
-                            colors="k", linewidths=0.5)
-            ax.clabel(cs, fontsize=5, fmt="%g", inline_spacing=2)
+    # light tints of the bar colours, so the contours and their labels stay readable
+    cmap = ListedColormap([COLORS["not_admissible"], color])
+    ax.pcolormesh(v, p, adm, cmap=cmap, vmin=0, vmax=1, shading="nearest",
+                  rasterized=True)
+    levels = _force_levels(force)
+    if levels.size:
+        cs = ax.contour(v, p, np.where(np.isfinite(force), force, np.nan), levels=levels,
+                        colors="k", linewidths=0.5)
+        ax.clabel(cs, fontsize=5, fmt="%g", inline_spacing=2)
+    if boundary is not None:
         b = np.asarray(boundary, dtype=float)
         # 0 or the grid's first value: admissible over the whole plotted range, no boundary
         # inside it; +inf: not admissible anywhere on the grid
         b = np.where(np.isfinite(b) & (b > p[0]), b, np.nan)
         ax.plot(boundary["v"].values, b, color="w", lw=2.2)
         ax.plot(boundary["v"].values, b, color="k", lw=1.0, ls="--", label=boundary_label)
-        if logy:
-            ax.set_yscale("log")
-        ax.set_xlim(v[0], v[-1])
-        ax.set_ylim(p[0], p[-1])
-        ax.set_xlabel(LABELS["v"])
-        ax.set_ylabel(ylabel)
-        ax.grid(False)
-        ax.legend(loc="upper right", frameon=True, framealpha=0.85, edgecolor="none",
-                  title=f"contours: $F/(k u_s)$, {LOAD_LABELS.get(load, load)}",
-                  title_fontsize=5.5)
+    if title:
+        ax.set_title(title, loc="left", pad=2, fontsize=6)
+    if logy:
+        ax.set_yscale("log")
+    ax.set_xlim(v[0], v[-1])
+    ax.set_ylim(p[0], p[-1])
+    ax.set_xlabel(LABELS["v"])
+    ax.set_ylabel(ylabel)
+    ax.grid(False)
+    handles, _ = ax.get_legend_handles_labels()
+    ax.legend(handles=handles, loc="upper right", frameon=True, framealpha=0.85,
+              edgecolor="none", title=f"contours: $F/(k u_s)$, {LOAD_LABELS.get(load, load)}",
+              title_fontsize=5.5)
+
+
+def map_boundary(crit, cube: xr.Dataset, admissibility: xr.Dataset | None):
+    """The threshold p*(v) of a one-parameter criterion: its own extra ``<p>_star`` if it
+    declares one, else the admissibility cube's (grid-snapped) one; None if neither."""
+    if len(crit.parameter_names) != 1:
+        return None
+    name = f"{crit.parameter_names[0]}_star"
+    if name in crit.extra_variables and name in cube:
+        return cube[name]
+    if admissibility is not None and name in admissibility:
+        return admissibility[name]
+    return None
+
+
+def fig_map(crit, cube: xr.Dataset, admissibility: xr.Dataset | None = None, *, load=None,
+            color=None):
+    """Atlas map of any criterion over (v, first parameter): admissible (tint) / not (grey),
+    F/(k u_s) contours (remote point force), the threshold p*(v) of a one-parameter criterion;
+    one panel per drawn value of the second parameter (log axis for grids spanning > 2
+    decades)."""
+    par = crit.parameter_names[0]
+    p = cube[par].values
+    logy = bool(p[0] > 0 and p[-1] / p[0] > 100)
+    color = color or criterion_color(crit.name, tint=True)
+    load = load if load is not None else MAP_LOAD
+    names = [str(x) for x in cube["load"].values]
+    if load not in names:
+        load = names[0]
+    boundary = map_boundary(crit, cube, admissibility)
+    ylabel = LABELS.get(par, rf"${symbol(par, True)}$")
+    layout = panels(crit, cube)
+    with figure_style():
+        if len(layout) == 1:
+            fig, ax = new_figure(2.7)
+            axes = [ax]
+        else:
+            fig, axes = new_figure(1.9 * len(layout) + 0.4, nrows=len(layout), sharex=True)
+        for ax, (title, fixed) in zip(axes, layout, strict=True):
+            sub = cube.sel(fixed) if fixed else cube
+            _map_axes(ax, sub, par, boundary, rf"${symbol(par)}^*(v)$", color, ylabel, load,
+                      logy, title)
         return finish(fig)
 
 

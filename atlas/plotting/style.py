@@ -149,13 +149,12 @@ def mask_runs(mask, v) -> list[tuple[float, float]]:
     v = np.asarray(v, dtype=float)
     if m.shape != v.shape:
         raise ValueError(f"mask and v must have the same shape, got {m.shape} and {v.shape}")
+    from atlas.admissibility import admissible_runs  # the one interval finder
+
     mid = 0.5 * (v[1:] + v[:-1])
     lo = np.concatenate([[v[0]], mid])
     hi = np.concatenate([mid, [v[-1]]])
-    edges = np.diff(np.concatenate([[0], m.astype(int), [0]]))
-    starts = np.flatnonzero(edges == 1)
-    ends = np.flatnonzero(edges == -1) - 1
-    return [(float(lo[a]), float(hi[b] - lo[a])) for a, b in zip(starts, ends, strict=True)]
+    return [(float(lo[a]), float(hi[b] - lo[a])) for a, b in admissible_runs(m)]
 
 
 def thick_thin(ax, x, y, mask, *, color, label=None, thick=1.6, thin=0.6, **kw):

@@ -24,16 +24,23 @@ import os
 import sys
 from pathlib import Path
 
-from atlas.io import CubeError, read_cube
-from atlas.plotting import FIGURES, save_figure
-from atlas.plotting.registry import FigureSpec, get
+from atlas.io import CubeError, atomic_write, read_cube, stored_criteria
+from atlas.plotting import save_figure
+from atlas.plotting.registry import FigureSpec, figures_for, get
 
 NAME = "figures"
-INPUTS: tuple[str, ...] = ("profiles", "incubation", "tuler_butcher", "admissibility")
+#: the fixed inputs; the criteria cubes are those of the admissibility cube's configuration
+INPUTS: tuple[str, ...] = ("profiles", "admissibility")
 
 
 def _read(out_dir: Path, stages) -> dict:
     return {s: read_cube(out_dir / f"{s}.nc", s) for s in stages}
+
+
+def configured_criteria(out_dir: Path) -> tuple:
+    """The criteria of the atlas in ``out_dir``: those named in its admissibility cube."""
+    adm = read_cube(out_dir / "admissibility.nc", "admissibility")
+    return stored_criteria(adm) or ()
 
 
 def _config_text(ds) -> str:
@@ -42,12 +49,12 @@ def _config_text(ds) -> str:
     sha = str(ds.attrs.get("atlas_config_sha256", ""))[:16]
     grids = ", ".join(
         f"{n} = {float(ds[n][0]):g}..{float(ds[n][-1]):g} ({ds[n].size})"
-        for n in ("v", "eta", "tau", "D") if n in ds.coords
+        for n in ds.coords if n not in ("load", "eta_ahead") and ds[n].ndim == 1
     )
     return f"{title} (config sha256 {sha}); {grids}"
 
 
-def index_text(cubes: dict, specs=FIGURES, skipped: dict | None = None) -> str:
+def index_text(cubes: dict, specs, skipped: dict | None = None) -> str:
     """Markdown index of the figures (deterministic: only cube contents, no clock)."""
     skipped = skipped or {}
     lines = [
@@ -80,13 +87,6 @@ def index_text(cubes: dict, specs=FIGURES, skipped: dict | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
-
-
 def render(spec: FigureSpec, cubes: dict, fig_dir: Path) -> list[Path]:
     fig = spec.render(cubes)
     return save_figure(fig, fig_dir / spec.name)
@@ -98,8 +98,8 @@ _FORK_STATE: dict = {}
 
 
 def _render_forked(name: str) -> list[Path]:
-    cubes, fig_dir = _FORK_STATE["cubes"], _FORK_STATE["fig_dir"]
-    return render(get(name), cubes, fig_dir)
+    cubes, fig_dir, specs = _FORK_STATE["cubes"], _FORK_STATE["fig_dir"], _FORK_STATE["specs"]
+    return render(get(name, specs), cubes, fig_dir)
 
 
 def _render_all(specs, cubes, fig_dir) -> list[list[Path]]:
@@ -108,7 +108,7 @@ def _render_all(specs, cubes, fig_dir) -> list[list[Path]]:
     n = int(os.environ.get("ATLAS_FIGURE_PROCESSES", "2"))
     if n <= 1 or len(specs) <= 1 or "fork" not in mp.get_all_start_methods():
         return [render(spec, cubes, fig_dir) for spec in specs]
-    _FORK_STATE.update(cubes=cubes, fig_dir=fig_dir)
+    _FORK_STATE.update(cubes=cubes, fig_dir=fig_dir, specs=specs)
     try:
         with mp.get_context("fork").Pool(n) as pool:
             return pool.map(_render_forked, [spec.name for spec in specs], chunksize=1)
@@ -126,18 +126,21 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--list", action="store_true", help="list the figures and exit")
     args = p.parse_args(argv)
 
-    if args.list:
-        for s in FIGURES:
-            print(f"{s.name}\t{s.paper or '-'}\t{','.join(s.stages)}")
-        return 0
     try:
-        specs = [get(n) for n in args.only] if args.only else list(FIGURES)
-    except ValueError as exc:
-        print(f"figures: error: {exc}", file=sys.stderr)
-        return 2
-    stages = INPUTS if (args.index or not args.only) else sorted(
-        {st for s in specs for st in s.stages}, key=INPUTS.index)
-    try:
+        if args.list:
+            from atlas.plotting import FIGURES
+
+            all_specs = FIGURES if not (args.output_dir / "admissibility.nc").is_file() else (
+                figures_for(configured_criteria(args.output_dir)))
+            for s in all_specs:
+                print(f"{s.name}\t{s.paper or '-'}\t{','.join(s.stages)}")
+            return 0
+        criteria = configured_criteria(args.output_dir)
+        all_specs = figures_for(criteria)
+        specs = [get(n, all_specs) for n in args.only] if args.only else list(all_specs)
+        order = ["profiles", *(c.name for c in criteria), "admissibility"]
+        stages = order if (args.index or not args.only) else sorted(
+            {st for s in specs for st in s.stages}, key=order.index)
         cubes = _read(args.output_dir, stages)
     except (CubeError, ValueError) as exc:
         print(f"figures: error: {exc}", file=sys.stderr)
@@ -162,9 +165,9 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"figures: wrote {path}", file=sys.stderr)
     else:
         skipped = {s.name: f"cubes lack {', '.join(s.missing(cubes))}"
-                   for s in FIGURES if s.missing(cubes)}
+                   for s in all_specs if s.missing(cubes)}
     if args.index or not args.only:
-        _write_text(fig_dir / "index.md", index_text(cubes, FIGURES, skipped))
+        atomic_write(fig_dir / "index.md", index_text(cubes, all_specs, skipped))
     return 0
 
 
