@@ -161,8 +161,10 @@ def _source_files(crit) -> list[str]:
     import os
     import types
 
+    from atlas.criteria.registry import plugin_file
+
     module = sys.modules.get(type(crit).__module__)
-    files = []
+    files = [str(plugin_file(crit.name))] if plugin_file(crit.name) else []
     if module is not None:
         used = [module] + [
             sys.modules.get(getattr(obj, "__module__", ""))

@@ -43,7 +43,7 @@ def test_info_summarises_a_profiles_cube(built, capsys):
     assert "w(v, eta) float64  normalised displacement profile [1]" in text
     assert "brittle_admissible(v) int8" in text
     assert "w_error_estimate_max:" in text
-    assert "stage profiles:" in text and "arXiv:1701.02725" in text
+    assert "stage profiles:" in text and "arXiv:1704.08222" in text
     with xr.open_dataset(out / "profiles.nc") as ds:
         mask, v = ds["brittle_admissible"].values.astype(bool), ds["v"].values
     # the printed intervals are the maximal runs of the stored mask
@@ -86,8 +86,10 @@ def test_errors_exit_2_with_one_line(tmp_path, capsys):
     assert cli.main(["run", "--config", str(bad), "--output-dir", str(tmp_path / "o")]) == 2
     assert "grid.v: values must be sorted" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
-    with pytest.raises(SystemExit):
-        cli.main(["stage", "no_such_stage"])
+    # any configured criterion is a stage name: an unknown one is one line, nothing written
+    assert cli.main(["stage", "no_such_stage", "--output-dir", str(tmp_path / "o")]) == 2
+    assert "got 'no_such_stage'" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
     with pytest.raises(SystemExit):  # argparse: --workers and --serial are exclusive
         cli.main(["run", "--workers", "2", "--serial"])
 

@@ -148,7 +148,7 @@ def test_too_many_profile_points():
             r"ahead_extent / ahead_step must be an integer",
         ),
         ({"colour": "red"}, r"config: unknown keys \['colour'\]"),
-        ({"grid": {"v": {"values": [0.5]}}}, r"grid: missing grids \['eta', 'tau', 'D'\]"),
+        ({"grid": {"v": {"values": [0.5]}}}, r"grid: missing grids \['eta'\]"),
     ],
 )
 def test_invalid_settings_name_the_problem(data, match):

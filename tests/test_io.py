@@ -84,7 +84,7 @@ def test_round_trip_and_encoding(tmp_path):
         assert mask.dtype == np.int8 and "_FillValue" not in mask.ncattrs()
         np.testing.assert_array_equal(mask.flag_values, [0, 1])
         assert mask.flag_meanings == "not_admissible admissible"
-        assert nc.Conventions == "CF-1.11" and "arXiv:1701.02725" in nc.references
+        assert nc.Conventions == "CF-1.11" and "arXiv:1704.08222" in nc.references
         assert nc.atlas_stage == "profiles" and nc.numerics_setting == 1.5
         for name in nc.variables:
             assert nc[name].long_name

@@ -49,6 +49,9 @@ chunk_v = 2
 """
 
 _BUILT: dict[str, Path] = {}
+#: the stages of the tiny atlas: profiles, the default criteria (one generic stage each),
+#: admissibility
+STAGES = md.stage_names(load_config(None, default=DEFAULT).cube_criteria)
 
 
 def env(**extra) -> dict:
@@ -87,7 +90,7 @@ def built(tmp_path_factory):
 def cubes(built):
     out, cfg_path = built
     cfg = load_config(cfg_path, default=DEFAULT)
-    return {s: read_cube(out / f"{s}.nc", s, config=cfg) for s in md.STAGES}, cfg
+    return {s: read_cube(out / f"{s}.nc", s, config=cfg) for s in STAGES}, cfg
 
 
 def run_atlas(*args, check=False, **kw) -> subprocess.CompletedProcess:
@@ -108,7 +111,7 @@ def data_bytes(path: Path) -> dict[str, bytes]:
 
 def test_every_cube_passes_the_cf_checker(built):
     out, _ = built
-    for stage in md.STAGES:
+    for stage in STAGES:
         r = subprocess.run(
             [CHECKER, "--test=cf:1.11", str(out / f"{stage}.nc")], capture_output=True, text=True
         )
@@ -129,7 +132,7 @@ def test_schema_labels_and_provenance(cubes):
                 assert set(np.unique(var.values)) <= {0, 1}
         a = ds.attrs
         assert a["Conventions"] == "CF-1.11" and a["atlas_stage"] == stage
-        assert "arXiv:1701.02725" in a["references"] and "Gorbushin" in a["references"]
+        assert "arXiv:1704.08222" in a["references"] and "Gorbushin" in a["references"]
         assert "admissibility-atlas 0.1.0" in a["source"]
         assert "v_c = sqrt(k/M) = 1" in a["unit_system"]
         assert a["atlas_config_sha256"] == cfg.sha256
@@ -143,7 +146,7 @@ def test_schema_labels_and_provenance(cubes):
 
 def test_cubes_are_consistent_with_each_other(cubes):
     ds, _ = cubes
-    prof, inc, tb, adm = (ds[s] for s in md.STAGES)
+    prof, inc, tb, adm = (ds[s] for s in STAGES)
     # w = u/u0 is 1 at the tip by definition; the transform's error bound is < 1e-6
     i0 = int(np.flatnonzero(prof["eta"].values == 0.0)[0])
     np.testing.assert_allclose(prof["w"].values[:, i0], 1.0, rtol=0, atol=1e-6)
@@ -206,9 +209,9 @@ def test_serial_threaded_and_localcluster_cubes_are_identical(built, tmp_path):
     ):
         r = run_atlas("run", "--config", cfg, "--output-dir", tmp_path / mode, *flags)
         assert r.returncode == 0, r.stderr
-        runs[mode] = {s: data_bytes(tmp_path / mode / f"{s}.nc") for s in md.STAGES}
-    reference = {s: data_bytes(out / f"{s}.nc") for s in md.STAGES}
-    for stage in md.STAGES:
+        runs[mode] = {s: data_bytes(tmp_path / mode / f"{s}.nc") for s in STAGES}
+    reference = {s: data_bytes(out / f"{s}.nc") for s in STAGES}
+    for stage in STAGES:
         for mode in runs:
             assert runs[mode][stage] == reference[stage], (mode, stage)
 
@@ -254,7 +257,7 @@ def test_make_rerun_does_nothing(built):
 
 def _would_run(out, cfg, changed: str) -> set[str]:
     r = make("-n", "-W", changed, "cubes", out=out, config=cfg)
-    return {s for s in md.STAGES if f"atlas stage {s} " in r.stdout}
+    return {s for s in STAGES if f"atlas stage {s} " in r.stdout}
 
 
 @pytest.mark.parametrize(
@@ -263,9 +266,11 @@ def _would_run(out, cfg, changed: str) -> set[str]:
         ("atlas/criteria/incubation.py", {"incubation", "admissibility"}),
         ("atlas/criteria/tuler_butcher.py", {"tuler_butcher", "admissibility"}),
         ("atlas/stages/admissibility.py", {"admissibility"}),
-        ("atlas/stages/profiles.py", set(md.STAGES)),
-        ("atlas/wiener_hopf.py", set(md.STAGES)),
-        ("atlas/io.py", set(md.STAGES)),
+        ("atlas/stages/criterion.py", {"incubation", "tuler_butcher", "admissibility"}),
+        ("atlas/criteria/base.py", {"incubation", "tuler_butcher", "admissibility"}),
+        ("atlas/stages/profiles.py", set(STAGES)),
+        ("atlas/wiener_hopf.py", set(STAGES)),
+        ("atlas/io.py", set(STAGES)),
     ],
 )
 def test_make_rebuilds_only_what_depends_on_a_change(built, changed, expected):
@@ -279,7 +284,7 @@ def test_make_rebuilds_when_the_configuration_content_changes(built, tmp_path):
     other = tmp_path / "other.toml"
     other.write_text(TINY_TOML.replace("[0.5, 1.0, 3.0, 5.0]", "[0.5, 2.0]"))
     r = make("-n", "cubes", out=out, config=other)
-    assert all(f"atlas stage {s} " in r.stdout for s in md.STAGES)
+    assert all(f"atlas stage {s} " in r.stdout for s in STAGES)
 
 
 # --- atomicity -------------------------------------------------------------------------------

@@ -82,7 +82,8 @@ class Parameter:
         bad |= (x > self.upper) if self.upper_closed else (x >= self.upper)
         if np.any(bad):
             raise ValueError(
-                f"{prefix} = {x[bad].ravel()[0]!r} is outside the valid range {self.range_text}"
+                f"{prefix} = {float(x[bad].ravel()[0])!r} is outside the valid range "
+                f"{self.range_text}"
             )
         return x
 

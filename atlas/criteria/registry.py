@@ -36,6 +36,8 @@ _REGISTRY: dict[str, Criterion] = {}
 #: plug-in specs already imported ("module:attribute", "file.py:attribute", entry-point names):
 #: a file is executed once per process, however often a configuration names it
 _BY_SPEC: dict[str, Criterion] = {}
+#: criterion name -> the file it was loaded from (plug-ins named as "file.py:attribute")
+_FILES: dict[str, Path] = {}
 
 
 def register(criterion: Criterion | type[Criterion]) -> Criterion:
@@ -125,7 +127,15 @@ def load_criterion(spec: str) -> Criterion:
         obj = getattr(module, attr)
     except AttributeError:
         raise ValueError(f"criterion {spec!r}: {target} has no attribute {attr!r}") from None
-    return _as_instance(obj, spec)
+    crit = _as_instance(obj, spec)
+    if target.endswith(".py"):
+        _FILES[crit.name] = path.resolve()
+    return crit
+
+
+def plugin_file(name: str) -> Path | None:
+    """The file a plug-in criterion called ``name`` was loaded from (None for modules)."""
+    return _FILES.get(name)
 
 
 def _as_instance(obj, spec: str) -> Criterion:
