@@ -227,7 +227,8 @@ def test_two_parameter_figures_draw_one_panel_per_second_parameter(built):
         (Evaluation(np.array([1.0, np.nan]), np.zeros(2, bool)), "ratio is NaN at 1"),
         (Evaluation(np.array([1.0, np.inf]), np.zeros(2, bool)), "ratio is infinite"),
         (Evaluation(np.array([1.0, 0.0]), np.zeros(2, bool)), r"ratio = 0 <= 0"),
-        (Evaluation(np.ones(2), np.ones(2, bool), {"x": 1.0}), r"evaluate returned undeclared extras \[.x.\]"),
+        (Evaluation(np.ones(2), np.ones(2, bool), {"x": 1.0}),
+         r"evaluate returned undeclared extras \[.x.\]"),
         ((np.ones(2), np.ones(2, bool)), "evaluate returned tuple, not an Evaluation"),
     ],
 )
