@@ -57,7 +57,8 @@ import numpy as np  # noqa: E402
 
 SCHEMA = "atlas-bench/1"
 ROOT = Path(__file__).resolve().parents[1]
-FIGURES = ("profile_one", "velocity_grid", "make_atlas", "scaling", "simulation", "dask")
+FIGURES = ("profile_one", "velocity_grid", "make_atlas", "scaling", "simulation", "dask",
+           "criterion_stage")
 
 # Default eta grid of the atlas (pipelines/config/default.toml): -20..40, step 1/32.
 ETA_DEFAULT = np.arange(-20.0, 40.0 + 1e-9, 1.0 / 32.0)
@@ -74,6 +75,7 @@ TARGETS = {
     "make_atlas_rss_bytes": 2 * 1024**3,
     "it_over_brittle": 1.5,
     "reintegrate_over_ring": 10.0,
+    "criterion_stage_over_direct": 1.05,
 }
 
 #: settings of the two modes; --quick is a smoke run (< 60 s), not a measurement
@@ -438,6 +440,99 @@ def bench_criteria_fraction(rep: Report, cfg: dict, runs: int) -> None:
     rep.target("Psi and Lambda cubes as a fraction of the profile stage", "velocity_grid",
                float(np.median(frac_w)), TARGETS["criteria_fraction"], unit="1",
                basis="median of per-run wall ratios", measured_cpu=float(np.median(frac_c)))
+
+
+def _former_incubation_chunk(v, w, W, tip, wave_number, wave_amplitude, remainder, step, tau):
+    from atlas.criteria import incubation_from_samples
+    from atlas.io import samples_from_rows
+
+    psi = np.empty((v.size, tau.size))
+    ok = np.empty((v.size, tau.size), dtype=bool)
+    for i in range(v.size):
+        s = samples_from_rows(v[i], w[i], W[i], tip[i], wave_number[i], wave_amplitude[i],
+                              remainder[i], step)
+        psi[i], ok[i] = incubation_from_samples(s, tau)
+    return {"Psi": psi, "admissible": ok}
+
+
+def _former_tuler_butcher_chunk(v, w, W, tip, wave_number, wave_amplitude, remainder, step, D):  # noqa: N803
+    from atlas.criteria import tuler_butcher_from_samples
+    from atlas.io import samples_from_rows
+
+    lam = np.empty((v.size, D.size))
+    ok = np.empty((v.size, D.size), dtype=bool)
+    d_star = np.empty(v.size)
+    for i in range(v.size):
+        s = samples_from_rows(v[i], w[i], W[i], tip[i], wave_number[i], wave_amplitude[i],
+                              remainder[i], step)
+        lam[i], ok[i], d_star[i] = tuler_butcher_from_samples(s, D)
+    return {"Lambda": lam, "admissible": ok, "D_star": d_star}
+
+
+def bench_criterion_stage(rep: Report, cfg: dict, runs: int) -> None:
+    """The generic criterion stage (atlas.stages.criterion) against the former per-criterion
+    stage code, a direct loop over incubation_from_samples / tuler_butcher_from_samples with
+    the same opening/force divisions and make_cube, on the same stored samples (serial,
+    interleaved, default tau and D grids, every grid_stride-th default speed)."""
+    from atlas.cli import default_config_path
+    from atlas.config import config_from_mapping, load_config, merge_config
+    from atlas.io import ahead_step, make_cube, sample_arrays
+    from atlas.parallel import executor, map_speeds
+    from atlas.stages import criterion, profiles
+
+    speeds = V_DEFAULT[cfg["grid_offset"]:: cfg["grid_stride"]]
+    base = load_config(None, default=default_config_path()).to_mapping()
+    config = config_from_mapping(merge_config(base, {
+        "grid": {"v": {"values": [float(x) for x in speeds]}},
+        "numerics": {"chunk_v": cfg["chunk_v"]}}))
+    with executor(serial=True) as ex:
+        prof = profiles.build(config, {}, ex)
+
+    def generic():
+        with executor(serial=True) as ex:
+            return [criterion.build(config, {"profiles": prof}, ex, c)
+                    for c in config.cube_criteria]
+
+    def direct():
+        # the former stages: map_speeds over chunks, one loop per criterion, two divisions
+        step, loads = ahead_step(prof), list(config.loads)
+        force_ratio = prof["force_ratio"].values
+        with executor(serial=True) as ex:
+            it = map_speeds(ex, _former_incubation_chunk, config.chunk_v, sample_arrays(prof),
+                            (step, config.tau), desc="incubation")
+            tb = map_speeds(ex, _former_tuler_butcher_chunk, config.chunk_v,
+                            sample_arrays(prof), (step, config.D), desc="tuler_butcher")
+        psi, lam = it["Psi"], tb["Lambda"]
+        positive = psi > 0
+        with np.errstate(divide="ignore"):
+            opening = np.where(positive, 1.0 / np.where(positive, psi, 1.0), np.inf)
+            force = np.where(positive[:, :, None], force_ratio[:, None, :]
+                             / np.where(positive, psi, 1.0)[:, :, None], np.inf)
+        return [
+            make_cube("incubation", {"v": config.v, "tau": config.tau, "load": loads},
+                      {"Psi": psi, "opening": opening, "force": force,
+                       "admissible": it["admissible"]}, config=config, inputs=[prof]),
+            make_cube("tuler_butcher", {"v": config.v, "D": config.D, "load": loads},
+                      {"Lambda": lam, "opening": 1.0 / lam,
+                       "force": force_ratio[:, None, :] / lam[:, :, None],
+                       "admissible": tb["admissible"], "D_star": tb["D_star"]},
+                      config=config, inputs=[prof]),
+        ]
+
+    r = interleave({"generic": generic, "direct": direct}, runs)
+    same = all(np.array_equal(a[k].values, b[k].values, equal_nan=True)
+               for a, b in zip(r["generic"]["result"], r["direct"]["result"], strict=True)
+               for k in a.data_vars)
+    ratio = [g / d for g, d in zip(r["generic"]["wall"], r["direct"]["wall"], strict=True)]
+    rep.figure("criterion_stage", speeds=int(speeds.size), n_tau=int(config.tau.size),
+               n_D=int(config.D.size), generic=timing(r["generic"]),
+               direct=timing(r["direct"]), ratio_wall=stats(ratio), identical_data=same,
+               description="generic criterion stage vs the former stage loop, IT + TB cubes")
+    rep.ratio("criterion_stage_over_direct", float(np.median(ratio)), 1.0,
+              "generic criterion stage / former per-criterion stage code, per-run wall, median")
+    rep.target("generic criterion stage over the former stage code", "criterion_stage",
+               float(np.median(ratio)), TARGETS["criterion_stage_over_direct"], unit="1",
+               basis="median of per-run wall ratios")
 
 
 def _cluster(n: int):
@@ -866,6 +961,8 @@ def run(mode: str = "full", out: Path | str = "outputs/bench", runs: int = 5,
             rep, cfg, runs, "dask" not in skip, "velocity_grid" not in skip)),
         ("scaling", wanted("scaling"), lambda: bench_scaling(rep, cfg, runs)),
         ("simulation", wanted("simulation"), lambda: bench_sim(rep, cfg, runs)),
+        ("criterion_stage", wanted("criterion_stage"),
+         lambda: bench_criterion_stage(rep, cfg, runs)),
         ("make_atlas", wanted("make_atlas"),
          lambda: bench_make_atlas(rep, cfg, 1 if atlas_runs is None else atlas_runs)),
     ]
