@@ -430,15 +430,15 @@ SAMPLE_VARS = (
 )
 
 
-def sample_arrays(prof: xr.Dataset) -> tuple[np.ndarray, ...]:
+def sample_arrays(profiles: xr.Dataset) -> tuple[np.ndarray, ...]:
     """``(v, *SAMPLE_VARS)`` from a profiles cube, each with speeds on the first axis (the
     arrays a chunked criteria stage slices and ships to its workers)."""
-    return (prof["v"].values, *(prof[k].values for k in SAMPLE_VARS))
+    return (profiles["v"].values, *(profiles[k].values for k in SAMPLE_VARS))
 
 
-def ahead_step(prof: xr.Dataset) -> float:
+def ahead_step(profiles: xr.Dataset) -> float:
     """Sample spacing of ``eta_ahead`` (lattice spacings)."""
-    eta = prof["eta_ahead"].values
+    eta = profiles["eta_ahead"].values
     return float(eta[1] - eta[0])
 
 

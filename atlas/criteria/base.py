@@ -208,9 +208,10 @@ def force_from_ratio(ratio, force_ratio) -> np.ndarray:
     (nv, ...params, nload); +inf where ratio <= 0.
     """
     r = np.asarray(ratio, dtype=float)
-    fr = np.asarray(force_ratio, dtype=float)
-    shape = (fr.shape[0],) + (1,) * (r.ndim - 1) + (fr.shape[1],)
+    per_load = np.asarray(force_ratio, dtype=float)
+    shape = (per_load.shape[0],) + (1,) * (r.ndim - 1) + (per_load.shape[1],)
     positive = (r > 0)[..., None]
     # a division, not a product with 1/ratio: the cubes' bytes predate this helper
     with np.errstate(divide="ignore"):
-        return np.where(positive, fr.reshape(shape) / np.where(positive, r[..., None], 1.0), np.inf)
+        quotient = per_load.reshape(shape) / np.where(positive, r[..., None], 1.0)
+    return np.where(positive, quotient, np.inf)

@@ -132,11 +132,11 @@ def _map_axes(ax, cube, par, boundary, boundary_label, color, ylabel, load, logy
     """One (v, par) map on ``ax``: admissible tint / grey, force contours, the boundary."""
     v = cube["v"].values
     p = cube[par].values
-    adm = cube["admissible"].transpose(par, "v").values.astype(float)
+    admissible = cube["admissible"].transpose(par, "v").values.astype(float)
     force = cube["force"].sel(load=load).transpose(par, "v").values
     # light tints of the bar colours, so the contours and their labels stay readable
     cmap = ListedColormap([COLORS["not_admissible"], color])
-    ax.pcolormesh(v, p, adm, cmap=cmap, vmin=0, vmax=1, shading="nearest",
+    ax.pcolormesh(v, p, admissible, cmap=cmap, vmin=0, vmax=1, shading="nearest",
                   rasterized=True)
     levels = _force_levels(force)
     if levels.size:

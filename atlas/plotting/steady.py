@@ -70,22 +70,22 @@ def fig_fvs1(profiles: xr.Dataset):
     sqrt(2) times the remote point-force relation (docs/physics.md).
     """
     v = profiles["v"].values
-    adm = profiles["brittle_admissible"].values
+    admissible = profiles["brittle_admissible"].values
     loads = _load_names(profiles)
-    fr = profiles["force_ratio"]
+    force_ratio = profiles["force_ratio"]
     with figure_style():
         fig, ax = new_figure(2.5)
         for i, load in enumerate(loads):
-            y = fr.sel(load=load).values
+            y = force_ratio.sel(load=load).values
             ls = "--" if load == "paper_eq5" else "-"
             color = LOAD_COLORS[i % len(LOAD_COLORS)]
-            thick_thin(ax, v, y, adm, color=color, ls=ls, label=LOAD_LABELS.get(load, load))
+            thick_thin(ax, v, y, admissible, color=color, ls=ls, label=LOAD_LABELS.get(load, load))
         for want in DISPB_SPEEDS:  # the speeds of fig:dispb, as in the paper's figure
-            sel, got = nearest(fr, v=want)
+            sel, got = nearest(force_ratio, v=want)
             ax.plot(np.full(len(loads), got["v"]), sel.values, "o", color="0.15",
                     mfc="white", ms=3, mew=0.7, zorder=3)
         ax.set_xlim(0, 1)
-        ax.set_ylim(*force_ylim([fr.values], v))
+        ax.set_ylim(*force_ylim([force_ratio.values], v))
         ax.set_xlabel(LABELS["v"])
         ax.set_ylabel(LABELS["F_u0"])
         ax.legend(loc="upper left", title="thick: brittle-admissible", title_fontsize=6)

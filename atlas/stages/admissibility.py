@@ -47,10 +47,10 @@ def _intervals(prefix: str, mask: np.ndarray, v: np.ndarray) -> dict:
 
 
 def build(config, inputs, ex):
-    prof = inputs["profiles"]
+    profiles = inputs["profiles"]
     criteria = config.cube_criteria
     v = config.v
-    brittle = prof["brittle_admissible"].values.astype(bool)
+    brittle = profiles["brittle_admissible"].values.astype(bool)
     variables = _intervals("brittle", brittle, v)
     variables["brittle"] = brittle
     numerics = {}
@@ -76,7 +76,7 @@ def build(config, inputs, ex):
         coords={"v": v, **grids},
         variables=variables,
         config=config,
-        inputs=[prof, *(inputs[c.name] for c in criteria)],
+        inputs=[profiles, *(inputs[c.name] for c in criteria)],
         numerics=numerics,
         detail="masks, v_min, thresholds over v and interval lists of "
         + ", ".join(["brittle", *(c.name for c in criteria)]),

@@ -103,20 +103,21 @@ def compute_chunk(v, w, W, tip_slope, wave_number, wave_amplitude, remainder, st
 def build(config, inputs, ex, criterion: Criterion | str):
     """The cube of ``criterion`` (an object or a configured criterion's name)."""
     crit = config.criterion(criterion) if isinstance(criterion, str) else criterion
-    prof = inputs["profiles"]
+    profiles = inputs["profiles"]
     grid = config.parameter_grid(crit)
-    step = ahead_step(prof)
+    step = ahead_step(profiles)
     data = map_speeds(
-        ex, compute_chunk, config.chunk_v, sample_arrays(prof), (step, crit, grid), desc=crit.name
+        ex, compute_chunk, config.chunk_v, sample_arrays(profiles), (step, crit, grid),
+        desc=crit.name,
     )
     ratio = data[crit.ratio_name]
-    force_ratio = prof["force_ratio"].values  # (v, load)
+    force_ratio = profiles["force_ratio"].values  # (v, load)
     admissible = data["admissible"]
     numerics = {
         "method": crit.numerics_method or f"{type(crit).__module__}.{type(crit).__name__}.evaluate",
         "ahead_step": step,
-        "ahead_extent": float(prof["eta_ahead"].values[-1]),
-        **crit.numerics(data, prof),
+        "ahead_extent": float(profiles["eta_ahead"].values[-1]),
+        **crit.numerics(data, profiles),
         "chunk_v": config.chunk_v,
     }
     params = ", ".join(crit.parameter_names)
@@ -129,7 +130,7 @@ def build(config, inputs, ex, criterion: Criterion | str):
             "force": force_from_ratio(ratio, force_ratio),
         },
         config=config,
-        inputs=[prof],
+        inputs=[profiles],
         numerics=numerics,
         detail=f"{int(admissible.sum())} of {admissible.size} (v, {params}) admissible",
     )

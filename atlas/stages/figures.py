@@ -39,8 +39,8 @@ def _read(out_dir: Path, stages) -> dict:
 
 def configured_criteria(out_dir: Path) -> tuple:
     """The criteria of the atlas in ``out_dir``: those named in its admissibility cube."""
-    adm = read_cube(out_dir / "admissibility.nc", "admissibility")
-    return stored_criteria(adm) or ()
+    admissibility = read_cube(out_dir / "admissibility.nc", "admissibility")
+    return stored_criteria(admissibility) or ()
 
 
 def _config_text(ds) -> str:
