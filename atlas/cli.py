@@ -163,22 +163,21 @@ def _source_files(crit) -> list[str]:
 
     from atlas.criteria.registry import plugin_file
 
-    module = sys.modules.get(type(crit).__module__)
-    files = [str(plugin_file(crit.name))] if plugin_file(crit.name) else []
-    if module is not None:
-        used = [module] + [
-            sys.modules.get(getattr(obj, "__module__", ""))
-            if not isinstance(obj, types.ModuleType) else obj
-            for obj in vars(module).values()
-        ]
-        for mod in used:
-            if mod is None or not (mod is module or mod.__name__.startswith("atlas.criteria.")):
-                continue
+    # the namespace of the module defining evaluate (also for plug-in files, which are not in
+    # sys.modules)
+    namespace = getattr(type(crit).evaluate, "__globals__", {})
+    paths = [plugin_file(crit.name) or namespace.get("__file__")]
+    for obj in namespace.values():
+        mod = obj if isinstance(obj, types.ModuleType) else sys.modules.get(
+            getattr(obj, "__module__", None) or "")
+        if mod is not None and mod.__name__.startswith("atlas.criteria."):
             with contextlib.suppress(TypeError):
-                path = inspect.getsourcefile(mod)
-                if path:
-                    rel = os.path.relpath(path)
-                    files.append(path if rel.startswith("..") else rel)
+                paths.append(inspect.getsourcefile(mod))
+    files = []
+    for path in paths:
+        if path:
+            rel = os.path.relpath(path)
+            files.append(str(path) if rel.startswith("..") else rel)
     return sorted(set(files))
 
 
