@@ -75,7 +75,9 @@ def test_quick_report_schema(quick_report):
         assert d["machine"][key]
     assert len(d["loadavg_start"]) == 3 and len(d["loadavg_end"]) == 3
     assert d["errors"] == {}, d["errors"]
-    assert set(d["figures"]) == {"profile_one", "velocity_grid", "scaling", "simulation"}
+    assert set(d["figures"]) == {"profile_one", "velocity_grid", "scaling", "simulation",
+                                 "criterion_stage"}
+    assert d["figures"]["criterion_stage"]["identical_data"]
     one = d["figures"]["profile_one"]
     for fig in (*one["atlas"].values(), one["simulation"], one["quadrature"]):
         for clock in ("wall_s", "cpu_s"):
@@ -94,7 +96,7 @@ def test_quick_report_ratios_and_targets(quick_report):
     out, d = quick_report
     r = d["ratios"]
     for name in ("simulation_over_atlas", "quadrature_over_atlas", "criteria_over_profiles",
-                 "sim_it_over_brittle", "sim_reintegrate_over_ring"):
+                 "sim_it_over_brittle", "sim_reintegrate_over_ring", "criterion_stage_over_direct"):
         assert r[name]["value"] == pytest.approx(r[name]["numerator"] / r[name]["denominator"],
                                                  rel=1e-12)
         assert r[name]["value"] > 0
