@@ -8,6 +8,7 @@ Grids are tiny (3-4 speeds, a short eta grid) so each build takes about a second
 
 from __future__ import annotations
 
+import importlib
 import importlib.metadata
 import re
 from pathlib import Path
@@ -286,3 +287,40 @@ def test_a_criterion_stage_must_be_configured(bad_dir, capsys):
     refused(bad_dir, capsys, '"plugins.py:Fine"',
             "a criterion stage must be in the configuration's criteria), got 'tuler_butcher'",
             stage="tuler_butcher")
+
+
+# --- every registered criterion reduces to the brittle one ------------------------------------
+
+#: speeds at least 0.03 from the brittle threshold 0.274 (README science note 12: the limit is
+#: not uniform right at the threshold), on both sides of it
+LIMIT_SPEEDS = (0.1, 0.15, 0.2, 0.24, 0.3, 0.5, 0.8)
+
+
+#: the built-in criteria (other test modules register test criteria of their own)
+BUILTIN_NAMES = [getattr(importlib.import_module(module), attribute).name
+                 for module, attribute in registry.BUILTINS]
+
+
+@pytest.mark.parametrize("name", BUILTIN_NAMES)
+def test_every_builtin_criterion_reduces_to_brittle(name):
+    """At its declared ``brittle_limit`` (+1e-5, parameters outside it at their first default
+    grid value) a criterion admits exactly the brittle-admissible speeds, and its ratio u_s/u0
+    tends to 1 there: within 0.05, since Tuler-Butcher's Lambda converges like
+    (v D |w'(0)|)^(1/3) (0.031 at v = 0.8, D = 1e-5)."""
+    from atlas.samples import ahead_samples
+
+    crit = registry.get_criterion(name)
+    grid = {}
+    for p in crit.parameters:
+        if p.name in crit.brittle_limit:
+            grid[p.name] = np.array([crit.brittle_limit[p.name] + 1e-5])
+        else:
+            default = p.default_grid
+            grid[p.name] = np.array([default["values"][0] if "values" in default
+                                     else default["start"]], dtype=float)
+    brittle = atlas.brittle_admissible(np.array(LIMIT_SPEEDS))
+    for v, want in zip(LIMIT_SPEEDS, brittle, strict=True):
+        result = crit.evaluate(ahead_samples(v), grid)
+        assert np.all(np.asarray(result.admissible) == want), (name, v)
+        if want:
+            np.testing.assert_allclose(np.asarray(result.ratio, dtype=float), 1.0, atol=0.05)
