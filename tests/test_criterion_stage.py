@@ -275,3 +275,19 @@ def test_configuration_follows_the_registry(tmp_path):
     cfg = load_config(sub / "c.toml", default=default_config_path())
     assert cfg.criteria == (f"{sub / 'plug.py'}:INC",)
     assert cfg.cube_criteria[0].name == "incubation"
+
+
+def test_info_lists_intervals_of_a_two_parameter_cube(built, tmp_path, capsys):
+    from atlas.cli import main
+    from atlas.io import write_cube
+
+    _, cubes = built
+    ds = cubes["scaled_mean"]
+    path = write_cube(ds, tmp_path / "scaled_mean.nc")
+    assert main(["info", str(path)]) == 0
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("  scaled_mean ")]
+    assert len(lines) == ds.sizes["d"] * ds.sizes["c"]  # 3 x 3 points: all sampled
+    mask = ds["admissible"].sel(d=1.0, c=2.0).values.astype(bool)
+    iv = admissible_intervals(mask, ds["v"].values)
+    want = " U ".join(f"[{a:.4g}, {b:.4g}]" for a, b in iv) or "none"
+    assert f"  scaled_mean d=1 c=2: {want}" in lines
