@@ -82,7 +82,8 @@ class Parameter:
         bad |= (x > self.upper) if self.upper_closed else (x >= self.upper)
         if np.any(bad):
             raise ValueError(
-                f"{prefix} = {x[bad].ravel()[0]!r} is outside the valid range {self.range_text}"
+                f"{prefix} = {float(x[bad].ravel()[0])!r} is outside the valid range "
+                f"{self.range_text}"
             )
         return x
 
@@ -135,6 +136,13 @@ class Criterion:
     #: NaN marks "no root" at points that must then be non-admissible (declare a flag extra
     #: saying so); otherwise a NaN ratio is a defect and the stage refuses it
     ratio_may_be_nan: ClassVar[bool] = False
+    #: optional CF text of the cube's mask and of opening/force (the paper's equation labels);
+    #: empty means "derived from long_name / ratio_name" (atlas.metadata)
+    admissible_long_name: ClassVar[str] = ""
+    opening_equation: ClassVar[str] = ""  # e.g. "eq:uous"
+    force_equation: ClassVar[str] = ""  # e.g. "eq:itforce"
+    #: the cube's numerics_method attribute: how the functional is computed
+    numerics_method: ClassVar[str] = ""
 
     @property
     def parameter_names(self) -> tuple[str, ...]:
@@ -167,6 +175,16 @@ class Criterion:
         """Strength ratio u_s/u0 and admissibility at one speed on the outer parameter grid."""
         raise NotImplementedError
 
+    def required_ahead_extent(self, v_max: float, grid: Mapping[str, np.ndarray]) -> float:
+        """How far ahead of the tip (lattice spacings) the stored samples must reach for this
+        grid; the configuration refuses a shorter ``numerics.ahead_extent``. Default 0."""
+        return 0.0
+
+    def numerics(self, data: Mapping[str, np.ndarray], profiles) -> dict:
+        """Criterion-specific ``numerics_*`` attributes of its cube (achieved error estimates,
+        counts) from the assembled cube arrays ``data`` and the profiles cube. Default none."""
+        return {}
+
     def kernel(self, **params):
         """The simulator's criterion kernel at these parameters, or None if there is none."""
         return None
@@ -190,9 +208,10 @@ def force_from_ratio(ratio, force_ratio) -> np.ndarray:
     (nv, ...params, nload); +inf where ratio <= 0.
     """
     r = np.asarray(ratio, dtype=float)
-    fr = np.asarray(force_ratio, dtype=float)
-    shape = (fr.shape[0],) + (1,) * (r.ndim - 1) + (fr.shape[1],)
+    per_load = np.asarray(force_ratio, dtype=float)
+    shape = (per_load.shape[0],) + (1,) * (r.ndim - 1) + (per_load.shape[1],)
     positive = (r > 0)[..., None]
     # a division, not a product with 1/ratio: the cubes' bytes predate this helper
     with np.errstate(divide="ignore"):
-        return np.where(positive, fr.reshape(shape) / np.where(positive, r[..., None], 1.0), np.inf)
+        quotient = per_load.reshape(shape) / np.where(positive, r[..., None], 1.0)
+    return np.where(positive, quotient, np.inf)
