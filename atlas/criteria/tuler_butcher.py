@@ -6,10 +6,17 @@ Lambda = u_s/u0, so Lambda(v, D) solves
 
     F(Lambda)/(v D) = Lambda^2,   F(Lambda) = int_0^inf (w - Lambda)_+^2 d eta      (eq:tbcr)
 
-F decreases and Lambda^2 increases: at most one root. F is infinite for Lambda below the sup of
-the waves running ahead (v < ~0.23): infinite damage ahead of the tip. Admissible iff the root
-exists and Lambda <= 1 (u0 >= u_s: otherwise the bond completed its damage while still ahead of
-the tip), i.e. D >= D*(v) = J(v)/v with J = F(1). Units: D in 1/v_c.
+F decreases and Lambda^2 increases: at most one root. Where undamped waves run ahead of the tip
+(v < 0.24441) F is infinite for Lambda below their far-field sup A (every bond ahead gathers
+damage without end), and F(A+) is finite: the root exists only while F(A+)/(v D) > A^2, i.e.
+for D < D**(v) = F(A+)/(v A^2) (``D_upper``; +inf without waves ahead). Beyond it there is no
+root: Lambda is NaN there (``Lambda_root_exists`` = 0) and the state is not admissible.
+
+Admissible iff the root exists and Lambda <= 1 (u0 >= u_s: otherwise the bond completed its
+damage while still ahead of the tip), i.e. D*(v) <= D < D**(v) with D* = J(v)/v, J = F(1).
+The admissible set in D is therefore an interval, bounded above where waves run ahead
+(D** ~ 20 at v = 0.23, 23.6 at 0.158, 990 at 0.05): it does not grow without end. Units: D in
+1/v_c.
 """
 
 from __future__ import annotations
@@ -32,6 +39,7 @@ __all__ = [
     "tuler_butcher_force",
     "overstretch_integral",
     "D_star",
+    "D_upper",
     "sorted_samples",
     "tuler_butcher_from_samples",
 ]
@@ -98,7 +106,10 @@ def overstretch_integral(v, lam) -> np.ndarray:
 
 
 def _solve(t: _Sorted, D: np.ndarray):
-    """Root Lambda of F/(vD) = Lambda^2 for every D (vectorised bisection, 60 halvings)."""
+    """Root Lambda of F/(vD) = Lambda^2 for every D (vectorised bisection, 60 halvings).
+
+    Returns (Lambda, has_root); Lambda is NaN where there is no root (D >= D**(v): the
+    damage of the bonds ahead diverges for every Lambda at or below the far-field sup)."""
     lo = np.full(D.size, t.lam_min)
     hi = np.full(D.size, max(float(t.w_desc[0]), 1.0) + 1e-12)
     vD = t.v * D
@@ -110,13 +121,24 @@ def _solve(t: _Sorted, D: np.ndarray):
         lo = np.where(g > 0, mid, lo)
         hi = np.where(g > 0, hi, mid)
     lam = 0.5 * (lo + hi)
-    # no root above the far-field sup: the damage ahead diverges for every smaller Lambda
-    lam = np.where(has_root, lam, t.lam_min)
-    return lam, has_root
+    return np.where(has_root, lam, np.nan), has_root
+
+
+def _d_upper(t: _Sorted) -> float:
+    """D**(v) = F(A+)/(v A^2), A the far-field sup of the waves ahead; +inf without waves.
+
+    F(A+) is F just above A (the samples with w > A), the limit of finite damage."""
+    if t.lam_min <= 0.0:
+        return np.inf
+    f_above = float(_F(t, np.array([t.lam_min]))[0])  # lam = A is not below lam_min: finite
+    return f_above / (t.v * t.lam_min**2)
 
 
 def tuler_butcher_from_samples(s: AheadSamples, D) -> tuple[np.ndarray, np.ndarray, float]:
-    """(Lambda, admissible, D*) for one speed from its profile samples (pipeline entry point)."""
+    """(Lambda, admissible, D*) for one speed from its profile samples (pipeline entry point).
+
+    Lambda is NaN where no root exists (D >= D**(v), see ``D_upper``); admissible is False
+    there."""
     t = sorted_samples(s)
     dd = np.atleast_1d(np.asarray(D, dtype=float))
     lam, ok = _solve(t, dd)
@@ -126,8 +148,8 @@ def tuler_butcher_from_samples(s: AheadSamples, D) -> tuple[np.ndarray, np.ndarr
 def tuler_butcher_table(v, D) -> tuple[np.ndarray, np.ndarray]:
     """(Lambda, admissible) on the grid (len(v), len(D)) in one pass over the speeds.
 
-    Where no root exists (waves ahead, damage diverges), Lambda is reported as the far-field
-    sup (the limit of finite damage) and the mask says non-admissible: never NaN.
+    Where no root exists (waves ahead and D >= D**(v): the damage ahead diverges) Lambda is
+    NaN and the mask says non-admissible (the only NaN; ``D_upper`` gives the bound).
     """
     vv = as_speeds(v)
     dd = np.atleast_1d(as_positive(D, "D"))
@@ -143,7 +165,7 @@ def lambda_(v, D) -> np.ndarray:
     """Lambda(v, D) = u_s/u0 for the Tuler-Butcher criterion (eq:tbcr), dimensionless.
 
     Shape (len(v), len(D)). D -> 0 gives Lambda -> max(1, sup_{eta>0} w) (the brittle limit);
-    D = D*(v) gives Lambda = 1.
+    D = D*(v) gives Lambda = 1; NaN for D >= D**(v) (no root: waves ahead, ``D_upper``).
 
     Examples
     --------
@@ -156,19 +178,20 @@ def lambda_(v, D) -> np.ndarray:
 
 
 def tuler_butcher_admissible(v, D) -> np.ndarray:
-    """TB admissibility mask: the root exists and Lambda <= 1 (equivalently D >= D*(v))."""
+    """TB admissibility mask: the root exists and Lambda <= 1, i.e. D*(v) <= D < D**(v)."""
     vv = as_speeds(v)
     dd = as_positive(D, "D")
     return squeeze_grid(tuler_butcher_table(vv, dd)[1], vv, dd)
 
 
 def tuler_butcher_opening(v, D) -> np.ndarray:
-    """u0/u_s = 1/Lambda."""
+    """u0/u_s = 1/Lambda; NaN where no root exists (D >= D**(v): no steady state)."""
     return 1.0 / lambda_(v, D)
 
 
 def tuler_butcher_force(v, D, load: str = "remote_point_force") -> np.ndarray:
-    """F/(k u_s) = Phi(v)/Lambda(v, D) (eq:TBforce) for the named load case."""
+    """F/(k u_s) = Phi(v)/Lambda(v, D) (eq:TBforce) for the named load case; NaN where no
+    root exists (D >= D**(v))."""
     vv = as_speeds(v)
     dd = as_positive(D, "D")
     lam = np.atleast_1d(tuler_butcher_table(vv, dd)[0]).reshape(np.atleast_1d(vv).size, -1)
@@ -187,6 +210,18 @@ def D_star(v) -> np.ndarray:
     return out[0] if vv.ndim == 0 else out
 
 
+def D_upper(v) -> np.ndarray:
+    """D**(v) = F(A+)/(v A^2): the TB root exists (and v can be admitted) only for D < D**.
+
+    A is the far-field sup of the undamped waves ahead of the tip (v < 0.24441); once Lambda
+    would have to fall to A every bond ahead gathers damage without end. +inf where no waves
+    run ahead. Units of 1/v_c, like D. E.g. D**(0.23) = 19.6, D**(0.158) = 23.6.
+    """
+    vv = as_speeds(v)
+    out = np.array([_d_upper(_sorted(float(x))) for x in np.atleast_1d(vv)])
+    return out[0] if vv.ndim == 0 else out
+
+
 class TulerButcher(Criterion):
     """The Tuler-Butcher criterion (paper eq:TBcrit0 -> eq:tbcr) as an atlas criterion."""
 
@@ -197,11 +232,13 @@ class TulerButcher(Criterion):
     ratio_name = "Lambda"
     ratio_long_name = "Tuler-Butcher strength ratio Lambda = u_s/u0"
     ratio_description = (
-        "root of (1/(v D)) int_0^inf (w - Lambda)_+^2 d eta = Lambda^2, eq:tbcr; where no "
-        "root exists (undamped waves ahead make the damage diverge) the far-field sup of w, "
-        "with admissible = 0"
+        "root of (1/(v D)) int_0^inf (w - Lambda)_+^2 d eta = Lambda^2, eq:tbcr; NaN where "
+        "no root exists (D >= D_upper(v): undamped waves ahead make the damage diverge), "
+        "with Lambda_root_exists = 0 and admissible = 0"
     )
-    admissible_description = "1 where Lambda <= 1, i.e. D >= D_star(v) (u0 >= u_s)"
+    admissible_description = (
+        "1 where the root exists and Lambda <= 1, i.e. D_star(v) <= D < D_upper(v) (u0 >= u_s)"
+    )
     parameters = (
         Parameter(
             "D",
@@ -217,12 +254,37 @@ class TulerButcher(Criterion):
             "0 at brittle-admissible speeds, inf where undamped waves ahead exceed u0",
             dims=("v",),
         ),
+        "D_upper": ExtraVariable(
+            "upper Tuler-Butcher parameter bound",
+            "D**(v) = F(A+)/(v A^2), A the far-field sup of the undamped waves ahead, "
+            "F(L) = int_0^inf (w - L)_+^2 d eta; the root Lambda exists iff D < D**, so the "
+            "admissible set is D* <= D < D**; inf where no waves run ahead",
+            dims=("v",),
+        ),
+        "Lambda_root_exists": ExtraVariable(
+            "Tuler-Butcher root exists",
+            "1 where eq:tbcr has a root Lambda (D < D_upper(v)); 0 where the damage of the "
+            "bonds ahead diverges for every Lambda (Lambda is NaN there, not admissible)",
+            dims=("v", "D"),
+            kind="mask",
+        ),
     }
     brittle_limit = {"D": 0.0}
+    ratio_may_be_nan = True
 
     def evaluate(self, samples, grid) -> Evaluation:
-        lam, admissible, d_star = tuler_butcher_from_samples(samples, grid["D"])
-        return Evaluation(ratio=lam, admissible=admissible, extras={"D_star": np.float64(d_star)})
+        t = sorted_samples(samples)
+        lam, has_root = _solve(t, np.atleast_1d(np.asarray(grid["D"], dtype=float)))
+        d_star = float(_F(t, np.array([1.0]))[0]) / samples.v
+        return Evaluation(
+            ratio=lam,
+            admissible=has_root & (lam <= 1.0),
+            extras={
+                "D_star": np.float64(d_star),
+                "D_upper": np.float64(_d_upper(t)),
+                "Lambda_root_exists": has_root,
+            },
+        )
 
 
 TULER_BUTCHER = TulerButcher()

@@ -1,0 +1,287 @@
+"""Generalised Tuler-Butcher criterion: eq:TBcrit0 with an exponent p in place of 2.
+
+The paper notes that Tuler and Butcher left the exponent of the overstretch work general (two
+"turns out to be such in most experiments"). A bond breaks when
+
+    int H(u - u_s) (u/u_s - 1)^p dt = D,        p >= 1, D in units of 1/v_c,
+
+and in the steady state (eta = x - v t, the tip bond has seen the whole profile ahead) the
+strength ratio Lambda = u_s/u0 solves
+
+    F_p(Lambda)/(v D) = Lambda^p,   F_p(Lambda) = int_0^inf (w - Lambda)_+^p d eta.
+
+F_p decreases and Lambda^p increases: at most one root. As for p = 2 (atlas.criteria.
+tuler_butcher), undamped waves ahead (v < 0.24441) make F_p infinite below their far-field sup
+A, so the root exists only for D < D**(v; p) = F_p(A+)/(v A^p); Lambda is NaN beyond. The
+state is admissible iff the root exists and Lambda <= 1: D*(v; p) <= D < D**(v; p) with
+D*(v; p) = F_p(1)/v. D -> 0 gives Lambda -> max(1, sup w): the brittle criterion.
+
+Quadrature (chosen so that p = 2 is the Tuler-Butcher module's own rule): the trapezoid rule on
+the stored samples of (w - Lambda)_+^p with the Euler-Maclaurin end correction at the tip
+(h^2/12) f'(0), f'(0) = p (1 - Lambda)_+^(p-1) w'(0). At p = 2 the root is delegated to
+atlas.criteria.tuler_butcher (the sorted cumulative-sum evaluation of the same rule), so the two
+cubes agree bit for bit; for other p the sums run directly over the samples with w > Lambda
+(sorted once, so only the top k samples are touched) and the root is found by Newton steps
+safeguarded by bisection, with F_p' = -p F_(p-1). The trapezoid's error at a crossing
+w = Lambda is O(h^(p+1) w'^p) (the integrand's kink is of order p), largest for p = 1.
+"""
+
+from __future__ import annotations
+
+from math import comb
+
+import numpy as np
+
+from ..parameters import as_positive, as_speeds
+from ..samples import AheadSamples, ahead_samples
+from .base import Criterion, Evaluation, ExtraVariable, Parameter
+from .tuler_butcher import _F, _d_upper, _solve, _Sorted, sorted_samples
+
+__all__ = [
+    "GENERALISED_TULER_BUTCHER",
+    "GeneralisedTulerButcher",
+    "generalised_overstretch_integral",
+    "generalised_tuler_butcher_from_samples",
+    "lambda_generalised",
+    "D_star_generalised",
+    "D_upper_generalised",
+]
+
+#: Newton iterations (each safeguarded by the bracket); 40 is far more than the ~8 needed
+NEWTON_ITERATIONS = 40
+#: integer exponents up to this one use the binomial power sums (cancellation grows with p)
+MAX_SUM_POWER = 4
+
+
+def _as_exponent(p) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(p, dtype=float))
+    if arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr < 1.0):
+        raise ValueError(f"p must be finite and >= 1 (the overstretch exponent); got {arr}")
+    return arr
+
+
+def _power_sums(t: _Sorted, n: int) -> np.ndarray:
+    """Cumulative trapezoid-weighted sums of w^j, j = 0..n, over the samples sorted by w
+    (descending): row j, column k is the sum over the top k samples (the sorted trick)."""
+    weights = np.diff(t.c)
+    powers = t.w_desc[None, :] ** np.arange(n + 1)[:, None]
+    return np.concatenate([np.zeros((n + 1, 1)), np.cumsum(weights * powers, axis=1)], axis=1)
+
+
+def _F_p(t: _Sorted, lam: np.ndarray, p: float, order: float | None = None,
+         sums: np.ndarray | None = None) -> np.ndarray:
+    """int_0^inf (w - lam)_+^q (q = order, default p) by the trapezoid rule on the sorted
+    samples with the tip end correction (h^2/12) d/d eta (w - lam)_+^q; +inf below the
+    far-field sup. lam is 1-D.
+
+    Integer q with ``sums`` (``_power_sums``): the binomial expansion
+    sum_j C(q, j) (-lam)^(q-j) S_j over the top k samples (the p = 2 trick of tuler_butcher,
+    exact algebra, rounding ~1e-15 of the largest S_j). Otherwise only the samples with
+    w > min(lam) are summed directly."""
+    q = p if order is None else order
+    lam = np.asarray(lam, dtype=float)
+    if sums is not None and q == int(q) and q < sums.shape[0]:
+        kk = np.searchsorted(-t.w_desc, -lam, side="left")  # samples with w > lam
+        n = int(q)
+        F = np.zeros(lam.shape)
+        for j in range(n + 1):
+            F = F + comb(n, j) * (-lam) ** (n - j) * sums[j, kk]
+    else:
+        k = int(np.searchsorted(-t.w_desc, -np.min(lam), side="left"))
+        weights = np.diff(t.c[: k + 1])  # the trapezoid weights of the top k samples
+        excess = t.w_desc[None, :k] - lam[:, None]
+        if q == 0.0:
+            F = (excess > 0) @ weights
+        else:
+            F = np.maximum(excess, 0.0) ** q @ weights
+    tip = np.maximum(t.w0 - lam, 0.0)
+    slope = q * np.where(tip > 0, np.maximum(tip, 1e-300) ** (q - 1.0), 0.0) * t.dw0
+    F = F + t.step**2 / 12.0 * slope
+    return np.where(lam < t.lam_min, np.inf, np.maximum(F, 0.0))
+
+
+def _solve_p(t: _Sorted, D: np.ndarray, p: float):
+    """Root Lambda of F_p/(v D) = Lambda^p for every D: (Lambda, has_root), NaN without root.
+
+    p = 2 is the Tuler-Butcher module's own solver (same rule, same bits); other integer p
+    bisect (60 halvings) on the binomial power sums; non-integer p take Newton steps
+    (F_p' = -p F_(p-1)) safeguarded by the bisection bracket, only on unconverged points."""
+    if p == 2.0:
+        return _solve(t, D)
+    vD = t.v * D
+    lo = np.full(D.size, t.lam_min)
+    hi = np.full(D.size, max(float(t.w_desc[0]), 1.0) + 1e-12)
+    sums = _power_sums(t, int(p)) if p == int(p) and p <= MAX_SUM_POWER else None
+    if t.lam_min > 0.0:
+        g_lo = _F_p(t, lo + 1e-15, p, sums=sums) - vD * (lo + 1e-15) ** p
+        has_root = g_lo > 0
+    else:  # no waves ahead: F_p(0+) > 0 = 0^p (w(0) = 1), a root for every D
+        has_root = np.ones(D.size, dtype=bool)
+    if sums is not None:
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            g = _F_p(t, mid, p, sums=sums) - vD * mid**p
+            lo = np.where(g > 0, mid, lo)
+            hi = np.where(g > 0, hi, mid)
+        return np.where(has_root, 0.5 * (lo + hi), np.nan), has_root
+    x = 0.5 * (lo + hi)
+    active = np.flatnonzero(has_root)
+    for _ in range(NEWTON_ITERATIONS):
+        if active.size == 0:
+            break
+        xa, la, ha, vDa = x[active], lo[active], hi[active], vD[active]
+        g = _F_p(t, xa, p) - vDa * xa**p
+        la = np.where(g > 0, xa, la)
+        ha = np.where(g > 0, ha, xa)
+        dg = -p * (_F_p(t, xa, p, order=p - 1.0) + vDa * xa ** (p - 1.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            newton = xa - g / dg
+        inside = np.isfinite(newton) & (newton > la) & (newton < ha)
+        x_new = np.where(inside, newton, 0.5 * (la + ha))
+        done = (np.abs(x_new - xa) <= 4e-16 * x_new) | (ha - la <= 4e-16 * ha)
+        x[active], lo[active], hi[active] = x_new, la, ha
+        active = active[~done]
+    return np.where(has_root, x, np.nan), has_root
+
+
+def _d_star_p(t: _Sorted, p: float) -> float:
+    """D*(v; p) = F_p(1)/v: the D at which Lambda = 1 (0 at brittle-admissible speeds)."""
+    if p == 2.0:
+        return float(_F(t, np.array([1.0]))[0]) / t.v
+    return float(_F_p(t, np.array([1.0]), p)[0]) / t.v  # direct sum: one evaluation
+
+
+def _d_upper_p(t: _Sorted, p: float) -> float:
+    """D**(v; p) = F_p(A+)/(v A^p), A the far-field sup of the waves ahead; +inf without."""
+    if p == 2.0:
+        return _d_upper(t)
+    if t.lam_min <= 0.0:
+        return np.inf
+    return float(_F_p(t, np.array([t.lam_min]), p)[0]) / (t.v * t.lam_min**p)
+
+
+def generalised_tuler_butcher_from_samples(s: AheadSamples, D, p):
+    """(Lambda (nD, np), admissible (nD, np), D* (np,), D** (np,)) for one speed."""
+    t = sorted_samples(s)
+    dd = np.atleast_1d(np.asarray(D, dtype=float))
+    pp = _as_exponent(p)
+    lam = np.empty((dd.size, pp.size))
+    root = np.empty((dd.size, pp.size), dtype=bool)
+    for j, q in enumerate(pp):
+        lam[:, j], root[:, j] = _solve_p(t, dd, float(q))
+    d_star = np.array([_d_star_p(t, float(q)) for q in pp])
+    d_upper = np.array([_d_upper_p(t, float(q)) for q in pp])
+    return lam, root & (lam <= 1.0), d_star, d_upper
+
+
+def generalised_overstretch_integral(v, lam, p) -> np.ndarray:
+    """F_p(v, Lambda) = int_0^inf (w - Lambda)_+^p d eta (lattice spacings), (nv, nlam)."""
+    vv = np.atleast_1d(as_speeds(v))
+    ll = np.atleast_1d(np.asarray(lam, dtype=float))
+    q = float(_as_exponent(p)[0])
+    return np.array([_F_p(sorted_samples(ahead_samples(float(x))), ll, q) for x in vv])
+
+
+def lambda_generalised(v, D, p) -> np.ndarray:
+    """Lambda(v, D; p) = u_s/u0 of the generalised TB criterion, shape (nv, nD, np).
+
+    NaN where no root exists (D >= D**(v; p)). At p = 2 it is atlas.lambda_.
+
+    >>> round(float(lambda_generalised(0.5, 1e-9, 3.0)[0, 0, 0]), 4)
+    1.0
+    """
+    vv = np.atleast_1d(as_speeds(v))
+    dd = np.atleast_1d(as_positive(D, "D"))
+    pp = _as_exponent(p)
+    return np.array([generalised_tuler_butcher_from_samples(ahead_samples(float(x)), dd, pp)[0]
+                     for x in vv])
+
+
+def D_star_generalised(v, p) -> np.ndarray:
+    """D*(v; p) = F_p(1)/v, shape (nv, np): smallest D admitting v (units of 1/v_c)."""
+    vv = np.atleast_1d(as_speeds(v))
+    pp = _as_exponent(p)
+    return np.array([[_d_star_p(sorted_samples(ahead_samples(float(x))), float(q)) for q in pp]
+                     for x in vv])
+
+
+def D_upper_generalised(v, p) -> np.ndarray:
+    """D**(v; p) = F_p(A+)/(v A^p), shape (nv, np): the root exists only for D < D**."""
+    vv = np.atleast_1d(as_speeds(v))
+    pp = _as_exponent(p)
+    return np.array([[_d_upper_p(sorted_samples(ahead_samples(float(x))), float(q)) for q in pp]
+                     for x in vv])
+
+
+class GeneralisedTulerButcher(Criterion):
+    """Tuler-Butcher with a general exponent p (eq:TBcrit0 with p in place of 2)."""
+
+    name = "generalised_tuler_butcher"
+    label = "TB(p)"
+    long_name = "generalised Tuler-Butcher"
+    references = (
+        "Tuler & Butcher (1968), exponent left general; the paper's eq:TBcrit0, eq:tbcr "
+        "with p in place of 2"
+    )
+    ratio_name = "Lambda"
+    ratio_long_name = "generalised Tuler-Butcher strength ratio Lambda = u_s/u0"
+    ratio_description = (
+        "root of (1/(v D)) int_0^inf (w - Lambda)_+^p d eta = Lambda^p (eq:tbcr with p in "
+        "place of 2); NaN where no root exists (D >= D_upper(v, p): undamped waves ahead "
+        "make the damage diverge), with Lambda_root_exists = 0 and admissible = 0"
+    )
+    admissible_description = (
+        "1 where the root exists and Lambda <= 1, i.e. D_star(v, p) <= D < D_upper(v, p)"
+    )
+    parameters = (
+        Parameter(
+            "D",
+            "Tuler-Butcher damage parameter",
+            "maximum overstretch work D of eq:TBcrit0 (exponent p), in units of spacing/v_c",
+            default_grid={"start": 0.005, "stop": 1.0, "step": 0.005},
+        ),
+        Parameter(
+            "p",
+            "Tuler-Butcher overstretch exponent",
+            "exponent p of the overstretch (u/u_s - 1)^p in eq:TBcrit0 (2: the paper's)",
+            default_grid={"values": [1.0, 1.5, 2.0, 3.0]},
+            lower=1.0,
+            lower_closed=True,
+        ),
+    )
+    extra_variables = {
+        "D_star": ExtraVariable(
+            "critical generalised Tuler-Butcher parameter",
+            "D*(v, p) = F_p(1)/v, F_p(L) = int_0^inf (w - L)_+^p d eta; admissible iff "
+            "D* <= D < D_upper; 0 at brittle-admissible speeds",
+            dims=("v", "p"),
+        ),
+        "D_upper": ExtraVariable(
+            "upper generalised Tuler-Butcher parameter bound",
+            "D**(v, p) = F_p(A+)/(v A^p), A the far-field sup of the undamped waves ahead; "
+            "the root exists iff D < D**; inf where no waves run ahead",
+            dims=("v", "p"),
+        ),
+        "Lambda_root_exists": ExtraVariable(
+            "generalised Tuler-Butcher root exists",
+            "1 where the root Lambda exists (D < D_upper(v, p)); 0 where the damage of the "
+            "bonds ahead diverges for every Lambda (Lambda is NaN there, not admissible)",
+            dims=("v", "D", "p"),
+            kind="mask",
+        ),
+    }
+    brittle_limit = {"D": 0.0}
+    ratio_may_be_nan = True
+
+    def evaluate(self, samples, grid) -> Evaluation:
+        lam, admissible, d_star, d_upper = generalised_tuler_butcher_from_samples(
+            samples, grid["D"], grid["p"]
+        )
+        return Evaluation(
+            ratio=lam,
+            admissible=admissible,
+            extras={"D_star": d_star, "D_upper": d_upper, "Lambda_root_exists": ~np.isnan(lam)},
+        )
+
+
+GENERALISED_TULER_BUTCHER = GeneralisedTulerButcher()
