@@ -19,7 +19,7 @@ from ..loads import force_ratio
 from ..parameters import as_positive, as_speeds, squeeze_grid
 from ..samples import AheadSamples, ahead_samples
 from ..wiener_hopf import steady_state
-from .base import Criterion, Evaluation, Parameter
+from .base import Criterion, Evaluation, ExtraVariable, Parameter
 
 __all__ = [
     "psi",
@@ -37,6 +37,9 @@ __all__ = [
 #: SCREEN_MARGIN of Psi are refined with the exact closed-form W
 SCREEN_STEP = 1.0 / 64.0
 SCREEN_MARGIN = 1e-3
+#: the samples' last WINDOW_MARGIN spacings are where the far-field bound is measured, so
+#: windows v tau must stay <= extent - WINDOW_MARGIN
+WINDOW_MARGIN = 10.0
 
 
 def psi_from_samples(s: AheadSamples, tau) -> np.ndarray:
@@ -109,15 +112,22 @@ def window_mean_excess(s, tau: np.ndarray, psi_vals: np.ndarray) -> np.ndarray:
     tau = np.atleast_1d(np.asarray(tau, dtype=float))
     psi_vals = np.atleast_1d(psi_vals)
     L = s.v * tau
-    top = s.extent - 10.0
+    top = s.extent - WINDOW_MARGIN
     if np.any(L > top):
-        raise ValueError(f"v*tau must stay below {top} lattice spacings; got {L.max()}")
+        raise ValueError(
+            f"v*tau must stay <= {top:g} lattice spacings (samples to eta = {s.extent:g} minus "
+            f"the far-field margin {WINDOW_MARGIN:g}); got tau = {L.max() / s.v:g} at "
+            f"v = {s.v:g}"
+        )
     stride = max(1, int(round(SCREEN_STEP / s.step)))
     # only eta' where w can still reach Psi matter: beyond the last eta with
     # sup_{eta >= eta'} w >= min Psi - margin the window means are below every Psi
     run_sup = np.maximum.accumulate(s.w[::-1])[::-1]
     reach = np.flatnonzero(run_sup >= np.min(psi_vals) - SCREEN_MARGIN)
-    nx = int(min(top / s.step, (reach[-1] + 2) if reach.size else 3))
+    # screened windows stay inside the samples (eta' + v tau <= extent; W_at would clip
+    # beyond); later eta' are covered by the far-field bound
+    nx = int(min(top / s.step, (s.extent - L.max()) / s.step,
+                 (reach[-1] + 2) if reach.size else 3))
     nx = max(nx, 4 * stride)
     x = np.arange(1, nx, stride) * s.step
     Wx = s.W[1:nx:stride]
@@ -177,35 +187,23 @@ def incubation_admissible(v, tau) -> np.ndarray:
     return squeeze_grid(incubation_table(vv, tt)[1], vv, tt)
 
 
-def tau_star(v, *, tau_max: float = 10.0, tol: float = 1e-6) -> np.ndarray:
-    """Smallest tau (units of 1/v_c) that admits speed v; +inf if none up to tau_max.
+def tau_star(v, *, tau_max: float | None = None, tol: float | None = None) -> np.ndarray:
+    """Smallest tau (units of 1/v_c) that admits speed v: exact, not snapped to any grid.
 
-    Admissibility grows with tau (tests check monotonicity on the grid), so the boundary is
-    located by bisection on the admissibility indicator after a scan of 0.05 steps.
+    0 where tau -> 0 already admits v (brittle-admissible speeds); +inf where no
+    tau <= tau_max admits it. ``tau_max`` defaults to the largest tau the samples allow,
+    (60 - 10)/v (no hidden cap: e.g. tau*(0.05) = 17.44); a larger value is a ValueError.
+    ``tol`` is the relative tolerance (default ``thresholds.TAU_TOL`` = 1e-10). The cube's
+    ``tau_star`` comes from the same code (``thresholds.tau_star_from_samples``).
     """
+    from .thresholds import TAU_TOL, tau_star_from_samples
+
     vv = as_speeds(v)
-    out = []
-    grid = np.arange(0.05, tau_max + 1e-12, 0.05)
-    for x in np.atleast_1d(vv):
-        s = ahead_samples(float(x))
-
-        def adm(t, s=s):
-            return bool(incubation_from_samples(s, np.array([t]))[1][0])
-
-        if adm(1e-4):
-            out.append(0.0)
-            continue
-        hits = [t for t in grid if adm(t)]
-        if not hits:
-            out.append(np.inf)
-            continue
-        hi = hits[0]
-        lo = max(hi - 0.05, 1e-4)
-        while hi - lo > tol:
-            mid = 0.5 * (lo + hi)
-            lo, hi = (lo, mid) if adm(mid) else (mid, hi)
-        out.append(hi)
-    out = np.array(out)
+    out = np.array([
+        tau_star_from_samples(ahead_samples(float(x)), tau_max, tol=TAU_TOL if tol is None
+                              else float(tol))
+        for x in np.atleast_1d(vv)
+    ])
     return out[0] if vv.ndim == 0 else out
 
 
@@ -231,12 +229,27 @@ class IncubationTime(Criterion):
             default_grid={"start": 0.05, "stop": 10.0, "step": 0.05},
         ),
     )
+    extra_variables = {
+        "tau_star": ExtraVariable(
+            "critical incubation time",
+            "tau*(v): the smallest tau admitting v, by scan and multisection in tau on the "
+            "samples (atlas.criteria.thresholds), not snapped to the tau grid; 0 where tau -> 0 "
+            "admits v; inf where no tau up to (ahead_extent - 10)/v does; units spacing/v_c",
+            dims=("v",),
+        ),
+    }
     brittle_limit = {"tau": 0.0}
     ratio_may_be_nonpositive = True
 
     def evaluate(self, samples, grid) -> Evaluation:
+        from .thresholds import tau_star_from_samples
+
         ratio, admissible = incubation_from_samples(samples, grid["tau"])
-        return Evaluation(ratio=ratio, admissible=admissible)
+        return Evaluation(
+            ratio=ratio,
+            admissible=admissible,
+            extras={"tau_star": np.float64(tau_star_from_samples(samples))},
+        )
 
 
 INCUBATION = IncubationTime()

@@ -1,0 +1,239 @@
+"""Structural-temporal criterion (Petrov & Morozov) on the steady profile; IT is its d -> 0 case.
+
+A bond fails when the mean over the last tau of its elongation, itself averaged over a
+structural length d ahead of it, reaches u_s. In the steady state (eta = x - v t) the bond now at
+eta' > 0 has seen, over the last tau, the space means over [eta, eta + d] for eta in
+[eta', eta' + v tau], so the tip bond fails when
+
+    Psi_ST(v; tau, d) = (1/(v tau d)) int_0^{v tau} int_0^d w(eta + s) ds d eta = u_s/u0
+
+and the state is admissible iff Psi_ST > 0 and the same double mean started at any eta' > 0,
+m(eta') = (1/(L d)) int_{eta'}^{eta'+L} int_0^d w(eta + s) ds d eta (L = v tau), stays below
+Psi_ST (the far field included: a wave A cos(k eta + phi) averages to at most
+A |sinc(k L/2)| |sinc(k d/2)|). d -> 0 is the incubation-time criterion (eq:itchain), tau -> 0
+Novozhilov's spatial mean (1/d) int_0^d w = W(d)/d.
+
+With W = int_0 w and Q = int_0 W the double integral is a closed combination,
+
+    L d m(eta') = Q(eta' + L + d) - Q(eta' + d) - Q(eta' + L) + Q(eta'),
+
+and Q is the exact integral of the cubic Hermite interpolant of the stored (W, w) samples (per
+cell h [(W_i + W_(i+1))/2 + h (w_i - w_(i+1))/12], the Euler-Maclaurin-corrected trapezoid),
+so Psi_ST and m carry only the samples' own W error (<= step^4 max|w'''|/384). Rounding in the
+combination is ~1e-15 max|Q| / (L d): keep L d >~ 1e-8.
+
+Units: tau in 1/v_c, d and eta in lattice spacings, v in v_c. The samples must hold the
+longest window: v tau + d <= extent - 10 (the far field is bounded beyond the samples).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..parameters import as_positive, as_speeds
+from ..samples import AheadSamples, ahead_samples
+from .base import Criterion, Evaluation, Parameter
+
+__all__ = [
+    "STRUCTURAL_TEMPORAL",
+    "StructuralTemporal",
+    "psi_structural",
+    "structural_temporal_from_samples",
+    "double_mean_excess",
+    "window_span_limit",
+]
+
+#: screening step of the double means in eta' (lattice spacings) and the margin below Psi
+#: within which screened maxima are refined by golden section (as for the IT criterion)
+SCREEN_STEP = 1.0 / 64.0
+SCREEN_MARGIN = 1e-3
+#: the samples' last FAR_MARGIN spacings are where the far-field bound is measured
+FAR_MARGIN = 10.0
+
+
+def window_span_limit(s: AheadSamples) -> float:
+    """Longest v tau + d (lattice spacings) the samples allow: extent - 10."""
+    return s.extent - FAR_MARGIN
+
+
+def _check_span(s: AheadSamples, L: np.ndarray, d: np.ndarray) -> None:
+    top = window_span_limit(s)
+    span = L[:, None] + d[None, :]
+    if np.any(span > top):
+        i, j = np.unravel_index(np.argmax(span), span.shape)
+        raise ValueError(
+            f"structural_temporal: v*tau + d must stay <= {top:g} lattice spacings (samples "
+            f"to eta = {s.extent:g} minus the far-field margin {FAR_MARGIN:g}); got "
+            f"tau = {L[i] / s.v:g}, d = {d[j]:g} at v = {s.v:g}"
+        )
+
+
+def _Q_nodes(s: AheadSamples) -> np.ndarray:
+    """Q = int_0 W at the sample nodes: exact integrals of the cubic Hermite cells of W."""
+    h = s.step
+    cells = h * (0.5 * (s.W[:-1] + s.W[1:]) + h * (s.w[:-1] - s.w[1:]) / 12.0)
+    return np.concatenate([[0.0], np.cumsum(cells)])
+
+
+def _Q_at(s: AheadSamples, Qn: np.ndarray, x) -> np.ndarray:
+    """Q(x) = int_0^x W for 0 <= x <= extent (integral of the cubic Hermite W in the cell)."""
+    i, _ = s._locate(x)
+    u, a, b, d0, y0 = s._hermite(x)
+    return Qn[i] + s.step * (((a * u / 4.0 + b / 3.0) * u + d0 / 2.0) * u + y0) * u
+
+
+def _double_mean(s, Qn, e, L, d):
+    """m(e) = [Q(e + L + d) - Q(e + d) - Q(e + L) + Q(e)] / (L d) (broadcasting)."""
+    return (_Q_at(s, Qn, e + L + d) - _Q_at(s, Qn, e + d) - _Q_at(s, Qn, e + L)
+            + _Q_at(s, Qn, e)) / (L * d)
+
+
+def far_double_mean_sup(s: AheadSamples, L, d) -> np.ndarray:
+    """sup over far eta' of the double mean for each (L, d) pair (equal-length arrays): a
+    wave A cos(k eta + phi) averages over the window L and the length d to at most
+    A |sinc(k L/2)| |sinc(k d/2)|; the remainder bound is added."""
+    L = np.atleast_1d(np.asarray(L, dtype=float))
+    d = np.atleast_1d(np.asarray(d, dtype=float))
+    if s.wave_k.size == 0:
+        return np.full(L.shape, s.remainder_bound)
+    fl = np.abs(np.sinc(0.5 * L[:, None] * s.wave_k[None, :] / np.pi))
+    fd = np.abs(np.sinc(0.5 * d[:, None] * s.wave_k[None, :] / np.pi))
+    return (fl * fd) @ s.wave_amp + s.remainder_bound
+
+
+def double_mean_excess(s: AheadSamples, L, d, psi_vals) -> np.ndarray:
+    """Admissibility margin per (L, d) pair (1-D arrays of equal length): max over eta' > 0 of
+    m(eta') - Psi_ST, far field included. Negative means admissible (besides Psi_ST > 0).
+
+    As for the IT criterion (atlas.criteria.incubation.window_mean_excess): m is screened on a
+    SCREEN_STEP grid of eta' (only where sup_{eta >= eta'} w can still reach Psi_ST), interior
+    maxima within SCREEN_MARGIN of Psi_ST are refined by golden section; the sign is always
+    decided, the value is the true maximum only near zero. At the tip m(0) = Psi_ST and
+    m'(0+) = [W(L + d) - W(L) - W(d)]/(L d): m'(0+) >= 0 means m rises above Psi_ST just ahead.
+    """
+    L = np.atleast_1d(np.asarray(L, dtype=float))
+    d = np.atleast_1d(np.asarray(d, dtype=float))
+    psi_vals = np.atleast_1d(np.asarray(psi_vals, dtype=float))
+    Qn = _Q_nodes(s)
+    stride = max(1, int(round(SCREEN_STEP / s.step)))
+    run_sup = np.maximum.accumulate(s.w[::-1])[::-1]
+    reach = np.flatnonzero(run_sup >= np.min(psi_vals) - SCREEN_MARGIN)
+    # windows stay inside the samples: eta' + L + d <= extent
+    n_top = int((s.extent - np.max(L + d)) / s.step)
+    nx = min(n_top, (int(reach[-1]) + 2) if reach.size else 3)
+    nx = max(nx, 4 * stride)
+    x = np.arange(1, nx, stride) * s.step
+    m = _double_mean(s, Qn, x[None, :], L[:, None], d[:, None])
+    inner = (m[:, 1:-1] >= m[:, :-2]) & (m[:, 1:-1] >= m[:, 2:])
+    cand = np.where(inner, m[:, 1:-1], -np.inf)
+    j = np.argmax(cand, axis=1) + 1
+    best = cand[np.arange(L.size), j - 1]
+    need = best > psi_vals - SCREEN_MARGIN
+    if np.any(need):
+        rows = np.flatnonzero(need)
+        a, b = x[j[rows] - 1], x[j[rows] + 1]
+        Lr, dr = L[rows], d[rows]
+        g = 0.5 * (np.sqrt(5.0) - 1.0)
+        c, e = b - g * (b - a), a + g * (b - a)
+        fc, fe = _double_mean(s, Qn, c, Lr, dr), _double_mean(s, Qn, e, Lr, dr)
+        for _ in range(40):  # the bracket shrinks to 2^-5 * 0.618^40 ~ 1e-10
+            left = fc > fe
+            b = np.where(left, e, b)
+            a = np.where(left, a, c)
+            c, e = b - g * (b - a), a + g * (b - a)
+            fc, fe = _double_mean(s, Qn, c, Lr, dr), _double_mean(s, Qn, e, Lr, dr)
+        best[rows] = np.maximum(best[rows], np.maximum(fc, fe))
+    excess = np.maximum(best, far_double_mean_sup(s, L, d)) - psi_vals
+    slope0 = (s.W_at(L + d) - s.W_at(L) - s.W_at(d)) / (L * d)
+    return np.where(slope0 >= 0.0, np.maximum(excess, slope0), excess)
+
+
+def structural_temporal_from_samples(s: AheadSamples, tau, d) -> tuple[np.ndarray, np.ndarray]:
+    """(Psi_ST, admissible), each (ntau, nd), for one speed from its profile samples."""
+    tt = np.atleast_1d(np.asarray(tau, dtype=float))
+    dd = np.atleast_1d(np.asarray(d, dtype=float))
+    L = s.v * tt
+    _check_span(s, L, dd)
+    Qn = _Q_nodes(s)
+    Lg, dg = np.meshgrid(L, dd, indexing="ij")
+    psi = _double_mean(s, Qn, 0.0, Lg, dg)
+    ok = psi > 0
+    exc = np.full(psi.shape, np.inf)
+    if np.any(ok):
+        exc[ok] = double_mean_excess(s, Lg[ok], dg[ok], psi[ok])
+    return psi, ok & (exc < 0.0)
+
+
+def psi_structural(v, tau, d) -> np.ndarray:
+    """Psi_ST(v; tau, d) = u_s/u0, shape (nv, ntau, nd) (tau in 1/v_c, d in spacings).
+
+    d -> 0 gives the IT Psi (eq:itchain), tau -> 0 Novozhilov's W(d)/d.
+
+    >>> round(float(psi_structural(0.5, 1e-9, 1e-3)[0, 0, 0]), 3)
+    1.0
+    """
+    vv = np.atleast_1d(as_speeds(v))
+    tt = np.atleast_1d(as_positive(tau, "tau"))
+    dd = np.atleast_1d(as_positive(d, "d", unit="lattice spacings"))
+    out = []
+    for x in vv:
+        s = ahead_samples(float(x))
+        L = s.v * tt
+        _check_span(s, L, dd)
+        Lg, dg = np.meshgrid(L, dd, indexing="ij")
+        out.append(_double_mean(s, _Q_nodes(s), 0.0, Lg, dg))
+    return np.array(out)
+
+
+def structural_temporal_admissible(v, tau, d) -> np.ndarray:
+    """Admissibility mask (bool, (nv, ntau, nd)): Psi_ST > 0 and m(eta') < Psi_ST."""
+    vv = np.atleast_1d(as_speeds(v))
+    tt = np.atleast_1d(as_positive(tau, "tau"))
+    dd = np.atleast_1d(as_positive(d, "d", unit="lattice spacings"))
+    return np.array([structural_temporal_from_samples(ahead_samples(float(x)), tt, dd)[1]
+                     for x in vv])
+
+
+class StructuralTemporal(Criterion):
+    """The structural-temporal criterion (Petrov & Morozov) as an atlas criterion."""
+
+    name = "structural_temporal"
+    label = "ST"
+    long_name = "structural-temporal"
+    references = (
+        "Petrov & Morozov (1994), structural-temporal criterion; the paper's eq:itor0 "
+        "(d -> 0) with a space mean over d; Novozhilov's spatial mean (tau -> 0)"
+    )
+    ratio_name = "Psi"
+    ratio_long_name = "structural-temporal strength ratio Psi = u_s/u0"
+    ratio_description = (
+        "Psi(v; tau, d) = (1/(v tau d)) int_0^{v tau} int_0^d w(eta + s) ds d eta; "
+        "d -> 0: eq:itchain"
+    )
+    admissible_description = (
+        "1 where Psi > 0 and every double mean of w over the window (eta', eta' + v tau) and "
+        "the length d, eta' > 0, stays below Psi (waves ahead included)"
+    )
+    parameters = (
+        Parameter(
+            "tau",
+            "incubation time",
+            "incubation time tau of eq:itor0, in units of spacing/v_c",
+            default_grid={"start": 0.05, "stop": 10.0, "step": 0.05},
+        ),
+        Parameter(
+            "d",
+            "structural length",
+            "structural length d of the space mean ahead of a bond, in lattice spacings",
+            default_grid={"values": [0.25, 0.5, 1.0, 2.0]},
+        ),
+    )
+    brittle_limit = {"tau": 0.0, "d": 0.0}
+    ratio_may_be_nonpositive = True
+
+    def evaluate(self, samples, grid) -> Evaluation:
+        ratio, admissible = structural_temporal_from_samples(samples, grid["tau"], grid["d"])
+        return Evaluation(ratio=ratio, admissible=admissible)
+
+
+STRUCTURAL_TEMPORAL = StructuralTemporal()
