@@ -26,6 +26,14 @@ from .criteria import (
     tuler_butcher_force,
     tuler_butcher_opening,
 )
+from .criteria.generalised_tuler_butcher import (
+    D_star_generalised,
+    D_upper_generalised,
+    lambda_generalised,
+)
+from .criteria.structural_temporal import psi_structural, structural_temporal_admissible
+from .criteria.thresholds import v_min_incubation
+from .criteria.tuler_butcher import D_upper
 from .dispersion import real_roots
 from .energy import RadiatedWaves, energy_ratio, energy_ratio_numeric, radiated_waves
 from .loads import DEFAULT_LOAD, LOAD_CASES, LOAD_DESCRIPTIONS, force_ratio
@@ -44,18 +52,25 @@ from .wiener_hopf import AccuracyWarning, Resolution, steady_state
 __all__ = [
     "__version__",
     "D_star",
+    "D_star_generalised",
+    "D_upper",
+    "D_upper_generalised",
     "admissible_intervals",
     "incubation_admissible",
     "incubation_force",
     "incubation_opening",
     "lambda_",
+    "lambda_generalised",
     "psi",
+    "psi_structural",
     "ramp_failure_time",
+    "structural_temporal_admissible",
     "tau_star",
     "tuler_butcher_admissible",
     "tuler_butcher_force",
     "tuler_butcher_opening",
     "v_min",
+    "v_min_incubation",
     "AccuracyWarning",
     "DEFAULT_LOAD",
     "LOAD_CASES",

@@ -127,4 +127,6 @@ BUILTINS: tuple[tuple[str, str], ...] = (
     ("atlas.criteria.brittle", "BRITTLE"),
     ("atlas.criteria.incubation", "INCUBATION"),
     ("atlas.criteria.tuler_butcher", "TULER_BUTCHER"),
+    ("atlas.criteria.generalised_tuler_butcher", "GENERALISED_TULER_BUTCHER"),
+    ("atlas.criteria.structural_temporal", "STRUCTURAL_TEMPORAL"),
 )

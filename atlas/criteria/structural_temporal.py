@@ -38,6 +38,7 @@ __all__ = [
     "STRUCTURAL_TEMPORAL",
     "StructuralTemporal",
     "psi_structural",
+    "structural_temporal_admissible",
     "structural_temporal_from_samples",
     "double_mean_excess",
     "window_span_limit",
