@@ -28,6 +28,7 @@ w = Lambda is O(h^(p+1) w'^p) (the integrand's kink is of order p), largest for 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from math import comb
 
 import numpy as np
@@ -47,9 +48,10 @@ __all__ = [
     "D_upper_generalised",
 ]
 
-#: Newton iterations (each safeguarded by the bracket); 40 is far more than the ~8 needed
-NEWTON_ITERATIONS = 40
-#: integer exponents up to this one use the binomial power sums (cancellation grows with p)
+#: Newton iterations (safeguarded by the bracket: a rejected step bisects, so 100 also bounds
+#: the pure-bisection case at 2^-100); typically ~6 are needed
+NEWTON_ITERATIONS = 100
+#: integer exponents up to this one may use the binomial power sums (cancellation grows with p)
 MAX_SUM_POWER = 4
 
 
@@ -58,6 +60,50 @@ def _as_exponent(p) -> np.ndarray:
     if arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr < 1.0):
         raise ValueError(f"p must be finite and >= 1 (the overstretch exponent); got {arr}")
     return arr
+
+
+@dataclass(frozen=True, eq=False)
+class _Cells:
+    """The sample cells [eta_j, eta_j+1] sorted by their upper value max(w_j, w_j+1)
+    (descending), with their rise |w_j+1 - w_j|: the cells a level lam can cross."""
+
+    top: np.ndarray
+    rise: np.ndarray
+    step: float
+    tip_rise: float  # w(step) - w(0), signed
+
+
+def cells_of(s: AheadSamples) -> _Cells:
+    w = s.w.copy()
+    w[0] = 1.0  # as in tuler_butcher.sorted_samples: w(0) = 1 by the normalisation
+    top = np.maximum(w[:-1], w[1:])
+    rise = np.abs(np.diff(w))
+    order = np.argsort(-top, kind="stable")
+    return _Cells(top=top[order], rise=rise[order], step=s.step, tip_rise=float(w[1] - w[0]))
+
+
+def _crossing_correction(cells: _Cells, lam: np.ndarray, q: float) -> np.ndarray:
+    """Correction of the trapezoid rule of (w - lam)_+^q for the cells crossing w = lam.
+
+    In a crossing cell (one node above lam by delta, rise Delta) w is taken linear: the exact
+    cell integral h delta^(q+1)/((q+1) Delta) replaces the trapezoid's (h/2) delta^q, and the
+    Euler-Maclaurin end term of the smooth stretch ending at the node above,
+    -(h^2/12) q delta^(q-1) |w'|, |w'| ~ Delta/h, is removed. Leaves O(h^(q+2)) per crossing
+    (instead of O(h^(q+1))); exact for linear w. The correction of order q - 1 is the
+    derivative's (d/dlam of order q = -q times order q - 1)."""
+    k = int(np.searchsorted(-cells.top, -np.min(lam), side="left"))
+    top, rise = cells.top[None, :k], cells.rise[None, :k]
+    delta = top - lam[:, None]
+    crossed = (delta > 0) & (delta <= rise)  # the other node is at or below lam
+    d = np.where(crossed, delta, 0.0)
+    R = np.where(crossed, rise, 1.0)
+    if q == 0.0:
+        c = d / R - 0.5
+    else:
+        # q < 1 only occurs in Newton's derivative: keep delta^(q-1) bounded there
+        d_low = np.maximum(d, 0.25 * R) if q < 1.0 else d
+        c = d ** (q + 1) / ((q + 1) * R) - 0.5 * d**q + q * d_low ** (q - 1.0) * R / 12.0
+    return cells.step * np.sum(np.where(crossed, c, 0.0), axis=1)
 
 
 def _power_sums(t: _Sorted, n: int) -> np.ndarray:
@@ -69,7 +115,7 @@ def _power_sums(t: _Sorted, n: int) -> np.ndarray:
 
 
 def _F_p(t: _Sorted, lam: np.ndarray, p: float, order: float | None = None,
-         sums: np.ndarray | None = None) -> np.ndarray:
+         sums: np.ndarray | None = None, cells: _Cells | None = None) -> np.ndarray:
     """int_0^inf (w - lam)_+^q (q = order, default p) by the trapezoid rule on the sorted
     samples with the tip end correction (h^2/12) d/d eta (w - lam)_+^q; +inf below the
     far-field sup. lam is 1-D.
@@ -77,7 +123,8 @@ def _F_p(t: _Sorted, lam: np.ndarray, p: float, order: float | None = None,
     Integer q with ``sums`` (``_power_sums``): the binomial expansion
     sum_j C(q, j) (-lam)^(q-j) S_j over the top k samples (the p = 2 trick of tuler_butcher,
     exact algebra, rounding ~1e-15 of the largest S_j). Otherwise only the samples with
-    w > min(lam) are summed directly."""
+    w > min(lam) are summed directly. With ``cells`` the crossing cells are corrected
+    (``_crossing_correction``)."""
     q = p if order is None else order
     lam = np.asarray(lam, dtype=float)
     if sums is not None and q == int(q) and q < sums.shape[0]:
@@ -95,82 +142,112 @@ def _F_p(t: _Sorted, lam: np.ndarray, p: float, order: float | None = None,
         else:
             F = np.maximum(excess, 0.0) ** q @ weights
     tip = np.maximum(t.w0 - lam, 0.0)
-    slope = q * np.where(tip > 0, np.maximum(tip, 1e-300) ** (q - 1.0), 0.0) * t.dw0
+    # with the crossing correction the tip slope is the first cell's, as in the correction's
+    # end terms: the two cancel exactly as the level lam passes w(0) = 1 (no jump in F there)
+    dw0 = t.dw0 if cells is None else cells.tip_rise / t.step
+    slope = q * np.where(tip > 0, np.maximum(tip, 1e-300) ** (q - 1.0), 0.0) * dw0
     F = F + t.step**2 / 12.0 * slope
+    if cells is not None:
+        F = F + _crossing_correction(cells, lam, q)
     return np.where(lam < t.lam_min, np.inf, np.maximum(F, 0.0))
 
 
-def _solve_p(t: _Sorted, D: np.ndarray, p: float):
+def _solve_p(t: _Sorted, D: np.ndarray, p: float, cells: _Cells | None, method: str = "auto"):
     """Root Lambda of F_p/(v D) = Lambda^p for every D: (Lambda, has_root), NaN without root.
 
-    p = 2 is the Tuler-Butcher module's own solver (same rule, same bits); other integer p
-    bisect (60 halvings) on the binomial power sums; non-integer p take Newton steps
-    (F_p' = -p F_(p-1)) safeguarded by the bisection bracket, only on unconverged points."""
-    if p == 2.0:
+    p = 2 with ``cells=None`` is the Tuler-Butcher module's own solver (same rule, same
+    bits); otherwise Newton steps (F_p' = -p F_(p-1)) on direct sums, safeguarded by the
+    bisection bracket, only on unconverged points. ``method="sums"`` (integer p) bisects 60
+    times on the binomial power sums instead: the tests' cross-check of the same rule."""
+    if p == 2.0 and cells is None and method == "auto":
         return _solve(t, D)
     vD = t.v * D
     lo = np.full(D.size, t.lam_min)
     hi = np.full(D.size, max(float(t.w_desc[0]), 1.0) + 1e-12)
-    sums = _power_sums(t, int(p)) if p == int(p) and p <= MAX_SUM_POWER else None
+    integer = p == int(p) and p <= MAX_SUM_POWER and method == "sums"
+    sums = _power_sums(t, int(p)) if integer else None
     if t.lam_min > 0.0:
-        g_lo = _F_p(t, lo + 1e-15, p, sums=sums) - vD * (lo + 1e-15) ** p
+        g_lo = _F_p(t, lo + 1e-15, p, sums=sums, cells=cells) - vD * (lo + 1e-15) ** p
         has_root = g_lo > 0
     else:  # no waves ahead: F_p(0+) > 0 = 0^p (w(0) = 1), a root for every D
         has_root = np.ones(D.size, dtype=bool)
     if sums is not None:
         for _ in range(60):
             mid = 0.5 * (lo + hi)
-            g = _F_p(t, mid, p, sums=sums) - vD * mid**p
+            g = _F_p(t, mid, p, sums=sums, cells=cells) - vD * mid**p
             lo = np.where(g > 0, mid, lo)
             hi = np.where(g > 0, hi, mid)
         return np.where(has_root, 0.5 * (lo + hi), np.nan), has_root
     x = 0.5 * (lo + hi)
+    # Newton from the last point with g > 0 (a convex g is approached monotonically from
+    # there, where Newton from the g < 0 side overshoots), start: the midpoint's own step
+    g_at_lo = np.full(D.size, np.nan)
+    dg_at_lo = np.full(D.size, np.nan)
     active = np.flatnonzero(has_root)
     for _ in range(NEWTON_ITERATIONS):
         if active.size == 0:
             break
         xa, la, ha, vDa = x[active], lo[active], hi[active], vD[active]
-        g = _F_p(t, xa, p) - vDa * xa**p
-        la = np.where(g > 0, xa, la)
-        ha = np.where(g > 0, ha, xa)
-        dg = -p * (_F_p(t, xa, p, order=p - 1.0) + vDa * xa ** (p - 1.0))
+        g = _F_p(t, xa, p, cells=cells) - vDa * xa**p
+        dg = -p * (_F_p(t, xa, p, order=p - 1.0, cells=cells) + vDa * xa ** (p - 1.0))
+        pos = g > 0
+        la = np.where(pos, xa, la)
+        ha = np.where(pos, ha, xa)
+        gl = np.where(pos, g, g_at_lo[active])
+        dgl = np.where(pos, dg, dg_at_lo[active])
         with np.errstate(divide="ignore", invalid="ignore"):
-            newton = xa - g / dg
-        inside = np.isfinite(newton) & (newton > la) & (newton < ha)
-        x_new = np.where(inside, newton, 0.5 * (la + ha))
-        done = (np.abs(x_new - xa) <= 4e-16 * x_new) | (ha - la <= 4e-16 * ha)
-        x[active], lo[active], hi[active] = x_new, la, ha
+            step_x = xa - g / dg
+            step_lo = la - gl / dgl
+        ok_x = np.isfinite(step_x) & (step_x > la) & (step_x < ha)
+        ok_lo = np.isfinite(step_lo) & (step_lo > la) & (step_lo < ha)
+        x_new = np.where(ok_x, step_x, np.where(ok_lo, step_lo, 0.5 * (la + ha)))
+        # converged: the Newton correction is below rounding (then x_new may sit on the
+        # bracket's end and not count as inside), or the bracket itself is that small
+        tiny = np.abs(g) <= 4e-16 * np.abs(dg) * xa
+        done = tiny | (np.abs(x_new - xa) <= 4e-16 * x_new) | (ha - la <= 4e-16 * ha)
+        x[active], lo[active], hi[active] = np.where(tiny, xa, x_new), la, ha
+        g_at_lo[active], dg_at_lo[active] = gl, dgl
         active = active[~done]
     return np.where(has_root, x, np.nan), has_root
 
 
-def _d_star_p(t: _Sorted, p: float) -> float:
+def _prepare(s: AheadSamples, p: float):
+    """(sorted samples, crossing cells or None): p = 2 is TB's rule, without the crossing
+    correction (whose size there, O(h^3 w'^2), is TB's documented error)."""
+    return sorted_samples(s), (None if p == 2.0 else cells_of(s))
+
+
+def _d_star_p(t: _Sorted, p: float, cells: _Cells | None) -> float:
     """D*(v; p) = F_p(1)/v: the D at which Lambda = 1 (0 at brittle-admissible speeds)."""
-    if p == 2.0:
+    if p == 2.0 and cells is None:
         return float(_F(t, np.array([1.0]))[0]) / t.v
-    return float(_F_p(t, np.array([1.0]), p)[0]) / t.v  # direct sum: one evaluation
+    return float(_F_p(t, np.array([1.0]), p, cells=cells)[0]) / t.v
 
 
-def _d_upper_p(t: _Sorted, p: float) -> float:
+def _d_upper_p(t: _Sorted, p: float, cells: _Cells | None) -> float:
     """D**(v; p) = F_p(A+)/(v A^p), A the far-field sup of the waves ahead; +inf without."""
-    if p == 2.0:
+    if p == 2.0 and cells is None:
         return _d_upper(t)
     if t.lam_min <= 0.0:
         return np.inf
-    return float(_F_p(t, np.array([t.lam_min]), p)[0]) / (t.v * t.lam_min**p)
+    return float(_F_p(t, np.array([t.lam_min]), p, cells=cells)[0]) / (t.v * t.lam_min**p)
 
 
 def generalised_tuler_butcher_from_samples(s: AheadSamples, D, p):
     """(Lambda (nD, np), admissible (nD, np), D* (np,), D** (np,)) for one speed."""
-    t = sorted_samples(s)
     dd = np.atleast_1d(np.asarray(D, dtype=float))
     pp = _as_exponent(p)
+    t = sorted_samples(s)
+    cells = cells_of(s) if np.any(pp != 2.0) else None
     lam = np.empty((dd.size, pp.size))
     root = np.empty((dd.size, pp.size), dtype=bool)
+    d_star = np.empty(pp.size)
+    d_upper = np.empty(pp.size)
     for j, q in enumerate(pp):
-        lam[:, j], root[:, j] = _solve_p(t, dd, float(q))
-    d_star = np.array([_d_star_p(t, float(q)) for q in pp])
-    d_upper = np.array([_d_upper_p(t, float(q)) for q in pp])
+        c = None if q == 2.0 else cells
+        lam[:, j], root[:, j] = _solve_p(t, dd, float(q), c)
+        d_star[j] = _d_star_p(t, float(q), c)
+        d_upper[j] = _d_upper_p(t, float(q), c)
     return lam, root & (lam <= 1.0), d_star, d_upper
 
 
@@ -179,7 +256,11 @@ def generalised_overstretch_integral(v, lam, p) -> np.ndarray:
     vv = np.atleast_1d(as_speeds(v))
     ll = np.atleast_1d(np.asarray(lam, dtype=float))
     q = float(_as_exponent(p)[0])
-    return np.array([_F_p(sorted_samples(ahead_samples(float(x))), ll, q) for x in vv])
+    out = []
+    for x in vv:
+        t, cells = _prepare(ahead_samples(float(x)), q)
+        out.append(_F(t, ll) if cells is None else _F_p(t, ll, q, cells=cells))
+    return np.array(out)
 
 
 def lambda_generalised(v, D, p) -> np.ndarray:
@@ -197,20 +278,27 @@ def lambda_generalised(v, D, p) -> np.ndarray:
                      for x in vv])
 
 
-def D_star_generalised(v, p) -> np.ndarray:
-    """D*(v; p) = F_p(1)/v, shape (nv, np): smallest D admitting v (units of 1/v_c)."""
+def _per_speed(v, p, threshold) -> np.ndarray:
+    """threshold(t, p, cells) for every speed and exponent, shape (nv, np)."""
     vv = np.atleast_1d(as_speeds(v))
     pp = _as_exponent(p)
-    return np.array([[_d_star_p(sorted_samples(ahead_samples(float(x))), float(q)) for q in pp]
-                     for x in vv])
+    out = np.empty((vv.size, pp.size))
+    for i, x in enumerate(vv):
+        s = ahead_samples(float(x))
+        for j, q in enumerate(pp):
+            t, cells = _prepare(s, float(q))
+            out[i, j] = threshold(t, float(q), cells)
+    return out
+
+
+def D_star_generalised(v, p) -> np.ndarray:
+    """D*(v; p) = F_p(1)/v, shape (nv, np): smallest D admitting v (units of 1/v_c)."""
+    return _per_speed(v, p, _d_star_p)
 
 
 def D_upper_generalised(v, p) -> np.ndarray:
     """D**(v; p) = F_p(A+)/(v A^p), shape (nv, np): the root exists only for D < D**."""
-    vv = np.atleast_1d(as_speeds(v))
-    pp = _as_exponent(p)
-    return np.array([[_d_upper_p(sorted_samples(ahead_samples(float(x))), float(q)) for q in pp]
-                     for x in vv])
+    return _per_speed(v, p, _d_upper_p)
 
 
 class GeneralisedTulerButcher(Criterion):

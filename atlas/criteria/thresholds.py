@@ -27,9 +27,8 @@ import numpy as np
 
 from ..parameters import as_positive, as_speeds
 from ..samples import AheadSamples, ahead_samples
-from .generalised_tuler_butcher import _d_star_p, _d_upper_p
+from .generalised_tuler_butcher import _d_star_p, _d_upper_p, _prepare
 from .incubation import WINDOW_MARGIN, incubation_from_samples
-from .tuler_butcher import sorted_samples
 
 __all__ = [
     "SCAN_STEP",
@@ -113,13 +112,15 @@ def _refine(s: AheadSamples, lo: float, hi: float, tol: float) -> float:
 def D_star_from_samples(s: AheadSamples, p: float = 2.0) -> float:
     """D*(v; p) = F_p(1)/v (units 1/v_c): the smallest D admitting v (0 if brittle-admitted,
     +inf never happens below sup w < 1 of the far field). p = 2 is the paper's TB."""
-    return _d_star_p(sorted_samples(s), float(p))
+    t, cells = _prepare(s, float(p))
+    return _d_star_p(t, float(p), cells)
 
 
 def D_upper_from_samples(s: AheadSamples, p: float = 2.0) -> float:
     """D**(v; p) = F_p(A+)/(v A^p) (units 1/v_c): the TB root exists only for D < D**;
     +inf where no undamped waves run ahead."""
-    return _d_upper_p(sorted_samples(s), float(p))
+    t, cells = _prepare(s, float(p))
+    return _d_upper_p(t, float(p), cells)
 
 
 def v_min_from_tau_star(v, tau_star, tau) -> tuple[np.ndarray, np.ndarray]:
