@@ -16,14 +16,19 @@ A, so the root exists only for D < D**(v; p) = F_p(A+)/(v A^p); Lambda is NaN be
 state is admissible iff the root exists and Lambda <= 1: D*(v; p) <= D < D**(v; p) with
 D*(v; p) = F_p(1)/v. D -> 0 gives Lambda -> max(1, sup w): the brittle criterion.
 
-Quadrature (chosen so that p = 2 is the Tuler-Butcher module's own rule): the trapezoid rule on
-the stored samples of (w - Lambda)_+^p with the Euler-Maclaurin end correction at the tip
-(h^2/12) f'(0), f'(0) = p (1 - Lambda)_+^(p-1) w'(0). At p = 2 the root is delegated to
-atlas.criteria.tuler_butcher (the sorted cumulative-sum evaluation of the same rule), so the two
-cubes agree bit for bit; for other p the sums run directly over the samples with w > Lambda
-(sorted once, so only the top k samples are touched) and the root is found by Newton steps
-safeguarded by bisection, with F_p' = -p F_(p-1). The trapezoid's error at a crossing
-w = Lambda is O(h^(p+1) w'^p) (the integrand's kink is of order p), largest for p = 1.
+Quadrature: at p = 2 exactly the Tuler-Butcher module's rule and solver (the trapezoid rule on
+the stored samples of (w - Lambda)_+^2 with the Euler-Maclaurin tip term (h^2/12) f'(0),
+evaluated by sorted cumulative sums), so the two cubes agree bit for bit. For p != 2 the same
+trapezoid rule plus a crossing-cell correction: in each cell where w crosses Lambda, w is
+taken linear (exact cell integral instead of the trapezoid's) and the Euler-Maclaurin end term
+of the smooth stretch is added (``_crossing_correction``). This matters for p < 2: the plain
+trapezoid errs by O(h^(p+1) |w'|^p) per crossing (~2e-6 at p = 1, h = 1/256), the corrected
+rule by O(h^3 w'') (measured: F_p within 4.3e-8, Lambda within 1.5e-7 of scipy quad on the
+exact profile; exact for a linear w). The sums run directly over the samples and cells above
+min(Lambda) (sorted once), and the root is found by Newton steps (F_p' = -p F_(p-1), the
+corrected rule of order p - 1) safeguarded by the bisection bracket. At non-integer p the
+corrected F_p jumps by O(h^(p+1)) (<= ~5e-8) where Lambda passes a sample value, which bounds
+how sharply Lambda(D*) = 1 holds (1e-7).
 """
 
 from __future__ import annotations

@@ -1,0 +1,201 @@
+"""Structural-temporal criterion (Petrov & Morozov): Psi_ST(v; tau, d) and its admissibility.
+
+Units: k = M = 1, spacing 1, v_c = 1; tau in 1/v_c, d in lattice spacings; Psi = u_s/u0.
+
+Independent references used here:
+- the incubation-time criterion (d -> 0) and Novozhilov's spatial mean W(d)/d (tau -> 0);
+- a 1-D quad of w against the exact kernel of the double mean: int_0^L int_0^d w(eta + s)
+  = int w(x) K(x) dx with K(x) = min(x, L, d, L + d - x)_+ (a trapezoid), w from the
+  Wiener-Hopf solution (never the samples, W or Q);
+- brute-force double means from the closed-form W (steady_state(v).integral) with Gauss-Legendre
+  in eta, for the admissibility margin;
+- a single wave A cos(k eta + phi), whose double mean has the closed-form sup
+  A |sinc(k L/2)| |sinc(k d/2)|.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+import atlas
+from atlas.criteria import get_criterion
+from atlas.criteria.incubation import incubation_from_samples, psi_from_samples
+from atlas.criteria.structural_temporal import (
+    STRUCTURAL_TEMPORAL,
+    _double_mean,
+    _Q_nodes,
+    double_mean_excess,
+    far_double_mean_sup,
+    structural_temporal_from_samples,
+)
+from atlas.samples import AheadSamples, ahead_samples
+from atlas.wiener_hopf import steady_state
+
+TAU = np.arange(0.05, 10.0 + 1e-9, 0.05)
+D_VALUES = np.array([0.25, 0.5, 1.0, 2.0])
+
+
+def _psi_kernel_quad(v, tau, d):
+    """(1/(L d)) int w(x) K(x) dx, K = min(x, L, d, L + d - x)_+, by quad on the exact w,
+    split at the kernel's corners and at the integers (w'' jumps there, eq:orig)."""
+    st = steady_state(v)
+    L = v * tau
+    top = L + d
+    pts = sorted({min(L, d), max(L, d)} | {float(k) for k in range(1, int(top) + 1) if k < top})
+
+    def f(x):
+        return float(st.w(np.array([x]))[0]) * max(0.0, min(x, L, d, L + d - x))
+
+    val = quad(f, 0.0, top, points=pts, epsabs=1e-13, epsrel=1e-12, limit=400)[0]
+    return val / (L * d)
+
+
+@pytest.mark.parametrize(("v", "tau", "d"), [(0.14, 5.0, 0.5), (0.2, 3.0, 2.0), (0.3, 0.5, 0.25),
+                                             (0.6, 7.0, 1.0), (0.05, 17.0, 0.25)])
+def test_psi_against_kernel_quadrature(v, tau, d):
+    """Psi_ST from the Hermite-cell Q of the samples against a 1-D quad of the exact w with
+    the double mean's kernel. The samples' W errs by <= step^4 max|w'''|/384 ~ 1e-11 and the
+    profile by < 1e-7 (atlas.profile): 1e-7."""
+    got = structural_temporal_from_samples(ahead_samples(v), [tau], [d])[0][0, 0]
+    np.testing.assert_allclose(got, _psi_kernel_quad(v, tau, d), rtol=0, atol=1e-7)
+
+
+@pytest.mark.parametrize("v", (0.05, 0.14, 0.2, 0.3, 0.6))
+def test_d_to_zero_gives_incubation_time(v):
+    """d -> 0: Psi_ST -> Psi (eq:itchain), with |Psi_ST - Psi| <= d sup|w| / L (Psi_ST is the
+    mean over s in [0, d] of window means shifted by s, each moving at rate
+    |w(L + s) - w(s)|/L <= 2 sup|w|/L); and the same masks away from tau*."""
+    s = ahead_samples(v)
+    d = 1e-4
+    got, ok = structural_temporal_from_samples(s, TAU, [d])
+    psi, ok_it = incubation_from_samples(s, TAU)
+    bound = d * 1.3 / (v * TAU)  # sup|w| <= 1.3 at these speeds (peak_ahead)
+    assert np.all(np.abs(got[:, 0] - psi) <= bound + 1e-12)
+    # masks: the same except within the O(d) shift of the admissibility edge tau*
+    t_star = float(atlas.tau_star(v))
+    far_from_edge = np.abs(TAU - t_star) > 0.05
+    np.testing.assert_array_equal(ok[far_from_edge, 0], ok_it[far_from_edge])
+
+
+@pytest.mark.parametrize("v", (0.14, 0.3, 0.6))
+@pytest.mark.parametrize("d", (0.25, 1.0, 2.0))
+def test_tau_to_zero_gives_novozhilov_mean(v, d):
+    """tau -> 0: Psi_ST -> W(d)/d (Novozhilov's spatial mean; W = atlas.profile_integral),
+    with the first correction (L/(2d)) (w(d) - 1): the remainder is O(L^2 sup|w'|/d)."""
+    L = v * np.array([1e-3, 1e-2])
+    got = structural_temporal_from_samples(ahead_samples(v), L / v, [d])[0][:, 0]
+    W_d = float(atlas.profile_integral(v, [d])[0])
+    w_d = float(atlas.profile(v, [d])[0])
+    taylor = W_d / d + L / (2 * d) * (w_d - 1.0)
+    # |w'| <= 2 at these speeds; rounding of the Q combination ~1e-15 * 3 / (L d) <= 1e-11
+    np.testing.assert_allclose(got, taylor, rtol=0, atol=np.max(2.0 * L**2 / d) + 1e-10)
+    # and the limit itself: the first-order term is what separates them
+    assert np.all(np.abs(got - W_d / d) <= L / (2 * d) * abs(w_d - 1.0) + 2.0 * L**2 / d + 1e-10)
+
+
+def _exact_margin(v, tau, d):
+    """max over a 1/256 grid of eta' in (0, 30] of the double mean minus Psi_ST, from the
+    closed-form W with 16-point Gauss-Legendre in eta (W is smooth there to ~1e-12); and the
+    tip slope m'(0+) = [W(L + d) - W(L) - W(d)]/(L d), whose sign decides just ahead."""
+    st = steady_state(v)
+    L = v * tau
+    x, wq = np.polynomial.legendre.leggauss(16)
+    cells = max(1, int(np.ceil(L / 0.25)))
+    a = np.linspace(0.0, L, cells + 1)
+    nodes = (0.5 * (a[1:] - a[:-1])[:, None] * (x[None, :] + 1) + a[:-1, None]).ravel()
+    weights = (0.5 * (a[1:] - a[:-1])[:, None] * wq[None, :]).ravel()
+    e = np.arange(0.0, 30.0, 1.0 / 256.0)
+    pts = e[:, None] + nodes[None, :]
+    inner = (st.integral((pts + d).ravel()) - st.integral(pts.ravel())).reshape(pts.shape)
+    m = inner @ weights / (L * d)
+    slope = float(st.integral(np.array([L + d]))[0] - st.integral(np.array([L]))[0]
+                  - st.integral(np.array([d]))[0]) / (L * d)
+    return float(np.max(m[1:]) - m[0]), slope
+
+
+@pytest.mark.parametrize(("v", "tau", "d"), [(0.14, 2.0, 0.25), (0.14, 5.0, 0.25), (0.2, 1.0, 0.25),
+                                             (0.2, 3.0, 0.5), (0.05, 5.0, 0.5), (0.3, 2.0, 1.0)])
+def test_admissibility_sign_matches_exact_double_means(v, tau, d):
+    """double_mean_excess decides admissibility by its sign: it agrees with brute-force double
+    means from the exact W (far field aside: the windows here stay inside eta < 30 + L + d and
+    the waves' far-field bound is checked separately)."""
+    s = ahead_samples(v)
+    psi, ok = structural_temporal_from_samples(s, [tau], [d])
+    margin, slope = _exact_margin(v, tau, d)
+    exact_ok = (psi[0, 0] > 0) and margin < 0 and slope < 0
+    far = far_double_mean_sup(s, [v * tau], [d])[0]
+    # margins here are > 1e-4 in size (checked), far above the 1/256 grid's O(step^2 m'') and
+    # the profile's 1e-7, so the sign is unambiguous
+    assert abs(margin) > 1e-4
+    assert bool(ok[0, 0]) == (exact_ok and far < psi[0, 0])
+
+
+def test_far_field_bound_is_the_sup_for_one_wave():
+    """A cos(k eta + phi) averaged over a window L and a length d: the double mean is
+    A sinc(kL/2) sinc(kd/2) cos(k (eta' + (L + d)/2) + phi), whose sup over eta' is
+    A |sinc(kL/2)| |sinc(kd/2)| (far_double_mean_sup, zero remainder)."""
+    k, A = 7.455, 0.2136  # the wave ahead at v = 0.2
+    step = 1.0 / 256.0
+    eta = np.arange(0, int(60 / step) + 1) * step
+    phi = 0.3
+    w = A * np.cos(k * eta + phi)
+    W = A / k * (np.sin(k * eta + phi) - np.sin(phi))
+    s = AheadSamples(0.2, step, w, W, -A * k * np.sin(phi), np.array([k]), np.array([A]), 0.0)
+    Qn = _Q_nodes(s)
+    for L, d in ((0.3, 0.25), (1.0, 0.5), (2.5, 2.0)):
+        e = np.arange(0.0, 20.0, 1e-3)
+        m = _double_mean(s, Qn, e, L, d)
+        bound = far_double_mean_sup(s, [L], [d])[0]
+        # the grid in eta' (1e-3) resolves the max to A k^2 (1e-3)^2 / 8 ~ 1e-6; Q exact to
+        # the Hermite error ~step^4 A k^4 / 384 ~ 1e-11
+        np.testing.assert_allclose(np.max(m), bound, rtol=0, atol=2e-6)
+
+
+def test_structural_length_smooths_the_overshoot():
+    """What d changes: at v = 0.05 (brittle- and, for tau < 17.4, IT-rejected: w overshoots
+    1 in a narrow zone and short waves run ahead) d = 1 admits every tau of the default grid,
+    while d = 0.25 admits none; at v = 0.3 (brittle-admissible) every (tau, d) is admitted."""
+    _, ok = structural_temporal_from_samples(ahead_samples(0.05), TAU, D_VALUES)
+    assert not ok[:, 0].any() and ok[:, 2].all() and ok[:, 3].all()
+    _, ok = structural_temporal_from_samples(ahead_samples(0.3), TAU, D_VALUES)
+    assert ok.all()
+
+
+def test_window_must_fit_in_the_samples():
+    """v tau + d beyond extent - 10: a ValueError naming tau and d (never a clipped W)."""
+    s = ahead_samples(0.5)  # extent 60: v tau + d <= 50
+    structural_temporal_from_samples(s, [95.0], [2.0])  # 47.5 + 2 fits
+    with pytest.raises(ValueError, match=r"tau = 100.*d = 2"):
+        structural_temporal_from_samples(s, [100.0], [2.0])
+    with pytest.raises(ValueError, match=r"\bd\b"):
+        atlas.psi_structural(0.5, 1.0, 0.0)
+    with pytest.raises(ValueError, match=r"\btau\b"):
+        atlas.psi_structural(0.5, -1.0, 1.0)
+
+
+def test_criterion_interface():
+    """Registered; shapes (ntau, nd); Psi may be <= 0 (declared); d <= 0 refused by the grid."""
+    crit = get_criterion("structural_temporal")
+    assert crit is STRUCTURAL_TEMPORAL and crit.ratio_may_be_nonpositive
+    grid = crit.validate_grid({"tau": [0.5, 1.0, 2.0], "d": [0.25, 1.0]})
+    ev = crit.evaluate(ahead_samples(0.2), grid)
+    assert ev.ratio.shape == ev.admissible.shape == (3, 2)
+    np.testing.assert_allclose(ev.ratio, atlas.psi_structural(0.2, [0.5, 1.0, 2.0],
+                                                              [0.25, 1.0])[0], rtol=1e-14)
+    with pytest.raises(ValueError, match=r"\bd\b"):
+        crit.validate_grid({"tau": [1.0], "d": [0.0]})
+
+
+def test_psi_matches_psi_of_the_incubation_samples_route_at_small_d():
+    """psi_from_samples (W_at) and the Q route share the samples: at d = 1e-6,
+    Psi_ST = Psi + (d/(2L)) (w(L) - 1) + O(d^2) (differentiate the mean over the shift s);
+    the Q combination's rounding is ~1e-16 Q(L + d)/(L d) <= 1e-9 here."""
+    s = ahead_samples(0.3)
+    tau = np.array([0.5, 2.0, 8.0])
+    L, d = 0.3 * tau, 1e-6
+    got = structural_temporal_from_samples(s, tau, [d])[0][:, 0]
+    first_order = psi_from_samples(s, tau) + d / (2 * L) * (s.w_at(L) - 1.0)
+    np.testing.assert_allclose(got, first_order, rtol=0, atol=1e-9)
+    assert double_mean_excess(s, L, np.full(3, d), got).max() < 0
