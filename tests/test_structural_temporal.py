@@ -56,10 +56,12 @@ def _psi_kernel_quad(v, tau, d):
                                              (0.6, 7.0, 1.0), (0.05, 17.0, 0.25)])
 def test_psi_against_kernel_quadrature(v, tau, d):
     """Psi_ST from the Hermite-cell Q of the samples against a 1-D quad of the exact w with
-    the double mean's kernel. The samples' W errs by <= step^4 max|w'''|/384 ~ 1e-11 and the
-    profile by < 1e-7 (atlas.profile): 1e-7."""
+    the double mean's kernel. Both use the same Wiener-Hopf solution (its own < 1e-7 error
+    cancels); they differ by the cubic-Hermite error of W between samples, <= step^4
+    max|w'''|/384 ~ 1e-11 per unit w''', and quad's 1e-12: measured <= 4.3e-10 (v = 0.05,
+    where w''' is largest); 2e-9."""
     got = structural_temporal_from_samples(ahead_samples(v), [tau], [d])[0][0, 0]
-    np.testing.assert_allclose(got, _psi_kernel_quad(v, tau, d), rtol=0, atol=1e-7)
+    np.testing.assert_allclose(got, _psi_kernel_quad(v, tau, d), rtol=0, atol=2e-9)
 
 
 @pytest.mark.parametrize("v", (0.05, 0.14, 0.2, 0.3, 0.6))
