@@ -57,7 +57,8 @@ import numpy as np  # noqa: E402
 
 SCHEMA = "atlas-bench/1"
 ROOT = Path(__file__).resolve().parents[1]
-FIGURES = ("profile_one", "velocity_grid", "make_atlas", "scaling", "simulation", "dask")
+FIGURES = ("profile_one", "velocity_grid", "make_atlas", "scaling", "simulation", "dask",
+           "new_criteria")
 
 # Default eta grid of the atlas (pipelines/config/default.toml): -20..40, step 1/32.
 ETA_DEFAULT = np.arange(-20.0, 40.0 + 1e-9, 1.0 / 32.0)
@@ -438,6 +439,46 @@ def bench_criteria_fraction(rep: Report, cfg: dict, runs: int) -> None:
     rep.target("Psi and Lambda cubes as a fraction of the profile stage", "velocity_grid",
                float(np.median(frac_w)), TARGETS["criteria_fraction"], unit="1",
                basis="median of per-run wall ratios", measured_cpu=float(np.median(frac_c)))
+
+
+def bench_new_criteria(rep: Report, cfg: dict, runs: int) -> None:
+    """Generalised TB (200 D x 4 p), structural-temporal (200 tau x 4 d) and the exact tau*
+    extra per speed, against the IT and TB functionals, on the criteria-fraction subsample."""
+    from atlas import wiener_hopf as wh
+    from atlas.criteria.generalised_tuler_butcher import generalised_tuler_butcher_from_samples
+    from atlas.criteria.incubation import incubation_from_samples
+    from atlas.criteria.structural_temporal import structural_temporal_from_samples
+    from atlas.criteria.thresholds import tau_star_from_samples
+    from atlas.criteria.tuler_butcher import tuler_butcher_from_samples
+    from atlas.samples import samples_from_state
+
+    p_grid, d_grid = np.array([1.0, 1.5, 2.0, 3.0]), np.array([0.25, 0.5, 1.0, 2.0])
+    speeds = V_DEFAULT[cfg["grid_offset"]:: cfg["grid_stride"]]
+    samples = [samples_from_state(wh._steady_state_cached.__wrapped__(
+        float(v), wh.DEFAULT_RESOLUTION), 1 / 256, 40) for v in speeds]
+
+    def over(func):
+        return lambda: [func(s) for s in samples]
+
+    r = interleave({
+        "incubation": over(lambda s: incubation_from_samples(s, TAU_DEFAULT)),
+        "tuler_butcher": over(lambda s: tuler_butcher_from_samples(s, D_DEFAULT)),
+        "generalised_tuler_butcher": over(
+            lambda s: generalised_tuler_butcher_from_samples(s, D_DEFAULT, p_grid)),
+        "structural_temporal": over(
+            lambda s: structural_temporal_from_samples(s, TAU_DEFAULT, d_grid)),
+        "tau_star": over(tau_star_from_samples),
+    }, runs)
+    rep.figure("new_criteria", speeds=int(speeds.size),
+               description="per-speed functionals on stored-style samples (1/256 to 40), "
+               "serial, summed over the subsample", **{k: timing(v) for k, v in r.items()})
+    med = {k: float(np.median(v["wall"])) for k, v in r.items()}
+    rep.ratio("generalised_tb_over_tb", med["generalised_tuler_butcher"], med["tuler_butcher"],
+              "generalised TB (4 p) / TB time, same D grid")
+    rep.ratio("structural_temporal_over_it", med["structural_temporal"], med["incubation"],
+              "structural-temporal (4 d) / IT time, same tau grid")
+    rep.ratio("tau_star_over_it", med["tau_star"], med["incubation"],
+              "exact tau* extra / IT functional time")
 
 
 def _cluster(n: int):
@@ -865,6 +906,7 @@ def run(mode: str = "full", out: Path | str = "outputs/bench", runs: int = 5,
         ("dask", wanted("dask", "velocity_grid"), lambda: bench_dask_and_grid(
             rep, cfg, runs, "dask" not in skip, "velocity_grid" not in skip)),
         ("scaling", wanted("scaling"), lambda: bench_scaling(rep, cfg, runs)),
+        ("new_criteria", wanted("new_criteria"), lambda: bench_new_criteria(rep, cfg, runs)),
         ("simulation", wanted("simulation"), lambda: bench_sim(rep, cfg, runs)),
         ("make_atlas", wanted("make_atlas"),
          lambda: bench_make_atlas(rep, cfg, 1 if atlas_runs is None else atlas_runs)),

@@ -56,6 +56,8 @@ __all__ = [
 #: Newton iterations (safeguarded by the bracket: a rejected step bisects, so 100 also bounds
 #: the pure-bisection case at 2^-100); typically ~6 are needed
 NEWTON_ITERATIONS = 100
+#: nodes of the coarse table that brackets the roots before Newton
+TABLE_NODES = 49
 #: integer exponents up to this one may use the binomial power sums (cancellation grows with p)
 MAX_SUM_POWER = 4
 
@@ -92,23 +94,23 @@ def _crossing_correction(cells: _Cells, lam: np.ndarray, q: float) -> np.ndarray
 
     In a crossing cell (one node above lam by delta, rise Delta) w is taken linear: the exact
     cell integral h delta^(q+1)/((q+1) Delta) replaces the trapezoid's (h/2) delta^q, and the
-    Euler-Maclaurin end term of the smooth stretch ending at the node above,
-    -(h^2/12) q delta^(q-1) |w'|, |w'| ~ Delta/h, is removed. Leaves O(h^(q+2)) per crossing
-    (instead of O(h^(q+1))); exact for linear w. The correction of order q - 1 is the
+    Euler-Maclaurin end term of the smooth stretch ending (or starting) at the node above,
+    +(h^2/12) q delta^(q-1) |w'| with |w'| ~ Delta/h, is added. Leaves O(h^3 w'') per
+    crossing instead of O(h^(q+1)); exact for linear w. The correction of order q - 1 is the
     derivative's (d/dlam of order q = -q times order q - 1)."""
     k = int(np.searchsorted(-cells.top, -np.min(lam), side="left"))
-    top, rise = cells.top[None, :k], cells.rise[None, :k]
-    delta = top - lam[:, None]
-    crossed = (delta > 0) & (delta <= rise)  # the other node is at or below lam
-    d = np.where(crossed, delta, 0.0)
-    R = np.where(crossed, rise, 1.0)
+    delta = cells.top[None, :k] - lam[:, None]
+    # the other node is at or below lam; only a few cells per level cross, so the powers are
+    # taken on those alone
+    row, col = np.nonzero((delta > 0) & (delta <= cells.rise[None, :k]))
+    d, R = delta[row, col], cells.rise[col]
     if q == 0.0:
         c = d / R - 0.5
     else:
         # q < 1 only occurs in Newton's derivative: keep delta^(q-1) bounded there
         d_low = np.maximum(d, 0.25 * R) if q < 1.0 else d
         c = d ** (q + 1) / ((q + 1) * R) - 0.5 * d**q + q * d_low ** (q - 1.0) * R / 12.0
-    return cells.step * np.sum(np.where(crossed, c, 0.0), axis=1)
+    return cells.step * np.bincount(row, weights=c, minlength=lam.size)
 
 
 def _power_sums(t: _Sorted, n: int) -> np.ndarray:
@@ -157,6 +159,34 @@ def _F_p(t: _Sorted, lam: np.ndarray, p: float, order: float | None = None,
     return np.where(lam < t.lam_min, np.inf, np.maximum(F, 0.0))
 
 
+def _F_pair(t: _Sorted, lam: np.ndarray, p: float, cells: _Cells | None):
+    """(F_p, F_(p-1)) at once, as ``_F_p`` computes each (direct sums, one pass over the
+    samples and crossing cells, one fractional power): Newton's value and derivative."""
+    lam = np.asarray(lam, dtype=float)
+    k = int(np.searchsorted(-t.w_desc, -np.min(lam), side="left"))
+    weights = np.diff(t.c[: k + 1])
+    excess = np.maximum(t.w_desc[None, :k] - lam[:, None], 0.0)
+    if p == 1.0:
+        low = (excess > 0).astype(float)
+    else:
+        low = excess ** (p - 1.0)
+    F = (low * excess) @ weights
+    F1 = low @ weights
+    tip = np.maximum(t.w0 - lam, 0.0)
+    dw0 = t.dw0 if cells is None else cells.tip_rise / t.step
+    h12 = t.step**2 / 12.0 * dw0
+    pos = tip > 0
+    safe = np.maximum(tip, 1e-300)
+    F = F + h12 * p * np.where(pos, safe ** (p - 1.0), 0.0)
+    if p != 1.0:
+        F1 = F1 + h12 * (p - 1.0) * np.where(pos, safe ** (p - 2.0), 0.0)
+    if cells is not None:
+        F = F + _crossing_correction(cells, lam, p)
+        F1 = F1 + _crossing_correction(cells, lam, p - 1.0)
+    below = lam < t.lam_min
+    return np.where(below, np.inf, np.maximum(F, 0.0)), np.where(below, np.inf, F1)
+
+
 def _solve_p(t: _Sorted, D: np.ndarray, p: float, cells: _Cells | None, method: str = "auto"):
     """Root Lambda of F_p/(v D) = Lambda^p for every D: (Lambda, has_root), NaN without root.
 
@@ -183,7 +213,21 @@ def _solve_p(t: _Sorted, D: np.ndarray, p: float, cells: _Cells | None, method: 
             lo = np.where(g > 0, mid, lo)
             hi = np.where(g > 0, hi, mid)
         return np.where(has_root, 0.5 * (lo + hi), np.nan), has_root
-    x = 0.5 * (lo + hi)
+    # a coarse table of g on [m, hi] (m a quarter up from the lower end: only the largest D
+    # have roots below it, and few samples lie above it) brackets most roots to 1/64 of the
+    # range: Newton then needs ~3 steps instead of ~9
+    m = lo[0] + 0.25 * (hi[0] - lo[0]) if D.size else 0.0
+    nodes = np.linspace(m, hi[0], TABLE_NODES)
+    G = _F_p(t, nodes, p, cells=cells)[None, :] - vD[:, None] * nodes[None, :] ** p
+    j = np.sum(G > 0, axis=1) - 1  # g decreases: nodes[j] is the last with g > 0
+    inside = has_root & (j >= 0)
+    jj = np.clip(j, 0, nodes.size - 2)
+    rows = np.arange(D.size)
+    g_a, g_b = G[rows, jj], G[rows, jj + 1]
+    lo = np.where(inside, nodes[jj], lo)
+    hi = np.where(inside, nodes[jj + 1], np.where(j < 0, m, hi))
+    x = np.where(inside, nodes[jj] + g_a / (g_a - g_b) * (nodes[jj + 1] - nodes[jj]),
+                 0.5 * (lo + hi))
     # Newton from the last point with g > 0 (a convex g is approached monotonically from
     # there, where Newton from the g < 0 side overshoots), start: the midpoint's own step
     g_at_lo = np.full(D.size, np.nan)
@@ -193,8 +237,9 @@ def _solve_p(t: _Sorted, D: np.ndarray, p: float, cells: _Cells | None, method: 
         if active.size == 0:
             break
         xa, la, ha, vDa = x[active], lo[active], hi[active], vD[active]
-        g = _F_p(t, xa, p, cells=cells) - vDa * xa**p
-        dg = -p * (_F_p(t, xa, p, order=p - 1.0, cells=cells) + vDa * xa ** (p - 1.0))
+        F, F1 = _F_pair(t, xa, p, cells)
+        g = F - vDa * xa**p
+        dg = -p * (F1 + vDa * xa ** (p - 1.0))
         pos = g > 0
         la = np.where(pos, xa, la)
         ha = np.where(pos, ha, xa)
