@@ -147,8 +147,8 @@ def test_tau_star_v02_is_the_admissibility_edge():
     t = float(tau_star(0.2))
     s = steady_state(0.2)
     eta1 = brentq(lambda e: float(s.w(np.array([e]))[0]) - 1.0, 0.3, 0.6, xtol=1e-14)
-    # tau_star bisects the mask to 1e-6 in tau; the samples' w_at errs by O(step^3) ~ 1e-8 in
-    # eta: 1e-5 in tau covers both
+    # tau_star refines the mask to 1e-10 relative in tau; the samples' w_at errs by
+    # O(step^3) ~ 1e-8 in eta, 5e-8 in tau: 1e-5 in tau covers both with a wide margin
     np.testing.assert_allclose(t, eta1 / 0.2, rtol=0, atol=1e-5)
     assert 2.0 < t < 3.0
     _, ok = incubation_from_samples(ahead_samples(0.2), np.array([t - 1e-4, t + 1e-4]))
@@ -182,10 +182,11 @@ def test_window_excess_sign_matches_exact_w(v):
 
 def test_tau_star_zero_for_brittle_speeds_and_inf_if_never():
     """Brittle-admissible speeds are admitted at any tau (tau* = 0); a speed not admitted up
-    to tau_max reports +inf (never NaN)."""
+    to an explicit tau_max reports +inf (never NaN): no tau <= 10 admits 0.05 (the scan in
+    docs/criteria_findings.md), tau*(0.05) = 17.44 (tests/test_thresholds.py)."""
     assert tau_star(0.3) == 0.0
-    t = tau_star(0.05)  # no tau <= 10 admits 0.05 (the scan in docs/criteria_findings.md)
-    assert np.isinf(t)
+    assert np.isinf(tau_star(0.05, tau_max=10.0))
+    assert 17.0 < tau_star(0.05) < 18.0
 
 
 # ---------------------------------------------------------------------------------------------

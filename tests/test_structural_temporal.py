@@ -25,7 +25,7 @@ from atlas.criteria.incubation import incubation_from_samples, psi_from_samples
 from atlas.criteria.structural_temporal import (
     STRUCTURAL_TEMPORAL,
     _double_mean,
-    _Q_nodes,
+    _Q_table,
     double_mean_excess,
     far_double_mean_sup,
     structural_temporal_from_samples,
@@ -145,10 +145,10 @@ def test_far_field_bound_is_the_sup_for_one_wave():
     w = A * np.cos(k * eta + phi)
     W = A / k * (np.sin(k * eta + phi) - np.sin(phi))
     s = AheadSamples(0.2, step, w, W, -A * k * np.sin(phi), np.array([k]), np.array([A]), 0.0)
-    Qn = _Q_nodes(s)
+    q = _Q_table(s)
     for L, d in ((0.3, 0.25), (1.0, 0.5), (2.5, 2.0)):
         e = np.arange(0.0, 20.0, 1e-3)
-        m = _double_mean(s, Qn, e, L, d)
+        m = _double_mean(q, e, L, d)
         bound = far_double_mean_sup(s, [L], [d])[0]
         # the grid in eta' (1e-3) resolves the max to A k^2 (1e-3)^2 / 8 ~ 1e-6; Q exact to
         # the Hermite error ~step^4 A k^4 / 384 ~ 1e-11

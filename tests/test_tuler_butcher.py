@@ -171,7 +171,7 @@ def test_D_star_zero_at_brittle_admissible_speeds():
 @pytest.mark.parametrize("v", (0.05, 0.14, 0.2))
 def test_divergence_below_far_field_sup(v):
     """Lambda below the sup of the waves ahead: the damage integral diverges (infinite damage
-    ahead), so no root there, the speed is non-admissible and nothing is NaN."""
+    ahead), so no root there; for D >= D** no root at all: Lambda NaN, non-admissible."""
     s = ahead_samples(v)
     far = s.far_sup
     assert 0.1 < far < 1.0
@@ -190,11 +190,41 @@ def test_divergence_below_far_field_sup(v):
     assert np.isinf(overstretch_integral(v, [lam])[0, 0])
     D = np.geomspace(0.005, 1e6, 40)
     L, A = tuler_butcher_table(v, D)
-    assert np.all(np.isfinite(L))
-    assert np.all(L >= far - 1e-12)
-    # huge D pushes the root down to the far-field sup: reported as the far sup, rejected
-    stuck = L[0] <= far + 1e-12
-    assert stuck[-1] and not A[0][stuck].any()
+    # a root above the far sup exists exactly for D < D**(v) = F(A+)/(v A^2); beyond it
+    # Lambda is NaN (no steady state: every bond ahead gathers damage without end), rejected
+    d_upper = float(atlas.D_upper(v))
+    has_root = D < d_upper
+    assert has_root[0] and not has_root[-1]
+    np.testing.assert_array_equal(np.isfinite(L[0]), has_root)
+    assert np.all(L[0][has_root] > far)
+    assert not A[0][~has_root].any()
+
+
+@pytest.mark.parametrize("v", (0.05, 0.14, 0.2, 0.23))
+def test_D_upper_bounds_the_admissible_set(v):
+    """The admissible set is D* <= D < D** (README notes 6-7 said D >= D*, growing without
+    end): Lambda(D) decreases to the far sup A as D -> D**, and F(Lambda)/(v D) = Lambda^2
+    still holds just below D**."""
+    d_star, d_upper = float(D_star(v)), float(atlas.D_upper(v))
+    assert d_star < 1.0 < 10.0 < d_upper < np.inf
+    D = np.array([0.5 * (d_star + d_upper), d_upper * (1 - 1e-6), d_upper * (1 + 1e-6)])
+    L, A = tuler_butcher_table(v, D)
+    assert A[0].tolist() == [True, True, False]
+    assert np.isnan(L[0, 2])
+    far = ahead_samples(v).far_sup
+    # Lambda(D** (1 - 1e-6)) - A: F(L) - F(A+) ~ -F'(A) (L - A) with F' = -2 int (w - A)_+ of
+    # order 1, against v D (L^2 - A^2) ~ 2 v D** A (L - A): L - A ~ 1e-6 F(A+)/(...) << 1e-3
+    assert far < L[0, 1] < far + 1e-3
+    F = float(overstretch_integral(v, [L[0, 1]])[0, 0])
+    np.testing.assert_allclose(F / (v * D[1]), L[0, 1] ** 2, rtol=1e-9)
+
+
+def test_D_upper_infinite_without_waves_ahead():
+    """Above v = 0.24441 no undamped wave runs ahead: F(0+) is finite, the root exists for
+    every D, D** = +inf and Lambda is never NaN."""
+    v = np.array([0.25, 0.3, 0.6])
+    assert np.all(np.isinf(atlas.D_upper(v)))
+    assert np.all(np.isfinite(lambda_(v, [1e-3, 1.0, 1e6])))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -28,6 +28,8 @@ longest window: v tau + d <= extent - 10 (the far field is bounded beyond the sa
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..parameters import as_positive, as_speeds
@@ -69,24 +71,53 @@ def _check_span(s: AheadSamples, L: np.ndarray, d: np.ndarray) -> None:
         )
 
 
-def _Q_nodes(s: AheadSamples) -> np.ndarray:
-    """Q = int_0 W at the sample nodes: exact integrals of the cubic Hermite cells of W."""
+@dataclass(frozen=True, eq=False)
+class _QTable:
+    """Q = int_0 W at the nodes and, per cell, the Horner coefficients of the integral of the
+    cubic Hermite W: Q(x) = Q_i + u (c1 + u (c2 + u (c3 + u c4))), u = x/h - i."""
+
+    step: float
+    nodes: np.ndarray
+    coef: np.ndarray  # (4, ncells): c1..c4, the step folded in
+
+
+def _Q_table(s: AheadSamples) -> _QTable:
+    """Exact integrals of the cubic Hermite cells of W on (W, w): per cell
+    h [(W_i + W_(i+1))/2 + h (w_i - w_(i+1))/12] (the Euler-Maclaurin-corrected trapezoid)."""
     h = s.step
-    cells = h * (0.5 * (s.W[:-1] + s.W[1:]) + h * (s.w[:-1] - s.w[1:]) / 12.0)
-    return np.concatenate([[0.0], np.cumsum(cells)])
+    y0, y1 = s.W[:-1], s.W[1:]
+    d0, d1 = s.w[:-1] * h, s.w[1:] * h
+    a = 2 * (y0 - y1) + d0 + d1  # W(u) = a u^3 + b u^2 + d0 u + y0 in the cell
+    b = 3 * (y1 - y0) - 2 * d0 - d1
+    cells = h * (0.5 * (y0 + y1) + (d0 - d1) / 12.0)
+    return _QTable(step=h, nodes=np.concatenate([[0.0], np.cumsum(cells)]),
+                   coef=h * np.array([y0, d0 / 2.0, b / 3.0, a / 4.0]))
 
 
-def _Q_at(s: AheadSamples, Qn: np.ndarray, x) -> np.ndarray:
-    """Q(x) = int_0^x W for 0 <= x <= extent (integral of the cubic Hermite W in the cell)."""
-    i, _ = s._locate(x)
-    u, a, b, d0, y0 = s._hermite(x)
-    return Qn[i] + s.step * (((a * u / 4.0 + b / 3.0) * u + d0 / 2.0) * u + y0) * u
+def _Q_at(q: _QTable, x) -> np.ndarray:
+    """Q(x) = int_0^x W for 0 <= x <= extent."""
+    t = np.asarray(x, dtype=float) / q.step
+    i = np.clip(np.floor(t).astype(np.intp), 0, q.coef.shape[1] - 1)
+    u = t - i
+    c = q.coef
+    return q.nodes[i] + u * (c[0, i] + u * (c[1, i] + u * (c[2, i] + u * c[3, i])))
 
 
-def _double_mean(s, Qn, e, L, d):
+def _Q_shifted(q: _QTable, idx: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """Q(idx h + offset) for node indices idx (1-D) and offsets (1-D): shape (noffset, nidx).
+    The offset's cell shift and fraction are per row, so only the gathers are per element."""
+    t = offset / q.step
+    j = np.floor(t).astype(np.intp)
+    u = (t - j)[:, None]
+    i = np.minimum(idx[None, :] + j[:, None], q.coef.shape[1] - 1)
+    u = np.where(i < idx[None, :] + j[:, None], 1.0, u)  # x = extent: the last cell's end
+    c = q.coef
+    return q.nodes[i] + u * (c[0, i] + u * (c[1, i] + u * (c[2, i] + u * c[3, i])))
+
+
+def _double_mean(q: _QTable, e, L, d):
     """m(e) = [Q(e + L + d) - Q(e + d) - Q(e + L) + Q(e)] / (L d) (broadcasting)."""
-    return (_Q_at(s, Qn, e + L + d) - _Q_at(s, Qn, e + d) - _Q_at(s, Qn, e + L)
-            + _Q_at(s, Qn, e)) / (L * d)
+    return (_Q_at(q, e + L + d) - _Q_at(q, e + d) - _Q_at(q, e + L) + _Q_at(q, e)) / (L * d)
 
 
 def far_double_mean_sup(s: AheadSamples, L, d) -> np.ndarray:
@@ -115,7 +146,7 @@ def double_mean_excess(s: AheadSamples, L, d, psi_vals) -> np.ndarray:
     L = np.atleast_1d(np.asarray(L, dtype=float))
     d = np.atleast_1d(np.asarray(d, dtype=float))
     psi_vals = np.atleast_1d(np.asarray(psi_vals, dtype=float))
-    Qn = _Q_nodes(s)
+    q = _Q_table(s)
     stride = max(1, int(round(SCREEN_STEP / s.step)))
     run_sup = np.maximum.accumulate(s.w[::-1])[::-1]
     reach = np.flatnonzero(run_sup >= np.min(psi_vals) - SCREEN_MARGIN)
@@ -123,8 +154,10 @@ def double_mean_excess(s: AheadSamples, L, d, psi_vals) -> np.ndarray:
     n_top = int((s.extent - np.max(L + d)) / s.step)
     nx = min(n_top, (int(reach[-1]) + 2) if reach.size else 3)
     nx = max(nx, 4 * stride)
-    x = np.arange(1, nx, stride) * s.step
-    m = _double_mean(s, Qn, x[None, :], L[:, None], d[:, None])
+    idx = np.arange(1, nx, stride)
+    x = idx * s.step
+    m = (_Q_shifted(q, idx, L + d) - _Q_shifted(q, idx, d) - _Q_shifted(q, idx, L)
+         + q.nodes[idx][None, :]) / (L * d)[:, None]
     inner = (m[:, 1:-1] >= m[:, :-2]) & (m[:, 1:-1] >= m[:, 2:])
     cand = np.where(inner, m[:, 1:-1], -np.inf)
     j = np.argmax(cand, axis=1) + 1
@@ -136,13 +169,13 @@ def double_mean_excess(s: AheadSamples, L, d, psi_vals) -> np.ndarray:
         Lr, dr = L[rows], d[rows]
         g = 0.5 * (np.sqrt(5.0) - 1.0)
         c, e = b - g * (b - a), a + g * (b - a)
-        fc, fe = _double_mean(s, Qn, c, Lr, dr), _double_mean(s, Qn, e, Lr, dr)
+        fc, fe = _double_mean(q, c, Lr, dr), _double_mean(q, e, Lr, dr)
         for _ in range(40):  # the bracket shrinks to 2^-5 * 0.618^40 ~ 1e-10
             left = fc > fe
             b = np.where(left, e, b)
             a = np.where(left, a, c)
             c, e = b - g * (b - a), a + g * (b - a)
-            fc, fe = _double_mean(s, Qn, c, Lr, dr), _double_mean(s, Qn, e, Lr, dr)
+            fc, fe = _double_mean(q, c, Lr, dr), _double_mean(q, e, Lr, dr)
         best[rows] = np.maximum(best[rows], np.maximum(fc, fe))
     excess = np.maximum(best, far_double_mean_sup(s, L, d)) - psi_vals
     slope0 = (s.W_at(L + d) - s.W_at(L) - s.W_at(d)) / (L * d)
@@ -155,9 +188,9 @@ def structural_temporal_from_samples(s: AheadSamples, tau, d) -> tuple[np.ndarra
     dd = np.atleast_1d(np.asarray(d, dtype=float))
     L = s.v * tt
     _check_span(s, L, dd)
-    Qn = _Q_nodes(s)
+    q = _Q_table(s)
     Lg, dg = np.meshgrid(L, dd, indexing="ij")
-    psi = _double_mean(s, Qn, 0.0, Lg, dg)
+    psi = _double_mean(q, 0.0, Lg, dg)
     ok = psi > 0
     exc = np.full(psi.shape, np.inf)
     if np.any(ok):
@@ -182,7 +215,7 @@ def psi_structural(v, tau, d) -> np.ndarray:
         L = s.v * tt
         _check_span(s, L, dd)
         Lg, dg = np.meshgrid(L, dd, indexing="ij")
-        out.append(_double_mean(s, _Q_nodes(s), 0.0, Lg, dg))
+        out.append(_double_mean(_Q_table(s), 0.0, Lg, dg))
     return np.array(out)
 
 
