@@ -148,24 +148,31 @@ def double_mean_excess(s: AheadSamples, L, d, psi_vals) -> np.ndarray:
     psi_vals = np.atleast_1d(np.asarray(psi_vals, dtype=float))
     q = _Q_table(s)
     stride = max(1, int(round(SCREEN_STEP / s.step)))
+    # per pair, only eta' where sup_{eta >= eta'} w can still reach its Psi_ST matter; pairs
+    # are screened in groups of similar reach (most reach a few spacings, the few with Psi_ST
+    # below the waves' amplitude the whole samples), windows inside the samples
     run_sup = np.maximum.accumulate(s.w[::-1])[::-1]
-    reach = np.flatnonzero(run_sup >= np.min(psi_vals) - SCREEN_MARGIN)
-    # windows stay inside the samples: eta' + L + d <= extent
-    n_top = int((s.extent - np.max(L + d)) / s.step)
-    nx = min(n_top, (int(reach[-1]) + 2) if reach.size else 3)
-    nx = max(nx, 4 * stride)
-    idx = np.arange(1, nx, stride)
-    x = idx * s.step
-    m = (_Q_shifted(q, idx, L + d) - _Q_shifted(q, idx, d) - _Q_shifted(q, idx, L)
-         + q.nodes[idx][None, :]) / (L * d)[:, None]
-    inner = (m[:, 1:-1] >= m[:, :-2]) & (m[:, 1:-1] >= m[:, 2:])
-    cand = np.where(inner, m[:, 1:-1], -np.inf)
-    j = np.argmax(cand, axis=1) + 1
-    best = cand[np.arange(L.size), j - 1]
+    reach = np.searchsorted(-run_sup, -(psi_vals - SCREEN_MARGIN), side="right") + 1
+    n_top = ((s.extent - (L + d)) / s.step).astype(np.intp)
+    nx_row = np.maximum(np.minimum(n_top, reach + 1), 4 * stride)
+    group = np.ceil(np.log2(nx_row / stride)).astype(int)
+    best = np.empty(L.size)
+    j = np.empty(L.size, dtype=np.intp)
+    for g_id in np.unique(group):
+        rows = np.flatnonzero(group == g_id)
+        idx = np.arange(1, int(nx_row[rows].max()), stride)
+        Lg, dg = L[rows], d[rows]
+        m = (_Q_shifted(q, idx, Lg + dg) - _Q_shifted(q, idx, dg) - _Q_shifted(q, idx, Lg)
+             + q.nodes[idx][None, :]) / (Lg * dg)[:, None]
+        inner = (m[:, 1:-1] >= m[:, :-2]) & (m[:, 1:-1] >= m[:, 2:])
+        cand = np.where(inner, m[:, 1:-1], -np.inf)
+        jg = np.argmax(cand, axis=1) + 1
+        best[rows] = cand[np.arange(rows.size), jg - 1]
+        j[rows] = idx[jg]  # node index of the screened maximum
     need = best > psi_vals - SCREEN_MARGIN
     if np.any(need):
         rows = np.flatnonzero(need)
-        a, b = x[j[rows] - 1], x[j[rows] + 1]
+        a, b = (j[rows] - stride) * s.step, (j[rows] + stride) * s.step
         Lr, dr = L[rows], d[rows]
         g = 0.5 * (np.sqrt(5.0) - 1.0)
         c, e = b - g * (b - a), a + g * (b - a)
