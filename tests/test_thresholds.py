@@ -156,3 +156,18 @@ def test_v_min_incubation_exact_refinement():
     assert atlas.tau_star(exact) <= 2.0 < atlas.tau_star(exact - 2e-6)
     with pytest.raises(ValueError, match="tau"):
         atlas.v_min_incubation(-1.0)
+
+
+def test_bad_arguments_name_themselves():
+    """Bad tau_max / tol / speed grids: a ValueError naming the argument, never a hang."""
+    s = ahead_samples(0.2)
+    for bad in ("x", [1.0, 2.0], 0.0, np.inf):
+        with pytest.raises(ValueError, match="tau_max"):
+            tau_star_from_samples(s, bad)
+    for tol in (0.0, -1e-6, 1.0, np.nan):
+        with pytest.raises(ValueError, match="tol"):
+            tau_star_from_samples(s, tol=tol)
+    with pytest.raises(ValueError, match=r"\bv\b"):
+        atlas.v_min_incubation(2.0, v=[0.2, 0.1])
+    with pytest.raises(ValueError, match="tol"):
+        atlas.v_min_incubation(2.0, v=[0.2, 0.25], exact=True, tol=0.0)

@@ -63,7 +63,12 @@ MAX_SUM_POWER = 4
 
 
 def _as_exponent(p) -> np.ndarray:
-    arr = np.atleast_1d(np.asarray(p, dtype=float))
+    try:
+        arr = np.atleast_1d(np.asarray(p, dtype=float))
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"p must be real numbers >= 1 (the overstretch exponent); got {p!r}"
+        ) from None
     if arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr < 1.0):
         raise ValueError(f"p must be finite and >= 1 (the overstretch exponent); got {arr}")
     return arr
@@ -285,7 +290,7 @@ def _d_upper_p(t: _Sorted, p: float, cells: _Cells | None) -> float:
 
 def generalised_tuler_butcher_from_samples(s: AheadSamples, D, p):
     """(Lambda (nD, np), admissible (nD, np), D* (np,), D** (np,)) for one speed."""
-    dd = np.atleast_1d(np.asarray(D, dtype=float))
+    dd = np.atleast_1d(as_positive(D, "D"))
     pp = _as_exponent(p)
     t = sorted_samples(s)
     cells = cells_of(s) if np.any(pp != 2.0) else None

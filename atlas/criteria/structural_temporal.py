@@ -191,8 +191,8 @@ def double_mean_excess(s: AheadSamples, L, d, psi_vals) -> np.ndarray:
 
 def structural_temporal_from_samples(s: AheadSamples, tau, d) -> tuple[np.ndarray, np.ndarray]:
     """(Psi_ST, admissible), each (ntau, nd), for one speed from its profile samples."""
-    tt = np.atleast_1d(np.asarray(tau, dtype=float))
-    dd = np.atleast_1d(np.asarray(d, dtype=float))
+    tt = np.atleast_1d(as_positive(tau, "tau"))
+    dd = np.atleast_1d(as_positive(d, "d", unit="lattice spacings"))
     L = s.v * tt
     _check_span(s, L, dd)
     q = _Q_table(s)

@@ -71,7 +71,13 @@ def tau_star_from_samples(
     top = tau_max_from_samples(s)
     if tau_max is None:
         tau_max = top
-    tau_max = float(tau_max)
+    try:
+        tau_max = float(tau_max)
+    except (TypeError, ValueError):
+        raise ValueError(f"tau_max must be a number in ({TAU_SMALL:g}, {top:g}] (units 1/v_c); "
+                         f"got {tau_max!r}") from None
+    if not (isinstance(tol, int | float) and 0.0 < tol < 1.0):
+        raise ValueError(f"tol must be a relative tolerance in (0, 1); got {tol!r}")
     if not (np.isfinite(tau_max) and TAU_SMALL < tau_max <= top * (1 + 1e-12)):
         raise ValueError(
             f"tau_max must lie in ({TAU_SMALL:g}, {top:g}] (units 1/v_c) at v = {s.v:g}: the "
@@ -160,6 +166,10 @@ def v_min_incubation(tau, *, v=None, exact: bool = False, tol: float = 1e-6) -> 
     """
     tt = np.atleast_1d(as_positive(tau, "tau"))
     vv = V_MIN_GRID if v is None else np.atleast_1d(as_speeds(v))
+    if np.any(np.diff(vv) <= 0):
+        raise ValueError("v must be strictly increasing (a speed grid, units of v_c)")
+    if not (isinstance(tol, int | float) and 0.0 < tol < 0.1):
+        raise ValueError(f"tol must be a speed tolerance in (0, 0.1) (units of v_c); got {tol!r}")
     tau_max = float(np.max(tt))
     curve = np.array([_tau_star_capped(float(x), tau_max) for x in vv])
     vmin, width = v_min_from_tau_star(vv, curve, tt)
