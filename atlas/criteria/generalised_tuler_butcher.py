@@ -323,8 +323,9 @@ def lambda_generalised(v, D, p) -> np.ndarray:
 
     NaN where no root exists (D >= D**(v; p)). At p = 2 it is atlas.lambda_.
 
-    >>> round(float(lambda_generalised(0.5, 1e-9, 3.0)[0, 0, 0]), 4)
-    1.0
+    >>> import atlas
+    >>> float(lambda_generalised(0.5, 0.1, 2.0)[0, 0, 0]) == float(atlas.lambda_(0.5, 0.1))
+    True
     """
     vv = np.atleast_1d(as_speeds(v))
     dd = np.atleast_1d(as_positive(D, "D"))

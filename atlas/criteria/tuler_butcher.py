@@ -169,8 +169,8 @@ def lambda_(v, D) -> np.ndarray:
 
     Examples
     --------
-    >>> round(float(lambda_(0.5, 1e-9)), 6)
-    1.0
+    >>> round(float(lambda_(0.5, 1e-9)), 6)  # 1 - (3 |w'(0)| v D)^(1/3): the D -> 0 law
+    0.998654
     """
     vv = as_speeds(v)
     dd = as_positive(D, "D")
