@@ -249,3 +249,13 @@ def test_criterion_interface():
         atlas.lambda_generalised(0.3, 0.1, 0.9)
     with pytest.raises(ValueError, match=r"\bD\b"):
         atlas.lambda_generalised(0.3, -0.1, 2.0)
+
+
+@pytest.mark.parametrize("v", (0.05, 0.2, 0.26, 0.3, 0.6))
+def test_brittle_limit_through_the_interface(v):
+    """D -> 0 (the declared brittle_limit, any p): the brittle mask at every p of the default
+    grid, away from the threshold 0.2741."""
+    crit = GENERALISED_TULER_BUTCHER
+    assert crit.brittle_limit == {"D": 0.0}
+    ev = crit.evaluate(ahead_samples(v), crit.validate_grid({"D": [1e-9], "p": P_GRID}))
+    np.testing.assert_array_equal(ev.admissible[0], bool(atlas.brittle_admissible(v)))

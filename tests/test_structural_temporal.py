@@ -201,3 +201,15 @@ def test_psi_matches_psi_of_the_incubation_samples_route_at_small_d():
     first_order = psi_from_samples(s, tau) + d / (2 * L) * (s.w_at(L) - 1.0)
     np.testing.assert_allclose(got, first_order, rtol=0, atol=1e-9)
     assert double_mean_excess(s, L, np.full(3, d), got).max() < 0
+
+
+@pytest.mark.parametrize("v", (0.2, 0.26, 0.3, 0.6))
+def test_brittle_limit_through_the_interface(v):
+    """tau, d -> 0 (the declared brittle_limit) gives the brittle mask away from the
+    threshold 0.2741 (at v = 0.2 and 0.26 w > 1 over 0.44 and ~0.1 spacings ahead, far longer
+    than v tau + d = 2e-4; at 0.3, 0.6 w < 1 ahead)."""
+    crit = STRUCTURAL_TEMPORAL
+    assert crit.brittle_limit == {"tau": 0.0, "d": 0.0}
+    ev = crit.evaluate(ahead_samples(v), crit.validate_grid({"tau": [1e-4], "d": [1e-4]}))
+    assert bool(ev.admissible[0, 0]) == bool(atlas.brittle_admissible(v))
+    np.testing.assert_allclose(ev.ratio[0, 0], 1.0, rtol=0, atol=1e-3)
