@@ -75,7 +75,8 @@ def test_quick_report_schema(quick_report):
         assert d["machine"][key]
     assert len(d["loadavg_start"]) == 3 and len(d["loadavg_end"]) == 3
     assert d["errors"] == {}, d["errors"]
-    assert set(d["figures"]) == {"profile_one", "velocity_grid", "scaling", "simulation"}
+    assert set(d["figures"]) == {"profile_one", "velocity_grid", "scaling", "simulation",
+                                 "new_criteria"}
     one = d["figures"]["profile_one"]
     for fig in (*one["atlas"].values(), one["simulation"], one["quadrature"]):
         for clock in ("wall_s", "cpu_s"):
@@ -94,7 +95,8 @@ def test_quick_report_ratios_and_targets(quick_report):
     out, d = quick_report
     r = d["ratios"]
     for name in ("simulation_over_atlas", "quadrature_over_atlas", "criteria_over_profiles",
-                 "sim_it_over_brittle", "sim_reintegrate_over_ring"):
+                 "sim_it_over_brittle", "sim_reintegrate_over_ring", "generalised_tb_over_tb",
+                 "structural_temporal_over_it", "tau_star_over_it"):
         assert r[name]["value"] == pytest.approx(r[name]["numerator"] / r[name]["denominator"],
                                                  rel=1e-12)
         assert r[name]["value"] > 0
