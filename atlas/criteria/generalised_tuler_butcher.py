@@ -1,0 +1,431 @@
+"""Generalised Tuler-Butcher criterion: eq:TBcrit0 with an exponent p in place of 2.
+
+The paper notes that Tuler and Butcher left the exponent of the overstretch work general (two
+"turns out to be such in most experiments"). A bond breaks when
+
+    int H(u - u_s) (u/u_s - 1)^p dt = D,        p >= 1, D in units of 1/v_c,
+
+and in the steady state (eta = x - v t, the tip bond has seen the whole profile ahead) the
+strength ratio Lambda = u_s/u0 solves
+
+    F_p(Lambda)/(v D) = Lambda^p,   F_p(Lambda) = int_0^inf (w - Lambda)_+^p d eta.
+
+F_p decreases and Lambda^p increases: at most one root. As for p = 2 (atlas.criteria.
+tuler_butcher), undamped waves ahead (v < 0.24441) make F_p infinite below their far-field sup
+A, so the root exists only for D < D**(v; p) = F_p(A+)/(v A^p); Lambda is NaN beyond. The
+state is admissible iff the root exists and Lambda <= 1: D*(v; p) <= D < D**(v; p) with
+D*(v; p) = F_p(1)/v. D -> 0 gives Lambda -> max(1, sup w): the brittle criterion.
+
+Quadrature: at p = 2 exactly the Tuler-Butcher module's rule and solver (the trapezoid rule on
+the stored samples of (w - Lambda)_+^2 with the Euler-Maclaurin tip term (h^2/12) f'(0),
+evaluated by sorted cumulative sums), so the two cubes agree bit for bit. For p != 2 the same
+trapezoid rule plus a crossing-cell correction: in each cell where w crosses Lambda, w is
+taken linear (exact cell integral instead of the trapezoid's) and the Euler-Maclaurin end term
+of the smooth stretch is added (``_crossing_correction``). This matters for p < 2: the plain
+trapezoid errs by O(h^(p+1) |w'|^p) per crossing (~2e-6 at p = 1, h = 1/256), the corrected
+rule by O(h^3 w'') (measured: F_p within 4.3e-8, Lambda within 1.5e-7 of scipy quad on the
+exact profile; exact for a linear w). The sums run directly over the samples and cells above
+min(Lambda) (sorted once), and the root is found by Newton steps (F_p' = -p F_(p-1), the
+corrected rule of order p - 1) safeguarded by the bisection bracket. At non-integer p the
+corrected F_p jumps by O(h^(p+1)) (<= ~5e-8) where Lambda passes a sample value, which bounds
+how sharply Lambda(D*) = 1 holds (1e-7).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import comb
+
+import numpy as np
+
+from ..parameters import as_positive, as_speeds
+from ..samples import AheadSamples, ahead_samples
+from .base import Criterion, Evaluation, ExtraVariable, Parameter
+from .tuler_butcher import _F, _d_upper, _solve, _Sorted, sorted_samples
+
+__all__ = [
+    "GENERALISED_TULER_BUTCHER",
+    "GeneralisedTulerButcher",
+    "generalised_overstretch_integral",
+    "generalised_tuler_butcher_from_samples",
+    "lambda_generalised",
+    "D_star_generalised",
+    "D_upper_generalised",
+]
+
+#: Newton iterations (safeguarded by the bracket: a rejected step bisects, so 100 also bounds
+#: the pure-bisection case at 2^-100); typically ~6 are needed
+NEWTON_ITERATIONS = 100
+#: nodes of the coarse table that brackets the roots before Newton
+TABLE_NODES = 49
+#: integer exponents up to this one may use the binomial power sums (cancellation grows with p)
+MAX_SUM_POWER = 4
+
+
+def _as_exponent(p) -> np.ndarray:
+    try:
+        arr = np.atleast_1d(np.asarray(p, dtype=float))
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"p must be real numbers >= 1 (the overstretch exponent); got {p!r}"
+        ) from None
+    if arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr < 1.0):
+        raise ValueError(f"p must be finite and >= 1 (the overstretch exponent); got {arr}")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class _Cells:
+    """The sample cells [eta_j, eta_j+1] sorted by their upper value max(w_j, w_j+1)
+    (descending), with their rise |w_j+1 - w_j|: the cells a level lam can cross."""
+
+    top: np.ndarray
+    rise: np.ndarray
+    step: float
+    tip_rise: float  # w(step) - w(0), signed
+
+
+def cells_of(s: AheadSamples) -> _Cells:
+    w = s.w.copy()
+    w[0] = 1.0  # as in tuler_butcher.sorted_samples: w(0) = 1 by the normalisation
+    top = np.maximum(w[:-1], w[1:])
+    rise = np.abs(np.diff(w))
+    order = np.argsort(-top, kind="stable")
+    return _Cells(top=top[order], rise=rise[order], step=s.step, tip_rise=float(w[1] - w[0]))
+
+
+def _crossing_correction(cells: _Cells, lam: np.ndarray, q: float) -> np.ndarray:
+    """Correction of the trapezoid rule of (w - lam)_+^q for the cells crossing w = lam.
+
+    In a crossing cell (one node above lam by delta, rise Delta) w is taken linear: the exact
+    cell integral h delta^(q+1)/((q+1) Delta) replaces the trapezoid's (h/2) delta^q, and the
+    Euler-Maclaurin end term of the smooth stretch ending (or starting) at the node above,
+    +(h^2/12) q delta^(q-1) |w'| with |w'| ~ Delta/h, is added. Leaves O(h^3 w'') per
+    crossing instead of O(h^(q+1)); exact for linear w. The correction of order q - 1 is the
+    derivative's (d/dlam of order q = -q times order q - 1)."""
+    k = int(np.searchsorted(-cells.top, -np.min(lam), side="left"))
+    delta = cells.top[None, :k] - lam[:, None]
+    # the other node is at or below lam; only a few cells per level cross, so the powers are
+    # taken on those alone
+    row, col = np.nonzero((delta > 0) & (delta <= cells.rise[None, :k]))
+    d, R = delta[row, col], cells.rise[col]
+    if q == 0.0:
+        c = d / R - 0.5
+    else:
+        # q < 1 only occurs in Newton's derivative: keep delta^(q-1) bounded there
+        d_low = np.maximum(d, 0.25 * R) if q < 1.0 else d
+        c = d ** (q + 1) / ((q + 1) * R) - 0.5 * d**q + q * d_low ** (q - 1.0) * R / 12.0
+    return cells.step * np.bincount(row, weights=c, minlength=lam.size)
+
+
+def _power_sums(t: _Sorted, n: int) -> np.ndarray:
+    """Cumulative trapezoid-weighted sums of w^j, j = 0..n, over the samples sorted by w
+    (descending): row j, column k is the sum over the top k samples (the sorted trick)."""
+    weights = np.diff(t.c)
+    powers = t.w_desc[None, :] ** np.arange(n + 1)[:, None]
+    return np.concatenate([np.zeros((n + 1, 1)), np.cumsum(weights * powers, axis=1)], axis=1)
+
+
+def _F_p(t: _Sorted, lam: np.ndarray, p: float, order: float | None = None,
+         sums: np.ndarray | None = None, cells: _Cells | None = None) -> np.ndarray:
+    """int_0^inf (w - lam)_+^q (q = order, default p) by the trapezoid rule on the sorted
+    samples with the tip end correction (h^2/12) d/d eta (w - lam)_+^q; +inf below the
+    far-field sup. lam is 1-D.
+
+    Integer q with ``sums`` (``_power_sums``): the binomial expansion
+    sum_j C(q, j) (-lam)^(q-j) S_j over the top k samples (the p = 2 trick of tuler_butcher,
+    exact algebra, rounding ~1e-15 of the largest S_j). Otherwise only the samples with
+    w > min(lam) are summed directly. With ``cells`` the crossing cells are corrected
+    (``_crossing_correction``)."""
+    q = p if order is None else order
+    lam = np.asarray(lam, dtype=float)
+    if sums is not None and q == int(q) and q < sums.shape[0]:
+        kk = np.searchsorted(-t.w_desc, -lam, side="left")  # samples with w > lam
+        n = int(q)
+        F = np.zeros(lam.shape)
+        for j in range(n + 1):
+            F = F + comb(n, j) * (-lam) ** (n - j) * sums[j, kk]
+    else:
+        k = int(np.searchsorted(-t.w_desc, -np.min(lam), side="left"))
+        weights = np.diff(t.c[: k + 1])  # the trapezoid weights of the top k samples
+        excess = t.w_desc[None, :k] - lam[:, None]
+        if q == 0.0:
+            F = (excess > 0) @ weights
+        else:
+            F = np.maximum(excess, 0.0) ** q @ weights
+    tip = np.maximum(t.w0 - lam, 0.0)
+    # with the crossing correction the tip slope is the first cell's, as in the correction's
+    # end terms: the two cancel exactly as the level lam passes w(0) = 1 (no jump in F there)
+    dw0 = t.dw0 if cells is None else cells.tip_rise / t.step
+    slope = q * np.where(tip > 0, np.maximum(tip, 1e-300) ** (q - 1.0), 0.0) * dw0
+    F = F + t.step**2 / 12.0 * slope
+    if cells is not None:
+        F = F + _crossing_correction(cells, lam, q)
+    return np.where(lam < t.lam_min, np.inf, np.maximum(F, 0.0))
+
+
+def _F_pair(t: _Sorted, lam: np.ndarray, p: float, cells: _Cells | None):
+    """(F_p, F_(p-1)) at once, as ``_F_p`` computes each (direct sums, one pass over the
+    samples and crossing cells, one fractional power): Newton's value and derivative."""
+    lam = np.asarray(lam, dtype=float)
+    k = int(np.searchsorted(-t.w_desc, -np.min(lam), side="left"))
+    weights = np.diff(t.c[: k + 1])
+    excess = np.maximum(t.w_desc[None, :k] - lam[:, None], 0.0)
+    if p == 1.0:
+        low = (excess > 0).astype(float)
+    else:
+        low = excess ** (p - 1.0)
+    F = (low * excess) @ weights
+    F1 = low @ weights
+    tip = np.maximum(t.w0 - lam, 0.0)
+    dw0 = t.dw0 if cells is None else cells.tip_rise / t.step
+    h12 = t.step**2 / 12.0 * dw0
+    pos = tip > 0
+    safe = np.maximum(tip, 1e-300)
+    F = F + h12 * p * np.where(pos, safe ** (p - 1.0), 0.0)
+    if p != 1.0:
+        F1 = F1 + h12 * (p - 1.0) * np.where(pos, safe ** (p - 2.0), 0.0)
+    if cells is not None:
+        F = F + _crossing_correction(cells, lam, p)
+        F1 = F1 + _crossing_correction(cells, lam, p - 1.0)
+    below = lam < t.lam_min
+    return np.where(below, np.inf, np.maximum(F, 0.0)), np.where(below, np.inf, F1)
+
+
+def _solve_p(t: _Sorted, D: np.ndarray, p: float, cells: _Cells | None, method: str = "auto"):
+    """Root Lambda of F_p/(v D) = Lambda^p for every D: (Lambda, has_root), NaN without root.
+
+    p = 2 with ``cells=None`` is the Tuler-Butcher module's own solver (same rule, same
+    bits); otherwise Newton steps (F_p' = -p F_(p-1)) on direct sums, safeguarded by the
+    bisection bracket, only on unconverged points. ``method="sums"`` (integer p) bisects 60
+    times on the binomial power sums instead: the tests' cross-check of the same rule."""
+    if p == 2.0 and cells is None and method == "auto":
+        return _solve(t, D)
+    vD = t.v * D
+    lo = np.full(D.size, t.lam_min)
+    hi = np.full(D.size, max(float(t.w_desc[0]), 1.0) + 1e-12)
+    integer = p == int(p) and p <= MAX_SUM_POWER and method == "sums"
+    sums = _power_sums(t, int(p)) if integer else None
+    if t.lam_min > 0.0:
+        g_lo = _F_p(t, lo + 1e-15, p, sums=sums, cells=cells) - vD * (lo + 1e-15) ** p
+        has_root = g_lo > 0
+    else:  # no waves ahead: F_p(0+) > 0 = 0^p (w(0) = 1), a root for every D
+        has_root = np.ones(D.size, dtype=bool)
+    if sums is not None:
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            g = _F_p(t, mid, p, sums=sums, cells=cells) - vD * mid**p
+            lo = np.where(g > 0, mid, lo)
+            hi = np.where(g > 0, hi, mid)
+        return np.where(has_root, 0.5 * (lo + hi), np.nan), has_root
+    # a coarse table of g on [m, hi] (m a quarter up from the lower end: only the largest D
+    # have roots below it, and few samples lie above it) brackets most roots to 1/64 of the
+    # range: Newton then needs ~3 steps instead of ~9
+    m = lo[0] + 0.25 * (hi[0] - lo[0]) if D.size else 0.0
+    nodes = np.linspace(m, hi[0], TABLE_NODES)
+    G = _F_p(t, nodes, p, cells=cells)[None, :] - vD[:, None] * nodes[None, :] ** p
+    j = np.sum(G > 0, axis=1) - 1  # g decreases: nodes[j] is the last with g > 0
+    inside = has_root & (j >= 0)
+    jj = np.clip(j, 0, nodes.size - 2)
+    rows = np.arange(D.size)
+    g_a, g_b = G[rows, jj], G[rows, jj + 1]
+    lo = np.where(inside, nodes[jj], lo)
+    hi = np.where(inside, nodes[jj + 1], np.where(j < 0, m, hi))
+    x = np.where(inside, nodes[jj] + g_a / (g_a - g_b) * (nodes[jj + 1] - nodes[jj]),
+                 0.5 * (lo + hi))
+    # Newton from the last point with g > 0 (a convex g is approached monotonically from
+    # there, where Newton from the g < 0 side overshoots), start: the midpoint's own step
+    g_at_lo = np.full(D.size, np.nan)
+    dg_at_lo = np.full(D.size, np.nan)
+    active = np.flatnonzero(has_root)
+    for _ in range(NEWTON_ITERATIONS):
+        if active.size == 0:
+            break
+        xa, la, ha, vDa = x[active], lo[active], hi[active], vD[active]
+        F, F1 = _F_pair(t, xa, p, cells)
+        g = F - vDa * xa**p
+        dg = -p * (F1 + vDa * xa ** (p - 1.0))
+        pos = g > 0
+        la = np.where(pos, xa, la)
+        ha = np.where(pos, ha, xa)
+        gl = np.where(pos, g, g_at_lo[active])
+        dgl = np.where(pos, dg, dg_at_lo[active])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step_x = xa - g / dg
+            step_lo = la - gl / dgl
+        ok_x = np.isfinite(step_x) & (step_x > la) & (step_x < ha)
+        ok_lo = np.isfinite(step_lo) & (step_lo > la) & (step_lo < ha)
+        x_new = np.where(ok_x, step_x, np.where(ok_lo, step_lo, 0.5 * (la + ha)))
+        # converged: the Newton correction is below rounding (then x_new may sit on the
+        # bracket's end and not count as inside), or the bracket itself is that small
+        tiny = np.abs(g) <= 4e-16 * np.abs(dg) * xa
+        done = tiny | (np.abs(x_new - xa) <= 4e-16 * x_new) | (ha - la <= 4e-16 * ha)
+        x[active], lo[active], hi[active] = np.where(tiny, xa, x_new), la, ha
+        g_at_lo[active], dg_at_lo[active] = gl, dgl
+        active = active[~done]
+    return np.where(has_root, x, np.nan), has_root
+
+
+def _prepare(s: AheadSamples, p: float):
+    """(sorted samples, crossing cells or None): p = 2 is TB's rule, without the crossing
+    correction (whose size there, O(h^3 w'^2), is TB's documented error)."""
+    return sorted_samples(s), (None if p == 2.0 else cells_of(s))
+
+
+def _d_star_p(t: _Sorted, p: float, cells: _Cells | None) -> float:
+    """D*(v; p) = F_p(1)/v: the D at which Lambda = 1 (0 at brittle-admissible speeds)."""
+    if p == 2.0 and cells is None:
+        return float(_F(t, np.array([1.0]))[0]) / t.v
+    return float(_F_p(t, np.array([1.0]), p, cells=cells)[0]) / t.v
+
+
+def _d_upper_p(t: _Sorted, p: float, cells: _Cells | None) -> float:
+    """D**(v; p) = F_p(A+)/(v A^p), A the far-field sup of the waves ahead; +inf without."""
+    if p == 2.0 and cells is None:
+        return _d_upper(t)
+    if t.lam_min <= 0.0:
+        return np.inf
+    return float(_F_p(t, np.array([t.lam_min]), p, cells=cells)[0]) / (t.v * t.lam_min**p)
+
+
+def generalised_tuler_butcher_from_samples(s: AheadSamples, D, p):
+    """(Lambda (nD, np), admissible (nD, np), D* (np,), D** (np,)) for one speed."""
+    dd = np.atleast_1d(as_positive(D, "D"))
+    pp = _as_exponent(p)
+    t = sorted_samples(s)
+    cells = cells_of(s) if np.any(pp != 2.0) else None
+    lam = np.empty((dd.size, pp.size))
+    root = np.empty((dd.size, pp.size), dtype=bool)
+    d_star = np.empty(pp.size)
+    d_upper = np.empty(pp.size)
+    for j, q in enumerate(pp):
+        c = None if q == 2.0 else cells
+        lam[:, j], root[:, j] = _solve_p(t, dd, float(q), c)
+        d_star[j] = _d_star_p(t, float(q), c)
+        d_upper[j] = _d_upper_p(t, float(q), c)
+    return lam, root & (lam <= 1.0), d_star, d_upper
+
+
+def generalised_overstretch_integral(v, lam, p) -> np.ndarray:
+    """F_p(v, Lambda) = int_0^inf (w - Lambda)_+^p d eta (lattice spacings), (nv, nlam)."""
+    vv = np.atleast_1d(as_speeds(v))
+    ll = np.atleast_1d(np.asarray(lam, dtype=float))
+    q = float(_as_exponent(p)[0])
+    out = []
+    for x in vv:
+        t, cells = _prepare(ahead_samples(float(x)), q)
+        out.append(_F(t, ll) if cells is None else _F_p(t, ll, q, cells=cells))
+    return np.array(out)
+
+
+def lambda_generalised(v, D, p) -> np.ndarray:
+    """Lambda(v, D; p) = u_s/u0 of the generalised TB criterion, shape (nv, nD, np).
+
+    NaN where no root exists (D >= D**(v; p)). At p = 2 it is atlas.lambda_.
+
+    >>> import atlas
+    >>> float(lambda_generalised(0.5, 0.1, 2.0)[0, 0, 0]) == float(atlas.lambda_(0.5, 0.1))
+    True
+    """
+    vv = np.atleast_1d(as_speeds(v))
+    dd = np.atleast_1d(as_positive(D, "D"))
+    pp = _as_exponent(p)
+    return np.array([generalised_tuler_butcher_from_samples(ahead_samples(float(x)), dd, pp)[0]
+                     for x in vv])
+
+
+def _per_speed(v, p, threshold) -> np.ndarray:
+    """threshold(t, p, cells) for every speed and exponent, shape (nv, np)."""
+    vv = np.atleast_1d(as_speeds(v))
+    pp = _as_exponent(p)
+    out = np.empty((vv.size, pp.size))
+    for i, x in enumerate(vv):
+        s = ahead_samples(float(x))
+        for j, q in enumerate(pp):
+            t, cells = _prepare(s, float(q))
+            out[i, j] = threshold(t, float(q), cells)
+    return out
+
+
+def D_star_generalised(v, p) -> np.ndarray:
+    """D*(v; p) = F_p(1)/v, shape (nv, np): smallest D admitting v (units of 1/v_c)."""
+    return _per_speed(v, p, _d_star_p)
+
+
+def D_upper_generalised(v, p) -> np.ndarray:
+    """D**(v; p) = F_p(A+)/(v A^p), shape (nv, np): the root exists only for D < D**."""
+    return _per_speed(v, p, _d_upper_p)
+
+
+class GeneralisedTulerButcher(Criterion):
+    """Tuler-Butcher with a general exponent p (eq:TBcrit0 with p in place of 2)."""
+
+    name = "generalised_tuler_butcher"
+    label = "TB(p)"
+    long_name = "generalised Tuler-Butcher"
+    references = (
+        "Tuler & Butcher (1968), exponent left general; the paper's eq:TBcrit0, eq:tbcr "
+        "with p in place of 2"
+    )
+    ratio_name = "Lambda"
+    ratio_long_name = "generalised Tuler-Butcher strength ratio Lambda = u_s/u0"
+    ratio_description = (
+        "root of (1/(v D)) int_0^inf (w - Lambda)_+^p d eta = Lambda^p (eq:tbcr with p in "
+        "place of 2); NaN where no root exists (D >= D_upper(v, p): undamped waves ahead "
+        "make the damage diverge), with Lambda_root_exists = 0 and admissible = 0"
+    )
+    admissible_description = (
+        "1 where the root exists and Lambda <= 1, i.e. D_star(v, p) <= D < D_upper(v, p)"
+    )
+    parameters = (
+        Parameter(
+            "D",
+            "Tuler-Butcher damage parameter",
+            "maximum overstretch work D of eq:TBcrit0 (exponent p), in units of spacing/v_c",
+            default_grid={"start": 0.005, "stop": 1.0, "step": 0.005},
+        ),
+        Parameter(
+            "p",
+            "Tuler-Butcher overstretch exponent",
+            "exponent p of the overstretch (u/u_s - 1)^p in eq:TBcrit0 (2: the paper's)",
+            default_grid={"values": [1.0, 1.5, 2.0, 3.0]},
+            lower=1.0,
+            lower_closed=True,
+        ),
+    )
+    extra_variables = {
+        "D_star": ExtraVariable(
+            "critical generalised Tuler-Butcher parameter",
+            "D*(v, p) = F_p(1)/v, F_p(L) = int_0^inf (w - L)_+^p d eta; admissible iff "
+            "D* <= D < D_upper; 0 at brittle-admissible speeds",
+            dims=("v", "p"),
+        ),
+        "D_upper": ExtraVariable(
+            "upper generalised Tuler-Butcher parameter bound",
+            "D**(v, p) = F_p(A+)/(v A^p), A the far-field sup of the undamped waves ahead; "
+            "the root exists iff D < D**; inf where no waves run ahead",
+            dims=("v", "p"),
+        ),
+        "Lambda_root_exists": ExtraVariable(
+            "generalised Tuler-Butcher root exists",
+            "1 where the root Lambda exists (D < D_upper(v, p)); 0 where the damage of the "
+            "bonds ahead diverges for every Lambda (Lambda is NaN there, not admissible)",
+            dims=("v", "D", "p"),
+            kind="mask",
+        ),
+    }
+    brittle_limit = {"D": 0.0}
+    ratio_may_be_nan = True
+
+    def evaluate(self, samples, grid) -> Evaluation:
+        lam, admissible, d_star, d_upper = generalised_tuler_butcher_from_samples(
+            samples, grid["D"], grid["p"]
+        )
+        return Evaluation(
+            ratio=lam,
+            admissible=admissible,
+            extras={"D_star": d_star, "D_upper": d_upper, "Lambda_root_exists": ~np.isnan(lam)},
+        )
+
+
+GENERALISED_TULER_BUTCHER = GeneralisedTulerButcher()
