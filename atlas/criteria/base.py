@@ -37,10 +37,15 @@ __all__ = [
     "Criterion",
     "Evaluation",
     "ExtraVariable",
+    "LinkCriterionNotImplemented",
     "Parameter",
     "force_from_ratio",
     "opening_from_ratio",
 ]
+
+
+class LinkCriterionNotImplemented(NotImplementedError):
+    """The criterion has no horizontal-link functional (``Criterion.link_demand``)."""
 
 
 @dataclass(frozen=True)
@@ -166,6 +171,18 @@ class Criterion:
     def evaluate(self, samples, grid: Mapping[str, np.ndarray]) -> Evaluation:
         """Strength ratio u_s/u0 and admissibility at one speed on the outer parameter grid."""
         raise NotImplementedError
+
+    def link_demand(self, history, grid: Mapping[str, np.ndarray]) -> np.ndarray:
+        """Optional: the same criterion on a horizontal link (atlas.links).
+
+        ``history`` is an ``atlas.links.LinkHistory`` (the link elongation delta(eta) =
+        w(eta + 1) - w(eta) over the whole line, far field included, units of u0); returns
+        x* = u_h*/u0, the smallest static link strength at which no link meets the criterion,
+        on the outer parameter grid. rho* = x*/ratio. Built-ins: ``atlas.links.LINK_DEMANDS``.
+        """
+        raise LinkCriterionNotImplemented(
+            f"criterion {self.name!r} defines no horizontal-link functional link_demand()"
+        )
 
     def kernel(self, **params):
         """The simulator's criterion kernel at these parameters, or None if there is none."""
