@@ -257,6 +257,9 @@ def _parser() -> argparse.ArgumentParser:
     info.add_argument("file", type=Path)
     cfg = sub.add_parser("config", help="print the resolved configuration")
     cfg.add_argument("--config", type=Path, default=None)
+    from atlas.ask import add_fit_parser, add_query_parser  # questions to the atlas (atlas/ask.py)
+
+    add_query_parser(sub), add_fit_parser(sub)
     return p
 
 
@@ -271,6 +274,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_info(args)
         if args.command == "config":
             return _cmd_config(args)
+        if args.command in ("query", "fit"):
+            from atlas import ask
+
+            return getattr(ask, f"run_{args.command}")(args)
     except ValueError as exc:  # bad input: one clear line, nothing written
         print(f"atlas: error: {exc}", file=sys.stderr)
         return 2

@@ -1,0 +1,93 @@
+"""Figure of the horizontal links: rho*(v), the link strength u_h/u_s each steady state needs.
+
+rho* (atlas.links) for the brittle criterion and for IT tau in {1, 5} and TB D in {0.03, 0.1}
+(nearest grid values, named in the legend), against v/v_c; thick where the bonds' criterion
+admits the state (the paper's convention), thin where it does not; the dotted line rho = 1 is
+"the same dynamic resistance as the vertical bonds". Reads the cubes; where a criterion cube does
+not yet carry ``link_strength_needed`` it is added from the profiles cube's rows.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .style import COLORS, LABELS, figure_style, finish, nearest_values, new_figure, thick_thin
+
+__all__ = ["IT_TAUS", "TB_DS", "fig_links", "link_curves"]
+
+IT_TAUS = (1.0, 5.0)
+TB_DS = (0.03, 0.1)
+
+
+def link_curves(profiles: xr.Dataset, incubation: xr.Dataset | None = None,
+                tuler_butcher: xr.Dataset | None = None) -> list[dict]:
+    """[{label, criterion, v, rho, admissible}] for the figure's curves."""
+    from ..links import add_link_strength_needed, link_strength_needed_from_rows
+
+    v = profiles["v"].values
+    eta = profiles["eta"].values
+    rho = np.empty(v.size)
+    for i in range(v.size):
+        p = profiles.isel(v=i)
+        rho[i] = link_strength_needed_from_rows(
+            "brittle", {}, 1.0, v[i], eta, p["w"].values, float(p["far_field_slope"]),
+            p["wave_number_ahead"].values, p["wave_amplitude_ahead"].values,
+            p["wave_number_behind"].values, p["wave_amplitude_behind"].values,
+        )
+    out = [dict(label="brittle", criterion="brittle", v=v, rho=rho,
+                admissible=profiles["brittle_admissible"].values.astype(bool))]
+    for ds, name, par, wanted, sym in ((incubation, "incubation", "tau", IT_TAUS, r"\tau"),
+                                       (tuler_butcher, "tuler_butcher", "D", TB_DS, "D")):
+        if ds is None:
+            continue
+        got = nearest_values(ds[par], wanted)
+        sub = ds.sel({par: got})
+        if "link_strength_needed" not in sub:
+            sub = add_link_strength_needed(sub, profiles, name)
+        for x in got:
+            col = sub.sel({par: x})
+            out.append(dict(label=f"{'IT' if name == 'incubation' else 'TB'} ${sym}$ = {x:g}",
+                            criterion=name, v=col["v"].values,
+                            rho=col["link_strength_needed"].values,
+                            admissible=col["admissible"].values.astype(bool)))
+    return out
+
+
+def fig_links(profiles, incubation=None, tuler_butcher=None, curves=None):
+    """rho*(v) per criterion (see the module docstring); returns the Figure."""
+    curves = link_curves(profiles, incubation, tuler_butcher) if curves is None else curves
+    styles = {"brittle": ("-",), "incubation": ("-", "--"), "tuler_butcher": ("-", "--")}
+    seen: dict[str, int] = {}
+    with figure_style():
+        fig, ax = new_figure(height=2.8)
+        for c in curves:
+            k = seen.get(c["criterion"], 0)
+            seen[c["criterion"]] = k + 1
+            ls = styles[c["criterion"]][k % len(styles[c["criterion"]])]
+            thick_thin(ax, c["v"], c["rho"], c["admissible"], color=COLORS[c["criterion"]],
+                       ls=ls, label=c["label"])
+        ax.axhline(1.0, color=COLORS["threshold"], ls=":", lw=0.8)
+        ax.text(0.03, 1.02, r"$\rho = 1$", fontsize=6, color=COLORS["threshold"],
+                transform=ax.get_yaxis_transform(), va="bottom")
+        ax.set_xlabel(LABELS["v"])
+        ax.set_ylabel(r"link strength needed $\rho^* = u_h/u_s$")
+        ax.set_ylim(0.8, 4.0)
+        ax.set_xlim(0.0, 1.0)
+        ax.legend(fontsize=6, loc="lower right", ncol=2)
+        finish(fig)
+    return fig
+
+
+def main(cube_dir="outputs", out="outputs/figures/links") -> list[Path]:
+    """Draw the figure from the cubes in ``cube_dir`` and save PNG + PDF."""
+    from .style import save_figure
+
+    d = Path(cube_dir)
+    prof = xr.open_dataset(d / "profiles.nc").load()
+    it = xr.open_dataset(d / "incubation.nc").load() if (d / "incubation.nc").exists() else None
+    tb = xr.open_dataset(d / "tuler_butcher.nc").load() if (d / "tuler_butcher.nc").exists() \
+        else None
+    return save_figure(fig_links(prof, it, tb), out)
