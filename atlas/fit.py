@@ -10,8 +10,9 @@ strength, lattice spacings) is fixed (``us=``) or fitted jointly. F/k is in latt
 
 Estimation: weighted least squares, chi^2 = sum ((F_i - m_i)/sigma_i)^2, sigma_i the given
 ``force_error``; without it a common relative error (sigma_i = s F_i, the forces of a data set
-span a factor 2-5 and force gauges err in proportion), s estimated from the residuals. For each theta the best u_s
-is linear (u_s = sum w F g / sum w g^2, g = Phi/R), so chi^2 is profiled over u_s exactly.
+span a factor 2-5 and force gauges err in proportion), s estimated from the residuals. For
+each theta the best u_s is linear (u_s = sum w F g / sum w g^2, g = Phi/R), so chi^2 is
+profiled over u_s exactly.
 
 Confidence intervals (95 %): profile likelihood. theta: {chi^2_prof(theta) <= min + c}; u_s:
 {min_theta chi^2(theta, u_s) <= min + c}, c = 3.841 (chi^2, 1 dof) with known errors, else
@@ -325,7 +326,8 @@ class FitModel:
         x, y = t[i - 1 : i + 2], chi2[i - 1 : i + 2]
         den = (x[0] - x[1]) * (x[0] - x[2]) * (x[1] - x[2])
         A = (x[2] * (y[1] - y[0]) + x[1] * (y[0] - y[2]) + x[0] * (y[2] - y[1])) / den
-        B = (x[2] ** 2 * (y[0] - y[1]) + x[1] ** 2 * (y[2] - y[0]) + x[0] ** 2 * (y[1] - y[2])) / den
+        x2 = x * x
+        B = (x2[2] * (y[0] - y[1]) + x2[1] * (y[2] - y[0]) + x2[0] * (y[1] - y[2])) / den
         if A <= 0:
             return float(t[i])
         return float(np.clip(-B / (2 * A), x[0], x[2]))
