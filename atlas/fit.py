@@ -69,9 +69,12 @@ class FitResult:
     warnings: list = field(default_factory=list)
     admissible: list = field(default_factory=list)  # per data point at the fitted parameter
     fixed_parameters: dict = field(default_factory=dict)
+    #: (theta, u_s) along the profile likelihood across the theta interval: the band's curves
+    band_profile: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
         d = asdict(self)
+        d.pop("band_profile")
         if self.us is None:
             for k in ("us", "us_ci_low", "us_ci_high"):
                 d.pop(k)
@@ -210,10 +213,12 @@ class FitModel:
         return True
 
     # ---- the likelihood ---------------------------------------------------------------------
-    def _profile(self, F, wts, us):
-        """chi^2 profiled over u_s (or at fixed u_s) on the theta table, and u_s(theta)."""
+    def _profile(self, F, wts, us, R=None):
+        """chi^2 profiled over u_s (or at fixed u_s) on the theta table (or on the columns of
+        ``R``), and u_s(theta)."""
+        R = self.R if R is None else R
         with np.errstate(divide="ignore", invalid="ignore"):
-            g = np.where(self.R > 0, self.phi[:, None] / self.R, np.inf)  # model per unit u_s
+            g = np.where(R > 0, self.phi[:, None] / R, np.inf)  # model per unit u_s
         finite = np.all(np.isfinite(g), axis=0)
         g = np.where(np.isfinite(g), g, 0.0)
         a = np.sum(wts * F * F)
@@ -254,7 +259,7 @@ class FitModel:
             ends = [side for side, hit in (("low", inside[0]), ("high", inside[-1])) if hit]
             if attempt == 4 or not [side for side in ends if self.extend(side)]:
                 break
-        theta_hat = self._vertex(chi2, i)
+        theta_hat = self._refine_min(F, wts, us, i)
         lo, hi = self._interval(chi2, cmin + thr)
         name = self.parameter
         lo_a, hi_a = self.atlas_range
@@ -278,6 +283,8 @@ class FitModel:
             us_lo, us_hi = self._us_interval(a, b, c, cmin + thr)
         else:
             us_hat, us_lo, us_hi = float(us), None, None
+        tb = np.linspace(lo, hi, 7)
+        ub = np.interp(tb, self.theta, u) if us is None else np.full(tb.size, float(us))
         model = us_hat * self.phi / R_hat
         resid = F - model
         chi2_hat = float(np.sum(wts * resid**2))
@@ -290,6 +297,7 @@ class FitModel:
             residuals=[float(x) for x in resid], chi2=chi2_hat, errors_given=err is not None,
             warnings=warnings, admissible=[bool(x) for x in A_hat],
             fixed_parameters=dict(self.fixed),
+            band_profile=[[float(a), float(b)] for a, b in zip(tb, ub, strict=True)],
         )
 
     def _fit_us_only(self, F, wts, err, us, warnings) -> FitResult:
@@ -309,6 +317,7 @@ class FitModel:
             us_fixed=None, n_points=n, residuals=[float(x) for x in resid], chi2=chi2,
             errors_given=err is not None, warnings=warnings, admissible=[bool(x) for x in A],
             fixed_parameters=dict(self.fixed),
+            band_profile=[[math.nan, us_hat - half], [math.nan, us_hat + half]],
         )
 
     @staticmethod
@@ -318,9 +327,18 @@ class FitModel:
         s2 = cmin / (n - k)
         return float(s2 * stats.f.ppf(0.95, 1, n - k))
 
-    def _vertex(self, chi2, i) -> float:
-        """Minimum of the parabola through the table's three points around i."""
+    def _refine_min(self, F, wts, us, i) -> float:
+        """The minimum between the table's neighbours of i, on 33 exactly evaluated points."""
         t = self.theta
+        if i == 0 or i == t.size - 1:
+            return float(t[i])
+        dense = np.linspace(t[i - 1], t[i + 1], 33)
+        chi2 = self._profile(F, wts, us, R=self._evaluate(dense)[0])[0]
+        return self._vertex(chi2, int(np.argmin(chi2)), dense)
+
+    def _vertex(self, chi2, i, t=None) -> float:
+        """Minimum of the parabola through the three points around i."""
+        t = self.theta if t is None else t
         if i == 0 or i == t.size - 1 or not np.all(np.isfinite(chi2[i - 1 : i + 2])):
             return float(t[i])
         x, y = t[i - 1 : i + 2], chi2[i - 1 : i + 2]
@@ -389,9 +407,13 @@ def curve(result: FitResult, speeds, *, band: bool = True) -> dict:
     vs = np.asarray(speeds, dtype=float)
     phi = np.atleast_1d(force_ratio(vs, result.load))
     us = result.us if result.us is not None else result.us_fixed
-    thetas = [result.value]
-    if band and result.parameter is not None:
-        thetas = list(np.linspace(result.ci_low, result.ci_high, 7)) + [result.value]
+    band = band and bool(result.band_profile)
+    pairs = result.band_profile if band else []
+    if result.parameter is None:
+        thetas = [math.nan]
+    else:
+        thetas = [p[0] for p in pairs] + [result.value]
+    scales = np.array([p[1] for p in pairs] + [us]) / us
     grid = {k: np.array([x]) for k, x in result.fixed_parameters.items()}
     R, A = [], []
     for x in vs:
@@ -399,20 +421,18 @@ def curve(result: FitResult, speeds, *, band: bool = True) -> dict:
         if result.parameter is not None:
             grid[result.parameter] = np.array(thetas, dtype=float)
         ev = crit.evaluate(s, grid)
-        R.append(np.reshape(ev.ratio, -1))
-        A.append(np.reshape(ev.admissible, -1).astype(bool))
+        r = np.reshape(ev.ratio, -1)
+        R.append(np.resize(r, len(scales)))
+        A.append(np.resize(np.reshape(ev.admissible, -1).astype(bool), len(scales)))
     R, A = np.array(R), np.array(A)
     with np.errstate(divide="ignore"):
-        Fk = np.where(R > 0, us * phi[:, None] / np.where(R > 0, R, 1.0), np.inf)
-    best = Fk[:, -1]
-    out = {"v": vs, "force": best, "admissible": A[:, -1]}
-    if band and result.parameter is not None:
-        lo_us = result.us_ci_low if result.us is not None else us
-        hi_us = result.us_ci_high if result.us is not None else us
-        scale = np.array([lo_us / us, hi_us / us])
-        env = Fk[:, :-1, None] * scale[None, None, :]
-        out["band_low"] = np.min(env.reshape(vs.size, -1), axis=1)
-        out["band_high"] = np.max(env.reshape(vs.size, -1), axis=1)
+        Fk = np.where(R > 0, us * scales[None, :] * phi[:, None] / np.where(R > 0, R, 1.0),
+                      np.inf)
+    out = {"v": vs, "force": Fk[:, -1], "admissible": A[:, -1]}
+    if band:
+        # the curves (theta, u_s(theta)) along the profile likelihood inside the interval
+        out["band_low"] = np.min(Fk[:, :-1], axis=1)
+        out["band_high"] = np.max(Fk[:, :-1], axis=1)
     return out
 
 
