@@ -57,7 +57,7 @@ import numpy as np  # noqa: E402
 
 SCHEMA = "atlas-bench/1"
 ROOT = Path(__file__).resolve().parents[1]
-FIGURES = ("profile_one", "velocity_grid", "make_atlas", "scaling", "simulation", "dask")
+FIGURES = ("profile_one", "velocity_grid", "make_atlas", "scaling", "simulation", "dask", "ask")
 
 # Default eta grid of the atlas (pipelines/config/default.toml): -20..40, step 1/32.
 ETA_DEFAULT = np.arange(-20.0, 40.0 + 1e-9, 1.0 / 32.0)
@@ -74,6 +74,9 @@ TARGETS = {
     "make_atlas_rss_bytes": 2 * 1024**3,
     "it_over_brittle": 1.5,
     "reintegrate_over_ring": 10.0,
+    "query_cube_s": 0.050,
+    "query_exact_s": 0.5,
+    "fit_10_s": 10.0,
 }
 
 #: settings of the two modes; --quick is a smoke run (< 60 s), not a measurement
@@ -712,6 +715,54 @@ def bench_sim(rep: Report, cfg: dict, runs: int) -> None:
                basis="median of per-call kernel-time ratios")
 
 
+def bench_ask(rep: Report, cfg: dict, runs: int) -> None:
+    """Questions to the atlas (issue 11): a query from the cubes (cube file opened anew each
+    run), an exact query (caches cleared), a fit to 10 points (R table + curve for the plot),
+    and the start-up of ``python -c 'import atlas'`` / a whole ``atlas query`` process."""
+    import tempfile
+
+    import atlas
+    from atlas import cli
+    from atlas import query as q
+    from atlas.fit import fit
+
+    with tempfile.TemporaryDirectory(prefix="bench-ask-") as tmp:
+        quick = Path(__file__).resolve().parents[1] / "atlas" / "configs" / "quick.toml"
+        cli.main(["run", "--config", str(quick), "--output-dir", tmp, "--serial"])
+        v = np.linspace(0.3, 0.8, 10)
+        F = 0.7 * np.asarray(atlas.force_ratio(v)) / np.asarray(atlas.psi(v, 2.0))
+
+        def cube():
+            q._CACHE.clear()
+            return q.query(0.33, cube_dir=tmp, tau=1.3)
+
+        def exact():
+            _clear_caches()
+            return q.query(0.33, exact=True, tau=1.3)
+
+        def fit10():
+            _clear_caches()
+            return fit(v, F, 0.01 * F, criterion="incubation")
+
+        r = interleave({"query_cube": cube, "query_exact": exact, "fit_10": fit10}, runs)
+        exe = str(Path(sys.executable).parent / "atlas")
+        start = interleave({
+            "import_atlas": lambda: subprocess.run([sys.executable, "-c", "import atlas"],
+                                                   check=True),
+            "atlas_query_process": lambda: subprocess.run(
+                [exe, "query", "--v", "0.33", "--tau", "1.3", "--cube-dir", tmp, "--json"],
+                check=True, capture_output=True),
+        }, runs)
+    rep.figure("ask", description="atlas.query from the quick cubes (netCDF file reopened per "
+               "run), atlas.query --exact (solver caches cleared), atlas.fit to 10 IT points "
+               "with the plot curve (caches cleared); start-up as separate processes",
+               **{k: timing(x) for k, x in {**r, **start}.items()})
+    for key, name in (("query_cube", "query from the cubes"), ("query_exact", "query --exact"),
+                      ("fit_10", "fit to 10 points")):
+        rep.target(name, "ask", float(np.median(r[key]["wall"])), TARGETS[f"{key}_s"],
+                   measured_cpu=float(np.median(r[key]["cpu"])))
+
+
 # ------------------------------------------------------------------------------------------
 # report writing
 # ------------------------------------------------------------------------------------------
@@ -866,6 +917,8 @@ def run(mode: str = "full", out: Path | str = "outputs/bench", runs: int = 5,
             rep, cfg, runs, "dask" not in skip, "velocity_grid" not in skip)),
         ("scaling", wanted("scaling"), lambda: bench_scaling(rep, cfg, runs)),
         ("simulation", wanted("simulation"), lambda: bench_sim(rep, cfg, runs)),
+        # full mode only: it builds its own quick cubes (~10 s), too dear for the smoke run
+        ("ask", wanted("ask") and mode == "full", lambda: bench_ask(rep, cfg, runs)),
         ("make_atlas", wanted("make_atlas"),
          lambda: bench_make_atlas(rep, cfg, 1 if atlas_runs is None else atlas_runs)),
     ]
