@@ -28,6 +28,8 @@ from .criteria import (
 )
 from .dispersion import real_roots
 from .energy import RadiatedWaves, energy_ratio, energy_ratio_numeric, radiated_waves
+from .fit import fit
+from .links import link_strength_needed
 from .loads import DEFAULT_LOAD, LOAD_CASES, LOAD_DESCRIPTIONS, force_ratio
 from .profile import (
     brittle_admissible,
@@ -39,6 +41,7 @@ from .profile import (
     profile_summary,
     tip_slope,
 )
+from .query import QueryResult, query
 from .wiener_hopf import AccuracyWarning, Resolution, steady_state
 
 __all__ = [
@@ -76,4 +79,8 @@ __all__ = [
     "real_roots",
     "steady_state",
     "tip_slope",
+    "QueryResult",
+    "fit",
+    "link_strength_needed",
+    "query",
 ]

@@ -35,7 +35,6 @@ import math
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from scipy import stats
 
 from .loads import LOAD_CASES, force_ratio
 
@@ -322,6 +321,8 @@ class FitModel:
 
     @staticmethod
     def _threshold(cmin, n, k, errors_given) -> float:
+        from scipy import stats  # lazily: scipy.stats costs 0.3 s of start-up
+
         if errors_given:
             return float(stats.chi2.ppf(0.95, 1))
         s2 = cmin / (n - k)
@@ -387,6 +388,8 @@ class FitModel:
                 + ", ".join(f"{x:.4g}" for x in bad)
             )
         if errors_given and n > k:
+            from scipy import stats
+
             p = float(stats.chi2.sf(chi2, n - k))
             if p < 1e-3:
                 out.append(

@@ -38,7 +38,6 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from scipy.interpolate import CubicSpline, PPoly
 
 from .criteria.base import Criterion, LinkCriterionNotImplemented
 
@@ -90,10 +89,12 @@ class LinkHistory:
         return self.eta0 + (self.delta.size - 1) * self.step
 
     @cached_property
-    def spline(self) -> PPoly:
+    def spline(self):
         """Cubic spline of delta, one not-a-knot piece per unit cell [n, n + 1]: w has
         derivative jumps at the integers (eq:orig propagates the tip's), so a single spline
         across them would lose two orders there; inside each cell the error is O(step^4)."""
+        from scipy.interpolate import CubicSpline, PPoly
+
         eta, d = self.eta, self.delta
         per = 1.0 / self.step
         aligned = abs(per - round(per)) < 1e-9 and abs(self.eta0 - round(self.eta0)) < 1e-9
@@ -113,7 +114,7 @@ class LinkHistory:
         return PPoly(np.concatenate(cs, axis=1), np.concatenate([*xs, [eta[-1]]]))
 
     @cached_property
-    def antiderivative(self) -> PPoly:
+    def antiderivative(self):
         return self.spline.antiderivative()
 
     # ---- far field --------------------------------------------------------------------

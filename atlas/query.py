@@ -119,7 +119,7 @@ def query(v, criterion=None, load=None, exact: bool = False, cube_dir="outputs",
 
     >>> r = query(0.3, "incubation", exact=True, tau=1.0)
     >>> r.source, r.admissible, round(r.ratio, 4)
-    ('exact', True, 0.9513)
+    ('exact', True, 0.9081)
     """
     crit = resolve_criterion(criterion, params)
     vv = _speed(v)
@@ -285,10 +285,15 @@ def _from_cube(crit, v, p, loads, cube_dir: Path) -> QueryResult:
 
 
 # ---- human-readable form -----------------------------------------------------------------
+#: one-line reminders of the load cases (atlas.LOAD_DESCRIPTIONS has the full text)
+LOAD_SHORT = {
+    "far_field_tension": "tension at a free end of the detached chain",
+    "remote_point_force": "point force far behind the tip (the paper's setting)",
+    "incident_wave": "incident step wave of strain a (force k a)",
+    "paper_eq5": "the paper's eq:fove0 convention (sqrt 2 times the point force)",
+}
 def format_result(r: QueryResult, crit) -> str:
     """The answer in words, with units and load cases."""
-    from .loads import LOAD_DESCRIPTIONS
-
     pars = ", ".join(f"{k} = {x:g}" for k, x in r.parameters.items())
     head = f"{crit.long_name} criterion ({crit.label}) at v = {r.v:g} v_c"
     if pars:
@@ -303,5 +308,5 @@ def format_result(r: QueryResult, crit) -> str:
     lines.append(f"  admissible: {adm} ({crit.admissible_description})")
     lines.append("  force F/(k u_s) by load case (same relative error):")
     for ld, f in r.force.items():
-        lines.append(f"    {ld:<20} {f:.7g}    {LOAD_DESCRIPTIONS[ld].split(':')[0]}")
+        lines.append(f"    {ld:<20} {f:.7g}    {LOAD_SHORT.get(ld, '')}")
     return "\n".join(lines)

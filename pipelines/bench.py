@@ -719,12 +719,14 @@ def bench_ask(rep: Report, cfg: dict, runs: int) -> None:
     """Questions to the atlas (issue 11): a query from the cubes (cube file opened anew each
     run), an exact query (caches cleared), a fit to 10 points (R table + curve for the plot),
     and the start-up of ``python -c 'import atlas'`` / a whole ``atlas query`` process."""
+    import importlib
     import tempfile
 
     import atlas
     from atlas import cli
-    from atlas import query as q
     from atlas.fit import fit
+
+    q = importlib.import_module("atlas.query")  # the module (atlas.query is the function)
 
     with tempfile.TemporaryDirectory(prefix="bench-ask-") as tmp:
         quick = Path(__file__).resolve().parents[1] / "atlas" / "configs" / "quick.toml"

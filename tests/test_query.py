@@ -14,7 +14,7 @@ import pytest
 
 import atlas
 from atlas import cli
-from atlas.query import query
+from atlas.query import QueryResult, query
 
 ASK_TOML = """
 title = "ask test atlas"
@@ -143,7 +143,7 @@ def test_cli_human_output_names_units_and_loads(cubes, capsys):
 
 def test_infinite_force_is_json_text():
     # Psi <= 0 would give opening and force +inf: JSON has no inf, the object says "inf"
-    r = atlas.query.QueryResult("incubation", 0.3, {"tau": 1.0}, math.inf, 0.0,
+    r = QueryResult("incubation", 0.3, {"tau": 1.0}, math.inf, 0.0,
                                 {"remote_point_force": math.inf}, False, 1e-6, "exact")
     assert json.loads(json.dumps(r.to_dict()))["opening"] == "inf"
 
