@@ -203,3 +203,51 @@ def test_variable_added_to_an_incubation_cube(tmp_path):
         direct = link_strength_needed(float(x), "incubation", tau=tau)
         np.testing.assert_allclose(out["link_strength_needed"].values[i], direct, atol=2e-5)
     assert "link_strength_needed" not in cube  # a copy
+
+
+def _chain_max_link(v, n_behind=120, n_ahead=60, t_end=40.0, dt=0.01):
+    """A self-contained brittle chain (eq:dorig, k = M = u_s = 1, velocity Verlet) started on
+    the Wiener-Hopf steady state (u0 = u_s), mass 0 driven along it, the last mass held at 0
+    (the intact profile has decayed below 1e-10 there). Bonds break once u >= 1 (located at
+    the step: O(dt)). Returns (max over the run of max_i |u_{i+1} - u_i|, tip speed)."""
+    st = atlas.steady_state(v)
+    N = n_behind + n_ahead
+    eta0 = (np.arange(N) - n_behind).astype(float)
+    u, p = st.w(eta0), -v * st.w(eta0, 1)
+    intact = eta0 > 0
+    n = int(round(t_end / dt))
+    drive = st.w(-n_behind - v * dt * np.arange(n + 1))
+
+    def acc(u):
+        a = np.zeros(N)
+        a[1:-1] = u[2:] - 2 * u[1:-1] + u[:-2]
+        return a - intact * u
+
+    a, biggest, fails = acc(u), 0.0, []
+    for k in range(n):
+        p += 0.5 * dt * a
+        u += dt * p
+        u[0], u[-1] = drive[k + 1], 0.0
+        new = intact & (u >= 1.0)
+        intact[new] = False
+        fails += [((k + 1) * dt, i) for i in np.flatnonzero(new)]
+        a = acc(u)
+        p += 0.5 * dt * a
+        biggest = max(biggest, float(np.max(np.abs(np.diff(u)))))
+    t, i = np.array(fails).T
+    return biggest, np.polyfit(t, i, 1)[0]
+
+
+@pytest.mark.parametrize("v", [0.3, 0.5])
+def test_time_domain_chain_breaks_a_link_just_below_rho_star_not_just_above(v):
+    # Links of strength rho u_s break iff max |u_{i+1} - u_i| >= rho u_s while the state
+    # holds. The simulated chain keeps the steady state (tip speed within 5e-4 of v) over
+    # 40 time units, its largest link elongation lies within 0.2 % of rho* (measured 0.17 % at
+    # v = 0.3, 0.05 % at 0.5, falling linearly with dt: 0.31 % at dt = 0.02, 0.075 % at 0.005),
+    # so links at rho = 0.99 rho* break and links at 1.01 rho* hold
+    biggest, speed = _chain_max_link(v)
+    rho = float(link_strength_needed(v))
+    assert speed == pytest.approx(v, abs=5e-4)
+    assert biggest == pytest.approx(rho, rel=2e-3)
+    assert biggest >= 0.99 * rho  # a link breaks
+    assert biggest < 1.01 * rho  # every link holds
