@@ -153,10 +153,9 @@ class FitModel:
         self.phi = np.atleast_1d(force_ratio(self.speeds, load))
         self.samples = [ahead_samples(float(x)) for x in self.speeds]
         self.warnings: list[str] = []
-        if self.parameter is None:
+        if self.parameter is None:  # brittle, or every parameter fixed: u_s only
             self.theta = np.zeros(0)
-            self.R = np.ones((self.speeds.size, 1))
-            self.A = self._evaluate(np.zeros(0))[1]
+            self.R, self.A = self._evaluate(np.zeros(0))
             self.atlas_range = (math.nan, math.nan)
             return
         p = self.crit.parameter(self.parameter)

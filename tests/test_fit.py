@@ -157,3 +157,12 @@ def test_bad_input_one_line_exit_2_nothing_written(tmp_path, capsys, name, extra
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and match in err, err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_all_parameters_fixed_fits_us_at_that_ratio():
+    # --param tau=2 leaves u_s only: R is Psi(v, 2), not 1; noiseless data give u_s exactly
+    v = np.array([0.3, 0.5, 0.7])
+    F = 0.6 * atlas.force_ratio(v) / atlas.psi(v, 2.0)
+    r, _ = fit(v, F, 0.01 * F, criterion="incubation", params={"tau": 2.0}, with_curve=False)
+    assert r.parameter is None and r.us == pytest.approx(0.6, rel=1e-6)  # samples vs closed W
+    assert r.fixed_parameters == {"tau": 2.0}

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 import atlas
@@ -185,3 +186,61 @@ def test_estimate_is_conservative_but_not_vacuous(cubes):
     true = abs(c.ratio - e.ratio)
     assert true < 0.25 * c.error_estimate
     assert c.error_estimate < 100 * max(true, 1e-7)
+
+
+PLUGIN = '''
+import numpy as np
+from atlas.criteria.base import Criterion, Evaluation, Parameter
+from atlas.criteria.incubation import incubation_from_samples
+
+
+class TwoParam(Criterion):
+    """A test criterion with two parameters: IT with tau = a * b (b dimensionless)."""
+    name = "ask_two_param"
+    label = "2P"
+    long_name = "two-parameter test"
+    ratio_name = "R2"
+    ratio_long_name = ratio_description = admissible_description = "test"
+    parameters = (Parameter("a", "a", "time", default_grid={"values": [1.0]}),
+                  Parameter("b", "b", "factor", default_grid={"values": [1.0]}))
+
+    def evaluate(self, samples, grid):
+        a, b = np.meshgrid(grid["a"], grid["b"], indexing="ij")
+        r, adm = incubation_from_samples(samples, (a * b).ravel())
+        return Evaluation(ratio=r.reshape(a.shape), admissible=adm.reshape(a.shape))
+
+
+CRITERION = TwoParam()
+'''
+
+
+def test_two_parameter_plug_in_is_interpolated_in_both(tmp_path, capsys):
+    # a plug-in criterion's cube <name>.nc with ratio R2(v, a, b): the tensor-product
+    # interpolation serves any number of parameters; the answer lies within its estimate of
+    # the exact solve, and the CLI takes --criterion file.py:attr --param a=.. --param b=..
+    import xarray as xr
+
+    from atlas.criteria import get_criterion
+    from atlas.samples import ahead_samples
+
+    plug = tmp_path / "plug.py"
+    plug.write_text(PLUGIN)
+    crit = get_criterion(f"{plug}:CRITERION")
+    v = np.round(np.arange(0.3, 0.71, 0.05), 3)
+    a, b = np.array([0.5, 1.0, 1.5, 2.0, 2.5]), np.array([0.8, 1.0, 1.2, 1.4])
+    ev = [crit.evaluate(ahead_samples(float(x)), {"a": a, "b": b}) for x in v]
+    ds = xr.Dataset(
+        {"R2": (("v", "a", "b"), np.array([e.ratio for e in ev])),
+         "admissible": (("v", "a", "b"), np.array([e.admissible for e in ev]).astype("i1"))},
+        coords={"v": v, "a": a, "b": b},
+    )
+    ds.to_netcdf(tmp_path / "ask_two_param.nc")
+    c = query(0.52, crit, cube_dir=tmp_path, a=1.3, b=1.1)
+    e = query(0.52, crit, exact=True, a=1.3, b=1.1)
+    # (a step 0.5, b step 0.2, v step 0.05: the estimate is 2.8e-3 here)
+    assert c.source == "cube" and abs(c.ratio - e.ratio) <= c.error_estimate < 1e-2
+    assert cli.main(["query", "--v", "0.52", "--criterion", f"{plug}:CRITERION", "--param",
+                     "a=1.3", "--param", "b=1.1", "--json", "--cube-dir", str(tmp_path)]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["criterion"] == "ask_two_param" and d["parameters"] == {"a": 1.3, "b": 1.1}
+    assert d["ratio"] == pytest.approx(c.ratio, rel=1e-12)
