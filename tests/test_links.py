@@ -251,3 +251,31 @@ def test_time_domain_chain_breaks_a_link_just_below_rho_star_not_just_above(v):
     assert biggest == pytest.approx(rho, rel=2e-3)
     assert biggest >= 0.99 * rho  # a link breaks
     assert biggest < 1.01 * rho  # every link holds
+
+
+def test_links_figure_from_cubes(tmp_path_factory):
+    # the figure's curves from the cubes of tests/test_query.py (17 speeds): brittle, IT
+    # tau = 1, 5 and TB at the grid D nearest 0.03 and 0.1 (0.05, 0.1), each equal to the
+    # direct solve at a grid speed within the cube-row accuracy (2e-5, see above)
+    import xarray as xr
+
+    try:
+        from tests.test_query import ask_cubes
+    except ImportError:
+        from test_query import ask_cubes
+    from atlas.plotting.links import fig_links, link_curves
+
+    d = ask_cubes(tmp_path_factory.getbasetemp() / "ask")
+    prof = xr.open_dataset(d / "profiles.nc").load()
+    it = xr.open_dataset(d / "incubation.nc").load()
+    tb = xr.open_dataset(d / "tuler_butcher.nc").load()
+    curves = link_curves(prof, it, tb)
+    assert [c["label"] for c in curves] == ["brittle", r"IT $\tau$ = 1", r"IT $\tau$ = 5",
+                                            "TB $D$ = 0.05", "TB $D$ = 0.1"]
+    i = int(np.argmin(np.abs(prof["v"].values - 0.5)))
+    assert curves[0]["rho"][i] == pytest.approx(float(link_strength_needed(0.5)), abs=2e-5)
+    assert curves[2]["rho"][i] == pytest.approx(
+        float(link_strength_needed(0.5, "incubation", tau=[5.0])[0]), abs=2e-5)
+    assert all(np.all(c["rho"] > 1.0) for c in curves)  # no state survives at rho = 1
+    fig = fig_links(prof, it, tb, curves=curves)
+    assert len(fig.axes[0].get_legend().get_texts()) == 5
