@@ -25,6 +25,8 @@ Figures (units: seconds unless stated; physics units k = M = spacing = v_c = 1):
 5. ``simulation``: ``atlas.simulate.bench_simulation`` (mass-steps per second per criterion,
    IT ring buffer / brittle <= 1.5x, window re-integration / ring buffer >= 10x at tau = 5).
 6. ``dask``: one worker against two for the same chunked profile job.
+7. ``ask`` (full mode only): ``atlas.query`` from the cubes (<= 50 ms), ``--exact``
+   (<= 0.5 s), ``atlas.fit`` to 10 points (<= 10 s), and the start-up of a process.
 
 Run: ``python -m pipelines.bench [--quick] [--out outputs/bench] [--runs N] [--skip FIG,...]``.
 """
