@@ -206,7 +206,8 @@ def _open_cube(path: Path, ratio_name, axes) -> _Cube:
         ) from None
     key = (str(path), st.st_mtime_ns, st.st_size, ratio_name, axes)
     if key not in _CACHE:
-        _CACHE.clear() if len(_CACHE) > 8 else None
+        if len(_CACHE) > 8:  # a long session over many cube versions: keep few files open
+            _CACHE.clear()
         _CACHE[key] = _Cube(path, ratio_name, axes)
     return _CACHE[key]
 
