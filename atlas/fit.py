@@ -153,6 +153,7 @@ class FitModel:
         self.phi = np.atleast_1d(force_ratio(self.speeds, load))
         self.samples = [ahead_samples(float(x)) for x in self.speeds]
         self.warnings: list[str] = []
+        self._dense: dict = {}  # exactly evaluated refinements around minima, by bracket
         if self.parameter is None:  # brittle, or every parameter fixed: u_s only
             self.theta = np.zeros(0)
             self.R, self.A = self._evaluate(np.zeros(0))
@@ -257,8 +258,12 @@ class FitModel:
             ends = [side for side, hit in (("low", inside[0]), ("high", inside[-1])) if hit]
             if attempt == 4 or not [side for side in ends if self.extend(side)]:
                 break
-        theta_hat = self._refine_min(F, wts, us, i)
         lo, hi = self._interval(chi2, cmin + thr)
+        t = self.theta
+        coarse = 0 < i < t.size - 1 and t[i + 1] - t[i - 1] > (hi - lo) / 25.0
+        # the refined atlas table resolves the interval 50x or better; where it does not (the
+        # geometric extension, very narrow intervals) the minimum is refined exactly
+        theta_hat = self._refine_min(F, wts, us, i) if coarse else self._vertex(chi2, i)
         name = self.parameter
         lo_a, hi_a = self.atlas_range
         if not (lo_a <= theta_hat <= hi_a) or lo < lo_a or hi > hi_a:
@@ -332,8 +337,11 @@ class FitModel:
         t = self.theta
         if i == 0 or i == t.size - 1:
             return float(t[i])
-        dense = np.linspace(t[i - 1], t[i + 1], 33)
-        chi2 = self._profile(F, wts, us, R=self._evaluate(dense)[0])[0]
+        key = (float(t[i - 1]), float(t[i + 1]))
+        if key not in self._dense:  # data sets at the same speeds reuse the refinement
+            self._dense[key] = (np.linspace(*key, 33), self._evaluate(np.linspace(*key, 33))[0])
+        dense, R = self._dense[key]
+        chi2 = self._profile(F, wts, us, R=R)[0]
         return self._vertex(chi2, int(np.argmin(chi2)), dense)
 
     def _vertex(self, chi2, i, t=None) -> float:
