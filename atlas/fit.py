@@ -489,13 +489,32 @@ def fit(speed, force, force_error=None, *, criterion="incubation", load="remote_
             raise ValueError(f"us must be finite and > 0 (lattice spacings); got {us}")
     model = FitModel(criterion, v, load, fixed=params)
     res = model.fit_data(F, err, us)
+    extra = _refit_admissible(res, v, F, err, us, criterion, load, params)
     cv = None
     if with_curve:
         cv = curve(res, curve_speeds(v))
-        extra = one_to_one_warnings(F, cv)
-        if extra:
-            res = FitResult(**{**res.__dict__, "warnings": res.warnings + extra})
+        extra += one_to_one_warnings(F, cv)
+    if extra:
+        res = FitResult(**{**res.__dict__, "warnings": res.warnings + extra})
     return res, cv
+
+
+def _refit_admissible(res, v, F, err, us, criterion, load, params) -> list[str]:
+    """Where the fit calls some points non-admissible, the fit of the admissible ones alone
+    (those steady states the criterion allows), as a warning the user can compare with."""
+    keep = np.asarray(res.admissible, dtype=bool)
+    if keep.all() or res.parameter is None:
+        return []
+    k = 1 + (us is None)
+    if keep.sum() < k + (err is None):
+        return [f"too few admissible points ({int(keep.sum())}) to refit without the others"]
+    sub = FitModel(criterion, v[keep], load, fixed=params).fit_data(
+        F[keep], None if err is None else err[keep], us)
+    text = (f"refit on the {int(keep.sum())} admissible points only: {sub.parameter} = "
+            f"{sub.value:.4g} [{sub.ci_low:.4g}, {sub.ci_high:.4g}]")
+    if sub.us is not None:
+        text += f", u_s = {sub.us:.4g} [{sub.us_ci_low:.4g}, {sub.us_ci_high:.4g}]"
+    return [text]
 
 
 def read_force_speed_csv(path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:

@@ -97,6 +97,8 @@ def test_non_admissible_points_and_non_monotone_relation_are_flagged():
     assert r.admissible == [False, False, False] + [True] * 7
     assert any("non-admissible" in w and "0.12" in w for w in r.warnings)
     assert any("not one-to-one" in w for w in r.warnings)
+    # and the fit of the 7 admissible points alone is offered for comparison
+    assert any(w.startswith("refit on the 7 admissible points only: tau = ") for w in r.warnings)
     assert r.ci_low <= 2.0 <= r.ci_high
     assert not cv["admissible"][0] and cv["admissible"][-1]
 
