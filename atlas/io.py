@@ -123,9 +123,10 @@ def make_cube(
     Parameters
     ----------
     stage : str
-        One of ``atlas.metadata.STAGES``.
+        One of ``atlas.metadata.STAGES`` or a configured criterion's name.
     coords, variables : mapping name -> array
-        Values only; dimensions come from ``atlas.metadata.SCHEMA`` (extra coordinates for
+        Values only; dimensions come from ``atlas.metadata.stage_tables`` (for criteria and
+        admissibility: generated from ``config.cube_criteria``; extra coordinates for
         data-dependent dimensions, e.g. interval indices, may be given here too).
     config : AtlasConfig
         Stored as JSON with its hash; its title becomes the cube title.
@@ -330,7 +331,8 @@ def _tables(stage: str, criteria) -> md.StageTables:
 
 
 def stored_criteria(ds: xr.Dataset) -> tuple | None:
-    """The criteria named in a cube's stored configuration (None if it names none)."""
+    """The criteria named in a cube's stored configuration (None if it names none: a cube
+    from before the registry, made with the built-in criteria)."""
     import json
 
     from atlas.criteria.registry import get_criterion
@@ -370,8 +372,9 @@ def read_cube(path: str | Path, stage: str, *, config: Any = None) -> xr.Dataset
     """Open the cube written by ``stage`` at ``path``, fully loaded and checked.
 
     Checks: the file exists and is NetCDF; its ``atlas_stage`` is ``stage``; every variable of
-    the stage schema is present with its dimensions; with ``config``, its grids (v, eta, tau, D
-    where present) equal the configuration's exactly and its load cases match.
+    the stage schema is present with its dimensions; with ``config``, its grids (v, eta, the
+    criteria parameters, eta_ahead, where present) equal the configuration's exactly and its
+    load cases match.
     """
     path = Path(path)
     if not isinstance(stage, str) or not stage:

@@ -389,7 +389,8 @@ def stage_names(criteria: Sequence) -> tuple[str, ...]:
     return ("profiles", *(c.name for c in criteria if c.has_cube), ADMISSIBILITY)
 
 
-def _default_criteria() -> tuple:
+def stage_criteria_default() -> tuple:
+    """The default configuration's criteria objects (the built-ins that have cubes)."""
     from atlas.criteria.registry import default_criteria, get_criterion
 
     return tuple(get_criterion(n) for n in default_criteria())
@@ -405,7 +406,7 @@ def stage_tables(stage: str, criteria: Sequence | None = None) -> StageTables:
     if stage in _SCHEMA:
         sch = _SCHEMA[stage]
         return StageTables(sch["coords"], sch["variables"], VARIABLES[stage])
-    criteria = _default_criteria() if criteria is None else tuple(criteria)
+    criteria = stage_criteria_default() if criteria is None else tuple(criteria)
     if stage == ADMISSIBILITY:
         return admissibility_tables(criteria)
     for crit in criteria:

@@ -39,6 +39,7 @@ from .tuler_butcher import (
     tuler_butcher_table,
 )
 
+#: the paper's three criteria (the registry, ``registered()``, holds every criterion)
 CRITERIA = ("brittle", "incubation", "tuler_butcher")
 
 __all__ = [

@@ -80,11 +80,14 @@ def fig_admiss(admissibility: xr.Dataset, criteria=None, *, taus=IT_TAUS, Ds=TB_
     in the order of its stored configuration).
     """
     from atlas.io import stored_criteria
+    from atlas.metadata import stage_criteria_default
 
     a = admissibility
     v = a["v"].values
     if criteria is None:
-        criteria = [c for c in (stored_criteria(a) or ()) if c.name in a]
+        stored = stored_criteria(a)
+        criteria = [c for c in (stage_criteria_default() if stored is None else stored)
+                    if c.name in a]
     wanted = {"incubation": taus, "tuler_butcher": Ds}
     blocks = [(c, _bar_rows(c, a, wanted.get(c.name))) for c in criteria]
     n_rows = sum(len(rows) for _, rows in blocks)

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import xarray as xr
 
+from atlas.metadata import stage_criteria_default
+
 from . import criteria, maps, steady
 
 __all__ = ["FigureSpec", "FIGURES", "criterion_figures", "figure_names", "figures_for", "get"]
@@ -215,14 +217,8 @@ def figures_for(criteria_list) -> tuple[FigureSpec, ...]:
     return (*_STEADY, admiss, *curves, *maps_, _WAVES)
 
 
-def _default_criteria() -> tuple:
-    from atlas.criteria.registry import default_criteria, get_criterion
-
-    return tuple(get_criterion(n) for n in default_criteria())
-
-
 #: the figures of the default configuration's criteria
-FIGURES: tuple[FigureSpec, ...] = figures_for(_default_criteria())
+FIGURES: tuple[FigureSpec, ...] = figures_for(stage_criteria_default())
 
 
 def figure_names(specs=None) -> tuple[str, ...]:

@@ -24,6 +24,7 @@ import os
 import sys
 from pathlib import Path
 
+from atlas import metadata as md
 from atlas.io import CubeError, atomic_write, read_cube, stored_criteria
 from atlas.plotting import save_figure
 from atlas.plotting.registry import FigureSpec, figures_for, get
@@ -40,7 +41,8 @@ def _read(out_dir: Path, stages) -> dict:
 def configured_criteria(out_dir: Path) -> tuple:
     """The criteria of the atlas in ``out_dir``: those named in its admissibility cube."""
     admissibility = read_cube(out_dir / "admissibility.nc", "admissibility")
-    return stored_criteria(admissibility) or ()
+    criteria = stored_criteria(admissibility)
+    return md.stage_criteria_default() if criteria is None else criteria
 
 
 def _config_text(ds) -> str:
