@@ -59,6 +59,18 @@ PAPER_VALUES = {"incubation": IT_TAUS, "tuler_butcher": TB_DS}
 SYMBOLS = {"tau": (r"\tau", r"\tau v_c"), "D": ("D", "D v_c")}
 
 
+_GREEK = {"alpha", "beta", "gamma", "delta", "epsilon", "eta", "theta", "kappa", "lambda", "mu",
+          "nu", "xi", "pi", "rho", "sigma", "tau", "phi", "chi", "psi", "omega"}
+
+
+def tex_name(name: str) -> str:
+    """A cube variable name as TeX math: Greek letters by name, the part after the first
+    underscore as an upright subscript ('Psi_N' -> \\Psi_{\\mathrm{N}})."""
+    base, _, sub = name.partition("_")
+    base = f"\\{base}" if base.lower() in _GREEK else rf"\mathrm{{{base}}}"
+    return base + (rf"_{{\mathrm{{{sub.replace('_', ' ')}}}}}" if sub else "")
+
+
 def symbol(par: str, value: bool = False) -> str:
     """TeX symbol of parameter ``par`` (``value=True``: the dimensionless value, e.g. tau v_c)."""
     sym, val = SYMBOLS.get(par, (par, par))
@@ -167,8 +179,9 @@ def fig_ratio(crit, cube: xr.Dataset, profiles: xr.Dataset, *, wanted=None, vari
     variable = variable or crit.ratio_name
     if ylabel is None:
         args = ", ".join(["v", *(symbol(p) for p in crit.parameter_names)])
-        ylabel = (rf"$u_0/u_s = 1/{crit.ratio_name}({args})$" if variable == "opening"
-                  else rf"${crit.ratio_name}({args}) = u_s/u_0$")
+        ratio = tex_name(crit.ratio_name)
+        ylabel = (rf"$u_0/u_s = 1/{ratio}({args})$" if variable == "opening"
+                  else rf"${ratio}({args}) = u_s/u_0$")
     return _curve_figure(crit, cube, profiles, wanted, variable, np.ones(profiles["v"].size),
                          ylabel, note)
 

@@ -131,7 +131,8 @@ def _map(cube, par, boundary, boundary_label, color, ylabel, load, logy):
         return finish(fig)
 
 
-def _map_axes(ax, cube, par, boundary, boundary_label, color, ylabel, load, logy, title=None):
+def _map_axes(ax, cube, par, boundary, boundary_label, color, ylabel, load, logy, title=None,
+              xlabel=True):
     """One (v, par) map on ``ax``: admissible tint / grey, force contours, the boundary."""
     v = cube["v"].values
     p = cube[par].values
@@ -159,7 +160,8 @@ def _map_axes(ax, cube, par, boundary, boundary_label, color, ylabel, load, logy
         ax.set_yscale("log")
     ax.set_xlim(v[0], v[-1])
     ax.set_ylim(p[0], p[-1])
-    ax.set_xlabel(LABELS["v"])
+    if xlabel:
+        ax.set_xlabel(LABELS["v"])
     ax.set_ylabel(ylabel)
     ax.grid(False)
     handles, _ = ax.get_legend_handles_labels()
@@ -204,10 +206,10 @@ def fig_map(crit, cube: xr.Dataset, admissibility: xr.Dataset | None = None, *, 
             axes = [ax]
         else:
             fig, axes = new_figure(1.9 * len(layout) + 0.4, nrows=len(layout), sharex=True)
-        for ax, (title, fixed) in zip(axes, layout, strict=True):
+        for k, (ax, (title, fixed)) in enumerate(zip(axes, layout, strict=True)):
             sub = cube.sel(fixed) if fixed else cube
             _map_axes(ax, sub, par, boundary, rf"${symbol(par)}^*(v)$", color, ylabel, load,
-                      logy, title)
+                      logy, title, xlabel=k == len(layout) - 1)
         return finish(fig)
 
 
