@@ -287,6 +287,27 @@ def test_make_rebuilds_when_the_configuration_content_changes(built, tmp_path):
     assert all(f"atlas stage {s} " in r.stdout for s in STAGES)
 
 
+def test_make_builds_the_cube_of_a_criterion_named_in_the_configuration(built, tmp_path):
+    """A plug-in criterion listed in the configuration becomes a make target (rules generated
+    by `atlas list-criteria --make`) that depends on its own file; the built-ins not listed
+    are no longer built."""
+    out, cfg = built
+    (tmp_path / "mean.py").write_text(
+        "from atlas.criteria.incubation import IncubationTime\n\n\n"
+        "class Mean(IncubationTime):\n    name = 'window_mean'\n\n\nMEAN = Mean()\n")
+    plug = tmp_path / "plug.toml"
+    plug.write_text('criteria = ["mean.py:MEAN", "tuler_butcher"]\n' + TINY_TOML)
+    work = tmp_path / "atlas"
+    shutil.copytree(out, work)
+    r = make("-n", "cubes", out=work, config=plug)
+    ran = [line for line in r.stdout.splitlines() if " stage " in line]
+    assert any("atlas stage window_mean " in line for line in ran), r.stdout
+    assert not any("atlas stage incubation " in line for line in ran), r.stdout
+    rules = (work / ".criteria.mk").read_text()
+    assert f"$(OUT)/window_mean.nc: {tmp_path / 'mean.py'}" in rules
+    assert "atlas/criteria/incubation.py" in rules  # the module its class comes from
+
+
 # --- atomicity -------------------------------------------------------------------------------
 
 
