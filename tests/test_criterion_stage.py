@@ -291,3 +291,41 @@ def test_info_lists_intervals_of_a_two_parameter_cube(built, tmp_path, capsys):
     iv = admissible_intervals(mask, ds["v"].values)
     want = " U ".join(f"[{a:.4g}, {b:.4g}]" for a, b in iv) or "none"
     assert f"  scaled_mean d=1 c=2: {want}" in lines
+
+
+class Overshoot(Criterion):
+    """A criterion without parameters: ratio = sup of w ahead (u_s must exceed the largest
+    opening ahead), admissible where that is the tip's, i.e. brittle-admissible."""
+
+    name, label, long_name = "overshoot", "O", "overshoot"
+    ratio_name, ratio_long_name = "Omega", "largest opening ahead over the tip's"
+    ratio_description = "max(1, sup_{eta > 0} w)"
+    admissible_description = "1 where no bond ahead opens more than the tip"
+
+    def evaluate(self, samples, grid):
+        peak = max(float(np.max(samples.w[1:])), samples.far_sup)
+        return Evaluation(ratio=np.float64(max(1.0, peak)), admissible=np.bool_(peak < 1.0))
+
+
+def test_a_criterion_without_parameters_goes_through_every_step():
+    from atlas.plotting.registry import figures_for, get
+
+    register(Overshoot())
+    config = config_from_mapping(small_mapping(criteria=["overshoot"]))
+    with executor(serial=True) as ex:
+        cubes = {"profiles": profiles.build(config, {}, ex)}
+        cubes["overshoot"] = criterion.build(config, cubes, ex, "overshoot")
+        cubes["admissibility"] = admissibility.build(config, cubes, ex)
+    ds, adm = cubes["overshoot"], cubes["admissibility"]
+    assert ds["Omega"].dims == ("v",) and ds["force"].dims == ("v", "load")
+    # its mask is the brittle one (the same sup of w ahead as profiles' peak_ahead, from the
+    # stored samples plus the waves ahead)
+    np.testing.assert_array_equal(ds["admissible"].values,
+                                  cubes["profiles"]["brittle_admissible"].values)
+    np.testing.assert_array_equal(adm["overshoot"].values, ds["admissible"].values)
+    assert adm["overshoot_interval_count"].dims == () and adm["v_min_overshoot"].dims == ()
+    specs = figures_for(config.cube_criteria)
+    assert [s.name for s in specs if "overshoot" in s.name] == ["ratio_overshoot",
+                                                                 "force_overshoot"]
+    for name in ("ratio_overshoot", "force_overshoot", "admiss"):
+        get(name, specs).render(cubes)

@@ -141,11 +141,15 @@ def _brittle_label(crit) -> str:
 def _curve_figure(crit, cube, profiles, wanted, variable, brittle_y, ylabel, note, *,
                   ylim=None):
     """Curves ``variable`` versus v for the drawn values of the first parameter, one panel per
-    value of the second; thick where admissible; the brittle reference dashed."""
-    par = crit.parameter_names[0]
+    value of the second; thick where admissible; the brittle reference dashed. A criterion
+    without parameters gives one curve."""
+    par = crit.parameter_names[0] if crit.parameters else None
     v = cube["v"].values
-    values = nearest_values(cube[par], wanted) if wanted is not None else curve_values(
-        crit, cube[par])
+    if par is None:
+        values = [None]
+    else:
+        values = nearest_values(cube[par], wanted) if wanted is not None else curve_values(
+            crit, cube[par])
     with figure_style():
         layout = panels(crit, cube)
         fig, axes = _panel_axes(len(layout))
@@ -154,13 +158,14 @@ def _curve_figure(crit, cube, profiles, wanted, variable, brittle_y, ylabel, not
             first = k == 0  # legend entries once: the colours mean the same in every panel
             _brittle_reference(ax, profiles, brittle_y, _brittle_label(crit) if first else None)
             for i, p in enumerate(values):
-                sel = sub.sel({par: p})
+                sel = sub if par is None else sub.sel({par: p})
+                label = crit.label if par is None else rf"${symbol(par, True)} = {fmt(p)}$"
                 thick_thin(ax, v, sel[variable].values, sel["admissible"].values,
-                           color=f"C{i + 1}",
-                           label=rf"${symbol(par, True)} = {fmt(p)}$" if first else None)
+                           color=f"C{i + 1}", label=label if first else None)
             ax.set_xlim(0, 1)
             if ylim is not None:
-                ax.set_ylim(*ylim(sub.sel({par: values})[variable].values))
+                drawn = sub if par is None else sub.sel({par: values})
+                ax.set_ylim(*ylim(drawn[variable].values))
             if len(layout) == 1:
                 ax.set_xlabel(LABELS["v"])
             if title:

@@ -92,8 +92,10 @@ def fig_admiss(admissibility: xr.Dataset, criteria=None, *, taus=IT_TAUS, Ds=TB_
     blocks = [(c, _bar_rows(c, a, wanted.get(c.name))) for c in criteria]
     n_rows = sum(len(rows) for _, rows in blocks)
     with figure_style():
-        # 3.4 in for the paper's 1 + 6 + 6 rows; the same height per row for other sets
-        fig, axes = new_figure(3.4 * (1.3 + n_rows) / 13.3, nrows=1 + len(blocks), sharex=True,
+        # 3.4 in for the paper's 1 + 6 + 6 rows; the same height per row for other sets (and
+        # room for the titles and the v axis when there are few rows)
+        height = max(1.0 + 0.45 * len(blocks), 3.4 * (1.3 + n_rows) / 13.3)
+        fig, axes = new_figure(height, nrows=1 + len(blocks), sharex=True,
                                gridspec_kw={"height_ratios": [1.3, *(len(r) for _, r in blocks)]})
         axes = np.atleast_1d(axes)
         _bars(axes[0], [("brittle", a["brittle"].values)], v, COLORS["brittle"])
