@@ -249,7 +249,7 @@ class AtlasConfig:
             grid = {p: arrays[p] for p in crit.parameter_names}
             reach = float(crit.required_ahead_extent(float(v[-1]), grid))
             if extent < reach:
-                rule = getattr(crit, "ahead_extent_rule", "")
+                rule = crit.ahead_extent_rule
                 raise ValueError(
                     f"numerics.ahead_extent must be >= {rule + ' = ' if rule else ''}"
                     f"{reach:.6g} lattice spacings (criterion {crit.name}); got {extent}"

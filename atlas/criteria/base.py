@@ -143,6 +143,9 @@ class Criterion:
     force_equation: ClassVar[str] = ""  # e.g. "eq:itforce"
     #: the cube's numerics_method attribute: how the functional is computed
     numerics_method: ClassVar[str] = ""
+    #: the rule behind ``required_ahead_extent`` in words, for the configuration's error line
+    #: (e.g. "max(v) * max(tau) + 10")
+    ahead_extent_rule: ClassVar[str] = ""
 
     @property
     def parameter_names(self) -> tuple[str, ...]:
