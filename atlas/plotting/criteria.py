@@ -59,6 +59,18 @@ PAPER_VALUES = {"incubation": IT_TAUS, "tuler_butcher": TB_DS}
 SYMBOLS = {"tau": (r"\tau", r"\tau v_c"), "D": ("D", "D v_c")}
 
 
+_GREEK = {"alpha", "beta", "gamma", "delta", "epsilon", "eta", "theta", "kappa", "lambda", "mu",
+          "nu", "xi", "pi", "rho", "sigma", "tau", "phi", "chi", "psi", "omega"}
+
+
+def tex_name(name: str) -> str:
+    """A cube variable name as TeX math: Greek letters by name, the part after the first
+    underscore as an upright subscript ('Psi_N' -> \\Psi_{\\mathrm{N}})."""
+    base, _, sub = name.partition("_")
+    base = f"\\{base}" if base.lower() in _GREEK else rf"\mathrm{{{base}}}"
+    return base + (rf"_{{\mathrm{{{sub.replace('_', ' ')}}}}}" if sub else "")
+
+
 def symbol(par: str, value: bool = False) -> str:
     """TeX symbol of parameter ``par`` (``value=True``: the dimensionless value, e.g. tau v_c)."""
     sym, val = SYMBOLS.get(par, (par, par))
@@ -129,11 +141,15 @@ def _brittle_label(crit) -> str:
 def _curve_figure(crit, cube, profiles, wanted, variable, brittle_y, ylabel, note, *,
                   ylim=None):
     """Curves ``variable`` versus v for the drawn values of the first parameter, one panel per
-    value of the second; thick where admissible; the brittle reference dashed."""
-    par = crit.parameter_names[0]
+    value of the second; thick where admissible; the brittle reference dashed. A criterion
+    without parameters gives one curve."""
+    par = crit.parameter_names[0] if crit.parameters else None
     v = cube["v"].values
-    values = nearest_values(cube[par], wanted) if wanted is not None else curve_values(
-        crit, cube[par])
+    if par is None:
+        values = [None]
+    else:
+        values = nearest_values(cube[par], wanted) if wanted is not None else curve_values(
+            crit, cube[par])
     with figure_style():
         layout = panels(crit, cube)
         fig, axes = _panel_axes(len(layout))
@@ -142,13 +158,14 @@ def _curve_figure(crit, cube, profiles, wanted, variable, brittle_y, ylabel, not
             first = k == 0  # legend entries once: the colours mean the same in every panel
             _brittle_reference(ax, profiles, brittle_y, _brittle_label(crit) if first else None)
             for i, p in enumerate(values):
-                sel = sub.sel({par: p})
+                sel = sub if par is None else sub.sel({par: p})
+                label = crit.label if par is None else rf"${symbol(par, True)} = {fmt(p)}$"
                 thick_thin(ax, v, sel[variable].values, sel["admissible"].values,
-                           color=f"C{i + 1}",
-                           label=rf"${symbol(par, True)} = {fmt(p)}$" if first else None)
+                           color=f"C{i + 1}", label=label if first else None)
             ax.set_xlim(0, 1)
             if ylim is not None:
-                ax.set_ylim(*ylim(sub.sel({par: values})[variable].values))
+                drawn = sub if par is None else sub.sel({par: values})
+                ax.set_ylim(*ylim(drawn[variable].values))
             if len(layout) == 1:
                 ax.set_xlabel(LABELS["v"])
             if title:
@@ -167,8 +184,9 @@ def fig_ratio(crit, cube: xr.Dataset, profiles: xr.Dataset, *, wanted=None, vari
     variable = variable or crit.ratio_name
     if ylabel is None:
         args = ", ".join(["v", *(symbol(p) for p in crit.parameter_names)])
-        ylabel = (rf"$u_0/u_s = 1/{crit.ratio_name}({args})$" if variable == "opening"
-                  else rf"${crit.ratio_name}({args}) = u_s/u_0$")
+        ratio = tex_name(crit.ratio_name)
+        ylabel = (rf"$u_0/u_s = 1/{ratio}({args})$" if variable == "opening"
+                  else rf"${ratio}({args}) = u_s/u_0$")
     return _curve_figure(crit, cube, profiles, wanted, variable, np.ones(profiles["v"].size),
                          ylabel, note)
 

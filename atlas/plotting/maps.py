@@ -80,17 +80,22 @@ def fig_admiss(admissibility: xr.Dataset, criteria=None, *, taus=IT_TAUS, Ds=TB_
     in the order of its stored configuration).
     """
     from atlas.io import stored_criteria
+    from atlas.metadata import stage_criteria_default
 
     a = admissibility
     v = a["v"].values
     if criteria is None:
-        criteria = [c for c in (stored_criteria(a) or ()) if c.name in a]
+        stored = stored_criteria(a)
+        criteria = [c for c in (stage_criteria_default() if stored is None else stored)
+                    if c.name in a]
     wanted = {"incubation": taus, "tuler_butcher": Ds}
     blocks = [(c, _bar_rows(c, a, wanted.get(c.name))) for c in criteria]
     n_rows = sum(len(rows) for _, rows in blocks)
     with figure_style():
-        # 3.4 in for the paper's 1 + 6 + 6 rows; the same height per row for other sets
-        fig, axes = new_figure(3.4 * (1.3 + n_rows) / 13.3, nrows=1 + len(blocks), sharex=True,
+        # 3.4 in for the paper's 1 + 6 + 6 rows; the same height per row for other sets (and
+        # room for the titles and the v axis when there are few rows)
+        height = max(1.0 + 0.45 * len(blocks), 3.4 * (1.3 + n_rows) / 13.3)
+        fig, axes = new_figure(height, nrows=1 + len(blocks), sharex=True,
                                gridspec_kw={"height_ratios": [1.3, *(len(r) for _, r in blocks)]})
         axes = np.atleast_1d(axes)
         _bars(axes[0], [("brittle", a["brittle"].values)], v, COLORS["brittle"])
@@ -128,7 +133,8 @@ def _map(cube, par, boundary, boundary_label, color, ylabel, load, logy):
         return finish(fig)
 
 
-def _map_axes(ax, cube, par, boundary, boundary_label, color, ylabel, load, logy, title=None):
+def _map_axes(ax, cube, par, boundary, boundary_label, color, ylabel, load, logy, title=None,
+              xlabel=True):
     """One (v, par) map on ``ax``: admissible tint / grey, force contours, the boundary."""
     v = cube["v"].values
     p = cube[par].values
@@ -156,7 +162,8 @@ def _map_axes(ax, cube, par, boundary, boundary_label, color, ylabel, load, logy
         ax.set_yscale("log")
     ax.set_xlim(v[0], v[-1])
     ax.set_ylim(p[0], p[-1])
-    ax.set_xlabel(LABELS["v"])
+    if xlabel:
+        ax.set_xlabel(LABELS["v"])
     ax.set_ylabel(ylabel)
     ax.grid(False)
     handles, _ = ax.get_legend_handles_labels()
@@ -201,10 +208,10 @@ def fig_map(crit, cube: xr.Dataset, admissibility: xr.Dataset | None = None, *, 
             axes = [ax]
         else:
             fig, axes = new_figure(1.9 * len(layout) + 0.4, nrows=len(layout), sharex=True)
-        for ax, (title, fixed) in zip(axes, layout, strict=True):
+        for k, (ax, (title, fixed)) in enumerate(zip(axes, layout, strict=True)):
             sub = cube.sel(fixed) if fixed else cube
             _map_axes(ax, sub, par, boundary, rf"${symbol(par)}^*(v)$", color, ylabel, load,
-                      logy, title)
+                      logy, title, xlabel=k == len(layout) - 1)
         return finish(fig)
 
 
