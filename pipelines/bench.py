@@ -447,38 +447,27 @@ def bench_criteria_fraction(rep: Report, cfg: dict, runs: int) -> None:
                basis="median of per-run wall ratios", measured_cpu=float(np.median(frac_c)))
 
 
-def _former_incubation_chunk(v, w, W, tip, wave_number, wave_amplitude, remainder, step, tau):
-    from atlas.criteria import incubation_from_samples
+def _former_chunk(v, w, W, tip, wave_number, wave_amplitude, remainder, step, crit, grid):
+    """The former stages' chunk loop: one criterion evaluation per speed, stacked, no checks."""
     from atlas.io import samples_from_rows
 
-    psi = np.empty((v.size, tau.size))
-    ok = np.empty((v.size, tau.size), dtype=bool)
-    for i in range(v.size):
-        s = samples_from_rows(v[i], w[i], W[i], tip[i], wave_number[i], wave_amplitude[i],
-                              remainder[i], step)
-        psi[i], ok[i] = incubation_from_samples(s, tau)
-    return {"Psi": psi, "admissible": ok}
-
-
-def _former_tuler_butcher_chunk(v, w, W, tip, wave_number, wave_amplitude, remainder, step, D):  # noqa: N803
-    from atlas.criteria import tuler_butcher_from_samples
-    from atlas.io import samples_from_rows
-
-    lam = np.empty((v.size, D.size))
-    ok = np.empty((v.size, D.size), dtype=bool)
-    d_star = np.empty(v.size)
-    for i in range(v.size):
-        s = samples_from_rows(v[i], w[i], W[i], tip[i], wave_number[i], wave_amplitude[i],
-                              remainder[i], step)
-        lam[i], ok[i], d_star[i] = tuler_butcher_from_samples(s, D)
-    return {"Lambda": lam, "admissible": ok, "D_star": d_star}
+    rows = [crit.evaluate(samples_from_rows(v[i], w[i], W[i], tip[i], wave_number[i],
+                                            wave_amplitude[i], remainder[i], step), grid)
+            for i in range(v.size)]
+    out = {crit.ratio_name: np.array([r.ratio for r in rows]),
+           "admissible": np.array([r.admissible for r in rows], dtype=bool)}
+    for name in crit.extra_variables:
+        out[name] = np.array([r.extras[name] for r in rows])
+    return out
 
 
 def bench_criterion_stage(rep: Report, cfg: dict, runs: int) -> None:
-    """The generic criterion stage (atlas.stages.criterion) against the former per-criterion
-    stage code, a direct loop over incubation_from_samples / tuler_butcher_from_samples with
-    the same opening/force divisions and make_cube, on the same stored samples (serial,
-    interleaved, default tau and D grids, every grid_stride-th default speed)."""
+    """The generic criterion stage (atlas.stages.criterion: validation of every evaluation,
+    opening/force through atlas.criteria.base) against the former per-criterion stage code (a
+    plain chunk loop over the same evaluations, the two divisions written out, make_cube), for
+    IT and TB on the same stored samples (serial, interleaved, default tau and D grids, every
+    grid_stride-th default speed). Both compute the same extras (tau*, D*, D**), so the ratio
+    is the cost of the generic machinery itself."""
     from atlas.cli import default_config_path
     from atlas.config import config_from_mapping, load_config, merge_config
     from atlas.io import ahead_step, make_cube, sample_arrays
@@ -488,6 +477,7 @@ def bench_criterion_stage(rep: Report, cfg: dict, runs: int) -> None:
     speeds = V_DEFAULT[cfg["grid_offset"]:: cfg["grid_stride"]]
     base = load_config(None, default=default_config_path()).to_mapping()
     config = config_from_mapping(merge_config(base, {
+        "criteria": ["incubation", "tuler_butcher"],
         "grid": {"v": {"values": [float(x) for x in speeds]}},
         "numerics": {"chunk_v": cfg["chunk_v"]}}))
     with executor(serial=True) as ex:
@@ -499,30 +489,25 @@ def bench_criterion_stage(rep: Report, cfg: dict, runs: int) -> None:
                     for c in config.cube_criteria]
 
     def direct():
-        # the former stages: map_speeds over chunks, one loop per criterion, two divisions
         step, loads = ahead_step(prof), list(config.loads)
         force_ratio = prof["force_ratio"].values
+        cubes = []
         with executor(serial=True) as ex:
-            it = map_speeds(ex, _former_incubation_chunk, config.chunk_v, sample_arrays(prof),
-                            (step, config.tau), desc="incubation")
-            tb = map_speeds(ex, _former_tuler_butcher_chunk, config.chunk_v,
-                            sample_arrays(prof), (step, config.D), desc="tuler_butcher")
-        psi, lam = it["Psi"], tb["Lambda"]
-        positive = psi > 0
-        with np.errstate(divide="ignore"):
-            opening = np.where(positive, 1.0 / np.where(positive, psi, 1.0), np.inf)
-            force = np.where(positive[:, :, None], force_ratio[:, None, :]
-                             / np.where(positive, psi, 1.0)[:, :, None], np.inf)
-        return [
-            make_cube("incubation", {"v": config.v, "tau": config.tau, "load": loads},
-                      {"Psi": psi, "opening": opening, "force": force,
-                       "admissible": it["admissible"]}, config=config, inputs=[prof]),
-            make_cube("tuler_butcher", {"v": config.v, "D": config.D, "load": loads},
-                      {"Lambda": lam, "opening": 1.0 / lam,
-                       "force": force_ratio[:, None, :] / lam[:, :, None],
-                       "admissible": tb["admissible"], "D_star": tb["D_star"]},
-                      config=config, inputs=[prof]),
-        ]
+            for crit in config.cube_criteria:
+                grid = config.parameter_grid(crit)
+                data = map_speeds(ex, _former_chunk, config.chunk_v, sample_arrays(prof),
+                                  (step, crit, grid), desc=crit.name)
+                ratio = data[crit.ratio_name]
+                positive = ratio > 0
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    opening = np.where(positive, 1.0 / np.where(positive, ratio, 1.0), np.inf)
+                    force = np.where(positive[..., None], force_ratio[:, None, :]
+                                     / np.where(positive, ratio, 1.0)[..., None], np.inf)
+                cubes.append(make_cube(
+                    crit.name, {"v": config.v, **grid, "load": loads},
+                    {**data, "opening": opening, "force": force}, config=config,
+                    inputs=[prof]))
+        return cubes
 
     r = interleave({"generic": generic, "direct": direct}, runs)
     same = all(np.array_equal(a[k].values, b[k].values, equal_nan=True)
