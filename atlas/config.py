@@ -75,26 +75,26 @@ class GridSpec:
 
     @classmethod
     def from_mapping(cls, name: str, spec: Mapping[str, Any]) -> GridSpec:
+        key = f"grid.{name}"
         if not isinstance(spec, Mapping):
-            raise ValueError(f"grid.{name}: expected a table {{start, stop, step}} or {{values}}")
+            raise type_error(key, "a table {start, stop, step} or {values = [...]}", spec)
         keys = set(spec)
         if keys == {"values"}:
             vals = spec["values"]
             if not isinstance(vals, list | tuple):
-                raise ValueError(f"grid.{name}.values: expected a list of numbers")
-            try:
-                explicit = tuple(float(x) for x in vals)
-            except (TypeError, ValueError):
-                raise ValueError(f"grid.{name}.values: expected a list of numbers") from None
-            return cls(name, explicit=explicit)
+                raise type_error(f"{key}.values", "a list of numbers", vals)
+            for i, x in enumerate(vals):
+                if not is_number(x):
+                    raise type_error(f"{key}.values[{i}]", "a number", x)
+            return cls(name, explicit=tuple(float(x) for x in vals))
         if keys == {"start", "stop", "step"}:
-            try:
-                start, stop, step = (float(spec[k]) for k in ("start", "stop", "step"))
-            except (TypeError, ValueError):
-                raise ValueError(f"grid.{name}: start, stop, step must be numbers") from None
+            for k in ("start", "stop", "step"):
+                if not is_number(spec[k]):
+                    raise type_error(f"{key}.{k}", "a number", spec[k])
+            start, stop, step = (float(spec[k]) for k in ("start", "stop", "step"))
             return cls(name, start=start, stop=stop, step=step)
         raise ValueError(
-            f"grid.{name}: expected keys {{start, stop, step}} or {{values}}, got {sorted(keys)}"
+            f"{key}: expected keys {{start, stop, step}} or {{values}}, got {sorted(keys)}"
         )
 
     def values(self) -> np.ndarray:
@@ -287,28 +287,72 @@ class AtlasConfig:
 
 
 def merge_config(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
-    """Deep merge: tables merge key by key, everything else in ``override`` replaces."""
+    """Deep merge: tables merge key by key, everything else in ``override`` replaces.
+
+    A grid table merges too (``[grid.v] step = 0.01`` keeps the default start and stop), unless
+    the override switches its form between ``{start, stop, step}`` and ``{values}``: then it
+    replaces the grid whole, since the two forms must not mix.
+    """
+    return _merge(base, override, ())
+
+
+def _merge(base: Mapping[str, Any], override: Mapping[str, Any], where: tuple) -> dict[str, Any]:
     out = copy.deepcopy(dict(base))
     for key, val in override.items():
         if isinstance(val, Mapping) and isinstance(out.get(key), Mapping):
-            # A grid is replaced as a whole: {values} must not mix with {start, stop, step}.
-            if key in GRID_NAMES and set(val) != set(out[key]):
+            if where == ("grid",) and grid_form(val) != grid_form(out[key]):
                 out[key] = copy.deepcopy(dict(val))
             else:
-                out[key] = merge_config(out[key], val)
+                out[key] = _merge(out[key], val, (*where, key))
         else:
             out[key] = copy.deepcopy(val)
     return out
 
 
+_RANGE_KEYS = frozenset({"start", "stop", "step"})
+
+
+def grid_form(spec: Mapping[str, Any]) -> str:
+    """``"range"`` (keys among start/stop/step), ``"values"`` ({values}) or ``"mixed"``."""
+    keys = set(spec)
+    if keys and keys <= _RANGE_KEYS:
+        return "range"
+    if keys == {"values"}:
+        return "values"
+    return "mixed"
+
+
+def is_number(x: Any) -> bool:
+    """A TOML number: int or float, never a bool (``True`` is an int in Python) or a string."""
+    return isinstance(x, int | float) and not isinstance(x, bool)
+
+
+def _type_name(x: Any) -> str:
+    return {bool: "boolean", str: "string", int: "integer", float: "float", list: "array",
+            tuple: "array", dict: "table"}.get(type(x), "table" if isinstance(x, Mapping)
+                                                else type(x).__name__)
+
+
+def type_error(key: str, expected: str, got: Any) -> ValueError:
+    """One line naming the key, what was expected and what was given (never coerced)."""
+    text = repr(got)
+    if len(text) > 60:
+        text = text[:57] + "..."
+    return ValueError(f"{key}: expected {expected}, got {_type_name(got)} {text}")
+
+
 def config_from_mapping(data: Mapping[str, Any]) -> AtlasConfig:
     """Validate a plain mapping (parsed TOML) into an ``AtlasConfig``."""
+    if not isinstance(data, Mapping):
+        raise type_error("config", "a table of keys", data)
     unknown = set(data) - _TOP_KEYS
     if unknown:
         raise ValueError(f"config: unknown keys {sorted(unknown)}; valid keys {sorted(_TOP_KEYS)}")
-    grid = data.get("grid")
-    if not isinstance(grid, Mapping):
+    if "grid" not in data:
         raise ValueError("config: missing table [grid]")
+    grid = data["grid"]
+    if not isinstance(grid, Mapping):
+        raise type_error("grid", "a table of grids [grid.v], [grid.eta], ...", grid)
     unknown = set(grid) - set(GRID_NAMES)
     if unknown:
         raise ValueError(f"grid: unknown grids {sorted(unknown)}; valid {list(GRID_NAMES)}")
@@ -318,26 +362,39 @@ def config_from_mapping(data: Mapping[str, Any]) -> AtlasConfig:
     grids = {name: GridSpec.from_mapping(name, grid[name]) for name in GRID_NAMES}
 
     numerics = data.get("numerics", {})
+    if not isinstance(numerics, Mapping):
+        raise type_error("numerics", "a table [numerics]", numerics)
     unknown = set(numerics) - _NUMERIC_KEYS
     if unknown:
         raise ValueError(f"numerics: unknown keys {sorted(unknown)}; valid {sorted(_NUMERIC_KEYS)}")
     chunk_v = numerics.get("chunk_v", 32)
+    if not isinstance(chunk_v, int) or isinstance(chunk_v, bool):
+        raise type_error("numerics.chunk_v", "an integer in [1, 100000]", chunk_v)
     ahead = {k: numerics[k] for k in ("ahead_step", "ahead_extent") if k in numerics}
+    for k, val in ahead.items():
+        if not is_number(val):
+            raise type_error(f"numerics.{k}", "a number (lattice spacings)", val)
 
     loads = _validate_loads(data.get("loads", "all"))
     title = data.get("title", "Admissibility atlas of Slepyan's chain")
-    if not isinstance(title, str) or not title.strip():
-        raise ValueError("title: must be a non-empty string")
+    if not isinstance(title, str):
+        raise type_error("title", "a non-empty string", title)
+    if not title.strip():
+        raise ValueError("title: expected a non-empty string, got an empty one")
     return AtlasConfig(title=title, grids=grids, loads=loads, chunk_v=chunk_v, **ahead)
 
 
 def _validate_loads(loads: Any) -> tuple[str, ...]:
     from atlas import LOAD_CASES  # the core owns the list of load cases
 
-    if loads == "all":
+    expected = f'"all" or a list of names from {list(LOAD_CASES)}'
+    if isinstance(loads, str) and loads == "all":
         return tuple(LOAD_CASES)
-    if not isinstance(loads, list | tuple) or not all(isinstance(x, str) for x in loads):
-        raise ValueError(f'loads: expected "all" or a list of names from {LOAD_CASES}')
+    if not isinstance(loads, list | tuple):
+        raise type_error("loads", expected, loads)
+    for i, x in enumerate(loads):
+        if not isinstance(x, str):
+            raise type_error(f"loads[{i}]", f"a load case name from {list(LOAD_CASES)}", x)
     bad = [x for x in loads if x not in LOAD_CASES]
     if bad:
         raise ValueError(f"loads: unknown load cases {bad}; valid {list(LOAD_CASES)}")

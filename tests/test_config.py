@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import atlas
 from atlas.cli import default_config_path
@@ -107,7 +109,7 @@ def test_merge_replaces_a_grid_of_another_form():
         ),
         ({"v": {"values": [0.5, float("nan")]}}, r"grid\.v: values must be finite"),
         ({"v": {"start": 0.2, "stop": 0.8}}, r"grid\.v: expected keys"),
-        ({"v": {"values": ["a"]}}, r"grid\.v\.values: expected a list of numbers"),
+        ({"v": {"values": ["a"]}}, r"grid\.v\.values\[0\]: expected a number, got string"),
     ],
 )
 def test_invalid_grids_name_the_problem(override, match):
@@ -131,7 +133,7 @@ def test_too_many_profile_points():
         ({"loads": []}, r"loads: at least one"),
         ({"loads": ["paper_eq5", "paper_eq5"]}, r"loads: duplicate"),
         ({"numerics": {"chunk_v": 0}}, r"numerics\.chunk_v must be in \[1, 100000\]"),
-        ({"numerics": {"chunk_v": 2.5}}, r"numerics\.chunk_v must be an integer"),
+        ({"numerics": {"chunk_v": 2.5}}, r"numerics\.chunk_v: expected an integer .*2\.5"),
         ({"numerics": {"fft": 3}}, r"numerics: unknown keys \['fft'\]"),
         # tau up to 2 at v = 0.8 needs samples to 1.6 + 10 spacings ahead of the tip
         (
@@ -165,3 +167,130 @@ def test_bad_files(tmp_path):
     bad.write_text("[grid.v\nstart = ")
     with pytest.raises(ValueError, match="is not valid TOML"):
         load_config(bad, default=default_config_path())
+
+
+# --- item 4: strict types, never coerced; partial grid overrides merge -------------------------
+
+_NUMBER = st.one_of(st.integers(-5, 5), st.floats(-5, 5, allow_nan=False))
+_TEXT = st.text(max_size=5)
+_BOOL = st.booleans()
+_ARRAY = st.lists(st.integers(0, 3), max_size=3)
+_TABLE = st.dictionaries(st.sampled_from(["a", "b"]), st.integers(), max_size=2)
+
+#: every key of the configuration -> (a wrong-type strategy, the path to set it, what the
+#: message must say was expected). Numbers are never strings or booleans, tables never
+#: scalars, strings never numbers.
+_NOT_NUMBER = st.one_of(_TEXT, _BOOL, _ARRAY, _TABLE)
+_NOT_TABLE = st.one_of(_NUMBER, _TEXT, _BOOL, _ARRAY)
+_WRONG = {
+    "title": (st.one_of(_NUMBER, _BOOL, _ARRAY, _TABLE), ("title",), "a non-empty string"),
+    "loads": (st.one_of(_NUMBER, _BOOL, _TABLE), ("loads",), '"all" or a list'),
+    "loads[0]": (st.one_of(_NUMBER, _BOOL, _ARRAY, _TABLE), ("loads", 0), "a load case name"),
+    "grid": (_NOT_TABLE, ("grid",), "a table of grids"),
+    "numerics": (_NOT_TABLE, ("numerics",), "a table"),
+    "numerics.chunk_v": (st.one_of(_TEXT, _BOOL, _ARRAY, _TABLE, st.floats(0.5, 9)),
+                         ("numerics", "chunk_v"), "an integer"),
+    "numerics.ahead_step": (_NOT_NUMBER, ("numerics", "ahead_step"), "a number"),
+    "numerics.ahead_extent": (_NOT_NUMBER, ("numerics", "ahead_extent"), "a number"),
+}
+for _g in ("v", "eta", "tau", "D"):
+    _WRONG[f"grid.{_g}"] = (_NOT_TABLE, ("grid", _g), "a table {start, stop, step}")
+    for _k in ("start", "stop", "step"):
+        _WRONG[f"grid.{_g}.{_k}"] = (_NOT_NUMBER, ("grid", _g, _k), "a number")
+    _WRONG[f"grid.{_g}.values"] = (st.one_of(_NUMBER, _TEXT, _BOOL, _TABLE),
+                                   ("grid", _g, "values"), "a list of numbers")
+    _WRONG[f"grid.{_g}.values[1]"] = (_NOT_NUMBER, ("grid", _g, "values", 1), "a number")
+
+
+def _valid_mapping():
+    m = small_mapping()
+    m["title"] = "t"
+    m["loads"] = ["remote_point_force"]
+    m["numerics"].update(ahead_step=0.25, ahead_extent=20.0)
+    for name, vals in (("v", [0.2, 0.4]), ("eta", [-1.0, 0.0, 1.0]), ("tau", [0.5, 1.0]),
+                       ("D", [0.1, 0.2])):
+        if name in ("v", "tau"):
+            m["grid"][name] = {"values": vals}  # the *.values keys need the values form
+    return m
+
+
+def _set(m, path, value):
+    for k in path[:-1]:
+        m = m[k]
+    m[path[-1]] = value
+
+
+def test_the_wrong_type_table_covers_every_key():
+    m = _valid_mapping()
+    config_from_mapping(m)  # the base of the property test is valid
+    keys = {"title", "loads", "loads[0]", "grid", "numerics"}
+    keys |= {f"numerics.{k}" for k in ("chunk_v", "ahead_step", "ahead_extent")}
+    for g in ("v", "eta", "tau", "D"):
+        keys |= {f"grid.{g}", f"grid.{g}.values", f"grid.{g}.values[1]"}
+        keys |= {f"grid.{g}.{k}" for k in ("start", "stop", "step")}
+    assert set(_WRONG) == keys
+
+
+@given(st.data())
+def test_wrong_types_are_refused_naming_key_expected_and_given(data):
+    key = data.draw(st.sampled_from(sorted(_WRONG)))
+    strategy, path, expected = _WRONG[key]
+    value = data.draw(strategy)
+    m = _valid_mapping()
+    g = path[1] if path[0] == "grid" and len(path) > 2 else None
+    if g is not None:  # put the grid in the form the key belongs to
+        m["grid"][g] = ({"values": [0.25, 0.5]} if "values" in path
+                        else {"start": 0.25, "stop": 0.5, "step": 0.25})
+    _set(m, path, value)
+    with pytest.raises(ValueError) as exc:
+        config_from_mapping(m)
+    msg = str(exc.value)
+    assert "\n" not in msg
+    assert msg.startswith(f"{key}: expected {expected}"), msg
+    assert "got " in msg
+
+
+@pytest.mark.parametrize(
+    ("toml", "match"),
+    [
+        ('[grid.v]\nstep = "0.1"\n', r"^grid\.v\.step: expected a number, got string '0\.1'$"),
+        ("[grid.v]\nstart = true\n", r"^grid\.v\.start: expected a number, got boolean True$"),
+        ('[grid.v]\nvalues = [0.1, "0.2", 0.3]\n',
+         r"^grid\.v\.values\[1\]: expected a number, got string '0\.2'$"),
+        ("numerics = 5\n", r"^numerics: expected a table \[numerics\], got integer 5$"),
+        ("grid = 5\n", r"^grid: expected a table of grids .*, got integer 5$"),
+        ("title = 3\n", r"^title: expected a non-empty string, got integer 3$"),
+        ("loads = [1, 2]\n", r"^loads\[0\]: expected a load case name from .*, got integer 1$"),
+        ('loads = "some"\n', r'^loads: expected "all" or a list of names .*, got string .some.$'),
+        ("[numerics]\nchunk_v = 4.0\n", r"^numerics\.chunk_v: expected an integer .*float 4\.0$"),
+        ("[grid.v]\nvalues = [0.1]\nstep = 0.1\n", r"^grid\.v: expected keys"),
+    ],
+)
+def test_the_issue_examples_are_refused_not_coerced(tmp_path, toml, match):
+    f = tmp_path / "bad.toml"
+    f.write_text(toml)
+    with pytest.raises(ValueError, match=match):
+        load_config(f, default=default_config_path())
+
+
+def test_a_partial_grid_override_merges_with_the_default(tmp_path):
+    f = tmp_path / "step.toml"
+    f.write_text("[grid.v]\nstep = 0.01\n")
+    cfg = load_config(f, default=default_config_path())
+    # start 0.02 and stop 0.98 kept from the default: (0.98 - 0.02) / 0.01 + 1 = 97 speeds
+    assert cfg.v.size == 97 and (cfg.v[0], cfg.v[-1]) == (0.02, 0.98)
+    f.write_text("[grid.tau]\nstop = 2.0\n")
+    cfg = load_config(f, default=default_config_path())
+    assert (cfg.tau[0], cfg.tau[-1], cfg.tau.size) == (0.05, 2.0, 40)
+
+
+def test_switching_the_form_of_a_grid_replaces_it_whole():
+    base = small_mapping(v={"values": [0.3, 0.5]})
+    merged = merge_config(base, {"grid": {"v": {"start": 0.2, "stop": 0.6, "step": 0.2}}})
+    assert merged["grid"]["v"] == {"start": 0.2, "stop": 0.6, "step": 0.2}
+    merged = merge_config(small_mapping(), {"grid": {"v": {"values": [0.5]}}})
+    assert merged["grid"]["v"] == {"values": [0.5]}
+    # a lone step on a {values} grid replaces it and is then refused as incomplete
+    merged = merge_config(base, {"grid": {"v": {"step": 0.1}}})
+    with pytest.raises(ValueError, match=r"grid\.v: expected keys \{start, stop, step\}"):
+        config_from_mapping(merged)
