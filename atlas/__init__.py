@@ -28,6 +28,7 @@ from .criteria import (
 )
 from .dispersion import real_roots
 from .energy import RadiatedWaves, energy_ratio, energy_ratio_numeric, radiated_waves
+from .errors import AccuracyError, SolverError
 from .loads import DEFAULT_LOAD, LOAD_CASES, LOAD_DESCRIPTIONS, force_ratio
 from .profile import (
     brittle_admissible,
@@ -56,6 +57,7 @@ __all__ = [
     "tuler_butcher_force",
     "tuler_butcher_opening",
     "v_min",
+    "AccuracyError",
     "AccuracyWarning",
     "DEFAULT_LOAD",
     "LOAD_CASES",
@@ -74,6 +76,7 @@ __all__ = [
     "profile_summary",
     "radiated_waves",
     "real_roots",
+    "SolverError",
     "steady_state",
     "tip_slope",
 ]

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .parameters import as_increasing, as_mask
+
 __all__ = ["admissible_intervals", "v_min", "first_true"]
 
 
@@ -17,8 +19,8 @@ def admissible_intervals(mask, v) -> list[tuple[float, float]]:
     >>> admissible_intervals([0, 1, 1, 0, 1], [0.1, 0.2, 0.3, 0.4, 0.5])
     [(0.2, 0.3), (0.5, 0.5)]
     """
-    m = np.asarray(mask, dtype=bool)
-    v = np.asarray(v, dtype=float)
+    v = as_increasing(v, "v")
+    m = as_mask(mask, "mask", 1)
     if m.shape != v.shape:
         raise ValueError(f"mask and v must have the same shape; got {m.shape} and {v.shape}")
     edges = np.diff(np.concatenate([[0], m.astype(int), [0]]))
@@ -40,4 +42,6 @@ def first_true(mask2d, axis_values, axis: int = 1) -> np.ndarray:
 
 def v_min(mask2d, v) -> np.ndarray:
     """Smallest admissible grid speed for each parameter column of mask2d (nv, np); inf if none."""
+    v = as_increasing(v, "v")
+    mask2d = as_mask(mask2d, "mask2d", 2, v.size)
     return first_true(mask2d, v, axis=0)

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
+from .parameters import as_speed
+
 __all__ = ["h", "g", "h_over_k2", "dh", "RealRoots", "real_roots", "critical_points"]
 
 
@@ -143,7 +145,7 @@ def real_roots(v: float) -> RealRoots:
 
     Roots of h lie below 2/v (4 sin^2 <= 4), roots of g below sqrt(5)/v (1 + 4 sin^2 <= 5).
     """
-    v = float(v)
+    v = as_speed(v)
     k_max = np.sqrt(5.0) / v + np.pi
     crit = critical_points(v, k_max)
     # monotone pieces: (tiny, c1), (c1, c2), ..., (c_last, k_max); h(0) = 0 is the double root

@@ -10,7 +10,13 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import brentq
 
-from .parameters import as_finite, as_speeds
+from .parameters import (
+    as_derivative_order,
+    as_finite,
+    as_sampling,
+    as_speed_bracket,
+    as_speeds,
+)
 from .wiener_hopf import steady_state
 
 __all__ = [
@@ -60,8 +66,7 @@ def profile(v, eta, *, derivative: int = 0) -> np.ndarray:
     >>> round(float(profile(0.3, [0.0])[0]), 7)
     1.0
     """
-    if derivative not in (0, 1, 2):
-        raise ValueError(f"derivative must be 0, 1 or 2; got {derivative}")
+    derivative = as_derivative_order(derivative)
     e = as_finite(eta, "eta")
     vv, rows = _per_speed(v, lambda s: s.w(np.atleast_1d(e), derivative))
     out = np.array(rows)
@@ -163,6 +168,7 @@ def brittle_threshold(lo: float = 0.24, hi: float = 0.32, *, method: str = "tip_
     method="tip_slope": the sign change of u'(0) (physics.md); method="peak": where the
     largest maximum ahead crosses 1. The paper quotes "about 0.27".
     """
+    lo, hi = as_speed_bracket(lo, hi)
     if method == "tip_slope":
         return brentq(lambda x: float(tip_slope(x)), lo, hi, xtol=1e-10)
     if method == "peak":
@@ -184,6 +190,7 @@ def profile_summary(v, eta, *, ahead_step: float = 1.0 / 256.0, ahead_extent: fl
 
     e = np.atleast_1d(as_finite(eta, "eta"))
     vv = np.atleast_1d(as_speeds(v))
+    ahead_step, ahead_extent = as_sampling(ahead_step, ahead_extent)
     rows = []
     for x in vv:
         s = steady_state(float(x))

@@ -19,6 +19,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from .parameters import as_sampling
 from .wiener_hopf import SteadyState, steady_state
 
 #: defaults for samples built from the Wiener-Hopf solution
@@ -98,6 +99,7 @@ class AheadSamples:
 
 def samples_from_state(state: SteadyState, step: float = STEP, extent: float = EXTENT):
     """Build AheadSamples from the Wiener-Hopf solution at one speed."""
+    step, extent = as_sampling(step, extent)
     n = int(round(extent / step)) + 1
     eta = np.arange(n) * step
     waves = [p for p in state.waves if p.side < 0]

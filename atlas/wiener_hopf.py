@@ -40,6 +40,8 @@ from math import comb, factorial
 import numpy as np
 
 from .dispersion import RealRoots, dh, g, h, h_over_k2, real_roots
+from .errors import SolverError
+from .parameters import as_resolution, as_speed
 
 __all__ = [
     "AccuracyWarning",
@@ -82,6 +84,9 @@ class Resolution:
     beta: float = 1.0
     order: int = 6
     keep: float = 128.0
+
+    def __post_init__(self) -> None:
+        as_resolution(self)  # every setting finite and > 0: a bad one fails here, not in the FFT
 
     def scaled(self, factor: float) -> Resolution:
         """A finer (factor > 1) or coarser grid, for convergence studies."""
@@ -504,7 +509,7 @@ def _barycentric(x: np.ndarray, y: np.ndarray, x0: float) -> complex:
     return complex(np.sum(t * y) / np.sum(t))
 
 
-class _DoubleRoot(ArithmeticError):
+class _DoubleRoot(SolverError):
     """The speed sits (to round-off) on a double root of h or g."""
 
 
@@ -516,7 +521,7 @@ def steady_state(v: float, resolution: Resolution = DEFAULT_RESOLUTION) -> Stead
     relative, to the side where the pair is real (accurate there, see tests), with an
     AccuracyWarning saying so.
     """
-    v = float(v)
+    v, resolution = as_speed(v), as_resolution(resolution)
     try:
         return _steady_state_cached(v, resolution)
     except _DoubleRoot:

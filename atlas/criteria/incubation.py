@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..loads import force_ratio
-from ..parameters import as_positive, as_speeds, squeeze_grid
+from ..parameters import as_positive, as_samples, as_speeds, check_window, squeeze_grid
 from ..samples import AheadSamples, ahead_samples
 from ..wiener_hopf import steady_state
 from .base import Criterion, Evaluation, Parameter
@@ -41,6 +41,7 @@ SCREEN_MARGIN = 1e-3
 
 def psi_from_samples(s: AheadSamples, tau) -> np.ndarray:
     """Psi for one speed from profile samples: W(v tau)/(v tau) with W by cubic Hermite."""
+    s, tau = as_samples(s), as_positive(tau, "tau")
     L = s.v * np.atleast_1d(np.asarray(tau, dtype=float))
     return s.W_at(L) / L
 
@@ -58,6 +59,7 @@ def psi(v, tau) -> np.ndarray:
     """
     vv = as_speeds(v)
     tt = as_positive(tau, "tau")
+    check_window(vv, tt)
     tt1 = np.atleast_1d(tt)
     rows = []
     for x in np.atleast_1d(vv):
@@ -152,7 +154,7 @@ def window_mean_excess(s, tau: np.ndarray, psi_vals: np.ndarray) -> np.ndarray:
 
 def incubation_from_samples(s: AheadSamples, tau) -> tuple[np.ndarray, np.ndarray]:
     """(Psi, admissible) for one speed from its profile samples (the pipeline's entry point)."""
-    tt = np.atleast_1d(np.asarray(tau, dtype=float))
+    s, tt = as_samples(s), np.atleast_1d(as_positive(tau, "tau"))
     p = psi_from_samples(s, tt)
     ok = p > 0
     exc = np.full(tt.size, np.inf)
@@ -165,6 +167,7 @@ def incubation_table(v, tau) -> tuple[np.ndarray, np.ndarray]:
     """(Psi, admissible) on the grid (len(v), len(tau)) in one pass over the speeds."""
     vv = as_speeds(v)
     tt = np.atleast_1d(as_positive(tau, "tau"))
+    check_window(vv, tt)
     P, A = zip(*(incubation_from_samples(ahead_samples(float(x)), tt)
                  for x in np.atleast_1d(vv)), strict=True)
     return np.array(P), np.array(A, dtype=bool)

@@ -17,7 +17,7 @@ import numpy as np
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
-from ..parameters import as_positive
+from ..parameters import as_positive, check_broadcast
 
 __all__ = [
     "ramp_failure_time",
@@ -33,6 +33,7 @@ def ramp_failure_time(criterion: str, r, u_s=1.0, *, tau=None, D=None) -> np.nda
     incubation:     t_f = u_s/r + tau/2 if r <= 2 u_s/tau else sqrt(2 u_s tau/r)   (eq:itor0)
     tuler_butcher:  t_f = u_s/r + (3 D u_s^2/r^2)^(1/3)                    (eq:TBcrit0)
     """
+    check_broadcast(r=r, u_s=u_s, tau=0.0 if tau is None else tau, D=0.0 if D is None else D)
     r = as_positive(r, "r", "spacings per 1/v_c")
     u_s = as_positive(u_s, "u_s", "lattice spacings")
     if criterion == "brittle":

@@ -20,7 +20,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..loads import force_ratio
-from ..parameters import as_positive, as_speeds, squeeze_grid
+from ..parameters import as_positive, as_samples, as_speeds, squeeze_grid
 from ..samples import AheadSamples, ahead_samples
 from .base import Criterion, Evaluation, ExtraVariable, Parameter
 
@@ -117,8 +117,8 @@ def _solve(t: _Sorted, D: np.ndarray):
 
 def tuler_butcher_from_samples(s: AheadSamples, D) -> tuple[np.ndarray, np.ndarray, float]:
     """(Lambda, admissible, D*) for one speed from its profile samples (pipeline entry point)."""
+    s, dd = as_samples(s), np.atleast_1d(as_positive(D, "D"))
     t = sorted_samples(s)
-    dd = np.atleast_1d(np.asarray(D, dtype=float))
     lam, ok = _solve(t, dd)
     return lam, ok & (lam <= 1.0), float(_F(t, np.array([1.0]))[0]) / s.v
 
