@@ -1,21 +1,26 @@
-"""Command line: ``atlas run``, ``atlas stage NAME``, ``atlas info FILE``, ``atlas config``.
+"""Command line: ``atlas run``, ``atlas stage NAME``, ``atlas figures``, ``atlas info FILE...``,
+``atlas config``.
 
 ``atlas`` is the application shell over two layers: the library (``atlas.*``: physics,
 configuration, cube I/O) and the stage sequence in ``atlas.stages`` (imported by stage name at
 run time). The repository's ``pipelines/`` folder only holds entry points to those stages and
 the checkout-only jobs (verify, bench); nothing in ``atlas`` imports it.
 
-    atlas run   [--config FILE] [--output-dir DIR]
+    atlas run   [--config FILE|NAME] [--output-dir DIR] [--figures]
                 [--workers N | --scheduler ADDR | --serial | --processes N]
                 [--threads N]
     atlas stage NAME [same options]      NAME in profiles, incubation, tuler_butcher, admissibility
-    atlas info FILE                      grids, variables, provenance, admissible intervals
-    atlas config [--config FILE]         the resolved configuration (JSON) and its hash
+    atlas figures [--output-dir DIR] [--only NAME ...]   figures from the cubes
+    atlas info FILE [FILE ...]           grids, variables (units, scale), provenance, intervals
+    atlas config [--config FILE|NAME]    the resolved configuration (JSON) and its hash
 
-Each stage reads the cubes of its inputs from the output directory, checks their stage, schema
-and grids against the configuration, computes, and writes its own cube atomically. Any error
-(bad configuration, missing or mismatched input cube) is reported on stderr with exit status 2
-and nothing is written.
+``--config`` takes a TOML file or the name of an embedded configuration (``default``,
+``quick``). Each stage reads the cubes of its inputs from the output directory, checks their
+stage, schema and grids against the configuration, computes, and writes its own cube
+atomically. Any error (bad configuration, an output directory that is a file, a missing,
+mismatched, unreadable or truncated input cube) is one line on stderr, exit status 2, and
+nothing is written. Ctrl-C (SIGINT) prints "atlas: interrupted; previous outputs intact", shuts
+down the workers and clusters started here and exits with status 130.
 """
 
 from __future__ import annotations
@@ -23,7 +28,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
+import signal
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from importlib import resources
@@ -34,14 +42,63 @@ import numpy as np
 from atlas import __version__
 from atlas import metadata as md
 
-__all__ = ["STAGES", "default_config_path", "main", "run_stage"]
+__all__ = [
+    "INTERRUPTED",
+    "STAGES",
+    "check_output_dir",
+    "default_config_path",
+    "embedded_configs",
+    "main",
+    "resolve_config",
+    "run_stage",
+]
 
 STAGES = md.STAGES
+INTERRUPTED = "atlas: interrupted; previous outputs intact"
 
 
 def default_config_path() -> Path:
     """The configuration embedded in the package (``atlas/configs/default.toml``)."""
     return Path(str(resources.files("atlas") / "configs" / "default.toml"))
+
+
+def embedded_configs() -> dict[str, Path]:
+    """Embedded configurations by name (``default``, ``quick``, ...)."""
+    folder = default_config_path().parent
+    return {p.stem: p for p in sorted(folder.glob("*.toml"))}
+
+
+def resolve_config(spec: str | Path | None) -> Path | None:
+    """A ``--config`` value: a TOML file, or the name of an embedded configuration."""
+    if spec is None:
+        return None
+    path = Path(spec)
+    if path.is_file():
+        return path
+    named = embedded_configs()
+    if str(spec) in named:
+        return named[str(spec)]
+    if path.is_dir():
+        raise ValueError(f"--config {spec} is a directory; give a TOML file")
+    raise ValueError(
+        f"--config {spec}: no such file, and not an embedded configuration "
+        f"({', '.join(named)})"
+    )
+
+
+def check_output_dir(path: str | Path) -> Path:
+    """Refuse, before any computing, an output directory that cannot hold the cubes."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"--output-dir {path} is a file, not a directory")
+    probe = path.absolute()
+    while not probe.exists():  # the nearest existing ancestor is where it would be created
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ValueError(f"--output-dir {path}: {probe} is a file, not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ValueError(f"--output-dir {path}: {probe} is not writable")
+    return path
 
 
 def stage_module(name: str):
@@ -56,11 +113,14 @@ def cube_path(output_dir: str | Path, stage: str) -> Path:
 
 def run_stage(name: str, config, output_dir: str | Path, ex, *, verbose: bool = True) -> Path:
     """Read the inputs of stage ``name``, build its cube, write it; return the path."""
-    from atlas.io import read_cube, write_cube
+    from atlas.io import write_cube
 
     mod = stage_module(name)
     t0 = time.perf_counter()
-    inputs = {s: read_cube(cube_path(output_dir, s), s, config=config) for s in mod.INPUTS}
+    inputs = {s: _read_input(output_dir, s, config) for s in mod.INPUTS}
+    if verbose:
+        print(f"atlas: stage {name}: {config.v.size} speeds ({ex.description})",
+              file=sys.stderr, flush=True)
     ds = mod.build(config, inputs, ex)
     out = write_cube(ds, cube_path(output_dir, name), chunk_v=config.chunk_v)
     if verbose:
@@ -72,16 +132,35 @@ def run_stage(name: str, config, output_dir: str | Path, ex, *, verbose: bool = 
     return out
 
 
+def _read_input(output_dir, stage: str, config):
+    """An input cube, or one line naming it and how to rebuild it."""
+    from atlas.io import CubeError, read_cube
+
+    path = cube_path(output_dir, stage)
+    try:
+        return read_cube(path, stage, config=config)
+    except CubeError as exc:
+        if not path.is_file():
+            raise
+        raise CubeError(
+            f"{exc}; rebuild it with `atlas stage {stage} --output-dir {output_dir}` (same "
+            f"--config), or delete it and rerun make"
+        ) from None
+
+
 def _load(args) -> object:
     from atlas.config import load_config
 
-    return load_config(args.config, default=default_config_path())
+    return load_config(resolve_config(args.config), default=default_config_path())
 
 
 def _cmd_run(args, stages: Sequence[str]) -> int:
     from atlas.parallel import executor
 
     config = _load(args)
+    check_output_dir(args.output_dir)
+    if getattr(args, "figures", False):
+        _figures_module()  # matplotlib importable: refuse now, not after the cubes
     with executor(
         workers=args.workers,
         scheduler=args.scheduler,
@@ -91,7 +170,26 @@ def _cmd_run(args, stages: Sequence[str]) -> int:
     ) as ex:
         for name in stages:
             run_stage(name, config, args.output_dir, ex)
+    if getattr(args, "figures", False):
+        return _figures_module().main(["--output-dir", str(args.output_dir)])
     return 0
+
+
+def _figures_module():
+    return importlib.import_module("atlas.stages.figures")
+
+
+def _cmd_figures(args) -> int:
+    argv = ["--output-dir", str(args.output_dir)]
+    if args.only:
+        argv += ["--only", *args.only]
+    if args.index:
+        argv.append("--index")
+    if args.list:
+        argv.append("--list")
+    if not args.list and not Path(args.output_dir).is_dir():
+        raise ValueError(f"--output-dir {args.output_dir} is not a directory of cubes")
+    return _figures_module().main(argv)
 
 
 def _cmd_config(args) -> int:
@@ -135,41 +233,98 @@ def _sampled(values: np.ndarray, n: int = 8) -> np.ndarray:
     return np.unique(np.linspace(0, values.size - 1, n).round().astype(int))
 
 
-def _cmd_info(args) -> int:
-    import xarray as xr
+def _scale(attrs) -> str:
+    """What a dimensionless number is measured in, from its CF description (units are "1"
+    throughout: k = M = spacing = v_c = 1). tau-like quantities: units of 1/v_c."""
+    if "atlas_scale" in attrs:
+        return str(attrs["atlas_scale"])
+    text = f"{attrs.get('description', '')} {attrs.get('long_name', '')}"
+    rules = (
+        ("spacing/v_c", "1/v_c (time, spacing/v_c)"),
+        ("1/spacing", "1/spacing (wavenumber)"),
+        ("units of v_c", "v_c"),
+        ("lattice spacings", "lattice spacings"),
+        ("k u_s", "k u_s"),
+        ("k u0", "k u0"),
+        ("units of u0", "u0"),
+        ("u_s/u0", "ratio u_s/u0"),
+        ("/u0", "u0"),
+        ("G/G0", "G0"),
+    )
+    for key, scale in rules:
+        if key in text:
+            return scale
+    if "flag_values" in attrs:
+        return "flag 0/1"
+    return "dimensionless" if attrs.get("units") in ("1", "") else str(attrs.get("units"))
 
-    path = Path(args.file)
+
+def _cmd_info(args) -> int:
+    files = list(args.file)
+    for path in files:
+        _check_info_path(Path(path))
+    texts = [_info_text(Path(p)) for p in files]
+    print("\n\n".join(texts))
+    return 0
+
+
+def _check_info_path(path: Path) -> None:
+    if path.is_dir():
+        found = sorted(p.name for p in path.glob("*.nc"))
+        hint = f" (it holds {', '.join(found)})" if found else " (it holds no .nc file)"
+        raise ValueError(f"{path} is a directory; give one or more cube files{hint}")
     if not path.is_file():
         raise ValueError(f"{path} does not exist")
+
+
+def _info_text(path: Path) -> str:
+    import xarray as xr
+
     try:
         ds = xr.open_dataset(path, engine="netcdf4").load()
     except (OSError, ValueError) as exc:
-        raise ValueError(f"cannot read {path} as NetCDF: {exc}") from None
+        raise ValueError(
+            f"cannot read {path} as NetCDF (not a NetCDF-4 file, or truncated): {exc}"
+        ) from None
+    stage = ds.attrs.get("atlas_stage")
     out = [f"{path}"]
+    if stage not in STAGES:
+        out.append(
+            "  not an atlas cube (no atlas_stage attribute): a NetCDF file the atlas did not "
+            "write; its grids and variables follow"
+        )
     for key in ("title", "atlas_stage", "source", "Conventions", "atlas_config_sha256"):
         if key in ds.attrs:
             out.append(f"  {key}: {ds.attrs[key]}")
+    if "unit_system" in ds.attrs:
+        out.append(f"  units: {ds.attrs['unit_system']}")
     out.append("grids:")
     for name in ds.dims:
         if name in ds.coords:
-            out.append(_grid_line(name, ds[name].values))
+            line = _grid_line(name, ds[name].values)
+            if ds[name].dtype.kind not in "OSU":
+                line += f"  [{_scale(ds[name].attrs)}]"
+            out.append(line)
         else:
             out.append(f"  {name:<24} {ds.sizes[name]:>6}  (index)")
     out.append("variables:")
     for name, var in ds.data_vars.items():
         dims = ", ".join(var.dims)
         units = var.attrs.get("units", "")
-        out.append(f"  {name}({dims}) {var.dtype}  {var.attrs.get('long_name', '?')} [{units}]")
+        out.append(
+            f"  {name}({dims}) {var.dtype}  {var.attrs.get('long_name', '?')} [{units}]"
+            f"  scale: {_scale(var.attrs)}"
+        )
     numerics = {k: v for k, v in ds.attrs.items() if k.startswith("numerics_")}
     if numerics:
         out.append("numerical settings and error estimates:")
         out.extend(f"  {k[len('numerics_') :]}: {v}" for k, v in numerics.items())
-    out.append("history:")
-    out.extend(f"  {line}" for line in str(ds.attrs.get("history", "")).splitlines())
-    out.append(f"references: {ds.attrs.get('references', '')}")
-    out.extend(_info_intervals(ds))
-    print("\n".join(out))
-    return 0
+    if stage in STAGES:
+        out.append("history:")
+        out.extend(f"  {line}" for line in str(ds.attrs.get("history", "")).splitlines())
+        out.append(f"references: {ds.attrs.get('references', '')}")
+        out.extend(_info_intervals(ds))
+    return "\n".join(out)
 
 
 def _info_intervals(ds) -> list[str]:
@@ -211,69 +366,136 @@ def _info_intervals(ds) -> list[str]:
     return lines
 
 
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows every option's default; options without one say nothing extra."""
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="atlas",
-        description="Admissibility atlas of Slepyan's chain: staged CF NetCDF cubes.",
+        description="Admissibility atlas of Slepyan's chain: staged CF NetCDF cubes "
+        "(units: lattice spacing = k = M = v_c = 1; tau, D in 1/v_c).",
+        formatter_class=_Formatter,
     )
     p.add_argument("--version", action="version", version=f"atlas {__version__}")
-    sub = p.add_subparsers(dest="command", required=True)
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    def common(sp: argparse.ArgumentParser) -> None:
+    def config_option(sp: argparse.ArgumentParser) -> None:
+        names = ", ".join(embedded_configs())
         sp.add_argument(
             "--config",
-            type=Path,
             default=None,
-            help="TOML file overriding the embedded default configuration",
+            metavar="FILE|NAME",
+            help="TOML file overriding keys of the embedded default configuration, or the name "
+            f"of an embedded configuration ({names}); none = the default alone",
         )
-        sp.add_argument(
-            "--output-dir", type=Path, default=Path("outputs"), help="where cubes are read/written"
-        )
+
+    def output_dir(sp: argparse.ArgumentParser, what: str) -> None:
+        sp.add_argument("--output-dir", type=Path, default=Path("outputs"), help=what)
+
+    def common(sp: argparse.ArgumentParser) -> None:
+        config_option(sp)
+        output_dir(sp, "directory where the cubes are read and written")
         g = sp.add_mutually_exclusive_group()
         g.add_argument(
-            "--workers", type=int, default=None, help="start a LocalCluster of N processes"
+            "--workers", type=int, default=None, metavar="N",
+            help="start a dask LocalCluster of N single-threaded worker processes",
         )
         g.add_argument(
             "--scheduler",
             default=None,
-            help="address of an existing dask.distributed scheduler (else $DASK_SCHEDULER_ADDRESS)",
+            metavar="ADDRESS",
+            help="address of an existing dask.distributed scheduler (none: "
+            "$DASK_SCHEDULER_ADDRESS if set, else local)",
         )
-        g.add_argument("--serial", action="store_true", help="run chunks one after another")
+        g.add_argument("--serial", action="store_true",
+                       help="run the chunks one after another in this process")
         g.add_argument(
             "--processes",
             type=int,
             default=None,
+            metavar="N",
             help="dask's local multiprocessing scheduler with N processes (no cluster; the "
             "fastest on one machine: the stages' Python loops do not share the GIL)",
         )
-        sp.add_argument("--threads", type=int, default=None, help="threads for the local scheduler")
+        sp.add_argument(
+            "--threads", type=int, default=None, metavar="N",
+            help="size of the threaded scheduler's pool (none: one per core); only with the "
+            "default threaded scheduler",
+        )
 
-    run = sub.add_parser("run", help="run every stage in order")
+    run = sub.add_parser("run", help="run every stage in order", formatter_class=_Formatter,
+                         description="Run every stage in order (profiles, incubation, "
+                         "tuler_butcher, admissibility); --figures draws the figures too.")
     common(run)
-    st = sub.add_parser("stage", help="run one stage")
-    st.add_argument("name", choices=list(STAGES))
+    run.add_argument("--figures", action="store_true",
+                     help="also draw the figures into OUTPUT_DIR/figures after the cubes")
+    st = sub.add_parser("stage", help="run one stage", formatter_class=_Formatter,
+                        description="Run one stage from the cubes of its inputs.")
+    st.add_argument("name", choices=list(STAGES), help="the stage to run")
     common(st)
-    info = sub.add_parser("info", help="summarise a cube")
-    info.add_argument("file", type=Path)
-    cfg = sub.add_parser("config", help="print the resolved configuration")
-    cfg.add_argument("--config", type=Path, default=None)
+    fig = sub.add_parser("figures", help="draw the figures from the cubes",
+                         formatter_class=_Formatter,
+                         description="Draw the atlas figures (PNG + PDF and index.md) from the "
+                         "cubes in OUTPUT_DIR into OUTPUT_DIR/figures.")
+    output_dir(fig, "directory holding the cubes; figures go to its figures/ subfolder")
+    fig.add_argument("--only", nargs="+", metavar="NAME", default=None,
+                     help="draw only these figures (names from --list); none = all")
+    fig.add_argument("--index", action="store_true", help="write figures/index.md only")
+    fig.add_argument("--list", action="store_true", help="list the figures and exit")
+    info = sub.add_parser("info", help="summarise one or more cubes", formatter_class=_Formatter,
+                          description="Grids, variables with their units and scale, "
+                          "provenance and admissible intervals of atlas cubes.")
+    info.add_argument("file", type=Path, nargs="+", help="cube file(s) (*.nc)")
+    cfg = sub.add_parser("config", help="print the resolved configuration",
+                         formatter_class=_Formatter,
+                         description="The configuration after merging --config into the "
+                         "embedded default (JSON), its sha256 and a one-line summary.")
+    config_option(cfg)
     return p
+
+
+def _on_sigint(signum, frame):
+    # a second Ctrl-C must not interrupt the orderly shutdown of workers and clusters
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    raise KeyboardInterrupt
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, _on_sigint) if in_main else None
     try:
-        if args.command == "run":
-            return _cmd_run(args, STAGES)
-        if args.command == "stage":
-            return _cmd_run(args, (args.name,))
-        if args.command == "info":
-            return _cmd_info(args)
-        if args.command == "config":
-            return _cmd_config(args)
+        return _dispatch(args)
+    except KeyboardInterrupt:  # the executor's context managers have closed everything
+        print(INTERRUPTED, file=sys.stderr, flush=True)
+        return 130
     except ValueError as exc:  # bad input: one clear line, nothing written
-        print(f"atlas: error: {exc}", file=sys.stderr)
+        print(f"atlas: error: {_one_line(exc)}", file=sys.stderr)
         return 2
+    except (OSError, ArithmeticError) as exc:  # the machine or the numerics, not the input
+        print(f"atlas: error: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
+        return 1
+    finally:
+        if in_main:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
+
+
+def _dispatch(args) -> int:
+    if args.command == "run":
+        return _cmd_run(args, STAGES)
+    if args.command == "stage":
+        return _cmd_run(args, (args.name,))
+    if args.command == "figures":
+        return _cmd_figures(args)
+    if args.command == "info":
+        return _cmd_info(args)
+    if args.command == "config":
+        return _cmd_config(args)
     return 1  # pragma: no cover - argparse enforces a command
 
 

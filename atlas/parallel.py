@@ -19,6 +19,12 @@ Scheduler choice (``executor``):
 
 A tqdm bar per stage counts speeds done and their rate; it is silent when stderr is not a
 terminal or when ``CI`` is set.
+
+Determinism without the caller's environment: every process that runs chunks (this one, the
+multiprocessing workers, the cluster's workers) pins its BLAS and OpenMP pools to one thread
+with threadpoolctl (``pin_blas_threads``), so a plain ``atlas run`` gives the same bytes
+whatever OMP_NUM_THREADS says. Worker processes of the local schedulers ignore SIGINT: a
+Ctrl-C reaches the main process only, which shuts them down in order.
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import signal
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -40,9 +47,41 @@ __all__ = [
     "chunk_slices",
     "concat_chunks",
     "executor",
+    "ignore_sigint",
     "map_speeds",
+    "pin_blas_threads",
     "progress_enabled",
 ]
+
+_PINNED: set[int] = set()  # pids whose thread pools are pinned (forked children re-pin)
+
+
+def pin_blas_threads() -> None:
+    """Limit the BLAS and OpenMP thread pools of this process to one thread (idempotent).
+
+    The chunks are small: one thread loses nothing, and a reduction order that depends on the
+    number of BLAS threads would make the bytes of a cube depend on the shell. SciPy's own
+    BLAS is loaded first so that it is pinned too.
+    """
+    if os.getpid() in _PINNED:
+        return
+    import scipy.linalg  # noqa: F401 - loads scipy's BLAS so that threadpoolctl sees it
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)  # not used as a context: the limit stays for the process
+    _PINNED.add(os.getpid())
+
+
+def ignore_sigint() -> None:
+    """Initializer of worker processes: Ctrl-C is the main process's to handle."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    pin_blas_threads()
+
+
+def _pinned_call(func, *args):
+    """Run one chunk in a (possibly remote) worker with its thread pools pinned."""
+    pin_blas_threads()
+    return func(*args)
 
 
 def chunk_slices(n: int, size: int) -> list[slice]:
@@ -114,6 +153,8 @@ class Executor:
             if self.mode in ("threads", "processes") and self.threads
             else {}
         )
+        if self.mode == "processes":
+            kwargs["initializer"] = ignore_sigint
         with Callback(posttask=posttask):
             return list(dask.compute(*tasks, scheduler=scheduler, **kwargs))
 
@@ -121,7 +162,8 @@ class Executor:
         from distributed import as_completed
 
         futures = [
-            self.client.submit(func, *args, key=f"{desc_key(func)}-{i}", pure=False)
+            self.client.submit(_pinned_call, func, *args, key=f"{desc_key(func)}-{i}",
+                               pure=False)
             for i, args in enumerate(chunk_args)
         ]
         index = {f.key: i for i, f in enumerate(futures)}
@@ -160,6 +202,9 @@ def executor(
         raise ValueError(
             "choose at most one of serial, processes=N, workers=N and scheduler=ADDRESS"
         )
+    check_threads_alone(threads, workers=workers, scheduler=address, serial=serial,
+                        processes=processes)
+    pin_blas_threads()
     if processes:
         ex = Executor(
             "processes",
@@ -204,6 +249,22 @@ def executor(
         yield ex
     finally:
         ex.close()
+
+
+def check_threads_alone(threads, **others) -> None:
+    """``threads`` sizes the threaded scheduler only; with any other choice it would be ignored
+    silently, so the combination is refused, naming both."""
+    if threads is None:
+        return
+    given = [k for k, val in others.items() if val]
+    if given:
+        other = given[0]
+        hint = {"processes": "processes=N already sets the number of processes",
+                "workers": "workers=N starts single-threaded worker processes",
+                "scheduler": "an existing cluster sets its own threads (DASK_SCHEDULER_ADDRESS "
+                             "counts)",
+                "serial": "serial runs one chunk at a time"}[other]
+        raise ValueError(f"threads cannot be combined with {other}: {hint}")
 
 
 def concat_chunks(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:

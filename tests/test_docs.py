@@ -177,31 +177,38 @@ def test_functions_of_v_are_vectorised_as_documented():
 
 
 # ---- the command line: every subcommand and option explains itself with its default -------
-def _actions(parser):
+def _parsers(parser, label="atlas"):
     import argparse
 
+    yield label, parser
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
+            for choice in action._choices_actions:  # the subcommand list of `atlas --help`
+                assert choice.help, f"subcommand {choice.dest} has no help text"
             for name, sub in action.choices.items():
-                yield from ((f"{name} {a}", act) for a, act in _actions(sub))
-            for choice in action._choices_actions:
-                yield f"subcommand {choice.dest}", choice
-        elif not isinstance(action, argparse._HelpAction | argparse._VersionAction):
-            yield "/".join(action.option_strings) or action.dest, action
+                yield from _parsers(sub, f"{label} {name}")
 
 
 def test_every_cli_option_has_help_with_its_default():
-    parser = cli._parser()
+    import argparse
+
     seen = 0
-    for label, action in _actions(parser):
-        seen += 1
-        assert action.help, f"{label} has no help text"
-        if label.startswith("subcommand") or not action.option_strings:
-            continue
-        if action.nargs == 0:  # a flag: its default is "off"
-            continue
-        text = action.help
-        assert "%(default)" in text or "default" in text.lower(), f"{label}: no default shown"
+    for label, parser in _parsers(cli._parser()):
+        shows_defaults = issubclass(parser.formatter_class, argparse.ArgumentDefaultsHelpFormatter)
+        text = " ".join(parser.format_help().split())
+        for action in parser._actions:
+            if isinstance(action, argparse._HelpAction | argparse._VersionAction
+                          | argparse._SubParsersAction):
+                continue
+            seen += 1
+            name = "/".join(action.option_strings) or action.dest
+            assert action.help, f"{label} {name} has no help text"
+            if not action.option_strings or action.nargs == 0:
+                continue  # positionals are required; a flag's default is off
+            assert shows_defaults or "%(default)" in action.help, f"{label} {name}"
+            # the rendered help states it: "(default: outputs)", "(default: None)", ...
+            default = "None" if action.default is None else str(action.default)
+            assert f"(default: {default})" in text, f"{label} {name}: default not shown"
     assert seen > 20
 
 
@@ -209,4 +216,4 @@ def test_help_output_renders_defaults(capsys):
     with pytest.raises(SystemExit):
         cli.main(["run", "--help"])
     text = capsys.readouterr().out
-    assert "(default: outputs)" in text
+    assert "(default: outputs)" in text and "--figures" in text
