@@ -6,7 +6,9 @@
 # only name file targets; no name is both.
 #
 #   make atlas                       default configuration -> outputs/*.nc
-#   make atlas CONFIG=my.toml        keys of my.toml override the default
+#   make atlas CONFIG=my.toml        keys of my.toml override the default -> outputs/my/*.nc
+#                                    (a custom configuration never overwrites the default
+#                                    atlas; OUT=dir chooses the directory)
 #   make atlas RUNFLAGS='--workers 2'  (default --processes 2; or --scheduler ADDR, --serial,
 #                                      --threads N)
 #   make atlas-quick                 small grid -> outputs/quick/*.nc
@@ -22,7 +24,15 @@ export OMP_NUM_THREADS ?= 1
 DEFAULT_CONFIG := atlas/configs/default.toml
 QUICK_CONFIG := atlas/configs/quick.toml
 CONFIG ?= $(DEFAULT_CONFIG)
-OUT ?= outputs
+# outputs/ for the default configuration, outputs/NAME/ for CONFIG=.../NAME.toml, unless OUT is
+# given (on the command line or in the environment)
+ifeq ($(origin OUT),undefined)
+ifeq ($(abspath $(CONFIG)),$(abspath $(DEFAULT_CONFIG)))
+OUT := outputs
+else
+OUT := outputs/$(basename $(notdir $(CONFIG)))
+endif
+endif
 # 2 processes: the stages' many small NumPy calls hold the GIL, so threads gain little
 RUNFLAGS ?= --processes 2
 ATLAS := $(BIN)/atlas
@@ -88,6 +98,15 @@ TB_NC := $(OUT)/tuler_butcher.nc
 ADMISSIBILITY_NC := $(OUT)/admissibility.nc
 CUBES := $(PROFILES_NC) $(INCUBATION_NC) $(TB_NC) $(ADMISSIBILITY_NC)
 FIGURES_STAMP := $(OUT)/figures/.stamp
+
+# A cube that exists but cannot be opened (truncated by a full disk, overwritten, ...) is remade:
+# its timestamp says nothing about its content. One netCDF4 open per existing cube (~0.3 s).
+CUBE_CHECK = $(BIN)/python -c 'exec("import sys, netCDF4\nfor p in sys.argv[1:]:\n    try:\n        netCDF4.Dataset(p).close()\n    except Exception:\n        print(p)")'
+BAD_CUBES := $(if $(and $(wildcard $(BIN)/python),$(wildcard $(CUBES))),$(shell $(CUBE_CHECK) $(wildcard $(CUBES)) 2>/dev/null))
+ifneq ($(strip $(BAD_CUBES)),)
+$(info make: unreadable cube(s) $(BAD_CUBES): rebuilding)
+.PHONY: $(BAD_CUBES)
+endif
 
 STAGE = $(ATLAS) stage $(1) --config $(CONFIG) --output-dir $(OUT) $(RUNFLAGS)
 

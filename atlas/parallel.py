@@ -34,6 +34,7 @@ import logging
 import os
 import signal
 import sys
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -78,6 +79,48 @@ def ignore_sigint() -> None:
     pin_blas_threads()
 
 
+@contextlib.contextmanager
+def sigint_ignored() -> Iterator[None]:
+    """Start worker processes inside this: they inherit an ignored SIGINT.
+
+    A spawned worker re-executes Python, which keeps an ignored SIGINT ignored from its first
+    instruction (an initializer would run only after the imports, too late for a Ctrl-C during
+    start-up). The main process handles Ctrl-C and shuts the workers down.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _noop() -> None:
+    return None
+
+
+def start_process_pool(n: int):
+    """dask's multiprocessing pool, built as dask builds it, with its n workers started now
+    (SIGINT ignored, BLAS pinned) and reused by every stage of the run."""
+    from concurrent.futures import ProcessPoolExecutor
+    from functools import partial
+
+    from dask.multiprocessing import get_context, initialize_worker_process
+
+    if os.environ.get("PYTHONHASHSEED") in (None, "0"):  # as dask does: consistent hashing
+        os.environ["PYTHONHASHSEED"] = "6640"
+    init = partial(initialize_worker_process, user_initializer=ignore_sigint)
+    with sigint_ignored():
+        pool = ProcessPoolExecutor(n, mp_context=get_context(), initializer=init)
+        # each submit spawns a worker while none is idle yet: n submits start all n now
+        warm = [pool.submit(_noop) for _ in range(n)]
+    for f in warm:
+        f.result()
+    return pool
+
+
 def _pinned_call(func, *args):
     """Run one chunk in a (possibly remote) worker with its thread pools pinned."""
     pin_blas_threads()
@@ -105,6 +148,7 @@ class Executor:
     mode: str  # "serial" | "threads" | "processes" | "distributed"
     threads: int | None = None
     client: Any = None
+    pool: Any = None  # the processes mode's worker pool
     description: str = ""
     _closers: list[Callable[[], None]] = field(default_factory=list, repr=False)
 
@@ -153,8 +197,8 @@ class Executor:
             if self.mode in ("threads", "processes") and self.threads
             else {}
         )
-        if self.mode == "processes":
-            kwargs["initializer"] = ignore_sigint
+        if self.mode == "processes" and self.pool is not None:
+            kwargs = {"pool": self.pool}
         with Callback(posttask=posttask):
             return list(dask.compute(*tasks, scheduler=scheduler, **kwargs))
 
@@ -206,11 +250,14 @@ def executor(
                         processes=processes)
     pin_blas_threads()
     if processes:
+        pool = start_process_pool(processes)
         ex = Executor(
             "processes",
             threads=processes,
+            pool=pool,
             description=f"dask multiprocessing scheduler, {processes} processes",
         )
+        ex._closers.append(lambda: pool.shutdown(wait=True, cancel_futures=True))
     elif serial:
         ex = Executor("serial", description="dask synchronous scheduler (serial)")
     elif workers:
@@ -218,14 +265,17 @@ def executor(
 
         # host pinned to loopback (no network exposure); see ecosystem.md for the
         # processes=False + host pitfall avoided here by using worker processes.
-        cluster = LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
-        )
+        with sigint_ignored():  # the nannies and workers inherit an ignored SIGINT
+            cluster = LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+                # task errors reach the client as exceptions; worker logs at shutdown (a
+                # heartbeat to a closed scheduler after Ctrl-C) are noise
+                silence_logs=logging.CRITICAL,
+            )
         client = Client(cluster)
         ex = Executor(
             "distributed",

@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import io
+import os
+import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
 
+import netCDF4
 import numpy as np
+import psutil
 import pytest
 import xarray as xr
 
@@ -16,9 +21,9 @@ from atlas import cli
 from atlas.parallel import Executor, progress_enabled
 
 try:  # the shared small atlas (built once per session)
-    from tests.test_pipeline import tiny_atlas
+    from tests.test_pipeline import ROOT, data_bytes, env, tiny_atlas
 except ImportError:  # pytest's default rootdir-relative import of the tests folder
-    from test_pipeline import tiny_atlas
+    from test_pipeline import ROOT, data_bytes, env, tiny_atlas
 
 ATLAS = str(Path(sys.executable).parent / "atlas")
 
@@ -111,3 +116,278 @@ def test_progress_bar_counts_speeds_only_on_a_terminal(monkeypatch):
     assert "demo" in bar and "5/5" in bar and "speed/s" in bar
     monkeypatch.setenv("CI", "true")
     assert not progress_enabled()  # never under CI
+
+
+# --- issue 13, item 5: one-line errors everywhere --------------------------------------------
+
+
+def _one_error_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith("atlas: error: ")
+    return err[0]
+
+
+def test_an_output_dir_that_is_a_file_is_refused_before_computing(built, tmp_path, capsys,
+                                                                  monkeypatch):
+    _, cfg = built
+    f = tmp_path / "cubes"
+    f.write_text("not a directory")
+
+    def no_compute(*a, **k):  # the check must come before any stage starts
+        raise AssertionError("a stage ran")
+
+    monkeypatch.setattr(cli, "run_stage", no_compute)
+    for cmd in (["run"], ["stage", "profiles"]):
+        assert cli.main([*cmd, "--config", str(cfg), "--output-dir", str(f)]) == 2
+        assert f"--output-dir {f} is a file, not a directory" in _one_error_line(capsys)
+    assert cli.main(["run", "--config", str(cfg), "--output-dir", str(f / "sub")]) == 2
+    assert f"{f} is a file, not a directory" in _one_error_line(capsys)
+    assert f.read_text() == "not a directory"
+
+
+@pytest.mark.parametrize(
+    ("flags", "other"),
+    [(["--processes", "2"], "processes"), (["--workers", "2"], "workers"),
+     (["--serial"], "serial"), (["--scheduler", "tcp://127.0.0.1:1"], "scheduler")],
+)
+def test_threads_with_another_scheduler_is_refused(built, tmp_path, capsys, flags, other):
+    _, cfg = built
+    out = tmp_path / "o"
+    argv = ["run", "--config", str(cfg), "--output-dir", str(out), "--threads", "2", *flags]
+    assert cli.main(argv) == 2
+    assert f"threads cannot be combined with {other}" in _one_error_line(capsys)
+    assert not out.exists()
+
+
+def test_threads_with_a_cluster_from_the_environment_is_refused(built, tmp_path, capsys,
+                                                                monkeypatch):
+    _, cfg = built
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", "tcp://127.0.0.1:1")
+    argv = ["run", "--config", str(cfg), "--output-dir", str(tmp_path), "--threads", "2"]
+    assert cli.main(argv) == 2
+    assert "DASK_SCHEDULER_ADDRESS" in _one_error_line(capsys)
+
+
+def _copy(built, tmp_path) -> tuple[Path, Path]:
+    out, cfg = built
+    dst = tmp_path / "atlas"
+    shutil.copytree(out, dst)
+    return dst, cfg
+
+
+@pytest.mark.parametrize("damage", ["truncate", "garbage", "empty"])
+def test_an_unreadable_input_cube_is_named_with_how_to_rebuild_it(built, tmp_path, capsys,
+                                                                   damage):
+    out, cfg = _copy(built, tmp_path)
+    cube = out / "profiles.nc"
+    data = cube.read_bytes()
+    cube.write_bytes({"truncate": data[: len(data) // 2], "garbage": b"\x00" * 4096,
+                      "empty": b""}[damage])
+    before = (out / "incubation.nc").read_bytes()
+    assert cli.main(["stage", "incubation", "--config", str(cfg), "--output-dir", str(out),
+                     "--serial"]) == 2
+    line = _one_error_line(capsys)
+    assert str(cube) in line and "rebuild it with `atlas stage profiles" in line
+    assert (out / "incubation.nc").read_bytes() == before  # nothing written
+
+
+@pytest.mark.slow
+def test_make_rebuilds_a_truncated_cube_rather_than_trusting_its_timestamp(built, tmp_path):
+    out, cfg = _copy(built, tmp_path)
+    cube = out / "incubation.nc"
+    cube.write_bytes(cube.read_bytes()[:5000])
+    os.utime(cube)  # newer than everything it depends on
+    cmd = ["make", "--no-print-directory", "-C", str(ROOT), "cubes", f"OUT={out}",
+           f"CONFIG={cfg}", "VENV_DEP="]
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env())
+    assert r.returncode == 0, r.stderr
+    assert f"unreadable cube(s) {cube}" in r.stdout
+    assert "stage incubation" in r.stdout and "stage profiles" not in r.stdout
+    with netCDF4.Dataset(cube) as nc:  # readable again, same data as the original build
+        assert nc.getncattr("atlas_stage") == "incubation"
+    assert data_bytes(cube) == data_bytes(built[0] / "incubation.nc")
+
+
+# --- Ctrl-C ------------------------------------------------------------------------------------
+
+SLOW_TOML = """
+title = "interrupt test"
+[grid.v]
+start = 0.3
+stop = 0.9
+step = 0.002
+[grid.eta]
+start = -4.0
+stop = 8.0
+step = 0.25
+[grid.tau]
+values = [1.0]
+[grid.D]
+values = [0.1]
+[numerics]
+chunk_v = 4
+ahead_extent = 20.0
+"""
+
+
+def _group_alive(pgid: int) -> list[psutil.Process]:
+    alive = []
+    for p in psutil.process_iter(["pid", "status"]):
+        try:
+            if os.getpgid(p.pid) == pgid and p.status() != psutil.STATUS_ZOMBIE:
+                alive.append(p)
+        except (ProcessLookupError, psutil.NoSuchProcess):
+            continue
+    return alive
+
+
+@pytest.mark.parametrize(
+    "flags",
+    [[], pytest.param(["--processes", "2"], marks=pytest.mark.slow),
+     pytest.param(["--workers", "2"], marks=pytest.mark.slow)],
+    ids=["threads", "processes", "localcluster"],
+)
+def test_ctrl_c_prints_one_line_exits_130_and_stops_every_worker(built, tmp_path, flags):
+    """SIGINT to the whole process group (what Ctrl-C in a terminal does) while the profiles
+    stage computes: one line, status 130, the previous cubes byte-identical, no file added,
+    and no process of the group left running."""
+    out, _ = _copy(built, tmp_path)
+    cfg = tmp_path / "slow.toml"
+    cfg.write_text(SLOW_TOML)
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    proc = subprocess.Popen(
+        [ATLAS, "run", "--config", str(cfg), "--output-dir", str(out), *flags],
+        stderr=subprocess.PIPE, text=True, env=env(), start_new_session=True,
+    )
+    first = proc.stderr.readline()  # printed when the first stage starts computing
+    assert "atlas: stage profiles: 301 speeds" in first, first
+    try:
+        proc.wait(timeout=1.0)  # let the workers get busy
+    except subprocess.TimeoutExpired:
+        pass
+    assert proc.returncode is None, "the stage finished before the interrupt"
+    os.killpg(proc.pid, signal.SIGINT)
+    rest = proc.stderr.read()
+    assert proc.wait(timeout=60) == 130
+    assert rest.strip().splitlines() == [cli.INTERRUPTED], rest
+    after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    assert after == before
+    # the executor has shut its workers down before the exit; allow the OS a moment to reap
+    psutil.wait_procs(_group_alive(proc.pid), timeout=5)
+    assert not _group_alive(proc.pid)
+
+
+# --- atlas info on what is not one atlas cube ------------------------------------------------
+
+def test_info_on_a_directory_says_so_and_lists_its_cubes(built, capsys):
+    out, _ = built
+    assert cli.main(["info", str(out)]) == 2
+    line = _one_error_line(capsys)
+    assert "is a directory" in line and "profiles.nc" in line
+
+
+def test_info_on_several_files_prints_each(built, capsys):
+    out, _ = built
+    assert cli.main(["info", str(out / "profiles.nc"), str(out / "incubation.nc")]) == 0
+    text = capsys.readouterr().out
+    assert "atlas_stage: profiles" in text and "atlas_stage: incubation" in text
+    assert text.index(str(out / "profiles.nc")) < text.index(str(out / "incubation.nc"))
+
+
+def test_info_on_a_foreign_netcdf_file_and_on_a_non_netcdf_file(tmp_path, capsys):
+    f = tmp_path / "foreign.nc"
+    xr.Dataset({"T": (("x",), np.arange(3.0), {"units": "K"})},
+               coords={"x": [0.0, 1.0, 2.0]}).to_netcdf(f, engine="netcdf4")
+    assert cli.main(["info", str(f)]) == 0
+    text = capsys.readouterr().out
+    assert "not an atlas cube" in text and "T(x) float64" in text and "scale: K" in text
+    assert "admissible intervals" not in text
+    g = tmp_path / "notes.nc"
+    g.write_text("hello")
+    assert cli.main(["info", str(g)]) == 2
+    assert "cannot read" in _one_error_line(capsys)
+
+
+def test_info_shows_units_and_scales(built, capsys):
+    out, _ = built
+    assert cli.main(["info", str(out / "incubation.nc"), str(out / "tuler_butcher.nc")]) == 0
+    text = capsys.readouterr().out
+    tau_line = next(x for x in text.splitlines() if x.startswith("  tau "))
+    d_line = next(x for x in text.splitlines() if x.startswith("  D "))
+    v_line = next(x for x in text.splitlines() if x.startswith("  v "))
+    assert "[1/v_c" in tau_line and "[1/v_c" in d_line and "[v_c]" in v_line
+    assert "units: dimensionless units" in text
+    for line in text.splitlines():
+        if line.startswith("  ") and "(v" in line and "float" in line:
+            assert "scale: " in line, line
+
+
+# --- configurations by name, figures from the CLI ---------------------------------------------
+
+def test_embedded_configurations_by_name(capsys):
+    assert cli.main(["config", "--config", "quick"]) == 0
+    assert "quick, coarse grid" in capsys.readouterr().out
+    assert cli.main(["config", "--config", "no_such_config"]) == 2
+    line = _one_error_line(capsys)
+    assert "not an embedded configuration (default, quick)" in line
+
+
+def test_figures_subcommand(built, tmp_path, capsys):
+    assert cli.main(["figures", "--list"]) == 0
+    names = capsys.readouterr().out
+    assert "err1" in names and "map_tuler_butcher" in names
+    assert cli.main(["figures", "--output-dir", str(tmp_path / "none")]) == 2
+    assert "not a directory of cubes" in _one_error_line(capsys)
+    out, _ = _copy(built, tmp_path)
+    assert cli.main(["figures", "--output-dir", str(out), "--only", "err1"]) == 0
+    assert (out / "figures" / "err1.png").stat().st_size > 1000
+
+
+# --- issue 13, item 6: custom configurations get their own directory --------------------------
+
+@pytest.mark.parametrize(
+    ("args", "out"),
+    [([], "outputs"), (["CONFIG=/somewhere/my_study.toml"], "outputs/my_study"),
+     (["CONFIG=/somewhere/my_study.toml", "OUT=/tmp/elsewhere"], "/tmp/elsewhere"),
+     (["CONFIG=atlas/configs/default.toml"], "outputs")],
+)
+def test_make_atlas_writes_a_custom_configuration_to_its_own_directory(args, out):
+    r = subprocess.run(["make", "--no-print-directory", "-n", "-B", "-C", str(ROOT), "cubes",
+                        "VENV_DEP=", *args], capture_output=True, text=True, env=env())
+    stages = [line for line in r.stdout.splitlines() if " stage profiles " in line]
+    assert stages, r.stdout + r.stderr
+    assert stages[0].split("--output-dir ")[1].split()[0] == out
+
+
+# --- issue 13, item 7: the same bytes without OMP_NUM_THREADS ---------------------------------
+
+def _clean_env() -> dict:
+    e = env()
+    for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        e.pop(k, None)
+    return e
+
+
+def test_the_package_pins_its_blas_threads():
+    code = ("from atlas.parallel import pin_blas_threads; pin_blas_threads(); "
+            "from threadpoolctl import threadpool_info; "
+            "print(sorted({(i['user_api'], i['num_threads']) for i in threadpool_info()}))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       env=_clean_env())
+    assert r.returncode == 0, r.stderr
+    pools = eval(r.stdout)  # noqa: S307 - our own printed list of tuples
+    assert pools and all(n == 1 for _, n in pools), pools
+
+
+@pytest.mark.slow
+def test_a_plain_run_without_omp_num_threads_gives_the_same_bytes(built, tmp_path):
+    ref, cfg = built  # built by make, which sets OMP_NUM_THREADS=1
+    for flags in ([], ["--processes", "2"]):
+        out = tmp_path / "_".join(flags or ["threads"])
+        r = subprocess.run([ATLAS, "run", "--config", str(cfg), "--output-dir", str(out),
+                            *flags], capture_output=True, text=True, env=_clean_env(),
+                           cwd=tmp_path)
+        assert r.returncode == 0, r.stderr
+        for stage in ("profiles", "incubation", "tuler_butcher", "admissibility"):
+            assert data_bytes(out / f"{stage}.nc") == data_bytes(ref / f"{stage}.nc"), stage
