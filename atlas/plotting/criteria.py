@@ -17,12 +17,15 @@ from .steady import LOAD_LABELS, force_ylim
 from .style import (
     COLORS,
     LABELS,
+    drawn_handles,
     figure_style,
     finish,
     fmt,
+    legend_drawn,
     nearest,
     nearest_values,
     new_figure,
+    note_not_drawn,
     thick_thin,
 )
 
@@ -59,7 +62,7 @@ def _pick_load(ds: xr.Dataset, load: str | None) -> str:
 
 def _legend_above(fig, ax, title):
     """Legend in a band above the axes, so it never hides a curve."""
-    handles, labels = ax.get_legend_handles_labels()
+    handles, labels = drawn_handles(ax)  # only curves that were drawn, each once
     fig.legend(handles, labels, loc="outside upper center", ncols=3, title=title,
                title_fontsize=6, columnspacing=1.0, handlelength=1.6)
 
@@ -144,7 +147,9 @@ def _dipara(profiles, cube, par, p_want, speeds, eta_range, shade, title, y_max=
     with figure_style():
         fig, ax = new_figure(2.5)
         p = nearest_values(cube[par], [p_want])[0]
-        for i, want in enumerate(speeds):
+        missing = []
+        # distinct grid speeds: two wanted speeds nearest to one grid speed draw one curve
+        for i, want in enumerate(nearest_values(cube["v"], speeds)):
             sel, got = nearest(cube.sel({par: p}), v=want)
             w = profiles["w"].sel(v=got["v"]).sel(eta=slice(lo, hi))  # same v grid (schema)
             opening = float(sel["opening"])
@@ -152,7 +157,7 @@ def _dipara(profiles, cube, par, p_want, speeds, eta_range, shade, title, y_max=
             ok = bool(sel["admissible"])
             status = "admissible" if ok else "not admissible"
             if not np.isfinite(opening):
-                ax.plot([], [], color=color, label=rf"$v/v_c = {fmt(got['v'])}$: no opening")
+                missing.append(rf"$v/v_c = {fmt(got['v'])}$ (no opening)")
                 continue
             eta = w["eta"].values
             u_us = w.values * opening
@@ -167,7 +172,8 @@ def _dipara(profiles, cube, par, p_want, speeds, eta_range, shade, title, y_max=
         ax.set_xlabel(LABELS["eta"])
         ax.set_ylabel(LABELS["u_us"])
         ax.set_title(title(p))
-        ax.legend(loc="upper right", frameon=True, framealpha=0.9, edgecolor="none")
+        note_not_drawn(ax, missing)
+        legend_drawn(ax, loc="upper right", frameon=True, framealpha=0.9, edgecolor="none")
         return finish(fig)
 
 

@@ -14,7 +14,19 @@ from matplotlib.ticker import MaxNLocator
 
 from .criteria import IT_TAUS, TB_DS
 from .steady import LOAD_LABELS
-from .style import COLORS, LABELS, figure_style, finish, fmt, mask_runs, nearest_values, new_figure
+from .style import (
+    COLORS,
+    LABELS,
+    color_key,
+    contour_labels_inside,
+    figure_style,
+    finish,
+    fmt,
+    legend_drawn,
+    mask_runs,
+    nearest_values,
+    new_figure,
+)
 
 __all__ = ["fig_admiss", "fig_map_incubation", "fig_map_tuler_butcher"]
 
@@ -88,10 +100,10 @@ def _map(cube, par, boundary, boundary_label, color, ylabel, load, logy):
         ax.pcolormesh(v, p, adm, cmap=cmap, vmin=0, vmax=1, shading="nearest",
                       rasterized=True)
         levels = _force_levels(force)
+        cs = None
         if levels.size:
             cs = ax.contour(v, p, np.where(np.isfinite(force), force, np.nan), levels=levels,
                             colors="k", linewidths=0.5)
-            ax.clabel(cs, fontsize=5, fmt="%g", inline_spacing=2)
         b = np.asarray(boundary, dtype=float)
         # 0 or the grid's first value: admissible over the whole plotted range, no boundary
         # inside it; +inf: not admissible anywhere on the grid
@@ -105,9 +117,17 @@ def _map(cube, par, boundary, boundary_label, color, ylabel, load, logy):
         ax.set_xlabel(LABELS["v"])
         ax.set_ylabel(ylabel)
         ax.grid(False)
-        ax.legend(loc="upper right", frameon=True, framealpha=0.85, edgecolor="none",
-                  title=f"contours: $F/(k u_s)$, {LOAD_LABELS.get(load, load)}",
-                  title_fontsize=5.5)
+        if cs is not None:  # after the limits and scale: labels placed inside the axes
+            contour_labels_inside(ax, cs, fontsize=5, fmt="%g", inline_spacing=2)
+        # every colour has a key; the boundary is listed only where it is drawn
+        present = {int(x) for x in np.unique(adm[np.isfinite(adm)])}
+        key = {lab: c for k, lab, c in ((1, "admissible", color),
+                                         (0, "not admissible", COLORS["not_admissible"]))
+               if k in present}
+        legend_drawn(ax, extra=color_key(key), loc="upper right", frameon=True,
+                     framealpha=0.85, edgecolor="none",
+                     title=f"contours: $F/(k u_s)$, {LOAD_LABELS.get(load, load)}",
+                     title_fontsize=5.5)
         return finish(fig)
 
 

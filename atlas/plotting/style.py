@@ -34,6 +34,11 @@ __all__ = [
     "mask_runs",
     "thick_thin",
     "fmt",
+    "drawn_handles",
+    "legend_drawn",
+    "note_not_drawn",
+    "color_key",
+    "contour_labels_inside",
 ]
 
 #: the paper's column width (two-column A4 article), inches
@@ -175,3 +180,91 @@ def thick_thin(ax, x, y, mask, *, color, label=None, thick=1.6, thin=0.6, **kw):
 def fmt(x: float) -> str:
     """Short label text for a grid value (the value actually plotted)."""
     return f"{x:.3g}"
+
+
+# ---- legends and keys that describe only what is drawn ---------------------------------------
+def _draws_something(artist) -> bool:
+    """True if the artist puts ink on the axes (a line with a finite segment or marker, a
+    non-empty collection, a patch)."""
+    from matplotlib.collections import Collection
+    from matplotlib.lines import Line2D
+
+    if not artist.get_visible():
+        return False
+    if isinstance(artist, Line2D):
+        x = np.asarray(artist.get_xdata(), dtype=float)
+        y = np.asarray(artist.get_ydata(), dtype=float)
+        ok = np.isfinite(x) & np.isfinite(y)
+        if artist.get_marker() not in (None, "None", "", " ", "none"):
+            return bool(ok.any())
+        return bool(np.any(ok[1:] & ok[:-1]))  # a line needs two consecutive finite points
+    if isinstance(artist, Collection):
+        return len(artist.get_paths()) > 0
+    return True
+
+
+def drawn_handles(*axes) -> tuple[list, list[str]]:
+    """Legend handles and labels of the artists that actually drew something, first label
+    wins (a curve on a coarse grid selected twice, or an empty one, is never listed)."""
+    handles, labels = [], []
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            if lab in labels or not _draws_something(h):
+                continue
+            handles.append(h)
+            labels.append(lab)
+    return handles, labels
+
+
+def legend_drawn(ax, *, extra: Sequence = (), **kw):
+    """``ax.legend`` over the drawn artists (plus ``extra`` (handle, label) pairs such as a
+    colour key); no legend at all when nothing labelled was drawn."""
+    handles, labels = drawn_handles(ax)
+    for h, lab in extra:
+        handles.append(h)
+        labels.append(lab)
+    if not handles:
+        return None
+    return ax.legend(handles, labels, **kw)
+
+
+def note_not_drawn(ax, items: Sequence[str], *, loc=(0.02, 0.02)) -> None:
+    """Say in the axes what was asked for but has nothing to draw (instead of a legend entry
+    without a line)."""
+    if items:
+        ax.text(*loc, "not drawn: " + "; ".join(items), transform=ax.transAxes, fontsize=5,
+                ha="left", va="bottom", color="0.3")
+
+
+def color_key(colors: dict[str, str]) -> list[tuple]:
+    """(patch, label) pairs for a legend: the key of every colour of a filled map."""
+    from matplotlib.patches import Patch
+
+    return [(Patch(facecolor=c, edgecolor="none"), label) for label, c in colors.items()]
+
+
+def contour_labels_inside(ax, cs, *, margin: float = 0.06, **clabel_kw):
+    """``ax.clabel`` with one label per level placed on its longest piece inside the axes,
+    at least ``margin`` (axes fraction) from every edge, so no label is clipped.
+
+    Call after the limits and scales are final (positions are taken in axes coordinates).
+    Levels with no point inside the margin get no label.
+    """
+    to_axes = ax.transData + ax.transAxes.inverted()
+    to_data = ax.transAxes + ax.transData.inverted()
+    positions = []
+    for segs in cs.allsegs:
+        best = None
+        for seg in segs:
+            if len(seg) == 0:
+                continue
+            a = to_axes.transform(np.asarray(seg, dtype=float))
+            inside = np.all((a > margin) & (a < 1.0 - margin), axis=1)
+            if inside.sum() > (0 if best is None else best[0]):
+                pts = a[inside]
+                best = (int(inside.sum()), pts[len(pts) // 2])
+        if best is not None:
+            positions.append(tuple(to_data.transform(best[1])))
+    if not positions:
+        return []
+    return ax.clabel(cs, manual=positions, **clabel_kw)
