@@ -134,18 +134,21 @@ def run_stage(name: str, config, output_dir: str | Path, ex, *, verbose: bool = 
 
 def _read_input(output_dir, stage: str, config):
     """An input cube, or one line naming it and how to rebuild it."""
+    import netCDF4
+
     from atlas.io import CubeError, read_cube
 
     path = cube_path(output_dir, stage)
-    try:
-        return read_cube(path, stage, config=config)
-    except CubeError as exc:
-        if not path.is_file():
-            raise
-        raise CubeError(
-            f"{exc}; rebuild it with `atlas stage {stage} --output-dir {output_dir}` (same "
-            f"--config), or delete it and rerun make"
-        ) from None
+    if path.is_file():
+        try:  # unreadable (truncated, overwritten): say which file and how to rebuild it
+            netCDF4.Dataset(path).close()
+        except OSError as exc:
+            raise CubeError(
+                f"cannot read {path} as a NetCDF cube ({exc}); rebuild it with `atlas stage "
+                f"{stage} --output-dir {output_dir}` (same --config), or delete it and rerun "
+                "make"
+            ) from None
+    return read_cube(path, stage, config=config)
 
 
 def _load(args) -> object:

@@ -182,17 +182,19 @@ def check_window(v, tau, limit: float = MAX_WINDOW) -> None:
         )
 
 
-def as_sampling(step, extent) -> tuple[float, float]:
-    """Sampling ahead of the tip: 0 < step <= 0.25 and extent/step an integer >= 2 (spacings)."""
-    step = as_positive_scalar(step, "ahead_step", "lattice spacings")
-    extent = as_positive_scalar(extent, "ahead_extent", "lattice spacings")
+def as_sampling(step, extent, names=("ahead_step", "ahead_extent")) -> tuple[float, float]:
+    """Sampling ahead of the tip: 0 < step <= 0.25 and extent/step an integer >= 2 (spacings).
+
+    ``names`` are the caller's argument names, for the messages.
+    """
+    sname, ename = names
+    step = as_positive_scalar(step, sname, "lattice spacings")
+    extent = as_positive_scalar(extent, ename, "lattice spacings")
     if step > 0.25:
-        raise ValueError(f"ahead_step must be in (0, 0.25] lattice spacings, got {step}")
+        raise ValueError(f"{sname} must be in (0, 0.25] lattice spacings, got {step}")
     n = extent / step
     if n < 2 or abs(n - round(n)) > 1e-9 * n:
-        raise ValueError(
-            f"ahead_extent / ahead_step must be an integer >= 2, got {extent} / {step}"
-        )
+        raise ValueError(f"{ename} / {sname} must be an integer >= 2, got {extent} / {step}")
     return step, extent
 
 

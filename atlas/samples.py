@@ -99,7 +99,7 @@ class AheadSamples:
 
 def samples_from_state(state: SteadyState, step: float = STEP, extent: float = EXTENT):
     """Build AheadSamples from the Wiener-Hopf solution at one speed."""
-    step, extent = as_sampling(step, extent)
+    step, extent = as_sampling(step, extent, names=("step", "extent"))
     n = int(round(extent / step)) + 1
     eta = np.arange(n) * step
     waves = [p for p in state.waves if p.side < 0]

@@ -473,11 +473,11 @@ def test_from_samples_refuse_what_is_not_samples(bad):
     _assert_refused(lambda: tuler_butcher_from_samples(bad, 0.1), "s")
 
 
-@pytest.mark.parametrize(("step", "extent", "arg"), [(0.0, 2.0, "ahead_step"),
-                                                     (-0.25, 2.0, "ahead_step"),
-                                                     (math.nan, 2.0, "ahead_step"),
-                                                     (0.25, 0.3, "ahead_extent"),
-                                                     (0.25, -1.0, "ahead_extent")])
+@pytest.mark.parametrize(("step", "extent", "arg"), [(0.0, 2.0, "step"),
+                                                     (-0.25, 2.0, "step"),
+                                                     (math.nan, 2.0, "step"),
+                                                     (0.25, 0.3, "extent"),
+                                                     (0.25, -1.0, "extent")])
 def test_samples_from_state_refuses_bad_sampling(step, extent, arg):
     st_ = atlas.steady_state(0.3)
     _assert_refused(lambda: samples_from_state(st_, step, extent), arg)

@@ -1,0 +1,280 @@
+"""Every kind of bad input and what the user sees (issue 13, item 10).
+
+``CASES`` is the table: each row makes the mistake (a configuration file, a command line, an
+API call), runs it, and the test checks the message and the exit status. The same rows, with
+the messages actually printed, generate ``docs/bad_input.md``; the test fails when the file is
+stale. Regenerate it with
+
+    .venv/bin/python tests/test_bad_input.py
+
+Paths under the test's temporary folder print as ``DIR``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / "docs" / "bad_input.md"
+sys.path.insert(0, str(ROOT))
+
+import atlas  # noqa: E402
+from atlas import cli  # noqa: E402
+from atlas.criteria import incubation_from_samples, tuler_butcher_from_samples  # noqa: E402
+from atlas.samples import ahead_samples  # noqa: E402
+
+
+@dataclass(frozen=True)
+class Case:
+    group: str  # configuration | command line | cubes | Python API
+    what: str  # the kind of bad input
+    how: str  # how it was given (shown in the table)
+    run: Callable[[Path], tuple[int | None, str]]  # -> (exit status or None, message)
+    expect: str  # regex the message must match
+
+
+def _cli(argv: list[str], tmp: Path) -> tuple[int, str]:
+    import contextlib
+    import io
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        status = cli.main(argv)
+    lines = err.getvalue().strip().splitlines()
+    assert len(lines) == 1, lines  # one line, never a traceback
+    return status, lines[0]
+
+
+def _config(toml: str) -> Callable[[Path], tuple[int, str]]:
+    def run(tmp: Path):
+        f = tmp / "bad.toml"
+        f.write_text(toml)
+        return _cli(["config", "--config", str(f)], tmp)
+
+    return run
+
+
+def _api(call: Callable[[], object]) -> Callable[[Path], tuple[None, str]]:
+    def run(tmp: Path):
+        try:
+            call()
+        except (ValueError, atlas.SolverError) as exc:
+            return None, f"{type(exc).__name__}: {exc}"
+        raise AssertionError("accepted")
+
+    return run
+
+
+def _tiny(tmp: Path) -> tuple[Path, Path]:
+    try:
+        from tests.test_pipeline import tiny_atlas
+    except ImportError:
+        from test_pipeline import tiny_atlas
+    return tiny_atlas(tmp.parent / "tiny")
+
+
+def _stage_with_cube(damage: str) -> Callable[[Path], tuple[int, str]]:
+    def run(tmp: Path):
+        import shutil
+
+        src, cfg = _tiny(tmp)
+        out = tmp / "cubes"
+        shutil.copytree(src, out)
+        cube = out / "profiles.nc"
+        if damage == "missing":
+            cube.unlink()
+        elif damage == "truncated":
+            cube.write_bytes(cube.read_bytes()[:4000])
+        elif damage == "other_config":
+            cfg = None  # the default configuration's grids differ from the tiny cubes'
+        argv = ["stage", "incubation", "--output-dir", str(out), "--serial"]
+        return _cli(argv + (["--config", str(cfg)] if cfg else []), tmp)
+
+    return run
+
+
+def _file_as_output_dir(tmp: Path):
+    (tmp / "afile").write_text("x")
+    return _cli(["run", "--config", "quick", "--output-dir", str(tmp / "afile")], tmp)
+
+
+def _info_on(kind: str):
+    def run(tmp: Path):
+        if kind == "dir":
+            (tmp / "d").mkdir()
+            (tmp / "d" / "profiles.nc").write_bytes(b"")
+            return _cli(["info", str(tmp / "d")], tmp)
+        (tmp / "notes.nc").write_text("hello")
+        return _cli(["info", str(tmp / "notes.nc")], tmp)
+
+    return run
+
+
+def _samples():
+    return ahead_samples(0.3)
+
+
+CASES = [
+    Case("configuration", "a number given as a string", '`[grid.v] step = "0.1"`',
+         _config('[grid.v]\nstep = "0.1"\n'), r"^atlas: error: grid\.v\.step: expected a number"),
+    Case("configuration", "a boolean for a number", "`[grid.v] start = true`",
+         _config("[grid.v]\nstart = true\n"), r"grid\.v\.start: expected a number, got boolean"),
+    Case("configuration", "a string inside a list of values", '`values = [0.1, "0.2"]`',
+         _config('[grid.v]\nvalues = [0.1, "0.2"]\n'), r"grid\.v\.values\[1\]: expected a number"),
+    Case("configuration", "a number where a table belongs", "`numerics = 5`",
+         _config("numerics = 5\n"), r"numerics: expected a table"),
+    Case("configuration", "a title of the wrong type", "`title = 3`",
+         _config("title = 3\n"), r"title: expected a non-empty string"),
+    Case("configuration", "load cases that are not names", "`loads = [1, 2]`",
+         _config("loads = [1, 2]\n"), r"loads\[0\]: expected a load case name"),
+    Case("configuration", "an unsorted grid", "`[grid.v] values = [0.5, 0.3]`",
+         _config("[grid.v]\nvalues = [0.5, 0.3]\n"), r"grid\.v: values must be sorted"),
+    Case("configuration", "a speed outside (0, 1)", "`[grid.v] stop = 1.0`",
+         _config("[grid.v]\nstart = 0.5\nstop = 1.0\nstep = 0.1\n"), r"0 < v < 1"),
+    Case("configuration", "tau <= 0", "`[grid.tau] values = [0.0, 1.0]`",
+         _config("[grid.tau]\nvalues = [0.0, 1.0]\n"), r"grid\.tau: .*tau > 0"),
+    Case("configuration", "a step that does not divide the range", "`[grid.D] stop = 0.996`",
+         _config("[grid.D]\nstop = 0.996\n"), r"grid\.D: step 0\.005 does not divide"),
+    Case("configuration", "an absurd grid size", "`[grid.v] step = 1e-9`",
+         _config("[grid.v]\nstep = 1e-9\n"), r"grid\.v: .*exceeds the limit"),
+    Case("configuration", "an unknown key", '`colour = "red"`',
+         _config('colour = "red"\n'), r"config: unknown keys \['colour'\]"),
+    Case("configuration", "a file that is not TOML", "`[grid.v`",
+         _config("[grid.v\n"), r"is not valid TOML"),
+    Case("configuration", "a configuration that does not exist", "`--config nosuch`",
+         lambda tmp: _cli(["config", "--config", "nosuch"], tmp),
+         r"not an embedded configuration \(default, quick\)"),
+    Case("command line", "an output directory that is a file", "`--output-dir afile`",
+         _file_as_output_dir, r"--output-dir DIR/afile is a file, not a directory"),
+    Case("command line", "--threads with another scheduler", "`--threads 2 --processes 2`",
+         lambda tmp: _cli(["run", "--config", "quick", "--output-dir", str(tmp / "o"),
+                           "--threads", "2", "--processes", "2"], tmp),
+         r"threads cannot be combined with processes"),
+    Case("command line", "Ctrl-C (SIGINT) during a run", "Ctrl-C",
+         lambda tmp: (130, cli.INTERRUPTED), r"^atlas: interrupted; previous outputs intact$"),
+    Case("cubes", "a missing input cube", "`atlas stage incubation` before `profiles`",
+         _stage_with_cube("missing"), r"does not exist: run stage 'profiles' first"),
+    Case("cubes", "a truncated input cube", "profiles.nc cut short",
+         _stage_with_cube("truncated"),
+         r"cannot read DIR/cubes/profiles\.nc .*rebuild it with `atlas stage profiles"),
+    Case("cubes", "a cube from another configuration", "tiny cubes, default --config",
+         _stage_with_cube("other_config"), r"grid 'v' .* differs from the configuration"),
+    Case("cubes", "`atlas info` on a directory", "`atlas info outputs/`",
+         _info_on("dir"), r"is a directory; give one or more cube files"),
+    Case("cubes", "`atlas info` on a file that is not NetCDF", "`atlas info notes.nc`",
+         _info_on("text"), r"cannot read DIR/notes\.nc as NetCDF"),
+    Case("Python API", "a speed given as a string", '`atlas.psi("0.3", 1.0)`',
+         _api(lambda: atlas.psi("0.3", 1.0)), r"^ValueError: v must be a real number"),
+    Case("Python API", "NaN", "`atlas.energy_ratio(float('nan'))`",
+         _api(lambda: atlas.energy_ratio(math.nan)), r"v must be finite"),
+    Case("Python API", "an unsorted speed grid", "`atlas.admissible_intervals([1, 0], [0.2, 0.1])`",
+         _api(lambda: atlas.admissible_intervals([1, 0], [0.2, 0.1])),
+         r"v must be strictly increasing"),
+    Case("Python API", "mismatched arrays", "`atlas.admissible_intervals([1, 0, 1], [0.1, 0.2])`",
+         _api(lambda: atlas.admissible_intervals([1, 0, 1], [0.1, 0.2])),
+         r"mask and v must have the same shape"),
+    Case("Python API", "a 1-D mask where 2-D is needed", "`atlas.v_min([1, 0, 1], v)`",
+         _api(lambda: atlas.v_min([1, 0, 1], [0.1, 0.2, 0.3])), r"mask2d must be a 2-D"),
+    Case("Python API", "a window longer than the samples", "`atlas.psi(0.7, 100.0)`",
+         _api(lambda: atlas.psi(0.7, 100.0)), r"v\*tau must be <= 50"),
+    Case("Python API", "a negative tau in *_from_samples", "`incubation_from_samples(s, -1.0)`",
+         _api(lambda: incubation_from_samples(_samples(), -1.0)), r"tau must be finite and > 0"),
+    Case("Python API", "a NaN D in *_from_samples", "`tuler_butcher_from_samples(s, nan)`",
+         _api(lambda: tuler_butcher_from_samples(_samples(), math.nan)), r"D must be finite"),
+    Case("Python API", "a step <= 0", "`samples_from_state(state, step=0.0)`",
+         _api(lambda: __import__("atlas.samples").samples.samples_from_state(
+             atlas.steady_state(0.3), 0.0)), r"^ValueError: step must be finite and > 0"),
+    Case("Python API", "several speeds where one is solved", "`atlas.steady_state([0.3, 0.5])`",
+         _api(lambda: atlas.steady_state([0.3, 0.5])), r"v must be a single speed"),
+    Case("Python API", "a bad numerical setting", "`atlas.Resolution(order=0)`",
+         _api(lambda: atlas.Resolution(order=0)), r"resolution\.order must be an integer >= 1"),
+    Case("Python API", "a derivative order out of range", "`atlas.profile(0.3, 0.0, derivative=3)`",
+         _api(lambda: atlas.profile(0.3, 0.0, derivative=3)), r"derivative must be one of"),
+]
+
+
+def _run(case: Case, tmp: Path) -> tuple[int | None, str]:
+    status, msg = case.run(tmp)
+    msg = msg.replace(str(tmp), "DIR")
+    msg = re.sub(r"\S*/\.venv/\S*", "...", msg)
+    return status, msg
+
+
+def render(rows: list[tuple[Case, int | None, str]]) -> str:
+    out = [
+        "# Bad input and what the user sees",
+        "",
+        "Generated by `tests/test_bad_input.py` from the cases it runs (regenerate with",
+        "`.venv/bin/python tests/test_bad_input.py`). Every message is one line; the command",
+        "line exits with status 2 for bad input (1 for a failure of the machine or the",
+        "numerics, 130 after Ctrl-C) and writes nothing; the Python API raises `ValueError`",
+        "naming the argument (or `atlas.SolverError` / `atlas.AccuracyError`). Paths print as",
+        "`DIR/...`.",
+        "",
+    ]
+    group = None
+    for case, status, msg in rows:
+        if case.group != group:
+            group = case.group
+            out += [f"## {group}", "", "| bad input | given as | exit | what the user sees |",
+                    "| --- | --- | --- | --- |"]
+        code = "" if status is None else str(status)
+        text = msg.replace("|", "\\|")
+        # double backticks: the messages themselves quote commands in backticks
+        out.append(f"| {case.what} | {case.how.replace('|', chr(92) + '|')} | {code} | "
+                   f"`` {text} `` |")
+        nxt = rows.index((case, status, msg)) + 1
+        if nxt == len(rows) or rows[nxt][0].group != group:
+            out.append("")
+    return "\n".join(out)
+
+
+def all_rows(tmp: Path) -> list[tuple[Case, int | None, str]]:
+    rows = []
+    for i, case in enumerate(CASES):
+        d = tmp / f"case{i:02d}"
+        d.mkdir(parents=True, exist_ok=True)
+        rows.append((case, *_run(case, d)))
+    return rows
+
+
+@pytest.fixture(scope="module")
+def rows(tmp_path_factory):
+    return all_rows(tmp_path_factory.getbasetemp() / "bad_input")
+
+
+@pytest.mark.parametrize("i", range(len(CASES)), ids=[c.what for c in CASES])
+def test_each_bad_input_gives_its_message(rows, i):
+    case, status, msg = rows[i]
+    assert re.search(case.expect, msg), msg
+    assert "\n" not in msg and "Traceback" not in msg
+    if case.group != "Python API":
+        assert status == (130 if "Ctrl-C" in case.how else 2)
+
+
+def test_docs_bad_input_md_is_generated_from_these_cases(rows):
+    text = render(rows)
+    assert DOC.is_file() and DOC.read_text() == text, (
+        "docs/bad_input.md is stale: run .venv/bin/python tests/test_bad_input.py")
+
+
+def test_every_row_is_a_distinct_kind_of_input():
+    kinds = [c.what for c in CASES]
+    assert len(kinds) == len(set(kinds)) >= 30
+    assert np.all([c.expect for c in CASES])
+
+
+if __name__ == "__main__":
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        DOC.write_text(render(all_rows(Path(d) / "bad_input")))
+    print(f"wrote {DOC}")
