@@ -420,6 +420,8 @@ def load_config(
         if p is None:
             continue
         p = Path(p)
+        if p.is_dir():
+            raise ValueError(f"config file {str(p)!r} is a directory, not a TOML file")
         if not p.is_file():
             raise ValueError(f"config file {str(p)!r} does not exist")
         try:

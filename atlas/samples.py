@@ -19,7 +19,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .parameters import as_sampling
+from .parameters import as_positive_scalar, as_sampling
 from .wiener_hopf import SteadyState, steady_state
 
 #: defaults for samples built from the Wiener-Hopf solution
@@ -43,6 +43,7 @@ class AheadSamples:
     remainder_bound: float  # bound on |w - waves| beyond extent
 
     def __post_init__(self):
+        as_positive_scalar(self.step, "step", "lattice spacings")
         if self.w.shape != self.W.shape or self.w.ndim != 1 or self.w.size < 3:
             raise ValueError("w and W must be 1-D arrays of the same length (>= 3)")
         if not (np.all(np.isfinite(self.w)) and np.all(np.isfinite(self.W))):

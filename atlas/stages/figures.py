@@ -25,6 +25,7 @@ import sys
 from pathlib import Path
 
 from atlas.io import CubeError, read_cube
+from atlas.parallel import sigint_ignored
 from atlas.plotting import FIGURES, save_figure
 from atlas.plotting.registry import FigureSpec, get
 
@@ -110,7 +111,9 @@ def _render_all(specs, cubes, fig_dir) -> list[list[Path]]:
         return [render(spec, cubes, fig_dir) for spec in specs]
     _FORK_STATE.update(cubes=cubes, fig_dir=fig_dir)
     try:
-        with mp.get_context("fork").Pool(n) as pool:
+        with sigint_ignored():  # the forked workers inherit an ignored SIGINT (Ctrl-C: parent)
+            pool = mp.get_context("fork").Pool(n)
+        with pool:
             return pool.map(_render_forked, [spec.name for spec in specs], chunksize=1)
     finally:
         _FORK_STATE.clear()
