@@ -236,30 +236,44 @@ def _sampled(values: np.ndarray, n: int = 8) -> np.ndarray:
     return np.unique(np.linspace(0, values.size - 1, n).round().astype(int))
 
 
-def _scale(attrs) -> str:
-    """What a dimensionless number is measured in, from its CF description (units are "1"
-    throughout: k = M = spacing = v_c = 1). tau-like quantities: units of 1/v_c."""
+_TIME = "1/v_c (a time: spacing/v_c)"
+#: what each dimensionless number of the cubes is measured in (units are "1" throughout:
+#: k = M = spacing = v_c = 1), by variable name; first match wins. A variable may state its
+#: own with an ``atlas_scale`` attribute; unknown names fall back to their description.
+SCALES = (
+    (r"tau|D|tau_star|D_star|D_upper|D_star_.*|tau_star_.*", _TIME),
+    (r"v|v_min.*|.*_interval_(lo|hi)", "v_c"),
+    (r"eta|eta_ahead|w_integral_ahead", "lattice spacings"),
+    (r"wave_number_.*|tip_slope|far_field_slope", "1/spacing (per lattice spacing)"),
+    (r"w|w_ahead|peak_ahead|wave_amplitude_.*|w_error_estimate|remainder_bound", "u0"),
+    (r"energy_ratio", "G0 = k u0^2/2"),
+    (r"force_ratio", "k u0 (incident_wave: strain a/u0)"),
+    (r"force", "k u_s (incident_wave: strain a/u_s)"),
+    (r"Psi|Lambda", "ratio u_s/u0"),
+    (r"opening", "ratio u0/u_s"),
+    (r".*_interval_count|.*_interval", "count (an index)"),
+)
+
+
+def _scale(name: str, attrs) -> str:
+    """What a dimensionless number is measured in; tau-like quantities in units of 1/v_c."""
+    import re
+
     if "atlas_scale" in attrs:
         return str(attrs["atlas_scale"])
-    text = f"{attrs.get('description', '')} {attrs.get('long_name', '')}"
-    rules = (
-        ("spacing/v_c", "1/v_c (time, spacing/v_c)"),
-        ("1/spacing", "1/spacing (wavenumber)"),
-        ("units of v_c", "v_c"),
-        ("lattice spacings", "lattice spacings"),
-        ("k u_s", "k u_s"),
-        ("k u0", "k u0"),
-        ("units of u0", "u0"),
-        ("u_s/u0", "ratio u_s/u0"),
-        ("/u0", "u0"),
-        ("G/G0", "G0"),
-    )
-    for key, scale in rules:
-        if key in text:
-            return scale
     if "flag_values" in attrs:
         return "flag 0/1"
-    return "dimensionless" if attrs.get("units") in ("1", "") else str(attrs.get("units"))
+    for pattern, scale in SCALES:
+        if re.fullmatch(pattern, name):
+            return scale
+    text = f"{attrs.get('description', '')} {attrs.get('long_name', '')}"
+    for key, scale in (("spacing/v_c", _TIME), ("1/spacing", "1/spacing"),
+                       ("units of v_c", "v_c"), ("lattice spacings", "lattice spacings"),
+                       ("k u_s", "k u_s"), ("k u0", "k u0"), ("units of u0", "u0")):
+        if key in text:
+            return scale
+    units = attrs.get("units")
+    return "dimensionless" if units in ("1", "", None) else str(units)
 
 
 def _cmd_info(args) -> int:
@@ -306,7 +320,7 @@ def _info_text(path: Path) -> str:
         if name in ds.coords:
             line = _grid_line(name, ds[name].values)
             if ds[name].dtype.kind not in "OSU":
-                line += f"  [{_scale(ds[name].attrs)}]"
+                line += f"  [{_scale(name, ds[name].attrs)}]"
             out.append(line)
         else:
             out.append(f"  {name:<24} {ds.sizes[name]:>6}  (index)")
@@ -316,7 +330,7 @@ def _info_text(path: Path) -> str:
         units = var.attrs.get("units", "")
         out.append(
             f"  {name}({dims}) {var.dtype}  {var.attrs.get('long_name', '?')} [{units}]"
-            f"  scale: {_scale(var.attrs)}"
+            f"  scale: {_scale(name, var.attrs)}"
         )
     numerics = {k: v for k, v in ds.attrs.items() if k.startswith("numerics_")}
     if numerics:

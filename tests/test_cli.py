@@ -391,3 +391,16 @@ def test_a_plain_run_without_omp_num_threads_gives_the_same_bytes(built, tmp_pat
         assert r.returncode == 0, r.stderr
         for stage in ("profiles", "incubation", "tuler_butcher", "admissibility"):
             assert data_bytes(out / f"{stage}.nc") == data_bytes(ref / f"{stage}.nc"), stage
+
+
+def test_every_cube_variable_has_a_scale():
+    from atlas import metadata as md
+
+    for stage in md.STAGES:
+        for name, attrs in md.VARIABLES[stage].items():
+            if attrs.get("kind") == "label":
+                continue
+            scale = cli._scale(name, {**attrs, **({"flag_values": 1} if attrs.get("kind")
+                                                   == "mask" else {})})
+            assert scale != "dimensionless", (stage, name)
+    assert cli._scale("tau", {}) == cli._scale("D_star", {}) == "1/v_c (a time: spacing/v_c)"
