@@ -41,6 +41,7 @@ import numpy as np
 
 from atlas import __version__
 from atlas import metadata as md
+from atlas.errors import SolverError
 
 __all__ = [
     "INTERRUPTED",
@@ -490,7 +491,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:  # bad input: one clear line, nothing written
         print(f"atlas: error: {_one_line(exc)}", file=sys.stderr)
         return 2
-    except (OSError, ArithmeticError) as exc:  # the machine or the numerics, not the input
+    except (OSError, SolverError) as exc:  # the machine or the numerics, not the input
         print(f"atlas: error: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
         return 1
     finally:

@@ -404,3 +404,24 @@ def test_every_cube_variable_has_a_scale():
                                                    == "mask" else {})})
             assert scale != "dimensionless", (stage, name)
     assert cli._scale("tau", {}) == cli._scale("D_star", {}) == "1/v_c (a time: spacing/v_c)"
+
+
+def test_machine_and_solver_failures_are_one_line_with_status_1(built, tmp_path, capsys,
+                                                                 monkeypatch):
+    import atlas.errors
+
+    _, cfg = built
+
+    def fail(*a, **k):
+        raise atlas.errors.SolverError("no solution at v=0.3")
+
+    monkeypatch.setattr(cli, "run_stage", fail)
+    assert cli.main(["run", "--config", str(cfg), "--output-dir", str(tmp_path)]) == 1
+    assert _one_error_line(capsys) == "atlas: error: SolverError: no solution at v=0.3"
+
+    def full(*a, **k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(cli, "run_stage", full)
+    assert cli.main(["run", "--config", str(cfg), "--output-dir", str(tmp_path)]) == 1
+    assert "No space left on device" in _one_error_line(capsys)
