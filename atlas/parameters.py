@@ -19,6 +19,7 @@ __all__ = [
     "as_mask",
     "as_positive",
     "as_positive_scalar",
+    "as_ramp",
     "as_speed",
     "as_speeds",
     "as_derivative_order",
@@ -233,6 +234,32 @@ def as_derivative_order(n, allowed=(0, 1, 2)) -> int:
     if isinstance(n, bool) or not isinstance(n, int | np.integer) or n not in allowed:
         raise ValueError(f"derivative must be one of {allowed}; got {n!r}")
     return int(n)
+
+
+CRITERIA_NAMES = ("brittle", "incubation", "tuler_butcher")
+
+
+def as_ramp(criterion, r, u_s, tau=None, D=None, *, scalar: bool = False):  # noqa: N803
+    """Arguments of a single-bond ramp u = r t: the criterion name, r > 0 (spacings per 1/v_c),
+    u_s > 0 (spacings), and tau > 0 or D > 0 (1/v_c) when the criterion needs it. Returns
+    (r, u_s, tau, D) as arrays, or floats with ``scalar``."""
+    if not isinstance(criterion, str) or criterion not in CRITERIA_NAMES:
+        raise ValueError(
+            f"criterion must be one of 'brittle', 'incubation', 'tuler_butcher'; got {criterion!r}"
+        )
+    check_broadcast(r=r, u_s=u_s, tau=0.0 if tau is None else tau, D=0.0 if D is None else D)
+    pos = as_positive_scalar if scalar else as_positive
+    r = pos(r, "r", "spacings per 1/v_c")
+    u_s = pos(u_s, "u_s", "lattice spacings")
+    if criterion == "incubation":
+        if tau is None:
+            raise ValueError("tau is required for criterion 'incubation' (tau > 0, units 1/v_c)")
+        tau = pos(tau, "tau")
+    if criterion == "tuler_butcher":
+        if D is None:
+            raise ValueError("D is required for criterion 'tuler_butcher' (D > 0, units 1/v_c)")
+        D = pos(D, "D")  # noqa: N806
+    return r, u_s, tau, D
 
 
 def as_speed_bracket(lo, hi) -> tuple[float, float]:

@@ -19,7 +19,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .parameters import as_positive_scalar, as_sampling
+from .parameters import as_positive_scalar, as_sampling, as_speed
 from .wiener_hopf import SteadyState, steady_state
 
 #: defaults for samples built from the Wiener-Hopf solution
@@ -128,7 +128,14 @@ def waves_ahead_only(state: SteadyState, x: np.ndarray) -> np.ndarray:
     return out
 
 
-@lru_cache(maxsize=16)
 def ahead_samples(v: float) -> AheadSamples:
     """Samples for one speed (cached: the public functions reuse them across parameters)."""
-    return samples_from_state(steady_state(float(v)))
+    return _ahead_samples(as_speed(v))
+
+
+@lru_cache(maxsize=16)
+def _ahead_samples(v: float) -> AheadSamples:
+    return samples_from_state(steady_state(v))
+
+
+ahead_samples.cache_clear = _ahead_samples.cache_clear  # the benchmarks time cold caches

@@ -25,6 +25,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import atlas
+from atlas import criteria as criteria_mod
 from atlas import samples as samples_mod
 from atlas.criteria import (
     incubation_from_samples,
@@ -503,3 +504,39 @@ def test_psi_and_incubation_admissible_agree_on_valid_v_tau(v, factor):
             outcomes.append("refused")
     assert len(set(outcomes)) == 1, outcomes
     assert outcomes[0] == ("ok" if v * tau <= MAX_WINDOW else "refused")
+
+
+# ---- the other names exported by atlas.criteria ----------------------------------------------
+@pytest.mark.parametrize(
+    ("call", "arg"),
+    [
+        (lambda: criteria_mod.overstretch_integral(0.3, "x"), "lam"),
+        (lambda: criteria_mod.overstretch_integral(0.3, math.nan), "lam"),
+        (lambda: criteria_mod.overstretch_integral(0.3, -1.0), "lam"),
+        (lambda: criteria_mod.overstretch_integral("0.3", 1.0), "v"),
+        (lambda: criteria_mod.failure_time_quadrature("bogus", 1.0), "criterion"),
+        (lambda: criteria_mod.failure_time_quadrature("incubation", -1.0, tau=1.0), "r"),
+        (lambda: criteria_mod.failure_time_quadrature("incubation", 1.0), "tau"),
+        (lambda: criteria_mod.failure_time_quadrature("tuler_butcher", 1.0, D=math.nan), "D"),
+        (lambda: criteria_mod.failure_time_quadrature("brittle", [1.0, 2.0]), "r"),
+        (lambda: criteria_mod.paper_tb_ramp_time(-1.0, D=1.0), "r"),
+        (lambda: criteria_mod.paper_tb_ramp_time(1.0, D="1"), "D"),
+        (lambda: criteria_mod.incubation_table(0.3, [1.0, math.nan]), "tau"),
+        (lambda: criteria_mod.tuler_butcher_table("0.3", 1.0), "v"),
+        (lambda: criteria_mod.ahead_samples("0.3"), "v"),
+        (lambda: criteria_mod.ahead_samples([0.3, 0.4]), "v"),
+        (lambda: criteria_mod.get_criterion(5), "criterion"),
+    ],
+)
+def test_criteria_module_functions_refuse_bad_input(call, arg):
+    _assert_refused(call, arg)
+
+
+def test_single_bond_quadrature_agrees_with_the_closed_forms():
+    # independent methods (quad + brentq vs eq:itor0 / eq:TBcrit0), 1e-9 relative as in
+    # tests/test_single_bond.py; here it guards that the validators pass valid input through
+    for crit, kw in (("brittle", {}), ("incubation", {"tau": 2.0}), ("tuler_butcher",
+                                                                      {"D": 0.3})):
+        q = criteria_mod.failure_time_quadrature(crit, 0.7, 1.3, **kw)
+        c = float(atlas.ramp_failure_time(crit, 0.7, 1.3, **kw))
+        assert abs(q - c) < 1e-9 * c

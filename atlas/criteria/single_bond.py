@@ -17,7 +17,7 @@ import numpy as np
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
-from ..parameters import as_positive, check_broadcast
+from ..parameters import as_positive, as_ramp, check_broadcast
 
 __all__ = [
     "ramp_failure_time",
@@ -56,6 +56,7 @@ def ramp_failure_time(criterion: str, r, u_s=1.0, *, tau=None, D=None) -> np.nda
 
 def paper_tb_ramp_time(r, u_s=1.0, *, D) -> np.ndarray:
     """The paper's printed TB formula u_s/r + u_s (3 D^2/r^2)^(1/3) (wrong; kept to test it)."""
+    r, u_s, _, D = as_ramp("tuler_butcher", r, u_s, D=D)  # noqa: N806
     return u_s / r + u_s * np.cbrt(3.0 * D**2 / r**2)
 
 
@@ -65,6 +66,7 @@ def failure_time_quadrature(criterion: str, r: float, u_s: float = 1.0, *, tau=N
     Independent of the closed forms: the functional of u(t) = r t H(t) is integrated by
     scipy.integrate.quad and its first crossing of the threshold found by brentq.
     """
+    r, u_s, tau, D = as_ramp(criterion, r, u_s, tau, D, scalar=True)  # noqa: N806
 
     def u(t):
         return r * t if t > 0 else 0.0

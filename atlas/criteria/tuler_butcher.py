@@ -93,7 +93,7 @@ def _F(t: _Sorted, lam: np.ndarray) -> np.ndarray:
 def overstretch_integral(v, lam) -> np.ndarray:
     """F(v, Lambda) = int_0^inf (w - Lambda)_+^2 d eta (lattice spacings), shape (nv, nlam)."""
     vv = as_speeds(v)
-    ll = np.atleast_1d(np.asarray(lam, dtype=float))
+    ll = np.atleast_1d(as_positive(lam, "lam", "u0 (Lambda = u_s/u0)"))
     return np.array([_F(_sorted(float(x)), ll) for x in np.atleast_1d(vv)])
 
 
