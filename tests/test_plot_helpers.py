@@ -118,3 +118,17 @@ def test_dipara_on_a_coarse_grid_draws_each_grid_speed_once(tiny):
     fig = criteria.fig_tbdipara(tiny["profiles"], tiny["tuler_butcher"], speeds=(0.2, 0.21, 0.3))
     curves = [ln for ln in fig.axes[0].get_lines() if ln.get_label().startswith("$v/v_c")]
     assert len(curves) == 2
+
+
+def test_steady_figures_draw_each_selected_grid_speed_once(tiny, monkeypatch):
+    from atlas.plotting import steady
+
+    fig = steady.fig_dispb(tiny["profiles"], speeds=(0.2, 0.21, 0.3))
+    curves = [ln for ln in fig.axes[0].get_lines() if ln.get_label().startswith("$v/v_c")]
+    assert [c.get_label()[:12] for c in curves] == ["$v/v_c = 0.2", "$v/v_c = 0.3"]
+    monkeypatch.setattr(steady, "DISPB_SPEEDS", (0.2, 0.22, 0.3))
+    fig = steady.fig_err1(tiny["profiles"])
+    marks = [ln for ln in fig.axes[0].get_lines() if ln.get_marker() == "o"]
+    assert len(marks) == 2
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert len(labels) == len(set(labels)) == 3

@@ -10,7 +10,18 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from .style import COLORS, LABELS, figure_style, finish, fmt, nearest, new_figure, thick_thin
+from .style import (
+    COLORS,
+    LABELS,
+    figure_style,
+    finish,
+    fmt,
+    legend_drawn,
+    nearest,
+    nearest_values,
+    new_figure,
+    thick_thin,
+)
 
 __all__ = ["fig_err1", "fig_fvs1", "fig_dispb", "fig_waves", "LOAD_LABELS", "force_ylim"]
 
@@ -51,7 +62,8 @@ def fig_err1(profiles: xr.Dataset):
     with figure_style():
         fig, ax = new_figure(2.3)
         ax.plot(v, g0_g, color="C0", label=r"$G_0/G$")
-        for i, want in enumerate(DISPB_SPEEDS):
+        # distinct grid speeds: on a coarse grid two wanted speeds may select one
+        for i, want in enumerate(nearest_values(profiles["v"], DISPB_SPEEDS)):
             sel, got = nearest(profiles["energy_ratio"], v=want)
             ax.plot(got["v"], 1.0 / float(sel), "o", color=f"C{i + 1}", ms=3.5,
                     label=rf"$v/v_c = {fmt(got['v'])}$")
@@ -59,7 +71,7 @@ def fig_err1(profiles: xr.Dataset):
         ax.set_ylim(0, 1.02 * max(1.0, float(np.nanmax(g0_g))))
         ax.set_xlabel(LABELS["v"])
         ax.set_ylabel(LABELS["G0_G"])
-        ax.legend(loc="upper right")
+        legend_drawn(ax, loc="upper right")
         return finish(fig)
 
 
@@ -80,7 +92,8 @@ def fig_fvs1(profiles: xr.Dataset):
             ls = "--" if load == "paper_eq5" else "-"
             color = LOAD_COLORS[i % len(LOAD_COLORS)]
             thick_thin(ax, v, y, adm, color=color, ls=ls, label=LOAD_LABELS.get(load, load))
-        for want in DISPB_SPEEDS:  # the speeds of fig:dispb, as in the paper's figure
+        # the speeds of fig:dispb, as in the paper's figure, each grid speed once
+        for want in nearest_values(fr["v"], DISPB_SPEEDS):
             sel, got = nearest(fr, v=want)
             ax.plot(np.full(len(loads), got["v"]), sel.values, "o", color="0.15",
                     mfc="white", ms=3, mew=0.7, zorder=3)
@@ -88,7 +101,7 @@ def fig_fvs1(profiles: xr.Dataset):
         ax.set_ylim(*force_ylim([fr.values], v))
         ax.set_xlabel(LABELS["v"])
         ax.set_ylabel(LABELS["F_u0"])
-        ax.legend(loc="upper left", title="thick: brittle-admissible", title_fontsize=6)
+        legend_drawn(ax, loc="upper left", title="thick: brittle-admissible", title_fontsize=6)
         return finish(fig)
 
 
@@ -98,7 +111,7 @@ def fig_dispb(profiles: xr.Dataset, *, speeds=DISPB_SPEEDS, eta_range=(-10.0, 10
     with figure_style():
         fig, ax = new_figure(2.4)
         lo, hi = eta_range
-        for i, want in enumerate(speeds):
+        for i, want in enumerate(nearest_values(profiles["v"], speeds)):
             sel, got = nearest(profiles[["w", "brittle_admissible"]], v=want)
             part = sel["w"].sel(eta=slice(lo, hi))
             status = "admissible" if bool(sel["brittle_admissible"]) else "not admissible"
@@ -112,7 +125,7 @@ def fig_dispb(profiles: xr.Dataset, *, speeds=DISPB_SPEEDS, eta_range=(-10.0, 10
         ax.set_ylim(-0.4, y_max)
         ax.set_xlabel(LABELS["eta"])
         ax.set_ylabel(LABELS["w"])
-        ax.legend(loc="upper right", frameon=True, framealpha=0.9, edgecolor="none")
+        legend_drawn(ax, loc="upper right", frameon=True, framealpha=0.9, edgecolor="none")
         return finish(fig)
 
 
@@ -143,7 +156,7 @@ def fig_waves(profiles: xr.Dataset):
                 total = amp.sum(axis=1)
                 ax.plot(v, np.where(total > 0, total, np.nan), color="k", lw=0.8,
                         label=r"$\sum A$ = sup of $u/u_0$ far ahead")
-                ax.legend(loc="upper right")
+                legend_drawn(ax, loc="upper right")
                 ax.set_ylim(0, 1.25 * max(float(np.max(total)), 1e-3))
             else:  # the waves behind grow without bound as v -> 1
                 ax.set_yscale("log")
