@@ -533,8 +533,11 @@ def steady_state(v: float, resolution: Resolution = DEFAULT_RESOLUTION) -> Stead
                     tried.append((dv, _steady_state_cached(v * (1.0 + dv), resolution)))
                 except _DoubleRoot:
                     continue
-        if not tried:
-            raise
+        if not tried:  # a public class: callers catch atlas.SolverError, never a private one
+            raise SolverError(
+                f"v={v!r} is on a double root of the dispersion relation and no speed within "
+                "1e-10 relative resolves it"
+            ) from None
         dv, out = min(tried, key=lambda t: t[1].error_estimate)  # the side where it is real
         warnings.warn(
             f"v={v!r} is on a double root of the dispersion relation (tangency); returning "

@@ -540,3 +540,15 @@ def test_single_bond_quadrature_agrees_with_the_closed_forms():
         q = criteria_mod.failure_time_quadrature(crit, 0.7, 1.3, **kw)
         c = float(atlas.ramp_failure_time(crit, 0.7, 1.3, **kw))
         assert abs(q - c) < 1e-9 * c
+
+
+def test_an_unresolvable_double_root_raises_the_public_solver_error(monkeypatch):
+    import atlas.wiener_hopf as wh
+
+    def on_a_double_root(v, res):  # every nudged speed fails too: the last resort
+        raise wh._DoubleRoot(f"kernel index is not zero at v={v}")
+
+    monkeypatch.setattr(wh, "_steady_state_cached", on_a_double_root)
+    with pytest.raises(atlas.SolverError) as exc:
+        atlas.steady_state(0.3)
+    assert type(exc.value) is atlas.SolverError and "v=0.3" in str(exc.value)
