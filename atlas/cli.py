@@ -385,7 +385,17 @@ def _info_intervals(ds) -> list[str]:
 
 
 class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
-    """Shows every option's default; options without one say nothing extra."""
+    """Every option's help ends with its default: a value, "none" (not set) or "off" (flag)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if "%(default)" in text or action.default is argparse.SUPPRESS:
+            return text
+        if not action.option_strings:  # positionals are required
+            return text
+        if action.nargs == 0:
+            return f"{text} (default: off)"
+        return f"{text} (default: {'none' if action.default is None else '%(default)s'})"
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -405,7 +415,7 @@ def _parser() -> argparse.ArgumentParser:
             default=None,
             metavar="FILE|NAME",
             help="TOML file overriding keys of the embedded default configuration, or the name "
-            f"of an embedded configuration ({names}); none = the default alone",
+            f"of an embedded configuration ({names}); none: the embedded default alone",
         )
 
     def output_dir(sp: argparse.ArgumentParser, what: str) -> None:
@@ -423,8 +433,8 @@ def _parser() -> argparse.ArgumentParser:
             "--scheduler",
             default=None,
             metavar="ADDRESS",
-            help="address of an existing dask.distributed scheduler (none: "
-            "$DASK_SCHEDULER_ADDRESS if set, else local)",
+            help="address of an existing dask.distributed scheduler; none: "
+            "$DASK_SCHEDULER_ADDRESS if set, else a local scheduler",
         )
         g.add_argument("--serial", action="store_true",
                        help="run the chunks one after another in this process")
@@ -438,8 +448,8 @@ def _parser() -> argparse.ArgumentParser:
         )
         sp.add_argument(
             "--threads", type=int, default=None, metavar="N",
-            help="size of the threaded scheduler's pool (none: one per core); only with the "
-            "default threaded scheduler",
+            help="size of the threaded scheduler's pool, only with the default threaded "
+            "scheduler; none: one thread per core",
         )
 
     run = sub.add_parser("run", help="run every stage in order", formatter_class=_Formatter,

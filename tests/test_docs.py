@@ -203,11 +203,12 @@ def test_every_cli_option_has_help_with_its_default():
             seen += 1
             name = "/".join(action.option_strings) or action.dest
             assert action.help, f"{label} {name} has no help text"
-            if not action.option_strings or action.nargs == 0:
-                continue  # positionals are required; a flag's default is off
+            if not action.option_strings:
+                continue  # positionals are required
             assert shows_defaults or "%(default)" in action.help, f"{label} {name}"
-            # the rendered help states it: "(default: outputs)", "(default: None)", ...
-            default = "None" if action.default is None else str(action.default)
+            # the rendered help states it: "(default: outputs)", "(default: none)", "off"
+            default = ("off" if action.nargs == 0 else "none" if action.default is None
+                       else str(action.default))
             assert f"(default: {default})" in text, f"{label} {name}: default not shown"
     assert seen > 20
 
