@@ -132,3 +132,13 @@ def test_steady_figures_draw_each_selected_grid_speed_once(tiny, monkeypatch):
     assert len(marks) == 2
     labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert len(labels) == len(set(labels)) == 3
+
+
+def test_a_curve_admissible_nowhere_is_drawn_thin_and_still_listed():
+    ax = _ax()
+    x = np.linspace(0.1, 0.9, 9)
+    st.thick_thin(ax, x, x**2, np.zeros(9, bool), color="C1", label="never admissible")
+    st.thick_thin(ax, x, x, np.ones(9, bool), color="C2", label="always admissible")
+    handles, labels = st.drawn_handles(ax)
+    assert labels == ["never admissible", "always admissible"]
+    assert handles[0].get_linewidth() == 0.6 and handles[1].get_linewidth() == 1.6

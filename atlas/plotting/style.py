@@ -173,8 +173,13 @@ def thick_thin(ax, x, y, mask, *, color, label=None, thick=1.6, thin=0.6, **kw):
     # join; thick where admissible. No segment is drawn twice except at the joins.
     bad = ~m
     near_bad = bad | np.concatenate([bad[1:], [False]]) | np.concatenate([[False], bad[:-1]])
-    ax.plot(x, np.where(near_bad, y, np.nan), color=color, lw=thin, **kw)
-    ax.plot(x, np.where(m, y, np.nan), color=color, lw=thick, label=label, **kw)
+    thick_y = np.where(m, y, np.nan)
+    # the label goes on the thick piece when it has ink, else on the thin one: a curve that is
+    # nowhere admissible is still drawn (thin) and must still be listed
+    has_thick = bool(np.any(np.isfinite(thick_y[1:]) & np.isfinite(thick_y[:-1])))
+    ax.plot(x, np.where(near_bad, y, np.nan), color=color, lw=thin,
+            label=None if has_thick else label, **kw)
+    ax.plot(x, thick_y, color=color, lw=thick, label=label if has_thick else None, **kw)
 
 
 def fmt(x: float) -> str:
