@@ -216,7 +216,7 @@ title = "interrupt test"
 [grid.v]
 start = 0.3
 stop = 0.9
-step = 0.002
+step = 0.001
 [grid.eta]
 start = -4.0
 stop = 8.0
@@ -261,7 +261,9 @@ def test_ctrl_c_prints_one_line_exits_130_and_stops_every_worker(built, tmp_path
         stderr=subprocess.PIPE, text=True, env=env(), start_new_session=True,
     )
     first = proc.stderr.readline()  # printed when the first stage starts computing
-    assert "atlas: stage profiles: 301 speeds" in first, first
+    # 601 speeds: several seconds of work even on an idle machine, so the interrupt lands
+    # mid-stage; only the chunks already running finish before the shutdown
+    assert "atlas: stage profiles: 601 speeds" in first, first
     try:
         proc.wait(timeout=1.0)  # let the workers get busy
     except subprocess.TimeoutExpired:
