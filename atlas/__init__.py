@@ -36,6 +36,7 @@ from .criteria.thresholds import v_min_incubation
 from .criteria.tuler_butcher import D_upper
 from .dispersion import real_roots
 from .energy import RadiatedWaves, energy_ratio, energy_ratio_numeric, radiated_waves
+from .errors import AccuracyError, SolverError
 from .fit import fit
 from .links import link_strength_needed
 from .loads import DEFAULT_LOAD, LOAD_CASES, LOAD_DESCRIPTIONS, force_ratio
@@ -74,6 +75,7 @@ __all__ = [
     "tuler_butcher_opening",
     "v_min",
     "v_min_incubation",
+    "AccuracyError",
     "AccuracyWarning",
     "DEFAULT_LOAD",
     "LOAD_CASES",
@@ -92,6 +94,7 @@ __all__ = [
     "profile_summary",
     "radiated_waves",
     "real_roots",
+    "SolverError",
     "steady_state",
     "tip_slope",
     "QueryResult",

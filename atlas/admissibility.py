@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .parameters import as_increasing, as_mask
+
 __all__ = [
     "admissible_intervals",
     "admissible_runs",
@@ -39,8 +41,8 @@ def admissible_intervals(mask, v) -> list[tuple[float, float]]:
     >>> admissible_intervals([0, 1, 1, 0, 1], [0.1, 0.2, 0.3, 0.4, 0.5])
     [(0.2, 0.3), (0.5, 0.5)]
     """
-    m = np.asarray(mask).astype(bool)
-    v = np.asarray(v, dtype=float)
+    v = as_increasing(v, "v")
+    m = as_mask(mask, "mask", 1)
     if m.shape != v.shape:
         raise ValueError(f"mask and v must have the same shape; got {m.shape} and {v.shape}")
     return [(float(v[a]), float(v[b])) for a, b in admissible_runs(m)]
@@ -75,9 +77,11 @@ def first_true(mask2d, axis_values, axis: int = 1) -> np.ndarray:
     return np.where(any_, vals[idx], np.inf)
 
 
-def v_min(mask, v) -> np.ndarray:
-    """Smallest admissible grid speed at each parameter point of ``mask`` (nv, *params); +inf
+def v_min(mask2d, v) -> np.ndarray:
+    """Smallest admissible grid speed at each parameter point of ``mask2d`` (nv, *params); +inf
     where none."""
-    m = np.asarray(mask).astype(bool)
+    v = as_increasing(v, "v")
+    raw = np.asarray(mask2d)
+    m = as_mask(raw, "mask2d", max(raw.ndim, 2), v.size)
     flat = first_true(m.reshape(m.shape[0], -1), v, axis=0)
     return flat.reshape(m.shape[1:])

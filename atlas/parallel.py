@@ -19,6 +19,12 @@ Scheduler choice (``executor``):
 
 A tqdm bar per stage counts speeds done and their rate; it is silent when stderr is not a
 terminal or when ``CI`` is set.
+
+Determinism without the caller's environment: every process that runs chunks (this one, the
+multiprocessing workers, the cluster's workers) pins its BLAS and OpenMP pools to one thread
+with threadpoolctl (``pin_blas_threads``), so a plain ``atlas run`` gives the same bytes
+whatever OMP_NUM_THREADS says. Worker processes of the local schedulers ignore SIGINT: a
+Ctrl-C reaches the main process only, which shuts them down in order.
 """
 
 from __future__ import annotations
@@ -26,7 +32,9 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import signal
 import sys
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -40,9 +48,83 @@ __all__ = [
     "chunk_slices",
     "concat_chunks",
     "executor",
+    "ignore_sigint",
     "map_speeds",
+    "pin_blas_threads",
     "progress_enabled",
 ]
+
+_PINNED: set[int] = set()  # pids whose thread pools are pinned (forked children re-pin)
+
+
+def pin_blas_threads() -> None:
+    """Limit the BLAS and OpenMP thread pools of this process to one thread (idempotent).
+
+    The chunks are small: one thread loses nothing, and a reduction order that depends on the
+    number of BLAS threads would make the bytes of a cube depend on the shell. SciPy's own
+    BLAS is loaded first so that it is pinned too.
+    """
+    if os.getpid() in _PINNED:
+        return
+    import scipy.linalg  # noqa: F401 - loads scipy's BLAS so that threadpoolctl sees it
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)  # not used as a context: the limit stays for the process
+    _PINNED.add(os.getpid())
+
+
+def ignore_sigint() -> None:
+    """Initializer of worker processes: Ctrl-C is the main process's to handle."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    pin_blas_threads()
+
+
+@contextlib.contextmanager
+def sigint_ignored() -> Iterator[None]:
+    """Start worker processes inside this: they inherit an ignored SIGINT.
+
+    A spawned worker re-executes Python, which keeps an ignored SIGINT ignored from its first
+    instruction (an initializer would run only after the imports, too late for a Ctrl-C during
+    start-up). The main process handles Ctrl-C and shuts the workers down.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _noop() -> None:
+    return None
+
+
+def start_process_pool(n: int):
+    """dask's multiprocessing pool, built as dask builds it, with its n workers started now
+    (SIGINT ignored, BLAS pinned) and reused by every stage of the run."""
+    from concurrent.futures import ProcessPoolExecutor
+    from functools import partial
+
+    from dask.multiprocessing import get_context, initialize_worker_process
+
+    if os.environ.get("PYTHONHASHSEED") in (None, "0"):  # as dask does: consistent hashing
+        os.environ["PYTHONHASHSEED"] = "6640"
+    init = partial(initialize_worker_process, user_initializer=ignore_sigint)
+    with sigint_ignored():
+        pool = ProcessPoolExecutor(n, mp_context=get_context(), initializer=init)
+        # each submit spawns a worker while none is idle yet: n submits start all n now
+        warm = [pool.submit(_noop) for _ in range(n)]
+    for f in warm:
+        f.result()
+    return pool
+
+
+def _pinned_call(func, *args):
+    """Run one chunk in a (possibly remote) worker with its thread pools pinned."""
+    pin_blas_threads()
+    return func(*args)
 
 
 def chunk_slices(n: int, size: int) -> list[slice]:
@@ -66,6 +148,7 @@ class Executor:
     mode: str  # "serial" | "threads" | "processes" | "distributed"
     threads: int | None = None
     client: Any = None
+    pool: Any = None  # the processes mode's worker pool
     description: str = ""
     _closers: list[Callable[[], None]] = field(default_factory=list, repr=False)
 
@@ -114,6 +197,8 @@ class Executor:
             if self.mode in ("threads", "processes") and self.threads
             else {}
         )
+        if self.mode == "processes" and self.pool is not None:
+            kwargs = {"pool": self.pool}
         with Callback(posttask=posttask):
             return list(dask.compute(*tasks, scheduler=scheduler, **kwargs))
 
@@ -121,7 +206,8 @@ class Executor:
         from distributed import as_completed
 
         futures = [
-            self.client.submit(func, *args, key=f"{desc_key(func)}-{i}", pure=False)
+            self.client.submit(_pinned_call, func, *args, key=f"{desc_key(func)}-{i}",
+                               pure=False)
             for i, args in enumerate(chunk_args)
         ]
         index = {f.key: i for i, f in enumerate(futures)}
@@ -160,12 +246,18 @@ def executor(
         raise ValueError(
             "choose at most one of serial, processes=N, workers=N and scheduler=ADDRESS"
         )
+    check_threads_alone(threads, workers=workers, scheduler=address, serial=serial,
+                        processes=processes)
+    pin_blas_threads()
     if processes:
+        pool = start_process_pool(processes)
         ex = Executor(
             "processes",
             threads=processes,
+            pool=pool,
             description=f"dask multiprocessing scheduler, {processes} processes",
         )
+        ex._closers.append(lambda: pool.shutdown(wait=True, cancel_futures=True))
     elif serial:
         ex = Executor("serial", description="dask synchronous scheduler (serial)")
     elif workers:
@@ -173,14 +265,17 @@ def executor(
 
         # host pinned to loopback (no network exposure); see ecosystem.md for the
         # processes=False + host pitfall avoided here by using worker processes.
-        cluster = LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
-        )
+        with sigint_ignored():  # the nannies and workers inherit an ignored SIGINT
+            cluster = LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+                # task errors reach the client as exceptions; worker logs at shutdown (a
+                # heartbeat to a closed scheduler after Ctrl-C) are noise
+                silence_logs=logging.CRITICAL,
+            )
         client = Client(cluster)
         ex = Executor(
             "distributed",
@@ -204,6 +299,22 @@ def executor(
         yield ex
     finally:
         ex.close()
+
+
+def check_threads_alone(threads, **others) -> None:
+    """``threads`` sizes the threaded scheduler only; with any other choice it would be ignored
+    silently, so the combination is refused, naming both."""
+    if threads is None:
+        return
+    given = [k for k, val in others.items() if val]
+    if given:
+        other = given[0]
+        hint = {"processes": "processes=N already sets the number of processes",
+                "workers": "workers=N starts single-threaded worker processes",
+                "scheduler": "an existing cluster sets its own threads (DASK_SCHEDULER_ADDRESS "
+                             "counts)",
+                "serial": "serial runs one chunk at a time"}[other]
+        raise ValueError(f"threads cannot be combined with {other}: {hint}")
 
 
 def concat_chunks(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:

@@ -19,6 +19,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from .parameters import as_positive_scalar, as_sampling, as_speed
 from .wiener_hopf import SteadyState, steady_state
 
 #: defaults for samples built from the Wiener-Hopf solution
@@ -42,6 +43,7 @@ class AheadSamples:
     remainder_bound: float  # bound on |w - waves| beyond extent
 
     def __post_init__(self):
+        as_positive_scalar(self.step, "step", "lattice spacings")
         if self.w.shape != self.W.shape or self.w.ndim != 1 or self.w.size < 3:
             raise ValueError("w and W must be 1-D arrays of the same length (>= 3)")
         if not (np.all(np.isfinite(self.w)) and np.all(np.isfinite(self.W))):
@@ -98,6 +100,7 @@ class AheadSamples:
 
 def samples_from_state(state: SteadyState, step: float = STEP, extent: float = EXTENT):
     """Build AheadSamples from the Wiener-Hopf solution at one speed."""
+    step, extent = as_sampling(step, extent, names=("step", "extent"))
     n = int(round(extent / step)) + 1
     eta = np.arange(n) * step
     waves = [p for p in state.waves if p.side < 0]
@@ -125,7 +128,14 @@ def waves_ahead_only(state: SteadyState, x: np.ndarray) -> np.ndarray:
     return out
 
 
-@lru_cache(maxsize=16)
 def ahead_samples(v: float) -> AheadSamples:
     """Samples for one speed (cached: the public functions reuse them across parameters)."""
-    return samples_from_state(steady_state(float(v)))
+    return _ahead_samples(as_speed(v))
+
+
+@lru_cache(maxsize=16)
+def _ahead_samples(v: float) -> AheadSamples:
+    return samples_from_state(steady_state(v))
+
+
+ahead_samples.cache_clear = _ahead_samples.cache_clear  # the benchmarks time cold caches

@@ -27,7 +27,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..loads import force_ratio
-from ..parameters import as_positive, as_speeds, squeeze_grid
+from ..parameters import as_positive, as_samples, as_speeds, squeeze_grid
 from ..samples import AheadSamples, ahead_samples
 from .base import Criterion, Evaluation, ExtraVariable, Parameter
 
@@ -101,7 +101,7 @@ def _F(t: _Sorted, lam: np.ndarray) -> np.ndarray:
 def overstretch_integral(v, lam) -> np.ndarray:
     """F(v, Lambda) = int_0^inf (w - Lambda)_+^2 d eta (lattice spacings), shape (nv, nlam)."""
     vv = as_speeds(v)
-    ll = np.atleast_1d(np.asarray(lam, dtype=float))
+    ll = np.atleast_1d(as_positive(lam, "lam", "u0 (Lambda = u_s/u0)"))
     return np.array([_F(_sorted(float(x)), ll) for x in np.atleast_1d(vv)])
 
 
@@ -139,8 +139,8 @@ def tuler_butcher_from_samples(s: AheadSamples, D) -> tuple[np.ndarray, np.ndarr
 
     Lambda is NaN where no root exists (D >= D**(v), see ``D_upper``); admissible is False
     there."""
+    s, dd = as_samples(s), np.atleast_1d(as_positive(D, "D"))
     t = sorted_samples(s)
-    dd = np.atleast_1d(np.asarray(D, dtype=float))
     lam, ok = _solve(t, dd)
     return lam, ok & (lam <= 1.0), float(_F(t, np.array([1.0]))[0]) / s.v
 

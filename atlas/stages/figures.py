@@ -26,6 +26,7 @@ from pathlib import Path
 
 from atlas import metadata as md
 from atlas.io import CubeError, atomic_write, read_cube, stored_criteria
+from atlas.parallel import sigint_ignored
 from atlas.plotting import save_figure
 from atlas.plotting.registry import FigureSpec, figures_for, get
 
@@ -112,7 +113,9 @@ def _render_all(specs, cubes, fig_dir) -> list[list[Path]]:
         return [render(spec, cubes, fig_dir) for spec in specs]
     _FORK_STATE.update(cubes=cubes, fig_dir=fig_dir, specs=specs)
     try:
-        with mp.get_context("fork").Pool(n) as pool:
+        with sigint_ignored():  # the forked workers inherit an ignored SIGINT (Ctrl-C: parent)
+            pool = mp.get_context("fork").Pool(n)
+        with pool:
             return pool.map(_render_forked, [spec.name for spec in specs], chunksize=1)
     finally:
         _FORK_STATE.clear()
