@@ -7,6 +7,7 @@ Units: u0 = 1, eta in lattice spacings, v in units of v_c. Reference values are 
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -181,3 +182,39 @@ def test_exact_tangency_warns_and_stays_accurate():
         warnings.simplefilter("ignore", AccuracyWarning)
         fine = steady_state(s.v, Resolution().scaled(2))
     np.testing.assert_allclose(s.w(eta), fine.w(eta), rtol=0, atol=1e-6)
+
+
+# ---------------------------------------------------------------------------------------------
+# the solver's numbers frozen before the low-speed / lattice refactors (issues 13, 14)
+# ---------------------------------------------------------------------------------------------
+REFERENCE = np.load(Path(__file__).parent / "data" / "solver_reference.npz")
+
+
+@pytest.mark.parametrize("i", range(REFERENCE["v"].size))
+def test_frozen_reference(i):
+    """w, W, tip slope, B, C, G/G0 (both routes) and the waves equal the values the solver gave
+    at commit 04d3708 (tests/data/make_solver_reference.py) to 1e-12 relative to max(1, |x|).
+
+    The refactors are meant to reorganise the same arithmetic, so the agreement is at rounding
+    level (measured 0 or a few 1e-15); 1e-12 still catches any change of method, grid or
+    subtraction, which moves w by >= 1e-10 (the default-vs-doubled-resolution gap is ~1e-9).
+    """
+    ref = {k: REFERENCE[k] for k in REFERENCE.files}
+    v, eta = float(ref["v"][i]), ref["eta"]
+    s = steady_state(v)
+
+    def close(a, b):
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        assert np.all(np.abs(a - b) <= 1e-12 * np.maximum(1.0, np.abs(b)))
+
+    close(s.w(eta), ref["w"][i])
+    close(s.integral(eta), ref["W"][i])
+    close([s.tip_slope, s.B, s.C], [ref["tip_slope"][i], ref["B"][i], ref["C"][i]])
+    close(atlas.energy_ratio(v), ref["G_closed"][i])
+    close(s.energy_ratio_numeric, ref["G_numeric"][i])
+    k = ref["wave_k"][i]
+    n = int(np.sum(np.isfinite(k)))
+    assert len(s.waves) == n
+    close([p.p for p in s.waves], k[:n])
+    close([2.0 * abs(p.residue) for p in s.waves], ref["wave_amp"][i][:n])
+    close([p.side for p in s.waves], ref["wave_side"][i][:n])
