@@ -479,16 +479,54 @@ def _log_T_plus(k: np.ndarray, r, e, side) -> np.ndarray:
     return out
 
 
+def _root_product(x2: np.ndarray, r, e) -> np.ndarray:
+    """prod_j (x2 - r_j^2)^e_j in real arithmetic (may overflow: see _log_abs_root_product)."""
+    prod = np.ones(x2.shape)
+    for rj, ej in zip(r, e, strict=True):
+        f = x2 - rj * rj
+        prod = prod * f if ej > 0 else prod / np.where(f == 0.0, 1.0, f)
+    return prod
+
+
+def _log_abs_root_product(x2: np.ndarray, r, e) -> tuple[np.ndarray, np.ndarray]:
+    """ln|prod_j (x2 - r_j^2)^e_j| and the sign of the product, for real x2 = k^2.
+
+    One real product and one log (the arithmetic of every speed v >= 0.015, kept bit for bit).
+    At low speed (~0.6/v roots, k^2 up to (48/v)^2) that product overflows; it is then formed
+    in chunks that cannot: every factor is at most max(x2, r^2) in size.
+    """
+    with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
+        prod = _root_product(x2, r, e)
+        if np.all(np.isfinite(prod)) and np.all(np.abs(prod) > 1e-290):
+            return np.log(np.abs(prod)), np.sign(prod)
+    big = np.log10(max(float(np.max(x2, initial=1.0)), float(np.max(r, initial=1.0)) ** 2, 100.0))
+    chunk = max(1, int(280.0 / (big + 1.0)))
+    log_prod = np.zeros(x2.shape)
+    sign = np.ones(x2.shape)
+    for start in range(0, len(r), chunk):
+        prod = _root_product(x2, r[start : start + chunk], e[start : start + chunk])
+        log_prod += np.log(np.abs(prod))
+        sign *= np.sign(prod)
+    return log_prod, sign
+
+
 def _T_plus_real(k: np.ndarray, r, e, side) -> np.ndarray:
-    """T+(k) = prod_lower (k^2 - r^2)^e / (k + i)^(2 sum_lower e) for real k (products, no logs)."""
+    """T+(k) = prod_lower (k^2 - r^2)^e / (k + i)^(2 sum_lower e) for real k.
+
+    Products, no logs, where they stay finite (v >= 0.015); otherwise the numerator by chunked
+    real products (`_log_abs_root_product`) and the power of (k + i) through its logarithm.
+    """
     k = np.asarray(k, dtype=float)
-    num = np.ones(k.shape)
-    k2 = k * k
     sel = side < 0
-    for rj, ej in zip(r[sel], e[sel], strict=True):
-        f = k2 - rj * rj
-        num = num * f if ej > 0 else num / np.where(f == 0.0, 1.0, f)
-    return num / (k + 1j) ** (2 * float(np.sum(e[sel])))
+    power = 2 * float(np.sum(e[sel]))
+    with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
+        num = _root_product(k * k, r[sel], e[sel])
+        out = num / (k + 1j) ** power
+        if np.all(np.isfinite(out)) and np.all(np.abs(num) > 1e-290):
+            return out
+    log_num, sign = _log_abs_root_product(k * k, r[sel], e[sel])
+    log_den = 0.5 * np.log1p(k * k) + 1j * np.arctan2(1.0, k)  # ln(k + i)
+    return sign * np.exp(log_num - power * log_den)
 
 
 def _barycentric(x: np.ndarray, y: np.ndarray, x0: float) -> complex:
@@ -563,14 +601,12 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     # arithmetic (one log instead of three per root), alternating h and g roots so that it
     # stays far from overflow
     order_r = np.argsort(-e * 0.5 + np.arange(r.size) % 2, kind="stable")
-    prod = np.ones(n)
-    bad = np.zeros(n, dtype=bool)
     xi2 = xi * xi
-    for rj, ej in zip(r[order_r], e[order_r], strict=True):
-        f = xi2 - rj * rj
+    log_prod, _ = _log_abs_root_product(xi2, r[order_r], e[order_r])
+    bad = np.zeros(n, dtype=bool)
+    for rj in r:
         bad |= np.abs(ax - rj) < 1e-9 * max(1.0, rj)
-        prod = prod * f if ej > 0 else prod / np.where(f == 0.0, 1.0, f)
-    log_T = np.log(np.abs(prod)) - float(np.sum(e)) * np.log1p(xi2)
+    log_T = log_prod - float(np.sum(e)) * np.log1p(xi2)
     log_S = log_L0 - log_T
     if np.any(bad):  # within 1e-9 of a root the two logs cancel badly: S is smooth, interpolate
         idx = np.flatnonzero(~bad)

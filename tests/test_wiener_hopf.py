@@ -205,7 +205,8 @@ def test_frozen_reference(i):
 
     def close(a, b):
         a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-        assert np.all(np.abs(a - b) <= 1e-12 * np.maximum(1.0, np.abs(b)))
+        worst = float(np.max(np.abs(a - b) / np.maximum(1.0, np.abs(b))))
+        assert worst <= 1e-12, f"v={v}: deviation {worst:.1e} from the frozen reference"
 
     close(s.w(eta), ref["w"][i])
     close(s.integral(eta), ref["W"][i])
