@@ -24,7 +24,17 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-__all__ = ["h", "g", "h_over_k2", "dh", "RealRoots", "real_roots", "critical_points"]
+__all__ = [
+    "h",
+    "g",
+    "h_over_k2",
+    "dh",
+    "RealRoots",
+    "real_roots",
+    "critical_points",
+    "ComplexRoots",
+    "complex_roots_near_axis",
+]
 
 
 def h(k, v):
@@ -160,3 +170,78 @@ def real_roots(v: float) -> RealRoots:
         extrema_k=crit,
         extrema_h=h(crit, v),
     )
+
+
+@dataclass(frozen=True)
+class ComplexRoots:
+    """Complex roots of h and g close to the real axis (the pairs left by a near-tangency).
+
+    z : roots in the first quadrant (Re z > 0, Im z > 0); with z the quadruple +-z, +-conj(z)
+        are roots (h, g are even and real on the real axis).
+    e : +1 for a root of h, -1 for a root of g (its exponent in L = h/g).
+    """
+
+    z: np.ndarray
+    e: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return int(self.z.size)
+
+
+NO_COMPLEX_ROOTS = ComplexRoots(np.zeros(0, dtype=complex), np.zeros(0))
+
+
+def _newton(f, df, z0: complex, scale: float, max_iter: int = 60) -> complex | None:
+    """Newton's method from z0; the iterate with the smallest |f|, if |f| < 1e-13 scale.
+
+    Near a double root the attainable accuracy of z is limited by rounding (|f| ~ 1e-16 scale
+    over |f'| ~ 2 Im z |f''|), so no step-size criterion: the best residual decides.
+    """
+    z = complex(z0)
+    best, best_f = None, np.inf
+    for _ in range(max_iter):
+        fz, dz = f(z), df(z)
+        if abs(fz) < best_f:
+            best, best_f = z, abs(fz)
+        if dz == 0 or best_f < 1e-16 * scale:
+            break
+        z -= fz / dz
+    return best if best_f < 1e-13 * scale else None
+
+
+def complex_roots_near_axis(roots: RealRoots, max_distance: float = 1.0) -> ComplexRoots:
+    """Roots of h and g off the real axis within ~max_distance of it, by Newton's method.
+
+    A complex root close to the real axis sits next to an extremum k_c of f = h or g where f
+    does not cross zero (f(k_c) f''(k_c) > 0): to second order f = f(k_c) + f''(k_c) (k-k_c)^2/2
+    vanishes at k_c + i sqrt(2 f/f''), the Newton start. A start that does not converge to a
+    root within pi/2 of k_c (in real part) is dropped; such a root is then far from the axis.
+    """
+    v = roots.v
+    k = roots.extrema_k
+    out_z, out_e = [], []
+    if k.size:
+        f2 = 2.0 * np.cos(k) - 2.0 * v * v
+        for ej, fk in ((1.0, roots.extrema_h), (-1.0, roots.extrema_h + 1.0)):
+            shift = 0.0 if ej > 0 else 1.0
+            f = lambda z, s=shift: 4.0 * np.sin(0.5 * z) ** 2 - v * v * z * z + s  # noqa: E731
+            df = lambda z: 2.0 * np.sin(z) - 2.0 * v * v * z  # noqa: E731
+            for kc, fc, f2c in zip(k, fk, f2, strict=True):
+                if fc * f2c <= 0.0:
+                    continue
+                d0 = np.sqrt(2.0 * fc / f2c)
+                if d0 > max_distance:
+                    continue
+                z = _newton(f, df, kc + 1j * d0, scale=6.0 + (v * kc) ** 2)
+                if z is None or abs(z.real - kc) > 0.5 * np.pi or z.imag <= 0.0:
+                    continue
+                z = complex(z.real, abs(z.imag))
+                if any(abs(z - w) < 1e-9 * abs(z) and ej == ew
+                       for w, ew in zip(out_z, out_e, strict=True)):
+                    continue
+                out_z.append(z)
+                out_e.append(ej)
+    if not out_z:
+        return NO_COMPLEX_ROOTS
+    return ComplexRoots(np.array(out_z, dtype=complex), np.array(out_e))

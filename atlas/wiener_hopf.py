@@ -39,7 +39,17 @@ from math import comb, factorial
 
 import numpy as np
 
-from .dispersion import RealRoots, dh, g, h, h_over_k2, real_roots
+from .dispersion import (
+    NO_COMPLEX_ROOTS,
+    ComplexRoots,
+    RealRoots,
+    complex_roots_near_axis,
+    dh,
+    g,
+    h,
+    h_over_k2,
+    real_roots,
+)
 
 __all__ = [
     "AccuracyWarning",
@@ -72,6 +82,10 @@ class Resolution:
         analytic subtraction terms.
     keep: half-width of the eta range in which the remainder is stored, at most 0.45 period
         (beyond it, it is below the estimated aliasing error and is dropped).
+    complex_split_speed, complex_split_distance: below this speed the complex roots of h and
+        g within about that distance of the real axis are factored out of S exactly (like the
+        real roots), so the period no longer grows like 1/d near the many tangencies of low
+        speeds (v < 0.02 has ~0.3/v of them). Above it the arithmetic is today's, unchanged.
     """
 
     xi_min: float = 256.0
@@ -82,6 +96,8 @@ class Resolution:
     beta: float = 1.0
     order: int = 6
     keep: float = 128.0
+    complex_split_speed: float = 0.02
+    complex_split_distance: float = 1.0
 
     def scaled(self, factor: float) -> Resolution:
         """A finer (factor > 1) or coarser grid, for convergence studies."""
@@ -94,6 +110,8 @@ class Resolution:
             beta=self.beta,
             order=self.order,
             keep=self.keep,
+            complex_split_speed=self.complex_split_speed,
+            complex_split_distance=self.complex_split_distance,
         )
 
 
@@ -124,6 +142,9 @@ class AnalyticParts:
     beta: float
     order: int
     bumps: tuple
+    #: complex poles next to the real axis (v < complex_split_speed): decaying quasi-waves
+    #: e^{-i p eta}, Im p > 0 behind, < 0 ahead; subtracted like the waves, never radiated
+    quasi_poles: tuple[Pole, ...] = field(default=(), kw_only=True)
 
     # ---- analytic parts -------------------------------------------------------------
     def _cutoff_terms(self):
@@ -153,8 +174,8 @@ class AnalyticParts:
             g = [one**m, -m * sb * E * one ** (m - 1)]
             g.append(-m * beta**2 * E * one ** (m - 2) * (one - (m - 1) * E))
             acc = np.zeros(x.shape, dtype=complex)
-            for pole in self.poles:
-                if pole.side != side or pole.p < 0:
+            for pole in self.poles + self.quasi_poles:
+                if pole.side != side or pole.p.real < 0:
                     continue
                 p = pole.p
                 if d == 0:
@@ -188,7 +209,7 @@ class AnalyticParts:
         behind = eta < 0
         ahead = ~behind
         terms = self._cutoff_terms()
-        for pole in self.poles:
+        for pole in self.poles + self.quasi_poles:
             sel = behind if pole.side > 0 else ahead
             sgn = 1.0 if pole.side > 0 else -1.0
             x = eta[sel]
@@ -426,10 +447,10 @@ def _bump_transform(k: np.ndarray, c: float, coeffs, ell: float = 1.0) -> np.nda
 
 
 
-def _grid(v: float, roots: RealRoots, res: Resolution):
+def _grid(v: float, roots: RealRoots, res: Resolution, cplx: ComplexRoots = NO_COMPLEX_ROOTS):
     xi_nyq = max(res.xi_min, res.k_over_v / v)
     deta = 2.0 ** np.floor(np.log2(np.pi / xi_nyq))  # power of two so eta grids nest
-    d = _complex_distance(roots)
+    d = _complex_distance(roots, cplx)
     period = max(res.period_min, 40.0 + res.decay_periods / d)
     period = 2.0 ** np.ceil(np.log2(period))
     n = int(round(period / deta))
@@ -441,12 +462,12 @@ def _grid(v: float, roots: RealRoots, res: Resolution):
     return deta, period, n, d, capped
 
 
-def _complex_distance(roots: RealRoots) -> float:
-    """Distance from the real axis of the nearest complex root (near a tangency).
+def _complex_distance(roots: RealRoots, cplx: ComplexRoots = NO_COMPLEX_ROOTS) -> float:
+    """Distance from the real axis of the nearest complex root left in S (near a tangency).
 
     At an extremum k_c of f (= h or g = h + 1) with f(k_c) f''(k_c) > 0 there is no real root
     nearby and the complex pair sits at Im k ~ sqrt(2 f/f''). Far complex roots have
-    |Im k| >~ 1; 1.0 caps the estimate.
+    |Im k| >~ 1; 1.0 caps the estimate. Pairs factored out exactly (`cplx`) do not count.
     """
     v = roots.v
     k = roots.extrema_k
@@ -454,8 +475,11 @@ def _complex_distance(roots: RealRoots) -> float:
         return 1.0
     f2 = 2.0 * np.cos(k) - 2.0 * v * v
     out = [1.0]
-    for f in (roots.extrema_h, roots.extrema_h + 1.0):
+    for ej, f in ((1.0, roots.extrema_h), (-1.0, roots.extrema_h + 1.0)):
         sel = f * f2 > 0
+        if cplx.size:
+            taken = cplx.z.real[cplx.e == ej]
+            sel &= np.all(np.abs(k[:, None] - taken[None, :]) > 0.5 * np.pi, axis=1)
         if np.any(sel):
             out.append(float(np.min(np.sqrt(2.0 * f[sel] / f2[sel]))))
     return min(out)
@@ -469,14 +493,88 @@ def _root_table(roots: RealRoots):
     return r, e, side
 
 
-def _log_T_plus(k: np.ndarray, r, e, side) -> np.ndarray:
-    """ln T+(k) = sum_lower e [ln(k^2 - r^2) - 2 ln(k + i)] (k real or complex)."""
+def _log_T_plus(k: np.ndarray, r, e, side, cplx: ComplexRoots = NO_COMPLEX_ROOTS) -> np.ndarray:
+    """ln T+(k) = sum_lower e [ln(k^2 - r^2) - 2 ln(k + i)] (k real or complex).
+
+    A complex quadruple +-z, +-conj(z) (z in the first quadrant) gives T+ its two lower roots:
+    e [ln(k - conj z) + ln(k + z) - 2 ln(k + i)].
+    """
     k = np.asarray(k, dtype=complex)
     out = np.zeros(k.shape, dtype=complex)
     for rj, ej, sj in zip(r, e, side, strict=True):
         if sj < 0:
             out += ej * (np.log(k - rj) + np.log(k + rj) - 2.0 * np.log(k + 1j))
+    for z, ej in zip(cplx.z, cplx.e, strict=True):
+        out += ej * (np.log(k - np.conj(z)) + np.log(k + z) - 2.0 * np.log(k + 1j))
     return out
+
+
+def _log_T_minus(k: np.ndarray, r, e, side, cplx: ComplexRoots = NO_COMPLEX_ROOTS) -> np.ndarray:
+    """ln T-(k) = ln T - ln T+: the upper roots, e [ln(k - z) + ln(k + conj z) - 2 ln(k - i)]."""
+    k = np.asarray(k, dtype=complex)
+    out = np.zeros(k.shape, dtype=complex)
+    for rj, ej, sj in zip(r, e, side, strict=True):
+        if sj > 0:
+            out += ej * (np.log(k - rj) + np.log(k + rj) - 2.0 * np.log(k - 1j))
+    for z, ej in zip(cplx.z, cplx.e, strict=True):
+        out += ej * (np.log(k - z) + np.log(k + np.conj(z)) - 2.0 * np.log(k - 1j))
+    return out
+
+
+def _quasi_poles(v, r, e, side, cplx: ComplexRoots, log_Sp_direct) -> list:
+    """Poles of U at the complex roots factored out of S (see Resolution.complex_split_speed).
+
+    An upper root z of h is a pole of U = -U+/h (eta < 0): residue -L0+(z)/((1 - iz) h'(z)),
+    L0+ = S+ T+ evaluated in the upper half plane. A lower root p = conj(z) of g is a pole of
+    L0+ (eta > 0); with L0+ = L0/L0- and L0-(k) = S+(-k) T-(k) (S even) its residue is
+    Res L0(p) / (S+(-p) T-(p)), Res L0(p) = h(p)(1 + p^2)/(p^2 g'(p)), and U's residue is
+    -Res L0+(p)/((1 - ip) h(p)); every factor is evaluated where it is analytic. The mirror
+    pole -conj(p) carries -conj(R) (u is real).
+    """
+    out = []
+    for z, ej in zip(cplx.z, cplx.e, strict=True):
+        dfz = 2.0 * np.sin(z) - 2.0 * v * v * z
+        if ej > 0:
+            p = z
+            lp = log_Sp_direct(p)[0] + _log_T_plus(p, r, e, side, cplx)[()]
+            R = -np.exp(lp) / ((1.0 - 1j * p) * dfz)
+            sd = +1
+        else:
+            p = np.conj(z)
+            dgp = np.conj(dfz)
+            hp = 4.0 * np.sin(0.5 * p) ** 2 - v * v * p * p
+            res_L0 = hp * (1.0 + p * p) / (p * p * dgp)
+            l_minus = log_Sp_direct(-p)[0] + _log_T_minus(p, r, e, side, cplx)[()]
+            R = -res_L0 * np.exp(-l_minus) / ((1.0 - 1j * p) * hp)
+            sd = -1
+        out.append(Pole(complex(p), complex(R), sd))
+        out.append(Pole(complex(-np.conj(p)), complex(-np.conj(R)), sd))
+    return out
+
+
+def _complex_factor_plus(k: np.ndarray, cplx: ComplexRoots) -> np.ndarray:
+    """prod over complex quadruples of ((k - conj z)(k + z)/(k + i)^2)^e (their part of T+)."""
+    out = np.ones(np.shape(k), dtype=complex)
+    for z, ej in zip(cplx.z, cplx.e, strict=True):
+        f = (k - np.conj(z)) * (k + z) / (k + 1j) ** 2
+        out = out * f if ej > 0 else out / f
+    return out
+
+
+def _complex_log_modulus(x2: np.ndarray, cplx: ComplexRoots) -> np.ndarray:
+    """sum over complex quadruples of e ln[|k^2 - z^2|^2/(k^2 + 1)^2] on the real axis."""
+    out = np.zeros(x2.shape)
+    for z, ej in zip(cplx.z, cplx.e, strict=True):
+        z2 = z * z
+        out += ej * (np.log((x2 - z2.real) ** 2 + z2.imag**2) - 2.0 * np.log1p(x2))
+    return out
+
+
+def _complex_moment(cplx: ComplexRoots, power: int, const: float) -> float:
+    """sum e (z^power + conj(z)^power + 2 const): a quadruple's share of sum e (r^power + const)."""
+    if not cplx.size:
+        return 0.0
+    return float(np.sum(cplx.e * (2.0 * (cplx.z**power).real + 2.0 * const)))
 
 
 def _root_product(x2: np.ndarray, r, e) -> np.ndarray:
@@ -582,12 +680,16 @@ def steady_state(v: float, resolution: Resolution = DEFAULT_RESOLUTION) -> Stead
 def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     roots = real_roots(v)
     r, e, side = _root_table(roots)
-    lower_e = float(np.sum(e[side < 0]))
-    upper_e = float(np.sum(e[side > 0]))
+    cplx = NO_COMPLEX_ROOTS
+    if v < res.complex_split_speed:
+        cplx = complex_roots_near_axis(roots, res.complex_split_distance)
+    # a complex quadruple puts two roots in each half plane: it adds e to both sides
+    lower_e = float(np.sum(e[side < 0])) + float(np.sum(cplx.e))
+    upper_e = float(np.sum(e[side > 0])) + float(np.sum(cplx.e))
     if lower_e != upper_e:  # would mean a nonzero index: the factorisation below is invalid
         raise _DoubleRoot(f"kernel index is not zero at v={v}: {lower_e} != {upper_e}")
 
-    deta, period, n, d_complex, capped = _grid(v, roots, res)
+    deta, period, n, d_complex, capped = _grid(v, roots, res, cplx)
     dxi = 2.0 * np.pi / period
     j = np.fft.fftfreq(n, d=1.0 / n)  # signed integers
     xi = (j + 0.5) * dxi  # half-shifted grid: never hits k = 0
@@ -607,6 +709,8 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     for rj in r:
         bad |= np.abs(ax - rj) < 1e-9 * max(1.0, rj)
     log_T = log_prod - float(np.sum(e)) * np.log1p(xi2)
+    if cplx.size:
+        log_T = log_T + _complex_log_modulus(xi2, cplx)
     log_S = log_L0 - log_T
     if np.any(bad):  # within 1e-9 of a root the two logs cancel badly: S is smooth, interpolate
         idx = np.flatnonzero(~bad)
@@ -616,6 +720,9 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     lam = np.sqrt(5.0) / v + 1.0
     a2 = 1.0 + 1.0 / v**2 + float(np.sum(e * (r**2 + 1.0)))
     a4 = -0.5 + 2.5 / v**4 + float(np.sum(e * (r**4 - 1.0))) / 2.0
+    if cplx.size:
+        a2 += _complex_moment(cplx, 2, 1.0)
+        a4 += _complex_moment(cplx, 4, -1.0) / 2.0
     b4 = a4 + a2 * lam**2
     den = xi * xi + lam * lam
     rho = log_S - a2 / den - b4 / den**2
@@ -667,6 +774,8 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
 
     # ---- U on the grid -------------------------------------------------------------------
     Tp = _T_plus_real(xi, r, e, side)
+    if cplx.size:
+        Tp = Tp * _complex_factor_plus(xi, cplx)
     Sp = np.exp(log_Sp)
     hx = h(xi, v)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -677,16 +786,18 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     for rj, ej, sj in zip(r, e, side, strict=True):
         if ej > 0 and sj > 0:  # upper root of h: wave behind, pole of 1/h
             for p in (rj, -rj):
-                resQ = np.exp(_log_T_plus(p, r, e, side)) / dh(p, v)
+                resQ = np.exp(_log_T_plus(p, r, e, side, cplx)) / dh(p, v)
                 R = -np.exp(log_Sp_at(p)[0]) * resQ / (1.0 - 1j * p)
                 poles.append(Pole(float(p), complex(R), +1))
         elif ej < 0 and sj < 0:  # lower root of g: wave ahead, pole of T+
             mask_r = ~((r == rj) & (e == ej))
             for p in (rj, -rj):
-                rest = np.exp(_log_T_plus(p, r[mask_r], e[mask_r], side[mask_r]))
+                rest = np.exp(_log_T_plus(p, r[mask_r], e[mask_r], side[mask_r], cplx))
                 resQ = (p + 1j) ** 2 * rest / (2.0 * p) / h(p, v)
                 R = -np.exp(log_Sp_at(p)[0]) * resQ / (1.0 - 1j * p)
                 poles.append(Pole(float(p), complex(R), -1))
+
+    quasi_poles = _quasi_poles(v, r, e, side, cplx, log_Sp_direct)
 
     # ---- far field from the Laurent expansion at 0 -----------------------------------------
     log_Sp0 = log_Sp_direct(0.0)[0]
@@ -696,8 +807,11 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
         + 1j * c6 / (16 * lam**5) * (3 + 6 + 6) / lam**2
         + np.sum(1j * sp_eta * sp_val)
     )
+    # d/dk ln T+ at 0: 2i per lower real root; a quadruple: e (1/z - 1/conj z + 2i)
     dlog_Tp0 = 2j * lower_e
-    L0p0 = np.exp(log_Sp0 + _log_T_plus(0.0, r, e, side))
+    if cplx.size:
+        dlog_Tp0 = dlog_Tp0 - 2j * float(np.sum(cplx.e * cplx.z.imag / np.abs(cplx.z) ** 2))
+    L0p0 = np.exp(log_Sp0 + _log_T_plus(0.0, r, e, side, cplx))
     Phi0 = L0p0
     a_m2 = -Phi0 / (1.0 - v * v)
     a_m1 = -Phi0 * (dlog_Sp0 + dlog_Tp0 + 1j) / (1.0 - v * v)
@@ -716,11 +830,15 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     # (non-oscillating part; ln S = ... + a6/k^6 with a6 = 1/3 + 25/(3 v^6) + sum e (r^6+1)/3,
     # minus the model's a2 l^4 - 2 b4 l^2), so add 2 a6r/(5 Xi^5)/(2 pi).
     a6 = 1.0 / 3.0 + 25.0 / (3.0 * v**6) + float(np.sum(e * (r**6 + 1.0))) / 3.0
+    if cplx.size:
+        a6 += _complex_moment(cplx, 6, 1.0) / 3.0
     a6r = a6 - a2 * lam**4 + 2.0 * b4 * lam**2
     xi_edge = float(np.max(np.abs(xi))) + 0.5 * dxi
     sigma0 = a2 / (2 * lam) + b4 / (4 * lam**3) + sigma0_rho
     sigma0 += 2.0 * a6r / (5.0 * xi_edge**5) / (2.0 * np.pi)
     A = sigma0 - 2.0 * lower_e  # L0+ ~ 1 + i A/k at infinity
+    if cplx.size:  # a quadruple's T+ factor ~ 1 + i e (2 Im z - 2)/k
+        A += 2.0 * float(np.sum(cplx.e * cplx.z.imag))
     tip = A - 1.0
     # Jumps of derivatives implied by eq:orig: v^2 [u''](0) = -u0, v^2 [u'''](0) = -u'(0),
     # v^2 [u^(n+2)](0) = -2 [u^(n)](0) - u^(n)(0+), v^2 [u^(n+2)](+-1) = [u^(n)](0). Each is
@@ -737,9 +855,9 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     # below 1e-13 |R| it is dropped (the jump this leaves is far below the FFT's round-off).
     mfact = float(factorial(m))
     window = (mfact * 1e13) ** (1.0 / (m + 1)) * beta
-    for pole in poles:
+    for pole in poles + quasi_poles:
         sgn = 1.0 if pole.side > 0 else -1.0
-        sel = np.flatnonzero(np.abs(xi - pole.p) < window)
+        sel = np.flatnonzero(np.abs(xi - pole.p.real) < window)
         near[sel] |= np.abs(xi[sel] - pole.p) < 1e-7 * dxi
         z = 1j * (xi[sel] - pole.p)
         den = np.ones(sel.size, dtype=complex)
@@ -788,7 +906,8 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
         bumps = _jump_bumps(v, tip_vals)
         U_reg = remainder(bumps)
         U_reg[~np.isfinite(U_reg)] = 0.0
-        probe = AnalyticParts(poles=tuple(poles), B=B, C=C, beta=beta, order=m, bumps=tuple(bumps))
+        probe = AnalyticParts(poles=tuple(poles), B=B, C=C, beta=beta, order=m, bumps=tuple(bumps),
+                              quasi_poles=tuple(quasi_poles))
         # u^(q)(+-1) of the remainder by direct sums (two points: cheaper than FFTs)
         ph = np.stack([np.conj(eik), eik]) * (dxi / (2 * np.pi))  # e^{-i xi eta}, eta = +-1
         at_pm = []
@@ -837,6 +956,7 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
         C=C,
         tip_slope=float(tip),
         poles=tuple(poles),
+        quasi_poles=tuple(quasi_poles),
         bumps=tuple((float(c), tuple(float(a) for a in co), float(ell)) for c, co, ell in bumps),
         beta=beta,
         order=m,
