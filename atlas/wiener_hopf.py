@@ -82,10 +82,13 @@ class Resolution:
         analytic subtraction terms.
     keep: half-width of the eta range in which the remainder is stored, at most 0.45 period
         (beyond it, it is below the estimated aliasing error and is dropped).
-    complex_split_speed, complex_split_distance: below this speed the complex roots of h and
-        g within about that distance of the real axis are factored out of S exactly (like the
-        real roots), so the period no longer grows like 1/d near the many tangencies of low
-        speeds (v < 0.02 has ~0.3/v of them). Above it the arithmetic is today's, unchanged.
+    low_speed, complex_split_distance, low_k_over_v: below the speed `low_speed` the complex
+        roots of h and g within about `complex_split_distance` of the real axis are factored
+        out of S exactly (like the real roots) and their poles subtracted (decaying
+        quasi-waves), so the period no longer grows like 1/d near the many tangencies of low
+        speeds (v < 0.02 has ~0.3/v of them) and S is smooth enough for a Nyquist wavenumber
+        of low_k_over_v / v (measured at v = 0.01: 32/v is within 1.2e-7 of 96/v, 16/v
+        within 1.9e-6). Above it the arithmetic is today's, unchanged.
     """
 
     xi_min: float = 256.0
@@ -96,8 +99,9 @@ class Resolution:
     beta: float = 1.0
     order: int = 6
     keep: float = 128.0
-    complex_split_speed: float = 0.02
+    low_speed: float = 0.02
     complex_split_distance: float = 1.0
+    low_k_over_v: float = 24.0
 
     def scaled(self, factor: float) -> Resolution:
         """A finer (factor > 1) or coarser grid, for convergence studies."""
@@ -110,8 +114,9 @@ class Resolution:
             beta=self.beta,
             order=self.order,
             keep=self.keep,
-            complex_split_speed=self.complex_split_speed,
+            low_speed=self.low_speed,
             complex_split_distance=self.complex_split_distance,
+            low_k_over_v=self.low_k_over_v * factor,
         )
 
 
@@ -448,7 +453,8 @@ def _bump_transform(k: np.ndarray, c: float, coeffs, ell: float = 1.0) -> np.nda
 
 
 def _grid(v: float, roots: RealRoots, res: Resolution, cplx: ComplexRoots = NO_COMPLEX_ROOTS):
-    xi_nyq = max(res.xi_min, res.k_over_v / v)
+    k_over_v = res.low_k_over_v if v < res.low_speed else res.k_over_v
+    xi_nyq = max(res.xi_min, k_over_v / v)
     deta = 2.0 ** np.floor(np.log2(np.pi / xi_nyq))  # power of two so eta grids nest
     d = _complex_distance(roots, cplx)
     period = max(res.period_min, 40.0 + res.decay_periods / d)
@@ -509,6 +515,24 @@ def _log_T_plus(k: np.ndarray, r, e, side, cplx: ComplexRoots = NO_COMPLEX_ROOTS
     return out
 
 
+def _log_T_plus_table(r, e, side, cplx: ComplexRoots) -> np.ndarray:
+    """ln T+ at +-r_j for every root j (shape (n, 2)), without the singular factor of a lower
+    root of g at itself (the `rest` of its residue); vectorised version of _log_T_plus."""
+    low = side < 0
+    rl, el = r[low], e[low]
+    p = np.stack([r, -r], axis=1).astype(complex)[:, :, None]  # (n, 2, 1)
+    with np.errstate(divide="ignore", invalid="ignore"):  # the self terms, dropped below
+        terms = el * (np.log(p - rl) + np.log(p + rl) - 2.0 * np.log(p + 1j))  # (n, 2, nl)
+    # drop the factor of root j itself where it is a lower root (its pole is the residue)
+    idx = np.flatnonzero(low)
+    terms[idx, :, np.arange(idx.size)] = 0.0
+    out = np.sum(terms, axis=2)
+    if cplx.size:
+        z, ez = cplx.z, cplx.e
+        out += np.sum(ez * (np.log(p - np.conj(z)) + np.log(p + z) - 2.0 * np.log(p + 1j)), axis=2)
+    return out
+
+
 def _log_T_minus(k: np.ndarray, r, e, side, cplx: ComplexRoots = NO_COMPLEX_ROOTS) -> np.ndarray:
     """ln T-(k) = ln T - ln T+: the upper roots, e [ln(k - z) + ln(k + conj z) - 2 ln(k - i)]."""
     k = np.asarray(k, dtype=complex)
@@ -521,35 +545,94 @@ def _log_T_minus(k: np.ndarray, r, e, side, cplx: ComplexRoots = NO_COMPLEX_ROOT
     return out
 
 
-def _quasi_poles(v, r, e, side, cplx: ComplexRoots, log_Sp_direct) -> list:
-    """Poles of U at the complex roots factored out of S (see Resolution.complex_split_speed).
+def _quasi_poles(v, r, e, side, cplx: ComplexRoots, log_Sp_upper) -> list:
+    """Poles of U at the complex roots factored out of S (see Resolution.low_speed).
 
     An upper root z of h is a pole of U = -U+/h (eta < 0): residue -L0+(z)/((1 - iz) h'(z)),
     L0+ = S+ T+ evaluated in the upper half plane. A lower root p = conj(z) of g is a pole of
     L0+ (eta > 0); with L0+ = L0/L0- and L0-(k) = S+(-k) T-(k) (S even) its residue is
     Res L0(p) / (S+(-p) T-(p)), Res L0(p) = h(p)(1 + p^2)/(p^2 g'(p)), and U's residue is
     -Res L0+(p)/((1 - ip) h(p)); every factor is evaluated where it is analytic. The mirror
-    pole -conj(p) carries -conj(R) (u is real).
+    pole -conj(p) carries -conj(R) (u is real). log_Sp_upper(k) = ln S+(k), Im k > 0.
     """
+    z, ez = cplx.z, cplx.e
+    # the point where S+ is needed: z itself (h) or -conj(z) (g); both in the upper half plane
+    k_up = np.where(ez > 0, z, -np.conj(z))
+    log_sp = log_Sp_upper(k_up)
     out = []
-    for z, ej in zip(cplx.z, cplx.e, strict=True):
-        dfz = 2.0 * np.sin(z) - 2.0 * v * v * z
+    for zj, ej, lsp in zip(z, ez, log_sp, strict=True):
+        dfz = 2.0 * np.sin(zj) - 2.0 * v * v * zj
         if ej > 0:
-            p = z
-            lp = log_Sp_direct(p)[0] + _log_T_plus(p, r, e, side, cplx)[()]
+            p = zj
+            lp = lsp + _log_T_plus(p, r, e, side, cplx)[()]
             R = -np.exp(lp) / ((1.0 - 1j * p) * dfz)
             sd = +1
         else:
-            p = np.conj(z)
-            dgp = np.conj(dfz)
+            p = np.conj(zj)
             hp = 4.0 * np.sin(0.5 * p) ** 2 - v * v * p * p
-            res_L0 = hp * (1.0 + p * p) / (p * p * dgp)
-            l_minus = log_Sp_direct(-p)[0] + _log_T_minus(p, r, e, side, cplx)[()]
+            res_L0 = hp * (1.0 + p * p) / (p * p * np.conj(dfz))
+            l_minus = lsp + _log_T_minus(p, r, e, side, cplx)[()]
             R = -res_L0 * np.exp(-l_minus) / ((1.0 - 1j * p) * hp)
             sd = -1
         out.append(Pole(complex(p), complex(R), sd))
         out.append(Pole(complex(-np.conj(p)), complex(-np.conj(R)), sd))
     return out
+
+
+def _window_indices(xi: np.ndarray, dxi: float, p: float, window: float) -> np.ndarray:
+    """Sorted indices of the half-shifted FFT grid xi = (j + 1/2) dxi with |xi - p| < window.
+
+    Same set as np.flatnonzero(np.abs(xi - p) < window), from the candidates around p only.
+    """
+    n = xi.size
+    lo = max(int(np.floor((p - window) / dxi - 0.5)) - 1, -(n // 2))
+    hi = min(int(np.ceil((p + window) / dxi - 0.5)) + 1, n // 2 - 1)
+    if hi < lo:
+        return np.zeros(0, dtype=np.intp)
+    idx = np.sort(np.arange(lo, hi + 1) % n)
+    return idx[np.abs(xi[idx] - p) < window]
+
+
+def _exp_sum(values: np.ndarray, deta: float, k: np.ndarray, block: int = 512) -> np.ndarray:
+    """sum_j values[j] e^{i k j deta} for complex k (the direct sum of ln S+ off the axis).
+
+    Blocked: e^{i k (m B + i) deta} = e^{i k m B deta} (e^{i k deta})^i with the inner powers
+    by cumulative products (relative error ~ B eps), so the cost is one matrix product.
+    """
+    nb = -(-values.size // block)
+    vals = np.zeros(nb * block, dtype=complex)
+    vals[: values.size] = values
+    k = np.asarray(k, dtype=complex)
+    inner = np.exp(1j * np.outer(np.arange(block) * deta, k))  # (block, nk)
+    outer = np.exp(1j * np.outer(np.arange(nb) * block * deta, k))  # (nb, nk)
+    return np.sum(outer * (vals.reshape(nb, block) @ inner), axis=0)
+
+
+def _T_plus_grid(xi: np.ndarray, r, e, side, cplx: ComplexRoots) -> np.ndarray:
+    """T+ on the FFT grid with complex quadruples: real products in chunks, on half the grid.
+
+    For real k, T+(-k) = conj T+(k), and xi[n-1-j] = -xi[j]: computed on xi[:n/2]. A
+    quadruple's numerator is (k - conj z)(k + z) = k^2 - |z|^2 + 2i Im(z) k.
+    """
+    n = xi.size
+    x = xi[: n // 2]
+    x2 = x * x
+    sel = side < 0
+    log_num, sign = _log_abs_root_product(x2, r[sel], e[sel])
+    big = np.log10(float(np.max(x2)) + float(np.max(np.abs(cplx.z))) ** 2 + 10.0)
+    chunk = max(1, int(280.0 / (big + 1.0)))
+    clog = np.zeros(x.shape, dtype=complex)
+    for start in range(0, cplx.size, chunk):
+        prod = np.ones(x.shape, dtype=complex)
+        for z, ej in zip(cplx.z[start : start + chunk], cplx.e[start : start + chunk],
+                         strict=True):
+            f = (x2 - abs(z) ** 2) + (2j * z.imag) * x
+            prod = prod * f if ej > 0 else prod / f
+        clog += np.log(prod)
+    power = 2.0 * (float(np.sum(e[sel])) + float(np.sum(cplx.e)))
+    log_den = 0.5 * np.log1p(x2) + 1j * np.arctan2(1.0, x)  # ln(k + i)
+    tp = sign * np.exp(log_num + clog - power * log_den)
+    return np.concatenate([tp, np.conj(tp[::-1])])
 
 
 def _complex_factor_plus(k: np.ndarray, cplx: ComplexRoots) -> np.ndarray:
@@ -593,11 +676,12 @@ def _log_abs_root_product(x2: np.ndarray, r, e) -> tuple[np.ndarray, np.ndarray]
     At low speed (~0.6/v roots, k^2 up to (48/v)^2) that product overflows; it is then formed
     in chunks that cannot: every factor is at most max(x2, r^2) in size.
     """
-    with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
-        prod = _root_product(x2, r, e)
-        if np.all(np.isfinite(prod)) and np.all(np.abs(prod) > 1e-290):
-            return np.log(np.abs(prod)), np.sign(prod)
     big = np.log10(max(float(np.max(x2, initial=1.0)), float(np.max(r, initial=1.0)) ** 2, 100.0))
+    if len(r) * big < 600.0:  # may fit (factors partly cancel); v >= 0.015 always tries
+        with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
+            prod = _root_product(x2, r, e)
+            if np.all(np.isfinite(prod)) and np.all(np.abs(prod) > 1e-290):
+                return np.log(np.abs(prod)), np.sign(prod)
     chunk = max(1, int(280.0 / (big + 1.0)))
     log_prod = np.zeros(x2.shape)
     sign = np.ones(x2.shape)
@@ -681,7 +765,7 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     roots = real_roots(v)
     r, e, side = _root_table(roots)
     cplx = NO_COMPLEX_ROOTS
-    if v < res.complex_split_speed:
+    if v < res.low_speed:
         cplx = complex_roots_near_axis(roots, res.complex_split_distance)
     # a complex quadruple puts two roots in each half plane: it adds e to both sides
     lower_e = float(np.sum(e[side < 0])) + float(np.sum(cplx.e))
@@ -697,24 +781,30 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     shift = np.exp(-0.5j * dxi * eta)  # phase of the half shift, e^{-i dxi eta/2}
 
     # ---- ln S on the grid ---------------------------------------------------------------
-    ax = np.abs(xi)
-    log_L0 = np.log(np.abs(h_over_k2(xi, v))) - np.log(np.abs(g(xi, v))) + np.log1p(xi * xi)
+    # ln S is even and the half-shifted grid symmetric (xi[n-1-j] = -xi[j] exactly): it is
+    # computed on the positive half, xi[:n/2] (increasing), and mirrored
+    half = n // 2
+    xh = xi[:half]
+    log_L0 = np.log(np.abs(h_over_k2(xh, v))) - np.log(np.abs(g(xh, v))) + np.log1p(xh * xh)
     # ln|T| = ln|prod (xi^2 - r^2)^e| - (sum e) ln(1 + xi^2); the product is formed in real
     # arithmetic (one log instead of three per root), alternating h and g roots so that it
     # stays far from overflow
     order_r = np.argsort(-e * 0.5 + np.arange(r.size) % 2, kind="stable")
-    xi2 = xi * xi
-    log_prod, _ = _log_abs_root_product(xi2, r[order_r], e[order_r])
-    bad = np.zeros(n, dtype=bool)
-    for rj in r:
-        bad |= np.abs(ax - rj) < 1e-9 * max(1.0, rj)
-    log_T = log_prod - float(np.sum(e)) * np.log1p(xi2)
+    xh2 = xh * xh
+    log_prod, _ = _log_abs_root_product(xh2, r[order_r], e[order_r])
+    bad = np.zeros(half, dtype=bool)
+    for rj in r:  # grid points within 1e-9 of a root: only the neighbours of rj/dxi - 1/2
+        j0 = int(rj / dxi - 0.5)
+        cand = np.arange(max(j0 - 1, 0), min(j0 + 3, half))
+        bad[cand] |= np.abs(xh[cand] - rj) < 1e-9 * max(1.0, rj)
+    log_T = log_prod - float(np.sum(e)) * np.log1p(xh2)
     if cplx.size:
-        log_T = log_T + _complex_log_modulus(xi2, cplx)
+        log_T = log_T + _complex_log_modulus(xh2, cplx)
     log_S = log_L0 - log_T
     if np.any(bad):  # within 1e-9 of a root the two logs cancel badly: S is smooth, interpolate
         idx = np.flatnonzero(~bad)
-        log_S[bad] = np.interp(xi[bad], xi[idx], log_S[idx])
+        log_S[bad] = np.interp(xh[bad], xh[idx], log_S[idx])
+    log_S = np.concatenate([log_S, log_S[::-1]])
 
     # analytic tail model M = a2/(k^2+l^2) + b4/(k^2+l^2)^2 matching ln S to O(k^-4)
     lam = np.sqrt(5.0) / v + 1.0
@@ -773,9 +863,7 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
         return M_plus(k) + np.exp(1j * np.outer(k, sp_eta)) @ sp_val
 
     # ---- U on the grid -------------------------------------------------------------------
-    Tp = _T_plus_real(xi, r, e, side)
-    if cplx.size:
-        Tp = Tp * _complex_factor_plus(xi, cplx)
+    Tp = _T_plus_real(xi, r, e, side) if not cplx.size else _T_plus_grid(xi, r, e, side, cplx)
     Sp = np.exp(log_Sp)
     hx = h(xi, v)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -783,8 +871,18 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
 
     # ---- real poles and residues ---------------------------------------------------------
     poles = []
-    for rj, ej, sj in zip(r, e, side, strict=True):
-        if ej > 0 and sj > 0:  # upper root of h: wave behind, pole of 1/h
+    # low speeds: ln T+ at every pole in one vectorised sum (hundreds of poles and roots)
+    log_Tp_at = _log_T_plus_table(r, e, side, cplx) if cplx.size else None
+    for jr, (rj, ej, sj) in enumerate(zip(r, e, side, strict=True)):
+        if log_Tp_at is not None and ((ej > 0 and sj > 0) or (ej < 0 and sj < 0)):
+            for p, ltp in ((rj, log_Tp_at[jr, 0]), (-rj, log_Tp_at[jr, 1])):
+                if ej > 0:
+                    resQ = np.exp(ltp) / dh(p, v)
+                else:
+                    resQ = (p + 1j) ** 2 * np.exp(ltp) / (2.0 * p) / h(p, v)
+                R = -np.exp(log_Sp_at(p)[0]) * resQ / (1.0 - 1j * p)
+                poles.append(Pole(float(p), complex(R), +1 if ej > 0 else -1))
+        elif ej > 0 and sj > 0:  # upper root of h: wave behind, pole of 1/h
             for p in (rj, -rj):
                 resQ = np.exp(_log_T_plus(p, r, e, side, cplx)) / dh(p, v)
                 R = -np.exp(log_Sp_at(p)[0]) * resQ / (1.0 - 1j * p)
@@ -797,7 +895,18 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
                 R = -np.exp(log_Sp_at(p)[0]) * resQ / (1.0 - 1j * p)
                 poles.append(Pole(float(p), complex(R), -1))
 
-    quasi_poles = _quasi_poles(v, r, e, side, cplx, log_Sp_direct)
+    quasi_poles = []
+    if cplx.size:
+        # S+ at the quasi-poles (upper half plane): sum over sigma_+ up to where it has decayed
+        head = sig_plus[: n // 2] * deta
+        big = np.flatnonzero(np.abs(head) > 1e-15 * np.max(np.abs(head)))
+        head = head[: int(big[-1]) + 1]
+
+        def log_Sp_upper(k):
+            k = np.atleast_1d(np.asarray(k, dtype=complex))
+            return M_plus(k) + _exp_sum(head, deta, k)
+
+        quasi_poles = _quasi_poles(v, r, e, side, cplx, log_Sp_upper)
 
     # ---- far field from the Laurent expansion at 0 -----------------------------------------
     log_Sp0 = log_Sp_direct(0.0)[0]
@@ -857,7 +966,7 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     window = (mfact * 1e13) ** (1.0 / (m + 1)) * beta
     for pole in poles + quasi_poles:
         sgn = 1.0 if pole.side > 0 else -1.0
-        sel = np.flatnonzero(np.abs(xi - pole.p.real) < window)
+        sel = _window_indices(xi, dxi, pole.p.real, window)
         near[sel] |= np.abs(xi[sel] - pole.p) < 1e-7 * dxi
         z = 1j * (xi[sel] - pole.p)
         den = np.ones(sel.size, dtype=complex)
