@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from .parameters import MIN_SPEED
+
 __all__ = [
     "GRID_NAMES",
     "MAX_GRID_POINTS",
@@ -145,6 +147,8 @@ class GridSpec:
         elif not (np.all(x > lo) and np.all(x < hi)):
             bad = x[(x <= lo) | (x >= hi)][0]
             raise ValueError(f"grid.{name}: values must satisfy {text}; got {bad}")
+        if name == "v" and np.min(x) < MIN_SPEED:  # the solver's lowest speed, refused up front
+            raise ValueError(f"grid.v: values must be >= MIN_SPEED = {MIN_SPEED}; got {np.min(x)}")
         x.flags.writeable = False
         return x
 

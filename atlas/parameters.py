@@ -6,15 +6,50 @@ of 1/v_c (spacing / v_c).
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
 
-__all__ = ["as_speeds", "as_positive", "as_finite", "squeeze_grid", "SLOW_SPEED", "FAST_SPEED"]
+__all__ = [
+    "as_speeds",
+    "as_positive",
+    "as_finite",
+    "check_speed",
+    "squeeze_grid",
+    "MIN_SPEED",
+    "SLOW_SPEED",
+    "FAST_SPEED",
+]
 
+#: the lowest supported crack speed (units of v_c). Down to it the steady state meets the
+#: accuracy contract (w within 1e-6 on eta in [-20, 40]) in about 1 s and 0.2 GB; below it the
+#: kernel's ~0.6/v real roots and its scale v make the transform grow like 1/v^2 in time, so
+#: smaller speeds are refused up front (ValueError) rather than left to run for minutes.
+MIN_SPEED = 0.005
 #: below/above these speeds results stay valid but the kernel's scales are extreme
 SLOW_SPEED = 0.01
 FAST_SPEED = 0.995
+
+
+def _speed_range_error(name: str, bad: float) -> ValueError:
+    if 0.0 < bad < MIN_SPEED:
+        return ValueError(
+            f"{name} = {bad} is below the lowest supported speed MIN_SPEED = {MIN_SPEED} "
+            f"(units of v_c); valid speeds: {MIN_SPEED} <= {name} < 1"
+        )
+    return ValueError(
+        f"{name} must lie in the open interval (0, 1) (units of v_c = sqrt(k/M)), and be at "
+        f"least MIN_SPEED = {MIN_SPEED}; got {bad}"
+    )
+
+
+def check_speed(v: float, name: str = "v") -> float:
+    """One speed for the solver: a float with MIN_SPEED <= v < 1, else ValueError (no work)."""
+    x = float(v)
+    if not (math.isfinite(x) and MIN_SPEED <= x < 1.0):
+        raise _speed_range_error(name, x)
+    return x
 
 
 def _as_float_array(x, name: str) -> np.ndarray:
@@ -30,15 +65,16 @@ def _as_float_array(x, name: str) -> np.ndarray:
 
 
 def as_speeds(v, name: str = "v") -> np.ndarray:
-    """Validate crack speeds 0 < v < 1 (units of v_c); returns a float array (0-d or 1-D)."""
+    """Validate crack speeds MIN_SPEED <= v < 1 (units of v_c); a float array (0-d or 1-D).
+
+    Checked before any work is done, so a speed below MIN_SPEED costs nothing.
+    """
     arr = _as_float_array(v, name)
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite and in the open interval (0, 1) (units of v_c)")
-    if np.any(arr <= 0.0) or np.any(arr >= 1.0):
-        bad = arr[(arr <= 0.0) | (arr >= 1.0)].ravel()[0]
-        raise ValueError(
-            f"{name} must lie in the open interval (0, 1) (units of v_c = sqrt(k/M)); got {bad}"
-        )
+    out = (arr < MIN_SPEED) | (arr >= 1.0)
+    if np.any(out):
+        raise _speed_range_error(name, float(arr[out].ravel()[0]))
     if np.any(arr < SLOW_SPEED) or np.any(arr > FAST_SPEED):
         warnings.warn(
             f"{name} outside [{SLOW_SPEED}, {FAST_SPEED}]: the profile's scales (~v near 0, "

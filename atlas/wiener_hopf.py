@@ -50,6 +50,7 @@ from .dispersion import (
     h_over_k2,
     real_roots,
 )
+from .parameters import check_speed
 
 __all__ = [
     "AccuracyWarning",
@@ -101,7 +102,7 @@ class Resolution:
     keep: float = 128.0
     low_speed: float = 0.02
     complex_split_distance: float = 1.0
-    low_k_over_v: float = 24.0
+    low_k_over_v: float = 32.0
 
     def scaled(self, factor: float) -> Resolution:
         """A finer (factor > 1) or coarser grid, for convergence studies."""
@@ -729,14 +730,16 @@ class _DoubleRoot(ArithmeticError):
 
 
 def steady_state(v: float, resolution: Resolution = DEFAULT_RESOLUTION) -> SteadyState:
-    """Solve the steady problem at one speed 0 < v < 1 (see module docstring).
+    """Solve the steady problem at one speed MIN_SPEED <= v < 1 (see module docstring).
+
+    A speed outside that range raises ValueError before anything is allocated.
 
     Exactly at a double root of the dispersion relations (a tangency, a window of ~1e-16 in v)
     the causality side of the merging roots is undefined; the speed is then moved by 1e-12
     relative, to the side where the pair is real (accurate there, see tests), with an
     AccuracyWarning saying so.
     """
-    v = float(v)
+    v = check_speed(v)
     try:
         return _steady_state_cached(v, resolution)
     except _DoubleRoot:
@@ -945,6 +948,14 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     xi_edge = float(np.max(np.abs(xi))) + 0.5 * dxi
     sigma0 = a2 / (2 * lam) + b4 / (4 * lam**3) + sigma0_rho
     sigma0 += 2.0 * a6r / (5.0 * xi_edge**5) / (2.0 * np.pi)
+    if v < res.low_speed:
+        # with Nyquist 32/v the k^-8 term counts too (measured: 9e-7 in the tip slope at
+        # v = 0.005 without it): a8 = -1/4 + 125/(4 v^8) + sum e (r^8 - 1)/4, the model's
+        # share -a2 l^6 + 3 b4 l^4 removed
+        a8 = -0.25 + 125.0 / (4.0 * v**8) + float(np.sum(e * (r**8 - 1.0))) / 4.0
+        a8 += _complex_moment(cplx, 8, -1.0) / 4.0
+        a8r = a8 + a2 * lam**6 - 3.0 * b4 * lam**4
+        sigma0 += 2.0 * a8r / (7.0 * xi_edge**7) / (2.0 * np.pi)
     A = sigma0 - 2.0 * lower_e  # L0+ ~ 1 + i A/k at infinity
     if cplx.size:  # a quadruple's T+ factor ~ 1 + i e (2 Im z - 2)/k
         A += 2.0 * float(np.sum(cplx.e * cplx.z.imag))

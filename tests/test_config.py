@@ -117,10 +117,10 @@ def test_invalid_grids_name_the_problem(override, match):
 
 def test_too_many_profile_points():
     m = small_mapping(
-        v={"start": 0.001, "stop": 0.999, "step": 0.0001},
+        v={"start": 0.005, "stop": 0.999, "step": 0.0001},  # from MIN_SPEED (solver)
         eta={"start": -100.0, "stop": 100.0, "step": 0.001},
     )
-    with pytest.raises(ValueError, match=r"v x eta = 9981 x 200001 profile points exceeds"):
+    with pytest.raises(ValueError, match=r"v x eta = 9941 x 200001 profile points exceeds"):
         config_from_mapping(m)
 
 
