@@ -74,6 +74,8 @@ TARGETS = {
     "make_atlas_rss_bytes": 2 * 1024**3,
     "it_over_brittle": 1.5,
     "reintegrate_over_ring": 10.0,
+    "low_speed_profile_s": 1.0,
+    "low_speed_peak_bytes": 1024**3,
 }
 
 #: settings of the two modes; --quick is a smoke run (< 60 s), not a measurement
@@ -90,6 +92,7 @@ SETTINGS = {
         n_eta=(500, 1000, 2000, 4000, 8000),
         sim_bench=dict(n_masses=2000, t_end=150.0),
         make_target="full",
+        low_speeds=(0.005, 0.0072, 0.01, 0.0145),
     ),
     "quick": dict(
         speeds_one=(0.3, 0.6),
@@ -103,6 +106,7 @@ SETTINGS = {
         n_eta=(500, 2000, 8000),
         sim_bench=dict(n_masses=300, t_end=15.0),
         make_target="quick",
+        low_speeds=(),
     ),
 }
 
@@ -302,6 +306,36 @@ def _prescribed_tip(v: float, n_masses: int, n0: int):
     from atlas.simulate import prescribed_tip_profile
 
     return prescribed_tip_profile(v, n_masses, n0)
+
+
+def bench_low_speed(rep: Report, cfg: dict, runs: int) -> None:
+    """Issue 13 item 1: one uncached profile at low speed (target <= 1 s and <= 1 GB each).
+
+    Time from interleaved runs; the peak of traced allocations (tracemalloc, which slows the
+    run, so a separate call) covers the NumPy arrays of the solve.
+    """
+    import tracemalloc
+
+    speeds = tuple(cfg.get("low_speeds", ()))
+    if not speeds:
+        return
+    eta = ETA_DEFAULT
+    r = interleave({f"v{v:g}": (lambda v=v: _atlas_profile(v, eta)) for v in speeds}, runs)
+    out = {}
+    for v in speeds:
+        tracemalloc.start()
+        _atlas_profile(v, eta)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        rr = r[f"v{v:g}"]
+        out[f"{v:g}"] = {**timing(rr), "peak_traced_bytes": int(peak),
+                         "n_points": int(rr["result"][0].n_points)}
+        rep.target(f"one profile at low speed v={v:g} (1e-6)", "profile_one_low_speed",
+                   out[f"{v:g}"]["wall_s"]["median"], TARGETS["low_speed_profile_s"],
+                   measured_cpu=out[f"{v:g}"]["cpu_s"]["median"])
+        rep.target(f"peak memory of one profile at v={v:g}", "profile_one_low_speed", peak,
+                   TARGETS["low_speed_peak_bytes"], unit="bytes", basis="tracemalloc peak")
+    rep.figure("profile_one_low_speed", speeds=out)
 
 
 def bench_profile_one(rep: Report, cfg: dict, runs: int) -> None:
@@ -860,6 +894,7 @@ def run(mode: str = "full", out: Path | str = "outputs/bench", runs: int = 5,
 
     steps = [
         ("profile_one", wanted("profile_one"), lambda: bench_profile_one(rep, cfg, runs)),
+        ("profile_one_low_speed", wanted("profile_one"), lambda: bench_low_speed(rep, cfg, runs)),
         ("velocity_grid", wanted("velocity_grid"),
          lambda: bench_criteria_fraction(rep, cfg, runs)),
         ("dask", wanted("dask", "velocity_grid"), lambda: bench_dask_and_grid(
