@@ -29,6 +29,7 @@ from .criteria import (
 from .dispersion import real_roots
 from .energy import RadiatedWaves, energy_ratio, energy_ratio_numeric, radiated_waves
 from .loads import DEFAULT_LOAD, LOAD_CASES, LOAD_DESCRIPTIONS, force_ratio
+from .parameters import MIN_SPEED
 from .profile import (
     brittle_admissible,
     brittle_threshold,
@@ -60,6 +61,7 @@ __all__ = [
     "DEFAULT_LOAD",
     "LOAD_CASES",
     "LOAD_DESCRIPTIONS",
+    "MIN_SPEED",
     "RadiatedWaves",
     "Resolution",
     "brittle_admissible",

@@ -824,16 +824,37 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     # eta >= 0) is only first-order accurate near the Nyquist wavenumber.
     sigma0_rho = float(np.real(np.sum(rho))) * dxi / (2 * np.pi)
     c6 = sigma0_rho / (3.0 / (16.0 * lam**5))
-    rho = rho - c6 / den**3
+    c8 = 0.0
+    if v < res.low_speed:
+        # Low speeds: also sigma_rho''(0) = 0, with c8/(k^2+l^2)^4. The trapezoid projection
+        # errs at its endpoint eta = 0 by (deta^4/240) i k sigma''(0) (Euler-Maclaurin), a
+        # shift of ln S+ that moved every residue by the same ~3e-8 at v = 0.0121 (sigma''(0)
+        # ~ l^3 ~ (2.2/v)^3); zeroing sigma(0) and sigma''(0) of the grid sums removes it.
+        wts = dxi / (2 * np.pi)
+        xi2w = xi * xi
+        moments = [[float(np.sum(1.0 / den**p_)) * wts, -float(np.sum(xi2w / den**p_)) * wts]
+                   for p_ in (3, 4)]
+        lhs = np.array([[moments[0][0], moments[1][0]], [moments[0][1], moments[1][1]]])
+        rhs = np.array([sigma0_rho, -float(np.real(np.sum(xi2w * rho))) * wts])
+        c6, c8 = np.linalg.solve(lhs, rhs)
+        rho = rho - c6 / den**3 - c8 / den**4
+    else:
+        rho = rho - c6 / den**3
 
     def M_plus(k):
         k = np.asarray(k, dtype=complex)
         q = 1.0 / (lam - 1j * k)
-        return (
+        out = (
             a2 / (2 * lam) * q
             + b4 / (4 * lam**3) * (q + lam * q * q)
             + c6 / (16 * lam**5) * (3 * q + 3 * lam * q * q + 2 * lam**2 * q**3)
         )
+        if c8:  # P+ of c8/(k^2+l^2)^4: sigma = c8 e^{-l eta}(15 + 15 l eta + 6 (l eta)^2
+            # + (l eta)^3)/(96 l^7)
+            out = out + c8 / (96 * lam**7) * (
+                15 * q + 15 * lam * q**2 + 12 * lam**2 * q**3 + 6 * lam**3 * q**4
+            )
+        return out
 
     # sigma(eta) = (1/2pi) int rho e^{-i k eta} dk on the grid; rho_+ = F[H sigma]
     sigma = (dxi / (2 * np.pi)) * shift * np.fft.fft(rho)
@@ -919,6 +940,8 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
         + 1j * c6 / (16 * lam**5) * (3 + 6 + 6) / lam**2
         + np.sum(1j * sp_eta * sp_val)
     )
+    if c8:
+        dlog_Sp0 = dlog_Sp0 + 105j * c8 / (96 * lam**9)
     # d/dk ln T+ at 0: 2i per lower real root; a quadruple: e (1/z - 1/conj z + 2i)
     dlog_Tp0 = 2j * lower_e
     if cplx.size:
