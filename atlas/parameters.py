@@ -27,7 +27,10 @@ __all__ = [
 #: kernel's ~0.6/v real roots and its scale v make the transform grow like 1/v^2 in time, so
 #: smaller speeds are refused up front (ValueError) rather than left to run for minutes.
 MIN_SPEED = 0.005
-#: below/above these speeds results stay valid but the kernel's scales are extreme
+#: above FAST_SPEED results stay valid but the kernel's scale 1/(1 - v) makes the transform
+#: expensive (a RuntimeWarning says so). SLOW_SPEED was the low-side counterpart; since the
+#: low-speed method (atlas.wiener_hopf.Resolution.low_speed) every MIN_SPEED <= v < 0.02 costs
+#: under a second, so it no longer warns; the constant stays for callers that import it.
 SLOW_SPEED = 0.01
 FAST_SPEED = 0.995
 
@@ -75,10 +78,10 @@ def as_speeds(v, name: str = "v") -> np.ndarray:
     out = (arr < MIN_SPEED) | (arr >= 1.0)
     if np.any(out):
         raise _speed_range_error(name, float(arr[out].ravel()[0]))
-    if np.any(arr < SLOW_SPEED) or np.any(arr > FAST_SPEED):
+    if np.any(arr > FAST_SPEED):
         warnings.warn(
-            f"{name} outside [{SLOW_SPEED}, {FAST_SPEED}]: the profile's scales (~v near 0, "
-            "1/(1-v) near 1) make the transform expensive; accuracy is still checked",
+            f"{name} above {FAST_SPEED}: the profile's scale 1/(1-v) makes the transform "
+            "expensive; accuracy is still checked",
             RuntimeWarning,
             stacklevel=3,
         )

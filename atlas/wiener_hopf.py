@@ -6,8 +6,8 @@ L0 = L0+ L0-. With u0 = u(0) = 1,
 
     U+(k) = L0+(k)/(1 - i k),     U(k) = U+ + U- = -U+(k)/h(k)              (1)
 
-(the second form because U+ + L U- = 0 and 1 - 1/L = -g/h + 1 ... = -1/h * h/g * g ...; see
-`profile_transform`). So one boundary value, L0+ on the real axis, gives the whole profile.
+(the second form because U+ + L U- = 0 gives U = U+ (1 - 1/L) = U+ (h - g)/h and g - h = 1).
+So one boundary value, L0+ on the real axis, gives the whole profile.
 
 Factorisation route (physics.md): L0 = S T with T an exact rational product over the real roots,
 
@@ -16,16 +16,25 @@ Factorisation route (physics.md): L0 = S T with T an exact rational product over
 split as T+ = prod_{lower} ((k^2 - r^2)/(k + i)^2)^e and T- = prod_{upper} ((k^2-r^2)/(k-i)^2)^e
 (exact because sum_lower e = sum_upper e: the index of L is zero, checked at run time). S is
 smooth, positive and even; ln S+ is its projection onto eta > 0 of the inverse transform,
-computed by FFT after removing the analytic tail a2/(k^2+l^2) + b4/(k^2+l^2)^2 whose
-projection is known in closed form.
+computed by FFT after removing the analytic tail a2/(k^2+l^2) + b4/(k^2+l^2)^2 (+ c6/(..)^3,
+which zeroes sigma(0)) whose projection is known in closed form.
 
 The profile is then the inverse transform of (1) with every real singularity removed
 analytically: each real pole p (waves behind: upper roots of h; waves ahead: lower roots of g)
 by the exactly transformable term  i R exp(-i p eta) H(-eta) (1 - e^{beta eta})^m  (or its
 mirror ahead), the double pole at k = 0 by the far field (C - B eta) H(-eta) (1 - e^{beta eta})^m,
-and the jumps of u'' and u''' at eta = 0 (from eq:orig: [u''] = -u0/v^2, [u'''] = -u'(0)/v^2) by
-H(eta) e^{-eta} (alpha eta^2 + gamma eta^3). The remainder decays like k^-5 and is inverted by
-FFT on a grid fine enough that the neglected tail is below 1e-7.
+and the derivative jumps of orders 2 to MAX_JUMP = 7 at eta = 0, +-1, +-2 by one-sided bumps
+H(y) e^{-y} P(y), y = (eta - c)/ell (their sizes follow from eq:orig: [u''](0) = -u0/v^2,
+[u'''](0) = -u'(0)/v^2 and the recursion of `_jump_bumps`). The remainder decays like k^-9 and
+is inverted by FFT on a grid whose Nyquist wavenumber is at least 48/v; `error_estimate` bounds
+the neglected spectral tail and the aliasing at the period.
+
+Low speeds (v < Resolution.low_speed = 0.02): there are ~0.6/v real roots and ~0.3/v
+tangencies, so complex roots sit close to the real axis at most speeds. Those within about 1
+of it are factored out of S exactly as well (quadruples +-z, +-conj z, two roots in each half
+plane) and their poles of U subtracted as decaying quasi-waves; S is then smooth on the scale
+1, the period stays 128 and a Nyquist wavenumber of 32/v suffices (with sigma''(0) zeroed as
+well, see `Resolution`). Speeds below MIN_SPEED (atlas.parameters) are refused.
 
 All lengths in lattice spacings, speeds in units of v_c, u normalised by u0.
 """
