@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from math import comb, factorial
 
 import numpy as np
@@ -772,31 +772,92 @@ def steady_state(v: float, resolution: Resolution = DEFAULT_RESOLUTION) -> Stead
         return out
 
 
-@lru_cache(maxsize=64)
-def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
+# ---------------------------------------------------------------------------------------
+# The solve, step by step. Each step is a small pure function of the previous steps' results
+# (frozen dataclasses); `_steady_state_cached` only chains them. Units as in the module.
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class KernelRoots:
+    """Step "roots": the real roots (r, e, side) of L = h/g and the complex quadruples split off.
+
+    e = +1 for h, -1 for g; side = +1 upper half plane (causality), -1 lower. lower_e: sum of
+    e over the roots that T+ carries (a complex quadruple counts once on each side).
+    """
+
+    v: float
+    roots: RealRoots
+    r: np.ndarray
+    e: np.ndarray
+    side: np.ndarray
+    cplx: ComplexRoots
+    lower_e: float
+    low: bool  # the low-speed method (v < Resolution.low_speed)
+
+
+def kernel_roots_step(v: float, res: Resolution) -> KernelRoots:
+    """Roots and causality sides; raises _DoubleRoot if the index is not zero (a tangency)."""
     roots = real_roots(v)
     r, e, side = _root_table(roots)
-    cplx = NO_COMPLEX_ROOTS
-    if v < res.low_speed:
-        cplx = complex_roots_near_axis(roots, res.complex_split_distance)
+    low = v < res.low_speed
+    cplx = complex_roots_near_axis(roots, res.complex_split_distance) if low else NO_COMPLEX_ROOTS
     # a complex quadruple puts two roots in each half plane: it adds e to both sides
     lower_e = float(np.sum(e[side < 0])) + float(np.sum(cplx.e))
     upper_e = float(np.sum(e[side > 0])) + float(np.sum(cplx.e))
     if lower_e != upper_e:  # would mean a nonzero index: the factorisation below is invalid
         raise _DoubleRoot(f"kernel index is not zero at v={v}: {lower_e} != {upper_e}")
+    return KernelRoots(v, roots, r, e, side, cplx, lower_e, low)
 
-    deta, period, n, d_complex, capped = _grid(v, roots, res, cplx)
-    dxi = 2.0 * np.pi / period
-    j = np.fft.fftfreq(n, d=1.0 / n)  # signed integers
-    xi = (j + 0.5) * dxi  # half-shifted grid: never hits k = 0
-    eta = j * deta
-    shift = np.exp(-0.5j * dxi * eta)  # phase of the half shift, e^{-i dxi eta/2}
 
-    # ---- ln S on the grid ---------------------------------------------------------------
-    # ln S is even and the half-shifted grid symmetric (xi[n-1-j] = -xi[j] exactly): it is
-    # computed on the positive half, xi[:n/2] (increasing), and mirrored
+@dataclass(frozen=True, eq=False)
+class Grid:
+    """Step "grid": the FFT grid. xi = (j + 1/2) dxi (half-shifted: never k = 0, and
+    xi[n-1-j] = -xi[j] exactly), eta = j deta, dxi = 2 pi/period, n = period/deta."""
+
+    deta: float
+    period: float
+    n: int
+    d_complex: float
+    capped: bool
+
+    @property
+    def dxi(self) -> float:
+        return 2.0 * np.pi / self.period
+
+    @cached_property
+    def j(self) -> np.ndarray:
+        return np.fft.fftfreq(self.n, d=1.0 / self.n)  # signed integers
+
+    @cached_property
+    def xi(self) -> np.ndarray:
+        return (self.j + 0.5) * self.dxi
+
+    @cached_property
+    def eta(self) -> np.ndarray:
+        return self.j * self.deta
+
+    @cached_property
+    def shift(self) -> np.ndarray:
+        return np.exp(-0.5j * self.dxi * self.eta)  # phase of the half shift, e^{-i dxi eta/2}
+
+    def to_eta(self, F: np.ndarray) -> np.ndarray:
+        """(1/2pi) int F e^{-i k eta} dk on the grid (real part), at the grid's eta."""
+        return ((self.dxi / (2 * np.pi)) * self.shift * np.fft.fft(F)).real
+
+
+def grid_step(kr: KernelRoots, res: Resolution) -> Grid:
+    deta, period, n, d, capped = _grid(kr.v, kr.roots, res, kr.cplx)
+    return Grid(float(deta), float(period), int(n), float(d), bool(capped))
+
+
+def log_S_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
+    """Step "ln S": ln S = ln|L0| - ln|T| on the grid (even, smooth: the roots are in T).
+
+    Computed on the positive half xi[:n/2] (increasing) and mirrored.
+    """
+    v, r, e, cplx = kr.v, kr.r, kr.e, kr.cplx
+    n, dxi = grid.n, grid.dxi
     half = n // 2
-    xh = xi[:half]
+    xh = grid.xi[:half]
     log_L0 = np.log(np.abs(h_over_k2(xh, v))) - np.log(np.abs(g(xh, v))) + np.log1p(xh * xh)
     # ln|T| = ln|prod (xi^2 - r^2)^e| - (sum e) ln(1 + xi^2); the product is formed in real
     # arithmetic (one log instead of three per root), alternating h and g roots so that it
@@ -816,9 +877,64 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     if np.any(bad):  # within 1e-9 of a root the two logs cancel badly: S is smooth, interpolate
         idx = np.flatnonzero(~bad)
         log_S[bad] = np.interp(xh[bad], xh[idx], log_S[idx])
-    log_S = np.concatenate([log_S, log_S[::-1]])
+    return np.concatenate([log_S, log_S[::-1]])
 
-    # analytic tail model M = a2/(k^2+l^2) + b4/(k^2+l^2)^2 matching ln S to O(k^-4)
+
+@dataclass(frozen=True)
+class TailModel:
+    """Step "tail model": M = a2/(k^2+l^2) + b4/(k^2+l^2)^2 + c6/(..)^3 + c8/(..)^4.
+
+    a2, b4 match ln S to O(k^-4) at large k; c6 (and at low speed c8) are devices that zero
+    sigma(0) (and sigma''(0)) of the remainder rho = ln S - M on the grid, so that its
+    trapezoid projection onto eta > 0 has no endpoint error at those orders. Each term's
+    projection P+ onto eta > 0 is known in closed form (`plus`).
+    """
+
+    lam: float
+    a2: float
+    b4: float
+    c6: float
+    c8: float = 0.0
+
+    def values(self, k) -> np.ndarray:
+        den = np.asarray(k, dtype=float) ** 2 + self.lam**2
+        return self.a2 / den + self.b4 / den**2 + self.c6 / den**3 + self.c8 / den**4
+
+    def plus(self, k) -> np.ndarray:
+        """P+[M](k) = int_0^inf sigma_M(eta) e^{ik eta} d eta (Im k > -lam)."""
+        lam, a2, b4, c6, c8 = self.lam, self.a2, self.b4, self.c6, self.c8
+        k = np.asarray(k, dtype=complex)
+        q = 1.0 / (lam - 1j * k)
+        out = (
+            a2 / (2 * lam) * q
+            + b4 / (4 * lam**3) * (q + lam * q * q)
+            + c6 / (16 * lam**5) * (3 * q + 3 * lam * q * q + 2 * lam**2 * q**3)
+        )
+        if c8:  # P+ of c8/(k^2+l^2)^4: sigma = c8 e^{-l eta}(15 + 15 l eta + 6 (l eta)^2
+            # + (l eta)^3)/(96 l^7)
+            out = out + c8 / (96 * lam**7) * (
+                15 * q + 15 * lam * q**2 + 12 * lam**2 * q**3 + 6 * lam**3 * q**4
+            )
+        return out
+
+    def dplus0(self) -> complex:
+        """d/dk P+[a2, b4, c6 terms] at k = 0 (d q^m/dk = i m q^(m+1), q(0) = 1/l)."""
+        lam, a2, b4, c6 = self.lam, self.a2, self.b4, self.c6
+        return (
+            1j * a2 / (2 * lam**3)
+            + 3j * b4 / (4 * lam**5)
+            + 1j * c6 / (16 * lam**5) * (3 + 6 + 6) / lam**2
+        )
+
+    def dplus0_c8(self) -> complex:
+        """d/dk P+[c8 term] at k = 0: 105 i c8/(96 l^9)."""
+        return 105j * self.c8 / (96 * self.lam**9)
+
+
+def tail_model_step(kr: KernelRoots, grid: Grid, log_S: np.ndarray):
+    """(TailModel, rho = ln S - M on the grid, sigma_rho(0) before the devices c6, c8)."""
+    v, r, e, cplx = kr.v, kr.r, kr.e, kr.cplx
+    xi, dxi = grid.xi, grid.dxi
     lam = np.sqrt(5.0) / v + 1.0
     a2 = 1.0 + 1.0 / v**2 + float(np.sum(e * (r**2 + 1.0)))
     a4 = -0.5 + 2.5 / v**4 + float(np.sum(e * (r**4 - 1.0))) / 2.0
@@ -834,7 +950,7 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     sigma0_rho = float(np.real(np.sum(rho))) * dxi / (2 * np.pi)
     c6 = sigma0_rho / (3.0 / (16.0 * lam**5))
     c8 = 0.0
-    if v < res.low_speed:
+    if kr.low:
         # Low speeds: also sigma_rho''(0) = 0, with c8/(k^2+l^2)^4. The trapezoid projection
         # errs at its endpoint eta = 0 by (deta^4/240) i k sigma''(0) (Euler-Maclaurin), a
         # shift of ln S+ that moved every residue by the same ~3e-8 at v = 0.0121 (sigma''(0)
@@ -849,60 +965,113 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
         rho = rho - c6 / den**3 - c8 / den**4
     else:
         rho = rho - c6 / den**3
+    return TailModel(float(lam), float(a2), float(b4), float(c6), float(c8)), rho, sigma0_rho
 
-    def M_plus(k):
-        k = np.asarray(k, dtype=complex)
-        q = 1.0 / (lam - 1j * k)
-        out = (
-            a2 / (2 * lam) * q
-            + b4 / (4 * lam**3) * (q + lam * q * q)
-            + c6 / (16 * lam**5) * (3 * q + 3 * lam * q * q + 2 * lam**2 * q**3)
-        )
-        if c8:  # P+ of c8/(k^2+l^2)^4: sigma = c8 e^{-l eta}(15 + 15 l eta + 6 (l eta)^2
-            # + (l eta)^3)/(96 l^7)
-            out = out + c8 / (96 * lam**7) * (
-                15 * q + 15 * lam * q**2 + 12 * lam**2 * q**3 + 6 * lam**3 * q**4
-            )
-        return out
 
-    # sigma(eta) = (1/2pi) int rho e^{-i k eta} dk on the grid; rho_+ = F[H sigma]
-    sigma = (dxi / (2 * np.pi)) * shift * np.fft.fft(rho)
-    mask = (j > 0).astype(float)
-    mask[j == 0] = 0.5
-    sig_plus = sigma * mask
-    rho_plus = np.fft.ifft(sig_plus / shift) * n * deta
-    log_Sp = M_plus(xi) + rho_plus
+@dataclass(frozen=True, eq=False)
+class CauchySplit:
+    """Step "Cauchy split": the factor S = S+ S- (S even, so S-(k) = S+(-k)).
 
-    # point values of ln S+: the direct sum over sigma_+ at k = 0 (value and slope), and
-    # 20-point barycentric interpolation of the grid values at the real poles. ln S+ is analytic
-    # within ~d (nearest complex root) of the real axis and the grid step is 2 pi/P <= 0.31 d,
-    # so the interpolation error is ~0.3^20 ~ 1e-11.
-    keep_s = np.flatnonzero(np.abs(sig_plus) > 1e-17 * np.max(np.abs(sig_plus)))
-    sp_eta, sp_val = eta[keep_s], sig_plus[keep_s] * deta
-    order_xi = np.argsort(xi)
-    xi_sorted, rho_plus_sorted = xi[order_xi], rho_plus[order_xi]
+    ln S+ = P+[M] + rho_+, rho_+ the FFT projection of sigma_rho onto eta > 0 (with weight 1/2
+    at eta = 0). Point values: on the real axis by 20-point barycentric interpolation of the
+    grid values (ln S+ is analytic within ~d of the axis and the step 2 pi/P <= 0.31 d, so
+    ~0.3^20 ~ 1e-11); at k = 0 and off the axis (Im k > 0) by the direct sum over sigma_+.
+    """
 
-    def log_Sp_at(k):
+    grid: Grid
+    model: TailModel
+    sig_plus: np.ndarray  # sigma_rho on eta >= 0 (weight 1/2 at 0), zero elsewhere
+    rho_plus: np.ndarray  # its projection on the grid
+
+    @cached_property
+    def log_plus_grid(self) -> np.ndarray:
+        """ln S+ at the grid's xi."""
+        return self.model.plus(self.grid.xi) + self.rho_plus
+
+    def log_minus_grid(self) -> np.ndarray:
+        """ln S- = ln S+(-xi) at the grid's xi (xi[n-1-j] = -xi[j])."""
+        return self.log_plus_grid[::-1]
+
+    @cached_property
+    def _sorted(self):
+        order_xi = np.argsort(self.grid.xi)
+        return self.grid.xi[order_xi], self.rho_plus[order_xi]
+
+    @cached_property
+    def _direct(self):
+        # point values of ln S+: the direct sum over sigma_+ at k = 0 (value and slope)
+        sp = self.sig_plus
+        keep_s = np.flatnonzero(np.abs(sp) > 1e-17 * np.max(np.abs(sp)))
+        return self.grid.eta[keep_s], sp[keep_s] * self.grid.deta
+
+    def log_plus_at(self, k) -> np.ndarray:
+        """ln S+ at real k (barycentric interpolation of the grid values)."""
+        xi_sorted, rho_plus_sorted = self._sorted
+        n = xi_sorted.size
         k = np.atleast_1d(np.asarray(k, dtype=float))
         out = np.empty(k.shape, dtype=complex)
         for i, kk in enumerate(k):
             c = int(np.searchsorted(xi_sorted, kk))
             sl = slice(max(c - 10, 0), min(c + 10, n))
             out[i] = _barycentric(xi_sorted[sl], rho_plus_sorted[sl], kk)
-        return M_plus(k) + out
+        return self.model.plus(k) + out
 
-    def log_Sp_direct(k):
+    def log_plus_direct(self, k) -> np.ndarray:
+        """ln S+ at k with Im k >= 0 by the direct sum over the stored sigma_+."""
+        sp_eta, sp_val = self._direct
         k = np.atleast_1d(np.asarray(k, dtype=complex))
-        return M_plus(k) + np.exp(1j * np.outer(k, sp_eta)) @ sp_val
+        return self.model.plus(k) + np.exp(1j * np.outer(k, sp_eta)) @ sp_val
 
-    # ---- U on the grid -------------------------------------------------------------------
-    Tp = _T_plus_real(xi, r, e, side) if not cplx.size else _T_plus_grid(xi, r, e, side, cplx)
-    Sp = np.exp(log_Sp)
-    hx = h(xi, v)
+    def dlog_plus0(self) -> complex:
+        """d/dk ln S+ at k = 0."""
+        sp_eta, sp_val = self._direct
+        out = self.model.dplus0() + np.sum(1j * sp_eta * sp_val)
+        return out + self.model.dplus0_c8() if self.model.c8 else out
+
+    def log_plus_upper(self, k) -> np.ndarray:
+        """ln S+ at many k with Im k > 0: blocked sum over sigma_+ where it has not decayed."""
+        head = self.sig_plus[: self.grid.n // 2] * self.grid.deta
+        big = np.flatnonzero(np.abs(head) > 1e-15 * np.max(np.abs(head)))
+        head = head[: int(big[-1]) + 1]
+        k = np.atleast_1d(np.asarray(k, dtype=complex))
+        return self.model.plus(k) + _exp_sum(head, self.grid.deta, k)
+
+
+def cauchy_split_step(grid: Grid, model: TailModel, rho: np.ndarray) -> CauchySplit:
+    """sigma(eta) = (1/2pi) int rho e^{-i k eta} dk on the grid; rho_+ = F[H sigma]."""
+    sigma = (grid.dxi / (2 * np.pi)) * grid.shift * np.fft.fft(rho)
+    j = grid.j
+    mask = (j > 0).astype(float)
+    mask[j == 0] = 0.5
+    sig_plus = sigma * mask
+    rho_plus = np.fft.ifft(sig_plus / grid.shift) * grid.n * grid.deta
+    return CauchySplit(grid, model, sig_plus, rho_plus)
+
+
+def t_plus_grid_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
+    """T+ on the grid (the rational factor of L0+ over the real roots and the quadruples)."""
+    if not kr.cplx.size:
+        return _T_plus_real(grid.xi, kr.r, kr.e, kr.side)
+    return _T_plus_grid(grid.xi, kr.r, kr.e, kr.side, kr.cplx)
+
+
+def u_grid_step(kr: KernelRoots, grid: Grid, split: CauchySplit, Tp: np.ndarray) -> np.ndarray:
+    """U = -U+/h = -S+ T+/((1 - ik) h) on the grid (eq. (1) of the module docstring)."""
+    xi = grid.xi
+    Sp = np.exp(split.log_plus_grid)
+    hx = h(xi, kr.v)
     with np.errstate(divide="ignore", invalid="ignore"):
-        U = -Sp * Tp / ((1.0 - 1j * xi) * hx)
+        return -Sp * Tp / ((1.0 - 1j * xi) * hx)
 
-    # ---- real poles and residues ---------------------------------------------------------
+
+def poles_step(kr: KernelRoots, split: CauchySplit) -> list:
+    """Step "poles": the real poles of U (waves) with their residues (u0 = 1).
+
+    Behind: upper roots p of h, poles of 1/h, residue -L0+(p)/((1 - ip) h'(p)). Ahead: lower
+    roots p of g, poles of T+, residue -S+(p) Res T+(p)/((1 - ip) h(p)).
+    """
+    v, r, e, side, cplx = kr.v, kr.r, kr.e, kr.side, kr.cplx
+    log_Sp_at = split.log_plus_at
     poles = []
     # low speeds: ln T+ at every pole in one vectorised sum (hundreds of poles and roots)
     log_Tp_at = _log_T_plus_table(r, e, side, cplx) if cplx.size else None
@@ -927,32 +1096,27 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
                 resQ = (p + 1j) ** 2 * rest / (2.0 * p) / h(p, v)
                 R = -np.exp(log_Sp_at(p)[0]) * resQ / (1.0 - 1j * p)
                 poles.append(Pole(float(p), complex(R), -1))
+    return poles
 
-    quasi_poles = []
-    if cplx.size:
-        # S+ at the quasi-poles (upper half plane): sum over sigma_+ up to where it has decayed
-        head = sig_plus[: n // 2] * deta
-        big = np.flatnonzero(np.abs(head) > 1e-15 * np.max(np.abs(head)))
-        head = head[: int(big[-1]) + 1]
 
-        def log_Sp_upper(k):
-            k = np.atleast_1d(np.asarray(k, dtype=complex))
-            return M_plus(k) + _exp_sum(head, deta, k)
+def quasi_poles_step(kr: KernelRoots, split: CauchySplit) -> list:
+    """The complex poles of the split-off quadruples (low speeds only): decaying quasi-waves."""
+    if not kr.cplx.size:
+        return []
+    return _quasi_poles(kr.v, kr.r, kr.e, kr.side, kr.cplx, split.log_plus_upper)
 
-        quasi_poles = _quasi_poles(v, r, e, side, cplx, log_Sp_upper)
 
-    # ---- far field from the Laurent expansion at 0 -----------------------------------------
-    log_Sp0 = log_Sp_direct(0.0)[0]
-    dlog_Sp0 = (
-        1j * a2 / (2 * lam**3)
-        + 3j * b4 / (4 * lam**5)
-        + 1j * c6 / (16 * lam**5) * (3 + 6 + 6) / lam**2
-        + np.sum(1j * sp_eta * sp_val)
-    )
-    if c8:
-        dlog_Sp0 = dlog_Sp0 + 105j * c8 / (96 * lam**9)
+def far_field_step(kr: KernelRoots, split: CauchySplit):
+    """Step "far field": (B, C, L0+(0)) from the Laurent expansion of U at the double pole 0.
+
+    U ~ -L0+(0)/((1 - v^2) k^2) [1 + (d ln L0+(0) + i) k]: u ~ C - B eta behind, with
+    B = L0+(0)/(1 - v^2) and C = i a_-1.
+    """
+    v, r, e, side, cplx = kr.v, kr.r, kr.e, kr.side, kr.cplx
+    log_Sp0 = split.log_plus_direct(0.0)[0]
+    dlog_Sp0 = split.dlog_plus0()
     # d/dk ln T+ at 0: 2i per lower real root; a quadruple: e (1/z - 1/conj z + 2i)
-    dlog_Tp0 = 2j * lower_e
+    dlog_Tp0 = 2j * kr.lower_e
     if cplx.size:
         dlog_Tp0 = dlog_Tp0 - 2j * float(np.sum(cplx.e * cplx.z.imag / np.abs(cplx.z) ** 2))
     L0p0 = np.exp(log_Sp0 + _log_T_plus(0.0, r, e, side, cplx))
@@ -963,24 +1127,30 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     C = 1j * a_m1
     if abs(B.imag) > 1e-8 * abs(B) or abs(C.imag) > 1e-6 * max(1.0, abs(C)):
         warnings.warn(
-            f"far field not real at v={v}: B={B}, C={C}", AccuracyWarning, stacklevel=2
+            f"far field not real at v={v}: B={B}, C={C}", AccuracyWarning, stacklevel=4
         )
-    B, C = float(B.real), float(C.real)
+    return float(B.real), float(C.real), float(np.real(L0p0))
 
-    # ---- tip jumps ----------------------------------------------------------------------
-    # sigma(0) = (1/2pi) int ln S: the c6 term is only a device for the projection (its grid
-    # sum misses a tail ~ c6/Xi^5 that can be large), so take the sum of rho before it
-    # The grid sum of rho misses its tail beyond the Nyquist wavenumber; rho ~ a6r/k^6 there
-    # (non-oscillating part; ln S = ... + a6/k^6 with a6 = 1/3 + 25/(3 v^6) + sum e (r^6+1)/3,
-    # minus the model's a2 l^4 - 2 b4 l^2), so add 2 a6r/(5 Xi^5)/(2 pi).
+
+def tip_slope_step(kr: KernelRoots, grid: Grid, model: TailModel, sigma0_rho: float) -> float:
+    """Step "tip slope": u'(0)/u0 = A - 1 with L0+ ~ 1 + iA/k at infinity.
+
+    A = sigma(0) - 2 lower_e (+ 2 sum e Im z over the quadruples), sigma(0) = (1/2pi) int ln S:
+    the model's part in closed form, the grid sum of rho (before the devices c6, c8, whose grid
+    sums miss large tails) and the tail of rho beyond the Nyquist wavenumber, rho ~ a6r/k^6
+    (+ a8r/k^8 at low speed): ln S = ... + a6/k^6 with a6 = 1/3 + 25/(3 v^6) +
+    sum e (r^6+1)/3, minus the model's a2 l^4 - 2 b4 l^2, so add 2 a6r/(5 Xi^5)/(2 pi).
+    """
+    v, r, e, cplx = kr.v, kr.r, kr.e, kr.cplx
+    lam, a2, b4 = model.lam, model.a2, model.b4
     a6 = 1.0 / 3.0 + 25.0 / (3.0 * v**6) + float(np.sum(e * (r**6 + 1.0))) / 3.0
     if cplx.size:
         a6 += _complex_moment(cplx, 6, 1.0) / 3.0
     a6r = a6 - a2 * lam**4 + 2.0 * b4 * lam**2
-    xi_edge = float(np.max(np.abs(xi))) + 0.5 * dxi
+    xi_edge = float(np.max(np.abs(grid.xi))) + 0.5 * grid.dxi
     sigma0 = a2 / (2 * lam) + b4 / (4 * lam**3) + sigma0_rho
     sigma0 += 2.0 * a6r / (5.0 * xi_edge**5) / (2.0 * np.pi)
-    if v < res.low_speed:
+    if kr.low:
         # with Nyquist 32/v the k^-8 term counts too (measured: 9e-7 in the tip slope at
         # v = 0.005 without it): a8 = -1/4 + 125/(4 v^8) + sum e (r^8 - 1)/4, the model's
         # share -a2 l^6 + 3 b4 l^4 removed
@@ -988,16 +1158,17 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
         a8 += _complex_moment(cplx, 8, -1.0) / 4.0
         a8r = a8 + a2 * lam**6 - 3.0 * b4 * lam**4
         sigma0 += 2.0 * a8r / (7.0 * xi_edge**7) / (2.0 * np.pi)
-    A = sigma0 - 2.0 * lower_e  # L0+ ~ 1 + i A/k at infinity
+    A = sigma0 - 2.0 * kr.lower_e  # L0+ ~ 1 + i A/k at infinity
     if cplx.size:  # a quadruple's T+ factor ~ 1 + i e (2 Im z - 2)/k
         A += 2.0 * float(np.sum(cplx.e * cplx.z.imag))
-    tip = A - 1.0
-    # Jumps of derivatives implied by eq:orig: v^2 [u''](0) = -u0, v^2 [u'''](0) = -u'(0),
-    # v^2 [u^(n+2)](0) = -2 [u^(n)](0) - u^(n)(0+), v^2 [u^(n+2)](+-1) = [u^(n)](0). Each is
-    # removed by a one-sided bump H(x) e^{-x} P(x) with the same jumps, so the remainder
-    # decays like k^-7.
+    return float(A - 1.0)
 
-    # ---- subtract the analytic parts in k space ------------------------------------------
+
+def subtraction_step(U: np.ndarray, grid: Grid, poles, B: float, C: float, res: Resolution):
+    """Step "subtraction": U minus the transforms of the waves (and quasi-waves) and of the far
+    field, each with the cut-off (1 - e^{-beta |eta|})^m. Returns (U_sub, near), near marking
+    grid points within 1e-7 dxi of a pole (left to interpolation)."""
+    xi, dxi, n = grid.xi, grid.dxi, grid.n
     m, beta = res.order, res.beta
     terms = [(comb(m, jj) * (-1) ** jj, jj * beta) for jj in range(m + 1)]
     sub = np.zeros(n, dtype=complex)
@@ -1007,7 +1178,7 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     # below 1e-13 |R| it is dropped (the jump this leaves is far below the FFT's round-off).
     mfact = float(factorial(m))
     window = (mfact * 1e13) ** (1.0 / (m + 1)) * beta
-    for pole in poles + quasi_poles:
+    for pole in poles:
         sgn = 1.0 if pole.side > 0 else -1.0
         sel = _window_indices(xi, dxi, pole.p.real, window)
         near[sel] |= np.abs(xi[sel] - pole.p) < 1e-7 * dxi
@@ -1019,49 +1190,61 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     ik = 1j * xi
     for c, jb in terms:
         sub += c * (C / (ik + jb) + B / (ik + jb) ** 2)
-    U_sub = U - sub
+    return U - sub, near
 
-    # bump transforms share q = 1/(1 - i k ell) and e^{ik}: Horner in q, powers of e^{ik}
-    ell_b = min(1.0, 2.0 * v)
-    q_b = 1.0 / (1.0 - 1j * xi * ell_b)
-    eik = np.exp(1j * xi)
-    eik_pow = {0: np.ones(n, dtype=complex)}
-    for c_ in range(1, 4):
-        eik_pow[c_] = eik_pow[c_ - 1] * eik
-        eik_pow[-c_] = np.conj(eik_pow[c_])
 
-    def remainder(bumps):
+class _BumpTransforms:
+    """Transforms of the jump bumps on the grid: q = 1/(1 - i k ell) and powers of e^{ik}."""
+
+    def __init__(self, grid: Grid, v: float):
+        xi, n = grid.xi, grid.n
+        self.xi, self.n = xi, n
+        self.ell = min(1.0, 2.0 * v)
+        self.q = 1.0 / (1.0 - 1j * xi * self.ell)
+        self.eik = np.exp(1j * xi)
+        self.eik_pow = {0: np.ones(n, dtype=complex)}
+        for c_ in range(1, 4):
+            self.eik_pow[c_] = self.eik_pow[c_ - 1] * self.eik
+            self.eik_pow[-c_] = np.conj(self.eik_pow[c_])
+
+    def remainder(self, U_sub: np.ndarray, bumps) -> np.ndarray:
         out = U_sub.copy()
         for c, coeffs, ell in bumps:
-            if ell != ell_b or c != round(c):  # not expected; keep the general formula
-                out -= _bump_transform(xi, c, coeffs, ell)
+            if ell != self.ell or c != round(c):  # not expected; keep the general formula
+                out -= _bump_transform(self.xi, c, coeffs, ell)
                 continue
-            acc = np.zeros(n, dtype=complex)
+            acc = np.zeros(self.n, dtype=complex)
             for nn in range(len(coeffs) - 1, -1, -1):
-                acc = (acc + coeffs[nn] * factorial(nn)) * q_b
-            out -= ell * eik_pow[int(c)] * acc
+                acc = (acc + coeffs[nn] * factorial(nn)) * self.q
+            out -= ell * self.eik_pow[int(c)] * acc
         return out
 
-    def to_eta(F):
-        return ((dxi / (2 * np.pi)) * shift * np.fft.fft(F)).real
 
-    # Jumps of the derivatives: differentiating eq:orig n times,
-    #   v^2 [u^(n+2)](c) = [u^(n)](c+1) + [u^(n)](c-1) - (2 + H(c)) [u^(n)](c)   (c != 0)
-    #   v^2 [u^(n+2)](0) = [u^(n)](1) + [u^(n)](-1) - 2 [u^(n)](0) - u^(n)(0+)
-    # with u in C^1. The one-sided tip values u^(n)(0+) follow from eq:orig at 0+ and u^(n) at
-    # +-1 (one-sided from the right), which an inversion with the lower orders removed gives
-    # accurately; two rounds make them consistent. Removing jumps up to order MAX_JUMP leaves a
-    # remainder decaying like k^-(MAX_JUMP+2).
+def jump_iteration_step(v: float, U_sub: np.ndarray, near: np.ndarray, grid: Grid, poles,
+                        quasi_poles, B: float, C: float, tip: float, res: Resolution):
+    """Step "jump iteration": (bumps, U_reg), the derivative jumps at eta = 0, +-1, +-2 removed.
+
+    Differentiating eq:orig n times,
+      v^2 [u^(n+2)](c) = [u^(n)](c+1) + [u^(n)](c-1) - (2 + H(c)) [u^(n)](c)   (c != 0)
+      v^2 [u^(n+2)](0) = [u^(n)](1) + [u^(n)](-1) - 2 [u^(n)](0) - u^(n)(0+)
+    with u in C^1. The one-sided tip values u^(n)(0+) follow from eq:orig at 0+ and u^(n) at
+    +-1 (one-sided from the right), which an inversion with the lower orders removed gives
+    accurately; N_ROUNDS rounds make them consistent. Removing jumps up to order MAX_JUMP
+    leaves a remainder decaying like k^-(MAX_JUMP+2).
+    """
+    xi, dxi = grid.xi, grid.dxi
+    m, beta = res.order, res.beta
+    bt = _BumpTransforms(grid, v)
     pm = np.array([1.0, -1.0])
     tip_vals = [1.0, tip]  # u(0), u'(0); higher ones filled in below
     for _ in range(N_ROUNDS):
         bumps = _jump_bumps(v, tip_vals)
-        U_reg = remainder(bumps)
+        U_reg = bt.remainder(U_sub, bumps)
         U_reg[~np.isfinite(U_reg)] = 0.0
         probe = AnalyticParts(poles=tuple(poles), B=B, C=C, beta=beta, order=m, bumps=tuple(bumps),
                               quasi_poles=tuple(quasi_poles))
         # u^(q)(+-1) of the remainder by direct sums (two points: cheaper than FFTs)
-        ph = np.stack([np.conj(eik), eik]) * (dxi / (2 * np.pi))  # e^{-i xi eta}, eta = +-1
+        ph = np.stack([np.conj(bt.eik), bt.eik]) * (dxi / (2 * np.pi))  # e^{-i xi eta}, +-1
         at_pm = []
         for q in range(4):
             vals = (ph @ ((-1j * xi) ** q * U_reg)).real
@@ -1070,53 +1253,88 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
         for q in range(4):  # u^(q+2)(0+) = [u^(q)(1+) + u^(q)(-1+) - 3 u^(q)(0+)]/v^2
             tip_vals.append((at_pm[q][0] + at_pm[q][1] - 3.0 * tip_vals[q]) / v**2)
     bumps = _jump_bumps(v, tip_vals)
-    U_reg = remainder(bumps)
-    near |= ~np.isfinite(U_reg)
+    U_reg = bt.remainder(U_sub, bumps)
+    near = near | ~np.isfinite(U_reg)
     if np.any(near):  # a grid point on a pole: the remainder is smooth there, interpolate
         idx = np.flatnonzero(~near)
         U_reg[near] = np.interp(xi[near], xi[idx], U_reg[idx].real) + 1j * np.interp(
             xi[near], xi[idx], U_reg[idx].imag
         )
+    return bumps, U_reg
 
-    # ---- inverse transforms of the remainder ---------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class Inversion:
+    """Step "inversion": the remainder and its derivatives 0..3 and integral on eta (sorted,
+    kept where |eta| <= min(keep, 0.45 P)), with the error estimate: the spectral tail beyond
+    Nyquist (U_reg ~ k^-9) + the aliasing at the period edge."""
+
+    eta0: float
+    reg: np.ndarray
+    reg_int: np.ndarray
+    error_estimate: float
+
+
+def inversion_step(U_reg: np.ndarray, grid: Grid, res: Resolution) -> Inversion:
+    xi, eta, dxi, period = grid.xi, grid.eta, grid.dxi, grid.period
     mik = -1j * xi
-    reg = np.stack([to_eta(U_reg * mik**q) for q in range(4)])
+    reg = np.stack([grid.to_eta(U_reg * mik**q) for q in range(4)])
     Uint = U_reg / mik
-    reg_int = to_eta(Uint) - float(np.real(np.sum(Uint))) * dxi / (2 * np.pi)
-
-    # error estimate: spectral tail beyond Nyquist (U_reg ~ k^-5) + aliasing at the period
+    reg_int = grid.to_eta(Uint) - float(np.real(np.sum(Uint))) * dxi / (2 * np.pi)
     top = np.abs(xi) > 0.9 * np.max(np.abs(xi))
     tail = float(np.max(np.abs(U_reg[top]))) * np.max(np.abs(xi)) / (4 * np.pi)
     order_idx = np.argsort(eta)
     eta_s, reg_s, int_s = eta[order_idx], reg[:, order_idx], reg_int[order_idx]
     edge = np.abs(eta_s) > 0.45 * period
     alias = float(np.max(np.abs(reg_s[0][edge])))
-    err = tail + alias
-    if capped or err > 1e-6:
-        warnings.warn(
-            f"profile at v={v:.6g}: estimated error {err:.2e} (nearest complex root at "
-            f"distance {d_complex:.2e} from the real axis: a near-double root)",
-            AccuracyWarning,
-            stacklevel=3,
-        )
     keep = np.abs(eta_s) <= min(res.keep, 0.45 * period)
-    return SteadyState(
-        v=v,
-        roots=roots,
-        L0p0=float(np.real(L0p0)),
-        B=B,
-        C=C,
-        tip_slope=float(tip),
-        poles=tuple(poles),
-        quasi_poles=tuple(quasi_poles),
-        bumps=tuple((float(c), tuple(float(a) for a in co), float(ell)) for c, co, ell in bumps),
-        beta=beta,
-        order=m,
-        deta=float(deta),
-        period=float(period),
-        n_points=n,
+    return Inversion(
         eta0=float(eta_s[keep][0]),
         reg=np.ascontiguousarray(reg_s[:, keep]),
         reg_int=np.ascontiguousarray(int_s[keep]),
+        error_estimate=tail + alias,
+    )
+
+
+@lru_cache(maxsize=64)
+def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
+    kr = kernel_roots_step(v, res)
+    grid = grid_step(kr, res)
+    model, rho, sigma0_rho = tail_model_step(kr, grid, log_S_step(kr, grid))
+    split = cauchy_split_step(grid, model, rho)
+    U = u_grid_step(kr, grid, split, t_plus_grid_step(kr, grid))
+    poles = poles_step(kr, split)
+    quasi_poles = quasi_poles_step(kr, split)
+    B, C, L0p0 = far_field_step(kr, split)
+    tip = tip_slope_step(kr, grid, model, sigma0_rho)
+    U_sub, near = subtraction_step(U, grid, poles + quasi_poles, B, C, res)
+    bumps, U_reg = jump_iteration_step(v, U_sub, near, grid, poles, quasi_poles, B, C, tip, res)
+    inv = inversion_step(U_reg, grid, res)
+    err = inv.error_estimate
+    if grid.capped or err > 1e-6:
+        warnings.warn(
+            f"profile at v={v:.6g}: estimated error {err:.2e} (nearest complex root at "
+            f"distance {grid.d_complex:.2e} from the real axis: a near-double root)",
+            AccuracyWarning,
+            stacklevel=3,
+        )
+    return SteadyState(
+        v=v,
+        roots=kr.roots,
+        L0p0=L0p0,
+        B=B,
+        C=C,
+        tip_slope=tip,
+        poles=tuple(poles),
+        quasi_poles=tuple(quasi_poles),
+        bumps=tuple((float(c), tuple(float(a) for a in co), float(ell)) for c, co, ell in bumps),
+        beta=res.beta,
+        order=res.order,
+        deta=grid.deta,
+        period=grid.period,
+        n_points=grid.n,
+        eta0=inv.eta0,
+        reg=inv.reg,
+        reg_int=inv.reg_int,
         error_estimate=err,
     )
