@@ -25,9 +25,11 @@ by the exactly transformable term  i R exp(-i p eta) H(-eta) (1 - e^{beta eta})^
 mirror ahead), the double pole at k = 0 by the far field (C - B eta) H(-eta) (1 - e^{beta eta})^m,
 and the derivative jumps of orders 2 to MAX_JUMP = 7 at eta = 0, +-1, +-2 by one-sided bumps
 H(y) e^{-y} P(y), y = (eta - c)/ell (their sizes follow from eq:orig: [u''](0) = -u0/v^2,
-[u'''](0) = -u'(0)/v^2 and the recursion of `_jump_bumps`). The remainder decays like k^-9 and
-is inverted by FFT on a grid whose Nyquist wavenumber is at least 48/v; `error_estimate` bounds
-the neglected spectral tail and the aliasing at the period.
+[u'''](0) = -u'(0)/v^2 and the recursion of `_jump_bumps`). The remainder then decays like
+k^-9 asymptotically (measured envelope exponents -7 to -9.5 over v k in [6, 14]: the tip values
+of orders >= 2 come from an iteration and are not exact) and is inverted by FFT on a grid whose
+Nyquist wavenumber is at least 48/v; `error_estimate` is the neglected spectral tail plus the
+aliasing at the period (it does not see the projection's endpoint error, see Resolution).
 
 Low speeds (v < Resolution.low_speed = 0.02): there are ~0.6/v real roots and ~0.3/v
 tangencies, so complex roots sit close to the real axis at most speeds. Those within about 1

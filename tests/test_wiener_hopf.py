@@ -7,6 +7,7 @@ Units: u0 = 1, eta in lattice spacings, v in units of v_c. Reference values are 
 from __future__ import annotations
 
 import warnings
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,9 @@ from hypothesis import strategies as st
 
 import atlas
 from atlas import AccuracyWarning, Resolution, steady_state
+from atlas import wiener_hopf as wh
+from atlas.dispersion import g, h
+from atlas.quadrature import kernel_log_modulus, tip_slope_quad
 
 GRID = np.round(np.concatenate([[0.02, 0.03, 0.05], np.arange(0.08, 0.98, 0.06), [0.98]]), 4)
 # the default eta grid of the issue: [-20, 40] with step 1/32, without eta = 0 where w'' jumps
@@ -219,3 +223,175 @@ def test_frozen_reference(i):
     close([p.p for p in s.waves], k[:n])
     close([2.0 * abs(p.residue) for p in s.waves], ref["wave_amp"][i][:n])
     close([p.side for p in s.waves], ref["wave_side"][i][:n])
+
+
+# ---------------------------------------------------------------------------------------------
+# the solve's steps, one by one (atlas.wiener_hopf *_step; issue 14 item 5)
+# ---------------------------------------------------------------------------------------------
+STEP_SPEEDS = [0.005, 0.05, 0.3, 0.8]  # 0.005: the low-speed method (complex split)
+
+
+@lru_cache(maxsize=8)
+def _steps(v):
+    """Run the steps as _steady_state_cached chains them; every intermediate result."""
+    res = wh.DEFAULT_RESOLUTION
+    kr = wh.kernel_roots_step(v, res)
+    grid = wh.grid_step(kr, res)
+    log_S = wh.log_S_step(kr, grid)
+    model, rho, sigma0_rho = wh.tail_model_step(kr, grid, log_S)
+    split = wh.cauchy_split_step(grid, model, rho)
+    Tp = wh.t_plus_grid_step(kr, grid)
+    U = wh.u_grid_step(kr, grid, split, Tp)
+    poles = wh.poles_step(kr, split)
+    quasi = wh.quasi_poles_step(kr, split)
+    B, C, L0p0 = wh.far_field_step(kr, split)
+    tip = wh.tip_slope_step(kr, grid, model, sigma0_rho)
+    U_sub, near = wh.subtraction_step(U, grid, poles + quasi, B, C, res)
+    bumps, U_reg = wh.jump_iteration_step(v, U_sub, near, grid, poles, quasi, B, C, tip, res)
+    inv = wh.inversion_step(U_reg, grid, res)
+    return dict(kr=kr, grid=grid, log_S=log_S, model=model, rho=rho, split=split, Tp=Tp, U=U,
+                poles=poles, quasi=quasi, B=B, C=C, L0p0=L0p0, tip=tip, U_sub=U_sub,
+                U_reg=U_reg, inv=inv)
+
+
+@pytest.mark.parametrize("v", STEP_SPEEDS)
+def test_steps_chain_to_the_steady_state(v):
+    # the steps chained by hand give the cached solver's numbers exactly (same arithmetic)
+    st, s = _steps(v), steady_state(v)
+    assert (st["B"], st["C"], st["tip"]) == (s.B, s.C, s.tip_slope)
+    np.testing.assert_array_equal(st["inv"].reg, s.reg)
+
+
+@pytest.mark.parametrize("v", STEP_SPEEDS)
+def test_grid_step(v):
+    st = _steps(v)
+    grid, res = st["grid"], wh.DEFAULT_RESOLUTION
+    xi = grid.xi
+    np.testing.assert_array_equal(xi[::-1], -xi)  # xi[n-1-j] = -xi[j] exactly (mirroring)
+    assert np.log2(grid.deta) == round(np.log2(grid.deta))  # eta grids nest
+    k_over_v = res.low_k_over_v if v < res.low_speed else res.k_over_v
+    assert np.pi / grid.deta >= max(res.xi_min, k_over_v / v)  # Nyquist
+    assert grid.period >= max(res.period_min, 40.0 + res.decay_periods / grid.d_complex)
+    assert grid.n == round(grid.period / grid.deta) and not grid.capped
+
+
+@pytest.mark.parametrize("v", STEP_SPEEDS)
+def test_log_S_step_against_its_definition(v):
+    """ln S = ln|L0| - sum e ln|(k^2 - r^2)/(k^2 + 1)| (- the quadruples), with ln|L0| from
+    atlas.quadrature's own h and g; measured <= 6e-13 (v = 0.005, ~200 roots), 1e-10 allows
+    the cancellation of ~200 logarithms of size up to ~20."""
+    st = _steps(v)
+    kr, grid = st["kr"], st["grid"]
+    idx = np.linspace(0, grid.n // 2 - 1, 300).astype(int)
+    x = grid.xi[idx]
+    lt = sum(ej * (np.log(np.abs(x * x - rj * rj)) - np.log1p(x * x))
+             for rj, ej in zip(kr.r, kr.e, strict=True))
+    lt = lt + sum(ej * (2.0 * np.log(np.abs(x * x - z * z)) - 2.0 * np.log1p(x * x))
+                  for z, ej in zip(kr.cplx.z, kr.cplx.e, strict=True))
+    np.testing.assert_allclose(st["log_S"][idx], kernel_log_modulus(x, v) - lt, rtol=0,
+                               atol=1e-10)
+    np.testing.assert_array_equal(st["log_S"], st["log_S"][::-1])  # even
+
+
+@pytest.mark.parametrize("v", STEP_SPEEDS)
+def test_tail_model_step(v):
+    st = _steps(v)
+    model, rho, grid = st["model"], st["rho"], st["grid"]
+    x = np.linspace(-50.0, 50.0, 401) / v
+    # P+ f(k) + P+ f(-k) = f(k) for an even f: the closed-form projections are those of the
+    # model (measured <= 1.3e-15 relative)
+    np.testing.assert_allclose(model.plus(x) + model.plus(-x), model.values(x), rtol=1e-12,
+                               atol=0)
+    # rho = ln S - M: what is left at large k is the oscillating -2 cos k/(v k)^4 of ln S
+    # (its expansion; the model carries the non-oscillating k^-2, k^-4): max |rho| (v k)^4 over
+    # the top 10% of the grid tends to 2 (measured 2.007 at v = 0.3, 2.19 at 0.05, 4.7 at 0.005
+    # where v k <= 32)
+    top = np.abs(grid.xi) > 0.9 * np.max(np.abs(grid.xi))
+    amp = float(np.max(np.abs(rho[top]) * (v * grid.xi[top]) ** 4))
+    assert 1.9 < amp < (2.5 if v >= 0.05 else 6.0)
+    if v < wh.DEFAULT_RESOLUTION.low_speed:
+        # the devices c6, c8 zero sigma_rho(0) and sigma_rho''(0) of the grid sums
+        w = grid.dxi / (2 * np.pi)
+        assert abs(np.sum(rho).real * w) < 1e-12 * np.sum(np.abs(rho)) * w
+        assert abs(np.sum(grid.xi**2 * rho).real) < 1e-12 * np.sum(np.abs(grid.xi**2 * rho))
+
+
+@pytest.mark.parametrize("v", STEP_SPEEDS)
+def test_cauchy_split_factors_the_kernel(v):
+    """L0+ L0- = L0 on the real line: S+ S- = S (the split) and T+ T- = T (exact factors).
+
+    S+ S- = S on the grid holds to rounding (measured <= 3e-14 in ln S); with T+ on the grid
+    and T- from its own formula, L0+ L0- against L0 = L (1 + k^2)/k^2 from atlas.quadrature's
+    h and g to <= 6.4e-13 relative (1e-10: ~200 factors at v = 0.005)."""
+    st = _steps(v)
+    kr, grid, split = st["kr"], st["grid"], st["split"]
+    np.testing.assert_allclose(split.log_plus_grid + split.log_minus_grid(), st["log_S"],
+                               rtol=0, atol=1e-12)
+    idx = np.linspace(0, grid.n // 2 - 1, 300).astype(int)
+    x = grid.xi[idx]
+    L0p = np.exp(split.log_plus_grid[idx]) * st["Tp"][idx]
+    L0m = np.exp(split.log_minus_grid()[idx] + wh._log_T_minus(x, kr.r, kr.e, kr.side, kr.cplx))
+    L0 = np.sign(h(x, v) * g(x, v)) * np.exp(kernel_log_modulus(x, v))
+    np.testing.assert_allclose(L0p * L0m, L0, rtol=1e-10)
+    # and the interpolated point values agree with the grid where they coincide
+    np.testing.assert_allclose(split.log_plus_at(x[:20] + 1e-9), split.log_plus_grid[idx[:20]],
+                               rtol=0, atol=1e-7)
+
+
+@pytest.mark.parametrize("v", STEP_SPEEDS)
+def test_poles_step_residues_match_the_grid(v):
+    """Each residue R of a real pole p against the grid values of U: (k - p) U(k) -> R, by a
+    degree-6 polynomial through the 8 grid points nearest p (U is meromorphic there; the
+    regular part is smooth on the grid step 2 pi/P). Measured <= 4e-8 relative (v = 0.005),
+    <= 7e-10 otherwise; 1e-6."""
+    st = _steps(v)
+    xi, U = st["grid"].xi, st["U"]
+    order = np.argsort(xi)
+    xs, Us = xi[order], U[order]
+    assert len(st["poles"]) > 0
+    for pole in st["poles"]:
+        c = int(np.searchsorted(xs, pole.p))
+        d = xs[c - 4 : c + 4] - pole.p
+        f = d * Us[c - 4 : c + 4]
+        R = np.polyfit(d, f.real, 6)[-1] + 1j * np.polyfit(d, f.imag, 6)[-1]
+        np.testing.assert_allclose(R, pole.residue, rtol=1e-6)
+    # the mirror pole -p carries -conj(R) (u real)
+    by_p = {round(p.p, 12): p.residue for p in st["poles"]}
+    for p, R in by_p.items():
+        np.testing.assert_allclose(by_p[round(-p, 12)], -np.conj(R), rtol=1e-12)
+
+
+@pytest.mark.parametrize("v", STEP_SPEEDS)
+def test_far_field_and_tip_slope_steps(v):
+    st = _steps(v)
+    # B = L0+(0)/(1 - v^2) exactly (the Laurent coefficient), and G/G0 = B^2 (1 - v^2)
+    assert st["B"] == pytest.approx(st["L0p0"] / (1.0 - v * v), rel=1e-15)
+    np.testing.assert_allclose(st["B"] ** 2 * (1 - v * v), atlas.energy_ratio(v), rtol=1e-9)
+    # the tip slope against scipy quad of (1/pi) int ln|L0| - 1 (x_max 120/v: its own tail
+    # below 1e-9); measured <= 1e-8
+    np.testing.assert_allclose(st["tip"], tip_slope_quad(v, x_max=max(400.0, 120.0 / v)),
+                               rtol=0, atol=1e-7)
+
+
+@pytest.mark.parametrize("v", STEP_SPEEDS)
+def test_subtraction_and_jump_steps_regularise_U(v):
+    st = _steps(v)
+    xi = st["grid"].xi
+    ax = np.abs(xi) * v
+    # next to each pole U is ~R/(k - p); after the subtraction it is as small as 10 steps away
+    order = np.argsort(xi)
+    xs, Us, Ss = xi[order], st["U"][order], st["U_sub"][order]
+    for pole in st["poles"][:10]:
+        c = int(np.searchsorted(xs, pole.p))
+        assert np.max(np.abs(Ss[c - 1 : c + 1])) <= 2.0 * np.max(np.abs(Ss[c - 20 : c + 20]))
+        assert np.max(np.abs(Ss[c - 1 : c + 1])) < 0.1 * np.max(np.abs(Us[c - 1 : c + 1]))
+
+    def env(a, b):
+        return float(np.max(np.abs(st["U_reg"][(ax > a) & (ax < b)])))
+
+    # the remainder after the jump bumps: small against U (measured 1.5e-2 of it at v = 0.8,
+    # v k = 10) and decaying at least like k^-6
+    # between v k = 6 and 12 (envelope exponents measured -6.8 (v = 0.3) to -9.5 (0.005);
+    # k^-9 is the asymptotic rate, see the module docstring)
+    assert env(12.0, 14.4) < 2.0**-6 * env(6.0, 7.2)
+    assert env(10.0, 12.0) < 5e-2 * float(np.max(np.abs(st["U"][(ax > 10.0) & (ax < 12.0)])))
