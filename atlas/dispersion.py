@@ -109,6 +109,19 @@ class RealRoots:
     g_side: np.ndarray
     extrema_k: np.ndarray
     extrema_h: np.ndarray
+    #: the atlas.lattice.Lattice these roots belong to (None: Slepyan's chain)
+    lattice: object = None
+
+    @property
+    def shift(self) -> float:
+        """g - h (the substrate stiffness beta; 1 for Slepyan's chain)."""
+        return 1.0 if self.lattice is None else self.lattice.beta
+
+    def second_derivative(self, k) -> np.ndarray:
+        """h''(k) = g''(k) at the extrema (2 cos k - 2 v^2 for Slepyan's chain)."""
+        if self.lattice is None:
+            return 2.0 * np.cos(k) - 2.0 * self.v**2
+        return self.lattice.d2h(k, self.v)
 
     @property
     def waves_behind(self) -> np.ndarray:
@@ -130,10 +143,10 @@ class RealRoots:
         """
         if self.extrema_k.size == 0:
             return np.inf
-        f2 = np.abs(2.0 * np.cos(self.extrema_k) - 2.0 * self.v**2)
+        f2 = np.abs(self.second_derivative(self.extrema_k))
         f2 = np.maximum(f2, 1e-300)
         dists = [np.sqrt(2.0 * np.abs(self.extrema_h) / f2)]
-        dists.append(np.sqrt(2.0 * np.abs(self.extrema_h + 1.0) / f2))  # same for g = h + 1
+        dists.append(np.sqrt(2.0 * np.abs(self.extrema_h + self.shift) / f2))  # g = h + beta
         return float(np.min(np.concatenate(dists)))
 
 
@@ -148,12 +161,16 @@ def _roots_between(f, pts: np.ndarray, v: float) -> np.ndarray:
     return np.array(out, dtype=float)
 
 
-def real_roots(v: float) -> RealRoots:
+def real_roots(v: float, lattice=None) -> RealRoots:
     """All positive real roots of h and g at speed v, with causality sides.
 
     Roots of h lie below 2/v (4 sin^2 <= 4), roots of g below sqrt(5)/v (1 + 4 sin^2 <= 5).
+    `lattice` (atlas.lattice.Lattice): another lattice's h, g (None or Slepyan's chain: the
+    chain's own functions, unchanged).
     """
     v = float(v)
+    if lattice is not None and not lattice.is_slepyan:
+        return _lattice_real_roots(v, lattice)
     k_max = np.sqrt(5.0) / v + np.pi
     crit = critical_points(v, k_max)
     # monotone pieces: (tiny, c1), (c1, c2), ..., (c_last, k_max); h(0) = 0 is the double root
@@ -245,3 +262,22 @@ def complex_roots_near_axis(roots: RealRoots, max_distance: float = 1.0) -> Comp
     if not out_z:
         return NO_COMPLEX_ROOTS
     return ComplexRoots(np.array(out_z, dtype=complex), np.array(out_e))
+
+
+def _lattice_real_roots(v: float, lattice) -> RealRoots:
+    """real_roots for another lattice: the same monotone-piece bracketing with its h, g, h'."""
+    k_max = lattice.root_bound(v) + np.pi
+    crit = lattice.critical_points(v, k_max)
+    pts = np.concatenate([[1e-8], crit, [k_max]])
+    hr = _roots_between(lattice.h, pts, v)
+    gr = _roots_between(lattice.g, pts, v)
+    return RealRoots(
+        v=v,
+        h_roots=hr,
+        h_side=-np.sign(lattice.dh(hr, v)).astype(int),
+        g_roots=gr,
+        g_side=-np.sign(lattice.dh(gr, v)).astype(int),
+        extrema_k=crit,
+        extrema_h=lattice.h(crit, v),
+        lattice=lattice,
+    )

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .dispersion import g, h, real_roots
+from .lattice import CHAIN, Lattice
 from .parameters import as_speeds
 from .wiener_hopf import steady_state
 
@@ -23,17 +24,36 @@ __all__ = [
 ]
 
 
-def negative_kernel_intervals(v: float) -> np.ndarray:
+def _speeds(v, lattice: Lattice):
+    if lattice.is_slepyan:
+        return as_speeds(v)
+    if not isinstance(lattice, Lattice):
+        raise ValueError(f"lattice must be an atlas.lattice.Lattice; got {lattice!r}")
+    return lattice.check_speeds(as_speeds_any(v))
+
+
+def as_speeds_any(v):
+    """Speeds as a float array (0-d or 1-D), finite; the range is the lattice's to check."""
+    arr = np.asarray(v, dtype=float)
+    if arr.ndim > 1 or arr.size == 0:
+        raise ValueError(f"v must be a scalar or a non-empty 1-D array, got shape {arr.shape}")
+    return arr
+
+
+def negative_kernel_intervals(v: float, lattice: Lattice = CHAIN) -> np.ndarray:
     """Intervals (a, b) of xi > 0 where L = h/g < 0, i.e. h < 0 < g; shape (n, 2)."""
-    r = real_roots(v)
+    r = real_roots(v, lattice)
     ks = np.sort(np.concatenate([r.h_roots, r.g_roots]))
     pts = np.concatenate([[0.0], ks, [ks[-1] + 1.0]]) if ks.size else np.array([0.0, 1.0])
     mid = 0.5 * (pts[1:] + pts[:-1])
-    neg = (h(mid, v) < 0.0) & (g(mid, v) > 0.0)
+    if lattice.is_slepyan:
+        neg = (h(mid, v) < 0.0) & (g(mid, v) > 0.0)
+    else:
+        neg = (lattice.h(mid, v) < 0.0) & (lattice.g(mid, v) > 0.0)
     return np.stack([pts[:-1][neg], pts[1:][neg]], axis=1)
 
 
-def energy_ratio(v) -> np.ndarray:
+def energy_ratio(v, lattice: Lattice = CHAIN) -> np.ndarray:
     """Energy release ratio G/G0 (dimensionless) by the closed form over the real roots.
 
     Notes
@@ -44,27 +64,33 @@ def energy_ratio(v) -> np.ndarray:
         G/G0 = prod over those intervals of (b/a)^2.
 
     (physics.md; Slepyan 1984.) Tends to (3 + sqrt 5)/2 as v -> 0 and to infinity as v -> 1.
+    The same product holds for chain(gamma, beta) with its own h, g and G0 = beta u0^2/2
+    (docs/lattices.md).
 
     Examples
     --------
     >>> round(float(energy_ratio(0.3)), 6)
     1.155079
     """
-    vv = as_speeds(v)
+    vv = _speeds(v, lattice)
     out = np.array([np.prod((iv[:, 1] / iv[:, 0]) ** 2) for iv in
-                    (negative_kernel_intervals(x) for x in np.atleast_1d(vv))])
+                    (negative_kernel_intervals(x, lattice) for x in np.atleast_1d(vv))])
     return out.reshape(vv.shape)
 
 
-def energy_ratio_numeric(v) -> np.ndarray:
+def energy_ratio_numeric(v, lattice: Lattice = CHAIN) -> np.ndarray:
     """G/G0 by an independent route: the far-field slope of the computed profile.
 
     G = (1/2) k B^2 (1 - v^2) for a far field of slope B moving at speed v (physics.md), and
     B/u0 = L0+(0)/(1 - v^2) from the numerical factorisation, so G/G0 = B^2 (1 - v^2).
     Agrees with `energy_ratio` to ~1e-10 relative (tests).
     """
-    vv = as_speeds(v)
-    out = np.array([steady_state(x).B ** 2 * (1.0 - x * x) for x in np.atleast_1d(vv)])
+    vv = _speeds(v, lattice)
+    if lattice.is_slepyan:
+        out = np.array([steady_state(x).B ** 2 * (1.0 - x * x) for x in np.atleast_1d(vv)])
+    else:  # G = (1/2)(c^2 - v^2) B^2, G0 = beta/2
+        out = np.array([steady_state(x, lattice=lattice).B ** 2 * (lattice.c2 - x * x)
+                        / lattice.beta for x in np.atleast_1d(vv)])
     return out.reshape(vv.shape)
 
 
@@ -92,8 +118,8 @@ class RadiatedWaves:
         return float(np.sum(self.flux))
 
 
-def _waves_one(v: float) -> RadiatedWaves:
-    s = steady_state(v)
+def _waves_one(v: float, lattice: Lattice = CHAIN) -> RadiatedWaves:
+    s = steady_state(v, lattice=lattice)
     ks, amps, phases, sides, cgs = [], [], [], [], []
     for pole in s.waves:
         k = pole.p
@@ -102,7 +128,10 @@ def _waves_one(v: float) -> RadiatedWaves:
         ks.append(k)
         amps.append(2.0 * abs(c))
         phases.append(-np.angle(c))  # A cos(k eta - arg c) ... written as cos(k eta + phase)
-        if pole.side > 0:  # broken chain: omega = 2 |sin(k/2)|
+        if not lattice.is_slepyan:  # c_g = (omega^2)'/(2 omega) of its own lattice
+            sides.append("behind" if pole.side > 0 else "ahead")
+            cgs.append(float(lattice.group_velocity(k, intact=pole.side < 0)))
+        elif pole.side > 0:  # broken chain: omega = 2 |sin(k/2)|
             sides.append("behind")
             cgs.append(np.cos(k / 2.0) * np.sign(np.sin(k / 2.0)))
         else:  # intact chain: omega = sqrt(1 + 4 sin^2(k/2))
@@ -113,12 +142,13 @@ def _waves_one(v: float) -> RadiatedWaves:
     return RadiatedWaves(v, ks, amps, np.array(phases), np.array(sides, dtype=object), cgs, flux)
 
 
-def radiated_waves(v):
+def radiated_waves(v, lattice: Lattice = CHAIN):
     """Radiated waves at speed v (a RadiatedWaves), or a list of them for an array of speeds.
 
-    Energy balance (tested): G/G0 = 1 + 2 * total_flux (G0 = 1/2 with u0 = 1).
+    Energy balance (tested): G/G0 = 1 + 2 * total_flux (G0 = 1/2 with u0 = 1); for
+    chain(gamma, beta) G0 = beta/2: G/G0 = 1 + 2 total_flux/beta.
     """
-    vv = as_speeds(v)
+    vv = _speeds(v, lattice)
     if vv.ndim == 0:
-        return _waves_one(float(vv))
-    return [_waves_one(float(x)) for x in vv]
+        return _waves_one(float(vv), lattice)
+    return [_waves_one(float(x), lattice) for x in vv]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import brentq
 
+from .lattice import CHAIN, Lattice
 from .parameters import as_finite, as_speeds
 from .wiener_hopf import steady_state
 
@@ -30,13 +31,19 @@ __all__ = [
 NEAR_FIELD = 120.0
 
 
-def _per_speed(v, fn):
-    vv = as_speeds(v)
-    rows = [fn(steady_state(float(x))) for x in np.atleast_1d(vv)]
+def _per_speed(v, fn, lattice: Lattice = CHAIN):
+    if lattice is CHAIN or (isinstance(lattice, Lattice) and lattice.is_slepyan):
+        vv = as_speeds(v)
+        rows = [fn(steady_state(float(x))) for x in np.atleast_1d(vv)]
+        return vv, rows
+    from .energy import _speeds
+
+    vv = _speeds(v, lattice)
+    rows = [fn(steady_state(float(x), lattice=lattice)) for x in np.atleast_1d(vv)]
     return vv, rows
 
 
-def profile(v, eta, *, derivative: int = 0) -> np.ndarray:
+def profile(v, eta, *, derivative: int = 0, lattice: Lattice = CHAIN) -> np.ndarray:
     """Steady profile w = u/u0 (paper eq:orig solved by Wiener-Hopf), or its derivative.
 
     Parameters
@@ -44,6 +51,7 @@ def profile(v, eta, *, derivative: int = 0) -> np.ndarray:
     v : speed(s) in (0, 1), units of v_c.
     eta : positions (lattice spacings) relative to the tip, any finite values.
     derivative : 0, 1 or 2 (d^n w / d eta^n).
+    lattice : atlas.lattice.Lattice (default Slepyan's chain); e.g. chain(gamma, beta).
 
     Returns
     -------
@@ -63,28 +71,28 @@ def profile(v, eta, *, derivative: int = 0) -> np.ndarray:
     if derivative not in (0, 1, 2):
         raise ValueError(f"derivative must be 0, 1 or 2; got {derivative}")
     e = as_finite(eta, "eta")
-    vv, rows = _per_speed(v, lambda s: s.w(np.atleast_1d(e), derivative))
+    vv, rows = _per_speed(v, lambda s: s.w(np.atleast_1d(e), derivative), lattice)
     out = np.array(rows)
     if e.ndim == 0:
         out = out[:, 0]
     return out[0] if vv.ndim == 0 else out
 
 
-def profile_integral(v, eta) -> np.ndarray:
+def profile_integral(v, eta, *, lattice: Lattice = CHAIN) -> np.ndarray:
     """W(eta) = int_0^eta w d eta' (lattice spacings), in closed form plus a spectral remainder.
 
     Same shape rules as `profile`. Used by the incubation-time functional Psi = W(v tau)/(v tau)
     (paper eq:itchain).
     """
     e = as_finite(eta, "eta")
-    vv, rows = _per_speed(v, lambda s: s.integral(np.atleast_1d(e)))
+    vv, rows = _per_speed(v, lambda s: s.integral(np.atleast_1d(e)), lattice)
     out = np.array(rows)
     if e.ndim == 0:
         out = out[:, 0]
     return out[0] if vv.ndim == 0 else out
 
 
-def tip_slope(v) -> np.ndarray:
+def tip_slope(v, *, lattice: Lattice = CHAIN) -> np.ndarray:
     """u'(0)/u0 (1/spacing; u is C^1 at the tip so the two sides agree).
 
     Notes
@@ -93,14 +101,14 @@ def tip_slope(v) -> np.ndarray:
     behaviour of the numerical factor L0+ ~ 1 + iA/k; an independent adaptive quadrature of the
     integral agrees to 5e-8 (tests). The brittle threshold is where it changes sign.
     """
-    vv, rows = _per_speed(v, lambda s: s.tip_slope)
+    vv, rows = _per_speed(v, lambda s: s.tip_slope, lattice)
     out = np.array(rows)
     return out[0] if vv.ndim == 0 else out
 
 
-def far_field(v) -> tuple[np.ndarray, np.ndarray]:
+def far_field(v, *, lattice: Lattice = CHAIN) -> tuple[np.ndarray, np.ndarray]:
     """(B/u0, C/u0): the profile behind the tip tends to (C - B eta)/u0 plus waves."""
-    vv, rows = _per_speed(v, lambda s: (s.B, s.C))
+    vv, rows = _per_speed(v, lambda s: (s.B, s.C), lattice)
     arr = np.array(rows)
     if vv.ndim == 0:
         return arr[0, 0], arr[0, 1]

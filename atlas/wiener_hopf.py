@@ -61,6 +61,7 @@ from .dispersion import (
     h_over_k2,
     real_roots,
 )
+from .lattice import CHAIN, Lattice
 from .parameters import check_speed
 
 __all__ = [
@@ -274,6 +275,7 @@ class SteadyState(AnalyticParts):
     reg: np.ndarray = field(repr=False)  # (4, n): u_reg, u_reg', u_reg'', u_reg'''
     reg_int: np.ndarray = field(repr=False)  # W_reg = int_0^eta u_reg
     error_estimate: float = 0.0
+    lattice: Lattice = field(default=CHAIN, kw_only=True)
 
     # ---- remainder on the grid ----------------------------------------------------------
     def _reg_interp(self, eta: np.ndarray, derivative: int) -> np.ndarray:
@@ -363,14 +365,53 @@ class SteadyState(AnalyticParts):
 
     @property
     def energy_ratio_numeric(self) -> float:
-        """G/G0 from the factor at the origin, G/G0 = L0+(0)^2/(1 - v^2) (far-field route)."""
-        return self.L0p0**2 / (1.0 - self.v**2)
+        """G/G0 from the factor at the origin, G/G0 = L0+(0)^2/(1 - v^2) (far-field route);
+        for chain(gamma, beta): G/G0 = (c^2 - v^2) B^2/beta = beta L0+(0)^2/(c^2 - v^2)."""
+        lat = self.lattice
+        if lat.is_slepyan:
+            return self.L0p0**2 / (1.0 - self.v**2)
+        return lat.beta * self.L0p0**2 / (lat.c2 - self.v**2)
 
 
 # ---------------------------------------------------------------------------------------
 MAX_JUMP = 7
 #: rounds of the tip-value iteration (round 1 knows u, u' at the tip; round 2 all of them)
 N_ROUNDS = 2
+
+
+def _jump_bumps_lattice(v: float, tip_vals, lattice: Lattice) -> list:
+    """_jump_bumps for chain(gamma, beta): differentiating its equation n times,
+
+      v^2 [u^(n+2)](c) = sum_{d=+-1} [u^(n)](c+d) + gamma sum_{d=+-2} [u^(n)](c+d)
+                         - (2 + 2 gamma + beta H(c)) [u^(n)](c)            (c != 0)
+      v^2 [u^(n+2)](0) = ... - (2 + 2 gamma) [u^(n)](0) - beta u^(n)(0+)
+
+    The jumps spread by 2 per step with gamma != 0: centres -4..4 carry orders up to 7.
+    """
+    if lattice.is_slepyan:
+        return _jump_bumps(v, tip_vals)
+    gm, bt = lattice.gamma, lattice.beta
+    reach = 4 if gm else 3
+    centres = list(range(-reach, reach + 1))
+    J = {c: [0.0] * (MAX_JUMP + 1) for c in centres}
+    for n in range(0, MAX_JUMP - 1):
+        for c in centres:
+            near = sum(J[c + d][n] for d in (1, -1) if c + d in J)
+            far = sum(J[c + d][n] for d in (2, -2) if c + d in J)
+            if c == 0:
+                if n < len(tip_vals):
+                    J[c][n + 2] = (near + gm * far - (2.0 + 2.0 * gm) * J[c][n]
+                                   - bt * tip_vals[n]) / v**2
+            else:
+                J[c][n + 2] = (near + gm * far
+                               - (2.0 + 2.0 * gm + (bt if c > 0 else 0.0)) * J[c][n]) / v**2
+    ell = min(1.0, 2.0 * v)
+    out = []
+    for c in centres:
+        if any(J[c]):
+            scaled = [jn * ell**n for n, jn in enumerate(J[c])]
+            out.append((float(c), _bump_from_jumps(scaled), ell))
+    return out
 
 
 def _jump_bumps(v: float, tip_vals) -> list:
@@ -491,9 +532,12 @@ def _complex_distance(roots: RealRoots, cplx: ComplexRoots = NO_COMPLEX_ROOTS) -
     k = roots.extrema_k
     if k.size == 0:
         return 1.0
-    f2 = 2.0 * np.cos(k) - 2.0 * v * v
+    if roots.lattice is None:
+        f2 = 2.0 * np.cos(k) - 2.0 * v * v
+    else:
+        f2 = roots.second_derivative(k)
     out = [1.0]
-    for ej, f in ((1.0, roots.extrema_h), (-1.0, roots.extrema_h + 1.0)):
+    for ej, f in ((1.0, roots.extrema_h), (-1.0, roots.extrema_h + roots.shift)):
         sel = f * f2 > 0
         if cplx.size:
             taken = cplx.z.real[cplx.e == ej]
@@ -740,17 +784,26 @@ class _DoubleRoot(ArithmeticError):
     """The speed sits (to round-off) on a double root of h or g."""
 
 
-def steady_state(v: float, resolution: Resolution = DEFAULT_RESOLUTION) -> SteadyState:
+def steady_state(v: float, resolution: Resolution = DEFAULT_RESOLUTION,
+                 lattice: Lattice = CHAIN) -> SteadyState:
     """Solve the steady problem at one speed MIN_SPEED <= v < 1 (see module docstring).
 
-    A speed outside that range raises ValueError before anything is allocated.
+    A speed outside that range raises ValueError before anything is allocated. `lattice`
+    (atlas.lattice.Lattice, default Slepyan's chain): chain(gamma, beta) solves its own
+    equation at 0.02 c <= v < c (units of sqrt(k/M)).
 
     Exactly at a double root of the dispersion relations (a tangency, a window of ~1e-16 in v)
     the causality side of the merging roots is undefined; the speed is then moved by 1e-12
     relative, to the side where the pair is real (accurate there, see tests), with an
     AccuracyWarning saying so.
     """
-    v = check_speed(v)
+    if not isinstance(lattice, Lattice):
+        raise ValueError(f"lattice must be an atlas.lattice.Lattice; got {lattice!r}")
+    if lattice.is_slepyan:
+        v = check_speed(v)
+    else:
+        v = lattice.check_speed(v)
+        return _steady_state_lattice(v, resolution, lattice)
     try:
         return _steady_state_cached(v, resolution)
     except _DoubleRoot:
@@ -774,6 +827,25 @@ def steady_state(v: float, resolution: Resolution = DEFAULT_RESOLUTION) -> Stead
         return out
 
 
+def _steady_state_lattice(v: float, resolution: Resolution, lattice: Lattice) -> SteadyState:
+    """steady_state for another lattice (same tangency handling)."""
+    try:
+        return _steady_state_cached(v, resolution, lattice)
+    except _DoubleRoot:
+        for dv in (1e-12, -1e-12, 1e-10, -1e-10):
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", AccuracyWarning)
+                    out = _steady_state_cached(v * (1.0 + dv), resolution, lattice)
+            except _DoubleRoot:
+                continue
+            warnings.warn(f"v={v!r} is on a double root of the dispersion relation of "
+                          f"{lattice.label}; returning the steady state at v*(1{dv:+.0e})",
+                          AccuracyWarning, stacklevel=3)
+            return out
+        raise
+
+
 # ---------------------------------------------------------------------------------------
 # The solve, step by step. Each step is a small pure function of the previous steps' results
 # (frozen dataclasses); `_steady_state_cached` only chains them. Units as in the module.
@@ -794,20 +866,21 @@ class KernelRoots:
     cplx: ComplexRoots
     lower_e: float
     low: bool  # the low-speed method (v < Resolution.low_speed)
+    lattice: Lattice = CHAIN
 
 
-def kernel_roots_step(v: float, res: Resolution) -> KernelRoots:
+def kernel_roots_step(v: float, res: Resolution, lattice: Lattice = CHAIN) -> KernelRoots:
     """Roots and causality sides; raises _DoubleRoot if the index is not zero (a tangency)."""
-    roots = real_roots(v)
+    roots = real_roots(v, lattice)
     r, e, side = _root_table(roots)
-    low = v < res.low_speed
+    low = v < res.low_speed and lattice.is_slepyan  # the low-speed method: the chain's only
     cplx = complex_roots_near_axis(roots, res.complex_split_distance) if low else NO_COMPLEX_ROOTS
     # a complex quadruple puts two roots in each half plane: it adds e to both sides
     lower_e = float(np.sum(e[side < 0])) + float(np.sum(cplx.e))
     upper_e = float(np.sum(e[side > 0])) + float(np.sum(cplx.e))
     if lower_e != upper_e:  # would mean a nonzero index: the factorisation below is invalid
         raise _DoubleRoot(f"kernel index is not zero at v={v}: {lower_e} != {upper_e}")
-    return KernelRoots(v, roots, r, e, side, cplx, lower_e, low)
+    return KernelRoots(v, roots, r, e, side, cplx, lower_e, low, lattice)
 
 
 @dataclass(frozen=True, eq=False)
@@ -856,11 +929,15 @@ def log_S_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
 
     Computed on the positive half xi[:n/2] (increasing) and mirrored.
     """
-    v, r, e, cplx = kr.v, kr.r, kr.e, kr.cplx
+    v, r, e, cplx, lat = kr.v, kr.r, kr.e, kr.cplx, kr.lattice
     n, dxi = grid.n, grid.dxi
     half = n // 2
     xh = grid.xi[:half]
-    log_L0 = np.log(np.abs(h_over_k2(xh, v))) - np.log(np.abs(g(xh, v))) + np.log1p(xh * xh)
+    if lat.is_slepyan:
+        log_L0 = np.log(np.abs(h_over_k2(xh, v))) - np.log(np.abs(g(xh, v))) + np.log1p(xh * xh)
+    else:
+        log_L0 = (np.log(np.abs(lat.h_over_k2(xh, v))) - np.log(np.abs(lat.g(xh, v)))
+                  + np.log1p(xh * xh))
     # ln|T| = ln|prod (xi^2 - r^2)^e| - (sum e) ln(1 + xi^2); the product is formed in real
     # arithmetic (one log instead of three per root), alternating h and g roots so that it
     # stays far from overflow
@@ -935,11 +1012,12 @@ class TailModel:
 
 def tail_model_step(kr: KernelRoots, grid: Grid, log_S: np.ndarray):
     """(TailModel, rho = ln S - M on the grid, sigma_rho(0) before the devices c6, c8)."""
-    v, r, e, cplx = kr.v, kr.r, kr.e, kr.cplx
+    v, r, e, cplx, lat = kr.v, kr.r, kr.e, kr.cplx, kr.lattice
     xi, dxi = grid.xi, grid.dxi
-    lam = np.sqrt(5.0) / v + 1.0
-    a2 = 1.0 + 1.0 / v**2 + float(np.sum(e * (r**2 + 1.0)))
-    a4 = -0.5 + 2.5 / v**4 + float(np.sum(e * (r**4 - 1.0))) / 2.0
+    # the model's scale: beyond sqrt(max g)/v there are no roots (sqrt(5)/v for the chain)
+    lam = np.sqrt(5.0) / v + 1.0 if lat.is_slepyan else lat.root_bound(v) + 1.0
+    a2 = 1.0 + lat.tail_coefficient(1, v) + float(np.sum(e * (r**2 + 1.0)))
+    a4 = -0.5 + lat.tail_coefficient(2, v) + float(np.sum(e * (r**4 - 1.0))) / 2.0
     if cplx.size:
         a2 += _complex_moment(cplx, 2, 1.0)
         a4 += _complex_moment(cplx, 4, -1.0) / 2.0
@@ -1059,11 +1137,15 @@ def t_plus_grid_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
 
 def u_grid_step(kr: KernelRoots, grid: Grid, split: CauchySplit, Tp: np.ndarray) -> np.ndarray:
     """U = -U+/h = -S+ T+/((1 - ik) h) on the grid (eq. (1) of the module docstring)."""
-    xi = grid.xi
+    xi, lat = grid.xi, kr.lattice
     Sp = np.exp(split.log_plus_grid)
-    hx = h(xi, kr.v)
+    if lat.is_slepyan:
+        hx = h(xi, kr.v)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return -Sp * Tp / ((1.0 - 1j * xi) * hx)
+    hx = lat.h(xi, kr.v)  # U = -beta U+/h for g - h = beta
     with np.errstate(divide="ignore", invalid="ignore"):
-        return -Sp * Tp / ((1.0 - 1j * xi) * hx)
+        return -lat.beta * Sp * Tp / ((1.0 - 1j * xi) * hx)
 
 
 def poles_step(kr: KernelRoots, split: CauchySplit) -> list:
@@ -1074,6 +1156,8 @@ def poles_step(kr: KernelRoots, split: CauchySplit) -> list:
     """
     v, r, e, side, cplx = kr.v, kr.r, kr.e, kr.side, kr.cplx
     log_Sp_at = split.log_plus_at
+    if not kr.lattice.is_slepyan:
+        return _poles_lattice(kr, split)
     poles = []
     # low speeds: ln T+ at every pole in one vectorised sum (hundreds of poles and roots)
     log_Tp_at = _log_T_plus_table(r, e, side, cplx) if cplx.size else None
@@ -1101,6 +1185,26 @@ def poles_step(kr: KernelRoots, split: CauchySplit) -> list:
     return poles
 
 
+def _poles_lattice(kr: KernelRoots, split: CauchySplit) -> list:
+    """poles_step for chain(gamma, beta): residues carry the factor beta of U = -beta U+/h."""
+    v, r, e, side, lat = kr.v, kr.r, kr.e, kr.side, kr.lattice
+    poles = []
+    for rj, ej, sj in zip(r, e, side, strict=True):
+        if ej > 0 and sj > 0:  # upper root of h: wave behind, pole of 1/h
+            for p in (rj, -rj):
+                resQ = np.exp(_log_T_plus(p, r, e, side)) / lat.dh(p, v)
+                R = -lat.beta * np.exp(split.log_plus_at(p)[0]) * resQ / (1.0 - 1j * p)
+                poles.append(Pole(float(p), complex(R), +1))
+        elif ej < 0 and sj < 0:  # lower root of g: wave ahead, pole of T+
+            mask_r = ~((r == rj) & (e == ej))
+            for p in (rj, -rj):
+                rest = np.exp(_log_T_plus(p, r[mask_r], e[mask_r], side[mask_r]))
+                resQ = (p + 1j) ** 2 * rest / (2.0 * p) / lat.h(p, v)
+                R = -lat.beta * np.exp(split.log_plus_at(p)[0]) * resQ / (1.0 - 1j * p)
+                poles.append(Pole(float(p), complex(R), -1))
+    return poles
+
+
 def quasi_poles_step(kr: KernelRoots, split: CauchySplit) -> list:
     """The complex poles of the split-off quadruples (low speeds only): decaying quasi-waves."""
     if not kr.cplx.size:
@@ -1122,9 +1226,12 @@ def far_field_step(kr: KernelRoots, split: CauchySplit):
     if cplx.size:
         dlog_Tp0 = dlog_Tp0 - 2j * float(np.sum(cplx.e * cplx.z.imag / np.abs(cplx.z) ** 2))
     L0p0 = np.exp(log_Sp0 + _log_T_plus(0.0, r, e, side, cplx))
-    Phi0 = L0p0
-    a_m2 = -Phi0 / (1.0 - v * v)
-    a_m1 = -Phi0 * (dlog_Sp0 + dlog_Tp0 + 1j) / (1.0 - v * v)
+    lat = kr.lattice
+    # h ~ (c^2 - v^2) k^2 at 0 and U = -beta U+/h
+    Phi0 = L0p0 if lat.is_slepyan else lat.beta * L0p0
+    c2 = 1.0 if lat.is_slepyan else lat.c2
+    a_m2 = -Phi0 / (c2 - v * v)
+    a_m1 = -Phi0 * (dlog_Sp0 + dlog_Tp0 + 1j) / (c2 - v * v)
     B = -a_m2
     C = 1j * a_m1
     if abs(B.imag) > 1e-8 * abs(B) or abs(C.imag) > 1e-6 * max(1.0, abs(C)):
@@ -1145,7 +1252,7 @@ def tip_slope_step(kr: KernelRoots, grid: Grid, model: TailModel, sigma0_rho: fl
     """
     v, r, e, cplx = kr.v, kr.r, kr.e, kr.cplx
     lam, a2, b4 = model.lam, model.a2, model.b4
-    a6 = 1.0 / 3.0 + 25.0 / (3.0 * v**6) + float(np.sum(e * (r**6 + 1.0))) / 3.0
+    a6 = 1.0 / 3.0 + kr.lattice.tail_coefficient(3, v) + float(np.sum(e * (r**6 + 1.0))) / 3.0
     if cplx.size:
         a6 += _complex_moment(cplx, 6, 1.0) / 3.0
     a6r = a6 - a2 * lam**4 + 2.0 * b4 * lam**2
@@ -1156,7 +1263,7 @@ def tip_slope_step(kr: KernelRoots, grid: Grid, model: TailModel, sigma0_rho: fl
         # with Nyquist 32/v the k^-8 term counts too (measured: 9e-7 in the tip slope at
         # v = 0.005 without it): a8 = -1/4 + 125/(4 v^8) + sum e (r^8 - 1)/4, the model's
         # share -a2 l^6 + 3 b4 l^4 removed
-        a8 = -0.25 + 125.0 / (4.0 * v**8) + float(np.sum(e * (r**8 - 1.0))) / 4.0
+        a8 = -0.25 + kr.lattice.tail_coefficient(4, v) + float(np.sum(e * (r**8 - 1.0))) / 4.0
         a8 += _complex_moment(cplx, 8, -1.0) / 4.0
         a8r = a8 + a2 * lam**6 - 3.0 * b4 * lam**4
         sigma0 += 2.0 * a8r / (7.0 * xi_edge**7) / (2.0 * np.pi)
@@ -1205,7 +1312,7 @@ class _BumpTransforms:
         self.q = 1.0 / (1.0 - 1j * xi * self.ell)
         self.eik = np.exp(1j * xi)
         self.eik_pow = {0: np.ones(n, dtype=complex)}
-        for c_ in range(1, 4):
+        for c_ in range(1, 5):
             self.eik_pow[c_] = self.eik_pow[c_ - 1] * self.eik
             self.eik_pow[-c_] = np.conj(self.eik_pow[c_])
 
@@ -1223,7 +1330,8 @@ class _BumpTransforms:
 
 
 def jump_iteration_step(v: float, U_sub: np.ndarray, near: np.ndarray, grid: Grid, poles,
-                        quasi_poles, B: float, C: float, tip: float, res: Resolution):
+                        quasi_poles, B: float, C: float, tip: float, res: Resolution,
+                        lattice: Lattice = CHAIN):
     """Step "jump iteration": (bumps, U_reg), the derivative jumps at eta = 0, +-1, +-2 removed.
 
     Differentiating eq:orig n times,
@@ -1239,22 +1347,33 @@ def jump_iteration_step(v: float, U_sub: np.ndarray, near: np.ndarray, grid: Gri
     bt = _BumpTransforms(grid, v)
     pm = np.array([1.0, -1.0])
     tip_vals = [1.0, tip]  # u(0), u'(0); higher ones filled in below
+    gm, bt_ = lattice.gamma, lattice.beta
+    if gm:  # the equation at 0+ also reaches eta = +-2
+        pm = np.array([1.0, -1.0, 2.0, -2.0])
     for _ in range(N_ROUNDS):
-        bumps = _jump_bumps(v, tip_vals)
+        bumps = _jump_bumps_lattice(v, tip_vals, lattice)
         U_reg = bt.remainder(U_sub, bumps)
         U_reg[~np.isfinite(U_reg)] = 0.0
         probe = AnalyticParts(poles=tuple(poles), B=B, C=C, beta=beta, order=m, bumps=tuple(bumps),
                               quasi_poles=tuple(quasi_poles))
         # u^(q)(+-1) of the remainder by direct sums (two points: cheaper than FFTs)
-        ph = np.stack([np.conj(bt.eik), bt.eik]) * (dxi / (2 * np.pi))  # e^{-i xi eta}, +-1
+        rows = [np.conj(bt.eik), bt.eik]
+        if gm:
+            rows += [np.conj(bt.eik_pow[2]), bt.eik_pow[2]]
+        ph = np.stack(rows) * (dxi / (2 * np.pi))  # e^{-i xi eta}, eta = +-1 (+-2)
         at_pm = []
         for q in range(4):
             vals = (ph @ ((-1j * xi) ** q * U_reg)).real
             at_pm.append(vals + probe.analytic(pm + 1e-13, q))
         tip_vals = [1.0, tip]
         for q in range(4):  # u^(q+2)(0+) = [u^(q)(1+) + u^(q)(-1+) - 3 u^(q)(0+)]/v^2
-            tip_vals.append((at_pm[q][0] + at_pm[q][1] - 3.0 * tip_vals[q]) / v**2)
-    bumps = _jump_bumps(v, tip_vals)
+            if lattice.is_slepyan:
+                tip_vals.append((at_pm[q][0] + at_pm[q][1] - 3.0 * tip_vals[q]) / v**2)
+                continue
+            far = gm * (at_pm[q][2] + at_pm[q][3]) if gm else 0.0
+            tip_vals.append((at_pm[q][0] + at_pm[q][1] + far
+                             - (2.0 + 2.0 * gm + bt_) * tip_vals[q]) / v**2)
+    bumps = _jump_bumps_lattice(v, tip_vals, lattice)
     U_reg = bt.remainder(U_sub, bumps)
     near = near | ~np.isfinite(U_reg)
     if np.any(near):  # a grid point on a pole: the remainder is smooth there, interpolate
@@ -1299,8 +1418,8 @@ def inversion_step(U_reg: np.ndarray, grid: Grid, res: Resolution) -> Inversion:
 
 
 @lru_cache(maxsize=64)
-def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
-    kr = kernel_roots_step(v, res)
+def _steady_state_cached(v: float, res: Resolution, lattice: Lattice = CHAIN) -> SteadyState:
+    kr = kernel_roots_step(v, res, lattice)
     grid = grid_step(kr, res)
     model, rho, sigma0_rho = tail_model_step(kr, grid, log_S_step(kr, grid))
     split = cauchy_split_step(grid, model, rho)
@@ -1310,7 +1429,8 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     B, C, L0p0 = far_field_step(kr, split)
     tip = tip_slope_step(kr, grid, model, sigma0_rho)
     U_sub, near = subtraction_step(U, grid, poles + quasi_poles, B, C, res)
-    bumps, U_reg = jump_iteration_step(v, U_sub, near, grid, poles, quasi_poles, B, C, tip, res)
+    bumps, U_reg = jump_iteration_step(v, U_sub, near, grid, poles, quasi_poles, B, C, tip, res,
+                                       lattice)
     inv = inversion_step(U_reg, grid, res)
     err = inv.error_estimate
     if grid.capped or err > 1e-6:
@@ -1339,4 +1459,5 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
         reg=inv.reg,
         reg_int=inv.reg_int,
         error_estimate=err,
+        lattice=lattice,
     )

@@ -1,0 +1,243 @@
+"""The lattice as an object: the scalar Wiener-Hopf kernel L = h/g and everything derived from it.
+
+The chain family chain(gamma, beta) (issue 14 item 2; physics.md "Other lattices"), units
+k = M = 1, spacing 1, speeds in units of sqrt(k/M):
+
+    v^2 u''(eta) = u(eta+1) + u(eta-1) - 2u + gamma [u(eta+2) + u(eta-2) - 2u] - beta H(eta) u
+
+gamma: next-nearest-neighbour springs relative to the nearest ones; beta: substrate springs
+relative to k. With a wave exp(-i k eta) (lab frequency v k):
+
+    omega^2(k) = 4 sin^2(k/2) + 4 gamma sin^2 k     (>= 0 for every k iff gamma >= -1/4)
+    h(k) = omega^2 - v^2 k^2  (broken, eta < 0),    g(k) = h + beta  (intact, eta > 0)
+
+long-wave speed c = sqrt(1 + 4 gamma) (subsonic range 0 < v < c), L0(0) = (c^2 - v^2)/beta,
+G0 = beta u0^2/2. chain(0, 1) is Slepyan's chain, the paper's lattice: for it every function
+here uses exactly the arithmetic of atlas.dispersion (the default keeps today's numbers bit for
+bit). docs/lattices.md derives the general case.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from scipy.optimize import brentq
+
+__all__ = ["Lattice", "chain", "CHAIN", "LATTICE_NAMES", "lattice_from_mapping"]
+
+LATTICE_NAMES = ("chain",)
+#: lowest speed, as a fraction of c, of lattices other than Slepyan's chain (the low-speed
+#: method, atlas.wiener_hopf.Resolution.low_speed, is written for the chain only)
+LOW_SPEED_FRACTION = 0.02
+
+
+@dataclass(frozen=True)
+class Lattice:
+    """A validated lattice (frozen, hashable: it is part of the solver's cache key).
+
+    name: "chain" (the only family so far); gamma > -1/4, beta > 0 (finite).
+    """
+
+    name: str = "chain"
+    gamma: float = 0.0
+    beta: float = 1.0
+
+    def __post_init__(self):
+        if self.name not in LATTICE_NAMES:
+            raise ValueError(f"lattice name must be one of {LATTICE_NAMES}; got {self.name!r}")
+        for key in ("gamma", "beta"):
+            val = getattr(self, key)
+            if isinstance(val, bool) or not isinstance(val, (int, float, np.floating)):
+                raise ValueError(f"lattice {key} must be a real number; got {val!r}")
+            object.__setattr__(self, key, float(val))
+        if not (math.isfinite(self.gamma) and self.gamma > -0.25):
+            raise ValueError(
+                f"lattice gamma must be finite and > -1/4 (stability: omega^2 >= 0 for every k); "
+                f"got {self.gamma}"
+            )
+        if not (math.isfinite(self.beta) and self.beta > 0.0):
+            raise ValueError(f"lattice beta must be finite and > 0 (substrate stiffness / k); "
+                             f"got {self.beta}")
+
+    # ---- identity -------------------------------------------------------------------------
+    @property
+    def is_slepyan(self) -> bool:
+        """chain(0, 1), the paper's chain (the default)."""
+        return self.gamma == 0.0 and self.beta == 1.0
+
+    @property
+    def label(self) -> str:
+        return f"chain(gamma={self.gamma:g}, beta={self.beta:g})"
+
+    @property
+    def c(self) -> float:
+        """Long-wave speed sqrt(1 + 4 gamma) (units of sqrt(k/M)); subsonic range 0 < v < c."""
+        return math.sqrt(1.0 + 4.0 * self.gamma)
+
+    @property
+    def c2(self) -> float:
+        return 1.0 + 4.0 * self.gamma
+
+    def check_speed(self, v, name: str = "v") -> float:
+        """One speed for this lattice: 0.02 c <= v < c (Slepyan's chain: MIN_SPEED <= v < 1)."""
+        from .parameters import check_speed
+
+        if self.is_slepyan:
+            return check_speed(v, name)
+        x = float(v)
+        lo = LOW_SPEED_FRACTION * self.c
+        if not (math.isfinite(x) and lo <= x < self.c):
+            raise ValueError(
+                f"{name} = {x} outside the supported range of {self.label}: "
+                f"{lo:g} <= {name} < c = {self.c:g} (subsonic; below 0.02 c only Slepyan's "
+                f"chain has the low-speed method)"
+            )
+        return x
+
+    def check_speeds(self, v, name: str = "v") -> np.ndarray:
+        arr = np.asarray(v, dtype=float)
+        for x in np.atleast_1d(arr).ravel():
+            self.check_speed(x, name)
+        return arr
+
+    # ---- dispersion -----------------------------------------------------------------------
+    def omega2(self, k) -> np.ndarray:
+        k = np.asarray(k)
+        out = 4.0 * np.sin(0.5 * k) ** 2
+        return out + 4.0 * self.gamma * np.sin(k) ** 2 if self.gamma else out
+
+    @cached_property
+    def omega2_max(self) -> float:
+        """max over k of omega^2: 4 (gamma <= 1/4, at k = pi), else 4 + 4 gamma + 1/(4 gamma)
+        (at cos k = -1/(4 gamma))."""
+        g_ = self.gamma
+        return 4.0 if g_ <= 0.25 else 2.0 + 4.0 * g_ + 1.0 / (4.0 * g_)
+
+    def h(self, k, v):
+        """Broken-lattice dispersion function h = omega^2 - v^2 k^2 (factorised near roots)."""
+        k = np.asarray(k, dtype=float)
+        if not self.gamma:
+            s = 2.0 * np.sin(0.5 * k)
+        else:
+            s = np.sqrt(self.omega2(k))
+        return (s - v * k) * (s + v * k)
+
+    def g(self, k, v):
+        """Intact-lattice dispersion function g = beta + omega^2 - v^2 k^2."""
+        k = np.asarray(k, dtype=float)
+        s = np.sqrt(self.beta + self.omega2(k))
+        return (s - v * k) * (s + v * k)
+
+    def h_over_k2(self, k, v):
+        """h/k^2, regular at k = 0 where it is c^2 - v^2."""
+        k = np.asarray(k, dtype=float)
+        c = np.sinc(k / (2.0 * np.pi))  # sin(k/2)/(k/2)
+        if self.gamma:
+            c = np.sqrt(c * c + 4.0 * self.gamma * np.sinc(k / np.pi) ** 2)
+        return (c - v) * (c + v)
+
+    def dh(self, k, v):
+        """h'(k) = g'(k) = 2 sin k + 4 gamma sin 2k - 2 v^2 k (k real or complex)."""
+        k = np.asarray(k)
+        out = 2.0 * np.sin(k) - 2.0 * v * v * k
+        return out + 4.0 * self.gamma * np.sin(2.0 * k) if self.gamma else out
+
+    def d2h(self, k, v):
+        """h''(k) = 2 cos k + 8 gamma cos 2k - 2 v^2."""
+        k = np.asarray(k)
+        out = 2.0 * np.cos(k) - 2.0 * v * v
+        return out + 8.0 * self.gamma * np.cos(2.0 * k) if self.gamma else out
+
+    def h_complex(self, z, v):
+        """h at complex z (Newton for the complex roots)."""
+        return 4.0 * np.sin(0.5 * z) ** 2 + 4.0 * self.gamma * np.sin(z) ** 2 - v * v * z * z
+
+    def root_bound(self, v: float) -> float:
+        """Every real root of h and g lies below sqrt(omega2_max + beta)/v (v^2 k^2 <= max g)."""
+        return math.sqrt(self.omega2_max + self.beta) / v
+
+    def group_velocity(self, k, intact: bool) -> np.ndarray:
+        """c_g = d omega/dk = (omega^2)'/(2 omega) of the broken (h) or intact (g) lattice."""
+        k = np.asarray(k, dtype=float)
+        d_om2 = 2.0 * np.sin(k) + 4.0 * self.gamma * np.sin(2.0 * k)
+        om2 = self.omega2(k) + (self.beta if intact else 0.0)
+        return d_om2 / (2.0 * np.sqrt(om2))
+
+    # ---- large-k asymptotics of ln L0 (the tail model) ------------------------------------
+    def tail_coefficient(self, m: int, v: float) -> float:
+        """Non-oscillating part of ln|h/k^2| - ln|g| at order k^-2m: <(s + beta)^m - s^m>/(m v^2m),
+        s = omega^2 (<.> the mean over a period). The ln(1 + k^2) part is added by the caller.
+
+        For Slepyan's chain the closed forms 1/v^2, 5/(2 v^4), 25/(3 v^6), 125/(4 v^8), written
+        as the solver always wrote them.
+        """
+        if self.is_slepyan:
+            return {1: 1.0 / v**2, 2: 2.5 / v**4, 3: 25.0 / (3.0 * v**6),
+                    4: 125.0 / (4.0 * v**8)}[m]
+        return self._tail_means[m - 1] / v ** (2 * m)
+
+    @cached_property
+    def _tail_means(self) -> tuple:
+        # s^j is a trigonometric polynomial of degree 2j <= 8 in k: the mean over 64 equispaced
+        # points of a period is exact to rounding
+        k = np.arange(64) * (2.0 * np.pi / 64)
+        s = self.omega2(k)
+        return tuple(float(np.mean((s + self.beta) ** m - s**m)) / m for m in range(1, 5))
+
+    # ---- extrema and real roots (no sampling) ---------------------------------------------
+    def critical_points(self, v: float, k_max: float) -> np.ndarray:
+        """Positive roots of h' below k_max (extrema of h and g, which share h'), sorted.
+
+        h'' = 2 cos k + 8 gamma cos 2k - 2 v^2 is a quadratic in x = cos k: its zeros (at most
+        four per period) split (0, k_max) into pieces on which h' is monotone, so each piece
+        brackets at most one root of h'.
+        """
+        if not self.gamma:
+            from .dispersion import critical_points
+
+            return critical_points(v, k_max)
+        g_ = self.gamma
+        # 16 g x^2 + 2 x - (8 g + 2 v^2) = 0
+        disc = 4.0 + 64.0 * g_ * (8.0 * g_ + 2.0 * v * v)
+        xs = []
+        if disc >= 0.0:
+            for sgn in (1.0, -1.0):
+                x = (-2.0 + sgn * math.sqrt(disc)) / (32.0 * g_)
+                if -1.0 <= x <= 1.0:
+                    xs.append(x)
+        base = sorted({a for x in xs for a in (math.acos(x), 2.0 * math.pi - math.acos(x))})
+        pts = [0.0]
+        n = 0
+        while 2.0 * math.pi * n < k_max:
+            pts.extend(2.0 * math.pi * n + b for b in base)
+            n += 1
+        pts = np.array(sorted(p for p in pts if p < k_max) + [k_max])
+        pts[0] = 1e-12
+        vals = self.dh(pts, v)
+        out = []
+        for a, b, fa, fb in zip(pts[:-1], pts[1:], vals[:-1], vals[1:], strict=True):
+            if fa * fb < 0.0:
+                out.append(brentq(lambda k: float(self.dh(k, v)), a, b, xtol=1e-15, rtol=1e-15))
+        return np.array(out)
+
+
+def chain(gamma: float = 0.0, beta: float = 1.0) -> Lattice:
+    """The chain with next-nearest links gamma and substrate stiffness beta (validated)."""
+    return Lattice("chain", gamma, beta)
+
+
+#: Slepyan's chain, the paper's lattice and the default everywhere
+CHAIN = Lattice()
+
+
+def lattice_from_mapping(m) -> Lattice:
+    """A Lattice from a configuration table {name = "chain", gamma = ..., beta = ...}."""
+    if not isinstance(m, dict):
+        raise ValueError(f"lattice must be a table with name, gamma, beta; got {m!r}")
+    unknown = set(m) - {"name", "gamma", "beta"}
+    if unknown:
+        raise ValueError(f"lattice: unknown keys {sorted(unknown)} (valid: name, gamma, beta)")
+    return Lattice(m.get("name", "chain"), m.get("gamma", 0.0), m.get("beta", 1.0))
