@@ -96,12 +96,13 @@ def test_gamma_to_zero_beta_to_one_is_the_chain():
         assert atlas.energy_ratio(v, chain(0.0, 1.0)) == atlas.energy_ratio(v)
     # the general code path (any gamma != 0 or beta != 1) tends to the chain continuously:
     # gamma = 1e-9 and beta = 1 + 1e-9 change w by O(1e-9) relative (measured 3.9e-9 at
-    # eta = -20, v = 0.1, where w ~ 33 grows with the far field)
+    # eta = -20, v = 0.1, where w ~ 33 grows with the far field) plus the two code paths'
+    # numerical differences (measured <= 1.4e-8 absolute, well inside the 1e-6 contract)
     for lat in (chain(1e-9, 1.0), chain(0.0, 1.0 + 1e-9)):
         assert not lat.is_slepyan
         for v in (0.1, 0.3, 0.7):
             np.testing.assert_allclose(steady_state(v, lattice=lat).w(ETA),
-                                       steady_state(v).w(ETA), rtol=1e-8, atol=1e-8)
+                                       steady_state(v).w(ETA), rtol=1e-8, atol=1e-7)
             np.testing.assert_allclose(atlas.energy_ratio(v, lat), atlas.energy_ratio(v),
                                        rtol=1e-7)
 
