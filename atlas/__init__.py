@@ -28,6 +28,7 @@ from .criteria import (
 )
 from .dispersion import real_roots
 from .energy import RadiatedWaves, energy_ratio, energy_ratio_numeric, radiated_waves
+from .lattice import Lattice, chain
 from .loads import DEFAULT_LOAD, LOAD_CASES, LOAD_DESCRIPTIONS, force_ratio
 from .parameters import MIN_SPEED
 from .profile import (
@@ -61,6 +62,8 @@ __all__ = [
     "DEFAULT_LOAD",
     "LOAD_CASES",
     "LOAD_DESCRIPTIONS",
+    "Lattice",
+    "chain",
     "MIN_SPEED",
     "RadiatedWaves",
     "Resolution",

@@ -93,6 +93,7 @@ SETTINGS = {
         sim_bench=dict(n_masses=2000, t_end=150.0),
         make_target="full",
         low_speeds=(0.005, 0.0072, 0.01, 0.0145),
+        lattices=((0.25, 1.0), (0.0, 2.0)),
     ),
     "quick": dict(
         speeds_one=(0.3, 0.6),
@@ -107,6 +108,7 @@ SETTINGS = {
         sim_bench=dict(n_masses=300, t_end=15.0),
         make_target="quick",
         low_speeds=(),
+        lattices=(),
     ),
 }
 
@@ -336,6 +338,31 @@ def bench_low_speed(rep: Report, cfg: dict, runs: int) -> None:
         rep.target(f"peak memory of one profile at v={v:g}", "profile_one_low_speed", peak,
                    TARGETS["low_speed_peak_bytes"], unit="bytes", basis="tracemalloc peak")
     rep.figure("profile_one_low_speed", speeds=out)
+
+
+def bench_lattice_profiles(rep: Report, cfg: dict, runs: int) -> None:
+    """Issue 14 item 2: one uncached profile at v = 0.5 c for chain(gamma, beta) (<= 30 ms)."""
+    from atlas import wiener_hopf as wh
+    from atlas.lattice import chain
+
+    pairs = tuple(cfg.get("lattices", ()))
+    if not pairs:
+        return
+    eta = ETA_DEFAULT
+
+    def one(lat):
+        st = wh._steady_state_cached.__wrapped__(0.5 * lat.c, wh.DEFAULT_RESOLUTION, lat)
+        return st, st.w(eta)
+
+    lats = {f"gamma={gm:g},beta={bt:g}": chain(gm, bt) for gm, bt in pairs}
+    r = interleave({k: (lambda lat=lat: one(lat)) for k, lat in lats.items()}, runs)
+    out = {}
+    for key in lats:
+        out[key] = timing(r[key])
+        rep.target(f"one profile at v = 0.5 c, chain({key}) (1e-6, one core)",
+                   "profile_one_lattice", out[key]["wall_s"]["median"],
+                   TARGETS["profile_one_s"], measured_cpu=out[key]["cpu_s"]["median"])
+    rep.figure("profile_one_lattice", lattices=out)
 
 
 def bench_profile_one(rep: Report, cfg: dict, runs: int) -> None:
@@ -895,6 +922,8 @@ def run(mode: str = "full", out: Path | str = "outputs/bench", runs: int = 5,
     steps = [
         ("profile_one", wanted("profile_one"), lambda: bench_profile_one(rep, cfg, runs)),
         ("profile_one_low_speed", wanted("profile_one"), lambda: bench_low_speed(rep, cfg, runs)),
+        ("profile_one_lattice", wanted("profile_one"),
+         lambda: bench_lattice_profiles(rep, cfg, runs)),
         ("velocity_grid", wanted("velocity_grid"),
          lambda: bench_criteria_fraction(rep, cfg, runs)),
         ("dask", wanted("dask", "velocity_grid"), lambda: bench_dask_and_grid(
