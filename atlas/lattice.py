@@ -103,6 +103,28 @@ class Lattice:
             self.check_speed(x, name)
         return arr
 
+    # ---- the equation of motion (advance-delay stencil; the simulator's chain model) -------
+    @property
+    def stencil(self) -> tuple[tuple[int, float], ...]:
+        """(offset, spring stiffness / k) of the links of one mass: v^2 u'' = sum over offsets
+        d of kappa_d [u(eta + d) + u(eta - d) - 2 u] - beta H(eta) u; in the time domain
+        M x_n'' = sum_d kappa_d (x_{n+d} + x_{n-d} - 2 x_n) - beta x_n (intact bonds)."""
+        return ((1, 1.0), (2, self.gamma)) if self.gamma else ((1, 1.0),)
+
+    @property
+    def substrate(self) -> float:
+        """Stiffness of a substrate bond (the bond that breaks) over k: beta."""
+        return self.beta
+
+    def residual(self, w, v: float, eta) -> np.ndarray:
+        """v^2 w'' - [stencil - beta H w] at eta for a profile callable w(eta, derivative)."""
+        eta = np.asarray(eta, dtype=float)
+        w0 = w(eta, 0)
+        rhs = -self.beta * (eta > 0) * w0
+        for d, kap in self.stencil:
+            rhs = rhs + kap * (w(eta + d, 0) + w(eta - d, 0) - 2.0 * w0)
+        return v * v * w(eta, 2) - rhs
+
     # ---- dispersion -----------------------------------------------------------------------
     def omega2(self, k) -> np.ndarray:
         k = np.asarray(k)

@@ -29,10 +29,14 @@ ETA = ETA[np.abs(ETA - np.round(ETA)) > 1e-9]  # its derivatives jump at the int
 
 
 def _residual(s, lat, v):
+    # written out from the equation (not the Lattice's stencil, which is checked against it)
     w = s.w(ETA)
     rhs = (s.w(ETA + 1) + s.w(ETA - 1) - 2 * w + lat.gamma * (s.w(ETA + 2) + s.w(ETA - 2) - 2 * w)
            - lat.beta * (ETA > 0) * w)
-    return float(np.max(np.abs(v * v * s.w(ETA, 2) - rhs)))
+    out = float(np.max(np.abs(v * v * s.w(ETA, 2) - rhs)))
+    np.testing.assert_allclose(lat.residual(s.w, v, ETA), v * v * s.w(ETA, 2) - rhs, rtol=0,
+                               atol=1e-12)
+    return out
 
 
 @pytest.mark.parametrize("lat", LATTICES, ids=lambda L: L.label)
