@@ -691,15 +691,6 @@ def _T_plus_grid(xi: np.ndarray, r, e, side, cplx: ComplexRoots) -> np.ndarray:
     return np.concatenate([tp, np.conj(tp[::-1])])
 
 
-def _complex_factor_plus(k: np.ndarray, cplx: ComplexRoots) -> np.ndarray:
-    """prod over complex quadruples of ((k - conj z)(k + z)/(k + i)^2)^e (their part of T+)."""
-    out = np.ones(np.shape(k), dtype=complex)
-    for z, ej in zip(cplx.z, cplx.e, strict=True):
-        f = (k - np.conj(z)) * (k + z) / (k + 1j) ** 2
-        out = out * f if ej > 0 else out / f
-    return out
-
-
 def _complex_log_modulus(x2: np.ndarray, cplx: ComplexRoots) -> np.ndarray:
     """sum over complex quadruples of e ln[|k^2 - z^2|^2/(k^2 + 1)^2] on the real axis."""
     out = np.zeros(x2.shape)

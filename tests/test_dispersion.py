@@ -74,3 +74,26 @@ def test_low_speed_has_waves_ahead_high_speed_none():
     assert real_roots(0.2).waves_ahead.size > 0
     assert real_roots(0.5).waves_ahead.size == 0
     assert real_roots(0.5).h_roots.size == 1
+
+
+@pytest.mark.parametrize("v", [0.005, 0.0072, 0.01, 0.157])
+def test_complex_roots_near_axis(v):
+    """The complex roots next to the real axis (the low-speed method's quadruples): each is a
+    root of its function to rounding, in the first quadrant, near the extremum estimate
+    k_c + i sqrt(2 f/f''); v = 0.0072 has the pair at 0.068 that forced 2^22 grid points."""
+    from atlas.dispersion import complex_roots_near_axis
+
+    r = real_roots(v)
+    c = complex_roots_near_axis(r)
+    assert c.size > 0
+    for z, e in zip(c.z, c.e, strict=True):
+        f = 4.0 * np.sin(0.5 * z) ** 2 - v * v * z * z + (0.0 if e > 0 else 1.0)
+        # |f| <= 1e-13 (6 + (v k)^2) is the acceptance test of the Newton iteration; f ~ O(1-5)
+        assert abs(f) < 1e-13 * (6.0 + (v * z.real) ** 2)
+        assert z.real > 0 and 0 < z.imag < 1.5
+    # the nearest one is the distance the grid used to need (tangency estimate, ~1% here)
+    d_est = min(np.sqrt(2 * abs(fk) / abs(2 * np.cos(k) - 2 * v * v))
+                for k, fk0 in zip(r.extrema_k, r.extrema_h, strict=True)
+                for fk in (fk0, fk0 + 1.0)
+                if fk * (2 * np.cos(k) - 2 * v * v) > 0)
+    np.testing.assert_allclose(np.min(c.z.imag), d_est, rtol=0.05)
