@@ -181,3 +181,21 @@ def test_bad_lattice_name_and_speed():
     assert steady_state(1.2, lattice=lat).v == 1.2
     with pytest.raises(ValueError, match="lattice must be an atlas.lattice.Lattice"):
         steady_state(0.3, lattice="chain")
+
+
+def test_brittle_threshold_moves_with_gamma():
+    """The brittle threshold (last sign change of the tip slope, in v/c) tends to the chain's
+    0.274137 as gamma -> 0 and moves with the non-local stiffness. Measured (brentq, 1e-9):
+    gamma = -0.1: 0.33988, 1e-6: 0.27414, 0.1: 0.23959 (v/c)."""
+    from scipy.optimize import brentq
+
+    def threshold(lat, lo, hi):
+        return brentq(lambda f: steady_state(f * lat.c, lattice=lat).tip_slope, lo, hi,
+                      xtol=1e-9)
+
+    # gamma = 1e-6 moves the threshold by O(1e-6); the chain's value to 6 digits (README)
+    np.testing.assert_allclose(threshold(chain(1e-6, 1.0), 0.26, 0.29), 0.274137, atol=1e-5)
+    # negative gamma raises it, positive lowers it (the tip slope's sign at the chain's value)
+    t_neg, t_pos = threshold(chain(-0.1, 1.0), 0.30, 0.37), threshold(chain(0.1, 1.0), 0.22, 0.26)
+    assert t_neg > 0.3 > 0.274137 > 0.25 > t_pos
+    np.testing.assert_allclose([t_neg, t_pos], [0.33988, 0.23959], atol=2e-5)
