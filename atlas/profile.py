@@ -29,6 +29,8 @@ __all__ = [
 #: largest eta (lattice spacings) scanned for maxima of w ahead; the scan also stops where the
 #: stored remainder ends (0.45 of the FFT period); beyond, only the radiated waves remain.
 NEAR_FIELD = 120.0
+#: below this speed (the solver's low-speed method) the scan for maxima ahead steps by v/8
+LOW_SPEED_SCAN = 0.02
 
 
 def _per_speed(v, fn, lattice: Lattice = CHAIN):
@@ -120,6 +122,10 @@ def _peak_ahead_one(s) -> float:
     waves_ahead = [p for p in s.waves if p.side < 0]
     far = float(sum(2.0 * abs(p.residue) for p in waves_ahead))  # sup of the quasi-periodic sum
     step = 1.0 / 64.0
+    if s.v < LOW_SPEED_SCAN:
+        # below 0.02 the overshoot next to the tip has the scale v (at v = 0.005 the step 1/64
+        # missed the maximum 1.1446, returning 1.0270): sample at v/8 (speeds >= 0.02 unchanged)
+        step = s.v / 8.0
     # scan as far as the remainder is stored (0.45 of the FFT period, >= 57.6); w'(0) is the
     # tip slope, so a maximum next to the tip counts
     reach = min(NEAR_FIELD, s.eta0 + (s.reg.shape[1] - 1) * s.deta)

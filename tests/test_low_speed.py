@@ -166,3 +166,17 @@ def test_config_refuses_below_min_speed():
     grid["v"] = {"values": [0.005, 0.01]}  # the limit itself is a valid grid speed
     cfg = config_from_mapping({"grid": grid, "loads": "all", "numerics": {"chunk_v": 2}})
     assert cfg.v[0] == MIN_SPEED
+
+
+def test_peak_ahead_sees_the_overshoot_at_low_speed():
+    """sup_{eta>0} w: the overshoot next to the tip has the scale v; the scan steps by v/8 below
+    0.02 (at 0.005 the old step 1/64 returned 1.0270 instead of 1.1446). Against a dense grid
+    (step v/40): the refined maximum is at least the sampled one and exceeds it by < 1e-4
+    (a step of v/40 misses at most ~(v/40)^2 |w''|/8 ~ 2e-5 here)."""
+    v = 0.005
+    s = steady_state(v)
+    x = np.arange(1e-4, 57.0, v / 40.0)
+    dense = float(np.max(s.w(x)))
+    peak = float(atlas.peak_ahead(v))
+    assert dense - 1e-12 <= peak < dense + 1e-4
+    assert not atlas.brittle_admissible(v)  # w > 1 ahead: not brittle-admissible
