@@ -148,25 +148,25 @@ def _peak_ahead_one(s) -> float:
     return best
 
 
-def peak_ahead(v) -> np.ndarray:
+def peak_ahead(v, *, lattice: Lattice = CHAIN) -> np.ndarray:
     """sup of w over eta > 0 away from the tip value (dimensionless).
 
     The largest local maximum of w on eta > 0, with the far field's supremum (the sum of the
     amplitudes of the waves running ahead) included; w(0) = 1 itself is excluded, so a value
     below 1 together with a negative tip slope means w < 1 for every eta > 0.
     """
-    vv, rows = _per_speed(v, _peak_ahead_one)
+    vv, rows = _per_speed(v, _peak_ahead_one, lattice)
     out = np.array(rows)
     return out[0] if vv.ndim == 0 else out
 
 
-def brittle_admissible(v) -> np.ndarray:
+def brittle_admissible(v, *, lattice: Lattice = CHAIN) -> np.ndarray:
     """Ideally brittle admissibility (paper eq:idbrit): w(eta) < 1 for every eta > 0.
 
     True iff the tip slope is negative (w drops below 1 just ahead of the tip) and no local
     maximum ahead, far field included, reaches 1.
     """
-    vv, rows = _per_speed(v, lambda s: s.tip_slope < 0 and _peak_ahead_one(s) < 1.0)
+    vv, rows = _per_speed(v, lambda s: s.tip_slope < 0 and _peak_ahead_one(s) < 1.0, lattice)
     out = np.array(rows, dtype=bool)
     return out[0] if vv.ndim == 0 else out
 
@@ -184,7 +184,8 @@ def brittle_threshold(lo: float = 0.24, hi: float = 0.32, *, method: str = "tip_
     raise ValueError(f"method must be 'tip_slope' or 'peak'; got {method!r}")
 
 
-def profile_summary(v, eta, *, ahead_step: float = 1.0 / 256.0, ahead_extent: float = 40.0) -> dict:
+def profile_summary(v, eta, *, ahead_step: float = 1.0 / 256.0, ahead_extent: float = 40.0,
+                    lattice: Lattice = CHAIN) -> dict:
     """Everything the profiles stage stores, from one Wiener-Hopf solution per speed.
 
     Returns arrays with speeds along the first axis: w (profile on eta), tip_slope,
@@ -193,14 +194,21 @@ def profile_summary(v, eta, *, ahead_step: float = 1.0 / 256.0, ahead_extent: fl
     `wave_number_ahead`, `wave_amplitude_ahead` padded with zeros along a wave axis,
     `remainder_bound`) and the waves behind (`wave_number_behind`, `wave_amplitude_behind`).
     Wavenumbers in 1/spacing, amplitudes in units of u0; other units as in `profile`.
+    `lattice`: another atlas.lattice.Lattice (default Slepyan's chain).
     """
     from .samples import samples_from_state
 
     e = np.atleast_1d(as_finite(eta, "eta"))
-    vv = np.atleast_1d(as_speeds(v))
+    if lattice.is_slepyan:
+        vv = np.atleast_1d(as_speeds(v))
+    else:
+        from .energy import _speeds
+
+        vv = np.atleast_1d(_speeds(v, lattice))
     rows = []
     for x in vv:
-        s = steady_state(float(x))
+        s = steady_state(float(x)) if lattice.is_slepyan else steady_state(float(x),
+                                                                           lattice=lattice)
         smp = samples_from_state(s, ahead_step, ahead_extent)
         peak = _peak_ahead_one(s)
         rows.append(

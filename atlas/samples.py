@@ -126,6 +126,9 @@ def waves_ahead_only(state: SteadyState, x: np.ndarray) -> np.ndarray:
 
 
 @lru_cache(maxsize=16)
-def ahead_samples(v: float) -> AheadSamples:
-    """Samples for one speed (cached: the public functions reuse them across parameters)."""
-    return samples_from_state(steady_state(float(v)))
+def ahead_samples(v: float, lattice=None) -> AheadSamples:
+    """Samples for one speed (cached: the public functions reuse them across parameters);
+    `lattice`: an atlas.lattice.Lattice (None: Slepyan's chain)."""
+    if lattice is None:
+        return samples_from_state(steady_state(float(v)))
+    return samples_from_state(steady_state(float(v), lattice=lattice))

@@ -199,3 +199,17 @@ def test_brittle_threshold_moves_with_gamma():
     t_neg, t_pos = threshold(chain(-0.1, 1.0), 0.30, 0.37), threshold(chain(0.1, 1.0), 0.22, 0.26)
     assert t_neg > 0.3 > 0.274137 > 0.25 > t_pos
     np.testing.assert_allclose([t_neg, t_pos], [0.33988, 0.23959], atol=2e-5)
+
+
+def test_profile_functions_read_the_lattice():
+    lat = chain(0.25, 1.0)
+    v = np.array([0.15, 0.3]) * lat.c  # below / above its brittle threshold 0.20991 c
+    d = atlas.profile_summary(v, [-1.0, 0.5], lattice=lat)
+    for i, x in enumerate(v):
+        s = steady_state(float(x), lattice=lat)
+        np.testing.assert_array_equal(d["w"][i], s.w(np.array([-1.0, 0.5])))
+        assert d["tip_slope"][i] == s.tip_slope
+    assert list(d["brittle_admissible"]) == [False, True]
+    np.testing.assert_array_equal(atlas.brittle_admissible(v, lattice=lat), [False, True])
+    np.testing.assert_array_equal(atlas.profile(v[1], [0.5], lattice=lat), d["w"][1, 1:])
+    np.testing.assert_allclose(atlas.tip_slope(v, lattice=lat), d["tip_slope"], rtol=0, atol=0)
