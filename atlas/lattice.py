@@ -26,7 +26,15 @@ from functools import cached_property
 import numpy as np
 from scipy.optimize import brentq
 
-__all__ = ["Lattice", "chain", "CHAIN", "LATTICE_NAMES", "lattice_from_mapping"]
+__all__ = [
+    "Lattice",
+    "chain",
+    "CHAIN",
+    "LATTICE_NAMES",
+    "lattice_from_mapping",
+    "strip_kernel",
+    "strip_polynomials",
+]
 
 LATTICE_NAMES = ("chain",)
 #: lowest speed, as a fraction of c, of lattices other than Slepyan's chain (the low-speed
@@ -263,3 +271,32 @@ def lattice_from_mapping(m) -> Lattice:
     if unknown:
         raise ValueError(f"lattice: unknown keys {sorted(unknown)} (valid: name, gamma, beta)")
     return Lattice(m.get("name", "chain"), m.get("gamma", 0.0), m.get("beta", 1.0))
+
+
+# ---------------------------------------------------------------------------------------------
+# the strip of N rows (issue 14 item 4): its scalar kernel only (docs/lattices.md); the solver
+# does not take it yet (its g - h is not a constant)
+# ---------------------------------------------------------------------------------------------
+def strip_polynomials(N: int, h) -> tuple[np.ndarray, np.ndarray]:
+    """(P_N(h), P_{N-1}(h)) of the strip: P_0 = 1, P_1 = 1 + h, P_{m+1} = (2 + h) P_m - P_{m-1}.
+
+    P_m = U_{N-m}/U_N, the amplitude of row N - m in units of the free top row's; in closed
+    form P_m = cos((m + 1/2) phi)/cos(phi/2) with cos phi = 1 + h/2.
+    """
+    if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
+        raise ValueError(f"strip rows N must be an integer >= 1; got {N!r}")
+    h = np.asarray(h)
+    p_prev, p = np.ones_like(h, dtype=np.result_type(h, float)), 1.0 + h
+    for _ in range(int(N) - 1):
+        p_prev, p = p, (2.0 + h) * p - p_prev
+    return p, p_prev
+
+
+def strip_kernel(N: int, h, beta: float = 1.0):
+    """L_N = H/(H + beta), H = (P_N - P_{N-1})/P_{N-1}: the strip's Wiener-Hopf kernel in terms of
+    the chain's h = 4 sin^2(k/2) - v^2 k^2 (a ratio of polynomials of degree N in h; N = 1 is
+    Slepyan's chain h/(h + beta)). H is the dynamic stiffness of the column of rows seen from
+    row 1 with its bond to the symmetry line (stiffness beta) broken."""
+    pN, pN1 = strip_polynomials(N, h)
+    num = pN - pN1
+    return num / (num + beta * pN1)

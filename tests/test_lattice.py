@@ -213,3 +213,58 @@ def test_profile_functions_read_the_lattice():
     np.testing.assert_array_equal(atlas.brittle_admissible(v, lattice=lat), [False, True])
     np.testing.assert_array_equal(atlas.profile(v[1], [0.5], lattice=lat), d["w"][1, 1:])
     np.testing.assert_allclose(atlas.tip_slope(v, lattice=lat), d["tip_slope"], rtol=0, atol=0)
+
+
+def _strip_kernel_direct(N, k, v, beta=1.0):
+    """The strip's kernel from its N x N row equations (antiplane, square cells, free top row
+    N, row 1 bonded to the symmetry line with stiffness beta): with a wave e^{-ik eta},
+    h U_n = U_{n+1} + U_{n-1} - 2 U_n (interior), h U_N = U_{N-1} - U_N (top),
+    h U_1 - (U_2 - U_1) = -beta U_1+ (row 1). Solve the rows 2..N for U_2/U_1 by linear
+    algebra, then L = H/(H + beta), H = h + [N > 1] (1 - U_2/U_1)."""
+    h = 4.0 * np.sin(k / 2.0) ** 2 - v * v * k * k
+    if N == 1:
+        return h / (h + beta)
+    # rows 2..N: A [U_2..U_N] = b U_1 with U_1 = 1
+    A = np.zeros((N - 1, N - 1))
+    b = np.zeros(N - 1)
+    for i, n in enumerate(range(2, N + 1)):
+        if n < N:
+            A[i, i] = -(2.0 + h)
+            if i + 1 < N - 1:
+                A[i, i + 1] = 1.0
+        else:
+            A[i, i] = -(1.0 + h)
+        if n - 1 >= 2:
+            A[i, i - 1] = 1.0
+        else:
+            b[i] = -1.0  # U_{n-1} = U_1 = 1 on the right-hand side
+    U = np.linalg.solve(A, b)
+    H = h + 1.0 - U[0]
+    return H / (H + beta)
+
+
+@pytest.mark.parametrize("N", [1, 2, 3, 5, 20])
+def test_strip_kernel_against_its_row_equations(N):
+    """The closed form of docs/lattices.md (a ratio of polynomials of degree N in h) against a
+    direct solve of the rows; N = 1 is Slepyan's chain h/(h + 1). Agreement to rounding of
+    the recursion (measured <= 1e-12 relative away from the kernel's zeros and poles)."""
+    from atlas.lattice import strip_kernel, strip_polynomials
+
+    rng = np.random.default_rng(N)
+    k = rng.uniform(0.1, 12.0, 40)
+    for v in (0.2, 0.6):
+        h = 4.0 * np.sin(k / 2.0) ** 2 - v * v * k * k
+        L = strip_kernel(N, h)
+        ref = np.array([_strip_kernel_direct(N, kk, v) for kk in k])
+        np.testing.assert_allclose(L, ref, rtol=1e-9)
+        # closed form P_m = cos((m + 1/2) phi)/cos(phi/2), cos phi = 1 + h/2
+        phi = np.arccos((1.0 + h / 2.0).astype(complex))
+        pN, pN1 = strip_polynomials(N, h.astype(complex))
+        np.testing.assert_allclose(pN, np.cos((N + 0.5) * phi) / np.cos(phi / 2), rtol=1e-8)
+        np.testing.assert_allclose(pN1, np.cos((N - 0.5) * phi) / np.cos(phi / 2), rtol=1e-8)
+    if N == 1:  # the chain's kernel, to rounding ((1 + h) - 1 is not h bit for bit)
+        np.testing.assert_allclose(strip_kernel(1, h), h / (h + 1.0), rtol=1e-14)
+    # long waves: L_N ~ N h (all N rows carry the far field: L0(0) = N (1 - v^2))
+    np.testing.assert_allclose(strip_kernel(N, 1e-9) / 1e-9, N, rtol=1e-6 * N * N)
+    with pytest.raises(ValueError, match="strip rows N must be an integer >= 1"):
+        strip_kernel(0, h)
