@@ -25,10 +25,11 @@ __all__ = [
 
 
 def _speeds(v, lattice: Lattice):
-    if lattice.is_slepyan:
-        return as_speeds(v)
+    """Validated speeds for `lattice` (Slepyan's chain: as_speeds; else 0.02 c <= v < c)."""
     if not isinstance(lattice, Lattice):
         raise ValueError(f"lattice must be an atlas.lattice.Lattice; got {lattice!r}")
+    if lattice.is_slepyan:
+        return as_speeds(v)
     return lattice.check_speeds(as_speeds_any(v))
 
 

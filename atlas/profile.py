@@ -34,7 +34,9 @@ LOW_SPEED_SCAN = 0.02
 
 
 def _per_speed(v, fn, lattice: Lattice = CHAIN):
-    if lattice is CHAIN or (isinstance(lattice, Lattice) and lattice.is_slepyan):
+    if not isinstance(lattice, Lattice):
+        raise ValueError(f"lattice must be an atlas.lattice.Lattice; got {lattice!r}")
+    if lattice.is_slepyan:
         vv = as_speeds(v)
         rows = [fn(steady_state(float(x))) for x in np.atleast_1d(vv)]
         return vv, rows
@@ -199,12 +201,9 @@ def profile_summary(v, eta, *, ahead_step: float = 1.0 / 256.0, ahead_extent: fl
     from .samples import samples_from_state
 
     e = np.atleast_1d(as_finite(eta, "eta"))
-    if lattice.is_slepyan:
-        vv = np.atleast_1d(as_speeds(v))
-    else:
-        from .energy import _speeds
+    from .energy import _speeds
 
-        vv = np.atleast_1d(_speeds(v, lattice))
+    vv = np.atleast_1d(_speeds(v, lattice))
     rows = []
     for x in vv:
         s = steady_state(float(x)) if lattice.is_slepyan else steady_state(float(x),

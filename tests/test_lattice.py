@@ -179,8 +179,12 @@ def test_bad_lattice_name_and_speed():
         atlas.energy_ratio(1.5, lat)
     # a speed above Slepyan's limit 1 but below c is fine
     assert steady_state(1.2, lattice=lat).v == 1.2
-    with pytest.raises(ValueError, match="lattice must be an atlas.lattice.Lattice"):
-        steady_state(0.3, lattice="chain")
+    for fn in (lambda: steady_state(0.3, lattice="chain"),
+               lambda: atlas.profile(0.3, [1.0], lattice="chain"),
+               lambda: atlas.energy_ratio(0.3, {"gamma": 0.1}),
+               lambda: atlas.profile_summary([0.3], [0.0], lattice=None)):
+        with pytest.raises(ValueError, match="lattice must be an atlas.lattice.Lattice"):
+            fn()
 
 
 def test_brittle_threshold_moves_with_gamma():
