@@ -38,8 +38,10 @@ from .dispersion import real_roots
 from .energy import RadiatedWaves, energy_ratio, energy_ratio_numeric, radiated_waves
 from .errors import AccuracyError, SolverError
 from .fit import fit
+from .lattice import Lattice, chain
 from .links import link_strength_needed
 from .loads import DEFAULT_LOAD, LOAD_CASES, LOAD_DESCRIPTIONS, force_ratio
+from .parameters import MIN_SPEED
 from .profile import (
     brittle_admissible,
     brittle_threshold,
@@ -80,6 +82,9 @@ __all__ = [
     "DEFAULT_LOAD",
     "LOAD_CASES",
     "LOAD_DESCRIPTIONS",
+    "Lattice",
+    "chain",
+    "MIN_SPEED",
     "RadiatedWaves",
     "Resolution",
     "brittle_admissible",

@@ -6,33 +6,44 @@ of 1/v_c (spacing / v_c).
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
 
 __all__ = [
-    "FAST_SPEED",
-    "MAX_WINDOW",
-    "SLOW_SPEED",
+    "as_derivative_order",
     "as_finite",
     "as_increasing",
     "as_mask",
     "as_positive",
     "as_positive_scalar",
     "as_ramp",
-    "as_speed",
-    "as_speeds",
-    "as_derivative_order",
     "as_resolution",
     "as_samples",
     "as_sampling",
+    "as_speed",
     "as_speed_bracket",
+    "as_speeds",
     "check_broadcast",
+    "check_speed",
     "check_window",
+    "FAST_SPEED",
+    "MAX_WINDOW",
+    "MIN_SPEED",
+    "SLOW_SPEED",
     "squeeze_grid",
 ]
 
-#: below/above these speeds results stay valid but the kernel's scales are extreme
+#: the lowest supported crack speed (units of v_c). Down to it the steady state meets the
+#: accuracy contract (w within 1e-6 on eta in [-20, 40]) in about 1 s and 0.2 GB; below it the
+#: kernel's ~0.6/v real roots and its scale v make the transform grow like 1/v^2 in time, so
+#: smaller speeds are refused up front (ValueError) rather than left to run for minutes.
+MIN_SPEED = 0.005
+#: above FAST_SPEED results stay valid but the kernel's scale 1/(1 - v) makes the transform
+#: expensive (a RuntimeWarning says so). SLOW_SPEED was the low-side counterpart; since the
+#: low-speed method (atlas.wiener_hopf.Resolution.low_speed) every MIN_SPEED <= v < 0.02 costs
+#: under a second, so it no longer warns; the constant stays for callers that import it.
 SLOW_SPEED = 0.01
 FAST_SPEED = 0.995
 
@@ -45,6 +56,26 @@ MAX_WINDOW = 50.0
 def _kind_name(arr: np.ndarray) -> str:
     return {"b": "booleans", "U": "strings", "S": "bytes", "O": "objects", "c": "complex numbers",
             "M": "datetimes", "m": "timedeltas", "V": "records"}.get(arr.dtype.kind, str(arr.dtype))
+
+
+def _speed_range_error(name: str, bad: float) -> ValueError:
+    if 0.0 < bad < MIN_SPEED:
+        return ValueError(
+            f"{name} = {bad} is below the lowest supported speed MIN_SPEED = {MIN_SPEED} "
+            f"(units of v_c); valid speeds: {MIN_SPEED} <= {name} < 1"
+        )
+    return ValueError(
+        f"{name} must lie in the open interval (0, 1) (units of v_c = sqrt(k/M)), and be at "
+        f"least MIN_SPEED = {MIN_SPEED}; got {bad}"
+    )
+
+
+def check_speed(v: float, name: str = "v") -> float:
+    """One speed for the solver: a float with MIN_SPEED <= v < 1, else ValueError (no work)."""
+    x = float(v)
+    if not (math.isfinite(x) and MIN_SPEED <= x < 1.0):
+        raise _speed_range_error(name, x)
+    return x
 
 
 def _as_float_array(x, name: str) -> np.ndarray:
@@ -72,19 +103,20 @@ def _short(x) -> str:
 
 
 def as_speeds(v, name: str = "v") -> np.ndarray:
-    """Validate crack speeds 0 < v < 1 (units of v_c); returns a float array (0-d or 1-D)."""
+    """Validate crack speeds MIN_SPEED <= v < 1 (units of v_c); a float array (0-d or 1-D).
+
+    Checked before any work is done, so a speed below MIN_SPEED costs nothing.
+    """
     arr = _as_float_array(v, name)
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite and in the open interval (0, 1) (units of v_c)")
-    if np.any(arr <= 0.0) or np.any(arr >= 1.0):
-        bad = arr[(arr <= 0.0) | (arr >= 1.0)].ravel()[0]
-        raise ValueError(
-            f"{name} must lie in the open interval (0, 1) (units of v_c = sqrt(k/M)); got {bad}"
-        )
-    if np.any(arr < SLOW_SPEED) or np.any(arr > FAST_SPEED):
+    out = (arr < MIN_SPEED) | (arr >= 1.0)
+    if np.any(out):
+        raise _speed_range_error(name, float(arr[out].ravel()[0]))
+    if np.any(arr > FAST_SPEED):
         warnings.warn(
-            f"{name} outside [{SLOW_SPEED}, {FAST_SPEED}]: the profile's scales (~v near 0, "
-            "1/(1-v) near 1) make the transform expensive; accuracy is still checked",
+            f"{name} above {FAST_SPEED}: the profile's scale 1/(1-v) makes the transform "
+            "expensive; accuracy is still checked",
             RuntimeWarning,
             stacklevel=3,
         )

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import brentq
 
+from .lattice import CHAIN, Lattice
 from .parameters import (
     as_derivative_order,
     as_finite,
@@ -34,15 +35,25 @@ __all__ = [
 #: largest eta (lattice spacings) scanned for maxima of w ahead; the scan also stops where the
 #: stored remainder ends (0.45 of the FFT period); beyond, only the radiated waves remain.
 NEAR_FIELD = 120.0
+#: below this speed (the solver's low-speed method) the scan for maxima ahead steps by v/8
+LOW_SPEED_SCAN = 0.02
 
 
-def _per_speed(v, fn):
-    vv = as_speeds(v)
-    rows = [fn(steady_state(float(x))) for x in np.atleast_1d(vv)]
+def _per_speed(v, fn, lattice: Lattice = CHAIN):
+    if not isinstance(lattice, Lattice):
+        raise ValueError(f"lattice must be an atlas.lattice.Lattice; got {lattice!r}")
+    if lattice.is_slepyan:
+        vv = as_speeds(v)
+        rows = [fn(steady_state(float(x))) for x in np.atleast_1d(vv)]
+        return vv, rows
+    from .energy import _speeds
+
+    vv = _speeds(v, lattice)
+    rows = [fn(steady_state(float(x), lattice=lattice)) for x in np.atleast_1d(vv)]
     return vv, rows
 
 
-def profile(v, eta, *, derivative: int = 0) -> np.ndarray:
+def profile(v, eta, *, derivative: int = 0, lattice: Lattice = CHAIN) -> np.ndarray:
     """Steady profile w = u/u0 (paper eq:orig solved by Wiener-Hopf), or its derivative.
 
     Parameters
@@ -50,6 +61,7 @@ def profile(v, eta, *, derivative: int = 0) -> np.ndarray:
     v : speed(s) in (0, 1), units of v_c.
     eta : positions (lattice spacings) relative to the tip, any finite values.
     derivative : 0, 1 or 2 (d^n w / d eta^n).
+    lattice : atlas.lattice.Lattice (default Slepyan's chain); e.g. chain(gamma, beta).
 
     Returns
     -------
@@ -68,28 +80,28 @@ def profile(v, eta, *, derivative: int = 0) -> np.ndarray:
     """
     derivative = as_derivative_order(derivative)
     e = as_finite(eta, "eta")
-    vv, rows = _per_speed(v, lambda s: s.w(np.atleast_1d(e), derivative))
+    vv, rows = _per_speed(v, lambda s: s.w(np.atleast_1d(e), derivative), lattice)
     out = np.array(rows)
     if e.ndim == 0:
         out = out[:, 0]
     return out[0] if vv.ndim == 0 else out
 
 
-def profile_integral(v, eta) -> np.ndarray:
+def profile_integral(v, eta, *, lattice: Lattice = CHAIN) -> np.ndarray:
     """W(eta) = int_0^eta w d eta' (lattice spacings), in closed form plus a spectral remainder.
 
     Same shape rules as `profile`. Used by the incubation-time functional Psi = W(v tau)/(v tau)
     (paper eq:itchain).
     """
     e = as_finite(eta, "eta")
-    vv, rows = _per_speed(v, lambda s: s.integral(np.atleast_1d(e)))
+    vv, rows = _per_speed(v, lambda s: s.integral(np.atleast_1d(e)), lattice)
     out = np.array(rows)
     if e.ndim == 0:
         out = out[:, 0]
     return out[0] if vv.ndim == 0 else out
 
 
-def tip_slope(v) -> np.ndarray:
+def tip_slope(v, *, lattice: Lattice = CHAIN) -> np.ndarray:
     """u'(0)/u0 (1/spacing; u is C^1 at the tip so the two sides agree).
 
     Notes
@@ -98,14 +110,14 @@ def tip_slope(v) -> np.ndarray:
     behaviour of the numerical factor L0+ ~ 1 + iA/k; an independent adaptive quadrature of the
     integral agrees to 5e-8 (tests). The brittle threshold is where it changes sign.
     """
-    vv, rows = _per_speed(v, lambda s: s.tip_slope)
+    vv, rows = _per_speed(v, lambda s: s.tip_slope, lattice)
     out = np.array(rows)
     return out[0] if vv.ndim == 0 else out
 
 
-def far_field(v) -> tuple[np.ndarray, np.ndarray]:
+def far_field(v, *, lattice: Lattice = CHAIN) -> tuple[np.ndarray, np.ndarray]:
     """(B/u0, C/u0): the profile behind the tip tends to (C - B eta)/u0 plus waves."""
-    vv, rows = _per_speed(v, lambda s: (s.B, s.C))
+    vv, rows = _per_speed(v, lambda s: (s.B, s.C), lattice)
     arr = np.array(rows)
     if vv.ndim == 0:
         return arr[0, 0], arr[0, 1]
@@ -117,6 +129,10 @@ def _peak_ahead_one(s) -> float:
     waves_ahead = [p for p in s.waves if p.side < 0]
     far = float(sum(2.0 * abs(p.residue) for p in waves_ahead))  # sup of the quasi-periodic sum
     step = 1.0 / 64.0
+    if s.v < LOW_SPEED_SCAN:
+        # below 0.02 the overshoot next to the tip has the scale v (at v = 0.005 the step 1/64
+        # missed the maximum 1.1446, returning 1.0270): sample at v/8 (speeds >= 0.02 unchanged)
+        step = s.v / 8.0
     # scan as far as the remainder is stored (0.45 of the FFT period, >= 57.6); w'(0) is the
     # tip slope, so a maximum next to the tip counts
     reach = min(NEAR_FIELD, s.eta0 + (s.reg.shape[1] - 1) * s.deta)
@@ -139,25 +155,25 @@ def _peak_ahead_one(s) -> float:
     return best
 
 
-def peak_ahead(v) -> np.ndarray:
+def peak_ahead(v, *, lattice: Lattice = CHAIN) -> np.ndarray:
     """sup of w over eta > 0 away from the tip value (dimensionless).
 
     The largest local maximum of w on eta > 0, with the far field's supremum (the sum of the
     amplitudes of the waves running ahead) included; w(0) = 1 itself is excluded, so a value
     below 1 together with a negative tip slope means w < 1 for every eta > 0.
     """
-    vv, rows = _per_speed(v, _peak_ahead_one)
+    vv, rows = _per_speed(v, _peak_ahead_one, lattice)
     out = np.array(rows)
     return out[0] if vv.ndim == 0 else out
 
 
-def brittle_admissible(v) -> np.ndarray:
+def brittle_admissible(v, *, lattice: Lattice = CHAIN) -> np.ndarray:
     """Ideally brittle admissibility (paper eq:idbrit): w(eta) < 1 for every eta > 0.
 
     True iff the tip slope is negative (w drops below 1 just ahead of the tip) and no local
     maximum ahead, far field included, reaches 1.
     """
-    vv, rows = _per_speed(v, lambda s: s.tip_slope < 0 and _peak_ahead_one(s) < 1.0)
+    vv, rows = _per_speed(v, lambda s: s.tip_slope < 0 and _peak_ahead_one(s) < 1.0, lattice)
     out = np.array(rows, dtype=bool)
     return out[0] if vv.ndim == 0 else out
 
@@ -176,7 +192,8 @@ def brittle_threshold(lo: float = 0.24, hi: float = 0.32, *, method: str = "tip_
     raise ValueError(f"method must be 'tip_slope' or 'peak'; got {method!r}")
 
 
-def profile_summary(v, eta, *, ahead_step: float = 1.0 / 256.0, ahead_extent: float = 40.0) -> dict:
+def profile_summary(v, eta, *, ahead_step: float = 1.0 / 256.0, ahead_extent: float = 40.0,
+                    lattice: Lattice = CHAIN) -> dict:
     """Everything the profiles stage stores, from one Wiener-Hopf solution per speed.
 
     Returns arrays with speeds along the first axis: w (profile on eta), tip_slope,
@@ -185,15 +202,19 @@ def profile_summary(v, eta, *, ahead_step: float = 1.0 / 256.0, ahead_extent: fl
     `wave_number_ahead`, `wave_amplitude_ahead` padded with zeros along a wave axis,
     `remainder_bound`) and the waves behind (`wave_number_behind`, `wave_amplitude_behind`).
     Wavenumbers in 1/spacing, amplitudes in units of u0; other units as in `profile`.
+    `lattice`: another atlas.lattice.Lattice (default Slepyan's chain).
     """
     from .samples import samples_from_state
 
     e = np.atleast_1d(as_finite(eta, "eta"))
-    vv = np.atleast_1d(as_speeds(v))
+    from .energy import _speeds
+
+    vv = np.atleast_1d(_speeds(v, lattice))
     ahead_step, ahead_extent = as_sampling(ahead_step, ahead_extent)
     rows = []
     for x in vv:
-        s = steady_state(float(x))
+        s = steady_state(float(x)) if lattice.is_slepyan else steady_state(float(x),
+                                                                           lattice=lattice)
         smp = samples_from_state(s, ahead_step, ahead_extent)
         peak = _peak_ahead_one(s)
         rows.append(

@@ -128,14 +128,17 @@ def waves_ahead_only(state: SteadyState, x: np.ndarray) -> np.ndarray:
     return out
 
 
-def ahead_samples(v: float) -> AheadSamples:
-    """Samples for one speed (cached: the public functions reuse them across parameters)."""
-    return _ahead_samples(as_speed(v))
+def ahead_samples(v: float, lattice=None) -> AheadSamples:
+    """Samples for one speed (cached: the public functions reuse them across parameters);
+    `lattice`: an atlas.lattice.Lattice (None: Slepyan's chain)."""
+    return _ahead_samples(as_speed(v) if lattice is None else float(v), lattice)
 
 
 @lru_cache(maxsize=16)
-def _ahead_samples(v: float) -> AheadSamples:
-    return samples_from_state(steady_state(v))
+def _ahead_samples(v: float, lattice) -> AheadSamples:
+    if lattice is None:
+        return samples_from_state(steady_state(v))
+    return samples_from_state(steady_state(v, lattice=lattice))
 
 
 ahead_samples.cache_clear = _ahead_samples.cache_clear  # the benchmarks time cold caches

@@ -6,8 +6,8 @@ L0 = L0+ L0-. With u0 = u(0) = 1,
 
     U+(k) = L0+(k)/(1 - i k),     U(k) = U+ + U- = -U+(k)/h(k)              (1)
 
-(the second form because U+ + L U- = 0 and 1 - 1/L = -g/h + 1 ... = -1/h * h/g * g ...; see
-`profile_transform`). So one boundary value, L0+ on the real axis, gives the whole profile.
+(the second form because U+ + L U- = 0 gives U = U+ (1 - 1/L) = U+ (h - g)/h and g - h = 1).
+So one boundary value, L0+ on the real axis, gives the whole profile.
 
 Factorisation route (physics.md): L0 = S T with T an exact rational product over the real roots,
 
@@ -16,16 +16,27 @@ Factorisation route (physics.md): L0 = S T with T an exact rational product over
 split as T+ = prod_{lower} ((k^2 - r^2)/(k + i)^2)^e and T- = prod_{upper} ((k^2-r^2)/(k-i)^2)^e
 (exact because sum_lower e = sum_upper e: the index of L is zero, checked at run time). S is
 smooth, positive and even; ln S+ is its projection onto eta > 0 of the inverse transform,
-computed by FFT after removing the analytic tail a2/(k^2+l^2) + b4/(k^2+l^2)^2 whose
-projection is known in closed form.
+computed by FFT after removing the analytic tail a2/(k^2+l^2) + b4/(k^2+l^2)^2 (+ c6/(..)^3,
+which zeroes sigma(0)) whose projection is known in closed form.
 
 The profile is then the inverse transform of (1) with every real singularity removed
 analytically: each real pole p (waves behind: upper roots of h; waves ahead: lower roots of g)
 by the exactly transformable term  i R exp(-i p eta) H(-eta) (1 - e^{beta eta})^m  (or its
 mirror ahead), the double pole at k = 0 by the far field (C - B eta) H(-eta) (1 - e^{beta eta})^m,
-and the jumps of u'' and u''' at eta = 0 (from eq:orig: [u''] = -u0/v^2, [u'''] = -u'(0)/v^2) by
-H(eta) e^{-eta} (alpha eta^2 + gamma eta^3). The remainder decays like k^-5 and is inverted by
-FFT on a grid fine enough that the neglected tail is below 1e-7.
+and the derivative jumps of orders 2 to MAX_JUMP = 7 at eta = 0, +-1, +-2 by one-sided bumps
+H(y) e^{-y} P(y), y = (eta - c)/ell (their sizes follow from eq:orig: [u''](0) = -u0/v^2,
+[u'''](0) = -u'(0)/v^2 and the recursion of `_jump_bumps`). The remainder then decays like
+k^-9 asymptotically (measured envelope exponents -7 to -9.5 over v k in [6, 14]: the tip values
+of orders >= 2 come from an iteration and are not exact) and is inverted by FFT on a grid whose
+Nyquist wavenumber is at least 48/v; `error_estimate` is the neglected spectral tail plus the
+aliasing at the period (it does not see the projection's endpoint error, see Resolution).
+
+Low speeds (v < Resolution.low_speed = 0.02): there are ~0.6/v real roots and ~0.3/v
+tangencies, so complex roots sit close to the real axis at most speeds. Those within about 1
+of it are factored out of S exactly as well (quadruples +-z, +-conj z, two roots in each half
+plane) and their poles of U subtracted as decaying quasi-waves; S is then smooth on the scale
+1, the period stays 128 and a Nyquist wavenumber of 32/v suffices (with sigma''(0) zeroed as
+well, see `Resolution`). Speeds below MIN_SPEED (atlas.parameters) are refused.
 
 All lengths in lattice spacings, speeds in units of v_c, u normalised by u0.
 """
@@ -34,13 +45,24 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from math import comb, factorial
 
 import numpy as np
 
-from .dispersion import RealRoots, dh, g, h, h_over_k2, real_roots
+from .dispersion import (
+    NO_COMPLEX_ROOTS,
+    ComplexRoots,
+    RealRoots,
+    complex_roots_near_axis,
+    dh,
+    g,
+    h,
+    h_over_k2,
+    real_roots,
+)
 from .errors import SolverError
+from .lattice import CHAIN, Lattice
 from .parameters import as_resolution, as_speed
 
 __all__ = [
@@ -74,6 +96,13 @@ class Resolution:
         analytic subtraction terms.
     keep: half-width of the eta range in which the remainder is stored, at most 0.45 period
         (beyond it, it is below the estimated aliasing error and is dropped).
+    low_speed, complex_split_distance, low_k_over_v: below the speed `low_speed` the complex
+        roots of h and g within about `complex_split_distance` of the real axis are factored
+        out of S exactly (like the real roots) and their poles subtracted (decaying
+        quasi-waves), so the period no longer grows like 1/d near the many tangencies of low
+        speeds (v < 0.02 has ~0.3/v of them) and S is smooth enough for a Nyquist wavenumber
+        of low_k_over_v / v (measured at v = 0.01: 32/v is within 1.2e-7 of 96/v, 16/v
+        within 1.9e-6). Above it the arithmetic is today's, unchanged.
     """
 
     xi_min: float = 256.0
@@ -84,6 +113,9 @@ class Resolution:
     beta: float = 1.0
     order: int = 6
     keep: float = 128.0
+    low_speed: float = 0.02
+    complex_split_distance: float = 1.0
+    low_k_over_v: float = 32.0
 
     def __post_init__(self) -> None:
         as_resolution(self)  # every setting finite and > 0: a bad one fails here, not in the FFT
@@ -99,6 +131,9 @@ class Resolution:
             beta=self.beta,
             order=self.order,
             keep=self.keep,
+            low_speed=self.low_speed,
+            complex_split_distance=self.complex_split_distance,
+            low_k_over_v=self.low_k_over_v * factor,
         )
 
 
@@ -129,6 +164,9 @@ class AnalyticParts:
     beta: float
     order: int
     bumps: tuple
+    #: complex poles next to the real axis (v < complex_split_speed): decaying quasi-waves
+    #: e^{-i p eta}, Im p > 0 behind, < 0 ahead; subtracted like the waves, never radiated
+    quasi_poles: tuple[Pole, ...] = field(default=(), kw_only=True)
 
     # ---- analytic parts -------------------------------------------------------------
     def _cutoff_terms(self):
@@ -158,8 +196,8 @@ class AnalyticParts:
             g = [one**m, -m * sb * E * one ** (m - 1)]
             g.append(-m * beta**2 * E * one ** (m - 2) * (one - (m - 1) * E))
             acc = np.zeros(x.shape, dtype=complex)
-            for pole in self.poles:
-                if pole.side != side or pole.p < 0:
+            for pole in self.poles + self.quasi_poles:
+                if pole.side != side or pole.p.real < 0:
                     continue
                 p = pole.p
                 if d == 0:
@@ -193,7 +231,7 @@ class AnalyticParts:
         behind = eta < 0
         ahead = ~behind
         terms = self._cutoff_terms()
-        for pole in self.poles:
+        for pole in self.poles + self.quasi_poles:
             sel = behind if pole.side > 0 else ahead
             sgn = 1.0 if pole.side > 0 else -1.0
             x = eta[sel]
@@ -241,6 +279,7 @@ class SteadyState(AnalyticParts):
     reg: np.ndarray = field(repr=False)  # (4, n): u_reg, u_reg', u_reg'', u_reg'''
     reg_int: np.ndarray = field(repr=False)  # W_reg = int_0^eta u_reg
     error_estimate: float = 0.0
+    lattice: Lattice = field(default=CHAIN, kw_only=True)
 
     # ---- remainder on the grid ----------------------------------------------------------
     def _reg_interp(self, eta: np.ndarray, derivative: int) -> np.ndarray:
@@ -330,14 +369,53 @@ class SteadyState(AnalyticParts):
 
     @property
     def energy_ratio_numeric(self) -> float:
-        """G/G0 from the factor at the origin, G/G0 = L0+(0)^2/(1 - v^2) (far-field route)."""
-        return self.L0p0**2 / (1.0 - self.v**2)
+        """G/G0 from the factor at the origin, G/G0 = L0+(0)^2/(1 - v^2) (far-field route);
+        for chain(gamma, beta): G/G0 = (c^2 - v^2) B^2/beta = beta L0+(0)^2/(c^2 - v^2)."""
+        lat = self.lattice
+        if lat.is_slepyan:
+            return self.L0p0**2 / (1.0 - self.v**2)
+        return lat.beta * self.L0p0**2 / (lat.c2 - self.v**2)
 
 
 # ---------------------------------------------------------------------------------------
 MAX_JUMP = 7
 #: rounds of the tip-value iteration (round 1 knows u, u' at the tip; round 2 all of them)
 N_ROUNDS = 2
+
+
+def _jump_bumps_lattice(v: float, tip_vals, lattice: Lattice) -> list:
+    """_jump_bumps for chain(gamma, beta): differentiating its equation n times,
+
+      v^2 [u^(n+2)](c) = sum_{d=+-1} [u^(n)](c+d) + gamma sum_{d=+-2} [u^(n)](c+d)
+                         - (2 + 2 gamma + beta H(c)) [u^(n)](c)            (c != 0)
+      v^2 [u^(n+2)](0) = ... - (2 + 2 gamma) [u^(n)](0) - beta u^(n)(0+)
+
+    The jumps spread by 2 per step with gamma != 0: centres -4..4 carry orders up to 7.
+    """
+    if lattice.is_slepyan:
+        return _jump_bumps(v, tip_vals)
+    gm, bt = lattice.gamma, lattice.beta
+    reach = 4 if gm else 3
+    centres = list(range(-reach, reach + 1))
+    J = {c: [0.0] * (MAX_JUMP + 1) for c in centres}
+    for n in range(0, MAX_JUMP - 1):
+        for c in centres:
+            near = sum(J[c + d][n] for d in (1, -1) if c + d in J)
+            far = sum(J[c + d][n] for d in (2, -2) if c + d in J)
+            if c == 0:
+                if n < len(tip_vals):
+                    J[c][n + 2] = (near + gm * far - (2.0 + 2.0 * gm) * J[c][n]
+                                   - bt * tip_vals[n]) / v**2
+            else:
+                J[c][n + 2] = (near + gm * far
+                               - (2.0 + 2.0 * gm + (bt if c > 0 else 0.0)) * J[c][n]) / v**2
+    ell = min(1.0, 2.0 * v)
+    out = []
+    for c in centres:
+        if any(J[c]):
+            scaled = [jn * ell**n for n, jn in enumerate(J[c])]
+            out.append((float(c), _bump_from_jumps(scaled), ell))
+    return out
 
 
 def _jump_bumps(v: float, tip_vals) -> list:
@@ -431,10 +509,11 @@ def _bump_transform(k: np.ndarray, c: float, coeffs, ell: float = 1.0) -> np.nda
 
 
 
-def _grid(v: float, roots: RealRoots, res: Resolution):
-    xi_nyq = max(res.xi_min, res.k_over_v / v)
+def _grid(v: float, roots: RealRoots, res: Resolution, cplx: ComplexRoots = NO_COMPLEX_ROOTS):
+    k_over_v = res.low_k_over_v if v < res.low_speed else res.k_over_v
+    xi_nyq = max(res.xi_min, k_over_v / v)
     deta = 2.0 ** np.floor(np.log2(np.pi / xi_nyq))  # power of two so eta grids nest
-    d = _complex_distance(roots)
+    d = _complex_distance(roots, cplx)
     period = max(res.period_min, 40.0 + res.decay_periods / d)
     period = 2.0 ** np.ceil(np.log2(period))
     n = int(round(period / deta))
@@ -446,21 +525,27 @@ def _grid(v: float, roots: RealRoots, res: Resolution):
     return deta, period, n, d, capped
 
 
-def _complex_distance(roots: RealRoots) -> float:
-    """Distance from the real axis of the nearest complex root (near a tangency).
+def _complex_distance(roots: RealRoots, cplx: ComplexRoots = NO_COMPLEX_ROOTS) -> float:
+    """Distance from the real axis of the nearest complex root left in S (near a tangency).
 
     At an extremum k_c of f (= h or g = h + 1) with f(k_c) f''(k_c) > 0 there is no real root
     nearby and the complex pair sits at Im k ~ sqrt(2 f/f''). Far complex roots have
-    |Im k| >~ 1; 1.0 caps the estimate.
+    |Im k| >~ 1; 1.0 caps the estimate. Pairs factored out exactly (`cplx`) do not count.
     """
     v = roots.v
     k = roots.extrema_k
     if k.size == 0:
         return 1.0
-    f2 = 2.0 * np.cos(k) - 2.0 * v * v
+    if roots.lattice is None:
+        f2 = 2.0 * np.cos(k) - 2.0 * v * v
+    else:
+        f2 = roots.second_derivative(k)
     out = [1.0]
-    for f in (roots.extrema_h, roots.extrema_h + 1.0):
+    for ej, f in ((1.0, roots.extrema_h), (-1.0, roots.extrema_h + roots.shift)):
         sel = f * f2 > 0
+        if cplx.size:
+            taken = cplx.z.real[cplx.e == ej]
+            sel &= np.all(np.abs(k[:, None] - taken[None, :]) > 0.5 * np.pi, axis=1)
         if np.any(sel):
             out.append(float(np.min(np.sqrt(2.0 * f[sel] / f2[sel]))))
     return min(out)
@@ -474,26 +559,207 @@ def _root_table(roots: RealRoots):
     return r, e, side
 
 
-def _log_T_plus(k: np.ndarray, r, e, side) -> np.ndarray:
-    """ln T+(k) = sum_lower e [ln(k^2 - r^2) - 2 ln(k + i)] (k real or complex)."""
+def _log_T_plus(k: np.ndarray, r, e, side, cplx: ComplexRoots = NO_COMPLEX_ROOTS) -> np.ndarray:
+    """ln T+(k) = sum_lower e [ln(k^2 - r^2) - 2 ln(k + i)] (k real or complex).
+
+    A complex quadruple +-z, +-conj(z) (z in the first quadrant) gives T+ its two lower roots:
+    e [ln(k - conj z) + ln(k + z) - 2 ln(k + i)].
+    """
     k = np.asarray(k, dtype=complex)
     out = np.zeros(k.shape, dtype=complex)
     for rj, ej, sj in zip(r, e, side, strict=True):
         if sj < 0:
             out += ej * (np.log(k - rj) + np.log(k + rj) - 2.0 * np.log(k + 1j))
+    for z, ej in zip(cplx.z, cplx.e, strict=True):
+        out += ej * (np.log(k - np.conj(z)) + np.log(k + z) - 2.0 * np.log(k + 1j))
     return out
 
 
-def _T_plus_real(k: np.ndarray, r, e, side) -> np.ndarray:
-    """T+(k) = prod_lower (k^2 - r^2)^e / (k + i)^(2 sum_lower e) for real k (products, no logs)."""
-    k = np.asarray(k, dtype=float)
-    num = np.ones(k.shape)
-    k2 = k * k
+def _log_T_plus_table(r, e, side, cplx: ComplexRoots) -> np.ndarray:
+    """ln T+ at +-r_j for every root j (shape (n, 2)), without the singular factor of a lower
+    root of g at itself (the `rest` of its residue); vectorised version of _log_T_plus."""
+    low = side < 0
+    rl, el = r[low], e[low]
+    p = np.stack([r, -r], axis=1).astype(complex)[:, :, None]  # (n, 2, 1)
+    with np.errstate(divide="ignore", invalid="ignore"):  # the self terms, dropped below
+        terms = el * (np.log(p - rl) + np.log(p + rl) - 2.0 * np.log(p + 1j))  # (n, 2, nl)
+    # drop the factor of root j itself where it is a lower root (its pole is the residue)
+    idx = np.flatnonzero(low)
+    terms[idx, :, np.arange(idx.size)] = 0.0
+    out = np.sum(terms, axis=2)
+    if cplx.size:
+        z, ez = cplx.z, cplx.e
+        out += np.sum(ez * (np.log(p - np.conj(z)) + np.log(p + z) - 2.0 * np.log(p + 1j)), axis=2)
+    return out
+
+
+def _log_T_minus(k: np.ndarray, r, e, side, cplx: ComplexRoots = NO_COMPLEX_ROOTS) -> np.ndarray:
+    """ln T-(k) = ln T - ln T+: the upper roots, e [ln(k - z) + ln(k + conj z) - 2 ln(k - i)]."""
+    k = np.asarray(k, dtype=complex)
+    out = np.zeros(k.shape, dtype=complex)
+    for rj, ej, sj in zip(r, e, side, strict=True):
+        if sj > 0:
+            out += ej * (np.log(k - rj) + np.log(k + rj) - 2.0 * np.log(k - 1j))
+    for z, ej in zip(cplx.z, cplx.e, strict=True):
+        out += ej * (np.log(k - z) + np.log(k + np.conj(z)) - 2.0 * np.log(k - 1j))
+    return out
+
+
+def _quasi_poles(v, r, e, side, cplx: ComplexRoots, log_Sp_upper) -> list:
+    """Poles of U at the complex roots factored out of S (see Resolution.low_speed).
+
+    An upper root z of h is a pole of U = -U+/h (eta < 0): residue -L0+(z)/((1 - iz) h'(z)),
+    L0+ = S+ T+ evaluated in the upper half plane. A lower root p = conj(z) of g is a pole of
+    L0+ (eta > 0); with L0+ = L0/L0- and L0-(k) = S+(-k) T-(k) (S even) its residue is
+    Res L0(p) / (S+(-p) T-(p)), Res L0(p) = h(p)(1 + p^2)/(p^2 g'(p)), and U's residue is
+    -Res L0+(p)/((1 - ip) h(p)); every factor is evaluated where it is analytic. The mirror
+    pole -conj(p) carries -conj(R) (u is real). log_Sp_upper(k) = ln S+(k), Im k > 0.
+    """
+    z, ez = cplx.z, cplx.e
+    # the point where S+ is needed: z itself (h) or -conj(z) (g); both in the upper half plane
+    k_up = np.where(ez > 0, z, -np.conj(z))
+    log_sp = log_Sp_upper(k_up)
+    out = []
+    for zj, ej, lsp in zip(z, ez, log_sp, strict=True):
+        dfz = 2.0 * np.sin(zj) - 2.0 * v * v * zj
+        if ej > 0:
+            p = zj
+            lp = lsp + _log_T_plus(p, r, e, side, cplx)[()]
+            R = -np.exp(lp) / ((1.0 - 1j * p) * dfz)
+            sd = +1
+        else:
+            p = np.conj(zj)
+            hp = 4.0 * np.sin(0.5 * p) ** 2 - v * v * p * p
+            res_L0 = hp * (1.0 + p * p) / (p * p * np.conj(dfz))
+            l_minus = lsp + _log_T_minus(p, r, e, side, cplx)[()]
+            R = -res_L0 * np.exp(-l_minus) / ((1.0 - 1j * p) * hp)
+            sd = -1
+        out.append(Pole(complex(p), complex(R), sd))
+        out.append(Pole(complex(-np.conj(p)), complex(-np.conj(R)), sd))
+    return out
+
+
+def _window_indices(xi: np.ndarray, dxi: float, p: float, window: float) -> np.ndarray:
+    """Sorted indices of the half-shifted FFT grid xi = (j + 1/2) dxi with |xi - p| < window.
+
+    Same set as np.flatnonzero(np.abs(xi - p) < window), from the candidates around p only.
+    """
+    n = xi.size
+    lo = max(int(np.floor((p - window) / dxi - 0.5)) - 1, -(n // 2))
+    hi = min(int(np.ceil((p + window) / dxi - 0.5)) + 1, n // 2 - 1)
+    if hi < lo:
+        return np.zeros(0, dtype=np.intp)
+    idx = np.sort(np.arange(lo, hi + 1) % n)
+    return idx[np.abs(xi[idx] - p) < window]
+
+
+def _exp_sum(values: np.ndarray, deta: float, k: np.ndarray, block: int = 512) -> np.ndarray:
+    """sum_j values[j] e^{i k j deta} for complex k (the direct sum of ln S+ off the axis).
+
+    Blocked: e^{i k (m B + i) deta} = e^{i k m B deta} (e^{i k deta})^i with the inner powers
+    by cumulative products (relative error ~ B eps), so the cost is one matrix product.
+    """
+    nb = -(-values.size // block)
+    vals = np.zeros(nb * block, dtype=complex)
+    vals[: values.size] = values
+    k = np.asarray(k, dtype=complex)
+    inner = np.exp(1j * np.outer(np.arange(block) * deta, k))  # (block, nk)
+    outer = np.exp(1j * np.outer(np.arange(nb) * block * deta, k))  # (nb, nk)
+    return np.sum(outer * (vals.reshape(nb, block) @ inner), axis=0)
+
+
+def _T_plus_grid(xi: np.ndarray, r, e, side, cplx: ComplexRoots) -> np.ndarray:
+    """T+ on the FFT grid with complex quadruples: real products in chunks, on half the grid.
+
+    For real k, T+(-k) = conj T+(k), and xi[n-1-j] = -xi[j]: computed on xi[:n/2]. A
+    quadruple's numerator is (k - conj z)(k + z) = k^2 - |z|^2 + 2i Im(z) k.
+    """
+    n = xi.size
+    x = xi[: n // 2]
+    x2 = x * x
     sel = side < 0
-    for rj, ej in zip(r[sel], e[sel], strict=True):
-        f = k2 - rj * rj
-        num = num * f if ej > 0 else num / np.where(f == 0.0, 1.0, f)
-    return num / (k + 1j) ** (2 * float(np.sum(e[sel])))
+    log_num, sign = _log_abs_root_product(x2, r[sel], e[sel])
+    big = np.log10(float(np.max(x2)) + float(np.max(np.abs(cplx.z))) ** 2 + 10.0)
+    chunk = max(1, int(280.0 / (big + 1.0)))
+    clog = np.zeros(x.shape, dtype=complex)
+    for start in range(0, cplx.size, chunk):
+        prod = np.ones(x.shape, dtype=complex)
+        for z, ej in zip(cplx.z[start : start + chunk], cplx.e[start : start + chunk],
+                         strict=True):
+            f = (x2 - abs(z) ** 2) + (2j * z.imag) * x
+            prod = prod * f if ej > 0 else prod / f
+        clog += np.log(prod)
+    power = 2.0 * (float(np.sum(e[sel])) + float(np.sum(cplx.e)))
+    log_den = 0.5 * np.log1p(x2) + 1j * np.arctan2(1.0, x)  # ln(k + i)
+    tp = sign * np.exp(log_num + clog - power * log_den)
+    return np.concatenate([tp, np.conj(tp[::-1])])
+
+
+def _complex_log_modulus(x2: np.ndarray, cplx: ComplexRoots) -> np.ndarray:
+    """sum over complex quadruples of e ln[|k^2 - z^2|^2/(k^2 + 1)^2] on the real axis."""
+    out = np.zeros(x2.shape)
+    for z, ej in zip(cplx.z, cplx.e, strict=True):
+        z2 = z * z
+        out += ej * (np.log((x2 - z2.real) ** 2 + z2.imag**2) - 2.0 * np.log1p(x2))
+    return out
+
+
+def _complex_moment(cplx: ComplexRoots, power: int, const: float) -> float:
+    """sum e (z^power + conj(z)^power + 2 const): a quadruple's share of sum e (r^power + const)."""
+    if not cplx.size:
+        return 0.0
+    return float(np.sum(cplx.e * (2.0 * (cplx.z**power).real + 2.0 * const)))
+
+
+def _root_product(x2: np.ndarray, r, e) -> np.ndarray:
+    """prod_j (x2 - r_j^2)^e_j in real arithmetic (may overflow: see _log_abs_root_product)."""
+    prod = np.ones(x2.shape)
+    for rj, ej in zip(r, e, strict=True):
+        f = x2 - rj * rj
+        prod = prod * f if ej > 0 else prod / np.where(f == 0.0, 1.0, f)
+    return prod
+
+
+def _log_abs_root_product(x2: np.ndarray, r, e) -> tuple[np.ndarray, np.ndarray]:
+    """ln|prod_j (x2 - r_j^2)^e_j| and the sign of the product, for real x2 = k^2.
+
+    One real product and one log (the arithmetic of every speed v >= 0.015, kept bit for bit).
+    At low speed (~0.6/v roots, k^2 up to (48/v)^2) that product overflows; it is then formed
+    in chunks that cannot: every factor is at most max(x2, r^2) in size.
+    """
+    big = np.log10(max(float(np.max(x2, initial=1.0)), float(np.max(r, initial=1.0)) ** 2, 100.0))
+    if len(r) * big < 600.0:  # may fit (factors partly cancel); v >= 0.015 always tries
+        with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
+            prod = _root_product(x2, r, e)
+            if np.all(np.isfinite(prod)) and np.all(np.abs(prod) > 1e-290):
+                return np.log(np.abs(prod)), np.sign(prod)
+    chunk = max(1, int(280.0 / (big + 1.0)))
+    log_prod = np.zeros(x2.shape)
+    sign = np.ones(x2.shape)
+    for start in range(0, len(r), chunk):
+        prod = _root_product(x2, r[start : start + chunk], e[start : start + chunk])
+        log_prod += np.log(np.abs(prod))
+        sign *= np.sign(prod)
+    return log_prod, sign
+
+
+def _T_plus_real(k: np.ndarray, r, e, side) -> np.ndarray:
+    """T+(k) = prod_lower (k^2 - r^2)^e / (k + i)^(2 sum_lower e) for real k.
+
+    Products, no logs, where they stay finite (v >= 0.015); otherwise the numerator by chunked
+    real products (`_log_abs_root_product`) and the power of (k + i) through its logarithm.
+    """
+    k = np.asarray(k, dtype=float)
+    sel = side < 0
+    power = 2 * float(np.sum(e[sel]))
+    with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
+        num = _root_product(k * k, r[sel], e[sel])
+        out = num / (k + 1j) ** power
+        if np.all(np.isfinite(out)) and np.all(np.abs(num) > 1e-290):
+            return out
+    log_num, sign = _log_abs_root_product(k * k, r[sel], e[sel])
+    log_den = 0.5 * np.log1p(k * k) + 1j * np.arctan2(1.0, k)  # ln(k + i)
+    return sign * np.exp(log_num - power * log_den)
 
 
 def _barycentric(x: np.ndarray, y: np.ndarray, x0: float) -> complex:
@@ -513,15 +779,27 @@ class _DoubleRoot(SolverError):
     """The speed sits (to round-off) on a double root of h or g."""
 
 
-def steady_state(v: float, resolution: Resolution = DEFAULT_RESOLUTION) -> SteadyState:
-    """Solve the steady problem at one speed 0 < v < 1 (see module docstring).
+def steady_state(v: float, resolution: Resolution = DEFAULT_RESOLUTION,
+                 lattice: Lattice = CHAIN) -> SteadyState:
+    """Solve the steady problem at one speed MIN_SPEED <= v < 1 (see module docstring).
+
+    A speed outside that range raises ValueError before anything is allocated. `lattice`
+    (atlas.lattice.Lattice, default Slepyan's chain): chain(gamma, beta) solves its own
+    equation at 0.02 c <= v < c (units of sqrt(k/M)).
 
     Exactly at a double root of the dispersion relations (a tangency, a window of ~1e-16 in v)
     the causality side of the merging roots is undefined; the speed is then moved by 1e-12
     relative, to the side where the pair is real (accurate there, see tests), with an
     AccuracyWarning saying so.
     """
-    v, resolution = as_speed(v), as_resolution(resolution)
+    resolution = as_resolution(resolution)
+    if not isinstance(lattice, Lattice):
+        raise ValueError(f"lattice must be an atlas.lattice.Lattice; got {lattice!r}")
+    if lattice.is_slepyan:
+        v = as_speed(v)
+    else:
+        v = lattice.check_speed(v)
+        return _steady_state_lattice(v, resolution, lattice)
     try:
         return _steady_state_cached(v, resolution)
     except _DoubleRoot:
@@ -548,46 +826,200 @@ def steady_state(v: float, resolution: Resolution = DEFAULT_RESOLUTION) -> Stead
         return out
 
 
-@lru_cache(maxsize=64)
-def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
-    roots = real_roots(v)
+def _steady_state_lattice(v: float, resolution: Resolution, lattice: Lattice) -> SteadyState:
+    """steady_state for another lattice (same tangency handling)."""
+    try:
+        return _steady_state_cached(v, resolution, lattice)
+    except _DoubleRoot:
+        for dv in (1e-12, -1e-12, 1e-10, -1e-10):
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", AccuracyWarning)
+                    out = _steady_state_cached(v * (1.0 + dv), resolution, lattice)
+            except _DoubleRoot:
+                continue
+            warnings.warn(f"v={v!r} is on a double root of the dispersion relation of "
+                          f"{lattice.label}; returning the steady state at v*(1{dv:+.0e})",
+                          AccuracyWarning, stacklevel=3)
+            return out
+        raise
+
+
+# ---------------------------------------------------------------------------------------
+# The solve, step by step. Each step is a small pure function of the previous steps' results
+# (frozen dataclasses); `_steady_state_cached` only chains them. Units as in the module.
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class KernelRoots:
+    """Step "roots": the real roots (r, e, side) of L = h/g and the complex quadruples split off.
+
+    e = +1 for h, -1 for g; side = +1 upper half plane (causality), -1 lower. lower_e: sum of
+    e over the roots that T+ carries (a complex quadruple counts once on each side).
+    """
+
+    v: float
+    roots: RealRoots
+    r: np.ndarray
+    e: np.ndarray
+    side: np.ndarray
+    cplx: ComplexRoots
+    lower_e: float
+    low: bool  # the low-speed method (v < Resolution.low_speed)
+    lattice: Lattice = CHAIN
+
+
+def kernel_roots_step(v: float, res: Resolution, lattice: Lattice = CHAIN) -> KernelRoots:
+    """Roots and causality sides; raises _DoubleRoot if the index is not zero (a tangency)."""
+    roots = real_roots(v, lattice)
     r, e, side = _root_table(roots)
-    lower_e = float(np.sum(e[side < 0]))
-    upper_e = float(np.sum(e[side > 0]))
+    low = v < res.low_speed and lattice.is_slepyan  # the low-speed method: the chain's only
+    cplx = complex_roots_near_axis(roots, res.complex_split_distance) if low else NO_COMPLEX_ROOTS
+    # a complex quadruple puts two roots in each half plane: it adds e to both sides
+    lower_e = float(np.sum(e[side < 0])) + float(np.sum(cplx.e))
+    upper_e = float(np.sum(e[side > 0])) + float(np.sum(cplx.e))
     if lower_e != upper_e:  # would mean a nonzero index: the factorisation below is invalid
         raise _DoubleRoot(f"kernel index is not zero at v={v}: {lower_e} != {upper_e}")
+    return KernelRoots(v, roots, r, e, side, cplx, lower_e, low, lattice)
 
-    deta, period, n, d_complex, capped = _grid(v, roots, res)
-    dxi = 2.0 * np.pi / period
-    j = np.fft.fftfreq(n, d=1.0 / n)  # signed integers
-    xi = (j + 0.5) * dxi  # half-shifted grid: never hits k = 0
-    eta = j * deta
-    shift = np.exp(-0.5j * dxi * eta)  # phase of the half shift, e^{-i dxi eta/2}
 
-    # ---- ln S on the grid ---------------------------------------------------------------
-    ax = np.abs(xi)
-    log_L0 = np.log(np.abs(h_over_k2(xi, v))) - np.log(np.abs(g(xi, v))) + np.log1p(xi * xi)
+@dataclass(frozen=True, eq=False)
+class Grid:
+    """Step "grid": the FFT grid. xi = (j + 1/2) dxi (half-shifted: never k = 0, and
+    xi[n-1-j] = -xi[j] exactly), eta = j deta, dxi = 2 pi/period, n = period/deta."""
+
+    deta: float
+    period: float
+    n: int
+    d_complex: float
+    capped: bool
+
+    @property
+    def dxi(self) -> float:
+        return 2.0 * np.pi / self.period
+
+    @cached_property
+    def j(self) -> np.ndarray:
+        return np.fft.fftfreq(self.n, d=1.0 / self.n)  # signed integers
+
+    @cached_property
+    def xi(self) -> np.ndarray:
+        return (self.j + 0.5) * self.dxi
+
+    @cached_property
+    def eta(self) -> np.ndarray:
+        return self.j * self.deta
+
+    @cached_property
+    def shift(self) -> np.ndarray:
+        return np.exp(-0.5j * self.dxi * self.eta)  # phase of the half shift, e^{-i dxi eta/2}
+
+    def to_eta(self, F: np.ndarray) -> np.ndarray:
+        """(1/2pi) int F e^{-i k eta} dk on the grid (real part), at the grid's eta."""
+        return ((self.dxi / (2 * np.pi)) * self.shift * np.fft.fft(F)).real
+
+
+def grid_step(kr: KernelRoots, res: Resolution) -> Grid:
+    deta, period, n, d, capped = _grid(kr.v, kr.roots, res, kr.cplx)
+    return Grid(float(deta), float(period), int(n), float(d), bool(capped))
+
+
+def log_S_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
+    """Step "ln S": ln S = ln|L0| - ln|T| on the grid (even, smooth: the roots are in T).
+
+    Computed on the positive half xi[:n/2] (increasing) and mirrored.
+    """
+    v, r, e, cplx, lat = kr.v, kr.r, kr.e, kr.cplx, kr.lattice
+    n, dxi = grid.n, grid.dxi
+    half = n // 2
+    xh = grid.xi[:half]
+    if lat.is_slepyan:
+        log_L0 = np.log(np.abs(h_over_k2(xh, v))) - np.log(np.abs(g(xh, v))) + np.log1p(xh * xh)
+    else:
+        log_L0 = (np.log(np.abs(lat.h_over_k2(xh, v))) - np.log(np.abs(lat.g(xh, v)))
+                  + np.log1p(xh * xh))
     # ln|T| = ln|prod (xi^2 - r^2)^e| - (sum e) ln(1 + xi^2); the product is formed in real
     # arithmetic (one log instead of three per root), alternating h and g roots so that it
     # stays far from overflow
     order_r = np.argsort(-e * 0.5 + np.arange(r.size) % 2, kind="stable")
-    prod = np.ones(n)
-    bad = np.zeros(n, dtype=bool)
-    xi2 = xi * xi
-    for rj, ej in zip(r[order_r], e[order_r], strict=True):
-        f = xi2 - rj * rj
-        bad |= np.abs(ax - rj) < 1e-9 * max(1.0, rj)
-        prod = prod * f if ej > 0 else prod / np.where(f == 0.0, 1.0, f)
-    log_T = np.log(np.abs(prod)) - float(np.sum(e)) * np.log1p(xi2)
+    xh2 = xh * xh
+    log_prod, _ = _log_abs_root_product(xh2, r[order_r], e[order_r])
+    bad = np.zeros(half, dtype=bool)
+    for rj in r:  # grid points within 1e-9 of a root: only the neighbours of rj/dxi - 1/2
+        j0 = int(rj / dxi - 0.5)
+        cand = np.arange(max(j0 - 1, 0), min(j0 + 3, half))
+        bad[cand] |= np.abs(xh[cand] - rj) < 1e-9 * max(1.0, rj)
+    log_T = log_prod - float(np.sum(e)) * np.log1p(xh2)
+    if cplx.size:
+        log_T = log_T + _complex_log_modulus(xh2, cplx)
     log_S = log_L0 - log_T
     if np.any(bad):  # within 1e-9 of a root the two logs cancel badly: S is smooth, interpolate
         idx = np.flatnonzero(~bad)
-        log_S[bad] = np.interp(xi[bad], xi[idx], log_S[idx])
+        log_S[bad] = np.interp(xh[bad], xh[idx], log_S[idx])
+    return np.concatenate([log_S, log_S[::-1]])
 
-    # analytic tail model M = a2/(k^2+l^2) + b4/(k^2+l^2)^2 matching ln S to O(k^-4)
-    lam = np.sqrt(5.0) / v + 1.0
-    a2 = 1.0 + 1.0 / v**2 + float(np.sum(e * (r**2 + 1.0)))
-    a4 = -0.5 + 2.5 / v**4 + float(np.sum(e * (r**4 - 1.0))) / 2.0
+
+@dataclass(frozen=True)
+class TailModel:
+    """Step "tail model": M = a2/(k^2+l^2) + b4/(k^2+l^2)^2 + c6/(..)^3 + c8/(..)^4.
+
+    a2, b4 match ln S to O(k^-4) at large k; c6 (and at low speed c8) are devices that zero
+    sigma(0) (and sigma''(0)) of the remainder rho = ln S - M on the grid, so that its
+    trapezoid projection onto eta > 0 has no endpoint error at those orders. Each term's
+    projection P+ onto eta > 0 is known in closed form (`plus`).
+    """
+
+    lam: float
+    a2: float
+    b4: float
+    c6: float
+    c8: float = 0.0
+
+    def values(self, k) -> np.ndarray:
+        den = np.asarray(k, dtype=float) ** 2 + self.lam**2
+        return self.a2 / den + self.b4 / den**2 + self.c6 / den**3 + self.c8 / den**4
+
+    def plus(self, k) -> np.ndarray:
+        """P+[M](k) = int_0^inf sigma_M(eta) e^{ik eta} d eta (Im k > -lam)."""
+        lam, a2, b4, c6, c8 = self.lam, self.a2, self.b4, self.c6, self.c8
+        k = np.asarray(k, dtype=complex)
+        q = 1.0 / (lam - 1j * k)
+        out = (
+            a2 / (2 * lam) * q
+            + b4 / (4 * lam**3) * (q + lam * q * q)
+            + c6 / (16 * lam**5) * (3 * q + 3 * lam * q * q + 2 * lam**2 * q**3)
+        )
+        if c8:  # P+ of c8/(k^2+l^2)^4: sigma = c8 e^{-l eta}(15 + 15 l eta + 6 (l eta)^2
+            # + (l eta)^3)/(96 l^7)
+            out = out + c8 / (96 * lam**7) * (
+                15 * q + 15 * lam * q**2 + 12 * lam**2 * q**3 + 6 * lam**3 * q**4
+            )
+        return out
+
+    def dplus0(self) -> complex:
+        """d/dk P+[a2, b4, c6 terms] at k = 0 (d q^m/dk = i m q^(m+1), q(0) = 1/l)."""
+        lam, a2, b4, c6 = self.lam, self.a2, self.b4, self.c6
+        return (
+            1j * a2 / (2 * lam**3)
+            + 3j * b4 / (4 * lam**5)
+            + 1j * c6 / (16 * lam**5) * (3 + 6 + 6) / lam**2
+        )
+
+    def dplus0_c8(self) -> complex:
+        """d/dk P+[c8 term] at k = 0: 105 i c8/(96 l^9)."""
+        return 105j * self.c8 / (96 * self.lam**9)
+
+
+def tail_model_step(kr: KernelRoots, grid: Grid, log_S: np.ndarray):
+    """(TailModel, rho = ln S - M on the grid, sigma_rho(0) before the devices c6, c8)."""
+    v, r, e, cplx, lat = kr.v, kr.r, kr.e, kr.cplx, kr.lattice
+    xi, dxi = grid.xi, grid.dxi
+    # the model's scale: beyond sqrt(max g)/v there are no roots (sqrt(5)/v for the chain)
+    lam = np.sqrt(5.0) / v + 1.0 if lat.is_slepyan else lat.root_bound(v) + 1.0
+    a2 = 1.0 + lat.tail_coefficient(1, v) + float(np.sum(e * (r**2 + 1.0)))
+    a4 = -0.5 + lat.tail_coefficient(2, v) + float(np.sum(e * (r**4 - 1.0))) / 2.0
+    if cplx.size:
+        a2 += _complex_moment(cplx, 2, 1.0)
+        a4 += _complex_moment(cplx, 4, -1.0) / 2.0
     b4 = a4 + a2 * lam**2
     den = xi * xi + lam * lam
     rho = log_S - a2 / den - b4 / den**2
@@ -596,110 +1028,255 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     # eta >= 0) is only first-order accurate near the Nyquist wavenumber.
     sigma0_rho = float(np.real(np.sum(rho))) * dxi / (2 * np.pi)
     c6 = sigma0_rho / (3.0 / (16.0 * lam**5))
-    rho = rho - c6 / den**3
+    c8 = 0.0
+    if kr.low:
+        # Low speeds: also sigma_rho''(0) = 0, with c8/(k^2+l^2)^4. The trapezoid projection
+        # errs at its endpoint eta = 0 by (deta^4/240) i k sigma''(0) (Euler-Maclaurin), a
+        # shift of ln S+ that moved every residue by the same ~3e-8 at v = 0.0121 (sigma''(0)
+        # ~ l^3 ~ (2.2/v)^3); zeroing sigma(0) and sigma''(0) of the grid sums removes it.
+        wts = dxi / (2 * np.pi)
+        xi2w = xi * xi
+        moments = [[float(np.sum(1.0 / den**p_)) * wts, -float(np.sum(xi2w / den**p_)) * wts]
+                   for p_ in (3, 4)]
+        lhs = np.array([[moments[0][0], moments[1][0]], [moments[0][1], moments[1][1]]])
+        rhs = np.array([sigma0_rho, -float(np.real(np.sum(xi2w * rho))) * wts])
+        c6, c8 = np.linalg.solve(lhs, rhs)
+        rho = rho - c6 / den**3 - c8 / den**4
+    else:
+        rho = rho - c6 / den**3
+    return TailModel(float(lam), float(a2), float(b4), float(c6), float(c8)), rho, sigma0_rho
 
-    def M_plus(k):
-        k = np.asarray(k, dtype=complex)
-        q = 1.0 / (lam - 1j * k)
-        return (
-            a2 / (2 * lam) * q
-            + b4 / (4 * lam**3) * (q + lam * q * q)
-            + c6 / (16 * lam**5) * (3 * q + 3 * lam * q * q + 2 * lam**2 * q**3)
-        )
 
-    # sigma(eta) = (1/2pi) int rho e^{-i k eta} dk on the grid; rho_+ = F[H sigma]
-    sigma = (dxi / (2 * np.pi)) * shift * np.fft.fft(rho)
-    mask = (j > 0).astype(float)
-    mask[j == 0] = 0.5
-    sig_plus = sigma * mask
-    rho_plus = np.fft.ifft(sig_plus / shift) * n * deta
-    log_Sp = M_plus(xi) + rho_plus
+@dataclass(frozen=True, eq=False)
+class CauchySplit:
+    """Step "Cauchy split": the factor S = S+ S- (S even, so S-(k) = S+(-k)).
 
-    # point values of ln S+: the direct sum over sigma_+ at k = 0 (value and slope), and
-    # 20-point barycentric interpolation of the grid values at the real poles. ln S+ is analytic
-    # within ~d (nearest complex root) of the real axis and the grid step is 2 pi/P <= 0.31 d,
-    # so the interpolation error is ~0.3^20 ~ 1e-11.
-    keep_s = np.flatnonzero(np.abs(sig_plus) > 1e-17 * np.max(np.abs(sig_plus)))
-    sp_eta, sp_val = eta[keep_s], sig_plus[keep_s] * deta
-    order_xi = np.argsort(xi)
-    xi_sorted, rho_plus_sorted = xi[order_xi], rho_plus[order_xi]
+    ln S+ = P+[M] + rho_+, rho_+ the FFT projection of sigma_rho onto eta > 0 (with weight 1/2
+    at eta = 0). Point values: on the real axis by 20-point barycentric interpolation of the
+    grid values (ln S+ is analytic within ~d of the axis and the step 2 pi/P <= 0.31 d, so
+    ~0.3^20 ~ 1e-11); at k = 0 and off the axis (Im k > 0) by the direct sum over sigma_+.
+    """
 
-    def log_Sp_at(k):
+    grid: Grid
+    model: TailModel
+    sig_plus: np.ndarray  # sigma_rho on eta >= 0 (weight 1/2 at 0), zero elsewhere
+    rho_plus: np.ndarray  # its projection on the grid
+
+    @cached_property
+    def log_plus_grid(self) -> np.ndarray:
+        """ln S+ at the grid's xi."""
+        return self.model.plus(self.grid.xi) + self.rho_plus
+
+    def log_minus_grid(self) -> np.ndarray:
+        """ln S- = ln S+(-xi) at the grid's xi (xi[n-1-j] = -xi[j])."""
+        return self.log_plus_grid[::-1]
+
+    @cached_property
+    def _sorted(self):
+        order_xi = np.argsort(self.grid.xi)
+        return self.grid.xi[order_xi], self.rho_plus[order_xi]
+
+    @cached_property
+    def _direct(self):
+        # point values of ln S+: the direct sum over sigma_+ at k = 0 (value and slope)
+        sp = self.sig_plus
+        keep_s = np.flatnonzero(np.abs(sp) > 1e-17 * np.max(np.abs(sp)))
+        return self.grid.eta[keep_s], sp[keep_s] * self.grid.deta
+
+    def log_plus_at(self, k) -> np.ndarray:
+        """ln S+ at real k (barycentric interpolation of the grid values)."""
+        xi_sorted, rho_plus_sorted = self._sorted
+        n = xi_sorted.size
         k = np.atleast_1d(np.asarray(k, dtype=float))
         out = np.empty(k.shape, dtype=complex)
         for i, kk in enumerate(k):
             c = int(np.searchsorted(xi_sorted, kk))
             sl = slice(max(c - 10, 0), min(c + 10, n))
             out[i] = _barycentric(xi_sorted[sl], rho_plus_sorted[sl], kk)
-        return M_plus(k) + out
+        return self.model.plus(k) + out
 
-    def log_Sp_direct(k):
+    def log_plus_direct(self, k) -> np.ndarray:
+        """ln S+ at k with Im k >= 0 by the direct sum over the stored sigma_+."""
+        sp_eta, sp_val = self._direct
         k = np.atleast_1d(np.asarray(k, dtype=complex))
-        return M_plus(k) + np.exp(1j * np.outer(k, sp_eta)) @ sp_val
+        return self.model.plus(k) + np.exp(1j * np.outer(k, sp_eta)) @ sp_val
 
-    # ---- U on the grid -------------------------------------------------------------------
-    Tp = _T_plus_real(xi, r, e, side)
-    Sp = np.exp(log_Sp)
-    hx = h(xi, v)
+    def dlog_plus0(self) -> complex:
+        """d/dk ln S+ at k = 0."""
+        sp_eta, sp_val = self._direct
+        out = self.model.dplus0() + np.sum(1j * sp_eta * sp_val)
+        return out + self.model.dplus0_c8() if self.model.c8 else out
+
+    def log_plus_upper(self, k) -> np.ndarray:
+        """ln S+ at many k with Im k > 0: blocked sum over sigma_+ where it has not decayed."""
+        head = self.sig_plus[: self.grid.n // 2] * self.grid.deta
+        big = np.flatnonzero(np.abs(head) > 1e-15 * np.max(np.abs(head)))
+        head = head[: int(big[-1]) + 1]
+        k = np.atleast_1d(np.asarray(k, dtype=complex))
+        return self.model.plus(k) + _exp_sum(head, self.grid.deta, k)
+
+
+def cauchy_split_step(grid: Grid, model: TailModel, rho: np.ndarray) -> CauchySplit:
+    """sigma(eta) = (1/2pi) int rho e^{-i k eta} dk on the grid; rho_+ = F[H sigma]."""
+    sigma = (grid.dxi / (2 * np.pi)) * grid.shift * np.fft.fft(rho)
+    j = grid.j
+    mask = (j > 0).astype(float)
+    mask[j == 0] = 0.5
+    sig_plus = sigma * mask
+    rho_plus = np.fft.ifft(sig_plus / grid.shift) * grid.n * grid.deta
+    return CauchySplit(grid, model, sig_plus, rho_plus)
+
+
+def t_plus_grid_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
+    """T+ on the grid (the rational factor of L0+ over the real roots and the quadruples)."""
+    if not kr.cplx.size:
+        return _T_plus_real(grid.xi, kr.r, kr.e, kr.side)
+    return _T_plus_grid(grid.xi, kr.r, kr.e, kr.side, kr.cplx)
+
+
+def u_grid_step(kr: KernelRoots, grid: Grid, split: CauchySplit, Tp: np.ndarray) -> np.ndarray:
+    """U = -U+/h = -S+ T+/((1 - ik) h) on the grid (eq. (1) of the module docstring)."""
+    xi, lat = grid.xi, kr.lattice
+    Sp = np.exp(split.log_plus_grid)
+    if lat.is_slepyan:
+        hx = h(xi, kr.v)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return -Sp * Tp / ((1.0 - 1j * xi) * hx)
+    hx = lat.h(xi, kr.v)  # U = -beta U+/h for g - h = beta
     with np.errstate(divide="ignore", invalid="ignore"):
-        U = -Sp * Tp / ((1.0 - 1j * xi) * hx)
+        return -lat.beta * Sp * Tp / ((1.0 - 1j * xi) * hx)
 
-    # ---- real poles and residues ---------------------------------------------------------
+
+def poles_step(kr: KernelRoots, split: CauchySplit) -> list:
+    """Step "poles": the real poles of U (waves) with their residues (u0 = 1).
+
+    Behind: upper roots p of h, poles of 1/h, residue -L0+(p)/((1 - ip) h'(p)). Ahead: lower
+    roots p of g, poles of T+, residue -S+(p) Res T+(p)/((1 - ip) h(p)).
+    """
+    v, r, e, side, cplx = kr.v, kr.r, kr.e, kr.side, kr.cplx
+    log_Sp_at = split.log_plus_at
+    if not kr.lattice.is_slepyan:
+        return _poles_lattice(kr, split)
     poles = []
-    for rj, ej, sj in zip(r, e, side, strict=True):
-        if ej > 0 and sj > 0:  # upper root of h: wave behind, pole of 1/h
+    # low speeds: ln T+ at every pole in one vectorised sum (hundreds of poles and roots)
+    log_Tp_at = _log_T_plus_table(r, e, side, cplx) if cplx.size else None
+    for jr, (rj, ej, sj) in enumerate(zip(r, e, side, strict=True)):
+        if log_Tp_at is not None and ((ej > 0 and sj > 0) or (ej < 0 and sj < 0)):
+            for p, ltp in ((rj, log_Tp_at[jr, 0]), (-rj, log_Tp_at[jr, 1])):
+                if ej > 0:
+                    resQ = np.exp(ltp) / dh(p, v)
+                else:
+                    resQ = (p + 1j) ** 2 * np.exp(ltp) / (2.0 * p) / h(p, v)
+                R = -np.exp(log_Sp_at(p)[0]) * resQ / (1.0 - 1j * p)
+                poles.append(Pole(float(p), complex(R), +1 if ej > 0 else -1))
+        elif ej > 0 and sj > 0:  # upper root of h: wave behind, pole of 1/h
             for p in (rj, -rj):
-                resQ = np.exp(_log_T_plus(p, r, e, side)) / dh(p, v)
+                resQ = np.exp(_log_T_plus(p, r, e, side, cplx)) / dh(p, v)
                 R = -np.exp(log_Sp_at(p)[0]) * resQ / (1.0 - 1j * p)
                 poles.append(Pole(float(p), complex(R), +1))
         elif ej < 0 and sj < 0:  # lower root of g: wave ahead, pole of T+
             mask_r = ~((r == rj) & (e == ej))
             for p in (rj, -rj):
-                rest = np.exp(_log_T_plus(p, r[mask_r], e[mask_r], side[mask_r]))
+                rest = np.exp(_log_T_plus(p, r[mask_r], e[mask_r], side[mask_r], cplx))
                 resQ = (p + 1j) ** 2 * rest / (2.0 * p) / h(p, v)
                 R = -np.exp(log_Sp_at(p)[0]) * resQ / (1.0 - 1j * p)
                 poles.append(Pole(float(p), complex(R), -1))
+    return poles
 
-    # ---- far field from the Laurent expansion at 0 -----------------------------------------
-    log_Sp0 = log_Sp_direct(0.0)[0]
-    dlog_Sp0 = (
-        1j * a2 / (2 * lam**3)
-        + 3j * b4 / (4 * lam**5)
-        + 1j * c6 / (16 * lam**5) * (3 + 6 + 6) / lam**2
-        + np.sum(1j * sp_eta * sp_val)
-    )
-    dlog_Tp0 = 2j * lower_e
-    L0p0 = np.exp(log_Sp0 + _log_T_plus(0.0, r, e, side))
-    Phi0 = L0p0
-    a_m2 = -Phi0 / (1.0 - v * v)
-    a_m1 = -Phi0 * (dlog_Sp0 + dlog_Tp0 + 1j) / (1.0 - v * v)
+
+def _poles_lattice(kr: KernelRoots, split: CauchySplit) -> list:
+    """poles_step for chain(gamma, beta): residues carry the factor beta of U = -beta U+/h."""
+    v, r, e, side, lat = kr.v, kr.r, kr.e, kr.side, kr.lattice
+    poles = []
+    for rj, ej, sj in zip(r, e, side, strict=True):
+        if ej > 0 and sj > 0:  # upper root of h: wave behind, pole of 1/h
+            for p in (rj, -rj):
+                resQ = np.exp(_log_T_plus(p, r, e, side)) / lat.dh(p, v)
+                R = -lat.beta * np.exp(split.log_plus_at(p)[0]) * resQ / (1.0 - 1j * p)
+                poles.append(Pole(float(p), complex(R), +1))
+        elif ej < 0 and sj < 0:  # lower root of g: wave ahead, pole of T+
+            mask_r = ~((r == rj) & (e == ej))
+            for p in (rj, -rj):
+                rest = np.exp(_log_T_plus(p, r[mask_r], e[mask_r], side[mask_r]))
+                resQ = (p + 1j) ** 2 * rest / (2.0 * p) / lat.h(p, v)
+                R = -lat.beta * np.exp(split.log_plus_at(p)[0]) * resQ / (1.0 - 1j * p)
+                poles.append(Pole(float(p), complex(R), -1))
+    return poles
+
+
+def quasi_poles_step(kr: KernelRoots, split: CauchySplit) -> list:
+    """The complex poles of the split-off quadruples (low speeds only): decaying quasi-waves."""
+    if not kr.cplx.size:
+        return []
+    return _quasi_poles(kr.v, kr.r, kr.e, kr.side, kr.cplx, split.log_plus_upper)
+
+
+def far_field_step(kr: KernelRoots, split: CauchySplit):
+    """Step "far field": (B, C, L0+(0)) from the Laurent expansion of U at the double pole 0.
+
+    U ~ -L0+(0)/((1 - v^2) k^2) [1 + (d ln L0+(0) + i) k]: u ~ C - B eta behind, with
+    B = L0+(0)/(1 - v^2) and C = i a_-1.
+    """
+    v, r, e, side, cplx = kr.v, kr.r, kr.e, kr.side, kr.cplx
+    log_Sp0 = split.log_plus_direct(0.0)[0]
+    dlog_Sp0 = split.dlog_plus0()
+    # d/dk ln T+ at 0: 2i per lower real root; a quadruple: e (1/z - 1/conj z + 2i)
+    dlog_Tp0 = 2j * kr.lower_e
+    if cplx.size:
+        dlog_Tp0 = dlog_Tp0 - 2j * float(np.sum(cplx.e * cplx.z.imag / np.abs(cplx.z) ** 2))
+    L0p0 = np.exp(log_Sp0 + _log_T_plus(0.0, r, e, side, cplx))
+    lat = kr.lattice
+    # h ~ (c^2 - v^2) k^2 at 0 and U = -beta U+/h
+    Phi0 = L0p0 if lat.is_slepyan else lat.beta * L0p0
+    c2 = 1.0 if lat.is_slepyan else lat.c2
+    a_m2 = -Phi0 / (c2 - v * v)
+    a_m1 = -Phi0 * (dlog_Sp0 + dlog_Tp0 + 1j) / (c2 - v * v)
     B = -a_m2
     C = 1j * a_m1
     if abs(B.imag) > 1e-8 * abs(B) or abs(C.imag) > 1e-6 * max(1.0, abs(C)):
         warnings.warn(
-            f"far field not real at v={v}: B={B}, C={C}", AccuracyWarning, stacklevel=2
+            f"far field not real at v={v}: B={B}, C={C}", AccuracyWarning, stacklevel=4
         )
-    B, C = float(B.real), float(C.real)
+    return float(B.real), float(C.real), float(np.real(L0p0))
 
-    # ---- tip jumps ----------------------------------------------------------------------
-    # sigma(0) = (1/2pi) int ln S: the c6 term is only a device for the projection (its grid
-    # sum misses a tail ~ c6/Xi^5 that can be large), so take the sum of rho before it
-    # The grid sum of rho misses its tail beyond the Nyquist wavenumber; rho ~ a6r/k^6 there
-    # (non-oscillating part; ln S = ... + a6/k^6 with a6 = 1/3 + 25/(3 v^6) + sum e (r^6+1)/3,
-    # minus the model's a2 l^4 - 2 b4 l^2), so add 2 a6r/(5 Xi^5)/(2 pi).
-    a6 = 1.0 / 3.0 + 25.0 / (3.0 * v**6) + float(np.sum(e * (r**6 + 1.0))) / 3.0
+
+def tip_slope_step(kr: KernelRoots, grid: Grid, model: TailModel, sigma0_rho: float) -> float:
+    """Step "tip slope": u'(0)/u0 = A - 1 with L0+ ~ 1 + iA/k at infinity.
+
+    A = sigma(0) - 2 lower_e (+ 2 sum e Im z over the quadruples), sigma(0) = (1/2pi) int ln S:
+    the model's part in closed form, the grid sum of rho (before the devices c6, c8, whose grid
+    sums miss large tails) and the tail of rho beyond the Nyquist wavenumber, rho ~ a6r/k^6
+    (+ a8r/k^8 at low speed): ln S = ... + a6/k^6 with a6 = 1/3 + 25/(3 v^6) +
+    sum e (r^6+1)/3, minus the model's a2 l^4 - 2 b4 l^2, so add 2 a6r/(5 Xi^5)/(2 pi).
+    """
+    v, r, e, cplx = kr.v, kr.r, kr.e, kr.cplx
+    lam, a2, b4 = model.lam, model.a2, model.b4
+    a6 = 1.0 / 3.0 + kr.lattice.tail_coefficient(3, v) + float(np.sum(e * (r**6 + 1.0))) / 3.0
+    if cplx.size:
+        a6 += _complex_moment(cplx, 6, 1.0) / 3.0
     a6r = a6 - a2 * lam**4 + 2.0 * b4 * lam**2
-    xi_edge = float(np.max(np.abs(xi))) + 0.5 * dxi
+    xi_edge = float(np.max(np.abs(grid.xi))) + 0.5 * grid.dxi
     sigma0 = a2 / (2 * lam) + b4 / (4 * lam**3) + sigma0_rho
     sigma0 += 2.0 * a6r / (5.0 * xi_edge**5) / (2.0 * np.pi)
-    A = sigma0 - 2.0 * lower_e  # L0+ ~ 1 + i A/k at infinity
-    tip = A - 1.0
-    # Jumps of derivatives implied by eq:orig: v^2 [u''](0) = -u0, v^2 [u'''](0) = -u'(0),
-    # v^2 [u^(n+2)](0) = -2 [u^(n)](0) - u^(n)(0+), v^2 [u^(n+2)](+-1) = [u^(n)](0). Each is
-    # removed by a one-sided bump H(x) e^{-x} P(x) with the same jumps, so the remainder
-    # decays like k^-7.
+    if kr.low:
+        # with Nyquist 32/v the k^-8 term counts too (measured: 9e-7 in the tip slope at
+        # v = 0.005 without it): a8 = -1/4 + 125/(4 v^8) + sum e (r^8 - 1)/4, the model's
+        # share -a2 l^6 + 3 b4 l^4 removed
+        a8 = -0.25 + kr.lattice.tail_coefficient(4, v) + float(np.sum(e * (r**8 - 1.0))) / 4.0
+        a8 += _complex_moment(cplx, 8, -1.0) / 4.0
+        a8r = a8 + a2 * lam**6 - 3.0 * b4 * lam**4
+        sigma0 += 2.0 * a8r / (7.0 * xi_edge**7) / (2.0 * np.pi)
+    A = sigma0 - 2.0 * kr.lower_e  # L0+ ~ 1 + i A/k at infinity
+    if cplx.size:  # a quadruple's T+ factor ~ 1 + i e (2 Im z - 2)/k
+        A += 2.0 * float(np.sum(cplx.e * cplx.z.imag))
+    return float(A - 1.0)
 
-    # ---- subtract the analytic parts in k space ------------------------------------------
+
+def subtraction_step(U: np.ndarray, grid: Grid, poles, B: float, C: float, res: Resolution):
+    """Step "subtraction": U minus the transforms of the waves (and quasi-waves) and of the far
+    field, each with the cut-off (1 - e^{-beta |eta|})^m. Returns (U_sub, near), near marking
+    grid points within 1e-7 dxi of a pole (left to interpolation)."""
+    xi, dxi, n = grid.xi, grid.dxi, grid.n
     m, beta = res.order, res.beta
     terms = [(comb(m, jj) * (-1) ** jj, jj * beta) for jj in range(m + 1)]
     sub = np.zeros(n, dtype=complex)
@@ -711,7 +1288,7 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     window = (mfact * 1e13) ** (1.0 / (m + 1)) * beta
     for pole in poles:
         sgn = 1.0 if pole.side > 0 else -1.0
-        sel = np.flatnonzero(np.abs(xi - pole.p) < window)
+        sel = _window_indices(xi, dxi, pole.p.real, window)
         near[sel] |= np.abs(xi[sel] - pole.p) < 1e-7 * dxi
         z = 1j * (xi[sel] - pole.p)
         den = np.ones(sel.size, dtype=complex)
@@ -721,102 +1298,165 @@ def _steady_state_cached(v: float, res: Resolution) -> SteadyState:
     ik = 1j * xi
     for c, jb in terms:
         sub += c * (C / (ik + jb) + B / (ik + jb) ** 2)
-    U_sub = U - sub
+    return U - sub, near
 
-    # bump transforms share q = 1/(1 - i k ell) and e^{ik}: Horner in q, powers of e^{ik}
-    ell_b = min(1.0, 2.0 * v)
-    q_b = 1.0 / (1.0 - 1j * xi * ell_b)
-    eik = np.exp(1j * xi)
-    eik_pow = {0: np.ones(n, dtype=complex)}
-    for c_ in range(1, 4):
-        eik_pow[c_] = eik_pow[c_ - 1] * eik
-        eik_pow[-c_] = np.conj(eik_pow[c_])
 
-    def remainder(bumps):
+class _BumpTransforms:
+    """Transforms of the jump bumps on the grid: q = 1/(1 - i k ell) and powers of e^{ik}."""
+
+    def __init__(self, grid: Grid, v: float):
+        xi, n = grid.xi, grid.n
+        self.xi, self.n = xi, n
+        self.ell = min(1.0, 2.0 * v)
+        self.q = 1.0 / (1.0 - 1j * xi * self.ell)
+        self.eik = np.exp(1j * xi)
+        self.eik_pow = {0: np.ones(n, dtype=complex)}
+        for c_ in range(1, 5):
+            self.eik_pow[c_] = self.eik_pow[c_ - 1] * self.eik
+            self.eik_pow[-c_] = np.conj(self.eik_pow[c_])
+
+    def remainder(self, U_sub: np.ndarray, bumps) -> np.ndarray:
         out = U_sub.copy()
         for c, coeffs, ell in bumps:
-            if ell != ell_b or c != round(c):  # not expected; keep the general formula
-                out -= _bump_transform(xi, c, coeffs, ell)
+            if ell != self.ell or c != round(c):  # not expected; keep the general formula
+                out -= _bump_transform(self.xi, c, coeffs, ell)
                 continue
-            acc = np.zeros(n, dtype=complex)
+            acc = np.zeros(self.n, dtype=complex)
             for nn in range(len(coeffs) - 1, -1, -1):
-                acc = (acc + coeffs[nn] * factorial(nn)) * q_b
-            out -= ell * eik_pow[int(c)] * acc
+                acc = (acc + coeffs[nn] * factorial(nn)) * self.q
+            out -= ell * self.eik_pow[int(c)] * acc
         return out
 
-    def to_eta(F):
-        return ((dxi / (2 * np.pi)) * shift * np.fft.fft(F)).real
 
-    # Jumps of the derivatives: differentiating eq:orig n times,
-    #   v^2 [u^(n+2)](c) = [u^(n)](c+1) + [u^(n)](c-1) - (2 + H(c)) [u^(n)](c)   (c != 0)
-    #   v^2 [u^(n+2)](0) = [u^(n)](1) + [u^(n)](-1) - 2 [u^(n)](0) - u^(n)(0+)
-    # with u in C^1. The one-sided tip values u^(n)(0+) follow from eq:orig at 0+ and u^(n) at
-    # +-1 (one-sided from the right), which an inversion with the lower orders removed gives
-    # accurately; two rounds make them consistent. Removing jumps up to order MAX_JUMP leaves a
-    # remainder decaying like k^-(MAX_JUMP+2).
+def jump_iteration_step(v: float, U_sub: np.ndarray, near: np.ndarray, grid: Grid, poles,
+                        quasi_poles, B: float, C: float, tip: float, res: Resolution,
+                        lattice: Lattice = CHAIN):
+    """Step "jump iteration": (bumps, U_reg), the derivative jumps at eta = 0, +-1, +-2 removed.
+
+    Differentiating eq:orig n times,
+      v^2 [u^(n+2)](c) = [u^(n)](c+1) + [u^(n)](c-1) - (2 + H(c)) [u^(n)](c)   (c != 0)
+      v^2 [u^(n+2)](0) = [u^(n)](1) + [u^(n)](-1) - 2 [u^(n)](0) - u^(n)(0+)
+    with u in C^1. The one-sided tip values u^(n)(0+) follow from eq:orig at 0+ and u^(n) at
+    +-1 (one-sided from the right), which an inversion with the lower orders removed gives
+    accurately; N_ROUNDS rounds make them consistent. Removing jumps up to order MAX_JUMP
+    leaves a remainder decaying like k^-(MAX_JUMP+2).
+    """
+    xi, dxi = grid.xi, grid.dxi
+    m, beta = res.order, res.beta
+    bt = _BumpTransforms(grid, v)
     pm = np.array([1.0, -1.0])
     tip_vals = [1.0, tip]  # u(0), u'(0); higher ones filled in below
+    gm, bt_ = lattice.gamma, lattice.beta
+    if gm:  # the equation at 0+ also reaches eta = +-2
+        pm = np.array([1.0, -1.0, 2.0, -2.0])
     for _ in range(N_ROUNDS):
-        bumps = _jump_bumps(v, tip_vals)
-        U_reg = remainder(bumps)
+        bumps = _jump_bumps_lattice(v, tip_vals, lattice)
+        U_reg = bt.remainder(U_sub, bumps)
         U_reg[~np.isfinite(U_reg)] = 0.0
-        probe = AnalyticParts(poles=tuple(poles), B=B, C=C, beta=beta, order=m, bumps=tuple(bumps))
+        probe = AnalyticParts(poles=tuple(poles), B=B, C=C, beta=beta, order=m, bumps=tuple(bumps),
+                              quasi_poles=tuple(quasi_poles))
         # u^(q)(+-1) of the remainder by direct sums (two points: cheaper than FFTs)
-        ph = np.stack([np.conj(eik), eik]) * (dxi / (2 * np.pi))  # e^{-i xi eta}, eta = +-1
+        rows = [np.conj(bt.eik), bt.eik]
+        if gm:
+            rows += [np.conj(bt.eik_pow[2]), bt.eik_pow[2]]
+        ph = np.stack(rows) * (dxi / (2 * np.pi))  # e^{-i xi eta}, eta = +-1 (+-2)
         at_pm = []
         for q in range(4):
             vals = (ph @ ((-1j * xi) ** q * U_reg)).real
             at_pm.append(vals + probe.analytic(pm + 1e-13, q))
         tip_vals = [1.0, tip]
         for q in range(4):  # u^(q+2)(0+) = [u^(q)(1+) + u^(q)(-1+) - 3 u^(q)(0+)]/v^2
-            tip_vals.append((at_pm[q][0] + at_pm[q][1] - 3.0 * tip_vals[q]) / v**2)
-    bumps = _jump_bumps(v, tip_vals)
-    U_reg = remainder(bumps)
-    near |= ~np.isfinite(U_reg)
+            if lattice.is_slepyan:
+                tip_vals.append((at_pm[q][0] + at_pm[q][1] - 3.0 * tip_vals[q]) / v**2)
+                continue
+            far = gm * (at_pm[q][2] + at_pm[q][3]) if gm else 0.0
+            tip_vals.append((at_pm[q][0] + at_pm[q][1] + far
+                             - (2.0 + 2.0 * gm + bt_) * tip_vals[q]) / v**2)
+    bumps = _jump_bumps_lattice(v, tip_vals, lattice)
+    U_reg = bt.remainder(U_sub, bumps)
+    near = near | ~np.isfinite(U_reg)
     if np.any(near):  # a grid point on a pole: the remainder is smooth there, interpolate
         idx = np.flatnonzero(~near)
         U_reg[near] = np.interp(xi[near], xi[idx], U_reg[idx].real) + 1j * np.interp(
             xi[near], xi[idx], U_reg[idx].imag
         )
+    return bumps, U_reg
 
-    # ---- inverse transforms of the remainder ---------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class Inversion:
+    """Step "inversion": the remainder and its derivatives 0..3 and integral on eta (sorted,
+    kept where |eta| <= min(keep, 0.45 P)), with the error estimate: the spectral tail beyond
+    Nyquist (U_reg ~ k^-9) + the aliasing at the period edge."""
+
+    eta0: float
+    reg: np.ndarray
+    reg_int: np.ndarray
+    error_estimate: float
+
+
+def inversion_step(U_reg: np.ndarray, grid: Grid, res: Resolution) -> Inversion:
+    xi, eta, dxi, period = grid.xi, grid.eta, grid.dxi, grid.period
     mik = -1j * xi
-    reg = np.stack([to_eta(U_reg * mik**q) for q in range(4)])
+    reg = np.stack([grid.to_eta(U_reg * mik**q) for q in range(4)])
     Uint = U_reg / mik
-    reg_int = to_eta(Uint) - float(np.real(np.sum(Uint))) * dxi / (2 * np.pi)
-
-    # error estimate: spectral tail beyond Nyquist (U_reg ~ k^-5) + aliasing at the period
+    reg_int = grid.to_eta(Uint) - float(np.real(np.sum(Uint))) * dxi / (2 * np.pi)
     top = np.abs(xi) > 0.9 * np.max(np.abs(xi))
     tail = float(np.max(np.abs(U_reg[top]))) * np.max(np.abs(xi)) / (4 * np.pi)
     order_idx = np.argsort(eta)
     eta_s, reg_s, int_s = eta[order_idx], reg[:, order_idx], reg_int[order_idx]
     edge = np.abs(eta_s) > 0.45 * period
     alias = float(np.max(np.abs(reg_s[0][edge])))
-    err = tail + alias
-    if capped or err > 1e-6:
-        warnings.warn(
-            f"profile at v={v:.6g}: estimated error {err:.2e} (nearest complex root at "
-            f"distance {d_complex:.2e} from the real axis: a near-double root)",
-            AccuracyWarning,
-            stacklevel=3,
-        )
     keep = np.abs(eta_s) <= min(res.keep, 0.45 * period)
-    return SteadyState(
-        v=v,
-        roots=roots,
-        L0p0=float(np.real(L0p0)),
-        B=B,
-        C=C,
-        tip_slope=float(tip),
-        poles=tuple(poles),
-        bumps=tuple((float(c), tuple(float(a) for a in co), float(ell)) for c, co, ell in bumps),
-        beta=beta,
-        order=m,
-        deta=float(deta),
-        period=float(period),
-        n_points=n,
+    return Inversion(
         eta0=float(eta_s[keep][0]),
         reg=np.ascontiguousarray(reg_s[:, keep]),
         reg_int=np.ascontiguousarray(int_s[keep]),
+        error_estimate=tail + alias,
+    )
+
+
+@lru_cache(maxsize=64)
+def _steady_state_cached(v: float, res: Resolution, lattice: Lattice = CHAIN) -> SteadyState:
+    kr = kernel_roots_step(v, res, lattice)
+    grid = grid_step(kr, res)
+    model, rho, sigma0_rho = tail_model_step(kr, grid, log_S_step(kr, grid))
+    split = cauchy_split_step(grid, model, rho)
+    U = u_grid_step(kr, grid, split, t_plus_grid_step(kr, grid))
+    poles = poles_step(kr, split)
+    quasi_poles = quasi_poles_step(kr, split)
+    B, C, L0p0 = far_field_step(kr, split)
+    tip = tip_slope_step(kr, grid, model, sigma0_rho)
+    U_sub, near = subtraction_step(U, grid, poles + quasi_poles, B, C, res)
+    bumps, U_reg = jump_iteration_step(v, U_sub, near, grid, poles, quasi_poles, B, C, tip, res,
+                                       lattice)
+    inv = inversion_step(U_reg, grid, res)
+    err = inv.error_estimate
+    if grid.capped or err > 1e-6:
+        warnings.warn(
+            f"profile at v={v:.6g}: estimated error {err:.2e} (nearest complex root at "
+            f"distance {grid.d_complex:.2e} from the real axis: a near-double root)",
+            AccuracyWarning,
+            stacklevel=3,
+        )
+    return SteadyState(
+        v=v,
+        roots=kr.roots,
+        L0p0=L0p0,
+        B=B,
+        C=C,
+        tip_slope=tip,
+        poles=tuple(poles),
+        quasi_poles=tuple(quasi_poles),
+        bumps=tuple((float(c), tuple(float(a) for a in co), float(ell)) for c, co, ell in bumps),
+        beta=res.beta,
+        order=res.order,
+        deta=grid.deta,
+        period=grid.period,
+        n_points=grid.n,
+        eta0=inv.eta0,
+        reg=inv.reg,
+        reg_int=inv.reg_int,
         error_estimate=err,
+        lattice=lattice,
     )
