@@ -141,6 +141,7 @@ def test_history_accumulates_one_line_per_stage():
             "opening": np.ones((cfg.v.size, cfg.tau.size)),
             "force": np.ones((cfg.v.size, cfg.tau.size, len(cfg.loads))),
             "admissible": np.ones((cfg.v.size, cfg.tau.size), bool),
+            "tau_star": np.ones(cfg.v.size),  # the exact threshold incubation declares
         },
         config=cfg,
         inputs=[prof],

@@ -229,7 +229,11 @@ def refused(bad_dir, capsys, criteria: str, match: str, extra: str = "", stage=N
     cfg = write_config(bad_dir, criteria, extra)
     args = ("stage", stage, "--config", cfg) if stage else ("run", "--config", cfg)
     assert run(*args, "--output-dir", out, "--serial") == 2
-    err = capsys.readouterr().err
+    # the stages that started computing said so (one status line each, which test_cli's
+    # Ctrl-C test relies on); the refusal itself is one line, the last, and nothing else
+    *started, err = capsys.readouterr().err.splitlines(keepends=True)
+    for line in started:
+        assert re.fullmatch(r"atlas: stage \w+: \d+ speeds \(.*\)\n", line), started
     assert err.count("\n") == 1 and err.startswith("atlas: error: "), err
     for part in match.split(" at v = *: "):  # the speed depends on the chunk order
         assert part in err, err
