@@ -68,6 +68,10 @@ SCALED = register(ScaledMean())
 def small_mapping(**extra):
     base = load_config(None, default=default_config_path()).to_mapping()
     base.pop("criteria")
+    # keep the grids default.toml writes out; the resolved default also holds the declared
+    # grids of its other criteria (p, d since newcrit), which would shadow the declared
+    # defaults of this module's test criteria (ScaledMean's d)
+    base["grid"] = {k: g for k, g in base["grid"].items() if k in ("v", "eta", "tau", "D")}
     small = {
         "grid": {"v": {"values": SPEEDS}, "eta": {"start": -4.0, "stop": 8.0, "step": 0.0625},
                  "tau": {"values": [0.5, 2.0, 5.0]}, "D": {"values": [0.01, 0.1, 0.5]}},
@@ -176,26 +180,42 @@ def test_admissibility_follows_every_criterion(built):
     # the (v)-only extra is copied; a two-parameter criterion gets no grid-snapped threshold
     np.testing.assert_array_equal(adm["flag"].values, ds["flag"].values)
     assert "d_star" not in adm and "c_star" not in adm
-    # the one-parameter built-ins: grid-snapped tau*(v) and the declared D*(v)
-    inc = cubes["incubation"]["admissible"].values.astype(bool)
-    tau = cubes["incubation"]["tau"].values
-    want = [tau[row][0] if row.any() else np.inf for row in inc]
-    np.testing.assert_array_equal(adm["tau_star"].values, want)
-    np.testing.assert_array_equal(adm["D_star"].values, cubes["tuler_butcher"]["D_star"].values)
+    # the one-parameter built-ins declare their exact thresholds over v: tau*(v) (incubation,
+    # since the newcrit merge; it was grid-snapped before), D*(v) and D**(v) (Tuler-Butcher)
+    # are copies of the criterion cubes' extras
+    inc = cubes["incubation"]
+    np.testing.assert_array_equal(adm["tau_star"].values, inc["tau_star"].values)
+    for name in ("D_star", "D_upper"):
+        np.testing.assert_array_equal(adm[name].values, cubes["tuler_butcher"][name].values)
+    # the exact tau* lies at or below the smallest admitted grid tau (which would be the
+    # grid-snapped threshold), and no grid tau below it is admitted
+    mask = inc["admissible"].values.astype(bool)
+    tau = inc["tau"].values
+    snapped = np.array([tau[row][0] if row.any() else np.inf for row in mask])
+    assert np.all(adm["tau_star"].values <= snapped)
+    assert not np.any(mask & (tau[None, :] < adm["tau_star"].values[:, None]))
+    np.testing.assert_allclose(adm["tau_star"].values, [2.195940, 0.0, 0.0], rtol=0, atol=1e-6)
 
 
 def test_declared_tau_star_takes_precedence():
-    class WithStar(Criterion):
-        name, label, long_name = "with_star", "W", "with a declared threshold"
+    class NoStar(Criterion):
+        name, label, long_name = "no_star", "N", "without a declared threshold"
         ratio_name, ratio_long_name, ratio_description = "R", "ratio", "test"
         admissible_description = "test"
         parameters = (Parameter("tau", "time", "time", {"values": [1.0]}),)
+
+    class WithStar(NoStar):
+        name, label, long_name = "with_star", "W", "with a declared threshold"
         extra_variables = {"tau_star": ExtraVariable("exact threshold", "exact", ("v",))}
 
-    extras = md.admissibility_extras([atlas.criteria.get_criterion("incubation"), WithStar()])
+    extras = md.admissibility_extras([NoStar(), WithStar()])
+    assert extras["tau_star"][0].name == "with_star"
     assert extras["tau_star"][1:] == ("extra", "tau_star")
-    extras = md.admissibility_extras([atlas.criteria.get_criterion("incubation")])
+    extras = md.admissibility_extras([NoStar()])
     assert extras["tau_star"][1] == "grid"
+    # incubation declares its exact tau*(v) (newcrit): no grid-snapped one is derived for it
+    extras = md.admissibility_extras([atlas.criteria.get_criterion("incubation")])
+    assert extras["tau_star"][1:] == ("extra", "tau_star")
 
 
 def test_two_parameter_figures_draw_one_panel_per_second_parameter(built):
@@ -233,23 +253,60 @@ def test_two_parameter_figures_draw_one_panel_per_second_parameter(built):
     ],
 )
 def test_check_evaluation_refuses(result, match):
-    crit = atlas.criteria.get_criterion("tuler_butcher")
-    with pytest.raises(ValueError, match=rf"criterion 'tuler_butcher' at v = 0.3: {match}"):
-        # TB declares D_star; give it so that only the fault under test is reported
+    # a strict declaration (no NaN, no ratio <= 0 allowed; the built-in Tuler-Butcher now
+    # allows NaN where no root exists, so it can no longer serve here)
+    crit = STRICT
+    with pytest.raises(ValueError, match=rf"criterion 'strict' at v = 0.3: {match}"):
+        # STRICT declares D_star; give it so that only the fault under test is reported
         if isinstance(result, Evaluation):
             extras = {"D_star": np.float64(0.0), **result.extras}
             result = Evaluation(result.ratio, result.admissible, extras)
         check_evaluation(crit, 0.3, result, (2,))
 
 
+class Strict(Criterion):
+    """One parameter, one extra over v, neither NaN nor ratio <= 0 declared legitimate."""
+
+    name, label, long_name = "strict", "S", "strict test criterion"
+    ratio_name, ratio_long_name, ratio_description = "R", "ratio", "test"
+    admissible_description = "test"
+    parameters = (Parameter("D", "time", "time", {"values": [0.1, 0.2]}),)
+    extra_variables = {"D_star": ExtraVariable("threshold", "threshold", ("v",))}
+
+
+STRICT = Strict()
+
+
+def _tb_extras(n: int, root=None) -> dict:
+    return {"D_star": np.float64(0.1), "D_upper": np.float64(np.inf),
+            "Lambda_root_exists": np.ones(n, bool) if root is None else root}
+
+
 def test_check_evaluation_accepts_what_is_declared():
     inc = atlas.criteria.get_criterion("incubation")  # ratio_may_be_nonpositive
-    out = check_evaluation(inc, 0.3, Evaluation(np.array([-0.5, 1.0]), np.array([False, True])),
-                           (2,))
+    out = check_evaluation(inc, 0.3, Evaluation(np.array([-0.5, 1.0]), np.array([False, True]),
+                                                {"tau_star": np.float64(0.75)}), (2,))
     np.testing.assert_array_equal(out.ratio, [-0.5, 1.0])
+    assert out.extras["tau_star"] == 0.75
     tb = atlas.criteria.get_criterion("tuler_butcher")
     with pytest.raises(ValueError, match="did not return the declared extra 'D_star'"):
         check_evaluation(tb, 0.3, Evaluation(np.ones(2), np.ones(2, bool)), (2,))
+    extras = _tb_extras(2)
+    del extras["Lambda_root_exists"]
+    with pytest.raises(ValueError, match="did not return the declared extra 'Lambda_root_exists'"):
+        check_evaluation(tb, 0.3, Evaluation(np.ones(2), np.ones(2, bool), extras), (2,))
+    with pytest.raises(ValueError, match=r"extra 'Lambda_root_exists' has shape \(3,\), .*\(2,\)"):
+        check_evaluation(tb, 0.3, Evaluation(np.ones(2), np.ones(2, bool),
+                                             _tb_extras(3)), (2,))
+    # TB declares ratio_may_be_nan: NaN (no root) is accepted where not admissible only
+    root = np.array([True, False])
+    out = check_evaluation(tb, 0.3, Evaluation(np.array([1.5, np.nan]), root,
+                                               _tb_extras(2, root)), (2,))
+    np.testing.assert_array_equal(out.ratio, [1.5, np.nan])
+    np.testing.assert_array_equal(out.extras["Lambda_root_exists"], root)
+    with pytest.raises(ValueError, match="ratio is NaN at an admissible parameter point"):
+        check_evaluation(tb, 0.3, Evaluation(np.array([1.5, np.nan]), np.ones(2, bool),
+                                             _tb_extras(2, root)), (2,))
 
 
 def test_configuration_follows_the_registry(tmp_path):
@@ -264,8 +321,13 @@ def test_configuration_follows_the_registry(tmp_path):
         config_from_mapping(small_mapping(criteria=["scaled_mean"],
                                           grid={"c": {"values": [0.5, 1.0]}}))
     default = config_from_mapping(small_mapping())
-    assert default.criteria == ("incubation", "tuler_butcher")
-    assert default.grid_names == ("v", "eta", "tau", "D")
+    # every built-in with a cube (newcrit added two), each parameter on its declared grid
+    # unless configured
+    assert default.criteria == ("incubation", "tuler_butcher", "generalised_tuler_butcher",
+                                "structural_temporal")
+    assert default.grid_names == ("v", "eta", "tau", "D", "p", "d")
+    np.testing.assert_array_equal(default.grid("p"), [1.0, 1.5, 2.0, 3.0])
+    np.testing.assert_array_equal(default.grid("d"), [0.25, 0.5, 1.0, 2.0])
     # a plug-in file named in a configuration file is found relative to that file
     sub = tmp_path / "conf"
     sub.mkdir()

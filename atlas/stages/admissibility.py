@@ -59,7 +59,10 @@ def build(config, inputs, ex):
         mask = inputs[crit.name]["admissible"].values.astype(bool)
         masks[crit.name] = mask
         variables[crit.name] = mask
-        variables[f"v_min_{crit.name}"] = v_min(mask, v)
+        # atlas.v_min takes (nv, n_parameter...) only (a 1-D mask is refused there as a likely
+        # mistake); a criterion without parameters has a 1-D mask and a scalar v_min
+        variables[f"v_min_{crit.name}"] = v_min(mask.reshape(v.size, -1), v).reshape(
+            mask.shape[1:])
         variables |= _intervals(crit.name, mask, v)
     numerics["v_min_resolution"] = "grid: smallest configured speed admitted at each point"
     for name, (crit, source, extra) in md.admissibility_extras(criteria).items():
