@@ -33,6 +33,9 @@ else
 OUT := outputs/$(basename $(notdir $(CONFIG)))
 endif
 endif
+# A CONFIG that does not exist generates no criteria list: the goals then stop at the one-line
+# "make: CONFIG=... does not exist" of $(CFG_STAMP), and `make -n` still shows the commands.
+CONFIG_FOUND := $(wildcard $(CONFIG))
 # 2 processes: the stages' many small NumPy calls hold the GIL, so threads gain little
 RUNFLAGS ?= --processes 2
 ATLAS := $(BIN)/atlas
@@ -95,15 +98,6 @@ PROFILES_NC := $(OUT)/profiles.nc
 ADMISSIBILITY_NC := $(OUT)/admissibility.nc
 FIGURES_STAMP := $(OUT)/figures/.stamp
 
-# A cube that exists but cannot be opened (truncated by a full disk, overwritten, ...) is remade:
-# its timestamp says nothing about its content. One netCDF4 open per existing cube (~0.3 s).
-CUBE_CHECK = $(BIN)/python -c 'exec("import sys, netCDF4\nfor p in sys.argv[1:]:\n    try:\n        netCDF4.Dataset(p).close()\n    except Exception:\n        print(p)")'
-BAD_CUBES := $(if $(and $(wildcard $(BIN)/python),$(wildcard $(CUBES))),$(shell $(CUBE_CHECK) $(wildcard $(CUBES)) 2>/dev/null))
-ifneq ($(strip $(BAD_CUBES)),)
-$(info make: unreadable cube(s) $(BAD_CUBES): rebuilding)
-.PHONY: $(BAD_CUBES)
-endif
-
 STAGE = $(ATLAS) stage $(1) --config $(CONFIG) --output-dir $(OUT) $(RUNFLAGS)
 
 # --- criterion cubes, from the registry -----------------------------------------------------
@@ -114,7 +108,7 @@ STAGE = $(ATLAS) stage $(1) --config $(CONFIG) --output-dir $(OUT) $(RUNFLAGS)
 # cubes read it (so `make help` or `make test` never run the registry).
 CRITERIA_MK := $(OUT)/.criteria.mk
 NEEDS_CUBES := $(filter-out help venv test lint check clean bench verify verify-quick atlas-quick,$(or $(MAKECMDGOALS),help))
-ifneq ($(NEEDS_CUBES),)
+ifneq ($(and $(NEEDS_CUBES),$(CONFIG_FOUND)),)
 include $(CRITERIA_MK)
 endif
 $(CRITERIA_MK): $(CFG_STAMP) atlas/criteria/registry.py | $(VENV_DEP)
@@ -139,6 +133,20 @@ $(ADMISSIBILITY_NC): $(PROFILES_NC) $(CRITERIA_CUBES) $(CFG_STAMP) atlas/stages/
 $(FIGURES_STAMP): $(CUBES) atlas/stages/figures.py $(PLOTTING_SRC) | $(VENV_DEP)
 	$(BIN)/python -m pipelines.figures --output-dir $(OUT)
 	@mkdir -p $(@D) && touch $@
+
+# A cube that exists but cannot be opened (truncated by a full disk, overwritten, ...) is remade:
+# its timestamp says nothing about its content. One netCDF4 open per existing cube (~0.3 s).
+# Checked after CUBES is complete (the criteria cubes come from $(CRITERIA_MK)). A bad cube gets
+# the prerequisite FORCE rather than .PHONY: make skips the implicit-rule search for phony
+# targets, so a phony criterion cube would lose its recipe (the pattern rule above).
+CUBE_CHECK = $(BIN)/python -c 'exec("import sys, netCDF4\nfor p in sys.argv[1:]:\n    try:\n        netCDF4.Dataset(p).close()\n    except Exception:\n        print(p)")'
+BAD_CUBES := $(if $(and $(wildcard $(BIN)/python),$(wildcard $(CUBES))),$(shell $(CUBE_CHECK) $(wildcard $(CUBES)) 2>/dev/null))
+ifneq ($(strip $(BAD_CUBES)),)
+$(info make: unreadable cube(s) $(BAD_CUBES): rebuilding)
+$(BAD_CUBES): FORCE
+endif
+.PHONY: FORCE
+FORCE:
 
 # --- aggregates (phony) ---------------------------------------------------------------------
 cubes: $(CUBES)  ## build the cubes only (CONFIG=..., OUT=..., RUNFLAGS=...)

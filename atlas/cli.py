@@ -317,7 +317,8 @@ def _sampled(values: np.ndarray, n: int = 8) -> np.ndarray:
 _TIME = "1/v_c (a time: spacing/v_c)"
 #: what each dimensionless number of the cubes is measured in (units are "1" throughout:
 #: k = M = spacing = v_c = 1), by variable name; first match wins. A variable may state its
-#: own with an ``atlas_scale`` attribute; unknown names fall back to their description.
+#: own with an ``atlas_scale`` attribute; other names (a criterion's declared parameters and
+#: extras) fall back to what their description says they are measured in.
 SCALES = (
     (r"tau|D|tau_star|D_star|D_upper|D_star_.*|tau_star_.*", _TIME),
     (r"v|v_min.*|.*_interval_(lo|hi)", "v_c"),
@@ -347,7 +348,8 @@ def _scale(name: str, attrs) -> str:
     text = f"{attrs.get('description', '')} {attrs.get('long_name', '')}"
     for key, scale in (("spacing/v_c", _TIME), ("1/spacing", "1/spacing"),
                        ("units of v_c", "v_c"), ("lattice spacings", "lattice spacings"),
-                       ("k u_s", "k u_s"), ("k u0", "k u0"), ("units of u0", "u0")):
+                       ("k u_s", "k u_s"), ("k u0", "k u0"), ("units of u0", "u0"),
+                       ("exponent", "pure number (an exponent)")):
         if key in text:
             return scale
     units = attrs.get("units")

@@ -398,16 +398,38 @@ def test_a_plain_run_without_omp_num_threads_gives_the_same_bytes(built, tmp_pat
 
 
 def test_every_cube_variable_has_a_scale():
+    """Every variable of every cube, the criteria cubes and the summary generated from the
+    built-in Criterion declarations included, has a scale; a declared parameter or extra gets
+    it from its description ("in units of spacing/v_c", "in lattice spacings", "exponent")."""
     from atlas import metadata as md
+    from atlas.criteria.registry import default_criteria, get_criterion
 
-    for stage in md.STAGES:
-        for name, attrs in md.VARIABLES[stage].items():
-            if attrs.get("kind") == "label":
+    crits = [get_criterion(n) for n in default_criteria()]
+    assert {"generalised_tuler_butcher", "structural_temporal"} <= {c.name for c in crits}
+    scales = {}
+    for stage in md.stage_names(crits):
+        for name, entry in md.stage_tables(stage, crits).entries.items():
+            if entry["kind"] == "label":
                 continue
-            scale = cli._scale(name, {**attrs, **({"flag_values": 1} if attrs.get("kind")
-                                                   == "mask" else {})})
+            scale = cli._scale(name, md.entry_attributes(entry))
             assert scale != "dimensionless", (stage, name)
-    assert cli._scale("tau", {}) == cli._scale("D_star", {}) == "1/v_c (a time: spacing/v_c)"
+            scales[stage, name] = scale
+    time = "1/v_c (a time: spacing/v_c)"
+    assert cli._scale("tau", {}) == cli._scale("D_star", {}) == time
+    for crit in crits:
+        for par in crit.parameters:
+            said = par.description
+            want = (time if "spacing/v_c" in said else "lattice spacings"
+                    if "lattice spacings" in said else "pure number (an exponent)")
+            assert scales[crit.name, par.name] == scales["admissibility", par.name] == want
+    assert scales["structural_temporal", "d"] == "lattice spacings"
+    assert scales["generalised_tuler_butcher", "p"] == "pure number (an exponent)"
+    for stage, name in [("tuler_butcher", "D_upper"), ("admissibility", "D_upper"),
+                        ("generalised_tuler_butcher", "D_star"), ("incubation", "tau_star")]:
+        assert scales[stage, name] == time, (stage, name)
+    assert scales["tuler_butcher", "Lambda_root_exists"] == "flag 0/1"
+    assert scales["structural_temporal", "Psi"] == "ratio u_s/u0"
+    assert scales["admissibility", "v_min_structural_temporal"] == "v_c"
 
 
 def test_machine_and_solver_failures_are_one_line_with_status_1(built, tmp_path, capsys,
