@@ -268,7 +268,12 @@ def test_labels_carry_symbols_and_units(cubes):
         assert xl and all(("v/v_c" in x) or ("lattice spacings" in x) for x in xl), spec.name
         w, h = fig.get_size_inches()
         assert w == pytest.approx(st.COLUMN_WIDTH), spec.name  # the paper's column width
-        assert h <= 4.0, spec.name
+        # one panel: at most 4 in. Stacked panels (fig:admiss with one block per criterion, a
+        # two-parameter criterion's figures with one panel per value of its second parameter;
+        # four criteria since newcrit) grow with their count, by at most 2 in per panel and
+        # within the text height of a page (9 in)
+        n = len(fig.axes)
+        assert h <= 4.0 if n == 1 else (h <= 2.0 * n and h <= 9.0), (spec.name, n, h)
 
 
 # --- files ---------------------------------------------------------------------------------
