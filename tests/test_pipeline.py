@@ -120,7 +120,10 @@ def test_every_cube_passes_the_cf_checker(built):
 
 def test_schema_labels_and_provenance(cubes):
     ds_by_stage, cfg = cubes
-    upstream = {"profiles": 1, "incubation": 2, "tuler_butcher": 2, "admissibility": 4}
+    # profiles: its own line; a criterion cube: profiles' and its own; admissibility: every
+    # upstream stage's line and its own
+    criteria = [s for s in STAGES if s not in ("profiles", "admissibility")]
+    upstream = {"profiles": 1, **dict.fromkeys(criteria, 2), "admissibility": 2 + len(criteria)}
     for stage, ds in ds_by_stage.items():
         for name, var in ds.variables.items():
             assert var.attrs.get("long_name"), (stage, name)
@@ -146,7 +149,8 @@ def test_schema_labels_and_provenance(cubes):
 
 def test_cubes_are_consistent_with_each_other(cubes):
     ds, _ = cubes
-    prof, inc, tb, adm = (ds[s] for s in STAGES)
+    prof, inc, tb, adm = (ds[s] for s in ("profiles", "incubation", "tuler_butcher",
+                                          "admissibility"))
     # w = u/u0 is 1 at the tip by definition; the transform's error bound is < 1e-6
     i0 = int(np.flatnonzero(prof["eta"].values == 0.0)[0])
     np.testing.assert_allclose(prof["w"].values[:, i0], 1.0, rtol=0, atol=1e-6)
@@ -166,6 +170,27 @@ def test_cubes_are_consistent_with_each_other(cubes):
     np.testing.assert_array_equal(adm["incubation"].values, inc["admissible"].values)
     np.testing.assert_array_equal(adm["tuler_butcher"].values, tb["admissible"].values)
     np.testing.assert_array_equal(adm["D_star"].values, tb["D_star"].values)
+    np.testing.assert_array_equal(adm["D_upper"].values, tb["D_upper"].values)
+    np.testing.assert_array_equal(adm["tau_star"].values, inc["tau_star"].values)
+    # the tiny D grid (<= 0.5) lies below every D**(v) (>= 17.2, newcrit): TB has its root
+    # everywhere, no NaN
+    assert np.all(tb["Lambda_root_exists"].values == 1) and not np.isnan(lam).any()
+    # the two newcrit cubes: the same single divisions, their masks copied unchanged; at
+    # p = 2 the generalised Tuler-Butcher cube is TB's bit for bit (TB's own rule and solver)
+    gtb, st = ds["generalised_tuler_butcher"], ds["structural_temporal"]
+    for cube, ratio in ((gtb, "Lambda"), (st, "Psi")):
+        r = cube[ratio].values
+        ok = r > 0
+        np.testing.assert_allclose(cube["opening"].values[ok], 1 / r[ok], rtol=1e-15)
+        assert np.all(np.isinf(cube["opening"].values[~ok]))
+        want = fr.reshape(fr.shape[0], 1, 1, -1) / r[..., None]
+        np.testing.assert_allclose(cube["force"].values[ok], want[ok], rtol=1e-15)
+        np.testing.assert_array_equal(adm[cube.attrs["atlas_stage"]].values,
+                                      cube["admissible"].values)
+    p2 = gtb.sel(p=2.0)
+    np.testing.assert_array_equal(p2["Lambda"].values, lam)
+    np.testing.assert_array_equal(p2["admissible"].values, tb["admissible"].values)
+    np.testing.assert_array_equal(p2["D_star"].values, tb["D_star"].values)
 
 
 def test_interval_lists_reproduce_the_masks(cubes):
@@ -264,10 +289,14 @@ def _would_run(out, cfg, changed: str) -> set[str]:
     ("changed", "expected"),
     [
         ("atlas/criteria/incubation.py", {"incubation", "admissibility"}),
-        ("atlas/criteria/tuler_butcher.py", {"tuler_butcher", "admissibility"}),
+        # the generalised Tuler-Butcher criterion imports TB's root finder (_solve, _F): a
+        # real dependency
+        ("atlas/criteria/tuler_butcher.py",
+         {"tuler_butcher", "generalised_tuler_butcher", "admissibility"}),
+        ("atlas/criteria/structural_temporal.py", {"structural_temporal", "admissibility"}),
         ("atlas/stages/admissibility.py", {"admissibility"}),
-        ("atlas/stages/criterion.py", {"incubation", "tuler_butcher", "admissibility"}),
-        ("atlas/criteria/base.py", {"incubation", "tuler_butcher", "admissibility"}),
+        ("atlas/stages/criterion.py", set(STAGES) - {"profiles"}),
+        ("atlas/criteria/base.py", set(STAGES) - {"profiles"}),
         ("atlas/stages/profiles.py", set(STAGES)),
         ("atlas/wiener_hopf.py", set(STAGES)),
         ("atlas/io.py", set(STAGES)),
