@@ -375,6 +375,309 @@ def _error_classes():
     assert issubclass(atlas.AccuracyWarning, UserWarning)
 
 
+# ---- the names added by the new criteria, the queries and the lattices ---------------------
+exponent = st.floats(1.0, 4.0)
+exponents = st.one_of(exponent, st.lists(exponent, min_size=1, max_size=2))
+bad_exponent = st.one_of(bad_positive, st.floats(-5.0, 0.99), st.just("2.0"))
+#: a structural length d (lattice spacings) with v*tau + d inside the samples ahead
+length = st.floats(0.05, 5.0)
+lengths = st.one_of(length, st.lists(length, min_size=1, max_size=2))
+bad_lattice = st.sampled_from(["chain", 5, 0.1, {"gamma": 0.1}, (0.0, 1.0), [0.0]])
+
+
+def _n(x) -> int:
+    return int(np.atleast_1d(x).size)
+
+
+def grid3_fn(name, pars):
+    """f(v, a, b) -> (nv, na, nb) always (the generalised TB and the structural-temporal
+    functions keep every axis); pars = ((name, valid, invalid), (name, valid, invalid))."""
+    f = getattr(atlas, name)
+    (pa, va, ba), (pb, vb, bb) = pars
+
+    def valid(draw):
+        v, a, b = draw(speeds), draw(va), draw(vb)
+        out = f(v, a, b)
+        assert np.shape(out) == (_n(v), _n(a), _n(b))
+        assert _finite_or_inf(out) or name == "lambda_generalised"  # NaN: no root
+        return out
+
+    def invalid(draw):
+        which = draw(st.sampled_from(["v", pa, pb]))
+        v, a, b = draw(speeds), draw(va), draw(vb)
+        if which == "v":
+            v = draw(bad_speed)
+        elif which == pa:
+            a = draw(ba)
+        else:
+            b = draw(bb)
+        return (lambda: f(v, a, b)), which
+
+    return Entry(valid, invalid)
+
+
+def _valid_lambda_generalised(draw):
+    v, D = draw(speeds), draw(positives)
+    out = atlas.lambda_generalised(v, D, [2.0, draw(exponent)])
+    assert out.shape == (_n(v), _n(D), 2)
+    # p = 2 is the paper's Tuler-Butcher Lambda (NaN exactly where lambda_ has no root)
+    ref = np.reshape(atlas.lambda_(np.atleast_1d(v), np.atleast_1d(D)), (_n(v), _n(D)))
+    np.testing.assert_allclose(out[:, :, 0], ref, rtol=1e-9, equal_nan=True)
+
+
+def _valid_d_star_generalised(draw):
+    v, p = draw(speeds), draw(exponents)
+    out = atlas.D_star_generalised(v, p)
+    assert out.shape == (_n(v), _n(p)) and np.all(out >= 0)
+    # brittle-admissible speeds (all of SPEEDS) need no damage: D* = 0, as D_star says
+    np.testing.assert_array_equal(out, 0.0)
+    np.testing.assert_array_equal(atlas.D_star(v), 0.0)
+
+
+def _valid_d_upper_generalised(draw):
+    v, p = draw(speeds), draw(exponents)
+    out = atlas.D_upper_generalised(v, p)
+    assert out.shape == (_n(v), _n(p))
+    # no undamped waves run ahead above v = 0.24441: the root exists for every D
+    assert np.all(np.isposinf(out))
+
+
+def _two_par_invalid(name, pa, va, ba):
+    f = getattr(atlas, name)
+
+    def invalid(draw):
+        if draw(st.booleans()):
+            v = draw(bad_speed)
+            return (lambda: f(v, draw(va))), "v"
+        a = draw(ba)
+        return (lambda: f(0.3, a)), pa
+
+    return invalid
+
+
+def _valid_d_upper(draw):
+    v = draw(speeds)
+    out = atlas.D_upper(v)
+    assert np.shape(out) == _shape(v) and np.all(np.isposinf(out))
+    # below v = 0.24441 waves run ahead: a finite bound (docstring: D**(0.23) = 19.6)
+    assert abs(float(atlas.D_upper(0.23)) - 19.6) < 0.05
+
+
+def _valid_psi_structural(draw):
+    v, tau, d = draw(speeds), draw(st.floats(0.05, 10.0)), draw(length)
+    out = atlas.psi_structural(v, tau, d)
+    assert out.shape == (_n(v), 1, 1) and _finite_or_inf(out)
+    # d -> 0 is the incubation-time Psi (eq:itchain)
+    small = atlas.psi_structural(v, tau, 1e-6)[:, 0, 0]
+    ref = np.reshape(atlas.psi(np.atleast_1d(v), tau), -1)
+    np.testing.assert_allclose(small, ref, rtol=1e-5)
+
+
+def _invalid_structural(name):
+    f = getattr(atlas, name)
+
+    def invalid(draw):
+        which = draw(st.sampled_from(["v", "tau", "d", "v*tau + d"]))
+        v, tau, d = 0.3, 1.0, 0.5
+        if which == "v":
+            v = draw(bad_speed)
+        elif which == "tau":
+            tau = draw(bad_positive)
+        elif which == "d":
+            d = draw(bad_positive)
+        else:  # the window and the length beyond the samples ahead of the tip
+            v, tau, d = 0.7, 40.0, draw(st.floats(22.1, 100.0))
+        return (lambda: f(v, tau, d)), which
+
+    return invalid
+
+
+def _valid_structural_admissible(draw):
+    v, tau, d = draw(speeds), draw(positives), draw(lengths)
+    out = atlas.structural_temporal_admissible(v, tau, d)
+    assert out.dtype == bool and out.shape == (_n(v), _n(tau), _n(d))
+
+
+def _valid_v_min_incubation(draw):
+    tau = draw(positives)
+    out = atlas.v_min_incubation(tau, v=list(SPEEDS))
+    # every speed of SPEEDS is brittle-admissible (tau* = 0): the slowest is admitted
+    assert np.shape(out) == _shape(tau)
+    np.testing.assert_array_equal(out, SPEEDS[0])
+
+
+def _invalid_v_min_incubation(draw):
+    which = draw(st.sampled_from(["tau", "v", "tol", "exact"]))
+    f = atlas.v_min_incubation
+    if which == "tau":
+        t = draw(bad_positive)
+        return (lambda: f(t, v=list(SPEEDS))), "tau"
+    if which == "v":
+        v = draw(st.one_of(bad_speed, st.just([0.5, 0.3])))
+        return (lambda: f(1.0, v=v)), "v"
+    if which == "tol":
+        t = draw(st.one_of(bad_positive, st.floats(0.1, 10.0)))
+        return (lambda: f(1.0, v=list(SPEEDS), exact=True, tol=t)), "tol"
+    e = draw(st.sampled_from(["yes", 1, None, 0.0]))
+    return (lambda: f(1.0, v=list(SPEEDS), exact=e)), "exact"
+
+
+def _valid_min_speed():
+    assert atlas.MIN_SPEED == 0.005
+    assert np.isfinite(atlas.energy_ratio(atlas.MIN_SPEED))  # the lowest speed is valid
+    try:
+        atlas.energy_ratio(0.99 * atlas.MIN_SPEED)
+    except ValueError as exc:  # below it: refused, naming the bound
+        return "MIN_SPEED" in str(exc)
+    return False
+
+
+def _valid_lattice(draw):
+    gamma, beta = draw(st.floats(-0.24, 1.0)), draw(st.floats(0.05, 20.0))
+    lat = atlas.chain(gamma, beta)
+    assert lat == atlas.Lattice("chain", gamma, beta) and hash(lat) == hash(
+        atlas.Lattice("chain", gamma, beta))
+    assert (lat.gamma, lat.beta) == (gamma, beta)
+    # Slepyan's chain is the default lattice of every solver function
+    assert atlas.chain() == atlas.Lattice()
+    v = draw(speed)
+    assert float(atlas.energy_ratio(v, lattice=atlas.chain())) == float(atlas.energy_ratio(v))
+
+
+def _invalid_lattice(draw):
+    which = draw(st.sampled_from(["gamma", "beta", "name", "lattice"]))
+    if which == "gamma":
+        g = draw(st.one_of(bad_positive.filter(lambda x: not isinstance(x, float)),
+                           st.floats(max_value=-0.25), st.sampled_from([math.nan, math.inf])))
+        return (lambda: atlas.chain(g, 1.0)), "gamma"
+    if which == "beta":
+        b = draw(bad_positive)
+        return (lambda: atlas.Lattice("chain", 0.0, b)), "beta"
+    if which == "name":
+        n = draw(st.sampled_from(["square", "", 5, None]))
+        return (lambda: atlas.Lattice(n)), "name"
+    lat = draw(bad_lattice)
+    f = draw(st.sampled_from([atlas.energy_ratio, atlas.tip_slope, atlas.peak_ahead,
+                              atlas.far_field, atlas.brittle_admissible]))
+    return (lambda: f(0.3, lattice=lat)), "lattice"
+
+
+def _valid_query(draw):
+    v = draw(speed)
+    crit = draw(st.sampled_from(["brittle", "incubation", "tuler_butcher"]))
+    par = {"incubation": {"tau": draw(st.floats(0.05, 10.0))},
+           "tuler_butcher": {"D": draw(st.floats(0.005, 1.0))}}.get(crit, {})
+    r = atlas.query(v, crit, exact=True, **par)
+    assert isinstance(r, atlas.QueryResult) and r.source == "exact"
+    ref, adm = {"brittle": (1.0, atlas.brittle_admissible(v)),
+                "incubation": (atlas.psi(v, par.get("tau", 1.0)),
+                               atlas.incubation_admissible(v, par.get("tau", 1.0))),
+                "tuler_butcher": (atlas.lambda_(v, par.get("D", 0.1)),
+                                  atlas.tuler_butcher_admissible(v, par.get("D", 0.1)))}[crit]
+    assert r.ratio == pytest.approx(float(ref), rel=1e-9)
+    assert r.opening == pytest.approx(1.0 / r.ratio, rel=1e-12)
+    assert r.admissible == bool(adm) and r.parameters == par
+    assert set(r.force) == set(atlas.LOAD_CASES)
+    for load, f in r.force.items():  # F/(k u_s) = force_ratio/ratio
+        assert f == pytest.approx(float(atlas.force_ratio(v, load)) / r.ratio, rel=1e-9)
+    return r
+
+
+def _invalid_query(draw):
+    which = draw(st.sampled_from(["v", "criterion", "load", "tau", "D"]))
+    f = atlas.query
+    if which == "v":
+        v = draw(bad_speed)
+        return (lambda: f(v, exact=True)), "v"
+    if which == "criterion":
+        c = draw(bad_text.filter(lambda x: x is not None))
+        return (lambda: f(0.3, c, exact=True)), "criterion"
+    if which == "load":
+        ld = draw(bad_text.filter(lambda x: x is not None))
+        return (lambda: f(0.3, "incubation", ld, exact=True, tau=1.0)), "load"
+    p = draw(bad_positive)
+    if which == "tau":
+        return (lambda: f(0.3, "incubation", exact=True, tau=p)), "tau"
+    return (lambda: f(0.3, "tuler_butcher", exact=True, D=p)), "D"
+
+
+def _valid_query_result(draw):
+    r = _valid_query(draw)
+    d = r.to_dict()
+    assert set(d) == {"criterion", "v", "parameters", "opening", "ratio", "force",
+                      "admissible", "error_estimate", "source", "note"}
+    assert d["ratio"] == r.ratio and isinstance(d["admissible"], bool)
+    with pytest.raises(AttributeError):  # frozen
+        r.ratio = 2.0  # type: ignore[misc]
+
+
+#: synthetic measurements (v, F/k) of an incubation-time chain: tau = 2, u_s = 0.7, the
+#: model F/k = u_s force_ratio(v)/Psi(v, tau) exactly, 1 % errors given
+FIT_SPEEDS = np.array([0.3, 0.4, 0.5, 0.6, 0.7])
+
+
+def _fit_data(tau=2.0, us=0.7):
+    psi = atlas.psi(FIT_SPEEDS, tau)
+    F = us * atlas.force_ratio(FIT_SPEEDS) / psi
+    return F, 0.01 * F
+
+
+def _valid_fit(draw):
+    tau = draw(st.sampled_from([1.0, 2.0, 4.0]))
+    F, err = _fit_data(tau)
+    res, curve = atlas.fit(FIT_SPEEDS, F, err, criterion="incubation", with_curve=False)
+    assert curve is None and res.parameter == "tau" and res.n_points == FIT_SPEEDS.size
+    # exact data: the fit returns the parameters that made them, inside their intervals
+    assert res.value == pytest.approx(tau, rel=1e-4) and res.us == pytest.approx(0.7, rel=1e-4)
+    assert res.ci_low <= res.value <= res.ci_high
+    assert res.us_ci_low <= res.us <= res.us_ci_high
+    assert res.chi2 == pytest.approx(0.0, abs=1e-6)
+
+
+def _invalid_fit(draw):
+    which = draw(st.sampled_from(["speed", "force", "force_error", "criterion", "load", "us"]))
+    F, err = _fit_data()
+    v, kw = FIT_SPEEDS, {"with_curve": False}
+    if which == "speed":
+        v = draw(st.sampled_from([[0.3, 0.4, 0.5, 0.6, 1.2], "0.3", None,
+                                  [0.3, 0.4, 0.5, 0.6, math.nan]]))
+    elif which == "force":
+        F = draw(st.sampled_from([-F, [1.0, 2.0], "1", [math.nan] * 5, None]))
+    elif which == "force_error":
+        err = draw(st.sampled_from([-err, err[:2], [math.inf] * 5, "0.01"]))
+    elif which == "criterion":
+        kw["criterion"] = draw(st.sampled_from(["nosuch", 5, ""]))
+    elif which == "load":
+        kw["load"] = draw(bad_text.filter(lambda x: x is not None))
+    else:
+        kw["us"] = draw(st.one_of(bad_positive.filter(lambda x: x is not None)))
+    return (lambda: atlas.fit(v, F, err, **kw)), which
+
+
+def _valid_link_strength(draw):
+    v = draw(speed)
+    rho = atlas.link_strength_needed(v)
+    # the far field alone needs rho* >= B/u0 >= 1.118 (README note 13); 1.5585 at v = 0.5
+    assert np.ndim(rho) == 0 and 1.118 < float(rho) < 10.0
+    assert abs(float(atlas.link_strength_needed(0.5)) - 1.5585) < 1e-4
+    tau = draw(st.lists(st.floats(0.05, 10.0), min_size=1, max_size=3))
+    out = atlas.link_strength_needed(v, "incubation", tau=tau)
+    assert np.shape(out) == (len(tau),) and np.all(out > 1.118)
+
+
+def _invalid_link_strength(draw):
+    which = draw(st.sampled_from(["v", "criterion", "tau"]))
+    f = atlas.link_strength_needed
+    if which == "v":
+        v = draw(st.one_of(bad_speed, st.just([0.3, 0.5])))  # one speed only
+        return (lambda: f(v)), "v"
+    if which == "criterion":
+        c = draw(bad_text)
+        return (lambda: f(0.3, c)), "criterion"
+    t = draw(bad_positive)
+    return (lambda: f(0.3, "incubation", tau=t)), "tau"
+
+
 TABLE: dict[str, Entry] = {
     "__version__": constant(lambda: re.fullmatch(r"\d+\.\d+\.\d+", atlas.__version__)),
     "DEFAULT_LOAD": constant(lambda: atlas.DEFAULT_LOAD in atlas.LOAD_CASES),
@@ -404,6 +707,25 @@ TABLE: dict[str, Entry] = {
                                     "tuler_butcher_opening")},
     "incubation_force": grid_fn("incubation_force", "tau", extra=("remote_point_force",)),
     "tuler_butcher_force": grid_fn("tuler_butcher_force", "D", extra=("incident_wave",)),
+    "D_upper": Entry(_valid_d_upper, speed_fn("D_upper").invalid),
+    "D_star_generalised": Entry(_valid_d_star_generalised, _two_par_invalid(
+        "D_star_generalised", "p", exponents, bad_exponent)),
+    "D_upper_generalised": Entry(_valid_d_upper_generalised, _two_par_invalid(
+        "D_upper_generalised", "p", exponents, bad_exponent)),
+    "lambda_generalised": Entry(_valid_lambda_generalised, grid3_fn(
+        "lambda_generalised", (("D", positives, bad_positive),
+                               ("p", exponents, bad_exponent))).invalid),
+    "psi_structural": Entry(_valid_psi_structural, _invalid_structural("psi_structural")),
+    "structural_temporal_admissible": Entry(
+        _valid_structural_admissible, _invalid_structural("structural_temporal_admissible")),
+    "v_min_incubation": Entry(_valid_v_min_incubation, _invalid_v_min_incubation),
+    "MIN_SPEED": constant(_valid_min_speed),
+    "Lattice": Entry(_valid_lattice, _invalid_lattice),
+    "chain": Entry(_valid_lattice, _invalid_lattice),
+    "query": Entry(_valid_query, _invalid_query),
+    "QueryResult": Entry(_valid_query_result, None),
+    "fit": Entry(_valid_fit, _invalid_fit),
+    "link_strength_needed": Entry(_valid_link_strength, _invalid_link_strength),
 }
 
 PUBLIC_ERRORS = (ValueError, atlas.SolverError)
