@@ -46,24 +46,35 @@ def _params(args) -> dict[str, float]:
     return out
 
 
-def add_query_parser(sub) -> argparse.ArgumentParser:
+def add_query_parser(sub, formatter_class=argparse.HelpFormatter) -> argparse.ArgumentParser:
+    """The `atlas query` subcommand (``formatter_class``: the atlas CLI's, which appends every
+    option's default to its help)."""
     q = sub.add_parser(
         "query",
+        formatter_class=formatter_class,
         help="the atlas' answer at one speed and parameter point (opening, force, admissible)",
         description="u0/u_s, u_s/u0, F/(k u_s) per load case, admissibility and the error of the "
         "answer at one speed v (units of v_c) and criterion parameter point; from the cubes "
         "(interpolated, with an error estimate) or solved exactly (--exact).",
     )
-    q.add_argument("--v", type=float, required=True, help="crack speed v/v_c in (0, 1)")
-    q.add_argument("--tau", type=float, default=None, help="incubation time (1/v_c): IT")
-    q.add_argument("--D", type=float, default=None, help="Tuler-Butcher D (1/v_c): TB")
-    q.add_argument("--criterion", default=None, help="any registered criterion name")
+    q.add_argument("--v", type=float, required=True,
+                   help="crack speed v/v_c, MIN_SPEED = 0.005 <= v < 1")
+    q.add_argument("--tau", type=float, default=None,
+                   help="incubation time tau (1/v_c): asks the incubation-time criterion")
+    q.add_argument("--D", type=float, default=None,
+                   help="Tuler-Butcher D (1/v_c): asks the Tuler-Butcher criterion")
+    q.add_argument("--criterion", default=None,
+                   help="any registered criterion name; none: brittle, or the criterion of "
+                   "--tau/--D")
     q.add_argument("--param", type=_param, action="append", metavar="KEY=VALUE",
-                   help="a criterion parameter (repeatable)")
-    q.add_argument("--load", default=None, help="one load case (default: all of them)")
-    q.add_argument("--exact", action="store_true", help="solve the steady state, no cube")
-    q.add_argument("--json", action="store_true", help="one JSON object on stdout")
-    q.add_argument("--cube-dir", type=Path, default=Path("outputs"), help="where the cubes are")
+                   help="a criterion parameter KEY=VALUE (repeatable)")
+    q.add_argument("--load", default=None,
+                   help="one load case of atlas.LOAD_CASES; none: every load case")
+    q.add_argument("--exact", action="store_true",
+                   help="solve the steady state instead of interpolating the cube")
+    q.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    q.add_argument("--cube-dir", type=Path, default=Path("outputs"),
+                   help="directory of the cubes <criterion>.nc (brittle: profiles.nc)")
     return q
 
 
@@ -80,22 +91,28 @@ def run_query(args) -> int:
     return 0
 
 
-def add_fit_parser(sub) -> argparse.ArgumentParser:
+def add_fit_parser(sub, formatter_class=argparse.HelpFormatter) -> argparse.ArgumentParser:
+    """The `atlas fit` subcommand (``formatter_class`` as for ``add_query_parser``)."""
     f = sub.add_parser(
         "fit",
+        formatter_class=formatter_class,
         help="fit the criterion parameter (and u_s) to measured force-speed pairs",
         description="Fit F/k = u_s Phi_load(v)/R(v, theta) to a CSV with columns speed (v/v_c), "
-        "force (F/k, lattice spacings) and optionally force_error; 95%% profile-likelihood "
+        "force (F/k, lattice spacings) and optionally force_error; 95 % profile-likelihood "
         "intervals, residuals and warnings.",
     )
     f.add_argument("data", type=Path, help="CSV file: speed,force[,force_error]")
-    f.add_argument("--criterion", default="incubation", help="registered criterion name")
-    f.add_argument("--load", default="remote_point_force", help="load case of the experiment")
-    f.add_argument("--us", type=float, default=None, help="fix u_s (lattice spacings)")
+    f.add_argument("--criterion", default="incubation",
+                   help="registered criterion name whose free parameter is fitted")
+    f.add_argument("--load", default="remote_point_force",
+                   help="load case of the experiment (atlas.LOAD_CASES)")
+    f.add_argument("--us", type=float, default=None,
+                   help="fix u_s (lattice spacings); none: fitted jointly")
     f.add_argument("--param", type=_param, action="append", metavar="KEY=VALUE",
-                   help="fix another criterion parameter (repeatable)")
-    f.add_argument("--json", action="store_true", help="one JSON object on stdout")
-    f.add_argument("--plot", type=Path, default=None, help="write a figure (PNG/PDF)")
+                   help="fix another criterion parameter KEY=VALUE (repeatable)")
+    f.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    f.add_argument("--plot", type=Path, default=None,
+                   help="write a figure of the fit (.png, .pdf or .svg); none: no figure")
     return f
 
 

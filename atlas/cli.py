@@ -471,7 +471,8 @@ def _info_intervals(ds) -> list[str]:
 
 
 class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
-    """Every option's help ends with its default: a value, "none" (not set) or "off" (flag)."""
+    """Every option's help ends with its default: a value, "none" (not set) or "off" (flag);
+    a required option (``atlas query --v``) says "(required)" instead."""
 
     def _get_help_string(self, action):
         text = action.help or ""
@@ -479,6 +480,8 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
             return text
         if not action.option_strings:  # positionals are required
             return text
+        if action.required:
+            return f"{text} (required)"
         if action.nargs == 0:
             return f"{text} (default: off)"
         return f"{text} (default: {'none' if action.default is None else '%(default)s'})"
@@ -575,7 +578,7 @@ def _parser() -> argparse.ArgumentParser:
     lc.add_argument("--make", action="store_true", help="print the Makefile rules of the cubes")
     from atlas.ask import add_fit_parser, add_query_parser  # questions to the atlas (atlas/ask.py)
 
-    add_query_parser(sub), add_fit_parser(sub)
+    add_query_parser(sub, _Formatter), add_fit_parser(sub, _Formatter)
     return p
 
 

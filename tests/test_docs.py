@@ -10,6 +10,7 @@ and option has help text that shows its default.
 from __future__ import annotations
 
 import ast
+import dataclasses
 import importlib
 import inspect
 import re
@@ -88,7 +89,18 @@ def _documented_params(sig_text: str):
         out.append((a.vararg.arg, "var", None))
     for arg, d in zip(a.kwonlyargs, a.kw_defaults, strict=True):
         out.append((arg.arg, "keyword", d))
+    if a.kwarg:  # "**params": any further keywords (e.g. a criterion's parameters)
+        out.append((a.kwarg.arg, "var_keyword", None))
     return out
+
+
+def _real_default(obj, p: inspect.Parameter):
+    """The default of parameter ``p``; a dataclass field's ``default_factory`` is called (its
+    signature shows ``<factory>``), so `parameters={}` documents ``field(default_factory=dict)``."""
+    if dataclasses.is_dataclass(obj) and repr(p.default) == "<factory>":
+        field = next(f for f in dataclasses.fields(obj) if f.name == p.name)
+        return field.default_factory()
+    return p.default
 
 
 def _value(node, namespace):
@@ -108,7 +120,8 @@ def _check_signature(name: str, sig_text: str) -> None:
     kinds = {inspect.Parameter.POSITIONAL_OR_KEYWORD: "positional",
              inspect.Parameter.POSITIONAL_ONLY: "positional",
              inspect.Parameter.VAR_POSITIONAL: "var",
-             inspect.Parameter.KEYWORD_ONLY: "keyword"}
+             inspect.Parameter.KEYWORD_ONLY: "keyword",
+             inspect.Parameter.VAR_KEYWORD: "var_keyword"}
     assert [d[0] for d in doc] == [p.name for p in params], f"{name}: parameter names"
     module = importlib.import_module(getattr(obj, "__module__", "atlas"))
     for (pname, kind, default), p in zip(doc, params, strict=True):
@@ -116,7 +129,11 @@ def _check_signature(name: str, sig_text: str) -> None:
         if default is None:
             assert p.default is inspect.Parameter.empty, f"{name}({pname}) has a default"
         else:
-            assert _value(default, vars(module)) == p.default, f"{name}({pname}) default"
+            doc_default, real_default = _value(default, vars(module)), _real_default(obj, p)
+            same = doc_default == real_default or (  # a NaN default ("not computed yet")
+                isinstance(doc_default, float) and isinstance(real_default, float)
+                and doc_default != doc_default and real_default != real_default)
+            assert same, f"{name}({pname}) default"
 
 
 ENTRIES = _entries()
@@ -206,10 +223,15 @@ def test_every_cli_option_has_help_with_its_default():
             if not action.option_strings:
                 continue  # positionals are required
             assert shows_defaults or "%(default)" in action.help, f"{label} {name}"
+            help_text = " ".join(parser._get_formatter()._expand_help(action).split())
+            if action.required:  # no default to show (atlas query --v): it says so
+                assert help_text.endswith("(required)") and help_text in text, f"{label} {name}"
+                continue
             # the rendered help states it: "(default: outputs)", "(default: none)", "off"
             default = ("off" if action.nargs == 0 else "none" if action.default is None
                        else str(action.default))
-            assert f"(default: {default})" in text, f"{label} {name}: default not shown"
+            assert f"(default: {default})" in help_text and help_text in text, (
+                f"{label} {name}: default not shown")
     assert seen > 20
 
 
