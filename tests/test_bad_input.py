@@ -118,6 +118,25 @@ def _info_on(kind: str):
     return run
 
 
+def _csv(text: str, *flags: str) -> Callable[[Path], tuple[int, str]]:
+    """`atlas fit` on a CSV file of this text (DIR/data.csv)."""
+
+    def run(tmp: Path):
+        f = tmp / "data.csv"
+        f.write_text(text)
+        return _cli(["fit", *flags, str(f)], tmp)
+
+    return run
+
+
+def _query_off_the_grid(tmp: Path):
+    import shutil
+
+    src, _ = _tiny(tmp)
+    shutil.copytree(src, tmp / "cubes")  # under DIR: the message names the cube
+    return _cli(["query", "--v", "0.5", "--tau", "30", "--cube-dir", str(tmp / "cubes")], tmp)
+
+
 def _samples():
     return ahead_samples(0.3)
 
@@ -147,6 +166,12 @@ CASES = [
          _config("[grid.v]\nstep = 1e-9\n"), r"grid\.v: .*exceeds the limit"),
     Case("configuration", "an unknown key", '`colour = "red"`',
          _config('colour = "red"\n'), r"config: unknown keys \['colour'\]"),
+    Case("configuration", "an unknown criterion", '`criteria = ["nosuch"]`',
+         _config('criteria = ["nosuch"]\n'), r"unknown criterion 'nosuch'; registered: "),
+    Case("configuration", "a criterion parameter outside its range",
+         "`[grid.p] values = [0.5, 2.0]`",
+         _config("[grid.p]\nvalues = [0.5, 2.0]\n"),
+         r"grid\.p = 0\.5 is outside the valid range p in \[1, inf\)"),
     Case("configuration", "a file that is not TOML", "`[grid.v`",
          _config("[grid.v\n"), r"is not valid TOML"),
     Case("configuration", "a configuration that does not exist", "`--config nosuch`",
@@ -158,6 +183,28 @@ CASES = [
          lambda tmp: _cli(["run", "--config", "quick", "--output-dir", str(tmp / "o"),
                            "--threads", "2", "--processes", "2"], tmp),
          r"threads cannot be combined with processes"),
+    Case("command line", "`atlas query` at a speed outside (0, 1)", "`atlas query --v 1.5`",
+         lambda tmp: _cli(["query", "--v", "1.5", "--exact"], tmp),
+         r"v must lie in the open interval \(0, 1\)"),
+    Case("command line", "`atlas query` with an unknown load case", "`--load nosuch`",
+         lambda tmp: _cli(["query", "--v", "0.3", "--tau", "1", "--load", "nosuch",
+                           "--exact"], tmp), r"load must be one of \["),
+    Case("command line", "`atlas query` off the cube's parameter grid", "`--tau 30` (no --exact)",
+         _query_off_the_grid,
+         r"tau = 30 is outside the cube's grid .*DIR/cubes/incubation\.nc.*--exact"),
+    Case("command line", "`atlas query` without the cube", "`--cube-dir` without incubation.nc",
+         lambda tmp: _cli(["query", "--v", "0.3", "--tau", "1", "--cube-dir", str(tmp)], tmp),
+         r"no cube DIR/incubation\.nc: build it with 'atlas run --output-dir DIR' or ask with "
+         r"--exact"),
+    Case("command line", "`atlas fit` on a CSV without data rows", "a header only",
+         _csv("speed,force\n"), r"data\.csv has a header but no data rows"),
+    Case("command line", "`atlas fit` on a CSV without the force column", "`speed,frc`",
+         _csv("speed,frc\n0.3,1\n"), r"missing column 'force'"),
+    Case("command line", "`atlas fit` to a negative force", "`0.3,-1`",
+         _csv("speed,force\n0.3,-1\n0.5,2\n0.7,3\n"), r"force must be finite and > 0"),
+    Case("command line", "`atlas fit` of an unknown criterion", "`--criterion nosuch`",
+         _csv("speed,force\n0.3,1\n0.5,2\n0.7,3\n", "--criterion", "nosuch"),
+         r"unknown criterion 'nosuch'"),
     Case("command line", "Ctrl-C (SIGINT) during a run", "Ctrl-C",
          lambda tmp: (130, cli.INTERRUPTED), r"^atlas: interrupted; previous outputs intact$"),
     Case("cubes", "a missing input cube", "`atlas stage incubation` before `profiles`",
@@ -196,6 +243,21 @@ CASES = [
          _api(lambda: atlas.steady_state([0.3, 0.5])), r"v must be a single speed"),
     Case("Python API", "a bad numerical setting", "`atlas.Resolution(order=0)`",
          _api(lambda: atlas.Resolution(order=0)), r"resolution\.order must be an integer >= 1"),
+    Case("Python API", "a speed below MIN_SPEED", "`atlas.energy_ratio(0.001)`",
+         _api(lambda: atlas.energy_ratio(0.001)), r"below the lowest supported speed MIN_SPEED"),
+    Case("Python API", "an unstable lattice", "`atlas.chain(gamma=-0.3)`",
+         _api(lambda: atlas.chain(gamma=-0.3)), r"lattice gamma must be finite and > -1/4"),
+    Case("Python API", "a lattice that is not a Lattice", '`atlas.tip_slope(0.3, lattice="chain")`',
+         _api(lambda: atlas.tip_slope(0.3, lattice="chain")),
+         r"lattice must be an atlas\.lattice\.Lattice"),
+    Case("Python API", "an overstretch exponent below 1",
+         "`atlas.lambda_generalised(0.3, 0.1, 0.5)`",
+         _api(lambda: atlas.lambda_generalised(0.3, 0.1, 0.5)), r"p must be finite and >= 1"),
+    Case("Python API", "a structural window beyond the samples",
+         "`atlas.psi_structural(0.7, 40.0, 30.0)`",
+         _api(lambda: atlas.psi_structural(0.7, 40.0, 30.0)), r"v\*tau \+ d must stay <= 50"),
+    Case("Python API", "a query of an unknown criterion", '`atlas.query(0.3, "nosuch")`',
+         _api(lambda: atlas.query(0.3, "nosuch")), r"unknown criterion 'nosuch'"),
     Case("Python API", "a derivative order out of range", "`atlas.profile(0.3, 0.0, derivative=3)`",
          _api(lambda: atlas.profile(0.3, 0.0, derivative=3)), r"derivative must be one of"),
 ]
