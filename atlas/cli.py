@@ -385,7 +385,7 @@ def _info_text(path: Path) -> str:
         ) from None
     stage = ds.attrs.get("atlas_stage")
     out = [f"{path}"]
-    if stage not in STAGES:
+    if stage is None:
         out.append(
             "  not an atlas cube (no atlas_stage attribute): a NetCDF file the atlas did not "
             "write; its grids and variables follow"
@@ -416,7 +416,7 @@ def _info_text(path: Path) -> str:
     if numerics:
         out.append("numerical settings and error estimates:")
         out.extend(f"  {k[len('numerics_') :]}: {v}" for k, v in numerics.items())
-    if stage in STAGES:
+    if stage is not None:
         out.append("history:")
         out.extend(f"  {line}" for line in str(ds.attrs.get("history", "")).splitlines())
         out.append(f"references: {ds.attrs.get('references', '')}")

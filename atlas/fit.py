@@ -484,9 +484,9 @@ def fit(speed, force, force_error=None, *, criterion="incubation", load="remote_
     """
     v, F, err = _validate_data(speed, force, force_error)
     if us is not None:
-        us = float(us)
-        if not (math.isfinite(us) and us > 0):
-            raise ValueError(f"us must be finite and > 0 (lattice spacings); got {us}")
+        from .parameters import as_positive_scalar
+
+        us = as_positive_scalar(us, "us", "lattice spacings")
     model = FitModel(criterion, v, load, fixed=params)
     res = model.fit_data(F, err, us)
     extra = _refit_admissible(res, v, F, err, us, criterion, load, params)

@@ -368,13 +368,20 @@ def link_strength_needed(v: float, criterion="brittle", **params) -> np.ndarray:
     1.5585
     """
     from .criteria import get_criterion
+    from .parameters import as_speeds
     from .samples import ahead_samples
 
+    speeds = as_speeds(v)
     crit = get_criterion(criterion)
     grid = crit.validate_grid(params) if crit.parameters else {}
-    hist = link_history(v)
-    ratio = crit.evaluate(ahead_samples(float(v)), grid).ratio
-    return rho_from_demand(link_demand(crit, hist, grid), ratio)
+
+    def one(x: float) -> np.ndarray:
+        ratio = crit.evaluate(ahead_samples(x), grid).ratio
+        return rho_from_demand(link_demand(crit, link_history(x), grid), ratio)
+
+    if speeds.ndim == 0:
+        return one(float(speeds))
+    return np.array([one(float(x)) for x in speeds])  # (len(v), *params)
 
 
 def link_strength_needed_from_rows(criterion, grid, ratio, v, eta, w, B, wave_k_ahead,

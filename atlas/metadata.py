@@ -332,16 +332,55 @@ def _interval_tables(label: str, prefix: str, over_dims: tuple[str, ...]):
     return entries, variables
 
 
+def admissibility_dims(criteria: Sequence) -> dict[tuple[str, str], str]:
+    """The coordinate of each (criterion, parameter) in the admissibility cube.
+
+    Criteria that share a parameter name share its grid and coordinate (tau of IT and of the
+    structural-temporal criterion). A parameter whose name equals another coordinate's when
+    case is ignored (the structural length d next to Tuler-Butcher's D) is stored there as
+    ``<criterion>_<parameter>``: CF 2.3 asks that no two variable names differ only in case.
+    The criterion cubes themselves keep the declared names.
+    """
+    out: dict[tuple[str, str], str] = {}
+    taken = {"v": "v"}  # lower-case name -> coordinate
+    for crit in criteria:
+        for par in crit.parameters:
+            name = par.name
+            if taken.get(name.lower(), name) != name:
+                name = f"{crit.name}_{par.name}"
+            taken.setdefault(name.lower(), name)
+            out[(crit.name, par.name)] = name
+    return out
+
+
+def admissibility_view(cube, crit):
+    """The admissibility cube with ``crit``'s parameter coordinates under their declared
+    names (undoes ``admissibility_dims``' renaming), for readers such as the figures."""
+    names = admissibility_dims([crit, *_stored_or_default(cube)])
+    rename = {names[(crit.name, p)]: p for p in crit.parameter_names
+              if names[(crit.name, p)] != p and names[(crit.name, p)] in cube.dims}
+    return cube.rename(rename) if rename else cube
+
+
+def _stored_or_default(cube) -> tuple:
+    from atlas.io import stored_criteria
+
+    stored = stored_criteria(cube)
+    return tuple(stage_criteria_default() if stored is None else stored)
+
+
 def admissibility_tables(criteria: Sequence) -> StageTables:
     """The summary cube: the brittle mask and, for every criterion, its mask, v_min per
     parameter point, padded interval lists, and the (v)-only thresholds."""
     entries = {"v": _COORDS["v"]}
     coords = {"v": ("v",)}
+    dims_of = admissibility_dims(criteria)
     for crit in criteria:
         for par in crit.parameters:
-            if par.name not in coords:
-                coords[par.name] = (par.name,)
-                entries[par.name] = _parameter_entry(par)
+            name = dims_of[(crit.name, par.name)]
+            if name not in coords:
+                coords[name] = (name,)
+                entries[name] = _parameter_entry(par)
     entries["brittle"] = _var(
         "ideally brittle admissibility", "1 where w < 1 for all eta > 0", kind=_MASK
     )
@@ -350,7 +389,7 @@ def admissibility_tables(criteria: Sequence) -> StageTables:
     entries |= more
     variables |= dims
     for crit in criteria:
-        params = crit.parameter_names
+        params = tuple(dims_of[(crit.name, p)] for p in crit.parameter_names)
         label = _adjective(crit)
         entries[crit.name] = _var(
             crit.admissible_long_name or f"{crit.long_name} admissibility",

@@ -77,11 +77,15 @@ class Parameter:
         """Finite float array inside the valid range, else ValueError naming the parameter."""
         prefix = f"{where}{self.name}"
         try:
-            x = np.asarray(values, dtype=float)
-        except (TypeError, ValueError):
+            raw = np.asarray(values)
+        except (TypeError, ValueError):  # ragged lists
+            raw = np.asarray([None], dtype=object)
+        # numbers only: strings, booleans and None are refused, never coerced
+        if raw.dtype.kind not in "iuf":
             raise ValueError(
-                f"{prefix} must be real numbers; valid range {self.range_text}"
-            ) from None
+                f"{prefix} must be real numbers, got {values!r}; valid range {self.range_text}"
+            )
+        x = raw.astype(float)
         bad = ~np.isfinite(x)
         bad |= (x < self.lower) if self.lower_closed else (x <= self.lower)
         bad |= (x > self.upper) if self.upper_closed else (x >= self.upper)

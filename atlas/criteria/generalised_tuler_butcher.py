@@ -63,9 +63,11 @@ MAX_SUM_POWER = 4
 
 
 def _as_exponent(p) -> np.ndarray:
+    from ..parameters import _as_float_array
+
     try:
-        arr = np.atleast_1d(np.asarray(p, dtype=float))
-    except (TypeError, ValueError):
+        arr = np.atleast_1d(_as_float_array(p, "p"))
+    except ValueError:  # strings, booleans, None: refused, never coerced
         raise ValueError(
             f"p must be real numbers >= 1 (the overstretch exponent); got {p!r}"
         ) from None

@@ -164,6 +164,8 @@ def v_min_incubation(tau, *, v=None, exact: bool = False, tol: float = 1e-6) -> 
     ``v_min_from_tau_star``). ``exact=True`` bisects the bracket (v_prev, v_min] in v on
     exact samples (one profile solve per step) to ``tol``, assuming one edge inside it.
     """
+    if not isinstance(exact, bool | np.bool_):
+        raise ValueError(f"exact must be True or False; got {exact!r}")
     tt = np.atleast_1d(as_positive(tau, "tau"))
     vv = V_MIN_GRID if v is None else np.atleast_1d(as_speeds(v))
     if np.any(np.diff(vv) <= 0):

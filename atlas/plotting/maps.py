@@ -91,6 +91,7 @@ def fig_admiss(admissibility: xr.Dataset, criteria=None, *, taus=IT_TAUS, Ds=TB_
     ``criteria``: the criteria to draw, in order (default: those whose masks the cube holds,
     in the order of its stored configuration).
     """
+    from atlas import metadata as md
     from atlas.io import stored_criteria
     from atlas.metadata import stage_criteria_default
 
@@ -101,7 +102,8 @@ def fig_admiss(admissibility: xr.Dataset, criteria=None, *, taus=IT_TAUS, Ds=TB_
         criteria = [c for c in (stage_criteria_default() if stored is None else stored)
                     if c.name in a]
     wanted = {"incubation": taus, "tuler_butcher": Ds}
-    blocks = [(c, _bar_rows(c, a, wanted.get(c.name))) for c in criteria]
+    blocks = [(c, _bar_rows(c, md.admissibility_view(a, c), wanted.get(c.name)))
+              for c in criteria]
     n_rows = sum(len(rows) for _, rows in blocks)
     with figure_style():
         # 3.4 in for the paper's 1 + 6 + 6 rows; the same height per row for other sets (and
@@ -168,6 +170,7 @@ def _map_axes(ax, cube, par, boundary, boundary_label, color, ylabel, load, logy
         b = np.where(np.isfinite(b) & (b > p[0]), b, np.nan)
         ax.plot(boundary["v"].values, b, color="w", lw=2.2)
         ax.plot(boundary["v"].values, b, color="k", lw=1.0, ls="--", label=boundary_label)
+    _upper_boundary(ax, cube, par, p)
     if title:
         ax.set_title(title, loc="left", pad=2, fontsize=6)
     if logy:
@@ -189,6 +192,23 @@ def _map_axes(ax, cube, par, boundary, boundary_label, color, ylabel, load, logy
                  framealpha=0.85, edgecolor="none",
                  title=f"contours: $F/(k u_s)$, {LOAD_LABELS.get(load, load)}",
                  title_fontsize=5.5)
+
+
+def _upper_boundary(ax, cube, par, p) -> None:
+    """The upper bound ``<par>_upper`` (Tuler-Butcher's D**(v): beyond it the waves ahead make
+    the damage diverge, no steady state) where the cube has it and it lies inside the plotted
+    range; nothing (and no legend entry) otherwise."""
+    name = f"{par}_upper"
+    if name not in cube or cube[name].dims != ("v",):
+        return
+    upper = cube[name].values.astype(float)
+    inside = np.isfinite(upper) & (upper > p[0]) & (upper < p[-1])
+    if not np.any(inside):
+        return
+    b = np.where(inside, upper, np.nan)
+    ax.plot(cube["v"].values, b, color="w", lw=2.2)
+    ax.plot(cube["v"].values, b, color="k", lw=1.0, ls=":",
+            label=rf"${symbol(par)}^{{**}}(v)$ (upper bound)")
 
 
 def map_boundary(crit, cube: xr.Dataset, admissibility: xr.Dataset | None):

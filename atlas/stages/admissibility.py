@@ -73,7 +73,8 @@ def build(config, inputs, ex):
             par = crit.parameter_names[0]
             variables[name] = first_true(masks[crit.name], config.grid(par), axis=1)
             numerics[f"{name}_resolution"] = f"grid: smallest configured {par} that admits v"
-    grids = {p: config.grid(p) for p in config.grid_names if p not in ("v", "eta")}
+    grids = {coord: config.grid(par)
+             for (_, par), coord in md.admissibility_dims(criteria).items()}
     return make_cube(
         NAME,
         coords={"v": v, **grids},
