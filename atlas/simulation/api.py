@@ -1,0 +1,327 @@
+"""``simulate_chain`` and the small recipes built on it (one function each).
+
+``simulate_chain(force, criterion=..., **options)`` builds the validated settings
+(``SimulationSettings``) and the criterion kernel (``kernel_for``), then runs the NumPy reference
+engine or the compiled one (``engine="numba"``; ``"auto"``: compiled where the kernel has a
+compiled form and the run needs nothing the compiled engine lacks: prescribed tip, snapshots).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from .events import first_root
+from .kernels import kernel_for
+from .settings import SimulationSettings, check_range
+from .stepper import SimulationResult, run_numpy, step_for_kernel
+
+__all__ = [
+    "CRITERIA",
+    "bench_simulation",
+    "make_kernel",
+    "prescribed_tip_profile",
+    "run",
+    "simulate_chain",
+    "single_bond_failure_time",
+    "steady_initial_state",
+]
+
+#: criteria with a built-in kernel (any registered criterion whose kernel() is not None works)
+CRITERIA = (
+    "brittle",
+    "incubation",
+    "incubation_reintegrate",
+    "incubation_pseudo",
+    "tuler_butcher",
+    "generalised_tuler_butcher",
+    "structural_temporal",
+)
+
+
+def make_kernel(criterion="brittle", *, tau=None, D=None, p=None, d=None, psi=None,
+                pseudo_span=1, prescribed=False):
+    """The kernel spec of a criterion from the simulator's keyword arguments."""
+    if isinstance(criterion, str) and criterion == "incubation_pseudo":
+        if psi is None and prescribed:
+            psi = (np.array([0.5, 0.6]), np.array([1.0, 1.0]))  # unused: the tip is prescribed
+        return kernel_for(criterion, tau=tau, psi=psi, span=pseudo_span)
+    return kernel_for(criterion, tau=tau, D=D, p=p, d=d)
+
+
+def run(settings: SimulationSettings, kernel) -> SimulationResult:
+    """Run ``settings`` with ``kernel`` (dt reduced to fit the kernel's step multiple)."""
+    dt = step_for_kernel(settings.dt, kernel)
+    if dt != settings.dt:
+        settings = settings.with_dt(dt)
+    engine = settings.engine
+    compiled = getattr(kernel, "compiled", None)
+    numpy_only = settings.prescribed_speed is not None or bool(settings.snapshot_times)
+    if engine == "auto":
+        engine = "numba" if compiled is not None and not numpy_only else "numpy"
+    if engine == "numba":
+        if compiled is None:
+            raise ValueError(
+                f"engine='numba': criterion {kernel.name!r} has no compiled kernel; "
+                "use engine='numpy' or 'auto'"
+            )
+        if numpy_only:
+            raise ValueError(
+                "engine='numba' does not run prescribed_speed or snapshot_times; use 'numpy'"
+            )
+        from .numba_kernels import run_numba
+
+        return run_numba(settings, kernel)
+    return run_numpy(settings, kernel)
+
+
+def simulate_chain(
+    force: float,
+    *,
+    criterion="brittle",
+    load: str = "remote_point_force",
+    tau: float | None = None,
+    D: float | None = None,
+    p: float | None = None,
+    d: float | None = None,
+    psi: Callable | None = None,
+    pseudo_span: int = 1,
+    kernel=None,
+    engine: str = "numpy",
+    **options,
+) -> SimulationResult:
+    """Simulate the chain with a running crack and return the failure history.
+
+    Parameters
+    ----------
+    force : float
+        F/(k u_s) for ``remote_point_force`` and ``far_field_tension``; the strain amplitude
+        a/u_s of the incident step wave for ``incident_wave`` (reported as force = k a).
+    criterion : str or Criterion
+        A name with a built-in kernel (``CRITERIA``) or any registered criterion whose
+        ``kernel(**params)`` returns a kernel spec (``atlas.simulation.kernels``).
+    tau, D, p, d : float
+        Criterion parameters: incubation time tau (incubation*, structural_temporal), damage
+        threshold D and exponent p (tuler_butcher, generalised_tuler_butcher), structural length
+        d (structural_temporal). Times in 1/v_c, d in lattice spacings. For the ring-buffer
+        criteria dt is reduced to tau/ceil(tau/dt).
+    psi : callable or (v_grid, psi_values)
+        incubation_pseudo: ``psi(v, tau)`` (e.g. ``atlas.psi``) or a table from ``psi_table``.
+    pseudo_span : int
+        incubation_pseudo: speed estimate over this many failure intervals (paper: 1).
+    kernel : kernel spec, optional
+        Use this kernel instead of looking one up from ``criterion``.
+    engine : {"numpy", "numba", "auto"}
+        The NumPy reference engine, the compiled one, or compiled where possible.
+    **options
+        Chain, load, integrator and stopping options: the fields of ``SimulationSettings``
+        (n_masses, n0, load_site, dt in (0, 0.1], t_end, max_failures, stop_margin,
+        left_layer[_strength], right_layer[_strength], initial ("rest" | "static"),
+        initial_displacement, initial_velocity, tension_end ("matched" | "free"),
+        prescribed_speed, prescribed_start, window, snapshot_times, gamma (next-nearest
+        neighbour stiffness, default 0), beta (substrate stiffness, default 1)).
+
+    Returns
+    -------
+    SimulationResult
+    """
+    settings = SimulationSettings(force=force, load=load, engine=engine, **options)
+    if kernel is None:
+        kernel = make_kernel(
+            criterion, tau=tau, D=D, p=p, d=d, psi=psi, pseudo_span=pseudo_span,
+            prescribed=settings.prescribed_speed is not None,
+        )
+    return run(settings, kernel)
+
+
+def prescribed_tip_profile(v: float, n_masses: int = 800, n0: int = 50, half_width: float = 30.0):
+    """Time-domain steady profile: bond i fails at t_i = n0 + (i - n0)/v under an incident
+    step wave; late in the run the displacements normalised by the opening at the last failure
+    are w(eta), eta = i - n0 - v (t - n0). Returns (eta, w, mass_steps) for |eta| <= half_width.
+    Accuracy against the Wiener-Hopf profile at N = 800, dt = 0.01: 1.2e-4 (v = 0.3), 3.7e-4
+    (v = 0.5) (tests).
+    """
+    big = n_masses > 300  # small chains (benchmark scaling) need a shorter run and layer
+    T = (n_masses - (150 if big else 60) - n0) / v + n0
+    r = simulate_chain(
+        1.0,
+        load="incident_wave",
+        n_masses=n_masses,
+        n0=n0,
+        dt=0.01,
+        t_end=T,
+        prescribed_speed=v,
+        left_layer=30 if big else 15,
+        stop_margin=10,
+    )
+    eta = np.arange(n_masses) - n0 - v * (r.t_end - n0)
+    sel = np.abs(eta) <= half_width
+    return eta[sel], r.u[sel] / r.opening[-1], r.mass_steps
+
+
+def steady_initial_state(v: float, n_masses: int, n0: int, u0: float, *, profile=None):
+    """Displacements and velocities of the steady crack at speed v, tip between n0-1 and n0.
+
+    u_i = u0 w(eta_i), du_i/dt = -v u0 w'(eta_i), eta_i = i - n0 + 1/2 (half an interval after
+    bond n0 - 1 failed), w = u/u0 the Wiener-Hopf profile (eq:orig; ``atlas.profile`` by
+    default, or a callable ``profile(v, eta, derivative=0|1)``). u0 = u_s for the brittle
+    criterion, u_s/Psi (IT), u_s/Lambda (TB). Units: u_s, v_c, lattice spacing.
+    Started this way, a run isolates the stability of the steady state from the transient
+    that leads to it from rest.
+    """
+    check_range("v", v, 0.0, 1.0, lo_open=True)
+    if profile is None:
+        from atlas.profile import profile
+    eta = np.arange(int(n_masses)) - int(n0) + 0.5
+    w = np.asarray(profile(float(v), eta), dtype=float).reshape(-1)
+    dw = np.asarray(profile(float(v), eta, derivative=1), dtype=float).reshape(-1)
+    return u0 * w, -float(v) * u0 * dw
+
+
+def single_bond_failure_time(
+    criterion: str,
+    rate: float,
+    *,
+    tau: float | None = None,
+    D: float | None = None,
+    p: float | None = None,
+    dt: float = 0.01,
+    t_max: float | None = None,
+) -> float:
+    """Failure time of one bond with the prescribed ramp u = rate * t (u = 0 for t < 0).
+
+    Runs the simulator's criterion kernels (ring buffer, damage integral, Hermite event
+    location) on a single bond. Closed forms (paper introduction; u_s = 1):
+    brittle t_f = 1/r; incubation t_f = 1/r + tau/2 if r < 2/tau, else sqrt(2 tau / r);
+    Tuler-Butcher, from eq:TBcrit0, int_{1/r}^{t} (r theta - 1)^2 dtheta = (r t - 1)^3/(3 r) = D,
+    t_f = 1/r + (3 D / r^2)^(1/3) (the paper prints (3 D^2/r^2)^(1/3), which is not even
+    dimensionally consistent); exponent p: t_f = 1/r + ((p + 1) D / r^p)^(1/(p+1)).
+    """
+    check_range("rate", rate, 0.0, 1e6, lo_open=True)
+    check_range("dt", dt, 0.0, 0.1, lo_open=True)
+    if criterion not in ("brittle", "incubation", "incubation_reintegrate", "tuler_butcher",
+                         "generalised_tuler_butcher"):
+        raise ValueError(
+            f"criterion={criterion!r}: valid ('brittle', 'incubation', "
+            "'incubation_reintegrate', 'tuler_butcher', 'generalised_tuler_butcher')"
+        )
+    kernel = make_kernel(criterion, tau=tau, D=D, p=p)
+    dt = step_for_kernel(dt, kernel)
+    u = np.zeros(1)
+    crit = kernel.build(1, u, dt)
+    if t_max is None:
+        t_max = 10.0 / rate + 10.0 * (tau or 0.0) + 10.0 * (D or 0.0) ** (1 / 3) + 10.0
+    vel = np.array([float(rate)])
+    n = 0
+    while n * dt < t_max:
+        u0 = u.copy()
+        u = np.array([rate * (n + 1) * dt])
+        g = crit.trial(u, vel, 0, 1)
+        if g[0] >= 0:
+            idx = np.array([0])
+            g0, d0 = crit.start(idx, u0, vel, dt)
+            d1 = crit.end_deriv(idx, u, vel, dt)
+            return float((n + first_root(g0, d0, g[0:1], d1)[0]) * dt)
+        crit.commit(u, vel, 0, 1)
+        n += 1
+    return float("inf")
+
+
+def bench_simulation(
+    n_masses: int = 2000,
+    t_end: float = 150.0,
+    force: float = 3.0,
+    tau: float = 5.0,
+    D: float = 0.1,
+    dt: float = 0.01,
+    repeat: int = 2,
+    psi: Callable | None = None,
+    window: int | None = 256,
+    engines=("numpy",),
+    extra_cases: bool = False,
+) -> dict:
+    """Mass-steps per second per criterion and engine, and the incubation-time overheads.
+
+    Same chain, load (remote point force), step and duration for every criterion; best of
+    ``repeat`` runs. Returns mass_steps_per_s[criterion] (NumPy engine), it_over_brittle (wall
+    ratio of the ring-buffer IT to brittle; target <= 1.5), reintegrate_over_ring (window
+    re-integration against the ring buffer, whole run), reintegrate_over_ring_kernel (criterion
+    kernels only), tb_over_brittle and, if ``psi`` is given, pseudo_over_ring. With "numba" in
+    ``engines``: ``numba`` = {mass_steps_per_s, compile_s (first call, excluded), speedup over
+    NumPy, max_fail_time_diff against the NumPy run} per criterion. ``extra_cases`` adds the
+    generalised TB (p = 3) and the structural-temporal criterion (d = 1).
+    """
+    cases = {
+        "brittle": {},
+        "incubation": {"tau": tau},
+        "incubation_reintegrate": {"tau": tau},
+        "tuler_butcher": {"D": D},
+    }
+    if psi is not None:
+        cases["incubation_pseudo"] = {"tau": tau, "psi": psi}
+    if extra_cases:
+        cases["generalised_tuler_butcher"] = {"D": D, "p": 3.0}
+        cases["structural_temporal"] = {"tau": tau, "d": 1.0}
+    out = {
+        "mass_steps_per_s": {},
+        "wall_s": {},
+        "criterion_wall_s": {},
+        "settings": dict(
+            n_masses=n_masses, t_end=t_end, force=force, tau=tau, D=D, dt=dt, repeat=repeat
+        ),
+    }
+    common = dict(n_masses=n_masses, n0=60, dt=dt, t_end=t_end, left_layer=20, window=window)
+    reference = {}
+    if "numpy" in engines:
+        for name, kw in cases.items():
+            best = math.inf
+            for _ in range(repeat):
+                r = simulate_chain(force, criterion=name, **common, **kw)
+                if r.wall_time < best:
+                    best, ms = r.wall_time, r.mass_steps
+                    kern = r.settings["criterion_wall_s"]
+                    reference[name] = r
+            out["wall_s"][name] = best
+            out["criterion_wall_s"][name] = kern
+            out["mass_steps_per_s"][name] = ms / best
+        w = out["wall_s"]
+        out["it_over_brittle"] = w["incubation"] / w["brittle"]
+        out["reintegrate_over_ring"] = w["incubation_reintegrate"] / w["incubation"]
+        k = out["criterion_wall_s"]
+        out["reintegrate_over_ring_kernel"] = k["incubation_reintegrate"] / k["incubation"]
+        out["tb_over_brittle"] = w["tuler_butcher"] / w["brittle"]
+        if psi is not None:
+            out["pseudo_over_ring"] = w["incubation_pseudo"] / w["incubation"]
+    if "numba" in engines:
+        import time
+
+        from .numba_kernels import compile_all
+
+        c0 = time.perf_counter()
+        compile_all()
+        out["numba_compile_s"] = time.perf_counter() - c0
+        nb = {}
+        for name, kw in cases.items():
+            best = math.inf
+            for _ in range(repeat):
+                r = simulate_chain(force, criterion=name, engine="numba", **common, **kw)
+                if r.wall_time < best:
+                    best, ms, rb = r.wall_time, r.mass_steps, r
+            entry = {"mass_steps_per_s": ms / best, "wall_s": best, "n_failures": rb.fail_time.size}
+            ref = reference.get(name)
+            if ref is not None:
+                entry["speedup_over_numpy"] = out["wall_s"][name] / best
+                same = ref.fail_index.size == rb.fail_index.size and np.array_equal(
+                    ref.fail_index, rb.fail_index
+                )
+                entry["same_failures"] = bool(same)
+                entry["max_fail_time_diff"] = (
+                    float(np.max(np.abs(ref.fail_time - rb.fail_time)))
+                    if same and rb.fail_time.size
+                    else math.nan
+                )
+            nb[name] = entry
+        out["numba"] = nb
+    return out

@@ -1,0 +1,524 @@
+"""Criterion kernels: how the simulator asks a bond whether it has failed.
+
+The protocol (what ``Criterion.kernel(**params)`` returns, see atlas/criteria/base.py)
+-------------------------------------------------------------------------------------
+A *kernel spec* is any object with
+
+- ``name`` (str) and ``params`` (dict of floats): recorded in the run's settings;
+- ``step_multiple`` (float or None): a time the Verlet step must divide (the incubation time
+  tau of a ring-buffer window); the simulator reduces dt to ``step_multiple/ceil(...)``;
+- ``build(n, u_init, dt)``: a fresh *kernel state* for n bonds whose history before t = 0 is the
+  displacement ``u_init`` (the chain was at rest there forever);
+- ``compiled`` (optional): ``(family_code, float_params)`` understood by the compiled engine
+  (``atlas.simulation.numba_kernels``); absent or None: the run uses the NumPy engine.
+
+A kernel state has five methods, all in units u_s = 1 (the simulator works in units of the
+static strength), on the bonds ``lo .. hi-1`` (the criterion window ahead of the tip):
+
+- ``trial(u, v, lo, hi) -> g``: the functional g at the end of the step just taken, from the
+  committed state (g >= 0: the bond meets the criterion). Must not change the committed state.
+- ``start(idx, u0, v0, dt) -> (g0, dg0)`` and ``end_deriv(idx, u, v, dt) -> dg1``: g and its
+  exact time derivative (times dt) at the start and end of the step for the bonds ``idx``;
+  the event locator (``events.first_root``) interpolates between them.
+- ``commit(u, v, lo, hi)``: accept the step (history, damage, ring buffers advance).
+- ``on_failure(i, t, history)``: bond i failed at t (``history``: list of (bond, time)).
+  Optional ``advance(t)``: called before each step (the pseudo-instantaneous threshold).
+
+The built-in families (``kernel_for`` looks them up by criterion name when a criterion does not
+provide its own kernel): brittle (eq:idbrit0), incubation (eq:itor0, ring buffer, and the
+re-integrating reference), incubation_pseudo (eq:uous), tuler_butcher (eq:TBcrit0),
+generalised_tuler_butcher (damage rate (u/u_s - 1)_+^p) and structural_temporal (Petrov-Morozov:
+the mean over the last tau of the mean over a structural length d ahead of the bond).
+
+The spatial mean over d on the chain (structural_temporal)
+----------------------------------------------------------
+The chain carries displacements at the masses only. The mean (1/d) int_0^d u(x_i + s) ds is taken
+over the piecewise-cubic Lagrange interpolant of the masses i, i+1, ... (cell [j, j+1] through
+masses j-1 .. j+2; the first cell one-sided through i .. i+3, so only bonds at or ahead of i
+enter: the profile's derivatives jump at the tip). That is a fixed weight vector c_k
+(``spatial_mean_weights``), so the criterion is the incubation ring buffer applied to the signal
+s_i = sum_k c_k u_{i+k}. In the steady state the interpolant reproduces w(eta + s) to
+O(max|w''''|/384), so the simulated Psi_ST is (1/(v tau)) sum_k c_k [W(k + v tau) - W(k)], which
+differs from the continuous double mean (1/(v tau d)) int_0^{v tau} int_0^d w(eta + s) ds d eta
+by < 3e-4 relative at the verified points (``steady_state.structural_temporal_ratio`` computes
+both; the tests compare the simulated speeds with the continuous formula at 0.5%). Linear
+interpolation (the trapezoid over masses) would be off by ~1e-2.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "BUILTIN_KERNELS",
+    "Kernel",
+    "kernel_for",
+    "psi_table",
+    "spatial_mean_weights",
+]
+
+U_S = 1.0  # static strength; the simulator works in units of u_s
+
+
+# ----------------------------------------------------------------------------------------------
+# kernel states (NumPy reference)
+# ----------------------------------------------------------------------------------------------
+class BrittleState:
+    """g = u - u_s (eq:idbrit0)."""
+
+    def __init__(self, n, u_init, dt):
+        self.threshold = U_S
+
+    def trial(self, u, v, lo, hi):
+        return u[lo:hi] - self.threshold
+
+    def start(self, idx, u0, v0, dt):
+        return u0[idx] - self.threshold, v0[idx] * dt
+
+    def end_deriv(self, idx, u, v, dt):
+        return v[idx] * dt
+
+    def commit(self, u, v, lo, hi):
+        pass
+
+    def on_failure(self, i, t, history):
+        pass
+
+
+class PseudoState(BrittleState):
+    """g = u - u_s/Psi(v~, tau): the paper's pseudo-instantaneous IT scheme (eq:uous).
+
+    v~ = |i_last - i_first|/(t_last - t_first) over the last ``span`` failure intervals (the
+    paper: span 1). Until two failures have happened the threshold is u_s (the brittle limit,
+    tau -> 0 in eq:itchain). v~ is clipped to the tabulated Psi; where Psi <= psi_floor the
+    steady state does not exist and the threshold is u_s/psi_floor (practically no failure).
+    """
+
+    GRACE = 1.5  # see advance()
+
+    def __init__(self, n, u_init, dt, table, psi_floor=1e-3, span=1):
+        self.span = int(span)
+        self.v_grid, self.psi_grid = table
+        self.psi_floor = psi_floor
+        self.threshold = U_S
+        self.v_last, self.t_last = None, None
+
+    def _set_speed(self, speed):
+        speed = min(max(speed, self.v_grid[0]), self.v_grid[-1])
+        p = float(np.interp(speed, self.v_grid, self.psi_grid))
+        self.threshold = U_S / max(p, self.psi_floor)
+
+    def on_failure(self, i, t, history):
+        if len(history) < 2:
+            return
+        n = min(self.span, len(history) - 1)
+        (i1, t1), (i2, t2) = history[-1 - n], history[-1]
+        self.t_last = t2
+        if t2 <= t1:
+            return  # simultaneous failures: keep the previous estimate
+        self.v_last = abs(i2 - i1) / (t2 - t1)
+        self._set_speed(self.v_last)
+
+    def advance(self, t):
+        """Relax v~ while no bond fails: v~(t) = min(v~, grace/(t - t_last)).
+
+        Without it the scheme can deadlock: from rest the first failures come in quick
+        succession, v~ is near 1, Psi(v~, tau) small, the threshold u_s/Psi out of reach and no
+        later failure ever corrects v~. The time since the last failure bounds the current
+        interval from below; ``GRACE`` = 1.5 leaves a steady sequence untouched.
+        """
+        if self.v_last is None:
+            return
+        wait = t - self.t_last
+        if wait * self.v_last > self.GRACE:
+            self._set_speed(self.GRACE / wait)
+
+
+class IncubationState:
+    """Window mean of eq:itor0 over a signal s_i (IT: s = u), ring buffer, O(1) per bond-step.
+
+    The window [t - tau, t] holds m + 1 grid samples (tau = m dt); the trapezoidal integral is
+    dt (S - (s(t) + s(t - tau))/2), S the sum of the m + 1 samples, updated by adding the newest
+    sample and dropping the oldest. S is re-summed every ``resum`` steps (round-off).
+
+    The functional is scaled by m = tau/dt (saves array passes; same root):
+    g = S - (s(t) + s(t - tau))/2 - m u_s = m [(1/tau) int s dtheta - u_s].
+    """
+
+    reintegrate = False
+
+    def __init__(self, n, u_init, dt, tau, resum=4096):
+        m = int(round(tau / dt))
+        if m < 1 or abs(m * dt - tau) > 1e-9 * max(tau, 1.0):
+            raise ValueError(f"tau={tau} must be a positive multiple of dt={dt}")
+        self.m, self.tau, self.dt = m, tau, dt
+        self.rows = m + 1
+        s_init = self.signal_all(np.asarray(u_init, dtype=float))
+        self.buf = np.tile(s_init, (self.rows, 1))
+        self.S = self.rows * s_init
+        self.S_new = self.S.copy()
+        self.k = 0  # row of the newest sample
+        self.resum, self.count = resum, 0
+        self.c = m * U_S
+        self.g = self.S - s_init - self.c  # committed functional at t_n (all bonds)
+        self.g_new = self.g.copy()
+
+    # the signal whose window mean is compared with u_s (overridden by structural_temporal)
+    def signal(self, u, lo, hi):
+        return u[lo:hi]
+
+    def signal_at(self, u, idx):
+        return u[idx]
+
+    def signal_all(self, u):
+        return u
+
+    def trial(self, u, v, lo, hi):
+        out_row = self.buf[(self.k + 1) % self.rows, lo:hi]  # sample t_{n-m}, leaves the window
+        end_row = self.buf[(self.k + 2) % self.rows, lo:hi]  # sample t_{n+1-m}
+        sn = self.signal(u, lo, hi)
+        Sn = self.S_new[lo:hi]
+        if self.reintegrate:
+            # reference implementation: re-sum the whole window every step, O(m) per bond
+            np.sum(self.buf[:, lo:hi], axis=0, out=Sn)
+        else:
+            np.copyto(Sn, self.S[lo:hi])
+        Sn -= out_row
+        Sn += sn
+        gn = self.g_new[lo:hi]
+        np.add(sn, end_row, out=gn)
+        gn *= -0.5
+        gn += Sn
+        gn -= self.c
+        self._last_signal = sn
+        return gn
+
+    def start(self, idx, u0, v0, dt):
+        # derivative of the window sum: (s(t) - s(t - tau))/dt per unit time, times dt
+        s_old = self.buf[(self.k + 1) % self.rows, idx]
+        return self.g[idx], self.signal_at(u0, idx) - s_old
+
+    def end_deriv(self, idx, u, v, dt):
+        return self.signal_at(u, idx) - self.buf[(self.k + 2) % self.rows, idx]
+
+    def commit(self, u, v, lo, hi):
+        k1 = (self.k + 1) % self.rows
+        self.buf[k1, lo:hi] = self.signal(u, lo, hi)
+        self.S, self.S_new = self.S_new, self.S
+        self.g, self.g_new = self.g_new, self.g
+        self.k = k1
+        self.count += 1
+        if not self.reintegrate and self.count % self.resum == 0:
+            np.sum(self.buf[:, lo:hi], axis=0, out=self.S[lo:hi])
+
+    def on_failure(self, i, t, history):
+        pass
+
+
+class IncubationReintegrateState(IncubationState):
+    reintegrate = True
+
+
+class StructuralTemporalState(IncubationState):
+    """Petrov-Morozov structural-temporal criterion: the ring buffer over s_i = sum c_k u_{i+k}
+    (the spatial mean over d ahead of bond i, see the module docstring)."""
+
+    def __init__(self, n, u_init, dt, tau, d, resum=4096):
+        self.weights = spatial_mean_weights(d)
+        self.n = n
+        super().__init__(n, u_init, dt, tau, resum=resum)
+
+    def _mean(self, u, idx):
+        out = np.zeros(idx.shape)
+        for k, c in enumerate(self.weights):
+            j = idx + k
+            ok = j < self.n  # beyond the right end: the fixed wall, u = 0
+            out += c * np.where(ok, u[np.minimum(j, self.n - 1)], 0.0)
+        return out
+
+    def signal(self, u, lo, hi):
+        return self._mean(u, np.arange(lo, hi))
+
+    def signal_at(self, u, idx):
+        return self._mean(u, np.asarray(idx))
+
+    def signal_all(self, u):
+        return self._mean(u, np.arange(u.size))
+
+
+class TulerButcherState:
+    """g = int_0^t H(u - u_s)(u/u_s - 1)^p dtheta - D (eq:TBcrit0: p = 2), trapezoidal, O(1)."""
+
+    def __init__(self, n, u_init, dt, D, p=2.0):
+        self.D, self.p, self.half_dt = D, float(p), 0.5 * dt
+        self.g = np.full(n, -float(D))  # damage - D, committed
+        self.g_new = self.g.copy()
+        self.rate = self._rate(np.asarray(u_init, dtype=float))
+        self.rate_new = self.rate.copy()
+
+    def _rate(self, u, out=None):
+        r = np.subtract(u, U_S, out=out)
+        np.maximum(r, 0.0, out=r)
+        if self.p == 2.0:
+            r *= r  # the classical exponent: one multiplication (same bits as before)
+        else:
+            np.power(r, self.p, out=r)
+        return r
+
+    def trial(self, u, v, lo, hi):
+        r = self._rate(u[lo:hi], out=self.rate_new[lo:hi])
+        gn = self.g_new[lo:hi]
+        np.add(self.rate[lo:hi], r, out=gn)
+        gn *= self.half_dt
+        gn += self.g[lo:hi]
+        return gn
+
+    def start(self, idx, u0, v0, dt):
+        return self.g[idx], self.rate[idx] * dt
+
+    def end_deriv(self, idx, u, v, dt):
+        return self._rate(u[idx]) * dt
+
+    def commit(self, u, v, lo, hi):
+        # swap instead of copy: outside [lo, hi) both arrays hold the same values
+        self.rate, self.rate_new = self.rate_new, self.rate
+        self.g, self.g_new = self.g_new, self.g
+
+    def on_failure(self, i, t, history):
+        pass
+
+
+# ----------------------------------------------------------------------------------------------
+# spatial mean weights (structural-temporal) and the Psi table (pseudo-instantaneous IT)
+# ----------------------------------------------------------------------------------------------
+def spatial_mean_weights(d: float) -> np.ndarray:
+    """Weights c_k (k = 0, 1, ...) with (1/d) int_0^d u(x_i + s) ds = sum_k c_k u_{i+k} for the
+    piecewise-cubic Lagrange interpolant of the masses (module docstring). sum c_k = 1; d -> 0
+    gives c = (1,) (the incubation criterion)."""
+    d = float(d)
+    if not (np.isfinite(d) and d > 0):
+        raise ValueError(f"d={d!r} out of range: valid (0, 1e3]")
+    gx, gw = np.polynomial.legendre.leggauss(4)  # exact for the cubic basis polynomials
+    n_cells = int(math.ceil(d - 1e-12))
+    c = np.zeros(n_cells + 3)
+    for j in range(n_cells):
+        a, b = float(j), min(float(j + 1), d)
+        nodes = np.arange(j - 1, j + 3) if j > 0 else np.arange(0, 4)
+        s = 0.5 * (b - a) * gx + 0.5 * (a + b)
+        w = 0.5 * (b - a) * gw
+        for q, node in enumerate(nodes):
+            others = np.delete(nodes, q)
+            basis = np.prod([(s - o) / (node - o) for o in others], axis=0)
+            c[node] += float(np.sum(w * basis))
+    c /= d
+    c[np.abs(c) < 1e-15] = 0.0  # exact zeros of the cubic basis, not round-off weights
+    return np.trim_zeros(c, "b")
+
+
+def psi_table(psi, tau, v_grid=None, n_fine=4000):
+    """Tabulate Psi(v, tau) once for the pseudo-instantaneous scheme (v in units of v_c).
+
+    ``psi(v, tau)`` (e.g. ``atlas.psi``) is evaluated on ``v_grid`` (default: step 0.01 on
+    [0.2, 0.45], where Psi varies fastest, then 14 points up to 0.98) and a cubic spline through
+    those values is sampled on ``n_fine`` points, interpolated linearly in the run. Build the
+    table once per tau (~0.1 s per atlas speed) and pass it as ``psi=`` to every run.
+    Returns (v_fine, psi_fine).
+    """
+    from scipy.interpolate import CubicSpline
+
+    if not (np.isfinite(tau) and 0 < tau <= 1e3):
+        raise ValueError(f"tau={tau!r} out of range: valid (0, 1e3]")
+    if v_grid is None:
+        v_grid = np.concatenate([np.arange(0.2, 0.445, 0.01), np.linspace(0.45, 0.98, 14)])
+    vg = np.asarray(v_grid, dtype=float)
+    v_lo, v_hi = float(vg[0]), float(vg[-1])
+    try:
+        p = np.asarray(psi(vg, tau), dtype=float).reshape(-1)
+        if p.size != vg.size:
+            raise ValueError
+    except (ValueError, TypeError):
+        p = np.array([float(np.squeeze(psi(float(x), tau))) for x in vg])
+    if not np.all(np.isfinite(p)):
+        raise ValueError(f"psi(v, tau={tau}) is not finite on [{v_lo}, {v_hi}]")
+    vf = np.linspace(v_lo, v_hi, n_fine)
+    return vf, CubicSpline(vg, p)(vf)
+
+
+def as_psi_table(psi, tau):
+    if callable(psi):
+        return psi_table(psi, tau)
+    vg, p = (np.asarray(x, dtype=float) for x in psi)
+    if vg.ndim != 1 or vg.shape != p.shape or vg.size < 2 or np.any(np.diff(vg) <= 0):
+        raise ValueError("psi table must be (v_grid increasing, psi_values) of equal 1-D shape")
+    return vg, p
+
+
+# ----------------------------------------------------------------------------------------------
+# built-in kernel specs
+# ----------------------------------------------------------------------------------------------
+#: family -> code of the compiled engine (numba_kernels)
+FAMILY_CODES = {
+    "brittle": 0,
+    "incubation": 1,
+    "incubation_reintegrate": 2,
+    "tuler_butcher": 3,  # any exponent p
+    "structural_temporal": 4,
+    "incubation_pseudo": 5,
+}
+
+
+@dataclass(frozen=True, eq=False)
+class Kernel:
+    """A built-in kernel spec (the protocol in the module docstring)."""
+
+    name: str  # criterion name as recorded in the run
+    family: str  # key of FAMILY_CODES
+    params: dict = field(default_factory=dict)
+    table: Any = None  # (v_grid, psi) of the pseudo scheme
+
+    @property
+    def step_multiple(self):
+        if self.family in ("incubation", "incubation_reintegrate", "structural_temporal"):
+            return float(self.params["tau"])
+        return None
+
+    @property
+    def compiled(self):
+        return FAMILY_CODES[self.family], dict(self.params)
+
+    def build(self, n, u_init, dt):
+        p = self.params
+        if self.family == "brittle":
+            return BrittleState(n, u_init, dt)
+        if self.family == "incubation":
+            return IncubationState(n, u_init, dt, p["tau"])
+        if self.family == "incubation_reintegrate":
+            return IncubationReintegrateState(n, u_init, dt, p["tau"])
+        if self.family == "structural_temporal":
+            return StructuralTemporalState(n, u_init, dt, p["tau"], p["d"])
+        if self.family == "tuler_butcher":
+            return TulerButcherState(n, u_init, dt, p["D"], p.get("p", 2.0))
+        if self.family == "incubation_pseudo":
+            return PseudoState(n, u_init, dt, self.table, span=int(p.get("span", 1)))
+        raise ValueError(f"unknown kernel family {self.family!r}")
+
+
+def _positive(name, value, hi=1e3):
+    if value is None:
+        raise ValueError(f"{name} is required: valid (0, {hi:g}]")
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}={value!r} out of range: valid (0, {hi:g}]") from None
+    if not (np.isfinite(x) and 0 < x <= hi):
+        raise ValueError(f"{name}={value!r} out of range: valid (0, {hi:g}]")
+    return x
+
+
+def _brittle(**kw):
+    _no_extra("brittle", kw, ())
+    return Kernel("brittle", "brittle")
+
+
+def _incubation(tau=None, **kw):
+    _no_extra("incubation", kw, ("tau",))
+    return Kernel("incubation", "incubation", {"tau": _positive("tau", tau)})
+
+
+def _incubation_reintegrate(tau=None, **kw):
+    _no_extra("incubation_reintegrate", kw, ("tau",))
+    return Kernel(
+        "incubation_reintegrate", "incubation_reintegrate", {"tau": _positive("tau", tau)}
+    )
+
+
+def _incubation_pseudo(tau=None, psi=None, span=1, **kw):
+    _no_extra("incubation_pseudo", kw, ("tau", "psi", "span"))
+    tau = _positive("tau", tau)
+    if not (float(span).is_integer() and 1 <= span <= 100):
+        raise ValueError(f"pseudo_span={span!r} out of range: valid [1, 100] (integer)")
+    if psi is None:
+        raise ValueError("psi (callable psi(v, tau)) is required for criterion='incubation_pseudo'")
+    table = as_psi_table(psi, tau)
+    return Kernel(
+        "incubation_pseudo", "incubation_pseudo", {"tau": tau, "span": int(span)}, table=table
+    )
+
+
+def _tuler_butcher(D=None, **kw):
+    _no_extra("tuler_butcher", kw, ("D",))
+    return Kernel("tuler_butcher", "tuler_butcher", {"D": _positive("D", D), "p": 2.0})
+
+
+def _generalised_tuler_butcher(D=None, p=None, **kw):
+    _no_extra("generalised_tuler_butcher", kw, ("D", "p"))
+    p = 2.0 if p is None else float(p)
+    if not (np.isfinite(p) and 1.0 <= p <= 10.0):
+        raise ValueError(f"p={p!r} out of range: valid [1, 10]")
+    return Kernel("generalised_tuler_butcher", "tuler_butcher", {"D": _positive("D", D), "p": p})
+
+
+def _structural_temporal(tau=None, d=None, **kw):
+    _no_extra("structural_temporal", kw, ("tau", "d"))
+    return Kernel(
+        "structural_temporal",
+        "structural_temporal",
+        {"tau": _positive("tau", tau), "d": _positive("d", d, hi=50.0)},
+    )
+
+
+def _no_extra(name, kw, allowed):
+    extra = [k for k, v in kw.items() if v is not None]
+    if extra:
+        raise ValueError(f"criterion {name!r} takes {list(allowed)}, not {extra}")
+
+
+#: criterion name -> factory(**params) of its built-in kernel
+BUILTIN_KERNELS = {
+    "brittle": _brittle,
+    "incubation": _incubation,
+    "incubation_reintegrate": _incubation_reintegrate,
+    "incubation_pseudo": _incubation_pseudo,
+    "tuler_butcher": _tuler_butcher,
+    "generalised_tuler_butcher": _generalised_tuler_butcher,
+    "structural_temporal": _structural_temporal,
+}
+
+
+def kernel_for(criterion, **params):
+    """The simulator kernel of ``criterion`` (a name, ``module:attribute`` or a ``Criterion``)
+    at ``params``: the criterion's own ``kernel(**params)`` first, then the built-in table.
+
+    Parameters that are None are dropped. Unknown criterion or parameters: ValueError naming it.
+    """
+    params = {k: v for k, v in params.items() if v is not None}
+    name = criterion if isinstance(criterion, str) else getattr(criterion, "name", None)
+    crit = None
+    if not isinstance(criterion, str) or name not in BUILTIN_KERNELS:
+        from atlas.criteria.registry import get_criterion
+
+        try:
+            crit = get_criterion(criterion)
+        except ValueError:
+            raise ValueError(
+                f"criterion={criterion!r}: no simulator kernel; valid: "
+                f"{sorted(BUILTIN_KERNELS)} or a registered criterion that provides kernel()"
+            ) from None
+        name = crit.name
+    if crit is not None:
+        own = crit.kernel(**params)
+        if own is not None:
+            for attr in ("name", "build"):
+                if not hasattr(own, attr):
+                    raise ValueError(f"criterion {name!r}: its kernel() lacks {attr!r}")
+            return own
+    if name in BUILTIN_KERNELS:
+        return BUILTIN_KERNELS[name](**params)
+    raise ValueError(
+        f"criterion={name!r} provides no simulator kernel (kernel() returned None); "
+        f"built-in kernels: {sorted(BUILTIN_KERNELS)}"
+    )
