@@ -1,0 +1,510 @@
+"""The compiled engine: the NumPy reference algorithm (``stepper.run_numpy``), operation for
+operation, as one numba function (``cache=True``: compiled once per machine, then loaded).
+
+What is compiled: the velocity-Verlet step (one fused pass for the kick and drift, one for the
+forces and the second kick; the branch-free bulk of the chain is a tight loop), the failure-event
+location (scan + bisection of the cubic Hermite interpolant, ``events.first_root`` in scalar
+form), the replay of a step as sub-steps ending at the failures, and the criterion kernels of the
+built-in families (``kernels.FAMILY_CODES``): brittle, incubation ring buffer and its
+re-integrating reference, Tuler-Butcher with any exponent p >= 1, structural-temporal, and the
+pseudo-instantaneous IT scheme. Failure times agree with the NumPy engine to round-off
+(tests/test_simulation_engines.py states the measured differences per criterion).
+
+Not compiled (the NumPy engine runs them): the prescribed-tip mode and snapshots.
+Units: as in ``atlas.simulation`` (u_s = 1, spacing 1, v_c = 1).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from numba import njit
+
+from .events import N_BISECT, N_SCAN
+from .kernels import FAMILY_CODES, spatial_mean_weights
+from .model import ChainModel
+from .settings import SimulationSettings
+from .stepper import finish_result, initial_state
+
+__all__ = ["compile_all", "run_numba"]
+
+BRITTLE, INCUBATION, REINTEGRATE, TULER_BUTCHER, STRUCTURAL, PSEUDO = (
+    FAMILY_CODES[k]
+    for k in (
+        "brittle",
+        "incubation",
+        "incubation_reintegrate",
+        "tuler_butcher",
+        "structural_temporal",
+        "incubation_pseudo",
+    )
+)
+RESUM = 4096  # ring-buffer window sums are re-summed this often (round-off), as in NumPy
+GRACE = 1.5  # pseudo scheme: relaxation of the speed estimate (kernels.PseudoState.advance)
+PSI_FLOOR = 1e-3
+
+
+@njit(cache=True, inline="always")
+def _hermite(theta, g0, d0, g1, d1):
+    t2 = theta * theta
+    t3 = t2 * theta
+    return (
+        (2 * t3 - 3 * t2 + 1) * g0
+        + (t3 - 2 * t2 + theta) * d0
+        + (-2 * t3 + 3 * t2) * g1
+        + (t3 - t2) * d1
+    )
+
+
+@njit(cache=True)
+def _first_root(g0, d0, g1, d1):
+    if not g0 < 0:
+        return 0.0
+    first = N_SCAN
+    for k in range(N_SCAN + 1):
+        th = k * (1.0 / N_SCAN)
+        val = _hermite(th, g0, d0, g1, d1)
+        if k == N_SCAN:
+            val = max(val, 0.0)
+        if val >= 0:
+            first = k
+            break
+    lo = max(first - 1, 0) * (1.0 / N_SCAN)
+    hi = first * (1.0 / N_SCAN)
+    for _ in range(N_BISECT):
+        mid = 0.5 * (lo + hi)
+        if _hermite(mid, g0, d0, g1, d1) >= 0:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+@njit(cache=True)
+def _substep(u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c, h, save, u0b, v0b, a0b):
+    """Velocity Verlet of length h (model.ChainModel.substep); with ``save`` the state at the
+    start is copied to u0b, v0b, a0b in the same pass."""
+    N = u.size
+    hh = 0.5 * h
+    if save:
+        for i in range(N):
+            u0b[i] = u[i]
+            v0b[i] = v[i]
+            a0b[i] = a[i]
+            v[i] += a[i] * hh
+            u[i] += v[i] * h
+    else:
+        for i in range(N):
+            v[i] += a[i] * hh
+            u[i] += v[i] * h
+    L = kv.size
+    for j in range(L):
+        fk[j] = kv[j] * (v[j + 1] - v[j])
+    edge = max(L + 1, site + 1, 2)
+    for i in range(min(edge, N)):
+        f = diag[i] * u[i]
+        if i > 0:
+            f += u[i - 1]
+        if i < N - 1:
+            f += u[i + 1]
+        if gamma != 0.0:
+            if i > 1:
+                f += gamma * u[i - 2]
+            if i < N - 2:
+                f += gamma * u[i + 2]
+        if i == site:
+            f += fload
+        if i < L:
+            f += fk[i]
+        if i >= 1 and i <= L:
+            f -= fk[i - 1]
+        a[i] = f
+        v[i] += f * hh
+    stop = N - 2
+    if gamma == 0.0:
+        for i in range(edge, stop):
+            f = diag[i] * u[i] + u[i - 1] + u[i + 1]
+            a[i] = f
+            v[i] += f * hh
+    else:
+        for i in range(edge, stop):
+            f = diag[i] * u[i] + u[i - 1] + u[i + 1] + gamma * u[i - 2] + gamma * u[i + 2]
+            a[i] = f
+            v[i] += f * hh
+    for i in range(max(edge, stop), N):
+        f = diag[i] * u[i]
+        if i > 0:
+            f += u[i - 1]
+        if i < N - 1:
+            f += u[i + 1]
+        if gamma != 0.0:
+            if i > 1:
+                f += gamma * u[i - 2]
+            if i < N - 2:
+                f += gamma * u[i + 2]
+        a[i] = f
+        v[i] += f * hh
+    for k in range(g_idx.size):
+        i = g_idx[k]
+        vg = v[i] / (1.0 + hh * g_c[k])
+        v[i] = vg
+        a[i] -= g_c[k] * vg
+
+
+@njit(cache=True, inline="always")
+def _signal(family, weights, u, i):
+    """The signal whose window mean the ring buffer tracks: u_i, or the spatial mean over d."""
+    if family == STRUCTURAL:
+        N = u.size
+        acc = 0.0
+        for k in range(weights.size):
+            j = i + k
+            if j < N:
+                acc += weights[k] * u[j]
+            else:
+                acc += weights[k] * 0.0
+        return acc
+    return u[i]
+
+
+@njit(cache=True, inline="always")
+def _rate(p, x):
+    r = x - 1.0
+    if r < 0.0:
+        r = 0.0
+    if p == 2.0:
+        return r * r
+    return r**p
+
+
+@njit(cache=True)
+def _trial(family, lo, hi, u, g_new, threshold, buf, k_row, S, S_new, g, c_m, weights, sig,
+           p, half_dt, rate, rate_new):
+    """g at the end of the step on [lo, hi) into g_new[lo:hi]; returns max g."""
+    gmax = -np.inf
+    if family == BRITTLE or family == PSEUDO:
+        for i in range(lo, hi):
+            x = u[i] - threshold
+            g_new[i] = x
+            if x > gmax:
+                gmax = x
+    elif family == TULER_BUTCHER:
+        for i in range(lo, hi):
+            r = _rate(p, u[i])
+            rate_new[i] = r
+            x = (rate[i] + r) * half_dt + g[i]
+            g_new[i] = x
+            if x > gmax:
+                gmax = x
+    else:
+        R = buf.shape[0]
+        out_k = (k_row + 1) % R
+        end_k = (k_row + 2) % R
+        for i in range(lo, hi):
+            s = _signal(family, weights, u, i)
+            sig[i] = s
+            if family == REINTEGRATE:
+                acc = buf[0, i]
+                for r in range(1, R):
+                    acc += buf[r, i]
+                Sn = acc
+            else:
+                Sn = S[i]
+            Sn -= buf[out_k, i]
+            Sn += s
+            S_new[i] = Sn
+            x = (s + buf[end_k, i]) * -0.5
+            x += Sn
+            x -= c_m
+            g_new[i] = x
+            if x > gmax:
+                gmax = x
+    return gmax
+
+
+@njit(cache=True)
+def _start_end(family, i, u0b, v0b, u, v, dt, threshold, buf, k_row, g, weights, p, rate):
+    """(g0, dg0, dg1) of bond i: functional and derivatives (times dt) at the step's ends."""
+    if family == BRITTLE or family == PSEUDO:
+        return u0b[i] - threshold, v0b[i] * dt, v[i] * dt
+    if family == TULER_BUTCHER:
+        return g[i], rate[i] * dt, _rate(p, u[i]) * dt
+    R = buf.shape[0]
+    s0 = _signal(family, weights, u0b, i)
+    s1 = _signal(family, weights, u, i)
+    return g[i], s0 - buf[(k_row + 1) % R, i], s1 - buf[(k_row + 2) % R, i]
+
+
+@njit(cache=True)
+def _set_speed(speed, v_grid, psi_grid):
+    if speed < v_grid[0]:
+        speed = v_grid[0]
+    if speed > v_grid[-1]:
+        speed = v_grid[-1]
+    q = np.interp(speed, v_grid, psi_grid)
+    return 1.0 / max(q, PSI_FLOOR)
+
+
+@njit(cache=True)
+def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force, kv, g_idx,
+          g_c, n0, dt, n_steps, win, right_stop, max_failures, family, fparams, weights,
+          v_grid, psi_grid, span, buf, S, S_new, g, g_new, rate, rate_new):
+    N = u.size
+    fload = fload0
+    u0b = np.empty(N)
+    v0b = np.empty(N)
+    a0b = np.empty(N)
+    fk = np.empty(kv.size)
+    sig = np.zeros(N)
+    fail_i = np.empty(N, dtype=np.int64)
+    fail_t = np.empty(N)
+    fail_u = np.empty(N)
+    fail_ahead = np.zeros(N, dtype=np.bool_)
+    n_fail = 0
+    ev_bond = np.empty(N, dtype=np.int64)
+    ev_theta = np.empty(N)
+    order = np.empty(N, dtype=np.int64)
+    cross = np.empty(N, dtype=np.int64)
+    threshold = 1.0
+    v_last = -1.0  # pseudo: < 0 means no estimate yet
+    t_last = 0.0
+    p = fparams[1]
+    half_dt = 0.5 * dt
+    c_m = fparams[2]
+    k_row = 0
+    count = 0
+    tip = n0
+    t = 0.0
+    beyond = 0.0
+    mass_steps = 0
+    for step in range(n_steps):
+        lo = tip
+        hi = min(N, lo + win)
+        if family == PSEUDO and v_last >= 0.0:
+            wait = (t + dt) - t_last
+            if wait * v_last > GRACE:
+                threshold = _set_speed(GRACE / wait, v_grid, psi_grid)
+        _substep(u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c, dt, True, u0b, v0b, a0b)
+        if hi < N and step % 50 == 0:
+            m = 0.0
+            for i in range(hi, N):
+                x = abs(u[i])
+                if x > m:
+                    m = x
+            beyond = max(beyond, m)
+        gmax = _trial(family, lo, hi, u, g_new, threshold, buf, k_row, S, S_new, g, c_m,
+                      weights, sig, p, half_dt, rate, rate_new)
+        n_cross = 0
+        if hi > lo and gmax >= 0:
+            for i in range(lo, hi):
+                if g_new[i] >= 0 and intact[i]:
+                    cross[n_cross] = i
+                    n_cross += 1
+        n_ev = 0
+        placed_n = -1
+        placed_tip = 0
+        threshold0 = threshold
+        while n_cross > 0:
+            theta_max = -1.0
+            for e in range(n_ev):
+                if ev_theta[e] > theta_max:
+                    theta_max = ev_theta[e]
+            n_before = n_ev
+            for c in range(n_cross):
+                i = cross[c]
+                known = False
+                for e in range(n_before):
+                    if ev_bond[e] == i:
+                        known = True
+                        break
+                if known:
+                    continue
+                g0, d0, d1 = _start_end(family, i, u0b, v0b, u, v, dt, threshold, buf, k_row,
+                                        g, weights, p, rate)
+                th = _first_root(g0, d0, g_new[i], d1)
+                if n_before > 0 and th < theta_max:
+                    th = theta_max
+                ev_bond[n_ev] = i
+                ev_theta[n_ev] = th
+                n_ev += 1
+            if n_ev == n_before:
+                break
+            if placed_n >= 0:  # undo the failures placed by the previous pass
+                for f in range(placed_n, n_fail):
+                    j = fail_i[f]
+                    intact[j] = True
+                    diag[j] -= beta
+                n_fail = placed_n
+                tip = placed_tip
+            placed_n = n_fail
+            placed_tip = tip
+            threshold = threshold0
+            # stable sort of the events by theta (ties keep the order of discovery)
+            for e in range(n_ev):
+                order[e] = e
+            for e in range(1, n_ev):
+                key = order[e]
+                q = e - 1
+                while q >= 0 and ev_theta[order[q]] > ev_theta[key]:
+                    order[q + 1] = order[q]
+                    q -= 1
+                order[q + 1] = key
+            # replay the step as sub-steps ending at the failures
+            for i in range(N):
+                u[i] = u0b[i]
+                v[i] = v0b[i]
+                a[i] = a0b[i]
+            done = 0.0
+            for e in range(n_ev):
+                th = ev_theta[order[e]]
+                i = ev_bond[order[e]]
+                if th > done:
+                    _substep(u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c,
+                             (th - done) * dt, False, u0b, v0b, a0b)
+                    done = th
+                tf = t + th * dt
+                fail_ahead[n_fail] = tip < i
+                intact[i] = False
+                diag[i] += beta
+                a[i] += beta * u[i]
+                fail_i[n_fail] = i
+                fail_t[n_fail] = tf
+                fail_u[n_fail] = u[i]
+                n_fail += 1
+                while tip < N and not intact[tip]:
+                    tip += 1
+                if family == PSEUDO and n_fail >= 2:
+                    nn = min(span, n_fail - 1)
+                    i1 = fail_i[n_fail - 1 - nn]
+                    t1 = fail_t[n_fail - 1 - nn]
+                    t_last = tf
+                    if tf > t1:
+                        v_last = abs(i - i1) / (tf - t1)
+                        threshold = _set_speed(v_last, v_grid, psi_grid)
+                if matched and n_fail > 10:
+                    i1 = fail_i[n_fail - 11]
+                    t1 = fail_t[n_fail - 11]
+                    if tf > t1:
+                        fload = base_force * (1.0 + min(abs(i - i1) / (tf - t1), 1.0))
+            if done < 1.0:
+                _substep(u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c,
+                         (1.0 - done) * dt, False, u0b, v0b, a0b)
+            gmax = _trial(family, lo, hi, u, g_new, threshold, buf, k_row, S, S_new, g, c_m,
+                          weights, sig, p, half_dt, rate, rate_new)
+            n_cross = 0
+            for i in range(lo, hi):
+                if g_new[i] >= 0 and intact[i]:
+                    cross[n_cross] = i
+                    n_cross += 1
+        # commit the step
+        if family == TULER_BUTCHER:
+            rate, rate_new = rate_new, rate
+            g, g_new = g_new, g
+        elif family == INCUBATION or family == REINTEGRATE or family == STRUCTURAL:
+            R = buf.shape[0]
+            k1 = (k_row + 1) % R
+            for i in range(lo, hi):
+                buf[k1, i] = sig[i]
+            S, S_new = S_new, S
+            g, g_new = g_new, g
+            k_row = k1
+            count += 1
+            if family != REINTEGRATE and count % RESUM == 0:
+                for i in range(lo, hi):
+                    acc = buf[0, i]
+                    for r in range(1, R):
+                        acc += buf[r, i]
+                    S[i] = acc
+        t = (step + 1) * dt
+        mass_steps += N
+        if tip >= right_stop or (max_failures > 0 and n_fail >= max_failures):
+            break
+    return (fail_i[:n_fail].copy(), fail_t[:n_fail].copy(), fail_u[:n_fail].copy(),
+            fail_ahead[:n_fail].copy(), t, beyond, mass_steps)
+
+
+def _kernel_arrays(kernel, N, u_init, dt):
+    """Family code, float parameters and the state arrays of the compiled kernel."""
+    family, params = kernel.compiled
+    dummy2 = np.zeros((1, 1))
+    dummy = np.zeros(1)
+    fparams = np.zeros(3)  # [unused, p, m u_s]
+    weights = np.ones(1)
+    v_grid, psi_grid = np.array([0.0, 1.0]), np.array([1.0, 1.0])
+    span = 1
+    buf, S, S_new, g, g_new = dummy2, dummy, dummy, np.zeros(N), np.zeros(N)
+    rate, rate_new = dummy, dummy
+    if family in (INCUBATION, REINTEGRATE, STRUCTURAL):
+        tau = float(params["tau"])
+        m = int(round(tau / dt))
+        if m < 1 or abs(m * dt - tau) > 1e-9 * max(tau, 1.0):
+            raise ValueError(f"tau={tau} must be a positive multiple of dt={dt}")
+        if family == STRUCTURAL:
+            weights = spatial_mean_weights(params["d"])
+            s_init = np.zeros(N)
+            for k, c in enumerate(weights):  # same operations as StructuralTemporalState
+                j = np.arange(N) + k
+                s_init += c * np.where(j < N, u_init[np.minimum(j, N - 1)], 0.0)
+        else:
+            s_init = np.array(u_init, dtype=float)
+        buf = np.tile(s_init, (m + 1, 1))
+        S = (m + 1) * s_init
+        S_new = S.copy()
+        fparams[2] = m * 1.0
+        g = S - s_init - fparams[2]
+        g_new = g.copy()
+    elif family == TULER_BUTCHER:
+        p = float(params.get("p", 2.0))
+        fparams[1] = p
+        g = np.full(N, -float(params["D"]))
+        g_new = g.copy()
+        r = np.maximum(np.asarray(u_init, dtype=float) - 1.0, 0.0)
+        rate = r * r if p == 2.0 else np.power(r, p)
+        rate_new = rate.copy()
+    elif family == PSEUDO:
+        v_grid, psi_grid = (np.ascontiguousarray(x, dtype=float) for x in kernel.table)
+        span = int(params.get("span", 1))
+    return family, fparams, weights, v_grid, psi_grid, span, buf, S, S_new, g, g_new, rate, rate_new
+
+
+def run_numba(s: SimulationSettings, kernel):
+    """Run one simulation with the compiled engine (``s.dt`` already fits the kernel)."""
+    N, dt = s.n_masses, s.dt
+    model = ChainModel.from_settings(s)
+    u, v = initial_state(s)
+    a = model.initial_acceleration(u, v)
+    state = _kernel_arrays(kernel, N, u, dt)
+    n_steps = int(math.ceil(s.steps_end / dt - 1e-9))
+    win = N if s.window is None else int(s.window)
+    wall0 = time.perf_counter()
+    fi, ft, fu, fa, t, beyond, mass_steps = _loop(
+        u, v, a, model.diag, model.intact, model.beta, model.gamma, model.load_site,
+        float(model.load_force[0]), model.matched, model.base_force, model.kv,
+        model.ground_index, model.ground_coef, s.n0, dt, n_steps, win,
+        N - s.right_layer - s.stop_margin, int(s.max_failures or 0), *state,
+    )
+    wall = time.perf_counter() - wall0
+    return finish_result(
+        s, kernel, list(fi), list(ft), list(fu), list(fa), t, u, v, model.intact,
+        wall=wall, mass_steps=int(mass_steps), beyond=float(beyond), crit_time=math.nan,
+        snapshots={}, engine="numba",
+    )
+
+
+def compile_all() -> None:
+    """Compile (or load from the cache) the engine for every family: a tiny run of each."""
+    from .kernels import kernel_for
+
+    kw = dict(force=3.0, n_masses=60, n0=10, dt=0.02, t_end=1.0, right_layer=5, stop_margin=5,
+              left_layer=2, engine="numba")
+    for k in (
+        kernel_for("brittle"),
+        kernel_for("incubation", tau=0.1),
+        kernel_for("incubation_reintegrate", tau=0.1),
+        kernel_for("generalised_tuler_butcher", D=0.1, p=3.0),
+        kernel_for("structural_temporal", tau=0.1, d=1.0),
+        kernel_for("incubation_pseudo", tau=1.0, psi=(np.array([0.1, 0.9]), np.ones(2))),
+    ):
+        run_numba(SimulationSettings(**kw), k)
