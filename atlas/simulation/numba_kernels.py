@@ -83,69 +83,54 @@ def _first_root(g0, d0, g1, d1):
 
 
 @njit(cache=True)
-def _substep(u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c, h, save, u0b, v0b, a0b):
-    """Velocity Verlet of length h (model.ChainModel.substep); with ``save`` the state at the
-    start is copied to u0b, v0b, a0b in the same pass."""
+def _edge_force(u, diag, gamma, i):
+    N = u.size
+    f = diag[i] * u[i]
+    if i > 0:
+        f += u[i - 1]
+    if i < N - 1:
+        f += u[i + 1]
+    if gamma != 0.0:
+        if i > 1:
+            f += gamma * u[i - 2]
+        if i < N - 2:
+            f += gamma * u[i + 2]
+    return f
+
+
+@njit(cache=True)
+def _substep(us, vs, as_, u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c, h):
+    """Velocity Verlet of length h from the state (us, vs, as_) into (u, v, a) (the same
+    arrays for an in-place step): model.ChainModel.substep, the same operations in the same
+    order. Writing the step into the other of two buffers keeps the state at the step's start
+    without copying it (a copy per step halved the throughput here)."""
     N = u.size
     hh = 0.5 * h
-    if save:
-        for i in range(N):
-            u0b[i] = u[i]
-            v0b[i] = v[i]
-            a0b[i] = a[i]
-            v[i] += a[i] * hh
-            u[i] += v[i] * h
-    else:
-        for i in range(N):
-            v[i] += a[i] * hh
-            u[i] += v[i] * h
+    for i in range(N):
+        v[i] = vs[i] + as_[i] * hh
+    for i in range(N):
+        u[i] = us[i] + v[i] * h
     L = kv.size
     for j in range(L):
         fk[j] = kv[j] * (v[j + 1] - v[j])
-    edge = max(L + 1, site + 1, 2)
-    for i in range(min(edge, N)):
-        f = diag[i] * u[i]
-        if i > 0:
-            f += u[i - 1]
-        if i < N - 1:
-            f += u[i + 1]
-        if gamma != 0.0:
-            if i > 1:
-                f += gamma * u[i - 2]
-            if i < N - 2:
-                f += gamma * u[i + 2]
-        if i == site:
-            f += fload
-        if i < L:
-            f += fk[i]
-        if i >= 1 and i <= L:
-            f -= fk[i - 1]
-        a[i] = f
-        v[i] += f * hh
-    stop = N - 2
+    # bulk loops: range(1, N - 1) vectorises here, range(2, N - 2) ran 2.3x slower (measured)
+    a[0] = _edge_force(u, diag, gamma, 0)
     if gamma == 0.0:
-        for i in range(edge, stop):
-            f = diag[i] * u[i] + u[i - 1] + u[i + 1]
-            a[i] = f
-            v[i] += f * hh
+        for i in range(1, N - 1):
+            a[i] = diag[i] * u[i] + u[i - 1] + u[i + 1]
     else:
-        for i in range(edge, stop):
-            f = diag[i] * u[i] + u[i - 1] + u[i + 1] + gamma * u[i - 2] + gamma * u[i + 2]
-            a[i] = f
-            v[i] += f * hh
-    for i in range(max(edge, stop), N):
-        f = diag[i] * u[i]
-        if i > 0:
-            f += u[i - 1]
-        if i < N - 1:
-            f += u[i + 1]
-        if gamma != 0.0:
-            if i > 1:
-                f += gamma * u[i - 2]
-            if i < N - 2:
-                f += gamma * u[i + 2]
-        a[i] = f
-        v[i] += f * hh
+        a[1] = _edge_force(u, diag, gamma, 1)
+        for i in range(2, N - 2):
+            a[i] = diag[i] * u[i] + u[i - 1] + u[i + 1] + gamma * u[i - 2] + gamma * u[i + 2]
+        a[N - 2] = _edge_force(u, diag, gamma, N - 2)
+    a[N - 1] = _edge_force(u, diag, gamma, N - 1)
+    a[site] += fload
+    for j in range(L):
+        a[j] += fk[j]
+    for j in range(L):
+        a[j + 1] -= fk[j]
+    for i in range(N):
+        v[i] += a[i] * hh
     for k in range(g_idx.size):
         i = g_idx[k]
         vg = v[i] / (1.0 + hh * g_c[k])
@@ -202,16 +187,17 @@ def _trial(family, lo, hi, u, g_new, threshold, buf, k_row, S, S_new, g, c_m, we
         R = buf.shape[0]
         out_k = (k_row + 1) % R
         end_k = (k_row + 2) % R
+        if family == REINTEGRATE:
+            # re-sum the window row by row (the order of np.sum over axis 0), O(m) per bond
+            for i in range(lo, hi):
+                S_new[i] = buf[0, i]
+            for r in range(1, R):
+                for i in range(lo, hi):
+                    S_new[i] += buf[r, i]
         for i in range(lo, hi):
             s = _signal(family, weights, u, i)
             sig[i] = s
-            if family == REINTEGRATE:
-                acc = buf[0, i]
-                for r in range(1, R):
-                    acc += buf[r, i]
-                Sn = acc
-            else:
-                Sn = S[i]
+            Sn = S_new[i] if family == REINTEGRATE else S[i]
             Sn -= buf[out_k, i]
             Sn += s
             S_new[i] = Sn
@@ -253,7 +239,7 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
           v_grid, psi_grid, span, buf, S, S_new, g, g_new, rate, rate_new):
     N = u.size
     fload = fload0
-    u0b = np.empty(N)
+    u0b = np.empty(N)  # the spare buffers (double buffering: the step's start state)
     v0b = np.empty(N)
     a0b = np.empty(N)
     fk = np.empty(kv.size)
@@ -286,7 +272,11 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
             wait = (t + dt) - t_last
             if wait * v_last > GRACE:
                 threshold = _set_speed(GRACE / wait, v_grid, psi_grid)
-        _substep(u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c, dt, True, u0b, v0b, a0b)
+        # the step goes into the spare buffers; after the swap u0b, v0b, a0b hold its start
+        _substep(u, v, a, u0b, v0b, a0b, diag, gamma, site, fload, kv, fk, g_idx, g_c, dt)
+        u, u0b = u0b, u
+        v, v0b = v0b, v
+        a, a0b = a0b, a
         if hi < N and step % 50 == 0:
             m = 0.0
             for i in range(hi, N):
@@ -361,8 +351,8 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
                 th = ev_theta[order[e]]
                 i = ev_bond[order[e]]
                 if th > done:
-                    _substep(u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c,
-                             (th - done) * dt, False, u0b, v0b, a0b)
+                    _substep(u, v, a, u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c,
+                             (th - done) * dt)
                     done = th
                 tf = t + th * dt
                 fail_ahead[n_fail] = tip < i
@@ -389,8 +379,8 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
                     if tf > t1:
                         fload = base_force * (1.0 + min(abs(i - i1) / (tf - t1), 1.0))
             if done < 1.0:
-                _substep(u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c,
-                         (1.0 - done) * dt, False, u0b, v0b, a0b)
+                _substep(u, v, a, u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c,
+                         (1.0 - done) * dt)
             gmax = _trial(family, lo, hi, u, g_new, threshold, buf, k_row, S, S_new, g, c_m,
                           weights, sig, p, half_dt, rate, rate_new)
             n_cross = 0
@@ -422,7 +412,7 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
         if tip >= right_stop or (max_failures > 0 and n_fail >= max_failures):
             break
     return (fail_i[:n_fail].copy(), fail_t[:n_fail].copy(), fail_u[:n_fail].copy(),
-            fail_ahead[:n_fail].copy(), t, beyond, mass_steps)
+            fail_ahead[:n_fail].copy(), t, beyond, mass_steps, u, v)
 
 
 def _kernel_arrays(kernel, N, u_init, dt):
@@ -479,7 +469,7 @@ def run_numba(s: SimulationSettings, kernel):
     n_steps = int(math.ceil(s.steps_end / dt - 1e-9))
     win = N if s.window is None else int(s.window)
     wall0 = time.perf_counter()
-    fi, ft, fu, fa, t, beyond, mass_steps = _loop(
+    fi, ft, fu, fa, t, beyond, mass_steps, u, v = _loop(
         u, v, a, model.diag, model.intact, model.beta, model.gamma, model.load_site,
         float(model.load_force[0]), model.matched, model.base_force, model.kv,
         model.ground_index, model.ground_coef, s.n0, dt, n_steps, win,
