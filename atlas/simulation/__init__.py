@@ -22,7 +22,7 @@ from .api import (
     single_bond_failure_time,
     steady_initial_state,
 )
-from .kernels import BUILTIN_KERNELS, Kernel, kernel_for, psi_table, spatial_mean_weights
+from .kernels import BUILTIN_KERNELS, Kernel, kernel_for, psi_table
 from .model import ChainModel, static_initial_state
 from .observables import REGIME_CODES, classify_regime, crack_observables
 from .settings import LOADS, SimulationSettings
@@ -47,7 +47,6 @@ __all__ = [
     "run",
     "simulate_chain",
     "single_bond_failure_time",
-    "spatial_mean_weights",
     "static_initial_state",
     "steady_initial_state",
 ]

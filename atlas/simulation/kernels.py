@@ -32,17 +32,15 @@ the mean over the last tau of the mean over a structural length d ahead of the b
 
 The spatial mean over d on the chain (structural_temporal)
 ----------------------------------------------------------
-The chain carries displacements at the masses only. The mean (1/d) int_0^d u(x_i + s) ds is taken
-over the piecewise-cubic Lagrange interpolant of the masses i, i+1, ... (cell [j, j+1] through
-masses j-1 .. j+2; the first cell one-sided through i .. i+3, so only bonds at or ahead of i
-enter: the profile's derivatives jump at the tip). That is a fixed weight vector c_k
-(``spatial_mean_weights``), so the criterion is the incubation ring buffer applied to the signal
-s_i = sum_k c_k u_{i+k}. In the steady state the interpolant reproduces w(eta + s) to
-O(max|w''''|/384), so the simulated Psi_ST is (1/(v tau)) sum_k c_k [W(k + v tau) - W(k)], which
-differs from the continuous double mean (1/(v tau d)) int_0^{v tau} int_0^d w(eta + s) ds d eta
-by < 3e-4 relative at the verified points (``steady_state.structural_temporal_ratio`` computes
-both; the tests compare the simulated speeds with the continuous formula at 0.5%). Linear
-interpolation (the trapezoid over masses) would be off by ~1e-2.
+The chain has displacements at the masses only, and the steady profile varies within one
+spacing: the mean over the piecewise-cubic interpolant of the masses i, i+1, ... differs from
+(1/d) int_0^d w(eta + s) ds by 1-15 % in Psi_ST at v = 0.2-0.5 (measured while writing this
+kernel), far outside the 0.5 % the steady speeds must meet. The kernel therefore uses the
+space-time equivalence of the steady state, u(x_i + s, t) = u_i(t - s/v): the mean over d
+ahead of bond i is its own mean over the last l = d/v, with v the crack speed estimated from the
+failures (as in the paper's pseudo-instantaneous IT scheme). In a steady state at speed v this
+is exactly Psi_ST(v; tau, d) = (1/(v tau d)) int_0^{v tau} int_0^d w(eta + s) ds d eta
+(``steady_state.structural_temporal_ratio``); d -> 0 gives the incubation criterion.
 """
 
 from __future__ import annotations
@@ -58,7 +56,6 @@ __all__ = [
     "Kernel",
     "kernel_for",
     "psi_table",
-    "spatial_mean_weights",
 ]
 
 U_S = 1.0  # static strength; the simulator works in units of u_s
@@ -223,31 +220,136 @@ class IncubationReintegrateState(IncubationState):
     reintegrate = True
 
 
-class StructuralTemporalState(IncubationState):
-    """Petrov-Morozov structural-temporal criterion: the ring buffer over s_i = sum c_k u_{i+k}
-    (the spatial mean over d ahead of bond i, see the module docstring)."""
+class StructuralTemporalState:
+    """Petrov-Morozov structural-temporal criterion: the mean over the last tau of the mean over
+    a structural length d ahead of the bond reaches u_s (module docstring: the space-time form).
 
-    def __init__(self, n, u_init, dt, tau, d, resum=4096):
-        self.weights = spatial_mean_weights(d)
-        self.n = n
-        super().__init__(n, u_init, dt, tau, resum=resum)
+    With C_i = int_0^t u_i and D_i = int_0^t C_i kept per step (trapezoid with the end
+    correction, so D is exact for a cubic C), and l = d/v~ (v~ the crack speed estimate),
 
-    def _mean(self, u, idx):
-        out = np.zeros(idx.shape)
-        for k, c in enumerate(self.weights):
-            j = idx + k
-            ok = j < self.n  # beyond the right end: the fixed wall, u = 0
-            out += c * np.where(ok, u[np.minimum(j, self.n - 1)], 0.0)
-        return out
+        M_i(t) = [D(t) - D(t - tau) - D(t - l) + D(t - tau - l)] / (tau l),   g = M - u_s,
 
-    def signal(self, u, lo, hi):
-        return self._mean(u, np.arange(lo, hi))
+    dM/dt = [C(t) - C(t - tau) - C(t - l) + C(t - tau - l)] / (tau l). D between grid times by
+    cubic Hermite on (D, C); before t = 0 the chain rested at u_init (C = u_init t, D =
+    u_init t^2/2). v~ from the last ``span`` failure intervals, relaxed while no bond fails
+    (as the pseudo-instantaneous IT scheme), 1 before the second failure, clipped to
+    [V_FLOOR, 1]. Every bond ahead of the tip is tracked (the window is not used: D needs the
+    whole history).
+    """
 
-    def signal_at(self, u, idx):
-        return self._mean(u, np.asarray(idx))
+    V_FLOOR = 0.05
+    GRACE = 1.5
 
-    def signal_all(self, u):
-        return self._mean(u, np.arange(u.size))
+    def __init__(self, n, u_init, dt, tau, d, span=2):
+        m = int(round(tau / dt))
+        if m < 1 or abs(m * dt - tau) > 1e-9 * max(tau, 1.0):
+            raise ValueError(f"tau={tau} must be a positive multiple of dt={dt}")
+        self.m, self.tau, self.d, self.dt, self.span = m, float(tau), float(d), dt, int(span)
+        self.rows = m + int(math.ceil(d / (self.V_FLOOR * dt))) + 4
+        self.u_init = np.array(u_init, dtype=float)
+        self.C = np.zeros((self.rows, n))  # row n % rows: C at t_n
+        self.D = np.zeros((self.rows, n))
+        self.u_prev = self.u_init.copy()
+        self.step = 0  # committed steps: the state is at t_step
+        self.v_est, self.v_last, self.t_last = 1.0, None, None
+        self.C_new = np.zeros(n)
+        self.D_new = np.zeros(n)
+
+    # --- history lookups (rows <= step committed; step + 1 the trial values) -----------------
+    def _row(self, j, which, sl):
+        if j < 0:
+            t = j * self.dt
+            return self.u_init[sl] * (t if which == "C" else 0.5 * t * t)
+        if j == self.step + 1:
+            return (self.C_new if which == "C" else self.D_new)[sl]
+        return (self.C if which == "C" else self.D)[j % self.rows, sl]
+
+    def _at(self, time_, which, sl):
+        """D (Hermite on (D, C)) or C (linear) at an arbitrary past time."""
+        q = time_ / self.dt
+        j = int(math.floor(q + 1e-12))
+        f = q - j
+        if abs(f) < 1e-12:
+            return self._row(j, which, sl)
+        if which == "C":
+            c0, c1 = self._row(j, "C", sl), self._row(j + 1, "C", sl)
+            return c0 + f * (c1 - c0)
+        from .events import hermite
+
+        return hermite(
+            f,
+            self._row(j, "D", sl),
+            self._row(j, "C", sl) * self.dt,
+            self._row(j + 1, "D", sl),
+            self._row(j + 1, "C", sl) * self.dt,
+        )
+
+    def _window(self, n_end, which, sl):
+        """tau l M (or its derivative) at grid time t_{n_end}."""
+        t = n_end * self.dt
+        ell = self.d / self.v_est
+        x = self._row(n_end, which, sl) - self._row(n_end - self.m, which, sl)
+        x = x - self._at(t - ell, which, sl) + self._at(t - self.tau - ell, which, sl)
+        return x, self.tau * ell
+
+    def trial(self, u, v, lo, hi):
+        sl = slice(lo, None)
+        n = self.step
+        C0, D0 = self._row(n, "C", sl), self._row(n, "D", sl)
+        up = self.u_prev[sl]
+        un = u[sl]
+        self.C_new[sl] = C0 + 0.5 * self.dt * (up + un)
+        self.D_new[sl] = D0 + 0.5 * self.dt * (C0 + self.C_new[sl]) + (
+            self.dt * self.dt / 12.0
+        ) * (up - un)
+        x, scale = self._window(n + 1, "D", slice(lo, hi))
+        return x / scale - U_S
+
+    def start(self, idx, u0, v0, dt):
+        x, scale = self._window(self.step, "D", idx)
+        dx, _ = self._window(self.step, "C", idx)
+        return x / scale - U_S, dx / scale * dt
+
+    def end_deriv(self, idx, u, v, dt):
+        dx, scale = self._window(self.step + 1, "C", idx)
+        return dx / scale * dt
+
+    def commit(self, u, v, lo, hi):
+        k = (self.step + 1) % self.rows
+        self.C[k, lo:] = self.C_new[lo:]
+        self.D[k, lo:] = self.D_new[lo:]
+        self.u_prev[lo:] = u[lo:]
+        self.step += 1
+
+    def _set_speed(self, speed):
+        self.v_est = min(max(speed, self.V_FLOOR), 1.0)
+
+    def on_failure(self, i, t, history):
+        if len(history) < 2:
+            return
+        n = min(self.span, len(history) - 1)
+        (i1, t1), (i2, t2) = history[-1 - n], history[-1]
+        self.t_last = t2
+        if t2 <= t1:
+            return
+        self.v_last = abs(i2 - i1) / (t2 - t1)
+        self._set_speed(self.v_last)
+
+    def advance(self, t):
+        if self.v_last is None:
+            return
+        wait = t - self.t_last
+        if wait * self.v_last > self.GRACE:
+            self._set_speed(self.GRACE / wait)
+
+    # the stepper restores this before it replays a step (as the pseudo scheme's threshold)
+    @property
+    def threshold(self):
+        return self.v_est
+
+    @threshold.setter
+    def threshold(self, value):
+        self.v_est = value
 
 
 class TulerButcherState:
@@ -295,30 +397,6 @@ class TulerButcherState:
 # ----------------------------------------------------------------------------------------------
 # spatial mean weights (structural-temporal) and the Psi table (pseudo-instantaneous IT)
 # ----------------------------------------------------------------------------------------------
-def spatial_mean_weights(d: float) -> np.ndarray:
-    """Weights c_k (k = 0, 1, ...) with (1/d) int_0^d u(x_i + s) ds = sum_k c_k u_{i+k} for the
-    piecewise-cubic Lagrange interpolant of the masses (module docstring). sum c_k = 1; d -> 0
-    gives c = (1,) (the incubation criterion)."""
-    d = float(d)
-    if not (np.isfinite(d) and d > 0):
-        raise ValueError(f"d={d!r} out of range: valid (0, 1e3]")
-    gx, gw = np.polynomial.legendre.leggauss(4)  # exact for the cubic basis polynomials
-    n_cells = int(math.ceil(d - 1e-12))
-    c = np.zeros(n_cells + 3)
-    for j in range(n_cells):
-        a, b = float(j), min(float(j + 1), d)
-        nodes = np.arange(j - 1, j + 3) if j > 0 else np.arange(0, 4)
-        s = 0.5 * (b - a) * gx + 0.5 * (a + b)
-        w = 0.5 * (b - a) * gw
-        for q, node in enumerate(nodes):
-            others = np.delete(nodes, q)
-            basis = np.prod([(s - o) / (node - o) for o in others], axis=0)
-            c[node] += float(np.sum(w * basis))
-    c /= d
-    c[np.abs(c) < 1e-15] = 0.0  # exact zeros of the cubic basis, not round-off weights
-    return np.trim_zeros(c, "b")
-
-
 def psi_table(psi, tau, v_grid=None, n_fine=4000):
     """Tabulate Psi(v, tau) once for the pseudo-instantaneous scheme (v in units of v_c).
 
@@ -399,7 +477,9 @@ class Kernel:
         if self.family == "incubation_reintegrate":
             return IncubationReintegrateState(n, u_init, dt, p["tau"])
         if self.family == "structural_temporal":
-            return StructuralTemporalState(n, u_init, dt, p["tau"], p["d"])
+            return StructuralTemporalState(
+                n, u_init, dt, p["tau"], p["d"], span=int(p.get("span", 2))
+            )
         if self.family == "tuler_butcher":
             return TulerButcherState(n, u_init, dt, p["D"], p.get("p", 2.0))
         if self.family == "incubation_pseudo":
@@ -462,12 +542,14 @@ def _generalised_tuler_butcher(D=None, p=None, **kw):
     return Kernel("generalised_tuler_butcher", "tuler_butcher", {"D": _positive("D", D), "p": p})
 
 
-def _structural_temporal(tau=None, d=None, **kw):
-    _no_extra("structural_temporal", kw, ("tau", "d"))
+def _structural_temporal(tau=None, d=None, span=2, **kw):
+    _no_extra("structural_temporal", kw, ("tau", "d", "span"))
+    if not (float(span).is_integer() and 1 <= span <= 100):
+        raise ValueError(f"span={span!r} out of range: valid [1, 100] (integer)")
     return Kernel(
         "structural_temporal",
         "structural_temporal",
-        {"tau": _positive("tau", tau), "d": _positive("d", d, hi=50.0)},
+        {"tau": _positive("tau", tau), "d": _positive("d", d, hi=50.0), "span": int(span)},
     )
 
 

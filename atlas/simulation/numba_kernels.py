@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from .events import N_BISECT, N_SCAN
-from .kernels import FAMILY_CODES, spatial_mean_weights
+from .kernels import FAMILY_CODES
 from .model import ChainModel
 from .settings import SimulationSettings
 from .stepper import finish_result, initial_state
@@ -42,6 +42,7 @@ BRITTLE, INCUBATION, REINTEGRATE, TULER_BUTCHER, STRUCTURAL, PSEUDO = (
     )
 )
 RESUM = 4096  # ring-buffer window sums are re-summed this often (round-off), as in NumPy
+V_FLOOR = 0.05  # structural_temporal: lowest speed estimate (kernels.StructuralTemporalState)
 GRACE = 1.5  # pseudo scheme: relaxation of the speed estimate (kernels.PseudoState.advance)
 PSI_FLOOR = 1e-3
 
@@ -140,18 +141,107 @@ def _substep(us, vs, as_, u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c,
 
 @njit(cache=True, inline="always")
 def _signal(family, weights, u, i):
-    """The signal whose window mean the ring buffer tracks: u_i, or the spatial mean over d."""
-    if family == STRUCTURAL:
-        N = u.size
-        acc = 0.0
-        for k in range(weights.size):
-            j = i + k
-            if j < N:
-                acc += weights[k] * u[j]
-            else:
-                acc += weights[k] * 0.0
-        return acc
     return u[i]
+
+
+@njit(cache=True)
+def _st_row(j, want_d, lo, hi, step, C, D, C_new, D_new, u_init, dt, tmp):
+    """C or D at grid time t_j as a 1-D array over the bonds (kernels.StructuralTemporalState
+    ._row): a buffer row, the trial values (j = step + 1), or the rest history before t = 0
+    (written into ``tmp`` on [lo, hi))."""
+    if j < 0:
+        t = j * dt
+        c = 0.5 * t * t if want_d else t
+        for i in range(lo, hi):
+            tmp[i] = u_init[i] * c
+        return tmp
+    if j == step + 1:
+        return D_new if want_d else C_new
+    R = C.shape[0]
+    return D[j % R] if want_d else C[j % R]
+
+
+@njit(cache=True)
+def _st_add_at(time_, want_d, sign, lo, hi, acc, step, C, D, C_new, D_new, u_init, dt, tmps):
+    """acc += sign * (D by Hermite on (D, C), or C linearly) at an arbitrary past time."""
+    q = time_ / dt
+    j = math.floor(q + 1e-12)
+    f = q - j
+    if abs(f) < 1e-12:
+        r = _st_row(j, want_d, lo, hi, step, C, D, C_new, D_new, u_init, dt, tmps[0])
+        for i in range(lo, hi):
+            acc[i] += sign * r[i]
+        return
+    c0 = _st_row(j, False, lo, hi, step, C, D, C_new, D_new, u_init, dt, tmps[0])
+    c1 = _st_row(j + 1, False, lo, hi, step, C, D, C_new, D_new, u_init, dt, tmps[1])
+    if not want_d:
+        for i in range(lo, hi):
+            acc[i] += sign * (c0[i] + f * (c1[i] - c0[i]))
+        return
+    d0 = _st_row(j, True, lo, hi, step, C, D, C_new, D_new, u_init, dt, tmps[2])
+    d1 = _st_row(j + 1, True, lo, hi, step, C, D, C_new, D_new, u_init, dt, tmps[3])
+    for i in range(lo, hi):
+        acc[i] += sign * _hermite(f, d0[i], c0[i] * dt, d1[i], c1[i] * dt)
+
+
+@njit(cache=True)
+def _st_window(n_end, want_d, lo, hi, acc, step, C, D, C_new, D_new, u_init, dt, m, tau, ell,
+               tmps):
+    """acc[lo:hi] = D(t) - D(t - tau) - D(t - l) + D(t - tau - l) (or the same of C), in the
+    order of the NumPy kernel's operations, t = t_{n_end}."""
+    t = n_end * dt
+    r0 = _st_row(n_end, want_d, lo, hi, step, C, D, C_new, D_new, u_init, dt, tmps[0])
+    for i in range(lo, hi):
+        acc[i] = r0[i]
+    r1 = _st_row(n_end - m, want_d, lo, hi, step, C, D, C_new, D_new, u_init, dt, tmps[1])
+    for i in range(lo, hi):
+        acc[i] -= r1[i]
+    _st_add_at(t - ell, want_d, -1.0, lo, hi, acc, step, C, D, C_new, D_new, u_init, dt, tmps)
+    _st_add_at(t - tau - ell, want_d, 1.0, lo, hi, acc, step, C, D, C_new, D_new, u_init, dt,
+               tmps)
+
+
+@njit(cache=True)
+def _st_trial(lo, hi, u, g_new, C, D, C_new, D_new, u_prev, u_init, step, dt, m, tau, d,
+              v_est, tmps):
+    N = u.size
+    R = C.shape[0]
+    k = step % R
+    for i in range(lo, N):
+        C0 = C[k, i]
+        D0 = D[k, i]
+        up = u_prev[i]
+        un = u[i]
+        cn = C0 + 0.5 * dt * (up + un)
+        C_new[i] = cn
+        D_new[i] = D0 + 0.5 * dt * (C0 + cn) + (dt * dt / 12.0) * (up - un)
+    ell = d / v_est
+    scale = tau * ell
+    _st_window(step + 1, True, lo, hi, g_new, step, C, D, C_new, D_new, u_init, dt, m, tau,
+               ell, tmps)
+    gmax = -np.inf
+    for i in range(lo, hi):
+        x = g_new[i] / scale - 1.0
+        g_new[i] = x
+        if x > gmax:
+            gmax = x
+    return gmax
+
+
+@njit(cache=True)
+def _st_start_end(i, C, D, C_new, D_new, u_init, step, dt, m, tau, d, v_est, tmps, acc):
+    ell = d / v_est
+    scale = tau * ell
+    _st_window(step, True, i, i + 1, acc, step, C, D, C_new, D_new, u_init, dt, m, tau, ell,
+               tmps)
+    x = acc[i]
+    _st_window(step, False, i, i + 1, acc, step, C, D, C_new, D_new, u_init, dt, m, tau, ell,
+               tmps)
+    dx = acc[i]
+    _st_window(step + 1, False, i, i + 1, acc, step, C, D, C_new, D_new, u_init, dt, m, tau,
+               ell, tmps)
+    dx1 = acc[i]
+    return x / scale - 1.0, dx / scale * dt, dx1 / scale * dt
 
 
 @njit(cache=True, inline="always")
@@ -236,7 +326,8 @@ def _set_speed(speed, v_grid, psi_grid):
 @njit(cache=True)
 def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force, kv, g_idx,
           g_c, n0, dt, n_steps, win, right_stop, max_failures, family, fparams, weights,
-          v_grid, psi_grid, span, buf, S, S_new, g, g_new, rate, rate_new):
+          v_grid, psi_grid, span, buf, S, S_new, g, g_new, rate, rate_new, st_C, st_D, st_Cn,
+          st_Dn, st_up, st_ui):
     N = u.size
     fload = fload0
     u0b = np.empty(N)  # the spare buffers (double buffering: the step's start state)
@@ -261,6 +352,11 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
     c_m = fparams[2]
     k_row = 0
     count = 0
+    st_tau, st_d, st_m = fparams[0], fparams[3], int(fparams[4])
+    st_step = 0
+    v_est = 1.0  # structural_temporal: crack speed estimate (kernels.StructuralTemporalState)
+    st_tmp = np.zeros((4, N))  # rest-history rows (_st_row)
+    st_acc = np.zeros(N)
     tip = n0
     t = 0.0
     beyond = 0.0
@@ -268,10 +364,13 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
     for step in range(n_steps):
         lo = tip
         hi = min(N, lo + win)
-        if family == PSEUDO and v_last >= 0.0:
+        if (family == PSEUDO or family == STRUCTURAL) and v_last >= 0.0:
             wait = (t + dt) - t_last
             if wait * v_last > GRACE:
-                threshold = _set_speed(GRACE / wait, v_grid, psi_grid)
+                if family == PSEUDO:
+                    threshold = _set_speed(GRACE / wait, v_grid, psi_grid)
+                else:
+                    v_est = min(max(GRACE / wait, V_FLOOR), 1.0)
         # the step goes into the spare buffers; after the swap u0b, v0b, a0b hold its start
         _substep(u, v, a, u0b, v0b, a0b, diag, gamma, site, fload, kv, fk, g_idx, g_c, dt)
         u, u0b = u0b, u
@@ -284,8 +383,12 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
                 if x > m:
                     m = x
             beyond = max(beyond, m)
-        gmax = _trial(family, lo, hi, u, g_new, threshold, buf, k_row, S, S_new, g, c_m,
-                      weights, sig, p, half_dt, rate, rate_new)
+        if family == STRUCTURAL:
+            gmax = _st_trial(lo, hi, u, g_new, st_C, st_D, st_Cn, st_Dn, st_up, st_ui, st_step,
+                             dt, st_m, st_tau, st_d, v_est, st_tmp)
+        else:
+            gmax = _trial(family, lo, hi, u, g_new, threshold, buf, k_row, S, S_new, g, c_m,
+                          weights, sig, p, half_dt, rate, rate_new)
         n_cross = 0
         if hi > lo and gmax >= 0:
             for i in range(lo, hi):
@@ -296,6 +399,7 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
         placed_n = -1
         placed_tip = 0
         threshold0 = threshold
+        v_est0 = v_est
         while n_cross > 0:
             theta_max = -1.0
             for e in range(n_ev):
@@ -311,8 +415,12 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
                         break
                 if known:
                     continue
-                g0, d0, d1 = _start_end(family, i, u0b, v0b, u, v, dt, threshold, buf, k_row,
-                                        g, weights, p, rate)
+                if family == STRUCTURAL:
+                    g0, d0, d1 = _st_start_end(i, st_C, st_D, st_Cn, st_Dn, st_ui, st_step, dt,
+                                               st_m, st_tau, st_d, v_est, st_tmp, st_acc)
+                else:
+                    g0, d0, d1 = _start_end(family, i, u0b, v0b, u, v, dt, threshold, buf,
+                                            k_row, g, weights, p, rate)
                 th = _first_root(g0, d0, g_new[i], d1)
                 if n_before > 0 and th < theta_max:
                     th = theta_max
@@ -331,6 +439,7 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
             placed_n = n_fail
             placed_tip = tip
             threshold = threshold0
+            v_est = v_est0
             # stable sort of the events by theta (ties keep the order of discovery)
             for e in range(n_ev):
                 order[e] = e
@@ -365,14 +474,17 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
                 n_fail += 1
                 while tip < N and not intact[tip]:
                     tip += 1
-                if family == PSEUDO and n_fail >= 2:
+                if (family == PSEUDO or family == STRUCTURAL) and n_fail >= 2:
                     nn = min(span, n_fail - 1)
                     i1 = fail_i[n_fail - 1 - nn]
                     t1 = fail_t[n_fail - 1 - nn]
                     t_last = tf
                     if tf > t1:
                         v_last = abs(i - i1) / (tf - t1)
-                        threshold = _set_speed(v_last, v_grid, psi_grid)
+                        if family == PSEUDO:
+                            threshold = _set_speed(v_last, v_grid, psi_grid)
+                        else:
+                            v_est = min(max(v_last, V_FLOOR), 1.0)
                 if matched and n_fail > 10:
                     i1 = fail_i[n_fail - 11]
                     t1 = fail_t[n_fail - 11]
@@ -381,8 +493,12 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
             if done < 1.0:
                 _substep(u, v, a, u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c,
                          (1.0 - done) * dt)
-            gmax = _trial(family, lo, hi, u, g_new, threshold, buf, k_row, S, S_new, g, c_m,
-                          weights, sig, p, half_dt, rate, rate_new)
+            if family == STRUCTURAL:
+                gmax = _st_trial(lo, hi, u, g_new, st_C, st_D, st_Cn, st_Dn, st_up, st_ui,
+                                 st_step, dt, st_m, st_tau, st_d, v_est, st_tmp)
+            else:
+                gmax = _trial(family, lo, hi, u, g_new, threshold, buf, k_row, S, S_new, g,
+                              c_m, weights, sig, p, half_dt, rate, rate_new)
             n_cross = 0
             for i in range(lo, hi):
                 if g_new[i] >= 0 and intact[i]:
@@ -392,7 +508,15 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
         if family == TULER_BUTCHER:
             rate, rate_new = rate_new, rate
             g, g_new = g_new, g
-        elif family == INCUBATION or family == REINTEGRATE or family == STRUCTURAL:
+        elif family == STRUCTURAL:
+            R = st_C.shape[0]
+            k1 = (st_step + 1) % R
+            for i in range(lo, N):
+                st_C[k1, i] = st_Cn[i]
+                st_D[k1, i] = st_Dn[i]
+                st_up[i] = u[i]
+            st_step += 1
+        elif family == INCUBATION or family == REINTEGRATE:
             R = buf.shape[0]
             k1 = (k_row + 1) % R
             for i in range(lo, hi):
@@ -420,31 +544,33 @@ def _kernel_arrays(kernel, N, u_init, dt):
     family, params = kernel.compiled
     dummy2 = np.zeros((1, 1))
     dummy = np.zeros(1)
-    fparams = np.zeros(3)  # [unused, p, m u_s]
+    fparams = np.zeros(5)  # [tau, p, m u_s, d, m]
     weights = np.ones(1)
     v_grid, psi_grid = np.array([0.0, 1.0]), np.array([1.0, 1.0])
-    span = 1
+    span = int(params.get("span", 1))
     buf, S, S_new, g, g_new = dummy2, dummy, dummy, np.zeros(N), np.zeros(N)
     rate, rate_new = dummy, dummy
+    st = (dummy2, dummy2, dummy, dummy, dummy, dummy)
     if family in (INCUBATION, REINTEGRATE, STRUCTURAL):
         tau = float(params["tau"])
         m = int(round(tau / dt))
         if m < 1 or abs(m * dt - tau) > 1e-9 * max(tau, 1.0):
             raise ValueError(f"tau={tau} must be a positive multiple of dt={dt}")
-        if family == STRUCTURAL:
-            weights = spatial_mean_weights(params["d"])
-            s_init = np.zeros(N)
-            for k, c in enumerate(weights):  # same operations as StructuralTemporalState
-                j = np.arange(N) + k
-                s_init += c * np.where(j < N, u_init[np.minimum(j, N - 1)], 0.0)
-        else:
-            s_init = np.array(u_init, dtype=float)
+        fparams[0], fparams[4] = tau, m
+    if family in (INCUBATION, REINTEGRATE):
+        s_init = np.array(u_init, dtype=float)
         buf = np.tile(s_init, (m + 1, 1))
         S = (m + 1) * s_init
         S_new = S.copy()
         fparams[2] = m * 1.0
         g = S - s_init - fparams[2]
         g_new = g.copy()
+    elif family == STRUCTURAL:
+        d = float(params["d"])
+        fparams[3] = d
+        rows = m + int(math.ceil(d / (V_FLOOR * dt))) + 4  # as StructuralTemporalState
+        u0 = np.array(u_init, dtype=float)
+        st = (np.zeros((rows, N)), np.zeros((rows, N)), np.zeros(N), np.zeros(N), u0.copy(), u0)
     elif family == TULER_BUTCHER:
         p = float(params.get("p", 2.0))
         fparams[1] = p
@@ -455,8 +581,8 @@ def _kernel_arrays(kernel, N, u_init, dt):
         rate_new = rate.copy()
     elif family == PSEUDO:
         v_grid, psi_grid = (np.ascontiguousarray(x, dtype=float) for x in kernel.table)
-        span = int(params.get("span", 1))
-    return family, fparams, weights, v_grid, psi_grid, span, buf, S, S_new, g, g_new, rate, rate_new
+    return (family, fparams, weights, v_grid, psi_grid, span, buf, S, S_new, g, g_new, rate,
+            rate_new, *st)
 
 
 def run_numba(s: SimulationSettings, kernel):
@@ -494,7 +620,7 @@ def compile_all() -> None:
         kernel_for("incubation", tau=0.1),
         kernel_for("incubation_reintegrate", tau=0.1),
         kernel_for("generalised_tuler_butcher", D=0.1, p=3.0),
-        kernel_for("structural_temporal", tau=0.1, d=1.0),
+        kernel_for("structural_temporal", tau=0.1, d=0.5),
         kernel_for("incubation_pseudo", tau=1.0, psi=(np.array([0.1, 0.9]), np.ones(2))),
     ):
         run_numba(SimulationSettings(**kw), k)
