@@ -361,3 +361,241 @@ def is_mask(stage: str, name: str) -> bool:
 def kind(stage: str, name: str) -> str:
     """ "float", "mask" (int8 0/1), "count" (integer) or "label" (string)."""
     return VARIABLES[stage][name]["kind"]
+
+
+# =============================================================================================
+# Time-domain stages (atlas.simulation): "simulation" (make verify -> simulation.nc) and
+# "regimes" (make regimes -> regimes.nc). A self-contained block: it extends SCHEMA and
+# VARIABLES without touching the steady-state tables above, and is not part of STAGES (the
+# ``atlas stage`` pipeline), because these datasets come from their own entry points.
+# =============================================================================================
+TIME_DOMAIN_STAGES = ("simulation", "regimes")
+REGIME_FLAG_VALUES = np.array([0, 1, 2, 3], dtype=np.int8)
+REGIME_FLAG_MEANINGS = "arrest steady periodic irregular"
+
+_RUN_LABELS = {
+    "criterion": _var(
+        "fracture criterion",
+        "name of the criterion whose kernel ran (atlas.simulation.kernels): brittle "
+        "(eq:idbrit0), incubation (eq:itor0, ring buffer), incubation_pseudo (threshold "
+        "u_s/Psi(v~, tau), eq:uous), tuler_butcher (eq:TBcrit0), generalised_tuler_butcher "
+        "(damage rate (u/u_s - 1)_+^p), structural_temporal (mean over tau of the mean over d)",
+        kind="label",
+    ),
+    "load": _var(
+        "load case",
+        "remote_point_force, far_field_tension or incident_wave (strain amplitude a/u_s)",
+        kind="label",
+    ),
+    "start": _var(
+        "initial state",
+        "rest (chain at rest, undeformed) or steady (Wiener-Hopf steady state at the start "
+        "speed, scaled so that F = Phi_load(v) u0)",
+        kind="label",
+    ),
+    "parameters": _var(
+        "criterion parameters", "the criterion's parameters as name=value text", kind="label"
+    ),
+}
+_RUN_PARAMS = {
+    name: _var(
+        long_name,
+        f"{text}; NaN where the criterion has no such parameter",
+    )
+    for name, long_name, text in (
+        ("tau", "incubation time", "tau in units of spacing/v_c"),
+        ("D", "damage threshold", "D of the (generalised) Tuler-Butcher criterion, spacing/v_c"),
+        ("p", "damage exponent", "exponent p of the damage rate (u/u_s - 1)_+^p"),
+        ("d", "structural length", "d of the structural-temporal criterion, lattice spacings"),
+    )
+}
+_RUN_COMMON = {
+    "force": _var(
+        "applied force",
+        "F/(k u_s); incident_wave: the strain amplitude a/u_s of the step wave (force k a)",
+    ),
+    "speed": _var(
+        "measured crack speed", "mean crack speed over the last part of the run, units of v_c"
+    ),
+    "speed_spread": _var(
+        "spread of the crack speed",
+        "speed times the relative standard deviation of the failure intervals over the same "
+        "part of the run, units of v_c",
+    ),
+    "n_failures": _var("number of failures", "bond failures during the run", kind=_COUNT),
+    "wall_time": _var(
+        "simulation wall time",
+        "wall-clock time of the run in seconds (machine dependent; excluded from the "
+        "serial-parallel identity)",
+        units="s",
+    ),
+    "mass_steps_per_s": _var(
+        "simulation throughput",
+        "masses times Verlet steps per second of wall time (machine dependent)",
+        units="s-1",
+    ),
+}
+_SIM_STAGE_VARS = {
+    "simulation": {
+        "run": _var("simulation run index", "index of the run", kind=_COUNT),
+        "curve": _var("atlas curve index", "index of the tabulated atlas curve", kind=_COUNT),
+        "curve_v": _var("crack speed of the atlas curve", "v/v_c"),
+        "root": _var("steady-state root index", "index of a steady speed at the force",
+                     kind=_COUNT),
+        **_RUN_LABELS,
+        **_RUN_PARAMS,
+        **_RUN_COMMON,
+        "parameter": _var(
+            "first criterion parameter",
+            "tau (incubation*, structural_temporal) or D (tuler_butcher*), in units of "
+            "spacing/v_c; NaN for brittle",
+        ),
+        "regime": _var(
+            "propagation regime",
+            "steady, clustered (periodic or irregular intervals), arrested, or ahead (a bond "
+            "ahead of the tip failed first) over the last half of the failures",
+            kind="label",
+        ),
+        "predicted_speed": _var(
+            "atlas steady speed",
+            "the admissible steady speed at the applied force nearest to the measured speed "
+            "(the start speed for runs from the steady state); NaN if none; units of v_c",
+        ),
+        "steady_speed": _var(
+            "steady speeds at the applied force",
+            "every speed where the atlas force relation of the same criterion and load equals "
+            "the force, highest first; NaN past the count; units of v_c",
+        ),
+        "steady_admissible": _var(
+            "admissibility of each steady speed",
+            "1 where that steady state is admissible (no bond ahead meets the criterion "
+            "first); 0 otherwise and past the count",
+            kind=_MASK,
+        ),
+        "force_atlas_at_speed": _var(
+            "atlas force at the measured speed", "Phi_load(v) u_s/u0(v) at the measured v"
+        ),
+        "force_paper_eq5": _var(
+            "paper eq:fove0 force at the measured speed",
+            "sqrt(2 (G/G0)(1+v)/(1-v)) u_s/u0 at the measured v, read as a point force "
+            "(halved for incident_wave), F/(k u_s); NaN for far_field_tension",
+        ),
+        "opening": _var("mean opening at failure", "u at failure over the fitted window, u/u_s"),
+        "max_u_beyond_window": _var(
+            "max |u| beyond the criterion window",
+            "largest |u|/u_s ahead of the criterion window during the run",
+        ),
+        "curve_criterion": _var("criterion of the atlas curve", "criterion name (the IT "
+                                "schemes share the incubation curve)", kind="label"),
+        "curve_load": _var("load case of the atlas curve", "load case name", kind="label"),
+        "curve_parameters": _var("parameters of the atlas curve", "name=value text",
+                                 kind="label"),
+        "curve_parameter": _var("first parameter of the atlas curve",
+                                "tau or D in units of spacing/v_c; NaN for brittle"),
+        "curve_force": _var(
+            "atlas force at steady speed",
+            "Phi_load(v) u_s/u0(v) (eq:fove, eq:itforce, eq:TBforce), F/(k u_s); incident_wave: "
+            "strain amplitude a/u_s; NaN where the steady state has no finite force",
+        ),
+        "curve_admissible": _var("atlas admissibility of the steady state",
+                                 "1 where the steady state is admissible", kind=_MASK),
+    },
+    "regimes": {
+        "run": _var("regime run index", "index of the run", kind=_COUNT),
+        "root": _var("steady-state root index", "index of a steady speed at the force",
+                     kind=_COUNT),
+        "curve": _var("atlas curve index", "index of the tabulated atlas curve", kind=_COUNT),
+        "curve_v": _var("crack speed of the atlas curve", "v/v_c"),
+        **_RUN_LABELS,
+        **_RUN_PARAMS,
+        **_RUN_COMMON,
+        "regime": _var(
+            "propagation regime",
+            "0 arrest (the crack stops), 1 steady (failure intervals constant to 2 %), "
+            "2 periodic (intervals repeat with the period in failures given by `period`: "
+            "2 = alternation, > 2 = clusters), 3 irregular; over the last half of the failures",
+            kind=_COUNT,
+        ),
+        "period": _var("regime period", "period in failures of a periodic regime; 0 otherwise",
+                       kind=_COUNT),
+        "speed_min": _var("lowest period-averaged speed",
+                          "minimum over the window of the speed averaged over one period "
+                          "(one failure for non-periodic runs), units of v_c"),
+        "speed_max": _var("highest period-averaged speed", "as speed_min, the maximum"),
+        "steady_speed": _var(
+            "steady speeds at the applied force",
+            "every speed where the atlas force relation equals the force, highest first; NaN "
+            "past the count; units of v_c",
+        ),
+        "steady_admissible": _var("admissibility of each steady speed",
+                                  "1 where that steady state is admissible", kind=_MASK),
+        "n_admissible": _var("number of admissible steady speeds at the force",
+                             "how many entries of steady_speed are admissible", kind=_COUNT),
+        "reached_admissible": _var(
+            "reached an admissible steady state",
+            "1 where the run is steady and its speed is within 0.5 % of an admissible steady "
+            "speed at that force",
+            kind=_MASK,
+        ),
+        "nearest_steady_speed": _var(
+            "nearest admissible steady speed",
+            "the admissible steady speed closest to the measured speed; NaN if none",
+        ),
+        "curve_criterion": _var("criterion of the atlas curve", "criterion name", kind="label"),
+        "curve_load": _var("load case of the atlas curve", "load case name", kind="label"),
+        "curve_parameters": _var("parameters of the atlas curve", "name=value text",
+                                 kind="label"),
+        "curve_force": _var("atlas force at steady speed", "Phi_load(v) u_s/u0(v), F/(k u_s)"),
+        "curve_admissible": _var("atlas admissibility of the steady state",
+                                 "1 where the steady state is admissible", kind=_MASK),
+    },
+}
+_RUN_VARS = (*_RUN_LABELS, *_RUN_PARAMS, *_RUN_COMMON)
+_CURVE_VARS = {
+    "curve_criterion": ("curve",),
+    "curve_load": ("curve",),
+    "curve_parameters": ("curve",),
+    "curve_force": ("curve", "curve_v"),
+    "curve_admissible": ("curve", "curve_v"),
+}
+_SIM_SCHEMA = {
+    "simulation": {
+        "coords": {"run": ("run",), "curve": ("curve",), "curve_v": ("curve_v",),
+                   "root": ("root",)},
+        "variables": {
+            **{n: ("run",) for n in _RUN_VARS},
+            **{n: ("run",) for n in ("parameter", "regime", "predicted_speed",
+                                     "force_atlas_at_speed", "force_paper_eq5", "opening",
+                                     "max_u_beyond_window")},
+            "steady_speed": ("run", "root"),
+            "steady_admissible": ("run", "root"),
+            **_CURVE_VARS,
+            "curve_parameter": ("curve",),
+        },
+    },
+    "regimes": {
+        "coords": {"run": ("run",), "root": ("root",), "curve": ("curve",),
+                   "curve_v": ("curve_v",)},
+        "variables": {
+            **{n: ("run",) for n in _RUN_VARS},
+            **{n: ("run",) for n in ("regime", "period", "speed_min", "speed_max",
+                                     "n_admissible", "reached_admissible",
+                                     "nearest_steady_speed")},
+            "steady_speed": ("run", "root"),
+            "steady_admissible": ("run", "root"),
+            **_CURVE_VARS,
+        },
+    },
+}
+SCHEMA = MappingProxyType(
+    {
+        **SCHEMA,
+        **{
+            s: MappingProxyType({k: MappingProxyType(v) for k, v in d.items()})
+            for s, d in _SIM_SCHEMA.items()
+        },
+    }
+)
+VARIABLES = MappingProxyType(
+    {**VARIABLES, **{s: MappingProxyType({**_COORDS, **v}) for s, v in _SIM_STAGE_VARS.items()}}
+)

@@ -1,0 +1,124 @@
+"""Campaigns of simulations (``make verify``, ``make regimes``): one task per run, run on the
+atlas executors (``atlas.parallel``: processes by default, a LocalCluster or a scheduler on
+request), results assembled into a CF dataset through ``atlas.metadata`` and ``atlas.io``.
+
+A task is a plain dict (criterion, params, load, force, start, start speed, chain settings) and
+``run_task`` is a pure function of it, so the dataset does not depend on the executor or on the
+order in which runs finish (the machine-dependent wall time and throughput aside).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["CampaignConfig", "param_text", "run_all", "run_task"]
+
+PARAM_NAMES = ("tau", "D", "p", "d")
+
+
+def param_text(params: dict) -> str:
+    """Parameters as name=value text ("" for brittle), e.g. "tau=5" or "D=0.1,p=3"."""
+    return ",".join(f"{k}={params[k]:g}" for k in sorted(params) if k != "span")
+
+
+@dataclass(frozen=True)
+class CampaignConfig:
+    """What ``atlas.io.make_cube`` records of a campaign: its title and its JSON text."""
+
+    title: str
+    data: dict = field(default_factory=dict)
+
+    def to_json(self) -> str:
+        return json.dumps(self.data, sort_keys=True, default=float)
+
+    @property
+    def sha256(self) -> str:
+        return hashlib.sha256(self.to_json().encode()).hexdigest()
+
+    def describe(self) -> str:
+        return f"{len(self.data.get('tasks', []))} runs"
+
+
+def _start_state(task: dict):
+    """Wiener-Hopf steady state at the start speed: u0 from F = Phi_load(v) u0 (u_s = 1)."""
+    from atlas.loads import force_ratio
+
+    from .api import steady_initial_state
+
+    v = float(task["v_start"])
+    sim = task["sim"]
+    u0 = task["force"] / float(np.asarray(force_ratio(v, task["load"])).ravel()[0])
+    return steady_initial_state(v, sim["n_masses"], sim["n0"], u0)
+
+
+def run_task(task: dict) -> dict:
+    """Run one simulation task; returns the failure history and the run's bookkeeping."""
+    from .api import make_kernel, simulate_chain
+
+    params = dict(task["params"])
+    criterion = task["criterion"]
+    sim = dict(task["sim"])
+    span = sim.pop("pseudo_span", 1)
+    if criterion == "incubation_pseudo":
+        kernel = make_kernel(criterion, tau=params["tau"], psi=task["psi_table"],
+                             pseudo_span=span)
+    else:
+        kernel = make_kernel(criterion, **{k: params.get(k) for k in PARAM_NAMES})
+    if task["load"] == "far_field_tension":
+        sim["tension_end"] = "free" if task["start"] == "steady" else "matched"
+    if task["start"] == "steady":
+        if not (np.isfinite(task["v_start"]) and 0 < task["v_start"] < 1):
+            raise ValueError(f"start='steady' needs a start speed in (0, 1): {task}")
+        u, vel = _start_state(task)
+        sim.update(initial_displacement=u, initial_velocity=vel)
+    r = simulate_chain(task["force"], load=task["load"], kernel=kernel, **sim)
+    return {
+        "fail_index": r.fail_index,
+        "fail_time": r.fail_time,
+        "opening": r.opening,
+        "ahead": r.ahead,
+        "t_end": r.t_end,
+        "wall_time": r.wall_time,
+        "mass_steps": r.mass_steps,
+        "max_u_beyond_window": r.settings["max_u_beyond_window"],
+        "dt": r.settings["dt"],
+    }
+
+
+def _run_chunk(tasks: list) -> list:
+    return [run_task(t) for t in tasks]
+
+
+def run_all(tasks: list, *, desc: str, executor: dict | None = None, chunk: int = 1) -> list:
+    """``[run_task(t) for t in tasks]`` on the atlas executor (``executor`` = the keyword
+    arguments of ``atlas.parallel.executor``; default 2 processes), in task order. The
+    compiled engine is loaded (or compiled) once here first so the workers find it cached."""
+    from atlas.parallel import executor as make_executor
+
+    from .numba_kernels import compile_all
+
+    compile_all()
+    opts = {"processes": 2} if executor is None else dict(executor)
+    # longest tasks first would balance better, but the order must not depend on timing:
+    # chunks are consecutive task groups, results come back in task order
+    groups = [tasks[i : i + chunk] for i in range(0, len(tasks), chunk)]
+    with make_executor(**opts) as ex:
+        parts = ex.map(_run_chunk, [(g,) for g in groups], sizes=[len(g) for g in groups],
+                       desc=desc)
+    out = []
+    for p in parts:
+        out.extend(p)
+    return out
+
+
+def pad(rows, width: int, fill=math.nan, dtype=float) -> np.ndarray:
+    """Ragged rows as a (n, width) array padded with ``fill``."""
+    arr = np.full((len(rows), max(width, 1)), fill, dtype=dtype)
+    for i, r in enumerate(rows):
+        arr[i, : len(r)] = r
+    return arr
