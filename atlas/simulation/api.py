@@ -161,7 +161,8 @@ def prescribed_tip_profile(v: float, n_masses: int = 800, n0: int = 50, half_wid
     return eta[sel], r.u[sel] / r.opening[-1], r.mass_steps
 
 
-def steady_initial_state(v: float, n_masses: int, n0: int, u0: float, *, profile=None):
+def steady_initial_state(v: float, n_masses: int, n0: int, u0: float, *, profile=None,
+                         load_site: int | None = None, force: float | None = None):
     """Displacements and velocities of the steady crack at speed v, tip between n0-1 and n0.
 
     u_i = u0 w(eta_i), du_i/dt = -v u0 w'(eta_i), eta_i = i - n0 + 1/2 (half an interval after
@@ -170,6 +171,13 @@ def steady_initial_state(v: float, n_masses: int, n0: int, u0: float, *, profile
     criterion, u_s/Psi (IT), u_s/Lambda (TB). Units: u_s, v_c, lattice spacing.
     Started this way, a run isolates the stability of the steady state from the transient
     that leads to it from rest.
+
+    With ``load_site`` and ``force`` (remote_point_force), the masses left of the load site
+    get the state that the point force leaves there in the steady regime: a left-running wave
+    of strain -F v/(1 + v) (the force F = k B (1 + v) with B = F/(1 + v) the strain between the
+    load and the tip, and k (B - eps_left) = F at the load), moving with the velocity of the load
+    site. Without it the Wiener-Hopf far field would be imposed behind the load too, and the
+    mismatch at the load site sends a transient to the tip.
     """
     check_range("v", v, 0.0, 1.0, lo_open=True)
     if profile is None:
@@ -177,7 +185,14 @@ def steady_initial_state(v: float, n_masses: int, n0: int, u0: float, *, profile
     eta = np.arange(int(n_masses)) - int(n0) + 0.5
     w = np.asarray(profile(float(v), eta), dtype=float).reshape(-1)
     dw = np.asarray(profile(float(v), eta, derivative=1), dtype=float).reshape(-1)
-    return u0 * w, -float(v) * u0 * dw
+    u, vel = u0 * w, -float(v) * u0 * dw
+    if load_site is not None and force is not None and load_site > 0:
+        site = int(load_site)
+        strain_left = -float(force) * v / (1.0 + v)  # eps = -(u_{i+1} - u_i)
+        i = np.arange(site)
+        u[:site] = u[site] + strain_left * (site - i)
+        vel[:site] = vel[site]
+    return u, vel
 
 
 def single_bond_failure_time(

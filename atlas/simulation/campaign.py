@@ -53,6 +53,10 @@ def _start_state(task: dict):
     v = float(task["v_start"])
     sim = task["sim"]
     u0 = task["force"] / float(np.asarray(force_ratio(v, task["load"])).ravel()[0])
+    if task["load"] == "remote_point_force":
+        site = sim.get("load_site", sim["n0"] // 2)
+        return steady_initial_state(v, sim["n_masses"], sim["n0"], u0, load_site=site,
+                                    force=task["force"])
     return steady_initial_state(v, sim["n_masses"], sim["n0"], u0)
 
 
@@ -122,3 +126,50 @@ def pad(rows, width: int, fill=math.nan, dtype=float) -> np.ndarray:
     for i, r in enumerate(rows):
         arr[i, : len(r)] = r
     return arr
+
+
+def task_key(task: dict) -> str:
+    """A stable name for a task's stored result (hash of everything that defines the run)."""
+    keep = {k: task[k] for k in ("criterion", "params", "load", "force", "start", "v_start",
+                                 "sim")}
+    text = json.dumps(keep, sort_keys=True, default=float)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def run_task_stored(task: dict, store: str | None) -> dict:
+    """``run_task``, its result kept in ``store`` (one .npz per run, written to a temporary
+    file and renamed) and read back from there when it is already present (``--resume``)."""
+    import os
+    from pathlib import Path
+
+    if store is None:
+        return run_task(task)
+    path = Path(store) / f"{task_key(task)}.npz"
+    if path.is_file():
+        with np.load(path) as z:
+            return {k: (z[k] if z[k].ndim else z[k].item()) for k in z.files}
+    result = run_task(task)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as fh:
+        np.savez(fh, **{k: np.asarray(v) for k, v in result.items()})
+    os.replace(tmp, path)
+    return result
+
+
+def _run_stored_chunk(tasks: list, store) -> list:
+    return [run_task_stored(t, store) for t in tasks]
+
+
+def run_all_stored(tasks: list, store, *, desc: str, executor: dict | None = None) -> list:
+    """``run_all`` with per-run storage in ``store`` (see ``run_task_stored``)."""
+    from atlas.parallel import executor as make_executor
+
+    from .numba_kernels import compile_all
+
+    compile_all()
+    opts = {"processes": 2} if executor is None else dict(executor)
+    with make_executor(**opts) as ex:
+        parts = ex.map(_run_stored_chunk, [([t], store) for t in tasks],
+                       sizes=[1] * len(tasks), desc=desc)
+    return [p[0] for p in parts]

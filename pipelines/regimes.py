@@ -1,0 +1,270 @@
+"""Regime atlas: which of the admissible steady states does the chain actually reach?
+
+For each criterion with a simulator kernel and each of its parameter values, for each load
+(remote_point_force, incident_wave) and ~30 forces from below the smallest force that admits a
+steady state up to the force of v ~ 0.9, run the chain from rest; where the atlas admits a
+steady state at that force, run it a second time from the Wiener-Hopf solution at the highest
+admissible speed (tells "not reached from rest" from "unstable"). Each run is classified
+(``atlas.simulation.observables.classify_regime``: arrest, steady, periodic with its period in
+failures, irregular) and compared with every steady speed of the atlas at its force.
+
+Writes ``outputs/regimes.nc`` (stage "regimes" of ``atlas.metadata``, through ``atlas.io``:
+temporary file, then rename, so an interrupted campaign leaves the previous file intact) and one
+figure per criterion, ``outputs/figures/regimes_<criterion>.png/.pdf``. Every run's result is
+kept in ``outputs/regimes_runs/`` as it finishes; ``--resume`` reuses them.
+
+Units: k = M = 1, spacing 1, v_c = 1; forces F/(k u_s) (incident_wave: strain amplitude a/u_s);
+tau, D in 1/v_c; d in lattice spacings.
+
+Usage: ``python -m pipelines.regimes [--quick] [--resume] [--out PATH] [--processes N |
+--workers N | --scheduler ADDRESS | --serial]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from atlas.simulation.campaign import CampaignConfig, pad, param_text, run_all_stored
+from atlas.simulation.observables import REGIME_CODES, classify_regime
+from atlas.simulation.settings import check_range
+from atlas.simulation.steady_state import steady_ratio
+from pipelines.verify import add_executor_arguments, executor_options
+
+FULL_CONFIG = {
+    "parameters": [
+        ("brittle", {}),
+        *[("incubation", {"tau": t}) for t in (0.5, 1.0, 2.0, 3.0, 5.0, 10.0)],
+        *[("tuler_butcher", {"D": D}) for D in (0.01, 0.03, 0.05, 0.1, 0.2)],
+        ("generalised_tuler_butcher", {"D": 0.1, "p": 3.0}),
+        ("structural_temporal", {"tau": 1.0, "d": 0.5}),
+    ],
+    "loads": ["remote_point_force", "incident_wave"],
+    "n_forces": 30,
+    "v_top": 0.9,
+    "curve_v": [round(x, 4) for x in np.arange(0.05, 0.9501, 0.0025)],
+    # 800 masses, dt = 0.02: a crack at v = 0.1 breaks ~170 bonds by t = 2000, enough for the
+    # classifier (last half, periods up to 12 need 36 intervals); fast cracks stop at the end
+    "sim": {
+        "n_masses": 800, "n0": 60, "dt": 0.02, "left_layer": 20, "right_layer": 30,
+        "stop_margin": 40, "t_end": 2000.0, "pseudo_span": 2,
+    },
+}
+QUICK_CONFIG = {
+    "parameters": [("brittle", {}), ("incubation", {"tau": 1.0}), ("tuler_butcher", {"D": 0.1})],
+    "loads": ["remote_point_force"],
+    "n_forces": 4,
+    "v_top": 0.7,
+    "curve_v": [round(x, 4) for x in np.arange(0.2, 0.9001, 0.01)],
+    "sim": {
+        "n_masses": 300, "n0": 40, "dt": 0.02, "left_layer": 15, "right_layer": 30,
+        "stop_margin": 30, "t_end": 500.0, "pseudo_span": 2,
+    },
+}
+MIN_FAILURES = 12  # the classifier's minimum (observables.classify_regime)
+REACHED_TOL = 5e-3  # a steady run "reaches" an admissible steady state within 0.5 %
+
+
+def check_config(config) -> None:
+    """ValueError naming the setting when the campaign cannot work as configured."""
+    sim = config["sim"]
+    check_range("n_forces", config["n_forces"], 2, 1000, integer=True)
+    check_range("v_top", config["v_top"], 0.0, 1.0, lo_open=True)
+    room = sim["n_masses"] - sim["n0"] - sim["right_layer"] - sim["stop_margin"]
+    if room < 2 * MIN_FAILURES:
+        raise ValueError(
+            f"n_masses={sim['n_masses']} is too short: the crack needs room for "
+            f">= {2 * MIN_FAILURES} failures beyond n0 + right_layer + stop_margin"
+        )
+    arrival = sim["n0"] - sim["n0"] // 2  # point force at n0 // 2: wave arrival at the tip
+    if sim["t_end"] <= arrival + 2 * MIN_FAILURES:
+        raise ValueError(
+            f"t_end={sim['t_end']} is too short for the requested chain: the load reaches the "
+            f"tip at t = {arrival} and the run needs >= {2 * MIN_FAILURES} failures after it"
+        )
+    for load in config["loads"]:
+        if load not in ("remote_point_force", "incident_wave", "far_field_tension"):
+            raise ValueError(f"load={load!r}: valid remote_point_force, incident_wave, "
+                             "far_field_tension")
+
+
+def curves(config) -> dict:
+    """(criterion, params text) -> (ratio, admissible) on curve_v; forces per load follow."""
+    v = np.asarray(config["curve_v"], dtype=float)
+    return {(c, param_text(p)): (steady_ratio(c, p, v), p) for c, p in config["parameters"]}
+
+
+def _force(ratio, v, load):
+    from atlas.loads import force_ratio
+
+    phi = np.asarray(force_ratio(v, load), dtype=float).reshape(v.shape)
+    ok = np.isfinite(ratio) & (ratio > 0)
+    return np.where(ok, phi / np.where(ok, ratio, 1.0), np.nan)
+
+
+def steady_speeds(force, v, F, adm) -> list[tuple[float, bool]]:
+    """Every speed where the tabulated curve F(v) crosses ``force`` (linear interpolation;
+    curve step 0.0025 gives the root to ~1e-5), with the admissibility of its grid cell (both
+    ends admissible), highest first."""
+    out = []
+    fc = F - force
+    for j in range(v.size - 1):
+        a, b = fc[j], fc[j + 1]
+        if not (np.isfinite(a) and np.isfinite(b)) or a * b > 0 or (a == 0 and j > 0):
+            continue
+        r = v[j] if a == b else v[j] + (v[j + 1] - v[j]) * a / (a - b)
+        out.append((float(r), bool(adm[j] and adm[j + 1])))
+    return sorted(out, reverse=True)
+
+
+def force_grid(F, adm, v, v_top, n):
+    """n forces from 0.95 x the smallest admissible force to the force at v_top."""
+    Fa = F[adm & np.isfinite(F)]
+    if Fa.size == 0:
+        return np.zeros(0)
+    lo = 0.95 * float(Fa.min())
+    hi = float(np.interp(v_top, v[np.isfinite(F)], F[np.isfinite(F)]))
+    return np.round(np.linspace(lo, max(hi, 1.05 * lo), n), 4)
+
+
+def build_tasks(config, tabulated):
+    v = np.asarray(config["curve_v"], dtype=float)
+    tasks, meta = [], []
+    tables = {}
+    for (c, ptext), ((ratio, adm), params) in tabulated.items():
+        for load in config["loads"]:
+            F = _force(ratio, v, load)
+            ok = adm & np.isfinite(F)
+            for force in force_grid(F, ok, v, config["v_top"], config["n_forces"]):
+                roots = steady_speeds(float(force), v, F, ok)
+                starts = [("rest", float("nan"))]
+                adm_roots = [r for r, a in roots if a]
+                if adm_roots:
+                    starts.append(("steady", adm_roots[0]))
+                for start, vs in starts:
+                    task = {"criterion": c, "params": dict(params), "load": load,
+                            "force": float(force), "start": start, "v_start": vs,
+                            "sim": dict(config["sim"]), "psi_table": None}
+                    if c == "incubation_pseudo":  # not in the default set; kept general
+                        from atlas import psi
+                        from atlas.simulation.kernels import psi_table
+
+                        tables.setdefault(params["tau"], psi_table(psi, params["tau"]))
+                        task["psi_table"] = tables[params["tau"]]
+                    tasks.append(task)
+                    meta.append(roots)
+    return tasks, meta
+
+
+def _row(task, roots, result):
+    o = classify_regime(result["fail_index"], result["fail_time"], result["t_end"])
+    adm = [r for r, a in roots if a]
+    nearest = min(adm, key=lambda r: abs(r - o["speed"])) if adm else float("nan")
+    reached = (
+        o["regime"] == "steady" and np.isfinite(nearest)
+        and abs(o["speed"] / nearest - 1) < REACHED_TOL
+    )
+    wall = float(result["wall_time"])
+    return {
+        "criterion": task["criterion"], "load": task["load"], "start": task["start"],
+        "parameters": param_text(task["params"]),
+        **{k: float(task["params"].get(k, np.nan)) for k in ("tau", "D", "p", "d")},
+        "force": task["force"], "speed": o["speed"], "speed_spread": o["speed_spread"],
+        "n_failures": o["n_failures"], "wall_time": wall,
+        "mass_steps_per_s": float(result["mass_steps"]) / wall if wall > 0 else float("nan"),
+        "regime": REGIME_CODES[o["regime"]], "period": o["period"],
+        "speed_min": o["speed_min"], "speed_max": o["speed_max"],
+        "n_admissible": len(adm), "reached_admissible": bool(reached),
+        "nearest_steady_speed": nearest,
+        "steady_speed": [r for r, _ in roots], "steady_admissible": [a for _, a in roots],
+    }
+
+
+def run_regimes(config=None, *, executor=None, store=None) -> xr.Dataset:
+    """The regime dataset (stage "regimes"); ``store``: directory of per-run results."""
+    from atlas import metadata as md
+    from atlas.io import make_cube
+
+    config = QUICK_CONFIG if config is None else config
+    check_config(config)
+    t0 = time.perf_counter()
+    tab = curves(config)
+    tasks, meta = build_tasks(config, tab)
+    results = run_all_stored(tasks, store, desc="regime runs", executor=executor)
+    rows = [_row(t, m, r) for t, m, r in zip(tasks, meta, results, strict=True)]
+    v = np.asarray(config["curve_v"], dtype=float)
+    width = max([len(r["steady_speed"]) for r in rows] + [1])
+    scalar = [k for k in rows[0] if k not in ("steady_speed", "steady_admissible")]
+    variables = {k: np.array([r[k] for r in rows]) for k in scalar}
+    for k in ("n_failures", "regime", "period", "n_admissible"):
+        variables[k] = variables[k].astype(np.int64)
+    variables["steady_speed"] = pad([r["steady_speed"] for r in rows], width)
+    variables["steady_admissible"] = pad([r["steady_admissible"] for r in rows], width,
+                                         fill=False, dtype=bool)
+    ckeys = [(c, pt, load) for (c, pt) in tab for load in config["loads"]]
+    variables.update(
+        curve_criterion=np.array([k[0] for k in ckeys], dtype=object),
+        curve_parameters=np.array([k[1] for k in ckeys], dtype=object),
+        curve_load=np.array([k[2] for k in ckeys], dtype=object),
+        curve_force=np.array([_force(tab[k[:2]][0][0], v, k[2]) for k in ckeys]),
+        curve_admissible=np.array(
+            [tab[k[:2]][0][1] & np.isfinite(_force(tab[k[:2]][0][0], v, k[2])) for k in ckeys]
+        ),
+    )
+    coords = {"run": np.arange(len(rows)), "root": np.arange(width),
+              "curve": np.arange(len(ckeys)), "curve_v": v}
+    data = {k: val for k, val in config.items()}
+    data["parameters"] = [[c, p] for c, p in config["parameters"]]
+    cfg = CampaignConfig("Admissibility Atlas: regime atlas of the time-domain chain", data)
+    numerics = {f"sim_{k}": val for k, val in config["sim"].items()}
+    numerics["wall_time_s"] = round(time.perf_counter() - t0, 1)
+    numerics["reached_tolerance"] = REACHED_TOL
+    ds = make_cube("regimes", coords, variables, config=cfg, numerics=numerics,
+                   detail=f"{len(rows)} runs")
+    ds["regime"].attrs.update(flag_values=md.REGIME_FLAG_VALUES,
+                              flag_meanings=md.REGIME_FLAG_MEANINGS)
+    return ds
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="the quick configuration")
+    ap.add_argument("--resume", action="store_true",
+                    help="reuse the runs already stored in the scratch directory")
+    ap.add_argument("--out", default="outputs/regimes.nc")
+    ap.add_argument("--figures", default=None,
+                    help="figure directory (default: figures/ next to --out)")
+    add_executor_arguments(ap)
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    store = out.parent / f"{out.stem}_runs"
+    if not args.resume and store.exists():
+        shutil.rmtree(store)
+    t0 = time.perf_counter()
+    from atlas.io import write_cube
+
+    ds = run_regimes(QUICK_CONFIG if args.quick else FULL_CONFIG,
+                     executor=executor_options(args), store=str(store))
+    write_cube(ds, out)
+    print(f"wrote {out}: {ds.sizes['run']} runs in {time.perf_counter() - t0:.1f} s")
+    from atlas.plotting.regimes import plot_regimes
+    from atlas.plotting.style import save_figure
+
+    fig_dir = Path(args.figures) if args.figures else out.parent / "figures"
+    os.makedirs(fig_dir, exist_ok=True)
+    with xr.open_dataset(out) as written:
+        written = written.load()
+        for crit in dict.fromkeys(str(c) for c in written.curve_criterion.values):
+            for path in save_figure(plot_regimes(written, crit), fig_dir / f"regimes_{crit}"):
+                print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,162 @@
+"""Criterion kernels, the kernel protocol, the chain model (gamma, beta) and bad input.
+
+Units: k = M = 1, spacing 1, v_c = 1, u_s = 1.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from atlas.criteria.brittle import Brittle
+from atlas.simulation import (
+    kernel_for,
+    simulate_chain,
+    single_bond_failure_time,
+)
+from atlas.simulation.kernels import BrittleState, Kernel
+
+QUICK = dict(n_masses=400, n0=40, dt=0.02, left_layer=15, right_layer=30, stop_margin=40)
+
+
+# ---------------------------------------------------------------------------------------------
+# single bond: generalised Tuler-Butcher against its closed form
+# ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("p", [1.0, 1.5, 3.0])
+@pytest.mark.parametrize("r", [0.3, 4.0])
+def test_single_bond_generalised_tuler_butcher(p, r):
+    # u = r t: int_{1/r}^{t} (r s - 1)^p ds = (r t - 1)^(p+1)/(r (p+1)) = D, so
+    # t_f = 1/r + ((p + 1) D / r^p)^(1/(p+1)). The trapezoidal damage is second order in dt:
+    # the error at dt = 0.01 is below 1e-4 here (measured <= 1.4e-5) and at most a quarter of
+    # the dt = 0.02 error plus round-off (the trapezoid error constant, 4 +- 0.5 per halving,
+    # where the error is not already at round-off).
+    D = 0.1
+    expected = 1 / r + ((p + 1) * D / r**p) ** (1 / (p + 1))
+    e1 = single_bond_failure_time("generalised_tuler_butcher", r, D=D, p=p, dt=0.02) - expected
+    e2 = single_bond_failure_time("generalised_tuler_butcher", r, D=D, p=p, dt=0.01) - expected
+    assert abs(e2) < 1e-4
+    if abs(e2) > 1e-12:
+        assert 3.5 < e1 / e2 < 4.5
+
+
+def test_generalised_tb_at_p2_is_tuler_butcher():
+    a = simulate_chain(3.0, criterion="tuler_butcher", D=0.1, t_end=300.0, **QUICK)
+    b = simulate_chain(3.0, criterion="generalised_tuler_butcher", D=0.1, p=2.0, t_end=300.0,
+                       **QUICK)
+    np.testing.assert_array_equal(a.fail_index, b.fail_index)
+    np.testing.assert_array_equal(a.fail_time, b.fail_time)  # same operations at p = 2
+
+
+def test_structural_temporal_small_d_is_incubation():
+    # d -> 0: the mean over d ahead is the bond's own opening; Psi_ST - Psi = O(d/(v tau)).
+    # At d = 0.01, tau = 2 the steady speeds agree to 2e-3 (measured 4e-4).
+    kw = dict(QUICK, t_end=800.0, engine="numba")
+    a = simulate_chain(3.0, criterion="incubation", tau=2.0, **kw).observables()
+    b = simulate_chain(3.0, criterion="structural_temporal", tau=2.0, d=0.01, **kw).observables()
+    assert a["regime"] == b["regime"] == "steady"
+    assert b["speed"] == pytest.approx(a["speed"], rel=2e-3)
+
+
+# ---------------------------------------------------------------------------------------------
+# the kernel protocol: a criterion's own kernel() comes first
+# ---------------------------------------------------------------------------------------------
+class _HalfStrength(BrittleState):
+    """Brittle at u = 1/2 u_s (a user's kernel state: NumPy only)."""
+
+    def __init__(self, n, u_init, dt):
+        self.threshold = 0.5
+
+
+class _SoftBrittle(Brittle):
+    name = "soft_brittle"
+
+    def kernel(self, **params):
+        return type("Spec", (), {"name": "soft_brittle", "params": {}, "step_multiple": None,
+                                 "compiled": None, "build": staticmethod(_HalfStrength)})()
+
+
+def test_criterion_kernel_first_then_builtin_table():
+    assert isinstance(kernel_for("brittle"), Kernel)
+    own = kernel_for(_SoftBrittle())
+    assert own.name == "soft_brittle"
+    # openings at failure are u_s/2 (Hermite root of a linear-in-time g: round-off)
+    r = simulate_chain(1.5, criterion=_SoftBrittle(), engine="auto", t_end=200.0, **QUICK)
+    assert r.settings["engine"] == "numpy" and r.fail_index.size > 20
+    np.testing.assert_allclose(r.opening, 0.5, atol=1e-5)
+    with pytest.raises(ValueError, match="no compiled kernel"):
+        simulate_chain(1.5, criterion=_SoftBrittle(), engine="numba", t_end=50.0, **QUICK)
+    # a registered criterion without a kernel of its own falls back to the built-in table
+    assert kernel_for(Brittle()).name == "brittle"
+
+
+# ---------------------------------------------------------------------------------------------
+# the chain model: next-nearest neighbours gamma, substrate beta
+# ---------------------------------------------------------------------------------------------
+def _energy(u, v, intact, gamma, beta):
+    du = np.diff(u)
+    d2 = u[2:] - u[:-2]
+    e = 0.5 * np.sum(v * v) + 0.5 * np.sum(du * du) + 0.5 * gamma * np.sum(d2 * d2)
+    e += 0.5 * beta * np.sum(intact * u * u)
+    # springs to the fixed wall beyond the right end (u_N = u_{N+1} = 0)
+    return e + 0.5 * u[-1] ** 2 + 0.5 * gamma * (u[-1] ** 2 + u[-2] ** 2)
+
+
+@pytest.mark.parametrize(("gamma", "beta"), [(0.0, 1.0), (0.3, 0.5)])
+def test_energy_conserved_with_gamma_beta(gamma, beta):
+    # no load, no dashpots, no failures: the equations of motion derive from _energy, so
+    # velocity Verlet keeps it to O(dt^2) (relative drift < 1e-4 at dt = 0.02, measured < 2e-5)
+    # in both engines. An error in a gamma or beta term shows up as an O(1) drift.
+    N = 300
+    x = np.arange(N)
+    u0 = 0.5 * np.exp(-(((x - 150) / 12.0) ** 2))
+    intact = np.ones(N)
+    intact[:40] = 0
+    e0 = _energy(u0, np.zeros(N), intact, gamma, beta)
+    for engine in ("numpy", "numba"):
+        r = simulate_chain(0.0, load="far_field_tension", tension_end="free", n_masses=N, n0=40,
+                           dt=0.02, t_end=100.0, right_layer=0, initial_displacement=u0,
+                           gamma=gamma, beta=beta, engine=engine)
+        assert r.fail_index.size == 0
+        assert abs(_energy(r.u, r.v, intact, gamma, beta) / e0 - 1) < 1e-4
+
+
+def test_next_nearest_neighbours_speed_up_the_load_wave():
+    # long-wave speed c = sqrt(1 + 4 gamma): the incident step front reaches mass x at x/c.
+    # gamma = 0.75 doubles c; the displacement at mass 150 at t = 100 is 0 for gamma = 0 (front
+    # at 100) and a (c t - x) = 200 - 150 = 50 for c = 2 (strain a = 1): 10 % for the
+    # lattice tail near the front.
+    kw = dict(load="incident_wave", n_masses=600, n0=500, dt=0.02, t_end=100.0, right_layer=30,
+              stop_margin=10)
+    slow = simulate_chain(1.0, **kw)
+    fast = simulate_chain(1.0, gamma=0.75, **kw)
+    assert abs(slow.u[150]) < 1e-3
+    assert fast.u[150] == pytest.approx(50.0, rel=0.1)
+
+
+# ---------------------------------------------------------------------------------------------
+# bad input: ValueError naming the parameter
+# ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("kw", "name"),
+    [
+        (dict(dt=0.0), "dt"),
+        (dict(dt=0.2), "dt"),
+        (dict(force=-1.0), "force"),
+        (dict(criterion="incubation", tau=0.0), "tau"),
+        (dict(criterion="tuler_butcher", D=-1.0), "D"),
+        (dict(criterion="generalised_tuler_butcher", D=0.1, p=0.5), "p"),
+        (dict(criterion="structural_temporal", tau=1.0, d=-1.0), "d"),
+        (dict(criterion="griffith"), "criterion"),
+        (dict(load="gravity"), "load"),
+        (dict(n_masses=120, n0=40, right_layer=40, stop_margin=40), "n_masses"),
+        (dict(max_failures=10**6), "max_failures"),
+        (dict(gamma=-0.1), "gamma"),
+        (dict(beta=0.0), "beta"),
+        (dict(engine="gpu"), "engine"),
+    ],
+)
+def test_bad_input_names_the_parameter(kw, name):
+    kw = dict(kw)
+    force = kw.pop("force", 1.0)
+    with pytest.raises(ValueError, match=name):
+        simulate_chain(force, **kw)
