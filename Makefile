@@ -30,7 +30,8 @@ ATLAS := $(BIN)/atlas
 # it, pass VENV_DEP= so that a nested make never reinstalls it.
 VENV_DEP ?= $(STAMP)
 
-.PHONY: help venv test check lint bench clean atlas atlas-quick cubes figures verify verify-quick
+.PHONY: help venv test check lint bench clean atlas atlas-quick cubes figures verify verify-quick \
+	regimes regimes-resume regimes-quick
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | sort
@@ -120,14 +121,33 @@ atlas: cubes figures  ## build every cube and figure from CONFIG (default: embed
 atlas-quick: | $(STAMP)  ## small-grid atlas in outputs/quick (atlas/configs/quick.toml)
 	$(MAKE) --no-print-directory atlas CONFIG=$(QUICK_CONFIG) OUT=$(OUT)/quick
 
+# --- time-domain simulation (atlas/simulation): verify and the regime atlas -----------------
+# VERIFYFLAGS / REGIMEFLAGS choose the executor: --processes N (default 2), --workers N (dask
+# LocalCluster), --scheduler ADDRESS, --serial.
+SIM_SRC := atlas/simulate.py $(wildcard atlas/simulation/*.py) atlas/metadata.py atlas/io.py \
+	atlas/parallel.py $(wildcard atlas/criteria/*.py)
+VERIFYFLAGS ?= --processes 2
+REGIMEFLAGS ?= --processes 2
 SIMULATION_NC := $(OUT)/simulation.nc
-$(SIMULATION_NC): pipelines/verify.py atlas/simulate.py $(CORE_SRC) | $(STAMP)
-	$(BIN)/python -m pipelines.verify --out $@
+$(SIMULATION_NC): pipelines/verify.py $(SIM_SRC) $(CORE_SRC) atlas/plotting/verification.py | $(STAMP)
+	$(BIN)/python -m pipelines.verify --out $@ $(VERIFYFLAGS)
 
-verify: $(SIMULATION_NC)  ## time-domain simulation check (full: N = 2000, ~1 h) -> outputs/simulation.nc
+verify: $(SIMULATION_NC)  ## time-domain check of the atlas (N = 2000, every criterion with a kernel) -> outputs/simulation.nc
 
-verify-quick: | $(STAMP)  ## quick simulation check (7 runs, ~30 s) -> outputs/quick/simulation.nc
-	$(BIN)/python -m pipelines.verify --quick --out $(OUT)/quick/simulation.nc
+verify-quick: | $(STAMP)  ## quick time-domain check (9 runs) -> outputs/quick/simulation.nc
+	$(BIN)/python -m pipelines.verify --quick --out $(OUT)/quick/simulation.nc $(VERIFYFLAGS)
+
+REGIMES_NC := $(OUT)/regimes.nc
+$(REGIMES_NC): pipelines/regimes.py pipelines/verify.py $(SIM_SRC) $(CORE_SRC) atlas/plotting/regimes.py | $(STAMP)
+	$(BIN)/python -m pipelines.regimes --out $@ $(REGIMEFLAGS)
+
+regimes: $(REGIMES_NC)  ## regime atlas (which admissible states the chain reaches) -> outputs/regimes.nc
+
+regimes-resume: | $(STAMP)  ## continue an interrupted regime campaign (runs kept in outputs/regimes_runs)
+	$(BIN)/python -m pipelines.regimes --resume --out $(REGIMES_NC) $(REGIMEFLAGS)
+
+regimes-quick: | $(STAMP)  ## small regime campaign -> outputs/quick/regimes.nc
+	$(BIN)/python -m pipelines.regimes --quick --out $(OUT)/quick/regimes.nc $(REGIMEFLAGS)
 
 bench: $(STAMP)  ## benchmarks (wall time, peak memory) -> outputs/
 	$(BIN)/python -m pipelines.bench

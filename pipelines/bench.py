@@ -74,6 +74,10 @@ TARGETS = {
     "make_atlas_rss_bytes": 2 * 1024**3,
     "it_over_brittle": 1.5,
     "reintegrate_over_ring": 10.0,
+    "numba_brittle_mass_steps_per_s": 1e9,
+    "numba_it_tb_mass_steps_per_s": 5e8,
+    "numba_over_numpy": 10.0,
+    "verify_wall_s": 180.0,
 }
 
 #: settings of the two modes; --quick is a smoke run (< 60 s), not a measurement
@@ -710,6 +714,51 @@ def bench_sim(rep: Report, cfg: dict, runs: int) -> None:
     rep.target("ring buffer vs window re-integration at tau = 5 (criterion kernels)",
                "simulation", rk, TARGETS["reintegrate_over_ring"], sense=">=", unit="1",
                basis="median of per-call kernel-time ratios")
+    _bench_sim_numba(rep, sb, table, runs)
+
+
+def _bench_sim_numba(rep: Report, sb: dict, table, runs: int) -> None:
+    """The compiled engine on the same runs: mass-steps/s, compile time (excluded), speed-up
+    over NumPy, agreement of the failure times, the bare-loop ceiling, make verify's time."""
+    from atlas.simulation import bench_simulation
+    from atlas.simulation.numba_kernels import bare_verlet_rate
+
+    calls = [bench_simulation(repeat=1, psi=table, tau=5.0, engines=("numpy", "numba"),
+                              extra_cases=True, **sb) for _ in range(runs)]
+    crit = list(calls[0]["numba"])
+    nb = {c: stats([x["numba"][c]["mass_steps_per_s"] for x in calls]) for c in crit}
+    speedup = {c: stats([x["numba"][c]["speedup_over_numpy"] for x in calls]) for c in crit}
+    diff = {c: max(x["numba"][c]["max_fail_time_diff"] for x in calls) for c in crit}
+    bare = stats([bare_verlet_rate(sb["n_masses"]) for _ in range(max(runs, 1))])
+    verify_s = None
+    path = ROOT / "outputs" / "simulation.nc"
+    if path.is_file():
+        import xarray as xr
+
+        with xr.open_dataset(path) as ds:
+            verify_s = ds.attrs.get("numerics_wall_time_s")
+    rep.figure("simulation", numba=dict(
+        description="the same bench runs on the compiled engine (atlas.simulation."
+        "numba_kernels); compile/cache-load time of the first call excluded",
+        compile_s=float(calls[0]["numba_compile_s"]),
+        mass_steps_per_s=nb, speedup_over_numpy=speedup, max_fail_time_diff=diff,
+        bare_loop_mass_steps_per_s=bare,
+        make_verify_wall_s=verify_s,
+    ))
+    med = {c: nb[c]["median"] for c in crit}
+    rep.target("compiled engine, brittle", "simulation", med["brittle"],
+               TARGETS["numba_brittle_mass_steps_per_s"], sense=">=", unit="mass-steps/s")
+    for c in ("incubation", "tuler_butcher"):
+        rep.target(f"compiled engine, {c}", "simulation", med[c],
+                   TARGETS["numba_it_tb_mass_steps_per_s"], sense=">=", unit="mass-steps/s")
+    for c in ("brittle", "incubation", "tuler_butcher"):
+        rep.target(f"compiled over NumPy engine, {c}", "simulation", speedup[c]["median"],
+                   TARGETS["numba_over_numpy"], sense=">=", unit="1",
+                   basis="median of per-call wall ratios")
+    if verify_s is not None:
+        rep.target("make verify (full configuration), wall", "simulation", float(verify_s),
+                   TARGETS["verify_wall_s"], unit="s",
+                   basis="numerics_wall_time_s of outputs/simulation.nc (its own run)")
 
 
 # ------------------------------------------------------------------------------------------
@@ -772,6 +821,8 @@ def summary_rows(data: dict) -> list[tuple[str, str, str]]:
     if "simulation" in f:
         for c, st in f["simulation"]["mass_steps_per_s"].items():
             rows.append((f"simulation {c}, mass-steps/s", f"{st['median']:.3g}", ""))
+        for c, st in f["simulation"].get("numba", {}).get("mass_steps_per_s", {}).items():
+            rows.append((f"simulation {c}, compiled, mass-steps/s", f"{st['median']:.3g}", ""))
     if "dask" in f:
         d = f["dask"]
         rows.append(("dask job, 1 worker / 2 workers",

@@ -61,7 +61,7 @@ QUICK_CONFIG = {
     "loads": ["remote_point_force"],
     "n_forces": 4,
     "v_top": 0.7,
-    "curve_v": [round(x, 4) for x in np.arange(0.2, 0.9001, 0.01)],
+    "curve_v": [round(x, 4) for x in np.arange(0.2, 0.9001, 0.02)],
     "sim": {
         "n_masses": 300, "n0": 40, "dt": 0.02, "left_layer": 15, "right_layer": 30,
         "stop_margin": 30, "t_end": 500.0, "pseudo_span": 2,
@@ -137,7 +137,7 @@ def build_tasks(config, tabulated):
     v = np.asarray(config["curve_v"], dtype=float)
     tasks, meta = [], []
     tables = {}
-    for (c, ptext), ((ratio, adm), params) in tabulated.items():
+    for (c, _), ((ratio, adm), params) in tabulated.items():
         for load in config["loads"]:
             F = _force(ratio, v, load)
             ok = adm & np.isfinite(F)

@@ -425,45 +425,52 @@ def test_far_field_strain_gives_tension_relation():
 def test_verify_quick_dataset(tmp_path):
     from pipelines.verify import QUICK_CONFIG, run_verify, write_dataset
 
-    ds = run_verify(QUICK_CONFIG)
-    assert ds.sizes["run"] == 7
-    for name, var in ds.data_vars.items():
+    ds = run_verify(QUICK_CONFIG, executor={"serial": True})
+    assert ds.sizes["run"] == 9
+    for name, var in ds.variables.items():
         assert "long_name" in var.attrs, name
         if var.dtype.kind == "f":
             assert var.attrs["units"] in ("1", "s", "s-1"), name
-    assert ds.attrs["Conventions"] == "CF-1.11"
+    assert ds.attrs["Conventions"] == "CF-1.11" and ds.attrs["atlas_stage"] == "simulation"
     assert set(ds.criterion.values) == {
         "brittle",
         "incubation",
         "incubation_pseudo",
         "tuler_butcher",
+        "generalised_tuler_butcher",
+        "structural_temporal",
     }
-    assert ds.attrs["sim_n_masses"] == 400 and "verify_cases" in ds.attrs
+    assert ds.attrs["numerics_sim_n_masses"] == 400 and "atlas_config" in ds.attrs
     # the stored curves are the atlas relation: at the predicted speed the curve interpolates
     # to the applied force (curve step 0.025, curvature error < 2%)
     for j in range(ds.sizes["run"]):
         vp = float(ds.predicted_speed[j])
         if not np.isfinite(vp):
             continue
-        fam = (
-            "incubation"
-            if ds.criterion.values[j] == "incubation_pseudo"
-            else ds.criterion.values[j]
-        )
+        crit = str(ds.criterion.values[j])
+        fam = "incubation" if crit == "incubation_pseudo" else crit
         k = [
             i
             for i in range(ds.sizes["curve"])
             if ds.curve_criterion.values[i] == fam
             and ds.curve_load.values[i] == ds["load"].values[j]
+            and ds.curve_parameters.values[i] == ds.parameters.values[j]
         ][0]
         f_int = np.interp(vp, ds.curve_v.values, ds.curve_force.values[k])
         assert f_int == pytest.approx(float(ds.force[j]), rel=2e-2)
+        # every stored steady speed is a root of the curve at that force (same 2 %)
+        n = int(np.sum(np.isfinite(ds.steady_speed.values[j])))
+        for r in ds.steady_speed.values[j][:n]:
+            f_r = np.interp(r, ds.curve_v.values, ds.curve_force.values[k])
+            assert f_r == pytest.approx(float(ds.force[j]), rel=2e-2)
     # F = 1.5 point force from rest: arrested although the atlas predicts 0.3232 (trapping)
     r0 = ds.isel(run=0)
     assert str(r0.regime.values) == "arrested"
     assert float(r0.predicted_speed) == pytest.approx(0.3232, abs=1e-3)
     steady = ds.regime.values == "steady"
-    assert steady.sum() == 6
+    assert steady.sum() == 8
+    # all steady runs, the two new criteria included, within 0.5 % of the atlas (measured
+    # < 5e-4 at N = 400)
     rel = np.abs(ds.speed.values[steady] / ds.predicted_speed.values[steady] - 1)
     assert np.all(rel < 5e-3)
     out = write_dataset(ds, tmp_path / "simulation.nc")
@@ -472,7 +479,17 @@ def test_verify_quick_dataset(tmp_path):
     back = xr.open_dataset(out)
     np.testing.assert_array_equal(back.speed.values, ds.speed.values)
     np.testing.assert_array_equal(back.curve_admissible.values, ds.curve_admissible.values)
-    assert not list(tmp_path.glob("*.tmp"))
+    assert not list(tmp_path.glob("*.tmp")) and not list(tmp_path.glob(".*.tmp"))
+    # the same runs on 2 processes: identical data (machine-dependent timing aside)
+    par = run_verify(QUICK_CONFIG, executor={"processes": 2})
+    for name in ds.data_vars:
+        if name in ("wall_time", "mass_steps_per_s"):
+            continue
+        a, b = ds[name].values, par[name].values
+        if a.dtype.kind == "f":
+            np.testing.assert_array_equal(a, b, err_msg=name)
+        else:
+            assert list(a.ravel()) == list(b.ravel()), name
 
 
 # ---------------------------------------------------------------------------------------------

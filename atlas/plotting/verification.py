@@ -25,6 +25,8 @@ PANELS = {
     "brittle": "ideally brittle",
     "incubation": "incubation time",
     "tuler_butcher": "Tuler-Butcher",
+    "generalised_tuler_butcher": "generalised Tuler-Butcher",
+    "structural_temporal": "structural-temporal",
 }
 _LOAD_STYLE = {"remote_point_force": "-", "incident_wave": "--", "far_field_tension": ":"}
 _LOAD_LABEL = {
@@ -37,6 +39,8 @@ _SHADES = {
     "brittle": ["#222222"],
     "incubation": [COLORS["incubation"], "#6aa84f", "#8e44ad"],
     "tuler_butcher": [COLORS["tuler_butcher"], "#e69138", "#8e44ad"],
+    "generalised_tuler_butcher": ["#b8860b", "#2e8b57"],
+    "structural_temporal": ["#008080", "#9932cc"],
 }
 
 
@@ -44,8 +48,20 @@ def _family(criterion: str) -> str:
     return "incubation" if criterion == "incubation_pseudo" else criterion
 
 
-def _param_key(p: float) -> float | None:
+def _param_key(p) -> float | str | None:
+    if isinstance(p, str):
+        return p or None
     return None if not np.isfinite(p) else float(p)
+
+
+def _run_params(ds, j):
+    return str(ds.parameters.values[j]) if "parameters" in ds else float(ds.parameter.values[j])
+
+
+def _curve_params(ds, i):
+    if "curve_parameters" in ds:
+        return str(ds.curve_parameters.values[i])
+    return float(ds.curve_parameter.values[i])
 
 
 def plot_verification(ds: xr.Dataset, *, height: float = 2.6):
@@ -74,13 +90,15 @@ def plot_verification(ds: xr.Dataset, *, height: float = 2.6):
             for i in range(ds.sizes["curve"]):
                 if ds.curve_criterion.values[i] != fam:
                     continue
-                p = _param_key(float(ds.curve_parameter.values[i]))
+                p = _param_key(_curve_params(ds, i))
                 if p not in params:
                     params.append(p)
                 color = _SHADES[fam][params.index(p) % len(_SHADES[fam])]
                 load = str(ds.curve_load.values[i])
                 lab = _LOAD_LABEL.get(load, load)
-                if p is not None:
+                if isinstance(p, str):
+                    lab = f"{lab}, {p.replace('tau', 'τ')}"
+                elif p is not None:
                     lab = f"{lab}, {'τ' if fam == 'incubation' else 'D'} = {fmt(p)}"
                 thick_thin(
                     ax,
@@ -93,7 +111,7 @@ def plot_verification(ds: xr.Dataset, *, height: float = 2.6):
                 )
             sel = np.flatnonzero([_family(c) == fam for c in ds.criterion.values])
             for j in sel:
-                p = _param_key(float(ds.parameter.values[j]))
+                p = _param_key(_run_params(ds, j))
                 color = _SHADES[fam][params.index(p) % len(_SHADES[fam])] if p in params else "0.3"
                 pseudo = ds.criterion.values[j] == "incubation_pseudo"
                 marker = "s" if pseudo else "o"

@@ -624,3 +624,29 @@ def compile_all() -> None:
         kernel_for("incubation_pseudo", tau=1.0, psi=(np.array([0.1, 0.9]), np.ones(2))),
     ):
         run_numba(SimulationSettings(**kw), k)
+
+
+@njit(cache=True)
+def _bare_loop(n_steps, u, v, a, h):
+    N = u.size
+    hh = 0.5 * h
+    for _ in range(n_steps):
+        for i in range(N):
+            v[i] += a[i] * hh
+            u[i] += v[i] * h
+        for i in range(1, N - 1):
+            a[i] = -3.0 * u[i] + u[i - 1] + u[i + 1]
+        for i in range(N):
+            v[i] += a[i] * hh
+
+
+def bare_verlet_rate(n_masses: int = 2000, n_steps: int = 20000) -> float:
+    """Mass-steps/s of a bare compiled Verlet loop (no loads, layers or criterion): the
+    ceiling the engine is compared with in the same bench run (the machine's load moves both)."""
+    rng = np.random.default_rng(0)
+    u = 1e-3 * rng.standard_normal(n_masses)
+    v, a = np.zeros(n_masses), np.zeros(n_masses)
+    _bare_loop(1, u, v, a, 0.01)
+    t0 = time.perf_counter()
+    _bare_loop(n_steps, u, v, a, 0.01)
+    return n_masses * n_steps / (time.perf_counter() - t0)

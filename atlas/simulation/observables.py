@@ -125,8 +125,8 @@ def classify_regime(
       P <= ``max_period`` (P = 2: alternation; P > 2: clusters); ``period`` = P;
     - ``irregular``: none of these.
 
-    Returns regime, period (0 unless periodic), speed (mean speed: failures per unit time over
-    the window, i.e. (number of intervals)/(total time)), speed_spread (speed times the relative
+    Returns regime, period (0 unless periodic), speed (mean speed: bonds per unit time over
+    the window; over its whole periods for a periodic run), speed_spread (speed times the relative
     std of the intervals; 0 for a steady run), speed_min/speed_max of the speed averaged over one
     period (P failures; 1 for the others) and n_failures.
     """
@@ -178,7 +178,10 @@ def classify_regime(
     if local.size:
         out.update(speed_min=float(np.min(local)), speed_max=float(np.max(local)))
     if P:
-        out.update(regime="periodic", period=int(P))
+        # mean over whole periods (the window need not hold a whole number of them)
+        n_per = (step.size // P) * P
+        speed = n_per / float(np.sum(step[-n_per:]))
+        out.update(regime="periodic", period=int(P), speed=speed, speed_spread=speed * cv)
     else:
         out.update(regime="irregular")
     return out

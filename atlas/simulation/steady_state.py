@@ -25,7 +25,6 @@ from functools import lru_cache
 import numpy as np
 from scipy.optimize import brentq
 
-
 __all__ = [
     "admissible_speeds",
     "family_of",
@@ -45,7 +44,9 @@ def _samples(v: float):
 
 def family_of(criterion: str) -> str:
     """The steady-state criterion of a simulated one (the IT schemes share incubation's)."""
-    return "incubation" if criterion in ("incubation_pseudo", "incubation_reintegrate") else criterion
+    if criterion in ("incubation_pseudo", "incubation_reintegrate"):
+        return "incubation"
+    return criterion
 
 
 def tuler_butcher_power_ratio(v: float, D: float, p: float) -> tuple[float, bool]:
