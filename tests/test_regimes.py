@@ -133,9 +133,10 @@ def test_quick_regime_campaign(tmp_path, monkeypatch):
 
     monkeypatch.setattr(campaign, "run_task", no_run)
     before = out.read_bytes()
-    assert regimes.main(["--quick", "--serial", "--resume", "--out", str(out)]) == 0
-    again = xr.open_dataset(out).load()
+    again = regimes.run_regimes(regimes.QUICK_CONFIG, executor={"serial": True},
+                                store=str(tmp_path / "regimes_runs"))
     np.testing.assert_array_equal(again.speed.values, ds.speed.values)
+    np.testing.assert_array_equal(again.regime.values, ds.regime.values)
 
     # an interrupted campaign leaves the previous regimes.nc intact
     def crash(task):
