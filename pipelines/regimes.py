@@ -186,16 +186,24 @@ def _row(task, roots, result):
     }
 
 
-def run_regimes(config=None, *, executor=None, store=None) -> xr.Dataset:
-    """The regime dataset (stage "regimes"); ``store``: directory of per-run results."""
+def run_regimes(config=None, *, executor=None, store=None, partial=False) -> xr.Dataset:
+    """The regime dataset (stage "regimes"); ``store``: directory of per-run results.
+    ``partial``: only the runs already in ``store`` (a running campaign's progress)."""
     from atlas import metadata as md
     from atlas.io import make_cube
+    from atlas.simulation.campaign import task_key
 
     config = QUICK_CONFIG if config is None else config
     check_config(config)
     t0 = time.perf_counter()
     tab = curves(config)
     tasks, meta = build_tasks(config, tab)
+    if partial:
+        have = [(Path(store) / f"{task_key(t)}.npz").is_file() for t in tasks]
+        tasks = [t for t, h in zip(tasks, have, strict=True) if h]
+        meta = [m for m, h in zip(meta, have, strict=True) if h]
+        if not tasks:
+            raise ValueError(f"--partial: no stored runs in {store}")
     results = run_all_stored(tasks, store, desc="regime runs", executor=executor)
     rows = [_row(t, m, r) for t, m, r in zip(tasks, meta, results, strict=True)]
     v = np.asarray(config["curve_v"], dtype=float)
@@ -237,20 +245,24 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="the quick configuration")
     ap.add_argument("--resume", action="store_true",
                     help="reuse the runs already stored in the scratch directory")
+    ap.add_argument("--partial", action="store_true",
+                    help="write the dataset of the runs already stored (to --out) and stop")
+    ap.add_argument("--store", default=None, help="scratch directory of the per-run results "
+                    "(default: <out stem>_runs next to --out)")
     ap.add_argument("--out", default="outputs/regimes.nc")
     ap.add_argument("--figures", default=None,
                     help="figure directory (default: figures/ next to --out)")
     add_executor_arguments(ap)
     args = ap.parse_args(argv)
     out = Path(args.out)
-    store = out.parent / f"{out.stem}_runs"
-    if not args.resume and store.exists():
+    store = Path(args.store) if args.store else out.parent / f"{out.stem}_runs"
+    if not (args.resume or args.partial) and store.exists():
         shutil.rmtree(store)
     t0 = time.perf_counter()
     from atlas.io import write_cube
 
     ds = run_regimes(QUICK_CONFIG if args.quick else FULL_CONFIG,
-                     executor=executor_options(args), store=str(store))
+                     executor=executor_options(args), store=str(store), partial=args.partial)
     write_cube(ds, out)
     print(f"wrote {out}: {ds.sizes['run']} runs in {time.perf_counter() - t0:.1f} s")
     from atlas.plotting.regimes import plot_regimes
