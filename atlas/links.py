@@ -368,20 +368,14 @@ def link_strength_needed(v: float, criterion="brittle", **params) -> np.ndarray:
     1.5585
     """
     from .criteria import get_criterion
-    from .parameters import as_speeds
+    from .parameters import as_speed
     from .samples import ahead_samples
 
-    speeds = as_speeds(v)
+    x = as_speed(v)  # one speed (a ValueError naming v otherwise)
     crit = get_criterion(criterion)
     grid = crit.validate_grid(params) if crit.parameters else {}
-
-    def one(x: float) -> np.ndarray:
-        ratio = crit.evaluate(ahead_samples(x), grid).ratio
-        return rho_from_demand(link_demand(crit, link_history(x), grid), ratio)
-
-    if speeds.ndim == 0:
-        return one(float(speeds))
-    return np.array([one(float(x)) for x in speeds])  # (len(v), *params)
+    ratio = crit.evaluate(ahead_samples(x), grid).ratio
+    return rho_from_demand(link_demand(crit, link_history(x), grid), ratio)
 
 
 def link_strength_needed_from_rows(criterion, grid, ratio, v, eta, w, B, wave_k_ahead,

@@ -356,7 +356,10 @@ def admissibility_dims(criteria: Sequence) -> dict[tuple[str, str], str]:
 def admissibility_view(cube, crit):
     """The admissibility cube with ``crit``'s parameter coordinates under their declared
     names (undoes ``admissibility_dims``' renaming), for readers such as the figures."""
-    names = admissibility_dims([crit, *_stored_or_default(cube)])
+    stored = _stored_or_default(cube)
+    if crit.name not in [c.name for c in stored]:
+        stored = (*stored, crit)
+    names = admissibility_dims(stored)  # in the cube's own order: it decides who is renamed
     rename = {names[(crit.name, p)]: p for p in crit.parameter_names
               if names[(crit.name, p)] != p and names[(crit.name, p)] in cube.dims}
     return cube.rename(rename) if rename else cube

@@ -167,7 +167,7 @@ CASES = [
     Case("configuration", "an unknown key", '`colour = "red"`',
          _config('colour = "red"\n'), r"config: unknown keys \['colour'\]"),
     Case("configuration", "an unknown criterion", '`criteria = ["nosuch"]`',
-         _config('criteria = ["nosuch"]\n'), r"unknown criterion 'nosuch'; registered: "),
+         _config('criteria = ["nosuch"]\n'), r"unknown criterion 'nosuch'; built-in: "),
     Case("configuration", "a criterion parameter outside its range",
          "`[grid.p] values = [0.5, 2.0]`",
          _config("[grid.p]\nvalues = [0.5, 2.0]\n"),

@@ -416,12 +416,14 @@ def test_every_cube_variable_has_a_scale():
             scales[stage, name] = scale
     time = "1/v_c (a time: spacing/v_c)"
     assert cli._scale("tau", {}) == cli._scale("D_star", {}) == time
+    stored_as = md.admissibility_dims(crits)  # d of structural_temporal is renamed there (CF 2.3)
     for crit in crits:
         for par in crit.parameters:
             said = par.description
             want = (time if "spacing/v_c" in said else "lattice spacings"
                     if "lattice spacings" in said else "pure number (an exponent)")
-            assert scales[crit.name, par.name] == scales["admissibility", par.name] == want
+            adm_name = stored_as[crit.name, par.name]
+            assert scales[crit.name, par.name] == scales["admissibility", adm_name] == want
     assert scales["structural_temporal", "d"] == "lattice spacings"
     assert scales["generalised_tuler_butcher", "p"] == "pure number (an exponent)"
     for stage, name in [("tuler_butcher", "D_upper"), ("admissibility", "D_upper"),

@@ -166,8 +166,11 @@ def test_admissibility_follows_every_criterion(built):
     v = adm["v"].values
     mask = ds["admissible"].values.astype(bool)
     np.testing.assert_array_equal(adm["scaled_mean"].values, mask)
-    assert adm["v_min_scaled_mean"].dims == ("d", "c")
-    assert adm["scaled_mean_interval_lo"].dims == ("d", "c", "scaled_mean_interval")
+    # its d differs from Tuler-Butcher's D only in case: the admissibility cube stores it as
+    # scaled_mean_d (CF 2.3), the criterion's own cube keeps d
+    d = "scaled_mean_d" if "D" in adm.dims else "d"
+    assert adm["v_min_scaled_mean"].dims == (d, "c")
+    assert adm["scaled_mean_interval_lo"].dims == (d, "c", "scaled_mean_interval")
     for j in range(ds.sizes["d"]):
         for k in range(ds.sizes["c"]):
             n = int(adm["scaled_mean_interval_count"].values[j, k])

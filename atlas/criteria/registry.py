@@ -96,9 +96,12 @@ def _resolve_plugin(spec: str) -> Criterion:
             return register(_as_instance(obj, spec))
     if ":" in spec:
         return register(load_criterion(spec))
+    # the built-ins only: what else this process registered is not the user's to know about,
+    # and the message stays the same whatever ran before
+    builtin = [n for n in _REGISTRY if n in _BUILTIN_NAMES]
     raise ValueError(
-        f"unknown criterion {spec!r}; registered: {list(_REGISTRY)} "
-        "(or give 'module:attribute' or 'file.py:attribute')"
+        f"unknown criterion {spec!r}; built-in: {builtin} "
+        "(or a registered plug-in, an entry point, 'module:attribute' or 'file.py:attribute')"
     )
 
 
