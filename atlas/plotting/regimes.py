@@ -53,16 +53,19 @@ def plot_regimes(ds: xr.Dataset, criterion: str, *, panel: float = 2.2):
                 k = [n for n in range(len(cc)) if cc[n] == criterion
                      and str(ds.curve_parameters.values[n]) == p
                      and str(ds.curve_load.values[n]) == load]
-                top = 1.0
+                top, bottom = 1.0, np.inf
                 if k:
                     F = ds.curve_force.values[k[0]]
                     thick_thin(ax, v, F, ds.curve_admissible.values[k[0]], color="0.25")
+                    fin = F[np.isfinite(F) & (v <= 0.9)]
+                    if fin.size:
+                        top, bottom = float(fin.max()), float(fin.min())
                 sel = np.flatnonzero((crit == criterion) & (rp == p) & (rl == load))
                 for r in sel:
                     code = int(ds.regime.values[r])
                     col = REGIME_COLORS.get(code, "k")
                     f = float(ds.force.values[r])
-                    top = max(top, f)
+                    top, bottom = max(top, f), min(bottom, f)
                     mk = "D" if start[r] == "steady" else "o"
                     if code == 0:
                         ax.plot([v[0]], [f], marker="x", color=col, ms=4, ls="none",
@@ -73,7 +76,10 @@ def plot_regimes(ds: xr.Dataset, criterion: str, *, panel: float = 2.2):
                                 fmt=mk, color=col, ms=3 if mk == "o" else 3.5, mfc=col
                                 if mk == "o" else "none", elinewidth=0.6, capsize=0)
                 ax.set_xlim(v[0], v[-1])
-                ax.set_ylim(0.0, 1.15 * top)
+                # log force axis: F(v) grows steeply towards v = 1, and on a linear axis the
+                # low subsonic range (the interesting part) is squeezed into the bottom row
+                ax.set_yscale("log")
+                ax.set_ylim(0.85 * (bottom if np.isfinite(bottom) else 1.0), 1.2 * top)
                 title = f"{_LOAD_LABEL.get(load, load)}" + (f", {p}" if p else "")
                 ax.set_title(title, fontsize="small")
                 if i == len(loads) - 1:
