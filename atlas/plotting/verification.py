@@ -37,7 +37,7 @@ _LOAD_LABEL = {
 # colour per parameter within a panel (the first is the criterion's colour)
 _SHADES = {
     "brittle": ["#222222"],
-    "incubation": [COLORS["incubation"], "#6aa84f", "#8e44ad"],
+    "incubation": [COLORS["incubation"], "#6aa84f", "#8e44ad", "#e377c2"],
     "tuler_butcher": [COLORS["tuler_butcher"], "#e69138", "#8e44ad"],
     "generalised_tuler_butcher": ["#b8860b", "#2e8b57"],
     "structural_temporal": ["#008080", "#9932cc"],
