@@ -49,15 +49,15 @@ def test_generalised_tb_at_p2_is_tuler_butcher():
 
 def test_structural_temporal_small_d_is_incubation():
     # d -> 0: the mean over d ahead is the bond's own opening. The steady-state double mean
-    # tends to Psi (eq:itchain): 5e-5 relative at d = 1e-4 (measured 4e-6, the Gauss rule on
-    # the Hermite W). The simulated speed differs from IT's at first order in d,
+    # tends to Psi (eq:itchain) at first order in d: at d = 1e-6 within 2e-6 relative
+    # (measured 4e-7 and 5e-7 at v = 0.3, 0.5). The simulated speed differs from IT's likewise,
     # ~ (d/2)/(v tau) = 5e-3 at d = 0.01, tau = 2 (measured 4.1e-3): tolerance 1e-2.
     import atlas
     from atlas.simulation.steady_state import structural_temporal_ratio
 
     for v in (0.3, 0.5):
-        st = structural_temporal_ratio(v, 1.0, 1e-4)[0]
-        assert st == pytest.approx(float(np.squeeze(atlas.psi(v, 1.0))), rel=5e-5)
+        st = structural_temporal_ratio(v, 1.0, 1e-6)[0]
+        assert st == pytest.approx(float(np.squeeze(atlas.psi(v, 1.0))), rel=2e-6)
     kw = dict(QUICK, t_end=800.0, engine="numba")
     a = simulate_chain(3.0, criterion="incubation", tau=2.0, **kw).observables()
     b = simulate_chain(3.0, criterion="structural_temporal", tau=2.0, d=0.01, **kw).observables()
