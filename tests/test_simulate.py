@@ -351,9 +351,9 @@ def _admissible(criterion, p, v):
 def _predicted_speed(criterion, p, load, F, v_start):
     """Root of atlas force(v) = F next to v_start (secant iterations on the exact atlas).
 
-    Cheaper than the grid search of pipelines.verify.predict_speed (a few atlas evaluations
-    instead of a curve); the root is accepted only on the admissible, rising branch (dF/dv > 0),
-    which is the branch predict_speed selects.
+    Cheaper than the grid search of atlas.simulation.steady_state.admissible_speeds (a few
+    atlas evaluations instead of a curve); the root is accepted only on the admissible, rising
+    branch (dF/dv > 0).
     """
     v0, v1 = v_start, v_start * (1 + 1e-3)
     f0, f1 = _atlas_force(criterion, p, load, v0) - F, _atlas_force(criterion, p, load, v1) - F
@@ -564,9 +564,13 @@ def test_incubation_trapped_from_rest():
     # tau = 1, point force 1.5: the atlas root v = 0.268 is IT-admissible (the IT admissible
     # range starts near 0.25), but the run from rest arrests, like the brittle F = 1.5 run:
     # static lattice trapping (v -> 0 force 1.618 > 1.5) stops the crack before it runs.
-    from pipelines.verify import predict_speed
+    from atlas.simulation.steady_state import admissible_speeds, force_curve
 
-    vp = predict_speed(1.5, "incubation", 1.0, "remote_point_force")
+    v = np.arange(0.1, 0.9701, 0.01)
+    params = {"tau": 1.0}
+    curve = force_curve("incubation", params, "remote_point_force", v)[0]
+    roots = admissible_speeds(1.5, "incubation", params, "remote_point_force", v, curve)
+    vp = [r for r, ok in roots if ok][0]  # the highest admissible root
     assert vp == pytest.approx(0.2684, abs=1e-3)
     o = simulate_chain(1.5, criterion="incubation", tau=1.0, **dict(QUICK, t_end=600.0))
     assert o.observables()["regime"] == "arrested"
