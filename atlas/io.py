@@ -136,7 +136,8 @@ def make_cube(
         Numerical settings and achieved error estimates (str or numbers), stored as global
         attributes prefixed ``numerics_``.
     """
-    tables = _tables(stage, config.cube_criteria)
+    # configurations without criteria (the time-domain campaigns) use the built-in ones
+    tables = _tables(stage, getattr(config, "cube_criteria", None))
     schema = {"coords": tables.coords, "variables": tables.variables}
     missing = [
         n for n in (*schema["coords"], *schema["variables"]) if n not in {**coords, **variables}
