@@ -194,17 +194,36 @@ def _load_builtins() -> None:
     if _BUILTINS_LOADED:
         return
     _BUILTINS_LOADED = True
-    for module, attr in BUILTINS:
-        crit = getattr(importlib.import_module(module), attr)
+    for crit in builtin_criteria():
         _REGISTRY.setdefault(crit.name, crit)
         _BUILTIN_NAMES.append(crit.name)
 
 
-#: (module, attribute) of every built-in criterion, in registry order
+def builtin_criteria() -> list[Criterion]:
+    """The paper's criteria first (BUILTINS, in the paper's order), then every Criterion
+    instance defined at module level in any other module of this package, by module name: a
+    new built-in criterion is one new module (and its tests), with no edit here."""
+    import pkgutil
+
+    import atlas.criteria as package
+
+    found = [getattr(importlib.import_module(module), attr) for module, attr in BUILTINS]
+    listed = {m for m, _ in BUILTINS}
+    for info in sorted(pkgutil.iter_modules(package.__path__), key=lambda i: i.name):
+        module_name = f"{package.__name__}.{info.name}"
+        if info.name.startswith("_") or info.name in _NOT_CRITERIA or module_name in listed:
+            continue
+        module = importlib.import_module(module_name)
+        found += [obj for obj in vars(module).values()
+                  if isinstance(obj, Criterion) and type(obj).__module__ == module_name]
+    return found
+
+
+#: (module, attribute) of the paper's criteria, in registry order (others are discovered)
 BUILTINS: tuple[tuple[str, str], ...] = (
     ("atlas.criteria.brittle", "BRITTLE"),
     ("atlas.criteria.incubation", "INCUBATION"),
     ("atlas.criteria.tuler_butcher", "TULER_BUTCHER"),
-    ("atlas.criteria.generalised_tuler_butcher", "GENERALISED_TULER_BUTCHER"),
-    ("atlas.criteria.structural_temporal", "STRUCTURAL_TEMPORAL"),
 )
+#: modules of the package that define no criterion (the interface and its helpers)
+_NOT_CRITERIA = frozenset({"base", "registry", "single_bond", "thresholds"})
