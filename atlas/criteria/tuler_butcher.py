@@ -250,7 +250,7 @@ class TulerButcher(Criterion):
     extra_variables = {
         "D_star": ExtraVariable(
             "critical Tuler-Butcher parameter",
-            "D*(v) = J(v)/v, J = int_0^inf (w - 1)_+^2 d eta; admissible iff D >= D*; "
+            "D*(v) = J(v)/v, J = int_0^inf (w - 1)_+^2 d eta; admissible iff D* <= D < D_upper; "
             "0 at brittle-admissible speeds, inf where undamped waves ahead exceed u0",
             dims=("v",),
         ),

@@ -139,7 +139,6 @@ def task_key(task: dict) -> str:
 def run_task_stored(task: dict, store: str | None) -> dict:
     """``run_task``, its result kept in ``store`` (one .npz per run, written to a temporary
     file and renamed) and read back from there when it is already present (``--resume``)."""
-    import os
     from pathlib import Path
 
     if store is None:
@@ -149,11 +148,13 @@ def run_task_stored(task: dict, store: str | None) -> dict:
         with np.load(path) as z:
             return {k: (z[k] if z[k].ndim else z[k].item()) for k in z.files}
     result = run_task(task)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as fh:
-        np.savez(fh, **{k: np.asarray(v) for k, v in result.items()})
-    os.replace(tmp, path)
+    import io as _io
+
+    from atlas.io import atomic_write
+
+    buffer = _io.BytesIO()
+    np.savez(buffer, **{k: np.asarray(v) for k, v in result.items()})
+    atomic_write(path, buffer.getvalue())  # the one atomic writer: no partial run file
     return result
 
 
