@@ -35,6 +35,7 @@ import os
 import signal
 import sys
 import threading
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -265,7 +266,11 @@ def executor(
 
         # host pinned to loopback (no network exposure); see ecosystem.md for the
         # processes=False + host pitfall avoided here by using worker processes.
-        with sigint_ignored():  # the nannies and workers inherit an ignored SIGINT
+        with sigint_ignored(), warnings.catch_warnings():  # nannies inherit an ignored SIGINT
+            # with no dashboard the scheduler still opens its small HTTP server, on 8787 if
+            # free, else on a random port with a UserWarning on stderr: the port is unused here
+            warnings.filterwarnings("ignore", message="Port .* is already in use",
+                                    category=UserWarning)
             cluster = LocalCluster(
                 n_workers=workers,
                 threads_per_worker=1,
