@@ -86,30 +86,13 @@ class BrittleState:
         pass
 
 
-class PseudoState(BrittleState):
-    """g = u - u_s/Psi(v~, tau): the paper's pseudo-instantaneous IT scheme (eq:uous).
-
-    v~ = |i_last - i_first|/(t_last - t_first) over the last ``span`` failure intervals (the
-    paper: span 1). Until two failures have happened the threshold is u_s (the brittle limit,
-    tau -> 0 in eq:itchain). v~ is clipped to the tabulated Psi; where Psi <= psi_floor the
-    steady state does not exist and the threshold is u_s/psi_floor (practically no failure).
-    """
-
-    GRACE = 1.5  # see advance()
-
-    def __init__(self, n, u_init, dt, table, psi_floor=1e-3, span=1):
-        self.span = int(span)
-        self.v_grid, self.psi_grid = table
-        self.psi_floor = psi_floor
-        self.threshold = U_S
-        self.v_last, self.t_last = None, None
-
-    def _set_speed(self, speed):
-        speed = min(max(speed, self.v_grid[0]), self.v_grid[-1])
-        p = float(np.interp(speed, self.v_grid, self.psi_grid))
-        self.threshold = U_S / max(p, self.psi_floor)
+class FailureSpeedEstimate:
+    """The crack-speed estimate v~ of the kernels that need one (pseudo-instantaneous IT,
+    structural-temporal): from the failures, relaxed while none happens. A state using it
+    sets ``span``, ``v_last``, ``t_last``, ``GRACE`` and ``_set_speed(speed)``."""
 
     def on_failure(self, i, t, history):
+        """v~ = |i_last - i_first|/(t_last - t_first) over the last ``span`` intervals."""
         if len(history) < 2:
             return
         n = min(self.span, len(history) - 1)
@@ -133,6 +116,31 @@ class PseudoState(BrittleState):
         wait = t - self.t_last
         if wait * self.v_last > self.GRACE:
             self._set_speed(self.GRACE / wait)
+
+
+class PseudoState(FailureSpeedEstimate, BrittleState):
+    """g = u - u_s/Psi(v~, tau): the paper's pseudo-instantaneous IT scheme (eq:uous).
+
+    v~ = |i_last - i_first|/(t_last - t_first) over the last ``span`` failure intervals (the
+    paper: span 1). Until two failures have happened the threshold is u_s (the brittle limit,
+    tau -> 0 in eq:itchain). v~ is clipped to the tabulated Psi; where Psi <= psi_floor the
+    steady state does not exist and the threshold is u_s/psi_floor (practically no failure).
+    """
+
+    GRACE = 1.5  # see advance()
+
+    def __init__(self, n, u_init, dt, table, psi_floor=1e-3, span=1):
+        self.span = int(span)
+        self.v_grid, self.psi_grid = table
+        self.psi_floor = psi_floor
+        self.threshold = U_S
+        self.v_last, self.t_last = None, None
+
+    def _set_speed(self, speed):
+        speed = min(max(speed, self.v_grid[0]), self.v_grid[-1])
+        p = float(np.interp(speed, self.v_grid, self.psi_grid))
+        self.threshold = U_S / max(p, self.psi_floor)
+
 
 
 class IncubationState:
@@ -220,7 +228,7 @@ class IncubationReintegrateState(IncubationState):
     reintegrate = True
 
 
-class StructuralTemporalState:
+class StructuralTemporalState(FailureSpeedEstimate):
     """Petrov-Morozov structural-temporal criterion: the mean over the last tau of the mean over
     a structural length d ahead of the bond reaches u_s (module docstring: the space-time form).
 
@@ -324,23 +332,6 @@ class StructuralTemporalState:
     def _set_speed(self, speed):
         self.v_est = min(max(speed, self.V_FLOOR), 1.0)
 
-    def on_failure(self, i, t, history):
-        if len(history) < 2:
-            return
-        n = min(self.span, len(history) - 1)
-        (i1, t1), (i2, t2) = history[-1 - n], history[-1]
-        self.t_last = t2
-        if t2 <= t1:
-            return
-        self.v_last = abs(i2 - i1) / (t2 - t1)
-        self._set_speed(self.v_last)
-
-    def advance(self, t):
-        if self.v_last is None:
-            return
-        wait = t - self.t_last
-        if wait * self.v_last > self.GRACE:
-            self._set_speed(self.GRACE / wait)
 
     # the stepper restores this before it replays a step (as the pseudo scheme's threshold)
     @property
