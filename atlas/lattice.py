@@ -36,7 +36,8 @@ __all__ = [
     "strip_polynomials",
 ]
 
-LATTICE_NAMES = ("chain",)
+LATTICE_NAMES = ("chain", "strip")
+_CHAIN_NAMES = ("chain",)  # the names the Lattice class itself takes (the strip: atlas.strip)
 #: lowest speed, as a fraction of c, of lattices other than Slepyan's chain (the low-speed
 #: method, atlas.wiener_hopf.Resolution.low_speed, is written for the chain only)
 LOW_SPEED_FRACTION = 0.02
@@ -52,10 +53,14 @@ class Lattice:
     name: str = "chain"
     gamma: float = 0.0
     beta: float = 1.0
+    #: class attribute (not a field): True for kernels that are products of chain factors
+    #: (atlas.strip.Strip), which the solver runs through its product-kernel branch
+    is_product = False
 
     def __post_init__(self):
-        if self.name not in LATTICE_NAMES:
-            raise ValueError(f"lattice name must be one of {LATTICE_NAMES}; got {self.name!r}")
+        if self.name not in _CHAIN_NAMES:
+            raise ValueError(f"lattice name must be one of {_CHAIN_NAMES}; got {self.name!r} "
+                             f"(the strip: atlas.strip.strip(rows))")
         for key in ("gamma", "beta"):
             val = getattr(self, key)
             if isinstance(val, bool) or not isinstance(val, (int, float, np.floating)):
@@ -264,9 +269,23 @@ CHAIN = Lattice()
 
 
 def lattice_from_mapping(m) -> Lattice:
-    """A Lattice from a configuration table {name = "chain", gamma = ..., beta = ...}."""
+    """A Lattice from a configuration table {name = "chain", gamma = ..., beta = ...} or
+    {name = "strip", rows = N (1..20), beta = ... (optional, default 1)}."""
     if not isinstance(m, dict):
         raise ValueError(f"lattice must be a table with name, gamma, beta; got {m!r}")
+    name = m.get("name", "chain")
+    if name not in LATTICE_NAMES:
+        raise ValueError(f"lattice name must be one of {LATTICE_NAMES}; got {name!r}")
+    if name == "strip":
+        from .strip import Strip
+
+        unknown = set(m) - {"name", "rows", "beta"}
+        if unknown:
+            raise ValueError(f"lattice: unknown keys {sorted(unknown)} for the strip "
+                             f"(valid: name, rows, beta)")
+        if "rows" not in m:
+            raise ValueError("lattice: the strip needs rows (an integer, 1 <= rows <= 20)")
+        return Strip(rows=m["rows"], beta=m.get("beta", 1.0))
     unknown = set(m) - {"name", "gamma", "beta"}
     if unknown:
         raise ValueError(f"lattice: unknown keys {sorted(unknown)} (valid: name, gamma, beta)")

@@ -374,6 +374,8 @@ class SteadyState(AnalyticParts):
         lat = self.lattice
         if lat.is_slepyan:
             return self.L0p0**2 / (1.0 - self.v**2)
+        if lat.is_product:  # strip: G/G0 = N (1 - v^2) B^2/beta = kappa L0+(0)^2/(1 - v^2)
+            return lat.far_weight * self.L0p0**2 / (1.0 - self.v**2)
         return lat.beta * self.L0p0**2 / (lat.c2 - self.v**2)
 
 
@@ -541,7 +543,15 @@ def _complex_distance(roots: RealRoots, cplx: ComplexRoots = NO_COMPLEX_ROOTS) -
     else:
         f2 = roots.second_derivative(k)
     out = [1.0]
-    for ej, f in ((1.0, roots.extrema_h), (-1.0, roots.extrema_h + roots.shift)):
+    if getattr(roots.lattice, "is_product", False):  # the strip: every factor f_s = h + s
+        pairs = [(1.0, roots.extrema_h + s) for s in roots.lattice.num_shifts]
+        pairs += [(-1.0, roots.extrema_h + s) for s in roots.lattice.den_shifts]
+        # near k = 0 each factor f_s = s + (1 - v^2) k^2 + ... (s > 0) has the imaginary roots
+        # +-iy, 4 sinh^2(y/2) - v^2 y^2 = s: at N = 20, s = mu_0 ~ 0.006, y ~ 0.09
+        out.append(_product_imaginary_distance(roots.lattice, v))
+    else:
+        pairs = ((1.0, roots.extrema_h), (-1.0, roots.extrema_h + roots.shift))
+    for ej, f in pairs:
         sel = f * f2 > 0
         if cplx.size:
             taken = cplx.z.real[cplx.e == ej]
@@ -549,6 +559,17 @@ def _complex_distance(roots: RealRoots, cplx: ComplexRoots = NO_COMPLEX_ROOTS) -
         if np.any(sel):
             out.append(float(np.min(np.sqrt(2.0 * f[sel] / f2[sel]))))
     return min(out)
+
+
+def _product_imaginary_distance(lat, v: float) -> float:
+    """Smallest y > 0 with f_s(iy) = s + v^2 y^2 - 4 sinh^2(y/2) = 0 over the strip's shifts
+    s > 0 (the imaginary roots next to k = 0; y <= sqrt(s/(1 - v^2)) brackets it)."""
+    from scipy.optimize import brentq
+
+    s = float(min(np.min(lat.num_shifts[1:], initial=np.inf), np.min(lat.den_shifts)))
+    hi = np.sqrt(s / (1.0 - v * v))
+    return float(brentq(lambda y: 4.0 * np.sinh(0.5 * y) ** 2 - v * v * y * y - s, 0.0, hi,
+                        xtol=1e-12)) if hi > 0 else 1.0
 
 
 def _root_table(roots: RealRoots):
@@ -870,7 +891,7 @@ class KernelRoots:
 
 def kernel_roots_step(v: float, res: Resolution, lattice: Lattice = CHAIN) -> KernelRoots:
     """Roots and causality sides; raises _DoubleRoot if the index is not zero (a tangency)."""
-    roots = real_roots(v, lattice)
+    roots = lattice.real_roots(v) if lattice.is_product else real_roots(v, lattice)
     r, e, side = _root_table(roots)
     low = v < res.low_speed and lattice.is_slepyan  # the low-speed method: the chain's only
     cplx = complex_roots_near_axis(roots, res.complex_split_distance) if low else NO_COMPLEX_ROOTS
@@ -934,6 +955,8 @@ def log_S_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
     xh = grid.xi[:half]
     if lat.is_slepyan:
         log_L0 = np.log(np.abs(h_over_k2(xh, v))) - np.log(np.abs(g(xh, v))) + np.log1p(xh * xh)
+    elif lat.is_product:  # the strip: a sum over its factors
+        log_L0 = lat.log_abs_L0(xh, v)
     else:
         log_L0 = (np.log(np.abs(lat.h_over_k2(xh, v))) - np.log(np.abs(lat.g(xh, v)))
                   + np.log1p(xh * xh))
@@ -1142,9 +1165,24 @@ def u_grid_step(kr: KernelRoots, grid: Grid, split: CauchySplit, Tp: np.ndarray)
         hx = h(xi, kr.v)
         with np.errstate(divide="ignore", invalid="ignore"):
             return -Sp * Tp / ((1.0 - 1j * xi) * hx)
+    if lat.is_product:  # the strip: U = U+ (1 - 1/L) = -beta U+ P_{N-1}(h)/Q_N(h)
+        return Sp * Tp / (1.0 - 1j * xi) * _product_u_factor(lat, xi, kr.v)
     hx = lat.h(xi, kr.v)  # U = -beta U+/h for g - h = beta
     with np.errstate(divide="ignore", invalid="ignore"):
         return -lat.beta * Sp * Tp / ((1.0 - 1j * xi) * hx)
+
+
+def _product_u_factor(lat: Lattice, xi: np.ndarray, v: float) -> np.ndarray:
+    """1 - 1/L = -beta P_{N-1}(h)/Q_N(h) of the strip, Q_N = prod_j f_lambda_j (factorised)."""
+    from .lattice import strip_polynomials
+
+    hx = lat.h(xi, v)
+    Q = hx.copy()
+    for s in lat.num_shifts[1:]:
+        Q = Q * lat.factor(xi, v, s)
+    pN1 = strip_polynomials(lat.rows - 1, hx)[0] if lat.rows > 1 else np.ones_like(hx)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return -lat.beta * pN1 / Q
 
 
 def poles_step(kr: KernelRoots, split: CauchySplit) -> list:
@@ -1155,6 +1193,8 @@ def poles_step(kr: KernelRoots, split: CauchySplit) -> list:
     """
     v, r, e, side, cplx = kr.v, kr.r, kr.e, kr.side, kr.cplx
     log_Sp_at = split.log_plus_at
+    if kr.lattice.is_product:
+        return _poles_product(kr, split)
     if not kr.lattice.is_slepyan:
         return _poles_lattice(kr, split)
     poles = []
@@ -1204,6 +1244,38 @@ def _poles_lattice(kr: KernelRoots, split: CauchySplit) -> list:
     return poles
 
 
+def _poles_product(kr: KernelRoots, split: CauchySplit) -> list:
+    """poles_step for the strip (U = U+ (1 - 1/L), L = prod f_lambda/prod f_mu).
+
+    Behind: an upper root p of a numerator factor f_s: Res U = -U+(p)/L'(p),
+    1/L'(p) = prod_mu f_mu(p)/(h'(p) prod_{lambda != s} f_lambda(p)). Ahead: a lower root p of
+    a denominator factor: 1 - 1/L = 1 there, so Res U = Res U+ = S+(p) Res T+(p)/(1 - ip).
+    """
+    v, r, e, side, lat, roots = kr.v, kr.r, kr.e, kr.side, kr.lattice, kr.roots
+    shift = np.concatenate([roots.h_shift, roots.g_shift])  # same order as _root_table
+    poles = []
+    for rj, ej, sj, s in zip(r, e, side, shift, strict=True):
+        if ej > 0 and sj > 0:  # upper root of a numerator factor: wave behind
+            for p in (rj, -rj):
+                inv_dL = 1.0 / lat.dh(p, v)
+                for mu in lat.den_shifts:
+                    inv_dL *= lat.factor(p, v, mu)
+                for la in lat.num_shifts:
+                    if la != s:
+                        inv_dL /= lat.factor(p, v, la)
+                resQ = np.exp(_log_T_plus(p, r, e, side)) * inv_dL
+                R = -np.exp(split.log_plus_at(p)[0]) * resQ / (1.0 - 1j * p)
+                poles.append(Pole(float(p), complex(R), +1))
+        elif ej < 0 and sj < 0:  # lower root of a denominator factor: wave ahead
+            mask_r = ~((r == rj) & (e == ej))
+            for p in (rj, -rj):
+                rest = np.exp(_log_T_plus(p, r[mask_r], e[mask_r], side[mask_r]))
+                resQ = (p + 1j) ** 2 * rest / (2.0 * p)
+                R = np.exp(split.log_plus_at(p)[0]) * resQ / (1.0 - 1j * p)
+                poles.append(Pole(float(p), complex(R), -1))
+    return poles
+
+
 def quasi_poles_step(kr: KernelRoots, split: CauchySplit) -> list:
     """The complex poles of the split-off quadruples (low speeds only): decaying quasi-waves."""
     if not kr.cplx.size:
@@ -1228,6 +1300,8 @@ def far_field_step(kr: KernelRoots, split: CauchySplit):
     lat = kr.lattice
     # h ~ (c^2 - v^2) k^2 at 0 and U = -beta U+/h
     Phi0 = L0p0 if lat.is_slepyan else lat.beta * L0p0
+    if lat.is_product:  # the strip: U ~ -kappa U+/h at 0, kappa = beta/N
+        Phi0 = lat.far_weight * L0p0
     c2 = 1.0 if lat.is_slepyan else lat.c2
     a_m2 = -Phi0 / (c2 - v * v)
     a_m1 = -Phi0 * (dlog_Sp0 + dlog_Tp0 + 1j) / (c2 - v * v)
@@ -1341,6 +1415,8 @@ def jump_iteration_step(v: float, U_sub: np.ndarray, near: np.ndarray, grid: Gri
     accurately; N_ROUNDS rounds make them consistent. Removing jumps up to order MAX_JUMP
     leaves a remainder decaying like k^-(MAX_JUMP+2).
     """
+    if lattice.is_product:
+        return _jump_iteration_product(v, U_sub, near, grid, tip, res, lattice)
     xi, dxi = grid.xi, grid.dxi
     m, beta = res.order, res.beta
     bt = _BumpTransforms(grid, v)
@@ -1374,6 +1450,56 @@ def jump_iteration_step(v: float, U_sub: np.ndarray, near: np.ndarray, grid: Gri
                              - (2.0 + 2.0 * gm + bt_) * tip_vals[q]) / v**2)
     bumps = _jump_bumps_lattice(v, tip_vals, lattice)
     U_reg = bt.remainder(U_sub, bumps)
+    near = near | ~np.isfinite(U_reg)
+    if np.any(near):  # a grid point on a pole: the remainder is smooth there, interpolate
+        idx = np.flatnonzero(~near)
+        U_reg[near] = np.interp(xi[near], xi[idx], U_reg[idx].real) + 1j * np.interp(
+            xi[near], xi[idx], U_reg[idx].imag
+        )
+    return bumps, U_reg
+
+
+#: rounds of the strip's tip-value iteration: round r knows u^(q)(0+) for q <= 2r + 1
+N_ROUNDS_PRODUCT = 4
+
+
+def _jump_iteration_product(v: float, U_sub: np.ndarray, near: np.ndarray, grid: Grid,
+                            tip: float, res: Resolution, lattice: Lattice):
+    """jump_iteration_step for the strip: the multi-row jump recursion (Strip.jump_bumps) with
+    the one-sided tip values u^(q)(0+), q = 2..5, read off the inverted remainder at eta = 0.
+
+    The row-1 equation at 0+ would need u_2(0); instead: after removing the jumps that the
+    known tip values of orders <= 2r+1 imply, the remainder is C^(2r+3) at 0, so its
+    derivatives of orders 2r+2, 2r+3 at 0 converge (spectra ~ k^-3, k^-2). Their error enters
+    w only through the jumps they set, as (ell Xi)^-m ~ 96^-4 (docs/notes/strip.md). The
+    analytic parts at 0+: only the bumps centred at c <= 0 (waves ahead carry the cut-off
+    (1 - e^{-beta eta})^6, whose derivatives of orders <= 5 vanish at 0; far field and waves
+    behind live on eta < 0).
+    """
+    if res.order < 6:
+        raise ValueError(f"resolution order must be >= 6 for the strip; got {res.order}")
+    xi, dxi = grid.xi, grid.dxi
+    bt = _BumpTransforms(grid, v)
+    wts = dxi / (2 * np.pi)
+    tip_vals = [1.0, tip]
+    for rnd in range(N_ROUNDS_PRODUCT):
+        bumps = lattice.jump_bumps(v, tip_vals, MAX_JUMP, _bump_from_jumps)
+        U_reg = bt.remainder(U_sub, bumps)
+        U_reg[~np.isfinite(U_reg)] = 0.0
+        if rnd == N_ROUNDS_PRODUCT - 1:
+            break
+        q_max = min(2 * rnd + 3, MAX_JUMP - 2)
+        vals = [1.0, tip]
+        mik_q = (-1j * xi) ** 2
+        for q in range(2, q_max + 1):
+            reg_q = float(np.real(np.sum(mik_q * U_reg))) * wts
+            an = 0.0
+            for c, coeffs, ell in bumps:
+                if c <= 0.0:
+                    an += float(_bump(np.array([-c / ell]), coeffs, q)[0]) / ell**q
+            vals.append(reg_q + an)
+            mik_q = mik_q * (-1j * xi)
+        tip_vals = vals
     near = near | ~np.isfinite(U_reg)
     if np.any(near):  # a grid point on a pole: the remainder is smooth there, interpolate
         idx = np.flatnonzero(~near)
