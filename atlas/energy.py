@@ -74,6 +74,9 @@ def energy_ratio(v, lattice: Lattice = CHAIN) -> np.ndarray:
     1.155079
     """
     vv = _speeds(v, lattice)
+    if lattice.is_product:  # the strip: ln(G/G0) = 2 sum_roots e sign(f'(r)) ln r (its factors)
+        out = np.array([lattice.energy_ratio_closed(float(x)) for x in np.atleast_1d(vv)])
+        return out.reshape(vv.shape)
     out = np.array([np.prod((iv[:, 1] / iv[:, 0]) ** 2) for iv in
                     (negative_kernel_intervals(x, lattice) for x in np.atleast_1d(vv))])
     return out.reshape(vv.shape)
@@ -89,6 +92,9 @@ def energy_ratio_numeric(v, lattice: Lattice = CHAIN) -> np.ndarray:
     vv = _speeds(v, lattice)
     if lattice.is_slepyan:
         out = np.array([steady_state(x).B ** 2 * (1.0 - x * x) for x in np.atleast_1d(vv)])
+    elif lattice.is_product:  # the strip: G = (1/2) N (1 - v^2) B^2 (all rows), G0 = beta/2
+        out = np.array([steady_state(x, lattice=lattice).B ** 2 * lattice.rows * (1.0 - x * x)
+                        / lattice.beta for x in np.atleast_1d(vv)])
     else:  # G = (1/2)(c^2 - v^2) B^2, G0 = beta/2
         out = np.array([steady_state(x, lattice=lattice).B ** 2 * (lattice.c2 - x * x)
                         / lattice.beta for x in np.atleast_1d(vv)])
@@ -129,7 +135,10 @@ def _waves_one(v: float, lattice: Lattice = CHAIN) -> RadiatedWaves:
         ks.append(k)
         amps.append(2.0 * abs(c))
         phases.append(-np.angle(c))  # A cos(k eta - arg c) ... written as cos(k eta + phase)
-        if not lattice.is_slepyan:  # c_g = (omega^2)'/(2 omega) of its own lattice
+        if lattice.is_product:  # a column mode with omega = v k: c_g = sin k/(v k)
+            sides.append("behind" if pole.side > 0 else "ahead")
+            cgs.append(float(lattice.group_velocity_at_root(k, v)))
+        elif not lattice.is_slepyan:  # c_g = (omega^2)'/(2 omega) of its own lattice
             sides.append("behind" if pole.side > 0 else "ahead")
             cgs.append(float(lattice.group_velocity(k, intact=pole.side < 0)))
         elif pole.side > 0:  # broken chain: omega = 2 |sin(k/2)|
@@ -140,6 +149,8 @@ def _waves_one(v: float, lattice: Lattice = CHAIN) -> RadiatedWaves:
             cgs.append(np.sin(k) / np.sqrt(1.0 + 4.0 * np.sin(k / 2.0) ** 2))
     ks, amps, cgs = np.array(ks), np.array(amps), np.array(cgs)
     flux = 0.5 * (v * ks) ** 2 * amps**2 * np.abs(cgs - v) / v
+    if lattice.is_product and ks.size:  # the strip: the mode's energy in all rows, amplitudes
+        flux = flux * lattice.mode_weight(lattice.h(ks, v))  # A_n = A_1 P_{N-n}/P_{N-1}
     return RadiatedWaves(v, ks, amps, np.array(phases), np.array(sides, dtype=object), cgs, flux)
 
 
@@ -147,7 +158,8 @@ def radiated_waves(v, lattice: Lattice = CHAIN):
     """Radiated waves at speed v (a RadiatedWaves), or a list of them for an array of speeds.
 
     Energy balance (tested): G/G0 = 1 + 2 * total_flux (G0 = 1/2 with u0 = 1); for
-    chain(gamma, beta) G0 = beta/2: G/G0 = 1 + 2 total_flux/beta.
+    chain(gamma, beta) and the strip G0 = beta/2: G/G0 = 1 + 2 total_flux/beta (the strip's
+    waves are column modes; `flux` counts all rows, `amplitude` is row 1's).
     """
     vv = _speeds(v, lattice)
     if vv.ndim == 0:

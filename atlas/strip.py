@@ -254,7 +254,8 @@ class Strip(Lattice):
         return float(np.exp(2.0 * np.sum(e * sg * np.log(r))))
 
     # ---- derivative jumps (the solver's jump model) --------------------------------------
-    def jump_bumps(self, v: float, tip_vals, max_jump: int, bump_from_jumps) -> list:
+    def jump_bumps(self, v: float, tip_vals, max_jump: int, bump_from_jumps,
+                   row: int = 1) -> list:
         """Bumps removing the jumps of row 1's derivatives of orders 2..max_jump at eta = 0, +-1,
         +-2, +-3. Differentiating each row's equation n times:
 
@@ -264,6 +265,7 @@ class Strip(Lattice):
 
         vert_1 = u_2 - u_1, vert_r = u_{r+1} + u_{r-1} - 2 u_r, vert_N = u_{N-1} - u_N. Row r's
         first jump is of order 2r, so rows 1..min(N, 4) decide row 1's jumps up to order 9.
+        `row`: whose jumps to return (rows > 4 have none below order 10).
         """
         N = self.rows
         R = min(N, 4)
@@ -294,8 +296,10 @@ class Strip(Lattice):
                     Jr[i][n + 2] = x / v2
         ell = min(1.0, 2.0 * v)
         out = []
+        if row > R:
+            return []
         for c in centres:
-            jc = J[1][c + 4]
+            jc = J[row][c + 4]
             if any(jc):
                 scaled = [float(jn) * ell**n for n, jn in enumerate(jc)]
                 out.append((float(c), bump_from_jumps(scaled), ell))

@@ -43,6 +43,7 @@ All lengths in lattice spacings, speeds in units of v_c, u normalised by u0.
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
@@ -72,6 +73,7 @@ __all__ = [
     "Resolution",
     "SteadyState",
     "steady_state",
+    "strip_row",
 ]
 
 
@@ -280,6 +282,10 @@ class SteadyState(AnalyticParts):
     reg_int: np.ndarray = field(repr=False)  # W_reg = int_0^eta u_reg
     error_estimate: float = 0.0
     lattice: Lattice = field(default=CHAIN, kw_only=True)
+    #: the strip: row 1's one-sided tip values u^(q)(0+), q = 0..5, that set its jumps
+    tip_values: tuple = field(default=(), kw_only=True)
+    #: the strip: which row this profile is (1: the row with the crack; u normalised by u_1(0))
+    row: int = field(default=1, kw_only=True)
 
     # ---- remainder on the grid ----------------------------------------------------------
     def _reg_interp(self, eta: np.ndarray, derivative: int) -> np.ndarray:
@@ -847,6 +853,54 @@ def steady_state(v: float, resolution: Resolution = DEFAULT_RESOLUTION,
         return out
 
 
+@lru_cache(maxsize=64)
+def _strip_row_state(v: float, res: Resolution, lattice: Lattice, row: int) -> SteadyState:
+    """Row `row` of the strip (u normalised by u_1(0)), by the transfer polynomials:
+    U_n = -beta U+ P_{N-n}(h)/Q_N(h). Same poles with residues times P_{N-n}/P_{N-1} at h(p),
+    the same far field (P_m(0) = 1), row n's own jumps from the multi-row recursion with row 1's
+    tip values. Rows 2..N carry no crack, so nothing here is fitted to their equations: their
+    residuals (Strip.row_residuals) check the whole solve."""
+    base = _steady_state_cached(v, res, lattice)
+    if row == 1:
+        return base
+    kr = kernel_roots_step(v, res, lattice)
+    grid = grid_step(kr, res)
+    model, rho, _ = tail_model_step(kr, grid, log_S_step(kr, grid))
+    split = cauchy_split_step(grid, model, rho)
+    U = u_grid_step(kr, grid, split, t_plus_grid_step(kr, grid), row=row)
+    poles = [Pole(p.p, complex(p.residue * lattice.transfer(row, float(lattice.h(p.p, v)))),
+                  p.side) for p in base.poles]
+    U_sub, near = subtraction_step(U, grid, poles, base.B, base.C, res)
+    bumps = lattice.jump_bumps(v, list(base.tip_values), MAX_JUMP, _bump_from_jumps, row=row)
+    U_reg = _BumpTransforms(grid, v).remainder(U_sub, bumps)
+    near = near | ~np.isfinite(U_reg)
+    if np.any(near):
+        idx = np.flatnonzero(~near)
+        U_reg[near] = np.interp(grid.xi[near], grid.xi[idx], U_reg[idx].real) + 1j * np.interp(
+            grid.xi[near], grid.xi[idx], U_reg[idx].imag)
+    inv = inversion_step(U_reg, grid, res)
+    out = dataclasses.replace(
+        base, poles=tuple(poles),
+        bumps=tuple((float(c), tuple(float(a) for a in co), float(ell)) for c, co, ell in bumps),
+        eta0=inv.eta0, reg=inv.reg, reg_int=inv.reg_int, error_estimate=inv.error_estimate,
+        row=row)
+    return dataclasses.replace(out, tip_slope=float(out.w(np.zeros(1), 1)[0]))
+
+
+def strip_row(v: float, row: int, lattice: Lattice,
+              resolution: Resolution = DEFAULT_RESOLUTION) -> SteadyState:
+    """The steady profile of row `row` (1..N) of a strip, in units of u_1(0) (row 1's tip)."""
+    if not getattr(lattice, "is_product", False):
+        raise ValueError(f"strip_row needs a strip lattice (atlas.strip.strip); got {lattice!r}")
+    if isinstance(row, bool) or not isinstance(row, (int, np.integer)) or not (
+            1 <= row <= lattice.rows):
+        raise ValueError(f"row must be an integer with 1 <= row <= rows = {lattice.rows}; "
+                         f"got {row!r}")
+    v = lattice.check_speed(v)
+    steady_state(v, resolution, lattice)  # the tangency handling of row 1
+    return _strip_row_state(v, as_resolution(resolution), lattice, int(row))
+
+
 def _steady_state_lattice(v: float, resolution: Resolution, lattice: Lattice) -> SteadyState:
     """steady_state for another lattice (same tangency handling)."""
     try:
@@ -1157,7 +1211,8 @@ def t_plus_grid_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
     return _T_plus_grid(grid.xi, kr.r, kr.e, kr.side, kr.cplx)
 
 
-def u_grid_step(kr: KernelRoots, grid: Grid, split: CauchySplit, Tp: np.ndarray) -> np.ndarray:
+def u_grid_step(kr: KernelRoots, grid: Grid, split: CauchySplit, Tp: np.ndarray,
+                row: int = 1) -> np.ndarray:
     """U = -U+/h = -S+ T+/((1 - ik) h) on the grid (eq. (1) of the module docstring)."""
     xi, lat = grid.xi, kr.lattice
     Sp = np.exp(split.log_plus_grid)
@@ -1166,21 +1221,23 @@ def u_grid_step(kr: KernelRoots, grid: Grid, split: CauchySplit, Tp: np.ndarray)
         with np.errstate(divide="ignore", invalid="ignore"):
             return -Sp * Tp / ((1.0 - 1j * xi) * hx)
     if lat.is_product:  # the strip: U = U+ (1 - 1/L) = -beta U+ P_{N-1}(h)/Q_N(h)
-        return Sp * Tp / (1.0 - 1j * xi) * _product_u_factor(lat, xi, kr.v)
+        return Sp * Tp / (1.0 - 1j * xi) * _product_u_factor(lat, xi, kr.v, row)
     hx = lat.h(xi, kr.v)  # U = -beta U+/h for g - h = beta
     with np.errstate(divide="ignore", invalid="ignore"):
         return -lat.beta * Sp * Tp / ((1.0 - 1j * xi) * hx)
 
 
-def _product_u_factor(lat: Lattice, xi: np.ndarray, v: float) -> np.ndarray:
-    """1 - 1/L = -beta P_{N-1}(h)/Q_N(h) of the strip, Q_N = prod_j f_lambda_j (factorised)."""
+def _product_u_factor(lat: Lattice, xi: np.ndarray, v: float, row: int = 1) -> np.ndarray:
+    """1 - 1/L = -beta P_{N-1}(h)/Q_N(h) of the strip, Q_N = prod_j f_lambda_j (factorised);
+    row n > 1: U_n/U+ = -beta P_{N-n}(h)/Q_N(h) (the transfer polynomials)."""
     from .lattice import strip_polynomials
 
     hx = lat.h(xi, v)
     Q = hx.copy()
     for s in lat.num_shifts[1:]:
         Q = Q * lat.factor(xi, v, s)
-    pN1 = strip_polynomials(lat.rows - 1, hx)[0] if lat.rows > 1 else np.ones_like(hx)
+    m = lat.rows - row
+    pN1 = strip_polynomials(m, hx)[0] if m > 0 else np.ones_like(hx)
     with np.errstate(divide="ignore", invalid="ignore"):
         return -lat.beta * pN1 / Q
 
@@ -1463,6 +1520,12 @@ def jump_iteration_step(v: float, U_sub: np.ndarray, near: np.ndarray, grid: Gri
 N_ROUNDS_PRODUCT = 4
 
 
+class _BumpList(list):
+    """The strip's bumps, carrying the tip values that set them (`tip_values`)."""
+
+    tip_values: tuple = ()
+
+
 def _jump_iteration_product(v: float, U_sub: np.ndarray, near: np.ndarray, grid: Grid,
                             tip: float, res: Resolution, lattice: Lattice):
     """jump_iteration_step for the strip: the multi-row jump recursion (Strip.jump_bumps) with
@@ -1500,6 +1563,8 @@ def _jump_iteration_product(v: float, U_sub: np.ndarray, near: np.ndarray, grid:
             vals.append(reg_q + an)
             mik_q = mik_q * (-1j * xi)
         tip_vals = vals
+    bumps = _BumpList(bumps)
+    bumps.tip_values = tuple(float(t) for t in tip_vals)
     near = near | ~np.isfinite(U_reg)
     if np.any(near):  # a grid point on a pole: the remainder is smooth there, interpolate
         idx = np.flatnonzero(~near)
@@ -1585,4 +1650,5 @@ def _steady_state_cached(v: float, res: Resolution, lattice: Lattice = CHAIN) ->
         reg_int=inv.reg_int,
         error_estimate=err,
         lattice=lattice,
+        tip_values=tuple(getattr(bumps, "tip_values", ())),
     )
