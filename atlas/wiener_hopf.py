@@ -553,8 +553,10 @@ def _complex_distance(roots: RealRoots, cplx: ComplexRoots = NO_COMPLEX_ROOTS) -
         pairs = [(1.0, roots.extrema_h + s) for s in roots.lattice.num_shifts]
         pairs += [(-1.0, roots.extrema_h + s) for s in roots.lattice.den_shifts]
         # near k = 0 each factor f_s = s + (1 - v^2) k^2 + ... (s > 0) has the imaginary roots
-        # +-iy, 4 sinh^2(y/2) - v^2 y^2 = s: at N = 20, s = mu_0 ~ 0.006, y ~ 0.09
-        out.append(_product_imaginary_distance(roots.lattice, v))
+        # +-iy, 4 sinh^2(y/2) - v^2 y^2 = s (N = 20: s = mu_0 ~ 0.006, y ~ 0.09); those below
+        # IMAGINARY_SPLIT are factored out of S (kernel_roots_step), the others count here
+        ys = _product_imaginary_roots(roots.lattice, v)[0]
+        out.append(float(np.min(ys[ys >= IMAGINARY_SPLIT], initial=1.0)))
     else:
         pairs = ((1.0, roots.extrema_h), (-1.0, roots.extrema_h + roots.shift))
     for ej, f in pairs:
@@ -567,15 +569,75 @@ def _complex_distance(roots: RealRoots, cplx: ComplexRoots = NO_COMPLEX_ROOTS) -
     return min(out)
 
 
-def _product_imaginary_distance(lat, v: float) -> float:
-    """Smallest y > 0 with f_s(iy) = s + v^2 y^2 - 4 sinh^2(y/2) = 0 over the strip's shifts
-    s > 0 (the imaginary roots next to k = 0; y <= sqrt(s/(1 - v^2)) brackets it)."""
+#: the strip's imaginary roots +-iy with y below this are factored out of S exactly (the
+#: others, y >= 0.5, keep the period at 128: 40 + 40/d <= 128; N = 1 keeps the chain's
+#: arithmetic: its y = 0.96 at v = 0.1)
+IMAGINARY_SPLIT = 0.5
+
+
+def _product_imaginary_roots(lat, v: float):
+    """(y, e): the roots +-iy of every factor f_s, s > 0 (f_s(iy) = s + v^2 y^2 - 4 sinh^2(y/2);
+    y <= sqrt(s/(1 - v^2)) brackets it), e = +1/2 numerator, -1/2 denominator (a pair +-iy is a
+    collapsed quadruple +-z, +-conj z, z = iy, so it enters ComplexRoots with half weight)."""
     from scipy.optimize import brentq
 
-    s = float(min(np.min(lat.num_shifts[1:], initial=np.inf), np.min(lat.den_shifts)))
-    hi = np.sqrt(s / (1.0 - v * v))
-    return float(brentq(lambda y: 4.0 * np.sinh(0.5 * y) ** 2 - v * v * y * y - s, 0.0, hi,
-                        xtol=1e-12)) if hi > 0 else 1.0
+    ys, es = [], []
+    for e, shifts in ((0.5, lat.num_shifts[1:]), (-0.5, lat.den_shifts)):
+        for s in shifts:
+            hi = np.sqrt(s / (1.0 - v * v))
+            ys.append(brentq(lambda y, s=s: 4.0 * np.sinh(0.5 * y) ** 2 - v * v * y * y - s,
+                             0.0, hi, xtol=1e-15, rtol=1e-15))
+            es.append(e)
+    return np.array(ys), np.array(es)
+
+
+def _factor_c(lat, k, v: float, s: float):
+    """f_s at complex k."""
+    return 4.0 * np.sin(0.5 * k) ** 2 + s - v * v * k * k
+
+
+def _quasi_poles_product(kr, split) -> list:
+    """Poles of the strip's U at the imaginary roots split off S (decaying modes).
+
+    Behind: p = iy of a numerator factor f_s: Res U = -U+(p)/L'(p), as for the waves.
+    Ahead: p = -iy of a denominator factor: Res U = Res U+ = Res L0(p)/(L0-(p) (1 - ip)),
+    L0-(p) = S+(-p) T-(p), Res L0(p) = (1 + p^2)/p^2 prod f_lambda(p)/(f_s'(p) prod_{mu != s}
+    f_mu(p)). Each is stored as two half-residue entries at Re p = +0 and -tiny: AnalyticParts
+    doubles the real part of Re p >= 0 members of +-p pairs, and here the pair collapses.
+    """
+    v, r, e, side, cplx, lat = kr.v, kr.r, kr.e, kr.side, kr.cplx, kr.lattice
+    ys, es = _product_imaginary_roots(lat, v)
+    shifts = np.concatenate([lat.num_shifts[1:], lat.den_shifts])
+    out = []
+    for y, ej, s in zip(ys, es, shifts, strict=True):
+        if y >= IMAGINARY_SPLIT:
+            continue
+        df = 2.0 * np.sinh(y) * 1j - 2.0 * v * v * (1j * y)  # f'(iy) = 2 sin(iy) - 2 v^2 iy
+        if ej > 0:
+            p = 1j * y
+            inv_dL = 1.0 / df
+            for mu in lat.den_shifts:
+                inv_dL *= _factor_c(lat, p, v, mu)
+            for la in lat.num_shifts:
+                if la != s:
+                    inv_dL /= _factor_c(lat, p, v, la)
+            lp = split.log_plus_direct(p)[0] + _log_T_plus(p, r, e, side, cplx)[()]
+            R = -np.exp(lp) * inv_dL / (1.0 - 1j * p)
+            sd = +1
+        else:
+            p = -1j * y
+            res_L0 = (1.0 + p * p) / (p * p) / (-df)  # f'(-iy) = -f'(iy)
+            for la in lat.num_shifts:
+                res_L0 *= _factor_c(lat, p, v, la)
+            for mu in lat.den_shifts:
+                if mu != s:
+                    res_L0 /= _factor_c(lat, p, v, mu)
+            l_minus = split.log_plus_direct(-p)[0] + _log_T_minus(p, r, e, side, cplx)[()]
+            R = res_L0 * np.exp(-l_minus) / (1.0 - 1j * p)
+            sd = -1
+        out.append(Pole(complex(0.0, p.imag), complex(0.5 * R), sd))
+        out.append(Pole(complex(-5e-324, p.imag), complex(0.5 * R), sd))
+    return out
 
 
 def _root_table(roots: RealRoots):
@@ -870,7 +932,10 @@ def _strip_row_state(v: float, res: Resolution, lattice: Lattice, row: int) -> S
     U = u_grid_step(kr, grid, split, t_plus_grid_step(kr, grid), row=row)
     poles = [Pole(p.p, complex(p.residue * lattice.transfer(row, float(lattice.h(p.p, v)))),
                   p.side) for p in base.poles]
-    U_sub, near = subtraction_step(U, grid, poles, base.B, base.C, res)
+    # h(iy) = -s exactly at an imaginary root of f_s: the same transfer factor
+    quasi = [Pole(p.p, complex(p.residue * lattice.transfer(
+        row, float(np.real(_factor_c(lattice, p.p, v, 0.0))))), p.side) for p in base.quasi_poles]
+    U_sub, near = subtraction_step(U, grid, poles + quasi, base.B, base.C, res)
     bumps = lattice.jump_bumps(v, list(base.tip_values), MAX_JUMP, _bump_from_jumps, row=row)
     U_reg = _BumpTransforms(grid, v).remainder(U_sub, bumps)
     near = near | ~np.isfinite(U_reg)
@@ -880,7 +945,7 @@ def _strip_row_state(v: float, res: Resolution, lattice: Lattice, row: int) -> S
             grid.xi[near], grid.xi[idx], U_reg[idx].imag)
     inv = inversion_step(U_reg, grid, res)
     out = dataclasses.replace(
-        base, poles=tuple(poles),
+        base, poles=tuple(poles), quasi_poles=tuple(quasi),
         bumps=tuple((float(c), tuple(float(a) for a in co), float(ell)) for c, co, ell in bumps),
         eta0=inv.eta0, reg=inv.reg, reg_int=inv.reg_int, error_estimate=inv.error_estimate,
         row=row)
@@ -949,6 +1014,11 @@ def kernel_roots_step(v: float, res: Resolution, lattice: Lattice = CHAIN) -> Ke
     r, e, side = _root_table(roots)
     low = v < res.low_speed and lattice.is_slepyan  # the low-speed method: the chain's only
     cplx = complex_roots_near_axis(roots, res.complex_split_distance) if low else NO_COMPLEX_ROOTS
+    if lattice.is_product:  # the strip's imaginary roots near k = 0, factored out exactly
+        ys, es = _product_imaginary_roots(lattice, v)
+        keep = ys < IMAGINARY_SPLIT
+        if np.any(keep):
+            cplx = ComplexRoots(1j * ys[keep], es[keep])
     # a complex quadruple puts two roots in each half plane: it adds e to both sides
     lower_e = float(np.sum(e[side < 0])) + float(np.sum(cplx.e))
     upper_e = float(np.sum(e[side > 0])) + float(np.sum(cplx.e))
@@ -1208,6 +1278,12 @@ def t_plus_grid_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
     """T+ on the grid (the rational factor of L0+ over the real roots and the quadruples)."""
     if not kr.cplx.size:
         return _T_plus_real(grid.xi, kr.r, kr.e, kr.side)
+    if kr.lattice.is_product:  # the strip's imaginary pairs: ((k + iy)/(k + i))^(2e), e = +-1/2
+        tp = _T_plus_real(grid.xi, kr.r, kr.e, kr.side)
+        for z, ej in zip(kr.cplx.z, kr.cplx.e, strict=True):
+            f = (grid.xi + 1j * z.imag) / (grid.xi + 1j)
+            tp = tp * f if ej > 0 else tp / f
+        return tp
     return _T_plus_grid(grid.xi, kr.r, kr.e, kr.side, kr.cplx)
 
 
@@ -1320,13 +1396,13 @@ def _poles_product(kr: KernelRoots, split: CauchySplit) -> list:
                 for la in lat.num_shifts:
                     if la != s:
                         inv_dL /= lat.factor(p, v, la)
-                resQ = np.exp(_log_T_plus(p, r, e, side)) * inv_dL
+                resQ = np.exp(_log_T_plus(p, r, e, side, kr.cplx)) * inv_dL
                 R = -np.exp(split.log_plus_at(p)[0]) * resQ / (1.0 - 1j * p)
                 poles.append(Pole(float(p), complex(R), +1))
         elif ej < 0 and sj < 0:  # lower root of a denominator factor: wave ahead
             mask_r = ~((r == rj) & (e == ej))
             for p in (rj, -rj):
-                rest = np.exp(_log_T_plus(p, r[mask_r], e[mask_r], side[mask_r]))
+                rest = np.exp(_log_T_plus(p, r[mask_r], e[mask_r], side[mask_r], kr.cplx))
                 resQ = (p + 1j) ** 2 * rest / (2.0 * p)
                 R = np.exp(split.log_plus_at(p)[0]) * resQ / (1.0 - 1j * p)
                 poles.append(Pole(float(p), complex(R), -1))
@@ -1337,6 +1413,8 @@ def quasi_poles_step(kr: KernelRoots, split: CauchySplit) -> list:
     """The complex poles of the split-off quadruples (low speeds only): decaying quasi-waves."""
     if not kr.cplx.size:
         return []
+    if kr.lattice.is_product:
+        return _quasi_poles_product(kr, split)
     return _quasi_poles(kr.v, kr.r, kr.e, kr.side, kr.cplx, split.log_plus_upper)
 
 
