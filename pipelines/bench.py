@@ -369,6 +369,29 @@ def bench_lattice_profiles(rep: Report, cfg: dict, runs: int) -> None:
     rep.figure("profile_one_lattice", lattices=out)
 
 
+def bench_strip_profile(rep: Report, cfg: dict, runs: int) -> None:
+    """Issue 14 item 4: one uncached profile at v = 0.5 c of the strip of 5 rows (<= 30 ms CPU),
+    with Slepyan's chain at the same speed as the same-process baseline."""
+    from atlas import wiener_hopf as wh
+    from atlas.strip import strip
+
+    eta = ETA_DEFAULT
+    lats = {"strip(rows=5)": strip(5), "chain": wh.CHAIN}
+
+    def one(lat):
+        st = wh._steady_state_cached.__wrapped__(0.5 * lat.c, wh.DEFAULT_RESOLUTION, lat)
+        return st, st.w(eta)
+
+    r = interleave({k: (lambda lat=lat: one(lat)) for k, lat in lats.items()}, runs)
+    out = {k: timing(r[k]) for k in lats}
+    rep.target("one profile at v = 0.5 c, strip(rows=5) (1e-6, one core)", "profile_one_strip",
+               out["strip(rows=5)"]["cpu_s"]["median"], TARGETS["profile_one_s"],
+               basis="cpu median", measured_cpu=out["strip(rows=5)"]["cpu_s"]["median"])
+    rep.figure("profile_one_strip", lattices=out,
+               ratio_to_chain=out["strip(rows=5)"]["cpu_s"]["median"]
+               / out["chain"]["cpu_s"]["median"])
+
+
 def bench_profile_one(rep: Report, cfg: dict, runs: int) -> None:
     import atlas
     from atlas.quadrature import profile_quad
@@ -1141,6 +1164,8 @@ def run(mode: str = "full", out: Path | str = "outputs/bench", runs: int = 5,
         ("profile_one_low_speed", wanted("profile_one"), lambda: bench_low_speed(rep, cfg, runs)),
         ("profile_one_lattice", wanted("profile_one"),
          lambda: bench_lattice_profiles(rep, cfg, runs)),
+        ("profile_one_strip", wanted("profile_one"),
+         lambda: bench_strip_profile(rep, cfg, runs)),
         ("velocity_grid", wanted("velocity_grid"),
          lambda: bench_criteria_fraction(rep, cfg, runs)),
         ("dask", wanted("dask", "velocity_grid"), lambda: bench_dask_and_grid(
