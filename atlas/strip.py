@@ -405,3 +405,55 @@ def strip(rows: int = 1, beta: float = 1.0) -> Strip:
     """The strip of `rows` rows (1 <= rows <= 20), bond stiffness beta to the symmetry line."""
     return Strip(rows=rows, beta=beta)
 
+
+
+# ---------------------------------------------------------------------------------------------
+# N -> infinity: the half-lattice kernel (docs/lattices.md). Observed, not solved as a crack
+# problem: only its G/G0 by the same Arg integral that gives the strip's G/G0 exactly.
+# ---------------------------------------------------------------------------------------------
+def half_lattice_stiffness(hval):
+    """H_inf(h) = e^theta - 1 = h/2 + sqrt(h (1 + h/4)) on the real axis with the causal branch
+    (h -> h + i0 for xi > 0) and |e^theta| >= 1 (decay into the bulk): real > 0 for h > 0,
+    h/2 + i sqrt(-h (1 + h/4)) in the band -4 <= h <= 0 (radiation into the bulk), and
+    h/2 - sqrt(h (1 + h/4)) < -2 for h < -4."""
+    hval = np.asarray(hval, dtype=float)
+    rad = np.sqrt(np.abs(hval * (1.0 + 0.25 * hval)))
+    out = np.where(hval > 0, 0.5 * hval + rad, 0.5 * hval - rad).astype(complex)
+    band = (hval <= 0) & (hval >= -4.0)
+    return np.where(band, 0.5 * hval + 1j * rad, out)
+
+
+def half_lattice_kernel(k, v, beta: float = 1.0):
+    """L_inf = H_inf/(H_inf + beta) at real k > 0 (causal boundary values)."""
+    k = np.asarray(k, dtype=float)
+    H = half_lattice_stiffness(4.0 * np.sin(0.5 * k) ** 2 - v * v * k * k)
+    return H / (H + beta)
+
+
+def half_lattice_energy_ratio(v: float, beta: float = 1.0) -> float:
+    """exp[(2/pi) int_0^inf Arg L_inf(xi)/xi d xi]: the N -> infinity limit of the strip's
+    closed form G/G0 (an observation, see docs/lattices.md). Arg L_inf vanishes outside the band
+    -4 < h < 0 when beta < 2 (there H < -2 and H + beta < 0 or H > 0); the integral runs over
+    the band's intervals, bracketed by the roots of h and h + 4 (square-root end points)."""
+    from scipy.integrate import quad
+
+    from .dispersion import _roots_between, critical_points
+
+    if not 0.0 < beta < 2.0:
+        raise ValueError(f"half_lattice_energy_ratio needs 0 < beta < 2; got {beta}")
+    lat = strip(1)
+    k_max = math.sqrt(8.0) / v + np.pi
+    pts = np.concatenate([[1e-8], critical_points(v, k_max), [k_max]])
+    ends = np.sort(np.concatenate([_roots_between(lambda k, vv: lat.factor(k, vv, 0.0), pts, v),
+                                   _roots_between(lambda k, vv: lat.factor(k, vv, 4.0), pts, v)]))
+
+    def arg_over_xi(x):
+        return float(np.angle(half_lattice_kernel(x, v, beta))) / x
+
+    total = 0.0
+    for a, b in zip(ends[:-1], ends[1:], strict=True):
+        mid = 0.5 * (a + b)
+        hm = 4.0 * np.sin(0.5 * mid) ** 2 - v * v * mid * mid
+        if -4.0 < hm < 0.0:
+            total += quad(arg_over_xi, a, b, epsabs=1e-13, epsrel=1e-12, limit=200)[0]
+    return float(np.exp(2.0 / np.pi * total))

@@ -145,3 +145,22 @@ def test_bad_strip_input():
     with pytest.raises(ValueError, match=r"row must be an integer with 1 <= row <= rows = 5"):
         strip_row(0.5, 6, lat)
     assert isinstance(Strip(rows=3), atlas.Lattice)
+
+
+def test_half_lattice_kernel_is_the_limit_of_the_strip():
+    from atlas.strip import half_lattice_energy_ratio, half_lattice_stiffness
+
+    # e^theta = 1 + H solves e^theta + e^-theta = 2 + h on all three pieces (identity)
+    h = np.array([3.0, 0.5, 1e-6, -1e-6, -1.0, -3.9, -4.2, -30.0])
+    E = 1.0 + half_lattice_stiffness(h)
+    np.testing.assert_allclose(E + 1.0 / E, 2.0 + h, rtol=1e-12, atol=1e-12)
+    assert np.all(np.abs(E) >= 1.0 - 1e-12)  # decay into the bulk (or radiation, |E| = 1)
+    # outside the band the strip's P_N/P_{N-1} -> e^theta (N = 60: error ~ e^{-2 N theta})
+    for hv in (0.5, 3.0, -6.0):
+        pN, pN1 = strip_polynomials(60, np.array(hv))
+        assert abs(pN / pN1 - (1.0 + half_lattice_stiffness(hv))) < 1e-10
+    # Observed (not derived): the strip's exact G/G0 reaches the half-lattice value
+    # exp[(2/pi) int Arg L_inf/xi] at v = 0.5 already for N >= 5 (measured 3e-15 at N = 20);
+    # at v = 0.9 it converges (N = 20: 3e-7), at v = 0.3 slowly (N = 20: 1%).
+    assert abs(float(energy_ratio(0.5, strip(20))) / half_lattice_energy_ratio(0.5) - 1) < 1e-10
+    assert abs(float(energy_ratio(0.9, strip(20))) / half_lattice_energy_ratio(0.9) - 1) < 1e-5
