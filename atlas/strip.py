@@ -28,6 +28,7 @@ from functools import cached_property
 import numpy as np
 from scipy.linalg import eigvalsh_tridiagonal
 
+from .dispersion import RealRoots
 from .lattice import Lattice, strip_polynomials
 
 __all__ = ["Strip", "strip", "MAX_ROWS", "StripRoots"]
@@ -254,8 +255,7 @@ class Strip(Lattice):
         return float(np.exp(2.0 * np.sum(e * sg * np.log(r))))
 
     # ---- derivative jumps (the solver's jump model) --------------------------------------
-    def jump_bumps(self, v: float, tip_vals, max_jump: int, bump_from_jumps,
-                   row: int = 1) -> list:
+    def jump_bumps(self, v: float, tip_vals, max_jump: int, to_bumps, row: int = 1) -> list:
         """Bumps removing the jumps of row 1's derivatives of orders 2..max_jump at eta = 0, +-1,
         +-2, +-3. Differentiating each row's equation n times:
 
@@ -265,7 +265,8 @@ class Strip(Lattice):
 
         vert_1 = u_2 - u_1, vert_r = u_{r+1} + u_{r-1} - 2 u_r, vert_N = u_{N-1} - u_N. Row r's
         first jump is of order 2r, so rows 1..min(N, 4) decide row 1's jumps up to order 9.
-        `row`: whose jumps to return (rows > 4 have none below order 10).
+        `row`: whose jumps to return (rows > 4 have none below order 10); `to_bumps` turns
+        {centre: jumps} into the solver's bumps (atlas.wiener_hopf._bumps_from_table).
         """
         N = self.rows
         R = min(N, 4)
@@ -294,16 +295,9 @@ class Strip(Lattice):
                     elif r == 1 and c > 0:
                         x -= bt * Jr[i][n]
                     Jr[i][n + 2] = x / v2
-        ell = min(1.0, 2.0 * v)
-        out = []
         if row > R:
             return []
-        for c in centres:
-            jc = J[row][c + 4]
-            if any(jc):
-                scaled = [float(jn) * ell**n for n, jn in enumerate(jc)]
-                out.append((float(c), bump_from_jumps(scaled), ell))
-        return out
+        return to_bumps({c: J[row][c + 4] for c in centres}, v)
 
     # ---- the equations of motion (simulator) ---------------------------------------------
     @property
@@ -363,31 +357,19 @@ class Strip(Lattice):
 
 
 @dataclass(frozen=True)
-class StripRoots:
-    """Real roots of the strip's factors. h_*: numerator factors (e = +1), g_*: denominator
-    (e = -1); *_shift: the factor's s. Duck-types atlas.dispersion.RealRoots for the solver."""
+class StripRoots(RealRoots):
+    """Real roots of the strip's factors: h_* those of the numerator factors (e = +1), g_* of the
+    denominator's (e = -1); h_shift, g_shift the factor's s of each root."""
 
-    v: float
-    h_roots: np.ndarray
-    h_side: np.ndarray
-    g_roots: np.ndarray
-    g_side: np.ndarray
-    extrema_k: np.ndarray
-    extrema_h: np.ndarray
-    lattice: object = None
     h_shift: np.ndarray = field(default_factory=lambda: np.zeros(0))
     g_shift: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
+    @property
+    def shift(self) -> float:  # pragma: no cover - guard
+        raise AttributeError("the strip has one shift per factor: use all_shifts")
+
     def second_derivative(self, k):
         return 2.0 * np.cos(k) - 2.0 * self.v**2
-
-    @property
-    def waves_behind(self) -> np.ndarray:
-        return self.h_roots[self.h_side > 0]
-
-    @property
-    def waves_ahead(self) -> np.ndarray:
-        return self.g_roots[self.g_side < 0]
 
     @property
     def all_shifts(self) -> np.ndarray:

@@ -417,13 +417,7 @@ def _jump_bumps_lattice(v: float, tip_vals, lattice: Lattice) -> list:
             else:
                 J[c][n + 2] = (near + gm * far
                                - (2.0 + 2.0 * gm + (bt if c > 0 else 0.0)) * J[c][n]) / v**2
-    ell = min(1.0, 2.0 * v)
-    out = []
-    for c in centres:
-        if any(J[c]):
-            scaled = [jn * ell**n for n, jn in enumerate(J[c])]
-            out.append((float(c), _bump_from_jumps(scaled), ell))
-    return out
+    return _bumps_from_table(J, v)
 
 
 def _jump_bumps(v: float, tip_vals) -> list:
@@ -443,11 +437,18 @@ def _jump_bumps(v: float, tip_vals) -> list:
                     J[c][n + 2] = (up + dn - 2.0 * J[c][n] - tip_vals[n]) / v**2
             else:
                 J[c][n + 2] = (up + dn - (3.0 if c > 0 else 2.0) * J[c][n]) / v**2
-    # each bump is e^{-y} P(y), y = (eta - c)/ell: its n-th eta-derivative jump is that of the
-    # y-derivative over ell^n. ell ~ 2v keeps the bumps O(1) although the jumps grow like v^-n
+    return _bumps_from_table(J, v)
+
+
+def _bumps_from_table(J: dict, v: float) -> list:
+    """(c, coefficients, ell) per centre c with a nonzero jump, from J[c][n] = [u^(n)](c).
+
+    Each bump is e^{-y} P(y), y = (eta - c)/ell: its n-th eta-derivative jump is that of the
+    y-derivative over ell^n. ell ~ 2v keeps the bumps O(1) although the jumps grow like v^-n.
+    """
     ell = min(1.0, 2.0 * v)
     out = []
-    for c in centres:
+    for c in J:
         if any(J[c]):
             scaled = [jn * ell**n for n, jn in enumerate(J[c])]
             out.append((float(c), _bump_from_jumps(scaled), ell))
@@ -936,14 +937,9 @@ def _strip_row_state(v: float, res: Resolution, lattice: Lattice, row: int) -> S
     quasi = [Pole(p.p, complex(p.residue * lattice.transfer(
         row, float(np.real(_factor_c(lattice, p.p, v, 0.0))))), p.side) for p in base.quasi_poles]
     U_sub, near = subtraction_step(U, grid, poles + quasi, base.B, base.C, res)
-    bumps = lattice.jump_bumps(v, list(base.tip_values), MAX_JUMP, _bump_from_jumps, row=row)
+    bumps = lattice.jump_bumps(v, list(base.tip_values), MAX_JUMP, _bumps_from_table, row=row)
     U_reg = _BumpTransforms(grid, v).remainder(U_sub, bumps)
-    near = near | ~np.isfinite(U_reg)
-    if np.any(near):
-        idx = np.flatnonzero(~near)
-        U_reg[near] = np.interp(grid.xi[near], grid.xi[idx], U_reg[idx].real) + 1j * np.interp(
-            grid.xi[near], grid.xi[idx], U_reg[idx].imag)
-    inv = inversion_step(U_reg, grid, res)
+    inv = inversion_step(_interpolate_near_poles(U_reg, near, grid.xi), grid, res)
     out = dataclasses.replace(
         base, poles=tuple(poles), quasi_poles=tuple(quasi),
         bumps=tuple((float(c), tuple(float(a) for a in co), float(ell)) for c, co, ell in bumps),
@@ -1585,13 +1581,19 @@ def jump_iteration_step(v: float, U_sub: np.ndarray, near: np.ndarray, grid: Gri
                              - (2.0 + 2.0 * gm + bt_) * tip_vals[q]) / v**2)
     bumps = _jump_bumps_lattice(v, tip_vals, lattice)
     U_reg = bt.remainder(U_sub, bumps)
+    return bumps, _interpolate_near_poles(U_reg, near, xi)
+
+
+def _interpolate_near_poles(U_reg: np.ndarray, near: np.ndarray, xi: np.ndarray) -> np.ndarray:
+    """The remainder at grid points on a pole (or not finite), linearly interpolated from the
+    others: the remainder is smooth there (in place; returns U_reg)."""
     near = near | ~np.isfinite(U_reg)
-    if np.any(near):  # a grid point on a pole: the remainder is smooth there, interpolate
+    if np.any(near):
         idx = np.flatnonzero(~near)
         U_reg[near] = np.interp(xi[near], xi[idx], U_reg[idx].real) + 1j * np.interp(
             xi[near], xi[idx], U_reg[idx].imag
         )
-    return bumps, U_reg
+    return U_reg
 
 
 #: rounds of the strip's tip-value iteration: round r knows u^(q)(0+) for q <= 2r + 1
@@ -1624,7 +1626,7 @@ def _jump_iteration_product(v: float, U_sub: np.ndarray, near: np.ndarray, grid:
     wts = dxi / (2 * np.pi)
     tip_vals = [1.0, tip]
     for rnd in range(N_ROUNDS_PRODUCT):
-        bumps = lattice.jump_bumps(v, tip_vals, MAX_JUMP, _bump_from_jumps)
+        bumps = lattice.jump_bumps(v, tip_vals, MAX_JUMP, _bumps_from_table)
         U_reg = bt.remainder(U_sub, bumps)
         U_reg[~np.isfinite(U_reg)] = 0.0
         if rnd == N_ROUNDS_PRODUCT - 1:
@@ -1643,13 +1645,7 @@ def _jump_iteration_product(v: float, U_sub: np.ndarray, near: np.ndarray, grid:
         tip_vals = vals
     bumps = _BumpList(bumps)
     bumps.tip_values = tuple(float(t) for t in tip_vals)
-    near = near | ~np.isfinite(U_reg)
-    if np.any(near):  # a grid point on a pole: the remainder is smooth there, interpolate
-        idx = np.flatnonzero(~near)
-        U_reg[near] = np.interp(xi[near], xi[idx], U_reg[idx].real) + 1j * np.interp(
-            xi[near], xi[idx], U_reg[idx].imag
-        )
-    return bumps, U_reg
+    return bumps, _interpolate_near_poles(U_reg, near, xi)
 
 
 @dataclass(frozen=True, eq=False)
