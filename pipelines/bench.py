@@ -105,6 +105,7 @@ SETTINGS = {
         make_target="full",
         low_speeds=(0.005, 0.0072, 0.01, 0.0145),
         lattices=((0.25, 1.0), (0.0, 2.0)),
+        strip_rows=5,
     ),
     "quick": dict(
         speeds_one=(0.3, 0.6),
@@ -120,6 +121,7 @@ SETTINGS = {
         make_target="quick",
         low_speeds=(),
         lattices=(),
+        strip_rows=None,  # the quick smoke run skips the strip
     ),
 }
 
@@ -375,8 +377,12 @@ def bench_strip_profile(rep: Report, cfg: dict, runs: int) -> None:
     from atlas import wiener_hopf as wh
     from atlas.strip import strip
 
+    rows = cfg.get("strip_rows")
+    if not rows:
+        return
     eta = ETA_DEFAULT
-    lats = {"strip(rows=5)": strip(5), "chain": wh.CHAIN}
+    key = f"strip(rows={rows})"
+    lats = {key: strip(rows), "chain": wh.CHAIN}
 
     def one(lat):
         st = wh._steady_state_cached.__wrapped__(0.5 * lat.c, wh.DEFAULT_RESOLUTION, lat)
@@ -384,12 +390,11 @@ def bench_strip_profile(rep: Report, cfg: dict, runs: int) -> None:
 
     r = interleave({k: (lambda lat=lat: one(lat)) for k, lat in lats.items()}, runs)
     out = {k: timing(r[k]) for k in lats}
-    rep.target("one profile at v = 0.5 c, strip(rows=5) (1e-6, one core)", "profile_one_strip",
-               out["strip(rows=5)"]["cpu_s"]["median"], TARGETS["profile_one_s"],
-               basis="cpu median", measured_cpu=out["strip(rows=5)"]["cpu_s"]["median"])
+    cpu = out[key]["cpu_s"]["median"]
+    rep.target(f"one profile at v = 0.5 c, {key} (1e-6, one core)", "profile_one_strip", cpu,
+               TARGETS["profile_one_s"], basis="cpu median", measured_cpu=cpu)
     rep.figure("profile_one_strip", lattices=out,
-               ratio_to_chain=out["strip(rows=5)"]["cpu_s"]["median"]
-               / out["chain"]["cpu_s"]["median"])
+               ratio_to_chain=cpu / out["chain"]["cpu_s"]["median"])
 
 
 def bench_profile_one(rep: Report, cfg: dict, runs: int) -> None:
