@@ -164,3 +164,17 @@ def test_half_lattice_kernel_is_the_limit_of_the_strip():
     # at v = 0.9 it converges (N = 20: 3e-7), at v = 0.3 slowly (N = 20: 1%).
     assert abs(float(energy_ratio(0.5, strip(20))) / half_lattice_energy_ratio(0.5) - 1) < 1e-10
     assert abs(float(energy_ratio(0.9, strip(20))) / half_lattice_energy_ratio(0.9) - 1) < 1e-5
+
+
+def test_profile_functions_read_the_strip():
+    lat = strip(5)
+    # tip slope at v = 0.3 is +0.26 (not brittle-admissible), at 0.5 -0.53 (admissible)
+    np.testing.assert_array_equal(atlas.brittle_admissible([0.3, 0.5], lattice=lat),
+                                  [False, True])
+    ts = atlas.tip_slope([0.3, 0.5], lattice=lat)
+    assert ts[0] > 0.2 and ts[1] < -0.5
+    B, C = atlas.far_field(0.5, lattice=lat)
+    # G/G0 = N (1 - v^2) B^2/beta
+    assert abs(5 * 0.75 * float(B) ** 2 - float(energy_ratio(0.5, lat))) < 1e-12
+    summ = atlas.profile_summary([0.5], [0.0, -3.0], lattice=lat)
+    assert summ["w"][0, 0] == pytest.approx(1.0, abs=1e-7)
