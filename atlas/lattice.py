@@ -253,6 +253,47 @@ class Lattice:
                 out.append(brentq(lambda k: float(self.dh(k, v)), a, b, xtol=1e-15, rtol=1e-15))
         return np.array(out)
 
+    # ---- force against speed (docs/lattices.md "Force against speed") ----------------------
+    def force_ratio(self, v, load: str, energy_ratio) -> np.ndarray:
+        """Remote load over k u0 of load case ``load`` at speeds ``v`` with G/G0 = ``energy_ratio``.
+
+        The detached chain in a uniform strain eps carries the tension c^2 eps (one nearest and
+        two next-nearest bonds cross each section); the far field behind the tip has slope
+        B/u0 = sqrt[beta (G/G0)/(c^2 - v^2)] (G = (c^2 - v^2) B^2/2, G0 = beta u0^2/2):
+
+            far_field_tension:   F/(k u0) = c^2 B/u0   = c^2 sqrt[beta (G/G0)/(c^2 - v^2)]
+            remote_point_force:  F/(k u0) = c (c + v) B/u0 = c sqrt[beta (G/G0)(c + v)/(c - v)]
+                                 (the left-running wave of speed c takes the strain v B/c)
+            incident_wave:       a/u0 = (c + v) B/(2 c u0) = point force / (2 c^2)
+                                 (a step wave of strain a acts as a point force 2 c^2 a)
+            paper_eq5:           sqrt(2) x the point-force relation (the paper's eq:fove0
+                                 convention, a label only)
+
+        Slepyan's chain (c = beta = 1) uses exactly the expressions atlas.loads always used
+        (bit for bit). ``v`` must already be validated for this lattice (0.02 c <= v < c).
+        """
+        vv = np.asarray(v, dtype=float)
+        gg = np.asarray(energy_ratio, dtype=float)
+        if self.is_slepyan:
+            point = np.sqrt(gg * (1.0 + vv) / (1.0 - vv))
+            far = np.sqrt(gg / (1.0 - vv * vv)) if load == "far_field_tension" else None
+        else:
+            c, bg = self.c, self.beta * gg
+            point = c * np.sqrt(bg * (c + vv) / (c - vv))
+            far = self.c2 * np.sqrt(bg / ((c - vv) * (c + vv)))
+        if load == "far_field_tension":
+            return far
+        if load == "remote_point_force":
+            return point
+        if load == "incident_wave":
+            return 0.5 * point if self.is_slepyan else point / (2.0 * self.c2)
+        if load == "paper_eq5":
+            return np.sqrt(2.0) * point
+        raise ValueError(
+            f"load must be one of ('far_field_tension', 'remote_point_force', 'incident_wave', "
+            f"'paper_eq5'); got {load!r}"
+        )
+
 
 def chain(gamma: float = 0.0, beta: float = 1.0) -> Lattice:
     """The chain with next-nearest links gamma and substrate stiffness beta (validated)."""

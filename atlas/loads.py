@@ -2,7 +2,7 @@
 
 G/G0 and the profile shape do not depend on the load; the force does (physics.md). With B the
 far-field slope behind the tip, B/u0 = sqrt[(G/G0)/(1 - v^2)] (from G = k B^2 (1 - v^2)/2 and
-G0 = k u0^2/2). Units: F/(k u0), dimensionless; for `incident_wave` the "force" is the tension
+G0 = k u0^2/2). Other lattices (atlas.lattice) carry their own relation, ``Lattice.force_ratio``. Units: F/(k u0), dimensionless; for `incident_wave` the "force" is the tension
 k a carried by the incident step wave of strain a, so the ratio is a/u0.
 """
 
@@ -29,35 +29,42 @@ LOAD_DESCRIPTIONS = {
 }
 
 
-def force_ratio(v, load: str = DEFAULT_LOAD) -> np.ndarray:
+def force_ratio(v, load: str = DEFAULT_LOAD, lattice=None) -> np.ndarray:
     """Remote load over k u0 needed for a steady crack at speed v (dimensionless).
 
     Parameters
     ----------
-    v : speed(s) in (0, 1), units of v_c.
+    v : speed(s): 0 < v < 1 (units of v_c) for Slepyan's chain; 0.02 c <= v < c for another
+        lattice (c its long-wave speed).
     load : one of LOAD_CASES (default "remote_point_force", the paper's setting).
+    lattice : atlas.lattice.Lattice, optional (None: Slepyan's chain). The relation is the
+        lattice's own (``Lattice.force_ratio``, docs/lattices.md "Force against speed").
 
     Notes
     -----
+    Slepyan's chain (c = 1, G0 = k u0^2/2):
+
     far_field_tension:   F/(k u0) = B/u0            = sqrt[(G/G0)/(1 - v^2)]
     remote_point_force:  F/(k u0) = (1 + v) B/u0    = sqrt[(G/G0)(1 + v)/(1 - v)]
     incident_wave:       a/u0     = (1 + v) B/(2u0) = (1/2) sqrt[(G/G0)(1 + v)/(1 - v)]
     paper_eq5:           Phi      = sqrt[2 (G/G0)(1 + v)/(1 - v)]            (paper eq:fove0)
+
+    chain(gamma, beta) (c^2 = 1 + 4 gamma, G0 = beta k u0^2/2): far field c^2 B/u0, point force
+    c (c + v) B/u0, incident wave (c + v) B/(2 c u0), B/u0 = sqrt[beta (G/G0)/(c^2 - v^2)].
 
     Examples
     --------
     >>> round(float(force_ratio(0.3, "far_field_tension")), 6)
     1.12664
     """
+    from .lattice import CHAIN, Lattice
+
     if load not in LOAD_CASES:
         raise ValueError(f"load must be one of {LOAD_CASES}; got {load!r}")
-    vv = as_speeds(v)
-    gg = energy_ratio(vv)
-    point = np.sqrt(gg * (1.0 + vv) / (1.0 - vv))
-    if load == "far_field_tension":
-        return np.sqrt(gg / (1.0 - vv * vv))
-    if load == "remote_point_force":
-        return point
-    if load == "incident_wave":
-        return 0.5 * point
-    return np.sqrt(2.0) * point
+    if lattice is None or (isinstance(lattice, Lattice) and lattice.is_slepyan):
+        vv = as_speeds(v)
+        return CHAIN.force_ratio(vv, load, energy_ratio(vv))
+    if not isinstance(lattice, Lattice):
+        raise ValueError(f"lattice must be an atlas.lattice.Lattice; got {lattice!r}")
+    gg = energy_ratio(v, lattice)  # validates 0.02 c <= v < c
+    return lattice.force_ratio(np.asarray(v, dtype=float), load, gg)

@@ -318,7 +318,13 @@ def main(argv=None) -> int:
     with xr.open_dataset(args.out) as written:
         for path in save_figure(plot_verification(written.load()), stem):
             print(f"wrote {path}")
-    return 0
+    # ---- chain(gamma, beta): force-speed relations by simulation (pipelines/verify_lattice.py,
+    # engineer chainlat; 12 runs, a separate JSON next to --out) ----
+    from pipelines.verify_lattice import main as verify_lattice_main
+
+    lattice_out = os.path.join(os.path.dirname(args.out) or ".", "simulation_lattice.json")
+    return verify_lattice_main([*(["--quick"] if args.quick else []), "--out", lattice_out],
+                               executor=executor_options(args))
 
 
 if __name__ == "__main__":

@@ -73,7 +73,7 @@ class SimulationSettings:
         check_range("n_masses", self.n_masses, 50, 10**7, integer=True)
         check_range("n0", self.n0, 1, self.n_masses - 10, integer=True)
         check_range("dt", self.dt, 0.0, 0.1, lo_open=True)
-        check_range("gamma", self.gamma, 0.0, 10.0)
+        check_range("gamma", self.gamma, -0.25, 10.0, lo_open=True)  # stable for gamma > -1/4
         check_range("beta", self.beta, 0.0, 1e3, lo_open=True)
         if self.initial not in ("rest", "static"):
             raise ValueError(f"initial={self.initial!r}: valid ('rest', 'static')")
