@@ -187,5 +187,13 @@ regimes-resume: | $(STAMP)  ## continue an interrupted regime campaign (runs kep
 regimes-quick: | $(STAMP)  ## small regime campaign -> outputs/quick/regimes.nc
 	$(BIN)/python -m pipelines.regimes --quick --out $(OUT)/quick/regimes.nc $(REGIMEFLAGS)
 
+# --- swept lattice (issue 14; pipelines/lattice_sweep.py, engineer chainlat) ------------------
+SWEEPFLAGS ?= --processes 2
+.PHONY: lattice-sweep
+lattice-sweep: | $(STAMP)  ## swept chain(gamma, beta) atlases -> outputs/{gamma,beta}_sweep/, figures/lattice_sweep
+	$(BIN)/python -m pipelines.lattice_sweep --config atlas/configs/gamma_sweep.toml $(SWEEPFLAGS)
+	$(BIN)/python -m pipelines.lattice_sweep --config atlas/configs/beta_sweep.toml $(SWEEPFLAGS) \
+		--with outputs/gamma_sweep/lattice_sweep.nc --figure outputs/figures/lattice_sweep
+
 bench: $(STAMP)  ## benchmarks (wall time, peak memory) -> outputs/
 	$(BIN)/python -m pipelines.bench

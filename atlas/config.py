@@ -16,8 +16,19 @@ validated against its declared range. Grids of registered criteria that are not 
 ignored (so the embedded defaults may carry them).
 
 A grid is given either as ``{start, stop, step}`` (stop included) or as an explicit
-``values = [...]`` list. Every grid must be non-empty, finite, strictly increasing and of a
-sane size; every bad value raises ``ValueError`` naming the key and its valid range.
+``values = [...]`` list.
+
+The lattice (issue 14): ``[lattice]`` with ``name = "chain"``, ``gamma`` (next-nearest links, >
+-1/4) and ``beta`` (substrate stiffness, > 0), defaults 0 and 1 (Slepyan's chain, the paper's),
+parsed by ``atlas.lattice.lattice_from_mapping``. For any other lattice the ``grid.v`` values are
+speeds in units of the lattice's long-wave speed c = sqrt(1 + 4 gamma) and must satisfy
+0.02 <= v/c < 1; the cubes' ``v`` is the absolute speed (grid value x c; for Slepyan's
+chain c = 1 and ``v`` is the grid itself). One of gamma, beta may be a grid table (a swept
+lattice, ``config.lattice_points()``; run by ``pipelines.lattice_sweep``, one cube set per
+point).
+
+Every grid must be non-empty, finite, strictly increasing and of a sane size; every bad value
+raises ``ValueError`` naming the key and its valid range.
 """
 
 from __future__ import annotations
@@ -35,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from .lattice import CHAIN, LOW_SPEED_FRACTION, Lattice, lattice_from_mapping
 from .parameters import MIN_SPEED
 
 __all__ = [
@@ -68,7 +80,9 @@ _RANGES = {
     "D": (0.0, math.inf, "D > 0 (units of spacing/v_c)"),
 }
 
-_TOP_KEYS = {"title", "criteria", "grid", "loads", "numerics"}
+_TOP_KEYS = {"title", "criteria", "grid", "loads", "numerics", "lattice"}
+#: lattice parameters that may be swept (a grid table instead of a number)
+LATTICE_SWEEP_KEYS = ("gamma", "beta")
 _NUMERIC_KEYS = {"chunk_v", "ahead_step", "ahead_extent"}
 # The criteria read w and W ahead of the tip on 0..ahead_extent (atlas.samples.AheadSamples);
 # window means need v*tau <= ahead_extent - AHEAD_MARGIN (the far-field check of
@@ -193,6 +207,12 @@ class AtlasConfig:
         The criteria with cubes, as named in the configuration (registry names,
         ``module:attribute`` or an absolute ``file.py:attribute``); ``grids`` holds a grid for
         each of their parameters. ``None``: the built-in criteria that have cubes.
+    lattice : atlas.lattice.Lattice
+        The lattice (default Slepyan's chain). For a swept configuration: the lattice with the
+        swept parameter at its first grid value (the stages refuse swept configurations; see
+        ``lattice_points``).
+    lattice_sweep : GridSpec or None
+        The swept lattice parameter (its ``name`` is "gamma" or "beta") and its grid.
     """
 
     title: str
@@ -202,9 +222,14 @@ class AtlasConfig:
     ahead_step: float = 1.0 / 256.0
     ahead_extent: float = 40.0
     criteria: tuple[str, ...] | None = None
+    lattice: Lattice = CHAIN
+    lattice_sweep: GridSpec | None = None
 
     def __post_init__(self) -> None:
         from atlas.criteria.registry import default_criteria
+
+        if not isinstance(self.lattice, Lattice):
+            raise ValueError(f"lattice must be an atlas.lattice.Lattice; got {self.lattice!r}")
 
         specs = default_criteria() if self.criteria is None else tuple(self.criteria)
         object.__setattr__(self, "criteria", specs)
@@ -220,6 +245,14 @@ class AtlasConfig:
                 "of the configured criteria)"
             )
         arrays = {name: self.grids[name].values() for name in names}
+        if self.lattice_sweep is not None:
+            # every point is validated now (lattice, speeds, windows): a bad point writes nothing
+            points = self.lattice_points()
+            object.__setattr__(self, "_arrays", points[0][1]._arrays)
+            object.__setattr__(self, "_criteria", points[0][1]._criteria)
+            return
+        if not self.lattice.is_slepyan:
+            arrays["v"] = _lattice_speeds(arrays["v"], self.lattice)
         for crit in objects:
             for par in crit.parameters:
                 par.validate(arrays[par.name], where="grid.")
@@ -270,6 +303,39 @@ class AtlasConfig:
             raise ValueError(f"loads: duplicate load cases in {list(self.loads)}")
         object.__setattr__(self, "_arrays", arrays)
         object.__setattr__(self, "_criteria", objects)
+
+    # ---- the lattice --------------------------------------------------------------------------
+    @property
+    def swept_parameter(self) -> str | None:
+        """"gamma" or "beta" if the configuration sweeps a lattice parameter, else None."""
+        return None if self.lattice_sweep is None else self.lattice_sweep.name
+
+    def lattice_points(self) -> list[tuple[float, AtlasConfig]]:
+        """(value, configuration of that single lattice) for each point of the swept
+        parameter, in grid order; ``[(None, self)]`` for a configuration without a sweep."""
+        if self.lattice_sweep is None:
+            return [(None, self)]
+        from dataclasses import replace
+
+        key = self.lattice_sweep.name
+        values = self.lattice_sweep.values()
+        out = []
+        for x in values:
+            lat = Lattice(self.lattice.name, **{**{"gamma": self.lattice.gamma,
+                                                   "beta": self.lattice.beta}, key: float(x)})
+            title = self.title if lat.is_slepyan else f"{self.title} [{lat.label}]"
+            out.append((float(x), replace(self, title=title, lattice=lat, lattice_sweep=None)))
+        return out
+
+    def require_single_lattice(self) -> Lattice:
+        """The lattice of a configuration without a sweep (the stages' entry check)."""
+        if self.lattice_sweep is not None:
+            raise ValueError(
+                f"lattice.{self.lattice_sweep.name} is a grid (a swept lattice): run it with "
+                "`python -m pipelines.lattice_sweep --config FILE` (make lattice-sweep), which "
+                "writes one cube set per lattice point"
+            )
+        return self.lattice
 
     @property
     def grid_names(self) -> tuple[str, ...]:
@@ -328,12 +394,20 @@ class AtlasConfig:
             "criteria": list(self.criteria),
             "grid": {name: self.grids[name].to_mapping() for name in self._arrays},
             "loads": list(self.loads),
+            "lattice": self._lattice_mapping(),
             "numerics": {
                 "chunk_v": self.chunk_v,
                 "ahead_step": self.ahead_step,
                 "ahead_extent": self.ahead_extent,
             },
         }
+
+    def _lattice_mapping(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"name": self.lattice.name, "gamma": self.lattice.gamma,
+                               "beta": self.lattice.beta}
+        if self.lattice_sweep is not None:
+            out[self.lattice_sweep.name] = self.lattice_sweep.to_mapping()
+        return out
 
     def to_json(self) -> str:
         """Canonical JSON text (sorted keys): stored in every cube."""
@@ -348,9 +422,16 @@ class AtlasConfig:
         parts = []
         for name, x in self._arrays.items():
             parts.append(f"{name}=[{x[0]:g}..{x[-1]:g}]x{x.size}")
+        if self.lattice_sweep is not None:
+            x = self.lattice_sweep.values()
+            swept = f"{self.lattice_sweep.name}=[{x[0]:g}..{x[-1]:g}]x{x.size}"
+            lattice = f"lattice={self.lattice.name}({swept})"
+        else:
+            lattice = f"lattice={self.lattice.label}"
         return (
             " ".join(parts)
             + f" loads={','.join(self.loads)} ahead=0..{self.ahead_extent:g}/{self.ahead_step:g}"
+            + f" {lattice}"
         )
 
 
@@ -439,14 +520,60 @@ def config_from_mapping(data: Mapping[str, Any]) -> AtlasConfig:
             raise type_error(f"numerics.{k}", "a number (lattice spacings)", val)
 
     loads = _validate_loads(data.get("loads", "all"))
+    lattice, sweep = _parse_lattice(data.get("lattice"))
     title = data.get("title", "Admissibility atlas of Slepyan's chain")
     if not isinstance(title, str):
         raise type_error("title", "a non-empty string", title)
     if not title.strip():
         raise ValueError("title: expected a non-empty string, got an empty one")
     return AtlasConfig(
-        title=title, grids=grids, loads=loads, chunk_v=chunk_v, criteria=criteria, **ahead
+        title=title, grids=grids, loads=loads, chunk_v=chunk_v, criteria=criteria,
+        lattice=lattice, lattice_sweep=sweep, **ahead
     )
+
+
+def _lattice_speeds(v: np.ndarray, lattice: Lattice) -> np.ndarray:
+    """The grid.v values (units of c) as absolute speeds for ``lattice``: 0.02 <= v/c < 1."""
+    lo = LOW_SPEED_FRACTION
+    if np.min(v) < lo:
+        raise ValueError(
+            f"grid.v: for {lattice.label} the speeds are in units of its long-wave speed "
+            f"c = {lattice.c:g} and must satisfy {lo:g} <= v/c < 1 (below 0.02 c only "
+            f"Slepyan's chain has the low-speed method); got {np.min(v)}"
+        )
+    out = v * lattice.c
+    out.flags.writeable = False
+    return out
+
+
+def _parse_lattice(table: Any) -> tuple[Lattice, GridSpec | None]:
+    """The ``[lattice]`` table: (lattice, swept parameter grid or None). gamma or beta may be a
+    grid table ({start, stop, step} or {values}); at most one of them."""
+    if table is None:
+        return CHAIN, None
+    if not isinstance(table, Mapping):
+        raise type_error("lattice", 'a table {name = "chain", gamma = ..., beta = ...}', table)
+    swept = [k for k in LATTICE_SWEEP_KEYS if isinstance(table.get(k), Mapping)]
+    if len(swept) > 1:
+        raise ValueError(
+            f"lattice: at most one of gamma, beta may be a grid; got grids for {swept}")
+    scalar = dict(table)
+    sweep = None
+    if swept:
+        key = swept[0]
+        try:
+            sweep = GridSpec.from_mapping(key, table[key])
+            values = sweep.values()
+        except ValueError as exc:
+            raise ValueError(str(exc).replace(f"grid.{key}", f"lattice.{key}")) from None
+        for x in values:  # each point must be a valid lattice (one line naming the parameter)
+            lattice_from_mapping({**scalar, key: float(x)})
+        scalar[key] = float(values[0])
+    try:
+        lattice = lattice_from_mapping(scalar)
+    except ValueError as exc:
+        raise ValueError(f"lattice: {exc}".replace("lattice: lattice", "lattice")) from None
+    return lattice, sweep
 
 
 def _max_points(name: str) -> int:

@@ -179,6 +179,10 @@ def make_cube(
         "atlas_config": config.to_json(),
         "atlas_config_sha256": config.sha256,
     }
+    lattice = getattr(config, "lattice", None)  # atlas.lattice.Lattice of an AtlasConfig
+    if lattice is not None:
+        attrs.update(lattice_name=lattice.name, lattice_gamma=lattice.gamma,
+                     lattice_beta=lattice.beta, lattice_c=lattice.c)
     if stage == md.ADMISSIBILITY:
         attrs["intervals_layout"] = md.INTERVALS_LAYOUT
     for key, val in (numerics or {}).items():

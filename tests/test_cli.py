@@ -334,7 +334,7 @@ def test_embedded_configurations_by_name(capsys):
     assert "quick, coarse grid" in capsys.readouterr().out
     assert cli.main(["config", "--config", "no_such_config"]) == 2
     line = _one_error_line(capsys)
-    assert "not an embedded configuration (default, quick)" in line
+    assert "not an embedded configuration (beta_sweep, default, gamma_sweep, quick)" in line
 
 
 def test_figures_subcommand(built, tmp_path, capsys):

@@ -232,3 +232,20 @@ def get(name: str, specs=None) -> FigureSpec:
         if spec.name == name:
             return spec
     raise ValueError(f"figure name must be one of {list(figure_names(specs))}, got {name!r}")
+
+
+#: the swept-lattice figure (`make lattice-sweep`; not in the per-configuration list): reads the
+#: lattice_sweep.nc of the gamma and of the beta sweep (atlas.plotting.lattice_sweep)
+def _lattice_sweep_spec() -> FigureSpec:
+    from . import lattice_sweep as ls
+
+    return FigureSpec(
+        "lattice_sweep", None,
+        "Brittle threshold, speed of the G/G0 minimum and IT v_min(tau = 1, 5) in units of c "
+        "against gamma (beta = 1) and against beta (gamma = 0).",
+        {"lattice_sweep_gamma": ls.READS, "lattice_sweep_beta": ls.READS},
+        lambda c: ls.fig_lattice_sweep([c["lattice_sweep_gamma"], c["lattice_sweep_beta"]]),
+    )
+
+
+LATTICE_SWEEP_FIGURE = _lattice_sweep_spec()

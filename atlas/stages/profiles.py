@@ -18,6 +18,7 @@ import numpy as np
 
 import atlas
 from atlas.io import make_cube
+from atlas.lattice import CHAIN, Lattice
 from atlas.parallel import concat_chunks, map_speeds
 from atlas.profile import profile_summary
 from atlas.wiener_hopf import DEFAULT_RESOLUTION
@@ -38,14 +39,17 @@ _WAVES = (
 
 
 def compute_chunk(
-    v: np.ndarray, eta: np.ndarray, loads: tuple[str, ...], ahead_step: float, ahead_extent: float
+    v: np.ndarray, eta: np.ndarray, loads: tuple[str, ...], ahead_step: float, ahead_extent: float,
+    lattice: Lattice = CHAIN,
 ) -> dict[str, np.ndarray]:
     """All profile-stage quantities for the speeds ``v`` (first axis of every result), from one
-    Wiener-Hopf solution per speed (``atlas.profile.profile_summary``)."""
-    summary = profile_summary(v, eta, ahead_step=ahead_step, ahead_extent=ahead_extent)
+    Wiener-Hopf solution per speed (``atlas.profile.profile_summary``) of ``lattice``."""
+    summary = profile_summary(v, eta, ahead_step=ahead_step, ahead_extent=ahead_extent,
+                              lattice=lattice)
     out = {_RENAME.get(k, k): np.asarray(val) for k, val in summary.items()}
-    out["energy_ratio"] = atlas.energy_ratio(v)
-    out["force_ratio"] = np.stack([atlas.force_ratio(v, load) for load in loads], axis=1)
+    out["energy_ratio"] = atlas.energy_ratio(v, lattice)
+    out["force_ratio"] = np.stack([atlas.force_ratio(v, load, lattice=lattice) for load in loads],
+                                  axis=1)
     return out
 
 
@@ -62,12 +66,13 @@ def _pad_waves(parts: list[dict]) -> list[dict]:
 
 def build(config, inputs, ex):
     """The ``profiles`` cube for ``config`` (``inputs`` is empty)."""
+    lattice = config.require_single_lattice()
     data = map_speeds(
         ex,
         compute_chunk,
         config.chunk_v,
         (config.v,),
-        (config.eta, config.loads, config.ahead_step, config.ahead_extent),
+        (config.eta, config.loads, config.ahead_step, config.ahead_extent, lattice),
         desc=NAME,
         join=lambda parts: concat_chunks(_pad_waves(parts)),
     )
