@@ -27,6 +27,8 @@ Figures (units: seconds unless stated; physics units k = M = spacing = v_c = 1):
 6. ``dask``: one worker against two for the same chunked profile job.
 7. ``ask`` (full mode only): ``atlas.query`` from the cubes (<= 50 ms), ``--exact``
    (<= 0.5 s), ``atlas.fit`` to 10 points (<= 10 s), and the start-up of a process.
+8. ``lattice_sweep`` (only with ``--lattice-sweep``: minutes): the swept atlas over 8 values of
+   gamma (atlas/configs/gamma_sweep.toml) on 2 processes, wall and CPU (target <= 6 min).
 
 Run: ``python -m pipelines.bench [--quick] [--out outputs/bench] [--runs N] [--skip FIG,...]``.
 """
@@ -744,6 +746,46 @@ def _parse_time_v(text: str) -> dict:
     return out
 
 
+# ---- optional long bench (issue 14 item 3; engineer chainlat): --lattice-sweep ---------------
+LATTICE_SWEEP_TARGET_S = 360.0  # the issue: 8 values of gamma, default grids, <= 6 min on 2 cores
+
+
+def bench_lattice_sweep(rep: Report, cfg: dict, runs: int) -> None:
+    """The swept atlas over 8 values of gamma (atlas/configs/gamma_sweep.toml: default v, tau
+    and D grids; incubation and Tuler-Butcher cubes) on 2 processes, into a fresh directory:
+    wall, CPU of the whole process tree (GNU time -v user + sys) and the load average."""
+    gtime = "/usr/bin/time" if os.access("/usr/bin/time", os.X_OK) else None
+    tmp = Path(tempfile.mkdtemp(prefix="atlas-bench-sweep-"))
+    try:
+        cmd = [sys.executable, "-m", "pipelines.lattice_sweep", "--config",
+               str(ROOT / "atlas" / "configs" / "gamma_sweep.toml"), "--output-dir", str(tmp),
+               "--processes", "2", "--force"]
+        if gtime:
+            cmd = [gtime, "-v", *cmd]
+        load0 = os.getloadavg()
+        t0 = time.perf_counter()
+        p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True,
+                           env=dict(os.environ, CI="1"))
+        wall = time.perf_counter() - t0
+        load1 = os.getloadavg()
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    if p.returncode != 0:
+        rep.data["errors"]["lattice_sweep"] = f"exit {p.returncode}: " + p.stderr[-2000:]
+        return
+    cpu = None
+    if gtime:
+        user = re.search(r"User time \(seconds\): ([\d.]+)", p.stderr)
+        system = re.search(r"System time \(seconds\): ([\d.]+)", p.stderr)
+        if user and system:
+            cpu = float(user.group(1)) + float(system.group(1))
+    rep.figure("lattice_sweep", description="swept atlas, 8 values of gamma (gamma_sweep.toml), "
+               "2 processes, fresh output directory", wall_s=wall, cpu_s=cpu,
+               load_average_start=list(load0), load_average_end=list(load1))
+    rep.target("swept atlas over 8 values of gamma, 2 cores, wall", "lattice_sweep", wall,
+               LATTICE_SWEEP_TARGET_S, basis="wall, one run", measured_cpu=cpu)
+
+
 def bench_make_atlas(rep: Report, cfg: dict, runs: int) -> None:
     make = shutil.which("make")
     if make is None:
@@ -1120,7 +1162,8 @@ def _strip_values(obj):
 
 
 def run(mode: str = "full", out: Path | str = "outputs/bench", runs: int = 5,
-        skip: tuple[str, ...] = (), atlas_runs: int | None = None) -> dict:
+        skip: tuple[str, ...] = (), atlas_runs: int | None = None,
+        lattice_sweep: bool = False) -> dict:
     """Measure every figure not in ``skip``; write report.json and report.md; return the data."""
     if mode not in SETTINGS:
         raise ValueError(f"mode must be one of {list(SETTINGS)}, got {mode!r}")
@@ -1154,6 +1197,8 @@ def run(mode: str = "full", out: Path | str = "outputs/bench", runs: int = 5,
         ("ask", wanted("ask") and mode == "full", lambda: bench_ask(rep, cfg, runs)),
         ("make_atlas", wanted("make_atlas"),
          lambda: bench_make_atlas(rep, cfg, 1 if atlas_runs is None else atlas_runs)),
+        # optional long bench (minutes), only with --lattice-sweep
+        ("lattice_sweep", lattice_sweep, lambda: bench_lattice_sweep(rep, cfg, runs)),
     ]
     for name in skip:
         rep.note(f"{name}: skipped (--skip)")
@@ -1181,10 +1226,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--runs", type=int, default=5, help="runs per figure (default 5)")
     p.add_argument("--atlas-runs", type=int, default=None, help="runs of make atlas (default 1)")
     p.add_argument("--skip", default="", help=f"comma-separated figures to skip, of {FIGURES}")
+    p.add_argument("--lattice-sweep", action="store_true",
+                   help="also time the swept atlas over 8 values of gamma (minutes; issue 14)")
     a = p.parse_args(argv)
     skip = tuple(s for s in a.skip.split(",") if s)
     try:
-        data = run("quick" if a.quick else "full", a.out, a.runs, skip, a.atlas_runs)
+        data = run("quick" if a.quick else "full", a.out, a.runs, skip, a.atlas_runs,
+                   lattice_sweep=a.lattice_sweep)
     except ValueError as exc:
         p.error(str(exc))
     print(f"bench: wrote {Path(a.out) / 'report.json'} and report.md "

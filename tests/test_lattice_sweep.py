@@ -132,7 +132,8 @@ def small_sweep(tmp_path_factory):
 def test_sweep_cube_layout(small_sweep):
     ds = xr.load_dataset(small_sweep / "lattice_sweep.nc")
     assert list(ds["gamma"].values) == [0.0, 0.25]
-    assert ds.attrs["Conventions"].startswith("CF-") and ds.attrs["lattice_swept_parameter"] == "gamma"
+    assert ds.attrs["Conventions"].startswith("CF-")
+    assert ds.attrs["lattice_swept_parameter"] == "gamma"
     for name in ds.variables:
         assert "long_name" in ds[name].attrs and "units" in ds[name].attrs, name
     for g, sub in ((0.0, "lattice-gamma=0"), (0.25, "lattice-gamma=0.25")):
@@ -203,3 +204,26 @@ def test_sweep_figure(small_sweep, tmp_path):
                                ds["brittle_v_min"].values / ds["lattice_c"].values)
     (path,) = save_figure(fig, tmp_path / "sweep", formats=("png",))
     assert path.stat().st_size > 10_000
+
+
+def test_criteria_api_takes_the_lattice(small_sweep):
+    # the public criteria functions with lattice= against the sweep point's criterion cubes
+    # (built by the stages from the stored samples, extent 40; the API samples reach 60):
+    # Psi by the closed-form W against the Hermite W on step 1/256 (error ~1e-11 |w'''|:
+    # 1e-8 is generous); the masks and Lambda come from the same functional on the same step.
+    from atlas.criteria.incubation import incubation_admissible, incubation_force, psi
+    from atlas.criteria.tuler_butcher import lambda_, tuler_butcher_admissible
+
+    lat = chain(0.25, 1.0)
+    inc = xr.load_dataset(small_sweep / "lattice-gamma=0.25" / "incubation.nc")
+    tb = xr.load_dataset(small_sweep / "lattice-gamma=0.25" / "tuler_butcher.nc")
+    v, tau, D = inc["v"].values, inc["tau"].values, tb["D"].values
+    np.testing.assert_allclose(psi(v, tau, lattice=lat), inc["Psi"].values, atol=1e-8)
+    assert np.array_equal(incubation_admissible(v, tau, lattice=lat), inc["admissible"].values)
+    np.testing.assert_allclose(
+        incubation_force(v, tau, "incident_wave", lattice=lat),
+        inc["force"].sel(load="incident_wave").values, rtol=1e-8)
+    np.testing.assert_allclose(lambda_(v, D, lattice=lat), tb["Lambda"].values, rtol=1e-9)
+    assert np.array_equal(tuler_butcher_admissible(v, D, lattice=lat), tb["admissible"].values)
+    # Slepyan's chain: the default path, unchanged
+    assert np.array_equal(psi(0.3, [1.0, 5.0]), psi(0.3, [1.0, 5.0], lattice=None))

@@ -49,7 +49,17 @@ def psi_from_samples(s: AheadSamples, tau) -> np.ndarray:
     return s.W_at(L) / L
 
 
-def psi(v, tau) -> np.ndarray:
+def _speeds_of(v, lattice):
+    """Validated speeds: as_speeds for Slepyan's chain (lattice None), else the lattice's own
+    range 0.02 c <= v < c (atlas.energy._speeds)."""
+    if lattice is None:
+        return as_speeds(v)
+    from ..energy import _speeds
+
+    return _speeds(v, lattice)
+
+
+def psi(v, tau, *, lattice=None) -> np.ndarray:
     """Psi(v, tau) = u_s/u0 (paper eq:itchain), dimensionless; shape (len(v), len(tau)).
 
     Exact up to the profile's accuracy: W = int_0 w is a closed form plus a spectrally
@@ -59,14 +69,17 @@ def psi(v, tau) -> np.ndarray:
     --------
     >>> round(float(psi(0.5, 1e-6)), 6)
     1.0
+
+    ``lattice``: an atlas.lattice.Lattice (None: Slepyan's chain), as in every function here.
     """
-    vv = as_speeds(v)
+    vv = _speeds_of(v, lattice)
     tt = as_positive(tau, "tau")
     check_window(vv, tt)
     tt1 = np.atleast_1d(tt)
     rows = []
     for x in np.atleast_1d(vv):
-        st = steady_state(float(x))
+        st = steady_state(float(x)) if lattice is None else steady_state(float(x),
+                                                                         lattice=lattice)
         L = float(x) * tt1
         row = st.integral(L) / L  # closed form, no sampling
         # for v tau < 1e-3 the quotient loses digits (|W error| ~ 1e-12): Taylor instead,
@@ -82,18 +95,19 @@ def psi(v, tau) -> np.ndarray:
     return squeeze_grid(out, vv, tt)
 
 
-def incubation_opening(v, tau) -> np.ndarray:
+def incubation_opening(v, tau, *, lattice=None) -> np.ndarray:
     """u0/u_s = 1/Psi (eq:uous); +inf where Psi <= 0 (the criterion is never met there)."""
-    p = psi(v, tau)
+    p = psi(v, tau, lattice=lattice)
     with np.errstate(divide="ignore"):
         return np.where(p > 0, 1.0 / np.where(p > 0, p, 1.0), np.inf)
 
 
-def incubation_force(v, tau, load: str = "remote_point_force") -> np.ndarray:
+def incubation_force(v, tau, load: str = "remote_point_force", *, lattice=None) -> np.ndarray:
     """F/(k u_s) = Phi(v)/Psi(v, tau) (eq:itforce) for the named load case; inf where Psi <= 0."""
-    vv = as_speeds(v)
-    phi = np.atleast_1d(force_ratio(vv, load))[:, None]
-    out = phi * np.atleast_1d(incubation_opening(vv, tau)).reshape(phi.shape[0], -1)
+    vv = _speeds_of(v, lattice)
+    phi = np.atleast_1d(force_ratio(vv, load, lattice=lattice))[:, None]
+    out = phi * np.atleast_1d(incubation_opening(vv, tau, lattice=lattice)).reshape(
+        phi.shape[0], -1)
     return squeeze_grid(out, vv, as_positive(tau, "tau"))
 
 
@@ -173,24 +187,25 @@ def incubation_from_samples(s: AheadSamples, tau) -> tuple[np.ndarray, np.ndarra
     return p, ok & (exc < 0.0)
 
 
-def incubation_table(v, tau) -> tuple[np.ndarray, np.ndarray]:
+def incubation_table(v, tau, *, lattice=None) -> tuple[np.ndarray, np.ndarray]:
     """(Psi, admissible) on the grid (len(v), len(tau)) in one pass over the speeds."""
-    vv = as_speeds(v)
+    vv = _speeds_of(v, lattice)
     tt = np.atleast_1d(as_positive(tau, "tau"))
     check_window(vv, tt)
-    P, A = zip(*(incubation_from_samples(ahead_samples(float(x)), tt)
+    P, A = zip(*(incubation_from_samples(ahead_samples(float(x), lattice), tt)
                  for x in np.atleast_1d(vv)), strict=True)
     return np.array(P), np.array(A, dtype=bool)
 
 
-def incubation_admissible(v, tau) -> np.ndarray:
+def incubation_admissible(v, tau, *, lattice=None) -> np.ndarray:
     """IT admissibility mask (bool, shape (len(v), len(tau))): Psi > 0 and m(eta') < Psi."""
-    vv = as_speeds(v)
+    vv = _speeds_of(v, lattice)
     tt = as_positive(tau, "tau")
-    return squeeze_grid(incubation_table(vv, tt)[1], vv, tt)
+    return squeeze_grid(incubation_table(vv, tt, lattice=lattice)[1], vv, tt)
 
 
-def tau_star(v, *, tau_max: float | None = None, tol: float | None = None) -> np.ndarray:
+def tau_star(v, *, tau_max: float | None = None, tol: float | None = None,
+             lattice=None) -> np.ndarray:
     """Smallest tau (units of 1/v_c) that admits speed v: exact, not snapped to any grid.
 
     0 where tau -> 0 already admits v (brittle-admissible speeds); +inf where no
@@ -201,9 +216,9 @@ def tau_star(v, *, tau_max: float | None = None, tol: float | None = None) -> np
     """
     from .thresholds import TAU_TOL, tau_star_from_samples
 
-    vv = as_speeds(v)
+    vv = _speeds_of(v, lattice)
     out = np.array([
-        tau_star_from_samples(ahead_samples(float(x)), tau_max, tol=TAU_TOL if tol is None
+        tau_star_from_samples(ahead_samples(float(x), lattice), tau_max, tol=TAU_TOL if tol is None
                               else float(tol))
         for x in np.atleast_1d(vv)
     ])

@@ -83,8 +83,18 @@ def sorted_samples(s: AheadSamples) -> _Sorted:
 
 
 @lru_cache(maxsize=16)
-def _sorted(v: float) -> _Sorted:
-    return sorted_samples(ahead_samples(v))
+def _sorted(v: float, lattice=None) -> _Sorted:
+    return sorted_samples(ahead_samples(v, lattice))
+
+
+def _speeds_of(v, lattice):
+    """Validated speeds: as_speeds for Slepyan's chain (lattice None), else the lattice's own
+    range 0.02 c <= v < c (atlas.energy._speeds)."""
+    if lattice is None:
+        return as_speeds(v)
+    from ..energy import _speeds
+
+    return _speeds(v, lattice)
 
 
 def _F(t: _Sorted, lam: np.ndarray) -> np.ndarray:
@@ -98,11 +108,12 @@ def _F(t: _Sorted, lam: np.ndarray) -> np.ndarray:
     return np.where(lam < t.lam_min, np.inf, np.maximum(F, 0.0))
 
 
-def overstretch_integral(v, lam) -> np.ndarray:
-    """F(v, Lambda) = int_0^inf (w - Lambda)_+^2 d eta (lattice spacings), shape (nv, nlam)."""
-    vv = as_speeds(v)
+def overstretch_integral(v, lam, *, lattice=None) -> np.ndarray:
+    """F(v, Lambda) = int_0^inf (w - Lambda)_+^2 d eta (lattice spacings), shape (nv, nlam).
+    ``lattice``: an atlas.lattice.Lattice (None: Slepyan's chain), as in every function here."""
+    vv = _speeds_of(v, lattice)
     ll = np.atleast_1d(as_positive(lam, "lam", "u0 (Lambda = u_s/u0)"))
-    return np.array([_F(_sorted(float(x)), ll) for x in np.atleast_1d(vv)])
+    return np.array([_F(_sorted(float(x), lattice), ll) for x in np.atleast_1d(vv)])
 
 
 def _solve(t: _Sorted, D: np.ndarray):
@@ -145,23 +156,23 @@ def tuler_butcher_from_samples(s: AheadSamples, D) -> tuple[np.ndarray, np.ndarr
     return lam, ok & (lam <= 1.0), float(_F(t, np.array([1.0]))[0]) / s.v
 
 
-def tuler_butcher_table(v, D) -> tuple[np.ndarray, np.ndarray]:
+def tuler_butcher_table(v, D, *, lattice=None) -> tuple[np.ndarray, np.ndarray]:
     """(Lambda, admissible) on the grid (len(v), len(D)) in one pass over the speeds.
 
     Where no root exists (waves ahead and D >= D**(v): the damage ahead diverges) Lambda is
     NaN and the mask says non-admissible (the only NaN; ``D_upper`` gives the bound).
     """
-    vv = as_speeds(v)
+    vv = _speeds_of(v, lattice)
     dd = np.atleast_1d(as_positive(D, "D"))
     L, A = [], []
     for x in np.atleast_1d(vv):
-        lam, ok = _solve(_sorted(float(x)), dd)
+        lam, ok = _solve(_sorted(float(x), lattice), dd)
         L.append(lam)
         A.append(ok & (lam <= 1.0))
     return np.array(L), np.array(A, dtype=bool)
 
 
-def lambda_(v, D) -> np.ndarray:
+def lambda_(v, D, *, lattice=None) -> np.ndarray:
     """Lambda(v, D) = u_s/u0 for the Tuler-Butcher criterion (eq:tbcr), dimensionless.
 
     Shape (len(v), len(D)). D -> 0 gives Lambda -> max(1, sup_{eta>0} w) (the brittle limit);
@@ -172,53 +183,54 @@ def lambda_(v, D) -> np.ndarray:
     >>> round(float(lambda_(0.5, 1e-9)), 6)  # 1 - (3 |w'(0)| v D)^(1/3): the D -> 0 law
     0.998654
     """
-    vv = as_speeds(v)
+    vv = _speeds_of(v, lattice)
     dd = as_positive(D, "D")
-    return squeeze_grid(tuler_butcher_table(vv, dd)[0], vv, dd)
+    return squeeze_grid(tuler_butcher_table(vv, dd, lattice=lattice)[0], vv, dd)
 
 
-def tuler_butcher_admissible(v, D) -> np.ndarray:
+def tuler_butcher_admissible(v, D, *, lattice=None) -> np.ndarray:
     """TB admissibility mask: the root exists and Lambda <= 1, i.e. D*(v) <= D < D**(v)."""
-    vv = as_speeds(v)
+    vv = _speeds_of(v, lattice)
     dd = as_positive(D, "D")
-    return squeeze_grid(tuler_butcher_table(vv, dd)[1], vv, dd)
+    return squeeze_grid(tuler_butcher_table(vv, dd, lattice=lattice)[1], vv, dd)
 
 
-def tuler_butcher_opening(v, D) -> np.ndarray:
+def tuler_butcher_opening(v, D, *, lattice=None) -> np.ndarray:
     """u0/u_s = 1/Lambda; NaN where no root exists (D >= D**(v): no steady state)."""
-    return 1.0 / lambda_(v, D)
+    return 1.0 / lambda_(v, D, lattice=lattice)
 
 
-def tuler_butcher_force(v, D, load: str = "remote_point_force") -> np.ndarray:
+def tuler_butcher_force(v, D, load: str = "remote_point_force", *, lattice=None) -> np.ndarray:
     """F/(k u_s) = Phi(v)/Lambda(v, D) (eq:TBforce) for the named load case; NaN where no
     root exists (D >= D**(v))."""
-    vv = as_speeds(v)
+    vv = _speeds_of(v, lattice)
     dd = as_positive(D, "D")
-    lam = np.atleast_1d(tuler_butcher_table(vv, dd)[0]).reshape(np.atleast_1d(vv).size, -1)
-    out = np.atleast_1d(force_ratio(vv, load))[:, None] / lam
+    lam = np.atleast_1d(tuler_butcher_table(vv, dd, lattice=lattice)[0]).reshape(
+        np.atleast_1d(vv).size, -1)
+    out = np.atleast_1d(force_ratio(vv, load, lattice=lattice))[:, None] / lam
     return squeeze_grid(out, vv, dd)
 
 
-def D_star(v) -> np.ndarray:
+def D_star(v, *, lattice=None) -> np.ndarray:
     """D*(v) = J(v)/v, J = int_0^inf (w - 1)_+^2 d eta: smallest D admitting speed v (1/v_c).
 
     0 where the brittle criterion already admits v; +inf if the waves ahead alone reach 1.
     """
-    vv = as_speeds(v)
-    out = np.array([float(_F(_sorted(float(x)), np.array([1.0]))[0]) / x
+    vv = _speeds_of(v, lattice)
+    out = np.array([float(_F(_sorted(float(x), lattice), np.array([1.0]))[0]) / x
                     for x in np.atleast_1d(vv)])
     return out[0] if vv.ndim == 0 else out
 
 
-def D_upper(v) -> np.ndarray:
+def D_upper(v, *, lattice=None) -> np.ndarray:
     """D**(v) = F(A+)/(v A^2): the TB root exists (and v can be admitted) only for D < D**.
 
     A is the far-field sup of the undamped waves ahead of the tip (v < 0.24441); once Lambda
     would have to fall to A every bond ahead gathers damage without end. +inf where no waves
     run ahead. Units of 1/v_c, like D. E.g. D**(0.23) = 19.6, D**(0.158) = 23.6.
     """
-    vv = as_speeds(v)
-    out = np.array([_d_upper(_sorted(float(x))) for x in np.atleast_1d(vv)])
+    vv = _speeds_of(v, lattice)
+    out = np.array([_d_upper(_sorted(float(x), lattice)) for x in np.atleast_1d(vv)])
     return out[0] if vv.ndim == 0 else out
 
 
