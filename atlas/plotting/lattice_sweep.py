@@ -58,7 +58,7 @@ def fig_lattice_sweep(sweeps) -> object:
             fixed = float(ds.attrs.get(f"lattice_{other}", np.nan))
             ax.set_xlabel(_XLABEL[key].replace("{other}", f"{fixed:g}"))
             ax.set_ylabel(r"crack speed $v/c$")
-            ax.set_ylim(0.0, 0.7)
+            ax.set_ylim(0.0, 1.0)  # argmin G/G0 reaches 0.96 c at gamma = -0.2
             ax.grid(alpha=0.3, lw=0.4)
         axes[0][0].legend(fontsize=6, loc="upper right")
         return finish(fig)
