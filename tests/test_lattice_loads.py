@@ -85,7 +85,8 @@ def test_bad_speed_and_load():
 def test_simulation_confirms_force_speed_quick():
     # The time-domain chain with the same gamma and beta, loaded by the atlas force at a target
     # speed, runs at that speed: 0.5 % is the acceptance bound (measured at N = 400:
-    # <= 2e-4 on these two runs; N = 2000 in make verify).
+    # 1.1e-4 and 3.6e-4 on these two runs, <= 9.2e-4 on all 12 at N = 400; N = 2000 in make
+    # verify: <= 4.7e-6, so the short chain, not the relation, sets the error here).
     from atlas.simulation.campaign import run_task
     from pipelines.verify_lattice import QUICK_SIM, TOLERANCE, build_tasks, rows_of
 
