@@ -183,6 +183,9 @@ def make_cube(
     if lattice is not None:
         attrs.update(lattice_name=lattice.name, lattice_gamma=lattice.gamma,
                      lattice_beta=lattice.beta, lattice_c=lattice.c)
+        rows = getattr(lattice, "rows", None)  # the strip of N rows (atlas.strip.Strip)
+        if rows is not None:
+            attrs["lattice_rows"] = int(rows)
     if stage == md.ADMISSIBILITY:
         attrs["intervals_layout"] = md.INTERVALS_LAYOUT
     for key, val in (numerics or {}).items():

@@ -341,6 +341,8 @@ class Strip(Lattice):
         remote_point_force: F = N (1 + v) B    (a point load far behind, any split over the rows:
                                                 only the uniform mode, speed 1, reaches the tip)
         incident_wave:      a = (1 + v) B/2    (a step wave of strain a in every row)
+        paper_eq5:          sqrt(2) x the point-force relation (the paper's eq:fove0 convention,
+                                                kept as a label for every lattice, as for the chain)
         """
         v = np.asarray(v, dtype=float)
         gg = np.asarray(energy_ratio, dtype=float)
@@ -352,8 +354,10 @@ class Strip(Lattice):
             return N * (1.0 + v) * B
         if load == "incident_wave":
             return 0.5 * (1.0 + v) * B
+        if load == "paper_eq5":
+            return np.sqrt(2.0) * N * (1.0 + v) * B
         raise ValueError(f"load must be one of ('far_field_tension', 'remote_point_force', "
-                         f"'incident_wave') for {self.label}; got {load!r}")
+                         f"'incident_wave', 'paper_eq5') for {self.label}; got {load!r}")
 
 
 @dataclass(frozen=True)
