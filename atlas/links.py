@@ -264,7 +264,8 @@ def history_from_rows(v, eta, w, B, wave_k_ahead, wave_amp_ahead, wave_k_behind,
     step = float(eta[1] - eta[0])
     shift = 1.0 / step
     if abs(shift - round(shift)) > 1e-9 or not np.allclose(np.diff(eta), step, rtol=1e-9):
-        raise ValueError(f"eta grid must be uniform with 1/step an integer; got step {step:g}")
+        raise ValueError(f"eta grid (grid.eta) must be uniform with 1/step an integer for the "
+                         f"horizontal links; got step {step:g}")
     s = int(round(shift))
     if eta.size < 3 * s:
         raise ValueError(f"eta grid must span at least 3 lattice spacings; got {eta[-1] - eta[0]}")
@@ -333,6 +334,67 @@ def _tuler_butcher(history: LinkHistory, grid) -> np.ndarray:
 LINK_DEMANDS = {"brittle": _brittle, "incubation": _incubation, "tuler_butcher": _tuler_butcher}
 
 
+def _smoothed_history(history: LinkHistory, d: float) -> LinkHistory:
+    """The history of delta_d(eta) = (1/d) int_0^d delta(eta + s) ds (structural length d
+    ahead of the link) on the grid points whose window fits, its far field the waves
+    averaged (amplitude |sinc(k d/2)|); reference path of the structural-temporal link."""
+    x = history.eta
+    n = int(np.searchsorted(x, history.end - d, side="right"))
+    I = history.antiderivative
+    dd = (I(x[:n] + d) - I(x[:n])) / d
+    def sinc(k):
+        return np.abs(np.sinc(0.5 * k * d / np.pi))
+    return LinkHistory(
+        v=history.v, eta0=history.eta0, step=history.step, delta=dd, B=history.B,
+        behind_k=history.behind_k, behind_amp=history.behind_amp * sinc(history.behind_k),
+        ahead_k=history.ahead_k, ahead_amp=history.ahead_amp * sinc(history.ahead_k),
+        remainder_behind=history.remainder_behind, remainder_ahead=history.remainder_ahead,
+    )
+
+
+def _generalised_tuler_butcher(history: LinkHistory, grid) -> np.ndarray:
+    """x* with (1/v) int (|delta|/x - 1)_+^p d eta = D, per (D, p) (reference path: a
+    bisection per point on the trapezoid rule of the spline resampled at step/8, as TB)."""
+    fine = np.linspace(history.eta0, history.end, 8 * (history.delta.size - 1) + 1)
+    h = fine[1] - fine[0]
+    a = np.abs(history.spline(fine))
+    wt = np.full(a.size, h)
+    wt[0] = wt[-1] = 0.5 * h
+    far = float(history.far_sup(0.0)[0])
+    top = max(float(a.max()), far)
+    D, P = np.atleast_1d(grid["D"]), np.atleast_1d(grid["p"])
+    out = np.empty((D.size, P.size))
+    for i, dd in enumerate(D):
+        for j, pp in enumerate(P):
+            def g(x, dd=dd, pp=pp):
+                return float(np.sum(wt * np.maximum(a - x, 0.0) ** pp)) / (history.v * dd) - x**pp
+            if g(far) <= 0:
+                out[i, j] = far
+                continue
+            lo, hi = far, top
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if g(mid) > 0 else (lo, mid)
+            out[i, j] = 0.5 * (lo + hi)
+    return out
+
+
+def _structural_temporal(history: LinkHistory, grid) -> np.ndarray:
+    """x* = sup |double mean of delta over (v tau, d)|, far field included, per (tau, d)
+    (reference path: the IT window sup of the d-smoothed history)."""
+    L = history.v * np.atleast_1d(np.asarray(grid["tau"], dtype=float))
+    dd = np.atleast_1d(np.asarray(grid["d"], dtype=float))
+    out = np.empty((L.size, dd.size))
+    for j, d in enumerate(dd):
+        sm = _smoothed_history(history, float(d))
+        out[:, j] = np.maximum(sm.window_sup(L), sm.far_sup(L))
+    return out
+
+
+LINK_DEMANDS["generalised_tuler_butcher"] = _generalised_tuler_butcher
+LINK_DEMANDS["structural_temporal"] = _structural_temporal
+
+
 def link_demand(criterion, history: LinkHistory, grid) -> np.ndarray:
     """x* = u_h*/u0: the smallest link strength (units of u0) no link reaches, on the grid.
 
@@ -351,11 +413,12 @@ def link_demand(criterion, history: LinkHistory, grid) -> np.ndarray:
 
 
 def rho_from_demand(demand, ratio) -> np.ndarray:
-    """rho* = x*/ratio (units of u_s); +inf where ratio <= 0 (no finite u0 breaks the tip)."""
+    """rho* = x*/ratio (units of u_s); +inf where ratio <= 0 (no finite u0 breaks the tip),
+    NaN where the ratio is NaN (no steady state: a TB root that does not exist)."""
     r = np.asarray(ratio, dtype=float)
     d = np.asarray(demand, dtype=float)
     ok = r > 0
-    return np.where(ok, d / np.where(ok, r, 1.0), np.inf)
+    return np.where(np.isnan(r), np.nan, np.where(ok, d / np.where(ok, r, 1.0), np.inf))
 
 
 def link_strength_needed(v: float, criterion="brittle", **params) -> np.ndarray:
@@ -430,3 +493,391 @@ def add_link_strength_needed(cube, profiles, criterion):
     ds = cube.copy()
     ds[LINK_VARIABLE] = (("v", *names), out, dict(LINK_ATTRS))
     return ds
+
+
+# ---- the vectorised path (what the stages use) ---------------------------------------------
+# The same functionals as above, on the same per-cell cubic spline of delta, but with one batched
+# spline solve per speed and every window length screened at once: the window means at all grid
+# points and all lengths come from one small matrix product (the antiderivative at x_i + L is
+# its value at the grid point below plus a polynomial in the remainder r = L mod step), and only
+# the screened maxima within the sampling bound of the best are refined (golden section, as
+# window_sup). Agreement with the reference path is tested (tests/test_links_fast.py).
+
+
+#: golden-section steps of the vectorised refinement: the bracket of two grid steps shrinks to
+#: 2 step 0.618^24 = 6e-7 step, so a maximum's value errs by <= max|m''| (that)^2/8 ~ 1e-15
+#: (the reference's 40 steps refine further than the value can show)
+GOLDEN_STEPS = 24
+#: structural-temporal screening: every ST_STRIDE-th grid point, the ST_TOP highest screened
+#: maxima per window refined (the d-mean smooths delta over d >= 0.25 spacings)
+ST_STRIDE = 4
+ST_TOP = None
+
+
+@dataclass(frozen=True, eq=False)
+class _Pieces:
+    """A piecewise polynomial on the uniform grid x_k = eta0 + k h (k = 0..n-1).
+
+    ``value[k]`` is the function at x_k, ``coef[p, k]`` the coefficient of t^(p+1) on piece k
+    (t = x - x_k in [0, h]); a last zero piece makes x_(n-1) + 0 evaluable.
+    """
+
+    eta0: float
+    h: float
+    value: np.ndarray  # (n,)
+    coef: np.ndarray  # (degree, n)
+
+    @property
+    def n(self) -> int:
+        return self.value.size
+
+    @property
+    def end(self) -> float:
+        return self.eta0 + (self.n - 1) * self.h
+
+    def powers(self, r) -> np.ndarray:
+        """(degree, len(r)): r^1 .. r^degree."""
+        r = np.asarray(r, dtype=float)
+        return r[None, :] ** np.arange(1, self.coef.shape[0] + 1)[:, None]
+
+    def at(self, x) -> np.ndarray:
+        """The function at arbitrary points inside [eta0, end]."""
+        x = np.asarray(x, dtype=float)
+        k = np.minimum(np.maximum(((x - self.eta0) / self.h).astype(int), 0), self.n - 2)
+        t = x - (self.eta0 + k * self.h)
+        acc = self.coef[-1, k]
+        for p in range(self.coef.shape[0] - 2, -1, -1):
+            acc = acc * t + self.coef[p, k]
+        return self.value[k] + acc * t
+
+    def shifted_difference(self, offsets, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """D[j, t] = |f(x_i + o_j) - f(x_i)| at i = t stride with x_i + o_j <= end, -inf beyond;
+        and the number of valid grid points per offset.
+
+        f(x_i + o) is f's polynomial on the piece i + q at r (o = q h + r), so the rows with
+        the same q mod stride need the pieces on one strided set of columns: one small matrix
+        product per residue.
+        """
+        o = np.asarray(offsets, dtype=float)
+        q = np.floor(o / self.h + 1e-9).astype(int)
+        r = np.maximum(o - q * self.h, 0.0)
+        x = self.eta0 + np.arange(self.n) * self.h
+        n_valid = np.searchsorted(x, self.end - o, side="right")
+        base = self.value[::stride]
+        out = np.full((o.size, base.size), -np.inf)
+        res = q % stride
+        for rho in np.unique(res):
+            rows = np.flatnonzero(res == rho)
+            cols = np.arange(rho, self.n, stride)
+            table = self.powers(r[rows]).T @ self.coef[:, cols]
+            table += self.value[cols][None, :]
+            for jj, j in enumerate(rows):  # one slice per offset: the grid shift q_j
+                start = (q[j] - rho) // stride
+                k = -(-int(n_valid[j]) // stride)
+                seg = out[j, :k]
+                np.subtract(table[jj, start : start + k], base[:k], out=seg)
+                np.abs(seg, out=seg)
+        return out, n_valid
+
+    def integral(self) -> _Pieces:
+        """The antiderivative from x_0 (exact per piece)."""
+        deg = self.coef.shape[0]
+        c = np.empty((deg + 1, self.n))
+        c[0] = self.value
+        c[1:] = self.coef / np.arange(2, deg + 2)[:, None]
+        per_piece = (self.h ** np.arange(1, deg + 2)) @ c  # (n,): the integral over each piece
+        val = np.concatenate([[0.0], np.cumsum(per_piece[:-1])])
+        return _Pieces(self.eta0, self.h, val, c)
+
+    def shift_difference(self, d: float) -> _Pieces:
+        """(f(x + d) - f(x))/d for d a multiple of h, on the points whose shift fits."""
+        q = int(round(d / self.h))
+        m = self.n - q
+        return _Pieces(self.eta0, self.h, (self.value[q:] - self.value[:m]) / d,
+                       np.concatenate([(self.coef[:, q:-1] - self.coef[:, : m - 1]) / d,
+                                       np.zeros((self.coef.shape[0], 1))], axis=1))
+
+
+def _delta_pieces(history: LinkHistory) -> _Pieces:
+    """delta's per-cell not-a-knot cubic spline (the reference ``LinkHistory.spline``), all
+    full cells in one batched solve; coefficients per grid interval."""
+    from scipy.interpolate import CubicSpline
+
+    d, h = history.delta, history.step
+    per = 1.0 / h
+    aligned = abs(per - round(per)) < 1e-9 and abs(history.eta0 - round(history.eta0)) < 1e-9
+    if not aligned or round(per) < 4:
+        c = CubicSpline(history.eta, d).c
+    else:
+        m = int(round(per))
+        ncell = (d.size - 1) // m
+        x = history.eta[: m + 1]
+        cols = np.arange(ncell)[None, :] * m + np.arange(m + 1)[:, None]
+        parts = [CubicSpline(x, d[cols], axis=0).c.reshape(4, m * ncell, order="F")
+                 if ncell else np.zeros((4, 0))]
+        if ncell * m < d.size - 1:  # a short last cell
+            parts.append(CubicSpline(history.eta[ncell * m:], d[ncell * m:]).c)
+        c = np.concatenate(parts, axis=1)
+    # PPoly order (highest first) -> coef of t^1..t^3; value at x_k is c[3]
+    coef = np.concatenate([c[2::-1], np.zeros((3, 1))], axis=1)
+    return _Pieces(history.eta0, h, np.asarray(d, dtype=float), coef)
+
+
+def _sup_abs_fast(pc: _Pieces) -> float:
+    """sup |delta| on the grid: samples and the extrema inside each piece (roots of the
+    quadratic derivative, the stable formula)."""
+    c1, c2, c3 = pc.coef[:, :-1]
+    A, Bq, C = 3.0 * c3, 2.0 * c2, c1
+    disc = Bq * Bq - 4.0 * A * C
+    ok = disc >= 0
+    sq = np.sqrt(np.where(ok, disc, 0.0))
+    qq = -0.5 * (Bq + np.where(Bq >= 0, sq, -sq))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        roots = np.stack([np.where(A != 0, qq / A, -C / Bq), np.where(qq != 0, C / qq, np.nan)])
+    good = ok & np.isfinite(roots) & (roots >= 0) & (roots <= pc.h)
+    t = np.where(good, roots, 0.0)
+    vals = pc.value[:-1] + ((c3 * t + c2) * t + c1) * t
+    best = float(np.max(np.abs(pc.value)))
+    return max(best, float(np.max(np.abs(vals), initial=0.0, where=good)))
+
+
+def _window_sup_fast(F: _Pieces, L, second: float, floor=None, stride: int = 1,
+                     top: int | None = None) -> np.ndarray:
+    """sup over eta of |(F(eta + L) - F(eta))/L| per L, F an antiderivative (``window_sup``
+    vectorised): screened every ``stride`` grid points; the local maxima within
+    (stride h)^2 max|f''|/8 of the best (the most a maximum between samples can exceed them;
+    at most ``top`` per L, the highest, if given) refined by golden section on a bracket of
+    two screening steps (GOLDEN_STEPS steps).
+
+    Rows whose screened best plus that bound stays <= ``floor`` (the far field's sup, which
+    the caller takes the maximum with) are not refined: their refinement cannot matter.
+    """
+    L = np.atleast_1d(np.asarray(L, dtype=float))
+    m, n = F.shifted_difference(L, stride)  # -inf where the window reaches past the grid end
+    m /= L[:, None]
+    best = m.max(axis=1)
+    step = stride * F.h
+    # |m''| = |f'(eta + L) - f'(eta)|/L is also <= 2 max|f'|/L (f = F', max|f'| bounded by its
+    # grid values plus h max|f''|): much smaller for the long windows
+    slope = 2.0 * float(np.max(np.abs(F.coef[1, :-1]))) + F.h * second  # >= max|f'|
+    margin = 0.125 * step**2 * np.minimum(second, 2.0 * slope / L) + 1e-14
+    todo = np.ones(L.size, bool) if floor is None else best + margin > np.asarray(floor)
+    if not np.any(todo):
+        return best
+    rows = np.flatnonzero(todo)
+    sub = m[rows]
+    # candidates: within the bound of the best, and able to exceed the floor
+    low = best[rows] - margin[rows]
+    if floor is not None:
+        low = np.maximum(low, np.broadcast_to(np.asarray(floor, dtype=float), L.shape)[rows]
+                         - margin[rows])
+    row, col = np.nonzero(sub >= low[:, None])
+    # interior local maxima only (as the reference: not the first or last valid point)
+    last = -(-n[rows[row]] // stride) - 1
+    inner = (col >= 1) & (col <= last - 1)
+    row, col = row[inner], col[inner]
+    val = sub[row, col]
+    keep = (val >= sub[row, col - 1]) & (val >= sub[row, col + 1])
+    row, col, val = rows[row[keep]], col[keep], val[keep]
+    if top is not None and row.size:
+        order = np.lexsort((-val, row))
+        row, col = row[order], col[order]
+        first = np.searchsorted(row, row, side="left")
+        rank = np.arange(row.size) - first
+        row, col = row[rank < top], col[rank < top]
+    lonely = np.setdiff1d(rows, row)
+    if lonely.size:
+        row = np.concatenate([row, lonely])
+        col = np.concatenate([col, np.argmax(m[lonely], axis=1)])
+    arg = F.eta0 + col * step
+    LK = L[row]
+    a = np.maximum(arg - step, F.eta0)
+    b = np.minimum(arg + step, F.end - LK)
+    k = row.size
+
+    def mean(e):  # both ends in one evaluation
+        both = F.at(np.concatenate([e + LK, e]))
+        return np.abs((both[:k] - both[k:]) / LK)
+
+    g = 0.5 * (np.sqrt(5.0) - 1.0)
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = mean(c), mean(d)
+    for _ in range(GOLDEN_STEPS):  # one new point per step (golden section)
+        left = fc > fd
+        b = np.where(left, d, b)
+        a = np.where(left, a, c)
+        new = np.where(left, b - g * (b - a), a + g * (b - a))
+        fn = mean(new)
+        c, d = np.where(left, new, d), np.where(left, c, new)
+        fc, fd = np.where(left, fn, fd), np.where(left, fc, fn)
+    refined = np.full(L.size, -np.inf)
+    np.maximum.at(refined, row, np.maximum(fc, fd))
+    return np.maximum(best, refined)
+
+
+def _second_derivative_max(pc: _Pieces) -> float:
+    """max |delta''| at the grid points (as the reference's margin: spline(x, 2))."""
+    c1, c2, c3 = pc.coef[:, :-1]
+    last = 6.0 * c3[-1] * pc.h + 2.0 * c2[-1]
+    return float(max(np.max(np.abs(2.0 * c2)), abs(last)))
+
+
+def _damage_table(history: LinkHistory, pc: _Pieces):
+    """|delta| on the step/8 resampling (trapezoid weights), sorted descending."""
+    fine = np.linspace(history.eta0, history.end, 8 * (history.delta.size - 1) + 1)
+    a = np.abs(pc.at(fine))
+    h = fine[1] - fine[0]
+    wt = np.full(a.size, h)
+    wt[0] = wt[-1] = 0.5 * h
+    order = np.argsort(-a, kind="stable")
+    return a[order], wt[order]
+
+
+def _tb_fast(history, pc, D) -> np.ndarray:
+    """``damage_root`` with the step/8 resampling evaluated from the batched pieces."""
+    DD = np.atleast_1d(np.asarray(D, dtype=float))
+    a, wt = _damage_table(history, pc)
+    c = np.concatenate([[0.0], np.cumsum(wt)])
+    s1 = np.concatenate([[0.0], np.cumsum(wt * a)])
+    s2 = np.concatenate([[0.0], np.cumsum(wt * a * a)])
+
+    def F(x):
+        k = np.searchsorted(-a, -x, side="left")
+        return np.maximum(s2[k] - 2 * x * s1[k] + x * x * c[k], 0.0)
+
+    far = float(history.far_sup(0.0)[0])
+    top = max(float(a[0]), far)
+    vD = history.v * DD
+    lo = np.full(DD.size, far)
+    hi = np.full(DD.size, top)
+    above = F(lo) / vD - lo * lo > 0
+    if not np.any(above):
+        return lo
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        g = F(mid) / vD - mid * mid
+        lo = np.where(g > 0, mid, lo)
+        hi = np.where(g > 0, hi, mid)
+    return np.where(above, 0.5 * (lo + hi), far)
+
+
+def _gtb_fast(history, pc, D, P) -> np.ndarray:
+    """Generalised TB on a link, (nD, np): only the points whose damage at the far-field sup
+    exceeds D (few: the near-field peaks above the far field) are bisected, on the resampled
+    values above the far-field sup (the others add nothing)."""
+    DD = np.atleast_1d(np.asarray(D, dtype=float))
+    PP = np.atleast_1d(np.asarray(P, dtype=float))
+    a, wt = _damage_table(history, pc)
+    far = float(history.far_sup(0.0)[0])
+    keep = a > far
+    a, wt = a[keep], wt[keep]
+    out = np.full((DD.size, PP.size), far)
+    if a.size == 0:
+        return out
+    top = float(a[0])
+    for j, pp in enumerate(PP):
+        Ffar = float(np.sum(wt * (a - far) ** pp))
+        above = Ffar / (history.v * DD) - far**pp > 0
+        if not np.any(above):
+            continue
+        vD = history.v * DD[above]
+        lo = np.full(vD.size, far)
+        hi = np.full(vD.size, top)
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            F = (wt[None, :] * np.maximum(a[None, :] - mid[:, None], 0.0) ** pp).sum(axis=1)
+            g = F / vD - mid**pp
+            lo = np.where(g > 0, mid, lo)
+            hi = np.where(g > 0, hi, mid)
+        out[above, j] = 0.5 * (lo + hi)
+    return out
+
+
+def fast_link_demand(name: str, history: LinkHistory, grid) -> np.ndarray:
+    """x* of a built-in criterion on the outer grid, by the vectorised path (same values as
+    ``link_demand`` to the tolerances of tests/test_links_fast.py)."""
+    pc = _delta_pieces(history)
+    if name == "brittle":
+        return np.float64(max(_sup_abs_fast(pc), float(history.far_sup(0.0)[0])))
+    if name == "tuler_butcher":
+        return _tb_fast(history, pc, grid["D"])
+    if name == "generalised_tuler_butcher":
+        return _gtb_fast(history, pc, grid["D"], grid["p"])
+    second = _second_derivative_max(pc)
+    if name == "incubation":
+        L = history.v * np.atleast_1d(np.asarray(grid["tau"], dtype=float))
+        _check_window(history, L)
+        far = history.far_sup(L)
+        return np.maximum(_window_sup_fast(pc.integral(), L, second, far), far)
+    if name == "structural_temporal":
+        L = history.v * np.atleast_1d(np.asarray(grid["tau"], dtype=float))
+        dd = np.atleast_1d(np.asarray(grid["d"], dtype=float))
+        F = pc.integral()
+        out = np.empty((L.size, dd.size))
+        for j, d in enumerate(dd):
+            sm = _smoothed_far(history, float(d))
+            if abs(d / pc.h - round(d / pc.h)) > 1e-9:
+                out[:, j] = _structural_temporal(history, {"tau": grid["tau"], "d": [d]})[:, 0]
+                continue
+            smooth = F.shift_difference(float(d))  # delta_d = (I(x + d) - I(x))/d
+            _check_window(sm, L, smooth.end - smooth.eta0)
+            # the margin uses delta_d'' (a space mean of delta'': bounded by max|delta''|)
+            far = sm.far_sup(L)
+            out[:, j] = np.maximum(
+                _window_sup_fast(smooth.integral(), L, _second_of(smooth), far,
+                                 stride=ST_STRIDE, top=ST_TOP),
+                far)
+        return out
+    raise LinkCriterionNotImplemented(f"criterion {name!r} has no vectorised link functional")
+
+
+def _second_of(pc: _Pieces) -> float:
+    """max |f''| at the grid points of a piecewise polynomial (coef of t^2 times 2)."""
+    return float(np.max(np.abs(2.0 * pc.coef[1, :-1])))
+
+
+def _smoothed_far(history: LinkHistory, d: float) -> LinkHistory:
+    """Only the far field of the d-smoothed history (waves times |sinc(k d/2)|)."""
+    def sinc(k):
+        return np.abs(np.sinc(0.5 * k * d / np.pi))
+    return LinkHistory(
+        v=history.v, eta0=history.eta0, step=history.step, delta=history.delta, B=history.B,
+        behind_k=history.behind_k, behind_amp=history.behind_amp * sinc(history.behind_k),
+        ahead_k=history.ahead_k, ahead_amp=history.ahead_amp * sinc(history.ahead_k),
+        remainder_behind=history.remainder_behind, remainder_ahead=history.remainder_ahead,
+    )
+
+
+def _check_window(history: LinkHistory, L, span=None) -> None:
+    span = history.end - history.eta0 if span is None else span
+    if np.any(L <= 0) or np.any(L > span - 1.0):
+        raise ValueError(
+            f"window length v*tau must be in (0, {span - 1.0:g}] lattice spacings for this "
+            f"history; got {L.min():g}..{L.max():g}"
+        )
+
+
+def link_strength_rows(criterion, grid, ratio, v, eta, w, B, wave_k_ahead, wave_amp_ahead,
+                       wave_k_behind, wave_amp_behind) -> np.ndarray:
+    """rho*(v, params) for a chunk of speeds from the profiles cube's rows (first axis v) and
+    the criterion's ratio there, (nv, *grid): the vectorised ``link_strength_needed_from_rows``.
+
+    A criterion's own ``link_demand`` (a plug-in's) is used per speed; the built-ins go through
+    ``fast_link_demand``. Raises LinkCriterionNotImplemented if the criterion has none.
+    """
+    from .criteria import get_criterion
+
+    crit = get_criterion(criterion)
+    g = crit.validate_grid(grid) if crit.parameters else {}
+    own = type(crit).link_demand is not Criterion.link_demand
+    if not own and crit.name not in LINK_DEMANDS:
+        raise LinkCriterionNotImplemented(
+            f"criterion {crit.name!r} defines no horizontal-link functional link_demand()")
+    out = []
+    for i in range(np.asarray(v).size):
+        hist = history_from_rows(v[i], eta, w[i], B[i], wave_k_ahead[i], wave_amp_ahead[i],
+                                 wave_k_behind[i], wave_amp_behind[i])
+        x = (np.asarray(crit.link_demand(hist, g), dtype=float) if own
+             else fast_link_demand(crit.name, hist, g))
+        out.append(rho_from_demand(x, ratio[i]))
+    return np.stack(out)

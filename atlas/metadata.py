@@ -193,8 +193,18 @@ _STAGE_VARS = {
             "far-field remainder bound",
             "bound on |w - waves ahead| beyond the last eta_ahead sample",
         ),
+        "link_strength_needed": _var(
+            "horizontal link strength needed rho* = u_h/u_s (ideally brittle)",
+            "smallest rho = u_h/u_s at which the steady state is link-admissible: no horizontal "
+            "link (mass i to i+1, ideally brittle with strength u_h, failing in "
+            "+-(u_{i+1} - u_i)) reaches u_h anywhere, far field behind (tension B) and radiated "
+            "waves included; rho* = sup_eta |w(eta+1) - w(eta)| (atlas.links)",
+        ),
     },
 }
+
+#: the criterion cubes' horizontal-link variable (criteria with a link functional)
+LINK_VARIABLE = "link_strength_needed"
 
 # name -> dims; coords first. The interval dimensions have data-dependent lengths.
 _SCHEMA = {
@@ -216,6 +226,7 @@ _SCHEMA = {
             "wave_number_behind": ("v", "wave_behind"),
             "wave_amplitude_behind": ("v", "wave_behind"),
             "remainder_bound": ("v",),
+            "link_strength_needed": ("v",),
         },
     },
 }
@@ -283,12 +294,32 @@ def criterion_tables(crit) -> StageTables:
         ),
     }
     variables = {ratio: grid, "opening": grid, "force": (*grid, "load"), "admissible": grid}
+    if has_link_functional(crit):
+        entries[LINK_VARIABLE] = _var(
+            f"horizontal link strength needed rho* = u_h/u_s ({crit.long_name})",
+            "smallest rho = u_h/u_s at which the steady state is link-admissible: no horizontal "
+            "link (mass i to i+1, the same criterion and parameters as the bonds with static "
+            "strength u_h, failing in +-(u_{i+1} - u_i)) meets its criterion anywhere, far "
+            f"field behind (tension B) and radiated waves included; rho* = x*/{ratio} with x* "
+            f"the criterion's link demand (Criterion.link_demand, atlas.links); +inf where "
+            f"{ratio} <= 0, NaN where {ratio} is NaN (no steady state)",
+        )
+        variables[LINK_VARIABLE] = grid
     for name, extra in crit.extra_variables.items():
         entries[name] = _var(extra.long_name, extra.description, kind=extra.kind,
                              units=extra.units)
         variables[name] = tuple(extra.dims)
     coords = {n: (n,) for n in ("v", *params, "load")}
     return StageTables(coords, variables, entries)
+
+
+def has_link_functional(crit) -> bool:
+    """Whether the criterion's cube carries ``link_strength_needed``: it overrides
+    ``Criterion.link_demand`` or is a built-in of ``atlas.links.LINK_DEMANDS``."""
+    from atlas.criteria.base import Criterion
+    from atlas.links import LINK_DEMANDS
+
+    return type(crit).link_demand is not Criterion.link_demand or crit.name in LINK_DEMANDS
 
 
 def star_parameter(crit) -> str | None:

@@ -9,7 +9,13 @@ and load:
     <ratio_name>(v, *params) = u_s/u0,        opening(v, *params) = u0/u_s = 1/ratio,
     force(v, *params, load) = F/(k u_s) = (F/(k u0))/ratio,   admissible(v, *params),
 
-plus every extra variable the criterion declares. Opening and force come only from
+plus every extra variable the criterion declares and, for criteria with a horizontal-link
+functional (``Criterion.link_demand`` or a built-in of ``atlas.links``),
+
+    link_strength_needed(v, *params) = rho* = u_h/u_s,
+
+the smallest link strength at which the steady state is link-admissible (computed per chunk
+with the criterion, from the profile rows w(eta), far-field slope and waves). Opening and force come only from
 ``atlas.criteria.base.opening_from_ratio`` / ``force_from_ratio`` (paper eq:uous, eq:itforce,
 eq:lambda, eq:TBforce), for every criterion alike.
 
@@ -25,6 +31,8 @@ import numpy as np
 
 from atlas.criteria.base import Criterion, Evaluation, force_from_ratio, opening_from_ratio
 from atlas.io import ahead_step, make_cube, sample_arrays, samples_from_rows
+from atlas.links import link_strength_rows
+from atlas.metadata import LINK_VARIABLE, has_link_functional
 from atlas.parallel import map_speeds
 
 __all__ = ["INPUTS", "build", "check_evaluation", "compute_chunk", "evaluate_speeds"]
@@ -89,15 +97,33 @@ def evaluate_speeds(crit: Criterion, samples, grid: dict[str, np.ndarray]) -> di
     return out
 
 
-def compute_chunk(v, w, W, tip_slope, wave_number, wave_amplitude, remainder, step: float,  # noqa: N803
-                  crit: Criterion, grid: dict[str, np.ndarray]) -> dict:
-    """The criterion on one chunk of speeds, from the rows of the stored samples."""
+def compute_chunk(v, w, W, tip_slope, wave_number, wave_amplitude, remainder, *link_rows,  # noqa: N803
+                  step: float, crit: Criterion, grid: dict[str, np.ndarray], eta=None) -> dict:
+    """The criterion on one chunk of speeds, from the rows of the stored samples; with
+    ``link_rows`` (``LINK_ROWS`` of the profiles cube) and ``eta`` also its
+    ``link_strength_needed`` (the vectorised ``atlas.links.link_strength_rows``)."""
     samples = [
         samples_from_rows(v[i], w[i], W[i], tip_slope[i], wave_number[i], wave_amplitude[i],
                           remainder[i], step)
         for i in range(v.size)
     ]
-    return evaluate_speeds(crit, samples, grid)
+    out = evaluate_speeds(crit, samples, grid)
+    if link_rows:
+        out[LINK_VARIABLE] = link_strength_rows(crit, grid, out[crit.ratio_name], v, eta,
+                                                *link_rows)
+    return out
+
+
+#: profiles.nc rows the link functional reads (after v): w(v, eta), the far-field slope and the
+#: waves on both sides (atlas.links.history_from_rows)
+LINK_ROWS = ("w", "far_field_slope", "wave_number_ahead", "wave_amplitude_ahead",
+             "wave_number_behind", "wave_amplitude_behind")
+
+
+def _chunk(*args):
+    """``compute_chunk`` with the shared arguments last (the executor's calling convention)."""
+    *rows, step, crit, grid, eta = args
+    return compute_chunk(*rows, step=step, crit=crit, grid=grid, eta=eta)
 
 
 def build(config, inputs, ex, criterion: Criterion | str):
@@ -106,10 +132,10 @@ def build(config, inputs, ex, criterion: Criterion | str):
     profiles = inputs["profiles"]
     grid = config.parameter_grid(crit)
     step = ahead_step(profiles)
-    data = map_speeds(
-        ex, compute_chunk, config.chunk_v, sample_arrays(profiles), (step, crit, grid),
-        desc=crit.name,
-    )
+    links = has_link_functional(crit)
+    rows = (*sample_arrays(profiles), *((profiles[k].values for k in LINK_ROWS) if links else ()))
+    eta = profiles["eta"].values if links else None
+    data = map_speeds(ex, _chunk, config.chunk_v, rows, (step, crit, grid, eta), desc=crit.name)
     ratio = data[crit.ratio_name]
     force_ratio = profiles["force_ratio"].values  # (v, load)
     admissible = data["admissible"]
