@@ -154,7 +154,21 @@ cubes: $(CUBES)  ## build the cubes only (CONFIG=..., OUT=..., RUNFLAGS=...)
 
 figures: $(FIGURES_STAMP)  ## render the figures from the cubes
 
-atlas: cubes figures  ## build every cube and figure from CONFIG (default: embedded config)
+# `make atlas` builds whatever is out of date in one process: `make -n` (make's own dependency
+# logic above: configuration content, each stage's code, unreadable cubes) names the stale
+# stages and whether the figures are stale, and one `atlas run --stages ... [--figures]` builds
+# them (one interpreter, one pool of forked workers, each input cube read once), instead of
+# one interpreter, worker pool and cube reading per stage. The file targets stay for partial
+# rebuilds (`make outputs/incubation.nc`, `make cubes`, `make figures`).
+ATLAS_PLAN = $(MAKE) -n --no-print-directory $(FIGURES_STAMP) CONFIG=$(CONFIG) OUT=$(OUT)
+atlas: $(CFG_STAMP) | $(VENV_DEP)  ## build every cube and figure from CONFIG (default: embedded config)
+	@plan=$$($(ATLAS_PLAN)) || { echo "$$plan" >&2; exit 2; }; \
+	stages=$$(sed -n 's|^.*/atlas stage \([^ ]*\) .*|\1|p' <<< "$$plan" | tr '\n' ' '); \
+	figures=$$(grep -q -- '-m pipelines.figures ' <<< "$$plan" && echo --figures); \
+	if [ -z "$$stages$$figures" ]; then echo "make: atlas in $(OUT) is up to date"; exit 0; fi; \
+	echo "$(ATLAS) run --config $(CONFIG) --output-dir $(OUT) $(RUNFLAGS) --stages $$stages$$figures"; \
+	$(ATLAS) run --config $(CONFIG) --output-dir $(OUT) $(RUNFLAGS) --stages $$stages$$figures \
+	&& { [ -z "$$figures" ] || { mkdir -p $(dir $(FIGURES_STAMP)) && touch $(FIGURES_STAMP); }; }
 
 atlas-quick: | $(STAMP)  ## small-grid atlas in outputs/quick (atlas/configs/quick.toml)
 	$(MAKE) --no-print-directory atlas CONFIG=$(QUICK_CONFIG) OUT=$(OUT)/quick

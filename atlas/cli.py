@@ -6,7 +6,7 @@ configuration, cube I/O) and the stage sequence in ``atlas.stages`` (imported by
 run time). The repository's ``pipelines/`` folder only holds entry points to those stages and
 the checkout-only jobs (verify, bench); nothing in ``atlas`` imports it.
 
-    atlas run   [--config FILE|NAME] [--output-dir DIR] [--figures]
+    atlas run   [--config FILE|NAME] [--output-dir DIR] [--figures] [--stages NAME ...]
                 [--workers N | --scheduler ADDR | --serial | --processes N]
                 [--threads N]
     atlas stage NAME [same options]      NAME: profiles, admissibility or a configured criterion
@@ -59,6 +59,7 @@ __all__ = [
     "embedded_configs",
     "main",
     "resolve_config",
+    "run_order",
     "run_stage",
     "stage_names",
 ]
@@ -196,27 +197,43 @@ def _load(args) -> object:
 
 
 def _cmd_run(args, stages: Sequence[str] | None) -> int:
+    from atlas.io import cube_cache
     from atlas.parallel import executor
 
     config = _load(args)
+    if stages is None and getattr(args, "stages", None) is not None:
+        stages = run_order(config, args.stages)
     stages = stage_names(config) if stages is None else stages
     for name in stages:
         stage_module(name, config)  # an unknown stage fails before anything runs
     check_output_dir(args.output_dir)
     if getattr(args, "figures", False):
         _figures_module()  # matplotlib importable: refuse now, not after the cubes
-    with executor(
-        workers=args.workers,
-        scheduler=args.scheduler,
-        threads=args.threads,
-        serial=args.serial,
-        processes=args.processes,
-    ) as ex:
-        for name in stages:
-            run_stage(name, config, args.output_dir, ex)
-    if getattr(args, "figures", False):
-        return _figures_module().main(["--output-dir", str(args.output_dir)])
+    # one process for the whole run: one pool of workers, each input cube read once
+    with cube_cache():
+        if stages:
+            with executor(
+                workers=args.workers,
+                scheduler=args.scheduler,
+                threads=args.threads,
+                serial=args.serial,
+                processes=args.processes,
+            ) as ex:
+                for name in stages:
+                    run_stage(name, config, args.output_dir, ex)
+        if getattr(args, "figures", False):
+            return _figures_module().main(["--output-dir", str(args.output_dir)])
     return 0
+
+
+def run_order(config, names: Sequence[str]) -> tuple[str, ...]:
+    """``names`` (a subset of the stages, any order, no repeats) in the order of the stage
+    graph (profiles, the criteria, admissibility); an unknown name is a ValueError."""
+    order = stage_names(config)
+    unknown = [n for n in names if n not in order]
+    if unknown:
+        raise ValueError(f"--stages: unknown stage(s) {unknown}; the stages are {list(order)}")
+    return tuple(n for n in order if n in set(names))
 
 
 def _figures_module():
@@ -547,6 +564,9 @@ def _parser() -> argparse.ArgumentParser:
     common(run)
     run.add_argument("--figures", action="store_true",
                      help="also draw the figures into OUTPUT_DIR/figures after the cubes")
+    run.add_argument("--stages", nargs="*", default=None, metavar="NAME",
+                     help="run only these stages, in the stage graph's order (what `make` "
+                     "found out of date; none given: only --figures); none: every stage")
     st = sub.add_parser("stage", help="run one stage", formatter_class=_Formatter,
                         description="Run one stage from the cubes of its inputs.")
     st.add_argument("name", help="the stage to run: profiles, admissibility or a configured "

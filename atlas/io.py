@@ -369,6 +369,44 @@ def stage_of(ds: xr.Dataset) -> str | None:
     return ds.attrs.get("atlas_stage")
 
 
+#: (resolved path, mtime_ns, size, stage) -> loaded Dataset, while ``cube_cache()`` is active
+_CACHE: dict | None = None
+
+
+@contextlib.contextmanager
+def cube_cache():
+    """Within this context ``read_cube`` reads each cube file once: a run of several stages
+    (``atlas run``) reads profiles.nc once instead of once per criterion stage and again for
+    the figures. Keyed by the file's path, modification time and size, so a cube rewritten
+    in between is read again; the checks against the configuration run on every call. The
+    callers treat the datasets as read-only."""
+    global _CACHE
+    outer = _CACHE
+    _CACHE = {} if outer is None else outer
+    try:
+        yield
+    finally:
+        _CACHE = outer
+
+
+def _load_cube(path: Path) -> xr.Dataset:
+    if _CACHE is not None:
+        st = path.stat()
+        key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+        if key not in _CACHE:
+            _CACHE[key] = _open_loaded(path)
+        return _CACHE[key]
+    return _open_loaded(path)
+
+
+def _open_loaded(path: Path) -> xr.Dataset:
+    try:
+        with xr.open_dataset(path, engine="netcdf4") as ds:
+            return ds.load()
+    except (OSError, ValueError) as exc:
+        raise CubeError(f"cannot read {path} as a NetCDF cube: {exc}") from None
+
+
 def read_cube(path: str | Path, stage: str, *, config: Any = None) -> xr.Dataset:
     """Open the cube written by ``stage`` at ``path``, fully loaded and checked.
 
@@ -382,11 +420,7 @@ def read_cube(path: str | Path, stage: str, *, config: Any = None) -> xr.Dataset
         raise CubeError(f"stage must be a stage name, got {stage!r}")
     if not path.is_file():
         raise CubeError(f"input cube {path} does not exist: run stage {stage!r} first")
-    try:
-        with xr.open_dataset(path, engine="netcdf4") as ds:
-            ds = ds.load()
-    except (OSError, ValueError) as exc:
-        raise CubeError(f"cannot read {path} as a NetCDF cube: {exc}") from None
+    ds = _load_cube(path)
     found = stage_of(ds)
     if found != stage:
         raise CubeError(

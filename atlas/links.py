@@ -508,10 +508,11 @@ def add_link_strength_needed(cube, profiles, criterion):
 #: 2 step 0.618^24 = 6e-7 step, so a maximum's value errs by <= max|m''| (that)^2/8 ~ 1e-15
 #: (the reference's 40 steps refine further than the value can show)
 GOLDEN_STEPS = 24
-#: structural-temporal screening: every ST_STRIDE-th grid point, the ST_TOP highest screened
-#: maxima per window refined (the d-mean smooths delta over d >= 0.25 spacings)
+#: screening strides (grid points) of the IT and structural-temporal link windows: every
+#: screened local maximum within the sampling bound (stride h)^2 max|m''|/8 of the best is
+#: refined, so the stride changes the work, not the answer (tests/test_links_fast.py)
+IT_STRIDE = 2
 ST_STRIDE = 4
-ST_TOP = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -808,7 +809,7 @@ def fast_link_demand(name: str, history: LinkHistory, grid) -> np.ndarray:
         L = history.v * np.atleast_1d(np.asarray(grid["tau"], dtype=float))
         _check_window(history, L)
         far = history.far_sup(L)
-        return np.maximum(_window_sup_fast(pc.integral(), L, second, far), far)
+        return np.maximum(_window_sup_fast(pc.integral(), L, second, far, stride=IT_STRIDE), far)
     if name == "structural_temporal":
         L = history.v * np.atleast_1d(np.asarray(grid["tau"], dtype=float))
         dd = np.atleast_1d(np.asarray(grid["d"], dtype=float))
@@ -825,7 +826,7 @@ def fast_link_demand(name: str, history: LinkHistory, grid) -> np.ndarray:
             far = sm.far_sup(L)
             out[:, j] = np.maximum(
                 _window_sup_fast(smooth.integral(), L, _second_of(smooth), far,
-                                 stride=ST_STRIDE, top=ST_TOP),
+                                 stride=ST_STRIDE),
                 far)
         return out
     raise LinkCriterionNotImplemented(f"criterion {name!r} has no vectorised link functional")

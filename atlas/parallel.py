@@ -8,7 +8,8 @@ Scheduler choice (``executor``):
 - default: dask's threaded scheduler in this process (NumPy/SciPy release the GIL in the heavy
   loops); ``threads`` sets the pool size;
 - ``serial=True``: dask's synchronous scheduler (debugging, reference runs);
-- ``processes=N``: dask's local multiprocessing scheduler (no cluster). The stages spend much
+- ``processes=N``: dask's local multiprocessing scheduler (no cluster), its N workers forked
+  (``pool_context``) once per run and reused by every stage. The stages spend much
   of their time in small NumPy calls that hold the GIL, so this is the fastest on one machine:
   the profiles stage of the default grid takes 22 s with 2 processes against 37 s with 2
   threads here; ``make atlas`` uses it;
@@ -114,12 +115,34 @@ def start_process_pool(n: int):
         os.environ["PYTHONHASHSEED"] = "6640"
     init = partial(initialize_worker_process, user_initializer=ignore_sigint)
     with sigint_ignored():
-        pool = ProcessPoolExecutor(n, mp_context=get_context(), initializer=init)
+        pool = ProcessPoolExecutor(n, mp_context=pool_context(get_context),
+                                   initializer=init)
         # each submit spawns a worker while none is idle yet: n submits start all n now
         warm = [pool.submit(_noop) for _ in range(n)]
     for f in warm:
         f.result()
     return pool
+
+
+def pool_context(dask_context):
+    """Start method of the worker pool: ``fork`` where the platform has it (the workers
+    inherit the imported package: a spawned worker re-imports NumPy, SciPy, xarray and atlas,
+    ~1.5 s of CPU each per stage process), else dask's (spawn). ``ATLAS_POOL_START=spawn``
+    (or forkserver) chooses explicitly. The pool is started before any cube is opened, from a
+    process whose BLAS pools are pinned and that runs no other threads, so fork is safe; the
+    chunks are pure functions of their arguments, so the bytes of the cubes do not depend on
+    the start method (tested)."""
+    import multiprocessing as mp
+
+    method = os.environ.get("ATLAS_POOL_START", "").strip()
+    if method:
+        if method not in mp.get_all_start_methods():
+            raise ValueError(f"ATLAS_POOL_START must be one of {mp.get_all_start_methods()}, "
+                             f"got {method!r}")
+        return mp.get_context(method)
+    if "fork" in mp.get_all_start_methods() and threading.active_count() == 1:
+        return mp.get_context("fork")
+    return dask_context()
 
 
 def _pinned_call(func, *args):

@@ -3,8 +3,8 @@
 rho* (atlas.links) for the brittle criterion and for IT tau in {1, 5} and TB D in {0.03, 0.1}
 (nearest grid values, named in the legend), against v/v_c; thick where the bonds' criterion
 admits the state (the paper's convention), thin where it does not; the dotted line rho = 1 is
-"the same dynamic resistance as the vertical bonds". Reads the cubes; where a criterion cube does
-not yet carry ``link_strength_needed`` it is added from the profiles cube's rows.
+"the same dynamic resistance as the vertical bonds". Reads ``link_strength_needed`` from the cubes
+(profiles.nc for brittle, incubation.nc and tuler_butcher.nc); computes no physics.
 """
 
 from __future__ import annotations
@@ -24,20 +24,11 @@ TB_DS = (0.03, 0.1)
 
 def link_curves(profiles: xr.Dataset, incubation: xr.Dataset | None = None,
                 tuler_butcher: xr.Dataset | None = None) -> list[dict]:
-    """[{label, criterion, v, rho, admissible}] for the figure's curves."""
-    from ..links import add_link_strength_needed, link_strength_needed_from_rows
-
+    """[{label, criterion, v, rho, admissible}] for the figure's curves, read from the cubes'
+    ``link_strength_needed`` (profiles.nc for brittle; the criterion cubes for IT and TB)."""
     v = profiles["v"].values
-    eta = profiles["eta"].values
-    rho = np.empty(v.size)
-    for i in range(v.size):
-        p = profiles.isel(v=i)
-        rho[i] = link_strength_needed_from_rows(
-            "brittle", {}, 1.0, v[i], eta, p["w"].values, float(p["far_field_slope"]),
-            p["wave_number_ahead"].values, p["wave_amplitude_ahead"].values,
-            p["wave_number_behind"].values, p["wave_amplitude_behind"].values,
-        )
-    out = [dict(label="brittle", criterion="brittle", v=v, rho=rho,
+    out = [dict(label="brittle", criterion="brittle", v=v,
+                rho=profiles["link_strength_needed"].values,
                 admissible=profiles["brittle_admissible"].values.astype(bool))]
     for ds, name, par, wanted, sym in ((incubation, "incubation", "tau", IT_TAUS, r"\tau"),
                                        (tuler_butcher, "tuler_butcher", "D", TB_DS, "D")):
@@ -45,8 +36,6 @@ def link_curves(profiles: xr.Dataset, incubation: xr.Dataset | None = None,
             continue
         got = nearest_values(ds[par], wanted)
         sub = ds.sel({par: got})
-        if "link_strength_needed" not in sub:
-            sub = add_link_strength_needed(sub, profiles, name)
         for x in got:
             col = sub.sel({par: x})
             out.append(dict(label=f"{'IT' if name == 'incubation' else 'TB'} ${sym}$ = {x:g}",

@@ -15,7 +15,7 @@ import xarray as xr
 
 from atlas.metadata import stage_criteria_default
 
-from . import criteria, maps, steady
+from . import criteria, links, maps, steady
 
 __all__ = ["FigureSpec", "FIGURES", "criterion_figures", "figure_names", "figures_for", "get"]
 
@@ -214,7 +214,23 @@ def figures_for(criteria_list) -> tuple[FigureSpec, ...]:
     parts = [criterion_figures(crit) for crit in criteria_list]
     curves = [spec for specs, _ in parts for spec in specs]
     maps_ = [m for _, m in parts if m is not None]
-    return (*_STEADY, admiss, *curves, *maps_, _WAVES)
+    return (*_STEADY, admiss, *curves, *maps_, _WAVES, links_figure(criteria_list))
+
+
+def links_figure(criteria_list) -> FigureSpec:
+    """rho*(v) of the horizontal links: brittle, and IT and TB where they are configured."""
+    names = {c.name for c in criteria_list} & {"incubation", "tuler_butcher"}
+    reads = {"profiles": ("link_strength_needed", "brittle_admissible"),
+             **{n: ("link_strength_needed", "admissible") for n in sorted(names)}}
+    return FigureSpec(
+        "links", None,
+        "Horizontal links: the link strength rho* = u_h/u_s each steady state needs (smallest "
+        "rho at which no link between neighbouring masses meets the bonds' criterion, far "
+        "field included) versus v, brittle, IT tau = 1, 5 and TB D = 0.03, 0.1; thick where "
+        "the bonds admit the state; dotted: rho = 1.",
+        reads,
+        lambda c: links.fig_links(c["profiles"], c.get("incubation"), c.get("tuler_butcher")),
+    )
 
 
 #: the figures of the default configuration's criteria
