@@ -222,7 +222,10 @@ def _cmd_run(args, stages: Sequence[str] | None) -> int:
                 for name in stages:
                     run_stage(name, config, args.output_dir, ex)
         if getattr(args, "figures", False):
-            return _figures_module().main(["--output-dir", str(args.output_dir)])
+            t0 = time.perf_counter()
+            status = _figures_module().main(["--output-dir", str(args.output_dir)])
+            print(f"atlas: figures drawn in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+            return status
     return 0
 
 

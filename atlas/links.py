@@ -511,8 +511,8 @@ GOLDEN_STEPS = 24
 #: screening strides (grid points) of the IT and structural-temporal link windows: every
 #: screened local maximum within the sampling bound (stride h)^2 max|m''|/8 of the best is
 #: refined, so the stride changes the work, not the answer (tests/test_links_fast.py)
-IT_STRIDE = 2
-ST_STRIDE = 4
+IT_STRIDE = 4
+ST_STRIDE = 8
 
 
 @dataclass(frozen=True, eq=False)
@@ -723,13 +723,16 @@ def _second_derivative_max(pc: _Pieces) -> float:
     return float(max(np.max(np.abs(2.0 * c2)), abs(last)))
 
 
-def _damage_table(history: LinkHistory, pc: _Pieces):
-    """|delta| on the step/8 resampling (trapezoid weights), sorted descending."""
+def _damage_table(history: LinkHistory, pc: _Pieces, above: float = -np.inf):
+    """|delta| on the step/8 resampling (trapezoid weights), sorted descending; only the
+    values above ``above`` (the damage integrals at x >= above need no others)."""
     fine = np.linspace(history.eta0, history.end, 8 * (history.delta.size - 1) + 1)
     a = np.abs(pc.at(fine))
     h = fine[1] - fine[0]
     wt = np.full(a.size, h)
     wt[0] = wt[-1] = 0.5 * h
+    keep = a > above
+    a, wt = a[keep], wt[keep]
     order = np.argsort(-a, kind="stable")
     return a[order], wt[order]
 
@@ -737,7 +740,10 @@ def _damage_table(history: LinkHistory, pc: _Pieces):
 def _tb_fast(history, pc, D) -> np.ndarray:
     """``damage_root`` with the step/8 resampling evaluated from the batched pieces."""
     DD = np.atleast_1d(np.asarray(D, dtype=float))
-    a, wt = _damage_table(history, pc)
+    far = float(history.far_sup(0.0)[0])
+    a, wt = _damage_table(history, pc, far)  # x* >= far: smaller values add no damage
+    if a.size == 0:
+        return np.full(DD.size, far)
     c = np.concatenate([[0.0], np.cumsum(wt)])
     s1 = np.concatenate([[0.0], np.cumsum(wt * a)])
     s2 = np.concatenate([[0.0], np.cumsum(wt * a * a)])
@@ -746,7 +752,6 @@ def _tb_fast(history, pc, D) -> np.ndarray:
         k = np.searchsorted(-a, -x, side="left")
         return np.maximum(s2[k] - 2 * x * s1[k] + x * x * c[k], 0.0)
 
-    far = float(history.far_sup(0.0)[0])
     top = max(float(a[0]), far)
     vD = history.v * DD
     lo = np.full(DD.size, far)
@@ -768,10 +773,8 @@ def _gtb_fast(history, pc, D, P) -> np.ndarray:
     values above the far-field sup (the others add nothing)."""
     DD = np.atleast_1d(np.asarray(D, dtype=float))
     PP = np.atleast_1d(np.asarray(P, dtype=float))
-    a, wt = _damage_table(history, pc)
     far = float(history.far_sup(0.0)[0])
-    keep = a > far
-    a, wt = a[keep], wt[keep]
+    a, wt = _damage_table(history, pc, far)
     out = np.full((DD.size, PP.size), far)
     if a.size == 0:
         return out

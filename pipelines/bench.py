@@ -60,7 +60,7 @@ import numpy as np  # noqa: E402
 SCHEMA = "atlas-bench/1"
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ("profile_one", "velocity_grid", "make_atlas", "scaling", "simulation", "dask",
-           "criterion_stage", "new_criteria", "ask")
+           "criterion_stage", "new_criteria", "ask", "links")
 
 # Default eta grid of the atlas (pipelines/config/default.toml): -20..40, step 1/32.
 ETA_DEFAULT = np.arange(-20.0, 40.0 + 1e-9, 1.0 / 32.0)
@@ -529,6 +529,7 @@ def bench_criterion_stage(rep: Report, cfg: dict, runs: int) -> None:
     from atlas.cli import default_config_path
     from atlas.config import config_from_mapping, load_config, merge_config
     from atlas.io import ahead_step, make_cube, sample_arrays
+    from atlas.metadata import LINK_VARIABLE, has_link_functional
     from atlas.parallel import executor, map_speeds
     from atlas.stages import criterion, profiles
 
@@ -541,9 +542,9 @@ def bench_criterion_stage(rep: Report, cfg: dict, runs: int) -> None:
     with executor(serial=True) as ex:
         prof = profiles.build(config, {}, ex)
 
-    def generic():
+    def generic():  # the link variable is measured on its own (figure "links")
         with executor(serial=True) as ex:
-            return [criterion.build(config, {"profiles": prof}, ex, c)
+            return [criterion.build(config, {"profiles": prof}, ex, c, links=False)
                     for c in config.cube_criteria]
 
     def direct():
@@ -561,16 +562,18 @@ def bench_criterion_stage(rep: Report, cfg: dict, runs: int) -> None:
                     opening = np.where(positive, 1.0 / np.where(positive, ratio, 1.0), np.inf)
                     force = np.where(positive[..., None], force_ratio[:, None, :]
                                      / np.where(positive, ratio, 1.0)[..., None], np.inf)
+                link = {LINK_VARIABLE: np.full(ratio.shape, np.nan)} if (
+                    has_link_functional(crit)) else {}
                 cubes.append(make_cube(
                     crit.name, {"v": config.v, **grid, "load": loads},
-                    {**data, "opening": opening, "force": force}, config=config,
+                    {**data, "opening": opening, "force": force, **link}, config=config,
                     inputs=[prof]))
         return cubes
 
     r = interleave({"generic": generic, "direct": direct}, runs)
     same = all(np.array_equal(a[k].values, b[k].values, equal_nan=True)
                for a, b in zip(r["generic"]["result"], r["direct"]["result"], strict=True)
-               for k in a.data_vars)
+               for k in b.data_vars)
     ratio = [g / d for g, d in zip(r["generic"]["wall"], r["direct"]["wall"], strict=True)]
     rep.figure("criterion_stage", speeds=int(speeds.size), n_tau=int(config.tau.size),
                n_D=int(config.D.size), generic=timing(r["generic"]),
@@ -581,6 +584,69 @@ def bench_criterion_stage(rep: Report, cfg: dict, runs: int) -> None:
     rep.target("generic criterion stage over the former stage code", "criterion_stage",
                float(np.median(ratio)), TARGETS["criterion_stage_over_direct"], unit="1",
                basis="median of per-run wall ratios")
+def bench_links(rep: Report, cfg: dict, runs: int) -> None:
+    """What ``link_strength_needed`` adds to each criterion stage: the generic stage with and
+    without it (``build(links=False)``), interleaved, serial, on every grid_stride-th default
+    speed and the default parameter grids, for the five criteria; the ratio with/without is
+    the stage's slowdown, the difference per speed the link variable's own cost. Also the
+    reference per-speed route (``link_strength_needed_from_rows``, what the first version of
+    the stages would have called) on the IT grid, as a ratio against the vectorised route."""
+    from atlas.cli import default_config_path
+    from atlas.config import config_from_mapping, load_config, merge_config
+    from atlas.links import link_strength_needed_from_rows, link_strength_rows
+    from atlas.parallel import executor
+    from atlas.stages import criterion, profiles
+
+    speeds = V_DEFAULT[cfg["grid_offset"]:: cfg["grid_stride"]]
+    base = load_config(None, default=default_config_path()).to_mapping()
+    config = config_from_mapping(merge_config(base, {
+        "grid": {"v": {"values": [float(x) for x in speeds]}},
+        "numerics": {"chunk_v": cfg["chunk_v"]}}))
+    with executor(serial=True) as ex:
+        prof = profiles.build(config, {}, ex)
+    out = {}
+    for crit in config.cube_criteria:
+        def stage(links, crit=crit):
+            with executor(serial=True) as ex:
+                return criterion.build(config, {"profiles": prof}, ex, crit, links=links)
+
+        r = interleave({"with": lambda: stage(True), "without": lambda: stage(False)}, runs)
+        ratio = [a / b for a, b in zip(r["with"]["cpu"], r["without"]["cpu"], strict=True)]
+        extra = [(a - b) / speeds.size
+                 for a, b in zip(r["with"]["cpu"], r["without"]["cpu"], strict=True)]
+        out[crit.name] = dict(with_links=timing(r["with"]), without_links=timing(r["without"]),
+                              ratio_cpu=stats(ratio), link_cpu_per_speed_s=stats(extra),
+                              estimate_default_grid_cpu_s=float(np.median(extra)) * 961)
+        rep.ratio(f"links_{crit.name}_stage_with_over_without", float(np.median(ratio)), 1.0,
+                  f"{crit.name} stage with link_strength_needed / without, per-run CPU, median")
+    # the per-speed reference route against the vectorised one, IT, a few speeds
+    tau = config.tau
+    rows = [prof[k].values for k in criterion.LINK_ROWS]
+    eta, v = prof["eta"].values, prof["v"].values
+    ratio_it = np.ones((v.size, tau.size))
+    n = min(8, v.size)
+
+    def vectorised():
+        return link_strength_rows("incubation", {"tau": tau}, ratio_it[:n], v[:n], eta,
+                                  *(a[:n] for a in rows))
+
+    def reference():
+        return np.stack([link_strength_needed_from_rows(
+            "incubation", {"tau": tau}, ratio_it[i], v[i], eta, *(a[i] for a in rows))
+            for i in range(n)])
+
+    r = interleave({"vectorised": vectorised, "reference": reference}, runs)
+    diff = float(np.max(np.abs(r["vectorised"]["result"] / r["reference"]["result"] - 1)))
+    sp = [b / a for a, b in zip(r["vectorised"]["cpu"], r["reference"]["cpu"], strict=True)]
+    rep.figure("links", speeds=int(speeds.size), criteria=out, reference_route=dict(
+        speeds=n, vectorised=timing(r["vectorised"]), reference=timing(r["reference"]),
+        speedup_cpu=stats(sp), max_rel_difference=diff),
+        description="link_strength_needed: criterion stages with / without it (serial), and "
+        "the vectorised route against the per-speed reference (IT, 200 tau)")
+    rep.ratio("links_reference_over_vectorised_it", float(np.median(sp)), 1.0,
+              "per-speed reference link route / vectorised route, IT 200 tau, CPU, median")
+
+
 def bench_new_criteria(rep: Report, cfg: dict, runs: int) -> None:
     """Generalised TB (200 D x 4 p), structural-temporal (200 tau x 4 d) and the exact tau*
     extra per speed, against the IT and TB functionals, on the criteria-fraction subsample."""
@@ -751,7 +817,8 @@ def bench_make_atlas(rep: Report, cfg: dict, runs: int) -> None:
         return
     quick = cfg["make_target"] == "quick"
     gtime = "/usr/bin/time" if os.access("/usr/bin/time", os.X_OK) else None
-    walls, rss = [], []
+    walls, rss, cpus, stage_walls = [], [], [], {}
+    load = loadavg()
     for _ in range(runs):
         tmp = Path(tempfile.mkdtemp(prefix="atlas-bench-"))
         try:
@@ -776,16 +843,28 @@ def bench_make_atlas(rep: Report, cfg: dict, runs: int) -> None:
                 peak = max(after, before) * 1024
             walls.append(wall)
             rss.append(peak)
+            for m in re.finditer(r"atlas: stage (\S+) wrote \S+ in ([\d.]+) s", p.stderr):
+                stage_walls.setdefault(m.group(1), []).append(float(m.group(2)))
+            for m in re.finditer(r"atlas: figures drawn in ([\d.]+) s", p.stderr):
+                stage_walls.setdefault("figures", []).append(float(m.group(1)))
+            m = re.search(r"User time \(seconds\): ([\d.]+)", p.stderr)
+            n = re.search(r"System time \(seconds\): ([\d.]+)", p.stderr)
+            if m and n:
+                cpus.append(float(m.group(1)) + float(n.group(1)))
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
     rep.figure(
         "make_atlas",
         description="`make atlas` end to end (%s configuration: every cube and figure) into a "
         "fresh temporary OUT directory; venv set-up excluded (make -o .venv/.installed); peak "
-        "memory = max RSS of the largest single process (GNU time -v; the stages run one after "
-        "another, each in its own process, with the default threaded scheduler)"
+        "memory = max RSS of the largest single process (GNU time -v; every out-of-date stage "
+        "and the figures run in one `atlas run` process with 2 forked workers); per-stage "
+        "wall times from the run's own log lines; CPU = user + system of make and its children"
         % ("quick" if quick else "default"),
         wall_s=stats(walls),
+        cpu_s=stats(cpus) if cpus else None,
+        stage_wall_s={k: stats(v) for k, v in stage_walls.items()},
+        loadavg_before=load,
         peak_rss_bytes=stats(rss),
         measured_with="/usr/bin/time -v" if gtime else "resource.getrusage(RUSAGE_CHILDREN)",
         configuration="quick" if quick else "default",
@@ -1035,6 +1114,8 @@ def summary_rows(data: dict) -> list[tuple[str, str, str]]:
         m = f["make_atlas"]
         rows.append((f"make atlas ({m['configuration']}) wall", _fmt(m["wall_s"]["median"]),
                      "<= 60 s" if m["configuration"] == "default" else ""))
+        for st, t in m.get("stage_wall_s", {}).items():
+            rows.append((f"make atlas ({m['configuration']}): {st}", _fmt(t["median"]), ""))
         rows.append((f"make atlas ({m['configuration']}) peak RSS",
                      _fmt(m["peak_rss_bytes"]["max"], "bytes"),
                      "<= 2 GB" if m["configuration"] == "default" else ""))
@@ -1050,6 +1131,11 @@ def summary_rows(data: dict) -> list[tuple[str, str, str]]:
             rows.append((f"simulation {c}, mass-steps/s", f"{st['median']:.3g}", ""))
         for c, st in f["simulation"].get("numba", {}).get("mass_steps_per_s", {}).items():
             rows.append((f"simulation {c}, compiled, mass-steps/s", f"{st['median']:.3g}", ""))
+    if "links" in f:
+        for name, c in f["links"]["criteria"].items():
+            rows.append((f"link_strength_needed: {name} stage with / without (CPU); per speed",
+                         f"{c['ratio_cpu']['median']:.3g}; "
+                         f"{_fmt(c['link_cpu_per_speed_s']['median'])}", ""))
     if "dask" in f:
         d = f["dask"]
         rows.append(("dask job, 1 worker / 2 workers",
@@ -1150,6 +1236,7 @@ def run(mode: str = "full", out: Path | str = "outputs/bench", runs: int = 5,
         ("simulation", wanted("simulation"), lambda: bench_sim(rep, cfg, runs)),
         ("criterion_stage", wanted("criterion_stage"),
          lambda: bench_criterion_stage(rep, cfg, runs)),
+        ("links", wanted("links"), lambda: bench_links(rep, cfg, runs)),
         # full mode only: it builds its own quick cubes (~10 s), too dear for the smoke run
         ("ask", wanted("ask") and mode == "full", lambda: bench_ask(rep, cfg, runs)),
         ("make_atlas", wanted("make_atlas"),

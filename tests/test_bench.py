@@ -76,7 +76,8 @@ def test_quick_report_schema(quick_report):
     assert len(d["loadavg_start"]) == 3 and len(d["loadavg_end"]) == 3
     assert d["errors"] == {}, d["errors"]
     assert set(d["figures"]) == {"profile_one", "velocity_grid", "scaling", "simulation",
-                                 "criterion_stage", "new_criteria"}
+                                 "criterion_stage", "new_criteria", "links"}
+    assert d["figures"]["links"]["reference_route"]["max_rel_difference"] < 1e-9
     assert d["figures"]["criterion_stage"]["identical_data"]
     one = d["figures"]["profile_one"]
     for fig in (*one["atlas"].values(), one["simulation"], one["quadrature"]):

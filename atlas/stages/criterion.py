@@ -126,17 +126,21 @@ def _chunk(*args):
     return compute_chunk(*rows, step=step, crit=crit, grid=grid, eta=eta)
 
 
-def build(config, inputs, ex, criterion: Criterion | str):
-    """The cube of ``criterion`` (an object or a configured criterion's name)."""
+def build(config, inputs, ex, criterion: Criterion | str, *, links: bool = True):
+    """The cube of ``criterion`` (an object or a configured criterion's name); ``links=False``
+    leaves out ``link_strength_needed`` (an in-memory cube for measuring the stage without
+    it: such a cube does not pass the schema check of ``write_cube``)."""
     crit = config.criterion(criterion) if isinstance(criterion, str) else criterion
     profiles = inputs["profiles"]
     grid = config.parameter_grid(crit)
     step = ahead_step(profiles)
-    links = has_link_functional(crit)
+    links = links and has_link_functional(crit)
     rows = (*sample_arrays(profiles), *((profiles[k].values for k in LINK_ROWS) if links else ()))
     eta = profiles["eta"].values if links else None
     data = map_speeds(ex, _chunk, config.chunk_v, rows, (step, crit, grid, eta), desc=crit.name)
     ratio = data[crit.ratio_name]
+    if not links and has_link_functional(crit):  # measured without it: NaN, said in numerics
+        data[LINK_VARIABLE] = np.full(ratio.shape, np.nan)
     force_ratio = profiles["force_ratio"].values  # (v, load)
     admissible = data["admissible"]
     numerics = {
@@ -144,6 +148,8 @@ def build(config, inputs, ex, criterion: Criterion | str):
         "ahead_step": step,
         "ahead_extent": float(profiles["eta_ahead"].values[-1]),
         **crit.numerics(data, profiles),
+        **({} if links or not has_link_functional(crit) else
+           {"link_strength_needed": "not computed (build(links=False))"}),
         "chunk_v": config.chunk_v,
     }
     params = ", ".join(crit.parameter_names)
