@@ -340,6 +340,7 @@ _TIME = "1/v_c (a time: spacing/v_c)"
 #: own with an ``atlas_scale`` attribute; other names (a criterion's declared parameters and
 #: extras) fall back to what their description says they are measured in.
 SCALES = (
+    (r"link_strength_needed", "u_s (rho* = u_h/u_s, the link strength over the bonds')"),
     (r"tau|D|tau_star|D_star|D_upper|D_star_.*|tau_star_.*", _TIME),
     (r"v|v_min.*|.*_interval_(lo|hi)", "v_c"),
     (r"eta|eta_ahead|w_integral_ahead", "lattice spacings"),

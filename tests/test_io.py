@@ -59,6 +59,7 @@ def synthetic_profiles(cfg, seed=0):
         "wave_number_behind": rng.uniform(size=(nv, 3)),
         "wave_amplitude_behind": rng.uniform(size=(nv, 3)),
         "remainder_bound": rng.uniform(size=nv),
+        "link_strength_needed": rng.uniform(1, 3, nv),
     }
     coords = {"v": cfg.v, "eta": cfg.eta, "load": list(cfg.loads), "eta_ahead": cfg.eta_ahead}
     return make_cube("profiles", coords, variables, config=cfg, numerics={"setting": 1.5})
@@ -142,6 +143,7 @@ def test_history_accumulates_one_line_per_stage():
             "force": np.ones((cfg.v.size, cfg.tau.size, len(cfg.loads))),
             "admissible": np.ones((cfg.v.size, cfg.tau.size), bool),
             "tau_star": np.ones(cfg.v.size),  # the exact threshold incubation declares
+            "link_strength_needed": np.ones((cfg.v.size, cfg.tau.size)),
         },
         config=cfg,
         inputs=[prof],
@@ -176,7 +178,8 @@ def test_read_errors_name_the_problem(tmp_path):
 
 def test_make_and_write_refuse_bad_cubes(tmp_path):
     cfg = tiny_config()
-    with pytest.raises(CubeError, match=r"missing \['energy_ratio', .*'remainder_bound'\]"):
+    with pytest.raises(CubeError, match=r"missing \['energy_ratio', .*'remainder_bound', "
+                       r"'link_strength_needed'\]"):
         make_cube(
             "profiles",
             {"v": cfg.v, "eta": cfg.eta, "load": list(cfg.loads), "eta_ahead": cfg.eta_ahead},

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import xarray as xr
 
 from .style import COLORS, LABELS, figure_style, finish, nearest_values, new_figure, thick_thin

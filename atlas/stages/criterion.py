@@ -15,7 +15,8 @@ functional (``Criterion.link_demand`` or a built-in of ``atlas.links``),
     link_strength_needed(v, *params) = rho* = u_h/u_s,
 
 the smallest link strength at which the steady state is link-admissible (computed per chunk
-with the criterion, from the profile rows w(eta), far-field slope and waves). Opening and force come only from
+with the criterion, from the profile rows w(eta), far-field slope and waves). Opening and force
+come only from
 ``atlas.criteria.base.opening_from_ratio`` / ``force_from_ratio`` (paper eq:uous, eq:itforce,
 eq:lambda, eq:TBforce), for every criterion alike.
 

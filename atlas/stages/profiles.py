@@ -3,7 +3,8 @@
 For every speed of the configuration: w(v, eta) = u/u0 (eq:orig, Wiener-Hopf), G/G0, the force
 relations F/(k u0) of each load case, the tip slope u'(0)/u0, the peak of w ahead of the tip
 (far field included), the ideally brittle admissibility mask and the brittle horizontal
-links' ``link_strength_needed`` (rho* = sup |w(eta+1) - w(eta)|, atlas.links); and, for the criteria stages,
+links' ``link_strength_needed`` (rho* = sup |w(eta+1) - w(eta)|, atlas.links); and, for the
+criteria stages,
 w and W = int_0 w sampled ahead of the tip with the undamped waves that continue them
 (``atlas.samples.AheadSamples``), so no later stage solves the Wiener-Hopf problem again.
 Work is split into chunks of speeds (``numerics.chunk_v``) run by the executor. No input cube.
@@ -49,7 +50,7 @@ def compute_chunk(
     out = {_RENAME.get(k, k): np.asarray(val) for k, val in summary.items()}
     out["energy_ratio"] = atlas.energy_ratio(v)
     out["force_ratio"] = np.stack([atlas.force_ratio(v, load) for load in loads], axis=1)
-    # the brittle criterion's horizontal links (its ratio u_s/u0 is 1): rho* = sup|w(eta+1) - w(eta)|
+    # the brittle horizontal links (ratio u_s/u0 = 1): rho* = sup|w(eta+1) - w(eta)|
     out[LINK_VARIABLE] = link_strength_rows(
         "brittle", {}, np.ones(v.size), v, eta, out["w"], out["far_field_slope"],
         *(out[k] for pair in _WAVES for k in pair))
