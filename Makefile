@@ -160,7 +160,10 @@ figures: $(FIGURES_STAMP)  ## render the figures from the cubes
 # them (one interpreter, one pool of forked workers, each input cube read once), instead of
 # one interpreter, worker pool and cube reading per stage. The file targets stay for partial
 # rebuilds (`make outputs/incubation.nc`, `make cubes`, `make figures`).
-ATLAS_PLAN = $(MAKE) -n --no-print-directory $(FIGURES_STAMP) CONFIG=$(CONFIG) OUT=$(OUT)
+# (PLAN_MAKE is $(MAKE) expanded once here: a recipe that names $(MAKE) would run even under
+# `make -n atlas`, which must only print what it would do)
+PLAN_MAKE := $(MAKE)
+ATLAS_PLAN = $(PLAN_MAKE) -n --no-print-directory $(FIGURES_STAMP) CONFIG=$(CONFIG) OUT=$(OUT)
 atlas: $(CFG_STAMP) | $(VENV_DEP)  ## build every cube and figure from CONFIG (default: embedded config)
 	@plan=$$($(ATLAS_PLAN)) || { echo "$$plan" >&2; exit 2; }; \
 	stages=$$(sed -n 's|^.*/atlas stage \([^ ]*\) .*|\1|p' <<< "$$plan" | tr '\n' ' '); \
