@@ -159,7 +159,8 @@ def test_next_nearest_neighbours_speed_up_the_load_wave():
         (dict(load="gravity"), "load"),
         (dict(n_masses=120, n0=40, right_layer=40, stop_margin=40), "n_masses"),
         (dict(max_failures=10**6), "max_failures"),
-        (dict(gamma=-0.1), "gamma"),
+        (dict(gamma=-0.25), "gamma"),  # the stability limit: gamma > -1/4 (chain(gamma, beta))
+        (dict(gamma=-0.3), "gamma"),
         (dict(beta=0.0), "beta"),
         (dict(engine="gpu"), "engine"),
     ],
