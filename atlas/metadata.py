@@ -686,6 +686,21 @@ _SIM_STAGE_VARS = {
             "nearest admissible steady speed",
             "the admissible steady speed closest to the measured speed; NaN if none",
         ),
+        "target_speed": _var(
+            "atlas speed the force was chosen for",
+            "admissible atlas speed whose force F(v) is the applied force (the force grid is "
+            "spaced in speed); NaN for the forces below the smallest admissible force",
+        ),
+        "start_speed": _var(
+            "speed of the initial steady state",
+            "speed of the Wiener-Hopf state a steady start begins in; NaN for runs from rest",
+        ),
+        "stop_reason": _var(
+            "why the run ended",
+            "0 t_end reached, 1 crack reached the end of the chain or max_failures, "
+            "2 stopped early: arrested, 3 stopped early: settled (steady or periodic)",
+            kind=_COUNT,
+        ),
         "curve_criterion": _var("criterion of the atlas curve", "criterion name", kind="label"),
         "curve_load": _var("load case of the atlas curve", "load case name", kind="label"),
         "curve_parameters": _var("parameters of the atlas curve", "name=value text",
@@ -725,7 +740,8 @@ _SIM_SCHEMA = {
             **{n: ("run",) for n in _RUN_VARS},
             **{n: ("run",) for n in ("regime", "period", "speed_min", "speed_max",
                                      "n_admissible", "reached_admissible",
-                                     "nearest_steady_speed")},
+                                     "nearest_steady_speed", "target_speed", "start_speed",
+                                     "stop_reason")},
             "steady_speed": ("run", "root"),
             "steady_admissible": ("run", "root"),
             **_CURVE_VARS,

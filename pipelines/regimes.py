@@ -47,24 +47,30 @@ FULL_CONFIG = {
     ],
     "loads": ["remote_point_force", "incident_wave"],
     "n_forces": 30,
+    "n_below": 3,
     "v_top": 0.9,
     "curve_v": [round(x, 4) for x in np.arange(0.05, 0.9501, 0.0025)],
-    # 800 masses, dt = 0.02: a crack at v = 0.1 breaks ~170 bonds by t = 2000, enough for the
-    # classifier (last half, periods up to 12 need 36 intervals); fast cracks stop at the end
+    # Sizes (docs/notes/regimes.md, "Budget"): 800 masses, dt = 0.02, t_end = 6000. A crack at
+    # the lowest target speeds (0.05-0.08) breaks 300-480 bonds by t_end, one at v >= 0.112
+    # reaches the end of the chain (670 bonds) first: the classifier's last half holds >= 150
+    # intervals, enough for periods up to 12 (36 needed). Doubling the chain (1600 masses,
+    # right layer 60) and halving dt changed no regime and no steady speed by more than 1e-4
+    # on ten low-speed test cases, except at marginal TB states (see the notes).
     "sim": {
         "n_masses": 800, "n0": 60, "dt": 0.02, "left_layer": 20, "right_layer": 30,
-        "stop_margin": 40, "t_end": 2000.0, "pseudo_span": 2,
+        "stop_margin": 40, "t_end": 6000.0, "pseudo_span": 2, "engine": "auto",
     },
 }
 QUICK_CONFIG = {
     "parameters": [("brittle", {}), ("incubation", {"tau": 1.0}), ("tuler_butcher", {"D": 0.1})],
     "loads": ["remote_point_force"],
-    "n_forces": 4,
+    "n_forces": 6,
+    "n_below": 2,
     "v_top": 0.7,
     "curve_v": [round(x, 4) for x in np.arange(0.2, 0.9001, 0.02)],
     "sim": {
         "n_masses": 300, "n0": 40, "dt": 0.02, "left_layer": 15, "right_layer": 30,
-        "stop_margin": 30, "t_end": 500.0, "pseudo_span": 2,
+        "stop_margin": 30, "t_end": 500.0, "pseudo_span": 2, "engine": "auto",
     },
 }
 MIN_FAILURES = 12  # the classifier's minimum (observables.classify_regime)
@@ -75,6 +81,7 @@ def check_config(config) -> None:
     """ValueError naming the setting when the campaign cannot work as configured."""
     sim = config["sim"]
     check_range("n_forces", config["n_forces"], 2, 1000, integer=True)
+    check_range("n_below", config.get("n_below", 3), 0, 5, integer=True)
     check_range("v_top", config["v_top"], 0.0, 1.0, lo_open=True)
     room = sim["n_masses"] - sim["n0"] - sim["right_layer"] - sim["stop_margin"]
     if room < 2 * MIN_FAILURES:
@@ -111,29 +118,92 @@ def _force(ratio, v, load):
 def steady_speeds(force, v, F, adm) -> list[tuple[float, bool]]:
     """Every speed where the tabulated curve F(v) crosses ``force`` (linear interpolation;
     curve step 0.0025 gives the root to ~1e-5), with the admissibility of its grid cell (both
-    ends admissible), highest first."""
+    ends admissible; a root on a grid point: that point's), highest first."""
     out = []
     fc = F - force
     for j in range(v.size - 1):
         a, b = fc[j], fc[j + 1]
         if not (np.isfinite(a) and np.isfinite(b)) or a * b > 0 or (a == 0 and j > 0):
             continue
-        r = v[j] if a == b else v[j] + (v[j + 1] - v[j]) * a / (a - b)
-        out.append((float(r), bool(adm[j] and adm[j + 1])))
+        frac = 0.0 if a == b else a / (a - b)
+        r = v[j] + (v[j + 1] - v[j]) * frac
+        if frac < 1e-9 or frac > 1 - 1e-9:  # on a grid point: that point's admissibility
+            ok = bool(adm[j] if frac < 0.5 else adm[j + 1])
+        else:
+            ok = bool(adm[j] and adm[j + 1])
+        out.append((float(r), ok))
     return sorted(out, reverse=True)
 
 
-def force_grid(F, adm, v, v_top, n):
-    """n forces from 0.95 x the smallest admissible force to the force at v_top."""
-    Fa = F[adm & np.isfinite(F)]
-    if Fa.size == 0:
+def admissible_stretches(adm) -> list[tuple[int, int]]:
+    """(first, last) grid indices of each run of admissible curve points."""
+    out, j, n = [], 0, len(adm)
+    while j < n:
+        if adm[j]:
+            k = j
+            while k + 1 < n and adm[k + 1]:
+                k += 1
+            out.append((j, k))
+            j = k + 1
+        else:
+            j += 1
+    return out
+
+
+def speed_targets(F, adm, v, v_top, n_speeds) -> np.ndarray:
+    """About ``n_speeds`` atlas speeds on the admissible stretches of F(v) up to ``v_top``.
+
+    Spaced evenly along the admissible part of the speed axis (not in force: F(v) is steep
+    towards v = 1 and oscillates at low speeds, so forces spaced evenly would put nearly all
+    runs above v ~ 0.3), plus the midpoint of every admissible stretch (short low-speed
+    stretches of TB would otherwise be missed) and the speed of the smallest admissible force.
+    Grid points only, so each target's force is a tabulated value.
+    """
+    ok = adm & np.isfinite(F) & (v <= v_top + 1e-12)
+    stretches = admissible_stretches(ok)
+    if not stretches:
         return np.zeros(0)
-    lo = 0.95 * float(Fa.min())
-    hi = float(np.interp(v_top, v[np.isfinite(F)], F[np.isfinite(F)]))
-    return np.round(np.linspace(lo, max(hi, 1.05 * lo), n), 4)
+    idx = np.flatnonzero(ok)
+    picks = set()
+    for a, b in stretches:
+        picks.add((a + b) // 2)
+    picks.add(int(idx[np.argmin(F[idx])]))
+    n_even = max(n_speeds - len(picks), 2)
+    # evenly in admissible arc length: positions on the concatenated admissible grid points
+    for q in np.linspace(0, idx.size - 1, n_even):
+        picks.add(int(idx[int(round(q))]))
+    return np.array(sorted(picks))
+
+
+def force_grid(F, adm, v, v_top, n, *, n_below=3):
+    """Forces and their target speeds: ``n - n_below`` forces F(v_j) at the atlas speeds of
+    ``speed_targets`` and ``n_below`` forces below the smallest admissible force
+    (0.90, 0.95, 0.98 of it: no steady state, the runs must arrest). Returns (forces,
+    target speeds; NaN below the minimum), ordered by force; forces within 1e-4 relative of
+    another one are dropped (two targets on a flat stretch)."""
+    j = speed_targets(F, adm, v, v_top, n - n_below)
+    if j.size == 0:
+        return np.zeros(0), np.zeros(0)
+    Fmin = float(np.min(F[adm & np.isfinite(F)]))
+    below = [0.90, 0.95, 0.98, 0.85, 0.80][:n_below]
+    # not rounded: a target's force is then exactly a tabulated value, so its own speed is a
+    # root of the tabulated curve even at a force minimum (a rounded force could miss it)
+    forces = [f * Fmin for f in below] + [float(F[k]) for k in j]
+    targets = [np.nan] * len(below) + [float(v[k]) for k in j]
+    order = np.argsort(forces, kind="stable")
+    fs, ts = [], []
+    for i in order:
+        if fs and abs(forces[i] / fs[-1] - 1) < 1e-4:
+            continue
+        fs.append(forces[i])
+        ts.append(targets[i])
+    return np.array(fs), np.array(ts)
 
 
 def build_tasks(config, tabulated):
+    """One task per (criterion parameter, load, force, start). From rest always; from the
+    Wiener-Hopf state at the target speed where the force was chosen for one (an admissible
+    speed by construction), else at the highest admissible steady speed at that force."""
     v = np.asarray(config["curve_v"], dtype=float)
     tasks, meta = [], []
     tables = {}
@@ -141,12 +211,19 @@ def build_tasks(config, tabulated):
         for load in config["loads"]:
             F = _force(ratio, v, load)
             ok = adm & np.isfinite(F)
-            for force in force_grid(F, ok, v, config["v_top"], config["n_forces"]):
+            forces, targets = force_grid(F, ok, v, config["v_top"], config["n_forces"],
+                                         n_below=config.get("n_below", 3))
+            for force, target in zip(forces, targets, strict=True):
                 roots = steady_speeds(float(force), v, F, ok)
                 starts = [("rest", float("nan"))]
                 adm_roots = [r for r, a in roots if a]
-                if adm_roots:
-                    starts.append(("steady", adm_roots[0]))
+                if adm_roots and config.get("steady_starts", True):
+                    vs = float(target) if np.isfinite(target) else adm_roots[0]
+                    if np.isfinite(target):
+                        # the tabulated grid speed is a root of the tabulated curve up to
+                        # rounding; take the nearest root (~1e-6 away)
+                        vs = min(adm_roots, key=lambda r: abs(r - target))
+                    starts.append(("steady", vs))
                 for start, vs in starts:
                     task = {"criterion": c, "params": dict(params), "load": load,
                             "force": float(force), "start": start, "v_start": vs,
@@ -158,11 +235,12 @@ def build_tasks(config, tabulated):
                         tables.setdefault(params["tau"], psi_table(psi, params["tau"]))
                         task["psi_table"] = tables[params["tau"]]
                     tasks.append(task)
-                    meta.append(roots)
+                    meta.append((roots, float(target)))
     return tasks, meta
 
 
-def _row(task, roots, result):
+def _row(task, meta, result):
+    roots, target = meta
     o = classify_regime(result["fail_index"], result["fail_time"], result["t_end"])
     adm = [r for r, a in roots if a]
     nearest = min(adm, key=lambda r: abs(r - o["speed"])) if adm else float("nan")
@@ -171,17 +249,22 @@ def _row(task, roots, result):
         and abs(o["speed"] / nearest - 1) < REACHED_TOL
     )
     wall = float(result["wall_time"])
+    if "stop_reason" in result:  # the engine's early-stop rule says why it stopped
+        stop = int(result["stop_reason"])
+    else:
+        stop = 0 if result["t_end"] >= task["sim"]["t_end"] - 1.5 * result["dt"] else 1
     return {
         "criterion": task["criterion"], "load": task["load"], "start": task["start"],
         "parameters": param_text(task["params"]),
         **{k: float(task["params"].get(k, np.nan)) for k in ("tau", "D", "p", "d")},
-        "force": task["force"], "speed": o["speed"], "speed_spread": o["speed_spread"],
+        "force": task["force"], "target_speed": target, "start_speed": task["v_start"],
+        "speed": o["speed"], "speed_spread": o["speed_spread"],
         "n_failures": o["n_failures"], "wall_time": wall,
         "mass_steps_per_s": float(result["mass_steps"]) / wall if wall > 0 else float("nan"),
         "regime": REGIME_CODES[o["regime"]], "period": o["period"],
         "speed_min": o["speed_min"], "speed_max": o["speed_max"],
         "n_admissible": len(adm), "reached_admissible": bool(reached),
-        "nearest_steady_speed": nearest,
+        "nearest_steady_speed": nearest, "stop_reason": stop,
         "steady_speed": [r for r, _ in roots], "steady_admissible": [a for _, a in roots],
     }
 
@@ -210,7 +293,7 @@ def run_regimes(config=None, *, executor=None, store=None, partial=False) -> xr.
     width = max([len(r["steady_speed"]) for r in rows] + [1])
     scalar = [k for k in rows[0] if k not in ("steady_speed", "steady_admissible")]
     variables = {k: np.array([r[k] for r in rows]) for k in scalar}
-    for k in ("n_failures", "regime", "period", "n_admissible"):
+    for k in ("n_failures", "regime", "period", "n_admissible", "stop_reason"):
         variables[k] = variables[k].astype(np.int64)
     variables["steady_speed"] = pad([r["steady_speed"] for r in rows], width)
     variables["steady_admissible"] = pad([r["steady_admissible"] for r in rows], width,

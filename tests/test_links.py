@@ -205,52 +205,55 @@ def test_variable_added_to_an_incubation_cube(tmp_path):
     assert "link_strength_needed" not in cube  # a copy
 
 
-def _chain_max_link(v, n_behind=120, n_ahead=60, t_end=40.0, dt=0.01):
-    """A self-contained brittle chain (eq:dorig, k = M = u_s = 1, velocity Verlet) started on
-    the Wiener-Hopf steady state (u0 = u_s), mass 0 driven along it, the last mass held at 0
-    (the intact profile has decayed below 1e-10 there). Bonds break once u >= 1 (located at
-    the step: O(dt)). Returns (max over the run of max_i |u_{i+1} - u_i|, tip speed)."""
-    st = atlas.steady_state(v)
-    N = n_behind + n_ahead
-    eta0 = (np.arange(N) - n_behind).astype(float)
-    u, p = st.w(eta0), -v * st.w(eta0, 1)
-    intact = eta0 > 0
-    n = int(round(t_end / dt))
-    drive = st.w(-n_behind - v * dt * np.arange(n + 1))
-
-    def acc(u):
-        a = np.zeros(N)
-        a[1:-1] = u[2:] - 2 * u[1:-1] + u[:-2]
-        return a - intact * u
-
-    a, biggest, fails = acc(u), 0.0, []
-    for k in range(n):
-        p += 0.5 * dt * a
-        u += dt * p
-        u[0], u[-1] = drive[k + 1], 0.0
-        new = intact & (u >= 1.0)
-        intact[new] = False
-        fails += [((k + 1) * dt, i) for i in np.flatnonzero(new)]
-        a = acc(u)
-        p += 0.5 * dt * a
-        biggest = max(biggest, float(np.max(np.abs(np.diff(u)))))
-    t, i = np.array(fails).T
-    return biggest, np.polyfit(t, i, 1)[0]
+def _link_case(criterion, params, v):
+    """rho* and the incident step wave a/u_s whose steady state runs at v (u0 = u_s/R)."""
+    if criterion == "brittle":
+        rho, ratio = float(link_strength_needed(v)), 1.0
+    else:
+        rho = float(link_strength_needed(v, criterion, tau=[params["tau"]])[0])
+        ratio = float(atlas.psi(v, params["tau"]))
+    a = float(np.ravel(atlas.force_ratio(v, "incident_wave"))[0]) / ratio
+    return rho, a
 
 
-@pytest.mark.parametrize("v", [0.3, 0.5])
-def test_time_domain_chain_breaks_a_link_just_below_rho_star_not_just_above(v):
-    # Links of strength rho u_s break iff max |u_{i+1} - u_i| >= rho u_s while the state
-    # holds. The simulated chain keeps the steady state (tip speed within 5e-4 of v) over
-    # 40 time units, its largest link elongation lies within 0.2 % of rho* (measured 0.17 % at
-    # v = 0.3, 0.05 % at 0.5, falling linearly with dt: 0.31 % at dt = 0.02, 0.075 % at 0.005),
-    # so links at rho = 0.99 rho* break and links at 1.01 rho* hold
-    biggest, speed = _chain_max_link(v)
-    rho = float(link_strength_needed(v))
-    assert speed == pytest.approx(v, abs=5e-4)
-    assert biggest == pytest.approx(rho, rel=2e-3)
-    assert biggest >= 0.99 * rho  # a link breaks
-    assert biggest < 1.01 * rho  # every link holds
+#: the package simulator's chain for the link runs: 200 masses behind the tip (the far field
+#: behind is there at t = 0; the monitor ignores links the ends can have reached, c t + 10 from
+#: the layers), NumPy engine (the monitor wraps the bond kernel), dt = 0.01
+LINK_RUN = dict(load="incident_wave", n_masses=400, n0=200, dt=0.01, t_end=80.0, left_layer=20,
+                right_layer=30, stop_margin=40)
+
+
+@pytest.mark.parametrize(("criterion", "params", "v"), [
+    ("brittle", {}, 0.3),
+    ("brittle", {}, 0.5),
+    ("incubation", {"tau": 1.0}, 0.5),
+])
+def test_simulated_chain_breaks_a_link_just_below_rho_star_not_just_above(criterion, params, v):
+    # The package simulator started on the Wiener-Hopf state (with its past in the IT windows),
+    # a link monitor evaluating the links' criterion (same kind and tau, u_h = rho u_s) on
+    # every link ahead and behind the tip at every step: it does not act on the chain, so up
+    # to the first link event the run is the run with breakable links. The largest link
+    # functional over the run (peak, units of rho u_s) times rho is the strength the links
+    # needed; it equals rho* to 1e-4 (measured <= 1e-5 at dt = 0.01: the state holds, and the
+    # tip samples every phase of the profile), so rho = 0.99 rho* breaks a link and 1.01 rho*
+    # does not, while the bonds run steadily at v (0.5 %, the regime atlas' tolerance)
+    from atlas.simulation import classify_regime
+    from atlas.simulation.links import simulate_with_links
+
+    rho, a = _link_case(criterion, params, v)
+    below, ev_below = simulate_with_links(a, 0.99 * rho, criterion=criterion, **params,
+                                          start_speed=v, **LINK_RUN)
+    above, ev_above = simulate_with_links(a, 1.01 * rho, criterion=criterion, **params,
+                                          start_speed=v, **LINK_RUN)
+    assert ev_above.peak * 1.01 == pytest.approx(1.0, abs=1e-4)  # peak * rho = rho*
+    # (the state itself needs rho*: a link meets the criterion within the first period)
+    assert ev_below.failed and 0.0 <= ev_below.time <= LINK_RUN["t_end"]
+    assert not ev_above.failed
+    for r in (below, above):  # the monitor does not change the run
+        o = classify_regime(r.fail_index, r.fail_time, r.t_end)
+        assert o["regime"] == "steady"
+        assert o["speed"] == pytest.approx(v, rel=5e-3)
+    np.testing.assert_array_equal(below.fail_time, above.fail_time)
 
 
 def test_links_figure_from_cubes(tmp_path_factory):

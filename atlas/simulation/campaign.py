@@ -67,6 +67,9 @@ def run_task(task: dict) -> dict:
     params = dict(task["params"])
     criterion = task["criterion"]
     sim = dict(task["sim"])
+    # the compiled engine wherever the kernel has one (simulate_chain's own default is the
+    # NumPy reference engine: campaigns that did not say so ran 10-25x slower)
+    sim.setdefault("engine", "auto")
     span = sim.pop("pseudo_span", 1)
     if criterion == "incubation_pseudo":
         kernel = make_kernel(criterion, tau=params["tau"], psi=task["psi_table"],

@@ -1,0 +1,308 @@
+"""Link monitor: which fails first along a run, a bond or a horizontal link?
+
+The horizontal links (issue 11.3, ``atlas.links``) get the bonds' criterion: the same kind and
+tau or D, static strength u_h = rho u_s, symmetric in +-x_j with the link elongation
+x_j(t) = u_{j+1}(t) - u_j(t) (mass j to mass j + 1). Per link j the functional is
+
+- brittle (eq:idbrit0 on a link): |x_j(t)| >= u_h;
+- incubation time (eq:itor0 on a link): |(1/tau) int_{t - tau}^{t} x_j dtheta| >= u_h
+  (trapezoid rule on the step grid, tau = m dt, as the bonds' ring buffer);
+- Tuler-Butcher (eq:TBcrit0 on a link; generalised: exponent p):
+  int_0^t (|x_j|/u_h - 1)_+^p dtheta >= D (trapezoid rule per step).
+
+The monitor only *evaluates* these functionals on every link (ahead of the tip and behind it,
+the absorbing layers excepted) at the end of every full Verlet step; it does not break links.
+Until the first link meets its criterion the chain with breakable links and the monitored chain
+are the same, so the monitor is exact for "which fails first": the first link event it records
+is the first link failure of the chain with links (up to the step resolution of its time,
+interpolated linearly inside the step).
+
+It works by wrapping the bond criterion's kernel spec (``monitor_links``): the wrapped state
+forwards the bond protocol (``atlas.simulation.kernels``) unchanged and runs the link
+functionals in ``commit``, which sees the whole chain. The wrapper has no compiled form, so
+monitored runs use the NumPy reference engine (``engine="auto"`` or ``"numpy"``).
+
+A run started on the Wiener-Hopf steady state (``steady_initial_state``) had a past: the
+integral criteria need it over the last tau (IT) for the links and for the bonds, otherwise the
+window means of t < tau see a constant past, which overestimates them (a link behind the tip
+would meet |x| instead of its window mean). ``steady_past`` gives that past from the profile,
+and ``monitor_links(..., past=...)`` loads it into the link windows and, for the incubation
+bonds, into the bonds' ring buffer.
+
+Units: displacements in u_s, times in 1/v_c, rho in units of u_s, link indices = the left mass.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["LinkEvent", "LinkMonitor", "MonitoredKernel", "monitor_links", "simulate_with_links",
+           "steady_past"]
+
+LINK_FAMILIES = ("brittle", "incubation", "tuler_butcher", "generalised_tuler_butcher")
+
+
+@dataclass
+class LinkEvent:
+    """What the monitor saw along a run (units u_s, 1/v_c).
+
+    ``time``/``link``: the first time a link met its criterion and that link (the left mass'
+    index), NaN/-1 if none did; ``tip``: the first intact bond at that time (``link < tip``:
+    behind the tip); ``peak``: the largest value over the run and the monitored links of the
+    link functional relative to its threshold (brittle, IT: max |x| or |window mean| over u_h;
+    TB: max damage over D), with ``peak_link``, ``peak_time``, ``peak_tip``. A link fails iff
+    peak >= 1; ``peak * rho`` is the smallest rho that would have held (brittle, IT).
+    """
+
+    time: float = math.nan
+    link: int = -1
+    tip: int = -1
+    peak: float = 0.0
+    peak_link: int = -1
+    peak_time: float = math.nan
+    peak_tip: int = -1
+
+    @property
+    def failed(self) -> bool:
+        return self.link >= 0
+
+
+def steady_past(v: float, u0: float, n0: int, *, profile=None):
+    """The past of the steady state that ``steady_initial_state(v, n, n0, u0)`` starts:
+    u_i(t) = u0 w(i - n0 + 1/2 - v t) for t <= 0 (eta measured from the tip, which was v|t|
+    further left). Returns ``past(t, n) -> u`` (t a float <= 0, n masses). Units u_s, 1/v_c."""
+    if profile is None:
+        from atlas.profile import profile
+
+    def past(t, n):
+        eta = np.arange(int(n)) - int(n0) + 0.5 - float(v) * float(t)
+        return float(u0) * np.asarray(profile(float(v), eta), dtype=float).reshape(-1)
+
+    return past
+
+
+class LinkMonitor:
+    """The link functionals of one run on links ``lo .. hi-1`` (see the module docstring)."""
+
+    def __init__(self, family, params, rho, n, u_init, dt, *, lo, hi, past=None, cone=None):
+        if family not in LINK_FAMILIES:
+            raise ValueError(f"criterion={family!r}: the link monitor knows {LINK_FAMILIES}")
+        if not (np.isfinite(rho) and rho > 0):
+            raise ValueError(f"rho={rho!r} out of range: valid (0, inf)")
+        if not (0 <= lo < hi <= n - 1):
+            raise ValueError(f"links {lo}..{hi} out of range: valid 0 <= lo < hi <= {n - 1}")
+        self.family, self.params, self.rho = family, dict(params), float(rho)
+        self.lo, self.hi, self.dt = int(lo), int(hi), float(dt)
+        self.cone = cone  # (speed, margin): ignore links the chain's ends have reached
+        self.j = np.arange(self.lo, self.hi)
+        self.event = LinkEvent()
+        self.steps = 0
+        x0 = self._x(np.asarray(u_init, dtype=float))
+        if family == "incubation":
+            tau = float(params["tau"])
+            m = int(round(tau / dt))
+            if m < 1 or abs(m * dt - tau) > 1e-9 * max(tau, 1.0):
+                raise ValueError(f"tau={tau} must be a positive multiple of dt={dt}")
+            self.m = m
+            if past is None:
+                rows = np.tile(x0, (m + 1, 1))
+            else:  # rows[k] at t = (k - m) dt, k = 0..m (the last is t = 0)
+                rows = np.array([self._x(past((k - m) * dt, n)) for k in range(m + 1)])
+                rows[-1] = x0
+            self.buf = rows  # ring buffer; self.k = row of the newest sample
+            self.k = m
+            self.S = rows.sum(axis=0)
+            self.value_prev = self._window(self.S, rows[self.k], rows[(self.k + 1) % (m + 1)])
+        elif family in ("tuler_butcher", "generalised_tuler_butcher"):
+            self.D = float(params["D"])
+            self.p = float(params.get("p", 2.0))
+            self.damage = np.zeros(x0.size)
+            self.rate_prev = self._rate(x0)
+            self.value_prev = self.damage.copy()
+        else:
+            self.value_prev = np.abs(x0)
+
+    # ---- functionals ----------------------------------------------------------------------
+    def _x(self, u):
+        return u[self.lo + 1 : self.hi + 1] - u[self.lo : self.hi]
+
+    @property
+    def threshold(self) -> float:
+        """Failure level of the monitored value: u_h = rho u_s (brittle, IT) or D (TB)."""
+        return self.rho if self.family in ("brittle", "incubation") else self.D
+
+    def _window(self, S, newest, oldest):
+        # |(1/tau) int x| with the trapezoid rule on m + 1 samples
+        return np.abs(S - 0.5 * (newest + oldest)) / self.m
+
+    def _rate(self, x):
+        return np.maximum(np.abs(x) / self.rho - 1.0, 0.0) ** self.p
+
+    def update(self, u, t, tip):
+        """The state at the end of a full step (time t); records the first event and the peak."""
+        x = self._x(u)
+        if self.family == "incubation":
+            rows = self.m + 1
+            k1 = (self.k + 1) % rows  # the oldest row: replaced by the newest sample
+            self.S += x - self.buf[k1]
+            self.buf[k1] = x
+            self.k = k1
+            self.steps += 1
+            if self.steps % 4096 == 0:  # re-sum against round-off
+                self.S = self.buf.sum(axis=0)
+            value = self._window(self.S, x, self.buf[(k1 + 1) % rows])
+        elif self.family in ("tuler_butcher", "generalised_tuler_butcher"):
+            rate = self._rate(x)
+            self.damage += 0.5 * self.dt * (rate + self.rate_prev)
+            self.rate_prev = rate
+            value = self.damage.copy()
+        else:
+            value = np.abs(x)
+        level = self.threshold
+        prev_all, self.value_prev = self.value_prev, value
+        if self.cone is not None:
+            # links the ends' influence has reached (a disturbance from an end travels at
+            # most at the long-wave speed c, plus a margin for the discrete chain's
+            # exponentially small precursor) do not belong to the infinite chain any more
+            c, margin = self.cone
+            reach = c * t + margin
+            value = np.where((self.j >= self.lo + reach) & (self.j < self.hi - reach), value, 0.0)
+        j = int(np.argmax(value))
+        rel = float(value[j]) / level
+        ev = self.event
+        if rel > ev.peak:
+            ev.peak, ev.peak_link, ev.peak_time, ev.peak_tip = rel, self.lo + j, t, int(tip)
+        if not ev.failed and rel >= 1.0:
+            hit = np.flatnonzero(value >= level)
+            # the first crossing inside the step (linear interpolation of each link's value)
+            prev = prev_all[hit]
+            frac = np.clip((level - prev) / np.where(value[hit] > prev, value[hit] - prev, 1.0),
+                           0.0, 1.0)
+            first = int(np.argmin(frac))
+            ev.time = t - self.dt + float(frac[first]) * self.dt
+            ev.link, ev.tip = self.lo + int(hit[first]), int(tip)
+
+
+class _MonitoredState:
+    """A bond kernel state that also runs a ``LinkMonitor`` in ``commit`` (whole chain)."""
+
+    def __init__(self, inner, monitor, dt):
+        object.__setattr__(self, "_inner", inner)
+        object.__setattr__(self, "monitor", monitor)
+        object.__setattr__(self, "_n", 0)
+        object.__setattr__(self, "_dt", dt)
+
+    def __getattr__(self, name):  # trial, start, end_deriv, on_failure, advance, threshold
+        return getattr(self._inner, name)
+
+    def __setattr__(self, name, value):  # the engine restores ``threshold`` before replays
+        setattr(self._inner, name, value)
+
+    def commit(self, u, v, lo, hi):
+        self._inner.commit(u, v, lo, hi)
+        object.__setattr__(self, "_n", self._n + 1)
+        # the engine's criterion window starts at the tip (the first intact bond): lo
+        self.monitor.update(u, self._n * self._dt, lo)
+
+
+@dataclass(eq=False)
+class MonitoredKernel:
+    """Kernel spec (``atlas.simulation.kernels`` protocol) of a bond criterion with a link
+    monitor; ``monitor`` is the last run's ``LinkMonitor`` (``monitor.event``)."""
+
+    inner: object
+    rho: float
+    links: tuple | None = None  # (lo, hi) link range; None: between the absorbing layers
+    past: object = None  # past(t, n) -> u for t <= 0 (``steady_past``) or None: at rest
+    layers: tuple = (0, 0)  # (left_layer, right_layer) of the run, excluded by default
+    cone: tuple | None = None  # (speed, margin): links reached from the ends are ignored
+    monitor: LinkMonitor | None = field(default=None, init=False)
+
+    @property
+    def name(self):
+        return self.inner.name
+
+    @property
+    def params(self):
+        return self.inner.params
+
+    @property
+    def step_multiple(self):
+        return self.inner.step_multiple
+
+    compiled = None  # the NumPy engine runs it
+
+    def build(self, n, u_init, dt):
+        state = self.inner.build(n, u_init, dt)
+        if self.past is not None and hasattr(state, "buf") and hasattr(state, "rows"):
+            _load_bond_past(state, self.past, n, dt)
+        lo, hi = self.links if self.links is not None else (
+            self.layers[0], n - 1 - self.layers[1])
+        family = getattr(self.inner, "family", self.inner.name)
+        self.monitor = LinkMonitor(family, self.inner.params, self.rho, n, u_init, dt,
+                                   lo=lo, hi=hi, past=self.past, cone=self.cone)
+        return _MonitoredState(state, self.monitor, dt)
+
+
+def _load_bond_past(state, past, n, dt):
+    """Fill an incubation bond state's ring buffer with the steady past (rows at
+    t = -m dt .. 0) instead of the constant initial displacement (kernels.IncubationState's
+    layout: row k is the newest sample, (k + 1) mod (m + 1) the oldest)."""
+    if type(state).__name__ != "IncubationState":
+        return  # the other integral states have no window over the past
+    m, rows = state.m, state.rows
+    k = state.k
+    for j in range(rows):  # row (k - j) mod rows holds t = -j dt
+        state.buf[(k - j) % rows] = state.signal_all(past(-j * dt, n))
+    state.S = state.buf.sum(axis=0)
+    state.g = state.S - 0.5 * (state.buf[k] + state.buf[(k + 1) % rows]) - state.c
+    state.S_new = state.S.copy()
+    state.g_new = state.g.copy()
+
+
+def monitor_links(kernel, rho, *, links=None, past=None, layers=(0, 0),
+                  cone=None) -> MonitoredKernel:
+    """Wrap a bond kernel spec (``kernel_for(...)``) with a link monitor at u_h = rho u_s."""
+    return MonitoredKernel(kernel, float(rho), links=links, past=past, layers=tuple(layers),
+                           cone=cone)
+
+
+def simulate_with_links(force, rho, *, criterion="brittle", tau=None, D=None, p=None,
+                        start_speed=None, links=None, cone_margin=10.0, **options):
+    """``simulate_chain`` with a link monitor: returns (SimulationResult, LinkEvent).
+
+    ``start_speed``: start on the Wiener-Hopf steady state at that speed (u0 from
+    F = Phi_load(v) u0), with its past loaded into the link windows and the incubation bonds
+    (``steady_past``); None: from rest (or the given initial arrays). ``options``: the fields
+    of ``SimulationSettings`` (the engine is the NumPy one). The monitor ignores the links
+    that the chain's ends can have influenced by time t (closer than c t + ``cone_margin`` to
+    the end of the layers, c the long-wave speed): there the finite chain's boundaries (the
+    dashpot end is exact for long waves only; the layers) have changed the infinite chain's
+    state, whose links are the question; ``cone_margin=None`` monitors every link.
+    """
+    from atlas.loads import force_ratio
+
+    from .api import make_kernel, simulate_chain, steady_initial_state
+
+    kernel = make_kernel(criterion, tau=tau, D=D, p=p)
+    past = None
+    if start_speed is not None:
+        load = options.get("load", "remote_point_force")
+        if load != "incident_wave":
+            raise ValueError(f"start_speed needs load='incident_wave' (a uniform past behind "
+                             f"the tip); got load={load!r}")
+        n, n0 = int(options.get("n_masses", 2000)), int(options.get("n0", 200))
+        u0 = float(force) / float(np.asarray(force_ratio(start_speed, load)).ravel()[0])
+        u, vel = steady_initial_state(start_speed, n, n0, u0)
+        options.update(initial_displacement=u, initial_velocity=vel)
+        past = steady_past(start_speed, u0, n0)
+    layers = (int(options.get("left_layer", 0)), int(options.get("right_layer", 40)))
+    gamma = float(options.get("gamma", 0.0))
+    cone = None if cone_margin is None else (math.sqrt(1.0 + 4.0 * gamma), float(cone_margin))
+    mk = monitor_links(kernel, rho, links=links, past=past, layers=layers, cone=cone)
+    options.setdefault("engine", "numpy")
+    r = simulate_chain(force, kernel=mk, **options)
+    return r, mk.monitor.event
