@@ -74,7 +74,9 @@ QUICK_CONFIG = {
     },
 }
 MIN_FAILURES = 12  # the classifier's minimum (observables.classify_regime)
-REACHED_TOL = 5e-3  # a steady run "reaches" an admissible steady state within 0.5 %
+REACHED_TOL = 5e-3
+#: the engines' stop reasons (atlas.simulation.stopping) -> stop_reason flag values
+STOP_CODES = {"t_end": 0, "right_end": 1, "max_failures": 1, "arrested": 2, "settled": 3}  # a steady run "reaches" an admissible steady state within 0.5 %
 
 
 def check_config(config) -> None:
@@ -249,8 +251,9 @@ def _row(task, meta, result):
         and abs(o["speed"] / nearest - 1) < REACHED_TOL
     )
     wall = float(result["wall_time"])
-    if "stop_reason" in result:  # the engine's early-stop rule says why it stopped
-        stop = int(result["stop_reason"])
+    reason = str(result.get("stop_reason", ""))
+    if reason in STOP_CODES:  # the engine's record (early-stop rule)
+        stop = STOP_CODES[reason]
     else:
         stop = 0 if result["t_end"] >= task["sim"]["t_end"] - 1.5 * result["dt"] else 1
     return {
@@ -320,6 +323,8 @@ def run_regimes(config=None, *, executor=None, store=None, partial=False) -> xr.
                    detail=f"{len(rows)} runs")
     ds["regime"].attrs.update(flag_values=md.REGIME_FLAG_VALUES,
                               flag_meanings=md.REGIME_FLAG_MEANINGS)
+    ds["stop_reason"].attrs.update(flag_values=np.array([0, 1, 2, 3], dtype=np.int8),
+                                   flag_meanings="t_end chain_end arrested settled")
     return ds
 
 

@@ -97,6 +97,65 @@ def test_real_steady_runs_at_the_atlas_speed(criterion, params, F):
     assert o["speed"] == pytest.approx(roots[0], rel=5e-3)  # measured < 3e-4
 
 
+def test_period_averaged_speeds_of_constructed_histories():
+    # over one whole period the local speed of a periodic history is constant: P bonds per
+    # the period's duration (alternation 3, 1: 2/4; clusters 0.2, 0.2, 5.6: 3/6), so its
+    # speed_min = speed_max = speed; a steady history has a zero spread
+    for d, P, s in (([3.0, 1.0], 2, 0.5), ([0.2, 0.2, 5.6], 3, 0.5), ([1.0, 2.0, 1.5, 3.5], 4, 0.5)):
+        i, t, T = _history(d)
+        o = classify_regime(i, t, T)
+        assert (o["regime"], o["period"]) == ("periodic", P)
+        assert o["speed_min"] == pytest.approx(s, rel=1e-9)
+        assert o["speed_max"] == pytest.approx(s, rel=1e-9)
+        assert o["speed"] == pytest.approx(s, rel=1e-9)  # whole periods: exact
+        # spread: speed times the relative std of the intervals
+        assert o["speed_spread"] == pytest.approx(s * np.std(d) / np.mean(d), rel=0.05)
+
+
+def test_a_crack_that_stops_after_running_is_an_arrest():
+    # 80 steady failures, then nothing for the last 40 % of the run: the crack stopped
+    i, t, _ = _history([2.0], n=80)
+    assert classify_regime(i, t, t[-1] / 0.6)["regime"] == "arrest"
+    # the same history with the run ending 5 intervals after the last failure: still running
+    assert classify_regime(i, t, t[-1] + 10.0)["regime"] == "steady"
+
+
+def _synthetic_curve():
+    """A non-monotone force-speed curve with two admissible stretches (v in [0.1, 0.2] and
+    [0.3, 0.9]) and a force minimum 1.6 at v = 0.35, like the IT/TB curves at low speeds."""
+    v = np.round(np.arange(0.05, 0.9501, 0.0025), 4)
+    F = 1.6 + 4.0 * (v - 0.35) ** 2 + 0.05 * np.cos(40 * v)
+    adm = ((v >= 0.1) & (v <= 0.2)) | ((v >= 0.3) & (v <= 0.9))
+    return v, F, adm
+
+
+def test_force_grid_is_spaced_in_speed_and_covers_the_low_speed_branch():
+    from pipelines.regimes import force_grid, steady_speeds
+
+    v, F, adm = _synthetic_curve()
+    forces, targets = force_grid(F, adm, v, 0.9, 30, n_below=3)
+    t = targets[np.isfinite(targets)]
+    Fmin = F[adm].min()
+    # three forces below the smallest admissible force, no target speed there
+    assert np.sum(~np.isfinite(targets)) == 3
+    assert np.all(forces[~np.isfinite(targets)] < Fmin)
+    # every target is an admissible grid speed and a root of the tabulated curve at its force
+    assert np.all(np.isin(t, v[adm]))
+    for f, x in zip(forces, targets, strict=True):
+        if np.isfinite(x):
+            roots = steady_speeds(f, v, F, adm)
+            assert min(abs(r - x) for r, ok in roots if ok) < 1e-9
+    # the low-speed stretch [0.1, 0.2] gets its share (evenly in admissible length: 0.1 of
+    # 0.7, ~3 of 27 targets, plus its midpoint) and the ends are the stretch ends
+    assert np.sum(t <= 0.2) >= 3 and t.min() == pytest.approx(0.1)
+    assert t.max() == pytest.approx(0.9)
+    assert 0.35 in np.round(t, 4)  # the force minimum
+    # spacing in v on the admissible part: at most twice the even spacing 0.7/26
+    gaps = np.diff(np.sort(t))
+    assert np.max(gaps[gaps < 0.09]) <= 2 * 0.7 / 26
+    assert 26 <= forces.size <= 32
+
+
 @pytest.mark.slow
 def test_quick_regime_campaign(tmp_path, monkeypatch):
     from pipelines import regimes
@@ -109,18 +168,36 @@ def test_quick_regime_campaign(tmp_path, monkeypatch):
     assert ds.regime.attrs["flag_meanings"] == "arrest steady periodic irregular"
     for name, var in ds.variables.items():
         assert "long_name" in var.attrs, name
-    # below the smallest admissible force every run arrests; from rest the others run steadily
-    # at an admissible speed
     rest = ds.start.values == "rest"
-    lowest = rest & (ds.n_admissible.values == 0)
-    assert lowest.sum() >= 3 and np.all(ds.regime.values[lowest] == 0)
-    running = rest & (ds.n_admissible.values > 0)
-    assert np.all(ds.regime.values[running] == 1)
-    assert np.all(ds.reached_admissible.values[running] == 1)
-    # started from the Wiener-Hopf steady state, the steady runs stay at it (0.5 %)
-    st = (ds.start.values == "steady") & (ds.regime.values == 1)
-    assert st.sum() >= 3
-    assert np.all(np.abs(ds.speed.values[st] / ds.nearest_steady_speed.values[st] - 1) < 5e-3)
+    steady_start = ds.start.values == "steady"
+    target = ds.target_speed.values
+    crit = ds.criterion.values
+    # (measured with the quick configuration: 26 runs, N = 300, t_end = 500)
+    # below the smallest admissible force (no target): no steady state, every run arrests
+    below = ~np.isfinite(target)
+    assert below.sum() == 6 and np.all(ds.regime.values[below] == 0)
+    # steady starts begin at the target speed (an admissible root of the force)
+    np.testing.assert_allclose(ds.start_speed.values[steady_start], target[steady_start],
+                               atol=1e-6)
+    # targets v >= 0.4 (forces above the static trapping force 1.618 by far): from rest and
+    # from the steady state the chain runs steadily at the target speed within 0.5 %
+    # (measured <= 7e-4)
+    fast = np.isfinite(target) & (target >= 0.4)
+    assert fast.sum() == 12
+    assert np.all(ds.regime.values[fast] == 1)
+    assert np.all(ds.reached_admissible.values[fast] == 1)
+    np.testing.assert_allclose(ds.speed.values[fast], target[fast], rtol=5e-3)
+    # brittle at its lowest admissible speed 0.28 (F = 1.436 < 1.618): admissible, but the
+    # chain arrests from rest *and* from the steady state (not reached, not stable)
+    low = (crit == "brittle") & np.isclose(target, 0.28)
+    assert low.sum() == 2 and np.all(ds.regime.values[low] == 0)
+    # TB D = 0.1 at F = 1.845 has two admissible speeds 0.2522 and 0.20: from rest and from
+    # the steady state at 0.20 the chain runs at the upper one (within 0.5 %)
+    tb = (crit == "tuler_butcher") & np.isclose(target, 0.2)
+    assert tb.sum() == 2 and np.all(ds.regime.values[tb] == 1)
+    assert np.all(ds.n_admissible.values[tb] == 2)
+    np.testing.assert_allclose(ds.nearest_steady_speed.values[tb], 0.2522, atol=2e-4)
+    assert np.all(ds.reached_admissible.values[tb] == 1)
     assert (tmp_path / "figures" / "regimes_incubation.png").is_file()
     stored = sorted((tmp_path / "regimes_runs").glob("*.npz"))
     assert len(stored) == ds.sizes["run"]

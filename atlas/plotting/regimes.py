@@ -3,8 +3,9 @@
 Reads ``regimes.nc`` only (stage "regimes"). One figure per criterion; a panel per parameter
 value (columns) and load case (rows). In each panel: the atlas curve F(v) (thick where the steady
 state is admissible, thin where not), the simulated mean speeds at each applied force as points
-coloured by regime (steady, periodic, irregular; arrests as crosses at the left edge), the speed
-spread as horizontal bars; circles start from rest, diamonds from the Wiener-Hopf steady state.
+coloured by regime (steady, periodic, irregular; arrests as crosses at v = 0), the speed spread
+as horizontal bars; filled circles start from rest, hollow diamonds from the Wiener-Hopf steady
+state (at the target speed of the force).
 
 Units: F/(k u_s) (incident wave: strain amplitude a/u_s), speeds v/v_c, tau and D in 1/v_c.
 """
@@ -25,8 +26,46 @@ _LOAD_LABEL = {"remote_point_force": "point force", "incident_wave": "incident w
                "far_field_tension": "tension"}
 
 
-def plot_regimes(ds: xr.Dataset, criterion: str, *, panel: float = 2.2):
-    """Figure of one criterion's regime runs (see the module docstring)."""
+#: the inset's speed range: the low subsonic range, where the curves oscillate and the
+#: history-dependent criteria admit states that the brittle one does not
+ZOOM_V = 0.4
+
+
+def _draw(ax, v, F, adm, runs, *, arrest_x=0.0, small=False):
+    """Curve (thick where admissible) and the runs (speed, force, spread, regime, start)."""
+    if F is not None:
+        thick_thin(ax, v, F, adm, color="0.25", thick=1.3 if small else 1.6,
+                   thin=0.5 if small else 0.6)
+    ms = 0.8 if small else 1.0
+    for s, f, spread, code, start in runs:
+        col = REGIME_COLORS.get(code, "k")
+        if code == 0:  # arrest: speed 0, on the force axis
+            ax.plot([arrest_x], [f], marker="x", color=col, ms=4 * ms, ls="none",
+                    clip_on=False, zorder=4)
+            continue
+        spread = min(spread, s)
+        if spread > 0:
+            ax.errorbar([s], [f], xerr=[[spread]], fmt="none", ecolor=col, elinewidth=0.7,
+                        capsize=0, zorder=3)
+        if start == "steady":  # hollow diamonds over the filled rest circles
+            ax.plot([s], [f], marker="D", ms=4.5 * ms, mfc="none", mec=col, mew=0.8,
+                    ls="none", zorder=5)
+        else:
+            ax.plot([s], [f], marker="o", ms=2.6 * ms, color=col, ls="none", zorder=4)
+
+
+def _plain_log_ticks(ax):
+    from matplotlib.ticker import FuncFormatter, LogLocator
+
+    ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    ax.yaxis.set_minor_locator(LogLocator(base=10, subs=np.arange(1, 10) * 1.0))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda y, _: f"{y:g}"))
+    ax.yaxis.set_minor_formatter(FuncFormatter(lambda y, _: ""))
+
+
+def plot_regimes(ds: xr.Dataset, criterion: str, *, panel: float = 2.6, zoom: bool = True):
+    """Figure of one criterion's regime runs (see the module docstring); ``zoom``: under each
+    row a row on v <= ZOOM_V with a linear force axis (the low subsonic range)."""
     needed = ("curve_force", "curve_admissible", "curve_criterion", "curve_parameters",
               "curve_load", "speed", "force", "regime", "criterion", "parameters", "load")
     missing = [n for n in needed if n not in ds]
@@ -44,48 +83,51 @@ def plot_regimes(ds: xr.Dataset, criterion: str, *, panel: float = 2.2):
     rp = np.array([str(x) for x in ds.parameters.values])
     rl = np.array([str(x) for x in ds["load"].values])
     start = np.array([str(x) for x in ds.start.values])
+    rows = 2 if zoom else 1  # per load: the whole curve (log force), the low speeds (linear)
     with figure_style():
-        fig, axes = new_figure(height=panel * len(loads), width=panel * len(params),
-                               nrows=len(loads), ncols=len(params), squeeze=False)
+        fig, axes = new_figure(height=panel * len(loads) * (0.85 if zoom else 1.0) * rows,
+                               width=panel * len(params), nrows=rows * len(loads),
+                               ncols=len(params), squeeze=False)
         for i, load in enumerate(loads):
             for j, p in enumerate(params):
-                ax = axes[i, j]
+                ax = axes[rows * i, j]
                 k = [n for n in range(len(cc)) if cc[n] == criterion
                      and str(ds.curve_parameters.values[n]) == p
                      and str(ds.curve_load.values[n]) == load]
+                F = adm = None
                 top, bottom = 1.0, np.inf
                 if k:
                     F = ds.curve_force.values[k[0]]
-                    thick_thin(ax, v, F, ds.curve_admissible.values[k[0]], color="0.25")
+                    adm = ds.curve_admissible.values[k[0]]
                     fin = F[np.isfinite(F) & (v <= 0.9)]
                     if fin.size:
                         top, bottom = float(fin.max()), float(fin.min())
                 sel = np.flatnonzero((crit == criterion) & (rp == p) & (rl == load))
-                for r in sel:
-                    code = int(ds.regime.values[r])
-                    col = REGIME_COLORS.get(code, "k")
-                    f = float(ds.force.values[r])
+                runs = [(float(ds.speed.values[r]), float(ds.force.values[r]),
+                         float(ds.speed_spread.values[r]), int(ds.regime.values[r]),
+                         start[r]) for r in sel]
+                for _, f, *_ in runs:
                     top, bottom = max(top, f), min(bottom, f)
-                    mk = "D" if start[r] == "steady" else "o"
-                    if code == 0:
-                        ax.plot([v[0]], [f], marker="x", color=col, ms=4, ls="none",
-                                clip_on=False)
-                        continue
-                    s = float(ds.speed.values[r])
-                    ax.errorbar([s], [f], xerr=[[min(float(ds.speed_spread.values[r]), s)]],
-                                fmt=mk, color=col, ms=3 if mk == "o" else 3.5, mfc=col
-                                if mk == "o" else "none", elinewidth=0.6, capsize=0)
-                ax.set_xlim(v[0], v[-1])
+                _draw(ax, v, F, adm, runs)
+                ax.set_xlim(0.0, max(float(v[-1]), 0.95))
                 # log force axis: F(v) grows steeply towards v = 1, and on a linear axis the
                 # low subsonic range (the interesting part) is squeezed into the bottom row
                 ax.set_yscale("log")
                 ax.set_ylim(0.85 * (bottom if np.isfinite(bottom) else 1.0), 1.2 * top)
+                _plain_log_ticks(ax)
                 title = f"{_LOAD_LABEL.get(load, load)}" + (f", {p}" if p else "")
                 ax.set_title(title, fontsize="small")
-                if i == len(loads) - 1:
-                    ax.set_xlabel(LABELS["v"])
+                if zoom:
+                    zx = axes[rows * i + 1, j]
+                    if F is not None:
+                        _zoom(zx, v, F, adm, runs)
+                    zx.set_title(f"{title}: v <= {ZOOM_V:g}", fontsize="x-small")
+                    if j == 0:
+                        zx.set_ylabel(LABELS["F_us"])
                 if j == 0:
                     ax.set_ylabel(LABELS["F_us"])
+        for j in range(len(params)):
+            axes[-1, j].set_xlabel(LABELS["v"])
         from matplotlib.lines import Line2D
 
         key = [Line2D([], [], marker="o", color=REGIME_COLORS[c], ls="none", ms=3,
@@ -94,6 +136,25 @@ def plot_regimes(ds: xr.Dataset, criterion: str, *, panel: float = 2.2):
                        label="arrest"),
                 Line2D([], [], marker="D", mfc="none", mec="0.3", ls="none", ms=3.5,
                        label="from steady state")]
-        axes[0, -1].legend(handles=key, fontsize="x-small", frameon=False, loc="lower right")
-        fig.suptitle(f"regimes: {criterion}", fontsize="medium")
+        # upper left: the curves rise to the right, so high forces at low speeds stay empty
+        axes[0, -1].legend(handles=key, fontsize="x-small", frameon=False, loc="upper left")
+        fig.suptitle(f"regimes: {criterion}" + (
+            f" (rows 2, 4: the low speeds v <= {ZOOM_V:g}, linear force axis)" if zoom else ""),
+            fontsize="medium")
         return finish(fig)
+
+
+def _zoom(ax, v, F, adm, runs):
+    """The low subsonic range v <= ZOOM_V on a linear force axis: the curve there, and the
+    runs whose force lies in its range (arrests at v = 0)."""
+    low = (v <= ZOOM_V) & np.isfinite(F)
+    if not np.any(low):
+        return
+    lo_runs = [r for r in runs if r[0] <= ZOOM_V or r[3] == 0]
+    fs = [r[1] for r in lo_runs if r[1] <= 1.05 * float(np.max(F[low]))]
+    ylo = min([float(np.min(F[low]))] + fs)
+    yhi = max([float(np.max(F[low]))] + fs)
+    pad = 0.06 * (yhi - ylo if yhi > ylo else 1.0)
+    _draw(ax, v, F, adm, [r for r in lo_runs if ylo - pad <= r[1] <= yhi + pad])
+    ax.set_xlim(0.0, ZOOM_V)
+    ax.set_ylim(ylo - pad, yhi + pad)

@@ -94,6 +94,8 @@ def run_task(task: dict) -> dict:
         "mass_steps": r.mass_steps,
         "max_u_beyond_window": r.settings["max_u_beyond_window"],
         "dt": r.settings["dt"],
+        # why the run ended (the early-stop rule's record, when the engine has one)
+        "stop_reason": str(r.settings.get("stop_reason", "")),
     }
 
 
