@@ -27,6 +27,10 @@ from .kernels import FAMILY_CODES
 from .model import ChainModel
 from .settings import SimulationSettings
 from .stepper import finish_result, initial_state
+from .stopping import ARREST_EVERY, STOP_REASONS, arrested, settled, stop_parameters
+
+_settled = njit(cache=True)(settled)  # the NumPy engine's own source, compiled
+_arrested = njit(cache=True)(arrested)
 
 __all__ = ["compile_all", "run_numba"]
 
@@ -100,43 +104,83 @@ def _edge_force(u, diag, gamma, i):
 
 
 @njit(cache=True)
-def _substep(us, vs, as_, u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c, h):
+def _substep(us, vs, as_, u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c, h, C):
     """Velocity Verlet of length h from the state (us, vs, as_) into (u, v, a) (the same
     arrays for an in-place step): model.ChainModel.substep, the same operations in the same
-    order. Writing the step into the other of two buffers keeps the state at the step's start
-    without copying it (a copy per step halved the throughput here)."""
+    order for every mass. Writing the step into the other of two buffers keeps the state at
+    the step's start without copying it (a copy per step halved the throughput here).
+
+    Active extent C: every mass i >= C is exactly at rest (u = v = a = 0) in both buffers; the
+    step computes masses [0, C') only, C' = C grown by the stencil's reach where the masses
+    just below C move. Masses ahead of the precursor get exactly zero in the reference too
+    (0 * diag + 0 + 0), so the result is bit for bit the full step's. Returns C'.
+
+    The kick-drift pass and the force-kick pass of the bulk (beyond the load site and the
+    left layer) are fused: one pass each over the chain instead of four."""
     N = u.size
+    reach = 1 if gamma == 0.0 else 2
+    for k in range(1, reach + 1):
+        j = C - k
+        if j >= 0 and (us[j] != 0.0 or vs[j] != 0.0 or as_[j] != 0.0):
+            C = min(N, j + 1 + reach)
+            break
     hh = 0.5 * h
-    for i in range(N):
-        v[i] = vs[i] + as_[i] * hh
-    for i in range(N):
-        u[i] = us[i] + v[i] * h
+    for i in range(C):
+        vi = vs[i] + as_[i] * hh
+        v[i] = vi
+        u[i] = us[i] + vi * h
     L = kv.size
     for j in range(L):
         fk[j] = kv[j] * (v[j + 1] - v[j])
-    # bulk loops: range(1, N - 1) vectorises here, range(2, N - 2) ran 2.3x slower (measured)
+    # the low part: masses whose force has load or Kelvin-Voigt terms, in the reference order
+    P = max(L + 1, site + 1, reach)
+    if P > C:
+        P = C
     a[0] = _edge_force(u, diag, gamma, 0)
     if gamma == 0.0:
-        for i in range(1, N - 1):
+        for i in range(1, P):
             a[i] = diag[i] * u[i] + u[i - 1] + u[i + 1]
     else:
-        a[1] = _edge_force(u, diag, gamma, 1)
-        for i in range(2, N - 2):
+        if P > 1:
+            a[1] = _edge_force(u, diag, gamma, 1)
+        for i in range(2, P):
             a[i] = diag[i] * u[i] + u[i - 1] + u[i + 1] + gamma * u[i - 2] + gamma * u[i + 2]
-        a[N - 2] = _edge_force(u, diag, gamma, N - 2)
-    a[N - 1] = _edge_force(u, diag, gamma, N - 1)
     a[site] += fload
     for j in range(L):
         a[j] += fk[j]
     for j in range(L):
         a[j + 1] -= fk[j]
-    for i in range(N):
+    for i in range(P):
+        v[i] += a[i] * hh
+    # the bulk, fused force + kick (range(1, N - 1)-style bounds keep it vectorised)
+    top = C if C < N - reach else N - reach
+    if gamma == 0.0:
+        for i in range(P, top):
+            ai = diag[i] * u[i] + u[i - 1] + u[i + 1]
+            a[i] = ai
+            v[i] += ai * hh
+    else:
+        for i in range(P, top):
+            ai = diag[i] * u[i] + u[i - 1] + u[i + 1] + gamma * u[i - 2] + gamma * u[i + 2]
+            a[i] = ai
+            v[i] += ai * hh
+    for i in range(max(top, P), C):  # the right end's masses (no neighbours beyond N)
+        a[i] = _edge_force(u, diag, gamma, i)
         v[i] += a[i] * hh
     for k in range(g_idx.size):
         i = g_idx[k]
+        if i >= C:
+            continue  # at rest: v = 0 / (1 + hh c) = 0, a -= c 0
         vg = v[i] / (1.0 + hh * g_c[k])
         v[i] = vg
         a[i] -= g_c[k] * vg
+    return C
+
+
+def _initial_extent(u, v, a):
+    """1 + the last mass that is not exactly at rest (0 if none)."""
+    nz = np.flatnonzero((u != 0.0) | (v != 0.0) | (a != 0.0))
+    return int(nz[-1]) + 1 if nz.size else 0
 
 
 @njit(cache=True, inline="always")
@@ -203,8 +247,9 @@ def _st_window(n_end, want_d, lo, hi, acc, step, C, D, C_new, D_new, u_init, dt,
 
 @njit(cache=True)
 def _st_trial(lo, hi, u, g_new, C, D, C_new, D_new, u_prev, u_init, step, dt, m, tau, d,
-              v_est, tmps):
-    N = u.size
+              v_est, tmps, top):
+    """top: the active extent (the running integrals of masses at rest stay 0)."""
+    N = top
     R = C.shape[0]
     k = step % R
     for i in range(lo, N):
@@ -327,12 +372,18 @@ def _set_speed(speed, v_grid, psi_grid):
 def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force, kv, g_idx,
           g_c, n0, dt, n_steps, win, right_stop, max_failures, family, fparams, weights,
           v_grid, psi_grid, span, buf, S, S_new, g, g_new, rate, rate_new, st_C, st_D, st_Cn,
-          st_Dn, st_up, st_ui):
+          st_Dn, st_up, st_ui, C, early, settle_tol, settle_min, quiet_min, u_fail, site_stop,
+          echo0, c_w):
     N = u.size
     fload = fload0
-    u0b = np.empty(N)  # the spare buffers (double buffering: the step's start state)
-    v0b = np.empty(N)
-    a0b = np.empty(N)
+    # the spare buffers (double buffering: the step's start state); zero beyond the active
+    # extent C like the state (see _substep)
+    u0b = np.zeros(N)
+    v0b = np.zeros(N)
+    a0b = np.zeros(N)
+    stop = 0  # index into stopping.STOP_REASONS
+    n_checked = 0
+    active_steps = 0
     fk = np.empty(kv.size)
     sig = np.zeros(N)
     fail_i = np.empty(N, dtype=np.int64)
@@ -372,26 +423,32 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
                 else:
                     v_est = min(max(GRACE / wait, V_FLOOR), 1.0)
         # the step goes into the spare buffers; after the swap u0b, v0b, a0b hold its start
-        _substep(u, v, a, u0b, v0b, a0b, diag, gamma, site, fload, kv, fk, g_idx, g_c, dt)
+        C = _substep(u, v, a, u0b, v0b, a0b, diag, gamma, site, fload, kv, fk, g_idx, g_c, dt,
+                     C)
+        active_steps += C
         u, u0b = u0b, u
         v, v0b = v0b, v
         a, a0b = a0b, a
         if hi < N and step % 50 == 0:
             m = 0.0
-            for i in range(hi, N):
+            for i in range(hi, C):  # at rest beyond C
                 x = abs(u[i])
                 if x > m:
                     m = x
             beyond = max(beyond, m)
+        # the criterion on [lo, hc): a bond at rest that has never moved keeps its initial
+        # criterion state in the reference too (g = u - u_s, the window sums and the damage of
+        # u = 0 do not change), so skipping it is exact
+        hc = min(hi, C)
         if family == STRUCTURAL:
-            gmax = _st_trial(lo, hi, u, g_new, st_C, st_D, st_Cn, st_Dn, st_up, st_ui, st_step,
-                             dt, st_m, st_tau, st_d, v_est, st_tmp)
+            gmax = _st_trial(lo, hc, u, g_new, st_C, st_D, st_Cn, st_Dn, st_up, st_ui, st_step,
+                             dt, st_m, st_tau, st_d, v_est, st_tmp, C)
         else:
-            gmax = _trial(family, lo, hi, u, g_new, threshold, buf, k_row, S, S_new, g, c_m,
+            gmax = _trial(family, lo, hc, u, g_new, threshold, buf, k_row, S, S_new, g, c_m,
                           weights, sig, p, half_dt, rate, rate_new)
         n_cross = 0
-        if hi > lo and gmax >= 0:
-            for i in range(lo, hi):
+        if hc > lo and gmax >= 0:
+            for i in range(lo, hc):
                 if g_new[i] >= 0 and intact[i]:
                     cross[n_cross] = i
                     n_cross += 1
@@ -451,7 +508,7 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
                     q -= 1
                 order[q + 1] = key
             # replay the step as sub-steps ending at the failures
-            for i in range(N):
+            for i in range(C):
                 u[i] = u0b[i]
                 v[i] = v0b[i]
                 a[i] = a0b[i]
@@ -460,8 +517,8 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
                 th = ev_theta[order[e]]
                 i = ev_bond[order[e]]
                 if th > done:
-                    _substep(u, v, a, u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c,
-                             (th - done) * dt)
+                    C = _substep(u, v, a, u, v, a, diag, gamma, site, fload, kv, fk, g_idx,
+                                 g_c, (th - done) * dt, C)
                     done = th
                 tf = t + th * dt
                 fail_ahead[n_fail] = tip < i
@@ -491,16 +548,17 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
                     if tf > t1:
                         fload = base_force * (1.0 + min(abs(i - i1) / (tf - t1), 1.0))
             if done < 1.0:
-                _substep(u, v, a, u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c,
-                         (1.0 - done) * dt)
+                C = _substep(u, v, a, u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c,
+                             (1.0 - done) * dt, C)
+            hc = min(hi, C)
             if family == STRUCTURAL:
-                gmax = _st_trial(lo, hi, u, g_new, st_C, st_D, st_Cn, st_Dn, st_up, st_ui,
-                                 st_step, dt, st_m, st_tau, st_d, v_est, st_tmp)
+                gmax = _st_trial(lo, hc, u, g_new, st_C, st_D, st_Cn, st_Dn, st_up, st_ui,
+                                 st_step, dt, st_m, st_tau, st_d, v_est, st_tmp, C)
             else:
-                gmax = _trial(family, lo, hi, u, g_new, threshold, buf, k_row, S, S_new, g,
+                gmax = _trial(family, lo, hc, u, g_new, threshold, buf, k_row, S, S_new, g,
                               c_m, weights, sig, p, half_dt, rate, rate_new)
             n_cross = 0
-            for i in range(lo, hi):
+            for i in range(lo, hc):
                 if g_new[i] >= 0 and intact[i]:
                     cross[n_cross] = i
                     n_cross += 1
@@ -511,7 +569,7 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
         elif family == STRUCTURAL:
             R = st_C.shape[0]
             k1 = (st_step + 1) % R
-            for i in range(lo, N):
+            for i in range(lo, C):
                 st_C[k1, i] = st_Cn[i]
                 st_D[k1, i] = st_Dn[i]
                 st_up[i] = u[i]
@@ -533,10 +591,25 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
                     S[i] = acc
         t = (step + 1) * dt
         mass_steps += N
-        if tip >= right_stop or (max_failures > 0 and n_fail >= max_failures):
+        if tip >= right_stop:
+            stop = 1
             break
+        if max_failures > 0 and n_fail >= max_failures:
+            stop = 2
+            break
+        if early:  # atlas.simulation.stopping, the same checks at the same steps as NumPy
+            if n_fail > n_checked and n_fail >= settle_min:
+                n_checked = n_fail
+                if _settled(fail_i, fail_t, n_fail, settle_tol, echo0, c_w):
+                    stop = 3
+                    break
+            if (step + 1) % ARREST_EVERY == 0 and _arrested(
+                t, fail_t, n_fail, u, v, intact, tip, site_stop, quiet_min, u_fail
+            ):
+                stop = 4
+                break
     return (fail_i[:n_fail].copy(), fail_t[:n_fail].copy(), fail_u[:n_fail].copy(),
-            fail_ahead[:n_fail].copy(), t, beyond, mass_steps, u, v)
+            fail_ahead[:n_fail].copy(), t, beyond, mass_steps, u, v, stop, active_steps)
 
 
 def _kernel_arrays(kernel, N, u_init, dt):
@@ -594,18 +667,23 @@ def run_numba(s: SimulationSettings, kernel):
     state = _kernel_arrays(kernel, N, u, dt)
     n_steps = int(math.ceil(s.steps_end / dt - 1e-9))
     win = N if s.window is None else int(s.window)
+    quiet_min, u_fail, site_stop, echo0, c_w = stop_parameters(s, kernel)
+    extent = _initial_extent(u, v, a)
     wall0 = time.perf_counter()
-    fi, ft, fu, fa, t, beyond, mass_steps, u, v = _loop(
+    fi, ft, fu, fa, t, beyond, mass_steps, u, v, stop, active = _loop(
         u, v, a, model.diag, model.intact, model.beta, model.gamma, model.load_site,
         float(model.load_force[0]), model.matched, model.base_force, model.kv,
         model.ground_index, model.ground_coef, s.n0, dt, n_steps, win,
         N - s.right_layer - s.stop_margin, int(s.max_failures or 0), *state,
+        extent, bool(s.early_stop), float(s.settle_tol), int(s.settle_min_failures),
+        quiet_min, u_fail, site_stop, echo0, c_w,
     )
     wall = time.perf_counter() - wall0
     return finish_result(
         s, kernel, list(fi), list(ft), list(fu), list(fa), t, u, v, model.intact,
         wall=wall, mass_steps=int(mass_steps), beyond=float(beyond), crit_time=math.nan,
-        snapshots={}, engine="numba",
+        snapshots={}, engine="numba", stop_reason=STOP_REASONS[stop],
+        active_mass_steps=int(active),
     )
 
 

@@ -62,6 +62,11 @@ class SimulationSettings:
     gamma: float = 0.0  # next-nearest-neighbour stiffness / k
     beta: float = 1.0  # substrate bond stiffness / k
     engine: str = "numpy"
+    # early stopping (atlas.simulation.stopping): off = every run to t_end (the old runs)
+    early_stop: bool = False
+    settle_tol: float = 1e-4  # relative change of the mean speed between failure quarters
+    settle_min_failures: int = 80
+    arrest_quiet: float = 100.0  # 1/v_c: minimum time without failure (plus tau) for arrest
     extras: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -75,6 +80,11 @@ class SimulationSettings:
         check_range("dt", self.dt, 0.0, 0.1, lo_open=True)
         check_range("gamma", self.gamma, 0.0, 10.0)
         check_range("beta", self.beta, 0.0, 1e3, lo_open=True)
+        if not isinstance(self.early_stop, (bool, np.bool_)):
+            raise ValueError(f"early_stop={self.early_stop!r}: valid True or False")
+        check_range("settle_tol", self.settle_tol, 0.0, 0.01, lo_open=True)
+        check_range("settle_min_failures", self.settle_min_failures, 16, 10**7, integer=True)
+        check_range("arrest_quiet", self.arrest_quiet, 0.0, 1e8, lo_open=True)
         if self.initial not in ("rest", "static"):
             raise ValueError(f"initial={self.initial!r}: valid ('rest', 'static')")
         if self.tension_end not in ("matched", "free"):

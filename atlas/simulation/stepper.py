@@ -18,6 +18,7 @@ import numpy as np
 from .events import first_root
 from .model import ChainModel, static_initial_state
 from .settings import SimulationSettings
+from .stopping import ARREST_EVERY, arrested, settled, stop_parameters
 
 __all__ = ["SimulationResult", "initial_state", "run_numpy", "step_for_kernel"]
 
@@ -150,6 +151,10 @@ def run_numpy(s: SimulationSettings, kernel) -> SimulationResult:
         if done < 1.0:
             model.substep(u, v, a, tmp, (1.0 - done) * dt)
 
+    quiet_min, u_fail, site, echo0, c_w = stop_parameters(s, kernel)
+    early = bool(s.early_stop) and prescribed is None
+    n_checked = 0
+    stop = "t_end"
     next_presc = n0
     advance = getattr(crit, "advance", None) if prescribed is None else None
     for step in range(n_steps):
@@ -212,19 +217,36 @@ def run_numpy(s: SimulationSettings, kernel) -> SimulationResult:
         mass_steps += N
         if step + 1 in snap_steps:
             snapshots[snap_steps[step + 1]] = u.copy()
-        if tip >= right_stop or (s.max_failures is not None and len(fail_i) >= s.max_failures):
+        if tip >= right_stop:
+            stop = "right_end"
             break
+        if s.max_failures is not None and len(fail_i) >= s.max_failures:
+            stop = "max_failures"
+            break
+        if early:  # atlas.simulation.stopping: the same checks, at the same steps, as numba
+            nf = len(fail_i)
+            if nf > n_checked and nf >= s.settle_min_failures:
+                n_checked = nf
+                if settled(fail_i, fail_t, nf, s.settle_tol, echo0, c_w):
+                    stop = "settled"
+                    break
+            if (step + 1) % ARREST_EVERY == 0 and arrested(
+                t, fail_t, nf, u, v, intact, tip, site, quiet_min, u_fail
+            ):
+                stop = "arrested"
+                break
 
     wall = time.perf_counter() - wall0
     return finish_result(
         s, kernel, fail_i, fail_t, fail_u, fail_ahead, t, u, v, intact,
         wall=wall, mass_steps=mass_steps, beyond=beyond, crit_time=crit_time,
-        snapshots=snapshots, engine="numpy", prescribed_start=t_presc,
+        snapshots=snapshots, engine="numpy", prescribed_start=t_presc, stop_reason=stop,
     )
 
 
 def finish_result(s, kernel, fail_i, fail_t, fail_u, fail_ahead, t, u, v, intact, *, wall,
-                  mass_steps, beyond, crit_time, snapshots, engine, prescribed_start=None):
+                  mass_steps, beyond, crit_time, snapshots, engine, prescribed_start=None,
+                  stop_reason="t_end", active_mass_steps=None):
     """The SimulationResult with the run's settings record (failures in time order)."""
     params = dict(getattr(kernel, "params", {}) or {})
     settings = s.record()
@@ -241,6 +263,10 @@ def finish_result(s, kernel, fail_i, fail_t, fail_u, fail_ahead, t, u, v, intact
         max_u_beyond_window=beyond,
         criterion_wall_s=crit_time,
         engine=engine,
+        stop_reason=stop_reason,  # t_end, right_end, max_failures, settled, arrested
+        # masses actually stepped (the compiled engine skips the masses still at rest ahead
+        # of the precursor); mass_steps counts the whole chain for every step
+        active_mass_steps=mass_steps if active_mass_steps is None else active_mass_steps,
     )
     order = np.argsort(np.asarray(fail_t, dtype=float), kind="stable")
     return SimulationResult(
