@@ -630,6 +630,15 @@ _SIM_STAGE_VARS = {
             "max |u| beyond the criterion window",
             "largest |u|/u_s ahead of the criterion window during the run",
         ),
+        "simulated_time": _var(
+            "simulated time", "time at which the run ended, units of spacing/v_c"
+        ),
+        "stop_reason": _var(
+            "why the run ended",
+            "t_end, right_end (the tip reached the stopping margin), max_failures, settled or "
+            "arrested (the early-stopping rule, atlas.simulation.stopping)",
+            kind="label",
+        ),
         "curve_criterion": _var("criterion of the atlas curve", "criterion name (the IT "
                                 "schemes share the incubation curve)", kind="label"),
         "curve_load": _var("load case of the atlas curve", "load case name", kind="label"),
@@ -711,7 +720,8 @@ _SIM_SCHEMA = {
             **{n: ("run",) for n in _RUN_VARS},
             **{n: ("run",) for n in ("parameter", "regime", "predicted_speed",
                                      "force_atlas_at_speed", "force_paper_eq5", "opening",
-                                     "max_u_beyond_window")},
+                                     "max_u_beyond_window", "simulated_time",
+                                     "stop_reason")},
             "steady_speed": ("run", "root"),
             "steady_admissible": ("run", "root"),
             **_CURVE_VARS,

@@ -51,7 +51,7 @@ QUICK_CONFIG = {
     ],
     "sim": {
         "n_masses": 400, "n0": 40, "dt": 0.02, "left_layer": 15, "right_layer": 30,
-        "stop_margin": 40, "t_end": 1500.0, "pseudo_span": 2,
+        "stop_margin": 40, "t_end": 1500.0, "pseudo_span": 2, "early_stop": True,
     },
     "curve_v": [round(x, 4) for x in np.arange(0.2, 0.951, 0.025)],
 }
@@ -123,7 +123,7 @@ FULL_CONFIG = {
     ),
     "sim": {
         "n_masses": 2000, "n0": 100, "dt": 0.01, "left_layer": 40, "right_layer": 40,
-        "stop_margin": 80, "t_end": 8000.0, "pseudo_span": 2,
+        "stop_margin": 80, "t_end": 8000.0, "pseudo_span": 2, "early_stop": True,
     },
     "curve_v": [round(x, 4) for x in np.arange(0.06, 0.9701, 0.01)],
 }
@@ -135,43 +135,109 @@ def _curve_key(case):
     return (family_of(case["criterion"]), param_text(case["params"]), case["load"])
 
 
-def build_tasks(config) -> tuple[list, dict]:
-    """Runs of the configuration (in order) and the atlas curves they need."""
+def _curve_chunk(keys, params, speeds):
+    """Force curves of every key on a chunk of speeds (a worker job of ``build_tasks``)."""
+    out = []
+    for key, par in zip(keys, params, strict=True):
+        F, adm = force_curve(key[0], par, key[2], np.asarray(speeds, dtype=float))
+        out.append((F, adm))
+    return out
+
+
+def _force_at(key, params, v):
+    """The atlas force at one target speed (a worker job of ``build_tasks``)."""
+    return float(force_curve(key[0], params, key[2], float(v))[0][0])
+
+
+def _roots_job(key, params, F, cv, curve_force):
+    """Every steady speed of the atlas at force F with its admissibility (a worker job)."""
+    return admissible_speeds(F, key[0], params, key[2], cv, curve_force)
+
+
+def _jobs(jobs, ex, desc):
+    """[func(*args) for func, args in jobs] on the executor ``ex`` (in order), or here."""
+    if ex is None:
+        return [func(*args) for func, args in jobs]
+    return ex.map(_dispatch, list(jobs), sizes=[1] * len(jobs), desc=desc)
+
+
+CURVE_CHUNK = 8  # speeds per curve job: the chunking is fixed, so is every float of the curves
+
+
+def build_tasks(config, ex=None) -> tuple[list, dict]:
+    """Runs of the configuration (in order) and the atlas curves they need.
+
+    The atlas side (force curves, the atlas forces at target speeds, every steady speed at each
+    run's force, refined by brentq on the exact curve) runs as jobs on the executor ``ex``
+    (None: here); each job is a pure function of its arguments, so the tasks are the same on
+    any executor. Runs at the same force of the same curve (rest and steady starts, the two IT
+    schemes) share one root job.
+    """
     cv = np.asarray(config["curve_v"], dtype=float)
-    curves = {}
+    keys, kparams = [], []
     for case in config["cases"]:
         key = _curve_key(case)
-        if key not in curves:
-            F, adm = force_curve(key[0], case["params"], case["load"], cv)
-            curves[key] = (F, adm, dict(case["params"]))
-    tables = {}
-    tasks = []
+        if key not in keys:
+            keys.append(key)
+            kparams.append(dict(case["params"]))
+    chunks = [cv[i : i + CURVE_CHUNK] for i in range(0, cv.size, CURVE_CHUNK)]
+    targets = []  # (key, params, v) of the cases given by speed
     for case in config["cases"]:
-        c, params, load = case["criterion"], dict(case["params"]), case["load"]
-        start = case.get("start", "rest")
+        for v in case.get("speeds", []):
+            targets.append((_curve_key(case), dict(case["params"]), float(v)))
+    jobs = [(_curve_chunk, (keys, kparams, list(c))) for c in chunks]
+    jobs += [(_force_at, t) for t in targets]
+    done = _jobs(jobs, ex, "atlas curves")
+    parts, tforces = done[: len(chunks)], done[len(chunks) :]
+    curves = {}
+    for k, key in enumerate(keys):
+        F = np.concatenate([np.asarray(p[k][0], dtype=float) for p in parts])
+        adm = np.concatenate([np.asarray(p[k][1], dtype=bool) for p in parts])
+        curves[key] = (F, adm, kparams[k])
+    force_of = {(t[0], t[2]): f for t, f in zip(targets, tforces, strict=True)}
+    runs = []  # (case, force, target)
+    for case in config["cases"]:
         key = _curve_key(case)
         if "speeds" in case:
-            targets = [float(v) for v in case["speeds"]]
-            forces = [float(force_curve(key[0], params, load, v)[0][0]) for v in targets]
+            for v in case["speeds"]:
+                runs.append((case, force_of[(key, float(v))], float(v)))
         else:
-            forces = [float(f) for f in case["forces"]]
-            targets = [None] * len(forces)
+            for F in case["forces"]:
+                runs.append((case, float(F), None))
+    root_keys = []
+    for case, F, _ in runs:
+        rk = (_curve_key(case), F)
+        if rk not in root_keys:
+            root_keys.append(rk)
+    root_list = _jobs(
+        [(_roots_job, (rk[0], curves[rk[0]][2], rk[1], cv, curves[rk[0]][0])) for rk in root_keys],
+        ex, "atlas roots",
+    )
+    roots_of = dict(zip(root_keys, root_list, strict=True))
+    tables = {}
+    tasks = []
+    for case, F, vt in runs:
+        c, params, load = case["criterion"], dict(case["params"]), case["load"]
+        start = case.get("start", "rest")
+        roots = roots_of[(_curve_key(case), F)]
         table = None
         if c == "incubation_pseudo":
             if params["tau"] not in tables:
                 tables[params["tau"]] = psi_table(atlas.psi, params["tau"])
             table = tables[params["tau"]]
-        for F, vt in zip(forces, targets, strict=True):
-            roots = admissible_speeds(F, key[0], params, load, cv, curves[key][0])
-            if vt is None:
-                adm_roots = [r for r, ok in roots if ok]
-                vt = adm_roots[0] if adm_roots else float("nan")
-            tasks.append({
-                "criterion": c, "params": params, "load": load, "force": F, "start": start,
-                "v_start": float(vt), "roots": roots, "sim": dict(config["sim"]),
-                "psi_table": table,
-            })
+        if vt is None:
+            adm_roots = [r for r, ok in roots if ok]
+            vt = adm_roots[0] if adm_roots else float("nan")
+        tasks.append({
+            "criterion": c, "params": params, "load": load, "force": F, "start": start,
+            "v_start": float(vt), "roots": roots, "sim": dict(config["sim"]),
+            "psi_table": table,
+        })
     return tasks, curves
+
+
+def _dispatch(func, args):
+    return func(*args)
 
 
 def _row(task, result):
@@ -210,6 +276,8 @@ def _row(task, result):
         "n_failures": o["n_failures"], "wall_time": wall,
         "mass_steps_per_s": result["mass_steps"] / wall if wall > 0 else float("nan"),
         "max_u_beyond_window": result["max_u_beyond_window"],
+        "simulated_time": float(result["t_end"]),
+        "stop_reason": str(result.get("stop_reason", "t_end")),
     }
 
 
@@ -219,12 +287,29 @@ def run_verify(config=None, *, executor=None) -> xr.Dataset:
     ``executor``: keyword arguments of ``atlas.parallel.executor`` (default 2 processes;
     ``{"serial": True}``, ``{"workers": 2}``, ``{"scheduler": ADDRESS}``).
     """
+    from atlas.parallel import executor as make_executor
+
     config = QUICK_CONFIG if config is None else config
     t0 = time.perf_counter()
-    tasks, curves = build_tasks(config)
-    results = run_all(tasks, desc="verify runs", executor=executor)
+    opts = {"processes": 2} if executor is None else dict(executor)
+    with make_executor(**opts) as ex:
+        tasks, curves = build_tasks(config, ex)
+        results = run_all(tasks, desc="verify runs", ex=ex, order=_cost_order(tasks))
     rows = [_row(t, r) for t, r in zip(tasks, results, strict=True)]
     return _to_dataset(rows, config, tasks, curves, wall=time.perf_counter() - t0)
+
+
+def _cost_order(tasks) -> list[int]:
+    """Submission order, most expensive first (a fixed estimate, never a timing, so the tasks
+    and their results do not depend on it): slow cracks run longest, the structural-temporal
+    kernel costs ~4x per step."""
+
+    def cost(t):
+        v = t["v_start"] if np.isfinite(t["v_start"]) and t["v_start"] > 0 else 0.05
+        w = 4.0 if t["criterion"] == "structural_temporal" else 1.0
+        return -w / max(v, 0.05)
+
+    return sorted(range(len(tasks)), key=lambda j: (cost(tasks[j]), j))
 
 
 def _to_dataset(rows, config, tasks, curves, *, wall) -> xr.Dataset:

@@ -94,6 +94,8 @@ def run_task(task: dict) -> dict:
         "mass_steps": r.mass_steps,
         "max_u_beyond_window": r.settings["max_u_beyond_window"],
         "dt": r.settings["dt"],
+        "stop_reason": r.settings["stop_reason"],
+        "active_mass_steps": r.settings["active_mass_steps"],
     }
 
 
@@ -101,25 +103,40 @@ def _run_chunk(tasks: list) -> list:
     return [run_task(t) for t in tasks]
 
 
-def run_all(tasks: list, *, desc: str, executor: dict | None = None, chunk: int = 1) -> list:
+def run_all(tasks: list, *, desc: str, executor: dict | None = None, chunk: int = 1,
+            ex=None, order=None) -> list:
     """``[run_task(t) for t in tasks]`` on the atlas executor (``executor`` = the keyword
-    arguments of ``atlas.parallel.executor``; default 2 processes), in task order. The
-    compiled engine is loaded (or compiled) once here first so the workers find it cached."""
+    arguments of ``atlas.parallel.executor``; default 2 processes; or an open executor
+    ``ex``), in task order. ``order``: the submission order (a permutation of the task
+    indices, e.g. longest first; it must not depend on timing); the results come back in task
+    order whatever it is. The compiled engine is loaded (or compiled) once here first so the
+    workers find it cached."""
+    import contextlib
+
     from atlas.parallel import executor as make_executor
 
     from .numba_kernels import compile_all
 
     compile_all()
-    opts = {"processes": 2} if executor is None else dict(executor)
-    # longest tasks first would balance better, but the order must not depend on timing:
-    # chunks are consecutive task groups, results come back in task order
-    groups = [tasks[i : i + chunk] for i in range(0, len(tasks), chunk)]
-    with make_executor(**opts) as ex:
-        parts = ex.map(_run_chunk, [(g,) for g in groups], sizes=[len(g) for g in groups],
-                       desc=desc)
-    out = []
+    order = list(range(len(tasks))) if order is None else [int(j) for j in order]
+    if sorted(order) != list(range(len(tasks))):
+        raise ValueError("order must be a permutation of the task indices")
+    queued = [tasks[j] for j in order]
+    groups = [queued[i : i + chunk] for i in range(0, len(queued), chunk)]
+    if ex is None:
+        opts = {"processes": 2} if executor is None else dict(executor)
+        ctx = make_executor(**opts)
+    else:
+        ctx = contextlib.nullcontext(ex)
+    with ctx as e:
+        parts = e.map(_run_chunk, [(g,) for g in groups], sizes=[len(g) for g in groups],
+                      desc=desc)
+    flat = []
     for p in parts:
-        out.extend(p)
+        flat.extend(p)
+    out = [None] * len(tasks)
+    for j, r in zip(order, flat, strict=True):
+        out[j] = r
     return out
 
 

@@ -49,6 +49,17 @@ RESUM = 4096  # ring-buffer window sums are re-summed this often (round-off), as
 V_FLOOR = 0.05  # structural_temporal: lowest speed estimate (kernels.StructuralTemporalState)
 GRACE = 1.5  # pseudo scheme: relaxation of the speed estimate (kernels.PseudoState.advance)
 PSI_FLOOR = 1e-3
+# Flush to zero: |u|, |v|, |a| below TINY (in u_s, u_s v_c, ...) are set to 0 in the band of
+# FLUSH_BAND masses below the active extent after every step (and on the whole active part
+# every FLUSH_EVERY steps). The precursor ahead of the physical wave front decays by orders of
+# magnitude per mass, so some masses there always hold subnormal numbers (< 2.2e-308), and
+# subnormal arithmetic costs ~100 cycles per operation: measured 7 us of a 9 us step at N = 2000
+# (engine at 1/6 of the bare Verlet loop). A value below 1e-200 changes no bit of any value of
+# order 1e-184 or more, so the failure times (O(1) openings) are those of the NumPy reference
+# bit for bit (tests/test_simulation_engines.py); the final states agree to ~1e-200.
+TINY = 1e-200
+FLUSH_BAND = 64
+FLUSH_EVERY = 1024
 
 
 @njit(cache=True, inline="always")
@@ -177,6 +188,18 @@ def _substep(us, vs, as_, u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c,
     return C
 
 
+@njit(cache=True)
+def _flush(u, v, a, lo, hi):
+    """Set |x| < TINY to 0 on [lo, hi) (see TINY)."""
+    for i in range(lo, hi):
+        if abs(u[i]) < TINY:
+            u[i] = 0.0
+        if abs(v[i]) < TINY:
+            v[i] = 0.0
+        if abs(a[i]) < TINY:
+            a[i] = 0.0
+
+
 def _initial_extent(u, v, a):
     """1 + the last mass that is not exactly at rest (0 if none)."""
     nz = np.flatnonzero((u != 0.0) | (v != 0.0) | (a != 0.0))
@@ -302,22 +325,23 @@ def _rate(p, x):
 @njit(cache=True)
 def _trial(family, lo, hi, u, g_new, threshold, buf, k_row, S, S_new, g, c_m, weights, sig,
            p, half_dt, rate, rate_new):
-    """g at the end of the step on [lo, hi) into g_new[lo:hi]; returns max g."""
-    gmax = -np.inf
+    """g at the end of the step on [lo, hi) into g_new[lo:hi]; returns 0 if some g >= 0, else
+    -1 (a flag, not the max: the max reduction of floats does not vectorise, the flag does)."""
+    gmax = -1.0
     if family == BRITTLE or family == PSEUDO:
         for i in range(lo, hi):
             x = u[i] - threshold
             g_new[i] = x
-            if x > gmax:
-                gmax = x
+            if x >= 0.0:
+                gmax = 0.0
     elif family == TULER_BUTCHER:
         for i in range(lo, hi):
             r = _rate(p, u[i])
             rate_new[i] = r
             x = (rate[i] + r) * half_dt + g[i]
             g_new[i] = x
-            if x > gmax:
-                gmax = x
+            if x >= 0.0:
+                gmax = 0.0
     else:
         R = buf.shape[0]
         out_k = (k_row + 1) % R
@@ -340,8 +364,8 @@ def _trial(family, lo, hi, u, g_new, threshold, buf, k_row, S, S_new, g, c_m, we
             x += Sn
             x -= c_m
             g_new[i] = x
-            if x > gmax:
-                gmax = x
+            if x >= 0.0:
+                gmax = 0.0
     return gmax
 
 
@@ -429,6 +453,7 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
         u, u0b = u0b, u
         v, v0b = v0b, v
         a, a0b = a0b, a
+        _flush(u, v, a, 0 if step % FLUSH_EVERY == 0 else max(C - FLUSH_BAND, 0), C)
         if hi < N and step % 50 == 0:
             m = 0.0
             for i in range(hi, C):  # at rest beyond C
