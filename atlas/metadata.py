@@ -707,7 +707,15 @@ _SIM_STAGE_VARS = {
         "stop_reason": _var(
             "why the run ended",
             "0 t_end reached, 1 crack reached the end of the chain or max_failures, "
-            "2 stopped early: arrested, 3 stopped early: settled (steady or periodic)",
+            "2 stopped early: arrested, 3 stopped early: settled (atlas.simulation.stopping)",
+            kind=_COUNT,
+        ),
+        "simulated_time": _var(
+            "simulated time", "time at which the run ended, units of spacing/v_c"
+        ),
+        "mass_steps": _var(
+            "mass-steps of the run",
+            "chain masses times Verlet steps of the run (the campaign's work measure)",
             kind=_COUNT,
         ),
         "curve_criterion": _var("criterion of the atlas curve", "criterion name", kind="label"),
@@ -751,7 +759,7 @@ _SIM_SCHEMA = {
             **{n: ("run",) for n in ("regime", "period", "speed_min", "speed_max",
                                      "n_admissible", "reached_admissible",
                                      "nearest_steady_speed", "target_speed", "start_speed",
-                                     "stop_reason")},
+                                     "stop_reason", "simulated_time", "mass_steps")},
             "steady_speed": ("run", "root"),
             "steady_admissible": ("run", "root"),
             **_CURVE_VARS,

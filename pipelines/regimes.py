@@ -49,16 +49,20 @@ FULL_CONFIG = {
     "n_forces": 30,
     "n_below": 3,
     "v_top": 0.9,
-    "curve_v": [round(x, 4) for x in np.arange(0.05, 0.9501, 0.0025)],
-    # Sizes (docs/notes/regimes.md, "Budget"): 800 masses, dt = 0.02, t_end = 6000. A crack at
-    # the lowest target speeds (0.05-0.08) breaks 300-480 bonds by t_end, one at v >= 0.112
-    # reaches the end of the chain (670 bonds) first: the classifier's last half holds >= 150
-    # intervals, enough for periods up to 12 (36 needed). Doubling the chain (1600 masses,
-    # right layer 60) and halving dt changed no regime and no steady speed by more than 1e-4
-    # on ten low-speed test cases, except at marginal TB states (see the notes).
+    # from 0.02, the lowest speed of the atlas grids: TB and generalised TB admit steady
+    # states down there, and their smallest admissible force lies below v = 0.05
+    "curve_v": [round(x, 4) for x in np.arange(0.02, 0.9501, 0.0025)],
+    # Sizes (docs/notes/regimes.md, "Budget"): 800 masses, dt = 0.02, t_end = 12000, early
+    # stop (atlas.simulation.stopping: settled to 1e-4 between failure quarters, or arrested).
+    # A crack at the lowest target speeds (0.02-0.05) breaks 240-600 bonds by t_end, one at
+    # v >= 0.056 reaches the end of the chain (670 bonds) first: the classifier's last half
+    # holds >= 120 intervals, enough for periods up to 12 (36 needed). Doubling the chain
+    # (1600 masses, right layer 60) and halving dt changed no regime and no steady speed by
+    # more than 1e-4 on ten low-speed test cases, except at marginal TB states (notes).
     "sim": {
         "n_masses": 800, "n0": 60, "dt": 0.02, "left_layer": 20, "right_layer": 30,
-        "stop_margin": 40, "t_end": 6000.0, "pseudo_span": 2, "engine": "auto",
+        "stop_margin": 40, "t_end": 12000.0, "pseudo_span": 2, "engine": "auto",
+        "early_stop": True,
     },
 }
 QUICK_CONFIG = {
@@ -71,6 +75,7 @@ QUICK_CONFIG = {
     "sim": {
         "n_masses": 300, "n0": 40, "dt": 0.02, "left_layer": 15, "right_layer": 30,
         "stop_margin": 30, "t_end": 500.0, "pseudo_span": 2, "engine": "auto",
+        "early_stop": True,
     },
 }
 MIN_FAILURES = 12  # the classifier's minimum (observables.classify_regime)
@@ -268,6 +273,7 @@ def _row(task, meta, result):
         "speed_min": o["speed_min"], "speed_max": o["speed_max"],
         "n_admissible": len(adm), "reached_admissible": bool(reached),
         "nearest_steady_speed": nearest, "stop_reason": stop,
+        "simulated_time": float(result["t_end"]), "mass_steps": int(result["mass_steps"]),
         "steady_speed": [r for r, _ in roots], "steady_admissible": [a for _, a in roots],
     }
 
@@ -296,7 +302,7 @@ def run_regimes(config=None, *, executor=None, store=None, partial=False) -> xr.
     width = max([len(r["steady_speed"]) for r in rows] + [1])
     scalar = [k for k in rows[0] if k not in ("steady_speed", "steady_admissible")]
     variables = {k: np.array([r[k] for r in rows]) for k in scalar}
-    for k in ("n_failures", "regime", "period", "n_admissible", "stop_reason"):
+    for k in ("n_failures", "regime", "period", "n_admissible", "stop_reason", "mass_steps"):
         variables[k] = variables[k].astype(np.int64)
     variables["steady_speed"] = pad([r["steady_speed"] for r in rows], width)
     variables["steady_admissible"] = pad([r["steady_admissible"] for r in rows], width,
