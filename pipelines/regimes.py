@@ -109,7 +109,10 @@ def check_config(config) -> None:
 
 
 def curves(config) -> dict:
-    """(criterion, params text) -> (ratio, admissible) on curve_v; forces per load follow."""
+    """(criterion, params text) -> ((ratio, admissible) on curve_v, params); forces per load
+    follow. Computed here, in the parent process (about 25 s of CPU): worker processes with
+    another BLAS thread count give ratios differing by ~3e-13, hence other forces, and the
+    stored runs (keyed by their force) would not be found again by --resume."""
     v = np.asarray(config["curve_v"], dtype=float)
     return {(c, param_text(p)): (steady_ratio(c, p, v), p) for c, p in config["parameters"]}
 
@@ -246,15 +249,41 @@ def build_tasks(config, tabulated):
     return tasks, meta
 
 
+def refined_roots(task, speed, tol=REACHED_TOL, n=21) -> list[tuple[float, bool]]:
+    """Steady speeds within ``tol`` (relative) of ``speed`` on the exact atlas curve.
+
+    The tabulated curve (step 0.0025) misses roots where F(v) turns within a grid cell (the
+    cusps at wave tangencies, e.g. IT tau = 10 near v = 0.2175, where F dips by 0.1 % over
+    0.001); a steady run may sit on such a root. n exact points on [speed (1 - tol),
+    speed (1 + tol)] bracket the roots, brentq refines them, each with its own admissibility
+    (``steady_state.admissible_speeds``)."""
+    from atlas.simulation.steady_state import admissible_speeds, force_curve
+
+    grid = np.linspace(speed * (1 - tol), min(speed * (1 + tol), 0.999), n)
+    c, p, load = task["criterion"], task["params"], task["load"]
+    F = force_curve(c, p, load, grid)[0]
+    return admissible_speeds(task["force"], c, p, load, grid, F)
+
+
 def _row(task, meta, result):
     roots, target = meta
     o = classify_regime(result["fail_index"], result["fail_time"], result["t_end"])
-    adm = [r for r, a in roots if a]
-    nearest = min(adm, key=lambda r: abs(r - o["speed"])) if adm else float("nan")
-    reached = (
-        o["regime"] == "steady" and np.isfinite(nearest)
-        and abs(o["speed"] / nearest - 1) < REACHED_TOL
-    )
+
+    def nearest_of(rs):
+        adm = [r for r, a in rs if a]
+        return (min(adm, key=lambda r: abs(r - o["speed"])) if adm else float("nan")), adm
+
+    nearest, adm = nearest_of(roots)
+    steady = o["regime"] == "steady"
+    reached = steady and np.isfinite(nearest) and abs(o["speed"] / nearest - 1) < REACHED_TOL
+    if steady and not reached and 0 < o["speed"] < 1:
+        # an exact root near the measured speed that the tabulated curve missed
+        extra = [(r, a) for r, a in refined_roots(task, o["speed"])
+                 if all(abs(r - q) > 1e-6 for q, _ in roots)]
+        if extra:
+            roots = sorted(roots + extra, reverse=True)
+            nearest, adm = nearest_of(roots)
+            reached = np.isfinite(nearest) and abs(o["speed"] / nearest - 1) < REACHED_TOL
     wall = float(result["wall_time"])
     reason = str(result.get("stop_reason", ""))
     if reason in STOP_CODES:  # the engine's record (early-stop rule)

@@ -156,6 +156,31 @@ def test_force_grid_is_spaced_in_speed_and_covers_the_low_speed_branch():
     assert 26 <= forces.size <= 32
 
 
+def test_refined_roots_find_the_root_a_coarse_curve_misses():
+    # IT tau = 10, point force: F(v) dips by 0.1 % within one 0.0025 cell at v = 0.2175 (a
+    # wave tangency). At F = F(0.2175) the tabulated curve brackets only the grid point
+    # itself; the exact curve has two more roots, 0.21620 and 0.21723, and a steady run from
+    # rest sits at 0.21619 (full campaign). refined_roots finds them (brentq, xtol 1e-10),
+    # both admissible, and each is a root of the exact curve to 1e-9 in force
+    from atlas.simulation.steady_state import force_curve
+    from pipelines.regimes import refined_roots, steady_speeds
+
+    params = {"tau": 10.0}
+    v = np.round(np.arange(0.21, 0.2251, 0.0025), 4)
+    F, adm = force_curve("incubation", params, "remote_point_force", v)
+    f0 = float(F[np.argmin(np.abs(v - 0.2175))])
+    coarse = steady_speeds(f0, v, F, adm)
+    assert [round(r, 4) for r, _ in coarse] == [0.2175]
+    task = {"criterion": "incubation", "params": params, "load": "remote_point_force",
+            "force": f0}
+    fine = refined_roots(task, 0.21619)
+    assert len(fine) == 2 and all(ok for _, ok in fine)
+    assert min(r for r, _ in fine) == pytest.approx(0.21620, abs=2e-5)
+    for r, _ in fine:
+        Fr = float(force_curve("incubation", params, "remote_point_force", r)[0][0])
+        assert Fr == pytest.approx(f0, rel=1e-9)
+
+
 @pytest.mark.slow
 def test_quick_regime_campaign(tmp_path, monkeypatch):
     from pipelines import regimes
