@@ -80,6 +80,8 @@ QUICK_CONFIG = {
 }
 MIN_FAILURES = 12  # the classifier's minimum (observables.classify_regime)
 REACHED_TOL = 5e-3
+#: lowest speed of the atlas grids (and of curve_v): slower steady runs are not refined
+REFINE_MIN_SPEED = 0.02
 #: the engines' stop reasons (atlas.simulation.stopping) -> stop_reason flag values
 STOP_CODES = {"t_end": 0, "right_end": 1, "max_failures": 1, "arrested": 2, "settled": 3}  # a steady run "reaches" an admissible steady state within 0.5 %
 
@@ -276,7 +278,8 @@ def _row(task, meta, result):
     nearest, adm = nearest_of(roots)
     steady = o["regime"] == "steady"
     reached = steady and np.isfinite(nearest) and abs(o["speed"] / nearest - 1) < REACHED_TOL
-    if steady and not reached and 0 < o["speed"] < 1:
+    if steady and not reached and REFINE_MIN_SPEED <= o["speed"] * (1 - REACHED_TOL) \
+            and o["speed"] < 1:
         # an exact root near the measured speed that the tabulated curve missed
         extra = [(r, a) for r, a in refined_roots(task, o["speed"])
                  if all(abs(r - q) > 1e-6 for q, _ in roots)]
