@@ -139,8 +139,8 @@ def plot_regimes(ds: xr.Dataset, criterion: str, *, panel: float = 2.6, zoom: bo
         # upper left: the curves rise to the right, so high forces at low speeds stay empty
         axes[0, -1].legend(handles=key, fontsize="x-small", frameon=False, loc="upper left")
         fig.suptitle(f"regimes: {criterion}" + (
-            f" (rows 2, 4: the low speeds v <= {ZOOM_V:g}, linear force axis)" if zoom else ""),
-            fontsize="medium")
+            f"\n(every second row: v <= {ZOOM_V:g}, linear force axis)" if zoom else ""),
+            fontsize="small" if len(params) < 3 else "medium")
         return finish(fig)
 
 
