@@ -79,11 +79,11 @@ QUICK_CONFIG = {
     },
 }
 MIN_FAILURES = 12  # the classifier's minimum (observables.classify_regime)
-REACHED_TOL = 5e-3
+REACHED_TOL = 5e-3  # a steady run "reaches" an admissible steady state within 0.5 %
 #: lowest speed of the atlas grids (and of curve_v): slower steady runs are not refined
 REFINE_MIN_SPEED = 0.02
 #: the engines' stop reasons (atlas.simulation.stopping) -> stop_reason flag values
-STOP_CODES = {"t_end": 0, "right_end": 1, "max_failures": 1, "arrested": 2, "settled": 3}  # a steady run "reaches" an admissible steady state within 0.5 %
+STOP_CODES = {"t_end": 0, "right_end": 1, "max_failures": 1, "arrested": 2, "settled": 3}
 
 
 def check_config(config) -> None:

@@ -101,7 +101,8 @@ def test_period_averaged_speeds_of_constructed_histories():
     # over one whole period the local speed of a periodic history is constant: P bonds per
     # the period's duration (alternation 3, 1: 2/4; clusters 0.2, 0.2, 5.6: 3/6), so its
     # speed_min = speed_max = speed; a steady history has a zero spread
-    for d, P, s in (([3.0, 1.0], 2, 0.5), ([0.2, 0.2, 5.6], 3, 0.5), ([1.0, 2.0, 1.5, 3.5], 4, 0.5)):
+    cases = (([3.0, 1.0], 2, 0.5), ([0.2, 0.2, 5.6], 3, 0.5), ([1.0, 2.0, 1.5, 3.5], 4, 0.5))
+    for d, P, s in cases:
         i, t, T = _history(d)
         o = classify_regime(i, t, T)
         assert (o["regime"], o["period"]) == ("periodic", P)
@@ -193,7 +194,6 @@ def test_quick_regime_campaign(tmp_path, monkeypatch):
     assert ds.regime.attrs["flag_meanings"] == "arrest steady periodic irregular"
     for name, var in ds.variables.items():
         assert "long_name" in var.attrs, name
-    rest = ds.start.values == "rest"
     steady_start = ds.start.values == "steady"
     target = ds.target_speed.values
     crit = ds.criterion.values

@@ -253,8 +253,7 @@ def _load_bond_past(state, past, n, dt):
     layout: row k is the newest sample, (k + 1) mod (m + 1) the oldest)."""
     if type(state).__name__ != "IncubationState":
         return  # the other integral states have no window over the past
-    m, rows = state.m, state.rows
-    k = state.k
+    rows, k = state.rows, state.k
     for j in range(rows):  # row (k - j) mod rows holds t = -j dt
         state.buf[(k - j) % rows] = state.signal_all(past(-j * dt, n))
     state.S = state.buf.sum(axis=0)
