@@ -905,6 +905,10 @@ def _bench_sim_numba(rep: Report, sb: dict, table, runs: int) -> None:
     crit = list(calls[0]["numba"])
     nb = {c: stats([x["numba"][c]["mass_steps_per_s"] for x in calls]) for c in crit}
     speedup = {c: stats([x["numba"][c]["speedup_over_numpy"] for x in calls]) for c in crit}
+    nb_cpu = {c: stats([x["numba"][c]["mass_steps_per_cpu_s"] for x in calls]) for c in crit}
+    speedup_cpu = {c: stats([x["numba"][c]["speedup_over_numpy_cpu"] for x in calls])
+                   for c in crit}
+    active = {c: float(calls[0]["numba"][c]["active_fraction"]) for c in crit}
     diff = {c: max(x["numba"][c]["max_fail_time_diff"] for x in calls) for c in crit}
     bare = stats([bare_verlet_rate(sb["n_masses"]) for _ in range(max(runs, 1))])
     verify_s = None
@@ -919,6 +923,11 @@ def _bench_sim_numba(rep: Report, sb: dict, table, runs: int) -> None:
         "numba_kernels); compile/cache-load time of the first call excluded",
         compile_s=float(calls[0]["numba_compile_s"]),
         mass_steps_per_s=nb, speedup_over_numpy=speedup, max_fail_time_diff=diff,
+        # the same per CPU second of this process (the wall time counts the machine's load)
+        mass_steps_per_cpu_s=nb_cpu, speedup_over_numpy_cpu=speedup_cpu,
+        # mass-steps count the whole chain at every step (as the NumPy engine steps it); the
+        # compiled engine steps only the masses not exactly at rest (this fraction of them)
+        active_fraction=active, load_average=list(os.getloadavg()),
         bare_loop_mass_steps_per_s=bare,
         make_verify_wall_s=verify_s,
     ))

@@ -294,9 +294,14 @@ def run_verify(config=None, *, executor=None) -> xr.Dataset:
     opts = {"processes": 2} if executor is None else dict(executor)
     with make_executor(**opts) as ex:
         tasks, curves = build_tasks(config, ex)
+        t1 = time.perf_counter()
         results = run_all(tasks, desc="verify runs", ex=ex, order=_cost_order(tasks))
+    t2 = time.perf_counter()
     rows = [_row(t, r) for t, r in zip(tasks, results, strict=True)]
-    return _to_dataset(rows, config, tasks, curves, wall=time.perf_counter() - t0)
+    stages = {"atlas_wall_time_s": round(t1 - t0, 1), "runs_wall_time_s": round(t2 - t1, 1),
+              "runs_cpu_time_s": round(float(sum(r.get("cpu_s", 0.0) for r in results)), 1)}
+    return _to_dataset(rows, config, tasks, curves, wall=time.perf_counter() - t0,
+                       stages=stages)
 
 
 def _cost_order(tasks) -> list[int]:
@@ -312,7 +317,7 @@ def _cost_order(tasks) -> list[int]:
     return sorted(range(len(tasks)), key=lambda j: (cost(tasks[j]), j))
 
 
-def _to_dataset(rows, config, tasks, curves, *, wall) -> xr.Dataset:
+def _to_dataset(rows, config, tasks, curves, *, wall, stages=None) -> xr.Dataset:
     from atlas.io import make_cube
 
     cv = np.asarray(config["curve_v"], dtype=float)
@@ -349,6 +354,8 @@ def _to_dataset(rows, config, tasks, curves, *, wall) -> xr.Dataset:
     numerics = {f"sim_{k}": (v if v is not None else "None") for k, v in config["sim"].items()}
     numerics["engine"] = "numba (atlas.simulation.numba_kernels)"
     numerics["wall_time_s"] = round(float(wall), 1)
+    # machine dependent (the serial-parallel identity compares the data variables)
+    numerics.update(stages or {})
     ds = make_cube("simulation", coords, variables, config=cfg, numerics=numerics,
                    detail=f"{len(rows)} runs")
     return ds

@@ -282,6 +282,7 @@ def bench_simulation(
     out = {
         "mass_steps_per_s": {},
         "wall_s": {},
+        "cpu_s": {},
         "criterion_wall_s": {},
         "settings": dict(
             n_masses=n_masses, t_end=t_end, force=force, tau=tau, D=D, dt=dt, repeat=repeat
@@ -299,6 +300,7 @@ def bench_simulation(
                     kern = r.settings["criterion_wall_s"]
                     reference[name] = r
             out["wall_s"][name] = best
+            out["cpu_s"][name] = reference[name].settings["cpu_s"]
             out["criterion_wall_s"][name] = kern
             out["mass_steps_per_s"][name] = ms / best
         w = out["wall_s"]
@@ -324,10 +326,17 @@ def bench_simulation(
                 r = simulate_chain(force, criterion=name, engine="numba", **common, **kw)
                 if r.wall_time < best:
                     best, ms, rb = r.wall_time, r.mass_steps, r
-            entry = {"mass_steps_per_s": ms / best, "wall_s": best, "n_failures": rb.fail_time.size}
+            cpu = rb.settings["cpu_s"]
+            entry = {"mass_steps_per_s": ms / best, "wall_s": best, "n_failures": rb.fail_time.size,
+                     # CPU time: on a loaded machine the wall time counts other processes too
+                     "mass_steps_per_cpu_s": ms / cpu if cpu > 0 else math.nan, "cpu_s": cpu,
+                     # the masses actually stepped (the rest ahead of the precursor is skipped)
+                     "active_fraction": rb.settings["active_mass_steps"] / ms}
             ref = reference.get(name)
             if ref is not None:
                 entry["speedup_over_numpy"] = out["wall_s"][name] / best
+                c_ref = out["cpu_s"][name]
+                entry["speedup_over_numpy_cpu"] = c_ref / cpu if cpu > 0 else math.nan
                 same = ref.fail_index.size == rb.fail_index.size and np.array_equal(
                     ref.fail_index, rb.fail_index
                 )

@@ -96,6 +96,7 @@ def run_task(task: dict) -> dict:
         "dt": r.settings["dt"],
         "stop_reason": r.settings["stop_reason"],
         "active_mass_steps": r.settings["active_mass_steps"],
+        "cpu_s": r.settings["cpu_s"],
     }
 
 

@@ -695,6 +695,7 @@ def run_numba(s: SimulationSettings, kernel):
     quiet_min, u_fail, site_stop, echo0, c_w = stop_parameters(s, kernel)
     extent = _initial_extent(u, v, a)
     wall0 = time.perf_counter()
+    cpu0 = time.process_time()
     fi, ft, fu, fa, t, beyond, mass_steps, u, v, stop, active = _loop(
         u, v, a, model.diag, model.intact, model.beta, model.gamma, model.load_site,
         float(model.load_force[0]), model.matched, model.base_force, model.kv,
@@ -704,11 +705,12 @@ def run_numba(s: SimulationSettings, kernel):
         quiet_min, u_fail, site_stop, echo0, c_w,
     )
     wall = time.perf_counter() - wall0
+    cpu = time.process_time() - cpu0
     return finish_result(
         s, kernel, list(fi), list(ft), list(fu), list(fa), t, u, v, model.intact,
         wall=wall, mass_steps=int(mass_steps), beyond=float(beyond), crit_time=math.nan,
         snapshots={}, engine="numba", stop_reason=STOP_REASONS[stop],
-        active_mass_steps=int(active),
+        active_mass_steps=int(active), cpu=cpu,
     )
 
 

@@ -103,6 +103,7 @@ def run_numpy(s: SimulationSettings, kernel) -> SimulationResult:
     win = N if s.window is None else int(s.window)
     t = 0.0
     wall0 = time.perf_counter()
+    cpu0 = time.process_time()
     mass_steps = 0
     crit_time = 0.0
     beyond = 0.0
@@ -241,12 +242,13 @@ def run_numpy(s: SimulationSettings, kernel) -> SimulationResult:
         s, kernel, fail_i, fail_t, fail_u, fail_ahead, t, u, v, intact,
         wall=wall, mass_steps=mass_steps, beyond=beyond, crit_time=crit_time,
         snapshots=snapshots, engine="numpy", prescribed_start=t_presc, stop_reason=stop,
+        cpu=time.process_time() - cpu0,
     )
 
 
 def finish_result(s, kernel, fail_i, fail_t, fail_u, fail_ahead, t, u, v, intact, *, wall,
                   mass_steps, beyond, crit_time, snapshots, engine, prescribed_start=None,
-                  stop_reason="t_end", active_mass_steps=None):
+                  stop_reason="t_end", active_mass_steps=None, cpu=float("nan")):
     """The SimulationResult with the run's settings record (failures in time order)."""
     params = dict(getattr(kernel, "params", {}) or {})
     settings = s.record()
@@ -267,6 +269,7 @@ def finish_result(s, kernel, fail_i, fail_t, fail_u, fail_ahead, t, u, v, intact
         # masses actually stepped (the compiled engine skips the masses still at rest ahead
         # of the precursor); mass_steps counts the whole chain for every step
         active_mass_steps=mass_steps if active_mass_steps is None else active_mass_steps,
+        cpu_s=cpu,  # process CPU time of the run (the wall time counts other processes' load)
     )
     order = np.argsort(np.asarray(fail_t, dtype=float), kind="stable")
     return SimulationResult(

@@ -114,9 +114,9 @@ def arrested(t, fail_t, n, u, v, intact, tip, site, quiet_min, u_fail):
 
 def stop_parameters(settings, kernel) -> tuple:
     """(quiet_min, u_fail, site, echo0, c) of a run: arrest_quiet + the criterion's memory
-    tau; the lowest opening at which the kernel can fail (a kernel may declare ``failure_opening_floor``; the
-    pseudo-instantaneous IT: u_s/max Psi of its table; otherwise u_s = 1); the load site; the
-    echo offset 2 n0 and the long-wave speed of the settle rule."""
+    tau; the lowest opening at which the kernel can fail (a kernel may declare
+    ``failure_opening_floor``; the pseudo-instantaneous IT: u_s/max Psi of its table; otherwise
+    u_s = 1); the load site; the echo offset 2 n0 and the long-wave speed of the settle rule."""
     params = dict(getattr(kernel, "params", {}) or {})
     memory = float(params.get("tau") or 0.0)
     u_fail = getattr(kernel, "failure_opening_floor", None)
