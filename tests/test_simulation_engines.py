@@ -6,6 +6,11 @@ writing these tests (N = 400, dt = 0.02, t = 300): identical bits for brittle, i
 buffer and re-integration), incubation_pseudo, tuler_butcher (p = 2), structural_temporal, the
 three loads and gamma/beta chains; 1.1e-12 for the generalised TB at p = 3 (pow of the C library
 against NumPy's). The stated tolerance is 1e-10 for every criterion (issue 12).
+
+The compiled engine steps only the masses not exactly at rest (the active extent) and sets
+values below 1e-200 to zero at the precursor front (no subnormal arithmetic): neither changes
+a failure time (re-measured with both: the same bits as before for every case here), and the
+final states agree to 1e-9 (asserted; measured to ~1e-200).
 """
 
 from __future__ import annotations
