@@ -126,8 +126,9 @@ def _substep(us, vs, as_, u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c,
     just below C move. Masses ahead of the precursor get exactly zero in the reference too
     (0 * diag + 0 + 0), so the result is bit for bit the full step's. Returns C'.
 
-    The kick-drift pass and the force-kick pass of the bulk (beyond the load site and the
-    left layer) are fused: one pass each over the chain instead of four."""
+    One loop per operation with two or three arrays each: LLVM vectorises these (with run-time
+    alias checks); fusing the kick-drift and the force-kick loops ran 1.4x slower (measured:
+    2.7 against 2.0 us per step at N = 2000), the many-array loop did not vectorise."""
     N = u.size
     reach = 1 if gamma == 0.0 else 2
     for k in range(1, reach + 1):
@@ -137,46 +138,31 @@ def _substep(us, vs, as_, u, v, a, diag, gamma, site, fload, kv, fk, g_idx, g_c,
             break
     hh = 0.5 * h
     for i in range(C):
-        vi = vs[i] + as_[i] * hh
-        v[i] = vi
-        u[i] = us[i] + vi * h
+        v[i] = vs[i] + as_[i] * hh
+    for i in range(C):
+        u[i] = us[i] + v[i] * h
     L = kv.size
     for j in range(L):
         fk[j] = kv[j] * (v[j + 1] - v[j])
-    # the low part: masses whose force has load or Kelvin-Voigt terms, in the reference order
-    P = max(L + 1, site + 1, reach)
-    if P > C:
-        P = C
+    # bulk loops: range(1, ...)-style bounds vectorise here (range(2, N - 2) ran 2.3x slower)
     a[0] = _edge_force(u, diag, gamma, 0)
     if gamma == 0.0:
-        for i in range(1, P):
+        top = min(C, N - 1)
+        for i in range(1, top):
             a[i] = diag[i] * u[i] + u[i - 1] + u[i + 1]
     else:
-        if P > 1:
-            a[1] = _edge_force(u, diag, gamma, 1)
-        for i in range(2, P):
+        a[1] = _edge_force(u, diag, gamma, 1)
+        top = min(C, N - 2)
+        for i in range(2, top):
             a[i] = diag[i] * u[i] + u[i - 1] + u[i + 1] + gamma * u[i - 2] + gamma * u[i + 2]
+    for i in range(max(top, reach), C):  # the right end's masses (no neighbours beyond N)
+        a[i] = _edge_force(u, diag, gamma, i)
     a[site] += fload
     for j in range(L):
         a[j] += fk[j]
     for j in range(L):
         a[j + 1] -= fk[j]
-    for i in range(P):
-        v[i] += a[i] * hh
-    # the bulk, fused force + kick (range(1, N - 1)-style bounds keep it vectorised)
-    top = C if C < N - reach else N - reach
-    if gamma == 0.0:
-        for i in range(P, top):
-            ai = diag[i] * u[i] + u[i - 1] + u[i + 1]
-            a[i] = ai
-            v[i] += ai * hh
-    else:
-        for i in range(P, top):
-            ai = diag[i] * u[i] + u[i - 1] + u[i + 1] + gamma * u[i - 2] + gamma * u[i + 2]
-            a[i] = ai
-            v[i] += ai * hh
-    for i in range(max(top, P), C):  # the right end's masses (no neighbours beyond N)
-        a[i] = _edge_force(u, diag, gamma, i)
+    for i in range(C):
         v[i] += a[i] * hh
     for k in range(g_idx.size):
         i = g_idx[k]
