@@ -121,7 +121,10 @@ def simulate_chain(
         left_layer[_strength], right_layer[_strength], initial ("rest" | "static"),
         initial_displacement, initial_velocity, tension_end ("matched" | "free"),
         prescribed_speed, prescribed_start, window, snapshot_times, gamma (next-nearest
-        neighbour stiffness, default 0), beta (substrate stiffness, default 1)).
+        neighbour stiffness, default 0), beta (substrate stiffness, default 1), early_stop
+        (default False; True ends a run once it has settled or arrested,
+        ``atlas.simulation.stopping``) with settle_tol (1e-4), settle_min_failures (80) and
+        arrest_quiet (100)). ``settings["stop_reason"]`` says why a run ended.
 
     Returns
     -------
