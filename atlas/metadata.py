@@ -661,6 +661,15 @@ _SIM_STAGE_VARS = {
             "max |u| beyond the criterion window",
             "largest |u|/u_s ahead of the criterion window during the run",
         ),
+        "simulated_time": _var(
+            "simulated time", "time at which the run ended, units of spacing/v_c"
+        ),
+        "stop_reason": _var(
+            "why the run ended",
+            "t_end, right_end (the tip reached the stopping margin), max_failures, settled or "
+            "arrested (the early-stopping rule, atlas.simulation.stopping)",
+            kind="label",
+        ),
         "curve_criterion": _var("criterion of the atlas curve", "criterion name (the IT "
                                 "schemes share the incubation curve)", kind="label"),
         "curve_load": _var("load case of the atlas curve", "load case name", kind="label"),
@@ -717,6 +726,29 @@ _SIM_STAGE_VARS = {
             "nearest admissible steady speed",
             "the admissible steady speed closest to the measured speed; NaN if none",
         ),
+        "target_speed": _var(
+            "atlas speed the force was chosen for",
+            "admissible atlas speed whose force F(v) is the applied force (the force grid is "
+            "spaced in speed); NaN for the forces below the smallest admissible force",
+        ),
+        "start_speed": _var(
+            "speed of the initial steady state",
+            "speed of the Wiener-Hopf state a steady start begins in; NaN for runs from rest",
+        ),
+        "stop_reason": _var(
+            "why the run ended",
+            "0 t_end reached, 1 crack reached the end of the chain or max_failures, "
+            "2 stopped early: arrested, 3 stopped early: settled (atlas.simulation.stopping)",
+            kind=_COUNT,
+        ),
+        "simulated_time": _var(
+            "simulated time", "time at which the run ended, units of spacing/v_c"
+        ),
+        "mass_steps": _var(
+            "mass-steps of the run",
+            "chain masses times Verlet steps of the run (the campaign's work measure)",
+            kind=_COUNT,
+        ),
         "curve_criterion": _var("criterion of the atlas curve", "criterion name", kind="label"),
         "curve_load": _var("load case of the atlas curve", "load case name", kind="label"),
         "curve_parameters": _var("parameters of the atlas curve", "name=value text",
@@ -742,7 +774,8 @@ _SIM_SCHEMA = {
             **{n: ("run",) for n in _RUN_VARS},
             **{n: ("run",) for n in ("parameter", "regime", "predicted_speed",
                                      "force_atlas_at_speed", "force_paper_eq5", "opening",
-                                     "max_u_beyond_window")},
+                                     "max_u_beyond_window", "simulated_time",
+                                     "stop_reason")},
             "steady_speed": ("run", "root"),
             "steady_admissible": ("run", "root"),
             **_CURVE_VARS,
@@ -756,7 +789,8 @@ _SIM_SCHEMA = {
             **{n: ("run",) for n in _RUN_VARS},
             **{n: ("run",) for n in ("regime", "period", "speed_min", "speed_max",
                                      "n_admissible", "reached_admissible",
-                                     "nearest_steady_speed")},
+                                     "nearest_steady_speed", "target_speed", "start_speed",
+                                     "stop_reason", "simulated_time", "mass_steps")},
             "steady_speed": ("run", "root"),
             "steady_admissible": ("run", "root"),
             **_CURVE_VARS,
