@@ -12,6 +12,9 @@ dt = 0.01) after the main campaign (``pipelines.verify.main`` calls ``main`` bel
 dt = 0.02. Units: k = M = 1, spacing 1, speeds in sqrt(k/M); forces F/(k u_s) (incident_wave:
 the strain amplitude a/u_s).
 
+The strip of N rows is checked here too, by its 2-D simulation (``run_strip_verify``: N = 2, 5
+at v = 0.5, 0.7, 0.85; quick: N = 2 at 0.7), stored as ``strip_runs`` in the same JSON.
+
 Usage: ``python -m pipelines.verify_lattice [--quick] [--out PATH] [--serial | --processes N]``.
 """
 
@@ -119,15 +122,38 @@ def main(argv=None, *, executor: dict | None = None) -> int:
         executor = {"serial": True} if args.serial else {"processes": args.processes}
     t0 = time.perf_counter()
     rows = run_lattice_verify(quick=args.quick, executor=executor)
+    strip_rows = run_strip_verify(quick=args.quick)
     from atlas.io import atomic_write
 
     payload = {"tolerance": TOLERANCE, "sim": QUICK_SIM if args.quick else FULL_SIM,
-               "runs": rows}
+               "runs": rows, "strip_runs": strip_rows}
     atomic_write(args.out, json.dumps(payload, indent=1, default=float))
     print(report(rows))
-    print(f"wrote {args.out}: {len(rows)} runs in {time.perf_counter() - t0:.1f} s")
+    print(strip_report(strip_rows))
+    print(f"wrote {args.out}: {len(rows) + len(strip_rows)} runs in "
+          f"{time.perf_counter() - t0:.1f} s")
     bad = [r for r in rows if not abs(r["relative_error"]) <= TOLERANCE]
+    bad += [r for r in strip_rows if not abs(r["rel_error"]) <= TOLERANCE]
     return 1 if bad else 0
+
+
+def run_strip_verify(*, quick: bool = False) -> list[dict]:
+    """The strip of N rows by its 2-D simulation (atlas.simulation.strip): the force-speed
+    relation of the remote point force at v = 0.5, 0.7, 0.85 for N = 2 and 5 (quick: N = 2 at
+    v = 0.7), F/F_atlas(v_sim) - 1 within TOLERANCE. Serial: six runs of ~0.5 s CPU each."""
+    from atlas.simulation.strip import strip_force_speed_check
+
+    if quick:
+        return strip_force_speed_check(rows=(2,), speeds=(0.7,))
+    return strip_force_speed_check()
+
+
+def strip_report(rows) -> str:
+    lines = ["strip N  target v   measured v  F/F_atlas(v_sim) - 1"]
+    for r in rows:
+        lines.append(f"{r['rows']:7d} {r['v_target']:9.4f} {r['v_sim']:11.6f} "
+                     f"{r['rel_error']:+12.2e}")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
