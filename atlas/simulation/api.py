@@ -51,8 +51,9 @@ def make_kernel(criterion="brittle", *, tau=None, D=None, p=None, d=None, psi=No
     return kernel_for(criterion, tau=tau, D=D, p=p, d=d)
 
 
-def run(settings: SimulationSettings, kernel) -> SimulationResult:
-    """Run ``settings`` with ``kernel`` (dt reduced to fit the kernel's step multiple)."""
+def run(settings: SimulationSettings, kernel, past=None) -> SimulationResult:
+    """Run ``settings`` with ``kernel`` (dt reduced to fit the kernel's step multiple);
+    ``past(t, n)``: the displacements before t = 0 for the criterion state (None: rest)."""
     dt = step_for_kernel(settings.dt, kernel)
     if dt != settings.dt:
         settings = settings.with_dt(dt)
@@ -73,8 +74,8 @@ def run(settings: SimulationSettings, kernel) -> SimulationResult:
             )
         from .numba_kernels import run_numba
 
-        return run_numba(settings, kernel)
-    return run_numpy(settings, kernel)
+        return run_numba(settings, kernel, past)
+    return run_numpy(settings, kernel, past)
 
 
 def simulate_chain(
@@ -90,6 +91,7 @@ def simulate_chain(
     pseudo_span: int = 1,
     kernel=None,
     engine: str = "numpy",
+    past: Callable | None = None,
     **options,
 ) -> SimulationResult:
     """Simulate the chain with a running crack and return the failure history.
@@ -115,6 +117,11 @@ def simulate_chain(
         Use this kernel instead of looking one up from ``criterion``.
     engine : {"numpy", "numba", "auto"}
         The NumPy reference engine, the compiled one, or compiled where possible.
+    past : callable, optional
+        ``past(t, n)``: the displacements at t <= 0 that the criterion state (IT window, TB
+        damage, structural-temporal integrals) is built from, e.g. ``steady_past(v, u0, n0)``
+        with ``steady_initial_state(v, n, n0, u0)`` as the initial arrays (a steady start with
+        its past). None: the chain rested at the initial displacement before t = 0.
     **options
         Chain, load, integrator and stopping options: the fields of ``SimulationSettings``
         (n_masses, n0, load_site, dt in (0, 0.1], t_end, max_failures, stop_margin,
@@ -136,7 +143,7 @@ def simulate_chain(
             criterion, tau=tau, D=D, p=p, d=d, psi=psi, pseudo_span=pseudo_span,
             prescribed=settings.prescribed_speed is not None,
         )
-    return run(settings, kernel)
+    return run(settings, kernel, past)
 
 
 def prescribed_tip_profile(v: float, n_masses: int = 800, n0: int = 50, half_width: float = 30.0):
@@ -173,7 +180,8 @@ def steady_initial_state(v: float, n_masses: int, n0: int, u0: float, *, profile
     default, or a callable ``profile(v, eta, derivative=0|1)``). u0 = u_s for the brittle
     criterion, u_s/Psi (IT), u_s/Lambda (TB). Units: u_s, v_c, lattice spacing.
     Started this way, a run isolates the stability of the steady state from the transient
-    that leads to it from rest.
+    that leads to it from rest. The integral criteria also need the state's past: pass
+    ``past=steady_past(v, u0, n0)`` (``atlas.simulation.links``) to ``simulate_chain``.
 
     With ``load_site`` and ``force`` (remote_point_force), the masses left of the load site
     get the state that the point force leaves there in the steady regime: a left-running wave

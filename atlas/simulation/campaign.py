@@ -45,19 +45,24 @@ class CampaignConfig:
 
 
 def _start_state(task: dict):
-    """Wiener-Hopf steady state at the start speed: u0 from F = Phi_load(v) u0 (u_s = 1)."""
+    """Wiener-Hopf steady state at the start speed: u0 from F = Phi_load(v) u0 (u_s = 1).
+    Returns (u, du/dt, past): the past (``links.steady_past``) gives the criterion states
+    (IT window, TB damage, structural-temporal integrals) the steady state's history."""
     from atlas.loads import force_ratio
 
     from .api import steady_initial_state
+    from .links import steady_past
 
     v = float(task["v_start"])
     sim = task["sim"]
     u0 = task["force"] / float(np.asarray(force_ratio(v, task["load"])).ravel()[0])
+    past = steady_past(v, u0, sim["n0"])
     if task["load"] == "remote_point_force":
         site = sim.get("load_site", sim["n0"] // 2)
-        return steady_initial_state(v, sim["n_masses"], sim["n0"], u0, load_site=site,
-                                    force=task["force"])
-    return steady_initial_state(v, sim["n_masses"], sim["n0"], u0)
+        u, vel = steady_initial_state(v, sim["n_masses"], sim["n0"], u0, load_site=site,
+                                      force=task["force"])
+        return u, vel, past
+    return (*steady_initial_state(v, sim["n_masses"], sim["n0"], u0), past)
 
 
 def run_task(task: dict) -> dict:
@@ -78,12 +83,15 @@ def run_task(task: dict) -> dict:
     sim.setdefault("engine", "auto")
     if task["load"] == "far_field_tension":
         sim["tension_end"] = "free" if task["start"] == "steady" else "matched"
+    past = None
     if task["start"] == "steady":
         if not (np.isfinite(task["v_start"]) and 0 < task["v_start"] < 1):
             raise ValueError(f"start='steady' needs a start speed in (0, 1): {task}")
-        u, vel = _start_state(task)
+        u, vel, past = _start_state(task)
         sim.update(initial_displacement=u, initial_velocity=vel)
-    r = simulate_chain(task["force"], load=task["load"], kernel=kernel, **sim)
+        if not task.get("steady_past", True):
+            past = None  # the former steady start: the kernels' constant past
+    r = simulate_chain(task["force"], load=task["load"], kernel=kernel, past=past, **sim)
     return {
         "fail_index": r.fail_index,
         "fail_time": r.fail_time,
@@ -153,6 +161,10 @@ def task_key(task: dict) -> str:
     """A stable name for a task's stored result (hash of everything that defines the run)."""
     keep = {k: task[k] for k in ("criterion", "params", "load", "force", "start", "v_start",
                                  "sim")}
+    if task["start"] == "steady":
+        # steady starts carry their past since the kernel protocol has one: a stored run of
+        # the former constant-past start must not be resumed as one of them
+        keep["steady_past"] = bool(task.get("steady_past", True))
     text = json.dumps(keep, sort_keys=True, default=float)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 

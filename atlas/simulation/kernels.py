@@ -7,8 +7,16 @@ A *kernel spec* is any object with
 - ``name`` (str) and ``params`` (dict of floats): recorded in the run's settings;
 - ``step_multiple`` (float or None): a time the Verlet step must divide (the incubation time
   tau of a ring-buffer window); the simulator reduces dt to ``step_multiple/ceil(...)``;
-- ``build(n, u_init, dt)``: a fresh *kernel state* for n bonds whose history before t = 0 is the
-  displacement ``u_init`` (the chain was at rest there forever);
+- ``build(n, u_init, dt, past=None)``: a fresh *kernel state* for n bonds whose history before
+  t = 0 is the displacement ``u_init`` (the chain was at rest there forever), or, with ``past``,
+  the displacements ``past(t, n)`` at t <= 0 (``past(0, n)`` = u_init; e.g. the steady state's
+  u_i(t) = u0 w(i - n0 + 1/2 - v t), ``links.steady_past``). The integral criteria need it
+  (the IT window over [-tau, 0], the TB damage accumulated before t = 0, the structural-temporal
+  integrals); a steady start without it lacks its past. Brittle needs none. ``past`` may carry
+  ``speed`` (the steady speed: the structural-temporal kernel's first speed estimate) and
+  ``integral(fn, n)`` = int_{-inf}^0 fn(u_i(t)) dt per bond (required by the TB kernels: the
+  damage has no finite window). Kernels of plug-in criteria get ``past`` (a keyword) only
+  when a run has one;
 - ``compiled`` (optional): ``(family_code, float_params)`` understood by the compiled engine
   (``atlas.simulation.numba_kernels``); absent or None: the run uses the NumPy engine.
 
@@ -59,6 +67,69 @@ __all__ = [
 ]
 
 U_S = 1.0  # static strength; the simulator works in units of u_s
+
+
+# ----------------------------------------------------------------------------------------------
+# the past before t = 0 (shared by both engines: the same arrays, so the same bits)
+# ----------------------------------------------------------------------------------------------
+def _past_samples(past, n, u_init, dt, count):
+    """rows[q] = u(t = -q dt), q = 0..count (rows[0] = u_init exactly). Bonds beyond the last
+    nonzero u_init get 0 (the compiled engine skips masses exactly at rest: their criterion
+    state must be that of a bond that never moved)."""
+    u_init = np.asarray(u_init, dtype=float)
+    rows = np.empty((count + 1, n))
+    rows[0] = u_init
+    for q in range(1, count + 1):
+        rows[q] = np.asarray(past(-q * dt, n), dtype=float).reshape(-1)
+    nz = np.flatnonzero(u_init)
+    rows[:, (int(nz[-1]) + 1 if nz.size else 0):] = 0.0
+    if not np.all(np.isfinite(rows)):
+        raise ValueError("past(t, n) is not finite on [-tau, 0]")
+    return rows
+
+
+def incubation_past(past, n, u_init, dt, m):
+    """(buf, S, g) of the ring buffer (``IncubationState``'s layout, newest row k = 0: row
+    (-q) mod (m + 1) holds t = -q dt) filled with the past over [-tau, 0], tau = m dt;
+    g = S - (s(0) + s(-tau))/2 - m u_s (eq:itor0 scaled by m)."""
+    rows = _past_samples(past, n, u_init, dt, m)
+    R = m + 1
+    buf = np.empty((R, n))
+    for q in range(R):
+        buf[(-q) % R] = rows[q]
+    S = buf.sum(axis=0)
+    g = S - 0.5 * (buf[0] + buf[1 % R]) - m * U_S
+    return buf, S, g
+
+
+def damage_past(past, n, u_init, p):
+    """Damage at t = 0, int_{-inf}^0 (u_i/u_s - 1)_+^p dt (eq:TBcrit0), from ``past.integral``."""
+    integral = getattr(past, "integral", None)
+    if integral is None:
+        raise ValueError("past for a Tuler-Butcher kernel needs integral(fn, n) "
+                         "(links.steady_past provides it)")
+
+    def rate(u):
+        return np.maximum(np.asarray(u, dtype=float) - U_S, 0.0) ** p
+
+    dmg = np.asarray(integral(rate, n), dtype=float).reshape(-1)
+    nz = np.flatnonzero(np.asarray(u_init))
+    dmg[(int(nz[-1]) + 1 if nz.size else 0):] = 0.0
+    if dmg.size != n or not np.all(np.isfinite(dmg)):
+        raise ValueError("past.integral(fn, n) must return n finite values")
+    return dmg
+
+
+def structural_past(past, n, u_init, dt, count):
+    """(C, D) at t = -q dt, q = 0..count, rows q: C = int_0^t u (C(t) = -int_t^0 u), D = int_0^t C,
+    by the kernel's own trapezoid with the end correction, integrated backwards from t = 0."""
+    u = _past_samples(past, n, u_init, dt, count)
+    C = np.zeros((count + 1, n))
+    D = np.zeros((count + 1, n))
+    for q in range(1, count + 1):
+        C[q] = C[q - 1] - 0.5 * dt * (u[q] + u[q - 1])
+        D[q] = D[q - 1] - 0.5 * dt * (C[q] + C[q - 1]) - (dt * dt / 12.0) * (u[q] - u[q - 1])
+    return C, D
 
 
 # ----------------------------------------------------------------------------------------------
@@ -156,20 +227,23 @@ class IncubationState:
 
     reintegrate = False
 
-    def __init__(self, n, u_init, dt, tau, resum=4096):
+    def __init__(self, n, u_init, dt, tau, resum=4096, past=None):
         m = int(round(tau / dt))
         if m < 1 or abs(m * dt - tau) > 1e-9 * max(tau, 1.0):
             raise ValueError(f"tau={tau} must be a positive multiple of dt={dt}")
         self.m, self.tau, self.dt = m, tau, dt
         self.rows = m + 1
-        s_init = self.signal_all(np.asarray(u_init, dtype=float))
-        self.buf = np.tile(s_init, (self.rows, 1))
-        self.S = self.rows * s_init
-        self.S_new = self.S.copy()
         self.k = 0  # row of the newest sample
         self.resum, self.count = resum, 0
         self.c = m * U_S
-        self.g = self.S - s_init - self.c  # committed functional at t_n (all bonds)
+        if past is None:
+            s_init = self.signal_all(np.asarray(u_init, dtype=float))
+            self.buf = np.tile(s_init, (self.rows, 1))
+            self.S = self.rows * s_init
+            self.g = self.S - s_init - self.c  # committed functional at t_n (all bonds)
+        else:  # the window over [-tau, 0] holds the given past (the signal is u)
+            self.buf, self.S, self.g = incubation_past(past, n, u_init, dt, m)
+        self.S_new = self.S.copy()
         self.g_new = self.g.copy()
 
     # the signal whose window mean is compared with u_s (overridden by structural_temporal)
@@ -239,16 +313,16 @@ class StructuralTemporalState(FailureSpeedEstimate):
 
     dM/dt = [C(t) - C(t - tau) - C(t - l) + C(t - tau - l)] / (tau l). D between grid times by
     cubic Hermite on (D, C); before t = 0 the chain rested at u_init (C = u_init t, D =
-    u_init t^2/2). v~ from the last ``span`` failure intervals, relaxed while no bond fails
-    (as the pseudo-instantaneous IT scheme), 1 before the second failure, clipped to
-    [V_FLOOR, 1]. Every bond ahead of the tip is tracked (the window is not used: D needs the
-    whole history).
+    u_init t^2/2), or the given past (``structural_past``). v~ from the last ``span`` failure
+    intervals, relaxed while no bond fails (as the pseudo-instantaneous IT scheme), 1 (or the
+    past's ``speed`` if it has one) before the second failure, clipped to [V_FLOOR, 1]. Every
+    bond ahead of the tip is tracked (the window is not used: D needs the whole history).
     """
 
     V_FLOOR = 0.05
     GRACE = 1.5
 
-    def __init__(self, n, u_init, dt, tau, d, span=2):
+    def __init__(self, n, u_init, dt, tau, d, span=2, past=None):
         m = int(round(tau / dt))
         if m < 1 or abs(m * dt - tau) > 1e-9 * max(tau, 1.0):
             raise ValueError(f"tau={tau} must be a positive multiple of dt={dt}")
@@ -260,12 +334,20 @@ class StructuralTemporalState(FailureSpeedEstimate):
         self.u_prev = self.u_init.copy()
         self.step = 0  # committed steps: the state is at t_step
         self.v_est, self.v_last, self.t_last = 1.0, None, None
+        # the past: C and D at t = -q dt (rows q), or None (rest at u_init: closed forms)
+        self.pC = self.pD = None
+        if past is not None:
+            self.pC, self.pD = structural_past(past, n, u_init, dt, self.rows)
+            if getattr(past, "speed", None) is not None:  # the steady speed: first estimate
+                self._set_speed(float(past.speed))
         self.C_new = np.zeros(n)
         self.D_new = np.zeros(n)
 
     # --- history lookups (rows <= step committed; step + 1 the trial values) -----------------
     def _row(self, j, which, sl):
         if j < 0:
+            if self.pC is not None:
+                return (self.pC if which == "C" else self.pD)[-j, sl]
             t = j * self.dt
             return self.u_init[sl] * (t if which == "C" else 0.5 * t * t)
         if j == self.step + 1:
@@ -346,9 +428,11 @@ class StructuralTemporalState(FailureSpeedEstimate):
 class TulerButcherState:
     """g = int_0^t H(u - u_s)(u/u_s - 1)^p dtheta - D (eq:TBcrit0: p = 2), trapezoidal, O(1)."""
 
-    def __init__(self, n, u_init, dt, D, p=2.0):
+    def __init__(self, n, u_init, dt, D, p=2.0, past=None):
         self.D, self.p, self.half_dt = D, float(p), 0.5 * dt
         self.g = np.full(n, -float(D))  # damage - D, committed
+        if past is not None:  # the damage accumulated before t = 0
+            self.g = damage_past(past, n, u_init, self.p) - float(D)
         self.g_new = self.g.copy()
         self.rate = self._rate(np.asarray(u_init, dtype=float))
         self.rate_new = self.rate.copy()
@@ -459,20 +543,22 @@ class Kernel:
     def compiled(self):
         return FAMILY_CODES[self.family], dict(self.params)
 
-    def build(self, n, u_init, dt):
+    def build(self, n, u_init, dt, past=None):
+        """The kernel state; ``past(t, n)``: the displacements at t <= 0 (module docstring).
+        Brittle and the pseudo-instantaneous scheme have no memory of the past."""
         p = self.params
         if self.family == "brittle":
             return BrittleState(n, u_init, dt)
         if self.family == "incubation":
-            return IncubationState(n, u_init, dt, p["tau"])
+            return IncubationState(n, u_init, dt, p["tau"], past=past)
         if self.family == "incubation_reintegrate":
-            return IncubationReintegrateState(n, u_init, dt, p["tau"])
+            return IncubationReintegrateState(n, u_init, dt, p["tau"], past=past)
         if self.family == "structural_temporal":
             return StructuralTemporalState(
-                n, u_init, dt, p["tau"], p["d"], span=int(p.get("span", 2))
+                n, u_init, dt, p["tau"], p["d"], span=int(p.get("span", 2)), past=past
             )
         if self.family == "tuler_butcher":
-            return TulerButcherState(n, u_init, dt, p["D"], p.get("p", 2.0))
+            return TulerButcherState(n, u_init, dt, p["D"], p.get("p", 2.0), past=past)
         if self.family == "incubation_pseudo":
             return PseudoState(n, u_init, dt, self.table, span=int(p.get("span", 1)))
         raise ValueError(f"unknown kernel family {self.family!r}")

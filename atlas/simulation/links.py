@@ -26,8 +26,8 @@ A run started on the Wiener-Hopf steady state (``steady_initial_state``) had a p
 integral criteria need it over the last tau (IT) for the links and for the bonds, otherwise the
 window means of t < tau see a constant past, which overestimates them (a link behind the tip
 would meet |x| instead of its window mean). ``steady_past`` gives that past from the profile,
-and ``monitor_links(..., past=...)`` loads it into the link windows and, for the incubation
-bonds, into the bonds' ring buffer.
+and ``monitor_links(..., past=...)`` loads it into the link windows and, through the kernel
+protocol's ``build(..., past=)``, into the bonds' criterion states (IT window, TB damage).
 
 Units: displacements in u_s, times in 1/v_c, rho in units of u_s, link indices = the left mass.
 """
@@ -39,8 +39,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["LinkEvent", "LinkMonitor", "MonitoredKernel", "monitor_links", "simulate_with_links",
-           "steady_past"]
+__all__ = ["LinkEvent", "LinkMonitor", "MonitoredKernel", "SteadyPast", "monitor_links",
+           "simulate_with_links", "steady_past"]
 
 LINK_FAMILIES = ("brittle", "incubation", "tuler_butcher", "generalised_tuler_butcher")
 
@@ -70,18 +70,52 @@ class LinkEvent:
         return self.link >= 0
 
 
-def steady_past(v: float, u0: float, n0: int, *, profile=None):
+class SteadyPast:
     """The past of the steady state that ``steady_initial_state(v, n, n0, u0)`` starts:
     u_i(t) = u0 w(i - n0 + 1/2 - v t) for t <= 0 (eta measured from the tip, which was v|t|
-    further left). Returns ``past(t, n) -> u`` (t a float <= 0, n masses). Units u_s, 1/v_c."""
-    if profile is None:
-        from atlas.profile import profile
+    further left). ``past(t, n) -> u`` (t a float <= 0, n masses), the kernel protocol's past
+    (``atlas.simulation.kernels``); ``speed`` = v. Units u_s, 1/v_c."""
 
-    def past(t, n):
-        eta = np.arange(int(n)) - int(n0) + 0.5 - float(v) * float(t)
-        return float(u0) * np.asarray(profile(float(v), eta), dtype=float).reshape(-1)
+    #: the damage integral's reach ahead of the tip (lattice spacings); see ``integral``
+    REACH = 100.0
+    #: its step in eta: the trapezoid error on the C^1 integrand (w - Lambda)_+^2 is
+    #: O(h^2) ~ 1e-5 of the damage (halving it changed the damage by < 1e-6 relative)
+    STEP = 1.0 / 128.0
 
-    return past
+    def __init__(self, v, u0, n0, profile=None):
+        if profile is None:
+            from atlas.profile import profile
+        self.speed, self.u0, self.n0, self.profile = float(v), float(u0), int(n0), profile
+
+    def _eta(self, n):
+        return np.arange(int(n)) - self.n0 + 0.5
+
+    def __call__(self, t, n):
+        eta = self._eta(n) - self.speed * float(t)
+        return self.u0 * np.asarray(self.profile(self.speed, eta), dtype=float).reshape(-1)
+
+    def integral(self, fn, n):
+        """int_{-inf}^0 fn(u_i(t)) dt = (1/v) int_{eta_i}^inf fn(u0 w(s)) ds per bond, for a
+        rate fn that vanishes at u0 w < u_s (the TB damage of eq:TBcrit0). One trapezoid on
+        [0, REACH] in s, step STEP, shared by all bonds: fn(u0 w) vanishes beyond REACH for an
+        admissible state (u0 w < u_s in the far field, the TB admissibility condition).
+        Bonds behind the tip (eta_i < 0, broken) get the value at eta = 0 (their damage is
+        never used); bonds beyond REACH get 0."""
+        eta = self._eta(n)
+        k_max = int(round(self.REACH / self.STEP))
+        s = self.STEP * np.arange(k_max + 1)
+        f = np.asarray(fn(self.u0 * np.asarray(self.profile(self.speed, s), dtype=float)),
+                       dtype=float).reshape(-1)
+        seg = 0.5 * self.STEP * (f[1:] + f[:-1])
+        tail = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0]])  # int_{s_k}^{REACH}
+        return np.interp(np.clip(eta, 0.0, None), s, tail, right=0.0) / self.speed
+
+
+def steady_past(v: float, u0: float, n0: int, *, profile=None) -> SteadyPast:
+    """The past of the steady state that ``steady_initial_state(v, n, n0, u0)`` starts:
+    u_i(t) = u0 w(i - n0 + 1/2 - v t) for t <= 0 (``SteadyPast``; pass it as ``past=`` to
+    ``simulate_chain``). Units u_s, 1/v_c."""
+    return SteadyPast(v, u0, n0, profile)
 
 
 class LinkMonitor:
@@ -235,31 +269,17 @@ class MonitoredKernel:
 
     compiled = None  # the NumPy engine runs it
 
-    def build(self, n, u_init, dt):
-        state = self.inner.build(n, u_init, dt)
-        if self.past is not None and hasattr(state, "buf") and hasattr(state, "rows"):
-            _load_bond_past(state, self.past, n, dt)
+    def build(self, n, u_init, dt, past=None):
+        past = self.past if past is None else past
+        # the bonds' criterion state gets the same past (kernel protocol: IT window, TB damage)
+        state = (self.inner.build(n, u_init, dt) if past is None
+                 else self.inner.build(n, u_init, dt, past=past))
         lo, hi = self.links if self.links is not None else (
             self.layers[0], n - 1 - self.layers[1])
         family = getattr(self.inner, "family", self.inner.name)
         self.monitor = LinkMonitor(family, self.inner.params, self.rho, n, u_init, dt,
-                                   lo=lo, hi=hi, past=self.past, cone=self.cone)
+                                   lo=lo, hi=hi, past=past, cone=self.cone)
         return _MonitoredState(state, self.monitor, dt)
-
-
-def _load_bond_past(state, past, n, dt):
-    """Fill an incubation bond state's ring buffer with the steady past (rows at
-    t = -m dt .. 0) instead of the constant initial displacement (kernels.IncubationState's
-    layout: row k is the newest sample, (k + 1) mod (m + 1) the oldest)."""
-    if type(state).__name__ != "IncubationState":
-        return  # the other integral states have no window over the past
-    rows, k = state.rows, state.k
-    for j in range(rows):  # row (k - j) mod rows holds t = -j dt
-        state.buf[(k - j) % rows] = state.signal_all(past(-j * dt, n))
-    state.S = state.buf.sum(axis=0)
-    state.g = state.S - 0.5 * (state.buf[k] + state.buf[(k + 1) % rows]) - state.c
-    state.S_new = state.S.copy()
-    state.g_new = state.g.copy()
 
 
 def monitor_links(kernel, rho, *, links=None, past=None, layers=(0, 0),
@@ -274,9 +294,9 @@ def simulate_with_links(force, rho, *, criterion="brittle", tau=None, D=None, p=
     """``simulate_chain`` with a link monitor: returns (SimulationResult, LinkEvent).
 
     ``start_speed``: start on the Wiener-Hopf steady state at that speed (u0 from
-    F = Phi_load(v) u0), with its past loaded into the link windows and the incubation bonds
-    (``steady_past``); None: from rest (or the given initial arrays). ``options``: the fields
-    of ``SimulationSettings`` (the engine is the NumPy one). The monitor ignores the links
+    F = Phi_load(v) u0), with its past loaded into the link windows and the bonds' criterion
+    states (``steady_past``); None: from rest (or the given initial arrays). ``options``: the
+    fields of ``SimulationSettings`` (the engine is the NumPy one). The monitor ignores the links
     that the chain's ends can have influenced by time t (closer than c t + ``cone_margin`` to
     the end of the layers, c the long-wave speed): there the finite chain's boundaries (the
     dashpot end is exact for long waves only; the layers) have changed the infinite chain's

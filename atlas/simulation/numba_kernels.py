@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from .events import N_BISECT, N_SCAN
-from .kernels import FAMILY_CODES
+from .kernels import FAMILY_CODES, damage_past, incubation_past, structural_past
 from .model import ChainModel
 from .settings import SimulationSettings
 from .stepper import finish_result, initial_state
@@ -198,11 +198,14 @@ def _signal(family, weights, u, i):
 
 
 @njit(cache=True)
-def _st_row(j, want_d, lo, hi, step, C, D, C_new, D_new, u_init, dt, tmp):
+def _st_row(j, want_d, lo, hi, step, C, D, C_new, D_new, u_init, pC, pD, dt, tmp):
     """C or D at grid time t_j as a 1-D array over the bonds (kernels.StructuralTemporalState
     ._row): a buffer row, the trial values (j = step + 1), or the rest history before t = 0
-    (written into ``tmp`` on [lo, hi))."""
+    (written into ``tmp`` on [lo, hi)) or the given past (pC, pD at t = -q dt, rows q; a 1 x 1
+    dummy when the run has none)."""
     if j < 0:
+        if pC.shape[0] > 1:  # the given past (kernels.structural_past): row -j
+            return pD[-j] if want_d else pC[-j]
         t = j * dt
         c = 0.5 * t * t if want_d else t
         for i in range(lo, hi):
@@ -215,47 +218,51 @@ def _st_row(j, want_d, lo, hi, step, C, D, C_new, D_new, u_init, dt, tmp):
 
 
 @njit(cache=True)
-def _st_add_at(time_, want_d, sign, lo, hi, acc, step, C, D, C_new, D_new, u_init, dt, tmps):
+def _st_add_at(time_, want_d, sign, lo, hi, acc, step, C, D, C_new, D_new, u_init, pC, pD, dt,
+               tmps):
     """acc += sign * (D by Hermite on (D, C), or C linearly) at an arbitrary past time."""
     q = time_ / dt
     j = math.floor(q + 1e-12)
     f = q - j
     if abs(f) < 1e-12:
-        r = _st_row(j, want_d, lo, hi, step, C, D, C_new, D_new, u_init, dt, tmps[0])
+        r = _st_row(j, want_d, lo, hi, step, C, D, C_new, D_new, u_init, pC, pD, dt, tmps[0])
         for i in range(lo, hi):
             acc[i] += sign * r[i]
         return
-    c0 = _st_row(j, False, lo, hi, step, C, D, C_new, D_new, u_init, dt, tmps[0])
-    c1 = _st_row(j + 1, False, lo, hi, step, C, D, C_new, D_new, u_init, dt, tmps[1])
+    c0 = _st_row(j, False, lo, hi, step, C, D, C_new, D_new, u_init, pC, pD, dt, tmps[0])
+    c1 = _st_row(j + 1, False, lo, hi, step, C, D, C_new, D_new, u_init, pC, pD, dt, tmps[1])
     if not want_d:
         for i in range(lo, hi):
             acc[i] += sign * (c0[i] + f * (c1[i] - c0[i]))
         return
-    d0 = _st_row(j, True, lo, hi, step, C, D, C_new, D_new, u_init, dt, tmps[2])
-    d1 = _st_row(j + 1, True, lo, hi, step, C, D, C_new, D_new, u_init, dt, tmps[3])
+    d0 = _st_row(j, True, lo, hi, step, C, D, C_new, D_new, u_init, pC, pD, dt, tmps[2])
+    d1 = _st_row(j + 1, True, lo, hi, step, C, D, C_new, D_new, u_init, pC, pD, dt, tmps[3])
     for i in range(lo, hi):
         acc[i] += sign * _hermite(f, d0[i], c0[i] * dt, d1[i], c1[i] * dt)
 
 
 @njit(cache=True)
-def _st_window(n_end, want_d, lo, hi, acc, step, C, D, C_new, D_new, u_init, dt, m, tau, ell,
+def _st_window(n_end, want_d, lo, hi, acc, step, C, D, C_new, D_new, u_init, pC, pD, dt, m, tau,
+               ell,
                tmps):
     """acc[lo:hi] = D(t) - D(t - tau) - D(t - l) + D(t - tau - l) (or the same of C), in the
     order of the NumPy kernel's operations, t = t_{n_end}."""
     t = n_end * dt
-    r0 = _st_row(n_end, want_d, lo, hi, step, C, D, C_new, D_new, u_init, dt, tmps[0])
+    r0 = _st_row(n_end, want_d, lo, hi, step, C, D, C_new, D_new, u_init, pC, pD, dt, tmps[0])
     for i in range(lo, hi):
         acc[i] = r0[i]
-    r1 = _st_row(n_end - m, want_d, lo, hi, step, C, D, C_new, D_new, u_init, dt, tmps[1])
+    r1 = _st_row(n_end - m, want_d, lo, hi, step, C, D, C_new, D_new, u_init, pC, pD, dt, tmps[1])
     for i in range(lo, hi):
         acc[i] -= r1[i]
-    _st_add_at(t - ell, want_d, -1.0, lo, hi, acc, step, C, D, C_new, D_new, u_init, dt, tmps)
-    _st_add_at(t - tau - ell, want_d, 1.0, lo, hi, acc, step, C, D, C_new, D_new, u_init, dt,
+    _st_add_at(t - ell, want_d, -1.0, lo, hi, acc, step, C, D, C_new, D_new, u_init, pC, pD, dt,
+               tmps)
+    _st_add_at(t - tau - ell, want_d, 1.0, lo, hi, acc, step, C, D, C_new, D_new, u_init, pC, pD,
+               dt,
                tmps)
 
 
 @njit(cache=True)
-def _st_trial(lo, hi, u, g_new, C, D, C_new, D_new, u_prev, u_init, step, dt, m, tau, d,
+def _st_trial(lo, hi, u, g_new, C, D, C_new, D_new, u_prev, u_init, pC, pD, step, dt, m, tau, d,
               v_est, tmps, top):
     """top: the active extent (the running integrals of masses at rest stay 0)."""
     N = top
@@ -271,7 +278,7 @@ def _st_trial(lo, hi, u, g_new, C, D, C_new, D_new, u_prev, u_init, step, dt, m,
         D_new[i] = D0 + 0.5 * dt * (C0 + cn) + (dt * dt / 12.0) * (up - un)
     ell = d / v_est
     scale = tau * ell
-    _st_window(step + 1, True, lo, hi, g_new, step, C, D, C_new, D_new, u_init, dt, m, tau,
+    _st_window(step + 1, True, lo, hi, g_new, step, C, D, C_new, D_new, u_init, pC, pD, dt, m, tau,
                ell, tmps)
     gmax = -np.inf
     for i in range(lo, hi):
@@ -283,16 +290,17 @@ def _st_trial(lo, hi, u, g_new, C, D, C_new, D_new, u_prev, u_init, step, dt, m,
 
 
 @njit(cache=True)
-def _st_start_end(i, C, D, C_new, D_new, u_init, step, dt, m, tau, d, v_est, tmps, acc):
+def _st_start_end(i, C, D, C_new, D_new, u_init, pC, pD, step, dt, m, tau, d, v_est, tmps, acc):
     ell = d / v_est
     scale = tau * ell
-    _st_window(step, True, i, i + 1, acc, step, C, D, C_new, D_new, u_init, dt, m, tau, ell,
+    _st_window(step, True, i, i + 1, acc, step, C, D, C_new, D_new, u_init, pC, pD, dt, m, tau, ell,
                tmps)
     x = acc[i]
-    _st_window(step, False, i, i + 1, acc, step, C, D, C_new, D_new, u_init, dt, m, tau, ell,
+    _st_window(step, False, i, i + 1, acc, step, C, D, C_new, D_new, u_init, pC, pD, dt, m, tau,
+               ell,
                tmps)
     dx = acc[i]
-    _st_window(step + 1, False, i, i + 1, acc, step, C, D, C_new, D_new, u_init, dt, m, tau,
+    _st_window(step + 1, False, i, i + 1, acc, step, C, D, C_new, D_new, u_init, pC, pD, dt, m, tau,
                ell, tmps)
     dx1 = acc[i]
     return x / scale - 1.0, dx / scale * dt, dx1 / scale * dt
@@ -382,7 +390,8 @@ def _set_speed(speed, v_grid, psi_grid):
 def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force, kv, g_idx,
           g_c, n0, dt, n_steps, win, right_stop, max_failures, family, fparams, weights,
           v_grid, psi_grid, span, buf, S, S_new, g, g_new, rate, rate_new, st_C, st_D, st_Cn,
-          st_Dn, st_up, st_ui, C, early, settle_tol, settle_min, quiet_min, u_fail, site_stop,
+          st_Dn, st_up, st_ui, st_pC, st_pD, C, early, settle_tol, settle_min, quiet_min, u_fail,
+site_stop,
           echo0, c_w):
     N = u.size
     fload = fload0
@@ -415,7 +424,7 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
     count = 0
     st_tau, st_d, st_m = fparams[0], fparams[3], int(fparams[4])
     st_step = 0
-    v_est = 1.0  # structural_temporal: crack speed estimate (kernels.StructuralTemporalState)
+    v_est = fparams[5]  # structural_temporal: crack speed estimate (1, or the past's speed)
     st_tmp = np.zeros((4, N))  # rest-history rows (_st_row)
     st_acc = np.zeros(N)
     tip = n0
@@ -452,7 +461,8 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
         # u = 0 do not change), so skipping it is exact
         hc = min(hi, C)
         if family == STRUCTURAL:
-            gmax = _st_trial(lo, hc, u, g_new, st_C, st_D, st_Cn, st_Dn, st_up, st_ui, st_step,
+            gmax = _st_trial(lo, hc, u, g_new, st_C, st_D, st_Cn, st_Dn, st_up, st_ui, st_pC,
+                             st_pD, st_step,
                              dt, st_m, st_tau, st_d, v_est, st_tmp, C)
         else:
             gmax = _trial(family, lo, hc, u, g_new, threshold, buf, k_row, S, S_new, g, c_m,
@@ -484,7 +494,8 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
                 if known:
                     continue
                 if family == STRUCTURAL:
-                    g0, d0, d1 = _st_start_end(i, st_C, st_D, st_Cn, st_Dn, st_ui, st_step, dt,
+                    g0, d0, d1 = _st_start_end(i, st_C, st_D, st_Cn, st_Dn, st_ui, st_pC, st_pD,
+                                               st_step, dt,
                                                st_m, st_tau, st_d, v_est, st_tmp, st_acc)
                 else:
                     g0, d0, d1 = _start_end(family, i, u0b, v0b, u, v, dt, threshold, buf,
@@ -563,7 +574,8 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
                              (1.0 - done) * dt, C)
             hc = min(hi, C)
             if family == STRUCTURAL:
-                gmax = _st_trial(lo, hc, u, g_new, st_C, st_D, st_Cn, st_Dn, st_up, st_ui,
+                gmax = _st_trial(lo, hc, u, g_new, st_C, st_D, st_Cn, st_Dn, st_up, st_ui, st_pC,
+                                 st_pD,
                                  st_step, dt, st_m, st_tau, st_d, v_est, st_tmp, C)
             else:
                 gmax = _trial(family, lo, hc, u, g_new, threshold, buf, k_row, S, S_new, g,
@@ -623,18 +635,22 @@ def _loop(u, v, a, diag, intact, beta, gamma, site, fload0, matched, base_force,
             fail_ahead[:n_fail].copy(), t, beyond, mass_steps, u, v, stop, active_steps)
 
 
-def _kernel_arrays(kernel, N, u_init, dt):
-    """Family code, float parameters and the state arrays of the compiled kernel."""
+def _kernel_arrays(kernel, N, u_init, dt, past=None):
+    """Family code, float parameters and the state arrays of the compiled kernel; ``past``:
+    the displacements at t <= 0 (kernels module docstring), through the same helpers as the
+    NumPy states (``kernels.incubation_past``, ``damage_past``, ``structural_past``), so the
+    two engines start from the same bits."""
     family, params = kernel.compiled
     dummy2 = np.zeros((1, 1))
     dummy = np.zeros(1)
-    fparams = np.zeros(5)  # [tau, p, m u_s, d, m]
+    fparams = np.zeros(6)  # [tau, p, m u_s, d, m, first speed estimate (structural)]
+    fparams[5] = 1.0
     weights = np.ones(1)
     v_grid, psi_grid = np.array([0.0, 1.0]), np.array([1.0, 1.0])
     span = int(params.get("span", 1))
     buf, S, S_new, g, g_new = dummy2, dummy, dummy, np.zeros(N), np.zeros(N)
     rate, rate_new = dummy, dummy
-    st = (dummy2, dummy2, dummy, dummy, dummy, dummy)
+    st = (dummy2, dummy2, dummy, dummy, dummy, dummy, dummy2, dummy2)
     if family in (INCUBATION, REINTEGRATE, STRUCTURAL):
         tau = float(params["tau"])
         m = int(round(tau / dt))
@@ -642,23 +658,34 @@ def _kernel_arrays(kernel, N, u_init, dt):
             raise ValueError(f"tau={tau} must be a positive multiple of dt={dt}")
         fparams[0], fparams[4] = tau, m
     if family in (INCUBATION, REINTEGRATE):
-        s_init = np.array(u_init, dtype=float)
-        buf = np.tile(s_init, (m + 1, 1))
-        S = (m + 1) * s_init
-        S_new = S.copy()
         fparams[2] = m * 1.0
-        g = S - s_init - fparams[2]
+        if past is None:
+            s_init = np.array(u_init, dtype=float)
+            buf = np.tile(s_init, (m + 1, 1))
+            S = (m + 1) * s_init
+            g = S - s_init - fparams[2]
+        else:
+            buf, S, g = incubation_past(past, N, u_init, dt, m)
+        S_new = S.copy()
         g_new = g.copy()
     elif family == STRUCTURAL:
         d = float(params["d"])
         fparams[3] = d
         rows = m + int(math.ceil(d / (V_FLOOR * dt))) + 4  # as StructuralTemporalState
         u0 = np.array(u_init, dtype=float)
-        st = (np.zeros((rows, N)), np.zeros((rows, N)), np.zeros(N), np.zeros(N), u0.copy(), u0)
+        pC = pD = dummy2
+        if past is not None:
+            pC, pD = structural_past(past, N, u0, dt, rows)
+            if getattr(past, "speed", None) is not None:
+                fparams[5] = min(max(float(past.speed), V_FLOOR), 1.0)
+        st = (np.zeros((rows, N)), np.zeros((rows, N)), np.zeros(N), np.zeros(N), u0.copy(), u0,
+              pC, pD)
     elif family == TULER_BUTCHER:
         p = float(params.get("p", 2.0))
         fparams[1] = p
         g = np.full(N, -float(params["D"]))
+        if past is not None:
+            g = damage_past(past, N, u_init, p) - float(params["D"])
         g_new = g.copy()
         r = np.maximum(np.asarray(u_init, dtype=float) - 1.0, 0.0)
         rate = r * r if p == 2.0 else np.power(r, p)
@@ -669,13 +696,14 @@ def _kernel_arrays(kernel, N, u_init, dt):
             rate_new, *st)
 
 
-def run_numba(s: SimulationSettings, kernel):
-    """Run one simulation with the compiled engine (``s.dt`` already fits the kernel)."""
+def run_numba(s: SimulationSettings, kernel, past=None):
+    """Run one simulation with the compiled engine (``s.dt`` already fits the kernel);
+    ``past(t, n)``: the displacements before t = 0 (kernels module docstring), None: rest."""
     N, dt = s.n_masses, s.dt
     model = ChainModel.from_settings(s)
     u, v = initial_state(s)
     a = model.initial_acceleration(u, v)
-    state = _kernel_arrays(kernel, N, u, dt)
+    state = _kernel_arrays(kernel, N, u, dt, past)
     n_steps = int(math.ceil(s.steps_end / dt - 1e-9))
     win = N if s.window is None else int(s.window)
     quiet_min, u_fail, site_stop, echo0, c_w = stop_parameters(s, kernel)
@@ -696,7 +724,7 @@ def run_numba(s: SimulationSettings, kernel):
         s, kernel, list(fi), list(ft), list(fu), list(fa), t, u, v, model.intact,
         wall=wall, mass_steps=int(mass_steps), beyond=float(beyond), crit_time=math.nan,
         snapshots={}, engine="numba", stop_reason=STOP_REASONS[stop],
-        active_mass_steps=int(active), cpu=cpu,
+        active_mass_steps=int(active), cpu=cpu, past=past is not None,
     )
 
 

@@ -80,15 +80,19 @@ def prescribed_start_time(s: SimulationSettings) -> float:
     return float(s.n0)
 
 
-def run_numpy(s: SimulationSettings, kernel) -> SimulationResult:
-    """Run one simulation with the NumPy engine (``s.dt`` already fits the kernel)."""
+def run_numpy(s: SimulationSettings, kernel, past=None) -> SimulationResult:
+    """Run one simulation with the NumPy engine (``s.dt`` already fits the kernel).
+
+    ``past(t, n)``: the displacements before t = 0 (``kernels`` module docstring; e.g. the
+    steady state's, ``links.steady_past``), handed to ``kernel.build``; None: the chain rested
+    at the initial displacement (the kernel's default)."""
     N, n0, dt = s.n_masses, s.n0, s.dt
     model = ChainModel.from_settings(s)
     intact = model.intact
     u, v = initial_state(s)
     a = model.initial_acceleration(u, v)
     tmp = np.empty(N)
-    crit = kernel.build(N, u, dt)
+    crit = kernel.build(N, u, dt) if past is None else kernel.build(N, u, dt, past=past)
     prescribed = s.prescribed_speed
     t_presc = prescribed_start_time(s) if prescribed is not None else None
 
@@ -242,13 +246,13 @@ def run_numpy(s: SimulationSettings, kernel) -> SimulationResult:
         s, kernel, fail_i, fail_t, fail_u, fail_ahead, t, u, v, intact,
         wall=wall, mass_steps=mass_steps, beyond=beyond, crit_time=crit_time,
         snapshots=snapshots, engine="numpy", prescribed_start=t_presc, stop_reason=stop,
-        cpu=time.process_time() - cpu0,
+        cpu=time.process_time() - cpu0, past=past is not None,
     )
 
 
 def finish_result(s, kernel, fail_i, fail_t, fail_u, fail_ahead, t, u, v, intact, *, wall,
                   mass_steps, beyond, crit_time, snapshots, engine, prescribed_start=None,
-                  stop_reason="t_end", active_mass_steps=None, cpu=float("nan")):
+                  stop_reason="t_end", active_mass_steps=None, cpu=float("nan"), past=False):
     """The SimulationResult with the run's settings record (failures in time order)."""
     params = dict(getattr(kernel, "params", {}) or {})
     settings = s.record()
@@ -270,6 +274,7 @@ def finish_result(s, kernel, fail_i, fail_t, fail_u, fail_ahead, t, u, v, intact
         # of the precursor); mass_steps counts the whole chain for every step
         active_mass_steps=mass_steps if active_mass_steps is None else active_mass_steps,
         cpu_s=cpu,  # process CPU time of the run (the wall time counts other processes' load)
+        initial_past=bool(past),  # the criterion state was built with a past before t = 0
     )
     order = np.argsort(np.asarray(fail_t, dtype=float), kind="stable")
     return SimulationResult(
