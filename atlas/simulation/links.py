@@ -78,10 +78,12 @@ class SteadyPast:
 
     #: the damage integral's reach ahead of the tip (lattice spacings); see ``integral``
     REACH = 100.0
-    #: its step in eta: the trapezoid error on the C^1 integrand (w - Lambda)_+^2 is
-    #: O(h^2) ~ 1e-5 of the damage (halving it changed the damage by < 1e-6 relative)
+    #: its steps in eta: a coarse grid finds where the rate is positive, those cells (and
+    #: their neighbours) are integrated on the fine step. The support near the tip can be
+    #: short (~0.05 at TB D = 0.1, v = 0.2), and the trapezoid error at its ends is
+    #: ~(step/width)^2: 2 % with the coarse step alone, ~1e-5 with the fine one (tests)
     STEP = 1.0 / 128.0
-
+    FINE = 64  # sub-intervals per coarse cell
     def __init__(self, v, u0, n0, profile=None):
         if profile is None:
             from atlas.profile import profile
@@ -97,16 +99,31 @@ class SteadyPast:
     def integral(self, fn, n):
         """int_{-inf}^0 fn(u_i(t)) dt = (1/v) int_{eta_i}^inf fn(u0 w(s)) ds per bond, for a
         rate fn that vanishes at u0 w < u_s (the TB damage of eq:TBcrit0). One trapezoid on
-        [0, REACH] in s, step STEP, shared by all bonds: fn(u0 w) vanishes beyond REACH for an
-        admissible state (u0 w < u_s in the far field, the TB admissibility condition).
+        [0, REACH] in s (steps STEP and STEP/FINE), shared by all bonds: fn(u0 w) vanishes
+        beyond REACH for an admissible state (u0 w < u_s in the far field, the TB
+        admissibility condition).
         Bonds behind the tip (eta_i < 0, broken) get the value at eta = 0 (their damage is
         never used); bonds beyond REACH get 0."""
         eta = self._eta(n)
         k_max = int(round(self.REACH / self.STEP))
         s = self.STEP * np.arange(k_max + 1)
-        f = np.asarray(fn(self.u0 * np.asarray(self.profile(self.speed, s), dtype=float)),
-                       dtype=float).reshape(-1)
+
+        def rate(x):
+            w = np.asarray(self.profile(self.speed, x), dtype=float).reshape(-1)
+            return np.asarray(fn(self.u0 * w), dtype=float).reshape(-1)
+
+        f = rate(s)
         seg = 0.5 * self.STEP * (f[1:] + f[:-1])
+        hot = (f[1:] > 0) | (f[:-1] > 0)
+        hot[1:] |= hot[:-1].copy()
+        hot[:-1] |= hot[1:].copy()
+        cells = np.flatnonzero(hot)
+        if cells.size:  # the cells where the rate is positive: trapezoid on the fine step
+            q = np.arange(self.FINE + 1) / self.FINE
+            x = (s[cells][:, None] + self.STEP * q[None, :]).reshape(-1)
+            fv = rate(x).reshape(cells.size, self.FINE + 1)
+            h = self.STEP / self.FINE
+            seg[cells] = h * (fv.sum(axis=1) - 0.5 * (fv[:, 0] + fv[:, -1]))
         tail = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0]])  # int_{s_k}^{REACH}
         return np.interp(np.clip(eta, 0.0, None), s, tail, right=0.0) / self.speed
 
