@@ -3,10 +3,11 @@
 A run started on the Wiener-Hopf steady state (``steady_initial_state``, tip half an interval
 behind bond n0) with the state's past (``links.steady_past``: u_i(t) = u0 w(i - n0 + 1/2 - v t),
 t <= 0) is the steady state itself: bond n0 fails at t = 1/(2 v), then one bond per 1/v. The
-accuracy is that of the profile and the step: the measured deviations of the first intervals
-from 1/v (N = 400, dt = 0.01, incident wave) are 0-1.4e-5 relative with the past, so the
-tolerance 2e-4 leaves a margin of ~10 and still fails for the constant past where it matters
-(7e-4 to 7.5e-3 below).
+accuracy is that of the profile and the step: the measured deviations of the first failure
+time and the first intervals from the steady ones (N = 400, dt = 0.01, incident wave) are
+<= 2.4e-5 relative with the past, except TB at v = 0.2 (1.1e-4 on the first failure, 6e-5 on
+the first interval: the step's trapezoid on a damage support ~0.05 wide); the tolerance 2e-4
+covers these and still fails for the constant past where it matters (7e-4 to 3.6e-2 below).
 
 Where the past is provably unused the two starts agree exactly: IT tau = 1 at v = 0.5 (the
 window [t - tau, t] at the first failure t = 1/(2 v) = tau starts at t = 0) and TB D = 0.1 at
@@ -29,8 +30,8 @@ from atlas.simulation.steady_state import steady_ratio
 N, N0 = 400, 150
 RUN = dict(n_masses=N, n0=N0, dt=0.01, t_end=200.0, left_layer=20, right_layer=30,
            stop_margin=40, load="incident_wave")
-# the steady state is reproduced to the profile's and the step's accuracy (measured <= 1.4e-5
-# relative on the first intervals and the first failure time): 2e-4 has a margin of ~10
+# the steady state is reproduced to the profile's and the step's accuracy (module docstring:
+# measured <= 2.4e-5, 1.1e-4 for TB at v = 0.2)
 TOL = 2e-4
 
 
@@ -65,7 +66,7 @@ def test_steady_start_with_past_runs_at_the_steady_times(criterion, params):
     r = run(criterion, params, v, with_past=True)
     first, intervals, speed = deviations(r, v)
     assert r.settings["initial_past"] is True
-    assert abs(first) < TOL  # bond n0 fails at t = 1/(2 v) (measured 1e-5 IT, 4.9e-5 TB...)
+    assert abs(first) < TOL  # bond n0 fails at t = 1/(2 v) (measured 5e-6 IT, 2.4e-5 TB)
     np.testing.assert_allclose(intervals, 0.0, atol=TOL)  # measured <= 6e-6 IT, 1.4e-5 TB
     assert abs(speed) < 1e-4  # the speed holds (measured 1e-6 IT, 1e-5 TB)
     # here the past is never used (module docstring): the constant past gives the same times
