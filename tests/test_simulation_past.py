@@ -5,9 +5,8 @@ behind bond n0) with the state's past (``links.steady_past``: u_i(t) = u0 w(i - 
 t <= 0) is the steady state itself: bond n0 fails at t = 1/(2 v), then one bond per 1/v. The
 accuracy is that of the profile and the step: the measured deviations of the first failure
 time and the first intervals from the steady ones (N = 400, dt = 0.01, incident wave) are
-<= 2.4e-5 relative with the past, except TB at v = 0.2 (1.1e-4 on the first failure, 6e-5 on
-the first interval: the step's trapezoid on a damage support ~0.05 wide); the tolerance 2e-4
-covers these and still fails for the constant past where it matters (7e-4 to 3.6e-2 below).
+<= 4.2e-5 relative with the past (every case here), so the tolerance 2e-4 leaves a margin of
+~5 and still fails for the constant past where it matters (7e-4 to 0.48 below).
 
 Where the past is provably unused the two starts agree exactly: IT tau = 1 at v = 0.5 (the
 window [t - tau, t] at the first failure t = 1/(2 v) = tau starts at t = 0) and TB D = 0.1 at
@@ -31,7 +30,7 @@ N, N0 = 400, 150
 RUN = dict(n_masses=N, n0=N0, dt=0.01, t_end=200.0, left_layer=20, right_layer=30,
            stop_margin=40, load="incident_wave")
 # the steady state is reproduced to the profile's and the step's accuracy (module docstring:
-# measured <= 2.4e-5, 1.1e-4 for TB at v = 0.2)
+# measured <= 4.2e-5)
 TOL = 2e-4
 
 
@@ -86,7 +85,8 @@ def test_tb_past_is_zero_where_the_state_never_exceeds_u_s():
 
 @pytest.mark.parametrize("criterion, params, v, off", [
     # measured without the past: IT first failure 3.6 % early, first interval 7.5e-3 short;
-    # TB first failure 4.2e-3 late, first interval 6.8e-4 short; ST first failure 3.5 % early
+    # TB first failure 4.2e-3 late, first interval 6.8e-4 short; ST first failure 48 % early
+    # (with the past: <= 4.2e-5 on all of them)
     ("incubation", {"tau": 3.0}, 0.25, 5e-3),
     ("tuler_butcher", {"D": 0.1}, 0.2, 5e-4),
     ("structural_temporal", {"tau": 1.0, "d": 0.5}, 0.5, 1e-2),
