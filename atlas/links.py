@@ -679,14 +679,25 @@ def _window_sup_fast(F: _Pieces, L, second: float, floor=None, stride: int = 1,
     row, col = row[inner], col[inner]
     val = sub[row, col]
     keep = (val >= sub[row, col - 1]) & (val >= sub[row, col + 1])
+    sides = np.stack([sub[row, col - 1][keep], sub[row, col + 1][keep]])
     row, col, val = rows[row[keep]], col[keep], val[keep]
+    lonely = np.setdiff1d(rows, row)  # rows without a candidate of the row-wide bound
+    if row.size:
+        # the row-wide bound uses the largest |m''| anywhere and no neighbour: the bound on
+        # this candidate's own bracket is far smaller, and a candidate whose value plus it
+        # stays below the row's best (or the floor) cannot change the result (its refinement
+        # evaluates m inside the bracket only): drop it before refining
+        local = val + _overshoot(val, sides, step, _local_curvature(F, L[row], col, stride))
+        need = local >= best[row]
+        if floor is not None:
+            need &= local >= np.broadcast_to(np.asarray(floor, dtype=float), L.shape)[row]
+        row, col, val = row[need], col[need], val[need]
     if top is not None and row.size:
         order = np.lexsort((-val, row))
         row, col = row[order], col[order]
         first = np.searchsorted(row, row, side="left")
         rank = np.arange(row.size) - first
         row, col = row[rank < top], col[rank < top]
-    lonely = np.setdiff1d(rows, row)
     if lonely.size:
         row = np.concatenate([row, lonely])
         col = np.concatenate([col, np.argmax(m[lonely], axis=1)])
@@ -714,6 +725,40 @@ def _window_sup_fast(F: _Pieces, L, second: float, floor=None, stride: int = 1,
     refined = np.full(L.size, -np.inf)
     np.maximum.at(refined, row, np.maximum(fc, fd))
     return np.maximum(best, refined)
+
+
+def _overshoot(val, sides, step: float, curvature) -> np.ndarray:
+    """The most m can exceed its sample ``val`` on the bracket of two screening steps around
+    it, given the neighbouring samples ``sides`` (2, k) (both <= val) and |m''| <= curvature:
+    on each side m <= the chord + curvature t (step - t)/2, whose maximum over t exceeds val
+    by max(0, s + curvature step/2)^2 / (2 curvature), s = (side - val)/step <= 0 the chord's
+    slope (<= curvature step^2/8, the row-wide bound, at s = 0); plus 1e-14 for the
+    rounding of the samples."""
+    M = np.maximum(np.asarray(curvature, dtype=float), 1e-300)
+    slope = (np.asarray(sides) - val) / step
+    rise = np.maximum(slope + 0.5 * M * step, 0.0) ** 2 / (2.0 * M)
+    return rise.max(axis=0) + 1e-14
+
+
+def _local_curvature(F: _Pieces, L, col, stride: int) -> np.ndarray:
+    """A rigorous bound of |m''| on the bracket [x_(c-1), x_(c+1)] of each candidate (screened
+    column c, grid point c stride), m(e) = (F(e + L) - F(e))/L, F' = f:
+    |m''| <= (max |f'| near e + L + max |f'| near e)/L, with |f'| on each piece bounded by the
+    sum of its coefficients' magnitudes (|f'(t)| <= sum_p (p+1) p |coef_p| h^(p-1), t in [0, h]).
+    """
+    deg = F.coef.shape[0]
+    p = np.arange(1, deg)
+    weight = ((p + 1) * p * F.h ** (p - 1))[:, None]
+    per_piece = (weight * np.abs(F.coef[1:])).sum(axis=0)  # (n,): bound of |f'| on piece k
+    span = 2 * stride + 2  # pieces meeting a bracket of two screening steps (and one spare)
+    padded = np.concatenate([per_piece, np.full(span, per_piece[-2] if per_piece.size > 1
+                                                else 0.0)])
+    window = np.lib.stride_tricks.sliding_window_view(padded, span).max(axis=1)
+    n = per_piece.size
+    start = np.clip((np.asarray(col) - 1) * stride - 1, 0, n - 1)
+    shifted = np.clip(np.floor(((np.asarray(col) - 1) * stride * F.h + L) / F.h).astype(int)
+                      - 1, 0, n - 1)
+    return (window[start] + window[shifted]) / L
 
 
 def _second_derivative_max(pc: _Pieces) -> float:
