@@ -328,3 +328,61 @@ def test_stage_only_and_bad_input(cube_dir, tmp_path):
     # a figure whose cube is missing: clear error, nothing written
     assert figures.main(["--output-dir", str(out), "--only", "usu0it"]) == 2
     assert not (out / "figures" / "usu0it.png").exists()
+
+
+def _pdf_objects(pdf: bytes) -> dict[int, bytes]:
+    import re
+
+    return {int(m.group(1)): m.group(2) for m in
+            re.finditer(rb"(?s)\n(\d+) 0 obj\n(.*?)\nendobj", pdf)}
+
+
+def _stream(obj: bytes) -> bytes:
+    import zlib
+
+    body = obj.split(b"stream\n", 1)[1].rsplit(b"endstream", 1)[0]
+    return zlib.decompress(body) if b"/FlateDecode" in obj else body
+
+
+def test_pdf_fonts_embed_outlines_without_layout_tables(tmp_path):
+    """The PDFs' Type 42 fonts leave out the OpenType layout tables (st._lean_pdf_fonts) and
+    keep what a viewer uses: every drawn glyph's outline equal to the installed font's, the
+    metrics, and a ToUnicode map (the text stays text); fontTools is left as it was."""
+    from io import BytesIO
+
+    from fontTools import subset
+    from fontTools.ttLib import TTFont
+    from matplotlib import font_manager
+
+    before = subset.Options
+    with st.figure_style():
+        fig, ax = st.new_figure()
+        ax.plot([0, 1], [0, 1], label=r"$\tau v_c$ = 1")
+        ax.set_xlabel("crack speed v")
+        ax.legend()
+        st.finish(fig)
+    (pdf_path,) = st.save_figure(fig, tmp_path / "text", formats=("pdf",))
+    assert subset.Options is before
+    pdf = pdf_path.read_bytes()
+    objects = _pdf_objects(pdf)
+    fonts = [_stream(o) for o in objects.values() if b"/Length1" in o]
+    assert fonts, "no embedded TrueType font"
+    assert b"/FontType 42" not in pdf and b"/ToUnicode" in pdf and b"/FontFile2" in pdf
+    regular = TTFont(font_manager.findfont("DejaVu Sans"))
+    checked = 0
+    for data in fonts:
+        font = TTFont(BytesIO(data))
+        assert not set(st.PDF_SKIPPED_FONT_TABLES) & set(font.keys())
+        assert {"glyf", "loca", "hmtx", "head", "cmap"} <= set(font.keys())
+        if font["name"].getDebugName(4) != regular["name"].getDebugName(4):
+            continue
+        for ch in "crack":  # same outline points and advance as the installed font
+            name = regular.getBestCmap()[ord(ch)]
+            sub = font.getBestCmap().get(ord(ch))
+            assert sub is not None
+            a, b = regular["glyf"][name], font["glyf"][sub]
+            assert list(a.getCoordinates(regular["glyf"])[0]) == list(
+                b.getCoordinates(font["glyf"])[0])
+            assert regular["hmtx"][name] == font["hmtx"][sub]
+            checked += 1
+    assert checked == 5

@@ -102,12 +102,41 @@ def finish(fig):
     return fig
 
 
+#: OpenType layout tables: text shaping data (ligatures, kerning pairs, mark positioning) that
+#: matplotlib has already applied when it places each glyph. A PDF viewer never reads them
+#: from an embedded Type 42 font (the PDF gives every glyph's position), so the embedded
+#: subsets leave them out: subsetting them was about a third of each PDF save.
+PDF_SKIPPED_FONT_TABLES = ("GSUB", "GPOS", "GDEF", "BASE", "JSTF", "MATH")
+
+
+@contextlib.contextmanager
+def _lean_pdf_fonts() -> Iterator[None]:
+    """While saving: fontTools subsetting (matplotlib's Type 42 font embedding) drops the
+    layout tables; glyph outlines, metrics, hinting, cmap and names are embedded as before,
+    and the text stays text (matplotlib writes its own ToUnicode map)."""
+    from fontTools import subset
+
+    original = subset.Options
+
+    class Options(original):
+        def __init__(self, **kwargs):
+            super().__init__(**kwargs)
+            self.layout_features = []
+            self.drop_tables = [*self.drop_tables, *PDF_SKIPPED_FONT_TABLES]
+
+    subset.Options = Options
+    try:
+        yield
+    finally:
+        subset.Options = original
+
+
 def save_figure(fig, stem: str | Path, *, formats: Sequence[str] = ("png", "pdf")) -> list[Path]:
     """Write ``stem.png`` / ``stem.pdf`` with fixed metadata (identical bytes on rerun)."""
     stem = Path(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
     out = []
-    with figure_style():
+    with figure_style(), _lean_pdf_fonts():
         for ext in formats:
             path = stem.with_suffix(f".{ext}")
             meta = {"png": PNG_METADATA, "pdf": PDF_METADATA}.get(ext)

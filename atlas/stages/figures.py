@@ -105,20 +105,38 @@ def _render_forked(name: str) -> list[Path]:
     return render(get(name, specs), cubes, fig_dir)
 
 
+def render_cost(spec: FigureSpec) -> int:
+    """A rough rank of a figure's drawing time (3: the (v, parameter) maps and the
+    admissibility bars, 3-3.5 s CPU each; 2: the waves and the two-parameter criteria's curve
+    panels, ~1.5 s; 1: the rest, ~0.7 s), so the costly ones start first and the two
+    processes finish together (longest first)."""
+    if spec.name == "admiss" or spec.name.startswith("map_"):
+        return 3
+    if spec.name == "waves" or spec.name.startswith(("ratio_", "force_")):
+        return 2
+    return 1
+
+
 def _render_all(specs, cubes, fig_dir) -> list[list[Path]]:
+    """Each figure's files, in the order of ``specs``."""
     import multiprocessing as mp
 
     n = int(os.environ.get("ATLAS_FIGURE_PROCESSES", "2"))
     if n <= 1 or len(specs) <= 1 or "fork" not in mp.get_all_start_methods():
         return [render(spec, cubes, fig_dir) for spec in specs]
+    order = sorted(range(len(specs)), key=lambda i: -render_cost(specs[i]))  # stable
     _FORK_STATE.update(cubes=cubes, fig_dir=fig_dir, specs=specs)
     try:
         with sigint_ignored():  # the forked workers inherit an ignored SIGINT (Ctrl-C: parent)
             pool = mp.get_context("fork").Pool(n)
         with pool:
-            return pool.map(_render_forked, [spec.name for spec in specs], chunksize=1)
+            done = pool.map(_render_forked, [specs[i].name for i in order], chunksize=1)
     finally:
         _FORK_STATE.clear()
+    out: list[list[Path]] = [[] for _ in specs]
+    for i, paths in zip(order, done):
+        out[i] = paths
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
