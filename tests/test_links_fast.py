@@ -164,3 +164,39 @@ def test_rows_route_equals_the_per_speed_route(rows):
 def test_nan_ratio_gives_nan_and_nonpositive_gives_inf():
     r = links.rho_from_demand(np.array([2.0, 2.0, 2.0]), np.array([np.nan, 0.0, 0.5]))
     assert np.isnan(r[0]) and np.isinf(r[1]) and r[2] == pytest.approx(4.0)
+
+
+def _window_pieces(rows, i, d):
+    """The structural-temporal window's antiderivative (of delta_d) at speed SPEEDS[i]."""
+    pc = links._delta_pieces(_history(rows, i))
+    return pc.integral().shift_difference(d).integral()
+
+
+@pytest.mark.parametrize("i", [0, 3, 5])
+def test_candidate_bound_holds_on_its_bracket(rows, i):
+    # The pruning of window-maximum candidates (links._overshoot with links._local_curvature)
+    # is only exact if the bound is: the dense maximum of |m| on each screened local maximum's
+    # bracket of two screening steps never exceeds the sample plus the bound. Dense step
+    # (4/32)/400, so the dense maximum is within ~1e-8 of the true one below it: the check
+    # cannot pass by under-sampling a bound that is too small by more than that.
+    stride = links.ST_STRIDE
+    for d in (0.25, 2.0):
+        F = _window_pieces(rows, i, d)
+        L = SPEEDS[i] * np.array([0.05, 1.0, 5.0, 10.0])
+        m, _ = F.shifted_difference(L, stride)
+        m /= L[:, None]
+        step = stride * F.h
+        for j in range(L.size):
+            row = m[j]
+            ok = np.isfinite(row)
+            cols = np.flatnonzero(ok[1:-1] & ok[2:] & ok[:-2]) + 1
+            peak = cols[(row[cols] >= row[cols - 1]) & (row[cols] >= row[cols + 1])]
+            assert peak.size
+            sides = np.stack([row[peak - 1], row[peak + 1]])
+            bound = row[peak] + links._overshoot(
+                row[peak], sides, step, links._local_curvature(F, np.full(peak.size, L[j]),
+                                                               peak, stride))
+            for c, b in zip(peak, bound):
+                e = F.eta0 + np.linspace((c - 1) * step, (c + 1) * step, 801)
+                dense = np.abs((F.at(e + L[j]) - F.at(e)) / L[j]).max()
+                assert dense <= b + 1e-12, (d, L[j], c)
