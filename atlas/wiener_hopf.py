@@ -518,12 +518,31 @@ def _bump_transform(k: np.ndarray, c: float, coeffs, ell: float = 1.0) -> np.nda
 
 
 
-def _grid(v: float, roots: RealRoots, res: Resolution, cplx: ComplexRoots = NO_COMPLEX_ROOTS):
+#: chain(gamma, beta) other than Slepyan's chain (not the strip): the period rule uses
+#: CHAIN_FAMILY_DECAY_FACTOR * decay_periods (issue 14, docs/notes/sweepfast.md). The rule
+#: 40 + decay_periods/d bounds the aliasing of ln S by e^{-decay_periods/2}; the power-of-two
+#: rounding then doubles the period for many speeds. Measured on chain(gamma, beta) (sweepfast
+#: resolution study: gamma in {-0.2, -0.1, -0.05, 0.1, 0.2, 0.3, 0.5}, beta in {0.25, 1, 4},
+#: every speed whose period shrinks): the shorter period changes w on [-20, 40] and the tip slope
+#: by <= the value in the note, far below the 1e-6 contract. Slepyan's chain (the frozen
+#: reference) and the strip keep the factor 1.
+CHAIN_FAMILY_DECAY_FACTOR = 0.6
+#: chain(gamma, beta) other than Slepyan's chain: the smallest Nyquist wavenumber is
+#: CHAIN_FAMILY_XI_MIN_FACTOR * xi_min (128): above v ~ 0.19 the Nyquist then follows the
+#: k_over_v/v rule alone (rounded up to a power of two), the accuracy that rule has at low
+#: speeds (|w - w(2x)| <= ~4e-7 measured, docs/notes/sweepfast.md), instead of 256 at all speeds.
+CHAIN_FAMILY_XI_MIN_FACTOR = 0.5
+
+
+def _grid(v: float, roots: RealRoots, res: Resolution, cplx: ComplexRoots = NO_COMPLEX_ROOTS,
+          decay_factor: float = 1.0, xi_min_factor: float = 1.0):
     k_over_v = res.low_k_over_v if v < res.low_speed else res.k_over_v
-    xi_nyq = max(res.xi_min, k_over_v / v)
+    xi_min = res.xi_min if xi_min_factor == 1.0 else xi_min_factor * res.xi_min
+    xi_nyq = max(xi_min, k_over_v / v)
     deta = 2.0 ** np.floor(np.log2(np.pi / xi_nyq))  # power of two so eta grids nest
     d = _complex_distance(roots, cplx)
-    period = max(res.period_min, 40.0 + res.decay_periods / d)
+    decay = res.decay_periods if decay_factor == 1.0 else decay_factor * res.decay_periods
+    period = max(res.period_min, 40.0 + decay / d)
     period = 2.0 ** np.ceil(np.log2(period))
     n = int(round(period / deta))
     capped = False
@@ -1060,7 +1079,12 @@ class Grid:
 
 
 def grid_step(kr: KernelRoots, res: Resolution) -> Grid:
-    deta, period, n, d, capped = _grid(kr.v, kr.roots, res, kr.cplx)
+    lat = kr.lattice
+    if lat.is_slepyan or lat.is_product:
+        deta, period, n, d, capped = _grid(kr.v, kr.roots, res, kr.cplx)
+    else:
+        deta, period, n, d, capped = _grid(kr.v, kr.roots, res, kr.cplx,
+                                           CHAIN_FAMILY_DECAY_FACTOR, CHAIN_FAMILY_XI_MIN_FACTOR)
     return Grid(float(deta), float(period), int(n), float(d), bool(capped))
 
 

@@ -395,3 +395,35 @@ def test_subtraction_and_jump_steps_regularise_U(v):
     # k^-9 is the asymptotic rate, see the module docstring)
     assert env(12.0, 14.4) < 2.0**-6 * env(6.0, 7.2)
     assert env(10.0, 12.0) < 5e-2 * float(np.max(np.abs(st["U"][(ax > 10.0) & (ax < 12.0)])))
+
+
+# ---------------------------------------------------------------------------------------------
+# the grid rules of chain(gamma, beta) (CHAIN_FAMILY_*_FACTOR; docs/notes/sweepfast.md)
+# ---------------------------------------------------------------------------------------------
+def test_chain_family_period_rule_halves_the_grid_within_the_contract(monkeypatch):
+    from atlas.lattice import lattice_from_mapping
+
+    lat = lattice_from_mapping({"name": "chain", "gamma": -0.2, "beta": 1.0})
+    v = 0.03 * lat.c  # d = 0.33: 40 + 40/d = 161 -> period 256; 40 + 24/d = 113 -> 128
+    res = wh.DEFAULT_RESOLUTION
+    kr = wh.kernel_roots_step(v, res, lat)
+    short = wh.grid_step(kr, res)
+    eta = np.linspace(-20.0, 40.0, 1921)
+    w_short = wh._steady_state_cached(v, res, lat).w(eta)
+    with monkeypatch.context() as m:
+        m.setattr(wh, "CHAIN_FAMILY_DECAY_FACTOR", 1.0)
+        long = wh.grid_step(kr, res)
+        w_long = wh._steady_state_cached.__wrapped__(v, res, lat).w(eta)
+    assert (short.period, long.period) == (128.0, 256.0) and long.n == 2 * short.n
+    # the aliasing of the shorter period is bounded by e^{-12} ~ 6e-6 at d = 0.33 (ln S decays
+    # like e^{-d|eta|}; amplitude ~ 1e-5 measured: 2.7e-11); 1e-9 leaves margin below the 1e-6
+    # contract and fails if the shorter period aliased visibly
+    assert np.max(np.abs(w_short - w_long)) < 1e-9
+    # Slepyan's chain keeps its rule (its numbers are frozen): factor 1 whatever the constant
+    kr0 = wh.kernel_roots_step(0.05, res)
+    g0 = wh.grid_step(kr0, res)
+    with monkeypatch.context() as m:
+        m.setattr(wh, "CHAIN_FAMILY_DECAY_FACTOR", 0.01)
+        m.setattr(wh, "CHAIN_FAMILY_XI_MIN_FACTOR", 0.01)
+        g1 = wh.grid_step(kr0, res)
+    assert (g1.deta, g1.period, g1.n) == (g0.deta, g0.period, g0.n)
