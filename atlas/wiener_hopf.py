@@ -527,11 +527,14 @@ def _bump_transform(k: np.ndarray, c: float, coeffs, ell: float = 1.0) -> np.nda
 #: by <= the value in the note, far below the 1e-6 contract. Slepyan's chain (the frozen
 #: reference) and the strip keep the factor 1.
 CHAIN_FAMILY_DECAY_FACTOR = 0.6
-#: chain(gamma, beta) other than Slepyan's chain: the smallest Nyquist wavenumber is
-#: CHAIN_FAMILY_XI_MIN_FACTOR * xi_min (128): above v ~ 0.19 the Nyquist then follows the
-#: k_over_v/v rule alone (rounded up to a power of two), the accuracy that rule has at low
-#: speeds (|w - w(2x)| <= ~4e-7 measured, docs/notes/sweepfast.md), instead of 256 at all speeds.
+#: chain(gamma, beta) other than Slepyan's chain, at speeds v >= CHAIN_FAMILY_XI_MIN_SPEED
+#: (units sqrt(k/M)): the smallest Nyquist wavenumber is CHAIN_FAMILY_XI_MIN_FACTOR * xi_min
+#: (128 instead of 256; k_over_v/v <= 96 there). Measured (docs/notes/sweepfast.md): at
+#: v >= 0.5 the halved grid step changes w on [-20, 40] by <= 2e-8 (gamma in {0, 0.5}, beta in
+#: {0.25, 1, 4}); applied from v ~ 0.19 (where k_over_v/v = 256) it cost up to 7e-7 at
+#: chain(0.5, 4), v/c = 0.15, too close to the 1e-6 contract: hence the speed threshold.
 CHAIN_FAMILY_XI_MIN_FACTOR = 0.5
+CHAIN_FAMILY_XI_MIN_SPEED = 0.5
 
 
 def _grid(v: float, roots: RealRoots, res: Resolution, cplx: ComplexRoots = NO_COMPLEX_ROOTS,
@@ -1083,8 +1086,9 @@ def grid_step(kr: KernelRoots, res: Resolution) -> Grid:
     if lat.is_slepyan or lat.is_product:
         deta, period, n, d, capped = _grid(kr.v, kr.roots, res, kr.cplx)
     else:
+        xi_factor = CHAIN_FAMILY_XI_MIN_FACTOR if kr.v >= CHAIN_FAMILY_XI_MIN_SPEED else 1.0
         deta, period, n, d, capped = _grid(kr.v, kr.roots, res, kr.cplx,
-                                           CHAIN_FAMILY_DECAY_FACTOR, CHAIN_FAMILY_XI_MIN_FACTOR)
+                                           CHAIN_FAMILY_DECAY_FACTOR, xi_factor)
     return Grid(float(deta), float(period), int(n), float(d), bool(capped))
 
 
