@@ -93,6 +93,9 @@ class Resolution:
         nearest complex root from the real axis: the inverse transform of ln S decays like
         e^{-d |eta|} from eta = 0 and wraps at half the period, so its aliasing is
         < e^{-decay_periods/2} (20 gave 5e-6 errors at v = 0.1565, d = 0.095).
+        chain(gamma, beta) other than Slepyan's chain uses 0.6 decay_periods where d >= 0.25,
+        and xi_min/2 at v >= 0.5 (CHAIN_FAMILY_* below, measured there; Slepyan's chain and
+        the strip: as here).
     max_points: cap on the FFT length; beyond it an AccuracyWarning states the estimated error.
     beta, order: rate and order of the smooth cut-off (1 - e^{-beta |eta|})^order used in the
         analytic subtraction terms.
@@ -525,8 +528,11 @@ def _bump_transform(k: np.ndarray, c: float, coeffs, ell: float = 1.0) -> np.nda
 #: resolution study: gamma in {-0.2, -0.1, -0.05, 0.1, 0.2, 0.3, 0.5}, beta in {0.25, 1, 4},
 #: every speed whose period shrinks): the shorter period changes w on [-20, 40] and the tip slope
 #: by <= the value in the note, far below the 1e-6 contract. Slepyan's chain (the frozen
-#: reference) and the strip keep the factor 1.
+#: reference) and the strip keep the factor 1. Only where d >= CHAIN_FAMILY_DECAY_MIN_DISTANCE:
+#: nearer a tangency (d ~ 0.06-0.12) the shorter period was measured to alias by up to 4e-7
+#: (chain(-0.2, 1), v/c = 0.482, d = 0.114), at d >= 0.27 by <= 7e-9.
 CHAIN_FAMILY_DECAY_FACTOR = 0.6
+CHAIN_FAMILY_DECAY_MIN_DISTANCE = 0.25
 #: chain(gamma, beta) other than Slepyan's chain, at speeds v >= CHAIN_FAMILY_XI_MIN_SPEED
 #: (units sqrt(k/M)): the smallest Nyquist wavenumber is CHAIN_FAMILY_XI_MIN_FACTOR * xi_min
 #: (128 instead of 256; k_over_v/v <= 96 there). Measured (docs/notes/sweepfast.md): at
@@ -538,13 +544,16 @@ CHAIN_FAMILY_XI_MIN_SPEED = 0.5
 
 
 def _grid(v: float, roots: RealRoots, res: Resolution, cplx: ComplexRoots = NO_COMPLEX_ROOTS,
-          decay_factor: float = 1.0, xi_min_factor: float = 1.0):
+          decay_factor: float = 1.0, xi_min_factor: float = 1.0, decay_min_d: float = 0.0):
     k_over_v = res.low_k_over_v if v < res.low_speed else res.k_over_v
     xi_min = res.xi_min if xi_min_factor == 1.0 else xi_min_factor * res.xi_min
     xi_nyq = max(xi_min, k_over_v / v)
     deta = 2.0 ** np.floor(np.log2(np.pi / xi_nyq))  # power of two so eta grids nest
     d = _complex_distance(roots, cplx)
-    decay = res.decay_periods if decay_factor == 1.0 else decay_factor * res.decay_periods
+    if decay_factor == 1.0 or d < decay_min_d:
+        decay = res.decay_periods
+    else:
+        decay = decay_factor * res.decay_periods
     period = max(res.period_min, 40.0 + decay / d)
     period = 2.0 ** np.ceil(np.log2(period))
     n = int(round(period / deta))
@@ -1088,7 +1097,8 @@ def grid_step(kr: KernelRoots, res: Resolution) -> Grid:
     else:
         xi_factor = CHAIN_FAMILY_XI_MIN_FACTOR if kr.v >= CHAIN_FAMILY_XI_MIN_SPEED else 1.0
         deta, period, n, d, capped = _grid(kr.v, kr.roots, res, kr.cplx,
-                                           CHAIN_FAMILY_DECAY_FACTOR, xi_factor)
+                                           CHAIN_FAMILY_DECAY_FACTOR, xi_factor,
+                                           CHAIN_FAMILY_DECAY_MIN_DISTANCE)
     return Grid(float(deta), float(period), int(n), float(d), bool(capped))
 
 
