@@ -526,9 +526,10 @@ def _bump_transform(k: np.ndarray, c: float, coeffs, ell: float = 1.0) -> np.nda
 #: 40 + decay_periods/d bounds the aliasing of ln S by e^{-decay_periods/2}; the power-of-two
 #: rounding then doubles the period for many speeds. Measured on chain(gamma, beta) (sweepfast
 #: resolution study: gamma in {-0.2, -0.1, -0.05, 0.1, 0.2, 0.3, 0.5}, beta in {0.25, 1, 4},
-#: every speed whose period shrinks): the shorter period changes w on [-20, 40] and the tip slope
-#: by <= the value in the note, far below the 1e-6 contract. Slepyan's chain (the frozen
-#: reference) and the strip keep the factor 1. Only where d >= CHAIN_FAMILY_DECAY_MIN_DISTANCE:
+#: and the whole 2-point sweep gamma = -0.2, 0.5, 961 speeds each): the shorter period changes w
+#: on [-20, 40] by <= 2e-8 and the tip slope by <= 2e-10, far below the 1e-6 contract.
+#: Slepyan's chain (the frozen reference) and the strip keep the factor 1. Only where
+#: d >= CHAIN_FAMILY_DECAY_MIN_DISTANCE:
 #: nearer a tangency (d ~ 0.06-0.12) the shorter period was measured to alias by up to 4e-7
 #: (chain(-0.2, 1), v/c = 0.482, d = 0.114), at d >= 0.27 by <= 7e-9.
 CHAIN_FAMILY_DECAY_FACTOR = 0.6
