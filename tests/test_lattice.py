@@ -272,3 +272,21 @@ def test_strip_kernel_against_its_row_equations(N):
     np.testing.assert_allclose(strip_kernel(N, 1e-9) / 1e-9, N, rtol=1e-6 * N * N)
     with pytest.raises(ValueError, match="strip rows N must be an integer >= 1"):
         strip_kernel(0, h)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known limit (docs/notes/sweepfast.md): a stiff substrate at the lowest speeds misses "
+    "the 1e-6 contract: chain(0, 4) at v/c = 0.02, default against doubled resolution 2.8e-6 "
+    "(chain(-0.2, 4): 8.2e-6 at 0.02, 1.4e-6 at 0.05; 5e-7 at 0.1), while the solver's own "
+    "error estimate says 1.4e-8; which setting dominates was not isolated",
+)
+def test_stiff_substrate_lowest_speed_meets_the_contract():
+    # the accuracy contract of every lattice: w within 1e-6 on eta in [-20, 40]; measured here
+    # as default against doubled resolution (Resolution.scaled(2)), the resolution study
+    lat = chain(0.0, 4.0)
+    v = 0.02 * lat.c
+    eta = np.linspace(-20.0, 40.0, 1921)
+    w1 = steady_state(v, lattice=lat).w(eta)
+    w2 = steady_state(v, Resolution().scaled(2), lattice=lat).w(eta)
+    assert np.max(np.abs(w1 - w2)) <= 1e-6
