@@ -542,11 +542,24 @@ CHAIN_FAMILY_DECAY_MIN_DISTANCE = 0.25
 #: chain(0.5, 4), v/c = 0.15, too close to the 1e-6 contract: hence the speed threshold.
 CHAIN_FAMILY_XI_MIN_FACTOR = 0.5
 CHAIN_FAMILY_XI_MIN_SPEED = 0.5
+#: chain(gamma, beta) with a stiff substrate (beta > 1) below CHAIN_FAMILY_STIFF_SPEED (v/c):
+#: the Nyquist rule k_over_v/v (low_k_over_v/v below low_speed) is multiplied by
+#: CHAIN_FAMILY_STIFF_NYQUIST_FACTOR. Measured (resolution study against every setting x4,
+#: max |w| error on [-20, 40]): the default rule gave 3.0e-6 for chain(0, 4) and 8.7e-6 for
+#: chain(-0.2, 4) at v/c = 0.02, 1.5e-6 at 0.05, beyond the 1e-6 contract, while the solver's
+#: own estimate said ~1e-8; the Nyquist wavenumber dominates (doubling every other setting
+#: left the error unchanged). Doubled: <= 1.8e-7 at v/c = 0.02-0.1 for gamma in {-0.2, 0, 0.5},
+#: beta in {1.5, 2, 4} (tests/test_lattice.py). beta <= 1 and Slepyan's chain are unchanged.
+CHAIN_FAMILY_STIFF_NYQUIST_FACTOR = 2.0
+CHAIN_FAMILY_STIFF_SPEED = 0.1
 
 
 def _grid(v: float, roots: RealRoots, res: Resolution, cplx: ComplexRoots = NO_COMPLEX_ROOTS,
-          decay_factor: float = 1.0, xi_min_factor: float = 1.0, decay_min_d: float = 0.0):
+          decay_factor: float = 1.0, xi_min_factor: float = 1.0, decay_min_d: float = 0.0,
+          nyquist_factor: float = 1.0):
     k_over_v = res.low_k_over_v if v < res.low_speed else res.k_over_v
+    if nyquist_factor != 1.0:
+        k_over_v = nyquist_factor * k_over_v
     xi_min = res.xi_min if xi_min_factor == 1.0 else xi_min_factor * res.xi_min
     xi_nyq = max(xi_min, k_over_v / v)
     deta = 2.0 ** np.floor(np.log2(np.pi / xi_nyq))  # power of two so eta grids nest
@@ -1097,9 +1110,11 @@ def grid_step(kr: KernelRoots, res: Resolution) -> Grid:
         deta, period, n, d, capped = _grid(kr.v, kr.roots, res, kr.cplx)
     else:
         xi_factor = CHAIN_FAMILY_XI_MIN_FACTOR if kr.v >= CHAIN_FAMILY_XI_MIN_SPEED else 1.0
+        stiff = lat.beta > 1.0 and kr.v < CHAIN_FAMILY_STIFF_SPEED * lat.c
         deta, period, n, d, capped = _grid(kr.v, kr.roots, res, kr.cplx,
                                            CHAIN_FAMILY_DECAY_FACTOR, xi_factor,
-                                           CHAIN_FAMILY_DECAY_MIN_DISTANCE)
+                                           CHAIN_FAMILY_DECAY_MIN_DISTANCE,
+                                           CHAIN_FAMILY_STIFF_NYQUIST_FACTOR if stiff else 1.0)
     return Grid(float(deta), float(period), int(n), float(d), bool(capped))
 
 

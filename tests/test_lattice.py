@@ -274,18 +274,17 @@ def test_strip_kernel_against_its_row_equations(N):
         strip_kernel(0, h)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known limit (docs/notes/sweepfast.md): a stiff substrate at the lowest speeds misses "
-    "the 1e-6 contract: chain(0, 4) at v/c = 0.02, default against doubled resolution 2.8e-6 "
-    "(chain(-0.2, 4): 8.2e-6 at 0.02, 1.4e-6 at 0.05; 5e-7 at 0.1), while the solver's own "
-    "error estimate says 1.4e-8; which setting dominates was not isolated",
-)
-def test_stiff_substrate_lowest_speed_meets_the_contract():
-    # the accuracy contract of every lattice: w within 1e-6 on eta in [-20, 40]; measured here
-    # as default against doubled resolution (Resolution.scaled(2)), the resolution study
-    lat = chain(0.0, 4.0)
-    v = 0.02 * lat.c
+@pytest.mark.parametrize(("gamma", "beta", "frac"),
+                         [(0.0, 4.0, 0.02), (0.0, 4.0, 0.05), (0.5, 4.0, 0.02), (0.3, 3.0, 0.05)])
+def test_stiff_substrate_lowest_speeds_meet_the_contract(gamma, beta, frac):
+    # the accuracy contract of every lattice: w within 1e-6 on eta in [-20, 40], measured as
+    # default against doubled resolution (the resolution study). With the chain's Nyquist rule a
+    # stiff substrate missed it at the lowest speeds (chain(0, 4), v/c = 0.02: 2.8e-6; chain(-0.2,
+    # 4): 8.2e-6) while the solver's own estimate said ~1e-8; CHAIN_FAMILY_STIFF_NYQUIST_FACTOR
+    # doubles the Nyquist wavenumber for beta > 1 below 0.1 c: measured <= 1.8e-7 here
+    # (<= 5.4e-7 for chain(-0.2, 4), too slow for the suite: 10 s).
+    lat = chain(gamma, beta)
+    v = frac * lat.c
     eta = np.linspace(-20.0, 40.0, 1921)
     w1 = steady_state(v, lattice=lat).w(eta)
     w2 = steady_state(v, Resolution().scaled(2), lattice=lat).w(eta)
