@@ -215,26 +215,40 @@ class LinkHistory:
         wt[0] = wt[-1] = 0.5 * h
         order = np.argsort(-a, kind="stable")
         a, wt = a[order], wt[order]
-        c = np.concatenate([[0.0], np.cumsum(wt)])
-        s1 = np.concatenate([[0.0], np.cumsum(wt * a)])
-        s2 = np.concatenate([[0.0], np.cumsum(wt * a * a)])
-
-        def F(x):  # int (|delta| - x)_+^2 on the grid
-            k = np.searchsorted(-a, -x, side="left")
-            return np.maximum(s2[k] - 2 * x * s1[k] + x * x * c[k], 0.0)
-
+        F = _squared_excess(a, wt)  # int (|delta| - x)_+^2 on the grid
         far = float(self.far_sup(0.0)[0])
         top = max(float(a[0]), far)
         vD = self.v * DD
         lo = np.full(DD.size, far)
         hi = np.full(DD.size, top)
         above = F(lo) / vD - lo * lo > 0  # the root lies above the far-field sup
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            g = F(mid) / vD - mid * mid
-            lo = np.where(g > 0, mid, lo)
-            hi = np.where(g > 0, hi, mid)
-        return np.where(above, 0.5 * (lo + hi), far)
+        root = _bisect_root(lambda x: F(x) / vD - x * x, lo, hi)
+        return np.where(above, root, far)
+
+
+def _bisect_root(excess, lo, hi, steps: int = 60):
+    """The root of a damage balance by vectorised bisection: ``excess(x) > 0`` means the root
+    lies above x; 60 halvings of [lo, hi] (per entry). Returns the last bracket's midpoint."""
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        g = excess(mid)
+        lo = np.where(g > 0, mid, lo)
+        hi = np.where(g > 0, hi, mid)
+    return 0.5 * (lo + hi)
+
+
+def _squared_excess(a, wt):
+    """F(x) = int (|delta| - x)_+^2 on a resampling sorted descending (values a, trapezoid
+    weights wt), in O(log n) per x from cumulative sums."""
+    c = np.concatenate([[0.0], np.cumsum(wt)])
+    s1 = np.concatenate([[0.0], np.cumsum(wt * a)])
+    s2 = np.concatenate([[0.0], np.cumsum(wt * a * a)])
+
+    def F(x):
+        k = np.searchsorted(-a, -x, side="left")
+        return np.maximum(s2[k] - 2 * x * s1[k] + x * x * c[k], 0.0)
+
+    return F
 
 
 # ---- building histories ----------------------------------------------------------------
@@ -371,11 +385,7 @@ def _generalised_tuler_butcher(history: LinkHistory, grid) -> np.ndarray:
             if g(far) <= 0:
                 out[i, j] = far
                 continue
-            lo, hi = far, top
-            for _ in range(60):
-                mid = 0.5 * (lo + hi)
-                lo, hi = (mid, hi) if g(mid) > 0 else (lo, mid)
-            out[i, j] = 0.5 * (lo + hi)
+            out[i, j] = _bisect_root(g, np.float64(far), np.float64(top))
     return out
 
 
@@ -789,14 +799,7 @@ def _tb_fast(history, pc, D) -> np.ndarray:
     a, wt = _damage_table(history, pc, far)  # x* >= far: smaller values add no damage
     if a.size == 0:
         return np.full(DD.size, far)
-    c = np.concatenate([[0.0], np.cumsum(wt)])
-    s1 = np.concatenate([[0.0], np.cumsum(wt * a)])
-    s2 = np.concatenate([[0.0], np.cumsum(wt * a * a)])
-
-    def F(x):
-        k = np.searchsorted(-a, -x, side="left")
-        return np.maximum(s2[k] - 2 * x * s1[k] + x * x * c[k], 0.0)
-
+    F = _squared_excess(a, wt)
     top = max(float(a[0]), far)
     vD = history.v * DD
     lo = np.full(DD.size, far)
@@ -804,12 +807,7 @@ def _tb_fast(history, pc, D) -> np.ndarray:
     above = F(lo) / vD - lo * lo > 0
     if not np.any(above):
         return lo
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        g = F(mid) / vD - mid * mid
-        lo = np.where(g > 0, mid, lo)
-        hi = np.where(g > 0, hi, mid)
-    return np.where(above, 0.5 * (lo + hi), far)
+    return np.where(above, _bisect_root(lambda x: F(x) / vD - x * x, lo, hi), far)
 
 
 def _gtb_fast(history, pc, D, P) -> np.ndarray:
@@ -830,15 +828,12 @@ def _gtb_fast(history, pc, D, P) -> np.ndarray:
         if not np.any(above):
             continue
         vD = history.v * DD[above]
-        lo = np.full(vD.size, far)
-        hi = np.full(vD.size, top)
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            F = (wt[None, :] * np.maximum(a[None, :] - mid[:, None], 0.0) ** pp).sum(axis=1)
-            g = F / vD - mid**pp
-            lo = np.where(g > 0, mid, lo)
-            hi = np.where(g > 0, hi, mid)
-        out[above, j] = 0.5 * (lo + hi)
+
+        def excess(x, pp=pp, vD=vD):  # (1/(v D)) int (|delta| - x)_+^p - x^p
+            F = (wt[None, :] * np.maximum(a[None, :] - x[:, None], 0.0) ** pp).sum(axis=1)
+            return F / vD - x**pp
+
+        out[above, j] = _bisect_root(excess, np.full(vD.size, far), np.full(vD.size, top))
     return out
 
 
