@@ -61,6 +61,7 @@ __all__ = [
     "resolve_config",
     "run_order",
     "run_stage",
+    "run_stages",
     "stage_names",
 ]
 
@@ -151,24 +152,74 @@ def cube_path(output_dir: str | Path, stage: str) -> Path:
 
 def run_stage(name: str, config, output_dir: str | Path, ex, *, verbose: bool = True) -> Path:
     """Read the inputs of stage ``name``, build its cube, write it; return the path."""
+    return run_stages((name,), config, output_dir, ex, verbose=verbose)[name]
+
+
+def run_stages(names: Sequence[str], config, output_dir: str | Path, ex, *,
+               verbose: bool = True, on_written=None) -> dict[str, Path]:
+    """Build the cubes of the stages ``names`` (in the stage graph's order) and write them;
+    return {stage: path}.
+
+    The stages run one after another on ``ex``; each cube is written by one writer thread
+    while the next stage computes, and a stage whose input was built in this run takes that
+    input from memory (the dataset that is being written: the same values the file holds) instead of
+    waiting for the file. Inputs from earlier runs are read from ``output_dir`` and checked
+    (``_read_input``). A failed write stops the run before the next stage starts; every
+    write has finished (or failed) when this returns. ``on_written(name)`` is called (in the
+    writer thread) after each cube is written. Units and contents as each stage says.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    built: dict = {}
+    writes: dict = {}
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="atlas-writer") as writer:
+        try:
+            for name in names:
+                _raise_failed_write(writes)
+                mod = stage_module(name, config)
+                t0 = time.perf_counter()
+                wanted = mod.inputs(config) if hasattr(mod, "inputs") else mod.INPUTS
+                inputs = {s: built[s] if s in built else _read_input(output_dir, s, config)
+                          for s in wanted}
+                if verbose:
+                    _say(f"atlas: stage {name}: {config.v.size} speeds ({ex.description})")
+                built[name] = ds = mod.build(config, inputs, ex)
+                writes[name] = writer.submit(_write_stage_cube, name, ds, config, output_dir,
+                                             t0, ex.description if verbose else None,
+                                             on_written)
+        except BaseException:
+            # Ctrl-C or a failing stage: the write under way finishes (atomic), the queued
+            # ones are dropped
+            writer.shutdown(wait=True, cancel_futures=True)
+            raise
+    _raise_failed_write(writes)
+    return {name: f.result() for name, f in writes.items()}
+
+
+def _write_stage_cube(name, ds, config, output_dir, t0: float, description: str | None,
+                      on_written=None) -> Path:
     from atlas.io import write_cube
 
-    mod = stage_module(name, config)
-    t0 = time.perf_counter()
-    names = mod.inputs(config) if hasattr(mod, "inputs") else mod.INPUTS
-    inputs = {s: _read_input(output_dir, s, config) for s in names}
-    if verbose:
-        print(f"atlas: stage {name}: {config.v.size} speeds ({ex.description})",
-              file=sys.stderr, flush=True)
-    ds = mod.build(config, inputs, ex)
     out = write_cube(ds, cube_path(output_dir, name), chunk_v=config.chunk_v)
-    if verbose:
-        print(
-            f"atlas: stage {name} wrote {out} in {time.perf_counter() - t0:.1f} s "
-            f"({ex.description})",
-            file=sys.stderr,
-        )
+    if description is not None:
+        _say(f"atlas: stage {name} wrote {out} in {time.perf_counter() - t0:.1f} s "
+             f"({description})")
+    if on_written is not None:
+        on_written(name)
     return out
+
+
+def _say(line: str) -> None:
+    """One line on stderr in one write (the writer thread and the stages both report)."""
+    sys.stderr.write(line + "\n")
+    sys.stderr.flush()
+
+
+def _raise_failed_write(writes: dict) -> None:
+    """Raise the error of the first finished write that failed (in stage order)."""
+    for future in writes.values():
+        if future.done() and not future.cancelled() and future.exception() is not None:
+            raise future.exception()
 
 
 def _read_input(output_dir, stage: str, config):
@@ -210,6 +261,7 @@ def _cmd_run(args, stages: Sequence[str] | None) -> int:
     if getattr(args, "figures", False):
         _figures_module()  # matplotlib importable: refuse now, not after the cubes
     # one process for the whole run: one pool of workers, each input cube read once
+    figures = getattr(args, "figures", False)
     with cube_cache():
         if stages:
             with executor(
@@ -219,14 +271,31 @@ def _cmd_run(args, stages: Sequence[str] | None) -> int:
                 serial=args.serial,
                 processes=args.processes,
             ) as ex:
-                for name in stages:
-                    run_stage(name, config, args.output_dir, ex)
-        if getattr(args, "figures", False):
+                if figures and ex.mode == "processes" and ex.pool is not None:
+                    return _run_with_figures(stages, config, args.output_dir, ex)
+                run_stages(stages, config, args.output_dir, ex)
+        if figures:
             t0 = time.perf_counter()
             status = _figures_module().main(["--output-dir", str(args.output_dir)])
             print(f"atlas: figures drawn in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
             return status
     return 0
+
+
+def _run_with_figures(stages, config, output_dir, ex) -> int:
+    """The stages, with each figure drawn by the worker pool as soon as its cubes are written
+    (``atlas.stages.figures.OverlappedFigures``): on 2 cores the figures fill the gaps of the
+    stages instead of following them."""
+    t0 = time.perf_counter()
+    figures = _figures_module().OverlappedFigures(output_dir, config, ex.pool.submit, stages)
+    try:
+        run_stages(stages, config, output_dir, ex, on_written=figures.cube_written)
+    except BaseException:
+        figures.cancel()
+        raise
+    status = figures.finish()
+    print(f"atlas: stages and figures done in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    return status
 
 
 def run_order(config, names: Sequence[str]) -> tuple[str, ...]:

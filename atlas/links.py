@@ -522,7 +522,7 @@ GOLDEN_STEPS = 24
 #: screened local maximum within the sampling bound (stride h)^2 max|m''|/8 of the best is
 #: refined, so the stride changes the work, not the answer (tests/test_links_fast.py)
 IT_STRIDE = 2
-ST_STRIDE = 4
+ST_STRIDE = 2
 
 
 @dataclass(frozen=True, eq=False)

@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import dask
+import numpy as np
 from dask.callbacks import Callback
 from tqdm.auto import tqdm
 
@@ -204,11 +205,12 @@ class Executor:
             return self._map_local(func, chunk_args, sizes, bar)
 
     def _map_local(self, func, chunk_args, sizes, bar) -> list[Any]:
+        keys = chunk_keys(len(chunk_args))
         tasks = [
-            dask.delayed(func, pure=True)(*args, dask_key_name=f"chunk-{i}")
-            for i, args in enumerate(chunk_args)
+            dask.delayed(func, pure=True)(*args, dask_key_name=key)
+            for key, args in zip(keys, chunk_args)
         ]
-        done_sizes = {f"chunk-{i}": s for i, s in enumerate(sizes)}
+        done_sizes = dict(zip(keys, sizes))
 
         def posttask(key, result, dsk, state, worker_id):
             n = done_sizes.get(key if isinstance(key, str) else str(key))
@@ -222,7 +224,9 @@ class Executor:
             else {}
         )
         if self.mode == "processes" and self.pool is not None:
-            kwargs = {"pool": self.pool}
+            # chunksize=1: one chunk per dispatch (dask batches 6 by default, and a batch of
+            # expensive chunks left one worker idle for 4.6 s at the end of the profiles stage)
+            kwargs = {"pool": self.pool, "chunksize": 1}
         with Callback(posttask=posttask):
             return list(dask.compute(*tasks, scheduler=scheduler, **kwargs))
 
@@ -242,6 +246,19 @@ class Executor:
     def close(self) -> None:
         while self._closers:
             self._closers.pop()()
+
+
+def chunk_keys(n: int) -> list[str]:
+    """dask keys of n chunks such that the local schedulers start them in chunk order.
+
+    dask orders independent tasks by their keys, the greatest first (``dask.order``), so
+    chunk i is named after n - 1 - i, zero-padded: chunk 0 (the lowest speeds, the most
+    expensive profiles: 10 s of the default grid's 45 s) starts first instead of last, and
+    the last to run are the cheap ones (the longest-first rule that keeps the workers'
+    finishing times together). The order changes no result: every chunk is pure.
+    """
+    width = len(str(max(n - 1, 0)))
+    return [f"chunk-{n - 1 - i:0{width}d}" for i in range(n)]
 
 
 def desc_key(func: Callable) -> str:
@@ -379,10 +396,64 @@ def map_speeds(
     if any(a.shape[0] != n for a in sliced):
         raise ValueError("sliced arrays must share their first (speed) axis")
     slices = chunk_slices(n, chunk_v)
-    parts = ex.map(
-        func,
-        [(*(a[s].copy() for a in sliced), *shared) for s in slices],
-        sizes=[s.stop - s.start for s in slices],
-        desc=desc,
-    )
+    sizes = [s.stop - s.start for s in slices]
+    if ex.mode == "processes" and sum(a.nbytes for a in sliced) >= SHARED_MIN_BYTES:
+        # the local worker processes read their rows from one shared-memory block instead of
+        # receiving them pickled through a pipe (the criteria stages ship ~160 MB of samples)
+        with SharedArrays(sliced) as block:
+            parts = ex.map(_rows_from_shared, [(func, block.handle, s, *shared) for s in slices],
+                           sizes=sizes, desc=desc)
+    else:
+        parts = ex.map(func, [(*(a[s].copy() for a in sliced), *shared) for s in slices],
+                       sizes=sizes, desc=desc)
     return (join or concat_chunks)(list(parts))
+
+
+#: arrays of a map at least this large go to the local processes through shared memory
+SHARED_MIN_BYTES = 1 << 20
+
+
+class SharedArrays:
+    """The ``sliced`` arrays of one ``map_speeds`` written once to ``.npy`` files in a
+    temporary directory (in memory: /dev/shm where it exists), for the local worker processes to
+    map and read their chunk's rows from (``_rows_from_shared``) instead of receiving them
+    pickled through a pipe. ``handle`` (the file paths) is what a task carries. The files are
+    removed when the context ends (a worker's open map stays valid until it drops it)."""
+
+    def __init__(self, arrays):
+        self.arrays = list(arrays)
+        self.tmp = None
+        self.handle: tuple[str, ...] = ()
+
+    def __enter__(self) -> SharedArrays:
+        import tempfile
+
+        shm = "/dev/shm"
+        base = shm if os.path.isdir(shm) and os.access(shm, os.W_OK) else None
+        self.tmp = tempfile.TemporaryDirectory(prefix="atlas-rows-", dir=base)
+        paths = []
+        for i, a in enumerate(self.arrays):
+            path = os.path.join(self.tmp.name, f"{i}.npy")
+            out = np.lib.format.open_memmap(path, mode="w+", dtype=a.dtype, shape=a.shape)
+            out[...] = a
+            out.flush()
+            del out
+            paths.append(path)
+        self.handle = tuple(paths)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.tmp.cleanup()
+
+
+_MAPPED: dict = {}  # in a worker: {handle: the mapped arrays} of the map it last served
+
+
+def _rows_from_shared(func, handle, rows: slice, *shared):
+    """A chunk task in a local worker: its rows of the shared arrays (copied, as the pickled
+    path ships them), then ``func(*rows, *shared)``."""
+    arrays = _MAPPED.get(handle)
+    if arrays is None:
+        _MAPPED.clear()
+        arrays = _MAPPED[handle] = [np.load(p, mmap_mode="r") for p in handle]
+    return func(*(np.array(a[rows]) for a in arrays), *shared)

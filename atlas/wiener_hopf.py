@@ -1580,10 +1580,15 @@ class _BumpTransforms:
             if ell != self.ell or c != round(c):  # not expected; keep the general formula
                 out -= _bump_transform(self.xi, c, coeffs, ell)
                 continue
+            # Horner in place (the same operations as acc = (acc + a_n n!) q, without a new
+            # array per step: these arrays are 2^14..2^17 long)
             acc = np.zeros(self.n, dtype=complex)
             for nn in range(len(coeffs) - 1, -1, -1):
-                acc = (acc + coeffs[nn] * factorial(nn)) * self.q
-            out -= ell * self.eik_pow[int(c)] * acc
+                acc += coeffs[nn] * factorial(nn)
+                acc *= self.q
+            term = ell * self.eik_pow[int(c)]
+            term *= acc
+            out -= term
         return out
 
 
@@ -1610,6 +1615,7 @@ def jump_iteration_step(v: float, U_sub: np.ndarray, near: np.ndarray, grid: Gri
     gm, bt_ = lattice.gamma, lattice.beta
     if gm:  # the equation at 0+ also reaches eta = +-2
         pm = np.array([1.0, -1.0, 2.0, -2.0])
+    mik_pow = [(-1j * xi) ** q for q in range(4)]  # the same arrays every round
     for _ in range(N_ROUNDS):
         bumps = _jump_bumps_lattice(v, tip_vals, lattice)
         U_reg = bt.remainder(U_sub, bumps)
@@ -1623,7 +1629,7 @@ def jump_iteration_step(v: float, U_sub: np.ndarray, near: np.ndarray, grid: Gri
         ph = np.stack(rows) * (dxi / (2 * np.pi))  # e^{-i xi eta}, eta = +-1 (+-2)
         at_pm = []
         for q in range(4):
-            vals = (ph @ ((-1j * xi) ** q * U_reg)).real
+            vals = (ph @ (mik_pow[q] * U_reg)).real
             at_pm.append(vals + probe.analytic(pm + 1e-13, q))
         tip_vals = [1.0, tip]
         for q in range(4):  # u^(q+2)(0+) = [u^(q)(1+) + u^(q)(-1+) - 3 u^(q)(0+)]/v^2

@@ -140,6 +140,7 @@ def test_an_output_dir_that_is_a_file_is_refused_before_computing(built, tmp_pat
         raise AssertionError("a stage ran")
 
     monkeypatch.setattr(cli, "run_stage", no_compute)
+    monkeypatch.setattr(cli, "run_stages", no_compute)  # what `atlas run` calls
     for cmd in (["run"], ["stage", "profiles"]):
         assert cli.main([*cmd, "--config", str(cfg), "--output-dir", str(f)]) == 2
         assert f"--output-dir {f} is a file, not a directory" in _one_error_line(capsys)
@@ -443,13 +444,13 @@ def test_machine_and_solver_failures_are_one_line_with_status_1(built, tmp_path,
     def fail(*a, **k):
         raise atlas.errors.SolverError("no solution at v=0.3")
 
-    monkeypatch.setattr(cli, "run_stage", fail)
+    monkeypatch.setattr(cli, "run_stages", fail)
     assert cli.main(["run", "--config", str(cfg), "--output-dir", str(tmp_path)]) == 1
     assert _one_error_line(capsys) == "atlas: error: SolverError: no solution at v=0.3"
 
     def full(*a, **k):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(cli, "run_stage", full)
+    monkeypatch.setattr(cli, "run_stages", full)
     assert cli.main(["run", "--config", str(cfg), "--output-dir", str(tmp_path)]) == 1
     assert "No space left on device" in _one_error_line(capsys)

@@ -105,12 +105,8 @@ def _crossing_correction(cells: _Cells, lam: np.ndarray, q: float) -> np.ndarray
     +(h^2/12) q delta^(q-1) |w'| with |w'| ~ Delta/h, is added. Leaves O(h^3 w'') per
     crossing instead of O(h^(q+1)); exact for linear w. The correction of order q - 1 is the
     derivative's (d/dlam of order q = -q times order q - 1)."""
-    k = int(np.searchsorted(-cells.top, -np.min(lam), side="left"))
-    delta = cells.top[None, :k] - lam[:, None]
-    # the other node is at or below lam; only a few cells per level cross, so the powers are
-    # taken on those alone
-    row, col = np.nonzero((delta > 0) & (delta <= cells.rise[None, :k]))
-    d, R = delta[row, col], cells.rise[col]
+    row, col, d = _crossings(cells, lam)
+    R = cells.rise[col]
     if q == 0.0:
         c = d / R - 0.5
     else:
@@ -118,6 +114,33 @@ def _crossing_correction(cells: _Cells, lam: np.ndarray, q: float) -> np.ndarray
         d_low = np.maximum(d, 0.25 * R) if q < 1.0 else d
         c = d ** (q + 1) / ((q + 1) * R) - 0.5 * d**q + q * d_low ** (q - 1.0) * R / 12.0
     return cells.step * np.bincount(row, weights=c, minlength=lam.size)
+
+
+def _crossings(cells: _Cells, lam: np.ndarray):
+    """(level index, cell index, delta) of every cell crossing a level: 0 < delta <= rise,
+    delta = top - lam, ordered by level, then cell (the order of np.nonzero on the levels x
+    cells table, so that the sums over them are the same numbers).
+
+    Only a few cells cross each level, so they are found without the table: each cell
+    [top - rise, top) covers a run of the sorted levels (two searchsorted calls), a run
+    widened by a relative 1e-12 and then filtered by the exact condition."""
+    lam = np.asarray(lam, dtype=float)
+    k = int(np.searchsorted(-cells.top, -np.min(lam), side="left"))  # cells with top > min
+    top, rise = cells.top[:k], cells.rise[:k]
+    order = np.argsort(lam, kind="stable")
+    levels = lam[order]
+    pad = 1e-12 * (np.abs(top) + rise) + 1e-300
+    first = np.searchsorted(levels, top - rise - pad, side="left")
+    last = np.searchsorted(levels, top + pad, side="right")
+    counts = last - first
+    col = np.repeat(np.arange(k), counts)
+    start = np.repeat(first - np.concatenate([[0], np.cumsum(counts)[:-1]]), counts)
+    row = order[start + np.arange(col.size)]
+    delta = top[col] - lam[row]
+    keep = (delta > 0) & (delta <= rise[col])
+    row, col, delta = row[keep], col[keep], delta[keep]
+    sort = np.lexsort((col, row))
+    return row[sort], col[sort], delta[sort]
 
 
 def _power_sums(t: _Sorted, n: int) -> np.ndarray:

@@ -132,20 +132,32 @@ def _lean_pdf_fonts() -> Iterator[None]:
 
 
 def save_figure(fig, stem: str | Path, *, formats: Sequence[str] = ("png", "pdf")) -> list[Path]:
-    """Write ``stem.png`` / ``stem.pdf`` with fixed metadata (identical bytes on rerun)."""
+    """Write ``stem.png`` / ``stem.pdf`` with fixed metadata (identical bytes on rerun).
+
+    The first format's save lays the figure out (constrained layout at 300 dpi); the others
+    keep those positions (the layout engine is off while they are written, and restored
+    after), instead of running the layout again: a third of the drawing time."""
     stem = Path(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
+    for ext in formats:
+        if ext not in ("png", "pdf"):
+            raise ValueError(f"formats must be among ('png', 'pdf'), got {ext!r}")
     out = []
-    with figure_style(), _lean_pdf_fonts():
-        for ext in formats:
-            path = stem.with_suffix(f".{ext}")
-            meta = {"png": PNG_METADATA, "pdf": PDF_METADATA}.get(ext)
-            if meta is None:
-                raise ValueError(f"formats must be among ('png', 'pdf'), got {ext!r}")
-            tmp = path.with_name(f".{path.name}.tmp")
-            fig.savefig(tmp, format=ext, metadata=meta, dpi=300)
-            tmp.replace(path)  # readers (make, viewers) never see a half-written figure
-            out.append(path)
+    engine = fig.get_layout_engine()
+    try:
+        with figure_style(), _lean_pdf_fonts():
+            for ext in formats:
+                path = stem.with_suffix(f".{ext}")
+                meta = {"png": PNG_METADATA, "pdf": PDF_METADATA}[ext]
+                tmp = path.with_name(f".{path.name}.tmp")
+                fig.savefig(tmp, format=ext, metadata=meta, dpi=300)
+                tmp.replace(path)  # readers (make, viewers) never see a half-written figure
+                out.append(path)
+                if engine is not None:
+                    fig.set_layout_engine("none")
+    finally:
+        if engine is not None:
+            fig.set_layout_engine(engine)
     return out
 
 

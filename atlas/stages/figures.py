@@ -22,6 +22,7 @@ import argparse
 import json
 import os
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from atlas import metadata as md
@@ -137,6 +138,123 @@ def _render_all(specs, cubes, fig_dir) -> list[list[Path]]:
     for i, paths in zip(order, done):
         out[i] = paths
     return out
+
+
+# ---- figures overlapped with the stages (``atlas run --figures`` on local processes) --------
+#: in a worker process: the cubes it has opened, {(path, mtime_ns, size): Dataset}, each read
+#: lazily (only the variables a figure reads are loaded) and kept for the next figure
+_WORKER_CUBES: dict = {}
+
+
+def _lazy_cube(out_dir: Path, stage: str):
+    """The cube of ``stage`` opened without loading its data (checked like ``read_cube``:
+    stage and schema), cached per process by path, modification time and size."""
+    import xarray as xr
+
+    from atlas.io import check_schema, stage_of
+
+    path = out_dir / f"{stage}.nc"
+    if not path.is_file():
+        raise CubeError(f"input cube {path} does not exist: run stage {stage!r} first")
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    ds = _WORKER_CUBES.get(key)
+    if ds is None:
+        ds = xr.open_dataset(path, engine="netcdf4")
+        if stage_of(ds) != stage:
+            raise CubeError(f"{path} was written by stage {stage_of(ds)!r}, expected {stage!r}")
+        check_schema(ds, stage, source=str(path))
+        _WORKER_CUBES[key] = ds
+    return ds
+
+
+def _criteria_of(specs) -> tuple:
+    from atlas.criteria.registry import get_criterion
+
+    return md.stage_criteria_default() if specs is None else tuple(
+        get_criterion(s) for s in specs)
+
+
+def render_named(name: str, out_dir: str, criteria_specs) -> tuple[list[str], str | None]:
+    """Render the figure ``name`` from the cubes in ``out_dir`` (a task of the worker pool):
+    (the files written, None) or ([], why it was skipped). ``criteria_specs``: the
+    configuration's criteria list (None: the built-ins)."""
+    out = Path(out_dir)
+    spec = get(name, figures_for(_criteria_of(criteria_specs)))
+    cubes = {st: _lazy_cube(out, st) for st in spec.stages}
+    missing = spec.missing(cubes)
+    if missing:
+        return [], f"cubes lack {', '.join(missing)}"
+    return [str(p) for p in render(spec, cubes, out / "figures")], None
+
+
+class OverlappedFigures:
+    """Figures drawn by the run's worker pool while the stages go on: each figure is submitted
+    (``submit(func, *args)``, e.g. a ProcessPoolExecutor's) as soon as every cube it reads is
+    written (``cube_written``, called by the stage writer), the costly ones first; ``finish``
+    waits for them, reports each file and writes ``figures/index.md``. Cubes this run does not
+    rebuild count as written from the start."""
+
+    def __init__(self, out_dir, config, submit, rebuilt: Sequence[str]):
+        import threading
+
+        self.out = Path(out_dir)
+        self.specs_arg = json.loads(config.to_json()).get("criteria")
+        self.specs = figures_for(config.cube_criteria)
+        self.submit = submit
+        self.lock = threading.Lock()
+        stages = {st for spec in self.specs for st in spec.stages}
+        self.written = stages - set(rebuilt)
+        self.waiting = [spec for spec in self.specs]
+        self.futures: dict[str, object] = {}
+        self._submit_ready()
+
+    def cube_written(self, stage: str) -> None:
+        with self.lock:
+            self.written.add(stage)
+            self._submit_ready()
+
+    def _submit_ready(self) -> None:
+        ready = [s for s in self.waiting if set(s.stages) <= self.written]
+        for spec in sorted(ready, key=lambda s: -render_cost(s)):  # stable: costly first
+            self.futures[spec.name] = self.submit(render_named, spec.name, str(self.out),
+                                                  self.specs_arg)
+        self.waiting = [s for s in self.waiting if s not in ready]
+
+    def cancel(self) -> None:
+        for future in self.futures.values():
+            future.cancel()
+
+    def finish(self) -> int:
+        """Wait for every figure; report them; write the index. 0, or 2 if a cube the
+        figures need is missing (one line, as ``atlas figures``)."""
+        skipped: dict[str, str] = {}
+        for spec in self.specs:
+            future = self.futures.get(spec.name)
+            if future is None:  # its cubes were never written (a failed or partial run)
+                skipped[spec.name] = "cubes not written"
+                continue
+            try:
+                paths, why = future.result()
+            except (CubeError, ValueError) as exc:
+                print(f"figures: error: {exc}", file=sys.stderr)
+                return 2
+            if why:
+                skipped[spec.name] = why
+                print(f"figures: skipped {spec.name}: {why}", file=sys.stderr)
+            for path in paths:
+                print(f"figures: wrote {path}", file=sys.stderr)
+        order = ["profiles", *(c.name for c in self.specs_criteria()), "admissibility"]
+        try:
+            cubes = {st: _lazy_cube(self.out, st) for st in order}
+        except CubeError as exc:
+            print(f"figures: error: {exc}", file=sys.stderr)
+            return 2
+        atomic_write(self.out / "figures" / "index.md", index_text(cubes, self.specs, skipped))
+        return 0
+
+    def specs_criteria(self) -> tuple:
+        return _criteria_of(self.specs_arg)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -51,9 +51,10 @@ def compute_chunk(
     summary = profile_summary(v, eta, ahead_step=ahead_step, ahead_extent=ahead_extent,
                               lattice=lattice)
     out = {_RENAME.get(k, k): np.asarray(val) for k, val in summary.items()}
-    out["energy_ratio"] = atlas.energy_ratio(v, lattice)
-    out["force_ratio"] = np.stack([atlas.force_ratio(v, load, lattice=lattice) for load in loads],
-                                  axis=1)
+    out["energy_ratio"] = gg = atlas.energy_ratio(v, lattice)
+    # each load's relation from this G/G0 (atlas.force_ratio would recompute it per load)
+    vv = np.asarray(v, dtype=float)
+    out["force_ratio"] = np.stack([lattice.force_ratio(vv, load, gg) for load in loads], axis=1)
     # the brittle horizontal links (ratio u_s/u0 = 1): rho* = sup|w(eta+1) - w(eta)|
     out[LINK_VARIABLE] = link_strength_rows(
         "brittle", {}, np.ones(v.size), v, eta, out["w"], out["far_field_slope"],
