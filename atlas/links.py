@@ -520,7 +520,12 @@ def add_link_strength_needed(cube, profiles, criterion):
 GOLDEN_STEPS = 24
 #: screening strides (grid points) of the IT and structural-temporal link windows: every
 #: screened local maximum within the sampling bound (stride h)^2 max|m''|/8 of the best is
-#: refined, so the stride changes the work, not the answer (tests/test_links_fast.py)
+#: refined by golden section on a bracket of two screening steps. The golden section assumes
+#: one maximum per bracket; where the window mean oscillates on a shorter scale (the lowest
+#: speeds: features of width ~v) a wide bracket can hold several and the section may settle
+#: on a lower one. Measured on the default grid against stride 1: the structural-temporal
+#: rho* with stride 4 was low by up to 1.8e-3 (v = 0.02; <= 1e-6 elsewhere), with stride 2
+#: within 2.9e-8 everywhere, at the same cost (17.8 s against 17.1 s CPU for 961 speeds)
 IT_STRIDE = 2
 ST_STRIDE = 2
 
