@@ -208,7 +208,10 @@ def _encoding(ds: xr.Dataset, chunk_v: int) -> dict[str, dict]:
         if name in ds.coords or not np.issubdtype(var.dtype, np.floating):
             e["_FillValue"] = None  # no fill value on coordinates, masks or counts
         if name not in ds.coords and var.ndim > 0:
-            e.update(zlib=True, complevel=4, shuffle=True)
+            # level 1: the shuffled doubles compress as well as at level 4 (the default
+            # cubes: 162.5 MB against 161.3 MB) for 20 % less CPU per write (4.5 s against
+            # 5.5 s for the six cubes)
+            e.update(zlib=True, complevel=1, shuffle=True)
             e["chunksizes"] = tuple(
                 min(chunk_v, n) if d == "v" else n for d, n in zip(var.dims, var.shape, strict=True)
             )

@@ -1270,8 +1270,8 @@ class CauchySplit:
 
     @cached_property
     def _sorted(self):
-        order_xi = np.argsort(self.grid.xi)
-        return self.grid.xi[order_xi], self.rho_plus[order_xi]
+        # xi is in FFT order (0.5, 1.5, ..., then the negatives): sorted, it is fftshift'ed
+        return np.fft.fftshift(self.grid.xi), np.fft.fftshift(self.rho_plus)
 
     @cached_property
     def _direct(self):
@@ -1728,8 +1728,9 @@ def inversion_step(U_reg: np.ndarray, grid: Grid, res: Resolution) -> Inversion:
     reg_int = grid.to_eta(Uint) - float(np.real(np.sum(Uint))) * dxi / (2 * np.pi)
     top = np.abs(xi) > 0.9 * np.max(np.abs(xi))
     tail = float(np.max(np.abs(U_reg[top]))) * np.max(np.abs(xi)) / (4 * np.pi)
-    order_idx = np.argsort(eta)
-    eta_s, reg_s, int_s = eta[order_idx], reg[:, order_idx], reg_int[order_idx]
+    # eta = j deta in FFT order: the sorted grid is its fftshift (what argsort gave, cheaper)
+    eta_s = np.fft.fftshift(eta)
+    reg_s, int_s = np.fft.fftshift(reg, axes=-1), np.fft.fftshift(reg_int)
     edge = np.abs(eta_s) > 0.45 * period
     alias = float(np.max(np.abs(reg_s[0][edge])))
     keep = np.abs(eta_s) <= min(res.keep, 0.45 * period)
