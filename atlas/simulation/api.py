@@ -21,10 +21,14 @@ from .stepper import SimulationResult, run_numpy, step_for_kernel
 __all__ = [
     "CRITERIA",
     "bench_simulation",
+    "check_lattice_speed",
+    "lattice_profile",
     "make_kernel",
+    "point_force_left_state",
     "prescribed_tip_profile",
     "run",
     "simulate_chain",
+    "simulator_lattice",
     "single_bond_failure_time",
     "steady_initial_state",
 ]
@@ -146,15 +150,79 @@ def simulate_chain(
     return run(settings, kernel, past)
 
 
-def prescribed_tip_profile(v: float, n_masses: int = 800, n0: int = 50, half_width: float = 30.0):
-    """Time-domain steady profile: bond i fails at t_i = n0 + (i - n0)/v under an incident
-    step wave; late in the run the displacements normalised by the opening at the last failure
-    are w(eta), eta = i - n0 - v (t - n0). Returns (eta, w, mass_steps) for |eta| <= half_width.
-    Accuracy against the Wiener-Hopf profile at N = 800, dt = 0.01: 1.2e-4 (v = 0.3), 3.7e-4
-    (v = 0.5) (tests).
+def simulator_lattice(lattice=None):
+    """The lattice of a 1-D simulator recipe: None -> Slepyan's chain ``atlas.lattice.CHAIN``;
+    an ``atlas.lattice.Lattice`` of the chain family chain(gamma, beta) as it is. The strip (or
+    anything else) is refused: the 1-D simulator runs chains only (the strip has its own 2-D
+    model, ``atlas.simulation.strip``)."""
+    from atlas.lattice import CHAIN, Lattice
+
+    if lattice is None:
+        return CHAIN
+    if not isinstance(lattice, Lattice) or lattice.is_product or lattice.name != "chain":
+        raise ValueError(
+            f"lattice={lattice!r}: the 1-D simulator runs chains only; valid: "
+            "atlas.lattice.chain(gamma, beta) (the strip: atlas.simulation.strip)"
+        )
+    return lattice
+
+
+def check_lattice_speed(v, lattice) -> float:
+    """v for a simulator recipe on ``lattice``: 0 < v < c (ValueError naming v otherwise).
+    Slepyan's chain keeps the simulator's historical check, 0 < v <= 1 (its profile then
+    refuses v = 1 and anything below MIN_SPEED)."""
+    if lattice.is_slepyan:
+        check_range("v", v, 0.0, 1.0, lo_open=True)
+        return float(v)
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        x = float("nan")
+    if not (math.isfinite(x) and 0.0 < x < lattice.c):
+        raise ValueError(
+            f"v={v!r} out of range for {lattice.label}: valid (0, c = {lattice.c:g}) "
+            "(subsonic; units of sqrt(k/M))"
+        )
+    return x
+
+
+def lattice_profile(lattice):
+    """The Wiener-Hopf profile callable ``profile(v, eta, derivative=0)`` of ``lattice``
+    (``atlas.profile`` itself for Slepyan's chain, so the default arrays stay bit-identical)."""
+    from atlas.profile import profile
+
+    if lattice.is_slepyan:
+        return profile
+
+    def lattice_w(v, eta, derivative=0):
+        return profile(v, eta, derivative=derivative, lattice=lattice)
+
+    return lattice_w
+
+
+def prescribed_tip_profile(v: float, n_masses: int = 800, n0: int = 50, half_width: float = 30.0,
+                           *, lattice=None):
+    """Time-domain steady profile: bond i fails at t_i = t_a + (i - n0)/v under an incident
+    step wave (t_a = n0/c, the wave's arrival at the first intact bond); late in the run the
+    displacements normalised by the opening at the last failure are w(eta),
+    eta = i - n0 - v (t - t_a). Returns (eta, w, mass_steps) for |eta| <= half_width.
+
+    ``lattice``: an ``atlas.lattice.chain(gamma, beta)`` (default Slepyan's chain, c = 1; the
+    strip is refused): the simulated chain gets its next-nearest springs gamma and substrate
+    beta, 0 < v < c. Accuracy against the Wiener-Hopf profile at N = 800, dt = 0.01: 1.2e-4
+    (v = 0.3), 3.7e-4 (v = 0.5) for the chain; chain(0.2, 0.7) at v/c = 0.5, 0.7 see
+    tests/test_simulation_lattice_starts.py.
     """
+    lat = simulator_lattice(lattice)
+    v = check_lattice_speed(v, lat)
     big = n_masses > 300  # small chains (benchmark scaling) need a shorter run and layer
-    T = (n_masses - (150 if big else 60) - n0) / v + n0
+    extra = {}
+    if lat.is_slepyan:
+        T = (n_masses - (150 if big else 60) - n0) / v + n0
+    else:
+        t_arrival = n0 / lat.c  # the incident wave runs at c
+        T = (n_masses - (150 if big else 60) - n0) / v + t_arrival
+        extra = dict(gamma=lat.gamma, beta=lat.beta, prescribed_start=t_arrival)
     r = simulate_chain(
         1.0,
         load="incident_wave",
@@ -165,44 +233,103 @@ def prescribed_tip_profile(v: float, n_masses: int = 800, n0: int = 50, half_wid
         prescribed_speed=v,
         left_layer=30 if big else 15,
         stop_margin=10,
+        **extra,
     )
-    eta = np.arange(n_masses) - n0 - v * (r.t_end - n0)
+    t_start = n0 if lat.is_slepyan else extra["prescribed_start"]
+    eta = np.arange(n_masses) - n0 - v * (r.t_end - t_start)
     sel = np.abs(eta) <= half_width
     return eta[sel], r.u[sel] / r.opening[-1], r.mass_steps
 
 
+def point_force_left_state(force: float, v: float, lattice=None):
+    """What a point force F at a mass ``site`` leaves around it in the steady regime of
+    chain(gamma, beta) (docs/lattices.md "Steady starts"): (eps_L, A, z).
+
+    Units u_s, k = M = 1. Between the load and the tip the detached chain carries the far-field
+    strain B = F/(c (c + v)) (eps = -(u_{i+1} - u_i)) and moves with the velocity v B; left of
+    the load runs a wave of speed c whose strain must give the same velocity:
+    eps_L = -v B/c = -F v/(c^2 (c + v)) (for the chain -F v/(1 + v)). The balance at the load:
+    with a kink from slope eps_L to B at ``site`` a nearest bond and, with gamma != 0, two
+    next-nearest bonds (site-1 to site+1 and the pairs ending at site) cross the load, and the
+    static operator L = D^2 [1 + 2 gamma + gamma (E + 1/E)] (E the shift, D^2 = E - 2 + 1/E)
+    gives sum of the forces = F - c^2 (B - eps_L) = 0, c^2 = 1 + 4 gamma: the relation
+    F = c (c + v) B of ``Lattice.force_ratio``. But the kink alone is not balanced mass by mass
+    when gamma != 0: mass ``site`` keeps 2 gamma F/c^2 and masses site +- 1 keep -gamma F/c^2
+    each. The exact static correction is r_i = A z^|i - site| with z = (1 - c)/(1 + c) (the root
+    |z| < 1 of gamma z^2 + (1 + 2 gamma) z + gamma = 0, the factor 1 + 2 gamma + gamma (E + 1/E))
+    and A = gamma F/c^3 (from A (1 + 2 gamma + 2 gamma z) = gamma F/c^2 and
+    1 + 2 gamma + 2 gamma z = c). It is static (the load does not move), decays by |z| per
+    site (0.146 at gamma = 0.2) and vanishes for gamma = 0 (the chain's kink is balanced
+    exactly). Returns eps_L, A and z.
+    """
+    lat = simulator_lattice(lattice)
+    F, v = float(force), float(v)
+    if lat.is_slepyan:
+        return -F * v / (1.0 + v), 0.0, 0.0
+    c = lat.c
+    strain_left = -F * v / (lat.c2 * (c + v))
+    if lat.gamma == 0.0:
+        return strain_left, 0.0, 0.0
+    return strain_left, lat.gamma * F / c**3, (1.0 - c) / (1.0 + c)
+
+
 def steady_initial_state(v: float, n_masses: int, n0: int, u0: float, *, profile=None,
-                         load_site: int | None = None, force: float | None = None):
+                         load_site: int | None = None, force: float | None = None,
+                         lattice=None, left_waves: bool = False):
     """Displacements and velocities of the steady crack at speed v, tip between n0-1 and n0.
 
     u_i = u0 w(eta_i), du_i/dt = -v u0 w'(eta_i), eta_i = i - n0 + 1/2 (half an interval after
-    bond n0 - 1 failed), w = u/u0 the Wiener-Hopf profile (eq:orig; ``atlas.profile`` by
-    default, or a callable ``profile(v, eta, derivative=0|1)``). u0 = u_s for the brittle
-    criterion, u_s/Psi (IT), u_s/Lambda (TB). Units: u_s, v_c, lattice spacing.
+    bond n0 - 1 failed), w = u/u0 the Wiener-Hopf profile (eq:orig; ``atlas.profile`` of
+    ``lattice`` by default, or a callable ``profile(v, eta, derivative=0|1)``). u0 = u_s for the
+    brittle criterion, u_s/Psi (IT), u_s/Lambda (TB). Units: u_s, v_c, lattice spacing.
     Started this way, a run isolates the stability of the steady state from the transient
     that leads to it from rest. The integral criteria also need the state's past: pass
-    ``past=steady_past(v, u0, n0)`` (``atlas.simulation.links``) to ``simulate_chain``.
+    ``past=steady_past(v, u0, n0, lattice=...)`` (``atlas.simulation.links``) to
+    ``simulate_chain``.
+
+    ``lattice``: ``atlas.lattice.chain(gamma, beta)`` (default Slepyan's chain; the strip is
+    refused: the 1-D simulator runs chains only); 0 < v < c. Run it with the same gamma, beta.
 
     With ``load_site`` and ``force`` (remote_point_force), the masses left of the load site
     get the state that the point force leaves there in the steady regime: a left-running wave
-    of strain -F v/(1 + v) (the force F = k B (1 + v) with B = F/(1 + v) the strain between the
-    load and the tip, and k (B - eps_left) = F at the load), moving with the velocity of the load
-    site. Without it the Wiener-Hopf far field would be imposed behind the load too, and the
-    mismatch at the load site sends a transient to the tip.
+    of strain eps_L = -F v/(c^2 (c + v)) (chain: -F v/(1 + v); the force F = k c (c + v) B with
+    B the strain between the load and the tip, velocity continuity v B = -c eps_L, and
+    k c^2 (B - eps_L) = F at the load), moving with the velocity of the load site, and, for
+    gamma != 0, the static correction A z^|i - site| that balances the two next-nearest bonds
+    across the load mass by mass (``point_force_left_state`` derives it). Without it the
+    Wiener-Hopf far field would be imposed behind the load too, and the mismatch at the load
+    site sends a transient to the tip.
+
+    ``left_waves``: False (default, the historical state): left of the load the far-field
+    wave alone, u_i = u_site + eps_L (site - i), du_i/dt = du_site/dt; the waves that the
+    steady crack radiated behind its tip stop at the load site, and that mismatch sends a
+    transient to the tip (chain, v = 0.6, n0 = 150, site 75: the crack runs 3.4 % fast for
+    ~260 bonds and ends 19 bonds ahead). True: the exact superposition u = u_WH + delta, with
+    delta the static response of the detached chain to the point force,
+    delta_i = (F/c^2)(i - site) for i < site (slope F/c^2 = B - eps_L) plus A z^|i - site|,
+    and du/dt = the Wiener-Hopf velocities everywhere (delta does not move): the radiated
+    waves continue through the load, the chain is in its steady state at every mass (same
+    case: mean speed within 2.8e-4, the rest being the far left end; docs/lattices.md).
     """
-    check_range("v", v, 0.0, 1.0, lo_open=True)
+    lat = simulator_lattice(lattice)
+    v = check_lattice_speed(v, lat)
     if profile is None:
-        from atlas.profile import profile
+        profile = lattice_profile(lat)
     eta = np.arange(int(n_masses)) - int(n0) + 0.5
     w = np.asarray(profile(float(v), eta), dtype=float).reshape(-1)
     dw = np.asarray(profile(float(v), eta, derivative=1), dtype=float).reshape(-1)
     u, vel = u0 * w, -float(v) * u0 * dw
     if load_site is not None and force is not None and load_site > 0:
         site = int(load_site)
-        strain_left = -float(force) * v / (1.0 + v)  # eps = -(u_{i+1} - u_i)
+        strain_left, amp, z = point_force_left_state(force, v, lat)  # eps = -(u_{i+1} - u_i)
         i = np.arange(site)
-        u[:site] = u[site] + strain_left * (site - i)
-        vel[:site] = vel[site]
+        if left_waves:  # u_WH + the static point-force response (waves continue to the left)
+            u[:site] += (float(force) / lat.c2) * (i - site)
+        else:
+            u[:site] = u[site] + strain_left * (site - i)
+            vel[:site] = vel[site]
+        if amp:
+            u += amp * z ** np.abs(np.arange(u.size) - site)
     return u, vel
 
 

@@ -55,14 +55,34 @@ def _start_state(task: dict):
 
     v = float(task["v_start"])
     sim = task["sim"]
-    u0 = task["force"] / float(np.asarray(force_ratio(v, task["load"])).ravel()[0])
-    past = steady_past(v, u0, sim["n0"])
+    lat = task_lattice(task)
+    if lat is None:  # Slepyan's chain: the historical calls, bit for bit
+        u0 = task["force"] / float(np.asarray(force_ratio(v, task["load"])).ravel()[0])
+        past = steady_past(v, u0, sim["n0"])
+        kw = {}
+    else:  # the run's own chain(gamma, beta): its force relation, profile and past
+        phi = force_ratio(v, task["load"], lattice=lat)
+        u0 = task["force"] / float(np.asarray(phi).ravel()[0])
+        past = steady_past(v, u0, sim["n0"], lattice=lat)
+        kw = {"lattice": lat}
     if task["load"] == "remote_point_force":
         site = sim.get("load_site", sim["n0"] // 2)
         u, vel = steady_initial_state(v, sim["n_masses"], sim["n0"], u0, load_site=site,
-                                      force=task["force"])
+                                      force=task["force"], **kw)
         return u, vel, past
-    return (*steady_initial_state(v, sim["n_masses"], sim["n0"], u0), past)
+    return (*steady_initial_state(v, sim["n_masses"], sim["n0"], u0, **kw), past)
+
+
+def task_lattice(task: dict):
+    """The chain(gamma, beta) of a task's run (``task["sim"]`` gamma, beta), or None for
+    Slepyan's chain (gamma = 0, beta = 1: the historical code paths)."""
+    from atlas.lattice import chain
+
+    sim = task["sim"]
+    gamma, beta = float(sim.get("gamma", 0.0)), float(sim.get("beta", 1.0))
+    if gamma == 0.0 and beta == 1.0:
+        return None
+    return chain(gamma, beta)
 
 
 def run_task(task: dict) -> dict:
@@ -85,8 +105,10 @@ def run_task(task: dict) -> dict:
         sim["tension_end"] = "free" if task["start"] == "steady" else "matched"
     past = None
     if task["start"] == "steady":
-        if not (np.isfinite(task["v_start"]) and 0 < task["v_start"] < 1):
-            raise ValueError(f"start='steady' needs a start speed in (0, 1): {task}")
+        lat = task_lattice(task)
+        c = 1.0 if lat is None else lat.c
+        if not (np.isfinite(task["v_start"]) and 0 < task["v_start"] < c):
+            raise ValueError(f"start='steady' needs a start speed in (0, c = {c:g}): {task}")
         u, vel, past = _start_state(task)
         sim.update(initial_displacement=u, initial_velocity=vel)
         if not task.get("steady_past", True):

@@ -128,10 +128,22 @@ class SteadyPast:
         return np.interp(np.clip(eta, 0.0, None), s, tail, right=0.0) / self.speed
 
 
-def steady_past(v: float, u0: float, n0: int, *, profile=None) -> SteadyPast:
+def steady_past(v: float, u0: float, n0: int, *, profile=None, lattice=None) -> SteadyPast:
     """The past of the steady state that ``steady_initial_state(v, n, n0, u0)`` starts:
     u_i(t) = u0 w(i - n0 + 1/2 - v t) for t <= 0 (``SteadyPast``; pass it as ``past=`` to
-    ``simulate_chain``). Units u_s, 1/v_c."""
+    ``simulate_chain``). Units u_s, 1/v_c.
+
+    ``lattice``: ``atlas.lattice.chain(gamma, beta)`` (default Slepyan's chain; the strip is
+    refused: the 1-D simulator runs chains only): w is that lattice's Wiener-Hopf profile
+    (``atlas.profile(..., lattice=)``) and 0 < v < c; give ``steady_initial_state`` and the run
+    the same lattice. ``profile``: any callable ``profile(v, eta, derivative=0)`` instead."""
+    from .api import check_lattice_speed, lattice_profile, simulator_lattice
+
+    lat = simulator_lattice(lattice)
+    if lattice is not None or profile is not None:
+        check_lattice_speed(v, lat)
+    if profile is None and lattice is not None:
+        profile = lattice_profile(lat)
     return SteadyPast(v, u0, n0, profile)
 
 

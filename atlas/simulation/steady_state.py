@@ -36,10 +36,22 @@ __all__ = [
 
 
 @lru_cache(maxsize=512)
-def _samples(v: float):
+def _samples(v: float, lattice=None):
+    """AheadSamples at one speed of ``lattice`` (None: Slepyan's chain, the historical path)."""
     from atlas.samples import ahead_samples
 
-    return ahead_samples(float(v))
+    return ahead_samples(float(v), _lattice_key(lattice))
+
+
+def _lattice_key(lattice):
+    """None for Slepyan's chain (so its samples and numbers are the historical ones), else the
+    validated chain(gamma, beta) (the strip is refused: the 1-D simulator runs chains only)."""
+    if lattice is None:
+        return None
+    from .api import simulator_lattice
+
+    lat = simulator_lattice(lattice)
+    return None if lat.is_slepyan else lat
 
 
 def family_of(criterion: str) -> str:
@@ -49,9 +61,10 @@ def family_of(criterion: str) -> str:
     return criterion
 
 
-def tuler_butcher_power_ratio(v: float, D: float, p: float) -> tuple[float, bool]:
+def tuler_butcher_power_ratio(v: float, D: float, p: float, *,
+                              lattice=None) -> tuple[float, bool]:
     """(Lambda, admissible) of the generalised TB criterion at one speed (module docstring)."""
-    s = _samples(float(v))
+    s = _samples(float(v), _lattice_key(lattice))
     w = s.w.copy()
     w[0] = 1.0  # the normalisation u(0) = u0
     lam_min = s.far_sup if s.wave_k.size else 0.0
@@ -77,9 +90,10 @@ def _double_mean(s, eta0, L, d, n_gauss=8):
     return (vals @ (0.5 * d * wq)) / (L * d)
 
 
-def structural_temporal_ratio(v: float, tau: float, d: float) -> tuple[float, bool]:
+def structural_temporal_ratio(v: float, tau: float, d: float, *,
+                              lattice=None) -> tuple[float, bool]:
     """(Psi_ST, admissible) of the structural-temporal criterion at one speed."""
-    s = _samples(float(v))
+    s = _samples(float(v), _lattice_key(lattice))
     L = float(v) * float(tau)
     psi = float(_double_mean(s, 0.0, L, d)[0])
     reach = s.extent - L - d
@@ -90,9 +104,13 @@ def structural_temporal_ratio(v: float, tau: float, d: float) -> tuple[float, bo
     return psi, bool(ok)
 
 
-def steady_ratio(criterion: str, params: dict, v) -> tuple[np.ndarray, np.ndarray]:
-    """(u_s/u0, admissible) along the speeds ``v`` for a criterion at one parameter point."""
+def steady_ratio(criterion: str, params: dict, v, *,
+                 lattice=None) -> tuple[np.ndarray, np.ndarray]:
+    """(u_s/u0, admissible) along the speeds ``v`` for a criterion at one parameter point;
+    ``lattice``: an ``atlas.lattice.chain(gamma, beta)`` (None: Slepyan's chain), whose
+    profile samples the criteria evaluate (speeds 0.02 c <= v < c)."""
     name = family_of(criterion)
+    lat = _lattice_key(lattice)
     vv = np.atleast_1d(np.asarray(v, dtype=float))
     ratio = np.empty(vv.size)
     adm = np.zeros(vv.size, dtype=bool)
@@ -111,31 +129,42 @@ def steady_ratio(criterion: str, params: dict, v) -> tuple[np.ndarray, np.ndarra
     for j, x in enumerate(vv):
         if crit is not None:
             grid = {k: np.atleast_1d(float(params[k])) for k in crit.parameter_names}
-            ev = crit.evaluate(_samples(float(x)), grid)
+            ev = crit.evaluate(_samples(float(x), lat), grid)
             ratio[j] = float(np.ravel(ev.ratio)[0])
             adm[j] = bool(np.ravel(ev.admissible)[0])
         elif name == "generalised_tuler_butcher":
-            ratio[j], adm[j] = tuler_butcher_power_ratio(x, params["D"], params.get("p", 2.0))
+            ratio[j], adm[j] = tuler_butcher_power_ratio(x, params["D"], params.get("p", 2.0),
+                                                         lattice=lat)
         else:
-            ratio[j], adm[j] = structural_temporal_ratio(x, params["tau"], params["d"])
+            ratio[j], adm[j] = structural_temporal_ratio(x, params["tau"], params["d"],
+                                                         lattice=lat)
     return ratio, adm
 
 
-def force_curve(criterion: str, params: dict, load: str, v) -> tuple[np.ndarray, np.ndarray]:
+def force_curve(criterion: str, params: dict, load: str, v, *,
+                lattice=None) -> tuple[np.ndarray, np.ndarray]:
     """(F/(k u_s), admissible) of the steady states along ``v``: F = Phi_load(v) u_s/u0
-    (eq:fove, eq:itforce, eq:TBforce); NaN where the ratio is not positive or not finite."""
+    (eq:fove, eq:itforce, eq:TBforce); NaN where the ratio is not positive or not finite.
+    ``lattice``: ``atlas.lattice.chain(gamma, beta)`` (None: Slepyan's chain): Phi_load is
+    the lattice's own relation (``Lattice.force_ratio``, docs/lattices.md "Force against
+    speed") and u_s/u0 comes from its profile."""
     from atlas.loads import force_ratio
 
+    lat = _lattice_key(lattice)
     vv = np.atleast_1d(np.asarray(v, dtype=float))
-    ratio, adm = steady_ratio(criterion, params, vv)
-    phi = np.asarray(force_ratio(vv, load), dtype=float).reshape(vv.shape)
+    ratio, adm = steady_ratio(criterion, params, vv, lattice=lat)
+    if lat is None:
+        phi = np.asarray(force_ratio(vv, load), dtype=float).reshape(vv.shape)
+    else:
+        phi = np.asarray(force_ratio(vv, load, lattice=lat), dtype=float).reshape(vv.shape)
     ok = np.isfinite(ratio) & (ratio > 0)
     F = np.where(ok, phi / np.where(ok, ratio, 1.0), np.nan)
     return F, adm & ok
 
 
 def admissible_speeds(force: float, criterion: str, params: dict, load: str, curve_v,
-                      curve_force, *, refine: bool = True) -> list[tuple[float, bool]]:
+                      curve_force, *, refine: bool = True,
+                      lattice=None) -> list[tuple[float, bool]]:
     """Every steady speed whose force equals ``force`` on the tabulated curve, with its
     admissibility, highest first. Roots are bracketed on (curve_v, curve_force) and refined
     with brentq on the exact curve (xtol 1e-10); a root's admissibility is evaluated at it."""
@@ -145,7 +174,7 @@ def admissible_speeds(force: float, criterion: str, params: dict, load: str, cur
     out = []
 
     def f(x):
-        return float(force_curve(criterion, params, load, x)[0][0]) - force
+        return float(force_curve(criterion, params, load, x, lattice=lattice)[0][0]) - force
 
     for j in range(vg.size - 1):
         if not (ok[j] and ok[j + 1]) or fc[j] * fc[j + 1] > 0:
@@ -156,5 +185,6 @@ def admissible_speeds(force: float, criterion: str, params: dict, load: str, cur
             r = float(vg[j])
         else:
             r = brentq(f, vg[j], vg[j + 1], xtol=1e-10)
-        out.append((float(r), bool(force_curve(criterion, params, load, r)[1][0])))
+        out.append((float(r), bool(force_curve(criterion, params, load, r,
+                                                lattice=lattice)[1][0])))
     return sorted(out, reverse=True)
