@@ -13,6 +13,13 @@ time and throughput aside).
 Units: k = M = 1, spacing 1, v_c = 1; forces F/(k u_s) (incident_wave: the strain amplitude
 a/u_s, reported as force = k a); tau, D in 1/v_c; d in lattice spacings.
 
+The lattice is the runs' own: ``config["sim"]`` may give ``gamma`` and ``beta`` (the simulated
+chain(gamma, beta); default 0 and 1, Slepyan's chain). The force curves, the atlas forces at
+target speeds, the steady speeds at a force, the steady starts (``campaign.run_task``) and the
+rows' atlas forces then use that lattice's profile and force relation (``Lattice.force_ratio``)
+and its speed range 0 < v < c (``curve_v`` and target speeds are absolute speeds, below c).
+Slepyan's chain takes exactly the historical calls (the default datasets are unchanged).
+
 Usage: ``python -m pipelines.verify [--quick] [--out PATH] [--processes N | --workers N |
 --scheduler ADDRESS | --serial]``.
 """
@@ -135,23 +142,37 @@ def _curve_key(case):
     return (family_of(case["criterion"]), param_text(case["params"]), case["load"])
 
 
-def _curve_chunk(keys, params, speeds):
+def config_lattice(config):
+    """The chain(gamma, beta) of a configuration's runs (``config["sim"]`` gamma, beta), or
+    None for Slepyan's chain (gamma = 0, beta = 1: the historical calls, bit for bit)."""
+    from atlas.simulation.campaign import task_lattice
+
+    return task_lattice({"sim": config.get("sim", {})})
+
+
+def _lattice_kw(lattice) -> dict:
+    return {} if lattice is None else {"lattice": lattice}
+
+
+def _curve_chunk(keys, params, speeds, lattice=None):
     """Force curves of every key on a chunk of speeds (a worker job of ``build_tasks``)."""
     out = []
     for key, par in zip(keys, params, strict=True):
-        F, adm = force_curve(key[0], par, key[2], np.asarray(speeds, dtype=float))
+        F, adm = force_curve(key[0], par, key[2], np.asarray(speeds, dtype=float),
+                             **_lattice_kw(lattice))
         out.append((F, adm))
     return out
 
 
-def _force_at(key, params, v):
+def _force_at(key, params, v, lattice=None):
     """The atlas force at one target speed (a worker job of ``build_tasks``)."""
-    return float(force_curve(key[0], params, key[2], float(v))[0][0])
+    return float(force_curve(key[0], params, key[2], float(v), **_lattice_kw(lattice))[0][0])
 
 
-def _roots_job(key, params, F, cv, curve_force):
+def _roots_job(key, params, F, cv, curve_force, lattice=None):
     """Every steady speed of the atlas at force F with its admissibility (a worker job)."""
-    return admissible_speeds(F, key[0], params, key[2], cv, curve_force)
+    return admissible_speeds(F, key[0], params, key[2], cv, curve_force,
+                             **_lattice_kw(lattice))
 
 
 def _jobs(jobs, ex, desc):
@@ -171,9 +192,12 @@ def build_tasks(config, ex=None) -> tuple[list, dict]:
     run's force, refined by brentq on the exact curve) runs as jobs on the executor ``ex``
     (None: here); each job is a pure function of its arguments, so the tasks are the same on
     any executor. Runs at the same force of the same curve (rest and steady starts, the two IT
-    schemes) share one root job.
+    schemes) share one root job. The lattice is the runs' own (``config_lattice``).
     """
+    lat = config_lattice(config)
     cv = np.asarray(config["curve_v"], dtype=float)
+    if lat is not None:
+        lat.check_speeds(cv, "curve_v")  # 0.02 c <= v < c, a clear error naming curve_v
     keys, kparams = [], []
     for case in config["cases"]:
         key = _curve_key(case)
@@ -185,8 +209,8 @@ def build_tasks(config, ex=None) -> tuple[list, dict]:
     for case in config["cases"]:
         for v in case.get("speeds", []):
             targets.append((_curve_key(case), dict(case["params"]), float(v)))
-    jobs = [(_curve_chunk, (keys, kparams, list(c))) for c in chunks]
-    jobs += [(_force_at, t) for t in targets]
+    jobs = [(_curve_chunk, (keys, kparams, list(c), lat)) for c in chunks]
+    jobs += [(_force_at, (*t, lat)) for t in targets]
     done = _jobs(jobs, ex, "atlas curves")
     parts, tforces = done[: len(chunks)], done[len(chunks) :]
     curves = {}
@@ -210,7 +234,8 @@ def build_tasks(config, ex=None) -> tuple[list, dict]:
         if rk not in root_keys:
             root_keys.append(rk)
     root_list = _jobs(
-        [(_roots_job, (rk[0], curves[rk[0]][2], rk[1], cv, curves[rk[0]][0])) for rk in root_keys],
+        [(_roots_job, (rk[0], curves[rk[0]][2], rk[1], cv, curves[rk[0]][0], lat))
+         for rk in root_keys],
         ex, "atlas roots",
     )
     roots_of = dict(zip(root_keys, root_list, strict=True))
@@ -228,11 +253,14 @@ def build_tasks(config, ex=None) -> tuple[list, dict]:
         if vt is None:
             adm_roots = [r for r, ok in roots if ok]
             vt = adm_roots[0] if adm_roots else float("nan")
-        tasks.append({
+        task = {
             "criterion": c, "params": params, "load": load, "force": F, "start": start,
             "v_start": float(vt), "roots": roots, "sim": dict(config["sim"]),
             "psi_table": table,
-        })
+        }
+        if case.get("left_waves"):  # steady point-force starts with the exact left state
+            task["left_waves"] = True
+        tasks.append(task)
     return tasks, curves
 
 
@@ -241,7 +269,12 @@ def _dispatch(func, args):
 
 
 def _row(task, result):
+    from atlas.simulation.campaign import task_lattice
+
     c, params, load = task["criterion"], task["params"], task["load"]
+    lat = task_lattice(task)  # None: Slepyan's chain (the historical calls)
+    lkw = _lattice_kw(lat)
+    c_wave = 1.0 if lat is None else lat.c
     o = crack_observables(result["fail_index"], result["fail_time"], result["t_end"],
                           ahead=result["ahead"], opening=result["opening"])
     v = o["speed"]
@@ -254,13 +287,15 @@ def _row(task, result):
     else:
         vp = adm[0] if adm else float("nan")
     fa = fp = float("nan")
-    if np.isfinite(v) and 0 < v < 1:
+    if np.isfinite(v) and 0 < v < c_wave and (lat is None or lat.c * 0.02 <= v):
         fam = family_of(c)
-        fa = float(force_curve(fam, params, load, v)[0][0])
-        ratio = float(np.asarray(atlas.force_ratio(v, load=load)).ravel()[0]) / fa
-        fp = float(np.asarray(atlas.force_ratio(v, load="paper_eq5")).ravel()[0]) / ratio
+        fa = float(force_curve(fam, params, load, v, **lkw)[0][0])
+        ratio = float(np.asarray(atlas.force_ratio(v, load=load, **lkw)).ravel()[0]) / fa
+        fp = float(np.asarray(atlas.force_ratio(v, load="paper_eq5", **lkw)).ravel()[0]) / ratio
         if load == "incident_wave":
-            fp = fp / 2.0  # eq:fove0 read as a point force; the wave carries F/2
+            # eq:fove0 read as a point force; the wave carries F/2 (chain(gamma, beta): a step
+            # wave of strain a acts as a point force 2 c^2 a, Lattice.force_ratio)
+            fp = fp / 2.0 if lat is None else fp / (2.0 * lat.c2)
         elif load == "far_field_tension":
             fp = float("nan")  # eq:fove0 is a remote-force relation
     wall = result["wall_time"]

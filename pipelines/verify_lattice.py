@@ -26,7 +26,6 @@ import time
 
 import numpy as np
 
-import atlas
 from atlas.lattice import chain
 
 # ---- the cases: two (gamma, beta) pairs with gamma != 0 and beta != 1, two loads, 3 speeds ----
@@ -48,25 +47,54 @@ QUICK_SIM = {"n_masses": 400, "n0": 40, "dt": 0.02, "left_layer": 15, "right_lay
 TOLERANCE = 5e-3
 
 
+#: the force curve each lattice's roots are bracketed on (units of c; pipelines.verify)
+CURVE_OVER_C = tuple(round(0.3 + 0.05 * j, 2) for j in range(14))  # 0.30 .. 0.95
+
+
+def verify_config(cases, sim) -> dict:
+    """The ``pipelines.verify`` configuration of cases on ONE lattice: brittle, from rest, the
+    target speeds v = (v/c) c as "speeds" cases, the chain's gamma and beta in "sim" (where
+    ``pipelines.verify`` and ``campaign.run_task`` take the lattice from), the curve on
+    ``CURVE_OVER_C`` times c."""
+    lats = {(float(c["gamma"]), float(c["beta"])) for c in cases}
+    if len(lats) != 1:
+        raise ValueError(f"verify_config: cases of one lattice only; got {sorted(lats)}")
+    lat = chain(*lats.pop())
+    return {
+        "cases": [{"criterion": "brittle", "params": {}, "load": c["load"],
+                   "speeds": [float(x) * lat.c for x in c["speeds_over_c"]]} for c in cases],
+        "sim": {**sim, "gamma": lat.gamma, "beta": lat.beta, "engine": "numba"},
+        "curve_v": [x * lat.c for x in CURVE_OVER_C],
+    }
+
+
 def build_tasks(cases, sim) -> list[dict]:
-    """One ``atlas.simulation.campaign.run_task`` task per (case, speed): brittle, from rest."""
+    """One ``atlas.simulation.campaign.run_task`` task per (case, speed): brittle, from rest,
+    built by ``pipelines.verify.build_tasks`` on the lattice's own configuration
+    (``verify_config``): the atlas force at the target speed from ``force_curve`` with the
+    lattice (``Lattice.force_ratio``, brittle u0 = u_s), and every steady speed at that force
+    (task["roots"]), exactly as the main campaign does for Slepyan's chain."""
+    from pipelines.verify import build_tasks as verify_build_tasks
+
+    groups: dict = {}
+    for case in cases:
+        groups.setdefault((float(case["gamma"]), float(case["beta"])), []).append(case)
+    by_case = {}
+    for group in groups.values():
+        vtasks, _ = verify_build_tasks(verify_config(group, sim))
+        it = iter(vtasks)
+        for case in group:
+            by_case[id(case)] = [next(it) for _ in case["speeds_over_c"]]
     tasks = []
     for case in cases:
         lat = chain(case["gamma"], case["beta"])
-        for x in case["speeds_over_c"]:
-            v = float(x) * lat.c
-            force = float(np.asarray(atlas.force_ratio(v, case["load"], lattice=lat)).ravel()[0])
+        for x, task in zip(case["speeds_over_c"], by_case[id(case)], strict=True):
+            v = task["v_start"]
             # the crack must run over the free chain: t_end covers the load's arrival at c and
             # the run at the target speed, with a margin of 50 %
             n_run = sim["n_masses"] - sim["n0"]
-            t_end = 1.5 * n_run / v + 2.0 * sim["n0"] / lat.c
-            tasks.append({
-                "criterion": "brittle", "params": {}, "load": case["load"], "force": force,
-                "start": "rest", "v_start": v, "roots": [],
-                "sim": {**sim, "gamma": lat.gamma, "beta": lat.beta, "t_end": t_end,
-                        "engine": "numba"},
-                "psi_table": None, "target_speed": v, "speed_over_c": float(x),
-            })
+            task["sim"]["t_end"] = 1.5 * n_run / v + 2.0 * sim["n0"] / lat.c
+            tasks.append({**task, "target_speed": v, "speed_over_c": float(x)})
     return tasks
 
 

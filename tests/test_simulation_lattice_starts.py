@@ -223,3 +223,44 @@ def test_prescribed_tip_profile_of_a_lattice():
     np.testing.assert_allclose(w_sim, profile(v, eta, lattice=lat), rtol=0, atol=1e-3)
     # and it is not the chain's profile (the lattice matters at this tolerance)
     assert np.max(np.abs(w_sim - profile(min(v, 0.98), eta))) > 1e-2
+
+
+# ---- pipelines.verify on a lattice: curves, roots, steady starts and rows take the lattice ------
+def test_verify_campaign_on_a_lattice():
+    # the main verify path with the runs' chain(0.2, 0.7) given in "sim" (gamma, beta): the
+    # curve is the lattice's force relation, the target speed's force and the roots come from
+    # it, the steady starts are the lattice's (IT with its past; point force with the exact
+    # left state, left_waves), and each row's atlas force at the measured speed is the lattice's
+    from pipelines.verify import run_verify
+
+    lat = chain(0.2, 0.7)
+    v = 0.6 * lat.c
+    room = N - SIM["right_layer"] - SIM["stop_margin"] - N0
+    sim = {**SIM, "t_end": 1.05 * room / v, "gamma": lat.gamma, "beta": lat.beta}
+    cases = [
+        {"criterion": "brittle", "params": {}, "load": "incident_wave", "speeds": [v],
+         "start": "steady"},
+        {"criterion": "brittle", "params": {}, "load": "remote_point_force", "speeds": [v],
+         "start": "steady", "left_waves": True},
+        {"criterion": "incubation", "params": {"tau": 1.0}, "load": "remote_point_force",
+         "speeds": [v], "start": "steady", "left_waves": True},
+    ]
+    cv = [x * lat.c for x in (0.5, 0.55, 0.6, 0.65, 0.7)]
+    ds = run_verify({"cases": cases, "sim": sim, "curve_v": cv}, executor={"serial": True})
+    # the brittle curves are Lattice.force_ratio itself (u0 = u_s): same arithmetic, 1e-14
+    for k in range(ds.sizes["curve"]):
+        if str(ds.curve_criterion.values[k]) == "brittle":
+            load = str(ds.curve_load.values[k])
+            ref = np.asarray(atlas.force_ratio(np.array(cv), load, lattice=lat), dtype=float)
+            np.testing.assert_allclose(ds.curve_force.values[k], ref, rtol=1e-14)
+    for j in range(ds.sizes["run"]):
+        row = ds.isel(run=j)
+        # the target speed is a steady speed of its own force (brentq xtol 1e-10)
+        assert np.min(np.abs(row.steady_speed.values - v)) < 1e-8
+        assert str(row.regime.values) == "steady"
+        # the start holds its speed: 1e-3 as in test_lattice_steady_start_holds_its_speed
+        assert abs(float(row.speed) / v - 1) < 1e-3
+        # the lattice's force at the measured speed is the applied force (the slope of the
+        # force curve is ~1-3 F/v here, so 1e-3 in speed is <= 3e-3 in force)
+        assert float(row.force_atlas_at_speed) == pytest.approx(float(row.force), rel=3e-3)
+    assert ds.attrs["numerics_sim_gamma"] == 0.2 and ds.attrs["numerics_sim_beta"] == 0.7

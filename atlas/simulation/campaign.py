@@ -67,6 +67,8 @@ def _start_state(task: dict):
         kw = {"lattice": lat}
     if task["load"] == "remote_point_force":
         site = sim.get("load_site", sim["n0"] // 2)
+        if task.get("left_waves", False):  # the exact left state (api.steady_initial_state)
+            kw["left_waves"] = True
         u, vel = steady_initial_state(v, sim["n_masses"], sim["n0"], u0, load_site=site,
                                       force=task["force"], **kw)
         return u, vel, past
@@ -187,6 +189,8 @@ def task_key(task: dict) -> str:
         # steady starts carry their past since the kernel protocol has one: a stored run of
         # the former constant-past start must not be resumed as one of them
         keep["steady_past"] = bool(task.get("steady_past", True))
+        if task.get("left_waves", False):  # only when set: the stored keys of before stay
+            keep["left_waves"] = True
     text = json.dumps(keep, sort_keys=True, default=float)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
