@@ -4,7 +4,10 @@ For each case (lattice, load, target speeds in units of the lattice's c) the atl
 target speed, F/(k u_s) = ``atlas.force_ratio(v, load, lattice=chain(gamma, beta))`` (brittle
 criterion: u0 = u_s; docs/lattices.md "Force against speed"), is applied to the simulated chain
 with the same next-nearest springs gamma and substrate stiffness beta, from rest; the measured
-steady crack speed must equal the target within 0.5 % (the issue's tolerance).
+steady crack speed must equal the target within 0.5 % (the issue's tolerance). The tasks are
+built by the main campaign's ``pipelines.verify.build_tasks`` on each lattice's configuration
+(``verify_config``: gamma, beta in "sim", where verify takes the lattice from), so the force
+curve, the target force and the steady speeds at that force are the main campaign's.
 
 ``make verify`` runs ``FULL_CASES`` (2 lattices x 2 loads x 3 speeds = 12 runs, N = 2000 masses,
 dt = 0.01) after the main campaign (``pipelines.verify.main`` calls ``main`` below) and writes

@@ -303,9 +303,9 @@ def steady_initial_state(v: float, n_masses: int, n0: int, u0: float, *, profile
     ``left_waves``: False (default, the historical state): left of the load the far-field
     wave alone, u_i = u_site + eps_L (site - i), du_i/dt = du_site/dt; the waves that the
     steady crack radiated behind its tip stop at the load site, and that mismatch sends a
-    transient to the tip (chain, v = 0.6, n0 = 150, site 75: the crack runs 3.4 % fast for
-    ~260 bonds and ends 19 bonds ahead). True: the exact superposition u = u_WH + delta, with
-    delta the static response of the detached chain to the point force,
+    transient to the tip (chain, v = 0.6, N = 800, n0 = 150, site 75: the mean speed of its
+    580 failures is 3.4 % high, the crack ends 19 bonds ahead). True: the exact superposition
+    u = u_WH + delta, with delta the static response of the detached chain to the point force,
     delta_i = (F/c^2)(i - site) for i < site (slope F/c^2 = B - eps_L) plus A z^|i - site|,
     and du/dt = the Wiener-Hopf velocities everywhere (delta does not move): the radiated
     waves continue through the load, the chain is in its steady state at every mass (same
