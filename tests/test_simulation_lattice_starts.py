@@ -112,14 +112,16 @@ def test_point_load_balance_mass_by_mass(gamma, beta):
     v, u0, n, n0, site = 0.6 * lat.c, 1.3, 400, 150, 75
     F = float(np.ravel(atlas.force_ratio(v, "remote_point_force", lattice=lat))[0]) * u0
     eps_l, amp, z = point_force_left_state(F, v, lat)
-    B = F / (lat.c * (lat.c + v))  # far-field strain between load and tip (Lattice.force_ratio)
-    assert eps_l == pytest.approx(-v * B / lat.c, rel=1e-14)  # velocity continuity at the load
+    # the far-field strain between load and tip by the solver (an independent route to the
+    # force relation's G/G0 closed form; they agree to ~1e-9, tests/test_lattice_loads.py):
+    # velocity continuity at the load, eps_L = -v B/c
+    Bw, Cw = atlas.far_field(v, lattice=lat)
+    assert eps_l == pytest.approx(-v * Bw * u0 / lat.c, rel=1e-8)
     assert amp == pytest.approx(gamma * F / lat.c**3, rel=1e-14)
     assert gamma * z * z + (1 + 2 * gamma) * z + gamma == pytest.approx(0.0, abs=1e-15)
     # With the far field alone (u = u0 (C - B eta)) the steady state is static in the frame of
     # the load: every mass between the free end's neighbourhood and the tip must be balanced
     # (round-off: |u| ~ 1e2, so 1e-11)
-    Bw, Cw = atlas.far_field(v, lattice=lat)
 
     def far(vv, e, derivative=0):
         e = np.asarray(e, dtype=float)
