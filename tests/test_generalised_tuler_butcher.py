@@ -259,3 +259,40 @@ def test_brittle_limit_through_the_interface(v):
     assert crit.brittle_limit == {"D": 0.0}
     ev = crit.evaluate(ahead_samples(v), crit.validate_grid({"D": [1e-9], "p": P_GRID}))
     np.testing.assert_array_equal(ev.admissible[0], bool(atlas.brittle_admissible(v)))
+
+
+# --- other lattices (issue 14: every public function takes lattice=) ---------------------------
+def test_public_functions_take_the_lattice():
+    """chain(0.2, 0.7): at p = 2 Lambda, D*, D** and F_p equal the Tuler-Butcher module's on
+    the same lattice bit for bit (the same rule and solver); F_1 against an independent quad
+    of (w - Lambda)_+ on the lattice's profile (the trapezoid with crossing correction:
+    O(h^3 w'') ~ 1e-8, tolerance 1e-6); lattice=None is Slepyan's chain bit for bit."""
+    from scipy.integrate import quad
+
+    from atlas.criteria.generalised_tuler_butcher import (
+        D_star_generalised,
+        D_upper_generalised,
+        generalised_overstretch_integral,
+        lambda_generalised,
+    )
+    from atlas.criteria.tuler_butcher import D_star, D_upper, lambda_, overstretch_integral
+    from atlas.lattice import chain
+    from atlas.wiener_hopf import steady_state
+
+    lat = chain(0.2, 0.7)
+    v, D = np.array([0.3, 0.6]), np.array([0.05, 0.2])
+    assert np.array_equal(lambda_generalised(v, D, 2.0, lattice=lat)[:, :, 0],
+                          lambda_(v, D, lattice=lat), equal_nan=True)
+    assert np.array_equal(D_star_generalised(v, 2.0, lattice=lat)[:, 0], D_star(v, lattice=lat))
+    assert np.array_equal(D_upper_generalised(v, 2.0, lattice=lat)[:, 0],
+                          D_upper(v, lattice=lat))
+    assert np.array_equal(generalised_overstretch_integral(v, [0.5, 0.9], 2.0, lattice=lat),
+                          overstretch_integral(v, [0.5, 0.9], lattice=lat))
+    s = steady_state(0.6, lattice=lat)
+    lam = 0.5
+    exact, _ = quad(lambda x: max(float(s.w(np.array([x]))[0]) - lam, 0.0), 0.0, 40.0,
+                    limit=400, epsabs=1e-11)
+    got = generalised_overstretch_integral(0.6, [lam], 1.0, lattice=lat)[0, 0]
+    assert abs(got - exact) < 1e-6
+    assert np.array_equal(lambda_generalised(v, D, [1.0, 3.0], lattice=None),
+                          lambda_generalised(v, D, [1.0, 3.0]), equal_nan=True)

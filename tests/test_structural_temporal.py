@@ -213,3 +213,37 @@ def test_brittle_limit_through_the_interface(v):
     ev = crit.evaluate(ahead_samples(v), crit.validate_grid({"tau": [1e-4], "d": [1e-4]}))
     assert bool(ev.admissible[0, 0]) == bool(atlas.brittle_admissible(v))
     np.testing.assert_allclose(ev.ratio[0, 0], 1.0, rtol=0, atol=1e-3)
+
+
+# --- other lattices (issue 14: every public function takes lattice=) ---------------------------
+def test_public_functions_take_the_lattice():
+    """chain(0.2, 0.7): Psi_ST against an independent double quadrature of the lattice's own
+    profile (scipy dblquad on steady_state(v, lattice).w; agreement 2e-14 measured, tolerance
+    1e-10 for the cubic-Hermite W of the samples, O(step^4)); d -> 0 gives the lattice's IT
+    Psi (the O(d) term: |dPsi| <= d max|w'|, d = 1e-6, tolerance 1e-5); lattice=None is
+    Slepyan's chain bit for bit; the masks come from the same samples."""
+    from scipy.integrate import dblquad
+
+    from atlas.criteria.incubation import psi
+    from atlas.criteria.structural_temporal import psi_structural, structural_temporal_admissible
+    from atlas.lattice import chain
+    from atlas.wiener_hopf import steady_state
+
+    lat = chain(0.2, 0.7)
+    v, tau, d = 0.6, 1.5, 0.5
+    s = steady_state(v, lattice=lat)
+    L = v * tau
+    val, _ = dblquad(lambda x, e: float(s.w(np.array([e + x]))[0]), 0, L, 0, d,
+                     epsabs=1e-12, epsrel=1e-12)
+    assert abs(psi_structural(v, tau, d, lattice=lat)[0, 0, 0] - val / (L * d)) < 1e-10
+    vv, tt = np.array([0.3, 0.6]), np.array([0.5, 2.0])
+    assert np.max(np.abs(psi_structural(vv, tt, 1e-6, lattice=lat)[:, :, 0]
+                         - psi(vv, tt, lattice=lat))) < 1e-5
+    assert np.array_equal(psi_structural(vv, tt, 0.5, lattice=None), psi_structural(vv, tt, 0.5))
+    # the lattice is really used: chain(0.2, 0.7) is not Slepyan's chain
+    assert np.max(np.abs(psi_structural(vv, tt, 0.5, lattice=lat) - psi_structural(vv, tt, 0.5))) \
+        > 1e-2
+    mask = structural_temporal_admissible(vv, tt, [0.25, 1.0], lattice=lat)
+    assert mask.shape == (2, 2, 2) and mask.dtype == bool
+    with pytest.raises(ValueError, match="c = 0.774597"):
+        psi_structural(0.8, 1.0, 0.5, lattice=chain(-0.1, 2.0))

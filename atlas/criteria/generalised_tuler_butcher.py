@@ -38,9 +38,10 @@ from math import comb
 
 import numpy as np
 
-from ..parameters import as_positive, as_speeds
+from ..parameters import as_positive
 from ..samples import AheadSamples, ahead_samples
 from .base import Criterion, Evaluation, ExtraVariable, Parameter
+from .incubation import _speeds_of
 from .tuler_butcher import _F, _d_upper, _solve, _Sorted, sorted_samples
 
 __all__ = [
@@ -331,19 +332,20 @@ def generalised_tuler_butcher_from_samples(s: AheadSamples, D, p):
     return lam, root & (lam <= 1.0), d_star, d_upper
 
 
-def generalised_overstretch_integral(v, lam, p) -> np.ndarray:
-    """F_p(v, Lambda) = int_0^inf (w - Lambda)_+^p d eta (lattice spacings), (nv, nlam)."""
-    vv = np.atleast_1d(as_speeds(v))
+def generalised_overstretch_integral(v, lam, p, *, lattice=None) -> np.ndarray:
+    """F_p(v, Lambda) = int_0^inf (w - Lambda)_+^p d eta (lattice spacings), (nv, nlam);
+    ``lattice``: an atlas.lattice.Lattice (None: Slepyan's chain), as in every function here."""
+    vv = np.atleast_1d(_speeds_of(v, lattice))
     ll = np.atleast_1d(np.asarray(lam, dtype=float))
     q = float(_as_exponent(p)[0])
     out = []
     for x in vv:
-        t, cells = _prepare(ahead_samples(float(x)), q)
+        t, cells = _prepare(ahead_samples(float(x), lattice), q)
         out.append(_F(t, ll) if cells is None else _F_p(t, ll, q, cells=cells))
     return np.array(out)
 
 
-def lambda_generalised(v, D, p) -> np.ndarray:
+def lambda_generalised(v, D, p, *, lattice=None) -> np.ndarray:
     """Lambda(v, D; p) = u_s/u0 of the generalised TB criterion, shape (nv, nD, np).
 
     NaN where no root exists (D >= D**(v; p)). At p = 2 it is atlas.lambda_.
@@ -352,34 +354,34 @@ def lambda_generalised(v, D, p) -> np.ndarray:
     >>> float(lambda_generalised(0.5, 0.1, 2.0)[0, 0, 0]) == float(atlas.lambda_(0.5, 0.1))
     True
     """
-    vv = np.atleast_1d(as_speeds(v))
+    vv = np.atleast_1d(_speeds_of(v, lattice))
     dd = np.atleast_1d(as_positive(D, "D"))
     pp = _as_exponent(p)
-    return np.array([generalised_tuler_butcher_from_samples(ahead_samples(float(x)), dd, pp)[0]
-                     for x in vv])
+    return np.array([generalised_tuler_butcher_from_samples(ahead_samples(float(x), lattice),
+                                                            dd, pp)[0] for x in vv])
 
 
-def _per_speed(v, p, threshold) -> np.ndarray:
+def _per_speed(v, p, threshold, lattice=None) -> np.ndarray:
     """threshold(t, p, cells) for every speed and exponent, shape (nv, np)."""
-    vv = np.atleast_1d(as_speeds(v))
+    vv = np.atleast_1d(_speeds_of(v, lattice))
     pp = _as_exponent(p)
     out = np.empty((vv.size, pp.size))
     for i, x in enumerate(vv):
-        s = ahead_samples(float(x))
+        s = ahead_samples(float(x), lattice)
         for j, q in enumerate(pp):
             t, cells = _prepare(s, float(q))
             out[i, j] = threshold(t, float(q), cells)
     return out
 
 
-def D_star_generalised(v, p) -> np.ndarray:
+def D_star_generalised(v, p, *, lattice=None) -> np.ndarray:
     """D*(v; p) = F_p(1)/v, shape (nv, np): smallest D admitting v (units of 1/v_c)."""
-    return _per_speed(v, p, _d_star_p)
+    return _per_speed(v, p, _d_star_p, lattice)
 
 
-def D_upper_generalised(v, p) -> np.ndarray:
+def D_upper_generalised(v, p, *, lattice=None) -> np.ndarray:
     """D**(v; p) = F_p(A+)/(v A^p), shape (nv, np): the root exists only for D < D**."""
-    return _per_speed(v, p, _d_upper_p)
+    return _per_speed(v, p, _d_upper_p, lattice)
 
 
 class GeneralisedTulerButcher(Criterion):

@@ -32,9 +32,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..parameters import as_positive, as_speeds
+from ..parameters import as_positive
 from ..samples import AheadSamples, ahead_samples
 from .base import Criterion, Evaluation, Parameter
+from .incubation import _speeds_of
 
 __all__ = [
     "STRUCTURAL_TEMPORAL",
@@ -205,20 +206,21 @@ def structural_temporal_from_samples(s: AheadSamples, tau, d) -> tuple[np.ndarra
     return psi, ok & (exc < 0.0)
 
 
-def psi_structural(v, tau, d) -> np.ndarray:
+def psi_structural(v, tau, d, *, lattice=None) -> np.ndarray:
     """Psi_ST(v; tau, d) = u_s/u0, shape (nv, ntau, nd) (tau in 1/v_c, d in spacings).
 
-    d -> 0 gives the IT Psi (eq:itchain), tau -> 0 Novozhilov's W(d)/d.
+    d -> 0 gives the IT Psi (eq:itchain), tau -> 0 Novozhilov's W(d)/d. ``lattice``: an
+    atlas.lattice.Lattice (None: Slepyan's chain; speeds then 0.02 c <= v < c).
 
     >>> round(float(psi_structural(0.5, 1e-9, 1e-3)[0, 0, 0]), 3)
     1.0
     """
-    vv = np.atleast_1d(as_speeds(v))
+    vv = np.atleast_1d(_speeds_of(v, lattice))
     tt = np.atleast_1d(as_positive(tau, "tau"))
     dd = np.atleast_1d(as_positive(d, "d", unit="lattice spacings"))
     out = []
     for x in vv:
-        s = ahead_samples(float(x))
+        s = ahead_samples(float(x), lattice)
         L = s.v * tt
         _check_span(s, L, dd)
         Lg, dg = np.meshgrid(L, dd, indexing="ij")
@@ -226,13 +228,14 @@ def psi_structural(v, tau, d) -> np.ndarray:
     return np.array(out)
 
 
-def structural_temporal_admissible(v, tau, d) -> np.ndarray:
-    """Admissibility mask (bool, (nv, ntau, nd)): Psi_ST > 0 and m(eta') < Psi_ST."""
-    vv = np.atleast_1d(as_speeds(v))
+def structural_temporal_admissible(v, tau, d, *, lattice=None) -> np.ndarray:
+    """Admissibility mask (bool, (nv, ntau, nd)): Psi_ST > 0 and m(eta') < Psi_ST;
+    ``lattice`` as in ``psi_structural``."""
+    vv = np.atleast_1d(_speeds_of(v, lattice))
     tt = np.atleast_1d(as_positive(tau, "tau"))
     dd = np.atleast_1d(as_positive(d, "d", unit="lattice spacings"))
-    return np.array([structural_temporal_from_samples(ahead_samples(float(x)), tt, dd)[1]
-                     for x in vv])
+    return np.array([structural_temporal_from_samples(ahead_samples(float(x), lattice), tt,
+                                                      dd)[1] for x in vv])
 
 
 class StructuralTemporal(Criterion):
