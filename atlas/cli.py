@@ -174,7 +174,7 @@ def run_stages(names: Sequence[str], config, output_dir: str | Path, ex, *,
     writes: dict = {}
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="atlas-writer") as writer:
         try:
-            for name in names:
+            for name in _largest_criteria_first(names, config):
                 _raise_failed_write(writes)
                 mod = stage_module(name, config)
                 t0 = time.perf_counter()
@@ -194,6 +194,20 @@ def run_stages(names: Sequence[str], config, output_dir: str | Path, ex, *,
             raise
     _raise_failed_write(writes)
     return {name: f.result() for name, f in writes.items()}
+
+
+def _largest_criteria_first(names: Sequence[str], config) -> list[str]:
+    """``names`` with the criterion stages (independent of each other: each reads profiles
+    only) in decreasing order of their parameter grid's size, a proxy of their cost; profiles
+    first and admissibility last as before. The cheapest criterion then comes last, so that
+    what follows the last stage (its cube's figures, drawn while nothing else is left) is
+    short. No cube depends on the order."""
+    crits = {c.name: c for c in config.cube_criteria}
+    middle = [n for n in names if n in crits]
+    size = {n: int(np.prod([len(g) for g in config.parameter_grid(crits[n]).values()]))
+            for n in middle}
+    ordered = iter(sorted(middle, key=lambda n: -size[n]))  # stable among equal sizes
+    return [next(ordered) if n in crits else n for n in names]
 
 
 def _write_stage_cube(name, ds, config, output_dir, t0: float, description: str | None,

@@ -104,8 +104,9 @@ def _as_kind(stage: str, name: str, values: Any, entries: Mapping[str, dict]) ->
         return arr.astype(np.int32)
     if kind == "label":
         return np.asarray([str(x) for x in np.ravel(arr)], dtype=object).reshape(arr.shape)
-    arr = arr.astype(np.float64)
-    return arr
+    # no copy of what is float64 already (the profiles cube's samples are 160 MB): the cube
+    # holds the stage's own arrays, which nothing writes to afterwards
+    return arr.astype(np.float64, copy=False)
 
 
 def make_cube(
