@@ -917,6 +917,9 @@ def bench_make_atlas(rep: Report, cfg: dict, runs: int) -> None:
                 stage_walls.setdefault(m.group(1), []).append(float(m.group(2)))
             for m in re.finditer(r"atlas: figures drawn in ([\d.]+) s", p.stderr):
                 stage_walls.setdefault("figures", []).append(float(m.group(1)))
+            # the overlapped run (figures drawn by the worker pool during the stages)
+            for m in re.finditer(r"atlas: stages and figures done in ([\d.]+) s", p.stderr):
+                stage_walls.setdefault("stages_and_figures", []).append(float(m.group(1)))
             m = re.search(r"User time \(seconds\): ([\d.]+)", p.stderr)
             n = re.search(r"System time \(seconds\): ([\d.]+)", p.stderr)
             if m and n:
