@@ -208,9 +208,9 @@ class Executor:
         keys = chunk_keys(len(chunk_args))
         tasks = [
             dask.delayed(func, pure=True)(*args, dask_key_name=key)
-            for key, args in zip(keys, chunk_args)
+            for key, args in zip(keys, chunk_args, strict=True)
         ]
-        done_sizes = dict(zip(keys, sizes))
+        done_sizes = dict(zip(keys, sizes, strict=True))
 
         def posttask(key, result, dsk, state, worker_id):
             n = done_sizes.get(key if isinstance(key, str) else str(key))

@@ -123,6 +123,16 @@ def as_speeds(v, name: str = "v") -> np.ndarray:
     return arr
 
 
+def as_lattice_speeds(v, lattice=None) -> np.ndarray:
+    """Validated speeds for ``lattice``: ``as_speeds`` for Slepyan's chain (None), else the
+    lattice's own range 0.02 c <= v < c (``atlas.energy._speeds``; units of v_c)."""
+    if lattice is None:
+        return as_speeds(v)
+    from .energy import _speeds
+
+    return _speeds(v, lattice)
+
+
 def as_positive(x, name: str, unit: str = "1/v_c") -> np.ndarray:
     """Validate a strictly positive, finite parameter (tau or D, units of 1/v_c)."""
     arr = _as_float_array(x, name)

@@ -67,8 +67,8 @@ def main(argv=None) -> int:
           "process)")
     if args.figure:
         import xarray as xr
-        from atlas.plotting.lattice_sweep import fig_lattice_sweep
 
+        from atlas.plotting.lattice_sweep import fig_lattice_sweep
         from atlas.plotting.style import save_figure
 
         sweeps = [xr.load_dataset(p) for p in [*args.others, written]]

@@ -196,7 +196,7 @@ def test_candidate_bound_holds_on_its_bracket(rows, i):
             bound = row[peak] + links._overshoot(
                 row[peak], sides, step, links._local_curvature(F, np.full(peak.size, L[j]),
                                                                peak, stride))
-            for c, b in zip(peak, bound):
+            for c, b in zip(peak, bound, strict=True):
                 e = F.eta0 + np.linspace((c - 1) * step, (c + 1) * step, 801)
                 dense = np.abs((F.at(e + L[j]) - F.at(e)) / L[j]).max()
                 assert dense <= b + 1e-12, (d, L[j], c)

@@ -38,10 +38,9 @@ from math import comb
 
 import numpy as np
 
-from ..parameters import as_positive
+from ..parameters import as_lattice_speeds, as_positive
 from ..samples import AheadSamples, ahead_samples
 from .base import Criterion, Evaluation, ExtraVariable, Parameter
-from .incubation import _speeds_of
 from .tuler_butcher import _F, _d_upper, _solve, _Sorted, sorted_samples
 
 __all__ = [
@@ -335,7 +334,7 @@ def generalised_tuler_butcher_from_samples(s: AheadSamples, D, p):
 def generalised_overstretch_integral(v, lam, p, *, lattice=None) -> np.ndarray:
     """F_p(v, Lambda) = int_0^inf (w - Lambda)_+^p d eta (lattice spacings), (nv, nlam);
     ``lattice``: an atlas.lattice.Lattice (None: Slepyan's chain), as in every function here."""
-    vv = np.atleast_1d(_speeds_of(v, lattice))
+    vv = np.atleast_1d(as_lattice_speeds(v, lattice))
     ll = np.atleast_1d(np.asarray(lam, dtype=float))
     q = float(_as_exponent(p)[0])
     out = []
@@ -354,7 +353,7 @@ def lambda_generalised(v, D, p, *, lattice=None) -> np.ndarray:
     >>> float(lambda_generalised(0.5, 0.1, 2.0)[0, 0, 0]) == float(atlas.lambda_(0.5, 0.1))
     True
     """
-    vv = np.atleast_1d(_speeds_of(v, lattice))
+    vv = np.atleast_1d(as_lattice_speeds(v, lattice))
     dd = np.atleast_1d(as_positive(D, "D"))
     pp = _as_exponent(p)
     return np.array([generalised_tuler_butcher_from_samples(ahead_samples(float(x), lattice),
@@ -363,7 +362,7 @@ def lambda_generalised(v, D, p, *, lattice=None) -> np.ndarray:
 
 def _per_speed(v, p, threshold, lattice=None) -> np.ndarray:
     """threshold(t, p, cells) for every speed and exponent, shape (nv, np)."""
-    vv = np.atleast_1d(_speeds_of(v, lattice))
+    vv = np.atleast_1d(as_lattice_speeds(v, lattice))
     pp = _as_exponent(p)
     out = np.empty((vv.size, pp.size))
     for i, x in enumerate(vv):

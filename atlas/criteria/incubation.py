@@ -16,7 +16,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..loads import force_ratio
-from ..parameters import as_positive, as_samples, as_speeds, check_window, squeeze_grid
+from ..parameters import (
+    as_lattice_speeds,
+    as_positive,
+    as_samples,
+    check_window,
+    squeeze_grid,
+)
 from ..samples import AheadSamples, ahead_samples
 from ..wiener_hopf import steady_state
 from .base import Criterion, Evaluation, ExtraVariable, Parameter
@@ -49,16 +55,6 @@ def psi_from_samples(s: AheadSamples, tau) -> np.ndarray:
     return s.W_at(L) / L
 
 
-def _speeds_of(v, lattice):
-    """Validated speeds: as_speeds for Slepyan's chain (lattice None), else the lattice's own
-    range 0.02 c <= v < c (atlas.energy._speeds)."""
-    if lattice is None:
-        return as_speeds(v)
-    from ..energy import _speeds
-
-    return _speeds(v, lattice)
-
-
 def psi(v, tau, *, lattice=None) -> np.ndarray:
     """Psi(v, tau) = u_s/u0 (paper eq:itchain), dimensionless; shape (len(v), len(tau)).
 
@@ -72,7 +68,7 @@ def psi(v, tau, *, lattice=None) -> np.ndarray:
 
     ``lattice``: an atlas.lattice.Lattice (None: Slepyan's chain), as in every function here.
     """
-    vv = _speeds_of(v, lattice)
+    vv = as_lattice_speeds(v, lattice)
     tt = as_positive(tau, "tau")
     check_window(vv, tt)
     tt1 = np.atleast_1d(tt)
@@ -104,7 +100,7 @@ def incubation_opening(v, tau, *, lattice=None) -> np.ndarray:
 
 def incubation_force(v, tau, load: str = "remote_point_force", *, lattice=None) -> np.ndarray:
     """F/(k u_s) = Phi(v)/Psi(v, tau) (eq:itforce) for the named load case; inf where Psi <= 0."""
-    vv = _speeds_of(v, lattice)
+    vv = as_lattice_speeds(v, lattice)
     phi = np.atleast_1d(force_ratio(vv, load, lattice=lattice))[:, None]
     out = phi * np.atleast_1d(incubation_opening(vv, tau, lattice=lattice)).reshape(
         phi.shape[0], -1)
@@ -189,7 +185,7 @@ def incubation_from_samples(s: AheadSamples, tau) -> tuple[np.ndarray, np.ndarra
 
 def incubation_table(v, tau, *, lattice=None) -> tuple[np.ndarray, np.ndarray]:
     """(Psi, admissible) on the grid (len(v), len(tau)) in one pass over the speeds."""
-    vv = _speeds_of(v, lattice)
+    vv = as_lattice_speeds(v, lattice)
     tt = np.atleast_1d(as_positive(tau, "tau"))
     check_window(vv, tt)
     P, A = zip(*(incubation_from_samples(ahead_samples(float(x), lattice), tt)
@@ -199,7 +195,7 @@ def incubation_table(v, tau, *, lattice=None) -> tuple[np.ndarray, np.ndarray]:
 
 def incubation_admissible(v, tau, *, lattice=None) -> np.ndarray:
     """IT admissibility mask (bool, shape (len(v), len(tau))): Psi > 0 and m(eta') < Psi."""
-    vv = _speeds_of(v, lattice)
+    vv = as_lattice_speeds(v, lattice)
     tt = as_positive(tau, "tau")
     return squeeze_grid(incubation_table(vv, tt, lattice=lattice)[1], vv, tt)
 
@@ -216,7 +212,7 @@ def tau_star(v, *, tau_max: float | None = None, tol: float | None = None,
     """
     from .thresholds import TAU_TOL, tau_star_from_samples
 
-    vv = _speeds_of(v, lattice)
+    vv = as_lattice_speeds(v, lattice)
     out = np.array([
         tau_star_from_samples(ahead_samples(float(x), lattice), tau_max, tol=TAU_TOL if tol is None
                               else float(tol))

@@ -32,10 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..parameters import as_positive
+from ..parameters import as_lattice_speeds, as_positive
 from ..samples import AheadSamples, ahead_samples
 from .base import Criterion, Evaluation, Parameter
-from .incubation import _speeds_of
 
 __all__ = [
     "STRUCTURAL_TEMPORAL",
@@ -215,7 +214,7 @@ def psi_structural(v, tau, d, *, lattice=None) -> np.ndarray:
     >>> round(float(psi_structural(0.5, 1e-9, 1e-3)[0, 0, 0]), 3)
     1.0
     """
-    vv = np.atleast_1d(_speeds_of(v, lattice))
+    vv = np.atleast_1d(as_lattice_speeds(v, lattice))
     tt = np.atleast_1d(as_positive(tau, "tau"))
     dd = np.atleast_1d(as_positive(d, "d", unit="lattice spacings"))
     out = []
@@ -231,7 +230,7 @@ def psi_structural(v, tau, d, *, lattice=None) -> np.ndarray:
 def structural_temporal_admissible(v, tau, d, *, lattice=None) -> np.ndarray:
     """Admissibility mask (bool, (nv, ntau, nd)): Psi_ST > 0 and m(eta') < Psi_ST;
     ``lattice`` as in ``psi_structural``."""
-    vv = np.atleast_1d(_speeds_of(v, lattice))
+    vv = np.atleast_1d(as_lattice_speeds(v, lattice))
     tt = np.atleast_1d(as_positive(tau, "tau"))
     dd = np.atleast_1d(as_positive(d, "d", unit="lattice spacings"))
     return np.array([structural_temporal_from_samples(ahead_samples(float(x), lattice), tt,

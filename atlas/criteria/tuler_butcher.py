@@ -27,7 +27,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..loads import force_ratio
-from ..parameters import as_positive, as_samples, as_speeds, squeeze_grid
+from ..parameters import as_lattice_speeds, as_positive, as_samples, squeeze_grid
 from ..samples import AheadSamples, ahead_samples
 from .base import Criterion, Evaluation, ExtraVariable, Parameter
 
@@ -87,16 +87,6 @@ def _sorted(v: float, lattice=None) -> _Sorted:
     return sorted_samples(ahead_samples(v, lattice))
 
 
-def _speeds_of(v, lattice):
-    """Validated speeds: as_speeds for Slepyan's chain (lattice None), else the lattice's own
-    range 0.02 c <= v < c (atlas.energy._speeds)."""
-    if lattice is None:
-        return as_speeds(v)
-    from ..energy import _speeds
-
-    return _speeds(v, lattice)
-
-
 def _F(t: _Sorted, lam: np.ndarray) -> np.ndarray:
     """F(Lambda) = int_0^inf (w - Lambda)_+^2 by the trapezoid rule on the fine samples, with
     the Euler-Maclaurin end correction at eta = 0 (the integrand's slope there is
@@ -111,7 +101,7 @@ def _F(t: _Sorted, lam: np.ndarray) -> np.ndarray:
 def overstretch_integral(v, lam, *, lattice=None) -> np.ndarray:
     """F(v, Lambda) = int_0^inf (w - Lambda)_+^2 d eta (lattice spacings), shape (nv, nlam).
     ``lattice``: an atlas.lattice.Lattice (None: Slepyan's chain), as in every function here."""
-    vv = _speeds_of(v, lattice)
+    vv = as_lattice_speeds(v, lattice)
     ll = np.atleast_1d(as_positive(lam, "lam", "u0 (Lambda = u_s/u0)"))
     return np.array([_F(_sorted(float(x), lattice), ll) for x in np.atleast_1d(vv)])
 
@@ -162,7 +152,7 @@ def tuler_butcher_table(v, D, *, lattice=None) -> tuple[np.ndarray, np.ndarray]:
     Where no root exists (waves ahead and D >= D**(v): the damage ahead diverges) Lambda is
     NaN and the mask says non-admissible (the only NaN; ``D_upper`` gives the bound).
     """
-    vv = _speeds_of(v, lattice)
+    vv = as_lattice_speeds(v, lattice)
     dd = np.atleast_1d(as_positive(D, "D"))
     L, A = [], []
     for x in np.atleast_1d(vv):
@@ -183,14 +173,14 @@ def lambda_(v, D, *, lattice=None) -> np.ndarray:
     >>> round(float(lambda_(0.5, 1e-9)), 6)  # 1 - (3 |w'(0)| v D)^(1/3): the D -> 0 law
     0.998654
     """
-    vv = _speeds_of(v, lattice)
+    vv = as_lattice_speeds(v, lattice)
     dd = as_positive(D, "D")
     return squeeze_grid(tuler_butcher_table(vv, dd, lattice=lattice)[0], vv, dd)
 
 
 def tuler_butcher_admissible(v, D, *, lattice=None) -> np.ndarray:
     """TB admissibility mask: the root exists and Lambda <= 1, i.e. D*(v) <= D < D**(v)."""
-    vv = _speeds_of(v, lattice)
+    vv = as_lattice_speeds(v, lattice)
     dd = as_positive(D, "D")
     return squeeze_grid(tuler_butcher_table(vv, dd, lattice=lattice)[1], vv, dd)
 
@@ -203,7 +193,7 @@ def tuler_butcher_opening(v, D, *, lattice=None) -> np.ndarray:
 def tuler_butcher_force(v, D, load: str = "remote_point_force", *, lattice=None) -> np.ndarray:
     """F/(k u_s) = Phi(v)/Lambda(v, D) (eq:TBforce) for the named load case; NaN where no
     root exists (D >= D**(v))."""
-    vv = _speeds_of(v, lattice)
+    vv = as_lattice_speeds(v, lattice)
     dd = as_positive(D, "D")
     lam = np.atleast_1d(tuler_butcher_table(vv, dd, lattice=lattice)[0]).reshape(
         np.atleast_1d(vv).size, -1)
@@ -216,7 +206,7 @@ def D_star(v, *, lattice=None) -> np.ndarray:
 
     0 where the brittle criterion already admits v; +inf if the waves ahead alone reach 1.
     """
-    vv = _speeds_of(v, lattice)
+    vv = as_lattice_speeds(v, lattice)
     out = np.array([float(_F(_sorted(float(x), lattice), np.array([1.0]))[0]) / x
                     for x in np.atleast_1d(vv)])
     return out[0] if vv.ndim == 0 else out
@@ -229,7 +219,7 @@ def D_upper(v, *, lattice=None) -> np.ndarray:
     would have to fall to A every bond ahead gathers damage without end. +inf where no waves
     run ahead. Units of 1/v_c, like D. E.g. D**(0.23) = 19.6, D**(0.158) = 23.6.
     """
-    vv = _speeds_of(v, lattice)
+    vv = as_lattice_speeds(v, lattice)
     out = np.array([_d_upper(_sorted(float(x), lattice)) for x in np.atleast_1d(vv)])
     return out[0] if vv.ndim == 0 else out
 

@@ -135,7 +135,7 @@ def _render_all(specs, cubes, fig_dir) -> list[list[Path]]:
     finally:
         _FORK_STATE.clear()
     out: list[list[Path]] = [[] for _ in specs]
-    for i, paths in zip(order, done):
+    for i, paths in zip(order, done, strict=True):
         out[i] = paths
     return out
 
