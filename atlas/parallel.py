@@ -36,6 +36,7 @@ import os
 import signal
 import sys
 import threading
+import uuid
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -233,9 +234,14 @@ class Executor:
     def _map_distributed(self, func, chunk_args, sizes, bar) -> list[Any]:
         from distributed import as_completed
 
+        # keys unique to this map: every criterion stage runs the same chunk function, and a
+        # stage submitted while the scheduler still held the previous stage's keys got that
+        # stage's results back (found when the stage order changed: incubation received the
+        # structural-temporal chunks)
+        token = uuid.uuid4().hex[:12]
         futures = [
-            self.client.submit(_pinned_call, func, *args, key=f"{desc_key(func)}-{i}",
-                               pure=False)
+            self.client.submit(_pinned_call, func, *args,
+                               key=f"{desc_key(func)}-{token}-{i}", pure=False)
             for i, args in enumerate(chunk_args)
         ]
         index = {f.key: i for i, f in enumerate(futures)}
