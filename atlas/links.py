@@ -528,6 +528,13 @@ GOLDEN_STEPS = 24
 #: within 2.9e-8 everywhere, at the same cost (17.8 s against 17.1 s CPU for 961 speeds)
 IT_STRIDE = 2
 ST_STRIDE = 2
+#: golden-section steps of the structural-temporal refinement: the bracket of two screening
+#: steps (1/8) shrinks to 1/8 0.618^14 = 1.5e-4, so a maximum errs by at most
+#: max|m''| (1.5e-4)^2/8 ~ 3e-9 max|m''|. Measured on the default grid against 24 steps:
+#: rho* lower by <= 3.7e-8 (relative 7e-9), the size of the screening stride's own effect
+#: (2.9e-8, above) and far inside the functional's accuracy against a dense double mean
+#: (2e-5); 22 % less CPU for the structural-temporal links (the costliest of them)
+ST_GOLDEN_STEPS = 14
 
 
 @dataclass(frozen=True, eq=False)
@@ -658,7 +665,7 @@ def _sup_abs_fast(pc: _Pieces) -> float:
 
 
 def _window_sup_fast(F: _Pieces, L, second: float, floor=None, stride: int = 1,
-                     top: int | None = None) -> np.ndarray:
+                     top: int | None = None, golden_steps: int = GOLDEN_STEPS) -> np.ndarray:
     """sup over eta of |(F(eta + L) - F(eta))/L| per L, F an antiderivative (``window_sup``
     vectorised): screened every ``stride`` grid points; the local maxima within
     (stride h)^2 max|f''|/8 of the best (the most a maximum between samples can exceed them;
@@ -729,7 +736,7 @@ def _window_sup_fast(F: _Pieces, L, second: float, floor=None, stride: int = 1,
     g = 0.5 * (np.sqrt(5.0) - 1.0)
     c, d = b - g * (b - a), a + g * (b - a)
     fc, fd = mean(c), mean(d)
-    for _ in range(GOLDEN_STEPS):  # one new point per step (golden section)
+    for _ in range(golden_steps):  # one new point per step (golden section)
         left = fc > fd
         b = np.where(left, d, b)
         a = np.where(left, a, c)
@@ -874,7 +881,7 @@ def fast_link_demand(name: str, history: LinkHistory, grid) -> np.ndarray:
             far = sm.far_sup(L)
             out[:, j] = np.maximum(
                 _window_sup_fast(smooth.integral(), L, _second_of(smooth), far,
-                                 stride=ST_STRIDE),
+                                 stride=ST_STRIDE, golden_steps=ST_GOLDEN_STEPS),
                 far)
         return out
     raise LinkCriterionNotImplemented(f"criterion {name!r} has no vectorised link functional")
