@@ -41,6 +41,8 @@ __all__ = [
     "CubeError",
     "ahead_step",
     "atomic_write",
+    "criteria_from_specs",
+    "cube_key",
     "sample_arrays",
     "samples_from_rows",
     "history_line",
@@ -347,12 +349,18 @@ def stored_criteria(ds: xr.Dataset) -> tuple | None:
     from before the registry, made with the built-in criteria)."""
     import json
 
-    from atlas.criteria.registry import get_criterion
-
     try:
         specs = json.loads(ds.attrs.get("atlas_config", "{}")).get("criteria")
     except (TypeError, ValueError, AttributeError):
         return None
+    return criteria_from_specs(specs)
+
+
+def criteria_from_specs(specs) -> tuple | None:
+    """The criterion objects of a configuration's ``criteria`` list (names, module:attribute
+    or file paths; ``atlas.criteria.registry.get_criterion``), or None if it is not a list."""
+    from atlas.criteria.registry import get_criterion
+
     if not isinstance(specs, list):
         return None
     return tuple(get_criterion(s) for s in specs)
@@ -400,26 +408,36 @@ def cube_cache():
         _CACHE = outer
 
 
-def _load_cube(path: Path) -> xr.Dataset:
+def cube_key(path: Path, lazy: bool = False) -> tuple:
+    """A cube file's identity for the caches: resolved path, modification time, size (a cube
+    rewritten in between is read again), and whether it was opened lazily."""
+    st = path.stat()
+    return (str(path.resolve()), st.st_mtime_ns, st.st_size, lazy)
+
+
+def _load_cube(path: Path, lazy: bool = False) -> xr.Dataset:
     if _CACHE is not None:
-        st = path.stat()
-        key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+        key = cube_key(path, lazy)
         if key not in _CACHE:
-            _CACHE[key] = _open_loaded(path)
+            _CACHE[key] = _open_cube(path, lazy)
         return _CACHE[key]
-    return _open_loaded(path)
+    return _open_cube(path, lazy)
 
 
-def _open_loaded(path: Path) -> xr.Dataset:
+def _open_cube(path: Path, lazy: bool) -> xr.Dataset:
     try:
+        if lazy:  # variables are read (and kept) when first used
+            return xr.open_dataset(path, engine="netcdf4")
         with xr.open_dataset(path, engine="netcdf4") as ds:
             return ds.load()
     except (OSError, ValueError) as exc:
         raise CubeError(f"cannot read {path} as a NetCDF cube: {exc}") from None
 
 
-def read_cube(path: str | Path, stage: str, *, config: Any = None) -> xr.Dataset:
-    """Open the cube written by ``stage`` at ``path``, fully loaded and checked.
+def read_cube(path: str | Path, stage: str, *, config: Any = None,
+              lazy: bool = False) -> xr.Dataset:
+    """Open the cube written by ``stage`` at ``path``, fully loaded (``lazy``: opened, each
+    variable read when first used) and checked.
 
     Checks: the file exists and is NetCDF; its ``atlas_stage`` is ``stage``; every variable of
     the stage schema is present with its dimensions; with ``config``, its grids (v, eta, the
@@ -431,7 +449,7 @@ def read_cube(path: str | Path, stage: str, *, config: Any = None) -> xr.Dataset
         raise CubeError(f"stage must be a stage name, got {stage!r}")
     if not path.is_file():
         raise CubeError(f"input cube {path} does not exist: run stage {stage!r} first")
-    ds = _load_cube(path)
+    ds = _load_cube(path, lazy)
     found = stage_of(ds)
     if found != stage:
         raise CubeError(

@@ -23,11 +23,6 @@ from atlas import parallel
 from atlas.criteria import generalised_tuler_butcher as gtb
 
 
-def _rows_sum(v, w, *, scale):
-    """A chunk function with an exact answer: per speed, scale * sum of its row."""
-    return {"v": v, "s": scale * w.sum(axis=1)}
-
-
 def test_shared_rows_give_the_pickled_results(monkeypatch):
     """processes=2 with the rows in shared files (threshold 0) and pickled (threshold inf),
     and the serial run: identical arrays (the function is pure; only the transport differs)."""
@@ -51,7 +46,8 @@ def test_shared_rows_give_the_pickled_results(monkeypatch):
 
 
 def _chunk(v, w, scale):
-    return _rows_sum(v, w, scale=scale)
+    """A chunk function with an exact answer: per speed, scale * sum of its row."""
+    return {"v": v, "s": scale * w.sum(axis=1)}
 
 
 def test_shared_files_are_removed():

@@ -26,7 +26,14 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from atlas import metadata as md
-from atlas.io import CubeError, atomic_write, read_cube, stored_criteria
+from atlas.io import (
+    CubeError,
+    atomic_write,
+    criteria_from_specs,
+    cube_key,
+    read_cube,
+    stored_criteria,
+)
 from atlas.parallel import sigint_ignored
 from atlas.plotting import save_figure
 from atlas.plotting.registry import FigureSpec, figures_for, get
@@ -141,38 +148,27 @@ def _render_all(specs, cubes, fig_dir) -> list[list[Path]]:
 
 
 # ---- figures overlapped with the stages (``atlas run --figures`` on local processes) --------
-#: in a worker process: the cubes it has opened, {(path, mtime_ns, size): Dataset}, each read
-#: lazily (only the variables a figure reads are loaded) and kept for the next figure
+#: in a worker process: the cubes it has opened (``atlas.io.cube_key`` -> Dataset), lazily
+#: (only the variables a figure reads are loaded) and kept for the next figure
 _WORKER_CUBES: dict = {}
 
 
 def _lazy_cube(out_dir: Path, stage: str):
-    """The cube of ``stage`` opened without loading its data (checked like ``read_cube``:
-    stage and schema), cached per process by path, modification time and size."""
-    import xarray as xr
-
-    from atlas.io import check_schema, stage_of
-
+    """The cube of ``stage`` in ``out_dir`` opened lazily and checked (``read_cube(...,
+    lazy=True)``), kept per process."""
     path = out_dir / f"{stage}.nc"
     if not path.is_file():
-        raise CubeError(f"input cube {path} does not exist: run stage {stage!r} first")
-    st = path.stat()
-    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
-    ds = _WORKER_CUBES.get(key)
-    if ds is None:
-        ds = xr.open_dataset(path, engine="netcdf4")
-        if stage_of(ds) != stage:
-            raise CubeError(f"{path} was written by stage {stage_of(ds)!r}, expected {stage!r}")
-        check_schema(ds, stage, source=str(path))
-        _WORKER_CUBES[key] = ds
-    return ds
+        return read_cube(path, stage, lazy=True)  # raises its CubeError
+    key = cube_key(path, lazy=True)
+    if key not in _WORKER_CUBES:
+        _WORKER_CUBES[key] = read_cube(path, stage, lazy=True)
+    return _WORKER_CUBES[key]
 
 
 def _criteria_of(specs) -> tuple:
-    from atlas.criteria.registry import get_criterion
-
-    return md.stage_criteria_default() if specs is None else tuple(
-        get_criterion(s) for s in specs)
+    """The criteria of a configuration's ``criteria`` list (None: the built-ins)."""
+    criteria = criteria_from_specs(specs)
+    return md.stage_criteria_default() if criteria is None else criteria
 
 
 def render_named(name: str, out_dir: str, criteria_specs) -> tuple[list[str], str | None]:
@@ -200,12 +196,13 @@ class OverlappedFigures:
 
         self.out = Path(out_dir)
         self.specs_arg = json.loads(config.to_json()).get("criteria")
-        self.specs = figures_for(config.cube_criteria)
+        self.criteria = config.cube_criteria
+        self.specs = figures_for(self.criteria)
         self.submit = submit
         self.lock = threading.Lock()
         stages = {st for spec in self.specs for st in spec.stages}
         self.written = stages - set(rebuilt)
-        self.waiting = [spec for spec in self.specs]
+        self.waiting = list(self.specs)
         self.futures: dict[str, object] = {}
         self._submit_ready()
 
@@ -244,17 +241,13 @@ class OverlappedFigures:
                 print(f"figures: skipped {spec.name}: {why}", file=sys.stderr)
             for path in paths:
                 print(f"figures: wrote {path}", file=sys.stderr)
-        order = ["profiles", *(c.name for c in self.specs_criteria()), "admissibility"]
         try:
-            cubes = {st: _lazy_cube(self.out, st) for st in order}
+            cubes = {st: _lazy_cube(self.out, st) for st in md.stage_names(self.criteria)}
         except CubeError as exc:
             print(f"figures: error: {exc}", file=sys.stderr)
             return 2
         atomic_write(self.out / "figures" / "index.md", index_text(cubes, self.specs, skipped))
         return 0
-
-    def specs_criteria(self) -> tuple:
-        return _criteria_of(self.specs_arg)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -279,7 +272,7 @@ def main(argv: list[str] | None = None) -> int:
         criteria = configured_criteria(args.output_dir)
         all_specs = figures_for(criteria)
         specs = [get(n, all_specs) for n in args.only] if args.only else list(all_specs)
-        order = ["profiles", *(c.name for c in criteria), "admissibility"]
+        order = list(md.stage_names(criteria))
         stages = order if (args.index or not args.only) else sorted(
             {st for s in specs for st in s.stages}, key=order.index)
         cubes = _read(args.output_dir, stages)
