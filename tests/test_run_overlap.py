@@ -6,8 +6,9 @@
   dispatch;
 - the generalised TB's crossing cells found by two searchsorted calls are exactly the cells of
   the levels x cells table they replace, in the same order (so the sums are the same numbers);
-- ``save_figure`` lays a figure out once: the PNG is byte-identical to a plain save, the
-  layout engine is restored;
+- ``save_figure`` lays a figure out once: the PNG is byte-identical to a plain save, the PDF
+  to a save with matplotlib's "none" layout placeholder while drawing once instead of twice,
+  and the layout engine is restored;
 - ``atlas run --figures --processes 2`` (figures drawn by the worker pool while the stages
   go on) writes the same figure files and index as ``atlas figures`` after the cubes.
 """
@@ -127,12 +128,13 @@ def test_crossings_equal_the_table(seed, n, m, ties):
         assert np.array_equal(a, b)
 
 
-def test_save_figure_lays_out_once_and_restores_the_engine(tmp_path):
+def test_save_figure_lays_out_once_and_restores_the_engine(tmp_path, monkeypatch):
     """PNG bytes equal a plain savefig of the same figure (the first save lays it out as
     before); the PDF is written with the layout engine off; afterwards the engine is back."""
     from matplotlib.figure import Figure
 
-    from atlas.plotting.style import PNG_METADATA, figure_style, save_figure
+    from atlas.plotting.style import (PDF_METADATA, PNG_METADATA, _lean_pdf_fonts, figure_style,
+                                      save_figure)
 
     def figure():
         with figure_style():
@@ -145,14 +147,26 @@ def test_save_figure_lays_out_once_and_restores_the_engine(tmp_path):
 
     fig = figure()
     engine = fig.get_layout_engine()
+    draws = []
+    original_draw = Figure.draw
+    monkeypatch.setattr(Figure, "draw", lambda self, r: (draws.append(type(r).__name__),
+                                                         original_draw(self, r))[1])
     paths = save_figure(fig, tmp_path / "a")
+    monkeypatch.setattr(Figure, "draw", original_draw)
     assert [p.suffix for p in paths] == [".png", ".pdf"]
     assert fig.get_layout_engine() is engine
+    # the PNG: matplotlib's invisible layout draw, then the real one; the PDF: one draw (with
+    # matplotlib's "none" placeholder engine it would draw twice too)
+    assert draws == ["RendererAgg", "RendererAgg", "MixedModeRenderer"], draws
     plain = figure()
     with figure_style():
         plain.savefig(tmp_path / "b.png", format="png", metadata=PNG_METADATA, dpi=300)
+        plain.set_layout_engine("none")
+        with _lean_pdf_fonts():
+            plain.savefig(tmp_path / "b.pdf", format="pdf", metadata=PDF_METADATA, dpi=300)
     assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
-    assert (tmp_path / "a.pdf").read_bytes().startswith(b"%PDF")
+    # the same positions as matplotlib's own "layout off" route: identical PDF bytes
+    assert (tmp_path / "a.pdf").read_bytes() == (tmp_path / "b.pdf").read_bytes()
     with pytest.raises(ValueError, match="formats must be among"):
         save_figure(fig, tmp_path / "c", formats=("svg",))
     assert not (tmp_path / "c.png").exists()

@@ -131,12 +131,21 @@ def _lean_pdf_fonts() -> Iterator[None]:
         subset.Options = original
 
 
+def _layout_off(fig) -> None:
+    """No layout engine at all (not matplotlib's "none" placeholder, which still makes every
+    savefig draw the whole figure once, invisibly, before the real draw): the positions stay
+    those of the last layout, and the next save draws once."""
+    with mpl.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
+        fig.set_layout_engine(None)
+
+
 def save_figure(fig, stem: str | Path, *, formats: Sequence[str] = ("png", "pdf")) -> list[Path]:
     """Write ``stem.png`` / ``stem.pdf`` with fixed metadata (identical bytes on rerun).
 
     The first format's save lays the figure out (constrained layout at 300 dpi); the others
-    keep those positions (the layout engine is off while they are written, and restored
-    after), instead of running the layout again: a third of the drawing time."""
+    keep those positions (no layout engine while they are written, restored after), instead of
+    running the layout again, and draw the figure once instead of twice: together about half
+    the drawing time of the later formats."""
     stem = Path(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
     for ext in formats:
@@ -154,7 +163,7 @@ def save_figure(fig, stem: str | Path, *, formats: Sequence[str] = ("png", "pdf"
                 tmp.replace(path)  # readers (make, viewers) never see a half-written figure
                 out.append(path)
                 if engine is not None:
-                    fig.set_layout_engine("none")
+                    _layout_off(fig)
     finally:
         if engine is not None:
             fig.set_layout_engine(engine)
