@@ -40,6 +40,7 @@ from functools import cached_property
 import numpy as np
 
 from .criteria.base import Criterion, LinkCriterionNotImplemented
+from .link_kernels import fill_shifted, golden_maxima, local_maxima
 
 __all__ = [
     "LinkCriterionNotImplemented",
@@ -573,33 +574,34 @@ class _Pieces:
             acc = acc * t + self.coef[p, k]
         return self.value[k] + acc * t
 
-    def shifted_difference(self, offsets, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
-        """D[j, t] = |f(x_i + o_j) - f(x_i)| at i = t stride with x_i + o_j <= end, -inf beyond;
-        and the number of valid grid points per offset.
+    def shifted_difference(self, offsets, stride: int = 1,
+                           divisor=None) -> tuple[np.ndarray, np.ndarray]:
+        """D[j, t] = |f(x_i + o_j) - f(x_i)| / divisor_j (1 if not given) at i = t stride with
+        x_i + o_j <= end, -inf beyond; and the number of valid grid points per offset.
 
         f(x_i + o) is f's polynomial on the piece i + q at r (o = q h + r), so the rows with
         the same q mod stride need the pieces on one strided set of columns: one small matrix
-        product per residue.
+        product per residue, then one compiled pass copies each offset's shifted slice.
         """
         o = np.asarray(offsets, dtype=float)
         q = np.floor(o / self.h + 1e-9).astype(int)
         r = np.maximum(o - q * self.h, 0.0)
         x = self.eta0 + np.arange(self.n) * self.h
         n_valid = np.searchsorted(x, self.end - o, side="right")
-        base = self.value[::stride]
+        base = np.ascontiguousarray(self.value[::stride])
         out = np.full((o.size, base.size), -np.inf)
+        divisor = (np.ones(o.size) if divisor is None
+                   else np.broadcast_to(np.asarray(divisor, dtype=float), o.shape).copy())
         res = q % stride
         for rho in np.unique(res):
             rows = np.flatnonzero(res == rho)
             cols = np.arange(rho, self.n, stride)
             table = self.powers(r[rows]).T @ self.coef[:, cols]
             table += self.value[cols][None, :]
-            for jj, j in enumerate(rows):  # one slice per offset: the grid shift q_j
-                start = (q[j] - rho) // stride
-                k = -(-int(n_valid[j]) // stride)
-                seg = out[j, :k]
-                np.subtract(table[jj, start : start + k], base[:k], out=seg)
-                np.abs(seg, out=seg)
+            # one slice per offset: the grid shift q_j, the valid points of its row
+            starts = (q[rows] - rho) // stride
+            counts = -(-n_valid[rows] // stride)
+            fill_shifted(out, table, rows, starts, counts, base, divisor)
         return out, n_valid
 
     def integral(self) -> _Pieces:
@@ -676,8 +678,8 @@ def _window_sup_fast(F: _Pieces, L, second: float, floor=None, stride: int = 1,
     the caller takes the maximum with) are not refined: their refinement cannot matter.
     """
     L = np.atleast_1d(np.asarray(L, dtype=float))
-    m, n = F.shifted_difference(L, stride)  # -inf where the window reaches past the grid end
-    m /= L[:, None]
+    # |F(eta + L) - F(eta)|/L, -inf where the window reaches past the grid end
+    m, n = F.shifted_difference(L, stride, divisor=L)
     best = m.max(axis=1)
     step = stride * F.h
     # |m''| = |f'(eta + L) - f'(eta)|/L is also <= 2 max|f'|/L (f = F', max|f'| bounded by its
@@ -688,21 +690,16 @@ def _window_sup_fast(F: _Pieces, L, second: float, floor=None, stride: int = 1,
     if not np.any(todo):
         return best
     rows = np.flatnonzero(todo)
-    sub = m[rows]
     # candidates: within the bound of the best, and able to exceed the floor
     low = best[rows] - margin[rows]
     if floor is not None:
         low = np.maximum(low, np.broadcast_to(np.asarray(floor, dtype=float), L.shape)[rows]
                          - margin[rows])
-    row, col = np.nonzero(sub >= low[:, None])
     # interior local maxima only (as the reference: not the first or last valid point)
-    last = -(-n[rows[row]] // stride) - 1
-    inner = (col >= 1) & (col <= last - 1)
-    row, col = row[inner], col[inner]
-    val = sub[row, col]
-    keep = (val >= sub[row, col - 1]) & (val >= sub[row, col + 1])
-    sides = np.stack([sub[row, col - 1][keep], sub[row, col + 1][keep]])
-    row, col, val = rows[row[keep]], col[keep], val[keep]
+    last = -(-n[rows] // stride) - 1
+    which, col, val, left, right = local_maxima(m, rows, low, last)
+    sides = np.stack([left, right])
+    row = rows[which]
     lonely = np.setdiff1d(rows, row)  # rows without a candidate of the row-wide bound
     if row.size:
         # the row-wide bound uses the largest |m''| anywhere and no neighbour: the bound on
@@ -727,25 +724,11 @@ def _window_sup_fast(F: _Pieces, L, second: float, floor=None, stride: int = 1,
     LK = L[row]
     a = np.maximum(arg - step, F.eta0)
     b = np.minimum(arg + step, F.end - LK)
-    k = row.size
-
-    def mean(e):  # both ends in one evaluation
-        both = F.at(np.concatenate([e + LK, e]))
-        return np.abs((both[:k] - both[k:]) / LK)
-
     g = 0.5 * (np.sqrt(5.0) - 1.0)
-    c, d = b - g * (b - a), a + g * (b - a)
-    fc, fd = mean(c), mean(d)
-    for _ in range(golden_steps):  # one new point per step (golden section)
-        left = fc > fd
-        b = np.where(left, d, b)
-        a = np.where(left, a, c)
-        new = np.where(left, b - g * (b - a), a + g * (b - a))
-        fn = mean(new)
-        c, d = np.where(left, new, d), np.where(left, c, new)
-        fc, fd = np.where(left, fn, fd), np.where(left, fc, fn)
+    top_values = golden_maxima(F.value, F.coef, float(F.eta0), float(F.h), a, b, LK,
+                               int(golden_steps), float(g))  # one new point per step
     refined = np.full(L.size, -np.inf)
-    np.maximum.at(refined, row, np.maximum(fc, fd))
+    np.maximum.at(refined, row, top_values)
     return np.maximum(best, refined)
 
 
