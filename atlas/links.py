@@ -512,7 +512,9 @@ def add_link_strength_needed(cube, profiles, criterion):
 # points and all lengths come from one small matrix product (the antiderivative at x_i + L is
 # its value at the grid point below plus a polynomial in the remainder r = L mod step), and only
 # the screened maxima within the sampling bound of the best are refined (golden section, as
-# window_sup). Agreement with the reference path is tested (tests/test_links_fast.py).
+# window_sup). Agreement with the reference path is tested (tests/test_links_fast.py). The
+# per-offset slices, the candidate search and the golden section run as compiled loops
+# (atlas.link_kernels: the same operations, the same numbers; tests/test_link_kernels.py).
 
 
 #: golden-section steps of the vectorised refinement: the bracket of two grid steps shrinks to
