@@ -26,6 +26,7 @@ from atlas.criteria.structural_temporal import (
     STRUCTURAL_TEMPORAL,
     _double_mean,
     _Q_table,
+    _screen_double_means,
     double_mean_excess,
     far_double_mean_sup,
     structural_temporal_from_samples,
@@ -247,3 +248,36 @@ def test_public_functions_take_the_lattice():
     assert mask.shape == (2, 2, 2) and mask.dtype == bool
     with pytest.raises(ValueError, match="c = 0.774597"):
         psi_structural(0.8, 1.0, 0.5, lattice=chain(-0.1, 2.0))
+
+
+def _screen_numpy(q, idx, L, d):
+    """The former NumPy screening of double_mean_excess: (pairs x points) matrices."""
+    def shifted(offset):  # Q(idx h + offset), shape (noffset, nidx)
+        t = offset / q.step
+        j = np.floor(t).astype(np.intp)
+        u = (t - j)[:, None]
+        i = np.minimum(idx[None, :] + j[:, None], q.coef.shape[1] - 1)
+        u = np.where(i < idx[None, :] + j[:, None], 1.0, u)
+        c = q.coef
+        return q.nodes[i] + u * (c[0, i] + u * (c[1, i] + u * (c[2, i] + u * c[3, i])))
+
+    m = (shifted(L + d) - shifted(d) - shifted(L) + q.nodes[idx][None, :]) / (L * d)[:, None]
+    inner = (m[:, 1:-1] >= m[:, :-2]) & (m[:, 1:-1] >= m[:, 2:])
+    cand = np.where(inner, m[:, 1:-1], -np.inf)
+    jg = np.argmax(cand, axis=1) + 1
+    return cand[np.arange(L.size), jg - 1], jg
+
+
+@pytest.mark.parametrize("v", [0.02, 0.3, 0.9])
+def test_compiled_screening_equals_the_numpy_form(v):
+    # the compiled screening must give the NumPy form's numbers bit for bit (same operations
+    # in the same order): exact equality, including the windows that reach the samples' end
+    s = ahead_samples(v)
+    q = _Q_table(s)
+    L = np.repeat(v * TAU[::7], D_VALUES.size)
+    d = np.tile(D_VALUES, TAU[::7].size)
+    idx = np.arange(1, q.coef.shape[1], 4)  # to the end: windows past it take its last value
+    got_best, got_at = _screen_double_means(q.nodes, q.coef, q.step, idx, L, d)
+    want_best, want_at = _screen_numpy(q, idx, L, d)
+    np.testing.assert_array_equal(got_at, want_at)
+    np.testing.assert_array_equal(got_best, want_best)

@@ -31,6 +31,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ..parameters import as_lattice_speeds, as_positive
 from ..samples import AheadSamples, ahead_samples
@@ -103,16 +104,47 @@ def _Q_at(q: _QTable, x) -> np.ndarray:
     return q.nodes[i] + u * (c[0, i] + u * (c[1, i] + u * (c[2, i] + u * c[3, i])))
 
 
-def _Q_shifted(q: _QTable, idx: np.ndarray, offset: np.ndarray) -> np.ndarray:
-    """Q(idx h + offset) for node indices idx (1-D) and offsets (1-D): shape (noffset, nidx).
-    The offset's cell shift and fraction are per row, so only the gathers are per element."""
-    t = offset / q.step
-    j = np.floor(t).astype(np.intp)
-    u = (t - j)[:, None]
-    i = np.minimum(idx[None, :] + j[:, None], q.coef.shape[1] - 1)
-    u = np.where(i < idx[None, :] + j[:, None], 1.0, u)  # x = extent: the last cell's end
-    c = q.coef
-    return q.nodes[i] + u * (c[0, i] + u * (c[1, i] + u * (c[2, i] + u * c[3, i])))
+@njit(cache=True, inline="always")
+def _Q_node_offset(nodes, coef, step, node, offset):
+    """Q(node h + offset), the cell shift and fraction taken from the offset alone (node h
+    is a cell boundary), so only the gathers depend on the node."""
+    t = offset / step
+    j = np.int64(np.floor(t))
+    u = t - j
+    i = min(node + j, coef.shape[1] - 1)
+    if i < node + j:  # x = extent: the last cell's end
+        u = 1.0
+    return nodes[i] + u * (coef[0, i] + u * (coef[1, i] + u * (coef[2, i] + u * coef[3, i])))
+
+
+@njit(cache=True)
+def _screen_double_means(nodes, coef, step, idx, L, d):
+    """Per pair (L_r, d_r): the largest interior local maximum of the screened double mean
+    m(idx h) (-inf if none) and its position in idx (the first of equal maxima). Compiled,
+    one row at a time: the numbers of the NumPy (pairs x points) form it replaced, bit for
+    bit (tests/test_structural_temporal.py), without its matrices."""
+    best = np.empty(L.size)
+    where = np.empty(L.size, np.int64)
+    m = np.empty(idx.size)
+    for r in range(L.size):
+        Lr, dr = L[r], d[r]
+        scale = Lr * dr
+        for p in range(idx.size):
+            n = idx[p]
+            m[p] = (_Q_node_offset(nodes, coef, step, n, Lr + dr)
+                    - _Q_node_offset(nodes, coef, step, n, dr)
+                    - _Q_node_offset(nodes, coef, step, n, Lr) + nodes[n]) / scale
+        top, at = -np.inf, 1
+        for p in range(1, idx.size - 1):
+            x = m[p]
+            cand = x if (x >= m[p - 1] and x >= m[p + 1]) else -np.inf
+            if top != top:  # np.argmax stops at the first NaN
+                break
+            if cand > top or cand != cand:
+                top, at = cand, p
+        best[r] = top
+        where[r] = at
+    return best, where
 
 
 def _double_mean(q: _QTable, e, L, d):
@@ -161,13 +193,7 @@ def double_mean_excess(s: AheadSamples, L, d, psi_vals) -> np.ndarray:
     for g_id in np.unique(group):
         rows = np.flatnonzero(group == g_id)
         idx = np.arange(1, int(nx_row[rows].max()), stride)
-        Lg, dg = L[rows], d[rows]
-        m = (_Q_shifted(q, idx, Lg + dg) - _Q_shifted(q, idx, dg) - _Q_shifted(q, idx, Lg)
-             + q.nodes[idx][None, :]) / (Lg * dg)[:, None]
-        inner = (m[:, 1:-1] >= m[:, :-2]) & (m[:, 1:-1] >= m[:, 2:])
-        cand = np.where(inner, m[:, 1:-1], -np.inf)
-        jg = np.argmax(cand, axis=1) + 1
-        best[rows] = cand[np.arange(rows.size), jg - 1]
+        best[rows], jg = _screen_double_means(q.nodes, q.coef, q.step, idx, L[rows], d[rows])
         j[rows] = idx[jg]  # node index of the screened maximum
     need = best > psi_vals - SCREEN_MARGIN
     if np.any(need):
