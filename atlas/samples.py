@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from numba import njit
 
 from .parameters import as_positive_scalar, as_sampling, as_speed
 from .wiener_hopf import SteadyState, steady_state
@@ -96,6 +97,43 @@ class AheadSamples:
         """w at 0 <= x <= extent: derivative of the Hermite interpolant of W (error O(step^3))."""
         u, a, b, d0, _ = self._hermite(x)
         return ((3 * a * u + 2 * b) * u + d0) / self.step
+
+
+@njit(cache=True, inline="always")
+def hermite_W_at(W, w, step, x):
+    """``AheadSamples.W_at`` at one point, compiled: the same operations (the cell from the
+    clipped x/step, then the Hermite cell's Horner form)."""
+    t = min(max(x / step, 0.0), w.size - 1 - 1e-9)
+    i = np.int64(np.floor(t))
+    u = t - i
+    y0, y1 = W[i], W[i + 1]
+    d0, d1 = w[i] * step, w[i + 1] * step
+    a = 2 * (y0 - y1) + d0 + d1
+    b = 3 * (y1 - y0) - 2 * d0 - d1
+    return ((a * u + b) * u + d0) * u + y0
+
+
+@njit(cache=True)
+def golden_window_means(W, w, step, a, b, L, steps, g):
+    """max of the window mean (W(e + L) - W(e))/L found by golden section on each bracket
+    [a, b] (both interior points re-evaluated every step, ``steps`` steps; g = (sqrt 5 - 1)/2):
+    the compiled form of the incubation criterion's refinement, the same numbers."""
+    out = np.empty(a.size)
+    for r in range(a.size):
+        lo, hi, Lr = a[r], b[r], L[r]
+        c, d = hi - g * (hi - lo), lo + g * (hi - lo)
+        fc = (hermite_W_at(W, w, step, c + Lr) - hermite_W_at(W, w, step, c)) / Lr
+        fd = (hermite_W_at(W, w, step, d + Lr) - hermite_W_at(W, w, step, d)) / Lr
+        for _ in range(steps):
+            if fc > fd:
+                hi = d
+            else:
+                lo = c
+            c, d = hi - g * (hi - lo), lo + g * (hi - lo)
+            fc = (hermite_W_at(W, w, step, c + Lr) - hermite_W_at(W, w, step, c)) / Lr
+            fd = (hermite_W_at(W, w, step, d + Lr) - hermite_W_at(W, w, step, d)) / Lr
+        out[r] = np.nan if (fc != fc or fd != fd) else (fc if fc >= fd else fd)
+    return out
 
 
 def samples_from_state(state: SteadyState, step: float = STEP, extent: float = EXTENT):

@@ -211,3 +211,36 @@ def test_bad_speed_raises(bad):
 def test_unknown_load_raises():
     with pytest.raises(ValueError, match="load"):
         atlas.incubation_force(0.3, 1.0, load="no_such_load")
+
+
+def _golden_numpy(s, a, b, L, steps):
+    """The former NumPy refinement of window_mean_excess (all brackets at once)."""
+    def mean(e):
+        return (s.W_at(e + L) - s.W_at(e)) / L
+
+    g = 0.5 * (np.sqrt(5.0) - 1.0)
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = mean(c), mean(d)
+    for _ in range(steps):
+        left = fc > fd
+        b = np.where(left, d, b)
+        a = np.where(left, a, c)
+        c, d = b - g * (b - a), a + g * (b - a)
+        fc, fd = mean(c), mean(d)
+    return np.maximum(fc, fd)
+
+
+@pytest.mark.parametrize("v", [0.05, 0.26, 0.95])
+def test_compiled_refinement_equals_the_numpy_form(v):
+    # bit for bit (the same operations in the same order), brackets anywhere in the samples,
+    # including windows that reach the samples' end (W_at clips there)
+    from atlas.samples import golden_window_means
+
+    s = ahead_samples(v)
+    rng = np.random.default_rng(1)
+    L = v * rng.uniform(0.05, 10.0, size=200)
+    mid = rng.uniform(0.02, s.extent - 0.02, size=200)
+    a, b = mid - 1.0 / 64.0, mid + 1.0 / 64.0
+    g = 0.5 * (np.sqrt(5.0) - 1.0)
+    got = golden_window_means(s.W, s.w, s.step, a, b, L, 40, g)
+    np.testing.assert_array_equal(got, _golden_numpy(s, a, b, L, 40))

@@ -281,3 +281,34 @@ def test_compiled_screening_equals_the_numpy_form(v):
     want_best, want_at = _screen_numpy(q, idx, L, d)
     np.testing.assert_array_equal(got_at, want_at)
     np.testing.assert_array_equal(got_best, want_best)
+
+
+def _golden_numpy(q, a, b, L, d, steps):
+    """The former NumPy refinement of double_mean_excess (all brackets at once)."""
+    g = 0.5 * (np.sqrt(5.0) - 1.0)
+    c, e = b - g * (b - a), a + g * (b - a)
+    fc, fe = _double_mean(q, c, L, d), _double_mean(q, e, L, d)
+    for _ in range(steps):
+        left = fc > fe
+        b = np.where(left, e, b)
+        a = np.where(left, a, c)
+        c, e = b - g * (b - a), a + g * (b - a)
+        fc, fe = _double_mean(q, c, L, d), _double_mean(q, e, L, d)
+    return np.maximum(fc, fe)
+
+
+@pytest.mark.parametrize("v", [0.02, 0.3, 0.9])
+def test_compiled_refinement_equals_the_numpy_form(v):
+    # bit for bit, brackets anywhere in the samples (past the end Q takes its last cell)
+    from atlas.criteria.structural_temporal import _golden_double_means
+
+    s = ahead_samples(v)
+    q = _Q_table(s)
+    rng = np.random.default_rng(2)
+    L = v * rng.uniform(0.05, 10.0, size=200)
+    d = rng.choice(D_VALUES, size=200)
+    mid = rng.uniform(0.02, s.extent - 0.02, size=200)
+    a, b = mid - 1.0 / 64.0, mid + 1.0 / 64.0
+    g = 0.5 * (np.sqrt(5.0) - 1.0)
+    got = _golden_double_means(q.nodes, q.coef, q.step, a, b, L, d, 40, g)
+    np.testing.assert_array_equal(got, _golden_numpy(q, a, b, L, d, 40))

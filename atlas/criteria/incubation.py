@@ -23,7 +23,7 @@ from ..parameters import (
     check_window,
     squeeze_grid,
 )
-from ..samples import AheadSamples, ahead_samples
+from ..samples import AheadSamples, ahead_samples, golden_window_means
 from ..wiener_hopf import steady_state
 from .base import Criterion, Evaluation, ExtraVariable, Parameter
 
@@ -152,21 +152,10 @@ def window_mean_excess(s, tau: np.ndarray, psi_vals: np.ndarray) -> np.ndarray:
     if np.any(need):
         rows = np.flatnonzero(need)
         a, b = x[j[rows] - 1], x[j[rows] + 1]
-        Lr = L[rows]
-
-        def mean(e):
-            return (s.W_at(e + Lr) - s.W_at(e)) / Lr
-
         g = 0.5 * (np.sqrt(5.0) - 1.0)
-        c, d = b - g * (b - a), a + g * (b - a)
-        fc, fd = mean(c), mean(d)
-        for _ in range(40):  # the bracket shrinks to 2^-5 * 0.618^40 ~ 1e-10
-            left = fc > fd
-            b = np.where(left, d, b)
-            a = np.where(left, a, c)
-            c, d = b - g * (b - a), a + g * (b - a)
-            fc, fd = mean(c), mean(d)
-        best[rows] = np.maximum(best[rows], np.maximum(fc, fd))
+        # 40 steps: the bracket shrinks to 2^-5 * 0.618^40 ~ 1e-10
+        top = golden_window_means(s.W, s.w, float(s.step), a, b, L[rows], 40, float(g))
+        best[rows] = np.maximum(best[rows], top)
     excess = np.maximum(best, s.window_far_sup(L)) - psi_vals
     w_L = s.w_at(L)
     return np.where(w_L >= 1.0, np.maximum(excess, w_L - 1.0), excess)

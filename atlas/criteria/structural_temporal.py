@@ -147,6 +147,45 @@ def _screen_double_means(nodes, coef, step, idx, L, d):
     return best, where
 
 
+@njit(cache=True, inline="always")
+def _Q_point(nodes, coef, step, x):
+    """``_Q_at`` at one point, compiled (the same operations)."""
+    t = x / step
+    i = min(max(np.int64(np.floor(t)), 0), coef.shape[1] - 1)
+    u = t - i
+    return nodes[i] + u * (coef[0, i] + u * (coef[1, i] + u * (coef[2, i] + u * coef[3, i])))
+
+
+@njit(cache=True, inline="always")
+def _double_mean_point(nodes, coef, step, e, L, d):
+    """``_double_mean`` at one point, compiled (the same operations)."""
+    return (_Q_point(nodes, coef, step, e + L + d) - _Q_point(nodes, coef, step, e + d)
+            - _Q_point(nodes, coef, step, e + L) + _Q_point(nodes, coef, step, e)) / (L * d)
+
+
+@njit(cache=True)
+def _golden_double_means(nodes, coef, step, a, b, L, d, steps, g):
+    """max of the double mean found by golden section on each bracket [a, b] (both interior
+    points re-evaluated every step): the compiled refinement of double_mean_excess, the
+    numbers of its former NumPy loop."""
+    out = np.empty(a.size)
+    for r in range(a.size):
+        lo, hi, Lr, dr = a[r], b[r], L[r], d[r]
+        c, e = hi - g * (hi - lo), lo + g * (hi - lo)
+        fc = _double_mean_point(nodes, coef, step, c, Lr, dr)
+        fe = _double_mean_point(nodes, coef, step, e, Lr, dr)
+        for _ in range(steps):
+            if fc > fe:
+                hi = e
+            else:
+                lo = c
+            c, e = hi - g * (hi - lo), lo + g * (hi - lo)
+            fc = _double_mean_point(nodes, coef, step, c, Lr, dr)
+            fe = _double_mean_point(nodes, coef, step, e, Lr, dr)
+        out[r] = np.nan if (fc != fc or fe != fe) else (fc if fc >= fe else fe)
+    return out
+
+
 def _double_mean(q: _QTable, e, L, d):
     """m(e) = [Q(e + L + d) - Q(e + d) - Q(e + L) + Q(e)] / (L d) (broadcasting)."""
     return (_Q_at(q, e + L + d) - _Q_at(q, e + d) - _Q_at(q, e + L) + _Q_at(q, e)) / (L * d)
@@ -199,17 +238,11 @@ def double_mean_excess(s: AheadSamples, L, d, psi_vals) -> np.ndarray:
     if np.any(need):
         rows = np.flatnonzero(need)
         a, b = (j[rows] - stride) * s.step, (j[rows] + stride) * s.step
-        Lr, dr = L[rows], d[rows]
         g = 0.5 * (np.sqrt(5.0) - 1.0)
-        c, e = b - g * (b - a), a + g * (b - a)
-        fc, fe = _double_mean(q, c, Lr, dr), _double_mean(q, e, Lr, dr)
-        for _ in range(40):  # the bracket shrinks to 2^-5 * 0.618^40 ~ 1e-10
-            left = fc > fe
-            b = np.where(left, e, b)
-            a = np.where(left, a, c)
-            c, e = b - g * (b - a), a + g * (b - a)
-            fc, fe = _double_mean(q, c, Lr, dr), _double_mean(q, e, Lr, dr)
-        best[rows] = np.maximum(best[rows], np.maximum(fc, fe))
+        # 40 steps: the bracket shrinks to 2^-5 * 0.618^40 ~ 1e-10
+        top = _golden_double_means(q.nodes, q.coef, float(q.step), a, b, L[rows], d[rows], 40,
+                                   float(g))
+        best[rows] = np.maximum(best[rows], top)
     excess = np.maximum(best, far_double_mean_sup(s, L, d)) - psi_vals
     slope0 = (s.W_at(L + d) - s.W_at(L) - s.W_at(d)) / (L * d)
     return np.where(slope0 >= 0.0, np.maximum(excess, slope0), excess)
