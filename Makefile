@@ -53,6 +53,9 @@ $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q -e '.[test]'
+	# compile the stages' numba kernels now (cached in atlas/__pycache__), not in each worker
+	# of the first `make atlas`
+	$(BIN)/python -m atlas.compiled > /dev/null
 	touch $@
 
 venv: $(STAMP)  ## create .venv and install the package with test extras

@@ -116,3 +116,32 @@ def test_golden_maxima_equal_the_vectorised_numpy_loop(steps):
     g = 0.5 * (np.sqrt(5.0) - 1.0)
     got = K.golden_maxima(pc.value, pc.coef, pc.eta0, pc.h, a, b, LK, steps, g)
     np.testing.assert_array_equal(got, _golden_numpy(pc, a, b, LK, steps))
+
+
+def test_warm_up_compiles_what_the_stages_call():
+    # `make venv` runs atlas.compiled so that the first `make atlas` loads every kernel instead
+    # of compiling it in each worker: that only works if the warm-up's argument types are the
+    # stages' own. After it, building real cubes must add no compiled signature.
+    from atlas import compiled
+    from atlas.cli import default_config_path
+    from atlas.config import config_from_mapping, load_config, merge_config
+    from atlas.parallel import executor
+    from atlas.stages import criterion, profiles
+
+    warmed = compiled.warm_up()
+    assert all(len(sigs) >= 1 for sigs in warmed.values()), warmed
+    base = load_config(None, default=default_config_path()).to_mapping()
+    base.pop("criteria")
+    base["grid"] = {k: g for k, g in base["grid"].items() if k in ("v", "eta", "tau", "D")}
+    small = {"grid": {"v": {"values": [0.2, 0.6]},
+                      "eta": {"start": -4.0, "stop": 8.0, "step": 0.0625},
+                      "tau": {"values": [0.5, 2.0]}, "D": {"values": [0.01, 0.1]},
+                      "d": {"values": [0.25, 1.0]}},
+             "criteria": ["incubation", "structural_temporal"], "numerics": {"chunk_v": 2}}
+    config = config_from_mapping(merge_config(base, small))
+    with executor(serial=True) as ex:
+        prof = profiles.build(config, {}, ex)
+        for crit in config.cube_criteria:
+            cube = criterion.build(config, {"profiles": prof}, ex, crit)
+            assert np.all(np.isfinite(cube["link_strength_needed"].values))
+    assert compiled.warm_up() == warmed

@@ -1,0 +1,59 @@
+"""Compile the atlas stages' numba kernels once, ahead of the first run.
+
+The kernels (``atlas.link_kernels``, the refinements of ``atlas.samples`` and the screening of
+``atlas.criteria.structural_temporal``) are ``cache=True``: compiled on first use and stored in
+the package's ``__pycache__``, then loaded in ~0.2 s. Compiling them takes ~3.5 s per process,
+and ``make atlas`` starts two worker processes, so ``make venv`` runs this module after the
+install: the first ``make atlas`` on a fresh machine then loads the kernels like any later
+run. (The simulator's kernels compile on their own first use, in ``make verify``.)
+
+    python -m atlas.compiled       # prints each kernel and its compiled signatures
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+
+def warm_up() -> dict[str, list]:
+    """Call every stage kernel on tiny inputs of the stages' argument types (float64 arrays,
+    int64 indices), so each is compiled (or loaded) for exactly those types; returns the
+    compiled signatures per kernel."""
+    from . import link_kernels as lk
+    from .criteria import structural_temporal as st
+    from .samples import golden_window_means
+
+    values = np.linspace(0.0, 1.0, 6)
+    coef3 = np.zeros((3, 6))
+    coef4 = np.zeros((4, 6))
+    rows = np.arange(2, dtype=np.int64)
+    counts = np.full(2, 3, dtype=np.int64)
+    lo, hi = np.full(2, 0.1), np.full(2, 0.3)
+    m = np.zeros((3, 6))
+    lk.fill_shifted(m, m[:2].copy(), rows, np.zeros(2, np.int64), counts, values, np.ones(3))
+    lk.local_maxima(m, rows, np.zeros(2), counts)
+    lk.golden_maxima(values, coef3, 0.0, 0.2, lo, hi, lo, 2, 0.618)
+    golden_window_means(values, values, 0.2, lo, hi, lo, 2, 0.618)
+    st._screen_double_means(values, coef4, 0.2, rows, lo, lo)
+    st._golden_double_means(values, coef4, 0.2, lo, hi, lo, lo, 2, 0.618)
+    kernels = {
+        "atlas.link_kernels.fill_shifted": lk.fill_shifted,
+        "atlas.link_kernels.local_maxima": lk.local_maxima,
+        "atlas.link_kernels.golden_maxima": lk.golden_maxima,
+        "atlas.samples.golden_window_means": golden_window_means,
+        "atlas.criteria.structural_temporal._screen_double_means": st._screen_double_means,
+        "atlas.criteria.structural_temporal._golden_double_means": st._golden_double_means,
+    }
+    return {name: list(k.signatures) for name, k in kernels.items()}
+
+
+def main(argv=None) -> int:
+    for name, sigs in warm_up().items():
+        print(f"{name}: {', '.join(str(s) for s in sigs)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
