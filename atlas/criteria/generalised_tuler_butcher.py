@@ -96,7 +96,8 @@ def cells_of(s: AheadSamples) -> _Cells:
     return _Cells(top=top[order], rise=rise[order], step=s.step, tip_rise=float(w[1] - w[0]))
 
 
-def _crossing_correction(cells: _Cells, lam: np.ndarray, q: float) -> np.ndarray:
+def _crossing_correction(cells: _Cells, lam: np.ndarray, q: float,
+                         crossings=None) -> np.ndarray:
     """Correction of the trapezoid rule of (w - lam)_+^q for the cells crossing w = lam.
 
     In a crossing cell (one node above lam by delta, rise Delta) w is taken linear: the exact
@@ -104,8 +105,9 @@ def _crossing_correction(cells: _Cells, lam: np.ndarray, q: float) -> np.ndarray
     Euler-Maclaurin end term of the smooth stretch ending (or starting) at the node above,
     +(h^2/12) q delta^(q-1) |w'| with |w'| ~ Delta/h, is added. Leaves O(h^3 w'') per
     crossing instead of O(h^(q+1)); exact for linear w. The correction of order q - 1 is the
-    derivative's (d/dlam of order q = -q times order q - 1)."""
-    row, col, d = _crossings(cells, lam)
+    derivative's (d/dlam of order q = -q times order q - 1). ``crossings``: those of lam
+    (``_crossings``), if already found."""
+    row, col, d = _crossings(cells, lam) if crossings is None else crossings
     R = cells.rise[col]
     if q == 0.0:
         c = d / R - 0.5
@@ -211,8 +213,9 @@ def _F_pair(t: _Sorted, lam: np.ndarray, p: float, cells: _Cells | None):
     if p != 1.0:
         F1 = F1 + h12 * (p - 1.0) * np.where(pos, safe ** (p - 2.0), 0.0)
     if cells is not None:
-        F = F + _crossing_correction(cells, lam, p)
-        F1 = F1 + _crossing_correction(cells, lam, p - 1.0)
+        found = _crossings(cells, lam)  # the same cells for both orders
+        F = F + _crossing_correction(cells, lam, p, found)
+        F1 = F1 + _crossing_correction(cells, lam, p - 1.0, found)
     below = lam < t.lam_min
     return np.where(below, np.inf, np.maximum(F, 0.0)), np.where(below, np.inf, F1)
 
