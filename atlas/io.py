@@ -211,15 +211,45 @@ def _encoding(ds: xr.Dataset, chunk_v: int) -> dict[str, dict]:
         if name in ds.coords or not np.issubdtype(var.dtype, np.floating):
             e["_FillValue"] = None  # no fill value on coordinates, masks or counts
         if name not in ds.coords and var.ndim > 0:
-            # level 1: the shuffled doubles compress as well as at level 4 (the default
-            # cubes: 162.5 MB against 161.3 MB) for 20 % less CPU per write (4.5 s against
-            # 5.5 s for the six cubes)
-            e.update(zlib=True, complevel=1, shuffle=True)
-            e["chunksizes"] = tuple(
+            chunks = tuple(
                 min(chunk_v, n) if d == "v" else n for d, n in zip(var.dims, var.shape, strict=True)
             )
+            e["chunksizes"] = chunks
+            if _worth_compressing(var.values, chunks):
+                # level 1: the shuffled doubles compress as well as at level 4 (the default
+                # cubes: 162.5 MB against 161.3 MB) for 20 % less CPU per write
+                e.update(zlib=True, complevel=1, shuffle=True)
         enc[name] = e
     return enc
+
+
+#: a large variable is stored compressed when its sampled chunks shrink to at most this fraction
+COMPRESSED_FRACTION = 2.0 / 3.0
+#: variables below this size (bytes) are always compressed: deciding would cost more than it saves
+ALWAYS_COMPRESSED_BYTES = 1 << 20
+
+
+def _worth_compressing(values: np.ndarray, chunks: tuple[int, ...]) -> bool:
+    """Whether zlib (level 1 after the byte shuffle, as netCDF4 writes it) shrinks the first,
+    middle and last chunks along the first axis to <= COMPRESSED_FRACTION of their size.
+    The profile samples do (w_ahead ~0.5, W ~0.4, w ~0.6 on the default atlas); the criteria
+    cubes' float variables do not (0.73-0.80: 20-30 % smaller for ~3 s of the six cubes' 4.6 s
+    write CPU), and are stored as they are. Masks, counts and small variables are always
+    compressed. Decided by the data alone: identical files on rerun."""
+    import zlib
+
+    a = np.asarray(values)
+    if a.nbytes < ALWAYS_COMPRESSED_BYTES or a.dtype.itemsize == 1 or a.ndim == 0:
+        return True
+    step = chunks[0]
+    starts = sorted({0, (a.shape[0] // (2 * step)) * step, ((a.shape[0] - 1) // step) * step})
+    raw_size = packed = 0
+    for start in starts:
+        block = np.ascontiguousarray(a[start : start + step])
+        raw = block.view(np.uint8).reshape(-1, a.dtype.itemsize).T.tobytes()  # the shuffle
+        raw_size += len(raw)
+        packed += len(zlib.compress(raw, 1))
+    return packed <= COMPRESSED_FRACTION * raw_size
 
 
 def _sweep_stale(path: Path) -> None:

@@ -247,3 +247,31 @@ def test_killed_writer_never_leaves_a_partial_file(tmp_path):
         with xr.open_dataset(target) as ds:
             w = ds["w"].values
         assert any(np.array_equal(w, e) for e in expected)
+
+
+def test_compression_is_chosen_by_the_data(tmp_path):
+    # large variables are compressed only where zlib saves at least a third (sampled on the
+    # first, middle and last chunks): an array zero beyond a front (as padded samples) yes,
+    # incompressible noise no; masks and small variables always. Both read back exactly.
+    from atlas.io import _encoding
+
+    rng = np.random.default_rng(3)
+    nv, ne = 96, 2048  # 1.5 MB per float variable: above ALWAYS_COMPRESSED_BYTES
+    eta = np.linspace(0.0, 40.0, ne)
+    v = np.linspace(0.02, 0.98, nv)
+    smooth = np.where(eta[None, :] < 10.0 * v[:, None], np.exp(-eta[None, :]), 0.0)
+    noise = rng.standard_normal((nv, ne))
+    ds = xr.Dataset(
+        {"smooth": (("v", "eta"), smooth), "noise": (("v", "eta"), noise),
+         "mask": (("v", "eta"), (noise > 0).astype(np.int8)),
+         "small": (("v",), rng.standard_normal(nv))},
+        coords={"v": v, "eta": eta})
+    enc = _encoding(ds, 32)
+    assert enc["smooth"].get("zlib") and enc["mask"].get("zlib") and enc["small"].get("zlib")
+    assert not enc["noise"].get("zlib")
+    assert all(enc[k]["chunksizes"][0] == 32 for k in ("smooth", "noise", "mask"))
+    path = tmp_path / "c.nc"
+    ds.to_netcdf(path, encoding=enc)
+    with xr.open_dataset(path) as back:
+        for k in ds.data_vars:
+            np.testing.assert_array_equal(back[k].values, ds[k].values)
