@@ -133,8 +133,13 @@ def test_save_figure_lays_out_once_and_restores_the_engine(tmp_path, monkeypatch
     before); the PDF is written with the layout engine off; afterwards the engine is back."""
     from matplotlib.figure import Figure
 
-    from atlas.plotting.style import (PDF_METADATA, PNG_METADATA, _lean_pdf_fonts, figure_style,
-                                      save_figure)
+    from atlas.plotting.style import (
+        PDF_METADATA,
+        PNG_METADATA,
+        _lean_pdf_fonts,
+        figure_style,
+        save_figure,
+    )
 
     def figure():
         with figure_style():
