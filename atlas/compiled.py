@@ -1,7 +1,8 @@
 """Compile the atlas stages' numba kernels once, ahead of the first run.
 
-The kernels (``atlas.link_kernels``, the refinements of ``atlas.samples`` and the screening of
-``atlas.criteria.structural_temporal``) are ``cache=True``: compiled on first use and stored in
+The kernels (``atlas.link_kernels``, the refinements of ``atlas.samples``, the screening of
+``atlas.criteria.structural_temporal`` and the generalised TB root solver of
+``atlas.criteria.gtb_kernels``) are ``cache=True``: compiled on first use and stored in
 the package's ``__pycache__``, then loaded in ~0.2 s. Compiling them takes ~3.5 s per process,
 and ``make atlas`` starts two worker processes, so ``make venv`` runs this module after the
 install: the first ``make atlas`` on a fresh machine then loads the kernels like any later
@@ -22,6 +23,7 @@ def warm_up() -> dict[str, list]:
     int64 indices), so each is compiled (or loaded) for exactly those types; returns the
     compiled signatures per kernel."""
     from . import link_kernels as lk
+    from .criteria import gtb_kernels as gtb
     from .criteria import structural_temporal as st
     from .samples import golden_window_means
 
@@ -38,6 +40,9 @@ def warm_up() -> dict[str, list]:
     golden_window_means(values, values, 0.2, lo, hi, lo, 2, 0.618)
     st._screen_double_means(values, coef4, 0.2, rows, lo, lo)
     st._golden_double_means(values, coef4, 0.2, lo, hi, lo, lo, 2, 0.618)
+    desc = values[::-1].copy()
+    gtb.solve_roots(desc, np.full(6, 0.2), desc, np.full(6, 0.1), 0.2, -0.5, 0.0, 0.5, lo,
+                    1.5, np.linspace(0.25, 1.0, 5), 10)
     kernels = {
         "atlas.link_kernels.fill_shifted": lk.fill_shifted,
         "atlas.link_kernels.local_maxima": lk.local_maxima,
@@ -45,6 +50,7 @@ def warm_up() -> dict[str, list]:
         "atlas.samples.golden_window_means": golden_window_means,
         "atlas.criteria.structural_temporal._screen_double_means": st._screen_double_means,
         "atlas.criteria.structural_temporal._golden_double_means": st._golden_double_means,
+        "atlas.criteria.gtb_kernels.solve_roots": gtb.solve_roots,
     }
     return {name: list(k.signatures) for name, k in kernels.items()}
 

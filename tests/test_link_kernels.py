@@ -137,7 +137,8 @@ def test_warm_up_compiles_what_the_stages_call():
                       "eta": {"start": -4.0, "stop": 8.0, "step": 0.0625},
                       "tau": {"values": [0.5, 2.0]}, "D": {"values": [0.01, 0.1]},
                       "d": {"values": [0.25, 1.0]}},
-             "criteria": ["incubation", "structural_temporal"], "numerics": {"chunk_v": 2}}
+             "criteria": ["incubation", "structural_temporal", "generalised_tuler_butcher"],
+             "numerics": {"chunk_v": 2}}
     config = config_from_mapping(merge_config(base, small))
     with executor(serial=True) as ex:
         prof = profiles.build(config, {}, ex)

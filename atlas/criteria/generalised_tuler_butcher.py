@@ -26,7 +26,8 @@ trapezoid errs by O(h^(p+1) |w'|^p) per crossing (~2e-6 at p = 1, h = 1/256), th
 rule by O(h^3 w'') (measured: F_p within 4.3e-8, Lambda within 1.5e-7 of scipy quad on the
 exact profile; exact for a linear w). The sums run directly over the samples and cells above
 min(Lambda) (sorted once), and the root is found by Newton steps (F_p' = -p F_(p-1), the
-corrected rule of order p - 1) safeguarded by the bisection bracket. At non-integer p the
+corrected rule of order p - 1) safeguarded by the bisection bracket, compiled
+(``atlas.criteria.gtb_kernels``; the same rule as ``_F_p`` to rounding). At non-integer p the
 corrected F_p jumps by O(h^(p+1)) (<= ~5e-8) where Lambda passes a sample value, which bounds
 how sharply Lambda(D*) = 1 holds (1e-7).
 """
@@ -41,6 +42,7 @@ import numpy as np
 from ..parameters import as_lattice_speeds, as_positive
 from ..samples import AheadSamples, ahead_samples
 from .base import Criterion, Evaluation, ExtraVariable, Parameter
+from .gtb_kernels import solve_roots
 from .tuler_butcher import _F, _d_upper, _solve, _Sorted, sorted_samples
 
 __all__ = [
@@ -191,107 +193,51 @@ def _F_p(t: _Sorted, lam: np.ndarray, p: float, order: float | None = None,
     return np.where(lam < t.lam_min, np.inf, np.maximum(F, 0.0))
 
 
-def _F_pair(t: _Sorted, lam: np.ndarray, p: float, cells: _Cells | None):
-    """(F_p, F_(p-1)) at once, as ``_F_p`` computes each (direct sums, one pass over the
-    samples and crossing cells, one fractional power): Newton's value and derivative."""
-    lam = np.asarray(lam, dtype=float)
-    k = int(np.searchsorted(-t.w_desc, -np.min(lam), side="left"))
-    weights = np.diff(t.c[: k + 1])
-    excess = np.maximum(t.w_desc[None, :k] - lam[:, None], 0.0)
-    if p == 1.0:
-        low = (excess > 0).astype(float)
-    else:
-        low = excess ** (p - 1.0)
-    F = (low * excess) @ weights
-    F1 = low @ weights
-    tip = np.maximum(t.w0 - lam, 0.0)
-    dw0 = t.dw0 if cells is None else cells.tip_rise / t.step
-    h12 = t.step**2 / 12.0 * dw0
-    pos = tip > 0
-    safe = np.maximum(tip, 1e-300)
-    F = F + h12 * p * np.where(pos, safe ** (p - 1.0), 0.0)
-    if p != 1.0:
-        F1 = F1 + h12 * (p - 1.0) * np.where(pos, safe ** (p - 2.0), 0.0)
-    if cells is not None:
-        found = _crossings(cells, lam)  # the same cells for both orders
-        F = F + _crossing_correction(cells, lam, p, found)
-        F1 = F1 + _crossing_correction(cells, lam, p - 1.0, found)
-    below = lam < t.lam_min
-    return np.where(below, np.inf, np.maximum(F, 0.0)), np.where(below, np.inf, F1)
-
-
 def _solve_p(t: _Sorted, D: np.ndarray, p: float, cells: _Cells | None, method: str = "auto"):
     """Root Lambda of F_p/(v D) = Lambda^p for every D: (Lambda, has_root), NaN without root.
 
     p = 2 with ``cells=None`` is the Tuler-Butcher module's own solver (same rule, same
     bits); otherwise Newton steps (F_p' = -p F_(p-1)) on direct sums, safeguarded by the
-    bisection bracket, only on unconverged points. ``method="sums"`` (integer p) bisects 60
-    times on the binomial power sums instead: the tests' cross-check of the same rule."""
+    bisection bracket, compiled (``gtb_kernels.solve_roots``). ``method="sums"`` (integer p)
+    bisects 60 times on the binomial power sums of ``_F_p`` instead: the tests' cross-check
+    of the same rule by other arithmetic."""
     if p == 2.0 and cells is None and method == "auto":
         return _solve(t, D)
+    D = np.asarray(D, dtype=float)
+    hi0 = max(float(t.w_desc[0]), 1.0) + 1e-12
+    if p == int(p) and p <= MAX_SUM_POWER and method == "sums":
+        return _bisect_on_sums(t, D, p, cells, hi0)
+    # a coarse table of g on [m, hi] (m a quarter up from the lower end: only the largest D
+    # have roots below it, and few samples lie above it) brackets most roots to 1/64 of the
+    # range: Newton then needs ~3 steps instead of ~9
+    m = t.lam_min + 0.25 * (hi0 - t.lam_min)
+    nodes = np.linspace(m, hi0, TABLE_NODES)
+    if cells is None:  # the plain trapezoid rule: no crossing cells to correct
+        top, rise, dw0 = np.empty(0), np.empty(0), t.dw0
+    else:
+        top, rise, dw0 = cells.top, cells.rise, cells.tip_rise / t.step
+    return solve_roots(t.w_desc, np.diff(t.c), top, rise, float(t.step), float(dw0),
+                       float(t.lam_min), float(t.v), D, float(p), nodes, NEWTON_ITERATIONS)
+
+
+def _bisect_on_sums(t: _Sorted, D: np.ndarray, p: float, cells: _Cells | None, hi0: float):
+    """``_solve_p(method="sums")``: 60 bisections of g = F_p - v D lam^p, F_p from the
+    binomial power sums (integer p)."""
     vD = t.v * D
+    sums = _power_sums(t, int(p))
     lo = np.full(D.size, t.lam_min)
-    hi = np.full(D.size, max(float(t.w_desc[0]), 1.0) + 1e-12)
-    integer = p == int(p) and p <= MAX_SUM_POWER and method == "sums"
-    sums = _power_sums(t, int(p)) if integer else None
+    hi = np.full(D.size, hi0)
     if t.lam_min > 0.0:
         g_lo = _F_p(t, lo + 1e-15, p, sums=sums, cells=cells) - vD * (lo + 1e-15) ** p
         has_root = g_lo > 0
     else:  # no waves ahead: F_p(0+) > 0 = 0^p (w(0) = 1), a root for every D
         has_root = np.ones(D.size, dtype=bool)
-    if sums is not None:
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            g = _F_p(t, mid, p, sums=sums, cells=cells) - vD * mid**p
-            lo = np.where(g > 0, mid, lo)
-            hi = np.where(g > 0, hi, mid)
-        return np.where(has_root, 0.5 * (lo + hi), np.nan), has_root
-    # a coarse table of g on [m, hi] (m a quarter up from the lower end: only the largest D
-    # have roots below it, and few samples lie above it) brackets most roots to 1/64 of the
-    # range: Newton then needs ~3 steps instead of ~9
-    m = lo[0] + 0.25 * (hi[0] - lo[0]) if D.size else 0.0
-    nodes = np.linspace(m, hi[0], TABLE_NODES)
-    G = _F_p(t, nodes, p, cells=cells)[None, :] - vD[:, None] * nodes[None, :] ** p
-    j = np.sum(G > 0, axis=1) - 1  # g decreases: nodes[j] is the last with g > 0
-    inside = has_root & (j >= 0)
-    jj = np.clip(j, 0, nodes.size - 2)
-    rows = np.arange(D.size)
-    g_a, g_b = G[rows, jj], G[rows, jj + 1]
-    lo = np.where(inside, nodes[jj], lo)
-    hi = np.where(inside, nodes[jj + 1], np.where(j < 0, m, hi))
-    x = np.where(inside, nodes[jj] + g_a / (g_a - g_b) * (nodes[jj + 1] - nodes[jj]),
-                 0.5 * (lo + hi))
-    # Newton from the last point with g > 0 (a convex g is approached monotonically from
-    # there, where Newton from the g < 0 side overshoots), start: the midpoint's own step
-    g_at_lo = np.full(D.size, np.nan)
-    dg_at_lo = np.full(D.size, np.nan)
-    active = np.flatnonzero(has_root)
-    for _ in range(NEWTON_ITERATIONS):
-        if active.size == 0:
-            break
-        xa, la, ha, vDa = x[active], lo[active], hi[active], vD[active]
-        F, F1 = _F_pair(t, xa, p, cells)
-        g = F - vDa * xa**p
-        dg = -p * (F1 + vDa * xa ** (p - 1.0))
-        pos = g > 0
-        la = np.where(pos, xa, la)
-        ha = np.where(pos, ha, xa)
-        gl = np.where(pos, g, g_at_lo[active])
-        dgl = np.where(pos, dg, dg_at_lo[active])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            step_x = xa - g / dg
-            step_lo = la - gl / dgl
-        ok_x = np.isfinite(step_x) & (step_x > la) & (step_x < ha)
-        ok_lo = np.isfinite(step_lo) & (step_lo > la) & (step_lo < ha)
-        x_new = np.where(ok_x, step_x, np.where(ok_lo, step_lo, 0.5 * (la + ha)))
-        # converged: the Newton correction is below rounding (then x_new may sit on the
-        # bracket's end and not count as inside), or the bracket itself is that small
-        tiny = np.abs(g) <= 4e-16 * np.abs(dg) * xa
-        done = tiny | (np.abs(x_new - xa) <= 4e-16 * x_new) | (ha - la <= 4e-16 * ha)
-        x[active], lo[active], hi[active] = np.where(tiny, xa, x_new), la, ha
-        g_at_lo[active], dg_at_lo[active] = gl, dgl
-        active = active[~done]
-    return np.where(has_root, x, np.nan), has_root
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        g = _F_p(t, mid, p, sums=sums, cells=cells) - vD * mid**p
+        lo = np.where(g > 0, mid, lo)
+        hi = np.where(g > 0, hi, mid)
+    return np.where(has_root, 0.5 * (lo + hi), np.nan), has_root
 
 
 def _prepare(s: AheadSamples, p: float):
