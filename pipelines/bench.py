@@ -600,6 +600,9 @@ def bench_criterion_stage(rep: Report, cfg: dict, runs: int) -> None:
                     inputs=[prof]))
         return cubes
 
+    # one untimed call of each first: the process's first call of a compiled kernel loads it
+    # from the numba cache (~0.2 s, once per process), which is neither path's own cost
+    generic(), direct()
     r = interleave({"generic": generic, "direct": direct}, runs)
     same = all(np.array_equal(a[k].values, b[k].values, equal_nan=True)
                for a, b in zip(r["generic"]["result"], r["direct"]["result"], strict=True)
