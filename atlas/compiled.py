@@ -2,10 +2,10 @@
 
 The kernels (``atlas.link_kernels``, the refinements of ``atlas.samples``, the screening of
 ``atlas.criteria.structural_temporal`` and the generalised TB root solver of
-``atlas.criteria.gtb_kernels``) are ``cache=True``: compiled on first use and stored in
-the package's ``__pycache__``, then loaded in ~0.2 s. Compiling them takes ~3.5 s per process,
-and ``make atlas`` starts two worker processes, so ``make venv`` runs this module after the
-install: the first ``make atlas`` on a fresh machine then loads the kernels like any later
+``atlas.criteria.generalised_tuler_butcher``) are ``cache=True``: compiled on first use and
+stored in the package's ``__pycache__``, then loaded in ~0.2 s. Compiling them takes ~4 s per
+process, and ``make atlas`` starts two worker processes, so ``make venv`` runs this module after
+the install: the first ``make atlas`` on a fresh machine then loads the kernels like any later
 run. (The simulator's kernels compile on their own first use, in ``make verify``.)
 
     python -m atlas.compiled       # prints each kernel and its compiled signatures
@@ -23,7 +23,7 @@ def warm_up() -> dict[str, list]:
     int64 indices), so each is compiled (or loaded) for exactly those types; returns the
     compiled signatures per kernel."""
     from . import link_kernels as lk
-    from .criteria import gtb_kernels as gtb
+    from .criteria import generalised_tuler_butcher as gtb
     from .criteria import structural_temporal as st
     from .samples import golden_window_means
 
@@ -41,7 +41,7 @@ def warm_up() -> dict[str, list]:
     st._screen_double_means(values, coef4, 0.2, rows, lo, lo)
     st._golden_double_means(values, coef4, 0.2, lo, hi, lo, lo, 2, 0.618)
     desc = values[::-1].copy()
-    gtb.solve_roots(desc, np.full(6, 0.2), desc, np.full(6, 0.1), 0.2, -0.5, 0.0, 0.5, lo,
+    gtb._solve_roots(desc, np.full(6, 0.2), desc, np.full(6, 0.1), 0.2, -0.5, 0.0, 0.5, lo,
                     1.5, np.linspace(0.25, 1.0, 5), 10)
     kernels = {
         "atlas.link_kernels.fill_shifted": lk.fill_shifted,
@@ -50,7 +50,7 @@ def warm_up() -> dict[str, list]:
         "atlas.samples.golden_window_means": golden_window_means,
         "atlas.criteria.structural_temporal._screen_double_means": st._screen_double_means,
         "atlas.criteria.structural_temporal._golden_double_means": st._golden_double_means,
-        "atlas.criteria.gtb_kernels.solve_roots": gtb.solve_roots,
+        "atlas.criteria.generalised_tuler_butcher._solve_roots": gtb._solve_roots,
     }
     return {name: list(k.signatures) for name, k in kernels.items()}
 

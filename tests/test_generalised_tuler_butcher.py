@@ -301,17 +301,17 @@ def test_public_functions_take_the_lattice():
 @pytest.mark.parametrize("v", (0.14, 0.5))
 @pytest.mark.parametrize("p", (1.0, 1.5, 2.5, 3.0))
 def test_compiled_rule_equals_the_numpy_rule(v, p):
-    """The compiled F_p (gtb_kernels.overstretch, the root solver's rule) is ``_F_p``'s
+    """The compiled F_p (``_overstretch``, the root solver's rule) is ``_F_p``'s
     direct-sum branch summed in sample order instead of by a matrix product: the same terms,
     so they agree to rounding (1e-13 relative: a few hundred terms of size <= 1), at levels
     crossing many cells and on both sides of the tip value w(0) = 1, orders p and p - 1."""
-    from atlas.criteria.gtb_kernels import overstretch
+    from atlas.criteria.generalised_tuler_butcher import _overstretch
 
     s = ahead_samples(v)
     t, cells = sorted_samples(s), cells_of(s)
     lam = np.linspace(max(t.lam_min, 0.0) + 1e-3, 1.2, 61)
     for q in (p, p - 1.0):
         want = _F_p(t, lam, p, order=q, cells=cells)
-        got = np.array([overstretch(t.w_desc, np.diff(t.c), cells.top, cells.rise, t.step,
+        got = np.array([_overstretch(t.w_desc, np.diff(t.c), cells.top, cells.rise, t.step,
                                     cells.tip_rise / t.step, t.lam_min, x, q) for x in lam])
         np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-15)
