@@ -98,8 +98,7 @@ def cells_of(s: AheadSamples) -> _Cells:
     return _Cells(top=top[order], rise=rise[order], step=s.step, tip_rise=float(w[1] - w[0]))
 
 
-def _crossing_correction(cells: _Cells, lam: np.ndarray, q: float,
-                         crossings=None) -> np.ndarray:
+def _crossing_correction(cells: _Cells, lam: np.ndarray, q: float) -> np.ndarray:
     """Correction of the trapezoid rule of (w - lam)_+^q for the cells crossing w = lam.
 
     In a crossing cell (one node above lam by delta, rise Delta) w is taken linear: the exact
@@ -107,9 +106,8 @@ def _crossing_correction(cells: _Cells, lam: np.ndarray, q: float,
     Euler-Maclaurin end term of the smooth stretch ending (or starting) at the node above,
     +(h^2/12) q delta^(q-1) |w'| with |w'| ~ Delta/h, is added. Leaves O(h^3 w'') per
     crossing instead of O(h^(q+1)); exact for linear w. The correction of order q - 1 is the
-    derivative's (d/dlam of order q = -q times order q - 1). ``crossings``: those of lam
-    (``_crossings``), if already found."""
-    row, col, d = _crossings(cells, lam) if crossings is None else crossings
+    derivative's (d/dlam of order q = -q times order q - 1)."""
+    row, col, d = _crossings(cells, lam)
     R = cells.rise[col]
     if q == 0.0:
         c = d / R - 0.5
@@ -282,17 +280,17 @@ def _overstretch_pair(w_desc, weights, top, rise, step, dw0, lam, p):
 def _solve_roots(w_desc, weights, top, rise, step, dw0, lam_min, v, D, p, nodes, iterations):
     """Root Lambda of F_p(Lambda)/(v D) = Lambda^p per D, and whether it exists (NaN if not):
     ``_solve_p``'s coarse table on ``nodes`` (from a quarter up the range [lam_min, hi] to
-    hi) brackets each root, then safeguarded Newton from the last point with g > 0."""
+    the bracket's top hi = nodes[-1]) brackets each root, then safeguarded Newton from the
+    last point with g > 0."""
     n = D.size
     out = np.full(n, np.nan)
     has_root = np.ones(n, np.bool_)
     lo0 = lam_min
-    hi0 = max(w_desc[0], 1.0) + 1e-12
+    m, hi0 = nodes[0], nodes[-1]
     if lam_min > 0.0:
         F_lo = _overstretch(w_desc, weights, top, rise, step, dw0, lam_min, lo0 + 1e-15, p)
         for k in range(n):
             has_root[k] = F_lo - v * D[k] * (lo0 + 1e-15) ** p > 0
-    m = nodes[0]
     table_nodes = nodes.size
     F_nodes = np.empty(table_nodes)
     nodes_p = np.empty(table_nodes)  # nodes^p, the same for every D
