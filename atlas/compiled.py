@@ -28,31 +28,33 @@ def warm_up() -> dict[str, list]:
     from .samples import golden_window_means
 
     values = np.linspace(0.0, 1.0, 6)
+    desc = values[::-1].copy()
     coef3 = np.zeros((3, 6))
     coef4 = np.zeros((4, 6))
     rows = np.arange(2, dtype=np.int64)
     counts = np.full(2, 3, dtype=np.int64)
     lo, hi = np.full(2, 0.1), np.full(2, 0.3)
     m = np.zeros((3, 6))
-    lk.fill_shifted(m, m[:2].copy(), rows, np.zeros(2, np.int64), counts, values, np.ones(3))
-    lk.local_maxima(m, rows, np.zeros(2), counts)
-    lk.golden_maxima(values, coef3, 0.0, 0.2, lo, hi, lo, 2, 0.618)
-    golden_window_means(values, values, 0.2, lo, hi, lo, 2, 0.618)
-    st._screen_double_means(values, coef4, 0.2, rows, lo, lo)
-    st._golden_double_means(values, coef4, 0.2, lo, hi, lo, lo, 2, 0.618)
-    desc = values[::-1].copy()
-    gtb._solve_roots(desc, np.full(6, 0.2), desc, np.full(6, 0.1), 0.2, -0.5, 0.0, 0.5, lo,
-                    1.5, np.linspace(0.25, 1.0, 5), 10)
-    kernels = {
-        "atlas.link_kernels.fill_shifted": lk.fill_shifted,
-        "atlas.link_kernels.local_maxima": lk.local_maxima,
-        "atlas.link_kernels.golden_maxima": lk.golden_maxima,
-        "atlas.samples.golden_window_means": golden_window_means,
-        "atlas.criteria.structural_temporal._screen_double_means": st._screen_double_means,
-        "atlas.criteria.structural_temporal._golden_double_means": st._golden_double_means,
-        "atlas.criteria.generalised_tuler_butcher._solve_roots": gtb._solve_roots,
+    calls = {  # the kernel's dotted name: (kernel, arguments)
+        "atlas.link_kernels.fill_shifted": (
+            lk.fill_shifted, (m, m[:2].copy(), rows, np.zeros(2, np.int64), counts, values,
+                              np.ones(3))),
+        "atlas.link_kernels.local_maxima": (lk.local_maxima, (m, rows, np.zeros(2), counts)),
+        "atlas.link_kernels.golden_maxima": (
+            lk.golden_maxima, (values, coef3, 0.0, 0.2, lo, hi, lo, 2, 0.618)),
+        "atlas.samples.golden_window_means": (
+            golden_window_means, (values, values, 0.2, lo, hi, lo, 2, 0.618)),
+        "atlas.criteria.structural_temporal._screen_double_means": (
+            st._screen_double_means, (values, coef4, 0.2, rows, lo, lo)),
+        "atlas.criteria.structural_temporal._golden_double_means": (
+            st._golden_double_means, (values, coef4, 0.2, lo, hi, lo, lo, 2, 0.618)),
+        "atlas.criteria.generalised_tuler_butcher._solve_roots": (
+            gtb._solve_roots, (desc, np.full(6, 0.2), desc, np.full(6, 0.1), 0.2, -0.5, 0.0,
+                               0.5, lo, 1.5, np.linspace(0.25, 1.0, 5), 10)),
     }
-    return {name: list(k.signatures) for name, k in kernels.items()}
+    for kernel, args in calls.values():
+        kernel(*args)
+    return {name: list(kernel.signatures) for name, (kernel, _) in calls.items()}
 
 
 def main(argv=None) -> int:
