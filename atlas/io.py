@@ -42,7 +42,6 @@ __all__ = [
     "ahead_step",
     "atomic_write",
     "criteria_from_specs",
-    "cube_key",
     "sample_arrays",
     "samples_from_rows",
     "history_line",
@@ -438,7 +437,7 @@ def cube_cache():
         _CACHE = outer
 
 
-def cube_key(path: Path, lazy: bool = False) -> tuple:
+def _cube_key(path: Path, lazy: bool) -> tuple:
     """A cube file's identity for the caches: resolved path, modification time, size (a cube
     rewritten in between is read again), and whether it was opened lazily."""
     st = path.stat()
@@ -447,7 +446,7 @@ def cube_key(path: Path, lazy: bool = False) -> tuple:
 
 def _load_cube(path: Path, lazy: bool = False) -> xr.Dataset:
     if _CACHE is not None:
-        key = cube_key(path, lazy)
+        key = _cube_key(path, lazy)
         if key not in _CACHE:
             _CACHE[key] = _open_cube(path, lazy)
         return _CACHE[key]

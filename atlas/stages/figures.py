@@ -30,7 +30,7 @@ from atlas.io import (
     CubeError,
     atomic_write,
     criteria_from_specs,
-    cube_key,
+    cube_cache,
     read_cube,
     stored_criteria,
 )
@@ -148,21 +148,12 @@ def _render_all(specs, cubes, fig_dir) -> list[list[Path]]:
 
 
 # ---- figures overlapped with the stages (``atlas run --figures`` on local processes) --------
-#: in a worker process: the cubes it has opened (``atlas.io.cube_key`` -> Dataset), lazily
-#: (only the variables a figure reads are loaded) and kept for the next figure
-_WORKER_CUBES: dict = {}
-
-
 def _lazy_cube(out_dir: Path, stage: str):
-    """The cube of ``stage`` in ``out_dir`` opened lazily and checked (``read_cube(...,
-    lazy=True)``), kept per process."""
-    path = out_dir / f"{stage}.nc"
-    if not path.is_file():
-        return read_cube(path, stage, lazy=True)  # raises its CubeError
-    key = cube_key(path, lazy=True)
-    if key not in _WORKER_CUBES:
-        _WORKER_CUBES[key] = read_cube(path, stage, lazy=True)
-    return _WORKER_CUBES[key]
+    """The cube of ``stage`` in ``out_dir`` opened lazily (only the variables a figure reads
+    are loaded) and checked: ``read_cube(..., lazy=True)`` within ``cube_cache``, so a worker
+    forked inside ``atlas run``'s cache keeps each cube open for its next figures."""
+    with cube_cache():
+        return read_cube(out_dir / f"{stage}.nc", stage, lazy=True)
 
 
 def _criteria_of(specs) -> tuple:
