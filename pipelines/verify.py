@@ -150,29 +150,24 @@ def config_lattice(config):
     return task_lattice({"sim": config.get("sim", {})})
 
 
-def _lattice_kw(lattice) -> dict:
-    return {} if lattice is None else {"lattice": lattice}
-
-
 def _curve_chunk(keys, params, speeds, lattice=None):
     """Force curves of every key on a chunk of speeds (a worker job of ``build_tasks``)."""
     out = []
     for key, par in zip(keys, params, strict=True):
         F, adm = force_curve(key[0], par, key[2], np.asarray(speeds, dtype=float),
-                             **_lattice_kw(lattice))
+                             lattice=lattice)
         out.append((F, adm))
     return out
 
 
 def _force_at(key, params, v, lattice=None):
     """The atlas force at one target speed (a worker job of ``build_tasks``)."""
-    return float(force_curve(key[0], params, key[2], float(v), **_lattice_kw(lattice))[0][0])
+    return float(force_curve(key[0], params, key[2], float(v), lattice=lattice)[0][0])
 
 
 def _roots_job(key, params, F, cv, curve_force, lattice=None):
     """Every steady speed of the atlas at force F with its admissibility (a worker job)."""
-    return admissible_speeds(F, key[0], params, key[2], cv, curve_force,
-                             **_lattice_kw(lattice))
+    return admissible_speeds(F, key[0], params, key[2], cv, curve_force, lattice=lattice)
 
 
 def _jobs(jobs, ex, desc):
@@ -273,7 +268,6 @@ def _row(task, result):
 
     c, params, load = task["criterion"], task["params"], task["load"]
     lat = task_lattice(task)  # None: Slepyan's chain (the historical calls)
-    lkw = _lattice_kw(lat)
     c_wave = 1.0 if lat is None else lat.c
     o = crack_observables(result["fail_index"], result["fail_time"], result["t_end"],
                           ahead=result["ahead"], opening=result["opening"])
@@ -289,9 +283,10 @@ def _row(task, result):
     fa = fp = float("nan")
     if np.isfinite(v) and 0 < v < c_wave and (lat is None or lat.c * 0.02 <= v):
         fam = family_of(c)
-        fa = float(force_curve(fam, params, load, v, **lkw)[0][0])
-        ratio = float(np.asarray(atlas.force_ratio(v, load=load, **lkw)).ravel()[0]) / fa
-        fp = float(np.asarray(atlas.force_ratio(v, load="paper_eq5", **lkw)).ravel()[0]) / ratio
+        fa = float(force_curve(fam, params, load, v, lattice=lat)[0][0])
+        ratio = float(np.asarray(atlas.force_ratio(v, load=load, lattice=lat)).ravel()[0]) / fa
+        fp = float(np.asarray(atlas.force_ratio(v, load="paper_eq5",
+                                                lattice=lat)).ravel()[0]) / ratio
         if load == "incident_wave":
             # eq:fove0 read as a point force; the wave carries F/2 (chain(gamma, beta): a step
             # wave of strain a acts as a point force 2 c^2 a, Lattice.force_ratio)

@@ -55,16 +55,12 @@ def _start_state(task: dict):
 
     v = float(task["v_start"])
     sim = task["sim"]
+    # the run's own chain(gamma, beta): its force relation, profile and past (None, Slepyan's
+    # chain, is every function's default: the historical calls)
     lat = task_lattice(task)
-    if lat is None:  # Slepyan's chain: the historical calls, bit for bit
-        u0 = task["force"] / float(np.asarray(force_ratio(v, task["load"])).ravel()[0])
-        past = steady_past(v, u0, sim["n0"])
-        kw = {}
-    else:  # the run's own chain(gamma, beta): its force relation, profile and past
-        phi = force_ratio(v, task["load"], lattice=lat)
-        u0 = task["force"] / float(np.asarray(phi).ravel()[0])
-        past = steady_past(v, u0, sim["n0"], lattice=lat)
-        kw = {"lattice": lat}
+    u0 = task["force"] / float(np.asarray(force_ratio(v, task["load"], lattice=lat)).ravel()[0])
+    past = steady_past(v, u0, sim["n0"], lattice=lat)
+    kw = {"lattice": lat}
     if task["load"] == "remote_point_force":
         site = sim.get("load_site", sim["n0"] // 2)
         if task.get("left_waves", False):  # the exact left state (api.steady_initial_state)

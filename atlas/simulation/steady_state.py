@@ -37,10 +37,11 @@ __all__ = [
 
 @lru_cache(maxsize=512)
 def _samples(v: float, lattice=None):
-    """AheadSamples at one speed of ``lattice`` (None: Slepyan's chain, the historical path)."""
+    """AheadSamples at one speed of ``lattice``, a ``_lattice_key`` (None: Slepyan's chain, the
+    historical path; keyed by the callers, so the cache holds one entry per chain)."""
     from atlas.samples import ahead_samples
 
-    return ahead_samples(float(v), _lattice_key(lattice))
+    return ahead_samples(float(v), lattice)
 
 
 def _lattice_key(lattice):
@@ -153,10 +154,7 @@ def force_curve(criterion: str, params: dict, load: str, v, *,
     lat = _lattice_key(lattice)
     vv = np.atleast_1d(np.asarray(v, dtype=float))
     ratio, adm = steady_ratio(criterion, params, vv, lattice=lat)
-    if lat is None:
-        phi = np.asarray(force_ratio(vv, load), dtype=float).reshape(vv.shape)
-    else:
-        phi = np.asarray(force_ratio(vv, load, lattice=lat), dtype=float).reshape(vv.shape)
+    phi = np.asarray(force_ratio(vv, load, lattice=lat), dtype=float).reshape(vv.shape)
     ok = np.isfinite(ratio) & (ratio > 0)
     F = np.where(ok, phi / np.where(ok, ratio, 1.0), np.nan)
     return F, adm & ok
