@@ -3,7 +3,7 @@
 The kernels (``atlas.link_kernels``, the refinements of ``atlas.samples``, the screening of
 ``atlas.criteria.structural_temporal`` and the generalised TB root solver of
 ``atlas.criteria.generalised_tuler_butcher``) are ``cache=True``: compiled on first use and
-stored in the package's ``__pycache__``, then loaded in ~0.2 s. Compiling them takes ~4 s per
+stored in the package's ``__pycache__``, then loaded in ~0.2 s. Compiling them takes ~6 s per
 process, and ``make atlas`` starts two worker processes, so ``make venv`` runs this module after
 the install: the first ``make atlas`` on a fresh machine then loads the kernels like any later
 run. (The simulator's kernels compile on their own first use, in ``make verify``.)
