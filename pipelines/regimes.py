@@ -234,7 +234,6 @@ def build_tasks(config, tabulated):
     speed by construction), else at the highest admissible steady speed at that force."""
     v = np.asarray(config["curve_v"], dtype=float)
     tasks, meta = [], []
-    tables = {}
     for (c, _), ((ratio, adm), params) in tabulated.items():
         for load in config["loads"]:
             F = _force(ratio, v, load)
@@ -262,14 +261,9 @@ def build_tasks(config, tabulated):
                         "start": start,
                         "v_start": vs,
                         "sim": dict(config["sim"]),
+                        # the pseudo-instantaneous scheme tabulates the atlas's Psi itself
                         "psi_table": None,
                     }
-                    if c == "incubation_pseudo":  # not in the default set; kept general
-                        from atlas import psi
-                        from atlas.simulation.kernels import psi_table
-
-                        tables.setdefault(params["tau"], psi_table(psi, params["tau"]))
-                        task["psi_table"] = tables[params["tau"]]
                     tasks.append(task)
                     meta.append((roots, float(target)))
     return tasks, meta

@@ -35,10 +35,10 @@ import numpy as np
 import xarray as xr
 
 import atlas
+from atlas.criteria.registry import get_criterion
 from atlas.simulation.campaign import CampaignConfig, pad, param_text, run_all
-from atlas.simulation.kernels import psi_table
 from atlas.simulation.observables import crack_observables
-from atlas.simulation.steady_state import admissible_speeds, family_of, force_curve
+from atlas.simulation.steady_state import admissible_speeds, force_curve
 
 # Quick configuration: part of the test suite. Chains of 400 masses, dt = 0.02; measured speed
 # errors against the atlas < 5e-4 for v <= 0.76 (tests/simulation/test_simulate.py).
@@ -116,7 +116,7 @@ _NEW_CRITERIA = [
 
 
 def _pname(criterion):
-    return "D" if "tuler_butcher" in criterion else "tau"
+    return get_criterion(criterion).parameter_names[0]
 
 
 # Full configuration (``make verify``): every criterion with a kernel and every load case,
@@ -208,8 +208,14 @@ FULL_CONFIG = {
 MAX_ROOTS = 8
 
 
+def _steady_name(criterion) -> str:
+    """The criterion whose atlas curve a run is compared with (a time-domain variant of a
+    rule, e.g. the pseudo-instantaneous IT scheme, shares its criterion's curve)."""
+    return get_criterion(criterion).steady_criterion.name
+
+
 def _curve_key(case):
-    return (family_of(case["criterion"]), param_text(case["params"]), case["load"])
+    return (_steady_name(case["criterion"]), param_text(case["params"]), case["load"])
 
 
 def config_lattice(config):
@@ -306,17 +312,11 @@ def build_tasks(config, ex=None) -> tuple[list, dict]:
         "atlas roots",
     )
     roots_of = dict(zip(root_keys, root_list, strict=True))
-    tables = {}
     tasks = []
     for case, F, vt in runs:
         c, params, load = case["criterion"], dict(case["params"]), case["load"]
         start = case.get("start", "rest")
         roots = roots_of[(_curve_key(case), F)]
-        table = None
-        if c == "incubation_pseudo":
-            if params["tau"] not in tables:
-                tables[params["tau"]] = psi_table(atlas.psi, params["tau"])
-            table = tables[params["tau"]]
         if vt is None:
             adm_roots = [r for r, ok in roots if ok]
             vt = adm_roots[0] if adm_roots else float("nan")
@@ -329,7 +329,8 @@ def build_tasks(config, ex=None) -> tuple[list, dict]:
             "v_start": float(vt),
             "roots": roots,
             "sim": dict(config["sim"]),
-            "psi_table": table,
+            # the pseudo-instantaneous scheme tabulates the atlas's Psi itself
+            "psi_table": None,
         }
         if case.get("left_waves"):  # steady point-force starts with the exact left state
             task["left_waves"] = True
@@ -365,8 +366,7 @@ def _row(task, result):
         vp = adm[0] if adm else float("nan")
     fa = fp = float("nan")
     if np.isfinite(v) and 0 < v < c_wave and (lat is None or lat.c * 0.02 <= v):
-        fam = family_of(c)
-        fa = float(force_curve(fam, params, load, v, lattice=lat)[0][0])
+        fa = float(force_curve(c, params, load, v, lattice=lat)[0][0])
         ratio = float(np.asarray(atlas.force_ratio(v, load=load, lattice=lat)).ravel()[0]) / fa
         fp = (
             float(np.asarray(atlas.force_ratio(v, load="paper_eq5", lattice=lat)).ravel()[0])
@@ -437,7 +437,7 @@ def _cost_order(tasks) -> list[int]:
 
     def cost(t):
         v = t["v_start"] if np.isfinite(t["v_start"]) and t["v_start"] > 0 else 0.05
-        w = 4.0 if t["criterion"] == "structural_temporal" else 1.0
+        w = get_criterion(t["criterion"]).kernel_cost
         return -w / max(v, 0.05)
 
     return sorted(range(len(tasks)), key=lambda j: (cost(tasks[j]), j))

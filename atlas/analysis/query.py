@@ -263,11 +263,13 @@ def _lagrange(xs: np.ndarray, t: float) -> np.ndarray:
 
 
 def _from_cube(crit, v, p, loads, cube_dir: Path) -> QueryResult:
-    brittle = not crit.parameters and crit.name == "brittle"
+    # a criterion without a cube whose mask another cube carries (brittle: profiles.nc); its
+    # strength ratio is 1
+    brittle = not crit.parameters and crit.mask_source is not None
     if not crit.has_cube and not brittle:
         return _exact(crit, v, p, loads, note=f"criterion {crit.name!r} has no cube")
     axes = ("v", *crit.parameter_names)
-    path = cube_dir / ("profiles.nc" if brittle else f"{crit.name}.nc")
+    path = cube_dir / (f"{crit.mask_source[0]}.nc" if brittle else f"{crit.name}.nc")
     cube = _open_cube(path, None if brittle else crit.ratio_name, axes)
     point = {"v": v, **p}
     for a in crit.parameter_names:
@@ -294,7 +296,7 @@ def _from_cube(crit, v, p, loads, cube_dir: Path) -> QueryResult:
         else:
             lin[i - lo] = 1.0
         wl.append(lin)
-    mask_name = "brittle_admissible" if brittle else "admissible"
+    mask_name = crit.mask_source[1] if brittle else "admissible"
     corners = cube.block(mask_name, cells)
     if brittle:
         cubic = linear = 1.0

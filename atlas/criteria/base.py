@@ -15,7 +15,10 @@ A criterion is one object (a subclass of ``Criterion``). It declares
 - ``brittle_limit``: the parameter values in which it reduces to the ideally brittle criterion
   (checked by the tests of every registered criterion);
 - optionally ``kernel(**params)``: its time-domain kernel for the simulator (``None``: the
-  simulator cannot run this criterion).
+  simulator cannot run this criterion; ``atlas.criteria.kernels`` is the protocol), and
+  ``link_demand(history, grid)``: the same criterion on the horizontal links between
+  neighbouring masses (``atlas.links``). The simulator and the links reach a criterion through
+  these two hooks only.
 
 Opening u0/u_s = 1/ratio and force F/(k u_s) = (F/(k u0))/ratio are computed here, once
 (``opening_from_ratio``, ``force_from_ratio``), for every criterion.
@@ -139,6 +142,9 @@ class Criterion:
     brittle_limit: ClassVar[Mapping[str, float]] = {}
     #: whether the generic criterion stage writes a cube ``<name>.nc`` for it
     has_cube: ClassVar[bool] = True
+    #: (cube, variable) of the mask of a criterion without a cube that another cube carries
+    #: (brittle: ("profiles", "brittle_admissible")); None otherwise
+    mask_source: ClassVar[tuple[str, str] | None] = None
     #: a ratio <= 0 is legitimate (the criterion is never met: opening and force +inf), e.g.
     #: Psi when the window mean of w is negative; otherwise ratio must be > 0
     ratio_may_be_nonpositive: ClassVar[bool] = False
@@ -152,6 +158,12 @@ class Criterion:
     force_equation: ClassVar[str] = ""  # e.g. "eq:itforce"
     #: the cube's numerics_method attribute: how the functional is computed
     numerics_method: ClassVar[str] = ""
+    #: keyword options of ``kernel`` beyond the parameters (e.g. the pseudo-instantaneous IT
+    #: scheme's Psi table ``psi`` and ``pseudo_span``): what a campaign may pass
+    kernel_options: ClassVar[tuple[str, ...]] = ()
+    #: the simulator kernel's cost per step relative to the brittle one's (campaigns submit
+    #: the costliest runs first; an estimate, never a result)
+    kernel_cost: ClassVar[float] = 1.0
     #: the rule behind ``required_ahead_extent`` in words, for the configuration's error line
     #: (e.g. "max(v) * max(tau) + 10")
     ahead_extent_rule: ClassVar[str] = ""
@@ -203,15 +215,33 @@ class Criterion:
         ``history`` is an ``atlas.links.strength.LinkHistory`` (the link elongation delta(eta) =
         w(eta + 1) - w(eta) over the whole line, far field included, units of u0); returns x* =
         u_h*/u0, the smallest static link strength at which no link meets the criterion, on the
-        outer parameter grid. rho* = x*/ratio. Built-ins: ``atlas.links.strength.LINK_DEMANDS``.
+        outer parameter grid. rho* = x*/ratio. The history's methods do the numerics
+        (``sup_abs``, ``far_sup``, ``window_sup``, ``damage_root``, ``smoothed``).
         """
         raise LinkCriterionNotImplemented(
             f"criterion {self.name!r} defines no horizontal-link functional link_demand()"
         )
 
     def kernel(self, **params):
-        """The simulator's criterion kernel at these parameters, or None if there is none."""
+        """The simulator's kernel spec at these parameters (``atlas.criteria.kernels``: the
+        protocol), or None if the criterion has none (the simulator then refuses it)."""
         return None
+
+    def kernel_example(self):
+        """The kernel at a small parameter point (each parameter's first default-grid value):
+        what the compiled engine's warm-up runs; None if the criterion has no kernel."""
+        point = {}
+        for p in self.parameters:
+            grid = p.default_grid
+            point[p.name] = float(grid["values"][0] if "values" in grid else grid["start"])
+        return self.kernel(**point)
+
+    @property
+    def steady_criterion(self) -> Criterion:
+        """The criterion whose steady-state functional decides this one's steady states: itself,
+        or, for a time-domain variant of another criterion's rule (e.g. the pseudo-instantaneous
+        IT scheme), that criterion (its cube and force curves serve both)."""
+        return self
 
     def __repr__(self) -> str:
         return f"<criterion {self.name} ({', '.join(self.parameter_names)})>"

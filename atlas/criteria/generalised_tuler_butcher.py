@@ -42,7 +42,15 @@ from numba import njit
 
 from atlas.core.validation import as_positive
 from atlas.criteria.base import Criterion, Evaluation, ExtraVariable, Parameter
-from atlas.criteria.tuler_butcher import _F, _d_upper, _solve, _Sorted, sorted_samples
+from atlas.criteria.kernels import no_extra
+from atlas.criteria.tuler_butcher import (
+    _F,
+    DamageKernel,
+    _d_upper,
+    _solve,
+    _Sorted,
+    sorted_samples,
+)
 from atlas.steady.energy import as_lattice_speeds
 from atlas.steady.samples import AheadSamples, ahead_samples
 
@@ -570,6 +578,18 @@ class GeneralisedTulerButcher(Criterion):
     }
     brittle_limit = {"D": 0.0}
     ratio_may_be_nan = True
+
+    def link_demand(self, history, grid):
+        """x* with (1/v) int (|delta|/x - 1)_+^p d eta = D per (D, p), far field included."""
+        return history.damage_root(grid["D"], grid["p"])
+
+    def kernel(self, D=None, p=None, **params):
+        """The damage kernel of ``atlas.criteria.tuler_butcher`` with exponent p (default 2)."""
+        no_extra(self.name, params, ("D", "p"))
+        p = 2.0 if p is None else float(p)
+        if not (np.isfinite(p) and 1.0 <= p <= 10.0):
+            raise ValueError(f"p={p!r} out of range: valid [1, 10]")
+        return DamageKernel(self.name, D, p)
 
     def evaluate(self, samples, grid) -> Evaluation:
         lam, admissible, d_star, d_upper = generalised_tuler_butcher_from_samples(

@@ -8,6 +8,11 @@ bond breaks when
 
 and the steady state is admissible iff Psi > 0 and every bond ahead has a smaller window mean:
 m(eta') = (1/(v tau)) int_{eta'}^{eta'+v tau} w < Psi for all eta' > 0 (far field included).
+Its simulator kernel (eq:itor0 in time: the ring buffer of the last tau per bond,
+``IncubationKernel``; compiled in ``atlas.criteria._compiled.incubation``), its link functional
+(x* = sup of the window mean of delta over v tau, far field included) and its time-domain link
+functional (the window mean of x_j against u_h) live here.
+
 Units: tau in 1/v_c, v in v_c, lengths in lattice spacings.
 """
 
@@ -17,6 +22,7 @@ import numpy as np
 
 from atlas.core.validation import as_positive, check_window, squeeze_grid
 from atlas.criteria.base import Criterion, Evaluation, ExtraVariable, Parameter
+from atlas.criteria.kernels import U_S, KernelSpec, no_extra, past_samples, positive, steps_per
 from atlas.solver.wiener_hopf import steady_state
 from atlas.steady.energy import as_lattice_speeds
 from atlas.steady.loads import force_ratio
@@ -32,12 +38,20 @@ __all__ = [
     "window_mean_excess",
     "psi_from_samples",
     "incubation_from_samples",
+    "IncubationKernel",
+    "IncubationState",
+    "WindowLinks",
+    "incubation_past",
 ]
 
 #: coarse step (lattice spacings) of the screening of window means; maxima within
 #: SCREEN_MARGIN of Psi are refined with the exact closed-form W
 SCREEN_STEP = 1.0 / 64.0
 SCREEN_MARGIN = 1e-3
+#: screening stride (grid points) of the link window means: every screened local maximum within
+#: the sampling bound (stride h)^2 max|m''|/8 of the best is refined by golden section on a
+#: bracket of two screening steps (``atlas.links.strength.LinkHistory.window_sup``)
+LINK_STRIDE = 2
 #: the samples' last WINDOW_MARGIN spacings are where the far-field bound is measured, so
 #: windows v tau must stay <= extent - WINDOW_MARGIN
 WINDOW_MARGIN = 10.0
@@ -271,6 +285,15 @@ class IncubationTime(Criterion):
         # the windows [eta', eta' + v tau] must fit inside the stored samples
         return float(v_max * np.max(grid["tau"])) + self.AHEAD_MARGIN
 
+    def link_demand(self, history, grid):
+        """x* = sup over eta of |(1/(v tau)) int_eta^{eta + v tau} delta|, far field included."""
+        L = history.v * np.atleast_1d(np.asarray(grid["tau"], dtype=float))
+        return history.window_sup(L, stride=LINK_STRIDE)
+
+    def kernel(self, tau=None, **params):
+        no_extra(self.name, params, ("tau",))
+        return IncubationKernel(tau)
+
     def numerics(self, data, profiles) -> dict:
         return {
             "n_nonpositive_psi": int(np.count_nonzero(~(data["Psi"] > 0))),
@@ -281,3 +304,166 @@ class IncubationTime(Criterion):
 
 
 INCUBATION = IncubationTime()
+
+
+# ---- the simulator kernel ------------------------------------------------------------------
+def incubation_past(past, n, u_init, dt, m):
+    """(buf, S, g) of the ring buffer (``IncubationState``'s layout, newest row k = 0: row
+    (-q) mod (m + 1) holds t = -q dt) filled with the past over [-tau, 0], tau = m dt;
+    g = S - (s(0) + s(-tau))/2 - m u_s (eq:itor0 scaled by m)."""
+    rows = past_samples(past, n, u_init, dt, m)
+    R = m + 1
+    buf = np.empty((R, n))
+    for q in range(R):
+        buf[(-q) % R] = rows[q]
+    S = buf.sum(axis=0)
+    g = S - 0.5 * (buf[0] + buf[1 % R]) - m * U_S
+    return buf, S, g
+
+
+def rest_window(u_init, m):
+    """(buf, S, g) of a bond at rest at u_init forever (the default past)."""
+    s_init = np.array(u_init, dtype=float)
+    buf = np.tile(s_init, (m + 1, 1))
+    S = (m + 1) * s_init
+    return buf, S, S - s_init - m * U_S
+
+
+class IncubationState:
+    """Window mean of eq:itor0 over u_i, ring buffer, O(1) per bond-step.
+
+    The window [t - tau, t] holds m + 1 grid samples (tau = m dt); the trapezoidal integral is
+    dt (S - (u(t) + u(t - tau))/2), S the sum of the m + 1 samples, updated by adding the newest
+    sample and dropping the oldest. S is re-summed every ``resum`` steps (round-off).
+
+    The functional is scaled by m = tau/dt (saves array passes; same root):
+    g = S - (u(t) + u(t - tau))/2 - m u_s = m [(1/tau) int u dtheta - u_s].
+    """
+
+    reintegrate = False
+
+    def __init__(self, n, u_init, dt, tau, resum=4096, past=None):
+        m = steps_per(tau, dt)
+        self.m, self.tau, self.dt = m, tau, dt
+        self.rows = m + 1
+        self.k = 0  # row of the newest sample
+        self.resum, self.count = resum, 0
+        self.c = m * U_S
+        if past is None:
+            self.buf, self.S, self.g = rest_window(u_init, m)
+        else:  # the window over [-tau, 0] holds the given past
+            self.buf, self.S, self.g = incubation_past(past, n, u_init, dt, m)
+        self.S_new = self.S.copy()
+        self.g_new = self.g.copy()
+
+    def trial(self, u, v, lo, hi):
+        out_row = self.buf[(self.k + 1) % self.rows, lo:hi]  # sample t_{n-m}, leaves the window
+        end_row = self.buf[(self.k + 2) % self.rows, lo:hi]  # sample t_{n+1-m}
+        sn = u[lo:hi]
+        Sn = self.S_new[lo:hi]
+        if self.reintegrate:
+            # reference implementation: re-sum the whole window every step, O(m) per bond
+            np.sum(self.buf[:, lo:hi], axis=0, out=Sn)
+        else:
+            np.copyto(Sn, self.S[lo:hi])
+        Sn -= out_row
+        Sn += sn
+        gn = self.g_new[lo:hi]
+        np.add(sn, end_row, out=gn)
+        gn *= -0.5
+        gn += Sn
+        gn -= self.c
+        return gn
+
+    def start(self, idx, u0, v0, dt):
+        # derivative of the window sum: (u(t) - u(t - tau))/dt per unit time, times dt
+        s_old = self.buf[(self.k + 1) % self.rows, idx]
+        return self.g[idx], u0[idx] - s_old
+
+    def end_deriv(self, idx, u, v, dt):
+        return u[idx] - self.buf[(self.k + 2) % self.rows, idx]
+
+    def commit(self, u, v, lo, hi):
+        k1 = (self.k + 1) % self.rows
+        self.buf[k1, lo:hi] = u[lo:hi]
+        self.S, self.S_new = self.S_new, self.S
+        self.g, self.g_new = self.g_new, self.g
+        self.k = k1
+        self.count += 1
+        if not self.reintegrate and self.count % self.resum == 0:
+            np.sum(self.buf[:, lo:hi], axis=0, out=self.S[lo:hi])
+
+    def on_failure(self, i, t, history):
+        pass
+
+
+class WindowLinks:
+    """The incubation-time criterion on the horizontal links in time: |(1/tau) int x_j| over
+    the last tau (trapezoid rule on the step grid, tau = m dt) against u_h = rho u_s."""
+
+    RESUM = 4096
+
+    def __init__(self, rho, x_init, dt, tau, past_x=None):
+        self.level = float(rho)
+        m = steps_per(tau, dt)
+        self.m, self.steps = m, 0
+        if past_x is None:
+            rows = np.tile(x_init, (m + 1, 1))
+        else:  # rows[k] at t = (k - m) dt, k = 0..m (the last is t = 0)
+            rows = np.array([past_x((k - m) * dt) for k in range(m + 1)])
+            rows[-1] = x_init
+        self.buf = rows  # ring buffer; self.k = row of the newest sample
+        self.k = m
+        self.S = rows.sum(axis=0)
+        self.value = self._window(self.S, rows[self.k], rows[(self.k + 1) % (m + 1)])
+
+    def _window(self, S, newest, oldest):
+        return np.abs(S - 0.5 * (newest + oldest)) / self.m
+
+    def update(self, x):
+        rows = self.m + 1
+        k1 = (self.k + 1) % rows  # the oldest row: replaced by the newest sample
+        self.S += x - self.buf[k1]
+        self.buf[k1] = x
+        self.k = k1
+        self.steps += 1
+        if self.steps % self.RESUM == 0:  # re-sum against round-off
+            self.S = self.buf.sum(axis=0)
+        return self._window(self.S, x, self.buf[(k1 + 1) % rows])
+
+
+class IncubationKernel(KernelSpec):
+    """The simulator kernel of the incubation-time criterion: the ring buffer (module
+    docstring); tau in 1/v_c, a multiple of the step (``step_multiple``)."""
+
+    name = "incubation"
+    state_class = IncubationState
+
+    def __init__(self, tau):
+        self.params = {"tau": positive("tau", tau)}
+
+    @property
+    def step_multiple(self):
+        return self.params["tau"]
+
+    @property
+    def memory(self):
+        return self.params["tau"]
+
+    def build(self, n, u_init, dt, past=None):
+        return self.state_class(n, u_init, dt, self.params["tau"], past=past)
+
+    def window(self, n, u_init, dt, past=None):
+        """(buf, S, g, m) of the ring buffer at t = 0 (the compiled state's arrays)."""
+        m = steps_per(self.params["tau"], dt)
+        if past is None:
+            return (*rest_window(u_init, m), m)
+        return (*incubation_past(past, n, u_init, dt, m), m)
+
+    def compiled_state(self, n, u_init, dt, past=None):
+        from atlas.criteria._compiled import incubation  # lazy on purpose: numba
+
+        return incubation.state(*self.window(n, u_init, dt, past))
+
+    def link_functional(self, rho, x_init, dt, past_x=None):
+        return WindowLinks(rho, x_init, dt, self.params["tau"], past_x)

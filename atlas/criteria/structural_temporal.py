@@ -24,10 +24,26 @@ combination is ~1e-15 max|Q| / (L d): keep L d >~ 1e-8.
 
 Units: tau in 1/v_c, d and eta in lattice spacings, v in v_c. The samples must hold the
 longest window: v tau + d <= extent - 10 (the far field is bounded beyond the samples).
+
+Its simulator kernel (``StructuralTemporalKernel``; compiled in
+``atlas.criteria._compiled.structural_temporal``) and its link functional (the IT window sup of
+the d-smoothed link elongation) live here.
+
+The spatial mean over d in the simulator
+----------------------------------------
+The chain has displacements at the masses only, and the steady profile varies within one
+spacing: the mean over the piecewise-cubic interpolant of the masses i, i+1, ... differs from
+(1/d) int_0^d w(eta + s) ds by 1-15 % in Psi_ST at v = 0.2-0.5 (measured while writing the
+kernel), far outside the 0.5 % the steady speeds must meet. The kernel therefore uses the
+space-time equivalence of the steady state, u(x_i + s, t) = u_i(t - s/v): the mean over d ahead
+of bond i is its own mean over the last l = d/v, with v the crack speed estimated from the
+failures (as in the paper's pseudo-instantaneous IT scheme). In a steady state at speed v this
+is exactly Psi_ST(v; tau, d) above; d -> 0 gives the incubation criterion.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +51,17 @@ from numba import njit
 
 from atlas.core.validation import as_positive
 from atlas.criteria.base import Criterion, Evaluation, Parameter
+from atlas.criteria.kernels import (
+    U_S,
+    FailureSpeedEstimate,
+    KernelSpec,
+    hermite,
+    no_extra,
+    past_samples,
+    positive,
+    span_of,
+    steps_per,
+)
 from atlas.steady.energy import as_lattice_speeds
 from atlas.steady.samples import AheadSamples, ahead_samples
 
@@ -46,6 +73,9 @@ __all__ = [
     "structural_temporal_from_samples",
     "double_mean_excess",
     "window_span_limit",
+    "StructuralTemporalKernel",
+    "StructuralTemporalState",
+    "structural_past",
 ]
 
 #: screening step of the double means in eta' (lattice spacings) and the margin below Psi
@@ -54,6 +84,25 @@ SCREEN_STEP = 1.0 / 64.0
 SCREEN_MARGIN = 1e-3
 #: the samples' last FAR_MARGIN spacings are where the far-field bound is measured
 FAR_MARGIN = 10.0
+#: the simulator's crack-speed estimate: its floor (v_c) and relaxation (FailureSpeedEstimate)
+V_FLOOR = 0.05
+GRACE = 1.5
+#: screening stride (grid points) of the link windows of the d-smoothed elongation: every
+#: screened local maximum within the sampling bound (stride h)^2 max|m''|/8 of the best is
+#: refined by golden section on a bracket of two screening steps. The golden section assumes
+#: one maximum per bracket; where the window mean oscillates on a shorter scale (the lowest
+#: speeds: features of width ~v) a wide bracket can hold several and the section may settle
+#: on a lower one. Measured on the default grid against stride 1: rho* with stride 4 was low
+#: by up to 1.8e-3 (v = 0.02; <= 1e-6 elsewhere), with stride 2 within 2.9e-8 everywhere, at
+#: the same cost (17.8 s against 17.1 s CPU for 961 speeds)
+LINK_STRIDE = 2
+#: golden-section steps of the link refinement: the bracket of two screening steps (1/8)
+#: shrinks to 1/8 0.618^14 = 1.5e-4, so a maximum errs by at most max|m''| (1.5e-4)^2/8 ~
+#: 3e-9 max|m''|. Measured on the default grid against 24 steps: rho* lower by <= 3.7e-8
+#: (relative 7e-9), the size of the screening stride's own effect (2.9e-8, above) and far
+#: inside the functional's accuracy against a dense double mean (2e-5); 22 % less CPU for the
+#: structural-temporal links (the costliest of them)
+LINK_GOLDEN_STEPS = 14
 
 
 def window_span_limit(s: AheadSamples) -> float:
@@ -345,10 +394,206 @@ class StructuralTemporal(Criterion):
     )
     brittle_limit = {"tau": 0.0, "d": 0.0}
     ratio_may_be_nonpositive = True
+    kernel_options = ("span",)
+    kernel_cost = 4.0  # the four history look-ups per bond-step
 
     def evaluate(self, samples, grid) -> Evaluation:
         ratio, admissible = structural_temporal_from_samples(samples, grid["tau"], grid["d"])
         return Evaluation(ratio=ratio, admissible=admissible)
 
+    def link_demand(self, history, grid):
+        """x* = sup |double mean of delta over (v tau, d)|, far field included, per (tau, d):
+        the IT window sup of the d-smoothed history."""
+        L = history.v * np.atleast_1d(np.asarray(grid["tau"], dtype=float))
+        dd = np.atleast_1d(np.asarray(grid["d"], dtype=float))
+        out = np.empty((L.size, dd.size))
+        for j, d in enumerate(dd):
+            out[:, j] = history.smoothed(float(d)).window_sup(
+                L, stride=LINK_STRIDE, golden_steps=LINK_GOLDEN_STEPS
+            )
+        return out
+
+    def kernel(self, tau=None, d=None, span=None, **params):
+        no_extra(self.name, params, ("tau", "d", "span"))
+        return StructuralTemporalKernel(tau, d, 2 if span is None else span)
+
 
 STRUCTURAL_TEMPORAL = StructuralTemporal()
+
+
+# ---- the simulator kernel ------------------------------------------------------------------
+def history_rows(tau, d, dt) -> int:
+    """Rows of the kernel's ring of (C, D): the longest look-back tau + d/V_FLOOR, plus 4."""
+    return steps_per(tau, dt) + int(math.ceil(d / (V_FLOOR * dt))) + 4
+
+
+def structural_past(past, n, u_init, dt, count):
+    """(C, D) at t = -q dt, q = 0..count, rows q: C = int_0^t u (C(t) = -int_t^0 u), D = int_0^t C,
+    by the kernel's own trapezoid with the end correction, integrated backwards from t = 0."""
+    u = past_samples(past, n, u_init, dt, count)
+    C = np.zeros((count + 1, n))
+    D = np.zeros((count + 1, n))
+    for q in range(1, count + 1):
+        C[q] = C[q - 1] - 0.5 * dt * (u[q] + u[q - 1])
+        D[q] = D[q - 1] - 0.5 * dt * (C[q] + C[q - 1]) - (dt * dt / 12.0) * (u[q] - u[q - 1])
+    return C, D
+
+
+class StructuralTemporalState(FailureSpeedEstimate):
+    """The structural-temporal criterion in time: the mean over the last tau of the mean over
+    a structural length d ahead of the bond reaches u_s (module docstring: the space-time form).
+
+    With C_i = int_0^t u_i and D_i = int_0^t C_i kept per step (trapezoid with the end
+    correction, so D is exact for a cubic C), and l = d/v~ (v~ the crack speed estimate),
+
+        M_i(t) = [D(t) - D(t - tau) - D(t - l) + D(t - tau - l)] / (tau l),   g = M - u_s,
+
+    dM/dt = [C(t) - C(t - tau) - C(t - l) + C(t - tau - l)] / (tau l). D between grid times by
+    cubic Hermite on (D, C); before t = 0 the chain rested at u_init (C = u_init t, D =
+    u_init t^2/2), or the given past (``structural_past``). v~ from the last ``span`` failure
+    intervals, relaxed while no bond fails (as the pseudo-instantaneous IT scheme), 1 (or the
+    past's ``speed`` if it has one) before the second failure, clipped to [V_FLOOR, 1]. Every
+    bond ahead of the tip is tracked (the window is not used: D needs the whole history).
+    """
+
+    V_FLOOR = V_FLOOR
+    GRACE = GRACE
+
+    def __init__(self, n, u_init, dt, tau, d, span=2, past=None):
+        m = steps_per(tau, dt)
+        self.m, self.tau, self.d, self.dt, self.span = m, float(tau), float(d), dt, int(span)
+        self.rows = history_rows(tau, d, dt)
+        self.u_init = np.array(u_init, dtype=float)
+        self.C = np.zeros((self.rows, n))  # row n % rows: C at t_n
+        self.D = np.zeros((self.rows, n))
+        self.u_prev = self.u_init.copy()
+        self.step = 0  # committed steps: the state is at t_step
+        self.v_est, self.v_last, self.t_last = 1.0, None, None
+        # the past: C and D at t = -q dt (rows q), or None (rest at u_init: closed forms)
+        self.pC = self.pD = None
+        if past is not None:
+            self.pC, self.pD = structural_past(past, n, u_init, dt, self.rows)
+            if getattr(past, "speed", None) is not None:  # the steady speed: first estimate
+                self._set_speed(float(past.speed))
+        self.C_new = np.zeros(n)
+        self.D_new = np.zeros(n)
+
+    # --- history lookups (rows <= step committed; step + 1 the trial values) -----------------
+    def _row(self, j, which, sl):
+        if j < 0:
+            if self.pC is not None:
+                return (self.pC if which == "C" else self.pD)[-j, sl]
+            t = j * self.dt
+            return self.u_init[sl] * (t if which == "C" else 0.5 * t * t)
+        if j == self.step + 1:
+            return (self.C_new if which == "C" else self.D_new)[sl]
+        return (self.C if which == "C" else self.D)[j % self.rows, sl]
+
+    def _at(self, time_, which, sl):
+        """D (Hermite on (D, C)) or C (linear) at an arbitrary past time."""
+        q = time_ / self.dt
+        j = int(math.floor(q + 1e-12))
+        f = q - j
+        if abs(f) < 1e-12:
+            return self._row(j, which, sl)
+        if which == "C":
+            c0, c1 = self._row(j, "C", sl), self._row(j + 1, "C", sl)
+            return c0 + f * (c1 - c0)
+        return hermite(
+            f,
+            self._row(j, "D", sl),
+            self._row(j, "C", sl) * self.dt,
+            self._row(j + 1, "D", sl),
+            self._row(j + 1, "C", sl) * self.dt,
+        )
+
+    def _window(self, n_end, which, sl):
+        """tau l M (or its derivative) at grid time t_{n_end}."""
+        t = n_end * self.dt
+        ell = self.d / self.v_est
+        x = self._row(n_end, which, sl) - self._row(n_end - self.m, which, sl)
+        x = x - self._at(t - ell, which, sl) + self._at(t - self.tau - ell, which, sl)
+        return x, self.tau * ell
+
+    def trial(self, u, v, lo, hi):
+        sl = slice(lo, None)
+        n = self.step
+        C0, D0 = self._row(n, "C", sl), self._row(n, "D", sl)
+        up = self.u_prev[sl]
+        un = u[sl]
+        self.C_new[sl] = C0 + 0.5 * self.dt * (up + un)
+        self.D_new[sl] = (
+            D0 + 0.5 * self.dt * (C0 + self.C_new[sl]) + (self.dt * self.dt / 12.0) * (up - un)
+        )
+        x, scale = self._window(n + 1, "D", slice(lo, hi))
+        return x / scale - U_S
+
+    def start(self, idx, u0, v0, dt):
+        x, scale = self._window(self.step, "D", idx)
+        dx, _ = self._window(self.step, "C", idx)
+        return x / scale - U_S, dx / scale * dt
+
+    def end_deriv(self, idx, u, v, dt):
+        dx, scale = self._window(self.step + 1, "C", idx)
+        return dx / scale * dt
+
+    def commit(self, u, v, lo, hi):
+        k = (self.step + 1) % self.rows
+        self.C[k, lo:] = self.C_new[lo:]
+        self.D[k, lo:] = self.D_new[lo:]
+        self.u_prev[lo:] = u[lo:]
+        self.step += 1
+
+    def _set_speed(self, speed):
+        self.v_est = min(max(speed, self.V_FLOOR), 1.0)
+
+    # the stepper restores this before it replays a step (as the pseudo scheme's threshold)
+    @property
+    def threshold(self):
+        return self.v_est
+
+    @threshold.setter
+    def threshold(self, value):
+        self.v_est = value
+
+
+class StructuralTemporalKernel(KernelSpec):
+    """The simulator kernel of the structural-temporal criterion (tau in 1/v_c, a multiple of
+    the step; d in lattice spacings; ``span``: failure intervals of the speed estimate)."""
+
+    name = "structural_temporal"
+
+    def __init__(self, tau, d, span=2):
+        self.params = {
+            "tau": positive("tau", tau),
+            "d": positive("d", d, hi=50.0),
+            "span": span_of(span),
+        }
+
+    @property
+    def step_multiple(self):
+        return self.params["tau"]
+
+    @property
+    def memory(self):
+        return self.params["tau"]
+
+    def build(self, n, u_init, dt, past=None):
+        p = self.params
+        return StructuralTemporalState(n, u_init, dt, p["tau"], p["d"], span=p["span"], past=past)
+
+    def compiled_state(self, n, u_init, dt, past=None):
+        from atlas.criteria._compiled import structural_temporal  # lazy on purpose: numba
+
+        p = self.params
+        rows = history_rows(p["tau"], p["d"], dt)
+        u0 = np.array(u_init, dtype=float)
+        pC = pD = None
+        speed = 1.0
+        if past is not None:
+            pC, pD = structural_past(past, n, u0, dt, rows)
+            if getattr(past, "speed", None) is not None:
+                speed = min(max(float(past.speed), V_FLOOR), 1.0)
+        return structural_temporal.state(
+            n, u0, dt, steps_per(p["tau"], dt), p["tau"], p["d"], p["span"], rows, pC, pD, speed
+        )

@@ -17,6 +17,11 @@ damage while still ahead of the tip), i.e. D*(v) <= D < D**(v) with D* = J(v)/v,
 The admissible set in D is therefore an interval, bounded above where waves run ahead
 (D** ~ 20 at v = 0.23, 23.6 at 0.158, 990 at 0.05): it does not grow without end. Units: D in
 1/v_c.
+
+Its simulator kernel (eq:TBcrit0 in time: the damage integral per bond, trapezoidal, any
+exponent p, ``DamageKernel``; compiled in ``atlas.criteria._compiled.tuler_butcher``), its link
+functional (x* with (1/v) int (|delta|/x - 1)_+^2 d eta = D) and its time-domain link functional
+(the damage of (|x_j|/u_h - 1)_+^p) live here; the generalised criterion uses the same kernel.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ import numpy as np
 
 from atlas.core.validation import as_positive, squeeze_grid
 from atlas.criteria.base import Criterion, Evaluation, ExtraVariable, Parameter
+from atlas.criteria.kernels import U_S, KernelSpec, no_extra, positive
 from atlas.steady.energy import as_lattice_speeds
 from atlas.steady.loads import force_ratio
 from atlas.steady.samples import AheadSamples, ahead_samples, as_samples
@@ -43,6 +49,10 @@ __all__ = [
     "D_upper",
     "sorted_samples",
     "tuler_butcher_from_samples",
+    "DamageKernel",
+    "DamageLinks",
+    "TulerButcherState",
+    "damage_past",
 ]
 
 
@@ -292,6 +302,15 @@ class TulerButcher(Criterion):
             "w_error_estimate_max": float(np.max(profiles["w_error_estimate"].values)),
         }
 
+    def link_demand(self, history, grid):
+        """x* with (1/v) int (|delta|/x - 1)_+^2 d eta = D per D (the far field's sup if larger:
+        for any smaller x the far field accumulates damage forever)."""
+        return history.damage_root(grid["D"])
+
+    def kernel(self, D=None, **params):
+        no_extra(self.name, params, ("D",))
+        return DamageKernel(self.name, D, 2.0)
+
     def evaluate(self, samples, grid) -> Evaluation:
         t = sorted_samples(samples)
         lam, has_root = _solve(t, np.atleast_1d(np.asarray(grid["D"], dtype=float)))
@@ -308,3 +327,111 @@ class TulerButcher(Criterion):
 
 
 TULER_BUTCHER = TulerButcher()
+
+
+# ---- the simulator kernel ------------------------------------------------------------------
+def damage_rate(u, p, out=None):
+    """(u/u_s - 1)_+^p (p = 2: one multiplication, the classical exponent's bits)."""
+    r = np.subtract(u, U_S, out=out)
+    np.maximum(r, 0.0, out=r)
+    if p == 2.0:
+        r *= r
+    else:
+        np.power(r, p, out=r)
+    return r
+
+
+def damage_past(past, n, u_init, p):
+    """Damage at t = 0, int_{-inf}^0 (u_i/u_s - 1)_+^p dt (eq:TBcrit0), from ``past.integral``."""
+    integral = getattr(past, "integral", None)
+    if integral is None:
+        raise ValueError(
+            "past for a Tuler-Butcher kernel needs integral(fn, n) (links.steady_past provides it)"
+        )
+
+    def rate(u):
+        return np.maximum(np.asarray(u, dtype=float) - U_S, 0.0) ** p
+
+    dmg = np.asarray(integral(rate, n), dtype=float).reshape(-1)
+    nz = np.flatnonzero(np.asarray(u_init))
+    dmg[(int(nz[-1]) + 1 if nz.size else 0) :] = 0.0
+    if dmg.size != n or not np.all(np.isfinite(dmg)):
+        raise ValueError("past.integral(fn, n) must return n finite values")
+    return dmg
+
+
+class TulerButcherState:
+    """g = int_0^t H(u - u_s)(u/u_s - 1)^p dtheta - D (eq:TBcrit0: p = 2), trapezoidal, O(1)."""
+
+    def __init__(self, n, u_init, dt, D, p=2.0, past=None):
+        self.D, self.p, self.half_dt = D, float(p), 0.5 * dt
+        self.g = np.full(n, -float(D))  # damage - D, committed
+        if past is not None:  # the damage accumulated before t = 0
+            self.g = damage_past(past, n, u_init, self.p) - float(D)
+        self.g_new = self.g.copy()
+        self.rate = damage_rate(np.asarray(u_init, dtype=float), self.p)
+        self.rate_new = self.rate.copy()
+
+    def trial(self, u, v, lo, hi):
+        r = damage_rate(u[lo:hi], self.p, out=self.rate_new[lo:hi])
+        gn = self.g_new[lo:hi]
+        np.add(self.rate[lo:hi], r, out=gn)
+        gn *= self.half_dt
+        gn += self.g[lo:hi]
+        return gn
+
+    def start(self, idx, u0, v0, dt):
+        return self.g[idx], self.rate[idx] * dt
+
+    def end_deriv(self, idx, u, v, dt):
+        return damage_rate(u[idx], self.p) * dt
+
+    def commit(self, u, v, lo, hi):
+        # swap instead of copy: outside [lo, hi) both arrays hold the same values
+        self.rate, self.rate_new = self.rate_new, self.rate
+        self.g, self.g_new = self.g_new, self.g
+
+    def on_failure(self, i, t, history):
+        pass
+
+
+class DamageLinks:
+    """The Tuler-Butcher criterion on the horizontal links in time: the damage
+    int (|x_j|/u_h - 1)_+^p dt (trapezoid per step, from 0 at t = 0) against D."""
+
+    def __init__(self, rho, x_init, dt, D, p, past_x=None):
+        self.rho, self.p, self.dt = float(rho), float(p), float(dt)
+        self.level = float(D)
+        self.damage = np.zeros(np.size(x_init))
+        self.rate_prev = self._rate(x_init)
+        self.value = self.damage.copy()
+
+    def _rate(self, x):
+        return np.maximum(np.abs(x) / self.rho - 1.0, 0.0) ** self.p
+
+    def update(self, x):
+        rate = self._rate(x)
+        self.damage += 0.5 * self.dt * (rate + self.rate_prev)
+        self.rate_prev = rate
+        return self.damage.copy()
+
+
+class DamageKernel(KernelSpec):
+    """The simulator kernel of the Tuler-Butcher criteria: the damage integral with exponent p
+    (2: the paper's criterion) reaching D (1/v_c)."""
+
+    def __init__(self, name, D, p):
+        self.name = name
+        self.params = {"D": positive("D", D), "p": float(p)}
+
+    def build(self, n, u_init, dt, past=None):
+        return TulerButcherState(n, u_init, dt, self.params["D"], self.params["p"], past=past)
+
+    def compiled_state(self, n, u_init, dt, past=None):
+        from atlas.criteria._compiled import tuler_butcher  # lazy on purpose: numba
+
+        s = self.build(n, u_init, dt, past)
+        return tuler_butcher.state(s.g, s.rate, s.p, dt)
+
+    def link_functional(self, rho, x_init, dt, past_x=None):
+        return DamageLinks(rho, x_init, dt, self.params["D"], self.params["p"], past_x)

@@ -315,12 +315,11 @@ def criterion_tables(crit) -> StageTables:
 
 
 def has_link_functional(crit) -> bool:
-    """Whether the criterion's cube carries ``link_strength_needed``: it overrides
-    ``Criterion.link_demand`` or is a built-in of ``atlas.links.strength.LINK_DEMANDS``."""
+    """Whether the criterion's cube carries ``link_strength_needed``: it defines its
+    horizontal-link functional (overrides ``Criterion.link_demand``)."""
     from atlas.criteria.base import Criterion
-    from atlas.links.strength import LINK_DEMANDS
 
-    return type(crit).link_demand is not Criterion.link_demand or crit.name in LINK_DEMANDS
+    return type(crit).link_demand is not Criterion.link_demand
 
 
 def star_parameter(crit) -> str | None:

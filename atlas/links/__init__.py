@@ -3,7 +3,6 @@ so that a steady state survives them (``strength``), and its compiled window loo
 (``kernels``)."""
 
 from atlas.links.strength import (
-    LINK_DEMANDS,
     LinkCriterionNotImplemented,
     LinkHistory,
     add_link_strength_needed,
@@ -15,7 +14,6 @@ from atlas.links.strength import (
 )
 
 __all__ = [
-    "LINK_DEMANDS",
     "LinkCriterionNotImplemented",
     "LinkHistory",
     "add_link_strength_needed",

@@ -17,7 +17,9 @@ and the smallest admissible rho is
 
     rho* = x* / (u_s/u0) = x* / ratio            (ratio = 1, Psi or Lambda; +inf if ratio <= 0)
 
-with, per criterion (``link_demand``):
+Each criterion defines its x* (``Criterion.link_demand(history, grid)``) from the history's
+numerics here (``LinkHistory``: ``sup_abs``, ``far_sup``, ``window_sup``, ``damage_root``,
+``smoothed``), e.g.
 
 - brittle: x* = sup_eta |delta|;
 - incubation time (eq:itor0 on a link): x* = sup_eta |(1/(v tau)) int_eta^{eta + v tau} delta|;
@@ -51,12 +53,16 @@ __all__ = [
     "link_history",
     "link_strength_needed",
     "link_strength_needed_from_rows",
-    "LINK_DEMANDS",
+    "link_strength_rows",
 ]
 
 #: length (lattice spacings) of the end stretches on which the far-field fit measures the
 #: remainder |delta - far field| (capped at a third of each side of the grid)
 TAIL = 10.0
+#: golden-section steps of the refinement of window maxima: the bracket of two grid steps
+#: shrinks to 2 step 0.618^24 = 6e-7 step, so a maximum's value errs by <= max|m''| (that)^2/8
+#: ~ 1e-15 (a slow reference refining 40 times, tests/links/oracle.py, cannot show more)
+GOLDEN_STEPS = 24
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,7 +72,8 @@ class LinkHistory:
     ``delta`` is sampled at eta = eta0 + i step; beyond the grid it is the far field: behind,
     -B plus waves of amplitudes ``behind_amp`` (wavenumbers ``behind_k``), ahead waves
     ``ahead_amp``; ``remainder_behind/ahead`` bound |delta - far field| beyond the grid ends.
-    All in units of u0, eta in lattice spacings.
+    All in units of u0, eta in lattice spacings. The methods are the numerics every
+    criterion's ``link_demand`` composes (vectorised over window lengths and damage levels).
     """
 
     v: float
@@ -80,6 +87,10 @@ class LinkHistory:
     ahead_amp: np.ndarray
     remainder_behind: float
     remainder_ahead: float
+    #: the piecewise polynomial of delta when it is not the per-cell spline of the samples
+    #: (a smoothed history's exact pieces, ``smoothed``), and its curvature bound
+    given_pieces: object = None
+    given_curvature: float | None = None
 
     @property
     def eta(self) -> np.ndarray:
@@ -88,35 +99,6 @@ class LinkHistory:
     @property
     def end(self) -> float:
         return self.eta0 + (self.delta.size - 1) * self.step
-
-    @cached_property
-    def spline(self):
-        """Cubic spline of delta, one not-a-knot piece per unit cell [n, n + 1]: w has
-        derivative jumps at the integers (eq:orig propagates the tip's), so a single spline
-        across them would lose two orders there; inside each cell the error is O(step^4)."""
-        from scipy.interpolate import CubicSpline, PPoly
-
-        eta, d = self.eta, self.delta
-        per = 1.0 / self.step
-        aligned = abs(per - round(per)) < 1e-9 and abs(self.eta0 - round(self.eta0)) < 1e-9
-        if not aligned or round(per) < 4:
-            return CubicSpline(eta, d)
-        m = int(round(per))
-        xs, cs = [], []
-        for a in range(0, d.size - 1, m):
-            b = min(a + m, d.size - 1)
-            if b - a < 3:  # a short last cell: merge with the previous piece
-                b = d.size - 1
-            sp = CubicSpline(eta[a : b + 1], d[a : b + 1])
-            xs.append(sp.x[:-1])
-            cs.append(sp.c)
-            if b == d.size - 1:
-                break
-        return PPoly(np.concatenate(cs, axis=1), np.concatenate([*xs, [eta[-1]]]))
-
-    @cached_property
-    def antiderivative(self):
-        return self.spline.antiderivative()
 
     # ---- far field --------------------------------------------------------------------
     def far_sup(self, length=0.0) -> np.ndarray:
@@ -137,94 +119,69 @@ class LinkHistory:
         ahead = waves(self.ahead_k, self.ahead_amp) + self.remainder_ahead
         return np.maximum(behind, ahead)
 
+    @cached_property
+    def pieces(self) -> _Pieces:
+        """delta's per-cell not-a-knot cubic spline, one piece per grid interval: w has
+        derivative jumps at the integers (eq:orig propagates the tip's), so a single spline
+        across them would lose two orders there; inside each cell the error is O(step^4)."""
+        return _delta_pieces(self) if self.given_pieces is None else self.given_pieces
+
+    @cached_property
+    def curvature(self) -> float:
+        """A bound of |delta''| at the grid points (the window screens' sampling margin)."""
+        if self.given_curvature is not None:
+            return self.given_curvature
+        return _second_derivative_max(self.pieces)
+
     # ---- near field -----------------------------------------------------------------------
     def sup_abs(self) -> float:
-        """sup |delta| over the grid (spline extrema; O(step^4))."""
-        sp = self.spline
-        roots = sp.derivative().roots(extrapolate=False)
-        roots = roots[np.isfinite(roots)]
-        x = np.concatenate([self.eta, roots])
-        return float(np.max(np.abs(sp(x))))
+        """sup |delta| over the grid: samples and the extrema inside each piece."""
+        return _sup_abs_fast(self.pieces)
 
-    def window_sup(self, length) -> np.ndarray:
-        """sup over eta of |(1/L) int_eta^{eta+L} delta| for windows inside the grid, per L.
-
-        Screened on the grid points; every local maximum within the sampling bound of the best
-        is refined by golden section on the spline (bracket of two grid steps shrunk 40 times
-        by 0.618: below 1e-9 of a spacing).
-        """
+    def window_sup(self, length, *, stride: int = 1, golden_steps: int = GOLDEN_STEPS):
+        """sup over eta of |(1/L) int_eta^{eta+L} delta| over the whole line (far field
+        included), per window length L: screened every ``stride`` grid points, the local
+        maxima within the sampling bound of the best refined by ``golden_steps`` steps of
+        golden section (``_window_sup_fast``)."""
         L = np.atleast_1d(np.asarray(length, dtype=float))
-        if np.any(L <= 0) or np.any(L > self.end - self.eta0 - 1.0):
-            raise ValueError(
-                f"window length v*tau must be in (0, {self.end - self.eta0 - 1.0:g}] lattice "
-                f"spacings for this history; got {L.min():g}..{L.max():g}"
-            )
-        I = self.antiderivative
-        x = self.eta
-        Ix = I(x)
+        _check_window(self, L)
+        far = self.far_sup(L)
+        inner = _window_sup_fast(
+            self.pieces.integral(),
+            L,
+            self.curvature,
+            far,
+            stride=stride,
+            golden_steps=golden_steps,
+        )
+        return np.maximum(inner, far)
 
-        def mean(e, LL):
-            return (I(e + LL) - I(e)) / LL
+    def damage_root(self, D, p=None) -> np.ndarray:
+        """x* with (1/v) int (|delta|/x - 1)_+^p d eta = D (Tuler-Butcher on a link): per D for
+        p = None (the exponent 2, by cumulative sums), per (D, p) for an array of exponents.
 
-        # every local maximum whose samples could hide a larger value between them is refined:
-        # |m| exceeds its samples by at most step^2 max|m''|/8, and m'' is a window mean of
-        # delta'', so |m''| <= max|delta''|
-        margin = 0.125 * self.step**2 * float(np.max(np.abs(self.spline(x, 2)))) + 1e-14
-        best = np.empty(L.size)
-        rows, args = [], []
-        for j, LL in enumerate(L):  # one row per window length: memory stays O(grid)
-            n = int(np.searchsorted(x, self.end - LL, side="right"))
-            m = np.abs((I(x[:n] + LL) - Ix[:n]) / LL)
-            best[j] = m.max()
-            peaks = np.flatnonzero((m[1:-1] >= m[:-2]) & (m[1:-1] >= m[2:])) + 1
-            peaks = peaks[m[peaks] >= best[j] - margin]
-            if peaks.size == 0:
-                peaks = np.array([int(np.argmax(m))])
-            rows.append(np.full(peaks.size, j))
-            args.append(x[peaks])
-        row = np.concatenate(rows)
-        arg = np.concatenate(args)
-        LK = L[row]
-        a = np.maximum(arg - self.step, self.eta0)
-        b = np.minimum(arg + self.step, self.end - LK)
-        g = 0.5 * (np.sqrt(5.0) - 1.0)
-        c, d = b - g * (b - a), a + g * (b - a)
-        fc, fd = np.abs(mean(c, LK)), np.abs(mean(d, LK))
-        for _ in range(40):
-            left = fc > fd
-            b = np.where(left, d, b)
-            a = np.where(left, a, c)
-            c, d = b - g * (b - a), a + g * (b - a)
-            fc, fd = np.abs(mean(c, LK)), np.abs(mean(d, LK))
-        refined = np.full(L.size, -np.inf)
-        np.maximum.at(refined, row, np.maximum(fc, fd))
-        fc = fd = refined
-        return np.maximum(best, np.maximum(fc, fd))
-
-    def damage_root(self, D) -> np.ndarray:
-        """x* with (1/v) int (|delta|/x - 1)_+^2 d eta = D (Tuler-Butcher on a link), per D.
-
-        The near-field integral is the trapezoid rule on the spline resampled at step/8; where
+        The near-field integral is the trapezoid rule on the pieces resampled at step/8; where
         the far field's sup exceeds the root (or the damage at the far-field sup is already
         below D) x* is that sup: for any smaller x the far field accumulates damage forever.
         """
-        DD = np.atleast_1d(np.asarray(D, dtype=float))
-        fine = np.linspace(self.eta0, self.end, 8 * (self.delta.size - 1) + 1)
-        h = fine[1] - fine[0]
-        a = np.abs(self.spline(fine))
-        wt = np.full(a.size, h)
-        wt[0] = wt[-1] = 0.5 * h
-        order = np.argsort(-a, kind="stable")
-        a, wt = a[order], wt[order]
-        F = _squared_excess(a, wt)  # int (|delta| - x)_+^2 on the grid
-        far = float(self.far_sup(0.0)[0])
-        top = max(float(a[0]), far)
-        vD = self.v * DD
-        lo = np.full(DD.size, far)
-        hi = np.full(DD.size, top)
-        above = F(lo) / vD - lo * lo > 0  # the root lies above the far-field sup
-        root = _bisect_root(lambda x: F(x) / vD - x * x, lo, hi)
-        return np.where(above, root, far)
+        if p is None:
+            return _tb_fast(self, self.pieces, D)
+        return _gtb_fast(self, self.pieces, D, p)
+
+    def smoothed(self, d: float) -> LinkHistory:
+        """The history of delta_d(eta) = (1/d) int_0^d delta(eta + s) ds (a structural length
+        d ahead of the link) on the grid points whose window fits, its far field the waves
+        averaged (amplitude |sinc(k d/2)|). d a multiple of the step: the exact shifted
+        difference of delta's antiderivative pieces; otherwise its values at the grid points
+        and their per-cell spline."""
+        F = self.pieces.integral()
+        if abs(d / self.step - round(d / self.step)) <= 1e-9:
+            smooth = F.shift_difference(float(d))
+            return _smoothed_far(self, float(d), smooth.value, smooth, _second_of(smooth))
+        x = self.eta
+        n = int(np.searchsorted(x, self.end - d, side="right"))
+        values = (F.at(x[:n] + d) - F.at(x[:n])) / d
+        return _smoothed_far(self, float(d), values)
 
 
 def _bisect_root(excess, lo, hi, steps: int = 60):
@@ -340,107 +297,14 @@ def link_history(
     )
 
 
-# ---- the per-criterion functionals (the lead folds these into the criterion classes) ------
-def _brittle(history: LinkHistory, grid) -> np.ndarray:
-    return np.float64(max(history.sup_abs(), float(history.far_sup(0.0)[0])))
-
-
-def _incubation(history: LinkHistory, grid) -> np.ndarray:
-    L = history.v * np.atleast_1d(np.asarray(grid["tau"], dtype=float))
-    return np.maximum(history.window_sup(L), history.far_sup(L))
-
-
-def _tuler_butcher(history: LinkHistory, grid) -> np.ndarray:
-    return history.damage_root(grid["D"])
-
-
-#: criterion name -> link demand x* = u_h*/u0 (history, grid) -> array of the grid's shape
-LINK_DEMANDS = {"brittle": _brittle, "incubation": _incubation, "tuler_butcher": _tuler_butcher}
-
-
-def _smoothed_history(history: LinkHistory, d: float) -> LinkHistory:
-    """The history of delta_d(eta) = (1/d) int_0^d delta(eta + s) ds (structural length d
-    ahead of the link) on the grid points whose window fits, its far field the waves
-    averaged (amplitude |sinc(k d/2)|); reference path of the structural-temporal link."""
-    x = history.eta
-    n = int(np.searchsorted(x, history.end - d, side="right"))
-    I = history.antiderivative
-    dd = (I(x[:n] + d) - I(x[:n])) / d
-
-    def sinc(k):
-        return np.abs(np.sinc(0.5 * k * d / np.pi))
-
-    return LinkHistory(
-        v=history.v,
-        eta0=history.eta0,
-        step=history.step,
-        delta=dd,
-        B=history.B,
-        behind_k=history.behind_k,
-        behind_amp=history.behind_amp * sinc(history.behind_k),
-        ahead_k=history.ahead_k,
-        ahead_amp=history.ahead_amp * sinc(history.ahead_k),
-        remainder_behind=history.remainder_behind,
-        remainder_ahead=history.remainder_ahead,
-    )
-
-
-def _generalised_tuler_butcher(history: LinkHistory, grid) -> np.ndarray:
-    """x* with (1/v) int (|delta|/x - 1)_+^p d eta = D, per (D, p) (reference path: a
-    bisection per point on the trapezoid rule of the spline resampled at step/8, as TB)."""
-    fine = np.linspace(history.eta0, history.end, 8 * (history.delta.size - 1) + 1)
-    h = fine[1] - fine[0]
-    a = np.abs(history.spline(fine))
-    wt = np.full(a.size, h)
-    wt[0] = wt[-1] = 0.5 * h
-    far = float(history.far_sup(0.0)[0])
-    top = max(float(a.max()), far)
-    D, P = np.atleast_1d(grid["D"]), np.atleast_1d(grid["p"])
-    out = np.empty((D.size, P.size))
-    for i, dd in enumerate(D):
-        for j, pp in enumerate(P):
-
-            def g(x, dd=dd, pp=pp):
-                return float(np.sum(wt * np.maximum(a - x, 0.0) ** pp)) / (history.v * dd) - x**pp
-
-            if g(far) <= 0:
-                out[i, j] = far
-                continue
-            out[i, j] = _bisect_root(g, np.float64(far), np.float64(top))
-    return out
-
-
-def _structural_temporal(history: LinkHistory, grid) -> np.ndarray:
-    """x* = sup |double mean of delta over (v tau, d)|, far field included, per (tau, d)
-    (reference path: the IT window sup of the d-smoothed history)."""
-    L = history.v * np.atleast_1d(np.asarray(grid["tau"], dtype=float))
-    dd = np.atleast_1d(np.asarray(grid["d"], dtype=float))
-    out = np.empty((L.size, dd.size))
-    for j, d in enumerate(dd):
-        sm = _smoothed_history(history, float(d))
-        out[:, j] = np.maximum(sm.window_sup(L), sm.far_sup(L))
-    return out
-
-
-LINK_DEMANDS["generalised_tuler_butcher"] = _generalised_tuler_butcher
-LINK_DEMANDS["structural_temporal"] = _structural_temporal
-
-
 def link_demand(criterion, history: LinkHistory, grid) -> np.ndarray:
-    """x* = u_h*/u0: the smallest link strength (units of u0) no link reaches, on the grid.
-
-    Uses the criterion's own ``link_demand`` if it overrides the base method, else the
-    built-in table; otherwise raises ``LinkCriterionNotImplemented``.
-    """
+    """x* = u_h*/u0: the smallest link strength (units of u0) no link reaches, on the grid:
+    the criterion's ``link_demand`` (``LinkCriterionNotImplemented`` if it has none)."""
     from atlas.criteria import get_criterion
 
     crit = get_criterion(criterion)
     g = crit.validate_grid(grid) if crit.parameters else {}
-    if type(crit).link_demand is not Criterion.link_demand:
-        return np.asarray(crit.link_demand(history, g), dtype=float)
-    if crit.name in LINK_DEMANDS:
-        return np.asarray(LINK_DEMANDS[crit.name](history, g), dtype=float)
-    return crit.link_demand(history, g)  # raises LinkCriterionNotImplemented
+    return np.asarray(crit.link_demand(history, g), dtype=float)
 
 
 def rho_from_demand(demand, ratio) -> np.ndarray:
@@ -546,38 +410,16 @@ def add_link_strength_needed(cube, profiles, criterion):
     return ds
 
 
-# ---- the vectorised path (what the stages use) ---------------------------------------------
-# The same functionals as above, on the same per-cell cubic spline of delta, but with one batched
-# spline solve per speed and every window length screened at once: the window means at all grid
-# points and all lengths come from one small matrix product (the antiderivative at x_i + L is
-# its value at the grid point below plus a polynomial in the remainder r = L mod step), and only
-# the screened maxima within the sampling bound of the best are refined (golden section, as
-# window_sup). Agreement with the reference path is tested (tests/links/test_links_fast.py). The
-# per-offset slices, the candidate search and the golden section run as compiled loops
-# (atlas.links.kernels: the same operations, the same numbers; tests/links/test_link_kernels.py).
-
-
-#: golden-section steps of the vectorised refinement: the bracket of two grid steps shrinks to
-#: 2 step 0.618^24 = 6e-7 step, so a maximum's value errs by <= max|m''| (that)^2/8 ~ 1e-15
-#: (the reference's 40 steps refine further than the value can show)
-GOLDEN_STEPS = 24
-#: screening strides (grid points) of the IT and structural-temporal link windows: every
-#: screened local maximum within the sampling bound (stride h)^2 max|m''|/8 of the best is
-#: refined by golden section on a bracket of two screening steps. The golden section assumes
-#: one maximum per bracket; where the window mean oscillates on a shorter scale (the lowest
-#: speeds: features of width ~v) a wide bracket can hold several and the section may settle
-#: on a lower one. Measured on the default grid against stride 1: the structural-temporal
-#: rho* with stride 4 was low by up to 1.8e-3 (v = 0.02; <= 1e-6 elsewhere), with stride 2
-#: within 2.9e-8 everywhere, at the same cost (17.8 s against 17.1 s CPU for 961 speeds)
-IT_STRIDE = 2
-ST_STRIDE = 2
-#: golden-section steps of the structural-temporal refinement: the bracket of two screening
-#: steps (1/8) shrinks to 1/8 0.618^14 = 1.5e-4, so a maximum errs by at most
-#: max|m''| (1.5e-4)^2/8 ~ 3e-9 max|m''|. Measured on the default grid against 24 steps:
-#: rho* lower by <= 3.7e-8 (relative 7e-9), the size of the screening stride's own effect
-#: (2.9e-8, above) and far inside the functional's accuracy against a dense double mean
-#: (2e-5); 22 % less CPU for the structural-temporal links (the costliest of them)
-ST_GOLDEN_STEPS = 14
+# ---- the numerics ---------------------------------------------------------------------------
+# On the per-cell cubic spline of delta, with one batched spline solve per speed and every window
+# length screened at once: the window means at all grid points and all lengths come from one
+# small matrix product (the antiderivative at x_i + L is its value at the grid point below plus a
+# polynomial in the remainder r = L mod step), and only the screened maxima within the sampling
+# bound of the best are refined (golden section). Agreement with a slow reference (scipy splines,
+# every grid point, 40 golden steps; tests/links/oracle.py) is tested in
+# tests/links/test_links_fast.py. The per-offset slices, the candidate search and the golden
+# section run as compiled loops (atlas.links.kernels: the same operations as their NumPy forms;
+# tests/links/test_link_kernels.py).
 
 
 @dataclass(frozen=True, eq=False)
@@ -679,8 +521,8 @@ class _Pieces:
 
 
 def _delta_pieces(history: LinkHistory) -> _Pieces:
-    """delta's per-cell not-a-knot cubic spline (the reference ``LinkHistory.spline``), all
-    full cells in one batched solve; coefficients per grid interval."""
+    """delta's per-cell not-a-knot cubic spline (``LinkHistory.pieces``), all full cells in one
+    batched solve; coefficients per grid interval."""
     from scipy.interpolate import CubicSpline
 
     d, h = history.delta, history.step
@@ -733,8 +575,8 @@ def _window_sup_fast(
     top: int | None = None,
     golden_steps: int = GOLDEN_STEPS,
 ) -> np.ndarray:
-    """sup over eta of |(F(eta + L) - F(eta))/L| per L, F an antiderivative (``window_sup``
-    vectorised): screened every ``stride`` grid points; the local maxima within
+    """sup over eta of |(F(eta + L) - F(eta))/L| per L, F an antiderivative (the near field of
+    ``LinkHistory.window_sup``): screened every ``stride`` grid points; the local maxima within
     (stride h)^2 max|f''|/8 of the best (the most a maximum between samples can exceed them;
     at most ``top`` per L, the highest, if given) refined by golden section on a bracket of
     two screening steps (GOLDEN_STEPS steps).
@@ -836,7 +678,7 @@ def _local_curvature(F: _Pieces, L, col, stride: int) -> np.ndarray:
 
 
 def _second_derivative_max(pc: _Pieces) -> float:
-    """max |delta''| at the grid points (as the reference's margin: spline(x, 2))."""
+    """max |delta''| at the grid points (the spline's second derivative there)."""
     c1, c2, c3 = pc.coef[:, :-1]
     last = 6.0 * c3[-1] * pc.h + 2.0 * c2[-1]
     return float(max(np.max(np.abs(2.0 * c2)), abs(last)))
@@ -901,58 +743,14 @@ def _gtb_fast(history, pc, D, P) -> np.ndarray:
     return out
 
 
-def fast_link_demand(name: str, history: LinkHistory, grid) -> np.ndarray:
-    """x* of a built-in criterion on the outer grid, by the vectorised path (same values as
-    ``link_demand`` to the tolerances of tests/links/test_links_fast.py)."""
-    pc = _delta_pieces(history)
-    if name == "brittle":
-        return np.float64(max(_sup_abs_fast(pc), float(history.far_sup(0.0)[0])))
-    if name == "tuler_butcher":
-        return _tb_fast(history, pc, grid["D"])
-    if name == "generalised_tuler_butcher":
-        return _gtb_fast(history, pc, grid["D"], grid["p"])
-    second = _second_derivative_max(pc)
-    if name == "incubation":
-        L = history.v * np.atleast_1d(np.asarray(grid["tau"], dtype=float))
-        _check_window(history, L)
-        far = history.far_sup(L)
-        return np.maximum(_window_sup_fast(pc.integral(), L, second, far, stride=IT_STRIDE), far)
-    if name == "structural_temporal":
-        L = history.v * np.atleast_1d(np.asarray(grid["tau"], dtype=float))
-        dd = np.atleast_1d(np.asarray(grid["d"], dtype=float))
-        F = pc.integral()
-        out = np.empty((L.size, dd.size))
-        for j, d in enumerate(dd):
-            sm = _smoothed_far(history, float(d))
-            if abs(d / pc.h - round(d / pc.h)) > 1e-9:
-                out[:, j] = _structural_temporal(history, {"tau": grid["tau"], "d": [d]})[:, 0]
-                continue
-            smooth = F.shift_difference(float(d))  # delta_d = (I(x + d) - I(x))/d
-            _check_window(sm, L, smooth.end - smooth.eta0)
-            # the margin uses delta_d'' (a space mean of delta'': bounded by max|delta''|)
-            far = sm.far_sup(L)
-            out[:, j] = np.maximum(
-                _window_sup_fast(
-                    smooth.integral(),
-                    L,
-                    _second_of(smooth),
-                    far,
-                    stride=ST_STRIDE,
-                    golden_steps=ST_GOLDEN_STEPS,
-                ),
-                far,
-            )
-        return out
-    raise LinkCriterionNotImplemented(f"criterion {name!r} has no vectorised link functional")
-
-
 def _second_of(pc: _Pieces) -> float:
     """max |f''| at the grid points of a piecewise polynomial (coef of t^2 times 2)."""
     return float(np.max(np.abs(2.0 * pc.coef[1, :-1])))
 
 
-def _smoothed_far(history: LinkHistory, d: float) -> LinkHistory:
-    """Only the far field of the d-smoothed history (waves times |sinc(k d/2)|)."""
+def _smoothed_far(history: LinkHistory, d: float, values, pieces=None, curvature=None):
+    """The d-smoothed history: ``values`` of delta_d on the grid (``pieces`` and their
+    ``curvature`` if given) and the far field's waves times |sinc(k d/2)|."""
 
     def sinc(k):
         return np.abs(np.sinc(0.5 * k * d / np.pi))
@@ -961,7 +759,7 @@ def _smoothed_far(history: LinkHistory, d: float) -> LinkHistory:
         v=history.v,
         eta0=history.eta0,
         step=history.step,
-        delta=history.delta,
+        delta=np.asarray(values, dtype=float),
         B=history.B,
         behind_k=history.behind_k,
         behind_amp=history.behind_amp * sinc(history.behind_k),
@@ -969,6 +767,8 @@ def _smoothed_far(history: LinkHistory, d: float) -> LinkHistory:
         ahead_amp=history.ahead_amp * sinc(history.ahead_k),
         remainder_behind=history.remainder_behind,
         remainder_ahead=history.remainder_ahead,
+        given_pieces=pieces,
+        given_curvature=curvature,
     )
 
 
@@ -997,15 +797,14 @@ def link_strength_rows(
     """rho*(v, params) for a chunk of speeds from the profiles cube's rows (first axis v) and
     the criterion's ratio there, (nv, *grid): the vectorised ``link_strength_needed_from_rows``.
 
-    A criterion's own ``link_demand`` (a plug-in's) is used per speed; the built-ins go through
-    ``fast_link_demand``. Raises LinkCriterionNotImplemented if the criterion has none.
+    The criterion's ``link_demand`` per speed. Raises LinkCriterionNotImplemented if the
+    criterion has none.
     """
     from atlas.criteria import get_criterion
 
     crit = get_criterion(criterion)
     g = crit.validate_grid(grid) if crit.parameters else {}
-    own = type(crit).link_demand is not Criterion.link_demand
-    if not own and crit.name not in LINK_DEMANDS:
+    if type(crit).link_demand is Criterion.link_demand:
         raise LinkCriterionNotImplemented(
             f"criterion {crit.name!r} defines no horizontal-link functional link_demand()"
         )
@@ -1021,10 +820,6 @@ def link_strength_rows(
             wave_k_behind[i],
             wave_amp_behind[i],
         )
-        x = (
-            np.asarray(crit.link_demand(hist, g), dtype=float)
-            if own
-            else fast_link_demand(crit.name, hist, g)
-        )
+        x = np.asarray(crit.link_demand(hist, g), dtype=float)
         out.append(rho_from_demand(x, ratio[i]))
     return np.stack(out)

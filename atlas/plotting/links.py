@@ -46,9 +46,9 @@ def link_curves(
             admissible=profiles["brittle_admissible"].values.astype(bool),
         )
     ]
-    for ds, name, par, wanted, sym in (
-        (incubation, "incubation", "tau", IT_TAUS, r"\tau"),
-        (tuler_butcher, "tuler_butcher", "D", TB_DS, "D"),
+    for ds, name, par, wanted, sym, short in (
+        (incubation, "incubation", "tau", IT_TAUS, r"\tau", "IT"),
+        (tuler_butcher, "tuler_butcher", "D", TB_DS, "D", "TB"),
     ):
         if ds is None:
             continue
@@ -58,7 +58,7 @@ def link_curves(
             col = sub.sel({par: x})
             out.append(
                 dict(
-                    label=f"{'IT' if name == 'incubation' else 'TB'} ${sym}$ = {x:g}",
+                    label=f"{short} ${sym}$ = {x:g}",
                     criterion=name,
                     v=col["v"].values,
                     rho=col["link_strength_needed"].values,

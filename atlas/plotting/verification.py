@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
+from atlas.criteria.registry import get_criterion
 from atlas.plotting.style import COLORS, LABELS, figure_style, finish, fmt, new_figure, thick_thin
 
 __all__ = ["PANELS", "plot_verification"]
@@ -45,7 +46,13 @@ _SHADES = {
 
 
 def _family(criterion: str) -> str:
-    return "incubation" if criterion == "incubation_pseudo" else criterion
+    """The panel of a run: the criterion whose steady states its rule shares (the
+    pseudo-instantaneous IT scheme's runs are drawn on the incubation panel)."""
+    return get_criterion(str(criterion)).steady_criterion.name
+
+
+#: text of a parameter in the legend
+_SYMBOL = {"tau": "τ"}
 
 
 def _param_key(p) -> float | str | None:
@@ -99,7 +106,8 @@ def plot_verification(ds: xr.Dataset, *, height: float = 2.6):
                 if isinstance(p, str):
                     lab = f"{lab}, {p.replace('tau', 'τ')}"
                 elif p is not None:
-                    lab = f"{lab}, {'τ' if fam == 'incubation' else 'D'} = {fmt(p)}"
+                    par = get_criterion(fam).parameter_names[0]
+                    lab = f"{lab}, {_SYMBOL.get(par, par)} = {fmt(p)}"
                 thick_thin(
                     ax,
                     v,
@@ -113,7 +121,8 @@ def plot_verification(ds: xr.Dataset, *, height: float = 2.6):
             for j in sel:
                 p = _param_key(_run_params(ds, j))
                 color = _SHADES[fam][params.index(p) % len(_SHADES[fam])] if p in params else "0.3"
-                pseudo = ds.criterion.values[j] == "incubation_pseudo"
+                # a time-domain variant of the panel's rule (the pseudo-instantaneous scheme)
+                pseudo = str(ds.criterion.values[j]) != fam
                 marker = "s" if pseudo else "o"
                 regime = str(ds.regime.values[j])
                 F = float(ds.force.values[j])

@@ -1,7 +1,8 @@
 """``simulate_chain`` and the small recipes built on it (one function each).
 
 ``simulate_chain(force, criterion=..., **options)`` builds the validated settings
-(``SimulationSettings``) and the criterion kernel (``kernel_for``), then runs the NumPy reference
+(``SimulationSettings``) and the criterion's kernel (``kernel_for``: the criterion's own
+``kernel(**params)`` hook, ``atlas.criteria.kernels`` the protocol), then runs the NumPy reference
 engine or the compiled one (``engine="numba"``; ``"auto"``: compiled where the kernel has a
 compiled form and the run needs nothing the compiled engine lacks: prescribed tip, snapshots).
 """
@@ -14,54 +15,63 @@ from collections.abc import Callable
 import numpy as np
 
 from atlas.simulation.events import first_root
-from atlas.simulation.kernels import kernel_for
 from atlas.simulation.settings import SimulationSettings, check_range
 from atlas.simulation.stepper import SimulationResult, run_numpy, step_for_kernel
 
 __all__ = [
-    "CRITERIA",
     "bench_simulation",
     "check_lattice_speed",
+    "kernel_for",
     "lattice_profile",
     "make_kernel",
     "point_force_left_state",
     "prescribed_tip_profile",
     "run",
     "simulate_chain",
+    "simulated_criteria",
     "simulator_lattice",
     "single_bond_failure_time",
     "steady_initial_state",
 ]
 
-#: criteria with a built-in kernel (any registered criterion whose kernel() is not None works)
-CRITERIA = (
-    "brittle",
-    "incubation",
-    "incubation_reintegrate",
-    "incubation_pseudo",
-    "tuler_butcher",
-    "generalised_tuler_butcher",
-    "structural_temporal",
-)
+
+def simulated_criteria() -> tuple[str, ...]:
+    """The registered criteria that provide a simulator kernel (``Criterion.kernel``)."""
+    from atlas.criteria.base import Criterion
+    from atlas.criteria.registry import get_criterion, registered
+
+    return tuple(n for n in registered() if type(get_criterion(n)).kernel is not Criterion.kernel)
+
+
+def kernel_for(criterion, **params):
+    """The simulator kernel of ``criterion`` (a registered name, ``module:attribute``,
+    ``file.py:attribute`` or a ``Criterion``) at ``params``: its ``kernel(**params)`` hook.
+
+    Parameters that are None are dropped. Unknown criterion or parameters, or a criterion
+    without a kernel: a ValueError naming it.
+    """
+    from atlas.criteria.registry import get_criterion
+
+    params = {k: v for k, v in params.items() if v is not None}
+    crit = get_criterion(criterion)
+    own = crit.kernel(**params)
+    if own is None:
+        raise ValueError(
+            f"criterion={crit.name!r} provides no simulator kernel (kernel() returned None); "
+            f"criteria with kernels: {list(simulated_criteria())}"
+        )
+    for attr in ("name", "build"):
+        if not hasattr(own, attr):
+            raise ValueError(f"criterion {crit.name!r}: its kernel() lacks {attr!r}")
+    return own
 
 
 def make_kernel(
-    criterion="brittle",
-    *,
-    tau=None,
-    D=None,
-    p=None,
-    d=None,
-    psi=None,
-    pseudo_span=1,
-    prescribed=False,
+    criterion="brittle", *, tau=None, D=None, p=None, d=None, psi=None, pseudo_span=None
 ):
-    """The kernel spec of a criterion from the simulator's keyword arguments."""
-    if isinstance(criterion, str) and criterion == "incubation_pseudo":
-        if psi is None and prescribed:
-            psi = (np.array([0.5, 0.6]), np.array([1.0, 1.0]))  # unused: the tip is prescribed
-        return kernel_for(criterion, tau=tau, psi=psi, span=pseudo_span)
-    return kernel_for(criterion, tau=tau, D=D, p=p, d=d)
+    """The kernel spec of a criterion from the simulator's keyword arguments (None: not given;
+    ``psi`` and ``pseudo_span`` are options of the pseudo-instantaneous IT scheme)."""
+    return kernel_for(criterion, tau=tau, D=D, p=p, d=d, psi=psi, pseudo_span=pseudo_span)
 
 
 def run(settings: SimulationSettings, kernel, past=None) -> SimulationResult:
@@ -71,7 +81,7 @@ def run(settings: SimulationSettings, kernel, past=None) -> SimulationResult:
     if dt != settings.dt:
         settings = settings.with_dt(dt)
     engine = settings.engine
-    compiled = getattr(kernel, "compiled", None)
+    compiled = getattr(kernel, "compiled_state", None)
     numpy_only = settings.prescribed_speed is not None or bool(settings.snapshot_times)
     if engine == "auto":
         engine = "numba" if compiled is not None and not numpy_only else "numpy"
@@ -101,7 +111,7 @@ def simulate_chain(
     p: float | None = None,
     d: float | None = None,
     psi: Callable | None = None,
-    pseudo_span: int = 1,
+    pseudo_span: int | None = None,
     kernel=None,
     engine: str = "numpy",
     past: Callable | None = None,
@@ -115,17 +125,19 @@ def simulate_chain(
         F/(k u_s) for ``remote_point_force`` and ``far_field_tension``; the strain amplitude
         a/u_s of the incident step wave for ``incident_wave`` (reported as force = k a).
     criterion : str or Criterion
-        A name with a built-in kernel (``CRITERIA``) or any registered criterion whose
-        ``kernel(**params)`` returns a kernel spec (``atlas.simulation.kernels``).
+        Any criterion whose ``kernel(**params)`` returns a kernel spec (``atlas.criteria.kernels``;
+        ``simulated_criteria()`` lists the registered ones), named as for ``get_criterion``.
     tau, D, p, d : float
         Criterion parameters: incubation time tau (incubation*, structural_temporal), damage
         threshold D and exponent p (tuler_butcher, generalised_tuler_butcher), structural length
         d (structural_temporal). Times in 1/v_c, d in lattice spacings. For the ring-buffer
         criteria dt is reduced to tau/ceil(tau/dt).
     psi : callable or (v_grid, psi_values)
-        incubation_pseudo: ``psi(v, tau)`` (e.g. ``atlas.psi``) or a table from ``psi_table``.
+        incubation_pseudo: ``psi(v, tau)`` or a table from ``psi_table`` (default: the atlas's
+        Psi of Slepyan's chain, ``atlas.psi``, tabulated once per tau and process).
     pseudo_span : int
-        incubation_pseudo: speed estimate over this many failure intervals (paper: 1).
+        incubation_pseudo: the crack-speed estimate over this many failure intervals (default
+        1, the paper's).
     kernel : kernel spec, optional
         Use this kernel instead of looking one up from ``criterion``.
     engine : {"numpy", "numba", "auto"}
@@ -152,16 +164,7 @@ def simulate_chain(
     """
     settings = SimulationSettings(force=force, load=load, engine=engine, **options)
     if kernel is None:
-        kernel = make_kernel(
-            criterion,
-            tau=tau,
-            D=D,
-            p=p,
-            d=d,
-            psi=psi,
-            pseudo_span=pseudo_span,
-            prescribed=settings.prescribed_speed is not None,
-        )
+        kernel = make_kernel(criterion, tau=tau, D=D, p=p, d=d, psi=psi, pseudo_span=pseudo_span)
     return run(settings, kernel, past)
 
 
@@ -371,7 +374,9 @@ def single_bond_failure_time(
 ) -> float:
     """Failure time of one bond with the prescribed ramp u = rate * t (u = 0 for t < 0).
 
-    Runs the simulator's criterion kernels (ring buffer, damage integral, Hermite event
+    ``criterion``: any criterion with a simulator kernel whose rule is one bond's own (not the
+    crack-speed estimates of the pseudo-instantaneous and structural-temporal kernels). Runs the
+    simulator's criterion kernels (ring buffer, damage integral, Hermite event
     location) on a single bond. Closed forms (paper introduction; u_s = 1):
     brittle t_f = 1/r; incubation t_f = 1/r + tau/2 if r < 2/tau, else sqrt(2 tau / r);
     Tuler-Butcher, from eq:TBcrit0, int_{1/r}^{t} (r theta - 1)^2 dtheta = (r t - 1)^3/(3 r) = D,
@@ -380,17 +385,6 @@ def single_bond_failure_time(
     """
     check_range("rate", rate, 0.0, 1e6, lo_open=True)
     check_range("dt", dt, 0.0, 0.1, lo_open=True)
-    if criterion not in (
-        "brittle",
-        "incubation",
-        "incubation_reintegrate",
-        "tuler_butcher",
-        "generalised_tuler_butcher",
-    ):
-        raise ValueError(
-            f"criterion={criterion!r}: valid ('brittle', 'incubation', "
-            "'incubation_reintegrate', 'tuler_butcher', 'generalised_tuler_butcher')"
-        )
     kernel = make_kernel(criterion, tau=tau, D=D, p=p)
     dt = step_for_kernel(dt, kernel)
     u = np.zeros(1)

@@ -85,16 +85,17 @@ def task_lattice(task: dict):
 
 def run_task(task: dict) -> dict:
     """Run one simulation task; returns the failure history and the run's bookkeeping."""
-    from atlas.simulation.api import make_kernel, simulate_chain
+    from atlas.criteria.registry import get_criterion
+    from atlas.simulation.api import kernel_for, simulate_chain
 
     params = dict(task["params"])
-    criterion = task["criterion"]
+    crit = get_criterion(task["criterion"])
     sim = dict(task["sim"])
-    span = sim.pop("pseudo_span", 1)
-    if criterion == "incubation_pseudo":
-        kernel = make_kernel(criterion, tau=params["tau"], psi=task["psi_table"], pseudo_span=span)
-    else:
-        kernel = make_kernel(criterion, **{k: params.get(k) for k in PARAM_NAMES})
+    # the kernel options the campaign sets (the pseudo-instantaneous scheme's Psi table and
+    # span), passed to the criteria that take them
+    options = {"psi": task.get("psi_table"), "pseudo_span": sim.pop("pseudo_span", 1)}
+    options = {k: v for k, v in options.items() if k in crit.kernel_options}
+    kernel = kernel_for(crit, **{k: params.get(k) for k in PARAM_NAMES}, **options)
     # the compiled engine wherever the kernel has one (bit-identical failures to the NumPy
     # reference, tests/simulation/test_simulation_engines.py); before this the campaigns ran on
     # NumPy

@@ -5,30 +5,21 @@ exact time derivative; the failure time is the first root of the cubic Hermite i
 through (g0, dg0) and (g1, dg1) on theta in [0, 1] (theta = fraction of the step). The cubic
 is exact for a linear opening under the brittle criterion and O(dt^4) in general.
 
-The compiled engine (``numba_kernels``) uses a scalar copy of the same arithmetic, operation
-for operation, so both engines place failures at the same times to round-off.
+The compiled engine (``numba_kernels``) uses the same arithmetic compiled for scalars
+(``atlas.criteria.compiled.hermite_scalar``), so both engines place failures at the same times
+to round-off.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from atlas.criteria.kernels import hermite
+
 __all__ = ["N_BISECT", "N_SCAN", "first_root", "hermite"]
 
 N_SCAN = 16  # sub-intervals scanned for the first sign change (the cubic may overshoot)
 N_BISECT = 50  # bisection halvings: 2^-50 of a step, ~1e-17 in time at dt = 0.01
-
-
-def hermite(theta, g0, d0, g1, d1):
-    """Cubic Hermite interpolant on [0, 1]; d0, d1 are the derivatives times the step."""
-    t2 = theta * theta
-    t3 = t2 * theta
-    return (
-        (2 * t3 - 3 * t2 + 1) * g0
-        + (t3 - 2 * t2 + theta) * d0
-        + (-2 * t3 + 3 * t2) * g1
-        + (t3 - t2) * d1
-    )
 
 
 def first_root(g0, d0, g1, d1, n_scan=N_SCAN, n_bisect=N_BISECT):

@@ -2,7 +2,8 @@
 
 The horizontal links (``atlas.links.strength``) get the bonds' criterion: the same kind
 and tau or D, static strength u_h = rho u_s, symmetric in +-x_j with the link elongation x_j(t) =
-u_{j+1}(t) - u_j(t) (mass j to mass j + 1). Per link j the functional is
+u_{j+1}(t) - u_j(t) (mass j to mass j + 1). Each criterion's kernel defines its functional on
+a link (``kernel.link_functional``, ``atlas.criteria.kernels``), e.g.
 
 - brittle (eq:idbrit0 on a link): |x_j(t)| >= u_h;
 - incubation time (eq:itor0 on a link): |(1/tau) int_{t - tau}^{t} x_j dtheta| >= u_h
@@ -18,7 +19,7 @@ is the first link failure of the chain with links (up to the step resolution of 
 interpolated linearly inside the step).
 
 It works by wrapping the bond criterion's kernel spec (``monitor_links``): the wrapped state
-forwards the bond protocol (``atlas.simulation.kernels``) unchanged and runs the link
+forwards the bond protocol (``atlas.criteria.kernels``) unchanged and runs the link
 functionals in ``commit``, which sees the whole chain. The wrapper has no compiled form, so
 monitored runs use the NumPy reference engine (``engine="auto"`` or ``"numpy"``).
 
@@ -48,8 +49,6 @@ __all__ = [
     "simulate_with_links",
     "steady_past",
 ]
-
-LINK_FAMILIES = ("brittle", "incubation", "tuler_butcher", "generalised_tuler_butcher")
 
 
 @dataclass
@@ -81,7 +80,7 @@ class SteadyPast:
     """The past of the steady state that ``steady_initial_state(v, n, n0, u0)`` starts:
     u_i(t) = u0 w(i - n0 + 1/2 - v t) for t <= 0 (eta measured from the tip, which was v|t|
     further left). ``past(t, n) -> u`` (t a float <= 0, n masses), the kernel protocol's past
-    (``atlas.simulation.kernels``); ``speed`` = v. Units u_s, 1/v_c."""
+    (``atlas.criteria.kernels``); ``speed`` = v. Units u_s, 1/v_c."""
 
     #: the damage integral's reach ahead of the tip (lattice spacings); see ``integral``
     REACH = 100.0
@@ -156,82 +155,42 @@ def steady_past(v: float, u0: float, n0: int, *, profile=None, lattice=None) -> 
 
 
 class LinkMonitor:
-    """The link functionals of one run on links ``lo .. hi-1`` (see the module docstring)."""
+    """The link functional of one run on links ``lo .. hi-1`` (see the module docstring):
+    ``kernel.link_functional(rho, x_init, dt, past_x)`` gives per link a value and its level;
+    the monitor records the first event and the peak."""
 
-    def __init__(self, family, params, rho, n, u_init, dt, *, lo, hi, past=None, cone=None):
-        if family not in LINK_FAMILIES:
-            raise ValueError(f"criterion={family!r}: the link monitor knows {LINK_FAMILIES}")
+    def __init__(self, kernel, rho, n, u_init, dt, *, lo, hi, past=None, cone=None):
+        make = getattr(kernel, "link_functional", None)
+        if make is None:
+            raise ValueError(
+                f"criterion={kernel.name!r}: its kernel has no link functional "
+                "(kernel.link_functional, atlas.criteria.kernels)"
+            )
         if not (np.isfinite(rho) and rho > 0):
             raise ValueError(f"rho={rho!r} out of range: valid (0, inf)")
         if not (0 <= lo < hi <= n - 1):
             raise ValueError(f"links {lo}..{hi} out of range: valid 0 <= lo < hi <= {n - 1}")
-        self.family, self.params, self.rho = family, dict(params), float(rho)
+        self.rho = float(rho)
         self.lo, self.hi, self.dt = int(lo), int(hi), float(dt)
         self.cone = cone  # (speed, margin): ignore links the chain's ends have reached
         self.j = np.arange(self.lo, self.hi)
         self.event = LinkEvent()
-        self.steps = 0
         x0 = self._x(np.asarray(u_init, dtype=float))
-        if family == "incubation":
-            tau = float(params["tau"])
-            m = int(round(tau / dt))
-            if m < 1 or abs(m * dt - tau) > 1e-9 * max(tau, 1.0):
-                raise ValueError(f"tau={tau} must be a positive multiple of dt={dt}")
-            self.m = m
-            if past is None:
-                rows = np.tile(x0, (m + 1, 1))
-            else:  # rows[k] at t = (k - m) dt, k = 0..m (the last is t = 0)
-                rows = np.array([self._x(past((k - m) * dt, n)) for k in range(m + 1)])
-                rows[-1] = x0
-            self.buf = rows  # ring buffer; self.k = row of the newest sample
-            self.k = m
-            self.S = rows.sum(axis=0)
-            self.value_prev = self._window(self.S, rows[self.k], rows[(self.k + 1) % (m + 1)])
-        elif family in ("tuler_butcher", "generalised_tuler_butcher"):
-            self.D = float(params["D"])
-            self.p = float(params.get("p", 2.0))
-            self.damage = np.zeros(x0.size)
-            self.rate_prev = self._rate(x0)
-            self.value_prev = self.damage.copy()
-        else:
-            self.value_prev = np.abs(x0)
+        past_x = None if past is None else (lambda t: self._x(past(t, n)))
+        self.functional = make(self.rho, x0, self.dt, past_x)
+        self.value_prev = self.functional.value
 
-    # ---- functionals ----------------------------------------------------------------------
     def _x(self, u):
         return u[self.lo + 1 : self.hi + 1] - u[self.lo : self.hi]
 
     @property
     def threshold(self) -> float:
-        """Failure level of the monitored value: u_h = rho u_s (brittle, IT) or D (TB)."""
-        return self.rho if self.family in ("brittle", "incubation") else self.D
-
-    def _window(self, S, newest, oldest):
-        # |(1/tau) int x| with the trapezoid rule on m + 1 samples
-        return np.abs(S - 0.5 * (newest + oldest)) / self.m
-
-    def _rate(self, x):
-        return np.maximum(np.abs(x) / self.rho - 1.0, 0.0) ** self.p
+        """Failure level of the monitored value (u_h = rho u_s for brittle and IT, D for TB)."""
+        return self.functional.level
 
     def update(self, u, t, tip):
         """The state at the end of a full step (time t); records the first event and the peak."""
-        x = self._x(u)
-        if self.family == "incubation":
-            rows = self.m + 1
-            k1 = (self.k + 1) % rows  # the oldest row: replaced by the newest sample
-            self.S += x - self.buf[k1]
-            self.buf[k1] = x
-            self.k = k1
-            self.steps += 1
-            if self.steps % 4096 == 0:  # re-sum against round-off
-                self.S = self.buf.sum(axis=0)
-            value = self._window(self.S, x, self.buf[(k1 + 1) % rows])
-        elif self.family in ("tuler_butcher", "generalised_tuler_butcher"):
-            rate = self._rate(x)
-            self.damage += 0.5 * self.dt * (rate + self.rate_prev)
-            self.rate_prev = rate
-            value = self.damage.copy()
-        else:
-            value = np.abs(x)
+        value = self.functional.update(self._x(u))
         level = self.threshold
         prev_all, self.value_prev = self.value_prev, value
         if self.cone is not None:
@@ -305,7 +264,15 @@ class MonitoredKernel:
     def step_multiple(self):
         return self.inner.step_multiple
 
-    compiled = None  # the NumPy engine runs it
+    @property
+    def memory(self):
+        return getattr(self.inner, "memory", 0.0)
+
+    @property
+    def failure_opening_floor(self):
+        return getattr(self.inner, "failure_opening_floor", None)
+
+    # no compiled_state: the NumPy engine runs it
 
     def build(self, n, u_init, dt, past=None):
         past = self.past if past is None else past
@@ -316,10 +283,8 @@ class MonitoredKernel:
             else self.inner.build(n, u_init, dt, past=past)
         )
         lo, hi = self.links if self.links is not None else (self.layers[0], n - 1 - self.layers[1])
-        family = getattr(self.inner, "family", self.inner.name)
         self.monitor = LinkMonitor(
-            family,
-            self.inner.params,
+            self.inner,
             self.rho,
             n,
             u_init,

@@ -22,11 +22,12 @@ import time
 import numpy as np
 from numba import njit
 
+from atlas.criteria import compiled as protocol
+from atlas.criteria.compiled import hermite_scalar as _hermite
 from atlas.simulation.events import N_BISECT, N_SCAN
-from atlas.simulation.kernels import FAMILY_CODES, damage_past, incubation_past, structural_past
 from atlas.simulation.model import ChainModel
 from atlas.simulation.settings import SimulationSettings
-from atlas.simulation.stepper import finish_result, initial_state
+from atlas.simulation.stepper import finish_result, initial_state, step_for_kernel
 from atlas.simulation.stopping import ARREST_EVERY, STOP_REASONS, arrested, settled, stop_parameters
 
 _settled = njit(cache=True)(settled)  # the NumPy engine's own source, compiled
@@ -34,21 +35,6 @@ _arrested = njit(cache=True)(arrested)
 
 __all__ = ["compile_all", "run_numba"]
 
-BRITTLE, INCUBATION, REINTEGRATE, TULER_BUTCHER, STRUCTURAL, PSEUDO = (
-    FAMILY_CODES[k]
-    for k in (
-        "brittle",
-        "incubation",
-        "incubation_reintegrate",
-        "tuler_butcher",
-        "structural_temporal",
-        "incubation_pseudo",
-    )
-)
-RESUM = 4096  # ring-buffer window sums are re-summed this often (round-off), as in NumPy
-V_FLOOR = 0.05  # structural_temporal: lowest speed estimate (kernels.StructuralTemporalState)
-GRACE = 1.5  # pseudo scheme: relaxation of the speed estimate (kernels.PseudoState.advance)
-PSI_FLOOR = 1e-3
 # Flush to zero: |u|, |v|, |a| below TINY (in u_s, u_s v_c, ...) are set to 0 in the band of
 # FLUSH_BAND masses below the active extent after every step (and on the whole active part
 # every FLUSH_EVERY steps). The precursor ahead of the physical wave front decays by orders of
@@ -60,18 +46,6 @@ PSI_FLOOR = 1e-3
 TINY = 1e-200
 FLUSH_BAND = 64
 FLUSH_EVERY = 1024
-
-
-@njit(cache=True, inline="always")
-def _hermite(theta, g0, d0, g1, d1):
-    t2 = theta * theta
-    t3 = t2 * theta
-    return (
-        (2 * t3 - 3 * t2 + 1) * g0
-        + (t3 - 2 * t2 + theta) * d0
-        + (-2 * t3 + 3 * t2) * g1
-        + (t3 - t2) * d1
-    )
 
 
 @njit(cache=True)
@@ -192,277 +166,6 @@ def _initial_extent(u, v, a):
     return int(nz[-1]) + 1 if nz.size else 0
 
 
-@njit(cache=True, inline="always")
-def _signal(family, weights, u, i):
-    return u[i]
-
-
-@njit(cache=True)
-def _st_row(j, want_d, lo, hi, step, C, D, C_new, D_new, u_init, pC, pD, dt, tmp):
-    """C or D at grid time t_j as a 1-D array over the bonds (kernels.StructuralTemporalState
-    ._row): a buffer row, the trial values (j = step + 1), or the rest history before t = 0
-    (written into ``tmp`` on [lo, hi)) or the given past (pC, pD at t = -q dt, rows q; a 1 x 1
-    dummy when the run has none)."""
-    if j < 0:
-        if pC.shape[0] > 1:  # the given past (kernels.structural_past): row -j
-            return pD[-j] if want_d else pC[-j]
-        t = j * dt
-        c = 0.5 * t * t if want_d else t
-        for i in range(lo, hi):
-            tmp[i] = u_init[i] * c
-        return tmp
-    if j == step + 1:
-        return D_new if want_d else C_new
-    R = C.shape[0]
-    return D[j % R] if want_d else C[j % R]
-
-
-@njit(cache=True)
-def _st_add_at(
-    time_, want_d, sign, lo, hi, acc, step, C, D, C_new, D_new, u_init, pC, pD, dt, tmps
-):
-    """acc += sign * (D by Hermite on (D, C), or C linearly) at an arbitrary past time."""
-    q = time_ / dt
-    j = math.floor(q + 1e-12)
-    f = q - j
-    if abs(f) < 1e-12:
-        r = _st_row(j, want_d, lo, hi, step, C, D, C_new, D_new, u_init, pC, pD, dt, tmps[0])
-        for i in range(lo, hi):
-            acc[i] += sign * r[i]
-        return
-    c0 = _st_row(j, False, lo, hi, step, C, D, C_new, D_new, u_init, pC, pD, dt, tmps[0])
-    c1 = _st_row(j + 1, False, lo, hi, step, C, D, C_new, D_new, u_init, pC, pD, dt, tmps[1])
-    if not want_d:
-        for i in range(lo, hi):
-            acc[i] += sign * (c0[i] + f * (c1[i] - c0[i]))
-        return
-    d0 = _st_row(j, True, lo, hi, step, C, D, C_new, D_new, u_init, pC, pD, dt, tmps[2])
-    d1 = _st_row(j + 1, True, lo, hi, step, C, D, C_new, D_new, u_init, pC, pD, dt, tmps[3])
-    for i in range(lo, hi):
-        acc[i] += sign * _hermite(f, d0[i], c0[i] * dt, d1[i], c1[i] * dt)
-
-
-@njit(cache=True)
-def _st_window(
-    n_end, want_d, lo, hi, acc, step, C, D, C_new, D_new, u_init, pC, pD, dt, m, tau, ell, tmps
-):
-    """acc[lo:hi] = D(t) - D(t - tau) - D(t - l) + D(t - tau - l) (or the same of C), in the
-    order of the NumPy kernel's operations, t = t_{n_end}."""
-    t = n_end * dt
-    r0 = _st_row(n_end, want_d, lo, hi, step, C, D, C_new, D_new, u_init, pC, pD, dt, tmps[0])
-    for i in range(lo, hi):
-        acc[i] = r0[i]
-    r1 = _st_row(n_end - m, want_d, lo, hi, step, C, D, C_new, D_new, u_init, pC, pD, dt, tmps[1])
-    for i in range(lo, hi):
-        acc[i] -= r1[i]
-    _st_add_at(
-        t - ell, want_d, -1.0, lo, hi, acc, step, C, D, C_new, D_new, u_init, pC, pD, dt, tmps
-    )
-    _st_add_at(
-        t - tau - ell, want_d, 1.0, lo, hi, acc, step, C, D, C_new, D_new, u_init, pC, pD, dt, tmps
-    )
-
-
-@njit(cache=True)
-def _st_trial(
-    lo,
-    hi,
-    u,
-    g_new,
-    C,
-    D,
-    C_new,
-    D_new,
-    u_prev,
-    u_init,
-    pC,
-    pD,
-    step,
-    dt,
-    m,
-    tau,
-    d,
-    v_est,
-    tmps,
-    top,
-):
-    """top: the active extent (the running integrals of masses at rest stay 0)."""
-    N = top
-    R = C.shape[0]
-    k = step % R
-    for i in range(lo, N):
-        C0 = C[k, i]
-        D0 = D[k, i]
-        up = u_prev[i]
-        un = u[i]
-        cn = C0 + 0.5 * dt * (up + un)
-        C_new[i] = cn
-        D_new[i] = D0 + 0.5 * dt * (C0 + cn) + (dt * dt / 12.0) * (up - un)
-    ell = d / v_est
-    scale = tau * ell
-    _st_window(
-        step + 1,
-        True,
-        lo,
-        hi,
-        g_new,
-        step,
-        C,
-        D,
-        C_new,
-        D_new,
-        u_init,
-        pC,
-        pD,
-        dt,
-        m,
-        tau,
-        ell,
-        tmps,
-    )
-    gmax = -np.inf
-    for i in range(lo, hi):
-        x = g_new[i] / scale - 1.0
-        g_new[i] = x
-        if x > gmax:
-            gmax = x
-    return gmax
-
-
-@njit(cache=True)
-def _st_start_end(i, C, D, C_new, D_new, u_init, pC, pD, step, dt, m, tau, d, v_est, tmps, acc):
-    ell = d / v_est
-    scale = tau * ell
-    _st_window(
-        step, True, i, i + 1, acc, step, C, D, C_new, D_new, u_init, pC, pD, dt, m, tau, ell, tmps
-    )
-    x = acc[i]
-    _st_window(
-        step, False, i, i + 1, acc, step, C, D, C_new, D_new, u_init, pC, pD, dt, m, tau, ell, tmps
-    )
-    dx = acc[i]
-    _st_window(
-        step + 1,
-        False,
-        i,
-        i + 1,
-        acc,
-        step,
-        C,
-        D,
-        C_new,
-        D_new,
-        u_init,
-        pC,
-        pD,
-        dt,
-        m,
-        tau,
-        ell,
-        tmps,
-    )
-    dx1 = acc[i]
-    return x / scale - 1.0, dx / scale * dt, dx1 / scale * dt
-
-
-@njit(cache=True, inline="always")
-def _rate(p, x):
-    r = x - 1.0
-    if r < 0.0:
-        r = 0.0
-    if p == 2.0:
-        return r * r
-    return r**p
-
-
-@njit(cache=True)
-def _trial(
-    family,
-    lo,
-    hi,
-    u,
-    g_new,
-    threshold,
-    buf,
-    k_row,
-    S,
-    S_new,
-    g,
-    c_m,
-    weights,
-    sig,
-    p,
-    half_dt,
-    rate,
-    rate_new,
-):
-    """g at the end of the step on [lo, hi) into g_new[lo:hi]; returns 0 if some g >= 0, else
-    -1 (a flag, not the max: the max reduction of floats does not vectorise, the flag does)."""
-    gmax = -1.0
-    if family == BRITTLE or family == PSEUDO:
-        for i in range(lo, hi):
-            x = u[i] - threshold
-            g_new[i] = x
-            if x >= 0.0:
-                gmax = 0.0
-    elif family == TULER_BUTCHER:
-        for i in range(lo, hi):
-            r = _rate(p, u[i])
-            rate_new[i] = r
-            x = (rate[i] + r) * half_dt + g[i]
-            g_new[i] = x
-            if x >= 0.0:
-                gmax = 0.0
-    else:
-        R = buf.shape[0]
-        out_k = (k_row + 1) % R
-        end_k = (k_row + 2) % R
-        if family == REINTEGRATE:
-            # re-sum the window row by row (the order of np.sum over axis 0), O(m) per bond
-            for i in range(lo, hi):
-                S_new[i] = buf[0, i]
-            for r in range(1, R):
-                for i in range(lo, hi):
-                    S_new[i] += buf[r, i]
-        for i in range(lo, hi):
-            s = _signal(family, weights, u, i)
-            sig[i] = s
-            Sn = S_new[i] if family == REINTEGRATE else S[i]
-            Sn -= buf[out_k, i]
-            Sn += s
-            S_new[i] = Sn
-            x = (s + buf[end_k, i]) * -0.5
-            x += Sn
-            x -= c_m
-            g_new[i] = x
-            if x >= 0.0:
-                gmax = 0.0
-    return gmax
-
-
-@njit(cache=True)
-def _start_end(family, i, u0b, v0b, u, v, dt, threshold, buf, k_row, g, weights, p, rate):
-    """(g0, dg0, dg1) of bond i: functional and derivatives (times dt) at the step's ends."""
-    if family == BRITTLE or family == PSEUDO:
-        return u0b[i] - threshold, v0b[i] * dt, v[i] * dt
-    if family == TULER_BUTCHER:
-        return g[i], rate[i] * dt, _rate(p, u[i]) * dt
-    R = buf.shape[0]
-    s0 = _signal(family, weights, u0b, i)
-    s1 = _signal(family, weights, u, i)
-    return g[i], s0 - buf[(k_row + 1) % R, i], s1 - buf[(k_row + 2) % R, i]
-
-
-@njit(cache=True)
-def _set_speed(speed, v_grid, psi_grid):
-    if speed < v_grid[0]:
-        speed = v_grid[0]
-    if speed > v_grid[-1]:
-        speed = v_grid[-1]
-    q = np.interp(speed, v_grid, psi_grid)
-    return 1.0 / max(q, PSI_FLOOR)
-
-
 @njit(cache=True)
 def _loop(
     u,
@@ -485,27 +188,7 @@ def _loop(
     win,
     right_stop,
     max_failures,
-    family,
-    fparams,
-    weights,
-    v_grid,
-    psi_grid,
-    span,
-    buf,
-    S,
-    S_new,
-    g,
-    g_new,
-    rate,
-    rate_new,
-    st_C,
-    st_D,
-    st_Cn,
-    st_Dn,
-    st_up,
-    st_ui,
-    st_pC,
-    st_pD,
+    cs,
     C,
     early,
     settle_tol,
@@ -527,7 +210,6 @@ def _loop(
     n_checked = 0
     active_steps = 0
     fk = np.empty(kv.size)
-    sig = np.zeros(N)
     fail_i = np.empty(N, dtype=np.int64)
     fail_t = np.empty(N)
     fail_u = np.empty(N)
@@ -537,19 +219,6 @@ def _loop(
     ev_theta = np.empty(N)
     order = np.empty(N, dtype=np.int64)
     cross = np.empty(N, dtype=np.int64)
-    threshold = 1.0
-    v_last = -1.0  # pseudo: < 0 means no estimate yet
-    t_last = 0.0
-    p = fparams[1]
-    half_dt = 0.5 * dt
-    c_m = fparams[2]
-    k_row = 0
-    count = 0
-    st_tau, st_d, st_m = fparams[0], fparams[3], int(fparams[4])
-    st_step = 0
-    v_est = fparams[5]  # structural_temporal: crack speed estimate (1, or the past's speed)
-    st_tmp = np.zeros((4, N))  # rest-history rows (_st_row)
-    st_acc = np.zeros(N)
     tip = n0
     t = 0.0
     beyond = 0.0
@@ -557,13 +226,7 @@ def _loop(
     for step in range(n_steps):
         lo = tip
         hi = min(N, lo + win)
-        if (family == PSEUDO or family == STRUCTURAL) and v_last >= 0.0:
-            wait = (t + dt) - t_last
-            if wait * v_last > GRACE:
-                if family == PSEUDO:
-                    threshold = _set_speed(GRACE / wait, v_grid, psi_grid)
-                else:
-                    v_est = min(max(GRACE / wait, V_FLOOR), 1.0)
+        cs = protocol.advance(cs, t + dt)
         # the step goes into the spare buffers; after the swap u0b, v0b, a0b hold its start
         C = _substep(u, v, a, u0b, v0b, a0b, diag, gamma, site, fload, kv, fk, g_idx, g_c, dt, C)
         active_steps += C
@@ -582,61 +245,17 @@ def _loop(
         # criterion state in the reference too (g = u - u_s, the window sums and the damage of
         # u = 0 do not change), so skipping it is exact
         hc = min(hi, C)
-        if family == STRUCTURAL:
-            gmax = _st_trial(
-                lo,
-                hc,
-                u,
-                g_new,
-                st_C,
-                st_D,
-                st_Cn,
-                st_Dn,
-                st_up,
-                st_ui,
-                st_pC,
-                st_pD,
-                st_step,
-                dt,
-                st_m,
-                st_tau,
-                st_d,
-                v_est,
-                st_tmp,
-                C,
-            )
-        else:
-            gmax = _trial(
-                family,
-                lo,
-                hc,
-                u,
-                g_new,
-                threshold,
-                buf,
-                k_row,
-                S,
-                S_new,
-                g,
-                c_m,
-                weights,
-                sig,
-                p,
-                half_dt,
-                rate,
-                rate_new,
-            )
+        gmax, g = protocol.trial(cs, lo, hc, C, u)
         n_cross = 0
         if hc > lo and gmax >= 0:
             for i in range(lo, hc):
-                if g_new[i] >= 0 and intact[i]:
+                if g[i] >= 0 and intact[i]:
                     cross[n_cross] = i
                     n_cross += 1
         n_ev = 0
         placed_n = -1
         placed_tip = 0
-        threshold0 = threshold
-        v_est0 = v_est
+        cs0 = cs  # the criterion state at the step's start (a replay restores from it)
         while n_cross > 0:
             theta_max = -1.0
             for e in range(n_ev):
@@ -652,30 +271,8 @@ def _loop(
                         break
                 if known:
                     continue
-                if family == STRUCTURAL:
-                    g0, d0, d1 = _st_start_end(
-                        i,
-                        st_C,
-                        st_D,
-                        st_Cn,
-                        st_Dn,
-                        st_ui,
-                        st_pC,
-                        st_pD,
-                        st_step,
-                        dt,
-                        st_m,
-                        st_tau,
-                        st_d,
-                        v_est,
-                        st_tmp,
-                        st_acc,
-                    )
-                else:
-                    g0, d0, d1 = _start_end(
-                        family, i, u0b, v0b, u, v, dt, threshold, buf, k_row, g, weights, p, rate
-                    )
-                th = _first_root(g0, d0, g_new[i], d1)
+                g0, d0, d1 = protocol.start_end(cs, i, u0b, v0b, u, v, dt)
+                th = _first_root(g0, d0, g[i], d1)
                 if n_before > 0 and th < theta_max:
                     th = theta_max
                 ev_bond[n_ev] = i
@@ -692,8 +289,7 @@ def _loop(
                 tip = placed_tip
             placed_n = n_fail
             placed_tip = tip
-            threshold = threshold0
-            v_est = v_est0
+            cs = protocol.restore(cs, cs0)
             # stable sort of the events by theta (ties keep the order of discovery)
             for e in range(n_ev):
                 order[e] = e
@@ -744,17 +340,7 @@ def _loop(
                 n_fail += 1
                 while tip < N and not intact[tip]:
                     tip += 1
-                if (family == PSEUDO or family == STRUCTURAL) and n_fail >= 2:
-                    nn = min(span, n_fail - 1)
-                    i1 = fail_i[n_fail - 1 - nn]
-                    t1 = fail_t[n_fail - 1 - nn]
-                    t_last = tf
-                    if tf > t1:
-                        v_last = abs(i - i1) / (tf - t1)
-                        if family == PSEUDO:
-                            threshold = _set_speed(v_last, v_grid, psi_grid)
-                        else:
-                            v_est = min(max(v_last, V_FLOOR), 1.0)
+                cs = protocol.on_failure(cs, i, tf, fail_i, fail_t, n_fail)
                 if matched and n_fail > 10:
                     i1 = fail_i[n_fail - 11]
                     t1 = fail_t[n_fail - 11]
@@ -780,82 +366,13 @@ def _loop(
                     C,
                 )
             hc = min(hi, C)
-            if family == STRUCTURAL:
-                gmax = _st_trial(
-                    lo,
-                    hc,
-                    u,
-                    g_new,
-                    st_C,
-                    st_D,
-                    st_Cn,
-                    st_Dn,
-                    st_up,
-                    st_ui,
-                    st_pC,
-                    st_pD,
-                    st_step,
-                    dt,
-                    st_m,
-                    st_tau,
-                    st_d,
-                    v_est,
-                    st_tmp,
-                    C,
-                )
-            else:
-                gmax = _trial(
-                    family,
-                    lo,
-                    hc,
-                    u,
-                    g_new,
-                    threshold,
-                    buf,
-                    k_row,
-                    S,
-                    S_new,
-                    g,
-                    c_m,
-                    weights,
-                    sig,
-                    p,
-                    half_dt,
-                    rate,
-                    rate_new,
-                )
+            gmax, g = protocol.trial(cs, lo, hc, C, u)
             n_cross = 0
             for i in range(lo, hc):
-                if g_new[i] >= 0 and intact[i]:
+                if g[i] >= 0 and intact[i]:
                     cross[n_cross] = i
                     n_cross += 1
-        # commit the step
-        if family == TULER_BUTCHER:
-            rate, rate_new = rate_new, rate
-            g, g_new = g_new, g
-        elif family == STRUCTURAL:
-            R = st_C.shape[0]
-            k1 = (st_step + 1) % R
-            for i in range(lo, C):
-                st_C[k1, i] = st_Cn[i]
-                st_D[k1, i] = st_Dn[i]
-                st_up[i] = u[i]
-            st_step += 1
-        elif family == INCUBATION or family == REINTEGRATE:
-            R = buf.shape[0]
-            k1 = (k_row + 1) % R
-            for i in range(lo, hi):
-                buf[k1, i] = sig[i]
-            S, S_new = S_new, S
-            g, g_new = g_new, g
-            k_row = k1
-            count += 1
-            if family != REINTEGRATE and count % RESUM == 0:
-                for i in range(lo, hi):
-                    acc = buf[0, i]
-                    for r in range(1, R):
-                        acc += buf[r, i]
-                    S[i] = acc
+        cs = protocol.commit(cs, lo, hi, C, u)
         t = (step + 1) * dt
         mass_steps += N
         if tip >= right_stop:
@@ -890,89 +407,6 @@ def _loop(
     )
 
 
-def _kernel_arrays(kernel, N, u_init, dt, past=None):
-    """Family code, float parameters and the state arrays of the compiled kernel; ``past``:
-    the displacements at t <= 0 (kernels module docstring), through the same helpers as the
-    NumPy states (``kernels.incubation_past``, ``damage_past``, ``structural_past``), so the
-    two engines start from the same bits."""
-    family, params = kernel.compiled
-    dummy2 = np.zeros((1, 1))
-    dummy = np.zeros(1)
-    fparams = np.zeros(6)  # [tau, p, m u_s, d, m, first speed estimate (structural)]
-    fparams[5] = 1.0
-    weights = np.ones(1)
-    v_grid, psi_grid = np.array([0.0, 1.0]), np.array([1.0, 1.0])
-    span = int(params.get("span", 1))
-    buf, S, S_new, g, g_new = dummy2, dummy, dummy, np.zeros(N), np.zeros(N)
-    rate, rate_new = dummy, dummy
-    st = (dummy2, dummy2, dummy, dummy, dummy, dummy, dummy2, dummy2)
-    if family in (INCUBATION, REINTEGRATE, STRUCTURAL):
-        tau = float(params["tau"])
-        m = int(round(tau / dt))
-        if m < 1 or abs(m * dt - tau) > 1e-9 * max(tau, 1.0):
-            raise ValueError(f"tau={tau} must be a positive multiple of dt={dt}")
-        fparams[0], fparams[4] = tau, m
-    if family in (INCUBATION, REINTEGRATE):
-        fparams[2] = m * 1.0
-        if past is None:
-            s_init = np.array(u_init, dtype=float)
-            buf = np.tile(s_init, (m + 1, 1))
-            S = (m + 1) * s_init
-            g = S - s_init - fparams[2]
-        else:
-            buf, S, g = incubation_past(past, N, u_init, dt, m)
-        S_new = S.copy()
-        g_new = g.copy()
-    elif family == STRUCTURAL:
-        d = float(params["d"])
-        fparams[3] = d
-        rows = m + int(math.ceil(d / (V_FLOOR * dt))) + 4  # as StructuralTemporalState
-        u0 = np.array(u_init, dtype=float)
-        pC = pD = dummy2
-        if past is not None:
-            pC, pD = structural_past(past, N, u0, dt, rows)
-            if getattr(past, "speed", None) is not None:
-                fparams[5] = min(max(float(past.speed), V_FLOOR), 1.0)
-        st = (
-            np.zeros((rows, N)),
-            np.zeros((rows, N)),
-            np.zeros(N),
-            np.zeros(N),
-            u0.copy(),
-            u0,
-            pC,
-            pD,
-        )
-    elif family == TULER_BUTCHER:
-        p = float(params.get("p", 2.0))
-        fparams[1] = p
-        g = np.full(N, -float(params["D"]))
-        if past is not None:
-            g = damage_past(past, N, u_init, p) - float(params["D"])
-        g_new = g.copy()
-        r = np.maximum(np.asarray(u_init, dtype=float) - 1.0, 0.0)
-        rate = r * r if p == 2.0 else np.power(r, p)
-        rate_new = rate.copy()
-    elif family == PSEUDO:
-        v_grid, psi_grid = (np.ascontiguousarray(x, dtype=float) for x in kernel.table)
-    return (
-        family,
-        fparams,
-        weights,
-        v_grid,
-        psi_grid,
-        span,
-        buf,
-        S,
-        S_new,
-        g,
-        g_new,
-        rate,
-        rate_new,
-        *st,
-    )
-
-
 def run_numba(s: SimulationSettings, kernel, past=None):
     """Run one simulation with the compiled engine (``s.dt`` already fits the kernel);
     ``past(t, n)``: the displacements before t = 0 (kernels module docstring), None: rest."""
@@ -980,7 +414,7 @@ def run_numba(s: SimulationSettings, kernel, past=None):
     model = ChainModel.from_settings(s)
     u, v = initial_state(s)
     a = model.initial_acceleration(u, v)
-    state = _kernel_arrays(kernel, N, u, dt, past)
+    cs = kernel.compiled_state(N, u, dt, past)
     n_steps = int(math.ceil(s.steps_end / dt - 1e-9))
     win = N if s.window is None else int(s.window)
     quiet_min, u_fail, site_stop, echo0, c_w = stop_parameters(s, kernel)
@@ -1008,7 +442,7 @@ def run_numba(s: SimulationSettings, kernel, past=None):
         win,
         N - s.right_layer - s.stop_margin,
         int(s.max_failures or 0),
-        *state,
+        cs,
         extent,
         bool(s.early_stop),
         float(s.settle_tol),
@@ -1046,8 +480,9 @@ def run_numba(s: SimulationSettings, kernel, past=None):
 
 
 def compile_all() -> None:
-    """Compile (or load from the cache) the engine for every family: a tiny run of each."""
-    from atlas.simulation.kernels import kernel_for
+    """Compile (or load from the cache) the engine for every registered criterion with a
+    compiled kernel: a tiny run of each at its ``kernel_example()``."""
+    from atlas.criteria.registry import get_criterion, registered
 
     kw = dict(
         force=3.0,
@@ -1060,15 +495,11 @@ def compile_all() -> None:
         left_layer=2,
         engine="numba",
     )
-    for k in (
-        kernel_for("brittle"),
-        kernel_for("incubation", tau=0.1),
-        kernel_for("incubation_reintegrate", tau=0.1),
-        kernel_for("generalised_tuler_butcher", D=0.1, p=3.0),
-        kernel_for("structural_temporal", tau=0.1, d=0.5),
-        kernel_for("incubation_pseudo", tau=1.0, psi=(np.array([0.1, 0.9]), np.ones(2))),
-    ):
-        run_numba(SimulationSettings(**kw), k)
+    for name in registered():
+        kernel = get_criterion(name).kernel_example()
+        if kernel is not None and callable(getattr(kernel, "compiled_state", None)):
+            settings = SimulationSettings(**kw)
+            run_numba(settings.with_dt(step_for_kernel(settings.dt, kernel)), kernel)
 
 
 @njit(cache=True)

@@ -299,7 +299,7 @@ def finish_result(
         t_end=t,
         tension_end=s.tension_end if s.load == "far_field_tension" else None,
         prescribed_start=prescribed_start,
-        pseudo_span=params.get("span") if kernel.name == "incubation_pseudo" else None,
+        pseudo_span=params.get("span"),
         snapshots=snapshots,
         max_u_beyond_window=beyond,
         criterion_wall_s=crit_time,

@@ -114,18 +114,12 @@ def arrested(t, fail_t, n, u, v, intact, tip, site, quiet_min, u_fail):
 
 def stop_parameters(settings, kernel) -> tuple:
     """(quiet_min, u_fail, site, echo0, c) of a run: arrest_quiet + the criterion's memory
-    tau; the lowest opening at which the kernel can fail (a kernel may declare
-    ``failure_opening_floor``; the pseudo-instantaneous IT: u_s/max Psi of its table; otherwise
-    u_s = 1); the load site; the echo offset 2 n0 and the long-wave speed of the settle rule."""
-    params = dict(getattr(kernel, "params", {}) or {})
-    memory = float(params.get("tau") or 0.0)
+    (``kernel.memory``, tau; 0 if it declares none); the lowest opening at which the kernel can
+    fail (``kernel.failure_opening_floor``; u_s = 1 if it declares none); the load site; the echo
+    offset 2 n0 and the long-wave speed of the settle rule."""
+    memory = float(getattr(kernel, "memory", 0.0) or 0.0)
     u_fail = getattr(kernel, "failure_opening_floor", None)
-    if u_fail is None:
-        u_fail = 1.0
-        table = getattr(kernel, "table", None)
-        if getattr(kernel, "name", "") == "incubation_pseudo" and table is not None:
-            u_fail = 1.0 / max(float(max(table[1])), 1e-3)  # PseudoState's psi_floor
-            u_fail = min(u_fail, 1.0)
+    u_fail = 1.0 if u_fail is None else u_fail
     site = settings.load_site if settings.load == "remote_point_force" else 0
     return (
         float(settings.arrest_quiet) + memory,

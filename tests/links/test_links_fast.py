@@ -1,6 +1,7 @@
-"""The vectorised horizontal-link path (what the stages write as ``link_strength_needed``)
-against the per-speed reference path of atlas.links.strength, an independent dense evaluation, and
-the brittle closed route sup_eta |w(eta + 1) - w(eta)|.
+"""The horizontal-link functionals (the criteria's ``link_demand`` on ``LinkHistory``'s
+vectorised numerics, what the stages write as ``link_strength_needed``) against the slow
+reference path (tests/links/oracle.py), an independent dense evaluation, and the brittle closed
+route sup_eta |w(eta + 1) - w(eta)|.
 
 Rows as the profiles stage stores them (default grid: eta on [-20, 40] at step 1/32), from
 ``atlas.profile_summary``. Units: eta in lattice spacings, delta in u0, rho in u_s, tau and D
@@ -13,14 +14,15 @@ import numpy as np
 import pytest
 
 import atlas
+import atlas.criteria.structural_temporal as structural_temporal
 import atlas.links.strength as links
 from atlas.links.strength import (
-    fast_link_demand,
     history_from_rows,
     link_demand,
     link_strength_needed_from_rows,
     link_strength_rows,
 )
+from tests.links import oracle
 
 SPEEDS = (0.03, 0.14, 0.22, 0.275, 0.5, 0.92)
 ETA = np.arange(-20.0, 40.0 + 1e-9, 1.0 / 32.0)
@@ -60,7 +62,7 @@ def _history(s, i):
 @pytest.mark.parametrize(
     "name", ["brittle", "incubation", "tuler_butcher", "generalised_tuler_butcher"]
 )
-def test_fast_path_equals_the_reference_path(rows, name):
+def test_link_demand_equals_the_reference_path(rows, name):
     # Same spline (the batched not-a-knot solve per unit cell gives the reference's
     # coefficients), same screening rule and refinement: only rounding differs, and the golden
     # section stops at a bracket of 6e-7 screening steps (value error ~1e-15). Measured:
@@ -68,8 +70,8 @@ def test_fast_path_equals_the_reference_path(rows, name):
     # room for the order of floating-point sums.
     grid = GRIDS.get(name, {})
     for i in range(len(SPEEDS)):
-        ref = link_demand(name, _history(rows, i), grid)
-        fast = fast_link_demand(name, _history(rows, i), grid)
+        ref = oracle.reference_link_demand(name, _history(rows, i), grid)
+        fast = link_demand(name, _history(rows, i), grid)
         np.testing.assert_allclose(fast, ref, rtol=1e-10, err_msg=f"{name} v={SPEEDS[i]}")
 
 
@@ -78,10 +80,10 @@ def test_generalised_tb_at_p_2_is_tb(rows):
     # (direct sums) and TB's (cumulative sums of |delta|, |delta|^2) differ by rounding only
     for i in range(len(SPEEDS)):
         D = GRIDS["generalised_tuler_butcher"]["D"]
-        g = fast_link_demand(
+        g = link_demand(
             "generalised_tuler_butcher", _history(rows, i), {"D": D, "p": np.array([2.0])}
         )[:, 0]
-        tb = fast_link_demand("tuler_butcher", _history(rows, i), {"D": D})
+        tb = link_demand("tuler_butcher", _history(rows, i), {"D": D})
         np.testing.assert_allclose(g, tb, rtol=1e-12)
 
 
@@ -91,7 +93,7 @@ def _dense_double_mean_sup(h, tau, d, sub=16):
     twice-integrated delta, and the far field (waves times both sinc factors)."""
     hf = h.step / sub
     x = np.arange(h.eta0, h.end + 0.5 * hf, hf)
-    f = h.spline(x)
+    f = oracle.spline(h)(x)
     intf = np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * hf)])
     out = np.empty((tau.size, d.size))
     for b, dd in enumerate(d):
@@ -99,7 +101,7 @@ def _dense_double_mean_sup(h, tau, d, sub=16):
         smooth = (intf[q:] - intf[:-q]) / dd
         K = np.concatenate([[0.0], np.cumsum(0.5 * (smooth[1:] + smooth[:-1]) * hf)])
         xs = x[: smooth.size]
-        far = links._smoothed_far(h, float(dd)).far_sup(h.v * tau)
+        far = h.smoothed(float(dd)).far_sup(h.v * tau)
         for a, L in enumerate(h.v * tau):
             ok = xs + L <= xs[-1]
             m = np.abs(np.interp(xs[ok] + L, xs, K) - K[ok]) / L
@@ -115,25 +117,43 @@ def test_structural_temporal_against_a_dense_double_mean(rows):
     for i in (0, 1, 3, 4):
         h = _history(rows, i)
         g = GRIDS["structural_temporal"]
-        fast = fast_link_demand("structural_temporal", _history(rows, i), g)
+        fast = link_demand("structural_temporal", _history(rows, i), g)
         dense = _dense_double_mean_sup(h, g["tau"], g["d"])
         np.testing.assert_allclose(fast, dense, rtol=5e-5, err_msg=f"v={SPEEDS[i]}")
+
+
+def test_structural_temporal_off_the_grid_step(rows):
+    # d not a multiple of the step (1/32): the smoothed history is resampled at the grid
+    # points and splined per cell (LinkHistory.smoothed), against the reference path's
+    # smoothing by the scipy antiderivative and its stride-1, 40-step window sup. Measured
+    # <= 4.0e-9 relative over the six speeds (the golden sections' different step counts, 14
+    # against 40, and the screening strides: as on the grid step,
+    # test_screening_stride_changes_the_work_not_the_answer); tolerance 1e-7.
+    g = {"tau": np.array([0.05, 1.0, 5.0]), "d": np.array([0.3, 1.01])}
+    for i in (1, 3, 4):
+        h = _history(rows, i)
+        got = link_demand("structural_temporal", h, g)
+        ref = oracle.reference_link_demand("structural_temporal", h, g)
+        np.testing.assert_allclose(got, ref, rtol=TOL_OFF_GRID, err_msg=f"v={SPEEDS[i]}")
+
+
+TOL_OFF_GRID = 1e-7
 
 
 def test_screening_stride_changes_the_work_not_the_answer(rows, monkeypatch):
     # Every screened local maximum within (stride h)^2 max|m''|/8 of the best is refined by
     # golden section on a bracket of two screening steps. The default stride (2) and stride 1
-    # refine to the same maxima up to the refinement's accuracy: ST_GOLDEN_STEPS = 14 leaves
+    # refine to the same maxima up to the refinement's accuracy: LINK_GOLDEN_STEPS = 14 leaves
     # <= 7.4e-9 relative (measured against 24 steps on the default grid), and the strides'
     # own difference on the default grid is <= 2.9e-8 absolute (~2e-8 relative at rho ~ 1.5);
     # tolerance 5e-8. (At stride 4 the lowest speeds' brackets can hold several maxima: low
     # by up to 1.8e-3 at v = 0.02; README note 15.)
     g = GRIDS["structural_temporal"]
     for i in (0, 2, 4):
-        base = fast_link_demand("structural_temporal", _history(rows, i), g)
-        monkeypatch.setattr(links, "ST_STRIDE", 1)
-        fine = fast_link_demand("structural_temporal", _history(rows, i), g)
-        monkeypatch.setattr(links, "ST_STRIDE", 2)
+        base = link_demand("structural_temporal", _history(rows, i), g)
+        monkeypatch.setattr(structural_temporal, "LINK_STRIDE", 1)
+        fine = link_demand("structural_temporal", _history(rows, i), g)
+        monkeypatch.setattr(structural_temporal, "LINK_STRIDE", 2)
         np.testing.assert_allclose(base, fine, rtol=5e-8)
 
 
@@ -225,7 +245,7 @@ def test_candidate_bound_holds_on_its_bracket(rows, i):
     # bracket of two screening steps never exceeds the sample plus the bound. Dense step
     # (4/32)/400, so the dense maximum is within ~1e-8 of the true one below it: the check
     # cannot pass by under-sampling a bound that is too small by more than that.
-    stride = links.ST_STRIDE
+    stride = structural_temporal.LINK_STRIDE
     for d in (0.25, 2.0):
         F = _window_pieces(rows, i, d)
         L = SPEEDS[i] * np.array([0.05, 1.0, 5.0, 10.0])

@@ -8,13 +8,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from atlas.criteria.brittle import Brittle
+from atlas.criteria.brittle import Brittle, BrittleKernel, BrittleState
 from atlas.simulation import (
     kernel_for,
     simulate_chain,
     single_bond_failure_time,
 )
-from atlas.simulation.kernels import BrittleState, Kernel
 
 QUICK = dict(n_masses=400, n0=40, dt=0.02, left_layer=15, right_layer=30, stop_margin=40)
 
@@ -54,10 +53,9 @@ def test_structural_temporal_small_d_is_incubation():
     # (measured 4e-7 and 5e-7 at v = 0.3, 0.5). The simulated speed differs from IT's likewise,
     # ~ (d/2)/(v tau) = 5e-3 at d = 0.01, tau = 2 (measured 4.1e-3): tolerance 1e-2.
     import atlas
-    from atlas.simulation.steady_state import structural_temporal_ratio
 
     for v in (0.3, 0.5):
-        st = structural_temporal_ratio(v, 1.0, 1e-6)[0]
+        st = float(np.squeeze(atlas.psi_structural(v, 1.0, 1e-6)))
         assert st == pytest.approx(float(np.squeeze(atlas.psi(v, 1.0))), rel=2e-6)
     kw = dict(QUICK, t_end=800.0, engine="numba")
     a = simulate_chain(3.0, criterion="incubation", tau=2.0, **kw).observables()
@@ -68,7 +66,7 @@ def test_structural_temporal_small_d_is_incubation():
 
 
 # ---------------------------------------------------------------------------------------------
-# the kernel protocol: a criterion's own kernel() comes first
+# the kernel protocol: a criterion's kernel() hook is the simulator's only way to it
 # ---------------------------------------------------------------------------------------------
 class _HalfStrength(BrittleState):
     """Brittle at u = 1/2 u_s (a user's kernel state: NumPy only)."""
@@ -88,14 +86,13 @@ class _SoftBrittle(Brittle):
                 "name": "soft_brittle",
                 "params": {},
                 "step_multiple": None,
-                "compiled": None,
                 "build": staticmethod(_HalfStrength),
             },
         )()
 
 
-def test_criterion_kernel_first_then_builtin_table():
-    assert isinstance(kernel_for("brittle"), Kernel)
+def test_the_criterion_kernel_hook_decides():
+    assert isinstance(kernel_for("brittle"), BrittleKernel)
     own = kernel_for(_SoftBrittle())
     assert own.name == "soft_brittle"
     # openings at failure are u_s/2 (Hermite root of a linear-in-time g: round-off)
@@ -104,8 +101,16 @@ def test_criterion_kernel_first_then_builtin_table():
     np.testing.assert_allclose(r.opening, 0.5, atol=1e-5)
     with pytest.raises(ValueError, match="no compiled kernel"):
         simulate_chain(1.5, criterion=_SoftBrittle(), engine="numba", t_end=50.0, **QUICK)
-    # a registered criterion without a kernel of its own falls back to the built-in table
-    assert kernel_for(Brittle()).name == "brittle"
+
+    # a criterion without a kernel is refused by name
+    class _NoKernel(Brittle):
+        name = "no_kernel"
+
+        def kernel(self, **params):
+            return None
+
+    with pytest.raises(ValueError, match="no_kernel.*no simulator kernel"):
+        kernel_for(_NoKernel())
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1,0 +1,256 @@
+"""Compiled structural-temporal kernel: the running integrals C = int u, D = int C per bond and
+the window combination of D at t, t - tau, t - l, t - tau - l, l = d/v~
+(``atlas.criteria.structural_temporal.StructuralTemporalState``, operation for operation)."""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+import numpy as np
+from numba import njit
+
+from atlas.criteria.compiled import hermite_scalar, register_compiled
+from atlas.criteria.structural_temporal import GRACE, V_FLOOR
+
+#: C, D (rows, n): ring of the integrals, row j % rows at t_j; C_new, D_new: the trial values;
+#: u_prev: u at the step's start; u_init: u at t = 0 (the rest history before it); pC, pD: the
+#: given past at t = -q dt (rows q; 1 x 1 when the run has none); tmp (4, n), acc (n): scratch;
+#: g: the trial functional; step: committed steps; m = tau/dt; v_est: the speed estimate,
+#: v_last (< 0: none yet) and t_last its last failure; span: failure intervals of the estimate
+STState = namedtuple(
+    "STState",
+    [
+        "C",
+        "D",
+        "C_new",
+        "D_new",
+        "u_prev",
+        "u_init",
+        "pC",
+        "pD",
+        "tmp",
+        "acc",
+        "g",
+        "step",
+        "dt",
+        "m",
+        "tau",
+        "d",
+        "v_est",
+        "v_last",
+        "t_last",
+        "span",
+    ],
+)
+
+
+def state(n, u_init, dt, m, tau, d, span, rows, pC=None, pD=None, speed=1.0) -> STState:
+    dummy = np.zeros((1, 1))
+    return STState(
+        np.zeros((rows, n)),
+        np.zeros((rows, n)),
+        np.zeros(n),
+        np.zeros(n),
+        u_init.copy(),
+        u_init,
+        dummy if pC is None else pC,
+        dummy if pD is None else pD,
+        np.zeros((4, n)),
+        np.zeros(n),
+        np.zeros(n),
+        0,
+        float(dt),
+        int(m),
+        float(tau),
+        float(d),
+        float(speed),
+        -1.0,
+        0.0,
+        int(span),
+    )
+
+
+@njit(cache=True, inline="always")
+def _with(cs, step, v_est, v_last, t_last):
+    """cs with new scalars (numba's namedtuples have no _replace)."""
+    return STState(
+        cs.C,
+        cs.D,
+        cs.C_new,
+        cs.D_new,
+        cs.u_prev,
+        cs.u_init,
+        cs.pC,
+        cs.pD,
+        cs.tmp,
+        cs.acc,
+        cs.g,
+        step,
+        cs.dt,
+        cs.m,
+        cs.tau,
+        cs.d,
+        v_est,
+        v_last,
+        t_last,
+        cs.span,
+    )
+
+
+@njit(cache=True)
+def _row(cs, j, want_d, lo, hi, tmp):
+    """C or D at grid time t_j as a 1-D array over the bonds: a ring row, the trial values
+    (j = step + 1), or the rest history before t = 0 (written into ``tmp`` on [lo, hi)) or the
+    given past (rows -j of pC, pD)."""
+    if j < 0:
+        if cs.pC.shape[0] > 1:  # the given past (structural_past): row -j
+            return cs.pD[-j] if want_d else cs.pC[-j]
+        t = j * cs.dt
+        c = 0.5 * t * t if want_d else t
+        u_init = cs.u_init
+        for i in range(lo, hi):
+            tmp[i] = u_init[i] * c
+        return tmp
+    if j == cs.step + 1:
+        return cs.D_new if want_d else cs.C_new
+    R = cs.C.shape[0]
+    return cs.D[j % R] if want_d else cs.C[j % R]
+
+
+@njit(cache=True)
+def _add_at(cs, time_, want_d, sign, lo, hi, acc):
+    """acc += sign * (D by Hermite on (D, C), or C linearly) at an arbitrary past time."""
+    dt = cs.dt
+    tmps = cs.tmp
+    q = time_ / dt
+    j = math.floor(q + 1e-12)
+    f = q - j
+    if abs(f) < 1e-12:
+        r = _row(cs, j, want_d, lo, hi, tmps[0])
+        for i in range(lo, hi):
+            acc[i] += sign * r[i]
+        return
+    c0 = _row(cs, j, False, lo, hi, tmps[0])
+    c1 = _row(cs, j + 1, False, lo, hi, tmps[1])
+    if not want_d:
+        for i in range(lo, hi):
+            acc[i] += sign * (c0[i] + f * (c1[i] - c0[i]))
+        return
+    d0 = _row(cs, j, True, lo, hi, tmps[2])
+    d1 = _row(cs, j + 1, True, lo, hi, tmps[3])
+    for i in range(lo, hi):
+        acc[i] += sign * hermite_scalar(f, d0[i], c0[i] * dt, d1[i], c1[i] * dt)
+
+
+@njit(cache=True)
+def _window(cs, n_end, want_d, lo, hi, acc, ell):
+    """acc[lo:hi] = D(t) - D(t - tau) - D(t - l) + D(t - tau - l) (or the same of C), in the
+    order of the NumPy state's operations, t = t_{n_end}."""
+    t = n_end * cs.dt
+    tmps = cs.tmp
+    r0 = _row(cs, n_end, want_d, lo, hi, tmps[0])
+    for i in range(lo, hi):
+        acc[i] = r0[i]
+    r1 = _row(cs, n_end - cs.m, want_d, lo, hi, tmps[1])
+    for i in range(lo, hi):
+        acc[i] -= r1[i]
+    _add_at(cs, t - ell, want_d, -1.0, lo, hi, acc)
+    _add_at(cs, t - cs.tau - ell, want_d, 1.0, lo, hi, acc)
+
+
+@njit(cache=True)
+def trial(cs, lo, hi, top, u):
+    """The integrals of every mass moving (to the active extent ``top``: those at rest stay 0)
+    and g on [lo, hi)."""
+    dt = cs.dt
+    C, D, C_new, D_new, u_prev = cs.C, cs.D, cs.C_new, cs.D_new, cs.u_prev
+    R = C.shape[0]
+    k = cs.step % R
+    for i in range(lo, top):
+        C0 = C[k, i]
+        D0 = D[k, i]
+        up = u_prev[i]
+        un = u[i]
+        cn = C0 + 0.5 * dt * (up + un)
+        C_new[i] = cn
+        D_new[i] = D0 + 0.5 * dt * (C0 + cn) + (dt * dt / 12.0) * (up - un)
+    ell = cs.d / cs.v_est
+    scale = cs.tau * ell
+    g = cs.g
+    _window(cs, cs.step + 1, True, lo, hi, g, ell)
+    gmax = -np.inf
+    for i in range(lo, hi):
+        x = g[i] / scale - 1.0
+        g[i] = x
+        if x > gmax:
+            gmax = x
+    return gmax, g
+
+
+@njit(cache=True)
+def start_end(cs, i, u0, v0, u, v, dt):
+    ell = cs.d / cs.v_est
+    scale = cs.tau * ell
+    acc = cs.acc
+    _window(cs, cs.step, True, i, i + 1, acc, ell)
+    x = acc[i]
+    _window(cs, cs.step, False, i, i + 1, acc, ell)
+    dx = acc[i]
+    _window(cs, cs.step + 1, False, i, i + 1, acc, ell)
+    dx1 = acc[i]
+    return x / scale - 1.0, dx / scale * dt, dx1 / scale * dt
+
+
+@njit(cache=True)
+def commit(cs, lo, hi, top, u):
+    C, D = cs.C, cs.D
+    R = C.shape[0]
+    k1 = (cs.step + 1) % R
+    C_new, D_new, u_prev = cs.C_new, cs.D_new, cs.u_prev
+    for i in range(lo, top):
+        C[k1, i] = C_new[i]
+        D[k1, i] = D_new[i]
+        u_prev[i] = u[i]
+    return _with(cs, cs.step + 1, cs.v_est, cs.v_last, cs.t_last)
+
+
+@njit(cache=True)
+def advance(cs, t):
+    """Relax v~ while no bond fails (kernels.FailureSpeedEstimate.advance)."""
+    if cs.v_last >= 0.0:
+        wait = t - cs.t_last
+        if wait * cs.v_last > GRACE:
+            return _with(cs, cs.step, min(max(GRACE / wait, V_FLOOR), 1.0), cs.v_last, cs.t_last)
+    return cs
+
+
+@njit(cache=True)
+def on_failure(cs, i, t, fail_i, fail_t, n_fail):
+    """v~ over the last ``span`` failure intervals (kernels.FailureSpeedEstimate.on_failure)."""
+    if n_fail < 2:
+        return cs
+    nn = min(cs.span, n_fail - 1)
+    i1 = fail_i[n_fail - 1 - nn]
+    t1 = fail_t[n_fail - 1 - nn]
+    if t > t1:
+        v_last = abs(i - i1) / (t - t1)
+        return _with(cs, cs.step, min(max(v_last, V_FLOOR), 1.0), v_last, t)
+    return _with(cs, cs.step, cs.v_est, cs.v_last, t)
+
+
+@njit(cache=True)
+def restore(cs, saved):
+    """A replayed step starts from the speed estimate of the step's start."""
+    return _with(cs, cs.step, saved.v_est, cs.v_last, cs.t_last)
+
+
+register_compiled(
+    STState,
+    trial=trial,
+    start_end=start_end,
+    commit=commit,
+    advance=advance,
+    on_failure=on_failure,
+    restore=restore,
+)
