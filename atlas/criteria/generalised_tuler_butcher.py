@@ -21,13 +21,14 @@ the stored samples of (w - Lambda)_+^2 with the Euler-Maclaurin tip term (h^2/12
 evaluated by sorted cumulative sums), so the two cubes agree bit for bit. For p != 2 the same
 trapezoid rule plus a crossing-cell correction: in each cell where w crosses Lambda, w is
 taken linear (exact cell integral instead of the trapezoid's) and the Euler-Maclaurin end term
-of the smooth stretch is added (``_crossing_correction``). This matters for p < 2: the plain
+of the smooth stretch is added (``_crossing_terms``). This matters for p < 2: the plain
 trapezoid errs by O(h^(p+1) |w'|^p) per crossing (~2e-6 at p = 1, h = 1/256), the corrected
 rule by O(h^3 w'') (measured: F_p within 4.3e-8, Lambda within 1.5e-7 of scipy quad on the
 exact profile; exact for a linear w). The sums run directly over the samples and cells above
 min(Lambda) (sorted once), and the root is found by Newton steps (F_p' = -p F_(p-1), the
 corrected rule of order p - 1) safeguarded by the bisection bracket, compiled
-(``_solve_roots``; the same rule as ``_F_p`` to rounding). At non-integer p the
+(``_solve_roots``; D* and D** by the same compiled rule, ``overstretch_levels``; a NumPy form
+of it is the tests' oracle, tests/criteria/gtb_oracle.py). At non-integer p the
 corrected F_p jumps by O(h^(p+1)) (<= ~5e-8) where Lambda passes a sample value, which bounds
 how sharply Lambda(D*) = 1 holds (1e-7).
 """
@@ -35,7 +36,6 @@ how sharply Lambda(D*) = 1 holds (1e-7).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from math import comb
 
 import numpy as np
 from numba import njit
@@ -69,8 +69,6 @@ __all__ = [
 NEWTON_ITERATIONS = 100
 #: nodes of the coarse table that brackets the roots before Newton
 TABLE_NODES = 49
-#: integer exponents up to this one may use the binomial power sums (cancellation grows with p)
-MAX_SUM_POWER = 4
 
 
 def _as_exponent(p) -> np.ndarray:
@@ -107,112 +105,12 @@ def cells_of(s: AheadSamples) -> _Cells:
     return _Cells(top=top[order], rise=rise[order], step=s.step, tip_rise=float(w[1] - w[0]))
 
 
-def _crossing_correction(cells: _Cells, lam: np.ndarray, q: float) -> np.ndarray:
-    """Correction of the trapezoid rule of (w - lam)_+^q for the cells crossing w = lam.
-
-    In a crossing cell (one node above lam by delta, rise Delta) w is taken linear: the exact
-    cell integral h delta^(q+1)/((q+1) Delta) replaces the trapezoid's (h/2) delta^q, and the
-    Euler-Maclaurin end term of the smooth stretch ending (or starting) at the node above,
-    +(h^2/12) q delta^(q-1) |w'| with |w'| ~ Delta/h, is added. Leaves O(h^3 w'') per
-    crossing instead of O(h^(q+1)); exact for linear w. The correction of order q - 1 is the
-    derivative's (d/dlam of order q = -q times order q - 1)."""
-    row, col, d = _crossings(cells, lam)
-    R = cells.rise[col]
-    if q == 0.0:
-        c = d / R - 0.5
-    else:
-        # q < 1 only occurs in Newton's derivative: keep delta^(q-1) bounded there
-        d_low = np.maximum(d, 0.25 * R) if q < 1.0 else d
-        c = d ** (q + 1) / ((q + 1) * R) - 0.5 * d**q + q * d_low ** (q - 1.0) * R / 12.0
-    return cells.step * np.bincount(row, weights=c, minlength=lam.size)
-
-
-def _crossings(cells: _Cells, lam: np.ndarray):
-    """(level index, cell index, delta) of every cell crossing a level: 0 < delta <= rise,
-    delta = top - lam, ordered by level, then cell (the order of np.nonzero on the levels x
-    cells table, so that the sums over them are the same numbers).
-
-    Only a few cells cross each level, so they are found without the table: each cell
-    [top - rise, top) covers a run of the sorted levels (two searchsorted calls), a run
-    widened by a relative 1e-12 and then filtered by the exact condition."""
-    lam = np.asarray(lam, dtype=float)
-    k = int(np.searchsorted(-cells.top, -np.min(lam), side="left"))  # cells with top > min
-    top, rise = cells.top[:k], cells.rise[:k]
-    order = np.argsort(lam, kind="stable")
-    levels = lam[order]
-    pad = 1e-12 * (np.abs(top) + rise) + 1e-300
-    first = np.searchsorted(levels, top - rise - pad, side="left")
-    last = np.searchsorted(levels, top + pad, side="right")
-    counts = last - first
-    col = np.repeat(np.arange(k), counts)
-    start = np.repeat(first - np.concatenate([[0], np.cumsum(counts)[:-1]]), counts)
-    row = order[start + np.arange(col.size)]
-    delta = top[col] - lam[row]
-    keep = (delta > 0) & (delta <= rise[col])
-    row, col, delta = row[keep], col[keep], delta[keep]
-    sort = np.lexsort((col, row))
-    return row[sort], col[sort], delta[sort]
-
-
-def _power_sums(t: _Sorted, n: int) -> np.ndarray:
-    """Cumulative trapezoid-weighted sums of w^j, j = 0..n, over the samples sorted by w
-    (descending): row j, column k is the sum over the top k samples (the sorted trick)."""
-    weights = np.diff(t.c)
-    powers = t.w_desc[None, :] ** np.arange(n + 1)[:, None]
-    return np.concatenate([np.zeros((n + 1, 1)), np.cumsum(weights * powers, axis=1)], axis=1)
-
-
-def _F_p(
-    t: _Sorted,
-    lam: np.ndarray,
-    p: float,
-    order: float | None = None,
-    sums: np.ndarray | None = None,
-    cells: _Cells | None = None,
-) -> np.ndarray:
-    """int_0^inf (w - lam)_+^q (q = order, default p) by the trapezoid rule on the sorted
-    samples with the tip end correction (h^2/12) d/d eta (w - lam)_+^q; +inf below the
-    far-field sup. lam is 1-D.
-
-    Integer q with ``sums`` (``_power_sums``): the binomial expansion
-    sum_j C(q, j) (-lam)^(q-j) S_j over the top k samples (the p = 2 trick of tuler_butcher,
-    exact algebra, rounding ~1e-15 of the largest S_j). Otherwise only the samples with
-    w > min(lam) are summed directly. With ``cells`` the crossing cells are corrected
-    (``_crossing_correction``)."""
-    q = p if order is None else order
-    lam = np.asarray(lam, dtype=float)
-    if sums is not None and q == int(q) and q < sums.shape[0]:
-        kk = np.searchsorted(-t.w_desc, -lam, side="left")  # samples with w > lam
-        n = int(q)
-        F = np.zeros(lam.shape)
-        for j in range(n + 1):
-            F = F + comb(n, j) * (-lam) ** (n - j) * sums[j, kk]
-    else:
-        k = int(np.searchsorted(-t.w_desc, -np.min(lam), side="left"))
-        weights = np.diff(t.c[: k + 1])  # the trapezoid weights of the top k samples
-        excess = t.w_desc[None, :k] - lam[:, None]
-        if q == 0.0:
-            F = (excess > 0) @ weights
-        else:
-            F = np.maximum(excess, 0.0) ** q @ weights
-    tip = np.maximum(t.w0 - lam, 0.0)
-    # with the crossing correction the tip slope is the first cell's, as in the correction's
-    # end terms: the two cancel exactly as the level lam passes w(0) = 1 (no jump in F there)
-    dw0 = t.dw0 if cells is None else cells.tip_rise / t.step
-    slope = q * np.where(tip > 0, np.maximum(tip, 1e-300) ** (q - 1.0), 0.0) * dw0
-    F = F + t.step**2 / 12.0 * slope
-    if cells is not None:
-        F = F + _crossing_correction(cells, lam, q)
-    return np.where(lam < t.lam_min, np.inf, np.maximum(F, 0.0))
-
-
 # ---- the compiled root solver (p != 2) -----------------------------------------------------
-# The rule of ``_F_p``'s direct-sum branch evaluated one level lam at a time, and ``_solve_p``'s
-# root finder: the coarse table that brackets each root, then Newton steps (F_p' = -p F_(p-1))
-# safeguarded by the bisection bracket. The NumPy form summed each level's terms in one matrix
-# product, this one in order of the sorted samples, so F agrees to rounding (~1e-16 relative; tested
-# against ``_F_p``), not bit for bit; the roots converge to rounding either way. ``cache=True``:
-# compiled once per machine (``make venv`` runs atlas.pipeline.compiled), then loaded.
+# F_p one level lam at a time (``_overstretch``, the crossing cells by ``_crossing_terms``) and
+# ``_solve_p``'s root finder: the coarse table that brackets each root, then Newton steps
+# (F_p' = -p F_(p-1)) safeguarded by the bisection bracket. The sums run in order of the sorted
+# samples. ``cache=True``: compiled once per machine (``make venv`` runs atlas.pipeline.compiled),
+# then loaded.
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -233,8 +131,16 @@ def _power(x, e):
 @njit(cache=True, error_model="numpy")
 def _crossing_terms(top, rise, lam, q):
     """sum over the cells crossing lam (0 < delta = top - lam <= rise) of the correction of
-    order q (``_crossing_correction`` without the factor step): the cells are sorted by top
-    (descending), so the scan stops at the first cell whose top is not above lam."""
+    order q of the trapezoid rule of (w - lam)_+^q, without the factor step.
+
+    In a crossing cell (one node above lam by delta, rise Delta) w is taken linear: the exact
+    cell integral h delta^(q+1)/((q+1) Delta) replaces the trapezoid's (h/2) delta^q, and the
+    Euler-Maclaurin end term of the smooth stretch ending (or starting) at the node above,
+    +(h^2/12) q delta^(q-1) |w'| with |w'| ~ Delta/h, is added. Leaves O(h^3 w'') per
+    crossing instead of O(h^(q+1)); exact for linear w. The correction of order q - 1 is the
+    derivative's (d/dlam of order q = -q times order q - 1); q < 1 only occurs there, and
+    delta^(q-1) is kept bounded. The cells are sorted by top (descending), so the scan stops
+    at the first cell whose top is not above lam."""
     total = 0.0
     for j in range(top.size):
         d = top[j] - lam
@@ -363,20 +269,16 @@ def _solve_roots(w_desc, weights, top, rise, step, dw0, lam_min, v, D, p, nodes,
     return out, has_root
 
 
-def _solve_p(t: _Sorted, D: np.ndarray, p: float, cells: _Cells | None, method: str = "auto"):
+def _solve_p(t: _Sorted, D: np.ndarray, p: float, cells: _Cells | None):
     """Root Lambda of F_p/(v D) = Lambda^p for every D: (Lambda, has_root), NaN without root.
 
     p = 2 with ``cells=None`` is the Tuler-Butcher module's own solver (same rule, same
     bits); otherwise Newton steps (F_p' = -p F_(p-1)) on direct sums, safeguarded by the
-    bisection bracket, compiled (``_solve_roots``). ``method="sums"`` (integer p)
-    bisects 60 times on the binomial power sums of ``_F_p`` instead: the tests' cross-check
-    of the same rule by other arithmetic."""
-    if p == 2.0 and cells is None and method == "auto":
+    bisection bracket, compiled (``_solve_roots``)."""
+    if p == 2.0 and cells is None:
         return _solve(t, D)
     D = np.asarray(D, dtype=float)
     hi0 = max(float(t.w_desc[0]), 1.0) + 1e-12
-    if p == int(p) and p <= MAX_SUM_POWER and method == "sums":
-        return _bisect_on_sums(t, D, p, cells, hi0)
     # a coarse table of g on [m, hi] (m a quarter up from the lower end: only the largest D
     # have roots below it, and few samples lie above it) brackets most roots to 1/64 of the
     # range: Newton then needs ~3 steps instead of ~9
@@ -402,37 +304,34 @@ def _solve_p(t: _Sorted, D: np.ndarray, p: float, cells: _Cells | None, method: 
     )
 
 
-def _bisect_on_sums(t: _Sorted, D: np.ndarray, p: float, cells: _Cells | None, hi0: float):
-    """``_solve_p(method="sums")``: 60 bisections of g = F_p - v D lam^p, F_p from the
-    binomial power sums (integer p)."""
-    vD = t.v * D
-    sums = _power_sums(t, int(p))
-    lo = np.full(D.size, t.lam_min)
-    hi = np.full(D.size, hi0)
-    if t.lam_min > 0.0:
-        g_lo = _F_p(t, lo + 1e-15, p, sums=sums, cells=cells) - vD * (lo + 1e-15) ** p
-        has_root = g_lo > 0
-    else:  # no waves ahead: F_p(0+) > 0 = 0^p (w(0) = 1), a root for every D
-        has_root = np.ones(D.size, dtype=bool)
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        g = _F_p(t, mid, p, sums=sums, cells=cells) - vD * mid**p
-        lo = np.where(g > 0, mid, lo)
-        hi = np.where(g > 0, hi, mid)
-    return np.where(has_root, 0.5 * (lo + hi), np.nan), has_root
-
-
 def _prepare(s: AheadSamples, p: float):
     """(sorted samples, crossing cells or None): p = 2 is TB's rule, without the crossing
     correction (whose size there, O(h^3 w'^2), is TB's documented error)."""
     return sorted_samples(s), (None if p == 2.0 else cells_of(s))
 
 
+def overstretch_levels(t: _Sorted, lam, q: float, cells: _Cells) -> np.ndarray:
+    """F_q(lam) = int_0^inf (w - lam)_+^q d eta at each level lam (the root solver's rule,
+    ``_overstretch``: the corrected trapezoid rule on the sorted samples with the crossing
+    cells' correction; +inf below the far-field sup)."""
+    lam = np.atleast_1d(np.asarray(lam, dtype=float))
+    args = (
+        t.w_desc,
+        np.diff(t.c),
+        cells.top,
+        cells.rise,
+        float(t.step),
+        float(cells.tip_rise / t.step),
+        float(t.lam_min),
+    )
+    return np.array([_overstretch(*args, float(x), float(q)) for x in lam])
+
+
 def _d_star_p(t: _Sorted, p: float, cells: _Cells | None) -> float:
     """D*(v; p) = F_p(1)/v: the D at which Lambda = 1 (0 at brittle-admissible speeds)."""
     if p == 2.0 and cells is None:
         return float(_F(t, np.array([1.0]))[0]) / t.v
-    return float(_F_p(t, np.array([1.0]), p, cells=cells)[0]) / t.v
+    return float(overstretch_levels(t, 1.0, p, cells)[0]) / t.v
 
 
 def _d_upper_p(t: _Sorted, p: float, cells: _Cells | None) -> float:
@@ -441,7 +340,7 @@ def _d_upper_p(t: _Sorted, p: float, cells: _Cells | None) -> float:
         return _d_upper(t)
     if t.lam_min <= 0.0:
         return np.inf
-    return float(_F_p(t, np.array([t.lam_min]), p, cells=cells)[0]) / (t.v * t.lam_min**p)
+    return float(overstretch_levels(t, t.lam_min, p, cells)[0]) / (t.v * t.lam_min**p)
 
 
 def generalised_tuler_butcher_from_samples(s: AheadSamples, D, p):
@@ -472,7 +371,7 @@ def generalised_overstretch_integral(v, lam, p, *, lattice=None) -> np.ndarray:
     out = []
     for x in vv:
         t, cells = _prepare(ahead_samples(float(x), lattice), q)
-        out.append(_F(t, ll) if cells is None else _F_p(t, ll, q, cells=cells))
+        out.append(_F(t, ll) if cells is None else overstretch_levels(t, ll, q, cells))
     return np.array(out)
 
 

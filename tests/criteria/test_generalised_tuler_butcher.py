@@ -22,16 +22,16 @@ import atlas
 from atlas.criteria import get_criterion
 from atlas.criteria.generalised_tuler_butcher import (
     GENERALISED_TULER_BUTCHER,
-    _F_p,
-    _power_sums,
     _solve_p,
     cells_of,
     generalised_overstretch_integral,
     generalised_tuler_butcher_from_samples,
+    overstretch_levels,
 )
 from atlas.criteria.tuler_butcher import TULER_BUTCHER, sorted_samples
 from atlas.solver.wiener_hopf import steady_state
 from atlas.steady.samples import AheadSamples, ahead_samples
+from tests.criteria.gtb_oracle import F_p, power_sums, solve_on_sums
 
 D_GRID = np.arange(0.005, 1.0 + 1e-9, 0.005)
 P_GRID = np.array([1.0, 1.5, 2.0, 3.0])
@@ -72,25 +72,30 @@ def test_p2_equals_tuler_butcher(v):
 @pytest.mark.parametrize("v", (0.14, 0.2, 0.5))
 @pytest.mark.parametrize("p", (1.0, 2.0, 3.0))
 def test_direct_sums_and_newton_agree_with_power_sums(v, p):
-    """Three evaluations of the same trapezoid rule: power sums + bisection (integer p; at
-    p = 2 TB's own solver) against direct sums + safeguarded Newton. Both converge to
-    rounding, and the sums differ by cancellation of <= ~1e-15 of the largest power sum
-    (<= 60 here), so the roots agree to 1e-12."""
+    """Three evaluations of the same trapezoid rule: the oracle's power sums + bisection
+    (integer p) against the production solver's direct sums + safeguarded Newton (at p = 2
+    without the crossing correction: TB's own solver). Both converge to rounding, and the sums
+    differ by cancellation of <= ~1e-15 of the largest power sum (<= 60 here), so the roots
+    agree to 1e-12."""
     s = ahead_samples(v)
     t = sorted_samples(s)
     for cells in (None, cells_of(s)):  # without and with the crossing correction
-        lam_a, ok_a = _solve_p(t, D_GRID, p, cells, method="sums")
-        lam_b, ok_b = _solve_p(t, D_GRID, p, cells, method="newton")
+        lam_a, ok_a = solve_on_sums(t, D_GRID, p, cells)
+        lam_b, ok_b = _solve_p(t, D_GRID, p, cells)
         np.testing.assert_array_equal(ok_a, ok_b)
         np.testing.assert_allclose(lam_a, lam_b, rtol=0, atol=1e-12)
         lam = np.linspace(max(t.lam_min, 0.0) + 1e-3, 1.2, 50)
-        sums = _power_sums(t, int(p))
+        sums = power_sums(t, int(p))
         np.testing.assert_allclose(
-            _F_p(t, lam, p, sums=sums, cells=cells),
-            _F_p(t, lam, p, cells=cells),
+            F_p(t, lam, p, sums=sums, cells=cells),
+            F_p(t, lam, p, cells=cells),
             rtol=1e-12,
             atol=1e-13,
         )
+        if cells is not None:  # the production rule, level by level
+            np.testing.assert_allclose(
+                overstretch_levels(t, lam, p, cells), F_p(t, lam, p, cells=cells), rtol=1e-13
+            )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -108,11 +113,11 @@ def test_linear_profile_closed_form(p):
     s = _linear_samples()
     t = sorted_samples(s)
     L = np.array([0.1, 0.3, 0.55, 0.8, 0.95])
-    got = _F_p(
+    got = F_p(
         t,
         L,
         p,
-        sums=_power_sums(t, int(p)) if p == int(p) else None,
+        sums=power_sums(t, int(p)) if p == int(p) else None,
         cells=None if p == 2.0 else cells_of(s),
     )
     np.testing.assert_allclose(got, _F_linear(L, p), rtol=0, atol=h_bound(p))
@@ -333,7 +338,7 @@ def test_public_functions_take_the_lattice():
 @pytest.mark.parametrize("v", (0.14, 0.5))
 @pytest.mark.parametrize("p", (1.0, 1.5, 2.5, 3.0))
 def test_compiled_rule_equals_the_numpy_rule(v, p):
-    """The compiled F_p (``_overstretch``, the root solver's rule) is ``_F_p``'s
+    """The compiled F_p (``_overstretch``, the production rule) is the oracle's ``F_p``
     direct-sum branch summed in sample order instead of by a matrix product: the same terms,
     so they agree to rounding (1e-13 relative: a few hundred terms of size <= 1), at levels
     crossing many cells and on both sides of the tip value w(0) = 1, orders p and p - 1."""
@@ -343,7 +348,7 @@ def test_compiled_rule_equals_the_numpy_rule(v, p):
     t, cells = sorted_samples(s), cells_of(s)
     lam = np.linspace(max(t.lam_min, 0.0) + 1e-3, 1.2, 61)
     for q in (p, p - 1.0):
-        want = _F_p(t, lam, p, order=q, cells=cells)
+        want = F_p(t, lam, p, order=q, cells=cells)
         got = np.array(
             [
                 _overstretch(
