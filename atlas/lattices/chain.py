@@ -134,6 +134,13 @@ class Lattice:
         """Stiffness of a substrate bond (the bond that breaks) over k: beta."""
         return self.beta
 
+    def time_domain_model(self):
+        """The simulator's model (``atlas.lattices.time_domain``): one row of unit masses with
+        the springs ``stencil`` and substrate bonds beta; every load acts on that row."""
+        from atlas.lattices.time_domain import single_row
+
+        return single_row(self.stencil, self.substrate, self.label)
+
     def residual(self, w, v: float, eta) -> np.ndarray:
         """v^2 w'' - [stencil - beta H w] at eta for a profile callable w(eta, derivative)."""
         eta = np.asarray(eta, dtype=float)

@@ -322,6 +322,29 @@ class Strip(Lattice):
     def vertical(self) -> float:
         return 1.0
 
+    def time_domain_model(self):
+        """The simulator's model (``atlas.lattices.time_domain``): N rows of unit masses with
+        unit springs along each row (``stencil``) and between neighbouring rows (``vertical``),
+        row 0 (the docs' row 1) bonded to the symmetry line by beta. The point force and the
+        tension are split F/N over the rows (they drive the uniform mode only); the incident
+        wave carries the strain a in every row (``force_ratio``)."""
+        from atlas.lattices.time_domain import TimeDomainModel
+
+        N = self.rows
+        share = (1.0 / N,) * N
+        return TimeDomainModel(
+            masses=(1.0,) * N,
+            springs=(self.stencil,) * N,
+            bond=(0, None, self.substrate),
+            couplings=tuple((n, n + 1, self.vertical) for n in range(N - 1)),
+            load_rows={
+                "remote_point_force": share,
+                "far_field_tension": share,
+                "incident_wave": (1.0,) * N,
+            },
+            label=self.label,
+        )
+
     def row_residuals(self, rows_w, v: float, eta) -> np.ndarray:
         """Residuals of the N row equations for profiles rows_w[n](eta, derivative), n = 0..N-1
         (row 1 first): v^2 u_n'' - [row stencil + vertical springs - beta H delta_n1 u_1]."""
