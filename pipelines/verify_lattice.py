@@ -203,12 +203,47 @@ def main(argv=None, *, executor: dict | None = None) -> int:
     return 1 if bad else 0
 
 
-def run_strip_verify(*, quick: bool = False) -> list[dict]:
-    """The strip of N rows by its 2-D simulation (atlas.simulation.strip): the force-speed
-    relation of the remote point force at v = 0.5, 0.7, 0.85 for N = 2 and 5 (quick: N = 2 at
-    v = 0.7), F/F_atlas(v_sim) - 1 within TOLERANCE. Serial: six runs of ~0.5 s CPU each."""
-    from atlas.simulation.strip import strip_force_speed_check
+#: the strip runs: sites, pre-crack, load site, layers, step (the lattice's one engine)
+STRIP_SIM = dict(n0=120, load_site=70, dt=0.02, left_layer=60, right_layer=125, stop_margin=20)
 
+
+def strip_run(lattice, force: float, t_end: float):
+    """A brittle crack in the strip under the remote point force ``force`` (F/(k u_c), split
+    F/N over the rows at the load site), on the compiled engine; the sites cover the run (the
+    tip cannot outrun c = 1)."""
+    from atlas.simulation import simulate_chain
+
+    n = int(STRIP_SIM["n0"] + t_end + 250)
+    return simulate_chain(
+        force, lattice=lattice, n_masses=n, t_end=t_end, engine="numba", **STRIP_SIM
+    )
+
+
+def strip_force_speed_check(rows=(2, 5), speeds=(0.5, 0.7, 0.85), *, t_end: float = 900.0):
+    """For each N and target speed v*, run at the atlas force F = Strip.force_ratio(v*,
+    "remote_point_force") and compare the force with the atlas force at the measured speed (the
+    fit over the last half of the failures): rel_error = F/F_atlas(v_sim) - 1."""
+    from atlas.lattices.strip import strip
+    from atlas.steady.energy import energy_ratio
+
+    out = []
+    for N in rows:
+        lat = strip(N)
+        for vt in speeds:
+            F = float(lat.force_ratio(vt, "remote_point_force", energy_ratio(vt, lat)))
+            v_sim = float(strip_run(lat, F, t_end).observables()["speed"])
+            Fa = float(lat.force_ratio(v_sim, "remote_point_force", energy_ratio(v_sim, lat)))
+            out.append(
+                {"rows": N, "v_target": vt, "force": F, "v_sim": v_sim, "rel_error": F / Fa - 1.0}
+            )
+    return out
+
+
+def run_strip_verify(*, quick: bool = False) -> list[dict]:
+    """The strip of N rows by the simulator (its time-domain model, the one engine): the
+    force-speed relation of the remote point force at v = 0.5, 0.7, 0.85 for N = 2 and 5
+    (quick: N = 2 at v = 0.7), F/F_atlas(v_sim) - 1 within TOLERANCE. Serial: six runs of
+    ~0.5 s CPU each."""
     if quick:
         return strip_force_speed_check(rows=(2,), speeds=(0.7,))
     return strip_force_speed_check()

@@ -71,17 +71,17 @@ def restore(state, saved):
     raise NotImplementedError("compiled protocol: call it from a numba function")
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _same_advance(state, t):
     return state
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _same_on_failure(state, i, t, fail_i, fail_t, n_fail):
     return state
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _same_restore(state, saved):
     return state
 
@@ -108,42 +108,42 @@ def _impl(stub, state_type):
     return _IMPLS[stub].get(getattr(state_type, "instance_class", None))
 
 
-@overload(trial, jit_options={"cache": True})
+@overload(trial, jit_options={"cache": True}, inline="always")
 def _trial_impl(state, lo, hi, top, u):
     f = _impl("trial", state)
     if f is not None:
         return lambda state, lo, hi, top, u: f(state, lo, hi, top, u)
 
 
-@overload(start_end, jit_options={"cache": True})
+@overload(start_end, jit_options={"cache": True}, inline="always")
 def _start_end_impl(state, i, u0, v0, u, v, dt):
     f = _impl("start_end", state)
     if f is not None:
         return lambda state, i, u0, v0, u, v, dt: f(state, i, u0, v0, u, v, dt)
 
 
-@overload(commit, jit_options={"cache": True})
+@overload(commit, jit_options={"cache": True}, inline="always")
 def _commit_impl(state, lo, hi, top, u):
     f = _impl("commit", state)
     if f is not None:
         return lambda state, lo, hi, top, u: f(state, lo, hi, top, u)
 
 
-@overload(advance, jit_options={"cache": True})
+@overload(advance, jit_options={"cache": True}, inline="always")
 def _advance_impl(state, t):
     f = _impl("advance", state)
     if f is not None:
         return lambda state, t: f(state, t)
 
 
-@overload(on_failure, jit_options={"cache": True})
+@overload(on_failure, jit_options={"cache": True}, inline="always")
 def _on_failure_impl(state, i, t, fail_i, fail_t, n_fail):
     f = _impl("on_failure", state)
     if f is not None:
         return lambda state, i, t, fail_i, fail_t, n_fail: f(state, i, t, fail_i, fail_t, n_fail)
 
 
-@overload(restore, jit_options={"cache": True})
+@overload(restore, jit_options={"cache": True}, inline="always")
 def _restore_impl(state, saved):
     f = _impl("restore", state)
     if f is not None:

@@ -24,7 +24,7 @@ from atlas.simulation.api import (
     single_bond_failure_time,
     steady_initial_state,
 )
-from atlas.simulation.model import ChainModel, static_initial_state
+from atlas.simulation.model import LatticeModel, static_initial_state
 from atlas.simulation.observables import REGIME_CODES, classify_regime, crack_observables
 from atlas.simulation.settings import LOADS, SimulationSettings
 from atlas.simulation.stepper import SimulationResult
@@ -32,7 +32,7 @@ from atlas.simulation.stepper import SimulationResult
 __all__ = [
     "LOADS",
     "REGIME_CODES",
-    "ChainModel",
+    "LatticeModel",
     "SimulationResult",
     "SimulationSettings",
     "bench_simulation",

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import fields
 
 import numpy as np
 
@@ -33,6 +34,10 @@ __all__ = [
     "single_bond_failure_time",
     "steady_initial_state",
 ]
+
+
+#: the options of ``simulate_chain`` beyond its own keywords: the fields of SimulationSettings
+SETTING_NAMES = frozenset(f.name for f in fields(SimulationSettings)) - {"force", "load", "engine"}
 
 
 def simulated_criteria() -> tuple[str, ...]:
@@ -152,8 +157,9 @@ def simulate_chain(
         (n_masses, n0, load_site, dt in (0, 0.1], t_end, max_failures, stop_margin,
         left_layer[_strength], right_layer[_strength], initial ("rest" | "static"),
         initial_displacement, initial_velocity, tension_end ("matched" | "free"),
-        prescribed_speed, prescribed_start, window, snapshot_times, gamma (next-nearest
-        neighbour stiffness, default 0), beta (substrate stiffness, default 1), early_stop
+        prescribed_speed, prescribed_start, window, snapshot_times, lattice (any lattice with
+        ``time_domain_model()``, e.g. ``atlas.chain(gamma, beta)`` or ``atlas.strip(N)``, or an
+        ``atlas.lattices.time_domain.TimeDomainModel``; default Slepyan's chain), early_stop
         (default False; True ends a run once it has settled or arrested,
         ``atlas.simulation.stopping``) with settle_tol (1e-4), settle_min_failures (80) and
         arrest_quiet (100)). ``settings["stop_reason"]`` says why a run ended.
@@ -162,6 +168,12 @@ def simulate_chain(
     -------
     SimulationResult
     """
+    unknown = sorted(set(options) - SETTING_NAMES)
+    if unknown:
+        raise ValueError(
+            f"unknown option {unknown[0]!r}: valid {sorted(SETTING_NAMES)} (a lattice's "
+            "parameters go with it: lattice=atlas.chain(gamma, beta))"
+        )
     settings = SimulationSettings(force=force, load=load, engine=engine, **options)
     if kernel is None:
         kernel = make_kernel(criterion, tau=tau, D=D, p=p, d=d, psi=psi, pseudo_span=pseudo_span)
@@ -169,29 +181,28 @@ def simulate_chain(
 
 
 def simulator_lattice(lattice=None):
-    """The lattice of a 1-D simulator recipe: None -> Slepyan's chain
-    ``atlas.lattices.chain.CHAIN``; an ``atlas.lattices.chain.Lattice`` of the chain family
-    chain(gamma, beta) as it is. The strip (or anything else) is refused: the 1-D simulator runs
-    chains only (the strip has its own 2-D model, ``atlas.simulation.strip``)."""
-    from atlas.lattices.chain import CHAIN, Lattice
+    """The lattice of a steady-start recipe (``steady_initial_state``, ``steady_past``,
+    ``prescribed_tip_profile``): None -> Slepyan's chain ``atlas.lattices.chain.CHAIN``; a
+    lattice of the chain family (one row of masses bonded to the substrate, chain(gamma, beta))
+    as it is. Their formulas are the chains' (the point load's static correction, the Wiener-Hopf
+    profile of one row); any lattice runs in ``simulate_chain`` itself."""
+    from atlas.lattices.chain import CHAIN
 
     if lattice is None:
         return CHAIN
-    if not isinstance(lattice, Lattice) or lattice.is_product or lattice.name != "chain":
+    make = getattr(lattice, "time_domain_model", None)
+    model = make() if callable(make) else None
+    if model is None or model.rows != 1 or model.bond[1] is not None or not hasattr(lattice, "c2"):
         raise ValueError(
-            f"lattice={lattice!r}: the 1-D simulator runs chains only; valid: "
-            "atlas.lattices.chain.chain(gamma, beta) (the strip: atlas.simulation.strip)"
+            f"lattice={lattice!r}: the steady-start recipes take the chain family only (one row "
+            "on a substrate); valid: atlas.lattices.chain.chain(gamma, beta)"
         )
     return lattice
 
 
 def check_lattice_speed(v, lattice) -> float:
-    """v for a simulator recipe on ``lattice``: 0 < v < c (ValueError naming v otherwise).
-    Slepyan's chain keeps the simulator's historical check, 0 < v <= 1 (its profile then
-    refuses v = 1 and anything below MIN_SPEED)."""
-    if lattice.is_slepyan:
-        check_range("v", v, 0.0, 1.0, lo_open=True)
-        return float(v)
+    """v for a simulator recipe on ``lattice``: 0 < v < c (ValueError naming v otherwise; c = 1
+    for Slepyan's chain, whose profile then refuses anything below MIN_SPEED)."""
     try:
         x = float(v)
     except (TypeError, ValueError):
@@ -206,11 +217,12 @@ def check_lattice_speed(v, lattice) -> float:
 
 def lattice_profile(lattice):
     """The Wiener-Hopf profile callable ``profile(v, eta, derivative=0)`` of ``lattice``
-    (``atlas.steady.profile`` itself for Slepyan's chain, so the default arrays stay
-    bit-identical)."""
+    (``atlas.steady.profile`` itself for Slepyan's chain, whose default arrays the solver
+    computes on its own path)."""
+    from atlas.lattices.chain import CHAIN
     from atlas.steady.profile import profile
 
-    if lattice.is_slepyan:
+    if lattice == CHAIN:
         return profile
 
     def lattice_w(v, eta, derivative=0):
@@ -236,13 +248,8 @@ def prescribed_tip_profile(
     lat = simulator_lattice(lattice)
     v = check_lattice_speed(v, lat)
     big = n_masses > 300  # small chains (benchmark scaling) need a shorter run and layer
-    extra = {}
-    if lat.is_slepyan:
-        T = (n_masses - (150 if big else 60) - n0) / v + n0
-    else:
-        t_arrival = n0 / lat.c  # the incident wave runs at c
-        T = (n_masses - (150 if big else 60) - n0) / v + t_arrival
-        extra = dict(gamma=lat.gamma, beta=lat.beta, prescribed_start=t_arrival)
+    t_arrival = n0 / lat.c  # the incident wave runs at c
+    T = (n_masses - (150 if big else 60) - n0) / v + t_arrival
     r = simulate_chain(
         1.0,
         load="incident_wave",
@@ -253,10 +260,10 @@ def prescribed_tip_profile(
         prescribed_speed=v,
         left_layer=30 if big else 15,
         stop_margin=10,
-        **extra,
+        lattice=lat,
+        prescribed_start=t_arrival,
     )
-    t_start = n0 if lat.is_slepyan else extra["prescribed_start"]
-    eta = np.arange(n_masses) - n0 - v * (r.t_end - t_start)
+    eta = np.arange(n_masses) - n0 - v * (r.t_end - t_arrival)
     sel = np.abs(eta) <= half_width
     return eta[sel], r.u[sel] / r.opening[-1], r.mass_steps
 
@@ -284,8 +291,6 @@ def point_force_left_state(force: float, v: float, lattice=None):
     """
     lat = simulator_lattice(lattice)
     F, v = float(force), float(v)
-    if lat.is_slepyan:
-        return -F * v / (1.0 + v), 0.0, 0.0
     c = lat.c
     strain_left = -F * v / (lat.c2 * (c + v))
     if lat.gamma == 0.0:

@@ -98,6 +98,10 @@ def run_task(task: dict) -> dict:
     options = {"psi": task.get("psi_table"), "pseudo_span": sim.pop("pseudo_span", 1)}
     options = {k: v for k, v in options.items() if k in crit.kernel_options}
     kernel = kernel_for(crit, **{k: params.get(k) for k in PARAM_NAMES}, **options)
+    # the run's lattice: the task's chain(gamma, beta) (None: Slepyan's chain)
+    sim.pop("gamma", None)
+    sim.pop("beta", None)
+    sim["lattice"] = task_lattice(task)
     # the compiled engine wherever the kernel has one (bit-identical failures to the NumPy
     # reference, tests/simulation/test_simulation_engines.py); before this the campaigns ran on
     # NumPy

@@ -331,6 +331,7 @@ def simulate_with_links(
     state, whose links are the question; ``cone_margin=None`` monitors every link.
     """
     from atlas.simulation.api import make_kernel, simulate_chain, steady_initial_state
+    from atlas.simulation.settings import time_domain_model_of
     from atlas.steady.loads import force_ratio
 
     kernel = make_kernel(criterion, tau=tau, D=D, p=p)
@@ -348,8 +349,8 @@ def simulate_with_links(
         options.update(initial_displacement=u, initial_velocity=vel)
         past = steady_past(start_speed, u0, n0)
     layers = (int(options.get("left_layer", 0)), int(options.get("right_layer", 40)))
-    gamma = float(options.get("gamma", 0.0))
-    cone = None if cone_margin is None else (math.sqrt(1.0 + 4.0 * gamma), float(cone_margin))
+    c = time_domain_model_of(options.get("lattice")).max_wave_speed
+    cone = None if cone_margin is None else (c, float(cone_margin))
     mk = monitor_links(kernel, rho, links=links, past=past, layers=layers, cone=cone)
     options.setdefault("engine", "numpy")
     r = simulate_chain(force, kernel=mk, **options)

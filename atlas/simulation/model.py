@@ -1,85 +1,118 @@
-"""The chain model: masses on a substrate, nearest and next-nearest neighbour springs, loads and
-absorbing layers.
+"""The lattice model of one run: a lattice's time-domain model (``atlas.lattices.time_domain``)
+laid out on N sites, with its loads, absorbing layers and bond states (NumPy arrays (R, N)).
 
-Equation of motion (paper eq:dorig generalised; k = M = 1, lattice spacing 1)::
+Equation of motion of row r at site i (k = M = 1 of the reference row, spacing 1)::
 
-    u_i'' = (u_{i+1} + u_{i-1} - 2 u_i) + gamma (u_{i+2} + u_{i-2} - 2 u_i) - beta b_i u_i,
+    m_r x_(r,i)'' = diag_(r,i) x_(r,i) + sum_d k_(r,d) (x_(r,i-d) + x_(r,i+d))
+                    + sum_r' k_(r,r') x_(r',i) + [two-row bond] kappa b_i x_(other row, i)
+                    + loads - dashpots,
 
-b_i = 1 while the bond of mass i to the substrate is intact, 0 after it fails. gamma = 0,
-beta = 1 is Slepyan's chain of the paper (and gives bit-for-bit the runs of the original
-simulator). The left end is free (a mass without a left neighbour has no spring there), the
-right end is tied to a fixed wall (u_N = u_{N+1} = 0).
+diag collecting every spring and intact bond acting on the mass. Slepyan's chain (one row,
+springs (1, 1), substrate bonds 1) gives bit for bit the runs of the original simulator. The left
+end is free (a mass has no spring to the missing masses on its left), the right end is tied to a
+fixed wall (x_(r,N) = x_(r,N+1) = ... = 0). The bond elongation w_i = x_(a,i) - x_(b,i) (x_a for
+the substrate bond) is what the criteria read.
 
-Loads (F/(k u_s); units u_s):
+Loads (F/(k u_s); units u_s), per row r with the force F_r = F w_r of the model's row weights
+(or the run's own per-row forces):
 
-- ``remote_point_force``: constant force F at mass ``load_site`` on the detached chain; a dashpot
-  of impedance Z = sqrt((1 + 4 gamma) k M) (the long-wave impedance) at mass 0 absorbs the
-  half of the load wave that runs left.
-- ``far_field_tension``: force F at the free left end; ``matched`` adds a dashpot relative to the
-  steady far-field velocity (gamma = 0 only: it uses the impedance 1).
-- ``incident_wave``: dashpot end fed by a step wave of strain a = ``force``: the end mass gets
-  2 K a - Z u_0' (K = 1 + 4 gamma), exactly what a semi-infinite string carrying the incoming
-  long wave exerts (for gamma = 0 the lattice's own impedance; for gamma > 0 the long-wave one).
+- ``remote_point_force``: constant force F_r at site ``load_site``; a dashpot of impedance
+  Z_r = sqrt(K_r m_r) (the row's long-wave impedance, K_r = sum_d d^2 k_(r,d)) at site 0
+  absorbs the half of the load wave that runs left.
+- ``far_field_tension``: force F_r at the free left end; ``matched`` adds the dashpot Z_r and
+  raises the force with the crack speed (F_r (1 + v), the steady far-field velocity).
+- ``incident_wave``: dashpot end fed by a step wave of strain a_r = F_r: the end mass gets
+  2 K_r a_r - Z_r x', exactly what a semi-infinite string carrying the incoming long wave exerts.
 
-Absorbing layers: a graded Kelvin-Voigt layer (inter-mass dashpots; they do not act on a uniform
-motion or strain, so the load is not disturbed) at the left end against the waves radiated
-behind the tip; graded dashpots to the substrate at the right end, where the chain is at rest.
+Absorbing layers: a graded Kelvin-Voigt layer (dashpots between neighbouring masses of a row; they
+do not act on a uniform motion or strain, so the load is not disturbed) at the left end against
+the waves radiated behind the tip; graded dashpots to the ground at the right end, where the
+lattice is at rest.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from atlas.simulation.settings import SimulationSettings
 
-__all__ = ["ChainModel", "static_initial_state"]
+__all__ = ["LatticeModel", "static_initial_state"]
+
+
+def _diagonal(model, r: int, intact: np.ndarray) -> np.ndarray:
+    """The coefficient of x_(r,i) in its own force: -(springs along the row, the couplings and
+    the intact bond), the springs to missing masses left of site d removed (free end). For
+    Slepyan's chain the operations of the original simulator, in its order."""
+    a, b, kappa = model.bond
+    bonded = r == a or r == b
+    springs = model.springs[r]
+    (d1, k1), rest = springs[0], springs[1:]
+    if bonded:
+        diag = -(2.0 * k1 + (intact.astype(float) if kappa == 1.0 else kappa * intact))
+    else:
+        diag = np.full(intact.size, -2.0 * k1)
+    diag[:d1] += k1  # no mass d1 to the left of the first d1 sites
+    for d, k in rest:
+        diag -= 2.0 * k
+        diag[:d] += k
+    for p, q, k in model.couplings:
+        if r in (p, q):
+            diag -= k
+    return diag
 
 
 @dataclass(eq=False)
-class ChainModel:
-    """Arrays of one run: coefficients, bond states, load; ``forces`` and ``substep``."""
+class LatticeModel:
+    """Arrays of one run (module docstring): coefficients, bond states, load; ``forces``,
+    ``substep``, ``break_bond``. ``bond_b`` is None for the substrate bond."""
 
-    diag: np.ndarray  # u_i'' = diag_i u_i + neighbours + ...
-    intact: np.ndarray  # bool bond states
-    gamma: float
-    beta: float
-    ground_index: np.ndarray  # masses with an (implicit) dashpot to the substrate
-    ground_coef: np.ndarray
-    kv: np.ndarray  # Kelvin-Voigt dashpot between masses j, j+1 for j < len(kv)
+    diag: np.ndarray  # (R, N)
+    springs: tuple  # per row: ((offset, stiffness), ...)
+    couplings: tuple  # ((row, row, stiffness), ...)
+    bond_a: int
+    bond_b: int | None
+    kappa: float
+    bondk: np.ndarray  # (N,) kappa b_i: the two-row bond's coupling (unused for the substrate)
+    intact: np.ndarray  # (N,) bool bond states
+    inv_mass: np.ndarray  # (R,)
+    ground_index: np.ndarray  # sites with an (implicit) dashpot to the ground
+    ground_coef: np.ndarray  # (R, G): dashpot coefficients over the row's mass
+    kv: np.ndarray  # Kelvin-Voigt dashpot between sites j, j+1 of every row for j < len(kv)
     load_site: int
-    load_force: list  # [value]: mutable, the matched tension end adapts it
+    load_force: np.ndarray  # (R,): mutable, the matched tension end adapts it
     matched: bool
-    base_force: float
+    base_force: np.ndarray  # (R,)
+    wave_speed: float  # the fastest row's long-wave speed
+
+    @property
+    def rows(self) -> int:
+        return self.diag.shape[0]
 
     @classmethod
-    def from_settings(cls, s: SimulationSettings) -> ChainModel:
-        N, n0 = s.n_masses, s.n0
+    def from_settings(cls, s: SimulationSettings) -> LatticeModel:
+        m = s.model
+        N, n0, R = s.n_masses, s.n0, m.rows
         intact = np.zeros(N, dtype=bool)
         intact[n0:] = True
-        if s.beta == 1.0:
-            diag = -(2.0 + intact.astype(float))
-        else:
-            diag = -(2.0 + s.beta * intact.astype(float))
-        diag[0] += 1.0  # mass 0 has no left neighbour (free end, or the dashpot end)
-        if s.gamma:
-            diag -= 2.0 * s.gamma
-            diag[:2] += s.gamma  # masses 0 and 1 have no second neighbour on the left
-        stiffness = 1.0 + 4.0 * s.gamma  # long-wave stiffness K
-        impedance = math.sqrt(stiffness)
+        diag = np.array([_diagonal(m, r, intact) for r in range(R)])
+        a, b, kappa = m.bond
+        masses = np.array(m.masses)
+        forces = np.array(m.row_forces(s.load, s.force), dtype=float)
         matched = s.load == "far_field_tension" and s.tension_end == "matched"
         ground = {}
+        impedance = np.array([m.impedance(r) for r in range(R)])
         if s.load == "remote_point_force":
-            site, value = s.load_site, float(s.force)
+            site, value = s.load_site, forces
             ground[0] = impedance
         elif s.load == "far_field_tension":
-            site, value = 0, float(s.force)
+            site, value = 0, forces
             if matched:
-                ground[0] = 1.0
+                ground[0] = impedance
         else:
-            site, value = 0, 2.0 * float(s.force) * stiffness
+            stiffness = np.array([m.stiffness(r) for r in range(R)])
+            site, value = 0, 2.0 * forces * stiffness
             ground[0] = impedance
         if s.right_layer > 0:
             x = (np.arange(N - s.right_layer, N) - (N - s.right_layer) + 1) / s.right_layer
@@ -88,46 +121,73 @@ class ChainModel:
             ):
                 ground[i] = ground.get(i, 0.0) + float(c)
         g_idx = np.array(sorted(ground), dtype=np.int64)
-        g_c = np.array([ground[i] for i in g_idx], dtype=float)
+        g_c = np.empty((R, g_idx.size))
+        for j, i in enumerate(g_idx):
+            g_c[:, j] = np.broadcast_to(ground[int(i)], (R,)) / masses
         L = int(s.left_layer)
-        if L > 0:
-            kv = s.left_layer_strength * ((L - np.arange(L)) / L) ** 2
-        else:
-            kv = np.zeros(0)
+        kv = s.left_layer_strength * ((L - np.arange(L)) / L) ** 2 if L > 0 else np.zeros(0)
         return cls(
             diag=diag,
+            springs=m.springs,
+            couplings=m.couplings,
+            bond_a=a,
+            bond_b=b,
+            kappa=float(kappa),
+            bondk=np.where(intact, float(kappa), 0.0) if b is not None else np.zeros(N),
             intact=intact,
-            gamma=float(s.gamma),
-            beta=float(s.beta),
+            inv_mass=1.0 / masses,
             ground_index=g_idx,
             ground_coef=g_c,
             kv=np.asarray(kv, dtype=float),
             load_site=int(site),
-            load_force=[value],
+            load_force=np.array(value, dtype=float),
             matched=matched,
-            base_force=float(s.force),
+            base_force=forces,
+            wave_speed=float(m.max_wave_speed),
         )
 
+    # ---- the bond elongation the criteria read ----------------------------------------------
+    def elongation(self, u, out=None):
+        """w = x_a - x_b (the substrate bond: x_a itself, a view)."""
+        if self.bond_b is None:
+            return u[self.bond_a]
+        return np.subtract(u[self.bond_a], u[self.bond_b], out=out)
+
+    # ---- the equations of motion ------------------------------------------------------------
     def forces(self, u, vh, out):
-        """Spring, substrate, load and Kelvin-Voigt forces (vh: the half-step velocities)."""
-        np.multiply(self.diag, u, out=out)
-        out[1:] += u[:-1]
-        out[:-1] += u[1:]
-        if self.gamma:
-            out[2:] += self.gamma * u[:-2]
-            out[:-2] += self.gamma * u[2:]
-        out[self.load_site] += self.load_force[0]
+        """Spring, bond, load and Kelvin-Voigt accelerations (vh: the half-step velocities)."""
+        for r in range(self.rows):
+            o = out[r]
+            np.multiply(self.diag[r], u[r], out=o)
+            for d, k in self.springs[r]:
+                if k == 1.0:
+                    o[d:] += u[r, :-d]
+                    o[:-d] += u[r, d:]
+                else:
+                    o[d:] += k * u[r, :-d]
+                    o[:-d] += k * u[r, d:]
+        for p, q, k in self.couplings:
+            out[p] += k * u[q]
+            out[q] += k * u[p]
+        if self.bond_b is not None:
+            out[self.bond_a] += self.bondk * u[self.bond_b]
+            out[self.bond_b] += self.bondk * u[self.bond_a]
+        out[:, self.load_site] += self.load_force
         L = self.kv.size
         if L:
-            fk = self.kv * (vh[1 : L + 1] - vh[:L])  # relative velocity across dashpot j
-            out[:L] += fk
-            out[1 : L + 1] -= fk
+            fk = self.kv * (vh[:, 1 : L + 1] - vh[:, :L])  # relative velocity across dashpot j
+            out[:, :L] += fk
+            out[:, 1 : L + 1] -= fk
+        for r in range(self.rows):
+            if self.inv_mass[r] != 1.0:
+                out[r] *= self.inv_mass[r]
         return out
 
     def initial_acceleration(self, u, v):
-        a = np.empty(u.size)
+        a = np.empty(u.shape)
         self.forces(u, v, a)
-        a[self.ground_index] -= self.ground_coef * v[self.ground_index]
+        g = self.ground_index
+        a[:, g] -= self.ground_coef * v[:, g]
         return a
 
     def substep(self, u, v, a, tmp, h):
@@ -142,22 +202,35 @@ class ChainModel:
         v += tmp
         # implicit ground dashpots: v_new (1 + hh c) = v_half + hh f
         g = self.ground_index
-        vg = v[g] / (1.0 + hh * self.ground_coef)
-        v[g] = vg
-        a[g] -= self.ground_coef * vg
+        vg = v[:, g] / (1.0 + hh * self.ground_coef)
+        v[:, g] = vg
+        a[:, g] -= self.ground_coef * vg
 
     def break_bond(self, i, u, a):
+        """Bond i fails: its stiffness leaves the diagonal (and the coupling), and its force
+        leaves the acceleration computed at this instant."""
         self.intact[i] = False
-        self.diag[i] += self.beta
-        a[i] += self.beta * u[i]  # the substrate force -beta u_i is gone from now on
+        ra, rb, kappa = self.bond_a, self.bond_b, self.kappa
+        self.diag[ra, i] += kappa
+        if rb is None:
+            a[ra, i] += kappa * u[ra, i] * self.inv_mass[ra]
+            return
+        w = u[ra, i] - u[rb, i]
+        self.diag[rb, i] += kappa
+        self.bondk[i] = 0.0
+        a[ra, i] += kappa * w * self.inv_mass[ra]
+        a[rb, i] -= kappa * w * self.inv_mass[rb]
 
     def restore_bond(self, i):
         self.intact[i] = True
-        self.diag[i] -= self.beta
+        self.diag[self.bond_a, i] -= self.kappa
+        if self.bond_b is not None:
+            self.diag[self.bond_b, i] -= self.kappa
+            self.bondk[i] = self.kappa
 
 
 def static_initial_state(n_masses: int, n0: int, force: float) -> np.ndarray:
-    """Static equilibrium of the pre-cracked chain under a force at its free left end.
+    """Static equilibrium of Slepyan's pre-cracked chain under a force at its free left end.
 
     Solves (2 + b_i) u_i - u_{i-1} - u_{i+1} = F delta_{i0}, free left end (mass 0 has one
     neighbour), fixed beyond the right end. The tip displacement is F/((1 + sqrt 5)/2) for a

@@ -1,4 +1,8 @@
-"""Validated, frozen settings of one chain simulation (everything but the criterion kernel).
+"""Validated, frozen settings of one simulation (everything but the criterion kernel).
+
+The lattice is the run's own: ``lattice`` is any lattice with ``time_domain_model()``
+(``atlas.lattices``; default Slepyan's chain) or a ``TimeDomainModel`` itself
+(``atlas.lattices.time_domain``); ``model`` is that model.
 
 Units: lattice spacing 1, k = M = 1, v_c = 1; times in 1/v_c; displacements in u_s; forces
 F/(k u_s) (incident_wave: the strain amplitude a/u_s). Every bad value raises a ValueError that
@@ -7,16 +11,37 @@ names the parameter and its valid range.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
 
-__all__ = ["ENGINES", "LOADS", "SimulationSettings", "check_range"]
+from atlas.lattices.chain import CHAIN
+from atlas.lattices.time_domain import TimeDomainModel
+
+__all__ = ["ENGINES", "LOADS", "SimulationSettings", "check_range", "time_domain_model_of"]
 
 LOADS = ("remote_point_force", "far_field_tension", "incident_wave")
 ENGINES = ("numpy", "numba", "auto")
+
+
+def time_domain_model_of(lattice) -> TimeDomainModel:
+    """The run's time-domain model: of ``lattice`` (None: Slepyan's chain) or ``lattice``
+    itself if it is one."""
+    if lattice is None:
+        return _SLEPYAN
+    if isinstance(lattice, TimeDomainModel):
+        return lattice
+    make = getattr(lattice, "time_domain_model", None)
+    if not callable(make):
+        raise ValueError(
+            f"lattice={lattice!r}: valid a lattice with time_domain_model() (atlas.lattices) or "
+            "an atlas.lattices.time_domain.TimeDomainModel"
+        )
+    return make()
+
+
+_SLEPYAN = CHAIN.time_domain_model()
 
 
 def check_range(name, value, lo, hi, *, lo_open=False, integer=False):
@@ -36,9 +61,9 @@ def check_range(name, value, lo, hi, *, lo_open=False, integer=False):
 
 @dataclass(frozen=True, eq=False)
 class SimulationSettings:
-    """One run's chain, load, integrator and stopping rules (see ``simulate_chain``)."""
+    """One run's lattice, load, integrator and stopping rules (see ``simulate_chain``)."""
 
-    force: float
+    force: Any  # a number, or one number per row of the lattice's model
     load: str = "remote_point_force"
     n_masses: int = 2000
     n0: int = 200
@@ -59,8 +84,7 @@ class SimulationSettings:
     prescribed_start: float | None = None
     window: int | None = 256
     snapshot_times: tuple = ()
-    gamma: float = 0.0  # next-nearest-neighbour stiffness / k
-    beta: float = 1.0  # substrate bond stiffness / k
+    lattice: Any = None  # a lattice with time_domain_model(), or a TimeDomainModel; None: CHAIN
     engine: str = "numpy"
     # early stopping (atlas.simulation.stopping): off = every run to t_end (the old runs)
     early_stop: bool = False
@@ -74,12 +98,17 @@ class SimulationSettings:
             raise ValueError(f"load={self.load!r}: valid {LOADS}")
         if self.engine not in ENGINES:
             raise ValueError(f"engine={self.engine!r}: valid {ENGINES}")
-        check_range("force", self.force, 0.0, 1e6)
+        object.__setattr__(self, "model", time_domain_model_of(self.lattice))
+        if np.ndim(self.force) == 0:
+            check_range("force", self.force, 0.0, 1e6)
+        else:
+            for f in np.ravel(self.force):
+                check_range("force", f, -1e6, 1e6)
+            object.__setattr__(self, "force", tuple(float(f) for f in np.ravel(self.force)))
+        self.model.row_forces(self.load, self.force)  # one force per row where the model needs it
         check_range("n_masses", self.n_masses, 50, 10**7, integer=True)
         check_range("n0", self.n0, 1, self.n_masses - 10, integer=True)
         check_range("dt", self.dt, 0.0, 0.1, lo_open=True)
-        check_range("gamma", self.gamma, -0.25, 10.0, lo_open=True)  # stable for gamma > -1/4
-        check_range("beta", self.beta, 0.0, 1e3, lo_open=True)
         if not isinstance(self.early_stop, (bool, np.bool_)):
             raise ValueError(f"early_stop={self.early_stop!r}: valid True or False")
         check_range("settle_tol", self.settle_tol, 0.0, 0.01, lo_open=True)
@@ -91,14 +120,14 @@ class SimulationSettings:
             raise ValueError(f"tension_end={self.tension_end!r}: valid ('matched', 'free')")
         if self.initial == "static" and self.load != "far_field_tension":
             raise ValueError("initial='static' is only defined for load='far_field_tension'")
-        if self.initial == "static" and (self.gamma != 0 or self.beta != 1):
-            raise ValueError("initial='static' needs gamma = 0 and beta = 1")
+        if self.initial == "static" and self.model != _SLEPYAN:
+            raise ValueError("initial='static' needs Slepyan's chain (lattice=None)")
         if self.load == "remote_point_force":
             site = self.n0 // 2 if self.load_site is None else self.load_site
             check_range("load_site", site, 0, self.n0 - 1, integer=True)
             object.__setattr__(self, "load_site", int(site))
         if self.prescribed_speed is not None:
-            # subsonic for the simulated chain: 0 < v <= c = sqrt(1 + 4 gamma) (c = 1: the chain)
+            # below the fastest long-wave speed of the lattice (c = 1: Slepyan's chain)
             check_range(
                 "prescribed_speed", self.prescribed_speed, 0.0, self.wave_speed, lo_open=True
             )
@@ -119,12 +148,13 @@ class SimulationSettings:
             )
         if self.t_end is not None:
             check_range("t_end", self.t_end, 0.0, 1e8, lo_open=True)
+        shape = (self.n_masses,) if self.model.rows == 1 else (self.model.rows, self.n_masses)
         for name in ("initial_displacement", "initial_velocity"):
             arr = getattr(self, name)
             if arr is not None:
                 arr = np.array(arr, dtype=float)
-                if arr.shape != (self.n_masses,) or not np.all(np.isfinite(arr)):
-                    raise ValueError(f"{name} must be finite with shape ({self.n_masses},)")
+                if arr.shape != shape or not np.all(np.isfinite(arr)):
+                    raise ValueError(f"{name} must be finite with shape {shape}")
                 object.__setattr__(self, name, arr)
         object.__setattr__(self, "n_masses", int(self.n_masses))
         object.__setattr__(self, "n0", int(self.n0))
@@ -132,8 +162,9 @@ class SimulationSettings:
 
     @property
     def wave_speed(self) -> float:
-        """Long-wave speed of the detached chain, sqrt((k + 4 gamma k)/M)."""
-        return math.sqrt(1.0 + 4.0 * self.gamma)
+        """The fastest long-wave speed of the detached lattice (sqrt((k + 4 gamma k)/M) for
+        chain(gamma, beta)): how soon the load front and the end's echo arrive."""
+        return self.model.max_wave_speed
 
     @property
     def load_arrival(self) -> float:
@@ -153,7 +184,11 @@ class SimulationSettings:
         out = {}
         for f in fields(self):
             val = getattr(self, f.name)
-            if f.name in ("initial_displacement", "initial_velocity", "extras"):
+            if f.name in ("initial_displacement", "initial_velocity", "extras", "lattice"):
                 continue
             out[f.name] = val
+        out["lattice"] = self.model.label
+        to_mapping = getattr(self.lattice, "to_mapping", None)
+        if callable(to_mapping):
+            out["lattice_mapping"] = to_mapping()
         return out

@@ -37,10 +37,11 @@ def _lattice_key(lattice):
     validated chain(gamma, beta) (the strip is refused: the 1-D simulator runs chains only)."""
     if lattice is None:
         return None
+    from atlas.lattices.chain import CHAIN
     from atlas.simulation.api import simulator_lattice
 
     lat = simulator_lattice(lattice)
-    return None if lat.is_slepyan else lat
+    return None if lat == CHAIN else lat
 
 
 def steady_ratio(criterion, params: dict, v, *, lattice=None) -> tuple[np.ndarray, np.ndarray]:

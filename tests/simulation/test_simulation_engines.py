@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from atlas.lattices.chain import chain
 from atlas.simulation import simulate_chain
 
 QUICK = dict(
@@ -39,7 +40,7 @@ CASES = {
     "structural_temporal": (3.0, dict(criterion="structural_temporal", tau=2.0, d=1.0)),
     "incident_wave": (1.2, dict(load="incident_wave")),
     "far_field_tension_matched": (1.3, dict(load="far_field_tension")),
-    "gamma_beta": (3.0, dict(gamma=0.2, beta=0.7)),
+    "gamma_beta": (3.0, dict(lattice=chain(0.2, 0.7))),
 }
 
 

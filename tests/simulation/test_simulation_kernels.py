@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from atlas.criteria.brittle import Brittle, BrittleKernel, BrittleState
+from atlas.lattices.chain import chain
 from atlas.simulation import (
     kernel_for,
     simulate_chain,
@@ -147,8 +148,7 @@ def test_energy_conserved_with_gamma_beta(gamma, beta):
             t_end=100.0,
             right_layer=0,
             initial_displacement=u0,
-            gamma=gamma,
-            beta=beta,
+            lattice=chain(gamma, beta),
             engine=engine,
         )
         assert r.fail_index.size == 0
@@ -170,7 +170,7 @@ def test_next_nearest_neighbours_speed_up_the_load_wave():
         stop_margin=10,
     )
     slow = simulate_chain(1.0, **kw)
-    fast = simulate_chain(1.0, gamma=0.75, **kw)
+    fast = simulate_chain(1.0, lattice=chain(0.75, 1.0), **kw)
     assert abs(slow.u[150]) < 1e-3
     assert fast.u[150] == pytest.approx(50.0, rel=0.1)
 
@@ -192,9 +192,8 @@ def test_next_nearest_neighbours_speed_up_the_load_wave():
         (dict(load="gravity"), "load"),
         (dict(n_masses=120, n0=40, right_layer=40, stop_margin=40), "n_masses"),
         (dict(max_failures=10**6), "max_failures"),
-        (dict(gamma=-0.25), "gamma"),  # the stability limit: gamma > -1/4 (chain(gamma, beta))
-        (dict(gamma=-0.3), "gamma"),
-        (dict(beta=0.0), "beta"),
+        (dict(gamma=0.1), "gamma"),  # the lattice's parameters go with it: lattice=chain(...)
+        (dict(lattice="chain"), "lattice"),
         (dict(engine="gpu"), "engine"),
     ],
 )

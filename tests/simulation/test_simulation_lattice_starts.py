@@ -26,7 +26,7 @@ from atlas.simulation.api import (
     steady_initial_state,
 )
 from atlas.simulation.links import steady_past
-from atlas.simulation.model import ChainModel
+from atlas.simulation.model import LatticeModel
 from atlas.simulation.settings import SimulationSettings
 from atlas.simulation.steady_state import force_curve, steady_ratio
 from atlas.steady.profile import profile
@@ -87,6 +87,8 @@ def test_default_prescribed_tip_profile_is_todays():
 
 # ---- bad input --------------------------------------------------------------------------------
 def test_strip_and_supersonic_speeds_are_refused():
+    # the steady-start recipes' formulas are the chains' (one row on a substrate); the strip
+    # runs in simulate_chain itself (tests/simulation/test_strip_simulation.py)
     from atlas.lattices.strip import strip
 
     s5 = strip(5)
@@ -95,7 +97,7 @@ def test_strip_and_supersonic_speeds_are_refused():
         lambda: steady_past(0.5, 1.0, 100, lattice=s5),
         lambda: prescribed_tip_profile(0.5, lattice=s5),
     ):
-        with pytest.raises(ValueError, match=r"^lattice=.*the 1-D simulator runs chains only"):
+        with pytest.raises(ValueError, match=r"^lattice=.*the steady-start recipes take the chain"):
             call()
     lat = chain(-0.1, 2.0)  # c = 0.7746
     for call in (
@@ -110,12 +112,11 @@ def test_strip_and_supersonic_speeds_are_refused():
 
 # ---- the point load's balance (docs/lattices.md "Steady starts") -------------------------------
 def _accelerations(u, vel, F, lat, n, n0, site):
-    s = SimulationSettings(
-        force=F, n_masses=n, n0=n0, load_site=site, gamma=lat.gamma, beta=lat.beta
-    )
-    a = np.empty(n)
-    ChainModel.from_settings(s).forces(u, vel, a)  # the simulator's own force routine
-    return a
+    s = SimulationSettings(force=F, n_masses=n, n0=n0, load_site=site, lattice=lat)
+    a = np.empty((1, n))
+    # the simulator's own force routine
+    LatticeModel.from_settings(s).forces(u[None, :], vel[None, :], a)
+    return a[0]
 
 
 @pytest.mark.parametrize("gamma, beta", LATTICES)
@@ -193,8 +194,7 @@ def _steady_run(gamma, beta, criterion, params, load, *, left_waves=True):
         F,
         criterion=criterion,
         load=load,
-        gamma=gamma,
-        beta=beta,
+        lattice=lat,
         t_end=1.05 * room / v,
         initial_displacement=u,
         initial_velocity=vel,

@@ -19,7 +19,7 @@ def state(n: int) -> BrittleState:
     return BrittleState(U_S, np.zeros(n))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def trial(cs, lo, hi, top, u):
     """g = u - threshold on [lo, hi); the flag is 0 if some g >= 0, else -1 (a flag, not the
     max: the max reduction of floats does not vectorise, the flag does)."""
@@ -39,7 +39,7 @@ def start_end(cs, i, u0, v0, u, v, dt):
     return u0[i] - cs.threshold, v0[i] * dt, v[i] * dt
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def commit(cs, lo, hi, top, u):
     return cs
 

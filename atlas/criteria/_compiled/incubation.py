@@ -29,9 +29,9 @@ def state(buf, S, g, m: int) -> IncubationState:
 
 
 @njit(cache=True, inline="always")
-def update(cs, lo, hi, u):
-    """S_new = S_new - s(t - tau) + s(t) (S_new holding the window sum to update), g_new from
-    it; the samples into sig. The flag: 0 if some g >= 0, else -1."""
+def update(cs, lo, hi, u, S_from):
+    """S_new = S_from - s(t - tau) + s(t) (S_from: the window sum to update), g_new from it;
+    the samples into sig. The flag: 0 if some g >= 0, else -1."""
     buf, S_new, g_new, sig = cs.buf, cs.S_new, cs.g_new, cs.sig
     R = buf.shape[0]
     out_k = (cs.k_row + 1) % R
@@ -41,7 +41,7 @@ def update(cs, lo, hi, u):
     for i in range(lo, hi):
         s = u[i]
         sig[i] = s
-        Sn = S_new[i]
+        Sn = S_from[i]
         Sn -= buf[out_k, i]
         Sn += s
         S_new[i] = Sn
@@ -54,12 +54,9 @@ def update(cs, lo, hi, u):
     return hit
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def trial(cs, lo, hi, top, u):
-    S, S_new = cs.S, cs.S_new
-    for i in range(lo, hi):
-        S_new[i] = S[i]
-    return update(cs, lo, hi, u), cs.g_new
+    return update(cs, lo, hi, u, cs.S), cs.g_new
 
 
 @njit(cache=True)
@@ -81,7 +78,7 @@ def accept(cs, lo, hi):
     return IncubationState(buf, cs.S_new, cs.S, cs.g_new, cs.g, sig, cs.c_m, k1, cs.count + 1)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def commit(cs, lo, hi, top, u):
     cs = accept(cs, lo, hi)
     if cs.count % RESUM == 0:

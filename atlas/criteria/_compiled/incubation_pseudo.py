@@ -42,7 +42,7 @@ def threshold_at(speed, v_grid, psi_grid):
     return 1.0 / max(q, PSI_FLOOR)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def advance(cs, t):
     """Relax v~ while no bond fails (kernels.FailureSpeedEstimate.advance)."""
     if cs.v_last >= 0.0:
@@ -53,7 +53,7 @@ def advance(cs, t):
     return cs
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def on_failure(cs, i, t, fail_i, fail_t, n_fail):
     """v~ over the last ``span`` failure intervals (kernels.FailureSpeedEstimate.on_failure)."""
     if n_fail < 2:
@@ -67,7 +67,7 @@ def on_failure(cs, i, t, fail_i, fail_t, n_fail):
     return _with(cs, cs.threshold, cs.v_last, t)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def restore(cs, saved):
     """A replayed step starts from the threshold of the step's start."""
     return _with(cs, saved.threshold, cs.v_last, cs.t_last)

@@ -19,7 +19,7 @@ def state(cs: IncubationState) -> ReintegrateState:
     return ReintegrateState(*cs)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def trial(cs, lo, hi, top, u):
     buf, S_new = cs.buf, cs.S_new
     R = buf.shape[0]
@@ -28,10 +28,10 @@ def trial(cs, lo, hi, top, u):
     for r in range(1, R):
         for i in range(lo, hi):
             S_new[i] += buf[r, i]
-    return update(cs, lo, hi, u), cs.g_new
+    return update(cs, lo, hi, u, S_new), cs.g_new
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def commit(cs, lo, hi, top, u):
     buf, sig = cs.buf, cs.sig
     R = buf.shape[0]

@@ -16,7 +16,8 @@ from atlas.criteria.structural_temporal import GRACE, V_FLOOR
 #: C, D (rows, n): ring of the integrals, row j % rows at t_j; C_new, D_new: the trial values;
 #: u_prev: u at the step's start; u_init: u at t = 0 (the rest history before it); pC, pD: the
 #: given past at t = -q dt (rows q; 1 x 1 when the run has none); tmp (4, n), acc (n): scratch;
-#: g: the trial functional; step: committed steps; m = tau/dt; v_est: the speed estimate,
+#: g: the trial functional; k = [committed steps] (changed in place by commit: a new tuple per
+#: step would cost an atomic reference count per array); m = tau/dt; v_est: the speed estimate,
 #: v_last (< 0: none yet) and t_last its last failure; span: failure intervals of the estimate
 STState = namedtuple(
     "STState",
@@ -32,7 +33,7 @@ STState = namedtuple(
         "tmp",
         "acc",
         "g",
-        "step",
+        "k",
         "dt",
         "m",
         "tau",
@@ -59,7 +60,7 @@ def state(n, u_init, dt, m, tau, d, span, rows, pC=None, pD=None, speed=1.0) -> 
         np.zeros((4, n)),
         np.zeros(n),
         np.zeros(n),
-        0,
+        np.zeros(1, dtype=np.int64),
         float(dt),
         int(m),
         float(tau),
@@ -72,7 +73,7 @@ def state(n, u_init, dt, m, tau, d, span, rows, pC=None, pD=None, speed=1.0) -> 
 
 
 @njit(cache=True, inline="always")
-def _with(cs, step, v_est, v_last, t_last):
+def _with(cs, v_est, v_last, t_last):
     """cs with new scalars (numba's namedtuples have no _replace)."""
     return STState(
         cs.C,
@@ -86,7 +87,7 @@ def _with(cs, step, v_est, v_last, t_last):
         cs.tmp,
         cs.acc,
         cs.g,
-        step,
+        cs.k,
         cs.dt,
         cs.m,
         cs.tau,
@@ -98,7 +99,7 @@ def _with(cs, step, v_est, v_last, t_last):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _row(cs, j, want_d, lo, hi, tmp):
     """C or D at grid time t_j as a 1-D array over the bonds: a ring row, the trial values
     (j = step + 1), or the rest history before t = 0 (written into ``tmp`` on [lo, hi)) or the
@@ -112,13 +113,13 @@ def _row(cs, j, want_d, lo, hi, tmp):
         for i in range(lo, hi):
             tmp[i] = u_init[i] * c
         return tmp
-    if j == cs.step + 1:
+    if j == cs.k[0] + 1:
         return cs.D_new if want_d else cs.C_new
     R = cs.C.shape[0]
     return cs.D[j % R] if want_d else cs.C[j % R]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _add_at(cs, time_, want_d, sign, lo, hi, acc):
     """acc += sign * (D by Hermite on (D, C), or C linearly) at an arbitrary past time."""
     dt = cs.dt
@@ -143,7 +144,7 @@ def _add_at(cs, time_, want_d, sign, lo, hi, acc):
         acc[i] += sign * hermite_scalar(f, d0[i], c0[i] * dt, d1[i], c1[i] * dt)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _window(cs, n_end, want_d, lo, hi, acc, ell):
     """acc[lo:hi] = D(t) - D(t - tau) - D(t - l) + D(t - tau - l) (or the same of C), in the
     order of the NumPy state's operations, t = t_{n_end}."""
@@ -159,14 +160,14 @@ def _window(cs, n_end, want_d, lo, hi, acc, ell):
     _add_at(cs, t - cs.tau - ell, want_d, 1.0, lo, hi, acc)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def trial(cs, lo, hi, top, u):
     """The integrals of every mass moving (to the active extent ``top``: those at rest stay 0)
     and g on [lo, hi)."""
     dt = cs.dt
     C, D, C_new, D_new, u_prev = cs.C, cs.D, cs.C_new, cs.D_new, cs.u_prev
     R = C.shape[0]
-    k = cs.step % R
+    k = cs.k[0] % R
     for i in range(lo, top):
         C0 = C[k, i]
         D0 = D[k, i]
@@ -178,7 +179,7 @@ def trial(cs, lo, hi, top, u):
     ell = cs.d / cs.v_est
     scale = cs.tau * ell
     g = cs.g
-    _window(cs, cs.step + 1, True, lo, hi, g, ell)
+    _window(cs, cs.k[0] + 1, True, lo, hi, g, ell)
     gmax = -np.inf
     for i in range(lo, hi):
         x = g[i] / scale - 1.0
@@ -193,39 +194,40 @@ def start_end(cs, i, u0, v0, u, v, dt):
     ell = cs.d / cs.v_est
     scale = cs.tau * ell
     acc = cs.acc
-    _window(cs, cs.step, True, i, i + 1, acc, ell)
+    _window(cs, cs.k[0], True, i, i + 1, acc, ell)
     x = acc[i]
-    _window(cs, cs.step, False, i, i + 1, acc, ell)
+    _window(cs, cs.k[0], False, i, i + 1, acc, ell)
     dx = acc[i]
-    _window(cs, cs.step + 1, False, i, i + 1, acc, ell)
+    _window(cs, cs.k[0] + 1, False, i, i + 1, acc, ell)
     dx1 = acc[i]
     return x / scale - 1.0, dx / scale * dt, dx1 / scale * dt
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def commit(cs, lo, hi, top, u):
     C, D = cs.C, cs.D
     R = C.shape[0]
-    k1 = (cs.step + 1) % R
+    k1 = (cs.k[0] + 1) % R
     C_new, D_new, u_prev = cs.C_new, cs.D_new, cs.u_prev
     for i in range(lo, top):
         C[k1, i] = C_new[i]
         D[k1, i] = D_new[i]
         u_prev[i] = u[i]
-    return _with(cs, cs.step + 1, cs.v_est, cs.v_last, cs.t_last)
+    cs.k[0] += 1
+    return cs
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def advance(cs, t):
     """Relax v~ while no bond fails (kernels.FailureSpeedEstimate.advance)."""
     if cs.v_last >= 0.0:
         wait = t - cs.t_last
         if wait * cs.v_last > GRACE:
-            return _with(cs, cs.step, min(max(GRACE / wait, V_FLOOR), 1.0), cs.v_last, cs.t_last)
+            return _with(cs, min(max(GRACE / wait, V_FLOOR), 1.0), cs.v_last, cs.t_last)
     return cs
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def on_failure(cs, i, t, fail_i, fail_t, n_fail):
     """v~ over the last ``span`` failure intervals (kernels.FailureSpeedEstimate.on_failure)."""
     if n_fail < 2:
@@ -235,14 +237,14 @@ def on_failure(cs, i, t, fail_i, fail_t, n_fail):
     t1 = fail_t[n_fail - 1 - nn]
     if t > t1:
         v_last = abs(i - i1) / (t - t1)
-        return _with(cs, cs.step, min(max(v_last, V_FLOOR), 1.0), v_last, t)
-    return _with(cs, cs.step, cs.v_est, cs.v_last, t)
+        return _with(cs, min(max(v_last, V_FLOOR), 1.0), v_last, t)
+    return _with(cs, cs.v_est, cs.v_last, t)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def restore(cs, saved):
     """A replayed step starts from the speed estimate of the step's start."""
-    return _with(cs, cs.step, saved.v_est, cs.v_last, cs.t_last)
+    return _with(cs, saved.v_est, cs.v_last, cs.t_last)
 
 
 register_compiled(

@@ -30,7 +30,7 @@ def rate_of(p, x):
     return r**p
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def trial(cs, lo, hi, top, u):
     g, g_new, rate, rate_new = cs.g, cs.g_new, cs.rate, cs.rate_new
     p, half_dt = cs.p, cs.half_dt
@@ -50,7 +50,7 @@ def start_end(cs, i, u0, v0, u, v, dt):
     return cs.g[i], cs.rate[i] * dt, rate_of(cs.p, u[i]) * dt
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def commit(cs, lo, hi, top, u):
     # swap instead of copy: outside [lo, hi) both arrays hold the same values
     return DamageState(cs.g_new, cs.g, cs.rate_new, cs.rate, cs.p, cs.half_dt)
