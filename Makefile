@@ -66,8 +66,8 @@ test: $(STAMP)  ## run the test suite (TESTFLAGS='-n 0' runs it in one process)
 	MPLCONFIGDIR=$$(mktemp -d) $(BIN)/python -m pytest -q --mpl $(TESTFLAGS)
 
 lint: $(STAMP)  ## ruff lint and format check, and the import contracts (docs/architecture.md)
-	$(BIN)/ruff check atlas pipelines tests
-	$(BIN)/ruff format --check atlas pipelines tests
+	$(BIN)/ruff check atlas benchmarks pipelines tests
+	$(BIN)/ruff format --check atlas benchmarks pipelines tests
 	$(BIN)/lint-imports
 
 check: lint test  ## lint + tests
@@ -220,5 +220,8 @@ lattice-sweep: | $(STAMP)  ## swept chain(gamma, beta) atlases -> outputs/{gamma
 	$(BIN)/python -m pipelines.lattice_sweep --config atlas/configs/beta_sweep.toml $(SWEEPFLAGS) \
 		--with outputs/gamma_sweep/lattice_sweep.nc --figure outputs/figures/lattice_sweep
 
-bench: $(STAMP)  ## benchmarks (wall time, peak memory) -> outputs/
-	$(BIN)/python -m pipelines.bench
+# BASE: the commit measured as "before" in the same run (default: benchmarks.DEFAULT_BASE);
+# BENCHFLAGS: e.g. --long (sweeps, regimes, the suite: an hour), --only NAME,..., --quick
+BENCHFLAGS ?=
+bench: $(STAMP)  ## benchmarks, before and after in one run -> outputs/bench/report.{json,md}
+	$(BIN)/python -m benchmarks $(if $(BASE),--base $(BASE)) $(BENCHFLAGS)

@@ -1,0 +1,143 @@
+"""Benchmarks of the time-domain simulator: mass-steps per second of each criterion's kernel
+on the NumPy and the compiled engine, against a bare compiled Verlet loop measured in the same
+run (the machine's load moves both), before and after for the kernels with targets.
+
+Units: lattice spacing 1, k = M = 1, v_c = 1; times in 1/v_c; forces F/(k u_s). A mass-step is
+one mass advanced by one time step (the whole chain counts at every step, as the NumPy engine
+steps it; the compiled engine skips masses exactly at rest: ``active_fraction``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from benchmarks.harness import Bench, benchmark, stats
+
+# ---- targets of the compiled kernels, before and after ------------------------------------------
+#: mass-steps per second (wall) of the compiled kernels, and per CPU second for brittle with every
+#: mass moving
+KERNEL_TARGETS = {
+    "incubation_reintegrate": 1.5e9,
+    "structural_temporal": 1.5e9,
+    "brittle_all_moving": 2e9,
+}
+#: the bench run (point force F = 3, dt = 0.01): 2000 masses to t = 150 (the precursor reaches a
+#: seventh of the chain), and 400 masses to t = 600 for "every mass moving" (active >= 85 %)
+KERNEL_CASES = {
+    "incubation_reintegrate": ({"tau": 5.0}, 2000, 150.0),
+    "structural_temporal": ({"tau": 5.0, "d": 1.0}, 2000, 150.0),
+    "brittle_all_moving": ({}, 400, 600.0),
+}
+
+
+def kernel_rates(cases: list[str], repeat: int, scale: float = 1.0) -> dict:
+    """Per case: mass-steps per wall and per CPU second of the compiled engine (best of
+    ``repeat`` runs after one untimed run: compilation or cache load excluded), the active
+    fraction; and the bare Verlet loop's rate on 2000 masses measured between them."""
+    from atlas.simulation import simulate_chain
+    from atlas.simulation.numba_kernels import bare_verlet_rate
+
+    out = {}
+    for name in cases:
+        kw, n_masses, t_end = KERNEL_CASES[name]
+        criterion = "brittle" if name == "brittle_all_moving" else name
+        common = dict(n_masses=n_masses, n0=60, dt=0.01, t_end=t_end * scale, left_layer=20)
+        simulate_chain(3.0, criterion=criterion, engine="numba", **{**common, "t_end": 5.0}, **kw)
+        best = None
+        for _ in range(repeat):
+            r = simulate_chain(3.0, criterion=criterion, engine="numba", **common, **kw)
+            if best is None or r.settings["cpu_s"] < best.settings["cpu_s"]:
+                best = r
+        out[name] = {
+            "mass_steps_per_s": best.mass_steps / best.wall_time,
+            "mass_steps_per_cpu_s": best.mass_steps / best.settings["cpu_s"],
+            "active_fraction": best.settings["active_mass_steps"] / best.mass_steps,
+        }
+    out["bare_loop"] = {"mass_steps_per_s": bare_verlet_rate(2000)}
+    return out
+
+
+@benchmark("kernel_targets", quick=True)
+def kernel_targets(b: Bench) -> None:
+    """The compiled kernels with targets (window re-integration IT, structural-temporal,
+    brittle with every mass moving), before and after, and the bare Verlet loop's rate
+    measured in the same child processes; per CPU second (the wall counts the load)."""
+    cases = list(KERNEL_CASES)
+    res = b.pair.probe(
+        kernel_rates, b.pick(3, 1), cases=cases, repeat=b.pick(3, 1), scale=b.pick(1.0, 0.05)
+    )
+
+    def sample(side, name, key="mass_steps_per_cpu_s"):
+        return None if res[side] is None else [r[name][key] for r in res[side]]
+
+    for name in cases:
+        b.compare(
+            f"compiled kernel {name}, mass-steps/s",
+            sample("before", name),
+            sample("after", name),
+            KERNEL_TARGETS[name],
+            sense=">=",
+            unit="mass-steps/s",
+            basis="per CPU second",
+        )
+    bare = sample("after", "bare_loop", "mass_steps_per_s")
+    ratios = {
+        n: stats(
+            [
+                r[n]["mass_steps_per_cpu_s"] / r["bare_loop"]["mass_steps_per_s"]
+                for r in res["after"]
+            ]
+        )
+        for n in cases
+    }
+    b.figure(
+        description="compiled engine, point force F = 3, dt = 0.01 (see KERNEL_CASES); the "
+        "bare loop is atlas.simulation.numba_kernels.bare_verlet_rate(2000) in the same child",
+        bare_loop_mass_steps_per_s=stats(bare),
+        over_bare_loop=ratios,
+        before=res["before"],
+        after=res["after"],
+    )
+
+
+@benchmark("simulation")
+def simulation(b: Bench) -> None:
+    """Every criterion on the NumPy and the compiled engine (``bench_simulation``; remote
+    point force F = 3, tau = 5, D = 0.1, dt = 0.01, 2000 masses to t = 150), called ``runs``
+    times so that the criteria interleave; the bare loop's rate between the calls."""
+    import atlas
+    from atlas.simulation import bench_simulation, psi_table
+    from atlas.simulation.numba_kernels import bare_verlet_rate
+
+    sb = b.pick(dict(n_masses=2000, t_end=150.0), dict(n_masses=300, t_end=15.0))
+    # a coarse Psi table for the pseudo-instantaneous scheme: its accuracy does not matter for
+    # the speed figure, and the default table costs ~40 atlas solves
+    table = psi_table(atlas.psi, 5.0, v_grid=np.linspace(0.3, 0.98, 6))
+    calls, bare = [], []
+    for _ in range(b.runs):
+        calls.append(
+            bench_simulation(
+                repeat=1, psi=table, tau=5.0, engines=("numpy", "numba"), extra_cases=True, **sb
+            )
+        )
+        bare.append(bare_verlet_rate(sb["n_masses"]))
+    crit = list(calls[0]["numba"])
+    keys = ("it_over_brittle", "reintegrate_over_ring", "tb_over_brittle", "pseudo_over_ring")
+    b.figure(
+        description="atlas.simulation on both engines; compile/cache-load time excluded",
+        settings=calls[0]["settings"],
+        numpy_mass_steps_per_s={
+            c: stats([x["mass_steps_per_s"][c] for x in calls])
+            for c in calls[0]["mass_steps_per_s"]
+        },
+        numba={
+            key: {c: stats([x["numba"][c][key] for x in calls]) for c in crit}
+            for key in ("mass_steps_per_s", "mass_steps_per_cpu_s", "speedup_over_numpy")
+        },
+        active_fraction={c: float(calls[0]["numba"][c]["active_fraction"]) for c in crit},
+        max_fail_time_diff={
+            c: max(x["numba"][c]["max_fail_time_diff"] for x in calls) for c in crit
+        },
+        numpy_ratios={k: stats([x[k] for x in calls]) for k in keys if k in calls[0]},
+        bare_loop_mass_steps_per_s=stats(bare),
+    )

@@ -1,0 +1,252 @@
+"""Benchmarks of sweeps and scaling: the cost against the number of speeds and eta points, one
+dask worker against two, the swept lattice (8 values of gamma) and the regime atlas (before
+and after), and both on a dask ``LocalCluster`` of 2 workers against the process pool (the
+same bytes).
+
+Physics units: v in v_c.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.harness import Bench, benchmark, fit_exponent, timing
+from benchmarks.profiles import ETA_DEFAULT, profile
+
+GAMMA_SWEEP_S = 90.0
+REGIMES_S = 120.0
+#: attributes that record when, where and how long a cube was made (not what it holds)
+PROVENANCE = ("history", "date_created", "numerics_wall_time_s", "atlas_executor")
+
+
+@benchmark("scaling", quick=True)
+def scaling(b: Bench) -> None:
+    """Cost against the number of speeds (uncached solve + w on the default eta grid, speeds
+    equally spaced on [0.25, 0.95], where the per-speed cost is nearly uniform) and against the
+    number of eta points at v = 0.5 (solve + evaluation, and evaluation alone)."""
+    sizes = b.pick((4, 8, 16, 32), (1, 2, 4))
+
+    def solves(n):
+        speeds = np.linspace(0.25, 0.95, n)
+        return lambda: [profile(v) for v in speeds]
+
+    cases = {f"speeds_{n}": solves(n) for n in sizes}
+    r = b.interleave(cases)
+    neta = b.pick((500, 1000, 2000, 4000, 8000), (500, 2000, 8000))
+    grids = {n: np.linspace(-20.0, 40.0, n) for n in neta}
+    st = profile(0.5)[0]
+    cases = {}
+    for n in neta:
+        cases[f"solve_eta_{n}"] = lambda g=grids[n]: profile(0.5, g)
+        cases[f"eval_eta_{n}"] = lambda g=grids[n]: st.w(g)
+    re_ = b.interleave(cases)
+
+    def med(res, key, clock="cpu"):
+        return float(np.median(res[key][clock]))
+
+    b.figure(
+        description="cost against speeds and eta points; exponents from log-log least squares "
+        "on the CPU medians",
+        speeds={
+            "n": list(sizes),
+            **{f"n={n}": timing(r[f"speeds_{n}"]) for n in sizes},
+            "exponent_cpu": fit_exponent(sizes, [med(r, f"speeds_{n}") for n in sizes]),
+        },
+        eta_points={
+            "n": list(neta),
+            **{f"solve n={n}": timing(re_[f"solve_eta_{n}"]) for n in neta},
+            **{f"eval n={n}": timing(re_[f"eval_eta_{n}"]) for n in neta},
+            "exponent_solve_and_eval_cpu": fit_exponent(
+                neta, [med(re_, f"solve_eta_{n}") for n in neta]
+            ),
+            "exponent_eval_cpu": fit_exponent(neta, [med(re_, f"eval_eta_{n}") for n in neta]),
+        },
+    )
+
+
+def profile_chunk(v: np.ndarray, eta: np.ndarray) -> dict:
+    """Chunk job of the worker comparison: uncached state + w(eta) per speed."""
+    return {"w": np.stack([profile(float(x), eta)[1] for x in np.atleast_1d(v)])}
+
+
+@benchmark("dask_workers")
+def dask_workers(b: Bench) -> None:
+    """The same chunked profile job (every 16th default speed, chunks of 8) on a dask
+    LocalCluster of one and of two single-threaded workers; results identical."""
+    from atlas.core.parallel import executor, map_speeds
+    from benchmarks.stages import V_DEFAULT
+
+    speeds = V_DEFAULT[::16]
+    with executor(workers=1) as one, executor(workers=2) as two:
+        for ex in (one, two):  # imports on the workers, excluded
+            map_speeds(ex, profile_chunk, 1, (speeds[-1:],), (ETA_DEFAULT,), desc="warm-up")
+
+        def job(ex):
+            return lambda: map_speeds(ex, profile_chunk, 8, (speeds,), (ETA_DEFAULT,), desc="b")
+
+        r = b.interleave({"one_worker": job(one), "two_workers": job(two)})
+    np.testing.assert_array_equal(r["one_worker"]["result"]["w"], r["two_workers"]["result"]["w"])
+    t1, t2 = timing(r["one_worker"]), timing(r["two_workers"])
+    b.figure(
+        description="chunked profile job on 1 and 2 dask workers (uncached solves)",
+        speeds=int(speeds.size),
+        one_worker=t1,
+        two_workers=t2,
+    )
+    b.ratio(
+        "dask_one_over_two_workers",
+        t1["wall_s"]["median"],
+        t2["wall_s"]["median"],
+        "wall time, 1 worker / 2 workers (ideal 2)",
+    )
+
+
+# ---- the long jobs, before and after -------------------------------------------------------------
+def gamma_sweep_argv(tree, out: Path, *executor: str) -> list[str]:
+    """The swept atlas over 8 values of gamma of ``tree`` into ``out`` (every point computed)."""
+    config = tree.root / "atlas" / "configs" / "gamma_sweep.toml"
+    return [
+        sys.executable,
+        "-m",
+        "pipelines.lattice_sweep",
+        "--config",
+        str(config),
+        "--output-dir",
+        str(out),
+        "--force",
+        *(executor or ("--processes", "2")),
+    ]
+
+
+def regimes_argv(tree, out: Path, *executor: str) -> list[str]:
+    """The regime atlas of ``tree`` (1504 runs) into ``out``."""
+    return [
+        sys.executable,
+        "-m",
+        "pipelines.regimes",
+        "--out",
+        str(out / "regimes.nc"),
+        *(executor or ("--processes", "2")),
+    ]
+
+
+def _long_pair(b: Bench, argv, name: str, target: float) -> None:
+    from benchmarks.stages import _Scratch
+
+    scratch = _Scratch()
+    try:
+        res = b.pair.command(lambda tree: argv(tree, scratch.fresh(tree.label)), 1, timeout=7200)
+    finally:
+        scratch.close()
+    for clock, tgt, basis in (("wall_s", target, "wall"), ("cpu_s", None, "CPU, user + system")):
+        b.compare(
+            name,
+            None if res["before"] is None else [r[clock] for r in res["before"]],
+            [r[clock] for r in res["after"]],
+            tgt,
+            basis=basis,
+        )
+
+
+@benchmark("gamma_sweep", long=True)
+def gamma_sweep(b: Bench) -> None:
+    """The swept atlas over 8 values of gamma (atlas/configs/gamma_sweep.toml) on 2 processes,
+    before and after, one run each (minutes)."""
+    _long_pair(b, gamma_sweep_argv, "gamma sweep, 8 values, 2 processes", GAMMA_SWEEP_S)
+
+
+@benchmark("regimes", long=True)
+def regimes(b: Bench) -> None:
+    """``make regimes`` (1504 runs) on 2 processes, before and after, one run each (minutes)."""
+    _long_pair(b, regimes_argv, "make regimes, 2 processes", REGIMES_S)
+
+
+# ---- the same job on a cluster and on the process pool ------------------------------------------
+def same_data(a: Path, b: Path) -> list[str]:
+    """The differences between two NetCDF files but for their provenance attributes: every
+    variable's bytes, dimensions and attributes, the global attributes. Empty: identical."""
+    import netCDF4
+
+    diffs = []
+    with netCDF4.Dataset(a) as x, netCDF4.Dataset(b) as y:
+        x.set_auto_mask(False), y.set_auto_mask(False)
+        ga = {k: x.getncattr(k) for k in x.ncattrs() if k not in PROVENANCE}
+        gb = {k: y.getncattr(k) for k in y.ncattrs() if k not in PROVENANCE}
+        if set(ga) != set(gb) or any(str(ga[k]) != str(gb[k]) for k in ga):
+            diffs.append("global attributes")
+        if set(x.variables) != set(y.variables):
+            diffs.append("variable names")
+        for name in set(x.variables) & set(y.variables):
+            va, vb = x.variables[name], y.variables[name]
+            if va.dimensions != vb.dimensions or va[...].tobytes() != vb[...].tobytes():
+                diffs.append(name)
+    return diffs
+
+
+def _netcdf_files(root: Path) -> dict[str, Path]:
+    return {str(p.relative_to(root)): p for p in sorted(root.rglob("*.nc"))}
+
+
+def executors_compared(b: Bench, argv, name: str) -> None:
+    from benchmarks.stages import _Scratch
+
+    tree = b.pair.after
+    scratch = _Scratch()
+    try:
+        outs, runs = {}, {"processes": [], "cluster": []}
+        for r in range(b.pick(1, 1)):
+            for label, flags in (
+                (("processes", ("--processes", "2")), ("cluster", ("--workers", "2")))
+                if r % 2 == 0
+                else (("cluster", ("--workers", "2")), ("processes", ("--processes", "2")))
+            ):
+                out = scratch.root / f"{label}-{r}"
+                runs[label].append(tree.command(argv(tree, out, *flags), timeout=7200))
+                outs[label] = out
+        files = {k: _netcdf_files(v) for k, v in outs.items()}
+        diffs = {
+            f: same_data(files["processes"][f], files["cluster"][f])
+            for f in files["processes"]
+            if f in files["cluster"]
+        }
+        missing = sorted(set(files["processes"]) ^ set(files["cluster"]))
+    finally:
+        scratch.close()
+    walls = {k: [x["wall_s"] for x in v] for k, v in runs.items()}
+    cpus = {k: [x["cpu_s"] for x in v] for k, v in runs.items()}
+    b.figure(
+        **{
+            name: dict(
+                wall_s=walls,
+                cpu_s=cpus,
+                files=len(diffs),
+                files_in_one_only=missing,
+                differences={f: d for f, d in diffs.items() if d},
+                identical=not missing and not any(diffs.values()),
+            )
+        }
+    )
+    b.ratio(
+        f"{name}_cluster_over_processes",
+        float(np.median(walls["cluster"])),
+        float(np.median(walls["processes"])),
+        f"{name}: dask LocalCluster of 2 workers / process pool of 2, wall",
+    )
+
+
+@benchmark("cluster_vs_processes", long=True)
+def cluster_vs_processes(b: Bench) -> None:
+    """The gamma sweep and the regime atlas on a dask LocalCluster of 2 workers
+    (``--workers 2``; ``--scheduler ADDRESS`` on a real cluster) against the process pool of 2
+    (``--processes 2``), current code, interleaved; every NetCDF file compared variable by
+    variable (bytes) and attribute by attribute, provenance aside."""
+    executors_compared(b, gamma_sweep_argv, "gamma_sweep")
+    executors_compared(b, regimes_argv, "regimes")
+    b.figure(
+        description="the same job on a LocalCluster and on the process pool: wall, CPU of the "
+        "process tree, and whether every cube holds the same bytes (provenance attributes "
+        f"{list(PROVENANCE)} aside)"
+    )
