@@ -9,9 +9,126 @@ steps it; the compiled engine skips masses exactly at rest: ``active_fraction``)
 
 from __future__ import annotations
 
+import math
+import time
+from collections.abc import Callable
+
 import numpy as np
 
 from benchmarks.harness import Bench, benchmark, stats
+
+
+def bench_simulation(
+    n_masses: int = 2000,
+    t_end: float = 150.0,
+    force: float = 3.0,
+    tau: float = 5.0,
+    D: float = 0.1,
+    dt: float = 0.01,
+    repeat: int = 2,
+    psi: Callable | None = None,
+    window: int | None = 256,
+    engines=("numpy",),
+    extra_cases: bool = False,
+) -> dict:
+    """Mass-steps per second per criterion and engine, and the incubation-time overheads.
+
+    Same chain, load (remote point force), step and duration for every criterion; best of
+    ``repeat`` runs. Returns mass_steps_per_s[criterion] (NumPy engine), it_over_brittle (wall
+    ratio of the ring-buffer IT to brittle; target <= 1.5), reintegrate_over_ring (window
+    re-integration against the ring buffer, whole run), reintegrate_over_ring_kernel (criterion
+    kernels only), tb_over_brittle and, if ``psi`` is given, pseudo_over_ring. With "numba" in
+    ``engines``: ``numba`` = {mass_steps_per_s, compile_s (first call, excluded), speedup over
+    NumPy, max_fail_time_diff against the NumPy run} per criterion. ``extra_cases`` adds the
+    generalised TB (p = 3) and the structural-temporal criterion (d = 1).
+    """
+    from atlas.simulation import simulate_chain
+
+    cases = {
+        "brittle": {},
+        "incubation": {"tau": tau},
+        "incubation_reintegrate": {"tau": tau},
+        "tuler_butcher": {"D": D},
+    }
+    if psi is not None:
+        cases["incubation_pseudo"] = {"tau": tau, "psi": psi}
+    if extra_cases:
+        cases["generalised_tuler_butcher"] = {"D": D, "p": 3.0}
+        cases["structural_temporal"] = {"tau": tau, "d": 1.0}
+    out = {
+        "mass_steps_per_s": {},
+        "wall_s": {},
+        "cpu_s": {},
+        "criterion_wall_s": {},
+        "settings": dict(
+            n_masses=n_masses, t_end=t_end, force=force, tau=tau, D=D, dt=dt, repeat=repeat
+        ),
+    }
+    common = dict(n_masses=n_masses, n0=60, dt=dt, t_end=t_end, left_layer=20, window=window)
+    reference = {}
+    if "numpy" in engines:
+        for name, kw in cases.items():
+            best = math.inf
+            for _ in range(repeat):
+                r = simulate_chain(force, criterion=name, **common, **kw)
+                if r.wall_time < best:
+                    best, ms = r.wall_time, r.mass_steps
+                    kern = r.settings["criterion_wall_s"]
+                    reference[name] = r
+            out["wall_s"][name] = best
+            out["cpu_s"][name] = reference[name].settings["cpu_s"]
+            out["criterion_wall_s"][name] = kern
+            out["mass_steps_per_s"][name] = ms / best
+        w = out["wall_s"]
+        out["it_over_brittle"] = w["incubation"] / w["brittle"]
+        out["reintegrate_over_ring"] = w["incubation_reintegrate"] / w["incubation"]
+        k = out["criterion_wall_s"]
+        out["reintegrate_over_ring_kernel"] = k["incubation_reintegrate"] / k["incubation"]
+        out["tb_over_brittle"] = w["tuler_butcher"] / w["brittle"]
+        if psi is not None:
+            out["pseudo_over_ring"] = w["incubation_pseudo"] / w["incubation"]
+    if "numba" in engines:
+        from atlas.simulation.numba_kernels import compile_all
+
+        c0 = time.perf_counter()
+        compile_all()
+        out["numba_compile_s"] = time.perf_counter() - c0
+        nb = {}
+        for name, kw in cases.items():
+            best = math.inf
+            for _ in range(repeat):
+                r = simulate_chain(force, criterion=name, engine="numba", **common, **kw)
+                if r.wall_time < best:
+                    best, ms, rb = r.wall_time, r.mass_steps, r
+            cpu = rb.settings["cpu_s"]
+            entry = {
+                "mass_steps_per_s": ms / best,
+                "wall_s": best,
+                "n_failures": rb.fail_time.size,
+                # CPU time: on a loaded machine the wall time counts other processes too
+                "mass_steps_per_cpu_s": ms / cpu if cpu > 0 else math.nan,
+                "cpu_s": cpu,
+                # the masses actually stepped (the rest ahead of the precursor is skipped)
+                "active_fraction": rb.settings["active_mass_steps"] / ms,
+            }
+            ref = reference.get(name)
+            if ref is not None:
+                entry["speedup_over_numpy"] = out["wall_s"][name] / best
+                c_ref = out["cpu_s"][name]
+                entry["speedup_over_numpy_cpu"] = c_ref / cpu if cpu > 0 else math.nan
+                same = ref.fail_index.size == rb.fail_index.size and np.array_equal(
+                    ref.fail_index, rb.fail_index
+                )
+                entry["same_failures"] = bool(same)
+                entry["max_fail_time_diff"] = (
+                    float(np.max(np.abs(ref.fail_time - rb.fail_time)))
+                    if same and rb.fail_time.size
+                    else math.nan
+                )
+            nb[name] = entry
+        out["numba"] = nb
+    return out
+
 
 # ---- targets of the compiled kernels, before and after ------------------------------------------
 #: mass-steps per second (wall) of the compiled kernels, and per CPU second for brittle with every
@@ -106,7 +223,7 @@ def simulation(b: Bench) -> None:
     point force F = 3, tau = 5, D = 0.1, dt = 0.01, 2000 masses to t = 150), called ``runs``
     times so that the criteria interleave; the bare loop's rate between the calls."""
     import atlas
-    from atlas.simulation import bench_simulation, psi_table
+    from atlas.simulation import psi_table
     from atlas.simulation.numba_kernels import bare_verlet_rate
 
     sb = b.pick(dict(n_masses=2000, t_end=150.0), dict(n_masses=300, t_end=15.0))

@@ -14,7 +14,6 @@ units of the static strength u_s (forces F/(k u_s), openings u/u_s).
 
 from atlas.simulation.api import (
     CRITERIA,
-    bench_simulation,
     make_kernel,
     prescribed_tip_profile,
     run,
@@ -37,7 +36,6 @@ __all__ = [
     "Kernel",
     "SimulationResult",
     "SimulationSettings",
-    "bench_simulation",
     "classify_regime",
     "crack_observables",
     "kernel_for",
