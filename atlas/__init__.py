@@ -10,49 +10,78 @@ The flat public API (see docs/API.md):
 1.155079
 """
 
-from atlas.analysis.fit import fit
-from atlas.analysis.query import QueryResult, query
-from atlas.core.errors import AccuracyError, SolverError
-from atlas.core.validation import MIN_SPEED
+import importlib
+
 from atlas.core.version import __version__
-from atlas.criteria import (
-    D_star,
-    incubation_admissible,
-    incubation_force,
-    incubation_opening,
-    lambda_,
-    psi,
-    ramp_failure_time,
-    tau_star,
-    tuler_butcher_admissible,
-    tuler_butcher_force,
-    tuler_butcher_opening,
-)
-from atlas.criteria.generalised_tuler_butcher import (
-    D_star_generalised,
-    D_upper_generalised,
-    lambda_generalised,
-)
-from atlas.criteria.intervals import admissible_intervals, v_min
-from atlas.criteria.structural_temporal import psi_structural, structural_temporal_admissible
-from atlas.criteria.thresholds import v_min_incubation
-from atlas.criteria.tuler_butcher import D_upper
-from atlas.lattices.chain import Lattice, chain
-from atlas.lattices.roots import real_roots
-from atlas.links.strength import link_strength_needed
-from atlas.solver.wiener_hopf import AccuracyWarning, Resolution, steady_state
-from atlas.steady.energy import RadiatedWaves, energy_ratio, energy_ratio_numeric, radiated_waves
-from atlas.steady.loads import DEFAULT_LOAD, LOAD_CASES, LOAD_DESCRIPTIONS, force_ratio
-from atlas.steady.profile import (
-    brittle_admissible,
-    brittle_threshold,
-    far_field,
-    peak_ahead,
-    profile,
-    profile_integral,
-    profile_summary,
-    tip_slope,
-)
+
+# The flat API is loaded on first use (PEP 562 module __getattr__), not here: every
+# `import atlas.<module>` runs this file first (the command line's start-up, each worker
+# process, `atlas --version`), and importing the whole physics eagerly would load SciPy and
+# numba for all of them (~0.4 s) whatever they use. The names and their modules:
+_EXPORTS = {
+    "atlas.analysis.fit": ("fit",),
+    "atlas.analysis.query": ("QueryResult", "query"),
+    "atlas.core.errors": ("AccuracyError", "SolverError"),
+    "atlas.core.validation": ("MIN_SPEED",),
+    "atlas.criteria": (
+        "D_star",
+        "incubation_admissible",
+        "incubation_force",
+        "incubation_opening",
+        "lambda_",
+        "psi",
+        "ramp_failure_time",
+        "tau_star",
+        "tuler_butcher_admissible",
+        "tuler_butcher_force",
+        "tuler_butcher_opening",
+    ),
+    "atlas.criteria.generalised_tuler_butcher": (
+        "D_star_generalised",
+        "D_upper_generalised",
+        "lambda_generalised",
+    ),
+    "atlas.criteria.intervals": ("admissible_intervals", "v_min"),
+    "atlas.criteria.structural_temporal": ("psi_structural", "structural_temporal_admissible"),
+    "atlas.criteria.thresholds": ("v_min_incubation",),
+    "atlas.criteria.tuler_butcher": ("D_upper",),
+    "atlas.lattices.chain": ("Lattice", "chain"),
+    "atlas.lattices.roots": ("real_roots",),
+    "atlas.links.strength": ("link_strength_needed",),
+    "atlas.solver.wiener_hopf": ("AccuracyWarning", "Resolution", "steady_state"),
+    "atlas.steady.energy": (
+        "RadiatedWaves",
+        "energy_ratio",
+        "energy_ratio_numeric",
+        "radiated_waves",
+    ),
+    "atlas.steady.loads": ("DEFAULT_LOAD", "LOAD_CASES", "LOAD_DESCRIPTIONS", "force_ratio"),
+    "atlas.steady.profile": (
+        "brittle_admissible",
+        "brittle_threshold",
+        "far_field",
+        "peak_ahead",
+        "profile",
+        "profile_integral",
+        "profile_summary",
+        "tip_slope",
+    ),
+}
+_MODULE_OF = {name: module for module, names in _EXPORTS.items() for name in names}
+
+
+def __getattr__(name: str):
+    module = _MODULE_OF.get(name)
+    if module is None:
+        raise AttributeError(f"module 'atlas' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_MODULE_OF})
+
 
 __all__ = [
     "__version__",
