@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 import xarray as xr
-from matplotlib.colors import ListedColormap, to_hex, to_rgb
+from matplotlib.collections import PatchCollection
+from matplotlib.colors import to_hex, to_rgb
+from matplotlib.patches import Rectangle
 from matplotlib.ticker import MaxNLocator
 
 from atlas.plotting.criteria import IT_TAUS, TB_DS, curve_values, panels, symbol
@@ -18,12 +20,14 @@ from atlas.plotting.steady import LOAD_LABELS
 from atlas.plotting.style import (
     COLORS,
     LABELS,
+    cell_edges,
     color_key,
     contour_labels_inside,
     figure_style,
     finish,
     fmt,
     legend_drawn,
+    mask_blocks,
     mask_runs,
     nearest_values,
     new_figure,
@@ -170,8 +174,7 @@ def _map_axes(
     admissible = cube["admissible"].transpose(par, "v").values.astype(float)
     force = cube["force"].sel(load=load).transpose(par, "v").values
     # light tints of the bar colours, so the contours and their labels stay readable
-    cmap = ListedColormap([COLORS["not_admissible"], color])
-    ax.pcolormesh(v, p, admissible, cmap=cmap, vmin=0, vmax=1, shading="nearest", rasterized=True)
+    _draw_mask(ax, v, p, admissible, COLORS["not_admissible"], color)
     levels = _force_levels(force)
     cs = None
     if levels.size:
@@ -220,6 +223,23 @@ def _map_axes(
         title=f"contours: $F/(k u_s)$, {LOAD_LABELS.get(load, load)}",
         title_fontsize=5.5,
     )
+
+
+def _draw_mask(ax, x, y, mask, off: str, on: str) -> None:
+    """A 0/1 mask over (y, x) as pcolormesh with nearest shading draws it (each grid point
+    fills the cell between the midpoints to its neighbours): one rectangle of ``off`` under the
+    blocks of ``on`` cells (``mask_blocks``), unantialiased and rasterised like the mesh. The
+    same pixels as the mesh's ~2e5 quads on the default grids, at a fraction of the drawing
+    time."""
+    ex, ey = cell_edges(x), cell_edges(y)
+    background = Rectangle((ex[0], ey[0]), ex[-1] - ex[0], ey[-1] - ey[0])
+    on_cells = [Rectangle((x0, y0), w, h) for x0, y0, w, h in mask_blocks(mask, x, y)]
+    for patches, c in (([background], off), (on_cells, on)):
+        cells = PatchCollection(
+            patches, facecolor=c, edgecolor="none", linewidth=0, antialiased=False
+        )
+        cells.set_rasterized(True)  # as the mesh was: no seams between blocks in a PDF viewer
+        ax.add_collection(cells, autolim=False)
 
 
 def _upper_boundary(ax, cube, par, p) -> None:

@@ -10,6 +10,7 @@ each number is measured in, with the paper's symbols.
 from __future__ import annotations
 
 import contextlib
+import contextvars
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -28,10 +29,13 @@ __all__ = [
     "figure_style",
     "new_figure",
     "finish",
+    "drawn_when_saved",
     "save_figure",
     "nearest",
     "nearest_values",
     "mask_runs",
+    "mask_blocks",
+    "cell_edges",
     "thick_thin",
     "fmt",
     "drawn_handles",
@@ -92,14 +96,33 @@ def new_figure(height: float = 2.5, width: float = COLUMN_WIDTH, **subplots_kw):
     return fig, axes
 
 
+#: False while figures are made only to be saved by ``save_figure`` (``drawn_when_saved``)
+_FINISH_DRAWS: contextvars.ContextVar[bool] = contextvars.ContextVar("finish_draws", default=True)
+
+
 def finish(fig):
     """Lay out and draw once inside the style, so ticks and text take the package style.
 
     Matplotlib creates tick labels lazily at draw time; drawing here (still inside
-    ``figure_style``) fixes their sizes even if the caller saves under another style.
+    ``figure_style``) fixes their sizes even if the caller saves under another style. Inside
+    ``drawn_when_saved`` it does nothing: ``save_figure`` lays out and draws in the style.
     """
-    fig.draw_without_rendering()
+    if _FINISH_DRAWS.get():
+        fig.draw_without_rendering()
     return fig
+
+
+@contextlib.contextmanager
+def drawn_when_saved() -> Iterator[None]:
+    """The figures made inside are saved by ``save_figure`` only, which lays them out and
+    draws them inside the package style: ``finish`` skips its own layout and draw (a third of
+    the time of a figure). Positions may differ from a finished figure's by a fraction of a
+    pixel (the layout converges from another start)."""
+    token = _FINISH_DRAWS.set(False)
+    try:
+        yield
+    finally:
+        _FINISH_DRAWS.reset(token)
 
 
 #: OpenType layout tables: text shaping data (ligatures, kerning pairs, mark positioning) that
@@ -210,6 +233,42 @@ def mask_runs(mask, v) -> list[tuple[float, float]]:
     lo = np.concatenate([[v[0]], mid])
     hi = np.concatenate([mid, [v[-1]]])
     return [(float(lo[a]), float(hi[b] - lo[a])) for a, b in admissible_runs(m)]
+
+
+def cell_edges(x) -> np.ndarray:
+    """Edges of the cells centred on grid values ``x`` (the midpoints, half a step beyond the
+    ends): the cells pcolormesh's ``shading="nearest"`` draws."""
+    x = np.asarray(x, dtype=float)
+    if x.size == 1:
+        return np.array([x[0] - 0.5, x[0] + 0.5])
+    mid = 0.5 * (x[1:] + x[:-1])
+    return np.concatenate([[2 * x[0] - mid[0]], mid, [2 * x[-1] - mid[-1]]])
+
+
+def mask_blocks(mask, x, y) -> list[tuple[float, float, float, float]]:
+    """The True cells of a 2-D mask over (y, x) grid values as rectangles (x0, y0, width,
+    height) covering exactly the cells ``pcolormesh(x, y, mask, shading="nearest")`` fills:
+    each row's runs along x (``admissible_runs``), a run repeated on consecutive rows merged
+    into one rectangle. A few hundred rectangles instead of a quad per grid point."""
+    m = np.asarray(mask).astype(bool)
+    ex, ey = cell_edges(x), cell_edges(y)
+    if m.shape != (ey.size - 1, ex.size - 1):
+        raise ValueError(f"mask must have shape (len(y), len(x)), got {m.shape}")
+    from atlas.criteria.intervals import admissible_runs  # the one interval finder
+
+    blocks, open_ = [], {}  # open_: run (a, b) -> first row of its block
+    for j in range(m.shape[0] + 1):
+        runs = set(admissible_runs(m[j])) if j < m.shape[0] else set()
+        for run in [r for r in open_ if r not in runs]:
+            j0 = open_.pop(run)
+            blocks.append((j0, j, run))
+        for run in runs - set(open_):
+            open_[run] = j
+    blocks.sort()
+    return [
+        (float(ex[a]), float(ey[j0]), float(ex[b + 1] - ex[a]), float(ey[j] - ey[j0]))
+        for j0, j, (a, b) in blocks
+    ]
 
 
 def thick_thin(ax, x, y, mask, *, color, label=None, thick=1.6, thin=0.6, **kw):

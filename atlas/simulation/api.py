@@ -410,4 +410,3 @@ def single_bond_failure_time(
         crit.commit(u, vel, 0, 1)
         n += 1
     return float("inf")
-

@@ -143,3 +143,81 @@ def test_a_curve_admissible_nowhere_is_drawn_thin_and_still_listed():
     handles, labels = st.drawn_handles(ax)
     assert labels == ["never admissible", "always admissible"]
     assert handles[0].get_linewidth() == 0.6 and handles[1].get_linewidth() == 1.6
+
+
+def test_mask_blocks_cover_exactly_the_mesh_cells():
+    """The rectangles of ``mask_blocks`` fill exactly the cells pcolormesh (nearest shading)
+    fills: rebuilt on the cell grid they give the mask back, and runs repeated on consecutive
+    rows are one rectangle. The grid is non-uniform so cell edges are the midpoints."""
+    rng = np.random.default_rng(1)
+    x = np.cumsum(rng.uniform(0.5, 1.5, 40))
+    y = np.cumsum(rng.uniform(0.5, 1.5, 25))
+    mask = rng.random((25, 40)) < 0.4
+    mask[5:12, 10:30] = True  # a block spanning rows
+    mask[5:12, [9, 30]] = False
+    blocks = st.mask_blocks(mask, x, y)
+    ex, ey = st.cell_edges(x), st.cell_edges(y)
+    rebuilt = np.zeros_like(mask)
+    for x0, y0, w, h in blocks:
+        # each rectangle starts and ends on cell edges (exact: they are the edges)
+        i0, i1 = np.searchsorted(ex, [x0, x0 + w])
+        j0, j1 = np.searchsorted(ey, [y0, y0 + h])
+        assert ex[i0] == x0 and ey[j0] == y0
+        assert not rebuilt[j0:j1, i0:i1].any(), "rectangles never overlap"
+        rebuilt[j0:j1, i0:i1] = True
+    assert np.array_equal(rebuilt, mask)
+    runs = sum(len(st.mask_runs(row, x)) for row in mask)
+    assert len(blocks) < runs  # the 7-row block is one rectangle, not seven
+    assert (ex[10], ey[5], ex[30] - ex[10], ey[12] - ey[5]) in blocks
+    np.testing.assert_allclose(st.cell_edges(np.array([1.0, 2.0, 4.0])), [0.5, 1.5, 3.0, 5.0])
+    assert st.mask_blocks(np.zeros((3, 2)), [0, 1], [0, 1, 2]) == []
+    with pytest.raises(ValueError, match="shape"):
+        st.mask_blocks(mask, y, x)
+
+
+def test_map_mask_draws_the_mesh_pixels():
+    """The map's mask (blocks of rectangles) renders the same pixels as the pcolormesh it
+    replaces, on a linear and on a log parameter axis."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.colors import ListedColormap
+
+    v = np.round(np.arange(0.02, 0.98, 0.004), 3)
+    p = np.round(np.arange(1, 61) * 0.02, 3)
+    V, P = np.meshgrid(v, p)
+    mask = (P < 0.8 * V + 0.1) | (np.sin(30 * V) > 0.8)
+    colors = ("#c8c8c8", "#9ec3ec")
+
+    def pixels(draw, log):
+        fig = Figure(figsize=(3.4, 2.7))
+        ax = fig.subplots()
+        draw(ax)
+        if log:
+            ax.set_yscale("log")
+        ax.set_xlim(v[0], v[-1])
+        ax.set_ylim(p[0], p[-1])
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        return np.asarray(canvas.buffer_rgba())
+
+    def mesh(ax):
+        cmap = ListedColormap(list(colors))
+        ax.pcolormesh(v, p, mask.astype(float), cmap=cmap, vmin=0, vmax=1, shading="nearest")
+
+    def blocks(ax):
+        maps._draw_mask(ax, v, p, mask, *colors)
+
+    for log in (False, True):
+        a, b = pixels(mesh, log), pixels(blocks, log)
+        # unantialiased fills at the same edges: identical pixels, up to a few edge pixels
+        assert np.mean(np.any(a != b, axis=-1)) < 1e-4  # measured 0; one cell off: 7e-3
+
+
+def test_finish_draws_unless_the_save_will():
+    fig = Figure()
+    ax = fig.subplots()
+    ax.plot([0, 1], [0, 1])
+    with st.drawn_when_saved():
+        st.finish(fig)
+    assert ax.xaxis.majorTicks[0].label1.get_text() == ""  # not drawn: no tick text yet
+    st.finish(fig)
+    assert any(t.label1.get_text() for t in ax.xaxis.majorTicks)  # drawn: ticks labelled

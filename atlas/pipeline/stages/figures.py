@@ -37,6 +37,7 @@ from atlas.cubes.io import (
 )
 from atlas.plotting import save_figure
 from atlas.plotting.registry import FigureSpec, figures_for, get
+from atlas.plotting.style import drawn_when_saved
 
 NAME = "figures"
 #: the fixed inputs; the criteria cubes are those of the admissibility cube's configuration
@@ -101,7 +102,8 @@ def index_text(cubes: dict, specs, skipped: dict | None = None) -> str:
 
 
 def render(spec: FigureSpec, cubes: dict, fig_dir: Path) -> list[Path]:
-    fig = spec.render(cubes)
+    with drawn_when_saved():  # laid out and drawn once, by the save
+        fig = spec.render(cubes)
     return save_figure(fig, fig_dir / spec.name)
 
 
