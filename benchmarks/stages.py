@@ -220,9 +220,8 @@ def criteria_functionals(b: Bench) -> None:
     4 d, the exact tau*) against building the state and samples, serial, summed over a
     subsample of the default speeds."""
     from atlas.criteria.generalised_tuler_butcher import generalised_tuler_butcher_from_samples
-    from atlas.criteria.incubation import incubation_from_samples
+    from atlas.criteria.incubation import incubation_from_samples, tau_star_from_samples
     from atlas.criteria.structural_temporal import structural_temporal_from_samples
-    from atlas.criteria.thresholds import tau_star_from_samples
     from atlas.criteria.tuler_butcher import tuler_butcher_from_samples
 
     p_grid, d_grid = np.array([1.0, 1.5, 2.0, 3.0]), np.array([0.25, 0.5, 1.0, 2.0])
