@@ -140,19 +140,42 @@ def _peak_ahead_one(s) -> float:
     w0, d1 = s.w(x), s.w(x, 1)
     # local maxima: w' changes sign from + to -
     idx = np.flatnonzero((d1[:-1] > 0) & (d1[1:] <= 0))
-    best = far
-    if idx.size:
-        # a maximum inside [x_i, x_i+1] exceeds the sampled values by at most step*|w'|;
-        # refine (brentq on w') only the candidates that could beat the best sample
-        sampled = np.maximum(w0[idx], w0[idx + 1])
-        bound = sampled + step * np.maximum(np.abs(d1[idx]), np.abs(d1[idx + 1]))
-        for j in np.argsort(-sampled):  # best candidates first; skip those that cannot win
-            if bound[j] < best:
-                continue
-            i = idx[j]
-            xm = brentq(lambda t: float(s.w(np.array([t]), 1)[0]), x[i], x[i + 1], xtol=1e-13)
-            best = max(best, float(s.w(np.array([xm]))[0]))
+    if idx.size == 0:
+        return far
+    # a maximum inside [x_i, x_i+1] exceeds the sampled values by at most step*|w'|: refine
+    # the best-sampled candidate, then only those that could beat it or the far field
+    sampled = np.maximum(w0[idx], w0[idx + 1])
+    bound = sampled + step * np.maximum(np.abs(d1[idx]), np.abs(d1[idx + 1]))
+    top = int(np.argmax(sampled))
+    best = max(far, float(s.w(_maxima(s, x[idx[[top]]], x[idx[[top]] + 1]))[0]))
+    rest = idx[(bound >= best) & (np.arange(idx.size) != top)]
+    if rest.size:
+        best = max(best, float(np.max(s.w(_maxima(s, x[rest], x[rest + 1])))))
     return best
+
+
+def _maxima(s, lo: np.ndarray, hi: np.ndarray, wtol: float = 1e-16) -> np.ndarray:
+    """The maximum of w in each bracket [lo, hi] (w' > 0 at lo, <= 0 at hi; a root of w'), all
+    brackets at once: Newton's step on w' (w'' from the solution) where it stays inside the
+    shrinking bracket, bisection elsewhere. Each stops once w(x) is within ``wtol`` of the
+    maximum: w there exceeds w(x) by at most w'^2/(2|w''|) (Newton's model) and by at most
+    |w'| (b - a) (the bracket), both far below the solution's own point-to-point noise
+    (~1e-12) at 1e-16."""
+    a, b = lo.astype(float), hi.astype(float)
+    x = 0.5 * (a + b)
+    for _ in range(60):  # Newton: ~4 steps from a bracket of 1/64; bisection: <= 50
+        d1, d2 = s.w(x, 1), s.w(x, 2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            gain = np.minimum(d1 * d1 / (2.0 * np.abs(d2)), np.abs(d1) * (b - a))
+        if np.all(gain <= wtol):
+            break
+        right = d1 > 0  # the root lies to the right of x
+        a, b = np.where(right, x, a), np.where(right, b, x)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xn = x - d1 / d2
+        xn = np.where(np.isfinite(xn) & (xn > a) & (xn < b), xn, 0.5 * (a + b))
+        x = np.where(gain <= wtol, x, xn)
+    return x
 
 
 def peak_ahead(v, *, lattice: Lattice = CHAIN) -> np.ndarray:

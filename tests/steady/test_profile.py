@@ -80,3 +80,35 @@ def test_bad_eta(bad):
 def test_bad_load():
     with pytest.raises(ValueError, match="load.*far_field_tension"):
         atlas.force_ratio(0.3, load="nonsense")
+
+
+def _peak_by_brentq(s) -> float:
+    """The former rule, as an oracle: every local maximum of w on the scan grid refined by
+    brentq on w' (xtol 1e-13), the far field's supremum included."""
+    from scipy.optimize import brentq
+
+    from atlas.steady.profile import LOW_SPEED_SCAN, NEAR_FIELD
+
+    far = float(sum(2.0 * abs(p.residue) for p in s.waves if p.side < 0))
+    step = 1.0 / 64.0 if s.v >= LOW_SPEED_SCAN else s.v / 8.0
+    x = np.arange(0.0, min(NEAR_FIELD, s.eta0 + (s.reg.shape[1] - 1) * s.deta), step)
+    d1 = s.w(x, 1)
+    best = far
+    for i in np.flatnonzero((d1[:-1] > 0) & (d1[1:] <= 0)):
+        xm = brentq(lambda t: float(s.w(np.array([t]), 1)[0]), x[i], x[i + 1], xtol=1e-13)
+        best = max(best, float(s.w(np.array([xm]))[0]))
+    return best
+
+
+@pytest.mark.parametrize("v", [0.005, 0.03, 0.085, 0.15, 0.267, 0.6, 0.93])
+def test_peak_ahead_is_the_largest_refined_maximum(v):
+    """The vectorised refinement (Newton on w', bracketed) finds the same largest maximum as
+    brentq on each candidate. Tolerance 1e-11 absolute: w itself varies by ~1e-12 from one
+    point to the next (the remainder's interpolation), so two roots of w' that agree to 1e-13
+    give values that differ by that much; at a maximum the position matters only to second
+    order."""
+    from atlas.solver.wiener_hopf import steady_state
+    from atlas.steady.profile import _peak_ahead_one
+
+    s = steady_state(v)
+    assert _peak_ahead_one(s) == pytest.approx(_peak_by_brentq(s), rel=0, abs=1e-11)
