@@ -154,7 +154,14 @@ def test_damage_integral_against_time_quadrature():
     fast = past.integral(rate, N)
     h = 1e-3
     ts = -h * np.arange(int(20 / v / h) + 1)
-    vals = np.array([rate(past(t, N))[N0 : N0 + 4] for t in ts])
+    # past(t, N) at the 1e5 times, for the four bonds only: u_i(t) = u0 w(eta_i - v t), one
+    # profile call on every (t, bond) point instead of one call per t over the whole chain
+    # (the same values: checked at a few times)
+    eta = np.arange(N)[N0 : N0 + 4] - N0 + 0.5
+    u = past.u0 * past.profile(v, (eta[None, :] - v * ts[:, None]).ravel()).reshape(ts.size, 4)
+    for k in (0, 137, ts.size - 1):
+        np.testing.assert_array_equal(u[k], past(ts[k], N)[N0 : N0 + 4])
+    vals = rate(u)
     slow = h * (vals.sum(axis=0) - 0.5 * (vals[0] + vals[-1]))
     assert slow[0] > 1e-4  # the bond at the tip has accumulated damage (measured 3.5e-4)
     np.testing.assert_allclose(fast[N0 : N0 + 4], slow, rtol=1e-4, atol=1e-9)

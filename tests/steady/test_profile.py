@@ -83,8 +83,9 @@ def test_bad_load():
 
 
 def _peak_by_brentq(s) -> float:
-    """The former rule, as an oracle: every local maximum of w on the scan grid refined by
-    brentq on w' (xtol 1e-13), the far field's supremum included."""
+    """The former rule, as an oracle: the local maxima of w on the scan grid, best-sampled
+    first, each refined by brentq on w' (xtol 1e-13) unless its bound (sample + step |w'|)
+    cannot beat the best so far; the far field's supremum included."""
     from scipy.optimize import brentq
 
     from atlas.steady.profile import LOW_SPEED_SCAN, NEAR_FIELD
@@ -92,9 +93,15 @@ def _peak_by_brentq(s) -> float:
     far = float(sum(2.0 * abs(p.residue) for p in s.waves if p.side < 0))
     step = 1.0 / 64.0 if s.v >= LOW_SPEED_SCAN else s.v / 8.0
     x = np.arange(0.0, min(NEAR_FIELD, s.eta0 + (s.reg.shape[1] - 1) * s.deta), step)
-    d1 = s.w(x, 1)
+    w0, d1 = s.w(x), s.w(x, 1)
+    idx = np.flatnonzero((d1[:-1] > 0) & (d1[1:] <= 0))
+    sampled = np.maximum(w0[idx], w0[idx + 1])
+    bound = sampled + step * np.maximum(np.abs(d1[idx]), np.abs(d1[idx + 1]))
     best = far
-    for i in np.flatnonzero((d1[:-1] > 0) & (d1[1:] <= 0)):
+    for j in np.argsort(-sampled):
+        if bound[j] < best:
+            continue
+        i = idx[j]
         xm = brentq(lambda t: float(s.w(np.array([t]), 1)[0]), x[i], x[i + 1], xtol=1e-13)
         best = max(best, float(s.w(np.array([xm]))[0]))
     return best
