@@ -3,7 +3,8 @@
 Usage::
 
     python -m pipelines.lattice_sweep --config atlas/configs/gamma_sweep.toml
-        [--output-dir DIR] [--processes N | --serial] [--force] [--figure STEM]
+        [--output-dir DIR] [--processes N | --workers N | --scheduler ADDRESS | --serial]
+        [--force] [--figure STEM]
 
 The configuration overrides the embedded default key by key (as ``atlas run --config``) and must
 give ``[lattice] gamma`` or ``beta`` as a grid table. Output directory: ``outputs/<config stem>/``
@@ -22,13 +23,14 @@ import sys
 import time
 from pathlib import Path
 
+from pipelines.verify import add_executor_arguments, executor_options
+
 
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", required=True, help="TOML file with a swept [lattice] table")
     ap.add_argument("--output-dir", type=Path, default=None)
-    ap.add_argument("--processes", type=int, default=2)
-    ap.add_argument("--serial", action="store_true")
+    add_executor_arguments(ap)  # the same executors as make verify and make regimes
     ap.add_argument("--force", action="store_true", help="recompute every point's cubes")
     ap.add_argument("--figure", default=None, help="draw the sweep figure to STEM.png/.pdf")
     ap.add_argument(
@@ -65,8 +67,7 @@ def main(argv=None) -> int:
     from atlas.pipeline.stages.lattice_sweep import run_sweep
 
     t0, c0 = time.perf_counter(), time.process_time()
-    opts = {"serial": True} if args.serial else {"processes": args.processes}
-    with executor(**opts) as ex:
+    with executor(**executor_options(args)) as ex:
         written = run_sweep(config, out, ex)
     print(
         f"wrote {written}: {len(config.lattice_points())} lattice points in "
