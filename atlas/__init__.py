@@ -11,6 +11,9 @@ The flat public API (see docs/API.md):
 """
 
 import importlib
+import importlib.abc
+import importlib.util
+import sys
 
 from atlas.core.version import __version__
 
@@ -135,3 +138,43 @@ __all__ = [
     "link_strength_needed",
     "query",
 ]
+
+
+# ``ds.atlas`` (atlas.analysis.accessor.AtlasAccessor) is registered on xarray when xarray is
+# imported, not here: importing xarray costs ~0.3 s, more than the whole start-up of the
+# command line. The registered factory imports the accessor's module on first use, so that
+# registering it never imports atlas.cubes while that package is itself importing xarray.
+def _atlas_accessor(ds):
+    from atlas.analysis.accessor import AtlasAccessor
+
+    return AtlasAccessor(ds)
+
+
+def _register_accessor(xarray) -> None:
+    xarray.register_dataset_accessor("atlas")(_atlas_accessor)
+
+
+class _RegisterAccessorAfterXarray(importlib.abc.MetaPathFinder):
+    """A one-shot import hook: after ``xarray`` executes, register ``ds.atlas``."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name != "xarray":
+            return None
+        sys.meta_path.remove(self)  # the real finders locate xarray; this hook runs once
+        spec = importlib.util.find_spec(name)
+        if spec is None or spec.loader is None:
+            return spec
+        exec_module = spec.loader.exec_module
+
+        def exec_then_register(module):
+            exec_module(module)
+            _register_accessor(module)
+
+        spec.loader.exec_module = exec_then_register
+        return spec
+
+
+if "xarray" in sys.modules:
+    _register_accessor(sys.modules["xarray"])
+else:
+    sys.meta_path.insert(0, _RegisterAccessorAfterXarray())

@@ -250,3 +250,49 @@ def cluster_vs_processes(b: Bench) -> None:
         "process tree, and whether every cube holds the same bytes (provenance attributes "
         f"{list(PROVENANCE)} aside)"
     )
+
+
+# ---- NetCDF files against Zarr stores ------------------------------------------------------------
+#: the stores x executors of ``store_sweep``, in the interleaved order of each round
+STORE_SWEEP_CASES = {
+    "netcdf_processes": ("netcdf", ("--processes", "2")),
+    "zarr_processes": ("zarr", ("--processes", "2")),
+    "netcdf_cluster": ("netcdf", ("--workers", "2")),
+    "zarr_cluster": ("zarr", ("--workers", "2")),
+}
+
+
+@benchmark("store_sweep", long=True)
+def store_sweep(b: Bench) -> None:
+    """The gamma sweep (8 lattice points) written as NetCDF files and as Zarr stores
+    (``--store zarr``), on 2 processes and on a dask LocalCluster of 2 workers, current code:
+    a fresh process and output directory per run, the four cases interleaved per round. Ratios
+    Zarr over NetCDF per executor (medians), and the bytes on disk."""
+    from benchmarks.stages import _Scratch
+
+    tree = b.pair.after
+    scratch = _Scratch()
+    walls: dict[str, list[float]] = {k: [] for k in STORE_SWEEP_CASES}
+    sizes: dict[str, int] = {}
+    try:
+        for r in range(b.pick(2, 1)):
+            for name, (store, flags) in STORE_SWEEP_CASES.items():
+                out = scratch.root / f"{name}-{r}"
+                argv = [*gamma_sweep_argv(tree, out, *flags), "--store", store]
+                walls[name].append(tree.command(argv, timeout=7200)["wall_s"])
+                sizes[name] = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
+    finally:
+        scratch.close()
+    b.figure(
+        description="gamma sweep (8 lattice points), NetCDF files against Zarr stores, 2 "
+        "processes and a LocalCluster of 2 workers, cases interleaved",
+        wall_s=walls,
+        bytes=sizes,
+    )
+    for executor in ("processes", "cluster"):
+        b.ratio(
+            f"store_sweep_zarr_over_netcdf_{executor}",
+            float(np.median(walls[f"zarr_{executor}"])),
+            float(np.median(walls[f"netcdf_{executor}"])),
+            f"gamma sweep wall, Zarr stores over NetCDF files ({executor}; medians)",
+        )

@@ -4,6 +4,7 @@ Usage::
 
     python -m pipelines.lattice_sweep --config atlas/configs/gamma_sweep.toml
         [--output-dir DIR] [--processes N | --workers N | --scheduler ADDRESS | --serial]
+        [--store netcdf|zarr]
         [--force] [--figure STEM]
 
 The configuration overrides the embedded default key by key (as ``atlas run --config``) and must
@@ -31,6 +32,12 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--config", required=True, help="TOML file with a swept [lattice] table")
     ap.add_argument("--output-dir", type=Path, default=None)
     add_executor_arguments(ap)  # the same executors as make verify and make regimes
+    ap.add_argument(
+        "--store",
+        choices=("netcdf", "zarr"),
+        default=None,
+        help="the points' cubes as NetCDF files or Zarr stores (default: [output] store)",
+    )
     ap.add_argument("--force", action="store_true", help="recompute every point's cubes")
     ap.add_argument("--figure", default=None, help="draw the sweep figure to STEM.png/.pdf")
     ap.add_argument(
@@ -56,6 +63,10 @@ def main(argv=None) -> int:
                 f"--config {args.config}: [lattice] sweeps no parameter; give gamma or beta as "
                 "a grid table {start, stop, step} or {values = [...]}"
             )
+        if args.store is not None:
+            import dataclasses
+
+            config = dataclasses.replace(config, store=args.store)
         for other in args.others:
             if not Path(other).is_file():
                 raise ValueError(f"--with {other}: no such file")

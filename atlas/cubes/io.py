@@ -44,6 +44,13 @@ __all__ = [
     "ahead_step",
     "atomic_write",
     "criteria_from_specs",
+    "find_cube",
+    "open_cube",
+    "open_zarr",
+    "store_of",
+    "store_path",
+    "write_zarr",
+    "STORES",
     "sample_arrays",
     "samples_from_rows",
     "history_line",
@@ -56,6 +63,8 @@ __all__ = [
     "read_global_attrs",
     "read_cube",
     "stage_of",
+    "stored_criteria",
+    "stored_lattice",
     "write_cube",
 ]
 
@@ -105,6 +114,53 @@ def open_netcdf_raw(path: str | Path):
         return netCDF4.Dataset(path)
 
 
+STORES = md.STORES
+_SUFFIX = {"netcdf": ".nc", "zarr": ".zarr"}
+
+
+def store_path(path: str | Path, store: str) -> Path:
+    """``path`` with the suffix of ``store`` (``profiles.nc`` -> ``profiles.zarr``)."""
+    if store not in STORES:
+        raise ValueError(f"store must be one of {list(STORES)}; got {store!r}")
+    return Path(path).with_suffix(_SUFFIX[store])
+
+
+def store_of(path: str | Path) -> str:
+    """The store of an existing cube: a Zarr store is a directory, a NetCDF cube a file."""
+    return "zarr" if Path(path).is_dir() else "netcdf"
+
+
+def open_zarr(path: str | Path, *, lazy: bool = False) -> xr.Dataset:
+    """A Zarr cube: loaded in memory (or, ``lazy``, read chunk by chunk when used). Zarr
+    needs no lock (no HDF5); raises what zarr raises for a directory that is no store."""
+    ds = xr.open_zarr(path, consolidated=False, chunks=None, zarr_format=3)
+    # coordinates and variables by name, the order in which the NetCDF cubes list them (HDF5
+    # keeps names sorted), so that both stores print alike (atlas info)
+    ordered = xr.Dataset(
+        {n: ds[n].variable for n in sorted(ds.data_vars)},
+        coords={n: ds[n].variable for n in sorted(ds.coords)},
+        attrs=ds.attrs,
+    )
+    ordered.set_close(ds._close)
+    ds = ordered
+    # labels come back as NumPy's StringDType; the NetCDF cubes (and make_cube) hold objects
+    labels = [n for n, var in ds.variables.items() if var.dtype.kind == "T"]
+    if labels:
+        ds = ds.assign({n: ds[n].astype(object) for n in labels if n in ds.data_vars})
+        ds = ds.assign_coords({n: ds[n].astype(object) for n in labels if n in ds.coords})
+    if lazy:
+        return ds
+    with ds:
+        return ds.load()
+
+
+def open_cube(path: str | Path, *, lazy: bool = False) -> xr.Dataset:
+    """A cube from either store (``open_netcdf`` for a file, ``open_zarr`` for a directory)."""
+    if store_of(path) == "zarr":
+        return open_zarr(path, lazy=lazy)
+    return open_netcdf(path, lazy=lazy)
+
+
 def probe_netcdf(path: str | Path) -> None:
     """Open and close ``path`` as NetCDF (``OSError`` if it is not a readable NetCDF file)."""
     with HDF5_LOCK:
@@ -112,7 +168,11 @@ def probe_netcdf(path: str | Path) -> None:
 
 
 def read_global_attrs(path: str | Path) -> dict:
-    """The global attributes of a NetCDF file (the file is closed again), under ``HDF5_LOCK``."""
+    """The global attributes of a NetCDF file (the file is closed again), under ``HDF5_LOCK``,
+    or of a Zarr store (a directory)."""
+    if Path(path).is_dir():
+        with open_zarr(path, lazy=True) as ds:
+            return dict(ds.attrs)
     with HDF5_LOCK:
         nc = open_netcdf_raw(path)
         try:
@@ -269,6 +329,7 @@ def make_cube(
         "references": md.REFERENCES,
         "comment": f"Unit system: {md.UNIT_SYSTEM}.",
         "unit_system": md.UNIT_SYSTEM,
+        "units_scale_convention": md.UNITS_SCALE_CONVENTION,
         "atlas_stage": stage,
         "atlas_version": __version__,
         "atlas_config": config.to_json(),
@@ -348,13 +409,20 @@ def _worth_compressing(values: np.ndarray, chunks: tuple[int, ...]) -> bool:
     return packed <= COMPRESSED_FRACTION * raw_size
 
 
-def write_cube(ds: xr.Dataset, path: str | Path, *, chunk_v: int = 32) -> Path:
-    """Encode ``ds`` as NetCDF-4 (CF) and publish it atomically at ``path``.
+def write_cube(
+    ds: xr.Dataset, path: str | Path, *, chunk_v: int = 32, store: str | None = None, ex=None
+) -> Path:
+    """Encode ``ds`` as NetCDF-4 (CF) or as a Zarr store and publish it atomically at ``path``.
 
-    The file is rendered in memory first (cubes are tens of MB at most), so a failure anywhere
-    in encoding leaves the previous cube untouched.
+    ``store``: "netcdf" or "zarr" (default: from the suffix of ``path``, ``.zarr`` for Zarr).
+    A NetCDF file is rendered in memory first (cubes are tens of MB at most), so a failure
+    anywhere in encoding leaves the previous cube untouched. A Zarr store is written into a
+    temporary directory beside ``path`` (its blocks along v by the executor ``ex``'s workers
+    when one is given: ``write_zarr``) and renamed into place.
     """
     path = Path(path)
+    if store is None:
+        store = "zarr" if path.suffix == _SUFFIX["zarr"] else "netcdf"
     stage = ds.attrs.get("atlas_stage")
     if not isinstance(stage, str) or not stage:
         raise CubeError(f"refusing to write {path}: dataset has no valid atlas_stage attribute")
@@ -363,8 +431,125 @@ def write_cube(ds: xr.Dataset, path: str | Path, *, chunk_v: int = 32) -> Path:
         for attr in ("long_name",) + (() if var.dtype == object else ("units",)):
             if attr not in var.attrs:
                 raise CubeError(f"refusing to write {path}: variable {name!r} has no {attr}")
+    if store == "zarr":
+        return write_zarr(ds, path, chunk_v=chunk_v, ex=ex)
+    if store != "netcdf":
+        raise ValueError(f"store must be one of {list(STORES)}; got {store!r}")
     data = netcdf_bytes(ds, _encoding(ds, chunk_v))
     return atomic_write(path, data)
+
+
+# ---- Zarr stores ---------------------------------------------------------------------------
+
+
+def _zarr_encoding(ds: xr.Dataset, chunk_v: int) -> dict[str, dict]:
+    """Chunks along v (``chunk_v`` speeds: the stages' own split), whole along every other
+    dimension; no fill value on coordinates, masks and counts (as in the NetCDF cubes); zarr's
+    default compressor (zstd) everywhere."""
+    enc: dict[str, dict] = {}
+    for name, var in ds.variables.items():
+        e: dict[str, Any] = {}
+        if var.dtype != object and (name in ds.coords or not np.issubdtype(var.dtype, np.floating)):
+            e["_FillValue"] = None
+        if var.ndim > 0 and var.dtype != object:
+            e["chunks"] = tuple(
+                min(chunk_v, n) if d == "v" else max(n, 1)
+                for d, n in zip(var.dims, var.shape, strict=True)
+            )
+        enc[name] = e
+    return enc
+
+
+def _along_v(ds: xr.Dataset) -> list[str]:
+    """The data variables with a v dimension (written block by block)."""
+    return [n for n, var in ds.data_vars.items() if "v" in var.dims]
+
+
+def _write_zarr_block(tmp: str, block: xr.Dataset, start: int, stop: int) -> int:
+    """One block of speeds into the store's chunks (a worker's task: whole chunks only, so
+    blocks written at once never share a chunk)."""
+    block.to_zarr(tmp, region={"v": slice(start, stop)}, zarr_format=3, consolidated=False)
+    return stop - start
+
+
+#: a cube with at least this many bytes along v has its blocks written by the executor's
+#: workers; a smaller one is written here in one pass. Creating a Zarr array costs ~10 ms of
+#: zarr's I/O round trips whatever its size: the quick grids' cubes (~0.1-1 MB) took 2-3 times
+#: longer through the workers than in one pass here; the default atlas's (160 MB profiles,
+#: 300 MB criteria cubes) are where parallel writers pay
+PARALLEL_WRITE_BYTES = 32 << 20
+
+
+def _write_zarr_whole(tmp: str, ds: xr.Dataset, enc: dict) -> None:
+    """The whole cube in one pass (a small cube, or no executor)."""
+    ds.to_zarr(tmp, mode="w", encoding=enc, zarr_format=3, consolidated=False)
+
+
+def write_zarr(ds: xr.Dataset, path: str | Path, *, chunk_v: int = 32, ex=None) -> Path:
+    """``ds`` as a Zarr (format 3) store at ``path``, published by renaming a complete
+    temporary store into place (``_publish_dir``).
+
+    With an executor ``ex`` and a cube of at least ``PARALLEL_WRITE_BYTES`` along v: the store's
+    metadata, coordinates and variables without v first, then every block of ``chunk_v``
+    speeds of the variables along v by the executor's workers in parallel
+    (``atlas.core.parallel.Executor.map``; whole chunks each, so no two writers touch one
+    chunk). Otherwise the cube in one pass here. No consolidated metadata (not part of the
+    Zarr 3 specification; a store's zarr.json files are all a reader needs). Values and
+    attributes read back identical to the NetCDF cube's (``open_zarr``)."""
+    import shutil
+    import uuid
+
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}")
+    enc = _zarr_encoding(ds, chunk_v)
+    along = _along_v(ds)
+    big = sum(ds[n].nbytes for n in along) >= PARALLEL_WRITE_BYTES
+    try:
+        if ex is None or not big or not along:
+            _write_zarr_whole(str(tmp), ds, enc)
+        else:
+            _write_zarr_blocks(str(tmp), ds, enc, along, chunk_v, ex, path.name)
+        _publish_dir(tmp, path)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return path
+
+
+def _write_zarr_blocks(tmp: str, ds, enc, along, chunk_v: int, ex, label: str) -> None:
+    """The layout and everything small here, the blocks along v by ``ex``'s workers."""
+    # the variables along v as lazy placeholders (compute=False writes no dask data)
+    template = ds.copy()
+    for name in along:
+        template[name] = ds[name].chunk({"v": chunk_v})
+    template.to_zarr(tmp, mode="w", compute=False, encoding=enc, zarr_format=3, consolidated=False)
+    n = ds.sizes["v"]
+    blocks = ds[along].drop_vars([c for c in ds.coords if "v" not in ds[c].dims])
+    tasks = [
+        (tmp, blocks.isel(v=slice(a, min(a + chunk_v, n))), a, min(a + chunk_v, n))
+        for a in range(0, n, chunk_v)
+    ]
+    sizes = [t[3] - t[2] for t in tasks]
+    ex.map(_write_zarr_block, tasks, sizes=sizes, desc=f"write {label}")
+
+
+def _publish_dir(tmp: Path, path: Path) -> None:
+    """Put the complete directory ``tmp`` at ``path``: one rename onto a new name; over an
+    existing store, the old one is renamed aside first and deleted after, so ``path`` is at
+    every moment the old complete store, the new one, or (between two renames) absent; never
+    a partial store."""
+    import shutil
+    import uuid
+
+    if path.is_file():
+        raise CubeError(f"refusing to write the Zarr store {path}: a file of that name exists")
+    if not path.exists():
+        os.replace(tmp, path)
+        return
+    old = path.with_name(f".{path.name}.old-{uuid.uuid4().hex[:8]}")
+    os.replace(path, old)
+    os.replace(tmp, path)
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def _tables(stage: str, criteria) -> md.StageTables:
@@ -372,6 +557,34 @@ def _tables(stage: str, criteria) -> md.StageTables:
         return md.stage_tables(stage, criteria)
     except ValueError as exc:
         raise CubeError(str(exc)) from None
+
+
+def stored_lattice(ds: xr.Dataset):
+    """The lattice a cube was made on, rebuilt from its attributes: the ``atlas_lattice`` JSON
+    mapping where the cube has one, else the ``lattice`` table of its stored configuration
+    (with ``lattice_rows`` for the strip, whose rows that table lacks); Slepyan's chain for a
+    cube that records neither. Validated by ``atlas.lattices.chain.lattice_from_mapping``
+    (a ``CubeError`` naming the attribute if the record is not a valid lattice)."""
+    import json
+
+    from atlas.lattices.chain import CHAIN, lattice_from_mapping
+
+    try:
+        if "atlas_lattice" in ds.attrs:
+            mapping = json.loads(ds.attrs["atlas_lattice"])
+        else:
+            mapping = json.loads(ds.attrs.get("atlas_config", "{}")).get("lattice")
+            if mapping is None:
+                return CHAIN
+            if mapping.get("name") == "strip":  # the configuration's table has no rows
+                mapping = {
+                    "name": "strip",
+                    "rows": int(ds.attrs["lattice_rows"]),
+                    "beta": mapping.get("beta", 1.0),
+                }
+        return lattice_from_mapping(mapping)
+    except (TypeError, ValueError, KeyError, AttributeError) as exc:
+        raise CubeError(f"the cube's lattice record is not a valid lattice: {exc}") from None
 
 
 def check_schema(ds: xr.Dataset, stage: str, *, source: str, criteria=None) -> None:
@@ -418,8 +631,9 @@ def cube_cache():
 
 def _cube_key(path: Path, lazy: bool) -> tuple:
     """A cube file's identity for the caches: resolved path, modification time, size (a cube
-    rewritten in between is read again), and whether it was opened lazily."""
-    st = path.stat()
+    rewritten in between is read again), and whether it was opened lazily. A Zarr store's
+    is its root zarr.json's (a new one with every store: ``_publish_dir``)."""
+    st = (path / "zarr.json").stat() if path.is_dir() else path.stat()
     return (str(path.resolve()), st.st_mtime_ns, st.st_size, lazy)
 
 
@@ -433,10 +647,21 @@ def _load_cube(path: Path, lazy: bool = False) -> xr.Dataset:
 
 
 def _open_cube(path: Path, lazy: bool) -> xr.Dataset:
+    store = store_of(path)
     try:  # lazy: variables are read (and kept) when first used
-        return open_netcdf(path, lazy=lazy)
-    except (OSError, ValueError) as exc:
-        raise CubeError(f"cannot read {path} as a NetCDF cube: {exc}") from None
+        return open_cube(path, lazy=lazy)
+    except (OSError, ValueError, KeyError) as exc:
+        kind = "a Zarr" if store == "zarr" else "a NetCDF"
+        raise CubeError(f"cannot read {path} as {kind} cube: {exc}") from None
+
+
+def find_cube(directory: str | Path, stage: str) -> Path:
+    """The cube of ``stage`` in ``directory``: ``<stage>.nc``, or the Zarr store
+    ``<stage>.zarr`` where only that exists (the NetCDF path when neither does, for the
+    message of ``read_cube``)."""
+    nc = Path(directory) / f"{stage}.nc"
+    zarr = store_path(nc, "zarr")
+    return zarr if zarr.exists() and not nc.exists() else nc
 
 
 def read_cube(
@@ -453,7 +678,11 @@ def read_cube(
     path = Path(path)
     if not isinstance(stage, str) or not stage:
         raise CubeError(f"stage must be a stage name, got {stage!r}")
-    if not path.is_file():
+    if not path.exists():
+        other = store_path(path, "netcdf" if path.suffix == _SUFFIX["zarr"] else "zarr")
+        if other.exists():  # the same cube in the other store
+            path = other
+    if not path.exists():
         raise CubeError(f"input cube {path} does not exist: run stage {stage!r} first")
     ds = _load_cube(path, lazy)
     found = stage_of(ds)
