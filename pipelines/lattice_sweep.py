@@ -3,7 +3,8 @@
 Usage::
 
     python -m pipelines.lattice_sweep --config atlas/configs/gamma_sweep.toml
-        [--output-dir DIR] [--processes N | --workers N | --serial] [--store netcdf|zarr]
+        [--output-dir DIR] [--processes N | --workers N | --scheduler ADDRESS | --serial]
+        [--store netcdf|zarr]
         [--force] [--figure STEM]
 
 The configuration overrides the embedded default key by key (as ``atlas run --config``) and must
@@ -23,16 +24,14 @@ import sys
 import time
 from pathlib import Path
 
+from pipelines.verify import add_executor_arguments, executor_options
+
 
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", required=True, help="TOML file with a swept [lattice] table")
     ap.add_argument("--output-dir", type=Path, default=None)
-    ap.add_argument("--processes", type=int, default=2)
-    ap.add_argument("--serial", action="store_true")
-    ap.add_argument(
-        "--workers", type=int, default=None, help="a dask LocalCluster of N workers instead"
-    )
+    add_executor_arguments(ap)  # the same executors as make verify and make regimes
     ap.add_argument(
         "--store",
         choices=("netcdf", "zarr"),
@@ -79,10 +78,7 @@ def main(argv=None) -> int:
     from atlas.pipeline.stages.lattice_sweep import run_sweep
 
     t0, c0 = time.perf_counter(), time.process_time()
-    opts = {"serial": True} if args.serial else {"processes": args.processes}
-    if args.workers is not None:
-        opts = {"workers": args.workers}
-    with executor(**opts) as ex:
+    with executor(**executor_options(args)) as ex:
         written = run_sweep(config, out, ex)
     print(
         f"wrote {written}: {len(config.lattice_points())} lattice points in "

@@ -1,8 +1,10 @@
 """``ds.atlas``: the atlas's questions asked of an opened cube (an xarray accessor).
 
 ``import atlas`` registers it (``xr.register_dataset_accessor("atlas")``, xarray's convention
-for domain packages). On any cube the atlas wrote (``xr.open_dataset("outputs/incubation.nc")``,
-``atlas.cubes.io.read_cube``, a Zarr store, or a cube assembled in memory):
+for domain packages; atlas/__init__.py does it when xarray is first imported, so that the
+command line starts without xarray). On any cube the atlas wrote
+(``xr.open_dataset("outputs/incubation.nc")``, ``atlas.cubes.io.read_cube``, a Zarr store, or a
+cube assembled in memory):
 
 - ``ds.atlas.lattice``, ``ds.atlas.criterion`` (``ds.atlas.criteria`` for the admissibility
   cube): the objects, rebuilt from the cube's stored configuration;
@@ -34,7 +36,6 @@ from atlas.lattices.chain import CHAIN
 __all__ = ["AtlasAccessor"]
 
 
-@xr.register_dataset_accessor("atlas")
 class AtlasAccessor:
     """The atlas's questions on one cube (see the module docstring)."""
 
