@@ -37,8 +37,11 @@ from atlas.criteria.intervals import admissible_intervals, v_min
 from atlas.criteria.structural_temporal import psi_structural, structural_temporal_admissible
 from atlas.criteria.thresholds import v_min_incubation
 from atlas.criteria.tuler_butcher import D_upper
-from atlas.lattices.chain import Lattice, chain
+from atlas.lattices.base import Lattice
+from atlas.lattices.chain import chain
+from atlas.lattices.registry import lattice_from_mapping
 from atlas.lattices.roots import real_roots
+from atlas.lattices.strip import strip
 from atlas.links.strength import link_strength_needed
 from atlas.solver.wiener_hopf import AccuracyWarning, Resolution, steady_state
 from atlas.steady.energy import RadiatedWaves, energy_ratio, energy_ratio_numeric, radiated_waves
@@ -46,6 +49,7 @@ from atlas.steady.loads import DEFAULT_LOAD, LOAD_CASES, LOAD_DESCRIPTIONS, forc
 from atlas.steady.profile import (
     brittle_admissible,
     brittle_threshold,
+    displacement,
     far_field,
     peak_ahead,
     profile,
@@ -83,6 +87,8 @@ __all__ = [
     "LOAD_DESCRIPTIONS",
     "Lattice",
     "chain",
+    "strip",
+    "lattice_from_mapping",
     "MIN_SPEED",
     "RadiatedWaves",
     "Resolution",
@@ -96,6 +102,7 @@ __all__ = [
     "profile",
     "profile_integral",
     "profile_summary",
+    "displacement",
     "radiated_waves",
     "real_roots",
     "SolverError",
@@ -106,3 +113,14 @@ __all__ = [
     "link_strength_needed",
     "query",
 ]
+
+
+def __getattr__(name: str):
+    """``atlas.<lattice name>``: the class of any registered lattice (atlas.lattices.registry),
+    so ``atlas.double_chain(k2, m2, kappa)`` works for a lattice module that only registers
+    itself. Called only for names not defined above."""
+    from atlas.lattices.registry import get_lattice_class, registered
+
+    if name in registered():
+        return get_lattice_class(name)
+    raise AttributeError(f"module 'atlas' has no attribute {name!r}")

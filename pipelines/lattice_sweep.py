@@ -6,13 +6,14 @@ Usage::
         [--output-dir DIR] [--processes N | --serial] [--force] [--figure STEM]
 
 The configuration overrides the embedded default key by key (as ``atlas run --config``) and must
-give ``[lattice] gamma`` or ``beta`` as a grid table. Output directory: ``outputs/<config stem>/``
+give one numeric parameter of ``[lattice]`` (e.g. ``gamma`` or ``beta``; a strip's ``rows``) as a
+grid table. Output directory: ``outputs/<config stem>/``
 unless ``--output-dir``; per point ``lattice-<param>=<value>/`` with the ordinary cubes, then
 ``lattice_sweep.nc`` (``atlas.pipeline.stages.lattice_sweep``). Cubes already written with the same
 configuration are reused (``--force`` recomputes them). ``--figure STEM`` also draws the sweep
 figure from every ``lattice_sweep.nc`` given by ``--with`` plus this one. Bad input (unknown key,
-gamma <= -1/4, beta <= 0, a speed grid outside 0.02 <= v/c < 1, no swept parameter): one line on
-stderr, exit status 2, nothing written.
+gamma <= -1/4, beta <= 0, a speed outside the lattice's supported ranges, no swept parameter):
+one line on stderr, exit status 2, nothing written.
 """
 
 from __future__ import annotations
@@ -51,8 +52,9 @@ def main(argv=None) -> int:
         config = load_config(path, default=default_config_path())
         if config.swept_parameter is None:
             raise ValueError(
-                f"--config {args.config}: [lattice] sweeps no parameter; give gamma or beta as "
-                "a grid table {start, stop, step} or {values = [...]}"
+                f"--config {args.config}: [lattice] sweeps no parameter; give one numeric "
+                "parameter (e.g. gamma or beta) as a grid table {start, stop, step} or "
+                "{values = [...]}"
             )
         for other in args.others:
             if not Path(other).is_file():

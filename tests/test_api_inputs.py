@@ -569,21 +569,90 @@ def _valid_min_speed():
     try:
         atlas.energy_ratio(0.99 * atlas.MIN_SPEED)
     except ValueError as exc:  # below it: refused, naming the bound
-        return "MIN_SPEED" in str(exc)
+        return "low-speed limit 0.005" in str(exc)
     return False
 
 
 def _valid_lattice(draw):
     gamma, beta = draw(st.floats(-0.24, 1.0)), draw(st.floats(0.05, 20.0))
     lat = atlas.chain(gamma, beta)
-    assert lat == atlas.Lattice("chain", gamma, beta) and hash(lat) == hash(
-        atlas.Lattice("chain", gamma, beta)
-    )
+    assert isinstance(lat, atlas.Lattice) and hash(lat) == hash(atlas.chain(gamma, beta))
     assert (lat.gamma, lat.beta) == (gamma, beta)
+    assert atlas.lattice_from_mapping(lat.to_mapping()) == lat
     # Slepyan's chain is the default lattice of every solver function
-    assert atlas.chain() == atlas.Lattice()
+    assert atlas.chain() == atlas.lattice_from_mapping({})
     v = draw(speed)
     assert float(atlas.energy_ratio(v, lattice=atlas.chain())) == float(atlas.energy_ratio(v))
+
+
+def _valid_strip(draw):
+    rows, beta = draw(st.integers(1, 20)), draw(st.floats(0.05, 20.0))
+    lat = atlas.strip(rows, beta)
+    assert isinstance(lat, atlas.Lattice) and (lat.rows, lat.beta) == (rows, beta)
+    assert atlas.lattice_from_mapping({"name": "strip", "rows": rows, "beta": beta}) == lat
+    assert len(lat.components) == rows and lat.c == 1.0
+
+
+def _invalid_strip(draw):
+    which = draw(st.sampled_from(["rows", "beta"]))
+    if which == "rows":
+        n = draw(st.sampled_from([0, 21, 2.5, "3", True, None, -1]))
+        return (lambda: atlas.strip(n)), "rows"
+    b = draw(bad_positive)
+    return (lambda: atlas.strip(2, b)), "beta"
+
+
+def _valid_lattice_from_mapping(draw):
+    m = draw(
+        st.sampled_from(
+            [
+                {},
+                {"gamma": 0.1},
+                {"name": "chain", "beta": 2.0},
+                {"name": "strip", "rows": 4},
+                {"name": "strip", "rows": 2, "beta": 0.5},
+            ]
+        )
+    )
+    lat = atlas.lattice_from_mapping(m)
+    assert atlas.lattice_from_mapping(lat.to_mapping()) == lat
+    assert all(lat.to_mapping()[k] == val for k, val in m.items())
+
+
+def _invalid_lattice_from_mapping(draw):
+    m = draw(
+        st.sampled_from(
+            [
+                {"name": "honeycomb"},
+                {"name": "chain", "rows": 3},
+                {"gama": 0.1},
+                {"name": "strip"},
+                {"name": 5},
+                "chain",
+                None,
+            ]
+        )
+    )
+    return (lambda: atlas.lattice_from_mapping(m)), "lattice"
+
+
+def _valid_displacement(draw):
+    v = draw(speed)
+    eta = draw(st.lists(st.floats(-20, 40), min_size=1, max_size=4))
+    # the chain has one component, u = w
+    np.testing.assert_array_equal(atlas.displacement(v, eta, "u"), atlas.profile(v, eta))
+    lat = atlas.strip(2)
+    out = atlas.displacement(v, eta, draw(st.sampled_from(["row1", "row2", 1, 2])), lattice=lat)
+    assert np.shape(out) == (len(eta),) and np.all(np.isfinite(out))
+
+
+def _invalid_displacement(draw):
+    which = draw(st.sampled_from(["component", "v"]))
+    if which == "component":
+        c = draw(st.sampled_from(["row3", 0, 3, None, 1.5]))
+        return (lambda: atlas.displacement(0.5, [0.0], c, lattice=atlas.strip(2))), "component"
+    v = draw(bad_speed)
+    return (lambda: atlas.displacement(v, [0.0], "u")), "v"
 
 
 def _invalid_lattice(draw):
@@ -599,10 +668,10 @@ def _invalid_lattice(draw):
         return (lambda: atlas.chain(g, 1.0)), "gamma"
     if which == "beta":
         b = draw(bad_positive)
-        return (lambda: atlas.Lattice("chain", 0.0, b)), "beta"
+        return (lambda: atlas.chain(0.0, b)), "beta"
     if which == "name":
         n = draw(st.sampled_from(["square", "", 5, None]))
-        return (lambda: atlas.Lattice(n)), "name"
+        return (lambda: atlas.lattice_from_mapping({"name": n})), "name"
     lat = draw(bad_lattice)
     f = draw(
         st.sampled_from(
@@ -818,6 +887,9 @@ TABLE: dict[str, Entry] = {
     "MIN_SPEED": constant(_valid_min_speed),
     "Lattice": Entry(_valid_lattice, _invalid_lattice),
     "chain": Entry(_valid_lattice, _invalid_lattice),
+    "strip": Entry(_valid_strip, _invalid_strip),
+    "lattice_from_mapping": Entry(_valid_lattice_from_mapping, _invalid_lattice_from_mapping),
+    "displacement": Entry(_valid_displacement, _invalid_displacement),
     "query": Entry(_valid_query, _invalid_query),
     "QueryResult": Entry(_valid_query_result, None),
     "fit": Entry(_valid_fit, _invalid_fit),
@@ -968,7 +1040,7 @@ def test_single_bond_quadrature_agrees_with_the_closed_forms():
 def test_an_unresolvable_double_root_raises_the_public_solver_error(monkeypatch):
     import atlas.solver.wiener_hopf as wh
 
-    def on_a_double_root(v, res):  # every nudged speed fails too: the last resort
+    def on_a_double_root(v, res, lattice=None):  # every nudged speed fails too: the last resort
         raise wh._DoubleRoot(f"kernel index is not zero at v={v}")
 
     monkeypatch.setattr(wh, "_steady_state_cached", on_a_double_root)

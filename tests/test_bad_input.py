@@ -191,10 +191,11 @@ CASES = [
     ),
     Case(
         "configuration",
-        "a speed outside (0, 1)",
+        "a speed grid reaching the lattice's top speed",
         "`[grid.v] stop = 1.0`",
         _config("[grid.v]\nstart = 0.5\nstop = 1.0\nstep = 0.1\n"),
-        r"0 < v < 1",
+        r"grid\.v = 1\.0 is at or above the top speed 1 of chain\(gamma=0, beta=1\).*supported: "
+        r"0\.005 <= grid\.v < 1",
     ),
     Case(
         "configuration",
@@ -279,7 +280,8 @@ CASES = [
         "an unknown lattice key",
         "`[lattice] gama = 0.1`",
         _config("[lattice]\ngama = 0.1\n"),
-        r"lattice: unknown keys \['gama'\]",
+        r"lattice: unknown keys \['gama'\] for chain \(valid: name, gamma, beta; other lattices: "
+        r"strip\(rows, beta\)\)",
     ),
     Case(
         "configuration",
@@ -297,11 +299,32 @@ CASES = [
     ),
     Case(
         "configuration",
-        "speeds below 0.02 c on another lattice",
+        "a speed below the lattice's low-speed limit",
         "`[lattice] gamma = 0.1`, `[grid.v] start = 0.01`",
         _config("[lattice]\ngamma = 0.1\n[grid.v]\nstart = 0.01\nstop = 0.5\nstep = 0.01\n"),
-        r"grid\.v: for chain\(gamma=0\.1, beta=1\) the speeds are in units of its long-wave "
-        r"speed c = 1\.18322 and must satisfy 0\.02 <= v/c < 1",
+        r"grid\.v = 0\.01 is below the low-speed limit 0\.0236643 of chain\(gamma=0\.1, beta=1\)",
+    ),
+    Case(
+        "configuration",
+        "a strip without its rows",
+        '`[lattice] name = "strip"`',
+        _config('[lattice]\nname = "strip"\n'),
+        r"lattice: strip needs rows \(rows must be an integer with 1 <= rows <= 20\)",
+    ),
+    Case(
+        "configuration",
+        "a strip's rows out of range",
+        '`[lattice] name = "strip"`, `rows = 0`',
+        _config('[lattice]\nname = "strip"\nrows = 0\n'),
+        r"strip rows must be an integer with 1 <= rows <= 20; got 0",
+    ),
+    Case(
+        "configuration",
+        "a key of another lattice",
+        '`[lattice] name = "strip"`, `rows = 3`, `gamma = 0.1`',
+        _config('[lattice]\nname = "strip"\nrows = 3\ngamma = 0.1\n'),
+        r"lattice: unknown keys \['gamma'\] for strip \(valid: name, rows, beta; other lattices: "
+        r"chain\(gamma, beta\)\)",
     ),
     Case(
         "command line",
@@ -441,7 +464,7 @@ CASES = [
         "NaN",
         "`atlas.energy_ratio(float('nan'))`",
         _api(lambda: atlas.energy_ratio(math.nan)),
-        r"v must be finite",
+        r"v = nan is not a positive finite speed \(units of v_c\) of chain\(gamma=0, beta=1\)",
     ),
     Case(
         "Python API",
@@ -508,10 +531,11 @@ CASES = [
     ),
     Case(
         "Python API",
-        "a speed below MIN_SPEED",
+        "a speed below the low-speed limit MIN_SPEED",
         "`atlas.energy_ratio(0.001)`",
         _api(lambda: atlas.energy_ratio(0.001)),
-        r"below the lowest supported speed MIN_SPEED",
+        r"v = 0\.001 is below the low-speed limit 0\.005 of chain\(gamma=0, beta=1\).*supported: "
+        r"0\.005 <= v < 1",
     ),
     Case(
         "Python API",
@@ -522,17 +546,32 @@ CASES = [
     ),
     Case(
         "Python API",
-        "a speed at or above the lattice's c",
+        "a speed at or above the lattice's top speed",
         "`atlas.force_ratio(0.8, lattice=atlas.chain(-0.1, 2))`",
         _api(lambda: atlas.force_ratio(0.8, lattice=atlas.chain(-0.1, 2.0))),
-        r"v = 0\.8 outside the supported range of chain\(gamma=-0\.1, beta=2\).*< c = 0\.774597",
+        r"v = 0\.8 is at or above the top speed 0\.7745966692 of chain\(gamma=-0\.1, beta=2\) "
+        r"\(no steady state at or above the long-wave speed c",
+    ),
+    Case(
+        "Python API",
+        "a strip's bond stiffness <= 0",
+        "`atlas.strip(3, 0.0)`",
+        _api(lambda: atlas.strip(3, 0.0)),
+        r"strip beta must be finite and > 0",
+    ),
+    Case(
+        "Python API",
+        "a component the lattice does not have",
+        '`atlas.displacement(0.5, [0.0], "row3", lattice=atlas.strip(2))`',
+        _api(lambda: atlas.displacement(0.5, [0.0], "row3", lattice=atlas.strip(2))),
+        r"component must be one of \['row1', 'row2'\] or a position 1\.\.\.2 of strip",
     ),
     Case(
         "Python API",
         "a lattice that is not a Lattice",
         '`atlas.tip_slope(0.3, lattice="chain")`',
         _api(lambda: atlas.tip_slope(0.3, lattice="chain")),
-        r"lattice must be an atlas\.lattices\.chain\.Lattice",
+        r"lattice must be an atlas\.lattices\.base\.Lattice",
     ),
     Case(
         "Python API",

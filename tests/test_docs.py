@@ -195,6 +195,7 @@ def test_functions_of_v_are_vectorised_as_documented():
             "profile": ([0.0],),
             "profile_integral": ([0.0],),
             "profile_summary": ([0.0],),
+            "displacement": ([0.0], "u"),
         }.get(name, ())
         if says:
             out = f(v, *extra)

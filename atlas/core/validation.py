@@ -102,6 +102,10 @@ def _as_float_array(x, name: str) -> np.ndarray:
     return arr
 
 
+#: public name of the real-array check (the lattices' speed checks use it)
+as_float_array = _as_float_array
+
+
 def _short(x) -> str:
     text = repr(x)
     return text if len(text) <= 40 else text[:37] + "..."

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import json
 import os
 import threading
 from collections.abc import Iterable, Mapping, Sequence
@@ -37,6 +38,7 @@ from atlas.core.files import atomic_write
 from atlas.core.version import __version__
 from atlas.cubes import schema as md
 from atlas.cubes.schema import criteria_from_specs, stored_criteria
+from atlas.lattices.registry import lattice_from_json
 
 __all__ = [
     "SAMPLE_VARS",
@@ -274,17 +276,15 @@ def make_cube(
         "atlas_config": config.to_json(),
         "atlas_config_sha256": config.sha256,
     }
-    lattice = getattr(config, "lattice", None)  # atlas.lattices.chain.Lattice of an AtlasConfig
+    lattice = getattr(config, "lattice", None)  # atlas.lattices.base.Lattice of an AtlasConfig
     if lattice is not None:
-        attrs.update(
-            lattice_name=lattice.name,
-            lattice_gamma=lattice.gamma,
-            lattice_beta=lattice.beta,
-            lattice_c=lattice.c,
-        )
-        rows = getattr(lattice, "rows", None)  # the strip of N rows (atlas.lattices.strip.Strip)
-        if rows is not None:
-            attrs["lattice_rows"] = int(rows)
+        # the lattice's identity (atlas_lattice: its mapping as JSON, what read_cube checks)
+        attrs.update(lattice.cube_attributes())
+        if "v" in ds.dims:  # speeds are v/v_c; v/c of the lattice's reference speed beside them
+            aux = md.entry_attributes(md.V_OVER_C_ENTRY)
+            aux["comment"] = f"c = {lattice.c!r} (units of v_c) of {lattice.label}"
+            v_c = np.asarray(ds["v"].values, dtype=float) / lattice.c
+            ds = ds.assign_coords({md.V_OVER_C: xr.Variable(("v",), v_c, aux)})
     if stage == md.ADMISSIBILITY:
         attrs["intervals_layout"] = md.INTERVALS_LAYOUT
     for key, val in (numerics or {}).items():
@@ -465,6 +465,7 @@ def read_cube(
         ds, stage, source=str(path), criteria=None if config is None else config.cube_criteria
     )
     if config is not None:
+        _check_lattice(ds, path, stage, getattr(config, "lattice", None))
         for name in dict.fromkeys((*config.grid_names, "eta_ahead")):
             if name not in ds.coords:
                 continue
@@ -483,6 +484,31 @@ def read_cube(
                     f"{list(config.loads)}; rerun stage {stage!r}"
                 )
     return ds
+
+
+def _check_lattice(ds: xr.Dataset, path: Path, stage: str, lattice) -> None:
+    """The cube was built on ``lattice``: its ``atlas_lattice`` attribute is the same mapping
+    (cubes from before the attribute existed fall back to their stored configuration)."""
+    if lattice is None:
+        return
+    stored = ds.attrs.get("atlas_lattice")
+    if stored is None:
+        try:
+            stored = json.dumps(json.loads(ds.attrs["atlas_config"]).get("lattice"))
+        except (KeyError, TypeError, ValueError):
+            stored = None
+    have = None
+    if stored is not None:
+        try:
+            have = lattice_from_json(stored)
+        except ValueError:
+            have = None
+    if have != lattice:
+        text = have.label if have is not None else f"an unreadable lattice ({stored!r})"
+        raise CubeError(
+            f"{path}: built for the lattice {text}, the configuration has {lattice.label}; "
+            f"rerun stage {stage!r} with this configuration"
+        )
 
 
 def _grid_text(x: np.ndarray) -> str:

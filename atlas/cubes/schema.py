@@ -108,6 +108,15 @@ _COORDS = {
         "W are stored for the criteria stages",
     ),
 }
+#: the auxiliary coordinate every cube on a lattice carries along v (atlas.cubes.io.make_cube)
+V_OVER_C = "v_over_c"
+_COORDS[V_OVER_C] = _var(
+    "crack speed over the lattice's reference speed",
+    "v/c: the crack speed in units of the lattice's reference long-wave speed c (the first of "
+    "its characteristic speeds, global attribute lattice_c; c = 1 for Slepyan's chain); an "
+    "auxiliary coordinate along v, which is v/v_c",
+)
+V_OVER_C_ENTRY = _COORDS[V_OVER_C]
 
 
 def _interval_vars(crit: str, label: str, over: str) -> dict:

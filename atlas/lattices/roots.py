@@ -1,287 +1,390 @@
-"""Dispersion relations of the broken and intact chain and their real roots.
+"""Real and complex roots of a lattice's dispersion factors, found without sampling f.
 
-In the frame moving with the tip (eta = x - v t, paper eq:teta) a wave exp(-i k eta) has the
-lab-frame frequency v k. The Fourier transform of paper eq:orig gives the two dispersion
-functions (units: spacing 1, k = M = 1, v_c = 1)
+Each factor is f(k) = Omega^2(k) - v^2 k^2 with Omega^2 even and 2 pi-periodic (atlas.lattices.base
+.Branch). Its second derivative f'' = (Omega^2)'' - 2 v^2 is periodic, so its zeros in one
+period (``Branch.curvature_zeros``, closed form for the chain's branches) give them all; f' is
+monotone between consecutive ones, so each such piece brackets at most one root of f' (an
+extremum of f); f is monotone between consecutive extrema, so each piece brackets at most one
+root of f. Every real root is found exactly once, and close pairs cannot hide.
 
-    h(k) = omega^2(k) - v^2 k^2,        omega^2 = 4 sin^2(k/2)   (broken chain, eta < 0)
-    g(k) = 1 + omega^2(k) - v^2 k^2                               (intact chain, eta > 0)
+Causality (physics.md): v k -> v k - i0, i.e. f -> f + i0 k. A positive real root r moves to
+the half plane of sign s = -sign(f'(r)): s = +1 (upper) for a branch slower than v at r (group
+velocity c_g < v), s = -1 (lower) for a faster one. +r and -r move to the same half plane. For a
+numerator factor an upper root is a wave behind the tip; for a denominator factor a lower root
+is a wave ahead.
 
-and the Wiener-Hopf kernel L = h/g. Both are even and share the derivative
-h'(k) = g'(k) = 2 sin k - 2 v^2 k, so their extrema sit at the same points: the roots of
-sin k = v^2 k. Between two consecutive extrema h and g are monotone, which brackets every real
-root exactly once; this is how roots are found here, with no sampling that could miss a pair.
-
-Causality (physics.md): v^2 k^2 -> (v k - i0)^2. A positive real root r moves into the half
-plane of sign s = -sign(h'(r)): s = +1 (upper) carries a wave behind the tip, s = -1 (lower) a
-wave ahead. Both +r and -r move to the same half plane.
+Complex roots close to the real axis sit next to the extrema k_c where f does not cross zero
+(f(k_c) f''(k_c) > 0), at k_c + i sqrt(2 f/f'') to second order, refined by Newton's method on
+the branch's analytic continuation; the non-acoustic factors' extremum at k = 0 gives a pair of
+imaginary roots +-iy. Units: k in 1/spacing, v in units of v_c.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import brentq
 
-from atlas.core.validation import as_speed
-
 __all__ = [
-    "h",
-    "g",
-    "h_over_k2",
-    "dh",
-    "RealRoots",
-    "real_roots",
-    "critical_points",
     "ComplexRoots",
+    "LatticeRoots",
+    "NO_COMPLEX_ROOTS",
     "complex_roots_near_axis",
+    "critical_points",
+    "imaginary_roots",
+    "lattice_real_roots",
+    "periodic_zeros",
+    "real_roots",
 ]
 
 
-def h(k, v):
-    """Broken-chain dispersion function h = 4 sin^2(k/2) - v^2 k^2 (dimensionless)."""
-    k = np.asarray(k, dtype=float)
-    s = 2.0 * np.sin(0.5 * k)
-    # factorised form keeps relative accuracy next to a root
-    return (s - v * k) * (s + v * k)
+def periodic_zeros(fn, n: int = 2048) -> np.ndarray:
+    """Zeros in [0, 2 pi) of a smooth 2 pi-periodic function (sign changes on n points, refined
+    by brentq). A tangential pair of zeros closer than 2 pi/n may be missed; for f'' this only
+    means one bracket of f' holds two close extrema of f, which its sign test then misses only
+    if f' itself has a pair of roots there (a pair of extrema closer than 2 pi/n)."""
+    k = np.linspace(0.0, 2.0 * np.pi, n + 1)
+    vals = fn(k)
+    out = [float(k[i]) for i in np.flatnonzero(vals[:-1] == 0.0)]
+    for i in np.flatnonzero(vals[:-1] * vals[1:] < 0.0):
+        out.append(
+            brentq(lambda x: float(fn(np.array([x]))[0]), k[i], k[i + 1], xtol=1e-15, rtol=1e-15)
+        )
+    return np.array(sorted(out))
 
 
-def h_over_k2(k, v):
-    """h(k)/k^2 = sinc^2(k/2) - v^2, regular at k = 0 where it equals 1 - v^2."""
-    c = np.sinc(np.asarray(k, dtype=float) / (2.0 * np.pi))  # sin(k/2)/(k/2)
-    return (c - v) * (c + v)
+def critical_points(branch, v: float, k_max: float) -> np.ndarray:
+    """Positive roots of f'(k) = (Omega^2)' - 2 v^2 k below k_max (the extrema of f), sorted.
 
-
-def g(k, v):
-    """Intact-chain dispersion function g = 1 + 4 sin^2(k/2) - v^2 k^2 (dimensionless)."""
-    k = np.asarray(k, dtype=float)
-    s = np.sqrt(1.0 + 4.0 * np.sin(0.5 * k) ** 2)
-    return (s - v * k) * (s + v * k)
-
-
-def dh(k, v):
-    """Common derivative h'(k) = g'(k) = 2 sin k - 2 v^2 k."""
-    k = np.asarray(k, dtype=float)
-    return 2.0 * np.sin(k) - 2.0 * v * v * k
-
-
-def critical_points(v: float, k_max: float) -> np.ndarray:
-    """Positive roots of sin k = v^2 k below k_max (extrema of h and g), sorted.
-
-    On every arch [2 pi n, 2 pi n + pi] the function sin k - v^2 k is concave with its maximum
-    at 2 pi n + arccos(v^2); it has two roots there when that maximum is positive (for n = 0 the
-    left one is k = 0, excluded). On the other arches it is negative for k > 0.
+    f' is monotone between consecutive zeros of the periodic f'' (``curvature_zeros``), so each
+    piece holds at most one root. Beyond k = max|(Omega^2)'|/(2 v^2) there are none.
     """
-    v2 = v * v
+    zeros = branch.curvature_zeros(v)
+    reach = min(k_max, _max_slope(branch) / (2.0 * v * v) + 1e-9)
+    n_per = int(math.ceil(reach / (2.0 * np.pi))) + 1
+    pts = (
+        (2.0 * np.pi * np.arange(n_per)[:, None] + zeros[None, :]).ravel()
+        if zeros.size
+        else np.zeros(0)
+    )
+    pts = np.concatenate([[1e-12], pts[(pts > 1e-12) & (pts < reach)], [reach]])
+    pts = np.unique(pts)
+    vals = branch.df(pts, v)
     out = []
-    n = 0
-    while 2.0 * np.pi * n < k_max:
-        a, b = 2.0 * np.pi * n, 2.0 * np.pi * n + np.pi
-        kc = a + np.arccos(v2)
-        fmax = np.sin(kc) - v2 * kc
-        if fmax > 0.0:
-            f = lambda k: np.sin(k) - v2 * k  # noqa: E731
-            if n > 0:
-                out.append(brentq(f, a, kc, xtol=1e-15, rtol=1e-15))
-            out.append(brentq(f, kc, b, xtol=1e-15, rtol=1e-15))
-        elif n > 0:
-            break  # v^2 k exceeds 1 from here on: no more extrema
-        n += 1
-    pts = np.array([p for p in out if p < k_max])
-    return pts
+    for a, b, fa, fb in zip(pts[:-1], pts[1:], vals[:-1], vals[1:], strict=True):
+        if fa * fb < 0.0:
+            out.append(brentq(lambda k: float(branch.df(k, v)), a, b, xtol=1e-15, rtol=1e-15))
+    return np.array(out)
 
 
-@dataclass(frozen=True)
-class RealRoots:
-    """Positive real roots of h and g at one speed, with their causality side.
-
-    Attributes
-    ----------
-    v : speed (units of v_c)
-    h_roots, g_roots : sorted positive roots (dimensionless wavenumbers)
-    h_side, g_side : +1 (upper half plane, wave behind) or -1 (lower, wave ahead) per root
-    extrema : (k, h(k)) at every critical point, used to detect near-double roots
-    """
-
-    v: float
-    h_roots: np.ndarray
-    h_side: np.ndarray
-    g_roots: np.ndarray
-    g_side: np.ndarray
-    extrema_k: np.ndarray
-    extrema_h: np.ndarray
-    #: the atlas.lattices.chain.Lattice these roots belong to (None: Slepyan's chain)
-    lattice: object = None
-
-    @property
-    def shift(self) -> float:
-        """g - h (the substrate stiffness beta; 1 for Slepyan's chain)."""
-        return 1.0 if self.lattice is None else self.lattice.beta
-
-    def second_derivative(self, k) -> np.ndarray:
-        """h''(k) = g''(k) at the extrema (2 cos k - 2 v^2 for Slepyan's chain)."""
-        if self.lattice is None:
-            return 2.0 * np.cos(k) - 2.0 * self.v**2
-        return self.lattice.d2h(k, self.v)
-
-    @property
-    def waves_behind(self) -> np.ndarray:
-        """Wavenumbers of the non-decaying waves behind the tip (upper h-roots)."""
-        return self.h_roots[self.h_side > 0]
-
-    @property
-    def waves_ahead(self) -> np.ndarray:
-        """Wavenumbers of the non-decaying waves ahead of the tip (lower g-roots)."""
-        return self.g_roots[self.g_side < 0]
-
-    def tangency_distance(self) -> float:
-        """Smallest distance of a near-double root from the real axis or from its partner.
-
-        At an extremum k_c of f (f = h or g) that does not cross zero, the nearby complex pair
-        sits at Im k ~ sqrt(2 |f(k_c)| / |f''(k_c)|); where it does cross zero the two real
-        roots are 2 sqrt(2 |f(k_c)|/|f''(k_c)|) apart. Either way this length controls how
-        finely the kernel must be resolved.
-        """
-        if self.extrema_k.size == 0:
-            return np.inf
-        f2 = np.abs(self.second_derivative(self.extrema_k))
-        f2 = np.maximum(f2, 1e-300)
-        dists = [np.sqrt(2.0 * np.abs(self.extrema_h) / f2)]
-        dists.append(np.sqrt(2.0 * np.abs(self.extrema_h + self.shift) / f2))  # g = h + beta
-        return float(np.min(np.concatenate(dists)))
+_SLOPES: dict = {}
 
 
-def _roots_between(f, pts: np.ndarray, v: float) -> np.ndarray:
-    vals = f(pts, v)
+def _max_slope(branch) -> float:
+    """max |(Omega^2)'| over a period (sampled, with a margin), cached per derivative key."""
+    key = branch.derivative_key
+    if key not in _SLOPES:
+        k = np.linspace(0.0, 2.0 * np.pi, 4097)
+        _SLOPES[key] = 1.01 * float(np.max(np.abs(branch.domega2(k)))) + 1e-12
+    return _SLOPES[key]
+
+
+def _roots_between(f, pts: np.ndarray) -> np.ndarray:
+    vals = f(pts)
     out = []
     for a, b, fa, fb in zip(pts[:-1], pts[1:], vals[:-1], vals[1:], strict=True):
         if fa == 0.0:
             out.append(a)
         elif fa * fb < 0.0:
-            out.append(brentq(lambda k: float(f(k, v)), a, b, xtol=1e-15, rtol=1e-15))
+            out.append(brentq(lambda k: float(f(k)), a, b, xtol=1e-15, rtol=1e-15))
     return np.array(out, dtype=float)
 
 
-def real_roots(v: float, lattice=None) -> RealRoots:
-    """All positive real roots of h and g at speed v, with causality sides.
+@dataclass(frozen=True, eq=False)
+class LatticeRoots:
+    """Positive real roots of every factor of a lattice's kernel at one speed.
 
-    Roots of h lie below 2/v (4 sin^2 <= 4), roots of g below sqrt(5)/v (1 + 4 sin^2 <= 5).
-    `lattice` (atlas.lattices.chain.Lattice): another lattice's h, g (None or Slepyan's chain: the
-    chain's own functions, unchanged).
+    r : the roots (sorted per factor); e : +1 (numerator factor) or -1 (denominator); side : +1
+    upper half plane (causality), -1 lower; factor : index into ``lattice.factors``.
+    ext_k, ext_f, ext_f2, ext_factor : every extremum k_c >= 0 of every factor with f(k_c) and
+    f''(k_c) (k = 0 for the non-acoustic factors), for the distance of complex roots.
     """
-    if lattice is not None and not lattice.is_slepyan:
-        return _lattice_real_roots(float(v), lattice)
-    v = as_speed(v)
-    k_max = np.sqrt(5.0) / v + np.pi
-    crit = critical_points(v, k_max)
-    # monotone pieces: (tiny, c1), (c1, c2), ..., (c_last, k_max); h(0) = 0 is the double root
-    # at the origin, excluded; h > 0 just right of 0 for v < 1.
-    pts = np.concatenate([[1e-8], crit, [k_max]])
-    hr = _roots_between(h, pts, v)
-    gr = _roots_between(g, pts, v)
-    return RealRoots(
+
+    v: float
+    r: np.ndarray
+    e: np.ndarray
+    side: np.ndarray
+    factor: np.ndarray
+    ext_k: np.ndarray
+    ext_f: np.ndarray
+    ext_f2: np.ndarray
+    ext_factor: np.ndarray
+    lattice: object = None
+
+    def _sel(self, e: int, side: int | None = None) -> np.ndarray:
+        m = self.e == e
+        if side is not None:
+            m &= self.side == side
+        return self.r[m]
+
+    @property
+    def h_roots(self) -> np.ndarray:
+        """Roots of the numerator factors (the broken lattice; h for the chain)."""
+        return self._sel(1)
+
+    @property
+    def g_roots(self) -> np.ndarray:
+        """Roots of the denominator factors (the intact lattice; g for the chain)."""
+        return self._sel(-1)
+
+    @property
+    def h_side(self) -> np.ndarray:
+        return self.side[self.e == 1]
+
+    @property
+    def g_side(self) -> np.ndarray:
+        return self.side[self.e == -1]
+
+    @property
+    def waves_behind(self) -> np.ndarray:
+        """Wavenumbers of the non-decaying waves behind the tip (upper numerator roots)."""
+        return self._sel(1, 1)
+
+    @property
+    def waves_ahead(self) -> np.ndarray:
+        """Wavenumbers of the non-decaying waves ahead of the tip (lower denominator roots)."""
+        return self._sel(-1, -1)
+
+    @property
+    def index(self) -> float:
+        """sum_lower e - sum_upper e (zero: the factorisation L0 = L0+ L0- exists)."""
+        return float(np.sum(self.e[self.side < 0]) - np.sum(self.e[self.side > 0]))
+
+    def tangency_distance(self) -> float:
+        """Smallest distance of a near-double root from the real axis or from its partner.
+
+        At an extremum k_c > 0 of f that does not cross zero, the nearby complex pair sits at
+        Im k ~ sqrt(2 |f(k_c)|/|f''(k_c)|); where it does cross zero the two real roots are
+        2 sqrt(2 |f(k_c)|/|f''(k_c)|) apart. Either way this length sets how finely the
+        kernel must be resolved.
+        """
+        sel = self.ext_k > 0
+        if not np.any(sel):
+            return np.inf
+        f2 = np.maximum(np.abs(self.ext_f2[sel]), 1e-300)
+        return float(np.min(np.sqrt(2.0 * np.abs(self.ext_f[sel]) / f2)))
+
+
+def lattice_real_roots(lattice, v: float) -> LatticeRoots:
+    """All positive real roots of every factor of ``lattice`` at speed v, with sides."""
+    k_max = lattice.root_bound(v) + np.pi
+    crit_cache: dict = {}
+    rs, es, sides, idx = [], [], [], []
+    ek, ef, ef2, eidx = [], [], [], []
+    for j, (b, e) in enumerate(lattice.factors):
+        key = b.derivative_key
+        if key not in crit_cache:
+            crit_cache[key] = critical_points(b, v, k_max)
+        crit = crit_cache[key]
+        pts = np.concatenate([[1e-8], crit, [k_max]])
+        rr = _roots_between(lambda k, b=b: b.f(k, v), pts)
+        rs.append(rr)
+        es.append(np.full(rr.size, e))
+        sides.append(-np.sign(b.df(rr, v)).astype(int))
+        idx.append(np.full(rr.size, j))
+        kc = crit if b.acoustic else np.concatenate([[0.0], crit])
+        ek.append(kc)
+        ef.append(b.f(kc, v))
+        ef2.append(b.d2f(kc, v))
+        eidx.append(np.full(kc.size, j))
+    cat = np.concatenate
+    return LatticeRoots(
         v=v,
-        h_roots=hr,
-        h_side=-np.sign(dh(hr, v)).astype(int),
-        g_roots=gr,
-        g_side=-np.sign(dh(gr, v)).astype(int),
-        extrema_k=crit,
-        extrema_h=h(crit, v),
+        r=cat(rs),
+        e=cat(es).astype(int),
+        side=cat(sides).astype(int),
+        factor=cat(idx).astype(int),
+        ext_k=cat(ek),
+        ext_f=cat(ef),
+        ext_f2=cat(ef2),
+        ext_factor=cat(eidx).astype(int),
+        lattice=lattice,
     )
 
 
+def real_roots(v: float, lattice=None) -> LatticeRoots:
+    """All positive real roots of ``lattice``'s factors at v (default Slepyan's chain), with
+    their causality sides; v is checked against the lattice's supported range."""
+    if lattice is None:
+        from atlas.lattices.chain import CHAIN as lattice
+    return lattice.real_roots(lattice.check_speed(v))
+
+
+# ---------------------------------------------------------------------------------------------
+# complex roots near the real axis
+# ---------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class ComplexRoots:
-    """Complex roots of h and g close to the real axis (the pairs left by a near-tangency).
+    """Complex roots factored out of S exactly (like the real roots).
 
-    z : roots in the first quadrant (Re z > 0, Im z > 0); with z the quadruple +-z, +-conj(z)
-        are roots (h, g are even and real on the real axis).
-    e : +1 for a root of h, -1 for a root of g (its exponent in L = h/g).
+    z : for a quadruple (+-z, +-conj z) its member in the first quadrant; for an imaginary pair
+        (+-iy) the member iy (``imaginary`` True);
+    e : the factor's exponent (+1 numerator, -1 denominator); factor : index into
+        ``lattice.factors``.
     """
 
     z: np.ndarray
     e: np.ndarray
+    factor: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    imaginary: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
     @property
     def size(self) -> int:
         return int(self.z.size)
 
+    def members(self, side: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(zeta, e, factor) of the roots in the upper (side = +1) or lower (-1) half plane:
+        a quadruple has z, -conj z above and conj z, -z below; an imaginary pair iy above and
+        -iy below."""
+        zs, es, fs = [], [], []
+        for z, e, f, im in zip(self.z, self.e, self.factor, self.imaginary, strict=True):
+            if im:
+                pts = [z] if side > 0 else [-z]
+            else:
+                pts = [z, -np.conj(z)] if side > 0 else [np.conj(z), -z]
+            zs += pts
+            es += [e] * len(pts)
+            fs += [f] * len(pts)
+        return np.array(zs, dtype=complex), np.array(es, dtype=float), np.array(fs, dtype=int)
+
 
 NO_COMPLEX_ROOTS = ComplexRoots(np.zeros(0, dtype=complex), np.zeros(0))
 
 
-def _newton(f, df, z0: complex, scale: float, max_iter: int = 60) -> complex | None:
-    """Newton's method from z0; the iterate with the smallest |f|, if |f| < 1e-13 scale.
+def _newton(branch, v: float, z0: np.ndarray, scale: np.ndarray, max_iter: int = 60):
+    """Newton's method on f = Omega^2 - v^2 z^2 of ``branch`` from every start z0 at once; per
+    start the iterate with the smallest |f| and whether |f| < 1e-13 scale.
 
     Near a double root the attainable accuracy of z is limited by rounding (|f| ~ 1e-16 scale
     over |f'| ~ 2 Im z |f''|), so no step-size criterion: the best residual decides.
     """
-    z = complex(z0)
-    best, best_f = None, np.inf
+    z = np.array(z0, dtype=complex)
+    best = z.copy()
+    best_f = np.full(z.shape, np.inf)
+    done = np.zeros(z.shape, dtype=bool)
     for _ in range(max_iter):
-        fz, dz = f(z), df(z)
-        if abs(fz) < best_f:
-            best, best_f = z, abs(fz)
-        if dz == 0 or best_f < 1e-16 * scale:
+        fz, dz = branch.f_complex(z, v), branch.df(z, v)
+        a = np.abs(fz)
+        better = a < best_f
+        best[better], best_f[better] = z[better], a[better]
+        done |= (dz == 0) | (best_f < 1e-16 * scale)
+        if np.all(done):
             break
-        z -= fz / dz
-    return best if best_f < 1e-13 * scale else None
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z = np.where(done, z, z - fz / np.where(dz == 0, 1.0, dz))
+    return best, best_f < 1e-13 * scale
 
 
-def complex_roots_near_axis(roots: RealRoots, max_distance: float = 1.0) -> ComplexRoots:
-    """Roots of h and g off the real axis within ~max_distance of it, by Newton's method.
+def complex_roots_near_axis(roots: LatticeRoots, max_distance: float = 1.0) -> ComplexRoots:
+    """Quadruples of complex roots within ~max_distance of the real axis, by Newton's method.
 
-    A complex root close to the real axis sits next to an extremum k_c of f = h or g where f
-    does not cross zero (f(k_c) f''(k_c) > 0): to second order f = f(k_c) + f''(k_c) (k-k_c)^2/2
+    Next to an extremum k_c > 0 with f(k_c) f''(k_c) > 0, f = f(k_c) + f''(k_c) (k - k_c)^2/2
     vanishes at k_c + i sqrt(2 f/f''), the Newton start. A start that does not converge to a
     root within pi/2 of k_c (in real part) is dropped; such a root is then far from the axis.
+    Only factors whose branch supplies its complex continuation take part.
     """
-    v = roots.v
-    k = roots.extrema_k
-    out_z, out_e = [], []
-    if k.size:
-        f2 = 2.0 * np.cos(k) - 2.0 * v * v
-        for ej, fk in ((1.0, roots.extrema_h), (-1.0, roots.extrema_h + 1.0)):
-            shift = 0.0 if ej > 0 else 1.0
-            f = lambda z, s=shift: 4.0 * np.sin(0.5 * z) ** 2 - v * v * z * z + s  # noqa: E731
-            df = lambda z: 2.0 * np.sin(z) - 2.0 * v * v * z  # noqa: E731
-            for kc, fc, f2c in zip(k, fk, f2, strict=True):
-                if fc * f2c <= 0.0:
-                    continue
-                d0 = np.sqrt(2.0 * fc / f2c)
-                if d0 > max_distance:
-                    continue
-                z = _newton(f, df, kc + 1j * d0, scale=6.0 + (v * kc) ** 2)
-                if z is None or abs(z.real - kc) > 0.5 * np.pi or z.imag <= 0.0:
-                    continue
-                z = complex(z.real, abs(z.imag))
-                if any(
-                    abs(z - w) < 1e-9 * abs(z) and ej == ew
-                    for w, ew in zip(out_z, out_e, strict=True)
-                ):
-                    continue
-                out_z.append(z)
-                out_e.append(ej)
+    lat, v = roots.lattice, roots.v
+    out_z, out_e, out_f = [], [], []
+    for j, (b, ej) in enumerate(lat.factors):
+        if not b.complex_ok:
+            continue
+        k, fc, f2c = (x[roots.ext_factor == j] for x in (roots.ext_k, roots.ext_f, roots.ext_f2))
+        sel = (k > 0.0) & (fc * f2c > 0.0)
+        d0 = np.sqrt(np.where(sel, 2.0 * fc / np.where(f2c == 0, 1.0, f2c), 0.0))
+        sel &= d0 <= max_distance
+        if not np.any(sel):
+            continue
+        kc = k[sel]
+        z, ok = _newton(b, v, kc + 1j * d0[sel], b.omega2_max + 1.0 + (v * kc) ** 2)
+        keep = ok & (np.abs(z.real - kc) <= 0.5 * np.pi) & (z.imag > 0.0)
+        for zz in z[keep]:
+            zz = complex(zz.real, abs(zz.imag))
+            if any(
+                abs(zz - w) < 1e-9 * abs(zz) for w, f in zip(out_z, out_f, strict=True) if f == j
+            ):
+                continue
+            out_z.append(zz)
+            out_e.append(float(ej))
+            out_f.append(j)
     if not out_z:
         return NO_COMPLEX_ROOTS
-    return ComplexRoots(np.array(out_z, dtype=complex), np.array(out_e))
+    return ComplexRoots(
+        np.array(out_z, dtype=complex),
+        np.array(out_e, dtype=float),
+        np.array(out_f, dtype=int),
+        np.zeros(len(out_z), dtype=bool),
+    )
 
 
-def _lattice_real_roots(v: float, lattice) -> RealRoots:
-    """real_roots for another lattice: the same monotone-piece bracketing with its h, g, h'."""
-    k_max = lattice.root_bound(v) + np.pi
-    crit = lattice.critical_points(v, k_max)
-    pts = np.concatenate([[1e-8], crit, [k_max]])
-    hr = _roots_between(lattice.h, pts, v)
-    gr = _roots_between(lattice.g, pts, v)
-    return RealRoots(
-        v=v,
-        h_roots=hr,
-        h_side=-np.sign(lattice.dh(hr, v)).astype(int),
-        g_roots=gr,
-        g_side=-np.sign(lattice.dh(gr, v)).astype(int),
-        extrema_k=crit,
-        extrema_h=lattice.h(crit, v),
-        lattice=lattice,
+def imaginary_roots(roots: LatticeRoots, cap: float = 2.0) -> ComplexRoots:
+    """The pairs +-iy of the non-acoustic factors (branches with their complex continuation
+    only) whose second-order estimate y0 = sqrt(2 f(0)/f''(0)) is below ``cap``: f(iy) =
+    Omega^2(iy) + v^2 y^2 is real and f' odd, so Newton's method from i y0 stays on the
+    imaginary axis; where it does not converge, the root is bracketed from y0 and refined."""
+    lat, v = roots.lattice, roots.v
+    out_z, out_e, out_f = [], [], []
+    for kc, fc, f2c, j in zip(
+        roots.ext_k, roots.ext_f, roots.ext_f2, roots.ext_factor, strict=True
+    ):
+        b, ej = lat.factors[j]
+        if kc != 0.0 or not b.complex_ok or fc * f2c <= 0.0:
+            continue
+        y0 = math.sqrt(2.0 * fc / f2c)
+        if y0 > cap:
+            continue
+        z, ok = _newton(b, v, np.array([1j * y0]), np.array([b.omega2_max + 1.0]))
+        if ok[0] and abs(z[0].real) <= 1e-12 and z[0].imag > 0.0:
+            y = float(z[0].imag)
+        else:
+
+            def g(y, b=b):
+                return float(np.real(b.f_complex(1j * y, v)))
+
+            hi = y0
+            while g(hi) * fc > 0.0 and hi < 2.0 * cap:
+                hi *= 1.5
+            if g(hi) * fc > 0.0:
+                continue  # no root below 2 cap: far from the axis
+            y = brentq(g, 0.0, hi, xtol=1e-15, rtol=1e-15)
+        out_z.append(1j * y)
+        out_e.append(float(ej))
+        out_f.append(int(j))
+    if not out_z:
+        return NO_COMPLEX_ROOTS
+    return ComplexRoots(
+        np.array(out_z, dtype=complex),
+        np.array(out_e, dtype=float),
+        np.array(out_f, dtype=int),
+        np.ones(len(out_z), dtype=bool),
+    )
+
+
+def select(c: ComplexRoots, keep: np.ndarray) -> ComplexRoots:
+    if not np.any(keep):
+        return NO_COMPLEX_ROOTS
+    return ComplexRoots(c.z[keep], c.e[keep], c.factor[keep], c.imaginary[keep])
+
+
+def merge(a: ComplexRoots, b: ComplexRoots) -> ComplexRoots:
+    if not a.size:
+        return b
+    if not b.size:
+        return a
+    return ComplexRoots(
+        np.concatenate([a.z, b.z]),
+        np.concatenate([a.e, b.e]),
+        np.concatenate([a.factor, b.factor]),
+        np.concatenate([a.imaginary, b.imaginary]),
     )

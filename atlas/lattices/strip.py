@@ -1,4 +1,4 @@
-"""The strip of N rows as a lattice (derivation in docs/lattices.md).
+"""The strip of N rows as a lattice (derivation in docs/lattices.md "The strip of N rows").
 
 Antiplane displacements u_n(eta), rows n = 1..N of square cells, unit springs along and across
 the rows (k = M = 1, spacing 1, speeds in units of sqrt(k/M)), the top row N free, row 1 tied to
@@ -6,32 +6,38 @@ the symmetry line by springs of stiffness beta that break at the crack (eta < 0 
 
     v^2 u_n'' = u_n(eta+1) + u_n(eta-1) - 2 u_n + [vertical springs]_n - beta H(eta) delta_n1 u_1
 
-The scalar Wiener-Hopf kernel of row 1 (docs/lattices.md) is
+The scalar Wiener-Hopf kernel of row 1 is
 
     L_N = Q_N(h)/D_N(h) = prod_{j<N} (h + lambda_j)/(h + mu_j),  h = 4 sin^2(k/2) - v^2 k^2,
 
 Q_N = P_N - P_{N-1}, D_N = Q_N + beta P_{N-1} (P_m the transfer polynomials), lambda_j =
 2 - 2 cos(j pi/N) (free column; lambda_0 = 0), mu_j the eigenvalues of the column with the spring
-beta to the line. Every factor f_s = 4 sin^2(k/2) + s - v^2 k^2 is the chain's g with substrate s,
-so the solver (atlas.solver.wiener_hopf, its "product kernel" branch) needs only the shifts, the
-chain's root bracketing per factor, and the few facts below. c = 1 for every N; L0(0) =
-N (1 - v^2)/beta; G0 = beta u0^2/2; G = N (1 - v^2) B^2/2 (the far field is carried by all rows).
+beta to the line. Every factor f_s = 4 sin^2(k/2) + s - v^2 k^2 is a ``ChainBranch`` with shift s.
+Row n's transform is U_n = -beta U+ P_{N-n}(h)/Q_N(h) (``component_numerator``). c = 1 for every
+N; L0(0) = N (1 - v^2)/beta; G0 = beta/2; G = N (1 - v^2) B^2/2 (all rows carry the far field).
 N = 1 is Slepyan's chain (beta = 1).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 from scipy.linalg import eigvalsh_tridiagonal
 
-from atlas.lattices.chain import Lattice, strip_polynomials
-from atlas.lattices.roots import RealRoots
+from atlas.lattices.base import (
+    LOW_SPEED_FRACTION,
+    Branch,
+    EquationSystem,
+    Lattice,
+    SpeedBand,
+    Spring,
+)
+from atlas.lattices.chain import ChainBranch
 
-__all__ = ["Strip", "strip", "MAX_ROWS", "StripRoots"]
+__all__ = ["MAX_ROWS", "Strip", "strip", "strip_kernel", "strip_polynomials"]
 
 #: largest supported number of rows
 MAX_ROWS = 20
@@ -52,54 +58,65 @@ def _check_rows(rows):
     return int(rows)
 
 
+def strip_polynomials(N: int, h) -> tuple[np.ndarray, np.ndarray]:
+    """(P_N(h), P_{N-1}(h)) of the strip: P_0 = 1, P_1 = 1 + h, P_{m+1} = (2 + h) P_m - P_{m-1}.
+
+    P_m = U_{N-m}/U_N, the amplitude of row N - m in units of the free top row's; in closed
+    form P_m = cos((m + 1/2) phi)/cos(phi/2) with cos phi = 1 + h/2 (real or complex h).
+    """
+    if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 0:
+        raise ValueError(f"strip rows N must be an integer >= 0; got {N!r}")
+    h = np.asarray(h)
+    one = np.ones_like(h, dtype=np.result_type(h, float))
+    if N == 0:
+        return one, one  # P_0 (P_{-1} is not used)
+    p_prev, p = one, 1.0 + h
+    for _ in range(int(N) - 1):
+        p_prev, p = p, (2.0 + h) * p - p_prev
+    return p, p_prev
+
+
+def strip_kernel(N: int, h, beta: float = 1.0):
+    """L_N = H/(H + beta), H = (P_N - P_{N-1})/P_{N-1}: the strip's Wiener-Hopf kernel in terms of
+    the chain's h = 4 sin^2(k/2) - v^2 k^2 (a ratio of polynomials of degree N in h; N = 1 is
+    Slepyan's chain h/(h + beta)). H is the dynamic stiffness of the column of rows seen from
+    row 1 with its bond to the symmetry line (stiffness beta) broken."""
+    if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
+        raise ValueError(f"strip rows N must be an integer >= 1; got {N!r}")
+    pN, pN1 = strip_polynomials(N, h)
+    num = pN - pN1
+    return num / (num + beta * pN1)
+
+
 @dataclass(frozen=True)
 class Strip(Lattice):
-    """The strip of `rows` = N rows (1 <= N <= 20), bond stiffness `beta` to the symmetry line.
+    """The strip of ``rows`` = N rows (1 <= N <= 20), bond stiffness ``beta`` to the symmetry
+    line."""
 
-    A Lattice (frozen, hashable, part of the solver's cache key); gamma is always 0.
-    """
-
-    name: str = "strip"
-    gamma: float = 0.0
-    beta: float = 1.0
     rows: int = 1
-    is_product = True  # class attribute: the solver's product-kernel branch
+    beta: float = 1.0
+
+    name = "strip"
+    required = ("rows",)
+    parameter_text = {
+        "rows": f"rows must be an integer with 1 <= rows <= {MAX_ROWS}",
+        "beta": "beta must be finite and > 0 (bond to the symmetry line / k)",
+    }
 
     def __post_init__(self):
-        if self.name != "strip":
-            raise ValueError(f"Strip name must be 'strip'; got {self.name!r}")
         object.__setattr__(self, "rows", _check_rows(self.rows))
-        if self.gamma != 0.0:
-            raise ValueError(f"strip gamma must be 0 (no next-nearest links); got {self.gamma!r}")
         b = self.beta
-        if isinstance(b, bool) or not isinstance(b, (int, float, np.floating)):
+        if isinstance(b, bool) or not isinstance(b, (int, float, np.integer, np.floating)):
             raise ValueError(f"strip beta must be a real number; got {b!r}")
         object.__setattr__(self, "beta", float(b))
-        object.__setattr__(self, "gamma", 0.0)
         if not (math.isfinite(self.beta) and self.beta > 0.0):
-            raise ValueError(
-                f"strip beta must be finite and > 0 (bond to the symmetry line / k); "
-                f"got {self.beta}"
-            )
-
-    # ---- identity ---------------------------------------------------------------------
-    @property
-    def is_slepyan(self) -> bool:
-        return False  # even N = 1, beta = 1 runs the product-kernel branch (tested against it)
+            raise ValueError(f"strip {self.parameter_text['beta']}; got {self.beta}")
 
     @property
-    def label(self) -> str:
-        return f"strip(rows={self.rows}, beta={self.beta:g})"
+    def components(self) -> tuple[str, ...]:  # type: ignore[override]
+        return tuple(f"row{n}" for n in range(1, self.rows + 1))
 
-    @property
-    def c(self) -> float:
-        return 1.0
-
-    @property
-    def c2(self) -> float:
-        return 1.0
-
-    # ---- the kernel's factors -----------------------------------------------------------
+    # ---- the kernel's factors ---------------------------------------------------------------
     @cached_property
     def num_shifts(self) -> np.ndarray:
         """lambda_j = 2 - 2 cos(j pi/N), j < N: Q_N(h) = prod (h + lambda_j) (roots of
@@ -120,231 +137,83 @@ class Strip(Lattice):
         d[0], d[-1] = 1.0 + self.beta, 1.0
         return np.sort(eigvalsh_tridiagonal(d, -np.ones(N - 1)))
 
-    @property
-    def shifts(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.num_shifts, self.den_shifts
-
-    def factor(self, k, v, s: float):
-        """f_s(k) = 4 sin^2(k/2) + s - v^2 k^2, factorised (relative accuracy near its roots)."""
-        k = np.asarray(k, dtype=float)
-        w = np.sqrt(s + 4.0 * np.sin(0.5 * k) ** 2)
-        return (w - v * k) * (w + v * k)
-
-    def omega2(self, k):
-        return 4.0 * np.sin(0.5 * np.asarray(k)) ** 2
+    @cached_property
+    def numerator(self) -> tuple[Branch, ...]:
+        return tuple(ChainBranch(0.0, float(s)) for s in self.num_shifts)
 
     @cached_property
-    def omega2_max(self) -> float:
-        return 4.0
-
-    def h(self, k, v):
-        """The row's h = 4 sin^2(k/2) - v^2 k^2 (the factor with lambda_0 = 0)."""
-        return self.factor(k, v, 0.0)
-
-    def g(self, k, v):  # pragma: no cover - guard
-        raise AttributeError("the strip has no single intact function g; use kernel/factor")
-
-    def kernel(self, k, v):
-        """L_N(k) = Q_N(h)/D_N(h) on the real axis (transfer-polynomial form)."""
-        from atlas.lattices.chain import strip_kernel
-
-        hk = 4.0 * np.sin(0.5 * np.asarray(k, dtype=float)) ** 2 - v * v * np.asarray(k) ** 2
-        return strip_kernel(self.rows, hk, self.beta)
-
-    def log_abs_L0(self, xi, v):
-        """ln|L0| = ln|h/k^2| + sum_{j>=1} ln|f_lambda_j| - sum_j ln|f_mu_j| + ln(1 + k^2)."""
-        xi = np.asarray(xi, dtype=float)
-        out = np.log(np.abs(self.h_over_k2(xi, v))) + np.log1p(xi * xi)
-        for s in self.num_shifts[1:]:
-            out = out + np.log(np.abs(self.factor(xi, v, s)))
-        for s in self.den_shifts:
-            out = out - np.log(np.abs(self.factor(xi, v, s)))
-        return out
-
-    def root_bound(self, v: float) -> float:
-        """Every real root of every factor lies below sqrt(4 + max mu)/v."""
-        return math.sqrt(4.0 + float(np.max(self.den_shifts))) / v
-
-    def L0_at_zero(self, v: float) -> float:
-        return self.rows * (1.0 - v * v) / self.beta
+    def denominator(self) -> tuple[Branch, ...]:
+        return tuple(ChainBranch(0.0, float(s)) for s in self.den_shifts)
 
     @property
-    def far_weight(self) -> float:
-        """kappa = D_N(0)/Q_N'(0) = beta/N: U ~ -kappa U+/h at k -> 0."""
-        return self.beta / self.rows
-
-    def tail_coefficient(self, m: int, v: float) -> float:
-        """Non-oscillating k^-2m coefficient of ln|L0| - ln(1 + k^2):
-        sum_j [<(s + mu_j)^m> - <(s + lambda_j)^m>]/(m v^2m), s = 4 sin^2(k/2)."""
-        return self._tail_means[m - 1] / v ** (2 * m)
+    def characteristic_speeds(self) -> dict[str, float]:
+        return {"c": 1.0}
 
     @cached_property
-    def _tail_means(self) -> tuple:
-        k = np.arange(64) * (2.0 * np.pi / 64)  # exact for trigonometric degree <= 8
-        s = self.omega2(k)
-        out = []
-        for m in range(1, 5):
-            acc = sum(float(np.mean((s + mu) ** m)) for mu in self.den_shifts)
-            acc -= sum(float(np.mean((s + la) ** m)) for la in self.num_shifts)
-            out.append(acc / m)
-        return tuple(out)
-
-    def critical_points(self, v: float, k_max: float) -> np.ndarray:
-        from atlas.lattices.roots import critical_points
-
-        return critical_points(v, k_max)
-
-    # ---- transfer polynomials: the other rows ---------------------------------------
-    def transfer(self, n: int, hval):
-        """U_n/U_1 = P_{N-n}(h)/P_{N-1}(h) (rows n = 1..N; rows 2..N carry no crack)."""
-        N = self.rows
-        _, pN1 = strip_polynomials(N, hval) if N > 1 else (None, np.ones_like(hval))
-        pm = np.ones_like(hval) if N - n == 0 else strip_polynomials(N - n, hval)[0]
-        return pm / pN1
-
-    def mode_weight(self, hval) -> np.ndarray:
-        """sum_n |U_n/U_1|^2 = sum_{m<N} P_m(h)^2/P_{N-1}(h)^2 (a wave's energy over its
-        row-1 share)."""
-        hval = np.asarray(hval, dtype=float)
-        acc = np.ones_like(hval)
-        p_prev, p = np.ones_like(hval), 1.0 + hval
-        for _ in range(1, self.rows):
-            acc = acc + p * p
-            p_prev, p = p, (2.0 + hval) * p - p_prev
-        last = p_prev  # P_{N-1}
-        return acc / (last * last)
-
-    def group_velocity(self, k, intact: bool = False) -> np.ndarray:
-        """c_g of the column mode through a root k of its factor f_s (omega^2 = 4 sin^2(k/2) + s
-        = (v k)^2 there): c_g = sin k/(v k) needs v, so use group_velocity_at_root."""
-        raise AttributeError("use Strip.group_velocity_at_root(k, v)")
-
-    @staticmethod
-    def group_velocity_at_root(k, v) -> np.ndarray:
-        """c_g = (omega^2)'/(2 omega) = sin k/(v k) for a mode with omega = v k."""
-        k = np.asarray(k, dtype=float)
-        return np.sin(k) / (v * k)
-
-    # ---- roots and G/G0 -------------------------------------------------------------------
-    def real_roots(self, v: float) -> StripRoots:
-        """Positive real roots of every factor (the chain's monotone-piece bracketing; all
-        factors share f' = 2 sin k - 2 v^2 k, so the same critical points), with sides."""
-        from atlas.lattices.roots import _roots_between, critical_points, dh
-
-        k_max = self.root_bound(v) + np.pi
-        crit = critical_points(v, k_max)
-        pts = np.concatenate([[1e-8], crit, [k_max]])
-        r, e, side, shift = [], [], [], []
-        for ej, shifts in ((1.0, self.num_shifts), (-1.0, self.den_shifts)):
-            for s in shifts:
-                rr = _roots_between(lambda k, vv, s=s: self.factor(k, vv, s), pts, v)
-                r.append(rr)
-                e.append(np.full(rr.size, ej))
-                side.append(-np.sign(dh(rr, v)).astype(int))
-                shift.append(np.full(rr.size, s))
-        r, e, side, shift = (np.concatenate(a) for a in (r, e, side, shift))
-        num = e > 0
-        return StripRoots(
-            v=v,
-            h_roots=r[num],
-            h_side=side[num],
-            g_roots=r[~num],
-            g_side=side[~num],
-            extrema_k=crit,
-            extrema_h=self.h(crit, v),
-            lattice=self,
-            h_shift=shift[num],
-            g_shift=shift[~num],
+    def speed_bands(self) -> tuple[SpeedBand, ...]:
+        return (
+            SpeedBand(
+                0.0,
+                1.0,
+                "subsonic",
+                True,
+                "0 < v < c = 1",
+                supported=(LOW_SPEED_FRACTION, 1.0),
+            ),
+            SpeedBand(
+                1.0,
+                math.inf,
+                "supersonic",
+                False,
+                "no steady state at or above the long-wave speed c = 1: L0(0) = N (1 - v^2)/beta "
+                "<= 0, the kernel's index is -1",
+            ),
         )
 
-    def energy_ratio_closed(self, v: float) -> float:
-        """G/G0 = exp[(2/pi) int_0^inf Arg L/xi d xi], Arg L = pi (#negative numerator factors -
-        #negative denominator factors): ln(G/G0) = 2 sum_roots e sign(f'(r)) ln r."""
-        rr = self.real_roots(v)
-        r = np.concatenate([rr.h_roots, rr.g_roots])
-        e = np.concatenate([np.ones(rr.h_roots.size), -np.ones(rr.g_roots.size)])
-        sg = -np.concatenate([rr.h_side, rr.g_side])  # sign f'(r)
-        return float(np.exp(2.0 * np.sum(e * sg * np.log(r))))
+    @property
+    def bond_stiffness(self) -> float:
+        return self.beta
 
-    # ---- derivative jumps (the solver's jump model) --------------------------------------
-    def jump_bumps(self, v: float, tip_vals, max_jump: int, to_bumps, row: int = 1) -> list:
-        """Bumps removing the jumps of row 1's derivatives of orders 2..max_jump at eta = 0, +-1,
-        +-2, +-3. Differentiating each row's equation n times:
-
-          v^2 [u_r^(n+2)](c) = [u_r^(n)](c+1) + [u_r^(n)](c-1) - 2 [u_r^(n)](c)
-                               + vert_r[u^(n)](c) - beta delta_r1 H(c) [u_1^(n)](c)   (c != 0)
-          v^2 [u_1^(n+2)](0) = ... (the same) ... - beta u_1^(n)(0+)
-
-        vert_1 = u_2 - u_1, vert_r = u_{r+1} + u_{r-1} - 2 u_r, vert_N = u_{N-1} - u_N. Row r's
-        first jump is of order 2r, so rows 1..min(N, 4) decide row 1's jumps up to order 9.
-        `row`: whose jumps to return (rows > 4 have none below order 10); `to_bumps` turns
-        {centre: jumps} into the solver's bumps (atlas.solver.wiener_hopf._bumps_from_table).
-        """
+    @cached_property
+    def system(self) -> EquationSystem:
         N = self.rows
-        R = min(N, 4)
-        bt = self.beta
-        v2 = v * v
-        centres = range(-3, 4)
-        # J[r][c + 4][n] = [u_r^(n)](c), padded: rows 0 and R + 1, centres -4 and 4 stay zero
-        J = [[[0.0] * (max_jump + 1) for _ in range(9)] for _ in range(R + 2)]
-        for n in range(0, max_jump - 1):
-            for r in range(1, R + 1):
-                Jr, up, dn = J[r], J[r + 1], J[r - 1]
-                for c in centres:
-                    i = c + 4
-                    x = Jr[i + 1][n] + Jr[i - 1][n] - 2.0 * Jr[i][n]
-                    if N > 1:
-                        if r == 1:
-                            x += up[i][n] - Jr[i][n]
-                        elif r == N:
-                            x += dn[i][n] - Jr[i][n]
-                        else:
-                            x += up[i][n] + dn[i][n] - 2.0 * Jr[i][n]
-                    if r == 1 and c == 0:
-                        if n >= len(tip_vals):
-                            continue  # an unknown tip value: leave that jump in the remainder
-                        x -= bt * tip_vals[n]
-                    elif r == 1 and c > 0:
-                        x -= bt * Jr[i][n]
-                    Jr[i][n + 2] = x / v2
-        if row > R:
-            return []
-        return to_bumps({c: J[row][c + 4] for c in centres}, v)
+        springs = [Spring(a, a, 1, 1.0) for a in range(N)]
+        springs += [Spring(a, a + 1, 0, 1.0) for a in range(N - 1)]
+        bond = (1.0,) + (0.0,) * (N - 1)
+        return EquationSystem((1.0,) * N, tuple(springs), bond, self.beta)
 
-    # ---- the equations of motion (simulator) ---------------------------------------------
-    @property
-    def stencil(self) -> tuple[tuple[int, float], ...]:
-        """Links along each row: ((offset, stiffness),); the vertical springs (1) and the bond
-        beta of row 1 to the symmetry line are `vertical` and `substrate`."""
-        return ((1, 1.0),)
+    def component_numerator(self, a: int, k, v: float):
+        """Row n = a + 1: U_n = -beta U+ P_{N-n}(h)/Q_N(h), Q_N = prod_j f_lambda_j."""
+        k = np.asarray(k)
+        hk = 4.0 * np.sin(0.5 * k) ** 2 - v * v * k * k
+        return -self.beta * strip_polynomials(self.rows - 1 - a, hk)[0]
 
-    @property
-    def vertical(self) -> float:
-        return 1.0
+    def component_far_field(self, a: int, v: float) -> float:
+        """Every row: U_n ~ -beta U+/(N (1 - v^2) k^2) (P_m(0) = 1, Q_N ~ N h at 0)."""
+        return -self.beta / (self.rows * (1.0 - v * v))
+
+    def tail_means(self) -> tuple[float, ...]:
+        """sum_j [<(s + lambda_j)^m> - <(s + mu_j)^m>], s = 4 sin^2(k/2): 64 points, exact."""
+        k = np.arange(64) * (2.0 * np.pi / 64)
+        s = 4.0 * np.sin(0.5 * k) ** 2
+        out = []
+        for m in range(1, 5):
+            acc = sum(float(np.mean((s + la) ** m)) for la in self.num_shifts)
+            acc -= sum(float(np.mean((s + mu) ** m)) for mu in self.den_shifts)
+            out.append(acc)
+        return tuple(out)
+
+    # ---- the other rows -----------------------------------------------------------------------
+    def transfer(self, n: int, hval):
+        """U_n/U_1 = P_{N-n}(h)/P_{N-1}(h) (rows n = 1..N)."""
+        N = self.rows
+        return strip_polynomials(N - n, hval)[0] / strip_polynomials(N - 1, hval)[0]
 
     def row_residuals(self, rows_w, v: float, eta) -> np.ndarray:
-        """Residuals of the N row equations for profiles rows_w[n](eta, derivative), n = 0..N-1
-        (row 1 first): v^2 u_n'' - [row stencil + vertical springs - beta H delta_n1 u_1]."""
-        eta = np.asarray(eta, dtype=float)
-        N = self.rows
-        vals = [w(eta, 0) for w in rows_w]
-        out = []
-        for n in range(N):
-            w = rows_w[n]
-            rhs = w(eta + 1.0, 0) + w(eta - 1.0, 0) - 2.0 * vals[n]
-            if n + 1 < N:
-                rhs = rhs + vals[n + 1] - vals[n]
-            if n > 0:
-                rhs = rhs + vals[n - 1] - vals[n]
-            if n == 0:
-                rhs = rhs - self.beta * (eta > 0) * vals[0]
-            out.append(v * v * w(eta, 2) - rhs)
-        return np.array(out)
+        """Residuals of the N row equations for profiles rows_w[n](eta, derivative), row 1 first."""
+        return self.system.residuals(rows_w, v, eta)
 
-    def residual(self, w, v, eta):  # the chain's single-equation residual does not apply
-        raise AttributeError("the strip has N row equations: use Strip.row_residuals")
-
-    # ---- force against speed ----------------------------------------------------------------
+    # ---- force against speed --------------------------------------------------------------------
     def force_ratio(self, v, load: str, energy_ratio):
         """Remote load over k u0 for a steady crack at v (docs/lattices.md, "Force against speed
         for the strip"), from G/G0 = energy_ratio. B/u0 = sqrt[beta (G/G0)/(N (1 - v^2))].
@@ -368,41 +237,11 @@ class Strip(Lattice):
             return 0.5 * (1.0 + v) * B
         if load == "paper_eq5":
             return np.sqrt(2.0) * N * (1.0 + v) * B
-        raise ValueError(
-            f"load must be one of ('far_field_tension', 'remote_point_force', "
-            f"'incident_wave', 'paper_eq5') for {self.label}; got {load!r}"
-        )
-
-
-@dataclass(frozen=True)
-class StripRoots(RealRoots):
-    """Real roots of the strip's factors: h_* those of the numerator factors (e = +1), g_* of the
-    denominator's (e = -1); h_shift, g_shift the factor's s of each root."""
-
-    h_shift: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    g_shift: np.ndarray = field(default_factory=lambda: np.zeros(0))
-
-    @property
-    def shift(self) -> float:  # pragma: no cover - guard
-        raise AttributeError("the strip has one shift per factor: use all_shifts")
-
-    def second_derivative(self, k):
-        return 2.0 * np.cos(k) - 2.0 * self.v**2
-
-    @property
-    def all_shifts(self) -> np.ndarray:
-        return np.concatenate([self.lattice.num_shifts, self.lattice.den_shifts])
-
-    def tangency_distance(self) -> float:
-        if self.extrema_k.size == 0:
-            return np.inf
-        f2 = np.maximum(np.abs(self.second_derivative(self.extrema_k)), 1e-300)
-        d = [np.sqrt(2.0 * np.abs(self.extrema_h + s) / f2) for s in self.all_shifts]
-        return float(np.min(np.concatenate(d)))
+        raise ValueError(f"load must be one of {self.load_cases} for {self.label}; got {load!r}")
 
 
 def strip(rows: int = 1, beta: float = 1.0) -> Strip:
-    """The strip of `rows` rows (1 <= rows <= 20), bond stiffness beta to the symmetry line."""
+    """The strip of ``rows`` rows (1 <= rows <= 20), bond stiffness beta to the symmetry line."""
     return Strip(rows=rows, beta=beta)
 
 
@@ -436,21 +275,13 @@ def half_lattice_energy_ratio(v: float, beta: float = 1.0) -> float:
     the band's intervals, bracketed by the roots of h and h + 4 (square-root end points)."""
     from scipy.integrate import quad
 
-    from atlas.lattices.roots import _roots_between, critical_points
+    from atlas.lattices.roots import lattice_real_roots
 
     if not 0.0 < beta < 2.0:
         raise ValueError(f"half_lattice_energy_ratio needs 0 < beta < 2; got {beta}")
-    lat = strip(1)
-    k_max = math.sqrt(8.0) / v + np.pi
-    pts = np.concatenate([[1e-8], critical_points(v, k_max), [k_max]])
-    ends = np.sort(
-        np.concatenate(
-            [
-                _roots_between(lambda k, vv: lat.factor(k, vv, 0.0), pts, v),
-                _roots_between(lambda k, vv: lat.factor(k, vv, 4.0), pts, v),
-            ]
-        )
-    )
+    # the band edges h = 0 and h = -4 are the roots of the factors with shifts 0 and 4: those of
+    # the one-row strip with beta = 4
+    ends = np.sort(lattice_real_roots(strip(1, 4.0), v).r)
 
     def arg_over_xi(x):
         return float(np.angle(half_lattice_kernel(x, v, beta))) / x

@@ -4,8 +4,9 @@ A configuration is read from TOML. The embedded default lives in the package
 (``atlas/configs/default.toml``); a user file overrides any subset of its keys (deep merge),
 so ``make atlas CONFIG=file.toml`` with a file holding only ``[grid.tau]`` changes only tau.
 
-Units: lattice spacing 1, k = M = 1, v_c = 1. Speeds ``v`` are v/v_c in (0, 1); ``eta`` is the
-moving coordinate x - vt in lattice spacings; ``tau`` and ``D`` are in units of spacing/v_c.
+Units: lattice spacing 1, k = M = 1, v_c = 1. Speeds ``v`` are v/v_c for every lattice (the API,
+the configuration and the cubes use the same unit); ``eta`` is the moving coordinate x - vt in
+lattice spacings; ``tau`` and ``D`` are in units of spacing/v_c.
 
 The configuration follows the criteria registry (``atlas.criteria.registry``): ``criteria`` lists
 the criteria to build cubes for (registered names, ``"module:attribute"`` or
@@ -18,12 +19,14 @@ ignored (so the embedded defaults may carry them).
 A grid is given either as ``{start, stop, step}`` (stop included) or as an explicit
 ``values = [...]`` list.
 
-The lattice: ``[lattice]`` with ``name = "chain"``, ``gamma`` (next-nearest links, >
--1/4) and ``beta`` (substrate stiffness, > 0), defaults 0 and 1 (Slepyan's chain, the paper's),
-parsed by ``atlas.lattices.chain.lattice_from_mapping``. For any other lattice the ``grid.v`` values
-are speeds in units of the lattice's long-wave speed c = sqrt(1 + 4 gamma) and must satisfy 0.02 <=
-v/c < 1; the cubes' ``v`` is the absolute speed (grid value x c; for Slepyan's chain c = 1 and ``v``
-is the grid itself). One of gamma, beta may be a grid table (a swept lattice,
+The lattice: ``[lattice]`` with ``name`` (a registered lattice, ``atlas.lattices.registry``:
+"chain" with ``gamma``, ``beta``; "strip" with ``rows``, ``beta``; plug-ins) and its parameters,
+parsed by ``atlas.lattices.registry.lattice_from_mapping`` (default: Slepyan's chain, the
+paper's). Its mapping (``Lattice.to_mapping``) is part of the stored configuration and its hash.
+Without a ``[grid.v]`` the speed grid covers the lattice's supported ranges
+(``Lattice.default_speed_grid``: 0.02, 0.021, ..., 0.98 for Slepyan's chain); a given grid must
+lie in the lattice's supported ranges, speeds in a band without a steady state being kept and
+flagged in the cubes. One numeric parameter may be a grid table (a swept lattice,
 ``config.lattice_points()``; run by ``pipelines.lattice_sweep``, one cube set per point).
 
 Every grid must be non-empty, finite, strictly increasing and of a sane size; every bad value
@@ -45,8 +48,9 @@ from typing import Any
 
 import numpy as np
 
-from atlas.core.validation import MIN_SPEED
-from atlas.lattices.chain import CHAIN, LOW_SPEED_FRACTION, Lattice, lattice_from_mapping
+from atlas.lattices.base import Lattice
+from atlas.lattices.chain import CHAIN
+from atlas.lattices.registry import get_lattice_class, lattice_from_mapping
 
 __all__ = [
     "GRID_NAMES",
@@ -73,15 +77,12 @@ MAX_PROFILE_POINTS = 25_000_000
 
 # Open/closed ranges per grid, for the error messages and the checks below.
 _RANGES = {
-    "v": (0.0, 1.0, "0 < v < 1 (subsonic speeds v/v_c, the open interval (0, 1))"),
     "eta": (-math.inf, math.inf, "finite values containing the tip eta = 0 in its interior"),
     "tau": (0.0, math.inf, "tau > 0 (units of spacing/v_c)"),
     "D": (0.0, math.inf, "D > 0 (units of spacing/v_c)"),
 }
 
 _TOP_KEYS = {"title", "criteria", "grid", "loads", "numerics", "lattice"}
-#: lattice parameters that may be swept (a grid table instead of a number)
-LATTICE_SWEEP_KEYS = ("gamma", "beta")
 _NUMERIC_KEYS = {"chunk_v", "ahead_step", "ahead_extent"}
 # The criteria read w and W ahead of the tip on 0..ahead_extent (atlas.steady.samples.AheadSamples);
 # window means need v*tau <= ahead_extent - AHEAD_MARGIN (the far-field check of
@@ -173,8 +174,6 @@ class GridSpec:
         elif not (np.all(x > lo) and np.all(x < hi)):
             bad = x[(x <= lo) | (x >= hi)][0]
             raise ValueError(f"grid.{name}: values must satisfy {text}; got {bad}")
-        if name == "v" and np.min(x) < MIN_SPEED:  # the solver's lowest speed, refused up front
-            raise ValueError(f"grid.v: values must be >= MIN_SPEED = {MIN_SPEED}; got {np.min(x)}")
         x.flags.writeable = False
         return x
 
@@ -194,6 +193,7 @@ class AtlasConfig:
         Title written into every cube.
     grids : dict name -> GridSpec
         ``v`` (v/v_c), ``eta`` (lattice spacings), ``tau`` and ``D`` (spacing/v_c).
+        Without ``v``: the lattice's default speed grid (``speed_grid_default``).
     loads : tuple of str
         Load cases (names from ``atlas.LOAD_CASES``) for the force relations.
     chunk_v : int
@@ -206,12 +206,12 @@ class AtlasConfig:
         The criteria with cubes, as named in the configuration (registry names,
         ``module:attribute`` or an absolute ``file.py:attribute``); ``grids`` holds a grid for
         each of their parameters. ``None``: the built-in criteria that have cubes.
-    lattice : atlas.lattices.chain.Lattice
+    lattice : atlas.lattices.base.Lattice
         The lattice (default Slepyan's chain). For a swept configuration: the lattice with the
         swept parameter at its first grid value (the stages refuse swept configurations; see
         ``lattice_points``).
     lattice_sweep : GridSpec or None
-        The swept lattice parameter (its ``name`` is "gamma" or "beta") and its grid.
+        The swept lattice parameter (its ``name`` is the parameter's) and its grid.
     """
 
     title: str
@@ -229,14 +229,15 @@ class AtlasConfig:
 
         if not isinstance(self.lattice, Lattice):
             raise ValueError(
-                f"lattice must be an atlas.lattices.chain.Lattice; got {self.lattice!r}"
+                f"lattice must be an atlas.lattices.base.Lattice; got {self.lattice!r}"
             )
 
         specs = default_criteria() if self.criteria is None else tuple(self.criteria)
         object.__setattr__(self, "criteria", specs)
+        object.__setattr__(self, "_v_default", "v" not in self.grids)
         objects = _criteria_objects(specs)
         names = _grid_names(objects)
-        missing = [n for n in names if n not in self.grids]
+        missing = [n for n in names if n not in self.grids and n != "v"]
         if missing:
             raise ValueError(f"grid: missing grids {missing}")
         unknown = sorted(set(self.grids) - set(names))
@@ -245,15 +246,18 @@ class AtlasConfig:
                 f"grid: unknown grids {unknown}; valid {list(names)} (v, eta and the parameters "
                 "of the configured criteria)"
             )
-        arrays = {name: self.grids[name].values() for name in names}
+        if self.lattice_sweep is None and "v" not in self.grids:
+            grids = dict(self.grids)
+            grids["v"] = GridSpec.from_mapping("v", self.lattice.default_speed_grid())
+            object.__setattr__(self, "grids", {n: grids[n] for n in names})
+        arrays = {name: self.grids[name].values() for name in names if name in self.grids}
         if self.lattice_sweep is not None:
             # every point is validated now (lattice, speeds, windows): a bad point writes nothing
             points = self.lattice_points()
             object.__setattr__(self, "_arrays", points[0][1]._arrays)
             object.__setattr__(self, "_criteria", points[0][1]._criteria)
             return
-        if not self.lattice.is_slepyan:
-            arrays["v"] = _lattice_speeds(arrays["v"], self.lattice)
+        _check_lattice_speeds(arrays["v"], self.lattice)
         for crit in objects:
             for par in crit.parameters:
                 par.validate(arrays[par.name], where="grid.")
@@ -308,26 +312,32 @@ class AtlasConfig:
     # ---- the lattice --------------------------------------------------------------------------
     @property
     def swept_parameter(self) -> str | None:
-        """ "gamma" or "beta" if the configuration sweeps a lattice parameter, else None."""
+        """The swept lattice parameter's name if the configuration sweeps one, else None."""
         return None if self.lattice_sweep is None else self.lattice_sweep.name
+
+    @property
+    def speed_grid_default(self) -> bool:
+        """The speed grid is the lattice's default (the configuration gives no [grid.v])."""
+        return self._v_default
 
     def lattice_points(self) -> list[tuple[float, AtlasConfig]]:
         """(value, configuration of that single lattice) for each point of the swept
-        parameter, in grid order; ``[(None, self)]`` for a configuration without a sweep."""
+        parameter, in grid order; ``[(None, self)]`` for a configuration without a sweep.
+        Without a [grid.v] each point gets its own lattice's default speed grid."""
         if self.lattice_sweep is None:
             return [(None, self)]
         from dataclasses import replace
 
         key = self.lattice_sweep.name
-        values = self.lattice_sweep.values()
+        base = self.lattice.to_mapping()
+        grids = {n: g for n, g in self.grids.items() if not (n == "v" and self._v_default)}
         out = []
-        for x in values:
-            lat = Lattice(
-                self.lattice.name,
-                **{**{"gamma": self.lattice.gamma, "beta": self.lattice.beta}, key: float(x)},
+        for x in self.lattice_sweep.values():
+            lat = lattice_from_mapping({**base, key: float(x)})
+            title = f"{self.title} [{lat.label}]"
+            out.append(
+                (float(x), replace(self, title=title, lattice=lat, lattice_sweep=None, grids=grids))
             )
-            title = self.title if lat.is_slepyan else f"{self.title} [{lat.label}]"
-            out.append((float(x), replace(self, title=title, lattice=lat, lattice_sweep=None)))
         return out
 
     def require_single_lattice(self) -> Lattice:
@@ -395,7 +405,12 @@ class AtlasConfig:
         return {
             "title": self.title,
             "criteria": list(self.criteria),
-            "grid": {name: self.grids[name].to_mapping() for name in self._arrays},
+            "grid": {
+                name: self.grids[name].to_mapping()
+                for name in self._arrays
+                if name in self.grids
+                and not (name == "v" and self._v_default and self.lattice_sweep)
+            },
             "loads": list(self.loads),
             "lattice": self._lattice_mapping(),
             "numerics": {
@@ -406,11 +421,7 @@ class AtlasConfig:
         }
 
     def _lattice_mapping(self) -> dict[str, Any]:
-        out: dict[str, Any] = {
-            "name": self.lattice.name,
-            "gamma": self.lattice.gamma,
-            "beta": self.lattice.beta,
-        }
+        out: dict[str, Any] = self.lattice.to_mapping()
         if self.lattice_sweep is not None:
             out[self.lattice_sweep.name] = self.lattice_sweep.to_mapping()
         return out
@@ -515,6 +526,7 @@ def config_from_mapping(data: Mapping[str, Any]) -> AtlasConfig:
     if not isinstance(grid, Mapping):
         raise type_error("grid", "a table of grids [grid.v], [grid.eta], ...", grid)
     criteria = _validate_criteria(data.get("criteria"))
+    lattice, sweep = _parse_lattice(data.get("lattice"))
     grids = _criteria_grids(grid, criteria)
 
     numerics = data.get("numerics", {})
@@ -532,7 +544,6 @@ def config_from_mapping(data: Mapping[str, Any]) -> AtlasConfig:
             raise type_error(f"numerics.{k}", "a number (lattice spacings)", val)
 
     loads = _validate_loads(data.get("loads", "all"))
-    lattice, sweep = _parse_lattice(data.get("lattice"))
     title = data.get("title", "Admissibility atlas of Slepyan's chain")
     if not isinstance(title, str):
         raise type_error("title", "a non-empty string", title)
@@ -550,33 +561,50 @@ def config_from_mapping(data: Mapping[str, Any]) -> AtlasConfig:
     )
 
 
-def _lattice_speeds(v: np.ndarray, lattice: Lattice) -> np.ndarray:
-    """The grid.v values (units of c) as absolute speeds for ``lattice``: 0.02 <= v/c < 1."""
-    lo = LOW_SPEED_FRACTION
-    if np.min(v) < lo:
-        raise ValueError(
-            f"grid.v: for {lattice.label} the speeds are in units of its long-wave speed "
-            f"c = {lattice.c:g} and must satisfy {lo:g} <= v/c < 1 (below 0.02 c only "
-            f"Slepyan's chain has the low-speed method); got {np.min(v)}"
-        )
-    out = v * lattice.c
-    out.flags.writeable = False
-    return out
+def _speed_grid_over_default(grid: Mapping[str, Any], lattice: Lattice) -> Mapping[str, Any]:
+    """A partial [grid.v] range ({step = 0.01} alone, say) merged over the lattice's default
+    speed grid, as any grid table merges over the embedded default's."""
+    spec = grid.get("v")
+    if not isinstance(spec, Mapping) or grid_form(spec) != "range" or set(spec) == _RANGE_KEYS:
+        return grid
+    default = lattice.default_speed_grid()
+    if set(default) != _RANGE_KEYS:
+        return grid  # the lattice's default is a list of values: nothing to merge into
+    return {**grid, "v": {**default, **spec}}
+
+
+def _check_lattice_speeds(v: np.ndarray, lattice: Lattice) -> None:
+    """grid.v for ``lattice`` (units of v_c): every speed inside its supported ranges, or in a
+    band between them where no steady state exists (kept, and flagged in the cubes)."""
+    lo, hi = lattice.low_speed_limit, lattice.top_speed
+    for x in v:
+        problem = lattice.speed_problem(float(x), "grid.v")
+        if problem is None:
+            continue
+        band = lattice.band(float(x))
+        if lo <= x < hi and band is not None and not band.steady:
+            continue  # a forbidden band between supported ones: no steady state, flagged
+        raise ValueError(problem)
 
 
 def _parse_lattice(table: Any) -> tuple[Lattice, GridSpec | None]:
-    """The ``[lattice]`` table: (lattice, swept parameter grid or None). gamma or beta may be a
-    grid table ({start, stop, step} or {values}); at most one of them."""
+    """The ``[lattice]`` table: (lattice, swept parameter grid or None). One numeric parameter
+    may be a grid table ({start, stop, step} or {values})."""
     if table is None:
         return CHAIN, None
     if not isinstance(table, Mapping):
         raise type_error("lattice", 'a table {name = "chain", gamma = ..., beta = ...}', table)
-    swept = [k for k in LATTICE_SWEEP_KEYS if isinstance(table.get(k), Mapping)]
+    scalar = dict(table)
+    try:
+        cls = get_lattice_class(scalar.get("name", "chain"))
+    except ValueError as exc:
+        raise ValueError(f"lattice: {exc}".replace("lattice: lattice", "lattice")) from None
+    swept = [k for k in cls.parameter_names() if isinstance(table.get(k), Mapping)]
     if len(swept) > 1:
         raise ValueError(
-            f"lattice: at most one of gamma, beta may be a grid; got grids for {swept}"
+            f"lattice: at most one of {', '.join(cls.parameter_names())} may be a grid; got grids "
+            f"for {swept}"
         )
-    scalar = dict(table)
     sweep = None
     if swept:
         key = swept[0]
@@ -586,7 +614,10 @@ def _parse_lattice(table: Any) -> tuple[Lattice, GridSpec | None]:
         except ValueError as exc:
             raise ValueError(str(exc).replace(f"grid.{key}", f"lattice.{key}")) from None
         for x in values:  # each point must be a valid lattice (one line naming the parameter)
-            lattice_from_mapping({**scalar, key: float(x)})
+            try:
+                lattice_from_mapping({**scalar, key: float(x)})
+            except ValueError as exc:
+                raise ValueError(f"lattice: {exc}".replace("lattice: lattice", "lattice")) from None
         scalar[key] = float(values[0])
     try:
         lattice = lattice_from_mapping(scalar)
@@ -652,7 +683,8 @@ def _criteria_grids(grid: Mapping[str, Any], criteria) -> dict[str, GridSpec]:
             f"grid: unknown grids {unknown}; valid {list(names)} (v, eta and the parameters "
             "of the configured criteria)"
         )
-    missing = [g for g in BASE_GRIDS if g not in grid]
+    # without [grid.v] the lattice's default speed grid is taken (AtlasConfig)
+    missing = [g for g in BASE_GRIDS if g not in grid and g != "v"]
     if missing:
         raise ValueError(f"grid: missing grids {missing}")
     defaults = {}
@@ -662,6 +694,7 @@ def _criteria_grids(grid: Mapping[str, Any], criteria) -> dict[str, GridSpec]:
     return {
         name: GridSpec.from_mapping(name, grid[name] if name in grid else defaults[name])
         for name in names
+        if name in grid or name != "v"
     }
 
 
@@ -727,4 +760,7 @@ def load_config(
         if "criteria" in layer:  # plug-in files are named relative to the file naming them
             layer["criteria"] = _resolve_plugin_paths(layer["criteria"], p.resolve().parent)
         data = merge_config(data, layer)
+    if isinstance(data.get("grid"), Mapping):  # a partial [grid.v] over the lattice's default
+        lattice = _parse_lattice(data.get("lattice"))[0]
+        data["grid"] = _speed_grid_over_default(data["grid"], lattice)
     return config_from_mapping(data)

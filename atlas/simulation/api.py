@@ -167,14 +167,15 @@ def simulate_chain(
 
 def simulator_lattice(lattice=None):
     """The lattice of a 1-D simulator recipe: None -> Slepyan's chain
-    ``atlas.lattices.chain.CHAIN``; an ``atlas.lattices.chain.Lattice`` of the chain family
-    chain(gamma, beta) as it is. The strip (or anything else) is refused: the 1-D simulator runs
+    ``atlas.lattices.chain.CHAIN``; a lattice of one component (the chain family chain(gamma,
+    beta)) as it is. Lattices of several components are refused: the 1-D simulator runs
     chains only (the strip has its own 2-D model, ``atlas.simulation.strip``)."""
-    from atlas.lattices.chain import CHAIN, Lattice
+    from atlas.lattices.base import Lattice
+    from atlas.lattices.chain import CHAIN
 
     if lattice is None:
         return CHAIN
-    if not isinstance(lattice, Lattice) or lattice.is_product or lattice.name != "chain":
+    if not isinstance(lattice, Lattice) or lattice.system.n != 1:
         raise ValueError(
             f"lattice={lattice!r}: the 1-D simulator runs chains only; valid: "
             "atlas.lattices.chain.chain(gamma, beta) (the strip: atlas.simulation.strip)"
@@ -183,32 +184,23 @@ def simulator_lattice(lattice=None):
 
 
 def check_lattice_speed(v, lattice) -> float:
-    """v for a simulator recipe on ``lattice``: 0 < v < c (ValueError naming v otherwise).
-    Slepyan's chain keeps the simulator's historical check, 0 < v <= 1 (its profile then
-    refuses v = 1 and anything below MIN_SPEED)."""
-    if lattice.is_slepyan:
-        check_range("v", v, 0.0, 1.0, lo_open=True)
-        return float(v)
+    """v for a simulator recipe on ``lattice``: 0 < v <= c (ValueError naming v otherwise; the
+    profile then refuses v = c and anything outside the lattice's supported range)."""
     try:
         x = float(v)
     except (TypeError, ValueError):
         x = float("nan")
-    if not (math.isfinite(x) and 0.0 < x < lattice.c):
+    if not (math.isfinite(x) and 0.0 < x <= lattice.c):
         raise ValueError(
-            f"v={v!r} out of range for {lattice.label}: valid (0, c = {lattice.c:g}) "
+            f"v={v!r} out of range for {lattice.label}: valid (0, c = {lattice.c:g}] "
             "(subsonic; units of sqrt(k/M))"
         )
     return x
 
 
 def lattice_profile(lattice):
-    """The Wiener-Hopf profile callable ``profile(v, eta, derivative=0)`` of ``lattice``
-    (``atlas.steady.profile`` itself for Slepyan's chain, so the default arrays stay
-    bit-identical)."""
+    """The Wiener-Hopf profile callable ``profile(v, eta, derivative=0)`` of ``lattice``."""
     from atlas.steady.profile import profile
-
-    if lattice.is_slepyan:
-        return profile
 
     def lattice_w(v, eta, derivative=0):
         return profile(v, eta, derivative=derivative, lattice=lattice)
@@ -233,13 +225,9 @@ def prescribed_tip_profile(
     lat = simulator_lattice(lattice)
     v = check_lattice_speed(v, lat)
     big = n_masses > 300  # small chains (benchmark scaling) need a shorter run and layer
-    extra = {}
-    if lat.is_slepyan:
-        T = (n_masses - (150 if big else 60) - n0) / v + n0
-    else:
-        t_arrival = n0 / lat.c  # the incident wave runs at c
-        T = (n_masses - (150 if big else 60) - n0) / v + t_arrival
-        extra = dict(gamma=lat.gamma, beta=lat.beta, prescribed_start=t_arrival)
+    t_arrival = n0 / lat.c  # the incident wave runs at c (n0 for Slepyan's chain, exactly)
+    T = (n_masses - (150 if big else 60) - n0) / v + t_arrival
+    extra = dict(gamma=lat.gamma, beta=lat.beta, prescribed_start=t_arrival)
     r = simulate_chain(
         1.0,
         load="incident_wave",
@@ -252,7 +240,7 @@ def prescribed_tip_profile(
         stop_margin=10,
         **extra,
     )
-    t_start = n0 if lat.is_slepyan else extra["prescribed_start"]
+    t_start = extra["prescribed_start"]
     eta = np.arange(n_masses) - n0 - v * (r.t_end - t_start)
     sel = np.abs(eta) <= half_width
     return eta[sel], r.u[sel] / r.opening[-1], r.mass_steps
@@ -281,8 +269,6 @@ def point_force_left_state(force: float, v: float, lattice=None):
     """
     lat = simulator_lattice(lattice)
     F, v = float(force), float(v)
-    if lat.is_slepyan:
-        return -F * v / (1.0 + v), 0.0, 0.0
     c = lat.c
     strain_left = -F * v / (lat.c2 * (c + v))
     if lat.gamma == 0.0:

@@ -45,14 +45,11 @@ def _samples(v: float, lattice=None):
 
 
 def _lattice_key(lattice):
-    """None for Slepyan's chain (so its samples and numbers are the historical ones), else the
-    validated chain(gamma, beta) (the strip is refused: the 1-D simulator runs chains only)."""
-    if lattice is None:
-        return None
+    """The validated one-component lattice (None: Slepyan's chain; the strip is refused: the
+    1-D simulator runs chains only)."""
     from atlas.simulation.api import simulator_lattice
 
-    lat = simulator_lattice(lattice)
-    return None if lat.is_slepyan else lat
+    return simulator_lattice(lattice)
 
 
 def family_of(criterion: str) -> str:

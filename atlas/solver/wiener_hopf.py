@@ -1,44 +1,51 @@
-"""Wiener-Hopf solution of the steady crack in the chain: factorisation and profile transform.
+"""Wiener-Hopf solution of the steady crack in any lattice of the protocol (atlas.lattices.base).
 
-Notation (physics.md, paper eq:orig): U(k) = int u exp(i k eta) d eta = U+ + U-, kernel
-L = h/g, L = [(0-ik)/(1-ik)] [(0+ik)/(1+ik)] L0, L0 = L (1+k^2)/k^2 -> 1, L0(0) = 1 - v^2,
-L0 = L0+ L0-. With u0 = u(0) = 1,
+Notation (physics.md, paper eq:orig): W(k) = int w exp(i k eta) d eta = W+ + W- for the bond
+elongation w (w0 = w(0) = 1), kernel L = prod_num f / prod_den f (f = Omega_f^2 - v^2 k^2),
+L = [(0-ik)/(1-ik)] [(0+ik)/(1+ik)] L0, L0 = L (1+k^2)/k^2 -> 1, L0 = L0+ L0-. Then
 
-    U+(k) = L0+(k)/(1 - i k),     U(k) = U+ + U- = -U+(k)/h(k)              (1)
+    W+(k) = L0+(k)/(1 - i k),     U_a(k) = M_a(k) W+(k),   M_a = P_a(k)/prod_num f(k)     (1)
 
-(the second form because U+ + L U- = 0 gives U = U+ (1 - 1/L) = U+ (h - g)/h and g - h = 1).
-So one boundary value, L0+ on the real axis, gives the whole profile.
+for every component u_a (the lattice's ``component_numerator`` P_a; for the bond elongation w
+itself M = 1 - 1/L: Slepyan's chain has P = -1, U = -W+/h). So one boundary value, L0+ on the
+real axis, gives every profile.
 
-Factorisation route (physics.md): L0 = S T with T an exact rational product over the real roots,
+Factorisation route (physics.md): L0 = S T with T an exact rational product over the real roots
+(and the complex roots factored out, below),
 
-    T(k) = prod_j ((k^2 - r_j^2)/(k^2 + 1))^e_j ,   e = +1 for roots of h, -1 for roots of g,
+    T(k) = prod_j ((k^2 - r_j^2)/(k^2 + 1))^e_j ,   e = +1 numerator factors, -1 denominator,
 
-split as T+ = prod_{lower} ((k^2 - r^2)/(k + i)^2)^e and T- = prod_{upper} ((k^2-r^2)/(k-i)^2)^e
-(exact because sum_lower e = sum_upper e: the index of L is zero, checked at run time). S is
-smooth, positive and even; ln S+ is its projection onto eta > 0 of the inverse transform,
-computed by FFT after removing the analytic tail a2/(k^2+l^2) + b4/(k^2+l^2)^2 (+ c6/(..)^3,
-which zeroes sigma(0)) whose projection is known in closed form.
+split as T+ = prod_{lower} ((k - zeta)/(k + i))^e and T- = prod_{upper} ((k - zeta)/(k - i))^e
+over the roots zeta in each half plane (exact because sum_lower e = sum_upper e: the index of L
+is zero, checked at run time). S is smooth, positive and even; ln S+ is its projection onto
+eta > 0 of the inverse transform, computed by FFT after removing the analytic tail
+a2/(k^2+l^2) + b4/(k^2+l^2)^2 (+ c6/(..)^3, which zeroes sigma(0)) whose projection is known in
+closed form (a2, b4 from the lattice's tail coefficients and the roots' moments).
 
 The profile is then the inverse transform of (1) with every real singularity removed
-analytically: each real pole p (waves behind: upper roots of h; waves ahead: lower roots of g)
-by the exactly transformable term  i R exp(-i p eta) H(-eta) (1 - e^{beta eta})^m  (or its
-mirror ahead), the double pole at k = 0 by the far field (C - B eta) H(-eta) (1 - e^{beta eta})^m,
-and the derivative jumps of orders 2 to MAX_JUMP = 7 at eta = 0, +-1, +-2 by one-sided bumps
-H(y) e^{-y} P(y), y = (eta - c)/ell (their sizes follow from eq:orig: [u''](0) = -u0/v^2,
-[u'''](0) = -u'(0)/v^2 and the recursion of `_jump_bumps`). The remainder then decays like
-k^-9 asymptotically (measured envelope exponents -7 to -9.5 over v k in [6, 14]: the tip values
-of orders >= 2 come from an iteration and are not exact) and is inverted by FFT on a grid whose
-Nyquist wavenumber is at least 48/v; `error_estimate` is the neglected spectral tail plus the
-aliasing at the period (it does not see the projection's endpoint error, see Resolution).
+analytically: each real pole p (waves behind: upper roots of numerator factors; waves ahead:
+lower roots of denominator factors) by the exactly transformable term
+i R exp(-i p eta) H(-eta) (1 - e^{beta eta})^m (or its mirror ahead), the double pole at k = 0 by
+the far field (C - B eta) H(-eta) (1 - e^{beta eta})^m, and the derivative jumps of orders 2 to
+MAX_JUMP = 7 at the integers by one-sided bumps H(y) e^{-y} P(y), y = (eta - c)/ell. Their
+sizes follow from the lattice's equations (``EquationSystem.jump_table``) and the one-sided tip
+values w^(n)(0+): for a one-component lattice (the chain family) from its equation at 0+, which
+reads w at the stencil's offsets; otherwise (rows, chains) read off the inverted remainder at
+eta = 0, two orders per round. The remainder then decays like k^-9 asymptotically and is
+inverted by FFT on a grid whose Nyquist wavenumber is at least 48/v; `error_estimate` is the
+neglected spectral tail plus the aliasing at the period.
 
-Low speeds (v < Resolution.low_speed = 0.02): there are ~0.6/v real roots and ~0.3/v
-tangencies, so complex roots sit close to the real axis at most speeds. Those within about 1
-of it are factored out of S exactly as well (quadruples +-z, +-conj z, two roots in each half
-plane) and their poles of U subtracted as decaying quasi-waves; S is then smooth on the scale
-1, the period stays 128 and a Nyquist wavenumber of 32/v suffices (with sigma''(0) zeroed as
-well, see `Resolution`). Speeds below MIN_SPEED (atlas.core.validation) are refused.
+Complex roots. Roots off the real axis make S vary on the scale of their distance d from it
+and the FFT period grows like 1/d. Where the lattice's branches supply their complex
+continuation (``Branch.complex_ok``), the imaginary roots +-iy of the non-acoustic factors with
+y < IMAGINARY_SPLIT (the strip's slow column modes), and at low speeds (v/c <
+Resolution.low_speed: ~0.6/v real roots and ~0.3/v tangencies) the complex quadruples within
+about 1 of the axis, are factored out of S exactly as well and their poles subtracted as
+decaying quasi-waves; S is then smooth on the scale 1, the period stays 128 and a Nyquist
+wavenumber of 32/v suffices (with sigma''(0) zeroed as well, see `Resolution`). A lattice
+without them keeps LOW_SPEED_FRACTION c as its lowest speed.
 
-All lengths in lattice spacings, speeds in units of v_c, u normalised by u0.
+All lengths in lattice spacings, speeds in units of v_c, profiles normalised by w0.
 """
 
 from __future__ import annotations
@@ -52,18 +59,16 @@ from math import comb, factorial
 import numpy as np
 
 from atlas.core.errors import SolverError
-from atlas.core.validation import as_speed
-from atlas.lattices.chain import CHAIN, Lattice
+from atlas.lattices.base import Lattice
+from atlas.lattices.chain import CHAIN
 from atlas.lattices.roots import (
     NO_COMPLEX_ROOTS,
     ComplexRoots,
-    RealRoots,
+    LatticeRoots,
     complex_roots_near_axis,
-    dh,
-    g,
-    h,
-    h_over_k2,
-    real_roots,
+    imaginary_roots,
+    merge,
+    select,
 )
 
 __all__ = [
@@ -72,6 +77,7 @@ __all__ = [
     "DEFAULT_RESOLUTION",
     "Resolution",
     "SteadyState",
+    "component_state",
     "steady_state",
     "strip_row",
 ]
@@ -167,11 +173,15 @@ DEFAULT_RESOLUTION = Resolution()
 
 @dataclass(frozen=True)
 class Pole:
-    """A real pole of U: a non-decaying wave exp(-i p eta) behind (side=+1) or ahead (-1)."""
+    """A pole of U: a non-decaying wave exp(-i p eta) behind (side=+1) or ahead (-1) for real p,
+    a decaying quasi-wave for complex p. ``mirrored``: its partner -conj(p) (residue -conj(R))
+    is listed too, so the analytic sum takes 2 Re of the Re p >= 0 member; an imaginary pole
+    (p = -conj p) is its own partner and counts once."""
 
-    p: float
-    residue: complex  # residue of U at p (u0 = 1)
+    p: complex
+    residue: complex  # residue of U at p (w0 = 1)
     side: int
+    mirrored: bool = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -189,8 +199,8 @@ class AnalyticParts:
     beta: float
     order: int
     bumps: tuple
-    #: complex poles next to the real axis (v < complex_split_speed): decaying quasi-waves
-    #: e^{-i p eta}, Im p > 0 behind, < 0 ahead; subtracted like the waves, never radiated
+    #: complex poles next to the real axis (the complex roots factored out of S): decaying
+    #: quasi-waves e^{-i p eta}, Im p > 0 behind, < 0 ahead; subtracted like the waves
     quasi_poles: tuple[Pole, ...] = field(default=(), kw_only=True)
 
     # ---- analytic parts -------------------------------------------------------------
@@ -204,7 +214,7 @@ class AnalyticParts:
         Each wave is +-i R e^{-ip eta} g(eta) with the cut-off g = (1 - E)^m, E = e^{beta eta}
         behind (e^{-beta eta} ahead): the binomial sum of the k-space terms collapses to it.
         The poles come in pairs +-p with R(-p) = -conj(R(p)) (u is real), so each pair is
-        2 Re of its p > 0 member.
+        2 Re of its p > 0 member (an imaginary pole alone: Re of itself).
         """
         eta = np.asarray(eta, dtype=float)
         out = np.zeros(eta.shape)
@@ -231,7 +241,8 @@ class AnalyticParts:
                     shape = g[1] - 1j * p * g[0]
                 else:
                     shape = g[2] - 2j * p * g[1] - p * p * g[0]
-                acc += (side * 1j * pole.residue) * np.exp(-1j * p * x) * shape
+                weight = 1.0 if pole.mirrored else 0.5
+                acc += (weight * side * 1j * pole.residue) * np.exp(-1j * p * x) * shape
             part = 2.0 * acc.real
             if side > 0:  # far field (C - B eta) g(eta)
                 lin, dlin = self.C - self.B * x, -self.B
@@ -285,16 +296,18 @@ class AnalyticParts:
 
 @dataclass(frozen=True, eq=False)
 class SteadyState(AnalyticParts):
-    """Everything needed to evaluate the steady profile w = u/u0 at one speed.
+    """Everything needed to evaluate one steady profile at one speed: the bond elongation w
+    (``component`` None) or the displacement of one of the lattice's components.
 
-    Attributes (units: u0 = 1, spacing 1, v_c = 1): `L0p0` = L0+(0); `B` far-field slope behind
-    (u ~ C - B eta); `C`; `tip_slope` = u'(0)/u0; `poles` the real poles (waves);
-    `deta` and the stored remainder grid; `error_estimate` a bound on |w error| from the
-    neglected spectral tail and the aliasing.
+    Attributes (units: w0 = 1, spacing 1, v_c = 1): `L0p0` = L0+(0); `B` far-field slope behind
+    (u ~ C - B eta); `C`; `tip_slope` = u'(0)/w0; `poles` the real poles (waves); `deta` and the
+    stored remainder grid; `error_estimate` a bound on the profile's error from the neglected
+    spectral tail and the aliasing; `tip_values` the one-sided tip values w^(q)(0+) that set
+    the jumps; `lattice`; `component` (0-based index into lattice.components, None for w).
     """
 
     v: float
-    roots: RealRoots
+    roots: LatticeRoots
     L0p0: float
     tip_slope: float
     deta: float
@@ -305,10 +318,8 @@ class SteadyState(AnalyticParts):
     reg_int: np.ndarray = field(repr=False)  # W_reg = int_0^eta u_reg
     error_estimate: float = 0.0
     lattice: Lattice = field(default=CHAIN, kw_only=True)
-    #: the strip: row 1's one-sided tip values u^(q)(0+), q = 0..5, that set its jumps
     tip_values: tuple = field(default=(), kw_only=True)
-    #: the strip: which row this profile is (1: the row with the crack; u normalised by u_1(0))
-    row: int = field(default=1, kw_only=True)
+    component: int | None = field(default=None, kw_only=True)
 
     # ---- remainder on the grid ----------------------------------------------------------
     def _reg_interp(self, eta: np.ndarray, derivative: int) -> np.ndarray:
@@ -400,71 +411,27 @@ class SteadyState(AnalyticParts):
 
     @property
     def energy_ratio_numeric(self) -> float:
-        """G/G0 from the factor at the origin, G/G0 = L0+(0)^2/(1 - v^2) (far-field route);
-        for chain(gamma, beta): G/G0 = (c^2 - v^2) B^2/beta = beta L0+(0)^2/(c^2 - v^2)."""
-        lat = self.lattice
-        if lat.is_slepyan:
-            return self.L0p0**2 / (1.0 - self.v**2)
-        if lat.is_product:  # strip: G/G0 = N (1 - v^2) B^2/beta = kappa L0+(0)^2/(1 - v^2)
-            return lat.far_weight * self.L0p0**2 / (1.0 - self.v**2)
-        return lat.beta * self.L0p0**2 / (lat.c2 - self.v**2)
+        """G/G0 from the numerical factor at the origin: G/G0 = L0+(0)/L0-(0) = L0+(0)^2/L0(0)
+        (for Slepyan's chain L0(0) = 1 - v^2: G/G0 = B^2 (1 - v^2), the far-field route)."""
+        return self.L0p0**2 / self.lattice.L0_at_zero(self.v)
+
+    def displacement(self, component) -> SteadyState:
+        """The steady profile of one component (a name of lattice.components or a 1-based
+        position), in units of w0."""
+        return component_state(self.v, component, self.lattice)
 
 
 # ---------------------------------------------------------------------------------------
 MAX_JUMP = 7
-#: rounds of the tip-value iteration (round 1 knows u, u' at the tip; round 2 all of them)
+#: rounds of the tip-value iteration from the equation at 0+ (one-component lattices): round
+#: 1 knows w, w' at the tip; round 2 all of them
 N_ROUNDS = 2
-
-
-def _jump_bumps_lattice(v: float, tip_vals, lattice: Lattice) -> list:
-    """_jump_bumps for chain(gamma, beta): differentiating its equation n times,
-
-      v^2 [u^(n+2)](c) = sum_{d=+-1} [u^(n)](c+d) + gamma sum_{d=+-2} [u^(n)](c+d)
-                         - (2 + 2 gamma + beta H(c)) [u^(n)](c)            (c != 0)
-      v^2 [u^(n+2)](0) = ... - (2 + 2 gamma) [u^(n)](0) - beta u^(n)(0+)
-
-    The jumps spread by 2 per step with gamma != 0: centres -4..4 carry orders up to 7.
-    """
-    if lattice.is_slepyan:
-        return _jump_bumps(v, tip_vals)
-    gm, bt = lattice.gamma, lattice.beta
-    reach = 4 if gm else 3
-    centres = list(range(-reach, reach + 1))
-    J = {c: [0.0] * (MAX_JUMP + 1) for c in centres}
-    for n in range(0, MAX_JUMP - 1):
-        for c in centres:
-            near = sum(J[c + d][n] for d in (1, -1) if c + d in J)
-            far = sum(J[c + d][n] for d in (2, -2) if c + d in J)
-            if c == 0:
-                if n < len(tip_vals):
-                    J[c][n + 2] = (
-                        near + gm * far - (2.0 + 2.0 * gm) * J[c][n] - bt * tip_vals[n]
-                    ) / v**2
-            else:
-                J[c][n + 2] = (
-                    near + gm * far - (2.0 + 2.0 * gm + (bt if c > 0 else 0.0)) * J[c][n]
-                ) / v**2
-    return _bumps_from_table(J, v)
-
-
-def _jump_bumps(v: float, tip_vals) -> list:
-    """Bumps removing the derivative jumps of orders 2..MAX_JUMP at eta = 0, +-1, +-2, +-3.
-
-    tip_vals[n] = u^(n)(0+) for n = 0..len-1 (higher unknown orders are taken as 0 and only
-    affect jumps beyond those known).
-    """
-    centres = list(range(-3, 4))
-    J = {c: [0.0] * (MAX_JUMP + 1) for c in centres}  # J[c][n] = [u^(n)](c)
-    for n in range(0, MAX_JUMP - 1):
-        for c in centres:
-            up = J[c + 1][n] if c + 1 in J else 0.0
-            dn = J[c - 1][n] if c - 1 in J else 0.0
-            if c == 0:
-                if n < len(tip_vals):  # an unknown tip value: leave that jump in the remainder
-                    J[c][n + 2] = (up + dn - 2.0 * J[c][n] - tip_vals[n]) / v**2
-            else:
-                J[c][n + 2] = (up + dn - (3.0 if c > 0 else 2.0) * J[c][n]) / v**2
-    return _bumps_from_table(J, v)
+#: rounds of the tip-value iteration from the remainder (several components): round r knows
+#: w^(q)(0+) for q <= 2r + 1
+N_ROUNDS_REMAINDER = 4
+#: imaginary roots +-iy with y below this are factored out of S exactly (the others, y >= 0.5,
+#: keep the period at 128: 40 + 40/d <= 128)
+IMAGINARY_SPLIT = 0.5
 
 
 def _bumps_from_table(J: dict, v: float) -> list:
@@ -541,60 +508,17 @@ def _bump_transform(k: np.ndarray, c: float, coeffs, ell: float = 1.0) -> np.nda
     return ell * np.exp(1j * k * c) * out
 
 
-#: chain(gamma, beta) other than Slepyan's chain (not the strip): the period rule uses
-#: CHAIN_FAMILY_DECAY_FACTOR * decay_periods (docs/notes/sweepfast.md). The rule
-#: 40 + decay_periods/d bounds the aliasing of ln S by e^{-decay_periods/2}; the power-of-two
-#: rounding then doubles the period for many speeds. Measured on chain(gamma, beta) (sweepfast
-#: resolution study: gamma in {-0.2, -0.1, -0.05, 0.1, 0.2, 0.3, 0.5}, beta in {0.25, 1, 4},
-#: and the whole 2-point sweep gamma = -0.2, 0.5, 961 speeds each): the shorter period changes w
-#: on [-20, 40] by <= 2e-8 and the tip slope by <= 2e-10, far below the 1e-6 contract.
-#: Slepyan's chain (the frozen reference) and the strip keep the factor 1. Only where
-#: d >= CHAIN_FAMILY_DECAY_MIN_DISTANCE:
-#: nearer a tangency (d ~ 0.06-0.12) the shorter period was measured to alias by up to 4e-7
-#: (chain(-0.2, 1), v/c = 0.482, d = 0.114), at d >= 0.27 by <= 7e-9.
-CHAIN_FAMILY_DECAY_FACTOR = 0.6
-CHAIN_FAMILY_DECAY_MIN_DISTANCE = 0.25
-#: chain(gamma, beta) other than Slepyan's chain, at speeds v >= CHAIN_FAMILY_XI_MIN_SPEED
-#: (units sqrt(k/M)): the smallest Nyquist wavenumber is CHAIN_FAMILY_XI_MIN_FACTOR * xi_min
-#: (128 instead of 256; k_over_v/v <= 96 there). Measured (docs/notes/sweepfast.md): at
-#: v >= 0.5 the halved grid step changes w on [-20, 40] by <= 2e-8 (gamma in {0, 0.5}, beta in
-#: {0.25, 1, 4}); applied from v ~ 0.19 (where k_over_v/v = 256) it cost up to 7e-7 at
-#: chain(0.5, 4), v/c = 0.15, too close to the 1e-6 contract: hence the speed threshold.
-CHAIN_FAMILY_XI_MIN_FACTOR = 0.5
-CHAIN_FAMILY_XI_MIN_SPEED = 0.5
-#: chain(gamma, beta) with a stiff substrate (beta > 1) below CHAIN_FAMILY_STIFF_SPEED (v/c): the
-#: Nyquist rule k_over_v/v (low_k_over_v/v below low_speed) is multiplied by
-#: CHAIN_FAMILY_STIFF_NYQUIST_FACTOR. Measured (resolution study against every setting x4, max |w|
-#: error on [-20, 40]): the default rule gave 3.0e-6 for chain(0, 4) and 8.7e-6 for chain(-0.2, 4)
-#: at v/c = 0.02, 1.5e-6 at 0.05, beyond the 1e-6 contract, while the solver's own estimate said
-#: ~1e-8; the Nyquist wavenumber dominates (doubling every other setting left the error unchanged).
-#: Doubled: <= 1.8e-7 at v/c = 0.02-0.1 for gamma in {-0.2, 0, 0.5}, beta in {1.5, 2, 4}
-#: (tests/lattices/test_lattice.py). beta <= 1 and Slepyan's chain are unchanged.
-CHAIN_FAMILY_STIFF_NYQUIST_FACTOR = 2.0
-CHAIN_FAMILY_STIFF_SPEED = 0.1
-
-
-def _grid(
-    v: float,
-    roots: RealRoots,
-    res: Resolution,
-    cplx: ComplexRoots = NO_COMPLEX_ROOTS,
-    decay_factor: float = 1.0,
-    xi_min_factor: float = 1.0,
-    decay_min_d: float = 0.0,
-    nyquist_factor: float = 1.0,
-):
-    k_over_v = res.low_k_over_v if v < res.low_speed else res.k_over_v
-    if nyquist_factor != 1.0:
-        k_over_v = nyquist_factor * k_over_v
-    xi_min = res.xi_min if xi_min_factor == 1.0 else xi_min_factor * res.xi_min
+def _grid(v: float, c: float, res: Resolution, d: float, hints: dict):
+    """(deta, period, n, capped): the Nyquist wavenumber max(xi_min, k_over_v/v) (times the
+    lattice's measured factors), the period 40 + decay_periods/d, both powers of two."""
+    low = v < res.low_speed * c
+    k_over_v = (res.low_k_over_v if low else res.k_over_v) * hints.get("nyquist_factor", 1.0)
+    xi_min = res.xi_min * hints.get("xi_min_factor", 1.0)
     xi_nyq = max(xi_min, k_over_v / v)
     deta = 2.0 ** np.floor(np.log2(np.pi / xi_nyq))  # power of two so eta grids nest
-    d = _complex_distance(roots, cplx)
-    if decay_factor == 1.0 or d < decay_min_d:
-        decay = res.decay_periods
-    else:
-        decay = decay_factor * res.decay_periods
+    decay = res.decay_periods
+    if d >= hints.get("decay_min_distance", 0.0):
+        decay = hints.get("decay_factor", 1.0) * decay
     period = max(res.period_min, 40.0 + decay / d)
     period = 2.0 ** np.ceil(np.log2(period))
     n = int(round(period / deta))
@@ -603,209 +527,316 @@ def _grid(
         period /= 2
         n //= 2
         capped = True
-    return deta, period, n, d, capped
+    return deta, period, n, capped
 
 
-def _complex_distance(roots: RealRoots, cplx: ComplexRoots = NO_COMPLEX_ROOTS) -> float:
-    """Distance from the real axis of the nearest complex root left in S (near a tangency).
+def _complex_distance(roots: LatticeRoots, cplx: ComplexRoots, imag: ComplexRoots) -> float:
+    """Distance from the real axis of the nearest complex root left in S (capped at 1).
 
-    At an extremum k_c of f (= h or g = h + 1) with f(k_c) f''(k_c) > 0 there is no real root
-    nearby and the complex pair sits at Im k ~ sqrt(2 f/f''). Far complex roots have
-    |Im k| >~ 1; 1.0 caps the estimate. Pairs factored out exactly (`cplx`) do not count.
+    At an extremum k_c > 0 of a factor f with f(k_c) f''(k_c) > 0 there is no real root nearby
+    and the complex pair sits at Im k ~ sqrt(2 f/f''); at k_c = 0 (non-acoustic factors) the
+    pair +-iy, exact where the branch gives it (``imag``). Far complex roots have |Im k| >~ 1.
+    Roots factored out exactly (``cplx``) do not count.
     """
-    v = roots.v
-    k = roots.extrema_k
-    if k.size == 0:
-        return 1.0
-    if roots.lattice is None:
-        f2 = 2.0 * np.cos(k) - 2.0 * v * v
-    else:
-        f2 = roots.second_derivative(k)
     out = [1.0]
-    if getattr(roots.lattice, "is_product", False):  # the strip: every factor f_s = h + s
-        pairs = [(1.0, roots.extrema_h + s) for s in roots.lattice.num_shifts]
-        pairs += [(-1.0, roots.extrema_h + s) for s in roots.lattice.den_shifts]
-        # near k = 0 each factor f_s = s + (1 - v^2) k^2 + ... (s > 0) has the imaginary roots
-        # +-iy, 4 sinh^2(y/2) - v^2 y^2 = s (N = 20: s = mu_0 ~ 0.006, y ~ 0.09); those below
-        # IMAGINARY_SPLIT are factored out of S (kernel_roots_step), the others count here
-        ys = _product_imaginary_roots(roots.lattice, v)[0]
-        out.append(float(np.min(ys[ys >= IMAGINARY_SPLIT], initial=1.0)))
-    else:
-        pairs = ((1.0, roots.extrema_h), (-1.0, roots.extrema_h + roots.shift))
-    for ej, f in pairs:
-        sel = f * f2 > 0
-        if cplx.size:
-            taken = cplx.z.real[cplx.e == ej]
-            sel &= np.all(np.abs(k[:, None] - taken[None, :]) > 0.5 * np.pi, axis=1)
-        if np.any(sel):
-            out.append(float(np.min(np.sqrt(2.0 * f[sel] / f2[sel]))))
+    k, f, f2, j = roots.ext_k, roots.ext_f, roots.ext_f2, roots.ext_factor
+    sel = (f * f2 > 0) & (k > 0)
+    if cplx.size:
+        for z, fj, im in zip(cplx.z, cplx.factor, cplx.imaginary, strict=True):
+            if not im:
+                sel &= ~((j == fj) & (np.abs(k - z.real) <= 0.5 * np.pi))
+    if np.any(sel):
+        out.append(float(np.min(np.sqrt(2.0 * f[sel] / f2[sel]))))
+    at0 = (f * f2 > 0) & (k == 0)
+    for fj in j[at0]:
+        exact = imag.z[imag.factor == fj] if imag.size else np.zeros(0)
+        if exact.size:
+            split = cplx.size and np.any(cplx.imaginary & (cplx.factor == fj))
+            if not split:
+                out.append(float(exact[0].imag))
+        else:
+            i0 = np.flatnonzero(at0 & (j == fj))[0]
+            out.append(float(np.sqrt(2.0 * f[i0] / f2[i0])))
     return min(out)
 
 
-#: the strip's imaginary roots +-iy with y below this are factored out of S exactly (the
-#: others, y >= 0.5, keep the period at 128: 40 + 40/d <= 128; N = 1 keeps the chain's
-#: arithmetic: its y = 0.96 at v = 0.1)
-IMAGINARY_SPLIT = 0.5
+class _DoubleRoot(SolverError):
+    """The speed sits (to round-off) on a double root of a factor."""
 
 
-def _product_imaginary_roots(lat, v: float):
-    """(y, e): the roots +-iy of every factor f_s, s > 0 (f_s(iy) = s + v^2 y^2 - 4 sinh^2(y/2);
-    y <= sqrt(s/(1 - v^2)) brackets it), e = +1/2 numerator, -1/2 denominator (a pair +-iy is a
-    collapsed quadruple +-z, +-conj z, z = iy, so it enters ComplexRoots with half weight)."""
-    from scipy.optimize import brentq
+def steady_state(
+    v: float, resolution: Resolution = DEFAULT_RESOLUTION, lattice: Lattice = CHAIN
+) -> SteadyState:
+    """Solve the steady problem at one speed of ``lattice`` (default Slepyan's chain).
 
-    ys, es = [], []
-    for e, shifts in ((0.5, lat.num_shifts[1:]), (-0.5, lat.den_shifts)):
-        for s in shifts:
-            hi = np.sqrt(s / (1.0 - v * v))
-            ys.append(
-                brentq(
-                    lambda y, s=s: 4.0 * np.sinh(0.5 * y) ** 2 - v * v * y * y - s,
-                    0.0,
-                    hi,
-                    xtol=1e-15,
-                    rtol=1e-15,
-                )
-            )
-            es.append(e)
-    return np.array(ys), np.array(es)
+    ``v`` (units of v_c) must lie in a band of the lattice where a steady state exists and in
+    its supported range (``Lattice.check_speed``: ValueError naming the band otherwise, before
+    anything is allocated). Returns the bond elongation's profile w; ``SteadyState.displacement``
+    gives each component's.
 
-
-def _factor_c(lat, k, v: float, s: float):
-    """f_s at complex k."""
-    return 4.0 * np.sin(0.5 * k) ** 2 + s - v * v * k * k
-
-
-def _quasi_poles_product(kr, split) -> list:
-    """Poles of the strip's U at the imaginary roots split off S (decaying modes).
-
-    Behind: p = iy of a numerator factor f_s: Res U = -U+(p)/L'(p), as for the waves.
-    Ahead: p = -iy of a denominator factor: Res U = Res U+ = Res L0(p)/(L0-(p) (1 - ip)),
-    L0-(p) = S+(-p) T-(p), Res L0(p) = (1 + p^2)/p^2 prod f_lambda(p)/(f_s'(p) prod_{mu != s}
-    f_mu(p)). Each is stored as two half-residue entries at Re p = +0 and -tiny: AnalyticParts
-    doubles the real part of Re p >= 0 members of +-p pairs, and here the pair collapses.
+    Exactly at a double root of a factor (a tangency, a window of ~1e-16 in v) the causality
+    side of the merging roots is undefined; the speed is then moved by 1e-12 relative, to the
+    side where the pair is real (accurate there, see tests), with an AccuracyWarning saying so.
     """
-    v, r, e, side, cplx, lat = kr.v, kr.r, kr.e, kr.side, kr.cplx, kr.lattice
-    ys, es = _product_imaginary_roots(lat, v)
-    shifts = np.concatenate([lat.num_shifts[1:], lat.den_shifts])
-    out = []
-    for y, ej, s in zip(ys, es, shifts, strict=True):
-        if y >= IMAGINARY_SPLIT:
-            continue
-        df = 2.0 * np.sinh(y) * 1j - 2.0 * v * v * (1j * y)  # f'(iy) = 2 sin(iy) - 2 v^2 iy
-        if ej > 0:
-            p = 1j * y
-            inv_dL = 1.0 / df
-            for mu in lat.den_shifts:
-                inv_dL *= _factor_c(lat, p, v, mu)
-            for la in lat.num_shifts:
-                if la != s:
-                    inv_dL /= _factor_c(lat, p, v, la)
-            lp = split.log_plus_direct(p)[0] + _log_T_plus(p, r, e, side, cplx)[()]
-            R = -np.exp(lp) * inv_dL / (1.0 - 1j * p)
-            sd = +1
-        else:
-            p = -1j * y
-            res_L0 = (1.0 + p * p) / (p * p) / (-df)  # f'(-iy) = -f'(iy)
-            for la in lat.num_shifts:
-                res_L0 *= _factor_c(lat, p, v, la)
-            for mu in lat.den_shifts:
-                if mu != s:
-                    res_L0 /= _factor_c(lat, p, v, mu)
-            l_minus = split.log_plus_direct(-p)[0] + _log_T_minus(p, r, e, side, cplx)[()]
-            R = res_L0 * np.exp(-l_minus) / (1.0 - 1j * p)
-            sd = -1
-        out.append(Pole(complex(0.0, p.imag), complex(0.5 * R), sd))
-        out.append(Pole(complex(-5e-324, p.imag), complex(0.5 * R), sd))
-    return out
+    resolution = as_resolution(resolution)
+    lattice = as_lattice(lattice)
+    v = lattice.check_speed(v)
+    try:
+        return _steady_state_cached(v, resolution, lattice)
+    except _DoubleRoot:
+        tried = []
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", AccuracyWarning)
+            for dv in (1e-12, -1e-12, 1e-10, -1e-10):
+                try:
+                    tried.append((dv, _steady_state_cached(v * (1.0 + dv), resolution, lattice)))
+                except _DoubleRoot:
+                    continue
+        if not tried:  # a public class: callers catch atlas.SolverError, never a private one
+            raise SolverError(
+                f"v={v!r} is on a double root of the dispersion relation of {lattice.label} and "
+                "no speed within 1e-10 relative resolves it"
+            ) from None
+        dv, out = min(tried, key=lambda t: t[1].error_estimate)  # the side where it is real
+        warnings.warn(
+            f"v={v!r} is on a double root of the dispersion relation of {lattice.label}; "
+            f"returning the steady state at v*(1{dv:+.0e}), estimated error "
+            f"{out.error_estimate:.1e}",
+            AccuracyWarning,
+            stacklevel=2,
+        )
+        return out
 
 
-def _root_table(roots: RealRoots):
-    """(r, e, side) for every positive real root; e = +1 for h, -1 for g."""
-    r = np.concatenate([roots.h_roots, roots.g_roots])
-    e = np.concatenate([np.ones(roots.h_roots.size), -np.ones(roots.g_roots.size)])
-    side = np.concatenate([roots.h_side, roots.g_side])
-    return r, e, side
+def as_lattice(lattice) -> Lattice:
+    if not isinstance(lattice, Lattice):
+        raise ValueError(f"lattice must be an atlas.lattices.base.Lattice; got {lattice!r}")
+    return lattice
 
 
-def _log_T_plus(k: np.ndarray, r, e, side, cplx: ComplexRoots = NO_COMPLEX_ROOTS) -> np.ndarray:
-    """ln T+(k) = sum_lower e [ln(k^2 - r^2) - 2 ln(k + i)] (k real or complex).
+def component_state(
+    v: float, component, lattice: Lattice, resolution: Resolution = DEFAULT_RESOLUTION
+) -> SteadyState:
+    """The steady profile of one component of ``lattice`` (a name of ``lattice.components`` or
+    a 1-based position), in units of w0 = w(0): same poles as w with their own residues, the
+    far field of that component, its own jumps from the lattice's equations with w's tip
+    values. Nothing here is fitted to the component's equations: the equations' residuals
+    (``EquationSystem.residuals``) check the whole solve."""
+    lattice = as_lattice(lattice)
+    a = lattice.component_index(component)
+    base = steady_state(v, resolution, lattice)  # the tangency handling of w
+    return _component_state(base.v, as_resolution(resolution), lattice, a)
 
-    A complex quadruple +-z, +-conj(z) (z in the first quadrant) gives T+ its two lower roots:
-    e [ln(k - conj z) + ln(k + z) - 2 ln(k + i)].
+
+def strip_row(
+    v: float, row: int, lattice: Lattice, resolution: Resolution = DEFAULT_RESOLUTION
+) -> SteadyState:
+    """Row ``row`` (1..N) of a strip: ``component_state`` by position."""
+    return component_state(v, row, lattice, resolution)
+
+
+# ---------------------------------------------------------------------------------------
+# The solve, step by step. Each step is a small pure function of the previous steps' results
+# (frozen dataclasses); `_steady_state_cached` only chains them. Units as in the module.
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class KernelRoots:
+    """Step "roots": the real roots (r, e, side) of the kernel's factors and the complex roots
+    split off.
+
+    r, e, side: the positive real roots, +1 numerator / -1 denominator, +1 upper half plane
+    (causality) / -1 lower. cplx: the complex roots factored out of S; imag: every imaginary
+    pair found (for the period); lower, upper: (zeta, e) of every root of T+ / T- (real roots
+    as +-r). lower_e: sum of e over T+'s roots (= upper's: the index is zero).
     """
+
+    v: float
+    roots: LatticeRoots
+    r: np.ndarray
+    e: np.ndarray
+    side: np.ndarray
+    cplx: ComplexRoots
+    imag: ComplexRoots
+    low: bool  # the low-speed method (v/c < Resolution.low_speed)
+    lattice: Lattice
+    lower_z: np.ndarray
+    lower_ez: np.ndarray
+    upper_z: np.ndarray
+    upper_ez: np.ndarray
+
+    @property
+    def lower_e(self) -> float:
+        """sum of e over T+'s roots, each real pair +-r counted once (its pair of (k + i))."""
+        return 0.5 * (2.0 * float(np.sum(self.e[self.side < 0])) + float(np.sum(self.lower_ez)))
+
+
+def kernel_roots_step(v: float, res: Resolution, lattice: Lattice = CHAIN) -> KernelRoots:
+    """Roots and causality sides; raises _DoubleRoot if the index is not zero (a tangency)."""
+    roots = lattice.real_roots(v)
+    r, e, side = roots.r, roots.e.astype(float), roots.side
+    cplx, imag = NO_COMPLEX_ROOTS, NO_COMPLEX_ROOTS
+    low = bool(v < res.low_speed * lattice.c and lattice.complex_ok)
+    if lattice.complex_ok:
+        imag = imaginary_roots(roots)
+        cplx = select(imag, imag.z.imag < IMAGINARY_SPLIT) if imag.size else NO_COMPLEX_ROOTS
+        if low:
+            cplx = merge(cplx, complex_roots_near_axis(roots, res.complex_split_distance))
+    lz, le, _ = cplx.members(-1)
+    uz, ue, _ = cplx.members(+1)
+    # each real root r stands for the pair +-r (both on its side)
+    lower_e = 2.0 * float(np.sum(e[side < 0])) + float(np.sum(le))
+    upper_e = 2.0 * float(np.sum(e[side > 0])) + float(np.sum(ue))
+    if lower_e != upper_e:  # would mean a nonzero index: the factorisation below is invalid
+        raise _DoubleRoot(f"kernel index is not zero at v={v}: {lower_e} != {upper_e}")
+    return KernelRoots(v, roots, r, e, side, cplx, imag, low, lattice, lz, le, uz, ue)
+
+
+def grid_step(kr: KernelRoots, res: Resolution) -> Grid:
+    d = _complex_distance(kr.roots, kr.cplx, kr.imag)
+    lat = kr.lattice
+    deta, period, n, capped = _grid(kr.v, lat.c, res, d, lat.grid_hints(kr.v))
+    return Grid(float(deta), float(period), int(n), float(d), bool(capped))
+
+
+def _log_T_plus(k, kr: KernelRoots, skip: int | None = None) -> np.ndarray:
+    """ln T+(k) = sum over T+'s roots zeta of e [ln(k - zeta) - ln(k + i)] (k real or complex);
+    ``skip``: the index of a real root whose own factor is left out (its pole is the residue)."""
     k = np.asarray(k, dtype=complex)
     out = np.zeros(k.shape, dtype=complex)
-    for rj, ej, sj in zip(r, e, side, strict=True):
-        if sj < 0:
-            out += ej * (np.log(k - rj) + np.log(k + rj) - 2.0 * np.log(k + 1j))
-    for z, ej in zip(cplx.z, cplx.e, strict=True):
-        out += ej * (np.log(k - np.conj(z)) + np.log(k + z) - 2.0 * np.log(k + 1j))
+    for j in np.flatnonzero(kr.side < 0):
+        if j == skip:
+            continue
+        rj, ej = kr.r[j], kr.e[j]
+        out += ej * (np.log(k - rj) + np.log(k + rj) - 2.0 * np.log(k + 1j))
+    for z, ez in zip(kr.lower_z, kr.lower_ez, strict=True):
+        out += ez * (np.log(k - z) - np.log(k + 1j))
     return out
 
 
-def _log_T_plus_table(r, e, side, cplx: ComplexRoots) -> np.ndarray:
-    """ln T+ at +-r_j for every root j (shape (n, 2)), without the singular factor of a lower
-    root of g at itself (the `rest` of its residue); vectorised version of _log_T_plus."""
+def _log_T_minus(k, kr: KernelRoots) -> np.ndarray:
+    """ln T-(k) = sum over T-'s roots zeta of e [ln(k - zeta) - ln(k - i)]."""
+    k = np.asarray(k, dtype=complex)
+    out = np.zeros(k.shape, dtype=complex)
+    for j in np.flatnonzero(kr.side > 0):
+        rj, ej = kr.r[j], kr.e[j]
+        out += ej * (np.log(k - rj) + np.log(k + rj) - 2.0 * np.log(k - 1j))
+    for z, ez in zip(kr.upper_z, kr.upper_ez, strict=True):
+        out += ez * (np.log(k - z) - np.log(k - 1j))
+    return out
+
+
+def _log_T_plus_table(kr: KernelRoots) -> np.ndarray:
+    """ln T+ at +-r_j for every real root j (shape (n, 2)), without the factor of a lower root
+    at itself (the `rest` of its residue); vectorised _log_T_plus for many roots."""
+    r, e, side = kr.r, kr.e, kr.side
     low = side < 0
     rl, el = r[low], e[low]
     p = np.stack([r, -r], axis=1).astype(complex)[:, :, None]  # (n, 2, 1)
     with np.errstate(divide="ignore", invalid="ignore"):  # the self terms, dropped below
         terms = el * (np.log(p - rl) + np.log(p + rl) - 2.0 * np.log(p + 1j))  # (n, 2, nl)
-    # drop the factor of root j itself where it is a lower root (its pole is the residue)
     idx = np.flatnonzero(low)
     terms[idx, :, np.arange(idx.size)] = 0.0
     out = np.sum(terms, axis=2)
-    if cplx.size:
-        z, ez = cplx.z, cplx.e
-        out += np.sum(ez * (np.log(p - np.conj(z)) + np.log(p + z) - 2.0 * np.log(p + 1j)), axis=2)
+    if kr.lower_z.size:
+        out += np.sum(kr.lower_ez * np.log(p - kr.lower_z), axis=2)
+        out -= float(np.sum(kr.lower_ez)) * np.log(p[:, :, 0] + 1j)
     return out
 
 
-def _log_T_minus(k: np.ndarray, r, e, side, cplx: ComplexRoots = NO_COMPLEX_ROOTS) -> np.ndarray:
-    """ln T-(k) = ln T - ln T+: the upper roots, e [ln(k - z) + ln(k + conj z) - 2 ln(k - i)]."""
-    k = np.asarray(k, dtype=complex)
-    out = np.zeros(k.shape, dtype=complex)
-    for rj, ej, sj in zip(r, e, side, strict=True):
-        if sj > 0:
-            out += ej * (np.log(k - rj) + np.log(k + rj) - 2.0 * np.log(k - 1j))
-    for z, ej in zip(cplx.z, cplx.e, strict=True):
-        out += ej * (np.log(k - z) + np.log(k + np.conj(z)) - 2.0 * np.log(k - 1j))
-    return out
+def _complex_moment(kr: KernelRoots, m: int) -> float:
+    """The complex roots' share of the k^-2m coefficient of ln S (= ln L0 - ln T):
+    sum over all of them of e zeta^2m/(2m) - (sum over T+'s of e) (-1)^m/m."""
+    if not kr.cplx.size:
+        return 0.0
+    z = np.concatenate([kr.lower_z, kr.upper_z])
+    ez = np.concatenate([kr.lower_ez, kr.upper_ez])
+    return (
+        float(np.real(np.sum(ez * z ** (2 * m)))) / (2 * m)
+        - float(np.sum(kr.lower_ez)) * (-1.0) ** m / m
+    )
 
 
-def _quasi_poles(v, r, e, side, cplx: ComplexRoots, log_Sp_upper) -> list:
-    """Poles of U at the complex roots factored out of S (see Resolution.low_speed).
-
-    An upper root z of h is a pole of U = -U+/h (eta < 0): residue -L0+(z)/((1 - iz) h'(z)),
-    L0+ = S+ T+ evaluated in the upper half plane. A lower root p = conj(z) of g is a pole of
-    L0+ (eta > 0); with L0+ = L0/L0- and L0-(k) = S+(-k) T-(k) (S even) its residue is
-    Res L0(p) / (S+(-p) T-(p)), Res L0(p) = h(p)(1 + p^2)/(p^2 g'(p)), and U's residue is
-    -Res L0+(p)/((1 - ip) h(p)); every factor is evaluated where it is analytic. The mirror
-    pole -conj(p) carries -conj(R) (u is real). log_Sp_upper(k) = ln S+(k), Im k > 0.
-    """
-    z, ez = cplx.z, cplx.e
-    # the point where S+ is needed: z itself (h) or -conj(z) (g); both in the upper half plane
-    k_up = np.where(ez > 0, z, -np.conj(z))
-    log_sp = log_Sp_upper(k_up)
-    out = []
-    for zj, ej, lsp in zip(z, ez, log_sp, strict=True):
-        dfz = 2.0 * np.sin(zj) - 2.0 * v * v * zj
-        if ej > 0:
-            p = zj
-            lp = lsp + _log_T_plus(p, r, e, side, cplx)[()]
-            R = -np.exp(lp) / ((1.0 - 1j * p) * dfz)
-            sd = +1
+def _complex_log_modulus(x2: np.ndarray, cplx: ComplexRoots) -> np.ndarray:
+    """sum over the complex roots of e ln|T's factor| on the real axis: a quadruple
+    ln[|k^2 - z^2|^2/(k^2 + 1)^2], an imaginary pair ln[(k^2 + y^2)/(k^2 + 1)]."""
+    out = np.zeros(x2.shape)
+    for z, ej, im in zip(cplx.z, cplx.e, cplx.imaginary, strict=True):
+        if im:
+            out += ej * (np.log(x2 + z.imag**2) - np.log1p(x2))
         else:
-            p = np.conj(zj)
-            hp = 4.0 * np.sin(0.5 * p) ** 2 - v * v * p * p
-            res_L0 = hp * (1.0 + p * p) / (p * p * np.conj(dfz))
-            l_minus = lsp + _log_T_minus(p, r, e, side, cplx)[()]
-            R = -res_L0 * np.exp(-l_minus) / ((1.0 - 1j * p) * hp)
-            sd = -1
-        out.append(Pole(complex(p), complex(R), sd))
-        out.append(Pole(complex(-np.conj(p)), complex(-np.conj(R)), sd))
+            z2 = z * z
+            out += ej * (np.log((x2 - z2.real) ** 2 + z2.imag**2) - 2.0 * np.log1p(x2))
     return out
+
+
+def log_S_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
+    """Step "ln S": ln S = ln|L0| - ln|T| on the grid (even, smooth: the roots are in T).
+
+    Computed on the positive half xi[:n/2] (increasing) and mirrored.
+    """
+    v, r, e, cplx, lat = kr.v, kr.r, kr.e, kr.cplx, kr.lattice
+    n, dxi = grid.n, grid.dxi
+    half = n // 2
+    xh = grid.xi[:half]
+    log_L0 = lat.log_abs_L0(xh, v)
+    # ln|T| = ln|prod (xi^2 - r^2)^e| - (sum e) ln(1 + xi^2); the product is formed in real
+    # arithmetic (one log instead of three per root), alternating numerator and denominator
+    # roots so that it stays far from overflow
+    order_r = np.argsort(-e * 0.5 + np.arange(r.size) % 2, kind="stable")
+    xh2 = xh * xh
+    log_prod, _ = _log_abs_root_product(xh2, r[order_r], e[order_r])
+    bad = np.zeros(half, dtype=bool)
+    for rj in r:  # grid points within 1e-9 of a root: only the neighbours of rj/dxi - 1/2
+        j0 = int(rj / dxi - 0.5)
+        cand = np.arange(max(j0 - 1, 0), min(j0 + 3, half))
+        bad[cand] |= np.abs(xh[cand] - rj) < 1e-9 * max(1.0, rj)
+    log_T = log_prod - float(np.sum(e)) * np.log1p(xh2)
+    if cplx.size:
+        log_T = log_T + _complex_log_modulus(xh2, cplx)
+    log_S = log_L0 - log_T
+    if np.any(bad):  # within 1e-9 of a root the two logs cancel badly: S is smooth, interpolate
+        idx = np.flatnonzero(~bad)
+        log_S[bad] = np.interp(xh[bad], xh[idx], log_S[idx])
+    return np.concatenate([log_S, log_S[::-1]])
+
+
+def tail_model_step(kr: KernelRoots, grid: Grid, log_S: np.ndarray):
+    """(TailModel, rho = ln S - M on the grid, sigma_rho(0) before the devices c6, c8)."""
+    v, r, e, lat = kr.v, kr.r, kr.e, kr.lattice
+    xi, dxi = grid.xi, grid.dxi
+    # the model's scale: beyond sqrt(max Omega^2)/v there are no roots
+    lam = lat.root_bound(v) + 1.0
+    a2 = 1.0 + lat.tail_coefficient(1, v) + float(np.sum(e * (r**2 + 1.0)))
+    a4 = -0.5 + lat.tail_coefficient(2, v) + float(np.sum(e * (r**4 - 1.0))) / 2.0
+    a2 += _complex_moment(kr, 1)
+    a4 += _complex_moment(kr, 2)
+    b4 = a4 + a2 * lam**2
+    den = xi * xi + lam * lam
+    rho = log_S - a2 / den - b4 / den**2
+    # A third term c6/(k^2+l^2)^3 (O(k^-6), so the tail match is kept) makes sigma_rho(0) = 0:
+    # otherwise H(eta) sigma_rho jumps at eta = 0 and the discrete projection (trapezoid on
+    # eta >= 0) is only first-order accurate near the Nyquist wavenumber.
+    sigma0_rho = float(np.real(np.sum(rho))) * dxi / (2 * np.pi)
+    c6 = sigma0_rho / (3.0 / (16.0 * lam**5))
+    c8 = 0.0
+    if kr.low:
+        # Low speeds: also sigma_rho''(0) = 0, with c8/(k^2+l^2)^4. The trapezoid projection
+        # errs at its endpoint eta = 0 by (deta^4/240) i k sigma''(0) (Euler-Maclaurin), a
+        # shift of ln S+ that moved every residue by the same ~3e-8 at v = 0.0121 (sigma''(0)
+        # ~ l^3 ~ (2.2/v)^3); zeroing sigma(0) and sigma''(0) of the grid sums removes it.
+        wts = dxi / (2 * np.pi)
+        xi2w = xi * xi
+        moments = [
+            [float(np.sum(1.0 / den**p_)) * wts, -float(np.sum(xi2w / den**p_)) * wts]
+            for p_ in (3, 4)
+        ]
+        lhs = np.array([[moments[0][0], moments[1][0]], [moments[0][1], moments[1][1]]])
+        rhs = np.array([sigma0_rho, -float(np.real(np.sum(xi2w * rho))) * wts])
+        c6, c8 = np.linalg.solve(lhs, rhs)
+        rho = rho - c6 / den**3 - c8 / den**4
+    else:
+        rho = rho - c6 / den**3
+    return TailModel(float(lam), float(a2), float(b4), float(c6), float(c8)), rho, sigma0_rho
 
 
 def _window_indices(xi: np.ndarray, dxi: float, p: float, window: float) -> np.ndarray:
@@ -835,48 +866,6 @@ def _exp_sum(values: np.ndarray, deta: float, k: np.ndarray, block: int = 512) -
     inner = np.exp(1j * np.outer(np.arange(block) * deta, k))  # (block, nk)
     outer = np.exp(1j * np.outer(np.arange(nb) * block * deta, k))  # (nb, nk)
     return np.sum(outer * (vals.reshape(nb, block) @ inner), axis=0)
-
-
-def _T_plus_grid(xi: np.ndarray, r, e, side, cplx: ComplexRoots) -> np.ndarray:
-    """T+ on the FFT grid with complex quadruples: real products in chunks, on half the grid.
-
-    For real k, T+(-k) = conj T+(k), and xi[n-1-j] = -xi[j]: computed on xi[:n/2]. A
-    quadruple's numerator is (k - conj z)(k + z) = k^2 - |z|^2 + 2i Im(z) k.
-    """
-    n = xi.size
-    x = xi[: n // 2]
-    x2 = x * x
-    sel = side < 0
-    log_num, sign = _log_abs_root_product(x2, r[sel], e[sel])
-    big = np.log10(float(np.max(x2)) + float(np.max(np.abs(cplx.z))) ** 2 + 10.0)
-    chunk = max(1, int(280.0 / (big + 1.0)))
-    clog = np.zeros(x.shape, dtype=complex)
-    for start in range(0, cplx.size, chunk):
-        prod = np.ones(x.shape, dtype=complex)
-        for z, ej in zip(cplx.z[start : start + chunk], cplx.e[start : start + chunk], strict=True):
-            f = (x2 - abs(z) ** 2) + (2j * z.imag) * x
-            prod = prod * f if ej > 0 else prod / f
-        clog += np.log(prod)
-    power = 2.0 * (float(np.sum(e[sel])) + float(np.sum(cplx.e)))
-    log_den = 0.5 * np.log1p(x2) + 1j * np.arctan2(1.0, x)  # ln(k + i)
-    tp = sign * np.exp(log_num + clog - power * log_den)
-    return np.concatenate([tp, np.conj(tp[::-1])])
-
-
-def _complex_log_modulus(x2: np.ndarray, cplx: ComplexRoots) -> np.ndarray:
-    """sum over complex quadruples of e ln[|k^2 - z^2|^2/(k^2 + 1)^2] on the real axis."""
-    out = np.zeros(x2.shape)
-    for z, ej in zip(cplx.z, cplx.e, strict=True):
-        z2 = z * z
-        out += ej * (np.log((x2 - z2.real) ** 2 + z2.imag**2) - 2.0 * np.log1p(x2))
-    return out
-
-
-def _complex_moment(cplx: ComplexRoots, power: int, const: float) -> float:
-    """sum e (z^power + conj(z)^power + 2 const): a quadruple's share of sum e (r^power + const)."""
-    if not cplx.size:
-        return 0.0
-    return float(np.sum(cplx.e * (2.0 * (cplx.z**power).real + 2.0 * const)))
 
 
 def _root_product(x2: np.ndarray, r, e) -> np.ndarray:
@@ -930,6 +919,22 @@ def _T_plus_real(k: np.ndarray, r, e, side) -> np.ndarray:
     return sign * np.exp(log_num - power * log_den)
 
 
+def _barycentric_many(x: np.ndarray, y: np.ndarray, x0: np.ndarray) -> np.ndarray:
+    """_barycentric for many points: rows of x (sorted, distinct), y and one x0 each."""
+    d = x0[:, None] - x
+    diff = x[:, :, None] - x[:, None, :]
+    diff[:, np.arange(x.shape[1]), np.arange(x.shape[1])] = 1.0
+    wts = 1.0 / np.prod(diff, axis=2)
+    hit = d == 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = wts / d
+        out = np.sum(t * y, axis=1) / np.sum(t, axis=1)
+    rows = np.flatnonzero(np.any(hit, axis=1))
+    for i in rows:
+        out[i] = y[i][np.flatnonzero(hit[i])[0]]
+    return out
+
+
 def _barycentric(x: np.ndarray, y: np.ndarray, x0: float) -> complex:
     """Barycentric Lagrange interpolation of (x, y) at x0 (x sorted, distinct)."""
     d = x0 - x
@@ -941,191 +946,6 @@ def _barycentric(x: np.ndarray, y: np.ndarray, x0: float) -> complex:
     wts = 1.0 / np.prod(diff, axis=1)
     t = wts / d
     return complex(np.sum(t * y) / np.sum(t))
-
-
-class _DoubleRoot(SolverError):
-    """The speed sits (to round-off) on a double root of h or g."""
-
-
-def steady_state(
-    v: float, resolution: Resolution = DEFAULT_RESOLUTION, lattice: Lattice = CHAIN
-) -> SteadyState:
-    """Solve the steady problem at one speed MIN_SPEED <= v < 1 (see module docstring).
-
-    A speed outside that range raises ValueError before anything is allocated. `lattice`
-    (atlas.lattices.chain.Lattice, default Slepyan's chain): chain(gamma, beta) solves its own
-    equation at 0.02 c <= v < c (units of sqrt(k/M)).
-
-    Exactly at a double root of the dispersion relations (a tangency, a window of ~1e-16 in v)
-    the causality side of the merging roots is undefined; the speed is then moved by 1e-12
-    relative, to the side where the pair is real (accurate there, see tests), with an
-    AccuracyWarning saying so.
-    """
-    resolution = as_resolution(resolution)
-    if not isinstance(lattice, Lattice):
-        raise ValueError(f"lattice must be an atlas.lattices.chain.Lattice; got {lattice!r}")
-    if lattice.is_slepyan:
-        v = as_speed(v)
-    else:
-        v = lattice.check_speed(v)
-        return _steady_state_lattice(v, resolution, lattice)
-    try:
-        return _steady_state_cached(v, resolution)
-    except _DoubleRoot:
-        tried = []
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", AccuracyWarning)
-            for dv in (1e-12, -1e-12, 1e-10, -1e-10):
-                try:
-                    tried.append((dv, _steady_state_cached(v * (1.0 + dv), resolution)))
-                except _DoubleRoot:
-                    continue
-        if not tried:  # a public class: callers catch atlas.SolverError, never a private one
-            raise SolverError(
-                f"v={v!r} is on a double root of the dispersion relation and no speed within "
-                "1e-10 relative resolves it"
-            ) from None
-        dv, out = min(tried, key=lambda t: t[1].error_estimate)  # the side where it is real
-        warnings.warn(
-            f"v={v!r} is on a double root of the dispersion relation (tangency); returning "
-            f"the steady state at v*(1{dv:+.0e}), estimated error {out.error_estimate:.1e}",
-            AccuracyWarning,
-            stacklevel=2,
-        )
-        return out
-
-
-@lru_cache(maxsize=64)
-def _strip_row_state(v: float, res: Resolution, lattice: Lattice, row: int) -> SteadyState:
-    """Row `row` of the strip (u normalised by u_1(0)), by the transfer polynomials:
-    U_n = -beta U+ P_{N-n}(h)/Q_N(h). Same poles with residues times P_{N-n}/P_{N-1} at h(p),
-    the same far field (P_m(0) = 1), row n's own jumps from the multi-row recursion with row 1's
-    tip values. Rows 2..N carry no crack, so nothing here is fitted to their equations: their
-    residuals (Strip.row_residuals) check the whole solve."""
-    base = _steady_state_cached(v, res, lattice)
-    if row == 1:
-        return base
-    kr = kernel_roots_step(v, res, lattice)
-    grid = grid_step(kr, res)
-    model, rho, _ = tail_model_step(kr, grid, log_S_step(kr, grid))
-    split = cauchy_split_step(grid, model, rho)
-    U = u_grid_step(kr, grid, split, t_plus_grid_step(kr, grid), row=row)
-    poles = [
-        Pole(p.p, complex(p.residue * lattice.transfer(row, float(lattice.h(p.p, v)))), p.side)
-        for p in base.poles
-    ]
-    # h(iy) = -s exactly at an imaginary root of f_s: the same transfer factor
-    quasi = [
-        Pole(
-            p.p,
-            complex(
-                p.residue * lattice.transfer(row, float(np.real(_factor_c(lattice, p.p, v, 0.0))))
-            ),
-            p.side,
-        )
-        for p in base.quasi_poles
-    ]
-    U_sub, near = subtraction_step(U, grid, poles + quasi, base.B, base.C, res)
-    bumps = lattice.jump_bumps(v, list(base.tip_values), MAX_JUMP, _bumps_from_table, row=row)
-    U_reg = _BumpTransforms(grid, v).remainder(U_sub, bumps)
-    inv = inversion_step(_interpolate_near_poles(U_reg, near, grid.xi), grid, res)
-    out = dataclasses.replace(
-        base,
-        poles=tuple(poles),
-        quasi_poles=tuple(quasi),
-        bumps=tuple((float(c), tuple(float(a) for a in co), float(ell)) for c, co, ell in bumps),
-        eta0=inv.eta0,
-        reg=inv.reg,
-        reg_int=inv.reg_int,
-        error_estimate=inv.error_estimate,
-        row=row,
-    )
-    return dataclasses.replace(out, tip_slope=float(out.w(np.zeros(1), 1)[0]))
-
-
-def strip_row(
-    v: float, row: int, lattice: Lattice, resolution: Resolution = DEFAULT_RESOLUTION
-) -> SteadyState:
-    """The steady profile of row `row` (1..N) of a strip, in units of u_1(0) (row 1's tip)."""
-    if not getattr(lattice, "is_product", False):
-        raise ValueError(
-            f"strip_row needs a strip lattice (atlas.lattices.strip.strip); got {lattice!r}"
-        )
-    if (
-        isinstance(row, bool)
-        or not isinstance(row, (int, np.integer))
-        or not (1 <= row <= lattice.rows)
-    ):
-        raise ValueError(
-            f"row must be an integer with 1 <= row <= rows = {lattice.rows}; got {row!r}"
-        )
-    v = lattice.check_speed(v)
-    steady_state(v, resolution, lattice)  # the tangency handling of row 1
-    return _strip_row_state(v, as_resolution(resolution), lattice, int(row))
-
-
-def _steady_state_lattice(v: float, resolution: Resolution, lattice: Lattice) -> SteadyState:
-    """steady_state for another lattice (same tangency handling)."""
-    try:
-        return _steady_state_cached(v, resolution, lattice)
-    except _DoubleRoot:
-        for dv in (1e-12, -1e-12, 1e-10, -1e-10):
-            try:
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", AccuracyWarning)
-                    out = _steady_state_cached(v * (1.0 + dv), resolution, lattice)
-            except _DoubleRoot:
-                continue
-            warnings.warn(
-                f"v={v!r} is on a double root of the dispersion relation of "
-                f"{lattice.label}; returning the steady state at v*(1{dv:+.0e})",
-                AccuracyWarning,
-                stacklevel=3,
-            )
-            return out
-        raise
-
-
-# ---------------------------------------------------------------------------------------
-# The solve, step by step. Each step is a small pure function of the previous steps' results
-# (frozen dataclasses); `_steady_state_cached` only chains them. Units as in the module.
-# ---------------------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class KernelRoots:
-    """Step "roots": the real roots (r, e, side) of L = h/g and the complex quadruples split off.
-
-    e = +1 for h, -1 for g; side = +1 upper half plane (causality), -1 lower. lower_e: sum of
-    e over the roots that T+ carries (a complex quadruple counts once on each side).
-    """
-
-    v: float
-    roots: RealRoots
-    r: np.ndarray
-    e: np.ndarray
-    side: np.ndarray
-    cplx: ComplexRoots
-    lower_e: float
-    low: bool  # the low-speed method (v < Resolution.low_speed)
-    lattice: Lattice = CHAIN
-
-
-def kernel_roots_step(v: float, res: Resolution, lattice: Lattice = CHAIN) -> KernelRoots:
-    """Roots and causality sides; raises _DoubleRoot if the index is not zero (a tangency)."""
-    roots = lattice.real_roots(v) if lattice.is_product else real_roots(v, lattice)
-    r, e, side = _root_table(roots)
-    low = v < res.low_speed and lattice.is_slepyan  # the low-speed method: the chain's only
-    cplx = complex_roots_near_axis(roots, res.complex_split_distance) if low else NO_COMPLEX_ROOTS
-    if lattice.is_product:  # the strip's imaginary roots near k = 0, factored out exactly
-        ys, es = _product_imaginary_roots(lattice, v)
-        keep = ys < IMAGINARY_SPLIT
-        if np.any(keep):
-            cplx = ComplexRoots(1j * ys[keep], es[keep])
-    # a complex quadruple puts two roots in each half plane: it adds e to both sides
-    lower_e = float(np.sum(e[side < 0])) + float(np.sum(cplx.e))
-    upper_e = float(np.sum(e[side > 0])) + float(np.sum(cplx.e))
-    if lower_e != upper_e:  # would mean a nonzero index: the factorisation below is invalid
-        raise _DoubleRoot(f"kernel index is not zero at v={v}: {lower_e} != {upper_e}")
-    return KernelRoots(v, roots, r, e, side, cplx, lower_e, low, lattice)
 
 
 @dataclass(frozen=True, eq=False)
@@ -1162,64 +982,6 @@ class Grid:
     def to_eta(self, F: np.ndarray) -> np.ndarray:
         """(1/2pi) int F e^{-i k eta} dk on the grid (real part), at the grid's eta."""
         return ((self.dxi / (2 * np.pi)) * self.shift * np.fft.fft(F)).real
-
-
-def grid_step(kr: KernelRoots, res: Resolution) -> Grid:
-    lat = kr.lattice
-    if lat.is_slepyan or lat.is_product:
-        deta, period, n, d, capped = _grid(kr.v, kr.roots, res, kr.cplx)
-    else:
-        xi_factor = CHAIN_FAMILY_XI_MIN_FACTOR if kr.v >= CHAIN_FAMILY_XI_MIN_SPEED else 1.0
-        stiff = lat.beta > 1.0 and kr.v < CHAIN_FAMILY_STIFF_SPEED * lat.c
-        deta, period, n, d, capped = _grid(
-            kr.v,
-            kr.roots,
-            res,
-            kr.cplx,
-            CHAIN_FAMILY_DECAY_FACTOR,
-            xi_factor,
-            CHAIN_FAMILY_DECAY_MIN_DISTANCE,
-            CHAIN_FAMILY_STIFF_NYQUIST_FACTOR if stiff else 1.0,
-        )
-    return Grid(float(deta), float(period), int(n), float(d), bool(capped))
-
-
-def log_S_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
-    """Step "ln S": ln S = ln|L0| - ln|T| on the grid (even, smooth: the roots are in T).
-
-    Computed on the positive half xi[:n/2] (increasing) and mirrored.
-    """
-    v, r, e, cplx, lat = kr.v, kr.r, kr.e, kr.cplx, kr.lattice
-    n, dxi = grid.n, grid.dxi
-    half = n // 2
-    xh = grid.xi[:half]
-    if lat.is_slepyan:
-        log_L0 = np.log(np.abs(h_over_k2(xh, v))) - np.log(np.abs(g(xh, v))) + np.log1p(xh * xh)
-    elif lat.is_product:  # the strip: a sum over its factors
-        log_L0 = lat.log_abs_L0(xh, v)
-    else:
-        log_L0 = (
-            np.log(np.abs(lat.h_over_k2(xh, v))) - np.log(np.abs(lat.g(xh, v))) + np.log1p(xh * xh)
-        )
-    # ln|T| = ln|prod (xi^2 - r^2)^e| - (sum e) ln(1 + xi^2); the product is formed in real
-    # arithmetic (one log instead of three per root), alternating h and g roots so that it
-    # stays far from overflow
-    order_r = np.argsort(-e * 0.5 + np.arange(r.size) % 2, kind="stable")
-    xh2 = xh * xh
-    log_prod, _ = _log_abs_root_product(xh2, r[order_r], e[order_r])
-    bad = np.zeros(half, dtype=bool)
-    for rj in r:  # grid points within 1e-9 of a root: only the neighbours of rj/dxi - 1/2
-        j0 = int(rj / dxi - 0.5)
-        cand = np.arange(max(j0 - 1, 0), min(j0 + 3, half))
-        bad[cand] |= np.abs(xh[cand] - rj) < 1e-9 * max(1.0, rj)
-    log_T = log_prod - float(np.sum(e)) * np.log1p(xh2)
-    if cplx.size:
-        log_T = log_T + _complex_log_modulus(xh2, cplx)
-    log_S = log_L0 - log_T
-    if np.any(bad):  # within 1e-9 of a root the two logs cancel badly: S is smooth, interpolate
-        idx = np.flatnonzero(~bad)
-        log_S[bad] = np.interp(xh[bad], xh[idx], log_S[idx])
-    return np.concatenate([log_S, log_S[::-1]])
 
 
 @dataclass(frozen=True)
@@ -1273,46 +1035,6 @@ class TailModel:
         return 105j * self.c8 / (96 * self.lam**9)
 
 
-def tail_model_step(kr: KernelRoots, grid: Grid, log_S: np.ndarray):
-    """(TailModel, rho = ln S - M on the grid, sigma_rho(0) before the devices c6, c8)."""
-    v, r, e, cplx, lat = kr.v, kr.r, kr.e, kr.cplx, kr.lattice
-    xi, dxi = grid.xi, grid.dxi
-    # the model's scale: beyond sqrt(max g)/v there are no roots (sqrt(5)/v for the chain)
-    lam = np.sqrt(5.0) / v + 1.0 if lat.is_slepyan else lat.root_bound(v) + 1.0
-    a2 = 1.0 + lat.tail_coefficient(1, v) + float(np.sum(e * (r**2 + 1.0)))
-    a4 = -0.5 + lat.tail_coefficient(2, v) + float(np.sum(e * (r**4 - 1.0))) / 2.0
-    if cplx.size:
-        a2 += _complex_moment(cplx, 2, 1.0)
-        a4 += _complex_moment(cplx, 4, -1.0) / 2.0
-    b4 = a4 + a2 * lam**2
-    den = xi * xi + lam * lam
-    rho = log_S - a2 / den - b4 / den**2
-    # A third term c6/(k^2+l^2)^3 (O(k^-6), so the tail match is kept) makes sigma_rho(0) = 0:
-    # otherwise H(eta) sigma_rho jumps at eta = 0 and the discrete projection (trapezoid on
-    # eta >= 0) is only first-order accurate near the Nyquist wavenumber.
-    sigma0_rho = float(np.real(np.sum(rho))) * dxi / (2 * np.pi)
-    c6 = sigma0_rho / (3.0 / (16.0 * lam**5))
-    c8 = 0.0
-    if kr.low:
-        # Low speeds: also sigma_rho''(0) = 0, with c8/(k^2+l^2)^4. The trapezoid projection
-        # errs at its endpoint eta = 0 by (deta^4/240) i k sigma''(0) (Euler-Maclaurin), a
-        # shift of ln S+ that moved every residue by the same ~3e-8 at v = 0.0121 (sigma''(0)
-        # ~ l^3 ~ (2.2/v)^3); zeroing sigma(0) and sigma''(0) of the grid sums removes it.
-        wts = dxi / (2 * np.pi)
-        xi2w = xi * xi
-        moments = [
-            [float(np.sum(1.0 / den**p_)) * wts, -float(np.sum(xi2w / den**p_)) * wts]
-            for p_ in (3, 4)
-        ]
-        lhs = np.array([[moments[0][0], moments[1][0]], [moments[0][1], moments[1][1]]])
-        rhs = np.array([sigma0_rho, -float(np.real(np.sum(xi2w * rho))) * wts])
-        c6, c8 = np.linalg.solve(lhs, rhs)
-        rho = rho - c6 / den**3 - c8 / den**4
-    else:
-        rho = rho - c6 / den**3
-    return TailModel(float(lam), float(a2), float(b4), float(c6), float(c8)), rho, sigma0_rho
-
-
 @dataclass(frozen=True, eq=False)
 class CauchySplit:
     """Step "Cauchy split": the factor S = S+ S- (S even, so S-(k) = S+(-k)).
@@ -1355,10 +1077,14 @@ class CauchySplit:
         n = xi_sorted.size
         k = np.atleast_1d(np.asarray(k, dtype=float))
         out = np.empty(k.shape, dtype=complex)
-        for i, kk in enumerate(k):
-            c = int(np.searchsorted(xi_sorted, kk))
-            sl = slice(max(c - 10, 0), min(c + 10, n))
-            out[i] = _barycentric(xi_sorted[sl], rho_plus_sorted[sl], kk)
+        c = np.searchsorted(xi_sorted, k)
+        inner = (c >= 10) & (c + 10 <= n)
+        if np.any(inner):  # 20-point windows, all at once
+            win = c[inner][:, None] + np.arange(-10, 10)[None, :]
+            out[inner] = _barycentric_many(xi_sorted[win], rho_plus_sorted[win], k[inner])
+        for i in np.flatnonzero(~inner):  # windows cut by the grid's ends
+            sl = slice(max(c[i] - 10, 0), min(c[i] + 10, n))
+            out[i] = _barycentric(xi_sorted[sl], rho_plus_sorted[sl], k[i])
         return self.model.plus(k) + out
 
     def log_plus_direct(self, k) -> np.ndarray:
@@ -1394,172 +1120,203 @@ def cauchy_split_step(grid: Grid, model: TailModel, rho: np.ndarray) -> CauchySp
 
 
 def t_plus_grid_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
-    """T+ on the grid (the rational factor of L0+ over the real roots and the quadruples)."""
-    if not kr.cplx.size:
+    """T+ on the grid (the rational factor of L0+ over the real and the split complex roots).
+
+    For real k, T+(-k) = conj T+(k) (T+'s roots are symmetric under zeta -> -conj zeta) and
+    xi[n-1-j] = -xi[j]: the complex part is computed on xi[:n/2], in chunks of products that
+    cannot overflow, and mirrored.
+    """
+    cplx = kr.cplx
+    if not cplx.size:
         return _T_plus_real(grid.xi, kr.r, kr.e, kr.side)
-    if kr.lattice.is_product:  # the strip's imaginary pairs: ((k + iy)/(k + i))^(2e), e = +-1/2
-        tp = _T_plus_real(grid.xi, kr.r, kr.e, kr.side)
-        for z, ej in zip(kr.cplx.z, kr.cplx.e, strict=True):
-            f = (grid.xi + 1j * z.imag) / (grid.xi + 1j)
-            tp = tp * f if ej > 0 else tp / f
-        return tp
-    return _T_plus_grid(grid.xi, kr.r, kr.e, kr.side, kr.cplx)
+    n = grid.xi.size
+    x = grid.xi[: n // 2]
+    x2 = x * x
+    sel = kr.side < 0
+    log_num, sign = _log_abs_root_product(x2, kr.r[sel], kr.e[sel])
+    big = np.log10(float(np.max(x2)) + float(np.max(np.abs(cplx.z))) ** 2 + 10.0)
+    chunk = max(1, int(280.0 / (big + 1.0)))
+    clog = np.zeros(x.shape, dtype=complex)
+    for start in range(0, cplx.size, chunk):
+        prod = np.ones(x.shape, dtype=complex)
+        part = slice(start, start + chunk)
+        for z, ej, im in zip(cplx.z[part], cplx.e[part], cplx.imaginary[part], strict=True):
+            # T+'s factor of a quadruple: (k - conj z)(k + z) = k^2 - |z|^2 + 2i Im(z) k; of an
+            # imaginary pair: k + iy
+            f = x + 1j * z.imag if im else (x2 - abs(z) ** 2) + (2j * z.imag) * x
+            prod = prod * f if ej > 0 else prod / f
+        clog += np.log(prod)
+    power = 2.0 * float(np.sum(kr.e[sel])) + float(np.sum(kr.lower_ez))
+    log_den = 0.5 * np.log1p(x2) + 1j * np.arctan2(1.0, x)  # ln(k + i)
+    half = sign * np.exp(log_num + clog - power * log_den)
+    return np.concatenate([half, np.conj(half[::-1])])
+
+
+def _numerator_product(lat: Lattice, k, v: float):
+    """prod over the numerator factors of f(k) (real k: the factorised forms; complex k: the
+    analytic continuation)."""
+    k = np.asarray(k)
+    cplx = np.iscomplexobj(k)
+    out = None
+    for b in lat.numerator:
+        f = b.f_complex(k, v) if cplx else b.f(k, v)
+        out = f if out is None else out * f
+    return out
+
+
+def _P(kr: KernelRoots, k, component: int | None):
+    """The component's numerator P_a (component None: the bond elongation's P_w)."""
+    lat = kr.lattice
+    if component is None:
+        return lat.w_numerator(k, kr.v)
+    return lat.component_numerator(component, k, kr.v)
+
+
+def _P_at(kr: KernelRoots, p, component: int | None) -> complex:
+    """P at one point (real or complex; a constant P comes back as a 0-d array)."""
+    return complex(np.ravel(_P(kr, np.array([p]), component))[0])
 
 
 def u_grid_step(
-    kr: KernelRoots, grid: Grid, split: CauchySplit, Tp: np.ndarray, row: int = 1
+    kr: KernelRoots, grid: Grid, split: CauchySplit, Tp: np.ndarray, component: int | None = None
 ) -> np.ndarray:
-    """U = -U+/h = -S+ T+/((1 - ik) h) on the grid (eq. (1) of the module docstring)."""
-    xi, lat = grid.xi, kr.lattice
+    """U = M W+ = P S+ T+/((1 - ik) prod_num f) on the grid (eq. (1) of the module docstring)."""
+    xi = grid.xi
     Sp = np.exp(split.log_plus_grid)
-    if lat.is_slepyan:
-        hx = h(xi, kr.v)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return -Sp * Tp / ((1.0 - 1j * xi) * hx)
-    if lat.is_product:  # the strip: U = U+ (1 - 1/L) = -beta U+ P_{N-1}(h)/Q_N(h)
-        return Sp * Tp / (1.0 - 1j * xi) * _product_u_factor(lat, xi, kr.v, row)
-    hx = lat.h(xi, kr.v)  # U = -beta U+/h for g - h = beta
+    P = _P(kr, xi, component)
+    Q = _numerator_product(kr.lattice, xi, kr.v)
     with np.errstate(divide="ignore", invalid="ignore"):
-        return -lat.beta * Sp * Tp / ((1.0 - 1j * xi) * hx)
+        return P * Sp * Tp / ((1.0 - 1j * xi) * Q)
 
 
-def _product_u_factor(lat: Lattice, xi: np.ndarray, v: float, row: int = 1) -> np.ndarray:
-    """1 - 1/L = -beta P_{N-1}(h)/Q_N(h) of the strip, Q_N = prod_j f_lambda_j (factorised);
-    row n > 1: U_n/U+ = -beta P_{N-n}(h)/Q_N(h) (the transfer polynomials)."""
-    from atlas.lattices.chain import strip_polynomials
-
-    hx = lat.h(xi, v)
-    Q = hx.copy()
-    for s in lat.num_shifts[1:]:
-        Q = Q * lat.factor(xi, v, s)
-    m = lat.rows - row
-    pN1 = strip_polynomials(m, hx)[0] if m > 0 else np.ones_like(hx)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return -lat.beta * pN1 / Q
+def _factor_values(kr: KernelRoots, which: int, j: int, p, complex_arg: bool):
+    """(f_j'(p), prod over the other factors of side ``which`` (+1 numerator, -1 denominator)
+    of f(p)) for the factor j (index into lattice.factors)."""
+    lat, v = kr.lattice, kr.v
+    bj, _ = lat.factors[j]
+    dfj = bj.df(p, v)
+    rest = 1.0 + 0j if complex_arg else 1.0
+    for i, (b, e) in enumerate(lat.factors):
+        if e == which and i != j:
+            rest = rest * (b.f_complex(p, v) if complex_arg else b.f(p, v))
+    return dfj, rest
 
 
-def poles_step(kr: KernelRoots, split: CauchySplit) -> list:
-    """Step "poles": the real poles of U (waves) with their residues (u0 = 1).
+def poles_step(kr: KernelRoots, split: CauchySplit, component: int | None = None) -> list:
+    """Step "poles": the real poles of U (waves) with their residues (w0 = 1).
 
-    Behind: upper roots p of h, poles of 1/h, residue -L0+(p)/((1 - ip) h'(p)). Ahead: lower
-    roots p of g, poles of T+, residue -S+(p) Res T+(p)/((1 - ip) h(p)).
+    Behind: upper roots p of a numerator factor f_j, poles of M = P/prod_num f: residue
+    W+(p) P(p)/(f_j'(p) prod_{i != j} f_i(p)), W+ = S+ T+/(1 - ik). Ahead: lower roots q of a
+    denominator factor, poles of T+: residue S+(q) Res T+(q) M(q)/(1 - iq),
+    Res T+(q) = (q + i)^2/(2q) x (T+ without that root's factor). All poles at once.
     """
-    v, r, e, side, cplx = kr.v, kr.r, kr.e, kr.side, kr.cplx
-    log_Sp_at = split.log_plus_at
-    if kr.lattice.is_product:
-        return _poles_product(kr, split)
-    if not kr.lattice.is_slepyan:
-        return _poles_lattice(kr, split)
-    poles = []
-    # low speeds: ln T+ at every pole in one vectorised sum (hundreds of poles and roots)
-    log_Tp_at = _log_T_plus_table(r, e, side, cplx) if cplx.size else None
-    for jr, (rj, ej, sj) in enumerate(zip(r, e, side, strict=True)):
-        if log_Tp_at is not None and ((ej > 0 and sj > 0) or (ej < 0 and sj < 0)):
-            for p, ltp in ((rj, log_Tp_at[jr, 0]), (-rj, log_Tp_at[jr, 1])):
-                if ej > 0:
-                    resQ = np.exp(ltp) / dh(p, v)
-                else:
-                    resQ = (p + 1j) ** 2 * np.exp(ltp) / (2.0 * p) / h(p, v)
-                R = -np.exp(log_Sp_at(p)[0]) * resQ / (1.0 - 1j * p)
-                poles.append(Pole(float(p), complex(R), +1 if ej > 0 else -1))
-        elif ej > 0 and sj > 0:  # upper root of h: wave behind, pole of 1/h
-            for p in (rj, -rj):
-                resQ = np.exp(_log_T_plus(p, r, e, side, cplx)) / dh(p, v)
-                R = -np.exp(log_Sp_at(p)[0]) * resQ / (1.0 - 1j * p)
-                poles.append(Pole(float(p), complex(R), +1))
-        elif ej < 0 and sj < 0:  # lower root of g: wave ahead, pole of T+
-            mask_r = ~((r == rj) & (e == ej))
-            for p in (rj, -rj):
-                rest = np.exp(_log_T_plus(p, r[mask_r], e[mask_r], side[mask_r], cplx))
-                resQ = (p + 1j) ** 2 * rest / (2.0 * p) / h(p, v)
-                R = -np.exp(log_Sp_at(p)[0]) * resQ / (1.0 - 1j * p)
-                poles.append(Pole(float(p), complex(R), -1))
-    return poles
-
-
-def _poles_lattice(kr: KernelRoots, split: CauchySplit) -> list:
-    """poles_step for chain(gamma, beta): residues carry the factor beta of U = -beta U+/h."""
-    v, r, e, side, lat = kr.v, kr.r, kr.e, kr.side, kr.lattice
-    poles = []
-    for rj, ej, sj in zip(r, e, side, strict=True):
-        if ej > 0 and sj > 0:  # upper root of h: wave behind, pole of 1/h
-            for p in (rj, -rj):
-                resQ = np.exp(_log_T_plus(p, r, e, side)) / lat.dh(p, v)
-                R = -lat.beta * np.exp(split.log_plus_at(p)[0]) * resQ / (1.0 - 1j * p)
-                poles.append(Pole(float(p), complex(R), +1))
-        elif ej < 0 and sj < 0:  # lower root of g: wave ahead, pole of T+
-            mask_r = ~((r == rj) & (e == ej))
-            for p in (rj, -rj):
-                rest = np.exp(_log_T_plus(p, r[mask_r], e[mask_r], side[mask_r]))
-                resQ = (p + 1j) ** 2 * rest / (2.0 * p) / lat.h(p, v)
-                R = -lat.beta * np.exp(split.log_plus_at(p)[0]) * resQ / (1.0 - 1j * p)
-                poles.append(Pole(float(p), complex(R), -1))
-    return poles
-
-
-def _poles_product(kr: KernelRoots, split: CauchySplit) -> list:
-    """poles_step for the strip (U = U+ (1 - 1/L), L = prod f_lambda/prod f_mu).
-
-    Behind: an upper root p of a numerator factor f_s: Res U = -U+(p)/L'(p),
-    1/L'(p) = prod_mu f_mu(p)/(h'(p) prod_{lambda != s} f_lambda(p)). Ahead: a lower root p of
-    a denominator factor: 1 - 1/L = 1 there, so Res U = Res U+ = S+(p) Res T+(p)/(1 - ip).
-    """
-    v, r, e, side, lat, roots = kr.v, kr.r, kr.e, kr.side, kr.lattice, kr.roots
-    shift = np.concatenate([roots.h_shift, roots.g_shift])  # same order as _root_table
-    poles = []
-    for rj, ej, sj, s in zip(r, e, side, shift, strict=True):
-        if ej > 0 and sj > 0:  # upper root of a numerator factor: wave behind
-            for p in (rj, -rj):
-                inv_dL = 1.0 / lat.dh(p, v)
-                for mu in lat.den_shifts:
-                    inv_dL *= lat.factor(p, v, mu)
-                for la in lat.num_shifts:
-                    if la != s:
-                        inv_dL /= lat.factor(p, v, la)
-                resQ = np.exp(_log_T_plus(p, r, e, side, kr.cplx)) * inv_dL
-                R = -np.exp(split.log_plus_at(p)[0]) * resQ / (1.0 - 1j * p)
-                poles.append(Pole(float(p), complex(R), +1))
-        elif ej < 0 and sj < 0:  # lower root of a denominator factor: wave ahead
-            mask_r = ~((r == rj) & (e == ej))
-            for p in (rj, -rj):
-                rest = np.exp(_log_T_plus(p, r[mask_r], e[mask_r], side[mask_r], kr.cplx))
-                resQ = (p + 1j) ** 2 * rest / (2.0 * p)
-                R = np.exp(split.log_plus_at(p)[0]) * resQ / (1.0 - 1j * p)
-                poles.append(Pole(float(p), complex(R), -1))
-    return poles
-
-
-def quasi_poles_step(kr: KernelRoots, split: CauchySplit) -> list:
-    """The complex poles of the split-off quadruples (low speeds only): decaying quasi-waves."""
-    if not kr.cplx.size:
+    v, r, e, side = kr.v, kr.r, kr.e, kr.side
+    lat = kr.lattice
+    behind = (e > 0) & (side > 0)
+    ahead = (e < 0) & (side < 0)
+    idx = np.flatnonzero(behind | ahead)
+    if not idx.size:
         return []
-    if kr.lattice.is_product:
-        return _quasi_poles_product(kr, split)
-    return _quasi_poles(kr.v, kr.r, kr.e, kr.side, kr.cplx, split.log_plus_upper)
+    # ln T+ at +-r_j (the lower roots without their own factor)
+    if r.size > 8:
+        ltp = _log_T_plus_table(kr)[idx]
+    else:
+        ltp = np.array(
+            [
+                [_log_T_plus(sg * r[j], kr, skip=j if ahead[j] else None)[()] for sg in (1, -1)]
+                for j in idx
+            ]
+        )
+    p = np.stack([r[idx], -r[idx]], axis=1)  # (n, 2)
+    pf = p.ravel()
+    Sp = np.exp(split.log_plus_at(pf)).reshape(p.shape)
+    P = np.broadcast_to(_P(kr, pf, component), pf.shape).reshape(p.shape)
+    W = Sp * np.exp(ltp) / (1.0 - 1j * p)
+    R = np.empty(p.shape, dtype=complex)
+    fac = kr.roots.factor[idx]
+    isb = behind[idx]
+    if np.any(isb):  # Res M(p) W+(p): the numerator's other factors and f_j'
+        pb, jb = p[isb], fac[isb]
+        den = np.empty(pb.shape)
+        for j in np.unique(jb):
+            m = jb == j
+            dfj, rest = _factor_values(kr, +1, int(j), pb[m], False)
+            den[m] = dfj * rest
+        R[isb] = W[isb] * P[isb] / den
+    if np.any(~isb):  # Res W+(q) M(q)
+        q = p[~isb]
+        Q = _numerator_product(lat, q, v)
+        R[~isb] = (
+            Sp[~isb] * (q + 1j) ** 2 * np.exp(ltp[~isb]) / (2.0 * q) / (1.0 - 1j * q) * P[~isb] / Q
+        )
+    poles = []
+    for k in range(idx.size):
+        sd = +1 if isb[k] else -1
+        for col in (0, 1):
+            poles.append(Pole(float(p[k, col]), complex(R[k, col]), sd))
+    return poles
 
 
-def far_field_step(kr: KernelRoots, split: CauchySplit):
+def quasi_poles_step(kr: KernelRoots, split: CauchySplit, component: int | None = None) -> list:
+    """The complex poles of the split-off complex roots: decaying quasi-waves.
+
+    An upper root z of a numerator factor f_j is a pole of M: residue W+(z) P(z)/(f_j'(z)
+    prod_{i != j} f_i(z)), W+ = S+ T+/(1 - ik) in the upper half plane (S+ by the direct sum). A
+    lower root p of a denominator factor f_j is a pole of L0+ = L0/L0-, L0-(p) = S+(-p) T-(p)
+    (S even): U's residue is P(p) (1 + p^2)/(p^2 f_j'(p) prod_{den i != j} f_i(p)) /
+    (L0-(p) (1 - ip)) (prod_num f cancels between M and L0). Every factor is evaluated where it
+    is analytic. The mirror pole -conj(p) carries -conj(R) (u is real); an imaginary pole is
+    its own mirror.
+    """
+    cplx = kr.cplx
+    if not cplx.size:
+        return []
+    out = []
+    for z, ej, j, im in zip(cplx.z, cplx.e, cplx.factor, cplx.imaginary, strict=True):
+        if ej > 0:
+            p = complex(z)
+            k_up = p
+        else:
+            p = complex(-z) if im else complex(np.conj(z))
+            k_up = -p
+        lsp = complex(split.log_plus_upper(np.array([k_up]))[0])
+        Pp = _P_at(kr, p, component)
+        dfj, rest = _factor_values(kr, +1 if ej > 0 else -1, int(j), p, True)
+        if ej > 0:
+            lp = lsp + complex(_log_T_plus(p, kr)[()])
+            R = np.exp(lp) / (1.0 - 1j * p) * Pp / (complex(dfj) * complex(rest))
+            sd = +1
+        else:
+            res_L0 = (1.0 + p * p) / (p * p) / (complex(dfj) * complex(rest))
+            l_minus = lsp + complex(_log_T_minus(p, kr)[()])
+            R = Pp * res_L0 * np.exp(-l_minus) / (1.0 - 1j * p)
+            sd = -1
+        if im:
+            out.append(Pole(complex(p), complex(R), sd, mirrored=False))
+        else:
+            out.append(Pole(complex(p), complex(R), sd))
+            out.append(Pole(complex(-np.conj(p)), complex(-np.conj(R)), sd))
+    return out
+
+
+def far_field_step(kr: KernelRoots, split: CauchySplit, component: int | None = None):
     """Step "far field": (B, C, L0+(0)) from the Laurent expansion of U at the double pole 0.
 
-    U ~ -L0+(0)/((1 - v^2) k^2) [1 + (d ln L0+(0) + i) k]: u ~ C - B eta behind, with
-    B = L0+(0)/(1 - v^2) and C = i a_-1.
+    U ~ mu2 W+(k)/k^2 (mu2 = lim k^2 M: -1/L0(0) for w, the lattice's ``component_far_field``
+    for a component) with W+ ~ L0+(0) [1 + (d ln L0+(0) + i) k]: u ~ C - B eta behind, with
+    B = -mu2 L0+(0) and C = i a_-1.
     """
-    v, r, e, side, cplx = kr.v, kr.r, kr.e, kr.side, kr.cplx
+    v, lat = kr.v, kr.lattice
     log_Sp0 = split.log_plus_direct(0.0)[0]
     dlog_Sp0 = split.dlog_plus0()
-    # d/dk ln T+ at 0: 2i per lower real root; a quadruple: e (1/z - 1/conj z + 2i)
-    dlog_Tp0 = 2j * kr.lower_e
-    if cplx.size:
-        dlog_Tp0 = dlog_Tp0 - 2j * float(np.sum(cplx.e * cplx.z.imag / np.abs(cplx.z) ** 2))
-    L0p0 = np.exp(log_Sp0 + _log_T_plus(0.0, r, e, side, cplx))
-    lat = kr.lattice
-    # h ~ (c^2 - v^2) k^2 at 0 and U = -beta U+/h
-    Phi0 = L0p0 if lat.is_slepyan else lat.beta * L0p0
-    if lat.is_product:  # the strip: U ~ -kappa U+/h at 0, kappa = beta/N
-        Phi0 = lat.far_weight * L0p0
-    c2 = 1.0 if lat.is_slepyan else lat.c2
-    a_m2 = -Phi0 / (c2 - v * v)
-    a_m1 = -Phi0 * (dlog_Sp0 + dlog_Tp0 + 1j) / (c2 - v * v)
+    # d/dk ln T+ at 0: 2i per lower real root pair, e (i - 1/zeta) per complex root of T+
+    dlog_Tp0 = 2j * float(np.sum(kr.e[kr.side < 0]))
+    if kr.lower_z.size:
+        dlog_Tp0 = dlog_Tp0 + complex(np.sum(kr.lower_ez * (1j - 1.0 / kr.lower_z)))
+    L0p0 = np.exp(log_Sp0 + _log_T_plus(0.0, kr))
+    mu2 = -1.0 / lat.L0_at_zero(v) if component is None else lat.component_far_field(component, v)
+    a_m2 = mu2 * L0p0
+    a_m1 = mu2 * L0p0 * (dlog_Sp0 + dlog_Tp0 + 1j)
     B = -a_m2
     C = 1j * a_m1
     if abs(B.imag) > 1e-8 * abs(B) or abs(C.imag) > 1e-6 * max(1.0, abs(C)):
@@ -1568,34 +1325,35 @@ def far_field_step(kr: KernelRoots, split: CauchySplit):
 
 
 def tip_slope_step(kr: KernelRoots, grid: Grid, model: TailModel, sigma0_rho: float) -> float:
-    """Step "tip slope": u'(0)/u0 = A - 1 with L0+ ~ 1 + iA/k at infinity.
+    """Step "tip slope": w'(0)/w0 = A - 1 with L0+ ~ 1 + iA/k at infinity.
 
-    A = sigma(0) - 2 lower_e (+ 2 sum e Im z over the quadruples), sigma(0) = (1/2pi) int ln S:
-    the model's part in closed form, the grid sum of rho (before the devices c6, c8, whose grid
-    sums miss large tails) and the tail of rho beyond the Nyquist wavenumber, rho ~ a6r/k^6
-    (+ a8r/k^8 at low speed): ln S = ... + a6/k^6 with a6 = 1/3 + 25/(3 v^6) +
-    sum e (r^6+1)/3, minus the model's a2 l^4 - 2 b4 l^2, so add 2 a6r/(5 Xi^5)/(2 pi).
+    A = sigma(0) + A_T, sigma(0) = (1/2pi) int ln S: the model's part in closed form, the grid
+    sum of rho (before the devices c6, c8, whose grid sums miss large tails) and the tail of rho
+    beyond the Nyquist wavenumber, rho ~ a6r/k^6 (+ a8r/k^8 at low speed): ln S = ... + a6/k^6
+    with a6 = 1/3 + tail_coefficient(3) + sum e (r^6+1)/3 (+ the complex roots' share), minus
+    the model's a2 l^4 - 2 b4 l^2, so add 2 a6r/(5 Xi^5)/(2 pi). T+ ~ 1 + i A_T/k with
+    A_T = sum over T+'s roots of e (i zeta - 1): -2e per real pair.
     """
-    v, r, e, cplx = kr.v, kr.r, kr.e, kr.cplx
+    v, r, e = kr.v, kr.r, kr.e
     lam, a2, b4 = model.lam, model.a2, model.b4
-    a6 = 1.0 / 3.0 + kr.lattice.tail_coefficient(3, v) + float(np.sum(e * (r**6 + 1.0))) / 3.0
-    if cplx.size:
-        a6 += _complex_moment(cplx, 6, 1.0) / 3.0
+    lat = kr.lattice
+    a6 = 1.0 / 3.0 + lat.tail_coefficient(3, v) + float(np.sum(e * (r**6 + 1.0))) / 3.0
+    a6 += _complex_moment(kr, 3)
     a6r = a6 - a2 * lam**4 + 2.0 * b4 * lam**2
     xi_edge = float(np.max(np.abs(grid.xi))) + 0.5 * grid.dxi
     sigma0 = a2 / (2 * lam) + b4 / (4 * lam**3) + sigma0_rho
     sigma0 += 2.0 * a6r / (5.0 * xi_edge**5) / (2.0 * np.pi)
     if kr.low:
         # with Nyquist 32/v the k^-8 term counts too (measured: 9e-7 in the tip slope at
-        # v = 0.005 without it): a8 = -1/4 + 125/(4 v^8) + sum e (r^8 - 1)/4, the model's
-        # share -a2 l^6 + 3 b4 l^4 removed
-        a8 = -0.25 + kr.lattice.tail_coefficient(4, v) + float(np.sum(e * (r**8 - 1.0))) / 4.0
-        a8 += _complex_moment(cplx, 8, -1.0) / 4.0
+        # v = 0.005 without it): a8 = -1/4 + tail_coefficient(4) + sum e (r^8 - 1)/4, the
+        # model's share -a2 l^6 + 3 b4 l^4 removed
+        a8 = -0.25 + lat.tail_coefficient(4, v) + float(np.sum(e * (r**8 - 1.0))) / 4.0
+        a8 += _complex_moment(kr, 4)
         a8r = a8 + a2 * lam**6 - 3.0 * b4 * lam**4
         sigma0 += 2.0 * a8r / (7.0 * xi_edge**7) / (2.0 * np.pi)
-    A = sigma0 - 2.0 * kr.lower_e  # L0+ ~ 1 + i A/k at infinity
-    if cplx.size:  # a quadruple's T+ factor ~ 1 + i e (2 Im z - 2)/k
-        A += 2.0 * float(np.sum(cplx.e * cplx.z.imag))
+    A = sigma0 - 2.0 * float(np.sum(e[kr.side < 0]))  # L0+ ~ 1 + i A/k at infinity
+    if kr.lower_z.size:
+        A += float(np.real(np.sum(kr.lower_ez * (1j * kr.lower_z - 1.0))))
     return float(A - 1.0)
 
 
@@ -1660,76 +1418,6 @@ class _BumpTransforms:
         return out
 
 
-def jump_iteration_step(
-    v: float,
-    U_sub: np.ndarray,
-    near: np.ndarray,
-    grid: Grid,
-    poles,
-    quasi_poles,
-    B: float,
-    C: float,
-    tip: float,
-    res: Resolution,
-    lattice: Lattice = CHAIN,
-):
-    """Step "jump iteration": (bumps, U_reg), the derivative jumps at eta = 0, +-1, +-2 removed.
-
-    Differentiating eq:orig n times,
-      v^2 [u^(n+2)](c) = [u^(n)](c+1) + [u^(n)](c-1) - (2 + H(c)) [u^(n)](c)   (c != 0)
-      v^2 [u^(n+2)](0) = [u^(n)](1) + [u^(n)](-1) - 2 [u^(n)](0) - u^(n)(0+)
-    with u in C^1. The one-sided tip values u^(n)(0+) follow from eq:orig at 0+ and u^(n) at
-    +-1 (one-sided from the right), which an inversion with the lower orders removed gives
-    accurately; N_ROUNDS rounds make them consistent. Removing jumps up to order MAX_JUMP
-    leaves a remainder decaying like k^-(MAX_JUMP+2).
-    """
-    if lattice.is_product:
-        return _jump_iteration_product(v, U_sub, near, grid, tip, res, lattice)
-    xi, dxi = grid.xi, grid.dxi
-    m, beta = res.order, res.beta
-    bt = _BumpTransforms(grid, v)
-    pm = np.array([1.0, -1.0])
-    tip_vals = [1.0, tip]  # u(0), u'(0); higher ones filled in below
-    gm, bt_ = lattice.gamma, lattice.beta
-    if gm:  # the equation at 0+ also reaches eta = +-2
-        pm = np.array([1.0, -1.0, 2.0, -2.0])
-    mik_pow = [(-1j * xi) ** q for q in range(4)]  # the same arrays every round
-    for _ in range(N_ROUNDS):
-        bumps = _jump_bumps_lattice(v, tip_vals, lattice)
-        U_reg = bt.remainder(U_sub, bumps)
-        U_reg[~np.isfinite(U_reg)] = 0.0
-        probe = AnalyticParts(
-            poles=tuple(poles),
-            B=B,
-            C=C,
-            beta=beta,
-            order=m,
-            bumps=tuple(bumps),
-            quasi_poles=tuple(quasi_poles),
-        )
-        # u^(q)(+-1) of the remainder by direct sums (two points: cheaper than FFTs)
-        rows = [np.conj(bt.eik), bt.eik]
-        if gm:
-            rows += [np.conj(bt.eik_pow[2]), bt.eik_pow[2]]
-        ph = np.stack(rows) * (dxi / (2 * np.pi))  # e^{-i xi eta}, eta = +-1 (+-2)
-        at_pm = []
-        for q in range(4):
-            vals = (ph @ (mik_pow[q] * U_reg)).real
-            at_pm.append(vals + probe.analytic(pm + 1e-13, q))
-        tip_vals = [1.0, tip]
-        for q in range(4):  # u^(q+2)(0+) = [u^(q)(1+) + u^(q)(-1+) - 3 u^(q)(0+)]/v^2
-            if lattice.is_slepyan:
-                tip_vals.append((at_pm[q][0] + at_pm[q][1] - 3.0 * tip_vals[q]) / v**2)
-                continue
-            far = gm * (at_pm[q][2] + at_pm[q][3]) if gm else 0.0
-            tip_vals.append(
-                (at_pm[q][0] + at_pm[q][1] + far - (2.0 + 2.0 * gm + bt_) * tip_vals[q]) / v**2
-            )
-    bumps = _jump_bumps_lattice(v, tip_vals, lattice)
-    U_reg = bt.remainder(U_sub, bumps)
-    return bumps, _interpolate_near_poles(U_reg, near, xi)
-
-
 def _interpolate_near_poles(U_reg: np.ndarray, near: np.ndarray, xi: np.ndarray) -> np.ndarray:
     """The remainder at grid points on a pole (or not finite), linearly interpolated from the
     others: the remainder is smooth there (in place; returns U_reg)."""
@@ -1742,53 +1430,125 @@ def _interpolate_near_poles(U_reg: np.ndarray, near: np.ndarray, xi: np.ndarray)
     return U_reg
 
 
-#: rounds of the strip's tip-value iteration: round r knows u^(q)(0+) for q <= 2r + 1
-N_ROUNDS_PRODUCT = 4
+def _bumps_of(J: np.ndarray, weights, v: float) -> list:
+    """Bumps of the profile sum_a weights[a] u_a from the jump table J[n, a, c] (centres
+    c = -C..C)."""
+    jw = np.tensordot(np.asarray(weights, dtype=float), J, axes=([0], [1]))  # (n, nc)
+    C = (J.shape[2] - 1) // 2
+    table = {c: [float(x) for x in jw[:, c + C]] for c in range(-C, C + 1)}
+    return _bumps_from_table(table, v)
 
 
-class _BumpList(list):
-    """The strip's bumps, carrying the tip values that set them (`tip_values`)."""
+def _w_bumps(lat: Lattice, v: float, tip_vals, component: int | None = None) -> list:
+    J = lat.system.jump_table(v, tip_vals, MAX_JUMP)
+    if component is None:
+        return _bumps_of(J, lat.system.bond, v)
+    weights = np.zeros(lat.system.n)
+    weights[component] = 1.0
+    return _bumps_of(J, weights, v)
 
-    tip_values: tuple = ()
 
-
-def _jump_iteration_product(
-    v: float,
+def jump_iteration_step(
+    kr: KernelRoots,
     U_sub: np.ndarray,
     near: np.ndarray,
     grid: Grid,
+    poles,
+    quasi_poles,
+    B: float,
+    C: float,
     tip: float,
     res: Resolution,
-    lattice: Lattice,
 ):
-    """jump_iteration_step for the strip: the multi-row jump recursion (Strip.jump_bumps) with
-    the one-sided tip values u^(q)(0+), q = 2..5, read off the inverted remainder at eta = 0.
+    """Step "jump iteration": (bumps, U_reg, tip values), the derivative jumps of w at the
+    integers removed (``EquationSystem.jump_table``) with the one-sided tip values w^(q)(0+).
 
-    The row-1 equation at 0+ would need u_2(0); instead: after removing the jumps that the
-    known tip values of orders <= 2r+1 imply, the remainder is C^(2r+3) at 0, so its
-    derivatives of orders 2r+2, 2r+3 at 0 converge (spectra ~ k^-3, k^-2). Their error enters
-    w only through the jumps they set, as (ell Xi)^-m ~ 96^-4 (docs/notes/strip.md). The
-    analytic parts at 0+: only the bumps centred at c <= 0 (waves ahead carry the cut-off
-    (1 - e^{-beta eta})^6, whose derivatives of orders <= 5 vanish at 0; far field and waves
-    behind live on eta < 0).
+    One component (the chain family): w^(q+2)(0+) = [sum_{d != 0} S_d w^(q)(d+) + (S_0 - bond
+    e^2) w^(q)(0+)]/(v^2 m) from the equation at 0+, with w^(q) at the offsets d by direct sums
+    of an inversion with the lower orders removed, which is accurate; N_ROUNDS rounds make them
+    consistent. Several components (rows, chains): the equation at 0+ would need the other
+    components at 0; instead, after removing the jumps that the known tip values of orders
+    <= 2r+1 imply, the remainder is C^(2r+3) at 0, so its derivatives of orders 2r+2, 2r+3 at 0
+    converge; they are read off the remainder (N_ROUNDS_REMAINDER rounds), their error entering
+    w only through the jumps they set, as (ell Xi)^-m ~ 96^-4. Removing jumps up to order
+    MAX_JUMP leaves a remainder decaying like k^-(MAX_JUMP+2).
     """
+    if kr.lattice.system.n == 1:
+        bumps, U_reg, tip_vals = _jumps_from_equation(
+            kr, U_sub, grid, poles, quasi_poles, B, C, tip, res
+        )
+    else:
+        bumps, U_reg, tip_vals = _jumps_from_remainder(kr, U_sub, grid, tip, res)
+    return bumps, _interpolate_near_poles(U_reg, near, grid.xi), tip_vals
+
+
+def _jumps_from_equation(kr, U_sub, grid, poles, quasi_poles, B, C, tip, res):
+    lat, v = kr.lattice, kr.v
+    sysm = lat.system
+    xi, dxi = grid.xi, grid.dxi
+    bt = _BumpTransforms(grid, v)
+    e = sysm.bond[0]
+    offsets = [d for d in sysm.stencil if d != 0]
+    weights = np.array([sysm.stencil[d][0, 0] for d in offsets])
+    diag = sysm.stencil.get(0, np.zeros((1, 1)))[0, 0] - sysm.bond_stiffness * e * e
+    scale = v * v * sysm.masses[0]
+    pm = np.array(offsets, dtype=float)
+    # e^{-i xi d} at the offsets d (direct sums at a few points: cheaper than FFTs)
+    rows = []
+    for d in offsets:
+        p = bt.eik_pow.get(abs(d))
+        if p is None:
+            p = np.exp(1j * abs(d) * xi)
+        rows.append(np.conj(p) if d > 0 else p)
+    ph = np.stack(rows) * (dxi / (2 * np.pi))
+    mik_pow = [(-1j * xi) ** q for q in range(4)]
+    tip_vals = [1.0, tip]
+    for _ in range(N_ROUNDS):
+        bumps = _w_bumps(lat, v, tip_vals)
+        U_reg = bt.remainder(U_sub, bumps)
+        U_reg[~np.isfinite(U_reg)] = 0.0
+        probe = AnalyticParts(
+            poles=tuple(poles),
+            B=B,
+            C=C,
+            beta=res.beta,
+            order=res.order,
+            bumps=tuple(bumps),
+            quasi_poles=tuple(quasi_poles),
+        )
+        at_d = [(ph @ (mik_pow[q] * U_reg)).real + probe.analytic(pm + 1e-13, q) for q in range(4)]
+        tip_vals = [1.0, tip]
+        for q in range(4):  # w^(q+2)(0+) from the equation at 0+
+            tip_vals.append((float(weights @ at_d[q]) + diag * tip_vals[q]) / scale)
+    bumps = _w_bumps(lat, v, tip_vals)
+    U_reg = bt.remainder(U_sub, bumps)
+    return bumps, U_reg, tuple(float(t) for t in tip_vals)
+
+
+def _jumps_from_remainder(kr, U_sub, grid, tip, res):
     if res.order < 6:
-        raise ValueError(f"resolution order must be >= 6 for the strip; got {res.order}")
+        raise ValueError(
+            f"resolution order must be >= 6 for a lattice of several components; got {res.order}"
+        )
+    lat, v = kr.lattice, kr.v
     xi, dxi = grid.xi, grid.dxi
     bt = _BumpTransforms(grid, v)
     wts = dxi / (2 * np.pi)
     tip_vals = [1.0, tip]
-    for rnd in range(N_ROUNDS_PRODUCT):
-        bumps = lattice.jump_bumps(v, tip_vals, MAX_JUMP, _bumps_from_table)
+    for rnd in range(N_ROUNDS_REMAINDER):
+        bumps = _w_bumps(lat, v, tip_vals)
         U_reg = bt.remainder(U_sub, bumps)
         U_reg[~np.isfinite(U_reg)] = 0.0
-        if rnd == N_ROUNDS_PRODUCT - 1:
+        if rnd == N_ROUNDS_REMAINDER - 1:
             break
         q_max = min(2 * rnd + 3, MAX_JUMP - 2)
         vals = [1.0, tip]
         mik_q = (-1j * xi) ** 2
         for q in range(2, q_max + 1):
             reg_q = float(np.real(np.sum(mik_q * U_reg))) * wts
+            # the analytic parts at 0+: the bumps centred at c <= 0 (the waves ahead carry the
+            # cut-off (1 - e^{-beta eta})^6, whose derivatives of orders <= 5 vanish at 0; the
+            # far field and the waves behind live on eta < 0)
             an = 0.0
             for c, coeffs, ell in bumps:
                 if c <= 0.0:
@@ -1796,9 +1556,7 @@ def _jump_iteration_product(
             vals.append(reg_q + an)
             mik_q = mik_q * (-1j * xi)
         tip_vals = vals
-    bumps = _BumpList(bumps)
-    bumps.tip_values = tuple(float(t) for t in tip_vals)
-    return bumps, _interpolate_near_poles(U_reg, near, xi)
+    return bumps, U_reg, tuple(float(t) for t in tip_vals)
 
 
 @dataclass(frozen=True, eq=False)
@@ -1835,32 +1593,21 @@ def inversion_step(U_reg: np.ndarray, grid: Grid, res: Resolution) -> Inversion:
     )
 
 
-@lru_cache(maxsize=64)
-def _steady_state_cached(v: float, res: Resolution, lattice: Lattice = CHAIN) -> SteadyState:
-    kr = kernel_roots_step(v, res, lattice)
-    grid = grid_step(kr, res)
-    model, rho, sigma0_rho = tail_model_step(kr, grid, log_S_step(kr, grid))
-    split = cauchy_split_step(grid, model, rho)
-    U = u_grid_step(kr, grid, split, t_plus_grid_step(kr, grid))
-    poles = poles_step(kr, split)
-    quasi_poles = quasi_poles_step(kr, split)
-    B, C, L0p0 = far_field_step(kr, split)
-    tip = tip_slope_step(kr, grid, model, sigma0_rho)
-    U_sub, near = subtraction_step(U, grid, poles + quasi_poles, B, C, res)
-    bumps, U_reg = jump_iteration_step(
-        v, U_sub, near, grid, poles, quasi_poles, B, C, tip, res, lattice
-    )
-    inv = inversion_step(U_reg, grid, res)
-    err = inv.error_estimate
+def _warn_accuracy(v: float, grid: Grid, err: float) -> None:
     if grid.capped or err > 1e-6:
         warnings.warn(
             f"profile at v={v:.6g}: estimated error {err:.2e} (nearest complex root at "
             f"distance {grid.d_complex:.2e} from the real axis: a near-double root)",
             AccuracyWarning,
-            stacklevel=3,
+            stacklevel=4,
         )
+
+
+def _state(
+    kr, grid, res, *, poles, quasi_poles, B, C, L0p0, tip, bumps, inv, tip_values, component
+):
     return SteadyState(
-        v=v,
+        v=kr.v,
         roots=kr.roots,
         L0p0=L0p0,
         B=B,
@@ -1877,7 +1624,77 @@ def _steady_state_cached(v: float, res: Resolution, lattice: Lattice = CHAIN) ->
         eta0=inv.eta0,
         reg=inv.reg,
         reg_int=inv.reg_int,
-        error_estimate=err,
-        lattice=lattice,
-        tip_values=tuple(getattr(bumps, "tip_values", ())),
+        error_estimate=inv.error_estimate,
+        lattice=kr.lattice,
+        tip_values=tuple(tip_values),
+        component=component,
     )
+
+
+@lru_cache(maxsize=64)
+def _steady_state_cached(v: float, res: Resolution, lattice: Lattice = CHAIN) -> SteadyState:
+    kr = kernel_roots_step(v, res, lattice)
+    grid = grid_step(kr, res)
+    model, rho, sigma0_rho = tail_model_step(kr, grid, log_S_step(kr, grid))
+    split = cauchy_split_step(grid, model, rho)
+    U = u_grid_step(kr, grid, split, t_plus_grid_step(kr, grid))
+    poles = poles_step(kr, split)
+    quasi_poles = quasi_poles_step(kr, split)
+    B, C, L0p0 = far_field_step(kr, split)
+    tip = tip_slope_step(kr, grid, model, sigma0_rho)
+    U_sub, near = subtraction_step(U, grid, poles + quasi_poles, B, C, res)
+    bumps, U_reg, tip_values = jump_iteration_step(
+        kr, U_sub, near, grid, poles, quasi_poles, B, C, tip, res
+    )
+    inv = inversion_step(U_reg, grid, res)
+    _warn_accuracy(v, grid, inv.error_estimate)
+    return _state(
+        kr,
+        grid,
+        res,
+        poles=poles,
+        quasi_poles=quasi_poles,
+        B=B,
+        C=C,
+        L0p0=L0p0,
+        tip=tip,
+        bumps=bumps,
+        inv=inv,
+        tip_values=tip_values,
+        component=None,
+    )
+
+
+@lru_cache(maxsize=64)
+def _component_state(v: float, res: Resolution, lattice: Lattice, a: int) -> SteadyState:
+    """Component a of ``lattice`` (w0 = 1): its own multiplier M_a, poles, far field and jumps,
+    with w's tip values."""
+    base = _steady_state_cached(v, res, lattice)
+    kr = kernel_roots_step(v, res, lattice)
+    grid = grid_step(kr, res)
+    model, rho, _ = tail_model_step(kr, grid, log_S_step(kr, grid))
+    split = cauchy_split_step(grid, model, rho)
+    U = u_grid_step(kr, grid, split, t_plus_grid_step(kr, grid), component=a)
+    poles = poles_step(kr, split, component=a)
+    quasi = quasi_poles_step(kr, split, component=a)
+    B, C, _ = far_field_step(kr, split, component=a)
+    U_sub, near = subtraction_step(U, grid, poles + quasi, B, C, res)
+    bumps = _w_bumps(lattice, v, list(base.tip_values), component=a)
+    U_reg = _BumpTransforms(grid, v).remainder(U_sub, bumps)
+    inv = inversion_step(_interpolate_near_poles(U_reg, near, grid.xi), grid, res)
+    out = _state(
+        kr,
+        grid,
+        res,
+        poles=poles,
+        quasi_poles=quasi,
+        B=B,
+        C=C,
+        L0p0=base.L0p0,
+        tip=base.tip_slope,
+        bumps=bumps,
+        inv=inv,
+        tip_values=base.tip_values,
+        component=a,
+    )
+    return dataclasses.replace(out, tip_slope=float(out.w(np.zeros(1), 1)[0]))

@@ -1,7 +1,8 @@
 """Energy release ratio G/G0 and the energy carried away by the radiated waves.
 
-G0 = k u0^2 / 2 is the energy of the breaking bond; G the energy release rate. Units: k = M = 1,
-spacing 1, v_c = 1; fluxes are per unit crack advance, in units of k u0^2.
+G0 = bond_stiffness w0^2/2 is the energy of the breaking bond (k u0^2/2 for Slepyan's chain); G
+the energy release rate. Units: k = M = 1, spacing 1, v_c = 1; fluxes are per unit crack
+advance, in units of k w0^2. Every function takes the lattice (default Slepyan's chain).
 """
 
 from __future__ import annotations
@@ -10,10 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from atlas.core.validation import as_speeds
-from atlas.lattices.chain import CHAIN, Lattice
-from atlas.lattices.roots import g, h, real_roots
-from atlas.solver.wiener_hopf import steady_state
+from atlas.lattices.base import Lattice
+from atlas.lattices.chain import CHAIN
+from atlas.solver.wiener_hopf import as_lattice, steady_state
 
 __all__ = [
     "energy_ratio",
@@ -21,36 +21,35 @@ __all__ = [
     "RadiatedWaves",
     "radiated_waves",
     "negative_kernel_intervals",
+    "lattice_speeds",
 ]
 
 
-def _speeds(v, lattice: Lattice):
-    """Validated speeds for `lattice` (Slepyan's chain: as_speeds; else 0.02 c <= v < c)."""
-    if not isinstance(lattice, Lattice):
-        raise ValueError(f"lattice must be an atlas.lattices.chain.Lattice; got {lattice!r}")
-    if lattice.is_slepyan:
-        return as_speeds(v)
-    return lattice.check_speeds(as_speeds_any(v))
+def lattice_speeds(v, lattice: Lattice = CHAIN) -> np.ndarray:
+    """Validated speeds for ``lattice``: a float array (0-d or 1-D), each in a band where a
+    steady state exists and inside the lattice's supported range (units of v_c)."""
+    return as_lattice(lattice).check_speeds(v)
 
 
-def as_speeds_any(v):
-    """Speeds as a float array (0-d or 1-D), finite; the range is the lattice's to check."""
-    arr = np.asarray(v, dtype=float)
-    if arr.ndim > 1 or arr.size == 0:
-        raise ValueError(f"v must be a scalar or a non-empty 1-D array, got shape {arr.shape}")
-    return arr
+def as_lattice_speeds(v, lattice=None) -> np.ndarray:
+    """``lattice_speeds`` with None standing for Slepyan's chain."""
+    return lattice_speeds(v, CHAIN if lattice is None else lattice)
 
 
 def negative_kernel_intervals(v: float, lattice: Lattice = CHAIN) -> np.ndarray:
-    """Intervals (a, b) of xi > 0 where L = h/g < 0, i.e. h < 0 < g; shape (n, 2)."""
-    r = real_roots(v, lattice)
-    ks = np.sort(np.concatenate([r.h_roots, r.g_roots]))
+    """Intervals (a, b) of xi > 0 where Arg L = pi (an odd number of negative factors, net
+    numerator), i.e. where Slepyan's chain has h < 0 < g; shape (n, 2). Their (b/a)^2 multiply
+    to G/G0 when every such interval has Arg L = pi (the chain family)."""
+    lattice = as_lattice(lattice)
+    v = lattice.check_speed(v)
+    r = lattice.real_roots(v)
+    ks = np.sort(r.r)
     pts = np.concatenate([[0.0], ks, [ks[-1] + 1.0]]) if ks.size else np.array([0.0, 1.0])
     mid = 0.5 * (pts[1:] + pts[:-1])
-    if lattice.is_slepyan:
-        neg = (h(mid, v) < 0.0) & (g(mid, v) > 0.0)
-    else:
-        neg = (lattice.h(mid, v) < 0.0) & (lattice.g(mid, v) > 0.0)
+    arg = np.zeros(mid.shape)
+    for b, e in lattice.factors:
+        arg += e * (b.f(mid, v) < 0.0)
+    neg = arg > 0
     return np.stack([pts[:-1][neg], pts[1:][neg]], axis=1)
 
 
@@ -59,72 +58,49 @@ def energy_ratio(v, lattice: Lattice = CHAIN) -> np.ndarray:
 
     Notes
     -----
-    G/G0 = (1 - v^2)/L0-(0)^2 = exp[(2/pi) int_0^inf Arg L(xi)/xi dxi], and Arg L = pi exactly
-    on the intervals (a, b) where h < 0 < g (0 elsewhere), so
+    G/G0 = L0+(0)/L0-(0) = exp[(2/pi) int_0^inf Arg L(xi)/xi dxi], and with the causal rule
+    Arg L = pi (#negative numerator factors - #negative denominator factors), so
 
-        G/G0 = prod over those intervals of (b/a)^2.
+        ln(G/G0) = 2 sum over the positive real roots r of e sign(f'(r)) ln r
 
-    (physics.md; Slepyan 1984.) Tends to (3 + sqrt 5)/2 as v -> 0 and to infinity as v -> 1.
-    The same product holds for chain(gamma, beta) with its own h, g and G0 = beta u0^2/2
-    (docs/lattices.md).
+    (physics.md; Slepyan 1984; ``Lattice.energy_ratio``). For Slepyan's chain this is the
+    product over the intervals where h < 0 < g of (b/a)^2; it tends to (3 + sqrt 5)/2 as
+    v -> 0 and to infinity as v -> 1.
 
     Examples
     --------
     >>> round(float(energy_ratio(0.3)), 6)
     1.155079
     """
-    vv = _speeds(v, lattice)
-    if lattice.is_product:  # the strip: ln(G/G0) = 2 sum_roots e sign(f'(r)) ln r (its factors)
-        out = np.array([lattice.energy_ratio_closed(float(x)) for x in np.atleast_1d(vv)])
-        return out.reshape(vv.shape)
-    out = np.array(
-        [
-            np.prod((iv[:, 1] / iv[:, 0]) ** 2)
-            for iv in (negative_kernel_intervals(x, lattice) for x in np.atleast_1d(vv))
-        ]
-    )
+    vv = lattice_speeds(v, lattice)
+    out = np.array([lattice.energy_ratio(float(x)) for x in np.atleast_1d(vv)])
     return out.reshape(vv.shape)
 
 
 def energy_ratio_numeric(v, lattice: Lattice = CHAIN) -> np.ndarray:
-    """G/G0 by an independent route: the far-field slope of the computed profile.
+    """G/G0 by an independent route: the numerical factorisation at k = 0.
 
-    G = (1/2) k B^2 (1 - v^2) for a far field of slope B moving at speed v (physics.md), and
-    B/u0 = L0+(0)/(1 - v^2) from the numerical factorisation, so G/G0 = B^2 (1 - v^2).
-    Agrees with `energy_ratio` to ~1e-10 relative (tests).
+    G/G0 = L0+(0)/L0-(0) = L0+(0)^2/L0(0), L0+(0) from the FFT split of ln S (the far field's
+    slope B/w0 = L0+(0)/L0(0); for Slepyan's chain G/G0 = B^2 (1 - v^2)). Agrees with
+    `energy_ratio` to ~1e-10 relative (tests).
     """
-    vv = _speeds(v, lattice)
-    if lattice.is_slepyan:
-        out = np.array([steady_state(x).B ** 2 * (1.0 - x * x) for x in np.atleast_1d(vv)])
-    elif lattice.is_product:  # the strip: G = (1/2) N (1 - v^2) B^2 (all rows), G0 = beta/2
-        out = np.array(
-            [
-                steady_state(x, lattice=lattice).B ** 2
-                * lattice.rows
-                * (1.0 - x * x)
-                / lattice.beta
-                for x in np.atleast_1d(vv)
-            ]
-        )
-    else:  # G = (1/2)(c^2 - v^2) B^2, G0 = beta/2
-        out = np.array(
-            [
-                steady_state(x, lattice=lattice).B ** 2 * (lattice.c2 - x * x) / lattice.beta
-                for x in np.atleast_1d(vv)
-            ]
-        )
+    vv = lattice_speeds(v, lattice)
+    out = np.array(
+        [steady_state(float(x), lattice=lattice).energy_ratio_numeric for x in np.atleast_1d(vv)]
+    )
     return out.reshape(vv.shape)
 
 
 @dataclass(frozen=True)
 class RadiatedWaves:
-    """Non-decaying waves of the steady state at one speed (u0 = 1).
+    """Non-decaying waves of the steady state at one speed (w0 = 1).
 
-    Each wave is A cos(k eta + phase) on its side of the tip.
+    Each wave is A cos(k eta + phase) on its side of the tip, in the bond elongation w.
 
-    wavenumber : k > 0 (1/spacing); amplitude : A (units of u0); side : "behind" (eta < 0) or
-    "ahead" (eta > 0); group_velocity : c_g (units of v_c); flux : energy left per unit crack
-    advance, (1/2) (v k)^2 A^2 |c_g - v| / v, in units of k u0^2.
+    wavenumber : k > 0 (1/spacing); amplitude : A (units of w0); side : "behind" (eta < 0) or
+    "ahead" (eta > 0); group_velocity : c_g of its branch (units of v_c); flux : energy left
+    per unit crack advance, (1/2) (v k)^2 sum_a m_a A_a^2 |c_g - v|/v over the lattice's
+    components a (amplitudes A_a), in units of k w0^2.
     """
 
     v: float
@@ -140,8 +116,23 @@ class RadiatedWaves:
         return float(np.sum(self.flux))
 
 
+def _mode_weights(s, lattice: Lattice) -> np.ndarray:
+    """sum_a m_a |R_a/R_w|^2 for each wave of s (same order as s.waves): a component's residue
+    at a pole of w is R_w P_a(p)/P_w(p) (behind: the same W+(p) and L'(p); ahead: the same
+    Res W+, M_a/M_w = P_a/P_w), so the mode's energy over its w share needs no second solve."""
+    ks = np.array([float(p.p) for p in s.waves])
+    if ks.size == 0:
+        return np.zeros(0)
+    pw = lattice.w_numerator(ks, s.v)
+    out = np.zeros(ks.size)
+    for a, m in enumerate(lattice.system.masses):
+        out += m * np.abs(lattice.component_numerator(a, ks, s.v) / pw) ** 2
+    return out
+
+
 def _waves_one(v: float, lattice: Lattice = CHAIN) -> RadiatedWaves:
     s = steady_state(v, lattice=lattice)
+    r = s.roots
     ks, amps, phases, sides, cgs = [], [], [], [], []
     for pole in s.waves:
         k = pole.p
@@ -150,41 +141,24 @@ def _waves_one(v: float, lattice: Lattice = CHAIN) -> RadiatedWaves:
         ks.append(k)
         amps.append(2.0 * abs(c))
         phases.append(-np.angle(c))  # A cos(k eta - arg c) ... written as cos(k eta + phase)
-        if lattice.is_product:  # a column mode with omega = v k: c_g = sin k/(v k)
-            sides.append("behind" if pole.side > 0 else "ahead")
-            cgs.append(float(lattice.group_velocity_at_root(k, v)))
-        elif not lattice.is_slepyan:  # c_g = (omega^2)'/(2 omega) of its own lattice
-            sides.append("behind" if pole.side > 0 else "ahead")
-            cgs.append(float(lattice.group_velocity(k, intact=pole.side < 0)))
-        elif pole.side > 0:  # broken chain: omega = 2 |sin(k/2)|
-            sides.append("behind")
-            cgs.append(np.cos(k / 2.0) * np.sign(np.sin(k / 2.0)))
-        else:  # intact chain: omega = sqrt(1 + 4 sin^2(k/2))
-            sides.append("ahead")
-            cgs.append(np.sin(k) / np.sqrt(1.0 + 4.0 * np.sin(k / 2.0) ** 2))
+        sides.append("behind" if pole.side > 0 else "ahead")
+        # the branch through this root: numerator factors behind, denominator ahead
+        e = 1 if pole.side > 0 else -1
+        j = r.factor[np.argmin(np.abs(r.r - k) + 1e9 * (r.e != e))]
+        cgs.append(float(lattice.factors[j][0].group_velocity(k)))
     ks, amps, cgs = np.array(ks), np.array(amps), np.array(cgs)
-    flux = 0.5 * (v * ks) ** 2 * amps**2 * np.abs(cgs - v) / v
-    if lattice.is_product and ks.size:  # the strip: the mode's energy in all rows, amplitudes
-        flux = flux * lattice.mode_weight(lattice.h(ks, v))  # A_n = A_1 P_{N-n}/P_{N-1}
+    weight = amps**2 * _mode_weights(s, lattice)  # sum_a m_a A_a^2
+    flux = 0.5 * (v * ks) ** 2 * weight * np.abs(cgs - v) / v if ks.size else np.zeros(0)
     return RadiatedWaves(v, ks, amps, np.array(phases), np.array(sides, dtype=object), cgs, flux)
 
 
 def radiated_waves(v, lattice: Lattice = CHAIN):
     """Radiated waves at speed v (a RadiatedWaves), or a list of them for an array of speeds.
 
-    Energy balance (tested): G/G0 = 1 + 2 * total_flux (G0 = 1/2 with u0 = 1); for
-    chain(gamma, beta) and the strip G0 = beta/2: G/G0 = 1 + 2 total_flux/beta (the strip's
-    waves are column modes; `flux` counts all rows, `amplitude` is row 1's).
+    Energy balance (tested): G/G0 = 1 + total_flux/G0 (G0 = bond_stiffness/2; Slepyan's chain:
+    G/G0 = 1 + 2 total_flux).
     """
-    vv = _speeds(v, lattice)
+    vv = lattice_speeds(v, lattice)
     if vv.ndim == 0:
         return _waves_one(float(vv), lattice)
     return [_waves_one(float(x), lattice) for x in vv]
-
-
-def as_lattice_speeds(v, lattice=None) -> np.ndarray:
-    """Validated speeds for ``lattice``: ``as_speeds`` for Slepyan's chain (None), else the
-    lattice's own range 0.02 c <= v < c (``atlas.steady.energy._speeds``; units of v_c)."""
-    if lattice is None:
-        return as_speeds(v)
-    return _speeds(v, lattice)

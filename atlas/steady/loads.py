@@ -2,7 +2,7 @@
 
 G/G0 and the profile shape do not depend on the load; the force does (physics.md). With B the
 far-field slope behind the tip, B/u0 = sqrt[(G/G0)/(1 - v^2)] (from G = k B^2 (1 - v^2)/2 and G0 = k
-u0^2/2). Other lattices (atlas.lattices.chain) carry their own relation, ``Lattice.force_ratio``.
+u0^2/2). Every lattice carries its own relation, ``Lattice.force_ratio`` (atlas.lattices).
 Units: F/(k u0), dimensionless; for `incident_wave` the "force" is the tension k a carried by the
 incident step wave of strain a, so the ratio is a/u0.
 """
@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from atlas.core.validation import as_speeds
+from atlas.lattices.base import LOAD_CASES
+from atlas.lattices.chain import CHAIN
+from atlas.solver.wiener_hopf import as_lattice
 from atlas.steady.energy import energy_ratio
 
 __all__ = ["LOAD_CASES", "DEFAULT_LOAD", "force_ratio", "LOAD_DESCRIPTIONS"]
 
-LOAD_CASES = ("far_field_tension", "remote_point_force", "incident_wave", "paper_eq5")
 DEFAULT_LOAD = "remote_point_force"
 LOAD_DESCRIPTIONS = {
     "far_field_tension": "tension F at a free end of the detached chain, reflections settled: "
@@ -35,11 +36,12 @@ def force_ratio(v, load: str = DEFAULT_LOAD, lattice=None) -> np.ndarray:
 
     Parameters
     ----------
-    v : speed(s): 0 < v < 1 (units of v_c) for Slepyan's chain; 0.02 c <= v < c for another
-        lattice (c its long-wave speed).
+    v : speed(s) (units of v_c) in the lattice's supported range (Slepyan's chain:
+        MIN_SPEED <= v < 1).
     load : one of LOAD_CASES (default "remote_point_force", the paper's setting).
-    lattice : atlas.lattices.chain.Lattice, optional (None: Slepyan's chain). The relation is the
-        lattice's own (``Lattice.force_ratio``, docs/lattices.md "Force against speed").
+    lattice : atlas.lattices.base.Lattice, optional (None: Slepyan's chain). The relation is the
+        lattice's own (``Lattice.force_ratio``, docs/lattices.md "Force against speed"); a lattice
+        with several load components returns a last axis over them.
 
     Notes
     -----
@@ -58,14 +60,8 @@ def force_ratio(v, load: str = DEFAULT_LOAD, lattice=None) -> np.ndarray:
     >>> round(float(force_ratio(0.3, "far_field_tension")), 6)
     1.12664
     """
-    from atlas.lattices.chain import CHAIN, Lattice
-
-    if load not in LOAD_CASES:
-        raise ValueError(f"load must be one of {LOAD_CASES}; got {load!r}")
-    if lattice is None or (isinstance(lattice, Lattice) and lattice.is_slepyan):
-        vv = as_speeds(v)
-        return CHAIN.force_ratio(vv, load, energy_ratio(vv))
-    if not isinstance(lattice, Lattice):
-        raise ValueError(f"lattice must be an atlas.lattices.chain.Lattice; got {lattice!r}")
-    gg = energy_ratio(v, lattice)  # validates 0.02 c <= v < c
+    lattice = as_lattice(CHAIN if lattice is None else lattice)
+    if load not in lattice.load_cases:
+        raise ValueError(f"load must be one of {lattice.load_cases}; got {load!r}")
+    gg = energy_ratio(v, lattice)  # validates the speeds for this lattice
     return lattice.force_ratio(np.asarray(v, dtype=float), load, gg)

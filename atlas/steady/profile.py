@@ -15,13 +15,15 @@ from atlas.core.validation import (
     as_finite,
     as_sampling,
     as_speed_bracket,
-    as_speeds,
 )
-from atlas.lattices.chain import CHAIN, Lattice
-from atlas.solver.wiener_hopf import steady_state
+from atlas.lattices.base import Lattice
+from atlas.lattices.chain import CHAIN
+from atlas.solver.wiener_hopf import component_state, steady_state
+from atlas.steady.energy import lattice_speeds
 
 __all__ = [
     "profile",
+    "displacement",
     "profile_integral",
     "tip_slope",
     "far_field",
@@ -40,15 +42,7 @@ LOW_SPEED_SCAN = 0.02
 
 
 def _per_speed(v, fn, lattice: Lattice = CHAIN):
-    if not isinstance(lattice, Lattice):
-        raise ValueError(f"lattice must be an atlas.lattices.chain.Lattice; got {lattice!r}")
-    if lattice.is_slepyan:
-        vv = as_speeds(v)
-        rows = [fn(steady_state(float(x))) for x in np.atleast_1d(vv)]
-        return vv, rows
-    from atlas.steady.energy import _speeds
-
-    vv = _speeds(v, lattice)
+    vv = lattice_speeds(v, lattice)
     rows = [fn(steady_state(float(x), lattice=lattice)) for x in np.atleast_1d(vv)]
     return vv, rows
 
@@ -61,7 +55,7 @@ def profile(v, eta, *, derivative: int = 0, lattice: Lattice = CHAIN) -> np.ndar
     v : speed(s) in (0, 1), units of v_c.
     eta : positions (lattice spacings) relative to the tip, any finite values.
     derivative : 0, 1 or 2 (d^n w / d eta^n).
-    lattice : atlas.lattices.chain.Lattice (default Slepyan's chain); e.g. chain(gamma, beta).
+    lattice : atlas.lattices.base.Lattice (default Slepyan's chain); e.g. chain(gamma, beta).
 
     Returns
     -------
@@ -81,6 +75,26 @@ def profile(v, eta, *, derivative: int = 0, lattice: Lattice = CHAIN) -> np.ndar
     derivative = as_derivative_order(derivative)
     e = as_finite(eta, "eta")
     vv, rows = _per_speed(v, lambda s: s.w(np.atleast_1d(e), derivative), lattice)
+    out = np.array(rows)
+    if e.ndim == 0:
+        out = out[:, 0]
+    return out[0] if vv.ndim == 0 else out
+
+
+def displacement(v, eta, component, *, derivative: int = 0, lattice: Lattice = CHAIN) -> np.ndarray:
+    """The displacement u_a/w0 of one component of ``lattice`` (a name of
+    ``lattice.components``, e.g. a strip's "row2", or a 1-based position), or its derivative.
+
+    Same shape rules as `profile`; for a one-component lattice (the chain family) u = w/e.
+    """
+    derivative = as_derivative_order(derivative)
+    e = as_finite(eta, "eta")
+    lattice.component_index(component)
+    vv = lattice_speeds(v, lattice)
+    rows = [
+        component_state(float(x), component, lattice).w(np.atleast_1d(e), derivative)
+        for x in np.atleast_1d(vv)
+    ]
     out = np.array(rows)
     if e.ndim == 0:
         out = out[:, 0]
@@ -203,22 +217,16 @@ def profile_summary(
     `wave_number_ahead`, `wave_amplitude_ahead` padded with zeros along a wave axis,
     `remainder_bound`) and the waves behind (`wave_number_behind`, `wave_amplitude_behind`).
     Wavenumbers in 1/spacing, amplitudes in units of u0; other units as in `profile`.
-    `lattice`: another atlas.lattices.chain.Lattice (default Slepyan's chain).
+    `lattice`: any atlas.lattices.base.Lattice (default Slepyan's chain).
     """
     from atlas.steady.samples import samples_from_state
 
     e = np.atleast_1d(as_finite(eta, "eta"))
-    from atlas.steady.energy import _speeds
-
-    vv = np.atleast_1d(_speeds(v, lattice))
+    vv = np.atleast_1d(lattice_speeds(v, lattice))
     ahead_step, ahead_extent = as_sampling(ahead_step, ahead_extent)
     rows = []
     for x in vv:
-        s = (
-            steady_state(float(x))
-            if lattice.is_slepyan
-            else steady_state(float(x), lattice=lattice)
-        )
+        s = steady_state(float(x), lattice=lattice)
         smp = samples_from_state(s, ahead_step, ahead_extent)
         peak = _peak_ahead_one(s)
         rows.append(

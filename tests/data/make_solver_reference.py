@@ -1,7 +1,10 @@
 """Regenerate tests/data/solver_reference.npz (the solver's numbers frozen before a refactor).
 
-Written at commit 04d3708 (main before the low-speed method and the lattice family) with one
-BLAS thread (OMP_NUM_THREADS=1, as make test and tests/conftest.py pin it), run as
+First written at commit 04d3708 (main before the low-speed method and the lattice family);
+regenerated once when Slepyan's chain moved onto the lattice protocol's general path (no branch
+of its own in the solver): against the previous reference w moved by <= 1.6e-12, W by
+<= 2.7e-11, G/G0 by <= 3.9e-15 (closed form) and 5.7e-14 (numeric), relative to max(1, |x|).
+One BLAS thread (OMP_NUM_THREADS=1, as make test and tests/conftest.py pin it), run as
 `.venv/bin/python tests/data/make_solver_reference.py`.
 tests/solver/test_wiener_hopf.py::test_frozen_reference compares the current code with it to 1e-12:
 re-running this script overwrites the reference and is only legitimate for a

@@ -1,5 +1,5 @@
-"""Real roots of the dispersion functions h (broken chain) and g (intact chain),
-atlas.lattices.roots.
+"""Real roots of Slepyan's chain's dispersion functions h (broken chain) and g (intact chain),
+atlas.lattices.roots (the generic root finder on its two branches).
 
 Units: wavenumbers in 1/spacing, v in units of v_c. h = 4 sin^2(k/2) - v^2 k^2, g = 1 + h.
 """
@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from atlas.lattices.roots import dh, g, h, real_roots
+from atlas.lattices.chain import dh, g, h
+from atlas.lattices.roots import real_roots
 
 SPEEDS = [0.03, 0.07, 0.1, 0.15, 0.2, 0.23, 0.27, 0.3, 0.38, 0.47, 0.6, 0.8, 0.95, 0.98]
 
@@ -95,8 +96,7 @@ def test_complex_roots_near_axis(v):
     # the nearest one is the distance the grid used to need (tangency estimate, ~1% here)
     d_est = min(
         np.sqrt(2 * abs(fk) / abs(2 * np.cos(k) - 2 * v * v))
-        for k, fk0 in zip(r.extrema_k, r.extrema_h, strict=True)
-        for fk in (fk0, fk0 + 1.0)
-        if fk * (2 * np.cos(k) - 2 * v * v) > 0
+        for k, fk in zip(r.ext_k, r.ext_f, strict=True)
+        if k > 0 and fk * (2 * np.cos(k) - 2 * v * v) > 0
     )
     np.testing.assert_allclose(np.min(c.z.imag), d_est, rtol=0.05)

@@ -19,7 +19,8 @@ from scipy.integrate import quad
 
 import atlas
 from atlas import Resolution, steady_state
-from atlas.lattices.chain import CHAIN, Lattice, chain, lattice_from_mapping
+from atlas.lattices.chain import CHAIN, chain
+from atlas.lattices.registry import lattice_from_mapping
 from atlas.lattices.roots import real_roots
 
 LATTICES = [chain(0.25, 1.0), chain(0.0, 2.0), chain(-0.1, 0.5)]
@@ -81,7 +82,11 @@ def _tip_slope_quad(lat, v):
     br = np.unique(np.concatenate([[0.0], r.h_roots, r.g_roots, np.arange(np.pi, X, np.pi), [X]]))
 
     def m(x):
-        return np.log(abs(lat.h_over_k2(x, v))) - np.log(abs(lat.g(x, v))) + np.log1p(x * x)
+        return (
+            np.log(abs(lat.numerator[0].f_reduced(x, v)))
+            - np.log(abs(lat.g(x, v)))
+            + np.log1p(x * x)
+        )
 
     tot = sum(
         quad(m, a, b, epsabs=1e-13, epsrel=1e-12, limit=200)[0]
@@ -102,17 +107,17 @@ def test_chain_family_tip_slope_by_quadrature(lat):
 
 def test_gamma_to_zero_beta_to_one_is_the_chain():
     # chain(0, 1) is Slepyan's chain: the same object semantics and the same numbers exactly
-    assert chain(0.0, 1.0) == CHAIN and chain(0.0, 1.0).is_slepyan
+    assert chain(0.0, 1.0) == CHAIN and chain(0.0, 1.0).to_mapping() == CHAIN.to_mapping()
     for v in (0.05, 0.3, 0.7):
         a, b = steady_state(v), steady_state(v, lattice=chain(0.0, 1.0))
         np.testing.assert_array_equal(a.w(ETA), b.w(ETA))
         assert atlas.energy_ratio(v, chain(0.0, 1.0)) == atlas.energy_ratio(v)
-    # the general code path (any gamma != 0 or beta != 1) tends to the chain continuously:
-    # gamma = 1e-9 and beta = 1 + 1e-9 change w by O(1e-9) relative (measured 3.9e-9 at
-    # eta = -20, v = 0.1, where w ~ 33 grows with the far field) plus the two code paths'
-    # numerical differences (measured <= 1.4e-8 absolute, well inside the 1e-6 contract)
+    # the family tends to the chain continuously: gamma = 1e-9 and beta = 1 + 1e-9 change w by
+    # O(1e-9) relative (measured 3.9e-9 at eta = -20, v = 0.1, where w ~ 33 grows with the far
+    # field) plus the family's measured grid rules (Chain.grid_hints; <= 1.4e-8 absolute, well
+    # inside the 1e-6 contract)
     for lat in (chain(1e-9, 1.0), chain(0.0, 1.0 + 1e-9)):
-        assert not lat.is_slepyan
+        assert lat != CHAIN and lat.grid_hints(0.3)
         for v in (0.1, 0.3, 0.7):
             np.testing.assert_allclose(
                 steady_state(v, lattice=lat).w(ETA), steady_state(v).w(ETA), rtol=1e-8, atol=1e-7
@@ -130,6 +135,7 @@ def test_lattice_roots_found_without_sampling(lat):
         v = frac * lat.c
         r = real_roots(v, lat)
         k = np.arange(1e-4, lat.root_bound(v) + 2.0, 2e-4)
+        assert lat.root_bound(v) == np.sqrt(lat.denominator[0].omega2_max) / v
         for f, roots in ((lat.h, r.h_roots), (lat.g, r.g_roots)):
             y = f(k, v)
             i = np.flatnonzero(np.sign(y[:-1]) != np.sign(y[1:]))
@@ -137,7 +143,7 @@ def test_lattice_roots_found_without_sampling(lat):
         assert np.all(r.h_roots < lat.root_bound(v)) and np.all(r.g_roots < lat.root_bound(v))
     # omega^2 max (closed form) against a dense maximum
     k = np.linspace(0.0, np.pi, 200001)
-    np.testing.assert_allclose(lat.omega2_max, np.max(lat.omega2(k)), rtol=1e-9)
+    np.testing.assert_allclose(lat.numerator[0].omega2_max, np.max(lat.omega2(k)), rtol=1e-9)
 
 
 def test_lattice_facts():
@@ -147,9 +153,10 @@ def test_lattice_facts():
     # g - h = beta; h'(k) by central differences (step 1e-5: error ~1e-10)
     np.testing.assert_allclose(lat.g(k, 0.3) - lat.h(k, 0.3), 2.0, rtol=0, atol=1e-12)
     d = (lat.h(k + 1e-5, 0.3) - lat.h(k - 1e-5, 0.3)) / 2e-5
-    np.testing.assert_allclose(lat.dh(k, 0.3), d, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(lat.numerator[0].df(k, 0.3), d, rtol=0, atol=1e-8)
     # L0(0) = (c^2 - v^2)/beta: h/k^2 at 0 is c^2 - v^2
-    assert float(lat.h_over_k2(0.0, 0.3)) == pytest.approx(2.0 - 0.09, rel=1e-14)
+    assert float(lat.numerator[0].f_reduced(0.0, 0.3)) == pytest.approx(2.0 - 0.09, rel=1e-14)
+    assert lat.L0_at_zero(0.3) == pytest.approx((2.0 - 0.09) / 2.0, rel=1e-14)
     # the tail coefficients of the chain in closed form: 1/v^2, 5/(2 v^4), 25/(3 v^6)
     for m, ref in ((1, 1.0), (2, 2.5), (3, 25.0 / 3.0), (4, 125.0 / 4.0)):
         np.testing.assert_allclose(
@@ -176,20 +183,27 @@ def test_bad_lattice_parameters(kwargs, match):
 
 
 def test_bad_lattice_name_and_speed():
-    with pytest.raises(ValueError, match=r"lattice name must be one of \('chain',\)"):
-        Lattice("strip")
-    with pytest.raises(ValueError, match=r"unknown keys \['rows'\]"):
+    with pytest.raises(ValueError, match=r"lattice name must be one of \['chain', 'strip'"):
+        lattice_from_mapping({"name": "honeycomb"})
+    with pytest.raises(
+        ValueError, match=r"unknown keys \['rows'\] for chain \(valid: name, gamma, beta"
+    ):
         lattice_from_mapping({"name": "chain", "rows": 3})
     assert lattice_from_mapping({"gamma": 0.25}) == chain(0.25, 1.0)
     lat = chain(0.25, 1.0)  # c = sqrt(2)
-    for bad in (lat.c, 1.5, 0.001, float("nan")):
+    for bad, why in (
+        (lat.c, "at or above the top speed 1.414213562"),
+        (1.5, "at or above the top speed"),
+        (0.001, "below the low-speed limit 0.0282843"),
+        (float("nan"), "not a positive finite speed"),
+    ):
         with pytest.raises(
             ValueError,
-            match=r"\bv = .* outside the supported range of "
-            r"chain\(gamma=0.25, beta=1\).* < c = 1.41421",
+            match=rf"\bv = .* {why}.* of chain\(gamma=0.25, beta=1\).*supported: "
+            r"0.0282842\d* <= v < 1.414213562",
         ):
             steady_state(bad, lattice=lat)
-    with pytest.raises(ValueError, match=r"v = 1.5 outside"):
+    with pytest.raises(ValueError, match=r"v = 1.5 is at or above the top speed"):
         atlas.energy_ratio(1.5, lat)
     # a speed above Slepyan's limit 1 but below c is fine
     assert steady_state(1.2, lattice=lat).v == 1.2
@@ -199,7 +213,7 @@ def test_bad_lattice_name_and_speed():
         lambda: atlas.energy_ratio(0.3, {"gamma": 0.1}),
         lambda: atlas.profile_summary([0.3], [0.0], lattice=None),
     ):
-        with pytest.raises(ValueError, match="lattice must be an atlas.lattices.chain.Lattice"):
+        with pytest.raises(ValueError, match="lattice must be an atlas.lattices.base.Lattice"):
             fn()
 
 
@@ -267,7 +281,7 @@ def test_strip_kernel_against_its_row_equations(N):
     """The closed form of docs/lattices.md (a ratio of polynomials of degree N in h) against a
     direct solve of the rows; N = 1 is Slepyan's chain h/(h + 1). Agreement to rounding of
     the recursion (measured <= 1e-12 relative away from the kernel's zeros and poles)."""
-    from atlas.lattices.chain import strip_kernel, strip_polynomials
+    from atlas.lattices.strip import strip_kernel, strip_polynomials
 
     rng = np.random.default_rng(N)
     k = rng.uniform(0.1, 12.0, 40)

@@ -18,8 +18,9 @@ from atlas.steady.loads import LOAD_CASES
 V = np.array([0.05, 0.2, 0.3, 0.5, 0.7, 0.9, 0.97])
 
 
-def test_slepyan_bit_for_bit():
-    # the expressions atlas.steady.loads always used, written out: identical floats (no tolerance)
+def test_slepyan_closed_forms():
+    # the expressions atlas.steady.loads always used for Slepyan's chain, written out: equal to
+    # rounding (the family's (c - v)(c + v) against 1 - v^2 differ by an ulp; 4e-16 allows two)
     gg = atlas.energy_ratio(V)
     point = np.sqrt(gg * (1.0 + V) / (1.0 - V))
     want = {
@@ -31,8 +32,8 @@ def test_slepyan_bit_for_bit():
     for load in LOAD_CASES:
         for lat in (None, CHAIN, chain(0.0, 1.0)):
             got = atlas.force_ratio(V, load, lattice=lat)
-            assert np.array_equal(got, want[load]), (load, lat)
-        assert np.array_equal(CHAIN.force_ratio(V, load, gg), want[load])
+            np.testing.assert_allclose(got, want[load], rtol=4e-16, atol=0, err_msg=load)
+        np.testing.assert_allclose(CHAIN.force_ratio(V, load, gg), want[load], rtol=4e-16, atol=0)
 
 
 @pytest.mark.parametrize("gamma,beta", [(0.25, 1.0), (0.0, 2.0), (-0.1, 0.5), (0.2, 0.7)])
@@ -74,11 +75,11 @@ def test_scaling_with_beta_at_gamma_0():
 
 def test_bad_speed_and_load():
     lat = chain(-0.1, 2.0)  # c = 0.7746
-    with pytest.raises(ValueError, match=r"v = 0\.8 outside the supported range"):
+    with pytest.raises(ValueError, match=r"v = 0\.8 is at or above the top speed 0\.7745966692"):
         atlas.force_ratio(0.8, lattice=lat)
     with pytest.raises(ValueError, match="load must be one of"):
         atlas.force_ratio(0.5, "push", lattice=lat)
-    with pytest.raises(ValueError, match="lattice must be an atlas.lattices.chain.Lattice"):
+    with pytest.raises(ValueError, match="lattice must be an atlas.lattices.base.Lattice"):
         atlas.force_ratio(0.5, lattice={"gamma": 0.1})
 
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import atlas
-from atlas.lattices.chain import lattice_from_mapping, strip_kernel, strip_polynomials
-from atlas.lattices.strip import MAX_ROWS, Strip, strip
+from atlas.lattices.registry import lattice_from_mapping
+from atlas.lattices.strip import MAX_ROWS, Strip, strip, strip_kernel, strip_polynomials
 from atlas.solver.wiener_hopf import DEFAULT_RESOLUTION, steady_state, strip_row
 from atlas.steady.energy import energy_ratio, energy_ratio_numeric, radiated_waves
 from atlas.steady.loads import force_ratio as chain_force_ratio
@@ -20,9 +20,9 @@ ETA = np.linspace(-20.0, 40.0, 1201)
 
 @pytest.mark.parametrize("v", [0.1, 0.3, 0.5, 0.9])
 def test_one_row_is_slepyans_chain(v):
-    # N = 1, beta = 1 runs the product-kernel branch with the single factor pair h/(h + 1):
-    # the same kernel as the chain's, different code (roots per factor, U = U+(1 - 1/L),
-    # residues by 1/L'). Measured: w within 3.1e-13, so 1e-11 leaves room for round-off only.
+    # N = 1, beta = 1: the same kernel h/(h + 1) as the chain's, through the strip's own
+    # pieces (its transfer-polynomial numerator, its tail means, its shifts). Measured: w within
+    # 3.1e-13, so 1e-11 leaves room for round-off only.
     a, b = steady_state(v), steady_state(v, lattice=strip(1))
     assert np.max(np.abs(a.w(ETA) - b.w(ETA))) < 1e-11
     assert abs(a.tip_slope - b.tip_slope) < 1e-12
@@ -36,11 +36,9 @@ def test_kernel_is_a_product_of_chain_factors(N):
     v = 0.4
     k = np.linspace(0.05, 30.0, 777)
     h = 4 * np.sin(k / 2) ** 2 - v * v * k * k
-    prod = np.ones_like(k)
-    for s in lat.num_shifts:
-        prod *= lat.factor(k, v, s)
-    for s in lat.den_shifts:
-        prod /= lat.factor(k, v, s)
+    prod = lat.kernel(k, v)
+    assert [b.shift for b in lat.numerator] == list(lat.num_shifts)
+    assert [b.shift for b in lat.denominator] == list(lat.den_shifts)
     # the transfer-polynomial form and the product form: ~N^2 eps cancellation in P_N - P_{N-1}
     np.testing.assert_allclose(prod, strip_kernel(N, h, 1.3), rtol=1e-9, atol=1e-12)
     # Q_N = P_N - P_{N-1} vanishes at h = -lambda_j, D_N = Q_N + beta P_{N-1} at h = -mu_j
@@ -48,10 +46,12 @@ def test_kernel_is_a_product_of_chain_factors(N):
     assert np.max(np.abs(pN - pN1)) < 1e-9 * N**2
     pN, pN1 = strip_polynomials(N, -lat.den_shifts)
     assert np.max(np.abs(pN - pN1 + 1.3 * pN1)) < 1e-9 * N**2
-    # kappa = prod mu / prod_{j>=1} lambda = D(0)/Q'(0) = beta/N
+    # kappa = prod mu / prod_{j>=1} lambda = D(0)/Q'(0) = beta/N: L0(0) = (1 - v^2)/kappa and
+    # every row's far field U_n ~ -kappa U+/h at 0
     kappa = np.prod(lat.den_shifts) / np.prod(lat.num_shifts[1:])
-    assert abs(kappa - lat.far_weight) < 1e-11 * lat.far_weight
-    assert lat.far_weight == 1.3 / N
+    assert abs(kappa - 1.3 / N) < 1e-11 * kappa
+    assert lat.L0_at_zero(v) == pytest.approx((1 - v * v) / kappa, rel=1e-11)
+    assert -lat.component_far_field(N - 1, v) * (1 - v * v) == pytest.approx(1.3 / N, rel=1e-15)
 
 
 @pytest.mark.parametrize(
@@ -139,21 +139,24 @@ def test_bad_strip_input():
     for v in (1.0, 1.2, 0.01, float("nan")):
         with pytest.raises(
             ValueError,
-            match=r"v = .* outside the supported range of "
-            r"strip\(rows=5, beta=1\): 0.02 <= v < c = 1",
+            match=r"v = .* of strip\(rows=5, beta=1\).*; supported: 0.02 <= v < 1$",
         ):
             steady_state(v, lattice=lat)
-        with pytest.raises(ValueError, match=r"v = .* outside the supported range"):
+        with pytest.raises(ValueError, match=r"v = .* supported: 0.02 <= v < 1$"):
             atlas.profile(v, [0.0], lattice=lat)
     with pytest.raises(ValueError, match=r"strip beta must be finite and > 0"):
         strip(3, beta=0.0)
-    with pytest.raises(ValueError, match=r"unknown keys \['gamma'\] for the strip"):
+    with pytest.raises(
+        ValueError, match=r"unknown keys \['gamma'\] for strip \(valid: name, rows, beta"
+    ):
         lattice_from_mapping({"name": "strip", "rows": 3, "gamma": 0.1})
-    with pytest.raises(ValueError, match=r"the strip needs rows"):
+    with pytest.raises(ValueError, match=r"strip needs rows \(rows must be an integer"):
         lattice_from_mapping({"name": "strip"})
-    with pytest.raises(ValueError, match=r"lattice name must be one of \('chain', 'strip'\)"):
+    with pytest.raises(ValueError, match=r"lattice name must be one of \['chain', 'strip'\]"):
         lattice_from_mapping({"name": "square"})
-    with pytest.raises(ValueError, match=r"row must be an integer with 1 <= row <= rows = 5"):
+    with pytest.raises(
+        ValueError, match=r"component must be one of \['row1', .*'row5'\] or a position 1...5"
+    ):
         strip_row(0.5, 6, lat)
     assert isinstance(Strip(rows=3), atlas.Lattice)
 

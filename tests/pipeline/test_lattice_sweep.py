@@ -1,7 +1,8 @@
 """The lattice in the configuration and as a swept dimension.
 
-Checked: the [lattice] table (defaults, round trip, the speed grid in units of c), the stages'
-refusal of a swept configuration, the cubes' lattice attributes, and a small sweep
+Checked: the [lattice] table (defaults, round trip, each lattice's default speed grid, speeds in
+units of v_c everywhere), the stages' refusal of a swept configuration, the cubes' lattice
+attributes, and a small sweep
 (pipelines.lattice_sweep on a coarse grid): its gamma = 0 point reproduces the default scalars
 (brittle threshold 0.2741371, G/G0 minimum at 0.380303) and the default lattice's profile data
 bit for bit, and its other points agree with direct API calls.
@@ -49,8 +50,10 @@ def _default():
 
 
 def _with(**lattice):
+    """The default configuration on another lattice, with that lattice's default speed grid."""
     m = _default().to_mapping()
     m["lattice"] = lattice
+    del m["grid"]["v"]
     return config_from_mapping(m)
 
 
@@ -64,18 +67,33 @@ def test_default_lattice_and_round_trip():
         assert again == c and again.sha256 == c.sha256
 
 
-def test_speed_grid_in_units_of_c():
+def test_default_speed_grid_scales_with_c():
     base = _default()
-    # Slepyan's chain: the grid itself (same array, bit for bit)
+    # Slepyan's chain: the default grid 0.02, 0.021, ..., 0.98 (the same array, bit for bit)
     assert np.array_equal(_with(gamma=0.0, beta=1.0).v, base.v)
+    assert base.to_mapping()["grid"]["v"] == {"start": 0.02, "stop": 0.98, "step": 0.001}
     for lat in (chain(0.25, 1.0), chain(-0.2, 1.0), chain(0.0, 3.0)):
         cfg = _with(gamma=lat.gamma, beta=lat.beta)
-        assert cfg.lattice == lat
-        np.testing.assert_array_equal(cfg.v, base.v * lat.c)
+        assert cfg.lattice == lat and cfg.speed_grid_default
+        # the same fractions of c as before speeds were v/v_c everywhere, to the grids' 1e-12
+        np.testing.assert_allclose(cfg.v, base.v * lat.c, rtol=0, atol=1e-12)
         lat.check_speeds(cfg.v)  # every speed in 0.02 c <= v < c
     # the windows v tau must fit the samples with the larger absolute speeds of c > 1
     with pytest.raises(ValueError, match=r"numerics\.ahead_extent must be >="):
         _with(gamma=3.0)  # c = 3.61: v_max tau_max = 0.98 * 3.61 * 10 = 35.3 > 40 - 10
+
+
+def test_a_given_speed_grid_is_in_units_of_v_c():
+    """The same numbers given to the API and to the configuration mean the same crack: a
+    grid.v is v/v_c for every lattice (it once meant v/c off Slepyan's chain)."""
+    m = _default().to_mapping()
+    m["grid"]["v"] = {"values": [0.3, 1.2]}
+    m["lattice"] = {"name": "chain", "gamma": 0.25, "beta": 1.0}  # c = sqrt(2)
+    cfg = config_from_mapping(m)
+    np.testing.assert_array_equal(cfg.v, [0.3, 1.2])
+    m["grid"]["v"] = {"values": [0.3, 1.5]}
+    with pytest.raises(ValueError, match=r"grid\.v = 1\.5 is at or above the top speed 1\.414"):
+        config_from_mapping(m)
 
 
 def test_sweep_points():
@@ -84,7 +102,7 @@ def test_sweep_points():
     pts = cfg.lattice_points()
     assert [x for x, _ in pts] == [-0.1, 0.0, 0.3]
     assert [p.lattice for _, p in pts] == [chain(-0.1), CHAIN, chain(0.3)]
-    assert pts[1][1].title == cfg.title  # the Slepyan point is titled as the default atlas
+    assert pts[1][1].title == f"{cfg.title} [chain(gamma=0, beta=1)]"
     with pytest.raises(ValueError, match=r"lattice\.gamma is a grid \(a swept lattice\)"):
         cfg.require_single_lattice()
 

@@ -102,3 +102,43 @@ def test_one_row_strip_cube_is_the_chain(tmp_path):
     np.testing.assert_allclose(
         prof.energy_ratio.values, atlas.energy_ratio(prof.v.values), rtol=1e-12
     )
+
+
+def test_cubes_carry_their_lattice_and_refuse_another(strip3, tmp_path):
+    """atlas_lattice holds the lattice's mapping (read back by lattice_from_mapping); v_over_c
+    rides along v; read_cube refuses the cube under a configuration of another lattice (an
+    incubation cube once got built silently from another lattice's profiles.nc), and a
+    criterion stage run on such a configuration stops at its input."""
+    import json
+
+    from atlas.cubes.io import CubeError, read_cube
+    from atlas.pipeline.config import load_config
+    from atlas.pipeline.runner import default_config_path
+
+    ds = xr.load_dataset(strip3 / "profiles.nc")
+    assert atlas.lattice_from_mapping(json.loads(ds.attrs["atlas_lattice"])) == strip(3)
+    np.testing.assert_array_equal(ds["v_over_c"].values, ds["v"].values / 1.0)
+    f = tmp_path / "strip5.toml"
+    f.write_text(CONFIG.format(rows=5))
+    other = load_config(f, default=default_config_path())
+    with pytest.raises(
+        CubeError,
+        match=r"built for the lattice strip\(rows=3, beta=1\), the "
+        r"configuration has strip\(rows=5, beta=1\)",
+    ):
+        read_cube(strip3 / "profiles.nc", "profiles", config=other)
+    # the configuration it was built with reads it
+    f.write_text(CONFIG.format(rows=3))
+    read_cube(
+        strip3 / "profiles.nc", "profiles", config=load_config(f, default=default_config_path())
+    )
+    # a stage on the other lattice refuses the stale input cube: exit 1, one line, nothing written
+    f.write_text(CONFIG.format(rows=5))
+    err = io.StringIO()
+    before = (strip3 / "incubation.nc").read_bytes()
+    with contextlib.redirect_stderr(err):
+        status = cli.main(
+            ["stage", "incubation", "--config", str(f), "--output-dir", str(strip3), "--serial"]
+        )
+    assert status != 0 and "built for the lattice strip(rows=3" in err.getvalue()
+    assert (strip3 / "incubation.nc").read_bytes() == before

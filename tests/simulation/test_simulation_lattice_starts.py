@@ -57,7 +57,6 @@ def test_default_steady_start_is_todays(lattice, v):
         for a, b in zip(ref, got, strict=True):
             np.testing.assert_array_equal(a, b)  # bit-identical
     past = steady_past(v, 1.3, 100, **kw)
-    assert past.profile is profile  # the chain's own profile function, as before
     eta = np.arange(400) - 100 + 0.5 + 2.0 * v
     np.testing.assert_array_equal(past(-2.0, 400), 1.3 * profile(v, eta))
 

@@ -142,8 +142,8 @@ def test_refusal_below_min_speed_is_immediate():
             for v in BELOW:
                 with pytest.raises(
                     ValueError,
-                    match=r"\bv = .* below the lowest supported "
-                    r"speed MIN_SPEED = 0\.005",
+                    match=r"\bv = .* below the low-speed limit 0\.005 of "
+                    r"chain\(gamma=0, beta=1\)",
                 ) as info:
                     fn(v)
                 assert "0.005 <= v < 1" in str(info.value), name
@@ -164,8 +164,8 @@ def test_config_refuses_below_min_speed():
     t0 = time.perf_counter()
     with pytest.raises(
         ValueError,
-        match=r"grid\.v: values must be >= MIN_SPEED = 0\.005; "
-        r"got 0\.001",
+        match=r"grid\.v = 0\.001 is below the low-speed limit 0\.005 of "
+        r"chain\(gamma=0, beta=1\)",
     ):
         config_from_mapping({"grid": grid, "loads": "all", "numerics": {"chunk_v": 2}})
     assert time.perf_counter() - t0 < 5.0

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 import atlas
 from atlas import AccuracyWarning, Resolution, steady_state
-from atlas.lattices.roots import g, h
+from atlas.lattices.chain import g, h
 from atlas.solver import wiener_hopf as wh
 from atlas.steady.quadrature import kernel_log_modulus, tip_slope_quad
 
@@ -189,15 +189,15 @@ def test_exact_tangency_warns_and_stays_accurate():
 
 
 # ---------------------------------------------------------------------------------------------
-# the solver's numbers frozen before the low-speed / lattice refactors
+# the solver's numbers frozen (regenerated once for the lattice protocol's general path)
 # ---------------------------------------------------------------------------------------------
 REFERENCE = np.load(Path(__file__).parents[1] / "data" / "solver_reference.npz")
 
 
 @pytest.mark.parametrize("i", range(REFERENCE["v"].size))
 def test_frozen_reference(i):
-    """w, W, tip slope, B, C, G/G0 (both routes) and the waves equal the values the solver gave
-    at commit 04d3708 (tests/data/make_solver_reference.py) to 1e-12 relative to max(1, |x|).
+    """w, W, tip slope, B, C, G/G0 (both routes) and the waves equal the frozen values
+    (tests/data/make_solver_reference.py) to 1e-12 relative to max(1, |x|).
 
     The refactors are meant to reorganise the same arithmetic, so the agreement is at rounding
     level (measured 0 or a few 1e-15); 1e-12 still catches any change of method, grid or
@@ -247,7 +247,7 @@ def _steps(v):
     B, C, L0p0 = wh.far_field_step(kr, split)
     tip = wh.tip_slope_step(kr, grid, model, sigma0_rho)
     U_sub, near = wh.subtraction_step(U, grid, poles + quasi, B, C, res)
-    bumps, U_reg = wh.jump_iteration_step(v, U_sub, near, grid, poles, quasi, B, C, tip, res)
+    bumps, U_reg, _ = wh.jump_iteration_step(kr, U_sub, near, grid, poles, quasi, B, C, tip, res)
     inv = wh.inversion_step(U_reg, grid, res)
     return dict(
         kr=kr,
@@ -306,7 +306,8 @@ def test_log_S_step_against_its_definition(v):
     )
     lt = lt + sum(
         ej * (2.0 * np.log(np.abs(x * x - z * z)) - 2.0 * np.log1p(x * x))
-        for z, ej in zip(kr.cplx.z, kr.cplx.e, strict=True)
+        for z, ej, im in zip(kr.cplx.z, kr.cplx.e, kr.cplx.imaginary, strict=True)
+        if not im
     )
     np.testing.assert_allclose(st["log_S"][idx], kernel_log_modulus(x, v) - lt, rtol=0, atol=1e-10)
     np.testing.assert_array_equal(st["log_S"], st["log_S"][::-1])  # even
@@ -349,7 +350,7 @@ def test_cauchy_split_factors_the_kernel(v):
     idx = np.linspace(0, grid.n // 2 - 1, 300).astype(int)
     x = grid.xi[idx]
     L0p = np.exp(split.log_plus_grid[idx]) * st["Tp"][idx]
-    L0m = np.exp(split.log_minus_grid()[idx] + wh._log_T_minus(x, kr.r, kr.e, kr.side, kr.cplx))
+    L0m = np.exp(split.log_minus_grid()[idx] + wh._log_T_minus(x, kr))
     L0 = np.sign(h(x, v) * g(x, v)) * np.exp(kernel_log_modulus(x, v))
     np.testing.assert_allclose(L0p * L0m, L0, rtol=1e-10)
     # and the interpolated point values agree with the grid where they coincide
@@ -421,30 +422,30 @@ def test_subtraction_and_jump_steps_regularise_U(v):
 # ---------------------------------------------------------------------------------------------
 # the grid rules of chain(gamma, beta) (CHAIN_FAMILY_*_FACTOR; docs/notes/sweepfast.md)
 # ---------------------------------------------------------------------------------------------
-def test_chain_family_period_rule_halves_the_grid_within_the_contract(monkeypatch):
-    from atlas.lattices.chain import lattice_from_mapping
+def test_chain_family_period_rule_halves_the_grid_within_the_contract():
+    from atlas.lattices.chain import chain
 
-    lat = lattice_from_mapping({"name": "chain", "gamma": -0.2, "beta": 1.0})
+    lat = chain(-0.2, 1.0)
     v = 0.03 * lat.c  # d = 0.33: 40 + 40/d = 161 -> period 256; 40 + 24/d = 113 -> 128
     res = wh.DEFAULT_RESOLUTION
     kr = wh.kernel_roots_step(v, res, lat)
     short = wh.grid_step(kr, res)
     eta = np.linspace(-20.0, 40.0, 1921)
     w_short = wh._steady_state_cached(v, res, lat).w(eta)
-    with monkeypatch.context() as m:
-        m.setattr(wh, "CHAIN_FAMILY_DECAY_FACTOR", 1.0)
-        long = wh.grid_step(kr, res)
-        w_long = wh._steady_state_cached.__wrapped__(v, res, lat).w(eta)
+
+    class Unhinted(type(lat)):  # the same chain without its measured grid rules
+        name = "chain_unhinted"
+
+        def grid_hints(self, v):
+            return {}
+
+    plain = Unhinted(-0.2, 1.0)
+    long = wh.grid_step(wh.kernel_roots_step(v, res, plain), res)
+    w_long = wh._steady_state_cached(v, res, plain).w(eta)
     assert (short.period, long.period) == (128.0, 256.0) and long.n == 2 * short.n
     # the aliasing of the shorter period is bounded by e^{-12} ~ 6e-6 at d = 0.33 (ln S decays
     # like e^{-d|eta|}; amplitude ~ 1e-5 measured: 2.7e-11); 1e-9 leaves margin below the 1e-6
     # contract and fails if the shorter period aliased visibly
     assert np.max(np.abs(w_short - w_long)) < 1e-9
-    # Slepyan's chain keeps its rule (its numbers are frozen): factor 1 whatever the constant
-    kr0 = wh.kernel_roots_step(0.05, res)
-    g0 = wh.grid_step(kr0, res)
-    with monkeypatch.context() as m:
-        m.setattr(wh, "CHAIN_FAMILY_DECAY_FACTOR", 0.01)
-        m.setattr(wh, "CHAIN_FAMILY_XI_MIN_FACTOR", 0.01)
-        g1 = wh.grid_step(kr0, res)
-    assert (g1.deta, g1.period, g1.n) == (g0.deta, g0.period, g0.n)
+    # Slepyan's chain keeps the solver's own rule: no hints
+    assert atlas.chain().grid_hints(0.05) == {}

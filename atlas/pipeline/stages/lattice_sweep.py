@@ -1,15 +1,17 @@
 """A lattice parameter as a swept dimension: one cube set per lattice point and
 the summary ``lattice_sweep.nc``.
 
-A configuration whose ``[lattice]`` gives ``gamma`` or ``beta`` as a grid table (``{start, stop,
-step}`` or ``{values = [...]}``; ``atlas.pipeline.config``) is run point by point: every point is an
-ordinary configuration with one lattice (``AtlasConfig.lattice_points``), its cubes (profiles, each
+A configuration whose ``[lattice]`` gives one numeric parameter (chain: ``gamma`` or ``beta``;
+strip: ``rows`` or ``beta``; any lattice's) as a grid table (``{start, stop, step}`` or ``{values =
+[...]}``; ``atlas.pipeline.config``) is run point by point: every point is an ordinary
+configuration with one lattice (``AtlasConfig.lattice_points``), its cubes (profiles, each
 configured criterion, admissibility) written by the ordinary stages to
 ``<output_dir>/lattice-<param>=<value>/`` (e.g. ``lattice-gamma=0.25/profiles.nc``), each cube
-carrying ``lattice_name``, ``lattice_gamma``, ``lattice_beta``, ``lattice_c`` and the lattice in its
-stored configuration and history. Why not one cube with a lattice dimension: every stage, reader and
-figure keeps its layout; one point can be recomputed alone; the speed grid differs per point (grid.v
-is in units of c, the cube's v is absolute); the default run is unchanged.
+carrying the lattice's identity ``atlas_lattice`` (``Lattice.cube_attributes``) and the lattice in
+its stored configuration and history. Why not one cube with a lattice dimension: every stage,
+reader and figure keeps its layout; one point can be recomputed alone; the speed grid differs per
+point (without a [grid.v], each lattice's default covering its supported range); the default run
+is unchanged.
 
 ``lattice_sweep.nc`` (dimension ``gamma`` or ``beta``; CF-1.8) gathers per point, from the
 point's cubes (refinements re-solve the Wiener-Hopf problem only at the few speeds brentq asks):
@@ -23,8 +25,8 @@ point's cubes (refinements re-solve the Wiener-Hopf problem only at the few spee
   a bounded minimisation of the closed form within one grid step either side (xatol 1e-9);
 - ``incubation_v_min(tau_sel)``: admissibility.nc ``v_min_incubation`` at tau = 1 and 5
   (grid-limited: the smallest admissible grid speed; +inf if none);
-- ``lattice_c``: the long-wave speed c = sqrt(1 + 4 gamma); speeds are absolute (units of
-  sqrt(k/M)); divide by c for v/c.
+- ``lattice_c``: the lattice's reference speed c (chain: sqrt(1 + 4 gamma)); speeds are v/v_c
+  (units of sqrt(k/M)); divide by c for v/c.
 
 Units: speeds in sqrt(k/M) (v_c of the nearest springs), tau in 1/v_c.
 """
@@ -57,13 +59,12 @@ __all__ = [
 NAME = "lattice_sweep"
 #: the IT incubation times of the summary (units of 1/v_c)
 TAU_SELECTED = (1.0, 5.0)
-PARAMETER_TEXT = {
-    "gamma": (
-        "next-nearest-neighbour stiffness gamma over the nearest-neighbour stiffness k",
-        "stable for gamma > -1/4",
-    ),
-    "beta": ("substrate bond stiffness beta over the nearest-neighbour stiffness k", "beta > 0"),
-}
+
+
+def _parameter_text(lattice, key: str) -> tuple[str, str]:
+    """(long_name, valid range) of the swept parameter, from the lattice's declaration."""
+    valid = getattr(lattice, "parameter_text", {}).get(key, "")
+    return f"lattice parameter {key} of {lattice.name}", valid
 
 
 def point_dir(output_dir, key: str, value: float) -> Path:
@@ -89,8 +90,9 @@ def run_points(config, output_dir, ex, *, force: bool = False, verbose: bool = T
     key = config.swept_parameter
     if key is None:
         raise ValueError(
-            "the configuration sweeps no lattice parameter: give [lattice] gamma or "
-            "beta as a grid table {start, stop, step} or {values = [...]}"
+            "the configuration sweeps no lattice parameter: give one numeric parameter "
+            "of [lattice] (e.g. gamma or beta) as a grid table {start, stop, step} or "
+            "{values = [...]}"
         )
     out = []
     for value, cfg in config.lattice_points():
@@ -175,7 +177,7 @@ def point_scalars(config, profiles: xr.Dataset, admissibility: xr.Dataset | None
 
 
 _VARIABLES = {
-    "lattice_c": ("long-wave speed c = sqrt(1 + 4 gamma) of the lattice", "sqrt(k/M)"),
+    "lattice_c": ("reference long-wave speed c of the lattice", "sqrt(k/M)"),
     "brittle_v_min": (
         "lowest brittle-admissible crack speed (refined where the tip slope or the "
         "peak ahead changes sign; +inf if none)",
@@ -203,7 +205,7 @@ def build(config, points: list, rows: list[dict]) -> xr.Dataset:
     """The ``lattice_sweep`` Dataset from the per-point scalars ``rows`` (CF-1.8)."""
     key = config.swept_parameter
     values = np.array([p[0] for p in points], dtype=float)
-    long_name, valid = PARAMETER_TEXT[key]
+    long_name, valid = _parameter_text(config.lattice, key)
     ds = xr.Dataset()
     ds = ds.assign_coords(
         {
@@ -223,7 +225,6 @@ def build(config, points: list, rows: list[dict]) -> xr.Dataset:
         if name == "brittle_interval_count":
             arr = arr.astype(np.int64)
         ds[name] = xr.Variable(dims, arr, {"long_name": text, "units": units})
-    other = "beta" if key == "gamma" else "gamma"
     history = [history_line(NAME, config, f"{values.size} lattice points")]
     ds.attrs = {
         "Conventions": md.CONVENTIONS,
@@ -240,7 +241,9 @@ def build(config, points: list, rows: list[dict]) -> xr.Dataset:
         "atlas_config_sha256": config.sha256,
         "lattice_name": config.lattice.name,
         "lattice_swept_parameter": key,
-        f"lattice_{other}": float(getattr(config.lattice, other)),
+        **{
+            f"lattice_{name}": val for name, val in config.lattice.parameters.items() if name != key
+        },
         "lattice_point_directories": json.dumps([p[2].name for p in points]),
     }
     return ds

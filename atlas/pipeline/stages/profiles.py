@@ -19,7 +19,8 @@ import numpy as np
 from atlas.core.parallel import concat_chunks, map_speeds
 from atlas.cubes.io import make_cube
 from atlas.cubes.schema import LINK_VARIABLE
-from atlas.lattices.chain import CHAIN, Lattice
+from atlas.lattices.base import Lattice
+from atlas.lattices.chain import CHAIN
 from atlas.links.strength import link_strength_rows
 from atlas.solver.wiener_hopf import DEFAULT_RESOLUTION
 from atlas.steady.energy import energy_ratio
