@@ -73,6 +73,13 @@ def _api(call: Callable[[], object]) -> Callable[[Path], tuple[None, str]]:
     return run
 
 
+def _banded():
+    """The test-only lattice with a forbidden band (tests/lattices/banded_lattice.py)."""
+    from atlas.lattices.registry import get_lattice_class
+
+    return get_lattice_class(f"{ROOT / 'tests' / 'lattices' / 'banded_lattice.py'}:BandedChain")()
+
+
 def _tiny(tmp: Path) -> tuple[Path, Path]:
     from tests.pipeline.test_pipeline import tiny_atlas
 
@@ -551,6 +558,15 @@ CASES = [
         _api(lambda: atlas.force_ratio(0.8, lattice=atlas.chain(-0.1, 2.0))),
         r"v = 0\.8 is at or above the top speed 0\.7745966692 of chain\(gamma=-0\.1, beta=2\) "
         r"\(no steady state at or above the long-wave speed c",
+    ),
+    Case(
+        "Python API",
+        "a speed in a band without a steady state",
+        "`atlas.steady_state(0.42, lattice=BandedChain())` (tests/lattices/banded_lattice.py: "
+        "a plug-in with the band (0.4, 0.45))",
+        _api(lambda: atlas.steady_state(0.42, lattice=_banded())),
+        r"v = 0\.42 lies in the band test band \(0\.4, 0\.45\) of banded_chain\(gamma=0, "
+        r"beta=1\) where no steady state exists \(declared for the test: no steady state\)",
     ),
     Case(
         "Python API",

@@ -45,6 +45,7 @@ SCALES = (
     (r"link_strength_needed", "u_s (rho* = u_h/u_s, the link strength over the bonds')"),
     (r"tau|D|tau_star|D_star|D_upper|D_star_.*|tau_star_.*", _TIME),
     (r"v|v_min.*|.*_interval_(lo|hi)", "v_c"),
+    (r"v_over_c", "c (the lattice's reference speed, global attribute lattice_c)"),
     (r"eta|eta_ahead|w_integral_ahead", "lattice spacings"),
     (r"wave_number_.*|tip_slope|far_field_slope", "1/spacing (per lattice spacing)"),
     (r"w|w_ahead|peak_ahead|wave_amplitude_.*|w_error_estimate|remainder_bound", "u0"),

@@ -234,7 +234,9 @@ def make_cube(
         attributes prefixed ``numerics_``.
     """
     # configurations without criteria (the time-domain campaigns) use the built-in ones
-    tables = _tables(stage, getattr(config, "cube_criteria", None))
+    tables = _tables(
+        stage, getattr(config, "cube_criteria", None), getattr(config, "lattice", None)
+    )
     schema = {"coords": tables.coords, "variables": tables.variables}
     missing = [
         n for n in (*schema["coords"], *schema["variables"]) if n not in {**coords, **variables}
@@ -367,9 +369,9 @@ def write_cube(ds: xr.Dataset, path: str | Path, *, chunk_v: int = 32) -> Path:
     return atomic_write(path, data)
 
 
-def _tables(stage: str, criteria) -> md.StageTables:
+def _tables(stage: str, criteria, lattice=None) -> md.StageTables:
     try:
-        return md.stage_tables(stage, criteria)
+        return md.stage_tables(stage, criteria, lattice)
     except ValueError as exc:
         raise CubeError(str(exc)) from None
 
@@ -381,7 +383,7 @@ def check_schema(ds: xr.Dataset, stage: str, *, source: str, criteria=None) -> N
     """
     if criteria is None:
         criteria = stored_criteria(ds)
-    tables = _tables(stage, criteria)
+    tables = _tables(stage, criteria, _stored_lattice(ds))
     for table in (tables.coords, tables.variables):
         for name, dims in table.items():
             if name not in ds.variables:
@@ -484,6 +486,18 @@ def read_cube(
                     f"{list(config.loads)}; rerun stage {stage!r}"
                 )
     return ds
+
+
+def _stored_lattice(ds: xr.Dataset):
+    """The lattice of a cube (its atlas_lattice attribute; None if absent or not readable here,
+    e.g. a plug-in lattice not registered in this process)."""
+    stored = ds.attrs.get("atlas_lattice")
+    if stored is None:
+        return None
+    try:
+        return lattice_from_json(stored)
+    except ValueError:
+        return None
 
 
 def _check_lattice(ds: xr.Dataset, path: Path, stage: str, lattice) -> None:

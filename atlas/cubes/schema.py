@@ -108,6 +108,16 @@ _COORDS = {
         "W are stored for the criteria stages",
     ),
 }
+#: the dimension of the load components of a lattice with several forces (Lattice.load_components,
+#: e.g. one force per chain): the profiles' force_ratio and the criteria's force carry it last
+LOAD_COMPONENT = "load_component"
+_COORDS[LOAD_COMPONENT] = _var(
+    "load component",
+    "which of the lattice's forces (Lattice.load_components, e.g. one per chain); the force "
+    "relations of every load case give one value per component",
+    kind="label",
+    units="",
+)
 #: the auxiliary coordinate every cube on a lattice carries along v (atlas.cubes.io.make_cube)
 V_OVER_C = "v_over_c"
 _COORDS[V_OVER_C] = _var(
@@ -157,6 +167,13 @@ _STAGE_VARS = {
         "peak_ahead": _var(
             "peak displacement ahead of the tip",
             "sup of w = u/u0 over eta > 0, far-field radiated waves included",
+        ),
+        "steady_state_exists": _var(
+            "steady state exists",
+            "1 where the lattice has a steady state at this speed, 0 in a band of its speed axis "
+            "where none exists (Lattice.speed_bands: the kernel's index is not zero); there the "
+            "profile quantities are NaN and every criterion's admissible is 0",
+            kind=_MASK,
         ),
         "brittle_admissible": _var(
             "ideally brittle admissibility",
@@ -226,6 +243,7 @@ _SCHEMA = {
             "force_ratio": ("v", "load"),
             "tip_slope": ("v",),
             "peak_ahead": ("v",),
+            "steady_state_exists": ("v",),
             "brittle_admissible": ("v",),
             "far_field_slope": ("v",),
             "w_error_estimate": ("v",),
@@ -494,13 +512,41 @@ def stage_criteria_default() -> tuple:
     return tuple(get_criterion(n) for n in default_criteria())
 
 
-def stage_tables(stage: str, criteria: Sequence | None = None) -> StageTables:
-    """Schema and metadata of the cube of ``stage``.
+def stage_tables(stage: str, criteria: Sequence | None = None, lattice=None) -> StageTables:
+    """Schema and metadata of the cube of ``stage`` (``lattice``: the cube's lattice, whose
+    load components, if several, add a dimension; see ``with_load_components``).
 
     ``criteria`` are the configured criteria (``AtlasConfig.cube_criteria``; default: the
     built-in ones with cubes): they define the admissibility cube, and a criterion stage is
     looked up among them first, then among the registered criteria.
     """
+    tables = with_load_components(_stage_tables(stage, criteria), lattice)
+    if V_OVER_C in tables.entries:
+        return tables
+    # every cube on a lattice carries v_over_c along v (atlas.cubes.io.make_cube)
+    return StageTables(
+        tables.coords, tables.variables, {**tables.entries, V_OVER_C: V_OVER_C_ENTRY}
+    )
+
+
+def with_load_components(tables: StageTables, lattice) -> StageTables:
+    """``tables`` for a lattice with several forces (``lattice.load_components``): every
+    variable over ``load`` gets the dimension ``load_component`` after it."""
+    comps = getattr(lattice, "load_components", ())
+    if not comps:
+        return tables
+    variables = {
+        name: (*dims, LOAD_COMPONENT) if dims and dims[-1] == "load" else dims
+        for name, dims in tables.variables.items()
+    }
+    if variables == dict(tables.variables):
+        return tables
+    coords = {**tables.coords, LOAD_COMPONENT: (LOAD_COMPONENT,)}
+    entries = {**tables.entries, LOAD_COMPONENT: _COORDS[LOAD_COMPONENT]}
+    return StageTables(coords, variables, entries)
+
+
+def _stage_tables(stage: str, criteria: Sequence | None) -> StageTables:
     if stage in _SCHEMA:
         sch = _SCHEMA[stage]
         return StageTables(sch["coords"], sch["variables"], VARIABLES[stage])

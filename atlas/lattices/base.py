@@ -446,8 +446,10 @@ class Lattice:
     def from_mapping(cls, mapping) -> Lattice:
         """The inverse of ``to_mapping`` (validated; missing parameters take their defaults,
         unknown keys are refused naming the valid ones)."""
-        from atlas.lattices.registry import check_keys
+        from atlas.lattices.registry import check_keys  # lazy: the registry imports this module
 
+        if isinstance(mapping, dict) and mapping.get("name", cls.name) != cls.name:
+            raise ValueError(f"lattice name {mapping.get('name')!r} is not {cls.name!r}")
         check_keys(cls, mapping)
         return cls(**{k: val for k, val in mapping.items() if k != "name"})
 

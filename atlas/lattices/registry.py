@@ -168,12 +168,10 @@ def _others_text(name: str) -> str:
 
 
 def check_keys(cls: type[Lattice], mapping) -> None:
-    """A mapping for ``cls``: a dict whose name (if given) is cls.name and whose keys are
-    among name and its parameters (unknown keys named with every valid one)."""
+    """A mapping of parameters for ``cls`` (a "name" key, if any, is the caller's): keys among
+    its parameters (unknown keys named with every valid one), the required ones present."""
     if not isinstance(mapping, dict):
         raise ValueError(f"lattice must be a table {{name = ..., parameters}}; got {mapping!r}")
-    if mapping.get("name", cls.name) != cls.name:
-        raise ValueError(f"lattice name {mapping.get('name')!r} is not {cls.name!r}")
     valid = ("name", *cls.parameter_names())
     unknown = sorted(set(mapping) - set(valid))
     if unknown:
@@ -199,8 +197,10 @@ def lattice_from_mapping(mapping) -> Lattice:
             f'lattice must be a table {{name = ..., parameters}} (e.g. name = "chain", '
             f"gamma, beta); got {mapping!r}"
         )
-    cls = get_lattice_class(mapping.get("name", "chain"))
-    return cls.from_mapping({k: v for k, v in mapping.items()})
+    cls = get_lattice_class(mapping.get("name", "chain"))  # a name or a plug-in spec
+    params = {k: v for k, v in mapping.items() if k != "name"}
+    check_keys(cls, params)
+    return cls(**params)
 
 
 def lattice_from_json(text: str) -> Lattice:

@@ -50,6 +50,7 @@ def synthetic_profiles(cfg, seed=0):
         "tip_slope": rng.normal(size=nv),
         "peak_ahead": rng.uniform(0, 2, nv),
         "brittle_admissible": rng.uniform(size=nv) > 0.5,
+        "steady_state_exists": np.ones(nv, dtype=bool),
         "far_field_slope": rng.uniform(size=nv),
         "w_error_estimate": rng.uniform(size=nv),
         "w_ahead": rng.normal(size=(nv, cfg.eta_ahead.size)),

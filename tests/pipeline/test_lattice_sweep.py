@@ -75,8 +75,9 @@ def test_default_speed_grid_scales_with_c():
     for lat in (chain(0.25, 1.0), chain(-0.2, 1.0), chain(0.0, 3.0)):
         cfg = _with(gamma=lat.gamma, beta=lat.beta)
         assert cfg.lattice == lat and cfg.speed_grid_default
-        # the same fractions of c as before speeds were v/v_c everywhere, to the grids' 1e-12
-        np.testing.assert_allclose(cfg.v, base.v * lat.c, rtol=0, atol=1e-12)
+        # the same fractions of c as before speeds were v/v_c everywhere: the grids' 12-decimal
+        # rounding of the ends and of every point, 5e-13 each
+        np.testing.assert_allclose(cfg.v, base.v * lat.c, rtol=0, atol=2e-12)
         lat.check_speeds(cfg.v)  # every speed in 0.02 c <= v < c
     # the windows v tau must fit the samples with the larger absolute speeds of c > 1
     with pytest.raises(ValueError, match=r"numerics\.ahead_extent must be >="):

@@ -33,7 +33,7 @@ import numpy as np
 from atlas.core.parallel import map_speeds
 from atlas.criteria.base import Criterion, Evaluation, force_from_ratio, opening_from_ratio
 from atlas.cubes.io import ahead_step, make_cube, sample_arrays, samples_from_rows
-from atlas.cubes.schema import LINK_VARIABLE, has_link_functional
+from atlas.cubes.schema import LINK_VARIABLE, LOAD_COMPONENT, has_link_functional
 from atlas.links.strength import link_strength_rows
 
 __all__ = ["INPUTS", "build", "check_evaluation", "compute_chunk", "evaluate_speeds"]
@@ -85,10 +85,31 @@ def check_evaluation(crit: Criterion, v: float, result, shape: tuple[int, ...]) 
     return Evaluation(ratio=ratio, admissible=admissible, extras=extras)
 
 
+def _no_steady_state(crit: Criterion, shape: tuple[int, ...]) -> Evaluation:
+    """What the cube holds at a speed where no steady state exists: ratio NaN, not
+    admissible, extras NaN (masks False, counts 0)."""
+    extras = {}
+    for name, extra in crit.extra_variables.items():
+        want = tuple(shape[crit.parameter_names.index(d)] for d in extra.dims[1:])
+        if extra.kind == "mask":
+            extras[name] = np.zeros(want, dtype=bool)
+        elif extra.kind == "count":
+            extras[name] = np.zeros(want, dtype=np.int64)
+        else:
+            extras[name] = np.full(want, np.nan)
+    return Evaluation(np.full(shape, np.nan), np.zeros(shape, dtype=bool), extras)
+
+
 def evaluate_speeds(crit: Criterion, samples, grid: dict[str, np.ndarray]) -> dict:
-    """``evaluate`` at each speed's samples, checked; arrays with speeds on the first axis."""
+    """``evaluate`` at each speed's samples, checked; arrays with speeds on the first axis.
+    A sample of None stands for a speed where no steady state exists (``_no_steady_state``)."""
     shape = tuple(len(g) for g in grid.values())
-    results = [check_evaluation(crit, s.v, crit.evaluate(s, grid), shape) for s in samples]
+    results = [
+        _no_steady_state(crit, shape)
+        if s is None
+        else check_evaluation(crit, s.v, crit.evaluate(s, grid), shape)
+        for s in samples
+    ]
     out = {
         crit.ratio_name: np.stack([r.ratio for r in results]),
         "admissible": np.stack([r.admissible for r in results]),
@@ -111,21 +132,35 @@ def compute_chunk(
     crit: Criterion,
     grid: dict[str, np.ndarray],
     eta=None,
+    exists=None,
 ) -> dict:
     """The criterion on one chunk of speeds, from the rows of the stored samples; with
     ``link_rows`` (``LINK_ROWS`` of the profiles cube) and ``eta`` also its
-    ``link_strength_needed`` (the vectorised ``atlas.links.strength.link_strength_rows``)."""
+    ``link_strength_needed`` (the vectorised ``atlas.links.strength.link_strength_rows``).
+    ``exists``: the profiles' steady_state_exists rows (False: no steady state, nothing is
+    evaluated there)."""
+    exists = np.ones(v.size, dtype=bool) if exists is None else np.asarray(exists, dtype=bool)
     samples = [
         samples_from_rows(
             v[i], w[i], W[i], tip_slope[i], wave_number[i], wave_amplitude[i], remainder[i], step
         )
+        if exists[i]
+        else None
         for i in range(v.size)
     ]
     out = evaluate_speeds(crit, samples, grid)
     if link_rows:
-        out[LINK_VARIABLE] = link_strength_rows(
-            crit, grid, out[crit.ratio_name], v, eta, *link_rows
-        )
+        link = np.full(out[crit.ratio_name].shape, np.nan)
+        if np.any(exists):
+            link[exists] = link_strength_rows(
+                crit,
+                grid,
+                out[crit.ratio_name][exists],
+                v[exists],
+                eta,
+                *(row[exists] for row in link_rows),
+            )
+        out[LINK_VARIABLE] = link
     return out
 
 
@@ -142,9 +177,21 @@ LINK_ROWS = (
 
 
 def _chunk(*args):
-    """``compute_chunk`` with the shared arguments last (the executor's calling convention)."""
-    *rows, step, crit, grid, eta = args
-    return compute_chunk(*rows, step=step, crit=crit, grid=grid, eta=eta)
+    """``compute_chunk`` with the shared arguments last (the executor's calling convention);
+    the last row is the profiles' steady_state_exists."""
+    *rows, exists, step, crit, grid, eta = args
+    return compute_chunk(*rows, step=step, crit=crit, grid=grid, eta=eta, exists=exists)
+
+
+def _force(ratio: np.ndarray, force_ratio: np.ndarray) -> np.ndarray:
+    """F/(k u_s) per load case (``force_from_ratio``), per load component for a lattice with
+    several forces (force_ratio (v, load, component) -> (v, *params, load, component))."""
+    if force_ratio.ndim == 2:
+        return force_from_ratio(ratio, force_ratio)
+    return np.stack(
+        [force_from_ratio(ratio, force_ratio[..., c]) for c in range(force_ratio.shape[-1])],
+        axis=-1,
+    )
 
 
 def build(config, inputs, ex, criterion: Criterion | str, *, links: bool = True):
@@ -156,13 +203,17 @@ def build(config, inputs, ex, criterion: Criterion | str, *, links: bool = True)
     grid = config.parameter_grid(crit)
     step = ahead_step(profiles)
     links = links and has_link_functional(crit)
-    rows = (*sample_arrays(profiles), *((profiles[k].values for k in LINK_ROWS) if links else ()))
+    rows = (
+        *sample_arrays(profiles),
+        *((profiles[k].values for k in LINK_ROWS) if links else ()),
+        profiles["steady_state_exists"].values.astype(bool),
+    )
     eta = profiles["eta"].values if links else None
     data = map_speeds(ex, _chunk, config.chunk_v, rows, (step, crit, grid, eta), desc=crit.name)
     ratio = data[crit.ratio_name]
     if not links and has_link_functional(crit):  # measured without it: NaN, said in numerics
         data[LINK_VARIABLE] = np.full(ratio.shape, np.nan)
-    force_ratio = profiles["force_ratio"].values  # (v, load)
+    force_ratio = profiles["force_ratio"].values  # (v, load) or (v, load, load_component)
     admissible = data["admissible"]
     numerics = {
         "method": crit.numerics_method or f"{type(crit).__module__}.{type(crit).__name__}.evaluate",
@@ -177,13 +228,16 @@ def build(config, inputs, ex, criterion: Criterion | str, *, links: bool = True)
         "chunk_v": config.chunk_v,
     }
     params = ", ".join(crit.parameter_names)
+    coords = {"v": config.v, **grid, "load": list(config.loads)}
+    if LOAD_COMPONENT in profiles.coords:
+        coords[LOAD_COMPONENT] = list(profiles[LOAD_COMPONENT].values)
     return make_cube(
         crit.name,
-        coords={"v": config.v, **grid, "load": list(config.loads)},
+        coords=coords,
         variables={
             **data,
             "opening": opening_from_ratio(ratio),
-            "force": force_from_ratio(ratio, force_ratio),
+            "force": _force(ratio, force_ratio),
         },
         config=config,
         inputs=[profiles],

@@ -18,7 +18,7 @@ import numpy as np
 
 from atlas.core.parallel import concat_chunks, map_speeds
 from atlas.cubes.io import make_cube
-from atlas.cubes.schema import LINK_VARIABLE
+from atlas.cubes.schema import LINK_VARIABLE, LOAD_COMPONENT
 from atlas.lattices.base import Lattice
 from atlas.lattices.chain import CHAIN
 from atlas.links.strength import link_strength_rows
@@ -50,26 +50,82 @@ def compute_chunk(
     lattice: Lattice = CHAIN,
 ) -> dict[str, np.ndarray]:
     """All profile-stage quantities for the speeds ``v`` (first axis of every result), from one
-    Wiener-Hopf solution per speed (``atlas.steady.profile.profile_summary``) of ``lattice``."""
-    summary = profile_summary(
-        v, eta, ahead_step=ahead_step, ahead_extent=ahead_extent, lattice=lattice
-    )
-    out = {_RENAME.get(k, k): np.asarray(val) for k, val in summary.items()}
-    out["energy_ratio"] = gg = energy_ratio(v, lattice)
-    # each load's relation from this G/G0 (atlas.force_ratio would recompute it per load)
+    Wiener-Hopf solution per speed (``atlas.steady.profile.profile_summary``) of ``lattice``.
+
+    Speeds in a band of the lattice where no steady state exists (``Lattice.speed_bands``) are
+    not solved: ``steady_state_exists`` is False there, the profile quantities NaN (waves: none),
+    ``brittle_admissible`` False. A lattice with several forces gives ``force_ratio`` a last
+    axis over its ``load_components``."""
     vv = np.asarray(v, dtype=float)
-    out["force_ratio"] = np.stack([lattice.force_ratio(vv, load, gg) for load in loads], axis=1)
-    # the brittle horizontal links (ratio u_s/u0 = 1): rho* = sup|w(eta+1) - w(eta)|
-    out[LINK_VARIABLE] = link_strength_rows(
-        "brittle",
-        {},
-        np.ones(v.size),
-        v,
-        eta,
-        out["w"],
-        out["far_field_slope"],
-        *(out[k] for pair in _WAVES for k in pair),
-    )
+    exists = np.asarray(lattice.steady_exists(vv), dtype=bool)
+    ve = vv[exists]
+    if ve.size:
+        summary = profile_summary(
+            ve, eta, ahead_step=ahead_step, ahead_extent=ahead_extent, lattice=lattice
+        )
+        part = {_RENAME.get(k, k): np.asarray(val) for k, val in summary.items()}
+        gg = energy_ratio(ve, lattice)
+        part["energy_ratio"] = gg
+        # each load's relation from this G/G0 (atlas.force_ratio would recompute it per load)
+        part["force_ratio"] = np.stack(
+            [lattice.force_ratio(ve, load, gg) for load in loads], axis=1
+        )
+        # the brittle horizontal links (ratio u_s/u0 = 1): rho* = sup|w(eta+1) - w(eta)|
+        part[LINK_VARIABLE] = link_strength_rows(
+            "brittle",
+            {},
+            np.ones(ve.size),
+            ve,
+            eta,
+            part["w"],
+            part["far_field_slope"],
+            *(part[k] for pair in _WAVES for k in pair),
+        )
+    else:
+        part = _empty_part(eta, loads, ahead_step, ahead_extent, lattice)
+    out = {k: _spread(val, exists, k) for k, val in part.items()}
+    out["steady_state_exists"] = exists
+    return out
+
+
+def _spread(values: np.ndarray, exists: np.ndarray, key: str) -> np.ndarray:
+    """Rows of the solved speeds placed among all speeds: NaN where no steady state exists
+    (False for masks, 0 for the wave padding, whose zeros mean "no wave")."""
+    if np.all(exists):
+        return values
+    out_shape = (exists.size, *values.shape[1:])
+    if values.dtype == bool:
+        out = np.zeros(out_shape, dtype=bool)
+    elif key.startswith("wave_"):
+        out = np.zeros(out_shape)
+    else:
+        out = np.full(out_shape, np.nan)
+    out[exists] = values
+    return out
+
+
+def _empty_part(eta, loads, ahead_step, ahead_extent, lattice) -> dict[str, np.ndarray]:
+    """The profile-stage arrays of a chunk with no steady state at all (zero rows)."""
+    n_ahead = round(ahead_extent / ahead_step) + 1
+    comps = len(lattice.load_components)
+    force_shape = (0, len(loads), comps) if comps else (0, len(loads))
+    out = {
+        "w": np.zeros((0, np.size(eta))),
+        "tip_slope": np.zeros(0),
+        "peak_ahead": np.zeros(0),
+        "brittle_admissible": np.zeros(0, dtype=bool),
+        "w_error_estimate": np.zeros(0),
+        "far_field_slope": np.zeros(0),
+        "w_ahead": np.zeros((0, n_ahead)),
+        "w_integral_ahead": np.zeros((0, n_ahead)),
+        "remainder_bound": np.zeros(0),
+        "energy_ratio": np.zeros(0),
+        "force_ratio": np.zeros(force_shape),
+        LINK_VARIABLE: np.zeros(0),
+    }
+    for pair in _WAVES:
+        for k in pair:
+            out[k] = np.zeros((0, 1))
     return out
 
 
@@ -97,7 +153,8 @@ def build(config, inputs, ex):
         join=lambda parts: concat_chunks(_pad_waves(parts)),
     )
     err = data["w_error_estimate"]
-    worst = int(np.argmax(err))
+    solved = np.isfinite(err)  # NaN where no steady state exists
+    worst = int(np.argmax(np.where(solved, err, -np.inf)))
     res = DEFAULT_RESOLUTION
     numerics = {
         "transform": "Wiener-Hopf factorisation L0 = S T, FFT inversion with analytic "
@@ -105,20 +162,26 @@ def build(config, inputs, ex):
         "resolution": ", ".join(f"{k}={getattr(res, k)}" for k in res.__dataclass_fields__),
         "w_error_estimate_max": float(err[worst]),
         "w_error_estimate_max_at_v": float(config.v[worst]),
-        "w_error_estimate_median": float(np.median(err)),
-        "remainder_bound_max": float(np.max(data["remainder_bound"])),
+        "w_error_estimate_median": float(np.median(err[solved])) if np.any(solved) else np.nan,
+        "remainder_bound_max": float(np.nanmax(data["remainder_bound"]))
+        if np.any(solved)
+        else np.nan,
+        "speeds_without_steady_state": int(np.sum(~solved)),
         "ahead_step": config.ahead_step,
         "ahead_extent": config.ahead_extent,
         "chunk_v": config.chunk_v,
     }
+    coords = {
+        "v": config.v,
+        "eta": config.eta,
+        "load": list(config.loads),
+        "eta_ahead": config.eta_ahead,
+    }
+    if lattice.load_components:
+        coords[LOAD_COMPONENT] = list(lattice.load_components)
     return make_cube(
         NAME,
-        coords={
-            "v": config.v,
-            "eta": config.eta,
-            "load": list(config.loads),
-            "eta_ahead": config.eta_ahead,
-        },
+        coords=coords,
         variables=data,
         config=config,
         numerics=numerics,
