@@ -48,7 +48,10 @@ _EXPORTS = {
     "atlas.criteria.intervals": ("admissible_intervals", "v_min"),
     "atlas.criteria.structural_temporal": ("psi_structural", "structural_temporal_admissible"),
     "atlas.criteria.tuler_butcher": ("D_upper",),
-    "atlas.lattices.chain": ("Lattice", "chain"),
+    "atlas.lattices.base": ("Lattice",),
+    "atlas.lattices.chain": ("chain",),
+    "atlas.lattices.registry": ("lattice_from_mapping",),
+    "atlas.lattices.strip": ("strip",),
     "atlas.lattices.roots": ("real_roots",),
     "atlas.links.strength": ("link_strength_needed",),
     "atlas.solver.wiener_hopf": ("AccuracyWarning", "Resolution", "steady_state"),
@@ -62,6 +65,7 @@ _EXPORTS = {
     "atlas.steady.profile": (
         "brittle_admissible",
         "brittle_threshold",
+        "displacement",
         "far_field",
         "peak_ahead",
         "profile",
@@ -74,8 +78,15 @@ _MODULE_OF = {name: module for module, names in _EXPORTS.items() for name in nam
 
 
 def __getattr__(name: str):
+    """A name of the flat API, or ``atlas.<lattice name>``: the class of any registered lattice
+    (atlas.lattices.registry), so ``atlas.double_chain(k2, m2, kappa)`` works for a lattice
+    module that only registers itself."""
     module = _MODULE_OF.get(name)
     if module is None:
+        from atlas.lattices.registry import get_lattice_class, registered  # the registry: lazy
+
+        if not name.startswith("_") and name in registered():
+            return get_lattice_class(name)
         raise AttributeError(f"module 'atlas' has no attribute {name!r}")
     value = getattr(importlib.import_module(module), name)
     globals()[name] = value  # later look-ups skip this function
@@ -115,6 +126,8 @@ __all__ = [
     "LOAD_DESCRIPTIONS",
     "Lattice",
     "chain",
+    "strip",
+    "lattice_from_mapping",
     "MIN_SPEED",
     "RadiatedWaves",
     "Resolution",
@@ -128,6 +141,7 @@ __all__ = [
     "profile",
     "profile_integral",
     "profile_summary",
+    "displacement",
     "radiated_waves",
     "real_roots",
     "SolverError",

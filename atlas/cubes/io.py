@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import json
 import os
 import threading
 from collections.abc import Iterable, Mapping, Sequence
@@ -37,6 +38,8 @@ from atlas.core.files import atomic_write
 from atlas.core.version import __version__
 from atlas.cubes import schema as md
 from atlas.cubes.schema import criteria_from_specs, stored_criteria
+from atlas.lattices.chain import CHAIN
+from atlas.lattices.registry import lattice_from_json, lattice_from_mapping
 
 __all__ = [
     "SAMPLE_VARS",
@@ -292,7 +295,9 @@ def make_cube(
         attributes prefixed ``numerics_``.
     """
     # configurations without criteria (the time-domain campaigns) use the built-in ones
-    tables = _tables(stage, getattr(config, "cube_criteria", None))
+    tables = _tables(
+        stage, getattr(config, "cube_criteria", None), getattr(config, "lattice", None)
+    )
     schema = {"coords": tables.coords, "variables": tables.variables}
     missing = [
         n for n in (*schema["coords"], *schema["variables"]) if n not in {**coords, **variables}
@@ -335,17 +340,15 @@ def make_cube(
         "atlas_config": config.to_json(),
         "atlas_config_sha256": config.sha256,
     }
-    lattice = getattr(config, "lattice", None)  # atlas.lattices.chain.Lattice of an AtlasConfig
+    lattice = getattr(config, "lattice", None)  # atlas.lattices.base.Lattice of an AtlasConfig
     if lattice is not None:
-        attrs.update(
-            lattice_name=lattice.name,
-            lattice_gamma=lattice.gamma,
-            lattice_beta=lattice.beta,
-            lattice_c=lattice.c,
-        )
-        rows = getattr(lattice, "rows", None)  # the strip of N rows (atlas.lattices.strip.Strip)
-        if rows is not None:
-            attrs["lattice_rows"] = int(rows)
+        # the lattice's identity (atlas_lattice: its mapping as JSON, what read_cube checks)
+        attrs.update(lattice.cube_attributes())
+        if "v" in ds.dims:  # speeds are v/v_c; v/c of the lattice's reference speed beside them
+            aux = md.entry_attributes(md.V_OVER_C_ENTRY)
+            aux["comment"] = f"c = {lattice.c!r} (units of v_c) of {lattice.label}"
+            v_c = np.asarray(ds["v"].values, dtype=float) / lattice.c
+            ds = ds.assign_coords({md.V_OVER_C: xr.Variable(("v",), v_c, aux)})
     if stage == md.ADMISSIBILITY:
         attrs["intervals_layout"] = md.INTERVALS_LAYOUT
     for key, val in (numerics or {}).items():
@@ -552,37 +555,24 @@ def _publish_dir(tmp: Path, path: Path) -> None:
     shutil.rmtree(old, ignore_errors=True)
 
 
-def _tables(stage: str, criteria) -> md.StageTables:
+def _tables(stage: str, criteria, lattice=None) -> md.StageTables:
     try:
-        return md.stage_tables(stage, criteria)
+        return md.stage_tables(stage, criteria, lattice)
     except ValueError as exc:
         raise CubeError(str(exc)) from None
 
 
 def stored_lattice(ds: xr.Dataset):
     """The lattice a cube was made on, rebuilt from its attributes: the ``atlas_lattice`` JSON
-    mapping where the cube has one, else the ``lattice`` table of its stored configuration
-    (with ``lattice_rows`` for the strip, whose rows that table lacks); Slepyan's chain for a
-    cube that records neither. Validated by ``atlas.lattices.chain.lattice_from_mapping``
-    (a ``CubeError`` naming the attribute if the record is not a valid lattice)."""
-    import json
-
-    from atlas.lattices.chain import CHAIN, lattice_from_mapping
-
+    mapping where the cube has one, else the ``lattice`` table of its stored configuration;
+    Slepyan's chain for a cube that records neither. Validated by
+    ``atlas.lattices.registry.lattice_from_mapping`` (a ``CubeError`` naming the attribute if
+    the record is not a valid lattice, e.g. a plug-in not registered in this process)."""
     try:
         if "atlas_lattice" in ds.attrs:
-            mapping = json.loads(ds.attrs["atlas_lattice"])
-        else:
-            mapping = json.loads(ds.attrs.get("atlas_config", "{}")).get("lattice")
-            if mapping is None:
-                return CHAIN
-            if mapping.get("name") == "strip":  # the configuration's table has no rows
-                mapping = {
-                    "name": "strip",
-                    "rows": int(ds.attrs["lattice_rows"]),
-                    "beta": mapping.get("beta", 1.0),
-                }
-        return lattice_from_mapping(mapping)
+            return lattice_from_json(ds.attrs["atlas_lattice"])
+        mapping = json.loads(ds.attrs.get("atlas_config", "{}")).get("lattice")
+        return CHAIN if mapping is None else lattice_from_mapping(mapping)
     except (TypeError, ValueError, KeyError, AttributeError) as exc:
         raise CubeError(f"the cube's lattice record is not a valid lattice: {exc}") from None
 
@@ -594,7 +584,7 @@ def check_schema(ds: xr.Dataset, stage: str, *, source: str, criteria=None) -> N
     """
     if criteria is None:
         criteria = stored_criteria(ds)
-    tables = _tables(stage, criteria)
+    tables = _tables(stage, criteria, _stored_lattice(ds))
     for table in (tables.coords, tables.variables):
         for name, dims in table.items():
             if name not in ds.variables:
@@ -694,6 +684,7 @@ def read_cube(
         ds, stage, source=str(path), criteria=None if config is None else config.cube_criteria
     )
     if config is not None:
+        _check_lattice(ds, path, stage, getattr(config, "lattice", None))
         for name in dict.fromkeys((*config.grid_names, "eta_ahead")):
             if name not in ds.coords:
                 continue
@@ -712,6 +703,42 @@ def read_cube(
                     f"{list(config.loads)}; rerun stage {stage!r}"
                 )
     return ds
+
+
+def _stored_lattice(ds: xr.Dataset):
+    """The lattice of a cube's ``atlas_lattice`` attribute; None if absent or not readable here
+    (e.g. a plug-in lattice not registered in this process)."""
+    if "atlas_lattice" not in ds.attrs:
+        return None
+    try:
+        return stored_lattice(ds)
+    except CubeError:
+        return None
+
+
+def _check_lattice(ds: xr.Dataset, path: Path, stage: str, lattice) -> None:
+    """The cube was built on ``lattice``: its ``atlas_lattice`` attribute is the same mapping
+    (cubes from before the attribute existed fall back to their stored configuration)."""
+    if lattice is None:
+        return
+    stored = ds.attrs.get("atlas_lattice")
+    if stored is None:
+        try:
+            stored = json.dumps(json.loads(ds.attrs["atlas_config"]).get("lattice"))
+        except (KeyError, TypeError, ValueError):
+            stored = None
+    have = None
+    if stored is not None:
+        try:
+            have = lattice_from_json(stored)
+        except ValueError:
+            have = None
+    if have != lattice:
+        text = have.label if have is not None else f"an unreadable lattice ({stored!r})"
+        raise CubeError(
+            f"{path}: built for the lattice {text}, the configuration has {lattice.label}; "
+            f"rerun stage {stage!r} with this configuration"
+        )
 
 
 def _grid_text(x: np.ndarray) -> str:
