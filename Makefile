@@ -43,7 +43,7 @@ ATLAS := $(BIN)/atlas
 # it, pass VENV_DEP= so that a nested make never reinstalls it.
 VENV_DEP ?= $(STAMP)
 
-.PHONY: help venv test check lint bench clean atlas atlas-quick cubes figures verify verify-quick \
+.PHONY: help venv test check lint docs bench clean atlas atlas-quick cubes figures verify verify-quick \
 	regimes regimes-resume regimes-quick
 
 help:  ## list the targets
@@ -52,13 +52,13 @@ help:  ## list the targets
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -e '.[test]'
+	$(BIN)/pip install -q -e '.[test,docs]'
 	# compile the stages' numba kernels now (cached in the modules' __pycache__), not in each worker
 	# of the first `make atlas`
 	$(BIN)/python -m atlas.pipeline.compiled > /dev/null
 	touch $@
 
-venv: $(STAMP)  ## create .venv and install the package with test extras
+venv: $(STAMP)  ## create .venv and install the package with the test and docs extras
 
 # two pytest workers (pytest-xdist): CI and this machine have 2 cores
 TESTFLAGS ?= -n 2
@@ -66,11 +66,16 @@ test: $(STAMP)  ## run the test suite (TESTFLAGS='-n 0' runs it in one process)
 	MPLCONFIGDIR=$$(mktemp -d) $(BIN)/python -m pytest -q --mpl $(TESTFLAGS)
 
 lint: $(STAMP)  ## ruff lint and format check, and the import contracts (docs/architecture.md)
-	$(BIN)/ruff check atlas pipelines tests
-	$(BIN)/ruff format --check atlas pipelines tests
+	$(BIN)/ruff check atlas benchmarks pipelines tests docs/hooks.py
+	$(BIN)/ruff format --check atlas benchmarks pipelines tests docs/hooks.py
 	$(BIN)/lint-imports
 
 check: lint test  ## lint + tests
+
+# the documentation site (mkdocs.yml; generated pages from docs/hooks.py): --strict fails on a
+# broken link, a page missing from the navigation or an unresolved API reference
+docs: $(STAMP)  ## build the documentation site into site/ (mkdocs build --strict; offline)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
 
 clean:  ## remove generated outputs (keeps outputs/README.md)
 	find outputs -mindepth 1 ! -name README.md -exec rm -rf {} +
@@ -107,7 +112,9 @@ PROFILES_NC := $(OUT)/profiles.nc
 ADMISSIBILITY_NC := $(OUT)/admissibility.nc
 FIGURES_STAMP := $(OUT)/figures/.stamp
 
-STAGE = $(ATLAS) stage $(1) --config $(CONFIG) --output-dir $(OUT) $(RUNFLAGS)
+# The cube targets are NetCDF files: --store netcdf whatever the configuration's [output] store
+# says (a Zarr store is a directory; `atlas run --store zarr` writes those)
+STAGE = $(ATLAS) stage $(1) --config $(CONFIG) --output-dir $(OUT) --store netcdf $(RUNFLAGS)
 
 # --- criterion cubes, from the registry -----------------------------------------------------
 # `atlas list-criteria --make` writes, for the configured criteria, CRITERIA_CUBES (one
@@ -116,7 +123,7 @@ STAGE = $(ATLAS) stage $(1) --config $(CONFIG) --output-dir $(OUT) $(RUNFLAGS)
 # the configuration or the registry changes and then rereads the Makefile. Only goals that need
 # cubes read it (so `make help` or `make test` never run the registry).
 CRITERIA_MK := $(OUT)/.criteria.mk
-NEEDS_CUBES := $(filter-out help venv test lint check clean bench verify verify-quick atlas-quick,$(or $(MAKECMDGOALS),help))
+NEEDS_CUBES := $(filter-out help venv test lint check docs clean bench verify verify-quick atlas-quick,$(or $(MAKECMDGOALS),help))
 ifneq ($(and $(NEEDS_CUBES),$(CONFIG_FOUND)),)
 include $(CRITERIA_MK)
 endif
@@ -177,8 +184,8 @@ atlas: $(CFG_STAMP) | $(VENV_DEP)  ## build every cube and figure from CONFIG (d
 	stages=$$(sed -n 's|^.*/atlas stage \([^ ]*\) .*|\1|p' <<< "$$plan" | tr '\n' ' '); \
 	figures=$$(grep -q -- '/atlas figures ' <<< "$$plan" && echo --figures); \
 	if [ -z "$$stages$$figures" ]; then echo "make: atlas in $(OUT) is up to date"; exit 0; fi; \
-	echo "$(ATLAS) run --config $(CONFIG) --output-dir $(OUT) $(RUNFLAGS) --stages $$stages$$figures"; \
-	$(ATLAS) run --config $(CONFIG) --output-dir $(OUT) $(RUNFLAGS) --stages $$stages$$figures \
+	echo "$(ATLAS) run --config $(CONFIG) --output-dir $(OUT) --store netcdf $(RUNFLAGS) --stages $$stages$$figures"; \
+	$(ATLAS) run --config $(CONFIG) --output-dir $(OUT) --store netcdf $(RUNFLAGS) --stages $$stages$$figures \
 	&& { [ -z "$$figures" ] || { mkdir -p $(dir $(FIGURES_STAMP)) && touch $(FIGURES_STAMP); }; }
 
 atlas-quick: | $(STAMP)  ## small-grid atlas in outputs/quick (atlas/configs/quick.toml)
@@ -220,5 +227,8 @@ lattice-sweep: | $(STAMP)  ## swept chain(gamma, beta) atlases -> outputs/{gamma
 	$(BIN)/python -m pipelines.lattice_sweep --config atlas/configs/beta_sweep.toml $(SWEEPFLAGS) \
 		--with outputs/gamma_sweep/lattice_sweep.nc --figure outputs/figures/lattice_sweep
 
-bench: $(STAMP)  ## benchmarks (wall time, peak memory) -> outputs/
-	$(BIN)/python -m pipelines.bench
+# BASE: the commit measured as "before" in the same run (default: benchmarks.DEFAULT_BASE);
+# BENCHFLAGS: e.g. --long (sweeps, regimes, the suite: an hour), --only NAME,..., --quick
+BENCHFLAGS ?=
+bench: $(STAMP)  ## benchmarks, before and after in one run -> outputs/bench/report.{json,md}
+	$(BIN)/python -m benchmarks $(if $(BASE),--base $(BASE)) $(BENCHFLAGS)

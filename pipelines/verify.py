@@ -14,8 +14,9 @@ time and throughput aside).
 Units: k = M = 1, spacing 1, v_c = 1; forces F/(k u_s) (incident_wave: the strain amplitude
 a/u_s, reported as force = k a); tau, D in 1/v_c; d in lattice spacings.
 
-The lattice is the runs' own: ``config["sim"]`` may give ``gamma`` and ``beta`` (the simulated
-chain(gamma, beta); default 0 and 1, Slepyan's chain). The force curves, the atlas forces at
+The lattice is the runs' own: ``config["lattice"]`` may give a lattice mapping
+(``Lattice.to_mapping()``, e.g. ``chain(gamma, beta)``; default Slepyan's chain), which the
+simulator runs through its time-domain model. The force curves, the atlas forces at
 target speeds, the steady speeds at a force, the steady starts (``campaign.run_task``) and the
 rows' atlas forces then use that lattice's profile and force relation (``Lattice.force_ratio``)
 and its speed range 0 < v < c (``curve_v`` and target speeds are absolute speeds, below c).
@@ -347,7 +348,12 @@ def _to_dataset(rows, config, tasks, curves, *, wall, stages=None) -> xr.Dataset
     cases = [{k: v for k, v in c.items()} for c in config["cases"]]
     cfg = CampaignConfig(
         "Admissibility Atlas: time-domain verification of the steady-state atlas",
-        {"cases": cases, "sim": config["sim"], "curve_v": list(cv)},
+        {
+            "cases": cases,
+            "sim": config["sim"],
+            "curve_v": list(cv),
+            **({"lattice": config["lattice"]} if config.get("lattice") else {}),
+        },
     )
     numerics = {f"sim_{k}": (v if v is not None else "None") for k, v in config["sim"].items()}
     numerics["engine"] = "numba (atlas.simulation.numba_kernels)"

@@ -6,7 +6,7 @@ criterion: u0 = u_s; docs/lattices.md "Force against speed"), is applied to the 
 with the same next-nearest springs gamma and substrate stiffness beta, from rest; the measured
 steady crack speed must equal the target within 0.5 %. The tasks are built by the main
 campaign's ``atlas.simulation.campaign.build_verify_tasks`` on each lattice's configuration
-(``verify_config``: gamma, beta in "sim", where verify takes the lattice from), so the force
+(``verify_config``: the lattice's mapping as the configuration's "lattice"), so the force
 curve, the target force and the steady speeds at that force are the main campaign's.
 
 ``make verify`` runs ``FULL_CASES`` (2 lattices x 2 loads x 3 speeds = 12 runs, N = 2000 masses,
@@ -68,8 +68,8 @@ CURVE_OVER_C = tuple(round(0.3 + 0.05 * j, 2) for j in range(14))  # 0.30 .. 0.9
 
 def verify_config(cases, sim) -> dict:
     """The ``pipelines.verify`` configuration of cases on ONE lattice: brittle, from rest, the
-    target speeds v = (v/c) c as "speeds" cases, the chain's gamma and beta in "sim" (where
-    ``pipelines.verify`` and ``campaign.run_task`` take the lattice from), the curve on
+    target speeds v = (v/c) c as "speeds" cases, the lattice's mapping as "lattice" (where
+    ``pipelines.verify`` and ``campaign.run_task`` take it from), the curve on
     ``CURVE_OVER_C`` times c."""
     lats = {(float(c["gamma"]), float(c["beta"])) for c in cases}
     if len(lats) != 1:
@@ -85,7 +85,8 @@ def verify_config(cases, sim) -> dict:
             }
             for c in cases
         ],
-        "sim": {**sim, "gamma": lat.gamma, "beta": lat.beta, "engine": "numba"},
+        "sim": {**sim, "engine": "numba"},
+        "lattice": lat.to_mapping(),
         "curve_v": [x * lat.c for x in CURVE_OVER_C],
     }
 
@@ -132,8 +133,8 @@ def rows_of(tasks, results) -> list[dict]:
         v = float(o["speed"])
         rows.append(
             {
-                "gamma": t["sim"]["gamma"],
-                "beta": t["sim"]["beta"],
+                "gamma": t["lattice"]["gamma"],
+                "beta": t["lattice"]["beta"],
                 "load": t["load"],
                 "speed_over_c": t["speed_over_c"],
                 "target_speed": t["target_speed"],

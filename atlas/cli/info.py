@@ -36,53 +36,20 @@ def _sampled(values: np.ndarray, n: int = 8) -> np.ndarray:
     return np.unique(np.linspace(0, values.size - 1, n).round().astype(int))
 
 
-_TIME = "1/v_c (a time: spacing/v_c)"
-#: what each dimensionless number of the cubes is measured in (units are "1" throughout:
-#: k = M = spacing = v_c = 1), by variable name; first match wins. A variable may state its
-#: own with an ``atlas_scale`` attribute; other names (a criterion's declared parameters and
-#: extras) fall back to what their description says they are measured in.
-SCALES = (
-    (r"link_strength_needed", "u_s (rho* = u_h/u_s, the link strength over the bonds')"),
-    (r"tau|D|tau_star|D_star|D_upper|D_star_.*|tau_star_.*", _TIME),
-    (r"v|v_min.*|.*_interval_(lo|hi)", "v_c"),
-    (r"eta|eta_ahead|w_integral_ahead", "lattice spacings"),
-    (r"wave_number_.*|tip_slope|far_field_slope", "1/spacing (per lattice spacing)"),
-    (r"w|w_ahead|peak_ahead|wave_amplitude_.*|w_error_estimate|remainder_bound", "u0"),
-    (r"energy_ratio", "G0 = k u0^2/2"),
-    (r"force_ratio", "k u0 (incident_wave: strain a/u0)"),
-    (r"force", "k u_s (incident_wave: strain a/u_s)"),
-    (r"Psi|Lambda", "ratio u_s/u0"),
-    (r"opening", "ratio u0/u_s"),
-    (r".*_interval_count|.*_interval", "count (an index)"),
-)
-
-
-def _scale(name: str, attrs) -> str:
-    """What a dimensionless number is measured in; tau-like quantities in units of 1/v_c."""
-    import re
-
-    if "atlas_scale" in attrs:
-        return str(attrs["atlas_scale"])
-    if "flag_values" in attrs:
-        return "flag 0/1"
-    for pattern, scale in SCALES:
-        if re.fullmatch(pattern, name):
-            return scale
-    text = f"{attrs.get('description', '')} {attrs.get('long_name', '')}"
-    for key, scale in (
-        ("spacing/v_c", _TIME),
-        ("1/spacing", "1/spacing"),
-        ("units of v_c", "v_c"),
-        ("lattice spacings", "lattice spacings"),
-        ("k u_s", "k u_s"),
-        ("k u0", "k u0"),
-        ("units of u0", "u0"),
-        ("exponent", "pure number (an exponent)"),
-    ):
-        if key in text:
-            return scale
+def _scale(attrs) -> str:
+    """What a number is measured in: the cube's ``units_scale`` attribute (written from
+    ``atlas.cubes.schema``, the one source); a variable without one (a NetCDF file the atlas did
+    not write, a cube from before the attribute) shows its ``units``."""
+    if "flag_meanings" in attrs:
+        return "flag " + ", ".join(
+            f"{int(v)} {m}"
+            for v, m in zip(attrs["flag_values"], str(attrs["flag_meanings"]).split(), strict=True)
+        )
+    if "units_scale" in attrs:
+        scale = str(attrs["units_scale"])
+        return "1 (a pure number)" if scale == md.PURE else scale
     units = attrs.get("units")
-    return "dimensionless" if units in ("1", "", None) else str(units)
+    return "not stated" if units in ("1", "", None) else f"{units} (units)"
 
 
 def cmd_info(args) -> int:
@@ -95,20 +62,26 @@ def cmd_info(args) -> int:
 
 
 def _check_info_path(path: Path) -> None:
+    if path.is_dir() and not (path / "zarr.json").is_file():  # a Zarr store is a directory
+        found = sorted(p.name for p in [*path.glob("*.nc"), *path.glob("*.zarr")])
+        hint = f" (it holds {', '.join(found)})" if found else " (it holds no .nc or .zarr cube)"
+        raise ValueError(
+            f"{path} is a directory; give one or more cube files (or Zarr stores){hint}"
+        )
     if path.is_dir():
-        found = sorted(p.name for p in path.glob("*.nc"))
-        hint = f" (it holds {', '.join(found)})" if found else " (it holds no .nc file)"
-        raise ValueError(f"{path} is a directory; give one or more cube files{hint}")
+        return
     if not path.is_file():
         raise ValueError(f"{path} does not exist")
 
 
 def _info_text(path: Path) -> str:
-    from atlas.cubes.io import open_netcdf
+    from atlas.cubes.io import open_cube, store_of
 
     try:
-        ds = open_netcdf(path)
-    except (OSError, ValueError) as exc:
+        ds = open_cube(path)
+    except (OSError, ValueError, KeyError) as exc:
+        if store_of(path) == "zarr":
+            raise ValueError(f"cannot read {path} as a Zarr store: {exc}") from None
         raise ValueError(
             f"cannot read {path} as NetCDF (not a NetCDF-4 file, or truncated): {exc}"
         ) from None
@@ -129,7 +102,7 @@ def _info_text(path: Path) -> str:
         if name in ds.coords:
             line = _grid_line(name, ds[name].values)
             if ds[name].dtype.kind not in "OSU":
-                line += f"  [{_scale(name, ds[name].attrs)}]"
+                line += f"  [{_scale(ds[name].attrs)}]"
             out.append(line)
         else:
             out.append(f"  {name:<24} {ds.sizes[name]:>6}  (index)")
@@ -139,9 +112,10 @@ def _info_text(path: Path) -> str:
         units = var.attrs.get("units", "")
         out.append(
             f"  {name}({dims}) {var.dtype}  {var.attrs.get('long_name', '?')} [{units}]"
-            f"  scale: {_scale(name, var.attrs)}"
+            f"  scale: {'a label (text)' if var.dtype.kind in 'OSUT' else _scale(var.attrs)}"
         )
-    numerics = {k: v for k, v in ds.attrs.items() if k.startswith("numerics_")}
+    # by name: a Zarr store keeps no order of its attributes
+    numerics = {k: ds.attrs[k] for k in sorted(ds.attrs) if k.startswith("numerics_")}
     if numerics:
         out.append("numerical settings and error estimates:")
         out.extend(f"  {k[len('numerics_') :]}: {v}" for k, v in numerics.items())

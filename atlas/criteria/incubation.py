@@ -244,6 +244,7 @@ class IncubationTime(Criterion):
             "incubation time",
             "incubation time tau of eq:itor0, in units of spacing/v_c",
             default_grid={"start": 0.05, "stop": 10.0, "step": 0.05},
+            scale="spacing / v_c",
         ),
     )
     extra_variables = {
@@ -253,6 +254,7 @@ class IncubationTime(Criterion):
             "samples (tau_star_from_samples), not snapped to the tau grid; 0 where tau -> 0 "
             "admits v; inf where no tau up to (ahead_extent - 10)/v does; units spacing/v_c",
             dims=("v",),
+            scale="spacing / v_c",
         ),
     }
     brittle_limit = {"tau": 0.0}

@@ -18,12 +18,22 @@ is N unit rows coupled by unit springs between neighbouring rows, row 0 bonded t
 line (beta); the dissimilar double chain is two rows (m_1 = k_1 = 1; m_2, k_2) joined by bonds
 kappa.
 
+A lattice of the protocol (``atlas.lattices.base.Lattice``) gets its model from the equations it
+declares (``Lattice.system``, an ``EquationSystem``): ``from_equation_system`` reads the row
+masses, the springs along each row (a spring from a component to itself at an offset), the
+springs within a column (between two components at offset 0) and the bond vector (w = u_a or
+w = u_a - u_b). A lattice whose equations are outside that (springs between rows at an offset,
+ground springs, another bond vector) overrides ``time_domain_model()``.
+
 Each load case applies the run's force F to the rows with a weight per row (``load_rows``): the
 point force F w_r at one site of each row, the far-field tension F w_r at the free end, the
 incident step wave of strain F w_r on each row (a row takes the force 2 K_r a - Z_r x' at its
 end, K_r = sum_d d^2 k_(r,d) its long-wave stiffness, Z_r = sqrt(K_r m_r) its impedance). A
 lattice whose loads depend on more than a weight (the double chain's balanced forces depend on
-the speed) gives no weights: the run then names one force per row.
+the speed: its ``load_components``) gives no weights: the run then names one force per row.
+Otherwise the point force and the tension are shared as a uniform strain shares them, row r
+taking K_r/sum K (a chain: all of it; the strip of N equal rows: F/N), and the incident wave
+carries the strain F in every row.
 
 Units: lattice spacing 1, k = M = 1 of the reference row, v_c = 1; displacements in u_s.
 """
@@ -34,7 +44,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-__all__ = ["LOAD_CASES", "TimeDomainModel", "single_row"]
+__all__ = ["LOAD_CASES", "TimeDomainModel", "from_equation_system", "single_row"]
 
 #: the load cases a time-domain model applies (the simulator's ``load``)
 LOAD_CASES = ("remote_point_force", "far_field_tension", "incident_wave")
@@ -161,5 +171,73 @@ def single_row(stencil, substrate: float, label: str) -> TimeDomainModel:
         springs=(tuple(stencil),),
         bond=(0, None, substrate),
         load_rows=ones,
+        label=label,
+    )
+
+
+def _bond_rows(bond) -> tuple[int, int | None]:
+    """(a, b) of a bond vector e (w = sum e_r u_r): e = unit vector at a (w = u_a, a bond to the
+    substrate: b = None), or +1 at a and -1 at b (w = u_a - u_b)."""
+    nz = [(r, float(e)) for r, e in enumerate(bond) if e]
+    if len(nz) == 1 and nz[0][1] == 1.0:
+        return nz[0][0], None
+    if len(nz) == 2 and sorted(e for _, e in nz) == [-1.0, 1.0]:
+        a = next(r for r, e in nz if e == 1.0)
+        b = next(r for r, e in nz if e == -1.0)
+        return a, b
+    raise ValueError(
+        f"bond vector {tuple(bond)}: the time-domain model takes w = u_a (a bond to the "
+        "substrate) or w = u_a - u_b; override time_domain_model() for another"
+    )
+
+
+def from_equation_system(system, *, label: str, several_forces: bool = False) -> TimeDomainModel:
+    """The time-domain model of the equations ``system`` (an ``atlas.lattices.base.EquationSystem``:
+    masses, springs (a, b, offset, stiffness), bond vector and bond stiffness, ground springs)
+    of the lattice ``label``. ``several_forces``: the lattice's loads are one force per row (no
+    weights, module docstring). ValueError for equations the model does not cover (module
+    docstring)."""
+    R = len(system.masses)
+    along: list[dict[int, float]] = [{} for _ in range(R)]
+    couplings: dict[tuple[int, int], float] = {}
+    for s in system.springs:
+        if s.a == s.b:
+            if s.offset == 0:
+                continue  # a spring from a mass to itself carries no force
+            d = abs(int(s.offset))
+            along[s.a][d] = along[s.a].get(d, 0.0) + float(s.stiffness)
+        elif s.offset == 0:
+            key = (min(s.a, s.b), max(s.a, s.b))
+            couplings[key] = couplings.get(key, 0.0) + float(s.stiffness)
+        else:
+            raise ValueError(
+                f"{label}: a spring between rows {s.a} and {s.b} at offset {s.offset} is outside "
+                "the time-domain model (springs along a row, or within a column); override "
+                "time_domain_model()"
+            )
+    if any(system.ground or ()):
+        raise ValueError(
+            f"{label}: ground springs are outside the time-domain model; override "
+            "time_domain_model()"
+        )
+    springs = tuple(tuple(sorted(row.items())) for row in along)
+    a, b = _bond_rows(system.bond)
+    if several_forces:
+        load_rows = {load: None for load in LOAD_CASES}
+    else:
+        K = [sum(d * d * k for d, k in row) for row in springs]
+        total = sum(K)
+        share = tuple(k / total for k in K) if R > 1 else (1.0,)
+        load_rows = {
+            "remote_point_force": share,
+            "far_field_tension": share,
+            "incident_wave": (1.0,) * R,
+        }
+    return TimeDomainModel(
+        masses=tuple(float(m) for m in system.masses),
+        springs=springs,
+        bond=(a, b, float(system.bond_stiffness)),
+        couplings=tuple((r, q, k) for (r, q), k in sorted(couplings.items())),
+        load_rows=load_rows,
         label=label,
     )

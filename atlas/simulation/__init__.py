@@ -14,7 +14,6 @@ units of the static strength u_s (forces F/(k u_s), openings u/u_s).
 
 from atlas.criteria.incubation_pseudo import psi_table
 from atlas.simulation.api import (
-    bench_simulation,
     kernel_for,
     make_kernel,
     prescribed_tip_profile,
@@ -35,7 +34,6 @@ __all__ = [
     "LatticeModel",
     "SimulationResult",
     "SimulationSettings",
-    "bench_simulation",
     "classify_regime",
     "crack_observables",
     "kernel_for",

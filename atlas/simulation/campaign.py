@@ -75,19 +75,26 @@ def _start_state(task: dict):
 
 
 def task_lattice(task: dict):
-    """The chain(gamma, beta) of a task's run (``task["sim"]`` gamma, beta), or None for
-    Slepyan's chain (gamma = 0, beta = 1: the historical code paths)."""
-    from atlas.lattices.chain import chain
+    """The lattice of a task's run: ``task["lattice"]``, the lattice's mapping
+    (``Lattice.to_mapping()``, read by ``atlas.lattices.registry.lattice_from_mapping``), or
+    None when the task gives none (Slepyan's chain, every function's default). The lattice's
+    parameters are not run settings: gamma or beta in ``task["sim"]`` is refused."""
+    from atlas.lattices.registry import lattice_from_mapping
 
-    sim = task["sim"]
-    gamma, beta = float(sim.get("gamma", 0.0)), float(sim.get("beta", 1.0))
-    if gamma == 0.0 and beta == 1.0:
-        return None
-    return chain(gamma, beta)
+    stale = sorted({"gamma", "beta"} & set(task.get("sim", {})))
+    if stale:
+        raise ValueError(
+            f"sim: {stale} are the lattice's parameters, not run settings; give the lattice "
+            'as task["lattice"] = lattice.to_mapping() (e.g. chain(gamma, beta))'
+        )
+    mapping = task.get("lattice")
+    return None if mapping is None else lattice_from_mapping(mapping)
 
 
 def run_task(task: dict) -> dict:
-    """Run one simulation task; returns the failure history and the run's bookkeeping."""
+    """Run one simulation task; returns the failure history and the run's bookkeeping (and,
+    when ``task["keep_final_state"]``, the displacements, velocities and bond states at the
+    end: ``u``, ``v``, ``intact``)."""
     from atlas.simulation.api import kernel_for, simulate_chain
 
     params = dict(task["params"])
@@ -98,9 +105,7 @@ def run_task(task: dict) -> dict:
     options = {"psi": task.get("psi_table"), "pseudo_span": sim.pop("pseudo_span", 1)}
     options = {k: v for k, v in options.items() if k in crit.kernel_options}
     kernel = kernel_for(crit, **{k: params.get(k) for k in PARAM_NAMES}, **options)
-    # the run's lattice: the task's chain(gamma, beta) (None: Slepyan's chain)
-    sim.pop("gamma", None)
-    sim.pop("beta", None)
+    # the run's lattice (None: Slepyan's chain); the simulator reads its time-domain model
     sim["lattice"] = task_lattice(task)
     # the compiled engine wherever the kernel has one (bit-identical failures to the NumPy
     # reference, tests/simulation/test_simulation_engines.py); before this the campaigns ran on
@@ -119,7 +124,11 @@ def run_task(task: dict) -> dict:
         if not task.get("steady_past", True):
             past = None  # the former steady start: the kernels' constant past
     r = simulate_chain(task["force"], load=task["load"], kernel=kernel, past=past, **sim)
+    # the chain at t_end, for a task that asks (atlas simulate --output; the campaigns keep
+    # only the failure histories)
+    final = {"u": r.u, "v": r.v, "intact": r.intact} if task.get("keep_final_state") else {}
     return {
+        **final,
         "fail_index": r.fail_index,
         "fail_time": r.fail_time,
         "opening": r.opening,
@@ -186,6 +195,8 @@ def pad(rows, width: int, fill=math.nan, dtype=float) -> np.ndarray:
 def task_key(task: dict) -> str:
     """A stable name for a task's stored result (hash of everything that defines the run)."""
     keep = {k: task[k] for k in ("criterion", "params", "load", "force", "start", "v_start", "sim")}
+    if task.get("lattice") is not None:  # only when set: the stored keys of before stay
+        keep["lattice"] = task["lattice"]
     if task["start"] == "steady":
         # steady starts carry their past since the kernel protocol has one: a stored run of
         # the former constant-past start must not be resumed as one of them
@@ -248,9 +259,9 @@ def _curve_key(case):
 
 
 def config_lattice(config):
-    """The chain(gamma, beta) of a configuration's runs (``config["sim"]`` gamma, beta), or
-    None for Slepyan's chain (gamma = 0, beta = 1: the historical calls, bit for bit)."""
-    return task_lattice({"sim": config.get("sim", {})})
+    """The lattice of a configuration's runs (``config["lattice"]``, a lattice mapping, as in a
+    task), or None for Slepyan's chain."""
+    return task_lattice({"sim": config.get("sim", {}), "lattice": config.get("lattice")})
 
 
 def _curve_chunk(keys, params, speeds, lattice=None):
@@ -356,6 +367,7 @@ def build_verify_tasks(config, ex=None) -> tuple[list, dict]:
             "v_start": float(vt),
             "roots": roots,
             "sim": dict(config["sim"]),
+            **({"lattice": dict(config["lattice"])} if config.get("lattice") else {}),
             # the pseudo-instantaneous scheme tabulates the atlas's Psi itself
             "psi_table": None,
         }

@@ -16,6 +16,9 @@ from functools import lru_cache
 import numpy as np
 from scipy.optimize import brentq
 
+from atlas.lattices.base import Lattice
+from atlas.lattices.chain import CHAIN
+
 __all__ = [
     "admissible_speeds",
     "force_curve",
@@ -33,21 +36,19 @@ def _samples(v: float, lattice=None):
 
 
 def _lattice_key(lattice):
-    """None for Slepyan's chain (so its samples and numbers are the historical ones), else the
-    validated chain(gamma, beta) (the strip is refused: the 1-D simulator runs chains only)."""
+    """The validated lattice (None: Slepyan's chain): any lattice of the protocol, whose profile
+    samples the criteria evaluate."""
     if lattice is None:
-        return None
-    from atlas.lattices.chain import CHAIN
-    from atlas.simulation.api import simulator_lattice
-
-    lat = simulator_lattice(lattice)
-    return None if lat == CHAIN else lat
+        return CHAIN
+    if not isinstance(lattice, Lattice):
+        raise ValueError(f"lattice must be an atlas.lattices.base.Lattice; got {lattice!r}")
+    return lattice
 
 
 def steady_ratio(criterion, params: dict, v, *, lattice=None) -> tuple[np.ndarray, np.ndarray]:
     """(u_s/u0, admissible) along the speeds ``v`` for a criterion at one parameter point;
-    ``lattice``: an ``atlas.lattices.chain.chain(gamma, beta)`` (None: Slepyan's chain), whose
-    profile samples the criteria evaluate (speeds 0.02 c <= v < c)."""
+    ``lattice``: any lattice (None: Slepyan's chain), whose profile samples the criteria
+    evaluate (speeds in its supported range)."""
     from atlas.criteria.registry import get_criterion
 
     crit = get_criterion(criterion).steady_criterion
@@ -68,7 +69,7 @@ def force_curve(
 ) -> tuple[np.ndarray, np.ndarray]:
     """(F/(k u_s), admissible) of the steady states along ``v``: F = Phi_load(v) u_s/u0
     (eq:fove, eq:itforce, eq:TBforce); NaN where the ratio is not positive or not finite.
-    ``lattice``: ``atlas.lattices.chain.chain(gamma, beta)`` (None: Slepyan's chain): Phi_load is
+    ``lattice``: a lattice of one load component (None: Slepyan's chain): Phi_load is
     the lattice's own relation (``Lattice.force_ratio``, docs/lattices.md "Force against
     speed") and u_s/u0 comes from its profile."""
     from atlas.steady.loads import force_ratio

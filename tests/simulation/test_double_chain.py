@@ -1,4 +1,6 @@
-"""The one engine runs the dissimilar double chain: a two-row time-domain model built here.
+"""The one engine runs the dissimilar double chain: its time-domain model derived here from the
+equations its lattice declares (``EquationSystem``, as ``Lattice.time_domain_model()`` derives
+it).
 
 Two chains j = 1, 2 of masses m_j and springs k_j (chain 1: k1 = m1 = 1), joined mass to mass by
 breakable bonds kappa: m_j x_(j,n)'' = k_j (x_(j,n+1) + x_(j,n-1) - 2 x_(j,n)) -/+ kappa w_n
@@ -19,21 +21,23 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from atlas.lattices.base import EquationSystem, Spring
 from atlas.lattices.chain import chain
-from atlas.lattices.time_domain import TimeDomainModel
+from atlas.lattices.time_domain import TimeDomainModel, from_equation_system
 from atlas.simulation import simulate_chain
 
 
 def double_chain_model(k2: float, m2: float, kappa: float) -> TimeDomainModel:
-    """Two rows (chain 1: unit masses and springs; chain 2: m2, k2), the bond between them."""
-    return TimeDomainModel(
+    """Two rows (chain 1: unit masses and springs; chain 2: m2, k2), the bond w = u1 - u2
+    between them; the balanced forces depend on the speed: a run names one force per chain."""
+    system = EquationSystem(
         masses=(1.0, m2),
-        springs=(((1, 1.0),), ((1, k2),)),
-        bond=(0, 1, kappa),
-        # the balanced forces depend on the speed: a run names one force per chain
-        load_rows={"remote_point_force": None, "far_field_tension": None, "incident_wave": None},
-        label=f"double_chain(k2={k2:g}, m2={m2:g}, kappa={kappa:g})",
+        springs=(Spring(0, 0, 1, 1.0), Spring(1, 1, 1, k2)),
+        bond=(1.0, -1.0),
+        bond_stiffness=kappa,
     )
+    label = f"double_chain(k2={k2:g}, m2={m2:g}, kappa={kappa:g})"
+    return from_equation_system(system, label=label, several_forces=True)
 
 
 QUICK = dict(n_masses=600, n0=60, dt=0.02, left_layer=20, right_layer=40, stop_margin=40)

@@ -14,11 +14,14 @@ each).
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 import atlas
 from atlas.lattices.chain import CHAIN, chain
+from atlas.lattices.registry import lattice_from_mapping
 from atlas.simulation import simulate_chain
 from atlas.simulation.api import (
     point_force_left_state,
@@ -57,7 +60,6 @@ def test_default_steady_start_is_todays(lattice, v):
         for a, b in zip(ref, got, strict=True):
             np.testing.assert_array_equal(a, b)  # bit-identical
     past = steady_past(v, 1.3, 100, **kw)
-    assert past.profile is profile  # the chain's own profile function, as before
     eta = np.arange(400) - 100 + 0.5 + 2.0 * v
     np.testing.assert_array_equal(past(-2.0, 400), 1.3 * profile(v, eta))
 
@@ -257,7 +259,8 @@ def test_prescribed_tip_profile_of_a_lattice():
 
 # ---- pipelines.verify on a lattice: curves, roots, steady starts and rows take the lattice ------
 def test_verify_campaign_on_a_lattice():
-    # the main verify path with the runs' chain(0.2, 0.7) given in "sim" (gamma, beta): the
+    # the main verify path with the runs' chain(0.2, 0.7) given as the configuration's lattice
+    # mapping: the
     # curve is the lattice's force relation, the target speed's force and the roots come from
     # it, the steady starts are the lattice's (IT with its past; point force with the exact
     # left state, left_waves), and each row's atlas force at the measured speed is the lattice's
@@ -266,7 +269,7 @@ def test_verify_campaign_on_a_lattice():
     lat = chain(0.2, 0.7)
     v = 0.6 * lat.c
     room = N - SIM["right_layer"] - SIM["stop_margin"] - N0
-    sim = {**SIM, "t_end": 1.05 * room / v, "gamma": lat.gamma, "beta": lat.beta}
+    sim = {**SIM, "t_end": 1.05 * room / v}
     cases = [
         {
             "criterion": "brittle",
@@ -293,7 +296,8 @@ def test_verify_campaign_on_a_lattice():
         },
     ]
     cv = [x * lat.c for x in (0.5, 0.55, 0.6, 0.65, 0.7)]
-    ds = run_verify({"cases": cases, "sim": sim, "curve_v": cv}, executor={"serial": True})
+    config = {"cases": cases, "sim": sim, "curve_v": cv, "lattice": lat.to_mapping()}
+    ds = run_verify(config, executor={"serial": True})
     # the brittle curves are Lattice.force_ratio itself (u0 = u_s): same arithmetic, 1e-14
     for k in range(ds.sizes["curve"]):
         if str(ds.curve_criterion.values[k]) == "brittle":
@@ -310,4 +314,5 @@ def test_verify_campaign_on_a_lattice():
         # the lattice's force at the measured speed is the applied force (the slope of the
         # force curve is ~1-3 F/v here, so 1e-3 in speed is <= 3e-3 in force)
         assert float(row.force_atlas_at_speed) == pytest.approx(float(row.force), rel=3e-3)
-    assert ds.attrs["numerics_sim_gamma"] == 0.2 and ds.attrs["numerics_sim_beta"] == 0.7
+    stored = json.loads(ds.attrs["atlas_config"])["lattice"]
+    assert lattice_from_mapping(stored) == lat
