@@ -1,10 +1,11 @@
-"""Verify the force-speed relations of chain(gamma, beta) by time-domain simulation.
+"""Verify the force-speed relations of other lattices by time-domain simulation.
 
-For each case (lattice, load, target speeds in units of the lattice's c) the atlas force at the
-target speed, F/(k u_s) = ``atlas.force_ratio(v, load, lattice=chain(gamma, beta))`` (brittle
-criterion: u0 = u_s; docs/lattices.md "Force against speed"), is applied to the simulated chain
-with the same next-nearest springs gamma and substrate stiffness beta, from rest; the measured
-steady crack speed must equal the target within 0.5 %. The tasks are built by the main
+For each case (a lattice's mapping, a load, target speeds in units of the lattice's c) the
+atlas force at the target speed, F/(k u_s) = ``atlas.force_ratio(v, load, lattice=lattice)``
+(brittle criterion: u0 = u_s; docs/lattices.md "Force against speed"), is applied to the
+lattice's time-domain model (``lattice.time_domain_model()``, the simulator's one engine), from
+rest; the measured steady crack speed must equal the target within 0.5 %. A case is data: a
+lattice of the registry runs here by its mapping. The tasks are built by the main
 campaign's ``atlas.simulation.campaign.build_verify_tasks`` on each lattice's configuration
 (``verify_config``: the lattice's mapping as the configuration's "lattice"), so the force
 curve, the target force and the steady speeds at that force are the main campaign's.
@@ -15,7 +16,7 @@ dt = 0.01) after the main campaign (``pipelines.verify.main`` calls ``main`` bel
 dt = 0.02. Units: k = M = 1, spacing 1, speeds in sqrt(k/M); forces F/(k u_s) (incident_wave:
 the strain amplitude a/u_s).
 
-The strip of N rows is checked here too, by its 2-D simulation (``run_strip_verify``: N = 2, 5
+The strip of N rows is checked here too, on the same engine (``run_strip_verify``: N = 2, 5
 at v = 0.5, 0.7, 0.85; quick: N = 2 at 0.7), stored as ``strip_runs`` in the same JSON.
 
 Usage: ``python -m pipelines.verify_lattice [--quick] [--out PATH] [--serial | --processes N]``.
@@ -30,16 +31,19 @@ import time
 import numpy as np
 
 from atlas.lattices.chain import chain
+from atlas.lattices.registry import lattice_from_mapping
+from atlas.lattices.strip import strip
 
-# ---- the cases: two (gamma, beta) pairs with gamma != 0 and beta != 1, two loads, 3 speeds ----
+# ---- the cases: chain(gamma, beta) for two pairs with gamma != 0 and beta != 1, two loads, three
+# speeds each ----
 # Target speeds v/c on the rising, brittle-admissible branch of the force curve of both lattices
 # (chain(-0.1, 2) has a non-monotone force below v ~ 0.35 c: from rest it arrests there).
-LATTICES = ((0.2, 0.7), (-0.1, 2.0))
+LATTICES = (chain(0.2, 0.7), chain(-0.1, 2.0))
 LOADS = ("remote_point_force", "incident_wave")
 SPEEDS_OVER_C = (0.6, 0.7, 0.8)
 FULL_CASES = [
-    {"gamma": g, "beta": b, "load": load, "speeds_over_c": list(SPEEDS_OVER_C)}
-    for g, b in LATTICES
+    {"lattice": lat.to_mapping(), "load": load, "speeds_over_c": list(SPEEDS_OVER_C)}
+    for lat in LATTICES
     for load in LOADS
 ]
 FULL_SIM = {
@@ -62,6 +66,11 @@ QUICK_SIM = {
 TOLERANCE = 5e-3
 
 
+def _key(mapping) -> str:
+    """A lattice's identity (its mapping as JSON) for grouping the cases by lattice."""
+    return lattice_from_mapping(mapping).to_json()
+
+
 #: the force curve each lattice's roots are bracketed on (units of c; pipelines.verify)
 CURVE_OVER_C = tuple(round(0.3 + 0.05 * j, 2) for j in range(14))  # 0.30 .. 0.95
 
@@ -71,10 +80,10 @@ def verify_config(cases, sim) -> dict:
     target speeds v = (v/c) c as "speeds" cases, the lattice's mapping as "lattice" (where
     ``pipelines.verify`` and ``campaign.run_task`` take it from), the curve on
     ``CURVE_OVER_C`` times c."""
-    lats = {(float(c["gamma"]), float(c["beta"])) for c in cases}
+    lats = {_key(c["lattice"]) for c in cases}
     if len(lats) != 1:
         raise ValueError(f"verify_config: cases of one lattice only; got {sorted(lats)}")
-    lat = chain(*lats.pop())
+    lat = lattice_from_mapping(cases[0]["lattice"])
     return {
         "cases": [
             {
@@ -101,7 +110,7 @@ def build_tasks(cases, sim) -> list[dict]:
 
     groups: dict = {}
     for case in cases:
-        groups.setdefault((float(case["gamma"]), float(case["beta"])), []).append(case)
+        groups.setdefault(_key(case["lattice"]), []).append(case)
     by_case = {}
     for group in groups.values():
         vtasks, _ = build_verify_tasks(verify_config(group, sim))
@@ -110,7 +119,7 @@ def build_tasks(cases, sim) -> list[dict]:
             by_case[id(case)] = [next(it) for _ in case["speeds_over_c"]]
     tasks = []
     for case in cases:
-        lat = chain(case["gamma"], case["beta"])
+        lat = lattice_from_mapping(case["lattice"])
         for x, task in zip(case["speeds_over_c"], by_case[id(case)], strict=True):
             v = task["v_start"]
             # the crack must run over the free chain: t_end covers the load's arrival at c and
@@ -133,8 +142,7 @@ def rows_of(tasks, results) -> list[dict]:
         v = float(o["speed"])
         rows.append(
             {
-                "gamma": t["lattice"]["gamma"],
-                "beta": t["lattice"]["beta"],
+                "lattice": lattice_from_mapping(t["lattice"]).label,
                 "load": t["load"],
                 "speed_over_c": t["speed_over_c"],
                 "target_speed": t["target_speed"],
@@ -159,10 +167,13 @@ def run_lattice_verify(*, quick: bool = False, executor: dict | None = None) -> 
 
 
 def report(rows) -> str:
-    lines = ["gamma  beta  load                v/c   target v   measured v  rel. error  regime"]
+    lines = [
+        "lattice                      load                v/c   target v   measured v  "
+        "rel. error  regime"
+    ]
     for r in rows:
         lines.append(
-            f"{r['gamma']:5g} {r['beta']:5g}  {r['load']:<18s} {r['speed_over_c']:4.2f} "
+            f"{r['lattice']:<28s} {r['load']:<18s} {r['speed_over_c']:4.2f} "
             f"{r['target_speed']:10.6f} {r['speed']:11.6f} {r['relative_error']:+10.2e}"
             f"  {r['regime']}"
         )
@@ -220,22 +231,33 @@ def strip_run(lattice, force: float, t_end: float):
     )
 
 
-def strip_force_speed_check(rows=(2, 5), speeds=(0.5, 0.7, 0.85), *, t_end: float = 900.0):
-    """For each N and target speed v*, run at the atlas force F = Strip.force_ratio(v*,
+#: the strip cases: the lattice's mapping and the target speeds (the remote point force)
+STRIP_CASES = [{"lattice": strip(N).to_mapping(), "speeds": [0.5, 0.7, 0.85]} for N in (2, 5)]
+STRIP_QUICK = [{"lattice": strip(2).to_mapping(), "speeds": [0.7]}]
+
+
+def strip_force_speed_check(cases=None, *, t_end: float = 900.0):
+    """For each case and target speed v*, run at the atlas force F = force_ratio(v*,
     "remote_point_force") and compare the force with the atlas force at the measured speed (the
     fit over the last half of the failures): rel_error = F/F_atlas(v_sim) - 1."""
-    from atlas.lattices.strip import strip
     from atlas.steady.energy import energy_ratio
 
     out = []
-    for N in rows:
-        lat = strip(N)
-        for vt in speeds:
+    for case in STRIP_CASES if cases is None else cases:
+        lat = lattice_from_mapping(case["lattice"])
+        for vt in case["speeds"]:
             F = float(lat.force_ratio(vt, "remote_point_force", energy_ratio(vt, lat)))
             v_sim = float(strip_run(lat, F, t_end).observables()["speed"])
             Fa = float(lat.force_ratio(v_sim, "remote_point_force", energy_ratio(v_sim, lat)))
             out.append(
-                {"rows": N, "v_target": vt, "force": F, "v_sim": v_sim, "rel_error": F / Fa - 1.0}
+                {
+                    "lattice": lat.label,
+                    "rows": lat.time_domain_model().rows,
+                    "v_target": vt,
+                    "force": F,
+                    "v_sim": v_sim,
+                    "rel_error": F / Fa - 1.0,
+                }
             )
     return out
 
@@ -245,9 +267,7 @@ def run_strip_verify(*, quick: bool = False) -> list[dict]:
     force-speed relation of the remote point force at v = 0.5, 0.7, 0.85 for N = 2 and 5
     (quick: N = 2 at v = 0.7), F/F_atlas(v_sim) - 1 within TOLERANCE. Serial: six runs of
     ~0.5 s CPU each."""
-    if quick:
-        return strip_force_speed_check(rows=(2,), speeds=(0.7,))
-    return strip_force_speed_check()
+    return strip_force_speed_check(STRIP_QUICK if quick else STRIP_CASES)
 
 
 def strip_report(rows) -> str:

@@ -29,6 +29,7 @@ import xarray as xr
 
 from atlas.analysis.query import QueryResult, query
 from atlas.criteria.intervals import admissible_intervals
+from atlas.criteria.registry import get_criterion
 from atlas.cubes import schema as md
 from atlas.cubes.io import stored_criteria, stored_lattice
 from atlas.lattices.chain import CHAIN
@@ -153,7 +154,7 @@ class AtlasAccessor:
     def _summarised(self, criterion):
         """The admissibility cube's criterion named ``criterion`` (None or "brittle": the
         brittle mask)."""
-        if criterion in (None, "brittle"):
+        if criterion is None or _mask_elsewhere(criterion):
             return None
         name = getattr(criterion, "name", criterion)
         for crit in self.criteria:
@@ -161,6 +162,15 @@ class AtlasAccessor:
                 return crit
         names = ["brittle", *(c.name for c in self.criteria)]
         raise ValueError(f"criterion must be one of {names}; got {name!r}")
+
+
+def _mask_elsewhere(criterion) -> bool:
+    """Whether the criterion has no cube of its own, its mask being another cube's (brittle:
+    the profiles cube's, stored in the admissibility cube as the brittle mask)."""
+    try:
+        return get_criterion(criterion).mask_source is not None
+    except ValueError:  # not a criterion: the caller names the valid ones
+        return False
 
 
 def _check_load(ds: xr.Dataset, load) -> None:

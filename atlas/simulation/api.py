@@ -182,20 +182,38 @@ def simulate_chain(
 def simulator_lattice(lattice=None):
     """The lattice of a steady-start recipe (``steady_initial_state``, ``steady_past``,
     ``prescribed_tip_profile``, ``point_force_left_state``): None -> Slepyan's chain
-    ``atlas.lattices.chain.CHAIN``; a lattice of the chain family (``atlas.lattices.chain.Chain``:
-    one row of masses bonded to the substrate) as it is. Their formulas are the chain's (the
+    ``atlas.lattices.chain.CHAIN``; a lattice of the chain family as it is: its time-domain
+    model is one row of unit masses with springs of stiffness 1 at offset 1 and gamma at offset
+    2, bonded to the substrate (``chain_gamma``). The recipes' formulas are the chain's (the
     point load's static correction, the Wiener-Hopf profile of one row); any lattice runs in
     ``simulate_chain`` itself, through its time-domain model."""
-    from atlas.lattices.chain import CHAIN, Chain
+    from atlas.lattices.chain import CHAIN
 
     if lattice is None:
         return CHAIN
-    if not isinstance(lattice, Chain):
+    chain_gamma(lattice)
+    return lattice
+
+
+def chain_gamma(lattice) -> float:
+    """gamma of a lattice of the chain family, read from its time-domain model (module
+    ``atlas.lattices.time_domain``); ValueError naming the lattice for any other."""
+    make = getattr(lattice, "time_domain_model", None)
+    model = make() if callable(make) and hasattr(lattice, "c") else None
+    springs = dict(model.springs[0]) if model is not None and model.rows == 1 else {}
+    if (
+        model is None
+        or model.rows != 1
+        or model.masses != (1.0,)
+        or model.bond[1] is not None
+        or springs.get(1) != 1.0
+        or not set(springs) <= {1, 2}
+    ):
         raise ValueError(
             f"lattice={lattice!r}: the steady-start recipes take the chain family only (one row "
             "on a substrate); valid: atlas.lattices.chain.chain(gamma, beta)"
         )
-    return lattice
+    return float(springs.get(2, 0.0))
 
 
 def check_lattice_speed(v, lattice) -> float:
@@ -283,11 +301,17 @@ def point_force_left_state(force: float, v: float, lattice=None):
     """
     lat = simulator_lattice(lattice)
     F, v = float(force), float(v)
+    gamma = chain_gamma(lat)
     c = lat.c
-    strain_left = -F * v / (lat.c2 * (c + v))
-    if lat.gamma == 0.0:
+    strain_left = -F * v / (_c2(lat) * (c + v))
+    if gamma == 0.0:
         return strain_left, 0.0, 0.0
-    return strain_left, lat.gamma * F / c**3, (1.0 - c) / (1.0 + c)
+    return strain_left, gamma * F / c**3, (1.0 - c) / (1.0 + c)
+
+
+def _c2(lattice) -> float:
+    """c^2 of a chain-family lattice: the long-wave stiffness 1 + 4 gamma of its one row."""
+    return lattice.time_domain_model().stiffness(0)
 
 
 def steady_initial_state(
@@ -350,7 +374,7 @@ def steady_initial_state(
         strain_left, amp, z = point_force_left_state(force, v, lat)  # eps = -(u_{i+1} - u_i)
         i = np.arange(site)
         if left_waves:  # u_WH + the static point-force response (waves continue to the left)
-            u[:site] += (float(force) / lat.c2) * (i - site)
+            u[:site] += (float(force) / _c2(lat)) * (i - site)
         else:
             u[:site] = u[site] + strain_left * (site - i)
             vel[:site] = vel[site]

@@ -92,9 +92,10 @@ def test_simulation_confirms_force_speed_quick():
     from pipelines.verify_lattice import QUICK_SIM, TOLERANCE, build_tasks, rows_of
 
     cases = [
-        {"gamma": 0.2, "beta": 0.7, "load": "remote_point_force", "speeds_over_c": [0.7]},
-        {"gamma": -0.1, "beta": 2.0, "load": "incident_wave", "speeds_over_c": [0.7]},
+        {"lattice": chain(0.2, 0.7).to_mapping(), "load": "remote_point_force"},
+        {"lattice": chain(-0.1, 2.0).to_mapping(), "load": "incident_wave"},
     ]
+    cases = [{**c, "speeds_over_c": [0.7]} for c in cases]
     tasks = build_tasks(cases, QUICK_SIM)
     rows = rows_of(tasks, [run_task(t) for t in tasks])
     for r in rows:
