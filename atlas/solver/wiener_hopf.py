@@ -57,6 +57,7 @@ from functools import cached_property, lru_cache
 from math import comb, factorial
 
 import numpy as np
+import scipy.fft
 
 from atlas.core.errors import SolverError
 from atlas.lattices.base import Lattice
@@ -963,25 +964,119 @@ class Grid:
     def dxi(self) -> float:
         return 2.0 * np.pi / self.period
 
-    @cached_property
+    @property
+    def _arrays(self) -> _GridArrays:
+        return _grid_arrays(self.n, self.deta, self.period)
+
+    @property
     def j(self) -> np.ndarray:
-        return np.fft.fftfreq(self.n, d=1.0 / self.n)  # signed integers
+        return self._arrays.j  # signed integers
 
-    @cached_property
+    @property
     def xi(self) -> np.ndarray:
-        return (self.j + 0.5) * self.dxi
+        return self._arrays.xi
 
-    @cached_property
+    @property
+    def xh(self) -> np.ndarray:
+        """The positive half xi[:n/2] (increasing): F(xi[n-1-j]) = conj F(xi[j]) for the
+        transform of a real function, so it is computed there and mirrored (``mirror``)."""
+        return self._arrays.xh
+
+    @property
     def eta(self) -> np.ndarray:
-        return self.j * self.deta
+        return self._arrays.eta
 
-    @cached_property
+    @property
     def shift(self) -> np.ndarray:
-        return np.exp(-0.5j * self.dxi * self.eta)  # phase of the half shift, e^{-i dxi eta/2}
+        return self._arrays.shift  # phase of the half shift, e^{-i dxi eta/2}
 
     def to_eta(self, F: np.ndarray) -> np.ndarray:
         """(1/2pi) int F e^{-i k eta} dk on the grid (real part), at the grid's eta."""
-        return ((self.dxi / (2 * np.pi)) * self.shift * np.fft.fft(F)).real
+        return ((self.dxi / (2 * np.pi)) * self.shift * _fft(F)).real
+
+    def to_eta_pair(self, F1: np.ndarray, F2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``to_eta`` of two Hermitian arrays (transforms of real functions) with one FFT: the
+        transforms of F1 and i F2 are real and imaginary."""
+        out = (self.dxi / (2 * np.pi)) * self.shift * _fft(F1 + 1j * F2)
+        return out.real, out.imag
+
+
+def _fft(a: np.ndarray) -> np.ndarray:
+    """The FFT (scipy.fft: measured 3.5x faster than numpy.fft for 2^14 complex points here)."""
+    return scipy.fft.fft(a, workers=1)
+
+
+def _ifft(a: np.ndarray) -> np.ndarray:
+    return scipy.fft.ifft(a, workers=1)
+
+
+def mirror(half: np.ndarray) -> np.ndarray:
+    """The full-grid array of a transform of a real function from its values on the positive
+    half (F(-xi) = conj F(xi), xi[n-1-j] = -xi[j])."""
+    return np.concatenate([half, np.conj(half[::-1])])
+
+
+@dataclass(frozen=True, eq=False)
+class _GridArrays:
+    j: np.ndarray
+    xi: np.ndarray
+    xh: np.ndarray
+    eta: np.ndarray
+    shift: np.ndarray
+    period: float
+    deta: float
+
+    @cached_property
+    def shift_scaled(self) -> np.ndarray:
+        """shift dxi/(2 pi): the inverse transform's weight and half-shift phase."""
+        return self.shift * ((2.0 * np.pi / self.period) / (2 * np.pi))
+
+    @cached_property
+    def one_plus_xi(self) -> np.ndarray:
+        return 1.0 + self.xi
+
+    @cached_property
+    def minus_xi2(self) -> np.ndarray:
+        return -(self.xi * self.xi)
+
+    @cached_property
+    def i_over_xi(self) -> np.ndarray:
+        return 1j / self.xi
+
+    @cached_property
+    def xi_max(self) -> float:
+        return float(np.max(np.abs(self.xi)))
+
+    @cached_property
+    def top(self) -> np.ndarray:
+        """The top tenth of |xi| (the error estimate's spectral tail)."""
+        return np.abs(self.xi) > 0.9 * self.xi_max
+
+    @cached_property
+    def edge(self) -> np.ndarray:
+        """|eta| > 0.45 period (the error estimate's aliasing)."""
+        return np.abs(self.eta) > 0.45 * self.period
+
+    @lru_cache(maxsize=4)
+    def kept(self, limit: float) -> np.ndarray:
+        """Indices of |eta| <= limit in increasing eta."""
+        n = self.j.size
+        m = int(np.floor(limit / self.deta + 1e-9))
+        return np.r_[np.arange(n - m, n), np.arange(0, m + 1)]
+
+
+@lru_cache(maxsize=8)
+def _grid_arrays(n: int, deta: float, period: float) -> _GridArrays:
+    """The arrays of a grid, shared by every solve on it (read-only)."""
+    j = np.fft.fftfreq(n, d=1.0 / n)
+    dxi = 2.0 * np.pi / period
+    xi = (j + 0.5) * dxi
+    eta = j * deta
+    ang = -0.5 * dxi * eta
+    shift = np.cos(ang) + 1j * np.sin(ang)
+    for a in (j, xi, eta, shift):
+        a.flags.writeable = False
+    return _GridArrays(j, xi, xi[: n // 2], eta, shift, period, deta)
 
 
 @dataclass(frozen=True)
@@ -1007,8 +1102,13 @@ class TailModel:
     def plus(self, k) -> np.ndarray:
         """P+[M](k) = int_0^inf sigma_M(eta) e^{ik eta} d eta (Im k > -lam)."""
         lam, a2, b4, c6, c8 = self.lam, self.a2, self.b4, self.c6, self.c8
-        k = np.asarray(k, dtype=complex)
-        q = 1.0 / (lam - 1j * k)
+        if np.isrealobj(k):  # q = 1/(lam - ik) = (lam + ik)/(lam^2 + k^2): no complex division
+            k = np.asarray(k, dtype=float)
+            den = 1.0 / (lam * lam + k * k)
+            q = (lam * den) + 1j * (k * den)
+        else:
+            k = np.asarray(k, dtype=complex)
+            q = 1.0 / (lam - 1j * k)
         out = (
             a2 / (2 * lam) * q
             + b4 / (4 * lam**3) * (q + lam * q * q)
@@ -1054,6 +1154,12 @@ class CauchySplit:
     def log_plus_grid(self) -> np.ndarray:
         """ln S+ at the grid's xi."""
         return self.model.plus(self.grid.xi) + self.rho_plus
+
+    @cached_property
+    def log_plus_half(self) -> np.ndarray:
+        """ln S+ on the grid's positive half (the other half is its conjugate mirror)."""
+        half = self.grid.n // 2
+        return self.model.plus(self.grid.xh) + self.rho_plus[:half]
 
     def log_minus_grid(self) -> np.ndarray:
         """ln S- = ln S+(-xi) at the grid's xi (xi[n-1-j] = -xi[j])."""
@@ -1109,13 +1215,27 @@ class CauchySplit:
 
 
 def cauchy_split_step(grid: Grid, model: TailModel, rho: np.ndarray) -> CauchySplit:
-    """sigma(eta) = (1/2pi) int rho e^{-i k eta} dk on the grid; rho_+ = F[H sigma]."""
-    sigma = (grid.dxi / (2 * np.pi)) * grid.shift * np.fft.fft(rho)
-    j = grid.j
-    mask = (j > 0).astype(float)
-    mask[j == 0] = 0.5
-    sig_plus = sigma * mask
-    rho_plus = np.fft.ifft(sig_plus / grid.shift) * grid.n * grid.deta
+    """sigma(eta) = (1/2pi) int rho e^{-i k eta} dk on the grid; rho_+ = F[H sigma].
+
+    rho is real and even, and only eta = j deta >= 0 (j < n/2) is projected: on the
+    half-shifted grid (k_m = (m + 1/2) dxi, dxi deta = 2 pi/n) both sums are real transforms of
+    length n/2 instead of complex FFTs of length n:
+    sigma_j = (dxi/2pi) 2 sum_{m<n/2} rho_m cos(pi j (2m+1)/n) (a DCT-II), and
+    rho_+(k_m) = deta sum_j s_j e^{i pi j (2m+1)/n} with s = sigma (1/2 at j = 0) (a DCT-III and
+    a DST-III), mirrored to k < 0 (rho_+(-k) = conj rho_+(k))."""
+    n, half = grid.n, grid.n // 2
+    sigma = (grid.dxi / (2 * np.pi)) * scipy.fft.dct(rho[:half], type=2, workers=1)
+    sp = sigma.copy()
+    sp[0] *= 0.5
+    x = 0.5 * sp
+    x[0] = sp[0]
+    re = scipy.fft.dct(x, type=3, workers=1)
+    y = np.zeros(half)
+    y[:-1] = 0.5 * sp[1:]
+    im = scipy.fft.dst(y, type=3, workers=1)
+    rho_plus = mirror(grid.deta * (re + 1j * im))
+    sig_plus = np.zeros(n)
+    sig_plus[:half] = sp
     return CauchySplit(grid, model, sig_plus, rho_plus)
 
 
@@ -1127,10 +1247,9 @@ def t_plus_grid_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
     cannot overflow, and mirrored.
     """
     cplx = kr.cplx
+    x = grid.xh
     if not cplx.size:
-        return _T_plus_real(grid.xi, kr.r, kr.e, kr.side)
-    n = grid.xi.size
-    x = grid.xi[: n // 2]
+        return mirror(_T_plus_real(x, kr.r, kr.e, kr.side))
     x2 = x * x
     sel = kr.side < 0
     log_num, sign = _log_abs_root_product(x2, kr.r[sel], kr.e[sel])
@@ -1148,8 +1267,7 @@ def t_plus_grid_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
         clog += np.log(prod)
     power = 2.0 * float(np.sum(kr.e[sel])) + float(np.sum(kr.lower_ez))
     log_den = 0.5 * np.log1p(x2) + 1j * np.arctan2(1.0, x)  # ln(k + i)
-    half = sign * np.exp(log_num + clog - power * log_den)
-    return np.concatenate([half, np.conj(half[::-1])])
+    return mirror(sign * np.exp(log_num + clog - power * log_den))
 
 
 def _numerator_product(lat: Lattice, k, v: float):
@@ -1180,13 +1298,17 @@ def _P_at(kr: KernelRoots, p, component: int | None) -> complex:
 def u_grid_step(
     kr: KernelRoots, grid: Grid, split: CauchySplit, Tp: np.ndarray, component: int | None = None
 ) -> np.ndarray:
-    """U = M W+ = P S+ T+/((1 - ik) prod_num f) on the grid (eq. (1) of the module docstring)."""
-    xi = grid.xi
-    Sp = np.exp(split.log_plus_grid)
-    P = _P(kr, xi, component)
-    Q = _numerator_product(kr.lattice, xi, kr.v)
+    """U = M W+ = P S+ T+/((1 - ik) prod_num f) on the grid (eq. (1) of the module docstring):
+    on the positive half, mirrored (U(-k) = conj U(k))."""
+    xh = grid.xh
+    Sp = np.exp(split.log_plus_half)
+    P = _P(kr, xh, component)
+    Q = _numerator_product(kr.lattice, xh, kr.v)
+    # 1/(1 - ik) = (1 + ik)/(1 + k^2): no complex division
     with np.errstate(divide="ignore", invalid="ignore"):
-        return P * Sp * Tp / ((1.0 - 1j * xi) * Q)
+        scale = P / (Q * (1.0 + xh * xh))
+        Uh = (Sp * Tp[: xh.size]) * ((1.0 + 1j * xh) * scale)
+    return mirror(Uh)
 
 
 def _factor_values(kr: KernelRoots, which: int, j: int, p, complex_arg: bool):
@@ -1357,65 +1479,191 @@ def tip_slope_step(kr: KernelRoots, grid: Grid, model: TailModel, sigma0_rho: fl
     return float(A - 1.0)
 
 
+def _poly_at_imaginary(c: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(Re, Im) of sum_k c_k (i x)^k for real coefficients c (ascending) and real x, in real
+    arithmetic: the even powers give the real part, the odd ones the imaginary (Horner in x^2)."""
+    t = x * x
+    even = c[0::2] * (-1.0) ** np.arange(len(c[0::2]))
+    odd = c[1::2] * (-1.0) ** np.arange(len(c[1::2]))
+    re = np.zeros_like(x) + even[-1]
+    for a in even[-2::-1]:
+        re = re * t + a
+    im = np.zeros_like(x) + odd[-1]
+    for a in odd[-2::-1]:
+        im = im * t + a
+    return re, im * x
+
+
+@lru_cache(maxsize=16)
+def _cutoff_polynomial(m: int, b: float) -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients (ascending) of P(z) = prod_{j=0..m} (z + j b) and of P'(z): the cut-off's
+    sum_j C(m, j) (-1)^j/(z + j b) = m! b^m/P(z) (partial fractions)."""
+    c = np.poly(-b * np.arange(m + 1))[::-1].real  # ascending powers
+    dc = c[1:] * np.arange(1, c.size)
+    c.flags.writeable = dc.flags.writeable = False
+    return c, dc
+
+
+def _half_window(xh: np.ndarray, dxi: float, p: float, window: float) -> slice:
+    """The positive-half grid points xi = (j + 1/2) dxi with |xi - p| < window (a slice)."""
+    lo = max(int(np.floor((p - window) / dxi - 0.5)) - 1, 0)
+    hi = min(int(np.ceil((p + window) / dxi - 0.5)) + 2, xh.size)
+    if hi <= lo:
+        return slice(0, 0)
+    seg = np.abs(xh[lo:hi] - p) < window
+    idx = np.flatnonzero(seg)
+    if not idx.size:
+        return slice(0, 0)
+    return slice(lo + int(idx[0]), lo + int(idx[-1]) + 1)
+
+
 def subtraction_step(U: np.ndarray, grid: Grid, poles, B: float, C: float, res: Resolution):
     """Step "subtraction": U minus the transforms of the waves (and quasi-waves) and of the far
     field, each with the cut-off (1 - e^{-beta |eta|})^m. Returns (U_sub, near), near marking
-    grid points within 1e-7 dxi of a pole (left to interpolation)."""
-    xi, dxi, n = grid.xi, grid.dxi, grid.n
+    grid points within 1e-7 dxi of a pole (left to interpolation).
+
+    Computed on the positive half and mirrored (every term's pair, p and -conj p, gives a
+    Hermitian transform). With z = i (xi - p), b = +-beta: sum_j C(m,j) (-1)^j/(z + j b) =
+    m! b^m/P(z), P(z) = prod_j (z + j b), a polynomial with real coefficients evaluated in real
+    arithmetic at z = i x; the far field sum_j C(m,j) (-1)^j [C/(z + j b) + B/(z + j b)^2] =
+    m! b^m (C P + B P')/P^2 at z = i xi. A pole's term falls like |xi - p|^-(m+1), so beyond a
+    window where it is below 1e-13 |R| it is dropped (the jump this leaves is far below the
+    FFT's round-off)."""
+    xh, dxi, n = grid.xh, grid.dxi, grid.n
+    half = n // 2
     m, beta = res.order, res.beta
-    terms = [(comb(m, jj) * (-1) ** jj, jj * beta) for jj in range(m + 1)]
-    sub = np.zeros(n, dtype=complex)
-    near = np.zeros(n, dtype=bool)
-    # sum_j C(m,j) (-1)^j / (z + j b) = m! b^m / prod_j (z + j b)  (partial fractions), with
-    # z = i (xi - p) and b = +-beta; it falls like |xi - p|^-(m+1), so beyond a window where it is
-    # below 1e-13 |R| it is dropped (the jump this leaves is far below the FFT's round-off).
+    sub = np.zeros(half, dtype=complex)
+    near = np.zeros(half, dtype=bool)
     mfact = float(factorial(m))
     window = (mfact * 1e13) ** (1.0 / (m + 1)) * beta
     for pole in poles:
         sgn = 1.0 if pole.side > 0 else -1.0
-        sel = _window_indices(xi, dxi, pole.p.real, window)
-        near[sel] |= np.abs(xi[sel] - pole.p) < 1e-7 * dxi
-        z = 1j * (xi[sel] - pole.p)
-        den = np.ones(sel.size, dtype=complex)
-        for jj in range(m + 1):
-            den *= z + sgn * jj * beta
-        sub[sel] += 1j * pole.residue * mfact * (sgn * beta) ** m / den
-    ik = 1j * xi
-    for c, jb in terms:
-        sub += c * (C / (ik + jb) + B / (ik + jb) ** 2)
-    return U - sub, near
+        sl = _half_window(xh, dxi, float(np.real(pole.p)), window)
+        if sl.stop <= sl.start:
+            continue
+        amp = 1j * pole.residue * mfact * (sgn * beta) ** m
+        x = xh[sl] - pole.p
+        if np.isrealobj(x) or float(np.imag(pole.p)) == 0.0:
+            x = np.real(x)
+            near[sl] |= np.abs(x) < 1e-7 * dxi
+            c, _ = _cutoff_polynomial(m, sgn * beta)
+            re, im = _poly_at_imaginary(c, x)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                inv = 1.0 / (re * re + im * im)
+            sub[sl] += amp * ((re * inv) - 1j * (im * inv))
+        else:  # a quasi-wave (complex p): the product form
+            z = 1j * x
+            den = np.ones(z.size, dtype=complex)
+            for jj in range(m + 1):
+                den *= z + sgn * jj * beta
+            sub[sl] += amp / den
+    # the far field (C - B eta) H(-eta) (1 - e^{beta eta})^m
+    c, dc = _cutoff_polynomial(m, beta)
+    re, im = _poly_at_imaginary(c, xh)
+    dre, dim = _poly_at_imaginary(dc, xh)
+    num = (C * re + B * dre) + 1j * (C * im + B * dim)
+    inv2 = 1.0 / (re * re + im * im) ** 2
+    conj2 = (re * re - im * im) - 2j * (re * im)
+    sub += (mfact * beta**m) * num * conj2 * inv2
+    U_sub = U[:half] - sub
+    return mirror(U_sub), np.concatenate([near, near[::-1]])
+
+
+class _BumpBasis:
+    """The jump bumps' transforms on the positive half of a grid: ell n! q^(n+1) (q = 1/(1 -
+    i k ell), n = 0..MAX_JUMP) and e^{i c k} at the integers c, so that a set of bumps is one
+    small matrix product, sum_c e^{ick} (A_c @ Q), instead of a Horner pass per bump."""
+
+    def __init__(self, xh: np.ndarray, ell: float):
+        self.xh, self.ell = xh, ell
+        den = 1.0 / (1.0 + (xh * ell) ** 2)
+        q = den + 1j * (xh * ell * den)  # 1/(1 - ik ell) = (1 + ik ell)/(1 + (k ell)^2)
+        Q = np.empty((MAX_JUMP + 1, xh.size), dtype=complex)
+        acc = q
+        for n in range(MAX_JUMP + 1):
+            Q[n] = (ell * factorial(n)) * acc
+            acc = acc * q
+        self.Q = Q
+        self._E: dict[int, np.ndarray] = {}
+        self._EQ: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+        self._W: dict[tuple, np.ndarray] = {}
+
+    def eq_stack(self, centres: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """Real and imaginary parts of e^{ick} ell n! q^(n+1) for several centres stacked (rows
+        centre-major, then n), cached per tuple of centres."""
+        if centres not in self._EQ:
+            parts = []
+            for c in centres:
+                EQ = self.e(c)[None, :] * self.Q
+                parts.append((EQ.real, EQ.imag))
+            self._EQ[centres] = (
+                np.concatenate([p[0] for p in parts]),
+                np.concatenate([p[1] for p in parts]),
+            )
+        return self._EQ[centres]
+
+    def probe_weights(self, offsets: tuple) -> np.ndarray:
+        """Rows e^{-ikd} (-ik)^q, q = 0..3 (outer), d in offsets (inner): the direct sums of the
+        remainder's derivatives at eta = d."""
+        if offsets not in self._W:
+            x = self.xh
+            powers = (np.ones_like(x), -1j * x, -(x * x) + 0j, 1j * x**3)  # (-ik)^q
+            self._W[offsets] = np.stack([self.e(-d) * pq for pq in powers for d in offsets])
+        return self._W[offsets]
+
+    def e(self, c: int) -> np.ndarray:
+        """e^{i c k} on the half grid (cos and sin of real arguments: no complex exponential)."""
+        if c not in self._E:
+            if -c in self._E:
+                self._E[c] = np.conj(self._E[-c])
+            else:
+                ang = c * self.xh
+                self._E[c] = np.cos(ang) + 1j * np.sin(ang)
+        return self._E[c]
+
+    def transform(self, bumps) -> np.ndarray:
+        """sum over bumps (c, coeffs, ell) of ell e^{ick} sum_n coeffs[n] n! q^(n+1)."""
+        out = np.zeros(self.xh.size, dtype=complex)
+        if not bumps:
+            return out
+        general = [b for b in bumps if b[2] != self.ell or b[0] != round(b[0])]
+        regular = [b for b in bumps if b[2] == self.ell and b[0] == round(b[0])]
+        if regular:
+            size = self.Q.shape[0]
+            A = np.zeros((len(regular), size))
+            for r, (_, coeffs, _) in enumerate(regular):
+                A[r, : len(coeffs)] = coeffs
+            EQr, EQi = self.eq_stack(tuple(int(b[0]) for b in regular))
+            a = A.ravel()
+            out = out + ((a @ EQr) + 1j * (a @ EQi))
+        for c, coeffs, ell in general:  # not expected; the general formula
+            out += _bump_transform(self.xh, c, coeffs, ell)
+        return out
+
+
+@lru_cache(maxsize=4)
+def _bump_basis_cached(n: int, deta: float, period: float, ell: float) -> _BumpBasis:
+    return _BumpBasis(_grid_arrays(n, deta, period).xh, ell)
+
+
+def _bump_basis(grid: Grid, v: float) -> _BumpBasis:
+    """The basis of a grid and bump scale ell = min(1, 2v): shared by every solve on that grid
+    with that ell (all v >= 0.5 share ell = 1) up to 2^17 points (8 MB), else built afresh."""
+    ell = min(1.0, 2.0 * v)
+    if grid.n <= 2**17:
+        return _bump_basis_cached(grid.n, grid.deta, grid.period, ell)
+    return _BumpBasis(grid.xh, ell)
 
 
 class _BumpTransforms:
-    """Transforms of the jump bumps on the grid: q = 1/(1 - i k ell) and powers of e^{ik}."""
+    """The remainder U - (bump transforms) on the full grid (``_BumpBasis`` on the half)."""
 
     def __init__(self, grid: Grid, v: float):
-        xi, n = grid.xi, grid.n
-        self.xi, self.n = xi, n
-        self.ell = min(1.0, 2.0 * v)
-        self.q = 1.0 / (1.0 - 1j * xi * self.ell)
-        self.eik = np.exp(1j * xi)
-        self.eik_pow = {0: np.ones(n, dtype=complex)}
-        for c_ in range(1, 5):
-            self.eik_pow[c_] = self.eik_pow[c_ - 1] * self.eik
-            self.eik_pow[-c_] = np.conj(self.eik_pow[c_])
+        self.basis = _bump_basis(grid, v)
+        self.half = grid.n // 2
 
     def remainder(self, U_sub: np.ndarray, bumps) -> np.ndarray:
-        out = U_sub.copy()
-        for c, coeffs, ell in bumps:
-            if ell != self.ell or c != round(c):  # not expected; keep the general formula
-                out -= _bump_transform(self.xi, c, coeffs, ell)
-                continue
-            # Horner in place (the same operations as acc = (acc + a_n n!) q, without a new
-            # array per step: these arrays are 2^14..2^17 long)
-            acc = np.zeros(self.n, dtype=complex)
-            for nn in range(len(coeffs) - 1, -1, -1):
-                acc += coeffs[nn] * factorial(nn)
-                acc *= self.q
-            term = ell * self.eik_pow[int(c)]
-            term *= acc
-            out -= term
-        return out
+        return mirror(U_sub[: self.half] - self.basis.transform(bumps))
 
 
 def _interpolate_near_poles(U_reg: np.ndarray, near: np.ndarray, xi: np.ndarray) -> np.ndarray:
@@ -1432,11 +1680,41 @@ def _interpolate_near_poles(U_reg: np.ndarray, near: np.ndarray, xi: np.ndarray)
 
 def _bumps_of(J: np.ndarray, weights, v: float) -> list:
     """Bumps of the profile sum_a weights[a] u_a from the jump table J[n, a, c] (centres
-    c = -C..C)."""
+    c = -C..C): ``_bumps_from_table`` for all centres at once (one matrix product)."""
     jw = np.tensordot(np.asarray(weights, dtype=float), J, axes=([0], [1]))  # (n, nc)
     C = (J.shape[2] - 1) // 2
-    table = {c: [float(x) for x in jw[:, c + C]] for c in range(-C, C + 1)}
-    return _bumps_from_table(table, v)
+    ell = min(1.0, 2.0 * v)
+    nz = np.flatnonzero(np.any(jw != 0.0, axis=0))
+    if not nz.size:
+        return []
+    order = np.arange(jw.shape[0])
+    t = jw[:, nz] * (ell**order / _FACTORIALS[: order.size])[:, None]  # Taylor coefficients
+    A = _EXP_TRUNC[: order.size, : order.size] @ t  # a_n = sum_{k<=n} t_k/(n-k)!
+    return [(float(c - C), tuple(float(x) for x in A[:, i]), ell) for i, c in enumerate(nz)]
+
+
+_FACTORIALS = np.array([float(factorial(n)) for n in range(2 * MAX_JUMP + 2)])
+#: a_n = sum_{k <= n} t_k/(n - k)! (the truncated product e^x T of _bump_from_jumps)
+_EXP_TRUNC = np.array(
+    [
+        [1.0 / factorial(n - k) if k <= n else 0.0 for k in range(MAX_JUMP + 1)]
+        for n in range(MAX_JUMP + 1)
+    ]
+)
+
+
+@lru_cache(maxsize=8)
+def _derivative_matrix(d: int, size: int) -> np.ndarray:
+    """M with (e^{-x} P)^(d) = e^{-x} Q, Q = M P on coefficient vectors (_bump_derivative_coeffs):
+    M[n, m] = C(d, m - n) (-1)^(d - m + n) m!/n! for 0 <= m - n <= d."""
+    M = np.zeros((size, size))
+    for n in range(size):
+        for k in range(d + 1):
+            m = n + k
+            if m < size:
+                M[n, m] = comb(d, k) * (-1) ** (d - k) * factorial(m) / factorial(n)
+    M.flags.writeable = False
+    return M
 
 
 def _w_bumps(lat: Lattice, v: float, tip_vals, component: int | None = None) -> list:
@@ -1482,46 +1760,80 @@ def jump_iteration_step(
     return bumps, _interpolate_near_poles(U_reg, near, grid.xi), tip_vals
 
 
+def _bumps_at(bumps, x: np.ndarray, orders) -> np.ndarray:
+    """The derivatives of the given orders of the bumps at the points x (AnalyticParts.analytic's
+    bump part), all bumps and orders at once: e^{-y} (M_q A)(y), M_q = _derivative_matrix(q).
+    Returns shape (len(orders), len(x))."""
+    orders = tuple(orders)
+    if not bumps:
+        return np.zeros((len(orders), x.size))
+    size = max(len(b[1]) for b in bumps)
+    A = np.zeros((len(bumps), size))
+    for r, (_, coeffs, _) in enumerate(bumps):
+        A[r, : len(coeffs)] = coeffs
+    cs = np.array([b[0] for b in bumps])[:, None]
+    ells = np.array([b[2] for b in bumps])[:, None]
+    y = (x[None, :] - cs) / ells  # (bumps, points)
+    ok = y >= 0
+    decay = np.where(ok, np.exp(-np.maximum(y, 0.0)), 0.0)
+    out = np.empty((len(orders), x.size))
+    for i, q in enumerate(orders):
+        Qc = A @ _derivative_matrix(q, size).T  # (bumps, size)
+        acc = np.zeros(y.shape)
+        for n in range(size - 1, -1, -1):
+            acc = acc * y + Qc[:, n : n + 1]
+        out[i] = np.sum(decay * acc / ells**q, axis=0)
+    return out
+
+
+def _half_sums(W: np.ndarray, F_half: np.ndarray, dxi: float) -> np.ndarray:
+    """Re sum over the full grid of W F (dxi/2pi) for Hermitian W and F: twice the real part of
+    the positive half's sum (the mirrored point gives the conjugate)."""
+    return (2.0 * (dxi / (2 * np.pi))) * (W @ F_half).real
+
+
 def _jumps_from_equation(kr, U_sub, grid, poles, quasi_poles, B, C, tip, res):
     lat, v = kr.lattice, kr.v
     sysm = lat.system
-    xi, dxi = grid.xi, grid.dxi
-    bt = _BumpTransforms(grid, v)
+    dxi = grid.dxi
+    half = grid.n // 2
+    basis = _bump_basis(grid, v)
     e = sysm.bond[0]
     offsets = [d for d in sysm.stencil if d != 0]
     weights = np.array([sysm.stencil[d][0, 0] for d in offsets])
     diag = sysm.stencil.get(0, np.zeros((1, 1)))[0, 0] - sysm.bond_stiffness * e * e
     scale = v * v * sysm.masses[0]
     pm = np.array(offsets, dtype=float)
-    # e^{-i xi d} at the offsets d (direct sums at a few points: cheaper than FFTs)
-    rows = []
-    for d in offsets:
-        p = bt.eik_pow.get(abs(d))
-        if p is None:
-            p = np.exp(1j * abs(d) * xi)
-        rows.append(np.conj(p) if d > 0 else p)
-    ph = np.stack(rows) * (dxi / (2 * np.pi))
-    mik_pow = [(-1j * xi) ** q for q in range(4)]
+    # e^{-i k d} (-ik)^q at the offsets d, q = 0..3: the direct sums of the remainder's
+    # derivatives at eta = d (a few points: cheaper than FFTs), rows (q, d)
+    W = basis.probe_weights(tuple(offsets))
+    # the analytic parts at the offsets without the bumps (poles, far field) do not change
+    fixed = AnalyticParts(
+        poles=tuple(poles),
+        B=B,
+        C=C,
+        beta=res.beta,
+        order=res.order,
+        bumps=(),
+        quasi_poles=tuple(quasi_poles),
+    )
+    at = pm + 1e-13
+    fixed_at = [fixed.analytic(at, q) for q in range(4)]
+    U_sub_h = U_sub[:half]
     tip_vals = [1.0, tip]
+    nd = len(offsets)
     for _ in range(N_ROUNDS):
         bumps = _w_bumps(lat, v, tip_vals)
-        U_reg = bt.remainder(U_sub, bumps)
+        U_reg = U_sub_h - basis.transform(bumps)
         U_reg[~np.isfinite(U_reg)] = 0.0
-        probe = AnalyticParts(
-            poles=tuple(poles),
-            B=B,
-            C=C,
-            beta=res.beta,
-            order=res.order,
-            bumps=tuple(bumps),
-            quasi_poles=tuple(quasi_poles),
-        )
-        at_d = [(ph @ (mik_pow[q] * U_reg)).real + probe.analytic(pm + 1e-13, q) for q in range(4)]
+        sums = _half_sums(W, U_reg, dxi)
+        bumps_at = _bumps_at(bumps, at, range(4))
         tip_vals = [1.0, tip]
         for q in range(4):  # w^(q+2)(0+) from the equation at 0+
-            tip_vals.append((float(weights @ at_d[q]) + diag * tip_vals[q]) / scale)
+            at_d = sums[q * nd : (q + 1) * nd] + (fixed_at[q] + bumps_at[q])
+            tip_vals.append((float(weights @ at_d) + diag * tip_vals[q]) / scale)
     bumps = _w_bumps(lat, v, tip_vals)
-    U_reg = bt.remainder(U_sub, bumps)
+    U_reg = mirror(U_sub_h - basis.transform(bumps))
     return bumps, U_reg, tuple(float(t) for t in tip_vals)
 
 
@@ -1531,21 +1843,22 @@ def _jumps_from_remainder(kr, U_sub, grid, tip, res):
             f"resolution order must be >= 6 for a lattice of several components; got {res.order}"
         )
     lat, v = kr.lattice, kr.v
-    xi, dxi = grid.xi, grid.dxi
-    bt = _BumpTransforms(grid, v)
-    wts = dxi / (2 * np.pi)
+    xh, dxi = grid.xh, grid.dxi
+    half = grid.n // 2
+    basis = _bump_basis(grid, v)
+    W = np.stack([(-1j * xh) ** q for q in range(2, MAX_JUMP - 1)])  # orders 2..MAX_JUMP-2
+    U_sub_h = U_sub[:half]
     tip_vals = [1.0, tip]
     for rnd in range(N_ROUNDS_REMAINDER):
         bumps = _w_bumps(lat, v, tip_vals)
-        U_reg = bt.remainder(U_sub, bumps)
-        U_reg[~np.isfinite(U_reg)] = 0.0
         if rnd == N_ROUNDS_REMAINDER - 1:
             break
+        U_reg = U_sub_h - basis.transform(bumps)
+        U_reg[~np.isfinite(U_reg)] = 0.0
         q_max = min(2 * rnd + 3, MAX_JUMP - 2)
+        sums = _half_sums(W[: q_max - 1], U_reg, dxi)
         vals = [1.0, tip]
-        mik_q = (-1j * xi) ** 2
         for q in range(2, q_max + 1):
-            reg_q = float(np.real(np.sum(mik_q * U_reg))) * wts
             # the analytic parts at 0+: the bumps centred at c <= 0 (the waves ahead carry the
             # cut-off (1 - e^{-beta eta})^6, whose derivatives of orders <= 5 vanish at 0; the
             # far field and the waves behind live on eta < 0)
@@ -1553,10 +1866,11 @@ def _jumps_from_remainder(kr, U_sub, grid, tip, res):
             for c, coeffs, ell in bumps:
                 if c <= 0.0:
                     an += float(_bump(np.array([-c / ell]), coeffs, q)[0]) / ell**q
-            vals.append(reg_q + an)
-            mik_q = mik_q * (-1j * xi)
+            vals.append(float(sums[q - 2]) + an)
         tip_vals = vals
-    return bumps, U_reg, tuple(float(t) for t in tip_vals)
+    U_reg = U_sub_h - basis.transform(bumps)
+    U_reg[~np.isfinite(U_reg)] = 0.0
+    return bumps, mirror(U_reg), tuple(float(t) for t in tip_vals)
 
 
 @dataclass(frozen=True, eq=False)
@@ -1572,23 +1886,29 @@ class Inversion:
 
 
 def inversion_step(U_reg: np.ndarray, grid: Grid, res: Resolution) -> Inversion:
-    xi, eta, dxi, period = grid.xi, grid.eta, grid.dxi, grid.period
-    mik = -1j * xi
-    reg = np.stack([grid.to_eta(U_reg * mik**q) for q in range(4)])
-    Uint = U_reg / mik
-    reg_int = grid.to_eta(Uint) - float(np.real(np.sum(Uint))) * dxi / (2 * np.pi)
-    top = np.abs(xi) > 0.9 * np.max(np.abs(xi))
-    tail = float(np.max(np.abs(U_reg[top]))) * np.max(np.abs(xi)) / (4 * np.pi)
-    # eta = j deta in FFT order: the sorted grid is its fftshift (what argsort gave, cheaper)
-    eta_s = np.fft.fftshift(eta)
-    reg_s, int_s = np.fft.fftshift(reg, axes=-1), np.fft.fftshift(reg_int)
-    edge = np.abs(eta_s) > 0.45 * period
-    alias = float(np.max(np.abs(reg_s[0][edge])))
-    keep = np.abs(eta_s) <= min(res.keep, 0.45 * period)
+    """The remainder's derivatives 0..3 and integral on eta, by three FFTs: the transforms of
+    real functions are Hermitian on the mirrored grid, so F1 and i F2 share one FFT (real and
+    imaginary parts). With F = U, (-ik)U, (-ik)^2 U, (-ik)^3 U the pairs are
+    U + i(-ik)U = (1 + k) U and (-ik)^2 U + i(-ik)^3 U = -k^2 (1 + k) U."""
+    ga = grid._arrays
+    period = grid.period
+    pack1 = ga.one_plus_xi * U_reg
+    f1 = ga.shift_scaled * _fft(pack1)
+    f2 = ga.shift_scaled * _fft(pack1 * ga.minus_xi2)
+    Uint = U_reg * ga.i_over_xi  # U/(-ik)
+    f3 = (ga.shift_scaled * _fft(Uint)).real - float(np.real(np.sum(Uint))) * grid.dxi / (2 * np.pi)
+    tail = float(np.max(np.abs(U_reg[ga.top]))) * ga.xi_max / (4 * np.pi)
+    alias = float(np.max(np.abs(f1.real[ga.edge])))
+    # eta = j deta in FFT order (0, deta, ..., then the negatives): the kept range |eta| <= L,
+    # sorted, is the negative tail followed by the head (no shift of the whole arrays)
+    order = ga.kept(min(res.keep, 0.45 * period))
+    reg = np.empty((4, order.size))
+    reg[0], reg[1] = f1.real[order], f1.imag[order]
+    reg[2], reg[3] = f2.real[order], f2.imag[order]
     return Inversion(
-        eta0=float(eta_s[keep][0]),
-        reg=np.ascontiguousarray(reg_s[:, keep]),
-        reg_int=np.ascontiguousarray(int_s[keep]),
+        eta0=float(grid.eta[order[0]]),
+        reg=reg,
+        reg_int=np.ascontiguousarray(f3[order]),
         error_estimate=tail + alias,
     )
 
