@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from atlas.cubes.schema import STORES
 from atlas.lattices.base import Lattice
 from atlas.lattices.chain import CHAIN
 from atlas.lattices.registry import get_lattice_class, lattice_from_mapping
@@ -82,7 +83,9 @@ _RANGES = {
     "D": (0.0, math.inf, "D > 0 (units of spacing/v_c)"),
 }
 
-_TOP_KEYS = {"title", "criteria", "grid", "loads", "numerics", "lattice"}
+_TOP_KEYS = {"title", "criteria", "grid", "loads", "numerics", "lattice", "output"}
+#: keys of the ``[output]`` table: how the cubes are stored (not what they hold)
+_OUTPUT_KEYS = {"store"}
 _NUMERIC_KEYS = {"chunk_v", "ahead_step", "ahead_extent"}
 # The criteria read w and W ahead of the tip on 0..ahead_extent (atlas.steady.samples.AheadSamples);
 # window means need v*tau <= ahead_extent - AHEAD_MARGIN (the far-field check of
@@ -212,6 +215,11 @@ class AtlasConfig:
         ``lattice_points``).
     lattice_sweep : GridSpec or None
         The swept lattice parameter (its ``name`` is the parameter's) and its grid.
+    store : str
+        ``[output] store``: "netcdf" (default: one ``<stage>.nc`` file per cube) or "zarr" (one
+        ``<stage>.zarr`` store per cube, chunked along v, for large sweeps and clusters). How
+        the cubes are stored, not what they hold: not part of ``to_mapping``, the stored
+        configuration or its hash, so both stores hold identical cubes.
     """
 
     title: str
@@ -223,6 +231,7 @@ class AtlasConfig:
     criteria: tuple[str, ...] | None = None
     lattice: Lattice = CHAIN
     lattice_sweep: GridSpec | None = None
+    store: str = "netcdf"
 
     def __post_init__(self) -> None:
         from atlas.criteria.registry import default_criteria
@@ -544,6 +553,7 @@ def config_from_mapping(data: Mapping[str, Any]) -> AtlasConfig:
             raise type_error(f"numerics.{k}", "a number (lattice spacings)", val)
 
     loads = _validate_loads(data.get("loads", "all"))
+    store = _parse_output(data.get("output", {}))
     title = data.get("title", "Admissibility atlas of Slepyan's chain")
     if not isinstance(title, str):
         raise type_error("title", "a non-empty string", title)
@@ -557,8 +567,22 @@ def config_from_mapping(data: Mapping[str, Any]) -> AtlasConfig:
         criteria=criteria,
         lattice=lattice,
         lattice_sweep=sweep,
+        store=store,
         **ahead,
     )
+
+
+def _parse_output(table: Any) -> str:
+    """The ``[output]`` table: the store of the cubes ("netcdf" or "zarr")."""
+    if not isinstance(table, Mapping):
+        raise type_error("output", 'a table [output] with store = "netcdf" or "zarr"', table)
+    unknown = set(table) - _OUTPUT_KEYS
+    if unknown:
+        raise ValueError(f"output: unknown keys {sorted(unknown)}; valid {sorted(_OUTPUT_KEYS)}")
+    store = table.get("store", "netcdf")
+    if store not in STORES:
+        raise ValueError(f"output.store must be one of {list(STORES)}; got {store!r}")
+    return store
 
 
 def _speed_grid_over_default(grid: Mapping[str, Any], lattice: Lattice) -> Mapping[str, Any]:

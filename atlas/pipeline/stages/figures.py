@@ -32,11 +32,13 @@ from atlas.cubes.io import (
     atomic_write,
     criteria_from_specs,
     cube_cache,
+    find_cube,
     read_cube,
     stored_criteria,
 )
 from atlas.plotting import save_figure
 from atlas.plotting.registry import FigureSpec, figures_for, get
+from atlas.plotting.style import drawn_when_saved
 
 NAME = "figures"
 #: the fixed inputs; the criteria cubes are those of the admissibility cube's configuration
@@ -44,12 +46,12 @@ INPUTS: tuple[str, ...] = ("profiles", "admissibility")
 
 
 def _read(out_dir: Path, stages) -> dict:
-    return {s: read_cube(out_dir / f"{s}.nc", s) for s in stages}
+    return {s: read_cube(find_cube(out_dir, s), s) for s in stages}
 
 
 def configured_criteria(out_dir: Path) -> tuple:
     """The criteria of the atlas in ``out_dir``: those named in its admissibility cube."""
-    admissibility = read_cube(out_dir / "admissibility.nc", "admissibility")
+    admissibility = read_cube(find_cube(out_dir, "admissibility"), "admissibility")
     criteria = stored_criteria(admissibility)
     return md.stage_criteria_default() if criteria is None else criteria
 
@@ -101,7 +103,8 @@ def index_text(cubes: dict, specs, skipped: dict | None = None) -> str:
 
 
 def render(spec: FigureSpec, cubes: dict, fig_dir: Path) -> list[Path]:
-    fig = spec.render(cubes)
+    with drawn_when_saved():  # laid out and drawn once, by the save
+        fig = spec.render(cubes)
     return save_figure(fig, fig_dir / spec.name)
 
 
@@ -155,7 +158,7 @@ def _lazy_cube(out_dir: Path, stage: str):
     are loaded) and checked: ``read_cube(..., lazy=True)`` within ``cube_cache``, so a worker
     forked inside ``atlas run``'s cache keeps each cube open for its next figures."""
     with cube_cache():
-        return read_cube(out_dir / f"{stage}.nc", stage, lazy=True)
+        return read_cube(find_cube(out_dir, stage), stage, lazy=True)
 
 
 def _criteria_of(specs) -> tuple:
@@ -263,7 +266,7 @@ def main(argv: list[str] | None = None) -> int:
 
             all_specs = (
                 FIGURES
-                if not (args.output_dir / "admissibility.nc").is_file()
+                if not find_cube(args.output_dir, "admissibility").exists()
                 else (figures_for(configured_criteria(args.output_dir)))
             )
             for s in all_specs:
