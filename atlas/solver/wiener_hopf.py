@@ -703,26 +703,36 @@ def _log_T_plus(k, kr: KernelRoots, skip: int | None = None) -> np.ndarray:
     """ln T+(k) = sum over T+'s roots zeta of e [ln(k - zeta) - ln(k + i)] (k real or complex);
     ``skip``: the index of a real root whose own factor is left out (its pole is the residue)."""
     k = np.asarray(k, dtype=complex)
-    out = np.zeros(k.shape, dtype=complex)
-    for j in np.flatnonzero(kr.side < 0):
-        if j == skip:
-            continue
-        rj, ej = kr.r[j], kr.e[j]
-        out += ej * (np.log(k - rj) + np.log(k + rj) - 2.0 * np.log(k + 1j))
-    for z, ez in zip(kr.lower_z, kr.lower_ez, strict=True):
-        out += ez * (np.log(k - z) - np.log(k + 1j))
-    return out
+    idx = np.flatnonzero(kr.side < 0)
+    if skip is not None:
+        idx = idx[idx != skip]
+    return _log_T_sum(k, kr.r[idx], kr.e[idx], kr.lower_z, kr.lower_ez, -1j)
 
 
 def _log_T_minus(k, kr: KernelRoots) -> np.ndarray:
     """ln T-(k) = sum over T-'s roots zeta of e [ln(k - zeta) - ln(k - i)]."""
     k = np.asarray(k, dtype=complex)
+    idx = np.flatnonzero(kr.side > 0)
+    return _log_T_sum(k, kr.r[idx], kr.e[idx], kr.upper_z, kr.upper_ez, 1j)
+
+
+def _log_T_sum(k: np.ndarray, r, e, z, ez, pole: complex) -> np.ndarray:
+    """sum_j e_j [ln(k - r_j) + ln(k + r_j) - 2 ln(k - pole)] + sum ez [ln(k - z) - ln(k - pole)]
+    (the real roots +-r_j and the complex roots z of one side). A few points k (the poles):
+    one array operation over the roots; many (a grid): one pass over the grid per root."""
+    if k.size <= 64:
+        kk = k[..., None]
+        lp = np.log(kk - pole)  # each term keeps its own -ln(k - pole): they cancel term by term
+        terms = np.concatenate(
+            [e * (np.log(kk - r) + np.log(kk + r) - 2.0 * lp), ez * (np.log(kk - z) - lp)], axis=-1
+        )
+        # summed in order (cumsum, not the pairwise np.sum): the grid's loop below, bit for bit
+        return np.cumsum(terms, axis=-1)[..., -1] if terms.shape[-1] else np.zeros(k.shape, complex)
     out = np.zeros(k.shape, dtype=complex)
-    for j in np.flatnonzero(kr.side > 0):
-        rj, ej = kr.r[j], kr.e[j]
-        out += ej * (np.log(k - rj) + np.log(k + rj) - 2.0 * np.log(k - 1j))
-    for z, ez in zip(kr.upper_z, kr.upper_ez, strict=True):
-        out += ez * (np.log(k - z) - np.log(k - 1j))
+    for rj, ej in zip(r, e, strict=True):
+        out += ej * (np.log(k - rj) + np.log(k + rj) - 2.0 * np.log(k - pole))
+    for zj, ej in zip(z, ez, strict=True):
+        out += ej * (np.log(k - zj) - np.log(k - pole))
     return out
 
 
@@ -1057,9 +1067,8 @@ class _GridArrays:
         """|eta| > 0.45 period (the error estimate's aliasing)."""
         return np.abs(self.eta) > 0.45 * self.period
 
-    @lru_cache(maxsize=4)
     def kept(self, limit: float) -> np.ndarray:
-        """Indices of |eta| <= limit in increasing eta."""
+        """Indices of |eta| <= limit in increasing eta (two ranges: cheap, not cached)."""
         n = self.j.size
         m = int(np.floor(limit / self.deta + 1e-9))
         return np.r_[np.arange(n - m, n), np.arange(0, m + 1)]
@@ -1205,13 +1214,18 @@ class CauchySplit:
         out = self.model.dplus0() + np.sum(1j * sp_eta * sp_val)
         return out + self.model.dplus0_c8() if self.model.c8 else out
 
-    def log_plus_upper(self, k) -> np.ndarray:
-        """ln S+ at many k with Im k > 0: blocked sum over sigma_+ where it has not decayed."""
+    @cached_property
+    def _head(self) -> np.ndarray:
+        # sigma_+ deta on eta >= 0, cut where it has decayed below 1e-15 of its largest value
         head = self.sig_plus[: self.grid.n // 2] * self.grid.deta
         big = np.flatnonzero(np.abs(head) > 1e-15 * np.max(np.abs(head)))
-        head = head[: int(big[-1]) + 1]
+        return head[: int(big[-1]) + 1]
+
+    def log_plus_upper(self, k) -> np.ndarray:
+        """ln S+ at many k with Im k > 0: blocked sum over sigma_+ where it has not decayed
+        (one call for all the points: the sum reads sigma_+ once)."""
         k = np.atleast_1d(np.asarray(k, dtype=complex))
-        return self.model.plus(k) + _exp_sum(head, self.grid.deta, k)
+        return self.model.plus(k) + _exp_sum(self._head, self.grid.deta, k)
 
 
 def cauchy_split_step(grid: Grid, model: TailModel, rho: np.ndarray) -> CauchySplit:
@@ -1393,15 +1407,14 @@ def quasi_poles_step(kr: KernelRoots, split: CauchySplit, component: int | None 
     cplx = kr.cplx
     if not cplx.size:
         return []
+    # the pole p of each root, and the upper-half-plane point where S+ is needed (k = p for a
+    # numerator root, -p for a denominator root: S-(p) = S+(-p)); S+ at all of them in one sum
+    p_all = np.where(cplx.e > 0, cplx.z, np.where(cplx.imaginary, -cplx.z, np.conj(cplx.z)))
+    k_up = np.where(cplx.e > 0, p_all, -p_all)
+    lsp_all = split.log_plus_upper(k_up)
     out = []
-    for z, ej, j, im in zip(cplx.z, cplx.e, cplx.factor, cplx.imaginary, strict=True):
-        if ej > 0:
-            p = complex(z)
-            k_up = p
-        else:
-            p = complex(-z) if im else complex(np.conj(z))
-            k_up = -p
-        lsp = complex(split.log_plus_upper(np.array([k_up]))[0])
+    for p, lsp, ej, j, im in zip(p_all, lsp_all, cplx.e, cplx.factor, cplx.imaginary, strict=True):
+        p, lsp = complex(p), complex(lsp)
         Pp = _P_at(kr, p, component)
         dfj, rest = _factor_values(kr, +1 if ej > 0 else -1, int(j), p, True)
         if ej > 0:

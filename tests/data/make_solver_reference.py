@@ -4,6 +4,10 @@ First written at commit 04d3708 (main before the low-speed method and the lattic
 regenerated once when Slepyan's chain moved onto the lattice protocol's general path (no branch
 of its own in the solver): against the previous reference w moved by <= 1.6e-12, W by
 <= 2.7e-11, G/G0 by <= 3.9e-15 (closed form) and 5.7e-14 (numeric), relative to max(1, |x|).
+Regenerated once more for the solver's half-spectrum transforms (real DCT/DST projections,
+Hermitian pairs in one FFT, S+ at all the complex poles in one sum): w moved by <= 3.4e-13,
+W by <= 6.4e-12, B by <= 3.5e-15, C by <= 3.5e-14, G/G0 by 0 (closed form) and <= 7.1e-15
+(numeric), with one BLAS thread (with several, the same code differs from itself by ~1e-12).
 One BLAS thread (OMP_NUM_THREADS=1, as make test and tests/conftest.py pin it), run as
 `.venv/bin/python tests/data/make_solver_reference.py`.
 tests/solver/test_wiener_hopf.py::test_frozen_reference compares the current code with it to 1e-12:

@@ -134,7 +134,13 @@ PUBLIC = {
 def test_refusal_below_min_speed_is_immediate():
     """Every entry point refuses v < MIN_SPEED with a ValueError naming v and the limit, before
     any allocation: the whole loop (70 refusals) must take well under 5 s (the old solver ran
-    for minutes below 0.001) and allocate < 1 MB (one profile at MIN_SPEED: ~180 MB)."""
+    for minutes below 0.001) and allocate < 1 MB (one profile at MIN_SPEED: ~180 MB).
+
+    One refusal per entry point runs first, untraced: the flat API loads its modules on first
+    use (~19 MB of imports for psi), which is not the refusal's allocation."""
+    for fn in PUBLIC.values():
+        with pytest.raises(ValueError):
+            fn(BELOW[0])
     t0 = time.perf_counter()
     tracemalloc.start()
     try:
