@@ -53,6 +53,16 @@ def _cli(argv: list[str], tmp: Path) -> tuple[int, str]:
     return status, lines[0]
 
 
+def _quiet_cli(argv: list[str], tmp: Path) -> tuple[int, str]:
+    """_cli with RuntimeWarnings off: above FAST_SPEED = 0.995 the speed checks warn that the
+    transform is expensive before the lattice refuses the speed (the refusal is the one line)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return _cli(argv, tmp)
+
+
 def _config(toml: str) -> Callable[[Path], tuple[int, str]]:
     def run(tmp: Path):
         f = tmp / "bad.toml"
@@ -201,8 +211,8 @@ CASES = [
         "a speed grid reaching the lattice's top speed",
         "`[grid.v] stop = 1.0`",
         _config("[grid.v]\nstart = 0.5\nstop = 1.0\nstep = 0.1\n"),
-        r"grid\.v = 1\.0 is at or above the top speed 1 of chain\(gamma=0, beta=1\).*supported: "
-        r"0\.005 <= grid\.v < 1",
+        r"grid\.v = 1\.0 is at or above the top speed 0\.9999 of chain\(gamma=0, beta=1\).*"
+        r"supported: 0\.005 <= grid\.v < 0\.9999",
     ),
     Case(
         "configuration",
@@ -373,6 +383,14 @@ CASES = [
         "`atlas query --v 1.5`",
         lambda tmp: _cli(["query", "--v", "1.5", "--exact"], tmp),
         r"v must lie in the open interval \(0, 1\)",
+    ),
+    Case(
+        "command line",
+        "`atlas query` closer to the sound speed than the lattice's top speed",
+        "`atlas query --v 0.99999999999 --exact`",
+        lambda tmp: _quiet_cli(["query", "--v", "0.99999999999", "--tau", "1", "--exact"], tmp),
+        r"v = 0\.99999999999 is at or above the top speed 0\.9999 of chain\(gamma=0, beta=1\) "
+        r"\(between it and the band's edge 1 the solver cannot meet its 1e-6 accuracy\)",
     ),
     Case(
         "command line",
@@ -600,7 +618,7 @@ CASES = [
         "`atlas.energy_ratio(0.001)`",
         _api(lambda: atlas.energy_ratio(0.001)),
         r"v = 0\.001 is below the low-speed limit 0\.005 of chain\(gamma=0, beta=1\).*supported: "
-        r"0\.005 <= v < 1",
+        r"0\.005 <= v < 0\.9999",
     ),
     Case(
         "Python API",
@@ -614,7 +632,7 @@ CASES = [
         "a speed at or above the lattice's top speed",
         "`atlas.force_ratio(0.8, lattice=atlas.chain(-0.1, 2))`",
         _api(lambda: atlas.force_ratio(0.8, lattice=atlas.chain(-0.1, 2.0))),
-        r"v = 0\.8 is at or above the top speed 0\.7745966692 of chain\(gamma=-0\.1, beta=2\) "
+        r"v = 0\.8 is at or above the top speed 0\.7694153625 of chain\(gamma=-0\.1, beta=2\) "
         r"\(no steady state at or above the long-wave speed c",
     ),
     Case(

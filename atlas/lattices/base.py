@@ -65,6 +65,7 @@ __all__ = [
     "Lattice",
     "MIN_SPEED",
     "LOW_SPEED_FRACTION",
+    "TOP_SPEED_GAP",
     "SpeedBand",
     "Spring",
     "LOAD_CASES",
@@ -75,6 +76,14 @@ __all__ = [
 #: lowest speed, as a fraction of c, of the other lattices: without complex roots near the real
 #: axis the FFT period grows like 1/d near the many tangencies of low speeds
 LOW_SPEED_FRACTION = 0.02
+#: the supported range ends TOP_SPEED_GAP below an acoustic band edge c: v < c (1 - TOP_SPEED_GAP).
+#: Closer to c the profile's long-wave root (k ~ sqrt(c^2 - v^2)) and its wave crowd k = 0 and
+#: the transform loses its 1e-6 accuracy, with an error estimate that understates it: measured
+#: |w(0) - 1| at 1 - v/c = 1e-4 / 10^-4.5 / 1e-5: Slepyan's chain 2.6e-8 / 8.3e-6 / 1.2e-5,
+#: chain(0.2, 0.7) 2.3e-7 / 1.0e-6 / 9.6e-6, strip(3, 2) 7.1e-9 / 7.3e-6 / 1.2e-5 (the
+#: contour quadrature agrees at 1e-4 to 2.6e-8); at 1 - 1e-11, w(0) = 6e6. Speeds at or above
+#: the top are refused (ValueError naming it); a lattice with another limit documents its own.
+TOP_SPEED_GAP = 1e-4
 #: the load cases every lattice knows (atlas.steady.loads describes them)
 LOAD_CASES = ("far_field_tension", "remote_point_force", "incident_wave", "paper_eq5")
 
@@ -522,7 +531,13 @@ class Lattice:
                 f"{self.label} (units of v_c); supported: {self.supported_text(name)}"
             )
         if x >= self.top_speed:
-            above = "" if band is None or band.steady else f" ({band.reason})"
+            if band is not None and band.steady:  # inside the band, above the supported top
+                above = (
+                    f" (between it and the band's edge {band.hi:.10g} the solver cannot meet "
+                    "its 1e-6 accuracy)"
+                )
+            else:
+                above = "" if band is None else f" ({band.reason})"
             return (
                 f"{name} = {x} is at or above the top speed {self.top_speed:.10g} of "
                 f"{self.label}{above}; supported: {self.supported_text(name)}"

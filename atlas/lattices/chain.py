@@ -26,6 +26,7 @@ import numpy as np
 from atlas.lattices.base import (
     LOW_SPEED_FRACTION,
     MIN_SPEED,
+    TOP_SPEED_GAP,
     Branch,
     EquationSystem,
     Lattice,
@@ -42,7 +43,12 @@ __all__ = [
     "g",
     "h",
     "h_over_k2",
+    "TOP_DISTANCE",
 ]
+
+#: distance from the real axis of the imaginary long-wave pair (chains with gamma < -1/16) at
+#: the top supported speed (Chain._top_speed)
+TOP_DISTANCE = 0.4
 
 
 class ChainBranch(Branch):
@@ -184,7 +190,7 @@ class Chain(Lattice):
         # (tests/solver/test_low_speed.py); the family keeps the 0.02 c floor it was measured at
         low = MIN_SPEED if self._slepyan else LOW_SPEED_FRACTION * c
         return (
-            SpeedBand(0.0, c, "subsonic", True, "0 < v < c", supported=(low, c)),
+            SpeedBand(0.0, c, "subsonic", True, "0 < v < c", supported=(low, self._top_speed())),
             SpeedBand(
                 c,
                 math.inf,
@@ -194,6 +200,22 @@ class Chain(Lattice):
                 "<= 0, the kernel's index is -1",
             ),
         )
+
+    def _top_speed(self) -> float:
+        """The top of the supported range below c.
+
+        Near k = 0, Omega^2 - v^2 k^2 = (c^2 - v^2) k^2 - a k^4 with a = 1/12 + 4 gamma/3. For
+        a >= 0 (gamma >= -1/16) the long-wave root is real, as in Slepyan's chain: the top is
+        c (1 - TOP_SPEED_GAP). For a < 0 it is the imaginary pair k = +-i d,
+        d^2 = (c^2 - v^2)/|a|, which reaches the real axis as v -> c and the solver's
+        accuracy fails at d ~ 0.3 (|w(0) - 1| = 4.5e-6, 1.1e-6, 2.7e-7 for gamma = -0.07, -0.1,
+        -0.2) while d = 0.4 gives <= 7e-9: the top is where d = TOP_DISTANCE,
+        v^2 = c^2 - TOP_DISTANCE^2 |a| (chain(-0.1, 2): v/c = 0.9933)."""
+        c = self.c
+        a = 1.0 / 12.0 + 4.0 * self.gamma / 3.0
+        if a >= 0.0:
+            return c * (1.0 - TOP_SPEED_GAP)
+        return math.sqrt(max(c * c - TOP_DISTANCE**2 * abs(a), 0.0))
 
     @property
     def bond_stiffness(self) -> float:

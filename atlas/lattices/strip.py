@@ -29,6 +29,7 @@ from scipy.linalg import eigvalsh_tridiagonal
 
 from atlas.lattices.base import (
     LOW_SPEED_FRACTION,
+    TOP_SPEED_GAP,
     Branch,
     EquationSystem,
     Lattice,
@@ -158,7 +159,7 @@ class Strip(Lattice):
                 "subsonic",
                 True,
                 "0 < v < c = 1",
-                supported=(LOW_SPEED_FRACTION, 1.0),
+                supported=(LOW_SPEED_FRACTION, 1.0 - TOP_SPEED_GAP),
             ),
             SpeedBand(
                 1.0,

@@ -33,7 +33,9 @@ values w^(n)(0+): for a one-component lattice (the chain family) from its equati
 reads w at the stencil's offsets; otherwise (rows, chains) read off the inverted remainder at
 eta = 0, two orders per round. The remainder then decays like k^-9 asymptotically and is
 inverted by FFT on a grid whose Nyquist wavenumber is at least 48/v; `error_estimate` is the
-neglected spectral tail plus the aliasing at the period.
+neglected spectral tail plus the aliasing at the period, or the residual |w(0) - 1| of the
+normalisation where that is larger (near the sound speed); above REFUSED_ERROR = 1e-3 the
+profile is refused (AccuracyError).
 
 Complex roots. Roots off the real axis make S vary on the scale of their distance d from it
 and the FFT period grows like 1/d. Where the lattice's branches supply their complex
@@ -59,7 +61,7 @@ from math import comb, factorial
 import numpy as np
 import scipy.fft
 
-from atlas.core.errors import SolverError
+from atlas.core.errors import AccuracyError, SolverError
 from atlas.lattices.base import Lattice
 from atlas.lattices.chain import CHAIN
 from atlas.lattices.roots import (
@@ -303,8 +305,9 @@ class SteadyState(AnalyticParts):
     Attributes (units: w0 = 1, spacing 1, v_c = 1): `L0p0` = L0+(0); `B` far-field slope behind
     (u ~ C - B eta); `C`; `tip_slope` = u'(0)/w0; `poles` the real poles (waves); `deta` and the
     stored remainder grid; `error_estimate` a bound on the profile's error from the neglected
-    spectral tail and the aliasing; `tip_values` the one-sided tip values w^(q)(0+) that set
-    the jumps; `lattice`; `component` (0-based index into lattice.components, None for w).
+    spectral tail and the aliasing, or the residual |w(0) - 1| where larger; `tip_values`
+    the one-sided tip values w^(q)(0+) that set the jumps; `lattice`; `component` (0-based
+    index into lattice.components, None for w).
     """
 
     v: float
@@ -591,7 +594,7 @@ def steady_state(
             for dv in (1e-12, -1e-12, 1e-10, -1e-10):
                 try:
                     tried.append((dv, _steady_state_cached(v * (1.0 + dv), resolution, lattice)))
-                except _DoubleRoot:
+                except (_DoubleRoot, AccuracyError):  # the side where the pair is complex
                     continue
         if not tried:  # a public class: callers catch atlas.SolverError, never a private one
             raise SolverError(
@@ -1926,7 +1929,32 @@ def inversion_step(U_reg: np.ndarray, grid: Grid, res: Resolution) -> Inversion:
     )
 
 
-def _warn_accuracy(v: float, grid: Grid, err: float) -> None:
+#: an estimated error above it is refused (AccuracyError) rather than returned with a warning:
+#: 1000 times the 1e-6 contract, so a value off by orders of magnitude never leaves the solver
+REFUSED_ERROR = 1e-3
+
+
+def _with_closure_residual(state: SteadyState) -> SteadyState:
+    """The state with |w(0) - 1| folded into its error estimate (max of the two).
+
+    w(0) = w0 = 1 is imposed by the normalisation of (1) and recovered by the inversion only to
+    its accuracy, so the residual is a lower bound on the error that the spectral tail and the
+    aliasing (``inversion_step``) do not see: near the sound speed it is 5-10 times their sum
+    (Slepyan's chain at v = 0.9999: residual 2.6e-8, tail + aliasing 5.0e-9; the contour
+    quadrature's w differs by 2.6e-8, a near-constant offset)."""
+    residual = abs(float(state.w(np.zeros(1))[0]) - 1.0)
+    if not residual > state.error_estimate:
+        return state
+    return dataclasses.replace(state, error_estimate=residual)
+
+
+def _warn_accuracy(v: float, grid: Grid, err: float, lattice: Lattice = CHAIN) -> None:
+    if not err <= REFUSED_ERROR:  # NaN included
+        raise AccuracyError(
+            f"profile of {lattice.label} at v={v:.10g}: estimated error {err:.1e} is above "
+            f"{REFUSED_ERROR:g}; refused (nearest complex root at distance "
+            f"{grid.d_complex:.2e} from the real axis)"
+        )
     if grid.capped or err > 1e-6:
         warnings.warn(
             f"profile at v={v:.6g}: estimated error {err:.2e} (nearest complex root at "
@@ -1980,8 +2008,7 @@ def _steady_state_cached(v: float, res: Resolution, lattice: Lattice = CHAIN) ->
         kr, U_sub, near, grid, poles, quasi_poles, B, C, tip, res
     )
     inv = inversion_step(U_reg, grid, res)
-    _warn_accuracy(v, grid, inv.error_estimate)
-    return _state(
+    out = _state(
         kr,
         grid,
         res,
@@ -1996,6 +2023,9 @@ def _steady_state_cached(v: float, res: Resolution, lattice: Lattice = CHAIN) ->
         tip_values=tip_values,
         component=None,
     )
+    out = _with_closure_residual(out)
+    _warn_accuracy(v, grid, out.error_estimate, lattice)
+    return out
 
 
 @lru_cache(maxsize=64)

@@ -268,7 +268,7 @@ def test_public_functions_take_the_lattice():
     )
     mask = structural_temporal_admissible(vv, tt, [0.25, 1.0], lattice=lat)
     assert mask.shape == (2, 2, 2) and mask.dtype == bool
-    with pytest.raises(ValueError, match="top speed 0.7745966692"):
+    with pytest.raises(ValueError, match="top speed 0.7694153625"):
         psi_structural(0.8, 1.0, 0.5, lattice=chain(-0.1, 2.0))
 
 

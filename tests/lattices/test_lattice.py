@@ -131,7 +131,7 @@ def test_gamma_to_zero_beta_to_one_is_the_chain():
 def test_lattice_roots_found_without_sampling(lat):
     """The extrema come from the zeros of h'' (a quadratic in cos k), the roots from the
     monotone pieces between extrema: a dense sign-change count (step 2e-4) finds the same."""
-    for frac in (0.1, 0.5):
+    for frac in (0.1, min(0.5, 0.9 * lat.top_speed / lat.c)):  # chain(-0.24, 3): top 0.23 c
         v = frac * lat.c
         r = real_roots(v, lat)
         k = np.arange(1e-4, lat.root_bound(v) + 2.0, 2e-4)
@@ -192,7 +192,7 @@ def test_bad_lattice_name_and_speed():
     assert lattice_from_mapping({"gamma": 0.25}) == chain(0.25, 1.0)
     lat = chain(0.25, 1.0)  # c = sqrt(2)
     for bad, why in (
-        (lat.c, "at or above the top speed 1.414213562"),
+        (lat.c, "at or above the top speed 1.414072141"),
         (1.5, "at or above the top speed"),
         (0.001, "below the low-speed limit 0.0282843"),
         (float("nan"), "not a positive finite speed"),
@@ -200,7 +200,7 @@ def test_bad_lattice_name_and_speed():
         with pytest.raises(
             ValueError,
             match=rf"\bv = .* {why}.* of chain\(gamma=0.25, beta=1\).*supported: "
-            r"0.0282842\d* <= v < 1.414213562",
+            r"0.0282842\d* <= v < 1.414072141",
         ):
             steady_state(bad, lattice=lat)
     with pytest.raises(ValueError, match=r"v = 1.5 is at or above the top speed"):

@@ -75,7 +75,7 @@ def test_scaling_with_beta_at_gamma_0():
 
 def test_bad_speed_and_load():
     lat = chain(-0.1, 2.0)  # c = 0.7746
-    with pytest.raises(ValueError, match=r"v = 0\.8 is at or above the top speed 0\.7745966692"):
+    with pytest.raises(ValueError, match=r"v = 0\.8 is at or above the top speed 0\.7694153625"):
         atlas.force_ratio(0.8, lattice=lat)
     with pytest.raises(ValueError, match="load must be one of"):
         atlas.force_ratio(0.5, "push", lattice=lat)

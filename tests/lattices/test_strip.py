@@ -139,10 +139,10 @@ def test_bad_strip_input():
     for v in (1.0, 1.2, 0.01, float("nan")):
         with pytest.raises(
             ValueError,
-            match=r"v = .* of strip\(rows=5, beta=1\).*; supported: 0.02 <= v < 1$",
+            match=r"v = .* of strip\(rows=5, beta=1\).*; supported: 0.02 <= v < 0.9999$",
         ):
             steady_state(v, lattice=lat)
-        with pytest.raises(ValueError, match=r"v = .* supported: 0.02 <= v < 1$"):
+        with pytest.raises(ValueError, match=r"v = .* supported: 0.02 <= v < 0.9999$"):
             atlas.profile(v, [0.0], lattice=lat)
     with pytest.raises(ValueError, match=r"strip beta must be finite and > 0"):
         strip(3, beta=0.0)

@@ -92,11 +92,12 @@ def test_merge_replaces_a_grid_of_another_form():
         ({"v": {"start": 0.8, "stop": 0.2, "step": 0.1}}, r"grid\.v: stop .* must be >= start"),
         (
             {"v": {"start": 0.2, "stop": 1.0, "step": 0.2}},
-            r"grid\.v = 1\.0 is at or above the top speed 1 of chain\(gamma=0, beta=1\)",
+            r"grid\.v = 1\.0 is at or above the top speed 0\.9999 of chain\(gamma=0, beta=1\)",
         ),
         (
             {"v": {"start": 0.0, "stop": 0.5, "step": 0.1}},
-            r"grid\.v = 0\.0 is not a positive finite speed .*supported: 0\.005 <= grid\.v < 1",
+            r"grid\.v = 0\.0 is not a positive finite speed .*"
+            r"supported: 0\.005 <= grid\.v < 0\.9999",
         ),
         ({"v": {"values": [-0.1, 0.5]}}, r"grid\.v = -0\.1 is not a positive finite speed"),
         ({"tau": {"start": 0.0, "stop": 1.0, "step": 0.5}}, r"grid\.tau: .*tau > 0"),

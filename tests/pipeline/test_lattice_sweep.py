@@ -76,9 +76,12 @@ def test_default_speed_grid_scales_with_c():
         cfg = _with(gamma=lat.gamma, beta=lat.beta)
         assert cfg.lattice == lat and cfg.speed_grid_default
         # the same fractions of c as before speeds were v/v_c everywhere: the grids' 12-decimal
-        # rounding of the ends and of every point, 5e-13 each
-        np.testing.assert_allclose(cfg.v, base.v * lat.c, rtol=0, atol=2e-12)
-        lat.check_speeds(cfg.v)  # every speed in 0.02 c <= v < c
+        # rounding of the ends and of every point, 5e-13 each; cut at the supported top speed
+        # (chain(-0.2, 1): 0.924 c, where its imaginary long-wave pair nears the real axis)
+        want = base.v * lat.c
+        want = want[want < lat.top_speed]
+        np.testing.assert_allclose(cfg.v, want, rtol=0, atol=2e-12)
+        lat.check_speeds(cfg.v)  # every speed in 0.02 c <= v < top speed
     # the windows v tau must fit the samples with the larger absolute speeds of c > 1
     with pytest.raises(ValueError, match=r"numerics\.ahead_extent must be >="):
         _with(gamma=3.0)  # c = 3.61: v_max tau_max = 0.98 * 3.61 * 10 = 35.3 > 40 - 10

@@ -152,7 +152,7 @@ def test_refusal_below_min_speed_is_immediate():
                     r"chain\(gamma=0, beta=1\)",
                 ) as info:
                     fn(v)
-                assert "0.005 <= v < 1" in str(info.value), name
+                assert "0.005 <= v < 0.9999" in str(info.value), name
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()

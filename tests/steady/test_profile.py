@@ -65,7 +65,7 @@ def test_bad_speed(bad):
         lambda v: atlas.profile(v, [1.0]),
         lambda v: atlas.force_ratio(v),
     ):
-        with pytest.raises(ValueError, match=r"\bv\b.*0\.005 <= v < 1"):
+        with pytest.raises(ValueError, match=r"\bv\b.*0\.005 <= v < 0\.9999"):
             fn(bad)
 
 
