@@ -1590,8 +1590,11 @@ class _BumpBasis:
     i k ell), n = 0..MAX_JUMP) and e^{i c k} at the integers c, so that a set of bumps is one
     small matrix product, sum_c e^{ick} (A_c @ Q), instead of a Horner pass per bump."""
 
-    def __init__(self, xh: np.ndarray, ell: float):
-        self.xh, self.ell = xh, ell
+    def __init__(self, xh: np.ndarray, ell: float, stacked: bool = True):
+        # stacked: cache e^{ick} q^(n+1) per set of centres (a solve's rounds and every solve on
+        # a shared grid reuse it); a large grid built for one solve (v < 0.02) does not: the
+        # stack is 8 rows per centre of the half grid (~300 MB at v = 0.005)
+        self.xh, self.ell, self.stacked = xh, ell, stacked
         den = 1.0 / (1.0 + (xh * ell) ** 2)
         q = den + 1j * (xh * ell * den)  # 1/(1 - ik ell) = (1 + ik ell)/(1 + (k ell)^2)
         Q = np.empty((MAX_JUMP + 1, xh.size), dtype=complex)
@@ -1649,9 +1652,15 @@ class _BumpBasis:
             A = np.zeros((len(regular), size))
             for r, (_, coeffs, _) in enumerate(regular):
                 A[r, : len(coeffs)] = coeffs
-            EQr, EQi = self.eq_stack(tuple(int(b[0]) for b in regular))
-            a = A.ravel()
-            out = out + ((a @ EQr) + 1j * (a @ EQi))
+            centres = tuple(int(b[0]) for b in regular)
+            if self.stacked:
+                EQr, EQi = self.eq_stack(centres)
+                a = A.ravel()
+                out = out + ((a @ EQr) + 1j * (a @ EQi))
+            else:  # sum_c e^{ick} (A_c @ Q): one small product, then a pass per centre
+                AQ = A @ self.Q.real + 1j * (A @ self.Q.imag)
+                for r, c in enumerate(centres):
+                    out += self.e(c) * AQ[r]
         for c, coeffs, ell in general:  # not expected; the general formula
             out += _bump_transform(self.xh, c, coeffs, ell)
         return out
@@ -1668,7 +1677,7 @@ def _bump_basis(grid: Grid, v: float) -> _BumpBasis:
     ell = min(1.0, 2.0 * v)
     if grid.n <= 2**17:
         return _bump_basis_cached(grid.n, grid.deta, grid.period, ell)
-    return _BumpBasis(grid.xh, ell)
+    return _BumpBasis(grid.xh, ell, stacked=False)
 
 
 class _BumpTransforms:
