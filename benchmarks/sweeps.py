@@ -8,12 +8,15 @@ Physics units: v in v_c.
 
 from __future__ import annotations
 
+import json
+import re
+import shutil
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from benchmarks.harness import Bench, benchmark, fit_exponent, timing
+from benchmarks.harness import Bench, benchmark, fit_exponent, stats, timing
 from benchmarks.profiles import ETA_DEFAULT, profile
 
 GAMMA_SWEEP_S = 90.0
@@ -105,9 +108,10 @@ def dask_workers(b: Bench) -> None:
 
 
 # ---- the long jobs, before and after -------------------------------------------------------------
-def gamma_sweep_argv(tree, out: Path, *executor: str) -> list[str]:
-    """The swept atlas over 8 values of gamma of ``tree`` into ``out`` (every point computed)."""
-    config = tree.root / "atlas" / "configs" / "gamma_sweep.toml"
+def gamma_sweep_argv(tree, out: Path, *executor: str, config: Path | None = None) -> list[str]:
+    """The swept atlas over 8 values of gamma of ``tree`` into ``out`` (every point computed);
+    ``config``: another sweep file (default the tree's atlas/configs/gamma_sweep.toml)."""
+    config = config or tree.root / "atlas" / "configs" / "gamma_sweep.toml"
     return [
         sys.executable,
         "-m",
@@ -119,6 +123,50 @@ def gamma_sweep_argv(tree, out: Path, *executor: str) -> list[str]:
         "--force",
         *(executor or ("--processes", "2")),
     ]
+
+
+#: the quick sweep's speeds (units of v_c): inside every point's supported range
+QUICK_SWEEP_SPEEDS = {"start": 0.05, "stop": 0.425, "step": 0.025}
+
+
+def _toml_tables(tables: dict, prefix: str = "") -> str:
+    """TOML text of nested tables of numbers and strings (the configurations' grid tables)."""
+    lines = []
+    for key, table in tables.items():
+        name = f"{prefix}{key}"
+        plain = {k: v for k, v in table.items() if not isinstance(v, dict)}
+        if plain:
+            lines += [f"[{name}]", *(f"{k} = {json.dumps(v)}" for k, v in plain.items()), ""]
+        subs = {k: v for k, v in table.items() if isinstance(v, dict)}
+        if subs:
+            lines.append(_toml_tables(subs, f"{name}."))
+    return "\n".join(lines)
+
+
+def quick_sweep_config(tree, dest: Path) -> Path:
+    """The gamma sweep's 8 lattice points on the quick configuration's grids, written to
+    ``dest`` as TOML: the sweep's file followed by the tables of atlas/configs/quick.toml (eta,
+    tau, D, the chunking). The speeds are one grid for every point, so they stop below the
+    slowest lattice's top speed (c = sqrt(1 + 4 gamma) = 0.447 at gamma = -0.2) and start above
+    the highest low-speed limit (0.02 c = 0.035 at gamma = 0.5): 16 speeds
+    0.05, 0.075, ..., 0.425 (the quick file's 19 span 0.05..0.95). Checked: the result parses
+    to that merge."""
+    import tomllib
+
+    configs = tree.root / "atlas" / "configs"
+    sweep = (configs / "gamma_sweep.toml").read_text()
+    quick = tomllib.loads((configs / "quick.toml").read_text())
+    tables = {k: v for k, v in quick.items() if isinstance(v, dict)}
+    tables["grid"]["v"] = QUICK_SWEEP_SPEEDS
+    note = "# the quick configuration's grids (atlas/configs/quick.toml), speeds below 0.447"
+    text = f"{sweep.rstrip()}\n\n{note}\n{_toml_tables(tables)}"
+    merged, want = tomllib.loads(text), tomllib.loads(sweep)
+    want.update(tables)
+    if merged != want:  # pragma: no cover - a layout of the TOML files this cannot splice
+        raise RuntimeError("the quick gamma sweep's configuration does not splice")
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    dest.write_text(text)
+    return dest
 
 
 def regimes_argv(tree, out: Path, *executor: str) -> list[str]:
@@ -262,37 +310,81 @@ STORE_SWEEP_CASES = {
 }
 
 
+def _sweep_wall(stdout: str) -> float | None:
+    """The sweep's own wall time, from its last line (interpreter start-up excluded)."""
+    m = re.search(r"lattice points in ([\d.]+) s wall", stdout)
+    return float(m.group(1)) if m else None
+
+
+def compare_stores(b: Bench, rounds: int, quick_grids: bool) -> None:
+    """The gamma sweep as NetCDF files and as Zarr stores on both executors (see
+    ``store_sweep``); ``quick_grids``: on the quick configuration's grids."""
+    from benchmarks.stages import _Scratch
+
+    tree = b.pair.after
+    scratch = _Scratch()
+    config = (
+        quick_sweep_config(tree, scratch.root / "gamma_sweep_quick.toml") if quick_grids else None
+    )
+    runs: dict[str, list[dict]] = {k: [] for k in STORE_SWEEP_CASES}
+    sizes: dict[str, int] = {}
+    try:
+        for r in range(rounds):
+            order = list(STORE_SWEEP_CASES.items())
+            for name, (store, flags) in order if r % 2 == 0 else order[::-1]:
+                out = scratch.root / f"{name}-{r}"
+                argv = [*gamma_sweep_argv(tree, out, *flags, config=config), "--store", store]
+                res = tree.command(argv, timeout=7200)
+                runs[name].append(
+                    {
+                        "wall_s": res["wall_s"],
+                        "cpu_s": res["cpu_s"],
+                        "sweep_wall_s": _sweep_wall(res["stdout"]),
+                    }
+                )
+                sizes[name] = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
+                shutil.rmtree(out, ignore_errors=True)
+    finally:
+        scratch.close()
+    grids = "the quick configuration's grids" if quick_grids else "the default grids"
+    b.figure(
+        description=f"gamma sweep (8 lattice points, {grids}), NetCDF files against Zarr stores, "
+        "2 processes and a LocalCluster of 2 workers, cases interleaved (reversed every other "
+        "round); wall and CPU of the command (its process tree), the sweep's own wall",
+        **{
+            k: {
+                c: stats([x[c] for x in v])
+                for c in ("wall_s", "cpu_s", "sweep_wall_s")
+                if v[0][c] is not None
+            }
+            for k, v in runs.items()
+        },
+        bytes=sizes,
+    )
+    tag = "_quick" if quick_grids else ""
+    for executor in ("processes", "cluster"):
+        z, n = runs[f"zarr_{executor}"], runs[f"netcdf_{executor}"]
+        b.ratio(
+            f"store_sweep{tag}_zarr_over_netcdf_{executor}",
+            float(np.median([x["wall_s"] for x in z])),
+            float(np.median([x["wall_s"] for x in n])),
+            f"gamma sweep ({grids}) wall, Zarr stores over NetCDF files ({executor}; medians)",
+        )
+
+
 @benchmark("store_sweep", long=True)
 def store_sweep(b: Bench) -> None:
     """The gamma sweep (8 lattice points) written as NetCDF files and as Zarr stores
     (``--store zarr``), on 2 processes and on a dask LocalCluster of 2 workers, current code:
     a fresh process and output directory per run, the four cases interleaved per round. Ratios
     Zarr over NetCDF per executor (medians), and the bytes on disk."""
-    from benchmarks.stages import _Scratch
+    compare_stores(b, b.pick(2, 1), quick_grids=False)
 
-    tree = b.pair.after
-    scratch = _Scratch()
-    walls: dict[str, list[float]] = {k: [] for k in STORE_SWEEP_CASES}
-    sizes: dict[str, int] = {}
-    try:
-        for r in range(b.pick(2, 1)):
-            for name, (store, flags) in STORE_SWEEP_CASES.items():
-                out = scratch.root / f"{name}-{r}"
-                argv = [*gamma_sweep_argv(tree, out, *flags), "--store", store]
-                walls[name].append(tree.command(argv, timeout=7200)["wall_s"])
-                sizes[name] = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
-    finally:
-        scratch.close()
-    b.figure(
-        description="gamma sweep (8 lattice points), NetCDF files against Zarr stores, 2 "
-        "processes and a LocalCluster of 2 workers, cases interleaved",
-        wall_s=walls,
-        bytes=sizes,
-    )
-    for executor in ("processes", "cluster"):
-        b.ratio(
-            f"store_sweep_zarr_over_netcdf_{executor}",
-            float(np.median(walls[f"zarr_{executor}"])),
-            float(np.median(walls[f"netcdf_{executor}"])),
-            f"gamma sweep wall, Zarr stores over NetCDF files ({executor}; medians)",
-        )
+
+@benchmark("store_sweep_quick")
+def store_sweep_quick(b: Bench) -> None:
+    """``store_sweep`` on the quick configuration's grids (19 speeds, tau and D grids of 10 and
+    20 values) over the same 8 lattice points: minutes, 3 interleaved rounds. Where the sweep
+    is small, the ratio weighs the stores' fixed costs (opening, metadata, the cluster's start)
+    more than the full sweep does."""
+    compare_stores(b, b.pick(3, 1), quick_grids=True)
