@@ -169,12 +169,13 @@ def quick_sweep_config(tree, dest: Path) -> Path:
     return dest
 
 
-def regimes_argv(tree, out: Path, *executor: str) -> list[str]:
-    """The regime atlas of ``tree`` (1504 runs) into ``out``."""
+def regimes_argv(tree, out: Path, *executor: str, quick: bool = False) -> list[str]:
+    """The regime atlas of ``tree`` (1504 runs; ``quick``: its quick campaign) into ``out``."""
     return [
         sys.executable,
         "-m",
         "pipelines.regimes",
+        *(("--quick",) if quick else ()),
         "--out",
         str(out / "regimes.nc"),
         *(executor or ("--processes", "2")),
@@ -297,6 +298,33 @@ def cluster_vs_processes(b: Bench) -> None:
         description="the same job on a LocalCluster and on the process pool: wall, CPU of the "
         "process tree, and whether every cube holds the same bytes (provenance attributes "
         f"{list(PROVENANCE)} aside)"
+    )
+
+
+@benchmark("cluster_vs_processes_quick")
+def cluster_vs_processes_quick(b: Bench) -> None:
+    """``cluster_vs_processes`` on the quick gamma sweep (its 8 lattice points on the quick
+    grids, ``quick_sweep_config``) and the quick regime campaign (``--quick``): the same
+    comparison of bytes and wall in minutes."""
+    from benchmarks.stages import _Scratch
+
+    scratch = _Scratch()
+    try:
+        config = quick_sweep_config(b.pair.after, scratch.root / "gamma_sweep_quick.toml")
+
+        def sweep(tree, out, *flags):
+            return gamma_sweep_argv(tree, out, *flags, config=config)
+
+        def regimes(tree, out, *flags):
+            return regimes_argv(tree, out, *flags, quick=True)
+
+        executors_compared(b, sweep, "gamma_sweep_quick")
+        executors_compared(b, regimes, "regimes_quick")
+    finally:
+        scratch.close()
+    b.figure(
+        description="the quick jobs on a LocalCluster of 2 workers and on the process pool of "
+        f"2: wall, CPU, identical cubes (provenance attributes {list(PROVENANCE)} aside)"
     )
 
 
