@@ -172,3 +172,28 @@ def test_command_line_lists_the_benchmarks():
     )
     names = [line.split("\t")[0] for line in p.stdout.splitlines()]
     assert names == list(run.load_topics())
+
+
+def test_quick_sweep_config_is_the_sweep_on_the_quick_grids(tmp_path):
+    """The quick gamma sweep of ``store_sweep_quick``: the sweep file's 8 lattice points, the
+    quick file's tau, D and eta grids, and one speed grid that every point supports (the
+    configuration validates each point's speeds against its lattice's range)."""
+    import tomllib
+
+    from atlas.pipeline.config import load_config
+    from atlas.pipeline.runner import default_config_path
+    from benchmarks import sweeps
+
+    path = sweeps.quick_sweep_config(before_after.current_tree(), tmp_path / "q.toml")
+    config = load_config(path, default=default_config_path())
+    quick = tomllib.loads((ROOT / "atlas" / "configs" / "quick.toml").read_text())
+    points = config.lattice_points()
+    assert [g for g, _ in points] == [-0.2, -0.1, -0.05, 0.0, 0.1, 0.2, 0.3, 0.5]
+    for _, point in points:
+        np.testing.assert_allclose(point.v, np.arange(2, 18) * 0.025, rtol=0, atol=1e-12)
+        assert point.v.max() < point.lattice.top_speed
+        assert point.v.min() >= point.lattice.low_speed_limit
+        for name in ("tau", "D", "eta"):
+            g = quick["grid"][name]
+            n = round((g["stop"] - g["start"]) / g["step"]) + 1
+            assert point.grids[name].values().size == n, name
