@@ -444,6 +444,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     out = Path(args.out)
     store = Path(args.store) if args.store else out.parent / f"{out.stem}_runs"
+    store = store.absolute()  # the workers write the runs there, maybe from another host
     if not (args.resume or args.partial) and store.exists():
         shutil.rmtree(store)
     t0 = time.perf_counter()

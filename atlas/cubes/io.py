@@ -502,8 +502,11 @@ def write_zarr(ds: xr.Dataset, path: str | Path, *, chunk_v: int = 32, ex=None) 
     import shutil
     import uuid
 
+    # absolute: the workers that write the blocks may run elsewhere (a dask cluster), where a
+    # relative path would name a directory under their own working directory
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}")
+    where = path.absolute()
+    tmp = where.with_name(f".{path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}")
     enc = _zarr_encoding(ds, chunk_v)
     along = _along_v(ds)
     big = sum(ds[n].nbytes for n in along) >= PARALLEL_WRITE_BYTES
@@ -512,7 +515,7 @@ def write_zarr(ds: xr.Dataset, path: str | Path, *, chunk_v: int = 32, ex=None) 
             _write_zarr_whole(str(tmp), ds, enc)
         else:
             _write_zarr_blocks(str(tmp), ds, enc, along, chunk_v, ex, path.name)
-        _publish_dir(tmp, path)
+        _publish_dir(tmp, where)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

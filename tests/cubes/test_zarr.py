@@ -198,3 +198,27 @@ def test_bad_stores_are_one_line_errors(tmp_path):
     (tmp_path / "file.zarr").write_text("x")
     with pytest.raises(CubeError, match="a file of that name exists"):
         write_cube(synthetic_profiles(tiny_config()), tmp_path / "file.zarr")
+
+
+def test_the_workers_get_absolute_store_paths(tmp_path, monkeypatch):
+    """A relative store path reaches the block writers as an absolute one: workers of a
+    cluster run in their own working directory (another host, another folder), where the
+    relative path would name another store."""
+    from atlas.core.parallel import executor
+
+    monkeypatch.setattr(io, "PARALLEL_WRITE_BYTES", 0)  # the workers write even this cube
+    monkeypatch.chdir(tmp_path)
+    seen = []
+    write_block = io._write_zarr_block
+
+    def recording(tmp, *args):
+        seen.append(tmp)
+        return write_block(tmp, *args)
+
+    monkeypatch.setattr(io, "_write_zarr_block", recording)
+    ds = synthetic_profiles(tiny_config())
+    with executor(threads=2) as ex:
+        path = write_cube(ds, "profiles.zarr", chunk_v=2, ex=ex)
+    assert str(path) == "profiles.zarr"  # the caller's path, as given
+    assert seen and all(os.path.isabs(p) and p.startswith(str(tmp_path)) for p in seen)
+    _identical(read_cube(tmp_path / "profiles.zarr", "profiles"), read_cube(path, "profiles"))
