@@ -23,6 +23,9 @@ GAMMA_SWEEP_S = 90.0
 REGIMES_S = 120.0
 #: attributes that record when, where and how long a cube was made (not what it holds)
 PROVENANCE = ("history", "date_created", "numerics_wall_time_s", "atlas_executor")
+#: variables that measure the machine, not the physics (the schema excludes them from the
+#: serial-parallel identity): a run's wall time and its throughput
+MACHINE_VARIABLES = ("wall_time", "mass_steps_per_s")
 
 
 @benchmark("scaling", quick=True)
@@ -215,8 +218,9 @@ def regimes(b: Bench) -> None:
 
 # ---- the same job on a cluster and on the process pool ------------------------------------------
 def same_data(a: Path, b: Path) -> list[str]:
-    """The differences between two NetCDF files but for their provenance attributes: every
-    variable's bytes, dimensions and attributes, the global attributes. Empty: identical."""
+    """The differences between two NetCDF files but for their provenance attributes and the
+    variables that time the machine (``MACHINE_VARIABLES``): every other variable's bytes and
+    dimensions, the global attributes. Empty: identical."""
     import netCDF4
 
     diffs = []
@@ -228,7 +232,7 @@ def same_data(a: Path, b: Path) -> list[str]:
             diffs.append("global attributes")
         if set(x.variables) != set(y.variables):
             diffs.append("variable names")
-        for name in set(x.variables) & set(y.variables):
+        for name in (set(x.variables) & set(y.variables)) - set(MACHINE_VARIABLES):
             va, vb = x.variables[name], y.variables[name]
             if va.dimensions != vb.dimensions or va[...].tobytes() != vb[...].tobytes():
                 diffs.append(name)
@@ -291,13 +295,13 @@ def cluster_vs_processes(b: Bench) -> None:
     """The gamma sweep and the regime atlas on a dask LocalCluster of 2 workers
     (``--workers 2``; ``--scheduler ADDRESS`` on a real cluster) against the process pool of 2
     (``--processes 2``), current code, interleaved; every NetCDF file compared variable by
-    variable (bytes) and attribute by attribute, provenance aside."""
+    variable (bytes) and attribute by attribute, provenance and the runs' timings aside."""
     executors_compared(b, gamma_sweep_argv, "gamma_sweep")
     executors_compared(b, regimes_argv, "regimes")
     b.figure(
         description="the same job on a LocalCluster and on the process pool: wall, CPU of the "
         "process tree, and whether every cube holds the same bytes (provenance attributes "
-        f"{list(PROVENANCE)} aside)"
+        f"{list(PROVENANCE)} and the machine's timings {list(MACHINE_VARIABLES)} aside)"
     )
 
 
@@ -324,7 +328,8 @@ def cluster_vs_processes_quick(b: Bench) -> None:
         scratch.close()
     b.figure(
         description="the quick jobs on a LocalCluster of 2 workers and on the process pool of "
-        f"2: wall, CPU, identical cubes (provenance attributes {list(PROVENANCE)} aside)"
+        f"2: wall, CPU, identical cubes (provenance attributes {list(PROVENANCE)} and the "
+        f"machine's timings {list(MACHINE_VARIABLES)} aside)"
     )
 
 

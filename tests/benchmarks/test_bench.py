@@ -197,3 +197,27 @@ def test_quick_sweep_config_is_the_sweep_on_the_quick_grids(tmp_path):
             g = quick["grid"][name]
             n = round((g["stop"] - g["start"]) / g["step"]) + 1
             assert point.grids[name].values().size == n, name
+
+
+def test_same_data_ignores_provenance_and_the_machines_timings_only(tmp_path):
+    """The executor comparison's identity: provenance attributes and the runs' wall time and
+    throughput may differ (they time the machine); any other variable or attribute may not."""
+    import xarray as xr
+
+    from benchmarks.sweeps import same_data
+
+    def cube(path, force=1.5, wall=2.0, history="run a"):
+        ds = xr.Dataset(
+            {
+                "force": ("run", np.array([force, 2.0])),
+                "wall_time": ("run", np.array([wall, 3.0])),
+                "mass_steps_per_s": ("run", np.array([1e9 / wall, 1e9])),
+            },
+            attrs={"history": history, "title": "regimes"},
+        )
+        ds.to_netcdf(path)
+        return path
+
+    a = cube(tmp_path / "a.nc")
+    assert same_data(a, cube(tmp_path / "b.nc", wall=2.5, history="run b")) == []
+    assert same_data(a, cube(tmp_path / "c.nc", force=1.5 + 1e-15)) == ["force"]
