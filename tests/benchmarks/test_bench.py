@@ -172,3 +172,52 @@ def test_command_line_lists_the_benchmarks():
     )
     names = [line.split("\t")[0] for line in p.stdout.splitlines()]
     assert names == list(run.load_topics())
+
+
+def test_quick_sweep_config_is_the_sweep_on_the_quick_grids(tmp_path):
+    """The quick gamma sweep of ``store_sweep_quick``: the sweep file's 8 lattice points, the
+    quick file's tau, D and eta grids, and one speed grid that every point supports (the
+    configuration validates each point's speeds against its lattice's range)."""
+    import tomllib
+
+    from atlas.pipeline.config import load_config
+    from atlas.pipeline.runner import default_config_path
+    from benchmarks import sweeps
+
+    path = sweeps.quick_sweep_config(before_after.current_tree(), tmp_path / "q.toml")
+    config = load_config(path, default=default_config_path())
+    quick = tomllib.loads((ROOT / "atlas" / "configs" / "quick.toml").read_text())
+    points = config.lattice_points()
+    assert [g for g, _ in points] == [-0.2, -0.1, -0.05, 0.0, 0.1, 0.2, 0.3, 0.5]
+    for _, point in points:
+        np.testing.assert_allclose(point.v, np.arange(2, 18) * 0.025, rtol=0, atol=1e-12)
+        assert point.v.max() < point.lattice.top_speed
+        assert point.v.min() >= point.lattice.low_speed_limit
+        for name in ("tau", "D", "eta"):
+            g = quick["grid"][name]
+            n = round((g["stop"] - g["start"]) / g["step"]) + 1
+            assert point.grids[name].values().size == n, name
+
+
+def test_same_data_ignores_provenance_and_the_machines_timings_only(tmp_path):
+    """The executor comparison's identity: provenance attributes and the runs' wall time and
+    throughput may differ (they time the machine); any other variable or attribute may not."""
+    import xarray as xr
+
+    from benchmarks.sweeps import same_data
+
+    def cube(path, force=1.5, wall=2.0, history="run a"):
+        ds = xr.Dataset(
+            {
+                "force": ("run", np.array([force, 2.0])),
+                "wall_time": ("run", np.array([wall, 3.0])),
+                "mass_steps_per_s": ("run", np.array([1e9 / wall, 1e9])),
+            },
+            attrs={"history": history, "title": "regimes"},
+        )
+        ds.to_netcdf(path)
+        return path
+
+    a = cube(tmp_path / "a.nc")
+    assert same_data(a, cube(tmp_path / "b.nc", wall=2.5, history="run b")) == []
+    assert same_data(a, cube(tmp_path / "c.nc", force=1.5 + 1e-15)) == ["force"]
