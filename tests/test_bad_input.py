@@ -477,7 +477,7 @@ CASES = [
         "`atlas simulate` at a target speed at or above c",
         "`--speed 1.2`",
         lambda tmp: _cli(["simulate", "--speed", "1.2"], tmp),
-        r"--speed = 1.2 is at or above the top speed 1 of chain\(gamma=0, beta=1\)",
+        r"--speed = 1.2 is at or above the top speed 0.9999 of chain\(gamma=0, beta=1\)",
     ),
     Case(
         "command line",
