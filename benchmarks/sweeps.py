@@ -129,7 +129,7 @@ def gamma_sweep_argv(tree, out: Path, *executor: str, config: Path | None = None
 
 
 #: the quick sweep's speeds (units of v_c): inside every point's supported range
-QUICK_SWEEP_SPEEDS = {"start": 0.05, "stop": 0.425, "step": 0.025}
+QUICK_SWEEP_SPEEDS = {"start": 0.05, "stop": 0.4, "step": 0.025}
 
 
 def _toml_tables(tables: dict, prefix: str = "") -> str:
@@ -150,9 +150,10 @@ def quick_sweep_config(tree, dest: Path) -> Path:
     """The gamma sweep's 8 lattice points on the quick configuration's grids, written to
     ``dest`` as TOML: the sweep's file followed by the tables of atlas/configs/quick.toml (eta,
     tau, D, the chunking). The speeds are one grid for every point, so they stop below the
-    slowest lattice's top speed (c = sqrt(1 + 4 gamma) = 0.447 at gamma = -0.2) and start above
-    the highest low-speed limit (0.02 c = 0.035 at gamma = 0.5): 16 speeds
-    0.05, 0.075, ..., 0.425 (the quick file's 19 span 0.05..0.95). Checked: the result parses
+    slowest lattice's top speed (0.413 at gamma = -0.2, below its c = sqrt(1 + 4 gamma) = 0.447,
+    where the solver stops meeting its accuracy) and start above the highest low-speed limit
+    (0.02 c = 0.035 at gamma = 0.5): 15 speeds 0.05, 0.075, ..., 0.4 (the quick file's 19 span
+    0.05..0.95). Checked: the result parses
     to that merge."""
     import tomllib
 

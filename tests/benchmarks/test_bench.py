@@ -190,7 +190,7 @@ def test_quick_sweep_config_is_the_sweep_on_the_quick_grids(tmp_path):
     points = config.lattice_points()
     assert [g for g, _ in points] == [-0.2, -0.1, -0.05, 0.0, 0.1, 0.2, 0.3, 0.5]
     for _, point in points:
-        np.testing.assert_allclose(point.v, np.arange(2, 18) * 0.025, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(point.v, np.arange(2, 17) * 0.025, rtol=0, atol=1e-12)
         assert point.v.max() < point.lattice.top_speed
         assert point.v.min() >= point.lattice.low_speed_limit
         for name in ("tau", "D", "eta"):
