@@ -451,10 +451,10 @@ CASES = [
     ),
     Case(
         "command line",
-        "`atlas simulate` of a criterion without a simulator kernel",
+        "`atlas simulate` of an unknown criterion",
         "`--criterion nosuch`",
         lambda tmp: _cli(["simulate", "--criterion", "nosuch", "--force", "2"], tmp),
-        r"criterion='nosuch': no simulator kernel; valid: \[",
+        r"unknown criterion 'nosuch'; built-in: \[",
     ),
     Case(
         "command line",
@@ -477,7 +477,38 @@ CASES = [
         "`atlas simulate` at a target speed at or above c",
         "`--speed 1.2`",
         lambda tmp: _cli(["simulate", "--speed", "1.2"], tmp),
-        r"--speed 1.2 is out of range: valid 0.005 <= v < c = 1",
+        r"--speed = 1.2 is at or above the top speed 0.9999 of chain\(gamma=0, beta=1\)",
+    ),
+    Case(
+        "command line",
+        "`atlas simulate` of an unknown lattice",
+        "`--lattice nosuch`",
+        lambda tmp: _cli(["simulate", "--lattice", "nosuch", "--force", "2"], tmp),
+        r"--lattice: lattice name must be one of \['chain', 'strip'",
+    ),
+    Case(
+        "command line",
+        "`atlas simulate` with a lattice that is not name(parameter=number, ...)",
+        "`--lattice 'chain(gamma=x)'`",
+        lambda tmp: _cli(["simulate", "--lattice", "chain(gamma=x)", "--force", "2"], tmp),
+        r"--lattice 'chain\(gamma=x\)': 'gamma=x' is not parameter=number",
+    ),
+    Case(
+        "command line",
+        "`atlas simulate` with a parameter the lattice does not have",
+        "`--lattice 'chain(delta=1)'`",
+        lambda tmp: _cli(["simulate", "--lattice", "chain(delta=1)", "--force", "2"], tmp),
+        r"--lattice: unknown keys \['delta'\] for chain \(valid: name, gamma, beta",
+    ),
+    Case(
+        "command line",
+        "`atlas simulate` from the steady state of a lattice without steady starts",
+        "`--lattice 'strip(rows=3)' --speed 0.5 --start steady`",
+        lambda tmp: _cli(
+            ["simulate", "--lattice", "strip(rows=3)", "--speed", "0.5", "--start", "steady"], tmp
+        ),
+        r"--start steady: the steady starts are the chain family's .*strip\(rows=3, beta=1\) "
+        r"runs from rest",
     ),
     Case(
         "command line",
