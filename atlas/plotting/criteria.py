@@ -22,9 +22,11 @@ from atlas.plotting.steady import LOAD_LABELS, force_ylim
 from atlas.plotting.style import (
     COLORS,
     LABELS,
+    component_names,
     drawn_handles,
     figure_style,
     finish,
+    first_component,
     fmt,
     legend_drawn,
     nearest,
@@ -253,8 +255,11 @@ def fig_force(crit, cube: xr.Dataset, profiles: xr.Dataset, *, wanted=None, load
     """F/(k u_s) = (F/(k u0))/ratio of any criterion versus v for one load case (default the
     paper's eq:fove0 convention when the cube has it); thick where admissible."""
     load = _pick_load(cube, load)
-    brittle = profiles["force_ratio"].sel(load=load).values  # u0 = u_s: F/(k u_s) = F/(k u0)
-    sub = cube.drop_vars("force").assign(force=cube["force"].sel(load=load, drop=True))
+    # u0 = u_s: F/(k u_s) = F/(k u0); several forces: the first component's (it sets the speed)
+    brittle = first_component(profiles["force_ratio"].sel(load=load)).values
+    sub = cube.drop_vars("force").assign(
+        force=first_component(cube["force"].sel(load=load, drop=True))
+    )
     v = cube["v"].values
 
     def ylim(values):
@@ -269,9 +274,14 @@ def fig_force(crit, cube: xr.Dataset, profiles: xr.Dataset, *, wanted=None, load
         "force",
         brittle,
         LABELS["F_us"],
-        f"load: {LOAD_LABELS.get(load, load)}; thick: admissible",
+        f"load: {LOAD_LABELS.get(load, load)}{_component_note(profiles)}; thick: admissible",
         ylim=ylim,
     )
+
+
+def _component_note(ds: xr.Dataset) -> str:
+    names = component_names(ds)
+    return "" if names == [None] else f" on {names[0]}"
 
 
 def _criterion(name: str):

@@ -25,6 +25,7 @@ from atlas.plotting.style import (
     contour_labels_inside,
     figure_style,
     finish,
+    first_component,
     fmt,
     legend_drawn,
     mask_blocks,
@@ -171,7 +172,8 @@ def _map_axes(
     v = cube["v"].values
     p = cube[par].values
     admissible = cube["admissible"].transpose(par, "v").values.astype(float)
-    force = cube["force"].sel(load=load).transpose(par, "v").values
+    # several forces: the contours of the first component (the force that sets the speed)
+    force = first_component(cube["force"].sel(load=load)).transpose(par, "v").values
     # light tints of the bar colours, so the contours and their labels stay readable
     _draw_mask(ax, v, p, admissible, COLORS["not_admissible"], color)
     levels = _force_levels(force)

@@ -13,6 +13,7 @@ import xarray as xr
 from atlas.plotting.style import (
     COLORS,
     LABELS,
+    component_names,
     figure_style,
     finish,
     fmt,
@@ -20,6 +21,8 @@ from atlas.plotting.style import (
     nearest,
     nearest_values,
     new_figure,
+    shade_no_steady,
+    speed_xlim,
     thick_thin,
 )
 
@@ -45,22 +48,30 @@ def _load_names(ds: xr.Dataset) -> list[str]:
 
 
 def force_ylim(curves, v, *, v_max: float = 0.9) -> tuple[float, float]:
-    """y-range for force curves that diverge as v -> 1: up to their largest value for v <= v_max."""
+    """y-range for force curves that diverge as v -> 1: up to their largest value for v <= v_max
+    (down to their smallest where some are negative, a lattice whose chains pull apart, but
+    not below -2 times the top)."""
     v = np.asarray(v, dtype=float)
     keep = v <= v_max if np.any(v <= v_max) else np.ones_like(v, dtype=bool)
     vals = np.concatenate([np.asarray(c, dtype=float)[keep].ravel() for c in curves])
     vals = vals[np.isfinite(vals)]
     if vals.size == 0:
         return 0.0, 1.0
-    return 0.0, float(1.08 * vals.max())
+    hi = float(1.08 * vals.max())
+    # a force that diverges downwards (a chain's force as v approaches its speed) is cut at
+    # twice the top, so the other curves stay readable
+    lo = float(min(0.0, 1.08 * vals.min()))
+    return (max(lo, -2.0 * hi) if hi > 0 else lo), hi
 
 
 def fig_err1(profiles: xr.Dataset):
-    """fig:err1: G0/G versus v, with the speeds of fig:dispb marked."""
+    """fig:err1: G0/G versus v, with the speeds of fig:dispb marked and the speeds without a
+    steady state shaded."""
     v = profiles["v"].values
     g0_g = 1.0 / profiles["energy_ratio"].values  # the cube stores G/G0
     with figure_style():
         fig, ax = new_figure(2.3)
+        shade_no_steady(ax, profiles)
         ax.plot(v, g0_g, color="C0", label=r"$G_0/G$")
         # distinct grid speeds: on a coarse grid two wanted speeds may select one
         for i, want in enumerate(nearest_values(profiles["v"], DISPB_SPEEDS)):
@@ -73,7 +84,7 @@ def fig_err1(profiles: xr.Dataset):
                 ms=3.5,
                 label=rf"$v/v_c = {fmt(got['v'])}$",
             )
-        ax.set_xlim(0, 1)
+        ax.set_xlim(*speed_xlim(v))
         ax.set_ylim(0, 1.02 * max(1.0, float(np.nanmax(g0_g))))
         ax.set_xlabel(LABELS["v"])
         ax.set_ylabel(LABELS["G0_G"])
@@ -85,25 +96,33 @@ def fig_fvs1(profiles: xr.Dataset):
     """fig:fvs1: F/(k u0) versus v for every load case in the cube; thick = brittle-admissible.
 
     The paper's eq:fove0 (load case ``paper_eq5``) is dashed and labelled as a convention: it is
-    sqrt(2) times the remote point-force relation (docs/physics.md).
+    sqrt(2) times the remote point-force relation (docs/physics.md). A lattice with several
+    forces (a ``load_component`` dimension) draws one curve per component, the first solid, the
+    others dotted and dash-dotted; speeds without a steady state are shaded.
     """
     v = profiles["v"].values
     admissible = profiles["brittle_admissible"].values
     loads = _load_names(profiles)
     force_ratio = profiles["force_ratio"]
+    comps = component_names(profiles)
     with figure_style():
         fig, ax = new_figure(2.5)
+        shade_no_steady(ax, profiles)
         for i, load in enumerate(loads):
-            y = force_ratio.sel(load=load).values
-            ls = "--" if load == "paper_eq5" else "-"
             color = LOAD_COLORS[i % len(LOAD_COLORS)]
-            thick_thin(ax, v, y, admissible, color=color, ls=ls, label=LOAD_LABELS.get(load, load))
+            for j, comp in enumerate(comps):
+                y = force_ratio.sel(load=load)
+                if comp is not None:
+                    y = y.sel(load_component=comp)
+                ls = "--" if load == "paper_eq5" else ("-", ":", "-.")[j % 3]
+                label = LOAD_LABELS.get(load, load) + ("" if comp is None else f", {comp}")
+                thick_thin(ax, v, y.values, admissible, color=color, ls=ls, label=label)
         # the speeds of fig:dispb, as in the paper's figure, each grid speed once
         for want in nearest_values(force_ratio["v"], DISPB_SPEEDS):
             sel, got = nearest(force_ratio, v=want)
             ax.plot(
-                np.full(len(loads), got["v"]),
-                sel.values,
+                np.full(sel.size, got["v"]),
+                sel.values.ravel(),
                 "o",
                 color="0.15",
                 mfc="white",
@@ -111,7 +130,7 @@ def fig_fvs1(profiles: xr.Dataset):
                 mew=0.7,
                 zorder=3,
             )
-        ax.set_xlim(0, 1)
+        ax.set_xlim(*speed_xlim(v))
         ax.set_ylim(*force_ylim([force_ratio.values], v))
         ax.set_xlabel(LABELS["v"])
         ax.set_ylabel(LABELS["F_u0"])

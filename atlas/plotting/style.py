@@ -271,6 +271,65 @@ def mask_blocks(mask, x, y) -> list[tuple[float, float, float, float]]:
     ]
 
 
+#: the cube dimension of a lattice's several forces (atlas.cubes.schema LOAD_COMPONENT)
+LOAD_COMPONENT_DIM = "load_component"
+
+
+def first_component(da: xr.DataArray) -> xr.DataArray:
+    """``da`` on a lattice's first load component (the force that sets the speed, e.g. chain 1 of
+    the double chain), or ``da`` itself when the cube has one force."""
+    if LOAD_COMPONENT_DIM in da.dims:
+        return da.isel({LOAD_COMPONENT_DIM: 0}, drop=True)
+    return da
+
+
+def component_names(ds: xr.Dataset) -> list[str | None]:
+    """The load components of a cube ([None] for one force)."""
+    if LOAD_COMPONENT_DIM in ds.coords:
+        return [str(x) for x in ds[LOAD_COMPONENT_DIM].values]
+    return [None]
+
+
+def shade_no_steady(ax, profiles: xr.Dataset, *, label: str = "no steady state") -> None:
+    """Shade the speed bands of the grid where no steady state exists (the profiles cube's
+    ``steady_state_exists`` = 0): one span per run of such speeds, reaching half a grid step
+    past its ends (a band between two grid speeds shows as a strip around it)."""
+    if "steady_state_exists" not in profiles:
+        return
+    v = np.asarray(profiles["v"].values, dtype=float)
+    bad = ~np.asarray(profiles["steady_state_exists"].values).astype(bool)
+    if v.size < 2 or not bad.any():
+        return
+    edges = np.concatenate([[v[0]], 0.5 * (v[1:] + v[:-1]), [v[-1]]])
+    i = 0
+    first = True
+    while i < v.size:
+        if bad[i]:
+            j = i
+            while j + 1 < v.size and bad[j + 1]:
+                j += 1
+            ax.axvspan(
+                edges[i],
+                edges[j + 1],
+                color=COLORS["not_admissible"],
+                alpha=0.6,
+                lw=0,
+                zorder=0,
+                label=label if first else None,
+            )
+            first = False
+            i = j + 1
+        else:
+            i += 1
+
+
+def speed_xlim(v) -> tuple[float, float]:
+    """x-range of a curve against v: from 0 to 1 (v_c), or to the grid's top when above it (a
+    lattice whose fastest chain is faster than v_c)."""
+    v = np.asarray(v, dtype=float)
+    return 0.0, float(max(1.0, np.nanmax(v))) if v.size else 1.0
+
+
 def thick_thin(ax, x, y, mask, *, color, label=None, thick=1.6, thin=0.6, **kw):
     """Draw y(x) thin everywhere and thick where ``mask`` (admissible), the paper's convention."""
     x = np.asarray(x, dtype=float)

@@ -183,7 +183,7 @@ def test_bad_lattice_parameters(kwargs, match):
 
 
 def test_bad_lattice_name_and_speed():
-    with pytest.raises(ValueError, match=r"lattice name must be one of \['chain', 'strip'"):
+    with pytest.raises(ValueError, match=r"lattice name must be one of \['chain', .*'strip'"):
         lattice_from_mapping({"name": "honeycomb"})
     with pytest.raises(
         ValueError, match=r"unknown keys \['rows'\] for chain \(valid: name, gamma, beta"

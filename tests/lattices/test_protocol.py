@@ -299,10 +299,12 @@ def test_plugin_file_lattice(tmp_path):
 
 
 def test_registry_lists_the_builtins_and_refuses_in_one_line():
-    assert builtin_names()[:2] == ("chain", "strip")
+    # Slepyan's chain first (the default), the others by name
+    names = builtin_names()
+    assert names[0] == "chain" and "strip" in names and list(names[1:]) == sorted(names[1:])
     assert issubclass(get_lattice_class("strip"), Lattice)
     for bad, match in (
-        ("honeycomb", r"lattice name must be one of \['chain', 'strip'"),
+        ("honeycomb", r"lattice name must be one of \['chain', .*'strip'"),
         ("nofile.py:X", r"nofile\.py does not exist"),
         ("math:pi", r"is not an atlas\.lattices\.base\.Lattice subclass"),
     ):
@@ -312,6 +314,6 @@ def test_registry_lists_the_builtins_and_refuses_in_one_line():
     with pytest.raises(
         ValueError,
         match=r"unknown keys \['gama'\] for chain \(valid: name, gamma, beta; "
-        r"other lattices: strip\(rows, beta\)",
+        r"other lattices: .*strip\(rows, beta\)",
     ):
         lattice_from_mapping({"name": "chain", "gama": 0.1})

@@ -152,7 +152,7 @@ def test_bad_strip_input():
         lattice_from_mapping({"name": "strip", "rows": 3, "gamma": 0.1})
     with pytest.raises(ValueError, match=r"strip needs rows \(rows must be an integer"):
         lattice_from_mapping({"name": "strip"})
-    with pytest.raises(ValueError, match=r"lattice name must be one of \['chain', 'strip'\]"):
+    with pytest.raises(ValueError, match=r"lattice name must be one of \['chain', .*'strip'\]"):
         lattice_from_mapping({"name": "square"})
     with pytest.raises(
         ValueError, match=r"component must be one of \['row1', .*'row5'\] or a position 1...5"

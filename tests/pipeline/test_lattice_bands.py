@@ -146,3 +146,37 @@ def test_criterion_cube_is_not_admissible_in_the_band(cubes):
     )
     adm = xr.load_dataset(cubes / "admissibility.nc")
     assert not np.any(adm["incubation"].values[1])
+
+
+def test_figures_draw_several_forces_and_shade_the_band(cubes):
+    """The figures read a cube with a load_component dimension and a band without a steady
+    state: fig:fvs1 draws one curve per load case and component (the two forces of opposite
+    sign), fig:err1 and fig:fvs1 shade the band's grid speed (0.42, half a grid step each side),
+    the criterion curves and maps draw the first component; the index lists the numeric grids
+    only."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from atlas.pipeline.stages.figures import index_text
+    from atlas.plotting import criteria, maps, steady
+
+    profiles = xr.open_dataset(cubes / "profiles.nc")
+    incubation = xr.open_dataset(cubes / "incubation.nc")
+    for fig in (steady.fig_err1(profiles), steady.fig_fvs1(profiles)):
+        ax = fig.axes[0]
+        spans = [p for p in ax.patches if p.get_label() == "no steady state"]
+        assert len(spans) == 1
+        x0, x1 = spans[0].get_x(), spans[0].get_x() + spans[0].get_width()
+        np.testing.assert_allclose([x0, x1], [0.36, 0.46], rtol=0, atol=1e-12)
+    ax = steady.fig_fvs1(profiles).axes[0]
+    labels = [ln.get_label() for ln in ax.get_lines() if not ln.get_label().startswith("_")]
+    assert "remote point force, upper" in labels and "remote point force, lower" in labels
+    lo, hi = ax.get_ylim()
+    assert lo < 0.0 < hi  # the negative force is in range
+    crit = criteria._criterion("incubation")
+    fig = criteria.fig_force(crit, incubation, profiles, wanted=[0.5])
+    drawn = np.concatenate([ln.get_ydata() for ln in fig.axes[0].get_lines()])
+    assert np.nanmin(drawn) > 0.0  # the first component (upper): positive forces only
+    maps.fig_map_incubation(incubation, xr.open_dataset(cubes / "admissibility.nc"))
+    text = index_text({"profiles": profiles}, [], {})
+    assert "load_component" not in text and "v = 0.3..0.7 (4)" in text

@@ -63,7 +63,8 @@ def _config_text(ds) -> str:
     grids = ", ".join(
         f"{n} = {float(ds[n][0]):g}..{float(ds[n][-1]):g} ({ds[n].size})"
         for n in ds.coords
-        if n not in ("load", "eta_ahead") and ds[n].ndim == 1
+        # numeric grids only: the load cases and a lattice's load components are names
+        if n not in ("load", "eta_ahead") and ds[n].ndim == 1 and ds[n].dtype.kind in "fiu"
     )
     return f"{title} (config sha256 {sha}); {grids}"
 
