@@ -44,6 +44,7 @@ __all__ = [
     "LinkCriterionNotImplemented",
     "Parameter",
     "force_from_ratio",
+    "grid_force",
     "opening_from_ratio",
 ]
 
@@ -260,6 +261,22 @@ def opening_from_ratio(ratio) -> np.ndarray:
     positive = r > 0
     with np.errstate(divide="ignore"):
         return np.where(positive, 1.0 / np.where(positive, r, 1.0), np.inf)
+
+
+def grid_force(vv, force_ratio, factor, *, divide: bool = False) -> np.ndarray:
+    """(F/(k u0)) times ``factor`` (u0/u_s), or over it with ``divide`` (the ratio u_s/u0), on
+    the (speeds, parameters) grid of the API functions. ``factor`` has the speeds' and a
+    parameter's size, ``force_ratio`` the speeds' shape with a last axis over the lattice's load
+    components when it has several (atlas.lattices.base.Lattice.load_components). Returns
+    (nv, npar) or (nv, npar, ncomp): each speed's force with its own factor (the components
+    broadcast, never the speeds against each other)."""
+    nv = np.atleast_1d(vv).size
+    phi = np.asarray(force_ratio, dtype=float)
+    several = phi.ndim > np.ndim(vv)
+    f = np.asarray(factor, dtype=float).reshape(nv, -1, 1)
+    phi = phi.reshape(nv, 1, -1)
+    out = phi / f if divide else phi * f
+    return out if several else out[..., 0]
 
 
 def force_from_ratio(ratio, force_ratio) -> np.ndarray:

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from atlas.core.validation import as_positive, as_speeds, check_window, squeeze_grid
-from atlas.criteria.base import Criterion, Evaluation, ExtraVariable, Parameter
+from atlas.criteria.base import Criterion, Evaluation, ExtraVariable, Parameter, grid_force
 from atlas.criteria.kernels import U_S, KernelSpec, no_extra, past_samples, positive, steps_per
 from atlas.solver.wiener_hopf import steady_state
 from atlas.steady.energy import as_lattice_speeds
@@ -109,11 +109,12 @@ def incubation_opening(v, tau, *, lattice=None) -> np.ndarray:
 def incubation_force(v, tau, load: str = "remote_point_force", *, lattice=None) -> np.ndarray:
     """F/(k u_s) = Phi(v)/Psi(v, tau) (eq:itforce) for the named load case; inf where Psi <= 0."""
     vv = as_lattice_speeds(v, lattice)
-    phi = np.atleast_1d(force_ratio(vv, load, lattice=lattice))[:, None]
-    out = phi * np.atleast_1d(incubation_opening(vv, tau, lattice=lattice)).reshape(
-        phi.shape[0], -1
+    opening = incubation_opening(vv, tau, lattice=lattice)
+    return squeeze_grid(
+        grid_force(vv, force_ratio(vv, load, lattice=lattice), opening),
+        vv,
+        as_positive(tau, "tau"),
     )
-    return squeeze_grid(out, vv, as_positive(tau, "tau"))
 
 
 def window_mean_excess(s, tau: np.ndarray, psi_vals: np.ndarray) -> np.ndarray:

@@ -32,7 +32,7 @@ from functools import lru_cache
 import numpy as np
 
 from atlas.core.validation import as_positive, squeeze_grid
-from atlas.criteria.base import Criterion, Evaluation, ExtraVariable, Parameter
+from atlas.criteria.base import Criterion, Evaluation, ExtraVariable, Parameter, grid_force
 from atlas.criteria.kernels import U_S, KernelSpec, no_extra, positive
 from atlas.steady.energy import as_lattice_speeds
 from atlas.steady.loads import force_ratio
@@ -207,10 +207,9 @@ def tuler_butcher_force(v, D, load: str = "remote_point_force", *, lattice=None)
     root exists (D >= D**(v))."""
     vv = as_lattice_speeds(v, lattice)
     dd = as_positive(D, "D")
-    lam = np.atleast_1d(tuler_butcher_table(vv, dd, lattice=lattice)[0]).reshape(
-        np.atleast_1d(vv).size, -1
-    )
-    out = np.atleast_1d(force_ratio(vv, load, lattice=lattice))[:, None] / lam
+    lam = tuler_butcher_table(vv, dd, lattice=lattice)[0]
+    with np.errstate(divide="ignore"):  # Lambda = 0: an infinite force, as before
+        out = grid_force(vv, force_ratio(vv, load, lattice=lattice), lam, divide=True)
     return squeeze_grid(out, vv, dd)
 
 

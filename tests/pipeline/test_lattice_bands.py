@@ -180,3 +180,18 @@ def test_figures_draw_several_forces_and_shade_the_band(cubes):
     maps.fig_map_incubation(incubation, xr.open_dataset(cubes / "admissibility.nc"))
     text = index_text({"profiles": profiles}, [], {})
     assert "load_component" not in text and "v = 0.3..0.7 (4)" in text
+
+
+def test_criterion_forces_of_several_components(banded):
+    """incubation_force and tuler_butcher_force on a lattice with two forces: each speed's
+    forces times its own opening (an outer product over the speeds once mixed them), the
+    components last; equal to the chain's numbers with the second component negated."""
+    v = np.array([0.3, 0.5, 0.7])
+    for fn, par in ((atlas.incubation_force, [0.5, 2.0]), (atlas.tuler_butcher_force, [0.1, 0.3])):
+        got = fn(v, par, lattice=banded)
+        want = fn(v, par)
+        assert got.shape == (3, 2, 2)
+        np.testing.assert_array_equal(got[..., 0], want)
+        np.testing.assert_array_equal(got[..., 1], -want)
+        np.testing.assert_array_equal(fn(0.5, par[0], lattice=banded), got[1, 0])
+        np.testing.assert_array_equal(fn(v, par[1], lattice=banded), got[:, 1])
