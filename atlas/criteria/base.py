@@ -45,6 +45,7 @@ __all__ = [
     "Parameter",
     "force_from_ratio",
     "grid_force",
+    "solved_max",
     "opening_from_ratio",
 ]
 
@@ -261,6 +262,14 @@ def opening_from_ratio(ratio) -> np.ndarray:
     positive = r > 0
     with np.errstate(divide="ignore"):
         return np.where(positive, 1.0 / np.where(positive, r, 1.0), np.inf)
+
+
+def solved_max(values) -> float:
+    """Largest finite value (the speeds that were solved; NaN rows are speeds without a steady
+    state), NaN if none is finite."""
+    x = np.asarray(values, dtype=float)
+    x = x[np.isfinite(x)]
+    return float(x.max()) if x.size else math.nan
 
 
 def grid_force(vv, force_ratio, factor, *, divide: bool = False) -> np.ndarray:

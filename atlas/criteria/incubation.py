@@ -21,7 +21,14 @@ from __future__ import annotations
 import numpy as np
 
 from atlas.core.validation import as_positive, as_speeds, check_window, squeeze_grid
-from atlas.criteria.base import Criterion, Evaluation, ExtraVariable, Parameter, grid_force
+from atlas.criteria.base import (
+    Criterion,
+    Evaluation,
+    ExtraVariable,
+    Parameter,
+    grid_force,
+    solved_max,
+)
 from atlas.criteria.kernels import U_S, KernelSpec, no_extra, past_samples, positive, steps_per
 from atlas.solver.wiener_hopf import steady_state
 from atlas.steady.energy import as_lattice_speeds
@@ -298,7 +305,8 @@ class IncubationTime(Criterion):
             "n_nonpositive_psi": int(np.count_nonzero(~(data["Psi"] > 0))),
             # Psi is a window mean of w, so |error in Psi| <= sup |error in w| (plus the cubic
             # Hermite error of W between samples, ~1e-11 at step 1/128: atlas/steady/samples.py)
-            "Psi_error_estimate_max": float(np.max(profiles["w_error_estimate"].values)),
+            # over the solved speeds (NaN where no steady state exists: a forbidden band)
+            "Psi_error_estimate_max": solved_max(profiles["w_error_estimate"].values),
         }
 
 

@@ -32,7 +32,14 @@ from functools import lru_cache
 import numpy as np
 
 from atlas.core.validation import as_positive, squeeze_grid
-from atlas.criteria.base import Criterion, Evaluation, ExtraVariable, Parameter, grid_force
+from atlas.criteria.base import (
+    Criterion,
+    Evaluation,
+    ExtraVariable,
+    Parameter,
+    grid_force,
+    solved_max,
+)
 from atlas.criteria.kernels import U_S, KernelSpec, no_extra, positive
 from atlas.steady.energy import as_lattice_speeds
 from atlas.steady.loads import force_ratio
@@ -301,7 +308,8 @@ class TulerButcher(Criterion):
             "n_infinite_D_star": int(np.count_nonzero(np.isinf(data["D_star"]))),
             # bisection to 2^-60 of the bracket; the profile's own error bound carries over
             "Lambda_bisection_tolerance": 2.0**-60,
-            "w_error_estimate_max": float(np.max(profiles["w_error_estimate"].values)),
+            # over the solved speeds (NaN where no steady state exists: a forbidden band)
+            "w_error_estimate_max": solved_max(profiles["w_error_estimate"].values),
         }
 
     def link_demand(self, history, grid):
