@@ -18,6 +18,12 @@ is the closed form of the load case (``atlas.force_ratio``), so the force's rela
 ratio's. A speed outside the cube's v range is solved exactly; a parameter outside the cube's
 grid is an error unless ``exact=True``.
 
+The lattice: the cube's own (its ``atlas_lattice`` attribute; Slepyan's chain for cubes without
+it), or ``lattice=`` for an exact answer without a cube. The speed is checked against it (a speed
+in a band without a steady state is refused naming the band), the exact solves and the force
+relations use it, and a lattice with several forces (``load_components``) answers one force
+per component: ``force[load]`` is then ``{component: F}``.
+
 Units: v in v_c; parameters as their criterion declares (tau, D in 1/v_c); forces F/(k u_s).
 """
 
@@ -48,7 +54,8 @@ class QueryResult:
     parameters: dict = field(default_factory=dict)
     opening: float = math.nan  # u0/u_s
     ratio: float = math.nan  # u_s/u0
-    force: dict = field(default_factory=dict)  # load case -> F/(k u_s)
+    # load case -> F/(k u_s); with several forces load case -> {component: F/(k u_s)}
+    force: dict = field(default_factory=dict)
     admissible: bool = False
     error_estimate: float = math.nan  # absolute, on the ratio u_s/u0
     source: str = "exact"  # "cube" or "exact"
@@ -104,43 +111,89 @@ def _check_params(crit, params: dict) -> dict[str, float]:
     return {k: float(x[0]) for k, x in g.items()}
 
 
-def _speed(v) -> float:
+def _speed(v, lattice=None) -> float:
     from atlas.core.validation import as_speeds
 
-    x = as_speeds(v, "v")
-    if x.ndim != 0:
+    x = as_speeds(v, "v") if lattice is None else lattice.check_speeds(v, "v")
+    if np.ndim(x) != 0:
         raise ValueError("v must be one speed (a query is a point)")
     return float(x)
 
 
+def _cube_lattice(path: Path, dataset=None):
+    """The lattice a cube was built on (its ``atlas_lattice`` attribute), None without one."""
+    from atlas.lattices.registry import lattice_from_json
+
+    if dataset is not None:
+        text = dataset.attrs.get("atlas_lattice")
+    else:
+        from atlas.cubes.io import HDF5_LOCK, open_netcdf_raw
+
+        if not path.exists():
+            return None
+        try:
+            nc = open_netcdf_raw(path)
+        except OSError:
+            return None
+        with HDF5_LOCK:
+            text = nc.getncattr("atlas_lattice") if "atlas_lattice" in nc.ncattrs() else None
+            nc.close()
+    return None if text is None else lattice_from_json(str(text))
+
+
 def query(
-    v, criterion=None, load=None, exact: bool = False, cube_dir="outputs", *, cube=None, **params
+    v,
+    criterion=None,
+    load=None,
+    exact: bool = False,
+    cube_dir="outputs",
+    *,
+    cube=None,
+    lattice=None,
+    **params,
 ) -> QueryResult:
     """The atlas' answer at speed v and the criterion's parameters (see the module docstring).
 
     ``cube``: an opened cube (``xr.Dataset``, NetCDF or Zarr; the ``ds.atlas`` accessor passes
     its own) to interpolate instead of ``<cube_dir>/<name>.nc``: the criterion's cube, or the
-    profiles cube for the brittle criterion.
+    profiles cube for the brittle criterion. ``lattice``: the lattice of an exact answer when
+    there is no cube to take it from (default Slepyan's chain).
 
     >>> r = query(0.3, "incubation", exact=True, tau=1.0)
     >>> r.source, r.admissible, round(r.ratio, 4)
     ('exact', True, 0.9081)
     """
     crit = resolve_criterion(criterion, params)
-    vv = _speed(v)
+    masked = not crit.parameters and crit.mask_source is not None  # brittle: profiles.nc
+    path = Path(cube_dir) / (f"{crit.mask_source[0]}.nc" if masked else f"{crit.name}.nc")
+    stored = _cube_lattice(path, cube)
+    lat = stored if stored is not None else lattice
+    vv = _speed(v, lat)
     p = _check_params(crit, params)
     loads = _loads(load)
     if exact:
-        return _exact(crit, vv, p, loads)
-    return _from_cube(crit, vv, p, loads, Path(cube_dir), cube)
+        return _exact(crit, vv, p, loads, lattice=lat)
+    return _from_cube(crit, vv, p, loads, Path(cube_dir), cube, lattice=lat)
 
 
-def _result(crit, v, p, loads, ratio, admissible, err, source, note="") -> QueryResult:
+def _result(
+    crit, v, p, loads, ratio, admissible, err, source, note="", lattice=None
+) -> QueryResult:
     from atlas.criteria.base import opening_from_ratio
 
     r = float(ratio)
-    fr = {ld: float(force_ratio(v, ld)) for ld in loads}
-    force = {ld: (f / r if r > 0 else math.inf) for ld, f in fr.items()}
+    comps = tuple(getattr(lattice, "load_components", ()))
+
+    def over_ratio(f):
+        return float(f) / r if r > 0 else math.inf
+
+    force = {}
+    for ld in loads:
+        f = force_ratio(v, ld) if lattice is None else force_ratio(v, ld, lattice=lattice)
+        if comps:  # one force per component
+            force[ld] = {c: over_ratio(x) for c, x in zip(comps, np.ravel(f), strict=True)}
+        else:
+            force[ld] = over_ratio(f)
     return QueryResult(
         criterion=crit.name,
         v=v,
@@ -155,16 +208,20 @@ def _result(crit, v, p, loads, ratio, admissible, err, source, note="") -> Query
     )
 
 
-def _exact(crit, v, p, loads, note="") -> QueryResult:
+def _exact(crit, v, p, loads, note="", lattice=None) -> QueryResult:
     from atlas.solver.wiener_hopf import steady_state
     from atlas.steady.samples import ahead_samples
 
     grid = {k: np.array([x]) for k, x in p.items()}
-    ev = crit.evaluate(ahead_samples(v), grid)
+    if lattice is None:
+        samples, state = ahead_samples(v), steady_state(v)
+    else:
+        samples, state = ahead_samples(v, lattice), steady_state(v, lattice=lattice)
+    ev = crit.evaluate(samples, grid)
     ratio = float(np.ravel(ev.ratio)[0])
     adm = bool(np.ravel(ev.admissible)[0])
-    err = max(float(steady_state(v).error_estimate), EXACT_ERROR_FLOOR)
-    return _result(crit, v, p, loads, ratio, adm, err, "exact", note)
+    err = max(float(state.error_estimate), EXACT_ERROR_FLOOR)
+    return _result(crit, v, p, loads, ratio, adm, err, "exact", note, lattice)
 
 
 # ---- cubes ---------------------------------------------------------------------------------
@@ -310,12 +367,13 @@ def _lagrange(xs: np.ndarray, t: float) -> np.ndarray:
     return w
 
 
-def _from_cube(crit, v, p, loads, cube_dir: Path, dataset=None) -> QueryResult:
+def _from_cube(crit, v, p, loads, cube_dir: Path, dataset=None, lattice=None) -> QueryResult:
     # a criterion without a cube whose mask another cube carries (brittle: profiles.nc); its
     # strength ratio is 1
     brittle = not crit.parameters and crit.mask_source is not None
+    lat = {"lattice": lattice}
     if not crit.has_cube and not brittle:
-        return _exact(crit, v, p, loads, note=f"criterion {crit.name!r} has no cube")
+        return _exact(crit, v, p, loads, note=f"criterion {crit.name!r} has no cube", **lat)
     axes = ("v", *crit.parameter_names)
     ratio_name = None if brittle else crit.ratio_name
     if dataset is not None:
@@ -334,7 +392,8 @@ def _from_cube(crit, v, p, loads, cube_dir: Path, dataset=None) -> QueryResult:
             )
     xv = cube.coords["v"]
     if not (xv[0] <= v <= xv[-1]):
-        return _exact(crit, v, p, loads, note=f"v outside the cube's range [{xv[0]:g}, {xv[-1]:g}]")
+        note = f"v outside the cube's range [{xv[0]:g}, {xv[-1]:g}]"
+        return _exact(crit, v, p, loads, note=note, **lat)
     cells, stencils, wc, wl = [], [], [], []
     for a in axes:
         x = cube.coords[a]
@@ -356,7 +415,7 @@ def _from_cube(crit, v, p, loads, cube_dir: Path, dataset=None) -> QueryResult:
     else:
         blk = cube.block(crit.ratio_name, stencils)
         if not np.all(np.isfinite(blk)):
-            return _exact(crit, v, p, loads, note="non-finite ratio next to the point")
+            return _exact(crit, v, p, loads, note="non-finite ratio next to the point", **lat)
         cubic, linear = blk, blk
         for w_c, w_l in zip(wc, wl, strict=True):
             cubic = np.tensordot(w_c, cubic, axes=(0, 0))
@@ -364,8 +423,9 @@ def _from_cube(crit, v, p, loads, cube_dir: Path, dataset=None) -> QueryResult:
         cubic, linear = float(cubic), float(linear)
     if np.all(corners == corners.flat[0]):
         err = abs(cubic - linear) + cube.numerics_error
-        return _result(crit, v, p, loads, cubic, bool(corners.flat[0]), err, "cube")
-    return _exact(crit, v, p, loads, note="the neighbouring grid points disagree on admissibility")
+        return _result(crit, v, p, loads, cubic, bool(corners.flat[0]), err, "cube", "", lattice)
+    note = "the neighbouring grid points disagree on admissibility"
+    return _exact(crit, v, p, loads, note=note, **lat)
 
 
 # ---- human-readable form -----------------------------------------------------------------
@@ -395,5 +455,9 @@ def format_result(r: QueryResult, crit) -> str:
     lines.append(f"  admissible: {adm} ({crit.admissible_description})")
     lines.append("  force F/(k u_s) by load case (same relative error):")
     for ld, f in r.force.items():
-        lines.append(f"    {ld:<20} {f:.7g}    {LOAD_SHORT.get(ld, '')}")
+        if isinstance(f, dict):  # a lattice with several forces: one line per component
+            for c, x in f.items():
+                lines.append(f"    {ld:<20} {c:<8} {x:.7g}    {LOAD_SHORT.get(ld, '')}")
+        else:
+            lines.append(f"    {ld:<20} {f:.7g}    {LOAD_SHORT.get(ld, '')}")
     return "\n".join(lines)

@@ -195,3 +195,31 @@ def test_criterion_forces_of_several_components(banded):
         np.testing.assert_array_equal(got[..., 1], -want)
         np.testing.assert_array_equal(fn(0.5, par[0], lattice=banded), got[1, 0])
         np.testing.assert_array_equal(fn(v, par[1], lattice=banded), got[:, 1])
+
+
+def test_query_reads_the_cubes_lattice(cubes):
+    """atlas query on a cube of a lattice with a band and two forces: the cube's lattice (its
+    atlas_lattice attribute) decides the speed check (the band refused naming it), the forces
+    (one per component, the chain's and its negative) and the exact solves; the criterion
+    cube's numerics error is the largest over the solved speeds (never NaN from the band)."""
+    from atlas.analysis.query import format_result, query, resolve_criterion
+
+    inc = xr.load_dataset(cubes / "incubation.nc")
+    assert np.isfinite(inc.attrs["numerics_Psi_error_estimate_max"])
+    r = query(0.5, "incubation", cube_dir=cubes, tau=1.0)
+    ref = query(0.5, "incubation", exact=True, tau=1.0)  # Slepyan's chain, no cube
+    # the grid's 4-point stencil holds the band's row (NaN): solved exactly, on the cube's lattice
+    assert r.source == "exact" and "non-finite" in r.note and np.isfinite(r.error_estimate)
+    assert r.ratio == pytest.approx(ref.ratio, abs=r.error_estimate)
+    for load, f in r.force.items():
+        assert set(f) == {"upper", "lower"} and f["lower"] == -f["upper"]
+        assert f["upper"] == pytest.approx(ref.force[load], rel=r.error_estimate / r.ratio + 1e-12)
+    ex = query(0.5, "incubation", cube_dir=cubes, exact=True, tau=1.0)
+    assert ex.ratio == pytest.approx(ref.ratio, rel=1e-14) and set(ex.force[load]) == {
+        "upper",
+        "lower",
+    }
+    with pytest.raises(ValueError, match=r"v = 0\.42 lies in the band test band"):
+        query(0.42, "incubation", cube_dir=cubes, tau=1.0)
+    text = format_result(r, resolve_criterion("incubation", {"tau": 1.0}))
+    assert "remote_point_force   upper" in text and "remote_point_force   lower" in text
