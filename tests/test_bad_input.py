@@ -298,7 +298,7 @@ CASES = [
         "`[lattice] gama = 0.1`",
         _config("[lattice]\ngama = 0.1\n"),
         r"lattice: unknown keys \['gama'\] for chain \(valid: name, gamma, beta; other lattices: "
-        r"strip\(rows, beta\)\)",
+        r"double_chain\(k2, m2, kappa\), strip\(rows, beta\)\)",
     ),
     Case(
         "configuration",
@@ -341,7 +341,7 @@ CASES = [
         '`[lattice] name = "strip"`, `rows = 3`, `gamma = 0.1`',
         _config('[lattice]\nname = "strip"\nrows = 3\ngamma = 0.1\n'),
         r"lattice: unknown keys \['gamma'\] for strip \(valid: name, rows, beta; other lattices: "
-        r"chain\(gamma, beta\)\)",
+        r"chain\(gamma, beta\), double_chain\(k2, m2, kappa\)\)",
     ),
     Case(
         "configuration",
@@ -484,7 +484,7 @@ CASES = [
         "`atlas simulate` of an unknown lattice",
         "`--lattice nosuch`",
         lambda tmp: _cli(["simulate", "--lattice", "nosuch", "--force", "2"], tmp),
-        r"--lattice: lattice name must be one of \['chain', 'strip'",
+        r"--lattice: lattice name must be one of \['chain', 'double_chain', 'strip'",
     ),
     Case(
         "command line",
@@ -681,6 +681,37 @@ CASES = [
         "`atlas.strip(3, 0.0)`",
         _api(lambda: atlas.strip(3, 0.0)),
         r"strip beta must be finite and > 0",
+    ),
+    Case(
+        "Python API",
+        "a double chain's parameter <= 0 or not finite",
+        "`atlas.double_chain(k2=0.0)`, `m2=-1`, `kappa=nan`",
+        _api(lambda: atlas.double_chain(k2=0.0)),
+        r"double_chain k2 must be finite and > 0 \(chain 2's spring stiffness / chain 1's\); "
+        r"got 0\.0",
+    ),
+    Case(
+        "Python API",
+        "a double chain's speed in its forbidden band",
+        "`atlas.profile(0.8, [0.0], lattice=atlas.double_chain(0.5, 1, 1))`",
+        _api(lambda: atlas.profile(0.8, [0.0], lattice=atlas.double_chain(0.5, 1, 1))),
+        r"v = 0\.8 lies in the band intersonic \(0\.707107, 0\.866025\) of double_chain\(k2=0\.5, "
+        r"m2=1, kappa=1\) where no steady state exists",
+    ),
+    Case(
+        "Python API",
+        "a double chain's speed at or above its top speed",
+        "`atlas.energy_ratio(1.0, atlas.double_chain(0.5, 1, 1))`",
+        _api(lambda: atlas.energy_ratio(1.0, atlas.double_chain(0.5, 1, 1))),
+        r"v = 1\.0 is at or above the top speed 0\.9999 of double_chain\(k2=0\.5, m2=1, "
+        r"kappa=1\)",
+    ),
+    Case(
+        "Python API",
+        "a double chain's speed below its low-speed limit",
+        "`atlas.profile(0.01, [0.0], lattice=atlas.double_chain(0.5, 1, 1))`",
+        _api(lambda: atlas.profile(0.01, [0.0], lattice=atlas.double_chain(0.5, 1, 1))),
+        r"v = 0\.01 is below the low-speed limit 0\.0141421 of double_chain",
     ),
     Case(
         "Python API",
