@@ -220,3 +220,38 @@ def profile_lattices(b: Bench) -> None:
         lattices=out,
         cpu_ratio_to_chain={k: out[k]["cpu_s"]["median"] / base for k in lats},
     )
+
+
+#: one double-chain profile (CPU s on one core): the dissimilar double chain's acceptance bound
+DOUBLE_CHAIN_TARGET = 0.030
+
+
+@benchmark("profile_double_chain", quick=True)
+def profile_double_chain(b: Bench) -> None:
+    """One uncached profile of w on the default eta grid for the double chain (k2, m2, kappa)
+    = (0.5, 1, 1) and (2, 3, 0.5) at a subsonic (0.5) and a supersonic (0.93) speed, interleaved,
+    with Slepyan's chain at 0.5 as the same-process baseline; target <= 30 ms CPU each."""
+    from atlas.lattices.chain import chain
+    from atlas.lattices.double_chain import double_chain
+
+    cases = {"chain 0.5": (chain(0.0, 1.0), 0.5)}
+    for k2, m2, kappa in ((0.5, 1.0, 1.0), (2.0, 3.0, 0.5)):
+        lat = double_chain(k2, m2, kappa)
+        for v in (0.5, 0.93):
+            cases[f"{lat.label} {v}"] = (lat, v)
+    for lat, v in cases.values():  # first calls (imports, caches of the lattice) untimed
+        profile(v, lattice=lat)
+    r = b.interleave(
+        {k: (lambda lat=lat, v=v: profile(v, lattice=lat)) for k, (lat, v) in cases.items()},
+        runs=b.pick(b.runs, 2),
+    )
+    out = {k: timing(r[k]) for k in cases}
+    base = out["chain 0.5"]["cpu_s"]["median"]
+    b.figure(
+        description="one uncached double-chain profile (1e-6, default eta grid), CPU s",
+        profiles=out,
+        cpu_ratio_to_chain={k: out[k]["cpu_s"]["median"] / base for k in cases},
+    )
+    for k in cases:
+        if k != "chain 0.5":
+            b.target(f"double-chain profile {k}", out[k]["cpu_s"]["median"], DOUBLE_CHAIN_TARGET)
