@@ -268,7 +268,7 @@ CASES = [
         "a configuration that does not exist",
         "`--config nosuch`",
         lambda tmp: _cli(["config", "--config", "nosuch"], tmp),
-        r"not an embedded configuration \(beta_sweep, default, gamma_sweep, quick\)",
+        r"not an embedded configuration \(beta_sweep, default, double_chain, gamma_sweep, quick\)",
     ),
     # the lattice: [lattice] name = "chain", gamma > -1/4, beta > 0, one swept
     Case(

@@ -14,6 +14,7 @@ package's output.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -395,3 +396,18 @@ def test_cubes_flag_the_forbidden_band(tmp_path):
     inc = xr.load_dataset(tmp_path / "incubation.nc")
     assert not inc["admissible"].values[1].any()
     assert lattice_from_json(prof.attrs["atlas_lattice"]) == A
+
+
+def test_embedded_configuration():
+    """atlas/configs/double_chain.toml: set A, a speed grid that crosses the intersonic band
+    (its speeds flagged, never refused) with every steady speed inside the supported ranges."""
+    from atlas.pipeline.config import load_config
+
+    path = Path(atlas.__file__).parent / "configs" / "double_chain.toml"
+    cfg = load_config(path, default=path.parent / "default.toml")
+    assert cfg.lattice == A
+    exists = A.steady_exists(cfg.v)
+    band = (cfg.v > A.c2) & (cfg.v < A.c_plus)
+    assert band.sum() == 32 and not exists[band].any() and exists[~band].all()
+    for x in cfg.v[exists]:
+        assert A.speed_problem(x) is None
