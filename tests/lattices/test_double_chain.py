@@ -411,3 +411,23 @@ def test_embedded_configuration():
     assert band.sum() == 32 and not exists[band].any() and exists[~band].all()
     for x in cfg.v[exists]:
         assert A.speed_problem(x) is None
+
+
+def test_time_criteria_in_the_supersonic_range():
+    """Science note 19 (set A): IT and TB keep every supported supersonic speed admissible (as
+    brittle fracture does) and leave the band edges where the index puts them; they raise the
+    supersonic load minimum and IT moves it towards c+, shrinking the falling branch. The
+    brittle minimum F1 = 10.9895 at v = 0.907 is the independent solver's (10.9895 at 0.9071);
+    speeds on a 0.003 grid, so v* is located to +-0.0015."""
+    v = np.round(np.arange(A.supersonic_start + 1e-4, 0.95, 0.003), 6)
+    Fb = atlas.force_ratio(v, lattice=A)[:, 0]
+    assert Fb.min() == pytest.approx(10.9895, abs=2e-3) and abs(v[np.argmin(Fb)] - 0.907) < 2e-3
+    it = atlas.incubation_force(v, [0.5, 10.0], lattice=A)[..., 0]
+    tb = atlas.tuler_butcher_force(v, [0.1, 1.0], lattice=A)[..., 0]
+    vstar_it = v[np.argmin(it, axis=0)]
+    assert vstar_it[0] < 0.905 and vstar_it[1] < 0.876  # brittle 0.907 -> 0.902, 0.873
+    assert np.all(np.abs(v[np.argmin(tb, axis=0)] - 0.902) < 3e-3)  # TB: hardly moves
+    np.testing.assert_allclose(it.min(axis=0) / Fb.min(), [1.27, 6.53], rtol=5e-3)
+    np.testing.assert_allclose(tb.min(axis=0) / Fb.min(), [1.78, 2.90], rtol=5e-3)
+    assert atlas.incubation_admissible(v, [0.5, 10.0], lattice=A).all()
+    assert atlas.tuler_butcher_admissible(v, [0.1, 1.0], lattice=A).all()
