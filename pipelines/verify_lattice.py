@@ -17,7 +17,10 @@ dt = 0.02. Units: k = M = 1, spacing 1, speeds in sqrt(k/M); forces F/(k u_s) (i
 the strain amplitude a/u_s).
 
 The strip of N rows is checked here too, on the same engine (``run_strip_verify``: N = 2, 5
-at v = 0.5, 0.7, 0.85; quick: N = 2 at 0.7), stored as ``strip_runs`` in the same JSON.
+at v = 0.5, 0.7, 0.85; quick: N = 2 at 0.7), stored as ``strip_runs`` in the same JSON, and
+the dissimilar double chain (``run_double_chain_verify``: two parameter sets, three subsonic and
+two supersonic speeds, both chains loaded by their balanced point forces; quick: one set at
+0.6 and 0.93), stored as ``double_chain_runs``.
 
 Usage: ``python -m pipelines.verify_lattice [--quick] [--out PATH] [--serial | --processes N]``.
 """
@@ -196,6 +199,7 @@ def main(argv=None, *, executor: dict | None = None) -> int:
     t0 = time.perf_counter()
     rows = run_lattice_verify(quick=args.quick, executor=executor)
     strip_rows = run_strip_verify(quick=args.quick)
+    dc_rows = run_double_chain_verify(quick=args.quick)
     from atlas.core.files import atomic_write
 
     payload = {
@@ -203,15 +207,17 @@ def main(argv=None, *, executor: dict | None = None) -> int:
         "sim": QUICK_SIM if args.quick else FULL_SIM,
         "runs": rows,
         "strip_runs": strip_rows,
+        "double_chain_runs": dc_rows,
     }
     atomic_write(args.out, json.dumps(payload, indent=1, default=float))
     print(report(rows))
     print(strip_report(strip_rows))
-    print(
-        f"wrote {args.out}: {len(rows) + len(strip_rows)} runs in {time.perf_counter() - t0:.1f} s"
-    )
+    print(double_chain_report(dc_rows))
+    n_runs = len(rows) + len(strip_rows) + len(dc_rows)
+    print(f"wrote {args.out}: {n_runs} runs in {time.perf_counter() - t0:.1f} s")
     bad = [r for r in rows if not abs(r["relative_error"]) <= TOLERANCE]
     bad += [r for r in strip_rows if not abs(r["rel_error"]) <= TOLERANCE]
+    bad += [r for r in dc_rows if not abs(r["relative_error"]) <= TOLERANCE]
     return 1 if bad else 0
 
 
@@ -275,6 +281,68 @@ def strip_report(rows) -> str:
     for r in rows:
         lines.append(
             f"{r['rows']:7d} {r['v_target']:9.4f} {r['v_sim']:11.6f} {r['rel_error']:+12.2e}"
+        )
+    return "\n".join(lines)
+
+
+# ---- the dissimilar double chain: both chains' balanced point forces of the target speed ----
+#: (k2, m2, kappa) and target speeds: three subsonic (below c2) and two supersonic (above c+)
+DOUBLE_CHAIN_CASES = [
+    {"lattice": {"name": "double_chain", "k2": 0.5, "m2": 1.0, "kappa": 1.0},
+     "speeds": [0.4, 0.5, 0.6, 0.93, 0.96]},
+    {"lattice": {"name": "double_chain", "k2": 2.0, "m2": 3.0, "kappa": 0.5},
+     "speeds": [0.4, 0.5, 0.6, 0.93, 0.96]},
+]  # fmt: skip
+DOUBLE_CHAIN_QUICK = [{"lattice": DOUBLE_CHAIN_CASES[0]["lattice"], "speeds": [0.6, 0.93]}]
+#: two chains of 1200 masses, pre-crack 200, loads at site 100, dt = 0.01, an absorbing right
+#: end; the run stops 500 masses before the right end (measured: 10 runs within 4.3e-4)
+DOUBLE_CHAIN_SIM = dict(n_masses=1200, n0=200, load_site=100, dt=0.01, left_layer=0,
+                        right_layer=60, stop_margin=440)  # fmt: skip
+
+
+def double_chain_force_speed_check(cases=None):
+    """For each case and target speed v*, load both chains with their balanced point forces of
+    v* (``Lattice.force_ratio``: (F1, F2), units of k1 w0) from rest and compare the measured
+    steady speed (the last half of the failures) with v*: relative_error = v_sim/v* - 1."""
+    from atlas.simulation import simulate_chain
+
+    out = []
+    for case in DOUBLE_CHAIN_CASES if cases is None else cases:
+        lat = lattice_from_mapping(case["lattice"])
+        sim = DOUBLE_CHAIN_SIM
+        stop = sim["n_masses"] - sim["stop_margin"] - sim["right_layer"]
+        for vt in case["speeds"]:
+            F = tuple(float(x) for x in lat.force_ratio(vt, "remote_point_force",
+                                                        lat.energy_ratio(vt)))  # fmt: skip
+            t_end = (stop - sim["n0"]) / vt * 1.3 + 300.0
+            o = simulate_chain(F, lattice=lat, engine="numba", t_end=t_end, **sim).observables()
+            v = float(o["speed"])
+            out.append(
+                {
+                    "lattice": lat.label,
+                    "v_target": vt,
+                    "forces": list(F),
+                    "v_sim": v,
+                    "regime": o["regime"],
+                    "relative_error": v / vt - 1.0 if np.isfinite(v) else float("nan"),
+                }
+            )
+    return out
+
+
+def run_double_chain_verify(*, quick: bool = False) -> list[dict]:
+    """The double chain by the simulator (its time-domain model from its equations, the one
+    engine): 10 runs (quick: 2), serial, ~1-3 s CPU each after the engine's compilation."""
+    return double_chain_force_speed_check(DOUBLE_CHAIN_QUICK if quick else DOUBLE_CHAIN_CASES)
+
+
+def double_chain_report(rows) -> str:
+    lines = ["double chain                          target v  F1, F2          measured v  rel."]
+    for r in rows:
+        f1, f2 = r["forces"]
+        lines.append(
+            f"{r['lattice']:<37s} {r['v_target']:6.3f}  {f1:7.4f} {f2:8.4f} {r['v_sim']:11.6f}"
+            f" {r['relative_error']:+9.2e}  {r['regime']}"
         )
     return "\n".join(lines)
 
