@@ -21,7 +21,14 @@ from __future__ import annotations
 import numpy as np
 
 from atlas.core.validation import as_positive, as_speeds, check_window, squeeze_grid
-from atlas.criteria.base import Criterion, Evaluation, ExtraVariable, Parameter
+from atlas.criteria.base import (
+    Criterion,
+    Evaluation,
+    ExtraVariable,
+    Parameter,
+    grid_force,
+    solved_max,
+)
 from atlas.criteria.kernels import U_S, KernelSpec, no_extra, past_samples, positive, steps_per
 from atlas.solver.wiener_hopf import steady_state
 from atlas.steady.energy import as_lattice_speeds
@@ -109,11 +116,12 @@ def incubation_opening(v, tau, *, lattice=None) -> np.ndarray:
 def incubation_force(v, tau, load: str = "remote_point_force", *, lattice=None) -> np.ndarray:
     """F/(k u_s) = Phi(v)/Psi(v, tau) (eq:itforce) for the named load case; inf where Psi <= 0."""
     vv = as_lattice_speeds(v, lattice)
-    phi = np.atleast_1d(force_ratio(vv, load, lattice=lattice))[:, None]
-    out = phi * np.atleast_1d(incubation_opening(vv, tau, lattice=lattice)).reshape(
-        phi.shape[0], -1
+    opening = incubation_opening(vv, tau, lattice=lattice)
+    return squeeze_grid(
+        grid_force(vv, force_ratio(vv, load, lattice=lattice), opening),
+        vv,
+        as_positive(tau, "tau"),
     )
-    return squeeze_grid(out, vv, as_positive(tau, "tau"))
 
 
 def window_mean_excess(s, tau: np.ndarray, psi_vals: np.ndarray) -> np.ndarray:
@@ -297,7 +305,8 @@ class IncubationTime(Criterion):
             "n_nonpositive_psi": int(np.count_nonzero(~(data["Psi"] > 0))),
             # Psi is a window mean of w, so |error in Psi| <= sup |error in w| (plus the cubic
             # Hermite error of W between samples, ~1e-11 at step 1/128: atlas/steady/samples.py)
-            "Psi_error_estimate_max": float(np.max(profiles["w_error_estimate"].values)),
+            # over the solved speeds (NaN where no steady state exists: a forbidden band)
+            "Psi_error_estimate_max": solved_max(profiles["w_error_estimate"].values),
         }
 
 
