@@ -371,7 +371,10 @@ def test_embedded_configurations_by_name(capsys):
     assert "quick, coarse grid" in capsys.readouterr().out
     assert cli.main(["config", "--config", "no_such_config"]) == 2
     line = _one_error_line(capsys)
-    assert "not an embedded configuration (beta_sweep, default, gamma_sweep, quick)" in line
+    # every embedded configuration (atlas/configs/*.toml) is named, in order
+    names = sorted(p.stem for p in (Path(cli.__file__).parents[1] / "configs").glob("*.toml"))
+    assert {"beta_sweep", "default", "gamma_sweep", "quick"} <= set(names)
+    assert f"not an embedded configuration ({', '.join(names)})" in line
 
 
 def test_figures_subcommand(built, tmp_path, capsys):
