@@ -20,7 +20,10 @@ The strip of N rows is checked here too, on the same engine (``run_strip_verify`
 at v = 0.5, 0.7, 0.85; quick: N = 2 at 0.7), stored as ``strip_runs`` in the same JSON, and
 the dissimilar double chain (``run_double_chain_verify``: two parameter sets, three subsonic and
 two supersonic speeds, both chains loaded by their balanced point forces; quick: one set at
-0.6 and 0.93), stored as ``double_chain_runs``.
+0.6 and 0.93), stored as ``double_chain_runs``. Each of those runs from rest also says which
+band of the lattice its speed reaches against the band of its load, and how long its transient
+lasts (``transient_end``: the time after which the 50-interval running mean of the failure
+intervals stays within 1e-2 of its final value, and at 1e-3).
 
 Usage: ``python -m pipelines.verify_lattice [--quick] [--out PATH] [--serial | --processes N]``.
 """
@@ -218,6 +221,9 @@ def main(argv=None, *, executor: dict | None = None) -> int:
     bad = [r for r in rows if not abs(r["relative_error"]) <= TOLERANCE]
     bad += [r for r in strip_rows if not abs(r["rel_error"]) <= TOLERANCE]
     bad += [r for r in dc_rows if not abs(r["relative_error"]) <= TOLERANCE]
+    # from rest, the run must reach the band of its load and settle (a finite transient)
+    bad += [r for r in dc_rows if r["regime_reached"] != r["regime_of_load"]]
+    bad += [r for r in dc_rows if not np.isfinite(r["transient_time"])]
     return 1 if bad else 0
 
 
@@ -300,10 +306,57 @@ DOUBLE_CHAIN_SIM = dict(n_masses=1200, n0=200, load_site=100, dt=0.01, left_laye
                         right_layer=60, stop_margin=440)  # fmt: skip
 
 
+#: the transient's tolerances: a window of TRANSIENT_WINDOW failure intervals whose mean is within
+#: TRANSIENT_TOL (relative) of the final mean counts as settled; TRANSIENT_TOL_FINE is the finer
+#: level, reported (supersonic runs reach it after 230-350 bonds; subsonic runs of 500 bonds keep
+#: 1e-3-level dips from long waves reflected at the left end, so it may stay unreached: nan)
+TRANSIENT_TOL = 1e-2
+TRANSIENT_TOL_FINE = 1e-3
+TRANSIENT_WINDOW = 50
+
+
+def transient_end(fail_time, *, tol: float = TRANSIENT_TOL, window: int = TRANSIENT_WINDOW):
+    """The transient of a run from rest, from its failure times (units 1/v_c).
+
+    The final mean interval is the mean over the last half of the failures (the window the
+    steady speed is fitted on). The transient ends at the failure after which every running mean
+    of ``window`` consecutive intervals stays within ``tol`` of the final mean: single intervals
+    of a subsonic run jitter by 0.6-0.8 % for ever (the tip's discrete steps against the long
+    waves of both chains), so a single-interval test would never settle; the 50-interval mean
+    does. Returns (t_first, t_settled, failures to settle), t_first the first failure;
+    t_settled = nan (and failures -1) when the running mean never settles.
+    """
+    t = np.sort(np.asarray(fail_time, dtype=float))
+    if t.size < 2 * window + 2:
+        return float(t[0]) if t.size else float("nan"), float("nan"), -1
+    dt = np.diff(t)
+    final = float(np.mean(dt[dt.size // 2 :]))
+    run = np.convolve(dt, np.ones(window) / window, mode="valid")  # run[i] = mean dt[i:i+window]
+    bad = np.flatnonzero(np.abs(run / final - 1.0) > tol)
+    if bad.size and bad[-1] >= run.size - 1:
+        return float(t[0]), float("nan"), -1
+    i = 0 if not bad.size else int(bad[-1]) + 1  # first window start that stays settled
+    return float(t[0]), float(t[i]), i
+
+
+def _band_name(lat, v: float) -> str:
+    band = lat.band(v) if np.isfinite(v) else None
+    return band.name if band is not None else "none"
+
+
 def double_chain_force_speed_check(cases=None):
     """For each case and target speed v*, load both chains with their balanced point forces of
     v* (``Lattice.force_ratio``: (F1, F2), units of k1 w0) from rest and compare the measured
-    steady speed (the last half of the failures) with v*: relative_error = v_sim/v* - 1."""
+    steady speed (the last half of the failures) with v*: relative_error = v_sim/v* - 1.
+
+    Each row also says which regime the run from rest reaches: ``regime_of_load`` and
+    ``regime_reached`` are the names of the lattice's speed bands (``lattice.band``) holding v*
+    and v_sim, and the transient (``transient_end``): the first failure ``t_first``, the time
+    ``t_settled`` after which the 50-interval running mean stays within 1e-2 of its final value,
+    ``transient_time`` = t_settled - t_first, ``transient_failures`` (bonds broken meanwhile),
+    and the same at 1e-3 (``transient_time_fine``, ``transient_failures_fine``; nan / -1 when
+    the run ends first).
+    """
     from atlas.simulation import simulate_chain
 
     out = []
@@ -315,8 +368,11 @@ def double_chain_force_speed_check(cases=None):
             F = tuple(float(x) for x in lat.force_ratio(vt, "remote_point_force",
                                                         lat.energy_ratio(vt)))  # fmt: skip
             t_end = (stop - sim["n0"]) / vt * 1.3 + 300.0
-            o = simulate_chain(F, lattice=lat, engine="numba", t_end=t_end, **sim).observables()
+            res = simulate_chain(F, lattice=lat, engine="numba", t_end=t_end, **sim)
+            o = res.observables()
             v = float(o["speed"])
+            t_first, t_settled, n_settle = transient_end(res.fail_time)
+            _, t_fine, n_fine = transient_end(res.fail_time, tol=TRANSIENT_TOL_FINE)
             out.append(
                 {
                     "lattice": lat.label,
@@ -325,6 +381,15 @@ def double_chain_force_speed_check(cases=None):
                     "v_sim": v,
                     "regime": o["regime"],
                     "relative_error": v / vt - 1.0 if np.isfinite(v) else float("nan"),
+                    "regime_of_load": _band_name(lat, vt),
+                    "regime_reached": _band_name(lat, v),
+                    "n_failures": int(o["n_failures"]),
+                    "t_first": t_first,
+                    "t_settled": t_settled,
+                    "transient_time": t_settled - t_first,
+                    "transient_failures": n_settle,
+                    "transient_time_fine": t_fine - t_first,
+                    "transient_failures_fine": n_fine,
                 }
             )
     return out
@@ -337,12 +402,18 @@ def run_double_chain_verify(*, quick: bool = False) -> list[dict]:
 
 
 def double_chain_report(rows) -> str:
-    lines = ["double chain                          target v  F1, F2          measured v  rel."]
+    lines = [
+        "double chain                          target v  F1, F2          measured v  rel."
+        "       band of load -> reached   t_first  transient 1e-2 (bonds), 1e-3 (bonds)"
+    ]
     for r in rows:
         f1, f2 = r["forces"]
         lines.append(
             f"{r['lattice']:<37s} {r['v_target']:6.3f}  {f1:7.4f} {f2:8.4f} {r['v_sim']:11.6f}"
-            f" {r['relative_error']:+9.2e}  {r['regime']}"
+            f" {r['relative_error']:+9.2e}  {r['regime']:<7s} {r['regime_of_load']} ->"
+            f" {r['regime_reached']:<10s} {r['t_first']:7.1f}  {r['transient_time']:7.1f}"
+            f" ({r['transient_failures']}), {r['transient_time_fine']:7.1f}"
+            f" ({r['transient_failures_fine']})"
         )
     return "\n".join(lines)
 

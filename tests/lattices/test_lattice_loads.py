@@ -3,7 +3,8 @@
 Checked: Slepyan's chain keeps today's numbers bit for bit; the far-field tension against the
 numerically computed far-field slope B of the Wiener-Hopf solution (an independent route: the
 relation uses the closed-form G/G0); the limits gamma -> 0, beta -> 1; the simulator (quick:
-two runs, chains of 400 masses; ``make verify`` runs the 12-run check of pipelines.verify_lattice).
+two runs, chains of 400 masses; ``make verify`` runs the 12-run check of pipelines.verify_lattice);
+the double chain from rest: the band it reaches and its transient (quick: two runs of set A).
 """
 
 from __future__ import annotations
@@ -101,3 +102,52 @@ def test_simulation_confirms_force_speed_quick():
     for r in rows:
         assert r["regime"] == "steady", r
         assert abs(r["relative_error"]) <= TOLERANCE, r
+
+
+def test_transient_end_of_a_step_in_the_intervals():
+    # Intervals 1.06 for the first 30 failures, then exactly 1: the 50-interval mean starting at
+    # interval i deviates by 0.06 (30 - i) / 50, above 1e-2 while 30 - i >= 9 (9: 0.0108, 8:
+    # 0.0096), so the transient ends at interval 22, 22 x 1.06 = 23.32 after the first failure.
+    from pipelines.verify_lattice import transient_end
+
+    dt = np.r_[np.full(30, 1.06), np.ones(400)]
+    t = 100.0 + np.r_[0.0, np.cumsum(dt)]
+    t_first, t_settled, n = transient_end(t, tol=1e-2, window=50)
+    assert (t_first, n) == (100.0, 22)
+    assert t_settled - t_first == pytest.approx(23.32, rel=1e-12)
+    # intervals alternating 1 +- 0.02 for ever: every mean of 5 (odd) intervals is off by
+    # 0.02/5 = 4e-3 > 1e-3 from the final mean, so the run never settles: nan and -1
+    alt = 1.0 + 0.02 * (-1.0) ** np.arange(430)
+    _, t_never, n_never = transient_end(np.r_[0.0, np.cumsum(alt)], tol=1e-3, window=5)
+    assert np.isnan(t_never) and n_never == -1
+
+
+def test_double_chain_from_rest_quick():
+    # The double chain (set A) from rest with the balanced point forces of a subsonic (0.6) and a
+    # supersonic (0.93) speed: each run reaches the band of its load, at the atlas speed within
+    # 0.5 % (measured: +7.8e-6, -7.2e-5), after a short transient: the 50-interval running mean is
+    # within 1 % of its final value after 11 and 8 bonds (20 and 11 time units after the first
+    # failure; all ten make-verify runs: <= 16 bonds); the bound 50 bonds is a tenth of the run,
+    # the "short transient" of the literature. At 1e-3 the supersonic run needs 320 bonds (the
+    # overshoot of 0.2-0.4 % decays slowly): the bound 450 keeps it inside the run.
+    from pipelines.verify_lattice import (
+        DOUBLE_CHAIN_QUICK,
+        TOLERANCE,
+        double_chain_force_speed_check,
+    )
+
+    rows = double_chain_force_speed_check(DOUBLE_CHAIN_QUICK)
+    assert [(r["regime_of_load"], r["regime_reached"]) for r in rows] == [
+        ("subsonic", "subsonic"),
+        ("supersonic", "supersonic"),
+    ]
+    for r in rows:
+        assert r["regime"] == "steady", r
+        assert abs(r["relative_error"]) <= TOLERANCE, r
+        assert 0 <= r["transient_failures"] <= 50, r
+        assert 0.0 <= r["transient_time"] <= 100.0, r
+        assert 0 <= r["transient_failures_fine"] <= 450, r
+    # the first failure: the load fronts travel the 100 spacings from the load site to the tip
+    # at c1 = 1 (the discrete front's precursor a little sooner); the large supersonic load
+    # breaks the first bond on arrival, the subsonic one later (measured 99.8, 142.4)
+    assert 99.0 < rows[1]["t_first"] < 101.0 < rows[0]["t_first"]
