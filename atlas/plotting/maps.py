@@ -32,6 +32,8 @@ from atlas.plotting.style import (
     mask_runs,
     nearest_values,
     new_figure,
+    no_steady_mask,
+    speed_xlim,
 )
 
 __all__ = [
@@ -60,12 +62,16 @@ def criterion_color(name: str, index: int = 0, *, tint: bool = False) -> str:
     return to_hex(0.45 * np.array(to_rgb(color)) + 0.55)  # towards white, as the paper's tints
 
 
-def _bars(ax, rows, v, color):
-    """One horizontal bar per row: grey over the whole grid, coloured where admissible."""
+def _bars(ax, rows, v, color, no_steady=None):
+    """One horizontal bar per row: grey over the whole grid, coloured where admissible, and the
+    grid speeds where no steady state exists (``no_steady``, a mask over v, or None) in their
+    own colour over the grey: a forbidden band is not a speed a criterion refuses."""
     span = (float(v[0]), float(v[-1] - v[0]))
     for i, (_, mask) in enumerate(rows):
         y = (len(rows) - 1 - i, 0.7)
         ax.broken_barh([span], y, color=COLORS["not_admissible"], lw=0)
+        if no_steady is not None:
+            ax.broken_barh(mask_runs(no_steady, v), y, color=COLORS["no_steady_state"], lw=0)
         ax.broken_barh(mask_runs(mask, v), y, color=color, lw=0)
     ax.set_yticks(
         [len(rows) - 1 - i + 0.35 for i in range(len(rows))], [label for label, _ in rows]
@@ -73,7 +79,7 @@ def _bars(ax, rows, v, color):
     ax.set_ylim(-0.2, len(rows) - 0.1)
     ax.tick_params(axis="y", length=0)
     ax.grid(False)
-    ax.set_xlim(0, 1)
+    ax.set_xlim(*speed_xlim(v))
 
 
 def _bar_rows(crit, a: xr.Dataset, wanted) -> list[tuple[str, np.ndarray]]:
@@ -98,13 +104,22 @@ def _bar_rows(crit, a: xr.Dataset, wanted) -> list[tuple[str, np.ndarray]]:
     return rows
 
 
-def fig_admiss(admissibility: xr.Dataset, criteria=None, *, taus=IT_TAUS, Ds=TB_DS):  # noqa: N803
+def fig_admiss(
+    admissibility: xr.Dataset,
+    criteria=None,
+    *,
+    taus=IT_TAUS,
+    Ds=TB_DS,  # noqa: N803
+    profiles: xr.Dataset | None = None,
+):
     """fig:admiss: admissible speeds; brittle on top, then one block of bars per criterion (IT
     blue, TB red, as the paper; others in their own colours), grey = not admissible (the
     paper's caption). IT and TB use the grid values nearest the paper's ``taus``/``Ds``.
 
     ``criteria``: the criteria to draw, in order (default: those whose masks the cube holds,
-    in the order of its stored configuration).
+    in the order of its stored configuration). ``profiles``: the same run's profiles cube; where
+    its ``steady_state_exists`` flag is 0 (a forbidden band of the lattice) every bar shows
+    "no steady state" in its own colour instead of "not admissible", with a key of both.
     """
     from atlas.cubes import schema as md
     from atlas.cubes.schema import stage_criteria_default, stored_criteria
@@ -130,13 +145,35 @@ def fig_admiss(admissibility: xr.Dataset, criteria=None, *, taus=IT_TAUS, Ds=TB_
             gridspec_kw={"height_ratios": [1.3, *(len(r) for _, r in blocks)]},
         )
         axes = np.atleast_1d(axes)
-        _bars(axes[0], [("brittle", a["brittle"].values)], v, COLORS["brittle"])
+        no_steady = no_steady_mask(profiles, v)
+        _bars(axes[0], [("brittle", a["brittle"].values)], v, COLORS["brittle"], no_steady)
         axes[0].set_title("ideally brittle", loc="left", pad=2)
+        if no_steady is not None:
+            handles, labels = zip(
+                *color_key(
+                    {
+                        "not admissible": COLORS["not_admissible"],
+                        "no steady state": COLORS["no_steady_state"],
+                    }
+                ),
+                strict=True,
+            )
+            axes[0].legend(
+                handles,
+                labels,
+                loc="lower right",
+                bbox_to_anchor=(1.0, 1.0),
+                ncol=2,
+                frameon=False,
+                fontsize=5.5,
+                borderaxespad=0.1,
+                handlelength=1.2,
+            )
         extra = 0
         for ax, (crit, rows) in zip(axes[1:], blocks, strict=True):
             color = criterion_color(crit.name, extra)
             extra += crit.name not in COLORS
-            _bars(ax, rows, v, color)
+            _bars(ax, rows, v, color, no_steady)
             ax.set_title(f"{crit.long_name} ({crit.label})", loc="left", pad=2)
         axes[-1].set_xlabel(LABELS["v"])
         for ax in axes:

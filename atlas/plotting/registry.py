@@ -229,9 +229,11 @@ def figures_for(criteria_list) -> tuple[FigureSpec, ...]:
         "admiss",
         "fig:admiss",
         "Admissible crack speeds: brittle, then one block of bars per criterion (IT blue, TB "
-        "red, as the paper); grey = not admissible.",
-        {"admissibility": ("brittle", *(c.name for c in criteria_list))},
-        lambda c: maps.fig_admiss(c["admissibility"], criteria_list),
+        "red, as the paper); grey = not admissible; sand = no steady state (a forbidden band "
+        "of the lattice, from the profiles' steady_state_exists).",
+        {"admissibility": ("brittle", *(c.name for c in criteria_list)), "profiles": ()},
+        lambda c: maps.fig_admiss(c["admissibility"], criteria_list, profiles=c.get("profiles")),
+        optional=("profiles.steady_state_exists",),
     )
     parts = [criterion_figures(crit) for crit in criteria_list]
     curves = [spec for specs, _ in parts for spec in specs]

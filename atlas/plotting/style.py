@@ -71,6 +71,8 @@ COLORS = {
     "incubation": "#1f5fbf",
     "tuler_butcher": "#c8102e",
     "not_admissible": "#c8c8c8",
+    # a band of the speed axis without a steady state: not "not admissible" (nothing to admit)
+    "no_steady_state": "#e3cfa4",
     "threshold": "#777777",
 }
 
@@ -290,37 +292,42 @@ def component_names(ds: xr.Dataset) -> list[str | None]:
     return [None]
 
 
+def no_steady_mask(profiles: xr.Dataset | None, v) -> np.ndarray | None:
+    """True at the grid speeds ``v`` where the profiles cube flags no steady state
+    (``steady_state_exists`` = 0, the lattice's forbidden bands), None when it flags none (or
+    there is no flag or cube: every lattice without a band). Read from the cube, not computed."""
+    if profiles is None or "steady_state_exists" not in profiles:
+        return None
+    flag = profiles["steady_state_exists"]
+    v = np.asarray(v, dtype=float)
+    pv = np.asarray(profiles["v"].values, dtype=float)
+    if pv.shape != v.shape or not np.array_equal(pv, v):
+        raise ValueError("the profiles cube's v grid differs from the figure's: not one atlas run")
+    bad = ~np.asarray(flag.values).astype(bool)
+    return bad if bad.any() else None
+
+
 def shade_no_steady(ax, profiles: xr.Dataset, *, label: str = "no steady state") -> None:
     """Shade the speed bands of the grid where no steady state exists (the profiles cube's
-    ``steady_state_exists`` = 0): one span per run of such speeds, reaching half a grid step
-    past its ends (a band between two grid speeds shows as a strip around it)."""
-    if "steady_state_exists" not in profiles:
+    ``steady_state_exists`` = 0): one span per run of such speeds over its grid cells (the
+    midpoints to the neighbours, as ``mask_runs``: a band between two grid speeds shows as a
+    strip around it)."""
+    if "steady_state_exists" not in profiles or profiles["v"].size < 2:
         return
     v = np.asarray(profiles["v"].values, dtype=float)
-    bad = ~np.asarray(profiles["steady_state_exists"].values).astype(bool)
-    if v.size < 2 or not bad.any():
+    bad = no_steady_mask(profiles, v)
+    if bad is None:
         return
-    edges = np.concatenate([[v[0]], 0.5 * (v[1:] + v[:-1]), [v[-1]]])
-    i = 0
-    first = True
-    while i < v.size:
-        if bad[i]:
-            j = i
-            while j + 1 < v.size and bad[j + 1]:
-                j += 1
-            ax.axvspan(
-                edges[i],
-                edges[j + 1],
-                color=COLORS["not_admissible"],
-                alpha=0.6,
-                lw=0,
-                zorder=0,
-                label=label if first else None,
-            )
-            first = False
-            i = j + 1
-        else:
-            i += 1
+    for k, (left, width) in enumerate(mask_runs(bad, v)):
+        ax.axvspan(
+            left,
+            left + width,
+            color=COLORS["no_steady_state"],
+            alpha=0.6,
+            lw=0,
+            zorder=0,
+            label=label if k == 0 else None,
+        )
 
 
 def speed_xlim(v) -> tuple[float, float]:

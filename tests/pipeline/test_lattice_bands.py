@@ -182,6 +182,49 @@ def test_figures_draw_several_forces_and_shade_the_band(cubes):
     assert "load_component" not in text and "v = 0.3..0.7 (4)" in text
 
 
+def test_admiss_bars_show_no_steady_state_apart_from_not_admissible(cubes):
+    """fig:admiss of the banded run: in every bar the band's grid speed 0.42 (its cell from the
+    midpoints 0.36 to 0.46) is drawn in the no-steady-state colour over the grey, the admissible
+    runs never enter it, and the key names both; the flag is read from the profiles cube
+    (given an admissibility cube alone, the figure draws grey only, as for a chain)."""
+    import matplotlib
+    from matplotlib.colors import to_rgb
+
+    matplotlib.use("Agg")
+    from atlas.pipeline.stages.figures import configured_criteria
+    from atlas.plotting import style as st
+    from atlas.plotting.registry import figures_for, get
+
+    c = {s: xr.load_dataset(cubes / f"{s}.nc") for s in ("profiles", "admissibility")}
+    fig = get("admiss", figures_for(configured_criteria(cubes))).render(c)
+    sand, grey = to_rgb(st.COLORS["no_steady_state"]), to_rgb(st.COLORS["not_admissible"])
+
+    def spans(coll):
+        return [(p.get_extents().x0, p.get_extents().x1) for p in coll.get_paths()]
+
+    n_bars = 0
+    for ax in fig.axes:
+        colls = ax.collections
+        assert len(colls) % 3 == 0  # per bar: grey, no steady state, admissible
+        for k in range(0, len(colls), 3):
+            g, band, ok = colls[k : k + 3]
+            assert np.allclose(to_rgb(g.get_facecolor()[0]), grey)
+            assert np.allclose(to_rgb(band.get_facecolor()[0]), sand)
+            np.testing.assert_allclose(spans(g), [(0.3, 0.7)], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(spans(band), [(0.36, 0.46)], rtol=0, atol=1e-12)
+            assert all(x1 <= 0.36 + 1e-12 or x0 >= 0.46 - 1e-12 for x0, x1 in spans(ok))
+            n_bars += 1
+    assert n_bars == 1 + 2  # brittle, incubation at tau = 0.5 and 1
+    legend = fig.axes[0].get_legend()
+    assert [t.get_text() for t in legend.get_texts()] == ["not admissible", "no steady state"]
+    # without the profiles cube the same figure has no band colour and no key
+    from atlas.plotting import maps
+
+    plain = maps.fig_admiss(c["admissibility"])
+    assert all(len(ax.collections) % 2 == 0 for ax in plain.axes)
+    assert plain.axes[0].get_legend() is None
+
+
 def test_criterion_forces_of_several_components(banded):
     """incubation_force and tuler_butcher_force on a lattice with two forces: each speed's
     forces times its own opening (an outer product over the speeds once mixed them), the
