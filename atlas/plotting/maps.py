@@ -191,21 +191,37 @@ def _force_levels(force: np.ndarray) -> np.ndarray:
     return levels[(levels > lo) & (levels < hi)]
 
 
-def _map(cube, par, boundary, boundary_label, color, ylabel, load, logy):
+def _map(cube, par, boundary, boundary_label, color, ylabel, load, logy, profiles=None):
     load = load if load is not None else MAP_LOAD
     names = [str(x) for x in cube["load"].values]
     if load not in names:
         load = names[0]
+    no_steady = no_steady_mask(profiles, cube["v"].values)
     with figure_style():
         fig, ax = new_figure(2.7)
-        _map_axes(ax, cube, par, boundary, boundary_label, color, ylabel, load, logy)
+        _map_axes(
+            ax, cube, par, boundary, boundary_label, color, ylabel, load, logy, no_steady=no_steady
+        )
         return finish(fig)
 
 
 def _map_axes(
-    ax, cube, par, boundary, boundary_label, color, ylabel, load, logy, title=None, xlabel=True
+    ax,
+    cube,
+    par,
+    boundary,
+    boundary_label,
+    color,
+    ylabel,
+    load,
+    logy,
+    title=None,
+    xlabel=True,
+    no_steady=None,
 ):
-    """One (v, par) map on ``ax``: admissible tint / grey, force contours, the boundary."""
+    """One (v, par) map on ``ax``: admissible tint / grey, force contours, the boundary; the
+    columns of the grid speeds without a steady state (``no_steady``, a mask over v) in their
+    own colour."""
     v = cube["v"].values
     p = cube[par].values
     admissible = cube["admissible"].transpose(par, "v").values.astype(float)
@@ -213,6 +229,8 @@ def _map_axes(
     force = first_component(cube["force"].sel(load=load)).transpose(par, "v").values
     # light tints of the bar colours, so the contours and their labels stay readable
     _draw_mask(ax, v, p, admissible, COLORS["not_admissible"], color)
+    if no_steady is not None:
+        _draw_columns(ax, v, p, no_steady, COLORS["no_steady_state"])
     levels = _force_levels(force)
     cs = None
     if levels.size:
@@ -246,11 +264,15 @@ def _map_axes(
         contour_labels_inside(ax, cs, fontsize=5, fmt="%g", inline_spacing=2)
     # every colour has a key; the boundary is listed only where it is drawn
     present = {int(x) for x in np.unique(admissible[np.isfinite(admissible)])}
+    if no_steady is not None:  # the band's columns are drawn over the grey, not as refusals
+        present = {int(x) for x in np.unique(admissible[:, ~no_steady])}
     key = {
         lab: c
         for k, lab, c in ((1, "admissible", color), (0, "not admissible", COLORS["not_admissible"]))
         if k in present
     }
+    if no_steady is not None:
+        key["no steady state"] = COLORS["no_steady_state"]
     legend_drawn(
         ax,
         extra=color_key(key),
@@ -261,6 +283,16 @@ def _map_axes(
         title=f"contours: $F/(k u_s)$, {LOAD_LABELS.get(load, load)}",
         title_fontsize=5.5,
     )
+
+
+def _draw_columns(ax, x, y, mask, color: str) -> None:
+    """Full-height columns over the grid cells of the x values where ``mask`` is true (the
+    cells ``mask_runs`` draws: midpoints to the neighbours), rasterised like ``_draw_mask``."""
+    ey = cell_edges(y)
+    cols = [Rectangle((x0, ey[0]), w, ey[-1] - ey[0]) for x0, w in mask_runs(mask, x)]
+    cells = PatchCollection(cols, facecolor=color, edgecolor="none", linewidth=0, antialiased=False)
+    cells.set_rasterized(True)
+    ax.add_collection(cells, autolim=False)
 
 
 def _draw_mask(ax, x, y, mask, off: str, on: str) -> None:
@@ -317,12 +349,19 @@ def map_boundary(crit, cube: xr.Dataset, admissibility: xr.Dataset | None):
 
 
 def fig_map(
-    crit, cube: xr.Dataset, admissibility: xr.Dataset | None = None, *, load=None, color=None
+    crit,
+    cube: xr.Dataset,
+    admissibility: xr.Dataset | None = None,
+    *,
+    load=None,
+    color=None,
+    profiles: xr.Dataset | None = None,
 ):
     """Atlas map of any criterion over (v, first parameter): admissible (tint) / not (grey),
     F/(k u_s) contours (remote point force), the threshold p*(v) of a one-parameter criterion;
     one panel per drawn value of the second parameter (log axis for grids spanning > 2
-    decades)."""
+    decades). ``profiles``: the run's profiles cube; the speeds its steady_state_exists flags 0
+    show as "no steady state"."""
     par = crit.parameter_names[0]
     p = cube[par].values
     logy = bool(p[0] > 0 and p[-1] / p[0] > 100)
@@ -334,6 +373,7 @@ def fig_map(
     boundary = map_boundary(crit, cube, admissibility)
     ylabel = LABELS.get(par, rf"${symbol(par, True)}$")
     layout = panels(crit, cube)
+    no_steady = no_steady_mask(profiles, cube["v"].values)
     with figure_style():
         if len(layout) == 1:
             fig, ax = new_figure(2.7)
@@ -354,12 +394,16 @@ def fig_map(
                 logy,
                 title,
                 xlabel=k == len(layout) - 1,
+                no_steady=no_steady,
             )
         return finish(fig)
 
 
-def fig_map_incubation(incubation: xr.Dataset, admissibility: xr.Dataset, *, load=None):
-    """Atlas map over (v, tau): IT-admissible (blue) / not (grey), F/(k u_s) contours, tau*(v)."""
+def fig_map_incubation(
+    incubation: xr.Dataset, admissibility: xr.Dataset, *, load=None, profiles=None
+):
+    """Atlas map over (v, tau): IT-admissible (blue) / not (grey), F/(k u_s) contours, tau*(v);
+    the speeds without a steady state (``profiles``' flag) in their own colour."""
     return _map(
         incubation,
         "tau",
@@ -369,11 +413,13 @@ def fig_map_incubation(incubation: xr.Dataset, admissibility: xr.Dataset, *, loa
         LABELS["tau"],
         load,
         logy=False,
+        profiles=profiles,
     )
 
 
-def fig_map_tuler_butcher(tuler_butcher: xr.Dataset, *, load=None):
-    """Atlas map over (v, D) (log D): TB-admissible (red) / not (grey), F/(k u_s), D*(v)."""
+def fig_map_tuler_butcher(tuler_butcher: xr.Dataset, *, load=None, profiles=None):
+    """Atlas map over (v, D) (log D): TB-admissible (red) / not (grey), F/(k u_s), D*(v); the
+    speeds without a steady state (``profiles``' flag) in their own colour."""
     return _map(
         tuler_butcher,
         "D",
@@ -383,4 +429,5 @@ def fig_map_tuler_butcher(tuler_butcher: xr.Dataset, *, load=None):
         LABELS["D"],
         load,
         logy=True,
+        profiles=profiles,
     )

@@ -118,9 +118,12 @@ _PAPER: dict[str, tuple[tuple[FigureSpec, ...], FigureSpec]] = {
             "map_incubation",
             None,
             "Incubation-time admissibility over (v, tau) with F/(k u_s) contours (remote point "
-            "force) and tau*(v).",
-            {"incubation": ("admissible", "force"), "admissibility": ("tau_star",)},
-            lambda c: maps.fig_map_incubation(c["incubation"], c["admissibility"]),
+            "force) and tau*(v); sand = no steady state.",
+            {"incubation": ("admissible", "force"), "admissibility": ("tau_star",), "profiles": ()},
+            lambda c: maps.fig_map_incubation(
+                c["incubation"], c["admissibility"], profiles=c.get("profiles")
+            ),
+            optional=("profiles.steady_state_exists",),
         ),
     ),
     "tuler_butcher": (
@@ -155,9 +158,10 @@ _PAPER: dict[str, tuple[tuple[FigureSpec, ...], FigureSpec]] = {
             "map_tuler_butcher",
             None,
             "Tuler-Butcher admissibility over (v, D) with F/(k u_s) contours (remote point "
-            "force) and D*(v).",
-            {"tuler_butcher": ("admissible", "force", "D_star")},
-            lambda c: maps.fig_map_tuler_butcher(c["tuler_butcher"]),
+            "force) and D*(v); sand = no steady state.",
+            {"tuler_butcher": ("admissible", "force", "D_star"), "profiles": ()},
+            lambda c: maps.fig_map_tuler_butcher(c["tuler_butcher"], profiles=c.get("profiles")),
+            optional=("profiles.steady_state_exists",),
         ),
     ),
 }
@@ -213,9 +217,12 @@ def criterion_figures(crit) -> tuple[tuple[FigureSpec, ...], FigureSpec | None]:
         f"map_{name}",
         None,
         f"{crit.long_name} admissibility over (v, {par}) with F/(k u_s) contours (remote point "
-        f"force){boundary}{_over(crit)}.",
-        reads,
-        lambda c, crit=crit: maps.fig_map(crit, c[crit.name], c.get("admissibility")),
+        f"force){boundary}{_over(crit)}; sand = no steady state.",
+        {**reads, "profiles": ()},
+        lambda c, crit=crit: maps.fig_map(
+            crit, c[crit.name], c.get("admissibility"), profiles=c.get("profiles")
+        ),
+        optional=("profiles.steady_state_exists",),
     )
     return curves, figure_map
 

@@ -185,8 +185,9 @@ def test_figures_draw_several_forces_and_shade_the_band(cubes):
 def test_admiss_bars_show_no_steady_state_apart_from_not_admissible(cubes):
     """fig:admiss of the banded run: in every bar the band's grid speed 0.42 (its cell from the
     midpoints 0.36 to 0.46) is drawn in the no-steady-state colour over the grey, the admissible
-    runs never enter it, and the key names both; the flag is read from the profiles cube
-    (given an admissibility cube alone, the figure draws grey only, as for a chain)."""
+    runs never enter it, and the key names both; the (v, tau) map draws the band's column the
+    same way. The flag is read from the profiles cube (given an admissibility cube alone, the
+    figure draws grey only, as for a chain)."""
     import matplotlib
     from matplotlib.colors import to_rgb
 
@@ -217,6 +218,15 @@ def test_admiss_bars_show_no_steady_state_apart_from_not_admissible(cubes):
     assert n_bars == 1 + 2  # brittle, incubation at tau = 0.5 and 1
     legend = fig.axes[0].get_legend()
     assert [t.get_text() for t in legend.get_texts()] == ["not admissible", "no steady state"]
+    # the (v, tau) map of the same run: one full-height column over the band's cell, keyed
+    c["incubation"] = xr.load_dataset(cubes / "incubation.nc")
+    ax = get("map_incubation", figures_for(configured_criteria(cubes))).render(c).axes[0]
+    filled = [k for k in ax.collections if len(k.get_facecolor())]  # not the contour lines
+    cols = [k for k in filled if np.allclose(to_rgb(k.get_facecolor()[0]), sand)]
+    assert len(cols) == 1
+    np.testing.assert_allclose(spans(cols[0]), [(0.36, 0.46)], rtol=0, atol=1e-12)
+    keys = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "no steady state" in keys and "admissible" in keys
     # without the profiles cube the same figure has no band colour and no key
     from atlas.plotting import maps
 
