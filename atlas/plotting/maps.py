@@ -32,6 +32,8 @@ from atlas.plotting.style import (
     mask_runs,
     nearest_values,
     new_figure,
+    no_steady_mask,
+    speed_xlim,
 )
 
 __all__ = [
@@ -60,12 +62,16 @@ def criterion_color(name: str, index: int = 0, *, tint: bool = False) -> str:
     return to_hex(0.45 * np.array(to_rgb(color)) + 0.55)  # towards white, as the paper's tints
 
 
-def _bars(ax, rows, v, color):
-    """One horizontal bar per row: grey over the whole grid, coloured where admissible."""
+def _bars(ax, rows, v, color, no_steady=None):
+    """One horizontal bar per row: grey over the whole grid, coloured where admissible, and the
+    grid speeds where no steady state exists (``no_steady``, a mask over v, or None) in their
+    own colour over the grey: a forbidden band is not a speed a criterion refuses."""
     span = (float(v[0]), float(v[-1] - v[0]))
     for i, (_, mask) in enumerate(rows):
         y = (len(rows) - 1 - i, 0.7)
         ax.broken_barh([span], y, color=COLORS["not_admissible"], lw=0)
+        if no_steady is not None:
+            ax.broken_barh(mask_runs(no_steady, v), y, color=COLORS["no_steady_state"], lw=0)
         ax.broken_barh(mask_runs(mask, v), y, color=color, lw=0)
     ax.set_yticks(
         [len(rows) - 1 - i + 0.35 for i in range(len(rows))], [label for label, _ in rows]
@@ -73,7 +79,7 @@ def _bars(ax, rows, v, color):
     ax.set_ylim(-0.2, len(rows) - 0.1)
     ax.tick_params(axis="y", length=0)
     ax.grid(False)
-    ax.set_xlim(0, 1)
+    ax.set_xlim(*speed_xlim(v))
 
 
 def _bar_rows(crit, a: xr.Dataset, wanted) -> list[tuple[str, np.ndarray]]:
@@ -98,13 +104,22 @@ def _bar_rows(crit, a: xr.Dataset, wanted) -> list[tuple[str, np.ndarray]]:
     return rows
 
 
-def fig_admiss(admissibility: xr.Dataset, criteria=None, *, taus=IT_TAUS, Ds=TB_DS):  # noqa: N803
+def fig_admiss(
+    admissibility: xr.Dataset,
+    criteria=None,
+    *,
+    taus=IT_TAUS,
+    Ds=TB_DS,  # noqa: N803
+    profiles: xr.Dataset | None = None,
+):
     """fig:admiss: admissible speeds; brittle on top, then one block of bars per criterion (IT
     blue, TB red, as the paper; others in their own colours), grey = not admissible (the
     paper's caption). IT and TB use the grid values nearest the paper's ``taus``/``Ds``.
 
     ``criteria``: the criteria to draw, in order (default: those whose masks the cube holds,
-    in the order of its stored configuration).
+    in the order of its stored configuration). ``profiles``: the same run's profiles cube; where
+    its ``steady_state_exists`` flag is 0 (a forbidden band of the lattice) every bar shows
+    "no steady state" in its own colour instead of "not admissible", with a key of both.
     """
     from atlas.cubes import schema as md
     from atlas.cubes.schema import stage_criteria_default, stored_criteria
@@ -130,13 +145,35 @@ def fig_admiss(admissibility: xr.Dataset, criteria=None, *, taus=IT_TAUS, Ds=TB_
             gridspec_kw={"height_ratios": [1.3, *(len(r) for _, r in blocks)]},
         )
         axes = np.atleast_1d(axes)
-        _bars(axes[0], [("brittle", a["brittle"].values)], v, COLORS["brittle"])
+        no_steady = no_steady_mask(profiles, v)
+        _bars(axes[0], [("brittle", a["brittle"].values)], v, COLORS["brittle"], no_steady)
         axes[0].set_title("ideally brittle", loc="left", pad=2)
+        if no_steady is not None:
+            handles, labels = zip(
+                *color_key(
+                    {
+                        "not admissible": COLORS["not_admissible"],
+                        "no steady state": COLORS["no_steady_state"],
+                    }
+                ),
+                strict=True,
+            )
+            axes[0].legend(
+                handles,
+                labels,
+                loc="lower right",
+                bbox_to_anchor=(1.0, 1.0),
+                ncol=2,
+                frameon=False,
+                fontsize=5.5,
+                borderaxespad=0.1,
+                handlelength=1.2,
+            )
         extra = 0
         for ax, (crit, rows) in zip(axes[1:], blocks, strict=True):
             color = criterion_color(crit.name, extra)
             extra += crit.name not in COLORS
-            _bars(ax, rows, v, color)
+            _bars(ax, rows, v, color, no_steady)
             ax.set_title(f"{crit.long_name} ({crit.label})", loc="left", pad=2)
         axes[-1].set_xlabel(LABELS["v"])
         for ax in axes:
@@ -154,21 +191,37 @@ def _force_levels(force: np.ndarray) -> np.ndarray:
     return levels[(levels > lo) & (levels < hi)]
 
 
-def _map(cube, par, boundary, boundary_label, color, ylabel, load, logy):
+def _map(cube, par, boundary, boundary_label, color, ylabel, load, logy, profiles=None):
     load = load if load is not None else MAP_LOAD
     names = [str(x) for x in cube["load"].values]
     if load not in names:
         load = names[0]
+    no_steady = no_steady_mask(profiles, cube["v"].values)
     with figure_style():
         fig, ax = new_figure(2.7)
-        _map_axes(ax, cube, par, boundary, boundary_label, color, ylabel, load, logy)
+        _map_axes(
+            ax, cube, par, boundary, boundary_label, color, ylabel, load, logy, no_steady=no_steady
+        )
         return finish(fig)
 
 
 def _map_axes(
-    ax, cube, par, boundary, boundary_label, color, ylabel, load, logy, title=None, xlabel=True
+    ax,
+    cube,
+    par,
+    boundary,
+    boundary_label,
+    color,
+    ylabel,
+    load,
+    logy,
+    title=None,
+    xlabel=True,
+    no_steady=None,
 ):
-    """One (v, par) map on ``ax``: admissible tint / grey, force contours, the boundary."""
+    """One (v, par) map on ``ax``: admissible tint / grey, force contours, the boundary; the
+    columns of the grid speeds without a steady state (``no_steady``, a mask over v) in their
+    own colour."""
     v = cube["v"].values
     p = cube[par].values
     admissible = cube["admissible"].transpose(par, "v").values.astype(float)
@@ -176,6 +229,8 @@ def _map_axes(
     force = first_component(cube["force"].sel(load=load)).transpose(par, "v").values
     # light tints of the bar colours, so the contours and their labels stay readable
     _draw_mask(ax, v, p, admissible, COLORS["not_admissible"], color)
+    if no_steady is not None:
+        _draw_columns(ax, v, p, no_steady, COLORS["no_steady_state"])
     levels = _force_levels(force)
     cs = None
     if levels.size:
@@ -209,11 +264,15 @@ def _map_axes(
         contour_labels_inside(ax, cs, fontsize=5, fmt="%g", inline_spacing=2)
     # every colour has a key; the boundary is listed only where it is drawn
     present = {int(x) for x in np.unique(admissible[np.isfinite(admissible)])}
+    if no_steady is not None:  # the band's columns are drawn over the grey, not as refusals
+        present = {int(x) for x in np.unique(admissible[:, ~no_steady])}
     key = {
         lab: c
         for k, lab, c in ((1, "admissible", color), (0, "not admissible", COLORS["not_admissible"]))
         if k in present
     }
+    if no_steady is not None:
+        key["no steady state"] = COLORS["no_steady_state"]
     legend_drawn(
         ax,
         extra=color_key(key),
@@ -224,6 +283,16 @@ def _map_axes(
         title=f"contours: $F/(k u_s)$, {LOAD_LABELS.get(load, load)}",
         title_fontsize=5.5,
     )
+
+
+def _draw_columns(ax, x, y, mask, color: str) -> None:
+    """Full-height columns over the grid cells of the x values where ``mask`` is true (the
+    cells ``mask_runs`` draws: midpoints to the neighbours), rasterised like ``_draw_mask``."""
+    ey = cell_edges(y)
+    cols = [Rectangle((x0, ey[0]), w, ey[-1] - ey[0]) for x0, w in mask_runs(mask, x)]
+    cells = PatchCollection(cols, facecolor=color, edgecolor="none", linewidth=0, antialiased=False)
+    cells.set_rasterized(True)
+    ax.add_collection(cells, autolim=False)
 
 
 def _draw_mask(ax, x, y, mask, off: str, on: str) -> None:
@@ -280,12 +349,19 @@ def map_boundary(crit, cube: xr.Dataset, admissibility: xr.Dataset | None):
 
 
 def fig_map(
-    crit, cube: xr.Dataset, admissibility: xr.Dataset | None = None, *, load=None, color=None
+    crit,
+    cube: xr.Dataset,
+    admissibility: xr.Dataset | None = None,
+    *,
+    load=None,
+    color=None,
+    profiles: xr.Dataset | None = None,
 ):
     """Atlas map of any criterion over (v, first parameter): admissible (tint) / not (grey),
     F/(k u_s) contours (remote point force), the threshold p*(v) of a one-parameter criterion;
     one panel per drawn value of the second parameter (log axis for grids spanning > 2
-    decades)."""
+    decades). ``profiles``: the run's profiles cube; the speeds its steady_state_exists flags 0
+    show as "no steady state"."""
     par = crit.parameter_names[0]
     p = cube[par].values
     logy = bool(p[0] > 0 and p[-1] / p[0] > 100)
@@ -297,6 +373,7 @@ def fig_map(
     boundary = map_boundary(crit, cube, admissibility)
     ylabel = LABELS.get(par, rf"${symbol(par, True)}$")
     layout = panels(crit, cube)
+    no_steady = no_steady_mask(profiles, cube["v"].values)
     with figure_style():
         if len(layout) == 1:
             fig, ax = new_figure(2.7)
@@ -317,12 +394,16 @@ def fig_map(
                 logy,
                 title,
                 xlabel=k == len(layout) - 1,
+                no_steady=no_steady,
             )
         return finish(fig)
 
 
-def fig_map_incubation(incubation: xr.Dataset, admissibility: xr.Dataset, *, load=None):
-    """Atlas map over (v, tau): IT-admissible (blue) / not (grey), F/(k u_s) contours, tau*(v)."""
+def fig_map_incubation(
+    incubation: xr.Dataset, admissibility: xr.Dataset, *, load=None, profiles=None
+):
+    """Atlas map over (v, tau): IT-admissible (blue) / not (grey), F/(k u_s) contours, tau*(v);
+    the speeds without a steady state (``profiles``' flag) in their own colour."""
     return _map(
         incubation,
         "tau",
@@ -332,11 +413,13 @@ def fig_map_incubation(incubation: xr.Dataset, admissibility: xr.Dataset, *, loa
         LABELS["tau"],
         load,
         logy=False,
+        profiles=profiles,
     )
 
 
-def fig_map_tuler_butcher(tuler_butcher: xr.Dataset, *, load=None):
-    """Atlas map over (v, D) (log D): TB-admissible (red) / not (grey), F/(k u_s), D*(v)."""
+def fig_map_tuler_butcher(tuler_butcher: xr.Dataset, *, load=None, profiles=None):
+    """Atlas map over (v, D) (log D): TB-admissible (red) / not (grey), F/(k u_s), D*(v); the
+    speeds without a steady state (``profiles``' flag) in their own colour."""
     return _map(
         tuler_butcher,
         "D",
@@ -346,4 +429,5 @@ def fig_map_tuler_butcher(tuler_butcher: xr.Dataset, *, load=None):
         LABELS["D"],
         load,
         logy=True,
+        profiles=profiles,
     )
