@@ -24,6 +24,7 @@ Usage: ``python -m pipelines.regimes [--quick] [--resume] [--out PATH] [--proces
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import shutil
 import time
@@ -33,7 +34,7 @@ import numpy as np
 import xarray as xr
 
 from atlas.simulation.campaign import CampaignConfig, pad, param_text, run_all_stored
-from atlas.simulation.observables import REGIME_CODES, classify_regime
+from atlas.simulation.observables import REGIME_CODES, classify_regime, speed_accuracy
 from atlas.simulation.settings import check_range
 from atlas.simulation.steady_state import steady_ratio
 from pipelines.verify import add_executor_arguments, executor_options
@@ -47,6 +48,10 @@ FULL_CONFIG = {
         ("structural_temporal", {"tau": 1.0, "d": 0.5}),
     ],
     "loads": ["remote_point_force", "incident_wave"],
+    # steady starts: the Wiener-Hopf state with its waves through the load, faded to zero
+    # towards the left end (campaign.START_STATES; the historical state cut the waves at the
+    # load site and made the point-force starts at v >= 0.85 settle 0.4-3 % fast)
+    "start_state": "faded",
     "n_forces": 30,
     "n_below": 3,
     "v_top": 0.9,
@@ -76,6 +81,7 @@ FULL_CONFIG = {
 QUICK_CONFIG = {
     "parameters": [("brittle", {}), ("incubation", {"tau": 1.0}), ("tuler_butcher", {"D": 0.1})],
     "loads": ["remote_point_force"],
+    "start_state": "faded",
     "n_forces": 6,
     "n_below": 2,
     "v_top": 0.7,
@@ -95,6 +101,12 @@ QUICK_CONFIG = {
 }
 MIN_FAILURES = 12  # the classifier's minimum (observables.classify_regime)
 REACHED_TOL = 5e-3  # a steady run "reaches" an admissible steady state within 0.5 %
+#: a run is "steady" only if its speed is within STEADY_ATLAS_TOL (in v) of an atlas steady
+#: speed at its force and settled to STEADY_EST_TOL (observables.speed_accuracy); uniform
+#: intervals otherwise give "unsettled" (measured: every run with an estimate <= 2e-3 was
+#: within 8.7e-4 of the atlas, but a window lying on one slow transient can fool the estimate)
+STEADY_ATLAS_TOL = 2e-3
+STEADY_EST_TOL = 2e-3
 #: lowest speed of the atlas grids (and of curve_v): slower steady runs are not refined
 REFINE_MIN_SPEED = 0.02
 #: the engines' stop reasons (atlas.simulation.stopping) -> stop_reason flag values
@@ -264,6 +276,8 @@ def build_tasks(config, tabulated):
                         "sim": dict(config["sim"]),
                         "psi_table": None,
                     }
+                    if start == "steady" and config.get("start_state"):
+                        task["start_state"] = config["start_state"]
                     if c == "incubation_pseudo":  # not in the default set; kept general
                         from atlas import psi
                         from atlas.simulation.kernels import psi_table
@@ -291,6 +305,20 @@ def refined_roots(task, speed, tol=REACHED_TOL, n=21) -> list[tuple[float, bool]
     return admissible_speeds(task["force"], c, p, load, grid, F)
 
 
+def _atlas_offset(speed, roots) -> float:
+    """speed minus the nearest of the steady speeds ``roots`` ((speed, admissible) pairs);
+    NaN without roots or for an arrested run (speed 0)."""
+    every = [r for r, _ in roots]
+    if not every or not speed > 0:
+        return math.nan
+    return float(speed - min(every, key=lambda r: abs(r - speed)))
+
+
+def _refinable(speed) -> bool:
+    """Whether the exact atlas curve can be searched around ``speed`` (``refined_roots``)."""
+    return REFINE_MIN_SPEED <= speed * (1 - REACHED_TOL) and speed < 1
+
+
 def _row(task, meta, result):
     roots, target = meta
     o = classify_regime(result["fail_index"], result["fail_time"], result["t_end"])
@@ -302,12 +330,7 @@ def _row(task, meta, result):
     nearest, adm = nearest_of(roots)
     steady = o["regime"] == "steady"
     reached = steady and np.isfinite(nearest) and abs(o["speed"] / nearest - 1) < REACHED_TOL
-    if (
-        steady
-        and not reached
-        and REFINE_MIN_SPEED <= o["speed"] * (1 - REACHED_TOL)
-        and o["speed"] < 1
-    ):
+    if steady and not reached and _refinable(o["speed"]):
         # an exact root near the measured speed that the tabulated curve missed
         extra = [
             (r, a)
@@ -318,6 +341,21 @@ def _row(task, meta, result):
             roots = sorted(roots + extra, reverse=True)
             nearest, adm = nearest_of(roots)
             reached = np.isfinite(nearest) and abs(o["speed"] / nearest - 1) < REACHED_TOL
+    # the run's own accuracy and its distance from the atlas: "steady" only when settled to
+    # STEADY_EST_TOL and within STEADY_ATLAS_TOL of an atlas speed at the force (any root)
+    acc = speed_accuracy(result["fail_index"], result["fail_time"])
+    offset = _atlas_offset(o["speed"], roots)
+    if steady and abs(offset) > 0.1 * STEADY_ATLAS_TOL and _refinable(o["speed"]):
+        # the tabulated roots are linear interpolations (~1e-5 on the step 0.0025, ~6e-4 on
+        # the quick grid's 0.02): the exact curve's roots decide a label they could flip
+        exact = refined_roots(task, o["speed"])
+        if exact:
+            offset = _atlas_offset(o["speed"], exact)
+    regime = REGIME_CODES[o["regime"]]
+    if steady and not (
+        abs(offset) <= STEADY_ATLAS_TOL and acc["estimate"] <= STEADY_EST_TOL
+    ):  # NaN (no atlas speed, too few failures) fails both tests
+        regime, reached = REGIME_CODES["unsettled"], False
     wall = float(result["wall_time"])
     reason = str(result.get("stop_reason", ""))
     if reason in STOP_CODES:  # the engine's record (early-stop rule)
@@ -338,8 +376,10 @@ def _row(task, meta, result):
         "n_failures": o["n_failures"],
         "wall_time": wall,
         "mass_steps_per_s": float(result["mass_steps"]) / wall if wall > 0 else float("nan"),
-        "regime": REGIME_CODES[o["regime"]],
+        "regime": regime,
         "period": o["period"],
+        "speed_error_estimate": float(acc["estimate"]),
+        "atlas_speed_offset": float(offset),
         "speed_min": o["speed_min"],
         "speed_max": o["speed_max"],
         "n_admissible": len(adm),
@@ -356,7 +396,6 @@ def _row(task, meta, result):
 def run_regimes(config=None, *, executor=None, store=None, partial=False) -> xr.Dataset:
     """The regime dataset (stage "regimes"); ``store``: directory of per-run results.
     ``partial``: only the runs already in ``store`` (a running campaign's progress)."""
-    from atlas.cubes import schema as md
     from atlas.cubes.io import make_cube
     from atlas.simulation.campaign import task_key
 
@@ -405,15 +444,10 @@ def run_regimes(config=None, *, executor=None, store=None, partial=False) -> xr.
     numerics = {f"sim_{k}": val for k, val in config["sim"].items()}
     numerics["wall_time_s"] = round(time.perf_counter() - t0, 1)
     numerics["reached_tolerance"] = REACHED_TOL
+    numerics["steady_atlas_tolerance"] = STEADY_ATLAS_TOL
+    numerics["steady_estimate_tolerance"] = STEADY_EST_TOL
     ds = make_cube(
         "regimes", coords, variables, config=cfg, numerics=numerics, detail=f"{len(rows)} runs"
-    )
-    ds["regime"].attrs.update(
-        flag_values=md.REGIME_FLAG_VALUES, flag_meanings=md.REGIME_FLAG_MEANINGS
-    )
-    ds["stop_reason"].attrs.update(
-        flag_values=np.array([0, 1, 2, 3], dtype=np.int8),
-        flag_meanings="t_end chain_end arrested settled",
     )
     return ds
 
@@ -457,7 +491,7 @@ def main(argv=None) -> int:
     )
     write_cube(ds, out)
     print(f"wrote {out}: {ds.sizes['run']} runs in {time.perf_counter() - t0:.1f} s")
-    from atlas.plotting.regimes import plot_regimes
+    from atlas.plotting.regimes import plot_regimes, plot_speed_error
     from atlas.plotting.style import save_figure
 
     fig_dir = Path(args.figures) if args.figures else out.parent / "figures"
@@ -468,6 +502,8 @@ def main(argv=None) -> int:
     for crit in dict.fromkeys(str(c) for c in written.curve_criterion.values):
         for path in save_figure(plot_regimes(written, crit), fig_dir / f"regimes_{crit}"):
             print(f"wrote {path}")
+    for path in save_figure(plot_speed_error(written), fig_dir / "regimes_speed_error"):
+        print(f"wrote {path}")
     return 0
 
 

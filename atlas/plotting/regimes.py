@@ -5,7 +5,9 @@ value (columns) and load case (rows). In each panel: the atlas curve F(v) (thick
 state is admissible, thin where not), the simulated mean speeds at each applied force as points
 coloured by regime (steady, periodic, irregular; arrests as crosses at v = 0), the speed spread
 as horizontal bars; filled circles start from rest, hollow diamonds from the Wiener-Hopf steady
-state (at the target speed of the force).
+state (at the target speed of the force). ``plot_speed_error``: every run with uniform failure
+intervals (steady or unsettled), its distance from the nearest atlas steady speed at its force
+and its own error estimate against its speed, with the tolerance that decides the label.
 
 Units: F/(k u_s) (incident wave: strain amplitude a/u_s), speeds v/v_c, tau and D in 1/v_c.
 """
@@ -17,11 +19,11 @@ import xarray as xr
 
 from atlas.plotting.style import LABELS, figure_style, finish, new_figure, thick_thin
 
-__all__ = ["REGIME_COLORS", "plot_regimes"]
+__all__ = ["REGIME_COLORS", "plot_regimes", "plot_speed_error"]
 
 #: regime code -> colour (flag_values of the dataset's ``regime``)
-REGIME_COLORS = {0: "#444444", 1: "#1f77b4", 2: "#d95f02", 3: "#7570b3"}
-_REGIME_NAMES = {0: "arrest", 1: "steady", 2: "periodic", 3: "irregular"}
+REGIME_COLORS = {0: "#444444", 1: "#1f77b4", 2: "#d95f02", 3: "#7570b3", 4: "#e7298a"}
+_REGIME_NAMES = {0: "arrest", 1: "steady", 2: "periodic", 3: "irregular", 4: "unsettled"}
 _LOAD_LABEL = {
     "remote_point_force": "point force",
     "incident_wave": "incident wave",
@@ -183,7 +185,7 @@ def plot_regimes(ds: xr.Dataset, criterion: str, *, panel: float = 2.6, zoom: bo
             Line2D(
                 [], [], marker="o", color=REGIME_COLORS[c], ls="none", ms=3, label=_REGIME_NAMES[c]
             )
-            for c in (1, 2, 3)
+            for c in (1, 2, 3, 4)
         ]
         key += [
             Line2D([], [], marker="x", color=REGIME_COLORS[0], ls="none", ms=4, label="arrest"),
@@ -222,3 +224,66 @@ def _zoom(ax, v, F, adm, runs):
     _draw(ax, v, F, adm, [r for r in lo_runs if ylo - pad <= r[1] <= yhi + pad])
     ax.set_xlim(0.0, ZOOM_V)
     ax.set_ylim(ylo - pad, yhi + pad)
+
+
+_START_MARKERS = {"rest": "o", "steady": "D"}
+_LOAD_COLORS = {"remote_point_force": "#1f77b4", "incident_wave": "#2ca02c"}
+
+
+def plot_speed_error(ds: xr.Dataset, *, panel: float = 3.0):
+    """The regime runs' speed error against their speed: |atlas_speed_offset| (left) and
+    speed_error_estimate (right), log scale, for the runs with uniform intervals (regime
+    steady or unsettled); colour = load, marker = start (circles from rest, diamonds from the
+    steady state), unsettled runs hollow; the dashed line is the cube's tolerance of the
+    steady label (numerics_steady_atlas_tolerance, numerics_steady_estimate_tolerance).
+    Values below 1e-8 are drawn at 1e-8."""
+    needed = ("speed", "regime", "atlas_speed_offset", "speed_error_estimate", "start", "load")
+    missing = [n for n in needed if n not in ds]
+    if missing:
+        raise ValueError(f"ds lacks the regime variables {missing}")
+    regime = ds.regime.values.astype(int)
+    sel = (regime == 1) | (regime == 4)
+    speed = ds.speed.values
+    start = np.array([str(x) for x in ds.start.values])
+    load = np.array([str(x) for x in ds["load"].values])
+    floor = 1e-8
+    columns = (
+        ("atlas_speed_offset", "numerics_steady_atlas_tolerance", "|speed - atlas speed|"),
+        ("speed_error_estimate", "numerics_steady_estimate_tolerance", "speed error estimate"),
+    )
+    with figure_style():
+        fig, axes = new_figure(height=panel, width=2 * panel, ncols=2, squeeze=False)
+        for ax, (name, tol_key, label) in zip(axes[0], columns, strict=True):
+            y = np.maximum(np.abs(ds[name].values), floor)
+            for ld in dict.fromkeys(load[sel]):
+                for st, mk in _START_MARKERS.items():
+                    for code, face in ((1, None), (4, "none")):
+                        k = sel & (load == ld) & (start == st) & (regime == code)
+                        if not np.any(k):
+                            continue
+                        col = _LOAD_COLORS.get(ld, "0.3")
+                        ax.plot(
+                            speed[k],
+                            y[k],
+                            marker=mk,
+                            ls="none",
+                            ms=2.5 if st == "rest" else 3.0,
+                            mfc=col if face is None else "none",
+                            mec=col,
+                            mew=0.6,
+                            label=f"{_LOAD_LABEL.get(ld, ld)}, {st}"
+                            + (" (unsettled)" if code == 4 else ""),
+                        )
+            tol = ds.attrs.get(tol_key)
+            if tol is not None:
+                ax.axhline(float(tol), color="0.3", ls="--", lw=0.8)
+            ax.set_yscale("log")
+            ax.set_xlim(0.0, 1.0)
+            ax.set_xlabel(LABELS["v"])
+            ax.set_ylabel(label + r" ($v_c$)")
+        axes[0, 0].legend(fontsize="xx-small", frameon=False, loc="upper left")
+        n1, n4 = int(np.sum(regime == 1)), int(np.sum(regime == 4))
+        fig.suptitle(
+            f"regime runs with uniform intervals: {n1} steady, {n4} unsettled", fontsize="small"
+        )
+        return finish(fig)

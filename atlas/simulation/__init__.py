@@ -20,12 +20,12 @@ from atlas.simulation.api import (
     run,
     simulate_chain,
     single_bond_failure_time,
-    steady_initial_state,
 )
 from atlas.simulation.kernels import BUILTIN_KERNELS, Kernel, kernel_for, psi_table
 from atlas.simulation.model import ChainModel, static_initial_state
 from atlas.simulation.observables import REGIME_CODES, classify_regime, crack_observables
 from atlas.simulation.settings import LOADS, SimulationSettings
+from atlas.simulation.steady_state import steady_initial_state
 from atlas.simulation.stepper import SimulationResult
 
 __all__ = [

@@ -24,13 +24,11 @@ __all__ = [
     "check_lattice_speed",
     "lattice_profile",
     "make_kernel",
-    "point_force_left_state",
     "prescribed_tip_profile",
     "run",
     "simulate_chain",
     "simulator_lattice",
     "single_bond_failure_time",
-    "steady_initial_state",
 ]
 
 #: criteria with a built-in kernel (any registered criterion whose kernel() is not None works)
@@ -256,107 +254,6 @@ def prescribed_tip_profile(
     eta = np.arange(n_masses) - n0 - v * (r.t_end - t_start)
     sel = np.abs(eta) <= half_width
     return eta[sel], r.u[sel] / r.opening[-1], r.mass_steps
-
-
-def point_force_left_state(force: float, v: float, lattice=None):
-    """What a point force F at a mass ``site`` leaves around it in the steady regime of
-    chain(gamma, beta) (docs/lattices.md "Steady starts"): (eps_L, A, z).
-
-    Units u_s, k = M = 1. Between the load and the tip the detached chain carries the far-field
-    strain B = F/(c (c + v)) (eps = -(u_{i+1} - u_i)) and moves with the velocity v B; left of
-    the load runs a wave of speed c whose strain must give the same velocity:
-    eps_L = -v B/c = -F v/(c^2 (c + v)) (for the chain -F v/(1 + v)). The balance at the load:
-    with a kink from slope eps_L to B at ``site`` a nearest bond and, with gamma != 0, two
-    next-nearest bonds (site-1 to site+1 and the pairs ending at site) cross the load, and the
-    static operator L = D^2 [1 + 2 gamma + gamma (E + 1/E)] (E the shift, D^2 = E - 2 + 1/E)
-    gives sum of the forces = F - c^2 (B - eps_L) = 0, c^2 = 1 + 4 gamma: the relation
-    F = c (c + v) B of ``Lattice.force_ratio``. But the kink alone is not balanced mass by mass
-    when gamma != 0: mass ``site`` keeps 2 gamma F/c^2 and masses site +- 1 keep -gamma F/c^2
-    each. The exact static correction is r_i = A z^|i - site| with z = (1 - c)/(1 + c) (the root
-    |z| < 1 of gamma z^2 + (1 + 2 gamma) z + gamma = 0, the factor 1 + 2 gamma + gamma (E + 1/E))
-    and A = gamma F/c^3 (from A (1 + 2 gamma + 2 gamma z) = gamma F/c^2 and
-    1 + 2 gamma + 2 gamma z = c). It is static (the load does not move), decays by |z| per
-    site (0.146 at gamma = 0.2) and vanishes for gamma = 0 (the chain's kink is balanced
-    exactly). Returns eps_L, A and z.
-    """
-    lat = simulator_lattice(lattice)
-    F, v = float(force), float(v)
-    if lat.is_slepyan:
-        return -F * v / (1.0 + v), 0.0, 0.0
-    c = lat.c
-    strain_left = -F * v / (lat.c2 * (c + v))
-    if lat.gamma == 0.0:
-        return strain_left, 0.0, 0.0
-    return strain_left, lat.gamma * F / c**3, (1.0 - c) / (1.0 + c)
-
-
-def steady_initial_state(
-    v: float,
-    n_masses: int,
-    n0: int,
-    u0: float,
-    *,
-    profile=None,
-    load_site: int | None = None,
-    force: float | None = None,
-    lattice=None,
-    left_waves: bool = False,
-):
-    """Displacements and velocities of the steady crack at speed v, tip between n0-1 and n0.
-
-    u_i = u0 w(eta_i), du_i/dt = -v u0 w'(eta_i), eta_i = i - n0 + 1/2 (half an interval after
-    bond n0 - 1 failed), w = u/u0 the Wiener-Hopf profile (eq:orig; ``atlas.steady.profile`` of
-    ``lattice`` by default, or a callable ``profile(v, eta, derivative=0|1)``). u0 = u_s for the
-    brittle criterion, u_s/Psi (IT), u_s/Lambda (TB). Units: u_s, v_c, lattice spacing.
-    Started this way, a run isolates the stability of the steady state from the transient
-    that leads to it from rest. The integral criteria also need the state's past: pass
-    ``past=steady_past(v, u0, n0, lattice=...)`` (``atlas.simulation.links``) to
-    ``simulate_chain``.
-
-    ``lattice``: ``atlas.lattices.chain.chain(gamma, beta)`` (default Slepyan's chain; the strip is
-    refused: the 1-D simulator runs chains only); 0 < v < c. Run it with the same gamma, beta.
-
-    With ``load_site`` and ``force`` (remote_point_force), the masses left of the load site
-    get the state that the point force leaves there in the steady regime: a left-running wave
-    of strain eps_L = -F v/(c^2 (c + v)) (chain: -F v/(1 + v); the force F = k c (c + v) B with
-    B the strain between the load and the tip, velocity continuity v B = -c eps_L, and
-    k c^2 (B - eps_L) = F at the load), moving with the velocity of the load site, and, for
-    gamma != 0, the static correction A z^|i - site| that balances the two next-nearest bonds
-    across the load mass by mass (``point_force_left_state`` derives it). Without it the
-    Wiener-Hopf far field would be imposed behind the load too, and the mismatch at the load
-    site sends a transient to the tip.
-
-    ``left_waves``: False (default, the historical state): left of the load the far-field
-    wave alone, u_i = u_site + eps_L (site - i), du_i/dt = du_site/dt; the waves that the
-    steady crack radiated behind its tip stop at the load site, and that mismatch sends a
-    transient to the tip (chain, v = 0.6, N = 800, n0 = 150, site 75: the mean speed of its
-    580 failures is 3.4 % high, the crack ends 19 bonds ahead). True: the exact superposition
-    u = u_WH + delta, with delta the static response of the detached chain to the point force,
-    delta_i = (F/c^2)(i - site) for i < site (slope F/c^2 = B - eps_L) plus A z^|i - site|,
-    and du/dt = the Wiener-Hopf velocities everywhere (delta does not move): the radiated
-    waves continue through the load, the chain is in its steady state at every mass (same
-    case: mean speed within 2.8e-4, the rest being the far left end; docs/lattices.md).
-    """
-    lat = simulator_lattice(lattice)
-    v = check_lattice_speed(v, lat)
-    if profile is None:
-        profile = lattice_profile(lat)
-    eta = np.arange(int(n_masses)) - int(n0) + 0.5
-    w = np.asarray(profile(float(v), eta), dtype=float).reshape(-1)
-    dw = np.asarray(profile(float(v), eta, derivative=1), dtype=float).reshape(-1)
-    u, vel = u0 * w, -float(v) * u0 * dw
-    if load_site is not None and force is not None and load_site > 0:
-        site = int(load_site)
-        strain_left, amp, z = point_force_left_state(force, v, lat)  # eps = -(u_{i+1} - u_i)
-        i = np.arange(site)
-        if left_waves:  # u_WH + the static point-force response (waves continue to the left)
-            u[:site] += (float(force) / lat.c2) * (i - site)
-        else:
-            u[:site] = u[site] + strain_left * (site - i)
-            vel[:site] = vel[site]
-        if amp:
-            u += amp * z ** np.abs(np.arange(u.size) - site)
-    return u, vel
 
 
 def single_bond_failure_time(

@@ -44,31 +44,86 @@ class CampaignConfig:
         return f"{len(self.data.get('tasks', []))} runs"
 
 
+#: steady start states (``task["start_state"]``; ``steady_state.steady_initial_state``):
+#: "historical" (the waves radiated behind the tip stop at the point force's site),
+#: "waves" (``left_waves``: they continue through the load to the left end), "faded" (through
+#: the load, faded to zero towards the left end as wave packets: the state of a crack that has
+#: run for a finite time; the campaigns' choice). Regime atlas chain (N = 800, n0 = 60),
+#: brittle point force at v = 0.8475 / 0.875 / 0.9: settled speed +4.3e-3 / +2.0e-2 / +3.2e-2
+#: off the atlas (historical), +7.6e-4 / +6.1e-4 / -9.7e-4 (waves: the left end's signal),
+#: -3.5e-6 / -3.3e-6 / -1.9e-6 (faded).
+START_STATES = ("historical", "waves", "faded")
+
+
+def start_state(task: dict) -> str:
+    """The task's steady start state (``START_STATES``); a task without the key keeps its
+    former meaning: "waves" if it sets ``left_waves``, else "historical"."""
+    state = task.get("start_state", "waves" if task.get("left_waves", False) else "historical")
+    if state not in START_STATES:
+        raise ValueError(f"start_state={state!r}: valid {START_STATES}")
+    return state
+
+
+def start_fade(task: dict):
+    """The ``fade`` of a "faded" steady start: the point force's site (the wave train behind
+    the tip fades out on the masses left of the load: between the load and the tip the chain
+    is exactly in its steady state), or n0 // 2 for the other loads; None for the other start
+    states. ``task["fade_start"]`` (default 0) keeps the masses below it free of waves (a left
+    absorbing layer reflects what reaches it)."""
+    if start_state(task) != "faded":
+        return None
+    sim = task["sim"]
+    hi = sim.get("load_site", sim["n0"] // 2) if task["load"] == "remote_point_force" else None
+    hi = int(sim["n0"] // 2 if hi is None else hi)
+    lo = int(task.get("fade_start", 0))
+    if hi < 1:
+        return None
+    return (min(lo, hi - 1), hi)
+
+
 def _start_state(task: dict):
     """Wiener-Hopf steady state at the start speed: u0 from F = Phi_load(v) u0 (u_s = 1).
     Returns (u, du/dt, past): the past (``links.steady_past``) gives the criterion states
-    (IT window, TB damage, structural-temporal integrals) the steady state's history."""
-    from atlas.simulation.api import steady_initial_state
+    (IT window, TB damage, structural-temporal integrals) the steady state's history.
+    ``task["start_state"]`` chooses the state left of the load (``START_STATES``),
+    ``task["phase"]`` (default 1/2) the phase of the state (``steady_initial_state``),
+    ``task["fade_ahead"]`` its ``fade_ahead`` and ``task["kick"]`` a displacement of the first
+    intact mass by kick u0 at t = 0 (the stability map's perturbations)."""
     from atlas.simulation.links import steady_past
+    from atlas.simulation.steady_state import steady_initial_state
     from atlas.steady.loads import force_ratio
 
     v = float(task["v_start"])
     sim = task["sim"]
+    phase = float(task.get("phase", 0.5))
     # the run's own chain(gamma, beta): its force relation, profile and past (None, Slepyan's
     # chain, is every function's default: the historical calls)
     lat = task_lattice(task)
     u0 = task["force"] / float(np.asarray(force_ratio(v, task["load"], lattice=lat)).ravel()[0])
-    past = steady_past(v, u0, sim["n0"], lattice=lat)
-    kw = {"lattice": lat}
+    past = steady_past(v, u0, sim["n0"], lattice=lat, phase=phase)
+    state = start_state(task)
+    kw = {"lattice": lat, "fade": start_fade(task), "phase": phase}
+    if task.get("fade_ahead") is not None:
+        kw["fade_ahead"] = tuple(task["fade_ahead"])
     if task["load"] == "remote_point_force":
         site = sim.get("load_site", sim["n0"] // 2)
-        if task.get("left_waves", False):  # the exact left state (api.steady_initial_state)
-            kw["left_waves"] = True
-        u, vel = steady_initial_state(
-            v, sim["n_masses"], sim["n0"], u0, load_site=site, force=task["force"], **kw
-        )
-        return u, vel, past
-    return (*steady_initial_state(v, sim["n_masses"], sim["n0"], u0, **kw), past)
+        kw["left_waves"] = state in ("waves", "faded")  # the exact state around the load
+        kw.update(load_site=site, force=task["force"])
+    u, vel = steady_initial_state(v, sim["n_masses"], sim["n0"], u0, **kw)
+    if task.get("kick"):  # the first intact mass displaced by kick u0 (its past unchanged)
+        u[int(sim["n0"])] += float(task["kick"]) * u0
+    return u, vel, past
+
+
+def lattice_settings(lattice) -> dict:
+    """The ``task["sim"]`` entries that make a run's chain ``lattice`` (``task_lattice``'s
+    inverse): {} for Slepyan's chain (None), else its gamma and beta."""
+    if lattice is None:
+        return {}
+    from atlas.simulation.api import simulator_lattice
+
+    lat = simulator_lattice(lattice)
+    return {} if lat.is_slepyan else {"gamma": float(lat.gamma), "beta": float(lat.beta)}
 
 
 def task_lattice(task: dict):
@@ -183,8 +238,14 @@ def task_key(task: dict) -> str:
         # steady starts carry their past since the kernel protocol has one: a stored run of
         # the former constant-past start must not be resumed as one of them
         keep["steady_past"] = bool(task.get("steady_past", True))
-        if task.get("left_waves", False):  # only when set: the stored keys of before stay
+        state = start_state(task)  # only when set: the stored keys of before stay
+        if state == "waves":
             keep["left_waves"] = True
+        elif state == "faded":
+            keep["start_state"] = "faded"
+        for extra in ("phase", "fade_start", "fade_ahead", "kick"):  # the stability map's
+            if task.get(extra) is not None:
+                keep[extra] = task[extra]
     text = json.dumps(keep, sort_keys=True, default=float)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 

@@ -78,10 +78,10 @@ class LinkEvent:
 
 
 class SteadyPast:
-    """The past of the steady state that ``steady_initial_state(v, n, n0, u0)`` starts:
-    u_i(t) = u0 w(i - n0 + 1/2 - v t) for t <= 0 (eta measured from the tip, which was v|t|
-    further left). ``past(t, n) -> u`` (t a float <= 0, n masses), the kernel protocol's past
-    (``atlas.simulation.kernels``); ``speed`` = v. Units u_s, 1/v_c."""
+    """The past of the steady state that ``steady_initial_state(v, n, n0, u0, phase=phase)``
+    starts: u_i(t) = u0 w(i - n0 + phase - v t) for t <= 0 (eta measured from the tip, which was
+    v|t| further left; phase 1/2 by default). ``past(t, n) -> u`` (t a float <= 0, n masses), the
+    kernel protocol's past (``atlas.simulation.kernels``); ``speed`` = v. Units u_s, 1/v_c."""
 
     #: the damage integral's reach ahead of the tip (lattice spacings); see ``integral``
     REACH = 100.0
@@ -92,13 +92,14 @@ class SteadyPast:
     STEP = 1.0 / 128.0
     FINE = 64  # sub-intervals per coarse cell
 
-    def __init__(self, v, u0, n0, profile=None):
+    def __init__(self, v, u0, n0, profile=None, phase=0.5):
         if profile is None:
             from atlas.steady.profile import profile
         self.speed, self.u0, self.n0, self.profile = float(v), float(u0), int(n0), profile
+        self.phase = float(phase)
 
     def _eta(self, n):
-        return np.arange(int(n)) - self.n0 + 0.5
+        return np.arange(int(n)) - self.n0 + self.phase
 
     def __call__(self, t, n):
         eta = self._eta(n) - self.speed * float(t)
@@ -136,10 +137,12 @@ class SteadyPast:
         return np.interp(np.clip(eta, 0.0, None), s, tail, right=0.0) / self.speed
 
 
-def steady_past(v: float, u0: float, n0: int, *, profile=None, lattice=None) -> SteadyPast:
-    """The past of the steady state that ``steady_initial_state(v, n, n0, u0)`` starts:
-    u_i(t) = u0 w(i - n0 + 1/2 - v t) for t <= 0 (``SteadyPast``; pass it as ``past=`` to
-    ``simulate_chain``). Units u_s, 1/v_c.
+def steady_past(
+    v: float, u0: float, n0: int, *, profile=None, lattice=None, phase: float = 0.5
+) -> SteadyPast:
+    """The past of the steady state that ``steady_initial_state(v, n, n0, u0, phase=phase)``
+    starts: u_i(t) = u0 w(i - n0 + phase - v t) for t <= 0 (``SteadyPast``; pass it as ``past=``
+    to ``simulate_chain``). Units u_s, 1/v_c.
 
     ``lattice``: ``atlas.lattices.chain.chain(gamma, beta)`` (default Slepyan's chain; the strip is
     refused: the 1-D simulator runs chains only): w is that lattice's Wiener-Hopf profile
@@ -152,7 +155,7 @@ def steady_past(v: float, u0: float, n0: int, *, profile=None, lattice=None) -> 
         check_lattice_speed(v, lat)
     if profile is None and lattice is not None:
         profile = lattice_profile(lat)
-    return SteadyPast(v, u0, n0, profile)
+    return SteadyPast(v, u0, n0, profile, phase)
 
 
 class LinkMonitor:
@@ -365,7 +368,8 @@ def simulate_with_links(
     dashpot end is exact for long waves only; the layers) have changed the infinite chain's
     state, whose links are the question; ``cone_margin=None`` monitors every link.
     """
-    from atlas.simulation.api import make_kernel, simulate_chain, steady_initial_state
+    from atlas.simulation.api import make_kernel, simulate_chain
+    from atlas.simulation.steady_state import steady_initial_state
     from atlas.steady.loads import force_ratio
 
     kernel = make_kernel(criterion, tau=tau, D=D, p=p)

@@ -871,7 +871,7 @@ def _loop(
                     stop = 3
                     break
             if (step + 1) % ARREST_EVERY == 0 and _arrested(
-                t, fail_t, n_fail, u, v, intact, tip, site_stop, quiet_min, u_fail
+                t, fail_t, n_fail, u, v, intact, tip, site_stop, quiet_min, u_fail, c_w
             ):
                 stop = 4
                 break

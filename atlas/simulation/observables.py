@@ -8,6 +8,7 @@ Two classifiers:
   2 = period-2 alternation of long and short intervals, > 2 = clustering, bursts of failures
   separated by pauses), ``irregular`` or ``arrest``, with the mean speed and its spread over the
   last part of the run.
+- ``speed_accuracy``: how well a run knows its own speed (the regime atlas' per-run estimate).
 
 Units: times in 1/v_c, speeds in v_c, bond indices in lattice spacings.
 """
@@ -18,10 +19,12 @@ import math
 
 import numpy as np
 
-__all__ = ["REGIME_CODES", "classify_regime", "crack_observables"]
+__all__ = ["REGIME_CODES", "classify_regime", "crack_observables", "speed_accuracy"]
 
 #: regime atlas flag values (CF flag_values / flag_meanings of the ``regime`` variable)
-REGIME_CODES = {"arrest": 0, "steady": 1, "periodic": 2, "irregular": 3}
+#: ("unsettled" is the regime atlas' own: intervals uniform but the speed not settled or not at
+#: an atlas steady speed; ``classify_regime`` does not know the atlas and never returns it)
+REGIME_CODES = {"arrest": 0, "steady": 1, "periodic": 2, "irregular": 3, "unsettled": 4}
 
 
 def crack_observables(
@@ -180,4 +183,47 @@ def classify_regime(
         out.update(regime="periodic", period=int(P), speed=speed, speed_spread=speed * cv)
     else:
         out.update(regime="irregular")
+    return out
+
+
+def speed_accuracy(fail_index, fail_time, *, block=20) -> dict:
+    """How well a run knows its own speed, from its failure history alone.
+
+    The classifier's window (the last half of the failures, in order of failure) is split into
+    its two quarters: s3, s4 their mean speeds (bonds per unit time between their first and last
+    failures); ``halves`` = |s4 - s3| (a run still drifting, or still modulated by a
+    transient); ``block`` = the largest deviation of the mean speed of ``block`` consecutive
+    failures from the window's mean speed; ``estimate`` = max(halves, block/2), the run's speed
+    error bound. Measured (192 runs: brittle, IT tau = 1, TB D = 0.1, point force, v = 0.5-0.9,
+    four start states, N = 800 and 1600): every run with estimate <= 2e-3 was within 8.7e-4 of
+    the atlas speed, every one with estimate <= 1e-4 within 4.6e-5; the statistical error of a
+    least-squares slope (2.9e-2 at the same thresholds) is no measure, the error being
+    systematic. It misses a run whose whole window sits on one slow transient (error up to 8
+    times the estimate), hence the regime atlas also checks the distance from the atlas speed.
+    NaN with fewer than 16 failures. Units: speeds in v_c."""
+    fi = np.asarray(fail_index, dtype=float)
+    ft = np.asarray(fail_time, dtype=float)
+    out = dict(halves=math.nan, block=math.nan, estimate=math.nan)
+    n = fi.size
+    if n < 16:
+        return out
+    order = np.argsort(ft, kind="stable")
+    fi, ft = fi[order], ft[order]
+    q = n // 4
+    a, b, c = n - 1 - 2 * q, n - 1 - q, n - 1
+    if not (ft[b] > ft[a] and ft[c] > ft[b]):
+        return out
+    s3 = (fi[b] - fi[a]) / (ft[b] - ft[a])
+    s4 = (fi[c] - fi[b]) / (ft[c] - ft[b])
+    tw, xw = ft[a:], fi[a:]
+    mean = (xw[-1] - xw[0]) / (tw[-1] - tw[0])
+    k = np.arange(0, xw.size - block, block)
+    dev = 0.0
+    if k.size:
+        span = tw[k + block] - tw[k]
+        ok = span > 0
+        if np.any(ok):
+            dev = float(np.max(np.abs((xw[k + block] - xw[k])[ok] / span[ok] - mean)))
+    halves = float(abs(s4 - s3))
+    out.update(halves=halves, block=dev, estimate=max(halves, 0.5 * dev))
     return out

@@ -234,7 +234,7 @@ def run_numpy(s: SimulationSettings, kernel, past=None) -> SimulationResult:
                     stop = "settled"
                     break
             if (step + 1) % ARREST_EVERY == 0 and arrested(
-                t, fail_t, nf, u, v, intact, tip, site, quiet_min, u_fail
+                t, fail_t, nf, u, v, intact, tip, site, quiet_min, u_fail, c_w
             ):
                 stop = "arrested"
                 break

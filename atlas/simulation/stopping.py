@@ -27,7 +27,8 @@ tests/simulation/test_simulation_stopping.py). The quarters grow with the histor
 the run is below settle_tol.
 
 **Arrested** (checked every ``ARREST_EVERY`` steps): with t_last the time of the last failure
-(0 if none), quiet time Q = t - t_last, all of
+(before the first failure: the load's arrival at the tip, (n0 - load site)/c, the load site
+being 0 for the loads that enter at the left end), quiet time Q = t - t_last, all of
 
 1. Q >= arrest_quiet + tau (tau: the criterion's memory, the incubation time; 0 for brittle
    and TB). The default arrest_quiet = 100 is the time the slowest crack the atlas admits in the
@@ -43,6 +44,10 @@ the run is below settle_tol.
    oscillations left near the tip (a bound for one harmonic, not a proof for the chain: the
    rule is validated on the arrests of the verify configuration, whose full runs have no
    failure after the stop).
+
+Counted from t = 0 before the first failure, the quiet time made every run from rest with the
+load further back an arrest before the load had broken a bond (n0 = 150 and 300, load site
+n0/2: stopped at t ~ 100, the load arriving at t = 75 and 150).
 
 Units: u_s, 1/v_c, lattice spacing.
 """
@@ -84,10 +89,11 @@ def settled(fail_i, fail_t, n, tol, echo0, wave_speed):
     return abs(s2 - s1) < tol * s2 and abs(s3 - s2) < tol * s3
 
 
-def arrested(t, fail_t, n, u, v, intact, tip, site, quiet_min, u_fail):
-    """True if the run is arrested at time t (module docstring, conditions 1-3)."""
+def arrested(t, fail_t, n, u, v, intact, tip, site, quiet_min, u_fail, wave_speed):
+    """True if the run is arrested at time t (module docstring, conditions 1-3); before the
+    first failure the quiet time starts at the load's arrival (tip - site)/wave_speed."""
     N = u.size
-    t_last = fail_t[n - 1] if n > 0 else 0.0
+    t_last = fail_t[n - 1] if n > 0 else (tip - site) / wave_speed
     quiet = t - t_last
     if quiet < quiet_min or 3.0 * quiet <= t_last:
         return False

@@ -66,7 +66,7 @@ def test_small_jitter_is_still_steady_and_codes():
     rng = np.random.default_rng(3)
     i, t, T = _history(2.0 * (1 + 0.002 * rng.standard_normal(119)))
     assert classify_regime(i, t, T)["regime"] == "steady"  # 0.2 % << the 2 % tolerance
-    assert sorted(REGIME_CODES.values()) == [0, 1, 2, 3]
+    assert sorted(REGIME_CODES.values()) == [0, 1, 2, 3, 4]
 
 
 QUICK = dict(
@@ -194,8 +194,9 @@ def test_quick_regime_campaign(tmp_path, monkeypatch):
     assert regimes.main(["--quick", "--serial", "--out", str(out)]) == 0
     ds = xr.open_dataset(out).load()
     assert ds.attrs["atlas_stage"] == "regimes"
-    assert list(ds.regime.attrs["flag_values"]) == [0, 1, 2, 3]
-    assert ds.regime.attrs["flag_meanings"] == "arrest steady periodic irregular"
+    assert list(ds.regime.attrs["flag_values"]) == [0, 1, 2, 3, 4]
+    assert ds.regime.attrs["flag_meanings"] == "arrest steady periodic irregular unsettled"
+    assert ds.stop_reason.attrs["flag_meanings"] == "t_end chain_end arrested settled"
     for name, var in ds.variables.items():
         assert "long_name" in var.attrs, name
     steady_start = ds.start.values == "steady"
@@ -219,13 +220,24 @@ def test_quick_regime_campaign(tmp_path, monkeypatch):
     # chain arrests from rest *and* from the steady state (not reached, not stable)
     low = (crit == "brittle") & np.isclose(target, 0.28)
     assert low.sum() == 2 and np.all(ds.regime.values[low] == 0)
-    # TB D = 0.1 at F = 1.845 has two admissible speeds 0.2522 and 0.20: from rest and from
-    # the steady state at 0.20 the chain runs at the upper one (within 0.5 %)
+    # TB D = 0.1 at F = 1.845 has two admissible speeds 0.2522 and 0.20: from rest the chain
+    # runs at the upper one (measured 0.25135); the faded steady start at 0.20 holds it over
+    # the quick run's 100 failures (0.20002; the historical start's pulse from the load site
+    # used to knock it to the upper root)
     tb = (crit == "tuler_butcher") & np.isclose(target, 0.2)
     assert tb.sum() == 2 and np.all(ds.regime.values[tb] == 1)
     assert np.all(ds.n_admissible.values[tb] == 2)
-    np.testing.assert_allclose(ds.nearest_steady_speed.values[tb], 0.2522, atol=2e-4)
+    rest = tb & (ds.start.values == "rest")
+    np.testing.assert_allclose(ds.nearest_steady_speed.values[rest], 0.2522, atol=2e-4)
+    np.testing.assert_allclose(ds.speed.values[tb & steady_start], 0.2, atol=1e-4)
     assert np.all(ds.reached_admissible.values[tb] == 1)
+    # the label's rule: every run labelled steady is settled to 2e-3 and within 2e-3 of an
+    # atlas speed at its force (measured: offsets <= 3.0e-4 once the quick grid's roots are
+    # refined on the exact curve, estimates <= 1.1e-3)
+    on = ds.regime.values == 1
+    assert np.all(np.abs(ds.atlas_speed_offset.values[on]) <= 2e-3)
+    assert np.all(ds.speed_error_estimate.values[on] <= 2e-3)
+    assert (tmp_path / "figures" / "regimes_speed_error.png").is_file()
     assert (tmp_path / "figures" / "regimes_incubation.png").is_file()
     stored = sorted((tmp_path / "regimes_runs").glob("*.npz"))
     assert len(stored) == ds.sizes["run"]

@@ -5,7 +5,8 @@
 for bit). The lattice's own profile, force relation (``Lattice.force_ratio``) and speed range 0 < v
 < c are used; left of a point load the detached chain carries the left-running wave of strain eps_L
 = -F v/(c^2 (c + v)) and, for gamma != 0, the static correction A z^|i - site|, z = (1 - c)/(1 + c),
-A = gamma F/c^3 (docs/lattices.md "Steady starts"; ``atlas.simulation.api.point_force_left_state``).
+A = gamma F/c^3 (docs/lattices.md "Steady starts";
+``atlas.simulation.steady_state.point_force_left_state``).
 
 The pairs are those of pipelines/verify_lattice.py: chain(0.2, 0.7) (c = 1.342) and
 chain(-0.1, 2) (c = 0.775). Runs: N = 800 masses, dt = 0.01, compiled engine (~0.2-0.4 s CPU
@@ -20,15 +21,16 @@ import pytest
 import atlas
 from atlas.lattices.chain import CHAIN, chain
 from atlas.simulation import simulate_chain
-from atlas.simulation.api import (
-    point_force_left_state,
-    prescribed_tip_profile,
-    steady_initial_state,
-)
+from atlas.simulation.api import prescribed_tip_profile
 from atlas.simulation.links import steady_past
 from atlas.simulation.model import ChainModel
 from atlas.simulation.settings import SimulationSettings
-from atlas.simulation.steady_state import force_curve, steady_ratio
+from atlas.simulation.steady_state import (
+    force_curve,
+    point_force_left_state,
+    steady_initial_state,
+    steady_ratio,
+)
 from atlas.steady.profile import profile
 
 LATTICES = [(0.2, 0.7), (-0.1, 2.0)]

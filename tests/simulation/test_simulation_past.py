@@ -19,11 +19,10 @@ import numpy as np
 import pytest
 
 from atlas.simulation import simulate_chain
-from atlas.simulation.api import steady_initial_state
 from atlas.simulation.campaign import run_task, task_key
 from atlas.simulation.kernels import kernel_for
 from atlas.simulation.links import steady_past
-from atlas.simulation.steady_state import steady_ratio
+from atlas.simulation.steady_state import steady_initial_state, steady_ratio
 from atlas.steady.loads import force_ratio
 
 N, N0 = 400, 150
