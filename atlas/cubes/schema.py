@@ -86,6 +86,11 @@ def _var(long_name: str, description: str, *, kind: str = "float", units: str = 
     return {"long_name": long_name, "units": units, "description": description, "kind": kind}
 
 
+def _flagged(entry: dict, meanings: str) -> dict:
+    """``entry`` with its own flag meanings (flag values 0, 1, ... in their order)."""
+    return {**entry, "flag_meanings": meanings}
+
+
 _COORDS = {
     "v": _var("crack speed", "steady crack-tip speed v/v_c, in units of v_c = sqrt(k/M)"),
     "eta": _var(
@@ -517,11 +522,16 @@ def attributes(stage: str, name: str, criteria: Sequence | None = None) -> dict:
 
 
 def entry_attributes(entry: Mapping[str, str]) -> dict:
-    """CF attributes of one metadata entry (see ``attributes``)."""
+    """CF attributes of one metadata entry (see ``attributes``); an entry with its own
+    ``flag_meanings`` (``_flagged``) gets those instead of the masks' admissibility flags."""
     attrs = {"long_name": entry["long_name"], "description": entry["description"]}
     if entry["kind"] != "label":
         attrs["units"] = entry["units"]
-    if entry["kind"] == _MASK:
+    if "flag_meanings" in entry:
+        meanings = str(entry["flag_meanings"])
+        attrs["flag_values"] = np.arange(len(meanings.split()), dtype=np.int8)
+        attrs["flag_meanings"] = meanings
+    elif entry["kind"] == _MASK:
         attrs["flag_values"] = FLAG_VALUES.copy()
         attrs["flag_meanings"] = FLAG_MEANINGS
     return attrs
@@ -542,9 +552,9 @@ def kind(stage: str, name: str, criteria: Sequence | None = None) -> str:
 # VARIABLES without touching the steady-state tables above, and is not part of STAGES (the
 # ``atlas stage`` pipeline), because these datasets come from their own entry points.
 # =============================================================================================
-TIME_DOMAIN_STAGES = ("simulation", "regimes")
-REGIME_FLAG_VALUES = np.array([0, 1, 2, 3], dtype=np.int8)
-REGIME_FLAG_MEANINGS = "arrest steady periodic irregular"
+TIME_DOMAIN_STAGES = ("simulation", "regimes", "stability")
+REGIME_FLAG_VALUES = np.array([0, 1, 2, 3, 4], dtype=np.int8)
+REGIME_FLAG_MEANINGS = "arrest steady periodic irregular unsettled"
 
 _RUN_LABELS = {
     "criterion": _var(
@@ -700,12 +710,19 @@ _SIM_STAGE_VARS = {
         **_RUN_LABELS,
         **_RUN_PARAMS,
         **_RUN_COMMON,
-        "regime": _var(
-            "propagation regime",
-            "0 arrest (the crack stops), 1 steady (failure intervals constant to 2 %), "
-            "2 periodic (intervals repeat with the period in failures given by `period`: "
-            "2 = alternation, > 2 = clusters), 3 irregular; over the last half of the failures",
-            kind=_COUNT,
+        "regime": _flagged(
+            _var(
+                "propagation regime",
+                "0 arrest (the crack stops), 1 steady (failure intervals constant to 2 %, the "
+                "speed settled, speed_error_estimate <= 2e-3, and within 2e-3 of an atlas steady "
+                "speed at the force, |atlas_speed_offset| <= 2e-3), 2 periodic (intervals repeat "
+                "with the period in failures given by `period`: 2 = alternation, > 2 = clusters), "
+                "3 irregular, 4 unsettled (intervals constant to 2 % but the speed not settled, or "
+                "not within 2e-3 of an atlas steady speed at the force, or no atlas speed to "
+                "compare with); over the last half of the failures",
+                kind=_COUNT,
+            ),
+            REGIME_FLAG_MEANINGS,
         ),
         "period": _var(
             "regime period", "period in failures of a periodic regime; 0 otherwise", kind=_COUNT
@@ -741,6 +758,19 @@ _SIM_STAGE_VARS = {
             "nearest admissible steady speed",
             "the admissible steady speed closest to the measured speed; NaN if none",
         ),
+        "speed_error_estimate": _var(
+            "speed error estimate of the run",
+            "max(|s4 - s3|, d/2): s3, s4 the mean speeds of the 3rd and 4th quarters of the "
+            "failures, d the largest deviation of a 20-failure mean speed from their mean "
+            "(atlas.simulation.observables.speed_accuracy); NaN with < 16 failures; units of v_c",
+        ),
+        "atlas_speed_offset": _var(
+            "offset from the nearest atlas steady speed",
+            "measured speed minus the nearest steady speed of the atlas at the force "
+            "(admissible or not; on the exact curve near the measured speed where the "
+            "tabulated one has no root within 0.5 %); NaN when the force has none or the run "
+            "arrested; units of v_c",
+        ),
         "target_speed": _var(
             "atlas speed the force was chosen for",
             "admissible atlas speed whose force F(v) is the applied force (the force grid is "
@@ -750,11 +780,14 @@ _SIM_STAGE_VARS = {
             "speed of the initial steady state",
             "speed of the Wiener-Hopf state a steady start begins in; NaN for runs from rest",
         ),
-        "stop_reason": _var(
-            "why the run ended",
-            "0 t_end reached, 1 crack reached the end of the chain or max_failures, "
-            "2 stopped early: arrested, 3 stopped early: settled (atlas.simulation.stopping)",
-            kind=_COUNT,
+        "stop_reason": _flagged(
+            _var(
+                "why the run ended",
+                "0 t_end reached, 1 crack reached the end of the chain or max_failures, "
+                "2 stopped early: arrested, 3 stopped early: settled (atlas.simulation.stopping)",
+                kind=_COUNT,
+            ),
+            "t_end chain_end arrested settled",
         ),
         "simulated_time": _var(
             "simulated time", "time at which the run ended, units of spacing/v_c"
@@ -774,6 +807,142 @@ _SIM_STAGE_VARS = {
             kind=_MASK,
         ),
     },
+}
+
+
+STABILITY_FLAG_MEANINGS = "stable marginal unstable"
+LAW_FLAG_MEANINGS = "undecided geometric algebraic"
+OUTCOME_FLAG_MEANINGS = "not_run holds leaves"
+_PER_FAILURE = "per failure (dimensionless)"
+_STABILITY_VARS = {
+    "state": _var("steady state index", "index of the steady state", kind=_COUNT),
+    "criterion": _RUN_LABELS["criterion"],
+    "parameters": _RUN_LABELS["parameters"],
+    **_RUN_PARAMS,
+    "load": _RUN_LABELS["load"],
+    "lattice": _var(
+        "lattice",
+        "the simulated lattice (atlas.lattices label, e.g. chain(gamma=0, beta=1))",
+        kind="label",
+    ),
+    "role": _var(
+        "role of the state",
+        "map (the stability map, K = n_failures failures) or law (a longer run, K = 600, "
+        "that tells a geometric from an algebraic decay)",
+        kind="label",
+    ),
+    "speed": _var("steady crack speed", "speed v/v_c of the steady state, units of v_c"),
+    "force": _RUN_COMMON["force"],
+    "n_failures": _var(
+        "failures tracked", "bond failures each run of the state is run for (K)", kind=_COUNT
+    ),
+    "n0": _var(
+        "left part of the chain",
+        "first intact bond at t = 0 (lattice spacings; atlas.simulation.stability.left_part: "
+        "nothing from the left end reaches the tip within K failures)",
+        kind=_COUNT,
+    ),
+    "n_masses": _var("chain length", "masses of the simulated chain", kind=_COUNT),
+    "holds": _flagged(
+        _var(
+            "reference holds its state",
+            "1 if the unperturbed run breaks all K bonds with every failure interval within "
+            "1 % of 1/v",
+            kind=_MASK,
+        ),
+        "does_not_hold holds",
+    ),
+    "reference_failures": _var(
+        "failures of the reference", "bonds the unperturbed run broke", kind=_COUNT
+    ),
+    "reference_deviation": _var(
+        "reference deviation from 1/v",
+        "max over the reference run of |interval v - 1| (its own numerical deviation where it "
+        "holds), dimensionless",
+    ),
+    "stability": _flagged(
+        _var(
+            "stability of the steady state",
+            "0 stable: the reference holds and the response to the advance decays, tail "
+            "exponent - 3 SE > 0.5 or tail multiplier + 3 SE < 0.998; 2 unstable: the "
+            "reference does not hold, or the tail grows, multiplier - 1 > max(3 SE, 2e-3); "
+            "1 marginal: neither (atlas.simulation.stability.classify)",
+            kind=_COUNT,
+        ),
+        STABILITY_FLAG_MEANINGS,
+    ),
+    "law": _flagged(
+        _var(
+            "growth or decay law",
+            "of the advance's response tail (the reference's own growth where it does not "
+            "hold): log e = a + b n + c log n fitted to the envelope e; 1 geometric (b "
+            "differs from 0 by > 3 SE, c does not), 2 algebraic (c does, b does not), 0 "
+            "undecided (over K = 200 the two terms are nearly collinear: see role law)",
+            kind=_COUNT,
+        ),
+        LAW_FLAG_MEANINGS,
+    ),
+    "multiplier": _var(
+        "growth multiplier per failure",
+        "mu of the geometric fit log e = a + n log mu to the envelope of |response| on the "
+        "tail [50, K) (blocks of 10 failures), or of |interval v - 1| of a reference that "
+        f"does not hold over its growth window; {_PER_FAILURE}",
+    ),
+    "multiplier_error": _var(
+        "standard error of the multiplier", f"of the least-squares slope; {_PER_FAILURE}"
+    ),
+    "exponent": _var(
+        "decay exponent",
+        "alpha of the algebraic fit log e = a - alpha log n on the same envelope (|D_n| ~ "
+        "n^-alpha); NaN where the reference does not hold; dimensionless",
+    ),
+    "exponent_error": _var("standard error of the exponent", "dimensionless"),
+    "period": _var(
+        "period of the dominant mode",
+        "in failures: 2 pi/theta of the periodogram peak of the response (1 monotone, 2 "
+        "alternation); the reference's growth where it does not hold; failures",
+    ),
+    "early_multiplier": _var(
+        "early multiplier", f"mu of the geometric fit on [3, 43) (blocks of 5); {_PER_FAILURE}"
+    ),
+    "early_multiplier_error": _var("standard error of the early multiplier", _PER_FAILURE),
+    "response_first": _var(
+        "first response", "r_0 = D_0/delta, the advance's first interval change per delta"
+    ),
+    "multiplier_half": _var(
+        "tail multiplier at delta/2", f"the linearity check's multiplier; {_PER_FAILURE}"
+    ),
+    "exponent_half": _var("tail exponent at delta/2", "dimensionless"),
+    "linearity_deviation": _var(
+        "nonlinearity of the response",
+        "max |r(delta) - r(delta/2)| / max |r(delta)| over the bonds both runs compared",
+    ),
+    "linear": _flagged(
+        _var(
+            "linear response",
+            "2 linear: delta and delta/2 give the same tail multiplier within 3 SE and the "
+            "responses agree within 5 % of the largest; 1 nonlinear: they do not; 0 not "
+            "checked (the reference does not hold, or no delta/2 run)",
+            kind=_COUNT,
+        ),
+        "not_checked nonlinear linear",
+    ),
+    "kick_multiplier": _var(
+        "tail multiplier of the kick", f"response to the displacement kick; {_PER_FAILURE}"
+    ),
+    "kick_exponent": _var("tail exponent of the kick", "dimensionless"),
+    "compared_failures": _var(
+        "failures compared", "bonds the reference and the advance both broke", kind=_COUNT
+    ),
+    "regime_outcome": _flagged(
+        _var(
+            "regime atlas outcome of the steady start",
+            "the point-force steady start at this state in regimes.nc: 1 holds (steady "
+            "within 0.5 % of its start speed), 2 leaves (anything else), 0 no such run",
+            kind=_COUNT,
+        ),
+        OUTCOME_FLAG_MEANINGS,
+    ),
 }
 _RUN_VARS = (*_RUN_LABELS, *_RUN_PARAMS, *_RUN_COMMON)
 _CURVE_VARS = {
@@ -837,6 +1006,8 @@ _SIM_SCHEMA = {
                     "stop_reason",
                     "simulated_time",
                     "mass_steps",
+                    "speed_error_estimate",
+                    "atlas_speed_offset",
                 )
             },
             "steady_speed": ("run", "root"),
@@ -844,6 +1015,11 @@ _SIM_SCHEMA = {
             **_CURVE_VARS,
         },
     },
+}
+_SIM_STAGE_VARS["stability"] = _STABILITY_VARS
+_SIM_SCHEMA["stability"] = {
+    "coords": {"state": ("state",)},
+    "variables": {n: ("state",) for n in _STABILITY_VARS if n != "state"},
 }
 # The fixed stages' tables, steady-state and simulation stages together (read-only views;
 # stage_tables() looks the fixed stages up in _SCHEMA and VARIABLES).
