@@ -36,6 +36,7 @@ import xarray as xr
 from atlas.simulation.campaign import CampaignConfig, pad, param_text, run_all_stored
 from atlas.simulation.observables import REGIME_CODES, classify_regime, speed_accuracy
 from atlas.simulation.settings import check_range
+from atlas.simulation.stability import SIZED_MIN_SPEED, sized_start, waves_return
 from atlas.simulation.steady_state import steady_ratio
 from pipelines.verify import add_executor_arguments, executor_options
 
@@ -52,6 +53,15 @@ FULL_CONFIG = {
     # towards the left end (campaign.START_STATES; the historical state cut the waves at the
     # load site and made the point-force starts at v >= 0.85 settle 0.4-3 % fast)
     "start_state": "faded",
+    # steady starts below the speed where the chain's ends send the radiated waves back to
+    # the tip (trailing waves with c_g < -v, waves ahead with c_g > v: v < 0.44) run on a
+    # chain sized to keep them away for this many failures (atlas.simulation.stability
+    # .sized_start): on the atlas chain the left end's reflections disturbed them by 1e-3 to
+    # 4e-3 within 10-40 failures (IT tau = 5 at 0.1375 arrested after 15 failures there and
+    # holds 200 on the sized chain) and, below 0.244, the right end's reflections of the
+    # waves ahead after ~160 failures (IT tau = 10 at 0.08); not below v = 0.05
+    # (stability.SIZED_MIN_SPEED: the sized chain would have ~13,500 masses at v = 0.02)
+    "steady_chain_failures": 200,
     "n_forces": 30,
     "n_below": 3,
     "v_top": 0.9,
@@ -82,6 +92,7 @@ QUICK_CONFIG = {
     "parameters": [("brittle", {}), ("incubation", {"tau": 1.0}), ("tuler_butcher", {"D": 0.1})],
     "loads": ["remote_point_force"],
     "start_state": "faded",
+    "steady_chain_failures": 100,
     "n_forces": 6,
     "n_below": 2,
     "v_top": 0.7,
@@ -278,6 +289,8 @@ def build_tasks(config, tabulated):
                     }
                     if start == "steady" and config.get("start_state"):
                         task["start_state"] = config["start_state"]
+                    if start == "steady" and config.get("steady_chain_failures"):
+                        task.update(_steady_chain(task, config))
                     if c == "incubation_pseudo":  # not in the default set; kept general
                         from atlas import psi
                         from atlas.simulation.kernels import psi_table
@@ -287,6 +300,20 @@ def build_tasks(config, tabulated):
                     tasks.append(task)
                     meta.append((roots, float(target)))
     return tasks, meta
+
+
+def _steady_chain(task, config) -> dict:
+    """A steady start's own chain where the ends would send the radiated waves back to the
+    tip (``stability.waves_return``; FULL_CONFIG's comment), with the campaign's early stop:
+    {} elsewhere (the atlas chain)."""
+    v = task["v_start"]
+    if v < SIZED_MIN_SPEED or not waves_return(v):
+        return {}
+    K = int(config["steady_chain_failures"])
+    out = sized_start(v, n_failures=K, memory=task["params"].get("tau", 0.0))
+    keep = {k: config["sim"][k] for k in ("pseudo_span", "engine", "early_stop")}
+    out["sim"] = {**out["sim"], **keep}
+    return out
 
 
 def refined_roots(task, speed, tol=REACHED_TOL, n=21) -> list[tuple[float, bool]]:

@@ -9,7 +9,9 @@ spaced in speed, the same start speeds to the last bit) at reduced resolution: t
 ``keep_lowest`` speeds of every curve (the bottom of the admissible range, where the
 instabilities are) and every ``thin``-th of the others. Families: brittle over v; IT over
 (v, tau) and TB over (v, D) at the regime atlas's parameters; generalised TB over (D, p) and
-structural-temporal over (tau, d) on reduced parameter grids. A few states are also run for
+structural-temporal over (tau, d) on reduced parameter grids; speeds from
+``stability.SIZED_MIN_SPEED`` = 0.05 up (below, the chain that keeps the reflections away for
+200 failures grows to ~13,500 masses). A few states are also run for
 K = 600 failures (role "law"), long enough to tell an algebraic decay from a geometric one.
 
 Cross-check: where ``--regimes`` names a regime atlas (default outputs/regimes.nc, if it
@@ -140,6 +142,7 @@ def family_speeds(config) -> list[tuple[str, dict, float]]:
                 if t["start"] == "steady"
                 and t["criterion"] == fam["criterion"]
                 and t["params"] == params
+                and t["v_start"] >= st.SIZED_MIN_SPEED
             ]
             for v in thinned(speeds, fam["keep_lowest"], fam["thin"]):
                 out.append((fam["criterion"], dict(params), v))

@@ -10,12 +10,14 @@ at phase 1 (eta_i = i - n0 + 1: bond n0 - 1 meets the tip at t = 0; the model's 
 bond is n0) with its past (``links.steady_past``: the IT window, the TB damage, the
 structural-temporal integrals), its wave train behind the tip faded out as a moving packet on
 the masses [left_layer + 10, load site) (the layer must not see waves: it reflects them), and
-below the tangency speed the waves ahead faded out over the 150 masses before the right layer.
+below the tangency speed the waves ahead faded out over 150 masses from 40 ahead of the tip.
 The chain's left part n0 (``left_part``) keeps everything the left end sends back away from the
 tip for the K failures: the perturbation's long-wave echo, back after 2 n0/(c - v), and, where
 trailing waves run left faster than the tip moves (group velocity c_g < -v: below v ~ 0.44 on
 Slepyan's chain), their reflection. Measured before this rule: departures moved with n0
-(n ~ 0.2-0.4 n0 at IT tau = 5, v = 0.1375, 0.15 and TB D = 0.1, v = 0.2).
+(n ~ 0.2-0.4 n0 at IT tau = 5, v = 0.1375, 0.15 and TB D = 0.1, v = 0.2). The right part
+(``right_part``) does the same for the waves radiated ahead (below the tangency speed they
+outrun the tip), which the right layer reflects.
 
 **Perturbations** (no change to any kernel; ``PERTURBATIONS``):
 
@@ -93,8 +95,11 @@ __all__ = [
     "reference_growth",
     "reference_holds",
     "response",
+    "right_part",
+    "sized_start",
     "spectral_period",
     "state_tasks",
+    "waves_return",
 ]
 
 #: failures tracked per run
@@ -117,6 +122,10 @@ LINEAR_TOL = 0.05
 #: the reference's growth window: from |d| > GROWTH_START to |d| > GROWTH_END
 GROWTH_START = 1e-4
 GROWTH_END = 3e-3
+#: the lowest speed a chain is sized for (``left_part``, ``right_part``): at v = 0.02, 200
+#: failures need a chain of ~13,500 masses and 5e5 steps per run (2.7e10 mass-steps per state
+#: of four runs, three quarters of the whole map's work at 14 such states)
+SIZED_MIN_SPEED = 0.05
 #: flag values of the label
 LABELS = ("stable", "marginal", "unstable")
 #: chain sizes: absorbing layers, the margin kept between the tip and the right layer, the
@@ -125,6 +134,7 @@ LEFT_LAYER = 20
 RIGHT_LAYER = 30
 STOP_MARGIN = 200
 AHEAD_FADE = 150
+AHEAD_CLEARANCE = 40
 FADE_CLEARANCE = 10
 
 
@@ -144,14 +154,34 @@ def left_part(v: float, n_failures: int, *, lattice=None, minimum=60, margin=40)
     return int(max(minimum, math.ceil(need) + margin))
 
 
+def right_part(v: float, n_failures: int, *, lattice=None, margin=40) -> int:
+    """The stop margin (masses between the tip after ``n_failures`` failures and the right
+    layer) such that no wave radiated ahead comes back from the right layer within the
+    failures: below the tangency speed the intact chain's waves ahead outrun the tip (group
+    velocity c_g > v, at most 0.618 on Slepyan's chain); one emitted at t = 0 meets the tip
+    again after 2 L/(c_g + v), L the distance to the layer, so L >= T (c_g + v)/2,
+    T = n_failures/v. At least STOP_MARGIN. Measured at IT tau = 10, v = 0.08 (waves ahead
+    with c_g = 0.207 and 0.607): with the margin 200 the reference left its interval (by
+    1e-3) after 185 of 200 failures and after 341 of 500; with this rule (699 and 1686) it
+    holds all of them within 3.5e-5."""
+    waves = radiated_waves(float(v), lattice=simulator_lattice(lattice))
+    T = float(n_failures) / float(v)
+    need = 0.0
+    for cg, side in zip(waves.group_velocity, waves.side, strict=True):
+        if side == "ahead" and cg > v:
+            need = max(need, T * (cg + v) / 2.0)
+    return int(max(STOP_MARGIN, math.ceil(need) + margin - int(n_failures)))
+
+
 def chain_settings(v: float, *, n_failures: int = N_FAILURES, lattice=None, memory=0.0) -> dict:
     """The simulator settings of a stability run at speed v (a campaign task's ``sim``): the
     left part of ``left_part``, the point force at n0 // 2, K = ``n_failures`` failures, the
-    tip kept STOP_MARGIN masses from the right layer, dt = 0.02, the compiled engine, no
+    tip kept ``right_part`` masses from the right layer, dt = 0.02, the compiled engine, no
     early stop (a settled run would stop before the tail). ``memory``: the criterion's
     incubation time (the run may need it once more before its first failure)."""
     n0 = left_part(v, n_failures, lattice=lattice)
-    n = n0 + int(n_failures) + RIGHT_LAYER + STOP_MARGIN + 10
+    margin = right_part(v, n_failures, lattice=lattice)
+    n = n0 + int(n_failures) + RIGHT_LAYER + margin + 10
     sim = {
         "n_masses": n,
         "n0": n0,
@@ -159,7 +189,7 @@ def chain_settings(v: float, *, n_failures: int = N_FAILURES, lattice=None, memo
         "dt": 0.02,
         "left_layer": LEFT_LAYER,
         "right_layer": RIGHT_LAYER,
-        "stop_margin": STOP_MARGIN,
+        "stop_margin": margin,
         "max_failures": int(n_failures),
         "t_end": (int(n_failures) + 2) / float(v) + 4.0 * float(memory) + 20.0,
         "pseudo_span": 2,
@@ -172,6 +202,30 @@ def chain_settings(v: float, *, n_failures: int = N_FAILURES, lattice=None, memo
 def _has_waves_ahead(v, lattice) -> bool:
     waves = radiated_waves(float(v), lattice=simulator_lattice(lattice))
     return bool(np.any(waves.side == "ahead"))
+
+
+def waves_return(v: float, *, lattice=None) -> bool:
+    """Whether a chain's ends send the steady state's radiated waves back to the tip: a
+    trailing wave with c_g < -v (reflected by the left end, it catches the tip) or a wave
+    ahead with c_g > v (reflected by the right end). On Slepyan's chain below v ~ 0.44."""
+    waves = radiated_waves(float(v), lattice=simulator_lattice(lattice))
+    for cg, side in zip(waves.group_velocity, waves.side, strict=True):
+        if (side == "behind" and cg < -v) or (side == "ahead" and cg > v):
+            return True
+    return False
+
+
+def sized_start(v: float, *, n_failures: int, lattice=None, memory=0.0) -> dict:
+    """The task entries of a steady start whose chain keeps the returning waves away for
+    ``n_failures`` failures (``chain_settings``): ``sim``, ``start_state`` "faded",
+    ``fade_start`` (the wave train kept out of the left layer) and, below the tangency speed,
+    ``fade_ahead`` (the train ahead faded out close to the tip)."""
+    sim = chain_settings(v, n_failures=n_failures, lattice=lattice, memory=memory)
+    out = {"sim": sim, "start_state": "faded", "fade_start": LEFT_LAYER + FADE_CLEARANCE}
+    if _has_waves_ahead(v, lattice):
+        lo = sim["n0"] + AHEAD_CLEARANCE
+        out["fade_ahead"] = (lo, min(lo + AHEAD_FADE, sim["n_masses"] - RIGHT_LAYER))
+    return out
 
 
 def state_tasks(
@@ -187,13 +241,15 @@ def state_tasks(
 ) -> dict:
     """The campaign tasks of one state: ``reference`` and the ``PERTURBATIONS`` (module
     docstring), each a dict for ``atlas.simulation.campaign.run_task``. The force is the
-    atlas force of the steady state at v (``force_curve``)."""
-    F = float(force_curve(criterion, params, load, np.array([float(v)]), lattice=lattice)[0][0])
-    if not (math.isfinite(F) and F > 0):
+    atlas force of the steady state at v (``force_curve``); a state that is not admissible
+    (a bond ahead of the tip would meet the criterion first) is refused."""
+    F, ok = force_curve(criterion, params, load, np.array([float(v)]), lattice=lattice)
+    F = float(F[0])
+    if not (bool(ok[0]) and math.isfinite(F) and F > 0):
         raise ValueError(
-            f"v={v!r}: {criterion} {params} has no steady state with a finite force there"
+            f"v={v!r}: the {criterion} steady state {params} there is not admissible; "
+            "valid: a speed where it is admissible (force_curve(...)[1])"
         )
-    sim = chain_settings(v, n_failures=n_failures, lattice=lattice, memory=params.get("tau", 0))
     base = {
         "criterion": criterion,
         "params": dict(params),
@@ -201,15 +257,10 @@ def state_tasks(
         "force": F,
         "start": "steady",
         "v_start": float(v),
-        "sim": sim,
         "psi_table": None,
-        "start_state": "faded",
-        "fade_start": LEFT_LAYER + FADE_CLEARANCE,
         "phase": 1.0,
+        **sized_start(v, n_failures=n_failures, lattice=lattice, memory=params.get("tau", 0)),
     }
-    if _has_waves_ahead(v, lattice):
-        hi = sim["n_masses"] - RIGHT_LAYER
-        base["fade_ahead"] = (max(hi - AHEAD_FADE, sim["n0"] + 40), hi)
     return {
         "reference": dict(base),
         "advance": {**base, "phase": 1.0 + float(advance)},
@@ -404,12 +455,16 @@ def classify(holds: bool, tail: dict) -> str:
 
 def linearity(r_full, r_half, tail_full: dict, tail_half: dict) -> dict:
     """delta against delta/2: ``deviation`` = max |r(delta) - r(delta/2)| / max |r(delta)|
-    over the bonds both compared; ``multiplier_sigmas`` = |mu(delta) - mu(delta/2)| / SE;
+    over the failures n >= 3 both runs compared (the fits' windows: the first intervals carry
+    the start's discretisation error, which depends on the phase and does not scale with
+    delta: IT tau = 10, v = 0.08, r_0 = 0.011 against 0.020, the differences from n = 10 on
+    <= 2e-4 of max |r| = 0.06); ``multiplier_sigmas`` = |mu(delta) - mu(delta/2)| / SE;
     ``linear`` if deviation <= LINEAR_TOL and the multipliers agree within SIGMAS SE."""
+    first = EARLY_WINDOW[0]
     m = min(np.size(r_full), np.size(r_half))
-    if m == 0:
+    if m <= first:
         return dict(deviation=math.nan, multiplier_sigmas=math.nan, linear=False)
-    a, b = np.asarray(r_full[:m]), np.asarray(r_half[:m])
+    a, b = np.asarray(r_full[first:m]), np.asarray(r_half[first:m])
     top = float(np.max(np.abs(a)))
     dev = float(np.max(np.abs(a - b)) / top) if top > 0 else math.nan
     se = tail_full["mu_se"]

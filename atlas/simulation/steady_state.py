@@ -263,7 +263,7 @@ def steady_initial_state(
     criteria also need the state's past: pass ``past=steady_past(v, u0, n0, phase=phase,
     lattice=...)`` (``atlas.simulation.links``) to ``simulate_chain``.
 
-    ``phase`` in (0, 2): the state 1 - phase of an interval after bond n0 - 1 met the tip
+    ``phase`` in (0, 2]: the state 1 - phase of an interval after bond n0 - 1 met the tip
     (phase = 1: the instant it fails; phase = 1 + v delta: it failed delta too early, the rest
     of the chain being in the steady state of time -delta, the stability map's perturbation).
     The model breaks the bonds i < n0 whatever the phase.
