@@ -44,7 +44,7 @@ ATLAS := $(BIN)/atlas
 VENV_DEP ?= $(STAMP)
 
 .PHONY: help venv test check lint bench clean atlas atlas-quick cubes figures verify verify-quick \
-	regimes regimes-resume regimes-quick
+	regimes regimes-resume regimes-quick stability stability-resume stability-quick
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | sort
@@ -116,7 +116,7 @@ STAGE = $(ATLAS) stage $(1) --config $(CONFIG) --output-dir $(OUT) $(RUNFLAGS)
 # the configuration or the registry changes and then rereads the Makefile. Only goals that need
 # cubes read it (so `make help` or `make test` never run the registry).
 CRITERIA_MK := $(OUT)/.criteria.mk
-NEEDS_CUBES := $(filter-out help venv test lint check clean bench verify verify-quick atlas-quick,$(or $(MAKECMDGOALS),help))
+NEEDS_CUBES := $(filter-out help venv test lint check clean bench verify verify-quick atlas-quick stability-quick,$(or $(MAKECMDGOALS),help))
 ifneq ($(and $(NEEDS_CUBES),$(CONFIG_FOUND)),)
 include $(CRITERIA_MK)
 endif
@@ -211,6 +211,27 @@ regimes-resume: | $(STAMP)  ## continue an interrupted regime campaign (runs kep
 
 regimes-quick: | $(STAMP)  ## small regime campaign -> outputs/quick/regimes.nc
 	$(BIN)/python -m pipelines.regimes --quick --out $(OUT)/quick/regimes.nc $(REGIMEFLAGS)
+
+# --- stability map (pipelines/stability.py) -------------------------------------------------
+# The steady states perturbed in the simulator (atlas.simulation.stability). The figure is drawn
+# over the admissibility maps (built first if missing); a regime atlas, where there is one, is
+# cross-checked (a newer regimes.nc rebuilds the map). STABILITYFLAGS choose the executor.
+STABILITYFLAGS ?= --processes 2
+STABILITY_NC := $(OUT)/stability.nc
+$(STABILITY_NC): pipelines/stability.py pipelines/regimes.py pipelines/verify.py $(SIM_SRC) $(CORE_SRC) \
+		atlas/plotting/stability.py $(wildcard $(REGIMES_NC)) | $(ADMISSIBILITY_NC) $(STAMP)
+	$(BIN)/python -m pipelines.stability --out $@ --regimes $(REGIMES_NC) \
+		--admissibility $(ADMISSIBILITY_NC) $(STABILITYFLAGS)
+
+stability: $(STABILITY_NC)  ## stability map of the admissible steady states -> outputs/stability.nc
+
+stability-resume: | $(STAMP)  ## continue an interrupted stability map (runs kept in outputs/stability_runs)
+	$(BIN)/python -m pipelines.stability --resume --out $(STABILITY_NC) --regimes $(REGIMES_NC) \
+		--admissibility $(ADMISSIBILITY_NC) $(STABILITYFLAGS)
+
+stability-quick: | $(STAMP)  ## small stability map (5 states) -> outputs/quick/stability.nc
+	$(BIN)/python -m pipelines.stability --quick --out $(OUT)/quick/stability.nc --regimes none \
+		--admissibility $(ADMISSIBILITY_NC) $(STABILITYFLAGS)
 
 # --- swept lattice (pipelines/lattice_sweep.py) ------------------
 SWEEPFLAGS ?= --processes 2

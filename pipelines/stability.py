@@ -172,24 +172,24 @@ def _cost(task) -> float:
 def run_states(rows, store, *, executor=None) -> None:
     """Run every task of ``rows`` (costliest first, in BATCHES batches, stored in ``store``)
     and attach the results as ``row["runs"]``."""
+    from atlas.core.parallel import executor as make_executor
+
     flat = [(i, k, t) for i, r in enumerate(rows) for k, t in r["tasks"].items()]
     order = sorted(range(len(flat)), key=lambda j: (-_cost(flat[j][2]), j))
     results = [None] * len(flat)
     size = max(1, math.ceil(len(order) / BATCHES))
     t0 = time.perf_counter()
-    for b in range(0, len(order), size):
-        part = order[b : b + size]
-        out = run_all_stored(
-            [flat[j][2] for j in part], store, desc="stability runs", executor=executor
-        )
-        for j, res in zip(part, out, strict=True):
-            results[j] = res
-        if not sys.stderr.isatty():
-            done = min(b + size, len(order))
-            print(
-                f"stability: {done}/{len(order)} runs done ({time.perf_counter() - t0:.0f} s)",
-                flush=True,
-            )
+    opts = {"processes": 2} if executor is None else dict(executor)
+    with make_executor(**opts) as ex:  # one pool of workers for every batch
+        for b in range(0, len(order), size):
+            part = order[b : b + size]
+            out = run_all_stored([flat[j][2] for j in part], store, desc="stability runs", ex=ex)
+            for j, res in zip(part, out, strict=True):
+                results[j] = res
+            if not sys.stderr.isatty():
+                done = min(b + size, len(order))
+                elapsed = time.perf_counter() - t0
+                print(f"stability: {done}/{len(order)} runs done ({elapsed:.0f} s)", flush=True)
     for r in rows:
         r["runs"] = {}
     for (i, k, _), res in zip(flat, results, strict=True):

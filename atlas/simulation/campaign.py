@@ -276,15 +276,22 @@ def _run_stored_chunk(tasks: list, store) -> list:
     return [run_task_stored(t, store) for t in tasks]
 
 
-def run_all_stored(tasks: list, store, *, desc: str, executor: dict | None = None) -> list:
-    """``run_all`` with per-run storage in ``store`` (see ``run_task_stored``)."""
+def run_all_stored(tasks: list, store, *, desc: str, executor: dict | None = None, ex=None) -> list:
+    """``run_all`` with per-run storage in ``store`` (see ``run_task_stored``); ``ex``: an
+    open executor to run on (several calls then share one pool of workers)."""
+    import contextlib
+
     from atlas.core.parallel import executor as make_executor
     from atlas.simulation.numba_kernels import compile_all
 
     compile_all()
-    opts = {"processes": 2} if executor is None else dict(executor)
-    with make_executor(**opts) as ex:
-        parts = ex.map(
+    if ex is None:
+        opts = {"processes": 2} if executor is None else dict(executor)
+        ctx = make_executor(**opts)
+    else:
+        ctx = contextlib.nullcontext(ex)
+    with ctx as e:
+        parts = e.map(
             _run_stored_chunk, [([t], store) for t in tasks], sizes=[1] * len(tasks), desc=desc
         )
     return [p[0] for p in parts]
