@@ -3,16 +3,22 @@
 For each criterion with a simulator kernel and each of its parameter values, for each load
 (remote_point_force, incident_wave) and ~30 forces from below the smallest force that admits a
 steady state up to the force of v ~ 0.9, run the chain from rest; where the atlas admits a
-steady state at that force, run it a second time from the Wiener-Hopf solution at the highest
-admissible speed (tells "not reached from rest" from "unstable"). Each run is classified
-(``atlas.simulation.observables.classify_regime``: arrest, steady, periodic with its period in
-failures, irregular) and compared with every steady speed of the atlas at its force.
+steady state at that force, run it a second time from the Wiener-Hopf solution at the target
+speed (tells "not reached from rest" from "does not hold"). The steady start is the state of a
+crack that has run for a finite time: its radiated wave trains faded out towards the chain's
+ends (``campaign.START_STATES``), and below v = 0.44, where the ends would send those waves back
+to the tip, on a chain sized to keep them away for 200 failures (``_steady_chain``). Each run
+is classified (``atlas.simulation.observables.classify_regime``: arrest, steady, periodic with
+its period in failures, irregular) and compared with every steady speed of the atlas at its
+force: a run is labelled steady only if its own speed error estimate
+(``observables.speed_accuracy``) and its distance from the nearest atlas speed at its force are
+both within 2e-3, otherwise unsettled.
 
 Writes ``outputs/regimes.nc`` (stage "regimes" of ``atlas.cubes.schema``, through
-``atlas.cubes.io``:
-temporary file, then rename, so an interrupted campaign leaves the previous file intact) and one
-figure per criterion, ``outputs/figures/regimes_<criterion>.png/.pdf``. Every run's result is
-kept in ``outputs/regimes_runs/`` as it finishes; ``--resume`` reuses them.
+``atlas.cubes.io``: temporary file, then rename, so an interrupted campaign leaves the previous
+file intact), one figure per criterion, ``outputs/figures/regimes_<criterion>.png/.pdf``, and the
+runs' speed error against v, ``regimes_speed_error.png/.pdf``. Every run's result is kept in
+``outputs/regimes_runs/`` as it finishes; ``--resume`` reuses them.
 
 Units: k = M = 1, spacing 1, v_c = 1; forces F/(k u_s) (incident_wave: strain amplitude a/u_s);
 tau, D in 1/v_c; d in lattice spacings.

@@ -149,18 +149,46 @@ def family_speeds(config) -> list[tuple[str, dict, float]]:
     return out
 
 
+def lattice_of(config):
+    """The configuration's lattice: ``config["lattice"]`` None (Slepyan's chain) or
+    {"gamma": g, "beta": b} (chain(g, b)); the families need Slepyan's chain (their speeds
+    are the regime atlas's)."""
+    from atlas.lattices.chain import chain
+
+    spec = config.get("lattice")
+    if spec is None:
+        return None
+    if config.get("families"):
+        raise ValueError("lattice: the families are the regime atlas's states (Slepyan's chain)")
+    return chain(float(spec.get("gamma", 0.0)), float(spec.get("beta", 1.0)))
+
+
 def states(config) -> list[dict]:
-    """Every state of the map: criterion, params, v, K, role and its campaign tasks."""
+    """Every state of the map: criterion, params, v, K, role, lattice and its campaign
+    tasks."""
+    from atlas.lattices.chain import CHAIN
+
+    lattice = lattice_of(config)
     rows = []
     listed = [(c, p, v, "map") for c, p, v in family_speeds(config)]
     listed += [(c, dict(p), float(v), "map") for c, p, v in config.get("states", [])]
     listed += [(c, dict(p), float(v), "law") for c, p, v in config.get("law_states", [])]
     for c, p, v, role in listed:
         K = int(config["law_failures"] if role == "law" else config["n_failures"])
-        tasks = st.state_tasks(c, p, v, load=config["load"], n_failures=K)
+        tasks = st.state_tasks(c, p, v, load=config["load"], n_failures=K, lattice=lattice)
         if role == "law":  # the long runs only tell the law: reference and advance
             tasks = {k: tasks[k] for k in ("reference", "advance")}
-        rows.append(dict(criterion=c, params=p, v=float(v), role=role, n_failures=K, tasks=tasks))
+        rows.append(
+            dict(
+                criterion=c,
+                params=p,
+                v=float(v),
+                role=role,
+                n_failures=K,
+                tasks=tasks,
+                lattice=(lattice or CHAIN).label,
+            )
+        )
     return rows
 
 
@@ -286,15 +314,14 @@ def run_stability(config=None, *, executor=None, store=None, regimes_ds=None):
     """The stability dataset (stage "stability"); ``store``: directory of per-run results;
     ``regimes_ds``: a regime atlas to cross-check against (or None)."""
     from atlas.cubes.io import make_cube
-    from atlas.lattices.chain import CHAIN
 
     config = QUICK_CONFIG if config is None else config
     rows = states(config)
     run_states(rows, store, executor=executor)
     for r in rows:
-        r["lattice"] = CHAIN.label  # the lattice a task runs on (campaign.task_lattice)
         r["measured"] = st.measure_state(r["runs"], r["v"], n_failures=r["n_failures"])
-    outcomes = regime_outcomes(rows, regimes_ds)
+    # the regime atlas runs Slepyan's chain only
+    outcomes = regime_outcomes(rows, regimes_ds if config.get("lattice") is None else None)
     data = {k: v for k, v in config.items() if k != "families"}
     data["families"] = [dict(f) for f in config.get("families", [])]
     data["tasks"] = [task_key(t) for r in rows for t in r["tasks"].values()]

@@ -12,7 +12,7 @@ structural-temporal integrals), its wave train behind the tip faded out as a mov
 the masses [left_layer + 10, load site) (the layer must not see waves: it reflects them), and
 below the tangency speed the waves ahead faded out over 150 masses from 40 ahead of the tip.
 The chain's left part n0 (``left_part``) keeps everything the left end sends back away from the
-tip for the K failures: the perturbation's long-wave echo, back after 2 n0/(c - v), and, where
+tip for the K failures: a long wave reflected at t = 0, back after n0/(c - v), and, where
 trailing waves run left faster than the tip moves (group velocity c_g < -v: below v ~ 0.44 on
 Slepyan's chain), their reflection. Measured before this rule: departures moved with n0
 (n ~ 0.2-0.4 n0 at IT tau = 5, v = 0.1375, 0.15 and TB D = 0.1, v = 0.2). The right part
@@ -140,13 +140,18 @@ FADE_CLEARANCE = 10
 
 def left_part(v: float, n_failures: int, *, lattice=None, minimum=60, margin=40) -> int:
     """n0 such that nothing the left end sends back reaches the tip within ``n_failures``
-    failures (T = n_failures/v): the perturbation's long-wave echo, back at the tip after
-    2 n0/(c - v), needs n0 >= T (c - v)/2; a trailing wave with group velocity c_g < -v
-    (it runs left faster than the tip runs right) comes back from the left end at |c_g| and
-    needs n0 >= T (|c_g| - v). Lattice spacings; c the lattice's long-wave speed."""
+    failures (T = n_failures/v): a long wave reflected by the left end at t = 0 (c the
+    lattice's long-wave speed) reaches the tip after n0/(c - v), so n0 >= T (c - v); a
+    trailing wave with group velocity c_g < -v (it runs left faster than the tip runs right)
+    comes back from the left end at |c_g| and needs n0 >= T (|c_g| - v), implied by the first
+    (|c_g| <= c on the chains). Slepyan's chain's dashpot end absorbs the load's left-running
+    wave exactly (half the bound, for the perturbation's echo, sufficed there); chain(0.2, 0.7)'s
+    does not: at v/c = 0.6 with n0 = 107 the reflected far field reached the tip after
+    n0/(c - v) = 199 and the reference left its interval (by 9e-3) after ~140 failures, while
+    n0 = 300 kept it within 8e-6 for 200. Lattice spacings."""
     lat = simulator_lattice(lattice)
     T = float(n_failures) / float(v)
-    need = T * (lat.c - v) / 2.0
+    need = T * (lat.c - v)
     waves = radiated_waves(float(v), lattice=lat)
     for cg, side in zip(waves.group_velocity, waves.side, strict=True):
         if side == "behind" and -cg > v:

@@ -98,12 +98,11 @@ def test_chain_sizing_rules(v):
     waves = radiated_waves(v)
     behind = [-c for c, s in zip(waves.group_velocity, waves.side, strict=True) if s == "behind"]
     ahead = [c for c, s in zip(waves.group_velocity, waves.side, strict=True) if s == "ahead"]
-    need = max([T * (1 - v) / 2] + [T * (c - v) for c in behind if c > v])
+    need = max([T * (1 - v)] + [T * (c - v) for c in behind if c > v])
     assert st.left_part(v, K) == max(60, math.ceil(need) + 40)
     far = max([0.0] + [T * (c + v) / 2 for c in ahead if c > v])
     assert st.right_part(v, K) == max(st.STOP_MARGIN, math.ceil(far) + 40 - K)
-    # v = 0.5: neither rule binds but the echo; v = 0.3: the trailing wave c_g = -0.707
-    assert st.waves_return(v) == (v < 0.44)
+    assert st.waves_return(v) == (v < 0.44)  # trailing waves with c_g < -v below 0.44
 
 
 def test_state_tasks_are_the_documented_perturbations():
@@ -152,3 +151,19 @@ def test_states_just_above_the_bottom_of_the_range_are_unstable_with_period_two(
     assert not m["holds"] and m["label"] == "unstable"
     assert m["growth"]["mu"] == pytest.approx(1.023, abs=0.008)
     assert m["growth"]["period"] == pytest.approx(2.0, abs=0.01)
+
+
+def test_a_lattice_is_a_parameter():
+    # chain(0.2, 0.7) at v/c = 0.6: the left part keeps the far field's reflection off the tip
+    # (the lattice's dashpot end does not absorb it exactly); measured: holds within 1.7e-5,
+    # tail alpha 1.69 +- 0.19, stable
+    from atlas.lattices.chain import chain
+
+    lat = chain(0.2, 0.7)
+    v = 0.6 * lat.c
+    tasks = st.state_tasks("brittle", {}, v, lattice=lat)
+    assert tasks["reference"]["sim"]["gamma"] == 0.2 and tasks["reference"]["sim"]["beta"] == 0.7
+    assert tasks["reference"]["sim"]["n0"] == st.left_part(v, st.N_FAILURES, lattice=lat)
+    m = st.measure_state({k: run_task(t) for k, t in tasks.items()}, v)
+    assert m["holds"] and m["reference_deviation"] < 1e-4
+    assert m["label"] == "stable" and 1.1 < m["tail"]["alpha"] < 2.2
