@@ -316,7 +316,9 @@ def _steady_chain(task, config) -> dict:
     if v < SIZED_MIN_SPEED or not waves_return(v):
         return {}
     K = int(config["steady_chain_failures"])
-    out = sized_start(v, n_failures=K, memory=task["params"].get("tau", 0.0))
+    out = sized_start(
+        v, n_failures=K, memory=task["params"].get("tau", 0.0), dt=config["sim"]["dt"]
+    )
     keep = {k: config["sim"][k] for k in ("pseudo_span", "engine", "early_stop")}
     out["sim"] = {**out["sim"], **keep}
     return out

@@ -175,21 +175,47 @@ def states(config) -> list[dict]:
     listed += [(c, dict(p), float(v), "law") for c, p, v in config.get("law_states", [])]
     for c, p, v, role in listed:
         K = int(config["law_failures"] if role == "law" else config["n_failures"])
-        tasks = st.state_tasks(c, p, v, load=config["load"], n_failures=K, lattice=lattice)
-        if role == "law":  # the long runs only tell the law: reference and advance
-            tasks = {k: tasks[k] for k in ("reference", "advance")}
-        rows.append(
-            dict(
-                criterion=c,
-                params=p,
-                v=float(v),
-                role=role,
-                n_failures=K,
-                tasks=tasks,
-                lattice=(lattice or CHAIN).label,
-            )
-        )
+        row = dict(criterion=c, params=p, v=float(v), role=role, n_failures=K, dt=st.DT)
+        row.update(lattice=(lattice or CHAIN).label, tasks=_tasks(row, config, lattice))
+        rows.append(row)
     return rows
+
+
+def _tasks(row, config, lattice) -> dict:
+    """The campaign tasks of a row at its time step ``row["dt"]``; the long runs of role "law"
+    only tell the law: reference and advance."""
+    tasks = st.state_tasks(
+        row["criterion"],
+        row["params"],
+        row["v"],
+        load=config["load"],
+        n_failures=row["n_failures"],
+        lattice=lattice,
+        dt=row["dt"],
+    )
+    if row["role"] == "law":
+        tasks = {k: tasks[k] for k in ("reference", "advance")}
+    return tasks
+
+
+def measure_refined(rows, config, store, *, executor=None) -> None:
+    """Measure every row; the states that hold but are not labelled stable at the base time
+    step are run again at half of it (``stability.DT``: the tail is where the time
+    discretisation shows), and those numbers are reported, the first label kept as
+    ``row["coarse_label"]``."""
+    lattice = lattice_of(config)
+    run_states(rows, store, executor=executor)
+    for r in rows:
+        r["measured"] = st.measure_state(r["runs"], r["v"], n_failures=r["n_failures"])
+        r["coarse_label"] = r["measured"]["label"]
+    again = [r for r in rows if r["measured"]["holds"] and r["measured"]["label"] != "stable"]
+    for r in again:
+        r["dt"] = 0.5 * r["dt"]
+        r["tasks"] = _tasks(r, config, lattice)
+    if again:
+        run_states(again, store, executor=executor)
+    for r in again:
+        r["measured"] = st.measure_state(r["runs"], r["v"], n_failures=r["n_failures"])
 
 
 def _cost(task) -> float:
@@ -290,6 +316,8 @@ def _variables(rows, outcomes) -> dict:
         "reference_failures": col(lambda r: m(r)["reference_failures"], np.int64),
         "reference_deviation": col(lambda r: m(r)["reference_deviation"]),
         "stability": col(lambda r: st.LABELS.index(m(r)["label"]), np.int64),
+        "coarse_stability": col(lambda r: st.LABELS.index(r["coarse_label"]), np.int64),
+        "dt": col(lambda r: r["dt"]),
         "law": col(lambda r: _LAW_CODES[m(r)["law_fit"]["law"]], np.int64),
         "multiplier": col(lambda r: m(r)["law_fit"]["mu"]),
         "multiplier_error": col(lambda r: m(r)["law_fit"]["mu_se"]),
@@ -317,9 +345,7 @@ def run_stability(config=None, *, executor=None, store=None, regimes_ds=None):
 
     config = QUICK_CONFIG if config is None else config
     rows = states(config)
-    run_states(rows, store, executor=executor)
-    for r in rows:
-        r["measured"] = st.measure_state(r["runs"], r["v"], n_failures=r["n_failures"])
+    measure_refined(rows, config, store, executor=executor)
     # the regime atlas runs Slepyan's chain only
     outcomes = regime_outcomes(rows, regimes_ds if config.get("lattice") is None else None)
     data = {k: v for k, v in config.items() if k != "families"}

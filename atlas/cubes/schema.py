@@ -890,6 +890,19 @@ _STABILITY_VARS = {
         ),
         STABILITY_FLAG_MEANINGS,
     ),
+    "coarse_stability": _flagged(
+        _var(
+            "stability at the base time step",
+            "the label at dt = 0.01 (atlas.simulation.stability.DT); a state that holds but is "
+            "not stable there is run again at dt/2 and labelled from that run (stability)",
+            kind=_COUNT,
+        ),
+        STABILITY_FLAG_MEANINGS,
+    ),
+    "dt": _var(
+        "time step of the reported numbers",
+        "Verlet time step of the runs whose numbers are stored, units of spacing/v_c",
+    ),
     "law": _flagged(
         _var(
             "growth or decay law",

@@ -104,6 +104,14 @@ __all__ = [
 
 #: failures tracked per run
 N_FAILURES = 200
+#: the time step of the stability runs, halved for the states that are not stable at it
+#: (``REFINE``): the response's tail is ~1e-4 after 200 failures, where the time
+#: discretisation shows. Brittle v = 0.35 over 600 failures: at dt = 0.02 the response falls
+#: to 2e-4 by failure 150 and then grows by 1.002 per failure; at dt = 0.01 it decays to 2.5e-5
+#: (alpha 1.4). Marginal at dt = 0.02, stable at 0.01: TB D = 0.1 at v = 0.9 (alpha 0.24 ->
+#: 1.36, 1.36 at 0.005), D = 0.01 at 0.73, IT tau = 3 at 0.23; generalised TB (0.05, 1) at
+#: 0.49 needs dt = 0.005 (alpha 0.00, 0.49, 1.11 at dt = 0.02, 0.01, 0.005)
+DT = 0.01
 #: the advance eps (of one interval: delta = eps/v) and the kick (units of u0)
 ADVANCE = 1e-2
 KICK = 1e-3
@@ -178,12 +186,14 @@ def right_part(v: float, n_failures: int, *, lattice=None, margin=40) -> int:
     return int(max(STOP_MARGIN, math.ceil(need) + margin - int(n_failures)))
 
 
-def chain_settings(v: float, *, n_failures: int = N_FAILURES, lattice=None, memory=0.0) -> dict:
+def chain_settings(
+    v: float, *, n_failures: int = N_FAILURES, lattice=None, memory=0.0, dt: float = DT
+) -> dict:
     """The simulator settings of a stability run at speed v (a campaign task's ``sim``): the
     left part of ``left_part``, the point force at n0 // 2, K = ``n_failures`` failures, the
-    tip kept ``right_part`` masses from the right layer, dt = 0.02, the compiled engine, no
-    early stop (a settled run would stop before the tail). ``memory``: the criterion's
-    incubation time (the run may need it once more before its first failure)."""
+    tip kept ``right_part`` masses from the right layer, time step ``dt``, the compiled
+    engine, no early stop (a settled run would stop before the tail). ``memory``: the
+    criterion's incubation time (the run may need it once more before its first failure)."""
     n0 = left_part(v, n_failures, lattice=lattice)
     margin = right_part(v, n_failures, lattice=lattice)
     n = n0 + int(n_failures) + RIGHT_LAYER + margin + 10
@@ -191,7 +201,7 @@ def chain_settings(v: float, *, n_failures: int = N_FAILURES, lattice=None, memo
         "n_masses": n,
         "n0": n0,
         "load_site": n0 // 2,
-        "dt": 0.02,
+        "dt": float(dt),
         "left_layer": LEFT_LAYER,
         "right_layer": RIGHT_LAYER,
         "stop_margin": margin,
@@ -220,12 +230,12 @@ def waves_return(v: float, *, lattice=None) -> bool:
     return False
 
 
-def sized_start(v: float, *, n_failures: int, lattice=None, memory=0.0) -> dict:
+def sized_start(v: float, *, n_failures: int, lattice=None, memory=0.0, dt: float = DT) -> dict:
     """The task entries of a steady start whose chain keeps the returning waves away for
     ``n_failures`` failures (``chain_settings``): ``sim``, ``start_state`` "faded",
     ``fade_start`` (the wave train kept out of the left layer) and, below the tangency speed,
     ``fade_ahead`` (the train ahead faded out close to the tip)."""
-    sim = chain_settings(v, n_failures=n_failures, lattice=lattice, memory=memory)
+    sim = chain_settings(v, n_failures=n_failures, lattice=lattice, memory=memory, dt=dt)
     out = {"sim": sim, "start_state": "faded", "fade_start": LEFT_LAYER + FADE_CLEARANCE}
     if _has_waves_ahead(v, lattice):
         lo = sim["n0"] + AHEAD_CLEARANCE
@@ -243,6 +253,7 @@ def state_tasks(
     n_failures: int = N_FAILURES,
     advance: float = ADVANCE,
     kick: float = KICK,
+    dt: float = DT,
 ) -> dict:
     """The campaign tasks of one state: ``reference`` and the ``PERTURBATIONS`` (module
     docstring), each a dict for ``atlas.simulation.campaign.run_task``. The force is the
@@ -264,7 +275,9 @@ def state_tasks(
         "v_start": float(v),
         "psi_table": None,
         "phase": 1.0,
-        **sized_start(v, n_failures=n_failures, lattice=lattice, memory=params.get("tau", 0)),
+        **sized_start(
+            v, n_failures=n_failures, lattice=lattice, memory=params.get("tau", 0), dt=dt
+        ),
     }
     return {
         "reference": dict(base),
