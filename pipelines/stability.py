@@ -43,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from atlas.lattices.chain import CHAIN
 from atlas.simulation import stability as st
 from atlas.simulation.campaign import CampaignConfig, param_text, run_all_stored, task_key
 from pipelines import regimes
@@ -150,24 +151,23 @@ def family_speeds(config) -> list[tuple[str, dict, float]]:
 
 
 def lattice_of(config):
-    """The configuration's lattice: ``config["lattice"]`` None (Slepyan's chain) or
-    {"gamma": g, "beta": b} (chain(g, b)); the families need Slepyan's chain (their speeds
-    are the regime atlas's)."""
-    from atlas.lattices.chain import chain
+    """The configuration's lattice: ``config["lattice"]`` None (Slepyan's chain) or a lattice
+    mapping (``Lattice.to_mapping``, e.g. {"name": "chain", "gamma": 0.2, "beta": 0.7}; the
+    name defaults to "chain"), validated by the registry (``lattice_from_mapping``); the
+    families need Slepyan's chain (their speeds are the regime atlas's)."""
+    from atlas.lattices.registry import lattice_from_mapping
 
     spec = config.get("lattice")
     if spec is None:
         return None
     if config.get("families"):
         raise ValueError("lattice: the families are the regime atlas's states (Slepyan's chain)")
-    return chain(float(spec.get("gamma", 0.0)), float(spec.get("beta", 1.0)))
+    return lattice_from_mapping(dict(spec))
 
 
 def states(config) -> list[dict]:
     """Every state of the map: criterion, params, v, K, role, lattice and its campaign
     tasks."""
-    from atlas.lattices.chain import CHAIN
-
     lattice = lattice_of(config)
     rows = []
     listed = [(c, p, v, "map") for c, p, v in family_speeds(config)]
@@ -351,7 +351,11 @@ def run_stability(config=None, *, executor=None, store=None, regimes_ds=None):
     data = {k: v for k, v in config.items() if k != "families"}
     data["families"] = [dict(f) for f in config.get("families", [])]
     data["tasks"] = [task_key(t) for r in rows for t in r["tasks"].values()]
-    cfg = CampaignConfig("Admissibility Atlas: stability of the admissible steady states", data)
+    cfg = CampaignConfig(
+        "Admissibility Atlas: stability of the admissible steady states",
+        data,
+        lattice=lattice_of(config) or CHAIN,
+    )
     numerics = {
         "advance": st.ADVANCE,
         "kick": st.KICK,

@@ -73,6 +73,13 @@ def _api(call: Callable[[], object]) -> Callable[[Path], tuple[None, str]]:
     return run
 
 
+def _banded():
+    """The test-only lattice with a forbidden band (tests/lattices/banded_lattice.py)."""
+    from atlas.lattices.registry import get_lattice_class
+
+    return get_lattice_class(f"{ROOT / 'tests' / 'lattices' / 'banded_lattice.py'}:BandedChain")()
+
+
 def _tiny(tmp: Path) -> tuple[Path, Path]:
     from tests.pipeline.test_pipeline import tiny_atlas
 
@@ -191,10 +198,11 @@ CASES = [
     ),
     Case(
         "configuration",
-        "a speed outside (0, 1)",
+        "a speed grid reaching the lattice's top speed",
         "`[grid.v] stop = 1.0`",
         _config("[grid.v]\nstart = 0.5\nstop = 1.0\nstep = 0.1\n"),
-        r"0 < v < 1",
+        r"grid\.v = 1\.0 is at or above the top speed 1 of chain\(gamma=0, beta=1\).*supported: "
+        r"0\.005 <= grid\.v < 1",
     ),
     Case(
         "configuration",
@@ -279,7 +287,8 @@ CASES = [
         "an unknown lattice key",
         "`[lattice] gama = 0.1`",
         _config("[lattice]\ngama = 0.1\n"),
-        r"lattice: unknown keys \['gama'\]",
+        r"lattice: unknown keys \['gama'\] for chain \(valid: name, gamma, beta; other lattices: "
+        r"strip\(rows, beta\)\)",
     ),
     Case(
         "configuration",
@@ -297,11 +306,39 @@ CASES = [
     ),
     Case(
         "configuration",
-        "speeds below 0.02 c on another lattice",
+        "a speed below the lattice's low-speed limit",
         "`[lattice] gamma = 0.1`, `[grid.v] start = 0.01`",
         _config("[lattice]\ngamma = 0.1\n[grid.v]\nstart = 0.01\nstop = 0.5\nstep = 0.01\n"),
-        r"grid\.v: for chain\(gamma=0\.1, beta=1\) the speeds are in units of its long-wave "
-        r"speed c = 1\.18322 and must satisfy 0\.02 <= v/c < 1",
+        r"grid\.v = 0\.01 is below the low-speed limit 0\.0236643 of chain\(gamma=0\.1, beta=1\)",
+    ),
+    Case(
+        "configuration",
+        "a strip without its rows",
+        '`[lattice] name = "strip"`',
+        _config('[lattice]\nname = "strip"\n'),
+        r"lattice: strip needs rows \(rows must be an integer with 1 <= rows <= 20\)",
+    ),
+    Case(
+        "configuration",
+        "a strip's rows out of range",
+        '`[lattice] name = "strip"`, `rows = 0`',
+        _config('[lattice]\nname = "strip"\nrows = 0\n'),
+        r"strip rows must be an integer with 1 <= rows <= 20; got 0",
+    ),
+    Case(
+        "configuration",
+        "a key of another lattice",
+        '`[lattice] name = "strip"`, `rows = 3`, `gamma = 0.1`',
+        _config('[lattice]\nname = "strip"\nrows = 3\ngamma = 0.1\n'),
+        r"lattice: unknown keys \['gamma'\] for strip \(valid: name, rows, beta; other lattices: "
+        r"chain\(gamma, beta\)\)",
+    ),
+    Case(
+        "configuration",
+        "an unknown store for the cubes",
+        '`[output] store = "hdf4"`',
+        _config('[output]\nstore = "hdf4"\n'),
+        r"output.store must be one of \['netcdf', 'zarr'\]; got 'hdf4'",
     ),
     Case(
         "command line",
@@ -395,6 +432,57 @@ CASES = [
         r"^atlas: interrupted; previous outputs intact$",
     ),
     Case(
+        "command line",
+        "`atlas simulate` of a criterion without a simulator kernel",
+        "`--criterion nosuch`",
+        lambda tmp: _cli(["simulate", "--criterion", "nosuch", "--force", "2"], tmp),
+        r"criterion='nosuch': no simulator kernel; valid: \[",
+    ),
+    Case(
+        "command line",
+        "`atlas simulate` with a parameter the criterion does not take",
+        "`--tau 1` for brittle",
+        lambda tmp: _cli(["simulate", "--tau", "1", "--force", "2"], tmp),
+        r"criterion 'brittle' takes no parameters; got \['--tau'\]",
+    ),
+    Case(
+        "command line",
+        "`atlas simulate` with a parameter out of range",
+        "`--criterion incubation --tau 0`",
+        lambda tmp: _cli(
+            ["simulate", "--criterion", "incubation", "--tau", "0", "--force", "2"], tmp
+        ),
+        r"tau = 0.0 is outside the valid range tau in \(0, inf\)",
+    ),
+    Case(
+        "command line",
+        "`atlas simulate` at a target speed at or above c",
+        "`--speed 1.2`",
+        lambda tmp: _cli(["simulate", "--speed", "1.2"], tmp),
+        r"--speed 1.2 is out of range: valid 0.005 <= v < c = 1",
+    ),
+    Case(
+        "command line",
+        "`atlas simulate` from the steady state without its speed",
+        "`--start steady --force 2`",
+        lambda tmp: _cli(["simulate", "--start", "steady", "--force", "2"], tmp),
+        r"--start steady needs --speed",
+    ),
+    Case(
+        "command line",
+        "`atlas simulate` with a force out of range",
+        "`--force -1`",
+        lambda tmp: _cli(["simulate", "--force", "-1"], tmp),
+        r"force=-1.0 out of range: valid \[0.0, 1000000.0\]",
+    ),
+    Case(
+        "command line",
+        "`atlas simulate` writing to a file that is not a cube",
+        "`--output run.txt`",
+        lambda tmp: _cli(["simulate", "--force", "2", "--output", str(tmp / "run.txt")], tmp),
+        r"--output DIR/run.txt: the name must end in .nc \(NetCDF\) or .zarr \(Zarr\)",
+    ),
+    Case(
         "cubes",
         "a missing input cube",
         "`atlas stage incubation` before `profiles`",
@@ -441,7 +529,7 @@ CASES = [
         "NaN",
         "`atlas.energy_ratio(float('nan'))`",
         _api(lambda: atlas.energy_ratio(math.nan)),
-        r"v must be finite",
+        r"v = nan is not a positive finite speed \(units of v_c\) of chain\(gamma=0, beta=1\)",
     ),
     Case(
         "Python API",
@@ -508,10 +596,11 @@ CASES = [
     ),
     Case(
         "Python API",
-        "a speed below MIN_SPEED",
+        "a speed below the low-speed limit MIN_SPEED",
         "`atlas.energy_ratio(0.001)`",
         _api(lambda: atlas.energy_ratio(0.001)),
-        r"below the lowest supported speed MIN_SPEED",
+        r"v = 0\.001 is below the low-speed limit 0\.005 of chain\(gamma=0, beta=1\).*supported: "
+        r"0\.005 <= v < 1",
     ),
     Case(
         "Python API",
@@ -522,17 +611,41 @@ CASES = [
     ),
     Case(
         "Python API",
-        "a speed at or above the lattice's c",
+        "a speed at or above the lattice's top speed",
         "`atlas.force_ratio(0.8, lattice=atlas.chain(-0.1, 2))`",
         _api(lambda: atlas.force_ratio(0.8, lattice=atlas.chain(-0.1, 2.0))),
-        r"v = 0\.8 outside the supported range of chain\(gamma=-0\.1, beta=2\).*< c = 0\.774597",
+        r"v = 0\.8 is at or above the top speed 0\.7745966692 of chain\(gamma=-0\.1, beta=2\) "
+        r"\(no steady state at or above the long-wave speed c",
+    ),
+    Case(
+        "Python API",
+        "a speed in a band without a steady state",
+        "`atlas.steady_state(0.42, lattice=BandedChain())` (tests/lattices/banded_lattice.py: "
+        "a plug-in with the band (0.4, 0.45))",
+        _api(lambda: atlas.steady_state(0.42, lattice=_banded())),
+        r"v = 0\.42 lies in the band test band \(0\.4, 0\.45\) of banded_chain\(gamma=0, "
+        r"beta=1\) where no steady state exists \(declared for the test: no steady state\)",
+    ),
+    Case(
+        "Python API",
+        "a strip's bond stiffness <= 0",
+        "`atlas.strip(3, 0.0)`",
+        _api(lambda: atlas.strip(3, 0.0)),
+        r"strip beta must be finite and > 0",
+    ),
+    Case(
+        "Python API",
+        "a component the lattice does not have",
+        '`atlas.displacement(0.5, [0.0], "row3", lattice=atlas.strip(2))`',
+        _api(lambda: atlas.displacement(0.5, [0.0], "row3", lattice=atlas.strip(2))),
+        r"component must be one of \['row1', 'row2'\] or a position 1\.\.\.2 of strip",
     ),
     Case(
         "Python API",
         "a lattice that is not a Lattice",
         '`atlas.tip_slope(0.3, lattice="chain")`',
         _api(lambda: atlas.tip_slope(0.3, lattice="chain")),
-        r"lattice must be an atlas\.lattices\.chain\.Lattice",
+        r"lattice must be an atlas\.lattices\.base\.Lattice",
     ),
     Case(
         "Python API",
@@ -636,30 +749,6 @@ def test_docs_bad_input_md_is_generated_from_these_cases(rows):
     )
 
 
-README = ROOT / "README.md"
-START, END = "<!-- bad-input table: generated by tests/test_bad_input.py -->", "<!-- end -->"
-
-
-def readme_section(text: str) -> str:
-    """The README's copy of docs/bad_input.md: its tables, headings one level down."""
-    body = text.split("\n", 1)[1].lstrip("\n")
-    return "\n".join("#" + line if line.startswith("## ") else line for line in body.split("\n"))
-
-
-def with_readme_section(readme: str, text: str) -> str:
-    head, rest = readme.split(START, 1)
-    _, tail = rest.split(END, 1)
-    return f"{head}{START}\n{readme_section(text)}{END}{tail}"
-
-
-def test_readme_carries_the_same_table(rows):
-    readme = README.read_text()
-    assert START in readme and END in readme, "README lacks the generated bad-input table"
-    assert readme == with_readme_section(readme, render(rows)), (
-        "the README's bad-input table is stale: run .venv/bin/python tests/test_bad_input.py"
-    )
-
-
 def test_every_row_is_a_distinct_kind_of_input():
     kinds = [c.what for c in CASES]
     assert len(kinds) == len(set(kinds)) >= 30
@@ -672,5 +761,4 @@ if __name__ == "__main__":
     with tempfile.TemporaryDirectory() as d:
         text = render(all_rows(Path(d) / "bad_input"))
     DOC.write_text(text)
-    README.write_text(with_readme_section(README.read_text(), text))
-    print(f"wrote {DOC} and the table in {README}")
+    print(f"wrote {DOC}")

@@ -14,8 +14,21 @@ Two kinds of tables:
   new criterion needs no edit here (``stage_tables``).
 
 Units: every quantity is dimensionless in the unit system k = M = lattice spacing = v_c = 1
-(``UNIT_SYSTEM``), so ``units = "1"`` throughout, and ``description`` says what the number is
-measured in.
+(``UNIT_SYSTEM``), so ``units = "1"`` throughout; ``units_scale`` says, machine-readably, what
+each number is measured in (``SCALE_SYMBOLS``: "v_c", "spacing / v_c", "u0", "k u_s", "1" for
+a pure number, ...), from this table for the fixed variables and from the criteria's
+``Parameter.scale``/``ExtraVariable.scale`` for theirs; ``description`` says it in words.
+
+Coordinates: the positions along the chain in the crack's frame (``eta``, ``eta_ahead``) are the
+Cartesian x of the problem and say so with ``cartesian_axis = "X"``, which cf-xarray reads
+(``ds.cf["X"]``, ``ds.cf.axes``). Not CF's ``axis = "X"``: CF reads that as longitude or, with
+``standard_name = "projection_x_coordinate"``, as a length in metres, and the checker refuses
+either on a coordinate in lattice spacings (units "1"). The other coordinates, crack speed and
+criterion parameters, span a parameter space that no CF axis type (space and time) describes,
+and no quantity of the atlas has a CF standard name (the table has no crack speed, incubation
+time or dimensionless displacement), so none carries ``axis`` or ``standard_name``; cf-xarray
+reaches the masks through their ``flag_values``/``flag_meanings``
+(``ds["admissible"].cf == "admissible"``).
 """
 
 from __future__ import annotations
@@ -34,8 +47,11 @@ __all__ = [
     "FLAG_VALUES",
     "INTERVALS_LAYOUT",
     "REFERENCES",
+    "SCALE_SYMBOLS",
     "SCHEMA",
     "STAGES",
+    "STORES",
+    "UNITS_SCALE_CONVENTION",
     "UNIT_SYSTEM",
     "VARIABLES",
     "StageTables",
@@ -73,6 +89,10 @@ INTERVALS_LAYOUT = (
     ".sel(tau=3.0))]."
 )
 
+#: the stores a cube can be written to: NetCDF-4 files (the default) and Zarr (format 3)
+#: directories, chunked along the swept dimensions (large sweeps, clusters)
+STORES = ("netcdf", "zarr")
+
 #: stages with a fixed table below; every criterion with a cube is a stage of its own name
 #: (between profiles and admissibility: ``stage_names``)
 STAGES = ("profiles", "admissibility")
@@ -82,9 +102,57 @@ ADMISSIBILITY = "admissibility"
 _MASK = "mask"
 _COUNT = "count"
 
+# --- scales: what each dimensionless number is measured in (the ``units_scale`` attribute) ---
+#: the symbols a ``units_scale`` is written in; the quantity is the stored value times the
+#: product of its symbols (powers written as "/ x" or "x^2"), "1" a pure number
+SCALE_SYMBOLS = MappingProxyType(
+    {
+        "spacing": "the lattice spacing (lengths, eta)",
+        "v_c": "sqrt(k/M), the long-wave speed of Slepyan's chain (speeds)",
+        "k": "the bond stiffness",
+        "M": "the mass of a particle",
+        "u0": "the crack-tip opening u(0) of the steady state",
+        "u_s": "the static strength of a bond (its critical elongation)",
+        "G0": "k u0^2/2, the energy of the bond broken at the tip",
+    }
+)
+UNITS_SCALE_CONVENTION = (
+    'units_scale: every number is dimensionless (units = "1") and its units_scale says in '
+    "what it is measured: the quantity is the value times units_scale, a product of the "
+    "symbols " + "; ".join(f"{k} = {t}" for k, t in SCALE_SYMBOLS.items()) + "; "
+    '"1" is a pure number (ratios, exponents, counts, flags); "spacing / v_c" is a time'
+)
+PURE = "1"
+SPEED = "v_c"
+LENGTH = "spacing"
+TIME = "spacing / v_c"
 
-def _var(long_name: str, description: str, *, kind: str = "float", units: str = "1") -> dict:
-    return {"long_name": long_name, "units": units, "description": description, "kind": kind}
+
+def _var(
+    long_name: str,
+    description: str,
+    *,
+    kind: str = "float",
+    units: str = "1",
+    scale: str | None = None,
+    cartesian_axis: str | None = None,
+    flag_meanings: str | None = None,
+) -> dict:
+    """One metadata entry. ``scale`` (the ``units_scale`` attribute, ``SCALE_SYMBOLS``) is
+    required of numbers; masks and counts are pure numbers, labels have none."""
+    if scale is None:
+        if kind == "float":
+            raise ValueError(f"metadata entry {long_name!r}: a number needs its scale")
+        scale = "" if kind == "label" else PURE
+    return {
+        "long_name": long_name,
+        "units": units,
+        "description": description,
+        "kind": kind,
+        "scale": scale,
+        **({"cartesian_axis": cartesian_axis} if cartesian_axis else {}),
+        **({"flag_meanings": flag_meanings} if flag_meanings else {}),
+    }
 
 
 def _flagged(entry: dict, meanings: str) -> dict:
@@ -93,10 +161,14 @@ def _flagged(entry: dict, meanings: str) -> dict:
 
 
 _COORDS = {
-    "v": _var("crack speed", "steady crack-tip speed v/v_c, in units of v_c = sqrt(k/M)"),
+    "v": _var(
+        "crack speed", "steady crack-tip speed v/v_c, in units of v_c = sqrt(k/M)", scale=SPEED
+    ),
     "eta": _var(
         "moving coordinate",
         "eta = x - v t in lattice spacings; crack tip at eta = 0, intact chain for eta >= 0",
+        scale=LENGTH,
+        cartesian_axis="X",
     ),
     "load": _var(
         "load case",
@@ -111,8 +183,30 @@ _COORDS = {
         "moving coordinate ahead of the tip (criteria samples)",
         "eta = x - v t >= 0 in lattice spacings, uniform samples 0..ahead_extent on which w and "
         "W are stored for the criteria stages",
+        scale=LENGTH,
+        cartesian_axis="X",
     ),
 }
+#: the dimension of the load components of a lattice with several forces (Lattice.load_components,
+#: e.g. one force per chain): the profiles' force_ratio and the criteria's force carry it last
+LOAD_COMPONENT = "load_component"
+_COORDS[LOAD_COMPONENT] = _var(
+    "load component",
+    "which of the lattice's forces (Lattice.load_components, e.g. one per chain); the force "
+    "relations of every load case give one value per component",
+    kind="label",
+    units="",
+)
+#: the auxiliary coordinate every cube on a lattice carries along v (atlas.cubes.io.make_cube)
+V_OVER_C = "v_over_c"
+_COORDS[V_OVER_C] = _var(
+    "crack speed over the lattice's reference speed",
+    "v/c: the crack speed in units of the lattice's reference long-wave speed c (the first of "
+    "its characteristic speeds, global attribute lattice_c; c = 1 for Slepyan's chain); an "
+    "auxiliary coordinate along v, which is v/v_c",
+    scale=PURE,
+)
+V_OVER_C_ENTRY = _COORDS[V_OVER_C]
 
 
 def _interval_vars(crit: str, label: str, over: str) -> dict:
@@ -121,11 +215,13 @@ def _interval_vars(crit: str, label: str, over: str) -> dict:
             f"lower end of {label} admissible speed interval",
             f"first grid speed v/v_c of each maximal run of {label}-admissible speeds{over}; "
             "NaN past the count",
+            scale=SPEED,
         ),
         f"{crit}_interval_hi": _var(
             f"upper end of {label} admissible speed interval",
             f"last grid speed v/v_c of each maximal run of {label}-admissible speeds{over}; "
             "NaN past the count",
+            scale=SPEED,
         ),
         f"{crit}_interval_count": _var(
             f"number of {label} admissible speed intervals",
@@ -140,19 +236,32 @@ _STAGE_VARS = {
         "w": _var(
             "normalised displacement profile",
             "steady-state displacement u(eta)/u0, u0 = u(0), solving eq:orig by Wiener-Hopf",
+            scale="u0",
         ),
         "energy_ratio": _var(
             "energy release ratio G/G0",
             "G/G0, G0 = k u0^2/2 the bond energy released at the tip; closed form",
+            scale="G0",
         ),
         "force_ratio": _var(
             "load per unit tip opening",
             "F/(k u0) for each load case (incident_wave: strain amplitude a/u0)",
+            scale="k u0",
         ),
-        "tip_slope": _var("crack-tip slope", "u'(0)/u0 (u is C^1 at the tip)"),
+        "tip_slope": _var(
+            "crack-tip slope", "u'(0)/u0 (u is C^1 at the tip)", scale="u0 / spacing"
+        ),
         "peak_ahead": _var(
             "peak displacement ahead of the tip",
             "sup of w = u/u0 over eta > 0, far-field radiated waves included",
+            scale="u0",
+        ),
+        "steady_state_exists": _var(
+            "steady state exists",
+            "1 where the lattice has a steady state at this speed, 0 in a band of its speed axis "
+            "where none exists (Lattice.speed_bands: the kernel's index is not zero); there the "
+            "profile quantities are NaN and every criterion's admissible is 0",
+            kind=_MASK,
         ),
         "brittle_admissible": _var(
             "ideally brittle admissibility",
@@ -160,44 +269,54 @@ _STAGE_VARS = {
             kind=_MASK,
         ),
         "far_field_slope": _var(
-            "far-field slope behind the tip", "B/u0: behind the tip u ~ C - B eta (plus waves)"
+            "far-field slope behind the tip",
+            "B/u0: behind the tip u ~ C - B eta (plus waves)",
+            scale="u0 / spacing",
         ),
         "w_error_estimate": _var(
             "estimated error bound of w",
             "bound on |error in w| of the Wiener-Hopf transform (neglected spectral tail and "
             "aliasing), per speed",
+            scale="u0",
         ),
         "w_ahead": _var(
             "normalised displacement ahead of the tip",
             "w = u/u0 on eta_ahead (input of the criteria stages)",
+            scale="u0",
         ),
         "w_integral_ahead": _var(
             "integrated displacement ahead of the tip",
             "W(eta) = int_0^eta w d eta' on eta_ahead, in lattice spacings (closed form plus "
             "spectral remainder; input of the criteria stages)",
+            scale="u0 spacing",
         ),
         "wave_number_ahead": _var(
             "wavenumber of undamped waves ahead",
             "wavenumbers (1/spacing) of the non-decaying waves radiated ahead of the tip "
             "(v < ~0.23); padded with 0 where wave_amplitude_ahead = 0",
+            scale="1 / spacing",
         ),
         "wave_amplitude_ahead": _var(
             "amplitude of undamped waves ahead",
             "amplitudes (units of u0) of the waves ahead that fill the far field beyond "
             "eta_ahead; 0 = padding (no wave)",
+            scale="u0",
         ),
         "wave_number_behind": _var(
             "wavenumber of undamped waves behind",
             "wavenumbers (1/spacing) of the non-decaying waves radiated behind the tip into the "
             "broken chain; padded with 0 where wave_amplitude_behind = 0",
+            scale="1 / spacing",
         ),
         "wave_amplitude_behind": _var(
             "amplitude of undamped waves behind",
             "amplitudes (units of u0) of the waves behind the tip; 0 = padding (no wave)",
+            scale="u0",
         ),
         "remainder_bound": _var(
             "far-field remainder bound",
             "bound on |w - waves ahead| beyond the last eta_ahead sample",
+            scale="u0",
         ),
         "link_strength_needed": _var(
             "horizontal link strength needed rho* = u_h/u_s (ideally brittle)",
@@ -205,6 +324,7 @@ _STAGE_VARS = {
             "link (mass i to i+1, ideally brittle with strength u_h, failing in "
             "+-(u_{i+1} - u_i)) reaches u_h anywhere, far field behind (tension B) and radiated "
             "waves included; rho* = sup_eta |w(eta+1) - w(eta)| (atlas.links.strength)",
+            scale="u_s",
         ),
     },
 }
@@ -222,6 +342,7 @@ _SCHEMA = {
             "force_ratio": ("v", "load"),
             "tip_slope": ("v",),
             "peak_ahead": ("v",),
+            "steady_state_exists": ("v",),
             "brittle_admissible": ("v",),
             "far_field_slope": ("v",),
             "w_error_estimate": ("v",),
@@ -256,7 +377,7 @@ def _adjective(crit) -> str:
 
 
 def _parameter_entry(par) -> dict:
-    return _var(par.long_name, par.description, units=par.units)
+    return _var(par.long_name, par.description, units=par.units, scale=par.scale)
 
 
 def criterion_tables(crit) -> StageTables:
@@ -276,15 +397,17 @@ def criterion_tables(crit) -> StageTables:
         "v": _COORDS["v"],
         **{p.name: _parameter_entry(p) for p in crit.parameters},
         "load": _COORDS["load"],
-        ratio: _var(crit.ratio_long_name, crit.ratio_description),
+        ratio: _var(crit.ratio_long_name, crit.ratio_description, scale=PURE),
         "opening": _var(
             f"crack-tip opening u0/u_s ({crit.long_name})",
             f"u0/u_s = 1/{ratio}{opening_eq}{never}",
+            scale="u_s",
         ),
         "force": _var(
             f"load per unit static strength ({crit.long_name})",
             f"F/(k u_s) = force_ratio/{ratio} for each load case{force_eq}"
             + (f"; +inf where {ratio} <= 0" if crit.ratio_may_be_nonpositive else ""),
+            scale="k u_s",
         ),
         "admissible": _var(
             crit.admissible_long_name or f"{crit.long_name} admissibility",
@@ -303,13 +426,25 @@ def criterion_tables(crit) -> StageTables:
             f"the criterion's link demand (Criterion.link_demand, atlas.links.strength); +inf "
             "where "
             f"{ratio} <= 0, NaN where {ratio} is NaN (no steady state)",
+            scale="u_s",
         )
         variables[LINK_VARIABLE] = grid
     for name, extra in crit.extra_variables.items():
-        entries[name] = _var(extra.long_name, extra.description, kind=extra.kind, units=extra.units)
+        entries[name] = _var(
+            extra.long_name,
+            extra.description,
+            kind=extra.kind,
+            units=extra.units,
+            scale=_extra_scale(extra),
+        )
         variables[name] = tuple(extra.dims)
     coords = {n: (n,) for n in ("v", *params, "load")}
     return StageTables(coords, variables, entries)
+
+
+def _extra_scale(extra) -> str:
+    """A declared extra's scale: masks and counts are pure numbers whatever is declared."""
+    return PURE if extra.kind in (_MASK, _COUNT) else extra.scale
 
 
 def has_link_functional(crit) -> bool:
@@ -455,6 +590,7 @@ def admissibility_tables(criteria: Sequence) -> StageTables:
             f"slowest {crit.name.replace('_', ' ')}-admissible speed",
             f"smallest grid speed v/v_c at which the {label} criterion admits steady "
             f"propagation, per {', '.join(params) or 'cube'}; +inf if none",
+            scale=SPEED,
         )
         variables[f"v_min_{crit.name}"] = params
         more, dims = _interval_tables(label, crit.name, params)
@@ -464,7 +600,11 @@ def admissibility_tables(criteria: Sequence) -> StageTables:
         if source == "extra":
             e = crit.extra_variables[extra]
             entries[name] = _var(
-                e.long_name, f"{e.description} (from {crit.name}.nc)", kind=e.kind, units=e.units
+                e.long_name,
+                f"{e.description} (from {crit.name}.nc)",
+                kind=e.kind,
+                units=e.units,
+                scale=_extra_scale(e),
             )
         else:
             par = crit.parameters[0]
@@ -473,6 +613,7 @@ def admissibility_tables(criteria: Sequence) -> StageTables:
                 f"smallest grid {par.name} at which speed v is "
                 f"{crit.name.replace('_', ' ')}-admissible; +inf if none on the grid "
                 f"({par.description})",
+                scale=par.scale,
             )
         variables[name] = ("v",)
     return StageTables(coords, variables, entries)
@@ -490,13 +631,41 @@ def stage_criteria_default() -> tuple:
     return tuple(get_criterion(n) for n in default_criteria())
 
 
-def stage_tables(stage: str, criteria: Sequence | None = None) -> StageTables:
-    """Schema and metadata of the cube of ``stage``.
+def stage_tables(stage: str, criteria: Sequence | None = None, lattice=None) -> StageTables:
+    """Schema and metadata of the cube of ``stage`` (``lattice``: the cube's lattice, whose
+    load components, if several, add a dimension; see ``with_load_components``).
 
     ``criteria`` are the configured criteria (``AtlasConfig.cube_criteria``; default: the
     built-in ones with cubes): they define the admissibility cube, and a criterion stage is
     looked up among them first, then among the registered criteria.
     """
+    tables = with_load_components(_stage_tables(stage, criteria), lattice)
+    if V_OVER_C in tables.entries:
+        return tables
+    # every cube on a lattice carries v_over_c along v (atlas.cubes.io.make_cube)
+    return StageTables(
+        tables.coords, tables.variables, {**tables.entries, V_OVER_C: V_OVER_C_ENTRY}
+    )
+
+
+def with_load_components(tables: StageTables, lattice) -> StageTables:
+    """``tables`` for a lattice with several forces (``lattice.load_components``): every
+    variable over ``load`` gets the dimension ``load_component`` after it."""
+    comps = getattr(lattice, "load_components", ())
+    if not comps:
+        return tables
+    variables = {
+        name: (*dims, LOAD_COMPONENT) if dims and dims[-1] == "load" else dims
+        for name, dims in tables.variables.items()
+    }
+    if variables == dict(tables.variables):
+        return tables
+    coords = {**tables.coords, LOAD_COMPONENT: (LOAD_COMPONENT,)}
+    entries = {**tables.entries, LOAD_COMPONENT: _COORDS[LOAD_COMPONENT]}
+    return StageTables(coords, variables, entries)
+
+
+def _stage_tables(stage: str, criteria: Sequence | None) -> StageTables:
     if stage in _SCHEMA:
         sch = _SCHEMA[stage]
         return StageTables(sch["coords"], sch["variables"], VARIABLES[stage])
@@ -546,13 +715,16 @@ def entry_attributes(entry: Mapping[str, str]) -> dict:
     attrs = {"long_name": entry["long_name"], "description": entry["description"]}
     if entry["kind"] != "label":
         attrs["units"] = entry["units"]
-    if "flag_meanings" in entry:
+        attrs["units_scale"] = entry["scale"]
+    if "cartesian_axis" in entry:
+        attrs["cartesian_axis"] = entry["cartesian_axis"]
+    if "flag_meanings" in entry and entry["kind"] != _MASK:
         meanings = str(entry["flag_meanings"])
         attrs["flag_values"] = np.arange(len(meanings.split()), dtype=np.int8)
         attrs["flag_meanings"] = meanings
     elif entry["kind"] == _MASK:
         attrs["flag_values"] = FLAG_VALUES.copy()
-        attrs["flag_meanings"] = FLAG_MEANINGS
+        attrs["flag_meanings"] = entry.get("flag_meanings", FLAG_MEANINGS)
     return attrs
 
 
@@ -571,7 +743,7 @@ def kind(stage: str, name: str, criteria: Sequence | None = None) -> str:
 # VARIABLES without touching the steady-state tables above, and is not part of STAGES (the
 # ``atlas stage`` pipeline), because these datasets come from their own entry points.
 # =============================================================================================
-TIME_DOMAIN_STAGES = ("simulation", "regimes", "stability")
+TIME_DOMAIN_STAGES = ("simulation", "regimes", "run", "stability")
 REGIME_FLAG_VALUES = np.array([0, 1, 2, 3, 4], dtype=np.int8)
 REGIME_FLAG_MEANINGS = "arrest steady periodic irregular unsettled"
 
@@ -600,29 +772,40 @@ _RUN_LABELS = {
     ),
 }
 _RUN_PARAMS = {
-    name: _var(
-        long_name,
-        f"{text}; NaN where the criterion has no such parameter",
-    )
-    for name, long_name, text in (
-        ("tau", "incubation time", "tau in units of spacing/v_c"),
-        ("D", "damage threshold", "D of the (generalised) Tuler-Butcher criterion, spacing/v_c"),
-        ("p", "damage exponent", "exponent p of the damage rate (u/u_s - 1)_+^p"),
-        ("d", "structural length", "d of the structural-temporal criterion, lattice spacings"),
+    name: _var(long_name, f"{text}; NaN where the criterion has no such parameter", scale=scale)
+    for name, long_name, text, scale in (
+        ("tau", "incubation time", "tau in units of spacing/v_c", TIME),
+        (
+            "D",
+            "damage threshold",
+            "D of the (generalised) Tuler-Butcher criterion, spacing/v_c",
+            TIME,
+        ),
+        ("p", "damage exponent", "exponent p of the damage rate (u/u_s - 1)_+^p", PURE),
+        (
+            "d",
+            "structural length",
+            "d of the structural-temporal criterion, lattice spacings",
+            LENGTH,
+        ),
     )
 }
 _RUN_COMMON = {
     "force": _var(
         "applied force",
         "F/(k u_s); incident_wave: the strain amplitude a/u_s of the step wave (force k a)",
+        scale="k u_s",
     ),
     "speed": _var(
-        "measured crack speed", "mean crack speed over the last part of the run, units of v_c"
+        "measured crack speed",
+        "mean crack speed over the last part of the run, units of v_c",
+        scale=SPEED,
     ),
     "speed_spread": _var(
         "spread of the crack speed",
         "speed times the relative standard deviation of the failure intervals over the same "
         "part of the run, units of v_c",
+        scale=SPEED,
     ),
     "n_failures": _var("number of failures", "bond failures during the run", kind=_COUNT),
     "wall_time": _var(
@@ -630,18 +813,20 @@ _RUN_COMMON = {
         "wall-clock time of the run in seconds (machine dependent; excluded from the "
         "serial-parallel identity)",
         units="s",
+        scale=PURE,
     ),
     "mass_steps_per_s": _var(
         "simulation throughput",
         "masses times Verlet steps per second of wall time (machine dependent)",
         units="s-1",
+        scale=PURE,
     ),
 }
 _SIM_STAGE_VARS = {
     "simulation": {
         "run": _var("simulation run index", "index of the run", kind=_COUNT),
         "curve": _var("atlas curve index", "index of the tabulated atlas curve", kind=_COUNT),
-        "curve_v": _var("crack speed of the atlas curve", "v/v_c"),
+        "curve_v": _var("crack speed of the atlas curve", "v/v_c", scale=SPEED),
         "root": _var(
             "steady-state root index", "index of a steady speed at the force", kind=_COUNT
         ),
@@ -652,6 +837,7 @@ _SIM_STAGE_VARS = {
             "first criterion parameter",
             "tau (incubation*, structural_temporal) or D (tuler_butcher*), in units of "
             "spacing/v_c; NaN for brittle",
+            scale=TIME,
         ),
         "regime": _var(
             "propagation regime",
@@ -663,11 +849,13 @@ _SIM_STAGE_VARS = {
             "atlas steady speed",
             "the admissible steady speed at the applied force nearest to the measured speed "
             "(the start speed for runs from the steady state); NaN if none; units of v_c",
+            scale=SPEED,
         ),
         "steady_speed": _var(
             "steady speeds at the applied force",
             "every speed where the atlas force relation of the same criterion and load equals "
             "the force, highest first; NaN past the count; units of v_c",
+            scale=SPEED,
         ),
         "steady_admissible": _var(
             "admissibility of each steady speed",
@@ -676,20 +864,26 @@ _SIM_STAGE_VARS = {
             kind=_MASK,
         ),
         "force_atlas_at_speed": _var(
-            "atlas force at the measured speed", "Phi_load(v) u_s/u0(v) at the measured v"
+            "atlas force at the measured speed",
+            "Phi_load(v) u_s/u0(v) at the measured v",
+            scale="k u_s",
         ),
         "force_paper_eq5": _var(
             "paper eq:fove0 force at the measured speed",
             "sqrt(2 (G/G0)(1+v)/(1-v)) u_s/u0 at the measured v, read as a point force "
             "(halved for incident_wave), F/(k u_s); NaN for far_field_tension",
+            scale="k u_s",
         ),
-        "opening": _var("mean opening at failure", "u at failure over the fitted window, u/u_s"),
+        "opening": _var(
+            "mean opening at failure", "u at failure over the fitted window, u/u_s", scale="u_s"
+        ),
         "max_u_beyond_window": _var(
             "max |u| beyond the criterion window",
             "largest |u|/u_s ahead of the criterion window during the run",
+            scale="u_s",
         ),
         "simulated_time": _var(
-            "simulated time", "time at which the run ended, units of spacing/v_c"
+            "simulated time", "time at which the run ended, units of spacing/v_c", scale=TIME
         ),
         "stop_reason": _var(
             "why the run ended",
@@ -707,11 +901,13 @@ _SIM_STAGE_VARS = {
         "curve_parameter": _var(
             "first parameter of the atlas curve",
             "tau or D in units of spacing/v_c; NaN for brittle",
+            scale=TIME,
         ),
         "curve_force": _var(
             "atlas force at steady speed",
             "Phi_load(v) u_s/u0(v) (eq:fove, eq:itforce, eq:TBforce), F/(k u_s); incident_wave: "
             "strain amplitude a/u_s; NaN where the steady state has no finite force",
+            scale="k u_s",
         ),
         "curve_admissible": _var(
             "atlas admissibility of the steady state",
@@ -725,7 +921,7 @@ _SIM_STAGE_VARS = {
             "steady-state root index", "index of a steady speed at the force", kind=_COUNT
         ),
         "curve": _var("atlas curve index", "index of the tabulated atlas curve", kind=_COUNT),
-        "curve_v": _var("crack speed of the atlas curve", "v/v_c"),
+        "curve_v": _var("crack speed of the atlas curve", "v/v_c", scale=SPEED),
         **_RUN_LABELS,
         **_RUN_PARAMS,
         **_RUN_COMMON,
@@ -750,12 +946,16 @@ _SIM_STAGE_VARS = {
             "lowest period-averaged speed",
             "minimum over the window of the speed averaged over one period "
             "(one failure for non-periodic runs), units of v_c",
+            scale=SPEED,
         ),
-        "speed_max": _var("highest period-averaged speed", "as speed_min, the maximum"),
+        "speed_max": _var(
+            "highest period-averaged speed", "as speed_min, the maximum", scale=SPEED
+        ),
         "steady_speed": _var(
             "steady speeds at the applied force",
             "every speed where the atlas force relation equals the force, highest first; NaN "
             "past the count; units of v_c",
+            scale=SPEED,
         ),
         "steady_admissible": _var(
             "admissibility of each steady speed",
@@ -776,12 +976,14 @@ _SIM_STAGE_VARS = {
         "nearest_steady_speed": _var(
             "nearest admissible steady speed",
             "the admissible steady speed closest to the measured speed; NaN if none",
+            scale=SPEED,
         ),
         "speed_error_estimate": _var(
             "speed error estimate of the run",
             "max(|s4 - s3|, d/2): s3, s4 the mean speeds of the 3rd and 4th quarters of the "
             "failures, d the largest deviation of a 20-failure mean speed from their mean "
             "(atlas.simulation.observables.speed_accuracy); NaN with < 16 failures; units of v_c",
+            scale=SPEED,
         ),
         "atlas_speed_offset": _var(
             "offset from the nearest atlas steady speed",
@@ -789,15 +991,18 @@ _SIM_STAGE_VARS = {
             "(admissible or not; on the exact curve near the measured speed where the "
             "tabulated one has no root within 0.5 %); NaN when the force has none or the run "
             "arrested; units of v_c",
+            scale=SPEED,
         ),
         "target_speed": _var(
             "atlas speed the force was chosen for",
             "admissible atlas speed whose force F(v) is the applied force (the force grid is "
             "spaced in speed); NaN for the forces below the smallest admissible force",
+            scale=SPEED,
         ),
         "start_speed": _var(
             "speed of the initial steady state",
             "speed of the Wiener-Hopf state a steady start begins in; NaN for runs from rest",
+            scale=SPEED,
         ),
         "stop_reason": _flagged(
             _var(
@@ -809,7 +1014,7 @@ _SIM_STAGE_VARS = {
             "t_end chain_end arrested settled",
         ),
         "simulated_time": _var(
-            "simulated time", "time at which the run ended, units of spacing/v_c"
+            "simulated time", "time at which the run ended, units of spacing/v_c", scale=TIME
         ),
         "mass_steps": _var(
             "mass-steps of the run",
@@ -819,13 +1024,95 @@ _SIM_STAGE_VARS = {
         "curve_criterion": _var("criterion of the atlas curve", "criterion name", kind="label"),
         "curve_load": _var("load case of the atlas curve", "load case name", kind="label"),
         "curve_parameters": _var("parameters of the atlas curve", "name=value text", kind="label"),
-        "curve_force": _var("atlas force at steady speed", "Phi_load(v) u_s/u0(v), F/(k u_s)"),
+        "curve_force": _var(
+            "atlas force at steady speed", "Phi_load(v) u_s/u0(v), F/(k u_s)", scale="k u_s"
+        ),
         "curve_admissible": _var(
             "atlas admissibility of the steady state",
             "1 where the steady state is admissible",
             kind=_MASK,
         ),
     },
+}
+# "run": one simulation (``atlas simulate --output``): its failure history along ``failure``,
+# the chain's final state along ``site``, the observables as scalars
+_SIM_STAGE_VARS["run"] = {
+    "failure": _var("failure index", "index of a bond failure, in order of time", kind=_COUNT),
+    "site": _var(
+        "mass index",
+        "position of a mass along the chain in lattice spacings (mass i at x = i); the "
+        "crack runs towards increasing site",
+        scale=LENGTH,
+        cartesian_axis="X",
+    ),
+    **_RUN_LABELS,
+    # the parameters; d as structural_temporal_d next to D (CF 2.3: no two names that differ
+    # only in case; the admissibility cube's name for it)
+    **{n: e for n, e in _RUN_PARAMS.items() if n != "d"},
+    "structural_temporal_d": _RUN_PARAMS["d"],
+    **_RUN_COMMON,
+    "lattice": _var(
+        "lattice", "the simulated lattice, e.g. chain(gamma=0.1, beta=1)", kind="label"
+    ),
+    "start_speed": _var(
+        "speed of the initial steady state",
+        "speed of the Wiener-Hopf state the run starts in; NaN for a start from rest; units of v_c",
+        scale=SPEED,
+    ),
+    "fail_site": _var(
+        "site of each failure",
+        "index of the bond (mass) that failed, in order of failure time",
+        kind=_COUNT,
+    ),
+    "fail_time": _var("time of each failure", "failure time, units of spacing/v_c", scale=TIME),
+    "fail_opening": _var(
+        "opening at each failure", "displacement of the failing mass at failure, u/u_s", scale="u_s"
+    ),
+    "fail_ahead": _var(
+        "failure ahead of the crack tip",
+        "1 where a bond behind the failing one was still intact (the crack jumped ahead)",
+        kind=_MASK,
+        flag_meanings="at_the_tip ahead_of_the_tip",
+    ),
+    "displacement": _var(
+        "displacement at the end of the run", "u_i/u_s of every mass at t_end", scale="u_s"
+    ),
+    "velocity": _var(
+        "velocity at the end of the run",
+        "du_i/dt of every mass at t_end, units of u_s v_c/spacing",
+        scale="u_s v_c / spacing",
+    ),
+    "intact": _var(
+        "bond intact at the end of the run",
+        "1 where the bond of mass i holds",
+        kind=_MASK,
+        flag_meanings="broken intact",
+    ),
+    "regime": _var(
+        "propagation regime",
+        "steady, clustered (periodic or irregular intervals), arrested, or ahead (a bond ahead "
+        "of the tip failed first) over the last half of the failures "
+        "(atlas.simulation.observables.crack_observables)",
+        kind="label",
+    ),
+    "opening": _var(
+        "mean opening at failure", "u at failure over the fitted window, u/u_s", scale="u_s"
+    ),
+    "simulated_time": _var(
+        "simulated time", "time at which the run ended, units of spacing/v_c", scale=TIME
+    ),
+    "stop_reason": _var(
+        "why the run ended",
+        "t_end, right_end (the tip reached the stopping margin), max_failures, settled or "
+        "arrested (atlas.simulation.stopping)",
+        kind="label",
+    ),
+    "force_atlas_at_speed": _var(
+        "atlas force at the measured speed",
+        "Phi_load(v) u_s/u0(v) of the same criterion and load at the measured v, F/(k u_s); "
+        "NaN where the atlas has no steady state there",
+        scale="k u_s",
+    ),
 }
 
 
@@ -850,7 +1137,9 @@ _STABILITY_VARS = {
         "that tells a geometric from an algebraic decay)",
         kind="label",
     ),
-    "speed": _var("steady crack speed", "speed v/v_c of the steady state, units of v_c"),
+    "speed": _var(
+        "steady crack speed", "speed v/v_c of the steady state, units of v_c", scale=SPEED
+    ),
     "force": _RUN_COMMON["force"],
     "n_failures": _var(
         "failures tracked", "bond failures each run of the state is run for (K)", kind=_COUNT
@@ -878,6 +1167,7 @@ _STABILITY_VARS = {
         "reference deviation from 1/v",
         "max over the reference run of |interval v - 1| (its own numerical deviation where it "
         "holds), dimensionless",
+        scale=PURE,
     ),
     "stability": _flagged(
         _var(
@@ -902,6 +1192,7 @@ _STABILITY_VARS = {
     "dt": _var(
         "time step of the reported numbers",
         "Verlet time step of the runs whose numbers are stored, units of spacing/v_c",
+        scale=TIME,
     ),
     "law": _flagged(
         _var(
@@ -919,35 +1210,49 @@ _STABILITY_VARS = {
         "mu of the geometric fit log e = a + n log mu to the envelope of |response| on the "
         "tail [50, K) (blocks of 10 failures), or of |interval v - 1| of a reference that "
         f"does not hold over its growth window; {_PER_FAILURE}",
+        scale=PURE,
     ),
     "multiplier_error": _var(
-        "standard error of the multiplier", f"of the least-squares slope; {_PER_FAILURE}"
+        "standard error of the multiplier",
+        f"of the least-squares slope; {_PER_FAILURE}",
+        scale=PURE,
     ),
     "exponent": _var(
         "decay exponent",
         "alpha of the algebraic fit log e = a - alpha log n on the same envelope (|D_n| ~ "
         "n^-alpha); NaN where the reference does not hold; dimensionless",
+        scale=PURE,
     ),
-    "exponent_error": _var("standard error of the exponent", "dimensionless"),
+    "exponent_error": _var("standard error of the exponent", "dimensionless", scale=PURE),
     "period": _var(
         "period of the dominant mode",
         "in failures: 2 pi/theta of the periodogram peak of the response (1 monotone, 2 "
         "alternation); the reference's growth where it does not hold; failures",
+        scale=PURE,
     ),
     "early_multiplier": _var(
-        "early multiplier", f"mu of the geometric fit on [3, 43) (blocks of 5); {_PER_FAILURE}"
+        "early multiplier",
+        f"mu of the geometric fit on [3, 43) (blocks of 5); {_PER_FAILURE}",
+        scale=PURE,
     ),
-    "early_multiplier_error": _var("standard error of the early multiplier", _PER_FAILURE),
+    "early_multiplier_error": _var(
+        "standard error of the early multiplier", _PER_FAILURE, scale=PURE
+    ),
     "response_first": _var(
-        "first response", "r_0 = D_0/delta, the advance's first interval change per delta"
+        "first response",
+        "r_0 = D_0/delta, the advance's first interval change per delta",
+        scale=PURE,
     ),
     "multiplier_half": _var(
-        "tail multiplier at delta/2", f"the linearity check's multiplier; {_PER_FAILURE}"
+        "tail multiplier at delta/2",
+        f"the linearity check's multiplier; {_PER_FAILURE}",
+        scale=PURE,
     ),
-    "exponent_half": _var("tail exponent at delta/2", "dimensionless"),
+    "exponent_half": _var("tail exponent at delta/2", "dimensionless", scale=PURE),
     "linearity_deviation": _var(
         "nonlinearity of the response",
         "max |r(delta) - r(delta/2)| / max |r(delta)| over the bonds both runs compared",
+        scale=PURE,
     ),
     "linear": _flagged(
         _var(
@@ -960,9 +1265,11 @@ _STABILITY_VARS = {
         "not_checked nonlinear linear",
     ),
     "kick_multiplier": _var(
-        "tail multiplier of the kick", f"response to the displacement kick; {_PER_FAILURE}"
+        "tail multiplier of the kick",
+        f"response to the displacement kick; {_PER_FAILURE}",
+        scale=PURE,
     ),
-    "kick_exponent": _var("tail exponent of the kick", "dimensionless"),
+    "kick_exponent": _var("tail exponent of the kick", "dimensionless", scale=PURE),
     "compared_failures": _var(
         "failures compared", "bonds the reference and the advance both broke", kind=_COUNT
     ),
@@ -1046,6 +1353,27 @@ _SIM_SCHEMA = {
             "steady_admissible": ("run", "root"),
             **_CURVE_VARS,
         },
+    },
+}
+_SIM_SCHEMA["run"] = {
+    "coords": {"failure": ("failure",), "site": ("site",)},
+    "variables": {
+        **{n: () for n in _RUN_VARS if n != "d"},
+        **{
+            n: ()
+            for n in (
+                "structural_temporal_d",
+                "lattice",
+                "start_speed",
+                "regime",
+                "opening",
+                "simulated_time",
+                "stop_reason",
+                "force_atlas_at_speed",
+            )
+        },
+        **{n: ("failure",) for n in ("fail_site", "fail_time", "fail_opening", "fail_ahead")},
+        **{n: ("site",) for n in ("displacement", "velocity", "intact")},
     },
 }
 _SIM_STAGE_VARS["stability"] = _STABILITY_VARS

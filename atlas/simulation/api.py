@@ -20,7 +20,6 @@ from atlas.simulation.stepper import SimulationResult, run_numpy, step_for_kerne
 
 __all__ = [
     "CRITERIA",
-    "bench_simulation",
     "check_lattice_speed",
     "lattice_profile",
     "make_kernel",
@@ -165,14 +164,15 @@ def simulate_chain(
 
 def simulator_lattice(lattice=None):
     """The lattice of a 1-D simulator recipe: None -> Slepyan's chain
-    ``atlas.lattices.chain.CHAIN``; an ``atlas.lattices.chain.Lattice`` of the chain family
-    chain(gamma, beta) as it is. The strip (or anything else) is refused: the 1-D simulator runs
+    ``atlas.lattices.chain.CHAIN``; a lattice of one component (the chain family chain(gamma,
+    beta)) as it is. Lattices of several components are refused: the 1-D simulator runs
     chains only (the strip has its own 2-D model, ``atlas.simulation.strip``)."""
-    from atlas.lattices.chain import CHAIN, Lattice
+    from atlas.lattices.base import Lattice
+    from atlas.lattices.chain import CHAIN
 
     if lattice is None:
         return CHAIN
-    if not isinstance(lattice, Lattice) or lattice.is_product or lattice.name != "chain":
+    if not isinstance(lattice, Lattice) or lattice.system.n != 1:
         raise ValueError(
             f"lattice={lattice!r}: the 1-D simulator runs chains only; valid: "
             "atlas.lattices.chain.chain(gamma, beta) (the strip: atlas.simulation.strip)"
@@ -181,32 +181,23 @@ def simulator_lattice(lattice=None):
 
 
 def check_lattice_speed(v, lattice) -> float:
-    """v for a simulator recipe on ``lattice``: 0 < v < c (ValueError naming v otherwise).
-    Slepyan's chain keeps the simulator's historical check, 0 < v <= 1 (its profile then
-    refuses v = 1 and anything below MIN_SPEED)."""
-    if lattice.is_slepyan:
-        check_range("v", v, 0.0, 1.0, lo_open=True)
-        return float(v)
+    """v for a simulator recipe on ``lattice``: 0 < v <= c (ValueError naming v otherwise; the
+    profile then refuses v = c and anything outside the lattice's supported range)."""
     try:
         x = float(v)
     except (TypeError, ValueError):
         x = float("nan")
-    if not (math.isfinite(x) and 0.0 < x < lattice.c):
+    if not (math.isfinite(x) and 0.0 < x <= lattice.c):
         raise ValueError(
-            f"v={v!r} out of range for {lattice.label}: valid (0, c = {lattice.c:g}) "
+            f"v={v!r} out of range for {lattice.label}: valid (0, c = {lattice.c:g}] "
             "(subsonic; units of sqrt(k/M))"
         )
     return x
 
 
 def lattice_profile(lattice):
-    """The Wiener-Hopf profile callable ``profile(v, eta, derivative=0)`` of ``lattice``
-    (``atlas.steady.profile`` itself for Slepyan's chain, so the default arrays stay
-    bit-identical)."""
+    """The Wiener-Hopf profile callable ``profile(v, eta, derivative=0)`` of ``lattice``."""
     from atlas.steady.profile import profile
-
-    if lattice.is_slepyan:
-        return profile
 
     def lattice_w(v, eta, derivative=0):
         return profile(v, eta, derivative=derivative, lattice=lattice)
@@ -231,13 +222,9 @@ def prescribed_tip_profile(
     lat = simulator_lattice(lattice)
     v = check_lattice_speed(v, lat)
     big = n_masses > 300  # small chains (benchmark scaling) need a shorter run and layer
-    extra = {}
-    if lat.is_slepyan:
-        T = (n_masses - (150 if big else 60) - n0) / v + n0
-    else:
-        t_arrival = n0 / lat.c  # the incident wave runs at c
-        T = (n_masses - (150 if big else 60) - n0) / v + t_arrival
-        extra = dict(gamma=lat.gamma, beta=lat.beta, prescribed_start=t_arrival)
+    t_arrival = n0 / lat.c  # the incident wave runs at c (n0 for Slepyan's chain, exactly)
+    T = (n_masses - (150 if big else 60) - n0) / v + t_arrival
+    extra = dict(gamma=lat.gamma, beta=lat.beta, prescribed_start=t_arrival)
     r = simulate_chain(
         1.0,
         load="incident_wave",
@@ -250,7 +237,7 @@ def prescribed_tip_profile(
         stop_margin=10,
         **extra,
     )
-    t_start = n0 if lat.is_slepyan else extra["prescribed_start"]
+    t_start = extra["prescribed_start"]
     eta = np.arange(n_masses) - n0 - v * (r.t_end - t_start)
     sel = np.abs(eta) <= half_width
     return eta[sel], r.u[sel] / r.opening[-1], r.mass_steps
@@ -308,115 +295,3 @@ def single_bond_failure_time(
         crit.commit(u, vel, 0, 1)
         n += 1
     return float("inf")
-
-
-def bench_simulation(
-    n_masses: int = 2000,
-    t_end: float = 150.0,
-    force: float = 3.0,
-    tau: float = 5.0,
-    D: float = 0.1,
-    dt: float = 0.01,
-    repeat: int = 2,
-    psi: Callable | None = None,
-    window: int | None = 256,
-    engines=("numpy",),
-    extra_cases: bool = False,
-) -> dict:
-    """Mass-steps per second per criterion and engine, and the incubation-time overheads.
-
-    Same chain, load (remote point force), step and duration for every criterion; best of
-    ``repeat`` runs. Returns mass_steps_per_s[criterion] (NumPy engine), it_over_brittle (wall
-    ratio of the ring-buffer IT to brittle; target <= 1.5), reintegrate_over_ring (window
-    re-integration against the ring buffer, whole run), reintegrate_over_ring_kernel (criterion
-    kernels only), tb_over_brittle and, if ``psi`` is given, pseudo_over_ring. With "numba" in
-    ``engines``: ``numba`` = {mass_steps_per_s, compile_s (first call, excluded), speedup over
-    NumPy, max_fail_time_diff against the NumPy run} per criterion. ``extra_cases`` adds the
-    generalised TB (p = 3) and the structural-temporal criterion (d = 1).
-    """
-    cases = {
-        "brittle": {},
-        "incubation": {"tau": tau},
-        "incubation_reintegrate": {"tau": tau},
-        "tuler_butcher": {"D": D},
-    }
-    if psi is not None:
-        cases["incubation_pseudo"] = {"tau": tau, "psi": psi}
-    if extra_cases:
-        cases["generalised_tuler_butcher"] = {"D": D, "p": 3.0}
-        cases["structural_temporal"] = {"tau": tau, "d": 1.0}
-    out = {
-        "mass_steps_per_s": {},
-        "wall_s": {},
-        "cpu_s": {},
-        "criterion_wall_s": {},
-        "settings": dict(
-            n_masses=n_masses, t_end=t_end, force=force, tau=tau, D=D, dt=dt, repeat=repeat
-        ),
-    }
-    common = dict(n_masses=n_masses, n0=60, dt=dt, t_end=t_end, left_layer=20, window=window)
-    reference = {}
-    if "numpy" in engines:
-        for name, kw in cases.items():
-            best = math.inf
-            for _ in range(repeat):
-                r = simulate_chain(force, criterion=name, **common, **kw)
-                if r.wall_time < best:
-                    best, ms = r.wall_time, r.mass_steps
-                    kern = r.settings["criterion_wall_s"]
-                    reference[name] = r
-            out["wall_s"][name] = best
-            out["cpu_s"][name] = reference[name].settings["cpu_s"]
-            out["criterion_wall_s"][name] = kern
-            out["mass_steps_per_s"][name] = ms / best
-        w = out["wall_s"]
-        out["it_over_brittle"] = w["incubation"] / w["brittle"]
-        out["reintegrate_over_ring"] = w["incubation_reintegrate"] / w["incubation"]
-        k = out["criterion_wall_s"]
-        out["reintegrate_over_ring_kernel"] = k["incubation_reintegrate"] / k["incubation"]
-        out["tb_over_brittle"] = w["tuler_butcher"] / w["brittle"]
-        if psi is not None:
-            out["pseudo_over_ring"] = w["incubation_pseudo"] / w["incubation"]
-    if "numba" in engines:
-        import time
-
-        from atlas.simulation.numba_kernels import compile_all
-
-        c0 = time.perf_counter()
-        compile_all()
-        out["numba_compile_s"] = time.perf_counter() - c0
-        nb = {}
-        for name, kw in cases.items():
-            best = math.inf
-            for _ in range(repeat):
-                r = simulate_chain(force, criterion=name, engine="numba", **common, **kw)
-                if r.wall_time < best:
-                    best, ms, rb = r.wall_time, r.mass_steps, r
-            cpu = rb.settings["cpu_s"]
-            entry = {
-                "mass_steps_per_s": ms / best,
-                "wall_s": best,
-                "n_failures": rb.fail_time.size,
-                # CPU time: on a loaded machine the wall time counts other processes too
-                "mass_steps_per_cpu_s": ms / cpu if cpu > 0 else math.nan,
-                "cpu_s": cpu,
-                # the masses actually stepped (the rest ahead of the precursor is skipped)
-                "active_fraction": rb.settings["active_mass_steps"] / ms,
-            }
-            ref = reference.get(name)
-            if ref is not None:
-                entry["speedup_over_numpy"] = out["wall_s"][name] / best
-                c_ref = out["cpu_s"][name]
-                entry["speedup_over_numpy_cpu"] = c_ref / cpu if cpu > 0 else math.nan
-                same = ref.fail_index.size == rb.fail_index.size and np.array_equal(
-                    ref.fail_index, rb.fail_index
-                )
-                entry["same_failures"] = bool(same)
-                entry["max_fail_time_diff"] = (
-                    float(np.max(np.abs(ref.fail_time - rb.fail_time)))
-                    if same and rb.fail_time.size
-                    else math.nan
-                )
-            nb[name] = entry
-        out["numba"] = nb
-    return out

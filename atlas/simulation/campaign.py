@@ -36,6 +36,9 @@ class CampaignConfig:
 
     title: str
     data: dict = field(default_factory=dict)
+    #: the runs' lattice (``atlas.lattices.base.Lattice``): make_cube stores its identity
+    #: (``atlas_lattice``) when given
+    lattice: object = None
 
     def to_json(self) -> str:
         return json.dumps(self.data, sort_keys=True, default=float)
@@ -126,8 +129,10 @@ def lattice_settings(lattice) -> dict:
         return {}
     from atlas.simulation.api import simulator_lattice
 
-    lat = simulator_lattice(lattice)
-    return {} if lat.is_slepyan else {"gamma": float(lat.gamma), "beta": float(lat.beta)}
+    mapping = simulator_lattice(lattice).to_mapping()
+    sim = {"gamma": float(mapping["gamma"]), "beta": float(mapping["beta"])}
+    # Slepyan's chain keeps the tasks of the historical runs (and their keys): no entries
+    return {} if sim == {"gamma": 0.0, "beta": 1.0} else sim
 
 
 def task_lattice(task: dict):
@@ -143,7 +148,9 @@ def task_lattice(task: dict):
 
 
 def run_task(task: dict) -> dict:
-    """Run one simulation task; returns the failure history and the run's bookkeeping."""
+    """Run one simulation task; returns the failure history and the run's bookkeeping (and,
+    when ``task["keep_final_state"]``, the displacements, velocities and bond states at the
+    end: ``u``, ``v``, ``intact``)."""
     from atlas.simulation.api import make_kernel, simulate_chain
 
     params = dict(task["params"])
@@ -171,7 +178,11 @@ def run_task(task: dict) -> dict:
         if not task.get("steady_past", True):
             past = None  # the former steady start: the kernels' constant past
     r = simulate_chain(task["force"], load=task["load"], kernel=kernel, past=past, **sim)
+    # the chain at t_end, for a task that asks (atlas simulate --output; the campaigns keep
+    # only the failure histories)
+    final = {"u": r.u, "v": r.v, "intact": r.intact} if task.get("keep_final_state") else {}
     return {
+        **final,
         "fail_index": r.fail_index,
         "fail_time": r.fail_time,
         "opening": r.opening,

@@ -57,12 +57,9 @@ def _samples(v: float, lattice=None):
 
 
 def _lattice_key(lattice):
-    """None for Slepyan's chain (so its samples and numbers are the historical ones), else the
-    validated chain(gamma, beta) (the strip is refused: the 1-D simulator runs chains only)."""
-    if lattice is None:
-        return None
-    lat = simulator_lattice(lattice)
-    return None if lat.is_slepyan else lat
+    """The validated one-component lattice (None: Slepyan's chain; the strip is refused: the
+    1-D simulator runs chains only)."""
+    return simulator_lattice(lattice)
 
 
 def family_of(criterion: str) -> str:
@@ -228,8 +225,6 @@ def point_force_left_state(force: float, v: float, lattice=None):
     """
     lat = simulator_lattice(lattice)
     F, v = float(force), float(v)
-    if lat.is_slepyan:
-        return -F * v / (1.0 + v), 0.0, 0.0
     c = lat.c
     strain_left = -F * v / (lat.c2 * (c + v))
     if lat.gamma == 0.0:

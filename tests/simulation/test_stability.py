@@ -139,17 +139,21 @@ def test_brittle_half_speed_is_stable_with_an_algebraic_tail():
 
 
 def test_states_just_above_the_bottom_of_the_range_are_unstable_with_period_two():
-    # brittle 0.28 (v_min 0.2741): the start's ~5e-4 error grows x3 per failure with
-    # alternating sign, the chain arrests after 4 failures (measured ratio 3.0 +- 0.3)
+    # brittle 0.28 (v_min 0.2741): the start's error grows x3 per failure with alternating
+    # sign, the chain arrests after a few failures (measured ratio 3.0 +- 0.3 at dt = 0.02,
+    # 4 failures; 3.2 +- 0.14 at dt = 0.01, 6 failures)
     m = _measure("brittle", {}, 0.28)
     assert not m["holds"] and m["label"] == "unstable"
     assert m["growth"]["period"] == 2.0
     assert 2.0 < m["growth"]["mu"] < 4.5
-    # IT tau = 1 at 0.245 (v_min 0.2444): weakly unstable, 1.0233 +- 0.0026 per failure with
-    # period 2 over the growth window; arrests after 156 failures at dt = 0.02
+    # IT tau = 1 at 0.245 (v_min 0.2444), at the map's dt = 0.01: weakly unstable, 1.0577 +-
+    # 0.0014 per failure with period 2 over the growth window, leaves after 184 failures. The
+    # seed is the start's discretisation error and the number moves with dt (1.023 +- 0.0025,
+    # 158 failures at dt = 0.02; at 0.005 it holds the 200 failures): a regression value of
+    # the map's setting, +-0.005 (~3 SE), not a converged growth rate
     m = _measure("incubation", {"tau": 1.0}, 0.245)
     assert not m["holds"] and m["label"] == "unstable"
-    assert m["growth"]["mu"] == pytest.approx(1.023, abs=0.008)
+    assert m["growth"]["mu"] == pytest.approx(1.058, abs=0.005)
     assert m["growth"]["period"] == pytest.approx(2.0, abs=0.01)
 
 
