@@ -102,12 +102,15 @@ QUICK_CONFIG = {
     "load": "remote_point_force",
     "n_failures": 200,
     "families": [],
-    # explicit states: an unstable one just above the brittle minimum 0.2741, stable ones
+    # explicit states: an unstable one just above the brittle minimum 0.2741, stable ones,
+    # and one marginal at dt = 0.01 and stable at dt/2 (the refinement: tail exponent 0.49 +-
+    # 0.08 at dt = 0.01, 1.11 +- 0.15 at 0.005)
     "states": [
         ("brittle", {}, 0.28),
         ("brittle", {}, 0.5),
         ("incubation", {"tau": 1.0}, 0.5),
         ("tuler_butcher", {"D": 0.1}, 0.3),
+        ("generalised_tuler_butcher", {"D": 0.05, "p": 1.0}, 0.49),
     ],
     "law_failures": 300,
     "law_states": [("brittle", {}, 0.7)],

@@ -65,23 +65,48 @@ def test_quick_map_labels_and_flags(quick):
             strict=True,
         )
     }
-    # measured (K = 200): brittle 0.28 (0.006 above the brittle minimum) arrests after 4
-    # failures, its start error growing x3.0 per failure with alternating sign; the others hold
-    # and decay with tail exponents 1.1-1.5
+    # measured (K = 200, dt = 0.01): brittle 0.28 (0.006 above the brittle minimum) arrests
+    # after 6 failures, its start error growing x3.2 +- 0.14 per failure with alternating
+    # sign; the others hold and decay with tail exponents 1.49-1.57 (+-0.12-0.15)
     assert label == {
         ("brittle", "", 0.28, "map"): "unstable",
         ("brittle", "", 0.5, "map"): "stable",
         ("incubation", "tau=1", 0.5, "map"): "stable",
         ("tuler_butcher", "D=0.1", 0.3, "map"): "stable",
+        ("generalised_tuler_butcher", "D=0.05,p=1", 0.49, "map"): "stable",
         ("brittle", "", 0.7, "law"): "stable",
     }
     low = ds.speed.values == 0.28
     assert ds.period.values[low] == 2.0 and 2.0 < float(ds.multiplier.values[low][0]) < 4.5
+    assert ds.holds.values[low] == 0 and ds.reference_failures.values[low] < 20
+    # the refinement: generalised TB (0.05, 1) at 0.49 is marginal at dt = 0.01 (tail exponent
+    # 0.49 +- 0.08, not > 0.5 + 3 SE) and stable at dt/2 (1.11 +- 0.15); the others are
+    # stable at the base step and keep it
+    gtb = ds.criterion.values == "generalised_tuler_butcher"
+    assert LABELS[int(ds.coarse_stability.values[gtb][0])] == "marginal"
+    assert float(ds.dt.values[gtb][0]) == 0.005
+    assert np.all(ds.dt.values[~gtb] == 0.01)
+    assert np.all(ds.coarse_stability.values[~gtb] == ds.stability.values[~gtb])
     law = ds.role.values == "law"  # K = 300: long enough to call the tail algebraic
     assert int(ds.law.values[law][0]) == 2
     assert 1.2 < float(ds.exponent.values[law][0]) < 1.7
     held = ds.holds.values == 1
     assert np.all(ds.reference_deviation.values[held] < 1e-4)
+    # the linearity check on every state that holds and has a delta/2 run: delta and delta/2
+    # give the same tail multiplier and exponent within 3 SE (measured: <= 0.2 SE apart) and
+    # responses within 5 % of the largest (measured 0.9-3.1 %)
+    checked = held & (ds.role.values == "map")
+    assert checked.sum() == 4 and np.all(ds.linear.values[checked] == 2)
+    for a, b, se in (
+        ("multiplier", "multiplier_half", "multiplier_error"),
+        ("exponent", "exponent_half", "exponent_error"),
+    ):
+        gap = np.abs(ds[a].values[checked] - ds[b].values[checked])
+        assert np.all(gap <= 3 * ds[se].values[checked]), (a, gap)
+    assert np.all(ds.linearity_deviation.values[checked] < 0.05)
+    # the kick is the second perturbation: the same tail multiplier within 3 SE
+    kick = np.abs(ds.kick_multiplier.values[checked] - ds.multiplier.values[checked])
+    assert np.all(kick <= 3 * ds.multiplier_error.values[checked])
     assert np.all(ds.regime_outcome.values == 0)  # no regime atlas given
     assert (base / "figures" / "stability_map.png").is_file()
 
@@ -184,7 +209,7 @@ def test_figure_over_admissibility_maps(quick):
     )
     fig = plot_stability_map(ds, adm)
     titles = [ax.get_title() for ax in fig.axes if ax.get_visible()]
-    assert titles == ["brittle", "incubation", "tuler butcher"]
+    assert titles[:3] == ["brittle", "incubation", "tuler butcher"] and len(titles) == 4
     labels = {t.get_text() for t in fig.legends[0].get_texts()}
     assert {"admissible and stable", "admissible but unstable", "not admissible"} <= labels
     # brittle: one stable and one unstable point; the law state (v = 0.7) is not drawn
