@@ -216,6 +216,8 @@ def measure_refined(rows, config, store, *, executor=None) -> None:
         r["dt"] = 0.5 * r["dt"]
         r["tasks"] = _tasks(r, config, lattice)
     if again:
+        n_runs = sum(len(r["tasks"]) for r in again)
+        print(f"stability: {len(again)} states not stable at dt, again at dt/2 ({n_runs} runs)")
         run_states(again, store, executor=executor)
     for r in again:
         r["measured"] = st.measure_state(r["runs"], r["v"], n_failures=r["n_failures"])
@@ -347,7 +349,10 @@ def run_stability(config=None, *, executor=None, store=None, regimes_ds=None):
     from atlas.cubes.io import make_cube
 
     config = QUICK_CONFIG if config is None else config
+    t0 = time.perf_counter()
     rows = states(config)
+    n_runs = sum(len(r["tasks"]) for r in rows)
+    print(f"stability: {len(rows)} states, {n_runs} runs ({time.perf_counter() - t0:.0f} s)")
     measure_refined(rows, config, store, executor=executor)
     # the regime atlas runs Slepyan's chain only
     outcomes = regime_outcomes(rows, regimes_ds if config.get("lattice") is None else None)
