@@ -263,7 +263,6 @@ def build_tasks(config, tabulated):
     speed by construction), else at the highest admissible steady speed at that force."""
     v = np.asarray(config["curve_v"], dtype=float)
     tasks, meta = [], []
-    tables = {}
     for (c, _), ((ratio, adm), params) in tabulated.items():
         for load in config["loads"]:
             F = _force(ratio, v, load)
@@ -291,18 +290,13 @@ def build_tasks(config, tabulated):
                         "start": start,
                         "v_start": vs,
                         "sim": dict(config["sim"]),
+                        # the pseudo-instantaneous scheme tabulates the atlas's Psi itself
                         "psi_table": None,
                     }
                     if start == "steady" and config.get("start_state"):
                         task["start_state"] = config["start_state"]
                     if start == "steady" and config.get("steady_chain_failures"):
                         task.update(_steady_chain(task, config))
-                    if c == "incubation_pseudo":  # not in the default set; kept general
-                        from atlas import psi
-                        from atlas.simulation.kernels import psi_table
-
-                        tables.setdefault(params["tau"], psi_table(psi, params["tau"]))
-                        task["psi_table"] = tables[params["tau"]]
                     tasks.append(task)
                     meta.append((roots, float(target)))
     return tasks, meta
@@ -513,6 +507,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     out = Path(args.out)
     store = Path(args.store) if args.store else out.parent / f"{out.stem}_runs"
+    store = store.absolute()  # the workers write the runs there, maybe from another host
     if not (args.resume or args.partial) and store.exists():
         shutil.rmtree(store)
     t0 = time.perf_counter()

@@ -14,8 +14,9 @@ time and throughput aside).
 Units: k = M = 1, spacing 1, v_c = 1; forces F/(k u_s) (incident_wave: the strain amplitude
 a/u_s, reported as force = k a); tau, D in 1/v_c; d in lattice spacings.
 
-The lattice is the runs' own: ``config["sim"]`` may give ``gamma`` and ``beta`` (the simulated
-chain(gamma, beta); default 0 and 1, Slepyan's chain). The force curves, the atlas forces at
+The lattice is the runs' own: ``config["lattice"]`` may give a lattice mapping
+(``Lattice.to_mapping()``, e.g. ``chain(gamma, beta)``; default Slepyan's chain), which the
+simulator runs through its time-domain model. The force curves, the atlas forces at
 target speeds, the steady speeds at a force, the steady starts (``campaign.run_task``) and the
 rows' atlas forces then use that lattice's profile and force relation (``Lattice.force_ratio``)
 and its speed range 0 < v < c (``curve_v`` and target speeds are absolute speeds, below c).
@@ -35,6 +36,7 @@ import numpy as np
 import xarray as xr
 
 import atlas
+from atlas.criteria.registry import get_criterion
 from atlas.simulation.campaign import (
     CampaignConfig,
     build_verify_tasks,
@@ -43,7 +45,7 @@ from atlas.simulation.campaign import (
     run_all,
 )
 from atlas.simulation.observables import crack_observables
-from atlas.simulation.steady_state import family_of, force_curve
+from atlas.simulation.steady_state import force_curve
 
 # Quick configuration: part of the test suite. Chains of 400 masses, dt = 0.02; measured speed
 # errors against the atlas < 5e-4 for v <= 0.76 (tests/simulation/test_simulate.py).
@@ -121,7 +123,7 @@ _NEW_CRITERIA = [
 
 
 def _pname(criterion):
-    return "D" if "tuler_butcher" in criterion else "tau"
+    return get_criterion(criterion).parameter_names[0]
 
 
 # Full configuration (``make verify``): every criterion with a kernel and every load case,
@@ -237,8 +239,7 @@ def _row(task, result):
         vp = adm[0] if adm else float("nan")
     fa = fp = float("nan")
     if np.isfinite(v) and 0 < v < c_wave and (lat is None or lat.c * 0.02 <= v):
-        fam = family_of(c)
-        fa = float(force_curve(fam, params, load, v, lattice=lat)[0][0])
+        fa = float(force_curve(c, params, load, v, lattice=lat)[0][0])
         ratio = float(np.asarray(atlas.force_ratio(v, load=load, lattice=lat)).ravel()[0]) / fa
         fp = (
             float(np.asarray(atlas.force_ratio(v, load="paper_eq5", lattice=lat)).ravel()[0])
@@ -309,7 +310,7 @@ def _cost_order(tasks) -> list[int]:
 
     def cost(t):
         v = t["v_start"] if np.isfinite(t["v_start"]) and t["v_start"] > 0 else 0.05
-        w = 4.0 if t["criterion"] == "structural_temporal" else 1.0
+        w = get_criterion(t["criterion"]).kernel_cost
         return -w / max(v, 0.05)
 
     return sorted(range(len(tasks)), key=lambda j: (cost(tasks[j]), j))
@@ -347,7 +348,12 @@ def _to_dataset(rows, config, tasks, curves, *, wall, stages=None) -> xr.Dataset
     cases = [{k: v for k, v in c.items()} for c in config["cases"]]
     cfg = CampaignConfig(
         "Admissibility Atlas: time-domain verification of the steady-state atlas",
-        {"cases": cases, "sim": config["sim"], "curve_v": list(cv)},
+        {
+            "cases": cases,
+            "sim": config["sim"],
+            "curve_v": list(cv),
+            **({"lattice": config["lattice"]} if config.get("lattice") else {}),
+        },
     )
     numerics = {f"sim_{k}": (v if v is not None else "None") for k, v in config["sim"].items()}
     numerics["engine"] = "numba (atlas.simulation.numba_kernels)"

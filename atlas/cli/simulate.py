@@ -1,9 +1,14 @@
-"""``atlas simulate``: one time-domain run of the chain from the command line.
+"""``atlas simulate``: one time-domain run of a lattice from the command line.
 
     atlas simulate --criterion incubation --tau 1 --force 3 [--load remote_point_force]
     atlas simulate --criterion tuler_butcher --D 0.1 --speed 0.5 --start steady
-    atlas simulate ... [--gamma G --beta B] [--n-masses N --t-end T --dt DT ...]
+    atlas simulate ... [--lattice "chain(gamma=0.1, beta=2)" | --lattice "strip(rows=3)" |
+                   --config FILE|NAME] [--n-masses N --t-end T --dt DT ...]
                    [--json] [--output run.nc]
+
+The lattice is any lattice of the registry, written as its label (``name(parameter=value,
+...)``, a bare name for its defaults) or taken from the ``[lattice]`` table of a configuration
+(``--config``); the simulator runs its time-domain model (default: Slepyan's chain).
 
 A thin command over the simulator's public entry points: the run is
 ``atlas.simulation.campaign.run_task`` (the task the verify and regime campaigns run: the
@@ -15,7 +20,8 @@ with ``--output`` writes the run (stage "run" of ``atlas.cubes.schema``: failure
 state, observables) through ``atlas.cubes.io.write_cube``, atomically (``.zarr``: a Zarr store).
 
 Bad input (an unknown criterion or parameter, a value out of range, a speed at or above the
-lattice's c, ``--start steady`` without ``--speed``) is one line ``atlas: error: ...``, exit 2,
+lattice's supported speeds, ``--start steady`` without ``--speed``, an unknown lattice or
+parameter) is one line ``atlas: error: ...``, exit 2,
 and nothing is written. Units: k = M = spacing = v_c = 1; forces F/(k u_s) (incident_wave: the
 strain amplitude a/u_s); tau, D and times in spacing/v_c; d in lattice spacings.
 """
@@ -89,8 +95,21 @@ def add_simulate_parser(sub, formatter_class=argparse.HelpFormatter) -> argparse
         default="rest",
         help="start from rest, or from the Wiener-Hopf steady state at --speed (with its past)",
     )
-    s.add_argument("--gamma", type=float, default=0.0, help="lattice: next-nearest stiffness")
-    s.add_argument("--beta", type=float, default=1.0, help="lattice: substrate stiffness")
+    where = s.add_mutually_exclusive_group()
+    where.add_argument(
+        "--lattice",
+        default=None,
+        metavar="SPEC",
+        help='the lattice, as its label: "chain(gamma=0.1, beta=2)", "strip(rows=3)", a bare '
+        "name for its defaults, or a plug-in 'file.py:Class(...)' (default: Slepyan's chain)",
+    )
+    where.add_argument(
+        "--config",
+        default=None,
+        metavar="FILE|NAME",
+        help="take the lattice from this configuration's [lattice] table (a TOML file or an "
+        "embedded configuration)",
+    )
     for name, (kind, default, text) in CHAIN_OPTIONS.items():
         s.add_argument(f"--{name.replace('_', '-')}", type=kind, default=default, help=text)
     s.add_argument(
@@ -110,21 +129,63 @@ def add_simulate_parser(sub, formatter_class=argparse.HelpFormatter) -> argparse
     return s
 
 
-def _lattice(args):
-    from atlas.lattices.chain import chain
+def parse_lattice_spec(spec: str) -> dict:
+    """The lattice mapping of ``name`` or ``name(parameter=value, ...)`` (a lattice's label):
+    ValueError naming --lattice for anything else."""
+    import ast
 
-    return chain(args.gamma, args.beta)
+    text = spec.strip()
+    name, _, rest = text.partition("(")
+    name = name.strip()
+    mapping: dict = {"name": name}
+    if rest:
+        if not rest.endswith(")"):
+            raise ValueError(f"--lattice {spec!r}: expected name(parameter=value, ...)")
+        for item in filter(None, (x.strip() for x in rest[:-1].split(","))):
+            key, eq, val = item.partition("=")
+            try:
+                value = ast.literal_eval(val.strip()) if eq else None
+            except (ValueError, SyntaxError):
+                value = None
+            if (
+                not key.strip().isidentifier()
+                or isinstance(value, bool)
+                or not isinstance(value, (int, float))
+            ):
+                raise ValueError(
+                    f"--lattice {spec!r}: {item!r} is not parameter=number "
+                    "(e.g. chain(gamma=0.1, beta=2))"
+                )
+            mapping[key.strip()] = value
+    return mapping
+
+
+def _lattice(args):
+    """The run's lattice: --lattice, the [lattice] table of --config, or Slepyan's chain."""
+    from atlas.lattices.chain import CHAIN
+    from atlas.lattices.registry import lattice_from_mapping
+
+    if getattr(args, "config", None) is not None:
+        from atlas.pipeline import runner
+
+        return runner.load(args.config).lattice
+    if getattr(args, "lattice", None) is None:
+        return CHAIN
+    try:
+        return lattice_from_mapping(parse_lattice_spec(args.lattice))
+    except ValueError as exc:
+        text = f"--lattice: {exc}".replace("--lattice: --lattice", "--lattice")
+        raise ValueError(text.replace("--lattice: lattice: ", "--lattice: ")) from None
 
 
 def _params(args, crit_name: str) -> dict[str, float]:
     """The criterion parameters given on the command line, checked against the criterion's
     own declaration (the simulated IT schemes take incubation's)."""
     from atlas.criteria.registry import get_criterion
-    from atlas.simulation.steady_state import family_of
 
     given = {k: getattr(args, k) for k in CRITERION_PARAMETERS if getattr(args, k) is not None}
     try:
-        crit = get_criterion(family_of(crit_name))
+        crit = get_criterion(crit_name).steady_criterion
     except ValueError:
         return given  # not a registered criterion: kernel_for says what is valid
     grid = crit.validate_grid({k: [x] for k, x in given.items()}) if crit.parameters else {}
@@ -136,22 +197,29 @@ def _params(args, crit_name: str) -> dict[str, float]:
 
 
 def _checked_speed(v, lattice) -> float:
-    """The target speed: MIN_SPEED <= v < c (the lattice's long-wave speed)."""
-    from atlas.core.validation import MIN_SPEED
+    """The target speed: one the lattice has a steady state at (``Lattice.check_speed``: its
+    supported range, its bands)."""
+    return lattice.check_speed(v, "--speed")
 
-    if not (math.isfinite(v) and MIN_SPEED <= v < lattice.c):
+
+def _check_steady_start(lattice) -> None:
+    """The steady starts' recipes are the chain family's (``simulator_lattice``)."""
+    from atlas.simulation.api import simulator_lattice
+
+    try:
+        simulator_lattice(lattice)
+    except ValueError:
         raise ValueError(
-            f"--speed {v:g} is out of range: valid {MIN_SPEED:g} <= v < c = {lattice.c:g} for "
-            f"{lattice.label} (units of v_c)"
-        )
-    return float(v)
+            f"--start steady: the steady starts are the chain family's (one row on a "
+            f"substrate); {lattice.label} runs from rest (--start rest)"
+        ) from None
 
 
 def _atlas_force(criterion: str, params: dict, load: str, v: float, lattice) -> float:
     """The atlas force F/(k u_s) of the steady state at v (NaN where there is none)."""
-    from atlas.simulation.steady_state import family_of, force_curve
+    from atlas.simulation.steady_state import force_curve
 
-    F, _ = force_curve(family_of(criterion), params, load, float(v), lattice=lattice)
+    F, _ = force_curve(criterion, params, load, float(v), lattice=lattice)
     return float(F[0])
 
 
@@ -173,16 +241,18 @@ def build_task(args) -> dict:
                 "(its strength ratio is not positive); give --force instead"
             )
         if args.start == "steady":
+            _check_steady_start(lattice)
             v_start = v
     else:
         force = args.force
         if args.start == "steady":
             raise ValueError("--start steady needs --speed (the speed of the initial steady state)")
     sim = {k: getattr(args, k) for k in CHAIN_OPTIONS if getattr(args, k) is not None}
-    sim.update(engine=args.engine, gamma=lattice.gamma, beta=lattice.beta)
-    # the settings' own validation (force, chain, step, stopping) before anything runs
-    SimulationSettings(force=force, load=args.load, **sim)
+    sim.update(engine=args.engine)
+    # the settings' own validation (force, lattice, step, stopping) before anything runs
+    SimulationSettings(force=force, load=args.load, lattice=lattice, **sim)
     task = {
+        "lattice": lattice.to_mapping(),
         "criterion": args.criterion,
         "params": params,
         "load": args.load,
@@ -191,19 +261,33 @@ def build_task(args) -> dict:
         "v_start": v_start,
         "sim": sim,
     }
-    if args.criterion == "incubation_pseudo":
-        import atlas as api  # the flat API's psi (lazy: the simulator's table only)
-        from atlas.simulation.kernels import psi_table
+    if "psi" in _kernel_options(args.criterion):
+        # the pseudo-instantaneous scheme's table of the atlas's Psi(v, tau) on the run's lattice
+        from functools import partial
+
+        from atlas.criteria.incubation import psi
+        from atlas.criteria.incubation_pseudo import psi_table
 
         if "tau" not in params:
-            raise ValueError("criterion 'incubation_pseudo': missing parameter 'tau'")
-        task["psi_table"] = psi_table(api.psi, params["tau"])
+            raise ValueError(f"criterion {args.criterion!r}: missing parameter 'tau'")
+        task["psi_table"] = psi_table(partial(psi, lattice=lattice), params["tau"])
     return task
+
+
+def _kernel_options(criterion: str) -> tuple[str, ...]:
+    """The simulator options the criterion's kernel takes (none for an unknown criterion:
+    ``kernel_for`` names what is valid)."""
+    from atlas.criteria.registry import get_criterion
+
+    try:
+        return tuple(get_criterion(criterion).kernel_options)
+    except ValueError:
+        return ()
 
 
 def observe(task: dict, result: dict) -> dict:
     """The run's observables (units as the module docstring says)."""
-    from atlas.lattices.chain import chain
+    from atlas.simulation.campaign import task_lattice
     from atlas.simulation.observables import crack_observables
 
     obs = crack_observables(
@@ -213,10 +297,10 @@ def observe(task: dict, result: dict) -> dict:
         ahead=result["ahead"],
         opening=result["opening"],
     )
-    lattice = chain(task["sim"]["gamma"], task["sim"]["beta"])
+    lattice = task_lattice(task)
     speed = float(obs["speed"])
     at_speed = math.nan
-    if math.isfinite(speed) and 0.0 < speed < lattice.c:
+    if math.isfinite(speed) and lattice.speed_problem(speed) is None:
         try:
             at_speed = _atlas_force(task["criterion"], task["params"], task["load"], speed, lattice)
         except ValueError:  # below the solver's lowest speed, say: no atlas state to compare
@@ -290,16 +374,17 @@ def run_dataset(task: dict, result: dict, obs: dict):
         "fail_time": result["fail_time"],
         "fail_opening": result["opening"],
         "fail_ahead": np.asarray(result["ahead"], dtype=bool),
-        "displacement": result["u"],
-        "velocity": result["v"],
+        # one row of masses per row of the lattice's time-domain model (a chain: one)
+        "displacement": np.atleast_2d(result["u"]),
+        "velocity": np.atleast_2d(result["v"]),
         "intact": np.asarray(result["intact"], dtype=bool),
     }
     record = {k: task[k] for k in ("criterion", "params", "load", "force", "start", "sim")}
     record["v_start"] = task["v_start"]
-    sim = task["sim"]
-    record["lattice"] = {"name": "chain", "gamma": sim["gamma"], "beta": sim["beta"]}
+    record["lattice"] = dict(task["lattice"])
     config = CampaignConfig(f"simulation: {_text(obs).splitlines()[0]}", record)
-    coords = {"failure": np.arange(n), "site": np.arange(np.asarray(result["u"]).size)}
+    rows, sites = np.atleast_2d(result["u"]).shape
+    coords = {"failure": np.arange(n), "row": np.arange(rows), "site": np.arange(sites)}
     return make_cube("run", coords, variables, config=config, detail="atlas simulate")
 
 

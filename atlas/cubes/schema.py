@@ -448,12 +448,11 @@ def _extra_scale(extra) -> str:
 
 
 def has_link_functional(crit) -> bool:
-    """Whether the criterion's cube carries ``link_strength_needed``: it overrides
-    ``Criterion.link_demand`` or is a built-in of ``atlas.links.strength.LINK_DEMANDS``."""
+    """Whether the criterion's cube carries ``link_strength_needed``: it defines its
+    horizontal-link functional (overrides ``Criterion.link_demand``)."""
     from atlas.criteria.base import Criterion
-    from atlas.links.strength import LINK_DEMANDS
 
-    return type(crit).link_demand is not Criterion.link_demand or crit.name in LINK_DEMANDS
+    return type(crit).link_demand is not Criterion.link_demand
 
 
 def star_parameter(crit) -> str | None:
@@ -1035,9 +1034,16 @@ _SIM_STAGE_VARS = {
     },
 }
 # "run": one simulation (``atlas simulate --output``): its failure history along ``failure``,
-# the chain's final state along ``site``, the observables as scalars
+# the lattice's final state along ``row`` (the rows of masses of its time-domain model: one for
+# a chain) and ``site``, the observables as scalars
 _SIM_STAGE_VARS["run"] = {
     "failure": _var("failure index", "index of a bond failure, in order of time", kind=_COUNT),
+    "row": _var(
+        "row of masses",
+        "index of a row of masses of the lattice's time-domain model (0 for a chain; the "
+        "strip's rows from the bonded one)",
+        kind=_COUNT,
+    ),
     "site": _var(
         "mass index",
         "position of a mass along the chain in lattice spacings (mass i at x = i); the "
@@ -1075,11 +1081,13 @@ _SIM_STAGE_VARS["run"] = {
         flag_meanings="at_the_tip ahead_of_the_tip",
     ),
     "displacement": _var(
-        "displacement at the end of the run", "u_i/u_s of every mass at t_end", scale="u_s"
+        "displacement at the end of the run",
+        "u_(r,i)/u_s of every mass (row r, site i) at t_end",
+        scale="u_s",
     ),
     "velocity": _var(
         "velocity at the end of the run",
-        "du_i/dt of every mass at t_end, units of u_s v_c/spacing",
+        "du_(r,i)/dt of every mass (row r, site i) at t_end, units of u_s v_c/spacing",
         scale="u_s v_c / spacing",
     ),
     "intact": _var(
@@ -1356,7 +1364,7 @@ _SIM_SCHEMA = {
     },
 }
 _SIM_SCHEMA["run"] = {
-    "coords": {"failure": ("failure",), "site": ("site",)},
+    "coords": {"failure": ("failure",), "row": ("row",), "site": ("site",)},
     "variables": {
         **{n: () for n in _RUN_VARS if n != "d"},
         **{
@@ -1373,7 +1381,8 @@ _SIM_SCHEMA["run"] = {
             )
         },
         **{n: ("failure",) for n in ("fail_site", "fail_time", "fail_opening", "fail_ahead")},
-        **{n: ("site",) for n in ("displacement", "velocity", "intact")},
+        **{n: ("row", "site") for n in ("displacement", "velocity")},
+        "intact": ("site",),
     },
 }
 _SIM_STAGE_VARS["stability"] = _STABILITY_VARS

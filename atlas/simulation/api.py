@@ -1,7 +1,8 @@
 """``simulate_chain`` and the small recipes built on it (one function each).
 
 ``simulate_chain(force, criterion=..., **options)`` builds the validated settings
-(``SimulationSettings``) and the criterion kernel (``kernel_for``), then runs the NumPy reference
+(``SimulationSettings``) and the criterion's kernel (``kernel_for``: the criterion's own
+``kernel(**params)`` hook, ``atlas.criteria.kernels`` the protocol), then runs the NumPy reference
 engine or the compiled one (``engine="numba"``; ``"auto"``: compiled where the kernel has a
 compiled form and the run needs nothing the compiled engine lacks: prescribed tip, snapshots).
 """
@@ -10,55 +11,69 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import fields
 
 import numpy as np
 
 from atlas.simulation.events import first_root
-from atlas.simulation.kernels import kernel_for
 from atlas.simulation.settings import SimulationSettings, check_range
 from atlas.simulation.stepper import SimulationResult, run_numpy, step_for_kernel
 
 __all__ = [
-    "CRITERIA",
     "check_lattice_speed",
+    "kernel_for",
     "lattice_profile",
     "make_kernel",
     "prescribed_tip_profile",
     "run",
     "simulate_chain",
+    "simulated_criteria",
     "simulator_lattice",
     "single_bond_failure_time",
 ]
 
-#: criteria with a built-in kernel (any registered criterion whose kernel() is not None works)
-CRITERIA = (
-    "brittle",
-    "incubation",
-    "incubation_reintegrate",
-    "incubation_pseudo",
-    "tuler_butcher",
-    "generalised_tuler_butcher",
-    "structural_temporal",
-)
+
+#: the options of ``simulate_chain`` beyond its own keywords: the fields of SimulationSettings
+SETTING_NAMES = frozenset(f.name for f in fields(SimulationSettings)) - {"force", "load", "engine"}
+
+
+def simulated_criteria() -> tuple[str, ...]:
+    """The registered criteria that provide a simulator kernel (``Criterion.kernel``)."""
+    from atlas.criteria.base import Criterion
+    from atlas.criteria.registry import get_criterion, registered
+
+    return tuple(n for n in registered() if type(get_criterion(n)).kernel is not Criterion.kernel)
+
+
+def kernel_for(criterion, **params):
+    """The simulator kernel of ``criterion`` (a registered name, ``module:attribute``,
+    ``file.py:attribute`` or a ``Criterion``) at ``params``: its ``kernel(**params)`` hook.
+
+    Parameters that are None are dropped. Unknown criterion or parameters, or a criterion
+    without a kernel: a ValueError naming it.
+    """
+    from atlas.criteria.registry import get_criterion
+
+    params = {k: v for k, v in params.items() if v is not None}
+    crit = get_criterion(criterion)
+    own = crit.kernel(**params)
+    if own is None:
+        raise ValueError(
+            f"criterion={crit.name!r} provides no simulator kernel (kernel() returned None); "
+            f"criteria with kernels: {list(simulated_criteria())}"
+        )
+    for attr in ("name", "build"):
+        if not hasattr(own, attr):
+            raise ValueError(f"criterion {crit.name!r}: its kernel() lacks {attr!r}")
+    return own
 
 
 def make_kernel(
-    criterion="brittle",
-    *,
-    tau=None,
-    D=None,
-    p=None,
-    d=None,
-    psi=None,
-    pseudo_span=1,
-    prescribed=False,
+    criterion="brittle", *, tau=None, D=None, p=None, d=None, psi=None, pseudo_span=None
 ):
-    """The kernel spec of a criterion from the simulator's keyword arguments."""
-    if isinstance(criterion, str) and criterion == "incubation_pseudo":
-        if psi is None and prescribed:
-            psi = (np.array([0.5, 0.6]), np.array([1.0, 1.0]))  # unused: the tip is prescribed
-        return kernel_for(criterion, tau=tau, psi=psi, span=pseudo_span)
-    return kernel_for(criterion, tau=tau, D=D, p=p, d=d)
+    """The kernel spec of a criterion from the simulator's keyword arguments (None: not given;
+    ``psi`` and ``pseudo_span`` are options of the pseudo-instantaneous IT scheme)."""
+    return kernel_for(criterion, tau=tau, D=D, p=p, d=d, psi=psi, pseudo_span=pseudo_span)
 
 
 def run(settings: SimulationSettings, kernel, past=None) -> SimulationResult:
@@ -68,7 +83,7 @@ def run(settings: SimulationSettings, kernel, past=None) -> SimulationResult:
     if dt != settings.dt:
         settings = settings.with_dt(dt)
     engine = settings.engine
-    compiled = getattr(kernel, "compiled", None)
+    compiled = getattr(kernel, "compiled_state", None)
     numpy_only = settings.prescribed_speed is not None or bool(settings.snapshot_times)
     if engine == "auto":
         engine = "numba" if compiled is not None and not numpy_only else "numpy"
@@ -98,7 +113,7 @@ def simulate_chain(
     p: float | None = None,
     d: float | None = None,
     psi: Callable | None = None,
-    pseudo_span: int = 1,
+    pseudo_span: int | None = None,
     kernel=None,
     engine: str = "numpy",
     past: Callable | None = None,
@@ -112,17 +127,19 @@ def simulate_chain(
         F/(k u_s) for ``remote_point_force`` and ``far_field_tension``; the strain amplitude
         a/u_s of the incident step wave for ``incident_wave`` (reported as force = k a).
     criterion : str or Criterion
-        A name with a built-in kernel (``CRITERIA``) or any registered criterion whose
-        ``kernel(**params)`` returns a kernel spec (``atlas.simulation.kernels``).
+        Any criterion whose ``kernel(**params)`` returns a kernel spec (``atlas.criteria.kernels``;
+        ``simulated_criteria()`` lists the registered ones), named as for ``get_criterion``.
     tau, D, p, d : float
         Criterion parameters: incubation time tau (incubation*, structural_temporal), damage
         threshold D and exponent p (tuler_butcher, generalised_tuler_butcher), structural length
         d (structural_temporal). Times in 1/v_c, d in lattice spacings. For the ring-buffer
         criteria dt is reduced to tau/ceil(tau/dt).
     psi : callable or (v_grid, psi_values)
-        incubation_pseudo: ``psi(v, tau)`` (e.g. ``atlas.psi``) or a table from ``psi_table``.
+        incubation_pseudo: ``psi(v, tau)`` or a table from ``psi_table`` (default: the atlas's
+        Psi of Slepyan's chain, ``atlas.psi``, tabulated once per tau and process).
     pseudo_span : int
-        incubation_pseudo: speed estimate over this many failure intervals (paper: 1).
+        incubation_pseudo: the crack-speed estimate over this many failure intervals (default
+        1, the paper's).
     kernel : kernel spec, optional
         Use this kernel instead of looking one up from ``criterion``.
     engine : {"numpy", "numba", "auto"}
@@ -137,8 +154,9 @@ def simulate_chain(
         (n_masses, n0, load_site, dt in (0, 0.1], t_end, max_failures, stop_margin,
         left_layer[_strength], right_layer[_strength], initial ("rest" | "static"),
         initial_displacement, initial_velocity, tension_end ("matched" | "free"),
-        prescribed_speed, prescribed_start, window, snapshot_times, gamma (next-nearest
-        neighbour stiffness, default 0), beta (substrate stiffness, default 1), early_stop
+        prescribed_speed, prescribed_start, window, snapshot_times, lattice (any lattice with
+        ``time_domain_model()``, e.g. ``atlas.chain(gamma, beta)`` or ``atlas.strip(N)``, or an
+        ``atlas.lattices.time_domain.TimeDomainModel``; default Slepyan's chain), early_stop
         (default False; True ends a run once it has settled or arrested,
         ``atlas.simulation.stopping``) with settle_tol (1e-4), settle_min_failures (80) and
         arrest_quiet (100)). ``settings["stop_reason"]`` says why a run ended.
@@ -147,37 +165,53 @@ def simulate_chain(
     -------
     SimulationResult
     """
+    unknown = sorted(set(options) - SETTING_NAMES)
+    if unknown:
+        raise ValueError(
+            f"unknown option {unknown[0]!r}: valid {sorted(SETTING_NAMES)} (a lattice's "
+            "parameters go with it: lattice=atlas.chain(gamma, beta))"
+        )
     settings = SimulationSettings(force=force, load=load, engine=engine, **options)
     if kernel is None:
-        kernel = make_kernel(
-            criterion,
-            tau=tau,
-            D=D,
-            p=p,
-            d=d,
-            psi=psi,
-            pseudo_span=pseudo_span,
-            prescribed=settings.prescribed_speed is not None,
-        )
+        kernel = make_kernel(criterion, tau=tau, D=D, p=p, d=d, psi=psi, pseudo_span=pseudo_span)
     return run(settings, kernel, past)
 
 
 def simulator_lattice(lattice=None):
-    """The lattice of a 1-D simulator recipe: None -> Slepyan's chain
-    ``atlas.lattices.chain.CHAIN``; a lattice of one component (the chain family chain(gamma,
-    beta)) as it is. Lattices of several components are refused: the 1-D simulator runs
-    chains only (the strip has its own 2-D model, ``atlas.simulation.strip``)."""
-    from atlas.lattices.base import Lattice
+    """The lattice of a steady-start recipe (``steady_initial_state``, ``steady_past``,
+    ``prescribed_tip_profile``, ``point_force_left_state``): None -> Slepyan's chain
+    ``atlas.lattices.chain.CHAIN``; a lattice of the chain family as it is: its time-domain
+    model is one row of unit masses with springs of stiffness 1 at offset 1 and gamma at offset
+    2, bonded to the substrate (``chain_gamma``). The recipes' formulas are the chain's (the
+    point load's static correction, the Wiener-Hopf profile of one row); any lattice runs in
+    ``simulate_chain`` itself, through its time-domain model."""
     from atlas.lattices.chain import CHAIN
 
     if lattice is None:
         return CHAIN
-    if not isinstance(lattice, Lattice) or lattice.system.n != 1:
-        raise ValueError(
-            f"lattice={lattice!r}: the 1-D simulator runs chains only; valid: "
-            "atlas.lattices.chain.chain(gamma, beta) (the strip: atlas.simulation.strip)"
-        )
+    chain_gamma(lattice)
     return lattice
+
+
+def chain_gamma(lattice) -> float:
+    """gamma of a lattice of the chain family, read from its time-domain model (module
+    ``atlas.lattices.time_domain``); ValueError naming the lattice for any other."""
+    make = getattr(lattice, "time_domain_model", None)
+    model = make() if callable(make) and hasattr(lattice, "c") else None
+    springs = dict(model.springs[0]) if model is not None and model.rows == 1 else {}
+    if (
+        model is None
+        or model.rows != 1
+        or model.masses != (1.0,)
+        or model.bond[1] is not None
+        or springs.get(1) != 1.0
+        or not set(springs) <= {1, 2}
+    ):
+        raise ValueError(
+            f"lattice={lattice!r}: the steady-start recipes take the chain family only (one row "
+            "on a substrate); valid: atlas.lattices.chain.chain(gamma, beta)"
+        )
+    return float(springs.get(2, 0.0))
 
 
 def check_lattice_speed(v, lattice) -> float:
@@ -224,7 +258,6 @@ def prescribed_tip_profile(
     big = n_masses > 300  # small chains (benchmark scaling) need a shorter run and layer
     t_arrival = n0 / lat.c  # the incident wave runs at c (n0 for Slepyan's chain, exactly)
     T = (n_masses - (150 if big else 60) - n0) / v + t_arrival
-    extra = dict(gamma=lat.gamma, beta=lat.beta, prescribed_start=t_arrival)
     r = simulate_chain(
         1.0,
         load="incident_wave",
@@ -235,10 +268,10 @@ def prescribed_tip_profile(
         prescribed_speed=v,
         left_layer=30 if big else 15,
         stop_margin=10,
-        **extra,
+        lattice=lat,
+        prescribed_start=t_arrival,
     )
-    t_start = extra["prescribed_start"]
-    eta = np.arange(n_masses) - n0 - v * (r.t_end - t_start)
+    eta = np.arange(n_masses) - n0 - v * (r.t_end - t_arrival)
     sel = np.abs(eta) <= half_width
     return eta[sel], r.u[sel] / r.opening[-1], r.mass_steps
 
@@ -255,7 +288,9 @@ def single_bond_failure_time(
 ) -> float:
     """Failure time of one bond with the prescribed ramp u = rate * t (u = 0 for t < 0).
 
-    Runs the simulator's criterion kernels (ring buffer, damage integral, Hermite event
+    ``criterion``: any criterion with a simulator kernel whose rule is one bond's own (not the
+    crack-speed estimates of the pseudo-instantaneous and structural-temporal kernels). Runs the
+    simulator's criterion kernels (ring buffer, damage integral, Hermite event
     location) on a single bond. Closed forms (paper introduction; u_s = 1):
     brittle t_f = 1/r; incubation t_f = 1/r + tau/2 if r < 2/tau, else sqrt(2 tau / r);
     Tuler-Butcher, from eq:TBcrit0, int_{1/r}^{t} (r theta - 1)^2 dtheta = (r t - 1)^3/(3 r) = D,
@@ -264,17 +299,6 @@ def single_bond_failure_time(
     """
     check_range("rate", rate, 0.0, 1e6, lo_open=True)
     check_range("dt", dt, 0.0, 0.1, lo_open=True)
-    if criterion not in (
-        "brittle",
-        "incubation",
-        "incubation_reintegrate",
-        "tuler_butcher",
-        "generalised_tuler_butcher",
-    ):
-        raise ValueError(
-            f"criterion={criterion!r}: valid ('brittle', 'incubation', "
-            "'incubation_reintegrate', 'tuler_butcher', 'generalised_tuler_butcher')"
-        )
     kernel = make_kernel(criterion, tau=tau, D=D, p=p)
     dt = step_for_kernel(dt, kernel)
     u = np.zeros(1)

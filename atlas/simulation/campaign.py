@@ -16,9 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from atlas.criteria.incubation import psi
-from atlas.simulation.kernels import psi_table
-from atlas.simulation.steady_state import admissible_speeds, family_of, force_curve
+from atlas.criteria.registry import get_criterion
+from atlas.simulation.steady_state import admissible_speeds, force_curve
 
 __all__ = ["CampaignConfig", "param_text", "run_all", "run_task"]
 
@@ -122,45 +121,39 @@ def _start_state(task: dict):
     return u, vel, past
 
 
-def lattice_settings(lattice) -> dict:
-    """The ``task["sim"]`` entries that make a run's chain ``lattice`` (``task_lattice``'s
-    inverse): {} for Slepyan's chain (None), else its gamma and beta."""
-    if lattice is None:
-        return {}
-    from atlas.simulation.api import simulator_lattice
-
-    mapping = simulator_lattice(lattice).to_mapping()
-    sim = {"gamma": float(mapping["gamma"]), "beta": float(mapping["beta"])}
-    # Slepyan's chain keeps the tasks of the historical runs (and their keys): no entries
-    return {} if sim == {"gamma": 0.0, "beta": 1.0} else sim
-
-
 def task_lattice(task: dict):
-    """The chain(gamma, beta) of a task's run (``task["sim"]`` gamma, beta), or None for
-    Slepyan's chain (gamma = 0, beta = 1: the historical code paths)."""
-    from atlas.lattices.chain import chain
+    """The lattice of a task's run: ``task["lattice"]``, the lattice's mapping
+    (``Lattice.to_mapping()``, read by ``atlas.lattices.registry.lattice_from_mapping``), or
+    None when the task gives none (Slepyan's chain, every function's default). The lattice's
+    parameters are not run settings: gamma or beta in ``task["sim"]`` is refused."""
+    from atlas.lattices.registry import lattice_from_mapping
 
-    sim = task["sim"]
-    gamma, beta = float(sim.get("gamma", 0.0)), float(sim.get("beta", 1.0))
-    if gamma == 0.0 and beta == 1.0:
-        return None
-    return chain(gamma, beta)
+    stale = sorted({"gamma", "beta"} & set(task.get("sim", {})))
+    if stale:
+        raise ValueError(
+            f"sim: {stale} are the lattice's parameters, not run settings; give the lattice "
+            'as task["lattice"] = lattice.to_mapping() (e.g. chain(gamma, beta))'
+        )
+    mapping = task.get("lattice")
+    return None if mapping is None else lattice_from_mapping(mapping)
 
 
 def run_task(task: dict) -> dict:
     """Run one simulation task; returns the failure history and the run's bookkeeping (and,
     when ``task["keep_final_state"]``, the displacements, velocities and bond states at the
     end: ``u``, ``v``, ``intact``)."""
-    from atlas.simulation.api import make_kernel, simulate_chain
+    from atlas.simulation.api import kernel_for, simulate_chain
 
     params = dict(task["params"])
-    criterion = task["criterion"]
+    crit = get_criterion(task["criterion"])
     sim = dict(task["sim"])
-    span = sim.pop("pseudo_span", 1)
-    if criterion == "incubation_pseudo":
-        kernel = make_kernel(criterion, tau=params["tau"], psi=task["psi_table"], pseudo_span=span)
-    else:
-        kernel = make_kernel(criterion, **{k: params.get(k) for k in PARAM_NAMES})
+    # the kernel options the campaign sets (the pseudo-instantaneous scheme's Psi table and
+    # span), passed to the criteria that take them
+    options = {"psi": task.get("psi_table"), "pseudo_span": sim.pop("pseudo_span", 1)}
+    options = {k: v for k, v in options.items() if k in crit.kernel_options}
+    kernel = kernel_for(crit, **{k: params.get(k) for k in PARAM_NAMES}, **options)
+    # the run's lattice (None: Slepyan's chain); the simulator reads its time-domain model
+    sim["lattice"] = task_lattice(task)
     # the compiled engine wherever the kernel has one (bit-identical failures to the NumPy
     # reference, tests/simulation/test_simulation_engines.py); before this the campaigns ran on
     # NumPy
@@ -249,6 +242,8 @@ def pad(rows, width: int, fill=math.nan, dtype=float) -> np.ndarray:
 def task_key(task: dict) -> str:
     """A stable name for a task's stored result (hash of everything that defines the run)."""
     keep = {k: task[k] for k in ("criterion", "params", "load", "force", "start", "v_start", "sim")}
+    if task.get("lattice") is not None:  # only when set: the stored keys of before stay
+        keep["lattice"] = task["lattice"]
     if task["start"] == "steady":
         # steady starts carry their past since the kernel protocol has one: a stored run of
         # the former constant-past start must not be resumed as one of them
@@ -313,14 +308,20 @@ def run_all_stored(tasks: list, store, *, desc: str, executor: dict | None = Non
 
 
 # ---- the verify campaign's tasks: the runs of a configuration and the atlas curves they need --
+def steady_name(criterion) -> str:
+    """The criterion whose atlas curve a run is compared with (a time-domain variant of a
+    rule, e.g. the pseudo-instantaneous IT scheme, shares its criterion's curve)."""
+    return get_criterion(criterion).steady_criterion.name
+
+
 def _curve_key(case):
-    return (family_of(case["criterion"]), param_text(case["params"]), case["load"])
+    return (steady_name(case["criterion"]), param_text(case["params"]), case["load"])
 
 
 def config_lattice(config):
-    """The chain(gamma, beta) of a configuration's runs (``config["sim"]`` gamma, beta), or
-    None for Slepyan's chain (gamma = 0, beta = 1: the historical calls, bit for bit)."""
-    return task_lattice({"sim": config.get("sim", {})})
+    """The lattice of a configuration's runs (``config["lattice"]``, a lattice mapping, as in a
+    task), or None for Slepyan's chain."""
+    return task_lattice({"sim": config.get("sim", {}), "lattice": config.get("lattice")})
 
 
 def _curve_chunk(keys, params, speeds, lattice=None):
@@ -409,17 +410,11 @@ def build_verify_tasks(config, ex=None) -> tuple[list, dict]:
         "atlas roots",
     )
     roots_of = dict(zip(root_keys, root_list, strict=True))
-    tables = {}
     tasks = []
     for case, F, vt in runs:
         c, params, load = case["criterion"], dict(case["params"]), case["load"]
         start = case.get("start", "rest")
         roots = roots_of[(_curve_key(case), F)]
-        table = None
-        if c == "incubation_pseudo":
-            if params["tau"] not in tables:
-                tables[params["tau"]] = psi_table(psi, params["tau"])
-            table = tables[params["tau"]]
         if vt is None:
             adm_roots = [r for r, ok in roots if ok]
             vt = adm_roots[0] if adm_roots else float("nan")
@@ -432,7 +427,9 @@ def build_verify_tasks(config, ex=None) -> tuple[list, dict]:
             "v_start": float(vt),
             "roots": roots,
             "sim": dict(config["sim"]),
-            "psi_table": table,
+            **({"lattice": dict(config["lattice"])} if config.get("lattice") else {}),
+            # the pseudo-instantaneous scheme tabulates the atlas's Psi itself
+            "psi_table": None,
         }
         if case.get("left_waves"):  # steady point-force starts with the exact left state
             task["left_waves"] = True

@@ -76,7 +76,6 @@ import math
 import numpy as np
 
 from atlas.simulation.api import simulator_lattice
-from atlas.simulation.campaign import lattice_settings
 from atlas.simulation.steady_state import force_curve
 from atlas.steady.energy import radiated_waves
 
@@ -210,7 +209,6 @@ def chain_settings(
         "pseudo_span": 2,
         "engine": "auto",
     }
-    sim.update(lattice_settings(lattice))
     return sim
 
 
@@ -275,6 +273,9 @@ def state_tasks(
         "v_start": float(v),
         "psi_table": None,
         "phase": 1.0,
+        # the run's lattice as its mapping (campaign.task_lattice; none for Slepyan's chain,
+        # so its task keys stay those of before)
+        **({} if lattice is None else {"lattice": lattice.to_mapping()}),
         **sized_start(
             v, n_failures=n_failures, lattice=lattice, memory=params.get("tau", 0), dt=dt
         ),

@@ -41,7 +41,7 @@ def test_the_command_is_the_simulator(capsys, tmp_path):
     run = read_cube(path, "run")
     np.testing.assert_array_equal(run["fail_site"].values, direct.fail_index)
     np.testing.assert_array_equal(run["fail_time"].values, direct.fail_time)
-    np.testing.assert_array_equal(run["displacement"].values, direct.u)
+    np.testing.assert_array_equal(run["displacement"].values, [direct.u])  # one row
     assert obs["n_failures"] == direct.fail_index.size == run.sizes["failure"]
     assert obs["speed"] == pytest.approx(direct.observables()["speed"], rel=1e-15)
     assert run.attrs["atlas_stage"] == "run" and str(run["criterion"].values) == "incubation"
@@ -109,3 +109,29 @@ def test_bad_input_writes_nothing(capsys, tmp_path):
     assert cli.main(["simulate", "--force", "-1", *SMALL, "--output", str(out)]) == 2
     assert "force=-1.0 out of range" in capsys.readouterr().err
     assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_the_lattice_is_any_lattice_by_its_label(capsys, tmp_path):
+    """--lattice takes a lattice's label: the run is simulate_chain's on that lattice, bit for
+    bit, and the written run records the lattice's mapping (read back as the same lattice)."""
+    from atlas.lattices.strip import strip
+
+    path = tmp_path / "run.nc"
+    obs = _json(capsys, "--lattice", "strip(rows=2)", "--force", "3", "--output", str(path))
+    direct = simulate_chain(3.0, lattice=strip(2), n_masses=400, n0=60, dt=0.02, engine="auto")
+    run = read_cube(path, "run")
+    np.testing.assert_array_equal(run["fail_site"].values, direct.fail_index)
+    np.testing.assert_array_equal(run["fail_time"].values, direct.fail_time)
+    assert obs["lattice"] == "strip(rows=2, beta=1)" == run.atlas.lattice.label
+    np.testing.assert_array_equal(run["displacement"].values, direct.u)  # (row, site)
+    assert run["displacement"].dims == ("row", "site") and direct.u.shape == (2, 400)
+    again = _json(capsys, "--lattice", "chain(gamma=0.2, beta=0.7)", "--force", "3")
+    assert again["lattice"] == "chain(gamma=0.2, beta=0.7)"
+
+
+def test_the_lattice_of_a_configuration(capsys, tmp_path):
+    """--config FILE takes the lattice from the configuration's [lattice] table."""
+    cfg = tmp_path / "lat.toml"
+    cfg.write_text('[lattice]\nname = "chain"\ngamma = 0.1\nbeta = 2.0\n')
+    obs = _json(capsys, "--config", str(cfg), "--force", "3")
+    assert obs["lattice"] == "chain(gamma=0.1, beta=2)"

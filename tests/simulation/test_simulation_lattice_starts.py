@@ -15,15 +15,18 @@ each).
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 import atlas
 from atlas.lattices.chain import CHAIN, chain
+from atlas.lattices.registry import lattice_from_mapping
 from atlas.simulation import simulate_chain
 from atlas.simulation.api import prescribed_tip_profile
 from atlas.simulation.links import steady_past
-from atlas.simulation.model import ChainModel
+from atlas.simulation.model import LatticeModel
 from atlas.simulation.settings import SimulationSettings
 from atlas.simulation.steady_state import (
     force_curve,
@@ -88,6 +91,8 @@ def test_default_prescribed_tip_profile_is_todays():
 
 # ---- bad input --------------------------------------------------------------------------------
 def test_strip_and_supersonic_speeds_are_refused():
+    # the steady-start recipes' formulas are the chains' (one row on a substrate); the strip
+    # runs in simulate_chain itself (tests/simulation/test_strip_simulation.py)
     from atlas.lattices.strip import strip
 
     s5 = strip(5)
@@ -96,7 +101,7 @@ def test_strip_and_supersonic_speeds_are_refused():
         lambda: steady_past(0.5, 1.0, 100, lattice=s5),
         lambda: prescribed_tip_profile(0.5, lattice=s5),
     ):
-        with pytest.raises(ValueError, match=r"^lattice=.*the 1-D simulator runs chains only"):
+        with pytest.raises(ValueError, match=r"^lattice=.*the steady-start recipes take the chain"):
             call()
     lat = chain(-0.1, 2.0)  # c = 0.7746
     for call in (
@@ -111,12 +116,11 @@ def test_strip_and_supersonic_speeds_are_refused():
 
 # ---- the point load's balance (docs/lattices.md "Steady starts") -------------------------------
 def _accelerations(u, vel, F, lat, n, n0, site):
-    s = SimulationSettings(
-        force=F, n_masses=n, n0=n0, load_site=site, gamma=lat.gamma, beta=lat.beta
-    )
-    a = np.empty(n)
-    ChainModel.from_settings(s).forces(u, vel, a)  # the simulator's own force routine
-    return a
+    s = SimulationSettings(force=F, n_masses=n, n0=n0, load_site=site, lattice=lat)
+    a = np.empty((1, n))
+    # the simulator's own force routine
+    LatticeModel.from_settings(s).forces(u[None, :], vel[None, :], a)
+    return a[0]
 
 
 @pytest.mark.parametrize("gamma, beta", LATTICES)
@@ -194,8 +198,7 @@ def _steady_run(gamma, beta, criterion, params, load, *, left_waves=True):
         F,
         criterion=criterion,
         load=load,
-        gamma=gamma,
-        beta=beta,
+        lattice=lat,
         t_end=1.05 * room / v,
         initial_displacement=u,
         initial_velocity=vel,
@@ -258,7 +261,8 @@ def test_prescribed_tip_profile_of_a_lattice():
 
 # ---- pipelines.verify on a lattice: curves, roots, steady starts and rows take the lattice ------
 def test_verify_campaign_on_a_lattice():
-    # the main verify path with the runs' chain(0.2, 0.7) given in "sim" (gamma, beta): the
+    # the main verify path with the runs' chain(0.2, 0.7) given as the configuration's lattice
+    # mapping: the
     # curve is the lattice's force relation, the target speed's force and the roots come from
     # it, the steady starts are the lattice's (IT with its past; point force with the exact
     # left state, left_waves), and each row's atlas force at the measured speed is the lattice's
@@ -267,7 +271,7 @@ def test_verify_campaign_on_a_lattice():
     lat = chain(0.2, 0.7)
     v = 0.6 * lat.c
     room = N - SIM["right_layer"] - SIM["stop_margin"] - N0
-    sim = {**SIM, "t_end": 1.05 * room / v, "gamma": lat.gamma, "beta": lat.beta}
+    sim = {**SIM, "t_end": 1.05 * room / v}
     cases = [
         {
             "criterion": "brittle",
@@ -294,7 +298,8 @@ def test_verify_campaign_on_a_lattice():
         },
     ]
     cv = [x * lat.c for x in (0.5, 0.55, 0.6, 0.65, 0.7)]
-    ds = run_verify({"cases": cases, "sim": sim, "curve_v": cv}, executor={"serial": True})
+    config = {"cases": cases, "sim": sim, "curve_v": cv, "lattice": lat.to_mapping()}
+    ds = run_verify(config, executor={"serial": True})
     # the brittle curves are Lattice.force_ratio itself (u0 = u_s): same arithmetic, 1e-14
     for k in range(ds.sizes["curve"]):
         if str(ds.curve_criterion.values[k]) == "brittle":
@@ -311,4 +316,5 @@ def test_verify_campaign_on_a_lattice():
         # the lattice's force at the measured speed is the applied force (the slope of the
         # force curve is ~1-3 F/v here, so 1e-3 in speed is <= 3e-3 in force)
         assert float(row.force_atlas_at_speed) == pytest.approx(float(row.force), rel=3e-3)
-    assert ds.attrs["numerics_sim_gamma"] == 0.2 and ds.attrs["numerics_sim_beta"] == 0.7
+    stored = json.loads(ds.attrs["atlas_config"])["lattice"]
+    assert lattice_from_mapping(stored) == lat

@@ -166,7 +166,8 @@ def test_a_lattice_is_a_parameter():
     lat = chain(0.2, 0.7)
     v = 0.6 * lat.c
     tasks = st.state_tasks("brittle", {}, v, lattice=lat)
-    assert tasks["reference"]["sim"]["gamma"] == 0.2 and tasks["reference"]["sim"]["beta"] == 0.7
+    assert tasks["reference"]["lattice"] == lat.to_mapping()
+    assert "gamma" not in tasks["reference"]["sim"]
     assert tasks["reference"]["sim"]["n0"] == st.left_part(v, st.N_FAILURES, lattice=lat)
     m = st.measure_state({k: run_task(t) for k, t in tasks.items()}, v)
     assert m["holds"] and m["reference_deviation"] < 1e-4
