@@ -146,3 +146,80 @@ def test_criterion_cube_is_not_admissible_in_the_band(cubes):
     )
     adm = xr.load_dataset(cubes / "admissibility.nc")
     assert not np.any(adm["incubation"].values[1])
+
+
+def test_figures_draw_several_forces_and_shade_the_band(cubes):
+    """The figures read a cube with a load_component dimension and a band without a steady
+    state: fig:fvs1 draws one curve per load case and component (the two forces of opposite
+    sign), fig:err1 and fig:fvs1 shade the band's grid speed (0.42, half a grid step each side),
+    the criterion curves and maps draw the first component; the index lists the numeric grids
+    only."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from atlas.pipeline.stages.figures import index_text
+    from atlas.plotting import criteria, maps, steady
+
+    profiles = xr.open_dataset(cubes / "profiles.nc")
+    incubation = xr.open_dataset(cubes / "incubation.nc")
+    for fig in (steady.fig_err1(profiles), steady.fig_fvs1(profiles)):
+        ax = fig.axes[0]
+        spans = [p for p in ax.patches if p.get_label() == "no steady state"]
+        assert len(spans) == 1
+        x0, x1 = spans[0].get_x(), spans[0].get_x() + spans[0].get_width()
+        np.testing.assert_allclose([x0, x1], [0.36, 0.46], rtol=0, atol=1e-12)
+    ax = steady.fig_fvs1(profiles).axes[0]
+    labels = [ln.get_label() for ln in ax.get_lines() if not ln.get_label().startswith("_")]
+    assert "remote point force, upper" in labels and "remote point force, lower" in labels
+    lo, hi = ax.get_ylim()
+    assert lo < 0.0 < hi  # the negative force is in range
+    crit = criteria._criterion("incubation")
+    fig = criteria.fig_force(crit, incubation, profiles, wanted=[0.5])
+    drawn = np.concatenate([ln.get_ydata() for ln in fig.axes[0].get_lines()])
+    assert np.nanmin(drawn) > 0.0  # the first component (upper): positive forces only
+    maps.fig_map_incubation(incubation, xr.open_dataset(cubes / "admissibility.nc"))
+    text = index_text({"profiles": profiles}, [], {})
+    assert "load_component" not in text and "v = 0.3..0.7 (4)" in text
+
+
+def test_criterion_forces_of_several_components(banded):
+    """incubation_force and tuler_butcher_force on a lattice with two forces: each speed's
+    forces times its own opening (an outer product over the speeds once mixed them), the
+    components last; equal to the chain's numbers with the second component negated."""
+    v = np.array([0.3, 0.5, 0.7])
+    for fn, par in ((atlas.incubation_force, [0.5, 2.0]), (atlas.tuler_butcher_force, [0.1, 0.3])):
+        got = fn(v, par, lattice=banded)
+        want = fn(v, par)
+        assert got.shape == (3, 2, 2)
+        np.testing.assert_array_equal(got[..., 0], want)
+        np.testing.assert_array_equal(got[..., 1], -want)
+        np.testing.assert_array_equal(fn(0.5, par[0], lattice=banded), got[1, 0])
+        np.testing.assert_array_equal(fn(v, par[1], lattice=banded), got[:, 1])
+
+
+def test_query_reads_the_cubes_lattice(cubes):
+    """atlas query on a cube of a lattice with a band and two forces: the cube's lattice (its
+    atlas_lattice attribute) decides the speed check (the band refused naming it), the forces
+    (one per component, the chain's and its negative) and the exact solves; the criterion
+    cube's numerics error is the largest over the solved speeds (never NaN from the band)."""
+    from atlas.analysis.query import format_result, query, resolve_criterion
+
+    inc = xr.load_dataset(cubes / "incubation.nc")
+    assert np.isfinite(inc.attrs["numerics_Psi_error_estimate_max"])
+    r = query(0.5, "incubation", cube_dir=cubes, tau=1.0)
+    ref = query(0.5, "incubation", exact=True, tau=1.0)  # Slepyan's chain, no cube
+    # the grid's 4-point stencil holds the band's row (NaN): solved exactly, on the cube's lattice
+    assert r.source == "exact" and "non-finite" in r.note and np.isfinite(r.error_estimate)
+    assert r.ratio == pytest.approx(ref.ratio, abs=r.error_estimate)
+    for load, f in r.force.items():
+        assert set(f) == {"upper", "lower"} and f["lower"] == -f["upper"]
+        assert f["upper"] == pytest.approx(ref.force[load], rel=r.error_estimate / r.ratio + 1e-12)
+    ex = query(0.5, "incubation", cube_dir=cubes, exact=True, tau=1.0)
+    assert ex.ratio == pytest.approx(ref.ratio, rel=1e-14) and set(ex.force[load]) == {
+        "upper",
+        "lower",
+    }
+    with pytest.raises(ValueError, match=r"v = 0\.42 lies in the band test band"):
+        query(0.42, "incubation", cube_dir=cubes, tau=1.0)
+    text = format_result(r, resolve_criterion("incubation", {"tau": 1.0}))
+    assert "remote_point_force   upper" in text and "remote_point_force   lower" in text
