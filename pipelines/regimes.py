@@ -3,16 +3,22 @@
 For each criterion with a simulator kernel and each of its parameter values, for each load
 (remote_point_force, incident_wave) and ~30 forces from below the smallest force that admits a
 steady state up to the force of v ~ 0.9, run the chain from rest; where the atlas admits a
-steady state at that force, run it a second time from the Wiener-Hopf solution at the highest
-admissible speed (tells "not reached from rest" from "unstable"). Each run is classified
-(``atlas.simulation.observables.classify_regime``: arrest, steady, periodic with its period in
-failures, irregular) and compared with every steady speed of the atlas at its force.
+steady state at that force, run it a second time from the Wiener-Hopf solution at the target
+speed (tells "not reached from rest" from "does not hold"). The steady start is the state of a
+crack that has run for a finite time: its radiated wave trains faded out towards the chain's
+ends (``campaign.START_STATES``), and below v = 0.44, where the ends would send those waves back
+to the tip, on a chain sized to keep them away for 200 failures (``_steady_chain``). Each run
+is classified (``atlas.simulation.observables.classify_regime``: arrest, steady, periodic with
+its period in failures, irregular) and compared with every steady speed of the atlas at its
+force: a run is labelled steady only if its own speed error estimate
+(``observables.speed_accuracy``) and its distance from the nearest atlas speed at its force are
+both within 2e-3, otherwise unsettled.
 
 Writes ``outputs/regimes.nc`` (stage "regimes" of ``atlas.cubes.schema``, through
-``atlas.cubes.io``:
-temporary file, then rename, so an interrupted campaign leaves the previous file intact) and one
-figure per criterion, ``outputs/figures/regimes_<criterion>.png/.pdf``. Every run's result is
-kept in ``outputs/regimes_runs/`` as it finishes; ``--resume`` reuses them.
+``atlas.cubes.io``: temporary file, then rename, so an interrupted campaign leaves the previous
+file intact), one figure per criterion, ``outputs/figures/regimes_<criterion>.png/.pdf``, and the
+runs' speed error against v, ``regimes_speed_error.png/.pdf``. Every run's result is kept in
+``outputs/regimes_runs/`` as it finishes; ``--resume`` reuses them.
 
 Units: k = M = 1, spacing 1, v_c = 1; forces F/(k u_s) (incident_wave: strain amplitude a/u_s);
 tau, D in 1/v_c; d in lattice spacings.
@@ -24,6 +30,7 @@ Usage: ``python -m pipelines.regimes [--quick] [--resume] [--out PATH] [--proces
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import shutil
 import time
@@ -33,8 +40,9 @@ import numpy as np
 import xarray as xr
 
 from atlas.simulation.campaign import CampaignConfig, pad, param_text, run_all_stored
-from atlas.simulation.observables import REGIME_CODES, classify_regime
+from atlas.simulation.observables import REGIME_CODES, classify_regime, speed_accuracy
 from atlas.simulation.settings import check_range
+from atlas.simulation.stability import SIZED_MIN_SPEED, sized_start, waves_return
 from atlas.simulation.steady_state import steady_ratio
 from pipelines.verify import add_executor_arguments, executor_options
 
@@ -47,6 +55,19 @@ FULL_CONFIG = {
         ("structural_temporal", {"tau": 1.0, "d": 0.5}),
     ],
     "loads": ["remote_point_force", "incident_wave"],
+    # steady starts: the Wiener-Hopf state with its waves through the load, faded to zero
+    # towards the left end (campaign.START_STATES; the historical state cut the waves at the
+    # load site and made the point-force starts at v >= 0.85 settle 0.4-3 % fast)
+    "start_state": "faded",
+    # steady starts below the speed where the chain's ends send the radiated waves back to
+    # the tip (trailing waves with c_g < -v, waves ahead with c_g > v: v < 0.44) run on a
+    # chain sized to keep them away for this many failures (atlas.simulation.stability
+    # .sized_start): on the atlas chain the left end's reflections disturbed them by 1e-3 to
+    # 4e-3 within 10-40 failures (IT tau = 5 at 0.1375 arrested after 15 failures there and
+    # holds 200 on the sized chain) and, below 0.244, the right end's reflections of the
+    # waves ahead after ~160 failures (IT tau = 10 at 0.08); not below v = 0.05
+    # (stability.SIZED_MIN_SPEED: the sized chain would have ~13,500 masses at v = 0.02)
+    "steady_chain_failures": 200,
     "n_forces": 30,
     "n_below": 3,
     "v_top": 0.9,
@@ -76,6 +97,8 @@ FULL_CONFIG = {
 QUICK_CONFIG = {
     "parameters": [("brittle", {}), ("incubation", {"tau": 1.0}), ("tuler_butcher", {"D": 0.1})],
     "loads": ["remote_point_force"],
+    "start_state": "faded",
+    "steady_chain_failures": 100,
     "n_forces": 6,
     "n_below": 2,
     "v_top": 0.7,
@@ -95,6 +118,12 @@ QUICK_CONFIG = {
 }
 MIN_FAILURES = 12  # the classifier's minimum (observables.classify_regime)
 REACHED_TOL = 5e-3  # a steady run "reaches" an admissible steady state within 0.5 %
+#: a run is "steady" only if its speed is within STEADY_ATLAS_TOL (in v) of an atlas steady
+#: speed at its force and settled to STEADY_EST_TOL (observables.speed_accuracy); uniform
+#: intervals otherwise give "unsettled" (measured: every run with an estimate <= 2e-3 was
+#: within 8.7e-4 of the atlas, but a window lying on one slow transient can fool the estimate)
+STEADY_ATLAS_TOL = 2e-3
+STEADY_EST_TOL = 2e-3
 #: lowest speed of the atlas grids (and of curve_v): slower steady runs are not refined
 REFINE_MIN_SPEED = 0.02
 #: the engines' stop reasons (atlas.simulation.stopping) -> stop_reason flag values
@@ -264,9 +293,29 @@ def build_tasks(config, tabulated):
                         # the pseudo-instantaneous scheme tabulates the atlas's Psi itself
                         "psi_table": None,
                     }
+                    if start == "steady" and config.get("start_state"):
+                        task["start_state"] = config["start_state"]
+                    if start == "steady" and config.get("steady_chain_failures"):
+                        task.update(_steady_chain(task, config))
                     tasks.append(task)
                     meta.append((roots, float(target)))
     return tasks, meta
+
+
+def _steady_chain(task, config) -> dict:
+    """A steady start's own chain where the ends would send the radiated waves back to the
+    tip (``stability.waves_return``; FULL_CONFIG's comment), with the campaign's early stop:
+    {} elsewhere (the atlas chain)."""
+    v = task["v_start"]
+    if v < SIZED_MIN_SPEED or not waves_return(v):
+        return {}
+    K = int(config["steady_chain_failures"])
+    out = sized_start(
+        v, n_failures=K, memory=task["params"].get("tau", 0.0), dt=config["sim"]["dt"]
+    )
+    keep = {k: config["sim"][k] for k in ("pseudo_span", "engine", "early_stop")}
+    out["sim"] = {**out["sim"], **keep}
+    return out
 
 
 def refined_roots(task, speed, tol=REACHED_TOL, n=21) -> list[tuple[float, bool]]:
@@ -285,6 +334,20 @@ def refined_roots(task, speed, tol=REACHED_TOL, n=21) -> list[tuple[float, bool]
     return admissible_speeds(task["force"], c, p, load, grid, F)
 
 
+def _atlas_offset(speed, roots) -> float:
+    """speed minus the nearest of the steady speeds ``roots`` ((speed, admissible) pairs);
+    NaN without roots or for an arrested run (speed 0)."""
+    every = [r for r, _ in roots]
+    if not every or not speed > 0:
+        return math.nan
+    return float(speed - min(every, key=lambda r: abs(r - speed)))
+
+
+def _refinable(speed) -> bool:
+    """Whether the exact atlas curve can be searched around ``speed`` (``refined_roots``)."""
+    return REFINE_MIN_SPEED <= speed * (1 - REACHED_TOL) and speed < 1
+
+
 def _row(task, meta, result):
     roots, target = meta
     o = classify_regime(result["fail_index"], result["fail_time"], result["t_end"])
@@ -296,12 +359,7 @@ def _row(task, meta, result):
     nearest, adm = nearest_of(roots)
     steady = o["regime"] == "steady"
     reached = steady and np.isfinite(nearest) and abs(o["speed"] / nearest - 1) < REACHED_TOL
-    if (
-        steady
-        and not reached
-        and REFINE_MIN_SPEED <= o["speed"] * (1 - REACHED_TOL)
-        and o["speed"] < 1
-    ):
+    if steady and not reached and _refinable(o["speed"]):
         # an exact root near the measured speed that the tabulated curve missed
         extra = [
             (r, a)
@@ -312,6 +370,21 @@ def _row(task, meta, result):
             roots = sorted(roots + extra, reverse=True)
             nearest, adm = nearest_of(roots)
             reached = np.isfinite(nearest) and abs(o["speed"] / nearest - 1) < REACHED_TOL
+    # the run's own accuracy and its distance from the atlas: "steady" only when settled to
+    # STEADY_EST_TOL and within STEADY_ATLAS_TOL of an atlas speed at the force (any root)
+    acc = speed_accuracy(result["fail_index"], result["fail_time"])
+    offset = _atlas_offset(o["speed"], roots)
+    if steady and abs(offset) > 0.1 * STEADY_ATLAS_TOL and _refinable(o["speed"]):
+        # the tabulated roots are linear interpolations (~1e-5 on the step 0.0025, ~6e-4 on
+        # the quick grid's 0.02): the exact curve's roots decide a label they could flip
+        exact = refined_roots(task, o["speed"])
+        if exact:
+            offset = _atlas_offset(o["speed"], exact)
+    regime = REGIME_CODES[o["regime"]]
+    if steady and not (
+        abs(offset) <= STEADY_ATLAS_TOL and acc["estimate"] <= STEADY_EST_TOL
+    ):  # NaN (no atlas speed, too few failures) fails both tests
+        regime, reached = REGIME_CODES["unsettled"], False
     wall = float(result["wall_time"])
     reason = str(result.get("stop_reason", ""))
     if reason in STOP_CODES:  # the engine's record (early-stop rule)
@@ -332,8 +405,10 @@ def _row(task, meta, result):
         "n_failures": o["n_failures"],
         "wall_time": wall,
         "mass_steps_per_s": float(result["mass_steps"]) / wall if wall > 0 else float("nan"),
-        "regime": REGIME_CODES[o["regime"]],
+        "regime": regime,
         "period": o["period"],
+        "speed_error_estimate": float(acc["estimate"]),
+        "atlas_speed_offset": float(offset),
         "speed_min": o["speed_min"],
         "speed_max": o["speed_max"],
         "n_admissible": len(adm),
@@ -350,7 +425,6 @@ def _row(task, meta, result):
 def run_regimes(config=None, *, executor=None, store=None, partial=False) -> xr.Dataset:
     """The regime dataset (stage "regimes"); ``store``: directory of per-run results.
     ``partial``: only the runs already in ``store`` (a running campaign's progress)."""
-    from atlas.cubes import schema as md
     from atlas.cubes.io import make_cube
     from atlas.simulation.campaign import task_key
 
@@ -399,15 +473,10 @@ def run_regimes(config=None, *, executor=None, store=None, partial=False) -> xr.
     numerics = {f"sim_{k}": val for k, val in config["sim"].items()}
     numerics["wall_time_s"] = round(time.perf_counter() - t0, 1)
     numerics["reached_tolerance"] = REACHED_TOL
+    numerics["steady_atlas_tolerance"] = STEADY_ATLAS_TOL
+    numerics["steady_estimate_tolerance"] = STEADY_EST_TOL
     ds = make_cube(
         "regimes", coords, variables, config=cfg, numerics=numerics, detail=f"{len(rows)} runs"
-    )
-    ds["regime"].attrs.update(
-        flag_values=md.REGIME_FLAG_VALUES, flag_meanings=md.REGIME_FLAG_MEANINGS
-    )
-    ds["stop_reason"].attrs.update(
-        flag_values=np.array([0, 1, 2, 3], dtype=np.int8),
-        flag_meanings="t_end chain_end arrested settled",
     )
     return ds
 
@@ -452,7 +521,7 @@ def main(argv=None) -> int:
     )
     write_cube(ds, out)
     print(f"wrote {out}: {ds.sizes['run']} runs in {time.perf_counter() - t0:.1f} s")
-    from atlas.plotting.regimes import plot_regimes
+    from atlas.plotting.regimes import plot_regimes, plot_speed_error
     from atlas.plotting.style import save_figure
 
     fig_dir = Path(args.figures) if args.figures else out.parent / "figures"
@@ -463,6 +532,8 @@ def main(argv=None) -> int:
     for crit in dict.fromkeys(str(c) for c in written.curve_criterion.values):
         for path in save_figure(plot_regimes(written, crit), fig_dir / f"regimes_{crit}"):
             print(f"wrote {path}")
+    for path in save_figure(plot_speed_error(written), fig_dir / "regimes_speed_error"):
+        print(f"wrote {path}")
     return 0
 
 

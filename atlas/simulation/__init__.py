@@ -21,11 +21,11 @@ from atlas.simulation.api import (
     simulate_chain,
     simulated_criteria,
     single_bond_failure_time,
-    steady_initial_state,
 )
 from atlas.simulation.model import LatticeModel, static_initial_state
 from atlas.simulation.observables import REGIME_CODES, classify_regime, crack_observables
 from atlas.simulation.settings import LOADS, SimulationSettings
+from atlas.simulation.steady_state import steady_initial_state
 from atlas.simulation.stepper import SimulationResult
 
 __all__ = [

@@ -727,6 +727,7 @@ def run_loop(M, load, stop, cs, u, v, a, u0, v0, a0, buf, fails, ev, n0, dt, C):
                 stop.site,
                 stop.quiet_min,
                 stop.u_fail,
+                stop.wave_speed,
             ):
                 code = 4
                 break

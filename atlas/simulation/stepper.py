@@ -279,6 +279,7 @@ class NumpyStepper:
                     site,
                     quiet_min,
                     u_fail,
+                    c_w,
                 ):
                     stop = "arrested"
                     break
