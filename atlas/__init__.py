@@ -49,10 +49,9 @@ _EXPORTS = {
     "atlas.criteria.structural_temporal": ("psi_structural", "structural_temporal_admissible"),
     "atlas.criteria.tuler_butcher": ("D_upper",),
     "atlas.lattices.base": ("Lattice",),
-    "atlas.lattices.chain": ("chain",),
+    "atlas.lattices.chain": ("chain", "real_roots"),
     "atlas.lattices.registry": ("lattice_from_mapping",),
     "atlas.lattices.strip": ("strip",),
-    "atlas.lattices.roots": ("real_roots",),
     "atlas.links.strength": ("link_strength_needed",),
     "atlas.solver.wiener_hopf": ("AccuracyWarning", "Resolution", "steady_state"),
     "atlas.steady.energy": (

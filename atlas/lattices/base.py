@@ -454,14 +454,33 @@ class Lattice:
         return {"name": self.name, **self.parameters}
 
     @classmethod
+    def check_keys(cls, mapping, others: str = "") -> None:
+        """A mapping of parameters for this lattice (a "name" key, if any, is the caller's):
+        keys among its parameters (unknown keys named with every valid one, and ``others``, the
+        registry's list of the other lattices), the required ones present."""
+        if not isinstance(mapping, dict):
+            raise ValueError(f"lattice must be a table {{name = ..., parameters}}; got {mapping!r}")
+        valid = ("name", *cls.parameter_names())
+        unknown = sorted(set(mapping) - set(valid))
+        if unknown:
+            raise ValueError(
+                f"lattice: unknown keys {unknown} for {cls.name} (valid: {', '.join(valid)}"
+                f"{others})"
+            )
+        missing = [k for k in cls.required if k not in mapping]
+        if missing:
+            raise ValueError(
+                f"lattice: {cls.name} needs {', '.join(missing)} "
+                f"({'; '.join(cls.parameter_text.get(k, k) for k in missing)})"
+            )
+
+    @classmethod
     def from_mapping(cls, mapping) -> Lattice:
         """The inverse of ``to_mapping`` (validated; missing parameters take their defaults,
         unknown keys are refused naming the valid ones)."""
-        from atlas.lattices.registry import check_keys  # lazy: the registry imports this module
-
         if isinstance(mapping, dict) and mapping.get("name", cls.name) != cls.name:
             raise ValueError(f"lattice name {mapping.get('name')!r} is not {cls.name!r}")
-        check_keys(cls, mapping)
+        cls.check_keys(mapping)
         return cls(**{k: val for k, val in mapping.items() if k != "name"})
 
     @classmethod

@@ -44,6 +44,7 @@ __all__ = [
     "h",
     "h_over_k2",
     "TOP_DISTANCE",
+    "real_roots",
 ]
 
 #: distance from the real axis of the imaginary long-wave pair (chains with gamma < -1/16) at
@@ -343,3 +344,11 @@ def g(k, v):
 def dh(k, v):
     """Common derivative h'(k) = g'(k) = 2 sin k - 2 v^2 k."""
     return CHAIN.numerator[0].df(np.asarray(k, dtype=float), v)
+
+
+def real_roots(v: float, lattice: Lattice | None = None):
+    """All positive real roots of ``lattice``'s factors at v (default Slepyan's chain), with
+    their causality sides (``atlas.lattices.roots.LatticeRoots``); v is checked against the
+    lattice's supported range (units of v_c)."""
+    lattice = CHAIN if lattice is None else lattice
+    return lattice.real_roots(lattice.check_speed(v))

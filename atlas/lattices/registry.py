@@ -168,23 +168,9 @@ def _others_text(name: str) -> str:
 
 
 def check_keys(cls: type[Lattice], mapping) -> None:
-    """A mapping of parameters for ``cls`` (a "name" key, if any, is the caller's): keys among
-    its parameters (unknown keys named with every valid one), the required ones present."""
-    if not isinstance(mapping, dict):
-        raise ValueError(f"lattice must be a table {{name = ..., parameters}}; got {mapping!r}")
-    valid = ("name", *cls.parameter_names())
-    unknown = sorted(set(mapping) - set(valid))
-    if unknown:
-        raise ValueError(
-            f"lattice: unknown keys {unknown} for {cls.name} (valid: {', '.join(valid)}"
-            f"{_others_text(cls.name)})"
-        )
-    missing = [k for k in cls.required if k not in mapping]
-    if missing:
-        raise ValueError(
-            f"lattice: {cls.name} needs {', '.join(missing)} "
-            f"({'; '.join(cls.parameter_text.get(k, k) for k in missing)})"
-        )
+    """``Lattice.check_keys`` of ``cls``, an unknown key's message naming the other registered
+    lattices' parameters too."""
+    cls.check_keys(mapping, others=_others_text(cls.name))
 
 
 def lattice_from_mapping(mapping) -> Lattice:

@@ -36,7 +36,6 @@ __all__ = [
     "imaginary_roots",
     "lattice_real_roots",
     "periodic_zeros",
-    "real_roots",
 ]
 
 
@@ -212,14 +211,6 @@ def lattice_real_roots(lattice, v: float) -> LatticeRoots:
         ext_factor=cat(eidx).astype(int),
         lattice=lattice,
     )
-
-
-def real_roots(v: float, lattice=None) -> LatticeRoots:
-    """All positive real roots of ``lattice``'s factors at v (default Slepyan's chain), with
-    their causality sides; v is checked against the lattice's supported range."""
-    if lattice is None:
-        from atlas.lattices.chain import CHAIN as lattice
-    return lattice.real_roots(lattice.check_speed(v))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -9,8 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from atlas.lattices.chain import dh, g, h
-from atlas.lattices.roots import real_roots
+from atlas.lattices.chain import dh, g, h, real_roots
 
 SPEEDS = [0.03, 0.07, 0.1, 0.15, 0.2, 0.23, 0.27, 0.3, 0.38, 0.47, 0.6, 0.8, 0.95, 0.98]
 

@@ -19,9 +19,8 @@ from scipy.integrate import quad
 
 import atlas
 from atlas import Resolution, steady_state
-from atlas.lattices.chain import CHAIN, chain
+from atlas.lattices.chain import CHAIN, chain, real_roots
 from atlas.lattices.registry import lattice_from_mapping
-from atlas.lattices.roots import real_roots
 
 LATTICES = [chain(0.25, 1.0), chain(0.0, 2.0), chain(-0.1, 0.5)]
 FRACTIONS = [0.1, 0.3, 0.5, 0.9]  # v/c
