@@ -6,17 +6,22 @@ from __future__ import annotations
 
 from collections import namedtuple
 
+import numpy as np
 from numba import njit
 
 from atlas.criteria.compiled import register_compiled
 
-#: g, g_new: damage - D (committed, trial); rate, rate_new: (u/u_s - 1)_+^p at the step's
-#: start and end; p the exponent; half_dt = dt/2 (the trapezoid's weight)
-DamageState = namedtuple("DamageState", ["g", "g_new", "rate", "rate_new", "p", "half_dt"])
+#: gs, rates (2, n): damage - D and the rate (u/u_s - 1)_+^p per bond, row side[0] committed
+#: (the step's start), the other row the trial (the step's end); side (1,): changed in place
+#: by commit, which swaps the rows' roles (a new state per step cost ~7 % of a step here: the
+#: reference counts of its arrays); p the exponent; half_dt = dt/2 (the trapezoid's weight)
+DamageState = namedtuple("DamageState", ["gs", "rates", "side", "p", "half_dt"])
 
 
 def state(g, rate, p: float, dt: float) -> DamageState:
-    return DamageState(g, g.copy(), rate, rate.copy(), float(p), 0.5 * dt)
+    return DamageState(
+        np.stack([g, g]), np.stack([rate, rate]), np.zeros(1, np.int64), float(p), 0.5 * dt
+    )
 
 
 @njit(cache=True, inline="always")
@@ -31,29 +36,46 @@ def rate_of(p, x):
 
 
 @njit(cache=True, inline="always")
-def trial(cs, lo, hi, top, u):
-    g, g_new, rate, rate_new = cs.g, cs.g_new, cs.rate, cs.rate_new
-    p, half_dt = cs.p, cs.half_dt
+def _damage(g, g_new, rate, rate_new, p, half_dt, lo, hi, u, square):
+    """The trapezoid's step of the damage on [lo, hi); ``square``: p = 2, a constant where it
+    is inlined (the loop has no branch on p: LLVM vectorises it). The flag: 0 if some g >= 0,
+    else -1."""
     hit = -1.0
     for i in range(lo, hi):
-        r = rate_of(p, u[i])
+        r = u[i] - 1.0
+        if r < 0.0:
+            r = 0.0
+        r = r * r if square else r**p
         rate_new[i] = r
         x = (rate[i] + r) * half_dt + g[i]
         g_new[i] = x
         if x >= 0.0:
             hit = 0.0
+    return hit
+
+
+@njit(cache=True, inline="always")
+def trial(cs, lo, hi, top, u):
+    s = cs.side[0]
+    g, g_new, rate, rate_new = cs.gs[s], cs.gs[1 - s], cs.rates[s], cs.rates[1 - s]
+    if cs.p == 2.0:
+        hit = _damage(g, g_new, rate, rate_new, cs.p, cs.half_dt, lo, hi, u, True)
+    else:
+        hit = _damage(g, g_new, rate, rate_new, cs.p, cs.half_dt, lo, hi, u, False)
     return hit, g_new
 
 
 @njit(cache=True)
 def start_end(cs, i, u0, v0, u, v, dt):
-    return cs.g[i], cs.rate[i] * dt, rate_of(cs.p, u[i]) * dt
+    s = cs.side[0]
+    return cs.gs[s, i], cs.rates[s, i] * dt, rate_of(cs.p, u[i]) * dt
 
 
 @njit(cache=True, inline="always")
 def commit(cs, lo, hi, top, u):
-    # swap instead of copy: outside [lo, hi) both arrays hold the same values
-    return DamageState(cs.g_new, cs.g, cs.rate_new, cs.rate, cs.p, cs.half_dt)
+    # the trial row becomes the committed one: outside [lo, hi) both rows hold the same values
+    cs.side[0] = 1 - cs.side[0]
+    return cs
 
 
 register_compiled(DamageState, trial=trial, start_end=start_end, commit=commit)
