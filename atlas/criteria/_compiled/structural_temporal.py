@@ -13,8 +13,10 @@ from numba import njit
 from atlas.criteria.compiled import hermite_scalar, register_compiled
 from atlas.criteria.structural_temporal import GRACE, V_FLOOR
 
-#: C, D (rows, n): ring of the integrals, row j % rows at t_j; C_new, D_new: the trial values;
-#: u_prev: u at the step's start; u_init: u at t = 0 (the rest history before it); pC, pD: the
+#: C, D (rows, n): ring of the integrals, row j % rows at t_j; the trial values (j = step + 1)
+#: are written into their row in place (the ring holds 4 rows more than the longest look-back,
+#: so that row is no longer read: no copy at commit); u_prev: u at the step's
+#: start; u_init: u at t = 0 (the rest history before it); pC, pD: the
 #: given past at t = -q dt (rows q; 1 x 1 when the run has none); tmp (4, n), acc (n): scratch;
 #: g: the trial functional; k = [committed steps] (changed in place by commit: a new tuple per
 #: step would cost an atomic reference count per array); m = tau/dt; v_est: the speed estimate,
@@ -24,8 +26,6 @@ STState = namedtuple(
     [
         "C",
         "D",
-        "C_new",
-        "D_new",
         "u_prev",
         "u_init",
         "pC",
@@ -51,8 +51,6 @@ def state(n, u_init, dt, m, tau, d, span, rows, pC=None, pD=None, speed=1.0) -> 
     return STState(
         np.zeros((rows, n)),
         np.zeros((rows, n)),
-        np.zeros(n),
-        np.zeros(n),
         u_init.copy(),
         u_init,
         dummy if pC is None else pC,
@@ -78,8 +76,6 @@ def _with(cs, v_est, v_last, t_last):
     return STState(
         cs.C,
         cs.D,
-        cs.C_new,
-        cs.D_new,
         cs.u_prev,
         cs.u_init,
         cs.pC,
@@ -101,8 +97,8 @@ def _with(cs, v_est, v_last, t_last):
 
 @njit(cache=True, inline="always")
 def _row(cs, j, want_d, lo, hi, tmp):
-    """C or D at grid time t_j as a 1-D array over the bonds: a ring row, the trial values
-    (j = step + 1), or the rest history before t = 0 (written into ``tmp`` on [lo, hi)) or the
+    """C or D at grid time t_j as a 1-D array over the bonds: a ring row (the trial values at
+    j = step + 1), or the rest history before t = 0 (written into ``tmp`` on [lo, hi)) or the
     given past (rows -j of pC, pD)."""
     if j < 0:
         if cs.pC.shape[0] > 1:  # the given past (structural_past): row -j
@@ -113,8 +109,6 @@ def _row(cs, j, want_d, lo, hi, tmp):
         for i in range(lo, hi):
             tmp[i] = u_init[i] * c
         return tmp
-    if j == cs.k[0] + 1:
-        return cs.D_new if want_d else cs.C_new
     R = cs.C.shape[0]
     return cs.D[j % R] if want_d else cs.C[j % R]
 
@@ -165,17 +159,18 @@ def trial(cs, lo, hi, top, u):
     """The integrals of every mass moving (to the active extent ``top``: those at rest stay 0)
     and g on [lo, hi)."""
     dt = cs.dt
-    C, D, C_new, D_new, u_prev = cs.C, cs.D, cs.C_new, cs.D_new, cs.u_prev
+    C, D, u_prev = cs.C, cs.D, cs.u_prev
     R = C.shape[0]
     k = cs.k[0] % R
+    k1 = (cs.k[0] + 1) % R
     for i in range(lo, top):
         C0 = C[k, i]
         D0 = D[k, i]
         up = u_prev[i]
         un = u[i]
         cn = C0 + 0.5 * dt * (up + un)
-        C_new[i] = cn
-        D_new[i] = D0 + 0.5 * dt * (C0 + cn) + (dt * dt / 12.0) * (up - un)
+        C[k1, i] = cn
+        D[k1, i] = D0 + 0.5 * dt * (C0 + cn) + (dt * dt / 12.0) * (up - un)
     ell = cs.d / cs.v_est
     scale = cs.tau * ell
     g = cs.g
@@ -205,13 +200,8 @@ def start_end(cs, i, u0, v0, u, v, dt):
 
 @njit(cache=True, inline="always")
 def commit(cs, lo, hi, top, u):
-    C, D = cs.C, cs.D
-    R = C.shape[0]
-    k1 = (cs.k[0] + 1) % R
-    C_new, D_new, u_prev = cs.C_new, cs.D_new, cs.u_prev
+    u_prev = cs.u_prev  # the trial's C, D are in their ring row already
     for i in range(lo, top):
-        C[k1, i] = C_new[i]
-        D[k1, i] = D_new[i]
         u_prev[i] = u[i]
     cs.k[0] += 1
     return cs
