@@ -136,7 +136,9 @@ class PseudoKernel(KernelSpec):
     def compiled_state(self, n, u_init, dt, past=None):
         from atlas.criteria._compiled import incubation_pseudo  # lazy on purpose: numba
 
-        return incubation_pseudo.state(n, self.table, self.params["span"])
+        return incubation_pseudo.state(
+            n, self.table, self.params["span"], grace=GRACE, psi_floor=PSI_FLOOR
+        )
 
 
 class IncubationPseudo(IncubationTime):

@@ -597,5 +597,17 @@ class StructuralTemporalKernel(KernelSpec):
             if getattr(past, "speed", None) is not None:
                 speed = min(max(float(past.speed), V_FLOOR), 1.0)
         return structural_temporal.state(
-            n, u0, dt, steps_per(p["tau"], dt), p["tau"], p["d"], p["span"], rows, pC, pD, speed
+            n,
+            u0,
+            dt,
+            steps_per(p["tau"], dt),
+            p["tau"],
+            p["d"],
+            p["span"],
+            rows,
+            pC,
+            pD,
+            speed,
+            grace=GRACE,
+            v_floor=V_FLOOR,
         )

@@ -11,35 +11,41 @@ from numba import njit
 
 from atlas.criteria._compiled.brittle import commit, start_end, trial
 from atlas.criteria.compiled import register_compiled
-from atlas.criteria.incubation_pseudo import GRACE, PSI_FLOOR
 
 #: threshold u_s/Psi(v~); v_last: the last speed estimate (< 0: none yet), t_last: the time of
-#: the last failure; span: failure intervals of the estimate; the Psi table; g as brittle's
+#: the last failure; span: failure intervals of the estimate; the Psi table; g as brittle's;
+#: grace, psi_floor: the scheme's constants (``atlas.criteria.incubation_pseudo`` GRACE,
+#: PSI_FLOOR, given by the criterion so that these pieces do not import it)
 PseudoState = namedtuple(
-    "PseudoState", ["threshold", "v_last", "t_last", "span", "v_grid", "psi_grid", "g"]
+    "PseudoState",
+    ["threshold", "v_last", "t_last", "span", "v_grid", "psi_grid", "g", "grace", "psi_floor"],
 )
 
 
-def state(n: int, table, span: int) -> PseudoState:
+def state(n: int, table, span: int, *, grace: float, psi_floor: float) -> PseudoState:
     v_grid, psi_grid = (np.ascontiguousarray(x, dtype=float) for x in table)
-    return PseudoState(1.0, -1.0, 0.0, int(span), v_grid, psi_grid, np.zeros(n))
+    return PseudoState(
+        1.0, -1.0, 0.0, int(span), v_grid, psi_grid, np.zeros(n), float(grace), float(psi_floor)
+    )
 
 
 @njit(cache=True, inline="always")
 def _with(cs, threshold, v_last, t_last):
     """cs with new scalars (numba's namedtuples have no _replace)."""
-    return PseudoState(threshold, v_last, t_last, cs.span, cs.v_grid, cs.psi_grid, cs.g)
+    return PseudoState(
+        threshold, v_last, t_last, cs.span, cs.v_grid, cs.psi_grid, cs.g, cs.grace, cs.psi_floor
+    )
 
 
 @njit(cache=True)
-def threshold_at(speed, v_grid, psi_grid):
-    """u_s/Psi(v~) with v~ clipped to the table."""
+def threshold_at(speed, v_grid, psi_grid, psi_floor):
+    """u_s/Psi(v~) with v~ clipped to the table (and Psi to psi_floor)."""
     if speed < v_grid[0]:
         speed = v_grid[0]
     if speed > v_grid[-1]:
         speed = v_grid[-1]
     q = np.interp(speed, v_grid, psi_grid)
-    return 1.0 / max(q, PSI_FLOOR)
+    return 1.0 / max(q, psi_floor)
 
 
 @njit(cache=True, inline="always")
@@ -47,8 +53,8 @@ def advance(cs, t):
     """Relax v~ while no bond fails (kernels.FailureSpeedEstimate.advance)."""
     if cs.v_last >= 0.0:
         wait = t - cs.t_last
-        if wait * cs.v_last > GRACE:
-            threshold = threshold_at(GRACE / wait, cs.v_grid, cs.psi_grid)
+        if wait * cs.v_last > cs.grace:
+            threshold = threshold_at(cs.grace / wait, cs.v_grid, cs.psi_grid, cs.psi_floor)
             return _with(cs, threshold, cs.v_last, cs.t_last)
     return cs
 
@@ -63,7 +69,7 @@ def on_failure(cs, i, t, fail_i, fail_t, n_fail):
     t1 = fail_t[n_fail - 1 - nn]
     if t > t1:
         v_last = abs(i - i1) / (t - t1)
-        return _with(cs, threshold_at(v_last, cs.v_grid, cs.psi_grid), v_last, t)
+        return _with(cs, threshold_at(v_last, cs.v_grid, cs.psi_grid, cs.psi_floor), v_last, t)
     return _with(cs, cs.threshold, cs.v_last, t)
 
 

@@ -11,7 +11,6 @@ import numpy as np
 from numba import njit
 
 from atlas.criteria.compiled import hermite_scalar, register_compiled
-from atlas.criteria.structural_temporal import GRACE, V_FLOOR
 
 #: C, D (rows, n): ring of the integrals, row j % rows at t_j; the trial values (j = step + 1)
 #: are written into their row in place (the ring holds 4 rows more than the longest look-back,
@@ -20,7 +19,9 @@ from atlas.criteria.structural_temporal import GRACE, V_FLOOR
 #: given past at t = -q dt (rows q; 1 x 1 when the run has none); tmp (4, n), acc (n): scratch;
 #: g: the trial functional; k = [committed steps] (changed in place by commit: a new tuple per
 #: step would cost an atomic reference count per array); m = tau/dt; v_est: the speed estimate,
-#: v_last (< 0: none yet) and t_last its last failure; span: failure intervals of the estimate
+#: v_last (< 0: none yet) and t_last its last failure; span: failure intervals of the estimate;
+#: grace, v_floor: the estimate's relaxation constants (``atlas.criteria.structural_temporal``
+#: GRACE, V_FLOOR, given by the criterion so that these pieces do not import it)
 STState = namedtuple(
     "STState",
     [
@@ -42,11 +43,15 @@ STState = namedtuple(
         "v_last",
         "t_last",
         "span",
+        "grace",
+        "v_floor",
     ],
 )
 
 
-def state(n, u_init, dt, m, tau, d, span, rows, pC=None, pD=None, speed=1.0) -> STState:
+def state(
+    n, u_init, dt, m, tau, d, span, rows, pC=None, pD=None, speed=1.0, *, grace, v_floor
+) -> STState:
     dummy = np.zeros((1, 1))
     return STState(
         np.zeros((rows, n)),
@@ -67,6 +72,8 @@ def state(n, u_init, dt, m, tau, d, span, rows, pC=None, pD=None, speed=1.0) -> 
         -1.0,
         0.0,
         int(span),
+        float(grace),
+        float(v_floor),
     )
 
 
@@ -92,6 +99,8 @@ def _with(cs, v_est, v_last, t_last):
         v_last,
         t_last,
         cs.span,
+        cs.grace,
+        cs.v_floor,
     )
 
 
@@ -212,8 +221,8 @@ def advance(cs, t):
     """Relax v~ while no bond fails (kernels.FailureSpeedEstimate.advance)."""
     if cs.v_last >= 0.0:
         wait = t - cs.t_last
-        if wait * cs.v_last > GRACE:
-            return _with(cs, min(max(GRACE / wait, V_FLOOR), 1.0), cs.v_last, cs.t_last)
+        if wait * cs.v_last > cs.grace:
+            return _with(cs, min(max(cs.grace / wait, cs.v_floor), 1.0), cs.v_last, cs.t_last)
     return cs
 
 
@@ -227,7 +236,7 @@ def on_failure(cs, i, t, fail_i, fail_t, n_fail):
     t1 = fail_t[n_fail - 1 - nn]
     if t > t1:
         v_last = abs(i - i1) / (t - t1)
-        return _with(cs, min(max(v_last, V_FLOOR), 1.0), v_last, t)
+        return _with(cs, min(max(v_last, cs.v_floor), 1.0), v_last, t)
     return _with(cs, cs.v_est, cs.v_last, t)
 
 
