@@ -36,14 +36,13 @@ import contextlib
 import json
 import signal
 import sys
-import threading
 from collections.abc import Sequence
 from pathlib import Path
 
 from atlas.core.errors import SolverError
 from atlas.core.version import __version__
 from atlas.pipeline import runner
-from atlas.pipeline.runner import INTERRUPTED, embedded_configs
+from atlas.pipeline.runner import INTERRUPTED, embedded_configs  # noqa: F401 - public
 
 __all__ = ["main"]
 
@@ -294,33 +293,142 @@ def _parser() -> argparse.ArgumentParser:
     )
 
     add_query_parser(sub, _Formatter), add_fit_parser(sub, _Formatter)
+    for command in sub.choices.values():
+        command.add_argument(
+            "--traceback",
+            action="store_true",
+            help="on an unexpected failure (a plug-in that raises), print the full trace "
+            "before the one-line error",
+        )
     return p
 
 
-def _on_sigint(signum, frame):
-    # a second Ctrl-C must not interrupt the orderly shutdown of workers and clusters
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    raise KeyboardInterrupt
+def main(argv: Sequence[str] | None = None, *, own_process: bool | None = None) -> int:
+    """Run one command; return its exit status (0 done, 2 bad input, 1 a failure of the
+    machine, the numerics or a plug-in, 128 + N after signal N: 130 for Ctrl-C).
 
+    ``own_process`` (default: ``argv is None``, i.e. ``atlas`` is this process's program):
+    the process also gets the interrupt watchdog (``atlas.cli.interrupt``) and ends itself
+    after an interrupt even if a plug-in's thread would not stop. Called with an argument list
+    (tests, scripts), it only returns."""
+    from atlas.cli import interrupt
 
-def main(argv: Sequence[str] | None = None) -> int:
+    own = argv is None if own_process is None else own_process
     args = _parser().parse_args(argv)
-    in_main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGINT, _on_sigint) if in_main else None
+    watchdog = interrupt.Watchdog() if own else contextlib.nullcontext()
+    with watchdog, interrupt.interrupt_handlers():
+        status = _main(args)
+    if own:
+        status = _flush_stdout(status)
+        if status != 0:  # a plug-in still running in a thread must not hold the exit
+            interrupt.exit_deadline(status)
+    return status
+
+
+def _main(args) -> int:
+    from atlas.cli import interrupt
+
     try:
         return _dispatch(args)
-    except KeyboardInterrupt:  # the executor's context managers have closed everything
-        print(INTERRUPTED, file=sys.stderr, flush=True)
-        return 130
+    except KeyboardInterrupt as exc:  # the executor's context managers have closed everything
+        signum = getattr(exc, "signum", signal.SIGINT)
+        print(interrupt.message(signum), file=sys.stderr, flush=True)
+        return interrupt.exit_status(signum)
+    except BrokenPipeError:  # the reader of stdout left (`atlas config | head`): not an error
+        _silence_stdout()
+        return 0
     except ValueError as exc:  # bad input: one clear line, nothing written
-        print(f"atlas: error: {_one_line(exc)}", file=sys.stderr)
+        _error_line(args, exc, _one_line(exc))
         return 2
     except (OSError, SolverError) as exc:  # the machine or the numerics, not the input
-        print(f"atlas: error: {type(exc).__name__}: {_one_line(exc)}", file=sys.stderr)
+        _error_line(args, exc, f"{type(exc).__name__}: {_os_error_text(exc)}")
         return 1
-    finally:
-        if in_main:
-            signal.signal(signal.SIGINT, previous)
+    except Exception as exc:  # noqa: BLE001 - a plug-in's (or our) failure: one line, status 1
+        _error_line(args, exc, failure_text(exc))
+        return 1
+
+
+def _error_line(args, exc: BaseException, text: str) -> None:
+    if getattr(args, "traceback", False):
+        import traceback
+
+        traceback.print_exception(exc, file=sys.stderr)
+        remote = getattr(exc, "trace", None)  # the trace in the worker process that raised
+        if remote:
+            print(f"in the process that ran it:\n{remote}", file=sys.stderr, end="")
+    hint = "" if getattr(args, "traceback", False) else _traceback_hint(exc)
+    print(f"atlas: error: {text}{hint}", file=sys.stderr, flush=True)
+
+
+def _traceback_hint(exc: BaseException) -> str:
+    """Unexpected failures (a plug-in's, a bug) point at ``--traceback``; bad input, the
+    machine's and the numerics' errors say what they are in their line."""
+    return (
+        ""
+        if isinstance(exc, (ValueError, OSError, SolverError))
+        else " (--traceback for the full trace)"
+    )
+
+
+def _os_error_text(exc: BaseException) -> str:
+    """An OSError's text naming its file(s) (``OSError(28, ...)`` from a plain write names
+    none: the writers of the package add it; this covers the rest)."""
+    text = _one_line(exc)
+    for name in (getattr(exc, "filename", None), getattr(exc, "filename2", None)):
+        if name is not None and str(name) not in text:
+            text += f": {name}"
+    return text
+
+
+def failure_text(exc: BaseException) -> str:
+    """One line for an unexpected exception: its type and message and the innermost frame
+    that raised it (``file:line in function``); a criterion's failure
+    (``atlas.core.errors.CriterionFailure``) already names the criterion, the speed and where
+    its code raised, in the worker that ran it."""
+    from atlas.core.errors import CriterionFailure
+
+    if isinstance(exc, CriterionFailure):
+        return _one_line(exc)
+    text = f"{type(exc).__name__}: {_one_line(exc)}" if str(exc) else type(exc).__name__
+    where = raised_at(exc.__traceback__)
+    return f"{text} (raised at {where})" if where else text
+
+
+def raised_at(tb) -> str | None:
+    """``file:line in function`` of the innermost frame of a traceback (paths relative to the
+    working directory when inside it)."""
+    import traceback
+
+    frames = traceback.extract_tb(tb)
+    if not frames:
+        return None
+    return f"{_short_path(frames[-1].filename)}:{frames[-1].lineno} in {frames[-1].name}"
+
+
+def _short_path(path: str) -> str:
+    import os
+
+    rel = os.path.relpath(path)
+    return path if rel.startswith("..") else rel
+
+
+def _flush_stdout(status: int) -> int:
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _silence_stdout()
+    return status
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so that the interpreter's own flush at exit cannot raise
+    BrokenPipeError again (the reader of the pipe has gone)."""
+    import os
+
+    with contextlib.suppress(OSError, ValueError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
 
 
 def _one_line(exc: BaseException) -> str:

@@ -25,7 +25,17 @@ Determinism without the caller's environment: every process that runs chunks (th
 multiprocessing workers, the cluster's workers) pins its BLAS and OpenMP pools to one thread
 with threadpoolctl (``pin_blas_threads``), so a plain ``atlas run`` gives the same bytes
 whatever OMP_NUM_THREADS says. Worker processes of the local schedulers ignore SIGINT: a
-Ctrl-C reaches the main process only, which shuts them down in order.
+Ctrl-C reaches the main process only, which ends them.
+
+Worker processes end with their run, however it ends (``worker_init``): each asks the kernel
+for SIGKILL when its parent dies (Linux ``prctl(PR_SET_PDEATHSIG)``; elsewhere a thread polls
+the parent's pid), so a crash, SIGKILL, SIGTERM or Ctrl-C of ``atlas run`` leaves no worker
+behind. An interrupted or failed map kills the workers at once (``Executor.abort``) instead of
+waiting for the chunks under way: they are pure, nothing of theirs is kept. The rows shipped to
+the workers live in anonymous memory (``memfd_create``: nothing in /dev/shm, freed by the
+kernel when the last process holding it dies); where that is unavailable (or
+``ATLAS_SHARED_ROWS=files``), in ``/dev/shm/atlas-run-<pid>-<token>/``, removed when the map
+ends and, after a killed run, by the next run's start (``sweep_stale_run_dirs``).
 """
 
 from __future__ import annotations
@@ -83,31 +93,132 @@ def ignore_sigint() -> None:
     pin_blas_threads()
 
 
+def worker_init(parent_pid: int) -> None:
+    """Initializer of every local worker process: SIGINT ignored (the main process handles
+    Ctrl-C and ends the workers), killed when ``parent_pid`` (the run) dies, BLAS pinned."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent(parent_pid)
+    pin_blas_threads()
+
+
+#: prctl option: the signal the kernel sends this process when its parent thread dies
+_PR_SET_PDEATHSIG = 1
+#: how often the fallback watcher (no prctl) looks at the parent's pid (seconds)
+PARENT_POLL_S = 0.5
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """End this process when the process ``parent_pid`` (its parent) dies, however it dies.
+
+    Linux: ``prctl(PR_SET_PDEATHSIG, SIGKILL)``, the kernel kills this process the moment its
+    parent exits (crash and SIGKILL included: no Python code of the parent needs to run). The
+    parent may have died before the call: then the parent pid has changed and this process
+    exits now. Elsewhere: a daemon thread compares ``os.getppid()`` with ``parent_pid`` every
+    PARENT_POLL_S seconds and exits the process when they differ (reparented: the parent died).
+    """
+    if not _set_parent_death_signal():
+        threading.Thread(
+            target=_watch_parent, args=(parent_pid,), name="atlas-parent-watch", daemon=True
+        ).start()
+    if os.getppid() != parent_pid:
+        os._exit(1)
+
+
+def _set_parent_death_signal() -> bool:
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _watch_parent(parent_pid: int) -> None:
+    import time
+
+    while os.getppid() == parent_pid:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)
+
+
+#: environment variable naming the run's pid to the LocalCluster's worker processes
+RUN_PID_ENV = "ATLAS_RUN_PID"
+
+
+def dask_setup(worker) -> None:
+    """dask.distributed preload hook (``LocalCluster(preload=["atlas.core.parallel"])``): a
+    worker of a cluster this run started dies with the run (``die_with_parent``)."""
+    pid = os.environ.get(RUN_PID_ENV)
+    if pid and pid.isdigit():
+        die_with_parent(int(pid))
+    pin_blas_threads()
+
+
+def kill_workers(pool) -> None:
+    """SIGKILL the worker processes of a ``ProcessPoolExecutor`` or ``multiprocessing.Pool``
+    now and reap them (chunks are pure: nothing they were computing is kept). Python 3.11 has
+    no public call for this; both pools keep their processes in ``_processes`` / ``_pool``."""
+    procs = getattr(pool, "_processes", None) or {}
+    procs = list(procs.values()) if isinstance(procs, dict) else list(procs)
+    procs += list(getattr(pool, "_pool", None) or [])
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.kill()
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.join(timeout=2.0)
+
+
 @contextlib.contextmanager
 def sigint_ignored() -> Iterator[None]:
-    """Start worker processes inside this: they inherit an ignored SIGINT.
+    """Start worker processes inside this: they never see a Ctrl-C, and this process does not
+    lose one.
 
-    A spawned worker re-executes Python, which keeps an ignored SIGINT ignored from its first
-    instruction (an initializer would run only after the imports, too late for a Ctrl-C during
-    start-up). The main process handles Ctrl-C and shuts the workers down.
+    SIGINT is blocked in this thread meanwhile: a process started here inherits the blocked
+    signal mask, also across the exec of a spawned worker, from its first instruction on (an
+    initializer would run only after the imports, too late for a Ctrl-C during start-up), and
+    so do the threads started here (the pool's manager, the cluster's event loop). A Ctrl-C
+    meanwhile (delivered to another thread, or pending here until the block ends) is recorded
+    and handed to this process's own handler when the workers are up; it used to be ignored
+    here, and a run whose cluster took 10 s to start went on to the end. The main process
+    handles Ctrl-C and ends the workers.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    pending: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: pending.append(signum))
+    masked = hasattr(signal, "pthread_sigmask")
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if masked else None
     try:
         yield
     finally:
+        if masked:
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # one pending here is recorded
         signal.signal(signal.SIGINT, previous)
+        if pending:
+            _deliver(previous)
+
+
+def _deliver(handler) -> None:
+    """Run the SIGINT handler ``handler`` for a Ctrl-C that arrived while it was deferred."""
+    if callable(handler):
+        handler(signal.SIGINT, None)
+    elif handler != signal.SIG_IGN:
+        raise KeyboardInterrupt
 
 
 def _noop() -> None:
     return None
 
 
-def start_process_pool(n: int):
+def start_process_pool(n: int, ex: Executor | None = None):
     """dask's multiprocessing pool, built as dask builds it, with its n workers started now
-    (SIGINT ignored, BLAS pinned) and reused by every stage of the run."""
+    (SIGINT ignored, BLAS pinned) and reused by every stage of the run; put on ``ex`` (with its
+    closer) as soon as it exists."""
     from concurrent.futures import ProcessPoolExecutor
     from functools import partial
 
@@ -115,9 +226,12 @@ def start_process_pool(n: int):
 
     if os.environ.get("PYTHONHASHSEED") in (None, "0"):  # as dask does: consistent hashing
         os.environ["PYTHONHASHSEED"] = "6640"
-    init = partial(initialize_worker_process, user_initializer=ignore_sigint)
+    init = partial(initialize_worker_process, user_initializer=partial(worker_init, os.getpid()))
     with sigint_ignored():
         pool = ProcessPoolExecutor(n, mp_context=pool_context(get_context), initializer=init)
+        if ex is not None:
+            ex.pool = pool
+            ex._closers.append(lambda: pool.shutdown(wait=True, cancel_futures=True))
         # each submit spawns a worker while none is idle yet: n submits start all n now
         warm = [pool.submit(_noop) for _ in range(n)]
     for f in warm:
@@ -142,9 +256,22 @@ def pool_context(dask_context):
                 f"ATLAS_POOL_START must be one of {mp.get_all_start_methods()}, got {method!r}"
             )
         return mp.get_context(method)
-    if "fork" in mp.get_all_start_methods() and threading.active_count() == 1:
+    if "fork" in mp.get_all_start_methods() and not _other_threads():
         return mp.get_context("fork")
     return dask_context()
+
+
+#: threads that may run while the pool is forked: each only waits in a system call and holds
+#: no lock a child could inherit held (``atlas.cli.interrupt.Watchdog``'s pipe reader)
+FORK_SAFE_THREADS = frozenset({"atlas-watchdog"})
+
+
+def _other_threads() -> bool:
+    """Threads besides this one that a fork could catch holding a lock."""
+    return any(
+        t is not threading.current_thread() and t.is_alive() and t.name not in FORK_SAFE_THREADS
+        for t in threading.enumerate()
+    )
 
 
 def _pinned_call(func, *args):
@@ -175,6 +302,7 @@ class Executor:
     threads: int | None = None
     client: Any = None
     pool: Any = None  # the processes mode's worker pool
+    cluster: Any = None  # the LocalCluster this executor started (workers=N)
     description: str = ""
     _closers: list[Callable[[], None]] = field(default_factory=list, repr=False)
 
@@ -254,6 +382,32 @@ class Executor:
         while self._closers:
             self._closers.pop()()
 
+    def abort(self) -> None:
+        """End now (Ctrl-C, a failed stage): the local worker processes are killed, not waited
+        for (a chunk under way may never return: a plug-in that hangs), then ``close``. A
+        LocalCluster's orderly close waits up to 5 s per busy worker for it to finish its task
+        (6.4 s measured after a Ctrl-C); killed first, it closes in 0.15 s."""
+        if self.pool is not None:
+            kill_workers(self.pool)
+        if self.cluster is not None:
+            _kill_cluster_workers(self.cluster)
+        self.close()
+
+
+def _kill_cluster_workers(cluster) -> None:
+    """SIGKILL the worker processes of a LocalCluster this run started. Each nanny is first
+    told the worker is closing (``closing_gracefully``: on the worker's exit it closes itself
+    instead of starting a new worker, which would then block the cluster's close)."""
+    from distributed.core import Status
+
+    for nanny in list(getattr(cluster, "workers", {}).values()):
+        with contextlib.suppress(Exception):
+            nanny.status = Status.closing_gracefully
+        pid = getattr(nanny, "pid", None)
+        if pid:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+
 
 def chunk_keys(n: int) -> list[str]:
     """dask keys of n chunks such that the local schedulers start them in chunk order.
@@ -298,61 +452,78 @@ def executor(
         threads, workers=workers, scheduler=address, serial=serial, processes=processes
     )
     pin_blas_threads()
-    if processes:
-        pool = start_process_pool(processes)
-        ex = Executor(
-            "processes",
-            threads=processes,
-            pool=pool,
-            description=f"dask multiprocessing scheduler, {processes} processes",
+    sweep_stale_run_dirs()
+    ex = Executor("serial")
+    try:
+        # every pool, cluster and client is on ``ex`` from the moment it exists: an interrupt
+        # while the next one starts (a Ctrl-C held back while the workers start arrives when
+        # they are up) aborts what was started
+        _start(
+            ex,
+            workers=workers,
+            address=address,
+            threads=threads,
+            serial=serial,
+            processes=processes,
         )
-        ex._closers.append(lambda: pool.shutdown(wait=True, cancel_futures=True))
-    elif serial:
-        ex = Executor("serial", description="dask synchronous scheduler (serial)")
-    elif workers:
-        from distributed import Client, LocalCluster
+        yield ex
+    except BaseException:
+        ex.abort()
+        raise
+    ex.close()
 
-        # host pinned to loopback (no network exposure); see ecosystem.md for the
-        # processes=False + host pitfall avoided here by using worker processes.
-        with sigint_ignored(), warnings.catch_warnings():  # nannies inherit an ignored SIGINT
-            # with no dashboard the scheduler still opens its small HTTP server, on 8787 if
-            # free, else on a random port with a UserWarning on stderr: the port is unused here
-            warnings.filterwarnings(
-                "ignore", message="Port .* is already in use", category=UserWarning
-            )
-            cluster = LocalCluster(
-                n_workers=workers,
-                threads_per_worker=1,
-                processes=True,
-                host="127.0.0.1",
-                dashboard_address=None,
-                # task errors reach the client as exceptions; worker logs at shutdown (a
-                # heartbeat to a closed scheduler after Ctrl-C) are noise
-                silence_logs=logging.CRITICAL,
-            )
-        client = Client(cluster)
-        ex = Executor(
-            "distributed",
-            client=client,
-            description=f"dask LocalCluster with {workers} worker process(es)",
-        )
-        ex._closers += [cluster.close, client.close]
+
+def _start(ex: Executor, *, workers, address, threads, serial, processes) -> None:
+    """Fill ``ex`` for the chosen scheduler, starting its pool, cluster or client."""
+    if processes:
+        ex.mode, ex.threads = "processes", processes
+        ex.description = f"dask multiprocessing scheduler, {processes} processes"
+        start_process_pool(processes, ex)
+    elif serial:
+        ex.description = "dask synchronous scheduler (serial)"
+    elif workers:
+        ex.mode = "distributed"
+        ex.description = f"dask LocalCluster with {workers} worker process(es)"
+        _start_local_cluster(ex, workers)
     elif address:
         from distributed import Client
 
+        ex.mode, ex.description = "distributed", f"dask cluster at {address}"
         try:
-            client = Client(address, timeout="10s")
+            ex.client = Client(address, timeout="10s")
         except OSError as exc:
             raise ValueError(f"cannot connect to dask scheduler at {address!r}: {exc}") from None
-        ex = Executor("distributed", client=client, description=f"dask cluster at {address}")
-        ex._closers.append(client.close)
+        ex._closers.append(ex.client.close)
     else:
         n = threads or os.cpu_count() or 1
-        ex = Executor("threads", threads=n, description=f"dask threaded scheduler, {n} threads")
-    try:
-        yield ex
-    finally:
-        ex.close()
+        ex.mode, ex.threads = "threads", n
+        ex.description = f"dask threaded scheduler, {n} threads"
+
+
+def _start_local_cluster(ex: Executor, workers: int) -> None:
+    from distributed import Client, LocalCluster
+
+    # host pinned to loopback (no network exposure); see ecosystem.md for the
+    # processes=False + host pitfall avoided here by using worker processes.
+    with sigint_ignored(), warnings.catch_warnings():  # nannies start with SIGINT blocked
+        # with no dashboard the scheduler still opens its small HTTP server, on 8787 if
+        # free, else on a random port with a UserWarning on stderr: the port is unused here
+        warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
+        os.environ[RUN_PID_ENV] = str(os.getpid())  # the workers' dask_setup reads it
+        ex.cluster = LocalCluster(
+            n_workers=workers,
+            preload=["atlas.core.parallel"],  # dask_setup: die with this process
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            # task errors reach the client as exceptions; worker logs at shutdown (a
+            # heartbeat to a closed scheduler after Ctrl-C) are noise
+            silence_logs=logging.CRITICAL,
+        )
+        ex._closers.append(ex.cluster.close)
+    ex.client = Client(ex.cluster)
+    ex._closers.append(ex.client.close)
 
 
 def check_threads_alone(threads, **others) -> None:
@@ -432,36 +603,125 @@ SHARED_MIN_BYTES = 1 << 20
 
 
 class SharedArrays:
-    """The ``sliced`` arrays of one ``map_speeds`` written once to ``.npy`` files in a
-    temporary directory (in memory: /dev/shm where it exists), for the local worker processes to
-    map and read their chunk's rows from (``_rows_from_shared``) instead of receiving them
-    pickled through a pipe. ``handle`` (the file paths) is what a task carries. The files are
-    removed when the context ends (a worker's open map stays valid until it drops it)."""
+    """The ``sliced`` arrays of one ``map_speeds`` written once as ``.npy`` images for the
+    local worker processes to map and read their chunk's rows from (``_rows_from_shared``)
+    instead of receiving them pickled through a pipe. ``handle`` (a token unique to this map
+    and the paths) is what a task carries.
+
+    Linux: each array is an anonymous memory file (``memfd_create``) held open by this process;
+    a worker opens it as ``/proc/<pid>/fd/<fd>``. Nothing has a name in /dev/shm, and the
+    kernel frees the memory when the last process holding it ends, a killed run included.
+    Elsewhere (or ``ATLAS_SHARED_ROWS=files``): files in a run directory
+    ``atlas-run-<pid>-<token>`` in /dev/shm (where writable) or the temporary directory,
+    removed when the context ends; one left by a killed run is removed by the next run's
+    ``sweep_stale_run_dirs``. A worker's open map stays valid until it drops it."""
 
     def __init__(self, arrays):
         self.arrays = list(arrays)
-        self.tmp = None
-        self.handle: tuple[str, ...] = ()
+        self.handle: tuple = ()
+        self._fds: list[int] = []
+        self._dir: str | None = None
 
     def __enter__(self) -> SharedArrays:
-        import tempfile
-
-        shm = "/dev/shm"
-        base = shm if os.path.isdir(shm) and os.access(shm, os.W_OK) else None
-        self.tmp = tempfile.TemporaryDirectory(prefix="atlas-rows-", dir=base)
-        paths = []
-        for i, a in enumerate(self.arrays):
-            path = os.path.join(self.tmp.name, f"{i}.npy")
-            out = np.lib.format.open_memmap(path, mode="w+", dtype=a.dtype, shape=a.shape)
-            out[...] = a
-            out.flush()
-            del out
-            paths.append(path)
-        self.handle = tuple(paths)
+        token = uuid.uuid4().hex[:12]
+        if _use_memfd():
+            paths = [self._memfd(i, a) for i, a in enumerate(self.arrays)]
+        else:
+            self._dir = os.path.join(run_dir_base(), f"{RUN_DIR_PREFIX}{os.getpid()}-{token}")
+            os.mkdir(self._dir, 0o700)
+            paths = [self._file(i, a) for i, a in enumerate(self.arrays)]
+        self.handle = (token, *paths)
         return self
 
+    def _memfd(self, i: int, a: np.ndarray) -> str:
+        fd = os.memfd_create(f"atlas-rows-{i}", os.MFD_CLOEXEC)
+        self._fds.append(fd)
+        with os.fdopen(os.dup(fd), "wb") as f:
+            np.lib.format.write_array(f, np.ascontiguousarray(a), allow_pickle=False)
+        return f"/proc/{os.getpid()}/fd/{fd}"
+
+    def _file(self, i: int, a: np.ndarray) -> str:
+        path = os.path.join(self._dir, f"{i}.npy")
+        out = np.lib.format.open_memmap(path, mode="w+", dtype=a.dtype, shape=a.shape)
+        out[...] = a
+        out.flush()
+        del out
+        return path
+
     def __exit__(self, *exc) -> None:
-        self.tmp.cleanup()
+        while self._fds:
+            os.close(self._fds.pop())
+        if self._dir is not None:
+            import shutil
+
+            shutil.rmtree(self._dir, ignore_errors=True)
+            self._dir = None
+
+
+#: run directories of the file fallback: ``atlas-run-<pid>-<token>``
+RUN_DIR_PREFIX = "atlas-run-"
+#: the run directories of earlier versions (``atlas-rows-<random>``: no pid in the name) are
+#: removed once they are older than this (seconds); no run lasts that long
+LEGACY_RUN_DIR_AGE_S = 6 * 3600.0
+
+
+def _use_memfd() -> bool:
+    how = os.environ.get("ATLAS_SHARED_ROWS", "").strip()
+    if how not in ("", "memfd", "files"):
+        raise ValueError(f"ATLAS_SHARED_ROWS must be memfd or files, got {how!r}")
+    return how != "files" and hasattr(os, "memfd_create") and os.path.isdir("/proc/self/fd")
+
+
+def run_dir_base() -> str:
+    """Where the file fallback puts its run directories: /dev/shm (memory) where writable."""
+    import tempfile
+
+    shm = "/dev/shm"
+    return shm if os.path.isdir(shm) and os.access(shm, os.W_OK) else tempfile.gettempdir()
+
+
+def sweep_stale_run_dirs(base: str | None = None) -> list[str]:
+    """Remove the run directories that no running process owns: ``atlas-run-<pid>-*`` whose
+    pid is not alive (a run killed before it could clean up), and the former
+    ``atlas-rows-*`` older than LEGACY_RUN_DIR_AGE_S. Returns the removed paths."""
+    import shutil
+    import time
+
+    base = run_dir_base() if base is None else base
+    removed = []
+    try:
+        names = os.listdir(base)
+    except OSError:
+        return removed
+    for name in names:
+        path = os.path.join(base, name)
+        if name.startswith(RUN_DIR_PREFIX):
+            try:
+                pid = int(name[len(RUN_DIR_PREFIX) :].split("-", 1)[0])
+            except ValueError:
+                continue
+            stale = pid != os.getpid() and not _pid_alive(pid)
+        elif name.startswith("atlas-rows-"):
+            try:
+                stale = time.time() - os.stat(path).st_mtime > LEGACY_RUN_DIR_AGE_S
+            except OSError:
+                continue
+        else:
+            continue
+        if stale and os.path.isdir(path) and not os.path.islink(path):
+            shutil.rmtree(path, ignore_errors=True)
+            removed.append(path)
+    return removed
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process: alive, and not ours to judge
+        return True
+    return True
 
 
 _MAPPED: dict = {}  # in a worker: {handle: the mapped arrays} of the map it last served
@@ -473,5 +733,5 @@ def _rows_from_shared(func, handle, rows: slice, *shared):
     arrays = _MAPPED.get(handle)
     if arrays is None:
         _MAPPED.clear()
-        arrays = _MAPPED[handle] = [np.load(p, mmap_mode="r") for p in handle]
+        arrays = _MAPPED[handle] = [np.load(p, mmap_mode="r") for p in handle[1:]]
     return func(*(np.array(a[rows]) for a in arrays), *shared)

@@ -15,6 +15,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -51,16 +53,55 @@ def _chunk(v, w, scale):
     return {"v": v, "s": scale * w.sum(axis=1)}
 
 
-def test_shared_files_are_removed():
-    """The rows' files exist while the map runs and are gone after it."""
+@pytest.mark.parametrize("how", ["memfd", "files"])
+def test_shared_rows_are_released(monkeypatch, how):
+    """The rows exist while the map runs (readable as the workers read them) and are gone
+    after it: the anonymous memory files are closed, the fallback's run directory removed;
+    with memfd nothing was ever named in /dev/shm."""
     import os
 
+    monkeypatch.setenv("ATLAS_SHARED_ROWS", how)
+    shm_before = set(os.listdir("/dev/shm")) if os.path.isdir("/dev/shm") else set()
     block = parallel.SharedArrays([np.arange(10.0), np.ones((3, 4))])
     with block:
-        paths = block.handle
+        token, *paths = block.handle
         assert all(os.path.isfile(p) for p in paths)
         assert np.array_equal(np.load(paths[1], mmap_mode="r"), np.ones((3, 4)))
+        if how == "memfd":
+            assert all(p.startswith(f"/proc/{os.getpid()}/fd/") for p in paths)
+            assert set(os.listdir("/dev/shm")) == shm_before
+        else:
+            assert os.path.basename(os.path.dirname(paths[0])).startswith(
+                f"atlas-run-{os.getpid()}-{token}"
+            )
     assert not any(os.path.exists(p) for p in paths)
+    if how == "files":
+        assert not os.path.exists(os.path.dirname(paths[0]))
+
+
+def test_stale_run_directories_are_swept(tmp_path):
+    """A run directory whose pid is dead is removed; one of a live process (this one, or
+    another live pid) is kept; other names are left alone."""
+    import subprocess
+    import sys
+
+    dead = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    dead_pid = int(dead.stdout)
+    stale = tmp_path / f"atlas-run-{dead_pid}-abc"
+    mine = tmp_path / f"atlas-run-{os.getpid()}-def"
+    parent = tmp_path / f"atlas-run-{os.getppid()}-ghi"
+    other = tmp_path / "atlas-other"
+    for d in (stale, mine, parent, other):
+        d.mkdir()
+        (d / "0.npy").write_bytes(b"x")
+    removed = parallel.sweep_stale_run_dirs(str(tmp_path))
+    assert removed == [str(stale)]
+    assert not stale.exists() and mine.exists() and parent.exists() and other.exists()
 
 
 @pytest.mark.parametrize("n", [1, 2, 9, 10, 11, 31, 100])

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from atlas.core.errors import CriterionFailure
 from atlas.core.parallel import map_speeds
 from atlas.criteria.base import Criterion, Evaluation, force_from_ratio, opening_from_ratio
 from atlas.cubes.io import ahead_step, make_cube, sample_arrays, samples_from_rows
@@ -85,10 +86,31 @@ def check_evaluation(crit: Criterion, v: float, result, shape: tuple[int, ...]) 
     return Evaluation(ratio=ratio, admissible=admissible, extras=extras)
 
 
+def _evaluate(crit: Criterion, s, grid):
+    """``crit.evaluate(s, grid)``; an exception of the criterion's own code becomes one
+    ``CriterionFailure`` naming the criterion, its file, the speed and the frame that raised
+    (built here, in the process that ran it, where the traceback is still whole)."""
+    try:
+        return crit.evaluate(s, grid)
+    except Exception as exc:  # noqa: BLE001 - whatever a plug-in raises is its failure
+        raise CriterionFailure.wrap(exc, crit.name, _source(crit), s.v) from None
+
+
+def _source(crit: Criterion) -> str | None:
+    """The file a plug-in criterion came from, or its module (None: the package's own)."""
+    from atlas.criteria.registry import plugin_file
+
+    path = plugin_file(crit.name)
+    if path is None:
+        module = type(crit).__module__
+        return None if module.startswith("atlas.") else f"module {module}"
+    return str(path)
+
+
 def evaluate_speeds(crit: Criterion, samples, grid: dict[str, np.ndarray]) -> dict:
     """``evaluate`` at each speed's samples, checked; arrays with speeds on the first axis."""
     shape = tuple(len(g) for g in grid.values())
-    results = [check_evaluation(crit, s.v, crit.evaluate(s, grid), shape) for s in samples]
+    results = [check_evaluation(crit, s.v, _evaluate(crit, s, grid), shape) for s in samples]
     out = {
         crit.ratio_name: np.stack([r.ratio for r in results]),
         "admissible": np.stack([r.admissible for r in results]),

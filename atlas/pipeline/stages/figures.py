@@ -25,7 +25,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from atlas.core.parallel import sigint_ignored
+from atlas.core.parallel import sigint_ignored, worker_init
 from atlas.cubes import schema as md
 from atlas.cubes.io import (
     CubeError,
@@ -138,7 +138,8 @@ def _render_all(specs, cubes, fig_dir) -> list[list[Path]]:
     _FORK_STATE.update(cubes=cubes, fig_dir=fig_dir, specs=specs)
     try:
         with sigint_ignored():  # the forked workers inherit an ignored SIGINT (Ctrl-C: parent)
-            pool = mp.get_context("fork").Pool(n)
+            # and die with this process, however it ends
+            pool = mp.get_context("fork").Pool(n, initializer=worker_init, initargs=(os.getpid(),))
         with pool:
             done = pool.map(_render_forked, [specs[i].name for i in order], chunksize=1)
     finally:
