@@ -49,13 +49,24 @@ VENV_DEP ?= $(STAMP)
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | sort
 
+# One set-up of the venv at a time: two makes in a fresh clone (`make atlas` twice) would run
+# two pips into one .venv (one died inside pip with an AssertionError). The second waits on the
+# lock (flock(1), util-linux; where it is missing the set-up runs unlocked), then finds the
+# stamp newer than pyproject.toml and stops. The last step compiles the stages' numba kernels
+# (cached in the modules' __pycache__) now, not in each worker of the first `make atlas`.
+VENV_LOCK := $(VENV).lock
+# `$(call LOCKED,FILE,WHAT)`: shell prefix that takes an exclusive lock on FILE on descriptor 9
+# for the rest of the recipe line, saying once that it waits for WHAT
+LOCKED = if command -v flock > /dev/null; then exec 9> $(1); \
+	flock -n 9 || { echo "make: waiting for $(2) (lock $(1))" >&2; flock 9; }; fi
 $(STAMP): pyproject.toml
-	$(PY) -m venv $(VENV)
-	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -e '.[test]'
-	# compile the stages' numba kernels now (cached in the modules' __pycache__), not in each worker
-	# of the first `make atlas`
-	$(BIN)/python -m atlas.pipeline.compiled > /dev/null
+	@$(call LOCKED,$(VENV_LOCK),another make that is setting up $(VENV)); \
+	if [ -f $@ ] && [ $@ -nt pyproject.toml ]; then echo "make: $(VENV) was set up meanwhile"; exit 0; fi; \
+	set -ex; \
+	$(PY) -m venv $(VENV); \
+	$(BIN)/pip install -q --upgrade pip; \
+	$(BIN)/pip install -q -e '.[test]'; \
+	$(BIN)/python -m atlas.pipeline.compiled > /dev/null; \
 	touch $@
 
 venv: $(STAMP)  ## create .venv and install the package with test extras
@@ -170,10 +181,15 @@ figures: $(FIGURES_STAMP)  ## render the figures from the cubes
 # rebuilds (`make outputs/incubation.nc`, `make cubes`, `make figures`).
 # (PLAN_MAKE is $(MAKE) expanded once here: a recipe that names $(MAKE) would run even under
 # `make -n atlas`, which must only print what it would do)
+# One `make atlas` at a time per output directory: a second one waits (saying so) and then plans
+# against what the first built, instead of building the same stages again (`atlas run` itself
+# also takes OUT/.atlas.lock, for direct use and the file targets).
 PLAN_MAKE := $(MAKE)
 ATLAS_PLAN = $(PLAN_MAKE) -n --no-print-directory $(FIGURES_STAMP) CONFIG=$(CONFIG) OUT=$(OUT)
+OUT_LOCK := $(OUT)/.make.lock
 atlas: $(CFG_STAMP) | $(VENV_DEP)  ## build every cube and figure from CONFIG (default: embedded config)
-	@plan=$$($(ATLAS_PLAN)) || { echo "$$plan" >&2; exit 2; }; \
+	@mkdir -p $(OUT); $(call LOCKED,$(OUT_LOCK),another make atlas in $(OUT)); \
+	plan=$$($(ATLAS_PLAN)) || { echo "$$plan" >&2; exit 2; }; \
 	stages=$$(sed -n 's|^.*/atlas stage \([^ ]*\) .*|\1|p' <<< "$$plan" | tr '\n' ' '); \
 	figures=$$(grep -q -- '/atlas figures ' <<< "$$plan" && echo --figures); \
 	if [ -z "$$stages$$figures" ]; then echo "make: atlas in $(OUT) is up to date"; exit 0; fi; \

@@ -76,7 +76,10 @@ def _cmd_figures(args) -> int:
         argv.append("--list")
     if not args.list and not Path(args.output_dir).is_dir():
         raise ValueError(f"--output-dir {args.output_dir} is not a directory of cubes")
-    return runner.figures_module().main(argv)
+    if args.list:
+        return runner.figures_module().main(argv)
+    with runner.output_lock(args.output_dir):  # not while a run rewrites the cubes
+        return runner.figures_module().main(argv)
 
 
 def _cmd_config(args) -> int:
@@ -390,16 +393,27 @@ def failure_text(exc: BaseException) -> str:
     if isinstance(exc, CriterionFailure):
         return _one_line(exc)
     text = f"{type(exc).__name__}: {_one_line(exc)}" if str(exc) else type(exc).__name__
-    where = raised_at(exc.__traceback__)
+    notes = [" ".join(str(n).split()) for n in getattr(exc, "__notes__", ())]
+    if notes:  # what it concerned (e.g. "figure map_incubation"), first
+        text = f"{'; '.join(notes)}: {text}"
+    where = raised_at(exc)
     return f"{text} (raised at {where})" if where else text
 
 
-def raised_at(tb) -> str | None:
-    """``file:line in function`` of the innermost frame of a traceback (paths relative to the
-    working directory when inside it)."""
+def raised_at(exc: BaseException) -> str | None:
+    """``file:line in function`` of the innermost frame that raised ``exc`` (paths relative to
+    the working directory when inside it); for an exception a worker process sent back
+    (``concurrent.futures``' ``_RemoteTraceback``, the cause it carries), the worker's frame."""
+    import re
     import traceback
 
-    frames = traceback.extract_tb(tb)
+    cause = exc.__cause__
+    if cause is not None and type(cause).__name__ == "_RemoteTraceback":
+        found = re.findall(r'File "([^"]+)", line (\d+), in (\S+)', str(cause))
+        if found:
+            path, line, func = found[-1]
+            return f"{_short_path(path)}:{line} in {func}"
+    frames = traceback.extract_tb(exc.__traceback__)
     if not frames:
         return None
     return f"{_short_path(frames[-1].filename)}:{frames[-1].lineno} in {frames[-1].name}"

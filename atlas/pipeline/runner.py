@@ -8,11 +8,12 @@ Stage modules are imported by name at run time (``atlas.pipeline.stages.<name>``
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from importlib import resources
 from pathlib import Path
 
@@ -28,6 +29,7 @@ __all__ = [
     "default_config_path",
     "embedded_configs",
     "load",
+    "output_lock",
     "resolve_config",
     "run",
     "run_order",
@@ -115,6 +117,60 @@ def check_output_dir(path: str | Path) -> Path:
     if not os.access(probe, os.W_OK | os.X_OK):
         raise ValueError(f"--output-dir {path}: {probe} is not writable")
     return path
+
+
+#: the lock file of an output directory (``output_lock``)
+LOCK_NAME = ".atlas.lock"
+_HELD: dict[str, int] = {}  # output directories this process holds the lock of -> depth
+
+
+@contextlib.contextmanager
+def output_lock(output_dir: str | Path, *, say=None) -> Iterator[Path]:
+    """One writer at a time per output directory: an exclusive ``flock`` on
+    ``<output_dir>/.atlas.lock`` (created with the directory) for as long as the context runs.
+    A second ``atlas run``, ``atlas stage`` or ``atlas figures`` on the same directory prints
+    one line saying what it waits for (the holder's pid and command, which the holder writes
+    into the file) and waits; Ctrl-C ends the wait. The kernel drops the lock when its holder
+    ends, however it ends: no stale lock survives a crash. Re-entrant within a process.
+    Returns the directory."""
+    import fcntl
+
+    path = Path(output_dir)
+    key = str(path.resolve())
+    if key in _HELD:
+        _HELD[key] += 1
+        try:
+            yield path
+        finally:
+            _HELD[key] -= 1
+        return
+    path.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 4096, 0).decode(errors="replace").strip() or "another process"
+            (say or _say)(f"atlas: waiting for {holder} to finish writing {path}")
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"pid {os.getpid()} ({' '.join(_command())})\n".encode(), 0)
+        _HELD[key] = 1
+        try:
+            yield path
+        finally:
+            del _HELD[key]
+            with contextlib.suppress(OSError):
+                os.ftruncate(fd, 0)
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def _command() -> list[str]:
+    """This process's command line, with the program's name as the user typed it."""
+    argv = list(sys.argv) or ["python"]
+    argv[0] = Path(argv[0]).name
+    return argv
 
 
 def cube_path(output_dir: str | Path, stage: str) -> Path:
@@ -277,8 +333,9 @@ def run(
     check_output_dir(output_dir)
     if figures:
         figures_module()  # matplotlib importable: refuse now, not after the cubes
-    # one process for the whole run: one pool of workers, each input cube read once
-    with cube_cache():
+    # one process for the whole run: one pool of workers, each input cube read once; one run
+    # at a time in an output directory
+    with output_lock(output_dir), cube_cache():
         if stages:
             with executor(
                 workers=workers,

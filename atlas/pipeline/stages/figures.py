@@ -101,8 +101,12 @@ def index_text(cubes: dict, specs, skipped: dict | None = None) -> str:
 
 
 def render(spec: FigureSpec, cubes: dict, fig_dir: Path) -> list[Path]:
-    fig = spec.render(cubes)
-    return save_figure(fig, fig_dir / spec.name)
+    try:
+        fig = spec.render(cubes)
+        return save_figure(fig, fig_dir / spec.name)
+    except Exception as exc:
+        exc.add_note(f"figure {spec.name}")  # the one-line error names the figure
+        raise
 
 
 # Figures are independent, so they are drawn by 2 forked processes that inherit the cubes
