@@ -638,7 +638,9 @@ def _valid_query(draw):
             atlas.tuler_butcher_admissible(v, par.get("D", 0.1)),
         ),
     }[crit]
-    assert r.ratio == pytest.approx(float(ref), rel=1e-9)
+    # the exact answer samples the profile at step 1/1024, the public functions at 1/256:
+    # they agree to the latter's documented accuracy (README "Accuracy": Psi 6e-8, Lambda 8e-7)
+    assert r.ratio == pytest.approx(float(ref), abs=1e-6)
     assert r.opening == pytest.approx(1.0 / r.ratio, rel=1e-12)
     assert r.admissible == bool(adm) and r.parameters == par
     assert set(r.force) == set(atlas.LOAD_CASES)
@@ -679,6 +681,8 @@ def _valid_query_result(draw):
         "error_estimate",
         "source",
         "note",
+        "lattice",
+        "lattice_label",
     }
     assert d["ratio"] == r.ratio and isinstance(d["admissible"], bool)
     with pytest.raises(AttributeError):  # frozen

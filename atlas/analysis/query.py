@@ -1,24 +1,36 @@
 """Point queries: what the atlas says about one crack speed and one criterion parameter point.
 
-``query(v, criterion, load, exact, cube_dir, **params)`` answers, for each load case,
+``query(v, criterion, load, exact, cube_dir, lattice, **params)`` answers, for each load case,
 
     u0/u_s (opening),  u_s/u0 (ratio: 1, Psi or Lambda),  F/(k u_s) = (F/(k u0))/ratio,
-    admissible (no bond ahead meets the criterion first),  error estimate,
+    admissible (no bond ahead meets the criterion first),  error estimate (on the ratio),
 
-either from the criterion's cube ``<cube_dir>/<name>.nc`` (source "cube") or by solving the
-steady state (source "exact").
+on one lattice: the lattice of the cube it reads, or the lattice asked for when it solves
+exactly (Slepyan's chain by default). A lattice asked for that is not the cube's is refused;
+the answer carries its lattice (``QueryResult.lattice``, the lattice's mapping).
 
-From the cube: the ratio is interpolated by tensor-product cubic Lagrange interpolation (4
-nearest grid nodes per axis) along v and every parameter; its error estimate is the difference
-to the multilinear interpolant on the enclosing cell (the linear error, an upper estimate of the
-cubic's where the ratio is smooth and a warning sign where it is not) plus the cube's stored
-numerics error. The admissibility is the mask of the cell's corners when they all agree;
-otherwise, or when the stencil holds a non-finite ratio, the point is solved exactly. F/(k u0)
-is the closed form of the load case (``atlas.force_ratio``), so the force's relative error is the
-ratio's. A speed outside the cube's v range is solved exactly; a parameter outside the cube's
-grid is an error unless ``exact=True``.
+From the cube ``<cube_dir>/<name>.nc`` (source "cube"): the ratio is interpolated by
+tensor-product cubic Lagrange interpolation (4 nearest grid nodes per axis) along v and every
+parameter. Its error estimate is the sum of
+- the interpolation error, |cubic - multilinear| on the enclosing cell (the linear error, an
+  upper estimate of the cubic's where the ratio is smooth),
+- the error of the nodes themselves: the criterion re-evaluated at the stencil's nodes on the
+  samples stored in ``profiles.nc`` at strides 4, 2, 1 (``atlas.analysis.accuracy``:
+  Richardson's estimate of the quadrature error, which the cube's values carry, and any
+  difference between the recomputed and the stored node values), weighted by the stencil's
+  sum of |weights|, plus the stored w error estimate at those speeds.
+The admissibility is the mask of the cell's corners when they all agree; otherwise, or when the
+stencil holds a non-finite ratio, or the samples of ``profiles.nc`` are not those the cube was
+built from, the point is solved exactly. A speed outside the cube's v range is solved exactly
+on the cube's lattice; a parameter outside the cube's grid is an error unless ``exact=True``.
 
-Units: v in v_c; parameters as their criterion declares (tau, D in 1/v_c); forces F/(k u_s).
+Solved exactly (source "exact"): the steady state on the lattice, sampled at a quarter of the
+cubes' step, the criterion evaluated on it and its error estimated the same way (strides 4, 2, 1
+of those samples), plus the solver's w error estimate.
+
+F/(k u0) is the lattice's closed form of the load case (``atlas.force_ratio``, within 1e-10),
+so the force's relative error is the ratio's. Units: v in v_c (absolute speed, also on other
+lattices); parameters as their criterion declares (tau, D in 1/v_c); forces F/(k u_s).
 """
 
 from __future__ import annotations
@@ -26,17 +38,44 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import asdict, dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
+from atlas.analysis.lattices import (
+    check_same,
+    cube_lattice,
+    default_lattice,
+    from_mapping,
+    lattice_mapping,
+    parse_lattice,
+)
 from atlas.steady.loads import LOAD_CASES, force_ratio
 
-__all__ = ["QueryResult", "query", "resolve_criterion", "EXACT_ERROR_FLOOR"]
+__all__ = [
+    "CUBE_DIR_ENV",
+    "EXACT_STEP",
+    "MissingCube",
+    "QueryResult",
+    "default_cube_dir",
+    "query",
+    "resolve_criterion",
+]
 
-#: error floor of an exact answer: the criteria's sampled quadratures against a step-1/1024
-#: reference (README "Accuracy": Psi within 6e-8, Lambda within 8e-7)
-EXACT_ERROR_FLOOR = 1e-6
+#: the step of the samples of an exact answer: a quarter of the cubes' (1/1024), so that its
+#: Richardson estimate (strides 4, 2, 1) ends at four times the cubes' resolution
+EXACT_STEP = 1.0 / 1024.0
+#: environment variable naming the directory of the cubes for ``atlas.query``
+CUBE_DIR_ENV = "ATLAS_CUBE_DIR"
+
+
+class MissingCube(ValueError):
+    """The cube a query needs is not there (``path``)."""
+
+    def __init__(self, path: Path, hint: str) -> None:
+        super().__init__(f"no cube {path}: {hint}")
+        self.path = path
 
 
 @dataclass(frozen=True)
@@ -53,6 +92,8 @@ class QueryResult:
     error_estimate: float = math.nan  # absolute, on the ratio u_s/u0
     source: str = "exact"  # "cube" or "exact"
     note: str = ""  # why an answer from the cube was solved exactly, if it was
+    lattice: dict = field(default_factory=dict)  # the lattice's mapping (name, parameters)
+    lattice_label: str = ""  # e.g. chain(gamma=0, beta=1)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -98,44 +139,94 @@ def _loads(load) -> tuple[str, ...]:
 
 
 def _check_params(crit, params: dict) -> dict[str, float]:
-    g = crit.validate_grid({k: [v] for k, v in params.items()}) if crit.parameters else {}
     if not crit.parameters and params:
         raise ValueError(f"criterion {crit.name!r} takes no parameters; got {sorted(params)}")
+    g = crit.validate_grid({k: [v] for k, v in params.items()}) if crit.parameters else {}
     return {k: float(x[0]) for k, x in g.items()}
 
 
-def _speed(v) -> float:
+def as_lattice(lattice):
+    """A lattice given to ``query``/``fit``: None (not given), a lattice object, its mapping,
+    or a ``--lattice`` text (``atlas.analysis.lattices.parse_lattice``)."""
+    if lattice is None or hasattr(lattice, "force_ratio"):
+        return lattice
+    if isinstance(lattice, str):
+        return parse_lattice(lattice)
+    if isinstance(lattice, dict):
+        return from_mapping(lattice)
+    raise ValueError(
+        f"lattice must be a lattice (atlas.chain(...)), its mapping or its label; got {lattice!r}"
+    )
+
+
+def _speed(v, lattice) -> float:
+    """One speed on ``lattice``: MIN_SPEED <= v < 1 on Slepyan's chain, the lattice's own
+    range (0.02 c <= v < c) on another."""
     from atlas.core.validation import as_speeds
 
-    x = as_speeds(v, "v")
+    if _is_default(lattice):
+        x = as_speeds(v, "v")
+    else:
+        try:
+            x = np.asarray(v, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"v must be a real number, got {v!r}") from None
+        if x.ndim == 0:
+            lattice.check_speed(float(x), "v")
     if x.ndim != 0:
         raise ValueError("v must be one speed (a query is a point)")
     return float(x)
 
 
+def _is_default(lattice) -> bool:
+    return lattice is None or lattice_mapping(lattice) == lattice_mapping(default_lattice())
+
+
+def default_cube_dir() -> Path:
+    """Where ``atlas.query`` looks for cubes without ``cube_dir``: ``$ATLAS_CUBE_DIR``, else
+    the ``outputs/`` of the checkout the package runs from (what ``make atlas`` builds), never
+    the current directory."""
+    env = os.environ.get(CUBE_DIR_ENV)
+    if env:
+        return Path(env)
+    checkout = Path(__file__).resolve().parents[2]
+    if (checkout / "Makefile").is_file() and (checkout / "pyproject.toml").is_file():
+        return checkout / "outputs"
+    raise ValueError(
+        f"atlas.query: no directory of cubes: pass cube_dir=..., set ${CUBE_DIR_ENV}, or solve "
+        "exactly with exact=True"
+    )
+
+
 def query(
-    v, criterion=None, load=None, exact: bool = False, cube_dir="outputs", **params
+    v, criterion=None, load=None, exact: bool = False, cube_dir=None, lattice=None, **params
 ) -> QueryResult:
     """The atlas' answer at speed v and the criterion's parameters (see the module docstring).
+
+    ``cube_dir``: the directory of the cubes (default ``default_cube_dir()``); ``lattice``: the
+    lattice of an exact answer (default Slepyan's chain), or the lattice the cube must hold.
 
     >>> r = query(0.3, "incubation", exact=True, tau=1.0)
     >>> r.source, r.admissible, round(r.ratio, 4)
     ('exact', True, 0.9081)
     """
     crit = resolve_criterion(criterion, params)
-    vv = _speed(v)
     p = _check_params(crit, params)
     loads = _loads(load)
+    asked = as_lattice(lattice)
     if exact:
-        return _exact(crit, vv, p, loads)
-    return _from_cube(crit, vv, p, loads, Path(cube_dir))
+        lat = asked if asked is not None else default_lattice()
+        return _exact(crit, _speed(v, lat), p, loads, lat)
+    directory = default_cube_dir() if cube_dir is None else Path(cube_dir)
+    return _from_cube(crit, v, p, loads, directory, asked)
 
 
-def _result(crit, v, p, loads, ratio, admissible, err, source, note="") -> QueryResult:
+def _result(crit, v, p, loads, lattice, ratio, admissible, err, source, note="") -> QueryResult:
     from atlas.criteria.base import opening_from_ratio
 
     r = float(ratio)
-    fr = {ld: float(force_ratio(v, ld)) for ld in loads}
+    physics = None if _is_default(lattice) else lattice  # Slepyan's chain: its own arithmetic
+    fr = {ld: float(force_ratio(v, ld, lattice=physics)) for ld in loads}
     force = {ld: (f / r if r > 0 else math.inf) for ld, f in fr.items()}
     return QueryResult(
         criterion=crit.name,
@@ -148,19 +239,31 @@ def _result(crit, v, p, loads, ratio, admissible, err, source, note="") -> Query
         error_estimate=float(err),
         source=source,
         note=note,
+        lattice=lattice_mapping(lattice),
+        lattice_label=str(lattice.label),
     )
 
 
-def _exact(crit, v, p, loads, note="") -> QueryResult:
+@lru_cache(maxsize=8)
+def _exact_samples(v: float, lattice):
+    """Samples of the steady state at v on ``lattice`` at EXACT_STEP, and the solver's w
+    error estimate."""
     from atlas.solver.wiener_hopf import steady_state
-    from atlas.steady.samples import ahead_samples
+    from atlas.steady.samples import samples_from_state
 
+    state = steady_state(v) if _is_default(lattice) else steady_state(v, lattice=lattice)
+    return samples_from_state(state, EXACT_STEP), float(state.error_estimate)
+
+
+def _exact(crit, v, p, loads, lattice, note="") -> QueryResult:
+    from atlas.analysis.accuracy import evaluate_with_error
+
+    samples, w_error = _exact_samples(v, lattice)
     grid = {k: np.array([x]) for k, x in p.items()}
-    ev = crit.evaluate(ahead_samples(v), grid)
+    ev, err = evaluate_with_error(crit, samples, grid, w_error)
     ratio = float(np.ravel(ev.ratio)[0])
     adm = bool(np.ravel(ev.admissible)[0])
-    err = max(float(steady_state(v).error_estimate), EXACT_ERROR_FLOOR)
-    return _result(crit, v, p, loads, ratio, adm, err, "exact", note)
+    return _result(crit, v, p, loads, lattice, ratio, adm, float(np.ravel(err)[0]), "exact", note)
 
 
 # ---- cubes ---------------------------------------------------------------------------------
@@ -168,10 +271,10 @@ _CACHE: dict = {}
 
 
 class _Cube:
-    """The coordinates and numerics error of one cube file (read once per file version); the
-    values are read as small hyperslabs."""
+    """The coordinates, lattice and identity of one cube file (read once per file version);
+    the values are read as small hyperslabs."""
 
-    def __init__(self, path: Path, ratio_name: str, axes: tuple[str, ...]):
+    def __init__(self, path: Path, variables: tuple[str, ...], axes: tuple[str, ...]):
         from atlas.cubes.io import HDF5_LOCK, open_netcdf_raw
 
         self.path = path
@@ -180,33 +283,27 @@ class _Cube:
         except OSError as exc:
             raise ValueError(f"cannot read cube {path}: {exc}") from None
         with HDF5_LOCK:
-            self._read_header(nc, path, ratio_name, axes)
+            try:
+                self._read_header(nc, path, variables, axes)
+            except BaseException:
+                nc.close()
+                raise
 
-    def _read_header(self, nc, path: Path, ratio_name: str, axes: tuple[str, ...]) -> None:
+    def _read_header(self, nc, path: Path, variables, axes) -> None:
         nc.set_auto_mask(False)
         self.nc = nc
-        for name in (ratio_name, "admissible") if ratio_name else ("brittle_admissible",):
+        for name in variables:
             if name not in nc.variables:
                 raise ValueError(f"cube {path} has no variable {name!r}")
-        self.ratio_name = ratio_name
         self.axes = axes
         self.coords = {}
         for a in axes:
             if a not in nc.variables:
                 raise ValueError(f"cube {path} has no coordinate {a!r}")
             self.coords[a] = np.asarray(nc.variables[a][:], dtype=float)
-        if ratio_name:
-            dims = nc.variables[ratio_name].dimensions
-            if tuple(dims) != axes:
-                raise ValueError(f"cube {path}: {ratio_name} has dims {dims}, expected {axes}")
-        self.numerics_error = max(
-            [
-                float(nc.getncattr(k))
-                for k in nc.ncattrs()
-                if k.startswith("numerics_") and k.endswith("error_estimate_max")
-            ]
-            or [0.0]
-        )
+        attrs = {k: nc.getncattr(k) for k in nc.ncattrs()}
+        self.lattice = cube_lattice(attrs, str(path))
+        self.config_sha = str(attrs.get("atlas_config_sha256", ""))
 
     def close(self) -> None:
         """Close the file under the HDF5 lock (a close left to the garbage collector would run
@@ -222,22 +319,22 @@ class _Cube:
         with HDF5_LOCK:
             return np.asarray(self.nc.variables[name][tuple(slices)], dtype=float)
 
+    def dims(self, name) -> tuple[str, ...]:
+        return tuple(self.nc.variables[name].dimensions)
 
-def _open_cube(path: Path, ratio_name, axes) -> _Cube:
+
+def _open_cube(path: Path, variables: tuple[str, ...], axes: tuple[str, ...], hint: str) -> _Cube:
     try:
         st = os.stat(path)
     except OSError:
-        raise ValueError(
-            f"no cube {path}: build it with 'atlas run --output-dir {path.parent}' or ask with "
-            "--exact"
-        ) from None
-    key = (str(path), st.st_mtime_ns, st.st_size, ratio_name, axes)
+        raise MissingCube(path, hint) from None
+    key = (str(path), st.st_mtime_ns, st.st_size, variables, axes)
     if key not in _CACHE:
         if len(_CACHE) > 8:  # a long session over many cube versions: keep few files open
             for cube in _CACHE.values():
                 cube.close()
             _CACHE.clear()
-        _CACHE[key] = _Cube(path, ratio_name, axes)
+        _CACHE[key] = _Cube(path, variables, axes)
     return _CACHE[key]
 
 
@@ -262,24 +359,40 @@ def _lagrange(xs: np.ndarray, t: float) -> np.ndarray:
     return w
 
 
-def _from_cube(crit, v, p, loads, cube_dir: Path) -> QueryResult:
+def _build_hint(path: Path) -> str:
+    return f"build it with `atlas run --output-dir {path.parent}`, or solve exactly (exact=True)"
+
+
+def _from_cube(crit, v, p, loads, cube_dir: Path, asked) -> QueryResult:
     brittle = not crit.parameters and crit.name == "brittle"
     if not crit.has_cube and not brittle:
-        return _exact(crit, v, p, loads, note=f"criterion {crit.name!r} has no cube")
+        lat = asked if asked is not None else default_lattice()
+        return _exact(
+            crit, _speed(v, lat), p, loads, lat, note=f"criterion {crit.name!r} has no cube"
+        )
     axes = ("v", *crit.parameter_names)
     path = cube_dir / ("profiles.nc" if brittle else f"{crit.name}.nc")
-    cube = _open_cube(path, None if brittle else crit.ratio_name, axes)
-    point = {"v": v, **p}
+    variables = ("brittle_admissible",) if brittle else (crit.ratio_name, "admissible")
+    cube = _open_cube(path, variables, axes, _build_hint(path))
+    if not brittle and cube.dims(crit.ratio_name) != axes:
+        raise ValueError(
+            f"cube {path}: {crit.ratio_name} has dims {cube.dims(crit.ratio_name)}, expected {axes}"
+        )
+    lat = cube.lattice
+    check_same(asked, lat, str(path))
+    vv = _speed(v, lat)
+    point = {"v": vv, **p}
     for a in crit.parameter_names:
         x = cube.coords[a]
         if not (x[0] - 1e-12 <= point[a] <= x[-1] + 1e-12):
             raise ValueError(
                 f"{a} = {point[a]:g} is outside the cube's grid [{x[0]:g}, {x[-1]:g}] "
-                f"({path}); use --exact to solve it"
+                f"({path}); solve it exactly (--exact; exact=True in Python)"
             )
     xv = cube.coords["v"]
-    if not (xv[0] <= v <= xv[-1]):
-        return _exact(crit, v, p, loads, note=f"v outside the cube's range [{xv[0]:g}, {xv[-1]:g}]")
+    if not (xv[0] <= vv <= xv[-1]):
+        note = f"v outside the cube's range [{xv[0]:g}, {xv[-1]:g}]"
+        return _exact(crit, vv, p, loads, lat, note=note)
     cells, stencils, wc, wl = [], [], [], []
     for a in axes:
         x = cube.coords[a]
@@ -296,21 +409,63 @@ def _from_cube(crit, v, p, loads, cube_dir: Path) -> QueryResult:
         wl.append(lin)
     mask_name = "brittle_admissible" if brittle else "admissible"
     corners = cube.block(mask_name, cells)
-    if brittle:
-        cubic = linear = 1.0
-    else:
-        blk = cube.block(crit.ratio_name, stencils)
-        if not np.all(np.isfinite(blk)):
-            return _exact(crit, v, p, loads, note="non-finite ratio next to the point")
-        cubic, linear = blk, blk
-        for w_c, w_l in zip(wc, wl, strict=True):
-            cubic = np.tensordot(w_c, cubic, axes=(0, 0))
-            linear = np.tensordot(w_l, linear, axes=(0, 0))
-        cubic, linear = float(cubic), float(linear)
-    if np.all(corners == corners.flat[0]):
-        err = abs(cubic - linear) + cube.numerics_error
-        return _result(crit, v, p, loads, cubic, bool(corners.flat[0]), err, "cube")
-    return _exact(crit, v, p, loads, note="the neighbouring grid points disagree on admissibility")
+    if not np.all(corners == corners.flat[0]):
+        note = "the neighbouring grid points disagree on admissibility"
+        return _exact(crit, vv, p, loads, lat, note=note)
+    if brittle:  # u_s/u0 = 1 by definition: nothing to interpolate
+        return _result(crit, vv, p, loads, lat, 1.0, bool(corners.flat[0]), 0.0, "cube")
+    blk = cube.block(crit.ratio_name, stencils)
+    if not np.all(np.isfinite(blk)):
+        return _exact(crit, vv, p, loads, lat, note="non-finite ratio next to the point")
+    cubic, linear = blk, blk
+    for w_c, w_l in zip(wc, wl, strict=True):
+        cubic = np.tensordot(w_c, cubic, axes=(0, 0))
+        linear = np.tensordot(w_l, linear, axes=(0, 0))
+    cubic, linear = float(cubic), float(linear)
+    nodes = _node_error(crit, cube, cube_dir, stencils, blk)
+    if nodes is None:
+        note = "profiles.nc does not hold the samples this cube was built from"
+        return _exact(crit, vv, p, loads, lat, note=note)
+    gain = float(np.prod([np.sum(np.abs(w)) for w in wc]))  # the cubic's amplification
+    err = abs(cubic - linear) + gain * nodes
+    return _result(crit, vv, p, loads, lat, cubic, bool(corners.flat[0]), err, "cube")
+
+
+def _node_error(crit, cube: _Cube, cube_dir: Path, stencils, stored: np.ndarray) -> float | None:
+    """The largest error estimate of the stencil's node values (see the module docstring), or
+    None if ``profiles.nc`` beside the cube is not the one it was built from."""
+    from atlas.analysis.accuracy import evaluate_with_error
+    from atlas.cubes.io import SAMPLE_VARS, samples_from_rows
+
+    path = cube_dir / "profiles.nc"
+    try:
+        prof = _open_cube(path, (*SAMPLE_VARS, "w_error_estimate"), ("v", "eta_ahead"), "")
+    except (MissingCube, ValueError):
+        return None
+    if prof.config_sha != cube.config_sha:
+        return None
+    speeds = cube.coords["v"][stencils[0]]
+    rows = np.searchsorted(prof.coords["v"], speeds)
+    if np.any(rows >= prof.coords["v"].size) or not np.array_equal(
+        prof.coords["v"][np.minimum(rows, prof.coords["v"].size - 1)], speeds
+    ):
+        return None
+    eta = prof.coords["eta_ahead"]
+    step = float(eta[1] - eta[0])
+    grid = {a: cube.coords[a][s] for a, s in zip(crit.parameter_names, stencils[1:], strict=True)}
+    worst = 0.0
+    for n, row in enumerate(rows):
+        sl = [slice(int(row), int(row) + 1)]
+        arrays = [
+            prof.block(name, sl + [slice(None)] * (len(prof.dims(name)) - 1))[0]
+            for name in SAMPLE_VARS
+        ]
+        samples = samples_from_rows(speeds[n], *arrays, step)
+        w_err = float(prof.block("w_error_estimate", sl)[0])
+        ev, err = evaluate_with_error(crit, samples, grid, w_err)
+        drift = np.abs(np.asarray(ev.ratio, dtype=float) - stored[n])  # recomputed vs stored
+        worst = max(worst, float(np.max(err + drift)))
+    return worst
 
 
 # ---- human-readable form -----------------------------------------------------------------
@@ -326,7 +481,7 @@ LOAD_SHORT = {
 def format_result(r: QueryResult, crit) -> str:
     """The answer in words, with units and load cases."""
     pars = ", ".join(f"{k} = {x:g}" for k, x in r.parameters.items())
-    head = f"{crit.long_name} criterion ({crit.label}) at v = {r.v:g} v_c"
+    head = f"{crit.long_name} criterion ({crit.label}) at v = {r.v:g} v_c on {r.lattice_label}"
     if pars:
         head += (
             f", {pars} (units of spacing/v_c)" if set(r.parameters) <= {"tau", "D"} else f", {pars}"

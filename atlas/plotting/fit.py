@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from atlas.core.formatting import format_interval
 from atlas.plotting.style import COLORS, LABELS, figure_style, finish, new_figure
 
 __all__ = ["plot_fit"]
@@ -68,12 +69,15 @@ def plot_fit(result, curve, data, path) -> Path:
         ax.set_ylabel(r"force $F/k$ (lattice spacings)")
         title = result.criterion
         if result.parameter is not None:
-            title += (
-                f": {result.parameter} = {result.value:.3g} [{result.ci_low:.3g}, "
-                f"{result.ci_high:.3g}]"
-            )
+            # as many digits as the interval needs, ends rounded outwards (2.995 stays 2.995)
+            val, lo, hi = format_interval(result.value, result.ci_low, result.ci_high)
+            title += f": {result.parameter} = {val} [{lo}, {hi}]"
         us = result.us if result.us is not None else result.us_fixed
-        title += f", $u_s$ = {us:.3g}" + (" (fixed)" if result.us is None else "")
+        if result.us is not None:
+            val, lo, hi = format_interval(result.us, result.us_ci_low, result.us_ci_high)
+            title += f", $u_s$ = {val} [{lo}, {hi}]"
+        else:
+            title += f", $u_s$ = {us:.6g} (fixed)"
         ax.set_title(title, fontsize=7)
         ax.legend(fontsize=6, loc="best")
         finish(fig)

@@ -89,19 +89,60 @@ def test_parameter_beyond_the_atlas_grid_is_solved_and_flagged():
     assert r.value == pytest.approx(14.0, rel=1e-3)  # noiseless data: the table's resolution
 
 
-def test_non_admissible_points_and_non_monotone_relation_are_flagged():
+def test_non_admissible_points_are_left_out_unless_kept():
     # the stored data set (IT tau = 2, u_s = 0.7, 1 % noise) has points at v = 0.12, 0.15, 0.2
-    # below v_min(2) = 0.224 (README note 5): non-admissible at the fitted tau, and the
-    # relation F(v) falls below v ~ 0.23, so those forces are reached at several speeds
+    # below v_min(2) = 0.224 (README note 5): non-admissible at the fitted tau. The headline
+    # fit uses the 7 admissible points (the steady relation is the model only there), names
+    # the others and gives the fit with them; --keep-non-admissible fits all 10
     v, F, err = read_force_speed_csv(DATA / "it_tau2_us07.csv")
     r, cv = fit(v, F, err, criterion="incubation")
     assert r.admissible == [False, False, False] + [True] * 7
-    assert any("non-admissible" in w and "0.12" in w for w in r.warnings)
+    assert r.used == r.admissible and r.n_points == 7 and r.n_data == 10
+    left = [w for w in r.warnings if "left out of the fit" in w]
+    assert len(left) == 1 and "v = 0.12, 0.15, 0.2;" in left[0]
+    assert "with them (--keep-non-admissible): tau = " in left[0]
     assert any("not one-to-one" in w for w in r.warnings)
-    # and the fit of the 7 admissible points alone is offered for comparison
-    assert any(w.startswith("refit on the 7 admissible points only: tau = ") for w in r.warnings)
-    assert r.ci_low <= 2.0 <= r.ci_high
+    assert r.ci_low <= 2.0 <= r.ci_high and r.ci_low <= r.value <= r.ci_high
     assert not cv["admissible"][0] and cv["admissible"][-1]
+    sub, _ = fit(v[3:], F[3:], err[3:], criterion="incubation", with_curve=False)
+    assert (r.value, r.ci_low, r.ci_high) == (sub.value, sub.ci_low, sub.ci_high)
+    kept, _ = fit(v, F, err, criterion="incubation", keep_non_admissible=True, with_curve=False)
+    assert kept.used == [True] * 10 and kept.n_points == 10
+    assert any("kept (--keep-non-admissible)" in w for w in kept.warnings)
+    assert f"tau = {kept.value:.6g} [{kept.ci_low:.6g}, {kept.ci_high:.6g}]" in left[0]
+
+
+def test_noise_free_data_give_an_interval_that_holds_the_value():
+    # the report: 1.9999993 against [1.99999999926, 2.0000000007]. Noise-free IT data (tau = 2,
+    # u_s = 0.7): the value and both ends come from one function, the interval holds the
+    # value, and the value is the truth to the table interpolation's accuracy (1e-9)
+    v = np.linspace(0.3, 0.8, 10)
+    F = 0.7 * atlas.force_ratio(v) / atlas.psi(v, 2.0)
+    for err in (None, 0.01 * F):
+        r, _ = fit(v, F, err, criterion="incubation", with_curve=False)
+        assert r.ci_low <= r.value <= r.ci_high
+        assert r.us_ci_low <= r.us <= r.us_ci_high
+        assert r.value == pytest.approx(2.0, abs=1e-9)
+        if err is None:  # no noise: the interval is as narrow as the numbers allow
+            assert r.ci_high - r.ci_low < 1e-8
+
+
+def test_repeated_speeds_are_tabulated_once():
+    # 50 copies of a 10-point data set at the same 10 speeds (500 rows, 10 distinct speeds):
+    # R is evaluated at the 10 speeds only; the value is that of one copy (weights scale; both
+    # minima are refined to 1e-6 of their interval's half-width), the interval shrinks by
+    # sqrt(50) to first order (known errors: chi^2 scales by 50)
+    v = np.linspace(0.3, 0.8, 10)
+    rng = np.random.default_rng(3)
+    F = 0.7 * atlas.force_ratio(v) / atlas.psi(v, 2.0) * (1 + 0.01 * rng.standard_normal(10))
+    one, _ = fit(v, F, 0.01 * F, criterion="incubation", with_curve=False)
+    m = FitModel("incubation", np.tile(v, 50))
+    assert m.distinct.size == 10 and m.R.shape[0] == 10
+    many = m.fit_data(np.tile(F, 50), np.tile(0.01 * F, 50))
+    assert many.n_speeds == 10 and many.n_points == 500 and len(many.residuals) == 500
+    assert abs(many.value - one.value) <= 1e-5 * (many.ci_high - many.ci_low)
+    width = (one.ci_high - one.ci_low) / (many.ci_high - many.ci_low)
+    assert width == pytest.approx(np.sqrt(50), rel=0.05)
 
 
 def test_cli_json_and_plot(tmp_path, capsys):

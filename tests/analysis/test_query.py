@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import math
 
-import numpy as np
 import pytest
 
 import atlas
@@ -258,30 +257,40 @@ CRITERION = TwoParam()
 '''
 
 
-def test_two_parameter_plug_in_is_interpolated_in_both(tmp_path, capsys):
-    # a plug-in criterion's cube <name>.nc with ratio R2(v, a, b): the tensor-product
-    # interpolation serves any number of parameters; the answer lies within its estimate of
-    # the exact solve, and the CLI takes --criterion file.py:attr --param a=.. --param b=..
-    import xarray as xr
+PLUG_TOML = """
+criteria = ["plug.py:CRITERION"]
+loads = ["remote_point_force"]
+[grid.v]
+start = 0.3
+stop = 0.7
+step = 0.05
+[grid.eta]
+start = -4.0
+stop = 8.0
+step = 0.25
+[grid.a]
+values = [0.5, 1.0, 1.5, 2.0, 2.5]
+[grid.b]
+values = [0.8, 1.0, 1.2, 1.4]
+"""
 
+
+def test_two_parameter_plug_in_is_interpolated_in_both(tmp_path, capsys):
+    # a plug-in criterion's cube <name>.nc with ratio R2(v, a, b), built by `atlas run`: the
+    # tensor-product interpolation serves any number of parameters; the answer lies within
+    # its estimate of the exact solve, and the CLI takes --criterion file.py:attr --param
+    # a=.. --param b=..
     from atlas.criteria import get_criterion
-    from atlas.steady.samples import ahead_samples
 
     plug = tmp_path / "plug.py"
     plug.write_text(PLUGIN)
+    cfg = tmp_path / "plug.toml"
+    cfg.write_text(PLUG_TOML)
+    out = tmp_path / "cubes"
+    assert cli.main(["run", "--config", str(cfg), "--output-dir", str(out), "--serial"]) == 0
+    capsys.readouterr()
     crit = get_criterion(f"{plug}:CRITERION")
-    v = np.round(np.arange(0.3, 0.71, 0.05), 3)
-    a, b = np.array([0.5, 1.0, 1.5, 2.0, 2.5]), np.array([0.8, 1.0, 1.2, 1.4])
-    ev = [crit.evaluate(ahead_samples(float(x)), {"a": a, "b": b}) for x in v]
-    ds = xr.Dataset(
-        {
-            "R2": (("v", "a", "b"), np.array([e.ratio for e in ev])),
-            "admissible": (("v", "a", "b"), np.array([e.admissible for e in ev]).astype("i1")),
-        },
-        coords={"v": v, "a": a, "b": b},
-    )
-    ds.to_netcdf(tmp_path / "ask_two_param.nc")
-    c = query(0.52, crit, cube_dir=tmp_path, a=1.3, b=1.1)
+    c = query(0.52, crit, cube_dir=out, a=1.3, b=1.1)
     e = query(0.52, crit, exact=True, a=1.3, b=1.1)
     # (a step 0.5, b step 0.2, v step 0.05: the estimate is 2.8e-3 here)
     assert c.source == "cube" and abs(c.ratio - e.ratio) <= c.error_estimate < 1e-2
@@ -299,7 +308,7 @@ def test_two_parameter_plug_in_is_interpolated_in_both(tmp_path, capsys):
                 "b=1.1",
                 "--json",
                 "--cube-dir",
-                str(tmp_path),
+                str(out),
             ]
         )
         == 0

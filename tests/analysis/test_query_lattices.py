@@ -1,0 +1,248 @@
+"""Answers carry their lattice: every path of ``atlas query`` and ``atlas fit`` on chain(gamma,
+beta) and the strip, against that lattice's own physics.
+
+For each lattice a small atlas is built by ``atlas run`` (IT and TB cubes). Then:
+- a cube answer's force is the cube's own force variable (on a node) and the lattice's force
+  relation over the interpolated ratio (off a node), never Slepyan's chain's (the strip of 3
+  rows at v = 0.5 gave 1.8667 where the cube holds 3.1987; chain(-0.1, 2) gave 2.7788 instead
+  of 3.996);
+- off-node answers lie within their error estimate of the exact solve on that lattice;
+- a speed off the cube's range is solved exactly on the cube's lattice; a speed at or above
+  the lattice's c is refused (it used to be solved on Slepyan's chain, exit 0);
+- a lattice asked for that is not the cube's is refused, naming both; --exact takes
+  --lattice or --config;
+- ``atlas fit`` on data made with the lattice's physics recovers the parameters with
+  --lattice, and the fit reports its lattice.
+
+``LATTICES`` lists the lattices tested; every lattice the registry knows must be in it (a new
+lattice fails ``test_every_registered_lattice_is_tested`` until it is added here).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import atlas
+from atlas.analysis.lattices import lattice_mapping, parse_lattice
+from atlas.analysis.query import query
+from atlas.cli import commands as cli
+from atlas.lattices.chain import chain
+from atlas.lattices.strip import strip
+
+#: the lattices every query and fit path is tested on (label -> lattice, its TOML table)
+LATTICES = {
+    "chain(gamma=-0.1, beta=2)": (chain(-0.1, 2.0), 'name = "chain"\ngamma = -0.1\nbeta = 2.0'),
+    "strip(rows=3)": (strip(3), 'name = "strip"\nrows = 3'),
+}
+
+CONFIG = """
+title = "lattice query test"
+criteria = ["incubation", "tuler_butcher"]
+loads = ["remote_point_force", "incident_wave"]
+[lattice]
+{lattice}
+[grid.v]
+start = 0.3
+stop = 0.9
+step = 0.05
+[grid.eta]
+start = -10.0
+stop = 20.0
+step = 0.0625
+[grid.tau]
+values = [0.5, 1.0, 1.5, 2.0]
+[grid.D]
+values = [0.05, 0.1, 0.15, 0.2]
+"""
+
+
+def _quiet(argv):
+    err, out = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+        status = cli.main(argv)
+    return status, out.getvalue(), err.getvalue().strip()
+
+
+@pytest.fixture(scope="module", params=list(LATTICES), ids=list(LATTICES))
+def atlas_on(request, tmp_path_factory):
+    """(lattice, its cube directory, its configuration file)."""
+    lat, table = LATTICES[request.param]
+    root = tmp_path_factory.mktemp("lattice")
+    cfg = root / "lattice.toml"
+    cfg.write_text(CONFIG.format(lattice=table))
+    out = root / "cubes"
+    status, _, err = _quiet(["run", "--config", str(cfg), "--output-dir", str(out), "--serial"])
+    assert status == 0, err
+    return lat, out, cfg
+
+
+def test_every_registered_lattice_is_tested():
+    from atlas.lattices import chain as chain_module
+
+    names = getattr(chain_module, "LATTICE_NAMES", ())
+    try:  # the lattice registry, where it exists, knows every lattice
+        from atlas.lattices import registry
+
+        names = registry.registered()
+    except ImportError:
+        pass
+    tested = {lattice_mapping(lat)["name"] for lat, _ in LATTICES.values()}
+    assert set(names) - {"chain"} <= tested | {"chain"}, sorted(set(names) - tested)
+
+
+def test_on_a_node_the_force_is_the_cubes_own(atlas_on):
+    lat, out, _ = atlas_on
+    with xr.open_dataset(out / "incubation.nc") as ds:
+        v = float(ds.v.values[4])
+        stored = ds.force.sel(v=v, tau=1.0, load="remote_point_force").item()
+    r = query(v, "incubation", cube_dir=out, tau=1.0, load="remote_point_force")
+    assert r.source == "cube" and r.lattice == lattice_mapping(lat)
+    assert r.force["remote_point_force"] == pytest.approx(stored, rel=1e-10)
+
+
+@pytest.mark.parametrize(
+    ("crit", "params"), [("incubation", {"tau": 1.3}), ("tuler_butcher", {"D": 0.12})]
+)
+def test_off_a_node_the_answer_is_the_lattices_within_its_estimate(atlas_on, crit, params):
+    lat, out, _ = atlas_on
+    v = 0.53 * lat.c
+    c = query(v, crit, cube_dir=out, **params)
+    e = query(v, crit, exact=True, lattice=lat, **params)
+    assert c.source == "cube" and e.source == "exact"
+    assert abs(c.ratio - e.ratio) <= c.error_estimate < 1e-2
+    for load, f in c.force.items():  # the lattice's force relation, not Slepyan's chain's
+        want = float(atlas.force_ratio(v, load, lattice=lat)) / c.ratio
+        assert f == pytest.approx(want, rel=1e-12)
+    if lattice_mapping(lat) != lattice_mapping(chain()):
+        slepyan = float(atlas.force_ratio(v, "remote_point_force")) / c.ratio
+        assert abs(c.force["remote_point_force"] - slepyan) > 1e-3 * slepyan
+
+
+def test_the_reported_mismatches_are_gone(atlas_on):
+    """The numbers of the report: at v = 0.5 (IT, tau = 1, point force) the answer is the
+    cube's force at that speed, interpolated between its nodes."""
+    lat, out, _ = atlas_on
+    v = 0.5
+    r = query(v, "incubation", cube_dir=out, tau=1.0, load="remote_point_force")
+    with xr.open_dataset(out / "incubation.nc") as ds:
+        f = ds.force.sel(tau=1.0, load="remote_point_force")
+        between = float(f.interp(v=v, method="cubic"))
+    assert r.force["remote_point_force"] == pytest.approx(between, rel=1e-3)
+
+
+def test_speeds_off_the_cube_and_above_c(atlas_on):
+    lat, out, _ = atlas_on
+    below = 0.1 * lat.c  # the cube starts at 0.3 c
+    r = query(below, "incubation", cube_dir=out, tau=1.0)
+    e = query(below, "incubation", exact=True, lattice=lat, tau=1.0)
+    assert r.source == "exact" and "outside" in r.note and r.ratio == e.ratio
+    assert r.lattice == lattice_mapping(lat)
+    above = min(0.5 * (lat.c + 1.0), 0.999) if lat.c < 1 else 1.0001 * lat.c
+    status, _, err = _quiet(["query", "--v", f"{above:.6g}", "--tau", "1", "--cube-dir", str(out)])
+    assert status == 2 and len(err.splitlines()) == 1, err
+    assert "outside the supported range" in err or "open interval" in err
+
+
+def test_a_lattice_that_is_not_the_cubes_is_refused(atlas_on):
+    lat, out, _ = atlas_on
+    other = "chain(gamma=0.2, beta=0.7)"
+    status, _, err = _quiet(
+        ["query", "--v", "0.4", "--tau", "1", "--cube-dir", str(out), "--lattice", other]
+    )
+    assert status == 2, err
+    assert lat.label in err and "chain(gamma=0.2, beta=0.7)" in err
+    # the cube's own lattice is accepted (its label round-trips)
+    status, out_text, err = _quiet(
+        [
+            "query",
+            "--v",
+            "0.4",
+            "--tau",
+            "1",
+            "--cube-dir",
+            str(out),
+            "--lattice",
+            lat.label,
+            "--json",
+        ]
+    )
+    assert status == 0, err
+    assert json.loads(out_text)["lattice"] == lattice_mapping(lat)
+
+
+def test_exact_takes_the_lattice_or_a_configuration(atlas_on):
+    lat, _, cfg = atlas_on
+    v = 0.61 * lat.c
+    want = query(v, "incubation", exact=True, lattice=lat, tau=1.0)
+    for flags in (["--lattice", lat.label], ["--config", str(cfg)]):
+        status, text, err = _quiet(
+            ["query", "--v", f"{v!r}", "--tau", "1", "--exact", "--json", *flags]
+        )
+        assert status == 0, err
+        d = json.loads(text)
+        assert d["lattice"] == lattice_mapping(lat) and d["ratio"] == want.ratio
+    plain = query(v, "incubation", exact=True, tau=1.0)  # Slepyan's chain, a different answer
+    assert plain.lattice == lattice_mapping(chain())
+    if lattice_mapping(lat) != lattice_mapping(chain()):
+        assert abs(plain.ratio - want.ratio) > 1e-6
+
+
+def test_brittle_on_the_lattice(atlas_on):
+    lat, out, _ = atlas_on
+    v = 0.7 * lat.c
+    r = query(v, cube_dir=out, load="remote_point_force")
+    assert r.source == "cube" and r.ratio == 1.0 and r.lattice == lattice_mapping(lat)
+    assert r.force["remote_point_force"] == pytest.approx(
+        float(atlas.force_ratio(v, "remote_point_force", lattice=lat)), rel=1e-12
+    )
+    assert r.admissible == bool(query(v, exact=True, lattice=lat).admissible)
+
+
+def test_fit_recovers_its_parameters_on_the_lattice(atlas_on, tmp_path):
+    """Noise-free IT data (tau = 1.5, u_s = 0.8) made with the lattice's physics: the fit on
+    that lattice recovers them to 1e-4; on Slepyan's chain it does not."""
+    from atlas.analysis.fit import fit
+
+    lat, _, _ = atlas_on
+    v = lat.c * np.array([0.35, 0.45, 0.55, 0.65, 0.75, 0.85])
+    tau, us = 1.5, 0.8
+    F = np.array(
+        [
+            us
+            * float(atlas.force_ratio(x, "remote_point_force", lattice=lat))
+            / query(float(x), "incubation", exact=True, lattice=lat, tau=tau).ratio
+            for x in v
+        ]
+    )
+    res, _ = fit(v, F, criterion="incubation", lattice=lat, with_curve=False)
+    assert res.lattice == lattice_mapping(lat)
+    assert res.value == pytest.approx(tau, rel=1e-4) and res.us == pytest.approx(us, rel=1e-4)
+    data = tmp_path / "data.csv"
+    data.write_text(
+        "speed,force\n" + "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in zip(v, F, strict=True))
+    )
+    status, text, err = _quiet(["fit", str(data), "--lattice", lat.label, "--json"])
+    assert status == 0, err
+    d = json.loads(text)
+    assert d["lattice"] == lattice_mapping(lat) and d["value"] == pytest.approx(tau, rel=1e-4)
+
+
+def test_lattice_text_forms_agree():
+    a = parse_lattice("chain(gamma=-0.1, beta=2)")
+    b = parse_lattice("chain:gamma=-0.1,beta=2")
+    assert lattice_mapping(a) == lattice_mapping(b) == lattice_mapping(chain(-0.1, 2.0))
+    assert lattice_mapping(parse_lattice("strip(rows=3)")) == lattice_mapping(strip(3))
+    for bad, match in [
+        ("honeycomb", "lattice name must be one of"),
+        ("chain(gamma=x)", "is not a number"),
+        ("chain(gamma)", "is not KEY=VALUE"),
+        ("chain(gama=0.1)", "unknown keys"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            parse_lattice(bad)
