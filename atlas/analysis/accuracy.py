@@ -3,18 +3,20 @@ one, for any criterion (built-in or plug-in), from the criterion's own functiona
 
 A criterion reads the profile through samples of w and W = int_0 w at a step h
 (``AheadSamples``). Its quadrature error at h is estimated by Richardson's comparison of the
-same functional on the samples at steps 4s, 2s and s (every fourth, every second and every
-sample of one set, ``strided``: W is exact at every sample, so each stride is a valid sample
-set): with d1 = |R(4s) - R(2s)|, d2 = |R(2s) - R(s)| and an error ~ C s^p,
-p = log2(d1/d2) and the error of R(s) is d2/(2^p - 1). The observed order is clipped to
+same functional on the samples at steps 8s, 4s, 2s and s (every eighth, fourth, second and
+every sample of one set, ``strided``: W is exact at every sample, so each stride is a valid
+sample set): with d_k the differences of consecutive levels and an error ~ C s^p, the observed
+order is p = log2(d_k/d_(k+1)), taken as the smallest over the pairs (a convergence that slows
+down, as the generalised TB's at D -> 0 does, is not taken at its early rate) and clipped to
 [P_MIN, P_MAX]: P_MIN = 1/3 is the slowest convergence seen (Tuler-Butcher at D -> 0, where
 the overstretched stretch near the tip is narrower than a sample step and Lambda converges like
 h^(1/3)), P_MAX = 2 keeps a fast, noisy sequence from promising too much (the Hermite rules
-are 4th order). The estimate is the larger of d2/(2^p - 1) and d1 2^-p/(2^p - 1) (d1 carried to
-the finest level: a sequence whose last difference vanishes by accident still reports its
-size), times SAFETY = 2. Measured against an independent quadrature of the exact profile
-(tests/analysis/test_accuracy.py): the error is 0.04 to 0.44 of the estimate for TB from
-D = 1e-12 to 0.1 at v = 0.3, 0.6, 0.9.
+are 4th order). The error of R(s) is then d_last/(2^p - 1); each earlier difference is carried
+to the finest level at the observed order (not capped at P_MAX: a fast 4th-order sequence is
+not inflated 80-fold), so that a sequence whose last difference vanishes by accident still
+reports its size; the largest is taken, times SAFETY = 2. Measured against an independent
+quadrature of the exact profile (tests/analysis/test_accuracy.py): IT, TB, generalised TB,
+structural-temporal from v = 0.005 to 0.999, D = 1e-12 to 1, tau = 0.05 to 150.
 
 To the quadrature error the solver's own error estimate of w is added, times 1: every
 built-in ratio is a mean of w (IT, structural-temporal) or moves by at most max |dw| when w
@@ -39,11 +41,13 @@ __all__ = [
 
 P_MIN = 1.0 / 3.0
 P_MAX = 2.0
+#: the order at which earlier differences are carried to the finest level, at most
+P_CARRY = 8.0
 SAFETY = 2.0
 #: relative round-off of a ratio (a few hundred operations in double precision)
 ROUNDOFF = 1e-13
 #: the strides of one sample set compared by Richardson's estimate (coarsest first)
-STRIDES = (4, 2, 1)
+STRIDES = (8, 4, 2, 1)
 
 
 def strided(samples, k: int):
@@ -65,40 +69,46 @@ def strided(samples, k: int):
     )
 
 
-def richardson_error(coarse, middle, fine) -> np.ndarray:
-    """Error estimate of ``fine`` from the values at steps 4s, 2s, s (module docstring).
-    Where any of them is not finite the estimate is +inf."""
-    r1, r2, r3 = (np.asarray(x, dtype=float) for x in (coarse, middle, fine))
-    d1, d2 = np.abs(r1 - r2), np.abs(r2 - r3)
+def richardson_error(*levels) -> np.ndarray:
+    """Error estimate of the last of ``levels``, the values at steps 2^(m-1) s, ..., 2s, s
+    (m >= 3; module docstring): the observed order is the smallest over consecutive pairs of
+    differences (a convergence that slows down is not taken at its early, faster rate). Where
+    any level is not finite the estimate is +inf."""
+    r = [np.asarray(x, dtype=float) for x in levels]
+    if len(r) < 3:
+        raise ValueError("Richardson's estimate needs at least three levels")
+    d = [np.abs(a - b) for a, b in zip(r[:-1], r[1:], strict=True)]
     with np.errstate(divide="ignore", invalid="ignore"):
-        p = np.log2(d1 / d2)
-    p = np.clip(np.nan_to_num(p, nan=P_MAX, posinf=P_MAX, neginf=P_MIN), P_MIN, P_MAX)
+        orders = [np.log2(a / b) for a, b in zip(d[:-1], d[1:], strict=True)]
+    orders = [np.nan_to_num(o, nan=P_CARRY, posinf=P_CARRY, neginf=P_MIN) for o in orders]
+    observed = np.clip(np.minimum.reduce(orders), P_MIN, P_CARRY)
+    p = np.minimum(observed, P_MAX)
     factor = 1.0 / (2.0**p - 1.0)
-    est = SAFETY * np.maximum(d2 * factor, d1 * factor / 2.0**p)
-    est = est + ROUNDOFF * np.abs(r3)
-    finite = np.isfinite(r1) & np.isfinite(r2) & np.isfinite(r3)
+    # the last difference at the (capped) order, and each earlier one carried to the finest
+    # level at the observed order (capped at P_CARRY only)
+    last = d[-1] * factor
+    carry = 1.0 / (2.0**observed - 1.0)
+    carried = [dk * carry / 2.0 ** (observed * (len(d) - 1 - k)) for k, dk in enumerate(d)]
+    est = SAFETY * np.maximum(last, np.maximum.reduce(carried)) + ROUNDOFF * np.abs(r[-1])
+    finite = np.logical_and.reduce([np.isfinite(x) for x in r])
     return np.where(finite, est, np.inf)
 
 
 def evaluate_with_error(crit, samples, grid: dict, w_error: float = 0.0):
     """``crit.evaluate(samples, grid)`` and the error estimate of its ratio (same shape):
-    Richardson over the strides 4, 2, 1 of ``samples`` plus ``w_error`` (the solver's bound on
-    |w error|). Where a coarser stride cannot be evaluated (a window beyond its samples) the
-    estimate falls back to the strides that can, and to +inf with one level only."""
+    Richardson over the strides STRIDES of ``samples`` plus ``w_error`` (the solver's bound on
+    |w error|). Coarse strides the criterion cannot evaluate (a window beyond their samples)
+    are dropped; with fewer than three levels the estimate is +inf."""
     fine = crit.evaluate(samples, grid)
-    ratio = np.asarray(fine.ratio, dtype=float)
-    coarser = []
+    levels = []
     for k in STRIDES[:-1]:
         try:
-            coarser.append(np.asarray(crit.evaluate(strided(samples, k), grid).ratio, dtype=float))
+            levels.append(np.asarray(crit.evaluate(strided(samples, k), grid).ratio, dtype=float))
         except ValueError:
-            coarser.append(None)
-    if all(c is not None for c in coarser):
-        err = richardson_error(coarser[0], coarser[1], ratio)
-    elif coarser[1] is not None:  # two levels: the difference, at the slowest order
-        d = np.abs(coarser[1] - ratio)
-        err = SAFETY * d / (2.0**P_MIN - 1.0) + ROUNDOFF * np.abs(ratio)
-        err = np.where(np.isfinite(d), err, np.inf)
+            continue
+    levels.append(np.asarray(fine.ratio, dtype=float))
+    if len(levels) >= 3:
+        err = richardson_error(*levels)
     else:
-        err = np.full(ratio.shape, np.inf)
+        err = np.full(levels[-1].shape, np.inf)
     return fine, err + float(w_error)

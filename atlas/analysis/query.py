@@ -9,24 +9,23 @@ on one lattice: the lattice of the cube it reads, or the lattice asked for when 
 exactly (Slepyan's chain by default). A lattice asked for that is not the cube's is refused;
 the answer carries its lattice (``QueryResult.lattice``, the lattice's mapping).
 
-From the cube ``<cube_dir>/<name>.nc`` (source "cube"): the ratio is interpolated by
-tensor-product cubic Lagrange interpolation (4 nearest grid nodes per axis) along v and every
-parameter. Its error estimate is the sum of
-- the interpolation error, |cubic - multilinear| on the enclosing cell (the linear error, an
-  upper estimate of the cubic's where the ratio is smooth),
-- the error of the nodes themselves: the criterion re-evaluated at the stencil's nodes on the
-  samples stored in ``profiles.nc`` at strides 4, 2, 1 (``atlas.analysis.accuracy``:
-  Richardson's estimate of the quadrature error, which the cube's values carry, and any
-  difference between the recomputed and the stored node values), weighted by the stencil's
-  sum of |weights|, plus the stored w error estimate at those speeds.
-The admissibility is the mask of the cell's corners when they all agree; otherwise, or when the
-stencil holds a non-finite ratio, or the samples of ``profiles.nc`` are not those the cube was
-built from, the point is solved exactly. A speed outside the cube's v range is solved exactly
-on the cube's lattice; a parameter outside the cube's grid is an error unless ``exact=True``.
+Every answer comes with an error estimate that bounds its error (tests/analysis/
+test_accuracy.py checks it against quadratures of the exact profile): Richardson's estimate of
+the criterion's own quadrature error (``atlas.analysis.accuracy``: the criterion evaluated on
+the samples at strides 8, 4, 2, 1) plus the solver's w error estimate.
+
+From the cube (source "cube"): at a speed of the cube's grid, the criterion is evaluated on the
+samples ``profiles.nc`` stores for that speed (what the criterion stage read to build the cube)
+at the asked parameters, which need not be grid points; where they are, the difference from
+the cube's stored value (nonzero only if the criterion's code changed since) is added to the
+estimate. Between the cube's speeds, the profile is not in the cube, and interpolating the
+ratio has no bound (the structural-temporal ratio dips by 0.2 between two speeds 0.05 apart,
+invisible at both): the point is solved exactly on the cube's lattice (source "exact", with
+a note), as is a speed outside the cube's range. A parameter outside the cube's grid is an
+error unless ``exact=True``; the cube's grids, lattice and configuration define "the atlas".
 
 Solved exactly (source "exact"): the steady state on the lattice, sampled at a quarter of the
-cubes' step, the criterion evaluated on it and its error estimated the same way (strides 4, 2, 1
-of those samples), plus the solver's w error estimate.
+cubes' step (EXACT_STEP), the criterion evaluated on it and its error estimated the same way.
 
 F/(k u0) is the lattice's closed form of the load case (``atlas.force_ratio``, within 1e-10),
 so the force's relative error is the ratio's. Units: v in v_c (absolute speed, also on other
@@ -338,38 +337,18 @@ def _open_cube(path: Path, variables: tuple[str, ...], axes: tuple[str, ...], hi
     return _CACHE[key]
 
 
-def _stencil(x: np.ndarray, t: float):
-    """Indices of the enclosing cell (i, i+1) and of the 4-point stencil around t (shifted
-    inwards at the edges; fewer points on grids shorter than 4)."""
-    n = x.size
-    if n == 1:
-        return 0, 0, 0, 1
-    i = int(np.clip(np.searchsorted(x, t, side="right") - 1, 0, n - 2))
-    lo = int(np.clip(i - 1, 0, max(n - 4, 0)))
-    return i, i + 1, lo, min(lo + 4, n)
-
-
-def _lagrange(xs: np.ndarray, t: float) -> np.ndarray:
-    """Weights of the Lagrange interpolant through xs at t."""
-    w = np.ones(xs.size)
-    for j in range(xs.size):
-        for m in range(xs.size):
-            if m != j:
-                w[j] *= (t - xs[m]) / (xs[j] - xs[m])
-    return w
-
-
 def _build_hint(path: Path) -> str:
     return f"build it with `atlas run --output-dir {path.parent}`, or solve exactly (exact=True)"
 
 
 def _from_cube(crit, v, p, loads, cube_dir: Path, asked) -> QueryResult:
+    from atlas.analysis.accuracy import evaluate_with_error
+
     brittle = not crit.parameters and crit.name == "brittle"
     if not crit.has_cube and not brittle:
         lat = asked if asked is not None else default_lattice()
-        return _exact(
-            crit, _speed(v, lat), p, loads, lat, note=f"criterion {crit.name!r} has no cube"
-        )
+        note = f"criterion {crit.name!r} has no cube"
+        return _exact(crit, _speed(v, lat), p, loads, lat, note=note)
     axes = ("v", *crit.parameter_names)
     path = cube_dir / ("profiles.nc" if brittle else f"{crit.name}.nc")
     variables = ("brittle_admissible",) if brittle else (crit.ratio_name, "admissible")
@@ -381,91 +360,84 @@ def _from_cube(crit, v, p, loads, cube_dir: Path, asked) -> QueryResult:
     lat = cube.lattice
     check_same(asked, lat, str(path))
     vv = _speed(v, lat)
-    point = {"v": vv, **p}
     for a in crit.parameter_names:
         x = cube.coords[a]
-        if not (x[0] - 1e-12 <= point[a] <= x[-1] + 1e-12):
+        if not (x[0] - 1e-12 <= p[a] <= x[-1] + 1e-12):
             raise ValueError(
-                f"{a} = {point[a]:g} is outside the cube's grid [{x[0]:g}, {x[-1]:g}] "
+                f"{a} = {p[a]:g} is outside the cube's grid [{x[0]:g}, {x[-1]:g}] "
                 f"({path}); solve it exactly (--exact; exact=True in Python)"
             )
     xv = cube.coords["v"]
     if not (xv[0] <= vv <= xv[-1]):
         note = f"v outside the cube's range [{xv[0]:g}, {xv[-1]:g}]"
         return _exact(crit, vv, p, loads, lat, note=note)
-    cells, stencils, wc, wl = [], [], [], []
-    for a in axes:
-        x = cube.coords[a]
-        i, j, lo, hi = _stencil(x, point[a])
-        cells.append(slice(i, j + 1))
-        stencils.append(slice(lo, hi))
-        wc.append(_lagrange(x[lo:hi], point[a]))
-        lin = np.zeros(hi - lo)
-        if j > i:
-            f = (point[a] - x[i]) / (x[j] - x[i])
-            lin[i - lo], lin[j - lo] = 1.0 - f, f
-        else:
-            lin[i - lo] = 1.0
-        wl.append(lin)
-    mask_name = "brittle_admissible" if brittle else "admissible"
-    corners = cube.block(mask_name, cells)
-    if not np.all(corners == corners.flat[0]):
-        note = "the neighbouring grid points disagree on admissibility"
+    node = _node_index(xv, vv)
+    if node is None:
+        i = int(np.searchsorted(xv, vv)) - 1
+        note = (
+            f"v between the cube's speeds {xv[i]:g} and {xv[i + 1]:g}: solved exactly on its "
+            "lattice (no interpolation between the cube's profiles can be bounded)"
+        )
         return _exact(crit, vv, p, loads, lat, note=note)
-    if brittle:  # u_s/u0 = 1 by definition: nothing to interpolate
-        return _result(crit, vv, p, loads, lat, 1.0, bool(corners.flat[0]), 0.0, "cube")
-    blk = cube.block(crit.ratio_name, stencils)
-    if not np.all(np.isfinite(blk)):
-        return _exact(crit, vv, p, loads, lat, note="non-finite ratio next to the point")
-    cubic, linear = blk, blk
-    for w_c, w_l in zip(wc, wl, strict=True):
-        cubic = np.tensordot(w_c, cubic, axes=(0, 0))
-        linear = np.tensordot(w_l, linear, axes=(0, 0))
-    cubic, linear = float(cubic), float(linear)
-    nodes = _node_error(crit, cube, cube_dir, stencils, blk)
-    if nodes is None:
+    if brittle:  # u_s/u0 = 1 by definition; the cube's mask at that speed
+        adm = bool(cube.block("brittle_admissible", [slice(node, node + 1)])[0])
+        return _result(crit, vv, p, loads, lat, 1.0, adm, 0.0, "cube")
+    stored = _stored_samples(cube_dir, cube, node)
+    if stored is None:
         note = "profiles.nc does not hold the samples this cube was built from"
         return _exact(crit, vv, p, loads, lat, note=note)
-    gain = float(np.prod([np.sum(np.abs(w)) for w in wc]))  # the cubic's amplification
-    err = abs(cubic - linear) + gain * nodes
-    return _result(crit, vv, p, loads, lat, cubic, bool(corners.flat[0]), err, "cube")
+    samples, w_error = stored
+    grid = {k: np.array([x]) for k, x in p.items()}
+    ev, err = evaluate_with_error(crit, samples, grid, w_error)
+    ratio = float(np.ravel(ev.ratio)[0])
+    err = float(np.ravel(err)[0]) + _drift(crit, cube, node, p, ratio)
+    adm = bool(np.ravel(ev.admissible)[0])
+    return _result(crit, vv, p, loads, lat, ratio, adm, err, "cube")
 
 
-def _node_error(crit, cube: _Cube, cube_dir: Path, stencils, stored: np.ndarray) -> float | None:
-    """The largest error estimate of the stencil's node values (see the module docstring), or
-    None if ``profiles.nc`` beside the cube is not the one it was built from."""
-    from atlas.analysis.accuracy import evaluate_with_error
+def _node_index(x: np.ndarray, t: float) -> int | None:
+    """The index of the grid speed equal to t (to round-off), else None."""
+    i = int(np.argmin(np.abs(x - t)))
+    return i if abs(float(x[i]) - t) <= 1e-12 * max(1.0, abs(t)) else None
+
+
+def _stored_samples(cube_dir: Path, cube: _Cube, node: int):
+    """(the criteria's samples at the cube's speed number ``node``, read from ``profiles.nc``
+    beside the cube, and their stored w error estimate), or None if that ``profiles.nc`` is not
+    the one the cube was built from (another configuration, other speeds)."""
     from atlas.cubes.io import SAMPLE_VARS, samples_from_rows
 
-    path = cube_dir / "profiles.nc"
     try:
-        prof = _open_cube(path, (*SAMPLE_VARS, "w_error_estimate"), ("v", "eta_ahead"), "")
+        prof = _open_cube(
+            cube_dir / "profiles.nc", (*SAMPLE_VARS, "w_error_estimate"), ("v", "eta_ahead"), ""
+        )
     except (MissingCube, ValueError):
         return None
-    if prof.config_sha != cube.config_sha:
-        return None
-    speeds = cube.coords["v"][stencils[0]]
-    rows = np.searchsorted(prof.coords["v"], speeds)
-    if np.any(rows >= prof.coords["v"].size) or not np.array_equal(
-        prof.coords["v"][np.minimum(rows, prof.coords["v"].size - 1)], speeds
-    ):
+    v = float(cube.coords["v"][node])
+    row = _node_index(prof.coords["v"], v)
+    if prof.config_sha != cube.config_sha or row is None:
         return None
     eta = prof.coords["eta_ahead"]
-    step = float(eta[1] - eta[0])
-    grid = {a: cube.coords[a][s] for a, s in zip(crit.parameter_names, stencils[1:], strict=True)}
-    worst = 0.0
-    for n, row in enumerate(rows):
-        sl = [slice(int(row), int(row) + 1)]
-        arrays = [
-            prof.block(name, sl + [slice(None)] * (len(prof.dims(name)) - 1))[0]
-            for name in SAMPLE_VARS
-        ]
-        samples = samples_from_rows(speeds[n], *arrays, step)
-        w_err = float(prof.block("w_error_estimate", sl)[0])
-        ev, err = evaluate_with_error(crit, samples, grid, w_err)
-        drift = np.abs(np.asarray(ev.ratio, dtype=float) - stored[n])  # recomputed vs stored
-        worst = max(worst, float(np.max(err + drift)))
-    return worst
+    at = [slice(row, row + 1)]
+    arrays = [
+        prof.block(name, at + [slice(None)] * (len(prof.dims(name)) - 1))[0] for name in SAMPLE_VARS
+    ]
+    samples = samples_from_rows(v, *arrays, float(eta[1] - eta[0]))
+    return samples, float(prof.block("w_error_estimate", at)[0])
+
+
+def _drift(crit, cube: _Cube, node: int, p: dict, ratio: float) -> float:
+    """|the cube's stored ratio - the one recomputed from its samples| where the parameters
+    are grid points of the cube (0 otherwise): nonzero only if the criterion's code changed
+    since the cube was built, and then part of the error."""
+    index = [slice(node, node + 1)]
+    for a in crit.parameter_names:
+        j = _node_index(cube.coords[a], p[a])
+        if j is None:
+            return 0.0
+        index.append(slice(j, j + 1))
+    stored = float(np.ravel(cube.block(crit.ratio_name, index))[0])
+    return abs(stored - ratio) if math.isfinite(stored) and math.isfinite(ratio) else 0.0
 
 
 # ---- human-readable form -----------------------------------------------------------------

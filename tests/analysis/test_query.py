@@ -1,7 +1,7 @@
-"""Point queries (atlas.query, ``atlas query``): cube interpolation against the exact solve.
+"""Point queries (atlas.query, ``atlas query``): answers from the cube against the exact solve.
 
 The cubes are built once per session on a small grid (17 speeds 0.1..0.9, tau 0.5..5, D
-0.05..0.5): interpolating there is a harder test of the error estimate than the default grid.
+0.05..0.5): coarser than the default grid.
 Units: v in v_c, tau and D in 1/v_c, forces F/(k u_s).
 """
 
@@ -61,36 +61,52 @@ def cubes(tmp_path_factory):
 @pytest.mark.parametrize(
     ("v", "params"),
     [
-        (0.33, {"tau": 1.3}),
-        (0.61, {"tau": 4.2}),
-        (0.47, {"D": 0.12}),
-        (0.72, {"D": 0.33}),
-        (0.83, {"tau": 0.7}),
+        (0.35, {"tau": 1.3}),
+        (0.6, {"tau": 4.2}),
+        (0.45, {"D": 0.12}),
+        (0.7, {"D": 0.33}),
+        (0.85, {"tau": 0.7}),
     ],
 )
-def test_cube_answer_within_its_error_estimate_of_the_exact_one(cubes, v, params):
-    # off-node points: the interpolated ratio differs from the exact solve by no more than the
-    # reported estimate (|cubic - linear| + stored numerics error), which stays below 1e-2 on
-    # this coarse grid (v step 0.05: 7e-3 at v = 0.83, where Psi falls fastest)
+def test_cube_answer_at_a_cube_speed_within_its_estimate_of_the_exact_one(cubes, v, params):
+    # at a speed of the cube's grid, parameters between its nodes: the criterion on the stored
+    # samples (step 1/256) and the exact solve (step 1/1024) agree within the cube
+    # answer's estimate (Richardson on the stored samples plus the w error)
     c = query(v, cube_dir=cubes, **params)
     e = query(v, exact=True, **params)
     assert c.source == "cube" and e.source == "exact"
-    assert abs(c.ratio - e.ratio) <= c.error_estimate
-    assert c.error_estimate < 1e-2
+    assert abs(c.ratio - e.ratio) <= c.error_estimate < 1e-4
     assert c.admissible == e.admissible
     for load, f in c.force.items():  # F/(k u_s) = (F/(k u0))/ratio, closed-form F/(k u0)
         assert f == pytest.approx(float(atlas.force_ratio(v, load)) / c.ratio, rel=1e-12)
     assert c.opening == pytest.approx(1.0 / c.ratio, rel=1e-14)
 
 
+@pytest.mark.parametrize(("v", "params"), [(0.33, {"tau": 1.3}), (0.23, {"tau": 1.0})])
+def test_between_the_cube_speeds_the_point_is_solved_on_its_lattice(cubes, v, params):
+    # no profile between the cube's speeds: no bound on an interpolation; the exact answer
+    # on the cube's lattice, saying so (v = 0.23: IT tau = 1 changes admissibility there)
+    c = query(v, cube_dir=cubes, **params)
+    e = query(v, exact=True, **params)
+    assert c.source == "exact" and "between the cube's speeds" in c.note
+    assert (c.ratio, c.admissible, c.error_estimate) == (e.ratio, e.admissible, e.error_estimate)
+    assert c.lattice == e.lattice
+
+
 def test_on_a_grid_node_the_cube_is_the_exact_answer(cubes):
-    # the stages evaluate the same functional on the same samples (step 1/256): equal to
-    # round-off, and the estimate is the stored numerics error only
-    for params in ({"tau": 2.0}, {"D": 0.2}):
+    # the stages evaluated the same functional on the same samples (step 1/256 ahead): the
+    # node's value within its estimate of the exact solve, the estimate not zero and small
+    import xarray as xr
+
+    for params, name in (({"tau": 2.0}, "incubation"), ({"D": 0.2}, "tuler_butcher")):
         c = query(0.4, cube_dir=cubes, **params)
         e = query(0.4, exact=True, **params)
-        assert c.ratio == pytest.approx(e.ratio, abs=1e-9)
-        assert c.error_estimate < 1e-7
+        with xr.open_dataset(cubes / f"{name}.nc") as ds:
+            ratio = "Psi" if name == "incubation" else "Lambda"
+            stored = float(ds[ratio].sel(v=0.4, **params))
+        assert c.source == "cube" and c.ratio == stored
+        assert abs(c.ratio - e.ratio) <= c.error_estimate < 1e-6
+        assert c.error_estimate > 0.0
 
 
 def test_exact_matches_the_public_functions():
@@ -104,14 +120,6 @@ def test_exact_matches_the_public_functions():
     b = query(0.5, exact=True)
     assert (b.criterion, b.ratio, b.opening, b.admissible) == ("brittle", 1.0, 1.0, True)
     assert not query(0.2, exact=True).admissible  # README science note 1: peak 1.0571 ahead
-
-
-def test_disagreeing_neighbours_are_solved_exactly(cubes):
-    # IT tau = 1: v_min = 0.245 (README note 5), so the cell [0.2, 0.25] has both kinds of
-    # corners; the answer comes from the solve and says why
-    r = query(0.23, cube_dir=cubes, tau=1.0)
-    assert r.source == "exact" and "disagree" in r.note
-    assert r.admissible == bool(atlas.incubation_admissible(0.23, 1.0))
 
 
 def test_speed_outside_the_cube_range_is_solved(cubes):
@@ -219,18 +227,6 @@ def test_missing_cube_says_how_to_make_it(tmp_path, capsys):
     )
 
 
-def test_estimate_is_conservative_but_not_vacuous(cubes):
-    # at the centre of a (v, tau) cell in a smooth admissible region the cubic answer (O(h^4))
-    # is at least 4x better than the estimate (the linear O(h^2) error), and the estimate is
-    # within 100x of the true error: it measures the grid, it is not a blanket bound
-    v, tau = 0.625, 2.25
-    c = query(v, cube_dir=cubes, tau=tau)
-    e = query(v, exact=True, tau=tau)
-    true = abs(c.ratio - e.ratio)
-    assert true < 0.25 * c.error_estimate
-    assert c.error_estimate < 100 * max(true, 1e-7)
-
-
 PLUGIN = '''
 import numpy as np
 from atlas.criteria.base import Criterion, Evaluation, Parameter
@@ -275,11 +271,10 @@ values = [0.8, 1.0, 1.2, 1.4]
 """
 
 
-def test_two_parameter_plug_in_is_interpolated_in_both(tmp_path, capsys):
-    # a plug-in criterion's cube <name>.nc with ratio R2(v, a, b), built by `atlas run`: the
-    # tensor-product interpolation serves any number of parameters; the answer lies within
-    # its estimate of the exact solve, and the CLI takes --criterion file.py:attr --param
-    # a=.. --param b=..
+def test_two_parameter_plug_in_is_answered_between_its_nodes(tmp_path, capsys):
+    # a plug-in criterion's cube <name>.nc with ratio R2(v, a, b), built by `atlas run`: any
+    # number of parameters; the answer lies within its estimate of the exact solve, and the
+    # CLI takes --criterion file.py:attr --param a=.. --param b=..
     from atlas.criteria import get_criterion
 
     plug = tmp_path / "plug.py"
@@ -290,16 +285,16 @@ def test_two_parameter_plug_in_is_interpolated_in_both(tmp_path, capsys):
     assert cli.main(["run", "--config", str(cfg), "--output-dir", str(out), "--serial"]) == 0
     capsys.readouterr()
     crit = get_criterion(f"{plug}:CRITERION")
-    c = query(0.52, crit, cube_dir=out, a=1.3, b=1.1)
-    e = query(0.52, crit, exact=True, a=1.3, b=1.1)
-    # (a step 0.5, b step 0.2, v step 0.05: the estimate is 2.8e-3 here)
-    assert c.source == "cube" and abs(c.ratio - e.ratio) <= c.error_estimate < 1e-2
+    c = query(0.5, crit, cube_dir=out, a=1.3, b=1.1)
+    e = query(0.5, crit, exact=True, a=1.3, b=1.1)
+    # a cube speed, both parameters between their nodes: the plug-in on the stored samples
+    assert c.source == "cube" and abs(c.ratio - e.ratio) <= c.error_estimate < 1e-4
     assert (
         cli.main(
             [
                 "query",
                 "--v",
-                "0.52",
+                "0.5",
                 "--criterion",
                 f"{plug}:CRITERION",
                 "--param",

@@ -109,9 +109,10 @@ def test_on_a_node_the_force_is_the_cubes_own(atlas_on):
 @pytest.mark.parametrize(
     ("crit", "params"), [("incubation", {"tau": 1.3}), ("tuler_butcher", {"D": 0.12})]
 )
-def test_off_a_node_the_answer_is_the_lattices_within_its_estimate(atlas_on, crit, params):
+def test_between_nodes_the_answer_is_the_lattices_within_its_estimate(atlas_on, crit, params):
     lat, out, _ = atlas_on
-    v = 0.53 * lat.c
+    with xr.open_dataset(out / f"{crit}.nc") as ds:
+        v = float(ds.v.values[5])  # a speed of the cube, the parameter between its nodes
     c = query(v, crit, cube_dir=out, **params)
     e = query(v, crit, exact=True, lattice=lat, **params)
     assert c.source == "cube" and e.source == "exact"
@@ -125,8 +126,8 @@ def test_off_a_node_the_answer_is_the_lattices_within_its_estimate(atlas_on, cri
 
 
 def test_the_reported_mismatches_are_gone(atlas_on):
-    """The numbers of the report: at v = 0.5 (IT, tau = 1, point force) the answer is the
-    cube's force at that speed, interpolated between its nodes."""
+    """The numbers of the report: at v = 0.5 (IT, tau = 1, point force) the answer (solved on
+    the cube's lattice: 0.5 is between its speeds) is what the cube's forces say there."""
     lat, out, _ = atlas_on
     v = 0.5
     r = query(v, "incubation", cube_dir=out, tau=1.0, load="remote_point_force")
