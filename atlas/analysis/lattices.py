@@ -38,23 +38,14 @@ def default_lattice():
 
 def from_mapping(mapping: Mapping[str, Any]):
     """The validated lattice of a mapping {name, parameters...} (unknown keys refused)."""
-    from atlas.lattices.chain import lattice_from_mapping
+    from atlas.lattices.registry import lattice_from_mapping
 
     return lattice_from_mapping(dict(mapping))
 
 
 def lattice_mapping(lattice) -> dict[str, Any]:
-    """The identity of a lattice: its name and every parameter."""
-    to_mapping = getattr(lattice, "to_mapping", None)
-    if callable(to_mapping):
-        return dict(to_mapping())
-    out: dict[str, Any] = {"name": lattice.name, "beta": float(lattice.beta)}
-    rows = getattr(lattice, "rows", None)
-    if rows is not None:
-        out["rows"] = int(rows)
-    else:
-        out["gamma"] = float(lattice.gamma)
-    return out
+    """The identity of a lattice: its name and every parameter (``Lattice.to_mapping``)."""
+    return dict(lattice.to_mapping())
 
 
 def lattice_label(lattice) -> str:
@@ -63,26 +54,19 @@ def lattice_label(lattice) -> str:
 
 def cube_lattice(attrs: Mapping[str, Any], source: str = "the cube"):
     """The lattice a cube was built on, from its global attributes: the mapping stored as
-    JSON in ``atlas_lattice`` where the cube has it, else (cubes written before it existed) the
-    lattice attributes every cube carries (``lattice_name``, ``lattice_gamma``,
-    ``lattice_beta``, ``lattice_rows``); a cube with neither is from before the lattice was an
-    input: Slepyan's chain."""
-    text = attrs.get("atlas_lattice")
-    if text is not None:
-        try:
-            mapping = json.loads(str(text))
-        except ValueError:
-            raise ValueError(f"{source}: atlas_lattice is not JSON: {text!r}") from None
-        return from_mapping(mapping)
-    name = attrs.get("lattice_name")
-    if name is None:
-        return default_lattice()
-    mapping: dict[str, Any] = {"name": str(name), "beta": float(attrs.get("lattice_beta", 1.0))}
-    if "lattice_rows" in attrs:
-        mapping["rows"] = int(attrs["lattice_rows"])
-    else:
-        mapping["gamma"] = float(attrs.get("lattice_gamma", 0.0))
-    return from_mapping(mapping)
+    JSON in ``atlas_lattice`` where the cube has it, else the ``lattice`` table of its stored
+    configuration (``atlas_config``); a cube with neither is from before the lattice was an
+    input: Slepyan's chain. (``atlas.cubes.io.stored_lattice`` reads the same record of an
+    opened Dataset; this reads the attributes of a file opened without xarray.)"""
+    from atlas.lattices.registry import lattice_from_json, lattice_from_mapping
+
+    try:
+        if "atlas_lattice" in attrs:
+            return lattice_from_json(str(attrs["atlas_lattice"]))
+        mapping = json.loads(str(attrs.get("atlas_config", "{}"))).get("lattice")
+        return default_lattice() if mapping is None else lattice_from_mapping(mapping)
+    except (TypeError, ValueError, KeyError, AttributeError) as exc:
+        raise ValueError(f"{source}: its lattice record is not a valid lattice: {exc}") from None
 
 
 _CALL = re.compile(r"^\s*([A-Za-z_]\w*)\s*\((.*)\)\s*$")
@@ -117,7 +101,7 @@ def parse_lattice(spec: str):
             raise ValueError(
                 f"--lattice {spec!r}: {key} = {value.strip()!r} is not a number"
             ) from None
-        mapping[key] = int(number) if number.is_integer() and key == "rows" else number
+        mapping[key] = number  # the lattice validates and converts its own parameters
     return from_mapping(mapping)
 
 

@@ -198,12 +198,24 @@ def default_cube_dir() -> Path:
 
 
 def query(
-    v, criterion=None, load=None, exact: bool = False, cube_dir=None, lattice=None, **params
+    v,
+    criterion=None,
+    load=None,
+    exact: bool = False,
+    cube_dir=None,
+    lattice=None,
+    *,
+    cube=None,
+    **params,
 ) -> QueryResult:
     """The atlas' answer at speed v and the criterion's parameters (see the module docstring).
 
     ``cube_dir``: the directory of the cubes (default ``default_cube_dir()``); ``lattice``: the
     lattice of an exact answer (default Slepyan's chain), or the lattice the cube must hold.
+    ``cube``: an opened cube (``xr.Dataset``, NetCDF or Zarr; the ``ds.atlas`` accessor passes
+    its own) to read instead of ``<cube_dir>/<name>.nc``: the criterion's cube, or the profiles
+    cube for the brittle criterion. Its samples are read from the ``profiles`` cube beside the
+    file it was opened from; a dataset with no such file is solved exactly on its lattice.
 
     >>> r = query(0.3, "incubation", exact=True, tau=1.0)
     >>> r.source, r.admissible, round(r.ratio, 4)
@@ -216,8 +228,12 @@ def query(
     if exact:
         lat = asked if asked is not None else default_lattice()
         return _exact(crit, _speed(v, lat), p, loads, lat)
-    directory = default_cube_dir() if cube_dir is None else Path(cube_dir)
-    return _from_cube(crit, v, p, loads, directory, asked)
+    if cube is not None:
+        source = cube.encoding.get("source")
+        directory = Path(source).parent if source else None
+    else:
+        directory = default_cube_dir() if cube_dir is None else Path(cube_dir)
+    return _from_cube(crit, v, p, loads, directory, asked, cube)
 
 
 def _result(crit, v, p, loads, lattice, ratio, admissible, err, source, note="") -> QueryResult:
@@ -322,7 +338,49 @@ class _Cube:
         return tuple(self.nc.variables[name].dimensions)
 
 
+class _DatasetCube(_Cube):
+    """``_Cube`` over an opened dataset (an in-memory cube, or a Zarr store opened through
+    ``atlas.cubes.io``): the same coordinates, lattice, identity and blocks."""
+
+    def __init__(self, ds, path, variables: tuple[str, ...], axes: tuple[str, ...]):
+        from atlas.cubes.io import CubeError, stored_lattice
+
+        self.path, self.ds = path, ds
+        for name in variables:
+            if name not in ds.variables:
+                raise ValueError(f"cube {path} has no variable {name!r}")
+        self.axes = axes
+        self.coords = {}
+        for a in axes:
+            if a not in ds.variables:
+                raise ValueError(f"cube {path} has no coordinate {a!r}")
+            self.coords[a] = np.asarray(ds[a].values, dtype=float)
+        try:
+            self.lattice = stored_lattice(ds)
+        except CubeError as exc:
+            raise ValueError(f"cube {path}: {exc}") from None
+        self.config_sha = str(ds.attrs.get("atlas_config_sha256", ""))
+
+    def close(self) -> None:
+        pass  # the caller owns the dataset
+
+    def block(self, name, slices):
+        from atlas.cubes.io import HDF5_LOCK
+
+        with HDF5_LOCK:  # a dataset opened lazily from NetCDF reads under the lock
+            return np.asarray(self.ds[name].values[tuple(slices)], dtype=float)
+
+    def dims(self, name) -> tuple[str, ...]:
+        return tuple(self.ds[name].dims)
+
+
 def _open_cube(path: Path, variables: tuple[str, ...], axes: tuple[str, ...], hint: str) -> _Cube:
+    if not path.exists():
+        from atlas.cubes.io import open_cube, store_path
+
+        zarr = store_path(path, "zarr")
+        if zarr.exists():  # the Zarr store of the same cube (atlas run --store zarr)
+            return _DatasetCube(open_cube(zarr, lazy=True), zarr, variables, axes)
     try:
         st = os.stat(path)
     except OSError:
@@ -341,7 +399,7 @@ def _build_hint(path: Path) -> str:
     return f"build it with `atlas run --output-dir {path.parent}`, or solve exactly (exact=True)"
 
 
-def _from_cube(crit, v, p, loads, cube_dir: Path, asked) -> QueryResult:
+def _from_cube(crit, v, p, loads, cube_dir: Path | None, asked, dataset=None) -> QueryResult:
     from atlas.analysis.accuracy import evaluate_with_error
 
     brittle = not crit.parameters and crit.name == "brittle"
@@ -350,9 +408,13 @@ def _from_cube(crit, v, p, loads, cube_dir: Path, asked) -> QueryResult:
         note = f"criterion {crit.name!r} has no cube"
         return _exact(crit, _speed(v, lat), p, loads, lat, note=note)
     axes = ("v", *crit.parameter_names)
-    path = cube_dir / ("profiles.nc" if brittle else f"{crit.name}.nc")
     variables = ("brittle_admissible",) if brittle else (crit.ratio_name, "admissible")
-    cube = _open_cube(path, variables, axes, _build_hint(path))
+    if dataset is not None:
+        path = dataset.encoding.get("source", "(the given dataset)")
+        cube = _DatasetCube(dataset, path, variables, axes)
+    else:
+        path = cube_dir / ("profiles.nc" if brittle else f"{crit.name}.nc")
+        cube = _open_cube(path, variables, axes, _build_hint(path))
     if not brittle and cube.dims(crit.ratio_name) != axes:
         raise ValueError(
             f"cube {path}: {crit.ratio_name} has dims {cube.dims(crit.ratio_name)}, expected {axes}"
@@ -384,7 +446,11 @@ def _from_cube(crit, v, p, loads, cube_dir: Path, asked) -> QueryResult:
         return _result(crit, vv, p, loads, lat, 1.0, adm, 0.0, "cube")
     stored = _stored_samples(cube_dir, cube, node)
     if stored is None:
-        note = "profiles.nc does not hold the samples this cube was built from"
+        note = (
+            "profiles.nc does not hold the samples this cube was built from"
+            if cube_dir is not None
+            else "a dataset not read from a file has no profiles cube beside it"
+        ) + ": solved exactly on its lattice"
         return _exact(crit, vv, p, loads, lat, note=note)
     samples, w_error = stored
     grid = {k: np.array([x]) for k, x in p.items()}
@@ -401,12 +467,14 @@ def _node_index(x: np.ndarray, t: float) -> int | None:
     return i if abs(float(x[i]) - t) <= 1e-12 * max(1.0, abs(t)) else None
 
 
-def _stored_samples(cube_dir: Path, cube: _Cube, node: int):
+def _stored_samples(cube_dir: Path | None, cube: _Cube, node: int):
     """(the criteria's samples at the cube's speed number ``node``, read from ``profiles.nc``
     beside the cube, and their stored w error estimate), or None if that ``profiles.nc`` is not
     the one the cube was built from (another configuration, other speeds)."""
     from atlas.cubes.io import SAMPLE_VARS, samples_from_rows
 
+    if cube_dir is None:  # a dataset not opened from a file: no profiles beside it
+        return None
     try:
         prof = _open_cube(
             cube_dir / "profiles.nc", (*SAMPLE_VARS, "w_error_estimate"), ("v", "eta_ahead"), ""

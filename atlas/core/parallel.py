@@ -436,20 +436,8 @@ def executor(
     processes: int | None = None,
 ) -> Iterator[Executor]:
     """Context manager yielding an ``Executor``; closes any cluster or client it opened."""
-    if workers is not None and (not isinstance(workers, int) or workers < 1):
-        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
-    if threads is not None and (not isinstance(threads, int) or threads < 1):
-        raise ValueError(f"threads must be an integer >= 1, got {threads!r}")
-    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
-    if processes is not None and (not isinstance(processes, int) or processes < 1):
-        raise ValueError(f"processes must be an integer >= 1, got {processes!r}")
-    chosen = sum(bool(x) for x in (workers, scheduler, serial, processes))
-    if chosen > 1:
-        raise ValueError(
-            "choose at most one of serial, processes=N, workers=N and scheduler=ADDRESS"
-        )
-    check_threads_alone(
-        threads, workers=workers, scheduler=address, serial=serial, processes=processes
+    address = check_executor_options(
+        workers=workers, scheduler=scheduler, threads=threads, serial=serial, processes=processes
     )
     pin_blas_threads()
     sweep_stale_run_dirs()
@@ -524,6 +512,35 @@ def _start_local_cluster(ex: Executor, workers: int) -> None:
         ex._closers.append(ex.cluster.close)
     ex.client = Client(ex.cluster)
     ex._closers.append(ex.client.close)
+
+
+def check_executor_options(
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    threads: int | None = None,
+    serial: bool = False,
+    processes: int | None = None,
+) -> str | None:
+    """Refuse a bad choice of executor (``executor``'s arguments) in one line, before anything
+    starts or is written; return the scheduler address (``scheduler`` or
+    ``$DASK_SCHEDULER_ADDRESS``, None for none)."""
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    if threads is not None and (not isinstance(threads, int) or threads < 1):
+        raise ValueError(f"threads must be an integer >= 1, got {threads!r}")
+    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+    if processes is not None and (not isinstance(processes, int) or processes < 1):
+        raise ValueError(f"processes must be an integer >= 1, got {processes!r}")
+    chosen = sum(bool(x) for x in (workers, scheduler, serial, processes))
+    if chosen > 1:
+        raise ValueError(
+            "choose at most one of serial, processes=N, workers=N and scheduler=ADDRESS"
+        )
+    check_threads_alone(
+        threads, workers=workers, scheduler=address, serial=serial, processes=processes
+    )
+    return address
 
 
 def check_threads_alone(threads, **others) -> None:

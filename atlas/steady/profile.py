@@ -15,13 +15,15 @@ from atlas.core.validation import (
     as_finite,
     as_sampling,
     as_speed_bracket,
-    as_speeds,
 )
-from atlas.lattices.chain import CHAIN, Lattice
-from atlas.solver.wiener_hopf import steady_state
+from atlas.lattices.base import Lattice
+from atlas.lattices.chain import CHAIN
+from atlas.solver.wiener_hopf import component_state, steady_state
+from atlas.steady.energy import lattice_speeds
 
 __all__ = [
     "profile",
+    "displacement",
     "profile_integral",
     "tip_slope",
     "far_field",
@@ -40,15 +42,7 @@ LOW_SPEED_SCAN = 0.02
 
 
 def _per_speed(v, fn, lattice: Lattice = CHAIN):
-    if not isinstance(lattice, Lattice):
-        raise ValueError(f"lattice must be an atlas.lattices.chain.Lattice; got {lattice!r}")
-    if lattice.is_slepyan:
-        vv = as_speeds(v)
-        rows = [fn(steady_state(float(x))) for x in np.atleast_1d(vv)]
-        return vv, rows
-    from atlas.steady.energy import _speeds
-
-    vv = _speeds(v, lattice)
+    vv = lattice_speeds(v, lattice)
     rows = [fn(steady_state(float(x), lattice=lattice)) for x in np.atleast_1d(vv)]
     return vv, rows
 
@@ -61,7 +55,7 @@ def profile(v, eta, *, derivative: int = 0, lattice: Lattice = CHAIN) -> np.ndar
     v : speed(s) in (0, 1), units of v_c.
     eta : positions (lattice spacings) relative to the tip, any finite values.
     derivative : 0, 1 or 2 (d^n w / d eta^n).
-    lattice : atlas.lattices.chain.Lattice (default Slepyan's chain); e.g. chain(gamma, beta).
+    lattice : atlas.lattices.base.Lattice (default Slepyan's chain); e.g. chain(gamma, beta).
 
     Returns
     -------
@@ -81,6 +75,26 @@ def profile(v, eta, *, derivative: int = 0, lattice: Lattice = CHAIN) -> np.ndar
     derivative = as_derivative_order(derivative)
     e = as_finite(eta, "eta")
     vv, rows = _per_speed(v, lambda s: s.w(np.atleast_1d(e), derivative), lattice)
+    out = np.array(rows)
+    if e.ndim == 0:
+        out = out[:, 0]
+    return out[0] if vv.ndim == 0 else out
+
+
+def displacement(v, eta, component, *, derivative: int = 0, lattice: Lattice = CHAIN) -> np.ndarray:
+    """The displacement u_a/w0 of one component of ``lattice`` (a name of
+    ``lattice.components``, e.g. a strip's "row2", or a 1-based position), or its derivative.
+
+    Same shape rules as `profile`; for a one-component lattice (the chain family) u = w/e.
+    """
+    derivative = as_derivative_order(derivative)
+    e = as_finite(eta, "eta")
+    lattice.component_index(component)
+    vv = lattice_speeds(v, lattice)
+    rows = [
+        component_state(float(x), component, lattice).w(np.atleast_1d(e), derivative)
+        for x in np.atleast_1d(vv)
+    ]
     out = np.array(rows)
     if e.ndim == 0:
         out = out[:, 0]
@@ -140,19 +154,42 @@ def _peak_ahead_one(s) -> float:
     w0, d1 = s.w(x), s.w(x, 1)
     # local maxima: w' changes sign from + to -
     idx = np.flatnonzero((d1[:-1] > 0) & (d1[1:] <= 0))
-    best = far
-    if idx.size:
-        # a maximum inside [x_i, x_i+1] exceeds the sampled values by at most step*|w'|;
-        # refine (brentq on w') only the candidates that could beat the best sample
-        sampled = np.maximum(w0[idx], w0[idx + 1])
-        bound = sampled + step * np.maximum(np.abs(d1[idx]), np.abs(d1[idx + 1]))
-        for j in np.argsort(-sampled):  # best candidates first; skip those that cannot win
-            if bound[j] < best:
-                continue
-            i = idx[j]
-            xm = brentq(lambda t: float(s.w(np.array([t]), 1)[0]), x[i], x[i + 1], xtol=1e-13)
-            best = max(best, float(s.w(np.array([xm]))[0]))
+    if idx.size == 0:
+        return far
+    # a maximum inside [x_i, x_i+1] exceeds the sampled values by at most step*|w'|: refine
+    # the best-sampled candidate, then only those that could beat it or the far field
+    sampled = np.maximum(w0[idx], w0[idx + 1])
+    bound = sampled + step * np.maximum(np.abs(d1[idx]), np.abs(d1[idx + 1]))
+    top = int(np.argmax(sampled))
+    best = max(far, float(s.w(_maxima(s, x[idx[[top]]], x[idx[[top]] + 1]))[0]))
+    rest = idx[(bound >= best) & (np.arange(idx.size) != top)]
+    if rest.size:
+        best = max(best, float(np.max(s.w(_maxima(s, x[rest], x[rest + 1])))))
     return best
+
+
+def _maxima(s, lo: np.ndarray, hi: np.ndarray, wtol: float = 1e-16) -> np.ndarray:
+    """The maximum of w in each bracket [lo, hi] (w' > 0 at lo, <= 0 at hi; a root of w'), all
+    brackets at once: Newton's step on w' (w'' from the solution) where it stays inside the
+    shrinking bracket, bisection elsewhere. Each stops once w(x) is within ``wtol`` of the
+    maximum: w there exceeds w(x) by at most w'^2/(2|w''|) (Newton's model) and by at most
+    |w'| (b - a) (the bracket), both far below the solution's own point-to-point noise
+    (~1e-12) at 1e-16."""
+    a, b = lo.astype(float), hi.astype(float)
+    x = 0.5 * (a + b)
+    for _ in range(60):  # Newton: ~4 steps from a bracket of 1/64; bisection: <= 50
+        d1, d2 = s.w(x, 1), s.w(x, 2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            gain = np.minimum(d1 * d1 / (2.0 * np.abs(d2)), np.abs(d1) * (b - a))
+        if np.all(gain <= wtol):
+            break
+        right = d1 > 0  # the root lies to the right of x
+        a, b = np.where(right, x, a), np.where(right, b, x)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xn = x - d1 / d2
+        xn = np.where(np.isfinite(xn) & (xn > a) & (xn < b), xn, 0.5 * (a + b))
+        x = np.where(gain <= wtol, x, xn)
+    return x
 
 
 def peak_ahead(v, *, lattice: Lattice = CHAIN) -> np.ndarray:
@@ -203,22 +240,16 @@ def profile_summary(
     `wave_number_ahead`, `wave_amplitude_ahead` padded with zeros along a wave axis,
     `remainder_bound`) and the waves behind (`wave_number_behind`, `wave_amplitude_behind`).
     Wavenumbers in 1/spacing, amplitudes in units of u0; other units as in `profile`.
-    `lattice`: another atlas.lattices.chain.Lattice (default Slepyan's chain).
+    `lattice`: any atlas.lattices.base.Lattice (default Slepyan's chain).
     """
     from atlas.steady.samples import samples_from_state
 
     e = np.atleast_1d(as_finite(eta, "eta"))
-    from atlas.steady.energy import _speeds
-
-    vv = np.atleast_1d(_speeds(v, lattice))
+    vv = np.atleast_1d(lattice_speeds(v, lattice))
     ahead_step, ahead_extent = as_sampling(ahead_step, ahead_extent)
     rows = []
     for x in vv:
-        s = (
-            steady_state(float(x))
-            if lattice.is_slepyan
-            else steady_state(float(x), lattice=lattice)
-        )
+        s = steady_state(float(x), lattice=lattice)
         smp = samples_from_state(s, ahead_step, ahead_extent)
         peak = _peak_ahead_one(s)
         rows.append(

@@ -23,7 +23,13 @@ from scipy.integrate import IntegrationWarning, quad
 from scipy.optimize import brentq
 
 import atlas
-from atlas.analysis.accuracy import P_MAX, SAFETY, evaluate_with_error, richardson_error
+from atlas.analysis.accuracy import (
+    P_MAX,
+    ROUNDOFF,
+    SAFETY,
+    evaluate_with_error,
+    richardson_error,
+)
 from atlas.analysis.query import query
 from tests.analysis.test_query import ask_cubes
 
@@ -93,7 +99,9 @@ def test_richardson_bounds_a_sequence_of_known_order(p):
     levels = 0.7 + 0.3 * s**p
     true = 0.3 * s[-1] ** p
     est = float(richardson_error(*levels))
-    assert true <= est <= SAFETY * (2**4 - 1) / (2**P_MAX - 1) * true * (1 + 1e-9)
+    # plus the round-off allowance the estimate adds (ROUNDOFF times the value)
+    bound = SAFETY * (2**4 - 1) / (2**P_MAX - 1) * true + ROUNDOFF * levels[-1]
+    assert true <= est <= bound * (1 + 1e-12)
 
 
 def test_an_accidental_zero_difference_still_reports_the_earlier_ones():

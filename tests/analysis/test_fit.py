@@ -91,8 +91,8 @@ def test_parameter_beyond_the_atlas_grid_is_solved_and_flagged():
 
 def test_non_admissible_points_are_left_out_unless_kept():
     # the stored data set (IT tau = 2, u_s = 0.7, 1 % noise) has points at v = 0.12, 0.15, 0.2
-    # below v_min(2) = 0.224 (README note 5): non-admissible at the fitted tau. The headline
-    # fit uses the 7 admissible points (the steady relation is the model only there), names
+    # below v_min(2) = 0.224 (docs/science.md note 5): non-admissible at the fitted tau. The
+    # headline fit uses the 7 admissible points (the steady relation is the model only there), names
     # the others and gives the fit with them; --keep-non-admissible fits all 10
     v, F, err = read_force_speed_csv(DATA / "it_tau2_us07.csv")
     r, cv = fit(v, F, err, criterion="incubation")
@@ -105,7 +105,10 @@ def test_non_admissible_points_are_left_out_unless_kept():
     assert r.ci_low <= 2.0 <= r.ci_high and r.ci_low <= r.value <= r.ci_high
     assert not cv["admissible"][0] and cv["admissible"][-1]
     sub, _ = fit(v[3:], F[3:], err[3:], criterion="incubation", with_curve=False)
-    assert (r.value, r.ci_low, r.ci_high) == (sub.value, sub.ci_low, sub.ci_high)
+    # the same 7 points, fitted on a table over other speeds: equal to round-off (1e-12)
+    assert [r.value, r.ci_low, r.ci_high] == pytest.approx(
+        [sub.value, sub.ci_low, sub.ci_high], rel=1e-12
+    )
     kept, _ = fit(v, F, err, criterion="incubation", keep_non_admissible=True, with_curve=False)
     assert kept.used == [True] * 10 and kept.n_points == 10
     assert any("kept (--keep-non-admissible)" in w for w in kept.warnings)

@@ -119,7 +119,7 @@ def test_exact_matches_the_public_functions():
     )
     b = query(0.5, exact=True)
     assert (b.criterion, b.ratio, b.opening, b.admissible) == ("brittle", 1.0, 1.0, True)
-    assert not query(0.2, exact=True).admissible  # README science note 1: peak 1.0571 ahead
+    assert not query(0.2, exact=True).admissible  # docs/science.md note 1: peak 1.0571 ahead
 
 
 def test_speed_outside_the_cube_range_is_solved(cubes):

@@ -49,7 +49,7 @@ loads = ["remote_point_force", "incident_wave"]
 {lattice}
 [grid.v]
 start = 0.3
-stop = 0.9
+stop = 0.75
 step = 0.05
 [grid.eta]
 start = -10.0
@@ -139,7 +139,7 @@ def test_the_reported_mismatches_are_gone(atlas_on):
 
 def test_speeds_off_the_cube_and_above_c(atlas_on):
     lat, out, _ = atlas_on
-    below = 0.1 * lat.c  # the cube starts at 0.3 c
+    below = 0.1 * lat.c  # the cube starts at 0.3 (0.39 c of chain(-0.1, 2), whose c = 0.775)
     r = query(below, "incubation", cube_dir=out, tau=1.0)
     e = query(below, "incubation", exact=True, lattice=lat, tau=1.0)
     assert r.source == "exact" and "outside" in r.note and r.ratio == e.ratio
@@ -147,7 +147,7 @@ def test_speeds_off_the_cube_and_above_c(atlas_on):
     above = min(0.5 * (lat.c + 1.0), 0.999) if lat.c < 1 else 1.0001 * lat.c
     status, _, err = _quiet(["query", "--v", f"{above:.6g}", "--tau", "1", "--cube-dir", str(out)])
     assert status == 2 and len(err.splitlines()) == 1, err
-    assert "outside the supported range" in err or "open interval" in err
+    assert f"top speed {lat.c:.10g} of {lat.label}" in err
 
 
 def test_a_lattice_that_is_not_the_cubes_is_refused(atlas_on):
@@ -177,6 +177,23 @@ def test_a_lattice_that_is_not_the_cubes_is_refused(atlas_on):
     assert json.loads(out_text)["lattice"] == lattice_mapping(lat)
 
 
+def test_the_accessor_answers_on_the_cubes_lattice(atlas_on):
+    """``ds.atlas.query`` on a cube of the lattice: the lattice is the cube's, the answers are
+    ``atlas.query``'s on that directory (a node: from the stored samples; between speeds and
+    exact=True: solved on the cube's lattice)."""
+    lat, out, _ = atlas_on
+    with xr.open_dataset(out / "incubation.nc") as ds:
+        assert lattice_mapping(ds.atlas.lattice) == lattice_mapping(lat)
+        node = float(ds.v.values[3])
+        for v, exact in ((node, False), (node + 0.013, False), (node, True)):
+            mine = ds.atlas.query(v, tau=1.0, exact=exact)
+            theirs = query(v, "incubation", exact=exact, cube_dir=out, lattice=lat, tau=1.0)
+            assert mine.to_dict() == theirs.to_dict(), v
+            assert mine.lattice == lattice_mapping(lat)
+        assert ds.atlas.query(node, tau=1.0).source == "cube"
+        assert ds.atlas.query(node + 0.013, tau=1.0).source == "exact"
+
+
 def test_exact_takes_the_lattice_or_a_configuration(atlas_on):
     lat, _, cfg = atlas_on
     v = 0.61 * lat.c
@@ -196,7 +213,8 @@ def test_exact_takes_the_lattice_or_a_configuration(atlas_on):
 
 def test_brittle_on_the_lattice(atlas_on):
     lat, out, _ = atlas_on
-    v = 0.7 * lat.c
+    with xr.open_dataset(out / "profiles.nc") as ds:  # the cube's speed nearest 0.7 c
+        v = float(ds.v.values[np.argmin(np.abs(ds.v.values - 0.7 * lat.c))])
     r = query(v, cube_dir=out, load="remote_point_force")
     assert r.source == "cube" and r.ratio == 1.0 and r.lattice == lattice_mapping(lat)
     assert r.force["remote_point_force"] == pytest.approx(
