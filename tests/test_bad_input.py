@@ -39,6 +39,9 @@ class Case:
     how: str  # how it was given (shown in the table)
     run: Callable[[Path], tuple[int | None, str]]  # -> (exit status or None, message)
     expect: str  # regex the message must match
+    #: the exit status (default: 2 for bad input, 130 after Ctrl-C); 1 for a failure of the
+    #: machine, the numerics or a plug-in; 0 where the input is accepted and reported
+    exit: int | None = None
 
 
 def _cli(argv: list[str], tmp: Path) -> tuple[int, str]:
@@ -51,6 +54,22 @@ def _cli(argv: list[str], tmp: Path) -> tuple[int, str]:
     lines = err.getvalue().strip().splitlines()
     assert len(lines) == 1, lines  # one line, never a traceback
     return status, lines[0]
+
+
+def _cli_error(argv: list[str], tmp: Path) -> tuple[int, str]:
+    """A command whose stderr may carry one-line progress or warnings before its error: the
+    error line."""
+    import contextlib
+    import io
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        status = cli.main(argv)
+    lines = err.getvalue().strip().splitlines()
+    assert all(x.startswith("atlas: ") for x in lines), lines  # one line each, no traceback
+    errors = [x for x in lines if x.startswith("atlas: error:")]
+    assert len(errors) == 1, lines
+    return status, errors[0]
 
 
 def _config(toml: str) -> Callable[[Path], tuple[int, str]]:
@@ -132,6 +151,118 @@ def _csv(text: str, *flags: str) -> Callable[[Path], tuple[int, str]]:
         return _cli(["fit", *flags, str(f)], tmp)
 
     return run
+
+
+def _fit_report(text: str, *flags: str, line: str = "warning:"):
+    """`atlas fit` that succeeds on this CSV: (status, the first report line containing
+    ``line``)."""
+
+    def run(tmp: Path):
+        import contextlib
+        import io
+
+        f = tmp / "data.csv"
+        f.write_bytes(text.encode("utf-8"))
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            status = cli.main(["fit", *flags, str(f)])
+        assert not err.getvalue().strip(), err.getvalue()
+        hits = [x.strip() for x in out.getvalue().splitlines() if line in x]
+        return status, hits[0] if hits else out.getvalue().splitlines()[0]
+
+    return run
+
+
+BOOM = """
+from atlas.criteria import Criterion, Parameter
+
+
+class Boom(Criterion):
+    name, label, long_name = "boom", "B", "a criterion whose code has a bug"
+    ratio_name, ratio_long_name = "R_boom", "never computed"
+    ratio_description = "none"
+    admissible_description = "never"
+    parameters = (Parameter("q", "q", "a number", default_grid={"values": [1.0]}),)
+
+    def evaluate(self, samples, grid):
+        return 1 / 0
+
+
+BOOM = Boom()
+"""
+
+BOOM_TOML = """
+criteria = ["boom.py:BOOM"]
+loads = ["remote_point_force"]
+[grid.v]
+values = [0.3, 0.5]
+[grid.eta]
+start = -4.0
+stop = 8.0
+step = 0.25
+"""
+
+
+def _plugin_that_raises(tmp: Path):
+    (tmp / "boom.py").write_text(BOOM)
+    (tmp / "boom.toml").write_text(BOOM_TOML)
+    argv = ["run", "--config", str(tmp / "boom.toml"), "--output-dir", str(tmp / "o"), "--serial"]
+    return _cli_error(argv, tmp)  # after the stages' progress lines
+
+
+def _disk_full(tmp: Path):
+    """`atlas stage admissibility` on a copy of the tiny atlas while every write fails with
+    ENOSPC (the disk is full): the line names the file."""
+    import errno
+    import shutil
+    from unittest import mock
+
+    src, cfg = _tiny(tmp)
+    out = tmp / "cubes"
+    shutil.copytree(src, out)
+
+    def full(fd, data):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    with mock.patch("atlas.core.files._write_all", full):
+        argv = ["stage", "admissibility", "--output-dir", str(out), "--config", str(cfg)]
+        return _cli_error([*argv, "--serial"], tmp)
+
+
+def _plot_into_a_file(tmp: Path):
+    """--plot under a path that is a file (a folder that cannot be written: a root user writes
+    into read-only folders, so the test uses a path no one can create)."""
+    (tmp / "afile").write_text("x")
+    f = tmp / "data.csv"
+    f.write_text("speed,force\n0.3,1.9\n0.4,2.0\n0.5,2.2\n0.6,2.5\n")
+    return _cli(["fit", str(f), "--plot", str(tmp / "afile" / "fit.png")], tmp)
+
+
+def _pipe_closed_early(tmp: Path):
+    """`atlas config | head -1`: the reader leaves; atlas ends quietly with status 0."""
+    import subprocess
+
+    atlas_bin = Path(sys.executable).with_name("atlas")
+    done = subprocess.run(
+        f"'{atlas_bin}' config | head -c 10 > /dev/null; exit ${{PIPESTATUS[0]}}",
+        shell=True,
+        executable="/bin/bash",
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    err = done.stderr.strip()
+    return done.returncode, err or "(nothing on stderr)"
+
+
+def _query_without_cubes(tmp: Path):
+    """``atlas.query`` with no cube directory: $ATLAS_CUBE_DIR (here an empty folder), else the
+    checkout's outputs/, never the current directory; the hint is Python's (exact=True)."""
+    import os
+    from unittest import mock
+
+    with mock.patch.dict(os.environ, {"ATLAS_CUBE_DIR": str(tmp)}):
+        return _api(lambda: atlas.query(0.3, tau=1.0))(tmp)
 
 
 def _query_off_the_grid(tmp: Path):
@@ -341,6 +472,13 @@ CASES = [
         r"output.store must be one of \['netcdf', 'zarr'\]; got 'hdf4'",
     ),
     Case(
+        "configuration",
+        "an empty list of criteria",
+        "`criteria = []`",
+        _config("criteria = []\n"),
+        r"criteria = \[\] names no criterion",
+    ),
+    Case(
         "command line",
         "an output directory that is a file",
         "`--output-dir afile`",
@@ -372,7 +510,8 @@ CASES = [
         "`atlas query` at a speed outside (0, 1)",
         "`atlas query --v 1.5`",
         lambda tmp: _cli(["query", "--v", "1.5", "--exact"], tmp),
-        r"v must lie in the open interval \(0, 1\)",
+        r"v = 1.5 is at or above the top speed 1 of chain\(gamma=0, beta=1\) .*supported: "
+        r"0.005 <= v < 1",
     ),
     Case(
         "command line",
@@ -423,6 +562,69 @@ CASES = [
         "`--criterion nosuch`",
         _csv("speed,force\n0.3,1\n0.5,2\n0.7,3\n", "--criterion", "nosuch"),
         r"unknown criterion 'nosuch'",
+    ),
+    Case(
+        "command line",
+        "`atlas query` so close to c that the solver misses its accuracy",
+        "`atlas query --v 0.99999999999 --tau 1 --exact`",
+        lambda tmp: _cli_error(["query", "--v", "0.99999999999", "--tau", "1", "--exact"], tmp),
+        r"AccuracyError: v = 0.99999999999: .* misses the accuracy contract \|w error\| < 1e-06 "
+        r"\(w\(0\) - 1 = 2.9e\+07",
+        exit=1,
+    ),
+    Case(
+        "command line",
+        "a plug-in criterion that raises",
+        "`evaluate` divides by zero",
+        _plugin_that_raises,
+        r"criterion 'boom' \(DIR/boom\.py\).*ZeroDivisionError.*boom\.py:13.*--traceback",
+        exit=1,
+    ),
+    Case(
+        "command line",
+        "a full disk",
+        "ENOSPC on every write",
+        _disk_full,
+        r"No space left on device.*DIR/cubes/admissibility\.nc",
+        exit=1,
+    ),
+    Case(
+        "command line",
+        "`atlas fit --plot` into a folder that cannot be written",
+        "`--plot afile/fit.png`",
+        _plot_into_a_file,
+        r"--plot DIR/afile/fit\.png: DIR/afile is a file, not a directory",
+    ),
+    Case(
+        "command line",
+        "the reader of stdout leaves early",
+        "`atlas config | head -c 10`",
+        _pipe_closed_early,
+        r"^\(nothing on stderr\)$",
+        exit=0,
+    ),
+    Case(
+        "command line",
+        "`atlas fit` on a CSV with a NaN",
+        "`0.4,nan` on line 3",
+        _csv("speed,force\n0.3,1.0\n0.4,nan\n0.5,2\n"),
+        r"data\.csv, line 3: force = 'nan' is not a finite number",
+    ),
+    Case(
+        "command line",
+        "`atlas fit` on a CSV saved with a UTF-8 byte-order mark",
+        "BOM + `speed,frc`",
+        lambda tmp: _csv("\ufeffspeed,frc\n0.3,1\n")(tmp),
+        r"missing column 'force' \(header \['speed', 'frc'\]\)",
+    ),
+    Case(
+        "command line",
+        "`atlas fit` on repeated rows",
+        "`0.3,1.0` twice",
+        _fit_report("speed,force\n0.3,1.0\n0.3,1.0\n0.5,1.2\n0.6,1.3\n", line="repeat"),
+        r"1 point\(s\) repeat another point exactly \(same speed, force\): each counts as a "
+        r"separate measurement",
+        exit=0,
     ),
     Case(
         "command line",
@@ -675,6 +877,22 @@ CASES = [
         _api(lambda: atlas.profile(0.3, 0.0, derivative=3)),
         r"derivative must be one of",
     ),
+    Case(
+        "Python API",
+        "a speed so close to c that the solver misses its accuracy",
+        "`atlas.psi(0.99999999999, 1.0)`",
+        _api(lambda: atlas.psi(0.99999999999, 1.0)),
+        r"AccuracyError: v = 0.99999999999: the steady state of chain\(gamma=0, beta=1\) misses "
+        r"the accuracy contract",
+    ),
+    Case(
+        "Python API",
+        "`atlas.query` with no cube directory",
+        "`atlas.query(0.3, tau=1.0)`, no cubes",
+        _query_without_cubes,
+        r"no cube DIR/incubation\.nc: build it with `atlas run --output-dir DIR`, or solve "
+        r"exactly \(exact=True\)",
+    ),
 ]
 
 
@@ -739,7 +957,8 @@ def test_each_bad_input_gives_its_message(rows, i):
     assert re.search(case.expect, msg), msg
     assert "\n" not in msg and "Traceback" not in msg
     if case.group != "Python API":
-        assert status == (130 if "Ctrl-C" in case.how else 2)
+        want = case.exit if case.exit is not None else (130 if "Ctrl-C" in case.how else 2)
+        assert status == want
 
 
 def test_docs_bad_input_md_is_generated_from_these_cases(rows):

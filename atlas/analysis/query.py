@@ -159,22 +159,15 @@ def as_lattice(lattice):
 
 
 def _speed(v, lattice) -> float:
-    """One speed on ``lattice``: MIN_SPEED <= v < 1 on Slepyan's chain, the lattice's own
-    range (0.02 c <= v < c) on another."""
-    from atlas.core.validation import as_speeds
+    """One speed on ``lattice`` (default Slepyan's chain), in the lattice's supported range
+    (``Lattice.check_speed``: one line naming the range otherwise)."""
+    from atlas.core.validation import as_float_array
 
-    if _is_default(lattice):
-        x = as_speeds(v, "v")
-    else:
-        try:
-            x = np.asarray(v, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"v must be a real number, got {v!r}") from None
-        if x.ndim == 0:
-            lattice.check_speed(float(x), "v")
+    lat = default_lattice() if lattice is None else lattice
+    x = as_float_array(v, "v")
     if x.ndim != 0:
         raise ValueError("v must be one speed (a query is a point)")
-    return float(x)
+    return lat.check_speed(float(x), "v")
 
 
 def _is_default(lattice) -> bool:
@@ -261,13 +254,16 @@ def _result(crit, v, p, loads, lattice, ratio, admissible, err, source, note="")
 
 @lru_cache(maxsize=8)
 def _exact_samples(v: float, lattice):
-    """Samples of the steady state at v on ``lattice`` at EXACT_STEP, and the solver's w
-    error estimate."""
+    """Samples of the steady state at v on ``lattice`` at EXACT_STEP, and the bound on their w
+    error (``atlas.analysis.accuracy.w_error_bound``). A speed where the solver misses its
+    accuracy contract raises ``atlas.AccuracyError``."""
+    from atlas.analysis.accuracy import w_error_bound
     from atlas.solver.wiener_hopf import steady_state
     from atlas.steady.samples import samples_from_state
 
     state = steady_state(v) if _is_default(lattice) else steady_state(v, lattice=lattice)
-    return samples_from_state(state, EXACT_STEP), float(state.error_estimate)
+    samples = samples_from_state(state, EXACT_STEP)
+    return samples, w_error_bound(samples, float(state.error_estimate))
 
 
 def _exact(crit, v, p, loads, lattice, note="") -> QueryResult:
@@ -471,6 +467,7 @@ def _stored_samples(cube_dir: Path | None, cube: _Cube, node: int):
     """(the criteria's samples at the cube's speed number ``node``, read from ``profiles.nc``
     beside the cube, and their stored w error estimate), or None if that ``profiles.nc`` is not
     the one the cube was built from (another configuration, other speeds)."""
+    from atlas.analysis.accuracy import w_error_bound
     from atlas.cubes.io import SAMPLE_VARS, samples_from_rows
 
     if cube_dir is None:  # a dataset not opened from a file: no profiles beside it
@@ -491,7 +488,7 @@ def _stored_samples(cube_dir: Path | None, cube: _Cube, node: int):
         prof.block(name, at + [slice(None)] * (len(prof.dims(name)) - 1))[0] for name in SAMPLE_VARS
     ]
     samples = samples_from_rows(v, *arrays, float(eta[1] - eta[0]))
-    return samples, float(prof.block("w_error_estimate", at)[0])
+    return samples, w_error_bound(samples, float(prof.block("w_error_estimate", at)[0]))
 
 
 def _drift(crit, cube: _Cube, node: int, p: dict, ratio: float) -> float:

@@ -227,6 +227,8 @@ def _check_plot_path(path: Path) -> None:
     if path.suffix.lower() not in (".png", ".pdf", ".svg"):
         raise ValueError(f"--plot must end in .png, .pdf or .svg; got {path}")
     folder = path.parent
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"--plot {path}: {folder} is a file, not a directory")
     if not folder.is_dir():
         raise ValueError(f"--plot: directory {folder} does not exist")
     if not os.access(folder, os.W_OK | os.X_OK):

@@ -332,13 +332,33 @@ def main(argv: Sequence[str] | None = None, *, own_process: bool | None = None) 
     own = argv is None if own_process is None else own_process
     args = _parser().parse_args(argv)
     watchdog = interrupt.Watchdog() if own else contextlib.nullcontext()
-    with watchdog, interrupt.interrupt_handlers():
+    with watchdog, interrupt.interrupt_handlers(), _warnings_as_lines():
         status = _main(args)
     if own:
         status = _flush_stdout(status)
         if status != 0:  # a plug-in still running in a thread must not hold the exit
             interrupt.exit_deadline(status)
     return status
+
+
+@contextlib.contextmanager
+def _warnings_as_lines():
+    """Warnings as one line each, ``atlas: warning: ...``, each text once (Python's format adds
+    the file and source line of the call, and several layers check the same speed)."""
+    import warnings
+
+    seen: set[str] = set()
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = " ".join(str(message).split())
+        if text not in seen:
+            seen.add(text)
+            print(f"atlas: warning: {text}", file=sys.stderr, flush=True)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        warnings.showwarning = show
+        yield
 
 
 def _main(args) -> int:

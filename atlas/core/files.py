@@ -41,7 +41,13 @@ def atomic_write(path: str | Path, data: bytes | str) -> Path:
     if isinstance(data, str):
         data = data.encode("utf-8")
     _sweep_stale(path)
-    _publish(data, path)
+    try:
+        _publish(data, path)
+    except OSError as exc:
+        if exc.filename is not None or exc.errno is None:
+            raise
+        # a plain write names no file (``[Errno 28] No space left on device``): name the target
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
     return path
 
 

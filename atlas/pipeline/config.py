@@ -688,6 +688,11 @@ def _validate_criteria(criteria: Any) -> tuple[str, ...] | None:
             "criteria: expected a list of criterion names, 'module:attribute' or "
             "'file.py:attribute' strings"
         )
+    if not criteria:  # it used to build the profiles only, silently
+        raise ValueError(
+            'criteria = [] names no criterion: list at least one (e.g. ["incubation"]) or leave '
+            "the key out for the default ones; the profiles alone are `atlas stage profiles`"
+        )
     return tuple(criteria)
 
 

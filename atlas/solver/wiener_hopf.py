@@ -58,7 +58,7 @@ from math import comb, factorial
 
 import numpy as np
 
-from atlas.core.errors import SolverError
+from atlas.core.errors import AccuracyError, SolverError
 from atlas.lattices.base import Lattice
 from atlas.lattices.chain import CHAIN
 from atlas.lattices.roots import (
@@ -582,30 +582,62 @@ def steady_state(
     lattice = as_lattice(lattice)
     v = lattice.check_speed(v)
     try:
-        return _steady_state_cached(v, resolution, lattice)
+        state = _steady_state_cached(v, resolution, lattice)
     except _DoubleRoot:
-        tried = []
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", AccuracyWarning)
-            for dv in (1e-12, -1e-12, 1e-10, -1e-10):
-                try:
-                    tried.append((dv, _steady_state_cached(v * (1.0 + dv), resolution, lattice)))
-                except _DoubleRoot:
-                    continue
-        if not tried:  # a public class: callers catch atlas.SolverError, never a private one
-            raise SolverError(
-                f"v={v!r} is on a double root of the dispersion relation of {lattice.label} and "
-                "no speed within 1e-10 relative resolves it"
-            ) from None
-        dv, out = min(tried, key=lambda t: t[1].error_estimate)  # the side where it is real
-        warnings.warn(
-            f"v={v!r} is on a double root of the dispersion relation of {lattice.label}; "
-            f"returning the steady state at v*(1{dv:+.0e}), estimated error "
-            f"{out.error_estimate:.1e}",
-            AccuracyWarning,
-            stacklevel=2,
+        state = _beside_double_root(v, resolution, lattice)
+    if resolution == DEFAULT_RESOLUTION:  # the contract is the default resolution's
+        check_tip_value(state)
+    return state
+
+
+#: the accuracy contract of w at the default resolution (docs/accuracy.md)
+W_CONTRACT = 1e-6
+
+
+def check_tip_value(state: SteadyState) -> None:
+    """Refuse a solution whose w misses the accuracy contract (``AccuracyError``, one line).
+
+    w(0) = 1 by the normalisation (u0 = u(0) in closed form), so the computed w(0) - 1 measures
+    the solver's error independently of its own estimate, which understates it next to the top
+    speed: Slepyan's chain at 1 - v = 2e-5 has w(0) - 1 = 1.8e-5 against an estimate of 3.2e-6,
+    and at 1 - v = 1e-11 w(0) = 2.9e7. Measured onsets of |w(0) - 1| > 1e-6: Slepyan's chain
+    and the strip of 3 rows at 1 - v/c ~ 3e-5, chain(0.1, 1) at 5e-5, chain(-0.1, 2) between
+    1e-2 and 1e-3 (|w(0) - 1| = 0.03 at 1e-3)."""
+    w0 = float(state.w(np.array([0.0]))[0])
+    if not abs(w0 - 1.0) < W_CONTRACT:  # NaN too
+        lat = state.lattice
+        raise AccuracyError(
+            f"v = {state.v!r}: the steady state of {lat.label} misses the accuracy contract "
+            f"|w error| < {W_CONTRACT:g} (w(0) - 1 = {w0 - 1.0:.2g}, the solver's estimate "
+            f"{state.error_estimate:.2g}) this close to its top speed c = {lat.c:.10g}; slower "
+            "speeds meet it"
         )
-        return out
+
+
+def _beside_double_root(v: float, resolution: Resolution, lattice: Lattice) -> SteadyState:
+    """The steady state next to a double root of a factor (``steady_state``'s docstring)."""
+    tried = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AccuracyWarning)
+        for dv in (1e-12, -1e-12, 1e-10, -1e-10):
+            try:
+                tried.append((dv, _steady_state_cached(v * (1.0 + dv), resolution, lattice)))
+            except _DoubleRoot:
+                continue
+    if not tried:  # a public class: callers catch atlas.SolverError, never a private one
+        raise SolverError(
+            f"v={v!r} is on a double root of the dispersion relation of {lattice.label} and "
+            "no speed within 1e-10 relative resolves it"
+        ) from None
+    dv, out = min(tried, key=lambda t: t[1].error_estimate)  # the side where it is real
+    warnings.warn(
+        f"v={v!r} is on a double root of the dispersion relation of {lattice.label}; "
+        f"returning the steady state at v*(1{dv:+.0e}), estimated error "
+        f"{out.error_estimate:.1e}",
+        AccuracyWarning,
+        stacklevel=3,
+    )
+    return out
 
 
 def as_lattice(lattice) -> Lattice:

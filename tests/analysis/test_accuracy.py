@@ -276,3 +276,72 @@ def test_the_estimate_adds_the_solvers_w_error():
     _, base = evaluate_with_error(crit, s, grid)
     _, more = evaluate_with_error(crit, s, grid, w_error=1e-7)
     np.testing.assert_allclose(more - base, 1e-7, rtol=1e-12)
+
+
+# ---- next to the top speed: a refusal, never a value off by orders of magnitude -------------
+def _lattices():
+    from atlas.lattices.chain import CHAIN, chain
+    from atlas.lattices.strip import strip
+
+    # (lattice, gaps 1 - v/c accepted, gaps refused), measured: |w(0) - 1| at the accepted gaps
+    # <= 6.3e-7, at the refused ones >= 1.2e-5 (chain(-0.1, 2): 3.2e-2 at 1e-3)
+    return [
+        (CHAIN, (1e-3, 1e-4, 5e-5), (2e-5, 1e-5, 1e-11)),
+        (strip(3), (1e-4, 5e-5), (3e-5,)),
+        (chain(-0.1, 2.0), (1e-2,), (1e-3, 1e-4)),
+    ]
+
+
+@pytest.mark.parametrize("case", range(3), ids=["chain", "strip3", "chain(-0.1,2)"])
+def test_the_solver_refuses_where_w_misses_its_contract(case):
+    """w(0) = 1 exactly (u0 = u(0)): where the computed w(0) - 1 reaches 1e-6 the solver raises
+    AccuracyError (before: atlas.psi(0.99999999999, 1) = 5.9e6, w(0) = 6e6); where it returns,
+    w(0) is within the contract and the answers' estimates cover |w(0) - 1|."""
+    from atlas.solver.wiener_hopf import steady_state
+
+    lat, accepted, refused = _lattices()[case]
+    for gap in accepted:
+        v = lat.c * (1.0 - gap)
+        s = steady_state(v, lattice=lat)
+        dev = abs(float(s.w(np.array([0.0]))[0]) - 1.0)
+        assert dev < 1e-6
+        r = query(v, "incubation", exact=True, lattice=lat, tau=1.0)
+        assert r.error_estimate >= dev  # the w error is part of every estimate
+    for gap in refused:
+        v = lat.c * (1.0 - gap)
+        with pytest.raises(atlas.AccuracyError, match=r"misses the accuracy contract"):
+            steady_state(v, lattice=lat)
+        with pytest.raises(atlas.AccuracyError, match=lat.label.replace("(", r"\(")[:12]):
+            query(v, "incubation", exact=True, lattice=lat, tau=1.0)
+
+
+def test_the_reported_answers_next_to_c_are_refused():
+    """The report: atlas.psi(0.99999999999, 1.0) = 5.9e6, and `atlas query --v 0.99999999999
+    --tau 1 --exact` printed 5918265 +- 6.4e+05 with status 0. Now: AccuracyError from the
+    public functions, one line and status 1 (a failure of the numerics) from the command."""
+    import contextlib
+    import io
+
+    from atlas.cli import commands as cli
+
+    v = 0.99999999999
+    for call in (lambda: atlas.psi(v, 1.0), lambda: atlas.profile(v, [0.0])):
+        with pytest.raises(atlas.AccuracyError):
+            call()
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        status = cli.main(["query", "--v", repr(v), "--tau", "1", "--exact"])
+    errors = [x for x in err.getvalue().splitlines() if x.startswith("atlas: error:")]
+    assert status == 1 and len(errors) == 1, err.getvalue()
+    assert "AccuracyError" in errors[0] and "w(0) - 1 = 2.9e+07" in errors[0]
+    # every other line is a one-line warning, not Python's two-line format
+    assert all(x.startswith("atlas: ") for x in err.getvalue().splitlines())
+
+
+@pytest.mark.parametrize("v", [0.9999, 0.99995])
+def test_answers_next_to_c_hold_their_estimate(v):
+    """The last accepted speeds: the estimate holds the quadrature's error and |w(0) - 1|
+    (before: at v = 0.99998 the stored estimate said 5.9e-6 while w(0) - 1 = 3.2e-5)."""
+    for criterion, params in (("incubation", {"tau": 1.0}), ("tuler_butcher", {"D": 0.1})):
+        r = query(v, criterion, exact=True, **params)
+        assert abs(r.ratio - reference(criterion, v, params)) <= r.error_estimate < 1e-4

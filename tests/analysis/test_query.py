@@ -203,7 +203,7 @@ def test_infinite_force_is_json_text():
     [
         (["--v", "0.3", "--tau", "20"], "tau = 20 is outside the cube's grid"),
         (["--v", "0.3", "--D", "0.01"], "D = 0.01 is outside the cube's grid"),
-        (["--v", "1.2", "--tau", "1"], "v must lie in the open interval"),
+        (["--v", "1.2", "--tau", "1"], "v = 1.2 is at or above the top speed 1"),
         (["--v", "0.3", "--criterion", "griffith"], "unknown criterion"),
         (["--v", "0.3", "--tau", "1", "--load", "gravity"], "load must be one of"),
         (["--v", "0.3", "--tau", "-1"], "tau"),
