@@ -159,3 +159,118 @@ def ask(b: Bench) -> None:
             limit,
             measured_cpu=float(np.median(r[key]["cpu"])),
         )
+
+
+# ---- what a fit promises: coverage and scale ----------------------------------------------
+#: the coverage study: IT tau = 3, u_s = 0.7 at 8 speeds 0.15..0.6 (v = 0.15 is below
+#: v_min(3): not admissible at the truth), 1 % Gaussian noise with its errors given
+COVERAGE_SPEEDS = (0.15, 0.6, 8)
+COVERAGE_TAU, COVERAGE_US = 3.0, 0.7
+#: targets: the 95 % interval holds the truth in >= 93 % of the trials; 1e5 rows in <= 10 s
+#: and <= 1 GB (peak resident memory of the process)
+COVERAGE_MIN = 0.93
+FIT_ROWS_S = 10.0
+FIT_ROWS_MB = 1024.0
+
+
+def fit_coverage(trials: int) -> dict:
+    """Seeds 0..trials-1 of the coverage study: the fraction of 95 % intervals of tau (and
+    u_s) that hold the truth, how many fits left points out, and whether every interval held
+    its value."""
+    from atlas.analysis.fit import FitModel
+
+    v = np.linspace(*COVERAGE_SPEEDS)
+    model = FitModel("incubation", v)
+    F0 = COVERAGE_US * model.phi / model._evaluate(np.array([COVERAGE_TAU]))[0][:, 0]
+    hit = hit_us = left = held = 0
+    for seed in range(trials):
+        F = F0 * (1.0 + 0.01 * np.random.default_rng(seed).normal(size=v.size))
+        r = model.fit_data(F, 0.01 * F0)
+        hit += r.ci_low <= COVERAGE_TAU <= r.ci_high
+        hit_us += r.us_ci_low <= COVERAGE_US <= r.us_ci_high
+        left += r.n_points < r.n_data
+        held += r.ci_low <= r.value <= r.ci_high
+    return {
+        "tau": hit / trials,
+        "us": hit_us / trials,
+        "left_out": left,
+        "held": held,
+        "trials": trials,
+    }
+
+
+@benchmark("fit_coverage")
+def fit_coverage_bench(b: Bench) -> None:
+    """Coverage of ``atlas fit``'s 95 % intervals over 200 seeded trials of data that reach
+    into the non-admissible range (IT tau = 3, 8 speeds 0.15..0.6, 1 % noise)."""
+    trials = b.pick(200, 20)
+    t0 = time.perf_counter()
+    res = fit_coverage(trials)
+    b.figure(
+        description=fit_coverage_bench.__doc__.split("\n\n")[0],
+        seconds=time.perf_counter() - t0,
+        **res,
+    )
+    b.target(
+        "fit interval coverage of tau",
+        res["tau"],
+        COVERAGE_MIN,
+        sense=">=",
+        unit="",
+        basis="fraction",
+    )
+    b.target(
+        "fit interval coverage of u_s",
+        res["us"],
+        COVERAGE_MIN,
+        sense=">=",
+        unit="",
+        basis="fraction",
+    )
+
+
+def fit_rows_cost(rows: int, speeds: int) -> dict:
+    """Wall seconds of ``atlas.fit`` (IT, errors given, cold solver caches) to ``rows`` rows
+    at ``speeds`` distinct speeds 0.3..0.8, and the process's peak resident memory (MB)."""
+    import resource
+
+    import atlas
+    from atlas.analysis.fit import fit
+
+    distinct = np.linspace(0.3, 0.8, speeds)
+    F0 = (
+        0.7 * np.asarray(atlas.force_ratio(distinct)) / np.asarray(atlas.psi(distinct, 2.0)).ravel()
+    )
+    rng = np.random.default_rng(0)
+    idx = rng.integers(0, speeds, rows)
+    F = F0[idx] * (1.0 + 0.01 * rng.normal(size=rows))
+    clear_caches()
+    t0 = time.perf_counter()
+    r, _ = fit(distinct[idx], F, 0.01 * F, criterion="incubation", with_curve=False)
+    wall = time.perf_counter() - t0
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return {"wall_s": wall, "peak_mb": peak, "value": r.value, "rows": rows, "speeds": speeds}
+
+
+@benchmark("fit_rows", quick=True)
+def fit_rows(b: Bench) -> None:
+    """``atlas fit`` to 1e5 rows at 20 distinct speeds, in a child process (its peak memory is
+    the fit's): R is tabulated once per distinct speed."""
+    import json
+    import subprocess
+
+    rows = b.pick(100_000, 1_000)
+    code = (
+        "import json; from benchmarks.queries import fit_rows_cost; "
+        f"print(json.dumps(fit_rows_cost({rows}, 20)))"
+    )
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=root
+    )
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    b.figure(description=fit_rows.__doc__.split("\n\n")[0], **res)
+    b.target("fit to 1e5 rows, wall", res["wall_s"], FIT_ROWS_S)
+    b.target(
+        "fit to 1e5 rows, peak memory", res["peak_mb"], FIT_ROWS_MB, unit="MB", basis="peak RSS"
+    )

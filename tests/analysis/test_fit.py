@@ -59,6 +59,22 @@ def test_interval_covers_the_true_parameter(criterion, true, errors_given, fix_u
 
 
 @pytest.mark.slow
+def test_coverage_with_data_reaching_into_the_non_admissible_range():
+    """The report: IT tau = 3, 8 speeds 0.15..0.6, 1 % noise; the interval missed the truth in
+    4 of 26 seeds (85 %) because it used the point at v = 0.15, not admissible at tau = 3.
+    Quick variant of the 200-trial study of ``make bench`` (benchmarks/queries.py
+    fit_coverage: 189/200 = 94.5 % for tau, 94 % for u_s, target >= 93 %): seeds 0..39 give
+    35 (deterministic: a change of the estimator shows here); the floor 34 is the binomial
+    tail of a 95 % interval (P(<= 33 | 40, 0.95) = 0.3 %). Every fit leaves v = 0.15 out and
+    every interval holds its value."""
+    from benchmarks.queries import fit_coverage
+
+    res = fit_coverage(40)
+    assert res["left_out"] == 40 and res["held"] == 40
+    assert round(40 * res["tau"]) >= 34 and round(40 * res["us"]) >= 34
+    assert round(40 * res["tau"]) == 35
+
+
 def test_simulated_chain_gives_back_its_tau_and_us():
     # time-domain chain (IT, tau = 1, u_s = 1, point force; N = 400, dt = 0.02 as in
     # tests/simulation/test_simulate.py, steady speeds within 3.3e-4 of the atlas): the joint fit
