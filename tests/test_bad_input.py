@@ -72,6 +72,16 @@ def _cli_error(argv: list[str], tmp: Path) -> tuple[int, str]:
     return status, errors[0]
 
 
+def _quiet_cli(argv: list[str], tmp: Path) -> tuple[int, str]:
+    """_cli with RuntimeWarnings off: above FAST_SPEED = 0.995 the speed checks warn that the
+    transform is expensive before the lattice refuses the speed (the refusal is the one line)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return _cli(argv, tmp)
+
+
 def _config(toml: str) -> Callable[[Path], tuple[int, str]]:
     def run(tmp: Path):
         f = tmp / "bad.toml"
@@ -332,8 +342,8 @@ CASES = [
         "a speed grid reaching the lattice's top speed",
         "`[grid.v] stop = 1.0`",
         _config("[grid.v]\nstart = 0.5\nstop = 1.0\nstep = 0.1\n"),
-        r"grid\.v = 1\.0 is at or above the top speed 1 of chain\(gamma=0, beta=1\).*supported: "
-        r"0\.005 <= grid\.v < 1",
+        r"grid\.v = 1\.0 is at or above the top speed 0\.9999 of chain\(gamma=0, beta=1\).*"
+        r"supported: 0\.005 <= grid\.v < 0\.9999",
     ),
     Case(
         "configuration",
@@ -510,8 +520,16 @@ CASES = [
         "`atlas query` at a speed outside (0, 1)",
         "`atlas query --v 1.5`",
         lambda tmp: _cli(["query", "--v", "1.5", "--exact"], tmp),
-        r"v = 1.5 is at or above the top speed 1 of chain\(gamma=0, beta=1\) .*supported: "
-        r"0.005 <= v < 1",
+        r"v = 1.5 is at or above the top speed 0\.9999 of chain\(gamma=0, beta=1\) .*supported: "
+        r"0.005 <= v < 0\.9999",
+    ),
+    Case(
+        "command line",
+        "`atlas query` closer to the sound speed than the lattice's top speed",
+        "`atlas query --v 0.99999999999 --exact`",
+        lambda tmp: _quiet_cli(["query", "--v", "0.99999999999", "--tau", "1", "--exact"], tmp),
+        r"v = 0\.99999999999 is at or above the top speed 0\.9999 of chain\(gamma=0, beta=1\) "
+        r"\(between it and the band's edge 1 the solver cannot meet its 1e-6 accuracy\)",
     ),
     Case(
         "command line",
@@ -562,15 +580,6 @@ CASES = [
         "`--criterion nosuch`",
         _csv("speed,force\n0.3,1\n0.5,2\n0.7,3\n", "--criterion", "nosuch"),
         r"unknown criterion 'nosuch'",
-    ),
-    Case(
-        "command line",
-        "`atlas query` so close to c that the solver misses its accuracy",
-        "`atlas query --v 0.99999999999 --tau 1 --exact`",
-        lambda tmp: _cli_error(["query", "--v", "0.99999999999", "--tau", "1", "--exact"], tmp),
-        r"AccuracyError: v = 0.99999999999: .* misses the accuracy contract \|w error\| < 1e-06 "
-        r"\(w\(0\) - 1 = 2.9e\+07",
-        exit=1,
     ),
     Case(
         "command line",
@@ -802,7 +811,7 @@ CASES = [
         "`atlas.energy_ratio(0.001)`",
         _api(lambda: atlas.energy_ratio(0.001)),
         r"v = 0\.001 is below the low-speed limit 0\.005 of chain\(gamma=0, beta=1\).*supported: "
-        r"0\.005 <= v < 1",
+        r"0\.005 <= v < 0\.9999",
     ),
     Case(
         "Python API",
@@ -816,7 +825,7 @@ CASES = [
         "a speed at or above the lattice's top speed",
         "`atlas.force_ratio(0.8, lattice=atlas.chain(-0.1, 2))`",
         _api(lambda: atlas.force_ratio(0.8, lattice=atlas.chain(-0.1, 2.0))),
-        r"v = 0\.8 is at or above the top speed 0\.7745966692 of chain\(gamma=-0\.1, beta=2\) "
+        r"v = 0\.8 is at or above the top speed 0\.7694153625 of chain\(gamma=-0\.1, beta=2\) "
         r"\(no steady state at or above the long-wave speed c",
     ),
     Case(
@@ -879,11 +888,10 @@ CASES = [
     ),
     Case(
         "Python API",
-        "a speed so close to c that the solver misses its accuracy",
+        "a speed between the lattice's top speed and c",
         "`atlas.psi(0.99999999999, 1.0)`",
         _api(lambda: atlas.psi(0.99999999999, 1.0)),
-        r"AccuracyError: v = 0.99999999999: the steady state of chain\(gamma=0, beta=1\) misses "
-        r"the accuracy contract",
+        r"v = 0\.99999999999 is at or above the top speed 0\.9999 of chain\(gamma=0, beta=1\)",
     ),
     Case(
         "Python API",

@@ -24,9 +24,9 @@ the solver's estimate alone understates |w(0) - 1| 5-8 times next to the top spe
 max_eta |w - w at twice the resolution| was measured at up to 24 times the larger of the two,
 at levels of 1e-10 (v = 0.005, 0.99), 4 times at 1e-7 (v = 0.9999); where the ratio came out
 larger, 51 and 60 next to the top speed, the finer solve was the worse one, its own
-|w(0) - 1| as large as the difference). Where |w(0) - 1| reaches 1e-6 the solver refuses
-(``atlas.AccuracyError``, atlas.solver.wiener_hopf.check_tip_value). The w error counts
-times 1 in the ratio: every
+|w(0) - 1| as large as the difference). Above each lattice's documented top speed the speed
+is refused, and above an estimate of 1e-3 the solver raises ``atlas.AccuracyError``
+(atlas.solver.wiener_hopf). The w error counts times 1 in the ratio: every
 built-in ratio is a mean of w (IT, structural-temporal) or moves by at most max |dw| when w
 moves (TB and generalised TB: F(Lambda) = int (w - Lambda)_+^p, dLambda <= max |dw|);
 plug-ins are assumed to be such functionals too (docs/criteria.md). Round-off adds ROUNDOFF

@@ -355,8 +355,7 @@ def _warnings_as_lines():
             seen.add(text)
             print(f"atlas: warning: {text}", file=sys.stderr, flush=True)
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("default")
+    with warnings.catch_warnings():  # the filters stay the caller's; only the format changes
         warnings.showwarning = show
         yield
 

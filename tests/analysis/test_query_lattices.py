@@ -83,17 +83,11 @@ def atlas_on(request, tmp_path_factory):
 
 
 def test_every_registered_lattice_is_tested():
-    from atlas.lattices import chain as chain_module
+    """Every built-in lattice of the registry (plug-ins registered by other tests aside)."""
+    from atlas.lattices.registry import builtin_names
 
-    names = getattr(chain_module, "LATTICE_NAMES", ())
-    try:  # the lattice registry, where it exists, knows every lattice
-        from atlas.lattices import registry
-
-        names = registry.registered()
-    except ImportError:
-        pass
     tested = {lattice_mapping(lat)["name"] for lat, _ in LATTICES.values()}
-    assert set(names) - {"chain"} <= tested | {"chain"}, sorted(set(names) - tested)
+    assert set(builtin_names()) - {"chain"} <= tested, sorted(set(builtin_names()) - tested)
 
 
 def test_on_a_node_the_force_is_the_cubes_own(atlas_on):
@@ -147,7 +141,7 @@ def test_speeds_off_the_cube_and_above_c(atlas_on):
     above = min(0.5 * (lat.c + 1.0), 0.999) if lat.c < 1 else 1.0001 * lat.c
     status, _, err = _quiet(["query", "--v", f"{above:.6g}", "--tau", "1", "--cube-dir", str(out)])
     assert status == 2 and len(err.splitlines()) == 1, err
-    assert f"top speed {lat.c:.10g} of {lat.label}" in err
+    assert f"top speed {lat.top_speed:.10g} of {lat.label}" in err
 
 
 def test_a_lattice_that_is_not_the_cubes_is_refused(atlas_on):
