@@ -1,12 +1,13 @@
-"""Verify the force-speed relations of chain(gamma, beta) by time-domain simulation.
+"""Verify the force-speed relations of other lattices by time-domain simulation.
 
-For each case (lattice, load, target speeds in units of the lattice's c) the atlas force at the
-target speed, F/(k u_s) = ``atlas.force_ratio(v, load, lattice=chain(gamma, beta))`` (brittle
-criterion: u0 = u_s; docs/lattices.md "Force against speed"), is applied to the simulated chain
-with the same next-nearest springs gamma and substrate stiffness beta, from rest; the measured
-steady crack speed must equal the target within 0.5 %. The tasks are built by the main
+For each case (a lattice's mapping, a load, target speeds in units of the lattice's c) the
+atlas force at the target speed, F/(k u_s) = ``atlas.force_ratio(v, load, lattice=lattice)``
+(brittle criterion: u0 = u_s; docs/lattices.md "Force against speed"), is applied to the
+lattice's time-domain model (``lattice.time_domain_model()``, the simulator's one engine), from
+rest; the measured steady crack speed must equal the target within 0.5 %. A case is data: a
+lattice of the registry runs here by its mapping. The tasks are built by the main
 campaign's ``atlas.simulation.campaign.build_verify_tasks`` on each lattice's configuration
-(``verify_config``: gamma, beta in "sim", where verify takes the lattice from), so the force
+(``verify_config``: the lattice's mapping as the configuration's "lattice"), so the force
 curve, the target force and the steady speeds at that force are the main campaign's.
 
 ``make verify`` runs ``FULL_CASES`` (2 lattices x 2 loads x 3 speeds = 12 runs, N = 2000 masses,
@@ -15,8 +16,11 @@ dt = 0.01) after the main campaign (``pipelines.verify.main`` calls ``main`` bel
 dt = 0.02. Units: k = M = 1, spacing 1, speeds in sqrt(k/M); forces F/(k u_s) (incident_wave:
 the strain amplitude a/u_s).
 
-The strip of N rows is checked here too, by its 2-D simulation (``run_strip_verify``: N = 2, 5
-at v = 0.5, 0.7, 0.85; quick: N = 2 at 0.7), stored as ``strip_runs`` in the same JSON.
+The strip of N rows is checked here too, on the same engine (``run_strip_verify``: N = 2, 5
+at v = 0.5, 0.7, 0.85; quick: N = 2 at 0.7), stored as ``strip_runs`` in the same JSON, and
+the dissimilar double chain (``run_double_chain_verify``: two parameter sets, three subsonic and
+two supersonic speeds, both chains loaded by their balanced point forces; quick: one set at
+0.6 and 0.93), stored as ``double_chain_runs``.
 
 Usage: ``python -m pipelines.verify_lattice [--quick] [--out PATH] [--serial | --processes N]``.
 """
@@ -30,16 +34,19 @@ import time
 import numpy as np
 
 from atlas.lattices.chain import chain
+from atlas.lattices.registry import lattice_from_mapping
+from atlas.lattices.strip import strip
 
-# ---- the cases: two (gamma, beta) pairs with gamma != 0 and beta != 1, two loads, 3 speeds ----
+# ---- the cases: chain(gamma, beta) for two pairs with gamma != 0 and beta != 1, two loads, three
+# speeds each ----
 # Target speeds v/c on the rising, brittle-admissible branch of the force curve of both lattices
 # (chain(-0.1, 2) has a non-monotone force below v ~ 0.35 c: from rest it arrests there).
-LATTICES = ((0.2, 0.7), (-0.1, 2.0))
+LATTICES = (chain(0.2, 0.7), chain(-0.1, 2.0))
 LOADS = ("remote_point_force", "incident_wave")
 SPEEDS_OVER_C = (0.6, 0.7, 0.8)
 FULL_CASES = [
-    {"gamma": g, "beta": b, "load": load, "speeds_over_c": list(SPEEDS_OVER_C)}
-    for g, b in LATTICES
+    {"lattice": lat.to_mapping(), "load": load, "speeds_over_c": list(SPEEDS_OVER_C)}
+    for lat in LATTICES
     for load in LOADS
 ]
 FULL_SIM = {
@@ -62,19 +69,24 @@ QUICK_SIM = {
 TOLERANCE = 5e-3
 
 
+def _key(mapping) -> str:
+    """A lattice's identity (its mapping as JSON) for grouping the cases by lattice."""
+    return lattice_from_mapping(mapping).to_json()
+
+
 #: the force curve each lattice's roots are bracketed on (units of c; pipelines.verify)
 CURVE_OVER_C = tuple(round(0.3 + 0.05 * j, 2) for j in range(14))  # 0.30 .. 0.95
 
 
 def verify_config(cases, sim) -> dict:
     """The ``pipelines.verify`` configuration of cases on ONE lattice: brittle, from rest, the
-    target speeds v = (v/c) c as "speeds" cases, the chain's gamma and beta in "sim" (where
-    ``pipelines.verify`` and ``campaign.run_task`` take the lattice from), the curve on
+    target speeds v = (v/c) c as "speeds" cases, the lattice's mapping as "lattice" (where
+    ``pipelines.verify`` and ``campaign.run_task`` take it from), the curve on
     ``CURVE_OVER_C`` times c."""
-    lats = {(float(c["gamma"]), float(c["beta"])) for c in cases}
+    lats = {_key(c["lattice"]) for c in cases}
     if len(lats) != 1:
         raise ValueError(f"verify_config: cases of one lattice only; got {sorted(lats)}")
-    lat = chain(*lats.pop())
+    lat = lattice_from_mapping(cases[0]["lattice"])
     return {
         "cases": [
             {
@@ -85,7 +97,8 @@ def verify_config(cases, sim) -> dict:
             }
             for c in cases
         ],
-        "sim": {**sim, "gamma": lat.gamma, "beta": lat.beta, "engine": "numba"},
+        "sim": {**sim, "engine": "numba"},
+        "lattice": lat.to_mapping(),
         "curve_v": [x * lat.c for x in CURVE_OVER_C],
     }
 
@@ -100,7 +113,7 @@ def build_tasks(cases, sim) -> list[dict]:
 
     groups: dict = {}
     for case in cases:
-        groups.setdefault((float(case["gamma"]), float(case["beta"])), []).append(case)
+        groups.setdefault(_key(case["lattice"]), []).append(case)
     by_case = {}
     for group in groups.values():
         vtasks, _ = build_verify_tasks(verify_config(group, sim))
@@ -109,7 +122,7 @@ def build_tasks(cases, sim) -> list[dict]:
             by_case[id(case)] = [next(it) for _ in case["speeds_over_c"]]
     tasks = []
     for case in cases:
-        lat = chain(case["gamma"], case["beta"])
+        lat = lattice_from_mapping(case["lattice"])
         for x, task in zip(case["speeds_over_c"], by_case[id(case)], strict=True):
             v = task["v_start"]
             # the crack must run over the free chain: t_end covers the load's arrival at c and
@@ -132,8 +145,7 @@ def rows_of(tasks, results) -> list[dict]:
         v = float(o["speed"])
         rows.append(
             {
-                "gamma": t["sim"]["gamma"],
-                "beta": t["sim"]["beta"],
+                "lattice": lattice_from_mapping(t["lattice"]).label,
                 "load": t["load"],
                 "speed_over_c": t["speed_over_c"],
                 "target_speed": t["target_speed"],
@@ -158,10 +170,13 @@ def run_lattice_verify(*, quick: bool = False, executor: dict | None = None) -> 
 
 
 def report(rows) -> str:
-    lines = ["gamma  beta  load                v/c   target v   measured v  rel. error  regime"]
+    lines = [
+        "lattice                      load                v/c   target v   measured v  "
+        "rel. error  regime"
+    ]
     for r in rows:
         lines.append(
-            f"{r['gamma']:5g} {r['beta']:5g}  {r['load']:<18s} {r['speed_over_c']:4.2f} "
+            f"{r['lattice']:<28s} {r['load']:<18s} {r['speed_over_c']:4.2f} "
             f"{r['target_speed']:10.6f} {r['speed']:11.6f} {r['relative_error']:+10.2e}"
             f"  {r['regime']}"
         )
@@ -184,6 +199,7 @@ def main(argv=None, *, executor: dict | None = None) -> int:
     t0 = time.perf_counter()
     rows = run_lattice_verify(quick=args.quick, executor=executor)
     strip_rows = run_strip_verify(quick=args.quick)
+    dc_rows = run_double_chain_verify(quick=args.quick)
     from atlas.core.files import atomic_write
 
     payload = {
@@ -191,27 +207,73 @@ def main(argv=None, *, executor: dict | None = None) -> int:
         "sim": QUICK_SIM if args.quick else FULL_SIM,
         "runs": rows,
         "strip_runs": strip_rows,
+        "double_chain_runs": dc_rows,
     }
     atomic_write(args.out, json.dumps(payload, indent=1, default=float))
     print(report(rows))
     print(strip_report(strip_rows))
-    print(
-        f"wrote {args.out}: {len(rows) + len(strip_rows)} runs in {time.perf_counter() - t0:.1f} s"
-    )
+    print(double_chain_report(dc_rows))
+    n_runs = len(rows) + len(strip_rows) + len(dc_rows)
+    print(f"wrote {args.out}: {n_runs} runs in {time.perf_counter() - t0:.1f} s")
     bad = [r for r in rows if not abs(r["relative_error"]) <= TOLERANCE]
     bad += [r for r in strip_rows if not abs(r["rel_error"]) <= TOLERANCE]
+    bad += [r for r in dc_rows if not abs(r["relative_error"]) <= TOLERANCE]
     return 1 if bad else 0
 
 
-def run_strip_verify(*, quick: bool = False) -> list[dict]:
-    """The strip of N rows by its 2-D simulation (atlas.simulation.strip): the force-speed
-    relation of the remote point force at v = 0.5, 0.7, 0.85 for N = 2 and 5 (quick: N = 2 at
-    v = 0.7), F/F_atlas(v_sim) - 1 within TOLERANCE. Serial: six runs of ~0.5 s CPU each."""
-    from atlas.simulation.strip import strip_force_speed_check
+#: the strip runs: sites, pre-crack, load site, layers, step (the lattice's one engine)
+STRIP_SIM = dict(n0=120, load_site=70, dt=0.02, left_layer=60, right_layer=125, stop_margin=20)
 
-    if quick:
-        return strip_force_speed_check(rows=(2,), speeds=(0.7,))
-    return strip_force_speed_check()
+
+def strip_run(lattice, force: float, t_end: float):
+    """A brittle crack in the strip under the remote point force ``force`` (F/(k u_c), split
+    F/N over the rows at the load site), on the compiled engine; the sites cover the run (the
+    tip cannot outrun c = 1)."""
+    from atlas.simulation import simulate_chain
+
+    n = int(STRIP_SIM["n0"] + t_end + 250)
+    return simulate_chain(
+        force, lattice=lattice, n_masses=n, t_end=t_end, engine="numba", **STRIP_SIM
+    )
+
+
+#: the strip cases: the lattice's mapping and the target speeds (the remote point force)
+STRIP_CASES = [{"lattice": strip(N).to_mapping(), "speeds": [0.5, 0.7, 0.85]} for N in (2, 5)]
+STRIP_QUICK = [{"lattice": strip(2).to_mapping(), "speeds": [0.7]}]
+
+
+def strip_force_speed_check(cases=None, *, t_end: float = 900.0):
+    """For each case and target speed v*, run at the atlas force F = force_ratio(v*,
+    "remote_point_force") and compare the force with the atlas force at the measured speed (the
+    fit over the last half of the failures): rel_error = F/F_atlas(v_sim) - 1."""
+    from atlas.steady.energy import energy_ratio
+
+    out = []
+    for case in STRIP_CASES if cases is None else cases:
+        lat = lattice_from_mapping(case["lattice"])
+        for vt in case["speeds"]:
+            F = float(lat.force_ratio(vt, "remote_point_force", energy_ratio(vt, lat)))
+            v_sim = float(strip_run(lat, F, t_end).observables()["speed"])
+            Fa = float(lat.force_ratio(v_sim, "remote_point_force", energy_ratio(v_sim, lat)))
+            out.append(
+                {
+                    "lattice": lat.label,
+                    "rows": lat.time_domain_model().rows,
+                    "v_target": vt,
+                    "force": F,
+                    "v_sim": v_sim,
+                    "rel_error": F / Fa - 1.0,
+                }
+            )
+    return out
+
+
+def run_strip_verify(*, quick: bool = False) -> list[dict]:
+    """The strip of N rows by the simulator (its time-domain model, the one engine): the
+    force-speed relation of the remote point force at v = 0.5, 0.7, 0.85 for N = 2 and 5
+    (quick: N = 2 at v = 0.7), F/F_atlas(v_sim) - 1 within TOLERANCE. Serial: six runs of
+    ~0.5 s CPU each."""
+    return strip_force_speed_check(STRIP_QUICK if quick else STRIP_CASES)
 
 
 def strip_report(rows) -> str:
@@ -219,6 +281,68 @@ def strip_report(rows) -> str:
     for r in rows:
         lines.append(
             f"{r['rows']:7d} {r['v_target']:9.4f} {r['v_sim']:11.6f} {r['rel_error']:+12.2e}"
+        )
+    return "\n".join(lines)
+
+
+# ---- the dissimilar double chain: both chains' balanced point forces of the target speed ----
+#: (k2, m2, kappa) and target speeds: three subsonic (below c2) and two supersonic (above c+)
+DOUBLE_CHAIN_CASES = [
+    {"lattice": {"name": "double_chain", "k2": 0.5, "m2": 1.0, "kappa": 1.0},
+     "speeds": [0.4, 0.5, 0.6, 0.93, 0.96]},
+    {"lattice": {"name": "double_chain", "k2": 2.0, "m2": 3.0, "kappa": 0.5},
+     "speeds": [0.4, 0.5, 0.6, 0.93, 0.96]},
+]  # fmt: skip
+DOUBLE_CHAIN_QUICK = [{"lattice": DOUBLE_CHAIN_CASES[0]["lattice"], "speeds": [0.6, 0.93]}]
+#: two chains of 1200 masses, pre-crack 200, loads at site 100, dt = 0.01, an absorbing right
+#: end; the run stops 500 masses before the right end (measured: 10 runs within 4.3e-4)
+DOUBLE_CHAIN_SIM = dict(n_masses=1200, n0=200, load_site=100, dt=0.01, left_layer=0,
+                        right_layer=60, stop_margin=440)  # fmt: skip
+
+
+def double_chain_force_speed_check(cases=None):
+    """For each case and target speed v*, load both chains with their balanced point forces of
+    v* (``Lattice.force_ratio``: (F1, F2), units of k1 w0) from rest and compare the measured
+    steady speed (the last half of the failures) with v*: relative_error = v_sim/v* - 1."""
+    from atlas.simulation import simulate_chain
+
+    out = []
+    for case in DOUBLE_CHAIN_CASES if cases is None else cases:
+        lat = lattice_from_mapping(case["lattice"])
+        sim = DOUBLE_CHAIN_SIM
+        stop = sim["n_masses"] - sim["stop_margin"] - sim["right_layer"]
+        for vt in case["speeds"]:
+            F = tuple(float(x) for x in lat.force_ratio(vt, "remote_point_force",
+                                                        lat.energy_ratio(vt)))  # fmt: skip
+            t_end = (stop - sim["n0"]) / vt * 1.3 + 300.0
+            o = simulate_chain(F, lattice=lat, engine="numba", t_end=t_end, **sim).observables()
+            v = float(o["speed"])
+            out.append(
+                {
+                    "lattice": lat.label,
+                    "v_target": vt,
+                    "forces": list(F),
+                    "v_sim": v,
+                    "regime": o["regime"],
+                    "relative_error": v / vt - 1.0 if np.isfinite(v) else float("nan"),
+                }
+            )
+    return out
+
+
+def run_double_chain_verify(*, quick: bool = False) -> list[dict]:
+    """The double chain by the simulator (its time-domain model from its equations, the one
+    engine): 10 runs (quick: 2), serial, ~1-3 s CPU each after the engine's compilation."""
+    return double_chain_force_speed_check(DOUBLE_CHAIN_QUICK if quick else DOUBLE_CHAIN_CASES)
+
+
+def double_chain_report(rows) -> str:
+    lines = ["double chain                          target v  F1, F2          measured v  rel."]
+    for r in rows:
+        f1, f2 = r["forces"]
+        lines.append(
+            f"{r['lattice']:<37s} {r['v_target']:6.3f}  {f1:7.4f} {f2:8.4f} {r['v_sim']:11.6f}"
+            f" {r['relative_error']:+9.2e}  {r['regime']}"
         )
     return "\n".join(lines)
 

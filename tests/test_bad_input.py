@@ -399,7 +399,7 @@ CASES = [
         "a configuration that does not exist",
         "`--config nosuch`",
         lambda tmp: _cli(["config", "--config", "nosuch"], tmp),
-        r"not an embedded configuration \(beta_sweep, default, gamma_sweep, quick\)",
+        r"not an embedded configuration \(beta_sweep, default, double_chain, gamma_sweep, quick\)",
     ),
     # the lattice: [lattice] name = "chain", gamma > -1/4, beta > 0, one swept
     Case(
@@ -429,7 +429,7 @@ CASES = [
         "`[lattice] gama = 0.1`",
         _config("[lattice]\ngama = 0.1\n"),
         r"lattice: unknown keys \['gama'\] for chain \(valid: name, gamma, beta; other lattices: "
-        r"strip\(rows, beta\)\)",
+        r"double_chain\(k2, m2, kappa\), strip\(rows, beta\)\)",
     ),
     Case(
         "configuration",
@@ -472,7 +472,7 @@ CASES = [
         '`[lattice] name = "strip"`, `rows = 3`, `gamma = 0.1`',
         _config('[lattice]\nname = "strip"\nrows = 3\ngamma = 0.1\n'),
         r"lattice: unknown keys \['gamma'\] for strip \(valid: name, rows, beta; other lattices: "
-        r"chain\(gamma, beta\)\)",
+        r"chain\(gamma, beta\), double_chain\(k2, m2, kappa\)\)",
     ),
     Case(
         "configuration",
@@ -644,10 +644,10 @@ CASES = [
     ),
     Case(
         "command line",
-        "`atlas simulate` of a criterion without a simulator kernel",
+        "`atlas simulate` of an unknown criterion",
         "`--criterion nosuch`",
         lambda tmp: _cli(["simulate", "--criterion", "nosuch", "--force", "2"], tmp),
-        r"criterion='nosuch': no simulator kernel; valid: \[",
+        r"unknown criterion 'nosuch'; built-in: \[",
     ),
     Case(
         "command line",
@@ -670,7 +670,38 @@ CASES = [
         "`atlas simulate` at a target speed at or above c",
         "`--speed 1.2`",
         lambda tmp: _cli(["simulate", "--speed", "1.2"], tmp),
-        r"--speed 1.2 is out of range: valid 0.005 <= v < c = 1",
+        r"--speed = 1.2 is at or above the top speed 0.9999 of chain\(gamma=0, beta=1\)",
+    ),
+    Case(
+        "command line",
+        "`atlas simulate` of an unknown lattice",
+        "`--lattice nosuch`",
+        lambda tmp: _cli(["simulate", "--lattice", "nosuch", "--force", "2"], tmp),
+        r"--lattice: lattice name must be one of \['chain', 'double_chain', 'strip'",
+    ),
+    Case(
+        "command line",
+        "`atlas simulate` with a lattice that is not name(parameter=number, ...)",
+        "`--lattice 'chain(gamma=x)'`",
+        lambda tmp: _cli(["simulate", "--lattice", "chain(gamma=x)", "--force", "2"], tmp),
+        r"--lattice 'chain\(gamma=x\)': 'gamma=x' is not parameter=number",
+    ),
+    Case(
+        "command line",
+        "`atlas simulate` with a parameter the lattice does not have",
+        "`--lattice 'chain(delta=1)'`",
+        lambda tmp: _cli(["simulate", "--lattice", "chain(delta=1)", "--force", "2"], tmp),
+        r"--lattice: unknown keys \['delta'\] for chain \(valid: name, gamma, beta",
+    ),
+    Case(
+        "command line",
+        "`atlas simulate` from the steady state of a lattice without steady starts",
+        "`--lattice 'strip(rows=3)' --speed 0.5 --start steady`",
+        lambda tmp: _cli(
+            ["simulate", "--lattice", "strip(rows=3)", "--speed", "0.5", "--start", "steady"], tmp
+        ),
+        r"--start steady: the steady starts are the chain family's .*strip\(rows=3, beta=1\) "
+        r"runs from rest",
     ),
     Case(
         "command line",
@@ -843,6 +874,37 @@ CASES = [
         "`atlas.strip(3, 0.0)`",
         _api(lambda: atlas.strip(3, 0.0)),
         r"strip beta must be finite and > 0",
+    ),
+    Case(
+        "Python API",
+        "a double chain's parameter <= 0 or not finite",
+        "`atlas.double_chain(k2=0.0)`, `m2=-1`, `kappa=nan`",
+        _api(lambda: atlas.double_chain(k2=0.0)),
+        r"double_chain k2 must be finite and > 0 \(chain 2's spring stiffness / chain 1's\); "
+        r"got 0\.0",
+    ),
+    Case(
+        "Python API",
+        "a double chain's speed in its forbidden band",
+        "`atlas.profile(0.8, [0.0], lattice=atlas.double_chain(0.5, 1, 1))`",
+        _api(lambda: atlas.profile(0.8, [0.0], lattice=atlas.double_chain(0.5, 1, 1))),
+        r"v = 0\.8 lies in the band intersonic \(0\.707107, 0\.866025\) of double_chain\(k2=0\.5, "
+        r"m2=1, kappa=1\) where no steady state exists",
+    ),
+    Case(
+        "Python API",
+        "a double chain's speed at or above its top speed",
+        "`atlas.energy_ratio(1.0, atlas.double_chain(0.5, 1, 1))`",
+        _api(lambda: atlas.energy_ratio(1.0, atlas.double_chain(0.5, 1, 1))),
+        r"v = 1\.0 is at or above the top speed 0\.9999 of double_chain\(k2=0\.5, m2=1, "
+        r"kappa=1\)",
+    ),
+    Case(
+        "Python API",
+        "a double chain's speed below its low-speed limit",
+        "`atlas.profile(0.01, [0.0], lattice=atlas.double_chain(0.5, 1, 1))`",
+        _api(lambda: atlas.profile(0.01, [0.0], lattice=atlas.double_chain(0.5, 1, 1))),
+        r"v = 0\.01 is below the low-speed limit 0\.0141421 of double_chain",
     ),
     Case(
         "Python API",

@@ -234,8 +234,18 @@ def _result(crit, v, p, loads, lattice, ratio, admissible, err, source, note="")
 
     r = float(ratio)
     physics = None if _is_default(lattice) else lattice  # Slepyan's chain: its own arithmetic
-    fr = {ld: float(force_ratio(v, ld, lattice=physics)) for ld in loads}
-    force = {ld: (f / r if r > 0 else math.inf) for ld, f in fr.items()}
+    comps = tuple(getattr(physics, "load_components", ()))
+
+    def over_ratio(f):
+        return float(f) / r if r > 0 else math.inf
+
+    force = {}
+    for ld in loads:
+        f = force_ratio(v, ld, lattice=physics)
+        if comps:  # a lattice with several forces: one per component
+            force[ld] = {c: over_ratio(x) for c, x in zip(comps, np.ravel(f), strict=True)}
+        else:
+            force[ld] = over_ratio(f)
     return QueryResult(
         criterion=crit.name,
         v=v,
@@ -398,18 +408,20 @@ def _build_hint(path: Path) -> str:
 def _from_cube(crit, v, p, loads, cube_dir: Path | None, asked, dataset=None) -> QueryResult:
     from atlas.analysis.accuracy import evaluate_with_error
 
-    brittle = not crit.parameters and crit.name == "brittle"
+    # a criterion without a cube whose mask another cube carries (brittle: profiles.nc); its
+    # strength ratio is 1
+    brittle = not crit.parameters and crit.mask_source is not None
     if not crit.has_cube and not brittle:
         lat = asked if asked is not None else default_lattice()
         note = f"criterion {crit.name!r} has no cube"
         return _exact(crit, _speed(v, lat), p, loads, lat, note=note)
     axes = ("v", *crit.parameter_names)
-    variables = ("brittle_admissible",) if brittle else (crit.ratio_name, "admissible")
+    variables = (crit.mask_source[1],) if brittle else (crit.ratio_name, "admissible")
     if dataset is not None:
         path = dataset.encoding.get("source", "(the given dataset)")
         cube = _DatasetCube(dataset, path, variables, axes)
     else:
-        path = cube_dir / ("profiles.nc" if brittle else f"{crit.name}.nc")
+        path = cube_dir / (f"{crit.mask_source[0]}.nc" if brittle else f"{crit.name}.nc")
         cube = _open_cube(path, variables, axes, _build_hint(path))
     if not brittle and cube.dims(crit.ratio_name) != axes:
         raise ValueError(
@@ -438,7 +450,7 @@ def _from_cube(crit, v, p, loads, cube_dir: Path | None, asked, dataset=None) ->
         )
         return _exact(crit, vv, p, loads, lat, note=note)
     if brittle:  # u_s/u0 = 1 by definition; the cube's mask at that speed
-        adm = bool(cube.block("brittle_admissible", [slice(node, node + 1)])[0])
+        adm = bool(cube.block(crit.mask_source[1], [slice(node, node + 1)])[0])
         return _result(crit, vv, p, loads, lat, 1.0, adm, 0.0, "cube")
     stored = _stored_samples(cube_dir, cube, node)
     if stored is None:

@@ -41,8 +41,9 @@ L0(0), the real roots with their sides (``atlas.lattices.roots``), G/G0 by the c
 the signed roots (the numerical factorisation, ``atlas.solver``, is the independent route), the
 large-k tail coefficients, the label, the mapping, its JSON, hash and cube attributes.
 
-The time-domain model for the simulator (``time_domain_model()``) is
-``atlas.lattices.time_domain``'s; each lattice module adds its own.
+The time-domain model for the simulator (``time_domain_model()``, ``atlas.lattices.time_domain``)
+is derived from ``system`` too, so that a lattice that declares its equations is simulated; a
+lattice whose equations that model does not cover overrides it.
 """
 
 from __future__ import annotations
@@ -58,6 +59,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from atlas.core.validation import MIN_SPEED
+from atlas.lattices.time_domain import TimeDomainModel, from_equation_system
 
 __all__ = [
     "Branch",
@@ -710,6 +712,16 @@ class Lattice:
     def G0(self) -> float:
         """Energy of one bond at its critical elongation w0 = 1: bond_stiffness/2."""
         return 0.5 * self.bond_stiffness
+
+    def time_domain_model(self) -> TimeDomainModel:
+        """The simulator's model of this lattice, from its equations of motion (``system``;
+        ``atlas.lattices.time_domain.from_equation_system``): its rows, their springs, the
+        breakable bond and how each load case acts on the rows (one force per row when the
+        lattice has several ``load_components``). A lattice whose equations that model does
+        not cover overrides this."""
+        return from_equation_system(
+            self.system, label=self.label, several_forces=bool(self.load_components)
+        )
 
 
 def _fmt(val) -> str:
