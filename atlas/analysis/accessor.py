@@ -8,7 +8,7 @@ cube assembled in memory):
 
 - ``ds.atlas.lattice``, ``ds.atlas.criterion`` (``ds.atlas.criteria`` for the admissibility
   cube): the objects, rebuilt from the cube's stored configuration;
-- ``ds.atlas.query(v=0.3, tau=1.0)``: ``atlas.query`` on this cube (the same interpolation,
+- ``ds.atlas.query(v=0.3, tau=1.0)``: ``atlas.query`` on this cube (the same evaluation,
   error estimate and exact fallback; the lattice is the cube's);
 - ``ds.atlas.intervals(tau=1.0)``: the maximal runs of admissible grid speeds
   [(v_lo, v_hi), ...]; ``ds.atlas.v_min(tau=1.0)``: the slowest admissible grid speed;
@@ -32,7 +32,6 @@ from atlas.criteria.intervals import admissible_intervals
 from atlas.criteria.registry import get_criterion
 from atlas.cubes import schema as md
 from atlas.cubes.io import stored_criteria, stored_lattice
-from atlas.lattices.chain import CHAIN
 
 __all__ = ["AtlasAccessor"]
 
@@ -86,15 +85,11 @@ class AtlasAccessor:
 
     # ---- questions ----------------------------------------------------------------------------
     def query(self, v, *, load=None, exact: bool = False, **params) -> QueryResult:
-        """``atlas.query`` at speed ``v`` and the parameters, interpolated in this cube (the
-        criterion cube, or the profiles cube for the brittle criterion)."""
+        """``atlas.query`` at speed ``v`` and the parameters, on this cube (the criterion cube,
+        or the profiles cube for the brittle criterion) and its lattice."""
         crit = self._own_criterion("query")
-        lat = self.lattice
-        if lat != CHAIN:  # the physics atlas.query solves with (its exact fallback, forces)
-            raise ValueError(
-                f"this cube is of {lat.label}; atlas.query answers Slepyan's chain only so far"
-            )
-        return query(v, crit, load=load, exact=exact, cube=self._ds, **params)
+        # the cube's lattice: the one its exact answers (off its speeds, exact=True) solve
+        return query(v, crit, load=load, exact=exact, lattice=self.lattice, cube=self._ds, **params)
 
     def intervals(self, criterion=None, **params) -> list[tuple[float, float]]:
         """Maximal runs of admissible grid speeds at the parameter point, [(v_lo, v_hi), ...]
@@ -109,8 +104,8 @@ class AtlasAccessor:
 
     def force(self, load: str = "remote_point_force", *, v=None, **params):
         """The force F/(k u_s) at the parameter point: the stored curve over v (a DataArray),
-        or, given ``v``, the value at that speed from ``query`` (interpolated, with the exact
-        fallback)."""
+        or, given ``v``, the value at that speed from ``query`` (from the cube's samples, with
+        the exact fallback)."""
         crit = self._own_criterion("force")
         if v is not None:
             return self.query(v, load=load, **params).force[load]
@@ -197,7 +192,7 @@ def _select(ds: xr.Dataset, names, params: dict, owner: str) -> dict:
             near = [f"{g:g}" for g in (below[-1:].tolist() + above[:1].tolist())]
             raise ValueError(
                 f"{name} = {x:g} is not on the cube's grid (nearest: {', '.join(near)}); "
-                f"ds.atlas.query interpolates between grid points"
+                f"ds.atlas.query answers between grid points"
             )
         point[name] = grid[hit[0]]
     return point

@@ -1,30 +1,35 @@
 """Point queries: what the atlas says about one crack speed and one criterion parameter point.
 
-``query(v, criterion, load, exact, cube_dir, **params)`` answers, for each load case,
+``query(v, criterion, load, exact, cube_dir, lattice, **params)`` answers, for each load case,
 
     u0/u_s (opening),  u_s/u0 (ratio: 1, Psi or Lambda),  F/(k u_s) = (F/(k u0))/ratio,
-    admissible (no bond ahead meets the criterion first),  error estimate,
+    admissible (no bond ahead meets the criterion first),  error estimate (on the ratio),
 
-either from the criterion's cube ``<cube_dir>/<name>.nc`` (source "cube") or by solving the
-steady state (source "exact").
+on one lattice: the lattice of the cube it reads, or the lattice asked for when it solves
+exactly (Slepyan's chain by default). A lattice asked for that is not the cube's is refused;
+the answer carries its lattice (``QueryResult.lattice``, the lattice's mapping).
 
-From the cube: the ratio is interpolated by tensor-product cubic Lagrange interpolation (4
-nearest grid nodes per axis) along v and every parameter; its error estimate is the difference
-to the multilinear interpolant on the enclosing cell (the linear error, an upper estimate of the
-cubic's where the ratio is smooth and a warning sign where it is not) plus the cube's stored
-numerics error. The admissibility is the mask of the cell's corners when they all agree;
-otherwise, or when the stencil holds a non-finite ratio, the point is solved exactly. F/(k u0)
-is the closed form of the load case (``atlas.force_ratio``), so the force's relative error is the
-ratio's. A speed outside the cube's v range is solved exactly; a parameter outside the cube's
-grid is an error unless ``exact=True``.
+Every answer comes with an error estimate that bounds its error (tests/analysis/
+test_accuracy.py checks it against quadratures of the exact profile): Richardson's estimate of
+the criterion's own quadrature error (``atlas.analysis.accuracy``: the criterion evaluated on
+the samples at strides 8, 4, 2, 1) plus the solver's w error estimate.
 
-The lattice: the cube's own (its ``atlas_lattice`` attribute; Slepyan's chain for cubes without
-it), or ``lattice=`` for an exact answer without a cube. The speed is checked against it (a speed
-in a band without a steady state is refused naming the band), the exact solves and the force
-relations use it, and a lattice with several forces (``load_components``) answers one force
-per component: ``force[load]`` is then ``{component: F}``.
+From the cube (source "cube"): at a speed of the cube's grid, the criterion is evaluated on the
+samples ``profiles.nc`` stores for that speed (what the criterion stage read to build the cube)
+at the asked parameters, which need not be grid points; where they are, the difference from
+the cube's stored value (nonzero only if the criterion's code changed since) is added to the
+estimate. Between the cube's speeds, the profile is not in the cube, and interpolating the
+ratio has no bound (the structural-temporal ratio dips by 0.2 between two speeds 0.05 apart,
+invisible at both): the point is solved exactly on the cube's lattice (source "exact", with
+a note), as is a speed outside the cube's range. A parameter outside the cube's grid is an
+error unless ``exact=True``; the cube's grids, lattice and configuration define "the atlas".
 
-Units: v in v_c; parameters as their criterion declares (tau, D in 1/v_c); forces F/(k u_s).
+Solved exactly (source "exact"): the steady state on the lattice, sampled at a quarter of the
+cubes' step (EXACT_STEP), the criterion evaluated on it and its error estimated the same way.
+
+F/(k u0) is the lattice's closed form of the load case (``atlas.force_ratio``, within 1e-10),
+so the force's relative error is the ratio's. Units: v in v_c (absolute speed, also on other
+lattices); parameters as their criterion declares (tau, D in 1/v_c); forces F/(k u_s).
 """
 
 from __future__ import annotations
@@ -32,17 +37,44 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import asdict, dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
+from atlas.analysis.lattices import (
+    check_same,
+    cube_lattice,
+    default_lattice,
+    from_mapping,
+    lattice_mapping,
+    parse_lattice,
+)
 from atlas.steady.loads import LOAD_CASES, force_ratio
 
-__all__ = ["QueryResult", "query", "resolve_criterion", "EXACT_ERROR_FLOOR"]
+__all__ = [
+    "CUBE_DIR_ENV",
+    "EXACT_STEP",
+    "MissingCube",
+    "QueryResult",
+    "default_cube_dir",
+    "query",
+    "resolve_criterion",
+]
 
-#: error floor of an exact answer: the criteria's sampled quadratures against a step-1/1024
-#: reference (docs/accuracy.md: Psi within 6e-8, Lambda within 8e-7)
-EXACT_ERROR_FLOOR = 1e-6
+#: the step of the samples of an exact answer: a quarter of the cubes' (1/1024), so that its
+#: Richardson estimate (strides 4, 2, 1) ends at four times the cubes' resolution
+EXACT_STEP = 1.0 / 1024.0
+#: environment variable naming the directory of the cubes for ``atlas.query``
+CUBE_DIR_ENV = "ATLAS_CUBE_DIR"
+
+
+class MissingCube(ValueError):
+    """The cube a query needs is not there (``path``)."""
+
+    def __init__(self, path: Path, hint: str) -> None:
+        super().__init__(f"no cube {path}: {hint}")
+        self.path = path
 
 
 @dataclass(frozen=True)
@@ -54,12 +86,13 @@ class QueryResult:
     parameters: dict = field(default_factory=dict)
     opening: float = math.nan  # u0/u_s
     ratio: float = math.nan  # u_s/u0
-    # load case -> F/(k u_s); with several forces load case -> {component: F/(k u_s)}
-    force: dict = field(default_factory=dict)
+    force: dict = field(default_factory=dict)  # load case -> F/(k u_s)
     admissible: bool = False
     error_estimate: float = math.nan  # absolute, on the ratio u_s/u0
     source: str = "exact"  # "cube" or "exact"
     note: str = ""  # why an answer from the cube was solved exactly, if it was
+    lattice: dict = field(default_factory=dict)  # the lattice's mapping (name, parameters)
+    lattice_label: str = ""  # e.g. chain(gamma=0, beta=1)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -105,40 +138,56 @@ def _loads(load) -> tuple[str, ...]:
 
 
 def _check_params(crit, params: dict) -> dict[str, float]:
-    g = crit.validate_grid({k: [v] for k, v in params.items()}) if crit.parameters else {}
     if not crit.parameters and params:
         raise ValueError(f"criterion {crit.name!r} takes no parameters; got {sorted(params)}")
+    g = crit.validate_grid({k: [v] for k, v in params.items()}) if crit.parameters else {}
     return {k: float(x[0]) for k, x in g.items()}
 
 
-def _speed(v, lattice=None) -> float:
-    from atlas.core.validation import as_speeds
+def as_lattice(lattice):
+    """A lattice given to ``query``/``fit``: None (not given), a lattice object, its mapping,
+    or a ``--lattice`` text (``atlas.analysis.lattices.parse_lattice``)."""
+    if lattice is None or hasattr(lattice, "force_ratio"):
+        return lattice
+    if isinstance(lattice, str):
+        return parse_lattice(lattice)
+    if isinstance(lattice, dict):
+        return from_mapping(lattice)
+    raise ValueError(
+        f"lattice must be a lattice (atlas.chain(...)), its mapping or its label; got {lattice!r}"
+    )
 
-    x = as_speeds(v, "v") if lattice is None else lattice.check_speeds(v, "v")
-    if np.ndim(x) != 0:
+
+def _speed(v, lattice) -> float:
+    """One speed on ``lattice`` (default Slepyan's chain), in the lattice's supported range
+    (``Lattice.check_speed``: one line naming the range otherwise)."""
+    from atlas.core.validation import as_float_array
+
+    lat = default_lattice() if lattice is None else lattice
+    x = as_float_array(v, "v")
+    if x.ndim != 0:
         raise ValueError("v must be one speed (a query is a point)")
-    return float(x)
+    return lat.check_speed(float(x), "v")
 
 
-def _cube_lattice(path: Path, dataset=None):
-    """The lattice a cube was built on (its ``atlas_lattice`` attribute), None without one."""
-    from atlas.lattices.registry import lattice_from_json
+def _is_default(lattice) -> bool:
+    return lattice is None or lattice_mapping(lattice) == lattice_mapping(default_lattice())
 
-    if dataset is not None:
-        text = dataset.attrs.get("atlas_lattice")
-    else:
-        from atlas.cubes.io import HDF5_LOCK, open_netcdf_raw
 
-        if not path.exists():
-            return None
-        try:
-            nc = open_netcdf_raw(path)
-        except OSError:
-            return None
-        with HDF5_LOCK:
-            text = nc.getncattr("atlas_lattice") if "atlas_lattice" in nc.ncattrs() else None
-            nc.close()
-    return None if text is None else lattice_from_json(str(text))
+def default_cube_dir() -> Path:
+    """Where ``atlas.query`` looks for cubes without ``cube_dir``: ``$ATLAS_CUBE_DIR``, else
+    the ``outputs/`` of the checkout the package runs from (what ``make atlas`` builds), never
+    the current directory."""
+    env = os.environ.get(CUBE_DIR_ENV)
+    if env:
+        return Path(env)
+    checkout = Path(__file__).resolve().parents[2]
+    if (checkout / "Makefile").is_file() and (checkout / "pyproject.toml").is_file():
+        return checkout / "outputs"
+    raise ValueError(
+        f"atlas.query: no directory of cubes: pass cube_dir=..., set ${CUBE_DIR_ENV}, or solve "
+        "exactly with exact=True"
+    )
 
 
 def query(
@@ -146,51 +195,54 @@ def query(
     criterion=None,
     load=None,
     exact: bool = False,
-    cube_dir="outputs",
+    cube_dir=None,
+    lattice=None,
     *,
     cube=None,
-    lattice=None,
     **params,
 ) -> QueryResult:
     """The atlas' answer at speed v and the criterion's parameters (see the module docstring).
 
+    ``cube_dir``: the directory of the cubes (default ``default_cube_dir()``); ``lattice``: the
+    lattice of an exact answer (default Slepyan's chain), or the lattice the cube must hold.
     ``cube``: an opened cube (``xr.Dataset``, NetCDF or Zarr; the ``ds.atlas`` accessor passes
-    its own) to interpolate instead of ``<cube_dir>/<name>.nc``: the criterion's cube, or the
-    profiles cube for the brittle criterion. ``lattice``: the lattice of an exact answer when
-    there is no cube to take it from (default Slepyan's chain).
+    its own) to read instead of ``<cube_dir>/<name>.nc``: the criterion's cube, or the profiles
+    cube for the brittle criterion. Its samples are read from the ``profiles`` cube beside the
+    file it was opened from; a dataset with no such file is solved exactly on its lattice.
 
     >>> r = query(0.3, "incubation", exact=True, tau=1.0)
     >>> r.source, r.admissible, round(r.ratio, 4)
     ('exact', True, 0.9081)
     """
     crit = resolve_criterion(criterion, params)
-    masked = not crit.parameters and crit.mask_source is not None  # brittle: profiles.nc
-    path = Path(cube_dir) / (f"{crit.mask_source[0]}.nc" if masked else f"{crit.name}.nc")
-    stored = _cube_lattice(path, cube)
-    lat = stored if stored is not None else lattice
-    vv = _speed(v, lat)
     p = _check_params(crit, params)
     loads = _loads(load)
+    asked = as_lattice(lattice)
     if exact:
-        return _exact(crit, vv, p, loads, lattice=lat)
-    return _from_cube(crit, vv, p, loads, Path(cube_dir), cube, lattice=lat)
+        lat = asked if asked is not None else default_lattice()
+        return _exact(crit, _speed(v, lat), p, loads, lat)
+    if cube is not None:
+        source = cube.encoding.get("source")
+        directory = Path(source).parent if source else None
+    else:
+        directory = default_cube_dir() if cube_dir is None else Path(cube_dir)
+    return _from_cube(crit, v, p, loads, directory, asked, cube)
 
 
-def _result(
-    crit, v, p, loads, ratio, admissible, err, source, note="", lattice=None
-) -> QueryResult:
+def _result(crit, v, p, loads, lattice, ratio, admissible, err, source, note="") -> QueryResult:
     from atlas.criteria.base import opening_from_ratio
 
     r = float(ratio)
-    comps = tuple(getattr(lattice, "load_components", ()))
+    physics = None if _is_default(lattice) else lattice  # Slepyan's chain: its own arithmetic
+    comps = tuple(getattr(physics, "load_components", ()))
 
     def over_ratio(f):
         return float(f) / r if r > 0 else math.inf
 
     force = {}
     for ld in loads:
-        f = force_ratio(v, ld) if lattice is None else force_ratio(v, ld, lattice=lattice)
-        if comps:  # one force per component
+        f = force_ratio(v, ld, lattice=physics)
+        if comps:  # a lattice with several forces: one per component
             force[ld] = {c: over_ratio(x) for c, x in zip(comps, np.ravel(f), strict=True)}
         else:
             force[ld] = over_ratio(f)
@@ -205,23 +257,34 @@ def _result(
         error_estimate=float(err),
         source=source,
         note=note,
+        lattice=lattice_mapping(lattice),
+        lattice_label=str(lattice.label),
     )
 
 
-def _exact(crit, v, p, loads, note="", lattice=None) -> QueryResult:
+@lru_cache(maxsize=8)
+def _exact_samples(v: float, lattice):
+    """Samples of the steady state at v on ``lattice`` at EXACT_STEP, and the bound on their w
+    error (``atlas.analysis.accuracy.w_error_bound``). A speed where the solver misses its
+    accuracy contract raises ``atlas.AccuracyError``."""
+    from atlas.analysis.accuracy import w_error_bound
     from atlas.solver.wiener_hopf import steady_state
-    from atlas.steady.samples import ahead_samples
+    from atlas.steady.samples import samples_from_state
 
+    state = steady_state(v) if _is_default(lattice) else steady_state(v, lattice=lattice)
+    samples = samples_from_state(state, EXACT_STEP)
+    return samples, w_error_bound(samples, float(state.error_estimate))
+
+
+def _exact(crit, v, p, loads, lattice, note="") -> QueryResult:
+    from atlas.analysis.accuracy import evaluate_with_error
+
+    samples, w_error = _exact_samples(v, lattice)
     grid = {k: np.array([x]) for k, x in p.items()}
-    if lattice is None:
-        samples, state = ahead_samples(v), steady_state(v)
-    else:
-        samples, state = ahead_samples(v, lattice), steady_state(v, lattice=lattice)
-    ev = crit.evaluate(samples, grid)
+    ev, err = evaluate_with_error(crit, samples, grid, w_error)
     ratio = float(np.ravel(ev.ratio)[0])
     adm = bool(np.ravel(ev.admissible)[0])
-    err = max(float(state.error_estimate), EXACT_ERROR_FLOOR)
-    return _result(crit, v, p, loads, ratio, adm, err, "exact", note, lattice)
+    return _result(crit, v, p, loads, lattice, ratio, adm, float(np.ravel(err)[0]), "exact", note)
 
 
 # ---- cubes ---------------------------------------------------------------------------------
@@ -229,10 +292,10 @@ _CACHE: dict = {}
 
 
 class _Cube:
-    """The coordinates and numerics error of one cube file (read once per file version); the
-    values are read as small hyperslabs."""
+    """The coordinates, lattice and identity of one cube file (read once per file version);
+    the values are read as small hyperslabs."""
 
-    def __init__(self, path: Path, ratio_name: str, axes: tuple[str, ...]):
+    def __init__(self, path: Path, variables: tuple[str, ...], axes: tuple[str, ...]):
         from atlas.cubes.io import HDF5_LOCK, open_netcdf_raw
 
         self.path = path
@@ -241,33 +304,27 @@ class _Cube:
         except OSError as exc:
             raise ValueError(f"cannot read cube {path}: {exc}") from None
         with HDF5_LOCK:
-            self._read_header(nc, path, ratio_name, axes)
+            try:
+                self._read_header(nc, path, variables, axes)
+            except BaseException:
+                nc.close()
+                raise
 
-    def _read_header(self, nc, path: Path, ratio_name: str, axes: tuple[str, ...]) -> None:
+    def _read_header(self, nc, path: Path, variables, axes) -> None:
         nc.set_auto_mask(False)
         self.nc = nc
-        for name in (ratio_name, "admissible") if ratio_name else ("brittle_admissible",):
+        for name in variables:
             if name not in nc.variables:
                 raise ValueError(f"cube {path} has no variable {name!r}")
-        self.ratio_name = ratio_name
         self.axes = axes
         self.coords = {}
         for a in axes:
             if a not in nc.variables:
                 raise ValueError(f"cube {path} has no coordinate {a!r}")
             self.coords[a] = np.asarray(nc.variables[a][:], dtype=float)
-        if ratio_name:
-            dims = nc.variables[ratio_name].dimensions
-            if tuple(dims) != axes:
-                raise ValueError(f"cube {path}: {ratio_name} has dims {dims}, expected {axes}")
-        self.numerics_error = max(
-            [
-                float(nc.getncattr(k))
-                for k in nc.ncattrs()
-                if k.startswith("numerics_") and k.endswith("error_estimate_max")
-            ]
-            or [0.0]
-        )
+        attrs = {k: nc.getncattr(k) for k in nc.ncattrs()}
+        self.lattice = cube_lattice(attrs, str(path))
+        self.config_sha = str(attrs.get("atlas_config_sha256", ""))
 
     def close(self) -> None:
         """Close the file under the HDF5 lock (a close left to the garbage collector would run
@@ -283,34 +340,32 @@ class _Cube:
         with HDF5_LOCK:
             return np.asarray(self.nc.variables[name][tuple(slices)], dtype=float)
 
+    def dims(self, name) -> tuple[str, ...]:
+        return tuple(self.nc.variables[name].dimensions)
+
 
 class _DatasetCube(_Cube):
     """``_Cube`` over an opened dataset (an in-memory cube, or a Zarr store opened through
-    ``atlas.cubes.io``): the same coordinates, blocks and numerics error."""
+    ``atlas.cubes.io``): the same coordinates, lattice, identity and blocks."""
 
-    def __init__(self, ds, path, ratio_name: str, axes: tuple[str, ...]):
+    def __init__(self, ds, path, variables: tuple[str, ...], axes: tuple[str, ...]):
+        from atlas.cubes.io import CubeError, stored_lattice
+
         self.path, self.ds = path, ds
-        for name in (ratio_name, "admissible") if ratio_name else ("brittle_admissible",):
+        for name in variables:
             if name not in ds.variables:
                 raise ValueError(f"cube {path} has no variable {name!r}")
-        self.ratio_name, self.axes = ratio_name, axes
+        self.axes = axes
         self.coords = {}
         for a in axes:
             if a not in ds.variables:
                 raise ValueError(f"cube {path} has no coordinate {a!r}")
             self.coords[a] = np.asarray(ds[a].values, dtype=float)
-        if ratio_name and tuple(ds[ratio_name].dims) != axes:
-            raise ValueError(
-                f"cube {path}: {ratio_name} has dims {ds[ratio_name].dims}, expected {axes}"
-            )
-        self.numerics_error = max(
-            [
-                float(x)
-                for k, x in ds.attrs.items()
-                if k.startswith("numerics_") and k.endswith("error_estimate_max")
-            ]
-            or [0.0]
-        )
+        try:
+            self.lattice = stored_lattice(ds)
+        except CubeError as exc:
+            raise ValueError(f"cube {path}: {exc}") from None
+        self.config_sha = str(ds.attrs.get("atlas_config_sha256", ""))
 
     def close(self) -> None:
         pass  # the caller owns the dataset
@@ -321,111 +376,145 @@ class _DatasetCube(_Cube):
         with HDF5_LOCK:  # a dataset opened lazily from NetCDF reads under the lock
             return np.asarray(self.ds[name].values[tuple(slices)], dtype=float)
 
+    def dims(self, name) -> tuple[str, ...]:
+        return tuple(self.ds[name].dims)
 
-def _open_cube(path: Path, ratio_name, axes) -> _Cube:
+
+def _open_cube(path: Path, variables: tuple[str, ...], axes: tuple[str, ...], hint: str) -> _Cube:
     if not path.exists():
         from atlas.cubes.io import open_cube, store_path
 
         zarr = store_path(path, "zarr")
         if zarr.exists():  # the Zarr store of the same cube (atlas run --store zarr)
-            return _DatasetCube(open_cube(zarr, lazy=True), zarr, ratio_name, axes)
+            return _DatasetCube(open_cube(zarr, lazy=True), zarr, variables, axes)
     try:
         st = os.stat(path)
     except OSError:
-        raise ValueError(
-            f"no cube {path}: build it with 'atlas run --output-dir {path.parent}' or ask with "
-            "--exact"
-        ) from None
-    key = (str(path), st.st_mtime_ns, st.st_size, ratio_name, axes)
+        raise MissingCube(path, hint) from None
+    key = (str(path), st.st_mtime_ns, st.st_size, variables, axes)
     if key not in _CACHE:
         if len(_CACHE) > 8:  # a long session over many cube versions: keep few files open
             for cube in _CACHE.values():
                 cube.close()
             _CACHE.clear()
-        _CACHE[key] = _Cube(path, ratio_name, axes)
+        _CACHE[key] = _Cube(path, variables, axes)
     return _CACHE[key]
 
 
-def _stencil(x: np.ndarray, t: float):
-    """Indices of the enclosing cell (i, i+1) and of the 4-point stencil around t (shifted
-    inwards at the edges; fewer points on grids shorter than 4)."""
-    n = x.size
-    if n == 1:
-        return 0, 0, 0, 1
-    i = int(np.clip(np.searchsorted(x, t, side="right") - 1, 0, n - 2))
-    lo = int(np.clip(i - 1, 0, max(n - 4, 0)))
-    return i, i + 1, lo, min(lo + 4, n)
+def _build_hint(path: Path) -> str:
+    return f"build it with `atlas run --output-dir {path.parent}`, or solve exactly (exact=True)"
 
 
-def _lagrange(xs: np.ndarray, t: float) -> np.ndarray:
-    """Weights of the Lagrange interpolant through xs at t."""
-    w = np.ones(xs.size)
-    for j in range(xs.size):
-        for m in range(xs.size):
-            if m != j:
-                w[j] *= (t - xs[m]) / (xs[j] - xs[m])
-    return w
+def _from_cube(crit, v, p, loads, cube_dir: Path | None, asked, dataset=None) -> QueryResult:
+    from atlas.analysis.accuracy import evaluate_with_error
 
-
-def _from_cube(crit, v, p, loads, cube_dir: Path, dataset=None, lattice=None) -> QueryResult:
     # a criterion without a cube whose mask another cube carries (brittle: profiles.nc); its
     # strength ratio is 1
     brittle = not crit.parameters and crit.mask_source is not None
-    lat = {"lattice": lattice}
     if not crit.has_cube and not brittle:
-        return _exact(crit, v, p, loads, note=f"criterion {crit.name!r} has no cube", **lat)
+        lat = asked if asked is not None else default_lattice()
+        note = f"criterion {crit.name!r} has no cube"
+        return _exact(crit, _speed(v, lat), p, loads, lat, note=note)
     axes = ("v", *crit.parameter_names)
-    ratio_name = None if brittle else crit.ratio_name
+    variables = (crit.mask_source[1],) if brittle else (crit.ratio_name, "admissible")
     if dataset is not None:
         path = dataset.encoding.get("source", "(the given dataset)")
-        cube = _DatasetCube(dataset, path, ratio_name, axes)
+        cube = _DatasetCube(dataset, path, variables, axes)
     else:
         path = cube_dir / (f"{crit.mask_source[0]}.nc" if brittle else f"{crit.name}.nc")
-        cube = _open_cube(path, ratio_name, axes)
-    point = {"v": v, **p}
+        cube = _open_cube(path, variables, axes, _build_hint(path))
+    if not brittle and cube.dims(crit.ratio_name) != axes:
+        raise ValueError(
+            f"cube {path}: {crit.ratio_name} has dims {cube.dims(crit.ratio_name)}, expected {axes}"
+        )
+    lat = cube.lattice
+    check_same(asked, lat, str(path))
+    vv = _speed(v, lat)
     for a in crit.parameter_names:
         x = cube.coords[a]
-        if not (x[0] - 1e-12 <= point[a] <= x[-1] + 1e-12):
+        if not (x[0] - 1e-12 <= p[a] <= x[-1] + 1e-12):
             raise ValueError(
-                f"{a} = {point[a]:g} is outside the cube's grid [{x[0]:g}, {x[-1]:g}] "
-                f"({path}); use --exact to solve it"
+                f"{a} = {p[a]:g} is outside the cube's grid [{x[0]:g}, {x[-1]:g}] "
+                f"({path}); solve it exactly (--exact; exact=True in Python)"
             )
     xv = cube.coords["v"]
-    if not (xv[0] <= v <= xv[-1]):
+    if not (xv[0] <= vv <= xv[-1]):
         note = f"v outside the cube's range [{xv[0]:g}, {xv[-1]:g}]"
-        return _exact(crit, v, p, loads, note=note, **lat)
-    cells, stencils, wc, wl = [], [], [], []
-    for a in axes:
-        x = cube.coords[a]
-        i, j, lo, hi = _stencil(x, point[a])
-        cells.append(slice(i, j + 1))
-        stencils.append(slice(lo, hi))
-        wc.append(_lagrange(x[lo:hi], point[a]))
-        lin = np.zeros(hi - lo)
-        if j > i:
-            f = (point[a] - x[i]) / (x[j] - x[i])
-            lin[i - lo], lin[j - lo] = 1.0 - f, f
-        else:
-            lin[i - lo] = 1.0
-        wl.append(lin)
-    mask_name = crit.mask_source[1] if brittle else "admissible"
-    corners = cube.block(mask_name, cells)
-    if brittle:
-        cubic = linear = 1.0
-    else:
-        blk = cube.block(crit.ratio_name, stencils)
-        if not np.all(np.isfinite(blk)):
-            return _exact(crit, v, p, loads, note="non-finite ratio next to the point", **lat)
-        cubic, linear = blk, blk
-        for w_c, w_l in zip(wc, wl, strict=True):
-            cubic = np.tensordot(w_c, cubic, axes=(0, 0))
-            linear = np.tensordot(w_l, linear, axes=(0, 0))
-        cubic, linear = float(cubic), float(linear)
-    if np.all(corners == corners.flat[0]):
-        err = abs(cubic - linear) + cube.numerics_error
-        return _result(crit, v, p, loads, cubic, bool(corners.flat[0]), err, "cube", "", lattice)
-    note = "the neighbouring grid points disagree on admissibility"
-    return _exact(crit, v, p, loads, note=note, **lat)
+        return _exact(crit, vv, p, loads, lat, note=note)
+    node = _node_index(xv, vv)
+    if node is None:
+        i = int(np.searchsorted(xv, vv)) - 1
+        note = (
+            f"v between the cube's speeds {xv[i]:g} and {xv[i + 1]:g}: solved exactly on its "
+            "lattice (no interpolation between the cube's profiles can be bounded)"
+        )
+        return _exact(crit, vv, p, loads, lat, note=note)
+    if brittle:  # u_s/u0 = 1 by definition; the cube's mask at that speed
+        adm = bool(cube.block(crit.mask_source[1], [slice(node, node + 1)])[0])
+        return _result(crit, vv, p, loads, lat, 1.0, adm, 0.0, "cube")
+    stored = _stored_samples(cube_dir, cube, node)
+    if stored is None:
+        note = (
+            "profiles.nc does not hold the samples this cube was built from"
+            if cube_dir is not None
+            else "a dataset not read from a file has no profiles cube beside it"
+        ) + ": solved exactly on its lattice"
+        return _exact(crit, vv, p, loads, lat, note=note)
+    samples, w_error = stored
+    grid = {k: np.array([x]) for k, x in p.items()}
+    ev, err = evaluate_with_error(crit, samples, grid, w_error)
+    ratio = float(np.ravel(ev.ratio)[0])
+    err = float(np.ravel(err)[0]) + _drift(crit, cube, node, p, ratio)
+    adm = bool(np.ravel(ev.admissible)[0])
+    return _result(crit, vv, p, loads, lat, ratio, adm, err, "cube")
+
+
+def _node_index(x: np.ndarray, t: float) -> int | None:
+    """The index of the grid speed equal to t (to round-off), else None."""
+    i = int(np.argmin(np.abs(x - t)))
+    return i if abs(float(x[i]) - t) <= 1e-12 * max(1.0, abs(t)) else None
+
+
+def _stored_samples(cube_dir: Path | None, cube: _Cube, node: int):
+    """(the criteria's samples at the cube's speed number ``node``, read from ``profiles.nc``
+    beside the cube, and their stored w error estimate), or None if that ``profiles.nc`` is not
+    the one the cube was built from (another configuration, other speeds)."""
+    from atlas.analysis.accuracy import w_error_bound
+    from atlas.cubes.io import SAMPLE_VARS, samples_from_rows
+
+    if cube_dir is None:  # a dataset not opened from a file: no profiles beside it
+        return None
+    try:
+        prof = _open_cube(
+            cube_dir / "profiles.nc", (*SAMPLE_VARS, "w_error_estimate"), ("v", "eta_ahead"), ""
+        )
+    except (MissingCube, ValueError):
+        return None
+    v = float(cube.coords["v"][node])
+    row = _node_index(prof.coords["v"], v)
+    if prof.config_sha != cube.config_sha or row is None:
+        return None
+    eta = prof.coords["eta_ahead"]
+    at = [slice(row, row + 1)]
+    arrays = [
+        prof.block(name, at + [slice(None)] * (len(prof.dims(name)) - 1))[0] for name in SAMPLE_VARS
+    ]
+    samples = samples_from_rows(v, *arrays, float(eta[1] - eta[0]))
+    return samples, w_error_bound(samples, float(prof.block("w_error_estimate", at)[0]))
+
+
+def _drift(crit, cube: _Cube, node: int, p: dict, ratio: float) -> float:
+    """|the cube's stored ratio - the one recomputed from its samples| where the parameters
+    are grid points of the cube (0 otherwise): nonzero only if the criterion's code changed
+    since the cube was built, and then part of the error."""
+    index = [slice(node, node + 1)]
+    for a in crit.parameter_names:
+        j = _node_index(cube.coords[a], p[a])
+        if j is None:
+            return 0.0
+        index.append(slice(j, j + 1))
+    stored = float(np.ravel(cube.block(crit.ratio_name, index))[0])
+    return abs(stored - ratio) if math.isfinite(stored) and math.isfinite(ratio) else 0.0
 
 
 # ---- human-readable form -----------------------------------------------------------------
@@ -441,7 +530,7 @@ LOAD_SHORT = {
 def format_result(r: QueryResult, crit) -> str:
     """The answer in words, with units and load cases."""
     pars = ", ".join(f"{k} = {x:g}" for k, x in r.parameters.items())
-    head = f"{crit.long_name} criterion ({crit.label}) at v = {r.v:g} v_c"
+    head = f"{crit.long_name} criterion ({crit.label}) at v = {r.v:g} v_c on {r.lattice_label}"
     if pars:
         head += (
             f", {pars} (units of spacing/v_c)" if set(r.parameters) <= {"tau", "D"} else f", {pars}"
@@ -455,9 +544,5 @@ def format_result(r: QueryResult, crit) -> str:
     lines.append(f"  admissible: {adm} ({crit.admissible_description})")
     lines.append("  force F/(k u_s) by load case (same relative error):")
     for ld, f in r.force.items():
-        if isinstance(f, dict):  # a lattice with several forces: one line per component
-            for c, x in f.items():
-                lines.append(f"    {ld:<20} {c:<8} {x:.7g}    {LOAD_SHORT.get(ld, '')}")
-        else:
-            lines.append(f"    {ld:<20} {f:.7g}    {LOAD_SHORT.get(ld, '')}")
+        lines.append(f"    {ld:<20} {f:.7g}    {LOAD_SHORT.get(ld, '')}")
     return "\n".join(lines)

@@ -61,11 +61,13 @@ def test_query_is_atlas_query_on_the_cube(built, stage):
     out, cubes = built
     ds = cubes[stage]
     crit = ds.atlas.criterion
-    for v in (0.33, 0.61, 0.83):  # between grid speeds
+    node = float(ds.v.values[ds.v.size // 2])
+    for v in (node, 0.33, 0.61, 0.83):  # a grid speed (read from the cube), between them
         for point in _points(ds, crit):
             mine = ds.atlas.query(v, **point)
             theirs = atlas.query(v, crit.name, cube_dir=out, **point)
             assert mine.to_dict() == theirs.to_dict(), (stage, v, point)
+    assert ds.atlas.query(node, **_points(ds, crit)[0]).source == "cube"
 
 
 @pytest.mark.parametrize("stage", CRITERION_STAGES)
@@ -182,17 +184,31 @@ def test_lattice_is_rebuilt_from_the_cube(table, want):
         ds.atlas.lattice  # noqa: B018
 
 
-def test_query_refuses_to_mix_lattices():
+def test_query_answers_on_the_cubes_lattice():
+    """A profiles cube of chain(0.1, 2): the brittle answer at a grid speed is the cube's, with
+    that lattice's force relation; exact answers are solved on that lattice, not on Slepyan's
+    chain (tests/analysis/test_query_lattices.py asks real cubes of chain(-0.1, 2) and the
+    strip)."""
+    lat = chain(0.1, 2.0)
     ds = _profiles_of({"name": "chain", "gamma": 0.1, "beta": 2.0})
-    with pytest.raises(ValueError, match=r"this cube is of chain\(gamma=0\.1"):
-        ds.atlas.query(0.4)
+    v = float(ds.v.values[2])
+    r = ds.atlas.query(v, load="remote_point_force")
+    assert r.source == "cube" and r.lattice == lat.to_mapping()
+    assert r.force["remote_point_force"] == pytest.approx(
+        float(atlas.force_ratio(v, "remote_point_force", lattice=lat)), rel=1e-12
+    )
+    mine = ds.atlas.query(v, exact=True)
+    assert mine.to_dict() == atlas.query(v, exact=True, lattice=lat).to_dict()
+    assert mine.to_dict() != atlas.query(v, exact=True).to_dict()  # Slepyan's chain differs
 
 
 def test_query_of_a_cube_in_memory():
-    """A cube that never touched the disk answers like one on disk (make_cube's dataset)."""
+    """A cube that never touched the disk has no profiles cube beside it to evaluate the
+    criterion on: it is solved exactly on the cube's lattice, saying so (its stored values
+    carry no error estimate of their own)."""
     cfg = tiny_config()
     v, tau = cfg.v, cfg.tau
-    ratio = 1.0 + 0.1 * v[:, None] + 0.01 * tau[None, :]  # linear: cubic interpolation exact
+    ratio = 1.0 + 0.1 * v[:, None] + 0.01 * tau[None, :]
     nl = len(cfg.loads)
     ds = make_cube(
         "incubation",
@@ -207,6 +223,11 @@ def test_query_of_a_cube_in_memory():
         },
         config=cfg,
     )
-    r = ds.atlas.query(0.45, tau=0.75)
-    assert r.source == "cube" and r.admissible
-    assert r.ratio == pytest.approx(1.0 + 0.045 + 0.0075, rel=1e-14)
+    r = ds.atlas.query(float(v[3]), tau=float(tau[1]))
+    want = atlas.query(float(v[3]), "incubation", exact=True, tau=float(tau[1]))
+    assert r.source == "exact" and "no profiles cube beside it" in r.note
+    assert (r.ratio, r.admissible, r.error_estimate) == (
+        want.ratio,
+        want.admissible,
+        want.error_estimate,
+    )

@@ -25,7 +25,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from atlas.core.parallel import sigint_ignored
+from atlas.core.parallel import sigint_ignored, worker_init
 from atlas.cubes import schema as md
 from atlas.cubes.io import (
     CubeError,
@@ -104,9 +104,13 @@ def index_text(cubes: dict, specs, skipped: dict | None = None) -> str:
 
 
 def render(spec: FigureSpec, cubes: dict, fig_dir: Path) -> list[Path]:
-    with drawn_when_saved():  # laid out and drawn once, by the save
-        fig = spec.render(cubes)
-    return save_figure(fig, fig_dir / spec.name)
+    try:
+        with drawn_when_saved():  # laid out and drawn once, by the save
+            fig = spec.render(cubes)
+        return save_figure(fig, fig_dir / spec.name)
+    except Exception as exc:
+        exc.add_note(f"figure {spec.name}")  # the one-line error names the figure
+        raise
 
 
 # Figures are independent, so they are drawn by 2 forked processes that inherit the cubes
@@ -142,7 +146,8 @@ def _render_all(specs, cubes, fig_dir) -> list[list[Path]]:
     _FORK_STATE.update(cubes=cubes, fig_dir=fig_dir, specs=specs)
     try:
         with sigint_ignored():  # the forked workers inherit an ignored SIGINT (Ctrl-C: parent)
-            pool = mp.get_context("fork").Pool(n)
+            # and die with this process, however it ends
+            pool = mp.get_context("fork").Pool(n, initializer=worker_init, initargs=(os.getpid(),))
         with pool:
             done = pool.map(_render_forked, [specs[i].name for i in order], chunksize=1)
     finally:
