@@ -158,6 +158,7 @@ __all__ = [
 # command line. The registered factory imports the accessor's module on first use, so that
 # registering it never imports atlas.cubes while that package is itself importing xarray.
 def _atlas_accessor(ds):
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.analysis.accessor import AtlasAccessor
 
     return AtlasAccessor(ds)

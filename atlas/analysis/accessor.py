@@ -67,7 +67,6 @@ class AtlasAccessor:
     @property
     def criterion(self):
         """The criterion of a criterion cube; the ideally brittle one for the profiles cube."""
-        from atlas.criteria.registry import get_criterion
 
         stage = self.stage
         if stage == "profiles":

@@ -65,6 +65,7 @@ STRIDES = (8, 4, 2, 1)
 def strided(samples, k: int):
     """The samples ``samples`` at every k-th point: the same profile at step k * step (the
     last point is kept only when it falls on the stride; W stays exact at every sample)."""
+    # lazy: keeps numba, scipy off this module's import
     from atlas.steady.samples import AheadSamples
 
     if k == 1:

@@ -53,6 +53,9 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from atlas.analysis.lattices import default_lattice, lattice_mapping
+from atlas.analysis.query import as_lattice, resolve_criterion
+from atlas.core.validation import as_positive_scalar, as_speeds, check_speed
+from atlas.solver.wiener_hopf import steady_state
 from atlas.steady.loads import LOAD_CASES, force_ratio
 
 __all__ = ["FitModel", "FitResult", "fit", "read_force_speed_csv", "REFINE"]
@@ -115,7 +118,6 @@ def _validate_data(v, F, err, lattice=None, where=None):
     """The data as float arrays, checked: speeds in the lattice's range, forces and errors
     finite and > 0. ``where(i)`` names data point i in a message (default "point i+1"; the
     command line names the CSV file and line)."""
-    from atlas.core.validation import as_speeds
 
     where = where or (lambda i: f"point {i + 1}")
     check = None if lattice is None or _is_default(lattice) else lattice
@@ -164,8 +166,6 @@ def _first_bad_speed(v, lattice) -> int | None:
     for i, x in enumerate(arr):
         try:
             if lattice is None:
-                from atlas.core.validation import check_speed
-
                 check_speed(x, "speed")
             else:
                 lattice.check_speed(x, "speed")
@@ -199,8 +199,9 @@ def _samples_at(speeds, lattice, desc: str):
     """The criteria's samples at each speed (a progress bar on a terminal for many speeds)."""
     from tqdm.auto import tqdm
 
+    # lazy: keeps dask, tqdm off this module's import
     from atlas.core.parallel import progress_enabled
-    from atlas.steady.samples import ahead_samples
+    from atlas.steady.samples import ahead_samples  # lazy: keeps numba off this module's import
 
     physics = None if _is_default(lattice) else lattice
     bar = tqdm(
@@ -240,7 +241,6 @@ class FitModel:
         grid=None,
         lattice=None,
     ):
-        from atlas.analysis.query import resolve_criterion
 
         if load not in LOAD_CASES:
             raise ValueError(f"load must be one of {list(LOAD_CASES)}; got {load!r}")
@@ -691,8 +691,7 @@ def curve(result: FitResult, speeds, *, band: bool = True, lattice=None) -> dict
     """The fitted force-speed relation F/k(v) on ``speeds`` (solved exactly at each, on the
     fit's lattice), with the band of the curves inside the 95 % interval and the admissibility
     along the curve."""
-    from atlas.analysis.query import resolve_criterion
-    from atlas.solver.wiener_hopf import steady_state
+    # lazy: keeps numba off this module's import
     from atlas.steady.samples import samples_from_state
 
     crit = resolve_criterion(result.criterion, {})
@@ -809,14 +808,11 @@ def fit(
     those the criterion does not admit at the fitted parameter; ``where(i)`` names point i in
     error messages.
     """
-    from atlas.analysis.query import as_lattice
 
     lat = as_lattice(lattice)
     lat = default_lattice() if lat is None else lat
     v, F, err = _validate_data(speed, force, force_error, lat, where)
     if us is not None:
-        from atlas.core.validation import as_positive_scalar
-
         us = as_positive_scalar(us, "us", "lattice spacings")
     model = FitModel(criterion, v, load, fixed=params, lattice=lat)
     res = model.fit_data(F, err, us, keep_non_admissible=keep_non_admissible)

@@ -18,6 +18,9 @@ import re
 from collections.abc import Mapping
 from typing import Any
 
+from atlas.lattices.chain import CHAIN
+from atlas.lattices.registry import lattice_from_json, lattice_from_mapping
+
 __all__ = [
     "check_same",
     "cube_lattice",
@@ -31,14 +34,12 @@ __all__ = [
 
 def default_lattice():
     """Slepyan's chain, the paper's lattice and the default of every exact answer."""
-    from atlas.lattices.chain import CHAIN
 
     return CHAIN
 
 
 def from_mapping(mapping: Mapping[str, Any]):
     """The validated lattice of a mapping {name, parameters...} (unknown keys refused)."""
-    from atlas.lattices.registry import lattice_from_mapping
 
     return lattice_from_mapping(dict(mapping))
 
@@ -58,7 +59,6 @@ def cube_lattice(attrs: Mapping[str, Any], source: str = "the cube"):
     configuration (``atlas_config``); a cube with neither is from before the lattice was an
     input: Slepyan's chain. (``atlas.cubes.io.stored_lattice`` reads the same record of an
     opened Dataset; this reads the attributes of a file opened without xarray.)"""
-    from atlas.lattices.registry import lattice_from_json, lattice_from_mapping
 
     try:
         if "atlas_lattice" in attrs:

@@ -42,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from atlas.analysis.accuracy import evaluate_with_error, w_error_bound
 from atlas.analysis.lattices import (
     check_same,
     cube_lattice,
@@ -50,6 +51,8 @@ from atlas.analysis.lattices import (
     lattice_mapping,
     parse_lattice,
 )
+from atlas.core.validation import as_float_array
+from atlas.solver.wiener_hopf import steady_state
 from atlas.steady.loads import LOAD_CASES, force_ratio
 
 __all__ = [
@@ -111,7 +114,7 @@ def _json_number(x):
 def resolve_criterion(criterion, params: dict):
     """The criterion object: named, or implied by the parameters (tau: IT, D: TB, none:
     brittle)."""
-    from atlas.criteria import get_criterion
+    from atlas.criteria import get_criterion  # lazy: keeps numba off this module's import
 
     if criterion is None:
         keys = set(params)
@@ -161,7 +164,6 @@ def as_lattice(lattice):
 def _speed(v, lattice) -> float:
     """One speed on ``lattice`` (default Slepyan's chain), in the lattice's supported range
     (``Lattice.check_speed``: one line naming the range otherwise)."""
-    from atlas.core.validation import as_float_array
 
     lat = default_lattice() if lattice is None else lattice
     x = as_float_array(v, "v")
@@ -230,7 +232,7 @@ def query(
 
 
 def _result(crit, v, p, loads, lattice, ratio, admissible, err, source, note="") -> QueryResult:
-    from atlas.criteria.base import opening_from_ratio
+    from atlas.criteria.base import opening_from_ratio  # lazy: keeps numba off this module's import
 
     r = float(ratio)
     physics = None if _is_default(lattice) else lattice  # Slepyan's chain: its own arithmetic
@@ -267,8 +269,7 @@ def _exact_samples(v: float, lattice):
     """Samples of the steady state at v on ``lattice`` at EXACT_STEP, and the bound on their w
     error (``atlas.analysis.accuracy.w_error_bound``). A speed where the solver misses its
     accuracy contract raises ``atlas.AccuracyError``."""
-    from atlas.analysis.accuracy import w_error_bound
-    from atlas.solver.wiener_hopf import steady_state
+    # lazy: keeps numba off this module's import
     from atlas.steady.samples import samples_from_state
 
     state = steady_state(v) if _is_default(lattice) else steady_state(v, lattice=lattice)
@@ -277,7 +278,6 @@ def _exact_samples(v: float, lattice):
 
 
 def _exact(crit, v, p, loads, lattice, note="") -> QueryResult:
-    from atlas.analysis.accuracy import evaluate_with_error
 
     samples, w_error = _exact_samples(v, lattice)
     grid = {k: np.array([x]) for k, x in p.items()}
@@ -296,6 +296,7 @@ class _Cube:
     the values are read as small hyperslabs."""
 
     def __init__(self, path: Path, variables: tuple[str, ...], axes: tuple[str, ...]):
+        # lazy: keeps xarray off this module's import
         from atlas.cubes.io import HDF5_LOCK, open_netcdf_raw
 
         self.path = path
@@ -329,13 +330,13 @@ class _Cube:
     def close(self) -> None:
         """Close the file under the HDF5 lock (a close left to the garbage collector would run
         in whatever thread collects it)."""
-        from atlas.cubes.io import HDF5_LOCK
+        from atlas.cubes.io import HDF5_LOCK  # lazy: keeps xarray off this module's import
 
         with HDF5_LOCK:
             self.nc.close()
 
     def block(self, name, slices):
-        from atlas.cubes.io import HDF5_LOCK
+        from atlas.cubes.io import HDF5_LOCK  # lazy: keeps xarray off this module's import
 
         with HDF5_LOCK:
             return np.asarray(self.nc.variables[name][tuple(slices)], dtype=float)
@@ -349,6 +350,7 @@ class _DatasetCube(_Cube):
     ``atlas.cubes.io``): the same coordinates, lattice, identity and blocks."""
 
     def __init__(self, ds, path, variables: tuple[str, ...], axes: tuple[str, ...]):
+        # lazy: keeps xarray off this module's import
         from atlas.cubes.io import CubeError, stored_lattice
 
         self.path, self.ds = path, ds
@@ -371,7 +373,7 @@ class _DatasetCube(_Cube):
         pass  # the caller owns the dataset
 
     def block(self, name, slices):
-        from atlas.cubes.io import HDF5_LOCK
+        from atlas.cubes.io import HDF5_LOCK  # lazy: keeps xarray off this module's import
 
         with HDF5_LOCK:  # a dataset opened lazily from NetCDF reads under the lock
             return np.asarray(self.ds[name].values[tuple(slices)], dtype=float)
@@ -382,6 +384,7 @@ class _DatasetCube(_Cube):
 
 def _open_cube(path: Path, variables: tuple[str, ...], axes: tuple[str, ...], hint: str) -> _Cube:
     if not path.exists():
+        # lazy: keeps xarray off this module's import
         from atlas.cubes.io import open_cube, store_path
 
         zarr = store_path(path, "zarr")
@@ -406,7 +409,6 @@ def _build_hint(path: Path) -> str:
 
 
 def _from_cube(crit, v, p, loads, cube_dir: Path | None, asked, dataset=None) -> QueryResult:
-    from atlas.analysis.accuracy import evaluate_with_error
 
     # a criterion without a cube whose mask another cube carries (brittle: profiles.nc); its
     # strength ratio is 1
@@ -479,7 +481,7 @@ def _stored_samples(cube_dir: Path | None, cube: _Cube, node: int):
     """(the criteria's samples at the cube's speed number ``node``, read from ``profiles.nc``
     beside the cube, and their stored w error estimate), or None if that ``profiles.nc`` is not
     the one the cube was built from (another configuration, other speeds)."""
-    from atlas.analysis.accuracy import w_error_bound
+    # lazy: keeps xarray off this module's import
     from atlas.cubes.io import SAMPLE_VARS, samples_from_rows
 
     if cube_dir is None:  # a dataset not opened from a file: no profiles beside it

@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from atlas.pipeline.runner import load
+
 __all__ = ["add_fit_parser", "add_query_parser", "run_fit", "run_query"]
 
 
@@ -129,18 +131,18 @@ def lattice_options(parser, what: str) -> None:
 
 def chosen_lattice(args):
     """The lattice of ``--lattice`` or ``--config`` (None: neither given)."""
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.analysis.lattices import parse_lattice
 
     if getattr(args, "lattice", None) is not None:
         return parse_lattice(args.lattice)
     if getattr(args, "config", None) is not None:
-        from atlas.pipeline.runner import load
-
         return load(args.config).require_single_lattice()
     return None
 
 
 def run_query(args) -> int:
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.analysis.query import MissingCube, format_result, query, resolve_criterion
 
     params = _params(args)
@@ -253,6 +255,7 @@ def _residual_text(res, v) -> str:
 
 
 def _fit_text(res, crit, data: Path, v) -> list[str]:
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.core.formatting import format_interval
 
     used = (
@@ -281,13 +284,17 @@ def _fit_text(res, crit, data: Path, v) -> list[str]:
 
 
 def _lattice_label(res) -> str:
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.analysis.lattices import from_mapping
 
     return str(from_mapping(res.lattice).label)
 
 
 def run_fit(args) -> int:
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.analysis.fit import fit, read_force_speed_csv
+
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.analysis.query import resolve_criterion
 
     if args.plot is not None:
@@ -323,6 +330,7 @@ def run_fit(args) -> int:
 
 
 def _draw(res, cv, data, path: Path) -> None:
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.plotting.fit import plot_fit
 
     try:

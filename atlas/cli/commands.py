@@ -40,7 +40,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from atlas.core.errors import SolverError
+from atlas.core.errors import CriterionFailure, SolverError
 from atlas.core.version import __version__
 from atlas.pipeline import runner
 from atlas.pipeline.runner import INTERRUPTED, embedded_configs  # noqa: F401 - public
@@ -99,6 +99,7 @@ def _source_files(crit) -> list[str]:
     import os
     import types
 
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.criteria.registry import plugin_file
 
     # the namespace of the module defining evaluate (also for plug-in files, which are not in
@@ -327,7 +328,7 @@ def main(argv: Sequence[str] | None = None, *, own_process: bool | None = None) 
     the process also gets the interrupt watchdog (``atlas.cli.interrupt``) and ends itself
     after an interrupt even if a plug-in's thread would not stop. Called with an argument list
     (tests, scripts), it only returns."""
-    from atlas.cli import interrupt
+    from atlas.cli import interrupt  # lazy: cycle: atlas.cli imports atlas.cli.commands
 
     own = argv is None if own_process is None else own_process
     args = _parser().parse_args(argv)
@@ -361,7 +362,7 @@ def _warnings_as_lines():
 
 
 def _main(args) -> int:
-    from atlas.cli import interrupt
+    from atlas.cli import interrupt  # lazy: cycle: atlas.cli imports atlas.cli.commands
 
     try:
         return _dispatch(args)
@@ -420,7 +421,6 @@ def failure_text(exc: BaseException) -> str:
     that raised it (``file:line in function``); a criterion's failure
     (``atlas.core.errors.CriterionFailure``) already names the criterion, the speed and where
     its code raised, in the worker that ran it."""
-    from atlas.core.errors import CriterionFailure
 
     if isinstance(exc, CriterionFailure):
         return _one_line(exc)
@@ -489,6 +489,7 @@ def _dispatch(args) -> int:
     if args.command == "figures":
         return _cmd_figures(args)
     if args.command == "info":
+        # lazy: the command line's start-up imports this module; deferred to keep it light
         from atlas.cli.info import cmd_info
 
         return cmd_info(args)
@@ -497,11 +498,12 @@ def _dispatch(args) -> int:
     if args.command == "list-criteria":
         return _cmd_list_criteria(args)
     if args.command == "simulate":
+        # lazy: cycle: atlas.cli.simulate imports atlas.cli.commands
         from atlas.cli.simulate import run_simulate
 
         return run_simulate(args)
     if args.command in ("query", "fit"):
-        from atlas.cli import ask
+        from atlas.cli import ask  # lazy: cycle: atlas.cli imports atlas.cli.commands
 
         return getattr(ask, f"run_{args.command}")(args)
     return 1  # pragma: no cover - argparse enforces a command

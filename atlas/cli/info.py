@@ -75,7 +75,7 @@ def _check_info_path(path: Path) -> None:
 
 
 def _info_text(path: Path) -> str:
-    from atlas.cubes.io import open_cube, store_of
+    from atlas.cubes.io import open_cube, store_of  # lazy: keeps xarray off this module's import
 
     try:
         ds = open_cube(path)

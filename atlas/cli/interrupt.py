@@ -26,6 +26,8 @@ import signal
 import sys
 import threading
 
+from atlas.pipeline.runner import INTERRUPTED
+
 __all__ = [
     "GRACE_S",
     "Interrupted",
@@ -59,8 +61,6 @@ class Interrupted(KeyboardInterrupt):
 def message(signum: int = signal.SIGINT) -> str:
     """The one line printed when a signal ends the process."""
     if signum == signal.SIGINT:
-        from atlas.pipeline.runner import INTERRUPTED
-
         return INTERRUPTED
     name = signal.Signals(signum).name
     return f"atlas: stopped by {name}; previous outputs intact"

@@ -33,6 +33,8 @@ import json
 import math
 from pathlib import Path
 
+from atlas.pipeline import runner
+
 __all__ = ["add_simulate_parser", "run_simulate"]
 
 #: the simulator's chain, integrator and stopping options the command exposes (the fields of
@@ -162,12 +164,13 @@ def parse_lattice_spec(spec: str) -> dict:
 
 def _lattice(args):
     """The run's lattice: --lattice, the [lattice] table of --config, or Slepyan's chain."""
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.lattices.chain import CHAIN
+
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.lattices.registry import lattice_from_mapping
 
     if getattr(args, "config", None) is not None:
-        from atlas.pipeline import runner
-
         return runner.load(args.config).lattice
     if getattr(args, "lattice", None) is None:
         return CHAIN
@@ -181,6 +184,7 @@ def _lattice(args):
 def _params(args, crit_name: str) -> dict[str, float]:
     """The criterion parameters given on the command line, checked against the criterion's
     own declaration (the simulated IT schemes take incubation's)."""
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.criteria.registry import get_criterion
 
     given = {k: getattr(args, k) for k in CRITERION_PARAMETERS if getattr(args, k) is not None}
@@ -204,6 +208,7 @@ def _checked_speed(v, lattice) -> float:
 
 def _check_steady_start(lattice) -> None:
     """The steady starts' recipes are the chain family's (``simulator_lattice``)."""
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.simulation.api import simulator_lattice
 
     try:
@@ -217,6 +222,7 @@ def _check_steady_start(lattice) -> None:
 
 def _atlas_force(criterion: str, params: dict, load: str, v: float, lattice) -> float:
     """The atlas force F/(k u_s) of the steady state at v (NaN where there is none)."""
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.simulation.steady_state import force_curve
 
     F, _ = force_curve(criterion, params, load, float(v), lattice=lattice)
@@ -225,6 +231,7 @@ def _atlas_force(criterion: str, params: dict, load: str, v: float, lattice) -> 
 
 def build_task(args) -> dict:
     """The campaign task of the command line (validated: ValueError naming what is wrong)."""
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.simulation.settings import LOADS, SimulationSettings
 
     if args.load not in LOADS:
@@ -265,7 +272,10 @@ def build_task(args) -> dict:
         # the pseudo-instantaneous scheme's table of the atlas's Psi(v, tau) on the run's lattice
         from functools import partial
 
+        # lazy: the command line's start-up imports this module; deferred to keep it light
         from atlas.criteria.incubation import psi
+
+        # lazy: the command line's start-up imports this module; deferred to keep it light
         from atlas.criteria.incubation_pseudo import psi_table
 
         if "tau" not in params:
@@ -277,6 +287,7 @@ def build_task(args) -> dict:
 def _kernel_options(criterion: str) -> tuple[str, ...]:
     """The simulator options the criterion's kernel takes (none for an unknown criterion:
     ``kernel_for`` names what is valid)."""
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.criteria.registry import get_criterion
 
     try:
@@ -287,7 +298,10 @@ def _kernel_options(criterion: str) -> tuple[str, ...]:
 
 def observe(task: dict, result: dict) -> dict:
     """The run's observables (units as the module docstring says)."""
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.simulation.campaign import task_lattice
+
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.simulation.observables import crack_observables
 
     obs = crack_observables(
@@ -357,7 +371,10 @@ def run_dataset(task: dict, result: dict, obs: dict):
     """The run as the cube of stage "run" (``atlas.cubes.schema``)."""
     import numpy as np
 
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.cubes.io import make_cube
+
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.simulation.campaign import CampaignConfig, param_text
 
     n = np.asarray(result["fail_index"]).size
@@ -389,7 +406,10 @@ def run_dataset(task: dict, result: dict, obs: dict):
 
 
 def run_simulate(args) -> int:
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.cubes.io import write_cube
+
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.simulation.campaign import run_task
 
     task = build_task(args)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from atlas.criteria._compiled import brittle  # lazy on purpose: numba
 from atlas.criteria.base import Criterion, Evaluation
 from atlas.criteria.kernels import U_S, KernelSpec, no_extra
 
@@ -94,7 +95,6 @@ class BrittleKernel(KernelSpec):
         return BrittleState(n, u_init, dt)  # no memory: the past does not matter
 
     def compiled_state(self, n, u_init, dt, past=None):
-        from atlas.criteria._compiled import brittle  # lazy on purpose: numba
 
         return brittle.state(n)
 

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from atlas.core.validation import as_positive
+from atlas.core.validation import _as_float_array, as_positive
 from atlas.criteria.base import Criterion, Evaluation, ExtraVariable, Parameter
 from atlas.criteria.kernels import no_extra
 from atlas.criteria.tuler_butcher import (
@@ -72,7 +72,6 @@ TABLE_NODES = 49
 
 
 def _as_exponent(p) -> np.ndarray:
-    from atlas.core.validation import _as_float_array
 
     try:
         arr = np.atleast_1d(_as_float_array(p, "p"))

@@ -19,6 +19,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from atlas.criteria._compiled import incubation_pseudo  # lazy on purpose: numba
 from atlas.criteria.brittle import BrittleState
 from atlas.criteria.incubation import INCUBATION, IncubationTime, psi
 from atlas.criteria.kernels import (
@@ -134,7 +135,6 @@ class PseudoKernel(KernelSpec):
         return PseudoState(n, u_init, dt, self.table, span=self.params["span"])
 
     def compiled_state(self, n, u_init, dt, past=None):
-        from atlas.criteria._compiled import incubation_pseudo  # lazy on purpose: numba
 
         return incubation_pseudo.state(
             n, self.table, self.params["span"], grace=GRACE, psi_floor=PSI_FLOOR

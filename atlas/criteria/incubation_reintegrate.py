@@ -13,6 +13,7 @@ Units: tau in 1/v_c.
 
 from __future__ import annotations
 
+from atlas.criteria._compiled import incubation, incubation_reintegrate  # lazy: numba
 from atlas.criteria.incubation import (
     INCUBATION,
     IncubationKernel,
@@ -35,7 +36,6 @@ class ReintegrateKernel(IncubationKernel):
     state_class = ReintegrateState
 
     def compiled_state(self, n, u_init, dt, past=None):
-        from atlas.criteria._compiled import incubation, incubation_reintegrate  # lazy: numba
 
         return incubation_reintegrate.state(incubation.state(*self.window(n, u_init, dt, past)))
 

@@ -50,6 +50,7 @@ import numpy as np
 from numba import njit
 
 from atlas.core.validation import as_positive
+from atlas.criteria._compiled import structural_temporal  # lazy on purpose: numba
 from atlas.criteria.base import Criterion, Evaluation, Parameter
 from atlas.criteria.kernels import (
     U_S,
@@ -585,7 +586,6 @@ class StructuralTemporalKernel(KernelSpec):
         return StructuralTemporalState(n, u_init, dt, p["tau"], p["d"], span=p["span"], past=past)
 
     def compiled_state(self, n, u_init, dt, past=None):
-        from atlas.criteria._compiled import structural_temporal  # lazy on purpose: numba
 
         p = self.params
         rows = history_rows(p["tau"], p["d"], dt)

@@ -778,6 +778,7 @@ def ahead_step(profiles: xr.Dataset) -> float:
 def samples_from_rows(v, w, W, tip_slope, wave_k, wave_amp, remainder, step):
     """``AheadSamples`` of one speed from its rows of ``sample_arrays`` (zero padding of the
     wave arrays dropped: a real wave has a positive amplitude)."""
+    # lazy: keeps numba, scipy off this module's import
     from atlas.steady.samples import AheadSamples
 
     real = np.asarray(wave_amp) > 0

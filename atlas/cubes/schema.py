@@ -450,6 +450,7 @@ def _extra_scale(extra) -> str:
 def has_link_functional(crit) -> bool:
     """Whether the criterion's cube carries ``link_strength_needed``: it defines its
     horizontal-link functional (overrides ``Criterion.link_demand``)."""
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.criteria.base import Criterion
 
     return type(crit).link_demand is not Criterion.link_demand
@@ -545,6 +546,7 @@ def stored_criteria(ds) -> tuple | None:
 def criteria_from_specs(specs) -> tuple | None:
     """The criterion objects of a configuration's ``criteria`` list (names, module:attribute
     or file paths; ``atlas.criteria.registry.get_criterion``), or None if it is not a list."""
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.criteria.registry import get_criterion
 
     if not isinstance(specs, list):
@@ -625,6 +627,7 @@ def stage_names(criteria: Sequence) -> tuple[str, ...]:
 
 def stage_criteria_default() -> tuple:
     """The default configuration's criteria objects (the built-ins that have cubes)."""
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.criteria.registry import default_criteria, get_criterion
 
     return tuple(get_criterion(n) for n in default_criteria())
@@ -674,6 +677,7 @@ def _stage_tables(stage: str, criteria: Sequence | None) -> StageTables:
     for crit in criteria:
         if crit.name == stage:
             return criterion_tables(crit)
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.criteria.registry import _REGISTRY, registered
 
     if stage in registered() and _REGISTRY[stage].has_cube:

@@ -58,7 +58,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from atlas.core.validation import MIN_SPEED
+from atlas.core.validation import FAST_SPEED, MIN_SPEED, as_float_array
 from atlas.lattices.time_domain import TimeDomainModel, from_equation_system
 
 __all__ = [
@@ -135,6 +135,7 @@ class Branch:
 
     def curvature_zeros(self, v: float) -> np.ndarray:
         """Zeros in [0, 2 pi) of f''(k) = (Omega^2)''(k) - 2 v^2 (sampled, then refined)."""
+        # lazy: keeps scipy off this module's import
         from atlas.lattices.roots import periodic_zeros
 
         return periodic_zeros(lambda k: self.d2omega2(k) - 2.0 * v * v)
@@ -593,7 +594,6 @@ class Lattice:
     def check_speeds(self, v, name: str = "v") -> np.ndarray:
         """Speeds for this lattice: a real array (0-d or 1-D), each in a band where a steady
         state exists and inside the lattice's supported range; checked before any work."""
-        from atlas.core.validation import FAST_SPEED, as_float_array
 
         arr = as_float_array(v, name)
         for x in np.atleast_1d(arr):
@@ -694,6 +694,7 @@ class Lattice:
     def real_roots(self, v: float):
         """Positive real roots of every factor with their causality sides
         (atlas.lattices.roots.LatticeRoots)."""
+        # lazy: keeps scipy off this module's import
         from atlas.lattices.roots import lattice_real_roots
 
         return lattice_real_roots(self, float(v))

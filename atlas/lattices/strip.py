@@ -37,6 +37,7 @@ from atlas.lattices.base import (
     Spring,
 )
 from atlas.lattices.chain import ChainBranch
+from atlas.lattices.roots import lattice_real_roots
 
 __all__ = ["MAX_ROWS", "Strip", "strip", "strip_kernel", "strip_polynomials"]
 
@@ -275,8 +276,6 @@ def half_lattice_energy_ratio(v: float, beta: float = 1.0) -> float:
     -4 < h < 0 when beta < 2 (there H < -2 and H + beta < 0 or H > 0); the integral runs over
     the band's intervals, bracketed by the roots of h and h + 4 (square-root end points)."""
     from scipy.integrate import quad
-
-    from atlas.lattices.roots import lattice_real_roots
 
     if not 0.0 < beta < 2.0:
         raise ValueError(f"half_lattice_energy_ratio needs 0 < beta < 2; got {beta}")

@@ -41,8 +41,12 @@ from functools import cached_property
 
 import numpy as np
 
+from atlas.core.validation import as_speed, as_speeds
+from atlas.criteria import get_criterion
 from atlas.criteria.base import Criterion, LinkCriterionNotImplemented
 from atlas.links.kernels import fill_shifted, golden_maxima, local_maxima
+from atlas.solver.wiener_hopf import steady_state
+from atlas.steady.samples import ahead_samples
 
 __all__ = [
     "LinkCriterionNotImplemented",
@@ -277,8 +281,6 @@ def link_history(
     v: float, *, step: float = 1.0 / 64.0, behind: float = 40.0, ahead: float = 60.0
 ) -> LinkHistory:
     """LinkHistory from the Wiener-Hopf solution at speed v (w on [-behind, ahead + 1])."""
-    from atlas.core.validation import as_speeds
-    from atlas.solver.wiener_hopf import steady_state
 
     vv = float(as_speeds(v))
     st = steady_state(vv)
@@ -300,7 +302,6 @@ def link_history(
 def link_demand(criterion, history: LinkHistory, grid) -> np.ndarray:
     """x* = u_h*/u0: the smallest link strength (units of u0) no link reaches, on the grid:
     the criterion's ``link_demand`` (``LinkCriterionNotImplemented`` if it has none)."""
-    from atlas.criteria import get_criterion
 
     crit = get_criterion(criterion)
     g = crit.validate_grid(grid) if crit.parameters else {}
@@ -325,9 +326,6 @@ def link_strength_needed(v: float, criterion="brittle", **params) -> np.ndarray:
     >>> round(float(link_strength_needed(0.5)), 4)
     1.5585
     """
-    from atlas.core.validation import as_speed
-    from atlas.criteria import get_criterion
-    from atlas.steady.samples import ahead_samples
 
     x = as_speed(v)  # one speed (a ValueError naming v otherwise)
     crit = get_criterion(criterion)
@@ -379,7 +377,6 @@ def add_link_strength_needed(cube, profiles, criterion):
     ``profiles``: the profiles cube on the same speeds. A demonstration of what the generic
     criterion stage does per speed (``link_strength_needed_from_rows``).
     """
-    from atlas.criteria import get_criterion
 
     crit = get_criterion(criterion)
     names = crit.parameter_names
@@ -800,7 +797,6 @@ def link_strength_rows(
     The criterion's ``link_demand`` per speed. Raises LinkCriterionNotImplemented if the
     criterion has none.
     """
-    from atlas.criteria import get_criterion
 
     crit = get_criterion(criterion)
     g = crit.validate_grid(grid) if crit.parameters else {}

@@ -22,9 +22,14 @@ def warm_up() -> dict[str, list]:
     """Call every stage kernel on tiny inputs of the stages' argument types (float64 arrays,
     int64 indices), so each is compiled (or loaded) for exactly those types; returns the
     compiled signatures per kernel."""
+    # lazy: keeps numba, scipy off this module's import
     from atlas.criteria import generalised_tuler_butcher as gtb
+
+    # lazy: keeps numba, scipy off this module's import
     from atlas.criteria import structural_temporal as st
-    from atlas.links import kernels as lk
+    from atlas.links import kernels as lk  # lazy: keeps numba, scipy off this module's import
+
+    # lazy: keeps numba, scipy off this module's import
     from atlas.steady.samples import golden_window_means
 
     values = np.linspace(0.0, 1.0, 6)

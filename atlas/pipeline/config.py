@@ -234,6 +234,7 @@ class AtlasConfig:
     store: str = "netcdf"
 
     def __post_init__(self) -> None:
+        # lazy: keeps numba, scipy off this module's import
         from atlas.criteria.registry import default_criteria
 
         if not isinstance(self.lattice, Lattice):
@@ -655,6 +656,7 @@ def _max_points(name: str) -> int:
 
 
 def _criteria_objects(specs) -> tuple:
+    # lazy: keeps numba, scipy off this module's import
     from atlas.criteria.registry import get_criterion
 
     objects = tuple(get_criterion(s) for s in specs)
@@ -699,6 +701,7 @@ def _validate_criteria(criteria: Any) -> tuple[str, ...] | None:
 def _criteria_grids(grid: Mapping[str, Any], criteria) -> dict[str, GridSpec]:
     """GridSpecs of v, eta and every parameter of the listed criteria (declared defaults for
     the parameters the configuration does not give)."""
+    # lazy: keeps numba, scipy off this module's import
     from atlas.criteria.registry import default_criteria, get_criterion, registered
 
     specs = default_criteria() if criteria is None else criteria
@@ -742,7 +745,7 @@ def _resolve_plugin_paths(criteria: Any, base: Path) -> Any:
 
 
 def _validate_loads(loads: Any) -> tuple[str, ...]:
-    from atlas.steady.loads import LOAD_CASES
+    from atlas.steady.loads import LOAD_CASES  # lazy: keeps scipy off this module's import
 
     expected = f'"all" or a list of names from {list(LOAD_CASES)}'
     if isinstance(loads, str) and loads == "all":

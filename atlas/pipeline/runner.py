@@ -71,6 +71,7 @@ class _CriterionStage:
     module."""
 
     def __init__(self, criterion) -> None:
+        # lazy: the command line's start-up imports this module; deferred to keep it light
         from atlas.pipeline.stages import criterion as module
 
         self.NAME = criterion.name
@@ -176,6 +177,7 @@ def _command() -> list[str]:
 def cube_path(output_dir: str | Path, stage: str, store: str = "netcdf") -> Path:
     """Where the cube of ``stage`` is written: ``<stage>.nc``, or ``<stage>.zarr`` for the
     Zarr store (``[output] store``, ``--store``)."""
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.cubes.io import store_path
 
     return store_path(Path(output_dir) / f"{stage}.nc", store)
@@ -264,6 +266,7 @@ def _write_stage_cube(
 ) -> Path:
     import shutil
 
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.cubes.io import write_cube
 
     store = getattr(config, "store", "netcdf")
@@ -303,6 +306,7 @@ def _raise_failed_write(writes: dict) -> None:
 
 def _read_input(output_dir, stage: str, config):
     """An input cube, or one line naming it and how to rebuild it."""
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.cubes.io import CubeError, find_cube, probe_netcdf, read_cube
 
     path = cube_path(output_dir, stage, getattr(config, "store", "netcdf"))
@@ -323,6 +327,7 @@ def _read_input(output_dir, stage: str, config):
 def load(spec) -> object:
     """The configuration of ``--config spec`` (a TOML file or an embedded name; None: the
     embedded default) merged into the embedded default."""
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.pipeline.config import load_config
 
     return load_config(resolve_config(spec), default=default_config_path())
@@ -347,12 +352,16 @@ def run(
     ``figures``; return the exit status. Bad input raises ``ValueError`` before anything runs.
     ``store`` ("netcdf", "zarr") overrides the configuration's ``[output] store``.
     """
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.core.parallel import check_executor_options, executor
+
+    # lazy: the command line's start-up imports this module; deferred to keep it light
     from atlas.cubes.io import cube_cache
 
     if store is not None:
         import dataclasses
 
+        # lazy: the command line's start-up imports this module; deferred to keep it light
         from atlas.cubes.io import STORES
 
         if store not in STORES:

@@ -285,6 +285,7 @@ def _component_note(ds: xr.Dataset) -> str:
 
 
 def _criterion(name: str):
+    # lazy: keeps numba, scipy off this module's import
     from atlas.criteria.registry import get_criterion
 
     return get_criterion(name)

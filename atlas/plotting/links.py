@@ -13,6 +13,7 @@ from pathlib import Path
 
 import xarray as xr
 
+from atlas.cubes.io import find_cube, read_cube
 from atlas.plotting.style import (
     COLORS,
     LABELS,
@@ -109,7 +110,7 @@ def fig_links(profiles, incubation=None, tuler_butcher=None, curves=None):
 
 def main(cube_dir="outputs", out="outputs/figures/links") -> list[Path]:
     """Draw the figure from the cubes in ``cube_dir`` and save PNG + PDF."""
-    from atlas.cubes.io import find_cube, read_cube
+    # lazy: cycle: atlas.plotting.style imports atlas.plotting.links
     from atlas.plotting.style import save_figure
 
     d = Path(cube_dir)

@@ -15,6 +15,8 @@ from matplotlib.colors import to_hex, to_rgb
 from matplotlib.patches import Rectangle
 from matplotlib.ticker import MaxNLocator
 
+from atlas.cubes import schema as md
+from atlas.cubes.schema import stage_criteria_default, stored_criteria
 from atlas.plotting.criteria import IT_TAUS, TB_DS, curve_values, panels, symbol
 from atlas.plotting.steady import LOAD_LABELS
 from atlas.plotting.style import (
@@ -121,8 +123,6 @@ def fig_admiss(
     its ``steady_state_exists`` flag is 0 (a forbidden band of the lattice) every bar shows
     "no steady state" in its own colour instead of "not admissible", with a key of both.
     """
-    from atlas.cubes import schema as md
-    from atlas.cubes.schema import stage_criteria_default, stored_criteria
 
     a = admissibility
     v = a["v"].values

@@ -287,6 +287,7 @@ def get(name: str, specs=None) -> FigureSpec:
 #: the swept-lattice figure (`make lattice-sweep`; not in the per-configuration list): reads the
 #: lattice_sweep.nc of the gamma and of the beta sweep (atlas.plotting.lattice_sweep)
 def _lattice_sweep_spec() -> FigureSpec:
+    # lazy: cycle: atlas.plotting imports atlas.plotting.registry
     from atlas.plotting import lattice_sweep as ls
 
     return FigureSpec(

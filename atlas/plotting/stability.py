@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
+from atlas.cubes import schema as md
 from atlas.plotting.style import LABELS, figure_style, finish, new_figure
 
 __all__ = ["STABILITY_STYLE", "plot_stability_map"]
@@ -54,8 +55,8 @@ def _mask(adm: xr.Dataset | None, name: str, fixed: dict):
     its first parameter), the second parameter at the value nearest ``fixed``; None if absent."""
     if adm is None:
         return None
+    # lazy: keeps numba, scipy off this module's import
     from atlas.criteria.registry import get_criterion
-    from atlas.cubes import schema as md
 
     view = md.admissibility_view(adm, get_criterion(name))
     if name not in view:

@@ -15,9 +15,13 @@ from dataclasses import fields
 
 import numpy as np
 
+from atlas.criteria.base import Criterion
+from atlas.criteria.registry import get_criterion, registered
+from atlas.lattices.chain import CHAIN
 from atlas.simulation.events import first_root
 from atlas.simulation.settings import SimulationSettings, check_range
 from atlas.simulation.stepper import SimulationResult, run_numpy, step_for_kernel
+from atlas.steady.profile import profile
 
 __all__ = [
     "check_lattice_speed",
@@ -39,8 +43,6 @@ SETTING_NAMES = frozenset(f.name for f in fields(SimulationSettings)) - {"force"
 
 def simulated_criteria() -> tuple[str, ...]:
     """The registered criteria that provide a simulator kernel (``Criterion.kernel``)."""
-    from atlas.criteria.base import Criterion
-    from atlas.criteria.registry import get_criterion, registered
 
     return tuple(n for n in registered() if type(get_criterion(n)).kernel is not Criterion.kernel)
 
@@ -52,7 +54,6 @@ def kernel_for(criterion, **params):
     Parameters that are None are dropped. Unknown criterion or parameters, or a criterion
     without a kernel: a ValueError naming it.
     """
-    from atlas.criteria.registry import get_criterion
 
     params = {k: v for k, v in params.items() if v is not None}
     crit = get_criterion(criterion)
@@ -97,6 +98,7 @@ def run(settings: SimulationSettings, kernel, past=None) -> SimulationResult:
             raise ValueError(
                 "engine='numba' does not run prescribed_speed or snapshot_times; use 'numpy'"
             )
+        # lazy: cycle: atlas.simulation.numba_kernels imports atlas.simulation.api
         from atlas.simulation.numba_kernels import run_numba
 
         return run_numba(settings, kernel, past)
@@ -185,7 +187,6 @@ def simulator_lattice(lattice=None):
     2, bonded to the substrate (``chain_gamma``). The recipes' formulas are the chain's (the
     point load's static correction, the Wiener-Hopf profile of one row); any lattice runs in
     ``simulate_chain`` itself, through its time-domain model."""
-    from atlas.lattices.chain import CHAIN
 
     if lattice is None:
         return CHAIN
@@ -231,7 +232,6 @@ def check_lattice_speed(v, lattice) -> float:
 
 def lattice_profile(lattice):
     """The Wiener-Hopf profile callable ``profile(v, eta, derivative=0)`` of ``lattice``."""
-    from atlas.steady.profile import profile
 
     def lattice_w(v, eta, derivative=0):
         return profile(v, eta, derivative=derivative, lattice=lattice)

@@ -16,8 +16,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from atlas.core.files import atomic_write
 from atlas.criteria.registry import get_criterion
-from atlas.simulation.steady_state import admissible_speeds, force_curve
+from atlas.lattices.registry import lattice_from_mapping
+from atlas.simulation.api import kernel_for, simulate_chain
+from atlas.simulation.links import steady_past
+from atlas.simulation.numba_kernels import compile_all
+from atlas.simulation.steady_state import admissible_speeds, force_curve, steady_initial_state
+from atlas.steady.loads import force_ratio
 
 __all__ = ["CampaignConfig", "param_text", "run_all", "run_task"]
 
@@ -95,9 +101,6 @@ def _start_state(task: dict):
     ``task["phase"]`` (default 1/2) the phase of the state (``steady_initial_state``),
     ``task["fade_ahead"]`` its ``fade_ahead`` and ``task["kick"]`` a displacement of the first
     intact mass by kick u0 at t = 0 (the stability map's perturbations)."""
-    from atlas.simulation.links import steady_past
-    from atlas.simulation.steady_state import steady_initial_state
-    from atlas.steady.loads import force_ratio
 
     v = float(task["v_start"])
     sim = task["sim"]
@@ -126,7 +129,6 @@ def task_lattice(task: dict):
     (``Lattice.to_mapping()``, read by ``atlas.lattices.registry.lattice_from_mapping``), or
     None when the task gives none (Slepyan's chain, every function's default). The lattice's
     parameters are not run settings: gamma or beta in ``task["sim"]`` is refused."""
-    from atlas.lattices.registry import lattice_from_mapping
 
     stale = sorted({"gamma", "beta"} & set(task.get("sim", {})))
     if stale:
@@ -142,7 +144,6 @@ def run_task(task: dict) -> dict:
     """Run one simulation task; returns the failure history and the run's bookkeeping (and,
     when ``task["keep_final_state"]``, the displacements, velocities and bond states at the
     end: ``u``, ``v``, ``intact``)."""
-    from atlas.simulation.api import kernel_for, simulate_chain
 
     params = dict(task["params"])
     crit = get_criterion(task["criterion"])
@@ -206,8 +207,8 @@ def run_all(
     workers find it cached."""
     import contextlib
 
+    # lazy: keeps dask, tqdm off this module's import
     from atlas.core.parallel import executor as make_executor
-    from atlas.simulation.numba_kernels import compile_all
 
     compile_all()
     order = list(range(len(tasks))) if order is None else [int(j) for j in order]
@@ -274,8 +275,6 @@ def run_task_stored(task: dict, store: str | None) -> dict:
     result = run_task(task)
     import io as _io
 
-    from atlas.core.files import atomic_write
-
     buffer = _io.BytesIO()
     np.savez(buffer, **{k: np.asarray(v) for k, v in result.items()})
     atomic_write(path, buffer.getvalue())  # the one atomic writer: no partial run file
@@ -291,8 +290,8 @@ def run_all_stored(tasks: list, store, *, desc: str, executor: dict | None = Non
     open executor to run on (several calls then share one pool of workers)."""
     import contextlib
 
+    # lazy: keeps dask, tqdm off this module's import
     from atlas.core.parallel import executor as make_executor
-    from atlas.simulation.numba_kernels import compile_all
 
     compile_all()
     if ex is None:

@@ -40,6 +40,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from atlas.simulation.api import (
+    check_lattice_speed,
+    lattice_profile,
+    make_kernel,
+    simulate_chain,
+    simulator_lattice,
+)
+from atlas.simulation.settings import time_domain_model_of
+from atlas.simulation.steady_state import steady_initial_state
+from atlas.steady.loads import force_ratio
+from atlas.steady.profile import profile as steady_profile
+
 __all__ = [
     "LinkEvent",
     "LinkMonitor",
@@ -93,7 +105,7 @@ class SteadyPast:
 
     def __init__(self, v, u0, n0, profile=None, phase=0.5):
         if profile is None:
-            from atlas.steady.profile import profile
+            profile = steady_profile
         self.speed, self.u0, self.n0, self.profile = float(v), float(u0), int(n0), profile
         self.phase = float(phase)
 
@@ -147,7 +159,6 @@ def steady_past(
     refused: the 1-D simulator runs chains only): w is that lattice's Wiener-Hopf profile
     (``atlas.profile(..., lattice=)``) and 0 < v < c; give ``steady_initial_state`` and the run
     the same lattice. ``profile``: any callable ``profile(v, eta, derivative=0)`` instead."""
-    from atlas.simulation.api import check_lattice_speed, lattice_profile, simulator_lattice
 
     lat = simulator_lattice(lattice)
     if lattice is not None or profile is not None:
@@ -333,10 +344,6 @@ def simulate_with_links(
     dashpot end is exact for long waves only; the layers) have changed the infinite chain's
     state, whose links are the question; ``cone_margin=None`` monitors every link.
     """
-    from atlas.simulation.api import make_kernel, simulate_chain
-    from atlas.simulation.settings import time_domain_model_of
-    from atlas.simulation.steady_state import steady_initial_state
-    from atlas.steady.loads import force_ratio
 
     kernel = make_kernel(criterion, tau=tau, D=D, p=p)
     past = None

@@ -36,6 +36,7 @@ from numba.extending import overload
 
 from atlas.criteria import compiled as protocol
 from atlas.criteria.compiled import hermite_scalar as _hermite
+from atlas.criteria.registry import get_criterion, registered
 from atlas.simulation.events import N_BISECT, N_SCAN
 from atlas.simulation.model import LatticeModel
 from atlas.simulation.settings import SimulationSettings
@@ -863,7 +864,6 @@ def run_numba(s: SimulationSettings, kernel, past=None):
 def compile_all() -> None:
     """Compile (or load from the cache) the engine for every registered criterion with a
     compiled kernel: a tiny run of each at its ``kernel_example()``."""
-    from atlas.criteria.registry import get_criterion, registered
 
     kw = dict(
         force=3.0,

@@ -21,6 +21,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.optimize import brentq
 
+from atlas.criteria.registry import get_criterion
 from atlas.lattices.base import Lattice
 from atlas.lattices.chain import CHAIN
 from atlas.simulation.api import (
@@ -31,7 +32,9 @@ from atlas.simulation.api import (
 )
 from atlas.simulation.settings import check_range
 from atlas.steady.energy import radiated_waves
+from atlas.steady.loads import force_ratio
 from atlas.steady.profile import far_field
+from atlas.steady.samples import ahead_samples
 
 __all__ = [
     "admissible_speeds",
@@ -46,7 +49,6 @@ __all__ = [
 def _samples(v: float, lattice=None):
     """AheadSamples at one speed of ``lattice``, a ``_lattice_key`` (None: Slepyan's chain, the
     historical path; keyed by the callers, so the cache holds one entry per chain)."""
-    from atlas.steady.samples import ahead_samples
 
     return ahead_samples(float(v), lattice)
 
@@ -65,7 +67,6 @@ def steady_ratio(criterion, params: dict, v, *, lattice=None) -> tuple[np.ndarra
     """(u_s/u0, admissible) along the speeds ``v`` for a criterion at one parameter point;
     ``lattice``: any lattice (None: Slepyan's chain), whose profile samples the criteria
     evaluate (speeds in its supported range)."""
-    from atlas.criteria.registry import get_criterion
 
     crit = get_criterion(criterion).steady_criterion
     lat = _lattice_key(lattice)
@@ -88,7 +89,6 @@ def force_curve(
     ``lattice``: a lattice of one load component (None: Slepyan's chain): Phi_load is
     the lattice's own relation (``Lattice.force_ratio``, docs/lattices.md "Force against
     speed") and u_s/u0 comes from its profile."""
-    from atlas.steady.loads import force_ratio
 
     lat = _lattice_key(lattice)
     vv = np.atleast_1d(np.asarray(v, dtype=float))

@@ -43,6 +43,7 @@ class SimulationResult:
     mass_steps: int = 0
 
     def observables(self, **kw) -> dict:
+        # lazy: cycle: atlas.simulation.observables imports atlas.simulation.stepper
         from atlas.simulation.observables import crack_observables
 
         return crack_observables(

@@ -242,6 +242,7 @@ def profile_summary(
     Wavenumbers in 1/spacing, amplitudes in units of u0; other units as in `profile`.
     `lattice`: any atlas.lattices.base.Lattice (default Slepyan's chain).
     """
+    # lazy: keeps numba off this module's import
     from atlas.steady.samples import samples_from_state
 
     e = np.atleast_1d(as_finite(eta, "eta"))

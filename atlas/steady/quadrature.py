@@ -44,6 +44,8 @@ import numpy as np
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
+from atlas.core.validation import as_finite, as_speeds
+
 __all__ = [
     "kernel_log_modulus",
     "kernel_roots",
@@ -307,7 +309,6 @@ def profile_quad(
     -----
     Cost: about a second per speed (a (n_k x n_xi) matrix of Cauchy kernels); no FFT.
     """
-    from atlas.core.validation import as_finite, as_speeds
 
     v = float(as_speeds(v))
     eta = np.atleast_1d(as_finite(eta, "eta"))

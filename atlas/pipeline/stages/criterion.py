@@ -33,6 +33,7 @@ import numpy as np
 from atlas.core.errors import CriterionFailure
 from atlas.core.parallel import map_speeds
 from atlas.criteria.base import Criterion, Evaluation, force_from_ratio, opening_from_ratio
+from atlas.criteria.registry import plugin_file
 from atlas.cubes.io import ahead_step, make_cube, sample_arrays, samples_from_rows
 from atlas.cubes.schema import LINK_VARIABLE, LOAD_COMPONENT, has_link_functional
 from atlas.links.strength import link_strength_rows
@@ -98,7 +99,6 @@ def _evaluate(crit: Criterion, s, grid):
 
 def _source(crit: Criterion) -> str | None:
     """The file a plug-in criterion came from, or its module (None: the package's own)."""
-    from atlas.criteria.registry import plugin_file
 
     path = plugin_file(crit.name)
     if path is None:

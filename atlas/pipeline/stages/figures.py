@@ -36,7 +36,7 @@ from atlas.cubes.io import (
     read_cube,
     stored_criteria,
 )
-from atlas.plotting import save_figure
+from atlas.plotting import FIGURES, save_figure
 from atlas.plotting.registry import FigureSpec, figures_for, get
 from atlas.plotting.style import drawn_when_saved
 
@@ -268,8 +268,6 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         if args.list:
-            from atlas.plotting import FIGURES
-
             all_specs = (
                 FIGURES
                 if not find_cube(args.output_dir, "admissibility").exists()

@@ -42,7 +42,8 @@ import xarray as xr
 
 from atlas.core.files import atomic_write
 from atlas.cubes import schema as md
-from atlas.cubes.io import history_line, netcdf_bytes, read_global_attrs
+from atlas.cubes.io import history_line, netcdf_bytes, read_cube, read_global_attrs
+from atlas.pipeline.runner import check_output_dir, cube_path, run_stage, stage_names
 
 __all__ = [
     "NAME",
@@ -85,7 +86,6 @@ def _up_to_date(path: Path, config) -> bool:
 def run_points(config, output_dir, ex, *, force: bool = False, verbose: bool = True) -> list:
     """Run the ordinary stages of every lattice point; returns [(value, config, directory)].
     Cubes already written with the same configuration are kept unless ``force``."""
-    from atlas.pipeline.runner import check_output_dir, cube_path, run_stage, stage_names
 
     key = config.swept_parameter
     if key is None:
@@ -112,7 +112,9 @@ def _refine_edge(lattice, v, tip_slope, peak, i: int) -> float:
     v[i] where the tip slope or the peak ahead changes sign there (brentq, xtol 1e-10)."""
     from scipy.optimize import brentq
 
-    from atlas.steady.profile import peak_ahead
+    from atlas.steady.profile import peak_ahead  # lazy: keeps scipy off this module's import
+
+    # lazy: keeps scipy off this module's import
     from atlas.steady.profile import tip_slope as slope_fn
 
     if i == 0:
@@ -137,7 +139,7 @@ def point_scalars(config, profiles: xr.Dataset, admissibility: xr.Dataset | None
     """The summary scalars of one lattice point from its cubes (module docstring)."""
     from scipy.optimize import minimize_scalar
 
-    from atlas.steady.energy import energy_ratio
+    from atlas.steady.energy import energy_ratio  # lazy: keeps scipy off this module's import
 
     lattice = config.lattice
     v = profiles["v"].values
@@ -257,8 +259,6 @@ def write_sweep(ds: xr.Dataset, path) -> Path:
 
 def summarise(config, points) -> xr.Dataset:
     """Read each point's profiles and admissibility cubes and build the summary."""
-    from atlas.cubes.io import read_cube
-    from atlas.pipeline.runner import cube_path
 
     rows = []
     for _, cfg, where in points:
