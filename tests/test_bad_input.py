@@ -583,6 +583,27 @@ CASES = [
     ),
     Case(
         "command line",
+        "`atlas fit` of a load component the lattice does not have",
+        "`--lattice 'double_chain(k2=4)' --component chain3`",
+        _csv(
+            "speed,force\n0.3,1\n0.5,2\n0.7,3\n",
+            "--lattice",
+            "double_chain(k2=4)",
+            "--component",
+            "chain3",
+        ),
+        r"component must be one of \['chain1', 'chain2'\] for double_chain\(k2=4, m2=1, "
+        r"kappa=1\); got 'chain3'",
+    ),
+    Case(
+        "command line",
+        "`atlas fit --component` on a lattice with one force",
+        "`--component chain1` on Slepyan's chain",
+        _csv("speed,force\n0.3,1\n0.5,2\n0.7,3\n", "--component", "chain1"),
+        r"component is for a lattice with several forces; chain\(gamma=0, beta=1\) has one",
+    ),
+    Case(
+        "command line",
         "a plug-in criterion that raises",
         "`evaluate` divides by zero",
         _plugin_that_raises,

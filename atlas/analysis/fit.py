@@ -104,6 +104,9 @@ class FitResult:
     used: list = field(default_factory=list)  # per data point: in the headline fit
     n_data: int = 0  # every data point
     n_speeds: int = 0  # the distinct speeds of the data
+    #: the load component the forces are of, on a lattice with several forces (its
+    #: ``load_components``, e.g. one per chain); None on a lattice with one force
+    component: str | None = None
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -178,6 +181,39 @@ def _is_default(lattice) -> bool:
     return lattice is None or lattice_mapping(lattice) == lattice_mapping(default_lattice())
 
 
+def load_component(lattice, component=None) -> str | None:
+    """The load component the measured forces are of: on a lattice with several forces (its
+    ``load_components``, e.g. one per chain of the double chain) ``component``, by default the
+    first (chain 1 of the double chain: the chain whose load sets the speed in every band);
+    None on a lattice with one force, where ``component`` must not be given."""
+    comps = tuple(getattr(lattice, "load_components", ()))
+    if not comps:
+        if component is not None:
+            raise ValueError(
+                f"component is for a lattice with several forces; {lattice.label} has one "
+                f"(got {component!r})"
+            )
+        return None
+    if component is None:
+        return comps[0]
+    if component not in comps:
+        raise ValueError(
+            f"component must be one of {list(comps)} for {lattice.label}; got {component!r}"
+        )
+    return component
+
+
+def component_force(phi, lattice, component: str | None) -> np.ndarray:
+    """The force relation ``phi`` (atlas.force_ratio's, a last axis over the load components
+    on a lattice with several forces) of one component: the magnitude of that axis's entry.
+    Measured forces are magnitudes (> 0); a component's sign is the direction the lattice
+    fixes, not a datum (the double chain's chain 2 pushes back below c2, F2 < 0)."""
+    if component is None:
+        return np.atleast_1d(phi)
+    comps = tuple(lattice.load_components)
+    return np.atleast_1d(np.abs(np.asarray(phi)[..., comps.index(component)]))
+
+
 def _grid_values(p) -> np.ndarray:
     g = p.default_grid
     if "values" in g:
@@ -240,6 +276,7 @@ class FitModel:
         fixed=None,
         grid=None,
         lattice=None,
+        component=None,
     ):
 
         if load not in LOAD_CASES:
@@ -266,7 +303,10 @@ class FitModel:
         physics = None if _is_default(self.lattice) else self.lattice
         self.speeds = np.atleast_1d(np.asarray(speeds, dtype=float))
         self.distinct, self.index = np.unique(self.speeds, return_inverse=True)
-        self.phi = np.atleast_1d(force_ratio(self.distinct, load, lattice=physics))
+        self.component = load_component(self.lattice, component)
+        self.phi = component_force(
+            force_ratio(self.distinct, load, lattice=physics), self.lattice, self.component
+        )
         self.samples = _samples_at(self.distinct, self.lattice, "atlas fit: steady states")
         self.warnings: list[str] = []
         self._dense: dict = {}
@@ -539,6 +579,7 @@ class FitModel:
         return FitResult(
             criterion=self.crit.name,
             load=self.load,
+            component=self.component,
             parameter=name,
             value=float(theta_hat),
             ci_low=float(lo),
@@ -607,6 +648,7 @@ class FitModel:
         return FitResult(
             criterion=self.crit.name,
             load=self.load,
+            component=self.component,
             parameter=None,
             value=None,
             ci_low=None,
@@ -698,7 +740,7 @@ def curve(result: FitResult, speeds, *, band: bool = True, lattice=None) -> dict
     lat = lattice if lattice is not None else default_lattice()
     physics = None if _is_default(lat) else lat
     vs = np.asarray(speeds, dtype=float)
-    phi = np.atleast_1d(force_ratio(vs, result.load, lattice=physics))
+    phi = component_force(force_ratio(vs, result.load, lattice=physics), lat, result.component)
     us = result.us if result.us is not None else result.us_fixed
     band = band and bool(result.band_profile)
     pairs = result.band_profile if band else []
@@ -799,6 +841,7 @@ def fit(
     lattice=None,
     keep_non_admissible: bool = False,
     where=None,
+    component=None,
 ):
     """Fit the criterion's free parameter (and u_s unless given) to measured (v, F/k) pairs
     on ``lattice`` (default Slepyan's chain; v is the absolute speed, in units of v_c).
@@ -806,7 +849,8 @@ def fit(
     Returns ``(FitResult, curve or None)``; the curve (``curve``) on speeds spanning the data,
     used for the one-to-one check and the plot. ``keep_non_admissible``: fit every point, also
     those the criterion does not admit at the fitted parameter; ``where(i)`` names point i in
-    error messages.
+    error messages. ``component``: on a lattice with several forces (``load_components``)
+    the one the forces are of (default the first, ``load_component``).
     """
 
     lat = as_lattice(lattice)
@@ -814,7 +858,7 @@ def fit(
     v, F, err = _validate_data(speed, force, force_error, lat, where)
     if us is not None:
         us = as_positive_scalar(us, "us", "lattice spacings")
-    model = FitModel(criterion, v, load, fixed=params, lattice=lat)
+    model = FitModel(criterion, v, load, fixed=params, lattice=lat, component=component)
     res = model.fit_data(F, err, us, keep_non_admissible=keep_non_admissible)
     extra = _warn_repeated_rows(v, F, err)
     cv = None

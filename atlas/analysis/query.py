@@ -396,12 +396,19 @@ def _open_cube(path: Path, variables: tuple[str, ...], axes: tuple[str, ...], hi
         raise MissingCube(path, hint) from None
     key = (str(path), st.st_mtime_ns, st.st_size, variables, axes)
     if key not in _CACHE:
-        if len(_CACHE) > 8:  # a long session over many cube versions: keep few files open
-            for cube in _CACHE.values():
-                cube.close()
-            _CACHE.clear()
         _CACHE[key] = _Cube(path, variables, axes)
     return _CACHE[key]
+
+
+def _trim_cache(keep: int = 8) -> None:
+    """Close the cached cubes if there are more than ``keep`` (a long session over many cube
+    versions: keep few files open). Called before a query opens its cubes, never between: a
+    query holds two (its criterion's and the profiles), and closing one it holds made its next
+    read fail ("NetCDF: Not a valid ID")."""
+    if len(_CACHE) > keep:
+        for cube in _CACHE.values():
+            cube.close()
+        _CACHE.clear()
 
 
 def _build_hint(path: Path) -> str:
@@ -409,6 +416,7 @@ def _build_hint(path: Path) -> str:
 
 
 def _from_cube(crit, v, p, loads, cube_dir: Path | None, asked, dataset=None) -> QueryResult:
+    _trim_cache()
 
     # a criterion without a cube whose mask another cube carries (brittle: profiles.nc); its
     # strength ratio is 1
@@ -546,5 +554,9 @@ def format_result(r: QueryResult, crit) -> str:
     lines.append(f"  admissible: {adm} ({crit.admissible_description})")
     lines.append("  force F/(k u_s) by load case (same relative error):")
     for ld, f in r.force.items():
-        lines.append(f"    {ld:<20} {f:.7g}    {LOAD_SHORT.get(ld, '')}")
+        if isinstance(f, dict):  # a lattice with several forces: one line per component
+            lines.append(f"    {ld:<20} {LOAD_SHORT.get(ld, '')}")
+            lines += [f"      {c:<18} {x:.7g}" for c, x in f.items()]
+        else:
+            lines.append(f"    {ld:<20} {f:.7g}    {LOAD_SHORT.get(ld, '')}")
     return "\n".join(lines)

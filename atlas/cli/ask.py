@@ -193,6 +193,12 @@ def add_fit_parser(sub, formatter_class=argparse.HelpFormatter) -> argparse.Argu
         help="load case of the experiment (atlas.LOAD_CASES)",
     )
     f.add_argument(
+        "--component",
+        default=None,
+        help="on a lattice with several forces (e.g. the double chain's chain1, chain2): the "
+        "load component the forces are of; none: the lattice's first",
+    )
+    f.add_argument(
         "--us", type=float, default=None, help="fix u_s (lattice spacings); none: fitted jointly"
     )
     f.add_argument(
@@ -265,8 +271,8 @@ def _fit_text(res, crit, data: Path, v) -> list[str]:
     )
     lines = [
         f"{crit.long_name} ({crit.label}) fit to {used} of {data} ({res.n_speeds} distinct "
-        f"speeds), load case {res.load}, on {_lattice_label(res)}; 95% profile-likelihood "
-        "intervals"
+        f"speeds), load case {res.load}{_component_text(res)}, on {_lattice_label(res)}; 95% "
+        "profile-likelihood intervals"
     ]
     if res.parameter is not None:
         val, lo, hi = format_interval(res.value, res.ci_low, res.ci_high, min_digits=6)
@@ -281,6 +287,10 @@ def _fit_text(res, crit, data: Path, v) -> list[str]:
     lines.append(_residual_text(res, v))
     lines += [f"  warning: {w}" for w in res.warnings]
     return lines
+
+
+def _component_text(res) -> str:
+    return "" if res.component is None else f" (forces of {res.component})"
 
 
 def _lattice_label(res) -> str:
@@ -315,6 +325,7 @@ def run_fit(args) -> int:
         lattice=lattice,
         keep_non_admissible=args.keep_non_admissible,
         where=lambda i: f"{args.data}, line {lines[i]}",
+        component=args.component,
     )
     # the result first: a figure that cannot be written must not lose it
     if args.json:
