@@ -206,7 +206,8 @@ def query(
     """The atlas' answer at speed v and the criterion's parameters (see the module docstring).
 
     ``cube_dir``: the directory of the cubes (default ``default_cube_dir()``); ``lattice``: the
-    lattice of an exact answer (default Slepyan's chain), or the lattice the cube must hold.
+    lattice of an exact answer (default: that of the cube given by ``cube``/``cube_dir``, else
+    Slepyan's chain), or the lattice the cube must hold.
     ``cube``: an opened cube (``xr.Dataset``, NetCDF or Zarr; the ``ds.atlas`` accessor passes
     its own) to read instead of ``<cube_dir>/<name>.nc``: the criterion's cube, or the profiles
     cube for the brittle criterion. Its samples are read from the ``profiles`` cube beside the
@@ -221,7 +222,7 @@ def query(
     loads = _loads(load)
     asked = as_lattice(lattice)
     if exact:
-        lat = asked if asked is not None else default_lattice()
+        lat = asked if asked is not None else _given_cube_lattice(cube, cube_dir)
         return _exact(crit, _speed(v, lat), p, loads, lat)
     if cube is not None:
         source = cube.encoding.get("source")
@@ -229,6 +230,28 @@ def query(
     else:
         directory = default_cube_dir() if cube_dir is None else Path(cube_dir)
     return _from_cube(crit, v, p, loads, directory, asked, cube)
+
+
+def _given_cube_lattice(cube, cube_dir):
+    """The lattice of an exact answer asked with a cube and no lattice: the given cube's (the
+    dataset's, or that of the profiles cube in ``cube_dir``), else (no cube there) Slepyan's
+    chain. An exact
+    answer next to a cube of the double chain is the double chain's, not another lattice's."""
+    if cube is not None:
+        from atlas.cubes.io import CubeError, stored_lattice  # lazy: keeps xarray off import
+
+        try:
+            return stored_lattice(cube)
+        except CubeError as exc:
+            raise ValueError(f"the given cube: {exc}") from None
+    if cube_dir is None:
+        return default_lattice()
+    path = Path(cube_dir) / "profiles.nc"
+    _trim_cache()
+    try:
+        return _open_cube(path, (), ("v",), _build_hint(path)).lattice
+    except MissingCube:  # no cubes there: what the missing cube's message offers (--exact)
+        return default_lattice()
 
 
 def _result(crit, v, p, loads, lattice, ratio, admissible, err, source, note="") -> QueryResult:
@@ -555,8 +578,8 @@ def format_result(r: QueryResult, crit) -> str:
     lines.append("  force F/(k u_s) by load case (same relative error):")
     for ld, f in r.force.items():
         if isinstance(f, dict):  # a lattice with several forces: one line per component
-            lines.append(f"    {ld:<20} {LOAD_SHORT.get(ld, '')}")
-            lines += [f"      {c:<18} {x:.7g}" for c, x in f.items()]
+            for c, x in f.items():
+                lines.append(f"    {ld:<20} {c:<8} {x:.7g}    {LOAD_SHORT.get(ld, '')}")
         else:
             lines.append(f"    {ld:<20} {f:.7g}    {LOAD_SHORT.get(ld, '')}")
     return "\n".join(lines)

@@ -24,6 +24,7 @@ from atlas.plotting.style import (
     LABELS,
     component_names,
     drawn_handles,
+    figure_load,
     figure_style,
     finish,
     first_component,
@@ -128,12 +129,12 @@ def panels(crit, cube: xr.Dataset, n: int = 4) -> list[tuple[str | None, dict]]:
     return out
 
 
-def _pick_load(ds: xr.Dataset, load: str | None) -> str:
-    names = [str(x) for x in ds["load"].values]
-    if load is None:
-        load = PAPER_LOAD if PAPER_LOAD in names else names[0]
-    if load not in names:
-        raise ValueError(f"load must be one of {names} (the cube's load cases), got {load!r}")
+def _paper_load(ds: xr.Dataset, load: str | None) -> str | None:
+    """The load of the paper's force figures (fig:fvsit, fig:fvstb): ``load`` if given, else
+    the paper's eq:fove0 convention when the cube has it (they reproduce the paper's figures),
+    else None (``figure_load``'s choice)."""
+    if load is None and PAPER_LOAD in [str(x) for x in ds["load"].values]:
+        return PAPER_LOAD
     return load
 
 
@@ -252,9 +253,9 @@ def fig_ratio(
 
 
 def fig_force(crit, cube: xr.Dataset, profiles: xr.Dataset, *, wanted=None, load=None):
-    """F/(k u_s) = (F/(k u0))/ratio of any criterion versus v for one load case (default the
-    paper's eq:fove0 convention when the cube has it); thick where admissible."""
-    load = _pick_load(cube, load)
+    """F/(k u_s) = (F/(k u0))/ratio of any criterion versus v for one load case (default
+    ``style.figure_load``'s: the remote point force, the maps' load); thick where admissible."""
+    load = figure_load(cube, load)
     # u0 = u_s: F/(k u_s) = F/(k u0); several forces: the first component's (it sets the speed)
     brittle = first_component(profiles["force_ratio"].sel(load=load)).values
     sub = cube.drop_vars("force").assign(
@@ -304,6 +305,7 @@ def fig_fvsit(incubation: xr.Dataset, profiles: xr.Dataset, *, taus=IT_TAUS, loa
     ``load`` defaults to the paper's eq:fove0 convention when the cube has it (the paper's
     figure); the legend names the load case.
     """
+    load = _paper_load(incubation, load)
     return fig_force(_criterion("incubation"), incubation, profiles, wanted=taus, load=load)
 
 
@@ -321,7 +323,9 @@ def fig_usu0tb(tuler_butcher: xr.Dataset, profiles: xr.Dataset, *, Ds=TB_DS):  #
 
 
 def fig_fvstb(tuler_butcher: xr.Dataset, profiles: xr.Dataset, *, Ds=TB_DS, load=None):  # noqa: N803
-    """fig:fvstb: F/(k u_s) = Phi/Lambda (eq:TBforce) versus v; thick where TB-admissible."""
+    """fig:fvstb: F/(k u_s) = Phi/Lambda (eq:TBforce) versus v; thick where TB-admissible.
+    ``load`` defaults to the paper's eq:fove0 convention when the cube has it, as fig_fvsit."""
+    load = _paper_load(tuler_butcher, load)
     return fig_force(_criterion("tuler_butcher"), tuler_butcher, profiles, wanted=Ds, load=load)
 
 

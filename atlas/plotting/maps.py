@@ -25,6 +25,7 @@ from atlas.plotting.style import (
     cell_edges,
     color_key,
     contour_labels_inside,
+    figure_load,
     figure_style,
     finish,
     first_component,
@@ -46,7 +47,6 @@ __all__ = [
     "fig_map_tuler_butcher",
 ]
 
-MAP_LOAD = "remote_point_force"
 #: admissible colour of the maps: tints of the fig:admiss blue and red
 MAP_TINTS = {"incubation": "#9ec3ec", "tuler_butcher": "#f0a3ad"}
 #: bar colours of criteria beyond the paper's two, in configuration order (Okabe-Ito)
@@ -192,10 +192,7 @@ def _force_levels(force: np.ndarray) -> np.ndarray:
 
 
 def _map(cube, par, boundary, boundary_label, color, ylabel, load, logy, profiles=None):
-    load = load if load is not None else MAP_LOAD
-    names = [str(x) for x in cube["load"].values]
-    if load not in names:
-        load = names[0]
+    load = figure_load(cube, load)
     no_steady = no_steady_mask(profiles, cube["v"].values)
     with figure_style():
         fig, ax = new_figure(2.7)
@@ -358,18 +355,15 @@ def fig_map(
     profiles: xr.Dataset | None = None,
 ):
     """Atlas map of any criterion over (v, first parameter): admissible (tint) / not (grey),
-    F/(k u_s) contours (remote point force), the threshold p*(v) of a one-parameter criterion;
-    one panel per drawn value of the second parameter (log axis for grids spanning > 2
-    decades). ``profiles``: the run's profiles cube; the speeds its steady_state_exists flags 0
-    show as "no steady state"."""
+    F/(k u_s) contours (``style.figure_load``: the remote point force), the threshold p*(v)
+    of a one-parameter criterion; one panel per drawn value of the second parameter (log axis
+    for grids spanning > 2 decades). ``profiles``: the run's profiles cube; the speeds its
+    steady_state_exists flags 0 show as "no steady state"."""
     par = crit.parameter_names[0]
     p = cube[par].values
     logy = bool(p[0] > 0 and p[-1] / p[0] > 100)
     color = color or criterion_color(crit.name, tint=True)
-    load = load if load is not None else MAP_LOAD
-    names = [str(x) for x in cube["load"].values]
-    if load not in names:
-        load = names[0]
+    load = figure_load(cube, load)
     boundary = map_boundary(crit, cube, admissibility)
     ylabel = LABELS.get(par, rf"${symbol(par, True)}$")
     layout = panels(crit, cube)

@@ -195,8 +195,8 @@ def criterion_figures(crit) -> tuple[tuple[FigureSpec, ...], FigureSpec | None]:
         FigureSpec(
             f"force_{name}",
             None,
-            f"{crit.long_name}: F/(k u_s) = (F/(k u0))/{ratio} versus v (paper's eq:fove0 load "
-            f"convention); thick = admissible{_over(crit)}.",
+            f"{crit.long_name}: F/(k u_s) = (F/(k u0))/{ratio} versus v (remote point force, "
+            f"as the maps); thick = admissible{_over(crit)}.",
             {name: ("force", "admissible"), "profiles": ("force_ratio", "brittle_admissible")},
             lambda c, crit=crit: criteria.fig_force(crit, c[crit.name], c["profiles"]),
         ),

@@ -276,6 +276,23 @@ def mask_blocks(mask, x, y) -> list[tuple[float, float, float, float]]:
 #: the cube dimension of a lattice's several forces (atlas.cubes.schema LOAD_COMPONENT)
 LOAD_COMPONENT_DIM = "load_component"
 
+#: the load case of every force in the figures (the F/(k u_s) curves and the maps' contours)
+#: unless a figure is given one: the remote point force, the paper's setting and the default of
+#: ``atlas query`` and ``atlas fit``. A cube without it (a configuration that left it out)
+#: draws its configuration's first load case, and the figure's note names the case drawn.
+FIGURE_LOAD = "remote_point_force"
+
+
+def figure_load(ds: xr.Dataset, load: str | None = None) -> str:
+    """The load case a figure draws from cube ``ds``: ``load`` if given (one of the cube's),
+    else FIGURE_LOAD if the cube has it, else the cube's first (the configuration's order)."""
+    names = [str(x) for x in ds["load"].values]
+    if load is None:
+        return FIGURE_LOAD if FIGURE_LOAD in names else names[0]
+    if load not in names:
+        raise ValueError(f"load must be one of {names} (the cube's load cases), got {load!r}")
+    return load
+
 
 def first_component(da: xr.DataArray) -> xr.DataArray:
     """``da`` on a lattice's first load component (the force that sets the speed, e.g. chain 1 of

@@ -131,10 +131,10 @@ def test_on_a_node_the_force_is_the_cubes_own(atlas_on):
         ]
     )
     assert status == 0, err
-    for comp, f in got.items():
-        name = comp or "remote_point_force"
-        (line,) = [ln for ln in text.splitlines() if ln.split()[:1] == [name]]
-        assert float(line.split()[1]) == pytest.approx(f, rel=1e-6)  # printed to 7 digits
+    for comp, f in got.items():  # "remote_point_force [component] F description"
+        head = ["remote_point_force", comp] if comp else ["remote_point_force"]
+        (line,) = [ln for ln in text.splitlines() if ln.split()[: len(head)] == head]
+        assert float(line.split()[len(head)]) == pytest.approx(f, rel=1e-6)  # 7 digits printed
 
 
 @pytest.mark.parametrize(

@@ -261,9 +261,14 @@ def test_query_reads_the_cubes_lattice(cubes):
     assert np.isfinite(inc.attrs["numerics_Psi_error_estimate_max"])
     r = query(0.5, "incubation", cube_dir=cubes, tau=1.0)
     ref = query(0.5, "incubation", exact=True, tau=1.0)  # Slepyan's chain, no cube
-    # the grid's 4-point stencil holds the band's row (NaN): solved exactly, on the cube's lattice
-    assert r.source == "exact" and "non-finite" in r.note and np.isfinite(r.error_estimate)
+    # on a node the cube's own stored samples answer (finite beside the band's NaN row)
+    assert r.source == "cube" and np.isfinite(r.error_estimate)
     assert r.ratio == pytest.approx(ref.ratio, abs=r.error_estimate)
+    # between a node and the band's row (0.46: between 0.42 and 0.5): solved exactly on the
+    # cube's lattice, whose physics is the chain's
+    b = query(0.46, "incubation", cube_dir=cubes, tau=1.0)
+    assert b.source == "exact" and set(b.force["remote_point_force"]) == {"upper", "lower"}
+    assert b.ratio == pytest.approx(query(0.46, "incubation", exact=True, tau=1.0).ratio, rel=1e-12)
     for load, f in r.force.items():
         assert set(f) == {"upper", "lower"} and f["lower"] == -f["upper"]
         assert f["upper"] == pytest.approx(ref.force[load], rel=r.error_estimate / r.ratio + 1e-12)

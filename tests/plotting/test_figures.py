@@ -186,6 +186,33 @@ def test_fvs1_draws_every_load_and_labels_the_paper_convention(cubes):
     np.testing.assert_array_equal(drawn, eq5)
 
 
+def test_force_figures_draw_the_maps_load(cubes):
+    """One load in the figures (style.FIGURE_LOAD, the remote point force): a force_<name>
+    figure's brittle curve is the stored relation of that load (F/(k u0), drawn exactly), its
+    note names it, and so does every map's; the paper's fig:fvsit keeps eq:fove0 (it
+    reproduces the paper's figure). A cube without the load draws its first; a load the cube
+    lacks is refused."""
+    want = cubes["profiles"]["force_ratio"].sel(load=st.FIGURE_LOAD).values
+    for name in ("force_structural_temporal", "fvsit"):
+        fig = get(name).render(cubes)
+        texts = " ".join(t.get_text() for t in fig.findobj(matplotlib.text.Text))
+        load = st.FIGURE_LOAD if name.startswith("force_") else "paper_eq5"
+        label = "remote point force" if load == st.FIGURE_LOAD else "convention"
+        assert "load: " in texts and label in texts, texts
+        dashed = [ln for ln in fig.axes[0].get_lines() if ln.get_linestyle() == "--"]
+        drawn = np.concatenate([np.asarray(ln.get_ydata(), dtype=float) for ln in dashed])
+        stored = cubes["profiles"]["force_ratio"].sel(load=load).values
+        assert np.isfinite(drawn).sum() >= 10, name  # the brittle curve is drawn
+        assert np.all(np.isin(drawn[np.isfinite(drawn)], stored)), name
+        if load == st.FIGURE_LOAD:
+            assert np.all(np.isin(drawn[np.isfinite(drawn)], want))
+    ds = cubes["incubation"]
+    assert st.figure_load(ds) == st.FIGURE_LOAD
+    assert st.figure_load(ds.sel(load=["incident_wave", "paper_eq5"])) == "incident_wave"
+    with pytest.raises(ValueError, match="load must be one of"):
+        st.figure_load(ds.sel(load=["incident_wave"]), "remote_point_force")
+
+
 def test_dispb_profiles_and_threshold(cubes):
     fig = get("dispb").render(cubes)
     ax = fig.axes[0]
