@@ -44,7 +44,8 @@ ATLAS := $(BIN)/atlas
 VENV_DEP ?= $(STAMP)
 
 .PHONY: help venv test check lint docs bench clean atlas atlas-quick cubes figures verify verify-quick \
-	regimes regimes-resume regimes-quick stability stability-resume stability-quick
+	regimes regimes-resume regimes-quick stability stability-resume stability-quick \
+	stability-double-chain
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/' | sort
@@ -134,7 +135,7 @@ STAGE = $(ATLAS) stage $(1) --config $(CONFIG) --output-dir $(OUT) --store netcd
 # the configuration or the registry changes and then rereads the Makefile. Only goals that need
 # cubes read it (so `make help` or `make test` never run the registry).
 CRITERIA_MK := $(OUT)/.criteria.mk
-NEEDS_CUBES := $(filter-out help venv test lint check docs clean bench verify verify-quick atlas-quick stability-quick,$(or $(MAKECMDGOALS),help))
+NEEDS_CUBES := $(filter-out help venv test lint check docs clean bench verify verify-quick atlas-quick stability-quick stability-double-chain,$(or $(MAKECMDGOALS),help))
 ifneq ($(and $(NEEDS_CUBES),$(CONFIG_FOUND)),)
 include $(CRITERIA_MK)
 endif
@@ -255,6 +256,9 @@ stability-resume: | $(STAMP)  ## continue an interrupted stability map (runs kep
 stability-quick: | $(STAMP)  ## small stability map (5 states) -> outputs/quick/stability.nc
 	$(BIN)/python -m pipelines.stability --quick --out $(OUT)/quick/stability.nc --regimes none \
 		--admissibility $(ADMISSIBILITY_NC) $(STABILITYFLAGS)
+
+stability-double-chain: | $(STAMP)  ## double chain's states from rest, kicked -> outputs/stability_double_chain.nc
+	$(BIN)/python -m pipelines.stability_double_chain --out $(OUT)/stability_double_chain.nc
 
 # --- swept lattice (pipelines/lattice_sweep.py) ------------------
 SWEEPFLAGS ?= --processes 2
