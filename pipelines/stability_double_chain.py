@@ -23,10 +23,11 @@ than ``REACHED_TOL`` (the state is not an attractor of the run from rest at its 
 intervals leave 1/v by more than ``HOLD_TOL``, or it arrests (speed 0).
 
 Measured (parameter set A, double_chain(k2=0.5, m2=1, kappa=1); c2 = 0.7071, c+ = 0.8660,
-supersonic states from 0.87088): subsonic 0.6 and supersonic 0.93 are reached within 1e-4 and
-stable (kick response decaying algebraically, alpha ~1.0 and ~1.5); at the forces of the falling
-supersonic branch just above c+ (dF1/dv < 0 up to v ~ 0.91: 0.875, 0.89) the run from rest
-runs away to v ~ 0.93-0.96 instead: those states are unstable.
+supersonic states from 0.87088; docs/science.md note 19): subsonic 0.6, 0.65 and supersonic
+0.93, 0.95 are reached within 1e-4 and stable (kick response decaying algebraically, alpha
+1.0-2.6); at the forces of the falling supersonic branch just above c+ (dF1/dv < 0 up to
+v = 0.907: 0.875-0.9) the run from rest runs away to the rising branch's state of the same F1
+(0.914-0.956): those states are unstable.
 
 Writes a NetCDF cube (dimension ``state``, the stability map's variable names: ``speed``,
 ``stability`` with its flag meanings, ``law``, ``multiplier``, ``exponent``, ``period``, ...)

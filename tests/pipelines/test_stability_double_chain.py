@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from atlas.lattices.registry import lattice_from_mapping
 from atlas.simulation.stability import LABELS
 from pipelines import stability_double_chain as sdc
 
@@ -53,6 +54,12 @@ def test_falling_branch_state_is_left(quick):
     assert float(r.speed_reached) > 0.875 * (1 + 10 * sdc.REACHED_TOL)
     assert not bool(r.holds)
     assert LABELS[int(r.stability)] == "unstable"
+    # it lands on the rising branch's state of the same chain-1 force: F1 at the speed reached
+    # within 1 % of the applied F1 (measured 0.5 %; 0.0015 %, 0.1 %, 0.26 % at 0.88, 0.89, 0.9)
+    lat = lattice_from_mapping(sdc.LATTICE)
+    vr = float(r.speed_reached)
+    f1 = float(lat.force_ratio(vr, "remote_point_force", lat.energy_ratio(vr))[0])
+    assert abs(f1 / float(r.force_chain1) - 1.0) < 1e-2
 
 
 def test_cube_flags(quick):
@@ -62,3 +69,13 @@ def test_cube_flags(quick):
     assert '"name": "double_chain"' in quick.attrs["atlas_lattice"]
     f1 = quick.force_chain1.values
     assert all(math.isfinite(x) and x > 0 for x in f1)
+
+
+def test_same_numbers_twice(quick):
+    # the state's numbers are a pure function of its settings: a second measurement of 0.93
+    # gives the cube's numbers to the last bit
+    r = sdc.measure_state(0.93)
+    row = _row(quick, 0.93)
+    assert r["speed_reached"] == float(row.speed_reached)
+    assert r["tail"]["mu"] == float(row.multiplier)
+    assert r["tail"]["alpha"] == float(row.exponent)
