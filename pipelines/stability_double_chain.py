@@ -213,6 +213,15 @@ def dataset(rows, *, lattice_mapping=None):
     ds["law"].attrs.update(long_name="law of the kick response's tail", **law_flags)
     ds["speed"].attrs.update(long_name="target steady speed v*", units="c1")
     ds["speed_reached"].attrs.update(long_name="mean speed of the restarted reference", units="c1")
+    for name, text in (
+        ("force_chain1", "point force on chain 1 (units of k1 w0)"),
+        ("force_chain2", "point force on chain 2 (units of k1 w0)"),
+        ("multiplier", "fitted multiplier per failure of the kick response's tail envelope"),
+        ("exponent", "fitted exponent alpha of the tail envelope ~ n^-alpha"),
+        ("period", "period in failures of the response's strongest component"),
+        ("reference_deviation", "max |interval v_reached - 1| of the restarted reference"),
+    ):
+        ds[name].attrs["long_name"] = text
     ds.attrs.update(
         title="Stability of the double chain's steady states (brittle, remote point forces)",
         atlas_lattice=json.dumps(lattice_mapping or LATTICE, sort_keys=True),
