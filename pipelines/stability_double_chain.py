@@ -23,9 +23,9 @@ than ``REACHED_TOL`` (the state is not an attractor of the run from rest at its 
 intervals leave 1/v by more than ``HOLD_TOL``, or it arrests (speed 0).
 
 Measured (parameter set A, double_chain(k2=0.5, m2=1, kappa=1); c2 = 0.7071, c+ = 0.8660,
-supersonic states from 0.87088; docs/science.md note 19): subsonic 0.6, 0.65 and supersonic
-0.93, 0.95 are reached within 1e-4 and stable (kick response decaying algebraically, alpha
-1.0-2.6); at the forces of the falling supersonic branch just above c+ (dF1/dv < 0 up to
+supersonic states from 0.87088; docs/science.md note 19): subsonic 0.4-0.65 and supersonic
+0.93, 0.95 are reached within 1.1e-3 and stable (kick response decaying algebraically, alpha
+0.67-2.6); at the forces of the falling supersonic branch just above c+ (dF1/dv < 0 up to
 v = 0.907: 0.875-0.9) the run from rest runs away to the rising branch's state of the same F1
 (0.914-0.956): those states are unstable.
 
@@ -63,9 +63,12 @@ N_FAILURES = 250
 KICK = st.KICK
 REACHED_TOL = 2e-3
 HOLD_TOL = 2e-2
-#: two rows of 2400 masses, pre-crack 200, point loads at site 100, dt = 0.01, an absorbing right
-#: end (pipelines.verify_lattice.DOUBLE_CHAIN_SIM with room for 500 failures)
-SIM = dict(n_masses=2400, n0=200, load_site=100, dt=0.01, left_layer=0, right_layer=60,
+#: two rows of 2400 masses, pre-crack 200, point loads at site 100, dt = 0.01, absorbing ends
+#: (pipelines.verify_lattice.DOUBLE_CHAIN_SIM with room for 500 failures and a left layer of 20:
+#: without it the long waves reflected at the left end swing the subsonic intervals, 3.6 % at
+#: v = 0.4 against 1.4 % with it, and the kick at 0.4 and 0.5 did not decay: alpha 0.16 +- 0.17,
+#: 0.56 +- 0.12 against 0.67 +- 0.08, 1.01 +- 0.12; supersonic states unchanged)
+SIM = dict(n_masses=2400, n0=200, load_site=100, dt=0.01, left_layer=20, right_layer=60,
            stop_margin=60)  # fmt: skip
 _LAW_CODES = {"undecided": 0, "geometric": 1, "algebraic": 2}
 

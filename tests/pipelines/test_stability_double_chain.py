@@ -39,7 +39,7 @@ def test_reached_states_are_stable(quick, v, band):
     assert str(r.band_reached.values) == band
     assert bool(r.holds)
     assert LABELS[int(r.stability)] == "stable"
-    # the kick's response decays algebraically (the chains radiate): alpha 1.03 +- 0.13 at
+    # the kick's response decays algebraically (the chains radiate): alpha 1.62 +- 0.11 at
     # 0.6, 1.52 +- 0.25 at 0.93; no geometric growth (mu < 1 by more than 3 SE)
     assert float(r.exponent) - 3 * float(r.exponent_error) > 0.5
     assert float(r.multiplier) + 3 * float(r.multiplier_error) < 1.0
