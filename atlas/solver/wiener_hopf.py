@@ -61,6 +61,7 @@ from math import comb, factorial
 import numpy as np
 import scipy.fft
 
+from atlas.core.blas import one_blas_thread
 from atlas.core.errors import AccuracyError, SolverError
 from atlas.lattices.base import Lattice
 from atlas.lattices.chain import CHAIN
@@ -394,11 +395,13 @@ class SteadyState(AnalyticParts):
         return out
 
     # ---- public evaluation ----------------------------------------------------------------
+    @one_blas_thread  # the same small products as the solve (atlas/core/blas.py)
     def w(self, eta, derivative: int = 0) -> np.ndarray:
         """w = u/u0 (or its first/second derivative) at any eta (lattice spacings)."""
         eta = np.asarray(eta, dtype=float)
         return self.analytic(eta, derivative) + self._reg_interp(eta, derivative)
 
+    @one_blas_thread  # the same small products as the solve (atlas/core/blas.py)
     def integral(self, eta) -> np.ndarray:
         """W(eta) = int_0^eta w d eta' (lattice spacings)."""
         eta = np.asarray(eta, dtype=float)
@@ -2002,6 +2005,7 @@ def _state(
 
 
 @lru_cache(maxsize=64)
+@one_blas_thread  # small BLAS products: threads only wait for cores (atlas/core/blas.py)
 def _steady_state_cached(v: float, res: Resolution, lattice: Lattice = CHAIN) -> SteadyState:
     kr = kernel_roots_step(v, res, lattice)
     grid = grid_step(kr, res)

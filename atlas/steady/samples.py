@@ -20,6 +20,7 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
+from atlas.core.blas import one_blas_thread
 from atlas.core.validation import as_positive_scalar, as_sampling, as_speed
 from atlas.solver.wiener_hopf import SteadyState, steady_state
 
@@ -173,6 +174,7 @@ def ahead_samples(v: float, lattice=None) -> AheadSamples:
 
 
 @lru_cache(maxsize=16)
+@one_blas_thread  # small BLAS products (samples times amplitudes): atlas/core/blas.py
 def _ahead_samples(v: float, lattice) -> AheadSamples:
     if lattice is None:
         return samples_from_state(steady_state(v))
