@@ -47,6 +47,8 @@ from pathlib import Path
 
 import numpy as np
 
+from atlas.core.files import atomic_write
+from atlas.cubes.io import netcdf_bytes
 from atlas.lattices.registry import lattice_from_mapping
 from atlas.simulation import stability as st
 
@@ -248,9 +250,8 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     ds = dataset(run_states(QUICK_SPEEDS if args.quick else SPEEDS))
     os.makedirs(out.parent, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    ds.to_netcdf(tmp)
-    os.replace(tmp, out)
+    # the one HDF5 path (under its lock), published by an atomic rename of a unique temporary
+    atomic_write(out, netcdf_bytes(ds))
     print(f"wrote {out}: {ds.sizes['state']} states in {time.perf_counter() - t0:.1f} s")
     return 0
 
