@@ -179,6 +179,7 @@ class Run:
             env=_env(HANG_MARK=str(self.mark), HANG_MODE=mode, **env),
             start_new_session=True,
         )
+        self.children: list = []  # kill_all below may run before the workers are known
         t0 = time.monotonic()
         while len(list(tmp_path.glob("started.*"))) < busy:
             if self.proc.poll() is not None:
