@@ -213,7 +213,10 @@ class Run:
         return status, took, survivors
 
     def kill_all(self) -> None:
-        for p in _running([*self.children, *_descendants(self.proc.pid)]):
+        # also before __init__ has listed the children (a run that never started its plug-in):
+        # a survivor would hold the output directory's lock and stall every later run
+        children = getattr(self, "children", [])
+        for p in _running([*children, *_descendants(self.proc.pid)]):
             p.kill()
         self.proc.kill()
         self.proc.wait()
