@@ -206,7 +206,8 @@ def query(
     """The atlas' answer at speed v and the criterion's parameters (see the module docstring).
 
     ``cube_dir``: the directory of the cubes (default ``default_cube_dir()``); ``lattice``: the
-    lattice of an exact answer (default Slepyan's chain), or the lattice the cube must hold.
+    lattice of an exact answer (default: that of the cube given by ``cube``/``cube_dir``, else
+    Slepyan's chain), or the lattice the cube must hold.
     ``cube``: an opened cube (``xr.Dataset``, NetCDF or Zarr; the ``ds.atlas`` accessor passes
     its own) to read instead of ``<cube_dir>/<name>.nc``: the criterion's cube, or the profiles
     cube for the brittle criterion. Its samples are read from the ``profiles`` cube beside the
@@ -221,7 +222,7 @@ def query(
     loads = _loads(load)
     asked = as_lattice(lattice)
     if exact:
-        lat = asked if asked is not None else default_lattice()
+        lat = asked if asked is not None else _given_cube_lattice(cube, cube_dir)
         return _exact(crit, _speed(v, lat), p, loads, lat)
     if cube is not None:
         source = cube.encoding.get("source")
@@ -229,6 +230,28 @@ def query(
     else:
         directory = default_cube_dir() if cube_dir is None else Path(cube_dir)
     return _from_cube(crit, v, p, loads, directory, asked, cube)
+
+
+def _given_cube_lattice(cube, cube_dir):
+    """The lattice of an exact answer asked with a cube and no lattice: the given cube's (the
+    dataset's, or that of the profiles cube in ``cube_dir``), else (no cube there) Slepyan's
+    chain. An exact
+    answer next to a cube of the double chain is the double chain's, not another lattice's."""
+    if cube is not None:
+        from atlas.cubes.io import CubeError, stored_lattice  # lazy: keeps xarray off import
+
+        try:
+            return stored_lattice(cube)
+        except CubeError as exc:
+            raise ValueError(f"the given cube: {exc}") from None
+    if cube_dir is None:
+        return default_lattice()
+    path = Path(cube_dir) / "profiles.nc"
+    _trim_cache()
+    try:
+        return _open_cube(path, (), ("v",), _build_hint(path)).lattice
+    except MissingCube:  # no cubes there: what the missing cube's message offers (--exact)
+        return default_lattice()
 
 
 def _result(crit, v, p, loads, lattice, ratio, admissible, err, source, note="") -> QueryResult:
@@ -396,12 +419,19 @@ def _open_cube(path: Path, variables: tuple[str, ...], axes: tuple[str, ...], hi
         raise MissingCube(path, hint) from None
     key = (str(path), st.st_mtime_ns, st.st_size, variables, axes)
     if key not in _CACHE:
-        if len(_CACHE) > 8:  # a long session over many cube versions: keep few files open
-            for cube in _CACHE.values():
-                cube.close()
-            _CACHE.clear()
         _CACHE[key] = _Cube(path, variables, axes)
     return _CACHE[key]
+
+
+def _trim_cache(keep: int = 8) -> None:
+    """Close the cached cubes if there are more than ``keep`` (a long session over many cube
+    versions: keep few files open). Called before a query opens its cubes, never between: a
+    query holds two (its criterion's and the profiles), and closing one it holds made its next
+    read fail ("NetCDF: Not a valid ID")."""
+    if len(_CACHE) > keep:
+        for cube in _CACHE.values():
+            cube.close()
+        _CACHE.clear()
 
 
 def _build_hint(path: Path) -> str:
@@ -409,6 +439,7 @@ def _build_hint(path: Path) -> str:
 
 
 def _from_cube(crit, v, p, loads, cube_dir: Path | None, asked, dataset=None) -> QueryResult:
+    _trim_cache()
 
     # a criterion without a cube whose mask another cube carries (brittle: profiles.nc); its
     # strength ratio is 1
@@ -546,5 +577,9 @@ def format_result(r: QueryResult, crit) -> str:
     lines.append(f"  admissible: {adm} ({crit.admissible_description})")
     lines.append("  force F/(k u_s) by load case (same relative error):")
     for ld, f in r.force.items():
-        lines.append(f"    {ld:<20} {f:.7g}    {LOAD_SHORT.get(ld, '')}")
+        if isinstance(f, dict):  # a lattice with several forces: one line per component
+            for c, x in f.items():
+                lines.append(f"    {ld:<20} {c:<8} {x:.7g}    {LOAD_SHORT.get(ld, '')}")
+        else:
+            lines.append(f"    {ld:<20} {f:.7g}    {LOAD_SHORT.get(ld, '')}")
     return "\n".join(lines)
