@@ -20,6 +20,7 @@ import xarray as xr
 import atlas
 from atlas.cli import commands as cli
 from atlas.criteria import registry
+from atlas.pipeline.runner import LOCK_NAME
 from atlas.pipeline.stages import figures
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -225,7 +226,8 @@ def bad_dir(tmp_path_factory):
 
 def refused(bad_dir, capsys, criteria: str, match: str, extra: str = "", stage=None):
     out = bad_dir / "out"
-    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    # the writer's lock (LOCK_NAME) records who holds the directory: not an output
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir() if p.name != LOCK_NAME}
     cfg = write_config(bad_dir, criteria, extra)
     args = ("stage", stage, "--config", cfg) if stage else ("run", "--config", cfg)
     assert run(*args, "--output-dir", out, "--serial") == 2
@@ -237,7 +239,8 @@ def refused(bad_dir, capsys, criteria: str, match: str, extra: str = "", stage=N
     assert err.count("\n") == 1 and err.startswith("atlas: error: "), err
     for part in match.split(" at v = *: "):  # the speed depends on the chunk order
         assert part in err, err
-    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before  # nothing written
+    after = {p.name: p.stat().st_mtime_ns for p in out.iterdir() if p.name != LOCK_NAME}
+    assert after == before  # nothing written
 
 
 def test_unknown_criterion_name(bad_dir, capsys):

@@ -23,6 +23,7 @@ import xarray as xr
 from atlas.cubes import schema as md
 from atlas.cubes.io import read_cube, write_cube
 from atlas.pipeline.config import load_config
+from atlas.pipeline.runner import LOCK_NAME
 
 ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
@@ -369,7 +370,7 @@ def test_killed_stage_leaves_the_previous_cube(built, tmp_path):
         time.sleep(fraction * duration)
         proc.send_signal(signal.SIGKILL)
         proc.wait()
-        names = sorted(p.name for p in tmp_path.iterdir())
+        names = sorted(p.name for p in tmp_path.iterdir() if p.name != LOCK_NAME)
         assert names == ["profiles.nc", "timing"], names
         now = (tmp_path / "profiles.nc").read_bytes()
         if now != before:
@@ -383,12 +384,18 @@ def test_killed_stage_leaves_the_previous_cube(built, tmp_path):
 # --- bad input -------------------------------------------------------------------------------
 
 
+def _outputs(d: Path) -> dict[str, bytes]:
+    """The files of an output directory but its writer's lock (``LOCK_NAME``: it records who
+    holds the directory, not a result)."""
+    return {p.name: p.read_bytes() for p in d.iterdir() if p.name != LOCK_NAME}
+
+
 def _fails_cleanly(args, d: Path, match: str):
-    snapshot = {p.name: p.read_bytes() for p in d.iterdir()}
+    snapshot = _outputs(d)
     r = run_atlas(*args)
     assert r.returncode == 2, (r.stdout, r.stderr)
     assert match in r.stderr, r.stderr
-    assert {p.name: p.read_bytes() for p in d.iterdir()} == snapshot  # nothing written
+    assert _outputs(d) == snapshot  # nothing written
 
 
 def test_bad_inputs_are_refused_and_nothing_is_written(built, tmp_path):

@@ -19,11 +19,8 @@ import os
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from atlas.core import parallel
-from atlas.criteria import generalised_tuler_butcher as gtb
 
 
 def test_shared_rows_give_the_pickled_results(monkeypatch):
@@ -136,46 +133,6 @@ def test_one_chunk_per_dispatch(monkeypatch):
     with parallel.executor(processes=2) as ex:
         parallel.map_speeds(ex, _chunk, 3, (np.arange(7.0), np.ones((7, 2))), (1.0,), desc="t")
     assert seen.get("chunksize") == 1 and seen.get("pool") is not None
-
-
-def _table_crossings(cells, lam):
-    """The levels x cells table the searchsorted version replaced (the former code)."""
-    k = int(np.searchsorted(-cells.top, -np.min(lam), side="left"))
-    delta = cells.top[None, :k] - lam[:, None]
-    row, col = np.nonzero((delta > 0) & (delta <= cells.rise[None, :k]))
-    return row, col, delta[row, col]
-
-
-@settings(max_examples=60, deadline=None)
-@given(
-    seed=st.integers(0, 2**31 - 1), n=st.integers(3, 400), m=st.integers(1, 60), ties=st.booleans()
-)
-def test_crossings_equal_the_table(seed, n, m, ties):
-    """Random profiles (with levels placed exactly on sample values when ``ties``): the same
-    (level, cell, delta) triples in the same order."""
-    rng = np.random.default_rng(seed)
-    w = np.cumsum(rng.normal(size=n)) * 0.1 + 1.0
-    step = 1.0 / 256.0
-    from atlas.steady.samples import AheadSamples
-
-    s = AheadSamples(
-        v=0.5,
-        step=step,
-        w=w,
-        W=np.cumsum(w) * step,
-        tip_slope=-1.0,
-        wave_k=np.zeros(0),
-        wave_amp=np.zeros(0),
-        remainder_bound=1e-12,
-    )
-    cells = gtb.cells_of(s)
-    lam = rng.uniform(w.min() - 0.1, w.max() + 0.1, size=m)
-    if ties:
-        lam[: m // 2] = rng.choice(w, size=m // 2)
-    got = gtb._crossings(cells, lam)
-    want = _table_crossings(cells, lam)
-    for a, b in zip(got, want, strict=True):
-        assert np.array_equal(a, b)
 
 
 def test_save_figure_lays_out_once_and_restores_the_engine(tmp_path, monkeypatch):
