@@ -19,6 +19,7 @@ import importlib.util
 from importlib.metadata import entry_points
 from pathlib import Path
 
+from atlas.core.plugins import load_attribute
 from atlas.criteria.base import Criterion, ExtraVariable, Parameter
 
 __all__ = [
@@ -107,31 +108,9 @@ def _resolve_plugin(spec: str) -> Criterion:
 
 def load_criterion(spec: str) -> Criterion:
     """Import ``module:attribute`` or ``file.py:attribute`` and return the criterion."""
-    target, _, attr = spec.rpartition(":")
-    if not target or not attr:
-        raise ValueError(f"criterion {spec!r}: expected 'module:attribute' or 'file.py:attribute'")
-    try:
-        if target.endswith(".py"):
-            path = Path(target).expanduser()
-            if not path.is_file():
-                raise ValueError(f"criterion {spec!r}: file {path} does not exist")
-            mod_spec = importlib.util.spec_from_file_location(f"_atlas_plugin_{path.stem}", path)
-            module = importlib.util.module_from_spec(mod_spec)
-            mod_spec.loader.exec_module(module)
-        else:
-            module = importlib.import_module(target)
-    except ValueError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - any import failure is the plug-in's
-        raise ValueError(
-            f"criterion {spec!r} cannot be imported: {type(exc).__name__}: {exc}"
-        ) from None
-    try:
-        obj = getattr(module, attr)
-    except AttributeError:
-        raise ValueError(f"criterion {spec!r}: {target} has no attribute {attr!r}") from None
+    obj, path = load_attribute(spec, "criterion", "attribute", "_atlas_plugin_")
     crit = _as_instance(obj, spec)
-    if target.endswith(".py"):
+    if path is not None:
         _FILES[crit.name] = path.resolve()
     return crit
 

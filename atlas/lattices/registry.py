@@ -23,6 +23,7 @@ import json
 from importlib.metadata import entry_points
 from pathlib import Path
 
+from atlas.core.plugins import load_attribute
 from atlas.lattices.base import Lattice
 
 __all__ = [
@@ -120,29 +121,7 @@ def get_lattice_class(spec: str) -> type[Lattice]:
 
 
 def _load_plugin(spec: str) -> type[Lattice]:
-    target, _, attr = spec.rpartition(":")
-    if not target or not attr:
-        raise ValueError(f"lattice {spec!r}: expected 'module:Class' or 'file.py:Class'")
-    try:
-        if target.endswith(".py"):
-            path = Path(target).expanduser()
-            if not path.is_file():
-                raise ValueError(f"lattice {spec!r}: file {path} does not exist")
-            mod_spec = importlib.util.spec_from_file_location(f"_atlas_lattice_{path.stem}", path)
-            module = importlib.util.module_from_spec(mod_spec)
-            mod_spec.loader.exec_module(module)
-        else:
-            module = importlib.import_module(target)
-    except ValueError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - any import failure is the plug-in's
-        raise ValueError(
-            f"lattice {spec!r} cannot be imported: {type(exc).__name__}: {exc}"
-        ) from None
-    try:
-        obj = getattr(module, attr)
-    except AttributeError:
-        raise ValueError(f"lattice {spec!r}: {target} has no attribute {attr!r}") from None
+    obj, _ = load_attribute(spec, "lattice", "Class", "_atlas_lattice_")
     cls = _check_class(obj, spec)
     _REGISTRY.setdefault(cls.name, cls)
     return cls
