@@ -500,8 +500,6 @@ class IncubationState:
     g = S - (u(t) + u(t - tau))/2 - m u_s = m [(1/tau) int u dtheta - u_s].
     """
 
-    reintegrate = False
-
     def __init__(self, n, u_init, dt, tau, resum=4096, past=None):
         m = steps_per(tau, dt)
         self.m, self.tau, self.dt = m, tau, dt
@@ -521,11 +519,7 @@ class IncubationState:
         end_row = self.buf[(self.k + 2) % self.rows, lo:hi]  # sample t_{n+1-m}
         sn = u[lo:hi]
         Sn = self.S_new[lo:hi]
-        if self.reintegrate:
-            # reference implementation: re-sum the whole window every step, O(m) per bond
-            np.sum(self.buf[:, lo:hi], axis=0, out=Sn)
-        else:
-            np.copyto(Sn, self.S[lo:hi])
+        np.copyto(Sn, self.S[lo:hi])
         Sn -= out_row
         Sn += sn
         gn = self.g_new[lo:hi]
@@ -550,7 +544,7 @@ class IncubationState:
         self.g, self.g_new = self.g_new, self.g
         self.k = k1
         self.count += 1
-        if not self.reintegrate and self.count % self.resum == 0:
+        if self.count % self.resum == 0:
             np.sum(self.buf[:, lo:hi], axis=0, out=self.S[lo:hi])
 
     def on_failure(self, i, t, history):
