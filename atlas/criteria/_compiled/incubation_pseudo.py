@@ -9,6 +9,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
+from atlas.criteria._compiled import crack_speed
 from atlas.criteria._compiled.brittle import commit, start_end, trial
 from atlas.criteria.compiled import register_compiled
 
@@ -49,28 +50,28 @@ def threshold_at(speed, v_grid, psi_grid, psi_floor):
 
 
 @njit(cache=True, inline="always")
+def _threshold(cs, speed):
+    return threshold_at(speed, cs.v_grid, cs.psi_grid, cs.psi_floor)
+
+
+@njit(cache=True, inline="always")
 def advance(cs, t):
-    """Relax v~ while no bond fails (kernels.FailureSpeedEstimate.advance)."""
-    if cs.v_last >= 0.0:
-        wait = t - cs.t_last
-        if wait * cs.v_last > cs.grace:
-            threshold = threshold_at(cs.grace / wait, cs.v_grid, cs.psi_grid, cs.psi_floor)
-            return _with(cs, threshold, cs.v_last, cs.t_last)
+    """Relax v~ while no bond fails (``crack_speed.relaxed``)."""
+    speed = crack_speed.relaxed(cs.v_last, cs.t_last, t, cs.grace)
+    if speed >= 0.0:
+        return _with(cs, _threshold(cs, speed), cs.v_last, cs.t_last)
     return cs
 
 
 @njit(cache=True, inline="always")
 def on_failure(cs, i, t, fail_i, fail_t, n_fail):
-    """v~ over the last ``span`` failure intervals (kernels.FailureSpeedEstimate.on_failure)."""
-    if n_fail < 2:
-        return cs
-    nn = min(cs.span, n_fail - 1)
-    i1 = fail_i[n_fail - 1 - nn]
-    t1 = fail_t[n_fail - 1 - nn]
-    if t > t1:
-        v_last = abs(i - i1) / (t - t1)
-        return _with(cs, threshold_at(v_last, cs.v_grid, cs.psi_grid, cs.psi_floor), v_last, t)
-    return _with(cs, cs.threshold, cs.v_last, t)
+    """v~ over the last ``span`` failure intervals (``crack_speed.after_failure``)."""
+    what, v_last = crack_speed.after_failure(cs.span, i, t, fail_i, fail_t, n_fail)
+    if what == crack_speed.NEW_SPEED:
+        return _with(cs, _threshold(cs, v_last), v_last, t)
+    if what == crack_speed.SAME_SPEED:
+        return _with(cs, cs.threshold, cs.v_last, t)
+    return cs
 
 
 @njit(cache=True, inline="always")

@@ -10,6 +10,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
+from atlas.criteria._compiled import crack_speed
 from atlas.criteria.compiled import hermite_scalar, register_compiled
 
 #: C, D (rows, n): ring of the integrals, row j % rows at t_j; the trial values (j = step + 1)
@@ -164,26 +165,72 @@ def _window(cs, n_end, want_d, lo, hi, acc, ell):
 
 
 @njit(cache=True, inline="always")
-def trial(cs, lo, hi, top, u):
-    """The integrals of every mass moving (to the active extent ``top``: those at rest stay 0)
-    and g on [lo, hi)."""
+def _integrate(cs, lo, top, u):
+    """The trial's C, D (j = step + 1) into their ring row on [lo, top), trapezoid with the end
+    correction (the masses at rest beyond ``top`` keep 0)."""
     dt = cs.dt
     C, D, u_prev = cs.C, cs.D, cs.u_prev
     R = C.shape[0]
-    k = cs.k[0] % R
-    k1 = (cs.k[0] + 1) % R
+    Ck, Dk = C[cs.k[0] % R], D[cs.k[0] % R]
+    Cn, Dn = C[(cs.k[0] + 1) % R], D[(cs.k[0] + 1) % R]
     for i in range(lo, top):
-        C0 = C[k, i]
-        D0 = D[k, i]
+        C0 = Ck[i]
         up = u_prev[i]
         un = u[i]
         cn = C0 + 0.5 * dt * (up + un)
-        C[k1, i] = cn
-        D[k1, i] = D0 + 0.5 * dt * (C0 + cn) + (dt * dt / 12.0) * (up - un)
+        Cn[i] = cn
+        Dn[i] = Dk[i] + 0.5 * dt * (C0 + cn) + (dt * dt / 12.0) * (up - un)
+
+
+@njit(cache=True, inline="always")
+def _split(cs, time_):
+    """(j, f) of a past time: t_j <= time_ < t_(j+1), f its fraction of the step (f = 0 within
+    1e-12: the grid row itself, as ``_add_at``)."""
+    q = time_ / cs.dt
+    j = math.floor(q + 1e-12)
+    return j, q - j
+
+
+@njit(cache=True, inline="always")
+def _trial_in_ring(cs, lo, hi, g, ell, scale, ja, fa, jb, fb):
+    """g on [lo, hi) when every row of the window combination lies in the ring and both
+    look-backs fall between grid rows: ``_window`` and the scaling fused into one pass (the
+    same operations per bond in the same order, so the same bits)."""
+    dt = cs.dt
+    C, D = cs.C, cs.D
+    R = C.shape[0]
+    n_end = cs.k[0] + 1
+    D1, Dm = D[n_end % R], D[(n_end - cs.m) % R]
+    ca0, ca1, da0, da1 = C[ja % R], C[(ja + 1) % R], D[ja % R], D[(ja + 1) % R]
+    cb0, cb1, db0, db1 = C[jb % R], C[(jb + 1) % R], D[jb % R], D[(jb + 1) % R]
+    gmax = -np.inf
+    for i in range(lo, hi):
+        acc = D1[i]
+        acc -= Dm[i]
+        acc += -1.0 * hermite_scalar(fa, da0[i], ca0[i] * dt, da1[i], ca1[i] * dt)
+        acc += 1.0 * hermite_scalar(fb, db0[i], cb0[i] * dt, db1[i], cb1[i] * dt)
+        x = acc / scale - 1.0
+        g[i] = x
+        if x > gmax:
+            gmax = x
+    return gmax
+
+
+@njit(cache=True, inline="always")
+def trial(cs, lo, hi, top, u):
+    """The integrals of every mass moving (to the active extent ``top``: those at rest stay 0)
+    and g on [lo, hi)."""
+    _integrate(cs, lo, top, u)
     ell = cs.d / cs.v_est
     scale = cs.tau * ell
     g = cs.g
-    _window(cs, cs.k[0] + 1, True, lo, hi, g, ell)
+    n_end = cs.k[0] + 1
+    t = n_end * cs.dt
+    ja, fa = _split(cs, t - ell)
+    jb, fb = _split(cs, t - cs.tau - ell)
+    if jb >= 0 and n_end - cs.m >= 0 and abs(fa) >= 1e-12 and abs(fb) >= 1e-12:
+        return _trial_in_ring(cs, lo, hi, g, ell, scale, ja, fa, jb, fb), g
+    _window(cs, n_end, True, lo, hi, g, ell)
     gmax = -np.inf
     for i in range(lo, hi):
         x = g[i] / scale - 1.0
@@ -217,27 +264,28 @@ def commit(cs, lo, hi, top, u):
 
 
 @njit(cache=True, inline="always")
+def _clipped(cs, speed):
+    return min(max(speed, cs.v_floor), 1.0)
+
+
+@njit(cache=True, inline="always")
 def advance(cs, t):
-    """Relax v~ while no bond fails (kernels.FailureSpeedEstimate.advance)."""
-    if cs.v_last >= 0.0:
-        wait = t - cs.t_last
-        if wait * cs.v_last > cs.grace:
-            return _with(cs, min(max(cs.grace / wait, cs.v_floor), 1.0), cs.v_last, cs.t_last)
+    """Relax v~ while no bond fails (``crack_speed.relaxed``)."""
+    speed = crack_speed.relaxed(cs.v_last, cs.t_last, t, cs.grace)
+    if speed >= 0.0:
+        return _with(cs, _clipped(cs, speed), cs.v_last, cs.t_last)
     return cs
 
 
 @njit(cache=True, inline="always")
 def on_failure(cs, i, t, fail_i, fail_t, n_fail):
-    """v~ over the last ``span`` failure intervals (kernels.FailureSpeedEstimate.on_failure)."""
-    if n_fail < 2:
-        return cs
-    nn = min(cs.span, n_fail - 1)
-    i1 = fail_i[n_fail - 1 - nn]
-    t1 = fail_t[n_fail - 1 - nn]
-    if t > t1:
-        v_last = abs(i - i1) / (t - t1)
-        return _with(cs, min(max(v_last, cs.v_floor), 1.0), v_last, t)
-    return _with(cs, cs.v_est, cs.v_last, t)
+    """v~ over the last ``span`` failure intervals (``crack_speed.after_failure``)."""
+    what, v_last = crack_speed.after_failure(cs.span, i, t, fail_i, fail_t, n_fail)
+    if what == crack_speed.NEW_SPEED:
+        return _with(cs, _clipped(cs, v_last), v_last, t)
+    if what == crack_speed.SAME_SPEED:
+        return _with(cs, cs.v_est, cs.v_last, t)
+    return cs
 
 
 @njit(cache=True, inline="always")
