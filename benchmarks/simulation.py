@@ -170,8 +170,25 @@ def kernel_rates(cases: list[str], repeat: int, scale: float = 1.0) -> dict:
             "mass_steps_per_cpu_s": best.mass_steps / best.settings["cpu_s"],
             "active_fraction": best.settings["active_mass_steps"] / best.mass_steps,
         }
-    out["bare_loop"] = {"mass_steps_per_s": bare_verlet_rate(2000)}
+    out["bare_loop"] = {
+        "mass_steps_per_s": bare_verlet_rate(2000),
+        "mass_steps_per_cpu_s": _bare_cpu_rate(2000),
+    }
     return out
+
+
+def _bare_cpu_rate(n_masses: int, n_steps: int = 20000) -> float:
+    """The bare Verlet loop's mass-steps per CPU second (the kernels' clock), on the same
+    state as ``bare_verlet_rate``."""
+    from atlas.simulation.numba_kernels import _bare_loop
+
+    rng = np.random.default_rng(0)
+    u = 1e-3 * rng.standard_normal(n_masses)
+    v, a = np.zeros(n_masses), np.zeros(n_masses)
+    _bare_loop(1, u, v, a, 0.01)
+    c0 = time.process_time()
+    _bare_loop(n_steps, u, v, a, 0.01)
+    return n_masses * n_steps / (time.process_time() - c0)
 
 
 @benchmark("kernel_targets", quick=True)
@@ -198,20 +215,27 @@ def kernel_targets(b: Bench) -> None:
             basis="per CPU second",
         )
     bare = sample("after", "bare_loop", "mass_steps_per_s")
-    ratios = {
-        n: stats(
-            [
-                r[n]["mass_steps_per_cpu_s"] / r["bare_loop"]["mass_steps_per_s"]
-                for r in res["after"]
-            ]
-        )
-        for n in cases
-    }
+    bare_cpu = sample("after", "bare_loop")
+
+    def over_bare(side):  # each kernel over the bare loop of the same child, both per CPU s
+        if res[side] is None:
+            return None
+        return {
+            n: stats(
+                [
+                    r[n]["mass_steps_per_cpu_s"] / r["bare_loop"]["mass_steps_per_cpu_s"]
+                    for r in res[side]
+                ]
+            )
+            for n in cases
+        }
+
     b.figure(
         description="compiled engine, point force F = 3, dt = 0.01 (see KERNEL_CASES); the "
         "bare loop is atlas.simulation.numba_kernels.bare_verlet_rate(2000) in the same child",
         bare_loop_mass_steps_per_s=stats(bare),
-        over_bare_loop=ratios,
+        bare_loop_mass_steps_per_cpu_s=stats(bare_cpu),
+        over_bare_loop={"before": over_bare("before"), "after": over_bare("after")},
         before=res["before"],
         after=res["after"],
     )
