@@ -91,6 +91,15 @@ class AccuracyWarning(UserWarning):
     """The requested accuracy could not be guaranteed (e.g. near a double root)."""
 
 
+def _kernels():
+    """The compiled loops of the solve (atlas.solver._compiled), imported on first use."""
+    # lazy: numba's import (~0.3 s) is paid by the first solve, never by the command line's
+    # start-up, which imports this module's package for its names only
+    from atlas.solver import _compiled
+
+    return _compiled
+
+
 @dataclass(frozen=True)
 class Resolution:
     """Numerical settings of the transform (all defaults give |error in w| < 1e-6).
@@ -212,57 +221,38 @@ class AnalyticParts:
         m, b = self.order, self.beta
         return [(comb(m, j) * (-1) ** j, j * b) for j in range(m + 1)]
 
+    @cached_property
+    def _packed(self) -> _PackedParts:
+        return _pack_parts(self)
+
     def analytic(self, eta: np.ndarray, derivative: int = 0) -> np.ndarray:
         """Sum of the analytically subtracted parts (waves, far field, tip jumps) at eta.
 
         Each wave is +-i R e^{-ip eta} g(eta) with the cut-off g = (1 - E)^m, E = e^{beta eta}
         behind (e^{-beta eta} ahead): the binomial sum of the k-space terms collapses to it.
         The poles come in pairs +-p with R(-p) = -conj(R(p)) (u is real), so each pair is
-        2 Re of its p > 0 member (an imaginary pole alone: Re of itself).
+        2 Re of its p > 0 member (an imaginary pole alone: Re of itself). The bumps add
+        H(y) e^{-y} P(y), y = (eta - c)/ell. One compiled pass over eta
+        (``_compiled.analytic_parts``).
         """
         eta = np.asarray(eta, dtype=float)
-        out = np.zeros(eta.shape)
-        d = derivative
-        m, beta = self.order, self.beta
-        for side in (+1, -1):
-            sel = eta < 0 if side > 0 else eta >= 0
-            if not np.any(sel):
-                continue
-            x = eta[sel]
-            sb = side * beta
-            E = np.exp(sb * x)
-            one = 1.0 - E
-            g = [one**m, -m * sb * E * one ** (m - 1)]
-            g.append(-m * beta**2 * E * one ** (m - 2) * (one - (m - 1) * E))
-            acc = np.zeros(x.shape, dtype=complex)
-            for pole in self.poles + self.quasi_poles:
-                if pole.side != side or pole.p.real < 0:
-                    continue
-                p = pole.p
-                if d == 0:
-                    shape = g[0]
-                elif d == 1:
-                    shape = g[1] - 1j * p * g[0]
-                else:
-                    shape = g[2] - 2j * p * g[1] - p * p * g[0]
-                weight = 1.0 if pole.mirrored else 0.5
-                acc += (weight * side * 1j * pole.residue) * np.exp(-1j * p * x) * shape
-            part = 2.0 * acc.real
-            if side > 0:  # far field (C - B eta) g(eta)
-                lin, dlin = self.C - self.B * x, -self.B
-                if d == 0:
-                    part += lin * g[0]
-                elif d == 1:
-                    part += dlin * g[0] + lin * g[1]
-                else:
-                    part += 2 * dlin * g[1] + lin * g[2]
-            out[sel] += part
-        # derivative jumps: sum over bumps of H(y) e^{-y} P(y), y = (eta - c)/ell
-        for c, coeffs, ell in self.bumps:
-            y = (eta - c) / ell
-            sel = y >= 0
-            out[sel] += _bump(y[sel], coeffs, d) / ell**d
-        return out
+        pk = self._packed
+        flat = np.ascontiguousarray(eta.ravel())
+        out = _kernels().analytic_parts(
+            flat,
+            int(derivative),
+            int(self.order),
+            float(self.beta),
+            pk.p,
+            pk.amp,
+            pk.side,
+            float(self.B),
+            float(self.C),
+            pk.bump_c,
+            pk.bump_q(int(derivative)),
+            pk.bump_ell,
+        )
+        return out.reshape(eta.shape)
 
     def analytic_integral(self, eta: np.ndarray) -> np.ndarray:
         """int_0^eta of the analytic parts (closed form: every term is a sum of exponentials)."""
@@ -296,6 +286,38 @@ class AnalyticParts:
                 _bump_integral((eta - c) / ell, coeffs) - _bump_integral(np.array(-c / ell), coeffs)
             )
         return out.real
+
+
+class _PackedParts:
+    """The analytic parts as arrays for ``_compiled.analytic_parts``: the poles with Re p >= 0
+    (p, amplitude weight side i R, side) and the bumps (centre, scale, the coefficients of
+    each derivative's polynomial Q, ``_bump_derivative_coeffs``, padded with zeros)."""
+
+    def __init__(self, parts: AnalyticParts):
+        sel = [q for q in parts.poles + parts.quasi_poles if not q.p.real < 0]
+        self.p = np.array([complex(q.p) for q in sel], dtype=complex)
+        self.amp = np.array(
+            [(1.0 if q.mirrored else 0.5) * q.side * 1j * q.residue for q in sel], dtype=complex
+        )
+        self.side = np.array([q.side for q in sel], dtype=np.int64)
+        self._bumps = parts.bumps
+        self.bump_c = np.array([float(b[0]) for b in parts.bumps])
+        self.bump_ell = np.array([float(b[2]) for b in parts.bumps])
+        self._q: dict[int, np.ndarray] = {}
+
+    def bump_q(self, d: int) -> np.ndarray:
+        if d not in self._q:
+            size = max((len(b[1]) for b in self._bumps), default=0)
+            Q = np.zeros((len(self._bumps), size))
+            for r, (_, coeffs, _) in enumerate(self._bumps):
+                q = _bump_derivative_coeffs(tuple(coeffs), d)
+                Q[r, : len(q)] = q
+            self._q[d] = Q
+        return self._q[d]
+
+
+def _pack_parts(parts: AnalyticParts) -> _PackedParts:
+    return _PackedParts(parts)
 
 
 @dataclass(frozen=True, eq=False)
@@ -1060,6 +1082,10 @@ class _GridArrays:
         return 1j / self.xi
 
     @cached_property
+    def inv_xh(self) -> np.ndarray:
+        return 1.0 / self.xh
+
+    @cached_property
     def xi_max(self) -> float:
         return float(np.max(np.abs(self.xi)))
 
@@ -1072,6 +1098,66 @@ class _GridArrays:
     def edge(self) -> np.ndarray:
         """|eta| > 0.45 period (the error estimate's aliasing)."""
         return np.abs(self.eta) > 0.45 * self.period
+
+    @cached_property
+    def _e_int(self) -> dict:
+        return {}
+
+    def e_int(self, c: int) -> tuple[np.ndarray, np.ndarray]:
+        """(cos, sin) of c k on the positive half (e^{ick}: the bumps' centres, the probes)."""
+        if c not in self._e_int:
+            if -c in self._e_int:
+                er, ei = self._e_int[-c]
+                self._e_int[c] = (er, -ei)
+            else:
+                ang = c * self.xh
+                self._e_int[c] = (np.cos(ang), np.sin(ang))
+        return self._e_int[c]
+
+    @cached_property
+    def _e_stacks(self) -> dict:
+        return {}
+
+    def e_stack(self, centres: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """(cos, sin) of c k for several centres c, stacked (rows: centres)."""
+        if centres not in self._e_stacks:
+            nh = self.xh.size
+            Er, Ei = np.empty((len(centres), nh)), np.empty((len(centres), nh))
+            for r, c in enumerate(centres):
+                Er[r], Ei[r] = self.e_int(c)
+            self._e_stacks[centres] = (Er, Ei)
+        return self._e_stacks[centres]
+
+    @cached_property
+    def _probes(self) -> dict:
+        return {}
+
+    def probe_weights(self, offsets: tuple) -> np.ndarray:
+        """Rows e^{-ikd} (-ik)^q, q = 0..3 (outer), d in offsets (inner), on the positive half:
+        the direct sums of the remainder's derivatives at eta = d."""
+        if offsets not in self._probes:
+            x = self.xh
+            powers = (np.ones_like(x), -1j * x, -(x * x) + 0j, 1j * x**3)  # (-ik)^q
+            rows = []
+            for pq in powers:
+                for d in offsets:
+                    er, ei = self.e_int(-d)
+                    rows.append((er + 1j * ei) * pq)
+            self._probes[offsets] = np.stack(rows)
+        return self._probes[offsets]
+
+    @cached_property
+    def _bases(self) -> dict:
+        return {}
+
+    def bump_basis(self, ell: float) -> _BumpBasis:
+        """The bump basis of scale ell on this grid; the last two scales are kept (the
+        rounds of one solve and its components share one, every v >= 0.5 shares ell = 1)."""
+        if ell not in self._bases:
+            if len(self._bases) >= 2:
+                self._bases.pop(next(iter(self._bases)))
+            self._bases[ell] = _BumpBasis(self, ell)
+        return self._bases[ell]
 
     def kept(self, limit: float) -> np.ndarray:
         """Indices of |eta| <= limit in increasing eta (two ranges: cheap, not cached)."""
@@ -1588,112 +1674,6 @@ def subtraction_step(U: np.ndarray, grid: Grid, poles, B: float, C: float, res: 
     return mirror(U_sub), np.concatenate([near, near[::-1]])
 
 
-class _BumpBasis:
-    """The jump bumps' transforms on the positive half of a grid: ell n! q^(n+1) (q = 1/(1 -
-    i k ell), n = 0..MAX_JUMP) and e^{i c k} at the integers c, so that a set of bumps is one
-    small matrix product, sum_c e^{ick} (A_c @ Q), instead of a Horner pass per bump."""
-
-    def __init__(self, xh: np.ndarray, ell: float, stacked: bool = True):
-        # stacked: cache e^{ick} q^(n+1) per set of centres (a solve's rounds and every solve on
-        # a shared grid reuse it); a large grid built for one solve (v < 0.02) does not: the
-        # stack is 8 rows per centre of the half grid (~300 MB at v = 0.005)
-        self.xh, self.ell, self.stacked = xh, ell, stacked
-        den = 1.0 / (1.0 + (xh * ell) ** 2)
-        q = den + 1j * (xh * ell * den)  # 1/(1 - ik ell) = (1 + ik ell)/(1 + (k ell)^2)
-        Q = np.empty((MAX_JUMP + 1, xh.size), dtype=complex)
-        acc = q
-        for n in range(MAX_JUMP + 1):
-            Q[n] = (ell * factorial(n)) * acc
-            acc = acc * q
-        self.Q = Q
-        self._E: dict[int, np.ndarray] = {}
-        self._EQ: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
-        self._W: dict[tuple, np.ndarray] = {}
-
-    def eq_stack(self, centres: tuple) -> tuple[np.ndarray, np.ndarray]:
-        """Real and imaginary parts of e^{ick} ell n! q^(n+1) for several centres stacked (rows
-        centre-major, then n), cached per tuple of centres."""
-        if centres not in self._EQ:
-            parts = []
-            for c in centres:
-                EQ = self.e(c)[None, :] * self.Q
-                parts.append((EQ.real, EQ.imag))
-            self._EQ[centres] = (
-                np.concatenate([p[0] for p in parts]),
-                np.concatenate([p[1] for p in parts]),
-            )
-        return self._EQ[centres]
-
-    def probe_weights(self, offsets: tuple) -> np.ndarray:
-        """Rows e^{-ikd} (-ik)^q, q = 0..3 (outer), d in offsets (inner): the direct sums of the
-        remainder's derivatives at eta = d."""
-        if offsets not in self._W:
-            x = self.xh
-            powers = (np.ones_like(x), -1j * x, -(x * x) + 0j, 1j * x**3)  # (-ik)^q
-            self._W[offsets] = np.stack([self.e(-d) * pq for pq in powers for d in offsets])
-        return self._W[offsets]
-
-    def e(self, c: int) -> np.ndarray:
-        """e^{i c k} on the half grid (cos and sin of real arguments: no complex exponential)."""
-        if c not in self._E:
-            if -c in self._E:
-                self._E[c] = np.conj(self._E[-c])
-            else:
-                ang = c * self.xh
-                self._E[c] = np.cos(ang) + 1j * np.sin(ang)
-        return self._E[c]
-
-    def transform(self, bumps) -> np.ndarray:
-        """sum over bumps (c, coeffs, ell) of ell e^{ick} sum_n coeffs[n] n! q^(n+1)."""
-        out = np.zeros(self.xh.size, dtype=complex)
-        if not bumps:
-            return out
-        general = [b for b in bumps if b[2] != self.ell or b[0] != round(b[0])]
-        regular = [b for b in bumps if b[2] == self.ell and b[0] == round(b[0])]
-        if regular:
-            size = self.Q.shape[0]
-            A = np.zeros((len(regular), size))
-            for r, (_, coeffs, _) in enumerate(regular):
-                A[r, : len(coeffs)] = coeffs
-            centres = tuple(int(b[0]) for b in regular)
-            if self.stacked:
-                EQr, EQi = self.eq_stack(centres)
-                a = A.ravel()
-                out = out + ((a @ EQr) + 1j * (a @ EQi))
-            else:  # sum_c e^{ick} (A_c @ Q): one small product, then a pass per centre
-                AQ = A @ self.Q.real + 1j * (A @ self.Q.imag)
-                for r, c in enumerate(centres):
-                    out += self.e(c) * AQ[r]
-        for c, coeffs, ell in general:  # not expected; the general formula
-            out += _bump_transform(self.xh, c, coeffs, ell)
-        return out
-
-
-@lru_cache(maxsize=4)
-def _bump_basis_cached(n: int, deta: float, period: float, ell: float) -> _BumpBasis:
-    return _BumpBasis(_grid_arrays(n, deta, period).xh, ell)
-
-
-def _bump_basis(grid: Grid, v: float) -> _BumpBasis:
-    """The basis of a grid and bump scale ell = min(1, 2v): shared by every solve on that grid
-    with that ell (all v >= 0.5 share ell = 1) up to 2^17 points (8 MB), else built afresh."""
-    ell = min(1.0, 2.0 * v)
-    if grid.n <= 2**17:
-        return _bump_basis_cached(grid.n, grid.deta, grid.period, ell)
-    return _BumpBasis(grid.xh, ell, stacked=False)
-
-
-class _BumpTransforms:
-    """The remainder U - (bump transforms) on the full grid (``_BumpBasis`` on the half)."""
-
-    def __init__(self, grid: Grid, v: float):
-        self.basis = _bump_basis(grid, v)
-        self.half = grid.n // 2
-
-    def remainder(self, U_sub: np.ndarray, bumps) -> np.ndarray:
-        return mirror(U_sub[: self.half] - self.basis.transform(bumps))
-
-
 def _interpolate_near_poles(U_reg: np.ndarray, near: np.ndarray, xi: np.ndarray) -> np.ndarray:
     """The remainder at grid points on a pole (or not finite), linearly interpolated from the
     others: the remainder is smooth there (in place; returns U_reg)."""
@@ -1814,6 +1794,54 @@ def _bumps_at(bumps, x: np.ndarray, orders) -> np.ndarray:
     return out
 
 
+class _BumpBasis:
+    """The jump bumps' transforms on the positive half xh of a grid: ell n! q^(n+1), q = 1/(1 -
+    i k ell), n = 0..MAX_JUMP, and e^{ick} at the integers c, so that a set of bumps is
+    sum_c e^{ick} (A_c @ Q): two small matrix products and a pass per centre.
+
+    e^{ick} and the probe weights e^{-ikd} (-ik)^q depend on the grid only and are kept with
+    it (``_grid_arrays``); Q depends on ell = min(1, 2v) as well (every v >= 0.5 shares one)."""
+
+    def __init__(self, ga: _GridArrays, ell: float):
+        xh = ga.xh
+        self.ga, self.ell = ga, ell
+        den = 1.0 / (1.0 + (xh * ell) ** 2)
+        q = den + 1j * (xh * ell * den)  # 1/(1 - ik ell) = (1 + ik ell)/(1 + (k ell)^2)
+        Qr = np.empty((MAX_JUMP + 1, xh.size))
+        Qi = np.empty((MAX_JUMP + 1, xh.size))
+        acc = q
+        for n in range(MAX_JUMP + 1):
+            row = (ell * factorial(n)) * acc
+            Qr[n], Qi[n] = row.real, row.imag
+            acc = acc * q
+        self.Qr, self.Qi = Qr, Qi
+
+    def remainder(self, U_sub_h: np.ndarray, bumps, zero_bad: bool = False) -> np.ndarray:
+        """U_sub - the bumps' transforms, on the positive half (``zero_bad``: its non-finite
+        points, on a pole, set to 0): the regular bumps (integer centres, this ell: all of
+        ``_w_bumps``) by two small products and one compiled pass, any other by its formula."""
+        xh = self.ga.xh
+        regular = [b for b in bumps if b[2] == self.ell and b[0] == round(b[0])]
+        general = [b for b in bumps if not (b[2] == self.ell and b[0] == round(b[0]))]
+        U = np.ascontiguousarray(U_sub_h, dtype=complex)
+        for c, coeffs, ell in general:  # not expected; the general formula
+            U = U - _bump_transform(xh, c, coeffs, ell)
+        A = np.zeros((len(regular), self.Qr.shape[0]))
+        for r, (_, coeffs, _) in enumerate(regular):
+            A[r, : len(coeffs)] = coeffs
+        Er, Ei = self.ga.e_stack(tuple(int(b[0]) for b in regular))
+        return _kernels().bump_remainder(U, A @ self.Qr, A @ self.Qi, Er, Ei, bool(zero_bad))
+
+    def transform(self, bumps) -> np.ndarray:
+        """sum over bumps (c, coeffs, ell) of ell e^{ick} sum_n coeffs[n] n! q^(n+1)."""
+        return -self.remainder(np.zeros(self.ga.xh.size, dtype=complex), bumps)
+
+
+def _bump_basis(grid: Grid, v: float) -> _BumpBasis:
+    """The basis of a grid and bump scale ell = min(1, 2v) (the last two kept per grid)."""
+    return grid._arrays.bump_basis(min(1.0, 2.0 * v))
+
+
 def _half_sums(W: np.ndarray, F_half: np.ndarray, dxi: float) -> np.ndarray:
     """Re sum over the full grid of W F (dxi/2pi) for Hermitian W and F: twice the real part of
     the positive half's sum (the mirrored point gives the conjugate)."""
@@ -1834,7 +1862,7 @@ def _jumps_from_equation(kr, U_sub, grid, poles, quasi_poles, B, C, tip, res):
     pm = np.array(offsets, dtype=float)
     # e^{-i k d} (-ik)^q at the offsets d, q = 0..3: the direct sums of the remainder's
     # derivatives at eta = d (a few points: cheaper than FFTs), rows (q, d)
-    W = basis.probe_weights(tuple(offsets))
+    W = grid._arrays.probe_weights(tuple(offsets))
     # the analytic parts at the offsets without the bumps (poles, far field) do not change
     fixed = AnalyticParts(
         poles=tuple(poles),
@@ -1852,8 +1880,7 @@ def _jumps_from_equation(kr, U_sub, grid, poles, quasi_poles, B, C, tip, res):
     nd = len(offsets)
     for _ in range(N_ROUNDS):
         bumps = _w_bumps(lat, v, tip_vals)
-        U_reg = U_sub_h - basis.transform(bumps)
-        U_reg[~np.isfinite(U_reg)] = 0.0
+        U_reg = basis.remainder(U_sub_h, bumps, zero_bad=True)
         sums = _half_sums(W, U_reg, dxi)
         bumps_at = _bumps_at(bumps, at, range(4))
         tip_vals = [1.0, tip]
@@ -1861,7 +1888,7 @@ def _jumps_from_equation(kr, U_sub, grid, poles, quasi_poles, B, C, tip, res):
             at_d = sums[q * nd : (q + 1) * nd] + (fixed_at[q] + bumps_at[q])
             tip_vals.append((float(weights @ at_d) + diag * tip_vals[q]) / scale)
     bumps = _w_bumps(lat, v, tip_vals)
-    U_reg = mirror(U_sub_h - basis.transform(bumps))
+    U_reg = mirror(basis.remainder(U_sub_h, bumps))
     return bumps, U_reg, tuple(float(t) for t in tip_vals)
 
 
@@ -1881,8 +1908,7 @@ def _jumps_from_remainder(kr, U_sub, grid, tip, res):
         bumps = _w_bumps(lat, v, tip_vals)
         if rnd == N_ROUNDS_REMAINDER - 1:
             break
-        U_reg = U_sub_h - basis.transform(bumps)
-        U_reg[~np.isfinite(U_reg)] = 0.0
+        U_reg = basis.remainder(U_sub_h, bumps, zero_bad=True)
         q_max = min(2 * rnd + 3, MAX_JUMP - 2)
         sums = _half_sums(W[: q_max - 1], U_reg, dxi)
         vals = [1.0, tip]
@@ -1896,8 +1922,7 @@ def _jumps_from_remainder(kr, U_sub, grid, tip, res):
                     an += float(_bump(np.array([-c / ell]), coeffs, q)[0]) / ell**q
             vals.append(float(sums[q - 2]) + an)
         tip_vals = vals
-    U_reg = U_sub_h - basis.transform(bumps)
-    U_reg[~np.isfinite(U_reg)] = 0.0
+    U_reg = basis.remainder(U_sub_h, bumps, zero_bad=True)
     return bumps, mirror(U_reg), tuple(float(t) for t in tip_vals)
 
 
@@ -1914,29 +1939,55 @@ class Inversion:
 
 
 def inversion_step(U_reg: np.ndarray, grid: Grid, res: Resolution) -> Inversion:
-    """The remainder's derivatives 0..3 and integral on eta, by three FFTs: the transforms of
-    real functions are Hermitian on the mirrored grid, so F1 and i F2 share one FFT (real and
-    imaginary parts). With F = U, (-ik)U, (-ik)^2 U, (-ik)^3 U the pairs are
-    U + i(-ik)U = (1 + k) U and (-ik)^2 U + i(-ik)^3 U = -k^2 (1 + k) U."""
+    """The remainder's derivatives 0..3 and integral on eta from U_reg on the full grid (a
+    Hermitian array: only its positive half is read, ``invert_half``)."""
+    return invert_half(U_reg[: grid.n // 2], grid, res)
+
+
+def invert_half(U_h: np.ndarray, grid: Grid, res: Resolution) -> Inversion:
+    """The remainder's derivatives 0..3 and integral on eta, from its transform on the
+    positive half of the grid, by real transforms of length n/2.
+
+    The inverse transform of a Hermitian F on the half-shifted grid is real:
+    (dxi/2pi) 2 Re sum_{m < n/2} F_m e^{-i pi (2m+1) j/n} = (dxi/2pi) (C_j +- S_j) at eta = +-j
+    deta, C the DCT-II of Re F and S_j the DST-II of Im F (S_0 = 0): two real transforms of
+    length n/2 per profile, against one complex FFT of length n per pair of profiles and its
+    half-shift phase. With U = a + ib and F = (-ik)^q U, U/(-ik) the real and imaginary
+    parts are a, b times powers of k."""
     ga = grid._arrays
-    period = grid.period
-    pack1 = ga.one_plus_xi * U_reg
-    f1 = ga.shift_scaled * _fft(pack1)
-    f2 = ga.shift_scaled * _fft(pack1 * ga.minus_xi2)
-    Uint = U_reg * ga.i_over_xi  # U/(-ik)
-    f3 = (ga.shift_scaled * _fft(Uint)).real - float(np.real(np.sum(Uint))) * grid.dxi / (2 * np.pi)
-    tail = float(np.max(np.abs(U_reg[ga.top]))) * ga.xi_max / (4 * np.pi)
-    alias = float(np.max(np.abs(f1.real[ga.edge])))
-    # eta = j deta in FFT order (0, deta, ..., then the negatives): the kept range |eta| <= L,
-    # sorted, is the negative tail followed by the head (no shift of the whole arrays)
-    order = ga.kept(min(res.keep, 0.45 * period))
-    reg = np.empty((4, order.size))
-    reg[0], reg[1] = f1.real[order], f1.imag[order]
-    reg[2], reg[3] = f2.real[order], f2.imag[order]
+    period, n = grid.period, grid.n
+    half = n // 2
+    k = ga.xh
+    a, b = U_h.real, U_h.imag
+    k2 = k * k
+    ka, kb = k * a, k * b
+    inv_k = ga.inv_xh
+    re_parts = (a, kb, -(k2 * a), -(k2 * kb), -(b * inv_k))
+    im_parts = (b, -ka, -(k2 * b), k2 * ka, a * inv_k)
+    wt = grid.dxi / (2 * np.pi)
+    m = int(np.floor(min(res.keep, 0.45 * period) / grid.deta + 1e-9))  # ga.kept's range
+    out = np.empty((5, 2 * m + 1))
+    for i, (fr, fi) in enumerate(zip(re_parts, im_parts, strict=True)):
+        C = scipy.fft.dct(fr, type=2, workers=1)
+        S = np.empty(half + 1)
+        S[0] = 0.0
+        S[1:] = scipy.fft.dst(fi, type=2, workers=1)
+        out[i, m:] = wt * (C[: m + 1] + S[: m + 1])  # eta = 0 .. m deta
+        out[i, :m] = wt * (C[m:0:-1] - S[m:0:-1])  # eta = -m deta .. -deta
+        if i == 0:  # the aliasing: |w_reg| where |eta| > 0.45 period (ga.edge)
+            j0 = int(np.floor(0.45 * period / grid.deta)) + 1
+            Cn = np.append(C, 0.0)  # C_{n/2} = 0
+            alias = max(
+                float(np.max(np.abs(wt * (C[j0:half] + S[j0:half])), initial=0.0)),
+                float(np.max(np.abs(wt * (Cn[j0 : half + 1] - S[j0 : half + 1])), initial=0.0)),
+            )
+    # int_0^eta: the transform of U/(-ik) less its value at eta = 0 (sum over the full grid)
+    reg_int = out[4] - wt * (2.0 * float(np.sum(re_parts[4])))
+    tail = float(np.max(np.abs(U_h[ga.top[:half]]))) * ga.xi_max / (4 * np.pi)
     return Inversion(
-        eta0=float(grid.eta[order[0]]),
-        reg=reg,
-        reg_int=np.ascontiguousarray(f3[order]),
+        eta0=float(-m * grid.deta),
+        reg=out[:4],
+        reg_int=reg_int,
         error_estimate=tail + alias,
     )
 
@@ -2056,7 +2107,7 @@ def _component_state(v: float, res: Resolution, lattice: Lattice, a: int) -> Ste
     B, C, _ = far_field_step(kr, split, component=a)
     U_sub, near = subtraction_step(U, grid, poles + quasi, B, C, res)
     bumps = _w_bumps(lattice, v, list(base.tip_values), component=a)
-    U_reg = _BumpTransforms(grid, v).remainder(U_sub, bumps)
+    U_reg = mirror(_bump_basis(grid, v).remainder(U_sub[: grid.n // 2], bumps))
     inv = inversion_step(_interpolate_near_poles(U_reg, near, grid.xi), grid, res)
     out = _state(
         kr,
