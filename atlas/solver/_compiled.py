@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def bump_remainder(U_sub, AQr, AQi, Er, Ei, zero_bad):
     """U_sub - sum_c e^{ick} (AQr_c + i AQi_c) on the positive half (the jump bumps'
     transforms, ``_BumpBasis.transform``: AQ = A @ Q by BLAS, e^{ick} = Er + i Ei cached per
@@ -45,7 +45,7 @@ def bump_remainder(U_sub, AQr, AQi, Er, Ei, zero_bad):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def analytic_parts(eta, d, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, bump_q, bump_ell):
     """The analytically subtracted parts at eta (``AnalyticParts.analytic``): the waves and
     quasi-waves amp e^{-ip eta} x (the d-th derivative of the cut-off times the wave), 2 Re
@@ -98,7 +98,7 @@ def analytic_parts(eta, d, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, b
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def inversion_inputs(U_reg, xi):
     """The three arrays whose FFTs give the remainder (``inversion_step``): (1 + k) U,
     -k^2 (1 + k) U and U/(-ik) = i U/k, stacked, and Re sum U/(-ik)."""
@@ -115,3 +115,101 @@ def inversion_inputs(U_reg, xi):
         out[2, j] = ui
         s += ui.real
     return out, s
+
+
+@njit(cache=True, error_model="numpy")
+def root_product(x2, r, e, lo, hi):
+    """prod_{lo <= j < hi} (x2 - r_j^2)^e_j (e_j = +-1) in real arithmetic, a zero factor of
+    a denominator taken as 1 (``_root_product``): the same operations in the same order per
+    point, root by root along the grid (SIMD), without NumPy's temporaries."""
+    n = x2.size
+    prod = np.ones(n)
+    for j in range(lo, hi):
+        rr = r[j] * r[j]
+        if e[j] > 0:
+            for i in range(n):
+                prod[i] = prod[i] * (x2[i] - rr)
+        else:
+            for i in range(n):
+                f = x2[i] - rr
+                prod[i] = prod[i] / (1.0 if f == 0.0 else f)
+    return prod
+
+
+@njit(cache=True, error_model="numpy")
+def complex_factor_product(x, z, e, imaginary, lo, hi):
+    """(Re, Im) of prod_{lo <= j < hi} f_j(k)^e_j (e = +-1) on the real axis, f_j T+'s factor of
+    a complex root (``t_plus_grid_step``): a quadruple's (k - conj z)(k + z) = k^2 - |z|^2 +
+    2i Im(z) k, an imaginary pair's k + iy. Root by root along the grid (SIMD); a division is
+    a product with conj(f)/|f|^2."""
+    n = x.size
+    pr = np.ones(n)
+    pi = np.zeros(n)
+    for j in range(lo, hi):
+        zi = z[j].imag
+        za = abs(z[j]) ** 2
+        im = imaginary[j]
+        num = e[j] > 0
+        for i in range(n):
+            k = x[i]
+            if im:
+                fr = k
+                fi = zi
+            else:
+                fr = k * k - za
+                fi = 2.0 * zi * k
+            if not num:
+                d = 1.0 / (fr * fr + fi * fi)
+                fr = fr * d
+                fi = -fi * d
+            a = pr[i] * fr - pi[i] * fi
+            pi[i] = pr[i] * fi + pi[i] * fr
+            pr[i] = a
+    return pr, pi
+
+
+@njit(cache=True, error_model="numpy")
+def subtract_poles(sub, near, xh, dxi, window, p, amp, side, cut_pos, cut_neg, m, beta):
+    """sub += the transforms of the waves (real p) and quasi-waves (complex p) with the cut-off,
+    on the positive half xh, each where |xh - Re p| < window (``subtraction_step``): for a wave
+    amp / P(i (xi - p)), P the cut-off polynomial (its even and odd coefficients with the signs
+    of i^n, rows 0 and 1 of cut_pos for b = beta, cut_neg for -beta) in real arithmetic, near
+    marking |xi - p| < 1e-7 dxi; for a quasi-wave amp / prod_{j <= m} (z + j b), z = i (xi - p)."""
+    nh = xh.size
+    ne = cut_pos.shape[1]
+    for k in range(p.size):
+        pr = p[k].real
+        lo = max(int(math.floor((pr - window) / dxi - 0.5)) - 1, 0)
+        hi = min(int(math.ceil((pr + window) / dxi - 0.5)) + 2, nh)
+        while lo < hi and not abs(xh[lo] - pr) < window:
+            lo += 1
+        while hi > lo and not abs(xh[hi - 1] - pr) < window:
+            hi -= 1
+        cut = cut_pos if side[k] > 0 else cut_neg
+        sgn = 1.0 if side[k] > 0 else -1.0
+        a = amp[k]
+        if p[k].imag == 0.0:
+            ar, ai = a.real, a.imag
+            for j in range(lo, hi):
+                x = xh[j] - pr
+                if abs(x) < 1e-7 * dxi:
+                    near[j] = True
+                t = x * x
+                re = cut[0, ne - 1]
+                im = cut[1, ne - 1]
+                for q in range(ne - 2, -1, -1):
+                    re = re * t + cut[0, q]
+                    im = im * t + cut[1, q]
+                im = im * x
+                inv = 1.0 / (re * re + im * im)
+                br = re * inv
+                bi = -(im * inv)
+                sub[j] += complex(ar * br - ai * bi, ar * bi + ai * br)
+        else:
+            for j in range(lo, hi):
+                zz = 1j * (xh[j] - p[k])
+                den = 1.0 + 0j
+                for jj in range(m + 1):
+                    den *= zz + sgn * jj * beta
+                sub[j] += a / den
+    return sub

@@ -799,12 +799,15 @@ def _complex_log_modulus(x2: np.ndarray, cplx: ComplexRoots) -> np.ndarray:
     """sum over the complex roots of e ln|T's factor| on the real axis: a quadruple
     ln[|k^2 - z^2|^2/(k^2 + 1)^2], an imaginary pair ln[(k^2 + y^2)/(k^2 + 1)]."""
     out = np.zeros(x2.shape)
+    if not cplx.size:
+        return out
+    log1p_x2 = np.log1p(x2)  # the same for every root: once
     for z, ej, im in zip(cplx.z, cplx.e, cplx.imaginary, strict=True):
         if im:
-            out += ej * (np.log(x2 + z.imag**2) - np.log1p(x2))
+            out += ej * (np.log(x2 + z.imag**2) - log1p_x2)
         else:
             z2 = z * z
-            out += ej * (np.log((x2 - z2.real) ** 2 + z2.imag**2) - 2.0 * np.log1p(x2))
+            out += ej * (np.log((x2 - z2.real) ** 2 + z2.imag**2) - 2.0 * log1p_x2)
     return out
 
 
@@ -908,12 +911,10 @@ def _exp_sum(values: np.ndarray, deta: float, k: np.ndarray, block: int = 512) -
 
 
 def _root_product(x2: np.ndarray, r, e) -> np.ndarray:
-    """prod_j (x2 - r_j^2)^e_j in real arithmetic (may overflow: see _log_abs_root_product)."""
-    prod = np.ones(x2.shape)
-    for rj, ej in zip(r, e, strict=True):
-        f = x2 - rj * rj
-        prod = prod * f if ej > 0 else prod / np.where(f == 0.0, 1.0, f)
-    return prod
+    """prod_j (x2 - r_j^2)^e_j in real arithmetic (may overflow: see _log_abs_root_product);
+    one compiled pass (``_compiled.root_product``)."""
+    r, e = np.ascontiguousarray(r, dtype=float), np.ascontiguousarray(e, dtype=float)
+    return _kernels().root_product(np.ascontiguousarray(x2, dtype=float), r, e, 0, r.size)
 
 
 def _log_abs_root_product(x2: np.ndarray, r, e) -> tuple[np.ndarray, np.ndarray]:
@@ -1113,6 +1114,26 @@ class _GridArrays:
                 ang = c * self.xh
                 self._e_int[c] = (np.cos(ang), np.sin(ang))
         return self._e_int[c]
+
+    @cached_property
+    def _far_fields(self) -> dict:
+        return {}
+
+    def far_field_terms(self, m: int, beta: float) -> tuple[np.ndarray, np.ndarray]:
+        """(1/P, P'/P^2) at z = i xi on the positive half, P the cut-off polynomial of order m
+        and rate beta (``_cutoff_polynomial``): the far field's transform is m! b^m (C/P +
+        B P'/P^2); in real arithmetic, P = re + i im."""
+        if (m, beta) not in self._far_fields:
+            c, dc = _cutoff_polynomial(m, beta)
+            re, im = _poly_at_imaginary(c, self.xh)
+            dre, dim = _poly_at_imaginary(dc, self.xh)
+            inv2 = 1.0 / (re * re + im * im) ** 2
+            conj2 = (re * re - im * im) - 2j * (re * im)  # conj(P)^2: 1/P^2 = conj P^2/|P|^4
+            self._far_fields[(m, beta)] = (
+                (re + 1j * im) * conj2 * inv2,
+                (dre + 1j * dim) * conj2 * inv2,
+            )
+        return self._far_fields[(m, beta)]
 
     @cached_property
     def _e_stacks(self) -> dict:
@@ -1361,16 +1382,18 @@ def t_plus_grid_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
     log_num, sign = _log_abs_root_product(x2, kr.r[sel], kr.e[sel])
     big = np.log10(float(np.max(x2)) + float(np.max(np.abs(cplx.z))) ** 2 + 10.0)
     chunk = max(1, int(280.0 / (big + 1.0)))
+    # T+'s factor of a quadruple: (k - conj z)(k + z) = k^2 - |z|^2 + 2i Im(z) k; of an
+    # imaginary pair: k + iy; multiplied in chunks (compiled), one complex logarithm per chunk
     clog = np.zeros(x.shape, dtype=complex)
+    args = (
+        np.ascontiguousarray(x, dtype=float),
+        np.ascontiguousarray(cplx.z, dtype=complex),
+        np.ascontiguousarray(cplx.e, dtype=float),
+        np.ascontiguousarray(cplx.imaginary, dtype=np.bool_),
+    )
     for start in range(0, cplx.size, chunk):
-        prod = np.ones(x.shape, dtype=complex)
-        part = slice(start, start + chunk)
-        for z, ej, im in zip(cplx.z[part], cplx.e[part], cplx.imaginary[part], strict=True):
-            # T+'s factor of a quadruple: (k - conj z)(k + z) = k^2 - |z|^2 + 2i Im(z) k; of an
-            # imaginary pair: k + iy
-            f = x + 1j * z.imag if im else (x2 - abs(z) ** 2) + (2j * z.imag) * x
-            prod = prod * f if ej > 0 else prod / f
-        clog += np.log(prod)
+        pr, pi = _kernels().complex_factor_product(*args, start, min(start + chunk, cplx.size))
+        clog += np.log(pr + 1j * pi)
     power = 2.0 * float(np.sum(kr.e[sel])) + float(np.sum(kr.lower_ez))
     log_den = 0.5 * np.log1p(x2) + 1j * np.arctan2(1.0, x)  # ln(k + i)
     return mirror(sign * np.exp(log_num + clog - power * log_den))
@@ -1609,6 +1632,20 @@ def _cutoff_polynomial(m: int, b: float) -> tuple[np.ndarray, np.ndarray]:
     return c, dc
 
 
+@lru_cache(maxsize=16)
+def _cutoff_parity_rows(m: int, b: float) -> np.ndarray:
+    """The cut-off polynomial's coefficients split for ``_poly_at_imaginary``: row 0 the even
+    ones times (-1)^k (the real part of P(i x) in powers of x^2), row 1 the odd ones (the
+    imaginary part over x), zero-padded to one length."""
+    c, _ = _cutoff_polynomial(m, b)
+    even = c[0::2] * (-1.0) ** np.arange(len(c[0::2]))
+    odd = c[1::2] * (-1.0) ** np.arange(len(c[1::2]))
+    out = np.zeros((2, max(even.size, odd.size)))
+    out[0, : even.size], out[1, : odd.size] = even, odd
+    out.flags.writeable = False
+    return out
+
+
 def _half_window(xh: np.ndarray, dxi: float, p: float, window: float) -> slice:
     """The positive-half grid points xi = (j + 1/2) dxi with |xi - p| < window (a slice)."""
     lo = max(int(np.floor((p - window) / dxi - 0.5)) - 1, 0)
@@ -1641,35 +1678,29 @@ def subtraction_step(U: np.ndarray, grid: Grid, poles, B: float, C: float, res: 
     near = np.zeros(half, dtype=bool)
     mfact = float(factorial(m))
     window = (mfact * 1e13) ** (1.0 / (m + 1)) * beta
-    for pole in poles:
-        sgn = 1.0 if pole.side > 0 else -1.0
-        sl = _half_window(xh, dxi, float(np.real(pole.p)), window)
-        if sl.stop <= sl.start:
-            continue
-        amp = 1j * pole.residue * mfact * (sgn * beta) ** m
-        x = xh[sl] - pole.p
-        if np.isrealobj(x) or float(np.imag(pole.p)) == 0.0:
-            x = np.real(x)
-            near[sl] |= np.abs(x) < 1e-7 * dxi
-            c, _ = _cutoff_polynomial(m, sgn * beta)
-            re, im = _poly_at_imaginary(c, x)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                inv = 1.0 / (re * re + im * im)
-            sub[sl] += amp * ((re * inv) - 1j * (im * inv))
-        else:  # a quasi-wave (complex p): the product form
-            z = 1j * x
-            den = np.ones(z.size, dtype=complex)
-            for jj in range(m + 1):
-                den *= z + sgn * jj * beta
-            sub[sl] += amp / den
-    # the far field (C - B eta) H(-eta) (1 - e^{beta eta})^m
-    c, dc = _cutoff_polynomial(m, beta)
-    re, im = _poly_at_imaginary(c, xh)
-    dre, dim = _poly_at_imaginary(dc, xh)
-    num = (C * re + B * dre) + 1j * (C * im + B * dim)
-    inv2 = 1.0 / (re * re + im * im) ** 2
-    conj2 = (re * re - im * im) - 2j * (re * im)
-    sub += (mfact * beta**m) * num * conj2 * inv2
+    if poles:
+        amp = np.array(
+            [1j * q.residue * mfact * ((1.0 if q.side > 0 else -1.0) * beta) ** m for q in poles],
+            dtype=complex,
+        )
+        _kernels().subtract_poles(
+            sub,
+            near,
+            xh,
+            float(dxi),
+            float(window),
+            np.array([complex(q.p) for q in poles], dtype=complex),
+            amp,
+            np.array([q.side for q in poles], dtype=np.int64),
+            _cutoff_parity_rows(m, beta),
+            _cutoff_parity_rows(m, -beta),
+            int(m),
+            float(beta),
+        )
+    # the far field (C - B eta) H(-eta) (1 - e^{beta eta})^m: m! b^m (C/P + B P'/P^2) at
+    # z = i xi, its two profiles kept with the grid
+    X, Y = grid._arrays.far_field_terms(m, beta)
+    sub += (mfact * beta**m) * (C * X + B * Y)
     U_sub = U[:half] - sub
     return mirror(U_sub), np.concatenate([near, near[::-1]])
 
