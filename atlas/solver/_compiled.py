@@ -99,22 +99,30 @@ def analytic_parts(eta, d, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, b
 
 
 @njit(cache=True, error_model="numpy")
-def inversion_inputs(U_reg, xi):
-    """The three arrays whose FFTs give the remainder (``inversion_step``): (1 + k) U,
-    -k^2 (1 + k) U and U/(-ik) = i U/k, stacked, and Re sum U/(-ik)."""
-    n = U_reg.size
-    out = np.empty((3, n), dtype=np.complex128)
-    s = 0.0
+def inversion_inputs(U, k):
+    """The real and imaginary parts of (-ik)^q U, q = 0..3, and U/(-ik) on the positive half
+    (rows 0..4 of re and im; ``invert_half``): with U = a + ib, a, b times powers of k."""
+    n = U.size
+    re = np.empty((5, n))
+    im = np.empty((5, n))
     for j in range(n):
-        k = xi[j]
-        u = U_reg[j]
-        p1 = (1.0 + k) * u
-        out[0, j] = p1
-        out[1, j] = p1 * -(k * k)
-        ui = u * (1j / k)
-        out[2, j] = ui
-        s += ui.real
-    return out, s
+        a = U[j].real
+        b = U[j].imag
+        x = k[j]
+        x2 = x * x
+        ka = x * a
+        kb = x * b
+        re[0, j] = a
+        im[0, j] = b
+        re[1, j] = kb
+        im[1, j] = -ka
+        re[2, j] = -(x2 * a)
+        im[2, j] = -(x2 * b)
+        re[3, j] = -(x2 * kb)
+        im[3, j] = x2 * ka
+        re[4, j] = -(b / x)
+        im[4, j] = a / x
+    return re, im
 
 
 @njit(cache=True, error_model="numpy")

@@ -306,13 +306,13 @@ class _PackedParts:
         self._q: dict[int, np.ndarray] = {}
 
     def bump_q(self, d: int) -> np.ndarray:
+        """Rows: the coefficients of Q with (e^{-y} P)^(d) = e^{-y} Q for each bump."""
         if d not in self._q:
             size = max((len(b[1]) for b in self._bumps), default=0)
-            Q = np.zeros((len(self._bumps), size))
+            A = np.zeros((len(self._bumps), size))
             for r, (_, coeffs, _) in enumerate(self._bumps):
-                q = _bump_derivative_coeffs(tuple(coeffs), d)
-                Q[r, : len(q)] = q
-            self._q[d] = Q
+                A[r, : len(coeffs)] = coeffs
+            self._q[d] = np.ascontiguousarray(A @ _derivative_matrix(d, size).T)
         return self._q[d]
 
 
@@ -1804,25 +1804,11 @@ def _bumps_at(bumps, x: np.ndarray, orders) -> np.ndarray:
     bump part), all bumps and orders at once: e^{-y} (M_q A)(y), M_q = _derivative_matrix(q).
     Returns shape (len(orders), len(x))."""
     orders = tuple(orders)
+    x = np.asarray(x, dtype=float)
     if not bumps:
         return np.zeros((len(orders), x.size))
-    size = max(len(b[1]) for b in bumps)
-    A = np.zeros((len(bumps), size))
-    for r, (_, coeffs, _) in enumerate(bumps):
-        A[r, : len(coeffs)] = coeffs
-    cs = np.array([b[0] for b in bumps])[:, None]
-    ells = np.array([b[2] for b in bumps])[:, None]
-    y = (x[None, :] - cs) / ells  # (bumps, points)
-    ok = y >= 0
-    decay = np.where(ok, np.exp(-np.maximum(y, 0.0)), 0.0)
-    out = np.empty((len(orders), x.size))
-    for i, q in enumerate(orders):
-        Qc = A @ _derivative_matrix(q, size).T  # (bumps, size)
-        acc = np.zeros(y.shape)
-        for n in range(size - 1, -1, -1):
-            acc = acc * y + Qc[:, n : n + 1]
-        out[i] = np.sum(decay * acc / ells**q, axis=0)
-    return out
+    only = AnalyticParts(poles=(), B=0.0, C=0.0, beta=1.0, order=6, bumps=tuple(bumps))
+    return np.stack([only.analytic(x, q) for q in orders])
 
 
 class _BumpBasis:
@@ -1988,32 +1974,26 @@ def invert_half(U_h: np.ndarray, grid: Grid, res: Resolution) -> Inversion:
     ga = grid._arrays
     period, n = grid.period, grid.n
     half = n // 2
-    k = ga.xh
-    a, b = U_h.real, U_h.imag
-    k2 = k * k
-    ka, kb = k * a, k * b
-    inv_k = ga.inv_xh
-    re_parts = (a, kb, -(k2 * a), -(k2 * kb), -(b * inv_k))
-    im_parts = (b, -ka, -(k2 * b), k2 * ka, a * inv_k)
+    re, im = _kernels().inversion_inputs(np.ascontiguousarray(U_h, dtype=complex), ga.xh)
     wt = grid.dxi / (2 * np.pi)
     m = int(np.floor(min(res.keep, 0.45 * period) / grid.deta + 1e-9))  # ga.kept's range
+    C = scipy.fft.dct(re, type=2, axis=-1, workers=1)
+    S = np.zeros((5, half + 1))  # S_0 = 0
+    S[:, 1:] = scipy.fft.dst(im, type=2, axis=-1, workers=1)
     out = np.empty((5, 2 * m + 1))
-    for i, (fr, fi) in enumerate(zip(re_parts, im_parts, strict=True)):
-        C = scipy.fft.dct(fr, type=2, workers=1)
-        S = np.empty(half + 1)
-        S[0] = 0.0
-        S[1:] = scipy.fft.dst(fi, type=2, workers=1)
-        out[i, m:] = wt * (C[: m + 1] + S[: m + 1])  # eta = 0 .. m deta
-        out[i, :m] = wt * (C[m:0:-1] - S[m:0:-1])  # eta = -m deta .. -deta
-        if i == 0:  # the aliasing: |w_reg| where |eta| > 0.45 period (ga.edge)
-            j0 = int(np.floor(0.45 * period / grid.deta)) + 1
-            Cn = np.append(C, 0.0)  # C_{n/2} = 0
-            alias = max(
-                float(np.max(np.abs(wt * (C[j0:half] + S[j0:half])), initial=0.0)),
-                float(np.max(np.abs(wt * (Cn[j0 : half + 1] - S[j0 : half + 1])), initial=0.0)),
-            )
+    out[:, m:] = wt * (C[:, : m + 1] + S[:, : m + 1])  # eta = 0 .. m deta
+    out[:, :m] = wt * (C[:, m:0:-1] - S[:, m:0:-1])  # eta = -m deta .. -deta
+    # the aliasing: |w_reg| where |eta| > 0.45 period (ga.edge); C_{n/2} = 0
+    j0 = int(np.floor(0.45 * period / grid.deta)) + 1
+    C0, S0 = C[0], S[0]
+    alias = max(
+        float(np.max(np.abs(C0[j0:half] + S0[j0:half]), initial=0.0)),
+        float(np.max(np.abs(S0[half:]), initial=0.0)),
+        float(np.max(np.abs(C0[j0:half] - S0[j0:half]), initial=0.0)),
+    )
+    alias *= wt
     # int_0^eta: the transform of U/(-ik) less its value at eta = 0 (sum over the full grid)
-    reg_int = out[4] - wt * (2.0 * float(np.sum(re_parts[4])))
+    reg_int = out[4] - wt * (2.0 * float(np.sum(re[4])))
     tail = float(np.max(np.abs(U_h[ga.top[:half]]))) * ga.xi_max / (4 * np.pi)
     return Inversion(
         eta0=float(-m * grid.deta),
