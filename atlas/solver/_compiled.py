@@ -221,3 +221,84 @@ def subtract_poles(sub, near, xh, dxi, window, p, amp, side, cut_pos, cut_neg, m
                     den *= zz + sgn * jj * beta
                 sub[j] += a / den
     return sub
+
+
+@njit(cache=True, error_model="numpy")
+def log_plus_real(k, rho_plus, lam, a2, b4, c6, c8):
+    """ln S+ = P+[M](k) + rho_+ at real k (``TailModel.plus`` with q = 1/(lam - ik) =
+    (lam + ik)/(lam^2 + k^2), no complex division; ``CauchySplit.log_plus_half``)."""
+    n = k.size
+    out = np.empty(n, dtype=np.complex128)
+    w1 = a2 / (2 * lam)
+    w2 = b4 / (4 * lam**3)
+    w3 = c6 / (16 * lam**5)
+    w4 = c8 / (96 * lam**7)
+    for j in range(n):
+        x = k[j]
+        den = 1.0 / (lam * lam + x * x)
+        q = complex(lam * den, x * den)
+        q2 = q * q
+        q3 = q2 * q
+        val = w1 * q + w2 * (q + lam * q2) + w3 * (3 * q + 3 * lam * q2 + 2 * lam**2 * q3)
+        if c8 != 0.0:
+            val += w4 * (15 * q + 15 * lam * q2 + 12 * lam**2 * q3 + 6 * lam**3 * q3 * q)
+        out[j] = val + rho_plus[j]
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def u_half(mod, cs, sn, Tp, k, P, Q):
+    """U = S+ T+ (1 + ik) P/(Q (1 + k^2)) on the positive half (``u_grid_step``), S+ =
+    mod (cos + i sin) from e^{Re ln S+} and the cosine and sine of Im ln S+."""
+    n = k.size
+    out = np.empty(n, dtype=np.complex128)
+    for j in range(n):
+        x = k[j]
+        scale = P[j] / (Q[j] * (1.0 + x * x))
+        sp = complex(mod[j] * cs[j], mod[j] * sn[j])
+        out[j] = (sp * Tp[j]) * (complex(1.0, x) * scale)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def reg_interp(eta, eta0, deta, reg, derivative):
+    """Quintic (derivative <= 1) or cubic (2) Hermite interpolation of the stored remainder
+    (``SteadyState._reg_interp``): rows of reg are its derivatives 0..3 on the grid eta0 +
+    i deta; zero outside."""
+    n = reg.shape[1]
+    out = np.zeros(eta.size)
+    d = derivative
+    h = deta
+    for p in range(eta.size):
+        t = (eta[p] - eta0) / deta
+        if not (t >= 0 and t <= n - 1):
+            continue
+        i0 = min(max(int(math.floor(t)), 0), n - 2)
+        s = t - i0
+        if d <= 1:
+            y0, y1 = reg[d, i0], reg[d, i0 + 1]
+            d0, d1 = reg[d + 1, i0] * h, reg[d + 1, i0 + 1] * h
+            c0, c1 = reg[d + 2, i0] * h**2, reg[d + 2, i0 + 1] * h**2
+            s2 = s * s
+            s3 = s * s * s
+            s4 = s3 * s
+            s5 = s3 * s * s
+            h0 = 1 - 10 * s3 + 15 * s4 - 6 * s5
+            h1 = s - 6 * s3 + 8 * s4 - 3 * s5
+            h2 = 0.5 * (s2 - 3 * s3 + 3 * s4 - s5)
+            h3 = 10 * s3 - 15 * s4 + 6 * s5
+            h4 = -4 * s3 + 7 * s4 - 3 * s5
+            h5 = 0.5 * (s3 - 2 * s4 + s5)
+            out[p] = y0 * h0 + d0 * h1 + c0 * h2 + y1 * h3 + d1 * h4 + c1 * h5
+        else:
+            y0, y1 = reg[2, i0], reg[2, i0 + 1]
+            d0, d1 = reg[3, i0] * h, reg[3, i0 + 1] * h
+            s2 = s * s
+            s3 = s * s * s
+            out[p] = (
+                y0 * (2 * s3 - 3 * s2 + 1)
+                + d0 * (s3 - 2 * s2 + s)
+                + y1 * (-2 * s3 + 3 * s2)
+                + d1 * (s3 - s2)
+            )
+    return out

@@ -350,44 +350,11 @@ class SteadyState(AnalyticParts):
 
     # ---- remainder on the grid ----------------------------------------------------------
     def _reg_interp(self, eta: np.ndarray, derivative: int) -> np.ndarray:
-        """Quintic Hermite interpolation of the smooth remainder (exact on grid points)."""
-        n = self.reg.shape[1]
-        t = (eta - self.eta0) / self.deta
-        inside = (t >= 0) & (t <= n - 1)
-        out = np.zeros(eta.shape)
-        if not np.any(inside):
-            return out
-        ti = t[inside]
-        i0 = np.clip(np.floor(ti).astype(int), 0, n - 2)
-        s = ti - i0
-        hstep = self.deta
-        d = derivative
-        if d <= 1:
-            f, f1, f2 = self.reg[d], self.reg[d + 1], self.reg[d + 2]
-            y0, y1 = f[i0], f[i0 + 1]
-            d0, d1 = f1[i0] * hstep, f1[i0 + 1] * hstep
-            c0, c1 = f2[i0] * hstep**2, f2[i0 + 1] * hstep**2
-            s2, s3 = s * s, s * s * s
-            s4, s5 = s3 * s, s3 * s * s
-            h0 = 1 - 10 * s3 + 15 * s4 - 6 * s5
-            h1 = s - 6 * s3 + 8 * s4 - 3 * s5
-            h2 = 0.5 * (s2 - 3 * s3 + 3 * s4 - s5)
-            h3 = 10 * s3 - 15 * s4 + 6 * s5
-            h4 = -4 * s3 + 7 * s4 - 3 * s5
-            h5 = 0.5 * (s3 - 2 * s4 + s5)
-            out[inside] = y0 * h0 + d0 * h1 + c0 * h2 + y1 * h3 + d1 * h4 + c1 * h5
-        else:
-            f, f1 = self.reg[2], self.reg[3]
-            y0, y1 = f[i0], f[i0 + 1]
-            d0, d1 = f1[i0] * hstep, f1[i0 + 1] * hstep
-            s2, s3 = s * s, s * s * s
-            out[inside] = (
-                y0 * (2 * s3 - 3 * s2 + 1)
-                + d0 * (s3 - 2 * s2 + s)
-                + y1 * (-2 * s3 + 3 * s2)
-                + d1 * (s3 - s2)
-            )
-        return out
+        """Quintic Hermite interpolation of the smooth remainder (exact on grid points; cubic
+        for the second derivative), one compiled pass (``_compiled.reg_interp``)."""
+        flat = np.ascontiguousarray(np.ravel(eta), dtype=float)
+        out = _kernels().reg_interp(flat, self.eta0, self.deta, self.reg, int(derivative))
+        return out.reshape(np.shape(eta))
 
     def _reg_int_interp(self, eta: np.ndarray) -> np.ndarray:
         n = self.reg.shape[1]
@@ -1281,7 +1248,10 @@ class CauchySplit:
     def log_plus_half(self) -> np.ndarray:
         """ln S+ on the grid's positive half (the other half is its conjugate mirror)."""
         half = self.grid.n // 2
-        return self.model.plus(self.grid.xh) + self.rho_plus[:half]
+        m = self.model
+        return _kernels().log_plus_real(
+            self.grid.xh, np.ascontiguousarray(self.rho_plus[:half]), m.lam, m.a2, m.b4, m.c6, m.c8
+        )
 
     def log_minus_grid(self) -> np.ndarray:
         """ln S- = ln S+(-xi) at the grid's xi (xi[n-1-j] = -xi[j])."""
@@ -1319,6 +1289,8 @@ class CauchySplit:
         """ln S+ at k with Im k >= 0 by the direct sum over the stored sigma_+."""
         sp_eta, sp_val = self._direct
         k = np.atleast_1d(np.asarray(k, dtype=complex))
+        if not np.any(k):  # k = 0 (the far field): e^{0} = 1 exactly, the same product
+            return self.model.plus(k) + np.ones((k.size, sp_eta.size), dtype=complex) @ sp_val
         return self.model.plus(k) + np.exp(1j * np.outer(k, sp_eta)) @ sp_val
 
     def dlog_plus0(self) -> complex:
@@ -1430,14 +1402,14 @@ def u_grid_step(
     """U = M W+ = P S+ T+/((1 - ik) prod_num f) on the grid (eq. (1) of the module docstring):
     on the positive half, mirrored (U(-k) = conj U(k))."""
     xh = grid.xh
-    Sp = np.exp(split.log_plus_half)
-    P = _P(kr, xh, component)
-    Q = _numerator_product(kr.lattice, xh, kr.v)
+    lsp = split.log_plus_half
+    # S+ = e^{Re} (cos + i sin)(Im): three real (vectorised) functions, not a complex exp
+    mod, cs, sn = np.exp(lsp.real), np.cos(lsp.imag), np.sin(lsp.imag)
+    P = np.ascontiguousarray(np.broadcast_to(_P(kr, xh, component), xh.shape), dtype=float)
+    Q = np.ascontiguousarray(_numerator_product(kr.lattice, xh, kr.v), dtype=float)
     # 1/(1 - ik) = (1 + ik)/(1 + k^2): no complex division
-    with np.errstate(divide="ignore", invalid="ignore"):
-        scale = P / (Q * (1.0 + xh * xh))
-        Uh = (Sp * Tp[: xh.size]) * ((1.0 + 1j * xh) * scale)
-    return mirror(Uh)
+    Tp_h = np.ascontiguousarray(Tp[: xh.size])
+    return mirror(_kernels().u_half(mod, cs, sn, Tp_h, xh, P, Q))
 
 
 def _factor_values(kr: KernelRoots, which: int, j: int, p, complex_arg: bool):
