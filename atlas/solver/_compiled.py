@@ -302,3 +302,26 @@ def reg_interp(eta, eta0, deta, reg, derivative):
                 + d1 * (s3 - s2)
             )
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def inversion_outputs(C, D, wt, m, j0):
+    """The profiles on eta = -m..m deta from the DCT-II C and DST-II D of each row
+    (``invert_half``): wt (C_j + S_j) at +j and wt (C_j - S_j) at -j, S_j = D_{j-1}, S_0 = 0;
+    and max |row 0| where |j| >= j0 (the aliasing), C_{n/2} = 0."""
+    rows, half = C.shape
+    out = np.empty((rows, 2 * m + 1))
+    for r in range(rows):
+        out[r, m] = wt * C[r, 0]
+        for j in range(1, m + 1):
+            c = C[r, j]
+            s = D[r, j - 1]
+            out[r, m + j] = wt * (c + s)
+            out[r, m - j] = wt * (c - s)
+    alias = 0.0
+    for j in range(j0, half):
+        c = C[0, j]
+        s = D[0, j - 1]
+        alias = max(alias, abs(c + s), abs(c - s))
+    alias = max(alias, abs(D[0, half - 1]))
+    return out, wt * alias

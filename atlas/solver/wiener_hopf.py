@@ -1339,6 +1339,11 @@ def cauchy_split_step(grid: Grid, model: TailModel, rho: np.ndarray) -> CauchySp
 
 
 def t_plus_grid_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
+    """T+ on the grid (``_t_plus_half`` mirrored: T+(-k) = conj T+(k))."""
+    return mirror(_t_plus_half(kr, grid))
+
+
+def _t_plus_half(kr: KernelRoots, grid: Grid) -> np.ndarray:
     """T+ on the grid (the rational factor of L0+ over the real and the split complex roots).
 
     For real k, T+(-k) = conj T+(k) (T+'s roots are symmetric under zeta -> -conj zeta) and
@@ -1348,7 +1353,7 @@ def t_plus_grid_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
     cplx = kr.cplx
     x = grid.xh
     if not cplx.size:
-        return mirror(_T_plus_real(x, kr.r, kr.e, kr.side))
+        return _T_plus_real(x, kr.r, kr.e, kr.side)
     x2 = x * x
     sel = kr.side < 0
     log_num, sign = _log_abs_root_product(x2, kr.r[sel], kr.e[sel])
@@ -1368,7 +1373,10 @@ def t_plus_grid_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
         clog += np.log(pr + 1j * pi)
     power = 2.0 * float(np.sum(kr.e[sel])) + float(np.sum(kr.lower_ez))
     log_den = 0.5 * np.log1p(x2) + 1j * np.arctan2(1.0, x)  # ln(k + i)
-    return mirror(sign * np.exp(log_num + clog - power * log_den))
+    # e^{z} as e^{Re z} (cos + i sin)(Im z): vectorised real functions, not a complex exp
+    lt = log_num + clog - power * log_den
+    mod = sign * np.exp(lt.real)
+    return mod * np.cos(lt.imag) + 1j * (mod * np.sin(lt.imag))
 
 
 def _numerator_product(lat: Lattice, k, v: float):
@@ -1399,6 +1407,13 @@ def _P_at(kr: KernelRoots, p, component: int | None) -> complex:
 def u_grid_step(
     kr: KernelRoots, grid: Grid, split: CauchySplit, Tp: np.ndarray, component: int | None = None
 ) -> np.ndarray:
+    """U on the full grid (``_u_half`` mirrored) from T+ on the full grid."""
+    return mirror(_u_half(kr, grid, split, Tp[: grid.n // 2], component))
+
+
+def _u_half(
+    kr: KernelRoots, grid: Grid, split: CauchySplit, Tp_h: np.ndarray, component: int | None = None
+) -> np.ndarray:
     """U = M W+ = P S+ T+/((1 - ik) prod_num f) on the grid (eq. (1) of the module docstring):
     on the positive half, mirrored (U(-k) = conj U(k))."""
     xh = grid.xh
@@ -1408,8 +1423,8 @@ def u_grid_step(
     P = np.ascontiguousarray(np.broadcast_to(_P(kr, xh, component), xh.shape), dtype=float)
     Q = np.ascontiguousarray(_numerator_product(kr.lattice, xh, kr.v), dtype=float)
     # 1/(1 - ik) = (1 + ik)/(1 + k^2): no complex division
-    Tp_h = np.ascontiguousarray(Tp[: xh.size])
-    return mirror(_kernels().u_half(mod, cs, sn, Tp_h, xh, P, Q))
+    Tp_h = np.ascontiguousarray(Tp_h, dtype=complex)
+    return _kernels().u_half(mod, cs, sn, Tp_h, xh, P, Q)
 
 
 def _factor_values(kr: KernelRoots, which: int, j: int, p, complex_arg: bool):
@@ -1632,6 +1647,12 @@ def _half_window(xh: np.ndarray, dxi: float, p: float, window: float) -> slice:
 
 
 def subtraction_step(U: np.ndarray, grid: Grid, poles, B: float, C: float, res: Resolution):
+    """(U_sub, near) on the full grid: ``_subtract_half`` mirrored."""
+    U_sub, near = _subtract_half(U[: grid.n // 2], grid, poles, B, C, res)
+    return mirror(U_sub), np.concatenate([near, near[::-1]])
+
+
+def _subtract_half(U_h: np.ndarray, grid: Grid, poles, B: float, C: float, res: Resolution):
     """Step "subtraction": U minus the transforms of the waves (and quasi-waves) and of the far
     field, each with the cut-off (1 - e^{-beta |eta|})^m. Returns (U_sub, near), near marking
     grid points within 1e-7 dxi of a pole (left to interpolation).
@@ -1673,11 +1694,11 @@ def subtraction_step(U: np.ndarray, grid: Grid, poles, B: float, C: float, res: 
     # z = i xi, its two profiles kept with the grid
     X, Y = grid._arrays.far_field_terms(m, beta)
     sub += (mfact * beta**m) * (C * X + B * Y)
-    U_sub = U[:half] - sub
-    return mirror(U_sub), np.concatenate([near, near[::-1]])
+    return U_h - sub, near
 
 
 def _interpolate_near_poles(U_reg: np.ndarray, near: np.ndarray, xi: np.ndarray) -> np.ndarray:
+    # xi must increase (np.interp): the positive half of the grid, where U_reg is stored
     """The remainder at grid points on a pole (or not finite), linearly interpolated from the
     others: the remainder is smooth there (in place; returns U_reg)."""
     near = near | ~np.isfinite(U_reg)
@@ -1762,13 +1783,22 @@ def jump_iteration_step(
     w only through the jumps they set, as (ell Xi)^-m ~ 96^-4. Removing jumps up to order
     MAX_JUMP leaves a remainder decaying like k^-(MAX_JUMP+2).
     """
+    half = grid.n // 2
+    bumps, U_reg, tip_vals = _jump_iteration_half(
+        kr, U_sub[:half], near[:half], grid, poles, quasi_poles, B, C, tip, res
+    )
+    return bumps, mirror(U_reg), tip_vals
+
+
+def _jump_iteration_half(kr, U_sub_h, near_h, grid, poles, quasi_poles, B, C, tip, res):
+    """``jump_iteration_step`` on the positive half of the grid (U_sub, near and U_reg there)."""
     if kr.lattice.system.n == 1:
         bumps, U_reg, tip_vals = _jumps_from_equation(
-            kr, U_sub, grid, poles, quasi_poles, B, C, tip, res
+            kr, U_sub_h, grid, poles, quasi_poles, B, C, tip, res
         )
     else:
-        bumps, U_reg, tip_vals = _jumps_from_remainder(kr, U_sub, grid, tip, res)
-    return bumps, _interpolate_near_poles(U_reg, near, grid.xi), tip_vals
+        bumps, U_reg, tip_vals = _jumps_from_remainder(kr, U_sub_h, grid, tip, res)
+    return bumps, _interpolate_near_poles(U_reg, near_h, grid.xh), tip_vals
 
 
 def _bumps_at(bumps, x: np.ndarray, orders) -> np.ndarray:
@@ -1837,11 +1867,10 @@ def _half_sums(W: np.ndarray, F_half: np.ndarray, dxi: float) -> np.ndarray:
     return (2.0 * (dxi / (2 * np.pi))) * (W @ F_half).real
 
 
-def _jumps_from_equation(kr, U_sub, grid, poles, quasi_poles, B, C, tip, res):
+def _jumps_from_equation(kr, U_sub_h, grid, poles, quasi_poles, B, C, tip, res):
     lat, v = kr.lattice, kr.v
     sysm = lat.system
     dxi = grid.dxi
-    half = grid.n // 2
     basis = _bump_basis(grid, v)
     e = sysm.bond[0]
     offsets = [d for d in sysm.stencil if d != 0]
@@ -1864,7 +1893,6 @@ def _jumps_from_equation(kr, U_sub, grid, poles, quasi_poles, B, C, tip, res):
     )
     at = pm + 1e-13
     fixed_at = [fixed.analytic(at, q) for q in range(4)]
-    U_sub_h = U_sub[:half]
     tip_vals = [1.0, tip]
     nd = len(offsets)
     for _ in range(N_ROUNDS):
@@ -1877,21 +1905,19 @@ def _jumps_from_equation(kr, U_sub, grid, poles, quasi_poles, B, C, tip, res):
             at_d = sums[q * nd : (q + 1) * nd] + (fixed_at[q] + bumps_at[q])
             tip_vals.append((float(weights @ at_d) + diag * tip_vals[q]) / scale)
     bumps = _w_bumps(lat, v, tip_vals)
-    U_reg = mirror(basis.remainder(U_sub_h, bumps))
+    U_reg = basis.remainder(U_sub_h, bumps)
     return bumps, U_reg, tuple(float(t) for t in tip_vals)
 
 
-def _jumps_from_remainder(kr, U_sub, grid, tip, res):
+def _jumps_from_remainder(kr, U_sub_h, grid, tip, res):
     if res.order < 6:
         raise ValueError(
             f"resolution order must be >= 6 for a lattice of several components; got {res.order}"
         )
     lat, v = kr.lattice, kr.v
     xh, dxi = grid.xh, grid.dxi
-    half = grid.n // 2
     basis = _bump_basis(grid, v)
     W = np.stack([(-1j * xh) ** q for q in range(2, MAX_JUMP - 1)])  # orders 2..MAX_JUMP-2
-    U_sub_h = U_sub[:half]
     tip_vals = [1.0, tip]
     for rnd in range(N_ROUNDS_REMAINDER):
         bumps = _w_bumps(lat, v, tip_vals)
@@ -1912,7 +1938,7 @@ def _jumps_from_remainder(kr, U_sub, grid, tip, res):
             vals.append(float(sums[q - 2]) + an)
         tip_vals = vals
     U_reg = basis.remainder(U_sub_h, bumps, zero_bad=True)
-    return bumps, mirror(U_reg), tuple(float(t) for t in tip_vals)
+    return bumps, U_reg, tuple(float(t) for t in tip_vals)
 
 
 @dataclass(frozen=True, eq=False)
@@ -1950,20 +1976,10 @@ def invert_half(U_h: np.ndarray, grid: Grid, res: Resolution) -> Inversion:
     wt = grid.dxi / (2 * np.pi)
     m = int(np.floor(min(res.keep, 0.45 * period) / grid.deta + 1e-9))  # ga.kept's range
     C = scipy.fft.dct(re, type=2, axis=-1, workers=1)
-    S = np.zeros((5, half + 1))  # S_0 = 0
-    S[:, 1:] = scipy.fft.dst(im, type=2, axis=-1, workers=1)
-    out = np.empty((5, 2 * m + 1))
-    out[:, m:] = wt * (C[:, : m + 1] + S[:, : m + 1])  # eta = 0 .. m deta
-    out[:, :m] = wt * (C[:, m:0:-1] - S[:, m:0:-1])  # eta = -m deta .. -deta
-    # the aliasing: |w_reg| where |eta| > 0.45 period (ga.edge); C_{n/2} = 0
+    D = scipy.fft.dst(im, type=2, axis=-1, workers=1)
+    # the aliasing: |w_reg| where |eta| > 0.45 period (ga.edge)
     j0 = int(np.floor(0.45 * period / grid.deta)) + 1
-    C0, S0 = C[0], S[0]
-    alias = max(
-        float(np.max(np.abs(C0[j0:half] + S0[j0:half]), initial=0.0)),
-        float(np.max(np.abs(S0[half:]), initial=0.0)),
-        float(np.max(np.abs(C0[j0:half] - S0[j0:half]), initial=0.0)),
-    )
-    alias *= wt
+    out, alias = _kernels().inversion_outputs(C, D, wt, m, j0)
     # int_0^eta: the transform of U/(-ik) less its value at eta = 0 (sum over the full grid)
     reg_int = out[4] - wt * (2.0 * float(np.sum(re[4])))
     tail = float(np.max(np.abs(U_h[ga.top[:half]]))) * ga.xi_max / (4 * np.pi)
@@ -2045,16 +2061,17 @@ def _steady_state_cached(v: float, res: Resolution, lattice: Lattice = CHAIN) ->
     grid = grid_step(kr, res)
     model, rho, sigma0_rho = tail_model_step(kr, grid, log_S_step(kr, grid))
     split = cauchy_split_step(grid, model, rho)
-    U = u_grid_step(kr, grid, split, t_plus_grid_step(kr, grid))
+    # U, U_sub and U_reg on the positive half of the grid only (the public steps mirror them)
+    U_h = _u_half(kr, grid, split, _t_plus_half(kr, grid))
     poles = poles_step(kr, split)
     quasi_poles = quasi_poles_step(kr, split)
     B, C, L0p0 = far_field_step(kr, split)
     tip = tip_slope_step(kr, grid, model, sigma0_rho)
-    U_sub, near = subtraction_step(U, grid, poles + quasi_poles, B, C, res)
-    bumps, U_reg, tip_values = jump_iteration_step(
-        kr, U_sub, near, grid, poles, quasi_poles, B, C, tip, res
+    U_sub_h, near_h = _subtract_half(U_h, grid, poles + quasi_poles, B, C, res)
+    bumps, U_reg_h, tip_values = _jump_iteration_half(
+        kr, U_sub_h, near_h, grid, poles, quasi_poles, B, C, tip, res
     )
-    inv = inversion_step(U_reg, grid, res)
+    inv = invert_half(U_reg_h, grid, res)
     out = _state(
         kr,
         grid,
@@ -2084,14 +2101,14 @@ def _component_state(v: float, res: Resolution, lattice: Lattice, a: int) -> Ste
     grid = grid_step(kr, res)
     model, rho, _ = tail_model_step(kr, grid, log_S_step(kr, grid))
     split = cauchy_split_step(grid, model, rho)
-    U = u_grid_step(kr, grid, split, t_plus_grid_step(kr, grid), component=a)
+    U_h = _u_half(kr, grid, split, _t_plus_half(kr, grid), component=a)
     poles = poles_step(kr, split, component=a)
     quasi = quasi_poles_step(kr, split, component=a)
     B, C, _ = far_field_step(kr, split, component=a)
-    U_sub, near = subtraction_step(U, grid, poles + quasi, B, C, res)
+    U_sub_h, near_h = _subtract_half(U_h, grid, poles + quasi, B, C, res)
     bumps = _w_bumps(lattice, v, list(base.tip_values), component=a)
-    U_reg = mirror(_bump_basis(grid, v).remainder(U_sub[: grid.n // 2], bumps))
-    inv = inversion_step(_interpolate_near_poles(U_reg, near, grid.xi), grid, res)
+    U_reg_h = _bump_basis(grid, v).remainder(U_sub_h, bumps)
+    inv = invert_half(_interpolate_near_poles(U_reg_h, near_h, grid.xh), grid, res)
     out = _state(
         kr,
         grid,
