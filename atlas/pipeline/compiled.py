@@ -2,7 +2,8 @@
 
 The kernels (``atlas.links.kernels``, the refinements of ``atlas.steady.samples``, the screening of
 ``atlas.criteria.structural_temporal`` and the generalised TB root solver of
-``atlas.criteria.generalised_tuler_butcher``) are ``cache=True``: compiled on first use and
+``atlas.criteria.generalised_tuler_butcher`` and the steady-state solver's loops,
+``atlas.solver._compiled``) are ``cache=True``: compiled on first use and
 stored in the package's ``__pycache__``, then loaded in ~0.2 s. Compiling them takes ~6 s per
 process, and ``make atlas`` starts two worker processes, so ``make venv`` runs this module after
 the install: the first ``make atlas`` on a fresh machine then loads the kernels like any later
@@ -28,6 +29,9 @@ def warm_up() -> dict[str, list]:
     # lazy: keeps numba, scipy off this module's import
     from atlas.criteria import structural_temporal as st
     from atlas.links import kernels as lk  # lazy: keeps numba, scipy off this module's import
+
+    # lazy: keeps numba, scipy off this module's import
+    from atlas.solver import _compiled as solver_kernels
 
     # lazy: keeps numba, scipy off this module's import
     from atlas.steady.samples import golden_window_means
@@ -80,6 +84,7 @@ def warm_up() -> dict[str, list]:
             ),
         ),
     }
+    calls.update(solver_kernels.warm_up_calls())
     for kernel, args in calls.values():
         kernel(*args)
     return {name: list(kernel.signatures) for name, (kernel, _) in calls.items()}

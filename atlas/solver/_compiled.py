@@ -325,3 +325,54 @@ def inversion_outputs(C, D, wt, m, j0):
         alias = max(alias, abs(c + s), abs(c - s))
     alias = max(alias, abs(D[0, half - 1]))
     return out, wt * alias
+
+
+def warm_up_calls() -> dict:
+    """Every kernel of this module with tiny arguments of the solver's types (float64, complex128,
+    int64, bool arrays, C order; read-only where the solver passes the grid's shared arrays):
+    {dotted name: (kernel, arguments)}, for ``atlas.pipeline.compiled`` to compile (or load)
+    them ahead of the first solve."""
+    x = np.linspace(0.5, 2.0, 4)
+    xr = x.copy()
+    xr.flags.writeable = False  # the grid's k (``_grid_arrays``) is read-only
+    z = np.array([0.3 + 0.2j, 0.7j])
+    u = x * (1.0 + 0.5j)
+    two = np.zeros((2, 4))
+    one_c = np.ones(1, dtype=np.complex128)
+    cut = np.ones((2, 4))
+    cut.flags.writeable = False  # ``_cutoff_parity_rows`` is cached read-only
+    name = __name__
+    return {
+        f"{name}.bump_remainder": (bump_remainder, (u, two, two, two, two, True)),
+        f"{name}.analytic_parts": (
+            analytic_parts,
+            (x, 0, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0, x[:2], two, x[:2]),
+        ),
+        f"{name}.inversion_inputs": (inversion_inputs, (u, xr)),
+        f"{name}.inversion_outputs": (inversion_outputs, (two, two, 0.1, 2, 3)),
+        f"{name}.root_product": (root_product, (x, x, np.array([1.0, -1.0, 1.0, -1.0]), 0, 4)),
+        f"{name}.complex_factor_product": (
+            complex_factor_product,
+            (xr, z, np.array([1.0, -1.0]), np.array([False, True]), 0, 2),
+        ),
+        f"{name}.subtract_poles": (
+            subtract_poles,
+            (
+                np.zeros(4, np.complex128),
+                np.zeros(4, np.bool_),
+                xr,
+                0.5,
+                1.0,
+                np.array([1.0 + 0j, 1.0 + 0.1j]),
+                np.ones(2, np.complex128),
+                np.array([1, -1], np.int64),
+                cut,
+                cut,
+                6,
+                1.0,
+            ),
+        ),
+        f"{name}.log_plus_real": (log_plus_real, (xr, u, 2.0, 1.0, 0.5, 0.1, 0.0)),
+        f"{name}.u_half": (u_half, (x, x, x, u, xr, x, x)),
+        f"{name}.reg_interp": (reg_interp, (x, 0.5, 0.5, np.ones((4, 4)), 1)),
+    }

@@ -1420,8 +1420,9 @@ def _u_half(
     lsp = split.log_plus_half
     # S+ = e^{Re} (cos + i sin)(Im): three real (vectorised) functions, not a complex exp
     mod, cs, sn = np.exp(lsp.real), np.cos(lsp.imag), np.sin(lsp.imag)
-    P = np.ascontiguousarray(np.broadcast_to(_P(kr, xh, component), xh.shape), dtype=float)
-    Q = np.ascontiguousarray(_numerator_product(kr.lattice, xh, kr.v), dtype=float)
+    # fresh writable arrays: one compiled signature whatever the lattice returns
+    P = np.array(np.broadcast_to(_P(kr, xh, component), xh.shape), dtype=float)
+    Q = np.array(_numerator_product(kr.lattice, xh, kr.v), dtype=float)
     # 1/(1 - ik) = (1 + ik)/(1 + k^2): no complex division
     Tp_h = np.ascontiguousarray(Tp_h, dtype=complex)
     return _kernels().u_half(mod, cs, sn, Tp_h, xh, P, Q)
