@@ -1,0 +1,192 @@
+"""The solver's compiled loops (atlas.solver._compiled) against independent NumPy routes: the
+half-grid inversion by DCT/DST against the complex FFT of the mirrored grid, the analytic parts
+against their closed forms, the bump transforms against the general formula, the waves'
+subtraction against the product form of the cut-off, the root products against np.prod.
+
+Tolerances: each pair computes the same quantity by a different order of operations, so they
+agree to rounding of the sums involved (measured <= 1e-14 relative unless stated); 1e-12
+fails on any wrong index, sign or factor (those move results by O(1))."""
+
+from __future__ import annotations
+
+from math import comb, factorial
+
+import numpy as np
+import pytest
+import scipy.fft
+
+from atlas.solver import _compiled
+from atlas.solver import wiener_hopf as wh
+
+RES = wh.DEFAULT_RESOLUTION
+
+
+def _solve_parts(v):
+    """The grid and the half-grid remainder of the solve at v (the steps chained by hand)."""
+    kr = wh.kernel_roots_step(v, RES)
+    grid = wh.grid_step(kr, RES)
+    model, rho, sigma0 = wh.tail_model_step(kr, grid, wh.log_S_step(kr, grid))
+    split = wh.cauchy_split_step(grid, model, rho)
+    U = wh.u_grid_step(kr, grid, split, wh.t_plus_grid_step(kr, grid))
+    poles, quasi = wh.poles_step(kr, split), wh.quasi_poles_step(kr, split)
+    B, C, _ = wh.far_field_step(kr, split)
+    tip = wh.tip_slope_step(kr, grid, model, sigma0)
+    U_sub, near = wh.subtraction_step(U, grid, poles + quasi, B, C, RES)
+    bumps, U_reg, _ = wh.jump_iteration_step(kr, U_sub, near, grid, poles, quasi, B, C, tip, RES)
+    return kr, grid, U, U_sub, poles + quasi, bumps, U_reg
+
+
+@pytest.mark.parametrize("v", [0.05, 0.6])
+def test_half_grid_inversion_matches_the_complex_fft(v):
+    """invert_half (DCT-II/DST-II of length n/2) against (dxi/2pi) e^{-i dxi eta/2} FFT[F] of the
+    mirrored F = (-ik)^q U and U/(-ik) on the full grid: the remainder's derivatives 0..3 and
+    its integral on the kept eta range; relative to each row's largest value."""
+    _, grid, _, _, _, _, U_reg = _solve_parts(v)
+    inv = wh.invert_half(U_reg[: grid.n // 2], grid, RES)
+    xi, eta = grid.xi, grid.eta
+    shift = (grid.dxi / (2 * np.pi)) * np.exp(-0.5j * grid.dxi * eta)
+    kept = np.abs(eta) <= min(RES.keep, 0.45 * grid.period) + 1e-9
+    order = np.argsort(eta[kept])
+    for q in range(4):
+        ref = (shift * scipy.fft.fft((-1j * xi) ** q * U_reg)).real[kept][order]
+        scale = np.max(np.abs(ref))
+        np.testing.assert_allclose(inv.reg[q], ref, rtol=0, atol=1e-12 * scale)
+    Uint = U_reg / (-1j * xi)
+    ref = (shift * scipy.fft.fft(Uint)).real - np.sum(Uint).real * grid.dxi / (2 * np.pi)
+    ref = ref[kept][order]
+    np.testing.assert_allclose(inv.reg_int, ref, rtol=0, atol=1e-12 * np.max(np.abs(ref)))
+    assert inv.eta0 == pytest.approx(float(np.min(eta[kept])), abs=0.0)
+
+
+def test_analytic_parts_match_their_closed_forms():
+    """AnalyticParts.analytic (compiled) against the closed forms written out in NumPy: a wave
+    pair 2 Re[i R e^{-ip eta} (1 - e^{beta eta})^m] behind, a quasi-wave ahead with the cut-off
+    (1 - e^{-beta eta})^m, the far field (C - B eta)(1 - e^{beta eta})^m and a bump
+    e^{-y} P(y), y = (eta - c)/ell >= 0; the first derivative against the analytic one."""
+    m, beta, ell = 6, 1.0, 0.7
+    p, R = 0.9, 0.3 - 0.2j
+    q, Rq = 1.1 - 0.4j, 0.05 + 0.1j
+    B, C = 1.3, -0.4
+    coeffs = (0.0, 0.0, 0.5, -0.2, 0.1, 0.0, 0.03, 0.0)
+    parts = wh.AnalyticParts(
+        poles=(wh.Pole(p, R, +1), wh.Pole(-p, -np.conj(R), +1)),
+        B=B,
+        C=C,
+        beta=beta,
+        order=m,
+        bumps=((-1.0, coeffs, ell),),
+        quasi_poles=(wh.Pole(q, Rq, -1), wh.Pole(-np.conj(q), -np.conj(Rq), -1)),
+    )
+    eta = np.linspace(-6.0, 6.0, 241)
+    behind, ahead = eta < 0, eta >= 0
+    g = np.where(behind, (1.0 - np.exp(beta * eta)) ** m, (1.0 - np.exp(-beta * eta)) ** m)
+    wave = np.where(behind, 2.0 * np.real(1j * R * np.exp(-1j * p * eta)), 0.0)
+    quasi = np.where(ahead, 2.0 * np.real(-1j * Rq * np.exp(-1j * q * eta)), 0.0)
+    far = np.where(behind, C - B * eta, 0.0)
+    y = (eta + 1.0) / ell
+    bump = np.where(y >= 0, np.exp(-np.maximum(y, 0)) * np.polyval(coeffs[::-1], y), 0.0)
+    ref = (wave + quasi + far) * g + bump
+    np.testing.assert_allclose(parts.analytic(eta), ref, rtol=0, atol=1e-13)
+    # first derivative: d/deta of the closed forms, by a centred difference of step 1e-5 whose
+    # error (~h^2 |f'''|/6 ~ 1e-10) sets the tolerance
+    h = 1e-5
+    inner = np.abs(eta) > 2e-5  # the cut-off's kink at 0 and the bump's jump at -1 excluded
+    inner &= np.abs(eta + 1.0) > 2e-5
+    fd = (parts.analytic(eta + h) - parts.analytic(eta - h)) / (2 * h)
+    np.testing.assert_allclose(parts.analytic(eta, 1)[inner], fd[inner], rtol=0, atol=1e-8)
+
+
+def test_bump_remainder_matches_the_general_transform():
+    """The bumps' transforms by A @ Q and the compiled pass with the grid's e^{ick} against the
+    general formula ell e^{ick} sum_n a_n n! (1 - ik ell)^-(n+1), term by term."""
+    v = 0.3
+    kr = wh.kernel_roots_step(v, RES)
+    grid = wh.grid_step(kr, RES)
+    ell = min(1.0, 2.0 * v)
+    rng = np.random.default_rng(3)
+    bumps = [(float(c), tuple(rng.normal(size=8)), ell) for c in (-2, -1, 0, 1, 3)]
+    got = wh._bump_basis(grid, v).transform(bumps)
+    ref = sum(wh._bump_transform(grid.xh, c, co, el) for c, co, el in bumps)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-13 * np.max(np.abs(ref)))
+    # the remainder form zeroes what is not finite and leaves the rest
+    U = np.ones(grid.xh.size, dtype=complex)
+    U[5] = np.inf
+    rem = wh._bump_basis(grid, v).remainder(U, bumps, zero_bad=True)
+    assert rem[5] == 0.0 and np.all(np.isfinite(rem))
+    np.testing.assert_allclose(rem[6:], 1.0 - ref[6:], rtol=0, atol=1e-13 * np.max(np.abs(ref)))
+
+
+@pytest.mark.parametrize("side", [+1, -1])
+def test_wave_subtraction_matches_the_cutoff_product(side):
+    """The compiled wave term amp / P(i (xi - p)) in real arithmetic against the product form
+    amp / prod_{j <= m} (i (xi - p) + j b) in complex arithmetic, b = side beta, and the
+    partial fractions sum_j C(m, j) (-1)^j/(z + j b) = m! b^m / P(z) that P stands for."""
+    m, beta = RES.order, RES.beta
+    xh = (np.arange(4000) + 0.5) * 0.05
+    p, R = 37.3, 0.2 + 0.7j
+    b = side * beta
+    amp = 1j * R * factorial(m) * b**m
+    sub = np.zeros(xh.size, dtype=complex)
+    near = np.zeros(xh.size, dtype=bool)
+    window = (factorial(m) * 1e13) ** (1.0 / (m + 1)) * beta
+    _compiled.subtract_poles(
+        sub,
+        near,
+        xh,
+        0.05,
+        window,
+        np.array([p + 0j]),
+        np.array([amp]),
+        np.array([side], dtype=np.int64),
+        wh._cutoff_parity_rows(m, beta),
+        wh._cutoff_parity_rows(m, -beta),
+        m,
+        beta,
+    )
+    z = 1j * (xh - p)
+    inside = np.abs(xh - p) < window
+    product = np.prod([z + j * b for j in range(m + 1)], axis=0)
+    partial = sum(comb(m, j) * (-1) ** j / (z + j * b) for j in range(m + 1))
+    # (the partial fractions cancel like |z|^-m: compared where |z| < 3, to 1e-9)
+    close = np.abs(z) < 3.0
+    np.testing.assert_allclose(
+        partial[close], (factorial(m) * b**m / product)[close], rtol=1e-9, atol=0
+    )
+    np.testing.assert_allclose(sub[inside], (amp / product)[inside], rtol=1e-12)
+    assert np.all(sub[~inside] == 0.0) and not np.any(near)
+
+
+def test_root_products_match_numpy():
+    """root_product: prod (x2 - r^2)^e with a zero denominator factor taken as 1; the complex
+    factors of T+ against the product of (k^2 - |z|^2 + 2i Im(z) k)^e and (k + iy)^e."""
+    rng = np.random.default_rng(7)
+    x2 = rng.uniform(0.0, 9.0, 200)
+    r = rng.uniform(0.1, 3.0, 9)
+    e = np.where(rng.random(9) < 0.5, 1.0, -1.0)
+    x2[0] = r[np.flatnonzero(e < 0)[0]] ** 2  # a zero denominator factor
+    ref = np.ones(x2.size)
+    for rj, ej in zip(r, e, strict=True):
+        f = x2 - rj * rj
+        ref = ref * f if ej > 0 else ref / np.where(f == 0.0, 1.0, f)
+    np.testing.assert_allclose(_compiled.root_product(x2, r, e, 0, r.size), ref, rtol=1e-13)
+    k = np.sqrt(x2)
+    z = np.array([0.4 + 0.3j, 1.2 + 0.05j, 0.6j])
+    ez = np.array([1.0, -1.0, 1.0])
+    im = np.array([False, False, True])
+    pr, pi = _compiled.complex_factor_product(k, z, ez, im, 0, z.size)
+    ref = np.ones(k.size, dtype=complex)
+    for zj, ej, ij in zip(z, ez, im, strict=True):
+        f = k + 1j * zj.imag if ij else (k * k - abs(zj) ** 2) + 2j * zj.imag * k
+        ref = ref * f**ej
+    np.testing.assert_allclose(pr + 1j * pi, ref, rtol=1e-13)
+
+
+def test_warm_up_covers_every_kernel():
+    """atlas.pipeline.compiled warms every compiled loop of the solver (a kernel left out would
+    compile inside the first profile of each fresh machine)."""
+    kernels = {
+        f"{_compiled.__name__}.{name}"
+        for name in dir(_compiled)
+        if hasattr(getattr(_compiled, name), "signatures")
+    }
+    assert kernels == set(_compiled.warm_up_calls())
