@@ -40,14 +40,20 @@ def profile(v: float, eta=ETA_DEFAULT, lattice=None):
 # ---- probes (run in a child process against either tree) -----------------------------------------
 def profile_seconds(speeds: list[float], repeats: int) -> dict:
     """CPU and wall seconds of one profile at each speed: the median of ``repeats`` solves
-    after one untimed solve at v = 0.5 (imports and first calls excluded)."""
+    after one untimed solve at v = 0.5 (imports, compiled kernels and first calls excluded).
+
+    Each repeat solves a fresh speed v (1 + 1e-9 i), as a sweep does: nothing that depends on
+    the speed is reused between repeats (the solver's cache is cleared, and per-speed tables
+    such as the bump basis of scale 2v differ), while the FFT grid, which neighbouring speeds
+    share, is (as in the atlas's speed sweeps)."""
     profile(0.5)
     out = {}
     for v in speeds:
         cpu, wall = [], []
-        for _ in range(repeats):
+        for i in range(repeats):
+            vi = v * (1.0 + 1e-9 * (i + 1))
             c0, t0 = time.process_time(), time.perf_counter()
-            profile(v)
+            profile(vi)
             cpu.append(time.process_time() - c0)
             wall.append(time.perf_counter() - t0)
         out[f"{v:g}"] = {"cpu_s": float(np.median(cpu)), "wall_s": float(np.median(wall))}
@@ -58,8 +64,9 @@ def profile_seconds(speeds: list[float], repeats: int) -> dict:
 def profile_targets(b: Bench) -> None:
     """One uncached profile at each target speed, before and after, CPU of one core.
 
-    Each side runs in its own child process per round (the median of a few solves at each
-    speed); the rounds are interleaved with the base tree's."""
+    Each side runs in its own child process per round (the median of a few solves of fresh
+    speeds next to each target, ``profile_seconds``); the rounds are interleaved with the base
+    tree's (ABBA). The targets are absolute CPU times on one core (PROFILE_TARGETS)."""
     speeds = b.pick(list(PROFILE_TARGETS), [0.3])
     rounds = b.pick(3, 1)
     res = b.pair.probe(profile_seconds, rounds, speeds=speeds, repeats=b.pick(7, 2))
