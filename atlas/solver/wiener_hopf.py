@@ -1714,16 +1714,43 @@ def _interpolate_near_poles(U_reg: np.ndarray, near: np.ndarray, xi: np.ndarray)
 def _bumps_of(J: np.ndarray, weights, v: float) -> list:
     """Bumps of the profile sum_a weights[a] u_a from the jump table J[n, a, c] (centres
     c = -C..C): ``_bumps_from_table`` for all centres at once (one matrix product)."""
+    return _bump_list(*_bump_arrays(J, weights, v), v)
+
+
+def _bump_arrays(J: np.ndarray, weights, v: float) -> tuple[np.ndarray, np.ndarray]:
+    """``_bumps_of`` as arrays: the centres with a nonzero jump (int64) and the coefficients
+    a_n of each bump (rows), scale ell = min(1, 2v)."""
     jw = np.tensordot(np.asarray(weights, dtype=float), J, axes=([0], [1]))  # (n, nc)
     C = (J.shape[2] - 1) // 2
     ell = min(1.0, 2.0 * v)
     nz = np.flatnonzero(np.any(jw != 0.0, axis=0))
-    if not nz.size:
-        return []
     order = np.arange(jw.shape[0])
     t = jw[:, nz] * (ell**order / _FACTORIALS[: order.size])[:, None]  # Taylor coefficients
     A = _EXP_TRUNC[: order.size, : order.size] @ t  # a_n = sum_{k<=n} t_k/(n-k)!
-    return [(float(c - C), tuple(float(x) for x in A[:, i]), ell) for i, c in enumerate(nz)]
+    return (nz - C).astype(np.int64), np.ascontiguousarray(A.T)
+
+
+def _bump_list(centres: np.ndarray, A: np.ndarray, v: float) -> list:
+    """The bumps (c, coefficients, ell) of ``_bump_arrays``' arrays."""
+    ell = min(1.0, 2.0 * v)
+    return [(float(c), tuple(float(x) for x in A[i]), ell) for i, c in enumerate(centres)]
+
+
+def _bumps_at_arrays(centres, A, ell: float, x: np.ndarray, n_orders: int) -> np.ndarray:
+    """``_bumps_at`` from the bump arrays (orders 0..n_orders-1): the compiled analytic parts
+    with the bumps alone, Q = A M_q^T per order (``_derivative_matrix``)."""
+    x = np.ascontiguousarray(x, dtype=float)
+    out = np.zeros((n_orders, x.size))
+    if not len(centres):
+        return out
+    none_c, none_i = np.zeros(0, dtype=complex), np.zeros(0, dtype=np.int64)
+    cs = np.asarray(centres, dtype=float)
+    ells = np.full(cs.size, ell)
+    kern = _kernels().analytic_parts
+    for q in range(n_orders):
+        Q = np.ascontiguousarray(A @ _derivative_matrix(q, A.shape[1]).T)
+        out[q] = kern(x, q, 6, 1.0, none_c, none_c, none_i, 0.0, 0.0, cs, Q, ells)
+    return out
 
 
 _FACTORIALS = np.array([float(factorial(n)) for n in range(2 * MAX_JUMP + 2)])
@@ -1836,6 +1863,15 @@ class _BumpBasis:
             acc = acc * q
         self.Qr, self.Qi = Qr, Qi
 
+    def remainder_arrays(
+        self, U_sub_h: np.ndarray, centres: np.ndarray, A: np.ndarray, zero_bad: bool = False
+    ) -> np.ndarray:
+        """``remainder`` of the bumps at the integer ``centres`` with coefficient rows A (scale
+        this ell)."""
+        U = np.ascontiguousarray(U_sub_h, dtype=complex)
+        Er, Ei = self.ga.e_stack(tuple(int(c) for c in centres))
+        return _kernels().bump_remainder(U, A @ self.Qr, A @ self.Qi, Er, Ei, bool(zero_bad))
+
     def remainder(self, U_sub_h: np.ndarray, bumps, zero_bad: bool = False) -> np.ndarray:
         """U_sub - the bumps' transforms, on the positive half (``zero_bad``: its non-finite
         points, on a pole, set to 0): the regular bumps (integer centres, this ell: all of
@@ -1896,18 +1932,20 @@ def _jumps_from_equation(kr, U_sub_h, grid, poles, quasi_poles, B, C, tip, res):
     fixed_at = [fixed.analytic(at, q) for q in range(4)]
     tip_vals = [1.0, tip]
     nd = len(offsets)
+    bond = sysm.bond
+    ell = min(1.0, 2.0 * v)
     for _ in range(N_ROUNDS):
-        bumps = _w_bumps(lat, v, tip_vals)
-        U_reg = basis.remainder(U_sub_h, bumps, zero_bad=True)
+        cen, A = _bump_arrays(sysm.jump_table(v, tip_vals, MAX_JUMP), bond, v)
+        U_reg = basis.remainder_arrays(U_sub_h, cen, A, zero_bad=True)
         sums = _half_sums(W, U_reg, dxi)
-        bumps_at = _bumps_at(bumps, at, range(4))
+        bumps_at = _bumps_at_arrays(cen, A, ell, at, 4)
         tip_vals = [1.0, tip]
         for q in range(4):  # w^(q+2)(0+) from the equation at 0+
             at_d = sums[q * nd : (q + 1) * nd] + (fixed_at[q] + bumps_at[q])
             tip_vals.append((float(weights @ at_d) + diag * tip_vals[q]) / scale)
-    bumps = _w_bumps(lat, v, tip_vals)
-    U_reg = basis.remainder(U_sub_h, bumps)
-    return bumps, U_reg, tuple(float(t) for t in tip_vals)
+    cen, A = _bump_arrays(sysm.jump_table(v, tip_vals, MAX_JUMP), bond, v)
+    U_reg = basis.remainder_arrays(U_sub_h, cen, A)
+    return _bump_list(cen, A, v), U_reg, tuple(float(t) for t in tip_vals)
 
 
 def _jumps_from_remainder(kr, U_sub_h, grid, tip, res):
