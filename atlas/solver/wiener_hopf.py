@@ -1634,19 +1634,6 @@ def _cutoff_parity_rows(m: int, b: float) -> np.ndarray:
     return out
 
 
-def _half_window(xh: np.ndarray, dxi: float, p: float, window: float) -> slice:
-    """The positive-half grid points xi = (j + 1/2) dxi with |xi - p| < window (a slice)."""
-    lo = max(int(np.floor((p - window) / dxi - 0.5)) - 1, 0)
-    hi = min(int(np.ceil((p + window) / dxi - 0.5)) + 2, xh.size)
-    if hi <= lo:
-        return slice(0, 0)
-    seg = np.abs(xh[lo:hi] - p) < window
-    idx = np.flatnonzero(seg)
-    if not idx.size:
-        return slice(0, 0)
-    return slice(lo + int(idx[0]), lo + int(idx[-1]) + 1)
-
-
 def subtraction_step(U: np.ndarray, grid: Grid, poles, B: float, C: float, res: Resolution):
     """(U_sub, near) on the full grid: ``_subtract_half`` mirrored."""
     U_sub, near = _subtract_half(U[: grid.n // 2], grid, poles, B, C, res)
@@ -1737,8 +1724,9 @@ def _bump_list(centres: np.ndarray, A: np.ndarray, v: float) -> list:
 
 
 def _bumps_at_arrays(centres, A, ell: float, x: np.ndarray, n_orders: int) -> np.ndarray:
-    """``_bumps_at`` from the bump arrays (orders 0..n_orders-1): the compiled analytic parts
-    with the bumps alone, Q = A M_q^T per order (``_derivative_matrix``)."""
+    """The derivatives of orders 0..n_orders-1 of the bumps at the points x (shape (n_orders,
+    len(x))): the compiled analytic parts with the bumps alone, e^{-y} Q(y) with Q = A M_q^T
+    per order (``_derivative_matrix``)."""
     x = np.ascontiguousarray(x, dtype=float)
     out = np.zeros((n_orders, x.size))
     if not len(centres):
@@ -1827,18 +1815,6 @@ def _jump_iteration_half(kr, U_sub_h, near_h, grid, poles, quasi_poles, B, C, ti
     else:
         bumps, U_reg, tip_vals = _jumps_from_remainder(kr, U_sub_h, grid, tip, res)
     return bumps, _interpolate_near_poles(U_reg, near_h, grid.xh), tip_vals
-
-
-def _bumps_at(bumps, x: np.ndarray, orders) -> np.ndarray:
-    """The derivatives of the given orders of the bumps at the points x (AnalyticParts.analytic's
-    bump part), all bumps and orders at once: e^{-y} (M_q A)(y), M_q = _derivative_matrix(q).
-    Returns shape (len(orders), len(x))."""
-    orders = tuple(orders)
-    x = np.asarray(x, dtype=float)
-    if not bumps:
-        return np.zeros((len(orders), x.size))
-    only = AnalyticParts(poles=(), B=0.0, C=0.0, beta=1.0, order=6, bumps=tuple(bumps))
-    return np.stack([only.analytic(x, q) for q in orders])
 
 
 class _BumpBasis:
