@@ -8,6 +8,10 @@ Regenerated once more for the solver's half-spectrum transforms (real DCT/DST pr
 Hermitian pairs in one FFT, S+ at all the complex poles in one sum): w moved by <= 3.4e-13,
 W by <= 6.4e-12, B by <= 3.5e-15, C by <= 3.5e-14, G/G0 by 0 (closed form) and <= 7.1e-15
 (numeric), with one BLAS thread (with several, the same code differs from itself by ~1e-12).
+Regenerated once more for the compiled solver (atlas/solver/_compiled.py: the remainder
+inverted from the half grid by DCT-II/DST-II, compiled analytic parts, bump transforms and
+subtraction): w moved by <= 3.1e-13, W by <= 4.6e-12 (the 1/k of its transform near k = 0),
+the tip slope, B, C, G/G0 (both routes) and the waves by 0.
 One BLAS thread (OMP_NUM_THREADS=1, as make test and tests/conftest.py pin it), run as
 `.venv/bin/python tests/data/make_solver_reference.py`.
 tests/solver/test_wiener_hopf.py::test_frozen_reference compares the current code with it to 1e-12:
