@@ -46,6 +46,34 @@ def bump_remainder(U_sub, AQr, AQi, Er, Ei, zero_bad):
 
 
 @njit(cache=True, error_model="numpy")
+def bump_basis_rows(xh, ell, size):
+    """(Re, Im) of ell n! q^(n+1), q = 1/(1 - ik ell) = (1 + ik ell)/(1 + (k ell)^2), rows
+    n = 0..size-1, on the positive half xh (``_BumpBasis``): one pass over the grid."""
+    nh = xh.size
+    Qr = np.empty((size, nh))
+    Qi = np.empty((size, nh))
+    fact = np.empty(size)
+    f = 1.0
+    for n in range(size):
+        fact[n] = ell * f
+        f *= n + 1.0
+    for j in range(nh):
+        t = xh[j] * ell
+        den = 1.0 / (1.0 + t * t)
+        qr = den
+        qi = t * den
+        ar = qr
+        ai = qi
+        for n in range(size):
+            Qr[n, j] = fact[n] * ar
+            Qi[n, j] = fact[n] * ai
+            br = ar * qr - ai * qi
+            ai = ar * qi + ai * qr
+            ar = br
+    return Qr, Qi
+
+
+@njit(cache=True, error_model="numpy")
 def analytic_parts(eta, d, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, bump_q, bump_ell):
     """The analytically subtracted parts at eta (``AnalyticParts.analytic``): the waves and
     quasi-waves amp e^{-ip eta} x (the d-th derivative of the cut-off times the wave), 2 Re
@@ -349,6 +377,7 @@ def warm_up_calls() -> dict:
             (x, 0, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0, x[:2], two, x[:2]),
         ),
         f"{name}.inversion_inputs": (inversion_inputs, (u, xr)),
+        f"{name}.bump_basis_rows": (bump_basis_rows, (xr, 0.5, 8)),
         f"{name}.inversion_outputs": (inversion_outputs, (two, two, 0.1, 2, 3)),
         f"{name}.root_product": (root_product, (x, x, np.array([1.0, -1.0, 1.0, -1.0]), 0, 4)),
         f"{name}.complex_factor_product": (

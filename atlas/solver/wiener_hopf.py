@@ -1828,16 +1828,8 @@ class _BumpBasis:
     def __init__(self, ga: _GridArrays, ell: float):
         xh = ga.xh
         self.ga, self.ell = ga, ell
-        den = 1.0 / (1.0 + (xh * ell) ** 2)
-        q = den + 1j * (xh * ell * den)  # 1/(1 - ik ell) = (1 + ik ell)/(1 + (k ell)^2)
-        Qr = np.empty((MAX_JUMP + 1, xh.size))
-        Qi = np.empty((MAX_JUMP + 1, xh.size))
-        acc = q
-        for n in range(MAX_JUMP + 1):
-            row = (ell * factorial(n)) * acc
-            Qr[n], Qi[n] = row.real, row.imag
-            acc = acc * q
-        self.Qr, self.Qi = Qr, Qi
+        # q = 1/(1 - ik ell) = (1 + ik ell)/(1 + (k ell)^2) and its powers: one compiled pass
+        self.Qr, self.Qi = _kernels().bump_basis_rows(xh, float(ell), MAX_JUMP + 1)
 
     def remainder_arrays(
         self, U_sub_h: np.ndarray, centres: np.ndarray, A: np.ndarray, zero_bad: bool = False
