@@ -53,6 +53,7 @@ All lengths in lattice spacings, speeds in units of v_c, profiles normalised by 
 from __future__ import annotations
 
 import dataclasses
+import threading
 import warnings
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
@@ -1022,6 +1023,10 @@ def mirror(half: np.ndarray) -> np.ndarray:
     return np.concatenate([half, np.conj(half[::-1])])
 
 
+#: guards the per-grid tables of ``_GridArrays`` (filled on first use; solves may run in threads)
+_GRID_TABLES_LOCK = threading.RLock()
+
+
 @dataclass(frozen=True, eq=False)
 class _GridArrays:
     j: np.ndarray
@@ -1073,14 +1078,15 @@ class _GridArrays:
 
     def e_int(self, c: int) -> tuple[np.ndarray, np.ndarray]:
         """(cos, sin) of c k on the positive half (e^{ick}: the bumps' centres, the probes)."""
-        if c not in self._e_int:
+
+        def build():
             if -c in self._e_int:
                 er, ei = self._e_int[-c]
-                self._e_int[c] = (er, -ei)
-            else:
-                ang = c * self.xh
-                self._e_int[c] = (np.cos(ang), np.sin(ang))
-        return self._e_int[c]
+                return er, -ei
+            ang = c * self.xh
+            return np.cos(ang), np.sin(ang)
+
+        return self._table(self._e_int, c, build)
 
     @cached_property
     def _far_fields(self) -> dict:
@@ -1090,17 +1096,23 @@ class _GridArrays:
         """(1/P, P'/P^2) at z = i xi on the positive half, P the cut-off polynomial of order m
         and rate beta (``_cutoff_polynomial``): the far field's transform is m! b^m (C/P +
         B P'/P^2); in real arithmetic, P = re + i im."""
-        if (m, beta) not in self._far_fields:
-            c, dc = _cutoff_polynomial(m, beta)
-            re, im = _poly_at_imaginary(c, self.xh)
-            dre, dim = _poly_at_imaginary(dc, self.xh)
-            inv2 = 1.0 / (re * re + im * im) ** 2
-            conj2 = (re * re - im * im) - 2j * (re * im)  # conj(P)^2: 1/P^2 = conj P^2/|P|^4
-            self._far_fields[(m, beta)] = (
-                (re + 1j * im) * conj2 * inv2,
-                (dre + 1j * dim) * conj2 * inv2,
-            )
-        return self._far_fields[(m, beta)]
+        return self._table(self._far_fields, (m, beta), lambda: self._far_field_terms(m, beta))
+
+    def _far_field_terms(self, m: int, beta: float) -> tuple[np.ndarray, np.ndarray]:
+        c, dc = _cutoff_polynomial(m, beta)
+        re, im = _poly_at_imaginary(c, self.xh)
+        dre, dim = _poly_at_imaginary(dc, self.xh)
+        inv2 = 1.0 / (re * re + im * im) ** 2
+        conj2 = (re * re - im * im) - 2j * (re * im)  # conj(P)^2: 1/P^2 = conj P^2/|P|^4
+        return (re + 1j * im) * conj2 * inv2, (dre + 1j * dim) * conj2 * inv2
+
+    @staticmethod
+    def _table(store: dict, key, build):
+        """store[key], built on first use under a lock (solves may run in threads)."""
+        with _GRID_TABLES_LOCK:
+            if key not in store:
+                store[key] = build()
+            return store[key]
 
     @cached_property
     def _e_stacks(self) -> dict:
@@ -1108,13 +1120,15 @@ class _GridArrays:
 
     def e_stack(self, centres: tuple) -> tuple[np.ndarray, np.ndarray]:
         """(cos, sin) of c k for several centres c, stacked (rows: centres)."""
-        if centres not in self._e_stacks:
+
+        def build():
             nh = self.xh.size
             Er, Ei = np.empty((len(centres), nh)), np.empty((len(centres), nh))
             for r, c in enumerate(centres):
                 Er[r], Ei[r] = self.e_int(c)
-            self._e_stacks[centres] = (Er, Ei)
-        return self._e_stacks[centres]
+            return Er, Ei
+
+        return self._table(self._e_stacks, centres, build)
 
     @cached_property
     def _probes(self) -> dict:
@@ -1123,7 +1137,8 @@ class _GridArrays:
     def probe_weights(self, offsets: tuple) -> np.ndarray:
         """Rows e^{-ikd} (-ik)^q, q = 0..3 (outer), d in offsets (inner), on the positive half:
         the direct sums of the remainder's derivatives at eta = d."""
-        if offsets not in self._probes:
+
+        def build():
             x = self.xh
             powers = (np.ones_like(x), -1j * x, -(x * x) + 0j, 1j * x**3)  # (-ik)^q
             rows = []
@@ -1131,8 +1146,9 @@ class _GridArrays:
                 for d in offsets:
                     er, ei = self.e_int(-d)
                     rows.append((er + 1j * ei) * pq)
-            self._probes[offsets] = np.stack(rows)
-        return self._probes[offsets]
+            return np.stack(rows)
+
+        return self._table(self._probes, offsets, build)
 
     @cached_property
     def _bases(self) -> dict:
@@ -1141,11 +1157,12 @@ class _GridArrays:
     def bump_basis(self, ell: float) -> _BumpBasis:
         """The bump basis of scale ell on this grid; the last two scales are kept (the
         rounds of one solve and its components share one, every v >= 0.5 shares ell = 1)."""
-        if ell not in self._bases:
-            if len(self._bases) >= 2:
-                self._bases.pop(next(iter(self._bases)))
-            self._bases[ell] = _BumpBasis(self, ell)
-        return self._bases[ell]
+        with _GRID_TABLES_LOCK:
+            if ell not in self._bases:
+                if len(self._bases) >= 2:
+                    self._bases.pop(next(iter(self._bases)))
+                self._bases[ell] = _BumpBasis(self, ell)
+            return self._bases[ell]
 
     def kept(self, limit: float) -> np.ndarray:
         """Indices of |eta| <= limit in increasing eta (two ranges: cheap, not cached)."""
