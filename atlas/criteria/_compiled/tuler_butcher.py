@@ -45,7 +45,10 @@ def _damage(g, g_new, rate, rate_new, p, half_dt, lo, hi, u, square):
         r = u[i] - 1.0
         if r < 0.0:
             r = 0.0
-        r = r * r if square else r**p
+        if square:
+            r = r * r
+        elif r > 0.0:  # 0**p = 0 (p >= 1): pow only where the bond is over u_s
+            r = r**p
         rate_new[i] = r
         x = (rate[i] + r) * half_dt + g[i]
         g_new[i] = x
