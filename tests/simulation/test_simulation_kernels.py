@@ -226,28 +226,3 @@ def test_prefix_window_sum_is_the_window_rounded_once():
         worst = max(worst, abs(got - exact) / math.ulp(exact))
     assert worst <= 1.0
 
-
-def test_structural_temporal_mean_is_bounded_by_the_largest_elongation():
-    # the compiled kernel does not evaluate a bond whose elongation has stayed below
-    # CANNOT_FAIL u_s: the window combination is a mean of u with weights >= 0, so
-    # g + u_s <= max u over the history. Checked on the NumPy state (the reference) with
-    # oscillating histories and a speed estimate moving the look-back d/v~ between grid rows:
-    # measured max(g + u_s - max u) = -1.2e-5 here; asserted <= 1e-9 (the round-off)
-    from atlas.criteria._compiled.structural_temporal import CANNOT_FAIL
-    from atlas.criteria.structural_temporal import StructuralTemporalState
-
-    assert 0.0 < CANNOT_FAIL < 1.0
-    rng = np.random.default_rng(5)
-    n, dt = 6, 0.02
-    st = StructuralTemporalState(n, np.zeros(n), dt, tau=1.0, d=0.5)
-    freq, amp = rng.uniform(0.5, 4.0, n), rng.uniform(0.2, 0.98, n)
-    u_max = np.zeros(n)
-    worst = -np.inf
-    for k in range(1, 3000):
-        st._set_speed(0.3 + 0.6 * abs(np.sin(0.01 * k)))  # look-back off the grid rows
-        u = amp * np.sin(freq * k * dt) ** 2 - 0.3 * np.cos(3 * freq * k * dt)
-        u_max = np.maximum(u_max, u)
-        g = st.trial(u, u, 0, n)
-        worst = max(worst, float(np.max(g + 1.0 - u_max)))
-        st.commit(u, u, 0, n)
-    assert worst <= 1e-9

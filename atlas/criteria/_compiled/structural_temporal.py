@@ -1,7 +1,6 @@
 """Compiled structural-temporal kernel: the running integrals C = int u, D = int C per bond and
 the window combination of D at t, t - tau, t - l, t - tau - l, l = d/v~
-(``atlas.criteria.structural_temporal.StructuralTemporalState``, operation for operation, but for
-the bonds that cannot fail yet, which are not evaluated: ``CANNOT_FAIL``)."""
+(``atlas.criteria.structural_temporal.StructuralTemporalState``, operation for operation)."""
 
 from __future__ import annotations
 
@@ -19,7 +18,6 @@ from atlas.criteria.compiled import hermite_scalar, register_compiled
 #: so that row is no longer read: no copy at commit); u_prev: u at the step's
 #: start; u_init: u at t = 0 (the rest history before it); pC, pD: the
 #: given past at t = -q dt (rows q; 1 x 1 when the run has none); tmp (4, n), acc (n): scratch;
-#: u_max: an upper bound of each bond's elongation over its history (``CANNOT_FAIL``);
 #: g: the trial functional; k = [committed steps] (changed in place by commit: a new tuple per
 #: step would cost an atomic reference count per array); m = tau/dt; v_est: the speed estimate,
 #: v_last (< 0: none yet) and t_last its last failure; span: failure intervals of the estimate;
@@ -36,7 +34,6 @@ STState = namedtuple(
         "pD",
         "tmp",
         "acc",
-        "u_max",
         "g",
         "k",
         "dt",
@@ -66,8 +63,6 @@ def state(
         dummy if pD is None else pD,
         np.zeros((4, n)),
         np.zeros(n),
-        # the rest history's u, or +inf with a given past (its samples are not kept here)
-        u_init.astype(float) if pC is None else np.full(n, np.inf),
         np.zeros(n),
         np.zeros(1, dtype=np.int64),
         float(dt),
@@ -95,7 +90,6 @@ def _with(cs, v_est, v_last, t_last):
         cs.pD,
         cs.tmp,
         cs.acc,
-        cs.u_max,
         cs.g,
         cs.k,
         cs.dt,
@@ -170,92 +164,27 @@ def _window(cs, n_end, want_d, lo, hi, acc, ell):
     _add_at(cs, t - cs.tau - ell, want_d, 1.0, lo, hi, acc)
 
 
-#: A bond whose elongation has stayed below CANNOT_FAIL u_s cannot reach g = 0: the window
-#: combination over tau l is int_(t-tau)^t int_(s-l)^s u(r) dr ds, a mean of u with weights
-#: >= 0, so g + 1 <= max u. The margin covers the round-off of the combination (~1e-12) and
-#: the Hermite interpolation of D at the look-backs (<= dt^4 max|u''| / 384 over tau l). Its g
-#: is set to -1 instead of evaluated: the failures (which bonds cross g = 0, and the failure
-#: times, from ``start_end``) are those of the full evaluation bit for bit.
-CANNOT_FAIL = 0.99
-
-
-@njit(cache=True, inline="always")
-def _integrate(cs, lo, top, u):
-    """The trial's C, D (j = step + 1) into their ring row on [lo, top), trapezoid with the end
-    correction (the masses at rest beyond ``top`` keep 0)."""
-    dt = cs.dt
-    C, D, u_prev = cs.C, cs.D, cs.u_prev
-    R = C.shape[0]
-    Ck, Dk = C[cs.k[0] % R], D[cs.k[0] % R]
-    Cn, Dn = C[(cs.k[0] + 1) % R], D[(cs.k[0] + 1) % R]
-    u_max = cs.u_max
-    for i in range(lo, top):
-        C0 = Ck[i]
-        up = u_prev[i]
-        un = u[i]
-        if un > u_max[i]:  # every trial's value: an upper bound of the accepted history's
-            u_max[i] = un
-        cn = C0 + 0.5 * dt * (up + un)
-        Cn[i] = cn
-        Dn[i] = Dk[i] + 0.5 * dt * (C0 + cn) + (dt * dt / 12.0) * (up - un)
-
-
-@njit(cache=True, inline="always")
-def _split(cs, time_):
-    """(j, f) of a past time: t_j <= time_ < t_(j+1), f its fraction of the step (f = 0 within
-    1e-12: the grid row itself, as ``_add_at``)."""
-    q = time_ / cs.dt
-    j = math.floor(q + 1e-12)
-    return j, q - j
-
-
-@njit(cache=True, inline="always")
-def _trial_in_ring(cs, lo, hi, g, ell, scale, ja, fa, jb, fb):
-    """g on [lo, hi) when every row of the window combination lies in the ring and both
-    look-backs fall between grid rows: ``_window`` and the scaling fused into one pass (the
-    same operations per bond in the same order, so the same bits). A bond whose elongation has
-    stayed below ``CANNOT_FAIL`` u_s is not evaluated: g = -1 (below)."""
-    dt = cs.dt
-    C, D = cs.C, cs.D
-    R = C.shape[0]
-    n_end = cs.k[0] + 1
-    D1, Dm = D[n_end % R], D[(n_end - cs.m) % R]
-    ca0, ca1, da0, da1 = C[ja % R], C[(ja + 1) % R], D[ja % R], D[(ja + 1) % R]
-    cb0, cb1, db0, db1 = C[jb % R], C[(jb + 1) % R], D[jb % R], D[(jb + 1) % R]
-    u_max = cs.u_max
-    gmax = -np.inf
-    for i in range(lo, hi):
-        if u_max[i] < CANNOT_FAIL:
-            g[i] = -1.0
-            if -1.0 > gmax:
-                gmax = -1.0
-            continue
-        acc = D1[i]
-        acc -= Dm[i]
-        acc += -1.0 * hermite_scalar(fa, da0[i], ca0[i] * dt, da1[i], ca1[i] * dt)
-        acc += 1.0 * hermite_scalar(fb, db0[i], cb0[i] * dt, db1[i], cb1[i] * dt)
-        x = acc / scale - 1.0
-        g[i] = x
-        if x > gmax:
-            gmax = x
-    return gmax
-
-
 @njit(cache=True, inline="always")
 def trial(cs, lo, hi, top, u):
     """The integrals of every mass moving (to the active extent ``top``: those at rest stay 0)
     and g on [lo, hi)."""
-    _integrate(cs, lo, top, u)
+    dt = cs.dt
+    C, D, u_prev = cs.C, cs.D, cs.u_prev
+    R = C.shape[0]
+    k = cs.k[0] % R
+    k1 = (cs.k[0] + 1) % R
+    for i in range(lo, top):
+        C0 = C[k, i]
+        D0 = D[k, i]
+        up = u_prev[i]
+        un = u[i]
+        cn = C0 + 0.5 * dt * (up + un)
+        C[k1, i] = cn
+        D[k1, i] = D0 + 0.5 * dt * (C0 + cn) + (dt * dt / 12.0) * (up - un)
     ell = cs.d / cs.v_est
     scale = cs.tau * ell
     g = cs.g
-    n_end = cs.k[0] + 1
-    t = n_end * cs.dt
-    ja, fa = _split(cs, t - ell)
-    jb, fb = _split(cs, t - cs.tau - ell)
-    if jb >= 0 and n_end - cs.m >= 0 and abs(fa) >= 1e-12 and abs(fb) >= 1e-12:
-        return _trial_in_ring(cs, lo, hi, g, ell, scale, ja, fa, jb, fb), g
-    _window(cs, n_end, True, lo, hi, g, ell)
+    _window(cs, cs.k[0] + 1, True, lo, hi, g, ell)
     gmax = -np.inf
     for i in range(lo, hi):
         x = g[i] / scale - 1.0
