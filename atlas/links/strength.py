@@ -44,7 +44,7 @@ import numpy as np
 from atlas.core.validation import as_speed, as_speeds
 from atlas.criteria import get_criterion
 from atlas.criteria.base import Criterion, LinkCriterionNotImplemented
-from atlas.links.kernels import fill_shifted, golden_maxima, local_maxima
+from atlas.links.kernels import window_sup_rows
 from atlas.solver.wiener_hopf import steady_state
 from atlas.steady.samples import ahead_samples
 
@@ -408,15 +408,13 @@ def add_link_strength_needed(cube, profiles, criterion):
 
 
 # ---- the numerics ---------------------------------------------------------------------------
-# On the per-cell cubic spline of delta, with one batched spline solve per speed and every window
-# length screened at once: the window means at all grid points and all lengths come from one
-# small matrix product (the antiderivative at x_i + L is its value at the grid point below plus a
-# polynomial in the remainder r = L mod step), and only the screened maxima within the sampling
-# bound of the best are refined (golden section). Agreement with a slow reference (scipy splines,
-# every grid point, 40 golden steps; tests/links/oracle.py) is tested in
-# tests/links/test_links_fast.py. The per-offset slices, the candidate search and the golden
-# section run as compiled loops (atlas.links.kernels: the same operations as their NumPy forms;
-# tests/links/test_link_kernels.py).
+# On the per-cell cubic spline of delta, with one batched spline solve per speed; every window
+# length is screened at all grid points by one compiled pass (atlas.links.kernels: the
+# antiderivative at x_i + L is its value at the grid point below plus a polynomial in the
+# remainder r = L mod step), and only the screened maxima within the sampling bound of the best
+# are refined (golden section). Agreement with a slow reference (scipy splines, every grid
+# point, 40 golden steps; tests/links/oracle.py) is tested in tests/links/test_links_fast.py;
+# the compiled pass against its former NumPy form in tests/links/test_link_kernels.py.
 
 
 @dataclass(frozen=True, eq=False)
@@ -440,11 +438,6 @@ class _Pieces:
     def end(self) -> float:
         return self.eta0 + (self.n - 1) * self.h
 
-    def powers(self, r) -> np.ndarray:
-        """(degree, len(r)): r^1 .. r^degree."""
-        r = np.asarray(r, dtype=float)
-        return r[None, :] ** np.arange(1, self.coef.shape[0] + 1)[:, None]
-
     def at(self, x) -> np.ndarray:
         """The function at arbitrary points inside [eta0, end]."""
         x = np.asarray(x, dtype=float)
@@ -454,40 +447,6 @@ class _Pieces:
         for p in range(self.coef.shape[0] - 2, -1, -1):
             acc = acc * t + self.coef[p, k]
         return self.value[k] + acc * t
-
-    def shifted_difference(
-        self, offsets, stride: int = 1, divisor=None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """D[j, t] = |f(x_i + o_j) - f(x_i)| / divisor_j (1 if not given) at i = t stride with
-        x_i + o_j <= end, -inf beyond; and the number of valid grid points per offset.
-
-        f(x_i + o) is f's polynomial on the piece i + q at r (o = q h + r), so the rows with
-        the same q mod stride need the pieces on one strided set of columns: one small matrix
-        product per residue, then one compiled pass copies each offset's shifted slice.
-        """
-        o = np.asarray(offsets, dtype=float)
-        q = np.floor(o / self.h + 1e-9).astype(int)
-        r = np.maximum(o - q * self.h, 0.0)
-        x = self.eta0 + np.arange(self.n) * self.h
-        n_valid = np.searchsorted(x, self.end - o, side="right")
-        base = np.ascontiguousarray(self.value[::stride])
-        out = np.full((o.size, base.size), -np.inf)
-        divisor = (
-            np.ones(o.size)
-            if divisor is None
-            else np.broadcast_to(np.asarray(divisor, dtype=float), o.shape).copy()
-        )
-        res = q % stride
-        for rho in np.unique(res):
-            rows = np.flatnonzero(res == rho)
-            cols = np.arange(rho, self.n, stride)
-            table = self.powers(r[rows]).T @ self.coef[:, cols]
-            table += self.value[cols][None, :]
-            # one slice per offset: the grid shift q_j, the valid points of its row
-            starts = (q[rows] - rho) // stride
-            counts = -(-n_valid[rows] // stride)
-            fill_shifted(out, table, rows, starts, counts, base, divisor)
-        return out, n_valid
 
     def integral(self) -> _Pieces:
         """The antiderivative from x_0 (exact per piece)."""
@@ -569,73 +528,48 @@ def _window_sup_fast(
     second: float,
     floor=None,
     stride: int = 1,
-    top: int | None = None,
     golden_steps: int = GOLDEN_STEPS,
 ) -> np.ndarray:
     """sup over eta of |(F(eta + L) - F(eta))/L| per L, F an antiderivative (the near field of
     ``LinkHistory.window_sup``): screened every ``stride`` grid points; the local maxima within
-    (stride h)^2 max|f''|/8 of the best (the most a maximum between samples can exceed them;
-    at most ``top`` per L, the highest, if given) refined by golden section on a bracket of
-    two screening steps (GOLDEN_STEPS steps).
+    (stride h)^2 max|f''|/8 of the best (the most a maximum between samples can exceed them)
+    refined by golden section on a bracket of two screening steps (GOLDEN_STEPS steps).
 
     Rows whose screened best plus that bound stays <= ``floor`` (the far field's sup, which
-    the caller takes the maximum with) are not refined: their refinement cannot matter.
+    the caller takes the maximum with) are not refined: their refinement cannot matter. A
+    candidate whose value plus the bound on its own bracket (``_overshoot`` with
+    ``_local_curvature``: far smaller than the row-wide one) stays below the row's best or the
+    floor cannot change the result and is not refined either. One compiled pass per row
+    (``atlas.links.kernels.window_sup_rows``): screening, candidates and refinement.
     """
     L = np.atleast_1d(np.asarray(L, dtype=float))
-    # |F(eta + L) - F(eta)|/L, -inf where the window reaches past the grid end
-    m, n = F.shifted_difference(L, stride, divisor=L)
-    best = m.max(axis=1)
+    # F(x_i + L) is F's polynomial on the piece i + q at r (L = q h + r)
+    q = np.floor(L / F.h + 1e-9).astype(np.int64)
+    r = np.maximum(L - q * F.h, 0.0)
+    x = F.eta0 + np.arange(F.n) * F.h
+    counts = -(-np.searchsorted(x, F.end - L, side="right") // stride)
     step = stride * F.h
     # |m''| = |f'(eta + L) - f'(eta)|/L is also <= 2 max|f'|/L (f = F', max|f'| bounded by its
     # grid values plus h max|f''|): much smaller for the long windows
     slope = 2.0 * float(np.max(np.abs(F.coef[1, :-1]))) + F.h * second  # >= max|f'|
     margin = 0.125 * step**2 * np.minimum(second, 2.0 * slope / L) + 1e-14
-    todo = np.ones(L.size, bool) if floor is None else best + margin > np.asarray(floor)
-    if not np.any(todo):
-        return best
-    rows = np.flatnonzero(todo)
-    # candidates: within the bound of the best, and able to exceed the floor
-    low = best[rows] - margin[rows]
-    if floor is not None:
-        low = np.maximum(
-            low, np.broadcast_to(np.asarray(floor, dtype=float), L.shape)[rows] - margin[rows]
-        )
-    # interior local maxima only (as the reference: not the first or last valid point)
-    last = -(-n[rows] // stride) - 1
-    which, col, val, left, right = local_maxima(m, rows, low, last)
-    sides = np.stack([left, right])
-    row = rows[which]
-    lonely = np.setdiff1d(rows, row)  # rows without a candidate of the row-wide bound
-    if row.size:
-        # the row-wide bound uses the largest |m''| anywhere and no neighbour: the bound on
-        # this candidate's own bracket is far smaller, and a candidate whose value plus it
-        # stays below the row's best (or the floor) cannot change the result (its refinement
-        # evaluates m inside the bracket only): drop it before refining
-        local = val + _overshoot(val, sides, step, _local_curvature(F, L[row], col, stride))
-        need = local >= best[row]
-        if floor is not None:
-            need &= local >= np.broadcast_to(np.asarray(floor, dtype=float), L.shape)[row]
-        row, col, val = row[need], col[need], val[need]
-    if top is not None and row.size:
-        order = np.lexsort((-val, row))
-        row, col = row[order], col[order]
-        first = np.searchsorted(row, row, side="left")
-        rank = np.arange(row.size) - first
-        row, col = row[rank < top], col[rank < top]
-    if lonely.size:
-        row = np.concatenate([row, lonely])
-        col = np.concatenate([col, np.argmax(m[lonely], axis=1)])
-    arg = F.eta0 + col * step
-    LK = L[row]
-    a = np.maximum(arg - step, F.eta0)
-    b = np.minimum(arg + step, F.end - LK)
-    g = 0.5 * (np.sqrt(5.0) - 1.0)
-    top_values = golden_maxima(
-        F.value, F.coef, float(F.eta0), float(F.h), a, b, LK, int(golden_steps), float(g)
-    )  # one new point per step
-    refined = np.full(L.size, -np.inf)
-    np.maximum.at(refined, row, top_values)
-    return np.maximum(best, refined)
+    floor = np.full(L.size, -np.inf) if floor is None else np.broadcast_to(floor, L.shape)
+    return window_sup_rows(
+        np.ascontiguousarray(F.value),
+        np.ascontiguousarray(F.coef),
+        float(F.eta0),
+        float(F.h),
+        L,
+        q,
+        r,
+        counts.astype(np.int64),
+        int(stride),
+        margin,
+        np.ascontiguousarray(floor, dtype=float),
+        _curvature_window(F, stride),
+        int(golden_steps),
+        0.5 * (np.sqrt(5.0) - 1.0),
+    )
 
 
 def _overshoot(val, sides, step: float, curvature) -> np.ndarray:
@@ -651,22 +585,28 @@ def _overshoot(val, sides, step: float, curvature) -> np.ndarray:
     return rise.max(axis=0) + 1e-14
 
 
-def _local_curvature(F: _Pieces, L, col, stride: int) -> np.ndarray:
-    """A rigorous bound of |m''| on the bracket [x_(c-1), x_(c+1)] of each candidate (screened
-    column c, grid point c stride), m(e) = (F(e + L) - F(e))/L, F' = f:
-    |m''| <= (max |f'| near e + L + max |f'| near e)/L, with |f'| on each piece bounded by the
-    sum of its coefficients' magnitudes (|f'(t)| <= sum_p (p+1) p |coef_p| h^(p-1), t in [0, h]).
-    """
+def _curvature_window(F: _Pieces, stride: int) -> np.ndarray:
+    """(n + 1,): at k, the largest bound of |f'| (f = F') on the pieces k .. k + 2 stride + 1,
+    the pieces that meet a bracket of two screening steps starting near piece k (and one
+    spare): |f'(t)| <= sum_p (p+1) p |coef_p| h^(p-1), t in [0, h]."""
     deg = F.coef.shape[0]
     p = np.arange(1, deg)
     weight = ((p + 1) * p * F.h ** (p - 1))[:, None]
     per_piece = (weight * np.abs(F.coef[1:])).sum(axis=0)  # (n,): bound of |f'| on piece k
-    span = 2 * stride + 2  # pieces meeting a bracket of two screening steps (and one spare)
+    span = 2 * stride + 2
     padded = np.concatenate(
         [per_piece, np.full(span, per_piece[-2] if per_piece.size > 1 else 0.0)]
     )
-    window = np.lib.stride_tricks.sliding_window_view(padded, span).max(axis=1)
-    n = per_piece.size
+    return np.lib.stride_tricks.sliding_window_view(padded, span).max(axis=1)
+
+
+def _local_curvature(F: _Pieces, L, col, stride: int) -> np.ndarray:
+    """A rigorous bound of |m''| on the bracket [x_(c-1), x_(c+1)] of each candidate (screened
+    column c, grid point c stride), m(e) = (F(e + L) - F(e))/L, F' = f:
+    |m''| <= (max |f'| near e + L + max |f'| near e)/L (``_curvature_window``; the compiled
+    ``window_sup_rows`` computes the same per candidate)."""
+    window = _curvature_window(F, stride)
+    n = F.n
     start = np.clip((np.asarray(col) - 1) * stride - 1, 0, n - 1)
     shifted = np.clip(
         np.floor(((np.asarray(col) - 1) * stride * F.h + L) / F.h).astype(int) - 1, 0, n - 1

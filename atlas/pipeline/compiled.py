@@ -39,16 +39,25 @@ def warm_up() -> dict[str, list]:
     rows = np.arange(2, dtype=np.int64)
     counts = np.full(2, 3, dtype=np.int64)
     lo, hi = np.full(2, 0.1), np.full(2, 0.3)
-    m = np.zeros((3, 6))
     calls = {  # the kernel's dotted name: (kernel, arguments)
-        "atlas.links.kernels.fill_shifted": (
-            lk.fill_shifted,
-            (m, m[:2].copy(), rows, np.zeros(2, np.int64), counts, values, np.ones(3)),
-        ),
-        "atlas.links.kernels.local_maxima": (lk.local_maxima, (m, rows, np.zeros(2), counts)),
-        "atlas.links.kernels.golden_maxima": (
-            lk.golden_maxima,
-            (values, coef3, 0.0, 0.2, lo, hi, lo, 2, 0.618),
+        "atlas.links.kernels.window_sup_rows": (
+            lk.window_sup_rows,
+            (
+                values,
+                coef4,
+                0.0,
+                0.2,
+                lo,
+                rows,
+                lo,
+                counts,
+                2,
+                lo,
+                lo,
+                values,
+                2,
+                0.618,
+            ),
         ),
         "atlas.steady.samples.golden_window_means": (
             golden_window_means,

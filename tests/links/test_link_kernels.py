@@ -1,9 +1,10 @@
-"""The compiled link-window kernels (atlas.links.kernels) against the NumPy code they replaced.
+"""The compiled link windows (atlas.links.kernels) against the NumPy code they replaced.
 
-Each kernel must give the same numbers bit for bit (assert_array_equal, no tolerance): they
-perform the same IEEE operations in the same order, so any difference is a bug (a reordered
-sum, a fused multiply-add, another tie rule), not rounding. The NumPy forms below are the
-former bodies of ``_Pieces.shifted_difference`` and ``_window_sup_fast``.
+The kernel must give the same numbers bit for bit (assert_array_equal, no tolerance): it
+performs the same IEEE operations in the same order and skips only refinements whose bound
+proves they cannot change the maximum, so any difference is a bug (a reordered sum, a fused
+multiply-add, another tie rule, a pruning that is not exact), not rounding. The NumPy form is
+the former ``_window_sup_fast`` (tests/links/former.py).
 """
 
 from __future__ import annotations
@@ -11,8 +12,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from atlas.links import kernels as K
+import atlas
+import atlas.links.strength as links
 from atlas.links.strength import _Pieces
+from tests.links import former
 
 
 def _pieces(rng, n=400, deg=4, h=1.0 / 32):
@@ -22,101 +25,53 @@ def _pieces(rng, n=400, deg=4, h=1.0 / 32):
     return _Pieces(-3.0, h, value, coef)
 
 
-def _shifted_numpy(pc: _Pieces, offsets, stride):
-    """The former shifted_difference: one Python-level slice per offset."""
-    o = np.asarray(offsets, dtype=float)
-    q = np.floor(o / pc.h + 1e-9).astype(int)
-    r = np.maximum(o - q * pc.h, 0.0)
-    x = pc.eta0 + np.arange(pc.n) * pc.h
-    n_valid = np.searchsorted(x, pc.end - o, side="right")
-    base = pc.value[::stride]
-    out = np.full((o.size, base.size), -np.inf)
-    res = q % stride
-    for rho in np.unique(res):
-        rows = np.flatnonzero(res == rho)
-        cols = np.arange(rho, pc.n, stride)
-        table = pc.powers(r[rows]).T @ pc.coef[:, cols]
-        table += pc.value[cols][None, :]
-        for jj, j in enumerate(rows):
-            start = (q[j] - rho) // stride
-            k = -(-int(n_valid[j]) // stride)
-            seg = out[j, :k]
-            np.subtract(table[jj, start : start + k], base[:k], out=seg)
-            np.abs(seg, out=seg)
-    return out, n_valid
-
-
 @pytest.mark.parametrize("stride", [1, 2, 3])
-def test_shifted_difference_equals_the_sliced_numpy_form(stride):
-    rng = np.random.default_rng(stride)
-    pc = _pieces(rng)
-    offsets = rng.uniform(0.01, 8.0, size=37)
-    want, n_want = _shifted_numpy(pc, offsets, stride)
-    got, n_got = pc.shifted_difference(offsets, stride)
-    np.testing.assert_array_equal(n_got, n_want)
-    np.testing.assert_array_equal(got, want)
-    # the divisor divides after the absolute value, as ``m /= L[:, None]`` did
-    got_div, _ = pc.shifted_difference(offsets, stride, divisor=offsets)
-    np.testing.assert_array_equal(got_div, want / offsets[:, None])
-
-
-def _maxima_numpy(m, rows, low, last):
-    sub = m[rows]
-    row, col = np.nonzero(sub >= low[:, None])
-    lim = last[row]
-    inner = (col >= 1) & (col <= lim - 1)
-    row, col = row[inner], col[inner]
-    val = sub[row, col]
-    keep = (val >= sub[row, col - 1]) & (val >= sub[row, col + 1])
-    return (row[keep], col[keep], val[keep], sub[row, col - 1][keep], sub[row, col + 1][keep])
-
-
-def test_local_maxima_equal_the_nonzero_route():
-    rng = np.random.default_rng(7)
-    m = rng.integers(0, 6, size=(40, 90)).astype(float)  # small integers: many ties
-    for i in range(40):  # -inf past each row's valid points, as shifted_difference leaves it
-        m[i, rng.integers(45, 91) :] = -np.inf
-    valid = np.isfinite(m).sum(axis=1)
-    rows = np.flatnonzero(rng.random(40) < 0.7)
-    low = rng.uniform(0.0, 5.0, size=rows.size)
-    last = valid[rows] - 1
-    for got, want in zip(
-        K.local_maxima(m, rows, low, last), _maxima_numpy(m, rows, low, last), strict=True
-    ):
+@pytest.mark.parametrize("deg", [3, 4, 5])
+@pytest.mark.parametrize("with_floor", [False, True])
+def test_window_sup_equals_the_former_numpy_form(stride, deg, with_floor):
+    # random pieces of every degree the kernel writes out (4, 5) and one it loops over (3); a
+    # floor near the best of the rows, so that some rows are skipped, some refine a few
+    # candidates and some none
+    rng = np.random.default_rng(10 * stride + deg)
+    pc = _pieces(rng, deg=deg)
+    L = rng.uniform(0.05, 8.0, size=60)
+    second = float(np.max(np.abs(2.0 * pc.coef[1, :-1])))
+    floor = None
+    if with_floor:
+        best = former.window_sup(pc, L, second, None, stride, golden_steps=0)
+        floor = best * rng.uniform(0.98, 1.02, size=L.size)
+    for steps in (0, 14, 24):
+        want = former.window_sup(pc, L, second, floor, stride, golden_steps=steps)
+        got = links._window_sup_fast(pc, L, second, floor, stride, golden_steps=steps)
         np.testing.assert_array_equal(got, want)
 
 
-def _golden_numpy(pc: _Pieces, a, b, LK, steps):
-    k = a.size
-
-    def mean(e):
-        both = pc.at(np.concatenate([e + LK, e]))
-        return np.abs((both[:k] - both[k:]) / LK)
-
-    g = 0.5 * (np.sqrt(5.0) - 1.0)
-    c, d = b - g * (b - a), a + g * (b - a)
-    fc, fd = mean(c), mean(d)
-    for _ in range(steps):
-        left = fc > fd
-        b = np.where(left, d, b)
-        a = np.where(left, a, c)
-        new = np.where(left, b - g * (b - a), a + g * (b - a))
-        fn = mean(new)
-        c, d = np.where(left, new, d), np.where(left, c, new)
-        fc, fd = np.where(left, fn, fd), np.where(left, fc, fn)
-    return np.maximum(fc, fd)
-
-
-@pytest.mark.parametrize("steps", [0, 14, 24])
-def test_golden_maxima_equal_the_vectorised_numpy_loop(steps):
-    rng = np.random.default_rng(steps)
-    pc = _pieces(rng)
-    LK = rng.uniform(0.05, 4.0, size=300)
-    arg = rng.uniform(pc.eta0 + 0.1, pc.end - LK - 0.1)
-    a, b = np.maximum(arg - 0.0625, pc.eta0), np.minimum(arg + 0.0625, pc.end - LK)
-    g = 0.5 * (np.sqrt(5.0) - 1.0)
-    got = K.golden_maxima(pc.value, pc.coef, pc.eta0, pc.h, a, b, LK, steps, g)
-    np.testing.assert_array_equal(got, _golden_numpy(pc, a, b, LK, steps))
+def test_window_sup_on_link_histories_equals_the_former_numpy_form():
+    # the real shapes: the windows of the IT link (delta's antiderivative, degree 4) and of the
+    # structural-temporal one (a smoothed history's, degree 5) at a slow speed with waves on
+    # both sides and a fast one, with the far field as the floor
+    eta = np.arange(-12.0, 20.0 + 1e-9, 1.0 / 32)
+    speeds = np.array([0.08, 0.6])
+    s = atlas.profile_summary(speeds, eta)
+    for i, v in enumerate(speeds):
+        hist = links.history_from_rows(
+            v,
+            eta,
+            s["w"][i],
+            s["B"][i],
+            s["wave_number_ahead"][i],
+            s["wave_amplitude_ahead"][i],
+            s["wave_number_behind"][i],
+            s["wave_amplitude_behind"][i],
+        )
+        L = v * np.arange(1, 201) * 0.05
+        for h in (hist, hist.smoothed(1.0)):
+            F = h.pieces.integral()
+            for steps in (14, 24):
+                args = (F, L, h.curvature, h.far_sup(L), 2)
+                want = former.window_sup(*args, golden_steps=steps)
+                got = links._window_sup_fast(*args, golden_steps=steps)
+                np.testing.assert_array_equal(got, want)
 
 
 def test_warm_up_compiles_what_the_stages_call():

@@ -22,7 +22,7 @@ from atlas.links.strength import (
     link_strength_needed_from_rows,
     link_strength_rows,
 )
-from tests.links import oracle
+from tests.links import former, oracle
 
 SPEEDS = (0.03, 0.14, 0.22, 0.275, 0.5, 0.92)
 ETA = np.arange(-20.0, 40.0 + 1e-9, 1.0 / 32.0)
@@ -249,7 +249,7 @@ def test_candidate_bound_holds_on_its_bracket(rows, i):
     for d in (0.25, 2.0):
         F = _window_pieces(rows, i, d)
         L = SPEEDS[i] * np.array([0.05, 1.0, 5.0, 10.0])
-        m, _ = F.shifted_difference(L, stride)
+        m, _ = former.shifted_difference(F, L, stride)
         m /= L[:, None]
         step = stride * F.h
         for j in range(L.size):
