@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from numba import njit
 
 from atlas.core.validation import as_positive, squeeze_grid
 from atlas.criteria.base import (
@@ -126,22 +127,65 @@ def overstretch_integral(v, lam, *, lattice=None) -> np.ndarray:
 
 
 def _solve(t: _Sorted, D: np.ndarray):
-    """Root Lambda of F/(vD) = Lambda^2 for every D (vectorised bisection, 60 halvings).
+    """Root Lambda of F/(vD) = Lambda^2 for every D (bisection, 60 halvings; compiled:
+    ``_bisect_roots``).
 
     Returns (Lambda, has_root); Lambda is NaN where there is no root (D >= D**(v): the
     damage of the bonds ahead diverges for every Lambda at or below the far-field sup)."""
-    lo = np.full(D.size, t.lam_min)
-    hi = np.full(D.size, max(float(t.w_desc[0]), 1.0) + 1e-12)
-    vD = t.v * D
-    g_lo = _F(t, lo + 1e-15) / vD - (lo + 1e-15) ** 2
-    has_root = g_lo > 0
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        g = _F(t, mid) / vD - mid * mid
-        lo = np.where(g > 0, mid, lo)
-        hi = np.where(g > 0, hi, mid)
-    lam = 0.5 * (lo + hi)
+    D = np.ascontiguousarray(D, dtype=float)
+    lam, has_root = _bisect_roots(
+        t.w_desc,
+        t.c,
+        t.s1,
+        t.s2,
+        float(t.w0),
+        float(t.dw0),
+        float(t.lam_min),
+        float(t.step),
+        float(t.v) * D,
+        max(float(t.w_desc[0]), 1.0) + 1e-12,
+    )
     return np.where(has_root, lam, np.nan), has_root
+
+
+@njit(cache=True, inline="always")
+def _F_one(w_desc, c, s1, s2, w0, dw0, lam_min, step, lam):
+    """``_F`` at one Lambda, the same operations: k = the number of samples with w > Lambda
+    (``searchsorted(-w_desc, -Lambda, side="left")``: the first k with w_desc[k] <= Lambda)."""
+    lo, hi = 0, w_desc.size
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if -w_desc[mid] < -lam:
+            lo = mid + 1
+        else:
+            hi = mid
+    F = s2[lo] - 2 * lam * s1[lo] + lam * lam * c[lo]
+    F = F + step**2 / 12.0 * 2.0 * max(w0 - lam, 0.0) * dw0
+    if lam < lam_min:
+        return np.inf
+    return max(F, 0.0)
+
+
+@njit(cache=True)
+def _bisect_roots(w_desc, c, s1, s2, w0, dw0, lam_min, step, vD, top):
+    """Per vD: the bisection of ``_solve`` on [lam_min, top] (60 halvings of the sign of
+    F(Lambda)/(vD) - Lambda^2) and whether a root exists (the sign just above lam_min);
+    the operations of the former vectorised NumPy loop, so the same numbers bit for bit."""
+    lam = np.empty(vD.size)
+    has_root = np.empty(vD.size, np.bool_)
+    for j in range(vD.size):
+        lo, hi, d = lam_min, top, vD[j]
+        x = lo + 1e-15
+        has_root[j] = _F_one(w_desc, c, s1, s2, w0, dw0, lam_min, step, x) / d - x**2 > 0
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            g = _F_one(w_desc, c, s1, s2, w0, dw0, lam_min, step, mid) / d - mid * mid
+            if g > 0:
+                lo = mid
+            else:
+                hi = mid
+        lam[j] = 0.5 * (lo + hi)
+    return lam, has_root
 
 
 def _d_upper(t: _Sorted) -> float:

@@ -1,7 +1,7 @@
 """Compile the atlas stages' numba kernels once, ahead of the first run.
 
 The kernels (``atlas.links.kernels``, the refinements of ``atlas.steady.samples``, the screening of
-``atlas.criteria.structural_temporal`` and the generalised TB root solver of
+``atlas.criteria.structural_temporal``, the root solvers of ``atlas.criteria.tuler_butcher`` and
 ``atlas.criteria.generalised_tuler_butcher``) are ``cache=True``: compiled on first use and
 stored in the package's ``__pycache__``, then loaded in ~0.2 s. Compiling them takes ~6 s per
 process, and ``make atlas`` starts two worker processes, so ``make venv`` runs this module after
@@ -27,6 +27,9 @@ def warm_up() -> dict[str, list]:
 
     # lazy: keeps numba, scipy off this module's import
     from atlas.criteria import structural_temporal as st
+
+    # lazy: keeps numba, scipy off this module's import
+    from atlas.criteria import tuler_butcher as tb
     from atlas.links import kernels as lk  # lazy: keeps numba, scipy off this module's import
 
     # lazy: keeps numba, scipy off this module's import
@@ -34,7 +37,6 @@ def warm_up() -> dict[str, list]:
 
     values = np.linspace(0.0, 1.0, 6)
     desc = values[::-1].copy()
-    coef3 = np.zeros((3, 6))
     coef4 = np.zeros((4, 6))
     rows = np.arange(2, dtype=np.int64)
     counts = np.full(2, 3, dtype=np.int64)
@@ -70,6 +72,10 @@ def warm_up() -> dict[str, list]:
         "atlas.criteria.structural_temporal._golden_double_means": (
             st._golden_double_means,
             (values, coef4, 0.2, lo, hi, lo, lo, 2, 0.618),
+        ),
+        "atlas.criteria.tuler_butcher._bisect_roots": (
+            tb._bisect_roots,
+            (desc, values, values, values, 1.0, -0.5, 0.0, 0.2, lo, 1.5),
         ),
         "atlas.criteria.generalised_tuler_butcher._solve_roots": (
             gtb._solve_roots,

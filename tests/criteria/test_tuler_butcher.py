@@ -294,3 +294,40 @@ def test_bad_speed_raises(bad):
         D_star(bad)
     with pytest.raises(ValueError, match=r"\bv\b"):
         lambda_(bad, 0.1)
+
+
+def _solve_numpy(t, D):
+    """The former vectorised NumPy bisection of ``_solve`` (the compiled one's reference)."""
+    from atlas.criteria.tuler_butcher import _F
+
+    lo = np.full(D.size, t.lam_min)
+    hi = np.full(D.size, max(float(t.w_desc[0]), 1.0) + 1e-12)
+    vD = t.v * D
+    has_root = _F(t, lo + 1e-15) / vD - (lo + 1e-15) ** 2 > 0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        g = _F(t, mid) / vD - mid * mid
+        lo = np.where(g > 0, mid, lo)
+        hi = np.where(g > 0, hi, mid)
+    return np.where(has_root, 0.5 * (lo + hi), np.nan), has_root
+
+
+@pytest.mark.parametrize("v", [0.05, 0.14, 0.5, 0.9])
+def test_compiled_bisection_equals_the_numpy_loop(v):
+    # same operations in the same order (the binary search is searchsorted's rule, ties
+    # included): the same numbers bit for bit, no tolerance; speeds with waves ahead (a far-
+    # field floor, D beyond D** without a root) and without, D from 1e-4 to 10
+    from atlas.criteria.tuler_butcher import _solve, sorted_samples
+
+    t = sorted_samples(ahead_samples(v))
+    D = np.geomspace(1e-4, 10.0, 97)
+    lam, ok = _solve(t, D)
+    want_lam, want_ok = _solve_numpy(t, D)
+    np.testing.assert_array_equal(ok, want_ok)
+    np.testing.assert_array_equal(lam, want_lam)
+    # F at Lambda exactly on sample values (ties): the search counts only w > Lambda
+    from atlas.criteria.tuler_butcher import _F, _F_one
+
+    lam_at = np.concatenate([t.w_desc[:: max(1, t.w_desc.size // 50)], [t.lam_min, 2.0]])
+    got = [_F_one(t.w_desc, t.c, t.s1, t.s2, t.w0, t.dw0, t.lam_min, t.step, x) for x in lam_at]
+    np.testing.assert_array_equal(got, _F(t, lam_at))
