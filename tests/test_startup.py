@@ -62,3 +62,15 @@ def test_an_unknown_name_is_an_attribute_error():
     with pytest.raises(AttributeError, match="no attribute 'nonsense'"):
         atlas.nonsense  # noqa: B018
     assert not hasattr(atlas, "nonsense")
+
+
+def test_an_exact_query_without_cubes_reads_no_cube_library(tmp_path):
+    # `atlas query --exact` beside no cube (an empty cube directory) solves and answers: it
+    # needs the solver (numba, SciPy) but not xarray, pandas, dask or netCDF4, whose imports
+    # were most of its start-up before
+    code = (
+        "import atlas\n"
+        f"r = atlas.query(0.3, 'incubation', exact=True, cube_dir={str(tmp_path)!r}, tau=1.0)\n"
+        "assert r.source == 'exact' and r.admissible"
+    )
+    assert set(_imported_by(code)) & {"xarray", "pandas", "dask", "distributed", "netCDF4"} == set()

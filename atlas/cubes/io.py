@@ -118,19 +118,9 @@ def open_netcdf_raw(path: str | Path):
 
 
 STORES = md.STORES
-_SUFFIX = {"netcdf": ".nc", "zarr": ".zarr"}
-
-
-def store_path(path: str | Path, store: str) -> Path:
-    """``path`` with the suffix of ``store`` (``profiles.nc`` -> ``profiles.zarr``)."""
-    if store not in STORES:
-        raise ValueError(f"store must be one of {list(STORES)}; got {store!r}")
-    return Path(path).with_suffix(_SUFFIX[store])
-
-
-def store_of(path: str | Path) -> str:
-    """The store of an existing cube: a Zarr store is a directory, a NetCDF cube a file."""
-    return "zarr" if Path(path).is_dir() else "netcdf"
+_SUFFIX = md.STORE_SUFFIX
+store_path = md.store_path
+store_of = md.store_of
 
 
 def open_zarr(path: str | Path, *, lazy: bool = False) -> xr.Dataset:

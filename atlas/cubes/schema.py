@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from types import MappingProxyType
 from typing import Any, NamedTuple
 
@@ -51,6 +52,7 @@ __all__ = [
     "SCHEMA",
     "STAGES",
     "STORES",
+    "STORE_SUFFIX",
     "UNITS_SCALE_CONVENTION",
     "UNIT_SYSTEM",
     "VARIABLES",
@@ -61,6 +63,8 @@ __all__ = [
     "schema",
     "stage_names",
     "stage_tables",
+    "store_of",
+    "store_path",
 ]
 
 CONVENTIONS = "CF-1.11"
@@ -92,6 +96,22 @@ INTERVALS_LAYOUT = (
 #: the stores a cube can be written to: NetCDF-4 files (the default) and Zarr (format 3)
 #: directories, chunked along the swept dimensions (large sweeps, clusters)
 STORES = ("netcdf", "zarr")
+#: the file suffix of each store
+STORE_SUFFIX = MappingProxyType({"netcdf": ".nc", "zarr": ".zarr"})
+
+
+def store_path(path: str | Path, store: str) -> Path:
+    """``path`` with the suffix of ``store`` (``profiles.nc`` -> ``profiles.zarr``): a path
+    rule only, so a reader can look for a cube without importing xarray."""
+    if store not in STORES:
+        raise ValueError(f"store must be one of {list(STORES)}; got {store!r}")
+    return Path(path).with_suffix(STORE_SUFFIX[store])
+
+
+def store_of(path: str | Path) -> str:
+    """The store of an existing cube: a Zarr store is a directory, a NetCDF cube a file."""
+    return "zarr" if Path(path).is_dir() else "netcdf"
+
 
 #: stages with a fixed table below; every criterion with a cube is a stage of its own name
 #: (between profiles and admissibility: ``stage_names``)
