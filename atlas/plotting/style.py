@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import io
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -134,14 +135,41 @@ def drawn_when_saved() -> Iterator[None]:
 PDF_SKIPPED_FONT_TABLES = ("GSUB", "GPOS", "GDEF", "BASE", "JSTF", "MATH")
 
 
+#: embedded font subsets of this process: (font file, face, glyph indices) -> (the subset's
+#: bytes, its glyph index map); the same glyphs of a font subset to the same bytes, so a later
+#: figure (or a PDF saved twice) reuses them. About two in five subsets of the default
+#: figures repeat one of an earlier figure in the same process. Bounded (``_SUBSETS_KEPT``).
+_SUBSETS: dict = {}
+_SUBSETS_KEPT = 128
+
+
+class _SavedSubset:
+    """A font subset already written out: ``font_as_file`` returns its bytes again."""
+
+    def __init__(self, data: bytes) -> None:
+        self.data = data
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def close(self) -> None:
+        return None
+
+
 @contextlib.contextmanager
 def _lean_pdf_fonts() -> Iterator[None]:
     """While saving: fontTools subsetting (matplotlib's Type 42 font embedding) drops the
     layout tables; glyph outlines, metrics, hinting, cmap and names are embedded as before,
-    and the text stays text (matplotlib writes its own ToUnicode map)."""
+    and the text stays text (matplotlib writes its own ToUnicode map). Each subset is made
+    once per process (``_SUBSETS``): the embedded bytes are those the subsetter writes."""
     from fontTools import subset
+    from matplotlib.backends import _backend_pdf_ps as pdf_ps
 
     original = subset.Options
+    made, as_file = pdf_ps.get_glyphs_subset, pdf_ps.font_as_file
 
     class Options(original):
         def __init__(self, **kwargs):
@@ -149,11 +177,27 @@ def _lean_pdf_fonts() -> Iterator[None]:
             self.layout_features = []
             self.drop_tables = [*self.drop_tables, *PDF_SKIPPED_FONT_TABLES]
 
+    def glyphs_subset(fontfile, glyphs):
+        key = (str(fontfile.path), fontfile.face_index, frozenset(glyphs))
+        if key not in _SUBSETS:
+            with made(fontfile, glyphs) as res:
+                data = as_file(res.font).getvalue()
+                if len(_SUBSETS) >= _SUBSETS_KEPT:
+                    _SUBSETS.clear()
+                _SUBSETS[key] = (data, dict(res.glyph_index_map))
+        data, index_map = _SUBSETS[key]
+        return contextlib.nullcontext(pdf_ps.SubsetResults(_SavedSubset(data), dict(index_map)))
+
+    def font_as_file(font):
+        return io.BytesIO(font.data) if isinstance(font, _SavedSubset) else as_file(font)
+
     subset.Options = Options
+    pdf_ps.get_glyphs_subset, pdf_ps.font_as_file = glyphs_subset, font_as_file
     try:
         yield
     finally:
         subset.Options = original
+        pdf_ps.get_glyphs_subset, pdf_ps.font_as_file = made, as_file
 
 
 def _layout_off(fig) -> None:

@@ -436,3 +436,36 @@ def test_pdf_fonts_embed_outlines_without_layout_tables(tmp_path):
             assert regular["hmtx"][name] == font["hmtx"][sub]
             checked += 1
     assert checked == 5
+
+
+def test_pdf_font_subsets_are_made_once_and_embed_the_same_bytes(tmp_path, monkeypatch):
+    """A font subset of glyphs already embedded in this process is taken from the cache
+    (st._SUBSETS): the PDF is the same bytes as with a fresh subsetting, the subsetter runs
+    once per (font, glyphs), and matplotlib's functions are restored after each save."""
+    from matplotlib.backends import _backend_pdf_ps as pdf_ps
+
+    made = pdf_ps.get_glyphs_subset
+    calls = []
+
+    def counted(fontfile, glyphs):
+        calls.append((fontfile.path, frozenset(glyphs)))
+        return made(fontfile, glyphs)
+
+    monkeypatch.setattr(pdf_ps, "get_glyphs_subset", counted)
+
+    def figure():
+        with st.figure_style():
+            fig, ax = st.new_figure()
+            ax.plot([0, 1], [0, 1], label=r"$\tau v_c$ = 1")
+            ax.set_xlabel("crack speed v")
+            ax.legend()
+            return st.finish(fig)
+
+    monkeypatch.setattr(st, "_SUBSETS", {})
+    (fresh,) = st.save_figure(figure(), tmp_path / "fresh", formats=("pdf",))
+    first = len(calls)
+    assert first >= 2 and len(set(calls)) == first  # two fonts at least (upright, italic)
+    (again,) = st.save_figure(figure(), tmp_path / "again", formats=("pdf",))
+    assert len(calls) == first  # every subset from the cache
+    assert again.read_bytes() == fresh.read_bytes()
+    assert pdf_ps.get_glyphs_subset is counted
