@@ -391,6 +391,56 @@ def links(b: Bench) -> None:
     )
 
 
+def criterion_stage_seconds(every: int = 3) -> dict:
+    """CPU seconds of each criterion stage of the default configuration on every ``every``-th
+    default speed, built serially in this process from one profiles build, without and with
+    the link variable (a probe: runs on either tree); the kernels are loaded first."""
+    import time
+
+    from atlas.core.parallel import executor
+    from atlas.pipeline import compiled
+    from atlas.pipeline.stages import criterion, profiles
+
+    compiled.warm_up()  # every stage kernel loaded (both trees have it)
+    config = _config(V_DEFAULT[::every])
+    with executor(serial=True) as ex:
+        prof = profiles.build(config, {}, ex)
+        out = {}
+        for crit in config.cube_criteria:
+            row = {}
+            for links in (False, True):
+                c0 = time.process_time()
+                criterion.build(config, {"profiles": prof}, ex, crit, links=links)
+                row["with_links" if links else "without_links"] = time.process_time() - c0
+            out[crit.name] = row
+    return out
+
+
+@benchmark("criterion_stages", quick=True)
+def criterion_stages(b: Bench) -> None:
+    """Each criterion stage (the functional, then with the link variable) on a third of the
+    default speeds from the same profiles, serial, before and after: where the criteria's
+    share of ``make atlas`` went (the link windows, the TB root)."""
+    every = b.pick(3, 240)
+    res = b.pair.probe(criterion_stage_seconds, b.pick(2, 1), timeout=1800, every=every)
+    names = list(res["after"][0])
+    for name in names:
+        for key, what in (("without_links", "functional"), ("with_links", "with links")):
+            b.compare(
+                f"stage {name}, {what} ({V_DEFAULT[::every].size} speeds)",
+                None if res["before"] is None else [r[name][key] for r in res["before"]],
+                [r[name][key] for r in res["after"]],
+                basis="CPU, one process",
+            )
+    b.figure(
+        speeds=int(V_DEFAULT[::every].size),
+        description="criterion stages on every third default speed, serial, without and "
+        "with link_strength_needed (the difference is the link variable)",
+        before=res["before"],
+        after=res["after"],
+    )
+
+
 @benchmark("write_cubes")
 def write_cubes(b: Bench) -> None:
     """Writing the profiles cube and a criterion cube of a subsample (``write_cube``: the
