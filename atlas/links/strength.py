@@ -536,10 +536,11 @@ def _window_sup_fast(
     refined by golden section on a bracket of two screening steps (GOLDEN_STEPS steps).
 
     Rows whose screened best plus that bound stays <= ``floor`` (the far field's sup, which
-    the caller takes the maximum with) are not refined: their refinement cannot matter. A
-    candidate whose value plus the bound on its own bracket (``_overshoot`` with
-    ``_local_curvature``: far smaller than the row-wide one) stays below the row's best or the
-    floor cannot change the result and is not refined either. One compiled pass per row
+    the caller takes the maximum with) are not refined: their refinement cannot matter. The
+    candidates are refined in decreasing order of their value plus the bound on their own
+    bracket (``_overshoot`` with ``_local_curvature``: far smaller than the row-wide one),
+    while that reaches the row's best, the floor and the best refined value so far: one below
+    cannot change the result. One compiled pass per row
     (``atlas.links.kernels.window_sup_rows``): screening, candidates and refinement.
     """
     L = np.atleast_1d(np.asarray(L, dtype=float))
