@@ -554,7 +554,8 @@ def _window_sup_fast(
     # grid values plus h max|f''|): much smaller for the long windows
     slope = 2.0 * float(np.max(np.abs(F.coef[1, :-1]))) + F.h * second  # >= max|f'|
     margin = 0.125 * step**2 * np.minimum(second, 2.0 * slope / L) + 1e-14
-    floor = np.full(L.size, -np.inf) if floor is None else np.broadcast_to(floor, L.shape)
+    # a writable copy: a read-only array (a broadcast) would be another compiled signature
+    floor = np.full(L.size, -np.inf) if floor is None else np.array(np.broadcast_to(floor, L.shape))
     return window_sup_rows(
         np.ascontiguousarray(F.value),
         np.ascontiguousarray(F.coef),
@@ -566,7 +567,7 @@ def _window_sup_fast(
         counts.astype(np.int64),
         int(stride),
         margin,
-        np.ascontiguousarray(floor, dtype=float),
+        floor.astype(float, copy=False),
         _curvature_window(F, stride),
         int(golden_steps),
         0.5 * (np.sqrt(5.0) - 1.0),
