@@ -434,7 +434,7 @@ def criterion_stages(b: Bench) -> None:
             )
     b.figure(
         speeds=int(V_DEFAULT[::every].size),
-        description="criterion stages on every third default speed, serial, without and "
+        description=f"criterion stages on every {every}th default speed, serial, without and "
         "with link_strength_needed (the difference is the link variable)",
         before=res["before"],
         after=res["after"],
