@@ -99,6 +99,7 @@ nav:
           - decisions/swept-lattices.md
           - decisions/fit-intervals.md
           - decisions/steady-starts.md
+          - decisions/third-derivative.md
       - Contributing: contributing.md
       - Changelog: changelog.md
   - API:

@@ -971,6 +971,13 @@ CASES = [
     ),
     Case(
         "Python API",
+        "a steady state's derivative order out of range",
+        "`atlas.steady_state(0.3).w(0.0, 3)`",
+        _api(lambda: atlas.steady_state(0.3).w(0.0, 3)),
+        r"derivative must be one of \(0, 1, 2\); got 3",
+    ),
+    Case(
+        "Python API",
         "a speed between the lattice's top speed and c",
         "`atlas.psi(0.99999999999, 1.0)`",
         _api(lambda: atlas.psi(0.99999999999, 1.0)),

@@ -74,13 +74,36 @@ def bump_basis_rows(xh, ell, size):
 
 
 @njit(cache=True, error_model="numpy")
+def _cutoff_derivatives(E, one, m, s):
+    """g, g', g'', g''' of the cut-off g = (1 - E)^m, E = e^{s eta} (s = +-beta, one = 1 - E):
+    g' = -m s E (1 - E)^(m-1), g'' = -m s^2 E (1 - E)^(m-2) (1 - mE),
+    g''' = -m s^3 E (1 - E)^(m-3) (1 - (3m-1) E + m^2 E^2). For m < n the polynomial carries
+    the missing factors of 1 - E (m = 1: g'' = -s^2 E, g''' = -s^3 E; m = 2: g''' = -2 s^3 E
+    (1 - 4E)), written out so that eta = 0 (E = 1) never gives 0 * inf."""
+    g0 = one**m
+    g1 = -m * s * E * one ** (m - 1)
+    if m >= 2:
+        g2 = -m * s**2 * E * one ** (m - 2) * (one - (m - 1) * E)
+    else:
+        g2 = -m * s**2 * E
+    if m >= 3:
+        g3 = -m * s**3 * E * one ** (m - 3) * (1.0 - (3 * m - 1) * E + m * m * E * E)
+    elif m == 2:
+        g3 = -m * s**3 * E * (1.0 - 4.0 * E)
+    else:
+        g3 = -m * s**3 * E
+    return g0, g1, g2, g3
+
+
+@njit(cache=True, error_model="numpy")
 def analytic_parts(eta, d, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, bump_q, bump_ell):
     """The analytically subtracted parts at eta (``AnalyticParts.analytic``): the waves and
     quasi-waves amp e^{-ip eta} x (the d-th derivative of the cut-off times the wave), 2 Re
     of their sum, the far field (C - B eta) g(eta) behind, and the bumps e^{-y} Q_d(y)/ell^d,
     y = (eta - c)/ell >= 0 (bump_q: the coefficients of Q_d, ascending). amp = weight side i R
-    for the poles with Re p >= 0 (the others are their mirrors). Orders d >= 2 take the
-    second-derivative formula for the waves and the far field, as the NumPy code does."""
+    for the poles with Re p >= 0 (the others are their mirrors). Orders d = 0..3, by Leibniz:
+    the wave's d-th derivative is e^{-ip eta} sum_j C(d, j) (-ip)^j g^(d-j), the far field's
+    (C - B eta) g^(d) - d B g^(d-1) (``_cutoff_derivatives``); the caller refuses others."""
     out = np.empty(eta.size)
     npole = pole_p.size
     nb, size = bump_q.shape
@@ -90,9 +113,7 @@ def analytic_parts(eta, d, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, b
         sb = side * beta
         E = math.exp(sb * x)
         one = 1.0 - E
-        g0 = one**m
-        g1 = -m * sb * E * one ** (m - 1)
-        g2 = -m * beta**2 * E * one ** (m - 2) * (one - (m - 1) * E)
+        g0, g1, g2, g3 = _cutoff_derivatives(E, one, m, sb)
         acc = 0j
         for j in range(npole):
             if pole_side[j] != side:
@@ -102,8 +123,10 @@ def analytic_parts(eta, d, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, b
                 shape = complex(g0, 0.0)
             elif d == 1:
                 shape = g1 - 1j * p * g0
-            else:
+            elif d == 2:
                 shape = g2 - 2j * p * g1 - p * p * g0
+            else:
+                shape = g3 - 3j * p * g2 - 3.0 * p * p * g1 + 1j * p * p * p * g0
             acc += pole_amp[j] * np.exp(-1j * p * x) * shape
         part = 2.0 * acc.real
         if side > 0:
@@ -112,8 +135,10 @@ def analytic_parts(eta, d, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, b
                 part += lin * g0
             elif d == 1:
                 part += -B * g0 + lin * g1
-            else:
+            elif d == 2:
                 part += 2 * -B * g1 + lin * g2
+            else:
+                part += 3 * -B * g2 + lin * g3
         for b in range(nb):
             ell = bump_ell[b]
             y = (x - bump_c[b]) / ell
@@ -376,6 +401,7 @@ def warm_up_calls() -> dict:
             analytic_parts,
             (x, 0, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0, x[:2], two, x[:2]),
         ),
+        f"{name}._cutoff_derivatives": (_cutoff_derivatives, (0.5, 0.5, 6, -1.0)),
         f"{name}.inversion_inputs": (inversion_inputs, (u, xr)),
         f"{name}.bump_basis_rows": (bump_basis_rows, (xr, 0.5, 8)),
         f"{name}.inversion_outputs": (inversion_outputs, (two, two, 0.1, 2, 3)),

@@ -64,6 +64,7 @@ import scipy.fft
 
 from atlas.core.blas import one_blas_thread
 from atlas.core.errors import AccuracyError, SolverError
+from atlas.core.validation import as_derivative_order
 from atlas.lattices.base import Lattice
 from atlas.lattices.chain import CHAIN
 from atlas.lattices.roots import (
@@ -234,8 +235,10 @@ class AnalyticParts:
         The poles come in pairs +-p with R(-p) = -conj(R(p)) (u is real), so each pair is
         2 Re of its p > 0 member (an imaginary pole alone: Re of itself). The bumps add
         H(y) e^{-y} P(y), y = (eta - c)/ell. One compiled pass over eta
-        (``_compiled.analytic_parts``).
+        (``_compiled.analytic_parts``). ``derivative``: 0..3 (the jump iteration needs order
+        3 at the stencil offsets; ValueError otherwise).
         """
+        derivative = as_derivative_order(derivative, (0, 1, 2, 3))
         eta = np.asarray(eta, dtype=float)
         pk = self._packed
         flat = np.ascontiguousarray(eta.ravel())
@@ -387,7 +390,11 @@ class SteadyState(AnalyticParts):
     # ---- public evaluation ----------------------------------------------------------------
     @one_blas_thread  # the same small products as the solve (atlas/core/blas.py)
     def w(self, eta, derivative: int = 0) -> np.ndarray:
-        """w = u/u0 (or its first/second derivative) at any eta (lattice spacings)."""
+        """w = u/u0 (or its first/second derivative) at any eta (lattice spacings).
+
+        ``derivative``: 0, 1 or 2 (the stored remainder's interpolation has no higher order;
+        ValueError otherwise)."""
+        derivative = as_derivative_order(derivative)
         eta = np.asarray(eta, dtype=float)
         return self.analytic(eta, derivative) + self._reg_interp(eta, derivative)
 

@@ -190,3 +190,96 @@ def test_warm_up_covers_every_kernel():
         if hasattr(getattr(_compiled, name), "signatures")
     }
     assert kernels == set(_compiled.warm_up_calls())
+
+
+def _cutoff_wave_derivative(x, p, s, m, d):
+    """d-th derivative of e^{-ip x} (1 - e^{s x})^m by the binomial expansion: sum_j C(m, j)
+    (-1)^j (-ip + js)^d e^{(-ip + js) x} (an independent closed form of the compiled Leibniz sum
+    over g, g', g'', g''')."""
+    out = np.zeros(np.shape(x), dtype=complex)
+    for j in range(m + 1):
+        a = -1j * p + j * s
+        out += comb(m, j) * (-1) ** j * a**d * np.exp(a * x)
+    return out
+
+
+def _parts_for_derivatives(m):
+    """A wave pair behind, a quasi-wave pair ahead, the far field and one bump (cut-off order m)."""
+    p, R = 0.9, 0.3 - 0.2j
+    q, Rq = 1.1 - 0.4j, 0.05 + 0.1j
+    return wh.AnalyticParts(
+        poles=(wh.Pole(p, R, +1), wh.Pole(-p, -np.conj(R), +1)),
+        B=1.3,
+        C=-0.4,
+        beta=1.0,
+        order=m,
+        bumps=((-1.0, (0.0, 0.0, 0.5, -0.2, 0.1, 0.0, 0.03, 0.0), 0.7),),
+        quasi_poles=(wh.Pole(q, Rq, -1), wh.Pole(-np.conj(q), -np.conj(Rq), -1)),
+    )
+
+
+@pytest.mark.parametrize("m", [1, 2, 6])
+@pytest.mark.parametrize("d", [0, 1, 2, 3])
+def test_analytic_derivatives_match_the_binomial_closed_form(m, d):
+    """Derivatives 0..3 of the waves, quasi-waves and far field (the bump is its own test)
+    against the binomial expansion of the cut-off, eta = 0 included: m < d (the factors of
+    1 - E cancelled by hand) stays finite there. Both sides are short sums of O(1) terms:
+    1e-12 of the scale is rounding (measured <= 9e-14), the old second-derivative formula for
+    d = 3 is off by O(1)."""
+    parts = _parts_for_derivatives(m)
+    parts = wh.AnalyticParts(
+        poles=parts.poles,
+        B=parts.B,
+        C=parts.C,
+        beta=parts.beta,
+        order=m,
+        bumps=(),
+        quasi_poles=parts.quasi_poles,
+    )
+    eta = np.linspace(-6.0, 6.0, 241)
+    behind, ahead = eta < 0, eta >= 0
+    p, R = parts.poles[0].p, parts.poles[0].residue
+    q, Rq = parts.quasi_poles[0].p, parts.quasi_poles[0].residue
+    wave = 2.0 * np.real(1j * R * _cutoff_wave_derivative(eta, p, 1.0, m, d))
+    quasi = 2.0 * np.real(-1j * Rq * _cutoff_wave_derivative(eta, q, -1.0, m, d))
+    # (C - B eta) g: (C - B eta) g^(d) - d B g^(d-1), g^(n) the p = 0 expansion
+    g = [_cutoff_wave_derivative(eta, 0.0, 1.0, m, n).real for n in range(4)]
+    far = (parts.C - parts.B * eta) * g[d] - (d * parts.B * g[d - 1] if d else 0.0)
+    ref = np.where(behind, wave + far, 0.0) + np.where(ahead, quasi, 0.0)
+    got = parts.analytic(eta, d)
+    assert np.all(np.isfinite(got))
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * np.max(np.abs(ref)))
+
+
+@pytest.mark.parametrize("d", [1, 2, 3])
+def test_analytic_derivatives_match_finite_differences(d):
+    """Derivatives 1..3 of all the analytic parts (waves, quasi-waves, far field, a bump)
+    against centred differences of derivative 0 with the O(h^4) stencils, h = 0.01, away from
+    the kinks at 0 and at the bump's centre -1 (3h): truncation 7/120 h^4 |f^(7)| and rounding
+    ~ 20 eps |f|/h^d stay < 1e-6 of the scale (measured <= 1.6e-7, at d = 3); the second-derivative
+    formula used for d = 3 before was off by O(1) of it."""
+    parts = _parts_for_derivatives(6)
+    h = 0.01
+    eta = np.linspace(-6.0, 6.0, 241)
+    eta = eta[(np.abs(eta) > 3.5 * h) & (np.abs(eta + 1.0) > 3.5 * h)]
+    f = {k: parts.analytic(eta + k * h) for k in range(-3, 4)}
+    stencils = {
+        1: ((f[-2] - 8 * f[-1] + 8 * f[1] - f[2]) / 12, 1),
+        2: ((-f[-2] + 16 * f[-1] - 30 * f[0] + 16 * f[1] - f[2]) / 12, 2),
+        3: ((f[-3] - 8 * f[-2] + 13 * f[-1] - 13 * f[1] + 8 * f[2] - f[3]) / 8, 3),
+    }
+    num, power = stencils[d]
+    fd = num / h**power
+    got = parts.analytic(eta, d)
+    np.testing.assert_allclose(got, fd, rtol=0, atol=1e-6 * np.max(np.abs(got)))
+
+
+def test_analytic_derivative_order_out_of_range():
+    """Orders beyond 3 (and w's beyond 2: its remainder is interpolated to order 2) are refused
+    by name instead of being evaluated with a lower order's formula."""
+    parts = _parts_for_derivatives(6)
+    with pytest.raises(ValueError, match=r"derivative must be one of \(0, 1, 2, 3\); got 4"):
+        parts.analytic(np.zeros(1), 4)
+    s = wh.steady_state(0.6)
+    with pytest.raises(ValueError, match=r"derivative must be one of \(0, 1, 2\); got 3"):
+        s.w(np.zeros(1), 3)

@@ -449,3 +449,44 @@ def test_chain_family_period_rule_halves_the_grid_within_the_contract():
     assert np.max(np.abs(w_short - w_long)) < 1e-9
     # Slepyan's chain keeps the solver's own rule: no hints
     assert atlas.chain().grid_hints(0.05) == {}
+
+
+def _tip_values_by_both_routes(v, res_remainder):
+    """The chain's one-sided tip values w^(q)(0+), q = 0..5, by the equation at 0+ (the chain's
+    route, default resolution) and read off the remainder (the several-component route, at
+    ``res_remainder``): the solve's steps chained by hand up to the jump iteration."""
+
+    def pieces(res):
+        kr = wh.kernel_roots_step(v, res)
+        grid = wh.grid_step(kr, res)
+        model, rho, sigma0 = wh.tail_model_step(kr, grid, wh.log_S_step(kr, grid))
+        split = wh.cauchy_split_step(grid, model, rho)
+        U = wh.u_grid_step(kr, grid, split, wh.t_plus_grid_step(kr, grid))
+        poles, quasi = wh.poles_step(kr, split), wh.quasi_poles_step(kr, split)
+        B, C, _ = wh.far_field_step(kr, split)
+        tip = wh.tip_slope_step(kr, grid, model, sigma0)
+        U_sub, _ = wh.subtraction_step(U, grid, poles + quasi, B, C, res)
+        return kr, grid, U_sub[: grid.n // 2], poles, quasi, B, C, tip
+
+    res = wh.DEFAULT_RESOLUTION
+    kr, grid, U_h, poles, quasi, B, C, tip = pieces(res)
+    by_equation = wh._jumps_from_equation(kr, U_h, grid, poles, quasi, B, C, tip, res)[2]
+    kr, grid, U_h, _, _, _, _, tip = pieces(res_remainder)
+    by_remainder = wh._jumps_from_remainder(kr, U_h, grid, tip, res_remainder)[2]
+    return np.array(by_equation), np.array(by_remainder)
+
+
+@pytest.mark.parametrize("v", [0.3, 0.6])
+def test_tip_values_by_the_equation_match_the_remainder(v):
+    """w^(q)(0+) for q <= 5 from the equation at 0+ (which needs the analytic parts' third
+    derivative at the stencil offsets for q = 5) against the same values read off the
+    remainder at doubled resolution. The remainder route is the less accurate one at the
+    highest order: its w^(5)(0+) moves by 0.5-1.8 % from default to doubled resolution and
+    sits within 0.4 % of the equation route there (measured 0.14 % at v = 0.3, 0.38 % at 0.6),
+    so 1.5 % relative; a second-derivative formula in place of the third puts w^(5)(0+) off
+    by 20 % and 16 %. Orders 2..4 to 1e-3 relative (measured <= 1.5e-4)."""
+    eq, rem = _tip_values_by_both_routes(v, wh.DEFAULT_RESOLUTION.scaled(2))
+    # 1, and the tip slope at the two resolutions (their gap ~1e-10)
+    np.testing.assert_allclose(eq[:2], rem[:2], rtol=1e-9)
+    np.testing.assert_allclose(eq[2:5], rem[2:5], rtol=1e-3)
+    np.testing.assert_allclose(eq[5], rem[5], rtol=1.5e-2)
