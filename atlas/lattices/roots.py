@@ -90,15 +90,100 @@ def _max_slope(branch) -> float:
     return _SLOPES[key]
 
 
+#: from this many brackets on, the vectorised brentq_many beats one scipy brentq per bracket
+#: (measured on Slepyan's chain: 10 brackets 0.6 ms scalar vs 1.3 ms vectorised, ~300
+#: brackets 22 ms vs 8.7 ms); both give the same roots bit for bit
+_MANY_BRACKETS = 32
+
+
 def _roots_between(f, pts: np.ndarray) -> np.ndarray:
-    vals = f(pts)
-    out = []
-    for a, b, fa, fb in zip(pts[:-1], pts[1:], vals[:-1], vals[1:], strict=True):
-        if fa == 0.0:
-            out.append(a)
-        elif fa * fb < 0.0:
-            out.append(brentq(lambda k: float(f(k)), a, b, xtol=1e-15, rtol=1e-15))
-    return np.array(out, dtype=float)
+    """The zeros of the vectorised f between consecutive points pts (a zero on a point kept,
+    a sign change refined by scipy's brentq, or by ``brentq_many`` for many brackets: the same
+    roots bit for bit, all brackets at once)."""
+    pts = np.asarray(pts, dtype=float)
+    vals = np.asarray(f(pts), dtype=float)
+    a, b, fa, fb = pts[:-1], pts[1:], vals[:-1], vals[1:]
+    on_point = fa == 0.0
+    change = ~on_point & (fa * fb < 0.0)
+    out = np.empty(a.size)
+    out[on_point] = a[on_point]
+    idx = np.flatnonzero(change)
+    if idx.size >= _MANY_BRACKETS:
+        out[idx] = brentq_many(f, a[idx], b[idx], fa[idx], fb[idx], 1e-15, 1e-15)
+    else:
+        for i in idx:
+            out[i] = brentq(lambda k: float(f(k)), a[i], b[i], xtol=1e-15, rtol=1e-15)
+    return out[on_point | change]
+
+
+def brentq_many(
+    f,
+    xa: np.ndarray,
+    xb: np.ndarray,
+    fa: np.ndarray,
+    fb: np.ndarray,
+    xtol: float,
+    rtol: float,
+    maxiter: int = 100,
+) -> np.ndarray:
+    """Roots of f in the brackets [xa_i, xb_i] (f(xa) = fa, f(xb) = fb of opposite signs, none
+    zero), all brackets at once: scipy.optimize.brentq's iteration (scipy/optimize/Zeros/
+    brentq.c) with its floating-point operations in its order, bracket by bracket, so each root
+    equals brentq's bit for bit, but one call of the vectorised f per iteration for all the
+    brackets still running instead of one Python call per evaluation and bracket."""
+    xpre, xcur = np.array(xa, dtype=float), np.array(xb, dtype=float)
+    fpre, fcur = np.array(fa, dtype=float), np.array(fb, dtype=float)
+    n = xpre.size
+    xblk, fblk = np.zeros(n), np.zeros(n)
+    spre, scur = np.zeros(n), np.zeros(n)
+    out = np.full(n, np.nan)
+    live = np.arange(n)
+    for _ in range(maxiter):
+        # the current point and the previous one on opposite sides: the previous is the block
+        flip = (fpre != 0) & (fcur != 0) & (np.signbit(fpre) != np.signbit(fcur))
+        xblk = np.where(flip, xpre, xblk)
+        fblk = np.where(flip, fpre, fblk)
+        spre = np.where(flip, xcur - xpre, spre)
+        scur = np.where(flip, spre, scur)
+        # keep the best estimate in xcur
+        swap = np.abs(fblk) < np.abs(fcur)
+        xpre, xcur, xblk = (
+            np.where(swap, xcur, xpre),
+            np.where(swap, xblk, xcur),
+            np.where(swap, xcur, xblk),
+        )
+        fpre, fcur, fblk = (
+            np.where(swap, fcur, fpre),
+            np.where(swap, fblk, fcur),
+            np.where(swap, fcur, fblk),
+        )
+        delta = (xtol + rtol * np.abs(xcur)) / 2
+        sbis = (xblk - xcur) / 2
+        done = (fcur == 0) | (np.abs(sbis) < delta)
+        if np.any(done):
+            out[live[done]] = xcur[done]
+            keep = ~done
+            live = live[keep]
+            if not live.size:
+                return out
+            xpre, xcur, xblk = xpre[keep], xcur[keep], xblk[keep]
+            fpre, fcur, fblk = fpre[keep], fcur[keep], fblk[keep]
+            spre, scur, delta, sbis = spre[keep], scur[keep], delta[keep], sbis[keep]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            trial = (np.abs(spre) > delta) & (np.abs(fcur) < np.abs(fpre))
+            # interpolate (secant) where xpre == xblk, else inverse quadratic extrapolation
+            s_int = -fcur * (xcur - xpre) / (fcur - fpre)
+            dpre = (fpre - fcur) / (xpre - xcur)
+            dblk = (fblk - fcur) / (xblk - xcur)
+            s_ext = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre))
+        stry = np.where(xpre == xblk, s_int, s_ext)
+        accept = trial & (2 * np.abs(stry) < np.minimum(np.abs(spre), 3 * np.abs(sbis) - delta))
+        spre, scur = np.where(accept, scur, sbis), np.where(accept, stry, sbis)
+        xpre, fpre = xcur, fcur
+        step = np.where(np.abs(scur) > delta, scur, np.where(sbis > 0, delta, -delta))
+        xcur = xcur + step
+        fcur = np.asarray(f(xcur), dtype=float)
+    raise RuntimeError(f"brentq_many: {live.size} brackets not converged in {maxiter} iterations")
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,0 +1,70 @@
+"""The vectorised root refinement (atlas.lattices.roots.brentq_many) against scipy's brentq:
+the same floating-point operations in the same order, so the roots are equal bit for bit
+(tolerance 0, not a rounding allowance: a reordered step would move them by ulps)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from atlas.lattices import roots
+from atlas.lattices.chain import chain
+
+
+def _scipy_roots(f, a, b, xtol=1e-15, rtol=1e-15):
+    return np.array(
+        [
+            brentq(lambda x: float(f(x)), lo, hi, xtol=xtol, rtol=rtol)
+            for lo, hi in zip(a, b, strict=True)
+        ]
+    )
+
+
+def test_brentq_many_equals_scipy_bit_for_bit():
+    """Brackets of sin(3x) + 0.3x - 0.5 with its zeros near the ends, the middle and one
+    bracket ending close to a zero (the secant, inverse-quadratic and bisection steps all
+    taken), and of a cubic with a nearly double zero."""
+
+    def f(x):
+        return np.sin(3.0 * np.asarray(x)) + 0.3 * np.asarray(x) - 0.5
+
+    grid = np.linspace(-3.0, 3.0, 61)
+    vals = f(grid)
+    change = vals[:-1] * vals[1:] < 0
+    a, b = grid[:-1][change], grid[1:][change]
+    got = roots.brentq_many(f, a, b, f(a), f(b), 1e-15, 1e-15)
+    np.testing.assert_array_equal(got, _scipy_roots(f, a, b))
+    # a loose tolerance stops mid-way, so the root shows every step taken
+    got = roots.brentq_many(f, a, b, f(a), f(b), 1e-4, 1e-12)
+    np.testing.assert_array_equal(got, _scipy_roots(f, a, b, 1e-4, 1e-12))
+
+    def g(x):
+        x = np.asarray(x)
+        return (x - 1.0) * (x - 1.0 - 1e-7) * (x + 2.0)
+
+    a, b = np.array([0.5, -3.0, 1.00000005]), np.array([1.00000005, 0.0, 1.5])
+    got = roots.brentq_many(g, a, b, g(a), g(b), 1e-15, 1e-15)
+    np.testing.assert_array_equal(got, _scipy_roots(g, a, b))
+
+
+@pytest.mark.parametrize(
+    "lat, v_over_c",
+    [(chain(), 0.005), (chain(), 0.3), (chain(gamma=0.1), 0.021), (chain(gamma=0.1), 0.3)],
+)
+def test_real_roots_are_scipy_brentq_roots(lat, v_over_c):
+    """The lattice's real roots at v = 0.005 (hundreds of brackets: the vectorised path) and at
+    the other speeds (a few dozen at most: scipy's brentq itself) equal one scipy brentq per
+    bracket exactly."""
+    v = lat.check_speed(v_over_c * lat.c)
+    k_max = lat.root_bound(v) + np.pi
+    for b, _ in lat.factors:
+        pts = np.concatenate([[1e-8], roots.critical_points(b, v, k_max), [k_max]])
+        f = lambda k, b=b: b.f(k, v)  # noqa: E731
+        vals = f(pts)
+        change = (vals[:-1] != 0.0) & (vals[:-1] * vals[1:] < 0.0)
+        ref = _scipy_roots(f, pts[:-1][change], pts[1:][change])
+        got = roots._roots_between(f, pts)
+        np.testing.assert_array_equal(got, ref)
+        # the vectorised path at the lowest speed of Slepyan's chain (~200 brackets)
+        assert (ref.size >= roots._MANY_BRACKETS) == (v_over_c == 0.005)
