@@ -70,12 +70,11 @@ def critical_points(branch, v: float, k_max: float) -> np.ndarray:
     )
     pts = np.concatenate([[1e-12], pts[(pts > 1e-12) & (pts < reach)], [reach]])
     pts = np.unique(pts)
-    vals = branch.df(pts, v)
-    out = []
-    for a, b, fa, fb in zip(pts[:-1], pts[1:], vals[:-1], vals[1:], strict=True):
-        if fa * fb < 0.0:
-            out.append(brentq(lambda k: float(branch.df(k, v)), a, b, xtol=1e-15, rtol=1e-15))
-    return np.array(out)
+    vals = np.asarray(branch.df(pts, v), dtype=float)
+    change = np.flatnonzero(vals[:-1] * vals[1:] < 0.0)
+    return _refine_brackets(
+        lambda k: branch.df(k, v), pts[change], pts[change + 1], vals[change], vals[change + 1]
+    )
 
 
 _SLOPES: dict = {}
@@ -107,13 +106,23 @@ def _roots_between(f, pts: np.ndarray) -> np.ndarray:
     change = ~on_point & (fa * fb < 0.0)
     out = np.empty(a.size)
     out[on_point] = a[on_point]
-    idx = np.flatnonzero(change)
-    if idx.size >= _MANY_BRACKETS:
-        out[idx] = brentq_many(f, a[idx], b[idx], fa[idx], fb[idx], 1e-15, 1e-15)
-    else:
-        for i in idx:
-            out[i] = brentq(lambda k: float(f(k)), a[i], b[i], xtol=1e-15, rtol=1e-15)
+    out[change] = _refine_brackets(f, a[change], b[change], fa[change], fb[change])
     return out[on_point | change]
+
+
+def _refine_brackets(f, a, b, fa, fb) -> np.ndarray:
+    """The root of the vectorised f in each bracket [a_i, b_i] (fa, fb: f there, of opposite
+    signs) to 1e-15: scipy's brentq per bracket, or ``brentq_many`` from _MANY_BRACKETS on
+    (the same roots bit for bit)."""
+    if a.size >= _MANY_BRACKETS:
+        return brentq_many(f, a, b, fa, fb, 1e-15, 1e-15)
+    return np.array(
+        [
+            brentq(lambda k: float(f(k)), lo, hi, xtol=1e-15, rtol=1e-15)
+            for lo, hi in zip(a, b, strict=True)
+        ],
+        dtype=float,
+    )
 
 
 def brentq_many(

@@ -68,3 +68,16 @@ def test_real_roots_are_scipy_brentq_roots(lat, v_over_c):
         np.testing.assert_array_equal(got, ref)
         # the vectorised path at the lowest speed of Slepyan's chain (~200 brackets)
         assert (ref.size >= roots._MANY_BRACKETS) == (v_over_c == 0.005)
+
+
+def test_critical_points_are_scipy_brentq_roots(monkeypatch):
+    """The extrema of Slepyan's chain's factor at v = 0.005 (~100 brackets of f', the
+    vectorised path) equal those found with scipy's brentq on every bracket (the scalar path
+    forced by raising the bracket threshold) exactly."""
+    lat, v = chain(), 0.005
+    b, _ = lat.factors[0]
+    k_max = lat.root_bound(v) + np.pi
+    got = roots.critical_points(b, v, k_max)
+    assert got.size >= roots._MANY_BRACKETS
+    monkeypatch.setattr(roots, "_MANY_BRACKETS", 10**9)
+    np.testing.assert_array_equal(got, roots.critical_points(b, v, k_max))
