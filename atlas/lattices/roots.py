@@ -89,7 +89,7 @@ def _max_slope(branch) -> float:
     return _SLOPES[key]
 
 
-#: from this many brackets on, the vectorised brentq_many beats one scipy brentq per bracket
+#: from this many brackets on, the vectorised _brentq_many beats one scipy brentq per bracket
 #: (measured on Slepyan's chain: 10 brackets 0.6 ms scalar vs 1.3 ms vectorised, ~300
 #: brackets 22 ms vs 8.7 ms); both give the same roots bit for bit
 _MANY_BRACKETS = 32
@@ -97,7 +97,7 @@ _MANY_BRACKETS = 32
 
 def _roots_between(f, pts: np.ndarray) -> np.ndarray:
     """The zeros of the vectorised f between consecutive points pts (a zero on a point kept,
-    a sign change refined by scipy's brentq, or by ``brentq_many`` for many brackets: the same
+    a sign change refined by scipy's brentq, or by ``_brentq_many`` for many brackets: the same
     roots bit for bit, all brackets at once)."""
     pts = np.asarray(pts, dtype=float)
     vals = np.asarray(f(pts), dtype=float)
@@ -112,10 +112,10 @@ def _roots_between(f, pts: np.ndarray) -> np.ndarray:
 
 def _refine_brackets(f, a, b, fa, fb) -> np.ndarray:
     """The root of the vectorised f in each bracket [a_i, b_i] (fa, fb: f there, of opposite
-    signs) to 1e-15: scipy's brentq per bracket, or ``brentq_many`` from _MANY_BRACKETS on
+    signs) to 1e-15: scipy's brentq per bracket, or ``_brentq_many`` from _MANY_BRACKETS on
     (the same roots bit for bit)."""
     if a.size >= _MANY_BRACKETS:
-        return brentq_many(f, a, b, fa, fb, 1e-15, 1e-15)
+        return _brentq_many(f, a, b, fa, fb, 1e-15, 1e-15)
     return np.array(
         [
             brentq(lambda k: float(f(k)), lo, hi, xtol=1e-15, rtol=1e-15)
@@ -125,7 +125,7 @@ def _refine_brackets(f, a, b, fa, fb) -> np.ndarray:
     )
 
 
-def brentq_many(
+def _brentq_many(
     f,
     xa: np.ndarray,
     xb: np.ndarray,
@@ -192,7 +192,7 @@ def brentq_many(
         step = np.where(np.abs(scur) > delta, scur, np.where(sbis > 0, delta, -delta))
         xcur = xcur + step
         fcur = np.asarray(f(xcur), dtype=float)
-    raise RuntimeError(f"brentq_many: {live.size} brackets not converged in {maxiter} iterations")
+    raise RuntimeError(f"brentq: {live.size} brackets not converged in {maxiter} iterations")
 
 
 @dataclass(frozen=True, eq=False)

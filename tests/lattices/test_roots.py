@@ -1,4 +1,4 @@
-"""The vectorised root refinement (atlas.lattices.roots.brentq_many) against scipy's brentq:
+"""The vectorised root refinement (atlas.lattices.roots._brentq_many) against scipy's brentq:
 the same floating-point operations in the same order, so the roots are equal bit for bit
 (tolerance 0, not a rounding allowance: a reordered step would move them by ulps)."""
 
@@ -33,10 +33,10 @@ def test_brentq_many_equals_scipy_bit_for_bit():
     vals = f(grid)
     change = vals[:-1] * vals[1:] < 0
     a, b = grid[:-1][change], grid[1:][change]
-    got = roots.brentq_many(f, a, b, f(a), f(b), 1e-15, 1e-15)
+    got = roots._brentq_many(f, a, b, f(a), f(b), 1e-15, 1e-15)
     np.testing.assert_array_equal(got, _scipy_roots(f, a, b))
     # a loose tolerance stops mid-way, so the root shows every step taken
-    got = roots.brentq_many(f, a, b, f(a), f(b), 1e-4, 1e-12)
+    got = roots._brentq_many(f, a, b, f(a), f(b), 1e-4, 1e-12)
     np.testing.assert_array_equal(got, _scipy_roots(f, a, b, 1e-4, 1e-12))
 
     def g(x):
@@ -44,7 +44,7 @@ def test_brentq_many_equals_scipy_bit_for_bit():
         return (x - 1.0) * (x - 1.0 - 1e-7) * (x + 2.0)
 
     a, b = np.array([0.5, -3.0, 1.00000005]), np.array([1.00000005, 0.0, 1.5])
-    got = roots.brentq_many(g, a, b, g(a), g(b), 1e-15, 1e-15)
+    got = roots._brentq_many(g, a, b, g(a), g(b), 1e-15, 1e-15)
     np.testing.assert_array_equal(got, _scipy_roots(g, a, b))
 
 
