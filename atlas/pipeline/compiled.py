@@ -1,8 +1,8 @@
 """Compile the atlas stages' numba kernels once, ahead of the first run.
 
 The kernels (``atlas.links.kernels``, the refinements of ``atlas.steady.samples``, the screening of
-``atlas.criteria.structural_temporal`` and the generalised TB root solver of
-``atlas.criteria.generalised_tuler_butcher`` and the steady-state solver's loops,
+``atlas.criteria.structural_temporal``, the root solvers of ``atlas.criteria.tuler_butcher`` and
+``atlas.criteria.generalised_tuler_butcher``, and the steady-state solver's loops,
 ``atlas.solver._compiled``) are ``cache=True``: compiled on first use and
 stored in the package's ``__pycache__``, then loaded in ~0.2 s. Compiling them takes ~6 s per
 process, and ``make atlas`` starts two worker processes, so ``make venv`` runs this module after
@@ -28,6 +28,9 @@ def warm_up() -> dict[str, list]:
 
     # lazy: keeps numba, scipy off this module's import
     from atlas.criteria import structural_temporal as st
+
+    # lazy: keeps numba, scipy off this module's import
+    from atlas.criteria import tuler_butcher as tb
     from atlas.links import kernels as lk  # lazy: keeps numba, scipy off this module's import
 
     # lazy: keeps numba, scipy off this module's import
@@ -38,21 +41,29 @@ def warm_up() -> dict[str, list]:
 
     values = np.linspace(0.0, 1.0, 6)
     desc = values[::-1].copy()
-    coef3 = np.zeros((3, 6))
     coef4 = np.zeros((4, 6))
     rows = np.arange(2, dtype=np.int64)
     counts = np.full(2, 3, dtype=np.int64)
     lo, hi = np.full(2, 0.1), np.full(2, 0.3)
-    m = np.zeros((3, 6))
     calls = {  # the kernel's dotted name: (kernel, arguments)
-        "atlas.links.kernels.fill_shifted": (
-            lk.fill_shifted,
-            (m, m[:2].copy(), rows, np.zeros(2, np.int64), counts, values, np.ones(3)),
-        ),
-        "atlas.links.kernels.local_maxima": (lk.local_maxima, (m, rows, np.zeros(2), counts)),
-        "atlas.links.kernels.golden_maxima": (
-            lk.golden_maxima,
-            (values, coef3, 0.0, 0.2, lo, hi, lo, 2, 0.618),
+        "atlas.links.kernels.window_sup_rows": (
+            lk.window_sup_rows,
+            (
+                values,
+                coef4,
+                0.0,
+                0.2,
+                lo,
+                rows,
+                lo,
+                counts,
+                2,
+                lo,
+                lo,
+                values,
+                2,
+                0.618,
+            ),
         ),
         "atlas.steady.samples.golden_window_means": (
             golden_window_means,
@@ -65,6 +76,10 @@ def warm_up() -> dict[str, list]:
         "atlas.criteria.structural_temporal._golden_double_means": (
             st._golden_double_means,
             (values, coef4, 0.2, lo, hi, lo, lo, 2, 0.618),
+        ),
+        "atlas.criteria.tuler_butcher._bisect_roots": (
+            tb._bisect_roots,
+            (desc, values, values, values, 1.0, -0.5, 0.0, 0.2, lo, 1.5),
         ),
         "atlas.criteria.generalised_tuler_butcher._solve_roots": (
             gtb._solve_roots,
