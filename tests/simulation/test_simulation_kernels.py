@@ -225,4 +225,3 @@ def test_prefix_window_sum_is_the_window_rounded_once():
         exact = math.fsum(s[j - m : j + 1])
         worst = max(worst, abs(got - exact) / math.ulp(exact))
     assert worst <= 1.0
-
