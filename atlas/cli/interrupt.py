@@ -16,6 +16,18 @@ seconds, and then kills the worker processes, prints the same line and ends the 
 (atomic writes), so "previous outputs intact" holds either way. The deadline also covers the
 interpreter's own exit after the orderly path (it waits for every thread: a plug-in hanging in
 a scheduler thread would hold it forever); ``exit_deadline`` does the same after a failure.
+
+A forked child is not the run (a worker of a multiprocessing pool, of a ProcessPoolExecutor,
+of dask's local processes, a plug-in's own ``os.fork``): it inherits the run's Python handlers
+and, at the C level, its wakeup pipe. Left so, a SIGTERM to a child (``Pool.terminate`` sends
+one to each worker not yet gone) raised ``Interrupted`` in the child and wrote 15 into the run's
+pipe: the run's watchdog took it for its own SIGTERM and ended a healthy run with 143. So, while
+the handlers or a watchdog are installed, every fork (``os.register_at_fork``) blocks these
+signals in the forking thread and the child starts with the wakeup fd cleared, the watchdog's
+pipe closed, SIGTERM and SIGHUP at their default action and SIGINT at Python's default, and
+only then unblocks them (``forget_run_signals``): no window in which a child's signal reaches
+the run. The watchdog therefore acts only on signals its own process received. A child started
+by exec (``subprocess``) resets caught signals and, the pipe being close-on-exec, never holds it.
 """
 
 from __future__ import annotations
@@ -34,6 +46,7 @@ __all__ = [
     "Watchdog",
     "exit_deadline",
     "exit_status",
+    "forget_run_signals",
     "hard_exit",
     "interrupt_handlers",
     "message",
@@ -88,16 +101,87 @@ def _ignore(signum, frame) -> None:
 @contextlib.contextmanager
 def interrupt_handlers():
     """SIGINT, SIGTERM and SIGHUP raise ``Interrupted`` in the main thread inside this (outside
-    the main thread: nothing, Python allows handlers only there)."""
+    the main thread: nothing, Python allows handlers only there). A process forked meanwhile
+    starts without them (``forget_run_signals``)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    _FORK.handlers += 1
     previous = {s: signal.signal(s, _raise) for s in SIGNALS}
     try:
         yield
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
+        _FORK.handlers = max(0, _FORK.handlers - 1)
+
+
+class _ForkState:
+    """What a fork must undo in the child: the handlers installed (a count of the contexts
+    open) and the watchdogs entered in this process; the signal masks to restore, per forking
+    thread (several threads may fork at once)."""
+
+    def __init__(self) -> None:
+        self.handlers = 0
+        self.watchdogs: list[Watchdog] = []
+        self.masks: dict[int, object] = {}
+
+    def active(self) -> bool:
+        return bool(self.handlers or self.watchdogs)
+
+
+_FORK = _ForkState()
+_CAN_MASK = hasattr(signal, "pthread_sigmask")
+
+
+def _block_before_fork() -> None:
+    # blocked in the forking thread, so blocked in the child until it has forgotten the run's
+    # handlers and pipe; in the run, a signal meanwhile goes to another thread or stays pending
+    if _CAN_MASK and _FORK.active():
+        _FORK.masks[threading.get_ident()] = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+
+
+def _unblock_in_parent() -> None:
+    mask = _FORK.masks.pop(threading.get_ident(), None)
+    if mask is not None:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+
+
+def _forget_in_child() -> None:
+    mask = _FORK.masks.pop(threading.get_ident(), None)
+    _FORK.masks.clear()  # other threads' entries: those threads do not exist here
+    if _FORK.active():
+        forget_run_signals()
+    if mask is not None:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+
+
+def forget_run_signals() -> None:
+    """In a process forked from a run: drop what it inherited of the run's signal handling,
+    so that it behaves as a fresh Python process and none of its signals reaches the run.
+
+    The wakeup fd is cleared and every watchdog's pipe closed (its reader thread does not exist
+    here); SIGTERM and SIGHUP get their default action (a ``Pool.terminate`` ends the worker
+    quietly) and SIGINT Python's ``default_int_handler``, where they were the run's handlers.
+    Runs in the child's only thread, which Python makes its main thread after a fork."""
+    for dog in _FORK.watchdogs:
+        dog._orphan()
+    _FORK.watchdogs.clear()
+    _FORK.handlers = 0
+    with contextlib.suppress(ValueError, OSError):
+        signal.set_wakeup_fd(-1)
+    for s in SIGNALS:
+        if signal.getsignal(s) in (_raise, _ignore):
+            default = signal.default_int_handler if s == signal.SIGINT else signal.SIG_DFL
+            with contextlib.suppress(ValueError, OSError):
+                signal.signal(s, default)
+
+
+os.register_at_fork(
+    before=_block_before_fork,
+    after_in_parent=_unblock_in_parent,
+    after_in_child=_forget_in_child,
+)
 
 
 def _kill_children() -> None:
@@ -168,10 +252,11 @@ class Watchdog:
     def __enter__(self) -> Watchdog:
         if threading.current_thread() is not threading.main_thread():
             return self
-        r, w = os.pipe()
+        r, w = os.pipe()  # close-on-exec: a child started by exec never holds it
         os.set_blocking(w, False)
         self._previous = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
         self._fds = (r, w)
+        _FORK.watchdogs.append(self)
         # the name marks it fork-safe (atlas.core.parallel.FORK_SAFE_THREADS): it only waits in read
         threading.Thread(target=self._watch, args=(r,), name="atlas-watchdog", daemon=True).start()
         return self
@@ -181,6 +266,8 @@ class Watchdog:
             self.announced = True
             return
         self._done.set()
+        if self in _FORK.watchdogs:
+            _FORK.watchdogs.remove(self)
         if self._fds is None:
             return
         signal.set_wakeup_fd(self._previous)
@@ -188,6 +275,16 @@ class Watchdog:
         with contextlib.suppress(OSError):
             os.write(w, b"\0")  # wakes the reader, which then returns
         self._fds = None
+
+    def _orphan(self) -> None:
+        """In a forked child: this watchdog is the parent's; close the child's copies of its
+        pipe and make the context's exit do nothing here."""
+        self._done.set()
+        for fd in self._fds or ():
+            with contextlib.suppress(OSError):
+                os.close(fd)
+        self._fds = None
+        self.signalled = None
 
     def _watch(self, r: int) -> None:
         first = None

@@ -89,16 +89,32 @@ def pin_blas_threads() -> None:
 
 def ignore_sigint() -> None:
     """Initializer of worker processes: Ctrl-C is the main process's to handle."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    worker_signals()
     pin_blas_threads()
 
 
 def worker_init(parent_pid: int) -> None:
     """Initializer of every local worker process: SIGINT ignored (the main process handles
-    Ctrl-C and ends the workers), killed when ``parent_pid`` (the run) dies, BLAS pinned."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    Ctrl-C and ends the workers), SIGTERM and SIGHUP at their default action, no wakeup fd,
+    killed when ``parent_pid`` (the run) dies, BLAS pinned."""
+    worker_signals()
     die_with_parent(parent_pid)
     pin_blas_threads()
+
+
+def worker_signals() -> None:
+    """A worker's signal handling, whatever it inherited from the run: SIGINT ignored; SIGTERM
+    and SIGHUP end it by their default action (``Pool.terminate`` sends SIGTERM to a worker
+    not yet gone: no Python handler of the run's raising in it); the wakeup fd cleared, so that
+    no signal of the worker is written into the run's pipe (``atlas.cli.interrupt``: its
+    watchdog would take it for the run's own). A fork from an atlas process has done this
+    already (``atlas.cli.interrupt.forget_run_signals``); this covers every start method."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), signal.SIG_DFL)
+    with contextlib.suppress(ValueError, OSError):  # ValueError: not the main thread
+        signal.set_wakeup_fd(-1)
 
 
 #: prctl option: the signal the kernel sends this process when its parent thread dies
