@@ -249,18 +249,25 @@ def _plot_into_a_file(tmp: Path):
 
 
 def _pipe_closed_early(tmp: Path):
-    """`atlas config | head -1`: the reader leaves; atlas ends quietly with status 0."""
+    """`atlas config | head -c 10`: the reader leaves; atlas ends quietly with status 0. The
+    reader is closed before atlas starts, so every write meets the closed pipe (a real `head`
+    races with the writer: the output may fit in the pipe before it closes)."""
+    import os
     import subprocess
 
     atlas_bin = Path(sys.executable).with_name("atlas")
-    done = subprocess.run(
-        f"'{atlas_bin}' config | head -c 10 > /dev/null; exit ${{PIPESTATUS[0]}}",
-        shell=True,
-        executable="/bin/bash",
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    r, w = os.pipe()
+    os.close(r)
+    try:
+        done = subprocess.run(
+            [str(atlas_bin), "config"],
+            stdout=w,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=120,
+        )
+    finally:
+        os.close(w)
     err = done.stderr.strip()
     return done.returncode, err or "(nothing on stderr)"
 

@@ -333,7 +333,7 @@ def main(argv: Sequence[str] | None = None, *, own_process: bool | None = None) 
     own = argv is None if own_process is None else own_process
     args = _parser().parse_args(argv)
     watchdog = interrupt.Watchdog() if own else contextlib.nullcontext()
-    with watchdog, interrupt.interrupt_handlers(), _warnings_as_lines():
+    with watchdog, interrupt.interrupt_handlers(), _warnings_as_lines(), _pipe_safe_output():
         status = _main(args)
     if own:
         status = _flush_stdout(status)
@@ -466,15 +466,69 @@ def _flush_stdout(status: int) -> int:
     return status
 
 
-def _silence_stdout() -> None:
-    """Point stdout at /dev/null so that the interpreter's own flush at exit cannot raise
-    BrokenPipeError again (the reader of the pipe has gone)."""
+def _silence_stdout(stream=None) -> None:
+    """Point ``stream`` (default stdout) at /dev/null so that no later write, nor the
+    interpreter's own flush at exit, raises BrokenPipeError again (the reader of the pipe has
+    gone)."""
     import os
 
-    with contextlib.suppress(OSError, ValueError):
+    stream = sys.stdout if stream is None else stream
+    with contextlib.suppress(OSError, ValueError, AttributeError):
         devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
+        os.dup2(devnull, stream.fileno())
         os.close(devnull)
+
+
+class _PipeSafe:
+    """A text stream that, once the reader of its pipe has gone (``atlas config | head``,
+    ``atlas run 2>&1 | head -1``), discards what is written to it instead of raising: the
+    command goes on to its end, writes every file it writes (a cube, ``fit --plot``'s figure)
+    and exits with its own status; only text that nobody reads is lost. A BrokenPipeError
+    raised out of ``print`` used to end the command there, with status 0: a run whose first
+    progress line met a closed pipe stopped before its first cube and said nothing."""
+
+    def __init__(self, stream) -> None:
+        self._stream = stream
+        self.broken = False
+
+    def write(self, text: str) -> int:
+        if not self.broken:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._discard()
+        return len(text)
+
+    def writelines(self, lines) -> None:
+        for line in lines:
+            self.write(line)
+
+    def flush(self) -> None:
+        if not self.broken:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._discard()
+
+    def _discard(self) -> None:
+        self.broken = True
+        _silence_stdout(self._stream)
+        with contextlib.suppress(OSError, ValueError):
+            self._stream.flush()  # the text still buffered goes to /dev/null
+
+    def __getattr__(self, name):  # fileno, isatty, encoding, ...: the stream's own
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def _pipe_safe_output():
+    """stdout and stderr as ``_PipeSafe`` streams inside this."""
+    saved = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = _PipeSafe(saved[0]), _PipeSafe(saved[1])
+    try:
+        yield
+    finally:
+        sys.stdout, sys.stderr = saved
 
 
 def _one_line(exc: BaseException) -> str:
