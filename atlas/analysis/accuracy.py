@@ -18,24 +18,22 @@ reports its size; the largest is taken, times SAFETY = 2. Measured against an in
 quadrature of the exact profile (tests/analysis/test_accuracy.py): IT, TB, generalised TB,
 structural-temporal from v = 0.005 to 0.999, D = 1e-12 to 1, tau = 0.05 to 150.
 
-To the quadrature error the error of w is added (``w_error_bound``: W_SAFETY = 30 times the
-larger of the solver's own estimate and |w(0) - 1|, w(0) = 1 being exact by the normalisation;
-the solver's estimate alone understates |w(0) - 1| 5-8 times next to the top speed, and
-max_eta |w - w at twice the resolution| was measured at up to 24 times the larger of the two,
-at levels of 1e-10 (v = 0.005, 0.99), 4 times at 1e-7 (v = 0.9999); where the ratio came out
-larger, 51 and 60 next to the top speed, the finer solve was the worse one, its own
-|w(0) - 1| as large as the difference). Above each lattice's documented top speed the speed
-is refused, and above an estimate of 1e-3 the solver raises ``atlas.AccuracyError``
-(atlas.solver.wiener_hopf). The w error counts times 1 in the ratio: every
-built-in ratio is a mean of w (IT, structural-temporal) or moves by at most max |dw| when w
-moves (TB and generalised TB: F(Lambda) = int (w - Lambda)_+^p, dLambda <= max |dw|);
-plug-ins are assumed to be such functionals too (docs/criteria.md). Round-off adds ROUNDOFF
-relative.
+To the quadrature error the error of w is added (``atlas.steady.w_error.w_error_bound``: W_SAFETY
+= 30 times the larger of the solver's own estimate and |w(0) - 1|, measured against the solve
+at twice the resolution; the profiles cube stores the same bound as ``w_error_estimate``).
+Above each lattice's documented top speed the speed is refused, and above an estimate of 1e-3
+the solver raises ``atlas.AccuracyError`` (atlas.solver.wiener_hopf). The w error counts
+times 1 in the ratio: every built-in ratio is a mean of w (IT, structural-temporal) or moves
+by at most max |dw| when w moves (TB and generalised TB: F(Lambda) = int (w - Lambda)_+^p,
+dLambda <= max |dw|); plug-ins are assumed to be such functionals too (docs/criteria.md).
+Round-off adds ROUNDOFF relative.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from atlas.steady.w_error import W_SAFETY, w_error_bound
 
 __all__ = [
     "P_MAX",
@@ -54,8 +52,6 @@ P_MAX = 2.0
 #: the order at which earlier differences are carried to the finest level, at most
 P_CARRY = 8.0
 SAFETY = 2.0
-#: the factor on the w error (module docstring: max_eta |w - w finer| <= 24 times it measured)
-W_SAFETY = 30.0
 #: relative round-off of a ratio (a few hundred operations in double precision)
 ROUNDOFF = 1e-13
 #: the strides of one sample set compared by Richardson's estimate (coarsest first)
@@ -105,13 +101,6 @@ def richardson_error(*levels) -> np.ndarray:
     est = SAFETY * np.maximum(last, np.maximum.reduce(carried)) + ROUNDOFF * np.abs(r[-1])
     finite = np.logical_and.reduce([np.isfinite(x) for x in r])
     return np.where(finite, est, np.inf)
-
-
-def w_error_bound(samples, solver_estimate: float) -> float:
-    """The bound on the error of the samples' w: W_SAFETY times the solver's estimate or the
-    deviation of the computed w(0) from its exact value 1 (u0 = u(0)), whichever is larger
-    (module docstring)."""
-    return W_SAFETY * float(max(solver_estimate, abs(float(samples.w[0]) - 1.0)))
 
 
 def evaluate_with_error(crit, samples, grid: dict, w_error: float = 0.0):

@@ -52,6 +52,7 @@ from atlas.analysis.lattices import (
     parse_lattice,
 )
 from atlas.core.validation import as_float_array
+from atlas.cubes.schema import W_ERROR_SAFETY
 from atlas.solver.wiener_hopf import steady_state
 from atlas.steady.loads import LOAD_CASES, force_ratio
 
@@ -290,14 +291,14 @@ def _result(crit, v, p, loads, lattice, ratio, admissible, err, source, note="")
 @lru_cache(maxsize=8)
 def _exact_samples(v: float, lattice):
     """Samples of the steady state at v on ``lattice`` at EXACT_STEP, and the bound on their w
-    error (``atlas.analysis.accuracy.w_error_bound``). A speed where the solver misses its
+    error (``atlas.steady.w_error.w_error_bound``). A speed where the solver misses its
     accuracy contract raises ``atlas.AccuracyError``."""
     # lazy: keeps numba off this module's import
     from atlas.steady.samples import samples_from_state
 
     state = steady_state(v) if _is_default(lattice) else steady_state(v, lattice=lattice)
     samples = samples_from_state(state, EXACT_STEP)
-    return samples, w_error_bound(samples, float(state.error_estimate))
+    return samples, w_error_bound(float(state.error_estimate), float(samples.w[0]))
 
 
 def _exact(crit, v, p, loads, lattice, note="") -> QueryResult:
@@ -347,6 +348,7 @@ class _Cube:
                 raise ValueError(f"cube {path} has no coordinate {a!r}")
             self.coords[a] = np.asarray(nc.variables[a][:], dtype=float)
         attrs = {k: nc.getncattr(k) for k in nc.ncattrs()}
+        self.attrs = attrs
         self.lattice = cube_lattice(attrs, str(path))
         self.config_sha = str(attrs.get("atlas_config_sha256", ""))
 
@@ -391,6 +393,7 @@ class _DatasetCube(_Cube):
         except CubeError as exc:
             raise ValueError(f"cube {path}: {exc}") from None
         self.config_sha = str(ds.attrs.get("atlas_config_sha256", ""))
+        self.attrs = dict(ds.attrs)
 
     def close(self) -> None:
         pass  # the caller owns the dataset
@@ -533,7 +536,10 @@ def _stored_samples(cube_dir: Path | None, cube: _Cube, node: int):
         prof.block(name, at + [slice(None)] * (len(prof.dims(name)) - 1))[0] for name in SAMPLE_VARS
     ]
     samples = samples_from_rows(v, *arrays, float(eta[1] - eta[0]))
-    return samples, w_error_bound(samples, float(prof.block("w_error_estimate", at)[0]))
+    stored = float(prof.block("w_error_estimate", at)[0])
+    if f"numerics_{W_ERROR_SAFETY}" not in prof.attrs:  # written before it stored the bound:
+        stored = w_error_bound(stored, float(samples.w[0]))  # the value is the solver's own
+    return samples, stored
 
 
 def _drift(crit, cube: _Cube, node: int, p: dict, ratio: float) -> float:

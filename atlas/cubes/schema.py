@@ -40,6 +40,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from atlas.steady.w_error import W_ERROR_DEFINITION
+
 __all__ = [
     "ADMISSIBILITY",
     "CONVENTIONS",
@@ -54,6 +56,7 @@ __all__ = [
     "UNITS_SCALE_CONVENTION",
     "UNIT_SYSTEM",
     "VARIABLES",
+    "W_ERROR_SAFETY",
     "StageTables",
     "attributes",
     "is_mask",
@@ -78,6 +81,10 @@ REFERENCES = (
 )
 
 FLAG_VALUES = np.array([0, 1], dtype=np.int8)
+#: key of the profiles cube's numerics (global attribute ``numerics_w_error_safety``): the factor
+#: of the stored ``w_error_estimate`` bound (atlas.steady.w_error.W_SAFETY); a cube without it
+#: was written when the variable held the solver's own estimate, which readers then bound
+W_ERROR_SAFETY = "w_error_safety"
 FLAG_MEANINGS = "not_admissible admissible"
 
 INTERVALS_LAYOUT = (
@@ -275,8 +282,8 @@ _STAGE_VARS = {
         ),
         "w_error_estimate": _var(
             "estimated error bound of w",
-            "bound on |error in w| of the Wiener-Hopf transform (neglected spectral tail and "
-            "aliasing), per speed",
+            "bound on max over eta of |error in w| per speed (atlas.steady.w_error): "
+            f"{W_ERROR_DEFINITION}; checked against the solve at twice the resolution",
             scale="u0",
         ),
         "w_ahead": _var(

@@ -20,6 +20,7 @@ from atlas.lattices.base import Lattice
 from atlas.lattices.chain import CHAIN
 from atlas.solver.wiener_hopf import component_state, steady_state
 from atlas.steady.energy import lattice_speeds
+from atlas.steady.w_error import w_error_bound
 
 __all__ = [
     "profile",
@@ -235,7 +236,9 @@ def profile_summary(
     """Everything the profiles stage stores, from one Wiener-Hopf solution per speed.
 
     Returns arrays with speeds along the first axis: w (profile on eta), tip_slope,
-    peak_ahead, brittle_admissible, error_estimate, B (far-field slope), and the samples the
+    peak_ahead, brittle_admissible, error_estimate (the bound on |error in w|,
+    ``atlas.steady.w_error.w_error_bound``: W_SAFETY x max(the solver's own estimate,
+    |w(0) - 1|)), B (far-field slope), and the samples the
     criteria stages read (`w_ahead`, `W_ahead` on 0..ahead_extent with step ahead_step,
     `wave_number_ahead`, `wave_amplitude_ahead` padded with zeros along a wave axis,
     `remainder_bound`) and the waves behind (`wave_number_behind`, `wave_amplitude_behind`).
@@ -259,7 +262,7 @@ def profile_summary(
                 tip_slope=s.tip_slope,
                 peak_ahead=peak,
                 brittle_admissible=bool(s.tip_slope < 0 and peak < 1.0),
-                error_estimate=s.error_estimate,
+                error_estimate=w_error_bound(s.error_estimate, smp.w[0]),
                 B=s.B,
                 w_ahead=smp.w,
                 W_ahead=smp.W,

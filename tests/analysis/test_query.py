@@ -109,6 +109,34 @@ def test_on_a_grid_node_the_cube_is_the_exact_answer(cubes):
         assert c.error_estimate > 0.0
 
 
+def test_the_w_error_of_a_cube_answer_is_the_stored_bound_in_either_format(cubes, tmp_path):
+    # the profiles cube stores the bound on |error in w| (atlas.steady.w_error, marked by the
+    # global attribute numerics_w_error_safety); a cube written before it held the solver's
+    # own estimate, and the query bounds that itself: the same answer from both formats
+    import shutil
+
+    import xarray as xr
+
+    from atlas.cubes.schema import W_ERROR_SAFETY
+    from atlas.steady.w_error import W_SAFETY
+
+    old = tmp_path / "cubes"
+    shutil.copytree(cubes, old)
+    ds = xr.load_dataset(cubes / "profiles.nc")
+    assert ds.attrs.pop(f"numerics_{W_ERROR_SAFETY}") == W_SAFETY
+    solver = [atlas.steady_state(x).error_estimate for x in ds["v"].values]
+    ds["w_error_estimate"].values[:] = solver
+    (old / "profiles.nc").unlink()
+    ds.to_netcdf(old / "profiles.nc")
+    for params in ({"tau": 2.0}, {"D": 0.2}, {"tau": 1.3}):  # on the grid and between nodes
+        now = query(0.4, cube_dir=cubes, **params)
+        before = query(0.4, cube_dir=old, **params)
+        assert now.source == before.source == "cube"
+        assert before.error_estimate == pytest.approx(now.error_estimate, rel=1e-12)
+        e = query(0.4, exact=True, **params)
+        assert abs(now.ratio - e.ratio) <= now.error_estimate
+
+
 def test_exact_matches_the_public_functions():
     # psi from the closed-form W, lambda_ by its own bisection: within the samples' 1e-6
     assert query(0.3, exact=True, tau=1.0).ratio == pytest.approx(

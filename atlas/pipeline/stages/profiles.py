@@ -18,13 +18,14 @@ import numpy as np
 
 from atlas.core.parallel import concat_chunks, map_speeds
 from atlas.cubes.io import make_cube
-from atlas.cubes.schema import LINK_VARIABLE, LOAD_COMPONENT
+from atlas.cubes.schema import LINK_VARIABLE, LOAD_COMPONENT, W_ERROR_SAFETY
 from atlas.lattices.base import Lattice
 from atlas.lattices.chain import CHAIN
 from atlas.links.strength import link_strength_rows
 from atlas.solver.wiener_hopf import DEFAULT_RESOLUTION
 from atlas.steady.energy import energy_ratio
 from atlas.steady.profile import profile_summary
+from atlas.steady.w_error import W_SAFETY
 
 NAME = "profiles"
 INPUTS: tuple[str, ...] = ()
@@ -160,6 +161,7 @@ def build(config, inputs, ex):
         "transform": "Wiener-Hopf factorisation L0 = S T, FFT inversion with analytic "
         "subtraction of the real poles, far field and tip jumps (atlas.solver.wiener_hopf)",
         "resolution": ", ".join(f"{k}={getattr(res, k)}" for k in res.__dataclass_fields__),
+        W_ERROR_SAFETY: W_SAFETY,  # w_error_estimate is the bound (atlas.steady.w_error)
         "w_error_estimate_max": float(err[worst]),
         "w_error_estimate_max_at_v": float(config.v[worst]),
         "w_error_estimate_median": float(np.median(err[solved])) if np.any(solved) else np.nan,
