@@ -52,7 +52,7 @@ from atlas.analysis.lattices import (
     parse_lattice,
 )
 from atlas.core.validation import as_float_array
-from atlas.cubes.schema import W_ERROR_SAFETY
+from atlas.cubes.schema import STORE_SUFFIXES, W_ERROR_SAFETY
 from atlas.solver.wiener_hopf import steady_state
 from atlas.steady.loads import LOAD_CASES, force_ratio
 
@@ -410,11 +410,11 @@ class _DatasetCube(_Cube):
 
 def _open_cube(path: Path, variables: tuple[str, ...], axes: tuple[str, ...], hint: str) -> _Cube:
     if not path.exists():
-        # lazy: keeps xarray off this module's import
-        from atlas.cubes.io import open_cube, store_path
-
-        zarr = store_path(path, "zarr")
+        zarr = path.with_suffix(STORE_SUFFIXES["zarr"])
         if zarr.exists():  # the Zarr store of the same cube (atlas run --store zarr)
+            # lazy: keeps xarray off this module's import (and off a query with no cube)
+            from atlas.cubes.io import open_cube
+
             return _DatasetCube(open_cube(zarr, lazy=True), zarr, variables, axes)
     try:
         st = os.stat(path)

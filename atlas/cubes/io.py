@@ -118,7 +118,7 @@ def open_netcdf_raw(path: str | Path):
 
 
 STORES = md.STORES
-_SUFFIX = {"netcdf": ".nc", "zarr": ".zarr"}
+_SUFFIX = md.STORE_SUFFIXES
 
 
 def store_path(path: str | Path, store: str) -> Path:

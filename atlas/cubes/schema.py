@@ -53,6 +53,7 @@ __all__ = [
     "SCHEMA",
     "STAGES",
     "STORES",
+    "STORE_SUFFIXES",
     "UNITS_SCALE_CONVENTION",
     "UNIT_SYSTEM",
     "VARIABLES",
@@ -99,6 +100,8 @@ INTERVALS_LAYOUT = (
 #: the stores a cube can be written to: NetCDF-4 files (the default) and Zarr (format 3)
 #: directories, chunked along the swept dimensions (large sweeps, clusters)
 STORES = ("netcdf", "zarr")
+#: the file suffix of a cube in each store (``profiles.nc``, ``profiles.zarr``)
+STORE_SUFFIXES = MappingProxyType({"netcdf": ".nc", "zarr": ".zarr"})
 
 #: stages with a fixed table below; every criterion with a cube is a stage of its own name
 #: (between profiles and admissibility: ``stage_names``)

@@ -603,7 +603,7 @@ class Lattice:
         near = [x for x in np.atleast_1d(arr) if x > FAST_SPEED * self.band(x).hi]
         if near:
             warnings.warn(
-                f"{name} = {near[0]} above {FAST_SPEED} of its band's top speed "
+                f"{name} = {near[0]} above {FAST_SPEED} of its band's edge c = "
                 f"{self.band(near[0]).hi:g}: the profile's scale 1/(c - v) makes the transform "
                 "expensive; accuracy is still checked",
                 RuntimeWarning,

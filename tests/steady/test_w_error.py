@@ -44,7 +44,7 @@ CASES = [
 def _stored(lattice, v: float) -> dict:
     """The profiles stage's row for the one speed v (what the cube stores)."""
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # "above 0.995 of its band's top speed": expected here
+        warnings.simplefilter("ignore")  # "above 0.995 of its band's edge": expected here
         return compute_chunk(np.array([v]), ETA, ("remote_point_force",), 1 / 256, 40.0, lattice)
 
 
