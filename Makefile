@@ -104,7 +104,7 @@ endif
 $(CFG_STAMP):
 	@test -f $(CONFIG) || { echo "make: CONFIG=$(CONFIG) does not exist" >&2; exit 2; }
 	@mkdir -p $(@D)
-	@$(CFG_TEXT_CMD) > $@.tmp && mv $@.tmp $@
+	@$(CFG_TEXT_CMD) > $@.$$$$.tmp && mv $@.$$$$.tmp $@
 
 # --- code each stage depends on -------------------------------------------------------------
 # Shared cube infrastructure (core, cubes, pipeline, command line): any change rewrites every
@@ -139,9 +139,13 @@ NEEDS_CUBES := $(filter-out help venv test lint check docs clean bench verify ve
 ifneq ($(and $(NEEDS_CUBES),$(CONFIG_FOUND)),)
 include $(CRITERIA_MK)
 endif
+# (the temporary files are per process, $$$$: two makes started at once both remake these
+# files before either can take the output directory's lock, and with one shared name one's mv
+# took the other's file: "mv: cannot stat 'outputs/.criteria.mk.tmp'", exit 2)
 $(CRITERIA_MK): $(CFG_STAMP) atlas/criteria/registry.py | $(VENV_DEP)
 	@mkdir -p $(@D)
-	@$(ATLAS) list-criteria --make --config $(CONFIG) > $@.tmp && mv $@.tmp $@
+	@$(ATLAS) list-criteria --make --config $(CONFIG) > $@.$$$$.tmp && mv $@.$$$$.tmp $@ \
+		|| { rm -f $@.$$$$.tmp; exit 1; }
 
 CUBES := $(PROFILES_NC) $(CRITERIA_CUBES) $(ADMISSIBILITY_NC)
 

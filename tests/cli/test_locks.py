@@ -182,3 +182,39 @@ def test_concurrent_first_setups_of_the_venv_do_not_overlap(tmp_path):
         "python -m atlas.pipeline.compiled",
     ]
     assert (venv / ".installed").is_file()
+
+
+def test_two_makes_at_once_both_remake_the_generated_makefiles(tmp_path):
+    # two `make atlas` started at once in a fresh output directory both remake the included
+    # criteria list (and the configuration stamp) before either reaches the directory's lock;
+    # with one temporary file name for both, one's mv took the other's file and that make
+    # failed with "mv: cannot stat '.../.criteria.mk.tmp'" (exit 2, seen 1 time in 1 in a fresh
+    # clone). Each round: both exit 0, the list is the one `atlas list-criteria --make` prints,
+    # no temporary file is left
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY)
+    want = subprocess.run(
+        [ATLAS, "list-criteria", "--make", "--config", str(cfg)],
+        capture_output=True,
+        text=True,
+        env=env(),
+        check=True,
+    ).stdout
+    for round_ in range(3):
+        out = tmp_path / f"out{round_}"
+        make = [
+            "make",
+            "--no-print-directory",
+            "-C",
+            str(ROOT),
+            f"{out}/.criteria.mk",
+            f"CONFIG={cfg}",
+            f"OUT={out}",
+            "VENV_DEP=",
+        ]
+        procs = [_start(make), _start(make)]
+        for proc in procs:
+            stdout, stderr = proc.communicate(timeout=300)
+            assert proc.returncode == 0, stderr
+        assert (out / ".criteria.mk").read_text() == want
+        assert sorted(p.name for p in out.iterdir()) == [".config.stamp", ".criteria.mk"]
