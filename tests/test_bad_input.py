@@ -72,6 +72,49 @@ def _cli_error(argv: list[str], tmp: Path) -> tuple[int, str]:
     return status, errors[0]
 
 
+def _usage(argv: list[str], tmp: Path) -> tuple[int, str]:
+    """A usage error of the command line's parser (it exits from the parsing): its status and
+    its one line."""
+    import contextlib
+    import io
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            cli.main(argv)
+        except SystemExit as exc:
+            status = exc.code
+        else:
+            raise AssertionError(f"{argv}: parsed")
+    lines = err.getvalue().strip().splitlines()
+    assert len(lines) == 1, lines  # one line, not argparse's usage block before it
+    return status, lines[0]
+
+
+def _ctrl_c_during_a_run(tmp: Path) -> tuple[int, str]:
+    """SIGINT to a real ``atlas stage profiles`` once it has started computing: its status and
+    its last line."""
+    import os
+    import signal
+    import subprocess
+
+    atlas_bin = Path(sys.executable).with_name("atlas")
+    argv = [str(atlas_bin), "stage", "profiles", "--config", "quick", "--serial"]
+    proc = subprocess.Popen(
+        [*argv, "--output-dir", str(tmp / "out")],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # the signal reaches the run only
+    )
+    first = proc.stderr.readline()  # "atlas: stage profiles: 19 speeds (...)": computing now
+    assert first.startswith("atlas: stage profiles:"), first
+    os.killpg(proc.pid, signal.SIGINT)
+    rest = proc.stderr.read()
+    status = proc.wait(timeout=60)
+    return status, rest.strip().splitlines()[-1]
+
+
 def _quiet_cli(argv: list[str], tmp: Path) -> tuple[int, str]:
     """_cli with RuntimeWarnings off: above FAST_SPEED = 0.995 the speed checks warn that the
     transform is expensive before the lattice refuses the speed (the refusal is the one line)."""
@@ -667,8 +710,37 @@ CASES = [
         "command line",
         "Ctrl-C (SIGINT) during a run",
         "Ctrl-C",
-        lambda tmp: (130, cli.INTERRUPTED),
+        _ctrl_c_during_a_run,
         r"^atlas: interrupted; previous outputs intact$",
+    ),
+    Case(
+        "command line",
+        "an option the command does not take",
+        "`atlas query --v 0.3 --d 2`",
+        lambda tmp: _usage(["query", "--v", "0.3", "--d", "2"], tmp),
+        r"^atlas: error: atlas query: unrecognized arguments: --d 2; other criterion "
+        r"parameters go as --param KEY=VALUE \(atlas query --help lists the options\)$",
+    ),
+    Case(
+        "command line",
+        "an option without its value",
+        "`atlas query --v`",
+        lambda tmp: _usage(["query", "--v"], tmp),
+        r"^atlas: error: atlas query: argument --v: expected one argument",
+    ),
+    Case(
+        "command line",
+        "an option's value that is not a number",
+        "`atlas query --v 0.3 --tau x`",
+        lambda tmp: _usage(["query", "--v", "0.3", "--tau", "x"], tmp),
+        r"^atlas: error: atlas query: argument --tau: invalid float value: 'x'",
+    ),
+    Case(
+        "command line",
+        "an unknown command",
+        "`atlas frob`",
+        lambda tmp: _usage(["frob"], tmp),
+        r"^atlas: error: argument COMMAND: invalid choice: 'frob' \(choose from 'run',",
     ),
     Case(
         "command line",

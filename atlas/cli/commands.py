@@ -158,8 +158,50 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
         return f"{text} (default: {'none' if action.default is None else '%(default)s'})"
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser with its usage errors as one line, as every other error of the
+    command line: ``atlas: error: atlas query: argument --v: expected one argument (atlas
+    query --help lists the options)``, exit 2 (argparse prints the usage block first, then
+    ``atlas query: error: ...``). The subcommands' parsers are of this class too."""
+
+    def error(self, message: str):
+        text = " ".join(str(message).split())
+        where = "" if self.prog == "atlas" else f"{self.prog}: "
+        print(
+            f"atlas: error: {where}{text} ({self.prog} --help lists the options)",
+            file=sys.stderr,
+            flush=True,
+        )
+        sys.exit(2)
+
+
+def _parse(argv: Sequence[str] | None):
+    """The parsed arguments; arguments no option takes are reported by the subcommand's parser
+    (argparse reports them as the top-level parser's, without saying which command), with the
+    criterion parameters' syntax where the command takes ``--param``."""
+    p = _parser()
+    args, extra = p.parse_known_args(argv)
+    if extra:
+        command = _subcommands(p)[args.command]
+        hint = ""
+        if any(a.startswith("--") for a in extra) and any(
+            "--param" in a.option_strings for a in command._actions
+        ):
+            hint = "; other criterion parameters go as --param KEY=VALUE"
+        command.error(f"unrecognized arguments: {' '.join(extra)}{hint}")
+    return args
+
+
+def _subcommands(p: argparse.ArgumentParser) -> dict:
+    """The subcommands' parsers of ``p``, by name."""
+    for action in p._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return dict(action.choices)
+    return {}
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="atlas",
         description="Admissibility atlas of Slepyan's chain: staged CF NetCDF cubes "
         "(units: lattice spacing = k = M = v_c = 1; tau, D in 1/v_c).",
@@ -331,7 +373,7 @@ def main(argv: Sequence[str] | None = None, *, own_process: bool | None = None) 
     from atlas.cli import interrupt  # lazy: cycle: atlas.cli imports atlas.cli.commands
 
     own = argv is None if own_process is None else own_process
-    args = _parser().parse_args(argv)
+    args = _parse(argv)
     watchdog = interrupt.Watchdog() if own else contextlib.nullcontext()
     with watchdog, interrupt.interrupt_handlers(), _warnings_as_lines(), _pipe_safe_output():
         status = _main(args)
