@@ -12,15 +12,18 @@ the answer carries its lattice (``QueryResult.lattice``, the lattice's mapping).
 Every answer comes with an error estimate that bounds its error (tests/analysis/
 test_accuracy.py checks it against quadratures of the exact profile): Richardson's estimate of
 the criterion's own quadrature error (``atlas.analysis.accuracy``: the criterion evaluated on
-the samples at strides 8, 4, 2, 1) plus the solver's w error estimate.
+the samples at strides 8, 4, 2, 1) plus the bound on the error of w
+(``atlas.steady.w_error``, stored in the profiles cube).
 
 From the cube (source "cube"): at a speed of the cube's grid, the criterion is evaluated on the
 samples ``profiles.nc`` stores for that speed (what the criterion stage read to build the cube)
 at the asked parameters, which need not be grid points; where they are, the difference from
 the cube's stored value (nonzero only if the criterion's code changed since) is added to the
-estimate. Between the cube's speeds, the profile is not in the cube, and interpolating the
-ratio has no bound (the structural-temporal ratio dips by 0.2 between two speeds 0.05 apart,
-invisible at both): the point is solved exactly on the cube's lattice (source "exact", with
+estimate. Where that estimate exceeds CUBE_ESTIMATE_CHECKED the point is also solved exactly
+and the answer with the smaller estimate returned (with a note if it is the exact one).
+Between the cube's speeds, the profile is not in the cube, and interpolating the ratio has no
+bound (the structural-temporal ratio dips by 0.2 between two speeds 0.05 apart, invisible at
+both): the point is solved exactly on the cube's lattice (source "exact", with
 a note), as is a speed outside the cube's range. A parameter outside the cube's grid is an
 error unless ``exact=True``; the cube's grids, lattice and configuration define "the atlas".
 
@@ -71,6 +74,12 @@ __all__ = [
 EXACT_STEP = 1.0 / 1024.0
 #: environment variable naming the directory of the cubes for ``atlas.query``
 CUBE_DIR_ENV = "ATLAS_CUBE_DIR"
+#: above this error estimate a cube answer is checked by the exact solve, and the answer with
+#: the smaller estimate is returned: the cube's samples (step 1/256, compared down to stride 8,
+#: 1/32) do not resolve a profile whose scale is the speed v at the lowest speeds, and there
+#: Richardson's estimate sees its coarse levels' error (TB at v = 0.02, D = 1: 6.6e-3 from the
+#: cube, true error 9.8e-7, 2.2e-7 from the exact solve); 100 times the 1e-6 on w
+CUBE_ESTIMATE_CHECKED = 1e-4
 
 
 class MissingCube(ValueError):
@@ -502,7 +511,16 @@ def _from_cube(crit, v, p, loads, cube_dir: Path | None, asked, dataset=None) ->
     ratio = float(np.ravel(ev.ratio)[0])
     err = float(np.ravel(err)[0]) + _drift(crit, cube, node, p, ratio)
     adm = bool(np.ravel(ev.admissible)[0])
-    return _result(crit, vv, p, loads, lat, ratio, adm, err, "cube")
+    answer = _result(crit, vv, p, loads, lat, ratio, adm, err, "cube")
+    if not err <= CUBE_ESTIMATE_CHECKED:
+        note = (
+            f"the cube's samples give an error estimate of {err:.1e} here (above "
+            f"{CUBE_ESTIMATE_CHECKED:g}): solved exactly on its lattice, a tighter estimate"
+        )
+        exact = _exact(crit, vv, p, loads, lat, note=note)
+        if exact.error_estimate < err:
+            return exact
+    return answer
 
 
 def _node_index(x: np.ndarray, t: float) -> int | None:
@@ -574,7 +592,7 @@ def format_result(r: QueryResult, crit) -> str:
         head += (
             f", {pars} (units of spacing/v_c)" if set(r.parameters) <= {"tau", "D"} else f", {pars}"
         )
-    src = "interpolated from the cube" if r.source == "cube" else "solved exactly"
+    src = "from the cube's samples of this speed" if r.source == "cube" else "solved exactly"
     lines = [head, f"  source: {src}" + (f" ({r.note})" if r.note else "")]
     rel = r.error_estimate / abs(r.ratio) if r.ratio not in (0.0,) else math.inf
     lines.append(f"  u_s/u0 ({crit.ratio_name}) = {r.ratio:.7g}  +- {r.error_estimate:.1e}")

@@ -137,6 +137,44 @@ def test_the_w_error_of_a_cube_answer_is_the_stored_bound_in_either_format(cubes
         assert abs(now.ratio - e.ratio) <= now.error_estimate
 
 
+LOW_TOML = """
+title = "lowest speed test atlas"
+criteria = ["tuler_butcher"]
+loads = ["remote_point_force"]
+[grid.v]
+values = [0.02, 0.3]
+[grid.eta]
+start = -4.0
+stop = 8.0
+step = 0.25
+[grid.D]
+values = [0.1, 1.0]
+"""
+
+
+def test_a_cube_answer_with_a_large_estimate_is_checked_by_the_exact_solve(tmp_path):
+    # at v = 0.02 the cube's samples (step 1/256, compared down to 1/32) do not resolve the
+    # profile's scale v, and Richardson's estimate of TB at D = 1 sees the coarse levels'
+    # error: 6.6e-3 where the error is 1e-6. Above CUBE_ESTIMATE_CHECKED the point is solved
+    # exactly and the tighter answer returned, saying so; at D = 0.1 (estimate 2.9e-5) and at
+    # v = 0.3 the cube's answer stands
+    from atlas.analysis.query import CUBE_ESTIMATE_CHECKED
+
+    cfg = tmp_path / "low.toml"
+    cfg.write_text(LOW_TOML)
+    out = tmp_path / "cubes"
+    assert cli.main(["run", "--config", str(cfg), "--output-dir", str(out), "--serial"]) == 0
+    r = query(0.02, cube_dir=out, D=1.0)
+    e = query(0.02, exact=True, D=1.0)
+    assert r.source == "exact" and "error estimate of 6.6e-03" in r.note
+    assert (r.ratio, r.error_estimate) == (e.ratio, e.error_estimate)
+    assert r.error_estimate < 1e-6
+    for v, D in ((0.02, 0.1), (0.3, 1.0)):
+        c = query(v, cube_dir=out, D=D)
+        assert c.source == "cube" and c.error_estimate <= CUBE_ESTIMATE_CHECKED
+        assert abs(c.ratio - query(v, exact=True, D=D).ratio) <= c.error_estimate
+
+
 def test_exact_matches_the_public_functions():
     # psi from the closed-form W, lambda_ by its own bisection: within the samples' 1e-6
     assert query(0.3, exact=True, tau=1.0).ratio == pytest.approx(
