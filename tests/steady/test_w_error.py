@@ -31,6 +31,7 @@ ETA = np.linspace(-20.0, 40.0, 2401)
 STRIP = strip(3)
 CASES = [
     (CHAIN, 0.01),
+    (CHAIN, 0.143),  # the default grid's largest bound, 1.1e-6: gap 2.0e-7, solver 3.7e-8
     (CHAIN, 0.3),
     (CHAIN, 0.9),
     (CHAIN, 0.999),
