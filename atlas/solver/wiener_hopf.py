@@ -53,6 +53,7 @@ All lengths in lattice spacings, speeds in units of v_c, profiles normalised by 
 from __future__ import annotations
 
 import dataclasses
+import threading
 import warnings
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
@@ -63,6 +64,7 @@ import scipy.fft
 
 from atlas.core.blas import one_blas_thread
 from atlas.core.errors import AccuracyError, SolverError
+from atlas.core.validation import as_derivative_order
 from atlas.lattices.base import Lattice
 from atlas.lattices.chain import CHAIN
 from atlas.lattices.roots import (
@@ -89,6 +91,15 @@ __all__ = [
 
 class AccuracyWarning(UserWarning):
     """The requested accuracy could not be guaranteed (e.g. near a double root)."""
+
+
+def _kernels():
+    """The compiled loops of the solve (atlas.solver._compiled), imported on first use."""
+    # lazy: numba's import (~0.3 s) is paid by the first solve, never by the command line's
+    # start-up, which imports this module's package for its names only
+    from atlas.solver import _compiled
+
+    return _compiled
 
 
 @dataclass(frozen=True)
@@ -212,57 +223,40 @@ class AnalyticParts:
         m, b = self.order, self.beta
         return [(comb(m, j) * (-1) ** j, j * b) for j in range(m + 1)]
 
+    @cached_property
+    def _packed(self) -> _PackedParts:
+        return _pack_parts(self)
+
     def analytic(self, eta: np.ndarray, derivative: int = 0) -> np.ndarray:
         """Sum of the analytically subtracted parts (waves, far field, tip jumps) at eta.
 
         Each wave is +-i R e^{-ip eta} g(eta) with the cut-off g = (1 - E)^m, E = e^{beta eta}
         behind (e^{-beta eta} ahead): the binomial sum of the k-space terms collapses to it.
         The poles come in pairs +-p with R(-p) = -conj(R(p)) (u is real), so each pair is
-        2 Re of its p > 0 member (an imaginary pole alone: Re of itself).
+        2 Re of its p > 0 member (an imaginary pole alone: Re of itself). The bumps add
+        H(y) e^{-y} P(y), y = (eta - c)/ell. One compiled pass over eta
+        (``_compiled.analytic_parts``). ``derivative``: 0..3 (the jump iteration needs order
+        3 at the stencil offsets; ValueError otherwise).
         """
+        derivative = as_derivative_order(derivative, (0, 1, 2, 3))
         eta = np.asarray(eta, dtype=float)
-        out = np.zeros(eta.shape)
-        d = derivative
-        m, beta = self.order, self.beta
-        for side in (+1, -1):
-            sel = eta < 0 if side > 0 else eta >= 0
-            if not np.any(sel):
-                continue
-            x = eta[sel]
-            sb = side * beta
-            E = np.exp(sb * x)
-            one = 1.0 - E
-            g = [one**m, -m * sb * E * one ** (m - 1)]
-            g.append(-m * beta**2 * E * one ** (m - 2) * (one - (m - 1) * E))
-            acc = np.zeros(x.shape, dtype=complex)
-            for pole in self.poles + self.quasi_poles:
-                if pole.side != side or pole.p.real < 0:
-                    continue
-                p = pole.p
-                if d == 0:
-                    shape = g[0]
-                elif d == 1:
-                    shape = g[1] - 1j * p * g[0]
-                else:
-                    shape = g[2] - 2j * p * g[1] - p * p * g[0]
-                weight = 1.0 if pole.mirrored else 0.5
-                acc += (weight * side * 1j * pole.residue) * np.exp(-1j * p * x) * shape
-            part = 2.0 * acc.real
-            if side > 0:  # far field (C - B eta) g(eta)
-                lin, dlin = self.C - self.B * x, -self.B
-                if d == 0:
-                    part += lin * g[0]
-                elif d == 1:
-                    part += dlin * g[0] + lin * g[1]
-                else:
-                    part += 2 * dlin * g[1] + lin * g[2]
-            out[sel] += part
-        # derivative jumps: sum over bumps of H(y) e^{-y} P(y), y = (eta - c)/ell
-        for c, coeffs, ell in self.bumps:
-            y = (eta - c) / ell
-            sel = y >= 0
-            out[sel] += _bump(y[sel], coeffs, d) / ell**d
-        return out
+        pk = self._packed
+        flat = np.ascontiguousarray(eta.ravel())
+        out = _kernels().analytic_parts(
+            flat,
+            int(derivative),
+            int(self.order),
+            float(self.beta),
+            pk.p,
+            pk.amp,
+            pk.side,
+            float(self.B),
+            float(self.C),
+            pk.bump_c,
+            pk.bump_q(int(derivative)),
+            pk.bump_ell,
+        )
+        return out.reshape(eta.shape)
 
     def analytic_integral(self, eta: np.ndarray) -> np.ndarray:
         """int_0^eta of the analytic parts (closed form: every term is a sum of exponentials)."""
@@ -298,6 +292,38 @@ class AnalyticParts:
         return out.real
 
 
+class _PackedParts:
+    """The analytic parts as arrays for ``_compiled.analytic_parts``: the poles with Re p >= 0
+    (p, amplitude weight side i R, side) and the bumps (centre, scale, the coefficients of
+    each derivative's polynomial Q, ``_bump_derivative_coeffs``, padded with zeros)."""
+
+    def __init__(self, parts: AnalyticParts):
+        sel = [q for q in parts.poles + parts.quasi_poles if not q.p.real < 0]
+        self.p = np.array([complex(q.p) for q in sel], dtype=complex)
+        self.amp = np.array(
+            [(1.0 if q.mirrored else 0.5) * q.side * 1j * q.residue for q in sel], dtype=complex
+        )
+        self.side = np.array([q.side for q in sel], dtype=np.int64)
+        self._bumps = parts.bumps
+        self.bump_c = np.array([float(b[0]) for b in parts.bumps])
+        self.bump_ell = np.array([float(b[2]) for b in parts.bumps])
+        self._q: dict[int, np.ndarray] = {}
+
+    def bump_q(self, d: int) -> np.ndarray:
+        """Rows: the coefficients of Q with (e^{-y} P)^(d) = e^{-y} Q for each bump."""
+        if d not in self._q:
+            size = max((len(b[1]) for b in self._bumps), default=0)
+            A = np.zeros((len(self._bumps), size))
+            for r, (_, coeffs, _) in enumerate(self._bumps):
+                A[r, : len(coeffs)] = coeffs
+            self._q[d] = np.ascontiguousarray(A @ _derivative_matrix(d, size).T)
+        return self._q[d]
+
+
+def _pack_parts(parts: AnalyticParts) -> _PackedParts:
+    return _PackedParts(parts)
+
+
 @dataclass(frozen=True, eq=False)
 class SteadyState(AnalyticParts):
     """Everything needed to evaluate one steady profile at one speed: the bond elongation w
@@ -328,44 +354,11 @@ class SteadyState(AnalyticParts):
 
     # ---- remainder on the grid ----------------------------------------------------------
     def _reg_interp(self, eta: np.ndarray, derivative: int) -> np.ndarray:
-        """Quintic Hermite interpolation of the smooth remainder (exact on grid points)."""
-        n = self.reg.shape[1]
-        t = (eta - self.eta0) / self.deta
-        inside = (t >= 0) & (t <= n - 1)
-        out = np.zeros(eta.shape)
-        if not np.any(inside):
-            return out
-        ti = t[inside]
-        i0 = np.clip(np.floor(ti).astype(int), 0, n - 2)
-        s = ti - i0
-        hstep = self.deta
-        d = derivative
-        if d <= 1:
-            f, f1, f2 = self.reg[d], self.reg[d + 1], self.reg[d + 2]
-            y0, y1 = f[i0], f[i0 + 1]
-            d0, d1 = f1[i0] * hstep, f1[i0 + 1] * hstep
-            c0, c1 = f2[i0] * hstep**2, f2[i0 + 1] * hstep**2
-            s2, s3 = s * s, s * s * s
-            s4, s5 = s3 * s, s3 * s * s
-            h0 = 1 - 10 * s3 + 15 * s4 - 6 * s5
-            h1 = s - 6 * s3 + 8 * s4 - 3 * s5
-            h2 = 0.5 * (s2 - 3 * s3 + 3 * s4 - s5)
-            h3 = 10 * s3 - 15 * s4 + 6 * s5
-            h4 = -4 * s3 + 7 * s4 - 3 * s5
-            h5 = 0.5 * (s3 - 2 * s4 + s5)
-            out[inside] = y0 * h0 + d0 * h1 + c0 * h2 + y1 * h3 + d1 * h4 + c1 * h5
-        else:
-            f, f1 = self.reg[2], self.reg[3]
-            y0, y1 = f[i0], f[i0 + 1]
-            d0, d1 = f1[i0] * hstep, f1[i0 + 1] * hstep
-            s2, s3 = s * s, s * s * s
-            out[inside] = (
-                y0 * (2 * s3 - 3 * s2 + 1)
-                + d0 * (s3 - 2 * s2 + s)
-                + y1 * (-2 * s3 + 3 * s2)
-                + d1 * (s3 - s2)
-            )
-        return out
+        """Quintic Hermite interpolation of the smooth remainder (exact on grid points; cubic
+        for the second derivative), one compiled pass (``_compiled.reg_interp``)."""
+        flat = np.ascontiguousarray(np.ravel(eta), dtype=float)
+        out = _kernels().reg_interp(flat, self.eta0, self.deta, self.reg, int(derivative))
+        return out.reshape(np.shape(eta))
 
     def _reg_int_interp(self, eta: np.ndarray) -> np.ndarray:
         n = self.reg.shape[1]
@@ -397,7 +390,11 @@ class SteadyState(AnalyticParts):
     # ---- public evaluation ----------------------------------------------------------------
     @one_blas_thread  # the same small products as the solve (atlas/core/blas.py)
     def w(self, eta, derivative: int = 0) -> np.ndarray:
-        """w = u/u0 (or its first/second derivative) at any eta (lattice spacings)."""
+        """w = u/u0 (or its first/second derivative) at any eta (lattice spacings).
+
+        ``derivative``: 0, 1 or 2 (the stored remainder's interpolation has no higher order;
+        ValueError otherwise)."""
+        derivative = as_derivative_order(derivative)
         eta = np.asarray(eta, dtype=float)
         return self.analytic(eta, derivative) + self._reg_interp(eta, derivative)
 
@@ -777,12 +774,15 @@ def _complex_log_modulus(x2: np.ndarray, cplx: ComplexRoots) -> np.ndarray:
     """sum over the complex roots of e ln|T's factor| on the real axis: a quadruple
     ln[|k^2 - z^2|^2/(k^2 + 1)^2], an imaginary pair ln[(k^2 + y^2)/(k^2 + 1)]."""
     out = np.zeros(x2.shape)
+    if not cplx.size:
+        return out
+    log1p_x2 = np.log1p(x2)  # the same for every root: once
     for z, ej, im in zip(cplx.z, cplx.e, cplx.imaginary, strict=True):
         if im:
-            out += ej * (np.log(x2 + z.imag**2) - np.log1p(x2))
+            out += ej * (np.log(x2 + z.imag**2) - log1p_x2)
         else:
             z2 = z * z
-            out += ej * (np.log((x2 - z2.real) ** 2 + z2.imag**2) - 2.0 * np.log1p(x2))
+            out += ej * (np.log((x2 - z2.real) ** 2 + z2.imag**2) - 2.0 * log1p_x2)
     return out
 
 
@@ -886,12 +886,10 @@ def _exp_sum(values: np.ndarray, deta: float, k: np.ndarray, block: int = 512) -
 
 
 def _root_product(x2: np.ndarray, r, e) -> np.ndarray:
-    """prod_j (x2 - r_j^2)^e_j in real arithmetic (may overflow: see _log_abs_root_product)."""
-    prod = np.ones(x2.shape)
-    for rj, ej in zip(r, e, strict=True):
-        f = x2 - rj * rj
-        prod = prod * f if ej > 0 else prod / np.where(f == 0.0, 1.0, f)
-    return prod
+    """prod_j (x2 - r_j^2)^e_j in real arithmetic (may overflow: see _log_abs_root_product);
+    one compiled pass (``_compiled.root_product``)."""
+    r, e = np.ascontiguousarray(r, dtype=float), np.ascontiguousarray(e, dtype=float)
+    return _kernels().root_product(np.ascontiguousarray(x2, dtype=float), r, e, 0, r.size)
 
 
 def _log_abs_root_product(x2: np.ndarray, r, e) -> tuple[np.ndarray, np.ndarray]:
@@ -1032,6 +1030,10 @@ def mirror(half: np.ndarray) -> np.ndarray:
     return np.concatenate([half, np.conj(half[::-1])])
 
 
+#: guards the per-grid tables of ``_GridArrays`` (filled on first use; solves may run in threads)
+_GRID_TABLES_LOCK = threading.RLock()
+
+
 @dataclass(frozen=True, eq=False)
 class _GridArrays:
     j: np.ndarray
@@ -1060,6 +1062,10 @@ class _GridArrays:
         return 1j / self.xi
 
     @cached_property
+    def inv_xh(self) -> np.ndarray:
+        return 1.0 / self.xh
+
+    @cached_property
     def xi_max(self) -> float:
         return float(np.max(np.abs(self.xi)))
 
@@ -1072,6 +1078,98 @@ class _GridArrays:
     def edge(self) -> np.ndarray:
         """|eta| > 0.45 period (the error estimate's aliasing)."""
         return np.abs(self.eta) > 0.45 * self.period
+
+    @cached_property
+    def _e_int(self) -> dict:
+        return {}
+
+    def e_int(self, c: int) -> tuple[np.ndarray, np.ndarray]:
+        """(cos, sin) of c k on the positive half (e^{ick}: the bumps' centres, the probes)."""
+
+        def build():
+            if -c in self._e_int:
+                er, ei = self._e_int[-c]
+                return er, -ei
+            ang = c * self.xh
+            return np.cos(ang), np.sin(ang)
+
+        return self._table(self._e_int, c, build)
+
+    @cached_property
+    def _far_fields(self) -> dict:
+        return {}
+
+    def far_field_terms(self, m: int, beta: float) -> tuple[np.ndarray, np.ndarray]:
+        """(1/P, P'/P^2) at z = i xi on the positive half, P the cut-off polynomial of order m
+        and rate beta (``_cutoff_polynomial``): the far field's transform is m! b^m (C/P +
+        B P'/P^2); in real arithmetic, P = re + i im."""
+        return self._table(self._far_fields, (m, beta), lambda: self._far_field_terms(m, beta))
+
+    def _far_field_terms(self, m: int, beta: float) -> tuple[np.ndarray, np.ndarray]:
+        c, dc = _cutoff_polynomial(m, beta)
+        re, im = _poly_at_imaginary(c, self.xh)
+        dre, dim = _poly_at_imaginary(dc, self.xh)
+        inv2 = 1.0 / (re * re + im * im) ** 2
+        conj2 = (re * re - im * im) - 2j * (re * im)  # conj(P)^2: 1/P^2 = conj P^2/|P|^4
+        return (re + 1j * im) * conj2 * inv2, (dre + 1j * dim) * conj2 * inv2
+
+    @staticmethod
+    def _table(store: dict, key, build):
+        """store[key], built on first use under a lock (solves may run in threads)."""
+        with _GRID_TABLES_LOCK:
+            if key not in store:
+                store[key] = build()
+            return store[key]
+
+    @cached_property
+    def _e_stacks(self) -> dict:
+        return {}
+
+    def e_stack(self, centres: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """(cos, sin) of c k for several centres c, stacked (rows: centres)."""
+
+        def build():
+            nh = self.xh.size
+            Er, Ei = np.empty((len(centres), nh)), np.empty((len(centres), nh))
+            for r, c in enumerate(centres):
+                Er[r], Ei[r] = self.e_int(c)
+            return Er, Ei
+
+        return self._table(self._e_stacks, centres, build)
+
+    @cached_property
+    def _probes(self) -> dict:
+        return {}
+
+    def probe_weights(self, offsets: tuple) -> np.ndarray:
+        """Rows e^{-ikd} (-ik)^q, q = 0..3 (outer), d in offsets (inner), on the positive half:
+        the direct sums of the remainder's derivatives at eta = d."""
+
+        def build():
+            x = self.xh
+            powers = (np.ones_like(x), -1j * x, -(x * x) + 0j, 1j * x**3)  # (-ik)^q
+            rows = []
+            for pq in powers:
+                for d in offsets:
+                    er, ei = self.e_int(-d)
+                    rows.append((er + 1j * ei) * pq)
+            return np.stack(rows)
+
+        return self._table(self._probes, offsets, build)
+
+    @cached_property
+    def _bases(self) -> dict:
+        return {}
+
+    def bump_basis(self, ell: float) -> _BumpBasis:
+        """The bump basis of scale ell on this grid; the last two scales are kept (the
+        rounds of one solve and its components share one, every v >= 0.5 shares ell = 1)."""
+        with _GRID_TABLES_LOCK:
+            if ell not in self._bases:
+                if len(self._bases) >= 2:
+                    self._bases.pop(next(iter(self._bases)))
+                self._bases[ell] = _BumpBasis(self, ell)
+            return self._bases[ell]
 
     def kept(self, limit: float) -> np.ndarray:
         """Indices of |eta| <= limit in increasing eta (two ranges: cheap, not cached)."""
@@ -1174,7 +1272,10 @@ class CauchySplit:
     def log_plus_half(self) -> np.ndarray:
         """ln S+ on the grid's positive half (the other half is its conjugate mirror)."""
         half = self.grid.n // 2
-        return self.model.plus(self.grid.xh) + self.rho_plus[:half]
+        m = self.model
+        return _kernels().log_plus_real(
+            self.grid.xh, np.ascontiguousarray(self.rho_plus[:half]), m.lam, m.a2, m.b4, m.c6, m.c8
+        )
 
     def log_minus_grid(self) -> np.ndarray:
         """ln S- = ln S+(-xi) at the grid's xi (xi[n-1-j] = -xi[j])."""
@@ -1212,6 +1313,8 @@ class CauchySplit:
         """ln S+ at k with Im k >= 0 by the direct sum over the stored sigma_+."""
         sp_eta, sp_val = self._direct
         k = np.atleast_1d(np.asarray(k, dtype=complex))
+        if not np.any(k):  # k = 0 (the far field): e^{0} = 1 exactly, the same product
+            return self.model.plus(k) + np.ones((k.size, sp_eta.size), dtype=complex) @ sp_val
         return self.model.plus(k) + np.exp(1j * np.outer(k, sp_eta)) @ sp_val
 
     def dlog_plus0(self) -> complex:
@@ -1260,6 +1363,11 @@ def cauchy_split_step(grid: Grid, model: TailModel, rho: np.ndarray) -> CauchySp
 
 
 def t_plus_grid_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
+    """T+ on the grid (``_t_plus_half`` mirrored: T+(-k) = conj T+(k))."""
+    return mirror(_t_plus_half(kr, grid))
+
+
+def _t_plus_half(kr: KernelRoots, grid: Grid) -> np.ndarray:
     """T+ on the grid (the rational factor of L0+ over the real and the split complex roots).
 
     For real k, T+(-k) = conj T+(k) (T+'s roots are symmetric under zeta -> -conj zeta) and
@@ -1269,25 +1377,30 @@ def t_plus_grid_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
     cplx = kr.cplx
     x = grid.xh
     if not cplx.size:
-        return mirror(_T_plus_real(x, kr.r, kr.e, kr.side))
+        return _T_plus_real(x, kr.r, kr.e, kr.side)
     x2 = x * x
     sel = kr.side < 0
     log_num, sign = _log_abs_root_product(x2, kr.r[sel], kr.e[sel])
     big = np.log10(float(np.max(x2)) + float(np.max(np.abs(cplx.z))) ** 2 + 10.0)
     chunk = max(1, int(280.0 / (big + 1.0)))
+    # T+'s factor of a quadruple: (k - conj z)(k + z) = k^2 - |z|^2 + 2i Im(z) k; of an
+    # imaginary pair: k + iy; multiplied in chunks (compiled), one complex logarithm per chunk
     clog = np.zeros(x.shape, dtype=complex)
+    args = (
+        np.ascontiguousarray(x, dtype=float),
+        np.ascontiguousarray(cplx.z, dtype=complex),
+        np.ascontiguousarray(cplx.e, dtype=float),
+        np.ascontiguousarray(cplx.imaginary, dtype=np.bool_),
+    )
     for start in range(0, cplx.size, chunk):
-        prod = np.ones(x.shape, dtype=complex)
-        part = slice(start, start + chunk)
-        for z, ej, im in zip(cplx.z[part], cplx.e[part], cplx.imaginary[part], strict=True):
-            # T+'s factor of a quadruple: (k - conj z)(k + z) = k^2 - |z|^2 + 2i Im(z) k; of an
-            # imaginary pair: k + iy
-            f = x + 1j * z.imag if im else (x2 - abs(z) ** 2) + (2j * z.imag) * x
-            prod = prod * f if ej > 0 else prod / f
-        clog += np.log(prod)
+        pr, pi = _kernels().complex_factor_product(*args, start, min(start + chunk, cplx.size))
+        clog += np.log(pr + 1j * pi)
     power = 2.0 * float(np.sum(kr.e[sel])) + float(np.sum(kr.lower_ez))
     log_den = 0.5 * np.log1p(x2) + 1j * np.arctan2(1.0, x)  # ln(k + i)
-    return mirror(sign * np.exp(log_num + clog - power * log_den))
+    # e^{z} as e^{Re z} (cos + i sin)(Im z): vectorised real functions, not a complex exp
+    lt = log_num + clog - power * log_den
+    mod = sign * np.exp(lt.real)
+    return mod * np.cos(lt.imag) + 1j * (mod * np.sin(lt.imag))
 
 
 def _numerator_product(lat: Lattice, k, v: float):
@@ -1318,17 +1431,25 @@ def _P_at(kr: KernelRoots, p, component: int | None) -> complex:
 def u_grid_step(
     kr: KernelRoots, grid: Grid, split: CauchySplit, Tp: np.ndarray, component: int | None = None
 ) -> np.ndarray:
+    """U on the full grid (``_u_half`` mirrored) from T+ on the full grid."""
+    return mirror(_u_half(kr, grid, split, Tp[: grid.n // 2], component))
+
+
+def _u_half(
+    kr: KernelRoots, grid: Grid, split: CauchySplit, Tp_h: np.ndarray, component: int | None = None
+) -> np.ndarray:
     """U = M W+ = P S+ T+/((1 - ik) prod_num f) on the grid (eq. (1) of the module docstring):
     on the positive half, mirrored (U(-k) = conj U(k))."""
     xh = grid.xh
-    Sp = np.exp(split.log_plus_half)
-    P = _P(kr, xh, component)
-    Q = _numerator_product(kr.lattice, xh, kr.v)
+    lsp = split.log_plus_half
+    # S+ = e^{Re} (cos + i sin)(Im): three real (vectorised) functions, not a complex exp
+    mod, cs, sn = np.exp(lsp.real), np.cos(lsp.imag), np.sin(lsp.imag)
+    # fresh writable arrays: one compiled signature whatever the lattice returns
+    P = np.array(np.broadcast_to(_P(kr, xh, component), xh.shape), dtype=float)
+    Q = np.array(_numerator_product(kr.lattice, xh, kr.v), dtype=float)
     # 1/(1 - ik) = (1 + ik)/(1 + k^2): no complex division
-    with np.errstate(divide="ignore", invalid="ignore"):
-        scale = P / (Q * (1.0 + xh * xh))
-        Uh = (Sp * Tp[: xh.size]) * ((1.0 + 1j * xh) * scale)
-    return mirror(Uh)
+    Tp_h = np.ascontiguousarray(Tp_h, dtype=complex)
+    return _kernels().u_half(mod, cs, sn, Tp_h, xh, P, Q)
 
 
 def _factor_values(kr: KernelRoots, which: int, j: int, p, complex_arg: bool):
@@ -1523,20 +1644,27 @@ def _cutoff_polynomial(m: int, b: float) -> tuple[np.ndarray, np.ndarray]:
     return c, dc
 
 
-def _half_window(xh: np.ndarray, dxi: float, p: float, window: float) -> slice:
-    """The positive-half grid points xi = (j + 1/2) dxi with |xi - p| < window (a slice)."""
-    lo = max(int(np.floor((p - window) / dxi - 0.5)) - 1, 0)
-    hi = min(int(np.ceil((p + window) / dxi - 0.5)) + 2, xh.size)
-    if hi <= lo:
-        return slice(0, 0)
-    seg = np.abs(xh[lo:hi] - p) < window
-    idx = np.flatnonzero(seg)
-    if not idx.size:
-        return slice(0, 0)
-    return slice(lo + int(idx[0]), lo + int(idx[-1]) + 1)
+@lru_cache(maxsize=16)
+def _cutoff_parity_rows(m: int, b: float) -> np.ndarray:
+    """The cut-off polynomial's coefficients split for ``_poly_at_imaginary``: row 0 the even
+    ones times (-1)^k (the real part of P(i x) in powers of x^2), row 1 the odd ones (the
+    imaginary part over x), zero-padded to one length."""
+    c, _ = _cutoff_polynomial(m, b)
+    even = c[0::2] * (-1.0) ** np.arange(len(c[0::2]))
+    odd = c[1::2] * (-1.0) ** np.arange(len(c[1::2]))
+    out = np.zeros((2, max(even.size, odd.size)))
+    out[0, : even.size], out[1, : odd.size] = even, odd
+    out.flags.writeable = False
+    return out
 
 
 def subtraction_step(U: np.ndarray, grid: Grid, poles, B: float, C: float, res: Resolution):
+    """(U_sub, near) on the full grid: ``_subtract_half`` mirrored."""
+    U_sub, near = _subtract_half(U[: grid.n // 2], grid, poles, B, C, res)
+    return mirror(U_sub), np.concatenate([near, near[::-1]])
+
+
+def _subtract_half(U_h: np.ndarray, grid: Grid, poles, B: float, C: float, res: Resolution):
     """Step "subtraction": U minus the transforms of the waves (and quasi-waves) and of the far
     field, each with the cut-off (1 - e^{-beta |eta|})^m. Returns (U_sub, near), near marking
     grid points within 1e-7 dxi of a pole (left to interpolation).
@@ -1555,146 +1683,34 @@ def subtraction_step(U: np.ndarray, grid: Grid, poles, B: float, C: float, res: 
     near = np.zeros(half, dtype=bool)
     mfact = float(factorial(m))
     window = (mfact * 1e13) ** (1.0 / (m + 1)) * beta
-    for pole in poles:
-        sgn = 1.0 if pole.side > 0 else -1.0
-        sl = _half_window(xh, dxi, float(np.real(pole.p)), window)
-        if sl.stop <= sl.start:
-            continue
-        amp = 1j * pole.residue * mfact * (sgn * beta) ** m
-        x = xh[sl] - pole.p
-        if np.isrealobj(x) or float(np.imag(pole.p)) == 0.0:
-            x = np.real(x)
-            near[sl] |= np.abs(x) < 1e-7 * dxi
-            c, _ = _cutoff_polynomial(m, sgn * beta)
-            re, im = _poly_at_imaginary(c, x)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                inv = 1.0 / (re * re + im * im)
-            sub[sl] += amp * ((re * inv) - 1j * (im * inv))
-        else:  # a quasi-wave (complex p): the product form
-            z = 1j * x
-            den = np.ones(z.size, dtype=complex)
-            for jj in range(m + 1):
-                den *= z + sgn * jj * beta
-            sub[sl] += amp / den
-    # the far field (C - B eta) H(-eta) (1 - e^{beta eta})^m
-    c, dc = _cutoff_polynomial(m, beta)
-    re, im = _poly_at_imaginary(c, xh)
-    dre, dim = _poly_at_imaginary(dc, xh)
-    num = (C * re + B * dre) + 1j * (C * im + B * dim)
-    inv2 = 1.0 / (re * re + im * im) ** 2
-    conj2 = (re * re - im * im) - 2j * (re * im)
-    sub += (mfact * beta**m) * num * conj2 * inv2
-    U_sub = U[:half] - sub
-    return mirror(U_sub), np.concatenate([near, near[::-1]])
-
-
-class _BumpBasis:
-    """The jump bumps' transforms on the positive half of a grid: ell n! q^(n+1) (q = 1/(1 -
-    i k ell), n = 0..MAX_JUMP) and e^{i c k} at the integers c, so that a set of bumps is one
-    small matrix product, sum_c e^{ick} (A_c @ Q), instead of a Horner pass per bump."""
-
-    def __init__(self, xh: np.ndarray, ell: float, stacked: bool = True):
-        # stacked: cache e^{ick} q^(n+1) per set of centres (a solve's rounds and every solve on
-        # a shared grid reuse it); a large grid built for one solve (v < 0.02) does not: the
-        # stack is 8 rows per centre of the half grid (~300 MB at v = 0.005)
-        self.xh, self.ell, self.stacked = xh, ell, stacked
-        den = 1.0 / (1.0 + (xh * ell) ** 2)
-        q = den + 1j * (xh * ell * den)  # 1/(1 - ik ell) = (1 + ik ell)/(1 + (k ell)^2)
-        Q = np.empty((MAX_JUMP + 1, xh.size), dtype=complex)
-        acc = q
-        for n in range(MAX_JUMP + 1):
-            Q[n] = (ell * factorial(n)) * acc
-            acc = acc * q
-        self.Q = Q
-        self._E: dict[int, np.ndarray] = {}
-        self._EQ: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
-        self._W: dict[tuple, np.ndarray] = {}
-
-    def eq_stack(self, centres: tuple) -> tuple[np.ndarray, np.ndarray]:
-        """Real and imaginary parts of e^{ick} ell n! q^(n+1) for several centres stacked (rows
-        centre-major, then n), cached per tuple of centres."""
-        if centres not in self._EQ:
-            parts = []
-            for c in centres:
-                EQ = self.e(c)[None, :] * self.Q
-                parts.append((EQ.real, EQ.imag))
-            self._EQ[centres] = (
-                np.concatenate([p[0] for p in parts]),
-                np.concatenate([p[1] for p in parts]),
-            )
-        return self._EQ[centres]
-
-    def probe_weights(self, offsets: tuple) -> np.ndarray:
-        """Rows e^{-ikd} (-ik)^q, q = 0..3 (outer), d in offsets (inner): the direct sums of the
-        remainder's derivatives at eta = d."""
-        if offsets not in self._W:
-            x = self.xh
-            powers = (np.ones_like(x), -1j * x, -(x * x) + 0j, 1j * x**3)  # (-ik)^q
-            self._W[offsets] = np.stack([self.e(-d) * pq for pq in powers for d in offsets])
-        return self._W[offsets]
-
-    def e(self, c: int) -> np.ndarray:
-        """e^{i c k} on the half grid (cos and sin of real arguments: no complex exponential)."""
-        if c not in self._E:
-            if -c in self._E:
-                self._E[c] = np.conj(self._E[-c])
-            else:
-                ang = c * self.xh
-                self._E[c] = np.cos(ang) + 1j * np.sin(ang)
-        return self._E[c]
-
-    def transform(self, bumps) -> np.ndarray:
-        """sum over bumps (c, coeffs, ell) of ell e^{ick} sum_n coeffs[n] n! q^(n+1)."""
-        out = np.zeros(self.xh.size, dtype=complex)
-        if not bumps:
-            return out
-        general = [b for b in bumps if b[2] != self.ell or b[0] != round(b[0])]
-        regular = [b for b in bumps if b[2] == self.ell and b[0] == round(b[0])]
-        if regular:
-            size = self.Q.shape[0]
-            A = np.zeros((len(regular), size))
-            for r, (_, coeffs, _) in enumerate(regular):
-                A[r, : len(coeffs)] = coeffs
-            centres = tuple(int(b[0]) for b in regular)
-            if self.stacked:
-                EQr, EQi = self.eq_stack(centres)
-                a = A.ravel()
-                out = out + ((a @ EQr) + 1j * (a @ EQi))
-            else:  # sum_c e^{ick} (A_c @ Q): one small product, then a pass per centre
-                AQ = A @ self.Q.real + 1j * (A @ self.Q.imag)
-                for r, c in enumerate(centres):
-                    out += self.e(c) * AQ[r]
-        for c, coeffs, ell in general:  # not expected; the general formula
-            out += _bump_transform(self.xh, c, coeffs, ell)
-        return out
-
-
-@lru_cache(maxsize=4)
-def _bump_basis_cached(n: int, deta: float, period: float, ell: float) -> _BumpBasis:
-    return _BumpBasis(_grid_arrays(n, deta, period).xh, ell)
-
-
-def _bump_basis(grid: Grid, v: float) -> _BumpBasis:
-    """The basis of a grid and bump scale ell = min(1, 2v): shared by every solve on that grid
-    with that ell (all v >= 0.5 share ell = 1) up to 2^17 points (8 MB), else built afresh."""
-    ell = min(1.0, 2.0 * v)
-    if grid.n <= 2**17:
-        return _bump_basis_cached(grid.n, grid.deta, grid.period, ell)
-    return _BumpBasis(grid.xh, ell, stacked=False)
-
-
-class _BumpTransforms:
-    """The remainder U - (bump transforms) on the full grid (``_BumpBasis`` on the half)."""
-
-    def __init__(self, grid: Grid, v: float):
-        self.basis = _bump_basis(grid, v)
-        self.half = grid.n // 2
-
-    def remainder(self, U_sub: np.ndarray, bumps) -> np.ndarray:
-        return mirror(U_sub[: self.half] - self.basis.transform(bumps))
+    if poles:
+        amp = np.array(
+            [1j * q.residue * mfact * ((1.0 if q.side > 0 else -1.0) * beta) ** m for q in poles],
+            dtype=complex,
+        )
+        _kernels().subtract_poles(
+            sub,
+            near,
+            xh,
+            float(dxi),
+            float(window),
+            np.array([complex(q.p) for q in poles], dtype=complex),
+            amp,
+            np.array([q.side for q in poles], dtype=np.int64),
+            _cutoff_parity_rows(m, beta),
+            _cutoff_parity_rows(m, -beta),
+            int(m),
+            float(beta),
+        )
+    # the far field (C - B eta) H(-eta) (1 - e^{beta eta})^m: m! b^m (C/P + B P'/P^2) at
+    # z = i xi, its two profiles kept with the grid
+    X, Y = grid._arrays.far_field_terms(m, beta)
+    sub += (mfact * beta**m) * (C * X + B * Y)
+    return U_h - sub, near
 
 
 def _interpolate_near_poles(U_reg: np.ndarray, near: np.ndarray, xi: np.ndarray) -> np.ndarray:
+    # xi must increase (np.interp): the positive half of the grid, where U_reg is stored
     """The remainder at grid points on a pole (or not finite), linearly interpolated from the
     others: the remainder is smooth there (in place; returns U_reg)."""
     near = near | ~np.isfinite(U_reg)
@@ -1709,16 +1725,44 @@ def _interpolate_near_poles(U_reg: np.ndarray, near: np.ndarray, xi: np.ndarray)
 def _bumps_of(J: np.ndarray, weights, v: float) -> list:
     """Bumps of the profile sum_a weights[a] u_a from the jump table J[n, a, c] (centres
     c = -C..C): ``_bumps_from_table`` for all centres at once (one matrix product)."""
+    return _bump_list(*_bump_arrays(J, weights, v), v)
+
+
+def _bump_arrays(J: np.ndarray, weights, v: float) -> tuple[np.ndarray, np.ndarray]:
+    """``_bumps_of`` as arrays: the centres with a nonzero jump (int64) and the coefficients
+    a_n of each bump (rows), scale ell = min(1, 2v)."""
     jw = np.tensordot(np.asarray(weights, dtype=float), J, axes=([0], [1]))  # (n, nc)
     C = (J.shape[2] - 1) // 2
     ell = min(1.0, 2.0 * v)
     nz = np.flatnonzero(np.any(jw != 0.0, axis=0))
-    if not nz.size:
-        return []
     order = np.arange(jw.shape[0])
     t = jw[:, nz] * (ell**order / _FACTORIALS[: order.size])[:, None]  # Taylor coefficients
     A = _EXP_TRUNC[: order.size, : order.size] @ t  # a_n = sum_{k<=n} t_k/(n-k)!
-    return [(float(c - C), tuple(float(x) for x in A[:, i]), ell) for i, c in enumerate(nz)]
+    return (nz - C).astype(np.int64), np.ascontiguousarray(A.T)
+
+
+def _bump_list(centres: np.ndarray, A: np.ndarray, v: float) -> list:
+    """The bumps (c, coefficients, ell) of ``_bump_arrays``' arrays."""
+    ell = min(1.0, 2.0 * v)
+    return [(float(c), tuple(float(x) for x in A[i]), ell) for i, c in enumerate(centres)]
+
+
+def _bumps_at_arrays(centres, A, ell: float, x: np.ndarray, n_orders: int) -> np.ndarray:
+    """The derivatives of orders 0..n_orders-1 of the bumps at the points x (shape (n_orders,
+    len(x))): the compiled analytic parts with the bumps alone, e^{-y} Q(y) with Q = A M_q^T
+    per order (``_derivative_matrix``)."""
+    x = np.ascontiguousarray(x, dtype=float)
+    out = np.zeros((n_orders, x.size))
+    if not len(centres):
+        return out
+    none_c, none_i = np.zeros(0, dtype=complex), np.zeros(0, dtype=np.int64)
+    cs = np.asarray(centres, dtype=float)
+    ells = np.full(cs.size, ell)
+    kern = _kernels().analytic_parts
+    for q in range(n_orders):
+        Q = np.ascontiguousarray(A @ _derivative_matrix(q, A.shape[1]).T)
+        out[q] = kern(x, q, 6, 1.0, none_c, none_c, none_i, 0.0, 0.0, cs, Q, ells)
+    return out
 
 
 _FACTORIALS = np.array([float(factorial(n)) for n in range(2 * MAX_JUMP + 2)])
@@ -1779,39 +1823,71 @@ def jump_iteration_step(
     w only through the jumps they set, as (ell Xi)^-m ~ 96^-4. Removing jumps up to order
     MAX_JUMP leaves a remainder decaying like k^-(MAX_JUMP+2).
     """
+    half = grid.n // 2
+    bumps, U_reg, tip_vals = _jump_iteration_half(
+        kr, U_sub[:half], near[:half], grid, poles, quasi_poles, B, C, tip, res
+    )
+    return bumps, mirror(U_reg), tip_vals
+
+
+def _jump_iteration_half(kr, U_sub_h, near_h, grid, poles, quasi_poles, B, C, tip, res):
+    """``jump_iteration_step`` on the positive half of the grid (U_sub, near and U_reg there)."""
     if kr.lattice.system.n == 1:
         bumps, U_reg, tip_vals = _jumps_from_equation(
-            kr, U_sub, grid, poles, quasi_poles, B, C, tip, res
+            kr, U_sub_h, grid, poles, quasi_poles, B, C, tip, res
         )
     else:
-        bumps, U_reg, tip_vals = _jumps_from_remainder(kr, U_sub, grid, tip, res)
-    return bumps, _interpolate_near_poles(U_reg, near, grid.xi), tip_vals
+        bumps, U_reg, tip_vals = _jumps_from_remainder(kr, U_sub_h, grid, tip, res)
+    return bumps, _interpolate_near_poles(U_reg, near_h, grid.xh), tip_vals
 
 
-def _bumps_at(bumps, x: np.ndarray, orders) -> np.ndarray:
-    """The derivatives of the given orders of the bumps at the points x (AnalyticParts.analytic's
-    bump part), all bumps and orders at once: e^{-y} (M_q A)(y), M_q = _derivative_matrix(q).
-    Returns shape (len(orders), len(x))."""
-    orders = tuple(orders)
-    if not bumps:
-        return np.zeros((len(orders), x.size))
-    size = max(len(b[1]) for b in bumps)
-    A = np.zeros((len(bumps), size))
-    for r, (_, coeffs, _) in enumerate(bumps):
-        A[r, : len(coeffs)] = coeffs
-    cs = np.array([b[0] for b in bumps])[:, None]
-    ells = np.array([b[2] for b in bumps])[:, None]
-    y = (x[None, :] - cs) / ells  # (bumps, points)
-    ok = y >= 0
-    decay = np.where(ok, np.exp(-np.maximum(y, 0.0)), 0.0)
-    out = np.empty((len(orders), x.size))
-    for i, q in enumerate(orders):
-        Qc = A @ _derivative_matrix(q, size).T  # (bumps, size)
-        acc = np.zeros(y.shape)
-        for n in range(size - 1, -1, -1):
-            acc = acc * y + Qc[:, n : n + 1]
-        out[i] = np.sum(decay * acc / ells**q, axis=0)
-    return out
+class _BumpBasis:
+    """The jump bumps' transforms on the positive half xh of a grid: ell n! q^(n+1), q = 1/(1 -
+    i k ell), n = 0..MAX_JUMP, and e^{ick} at the integers c, so that a set of bumps is
+    sum_c e^{ick} (A_c @ Q): two small matrix products and a pass per centre.
+
+    e^{ick} and the probe weights e^{-ikd} (-ik)^q depend on the grid only and are kept with
+    it (``_grid_arrays``); Q depends on ell = min(1, 2v) as well (every v >= 0.5 shares one)."""
+
+    def __init__(self, ga: _GridArrays, ell: float):
+        xh = ga.xh
+        self.ga, self.ell = ga, ell
+        # q = 1/(1 - ik ell) = (1 + ik ell)/(1 + (k ell)^2) and its powers: one compiled pass
+        self.Qr, self.Qi = _kernels().bump_basis_rows(xh, float(ell), MAX_JUMP + 1)
+
+    def remainder_arrays(
+        self, U_sub_h: np.ndarray, centres: np.ndarray, A: np.ndarray, zero_bad: bool = False
+    ) -> np.ndarray:
+        """``remainder`` of the bumps at the integer ``centres`` with coefficient rows A (scale
+        this ell)."""
+        U = np.ascontiguousarray(U_sub_h, dtype=complex)
+        Er, Ei = self.ga.e_stack(tuple(int(c) for c in centres))
+        return _kernels().bump_remainder(U, A @ self.Qr, A @ self.Qi, Er, Ei, bool(zero_bad))
+
+    def remainder(self, U_sub_h: np.ndarray, bumps, zero_bad: bool = False) -> np.ndarray:
+        """U_sub - the bumps' transforms, on the positive half (``zero_bad``: its non-finite
+        points, on a pole, set to 0): the regular bumps (integer centres, this ell: all of
+        ``_w_bumps``) by two small products and one compiled pass, any other by its formula."""
+        xh = self.ga.xh
+        regular = [b for b in bumps if b[2] == self.ell and b[0] == round(b[0])]
+        general = [b for b in bumps if not (b[2] == self.ell and b[0] == round(b[0]))]
+        U = np.ascontiguousarray(U_sub_h, dtype=complex)
+        for c, coeffs, ell in general:  # not expected; the general formula
+            U = U - _bump_transform(xh, c, coeffs, ell)
+        A = np.zeros((len(regular), self.Qr.shape[0]))
+        for r, (_, coeffs, _) in enumerate(regular):
+            A[r, : len(coeffs)] = coeffs
+        Er, Ei = self.ga.e_stack(tuple(int(b[0]) for b in regular))
+        return _kernels().bump_remainder(U, A @ self.Qr, A @ self.Qi, Er, Ei, bool(zero_bad))
+
+    def transform(self, bumps) -> np.ndarray:
+        """sum over bumps (c, coeffs, ell) of ell e^{ick} sum_n coeffs[n] n! q^(n+1)."""
+        return -self.remainder(np.zeros(self.ga.xh.size, dtype=complex), bumps)
+
+
+def _bump_basis(grid: Grid, v: float) -> _BumpBasis:
+    """The basis of a grid and bump scale ell = min(1, 2v) (the last two kept per grid)."""
+    return grid._arrays.bump_basis(min(1.0, 2.0 * v))
 
 
 def _half_sums(W: np.ndarray, F_half: np.ndarray, dxi: float) -> np.ndarray:
@@ -1820,11 +1896,10 @@ def _half_sums(W: np.ndarray, F_half: np.ndarray, dxi: float) -> np.ndarray:
     return (2.0 * (dxi / (2 * np.pi))) * (W @ F_half).real
 
 
-def _jumps_from_equation(kr, U_sub, grid, poles, quasi_poles, B, C, tip, res):
+def _jumps_from_equation(kr, U_sub_h, grid, poles, quasi_poles, B, C, tip, res):
     lat, v = kr.lattice, kr.v
     sysm = lat.system
     dxi = grid.dxi
-    half = grid.n // 2
     basis = _bump_basis(grid, v)
     e = sysm.bond[0]
     offsets = [d for d in sysm.stencil if d != 0]
@@ -1834,7 +1909,7 @@ def _jumps_from_equation(kr, U_sub, grid, poles, quasi_poles, B, C, tip, res):
     pm = np.array(offsets, dtype=float)
     # e^{-i k d} (-ik)^q at the offsets d, q = 0..3: the direct sums of the remainder's
     # derivatives at eta = d (a few points: cheaper than FFTs), rows (q, d)
-    W = basis.probe_weights(tuple(offsets))
+    W = grid._arrays.probe_weights(tuple(offsets))
     # the analytic parts at the offsets without the bumps (poles, far field) do not change
     fixed = AnalyticParts(
         poles=tuple(poles),
@@ -1847,42 +1922,39 @@ def _jumps_from_equation(kr, U_sub, grid, poles, quasi_poles, B, C, tip, res):
     )
     at = pm + 1e-13
     fixed_at = [fixed.analytic(at, q) for q in range(4)]
-    U_sub_h = U_sub[:half]
     tip_vals = [1.0, tip]
     nd = len(offsets)
+    bond = sysm.bond
+    ell = min(1.0, 2.0 * v)
     for _ in range(N_ROUNDS):
-        bumps = _w_bumps(lat, v, tip_vals)
-        U_reg = U_sub_h - basis.transform(bumps)
-        U_reg[~np.isfinite(U_reg)] = 0.0
+        cen, A = _bump_arrays(sysm.jump_table(v, tip_vals, MAX_JUMP), bond, v)
+        U_reg = basis.remainder_arrays(U_sub_h, cen, A, zero_bad=True)
         sums = _half_sums(W, U_reg, dxi)
-        bumps_at = _bumps_at(bumps, at, range(4))
+        bumps_at = _bumps_at_arrays(cen, A, ell, at, 4)
         tip_vals = [1.0, tip]
         for q in range(4):  # w^(q+2)(0+) from the equation at 0+
             at_d = sums[q * nd : (q + 1) * nd] + (fixed_at[q] + bumps_at[q])
             tip_vals.append((float(weights @ at_d) + diag * tip_vals[q]) / scale)
-    bumps = _w_bumps(lat, v, tip_vals)
-    U_reg = mirror(U_sub_h - basis.transform(bumps))
-    return bumps, U_reg, tuple(float(t) for t in tip_vals)
+    cen, A = _bump_arrays(sysm.jump_table(v, tip_vals, MAX_JUMP), bond, v)
+    U_reg = basis.remainder_arrays(U_sub_h, cen, A)
+    return _bump_list(cen, A, v), U_reg, tuple(float(t) for t in tip_vals)
 
 
-def _jumps_from_remainder(kr, U_sub, grid, tip, res):
+def _jumps_from_remainder(kr, U_sub_h, grid, tip, res):
     if res.order < 6:
         raise ValueError(
             f"resolution order must be >= 6 for a lattice of several components; got {res.order}"
         )
     lat, v = kr.lattice, kr.v
     xh, dxi = grid.xh, grid.dxi
-    half = grid.n // 2
     basis = _bump_basis(grid, v)
     W = np.stack([(-1j * xh) ** q for q in range(2, MAX_JUMP - 1)])  # orders 2..MAX_JUMP-2
-    U_sub_h = U_sub[:half]
     tip_vals = [1.0, tip]
     for rnd in range(N_ROUNDS_REMAINDER):
         bumps = _w_bumps(lat, v, tip_vals)
         if rnd == N_ROUNDS_REMAINDER - 1:
             break
-        U_reg = U_sub_h - basis.transform(bumps)
-        U_reg[~np.isfinite(U_reg)] = 0.0
+        U_reg = basis.remainder(U_sub_h, bumps, zero_bad=True)
         q_max = min(2 * rnd + 3, MAX_JUMP - 2)
         sums = _half_sums(W[: q_max - 1], U_reg, dxi)
         vals = [1.0, tip]
@@ -1896,9 +1968,8 @@ def _jumps_from_remainder(kr, U_sub, grid, tip, res):
                     an += float(_bump(np.array([-c / ell]), coeffs, q)[0]) / ell**q
             vals.append(float(sums[q - 2]) + an)
         tip_vals = vals
-    U_reg = U_sub_h - basis.transform(bumps)
-    U_reg[~np.isfinite(U_reg)] = 0.0
-    return bumps, mirror(U_reg), tuple(float(t) for t in tip_vals)
+    U_reg = basis.remainder(U_sub_h, bumps, zero_bad=True)
+    return bumps, U_reg, tuple(float(t) for t in tip_vals)
 
 
 @dataclass(frozen=True, eq=False)
@@ -1914,29 +1985,39 @@ class Inversion:
 
 
 def inversion_step(U_reg: np.ndarray, grid: Grid, res: Resolution) -> Inversion:
-    """The remainder's derivatives 0..3 and integral on eta, by three FFTs: the transforms of
-    real functions are Hermitian on the mirrored grid, so F1 and i F2 share one FFT (real and
-    imaginary parts). With F = U, (-ik)U, (-ik)^2 U, (-ik)^3 U the pairs are
-    U + i(-ik)U = (1 + k) U and (-ik)^2 U + i(-ik)^3 U = -k^2 (1 + k) U."""
+    """The remainder's derivatives 0..3 and integral on eta from U_reg on the full grid (a
+    Hermitian array: only its positive half is read, ``invert_half``)."""
+    return invert_half(U_reg[: grid.n // 2], grid, res)
+
+
+def invert_half(U_h: np.ndarray, grid: Grid, res: Resolution) -> Inversion:
+    """The remainder's derivatives 0..3 and integral on eta, from its transform on the
+    positive half of the grid, by real transforms of length n/2.
+
+    The inverse transform of a Hermitian F on the half-shifted grid is real:
+    (dxi/2pi) 2 Re sum_{m < n/2} F_m e^{-i pi (2m+1) j/n} = (dxi/2pi) (C_j +- S_j) at eta = +-j
+    deta, C the DCT-II of Re F and S_j the DST-II of Im F (S_0 = 0): two real transforms of
+    length n/2 per profile, against one complex FFT of length n per pair of profiles and its
+    half-shift phase. With U = a + ib and F = (-ik)^q U, U/(-ik) the real and imaginary
+    parts are a, b times powers of k."""
     ga = grid._arrays
-    period = grid.period
-    pack1 = ga.one_plus_xi * U_reg
-    f1 = ga.shift_scaled * _fft(pack1)
-    f2 = ga.shift_scaled * _fft(pack1 * ga.minus_xi2)
-    Uint = U_reg * ga.i_over_xi  # U/(-ik)
-    f3 = (ga.shift_scaled * _fft(Uint)).real - float(np.real(np.sum(Uint))) * grid.dxi / (2 * np.pi)
-    tail = float(np.max(np.abs(U_reg[ga.top]))) * ga.xi_max / (4 * np.pi)
-    alias = float(np.max(np.abs(f1.real[ga.edge])))
-    # eta = j deta in FFT order (0, deta, ..., then the negatives): the kept range |eta| <= L,
-    # sorted, is the negative tail followed by the head (no shift of the whole arrays)
-    order = ga.kept(min(res.keep, 0.45 * period))
-    reg = np.empty((4, order.size))
-    reg[0], reg[1] = f1.real[order], f1.imag[order]
-    reg[2], reg[3] = f2.real[order], f2.imag[order]
+    period, n = grid.period, grid.n
+    half = n // 2
+    re, im = _kernels().inversion_inputs(np.ascontiguousarray(U_h, dtype=complex), ga.xh)
+    wt = grid.dxi / (2 * np.pi)
+    m = int(np.floor(min(res.keep, 0.45 * period) / grid.deta + 1e-9))  # ga.kept's range
+    C = scipy.fft.dct(re, type=2, axis=-1, workers=1)
+    D = scipy.fft.dst(im, type=2, axis=-1, workers=1)
+    # the aliasing: |w_reg| where |eta| > 0.45 period (ga.edge)
+    j0 = int(np.floor(0.45 * period / grid.deta)) + 1
+    out, alias = _kernels().inversion_outputs(C, D, wt, m, j0)
+    # int_0^eta: the transform of U/(-ik) less its value at eta = 0 (sum over the full grid)
+    reg_int = out[4] - wt * (2.0 * float(np.sum(re[4])))
+    tail = float(np.max(np.abs(U_h[ga.top[:half]]))) * ga.xi_max / (4 * np.pi)
     return Inversion(
-        eta0=float(grid.eta[order[0]]),
-        reg=reg,
-        reg_int=np.ascontiguousarray(f3[order]),
+        eta0=float(-m * grid.deta),
+        reg=out[:4],
+        reg_int=reg_int,
         error_estimate=tail + alias,
     )
 
@@ -2011,16 +2092,17 @@ def _steady_state_cached(v: float, res: Resolution, lattice: Lattice = CHAIN) ->
     grid = grid_step(kr, res)
     model, rho, sigma0_rho = tail_model_step(kr, grid, log_S_step(kr, grid))
     split = cauchy_split_step(grid, model, rho)
-    U = u_grid_step(kr, grid, split, t_plus_grid_step(kr, grid))
+    # U, U_sub and U_reg on the positive half of the grid only (the public steps mirror them)
+    U_h = _u_half(kr, grid, split, _t_plus_half(kr, grid))
     poles = poles_step(kr, split)
     quasi_poles = quasi_poles_step(kr, split)
     B, C, L0p0 = far_field_step(kr, split)
     tip = tip_slope_step(kr, grid, model, sigma0_rho)
-    U_sub, near = subtraction_step(U, grid, poles + quasi_poles, B, C, res)
-    bumps, U_reg, tip_values = jump_iteration_step(
-        kr, U_sub, near, grid, poles, quasi_poles, B, C, tip, res
+    U_sub_h, near_h = _subtract_half(U_h, grid, poles + quasi_poles, B, C, res)
+    bumps, U_reg_h, tip_values = _jump_iteration_half(
+        kr, U_sub_h, near_h, grid, poles, quasi_poles, B, C, tip, res
     )
-    inv = inversion_step(U_reg, grid, res)
+    inv = invert_half(U_reg_h, grid, res)
     out = _state(
         kr,
         grid,
@@ -2050,14 +2132,14 @@ def _component_state(v: float, res: Resolution, lattice: Lattice, a: int) -> Ste
     grid = grid_step(kr, res)
     model, rho, _ = tail_model_step(kr, grid, log_S_step(kr, grid))
     split = cauchy_split_step(grid, model, rho)
-    U = u_grid_step(kr, grid, split, t_plus_grid_step(kr, grid), component=a)
+    U_h = _u_half(kr, grid, split, _t_plus_half(kr, grid), component=a)
     poles = poles_step(kr, split, component=a)
     quasi = quasi_poles_step(kr, split, component=a)
     B, C, _ = far_field_step(kr, split, component=a)
-    U_sub, near = subtraction_step(U, grid, poles + quasi, B, C, res)
+    U_sub_h, near_h = _subtract_half(U_h, grid, poles + quasi, B, C, res)
     bumps = _w_bumps(lattice, v, list(base.tip_values), component=a)
-    U_reg = _BumpTransforms(grid, v).remainder(U_sub, bumps)
-    inv = inversion_step(_interpolate_near_poles(U_reg, near, grid.xi), grid, res)
+    U_reg_h = _bump_basis(grid, v).remainder(U_sub_h, bumps)
+    inv = invert_half(_interpolate_near_poles(U_reg_h, near_h, grid.xh), grid, res)
     out = _state(
         kr,
         grid,

@@ -1,0 +1,433 @@
+"""Compiled loops of the Wiener-Hopf solve (atlas.solver.wiener_hopf): the per-speed passes over
+the FFT grid that NumPy would make as a dozen small-array temporaries each.
+
+Each kernel is the arithmetic of the NumPy code it replaces, point by point and in the same
+order of operations where that order is cheap to keep; only the reductions (sums over the grid)
+run sequentially instead of pairwise, which moves results by round-off (measured: w by
+< 1e-13, G/G0 by < 1e-15; tests/solver/test_wiener_hopf.py against the frozen reference).
+
+Imported lazily by the solver (numba costs ~0.3 s to import; the command line never needs it).
+Units as in atlas.solver.wiener_hopf: lattice spacings, v_c = 1, w0 = 1.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, error_model="numpy")
+def bump_remainder(U_sub, AQr, AQi, Er, Ei, zero_bad):
+    """U_sub - sum_c e^{ick} (AQr_c + i AQi_c) on the positive half (the jump bumps'
+    transforms, ``_BumpBasis.transform``: AQ = A @ Q by BLAS, e^{ick} = Er + i Ei cached per
+    grid); ``zero_bad``: the non-finite points (on a pole) set to 0. One pass, no temporaries."""
+    nc, nh = AQr.shape
+    sr = np.zeros(nh)
+    si = np.zeros(nh)
+    for c in range(nc):  # centre-major: the inner loop runs along contiguous rows (SIMD)
+        for j in range(nh):
+            er = Er[c, j]
+            ei = Ei[c, j]
+            ar = AQr[c, j]
+            ai = AQi[c, j]
+            sr[j] += er * ar - ei * ai
+            si[j] += er * ai + ei * ar
+    out = np.empty(nh, dtype=np.complex128)
+    for j in range(nh):
+        ur = U_sub[j].real - sr[j]
+        ui = U_sub[j].imag - si[j]
+        if zero_bad and not (math.isfinite(ur) and math.isfinite(ui)):
+            ur = 0.0
+            ui = 0.0
+        out[j] = complex(ur, ui)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def bump_basis_rows(xh, ell, size):
+    """(Re, Im) of ell n! q^(n+1), q = 1/(1 - ik ell) = (1 + ik ell)/(1 + (k ell)^2), rows
+    n = 0..size-1, on the positive half xh (``_BumpBasis``): one pass over the grid."""
+    nh = xh.size
+    Qr = np.empty((size, nh))
+    Qi = np.empty((size, nh))
+    fact = np.empty(size)
+    f = 1.0
+    for n in range(size):
+        fact[n] = ell * f
+        f *= n + 1.0
+    for j in range(nh):
+        t = xh[j] * ell
+        den = 1.0 / (1.0 + t * t)
+        qr = den
+        qi = t * den
+        ar = qr
+        ai = qi
+        for n in range(size):
+            Qr[n, j] = fact[n] * ar
+            Qi[n, j] = fact[n] * ai
+            br = ar * qr - ai * qi
+            ai = ar * qi + ai * qr
+            ar = br
+    return Qr, Qi
+
+
+@njit(cache=True, error_model="numpy")
+def _cutoff_derivatives(E, one, m, s):
+    """g, g', g'', g''' of the cut-off g = (1 - E)^m, E = e^{s eta} (s = +-beta, one = 1 - E):
+    g' = -m s E (1 - E)^(m-1), g'' = -m s^2 E (1 - E)^(m-2) (1 - mE),
+    g''' = -m s^3 E (1 - E)^(m-3) (1 - (3m-1) E + m^2 E^2). For m < n the polynomial carries
+    the missing factors of 1 - E (m = 1: g'' = -s^2 E, g''' = -s^3 E; m = 2: g''' = -2 s^3 E
+    (1 - 4E)), written out so that eta = 0 (E = 1) never gives 0 * inf."""
+    g0 = one**m
+    g1 = -m * s * E * one ** (m - 1)
+    if m >= 2:
+        g2 = -m * s**2 * E * one ** (m - 2) * (one - (m - 1) * E)
+    else:
+        g2 = -m * s**2 * E
+    if m >= 3:
+        g3 = -m * s**3 * E * one ** (m - 3) * (1.0 - (3 * m - 1) * E + m * m * E * E)
+    elif m == 2:
+        g3 = -m * s**3 * E * (1.0 - 4.0 * E)
+    else:
+        g3 = -m * s**3 * E
+    return g0, g1, g2, g3
+
+
+@njit(cache=True, error_model="numpy")
+def analytic_parts(eta, d, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, bump_q, bump_ell):
+    """The analytically subtracted parts at eta (``AnalyticParts.analytic``): the waves and
+    quasi-waves amp e^{-ip eta} x (the d-th derivative of the cut-off times the wave), 2 Re
+    of their sum, the far field (C - B eta) g(eta) behind, and the bumps e^{-y} Q_d(y)/ell^d,
+    y = (eta - c)/ell >= 0 (bump_q: the coefficients of Q_d, ascending). amp = weight side i R
+    for the poles with Re p >= 0 (the others are their mirrors). Orders d = 0..3, by Leibniz:
+    the wave's d-th derivative is e^{-ip eta} sum_j C(d, j) (-ip)^j g^(d-j), the far field's
+    (C - B eta) g^(d) - d B g^(d-1) (``_cutoff_derivatives``); the caller refuses others."""
+    out = np.empty(eta.size)
+    npole = pole_p.size
+    nb, size = bump_q.shape
+    for i in range(eta.size):
+        x = eta[i]
+        side = 1 if x < 0 else -1
+        sb = side * beta
+        E = math.exp(sb * x)
+        one = 1.0 - E
+        g0, g1, g2, g3 = _cutoff_derivatives(E, one, m, sb)
+        acc = 0j
+        for j in range(npole):
+            if pole_side[j] != side:
+                continue
+            p = pole_p[j]
+            if d == 0:
+                shape = complex(g0, 0.0)
+            elif d == 1:
+                shape = g1 - 1j * p * g0
+            elif d == 2:
+                shape = g2 - 2j * p * g1 - p * p * g0
+            else:
+                shape = g3 - 3j * p * g2 - 3.0 * p * p * g1 + 1j * p * p * p * g0
+            acc += pole_amp[j] * np.exp(-1j * p * x) * shape
+        part = 2.0 * acc.real
+        if side > 0:
+            lin = C - B * x
+            if d == 0:
+                part += lin * g0
+            elif d == 1:
+                part += -B * g0 + lin * g1
+            elif d == 2:
+                part += 2 * -B * g1 + lin * g2
+            else:
+                part += 3 * -B * g2 + lin * g3
+        for b in range(nb):
+            ell = bump_ell[b]
+            y = (x - bump_c[b]) / ell
+            if y >= 0.0:
+                h = 0.0
+                for n in range(size - 1, -1, -1):
+                    h = h * y + bump_q[b, n]
+                part += math.exp(-y) * h / ell**d
+        out[i] = part
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def inversion_inputs(U, k):
+    """The real and imaginary parts of (-ik)^q U, q = 0..3, and U/(-ik) on the positive half
+    (rows 0..4 of re and im; ``invert_half``): with U = a + ib, a, b times powers of k."""
+    n = U.size
+    re = np.empty((5, n))
+    im = np.empty((5, n))
+    for j in range(n):
+        a = U[j].real
+        b = U[j].imag
+        x = k[j]
+        x2 = x * x
+        ka = x * a
+        kb = x * b
+        re[0, j] = a
+        im[0, j] = b
+        re[1, j] = kb
+        im[1, j] = -ka
+        re[2, j] = -(x2 * a)
+        im[2, j] = -(x2 * b)
+        re[3, j] = -(x2 * kb)
+        im[3, j] = x2 * ka
+        re[4, j] = -(b / x)
+        im[4, j] = a / x
+    return re, im
+
+
+@njit(cache=True, error_model="numpy")
+def root_product(x2, r, e, lo, hi):
+    """prod_{lo <= j < hi} (x2 - r_j^2)^e_j (e_j = +-1) in real arithmetic, a zero factor of
+    a denominator taken as 1 (``_root_product``): the same operations in the same order per
+    point, root by root along the grid (SIMD), without NumPy's temporaries."""
+    n = x2.size
+    prod = np.ones(n)
+    for j in range(lo, hi):
+        rr = r[j] * r[j]
+        if e[j] > 0:
+            for i in range(n):
+                prod[i] = prod[i] * (x2[i] - rr)
+        else:
+            for i in range(n):
+                f = x2[i] - rr
+                prod[i] = prod[i] / (1.0 if f == 0.0 else f)
+    return prod
+
+
+@njit(cache=True, error_model="numpy")
+def complex_factor_product(x, z, e, imaginary, lo, hi):
+    """(Re, Im) of prod_{lo <= j < hi} f_j(k)^e_j (e = +-1) on the real axis, f_j T+'s factor of
+    a complex root (``t_plus_grid_step``): a quadruple's (k - conj z)(k + z) = k^2 - |z|^2 +
+    2i Im(z) k, an imaginary pair's k + iy. Root by root along the grid (SIMD); a division is
+    a product with conj(f)/|f|^2."""
+    n = x.size
+    pr = np.ones(n)
+    pi = np.zeros(n)
+    for j in range(lo, hi):
+        zi = z[j].imag
+        za = abs(z[j]) ** 2
+        im = imaginary[j]
+        num = e[j] > 0
+        for i in range(n):
+            k = x[i]
+            if im:
+                fr = k
+                fi = zi
+            else:
+                fr = k * k - za
+                fi = 2.0 * zi * k
+            if not num:
+                d = 1.0 / (fr * fr + fi * fi)
+                fr = fr * d
+                fi = -fi * d
+            a = pr[i] * fr - pi[i] * fi
+            pi[i] = pr[i] * fi + pi[i] * fr
+            pr[i] = a
+    return pr, pi
+
+
+@njit(cache=True, error_model="numpy")
+def subtract_poles(sub, near, xh, dxi, window, p, amp, side, cut_pos, cut_neg, m, beta):
+    """sub += the transforms of the waves (real p) and quasi-waves (complex p) with the cut-off,
+    on the positive half xh, each where |xh - Re p| < window (``subtraction_step``): for a wave
+    amp / P(i (xi - p)), P the cut-off polynomial (its even and odd coefficients with the signs
+    of i^n, rows 0 and 1 of cut_pos for b = beta, cut_neg for -beta) in real arithmetic, near
+    marking |xi - p| < 1e-7 dxi; for a quasi-wave amp / prod_{j <= m} (z + j b), z = i (xi - p)."""
+    nh = xh.size
+    ne = cut_pos.shape[1]
+    for k in range(p.size):
+        pr = p[k].real
+        lo = max(int(math.floor((pr - window) / dxi - 0.5)) - 1, 0)
+        hi = min(int(math.ceil((pr + window) / dxi - 0.5)) + 2, nh)
+        while lo < hi and not abs(xh[lo] - pr) < window:
+            lo += 1
+        while hi > lo and not abs(xh[hi - 1] - pr) < window:
+            hi -= 1
+        cut = cut_pos if side[k] > 0 else cut_neg
+        sgn = 1.0 if side[k] > 0 else -1.0
+        a = amp[k]
+        if p[k].imag == 0.0:
+            ar, ai = a.real, a.imag
+            for j in range(lo, hi):
+                x = xh[j] - pr
+                if abs(x) < 1e-7 * dxi:
+                    near[j] = True
+                t = x * x
+                re = cut[0, ne - 1]
+                im = cut[1, ne - 1]
+                for q in range(ne - 2, -1, -1):
+                    re = re * t + cut[0, q]
+                    im = im * t + cut[1, q]
+                im = im * x
+                inv = 1.0 / (re * re + im * im)
+                br = re * inv
+                bi = -(im * inv)
+                sub[j] += complex(ar * br - ai * bi, ar * bi + ai * br)
+        else:
+            for j in range(lo, hi):
+                zz = 1j * (xh[j] - p[k])
+                den = 1.0 + 0j
+                for jj in range(m + 1):
+                    den *= zz + sgn * jj * beta
+                sub[j] += a / den
+    return sub
+
+
+@njit(cache=True, error_model="numpy")
+def log_plus_real(k, rho_plus, lam, a2, b4, c6, c8):
+    """ln S+ = P+[M](k) + rho_+ at real k (``TailModel.plus`` with q = 1/(lam - ik) =
+    (lam + ik)/(lam^2 + k^2), no complex division; ``CauchySplit.log_plus_half``)."""
+    n = k.size
+    out = np.empty(n, dtype=np.complex128)
+    w1 = a2 / (2 * lam)
+    w2 = b4 / (4 * lam**3)
+    w3 = c6 / (16 * lam**5)
+    w4 = c8 / (96 * lam**7)
+    for j in range(n):
+        x = k[j]
+        den = 1.0 / (lam * lam + x * x)
+        q = complex(lam * den, x * den)
+        q2 = q * q
+        q3 = q2 * q
+        val = w1 * q + w2 * (q + lam * q2) + w3 * (3 * q + 3 * lam * q2 + 2 * lam**2 * q3)
+        if c8 != 0.0:
+            val += w4 * (15 * q + 15 * lam * q2 + 12 * lam**2 * q3 + 6 * lam**3 * q3 * q)
+        out[j] = val + rho_plus[j]
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def u_half(mod, cs, sn, Tp, k, P, Q):
+    """U = S+ T+ (1 + ik) P/(Q (1 + k^2)) on the positive half (``u_grid_step``), S+ =
+    mod (cos + i sin) from e^{Re ln S+} and the cosine and sine of Im ln S+."""
+    n = k.size
+    out = np.empty(n, dtype=np.complex128)
+    for j in range(n):
+        x = k[j]
+        scale = P[j] / (Q[j] * (1.0 + x * x))
+        sp = complex(mod[j] * cs[j], mod[j] * sn[j])
+        out[j] = (sp * Tp[j]) * (complex(1.0, x) * scale)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def reg_interp(eta, eta0, deta, reg, derivative):
+    """Quintic (derivative <= 1) or cubic (2) Hermite interpolation of the stored remainder
+    (``SteadyState._reg_interp``): rows of reg are its derivatives 0..3 on the grid eta0 +
+    i deta; zero outside."""
+    n = reg.shape[1]
+    out = np.zeros(eta.size)
+    d = derivative
+    h = deta
+    for p in range(eta.size):
+        t = (eta[p] - eta0) / deta
+        if not (t >= 0 and t <= n - 1):
+            continue
+        i0 = min(max(int(math.floor(t)), 0), n - 2)
+        s = t - i0
+        if d <= 1:
+            y0, y1 = reg[d, i0], reg[d, i0 + 1]
+            d0, d1 = reg[d + 1, i0] * h, reg[d + 1, i0 + 1] * h
+            c0, c1 = reg[d + 2, i0] * h**2, reg[d + 2, i0 + 1] * h**2
+            s2 = s * s
+            s3 = s * s * s
+            s4 = s3 * s
+            s5 = s3 * s * s
+            h0 = 1 - 10 * s3 + 15 * s4 - 6 * s5
+            h1 = s - 6 * s3 + 8 * s4 - 3 * s5
+            h2 = 0.5 * (s2 - 3 * s3 + 3 * s4 - s5)
+            h3 = 10 * s3 - 15 * s4 + 6 * s5
+            h4 = -4 * s3 + 7 * s4 - 3 * s5
+            h5 = 0.5 * (s3 - 2 * s4 + s5)
+            out[p] = y0 * h0 + d0 * h1 + c0 * h2 + y1 * h3 + d1 * h4 + c1 * h5
+        else:
+            y0, y1 = reg[2, i0], reg[2, i0 + 1]
+            d0, d1 = reg[3, i0] * h, reg[3, i0 + 1] * h
+            s2 = s * s
+            s3 = s * s * s
+            out[p] = (
+                y0 * (2 * s3 - 3 * s2 + 1)
+                + d0 * (s3 - 2 * s2 + s)
+                + y1 * (-2 * s3 + 3 * s2)
+                + d1 * (s3 - s2)
+            )
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def inversion_outputs(C, D, wt, m, j0):
+    """The profiles on eta = -m..m deta from the DCT-II C and DST-II D of each row
+    (``invert_half``): wt (C_j + S_j) at +j and wt (C_j - S_j) at -j, S_j = D_{j-1}, S_0 = 0;
+    and max |row 0| where |j| >= j0 (the aliasing), C_{n/2} = 0."""
+    rows, half = C.shape
+    out = np.empty((rows, 2 * m + 1))
+    for r in range(rows):
+        out[r, m] = wt * C[r, 0]
+        for j in range(1, m + 1):
+            c = C[r, j]
+            s = D[r, j - 1]
+            out[r, m + j] = wt * (c + s)
+            out[r, m - j] = wt * (c - s)
+    alias = 0.0
+    for j in range(j0, half):
+        c = C[0, j]
+        s = D[0, j - 1]
+        alias = max(alias, abs(c + s), abs(c - s))
+    alias = max(alias, abs(D[0, half - 1]))
+    return out, wt * alias
+
+
+def warm_up_calls() -> dict:
+    """Every kernel of this module with tiny arguments of the solver's types (float64, complex128,
+    int64, bool arrays, C order; read-only where the solver passes the grid's shared arrays):
+    {dotted name: (kernel, arguments)}, for ``atlas.pipeline.compiled`` to compile (or load)
+    them ahead of the first solve."""
+    x = np.linspace(0.5, 2.0, 4)
+    xr = x.copy()
+    xr.flags.writeable = False  # the grid's k (``_grid_arrays``) is read-only
+    z = np.array([0.3 + 0.2j, 0.7j])
+    u = x * (1.0 + 0.5j)
+    two = np.zeros((2, 4))
+    one_c = np.ones(1, dtype=np.complex128)
+    cut = np.ones((2, 4))
+    cut.flags.writeable = False  # ``_cutoff_parity_rows`` is cached read-only
+    name = __name__
+    return {
+        f"{name}.bump_remainder": (bump_remainder, (u, two, two, two, two, True)),
+        f"{name}.analytic_parts": (
+            analytic_parts,
+            (x, 0, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0, x[:2], two, x[:2]),
+        ),
+        f"{name}._cutoff_derivatives": (_cutoff_derivatives, (0.5, 0.5, 6, -1.0)),
+        f"{name}.inversion_inputs": (inversion_inputs, (u, xr)),
+        f"{name}.bump_basis_rows": (bump_basis_rows, (xr, 0.5, 8)),
+        f"{name}.inversion_outputs": (inversion_outputs, (two, two, 0.1, 2, 3)),
+        f"{name}.root_product": (root_product, (x, x, np.array([1.0, -1.0, 1.0, -1.0]), 0, 4)),
+        f"{name}.complex_factor_product": (
+            complex_factor_product,
+            (xr, z, np.array([1.0, -1.0]), np.array([False, True]), 0, 2),
+        ),
+        f"{name}.subtract_poles": (
+            subtract_poles,
+            (
+                np.zeros(4, np.complex128),
+                np.zeros(4, np.bool_),
+                xr,
+                0.5,
+                1.0,
+                np.array([1.0 + 0j, 1.0 + 0.1j]),
+                np.ones(2, np.complex128),
+                np.array([1, -1], np.int64),
+                cut,
+                cut,
+                6,
+                1.0,
+            ),
+        ),
+        f"{name}.log_plus_real": (log_plus_real, (xr, u, 2.0, 1.0, 0.5, 0.1, 0.0)),
+        f"{name}.u_half": (u_half, (x, x, x, u, xr, x, x)),
+        f"{name}.reg_interp": (reg_interp, (x, 0.5, 0.5, np.ones((4, 4)), 1)),
+    }
