@@ -12,15 +12,18 @@ the answer carries its lattice (``QueryResult.lattice``, the lattice's mapping).
 Every answer comes with an error estimate that bounds its error (tests/analysis/
 test_accuracy.py checks it against quadratures of the exact profile): Richardson's estimate of
 the criterion's own quadrature error (``atlas.analysis.accuracy``: the criterion evaluated on
-the samples at strides 8, 4, 2, 1) plus the solver's w error estimate.
+the samples at strides 8, 4, 2, 1) plus the bound on the error of w
+(``atlas.steady.w_error``, stored in the profiles cube).
 
 From the cube (source "cube"): at a speed of the cube's grid, the criterion is evaluated on the
 samples ``profiles.nc`` stores for that speed (what the criterion stage read to build the cube)
 at the asked parameters, which need not be grid points; where they are, the difference from
 the cube's stored value (nonzero only if the criterion's code changed since) is added to the
-estimate. Between the cube's speeds, the profile is not in the cube, and interpolating the
-ratio has no bound (the structural-temporal ratio dips by 0.2 between two speeds 0.05 apart,
-invisible at both): the point is solved exactly on the cube's lattice (source "exact", with
+estimate. Where that estimate exceeds CUBE_ESTIMATE_CHECKED the point is also solved exactly
+and the answer with the smaller estimate returned (with a note if it is the exact one).
+Between the cube's speeds, the profile is not in the cube, and interpolating the ratio has no
+bound (the structural-temporal ratio dips by 0.2 between two speeds 0.05 apart, invisible at
+both): the point is solved exactly on the cube's lattice (source "exact", with
 a note), as is a speed outside the cube's range. A parameter outside the cube's grid is an
 error unless ``exact=True``; the cube's grids, lattice and configuration define "the atlas".
 
@@ -52,7 +55,7 @@ from atlas.analysis.lattices import (
     parse_lattice,
 )
 from atlas.core.validation import as_float_array
-from atlas.cubes.schema import store_path
+from atlas.cubes.schema import W_ERROR_SAFETY, store_path
 from atlas.solver.wiener_hopf import steady_state
 from atlas.steady.loads import LOAD_CASES, force_ratio
 
@@ -71,6 +74,12 @@ __all__ = [
 EXACT_STEP = 1.0 / 1024.0
 #: environment variable naming the directory of the cubes for ``atlas.query``
 CUBE_DIR_ENV = "ATLAS_CUBE_DIR"
+#: above this error estimate a cube answer is checked by the exact solve, and the answer with
+#: the smaller estimate is returned: the cube's samples (step 1/256, compared down to stride 8,
+#: 1/32) do not resolve a profile whose scale is the speed v at the lowest speeds, and there
+#: Richardson's estimate sees its coarse levels' error (TB at v = 0.02, D = 1: 6.6e-3 from the
+#: cube, true error 9.8e-7, 2.2e-7 from the exact solve); 100 times the 1e-6 on w
+CUBE_ESTIMATE_CHECKED = 1e-4
 
 
 class MissingCube(ValueError):
@@ -291,14 +300,14 @@ def _result(crit, v, p, loads, lattice, ratio, admissible, err, source, note="")
 @lru_cache(maxsize=8)
 def _exact_samples(v: float, lattice):
     """Samples of the steady state at v on ``lattice`` at EXACT_STEP, and the bound on their w
-    error (``atlas.analysis.accuracy.w_error_bound``). A speed where the solver misses its
+    error (``atlas.steady.w_error.w_error_bound``). A speed where the solver misses its
     accuracy contract raises ``atlas.AccuracyError``."""
     # lazy: keeps numba off this module's import
     from atlas.steady.samples import samples_from_state
 
     state = steady_state(v) if _is_default(lattice) else steady_state(v, lattice=lattice)
     samples = samples_from_state(state, EXACT_STEP)
-    return samples, w_error_bound(samples, float(state.error_estimate))
+    return samples, w_error_bound(float(state.error_estimate), float(samples.w[0]))
 
 
 def _exact(crit, v, p, loads, lattice, note="") -> QueryResult:
@@ -348,6 +357,7 @@ class _Cube:
                 raise ValueError(f"cube {path} has no coordinate {a!r}")
             self.coords[a] = np.asarray(nc.variables[a][:], dtype=float)
         attrs = {k: nc.getncattr(k) for k in nc.ncattrs()}
+        self.attrs = attrs
         self.lattice = cube_lattice(attrs, str(path))
         self.config_sha = str(attrs.get("atlas_config_sha256", ""))
 
@@ -392,6 +402,7 @@ class _DatasetCube(_Cube):
         except CubeError as exc:
             raise ValueError(f"cube {path}: {exc}") from None
         self.config_sha = str(ds.attrs.get("atlas_config_sha256", ""))
+        self.attrs = dict(ds.attrs)
 
     def close(self) -> None:
         pass  # the caller owns the dataset
@@ -499,7 +510,16 @@ def _from_cube(crit, v, p, loads, cube_dir: Path | None, asked, dataset=None) ->
     ratio = float(np.ravel(ev.ratio)[0])
     err = float(np.ravel(err)[0]) + _drift(crit, cube, node, p, ratio)
     adm = bool(np.ravel(ev.admissible)[0])
-    return _result(crit, vv, p, loads, lat, ratio, adm, err, "cube")
+    answer = _result(crit, vv, p, loads, lat, ratio, adm, err, "cube")
+    if not err <= CUBE_ESTIMATE_CHECKED:
+        note = (
+            f"the cube's samples give an error estimate of {err:.1e} here (above "
+            f"{CUBE_ESTIMATE_CHECKED:g}): solved exactly on its lattice, a tighter estimate"
+        )
+        exact = _exact(crit, vv, p, loads, lat, note=note)
+        if exact.error_estimate < err:
+            return exact
+    return answer
 
 
 def _node_index(x: np.ndarray, t: float) -> int | None:
@@ -533,7 +553,10 @@ def _stored_samples(cube_dir: Path | None, cube: _Cube, node: int):
         prof.block(name, at + [slice(None)] * (len(prof.dims(name)) - 1))[0] for name in SAMPLE_VARS
     ]
     samples = samples_from_rows(v, *arrays, float(eta[1] - eta[0]))
-    return samples, w_error_bound(samples, float(prof.block("w_error_estimate", at)[0]))
+    stored = float(prof.block("w_error_estimate", at)[0])
+    if f"numerics_{W_ERROR_SAFETY}" not in prof.attrs:  # written before it stored the bound:
+        stored = w_error_bound(stored, float(samples.w[0]))  # the value is the solver's own
+    return samples, stored
 
 
 def _drift(crit, cube: _Cube, node: int, p: dict, ratio: float) -> float:
@@ -568,7 +591,7 @@ def format_result(r: QueryResult, crit) -> str:
         head += (
             f", {pars} (units of spacing/v_c)" if set(r.parameters) <= {"tau", "D"} else f", {pars}"
         )
-    src = "interpolated from the cube" if r.source == "cube" else "solved exactly"
+    src = "from the cube's samples of this speed" if r.source == "cube" else "solved exactly"
     lines = [head, f"  source: {src}" + (f" ({r.note})" if r.note else "")]
     rel = r.error_estimate / abs(r.ratio) if r.ratio not in (0.0,) else math.inf
     lines.append(f"  u_s/u0 ({crit.ratio_name}) = {r.ratio:.7g}  +- {r.error_estimate:.1e}")
