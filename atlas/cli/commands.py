@@ -158,8 +158,50 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
         return f"{text} (default: {'none' if action.default is None else '%(default)s'})"
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser with its usage errors as one line, as every other error of the
+    command line: ``atlas: error: atlas query: argument --v: expected one argument (atlas
+    query --help lists the options)``, exit 2 (argparse prints the usage block first, then
+    ``atlas query: error: ...``). The subcommands' parsers are of this class too."""
+
+    def error(self, message: str):
+        text = " ".join(str(message).split())
+        where = "" if self.prog == "atlas" else f"{self.prog}: "
+        print(
+            f"atlas: error: {where}{text} ({self.prog} --help lists the options)",
+            file=sys.stderr,
+            flush=True,
+        )
+        sys.exit(2)
+
+
+def _parse(argv: Sequence[str] | None):
+    """The parsed arguments; arguments no option takes are reported by the subcommand's parser
+    (argparse reports them as the top-level parser's, without saying which command), with the
+    criterion parameters' syntax where the command takes ``--param``."""
+    p = _parser()
+    args, extra = p.parse_known_args(argv)
+    if extra:
+        command = _subcommands(p)[args.command]
+        hint = ""
+        if any(a.startswith("--") for a in extra) and any(
+            "--param" in a.option_strings for a in command._actions
+        ):
+            hint = "; other criterion parameters go as --param KEY=VALUE"
+        command.error(f"unrecognized arguments: {' '.join(extra)}{hint}")
+    return args
+
+
+def _subcommands(p: argparse.ArgumentParser) -> dict:
+    """The subcommands' parsers of ``p``, by name."""
+    for action in p._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return dict(action.choices)
+    return {}
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="atlas",
         description="Admissibility atlas of Slepyan's chain: staged CF NetCDF cubes "
         "(units: lattice spacing = k = M = v_c = 1; tau, D in 1/v_c).",
@@ -331,9 +373,9 @@ def main(argv: Sequence[str] | None = None, *, own_process: bool | None = None) 
     from atlas.cli import interrupt  # lazy: cycle: atlas.cli imports atlas.cli.commands
 
     own = argv is None if own_process is None else own_process
-    args = _parser().parse_args(argv)
+    args = _parse(argv)
     watchdog = interrupt.Watchdog() if own else contextlib.nullcontext()
-    with watchdog, interrupt.interrupt_handlers(), _warnings_as_lines():
+    with watchdog, interrupt.interrupt_handlers(), _warnings_as_lines(), _pipe_safe_output():
         status = _main(args)
     if own:
         status = _flush_stdout(status)
@@ -466,15 +508,69 @@ def _flush_stdout(status: int) -> int:
     return status
 
 
-def _silence_stdout() -> None:
-    """Point stdout at /dev/null so that the interpreter's own flush at exit cannot raise
-    BrokenPipeError again (the reader of the pipe has gone)."""
+def _silence_stdout(stream=None) -> None:
+    """Point ``stream`` (default stdout) at /dev/null so that no later write, nor the
+    interpreter's own flush at exit, raises BrokenPipeError again (the reader of the pipe has
+    gone)."""
     import os
 
-    with contextlib.suppress(OSError, ValueError):
+    stream = sys.stdout if stream is None else stream
+    with contextlib.suppress(OSError, ValueError, AttributeError):
         devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
+        os.dup2(devnull, stream.fileno())
         os.close(devnull)
+
+
+class _PipeSafe:
+    """A text stream that, once the reader of its pipe has gone (``atlas config | head``,
+    ``atlas run 2>&1 | head -1``), discards what is written to it instead of raising: the
+    command goes on to its end, writes every file it writes (a cube, ``fit --plot``'s figure)
+    and exits with its own status; only text that nobody reads is lost. A BrokenPipeError
+    raised out of ``print`` used to end the command there, with status 0: a run whose first
+    progress line met a closed pipe stopped before its first cube and said nothing."""
+
+    def __init__(self, stream) -> None:
+        self._stream = stream
+        self.broken = False
+
+    def write(self, text: str) -> int:
+        if not self.broken:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._discard()
+        return len(text)
+
+    def writelines(self, lines) -> None:
+        for line in lines:
+            self.write(line)
+
+    def flush(self) -> None:
+        if not self.broken:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._discard()
+
+    def _discard(self) -> None:
+        self.broken = True
+        _silence_stdout(self._stream)
+        with contextlib.suppress(OSError, ValueError):
+            self._stream.flush()  # the text still buffered goes to /dev/null
+
+    def __getattr__(self, name):  # fileno, isatty, encoding, ...: the stream's own
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def _pipe_safe_output():
+    """stdout and stderr as ``_PipeSafe`` streams inside this."""
+    saved = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = _PipeSafe(saved[0]), _PipeSafe(saved[1])
+    try:
+        yield
+    finally:
+        sys.stdout, sys.stderr = saved
 
 
 def _one_line(exc: BaseException) -> str:

@@ -109,6 +109,72 @@ def test_on_a_grid_node_the_cube_is_the_exact_answer(cubes):
         assert c.error_estimate > 0.0
 
 
+def test_the_w_error_of_a_cube_answer_is_the_stored_bound_in_either_format(cubes, tmp_path):
+    # the profiles cube stores the bound on |error in w| (atlas.steady.w_error, marked by the
+    # global attribute numerics_w_error_safety); a cube written before it held the solver's
+    # own estimate, and the query bounds that itself: the same answer from both formats
+    import shutil
+
+    import xarray as xr
+
+    from atlas.cubes.schema import W_ERROR_SAFETY
+    from atlas.steady.w_error import W_SAFETY
+
+    old = tmp_path / "cubes"
+    shutil.copytree(cubes, old)
+    ds = xr.load_dataset(cubes / "profiles.nc")
+    assert ds.attrs.pop(f"numerics_{W_ERROR_SAFETY}") == W_SAFETY
+    solver = [atlas.steady_state(x).error_estimate for x in ds["v"].values]
+    ds["w_error_estimate"].values[:] = solver
+    (old / "profiles.nc").unlink()
+    ds.to_netcdf(old / "profiles.nc")
+    for params in ({"tau": 2.0}, {"D": 0.2}, {"tau": 1.3}):  # on the grid and between nodes
+        now = query(0.4, cube_dir=cubes, **params)
+        before = query(0.4, cube_dir=old, **params)
+        assert now.source == before.source == "cube"
+        assert before.error_estimate == pytest.approx(now.error_estimate, rel=1e-12)
+        e = query(0.4, exact=True, **params)
+        assert abs(now.ratio - e.ratio) <= now.error_estimate
+
+
+LOW_TOML = """
+title = "lowest speed test atlas"
+criteria = ["tuler_butcher"]
+loads = ["remote_point_force"]
+[grid.v]
+values = [0.02, 0.3]
+[grid.eta]
+start = -4.0
+stop = 8.0
+step = 0.25
+[grid.D]
+values = [0.1, 1.0]
+"""
+
+
+def test_a_cube_answer_with_a_large_estimate_is_checked_by_the_exact_solve(tmp_path):
+    # at v = 0.02 the cube's samples (step 1/256, compared down to 1/32) do not resolve the
+    # profile's scale v, and Richardson's estimate of TB at D = 1 sees the coarse levels'
+    # error: 6.6e-3 where the error is 1e-6. Above CUBE_ESTIMATE_CHECKED the point is solved
+    # exactly and the tighter answer returned, saying so; at D = 0.1 (estimate 2.9e-5) and at
+    # v = 0.3 the cube's answer stands
+    from atlas.analysis.query import CUBE_ESTIMATE_CHECKED
+
+    cfg = tmp_path / "low.toml"
+    cfg.write_text(LOW_TOML)
+    out = tmp_path / "cubes"
+    assert cli.main(["run", "--config", str(cfg), "--output-dir", str(out), "--serial"]) == 0
+    r = query(0.02, cube_dir=out, D=1.0)
+    e = query(0.02, exact=True, D=1.0)
+    assert r.source == "exact" and "error estimate of 6.6e-03" in r.note
+    assert (r.ratio, r.error_estimate) == (e.ratio, e.error_estimate)
+    assert r.error_estimate < 1e-6
+    for v, D in ((0.02, 0.1), (0.3, 1.0)):
+        c = query(v, cube_dir=out, D=D)
+        assert c.source == "cube" and c.error_estimate <= CUBE_ESTIMATE_CHECKED
+        assert abs(c.ratio - query(v, exact=True, D=D).ratio) <= c.error_estimate
+
+
 def test_exact_matches_the_public_functions():
     # psi from the closed-form W, lambda_ by its own bisection: within the samples' 1e-6
     assert query(0.3, exact=True, tau=1.0).ratio == pytest.approx(
