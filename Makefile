@@ -72,8 +72,10 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)  ## create .venv and install the package with the test and docs extras
 
-# two pytest workers (pytest-xdist): CI and this machine have 2 cores
-TESTFLAGS ?= -n 2
+# two pytest workers (pytest-xdist): CI and this machine have 2 cores. loadgroup: the groups of
+# tests/conftest.py (a module's shared set-up, the compiled simulator engine) run whole on one
+# worker, once; every other test goes to whichever worker is free
+TESTFLAGS ?= -n 2 --dist loadgroup
 test: $(STAMP)  ## run the test suite (TESTFLAGS='-n 0' runs it in one process)
 	MPLCONFIGDIR=$$(mktemp -d) $(BIN)/python -m pytest -q --mpl $(TESTFLAGS)
 
