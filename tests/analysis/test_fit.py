@@ -78,10 +78,14 @@ def test_coverage_with_data_reaching_into_the_non_admissible_range():
 def test_simulated_chain_gives_back_its_tau_and_us():
     # time-domain chain (IT, tau = 1, u_s = 1, point force; N = 400, dt = 0.02 as in
     # tests/simulation/test_simulate.py, steady speeds within 3.3e-4 of the atlas): the joint fit
-    # holds tau = 1 and u_s = 1 inside its intervals and within 1 % of them
+    # holds tau = 1 and u_s = 1 inside its intervals and within 1 % of them. The compiled engine
+    # (the NumPy engine's failures bit for bit: tests/simulation/test_simulation_engines.py)
+    # takes ~0.07 s a run where the NumPy engine takes ~2 s
     from atlas.simulation import simulate_chain
 
-    quick = dict(n_masses=400, n0=40, dt=0.02, left_layer=15, right_layer=30, stop_margin=40)
+    quick = dict(
+        n_masses=400, n0=40, dt=0.02, left_layer=15, right_layer=30, stop_margin=40, engine="auto"
+    )
     forces = [2.0, 2.5, 3.0, 4.0]
     speeds = []
     for F in forces:
