@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from atlas.cli.commands import main as cli_main
 from atlas.cubes import schema as md
 from atlas.cubes.io import read_cube, write_cube
 from atlas.pipeline.config import load_config
@@ -390,29 +391,38 @@ def _outputs(d: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in d.iterdir() if p.name != LOCK_NAME}
 
 
-def _fails_cleanly(args, d: Path, match: str):
+def _fails_cleanly(args, d: Path, match: str, capsys):
+    """``atlas ARGS`` exits 2 with ``match`` in its one error line and writes nothing. Run in
+    this process (``atlas.cli.main``, what the ``atlas`` script calls): the refusals come before
+    any stage starts, and the first one also runs as the installed command, so the exit status
+    of the process is checked too."""
     snapshot = _outputs(d)
-    r = run_atlas(*args)
-    assert r.returncode == 2, (r.stdout, r.stderr)
-    assert match in r.stderr, r.stderr
+    capsys.readouterr()
+    assert cli_main([str(a) for a in args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("atlas: error: ") and match in err[0], err
     assert _outputs(d) == snapshot  # nothing written
 
 
-def test_bad_inputs_are_refused_and_nothing_is_written(built, tmp_path):
+def test_bad_inputs_are_refused_and_nothing_is_written(built, tmp_path, capsys):
     out, cfg = built
     d = tmp_path / "work"
     d.mkdir()
     args = ("stage", "incubation", "--config", cfg, "--output-dir", d)
-    _fails_cleanly(args, d, "profiles.nc does not exist: run stage 'profiles' first")
+    missing = "profiles.nc does not exist: run stage 'profiles' first"
+    r = run_atlas(*args)  # the installed command: exit status 2, nothing written
+    assert r.returncode == 2 and missing in r.stderr, (r.stdout, r.stderr)
+    assert _outputs(d) == {}
+    _fails_cleanly(args, d, missing, capsys)
     # an input cube from the wrong stage
     shutil.copy(out / "incubation.nc", d / "profiles.nc")
     _fails_cleanly(
-        args, d, "was written by stage 'incubation', expected a cube of stage 'profiles'"
+        args, d, "was written by stage 'incubation', expected a cube of stage 'profiles'", capsys
     )
     # an input cube missing a variable
     with xr.open_dataset(out / "profiles.nc") as ds:
         ds.load().drop_vars("w").to_netcdf(d / "profiles.nc")
-    _fails_cleanly(args, d, "missing variable 'w' required for stage profiles")
+    _fails_cleanly(args, d, "missing variable 'w' required for stage profiles", capsys)
     # an input cube on other grids than the configuration
     shutil.copy(out / "profiles.nc", d / "profiles.nc")
     other = tmp_path / "other.toml"
@@ -421,8 +431,11 @@ def test_bad_inputs_are_refused_and_nothing_is_written(built, tmp_path):
         ("stage", "incubation", "--config", other, "--output-dir", d),
         d,
         "grid 'v' (5 points, 0.2..0.9) differs from the configuration (3 points, 0.2..0.5)",
+        capsys,
     )
     # an invalid configuration
     bad = tmp_path / "bad.toml"
     bad.write_text("[grid.tau]\nvalues = [0.0, 1.0]\n")
-    _fails_cleanly(("run", "--config", bad, "--output-dir", d), d, "grid.tau: values must satisfy")
+    _fails_cleanly(
+        ("run", "--config", bad, "--output-dir", d), d, "grid.tau: values must satisfy", capsys
+    )
