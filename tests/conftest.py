@@ -36,7 +36,8 @@ COMPILED_ENGINE_MODULES = (
     "tests/simulation/test_simulation_kernels.py",
     "tests/simulation/test_simulation_past.py",
 )
-#: modules that read the tiny atlas of tests/pipeline/test_pipeline.py (built once per worker)
+#: modules that read the tiny atlas of tests/pipeline/test_pipeline.py (``make cubes``, built once
+#: per process that asks for it)
 TINY_ATLAS_MODULES = (
     "tests/pipeline/test_pipeline.py",
     "tests/cli/test_cli.py",
@@ -48,26 +49,45 @@ TINY_ATLAS_MODULES = (
 )
 
 
-def _xdist_group(item) -> str | None:
+def _shared_fixtures(item) -> list[str]:
+    """The module- or session-scoped fixtures of the test's own directory tree that the test
+    uses (directly or through other fixtures), as "module path::fixture name"."""
     path = item.nodeid.split("::", 1)[0]
-    if path in COMPILED_ENGINE_MODULES:
-        return "compiled-engine"
-    if path in TINY_ATLAS_MODULES:
-        return "tiny-atlas"
-    # a module-scoped fixture (a wheel, a docs site, a profiles cube...) is built by every
-    # worker that runs one of the module's tests: keep such a module on one worker
-    fixtures = getattr(item, "_fixtureinfo", None)
-    for name in fixtures.names_closure if fixtures else ():
-        for definition in fixtures.name2fixturedefs.get(name, ()):
+    info = getattr(item, "_fixtureinfo", None)
+    names = []
+    for name in info.names_closure if info else ():
+        for definition in info.name2fixturedefs.get(name, ()):
             if definition.scope in ("module", "session") and definition.baseid:
-                return path
-    return None
+                names.append(f"{path}::{name}")
+    return names
 
 
 def pytest_collection_modifyitems(config, items):
     import pytest  # noqa: PLC0415  (the hook runs after collection; pytest is loaded)
 
+    # a module-scoped fixture (a wheel, a docs site, a profiles cube...) is built by every worker
+    # that runs one of its tests: the tests that share one (directly or through another test's
+    # fixture of the same module) form one group
+    parent: dict[str, str] = {}
+
+    def root(key: str) -> str:
+        while parent.setdefault(key, key) != key:
+            key = parent[key]
+        return key
+
+    shared = {}
     for item in items:
-        group = _xdist_group(item)
-        if group is not None:
-            item.add_marker(pytest.mark.xdist_group(group))
+        keys = shared[item.nodeid] = _shared_fixtures(item)
+        for other in keys[1:]:
+            parent[root(other)] = root(keys[0])
+    for item in items:
+        path = item.nodeid.split("::", 1)[0]
+        if path in COMPILED_ENGINE_MODULES:
+            group = "compiled-engine"
+        elif path in TINY_ATLAS_MODULES:
+            group = "tiny-atlas"
+        elif shared[item.nodeid]:
+            group = root(shared[item.nodeid][0])
+        else:
+            continue
+        item.add_marker(pytest.mark.xdist_group(group))
