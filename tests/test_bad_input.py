@@ -723,6 +723,14 @@ CASES = [
     ),
     Case(
         "command line",
+        "a prefix of an option (`--p` for `--param`)",
+        "`atlas query --v 0.3 --p 3`",
+        lambda tmp: _usage(["query", "--v", "0.3", "--p", "3"], tmp),
+        r"^atlas: error: atlas query: unrecognized arguments: --p 3; other criterion "
+        r"parameters go as --param KEY=VALUE \(atlas query --help lists the options\)$",
+    ),
+    Case(
+        "command line",
         "an option without its value",
         "`atlas query --v`",
         lambda tmp: _usage(["query", "--v"], tmp),

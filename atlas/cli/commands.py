@@ -162,7 +162,15 @@ class _Parser(argparse.ArgumentParser):
     """argparse's parser with its usage errors as one line, as every other error of the
     command line: ``atlas: error: atlas query: argument --v: expected one argument (atlas
     query --help lists the options)``, exit 2 (argparse prints the usage block first, then
-    ``atlas query: error: ...``). The subcommands' parsers are of this class too."""
+    ``atlas query: error: ...``). The subcommands' parsers are of this class too.
+
+    Prefixes of long options are not accepted (argparse's ``allow_abbrev`` is off): ``--p 3``
+    would otherwise be taken as ``--param 3`` and ``--t`` as ``--tau``, an answer to a question
+    the user did not ask."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str):
         text = " ".join(str(message).split())
