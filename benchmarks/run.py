@@ -115,7 +115,9 @@ def _names(text: str) -> tuple[str, ...]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(
+        prog="python -m benchmarks", description=__doc__.split("\n")[0], allow_abbrev=False
+    )
     p.add_argument("--quick", action="store_true", help="smoke run of the quick benchmarks")
     p.add_argument("--long", action="store_true", help="also the long ones (sweeps, the suite)")
     p.add_argument("--only", default="", help="comma-separated benchmarks to run")

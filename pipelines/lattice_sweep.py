@@ -29,7 +29,7 @@ from pipelines.verify import add_executor_arguments, executor_options
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     ap.add_argument("--config", required=True, help="TOML file with a swept [lattice] table")
     ap.add_argument("--output-dir", type=Path, default=None)
     add_executor_arguments(ap)  # the same executors as make verify and make regimes

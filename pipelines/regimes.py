@@ -482,7 +482,7 @@ def run_regimes(config=None, *, executor=None, store=None, partial=False) -> xr.
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     ap.add_argument("--quick", action="store_true", help="the quick configuration")
     ap.add_argument(
         "--resume",

@@ -392,7 +392,7 @@ def run_stability(config=None, *, executor=None, store=None, regimes_ds=None):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     ap.add_argument("--quick", action="store_true", help="the quick configuration")
     ap.add_argument("--resume", action="store_true", help="reuse the stored runs")
     ap.add_argument("--out", default="outputs/stability.nc")

@@ -242,7 +242,7 @@ def dataset(rows, *, lattice_mapping=None):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     ap.add_argument("--quick", action="store_true", help=f"the speeds {QUICK_SPEEDS} only")
     ap.add_argument("--out", default="outputs/stability_double_chain.nc")
     args = ap.parse_args(argv)

@@ -391,7 +391,7 @@ def add_executor_arguments(ap):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     ap.add_argument("--quick", action="store_true", help="the quick configuration")
     ap.add_argument("--out", default="outputs/simulation.nc")
     ap.add_argument(

@@ -191,7 +191,7 @@ def report(rows) -> str:
 
 
 def main(argv=None, *, executor: dict | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     ap.add_argument("--quick", action="store_true", help="chains of 400 masses, dt = 0.02")
     ap.add_argument("--out", default="outputs/simulation_lattice.json")
     ap.add_argument("--serial", action="store_true")
