@@ -152,6 +152,110 @@ def analytic_parts(eta, d, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, b
 
 
 @njit(cache=True, error_model="numpy")
+def _complex_expm1(xr, cy, sy, sh):
+    """e^z - 1 for z = xr + iy as NumPy writes it (Re = expm1(xr) cos y - 2 sin^2(y/2),
+    Im = e^xr sin y), given cy = cos y, sy = sin y, sh = sin(y/2): accurate for small |z|."""
+    return complex(math.expm1(xr) * cy - 2.0 * sh * sh, math.exp(xr) * sy)
+
+
+@njit(cache=True, error_model="numpy")
+def _bump_integral_coeffs(a):
+    """(A, b) with int_0^x H(t) e^{-t} sum_n a_n t^n dt = A - e^{-x} sum_k b_k x^k for x > 0:
+    the NumPy form's sum_n a_n n! (1 - e^{-x} sum_{k<=n} x^k/k!) regrouped by powers of x,
+    A = sum_n a_n n!, b_k = sum_{n>=k} a_n n!/k! (one Horner pass per point instead of a
+    chain of divisions per term)."""
+    size = a.size
+    fact = np.empty(size)
+    f = 1.0
+    for n in range(size):
+        fact[n] = f
+        f *= n + 1.0
+    b = np.empty(size)
+    tail = 0.0
+    for k in range(size - 1, -1, -1):
+        tail += a[k] * fact[k]
+        b[k] = tail / fact[k]
+    return tail, b
+
+
+@njit(cache=True, error_model="numpy")
+def _bump_integral(x, A, b):
+    """int_0^x H(t) e^{-t} P(t) dt from ``_bump_integral_coeffs``: 0 for x <= 0 (exactly, as
+    1 - 1 gives it in the NumPy form), A - e^{-x} sum_k b_k x^k otherwise."""
+    if not x > 0.0:
+        return 0.0
+    h = 0.0
+    for k in range(b.size - 1, -1, -1):
+        h = h * x + b[k]
+    return A - math.exp(-x) * h
+
+
+@njit(cache=True, error_model="numpy")
+def analytic_integral(eta, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, bump_a, bump_ell):
+    """int_0^eta of the analytic parts (``AnalyticParts.analytic_integral``), closed form: each
+    (quasi-)wave amp sum_j c_j (e^{a_j eta} - 1)/a_j, a_j = -ip + side j beta, c_j = C(m, j)(-1)^j
+    (the binomial cut-off), 2 Re over the poles with Re p >= 0 (the others are their mirrors;
+    amp as in ``analytic_parts``); the far field sum_j c_j int_0^eta (C - B t) e^{j beta t} dt
+    behind; the bumps ell (I(y) - I(-c/ell)), I = ``_bump_integral`` (its power-series
+    form, ``_bump_integral_coeffs``), y = (eta - c)/ell
+    (bump_a: the coefficients a_n of each bump, rows padded with zeros). All a_j of one pole
+    share Im a_j = -Re p, so cos, sin of (Im a_j) eta are computed once per pole and point."""
+    out = np.empty(eta.size)
+    npole = pole_p.size
+    nb = bump_c.size
+    coef = np.empty(m + 1)  # C(m, j) (-1)^j, exact integers in float64
+    c = 1.0
+    for j in range(m + 1):
+        coef[j] = c
+        c = -c * (m - j) / (j + 1)
+    size = bump_a.shape[1]
+    total = np.empty(nb)
+    poly = np.empty((nb, size))
+    base = np.empty(nb)
+    for b in range(nb):
+        total[b], poly[b] = _bump_integral_coeffs(bump_a[b])
+        base[b] = _bump_integral(-bump_c[b] / bump_ell[b], total[b], poly[b])
+    # per pole and cut-off term: Re a_j = Im p + side j beta and the weight c_j / a_j
+    re_a = np.empty((npole, m + 1))
+    wgt = np.empty((npole, m + 1), dtype=np.complex128)
+    for q in range(npole):
+        p = pole_p[q]
+        for j in range(m + 1):
+            re_a[q, j] = p.imag + pole_side[q] * (j * beta)
+            wgt[q, j] = coef[j] / complex(re_a[q, j], -p.real)
+    for i in range(eta.size):
+        x = eta[i]
+        side = 1 if x < 0 else -1
+        acc = 0.0
+        for q in range(npole):
+            if pole_side[q] != side:
+                continue
+            y = -pole_p[q].real * x
+            cy = math.cos(y)
+            sy = math.sin(y)
+            sh = math.sin(0.5 * y)
+            s = 0j
+            for j in range(m + 1):
+                s += wgt[q, j] * _complex_expm1(re_a[q, j] * x, cy, sy, sh)
+            acc += 2.0 * (pole_amp[q] * s).real
+        if side > 0:
+            far = 0.0
+            for j in range(m + 1):
+                jb = j * beta
+                if jb == 0.0:
+                    far += coef[j] * (C * x - 0.5 * B * x * x)
+                else:  # int_0^x (C - B t) e^{jb t} dt
+                    ex = math.exp(jb * x)
+                    far += coef[j] * (((C - B * x) * ex - C) / jb + B * (ex - 1.0) / (jb * jb))
+            acc += far
+        for b in range(nb):
+            ell = bump_ell[b]
+            acc += ell * (_bump_integral((x - bump_c[b]) / ell, total[b], poly[b]) - base[b])
+        out[i] = acc
+    return out
+
+
+@njit(cache=True, error_model="numpy")
 def inversion_inputs(U, k):
     """The real and imaginary parts of (-ik)^q U, q = 0..3, and U/(-ik) on the positive half
     (rows 0..4 of re and im; ``invert_half``): with U = a + ib, a, b times powers of k."""
@@ -402,6 +506,13 @@ def warm_up_calls() -> dict:
             (x, 0, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0, x[:2], two, x[:2]),
         ),
         f"{name}._cutoff_derivatives": (_cutoff_derivatives, (0.5, 0.5, 6, -1.0)),
+        f"{name}.analytic_integral": (
+            analytic_integral,
+            (x, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0, x[:2], two, x[:2]),
+        ),
+        f"{name}._bump_integral_coeffs": (_bump_integral_coeffs, (x,)),
+        f"{name}._bump_integral": (_bump_integral, (0.5, 1.0, x)),
+        f"{name}._complex_expm1": (_complex_expm1, (0.5, 1.0, 0.0, 0.0)),
         f"{name}.inversion_inputs": (inversion_inputs, (u, xr)),
         f"{name}.bump_basis_rows": (bump_basis_rows, (xr, 0.5, 8)),
         f"{name}.inversion_outputs": (inversion_outputs, (two, two, 0.1, 2, 3)),

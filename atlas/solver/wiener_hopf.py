@@ -219,10 +219,6 @@ class AnalyticParts:
     quasi_poles: tuple[Pole, ...] = field(default=(), kw_only=True)
 
     # ---- analytic parts -------------------------------------------------------------
-    def _cutoff_terms(self):
-        m, b = self.order, self.beta
-        return [(comb(m, j) * (-1) ** j, j * b) for j in range(m + 1)]
-
     @cached_property
     def _packed(self) -> _PackedParts:
         return _pack_parts(self)
@@ -259,37 +255,30 @@ class AnalyticParts:
         return out.reshape(eta.shape)
 
     def analytic_integral(self, eta: np.ndarray) -> np.ndarray:
-        """int_0^eta of the analytic parts (closed form: every term is a sum of exponentials)."""
+        """int_0^eta of the analytic parts (closed form: every term is a sum of exponentials).
+
+        Each wave's cut-off binomial gives sum_j c_j (e^{a_j eta} - 1)/a_j, a_j = -ip +- j beta
+        (complex expm1 as NumPy writes it), 2 Re of the Re p >= 0 member of each pair; the far
+        field's int (C - B t) e^{j beta t} dt; the bumps' incomplete gamma sums. One compiled
+        pass over eta (``_compiled.analytic_integral``; its NumPy form is the oracle in
+        tests/solver/analytic_oracle.py)."""
         eta = np.asarray(eta, dtype=float)
-        out = np.zeros(eta.shape, dtype=complex)
-        behind = eta < 0
-        ahead = ~behind
-        terms = self._cutoff_terms()
-        for pole in self.poles + self.quasi_poles:
-            sel = behind if pole.side > 0 else ahead
-            sgn = 1.0 if pole.side > 0 else -1.0
-            x = eta[sel]
-            acc = np.zeros(x.shape, dtype=complex)
-            for c, jb in terms:
-                a = -1j * pole.p + sgn * jb
-                acc += c * np.expm1(a * x) / a
-            out[sel] += sgn * 1j * pole.residue * acc
-        x = eta[behind]
-        acc = np.zeros(x.shape, dtype=complex)
-        for c, jb in terms:
-            if jb == 0.0:
-                acc += c * (self.C * x - 0.5 * self.B * x**2)
-            else:
-                # int_0^x (C - B t) e^{a t} dt
-                a = jb
-                ex = np.exp(a * x)
-                acc += c * (((self.C - self.B * x) * ex - self.C) / a + self.B * (ex - 1.0) / a**2)
-        out[behind] += acc
-        for c, coeffs, ell in self.bumps:
-            out += ell * (
-                _bump_integral((eta - c) / ell, coeffs) - _bump_integral(np.array(-c / ell), coeffs)
-            )
-        return out.real
+        pk = self._packed
+        flat = np.ascontiguousarray(eta.ravel())
+        out = _kernels().analytic_integral(
+            flat,
+            int(self.order),
+            float(self.beta),
+            pk.p,
+            pk.amp,
+            pk.side,
+            float(self.B),
+            float(self.C),
+            pk.bump_c,
+            pk.bump_q(0),  # order 0: the bumps' own coefficients a_n (padded rows)
+            pk.bump_ell,
+        )
+        return out.reshape(eta.shape)
 
 
 class _PackedParts:
@@ -482,24 +471,6 @@ def _bump(x: np.ndarray, coeffs, d: int) -> np.ndarray:
     for cq in reversed(q):
         acc = acc * x + cq
     return np.exp(-x) * acc
-
-
-def _bump_integral(x: np.ndarray, coeffs) -> np.ndarray:
-    """int_0^x H(t) e^{-t} sum_n a_n t^n dt = sum_n a_n n! (1 - e^{-x} sum_{k<=n} x^k/k!)."""
-    x = np.maximum(np.asarray(x, dtype=float), 0.0)
-    out = np.zeros_like(x)
-    e = np.exp(-x)
-    for n, a in enumerate(coeffs):
-        if a == 0.0:
-            continue
-        partial = np.zeros_like(x)
-        term = np.ones_like(x)
-        for k in range(n + 1):
-            if k:
-                term = term * x / k
-            partial += term
-        out += a * factorial(n) * (1.0 - e * partial)
-    return out
 
 
 def _bump_transform(k: np.ndarray, c: float, coeffs, ell: float = 1.0) -> np.ndarray:

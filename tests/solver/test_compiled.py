@@ -15,8 +15,12 @@ import numpy as np
 import pytest
 import scipy.fft
 
+from atlas.lattices.chain import chain
+from atlas.lattices.double_chain import double_chain
+from atlas.lattices.strip import strip
 from atlas.solver import _compiled
 from atlas.solver import wiener_hopf as wh
+from tests.solver import analytic_oracle
 
 RES = wh.DEFAULT_RESOLUTION
 
@@ -94,6 +98,85 @@ def test_analytic_parts_match_their_closed_forms():
     inner &= np.abs(eta + 1.0) > 2e-5
     fd = (parts.analytic(eta + h) - parts.analytic(eta - h)) / (2 * h)
     np.testing.assert_allclose(parts.analytic(eta, 1)[inner], fd[inner], rtol=0, atol=1e-8)
+
+
+def _synthetic_parts():
+    """A wave pair behind, a quasi-wave pair ahead, an imaginary pole ahead (its own mirror),
+    the far field and two bumps (one on each side of the tip)."""
+    return wh.AnalyticParts(
+        poles=(wh.Pole(0.9, 0.3 - 0.2j, +1), wh.Pole(-0.9, -(0.3 + 0.2j), +1)),
+        B=1.3,
+        C=-0.4,
+        beta=1.0,
+        order=6,
+        bumps=(
+            (-1.0, (0.0, 0.0, 0.5, -0.2, 0.1, 0.0, 0.03, 0.0), 0.7),
+            (0.5, (0.2, -0.1, 0.0, 0.04), 0.4),
+        ),
+        quasi_poles=(
+            wh.Pole(1.1 - 0.4j, 0.05 + 0.1j, -1),
+            wh.Pole(-1.1 - 0.4j, -0.05 + 0.1j, -1),
+            wh.Pole(-0.3j, 0.02 + 0.0j, -1, mirrored=False),
+        ),
+    )
+
+
+def test_analytic_integral_oracle_is_the_integral_of_the_analytic_parts():
+    """The NumPy closed form (tests/solver/analytic_oracle.py) against 20-point Gauss-Legendre
+    of AnalyticParts.analytic from 0 on panels of length <= 1/8 split at the kinks and jumps
+    (eta = 0, the bumps' starts; no node lies on them), exact to rounding for these entire
+    functions on such panels: agreement to 1e-12 fails on any wrong term (a wrong sign,
+    factor or cut-off coefficient moves the integral by > 1e-3)."""
+    parts = _synthetic_parts()
+    nodes, weights = np.polynomial.legendre.leggauss(20)
+    for end in (-6.0, -1.0, -0.3, 0.5, 0.8, 6.0):
+        inner = [c for c in (-1.0, 0.5) if min(0.0, end) < c < max(0.0, end)]
+        cuts = sorted([0.0, end, *inner], reverse=end < 0)
+        total = 0.0
+        for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+            edges = np.linspace(a, b, int(np.ceil(8 * abs(b - a))) + 1)
+            for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+                t = 0.5 * (lo + hi) + 0.5 * (hi - lo) * nodes
+                total += 0.5 * (hi - lo) * np.dot(weights, parts.analytic(t))
+        got = analytic_oracle.analytic_integral(parts, np.array([end]))[0]
+        assert got == pytest.approx(total, abs=1e-12)
+
+
+def test_analytic_integral_matches_the_numpy_form_on_synthetic_parts():
+    """The compiled pass (2 Re over the Re p >= 0 poles, the bumps' integral as one polynomial)
+    against the NumPy oracle (every pole on its own, complex expm1): the same closed forms in
+    another order, so they agree to rounding (1e-13 of max |W|); W(0) = 0 exactly."""
+    parts = _synthetic_parts()
+    eta = np.linspace(-8.0, 8.0, 1601)
+    ref = analytic_oracle.analytic_integral(parts, eta)
+    got = parts.analytic_integral(eta)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-13 * np.max(np.abs(ref)))
+    assert parts.analytic_integral(np.zeros((2, 1))).shape == (2, 1)
+    assert np.all(parts.analytic_integral(np.zeros(3)) == 0.0)
+
+
+INTEGRAL_CASES = [(chain(), v) for v in (0.005, 0.05, 0.3, 0.8)] + [
+    (lat, v)
+    for lat in (chain(0.1, 1.0), strip(3, 2.0), double_chain(0.5, 1.0, 1.0))
+    for v in (0.05, 0.3, 0.9)
+]
+
+
+@pytest.mark.parametrize(
+    ("lat", "v"), INTEGRAL_CASES, ids=[f"{lat.label}-{v}" for lat, v in INTEGRAL_CASES]
+)
+def test_steady_integral_matches_the_numpy_form(lat, v):
+    """SteadyState.integral (W = int_0^eta w) with the compiled analytic integral against the
+    same W with the NumPy oracle's, on the profiles stage's eta grid [-20, 40] step 1/32, for
+    each lattice (0.005: the low-speed method with quasi-waves; 0.05: many waves; 0.9: above
+    the double chain's intersonic gap): within
+    1e-13 of max |W| (measured <= 3e-14: the bumps' regrouped polynomial moves the last bits).
+    w does not use this path."""
+    s = wh.steady_state(v, lattice=lat)
+    eta = np.arange(-20.0, 40.0 + 1e-9, 1.0 / 32.0)
+    reg = s._reg_int_interp(eta) - s._reg_int_interp(np.zeros(1))[0]
+    ref = analytic_oracle.analytic_integral(s, eta) + reg
+    np.testing.assert_allclose(s.integral(eta), ref, rtol=0, atol=1e-13 * np.max(np.abs(ref)))
 
 
 def test_bump_remainder_matches_the_general_transform():
