@@ -159,35 +159,30 @@ def _complex_expm1(xr, cy, sy, sh):
 
 
 @njit(cache=True, error_model="numpy")
-def _bump_integral_coeffs(a):
-    """(A, b) with int_0^x H(t) e^{-t} sum_n a_n t^n dt = A - e^{-x} sum_k b_k x^k for x > 0:
-    the NumPy form's sum_n a_n n! (1 - e^{-x} sum_{k<=n} x^k/k!) regrouped by powers of x,
-    A = sum_n a_n n!, b_k = sum_{n>=k} a_n n!/k! (one Horner pass per point instead of a
-    chain of divisions per term)."""
-    size = a.size
-    fact = np.empty(size)
-    f = 1.0
-    for n in range(size):
-        fact[n] = f
-        f *= n + 1.0
-    b = np.empty(size)
-    tail = 0.0
-    for k in range(size - 1, -1, -1):
-        tail += a[k] * fact[k]
-        b[k] = tail / fact[k]
-    return tail, b
-
-
-@njit(cache=True, error_model="numpy")
-def _bump_integral(x, A, b):
-    """int_0^x H(t) e^{-t} P(t) dt from ``_bump_integral_coeffs``: 0 for x <= 0 (exactly, as
-    1 - 1 gives it in the NumPy form), A - e^{-x} sum_k b_k x^k otherwise."""
+def _bump_integral(x, a):
+    """int_0^x H(t) e^{-t} sum_n a_n t^n dt = sum_n a_n n! (1 - e^{-x} sum_{k<=n} x^k/k!) for one
+    bump (a: its coefficients, ascending). The NumPy form's sums in its order: the partial sums
+    grow by one term x^n/n! = (x^{n-1}/(n-1)!) x / n per n (each the number NumPy adds up),
+    then a_n n! (1 - e^{-x} partial) accumulate over n. The a_n n! are large (~10^3) and
+    alternate, so W's last bits follow every rounding here: regrouping into one polynomial or
+    products by 1/n would move W at the tip by ~5e-12 (measured), three times the spread that
+    the exponential's last bit (NumPy's vs libm's) already leaves. x <= 0 gives exactly 0, as
+    1 - 1 does there."""
     if not x > 0.0:
         return 0.0
-    h = 0.0
-    for k in range(b.size - 1, -1, -1):
-        h = h * x + b[k]
-    return A - math.exp(-x) * h
+    e = math.exp(-x)
+    out = 0.0
+    fact = 1.0
+    term = 1.0
+    partial = 1.0
+    for n in range(a.size):
+        if n:
+            fact *= n
+            term = term * x / n
+            partial += term
+        if a[n] != 0.0:
+            out += a[n] * fact * (1.0 - e * partial)
+    return out
 
 
 @njit(cache=True, error_model="numpy")
@@ -196,8 +191,7 @@ def analytic_integral(eta, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, b
     (quasi-)wave amp sum_j c_j (e^{a_j eta} - 1)/a_j, a_j = -ip + side j beta, c_j = C(m, j)(-1)^j
     (the binomial cut-off), 2 Re over the poles with Re p >= 0 (the others are their mirrors;
     amp as in ``analytic_parts``); the far field sum_j c_j int_0^eta (C - B t) e^{j beta t} dt
-    behind; the bumps ell (I(y) - I(-c/ell)), I = ``_bump_integral`` (its power-series
-    form, ``_bump_integral_coeffs``), y = (eta - c)/ell
+    behind; the bumps ell (I(y) - I(-c/ell)), I = ``_bump_integral``, y = (eta - c)/ell
     (bump_a: the coefficients a_n of each bump, rows padded with zeros). All a_j of one pole
     share Im a_j = -Re p, so cos, sin of (Im a_j) eta are computed once per pole and point."""
     out = np.empty(eta.size)
@@ -208,13 +202,9 @@ def analytic_integral(eta, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, b
     for j in range(m + 1):
         coef[j] = c
         c = -c * (m - j) / (j + 1)
-    size = bump_a.shape[1]
-    total = np.empty(nb)
-    poly = np.empty((nb, size))
     base = np.empty(nb)
     for b in range(nb):
-        total[b], poly[b] = _bump_integral_coeffs(bump_a[b])
-        base[b] = _bump_integral(-bump_c[b] / bump_ell[b], total[b], poly[b])
+        base[b] = _bump_integral(-bump_c[b] / bump_ell[b], bump_a[b])
     # per pole and cut-off term: Re a_j = Im p + side j beta and the weight c_j / a_j
     re_a = np.empty((npole, m + 1))
     wgt = np.empty((npole, m + 1), dtype=np.complex128)
@@ -250,7 +240,7 @@ def analytic_integral(eta, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, b
             acc += far
         for b in range(nb):
             ell = bump_ell[b]
-            acc += ell * (_bump_integral((x - bump_c[b]) / ell, total[b], poly[b]) - base[b])
+            acc += ell * (_bump_integral((x - bump_c[b]) / ell, bump_a[b]) - base[b])
         out[i] = acc
     return out
 
@@ -510,8 +500,7 @@ def warm_up_calls() -> dict:
             analytic_integral,
             (x, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0, x[:2], two, x[:2]),
         ),
-        f"{name}._bump_integral_coeffs": (_bump_integral_coeffs, (x,)),
-        f"{name}._bump_integral": (_bump_integral, (0.5, 1.0, x)),
+        f"{name}._bump_integral": (_bump_integral, (0.5, x)),
         f"{name}._complex_expm1": (_complex_expm1, (0.5, 1.0, 0.0, 0.0)),
         f"{name}.inversion_inputs": (inversion_inputs, (u, xr)),
         f"{name}.bump_basis_rows": (bump_basis_rows, (xr, 0.5, 8)),

@@ -143,7 +143,7 @@ def test_analytic_integral_oracle_is_the_integral_of_the_analytic_parts():
 
 
 def test_analytic_integral_matches_the_numpy_form_on_synthetic_parts():
-    """The compiled pass (2 Re over the Re p >= 0 poles, the bumps' integral as one polynomial)
+    """The compiled pass (2 Re over the Re p >= 0 poles, the trig shared by the cut-off terms)
     against the NumPy oracle (every pole on its own, complex expm1): the same closed forms in
     another order, so they agree to rounding (1e-13 of max |W|); W(0) = 0 exactly."""
     parts = _synthetic_parts()
@@ -170,7 +170,8 @@ def test_steady_integral_matches_the_numpy_form(lat, v):
     same W with the NumPy oracle's, on the profiles stage's eta grid [-20, 40] step 1/32, for
     each lattice (0.005: the low-speed method with quasi-waves; 0.05: many waves; 0.9: above
     the double chain's intersonic gap): within
-    1e-13 of max |W| (measured <= 3e-14: the bumps' regrouped polynomial moves the last bits).
+    1e-13 of max |W| (measured <= 1e-14: the exponential's last bit, NumPy's vs libm's, times
+    the bumps' large alternating a_n n!).
     w does not use this path."""
     s = wh.steady_state(v, lattice=lat)
     eta = np.arange(-20.0, 40.0 + 1e-9, 1.0 / 32.0)
