@@ -191,7 +191,8 @@ def analytic_integral(eta, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, b
     (quasi-)wave amp sum_j c_j (e^{a_j eta} - 1)/a_j, a_j = -ip + side j beta, c_j = C(m, j)(-1)^j
     (the binomial cut-off), 2 Re over the poles with Re p >= 0 (the others are their mirrors;
     amp as in ``analytic_parts``); the far field sum_j c_j int_0^eta (C - B t) e^{j beta t} dt
-    behind; the bumps ell (I(y) - I(-c/ell)), I = ``_bump_integral``, y = (eta - c)/ell
+    behind; the bumps ell (I(y) - I(-c/ell)), I = ``_bump_integral`` (at all points at once:
+    ``_add_bump_integrals``), y = (eta - c)/ell
     (bump_a: the coefficients a_n of each bump, rows padded with zeros). All a_j of one pole
     share Im a_j = -Re p, so cos, sin of (Im a_j) eta are computed once per pole and point."""
     out = np.empty(eta.size)
@@ -238,11 +239,45 @@ def analytic_integral(eta, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, b
                     ex = math.exp(jb * x)
                     far += coef[j] * (((C - B * x) * ex - C) / jb + B * (ex - 1.0) / (jb * jb))
             acc += far
-        for b in range(nb):
-            ell = bump_ell[b]
-            acc += ell * (_bump_integral((x - bump_c[b]) / ell, bump_a[b]) - base[b])
         out[i] = acc
+    _add_bump_integrals(out, eta, bump_c, bump_a, bump_ell, base)
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def _add_bump_integrals(out, eta, bump_c, bump_a, bump_ell, base):
+    """out += ell (I(y) - base) per bump, y = (eta - c)/ell, I = ``_bump_integral`` with the
+    points in the innermost loops (so the divisions x/n run as vector instructions, as
+    NumPy's do): the same operations in the same order, point by point."""
+    npt = eta.size
+    x = np.empty(npt)
+    e = np.empty(npt)
+    term = np.empty(npt)
+    partial = np.empty(npt)
+    total = np.empty(npt)
+    for b in range(bump_c.size):
+        ell = bump_ell[b]
+        c = bump_c[b]
+        for i in range(npt):
+            x[i] = max((eta[i] - c) / ell, 0.0)  # y <= 0: 1 - 1 * 1 = 0 exactly below
+            e[i] = math.exp(-x[i])
+            term[i] = 1.0
+            partial[i] = 1.0
+            total[i] = 0.0
+        fact = 1.0
+        for n in range(bump_a.shape[1]):
+            if n:
+                fact *= n
+                for i in range(npt):
+                    term[i] = term[i] * x[i] / n
+                    partial[i] += term[i]
+            a = bump_a[b, n]
+            if a != 0.0:
+                w = a * fact
+                for i in range(npt):
+                    total[i] += w * (1.0 - e[i] * partial[i])
+        for i in range(npt):
+            out[i] += ell * (total[i] - base[b])
 
 
 @njit(cache=True, error_model="numpy")
@@ -501,6 +536,10 @@ def warm_up_calls() -> dict:
             (x, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0, x[:2], two, x[:2]),
         ),
         f"{name}._bump_integral": (_bump_integral, (0.5, x)),
+        f"{name}._add_bump_integrals": (
+            _add_bump_integrals,
+            (x.copy(), x, x[:2], two, x[:2], x[:2]),
+        ),
         f"{name}._complex_expm1": (_complex_expm1, (0.5, 1.0, 0.0, 0.0)),
         f"{name}.inversion_inputs": (inversion_inputs, (u, xr)),
         f"{name}.bump_basis_rows": (bump_basis_rows, (xr, 0.5, 8)),
