@@ -152,6 +152,135 @@ def analytic_parts(eta, d, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, b
 
 
 @njit(cache=True, error_model="numpy")
+def _complex_expm1(xr, cy, sy, sh):
+    """e^z - 1 for z = xr + iy as NumPy writes it (Re = expm1(xr) cos y - 2 sin^2(y/2),
+    Im = e^xr sin y), given cy = cos y, sy = sin y, sh = sin(y/2): accurate for small |z|."""
+    return complex(math.expm1(xr) * cy - 2.0 * sh * sh, math.exp(xr) * sy)
+
+
+@njit(cache=True, error_model="numpy")
+def _bump_integral(x, a):
+    """int_0^x H(t) e^{-t} sum_n a_n t^n dt = sum_n a_n n! (1 - e^{-x} sum_{k<=n} x^k/k!) for one
+    bump (a: its coefficients, ascending). The NumPy form's sums in its order: the partial sums
+    grow by one term x^n/n! = (x^{n-1}/(n-1)!) x / n per n (each the number NumPy adds up),
+    then a_n n! (1 - e^{-x} partial) accumulate over n. The a_n n! are large (~10^3) and
+    alternate, so W's last bits follow every rounding here: regrouping into one polynomial or
+    products by 1/n would move W at the tip by ~5e-12 (measured), three times the spread that
+    the exponential's last bit (NumPy's vs libm's) already leaves. x <= 0 gives exactly 0, as
+    1 - 1 does there."""
+    if not x > 0.0:
+        return 0.0
+    e = math.exp(-x)
+    out = 0.0
+    fact = 1.0
+    term = 1.0
+    partial = 1.0
+    for n in range(a.size):
+        if n:
+            fact *= n
+            term = term * x / n
+            partial += term
+        if a[n] != 0.0:
+            out += a[n] * fact * (1.0 - e * partial)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def analytic_integral(eta, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, bump_a, bump_ell):
+    """int_0^eta of the analytic parts (``AnalyticParts.analytic_integral``), closed form: each
+    (quasi-)wave amp sum_j c_j (e^{a_j eta} - 1)/a_j, a_j = -ip + side j beta, c_j = C(m, j)(-1)^j
+    (the binomial cut-off), 2 Re over the poles with Re p >= 0 (the others are their mirrors;
+    amp as in ``analytic_parts``); the far field sum_j c_j int_0^eta (C - B t) e^{j beta t} dt
+    behind; the bumps ell (I(y) - I(-c/ell)), I = ``_bump_integral`` (at all points at once:
+    ``_add_bump_integrals``), y = (eta - c)/ell
+    (bump_a: the coefficients a_n of each bump, rows padded with zeros). All a_j of one pole
+    share Im a_j = -Re p, so cos, sin of (Im a_j) eta are computed once per pole and point."""
+    out = np.empty(eta.size)
+    npole = pole_p.size
+    nb = bump_c.size
+    coef = np.empty(m + 1)  # C(m, j) (-1)^j, exact integers in float64
+    c = 1.0
+    for j in range(m + 1):
+        coef[j] = c
+        c = -c * (m - j) / (j + 1)
+    base = np.empty(nb)
+    for b in range(nb):
+        base[b] = _bump_integral(-bump_c[b] / bump_ell[b], bump_a[b])
+    # per pole and cut-off term: Re a_j = Im p + side j beta and the weight c_j / a_j
+    re_a = np.empty((npole, m + 1))
+    wgt = np.empty((npole, m + 1), dtype=np.complex128)
+    for q in range(npole):
+        p = pole_p[q]
+        for j in range(m + 1):
+            re_a[q, j] = p.imag + pole_side[q] * (j * beta)
+            wgt[q, j] = coef[j] / complex(re_a[q, j], -p.real)
+    for i in range(eta.size):
+        x = eta[i]
+        side = 1 if x < 0 else -1
+        acc = 0.0
+        for q in range(npole):
+            if pole_side[q] != side:
+                continue
+            y = -pole_p[q].real * x
+            cy = math.cos(y)
+            sy = math.sin(y)
+            sh = math.sin(0.5 * y)
+            s = 0j
+            for j in range(m + 1):
+                s += wgt[q, j] * _complex_expm1(re_a[q, j] * x, cy, sy, sh)
+            acc += 2.0 * (pole_amp[q] * s).real
+        if side > 0:
+            far = 0.0
+            for j in range(m + 1):
+                jb = j * beta
+                if jb == 0.0:
+                    far += coef[j] * (C * x - 0.5 * B * x * x)
+                else:  # int_0^x (C - B t) e^{jb t} dt
+                    ex = math.exp(jb * x)
+                    far += coef[j] * (((C - B * x) * ex - C) / jb + B * (ex - 1.0) / (jb * jb))
+            acc += far
+        out[i] = acc
+    _add_bump_integrals(out, eta, bump_c, bump_a, bump_ell, base)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _add_bump_integrals(out, eta, bump_c, bump_a, bump_ell, base):
+    """out += ell (I(y) - base) per bump, y = (eta - c)/ell, I = ``_bump_integral`` with the
+    points in the innermost loops (so the divisions x/n run as vector instructions, as
+    NumPy's do): the same operations in the same order, point by point."""
+    npt = eta.size
+    x = np.empty(npt)
+    e = np.empty(npt)
+    term = np.empty(npt)
+    partial = np.empty(npt)
+    total = np.empty(npt)
+    for b in range(bump_c.size):
+        ell = bump_ell[b]
+        c = bump_c[b]
+        for i in range(npt):
+            x[i] = max((eta[i] - c) / ell, 0.0)  # y <= 0: 1 - 1 * 1 = 0 exactly below
+            e[i] = math.exp(-x[i])
+            term[i] = 1.0
+            partial[i] = 1.0
+            total[i] = 0.0
+        fact = 1.0
+        for n in range(bump_a.shape[1]):
+            if n:
+                fact *= n
+                for i in range(npt):
+                    term[i] = term[i] * x[i] / n
+                    partial[i] += term[i]
+            a = bump_a[b, n]
+            if a != 0.0:
+                w = a * fact
+                for i in range(npt):
+                    total[i] += w * (1.0 - e[i] * partial[i])
+        for i in range(npt):
+            out[i] += ell * (total[i] - base[b])
+
+
+@njit(cache=True, error_model="numpy")
 def inversion_inputs(U, k):
     """The real and imaginary parts of (-ik)^q U, q = 0..3, and U/(-ik) on the positive half
     (rows 0..4 of re and im; ``invert_half``): with U = a + ib, a, b times powers of k."""
@@ -402,6 +531,16 @@ def warm_up_calls() -> dict:
             (x, 0, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0, x[:2], two, x[:2]),
         ),
         f"{name}._cutoff_derivatives": (_cutoff_derivatives, (0.5, 0.5, 6, -1.0)),
+        f"{name}.analytic_integral": (
+            analytic_integral,
+            (x, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0, x[:2], two, x[:2]),
+        ),
+        f"{name}._bump_integral": (_bump_integral, (0.5, x)),
+        f"{name}._add_bump_integrals": (
+            _add_bump_integrals,
+            (x.copy(), x, x[:2], two, x[:2], x[:2]),
+        ),
+        f"{name}._complex_expm1": (_complex_expm1, (0.5, 1.0, 0.0, 0.0)),
         f"{name}.inversion_inputs": (inversion_inputs, (u, xr)),
         f"{name}.bump_basis_rows": (bump_basis_rows, (xr, 0.5, 8)),
         f"{name}.inversion_outputs": (inversion_outputs, (two, two, 0.1, 2, 3)),
