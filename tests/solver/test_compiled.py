@@ -21,23 +21,18 @@ from atlas.lattices.strip import strip
 from atlas.solver import _compiled
 from atlas.solver import wiener_hopf as wh
 from tests.solver import analytic_oracle
+from tests.solver.steps import subtracted
 
 RES = wh.DEFAULT_RESOLUTION
 
 
 def _solve_parts(v):
     """The grid and the half-grid remainder of the solve at v (the steps chained by hand)."""
-    kr = wh.kernel_roots_step(v, RES)
-    grid = wh.grid_step(kr, RES)
-    model, rho, sigma0 = wh.tail_model_step(kr, grid, wh.log_S_step(kr, grid))
-    split = wh.cauchy_split_step(grid, model, rho)
-    U = wh.u_grid_step(kr, grid, split, wh.t_plus_grid_step(kr, grid))
-    poles, quasi = wh.poles_step(kr, split), wh.quasi_poles_step(kr, split)
-    B, C, _ = wh.far_field_step(kr, split)
-    tip = wh.tip_slope_step(kr, grid, model, sigma0)
-    U_sub, near = wh.subtraction_step(U, grid, poles + quasi, B, C, RES)
-    bumps, U_reg, _ = wh.jump_iteration_step(kr, U_sub, near, grid, poles, quasi, B, C, tip, RES)
-    return kr, grid, U, U_sub, poles + quasi, bumps, U_reg
+    s = subtracted(v, RES)
+    bumps, U_reg, _ = wh.jump_iteration_step(
+        s.kr, s.U_sub, s.near, s.grid, s.poles, s.quasi, s.B, s.C, s.tip, RES
+    )
+    return s.kr, s.grid, s.U, s.U_sub, s.poles + s.quasi, bumps, U_reg
 
 
 @pytest.mark.parametrize("v", [0.05, 0.6])

@@ -20,6 +20,7 @@ from atlas import AccuracyWarning, Resolution, steady_state
 from atlas.lattices.chain import g, h
 from atlas.solver import wiener_hopf as wh
 from atlas.steady.quadrature import kernel_log_modulus, tip_slope_quad
+from tests.solver.steps import subtracted
 
 GRID = np.round(np.concatenate([[0.02, 0.03, 0.05], np.arange(0.08, 0.98, 0.06), [0.98]]), 4)
 # the default eta grid of the issue: [-20, 40] with step 1/32, without eta = 0 where w'' jumps
@@ -457,16 +458,8 @@ def _tip_values_by_both_routes(v, res_remainder):
     ``res_remainder``): the solve's steps chained by hand up to the jump iteration."""
 
     def pieces(res):
-        kr = wh.kernel_roots_step(v, res)
-        grid = wh.grid_step(kr, res)
-        model, rho, sigma0 = wh.tail_model_step(kr, grid, wh.log_S_step(kr, grid))
-        split = wh.cauchy_split_step(grid, model, rho)
-        U = wh.u_grid_step(kr, grid, split, wh.t_plus_grid_step(kr, grid))
-        poles, quasi = wh.poles_step(kr, split), wh.quasi_poles_step(kr, split)
-        B, C, _ = wh.far_field_step(kr, split)
-        tip = wh.tip_slope_step(kr, grid, model, sigma0)
-        U_sub, _ = wh.subtraction_step(U, grid, poles + quasi, B, C, res)
-        return kr, grid, U_sub[: grid.n // 2], poles, quasi, B, C, tip
+        s = subtracted(v, res)
+        return s.kr, s.grid, s.U_sub[: s.grid.n // 2], s.poles, s.quasi, s.B, s.C, s.tip
 
     res = wh.DEFAULT_RESOLUTION
     kr, grid, U_h, poles, quasi, B, C, tip = pieces(res)
