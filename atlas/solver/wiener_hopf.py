@@ -223,6 +223,24 @@ class AnalyticParts:
     def _packed(self) -> _PackedParts:
         return _pack_parts(self)
 
+    def _parts_args(self, bump_order: int) -> tuple:
+        """The compiled loops' arguments after eta (and the derivative): order and beta of the
+        cut-off, the packed poles, the far field's B and C, and the bumps with the coefficients
+        of their ``bump_order``-th derivative (``_PackedParts``)."""
+        pk = self._packed
+        return (
+            int(self.order),
+            float(self.beta),
+            pk.p,
+            pk.amp,
+            pk.side,
+            float(self.B),
+            float(self.C),
+            pk.bump_c,
+            pk.bump_q(bump_order),
+            pk.bump_ell,
+        )
+
     def analytic(self, eta: np.ndarray, derivative: int = 0) -> np.ndarray:
         """Sum of the analytically subtracted parts (waves, far field, tip jumps) at eta.
 
@@ -236,22 +254,8 @@ class AnalyticParts:
         """
         derivative = as_derivative_order(derivative, (0, 1, 2, 3))
         eta = np.asarray(eta, dtype=float)
-        pk = self._packed
         flat = np.ascontiguousarray(eta.ravel())
-        out = _kernels().analytic_parts(
-            flat,
-            int(derivative),
-            int(self.order),
-            float(self.beta),
-            pk.p,
-            pk.amp,
-            pk.side,
-            float(self.B),
-            float(self.C),
-            pk.bump_c,
-            pk.bump_q(int(derivative)),
-            pk.bump_ell,
-        )
+        out = _kernels().analytic_parts(flat, int(derivative), *self._parts_args(int(derivative)))
         return out.reshape(eta.shape)
 
     def analytic_integral(self, eta: np.ndarray) -> np.ndarray:
@@ -263,21 +267,9 @@ class AnalyticParts:
         pass over eta (``_compiled.analytic_integral``; its NumPy form is the oracle in
         tests/solver/analytic_oracle.py)."""
         eta = np.asarray(eta, dtype=float)
-        pk = self._packed
         flat = np.ascontiguousarray(eta.ravel())
-        out = _kernels().analytic_integral(
-            flat,
-            int(self.order),
-            float(self.beta),
-            pk.p,
-            pk.amp,
-            pk.side,
-            float(self.B),
-            float(self.C),
-            pk.bump_c,
-            pk.bump_q(0),  # order 0: the bumps' own coefficients a_n (padded rows)
-            pk.bump_ell,
-        )
+        # order 0: the bumps' own coefficients a_n (padded rows)
+        out = _kernels().analytic_integral(flat, *self._parts_args(0))
         return out.reshape(eta.shape)
 
 
