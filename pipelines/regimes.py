@@ -7,10 +7,10 @@ steady state at that force, run it a second time from the Wiener-Hopf solution a
 speed (tells "not reached from rest" from "does not hold"). The steady start is the state of a
 crack that has run for a finite time: its radiated wave trains faded out towards the chain's
 ends (``campaign.START_STATES``), and below v = 0.44, where the ends would send those waves back
-to the tip, on a chain sized to keep them away for 200 failures (``_steady_chain``). Each run
-is classified (``atlas.simulation.observables.classify_regime``: arrest, steady, periodic with
-its period in failures, irregular) and compared with every steady speed of the atlas at its
-force: a run is labelled steady only if its own speed error estimate
+to the tip, on a chain sized to keep them away for 200 failures (``campaign.resolve_task``).
+Each run is classified (``atlas.simulation.observables.classify_regime``: arrest, steady,
+periodic with its period in failures, irregular) and compared with every steady speed of the
+atlas at its force: a run is labelled steady only if its own speed error estimate
 (``observables.speed_accuracy``) and its distance from the nearest atlas speed at its force are
 both within 2e-3, otherwise unsettled.
 
@@ -39,11 +39,18 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from atlas.simulation.campaign import CampaignConfig, pad, param_text, run_all_stored
+from atlas.simulation.campaign import (
+    CampaignConfig,
+    campaign_ratios,
+    pad,
+    param_text,
+    resolve_task,
+    roots_near,
+    run_all_stored,
+    run_jobs,
+)
 from atlas.simulation.observables import REGIME_CODES, classify_regime, speed_accuracy
 from atlas.simulation.settings import check_range
-from atlas.simulation.stability import SIZED_MIN_SPEED, sized_start, waves_return
-from atlas.simulation.steady_state import steady_ratio
 from pipelines.verify import add_executor_arguments, executor_options
 
 FULL_CONFIG = {
@@ -155,19 +162,39 @@ def check_config(config) -> None:
             )
 
 
-def curves(config) -> dict:
+def curves(config, ex=None) -> dict:
     """(criterion, params text) -> ((ratio, admissible) on curve_v, params); forces per load
-    follow. Computed here, in the parent process (about 25 s of CPU): worker processes with
-    another BLAS thread count give ratios differing by ~3e-13, hence other forces, and the
-    stored runs (keyed by their force) would not be found again by --resume."""
+    follow (``load_ratios``). Jobs of a few speeds each on the executor ``ex`` (None: here;
+    ``campaign.campaign_ratios``): every speed is solved on its own, and every process that
+    computes them has its BLAS pools pinned to one thread (a worker by ``atlas.core.parallel``,
+    this process by ``OMP_NUM_THREADS=1``, which ``make`` exports), so the ratios, hence the
+    forces the stored runs are keyed by (``--resume``), do not depend on where they ran (with
+    another BLAS thread count they differ by ~3e-13)."""
     v = np.asarray(config["curve_v"], dtype=float)
-    return {(c, param_text(p)): (steady_ratio(c, p, v), p) for c, p in config["parameters"]}
+    pars = [(c, dict(p)) for c, p in config["parameters"]]
+    done = campaign_ratios(pars, v, ex)
+    return {(c, param_text(p)): (r, p) for (c, p), r in zip(pars, done, strict=True)}
 
 
-def _force(ratio, v, load):
+def load_ratios(config) -> dict:
+    """load -> Phi_load(v) = F/(k u0) on curve_v (``atlas.steady.loads.force_ratio``): one
+    array per load, shared by every criterion's curve."""
     from atlas.steady.loads import force_ratio
 
-    phi = np.asarray(force_ratio(v, load), dtype=float).reshape(v.shape)
+    v = np.asarray(config["curve_v"], dtype=float)
+    return {
+        load: np.asarray(force_ratio(v, load), dtype=float).reshape(v.shape)
+        for load in config["loads"]
+    }
+
+
+def _force(ratio, v, load, phi=None):
+    """F/(k u_s) = Phi_load(v) u_s/u0 along v; NaN where the ratio is not positive or not
+    finite. ``phi``: Phi_load on v already computed (``load_ratios``)."""
+    if phi is None:
+        from atlas.steady.loads import force_ratio
+
+        phi = np.asarray(force_ratio(v, load), dtype=float).reshape(v.shape)
     ok = np.isfinite(ratio) & (ratio > 0)
     return np.where(ok, phi / np.where(ok, ratio, 1.0), np.nan)
 
@@ -176,20 +203,20 @@ def steady_speeds(force, v, F, adm) -> list[tuple[float, bool]]:
     """Every speed where the tabulated curve F(v) crosses ``force`` (linear interpolation;
     curve step 0.0025 gives the root to ~1e-5), with the admissibility of its grid cell (both
     ends admissible; a root on a grid point: that point's), highest first."""
-    out = []
-    fc = F - force
-    for j in range(v.size - 1):
-        a, b = fc[j], fc[j + 1]
-        if not (np.isfinite(a) and np.isfinite(b)) or a * b > 0 or (a == 0 and j > 0):
-            continue
-        frac = 0.0 if a == b else a / (a - b)
-        r = v[j] + (v[j + 1] - v[j]) * frac
-        if frac < 1e-9 or frac > 1 - 1e-9:  # on a grid point: that point's admissibility
-            ok = bool(adm[j] if frac < 0.5 else adm[j + 1])
-        else:
-            ok = bool(adm[j] and adm[j + 1])
-        out.append((float(r), ok))
-    return sorted(out, reverse=True)
+    fc = np.asarray(F, dtype=float) - force
+    a, b = fc[:-1], fc[1:]
+    with np.errstate(invalid="ignore"):
+        cross = np.isfinite(a) & np.isfinite(b) & ~(a * b > 0)
+    cross &= ~((a == 0) & (np.arange(a.size) > 0))
+    j = np.flatnonzero(cross)
+    a, b = a[j], b[j]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = np.where(a == b, 0.0, a / np.where(a == b, 1.0, a - b))
+    r = v[j] + (v[j + 1] - v[j]) * frac
+    adm = np.asarray(adm, dtype=bool)
+    on_point = (frac < 1e-9) | (frac > 1 - 1e-9)  # on a grid point: that point's admissibility
+    ok = np.where(on_point, np.where(frac < 0.5, adm[j], adm[j + 1]), adm[j] & adm[j + 1])
+    return sorted(zip(r.tolist(), ok.tolist(), strict=True), reverse=True)
 
 
 def admissible_stretches(adm) -> list[tuple[int, int]]:
@@ -257,15 +284,18 @@ def force_grid(F, adm, v, v_top, n, *, n_below=3):
     return np.array(fs), np.array(ts)
 
 
-def build_tasks(config, tabulated):
+def build_tasks(config, tabulated, phi=None):
     """One task per (criterion parameter, load, force, start). From rest always; from the
     Wiener-Hopf state at the target speed where the force was chosen for one (an admissible
-    speed by construction), else at the highest admissible steady speed at that force."""
+    speed by construction), else at the highest admissible steady speed at that force.
+    ``phi``: ``load_ratios(config)`` if already computed. A steady start asks for its own
+    chain (``steady_chain_failures``), sized where it runs (``campaign.resolve_task``)."""
     v = np.asarray(config["curve_v"], dtype=float)
+    phi = load_ratios(config) if phi is None else phi
     tasks, meta = [], []
     for (c, _), ((ratio, adm), params) in tabulated.items():
         for load in config["loads"]:
-            F = _force(ratio, v, load)
+            F = _force(ratio, v, load, phi[load])
             ok = adm & np.isfinite(F)
             forces, targets = force_grid(
                 F, ok, v, config["v_top"], config["n_forces"], n_below=config.get("n_below", 3)
@@ -296,26 +326,36 @@ def build_tasks(config, tabulated):
                     if start == "steady" and config.get("start_state"):
                         task["start_state"] = config["start_state"]
                     if start == "steady" and config.get("steady_chain_failures"):
-                        task.update(_steady_chain(task, config))
+                        # the chain sized to keep the returning waves away (FULL_CONFIG's
+                        # comment), where the task runs
+                        task["steady_chain_failures"] = int(config["steady_chain_failures"])
                     tasks.append(task)
                     meta.append((roots, float(target)))
     return tasks, meta
 
 
-def _steady_chain(task, config) -> dict:
-    """A steady start's own chain where the ends would send the radiated waves back to the
-    tip (``stability.waves_return``; FULL_CONFIG's comment), with the campaign's early stop:
-    {} elsewhere (the atlas chain)."""
-    v = task["v_start"]
-    if v < SIZED_MIN_SPEED or not waves_return(v):
-        return {}
-    K = int(config["steady_chain_failures"])
-    out = sized_start(
-        v, n_failures=K, memory=task["params"].get("tau", 0.0), dt=config["sim"]["dt"]
-    )
-    keep = {k: config["sim"][k] for k in ("pseudo_span", "engine", "early_stop")}
-    out["sim"] = {**out["sim"], **keep}
-    return out
+#: runs per dispatch to a worker: a batch amortises the pool's per-task overhead (pickling,
+#: scheduling), small enough that the last batches still share out between the workers
+RUN_BATCH = 4
+
+
+def run_cost(task) -> float:
+    """A rough cost of a run, for the submission order only (``run_order``): mass-steps of its
+    chain up to t_end; a steady start that may get a sized chain (``campaign.resolve_task``)
+    at its ``steady_chain_failures`` failures from the start speed, on ~K/v masses."""
+    sim = task["sim"]
+    if task.get("steady_chain_failures") and task["start"] == "steady":
+        v = max(float(task["v_start"]), 1e-3)
+        K = float(task["steady_chain_failures"])
+        return (K / v) ** 2 / sim["dt"]
+    return sim["n_masses"] * sim["t_end"] / sim["dt"]
+
+
+def run_order(tasks) -> list[int]:
+    """Submission order: the costliest runs first (``run_cost``), so that the last ones to
+    finish are short and neither worker idles long at the end; ties in task order."""
+    cost = [run_cost(t) for t in tasks]
+    return sorted(range(len(tasks)), key=lambda j: (-cost[j], j))
 
 
 def refined_roots(task, speed, tol=REACHED_TOL, n=21) -> list[tuple[float, bool]]:
@@ -326,12 +366,7 @@ def refined_roots(task, speed, tol=REACHED_TOL, n=21) -> list[tuple[float, bool]
     0.001); a steady run may sit on such a root. n exact points on [speed (1 - tol),
     speed (1 + tol)] bracket the roots, brentq refines them, each with its own admissibility
     (``steady_state.admissible_speeds``)."""
-    from atlas.simulation.steady_state import admissible_speeds, force_curve
-
-    grid = np.linspace(speed * (1 - tol), min(speed * (1 + tol), 0.999), n)
-    c, p, load = task["criterion"], task["params"], task["load"]
-    F = force_curve(c, p, load, grid)[0]
-    return admissible_speeds(task["force"], c, p, load, grid, F)
+    return roots_near(task["criterion"], task["params"], task["load"], task["force"], speed, tol, n)
 
 
 def _atlas_offset(speed, roots) -> float:
@@ -348,7 +383,9 @@ def _refinable(speed) -> bool:
     return REFINE_MIN_SPEED <= speed * (1 - REACHED_TOL) and speed < 1
 
 
-def _row(task, meta, result):
+def _row(task, meta, result, refine=refined_roots):
+    """The dataset row of one run; ``refine(task, speed)``: the exact atlas roots near the
+    run's speed where the tabulated ones do not decide its label (``refined_roots``)."""
     roots, target = meta
     o = classify_regime(result["fail_index"], result["fail_time"], result["t_end"])
 
@@ -362,9 +399,7 @@ def _row(task, meta, result):
     if steady and not reached and _refinable(o["speed"]):
         # an exact root near the measured speed that the tabulated curve missed
         extra = [
-            (r, a)
-            for r, a in refined_roots(task, o["speed"])
-            if all(abs(r - q) > 1e-6 for q, _ in roots)
+            (r, a) for r, a in refine(task, o["speed"]) if all(abs(r - q) > 1e-6 for q, _ in roots)
         ]
         if extra:
             roots = sorted(roots + extra, reverse=True)
@@ -377,7 +412,7 @@ def _row(task, meta, result):
     if steady and abs(offset) > 0.1 * STEADY_ATLAS_TOL and _refinable(o["speed"]):
         # the tabulated roots are linear interpolations (~1e-5 on the step 0.0025, ~6e-4 on
         # the quick grid's 0.02): the exact curve's roots decide a label they could flip
-        exact = refined_roots(task, o["speed"])
+        exact = refine(task, o["speed"])
         if exact:
             offset = _atlas_offset(o["speed"], exact)
     regime = REGIME_CODES[o["regime"]]
@@ -390,7 +425,8 @@ def _row(task, meta, result):
     if reason in STOP_CODES:  # the engine's record (early-stop rule)
         stop = STOP_CODES[reason]
     else:
-        stop = 0 if result["t_end"] >= task["sim"]["t_end"] - 1.5 * result["dt"] else 1
+        t_end = resolve_task(task)["sim"]["t_end"]  # the run's own chain's
+        stop = 0 if result["t_end"] >= t_end - 1.5 * result["dt"] else 1
     return {
         "criterion": task["criterion"],
         "load": task["load"],
@@ -422,25 +458,87 @@ def _row(task, meta, result):
     }
 
 
-def run_regimes(config=None, *, executor=None, store=None, partial=False) -> xr.Dataset:
+class _Refine(Exception):
+    """A row needs the exact atlas roots near its run's speed (``run_rows``)."""
+
+
+def _asks(task, speed):
+    raise _Refine(speed)
+
+
+def run_rows(tasks, meta, results, ex=None) -> list[dict]:
+    """``[_row(t, m, r) ...]``, the rows' exact-curve searches (``refined_roots``, ~0.3 s
+    of solves each) as jobs on the executor ``ex``: a first pass finds the rows that ask for
+    one (a row asks at most for its run's own speed, ``_row``), the jobs run, a second pass
+    builds those rows with the answers."""
+    rows, asked = [None] * len(tasks), {}
+    for j, (t, m, r) in enumerate(zip(tasks, meta, results, strict=True)):
+        try:
+            rows[j] = _row(t, m, r, refine=_asks)
+        except _Refine as q:
+            asked[j] = float(q.args[0])
+    jobs = [
+        (roots_near, (t["criterion"], t["params"], t["load"], t["force"], s, REACHED_TOL, 21))
+        for t, s in ((tasks[j], s) for j, s in asked.items())
+    ]
+    found = dict(zip(asked, run_jobs(jobs, ex, desc="exact roots"), strict=True))
+    for j, speed in asked.items():
+
+        def answer(task, s, j=j, speed=speed):
+            if s != speed:  # pragma: no cover - _row asks only at its run's speed
+                raise RuntimeError(f"row {j}: exact roots asked at {s}, found at {speed}")
+            return found[j]
+
+        rows[j] = _row(tasks[j], meta[j], results[j], refine=answer)
+    return rows
+
+
+def run_regimes(
+    config=None, *, executor=None, store=None, partial=False, ex=None, timings=None
+) -> xr.Dataset:
     """The regime dataset (stage "regimes"); ``store``: directory of per-run results.
-    ``partial``: only the runs already in ``store`` (a running campaign's progress)."""
-    from atlas.cubes.io import make_cube
-    from atlas.simulation.campaign import task_key
+    ``partial``: only the runs already in ``store`` (a running campaign's progress).
+    ``executor``: the keyword arguments of ``atlas.core.parallel.executor`` (default 2
+    processes), or ``ex`` an open executor: the curves and the runs go to its workers.
+    ``timings``: a dict that receives the wall seconds of each phase."""
+    import contextlib
+
+    from atlas.core.parallel import executor as make_executor  # lazy: keeps dask off import
 
     config = QUICK_CONFIG if config is None else config
     check_config(config)
+    if ex is None:
+        ctx = make_executor(**({"processes": 2} if executor is None else dict(executor)))
+    else:
+        ctx = contextlib.nullcontext(ex)
+    with ctx as e:
+        return _run_regimes(config, e, store, partial, {} if timings is None else timings)
+
+
+def _run_regimes(config, ex, store, partial, timings) -> xr.Dataset:
+    from atlas.cubes.io import make_cube
+    from atlas.simulation.campaign import task_key
+
     t0 = time.perf_counter()
-    tab = curves(config)
-    tasks, meta = build_tasks(config, tab)
+    tab = curves(config, ex)
+    timings["curves_s"] = time.perf_counter() - t0
+    phi = load_ratios(config)
+    tasks, meta = build_tasks(config, tab, phi)
+    timings["tasks_s"] = time.perf_counter() - t0 - timings["curves_s"]
     if partial:
-        have = [(Path(store) / f"{task_key(t)}.npz").is_file() for t in tasks]
+        have = [(Path(store) / f"{task_key(resolve_task(t))}.npz").is_file() for t in tasks]
         tasks = [t for t, h in zip(tasks, have, strict=True) if h]
         meta = [m for m, h in zip(meta, have, strict=True) if h]
         if not tasks:
             raise ValueError(f"--partial: no stored runs in {store}")
-    results = run_all_stored(tasks, store, desc="regime runs", executor=executor)
-    rows = [_row(t, m, r) for t, m, r in zip(tasks, meta, results, strict=True)]
+    t1 = time.perf_counter()
+    results = run_all_stored(
+        tasks, store, desc="regime runs", ex=ex, order=run_order(tasks), batch=RUN_BATCH
+    )
+    timings["runs_s"] = time.perf_counter() - t1
+    t1 = time.perf_counter()
+    rows = run_rows(tasks, meta, results, ex)
+    timings["rows_s"] = time.perf_counter() - t1
     v = np.asarray(config["curve_v"], dtype=float)
     width = max([len(r["steady_speed"]) for r in rows] + [1])
     scalar = [k for k in rows[0] if k not in ("steady_speed", "steady_admissible")]
@@ -456,9 +554,12 @@ def run_regimes(config=None, *, executor=None, store=None, partial=False) -> xr.
         curve_criterion=np.array([k[0] for k in ckeys], dtype=object),
         curve_parameters=np.array([k[1] for k in ckeys], dtype=object),
         curve_load=np.array([k[2] for k in ckeys], dtype=object),
-        curve_force=np.array([_force(tab[k[:2]][0][0], v, k[2]) for k in ckeys]),
+        curve_force=np.array([_force(tab[k[:2]][0][0], v, k[2], phi[k[2]]) for k in ckeys]),
         curve_admissible=np.array(
-            [tab[k[:2]][0][1] & np.isfinite(_force(tab[k[:2]][0][0], v, k[2])) for k in ckeys]
+            [
+                tab[k[:2]][0][1] & np.isfinite(_force(tab[k[:2]][0][0], v, k[2], phi[k[2]]))
+                for k in ckeys
+            ]
         ),
     )
     coords = {
@@ -511,30 +612,59 @@ def main(argv=None) -> int:
     if not (args.resume or args.partial) and store.exists():
         shutil.rmtree(store)
     t0 = time.perf_counter()
+    from atlas.core.parallel import executor as make_executor  # lazy: keeps dask off import
     from atlas.cubes.io import write_cube
 
-    ds = run_regimes(
-        QUICK_CONFIG if args.quick else FULL_CONFIG,
-        executor=executor_options(args),
-        store=str(store),
-        partial=args.partial,
-    )
-    write_cube(ds, out)
-    print(f"wrote {out}: {ds.sizes['run']} runs in {time.perf_counter() - t0:.1f} s")
+    fig_dir = Path(args.figures) if args.figures else out.parent / "figures"
+    with make_executor(**executor_options(args)) as ex:
+        ds = run_regimes(
+            QUICK_CONFIG if args.quick else FULL_CONFIG,
+            ex=ex,
+            store=str(store),
+            partial=args.partial,
+        )
+        write_cube(ds, out)
+        print(f"wrote {out}: {ds.sizes['run']} runs in {time.perf_counter() - t0:.1f} s")
+        for path in draw_figures(out, fig_dir, ex):
+            print(f"wrote {path}")
+    return 0
+
+
+def figure_jobs(path) -> list[tuple[str, str | None]]:
+    """(file stem, criterion) of the campaign's figures: one per criterion of the dataset at
+    ``path`` (those with the most runs first), then the runs' speed error (criterion None)."""
+    from atlas.cubes.io import open_netcdf
+
+    written = open_netcdf(path)
+    crits = list(dict.fromkeys(str(c) for c in written.curve_criterion.values))
+    runs = [str(c) for c in written.criterion.values]
+    crits.sort(key=lambda c: -runs.count(c))  # the most runs first: the slowest to draw
+    return [(f"regimes_{c}", c) for c in crits] + [("regimes_speed_error", None)]
+
+
+def draw_figure(path, stem, criterion) -> list[str]:
+    """One figure of the dataset at ``path`` (``figure_jobs``) to ``stem``.png/.pdf; the paths."""
+    from atlas.cubes.io import open_netcdf
     from atlas.plotting.regimes import plot_regimes, plot_speed_error
     from atlas.plotting.style import save_figure
 
-    fig_dir = Path(args.figures) if args.figures else out.parent / "figures"
-    os.makedirs(fig_dir, exist_ok=True)
-    from atlas.cubes.io import open_netcdf
+    written = open_netcdf(path)
+    fig = plot_speed_error(written) if criterion is None else plot_regimes(written, criterion)
+    return [str(p) for p in save_figure(fig, stem)]
 
-    written = open_netcdf(out)
-    for crit in dict.fromkeys(str(c) for c in written.curve_criterion.values):
-        for path in save_figure(plot_regimes(written, crit), fig_dir / f"regimes_{crit}"):
-            print(f"wrote {path}")
-    for path in save_figure(plot_speed_error(written), fig_dir / "regimes_speed_error"):
-        print(f"wrote {path}")
-    return 0
+
+def draw_figures(path, fig_dir, ex=None) -> list[str]:
+    """Every figure of the dataset at ``path`` into ``fig_dir`` (``figure_jobs``). On the
+    local process pool of ``ex`` (its workers share this machine's disk) they are drawn side
+    by side, the slowest first; elsewhere here, one after the other. The figures
+    read only the written dataset, so where they are drawn does not change a byte."""
+    os.makedirs(fig_dir, exist_ok=True)
+    jobs = [(str(path), str(Path(fig_dir) / stem), crit) for stem, crit in figure_jobs(path)]
+    pool = getattr(ex, "pool", None) if getattr(ex, "mode", None) == "processes" else None
+    if pool is None:
+        return [p for job in jobs for p in draw_figure(*job)]
+    futures = [pool.submit(draw_figure, *job) for job in jobs]
+    return [p for f in futures for p in f.result()]
 
 
 if __name__ == "__main__":

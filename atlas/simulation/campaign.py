@@ -22,10 +22,26 @@ from atlas.lattices.registry import lattice_from_mapping
 from atlas.simulation.api import kernel_for, simulate_chain
 from atlas.simulation.links import steady_past
 from atlas.simulation.numba_kernels import compile_all
-from atlas.simulation.steady_state import admissible_speeds, force_curve, steady_initial_state
+from atlas.simulation.stability import SIZED_MIN_SPEED, sized_start, waves_return
+from atlas.simulation.steady_state import (
+    admissible_speeds,
+    force_curve,
+    steady_initial_state,
+    steady_ratio,
+)
 from atlas.steady.loads import force_ratio
 
-__all__ = ["CampaignConfig", "param_text", "run_all", "run_task"]
+__all__ = [
+    "CampaignConfig",
+    "campaign_ratios",
+    "param_text",
+    "resolve_task",
+    "roots_near",
+    "run_all",
+    "run_all_stored",
+    "run_jobs",
+    "run_task",
+]
 
 PARAM_NAMES = ("tau", "D", "p", "d")
 
@@ -140,11 +156,45 @@ def task_lattice(task: dict):
     return None if mapping is None else lattice_from_mapping(mapping)
 
 
+#: the run settings a sized steady chain keeps from the campaign's own (``resolve_task``)
+SIZED_KEEPS = ("pseudo_span", "engine", "early_stop")
+
+
+def resolve_task(task: dict) -> dict:
+    """The task as it runs. A steady start may ask for a chain of its own
+    (``task["steady_chain_failures"]`` = K): where the chain's ends would send the radiated
+    waves back to the tip (``stability.waves_return``) and not below
+    ``stability.SIZED_MIN_SPEED``, its ``sim`` becomes the sized chain that keeps them away
+    for K failures (``stability.sized_start``, memory the criterion's tau), with the
+    campaign's ``SIZED_KEEPS`` settings; elsewhere it keeps the campaign's chain. The request
+    itself is dropped, so the resolved task (and its stored key, ``task_key``) is the one the
+    parent process used to build. Resolved here, in the worker that runs the task: the sizing
+    needs the steady state's radiated waves at the start speed, which the start state
+    (``_start_state``) solves again in the same process (cached)."""
+    if "steady_chain_failures" not in task:
+        return task
+    out = {k: val for k, val in task.items() if k != "steady_chain_failures"}
+    v = float(out["v_start"])
+    if out["start"] != "steady" or v < SIZED_MIN_SPEED or not waves_return(v):
+        return out
+    sim = out["sim"]
+    sized = sized_start(
+        v,
+        n_failures=int(task["steady_chain_failures"]),
+        memory=out["params"].get("tau", 0.0),
+        dt=sim["dt"],
+    )
+    sized["sim"] = {**sized["sim"], **{k: sim[k] for k in SIZED_KEEPS if k in sim}}
+    out.update(sized)
+    return out
+
+
 def run_task(task: dict) -> dict:
     """Run one simulation task; returns the failure history and the run's bookkeeping (and,
     when ``task["keep_final_state"]``, the displacements, velocities and bond states at the
     end: ``u``, ``v``, ``intact``)."""
 
+    task = resolve_task(task)
     params = dict(task["params"])
     crit = get_criterion(task["criterion"])
     sim = dict(task["sim"])
@@ -266,6 +316,7 @@ def run_task_stored(task: dict, store: str | None) -> dict:
     file and renamed) and read back from there when it is already present (``--resume``)."""
     from pathlib import Path
 
+    task = resolve_task(task)
     if store is None:
         return run_task(task)
     path = Path(store) / f"{task_key(task)}.npz"
@@ -285,15 +336,34 @@ def _run_stored_chunk(tasks: list, store) -> list:
     return [run_task_stored(t, store) for t in tasks]
 
 
-def run_all_stored(tasks: list, store, *, desc: str, executor: dict | None = None, ex=None) -> list:
+def run_all_stored(
+    tasks: list,
+    store,
+    *,
+    desc: str,
+    executor: dict | None = None,
+    ex=None,
+    order=None,
+    batch: int = 1,
+) -> list:
     """``run_all`` with per-run storage in ``store`` (see ``run_task_stored``); ``ex``: an
-    open executor to run on (several calls then share one pool of workers)."""
+    open executor to run on (several calls then share one pool of workers). ``order``: the
+    submission order (a permutation of the task indices, e.g. longest first; it must not
+    depend on timing), ``batch``: runs per dispatch (consecutive in that order); the results
+    come back in task order whatever they are, and each run is a pure function of its task,
+    so neither changes a result."""
     import contextlib
 
     # lazy: keeps dask, tqdm off this module's import
     from atlas.core.parallel import executor as make_executor
 
+    if batch < 1:
+        raise ValueError(f"batch must be >= 1, got {batch}")
+    order = list(range(len(tasks))) if order is None else [int(j) for j in order]
+    if sorted(order) != list(range(len(tasks))):
+        raise ValueError("order must be a permutation of the task indices")
     compile_all()
+    groups = [order[i : i + batch] for i in range(0, len(order), batch)]
     if ex is None:
         opts = {"processes": 2} if executor is None else dict(executor)
         ctx = make_executor(**opts)
@@ -301,9 +371,42 @@ def run_all_stored(tasks: list, store, *, desc: str, executor: dict | None = Non
         ctx = contextlib.nullcontext(ex)
     with ctx as e:
         parts = e.map(
-            _run_stored_chunk, [([t], store) for t in tasks], sizes=[1] * len(tasks), desc=desc
+            _run_stored_chunk,
+            [([tasks[j] for j in g], store) for g in groups],
+            sizes=[len(g) for g in groups],
+            desc=desc,
         )
-    return [p[0] for p in parts]
+    out = [None] * len(tasks)
+    for g, part in zip(groups, parts, strict=True):
+        for j, r in zip(g, part, strict=True):
+            out[j] = r
+    return out
+
+
+def ratio_chunk(parameters, speeds, lattice=None) -> list:
+    """(u_s/u0, admissible) of each (criterion, params) of ``parameters`` on a chunk of speeds
+    (``steady_state.steady_ratio``; a worker job of ``campaign_ratios``)."""
+    v = np.asarray(speeds, dtype=float)
+    return [steady_ratio(c, dict(p), v, lattice=lattice) for c, p in parameters]
+
+
+def campaign_ratios(parameters, speeds, ex=None, *, lattice=None, chunk=None) -> list:
+    """[(u_s/u0, admissible) on ``speeds``] per (criterion, params) of ``parameters``: the
+    atlas curves of a campaign, as jobs of ``chunk`` speeds (default ``CURVE_CHUNK``) on the
+    executor ``ex`` (None: here). Every speed is its own solve and evaluation
+    (``steady_ratio``), so the chunking and the executor change no float (the workers' BLAS
+    pools are pinned to one thread, as ``make`` pins this process's)."""
+    v = np.asarray(speeds, dtype=float)
+    size = CURVE_CHUNK if chunk is None else int(chunk)
+    chunks = [v[i : i + size] for i in range(0, v.size, size)]
+    pars = [(c, dict(p)) for c, p in parameters]
+    parts = _jobs([(ratio_chunk, (pars, list(c), lattice)) for c in chunks], ex, "atlas curves")
+    out = []
+    for k in range(len(pars)):
+        ratio = np.concatenate([np.asarray(p[k][0], dtype=float) for p in parts])
+        adm = np.concatenate([np.asarray(p[k][1], dtype=bool) for p in parts])
+        out.append((ratio, adm))
+    return out
 
 
 # ---- the verify campaign's tasks: the runs of a configuration and the atlas curves they need --
@@ -342,11 +445,28 @@ def _roots_job(key, params, F, cv, curve_force, lattice=None):
     return admissible_speeds(F, key[0], params, key[2], cv, curve_force, lattice=lattice)
 
 
-def _jobs(jobs, ex, desc):
-    """[func(*args) for func, args in jobs] on the executor ``ex`` (in order), or here."""
-    if ex is None:
+def run_jobs(jobs, ex=None, *, desc: str) -> list:
+    """[func(*args) for func, args in jobs] on the executor ``ex`` (in order), or here; each
+    func a module-level function of the package (a worker imports it)."""
+    if ex is None or not jobs:
         return [func(*args) for func, args in jobs]
     return ex.map(_dispatch, list(jobs), sizes=[1] * len(jobs), desc=desc)
+
+
+def _jobs(jobs, ex, desc):
+    return run_jobs(jobs, ex, desc=desc)
+
+
+def roots_near(
+    criterion, params, load, force, speed, tol, n=21, lattice=None
+) -> list[tuple[float, bool]]:
+    """Steady speeds at ``force`` within ``tol`` (relative) of ``speed`` on the exact atlas
+    curve, with their admissibility, highest first: n exact points on [speed (1 - tol),
+    min(speed (1 + tol), 0.999)] bracket them, brentq refines them
+    (``steady_state.admissible_speeds``). A worker job of the regime campaign's rows."""
+    grid = np.linspace(speed * (1 - tol), min(speed * (1 + tol), 0.999), n)
+    F = force_curve(criterion, params, load, grid, lattice=lattice)[0]
+    return admissible_speeds(force, criterion, params, load, grid, F, lattice=lattice)
 
 
 CURVE_CHUNK = 8  # speeds per curve job: the chunking is fixed, so is every float of the curves
