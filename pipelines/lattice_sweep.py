@@ -51,6 +51,89 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
+#: the variables of a point's cubes that its summary reads (``point_scalars``)
+SUMMARY_INPUTS = {
+    "profiles": ("brittle_admissible", "tip_slope", "peak_ahead", "energy_ratio"),
+    "admissibility": ("v_min_incubation",),
+}
+
+
+def _current(path: Path, config) -> bool:
+    """A cube at ``path`` written with exactly this configuration (its stored sha256)."""
+    from atlas.cubes.io import read_global_attrs
+
+    if not path.exists():
+        return False
+    try:
+        return read_global_attrs(path).get("atlas_config_sha256") == config.sha256
+    except (OSError, ValueError):
+        return False
+
+
+def run_points(config, output_dir, ex, *, force: bool = False) -> list:
+    """Every lattice point's stages; [(value, configuration, directory)] in grid order.
+
+    A point's stages run in one ``atlas.pipeline.runner.run_stages`` call: a criterion stage
+    takes the profiles from memory instead of reading profiles.nc back, and each cube is
+    written while the next stage computes (the values are the same either way). Cubes
+    already written with the same configuration are kept unless ``force``."""
+    from atlas.pipeline.runner import check_output_dir, cube_path, run_stages, stage_names
+    from atlas.pipeline.stages.lattice_sweep import point_dir
+
+    key = config.swept_parameter
+    out = []
+    for value, cfg in config.lattice_points():
+        where = point_dir(output_dir, key, value)
+        where.mkdir(parents=True, exist_ok=True)
+        check_output_dir(where)
+        stale = [
+            s
+            for s in stage_names(cfg)
+            if force or not _current(cube_path(where, s, cfg.store), cfg)
+        ]
+        if stale:
+            run_stages(stale, cfg, where, ex)
+        out.append((value, cfg, where))
+    return out
+
+
+def _summary_inputs(cfg, where, stage):
+    """The variables of a point's cube that its summary reads (``SUMMARY_INPUTS``), loaded;
+    None where the cube does not exist (no admissibility stage)."""
+    from atlas.cubes.io import read_cube
+    from atlas.pipeline.runner import cube_path
+
+    path = cube_path(where, stage, cfg.store)
+    if stage != "profiles" and not path.exists():
+        return None
+    ds = read_cube(path, stage, config=cfg, lazy=True)
+    try:
+        return ds[[n for n in SUMMARY_INPUTS[stage] if n in ds]].load()
+    finally:
+        ds.close()
+
+
+def run_sweep(config, output_dir, ex, *, force: bool = False) -> Path:
+    """All lattice points (``run_points``), then ``<output_dir>/lattice_sweep.nc``; its path.
+
+    The points' summaries (``atlas.pipeline.stages.lattice_sweep.point_scalars``: brentq
+    refinements, a few solves each) run side by side as jobs on ``ex``, each on the few
+    variables it reads; each is a pure function of them, so the summary holds the same
+    bytes as one computed here."""
+    from atlas.pipeline.stages import lattice_sweep as stage
+
+    t0 = time.perf_counter()
+    points = run_points(config, output_dir, ex, force=force)
+    args = [
+        (cfg, _summary_inputs(cfg, where, "profiles"), _summary_inputs(cfg, where, "admissibility"))
+        for _, cfg, where in points
+    ]
+    rows = ex.map(stage.point_scalars, args, sizes=[1] * len(args), desc="lattice summaries")
+    ds = stage.build(config, points, rows)
+    ds.attrs["numerics_wall_time_s"] = round(time.perf_counter() - t0, 1)
+    return stage.write_sweep(ds, Path(output_dir) / f"{stage.NAME}.nc")
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     from atlas.pipeline.config import load_config
@@ -77,11 +160,10 @@ def main(argv=None) -> int:
         return 2
     out = args.output_dir or Path("outputs") / Path(path).stem
     from atlas.core.parallel import executor
-    from atlas.pipeline.stages.lattice_sweep import run_sweep
 
     t0, c0 = time.perf_counter(), time.process_time()
     with executor(**executor_options(args)) as ex:
-        written = run_sweep(config, out, ex)
+        written = run_sweep(config, out, ex, force=args.force)
     print(
         f"wrote {written}: {len(config.lattice_points())} lattice points in "
         f"{time.perf_counter() - t0:.1f} s wall ({time.process_time() - c0:.1f} s CPU in this "

@@ -268,3 +268,35 @@ def test_criteria_api_takes_the_lattice(small_sweep):
     assert np.array_equal(tuler_butcher_admissible(v, D, lattice=lat), tb["admissible"].values)
     # Slepyan's chain: the default path, unchanged
     assert np.array_equal(psi(0.3, [1.0, 5.0]), psi(0.3, [1.0, 5.0], lattice=None))
+
+
+def test_sweep_summary_jobs_equal_the_stage_summary(small_sweep):
+    # the pipeline computes the points' summaries as executor jobs on the few variables they
+    # read (pipelines.lattice_sweep.run_sweep); the stage's summarise reads the whole cubes:
+    # the same values, bit for bit
+    from atlas.pipeline.stages.lattice_sweep import point_dir, summarise
+
+    cfg = load_config(small_sweep.parent / "small.toml", default=default_config_path())
+    points = [(v, c, point_dir(small_sweep, "gamma", v)) for v, c in cfg.lattice_points()]
+    want = summarise(cfg, points)
+    with xr.open_dataset(small_sweep / "lattice_sweep.nc") as got:
+        assert set(got.data_vars) == set(want.data_vars)
+        for name in want.data_vars:
+            np.testing.assert_array_equal(got[name].values, want[name].values)
+
+
+def test_sweep_keeps_current_cubes_unless_forced(small_sweep, tmp_path):
+    import shutil
+
+    from pipelines.lattice_sweep import main
+
+    out = tmp_path / "out"
+    shutil.copytree(small_sweep, out)
+    cube = out / "lattice-gamma=0.25" / "incubation.nc"
+    stamp = cube.stat().st_mtime_ns
+    argv = ["--config", str(small_sweep.parent / "small.toml"), "--output-dir", str(out)]
+    with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
+        assert main([*argv, "--serial"]) == 0
+        assert cube.stat().st_mtime_ns == stamp  # written with this configuration: kept
+        assert main([*argv, "--serial", "--force"]) == 0
+    assert cube.stat().st_mtime_ns != stamp  # --force recomputes every point's cubes
