@@ -14,6 +14,7 @@ the base commit, ``report`` the report writer, ``run`` the command (``python -m 
 #: the topic modules, in the order their benchmarks run
 TOPICS = ("profiles", "queries", "stages", "simulation", "sweeps", "suite")
 
-#: the commit measured as "before": the code as it was before the speed work (the main branch's
-#: head when it started); ``make bench BASE=REF`` chooses another
-DEFAULT_BASE = "a3236ea45fe869b37fdcf8c29258c3fd1964c3d7"
+#: the commit measured as "before": the main branch's head when the compiled steady-state
+#: solver and the compiled kernels were asked for (the targets' "today" figures were measured
+#: on it); ``make bench BASE=REF`` chooses another
+DEFAULT_BASE = "dc1dfce9a5eddc8f14e1b82b5635e0f41f793fc0"

@@ -186,12 +186,16 @@ def regimes_argv(tree, out: Path, *executor: str, quick: bool = False) -> list[s
     ]
 
 
-def _long_pair(b: Bench, argv, name: str, target: float) -> None:
+def _long_pair(b: Bench, argv, name: str, target: float | None, rounds: int = 1) -> None:
+    """``argv(tree, out)`` before and after (``rounds`` each, interleaved ABBA), each into a
+    fresh output directory: wall (against ``target``) and CPU of the process tree."""
     from benchmarks.stages import _Scratch
 
     scratch = _Scratch()
     try:
-        res = b.pair.command(lambda tree: argv(tree, scratch.fresh(tree.label)), 1, timeout=7200)
+        res = b.pair.command(
+            lambda tree: argv(tree, scratch.fresh(tree.label)), rounds, timeout=7200
+        )
     finally:
         scratch.close()
     for clock, tgt, basis in (("wall_s", target, "wall"), ("cpu_s", None, "CPU, user + system")):
@@ -215,6 +219,40 @@ def gamma_sweep(b: Bench) -> None:
 def regimes(b: Bench) -> None:
     """``make regimes`` (1504 runs) on 2 processes, before and after, one run each (minutes)."""
     _long_pair(b, regimes_argv, "make regimes, 2 processes", REGIMES_S)
+
+
+@benchmark("sweeps_quick_pair")
+def sweeps_quick_pair(b: Bench) -> None:
+    """The two long jobs at their quick sizes, before and after, 2 rounds each interleaved
+    (minutes, so every ``make bench`` has a before/after row for both): the gamma sweep's 8
+    lattice points on the quick grids (``quick_sweep_config``, written from each tree's own
+    configuration files) and the quick regime campaign (``pipelines.regimes --quick``), on 2
+    processes. The targets (90 s, 2 min) are the full jobs' (``--long``: ``gamma_sweep``,
+    ``regimes``); these rows weigh the fixed costs (start-up, set-up, the serial parts in
+    the parent) more than the full jobs do."""
+    from benchmarks.stages import _Scratch
+
+    scratch = _Scratch()
+    try:
+        configs = {}
+
+        def sweep(tree, out):
+            if tree.label not in configs:
+                dest = scratch.root / f"gamma_sweep_quick_{tree.label}.toml"
+                configs[tree.label] = quick_sweep_config(tree, dest)
+            return gamma_sweep_argv(tree, out, config=configs[tree.label])
+
+        rounds = b.pick(2, 1)
+        _long_pair(b, sweep, "gamma sweep, 8 values, quick grids, 2 processes", None, rounds)
+        _long_pair(
+            b,
+            lambda tree, out: regimes_argv(tree, out, quick=True),
+            "make regimes-quick (quick campaign), 2 processes",
+            None,
+            rounds,
+        )
+    finally:
+        scratch.close()
 
 
 # ---- the same job on a cluster and on the process pool ------------------------------------------

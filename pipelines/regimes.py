@@ -616,17 +616,22 @@ def main(argv=None) -> int:
     from atlas.cubes.io import write_cube
 
     fig_dir = Path(args.figures) if args.figures else out.parent / "figures"
+    phases = {}
     with make_executor(**executor_options(args)) as ex:
         ds = run_regimes(
             QUICK_CONFIG if args.quick else FULL_CONFIG,
             ex=ex,
             store=str(store),
             partial=args.partial,
+            timings=phases,
         )
         write_cube(ds, out)
         print(f"wrote {out}: {ds.sizes['run']} runs in {time.perf_counter() - t0:.1f} s")
+        t1 = time.perf_counter()
         for path in draw_figures(out, fig_dir, ex):
             print(f"wrote {path}")
+        phases["figures_s"] = time.perf_counter() - t1
+    print("regimes: wall " + ", ".join(f"{k[:-2]} {v:.1f} s" for k, v in phases.items()))
     return 0
 
 
