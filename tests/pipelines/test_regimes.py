@@ -279,3 +279,38 @@ def test_campaign_bad_input():
         check_config({**QUICK_CONFIG, "sim": {**QUICK_CONFIG["sim"], "t_end": 30.0}})
     with pytest.raises(ValueError, match="load"):
         check_config({**QUICK_CONFIG, "loads": ["gravity"]})
+
+
+def _crossings_loop(force, v, F, adm):
+    """The tabulated roots as one loop over the grid cells (the former form)."""
+    out = []
+    fc = F - force
+    for j in range(v.size - 1):
+        a, b = fc[j], fc[j + 1]
+        if not (np.isfinite(a) and np.isfinite(b)) or a * b > 0 or (a == 0 and j > 0):
+            continue
+        frac = 0.0 if a == b else a / (a - b)
+        r = v[j] + (v[j + 1] - v[j]) * frac
+        if frac < 1e-9 or frac > 1 - 1e-9:
+            ok = bool(adm[j] if frac < 0.5 else adm[j + 1])
+        else:
+            ok = bool(adm[j] and adm[j + 1])
+        out.append((float(r), ok))
+    return sorted(out, reverse=True)
+
+
+def test_tabulated_roots_equal_the_loop_over_cells():
+    from pipelines.regimes import steady_speeds
+
+    rng = np.random.default_rng(7)
+    v = np.round(np.arange(0.02, 0.9501, 0.0025), 4)
+    for _ in range(20):
+        F = 2.0 + 0.3 * np.cumsum(rng.normal(size=v.size)) / np.sqrt(v.size)
+        F[rng.integers(0, v.size, 15)] = np.nan  # gaps: no root across them
+        force = float(F[rng.integers(0, v.size)])  # a grid value: a root on a grid point
+        if not np.isfinite(force):
+            force = 2.0
+        adm = rng.random(v.size) > 0.3
+        want = _crossings_loop(force, v, F, adm)
+        assert steady_speeds(force, v, F, adm) == want
+        assert want  # the walk crosses its own grid value
