@@ -1065,6 +1065,20 @@ CASES = [
     ),
     Case(
         "Python API",
+        "a uniform grid with a step <= 0",
+        "`atlas.steady_state(0.3).w_uniform(0.0, 0.0, 10)`",
+        _api(lambda: atlas.steady_state(0.3).w_uniform(0.0, 0.0, 10)),
+        r"step must be a finite number > 0 \(lattice spacings\), got 0\.0",
+    ),
+    Case(
+        "Python API",
+        "a uniform grid of no points",
+        "`atlas.steady_state(0.3).integral_uniform(0.0, 0.5, 0)`",
+        _api(lambda: atlas.steady_state(0.3).integral_uniform(0.0, 0.5, 0)),
+        r"n must be an integer >= 1 \(the number of points\), got 0",
+    ),
+    Case(
+        "Python API",
         "a speed between the lattice's top speed and c",
         "`atlas.psi(0.99999999999, 1.0)`",
         _api(lambda: atlas.psi(0.99999999999, 1.0)),

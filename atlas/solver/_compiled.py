@@ -151,6 +151,210 @@ def analytic_parts(eta, d, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, b
     return out
 
 
+#: a uniform-grid recurrence (``analytic_parts_uniform``, ``analytic_integral_uniform``) is
+#: re-based on a direct exponential every REBASE points: after r < REBASE products by the step
+#: factor e^{sh} the relative error is at most u_0 + r (u_s + u_x), u_0 <= 3u and u_s <= 3u the
+#: errors of a direct complex exponential (e^{Re} by exp, cos and sin, each within 1 ulp, and
+#: their product) and u_x <= sqrt(5) u that of one complex product (u = 2^-53): at most
+#: 3u + 31 (3 + sqrt 5) u = 165u = 1.8e-14 for REBASE = 32 (tests/solver/test_uniform.py
+#: checks 1e-13 against direct exponentials)
+REBASE = 32
+#: below this |a eta| the uniform integral takes e^{a eta} - 1 by expm1 (the direct form)
+SMALL_EXPONENT = 0.5
+
+
+#: points per block of the uniform kernels' bump sums: their scratch arrays stay small (fresh
+#: large arrays cost a page fault per 4 kB, measured ~40 % of the sums at 61441 points)
+BLOCK = 4096
+
+
+@njit(cache=True, error_model="numpy")
+def _bump_layout(eta0, h, n, bump_c, bump_ell):
+    """Per bump on the grid eta0 + i h (i < n, dyadic): the first index with y = (eta - c)/ell
+    >= 0 (n if none), whether it reads the shared table of e^{-K h/ell} (its centre a multiple
+    of h and its ell the first such bump's: then eta - c = K h exactly, K = koff + i, so the
+    table holds the same doubles exp(-((eta - c)/ell)) as the direct form), and koff."""
+    nb = bump_c.size
+    start = np.full(nb, n, dtype=np.int64)
+    shared = np.zeros(nb, dtype=np.bool_)
+    koff = np.zeros(nb, dtype=np.int64)
+    k0 = eta0 / h
+    ref = -1.0
+    for b in range(nb):
+        c = bump_c[b]
+        ell = bump_ell[b]
+        i = max(min(math.ceil((c - eta0) / h), n), 0)  # then the exact test decides
+        while i > 0 and (eta0 + (i - 1) * h - c) / ell >= 0.0:
+            i -= 1
+        while i < n and not (eta0 + i * h - c) / ell >= 0.0:
+            i += 1
+        start[b] = i
+        kc = c / h
+        if kc == math.floor(kc) and abs(kc) < 2.0**51 and abs(k0) < 2.0**51:
+            if ref < 0.0:
+                ref = ell
+            if ell == ref:
+                shared[b] = True
+                koff[b] = np.int64(k0) - np.int64(kc)
+    return start, shared, koff, ref
+
+
+@njit(cache=True, error_model="numpy")
+def _bump_exponentials(e, tab, i0, m, eta0, h, bump_c, bump_ell, start, shared, koff, ref):
+    """Rows of e (columns 0..m-1: the points i0..i0+m-1): e^{-y} of each bump where y >= 0, 1
+    before its start (what exp(-max(y, 0)) gives there); the shared bumps from one table of
+    e^{-K h/ref} over the block's K (one exp per distinct K: the bumps at the integers share
+    all but their offsets), the others by one exp per point."""
+    nb = bump_c.size
+    lo = np.int64(2**62)
+    hi = -lo
+    for b in range(nb):
+        a = max(i0, start[b])
+        if shared[b] and a < i0 + m:
+            lo = min(lo, koff[b] + a)
+            hi = max(hi, koff[b] + i0 + m - 1)
+    for k in range(lo, hi + 1):
+        tab[k - lo] = math.exp(-((k * h) / ref))
+    for b in range(nb):
+        c = bump_c[b]
+        ell = bump_ell[b]
+        a = min(max(start[b] - i0, 0), m)
+        for j in range(a):
+            e[b, j] = 1.0
+        if shared[b]:
+            off = koff[b] + i0 - lo
+            for j in range(a, m):
+                e[b, j] = tab[off + j]
+        else:
+            for j in range(a, m):
+                e[b, j] = math.exp(-((eta0 + (i0 + j) * h - c) / ell))
+
+
+@njit(cache=True, error_model="numpy")
+def _bump_scratch(n, bump_c, shared, koff):
+    """The block arrays of the uniform bump sums: e (bumps x BLOCK) and the shared table (its
+    K span over one block)."""
+    span = 0
+    kmin = np.int64(2**62)
+    kmax = -kmin
+    for b in range(bump_c.size):
+        if shared[b]:
+            kmin = min(kmin, koff[b])
+            kmax = max(kmax, koff[b])
+    if kmax >= kmin:
+        span = kmax - kmin
+    return np.empty((bump_c.size, BLOCK)), np.empty(span + BLOCK)
+
+
+@njit(cache=True, error_model="numpy")
+def analytic_parts_uniform(
+    eta0, h, n, d, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, bump_q, bump_ell
+):
+    """``analytic_parts`` on the uniform grid eta_i = eta0 + i h (i < n, h > 0, a dyadic grid:
+    ``wiener_hopf._is_dyadic``). The waves' e^{-ip eta} and the cut-off's e^{sb eta} run by
+    recurrence (e^{-ip(eta+h)} = e^{-ip eta} e^{-iph}, re-based every REBASE points and where
+    the side of the tip changes: relative error <= 1.8e-14); the bumps are summed point by
+    point in the same order as ``analytic_parts``, with the points innermost (vector
+    instructions) and their e^{-y} from ``bump_exponentials``: the bumps' part is the same
+    numbers as the direct form's."""
+    out = np.empty(n)
+    npole = pole_p.size
+    nb, size = bump_q.shape
+    wave = np.zeros(npole, dtype=np.complex128)
+    wstep = np.empty(npole, dtype=np.complex128)
+    for j in range(npole):
+        wstep[j] = np.exp(-1j * pole_p[j] * h)
+    n_ahead = 0
+    for j in range(npole):
+        if pole_side[j] < 0:
+            n_ahead += 1
+    E = 0.0
+    Estep = 0.0
+    prev = 0
+    for i in range(n):
+        x = eta0 + i * h
+        side = 1 if x < 0 else -1
+        if side < 0 and n_ahead == 0:  # nothing but the bumps ahead
+            out[i] = 0.0
+            prev = 0
+            continue
+        sb = side * beta
+        if i % REBASE == 0 or side != prev:
+            E = math.exp(sb * x)
+            Estep = math.exp(sb * h)
+            for j in range(npole):
+                if pole_side[j] == side:
+                    wave[j] = np.exp(-1j * pole_p[j] * x)
+        else:
+            E *= Estep
+            for j in range(npole):
+                if pole_side[j] == side:
+                    wave[j] *= wstep[j]
+        prev = side
+        one = 1.0 - E
+        g0, g1, g2, g3 = _cutoff_derivatives(E, one, m, sb)
+        acc = 0j
+        for j in range(npole):
+            if pole_side[j] != side:
+                continue
+            p = pole_p[j]
+            if d == 0:
+                shape = complex(g0, 0.0)
+            elif d == 1:
+                shape = g1 - 1j * p * g0
+            elif d == 2:
+                shape = g2 - 2j * p * g1 - p * p * g0
+            else:
+                shape = g3 - 3j * p * g2 - 3.0 * p * p * g1 + 1j * p * p * p * g0
+            acc += pole_amp[j] * wave[j] * shape
+        part = 2.0 * acc.real
+        if side > 0:
+            lin = C - B * x
+            if d == 0:
+                part += lin * g0
+            elif d == 1:
+                part += -B * g0 + lin * g1
+            elif d == 2:
+                part += 2 * -B * g1 + lin * g2
+            else:
+                part += 3 * -B * g2 + lin * g3
+        out[i] = part
+    _add_bumps_uniform(out, eta0, h, d, bump_c, bump_q, bump_ell)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _add_bumps_uniform(out, eta0, h, d, bump_c, bump_q, bump_ell):
+    """out += each bump's e^{-y} Q_d(y)/ell^d where y >= 0, in ``analytic_parts``' order per
+    point, by blocks of BLOCK points with the points innermost (vector instructions) and e^{-y}
+    from ``_bump_exponentials``: the same numbers as the direct form."""
+    n = out.size
+    nb, size = bump_q.shape
+    start, shared, koff, ref = _bump_layout(eta0, h, n, bump_c, bump_ell)
+    e, tab = _bump_scratch(n, bump_c, shared, koff)
+    y = np.empty(BLOCK)
+    hq = np.empty(BLOCK)
+    for i0 in range(0, n, BLOCK):
+        m = min(BLOCK, n - i0)
+        _bump_exponentials(e, tab, i0, m, eta0, h, bump_c, bump_ell, start, shared, koff, ref)
+        for b in range(nb):
+            a = min(max(start[b] - i0, 0), m)
+            if a == m:
+                continue
+            ell = bump_ell[b]
+            ell_d = ell**d
+            c = bump_c[b]
+            for j in range(m):
+                y[j] = (eta0 + (i0 + j) * h - c) / ell
+                hq[j] = 0.0
+            for q in range(size - 1, -1, -1):
+                cq = bump_q[b, q]
+                for j in range(m):
+                    hq[j] = hq[j] * y[j] + cq
+            for j in range(a, m):
+                out[i0 + j] += e[b, j] * hq[j] / ell_d
+
+
 @njit(cache=True, error_model="numpy")
 def _complex_expm1(xr, cy, sy, sh):
     """e^z - 1 for z = xr + iy as NumPy writes it (Re = expm1(xr) cos y - 2 sin^2(y/2),
@@ -278,6 +482,158 @@ def _add_bump_integrals(out, eta, bump_c, bump_a, bump_ell, base):
                     total[i] += w * (1.0 - e[i] * partial[i])
         for i in range(npt):
             out[i] += ell * (total[i] - base[b])
+
+
+@njit(cache=True, error_model="numpy")
+def analytic_integral_uniform(
+    eta0, h, n, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, bump_a, bump_ell
+):
+    """``analytic_integral`` on the uniform grid eta_i = eta0 + i h (i < n, h > 0, dyadic:
+    ``wiener_hopf._is_dyadic``). The waves' e^{a eta} and the far field's e^{j beta eta} run
+    by recurrence (e^{a(eta+h)} = e^{a eta} e^{ah}, re-based every REBASE points and where the
+    side of the tip changes: relative error <= 1.8e-14), and e^{a eta} - 1 is the recurrence's
+    value minus 1; near the tip, where |a eta| < SMALL_EXPONENT for some a, the point is
+    computed as ``analytic_integral`` computes it (expm1: the difference would lose the
+    relative accuracy there). The bumps: the direct form's sums with e^{-y} from
+    ``bump_exponentials`` (the same numbers, ``_add_bump_sums``)."""
+    out = np.empty(n)
+    npole = pole_p.size
+    nb = bump_c.size
+    coef = np.empty(m + 1)
+    c = 1.0
+    for j in range(m + 1):
+        coef[j] = c
+        c = -c * (m - j) / (j + 1)
+    base = np.empty(nb)
+    for b in range(nb):
+        base[b] = _bump_integral(-bump_c[b] / bump_ell[b], bump_a[b])
+    re_a = np.empty((npole, m + 1))
+    wgt = np.empty((npole, m + 1), dtype=np.complex128)
+    a = np.empty((npole, m + 1), dtype=np.complex128)
+    z = np.zeros((npole, m + 1), dtype=np.complex128)  # e^{a eta}
+    zstep = np.empty((npole, m + 1), dtype=np.complex128)
+    amax = m * beta
+    for q in range(npole):
+        p = pole_p[q]
+        for j in range(m + 1):
+            re_a[q, j] = p.imag + pole_side[q] * (j * beta)
+            a[q, j] = complex(re_a[q, j], -p.real)
+            wgt[q, j] = coef[j] / a[q, j]
+            zstep[q, j] = np.exp(a[q, j] * h)
+            amax = max(amax, abs(a[q, j]))
+    ex = np.ones(m + 1)  # e^{j beta eta} behind
+    exstep = np.empty(m + 1)
+    for j in range(m + 1):
+        exstep[j] = math.exp(j * beta * h)
+    near = SMALL_EXPONENT / amax if amax > 0.0 else math.inf
+    n_ahead = 0
+    for q in range(npole):
+        if pole_side[q] < 0:
+            n_ahead += 1
+    prev = 0
+    valid = False
+    for i in range(n):
+        x = eta0 + i * h
+        side = 1 if x < 0 else -1
+        if side < 0 and n_ahead == 0:  # nothing but the bumps ahead
+            out[i] = 0.0
+            continue
+        acc = 0.0
+        if abs(x) < near:  # the direct form (``analytic_integral``)
+            valid = False
+            for q in range(npole):
+                if pole_side[q] != side:
+                    continue
+                y = -pole_p[q].real * x
+                cy = math.cos(y)
+                sy = math.sin(y)
+                sh = math.sin(0.5 * y)
+                s = 0j
+                for j in range(m + 1):
+                    s += wgt[q, j] * _complex_expm1(re_a[q, j] * x, cy, sy, sh)
+                acc += 2.0 * (pole_amp[q] * s).real
+            if side > 0:
+                far = 0.0
+                for j in range(m + 1):
+                    jb = j * beta
+                    if jb == 0.0:
+                        far += coef[j] * (C * x - 0.5 * B * x * x)
+                    else:
+                        e = math.exp(jb * x)
+                        far += coef[j] * (((C - B * x) * e - C) / jb + B * (e - 1.0) / (jb * jb))
+                acc += far
+            out[i] = acc
+            continue
+        rebase = i % REBASE == 0 or side != prev or not valid
+        prev = side
+        valid = True
+        for q in range(npole):
+            if pole_side[q] != side:
+                continue
+            s = 0j
+            for j in range(m + 1):
+                if rebase:
+                    z[q, j] = np.exp(a[q, j] * x)
+                else:
+                    z[q, j] *= zstep[q, j]
+                s += wgt[q, j] * (z[q, j] - 1.0)
+            acc += 2.0 * (pole_amp[q] * s).real
+        if side > 0:
+            far = 0.0
+            for j in range(m + 1):
+                jb = j * beta
+                if jb == 0.0:
+                    far += coef[j] * (C * x - 0.5 * B * x * x)
+                else:
+                    if rebase:
+                        ex[j] = math.exp(jb * x)
+                    else:
+                        ex[j] *= exstep[j]
+                    e = ex[j]
+                    far += coef[j] * (((C - B * x) * e - C) / jb + B * (e - 1.0) / (jb * jb))
+            acc += far
+        out[i] = acc
+    _add_bump_sums(out, eta0, h, bump_c, bump_a, bump_ell, base)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _add_bump_sums(out, eta0, h, bump_c, bump_a, bump_ell, base):
+    """``_add_bump_integrals`` on the uniform grid eta0 + i h, by blocks of BLOCK points, with
+    e^{-y} from ``_bump_exponentials`` (1 where y < 0: exp(-max(y, 0)) there): the same
+    arithmetic in the same order, every loop over the block's points (vector instructions)."""
+    npt = out.size
+    start, shared, koff, ref = _bump_layout(eta0, h, npt, bump_c, bump_ell)
+    e, tab = _bump_scratch(npt, bump_c, shared, koff)
+    x = np.empty(BLOCK)
+    term = np.empty(BLOCK)
+    partial = np.empty(BLOCK)
+    total = np.empty(BLOCK)
+    for i0 in range(0, npt, BLOCK):
+        m = min(BLOCK, npt - i0)
+        _bump_exponentials(e, tab, i0, m, eta0, h, bump_c, bump_ell, start, shared, koff, ref)
+        for b in range(bump_c.size):
+            ell = bump_ell[b]
+            c = bump_c[b]
+            for j in range(m):
+                x[j] = max((eta0 + (i0 + j) * h - c) / ell, 0.0)
+                term[j] = 1.0
+                partial[j] = 1.0
+                total[j] = 0.0
+            fact = 1.0
+            for nn in range(bump_a.shape[1]):
+                if nn:
+                    fact *= nn
+                    for j in range(m):
+                        term[j] = term[j] * x[j] / nn
+                        partial[j] += term[j]
+                av = bump_a[b, nn]
+                if av != 0.0:
+                    w = av * fact
+                    for j in range(m):
+                        total[j] += w * (1.0 - e[b, j] * partial[j])
+            for j in range(m):
+                out[i0 + j] += ell * (total[j] - base[b])
 
 
 @njit(cache=True, error_model="numpy")
@@ -487,6 +843,46 @@ def reg_interp(eta, eta0, deta, reg, derivative):
 
 
 @njit(cache=True, error_model="numpy")
+def reg_int_interp(eta, eta0, deta, reg, reg_int):
+    """Quintic Hermite interpolation of W_reg = int_0 u_reg on (W_reg, u_reg, u_reg')
+    (``SteadyState._reg_int_interp``), the NumPy form's operations in its order: the end
+    values beyond the stored grid (the remainder is negligible there), 0 at a NaN."""
+    n = reg.shape[1]
+    out = np.empty(eta.size)
+    hs = deta
+    hs2 = hs * hs
+    for p in range(eta.size):
+        t = (eta[p] - eta0) / deta
+        if t > n - 1:
+            out[p] = reg_int[n - 1]
+            continue
+        if t < 0:
+            out[p] = reg_int[0]
+            continue
+        if not (t >= 0 and t <= n - 1):
+            out[p] = 0.0
+            continue
+        i0 = min(max(int(math.floor(t)), 0), n - 2)
+        s = t - i0
+        y0, y1 = reg_int[i0], reg_int[i0 + 1]
+        d0, d1 = reg[0, i0] * hs, reg[0, i0 + 1] * hs
+        c0, c1 = reg[1, i0] * hs2, reg[1, i0 + 1] * hs2
+        s2 = s * s
+        s3 = s * s * s
+        s4 = s3 * s
+        s5 = s3 * s * s
+        out[p] = (
+            y0 * (1 - 10 * s3 + 15 * s4 - 6 * s5)
+            + d0 * (s - 6 * s3 + 8 * s4 - 3 * s5)
+            + c0 * 0.5 * (s2 - 3 * s3 + 3 * s4 - s5)
+            + y1 * (10 * s3 - 15 * s4 + 6 * s5)
+            + d1 * (-4 * s3 + 7 * s4 - 3 * s5)
+            + c1 * 0.5 * (s3 - 2 * s4 + s5)
+        )
+    return out
+
+
+@njit(cache=True, error_model="numpy")
 def inversion_outputs(C, D, wt, m, j0):
     """The profiles on eta = -m..m deta from the DCT-II C and DST-II D of each row
     (``invert_half``): wt (C_j + S_j) at +j and wt (C_j - S_j) at -j, S_j = D_{j-1}, S_0 = 0;
@@ -569,4 +965,33 @@ def warm_up_calls() -> dict:
         f"{name}.log_plus_real": (log_plus_real, (xr, u, 2.0, 1.0, 0.5, 0.1, 0.0)),
         f"{name}.u_half": (u_half, (x, x, x, u, xr, x, x)),
         f"{name}.reg_interp": (reg_interp, (x, 0.5, 0.5, np.ones((4, 4)), 1)),
+        f"{name}.reg_int_interp": (reg_int_interp, (x, 0.5, 0.5, np.ones((4, 4)), x)),
+        f"{name}.analytic_parts_uniform": (
+            analytic_parts_uniform,
+            (-0.5, 0.25, 4, 0, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0)
+            + (x[:2], two, x[:2]),
+        ),
+        f"{name}.analytic_integral_uniform": (
+            analytic_integral_uniform,
+            (-0.5, 0.25, 4, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0)
+            + (x[:2], two, x[:2]),
+        ),
+        f"{name}._add_bumps_uniform": (
+            _add_bumps_uniform,
+            (np.zeros(4), -0.5, 0.25, 0, x[:2], two, x[:2]),
+        ),
+        f"{name}._add_bump_sums": (
+            _add_bump_sums,
+            (np.zeros(4), -0.5, 0.25, x[:2], two, x[:2], x[:2]),
+        ),
+        f"{name}._bump_layout": (_bump_layout, (-0.5, 0.25, 4, x[:2], x[:2])),
+        f"{name}._bump_scratch": (
+            _bump_scratch,
+            (4, x[:2], np.ones(2, np.bool_), np.zeros(2, np.int64)),
+        ),
+        f"{name}._bump_exponentials": (
+            _bump_exponentials,
+            (np.ones((2, BLOCK)), np.ones(BLOCK + 2), 0, 4, -0.5, 0.25, x[:2], x[:2])
+            + (np.zeros(2, np.int64), np.ones(2, np.bool_), np.zeros(2, np.int64), 0.5),
+        ),
     }

@@ -53,6 +53,7 @@ All lengths in lattice spacings, speeds in units of v_c, profiles normalised by 
 from __future__ import annotations
 
 import dataclasses
+import math
 import threading
 import warnings
 from dataclasses import dataclass, field
@@ -258,6 +259,28 @@ class AnalyticParts:
         out = _kernels().analytic_parts(flat, int(derivative), *self._parts_args(int(derivative)))
         return out.reshape(eta.shape)
 
+    def analytic_uniform(self, start: float, step: float, n: int, derivative: int = 0):
+        """``analytic`` at eta = start + i step, i = 0..n-1 (step > 0). On a dyadic grid
+        (``_is_dyadic``) the waves' exponentials run by recurrence (relative error of each <=
+        1.8e-14) and the bumps share one exp per distinct eta - c, bit-identical
+        (``_compiled.analytic_parts_uniform``); any other grid point by point (``analytic``)."""
+        derivative = as_derivative_order(derivative, (0, 1, 2, 3))
+        start, step, n = _uniform_grid(start, step, n)
+        if not _is_dyadic(start, step, n):
+            return self.analytic(start + np.arange(n) * step, derivative)
+        return _kernels().analytic_parts_uniform(
+            start, step, n, int(derivative), *self._parts_args(int(derivative))
+        )
+
+    def analytic_integral_uniform(self, start: float, step: float, n: int) -> np.ndarray:
+        """``analytic_integral`` at eta = start + i step, i = 0..n-1 (step > 0): on a dyadic
+        grid by recurrence (``_compiled.analytic_integral_uniform``), otherwise point by
+        point."""
+        start, step, n = _uniform_grid(start, step, n)
+        if not _is_dyadic(start, step, n):
+            return self.analytic_integral(start + np.arange(n) * step)
+        return _kernels().analytic_integral_uniform(start, step, n, *self._parts_args(0))
+
     def analytic_integral(self, eta: np.ndarray) -> np.ndarray:
         """int_0^eta of the analytic parts (closed form: every term is a sum of exponentials).
 
@@ -271,6 +294,29 @@ class AnalyticParts:
         # order 0: the bumps' own coefficients a_n (padded rows)
         out = _kernels().analytic_integral(flat, *self._parts_args(0))
         return out.reshape(eta.shape)
+
+
+def _uniform_grid(start, step, n) -> tuple[float, float, int]:
+    """(start, step, n) of a uniform grid start + i step, i < n, validated: finite start,
+    finite step > 0, integer n >= 1."""
+    start, step = float(start), float(step)
+    if not np.isfinite(start):
+        raise ValueError(f"start must be a finite eta (lattice spacings), got {start!r}")
+    if not (np.isfinite(step) and step > 0.0):
+        raise ValueError(f"step must be a finite number > 0 (lattice spacings), got {step!r}")
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+        raise ValueError(f"n must be an integer >= 1 (the number of points), got {n!r}")
+    return start, step, int(n)
+
+
+def _is_dyadic(start: float, step: float, n: int) -> bool:
+    """Whether every point start + i step (i < n) is computed exactly: step a power of two,
+    start a multiple of it, |start/step| + n below 2^52. Only there does a recurrence in eta
+    sample the same points as the direct exponentials: elsewhere each point carries its own
+    rounding of eta, which the bumps (derivatives ~ their size / ell, ell = 2v) amplify to
+    ~1e-11 of max |w| at v = 0.005 (measured), above the 1e-12 the recurrence keeps."""
+    k = start / step
+    return math.frexp(step)[0] == 0.5 and k.is_integer() and abs(k) + n < 2.0**52
 
 
 class _PackedParts:
@@ -342,31 +388,13 @@ class SteadyState(AnalyticParts):
         return out.reshape(np.shape(eta))
 
     def _reg_int_interp(self, eta: np.ndarray) -> np.ndarray:
-        n = self.reg.shape[1]
-        t = (eta - self.eta0) / self.deta
-        inside = (t >= 0) & (t <= n - 1)
-        out = np.zeros(eta.shape)
-        # beyond the stored range the remainder is negligible, so W_reg is constant there
-        out[t > n - 1] = self.reg_int[-1]
-        out[t < 0] = self.reg_int[0]
-        ti = t[inside]
-        i0 = np.clip(np.floor(ti).astype(int), 0, n - 2)
-        s = ti - i0
-        hs = self.deta
-        y0, y1 = self.reg_int[i0], self.reg_int[i0 + 1]
-        d0, d1 = self.reg[0][i0] * hs, self.reg[0][i0 + 1] * hs
-        c0, c1 = self.reg[1][i0] * hs**2, self.reg[1][i0 + 1] * hs**2
-        s2, s3 = s * s, s * s * s
-        s4, s5 = s3 * s, s3 * s * s
-        out[inside] = (
-            y0 * (1 - 10 * s3 + 15 * s4 - 6 * s5)
-            + d0 * (s - 6 * s3 + 8 * s4 - 3 * s5)
-            + c0 * 0.5 * (s2 - 3 * s3 + 3 * s4 - s5)
-            + y1 * (10 * s3 - 15 * s4 + 6 * s5)
-            + d1 * (-4 * s3 + 7 * s4 - 3 * s5)
-            + c1 * 0.5 * (s3 - 2 * s4 + s5)
-        )
-        return out
+        """Quintic Hermite interpolation of W_reg = int_0 u_reg on (W_reg, u_reg, u_reg'),
+        constant beyond the stored range (the remainder is negligible there): one compiled
+        pass (``_compiled.reg_int_interp``; its NumPy form is the oracle in
+        tests/solver/analytic_oracle.py)."""
+        flat = np.ascontiguousarray(np.ravel(eta), dtype=float)
+        out = _kernels().reg_int_interp(flat, self.eta0, self.deta, self.reg, self.reg_int)
+        return out.reshape(np.shape(eta))
 
     # ---- public evaluation ----------------------------------------------------------------
     @one_blas_thread  # the same small products as the solve (atlas/core/blas.py)
@@ -385,6 +413,33 @@ class SteadyState(AnalyticParts):
         eta = np.asarray(eta, dtype=float)
         return (
             self.analytic_integral(eta)
+            + self._reg_int_interp(eta)
+            - self._reg_int_interp(np.zeros(1))[0]
+        )
+
+    @one_blas_thread
+    def w_uniform(self, start: float, step: float, n: int, derivative: int = 0) -> np.ndarray:
+        """``w`` (or its first/second derivative) at eta = start + i step, i = 0..n-1 (step > 0
+        lattice spacings): the entry point for many points on one grid (the samples ahead, the
+        profiles). On a dyadic grid (step a power of two, start a multiple of it) the analytic
+        parts' exponentials run by recurrence in eta (``AnalyticParts.analytic_uniform``),
+        2-5 times faster than ``w``; measured within 1e-13 of max |w| of ``w`` on the same
+        points (derivatives: 1.4e-12 at v = 0.005, the direct form's own rounding of the
+        waves' phases; tests/solver/test_uniform.py). Any other grid: ``w`` itself."""
+        derivative = as_derivative_order(derivative)
+        start, step, n = _uniform_grid(start, step, n)
+        eta = start + np.arange(n) * step
+        return self.analytic_uniform(start, step, n, derivative) + self._reg_interp(eta, derivative)
+
+    @one_blas_thread
+    def integral_uniform(self, start: float, step: float, n: int) -> np.ndarray:
+        """``integral`` (W = int_0^eta w) at eta = start + i step, i = 0..n-1 (step > 0): on a
+        dyadic grid the analytic parts by recurrence (``AnalyticParts.analytic_integral_uniform``,
+        within 1e-13 of max |W| of ``integral``), otherwise ``integral`` itself."""
+        start, step, n = _uniform_grid(start, step, n)
+        eta = start + np.arange(n) * step
+        return (
+            self.analytic_integral_uniform(start, step, n)
             + self._reg_int_interp(eta)
             - self._reg_int_interp(np.zeros(1))[0]
         )

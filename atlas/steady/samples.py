@@ -138,10 +138,11 @@ def golden_window_means(W, w, step, a, b, L, steps, g):
 
 
 def samples_from_state(state: SteadyState, step: float = STEP, extent: float = EXTENT):
-    """Build AheadSamples from the Wiener-Hopf solution at one speed."""
+    """Build AheadSamples from the Wiener-Hopf solution at one speed: w and W at eta = i step
+    (``SteadyState.w_uniform``, ``SteadyState.integral_uniform``: on a dyadic step the analytic
+    parts' waves by recurrence in eta, within 1e-13 of max |w| of ``SteadyState.w``)."""
     step, extent = as_sampling(step, extent, names=("step", "extent"))
     n = int(round(extent / step)) + 1
-    eta = np.arange(n) * step
     waves = [p for p in state.waves if p.side < 0]
     x = np.linspace(extent - TAIL, extent, 256)
     tail = np.abs(state.w(x) - waves_ahead_only(state, x))
@@ -149,8 +150,8 @@ def samples_from_state(state: SteadyState, step: float = STEP, extent: float = E
     return AheadSamples(
         v=state.v,
         step=step,
-        w=state.w(eta),
-        W=state.integral(eta),
+        w=state.w_uniform(0.0, step, n),
+        W=state.integral_uniform(0.0, step, n),
         tip_slope=state.tip_slope,
         wave_k=np.array([p.p for p in waves]),
         wave_amp=np.array([2.0 * abs(p.residue) for p in waves]),

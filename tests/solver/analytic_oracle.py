@@ -64,3 +64,34 @@ def analytic_integral(parts, eta) -> np.ndarray:
         base = bump_integral(np.array(-c / ell), coeffs)
         out += ell * (bump_integral((eta - c) / ell, coeffs) - base)
     return out.real
+
+
+def reg_int_interp(state, eta) -> np.ndarray:
+    """W_reg = int_0 u_reg at eta by quintic Hermite on (W_reg, u_reg, u_reg') of the stored
+    grid (``SteadyState._reg_int_interp``), constant beyond the grid's ends: the NumPy form
+    that the compiled ``_compiled.reg_int_interp`` replaced, the same operations in its order."""
+    eta = np.asarray(eta, dtype=float)
+    n = state.reg.shape[1]
+    t = (eta - state.eta0) / state.deta
+    inside = (t >= 0) & (t <= n - 1)
+    out = np.zeros(eta.shape)
+    out[t > n - 1] = state.reg_int[-1]
+    out[t < 0] = state.reg_int[0]
+    ti = t[inside]
+    i0 = np.clip(np.floor(ti).astype(int), 0, n - 2)
+    s = ti - i0
+    hs = state.deta
+    y0, y1 = state.reg_int[i0], state.reg_int[i0 + 1]
+    d0, d1 = state.reg[0][i0] * hs, state.reg[0][i0 + 1] * hs
+    c0, c1 = state.reg[1][i0] * hs**2, state.reg[1][i0 + 1] * hs**2
+    s2, s3 = s * s, s * s * s
+    s4, s5 = s3 * s, s3 * s * s
+    out[inside] = (
+        y0 * (1 - 10 * s3 + 15 * s4 - 6 * s5)
+        + d0 * (s - 6 * s3 + 8 * s4 - 3 * s5)
+        + c0 * 0.5 * (s2 - 3 * s3 + 3 * s4 - s5)
+        + y1 * (10 * s3 - 15 * s4 + 6 * s5)
+        + d1 * (-4 * s3 + 7 * s4 - 3 * s5)
+        + c1 * 0.5 * (s3 - 2 * s4 + s5)
+    )
+    return out
