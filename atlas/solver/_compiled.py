@@ -200,22 +200,29 @@ def _bump_layout(eta0, h, n, bump_c, bump_ell):
 
 
 @njit(cache=True, error_model="numpy")
-def _bump_exponentials(e, tab, i0, m, eta0, h, bump_c, bump_ell, start, shared, koff, ref):
-    """Rows of e (columns 0..m-1: the points i0..i0+m-1): e^{-y} of each bump where y >= 0, 1
-    before its start (what exp(-max(y, 0)) gives there); the shared bumps from one table of
-    e^{-K h/ref} over the block's K (one exp per distinct K: the bumps at the integers share
-    all but their offsets), the others by one exp per point."""
-    nb = bump_c.size
+def _bump_table(n, h, start, shared, koff, ref):
+    """The shared table e^{-K h/ref} over every K that a shared bump reads on the grid (one exp
+    per distinct K: the bumps at the integers share all but their offsets), and its first K."""
     lo = np.int64(2**62)
     hi = -lo
-    for b in range(nb):
-        a = max(i0, start[b])
-        if shared[b] and a < i0 + m:
-            lo = min(lo, koff[b] + a)
-            hi = max(hi, koff[b] + i0 + m - 1)
+    for b in range(start.size):
+        if shared[b] and start[b] < n:
+            lo = min(lo, koff[b] + start[b])
+            hi = max(hi, koff[b] + n - 1)
+    if lo > hi:
+        return np.empty(0), lo
+    tab = np.empty(hi - lo + 1)
     for k in range(lo, hi + 1):
         tab[k - lo] = math.exp(-((k * h) / ref))
-    for b in range(nb):
+    return tab, lo
+
+
+@njit(cache=True, error_model="numpy")
+def _bump_exponentials(e, tab, lo, i0, m, eta0, h, bump_c, bump_ell, start, shared, koff):
+    """Rows of e (columns 0..m-1: the points i0..i0+m-1): e^{-y} of each bump where y >= 0, 1
+    before its start (what exp(-max(y, 0)) gives there); the shared bumps read the table of
+    ``_bump_table`` (first K lo), the others take one exp per point."""
+    for b in range(bump_c.size):
         c = bump_c[b]
         ell = bump_ell[b]
         a = min(max(start[b] - i0, 0), m)
@@ -228,22 +235,6 @@ def _bump_exponentials(e, tab, i0, m, eta0, h, bump_c, bump_ell, start, shared, 
         else:
             for j in range(a, m):
                 e[b, j] = math.exp(-((eta0 + (i0 + j) * h - c) / ell))
-
-
-@njit(cache=True, error_model="numpy")
-def _bump_scratch(n, bump_c, shared, koff):
-    """The block arrays of the uniform bump sums: e (bumps x BLOCK) and the shared table (its
-    K span over one block)."""
-    span = 0
-    kmin = np.int64(2**62)
-    kmax = -kmin
-    for b in range(bump_c.size):
-        if shared[b]:
-            kmin = min(kmin, koff[b])
-            kmax = max(kmax, koff[b])
-    if kmax >= kmin:
-        span = kmax - kmin
-    return np.empty((bump_c.size, BLOCK)), np.empty(span + BLOCK)
 
 
 @njit(cache=True, error_model="numpy")
@@ -331,12 +322,13 @@ def _add_bumps_uniform(out, eta0, h, d, bump_c, bump_q, bump_ell):
     n = out.size
     nb, size = bump_q.shape
     start, shared, koff, ref = _bump_layout(eta0, h, n, bump_c, bump_ell)
-    e, tab = _bump_scratch(n, bump_c, shared, koff)
+    tab, lo = _bump_table(n, h, start, shared, koff, ref)
+    e = np.empty((nb, BLOCK))
     y = np.empty(BLOCK)
     hq = np.empty(BLOCK)
     for i0 in range(0, n, BLOCK):
         m = min(BLOCK, n - i0)
-        _bump_exponentials(e, tab, i0, m, eta0, h, bump_c, bump_ell, start, shared, koff, ref)
+        _bump_exponentials(e, tab, lo, i0, m, eta0, h, bump_c, bump_ell, start, shared, koff)
         for b in range(nb):
             a = min(max(start[b] - i0, 0), m)
             if a == m:
@@ -604,14 +596,15 @@ def _add_bump_sums(out, eta0, h, bump_c, bump_a, bump_ell, base):
     arithmetic in the same order, every loop over the block's points (vector instructions)."""
     npt = out.size
     start, shared, koff, ref = _bump_layout(eta0, h, npt, bump_c, bump_ell)
-    e, tab = _bump_scratch(npt, bump_c, shared, koff)
+    tab, lo = _bump_table(npt, h, start, shared, koff, ref)
+    e = np.empty((bump_c.size, BLOCK))
     x = np.empty(BLOCK)
     term = np.empty(BLOCK)
     partial = np.empty(BLOCK)
     total = np.empty(BLOCK)
     for i0 in range(0, npt, BLOCK):
         m = min(BLOCK, npt - i0)
-        _bump_exponentials(e, tab, i0, m, eta0, h, bump_c, bump_ell, start, shared, koff, ref)
+        _bump_exponentials(e, tab, lo, i0, m, eta0, h, bump_c, bump_ell, start, shared, koff)
         for b in range(bump_c.size):
             ell = bump_ell[b]
             c = bump_c[b]
@@ -624,9 +617,15 @@ def _add_bump_sums(out, eta0, h, bump_c, bump_a, bump_ell, base):
             for nn in range(bump_a.shape[1]):
                 if nn:
                     fact *= nn
-                    for j in range(m):
-                        term[j] = term[j] * x[j] / nn
-                        partial[j] += term[j]
+                    if nn & (nn - 1) == 0:  # a power of two: / nn is * (1/nn) exactly
+                        inv = 1.0 / nn
+                        for j in range(m):
+                            term[j] = term[j] * x[j] * inv
+                            partial[j] += term[j]
+                    else:
+                        for j in range(m):
+                            term[j] = term[j] * x[j] / nn
+                            partial[j] += term[j]
                 av = bump_a[b, nn]
                 if av != 0.0:
                     w = av * fact
@@ -798,48 +797,84 @@ def u_half(mod, cs, sn, Tp, k, P, Q):
     return out
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _reg_at(x, eta0, deta, reg, d):
+    """One point of ``reg_interp`` (0 outside the stored grid)."""
+    n = reg.shape[1]
+    h = deta
+    t = (x - eta0) / deta
+    if not (t >= 0 and t <= n - 1):
+        return 0.0
+    i0 = min(max(int(math.floor(t)), 0), n - 2)
+    s = t - i0
+    if d <= 1:
+        y0, y1 = reg[d, i0], reg[d, i0 + 1]
+        d0, d1 = reg[d + 1, i0] * h, reg[d + 1, i0 + 1] * h
+        c0, c1 = reg[d + 2, i0] * h**2, reg[d + 2, i0 + 1] * h**2
+        s2 = s * s
+        s3 = s * s * s
+        s4 = s3 * s
+        s5 = s3 * s * s
+        h0 = 1 - 10 * s3 + 15 * s4 - 6 * s5
+        h1 = s - 6 * s3 + 8 * s4 - 3 * s5
+        h2 = 0.5 * (s2 - 3 * s3 + 3 * s4 - s5)
+        h3 = 10 * s3 - 15 * s4 + 6 * s5
+        h4 = -4 * s3 + 7 * s4 - 3 * s5
+        h5 = 0.5 * (s3 - 2 * s4 + s5)
+        return y0 * h0 + d0 * h1 + c0 * h2 + y1 * h3 + d1 * h4 + c1 * h5
+    y0, y1 = reg[2, i0], reg[2, i0 + 1]
+    d0, d1 = reg[3, i0] * h, reg[3, i0 + 1] * h
+    s2 = s * s
+    s3 = s * s * s
+    return (
+        y0 * (2 * s3 - 3 * s2 + 1)
+        + d0 * (s3 - 2 * s2 + s)
+        + y1 * (-2 * s3 + 3 * s2)
+        + d1 * (s3 - s2)
+    )
+
+
 @njit(cache=True, error_model="numpy")
 def reg_interp(eta, eta0, deta, reg, derivative):
     """Quintic (derivative <= 1) or cubic (2) Hermite interpolation of the stored remainder
     (``SteadyState._reg_interp``): rows of reg are its derivatives 0..3 on the grid eta0 +
     i deta; zero outside."""
-    n = reg.shape[1]
-    out = np.zeros(eta.size)
-    d = derivative
-    h = deta
+    out = np.empty(eta.size)
     for p in range(eta.size):
-        t = (eta[p] - eta0) / deta
-        if not (t >= 0 and t <= n - 1):
-            continue
-        i0 = min(max(int(math.floor(t)), 0), n - 2)
-        s = t - i0
-        if d <= 1:
-            y0, y1 = reg[d, i0], reg[d, i0 + 1]
-            d0, d1 = reg[d + 1, i0] * h, reg[d + 1, i0 + 1] * h
-            c0, c1 = reg[d + 2, i0] * h**2, reg[d + 2, i0 + 1] * h**2
-            s2 = s * s
-            s3 = s * s * s
-            s4 = s3 * s
-            s5 = s3 * s * s
-            h0 = 1 - 10 * s3 + 15 * s4 - 6 * s5
-            h1 = s - 6 * s3 + 8 * s4 - 3 * s5
-            h2 = 0.5 * (s2 - 3 * s3 + 3 * s4 - s5)
-            h3 = 10 * s3 - 15 * s4 + 6 * s5
-            h4 = -4 * s3 + 7 * s4 - 3 * s5
-            h5 = 0.5 * (s3 - 2 * s4 + s5)
-            out[p] = y0 * h0 + d0 * h1 + c0 * h2 + y1 * h3 + d1 * h4 + c1 * h5
-        else:
-            y0, y1 = reg[2, i0], reg[2, i0 + 1]
-            d0, d1 = reg[3, i0] * h, reg[3, i0 + 1] * h
-            s2 = s * s
-            s3 = s * s * s
-            out[p] = (
-                y0 * (2 * s3 - 3 * s2 + 1)
-                + d0 * (s3 - 2 * s2 + s)
-                + y1 * (-2 * s3 + 3 * s2)
-                + d1 * (s3 - s2)
-            )
+        out[p] = _reg_at(eta[p], eta0, deta, reg, derivative)
     return out
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _reg_int_at(x, eta0, deta, reg, reg_int):
+    """One point of ``reg_int_interp``."""
+    n = reg.shape[1]
+    hs = deta
+    hs2 = hs * hs
+    t = (x - eta0) / deta
+    if t > n - 1:
+        return reg_int[n - 1]
+    if t < 0:
+        return reg_int[0]
+    if not (t >= 0 and t <= n - 1):
+        return 0.0
+    i0 = min(max(int(math.floor(t)), 0), n - 2)
+    s = t - i0
+    y0, y1 = reg_int[i0], reg_int[i0 + 1]
+    d0, d1 = reg[0, i0] * hs, reg[0, i0 + 1] * hs
+    c0, c1 = reg[1, i0] * hs2, reg[1, i0 + 1] * hs2
+    s2 = s * s
+    s3 = s * s * s
+    s4 = s3 * s
+    s5 = s3 * s * s
+    return (
+        y0 * (1 - 10 * s3 + 15 * s4 - 6 * s5)
+        + d0 * (s - 6 * s3 + 8 * s4 - 3 * s5)
+        + c0 * 0.5 * (s2 - 3 * s3 + 3 * s4 - s5)
+        + y1 * (10 * s3 - 15 * s4 + 6 * s5)
+        + d1 * (-4 * s3 + 7 * s4 - 3 * s5)
+        + c1 * 0.5 * (s3 - 2 * s4 + s5)
+    )
 
 
 @njit(cache=True, error_model="numpy")
@@ -847,38 +882,32 @@ def reg_int_interp(eta, eta0, deta, reg, reg_int):
     """Quintic Hermite interpolation of W_reg = int_0 u_reg on (W_reg, u_reg, u_reg')
     (``SteadyState._reg_int_interp``), the NumPy form's operations in its order: the end
     values beyond the stored grid (the remainder is negligible there), 0 at a NaN."""
-    n = reg.shape[1]
     out = np.empty(eta.size)
-    hs = deta
-    hs2 = hs * hs
     for p in range(eta.size):
-        t = (eta[p] - eta0) / deta
-        if t > n - 1:
-            out[p] = reg_int[n - 1]
-            continue
-        if t < 0:
-            out[p] = reg_int[0]
-            continue
-        if not (t >= 0 and t <= n - 1):
-            out[p] = 0.0
-            continue
-        i0 = min(max(int(math.floor(t)), 0), n - 2)
-        s = t - i0
-        y0, y1 = reg_int[i0], reg_int[i0 + 1]
-        d0, d1 = reg[0, i0] * hs, reg[0, i0 + 1] * hs
-        c0, c1 = reg[1, i0] * hs2, reg[1, i0 + 1] * hs2
-        s2 = s * s
-        s3 = s * s * s
-        s4 = s3 * s
-        s5 = s3 * s * s
-        out[p] = (
-            y0 * (1 - 10 * s3 + 15 * s4 - 6 * s5)
-            + d0 * (s - 6 * s3 + 8 * s4 - 3 * s5)
-            + c0 * 0.5 * (s2 - 3 * s3 + 3 * s4 - s5)
-            + y1 * (10 * s3 - 15 * s4 + 6 * s5)
-            + d1 * (-4 * s3 + 7 * s4 - 3 * s5)
-            + c1 * 0.5 * (s3 - 2 * s4 + s5)
-        )
+        out[p] = _reg_int_at(eta[p], eta0, deta, reg, reg_int)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def profile_uniform(eta0, h, n, d, m, beta, p, amp, side, B, C, bc, bq, bell, r0, dr, reg):
+    """w^(d) on the uniform grid eta0 + i h in one call (``SteadyState.w_uniform``): the
+    analytic parts (``analytic_parts_uniform``) plus the remainder's interpolation at each
+    point, added in place (the same sum as analytic + _reg_interp)."""
+    out = analytic_parts_uniform(eta0, h, n, d, m, beta, p, amp, side, B, C, bc, bq, bell)
+    for i in range(n):
+        out[i] += _reg_at(eta0 + i * h, r0, dr, reg, d)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def integral_uniform(eta0, h, n, m, beta, p, amp, side, B, C, bc, ba, bell, r0, dr, reg, reg_int):
+    """W on the uniform grid eta0 + i h in one call (``SteadyState.integral_uniform``): the
+    analytic integral (``analytic_integral_uniform``) plus W_reg less W_reg(0), in the order
+    of integral's (analytic + W_reg) - W_reg(0)."""
+    out = analytic_integral_uniform(eta0, h, n, m, beta, p, amp, side, B, C, bc, ba, bell)
+    zero = _reg_int_at(0.0, r0, dr, reg, reg_int)
+    for i in range(n):
+        out[i] = (out[i] + _reg_int_at(eta0 + i * h, r0, dr, reg, reg_int)) - zero
     return out
 
 
@@ -966,6 +995,18 @@ def warm_up_calls() -> dict:
         f"{name}.u_half": (u_half, (x, x, x, u, xr, x, x)),
         f"{name}.reg_interp": (reg_interp, (x, 0.5, 0.5, np.ones((4, 4)), 1)),
         f"{name}.reg_int_interp": (reg_int_interp, (x, 0.5, 0.5, np.ones((4, 4)), x)),
+        f"{name}._reg_at": (_reg_at, (0.5, 0.5, 0.5, np.ones((4, 4)), 1)),
+        f"{name}._reg_int_at": (_reg_int_at, (0.5, 0.5, 0.5, np.ones((4, 4)), x)),
+        f"{name}.profile_uniform": (
+            profile_uniform,
+            (-0.5, 0.25, 4, 0, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0)
+            + (x[:2], two, x[:2], -1.0, 0.5, np.ones((4, 4))),
+        ),
+        f"{name}.integral_uniform": (
+            integral_uniform,
+            (-0.5, 0.25, 4, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0)
+            + (x[:2], two, x[:2], -1.0, 0.5, np.ones((4, 4)), x),
+        ),
         f"{name}.analytic_parts_uniform": (
             analytic_parts_uniform,
             (-0.5, 0.25, 4, 0, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0)
@@ -985,13 +1026,13 @@ def warm_up_calls() -> dict:
             (np.zeros(4), -0.5, 0.25, x[:2], two, x[:2], x[:2]),
         ),
         f"{name}._bump_layout": (_bump_layout, (-0.5, 0.25, 4, x[:2], x[:2])),
-        f"{name}._bump_scratch": (
-            _bump_scratch,
-            (4, x[:2], np.ones(2, np.bool_), np.zeros(2, np.int64)),
+        f"{name}._bump_table": (
+            _bump_table,
+            (4, 0.25, np.zeros(2, np.int64), np.ones(2, np.bool_), np.zeros(2, np.int64), 0.5),
         ),
         f"{name}._bump_exponentials": (
             _bump_exponentials,
-            (np.ones((2, BLOCK)), np.ones(BLOCK + 2), 0, 4, -0.5, 0.25, x[:2], x[:2])
-            + (np.zeros(2, np.int64), np.ones(2, np.bool_), np.zeros(2, np.int64), 0.5),
+            (np.ones((2, BLOCK)), np.ones(8), 0, 0, 4, -0.5, 0.25, x[:2], x[:2])
+            + (np.zeros(2, np.int64), np.ones(2, np.bool_), np.zeros(2, np.int64)),
         ),
     }

@@ -428,8 +428,11 @@ class SteadyState(AnalyticParts):
         waves' phases; tests/solver/test_uniform.py). Any other grid: ``w`` itself."""
         derivative = as_derivative_order(derivative)
         start, step, n = _uniform_grid(start, step, n)
-        eta = start + np.arange(n) * step
-        return self.analytic_uniform(start, step, n, derivative) + self._reg_interp(eta, derivative)
+        if not _is_dyadic(start, step, n):
+            return self.w(start + np.arange(n) * step, derivative)
+        d = int(derivative)
+        args = (*self._parts_args(d), self.eta0, self.deta, self.reg)
+        return _kernels().profile_uniform(start, step, n, d, *args)
 
     @one_blas_thread
     def integral_uniform(self, start: float, step: float, n: int) -> np.ndarray:
@@ -437,12 +440,10 @@ class SteadyState(AnalyticParts):
         dyadic grid the analytic parts by recurrence (``AnalyticParts.analytic_integral_uniform``,
         within 1e-13 of max |W| of ``integral``), otherwise ``integral`` itself."""
         start, step, n = _uniform_grid(start, step, n)
-        eta = start + np.arange(n) * step
-        return (
-            self.analytic_integral_uniform(start, step, n)
-            + self._reg_int_interp(eta)
-            - self._reg_int_interp(np.zeros(1))[0]
-        )
+        if not _is_dyadic(start, step, n):
+            return self.integral(start + np.arange(n) * step)
+        args = (*self._parts_args(0), self.eta0, self.deta, self.reg, self.reg_int)
+        return _kernels().integral_uniform(start, step, n, *args)
 
     @property
     def waves(self) -> tuple[Pole, ...]:
