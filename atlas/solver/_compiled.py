@@ -888,14 +888,110 @@ def reg_int_interp(eta, eta0, deta, reg, reg_int):
     return out
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _hermite_basis(s, d):
+    """The Hermite basis at the cell offset s as ``_reg_at`` (d <= 1: quintic h0..h5; d = 2:
+    cubic, padded with zeros) and ``_reg_int_at`` (d = -1: the quintic's polynomials without
+    the factor 0.5 of h2, h5, which it applies to the coefficient) compute it."""
+    s2 = s * s
+    s3 = s * s * s
+    if d == 2:
+        return (2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2, 0.0, 0.0)
+    s4 = s3 * s
+    s5 = s3 * s * s
+    b2 = s2 - 3 * s3 + 3 * s4 - s5
+    b5 = s3 - 2 * s4 + s5
+    if d < 0:
+        return (
+            1 - 10 * s3 + 15 * s4 - 6 * s5,
+            s - 6 * s3 + 8 * s4 - 3 * s5,
+            b2,
+            10 * s3 - 15 * s4 + 6 * s5,
+            -4 * s3 + 7 * s4 - 3 * s5,
+            b5,
+        )
+    return (
+        1 - 10 * s3 + 15 * s4 - 6 * s5,
+        s - 6 * s3 + 8 * s4 - 3 * s5,
+        0.5 * b2,
+        10 * s3 - 15 * s4 + 6 * s5,
+        -4 * s3 + 7 * s4 - 3 * s5,
+        0.5 * b5,
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def _basis_table(eta0, h, r0, deta, d):
+    """The Hermite basis at every cell offset a uniform grid eta0 + i h meets on the stored grid
+    r0 + j deta, when they are finitely many: deta/h = r a power of two <= 4096 and eta0 - r0 a
+    multiple of h (dyadic grids), so that the offsets are exactly k/r; rows k = 0..r-1 (one row
+    [0] when h >= deta with aligned grids). Empty otherwise. The same doubles as
+    ``_hermite_basis`` at each point (k/r is the point's offset exactly)."""
+    r = deta / h
+    off = (eta0 - r0) / h
+    if not (off == math.floor(off) and abs(off) < 2.0**51):
+        return np.empty((0, 6)), 0.0
+    if r < 1.0:
+        r = 1.0 if (h / deta) == math.floor(h / deta) else 0.0
+    if not (r >= 1.0 and r <= 4096.0 and r == math.floor(r) and math.frexp(r)[0] == 0.5):
+        return np.empty((0, 6)), 0.0
+    k = int(r)
+    tab = np.empty((k, 6))
+    for j in range(k):
+        b = _hermite_basis(j / r, d)
+        for q in range(6):
+            tab[j, q] = b[q]
+    return tab, r
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _cell(x, eta0, deta, n):
+    """(inside, i0, s) of x on the stored grid as ``_reg_at`` and ``_reg_int_at`` find them."""
+    t = (x - eta0) / deta
+    if not (t >= 0 and t <= n - 1):
+        return False, 0, t
+    i0 = min(max(int(math.floor(t)), 0), n - 2)
+    return True, i0, t - i0
+
+
 @njit(cache=True, error_model="numpy")
 def profile_uniform(eta0, h, n, d, m, beta, p, amp, side, B, C, bc, bq, bell, r0, dr, reg):
     """w^(d) on the uniform grid eta0 + i h in one call (``SteadyState.w_uniform``): the
     analytic parts (``analytic_parts_uniform``) plus the remainder's interpolation at each
-    point, added in place (the same sum as analytic + _reg_interp)."""
+    point, added in place (the same sum as analytic + _reg_interp), its Hermite basis read
+    from ``_basis_table`` where the grids align (the same doubles)."""
     out = analytic_parts_uniform(eta0, h, n, d, m, beta, p, amp, side, B, C, bc, bq, bell)
+    tab, r = _basis_table(eta0, h, r0, dr, d)
+    nk = tab.shape[0]
+    nr = reg.shape[1]
+    hh = dr
     for i in range(n):
-        out[i] += _reg_at(eta0 + i * h, r0, dr, reg, d)
+        x = eta0 + i * h
+        inside, i0, s = _cell(x, r0, dr, nr)
+        if not inside:
+            out[i] += 0.0
+            continue
+        k = int(s * r) if nk else 0
+        if not (nk and k < nk and k / r == s):
+            out[i] += _reg_at(x, r0, dr, reg, d)
+            continue
+        if d <= 1:
+            y0, y1 = reg[d, i0], reg[d, i0 + 1]
+            d0, d1 = reg[d + 1, i0] * hh, reg[d + 1, i0 + 1] * hh
+            c0, c1 = reg[d + 2, i0] * hh**2, reg[d + 2, i0 + 1] * hh**2
+            val = (
+                y0 * tab[k, 0]
+                + d0 * tab[k, 1]
+                + c0 * tab[k, 2]
+                + y1 * tab[k, 3]
+                + d1 * tab[k, 4]
+                + c1 * tab[k, 5]
+            )
+        else:
+            y0, y1 = reg[2, i0], reg[2, i0 + 1]
+            d0, d1 = reg[3, i0] * hh, reg[3, i0 + 1] * hh
+            val = y0 * tab[k, 0] + d0 * tab[k, 1] + y1 * tab[k, 2] + d1 * tab[k, 3]
+        out[i] += val
     return out
 
 
@@ -903,11 +999,33 @@ def profile_uniform(eta0, h, n, d, m, beta, p, amp, side, B, C, bc, bq, bell, r0
 def integral_uniform(eta0, h, n, m, beta, p, amp, side, B, C, bc, ba, bell, r0, dr, reg, reg_int):
     """W on the uniform grid eta0 + i h in one call (``SteadyState.integral_uniform``): the
     analytic integral (``analytic_integral_uniform``) plus W_reg less W_reg(0), in the order
-    of integral's (analytic + W_reg) - W_reg(0)."""
+    of integral's (analytic + W_reg) - W_reg(0), the Hermite basis from ``_basis_table``."""
     out = analytic_integral_uniform(eta0, h, n, m, beta, p, amp, side, B, C, bc, ba, bell)
     zero = _reg_int_at(0.0, r0, dr, reg, reg_int)
+    tab, r = _basis_table(eta0, h, r0, dr, -1)
+    nk = tab.shape[0]
+    nr = reg.shape[1]
+    hs = dr
+    hs2 = hs * hs
     for i in range(n):
-        out[i] = (out[i] + _reg_int_at(eta0 + i * h, r0, dr, reg, reg_int)) - zero
+        x = eta0 + i * h
+        inside, i0, s = _cell(x, r0, dr, nr)
+        k = int(s * r) if (nk and inside) else 0
+        if not (inside and nk and k < nk and k / r == s):
+            out[i] = (out[i] + _reg_int_at(x, r0, dr, reg, reg_int)) - zero
+            continue
+        y0, y1 = reg_int[i0], reg_int[i0 + 1]
+        d0, d1 = reg[0, i0] * hs, reg[0, i0 + 1] * hs
+        c0, c1 = reg[1, i0] * hs2, reg[1, i0 + 1] * hs2
+        val = (
+            y0 * tab[k, 0]
+            + d0 * tab[k, 1]
+            + c0 * 0.5 * tab[k, 2]
+            + y1 * tab[k, 3]
+            + d1 * tab[k, 4]
+            + c1 * 0.5 * tab[k, 5]
+        )
+        out[i] = (out[i] + val) - zero
     return out
 
 
@@ -997,6 +1115,9 @@ def warm_up_calls() -> dict:
         f"{name}.reg_int_interp": (reg_int_interp, (x, 0.5, 0.5, np.ones((4, 4)), x)),
         f"{name}._reg_at": (_reg_at, (0.5, 0.5, 0.5, np.ones((4, 4)), 1)),
         f"{name}._reg_int_at": (_reg_int_at, (0.5, 0.5, 0.5, np.ones((4, 4)), x)),
+        f"{name}._hermite_basis": (_hermite_basis, (0.5, 1)),
+        f"{name}._basis_table": (_basis_table, (-0.5, 0.25, -1.0, 0.5, 1)),
+        f"{name}._cell": (_cell, (0.5, 0.0, 0.25, 4)),
         f"{name}.profile_uniform": (
             profile_uniform,
             (-0.5, 0.25, 4, 0, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0)

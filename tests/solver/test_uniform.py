@@ -20,6 +20,8 @@ Units: lattice spacings, w0 = 1."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -142,3 +144,16 @@ def test_bad_grids_are_refused(start, step, n, name):
         s.w_uniform(start, step, n)
     with pytest.raises(ValueError, match=f"^{name} "):
         s.integral_uniform(start, step, n)
+
+
+@pytest.mark.parametrize("v", [0.05, 0.6])
+def test_the_remainder_part_is_bit_identical(v):
+    """With the analytic parts removed, w_uniform and integral_uniform are the remainder's
+    interpolation alone: bit for bit the per-point forms' (the Hermite basis read from one
+    table per cell offset where the grids align, computed point by point elsewhere)."""
+    s = dataclasses.replace(wh.steady_state(v), poles=(), quasi_poles=(), bumps=(), B=0.0, C=0.0)
+    for start, step, n in GRIDS + [(-70.0, 1 / 2, 300)]:
+        eta = _grid(start, step, n)
+        for d in (0, 1, 2):
+            assert np.array_equal(s.w_uniform(start, step, n, d), s.w(eta, d))
+        assert np.array_equal(s.integral_uniform(start, step, n), s.integral(eta))
