@@ -165,7 +165,7 @@ SMALL_EXPONENT = 0.5
 
 #: points per block of the uniform kernels' bump sums: their scratch arrays stay small (fresh
 #: large arrays cost a page fault per 4 kB, measured ~40 % of the sums at 61441 points)
-BLOCK = 4096
+BLOCK = 2048
 
 
 @njit(cache=True, error_model="numpy")
@@ -343,8 +343,12 @@ def _add_bumps_uniform(out, eta0, h, d, bump_c, bump_q, bump_ell):
                 cq = bump_q[b, q]
                 for j in range(m):
                     hq[j] = hq[j] * y[j] + cq
-            for j in range(a, m):
-                out[i0 + j] += e[b, j] * hq[j] / ell_d
+            if d == 0:  # ell^0 = 1: the division is exact, x / 1 = x
+                for j in range(a, m):
+                    out[i0 + j] += e[b, j] * hq[j]
+            else:
+                for j in range(a, m):
+                    out[i0 + j] += e[b, j] * hq[j] / ell_d
 
 
 @njit(cache=True, error_model="numpy")
