@@ -246,7 +246,7 @@ def analytic_parts_uniform(
     recurrence (e^{-ip(eta+h)} = e^{-ip eta} e^{-iph}, re-based every REBASE points and where
     the side of the tip changes: relative error <= 1.8e-14); the bumps are summed point by
     point in the same order as ``analytic_parts``, with the points innermost (vector
-    instructions) and their e^{-y} from ``bump_exponentials``: the bumps' part is the same
+    instructions) and their e^{-y} from ``_bump_exponentials``: the bumps' part is the same
     numbers as the direct form's."""
     out = np.empty(n)
     npole = pole_p.size
@@ -487,11 +487,13 @@ def analytic_integral_uniform(
     """``analytic_integral`` on the uniform grid eta_i = eta0 + i h (i < n, h > 0, dyadic:
     ``wiener_hopf._is_dyadic``). The waves' e^{a eta} and the far field's e^{j beta eta} run
     by recurrence (e^{a(eta+h)} = e^{a eta} e^{ah}, re-based every REBASE points and where the
-    side of the tip changes: relative error <= 1.8e-14), and e^{a eta} - 1 is the recurrence's
-    value minus 1; near the tip, where |a eta| < SMALL_EXPONENT for some a, the point is
-    computed as ``analytic_integral`` computes it (expm1: the difference would lose the
-    relative accuracy there). The bumps: the direct form's sums with e^{-y} from
-    ``bump_exponentials`` (the same numbers, ``_add_bump_sums``)."""
+    side of the tip changes: relative error <= 1.8e-14): per pole one wave e^{a_0 eta} and the
+    shared powers E^j of E = e^{side beta eta}, e^{a_j eta} = e^{a_0 eta} E^j, so that a wave's
+    sum_j w_j (e^{a_j eta} - 1) is e^{a_0 eta} sum_j w_j E^j - sum_j w_j. Near the tip, where
+    |a eta| < SMALL_EXPONENT for some a, the point is computed as ``analytic_integral``
+    computes it (expm1: the differences would lose the relative accuracy there). The bumps:
+    the direct form's sums with e^{-y} from ``_bump_exponentials`` (the same numbers,
+    ``_add_bump_sums``)."""
     out = np.empty(n)
     npole = pole_p.size
     nb = bump_c.size
@@ -506,8 +508,8 @@ def analytic_integral_uniform(
     re_a = np.empty((npole, m + 1))
     wgt = np.empty((npole, m + 1), dtype=np.complex128)
     a = np.empty((npole, m + 1), dtype=np.complex128)
-    z = np.zeros((npole, m + 1), dtype=np.complex128)  # e^{a eta}
-    zstep = np.empty((npole, m + 1), dtype=np.complex128)
+    z = np.zeros(npole, dtype=np.complex128)  # e^{a_0 eta} of each pole
+    zstep = np.empty(npole, dtype=np.complex128)
     amax = m * beta
     for q in range(npole):
         p = pole_p[q]
@@ -515,8 +517,8 @@ def analytic_integral_uniform(
             re_a[q, j] = p.imag + pole_side[q] * (j * beta)
             a[q, j] = complex(re_a[q, j], -p.real)
             wgt[q, j] = coef[j] / a[q, j]
-            zstep[q, j] = np.exp(a[q, j] * h)
             amax = max(amax, abs(a[q, j]))
+        zstep[q] = np.exp(a[q, 0] * h)
     ex = np.ones(m + 1)  # e^{j beta eta} behind
     exstep = np.empty(m + 1)
     for j in range(m + 1):
@@ -526,6 +528,13 @@ def analytic_integral_uniform(
     for q in range(npole):
         if pole_side[q] < 0:
             n_ahead += 1
+    wsum = np.zeros(npole, dtype=np.complex128)
+    for q in range(npole):
+        for j in range(m + 1):
+            wsum[q] += wgt[q, j]
+    Ej = np.ones(m + 1)
+    Ec = 1.0
+    Estep = 1.0
     prev = 0
     valid = False
     for i in range(n):
@@ -563,16 +572,28 @@ def analytic_integral_uniform(
         rebase = i % REBASE == 0 or side != prev or not valid
         prev = side
         valid = True
+        if rebase:
+            Ec = math.exp(side * beta * x)
+            Estep = math.exp(side * beta * h)
+        else:
+            Ec *= Estep
+        Ej[0] = 1.0
+        for j in range(1, m + 1):
+            Ej[j] = Ej[j - 1] * Ec
         for q in range(npole):
             if pole_side[q] != side:
                 continue
-            s = 0j
+            # e^{a_j eta} = e^{a_0 eta} e^{side j beta eta}: one wave per pole, the powers of
+            # E = e^{side beta eta} shared, and sum_j w_j (e^{a_j eta} - 1) =
+            # e^{a_0 eta} sum_j w_j E^j - sum_j w_j
+            if rebase:
+                z[q] = np.exp(a[q, 0] * x)
+            else:
+                z[q] *= zstep[q]
+            P = 0j
             for j in range(m + 1):
-                if rebase:
-                    z[q, j] = np.exp(a[q, j] * x)
-                else:
-                    z[q, j] *= zstep[q, j]
-                s += wgt[q, j] * (z[q, j] - 1.0)
+                P += wgt[q, j] * Ej[j]
+            s = z[q] * P - wsum[q]
             acc += 2.0 * (pole_amp[q] * s).real
         if side > 0:
             far = 0.0
