@@ -217,6 +217,24 @@ def kernel_targets(b: Bench) -> None:
     bare = sample("after", "bare_loop", "mass_steps_per_s")
     bare_cpu = sample("after", "bare_loop")
 
+    def against_bare(side, name):  # the kernel over the bare loop of the same child
+        if res[side] is None:
+            return None
+        return [
+            r[name]["mass_steps_per_cpu_s"] / r["bare_loop"]["mass_steps_per_cpu_s"]
+            for r in res[side]
+        ]
+
+    for name in cases:
+        b.compare(
+            f"compiled kernel {name} over the bare Verlet loop",
+            against_bare("before", name),
+            against_bare("after", name),
+            unit="1",
+            sense=">=",
+            basis="per CPU second, both in the same child process",
+        )
+
     def over_bare(side):  # each kernel over the bare loop of the same child, both per CPU s
         if res[side] is None:
             return None
