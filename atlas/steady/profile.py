@@ -139,8 +139,14 @@ def far_field(v, *, lattice: Lattice = CHAIN) -> tuple[np.ndarray, np.ndarray]:
     return arr[:, 0], arr[:, 1]
 
 
-def _peak_ahead_one(s) -> float:
-    """Largest local maximum of w on eta > 0, the far field included."""
+def _peak_ahead_one(s, samples=None) -> float:
+    """Largest local maximum of w on eta > 0, the far field included.
+
+    ``samples`` (optional): w on eta = 0, h, 2h, ... (an ``AheadSamples`` of this state, or
+    any object with ``w`` and ``step``). Where h is no coarser than the scan step, the
+    maxima up to the samples' end are located from them (three samples rising then falling;
+    w' at the middle one picks its half-cell), and w' is scanned only beyond; otherwise w' is
+    scanned from the tip. Either way each candidate is refined by ``_maxima``."""
     waves_ahead = [p for p in s.waves if p.side < 0]
     far = float(sum(2.0 * abs(p.residue) for p in waves_ahead))  # sup of the quasi-periodic sum
     step = 1.0 / 64.0
@@ -151,22 +157,56 @@ def _peak_ahead_one(s) -> float:
     # scan as far as the remainder is stored (0.45 of the FFT period, >= 57.6); w'(0) is the
     # tip slope, so a maximum next to the tip counts
     reach = min(NEAR_FIELD, s.eta0 + (s.reg.shape[1] - 1) * s.deta)
-    x = np.arange(0.0, reach, step)
-    w0, d1 = s.w(x), s.w(x, 1)
-    # local maxima: w' changes sign from + to -
-    idx = np.flatnonzero((d1[:-1] > 0) & (d1[1:] <= 0))
-    if idx.size == 0:
+    parts = []
+    start = 0.0
+    if samples is not None and samples.step <= step and samples.w.size >= 3:
+        parts.append(_sampled_brackets(s, np.asarray(samples.w), float(samples.step)))
+        # the scan overlaps the samples' last cell of its own step (a maximum there is seen
+        # twice; the best counts once)
+        start = max(0.0, (samples.w.size - 1) * samples.step - step)
+    if start < reach:
+        parts.append(_scanned_brackets(s, start, reach, step))
+    lo, hi, sampled, bound = (np.concatenate(a) for a in zip(*parts, strict=True))
+    if lo.size == 0:
         return far
-    # a maximum inside [x_i, x_i+1] exceeds the sampled values by at most step*|w'|: refine
-    # the best-sampled candidate, then only those that could beat it or the far field
-    sampled = np.maximum(w0[idx], w0[idx + 1])
-    bound = sampled + step * np.maximum(np.abs(d1[idx]), np.abs(d1[idx + 1]))
+    # a maximum inside a bracket exceeds the sampled values by at most its width times |w'|:
+    # refine the best-sampled candidate, then only those that could beat it or the far field
     top = int(np.argmax(sampled))
-    best = max(far, float(s.w(_maxima(s, x[idx[[top]]], x[idx[[top]] + 1]))[0]))
-    rest = idx[(bound >= best) & (np.arange(idx.size) != top)]
+    best = max(far, float(s.w(_maxima(s, lo[[top]], hi[[top]]))[0]))
+    rest = np.flatnonzero((bound >= best) & (np.arange(lo.size) != top))
     if rest.size:
-        best = max(best, float(np.max(s.w(_maxima(s, x[rest], x[rest + 1])))))
+        best = max(best, float(np.max(s.w(_maxima(s, lo[rest], hi[rest])))))
     return best
+
+
+def _scanned_brackets(s, start: float, stop: float, step: float):
+    """Brackets [x_i, x_i+1] of the grid start, start + step, ... (< stop) where w' changes
+    sign from + to -: (lo, hi, the larger w at the ends, that plus step * the larger |w'|)."""
+    x = start + np.arange(0.0, stop - start, step)
+    d1 = s.w(x, 1)
+    idx = np.flatnonzero((d1[:-1] > 0) & (d1[1:] <= 0))
+    ends = np.concatenate([idx, idx + 1])
+    w_ends = s.w(x[ends]).reshape(2, -1)  # w only where it is used (pointwise the same values)
+    sampled = np.max(w_ends, axis=0)
+    bound = sampled + step * np.maximum(np.abs(d1[idx]), np.abs(d1[idx + 1]))
+    return x[idx], x[idx + 1], sampled, bound
+
+
+def _sampled_brackets(s, w: np.ndarray, h: float):
+    """Brackets of the maxima of w among samples w_i = w(i h): w_i-1 < w_i >= w_i+1 puts a
+    root of w' in [x_i-1, x_i+1], in its right half where w'(x_i) > 0; and a maximum next
+    to the tip where w'(0) > 0 and w_0 >= w_1. Returned as in ``_scanned_brackets``."""
+    i = 1 + np.flatnonzero((w[1:-1] > w[:-2]) & (w[1:-1] >= w[2:]))
+    if s.tip_slope > 0 and w[0] >= w[1]:
+        i = np.concatenate([[0], i])
+    d_mid = s.w(i * h, 1)
+    right = (d_mid > 0) | (i == 0)
+    a = np.where(right, i, i - 1)
+    lo, hi = a * h, (a + 1) * h
+    d_other = s.w(np.where(right, i + 1, i - 1) * h, 1)
+    sampled = np.maximum(w[a], w[a + 1])
+    bound = sampled + h * np.maximum(np.abs(d_mid), np.abs(d_other))
+    return lo, hi, sampled, bound
 
 
 def _maxima(s, lo: np.ndarray, hi: np.ndarray, wtol: float = 1e-16) -> np.ndarray:
@@ -255,7 +295,7 @@ def profile_summary(
     for x in vv:
         s = steady_state(float(x), lattice=lattice)
         smp = samples_from_state(s, ahead_step, ahead_extent)
-        peak = _peak_ahead_one(s)
+        peak = _peak_ahead_one(s, smp)
         rows.append(
             dict(
                 w=s.w(e),

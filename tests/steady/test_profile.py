@@ -119,3 +119,38 @@ def test_peak_ahead_is_the_largest_refined_maximum(v):
 
     s = steady_state(v)
     assert _peak_ahead_one(s) == pytest.approx(_peak_by_brentq(s), rel=0, abs=1e-11)
+
+
+@pytest.mark.parametrize("v", [0.02, 0.03, 0.085, 0.15, 0.267, 0.6, 0.93])
+def test_peak_ahead_from_the_samples_is_the_scanned_one(v):
+    """The profiles stage locates the maxima up to the samples' end from the w it stores
+    (step 1/256) and scans w' only beyond: the same largest maximum as the w' scan from the
+    tip and as brentq on each candidate, to 1e-11 absolute (the point-to-point noise of w,
+    as above: the two routes start Newton from different brackets). The speeds include
+    maxima next to the tip (0.02, 0.03), inside the samples (0.085, 0.15) and none at all
+    but the round-off wiggles (0.6, 0.93: the value is that noise, ~1e-13)."""
+    from atlas.solver.wiener_hopf import steady_state
+    from atlas.steady.profile import _peak_ahead_one
+    from atlas.steady.samples import samples_from_state
+
+    s = steady_state(v)
+    smp = samples_from_state(s, 1.0 / 256.0, 40.0)
+    got = _peak_ahead_one(s, smp)
+    assert got == pytest.approx(_peak_ahead_one(s), rel=0, abs=1e-11)
+    assert got == pytest.approx(_peak_by_brentq(s), rel=0, abs=1e-11)
+
+
+def test_peak_ahead_from_samples_that_end_before_the_maximum():
+    """Samples that stop short of the largest maximum (at v = 0.15 it sits near eta = 0.46):
+    the w' scan beyond their end still finds it, to the same 1e-11; samples coarser than the
+    scan step (1/32 > 1/64) are not used at all (the same bits as without them)."""
+    from atlas.solver.wiener_hopf import steady_state
+    from atlas.steady.profile import _peak_ahead_one
+    from atlas.steady.samples import samples_from_state
+
+    s = steady_state(0.15)
+    short = samples_from_state(s, 1.0 / 256.0, 0.25)
+    assert _peak_ahead_one(s, short) == pytest.approx(_peak_ahead_one(s), rel=0, abs=1e-11)
+    assert _peak_ahead_one(s) > 1.2
+    coarse = samples_from_state(s, 1.0 / 32.0, 40.0)
+    assert _peak_ahead_one(s, coarse) == _peak_ahead_one(s)
