@@ -24,6 +24,13 @@ TAU_DEFAULT = np.round(np.arange(1, 201) * 0.05, 4)
 D_DEFAULT = np.round(np.arange(1, 201) * 0.005, 4)
 
 MAKE_ATLAS_S = 12.0
+#: the machine the wall target is set for: 2 cores. The wall target holds only if the CPU of
+#: the whole run fits in the cores' time at the share of it the run keeps busy (measured:
+#: 0.9-0.95 on a quiet machine; the rest is the serial start-up, each stage's last chunk and
+#: the figures that wait for their cubes)
+MAKE_ATLAS_CORES = 2
+MAKE_ATLAS_BUSY = 0.92
+MAKE_ATLAS_CPU_S = MAKE_ATLAS_S * MAKE_ATLAS_CORES * MAKE_ATLAS_BUSY
 MAKE_ATLAS_RSS = 2 * 1024**3
 GTIME = "/usr/bin/time" if os.access("/usr/bin/time", os.X_OK) else None
 
@@ -110,7 +117,22 @@ def make_atlas(b: Bench) -> None:
         f"make atlas ({what}), CPU of all its processes",
         sample("before", "cpu_s"),
         sample("after", "cpu_s"),
-        basis="CPU, user + system",
+        MAKE_ATLAS_CPU_S if config is None else None,
+        basis="CPU, user + system"
+        + (
+            f" (target: the wall target on {MAKE_ATLAS_CORES} cores {MAKE_ATLAS_BUSY:.0%} busy)"
+            if config is None
+            else ""
+        ),
+    )
+    b.compare(
+        f"make atlas ({what}), cores kept busy",
+        _busy(res["before"]),
+        _busy(res["after"]),
+        sense=">=",
+        unit="1",
+        basis=f"CPU / ({MAKE_ATLAS_CORES} cores x wall), per run; on a loaded machine the "
+        "other jobs' share lowers it",
     )
     rss = {s: None if res[s] is None else [_max_rss(r["stderr"]) for r in res[s]] for s in res}
     if rss["after"] and None not in rss["after"]:
@@ -130,6 +152,13 @@ def make_atlas(b: Bench) -> None:
             s: None if res[s] is None else [_stage_walls(r["stderr"]) for r in res[s]] for s in res
         },
     )
+
+
+def _busy(runs) -> list[float] | None:
+    """Per run, the share of the cores' time its processes used: CPU / (cores x wall)."""
+    if runs is None:
+        return None
+    return [r["cpu_s"] / (MAKE_ATLAS_CORES * r["wall_s"]) for r in runs]
 
 
 def stage_cpu_seconds(out: str, figures_processes: int = 1) -> dict:
