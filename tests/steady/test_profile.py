@@ -121,14 +121,15 @@ def test_peak_ahead_is_the_largest_refined_maximum(v):
     assert _peak_ahead_one(s) == pytest.approx(_peak_by_brentq(s), rel=0, abs=1e-11)
 
 
-@pytest.mark.parametrize("v", [0.02, 0.03, 0.085, 0.15, 0.267, 0.6, 0.93])
+@pytest.mark.parametrize("v", [0.02, 0.03, 0.078, 0.085, 0.15, 0.267, 0.6, 0.93])
 def test_peak_ahead_from_the_samples_is_the_scanned_one(v):
     """The profiles stage locates the maxima up to the samples' end from the w it stores
-    (step 1/256) and scans w' only beyond: the same largest maximum as the w' scan from the
-    tip and as brentq on each candidate, to 1e-11 absolute (the point-to-point noise of w,
-    as above: the two routes start Newton from different brackets). The speeds include
-    maxima next to the tip (0.02, 0.03), inside the samples (0.085, 0.15) and none at all
-    but the round-off wiggles (0.6, 0.93: the value is that noise, ~1e-13)."""
+    (step 1/256) and scans w' only beyond: the same largest maximum as brentq on each
+    candidate, to 1e-11 absolute (the point-to-point noise of w, as above), and so within
+    2e-11 of the w' scan from the tip (each route within 1e-11 of the oracle; at v = 0.078
+    the two differ by 1.4e-11, the largest difference on the default atlas's 961 speeds).
+    The speeds include maxima next to the tip (0.02, 0.03), inside the samples (0.078 to
+    0.15) and none at all but the round-off wiggles (0.6, 0.93: the value is that noise)."""
     from atlas.solver.wiener_hopf import steady_state
     from atlas.steady.profile import _peak_ahead_one
     from atlas.steady.samples import samples_from_state
@@ -136,8 +137,8 @@ def test_peak_ahead_from_the_samples_is_the_scanned_one(v):
     s = steady_state(v)
     smp = samples_from_state(s, 1.0 / 256.0, 40.0)
     got = _peak_ahead_one(s, smp)
-    assert got == pytest.approx(_peak_ahead_one(s), rel=0, abs=1e-11)
     assert got == pytest.approx(_peak_by_brentq(s), rel=0, abs=1e-11)
+    assert got == pytest.approx(_peak_ahead_one(s), rel=0, abs=2e-11)
 
 
 def test_peak_ahead_from_samples_that_end_before_the_maximum():
