@@ -492,9 +492,7 @@ def _delta_pieces(history: LinkHistory) -> _Pieces:
         x = history.eta[: m + 1]
         cols = np.arange(ncell)[None, :] * m + np.arange(m + 1)[:, None]
         parts = [
-            CubicSpline(x, d[cols], axis=0).c.reshape(4, m * ncell, order="F")
-            if ncell
-            else np.zeros((4, 0))
+            _not_a_knot(x, d[cols]).reshape(4, m * ncell, order="F") if ncell else np.zeros((4, 0))
         ]
         if ncell * m < d.size - 1:  # a short last cell
             parts.append(CubicSpline(history.eta[ncell * m :], d[ncell * m :]).c)
@@ -502,6 +500,38 @@ def _delta_pieces(history: LinkHistory) -> _Pieces:
     # PPoly order (highest first) -> coef of t^1..t^3; value at x_k is c[3]
     coef = np.concatenate([c[2::-1], np.zeros((3, 1))], axis=1)
     return _Pieces(history.eta0, h, np.asarray(d, dtype=float), coef)
+
+
+def _not_a_knot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``scipy.interpolate.CubicSpline(x, y, axis=0).c`` for 4 or more finite points x and
+    columns y (n, k): the not-a-knot system for the slopes and the Hermite coefficients,
+    written out with SciPy's own operations in its order (the same banded solve), so the
+    same numbers bit for bit (tests/links/test_links.py), without the checks, the boundary
+    condition parsing and the piecewise-polynomial object, which cost three times the
+    arithmetic on the links' 33 x 60 cells."""
+    from scipy.linalg import solve_banded
+
+    n = x.size
+    dx = np.diff(x)
+    dxr = dx.reshape(-1, 1)
+    slope = np.diff(y, axis=0) / dxr
+    A = np.zeros((3, n))
+    b = np.empty(y.shape)
+    A[1, 1:-1] = 2 * (dx[:-1] + dx[1:])
+    A[0, 2:] = dx[:-1]
+    A[-1, :-2] = dx[1:]
+    b[1:-1] = 3 * (dxr[1:] * slope[:-1] + dxr[:-1] * slope[1:])
+    d = x[2] - x[0]
+    A[1, 0] = dx[1]
+    A[0, 1] = d
+    b[0] = ((dxr[0] + 2 * d) * dxr[1] * slope[0] + dxr[0] ** 2 * slope[1]) / d
+    d = x[-1] - x[-3]
+    A[1, -1] = dx[-2]
+    A[-1, -2] = d
+    b[-1] = (dxr[-1] ** 2 * slope[-2] + (2 * d + dxr[-1]) * dxr[-2] * slope[-1]) / d
+    s = solve_banded((1, 1), A, b, overwrite_ab=True, overwrite_b=True, check_finite=False)
+    t = (s[:-1] + s[1:] - 2 * slope) / dxr
+    return np.stack((t / dxr, (slope - s[:-1]) / dxr - t, s[:-1], y[:-1]))
 
 
 def _sup_abs_fast(pc: _Pieces) -> float:

@@ -269,3 +269,29 @@ def test_candidate_bound_holds_on_its_bracket(rows, i):
                 e = F.eta0 + np.linspace((c - 1) * step, (c + 1) * step, 801)
                 dense = np.abs((F.at(e + L[j]) - F.at(e)) / L[j]).max()
                 assert dense <= b + 1e-12, (d, L[j], c)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_per_cell_spline_is_scipys_bit_for_bit(rows, seed):
+    """The written-out not-a-knot spline of the history's cells is SciPy's CubicSpline, the
+    same numbers bit for bit (the same operations in the same order, the same banded solve):
+    on random columns of 4..40 points, uniform (the links' cells) and uneven, of magnitudes
+    1e-8..1e2, and on every cell of a stored history."""
+    from scipy.interpolate import CubicSpline
+
+    rng = np.random.default_rng(seed)
+    for trial in range(25):
+        n, k = int(rng.integers(4, 41)), int(rng.integers(1, 70))
+        x = np.sort(rng.uniform(-5, 5, n)) if trial % 2 else -20.0 + np.arange(n) / 32.0
+        y = rng.normal(size=(n, k)) * 10.0 ** rng.uniform(-8, 2)
+        assert np.array_equal(links._not_a_knot(x, y), CubicSpline(x, y, axis=0).c)
+    h = _history(rows, seed)
+    m = 32
+    ncell = (h.delta.size - 1) // m
+    cols = np.arange(ncell)[None, :] * m + np.arange(m + 1)[:, None]
+    whole = CubicSpline(h.eta[: m + 1], h.delta[cols], axis=0).c.reshape(4, -1, order="F")
+    parts = [whole]
+    if ncell * m < h.delta.size - 1:  # a short last cell
+        parts.append(CubicSpline(h.eta[ncell * m :], h.delta[ncell * m :]).c)
+    want = np.concatenate(parts, axis=1)
+    assert np.array_equal(h.pieces.coef[:, :-1], want[2::-1])
