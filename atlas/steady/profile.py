@@ -270,6 +270,19 @@ def brittle_threshold(lo: float = 0.24, hi: float = 0.32, *, method: str = "tip_
     raise ValueError(f"method must be 'tip_slope' or 'peak'; got {method!r}")
 
 
+def _w_on(s, eta: np.ndarray, samples) -> np.ndarray:
+    """w at ``eta``, taken from ``samples`` (w at 0, h, 2h, ... of the same state) where a
+    point is one of theirs: the solution is evaluated point by point, so the same values as
+    ``s.w(eta)``, each computed once (on the default grids two thirds of the profile's eta
+    lie on the samples' 1/256 grid)."""
+    k = eta / samples.step
+    on = (eta >= 0.0) & (k <= samples.w.size - 1) & (k == np.floor(k))
+    out = np.empty(eta.shape)
+    out[on] = samples.w[k[on].astype(np.intp)]
+    out[~on] = s.w(eta[~on])
+    return out
+
+
 def profile_summary(
     v, eta, *, ahead_step: float = 1.0 / 256.0, ahead_extent: float = 40.0, lattice: Lattice = CHAIN
 ) -> dict:
@@ -298,7 +311,7 @@ def profile_summary(
         peak = _peak_ahead_one(s, smp)
         rows.append(
             dict(
-                w=s.w(e),
+                w=_w_on(s, e, smp),
                 tip_slope=s.tip_slope,
                 peak_ahead=peak,
                 brittle_admissible=bool(s.tip_slope < 0 and peak < 1.0),

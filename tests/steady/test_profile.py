@@ -155,3 +155,20 @@ def test_peak_ahead_from_samples_that_end_before_the_maximum():
     assert _peak_ahead_one(s) > 1.2
     coarse = samples_from_state(s, 1.0 / 32.0, 40.0)
     assert _peak_ahead_one(s, coarse) == _peak_ahead_one(s)
+
+
+@pytest.mark.parametrize(
+    "eta",
+    [
+        np.arange(-20.0, 40.0 + 1e-9, 1.0 / 32.0),  # the default grid: 2/3 on the samples
+        np.array([-1.0 / 256.0, 0.0, 1.0 / 256.0, 0.3, 40.0, 40.0 + 1.0 / 256.0]),
+        np.linspace(-3.0, 5.0, 97),  # steps of 1/12: only the integers are sample points
+    ],
+)
+def test_summary_profile_is_the_profile_bit_for_bit(eta):
+    """profile_summary takes w at the eta that are sample points from the samples it stores
+    and evaluates the others: the same numbers as ``profile`` (the solution is evaluated
+    point by point), whichever grid, including points just outside the samples' range."""
+    v = np.array([0.05, 0.3, 0.8])
+    got = atlas.profile_summary(v, eta, ahead_step=1.0 / 256.0, ahead_extent=40.0)["w"]
+    assert np.array_equal(got, atlas.profile(v, eta))
