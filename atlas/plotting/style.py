@@ -159,6 +159,44 @@ class _SavedSubset:
         return None
 
 
+#: mathtext layouts of this process: (output type, text, dpi, font properties, antialiasing,
+#: glyph loading flags) -> matplotlib's parse. matplotlib caches 50 per parser, and each
+#: renderer has its own parser, so a label's layout is made again in every figure and format;
+#: the default figures lay out 224 distinct ones 392 times. Bounded (``_MATH_PARSES_KEPT``).
+_MATH_PARSES: dict = {}
+_MATH_PARSES_KEPT = 2048
+
+
+@contextlib.contextmanager
+def _lasting_mathtext() -> Iterator[None]:
+    """While saving: each mathtext layout is made once per process (``_MATH_PARSES``), keyed
+    by everything matplotlib's own cache keys it by except the parser object: the parse
+    depends on the parser only through its output type. The same layouts, so the same
+    files. Without matplotlib's cached parse method (another version), nothing changes."""
+    from matplotlib.mathtext import MathTextParser
+
+    original = MathTextParser.__dict__.get("_parse_cached")
+    parse = getattr(original, "__wrapped__", None)
+    if parse is None:
+        yield
+        return
+
+    def parse_cached(self, s, dpi, prop, antialiased, load_glyph_flags):
+        key = (self._output_type, s, dpi, prop, antialiased, load_glyph_flags)
+        made = _MATH_PARSES.get(key)
+        if made is None:
+            if len(_MATH_PARSES) >= _MATH_PARSES_KEPT:
+                _MATH_PARSES.clear()
+            made = _MATH_PARSES[key] = parse(self, s, dpi, prop, antialiased, load_glyph_flags)
+        return made
+
+    MathTextParser._parse_cached = parse_cached
+    try:
+        yield
+    finally:
+        MathTextParser._parse_cached = original
+
+
 @contextlib.contextmanager
 def _lean_pdf_fonts() -> Iterator[None]:
     """While saving: fontTools subsetting (matplotlib's Type 42 font embedding) drops the
@@ -223,7 +261,7 @@ def save_figure(fig, stem: str | Path, *, formats: Sequence[str] = ("png", "pdf"
     out = []
     engine = fig.get_layout_engine()
     try:
-        with figure_style(), _lean_pdf_fonts():
+        with figure_style(), _lean_pdf_fonts(), _lasting_mathtext():
             for ext in formats:
                 path = stem.with_suffix(f".{ext}")
                 meta = {"png": PNG_METADATA, "pdf": PDF_METADATA}[ext]

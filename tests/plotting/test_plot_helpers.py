@@ -221,3 +221,30 @@ def test_finish_draws_unless_the_save_will():
     assert ax.xaxis.majorTicks[0].label1.get_text() == ""  # not drawn: no tick text yet
     st.finish(fig)
     assert any(t.label1.get_text() for t in ax.xaxis.majorTicks)  # drawn: ticks labelled
+
+
+def test_mathtext_layouts_are_made_once_per_process_while_saving(tmp_path):
+    """Inside ``_lasting_mathtext`` two parsers of one output type (two renderers, as two
+    figures have) share each layout; the vector parser's layouts stay apart; outside it
+    matplotlib's own method is back. A label saved twice, in two figures, gives the same PNG
+    bytes (the layout reused is the layout made)."""
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.mathtext import MathTextParser
+
+    original = MathTextParser.__dict__["_parse_cached"]
+    prop = FontProperties(size=9)
+    with st._lasting_mathtext():
+        first = MathTextParser("agg").parse(r"$\tau v_c / a$", 300, prop)
+        again = MathTextParser("agg").parse(r"$\tau v_c / a$", 300, prop.copy())
+        vector = MathTextParser("path").parse(r"$\tau v_c / a$", 300, prop)
+        assert again is first
+        assert vector is not first and type(vector) is not type(first)
+    assert MathTextParser.__dict__["_parse_cached"] is original
+    assert MathTextParser("agg").parse(r"$\tau v_c / a$", 300, prop) is not first
+
+    def saved(name):
+        fig = Figure(figsize=(2, 1))
+        fig.add_subplot().set_xlabel(r"$v\tau / a$")
+        return st.save_figure(fig, tmp_path / name, formats=("png",))[0].read_bytes()
+
+    assert saved("a") == saved("b")
