@@ -117,6 +117,33 @@ def _screen_row(value, coef, qj, rj, ncol, stride, L, m):
 
 
 @njit(cache=True)
+def curvature_window(coef, weight, span):
+    """(n + 1,) for pieces of ``coef`` (degree, n): at k, the largest per-piece bound
+    b_j = sum_p weight[p] |coef[p + 1, j]| (summed from p = 0 up, as NumPy sums the rows) over
+    j = k .. k + span - 1, the pieces past the last one counting as the one before it
+    (``atlas.links.strength._curvature_window``: the same numbers as its NumPy form, a
+    sliding-window maximum of the padded bounds). Finite coefficients."""
+    n = coef.shape[1]
+    padded = np.empty(n + span)
+    for j in range(n):
+        acc = weight[0] * abs(coef[1, j])
+        for p in range(1, weight.size):
+            acc += weight[p] * abs(coef[p + 1, j])
+        padded[j] = acc
+    pad = padded[n - 2] if n > 1 else 0.0
+    for j in range(n, n + span):
+        padded[j] = pad
+    out = np.empty(n + 1)
+    for k in range(n + 1):
+        best = padded[k]
+        for j in range(k + 1, k + span):
+            if padded[j] > best:
+                best = padded[j]
+        out[k] = best
+    return out
+
+
+@njit(cache=True)
 def window_sup_rows(
     value, coef, eta0, h, length, q, r, counts, stride, margin, floor, window, steps, g
 ):

@@ -44,7 +44,7 @@ import numpy as np
 from atlas.core.validation import as_speed, as_speeds
 from atlas.criteria import get_criterion
 from atlas.criteria.base import Criterion, LinkCriterionNotImplemented
-from atlas.links.kernels import window_sup_rows
+from atlas.links.kernels import curvature_window, window_sup_rows
 from atlas.solver.wiener_hopf import steady_state
 from atlas.steady.samples import ahead_samples
 
@@ -620,16 +620,12 @@ def _overshoot(val, sides, step: float, curvature) -> np.ndarray:
 def _curvature_window(F: _Pieces, stride: int) -> np.ndarray:
     """(n + 1,): at k, the largest bound of |f'| (f = F') on the pieces k .. k + 2 stride + 1,
     the pieces that meet a bracket of two screening steps starting near piece k (and one
-    spare): |f'(t)| <= sum_p (p+1) p |coef_p| h^(p-1), t in [0, h]."""
+    spare): |f'(t)| <= sum_p (p+1) p |coef_p| h^(p-1), t in [0, h]. One compiled pass
+    (``atlas.links.kernels.curvature_window``; its NumPy form is in tests/links/former.py)."""
     deg = F.coef.shape[0]
     p = np.arange(1, deg)
-    weight = ((p + 1) * p * F.h ** (p - 1))[:, None]
-    per_piece = (weight * np.abs(F.coef[1:])).sum(axis=0)  # (n,): bound of |f'| on piece k
-    span = 2 * stride + 2
-    padded = np.concatenate(
-        [per_piece, np.full(span, per_piece[-2] if per_piece.size > 1 else 0.0)]
-    )
-    return np.lib.stride_tricks.sliding_window_view(padded, span).max(axis=1)
+    weight = (p + 1) * p * F.h ** (p - 1)
+    return curvature_window(np.ascontiguousarray(F.coef), weight, 2 * stride + 2)
 
 
 def _local_curvature(F: _Pieces, L, col, stride: int) -> np.ndarray:

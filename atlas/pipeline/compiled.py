@@ -65,6 +65,10 @@ def warm_up() -> dict[str, list]:
                 0.618,
             ),
         ),
+        "atlas.links.kernels.curvature_window": (
+            lk.curvature_window,
+            (coef4, np.array([2.0, 1.2, 0.4]), 6),
+        ),
         "atlas.steady.samples.golden_window_means": (
             golden_window_means,
             (values, values, 0.2, lo, hi, lo, 2, 0.618),

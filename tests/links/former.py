@@ -108,3 +108,18 @@ def window_sup(F: _Pieces, L, second, floor=None, stride=1, golden_steps=GOLDEN_
     refined = np.full(L.size, -np.inf)
     np.maximum.at(refined, row, golden_maxima(F, a, b, LK, golden_steps))
     return np.maximum(best, refined)
+
+
+def curvature_window(F: _Pieces, stride: int) -> np.ndarray:
+    """The former NumPy form of ``atlas.links.strength._curvature_window``: the per-piece
+    bounds of |f'| summed over the coefficient rows, padded, and their sliding-window maximum;
+    the compiled ``atlas.links.kernels.curvature_window`` must equal it bit for bit."""
+    deg = F.coef.shape[0]
+    p = np.arange(1, deg)
+    weight = ((p + 1) * p * F.h ** (p - 1))[:, None]
+    per_piece = (weight * np.abs(F.coef[1:])).sum(axis=0)  # (n,): bound of |f'| on piece k
+    span = 2 * stride + 2
+    padded = np.concatenate(
+        [per_piece, np.full(span, per_piece[-2] if per_piece.size > 1 else 0.0)]
+    )
+    return np.lib.stride_tricks.sliding_window_view(padded, span).max(axis=1)

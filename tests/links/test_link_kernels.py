@@ -74,6 +74,36 @@ def test_window_sup_on_link_histories_equals_the_former_numpy_form():
                 np.testing.assert_array_equal(got, want)
 
 
+@pytest.mark.parametrize("stride", [1, 2, 3])
+@pytest.mark.parametrize("deg", [3, 4, 5])
+def test_curvature_window_equals_the_former_numpy_form(stride, deg):
+    # random pieces of each degree, a spacing that is not a power of two (h^p rounds), and
+    # the real ones: a link history's antiderivative (degree 4) and a smoothed one's (5)
+    rng = np.random.default_rng(7 * stride + deg)
+    pc = _pieces(rng, deg=deg, h=0.03)
+    np.testing.assert_array_equal(
+        links._curvature_window(pc, stride), former.curvature_window(pc, stride)
+    )
+    eta = np.arange(-12.0, 20.0 + 1e-9, 1.0 / 32)
+    s = atlas.profile_summary(np.array([0.08]), eta)
+    hist = links.history_from_rows(
+        0.08, eta, s["w"][0], s["B"][0], *(s[k][0] for k in links_wave_rows())
+    )
+    for F in (hist.pieces.integral(), hist.smoothed(0.5).pieces.integral()):
+        np.testing.assert_array_equal(
+            links._curvature_window(F, stride), former.curvature_window(F, stride)
+        )
+
+
+def links_wave_rows():
+    return (
+        "wave_number_ahead",
+        "wave_amplitude_ahead",
+        "wave_number_behind",
+        "wave_amplitude_behind",
+    )
+
+
 def test_warm_up_compiles_what_the_stages_call():
     # `make venv` runs atlas.pipeline.compiled so that the first `make atlas` loads every kernel
     # instead of compiling it in each worker: that only works if the warm-up's argument types are
