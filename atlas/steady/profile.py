@@ -272,9 +272,10 @@ def brittle_threshold(lo: float = 0.24, hi: float = 0.32, *, method: str = "tip_
 
 def _w_on(s, eta: np.ndarray, samples) -> np.ndarray:
     """w at ``eta``, taken from ``samples`` (w at 0, h, 2h, ... of the same state) where a
-    point is one of theirs: the solution is evaluated point by point, so the same values as
-    ``s.w(eta)``, each computed once (on the default grids two thirds of the profile's eta
-    lie on the samples' 1/256 grid)."""
+    point is one of theirs, ``s.w`` elsewhere: each value computed once (on the default grids
+    two thirds of the profile's eta lie on the samples' 1/256 grid), and the stored profile
+    and samples the same numbers where they meet. The samples come from the uniform-grid
+    recurrence (``SteadyState.w_uniform``: within 1e-13 of max |w| of ``s.w``)."""
     k = eta / samples.step
     on = (eta >= 0.0) & (k <= samples.w.size - 1) & (k == np.floor(k))
     out = np.empty(eta.shape)

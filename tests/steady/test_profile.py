@@ -165,10 +165,20 @@ def test_peak_ahead_from_samples_that_end_before_the_maximum():
         np.linspace(-3.0, 5.0, 97),  # steps of 1/12: only the integers are sample points
     ],
 )
-def test_summary_profile_is_the_profile_bit_for_bit(eta):
+def test_summary_profile_is_the_profile_and_the_samples(eta):
     """profile_summary takes w at the eta that are sample points from the samples it stores
-    and evaluates the others: the same numbers as ``profile`` (the solution is evaluated
-    point by point), whichever grid, including points just outside the samples' range."""
+    and evaluates the others: the stored profile equals the stored samples bit for bit where
+    they meet, equals ``profile`` bit for bit elsewhere, and is within 1e-13 of max |w| of
+    ``profile`` everywhere (the samples' uniform-grid recurrence against the direct
+    exponentials: tests/solver/test_uniform.py), whichever grid, including points just
+    outside the samples' range."""
     v = np.array([0.05, 0.3, 0.8])
-    got = atlas.profile_summary(v, eta, ahead_step=1.0 / 256.0, ahead_extent=40.0)["w"]
-    assert np.array_equal(got, atlas.profile(v, eta))
+    step = 1.0 / 256.0
+    got = atlas.profile_summary(v, eta, ahead_step=step, ahead_extent=40.0)
+    direct = atlas.profile(v, eta)
+    k = eta / step
+    on = (eta >= 0) & (k <= 40.0 / step) & (k == np.floor(k))
+    assert np.array_equal(got["w"][:, on], got["w_ahead"][:, k[on].astype(int)])
+    assert np.array_equal(got["w"][:, ~on], direct[:, ~on])
+    scale = np.max(np.abs(direct), axis=1, keepdims=True)
+    assert np.all(np.abs(got["w"] - direct) <= 1e-13 * scale)
