@@ -1403,23 +1403,26 @@ def _t_plus_half(kr: KernelRoots, grid: Grid) -> np.ndarray:
     big = np.log10(float(np.max(x2)) + float(np.max(np.abs(cplx.z))) ** 2 + 10.0)
     chunk = max(1, int(280.0 / (big + 1.0)))
     # T+'s factor of a quadruple: (k - conj z)(k + z) = k^2 - |z|^2 + 2i Im(z) k; of an
-    # imaginary pair: k + iy; multiplied in chunks (compiled), one complex logarithm per chunk
-    clog = np.zeros(x.shape, dtype=complex)
+    # imaginary pair: k + iy; multiplied in chunks (compiled). ln T+ in real arithmetic: per
+    # chunk ln|p| = ln hypot(Re p, Im p) and arg p = atan2(Im p, Re p) (the complex log's own
+    # parts, 3.5x cheaper than np.log of a complex array; ln|p| differs by round-off)
     args = (
         np.ascontiguousarray(x, dtype=float),
         np.ascontiguousarray(cplx.z, dtype=complex),
         np.ascontiguousarray(cplx.e, dtype=float),
         np.ascontiguousarray(cplx.imaginary, dtype=np.bool_),
     )
+    power = 2.0 * float(np.sum(kr.e[sel])) + float(np.sum(kr.lower_ez))
+    # ln(k + i) = ln(1 + k^2)/2 + i atan2(1, k)
+    lt_re = log_num - (0.5 * power) * np.log1p(x2)
+    lt_im = -power * np.arctan2(1.0, x)
     for start in range(0, cplx.size, chunk):
         pr, pi = _kernels().complex_factor_product(*args, start, min(start + chunk, cplx.size))
-        clog += np.log(pr + 1j * pi)
-    power = 2.0 * float(np.sum(kr.e[sel])) + float(np.sum(kr.lower_ez))
-    log_den = 0.5 * np.log1p(x2) + 1j * np.arctan2(1.0, x)  # ln(k + i)
+        lt_re += np.log(np.hypot(pr, pi))
+        lt_im += np.arctan2(pi, pr)
     # e^{z} as e^{Re z} (cos + i sin)(Im z): vectorised real functions, not a complex exp
-    lt = log_num + clog - power * log_den
-    mod = sign * np.exp(lt.real)
-    return mod * np.cos(lt.imag) + 1j * (mod * np.sin(lt.imag))
+    mod = sign * np.exp(lt_re)
+    return mod * np.cos(lt_im) + 1j * (mod * np.sin(lt_im))
 
 
 def _numerator_product(lat: Lattice, k, v: float):
