@@ -53,7 +53,7 @@ import json
 import math
 import warnings
 from dataclasses import dataclass, field, fields
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Any, ClassVar
 
 import numpy as np
@@ -352,6 +352,20 @@ class EquationSystem:
         right = np.diag((np.arange(-C, C + 1) > 0).astype(float))
         op -= self.bond_stiffness * np.kron(np.outer(e, e), right)
         return op, 1.0 / np.repeat(np.asarray(self.masses, dtype=float), nc)
+
+
+@lru_cache(maxsize=32)
+def _real_roots(lattice, v: float):
+    """``lattice_real_roots`` per (lattice, v), its arrays read-only (a shared result)."""
+    # lazy: keeps scipy off this module's import
+    from atlas.lattices.roots import lattice_real_roots
+
+    roots = lattice_real_roots(lattice, v)
+    for f in fields(roots):
+        x = getattr(roots, f.name)
+        if isinstance(x, np.ndarray):
+            x.flags.writeable = False
+    return roots
 
 
 # ---------------------------------------------------------------------------------------------
@@ -693,11 +707,9 @@ class Lattice:
     # ---- roots and G/G0 -----------------------------------------------------------------------
     def real_roots(self, v: float):
         """Positive real roots of every factor with their causality sides
-        (atlas.lattices.roots.LatticeRoots)."""
-        # lazy: keeps scipy off this module's import
-        from atlas.lattices.roots import lattice_real_roots
-
-        return lattice_real_roots(self, float(v))
+        (atlas.lattices.roots.LatticeRoots; read-only arrays, remembered for the last speeds:
+        one solve and the G/G0 of each load case at that speed share one root search)."""
+        return _real_roots(self, float(v))
 
     def energy_ratio(self, v: float) -> float:
         """G/G0 = L0+(0)/L0-(0) = exp[(2/pi) int_0^inf Arg L/xi dxi] in closed form: with the

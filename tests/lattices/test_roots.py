@@ -81,3 +81,21 @@ def test_critical_points_are_scipy_brentq_roots(monkeypatch):
     assert got.size >= roots._MANY_BRACKETS
     monkeypatch.setattr(roots, "_MANY_BRACKETS", 10**9)
     np.testing.assert_array_equal(got, roots.critical_points(b, v, k_max))
+
+
+def test_real_roots_shared_read_only_and_equal_to_a_fresh_search():
+    """Lattice.real_roots remembers its result per (lattice, v): the same object for an equal
+    lattice, arrays read-only (a caller cannot change another's roots), and bit-equal to a
+    fresh ``lattice_real_roots`` (the G/G0 arithmetic unchanged)."""
+    lat = chain(0.1, 1.0)
+    a = lat.real_roots(0.3)
+    assert chain(0.1, 1.0).real_roots(0.3) is a
+    fresh = roots.lattice_real_roots(lat, 0.3)
+    for name in ("r", "e", "side", "factor", "ext_k", "ext_f", "ext_f2", "ext_factor"):
+        assert np.array_equal(getattr(a, name), getattr(fresh, name))
+        assert not getattr(a, name).flags.writeable
+    with pytest.raises(ValueError):
+        a.r[0] = 0.0
+    assert lat.energy_ratio(0.3) == float(
+        np.exp(2.0 * np.sum(fresh.e * (-fresh.side) * np.log(fresh.r)))
+    )
