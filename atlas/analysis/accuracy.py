@@ -106,13 +106,14 @@ def richardson_error(*levels) -> np.ndarray:
 def evaluate_with_error(crit, samples, grid: dict, w_error: float = 0.0):
     """``crit.evaluate(samples, grid)`` and the error estimate of its ratio (same shape):
     Richardson over the strides STRIDES of ``samples`` plus ``w_error`` (the solver's bound on
-    |w error|). Coarse strides the criterion cannot evaluate (a window beyond their samples)
-    are dropped; with fewer than three levels the estimate is +inf."""
+    |w error|). The coarse strides need the ratio only (``Criterion.evaluate_ratio``: no
+    extras); those the criterion cannot evaluate (a window beyond their samples) are dropped;
+    with fewer than three levels the estimate is +inf."""
     fine = crit.evaluate(samples, grid)
     levels = []
     for k in STRIDES[:-1]:
         try:
-            levels.append(np.asarray(crit.evaluate(strided(samples, k), grid).ratio, dtype=float))
+            levels.append(np.asarray(crit.evaluate_ratio(strided(samples, k), grid), dtype=float))
         except ValueError:
             continue
     levels.append(np.asarray(fine.ratio, dtype=float))

@@ -208,6 +208,12 @@ class Criterion:
         """Strength ratio u_s/u0 and admissibility at one speed on the outer parameter grid."""
         raise NotImplementedError
 
+    def evaluate_ratio(self, samples, grid: Mapping[str, np.ndarray]) -> np.ndarray:
+        """The strength ratio of ``evaluate`` alone (the error estimate's coarse levels,
+        atlas.analysis.accuracy): the same numbers. Default ``evaluate(...).ratio``; a
+        criterion whose extras cost more than its ratio returns the ratio without them."""
+        return np.asarray(self.evaluate(samples, grid).ratio, dtype=float)
+
     def required_ahead_extent(self, v_max: float, grid: Mapping[str, np.ndarray]) -> float:
         """How far ahead of the tip (lattice spacings) the stored samples must reach for this
         grid; the configuration refuses a shorter ``numerics.ahead_extent``. Default 0."""

@@ -287,6 +287,10 @@ class IncubationTime(Criterion):
             extras={"tau_star": np.float64(tau_star_from_samples(samples))},
         )
 
+    def evaluate_ratio(self, samples, grid) -> np.ndarray:
+        # Psi without the extra tau_star (a root search as costly as Psi itself)
+        return incubation_from_samples(samples, grid["tau"])[0]
+
     def required_ahead_extent(self, v_max, grid) -> float:
         # the windows [eta', eta' + v tau] must fit inside the stored samples
         return float(v_max * np.max(grid["tau"])) + self.AHEAD_MARGIN

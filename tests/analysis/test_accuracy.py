@@ -278,6 +278,31 @@ def test_the_estimate_adds_the_solvers_w_error():
     np.testing.assert_allclose(more - base, 1e-7, rtol=1e-12)
 
 
+@pytest.mark.parametrize(
+    "name, grid",
+    [
+        ("brittle", {}),
+        ("incubation", {"tau": np.array([0.5, 1.0, 2.0])}),
+        ("incubation_pseudo", {"tau": np.array([1.0])}),
+        ("tuler_butcher", {"D": np.array([0.01, 0.3])}),
+        ("generalised_tuler_butcher", {"D": np.array([0.01, 0.3]), "p": np.array([1.5, 3.0])}),
+        ("structural_temporal", {"tau": np.array([0.5, 2.0]), "d": np.array([0.5, 1.0])}),
+    ],
+)
+def test_the_coarse_levels_ratio_is_evaluates_ratio(name, grid):
+    """Criterion.evaluate_ratio (the coarse strides' levels) gives evaluate's ratio bit for bit,
+    on the full samples and on a stride (IT skips only its extra tau_star)."""
+    from atlas.analysis.accuracy import strided
+    from atlas.criteria import get_criterion
+    from atlas.steady.samples import ahead_samples
+
+    crit = get_criterion(name)
+    grid = crit.validate_grid(grid) if crit.parameters else {}
+    for s in (ahead_samples(0.4), strided(ahead_samples(0.4), 4)):
+        want = np.asarray(crit.evaluate(s, grid).ratio, dtype=float)
+        assert np.array_equal(crit.evaluate_ratio(s, grid), want, equal_nan=True)
+
+
 # ---- next to the top speed: a refusal, never a value off by orders of magnitude -------------
 def test_the_reported_answers_next_to_c_are_refused():
     """The report: atlas.psi(0.99999999999, 1.0) = 5.9e6, and `atlas query --v 0.99999999999
