@@ -106,60 +106,66 @@ def _with(cs, v_est, v_last, t_last):
 
 
 @njit(cache=True, inline="always")
-def _row(cs, j, want_d, lo, hi, tmp):
-    """C or D at grid time t_j as a 1-D array over the bonds: a ring row (the trial values at
-    j = step + 1), or the rest history before t = 0 (written into ``tmp`` on [lo, hi)) or the
-    given past (rows -j of pC, pD)."""
+def _source(cs, j, want_d, lo, hi, slot):
+    """(X, r): C or D at grid time t_j is row r of the 2-D array X: a ring row (the trial
+    values at j = step + 1), the given past (row -j of pC, pD), or the rest history before
+    t = 0 (written into row ``slot`` of ``tmp`` on [lo, hi)). A row index, not a view: no
+    array is made per look-up."""
     if j < 0:
         if cs.pC.shape[0] > 1:  # the given past (structural_past): row -j
-            return cs.pD[-j] if want_d else cs.pC[-j]
+            return (cs.pD if want_d else cs.pC), -j
         t = j * cs.dt
         c = 0.5 * t * t if want_d else t
-        u_init = cs.u_init
+        u_init, tmp = cs.u_init, cs.tmp
         for i in range(lo, hi):
-            tmp[i] = u_init[i] * c
-        return tmp
-    R = cs.C.shape[0]
-    return cs.D[j % R] if want_d else cs.C[j % R]
+            tmp[slot, i] = u_init[i] * c
+        return tmp, slot
+    return (cs.D if want_d else cs.C), j % cs.C.shape[0]
 
 
 @njit(cache=True, inline="always")
+def _grid(time_, dt):
+    """(j, f): time_ = (j + f) dt, f in [0, 1) (f < 1e-12: the grid time t_j itself)."""
+    q = time_ / dt
+    j = math.floor(q + 1e-12)
+    return j, q - j
+
+
+@njit(cache=True)
 def _add_at(cs, time_, want_d, sign, lo, hi, acc):
     """acc += sign * (D by Hermite on (D, C), or C linearly) at an arbitrary past time."""
     dt = cs.dt
-    tmps = cs.tmp
-    q = time_ / dt
-    j = math.floor(q + 1e-12)
-    f = q - j
+    j, f = _grid(time_, dt)
     if abs(f) < 1e-12:
-        r = _row(cs, j, want_d, lo, hi, tmps[0])
+        X, r = _source(cs, j, want_d, lo, hi, 0)
         for i in range(lo, hi):
-            acc[i] += sign * r[i]
+            acc[i] += sign * X[r, i]
         return
-    c0 = _row(cs, j, False, lo, hi, tmps[0])
-    c1 = _row(cs, j + 1, False, lo, hi, tmps[1])
+    C0, r0 = _source(cs, j, False, lo, hi, 0)
+    C1, r1 = _source(cs, j + 1, False, lo, hi, 1)
     if not want_d:
         for i in range(lo, hi):
-            acc[i] += sign * (c0[i] + f * (c1[i] - c0[i]))
+            acc[i] += sign * (C0[r0, i] + f * (C1[r1, i] - C0[r0, i]))
         return
-    d0 = _row(cs, j, True, lo, hi, tmps[2])
-    d1 = _row(cs, j + 1, True, lo, hi, tmps[3])
+    D0, q0 = _source(cs, j, True, lo, hi, 2)
+    D1, q1 = _source(cs, j + 1, True, lo, hi, 3)
     for i in range(lo, hi):
-        acc[i] += sign * hermite_scalar(f, d0[i], c0[i] * dt, d1[i], c1[i] * dt)
+        acc[i] += sign * hermite_scalar(f, D0[q0, i], C0[r0, i] * dt, D1[q1, i], C1[r1, i] * dt)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _window(cs, n_end, want_d, lo, hi, acc, ell):
     """acc[lo:hi] = D(t) - D(t - tau) - D(t - l) + D(t - tau - l) (or the same of C), in the
-    order of the NumPy state's operations, t = t_{n_end}."""
+    order of the NumPy state's operations, t = t_{n_end}. Compiled once, called (not inlined)
+    by the trial and the start values: inlined at each site, its look-ups made the engine's
+    first compile ~5x longer."""
     t = n_end * cs.dt
-    tmps = cs.tmp
-    r0 = _row(cs, n_end, want_d, lo, hi, tmps[0])
+    X, r = _source(cs, n_end, want_d, lo, hi, 0)
     for i in range(lo, hi):
-        acc[i] = r0[i]
-    r1 = _row(cs, n_end - cs.m, want_d, lo, hi, tmps[1])
+        acc[i] = X[r, i]
+    X, r = _source(cs, n_end - cs.m, want_d, lo, hi, 1)
     for i in range(lo, hi):
-        acc[i] -= r1[i]
+        acc[i] -= X[r, i]
     _add_at(cs, t - ell, want_d, -1.0, lo, hi, acc)
     _add_at(cs, t - cs.tau - ell, want_d, 1.0, lo, hi, acc)
 
@@ -167,7 +173,10 @@ def _window(cs, n_end, want_d, lo, hi, acc, ell):
 @njit(cache=True, inline="always")
 def trial(cs, lo, hi, top, u):
     """The integrals of every mass moving (to the active extent ``top``: those at rest stay 0)
-    and g on [lo, hi)."""
+    and g on [lo, hi). Inlined into the engine, so it is kept small: the window's general
+    form (``_window``) is a call; when its four look-ups all fall between ring rows (every step
+    after t = tau + l but grid-time coincidences) one fused pass does its operations in its
+    order (the same bits; measured 1.4x faster per run than four passes over g)."""
     dt = cs.dt
     C, D, u_prev = cs.C, cs.D, cs.u_prev
     R = C.shape[0]
@@ -184,14 +193,32 @@ def trial(cs, lo, hi, top, u):
     ell = cs.d / cs.v_est
     scale = cs.tau * ell
     g = cs.g
-    _window(cs, cs.k[0] + 1, True, lo, hi, g, ell)
-    gmax = -np.inf
+    n_end = cs.k[0] + 1
+    t = n_end * dt
+    ja, fa = _grid(t - ell, dt)
+    jb, fb = _grid(t - cs.tau - ell, dt)
+    hit = -1.0  # a flag, not the max (the engine asks only whether some g >= 0)
+    if jb < 0 or n_end - cs.m < 0 or abs(fa) < 1e-12 or abs(fb) < 1e-12:
+        _window(cs, n_end, True, lo, hi, g, ell)  # the rest or the given past, grid times
+        for i in range(lo, hi):
+            x = g[i] / scale - 1.0
+            g[i] = x
+            if x >= 0.0:
+                hit = 0.0
+        return hit, g
+    # every look-up between two ring rows: _window's operations, in its order, in one pass
+    r0, r1 = k1, (n_end - cs.m) % R
+    a0, a1, b0, b1 = ja % R, (ja + 1) % R, jb % R, (jb + 1) % R
     for i in range(lo, hi):
-        x = g[i] / scale - 1.0
+        x = D[r0, i]
+        x -= D[r1, i]
+        x += -1.0 * hermite_scalar(fa, D[a0, i], C[a0, i] * dt, D[a1, i], C[a1, i] * dt)
+        x += 1.0 * hermite_scalar(fb, D[b0, i], C[b0, i] * dt, D[b1, i], C[b1, i] * dt)
+        x = x / scale - 1.0
         g[i] = x
-        if x > gmax:
-            gmax = x
-    return gmax, g
+        if x >= 0.0:
+            hit = 0.0
+    return hit, g
 
 
 @njit(cache=True)
