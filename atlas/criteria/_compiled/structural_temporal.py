@@ -171,25 +171,42 @@ def _window(cs, n_end, want_d, lo, hi, acc, ell):
 
 
 @njit(cache=True, inline="always")
+def _integrate(C, D, u_prev, u, k, k1, i, dt):
+    """C, D of bond i at the trial time into ring row k1 (from row k, trapezoid with the end
+    correction: D exact for a cubic C); returns the new D."""
+    C0 = C[k, i]
+    up = u_prev[i]
+    un = u[i]
+    cn = C0 + 0.5 * dt * (up + un)
+    C[k1, i] = cn
+    dn = D[k, i] + 0.5 * dt * (C0 + cn) + (dt * dt / 12.0) * (up - un)
+    D[k1, i] = dn
+    return dn
+
+
+@njit(cache=True, inline="always")
+def _between_rows(C, D, x, i, r1, fa, a0, a1, fb, b0, b1, dt, scale):
+    """g of bond i from x = D(t): ``_window``'s operations in its order, every look-up between
+    two ring rows (rows a0, a1 at fraction fa; b0, b1 at fb; r1 at t - tau)."""
+    x -= D[r1, i]
+    x += -1.0 * hermite_scalar(fa, D[a0, i], C[a0, i] * dt, D[a1, i], C[a1, i] * dt)
+    x += 1.0 * hermite_scalar(fb, D[b0, i], C[b0, i] * dt, D[b1, i], C[b1, i] * dt)
+    return x / scale - 1.0
+
+
+@njit(cache=True, inline="always")
 def trial(cs, lo, hi, top, u):
     """The integrals of every mass moving (to the active extent ``top``: those at rest stay 0)
     and g on [lo, hi). Inlined into the engine, so it is kept small: the window's general
-    form (``_window``) is a call; when its four look-ups all fall between ring rows (every step
-    after t = tau + l but grid-time coincidences) one fused pass does its operations in its
-    order (the same bits; measured 1.4x faster per run than four passes over g)."""
+    form (``_window``) is a call. When its four look-ups all fall between ring rows (every step
+    after t = tau + l but grid-time coincidences) one pass per bond integrates and evaluates
+    the window, the same operations in the same order per bond (the same bits; measured 1.4x
+    faster per run than the five passes of the general form)."""
     dt = cs.dt
     C, D, u_prev = cs.C, cs.D, cs.u_prev
     R = C.shape[0]
     k = cs.k[0] % R
     k1 = (cs.k[0] + 1) % R
-    for i in range(lo, top):
-        C0 = C[k, i]
-        D0 = D[k, i]
-        up = u_prev[i]
-        un = u[i]
-        cn = C0 + 0.5 * dt * (up + un)
-        C[k1, i] = cn
-        D[k1, i] = D0 + 0.5 * dt * (C0 + cn) + (dt * dt / 12.0) * (up - un)
     ell = cs.d / cs.v_est
     scale = cs.tau * ell
     g = cs.g
@@ -199,6 +216,8 @@ def trial(cs, lo, hi, top, u):
     jb, fb = _grid(t - cs.tau - ell, dt)
     hit = -1.0  # a flag, not the max (the engine asks only whether some g >= 0)
     if jb < 0 or n_end - cs.m < 0 or abs(fa) < 1e-12 or abs(fb) < 1e-12:
+        for i in range(lo, top):
+            _integrate(C, D, u_prev, u, k, k1, i, dt)
         _window(cs, n_end, True, lo, hi, g, ell)  # the rest or the given past, grid times
         for i in range(lo, hi):
             x = g[i] / scale - 1.0
@@ -206,15 +225,32 @@ def trial(cs, lo, hi, top, u):
             if x >= 0.0:
                 hit = 0.0
         return hit, g
-    # every look-up between two ring rows: _window's operations, in its order, in one pass
-    r0, r1 = k1, (n_end - cs.m) % R
+    r1 = (n_end - cs.m) % R
     a0, a1, b0, b1 = ja % R, (ja + 1) % R, jb % R, (jb + 1) % R
-    for i in range(lo, hi):
-        x = D[r0, i]
-        x -= D[r1, i]
-        x += -1.0 * hermite_scalar(fa, D[a0, i], C[a0, i] * dt, D[a1, i], C[a1, i] * dt)
-        x += 1.0 * hermite_scalar(fb, D[b0, i], C[b0, i] * dt, D[b1, i], C[b1, i] * dt)
-        x = x / scale - 1.0
+    mid = max(lo, min(hi, top))
+    for i in range(lo, mid):  # moving bonds of the window
+        x = _between_rows(
+            C,
+            D,
+            _integrate(C, D, u_prev, u, k, k1, i, dt),
+            i,
+            r1,
+            fa,
+            a0,
+            a1,
+            fb,
+            b0,
+            b1,
+            dt,
+            scale,
+        )
+        g[i] = x
+        if x >= 0.0:
+            hit = 0.0
+    for i in range(mid, top):  # moving bonds ahead of the window
+        _integrate(C, D, u_prev, u, k, k1, i, dt)
+    for i in range(mid, hi):  # bonds of the window at rest (their ring rows hold 0)
+        x = _between_rows(C, D, D[k1, i], i, r1, fa, a0, a1, fb, b0, b1, dt, scale)
         g[i] = x
         if x >= 0.0:
             hit = 0.0
