@@ -10,8 +10,14 @@ steps it; the compiled engine skips masses exactly at rest: ``active_fraction``)
 from __future__ import annotations
 
 import math
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -282,3 +288,66 @@ def simulation(b: Bench) -> None:
         numpy_ratios={k: stats([x[k] for x in calls]) for k in keys if k in calls[0]},
         bare_loop_mass_steps_per_s=stats(bare),
     )
+
+
+# ---- the compiled engine's first compile, before and after --------------------------------------
+#: a tiny run of one criterion's compiled engine (the engine's ``compile_all`` case), printing
+#: the CPU seconds it took: run in a child with an empty cache, that is the first compile
+_COLD_RUN = """
+import sys, time
+from atlas.criteria.registry import get_criterion
+from atlas.simulation.numba_kernels import run_numba
+from atlas.simulation.settings import SimulationSettings
+from atlas.simulation.stepper import step_for_kernel
+kernel = get_criterion(sys.argv[1]).kernel_example()
+s = SimulationSettings(force=3.0, n_masses=60, n0=10, dt=0.02, t_end=1.0, right_layer=5,
+                       stop_margin=5, left_layer=2, engine="numba")
+c0 = time.process_time()
+run_numba(s.with_dt(step_for_kernel(s.dt, kernel)), kernel)
+print(time.process_time() - c0)
+"""
+
+
+def engine_compile_cpu(criteria: list[str]) -> dict:
+    """Per criterion: CPU seconds of the compiled engine's first compile (the first tiny run),
+    in a fresh copy of this tree's package with an empty numba cache. A copy, because the
+    engine caches next to its own source (``EngineCacheLocator``): an empty NUMBA_CACHE_DIR
+    alone would still load it."""
+    import atlas
+
+    src = Path(atlas.__file__).resolve().parent
+    out = {}
+    for name in criteria:
+        with tempfile.TemporaryDirectory(prefix="atlas-cold-") as d:
+            shutil.copytree(src, Path(d) / "atlas", ignore=shutil.ignore_patterns("__pycache__"))
+            env = {**os.environ, "PYTHONPATH": d, "NUMBA_CACHE_DIR": str(Path(d) / "cache")}
+            p = subprocess.run(
+                [sys.executable, "-c", _COLD_RUN, name],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=True,
+            )
+            out[name] = float(p.stdout.split()[-1])
+    return out
+
+
+#: the criteria whose engine compiles longest (structural-temporal) and the plainest (brittle)
+COMPILE_CASES = ["structural_temporal", "brittle"]
+
+
+@benchmark("engine_compile", long=True)
+def engine_compile(b: Bench) -> None:
+    """The compiled engine's first compile per criterion (CPU s of the first tiny run in a
+    fresh copy of the package, empty numba cache), before and after: what a fresh clone's
+    first simulation, and the suite's first engine test, pay."""
+    res = b.pair.probe(engine_compile_cpu, b.pick(2, 1), criteria=COMPILE_CASES)
+    for name in COMPILE_CASES:
+        b.compare(
+            f"compiled engine's first compile, {name}",
+            None if res["before"] is None else [r[name] for r in res["before"]],
+            [r[name] for r in res["after"]],
+            unit="s",
+            basis="CPU",
+        )
+    b.figure(description="CPU s of the first tiny run, fresh package copy, empty cache", **res)
