@@ -54,7 +54,8 @@ own specialisation of the engine, cached per machine for the built-ins). They ar
 state's rules, operation for operation, so both engines place failures at the same times:
 
 - ``trial(state, lo, hi, top, u) -> (hit, g)``: g at the end of the step on [lo, hi) written
-  into the array g (returned); hit >= 0 if some g >= 0 there (a flag). ``top``: the active
+  into the array g (returned); hit >= 0 if some g >= 0 there (a flag). The engine reads g
+  only where hit >= 0, so a trial may leave g unwritten when hit < 0. ``top``: the active
   extent (masses >= top are exactly at rest, their criterion state is their initial one);
 - ``start_end(state, i, u0, v0, u, v, dt) -> (g0, dg0, dg1)``: bond i's functional at the
   step's start and the derivatives (times dt) at both ends;

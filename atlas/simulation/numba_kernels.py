@@ -633,8 +633,8 @@ def locate_failures(M, load, cs, g, u, v, a, u0, v0, a0, buf, fails, ev, state, 
         hc = min(hi, C)
         w = elongation(M, u, buf.w, C)
         wv = elongation(M, v, buf.wv, C)
-        g = protocol.trial(cs, lo, hc, C, w)[1]
-        n_cross = _crossings(M, g, lo, hc, ev.cross)
+        gmax, g = protocol.trial(cs, lo, hc, C, w)
+        n_cross = _crossings(M, g, lo, hc, ev.cross) if hc > lo and gmax >= 0 else 0
     return cs, n_fail, tip, C
 
 
@@ -663,7 +663,10 @@ def run_loop(M, load, stop, cs, u, v, a, u0, v0, a0, buf, fails, ev, n0, dt, C):
         u, u0 = u0, u
         v, v0 = v0, v
         a, a0 = a0, a
-        flush(u, v, a, 0 if step % FLUSH_EVERY == 0 else max(C - FLUSH_BAND, 0), C)
+        if step % FLUSH_EVERY == 0:
+            flush(u, v, a, 0, C)
+        elif C < N:  # the band guards the extent's growth: at C = N there is none (see TINY)
+            flush(u, v, a, max(C - FLUSH_BAND, 0), C)
         w = elongation(M, u, buf.w, C)
         if hi < N and step % 50 == 0:
             m = 0.0

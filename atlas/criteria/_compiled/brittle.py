@@ -21,16 +21,19 @@ def state(n: int) -> BrittleState:
 
 @njit(cache=True, inline="always")
 def trial(cs, lo, hi, top, u):
-    """g = u - threshold on [lo, hi); the flag is 0 if some g >= 0, else -1 (a flag, not the
-    max: the max reduction of floats does not vectorise, the flag does)."""
+    """The flag: 0 if some g = u - threshold >= 0 on [lo, hi), else -1; and g, written on
+    [lo, hi) only where the flag is 0 (the engine reads g only then). Most steps fail no bond:
+    the compare-only pass ran 0.12 against 0.17 us per step for the pass that also stores g
+    (300 bonds); a flag, not the max: the max reduction of floats does not vectorise."""
     g = cs.g
     threshold = cs.threshold
     hit = -1.0
     for i in range(lo, hi):
-        x = u[i] - threshold
-        g[i] = x
-        if x >= 0.0:
+        if u[i] - threshold >= 0.0:
             hit = 0.0
+    if hit >= 0.0:
+        for i in range(lo, hi):
+            g[i] = u[i] - threshold
     return hit, g
 
 
