@@ -68,3 +68,15 @@ def test_auto_engine_falls_back_for_numpy_only_features():
         simulate_chain(1.0, engine="numba", snapshot_times=(10.0,), **QUICK)
     r = simulate_chain(2.0, engine="auto", **QUICK)
     assert r.settings["engine"] == "numba"
+
+
+def test_brittle_bits_with_the_extent_saturated():
+    """Brittle at QUICK: the active extent reaches the chain's end for most of the run (the
+    band flush below it then stops: nothing left to grow into), and the failure times are the
+    NumPy reference's bit for bit, as measured when the flush was written."""
+    a = simulate_chain(3.0, **QUICK)
+    b = simulate_chain(3.0, **QUICK, engine="numba")
+    # measured 0.82: the extent grows about one mass a step from the load and reaches N early
+    assert b.settings["active_mass_steps"] > 0.75 * b.mass_steps
+    np.testing.assert_array_equal(a.fail_index, b.fail_index)
+    np.testing.assert_array_equal(b.fail_time, a.fail_time)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from atlas.criteria._compiled import brittle as compiled_brittle
 from atlas.criteria.brittle import Brittle, BrittleKernel, BrittleState
 from atlas.lattices.chain import chain
 from atlas.simulation import (
@@ -225,3 +226,21 @@ def test_prefix_window_sum_is_the_window_rounded_once():
         exact = math.fsum(s[j - m : j + 1])
         worst = max(worst, abs(got - exact) / math.ulp(exact))
     assert worst <= 1.0
+
+
+def test_compiled_brittle_trial_flags_and_writes_g_only_on_a_crossing():
+    """The compiled brittle trial: flag -1 and g untouched when every u < threshold on
+    [lo, hi); flag 0 and g = u - threshold exactly on [lo, hi) (nowhere else) when some
+    u >= threshold, u = threshold itself included (g = 0 fails, as in the NumPy state)."""
+    Compiled, trial = compiled_brittle.BrittleState, compiled_brittle.trial
+    u = np.linspace(0.0, 0.9, 12)
+    cs = Compiled(1.0, np.full(12, 7.0))
+    hit, g = trial(cs, 2, 10, 12, u)
+    assert hit == -1.0 and np.all(g == 7.0)
+    u[9] = 1.0  # exactly at the threshold
+    hit, g = trial(cs, 2, 10, 12, u)
+    assert hit == 0.0
+    np.testing.assert_array_equal(g[2:10], u[2:10] - 1.0)
+    assert np.all(g[:2] == 7.0) and np.all(g[10:] == 7.0)
+    u[9] = 1.0 + 1e-12
+    assert trial(cs, 2, 9, 12, u)[0] == -1.0  # the crossing bond outside the window
