@@ -55,6 +55,10 @@ help:  ## list the targets
 # lock (flock(1), util-linux; where it is missing the set-up runs unlocked), then finds the
 # stamp newer than pyproject.toml and stops. The last step compiles the stages' numba kernels
 # (cached in the modules' __pycache__) now, not in each worker of the first `make atlas`.
+# The venv's own pip (that of `python -m venv`) installs pyproject projects editable, so it is
+# not upgraded first. --no-compile: pip would byte-compile every file of every dependency
+# (~9500 files, ~25 CPU s, serially), most of which no run imports; Python writes the .pyc of a
+# module at its first import instead.
 VENV_LOCK := $(VENV).lock
 # `$(call LOCKED,FILE,WHAT)`: shell prefix that takes an exclusive lock on FILE on descriptor 9
 # for the rest of the recipe line, saying once that it waits for WHAT
@@ -65,8 +69,7 @@ $(STAMP): pyproject.toml
 	if [ -f $@ ] && [ $@ -nt pyproject.toml ]; then echo "make: $(VENV) was set up meanwhile"; exit 0; fi; \
 	set -ex; \
 	$(PY) -m venv $(VENV); \
-	$(BIN)/pip install -q --upgrade pip; \
-	$(BIN)/pip install -q -e '.[test,docs]'; \
+	$(BIN)/pip install -q --no-compile -e '.[test,docs]'; \
 	$(BIN)/python -m atlas.pipeline.compiled > /dev/null; \
 	touch $@
 

@@ -177,8 +177,7 @@ def test_concurrent_first_setups_of_the_venv_do_not_overlap(tmp_path):
     assert f"make: {venv} was set up meanwhile" in out2
     log = (venv / "log").read_text().splitlines()
     assert log == [
-        "pip install -q --upgrade pip",
-        "pip install -q -e .[test,docs]",
+        "pip install -q --no-compile -e .[test,docs]",
         "python -m atlas.pipeline.compiled",
     ]
     assert (venv / ".installed").is_file()
