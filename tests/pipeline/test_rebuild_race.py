@@ -5,12 +5,14 @@ inputs from disk, and its figure workers read cubes lazily while cubes are writt
 the netCDF4 wheels build it) is not thread-safe, so every NetCDF call of the package goes
 through ``atlas.cubes.io`` under one lock. These tests run that path for real: every subset of
 criterion stages that make can plan, under the process pool, the threaded scheduler and
-``--serial``, repeated, with and without the figures. Each runs in a subprocess, so a crash
+``--serial``, repeated; and with the figures, every plan under one scheduler and the full plan
+under all three. Each runs in a subprocess, so a crash
 inside HDF5 (SIGSEGV, SIGBUS) is a failed test, not a dead test session.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -94,11 +96,33 @@ def test_every_plannable_rebuild_from_disk(tiny_atlas, scheduler):
     _assert_runs(done, 32)
 
 
+#: the plans of the two-criterion atlas rebuilt with ``--figures``, per scheduler: the full plan
+#: (both criterion cubes and the summary rewritten while the figure workers read: the most
+#: overlap) under every scheduler, and each smaller plan under one scheduler, so that every plan
+#: and every scheduler runs. Each run draws all the figures (~7 CPU s), so the full product
+#: (4 plans x 3 schedulers) would cost twice as much and add no other overlap.
+TWO = ["incubation", "tuler_butcher"]
+FIGURE_PLANS = {
+    "processes": [[], TWO],
+    "threads": [["incubation"], TWO],
+    "serial": [["tuler_butcher"], TWO],
+}
+
+
+def test_the_figure_plans_cover_every_plan_and_scheduler():
+    every = [[], ["incubation"], ["tuler_butcher"], TWO]
+    covered = [plan for plans in FIGURE_PLANS.values() for plan in plans]
+    assert all(plan in covered for plan in every) and all(p in every for p in covered)
+    assert set(FIGURE_PLANS) == {"processes", "threads", "serial"}
+    assert all(TWO in plans for plans in FIGURE_PLANS.values())
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("scheduler", ["processes", "threads", "serial"])
 def test_every_plannable_rebuild_with_figures(tiny_atlas_two, scheduler):
     """The same with ``--figures`` (cubes read lazily by the figure workers while the writer
-    thread writes), on the two-criterion atlas: its 4 plans."""
+    thread writes), on the two-criterion atlas: the plans of ``FIGURE_PLANS``."""
     config, out = tiny_atlas_two
-    done = _python(SCRIPTS / "rebuild_driver.py", config, out, scheduler, 1, 1)
-    _assert_runs(done, 4)
+    plans = FIGURE_PLANS[scheduler]
+    done = _python(SCRIPTS / "rebuild_driver.py", config, out, scheduler, 1, 1, json.dumps(plans))
+    _assert_runs(done, len(plans))
