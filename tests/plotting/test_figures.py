@@ -131,37 +131,52 @@ def test_baseline(cubes, name):
 
 
 # --- contents -----------------------------------------------------------------------------
-def test_figures_never_call_the_physics(cubes, monkeypatch):
-    """Every figure renders with the physics functions disabled: plotting reads cubes only."""
+#: the package's physics entry points: a figure that calls one instead of reading the cubes fails
+PHYSICS = (
+    "profile",
+    "energy_ratio",
+    "force_ratio",
+    "psi",
+    "lambda_",
+    "D_star",
+    "radiated_waves",
+    "steady_state",
+    "tau_star",
+)
+
+
+@pytest.fixture(scope="module")
+def rendered(cubes):
+    """Every figure rendered once, with the physics functions disabled, for the tests that read
+    the figures' contents (each full set of renders costs ~5 CPU s)."""
 
     def boom(*a, **k):
         raise AssertionError("a figure called the physics")
 
-    for name in (
-        "profile",
-        "energy_ratio",
-        "force_ratio",
-        "psi",
-        "lambda_",
-        "D_star",
-        "radiated_waves",
-        "steady_state",
-        "tau_star",
-    ):
-        monkeypatch.setattr(atlas, name, boom)
     import atlas.solver.wiener_hopf as wh
 
-    monkeypatch.setattr(wh, "steady_state", boom)
-    for spec in FIGURES:
-        spec.render(cubes)
+    with pytest.MonkeyPatch.context() as mp:
+        for name in PHYSICS:
+            mp.setattr(atlas, name, boom)
+        mp.setattr(wh, "steady_state", boom)
+        return {spec.name: spec.render(cubes) for spec in FIGURES}
+
+
+def test_figures_never_call_the_physics(rendered):
+    """Every figure renders with the physics functions disabled: plotting reads cubes only. Each
+    draws data: lines, collections or images on its axes."""
+    assert list(rendered) == [spec.name for spec in FIGURES]
+    for name, fig in rendered.items():
+        drawn = [a for ax in fig.axes for a in (*ax.get_lines(), *ax.collections, *ax.images)]
+        assert drawn, name
 
 
 def _lines(fig):
     return [ln for ax in fig.axes for ln in ax.get_lines()]
 
 
-def test_err1_plots_the_inverse_of_the_stored_energy_ratio(cubes):
-    fig = get("err1").render(cubes)
+def test_err1_plots_the_inverse_of_the_stored_energy_ratio(cubes, rendered):
+    fig = rendered["err1"]
     line = _lines(fig)[0]
     prof = cubes["profiles"]
     # exact: the figure divides 1 by the stored G/G0, no other arithmetic
@@ -171,8 +186,8 @@ def test_err1_plots_the_inverse_of_the_stored_energy_ratio(cubes):
     assert fig.axes[0].get_ylim()[0] == 0.0
 
 
-def test_fvs1_draws_every_load_and_labels_the_paper_convention(cubes):
-    fig = get("fvs1").render(cubes)
+def test_fvs1_draws_every_load_and_labels_the_paper_convention(cubes, rendered):
+    fig = rendered["fvs1"]
     labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert len(labels) == cubes["profiles"].sizes["load"]
     assert any("paper" in t and "convention" in t for t in labels)
@@ -186,7 +201,7 @@ def test_fvs1_draws_every_load_and_labels_the_paper_convention(cubes):
     np.testing.assert_array_equal(drawn, eq5)
 
 
-def test_force_figures_draw_the_maps_load(cubes):
+def test_force_figures_draw_the_maps_load(cubes, rendered):
     """One load in the figures (style.FIGURE_LOAD, the remote point force): a force_<name>
     figure's brittle curve is the stored relation of that load (F/(k u0), drawn exactly), its
     note names it, and so does every map's; the paper's fig:fvsit keeps eq:fove0 (it
@@ -194,7 +209,7 @@ def test_force_figures_draw_the_maps_load(cubes):
     lacks is refused."""
     want = cubes["profiles"]["force_ratio"].sel(load=st.FIGURE_LOAD).values
     for name in ("force_structural_temporal", "fvsit"):
-        fig = get(name).render(cubes)
+        fig = rendered[name]
         texts = " ".join(t.get_text() for t in fig.findobj(matplotlib.text.Text))
         load = st.FIGURE_LOAD if name.startswith("force_") else "paper_eq5"
         label = "remote point force" if load == st.FIGURE_LOAD else "convention"
@@ -213,8 +228,8 @@ def test_force_figures_draw_the_maps_load(cubes):
         st.figure_load(ds.sel(load=["incident_wave"]), "remote_point_force")
 
 
-def test_dispb_profiles_and_threshold(cubes):
-    fig = get("dispb").render(cubes)
+def test_dispb_profiles_and_threshold(rendered):
+    fig = rendered["dispb"]
     ax = fig.axes[0]
     assert ax.get_xlim() == (-10.0, 10.0)
     texts = [t.get_text() for t in ax.get_legend().get_texts()]
@@ -225,8 +240,8 @@ def test_dispb_profiles_and_threshold(cubes):
     assert np.max(np.asarray(w)[np.asarray(_lines(fig)[0].get_xdata()) > 0]) > 1.0
 
 
-def test_admiss_bars_follow_the_masks(cubes):
-    fig = get("admiss").render(cubes)
+def test_admiss_bars_follow_the_masks(cubes, rendered):
+    fig = rendered["admiss"]
     a = cubes["admissibility"]
     ax_it = fig.axes[1]
     # one grey and one blue collection per IT row; the blue runs cover exactly the admissible
@@ -266,8 +281,8 @@ def test_nearest_labels_the_value_used(cubes):
     assert st.nearest_values(cubes["tuler_butcher"]["D"], [0.011, 0.012, 0.2]) == [0.01, 0.2]
 
 
-def test_thick_lines_only_where_admissible(cubes):
-    fig = get("usu0it").render(cubes)
+def test_thick_lines_only_where_admissible(cubes, rendered):
+    fig = rendered["usu0it"]
     inc = cubes["incubation"]
     thick = [ln for ln in _lines(fig) if ln.get_linewidth() > 1.0][1:]  # [0]: brittle reference
     for ln, tau in zip(thick, (0.5, 1.0, 2.0, 3.0, 5.0, 10.0), strict=True):
@@ -276,8 +291,8 @@ def test_thick_lines_only_where_admissible(cubes):
         assert np.array_equal(np.isfinite(y), adm & np.isfinite(inc["Psi"].sel(tau=tau).values))
 
 
-def test_itdipara_window_is_v_tau(cubes):
-    fig = get("itdipara").render(cubes)
+def test_itdipara_window_is_v_tau(rendered):
+    fig = rendered["itdipara"]
     spans = []
     for c in fig.axes[0].collections:
         x = np.concatenate([path.vertices[:, 0] for path in c.get_paths()])
@@ -286,8 +301,8 @@ def test_itdipara_window_is_v_tau(cubes):
     np.testing.assert_allclose(sorted(spans), [(0.0, 0.6875), (0.0, 1.0)], rtol=0, atol=1e-12)
 
 
-def test_tbdipara_shades_only_overstretch_ahead(cubes):
-    fig = get("tbdipara").render(cubes)
+def test_tbdipara_shades_only_overstretch_ahead(rendered):
+    fig = rendered["tbdipara"]
     polys = fig.axes[0].collections
     assert polys, "no overstretch area drawn"
     for p in polys:
@@ -302,9 +317,9 @@ def test_waves_figure_needs_the_variable(cubes):
         get("waves").render({**cubes, "profiles": prof})
 
 
-def test_labels_carry_symbols_and_units(cubes):
+def test_labels_carry_symbols_and_units(rendered):
     for spec in FIGURES:
-        fig = spec.render(cubes)
+        fig = rendered[spec.name]
         xl = [ax.get_xlabel() for ax in fig.axes if ax.get_xlabel()]
         assert xl and all(("v/v_c" in x) or ("lattice spacings" in x) for x in xl), spec.name
         w, h = fig.get_size_inches()
