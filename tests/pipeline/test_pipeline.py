@@ -111,13 +111,22 @@ def data_bytes(path: Path) -> dict[str, bytes]:
 # --- contents ---------------------------------------------------------------------------------
 
 
-def test_every_cube_passes_the_cf_checker(built):
+def test_every_cube_passes_the_cf_checker(built, tmp_path):
+    """One checker process for every cube: with one ``--output`` per cube it checks each cube on
+    its own (its exit status is 0 only if every cube passes with no checker exception), and the
+    per-cube reports name the failing stage. One start instead of one per cube (~1.2 CPU s each,
+    its imports)."""
     out, _ = built
-    for stage in STAGES:
-        r = subprocess.run(
-            [CHECKER, "--test=cf:1.11", str(out / f"{stage}.nc")], capture_output=True, text=True
-        )
-        assert r.returncode == 0, f"{stage}: {r.stdout}\n{r.stderr}"
+    reports = {stage: tmp_path / f"{stage}.txt" for stage in STAGES}
+    argv = [CHECKER, "--test=cf:1.11", *(f"--output={p}" for p in reports.values())]
+    r = subprocess.run(
+        [*argv, *(str(out / f"{stage}.nc") for stage in STAGES)], capture_output=True, text=True
+    )
+    texts = {stage: p.read_text() for stage, p in reports.items()}
+    assert r.returncode == 0, f"{r.stderr}\n" + "\n".join(f"{s}: {t}" for s, t in texts.items())
+    for stage, text in texts.items():  # each cube was checked, with its own report
+        assert f"dataset from: {out / stage}.nc" in r.stderr
+        assert "All tests passed!" in text, (stage, text)
 
 
 def test_schema_labels_and_provenance(cubes):
