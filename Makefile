@@ -58,7 +58,8 @@ help:  ## list the targets
 # The venv's own pip (that of `python -m venv`) installs pyproject projects editable, so it is
 # not upgraded first. --no-compile: pip would byte-compile every file of every dependency
 # (~9500 files, ~25 CPU s, serially), most of which no run imports; Python writes the .pyc of a
-# module at its first import instead.
+# module at its first import instead. The kernels compile in two processes at once, half each
+# (~15 CPU s in one process; 9 s for the larger half).
 VENV_LOCK := $(VENV).lock
 # `$(call LOCKED,FILE,WHAT)`: shell prefix that takes an exclusive lock on FILE on descriptor 9
 # for the rest of the recipe line, saying once that it waits for WHAT
@@ -70,7 +71,9 @@ $(STAMP): pyproject.toml
 	set -ex; \
 	$(PY) -m venv $(VENV); \
 	$(BIN)/pip install -q --no-compile -e '.[test,docs]'; \
-	$(BIN)/python -m atlas.pipeline.compiled > /dev/null; \
+	$(BIN)/python -m atlas.pipeline.compiled --part 1/2 > /dev/null & \
+	$(BIN)/python -m atlas.pipeline.compiled --part 2/2 > /dev/null; \
+	wait $$!; \
 	touch $@
 
 venv: $(STAMP)  ## create .venv and install the package with the test and docs extras

@@ -10,6 +10,8 @@ the install: the first ``make atlas`` on a fresh machine then loads the kernels 
 run. (The simulator's kernels compile on their own first use, in ``make verify``.)
 
     python -m atlas.pipeline.compiled       # prints each kernel and its compiled signatures
+    python -m atlas.pipeline.compiled --part 1/2   # every other kernel: two processes at once
+                                                   # compile them all in about half the time
 """
 
 from __future__ import annotations
@@ -19,10 +21,14 @@ import sys
 import numpy as np
 
 
-def warm_up() -> dict[str, list]:
+def warm_up(part: tuple[int, int] = (1, 1)) -> dict[str, list]:
     """Call every stage kernel on tiny inputs of the stages' argument types (float64 arrays,
     int64 indices), so each is compiled (or loaded) for exactly those types; returns the
-    compiled signatures per kernel."""
+    compiled signatures per kernel. ``part=(k, n)``: only the k-th of every n kernels (in the
+    order below), so that n processes with k = 1..n compile each kernel once between them."""
+    k, n = part
+    if not 1 <= k <= n:
+        raise ValueError(f"part={k}/{n} out of range: 1 <= k <= n")
     # lazy: keeps numba, scipy off this module's import
     from atlas.criteria import generalised_tuler_butcher as gtb
 
@@ -100,13 +106,36 @@ def warm_up() -> dict[str, list]:
         ),
     }
     calls.update(solver_kernels.warm_up_calls())
+    calls = {name: call for i, (name, call) in enumerate(calls.items()) if i % n == k - 1}
     for kernel, args in calls.values():
         kernel(*args)
     return {name: list(kernel.signatures) for name, (kernel, _) in calls.items()}
 
 
+def _part(text: str) -> tuple[int, int]:
+    """``"K/N"`` -> (K, N)."""
+    try:
+        k, n = (int(x) for x in text.split("/"))
+    except ValueError:
+        raise ValueError(f"--part={text!r} is not K/N with integers 1 <= K <= N") from None
+    return k, n
+
+
 def main(argv=None) -> int:
-    for name, sigs in warm_up().items():
+    argv = list(sys.argv[1:] if argv is None else argv)
+    part = (1, 1)
+    if argv[:1] == ["--part"] and len(argv) == 2:
+        try:
+            part = _part(argv[1])
+            if not 1 <= part[0] <= part[1]:
+                raise ValueError(f"--part={argv[1]} out of range: 1 <= K <= N")
+        except ValueError as e:
+            print(f"atlas.pipeline.compiled: error: {e}", file=sys.stderr)
+            return 2
+    elif argv:
+        print("usage: python -m atlas.pipeline.compiled [--part K/N]", file=sys.stderr)
+        return 2
+    for name, sigs in warm_up(part).items():
         print(f"{name}: {', '.join(str(s) for s in sigs)}")
     return 0
 

@@ -140,7 +140,8 @@ def test_a_second_make_atlas_waits_then_finds_the_atlas_up_to_date(tmp_path):
 
 
 FAKE_PYTHON = """#!/bin/sh
-# stands in for "python3 -m venv DIR": a venv whose pip and python refuse to run twice at once
+# stands in for "python3 -m venv DIR": a venv whose pip refuses to run twice at once (its
+# python, the kernel warm-up, runs as two processes at once on purpose, after pip)
 dir="$3"
 mkdir -p "$dir/bin"
 cat > "$dir/bin/pip" <<EOF
@@ -151,7 +152,12 @@ echo "\\$(basename \\$0) \\$*" >> "$dir/log"
 rmdir "$dir/busy"
 EOF
 chmod +x "$dir/bin/pip"
-cp "$dir/bin/pip" "$dir/bin/python"
+cat > "$dir/bin/python" <<EOF
+#!/bin/sh
+test -d "$dir/busy" && { echo "the warm-up ran during pip" >&2; exit 3; }
+echo "\\$(basename \\$0) \\$*" >> "$dir/log"
+EOF
+chmod +x "$dir/bin/python"
 """
 
 
@@ -176,10 +182,8 @@ def test_concurrent_first_setups_of_the_venv_do_not_overlap(tmp_path):
     assert first.returncode == 0 and second.returncode == 0, (err1, err2)
     assert f"make: {venv} was set up meanwhile" in out2
     log = (venv / "log").read_text().splitlines()
-    assert log == [
-        "pip install -q --no-compile -e .[test,docs]",
-        "python -m atlas.pipeline.compiled",
-    ]
+    assert log[0] == "pip install -q --no-compile -e .[test,docs]"
+    assert sorted(log[1:]) == [f"python -m atlas.pipeline.compiled --part {k}/2" for k in (1, 2)]
     assert (venv / ".installed").is_file()
 
 
