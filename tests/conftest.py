@@ -28,9 +28,12 @@ threadpool_limits(limits=1)
 # that expensive set-up is done once per run, not once per worker:
 #: modules that compile the simulator's engine for the structural-temporal criterion (numba,
 #: ~170 s of CPU on a fresh clone: the engine's pieces are inlined at numba's IR level) or load
-#: it: two workers would each compile it at the same moment
+#: it: two workers would each compile it at the same moment. The double chain's stability map
+#: runs the engine for a two-row lattice, as the CLI's lattice test does: in the other worker
+#: the two compiled the same signature at once (12.3 and 16.5 CPU s, numba's compile events)
 COMPILED_ENGINE_MODULES = (
     "tests/cli/test_simulate.py",
+    "tests/pipelines/test_stability_double_chain.py",
     "tests/simulation/test_simulate.py",
     "tests/simulation/test_simulation_engines.py",
     "tests/simulation/test_simulation_kernels.py",
