@@ -99,7 +99,7 @@ def test_every_plannable_rebuild_from_disk(tiny_atlas, scheduler):
 #: the plans of the two-criterion atlas rebuilt with ``--figures``, per scheduler: the full plan
 #: (both criterion cubes and the summary rewritten while the figure workers read: the most
 #: overlap) under every scheduler, and each smaller plan under one scheduler, so that every plan
-#: and every scheduler runs. Each run draws all the figures (~7 CPU s), so the full product
+#: and every scheduler runs. Each run draws all the figures (~8 CPU s), so the full product
 #: (4 plans x 3 schedulers) would cost twice as much and add no other overlap.
 TWO = ["incubation", "tuler_butcher"]
 FIGURE_PLANS = {
