@@ -151,6 +151,206 @@ def analytic_parts(eta, d, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, b
     return out
 
 
+#: a uniform-grid recurrence (``analytic_parts_uniform``, ``analytic_integral_uniform``) is
+#: re-based on a direct exponential every REBASE points: after r < REBASE products by the step
+#: factor e^{sh} the relative error is at most u_0 + r (u_s + u_x), u_0 <= 3u and u_s <= 3u the
+#: errors of a direct complex exponential (e^{Re} by exp, cos and sin, each within 1 ulp, and
+#: their product) and u_x <= sqrt(5) u that of one complex product (u = 2^-53): at most
+#: 3u + 31 (3 + sqrt 5) u = 165u = 1.8e-14 for REBASE = 32 (tests/solver/test_uniform.py
+#: checks 1e-13 against direct exponentials)
+REBASE = 32
+#: below this |a eta| the uniform integral takes e^{a eta} - 1 by expm1 (the direct form)
+SMALL_EXPONENT = 0.5
+
+
+#: points per block of the uniform kernels' bump sums: their scratch arrays stay small (fresh
+#: large arrays cost a page fault per 4 kB, measured ~40 % of the sums at 61441 points)
+BLOCK = 2048
+
+
+@njit(cache=True, error_model="numpy")
+def _bump_layout(eta0, h, n, bump_c, bump_ell):
+    """Per bump on the grid eta0 + i h (i < n, dyadic): the first index with y = (eta - c)/ell
+    >= 0 (n if none), whether it reads the shared table of e^{-K h/ell} (its centre a multiple
+    of h and its ell the first such bump's: then eta - c = K h exactly, K = koff + i, so the
+    table holds the same doubles exp(-((eta - c)/ell)) as the direct form), and koff."""
+    nb = bump_c.size
+    start = np.full(nb, n, dtype=np.int64)
+    shared = np.zeros(nb, dtype=np.bool_)
+    koff = np.zeros(nb, dtype=np.int64)
+    k0 = eta0 / h
+    ref = -1.0
+    for b in range(nb):
+        c = bump_c[b]
+        ell = bump_ell[b]
+        i = max(min(math.ceil((c - eta0) / h), n), 0)  # then the exact test decides
+        while i > 0 and (eta0 + (i - 1) * h - c) / ell >= 0.0:
+            i -= 1
+        while i < n and not (eta0 + i * h - c) / ell >= 0.0:
+            i += 1
+        start[b] = i
+        kc = c / h
+        if kc == math.floor(kc) and abs(kc) < 2.0**51 and abs(k0) < 2.0**51:
+            if ref < 0.0:
+                ref = ell
+            if ell == ref:
+                shared[b] = True
+                koff[b] = np.int64(k0) - np.int64(kc)
+    return start, shared, koff, ref
+
+
+@njit(cache=True, error_model="numpy")
+def _bump_table(n, h, start, shared, koff, ref):
+    """The shared table e^{-K h/ref} over every K that a shared bump reads on the grid (one exp
+    per distinct K: the bumps at the integers share all but their offsets), and its first K."""
+    lo = np.int64(2**62)
+    hi = -lo
+    for b in range(start.size):
+        if shared[b] and start[b] < n:
+            lo = min(lo, koff[b] + start[b])
+            hi = max(hi, koff[b] + n - 1)
+    if lo > hi:
+        return np.empty(0), lo
+    tab = np.empty(hi - lo + 1)
+    for k in range(lo, hi + 1):
+        tab[k - lo] = math.exp(-((k * h) / ref))
+    return tab, lo
+
+
+@njit(cache=True, error_model="numpy")
+def _bump_exponentials(e, tab, lo, i0, m, eta0, h, bump_c, bump_ell, start, shared, koff):
+    """Rows of e (columns 0..m-1: the points i0..i0+m-1): e^{-y} of each bump where y >= 0, 1
+    before its start (what exp(-max(y, 0)) gives there); the shared bumps read the table of
+    ``_bump_table`` (first K lo), the others take one exp per point."""
+    for b in range(bump_c.size):
+        c = bump_c[b]
+        ell = bump_ell[b]
+        a = min(max(start[b] - i0, 0), m)
+        for j in range(a):
+            e[b, j] = 1.0
+        if shared[b]:
+            off = koff[b] + i0 - lo
+            for j in range(a, m):
+                e[b, j] = tab[off + j]
+        else:
+            for j in range(a, m):
+                e[b, j] = math.exp(-((eta0 + (i0 + j) * h - c) / ell))
+
+
+@njit(cache=True, error_model="numpy")
+def analytic_parts_uniform(
+    eta0, h, n, d, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, bump_q, bump_ell
+):
+    """``analytic_parts`` on the uniform grid eta_i = eta0 + i h (i < n, h > 0, a dyadic grid:
+    ``wiener_hopf._is_dyadic``). The waves' e^{-ip eta} and the cut-off's e^{sb eta} run by
+    recurrence (e^{-ip(eta+h)} = e^{-ip eta} e^{-iph}, re-based every REBASE points and where
+    the side of the tip changes: relative error <= 1.8e-14); the bumps are summed point by
+    point in the same order as ``analytic_parts``, with the points innermost (vector
+    instructions) and their e^{-y} from ``_bump_exponentials``: the bumps' part is the same
+    numbers as the direct form's."""
+    out = np.empty(n)
+    npole = pole_p.size
+    nb, size = bump_q.shape
+    wave = np.zeros(npole, dtype=np.complex128)
+    wstep = np.empty(npole, dtype=np.complex128)
+    for j in range(npole):
+        wstep[j] = np.exp(-1j * pole_p[j] * h)
+    n_ahead = 0
+    for j in range(npole):
+        if pole_side[j] < 0:
+            n_ahead += 1
+    E = 0.0
+    Estep = 0.0
+    prev = 0
+    for i in range(n):
+        x = eta0 + i * h
+        side = 1 if x < 0 else -1
+        if side < 0 and n_ahead == 0:  # nothing but the bumps ahead
+            out[i] = 0.0
+            prev = 0
+            continue
+        sb = side * beta
+        if i % REBASE == 0 or side != prev:
+            E = math.exp(sb * x)
+            Estep = math.exp(sb * h)
+            for j in range(npole):
+                if pole_side[j] == side:
+                    wave[j] = np.exp(-1j * pole_p[j] * x)
+        else:
+            E *= Estep
+            for j in range(npole):
+                if pole_side[j] == side:
+                    wave[j] *= wstep[j]
+        prev = side
+        one = 1.0 - E
+        g0, g1, g2, g3 = _cutoff_derivatives(E, one, m, sb)
+        acc = 0j
+        for j in range(npole):
+            if pole_side[j] != side:
+                continue
+            p = pole_p[j]
+            if d == 0:
+                shape = complex(g0, 0.0)
+            elif d == 1:
+                shape = g1 - 1j * p * g0
+            elif d == 2:
+                shape = g2 - 2j * p * g1 - p * p * g0
+            else:
+                shape = g3 - 3j * p * g2 - 3.0 * p * p * g1 + 1j * p * p * p * g0
+            acc += pole_amp[j] * wave[j] * shape
+        part = 2.0 * acc.real
+        if side > 0:
+            lin = C - B * x
+            if d == 0:
+                part += lin * g0
+            elif d == 1:
+                part += -B * g0 + lin * g1
+            elif d == 2:
+                part += 2 * -B * g1 + lin * g2
+            else:
+                part += 3 * -B * g2 + lin * g3
+        out[i] = part
+    _add_bumps_uniform(out, eta0, h, d, bump_c, bump_q, bump_ell)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _add_bumps_uniform(out, eta0, h, d, bump_c, bump_q, bump_ell):
+    """out += each bump's e^{-y} Q_d(y)/ell^d where y >= 0, in ``analytic_parts``' order per
+    point, by blocks of BLOCK points with the points innermost (vector instructions) and e^{-y}
+    from ``_bump_exponentials``: the same numbers as the direct form."""
+    n = out.size
+    nb, size = bump_q.shape
+    start, shared, koff, ref = _bump_layout(eta0, h, n, bump_c, bump_ell)
+    tab, lo = _bump_table(n, h, start, shared, koff, ref)
+    e = np.empty((nb, BLOCK))
+    y = np.empty(BLOCK)
+    hq = np.empty(BLOCK)
+    for i0 in range(0, n, BLOCK):
+        m = min(BLOCK, n - i0)
+        _bump_exponentials(e, tab, lo, i0, m, eta0, h, bump_c, bump_ell, start, shared, koff)
+        for b in range(nb):
+            a = min(max(start[b] - i0, 0), m)
+            if a == m:
+                continue
+            ell = bump_ell[b]
+            ell_d = ell**d
+            c = bump_c[b]
+            for j in range(m):
+                y[j] = (eta0 + (i0 + j) * h - c) / ell
+                hq[j] = 0.0
+            for q in range(size - 1, -1, -1):
+                cq = bump_q[b, q]
+                for j in range(m):
+                    hq[j] = hq[j] * y[j] + cq
+            if d == 0:  # ell^0 = 1: the division is exact, x / 1 = x
+                for j in range(a, m):
+                    out[i0 + j] += e[b, j] * hq[j]
+            else:
+                for j in range(a, m):
+                    out[i0 + j] += e[b, j] * hq[j] / ell_d
+
+
 @njit(cache=True, error_model="numpy")
 def _complex_expm1(xr, cy, sy, sh):
     """e^z - 1 for z = xr + iy as NumPy writes it (Re = expm1(xr) cos y - 2 sin^2(y/2),
@@ -278,6 +478,186 @@ def _add_bump_integrals(out, eta, bump_c, bump_a, bump_ell, base):
                     total[i] += w * (1.0 - e[i] * partial[i])
         for i in range(npt):
             out[i] += ell * (total[i] - base[b])
+
+
+@njit(cache=True, error_model="numpy")
+def analytic_integral_uniform(
+    eta0, h, n, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, bump_a, bump_ell
+):
+    """``analytic_integral`` on the uniform grid eta_i = eta0 + i h (i < n, h > 0, dyadic:
+    ``wiener_hopf._is_dyadic``). The waves' e^{a eta} and the far field's e^{j beta eta} run
+    by recurrence (e^{a(eta+h)} = e^{a eta} e^{ah}, re-based every REBASE points and where the
+    side of the tip changes: relative error <= 1.8e-14): per pole one wave e^{a_0 eta} and the
+    shared powers E^j of E = e^{side beta eta}, e^{a_j eta} = e^{a_0 eta} E^j, so that a wave's
+    sum_j w_j (e^{a_j eta} - 1) is e^{a_0 eta} sum_j w_j E^j - sum_j w_j. Near the tip, where
+    |a eta| < SMALL_EXPONENT for some a, the point is computed as ``analytic_integral``
+    computes it (expm1: the differences would lose the relative accuracy there). The bumps:
+    the direct form's sums with e^{-y} from ``_bump_exponentials`` (the same numbers,
+    ``_add_bump_sums``)."""
+    out = np.empty(n)
+    npole = pole_p.size
+    nb = bump_c.size
+    coef = np.empty(m + 1)
+    c = 1.0
+    for j in range(m + 1):
+        coef[j] = c
+        c = -c * (m - j) / (j + 1)
+    base = np.empty(nb)
+    for b in range(nb):
+        base[b] = _bump_integral(-bump_c[b] / bump_ell[b], bump_a[b])
+    re_a = np.empty((npole, m + 1))
+    wgt = np.empty((npole, m + 1), dtype=np.complex128)
+    a = np.empty((npole, m + 1), dtype=np.complex128)
+    z = np.zeros(npole, dtype=np.complex128)  # e^{a_0 eta} of each pole
+    zstep = np.empty(npole, dtype=np.complex128)
+    amax = m * beta
+    for q in range(npole):
+        p = pole_p[q]
+        for j in range(m + 1):
+            re_a[q, j] = p.imag + pole_side[q] * (j * beta)
+            a[q, j] = complex(re_a[q, j], -p.real)
+            wgt[q, j] = coef[j] / a[q, j]
+            amax = max(amax, abs(a[q, j]))
+        zstep[q] = np.exp(a[q, 0] * h)
+    ex = np.ones(m + 1)  # e^{j beta eta} behind
+    exstep = np.empty(m + 1)
+    for j in range(m + 1):
+        exstep[j] = math.exp(j * beta * h)
+    near = SMALL_EXPONENT / amax if amax > 0.0 else math.inf
+    n_ahead = 0
+    for q in range(npole):
+        if pole_side[q] < 0:
+            n_ahead += 1
+    wsum = np.zeros(npole, dtype=np.complex128)
+    for q in range(npole):
+        for j in range(m + 1):
+            wsum[q] += wgt[q, j]
+    Ej = np.ones(m + 1)
+    Ec = 1.0
+    Estep = 1.0
+    prev = 0
+    valid = False
+    for i in range(n):
+        x = eta0 + i * h
+        side = 1 if x < 0 else -1
+        if side < 0 and n_ahead == 0:  # nothing but the bumps ahead
+            out[i] = 0.0
+            continue
+        acc = 0.0
+        if abs(x) < near:  # the direct form (``analytic_integral``)
+            valid = False
+            for q in range(npole):
+                if pole_side[q] != side:
+                    continue
+                y = -pole_p[q].real * x
+                cy = math.cos(y)
+                sy = math.sin(y)
+                sh = math.sin(0.5 * y)
+                s = 0j
+                for j in range(m + 1):
+                    s += wgt[q, j] * _complex_expm1(re_a[q, j] * x, cy, sy, sh)
+                acc += 2.0 * (pole_amp[q] * s).real
+            if side > 0:
+                far = 0.0
+                for j in range(m + 1):
+                    jb = j * beta
+                    if jb == 0.0:
+                        far += coef[j] * (C * x - 0.5 * B * x * x)
+                    else:
+                        e = math.exp(jb * x)
+                        far += coef[j] * (((C - B * x) * e - C) / jb + B * (e - 1.0) / (jb * jb))
+                acc += far
+            out[i] = acc
+            continue
+        rebase = i % REBASE == 0 or side != prev or not valid
+        prev = side
+        valid = True
+        if rebase:
+            Ec = math.exp(side * beta * x)
+            Estep = math.exp(side * beta * h)
+        else:
+            Ec *= Estep
+        Ej[0] = 1.0
+        for j in range(1, m + 1):
+            Ej[j] = Ej[j - 1] * Ec
+        for q in range(npole):
+            if pole_side[q] != side:
+                continue
+            # e^{a_j eta} = e^{a_0 eta} e^{side j beta eta}: one wave per pole, the powers of
+            # E = e^{side beta eta} shared, and sum_j w_j (e^{a_j eta} - 1) =
+            # e^{a_0 eta} sum_j w_j E^j - sum_j w_j
+            if rebase:
+                z[q] = np.exp(a[q, 0] * x)
+            else:
+                z[q] *= zstep[q]
+            P = 0j
+            for j in range(m + 1):
+                P += wgt[q, j] * Ej[j]
+            s = z[q] * P - wsum[q]
+            acc += 2.0 * (pole_amp[q] * s).real
+        if side > 0:
+            far = 0.0
+            for j in range(m + 1):
+                jb = j * beta
+                if jb == 0.0:
+                    far += coef[j] * (C * x - 0.5 * B * x * x)
+                else:
+                    if rebase:
+                        ex[j] = math.exp(jb * x)
+                    else:
+                        ex[j] *= exstep[j]
+                    e = ex[j]
+                    far += coef[j] * (((C - B * x) * e - C) / jb + B * (e - 1.0) / (jb * jb))
+            acc += far
+        out[i] = acc
+    _add_bump_sums(out, eta0, h, bump_c, bump_a, bump_ell, base)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _add_bump_sums(out, eta0, h, bump_c, bump_a, bump_ell, base):
+    """``_add_bump_integrals`` on the uniform grid eta0 + i h, by blocks of BLOCK points, with
+    e^{-y} from ``_bump_exponentials`` (1 where y < 0: exp(-max(y, 0)) there): the same
+    arithmetic in the same order, every loop over the block's points (vector instructions)."""
+    npt = out.size
+    start, shared, koff, ref = _bump_layout(eta0, h, npt, bump_c, bump_ell)
+    tab, lo = _bump_table(npt, h, start, shared, koff, ref)
+    e = np.empty((bump_c.size, BLOCK))
+    x = np.empty(BLOCK)
+    term = np.empty(BLOCK)
+    partial = np.empty(BLOCK)
+    total = np.empty(BLOCK)
+    for i0 in range(0, npt, BLOCK):
+        m = min(BLOCK, npt - i0)
+        _bump_exponentials(e, tab, lo, i0, m, eta0, h, bump_c, bump_ell, start, shared, koff)
+        for b in range(bump_c.size):
+            ell = bump_ell[b]
+            c = bump_c[b]
+            for j in range(m):
+                x[j] = max((eta0 + (i0 + j) * h - c) / ell, 0.0)
+                term[j] = 1.0
+                partial[j] = 1.0
+                total[j] = 0.0
+            fact = 1.0
+            for nn in range(bump_a.shape[1]):
+                if nn:
+                    fact *= nn
+                    if nn & (nn - 1) == 0:  # a power of two: / nn is * (1/nn) exactly
+                        inv = 1.0 / nn
+                        for j in range(m):
+                            term[j] = term[j] * x[j] * inv
+                            partial[j] += term[j]
+                    else:
+                        for j in range(m):
+                            term[j] = term[j] * x[j] / nn
+                            partial[j] += term[j]
+                av = bump_a[b, nn]
+                if av != 0.0:
+                    w = av * fact
+                    for j in range(m):
+                        total[j] += w * (1.0 - e[b, j] * partial[j])
+            for j in range(m):
+                out[i0 + j] += ell * (total[j] - base[b])
 
 
 @njit(cache=True, error_model="numpy")
@@ -442,47 +822,235 @@ def u_half(mod, cs, sn, Tp, k, P, Q):
     return out
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _reg_at(x, eta0, deta, reg, d):
+    """One point of ``reg_interp`` (0 outside the stored grid)."""
+    n = reg.shape[1]
+    h = deta
+    t = (x - eta0) / deta
+    if not (t >= 0 and t <= n - 1):
+        return 0.0
+    i0 = min(max(int(math.floor(t)), 0), n - 2)
+    s = t - i0
+    if d <= 1:
+        y0, y1 = reg[d, i0], reg[d, i0 + 1]
+        d0, d1 = reg[d + 1, i0] * h, reg[d + 1, i0 + 1] * h
+        c0, c1 = reg[d + 2, i0] * h**2, reg[d + 2, i0 + 1] * h**2
+        s2 = s * s
+        s3 = s * s * s
+        s4 = s3 * s
+        s5 = s3 * s * s
+        h0 = 1 - 10 * s3 + 15 * s4 - 6 * s5
+        h1 = s - 6 * s3 + 8 * s4 - 3 * s5
+        h2 = 0.5 * (s2 - 3 * s3 + 3 * s4 - s5)
+        h3 = 10 * s3 - 15 * s4 + 6 * s5
+        h4 = -4 * s3 + 7 * s4 - 3 * s5
+        h5 = 0.5 * (s3 - 2 * s4 + s5)
+        return y0 * h0 + d0 * h1 + c0 * h2 + y1 * h3 + d1 * h4 + c1 * h5
+    y0, y1 = reg[2, i0], reg[2, i0 + 1]
+    d0, d1 = reg[3, i0] * h, reg[3, i0 + 1] * h
+    s2 = s * s
+    s3 = s * s * s
+    return (
+        y0 * (2 * s3 - 3 * s2 + 1)
+        + d0 * (s3 - 2 * s2 + s)
+        + y1 * (-2 * s3 + 3 * s2)
+        + d1 * (s3 - s2)
+    )
+
+
 @njit(cache=True, error_model="numpy")
 def reg_interp(eta, eta0, deta, reg, derivative):
     """Quintic (derivative <= 1) or cubic (2) Hermite interpolation of the stored remainder
     (``SteadyState._reg_interp``): rows of reg are its derivatives 0..3 on the grid eta0 +
     i deta; zero outside."""
-    n = reg.shape[1]
-    out = np.zeros(eta.size)
-    d = derivative
-    h = deta
+    out = np.empty(eta.size)
     for p in range(eta.size):
-        t = (eta[p] - eta0) / deta
-        if not (t >= 0 and t <= n - 1):
+        out[p] = _reg_at(eta[p], eta0, deta, reg, derivative)
+    return out
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _reg_int_at(x, eta0, deta, reg, reg_int):
+    """One point of ``reg_int_interp``."""
+    n = reg.shape[1]
+    hs = deta
+    hs2 = hs * hs
+    t = (x - eta0) / deta
+    if t > n - 1:
+        return reg_int[n - 1]
+    if t < 0:
+        return reg_int[0]
+    if not (t >= 0 and t <= n - 1):
+        return 0.0
+    i0 = min(max(int(math.floor(t)), 0), n - 2)
+    s = t - i0
+    y0, y1 = reg_int[i0], reg_int[i0 + 1]
+    d0, d1 = reg[0, i0] * hs, reg[0, i0 + 1] * hs
+    c0, c1 = reg[1, i0] * hs2, reg[1, i0 + 1] * hs2
+    s2 = s * s
+    s3 = s * s * s
+    s4 = s3 * s
+    s5 = s3 * s * s
+    return (
+        y0 * (1 - 10 * s3 + 15 * s4 - 6 * s5)
+        + d0 * (s - 6 * s3 + 8 * s4 - 3 * s5)
+        + c0 * 0.5 * (s2 - 3 * s3 + 3 * s4 - s5)
+        + y1 * (10 * s3 - 15 * s4 + 6 * s5)
+        + d1 * (-4 * s3 + 7 * s4 - 3 * s5)
+        + c1 * 0.5 * (s3 - 2 * s4 + s5)
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def reg_int_interp(eta, eta0, deta, reg, reg_int):
+    """Quintic Hermite interpolation of W_reg = int_0 u_reg on (W_reg, u_reg, u_reg')
+    (``SteadyState._reg_int_interp``), the NumPy form's operations in its order: the end
+    values beyond the stored grid (the remainder is negligible there), 0 at a NaN."""
+    out = np.empty(eta.size)
+    for p in range(eta.size):
+        out[p] = _reg_int_at(eta[p], eta0, deta, reg, reg_int)
+    return out
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _hermite_basis(s, d):
+    """The Hermite basis at the cell offset s as ``_reg_at`` (d <= 1: quintic h0..h5; d = 2:
+    cubic, padded with zeros) and ``_reg_int_at`` (d = -1: the quintic's polynomials without
+    the factor 0.5 of h2, h5, which it applies to the coefficient) compute it."""
+    s2 = s * s
+    s3 = s * s * s
+    if d == 2:
+        return (2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2, 0.0, 0.0)
+    s4 = s3 * s
+    s5 = s3 * s * s
+    b2 = s2 - 3 * s3 + 3 * s4 - s5
+    b5 = s3 - 2 * s4 + s5
+    if d < 0:
+        return (
+            1 - 10 * s3 + 15 * s4 - 6 * s5,
+            s - 6 * s3 + 8 * s4 - 3 * s5,
+            b2,
+            10 * s3 - 15 * s4 + 6 * s5,
+            -4 * s3 + 7 * s4 - 3 * s5,
+            b5,
+        )
+    return (
+        1 - 10 * s3 + 15 * s4 - 6 * s5,
+        s - 6 * s3 + 8 * s4 - 3 * s5,
+        0.5 * b2,
+        10 * s3 - 15 * s4 + 6 * s5,
+        -4 * s3 + 7 * s4 - 3 * s5,
+        0.5 * b5,
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def _basis_table(eta0, h, r0, deta, d):
+    """The Hermite basis at every cell offset a uniform grid eta0 + i h meets on the stored grid
+    r0 + j deta, when they are finitely many: deta/h = r a power of two <= 4096 and eta0 - r0 a
+    multiple of h (dyadic grids), so that the offsets are exactly k/r; rows k = 0..r-1 (one row
+    [0] when h >= deta with aligned grids). Empty otherwise. The same doubles as
+    ``_hermite_basis`` at each point (k/r is the point's offset exactly)."""
+    r = deta / h
+    off = (eta0 - r0) / h
+    if not (off == math.floor(off) and abs(off) < 2.0**51):
+        return np.empty((0, 6)), 0.0
+    if r < 1.0:
+        r = 1.0 if (h / deta) == math.floor(h / deta) else 0.0
+    if not (r >= 1.0 and r <= 4096.0 and r == math.floor(r) and math.frexp(r)[0] == 0.5):
+        return np.empty((0, 6)), 0.0
+    k = int(r)
+    tab = np.empty((k, 6))
+    for j in range(k):
+        b = _hermite_basis(j / r, d)
+        for q in range(6):
+            tab[j, q] = b[q]
+    return tab, r
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _cell(x, eta0, deta, n):
+    """(inside, i0, s) of x on the stored grid as ``_reg_at`` and ``_reg_int_at`` find them."""
+    t = (x - eta0) / deta
+    if not (t >= 0 and t <= n - 1):
+        return False, 0, t
+    i0 = min(max(int(math.floor(t)), 0), n - 2)
+    return True, i0, t - i0
+
+
+@njit(cache=True, error_model="numpy")
+def profile_uniform(eta0, h, n, d, m, beta, p, amp, side, B, C, bc, bq, bell, r0, dr, reg):
+    """w^(d) on the uniform grid eta0 + i h in one call (``SteadyState.w_uniform``): the
+    analytic parts (``analytic_parts_uniform``) plus the remainder's interpolation at each
+    point, added in place (the same sum as analytic + _reg_interp), its Hermite basis read
+    from ``_basis_table`` where the grids align (the same doubles)."""
+    out = analytic_parts_uniform(eta0, h, n, d, m, beta, p, amp, side, B, C, bc, bq, bell)
+    tab, r = _basis_table(eta0, h, r0, dr, d)
+    nk = tab.shape[0]
+    nr = reg.shape[1]
+    hh = dr
+    for i in range(n):
+        x = eta0 + i * h
+        inside, i0, s = _cell(x, r0, dr, nr)
+        if not inside:
+            out[i] += 0.0
             continue
-        i0 = min(max(int(math.floor(t)), 0), n - 2)
-        s = t - i0
+        k = int(s * r) if nk else 0
+        if not (nk and k < nk and k / r == s):
+            out[i] += _reg_at(x, r0, dr, reg, d)
+            continue
         if d <= 1:
             y0, y1 = reg[d, i0], reg[d, i0 + 1]
-            d0, d1 = reg[d + 1, i0] * h, reg[d + 1, i0 + 1] * h
-            c0, c1 = reg[d + 2, i0] * h**2, reg[d + 2, i0 + 1] * h**2
-            s2 = s * s
-            s3 = s * s * s
-            s4 = s3 * s
-            s5 = s3 * s * s
-            h0 = 1 - 10 * s3 + 15 * s4 - 6 * s5
-            h1 = s - 6 * s3 + 8 * s4 - 3 * s5
-            h2 = 0.5 * (s2 - 3 * s3 + 3 * s4 - s5)
-            h3 = 10 * s3 - 15 * s4 + 6 * s5
-            h4 = -4 * s3 + 7 * s4 - 3 * s5
-            h5 = 0.5 * (s3 - 2 * s4 + s5)
-            out[p] = y0 * h0 + d0 * h1 + c0 * h2 + y1 * h3 + d1 * h4 + c1 * h5
+            d0, d1 = reg[d + 1, i0] * hh, reg[d + 1, i0 + 1] * hh
+            c0, c1 = reg[d + 2, i0] * hh**2, reg[d + 2, i0 + 1] * hh**2
+            val = (
+                y0 * tab[k, 0]
+                + d0 * tab[k, 1]
+                + c0 * tab[k, 2]
+                + y1 * tab[k, 3]
+                + d1 * tab[k, 4]
+                + c1 * tab[k, 5]
+            )
         else:
             y0, y1 = reg[2, i0], reg[2, i0 + 1]
-            d0, d1 = reg[3, i0] * h, reg[3, i0 + 1] * h
-            s2 = s * s
-            s3 = s * s * s
-            out[p] = (
-                y0 * (2 * s3 - 3 * s2 + 1)
-                + d0 * (s3 - 2 * s2 + s)
-                + y1 * (-2 * s3 + 3 * s2)
-                + d1 * (s3 - s2)
-            )
+            d0, d1 = reg[3, i0] * hh, reg[3, i0 + 1] * hh
+            val = y0 * tab[k, 0] + d0 * tab[k, 1] + y1 * tab[k, 2] + d1 * tab[k, 3]
+        out[i] += val
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def integral_uniform(eta0, h, n, m, beta, p, amp, side, B, C, bc, ba, bell, r0, dr, reg, reg_int):
+    """W on the uniform grid eta0 + i h in one call (``SteadyState.integral_uniform``): the
+    analytic integral (``analytic_integral_uniform``) plus W_reg less W_reg(0), in the order
+    of integral's (analytic + W_reg) - W_reg(0), the Hermite basis from ``_basis_table``."""
+    out = analytic_integral_uniform(eta0, h, n, m, beta, p, amp, side, B, C, bc, ba, bell)
+    zero = _reg_int_at(0.0, r0, dr, reg, reg_int)
+    tab, r = _basis_table(eta0, h, r0, dr, -1)
+    nk = tab.shape[0]
+    nr = reg.shape[1]
+    hs = dr
+    hs2 = hs * hs
+    for i in range(n):
+        x = eta0 + i * h
+        inside, i0, s = _cell(x, r0, dr, nr)
+        k = int(s * r) if (nk and inside) else 0
+        if not (inside and nk and k < nk and k / r == s):
+            out[i] = (out[i] + _reg_int_at(x, r0, dr, reg, reg_int)) - zero
+            continue
+        y0, y1 = reg_int[i0], reg_int[i0 + 1]
+        d0, d1 = reg[0, i0] * hs, reg[0, i0 + 1] * hs
+        c0, c1 = reg[1, i0] * hs2, reg[1, i0 + 1] * hs2
+        val = (
+            y0 * tab[k, 0]
+            + d0 * tab[k, 1]
+            + c0 * 0.5 * tab[k, 2]
+            + y1 * tab[k, 3]
+            + d1 * tab[k, 4]
+            + c1 * 0.5 * tab[k, 5]
+        )
+        out[i] = (out[i] + val) - zero
     return out
 
 
@@ -569,4 +1137,48 @@ def warm_up_calls() -> dict:
         f"{name}.log_plus_real": (log_plus_real, (xr, u, 2.0, 1.0, 0.5, 0.1, 0.0)),
         f"{name}.u_half": (u_half, (x, x, x, u, xr, x, x)),
         f"{name}.reg_interp": (reg_interp, (x, 0.5, 0.5, np.ones((4, 4)), 1)),
+        f"{name}.reg_int_interp": (reg_int_interp, (x, 0.5, 0.5, np.ones((4, 4)), x)),
+        f"{name}._reg_at": (_reg_at, (0.5, 0.5, 0.5, np.ones((4, 4)), 1)),
+        f"{name}._reg_int_at": (_reg_int_at, (0.5, 0.5, 0.5, np.ones((4, 4)), x)),
+        f"{name}._hermite_basis": (_hermite_basis, (0.5, 1)),
+        f"{name}._basis_table": (_basis_table, (-0.5, 0.25, -1.0, 0.5, 1)),
+        f"{name}._cell": (_cell, (0.5, 0.0, 0.25, 4)),
+        f"{name}.profile_uniform": (
+            profile_uniform,
+            (-0.5, 0.25, 4, 0, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0)
+            + (x[:2], two, x[:2], -1.0, 0.5, np.ones((4, 4))),
+        ),
+        f"{name}.integral_uniform": (
+            integral_uniform,
+            (-0.5, 0.25, 4, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0)
+            + (x[:2], two, x[:2], -1.0, 0.5, np.ones((4, 4)), x),
+        ),
+        f"{name}.analytic_parts_uniform": (
+            analytic_parts_uniform,
+            (-0.5, 0.25, 4, 0, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0)
+            + (x[:2], two, x[:2]),
+        ),
+        f"{name}.analytic_integral_uniform": (
+            analytic_integral_uniform,
+            (-0.5, 0.25, 4, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0)
+            + (x[:2], two, x[:2]),
+        ),
+        f"{name}._add_bumps_uniform": (
+            _add_bumps_uniform,
+            (np.zeros(4), -0.5, 0.25, 0, x[:2], two, x[:2]),
+        ),
+        f"{name}._add_bump_sums": (
+            _add_bump_sums,
+            (np.zeros(4), -0.5, 0.25, x[:2], two, x[:2], x[:2]),
+        ),
+        f"{name}._bump_layout": (_bump_layout, (-0.5, 0.25, 4, x[:2], x[:2])),
+        f"{name}._bump_table": (
+            _bump_table,
+            (4, 0.25, np.zeros(2, np.int64), np.ones(2, np.bool_), np.zeros(2, np.int64), 0.5),
+        ),
+        f"{name}._bump_exponentials": (
+            _bump_exponentials,
+            (np.ones((2, BLOCK)), np.ones(8), 0, 0, 4, -0.5, 0.25, x[:2], x[:2])
+            + (np.zeros(2, np.int64), np.ones(2, np.bool_), np.zeros(2, np.int64)),
+        ),
     }

@@ -119,3 +119,66 @@ def test_peak_ahead_is_the_largest_refined_maximum(v):
 
     s = steady_state(v)
     assert _peak_ahead_one(s) == pytest.approx(_peak_by_brentq(s), rel=0, abs=1e-11)
+
+
+@pytest.mark.parametrize("v", [0.02, 0.03, 0.078, 0.085, 0.15, 0.267, 0.6, 0.93])
+def test_peak_ahead_from_the_samples_is_the_scanned_one(v):
+    """The profiles stage locates the maxima up to the samples' end from the w it stores
+    (step 1/256) and scans w' only beyond: the same largest maximum as brentq on each
+    candidate, to 1e-11 absolute (the point-to-point noise of w, as above), and so within
+    2e-11 of the w' scan from the tip (each route within 1e-11 of the oracle; at v = 0.078
+    the two differ by 1.4e-11, the largest difference on the default atlas's 961 speeds).
+    The speeds include maxima next to the tip (0.02, 0.03), inside the samples (0.078 to
+    0.15) and none at all but the round-off wiggles (0.6, 0.93: the value is that noise)."""
+    from atlas.solver.wiener_hopf import steady_state
+    from atlas.steady.profile import _peak_ahead_one
+    from atlas.steady.samples import samples_from_state
+
+    s = steady_state(v)
+    smp = samples_from_state(s, 1.0 / 256.0, 40.0)
+    got = _peak_ahead_one(s, smp)
+    assert got == pytest.approx(_peak_by_brentq(s), rel=0, abs=1e-11)
+    assert got == pytest.approx(_peak_ahead_one(s), rel=0, abs=2e-11)
+
+
+def test_peak_ahead_from_samples_that_end_before_the_maximum():
+    """Samples that stop short of the largest maximum (at v = 0.15 it sits near eta = 0.46):
+    the w' scan beyond their end still finds it, to the same 1e-11; samples coarser than the
+    scan step (1/32 > 1/64) are not used at all (the same bits as without them)."""
+    from atlas.solver.wiener_hopf import steady_state
+    from atlas.steady.profile import _peak_ahead_one
+    from atlas.steady.samples import samples_from_state
+
+    s = steady_state(0.15)
+    short = samples_from_state(s, 1.0 / 256.0, 0.25)
+    assert _peak_ahead_one(s, short) == pytest.approx(_peak_ahead_one(s), rel=0, abs=1e-11)
+    assert _peak_ahead_one(s) > 1.2
+    coarse = samples_from_state(s, 1.0 / 32.0, 40.0)
+    assert _peak_ahead_one(s, coarse) == _peak_ahead_one(s)
+
+
+@pytest.mark.parametrize(
+    "eta",
+    [
+        np.arange(-20.0, 40.0 + 1e-9, 1.0 / 32.0),  # the default grid: 2/3 on the samples
+        np.array([-1.0 / 256.0, 0.0, 1.0 / 256.0, 0.3, 40.0, 40.0 + 1.0 / 256.0]),
+        np.linspace(-3.0, 5.0, 97),  # steps of 1/12: only the integers are sample points
+    ],
+)
+def test_summary_profile_is_the_profile_and_the_samples(eta):
+    """profile_summary takes w at the eta that are sample points from the samples it stores
+    and evaluates the others: the stored profile equals the stored samples bit for bit where
+    they meet, equals ``profile`` bit for bit elsewhere, and is within 1e-13 of max |w| of
+    ``profile`` everywhere (the samples' uniform-grid recurrence against the direct
+    exponentials: tests/solver/test_uniform.py), whichever grid, including points just
+    outside the samples' range."""
+    v = np.array([0.05, 0.3, 0.8])
+    step = 1.0 / 256.0
+    got = atlas.profile_summary(v, eta, ahead_step=step, ahead_extent=40.0)
+    direct = atlas.profile(v, eta)
+    k = eta / step
+    on = (eta >= 0) & (k <= 40.0 / step) & (k == np.floor(k))
+    assert np.array_equal(got["w"][:, on], got["w_ahead"][:, k[on].astype(int)])
+    assert np.array_equal(got["w"][:, ~on], direct[:, ~on])
+    scale = np.max(np.abs(direct), axis=1, keepdims=True)
+    assert np.all(np.abs(got["w"] - direct) <= 1e-13 * scale)
