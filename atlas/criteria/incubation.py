@@ -170,7 +170,10 @@ def window_mean_excess(s, tau: np.ndarray, psi_vals: np.ndarray) -> np.ndarray:
         a, b = x[j[rows] - 1], x[j[rows] + 1]
         g = 0.5 * (np.sqrt(5.0) - 1.0)
         # 40 steps: the bracket shrinks to 2^-5 * 0.618^40 ~ 1e-10
-        top = golden_window_means(s.W, s.w, float(s.step), a, b, L[rows], 40, float(g))
+        # contiguous copies of strided samples (the error estimate's coarse levels): one
+        # compiled version serves every call, the one the set-up warm-up compiles
+        W, w = np.ascontiguousarray(s.W), np.ascontiguousarray(s.w)
+        top = golden_window_means(W, w, float(s.step), a, b, L[rows], 40, float(g))
         best[rows] = np.maximum(best[rows], top)
     excess = np.maximum(best, s.window_far_sup(L)) - psi_vals
     w_L = s.w_at(L)
