@@ -396,9 +396,25 @@ def analytic_integral(eta, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, b
     (bump_a: the coefficients a_n of each bump, rows padded with zeros). All a_j of one pole
     share Im a_j = -Re p, so cos, sin of (Im a_j) eta are computed once per pole and point."""
     out = np.empty(eta.size)
+    coef, base, re_a, wgt = _integral_setup(m, beta, pole_p, pole_side, bump_c, bump_a, bump_ell)
+    for i in range(eta.size):
+        x = eta[i]
+        side = 1 if x < 0 else -1
+        out[i] = _integral_point(
+            x, side, m, beta, coef, re_a, wgt, pole_p, pole_amp, pole_side, B, C
+        )
+    _add_bump_integrals(out, eta, bump_c, bump_a, bump_ell, base)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _integral_setup(m, beta, pole_p, pole_side, bump_c, bump_a, bump_ell):
+    """The per-speed tables of ``analytic_integral``: coef_j = C(m, j)(-1)^j (exact integers
+    in float64), each bump's I(-c/ell), and per pole and cut-off term Re a_j = Im p + side j
+    beta with the weight c_j / a_j."""
     npole = pole_p.size
     nb = bump_c.size
-    coef = np.empty(m + 1)  # C(m, j) (-1)^j, exact integers in float64
+    coef = np.empty(m + 1)
     c = 1.0
     for j in range(m + 1):
         coef[j] = c
@@ -406,7 +422,6 @@ def analytic_integral(eta, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, b
     base = np.empty(nb)
     for b in range(nb):
         base[b] = _bump_integral(-bump_c[b] / bump_ell[b], bump_a[b])
-    # per pole and cut-off term: Re a_j = Im p + side j beta and the weight c_j / a_j
     re_a = np.empty((npole, m + 1))
     wgt = np.empty((npole, m + 1), dtype=np.complex128)
     for q in range(npole):
@@ -414,34 +429,42 @@ def analytic_integral(eta, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, b
         for j in range(m + 1):
             re_a[q, j] = p.imag + pole_side[q] * (j * beta)
             wgt[q, j] = coef[j] / complex(re_a[q, j], -p.real)
-    for i in range(eta.size):
-        x = eta[i]
-        side = 1 if x < 0 else -1
-        acc = 0.0
-        for q in range(npole):
-            if pole_side[q] != side:
-                continue
-            y = -pole_p[q].real * x
-            cy = math.cos(y)
-            sy = math.sin(y)
-            sh = math.sin(0.5 * y)
-            s = 0j
-            for j in range(m + 1):
-                s += wgt[q, j] * _complex_expm1(re_a[q, j] * x, cy, sy, sh)
-            acc += 2.0 * (pole_amp[q] * s).real
-        if side > 0:
-            far = 0.0
-            for j in range(m + 1):
-                jb = j * beta
-                if jb == 0.0:
-                    far += coef[j] * (C * x - 0.5 * B * x * x)
-                else:  # int_0^x (C - B t) e^{jb t} dt
-                    ex = math.exp(jb * x)
-                    far += coef[j] * (((C - B * x) * ex - C) / jb + B * (ex - 1.0) / (jb * jb))
-            acc += far
-        out[i] = acc
-    _add_bump_integrals(out, eta, bump_c, bump_a, bump_ell, base)
-    return out
+    return coef, base, re_a, wgt
+
+
+@njit(cache=True, error_model="numpy")
+def _far_integral(cj, jb, x, e, B, C):
+    """c_j int_0^x (C - B t) e^{jb t} dt, given e = e^{jb x} (jb != 0)."""
+    return cj * (((C - B * x) * e - C) / jb + B * (e - 1.0) / (jb * jb))
+
+
+# inlined: a call per point costs the pointwise kernel ~17 % at v = 0.3
+@njit(cache=True, error_model="numpy", inline="always")
+def _integral_point(x, side, m, beta, coef, re_a, wgt, pole_p, pole_amp, pole_side, B, C):
+    """The waves' and the far field's part of ``analytic_integral`` at one point x on the
+    given side of the tip, by complex expm1 (accurate at any |a x|, the tip included)."""
+    acc = 0.0
+    for q in range(pole_p.size):
+        if pole_side[q] != side:
+            continue
+        y = -pole_p[q].real * x
+        cy = math.cos(y)
+        sy = math.sin(y)
+        sh = math.sin(0.5 * y)
+        s = 0j
+        for j in range(m + 1):
+            s += wgt[q, j] * _complex_expm1(re_a[q, j] * x, cy, sy, sh)
+        acc += 2.0 * (pole_amp[q] * s).real
+    if side > 0:
+        far = 0.0
+        for j in range(m + 1):
+            jb = j * beta
+            if jb == 0.0:
+                far += coef[j] * (C * x - 0.5 * B * x * x)
+            else:
+                far += _far_integral(coef[j], jb, x, math.exp(jb * x), B, C)
+        acc += far
+    return acc
 
 
 @njit(cache=True, error_model="numpy")
@@ -496,27 +519,14 @@ def analytic_integral_uniform(
     ``_add_bump_sums``)."""
     out = np.empty(n)
     npole = pole_p.size
-    nb = bump_c.size
-    coef = np.empty(m + 1)
-    c = 1.0
-    for j in range(m + 1):
-        coef[j] = c
-        c = -c * (m - j) / (j + 1)
-    base = np.empty(nb)
-    for b in range(nb):
-        base[b] = _bump_integral(-bump_c[b] / bump_ell[b], bump_a[b])
-    re_a = np.empty((npole, m + 1))
-    wgt = np.empty((npole, m + 1), dtype=np.complex128)
+    coef, base, re_a, wgt = _integral_setup(m, beta, pole_p, pole_side, bump_c, bump_a, bump_ell)
     a = np.empty((npole, m + 1), dtype=np.complex128)
     z = np.zeros(npole, dtype=np.complex128)  # e^{a_0 eta} of each pole
     zstep = np.empty(npole, dtype=np.complex128)
     amax = m * beta
     for q in range(npole):
-        p = pole_p[q]
         for j in range(m + 1):
-            re_a[q, j] = p.imag + pole_side[q] * (j * beta)
-            a[q, j] = complex(re_a[q, j], -p.real)
-            wgt[q, j] = coef[j] / a[q, j]
+            a[q, j] = complex(re_a[q, j], -pole_p[q].real)
             amax = max(amax, abs(a[q, j]))
         zstep[q] = np.exp(a[q, 0] * h)
     ex = np.ones(m + 1)  # e^{j beta eta} behind
@@ -543,32 +553,13 @@ def analytic_integral_uniform(
         if side < 0 and n_ahead == 0:  # nothing but the bumps ahead
             out[i] = 0.0
             continue
-        acc = 0.0
         if abs(x) < near:  # the direct form (``analytic_integral``)
             valid = False
-            for q in range(npole):
-                if pole_side[q] != side:
-                    continue
-                y = -pole_p[q].real * x
-                cy = math.cos(y)
-                sy = math.sin(y)
-                sh = math.sin(0.5 * y)
-                s = 0j
-                for j in range(m + 1):
-                    s += wgt[q, j] * _complex_expm1(re_a[q, j] * x, cy, sy, sh)
-                acc += 2.0 * (pole_amp[q] * s).real
-            if side > 0:
-                far = 0.0
-                for j in range(m + 1):
-                    jb = j * beta
-                    if jb == 0.0:
-                        far += coef[j] * (C * x - 0.5 * B * x * x)
-                    else:
-                        e = math.exp(jb * x)
-                        far += coef[j] * (((C - B * x) * e - C) / jb + B * (e - 1.0) / (jb * jb))
-                acc += far
-            out[i] = acc
+            out[i] = _integral_point(
+                x, side, m, beta, coef, re_a, wgt, pole_p, pole_amp, pole_side, B, C
+            )
             continue
+        acc = 0.0
         rebase = i % REBASE == 0 or side != prev or not valid
         prev = side
         valid = True
@@ -606,8 +597,7 @@ def analytic_integral_uniform(
                         ex[j] = math.exp(jb * x)
                     else:
                         ex[j] *= exstep[j]
-                    e = ex[j]
-                    far += coef[j] * (((C - B * x) * e - C) / jb + B * (e - 1.0) / (jb * jb))
+                    far += _far_integral(coef[j], jb, x, ex[j], B, C)
             acc += far
         out[i] = acc
     _add_bump_sums(out, eta0, h, bump_c, bump_a, bump_ell, base)
@@ -1102,6 +1092,16 @@ def warm_up_calls() -> dict:
         f"{name}.analytic_integral": (
             analytic_integral,
             (x, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0, x[:2], two, x[:2]),
+        ),
+        f"{name}._integral_setup": (
+            _integral_setup,
+            (6, 1.0, one_c, np.ones(1, np.int64), x[:2], two, x[:2]),
+        ),
+        f"{name}._far_integral": (_far_integral, (1.0, 1.0, 0.5, 1.5, 1.0, 0.0)),
+        f"{name}._integral_point": (
+            _integral_point,
+            (0.5, -1, 6, 1.0, x, two, two.astype(np.complex128), one_c, one_c)
+            + (np.ones(1, np.int64), 1.0, 0.0),
         ),
         f"{name}._bump_integral": (_bump_integral, (0.5, x)),
         f"{name}._add_bump_integrals": (
