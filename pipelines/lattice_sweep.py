@@ -58,18 +58,6 @@ SUMMARY_INPUTS = {
 }
 
 
-def _current(path: Path, config) -> bool:
-    """A cube at ``path`` written with exactly this configuration (its stored sha256)."""
-    from atlas.cubes.io import read_global_attrs
-
-    if not path.exists():
-        return False
-    try:
-        return read_global_attrs(path).get("atlas_config_sha256") == config.sha256
-    except (OSError, ValueError):
-        return False
-
-
 def run_points(config, output_dir, ex, *, force: bool = False) -> list:
     """Every lattice point's stages; [(value, configuration, directory)] in grid order.
 
@@ -78,7 +66,7 @@ def run_points(config, output_dir, ex, *, force: bool = False) -> list:
     written while the next stage computes (the values are the same either way). Cubes
     already written with the same configuration are kept unless ``force``."""
     from atlas.pipeline.runner import check_output_dir, cube_path, run_stages, stage_names
-    from atlas.pipeline.stages.lattice_sweep import point_dir
+    from atlas.pipeline.stages.lattice_sweep import cube_is_current, point_dir
 
     key = config.swept_parameter
     out = []
@@ -89,7 +77,7 @@ def run_points(config, output_dir, ex, *, force: bool = False) -> list:
         stale = [
             s
             for s in stage_names(cfg)
-            if force or not _current(cube_path(where, s, cfg.store), cfg)
+            if force or not cube_is_current(cube_path(where, s, cfg.store), cfg)
         ]
         if stale:
             run_stages(stale, cfg, where, ex)

@@ -73,7 +73,7 @@ def point_dir(output_dir, key: str, value: float) -> Path:
     return Path(output_dir) / f"lattice-{key}={value:g}"
 
 
-def _up_to_date(path: Path, config) -> bool:
+def cube_is_current(path: Path, config) -> bool:
     """A cube at ``path`` written with exactly this configuration (stored sha256)."""
     if not path.exists():
         return False
@@ -100,7 +100,7 @@ def run_points(config, output_dir, ex, *, force: bool = False, verbose: bool = T
         where.mkdir(parents=True, exist_ok=True)
         check_output_dir(where)
         for stage in stage_names(cfg):
-            if not force and _up_to_date(cube_path(where, stage, cfg.store), cfg):
+            if not force and cube_is_current(cube_path(where, stage, cfg.store), cfg):
                 continue
             run_stage(stage, cfg, where, ex, verbose=verbose)
         out.append((value, cfg, where))
