@@ -95,6 +95,32 @@ def _cutoff_derivatives(E, one, m, s):
     return g0, g1, g2, g3
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _wave_shape(p, d, g0, g1, g2, g3):
+    """d-th derivative of e^{-ip eta} (1 - E)^m over e^{-ip eta}, from the cut-off's
+    derivatives g0..g3 (``_cutoff_derivatives``), d <= 3 (Leibniz)."""
+    if d == 0:
+        return complex(g0, 0.0)
+    if d == 1:
+        return g1 - 1j * p * g0
+    if d == 2:
+        return g2 - 2j * p * g1 - p * p * g0
+    return g3 - 3j * p * g2 - 3.0 * p * p * g1 + 1j * p * p * p * g0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _far_derivative(d, x, B, C, g0, g1, g2, g3):
+    """d-th derivative of the far field (C - B eta)(1 - E)^m behind the tip, d <= 3."""
+    lin = C - B * x
+    if d == 0:
+        return lin * g0
+    if d == 1:
+        return -B * g0 + lin * g1
+    if d == 2:
+        return 2 * -B * g1 + lin * g2
+    return 3 * -B * g2 + lin * g3
+
+
 @njit(cache=True, error_model="numpy")
 def analytic_parts(eta, d, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, bump_q, bump_ell):
     """The analytically subtracted parts at eta (``AnalyticParts.analytic``): the waves and
@@ -119,26 +145,11 @@ def analytic_parts(eta, d, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, b
             if pole_side[j] != side:
                 continue
             p = pole_p[j]
-            if d == 0:
-                shape = complex(g0, 0.0)
-            elif d == 1:
-                shape = g1 - 1j * p * g0
-            elif d == 2:
-                shape = g2 - 2j * p * g1 - p * p * g0
-            else:
-                shape = g3 - 3j * p * g2 - 3.0 * p * p * g1 + 1j * p * p * p * g0
+            shape = _wave_shape(p, d, g0, g1, g2, g3)
             acc += pole_amp[j] * np.exp(-1j * p * x) * shape
         part = 2.0 * acc.real
         if side > 0:
-            lin = C - B * x
-            if d == 0:
-                part += lin * g0
-            elif d == 1:
-                part += -B * g0 + lin * g1
-            elif d == 2:
-                part += 2 * -B * g1 + lin * g2
-            else:
-                part += 3 * -B * g2 + lin * g3
+            part += _far_derivative(d, x, B, C, g0, g1, g2, g3)
         for b in range(nb):
             ell = bump_ell[b]
             y = (x - bump_c[b]) / ell
@@ -289,26 +300,11 @@ def analytic_parts_uniform(
             if pole_side[j] != side:
                 continue
             p = pole_p[j]
-            if d == 0:
-                shape = complex(g0, 0.0)
-            elif d == 1:
-                shape = g1 - 1j * p * g0
-            elif d == 2:
-                shape = g2 - 2j * p * g1 - p * p * g0
-            else:
-                shape = g3 - 3j * p * g2 - 3.0 * p * p * g1 + 1j * p * p * p * g0
+            shape = _wave_shape(p, d, g0, g1, g2, g3)
             acc += pole_amp[j] * wave[j] * shape
         part = 2.0 * acc.real
         if side > 0:
-            lin = C - B * x
-            if d == 0:
-                part += lin * g0
-            elif d == 1:
-                part += -B * g0 + lin * g1
-            elif d == 2:
-                part += 2 * -B * g1 + lin * g2
-            else:
-                part += 3 * -B * g2 + lin * g3
+            part += _far_derivative(d, x, B, C, g0, g1, g2, g3)
         out[i] = part
     _add_bumps_uniform(out, eta0, h, d, bump_c, bump_q, bump_ell)
     return out
@@ -1089,6 +1085,8 @@ def warm_up_calls() -> dict:
             (x, 0, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0, x[:2], two, x[:2]),
         ),
         f"{name}._cutoff_derivatives": (_cutoff_derivatives, (0.5, 0.5, 6, -1.0)),
+        f"{name}._wave_shape": (_wave_shape, (0.5 + 0.1j, 2, 1.0, 0.5, 0.25, 0.125)),
+        f"{name}._far_derivative": (_far_derivative, (2, 0.5, 1.0, 0.0, 1.0, 0.5, 0.25, 0.125)),
         f"{name}.analytic_integral": (
             analytic_integral,
             (x, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0, x[:2], two, x[:2]),
