@@ -260,8 +260,17 @@ def analytic_parts_uniform(
     instructions) and their e^{-y} from ``_bump_exponentials``: the bumps' part is the same
     numbers as the direct form's."""
     out = np.empty(n)
+    _waves_uniform(out, eta0, h, d, m, beta, pole_p, pole_amp, pole_side, B, C)
+    _add_bumps_uniform(out, eta0, h, d, bump_c, bump_q, bump_ell)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _waves_uniform(out, eta0, h, d, m, beta, pole_p, pole_amp, pole_side, B, C):
+    """The waves' and the far field's part of ``analytic_parts_uniform`` into out (its
+    length: the number of points), by recurrence."""
+    n = out.size
     npole = pole_p.size
-    nb, size = bump_q.shape
     wave = np.zeros(npole, dtype=np.complex128)
     wstep = np.empty(npole, dtype=np.complex128)
     for j in range(npole):
@@ -306,8 +315,6 @@ def analytic_parts_uniform(
         if side > 0:
             part += _far_derivative(d, x, B, C, g0, g1, g2, g3)
         out[i] = part
-    _add_bumps_uniform(out, eta0, h, d, bump_c, bump_q, bump_ell)
-    return out
 
 
 @njit(cache=True, error_model="numpy")
@@ -514,8 +521,22 @@ def analytic_integral_uniform(
     the direct form's sums with e^{-y} from ``_bump_exponentials`` (the same numbers,
     ``_add_bump_sums``)."""
     out = np.empty(n)
-    npole = pole_p.size
     coef, base, re_a, wgt = _integral_setup(m, beta, pole_p, pole_side, bump_c, bump_a, bump_ell)
+    _wave_integrals_uniform(
+        out, eta0, h, m, beta, pole_p, pole_amp, pole_side, B, C, coef, re_a, wgt
+    )
+    _add_bump_sums(out, eta0, h, bump_c, bump_a, bump_ell, base)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _wave_integrals_uniform(
+    out, eta0, h, m, beta, pole_p, pole_amp, pole_side, B, C, coef, re_a, wgt
+):
+    """The waves' and the far field's part of ``analytic_integral_uniform`` into out (its
+    length: the number of points; coef, re_a, wgt from ``_integral_setup``)."""
+    n = out.size
+    npole = pole_p.size
     a = np.empty((npole, m + 1), dtype=np.complex128)
     z = np.zeros(npole, dtype=np.complex128)  # e^{a_0 eta} of each pole
     zstep = np.empty(npole, dtype=np.complex128)
@@ -596,8 +617,6 @@ def analytic_integral_uniform(
                     far += _far_integral(coef[j], jb, x, ex[j], B, C)
             acc += far
         out[i] = acc
-    _add_bump_sums(out, eta0, h, bump_c, bump_a, bump_ell, base)
-    return out
 
 
 @njit(cache=True, error_model="numpy")
@@ -644,6 +663,145 @@ def _add_bump_sums(out, eta0, h, bump_c, bump_a, bump_ell, base):
                         total[j] += w * (1.0 - e[b, j] * partial[j])
             for j in range(m):
                 out[i0 + j] += ell * (total[j] - base[b])
+
+
+@njit(cache=True, error_model="numpy")
+def _add_bumps_and_sums(w, W, eta0, h, bump_c, bump_a, bump_ell, base):
+    """``_add_bumps_uniform`` (d = 0) into w and ``_add_bump_sums`` into W in one pass: the
+    layout, the table of shared exponentials, each block's e^{-y} and y are made once for both
+    (W's x = max(y, 0)). Each sum is the same arithmetic in the same order as its own kernel's,
+    so w and W are the same doubles. Every loop runs over the whole block, as in those kernels
+    (a loop from a bump's start inside the block is not vectorised: measured 2.5 times slower)."""
+    npt = w.size
+    nb, size = bump_a.shape
+    start, shared, koff, ref = _bump_layout(eta0, h, npt, bump_c, bump_ell)
+    tab, lo = _bump_table(npt, h, start, shared, koff, ref)
+    e = np.empty((nb, BLOCK))
+    y = np.empty(BLOCK)
+    hq = np.empty(BLOCK)
+    x = np.empty(BLOCK)
+    term = np.empty(BLOCK)
+    partial = np.empty(BLOCK)
+    total = np.empty(BLOCK)
+    for i0 in range(0, npt, BLOCK):
+        m = min(BLOCK, npt - i0)
+        _bump_exponentials(e, tab, lo, i0, m, eta0, h, bump_c, bump_ell, start, shared, koff)
+        for b in range(nb):
+            a = min(max(start[b] - i0, 0), m)
+            ell = bump_ell[b]
+            c = bump_c[b]
+            for j in range(m):
+                y[j] = (eta0 + (i0 + j) * h - c) / ell
+                hq[j] = 0.0
+            for q in range(size - 1, -1, -1):
+                cq = bump_a[b, q]
+                for j in range(m):
+                    hq[j] = hq[j] * y[j] + cq
+            for j in range(a, m):
+                w[i0 + j] += e[b, j] * hq[j]
+            for j in range(m):
+                x[j] = max(y[j], 0.0)
+                term[j] = 1.0
+                partial[j] = 1.0
+                total[j] = 0.0
+            fact = 1.0
+            for nn in range(size):
+                if nn:
+                    fact *= nn
+                    if nn & (nn - 1) == 0:  # a power of two: / nn is * (1/nn) exactly
+                        inv = 1.0 / nn
+                        for j in range(m):
+                            term[j] = term[j] * x[j] * inv
+                            partial[j] += term[j]
+                    else:
+                        for j in range(m):
+                            term[j] = term[j] * x[j] / nn
+                            partial[j] += term[j]
+                av = bump_a[b, nn]
+                if av != 0.0:
+                    wa = av * fact
+                    for j in range(m):
+                        total[j] += wa * (1.0 - e[b, j] * partial[j])
+            for j in range(m):
+                W[i0 + j] += ell * (total[j] - base[b])
+
+
+@njit(cache=True, error_model="numpy")
+def _add_reg_both(w, W, eta0, h, r0, dr, reg, reg_int):
+    """``_add_reg_uniform`` (d = 0) into w and ``_add_reg_int_uniform`` into W in one pass,
+    cell by cell of the stored grid where r = dr/h >= 2 points share each cell (dyadic grids,
+    ``_basis_table``): point i has the integer position g = i + off on the grid of step h
+    from r0, cell g // r (the last cell holding its right end) and offset k = g - r i0, the
+    exact t = (x - r0)/dr, floor and s = k/r of ``_cell`` (x - r0 = g h exactly); each cell's
+    values are read once and the points inside run along the basis tables. The same doubles
+    as the two passes; any other grid: those passes."""
+    n = w.size
+    nr = reg.shape[1]
+    tab, r = _basis_table(eta0, h, r0, dr, 0)
+    tab_int, _ = _basis_table(eta0, h, r0, dr, -1)
+    if tab.shape[0] < 2:
+        _add_reg_uniform(w, eta0, h, 0, r0, dr, reg)
+        _add_reg_int_uniform(W, eta0, h, r0, dr, reg, reg_int)
+        return
+    rr = tab.shape[0]
+    off = np.int64((eta0 - r0) / h)
+    last = (nr - 1) * rr  # g of the stored grid's last point
+    zero = _reg_int_at(0.0, r0, dr, reg, reg_int)
+    hs = dr
+    hs2 = hs * hs
+    i = 0
+    while i < n:
+        g = i + off
+        if g < 0 or g >= last:  # outside, or the last point (offset s = 1: no table row)
+            x = eta0 + i * h
+            w[i] += _reg_at(x, r0, dr, reg, 0)
+            W[i] = (W[i] + _reg_int_at(x, r0, dr, reg, reg_int)) - zero
+            i += 1
+            continue
+        i0 = g // rr
+        k0 = g - i0 * rr
+        cnt = min(rr - k0, n - i)
+        y0, y1 = reg[0, i0], reg[0, i0 + 1]
+        d0, d1 = reg[1, i0] * hs, reg[1, i0 + 1] * hs
+        c0, c1 = reg[2, i0] * hs**2, reg[2, i0 + 1] * hs**2
+        Y0, Y1 = reg_int[i0], reg_int[i0 + 1]
+        D0, D1 = reg[0, i0] * hs, reg[0, i0 + 1] * hs
+        C0, C1 = reg[1, i0] * hs2 * 0.5, reg[1, i0 + 1] * hs2 * 0.5
+        for j in range(cnt):
+            k = k0 + j
+            w[i + j] += (
+                y0 * tab[k, 0]
+                + d0 * tab[k, 1]
+                + c0 * tab[k, 2]
+                + y1 * tab[k, 3]
+                + d1 * tab[k, 4]
+                + c1 * tab[k, 5]
+            )
+            val = (
+                Y0 * tab_int[k, 0]
+                + D0 * tab_int[k, 1]
+                + C0 * tab_int[k, 2]
+                + Y1 * tab_int[k, 3]
+                + D1 * tab_int[k, 4]
+                + C1 * tab_int[k, 5]
+            )
+            W[i + j] = (W[i + j] + val) - zero
+        i += cnt
+
+
+@njit(cache=True, error_model="numpy")
+def samples_uniform(eta0, h, n, m, beta, p, amp, side, B, C, bc, ba, bell, r0, dr, reg, reg_int):
+    """w and W on the uniform grid eta0 + i h in one call (``SteadyState.samples_uniform``):
+    ``profile_uniform`` (d = 0) and ``integral_uniform`` with the bumps of both summed in one
+    pass (``_add_bumps_and_sums``); the same doubles as the two calls."""
+    w = np.empty(n)
+    W = np.empty(n)
+    _waves_uniform(w, eta0, h, 0, m, beta, p, amp, side, B, C)
+    coef, base, re_a, wgt = _integral_setup(m, beta, p, side, bc, ba, bell)
+    _wave_integrals_uniform(W, eta0, h, m, beta, p, amp, side, B, C, coef, re_a, wgt)
+    _add_bumps_and_sums(w, W, eta0, h, bc, ba, bell, base)
+    _add_reg_both(w, W, eta0, h, r0, dr, reg, reg_int)
+    return w, W
 
 
 @njit(cache=True, error_model="numpy")
@@ -972,6 +1130,15 @@ def profile_uniform(eta0, h, n, d, m, beta, p, amp, side, B, C, bc, bq, bell, r0
     point, added in place (the same sum as analytic + _reg_interp), its Hermite basis read
     from ``_basis_table`` where the grids align (the same doubles)."""
     out = analytic_parts_uniform(eta0, h, n, d, m, beta, p, amp, side, B, C, bc, bq, bell)
+    _add_reg_uniform(out, eta0, h, d, r0, dr, reg)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _add_reg_uniform(out, eta0, h, d, r0, dr, reg):
+    """out += the remainder's interpolation (``_reg_at``) at eta0 + i h, i < out.size, its
+    Hermite basis from ``_basis_table`` where the grids align (the same doubles)."""
+    n = out.size
     tab, r = _basis_table(eta0, h, r0, dr, d)
     nk = tab.shape[0]
     nr = reg.shape[1]
@@ -1003,7 +1170,6 @@ def profile_uniform(eta0, h, n, d, m, beta, p, amp, side, B, C, bc, bq, bell, r0
             d0, d1 = reg[3, i0] * hh, reg[3, i0 + 1] * hh
             val = y0 * tab[k, 0] + d0 * tab[k, 1] + y1 * tab[k, 2] + d1 * tab[k, 3]
         out[i] += val
-    return out
 
 
 @njit(cache=True, error_model="numpy")
@@ -1012,6 +1178,15 @@ def integral_uniform(eta0, h, n, m, beta, p, amp, side, B, C, bc, ba, bell, r0, 
     analytic integral (``analytic_integral_uniform``) plus W_reg less W_reg(0), in the order
     of integral's (analytic + W_reg) - W_reg(0), the Hermite basis from ``_basis_table``."""
     out = analytic_integral_uniform(eta0, h, n, m, beta, p, amp, side, B, C, bc, ba, bell)
+    _add_reg_int_uniform(out, eta0, h, r0, dr, reg, reg_int)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _add_reg_int_uniform(out, eta0, h, r0, dr, reg, reg_int):
+    """out = (out + W_reg) - W_reg(0) at eta0 + i h, i < out.size (``integral_uniform``), the
+    Hermite basis from ``_basis_table`` where the grids align."""
+    n = out.size
     zero = _reg_int_at(0.0, r0, dr, reg, reg_int)
     tab, r = _basis_table(eta0, h, r0, dr, -1)
     nk = tab.shape[0]
@@ -1037,7 +1212,6 @@ def integral_uniform(eta0, h, n, m, beta, p, amp, side, B, C, bc, ba, bell, r0, 
             + c1 * 0.5 * tab[k, 5]
         )
         out[i] = (out[i] + val) - zero
-    return out
 
 
 @njit(cache=True, error_model="numpy")
@@ -1160,6 +1334,36 @@ def warm_up_calls() -> dict:
             analytic_integral_uniform,
             (-0.5, 0.25, 4, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0)
             + (x[:2], two, x[:2]),
+        ),
+        f"{name}._waves_uniform": (
+            _waves_uniform,
+            (np.zeros(4), -0.5, 0.25, 0, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0),
+        ),
+        f"{name}._wave_integrals_uniform": (
+            _wave_integrals_uniform,
+            (np.zeros(4), -0.5, 0.25, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0)
+            + (np.ones(7), np.ones((1, 7)), np.ones((1, 7), np.complex128)),
+        ),
+        f"{name}._add_reg_uniform": (
+            _add_reg_uniform,
+            (np.zeros(4), -0.5, 0.25, 0, -1.0, 0.5, np.ones((4, 4))),
+        ),
+        f"{name}._add_reg_int_uniform": (
+            _add_reg_int_uniform,
+            (np.zeros(4), -0.5, 0.25, -1.0, 0.5, np.ones((4, 4)), x),
+        ),
+        f"{name}._add_reg_both": (
+            _add_reg_both,
+            (np.zeros(4), np.zeros(4), -0.5, 0.25, -1.0, 0.5, np.ones((4, 4)), x),
+        ),
+        f"{name}._add_bumps_and_sums": (
+            _add_bumps_and_sums,
+            (np.zeros(4), np.zeros(4), -0.5, 0.25, x[:2], two, x[:2], x[:2]),
+        ),
+        f"{name}.samples_uniform": (
+            samples_uniform,
+            (-0.5, 0.25, 4, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0)
+            + (x[:2], two, x[:2], -1.0, 0.5, np.ones((4, 4)), x),
         ),
         f"{name}._add_bumps_uniform": (
             _add_bumps_uniform,

@@ -445,6 +445,19 @@ class SteadyState(AnalyticParts):
         args = (*self._parts_args(0), self.eta0, self.deta, self.reg, self.reg_int)
         return _kernels().integral_uniform(start, step, n, *args)
 
+    @one_blas_thread
+    def samples_uniform(self, start: float, step: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """(``w_uniform``, ``integral_uniform``) at eta = start + i step, i = 0..n-1, in one
+        compiled pass on a dyadic grid (``_compiled.samples_uniform``: the bumps' exponentials
+        and their y shared by w and W; the same doubles as the two calls); any other grid
+        point by point (``w``, ``integral``)."""
+        start, step, n = _uniform_grid(start, step, n)
+        if not _is_dyadic(start, step, n):
+            eta = start + np.arange(n) * step
+            return self.w(eta), self.integral(eta)
+        args = (*self._parts_args(0), self.eta0, self.deta, self.reg, self.reg_int)
+        return _kernels().samples_uniform(start, step, n, *args)
+
     @property
     def waves(self) -> tuple[Pole, ...]:
         """Poles with p > 0 (each real wave is the pair +-p)."""

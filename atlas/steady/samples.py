@@ -139,19 +139,20 @@ def golden_window_means(W, w, step, a, b, L, steps, g):
 
 def samples_from_state(state: SteadyState, step: float = STEP, extent: float = EXTENT):
     """Build AheadSamples from the Wiener-Hopf solution at one speed: w and W at eta = i step
-    (``SteadyState.w_uniform``, ``SteadyState.integral_uniform``: on a dyadic step the analytic
-    parts' waves by recurrence in eta, within 1e-13 of max |w| of ``SteadyState.w``)."""
+    (``SteadyState.samples_uniform``, one pass for both: on a dyadic step the analytic parts'
+    waves by recurrence in eta, within 1e-13 of max |w| of ``SteadyState.w``)."""
     step, extent = as_sampling(step, extent, names=("step", "extent"))
     n = int(round(extent / step)) + 1
     waves = [p for p in state.waves if p.side < 0]
     x = np.linspace(extent - TAIL, extent, 256)
     tail = np.abs(state.w(x) - waves_ahead_only(state, x))
     bound = float(max(np.max(tail), state.error_estimate, 1e-12))
+    w, W = state.samples_uniform(0.0, step, n)
     return AheadSamples(
         v=state.v,
         step=step,
-        w=state.w_uniform(0.0, step, n),
-        W=state.integral_uniform(0.0, step, n),
+        w=w,
+        W=W,
         tip_slope=state.tip_slope,
         wave_k=np.array([p.p for p in waves]),
         wave_amp=np.array([2.0 * abs(p.residue) for p in waves]),

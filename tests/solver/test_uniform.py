@@ -157,3 +157,21 @@ def test_the_remainder_part_is_bit_identical(v):
         for d in (0, 1, 2):
             assert np.array_equal(s.w_uniform(start, step, n, d), s.w(eta, d))
         assert np.array_equal(s.integral_uniform(start, step, n), s.integral(eta))
+
+
+#: grids for the one-pass samples: those above, a grid ending beyond the stored remainder, one
+#: starting before it, one finer than the remainder's cells by 2^12 and one not dyadic
+ONE_PASS_GRIDS = GRIDS + [(-70.0, 1 / 512, 80000), (-60.0, 1 / 256, 30721), (3.0, 1 / 4096, 9000)]
+
+
+@pytest.mark.parametrize(("lat", "v"), CASES, ids=IDS)
+def test_one_pass_samples_are_the_two_calls(lat, v):
+    """``samples_uniform`` (w and W in one pass: the bumps' exponentials and y shared, the
+    remainder read cell by cell) gives the doubles of ``w_uniform`` and ``integral_uniform``
+    on every grid, inside, before and beyond the stored remainder; on a grid that is not dyadic
+    those of ``w`` and ``integral``."""
+    s = wh.steady_state(v, lattice=lat)
+    for start, step, n in ONE_PASS_GRIDS + [(0.1, 0.013, 300)]:
+        w, W = s.samples_uniform(start, step, n)
+        assert np.array_equal(w, s.w_uniform(start, step, n))
+        assert np.array_equal(W, s.integral_uniform(start, step, n))
