@@ -103,13 +103,14 @@ def richardson_error(*levels) -> np.ndarray:
     return np.where(finite, est, np.inf)
 
 
-def evaluate_with_error(crit, samples, grid: dict, w_error: float = 0.0):
+def evaluate_with_error(crit, samples, grid: dict, w_error: float = 0.0, *, extras: bool = True):
     """``crit.evaluate(samples, grid)`` and the error estimate of its ratio (same shape):
     Richardson over the strides STRIDES of ``samples`` plus ``w_error`` (the solver's bound on
     |w error|). The coarse strides need the ratio only (``Criterion.evaluate_ratio``: no
     extras); those the criterion cannot evaluate (a window beyond their samples) are dropped;
-    with fewer than three levels the estimate is +inf."""
-    fine = crit.evaluate(samples, grid)
+    with fewer than three levels the estimate is +inf. ``extras=False``: the evaluation
+    without its extras (``Criterion.evaluate_answer``, the same ratio and admissibility)."""
+    fine = crit.evaluate(samples, grid) if extras else crit.evaluate_answer(samples, grid)
     levels = []
     for k in STRIDES[:-1]:
         try:

@@ -314,7 +314,7 @@ def _exact(crit, v, p, loads, lattice, note="") -> QueryResult:
 
     samples, w_error = _exact_samples(v, lattice)
     grid = {k: np.array([x]) for k, x in p.items()}
-    ev, err = evaluate_with_error(crit, samples, grid, w_error)
+    ev, err = evaluate_with_error(crit, samples, grid, w_error, extras=False)
     ratio = float(np.ravel(ev.ratio)[0])
     adm = bool(np.ravel(ev.admissible)[0])
     return _result(crit, v, p, loads, lattice, ratio, adm, float(np.ravel(err)[0]), "exact", note)
@@ -506,7 +506,7 @@ def _from_cube(crit, v, p, loads, cube_dir: Path | None, asked, dataset=None) ->
         return _exact(crit, vv, p, loads, lat, note=note)
     samples, w_error = stored
     grid = {k: np.array([x]) for k, x in p.items()}
-    ev, err = evaluate_with_error(crit, samples, grid, w_error)
+    ev, err = evaluate_with_error(crit, samples, grid, w_error, extras=False)
     ratio = float(np.ravel(ev.ratio)[0])
     err = float(np.ravel(err)[0]) + _drift(crit, cube, node, p, ratio)
     adm = bool(np.ravel(ev.admissible)[0])

@@ -214,6 +214,12 @@ class Criterion:
         criterion whose extras cost more than its ratio returns the ratio without them."""
         return np.asarray(self.evaluate(samples, grid).ratio, dtype=float)
 
+    def evaluate_answer(self, samples, grid: Mapping[str, np.ndarray]) -> Evaluation:
+        """The ratio and admissibility of ``evaluate`` without its extras (an answer of
+        ``atlas.query``, which reports no extras): the same numbers. Default ``evaluate``; a
+        criterion whose extras cost more than its answer returns it without them."""
+        return self.evaluate(samples, grid)
+
     def required_ahead_extent(self, v_max: float, grid: Mapping[str, np.ndarray]) -> float:
         """How far ahead of the tip (lattice spacings) the stored samples must reach for this
         grid; the configuration refuses a shorter ``numerics.ahead_extent``. Default 0."""

@@ -124,6 +124,19 @@ def incubation_force(v, tau, load: str = "remote_point_force", *, lattice=None) 
     )
 
 
+def _check_windows(s, L: np.ndarray) -> float:
+    """The longest window v tau the samples ``s`` hold (extent - WINDOW_MARGIN, lattice
+    spacings); ValueError if a window of L is longer."""
+    top = s.extent - WINDOW_MARGIN
+    if np.any(L > top):
+        raise ValueError(
+            f"v*tau must stay <= {top:g} lattice spacings (samples to eta = {s.extent:g} minus "
+            f"the far-field margin {WINDOW_MARGIN:g}); got tau = {L.max() / s.v:g} at "
+            f"v = {s.v:g}"
+        )
+    return top
+
+
 def window_mean_excess(s, tau: np.ndarray, psi_vals: np.ndarray) -> np.ndarray:
     """Admissibility margin: max over eta' > 0 of m(eta') - Psi (far field included), per tau.
 
@@ -141,13 +154,7 @@ def window_mean_excess(s, tau: np.ndarray, psi_vals: np.ndarray) -> np.ndarray:
     tau = np.atleast_1d(np.asarray(tau, dtype=float))
     psi_vals = np.atleast_1d(psi_vals)
     L = s.v * tau
-    top = s.extent - WINDOW_MARGIN
-    if np.any(L > top):
-        raise ValueError(
-            f"v*tau must stay <= {top:g} lattice spacings (samples to eta = {s.extent:g} minus "
-            f"the far-field margin {WINDOW_MARGIN:g}); got tau = {L.max() / s.v:g} at "
-            f"v = {s.v:g}"
-        )
+    top = _check_windows(s, L)
     stride = max(1, int(round(SCREEN_STEP / s.step)))
     # only eta' where w can still reach Psi matter: beyond the last eta with
     # sup_{eta >= eta'} w >= min Psi - margin the window means are below every Psi
@@ -291,8 +298,18 @@ class IncubationTime(Criterion):
         )
 
     def evaluate_ratio(self, samples, grid) -> np.ndarray:
-        # Psi without the extra tau_star (a root search as costly as Psi itself)
-        return incubation_from_samples(samples, grid["tau"])[0]
+        # Psi alone: neither the window-mean screening of the admissibility nor the extra
+        # tau_star (a root search over it); the windows refused as incubation_from_samples
+        # refuses them (those with Psi > 0)
+        s, tt = as_samples(samples), np.atleast_1d(as_positive(grid["tau"], "tau"))
+        p = psi_from_samples(s, tt)
+        _check_windows(s, s.v * tt[p > 0])
+        return p
+
+    def evaluate_answer(self, samples, grid) -> Evaluation:
+        # Psi and admissibility without the extra tau_star
+        ratio, admissible = incubation_from_samples(samples, grid["tau"])
+        return Evaluation(ratio=ratio, admissible=admissible)
 
     def required_ahead_extent(self, v_max, grid) -> float:
         # the windows [eta', eta' + v tau] must fit inside the stored samples

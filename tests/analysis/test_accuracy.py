@@ -291,16 +291,47 @@ def test_the_estimate_adds_the_solvers_w_error():
 )
 def test_the_coarse_levels_ratio_is_evaluates_ratio(name, grid):
     """Criterion.evaluate_ratio (the coarse strides' levels) gives evaluate's ratio bit for bit,
-    on the full samples and on a stride (IT skips only its extra tau_star)."""
+    and Criterion.evaluate_answer (a query's answer) its ratio and admissibility, on the full
+    samples and on a stride (IT's ratio skips the window-mean screening and tau_star, its
+    answer tau_star only), at a speed with waves ahead (0.2) and one without (0.4)."""
     from atlas.analysis.accuracy import strided
     from atlas.criteria import get_criterion
     from atlas.steady.samples import ahead_samples
 
     crit = get_criterion(name)
     grid = crit.validate_grid(grid) if crit.parameters else {}
-    for s in (ahead_samples(0.4), strided(ahead_samples(0.4), 4)):
-        want = np.asarray(crit.evaluate(s, grid).ratio, dtype=float)
-        assert np.array_equal(crit.evaluate_ratio(s, grid), want, equal_nan=True)
+    for v in (0.2, 0.4):
+        for s in (ahead_samples(v), strided(ahead_samples(v), 4)):
+            want = crit.evaluate(s, grid)
+            ratio = np.asarray(want.ratio, dtype=float)
+            assert np.array_equal(crit.evaluate_ratio(s, grid), ratio, equal_nan=True)
+            answer = crit.evaluate_answer(s, grid)
+            assert np.array_equal(np.asarray(answer.ratio, dtype=float), ratio, equal_nan=True)
+            assert np.array_equal(answer.admissible, want.admissible)
+
+
+def test_the_incubation_ratio_refuses_the_windows_its_evaluation_refuses():
+    """A window v tau longer than the samples hold less the far-field margin: evaluate_ratio
+    raises the ValueError that evaluate raises (the error estimate drops such a level), and
+    a window that fits is accepted by both."""
+    from atlas.criteria import get_criterion
+    from atlas.steady.samples import ahead_samples
+
+    crit = get_criterion("incubation")
+    s = ahead_samples(0.4)
+    top = (s.extent - 10.0) / s.v  # the longest tau (WINDOW_MARGIN = 10 spacings)
+    for tau in (0.99 * top, 1.01 * top):
+        grid = crit.validate_grid({"tau": np.array([1.0, tau])})
+        try:
+            want = crit.evaluate(s, grid).ratio
+        except ValueError as exc:
+            with pytest.raises(ValueError, match="v\\*tau must stay"):
+                crit.evaluate_ratio(s, grid)
+            assert "v*tau must stay" in str(exc)
+            assert tau > top
+        else:
+            assert tau < top
+            assert np.array_equal(crit.evaluate_ratio(s, grid), want)
 
 
 # ---- next to the top speed: a refusal, never a value off by orders of magnitude -------------
