@@ -309,6 +309,29 @@ def _uniform_grid(start, step, n) -> tuple[float, float, int]:
     return start, step, int(n)
 
 
+#: from this many points on ``SteadyState.w`` checks whether eta is a dyadic uniform grid (the
+#: check, one pass over eta, costs less than the recurrence saves)
+UNIFORM_MIN = 64
+
+
+def _dyadic_grid(eta: np.ndarray) -> tuple[float, float, int] | None:
+    """(start, step, n) if the 1-D eta of at least UNIFORM_MIN points is exactly start + i
+    step with a dyadic grid (``_is_dyadic``), else None. On such a grid eta[1] - eta[0] is the
+    step exactly, and the comparison with start + i step decides the rest."""
+    if eta.ndim != 1 or eta.size < UNIFORM_MIN:
+        return None
+    start = float(eta[0])
+    step = float(eta[1]) - start
+    n = int(eta.size)
+    if not (math.isfinite(start) and math.isfinite(step) and step > 0.0):
+        return None
+    if not _is_dyadic(start, step, n):
+        return None
+    if not np.array_equal(eta, start + np.arange(n) * step):
+        return None
+    return start, step, n
+
+
 def _is_dyadic(start: float, step: float, n: int) -> bool:
     """Whether every point start + i step (i < n) is computed exactly: step a power of two,
     start a multiple of it, |start/step| + n below 2^52. Only there does a recurrence in eta
@@ -402,8 +425,21 @@ class SteadyState(AnalyticParts):
         """w = u/u0 (or its first/second derivative) at any eta (lattice spacings).
 
         ``derivative``: 0, 1 or 2 (the stored remainder's interpolation has no higher order;
-        ValueError otherwise)."""
+        ValueError otherwise). w itself on a dyadic uniform grid of at least UNIFORM_MIN
+        points (eta = start + i step exactly, step a power of two, ``_dyadic_grid``) is
+        ``w_uniform`` (its waves by recurrence: within 1e-13 of max |w| of the point-by-point
+        form, ``_w_pointwise``); any other eta, and the derivatives, point by point."""
         derivative = as_derivative_order(derivative)
+        eta = np.asarray(eta, dtype=float)
+        grid = _dyadic_grid(eta) if derivative == 0 else None
+        if grid is not None:
+            args = (*self._parts_args(0), self.eta0, self.deta, self.reg)
+            return _kernels().profile_uniform(*grid, 0, *args)
+        return self._w_pointwise(eta, derivative)
+
+    def _w_pointwise(self, eta: np.ndarray, derivative: int = 0) -> np.ndarray:
+        """``w`` point by point: the analytic parts' direct exponentials plus the remainder's
+        interpolation at each eta."""
         eta = np.asarray(eta, dtype=float)
         return self.analytic(eta, derivative) + self._reg_interp(eta, derivative)
 
@@ -429,7 +465,7 @@ class SteadyState(AnalyticParts):
         derivative = as_derivative_order(derivative)
         start, step, n = _uniform_grid(start, step, n)
         if not _is_dyadic(start, step, n):
-            return self.w(start + np.arange(n) * step, derivative)
+            return self._w_pointwise(start + np.arange(n) * step, derivative)
         d = int(derivative)
         args = (*self._parts_args(d), self.eta0, self.deta, self.reg)
         return _kernels().profile_uniform(start, step, n, d, *args)

@@ -56,7 +56,7 @@ def test_uniform_samples_match_the_pointwise_forms(lat, v):
     for start, step, n in GRIDS:
         eta = _grid(start, step, n)
         for d, tol in ((0, 3e-13), (1, 5e-12), (2, 5e-12)):
-            ref = s.w(eta, d)
+            ref = s._w_pointwise(eta, d)
             got = s.w_uniform(start, step, n, d)
             np.testing.assert_allclose(got, ref, rtol=0, atol=tol * np.max(np.abs(ref)))
         ref = s.integral(eta)
@@ -110,6 +110,7 @@ def test_a_grid_that_is_not_dyadic_is_evaluated_point_by_point():
     for start, step, n in [(-3.3, 0.013, 400), (0.1, 1 / 64, 300)]:
         eta = _grid(start, step, n)
         assert np.array_equal(s.w_uniform(start, step, n), s.w(eta))
+        assert np.array_equal(s.w(eta), s._w_pointwise(eta))
         assert np.array_equal(s.integral_uniform(start, step, n), s.integral(eta))
 
 
@@ -155,7 +156,7 @@ def test_the_remainder_part_is_bit_identical(v):
     for start, step, n in GRIDS + [(-70.0, 1 / 2, 300)]:
         eta = _grid(start, step, n)
         for d in (0, 1, 2):
-            assert np.array_equal(s.w_uniform(start, step, n, d), s.w(eta, d))
+            assert np.array_equal(s.w_uniform(start, step, n, d), s._w_pointwise(eta, d))
         assert np.array_equal(s.integral_uniform(start, step, n), s.integral(eta))
 
 
@@ -175,3 +176,24 @@ def test_one_pass_samples_are_the_two_calls(lat, v):
         w, W = s.samples_uniform(start, step, n)
         assert np.array_equal(w, s.w_uniform(start, step, n))
         assert np.array_equal(W, s.integral_uniform(start, step, n))
+
+
+def test_w_on_a_dyadic_grid_is_w_uniform():
+    """``w`` recognises a dyadic uniform grid of >= UNIFORM_MIN points (the profiles' default
+    eta -20..40 step 1/32, the samples' grid) and returns ``w_uniform``'s doubles; a shorter
+    grid, a grid with one point moved, a 2-D eta and the derivatives stay point by point."""
+    s = wh.steady_state(0.3)
+    for start, step, n in GRIDS:
+        eta = _grid(start, step, n)
+        assert np.array_equal(s.w(eta), s.w_uniform(start, step, n))
+    eta = np.arange(-20.0, 40.0 + 1e-9, 1.0 / 32.0)  # arange writes start + i step
+    assert np.array_equal(s.w(eta), s.w_uniform(-20.0, 1 / 32, eta.size))
+    assert not np.array_equal(s.w(eta), s._w_pointwise(eta))  # the recurrence ran
+    short = _grid(-1.0, 1 / 32, wh.UNIFORM_MIN - 1)
+    moved = _grid(-1.0, 1 / 32, 200)
+    moved[150] += 1 / 64
+    for eta in (short, moved, _grid(-1.0, 1 / 32, 256).reshape(16, 16)):
+        assert np.array_equal(s.w(eta), s._w_pointwise(eta))
+    eta = _grid(-20.0, 1 / 32, 1921)
+    for d in (1, 2):
+        assert np.array_equal(s.w(eta, d), s._w_pointwise(eta, d))
