@@ -831,23 +831,70 @@ def inversion_inputs(U, k):
     return re, im
 
 
+#: points per block of ``root_product``: the grid at low speed (2^17 points on the positive
+#: half at v = 0.005, 1 MB per array) does not stay in the cache over its ~200 roots, a block
+#: of 2048 points (16 kB per array) does (1.8 times faster at v = 0.005, 1.2 at v = 0.05)
+ROOT_BLOCK = 2048
+
+
 @njit(cache=True, error_model="numpy")
 def root_product(x2, r, e, lo, hi):
     """prod_{lo <= j < hi} (x2 - r_j^2)^e_j (e_j = +-1) in real arithmetic, a zero factor of
     a denominator taken as 1 (``_root_product``): the same operations in the same order per
-    point, root by root along the grid (SIMD), without NumPy's temporaries."""
+    point, root by root along each block of ROOT_BLOCK points (SIMD, the block in the cache),
+    without NumPy's temporaries."""
     n = x2.size
     prod = np.ones(n)
-    for j in range(lo, hi):
-        rr = r[j] * r[j]
-        if e[j] > 0:
-            for i in range(n):
-                prod[i] = prod[i] * (x2[i] - rr)
-        else:
-            for i in range(n):
-                f = x2[i] - rr
-                prod[i] = prod[i] / (1.0 if f == 0.0 else f)
+    for i0 in range(0, n, ROOT_BLOCK):
+        # views of the block: loops from 0 over them vectorise (an index from i0 does not)
+        pb = prod[i0 : i0 + ROOT_BLOCK]
+        xb = x2[i0 : i0 + ROOT_BLOCK]
+        m = pb.size
+        for j in range(lo, hi):
+            rr = r[j] * r[j]
+            if e[j] > 0:
+                for i in range(m):
+                    pb[i] = pb[i] * (xb[i] - rr)
+            else:
+                for i in range(m):
+                    f = xb[i] - rr
+                    pb[i] = pb[i] / (1.0 if f == 0.0 else f)
     return prod
+
+
+@njit(cache=True, error_model="numpy")
+def complex_log_arguments(x2, a, c, quadruple):
+    """Rows j: the argument of the logarithm of complex root j's share of ln|T| at x2 = k^2
+    (``_complex_log_modulus``): (x2 - a_j)^2 + c_j for a quadruple (a = Re z^2, c = (Im z^2)^2),
+    x2 + c_j for an imaginary pair (c = (Im z)^2); NumPy's operations per point."""
+    out = np.empty((a.size, x2.size))
+    for j in range(a.size):
+        row = out[j]
+        aj = a[j]
+        cj = c[j]
+        if quadruple[j]:
+            for i in range(x2.size):
+                t = x2[i] - aj
+                row[i] = t * t + cj
+        else:
+            for i in range(x2.size):
+                row[i] = x2[i] + cj
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def complex_log_accumulate(out, logs, log1p_x2, e, quadruple):
+    """out += e_j (logs_j - f_j ln(1 + x2)) root by root (f = 2 for a quadruple, 1 for an
+    imaginary pair): ``_complex_log_modulus``' sum in its order, NumPy's operations per point."""
+    for j in range(e.size):
+        row = logs[j]
+        ej = e[j]
+        if quadruple[j]:
+            for i in range(out.size):
+                out[i] += ej * (row[i] - 2.0 * log1p_x2[i])
+        else:
+            for i in range(out.size):
+                out[i] += ej * (row[i] - log1p_x2[i])
 
 
 @njit(cache=True, error_model="numpy")
@@ -1285,6 +1332,14 @@ def warm_up_calls() -> dict:
         f"{name}.bump_basis_rows": (bump_basis_rows, (xr, 0.5, 8)),
         f"{name}.inversion_outputs": (inversion_outputs, (two, two, 0.1, 2, 3)),
         f"{name}.root_product": (root_product, (x, x, np.array([1.0, -1.0, 1.0, -1.0]), 0, 4)),
+        f"{name}.complex_log_arguments": (
+            complex_log_arguments,
+            (xr, x[:2], x[:2], np.array([True, False])),
+        ),
+        f"{name}.complex_log_accumulate": (
+            complex_log_accumulate,
+            (np.zeros(4), two, xr, x[:2], np.array([True, False])),
+        ),
         f"{name}.complex_factor_product": (
             complex_factor_product,
             (xr, z, np.array([1.0, -1.0]), np.array([False, True]), 0, 2),

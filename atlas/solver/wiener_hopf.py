@@ -838,19 +838,40 @@ def _complex_moment(kr: KernelRoots, m: int) -> float:
     )
 
 
+#: points per block of ``_complex_log_modulus``: its rows of log arguments stay in the cache
+#: (measured at v = 0.005: 6.9 ms at 1024, 8.0 at 4096, 12.4 at 8192)
+LOG_BLOCK = 1024
+
+
 def _complex_log_modulus(x2: np.ndarray, cplx: ComplexRoots) -> np.ndarray:
     """sum over the complex roots of e ln|T's factor| on the real axis: a quadruple
-    ln[|k^2 - z^2|^2/(k^2 + 1)^2], an imaginary pair ln[(k^2 + y^2)/(k^2 + 1)]."""
+    ln[|k^2 - z^2|^2/(k^2 + 1)^2], an imaginary pair ln[(k^2 + y^2)/(k^2 + 1)].
+
+    By blocks of LOG_BLOCK points: the logarithms' arguments of every root (compiled), NumPy's
+    log of them at once, and the sum root by root (compiled): the operations of the sum
+    e (log(arg) - f ln(1 + k^2)) over the roots in their order, with NumPy's logarithm, without
+    a temporary array per root and operation (4x fewer passes at v = 0.005, 39 quadruples on
+    2^17 points)."""
+    x2 = np.ascontiguousarray(x2, dtype=float)
     out = np.zeros(x2.shape)
     if not cplx.size:
         return out
     log1p_x2 = np.log1p(x2)  # the same for every root: once
-    for z, ej, im in zip(cplx.z, cplx.e, cplx.imaginary, strict=True):
+    quad = np.ascontiguousarray(~np.asarray(cplx.imaginary, dtype=bool))
+    a = np.zeros(cplx.size)
+    c = np.zeros(cplx.size)
+    for j, (z, im) in enumerate(zip(cplx.z, cplx.imaginary, strict=True)):
         if im:
-            out += ej * (np.log(x2 + z.imag**2) - log1p_x2)
+            c[j] = z.imag**2
         else:
             z2 = z * z
-            out += ej * (np.log((x2 - z2.real) ** 2 + z2.imag**2) - 2.0 * log1p_x2)
+            a[j], c[j] = z2.real, z2.imag**2
+    e = np.ascontiguousarray(cplx.e, dtype=float)
+    kern = _kernels()
+    for i0 in range(0, x2.size, LOG_BLOCK):
+        blk = slice(i0, i0 + LOG_BLOCK)
+        logs = np.log(kern.complex_log_arguments(x2[blk], a, c, quad))
+        kern.complex_log_accumulate(out[blk], logs, log1p_x2[blk], e, quad)
     return out
 
 
@@ -871,10 +892,13 @@ def log_S_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
     xh2 = xh * xh
     log_prod, _ = _log_abs_root_product(xh2, r[order_r], e[order_r])
     bad = np.zeros(half, dtype=bool)
-    for rj in r:  # grid points within 1e-9 of a root: only the neighbours of rj/dxi - 1/2
-        j0 = int(rj / dxi - 0.5)
-        cand = np.arange(max(j0 - 1, 0), min(j0 + 3, half))
-        bad[cand] |= np.abs(xh[cand] - rj) < 1e-9 * max(1.0, rj)
+    # grid points within 1e-9 of a root: only the neighbours j0 - 1 .. j0 + 2 of each root's
+    # j0 = int(r/dxi - 1/2) (truncation, as int() does), inside the half grid
+    cand = (r / dxi - 0.5).astype(np.int64)[:, None] + np.arange(-1, 3)
+    inside = (cand >= 0) & (cand < half)
+    cand = np.where(inside, cand, 0)
+    near = inside & (np.abs(xh[cand] - r[:, None]) < 1e-9 * np.maximum(1.0, r)[:, None])
+    bad[cand[near]] = True
     log_T = log_prod - float(np.sum(e)) * np.log1p(xh2)
     if cplx.size:
         log_T = log_T + _complex_log_modulus(xh2, cplx)
