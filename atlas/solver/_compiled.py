@@ -237,15 +237,19 @@ def _bump_exponentials(e, tab, lo, i0, m, eta0, h, bump_c, bump_ell, start, shar
         c = bump_c[b]
         ell = bump_ell[b]
         a = min(max(start[b] - i0, 0), m)
+        row = e[b]
         for j in range(a):
-            e[b, j] = 1.0
+            row[j] = 1.0
         if shared[b]:
+            # views from the bump's start: loops from 0 over them vectorise
             off = koff[b] + i0 - lo
-            for j in range(a, m):
-                e[b, j] = tab[off + j]
+            dst = row[a:m]
+            src = tab[off + a : off + m]
+            for j in range(dst.size):
+                dst[j] = src[j]
         else:
             for j in range(a, m):
-                e[b, j] = math.exp(-((eta0 + (i0 + j) * h - c) / ell))
+                row[j] = math.exp(-((eta0 + (i0 + j) * h - c) / ell))
 
 
 @njit(cache=True, error_model="numpy")
@@ -346,12 +350,15 @@ def _add_bumps_uniform(out, eta0, h, d, bump_c, bump_q, bump_ell):
                 cq = bump_q[b, q]
                 for j in range(m):
                     hq[j] = hq[j] * y[j] + cq
+            ob = out[i0 + a : i0 + m]  # views from the bump's start (loops from 0 vectorise)
+            eb = e[b, a:m]
+            hb = hq[a:m]
             if d == 0:  # ell^0 = 1: the division is exact, x / 1 = x
-                for j in range(a, m):
-                    out[i0 + j] += e[b, j] * hq[j]
+                for j in range(ob.size):
+                    ob[j] += eb[j] * hb[j]
             else:
-                for j in range(a, m):
-                    out[i0 + j] += e[b, j] * hq[j] / ell_d
+                for j in range(ob.size):
+                    ob[j] += eb[j] * hb[j] / ell_d
 
 
 @njit(cache=True, error_model="numpy")
@@ -697,8 +704,11 @@ def _add_bumps_and_sums(w, W, eta0, h, bump_c, bump_a, bump_ell, base):
                 cq = bump_a[b, q]
                 for j in range(m):
                     hq[j] = hq[j] * y[j] + cq
-            for j in range(a, m):
-                w[i0 + j] += e[b, j] * hq[j]
+            wb = w[i0 + a : i0 + m]  # views from the bump's start (loops from 0 vectorise)
+            eb = e[b, a:m]
+            hb = hq[a:m]
+            for j in range(wb.size):
+                wb[j] += eb[j] * hb[j]
             for j in range(m):
                 x[j] = max(y[j], 0.0)
                 term[j] = 1.0
@@ -722,8 +732,9 @@ def _add_bumps_and_sums(w, W, eta0, h, bump_c, bump_a, bump_ell, base):
                     wa = av * fact
                     for j in range(m):
                         total[j] += wa * (1.0 - e[b, j] * partial[j])
+            Wb = W[i0 : i0 + m]
             for j in range(m):
-                W[i0 + j] += ell * (total[j] - base[b])
+                Wb[j] += ell * (total[j] - base[b])
 
 
 @njit(cache=True, error_model="numpy")
