@@ -17,38 +17,60 @@ import math
 import numpy as np
 from numba import njit
 
+#: points per block of the passes over the FFT grid that sweep it once per root or per power
+#: (``root_product``, ``bump_basis_rows``): the grid at low speed (2^17 points on the positive
+#: half at v = 0.005, 1 MB per array) does not stay in the cache over ~200 roots, a block of
+#: 2048 points (16 kB per array) does. The loops run over views of the block indexed from 0:
+#: an index offset by the block's start is not vectorised (the wrap-around of negative
+#: indices cannot be ruled out)
+ROOT_BLOCK = 2048
+
 
 @njit(cache=True, error_model="numpy")
 def bump_remainder(U_sub, AQr, AQi, Er, Ei, zero_bad):
     """U_sub - sum_c e^{ick} (AQr_c + i AQi_c) on the positive half (the jump bumps'
     transforms, ``_BumpBasis.transform``: AQ = A @ Q by BLAS, e^{ick} = Er + i Ei cached per
-    grid); ``zero_bad``: the non-finite points (on a pole) set to 0. One pass, no temporaries."""
+    grid); ``zero_bad``: the non-finite points (on a pole) set to 0. Per block of ROOT_BLOCK
+    points, centre by centre along the block (SIMD, the sums in the cache), no temporaries."""
     nc, nh = AQr.shape
-    sr = np.zeros(nh)
-    si = np.zeros(nh)
-    for c in range(nc):  # centre-major: the inner loop runs along contiguous rows (SIMD)
-        for j in range(nh):
-            er = Er[c, j]
-            ei = Ei[c, j]
-            ar = AQr[c, j]
-            ai = AQi[c, j]
-            sr[j] += er * ar - ei * ai
-            si[j] += er * ai + ei * ar
     out = np.empty(nh, dtype=np.complex128)
-    for j in range(nh):
-        ur = U_sub[j].real - sr[j]
-        ui = U_sub[j].imag - si[j]
-        if zero_bad and not (math.isfinite(ur) and math.isfinite(ui)):
-            ur = 0.0
-            ui = 0.0
-        out[j] = complex(ur, ui)
+    sr = np.empty(ROOT_BLOCK)
+    si = np.empty(ROOT_BLOCK)
+    for i0 in range(0, nh, ROOT_BLOCK):
+        m = min(ROOT_BLOCK, nh - i0)
+        for j in range(m):
+            sr[j] = 0.0
+            si[j] = 0.0
+        for c in range(nc):
+            er_b = Er[c, i0 : i0 + m]
+            ei_b = Ei[c, i0 : i0 + m]
+            ar_b = AQr[c, i0 : i0 + m]
+            ai_b = AQi[c, i0 : i0 + m]
+            for j in range(m):
+                er = er_b[j]
+                ei = ei_b[j]
+                ar = ar_b[j]
+                ai = ai_b[j]
+                sr[j] += er * ar - ei * ai
+                si[j] += er * ai + ei * ar
+        ub = U_sub[i0 : i0 + m]
+        ob = out[i0 : i0 + m]
+        for j in range(m):
+            ur = ub[j].real - sr[j]
+            ui = ub[j].imag - si[j]
+            if zero_bad and not (math.isfinite(ur) and math.isfinite(ui)):
+                ur = 0.0
+                ui = 0.0
+            ob[j] = complex(ur, ui)
     return out
 
 
 @njit(cache=True, error_model="numpy")
 def bump_basis_rows(xh, ell, size):
     """(Re, Im) of ell n! q^(n+1), q = 1/(1 - ik ell) = (1 + ik ell)/(1 + (k ell)^2), rows
-    n = 0..size-1, on the positive half xh (``_BumpBasis``): one pass over the grid."""
+    n = 0..size-1, on the positive half xh (``_BumpBasis``): per block of ROOT_BLOCK points q
+    once per point, then the powers row by row along the block (vector instructions; the same
+    operations per point as a pass point by point)."""
     nh = xh.size
     Qr = np.empty((size, nh))
     Qi = np.empty((size, nh))
@@ -57,19 +79,30 @@ def bump_basis_rows(xh, ell, size):
     for n in range(size):
         fact[n] = ell * f
         f *= n + 1.0
-    for j in range(nh):
-        t = xh[j] * ell
-        den = 1.0 / (1.0 + t * t)
-        qr = den
-        qi = t * den
-        ar = qr
-        ai = qi
+    qr = np.empty(ROOT_BLOCK)
+    qi = np.empty(ROOT_BLOCK)
+    ar = np.empty(ROOT_BLOCK)
+    ai = np.empty(ROOT_BLOCK)
+    for i0 in range(0, nh, ROOT_BLOCK):
+        xb = xh[i0 : i0 + ROOT_BLOCK]  # blocks of points: the scratch rows stay in the cache
+        m = xb.size
+        for j in range(m):
+            t = xb[j] * ell
+            den = 1.0 / (1.0 + t * t)
+            qr[j] = den
+            qi[j] = t * den
+            ar[j] = den
+            ai[j] = t * den
         for n in range(size):
-            Qr[n, j] = fact[n] * ar
-            Qi[n, j] = fact[n] * ai
-            br = ar * qr - ai * qi
-            ai = ar * qi + ai * qr
-            ar = br
+            fn = fact[n]
+            rr = Qr[n, i0 : i0 + m]
+            ri = Qi[n, i0 : i0 + m]
+            for j in range(m):
+                rr[j] = fn * ar[j]
+                ri[j] = fn * ai[j]
+                br = ar[j] * qr[j] - ai[j] * qi[j]
+                ai[j] = ar[j] * qi[j] + ai[j] * qr[j]
+                ar[j] = br
     return Qr, Qi
 
 
@@ -840,12 +873,6 @@ def inversion_inputs(U, k):
         re[4, j] = -(b / x)
         im[4, j] = a / x
     return re, im
-
-
-#: points per block of ``root_product``: the grid at low speed (2^17 points on the positive
-#: half at v = 0.005, 1 MB per array) does not stay in the cache over its ~200 roots, a block
-#: of 2048 points (16 kB per array) does (1.8 times faster at v = 0.005, 1.2 at v = 0.05)
-ROOT_BLOCK = 2048
 
 
 @njit(cache=True, error_model="numpy")
