@@ -976,6 +976,13 @@ def subtract_poles(sub, near, xh, dxi, window, p, amp, side, cut_pos, cut_neg, m
     marking |xi - p| < 1e-7 dxi; for a quasi-wave amp / prod_{j <= m} (z + j b), z = i (xi - p)."""
     nh = xh.size
     ne = cut_pos.shape[1]
+    # a wave's window point by point as four passes along it (views indexed from 0: vector
+    # instructions), each point's operations unchanged: x, t = x^2, the Horner sums of the
+    # even and odd coefficients, then the quotient
+    xs = np.empty(nh)
+    ts = np.empty(nh)
+    res_ = np.empty(nh)
+    ims = np.empty(nh)
     for k in range(p.size):
         pr = p[k].real
         lo = max(int(math.floor((pr - window) / dxi - 0.5)) - 1, 0)
@@ -989,21 +996,35 @@ def subtract_poles(sub, near, xh, dxi, window, p, amp, side, cut_pos, cut_neg, m
         a = amp[k]
         if p[k].imag == 0.0:
             ar, ai = a.real, a.imag
-            for j in range(lo, hi):
-                x = xh[j] - pr
-                if abs(x) < 1e-7 * dxi:
-                    near[j] = True
-                t = x * x
-                re = cut[0, ne - 1]
-                im = cut[1, ne - 1]
-                for q in range(ne - 2, -1, -1):
-                    re = re * t + cut[0, q]
-                    im = im * t + cut[1, q]
-                im = im * x
+            L = max(hi - lo, 0)
+            xw = xh[lo : lo + L]
+            sw = sub[lo : lo + L]
+            nw = near[lo : lo + L]
+            c0 = cut[0, ne - 1]
+            c1 = cut[1, ne - 1]
+            for j in range(L):
+                x = xw[j] - pr
+                xs[j] = x
+                ts[j] = x * x
+                res_[j] = c0
+                ims[j] = c1
+            for q in range(ne - 2, -1, -1):
+                c0 = cut[0, q]
+                c1 = cut[1, q]
+                for j in range(L):
+                    res_[j] = res_[j] * ts[j] + c0
+                    ims[j] = ims[j] * ts[j] + c1
+            for j in range(L):
+                re = res_[j]
+                im = ims[j] * xs[j]
                 inv = 1.0 / (re * re + im * im)
                 br = re * inv
                 bi = -(im * inv)
-                sub[j] += complex(ar * br - ai * bi, ar * bi + ai * br)
+                sw[j] += complex(ar * br - ai * bi, ar * bi + ai * br)
+            tiny = 1e-7 * dxi
+            for j in range(L):
+                if abs(xs[j]) < tiny:
+                    nw[j] = True
         else:
             for j in range(lo, hi):
                 zz = 1j * (xh[j] - p[k])
