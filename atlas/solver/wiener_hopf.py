@@ -935,14 +935,16 @@ def tail_model_step(kr: KernelRoots, grid: Grid, log_S: np.ndarray):
         # ~ l^3 ~ (2.2/v)^3); zeroing sigma(0) and sigma''(0) of the grid sums removes it.
         wts = dxi / (2 * np.pi)
         xi2w = xi * xi
+        # den^3 and den^4 once each (NumPy's power per element, the costliest pass here)
+        powers = {p_: den**p_ for p_ in (3, 4)}
         moments = [
-            [float(np.sum(1.0 / den**p_)) * wts, -float(np.sum(xi2w / den**p_)) * wts]
+            [float(np.sum(1.0 / powers[p_])) * wts, -float(np.sum(xi2w / powers[p_])) * wts]
             for p_ in (3, 4)
         ]
         lhs = np.array([[moments[0][0], moments[1][0]], [moments[0][1], moments[1][1]]])
         rhs = np.array([sigma0_rho, -float(np.real(np.sum(xi2w * rho))) * wts])
         c6, c8 = np.linalg.solve(lhs, rhs)
-        rho = rho - c6 / den**3 - c8 / den**4
+        rho = rho - c6 / powers[3] - c8 / powers[4]
     else:
         rho = rho - c6 / den**3
     return TailModel(float(lam), float(a2), float(b4), float(c6), float(c8)), rho, sigma0_rho
