@@ -236,18 +236,22 @@ def test_wave_subtraction_matches_the_cutoff_product(side):
 
 
 def test_root_products_match_numpy():
-    """root_product: prod (x2 - r^2)^e with a zero denominator factor taken as 1; the complex
-    factors of T+ against the product of (k^2 - |z|^2 + 2i Im(z) k)^e and (k + iy)^e."""
+    """root_product: prod (x2 - r^2)^e with a zero denominator factor taken as 1, on more
+    points than two blocks (ROOT_BLOCK) and on a sub-range of the roots: NumPy's operations
+    in the same order, so the same doubles; the complex factors of T+ against the product of
+    (k^2 - |z|^2 + 2i Im(z) k)^e and (k + iy)^e."""
     rng = np.random.default_rng(7)
-    x2 = rng.uniform(0.0, 9.0, 200)
+    x2 = rng.uniform(0.0, 9.0, 2 * _compiled.ROOT_BLOCK + 301)
     r = rng.uniform(0.1, 3.0, 9)
     e = np.where(rng.random(9) < 0.5, 1.0, -1.0)
     x2[0] = r[np.flatnonzero(e < 0)[0]] ** 2  # a zero denominator factor
-    ref = np.ones(x2.size)
-    for rj, ej in zip(r, e, strict=True):
-        f = x2 - rj * rj
-        ref = ref * f if ej > 0 else ref / np.where(f == 0.0, 1.0, f)
-    np.testing.assert_allclose(_compiled.root_product(x2, r, e, 0, r.size), ref, rtol=1e-13)
+    for lo, hi in ((0, r.size), (2, 7)):
+        ref = np.ones(x2.size)
+        for rj, ej in zip(r[lo:hi], e[lo:hi], strict=True):
+            f = x2 - rj * rj
+            ref = ref * f if ej > 0 else ref / np.where(f == 0.0, 1.0, f)
+        assert np.array_equal(_compiled.root_product(x2, r, e, lo, hi), ref)
+    x2 = x2[:200]
     k = np.sqrt(x2)
     z = np.array([0.4 + 0.3j, 1.2 + 0.05j, 0.6j])
     ez = np.array([1.0, -1.0, 1.0])
@@ -258,6 +262,44 @@ def test_root_products_match_numpy():
         f = k + 1j * zj.imag if ij else (k * k - abs(zj) ** 2) + 2j * zj.imag * k
         ref = ref * f**ej
     np.testing.assert_allclose(pr + 1j * pi, ref, rtol=1e-13)
+
+
+def test_complex_log_modulus_is_the_sum_root_by_root():
+    """_complex_log_modulus (log arguments and sums compiled, NumPy's log, by blocks of
+    LOG_BLOCK points) against its sum over the roots in NumPy, quadruples and an imaginary
+    pair, on more points than two blocks: the same doubles."""
+    rng = np.random.default_rng(3)
+    x2 = rng.uniform(0.0, 400.0, 2 * wh.LOG_BLOCK + 77) ** 2
+    z = np.array([0.7 + 0.2j, 3.1 + 0.6j, 0.45j, 12.0 + 1.5j])
+    e = np.array([1.0, -1.0, 1.0, -1.0])
+    im = np.array([False, False, True, False])
+    cplx = wh.ComplexRoots(z, e, factor=np.zeros(4, dtype=int), imaginary=im)
+    log1p_x2 = np.log1p(x2)
+    ref = np.zeros(x2.size)
+    for zj, ej, ij in zip(z, e, im, strict=True):
+        if ij:
+            ref += ej * (np.log(x2 + zj.imag**2) - log1p_x2)
+        else:
+            z2 = zj * zj
+            ref += ej * (np.log((x2 - z2.real) ** 2 + z2.imag**2) - 2.0 * log1p_x2)
+    assert np.array_equal(wh._complex_log_modulus(x2, cplx), ref)
+
+
+def test_bump_basis_rows_are_the_powers_of_q():
+    """bump_basis_rows (by blocks of ROOT_BLOCK points) against ell n! q^(n+1), q = (1 + ik
+    ell)/(1 + (k ell)^2), its powers by the same real products in NumPy: the same doubles."""
+    xh = np.linspace(0.01, 300.0, 2 * _compiled.ROOT_BLOCK + 5)
+    ell, size = 0.3, 8
+    t = xh * ell
+    den = 1.0 / (1.0 + t * t)
+    qr, qi = den, t * den
+    ar, ai = qr.copy(), qi.copy()
+    Qr, Qi = _compiled.bump_basis_rows(xh, ell, size)
+    f = 1.0
+    for n in range(size):
+        assert np.array_equal(Qr[n], (ell * f) * ar) and np.array_equal(Qi[n], (ell * f) * ai)
+        ar, ai = ar * qr - ai * qi, ar * qi + ai * qr
+        f *= n + 1.0
 
 
 def test_warm_up_covers_every_kernel():
