@@ -243,8 +243,11 @@ def start_process_pool(n: int, ex: Executor | None = None):
     if os.environ.get("PYTHONHASHSEED") in (None, "0"):  # as dask does: consistent hashing
         os.environ["PYTHONHASHSEED"] = "6640"
     init = partial(initialize_worker_process, user_initializer=partial(worker_init, os.getpid()))
+    context = pool_context(get_context)
+    if context.get_start_method() == "fork":
+        preload_for_workers()
     with sigint_ignored():
-        pool = ProcessPoolExecutor(n, mp_context=pool_context(get_context), initializer=init)
+        pool = ProcessPoolExecutor(n, mp_context=context, initializer=init)
         if ex is not None:
             ex.pool = pool
             ex._closers.append(lambda: pool.shutdown(wait=True, cancel_futures=True))
@@ -253,6 +256,21 @@ def start_process_pool(n: int, ex: Executor | None = None):
     for f in warm:
         f.result()
     return pool
+
+
+def preload_for_workers() -> None:
+    """Do once, in the process about to fork the pool, what each worker would otherwise do on
+    its own at its first chunk: numba's lowering registries, which the first load of a cached
+    kernel imports (``target_context.refresh()``: ~0.4 CPU s of imports per process), and
+    SciPy's interpolation package (the links' splines, ~0.1 s). A forked worker inherits both;
+    per ``atlas run --processes 2`` of the tiny rebuild atlas this took 0.88 CPU s down to
+    0.40. Nothing here computes, so the bytes of the cubes cannot depend on it."""
+    from numba.core.registry import cpu_target
+
+    refresh = getattr(cpu_target.target_context, "refresh", None)
+    if refresh is not None:  # an optimisation only: a numba without it loads lazily, as before
+        refresh()
+    import scipy.interpolate  # noqa: F401  (the import is the point)
 
 
 def pool_context(dask_context):
