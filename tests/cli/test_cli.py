@@ -438,6 +438,10 @@ def test_the_package_pins_its_blas_threads():
 
 @pytest.mark.slow
 def test_a_plain_run_without_omp_num_threads_gives_the_same_bytes(built, tmp_path):
+    """`atlas run` with its default threaded scheduler and with the process pool, without
+    OMP_NUM_THREADS: the cubes' values have the bytes of those make built (the threaded and
+    process-pool legs of the scheduler identity; tests/pipeline/test_pipeline.py has the
+    serial and LocalCluster legs)."""
     ref, cfg = built  # built by make, which sets OMP_NUM_THREADS=1
     for flags in ([], ["--processes", "2"]):
         out = tmp_path / "_".join(flags or ["threads"])

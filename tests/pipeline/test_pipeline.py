@@ -233,16 +233,17 @@ def test_interval_lists_reproduce_the_masks(cubes):
 # --- determinism and schedulers --------------------------------------------------------------
 
 
-def test_serial_threaded_and_localcluster_cubes_are_identical(built, tmp_path):
-    """`atlas run` (every stage) under four schedulers, each in a fresh process (no shared
-    caches): every variable of every cube has identical bytes, and equals the cubes make built
-    earlier; only the history timestamps may differ."""
+def test_serial_and_localcluster_cubes_equal_the_pool_built_ones(built, tmp_path):
+    """`atlas run` (every stage) serially and on a LocalCluster, each in a fresh process (no
+    shared caches): every variable of every cube has identical bytes, and equals the cubes make
+    built earlier with the process pool, stage by stage; only the history timestamps may differ.
+    The threaded and process-pool runs of `atlas run` are compared with the same cubes by
+    tests/cli/test_cli.py::test_a_plain_run_without_omp_num_threads_gives_the_same_bytes
+    (there without OMP_NUM_THREADS), so all four schedulers are covered."""
     out, cfg = built
     runs = {}
     for mode, flags in (
         ("serial", ["--serial"]),
-        ("threads", ["--threads", "2"]),
-        ("processes", ["--processes", "2"]),
         ("cluster", ["--workers", "2"]),
     ):
         r = run_atlas("run", "--config", cfg, "--output-dir", tmp_path / mode, *flags)
