@@ -901,6 +901,27 @@ def root_product(x2, r, e, lo, hi):
 
 
 @njit(cache=True, error_model="numpy")
+def root_product_abs(x2, r, e, lo, hi, sign):
+    """|``root_product``| of the roots lo..hi-1, and sign *= its sign in place (np.sign: 0 at
+    0, NaN at NaN): the chunks of ``_log_abs_root_product`` without NumPy's passes for abs and
+    sign."""
+    prod = root_product(x2, r, e, lo, hi)
+    for i in range(prod.size):
+        p = prod[i]
+        if p > 0.0:
+            s = 1.0
+        elif p < 0.0:
+            s = -1.0
+        elif p == 0.0:
+            s = 0.0
+        else:
+            s = p
+        sign[i] = sign[i] * s
+        prod[i] = abs(p)
+    return prod
+
+
+@njit(cache=True, error_model="numpy")
 def complex_log_arguments(x2, a, c, quadruple):
     """Rows j: the argument of the logarithm of complex root j's share of ln|T| at x2 = k^2
     (``_complex_log_modulus``): (x2 - a_j)^2 + c_j for a quadruple (a = Re z^2, c = (Im z^2)^2),
@@ -1391,6 +1412,10 @@ def warm_up_calls() -> dict:
         f"{name}.bump_basis_rows": (bump_basis_rows, (xr, 0.5, 8)),
         f"{name}.inversion_outputs": (inversion_outputs, (two, two, 0.1, 2, 3)),
         f"{name}.root_product": (root_product, (x, x, np.array([1.0, -1.0, 1.0, -1.0]), 0, 4)),
+        f"{name}.root_product_abs": (
+            root_product_abs,
+            (x, x, np.array([1.0, -1.0, 1.0, -1.0]), 0, 4, np.ones(4)),
+        ),
         f"{name}.complex_log_arguments": (
             complex_log_arguments,
             (xr, x[:2], x[:2], np.array([True, False])),

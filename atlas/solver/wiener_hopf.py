@@ -1000,12 +1000,14 @@ def _log_abs_root_product(x2: np.ndarray, r, e) -> tuple[np.ndarray, np.ndarray]
             if np.all(np.isfinite(prod)) and np.all(np.abs(prod) > 1e-290):
                 return np.log(np.abs(prod)), np.sign(prod)
     chunk = max(1, int(280.0 / (big + 1.0)))
+    x2 = np.ascontiguousarray(x2, dtype=float)
+    r, e = np.ascontiguousarray(r, dtype=float), np.ascontiguousarray(e, dtype=float)
     log_prod = np.zeros(x2.shape)
     sign = np.ones(x2.shape)
     for start in range(0, len(r), chunk):
-        prod = _root_product(x2, r[start : start + chunk], e[start : start + chunk])
-        log_prod += np.log(np.abs(prod))
-        sign *= np.sign(prod)
+        # |prod| of the chunk, its sign multiplied into sign (compiled, exact), NumPy's log
+        mag = _kernels().root_product_abs(x2, r, e, start, min(start + chunk, len(r)), sign)
+        log_prod += np.log(mag)
     return log_prod, sign
 
 
