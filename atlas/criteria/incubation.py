@@ -157,9 +157,9 @@ def window_mean_excess(s, tau: np.ndarray, psi_vals: np.ndarray) -> np.ndarray:
     top = _check_windows(s, L)
     stride = max(1, int(round(SCREEN_STEP / s.step)))
     # only eta' where w can still reach Psi matter: beyond the last eta with
-    # sup_{eta >= eta'} w >= min Psi - margin the window means are below every Psi
-    run_sup = np.maximum.accumulate(s.w[::-1])[::-1]
-    reach = np.flatnonzero(run_sup >= np.min(psi_vals) - SCREEN_MARGIN)
+    # sup_{eta >= eta'} w >= min Psi - margin the window means are below every Psi; that last
+    # eta' is the last sample with w >= min Psi - margin itself (the samples are finite)
+    reach = np.flatnonzero(s.w >= np.min(psi_vals) - SCREEN_MARGIN)
     # screened windows stay inside the samples (eta' + v tau <= extent; W_at would clip
     # beyond); later eta' are covered by the far-field bound
     nx = int(min(top / s.step, (s.extent - L.max()) / s.step, (reach[-1] + 2) if reach.size else 3))
