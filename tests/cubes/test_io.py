@@ -204,20 +204,40 @@ def test_make_and_write_refuse_bad_cubes(tmp_path):
         )
 
 
+#: a process that imports the writer and builds the two cubes once, then, for each "go" line on
+#: its stdin, forks a writer that rewrites the target in a loop (reporting each completed write)
+#: and, when the test has SIGKILLed it, reaps it and says so; each writer is a fresh process
+#: that the kill ends, without paying the imports five times
 WRITER = textwrap.dedent(
     """
-    import sys, numpy as np
+    import os, sys
     from tests.cubes.test_io import tiny_config, synthetic_profiles
     from atlas.cubes.io import write_cube
     cfg = tiny_config(eta={"start": -50.0, "stop": 200.0, "step": 0.005})
     cubes = [synthetic_profiles(cfg, seed=s) for s in (1, 2)]
-    i = 0
-    while True:
-        write_cube(cubes[i % 2], sys.argv[1])
-        i += 1
-        print("wrote", i, flush=True)
+    for line in sys.stdin:
+        pid = os.fork()
+        if pid == 0:
+            i = 0
+            while True:
+                write_cube(cubes[i % 2], sys.argv[1])
+                i += 1
+                print("wrote", i, flush=True)
+        print("writer", pid, flush=True)
+        os.waitpid(pid, 0)
+        print("reaped", flush=True)
     """
 )
+
+
+def _next_line(proc, prefix: str) -> list[str]:
+    """The writer's next line that starts with ``prefix`` (a killed writer may leave a report of
+    a completed write before the reaper's line)."""
+    while True:
+        words = proc.stdout.readline().split()
+        assert words, f"the writer process ended before {prefix!r}"
+        if words[0] == prefix:
+            return words
 
 
 def test_killed_writer_never_leaves_a_partial_file(tmp_path):
@@ -232,25 +252,30 @@ def test_killed_writer_never_leaves_a_partial_file(tmp_path):
     expected = [synthetic_profiles(cfg, seed=s)["w"].values for s in (1, 2)]
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     rng = np.random.default_rng(7)
-    for fraction in rng.uniform(0.0, 1.0, 5):
-        proc = subprocess.Popen(
-            [sys.executable, "-c", WRITER, str(target)],
-            cwd=root,
-            stdout=subprocess.PIPE,
-            text=True,
-        )
-        assert proc.stdout.readline().split() == ["wrote", "1"]
-        t1 = time.perf_counter()
-        assert proc.stdout.readline().split() == ["wrote", "2"]
-        period = time.perf_counter() - t1
-        time.sleep(fraction * period)
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-        proc.stdout.close()
-        assert sorted(p.name for p in tmp_path.iterdir()) == ["profiles.nc"]
-        with xr.open_dataset(target) as ds:
-            w = ds["w"].values
-        assert any(np.array_equal(w, e) for e in expected)
+    with subprocess.Popen(
+        [sys.executable, "-c", WRITER, str(target)],
+        cwd=root,
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    ) as zygote:
+        for fraction in rng.uniform(0.0, 1.0, 5):
+            zygote.stdin.write("go\n")
+            zygote.stdin.flush()
+            pid = int(_next_line(zygote, "writer")[1])
+            assert _next_line(zygote, "wrote") == ["wrote", "1"]
+            t1 = time.perf_counter()
+            assert _next_line(zygote, "wrote") == ["wrote", "2"]
+            period = time.perf_counter() - t1
+            time.sleep(fraction * period)
+            os.kill(pid, signal.SIGKILL)
+            _next_line(zygote, "reaped")
+            assert sorted(p.name for p in tmp_path.iterdir()) == ["profiles.nc"]
+            with xr.open_dataset(target) as ds:
+                w = ds["w"].values
+            assert any(np.array_equal(w, e) for e in expected)
+        zygote.stdin.close()
+        assert zygote.wait(timeout=60) == 0
 
 
 def test_compression_is_chosen_by_the_data(tmp_path):
