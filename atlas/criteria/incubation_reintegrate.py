@@ -2,14 +2,23 @@
 ring buffer.
 
 Its steady states are the incubation-time criterion's (``atlas.criteria.incubation``: the same
-functional, cube and link functional); what differs is the time-domain kernel. It integrates the
-stored history afresh every step instead of updating a running sum: the window sum over the last
-tau is the difference P_j - P_(j-m-1) of two prefix sums of the samples (m = tau/dt), each kept
-as a compensated pair of doubles (TwoSum), so the window sum is the exact sum of its m + 1
-samples rounded once (to ~2^-106 |P| besides) whatever the length of the run, in O(1) per
-bond-step. The running sum of the ring buffer (re-summed every 4096 steps) gathers round-off of
-~m eps per re-summing period instead; the two place failures at the same times to round-off,
-which is what this kernel measures. No cube of its own.
+functional, cube and link functional); what differs is the time-domain kernel. Its window sum
+over the last tau (m + 1 samples, m = tau/dt) is the exact sum of the window's samples rounded
+once, whatever the length of the run, in O(1) per bond-step: the sum is kept as a compensated
+pair of doubles S = Sh + Sl, and each step adds the newest sample and takes off the one that
+leaves the window by two exact TwoSums (Knuth), their error terms folded into Sl and the pair
+renormalised (Dekker). The only roundings are the two in the low part, under u^2 (|S| + 2
+|S + s|) per step (u = 2^-53; the renormalisation is exact), so after K steps the pair is
+within ~3 K u^2 max|S| of the exact window sum, far below the half ulp of S that rounding it
+once costs. The earlier form, the difference P_j - P_(j-m-1) of two compensated prefix sums of
+the whole history, had the same structure with the history's sum |P| ~ K/m |S| in place of
+|S|: it is the less accurate of the two (measured on the QUICK runs of tau = 2 and 5, 3.8e6
+window sums each: where the two differ, 860 and 382 times, the prefix form is the one off the
+correctly rounded sum every time), and it read three rows of rings from m steps back where
+this reads one. The running sum of the ring buffer
+(re-summed every 4096 steps) gathers round-off of ~m eps per re-summing period instead; the two
+place failures at the same times to round-off, which is what this kernel measures. No cube of
+its own.
 
 Units: tau in 1/v_c.
 """
@@ -32,7 +41,7 @@ __all__ = ["INCUBATION_REINTEGRATE", "IncubationReintegrate", "ReintegrateKernel
 
 def two_sum_add(hi, lo, s):
     """(hi, lo) + s as a renormalised pair: TwoSum(hi, s) = h + e exactly (Knuth), lo + e
-    folded in (Dekker's FastTwoSum). Arrays or scalars; the compiled kernel's operations."""
+    folded in (Dekker's FastTwoSum). Arrays or scalars."""
     h = hi + s
     bb = h - hi
     e = (hi - (h - bb)) + (s - bb)
@@ -41,37 +50,39 @@ def two_sum_add(hi, lo, s):
     return H, lo - (H - h)
 
 
-def two_sum_difference(ah, al, bh, bl):
-    """(ah + al) - (bh + bl) rounded once to a double (to ~2^-106 |a| besides)."""
-    d = ah - bh
-    dd = d - ah
-    ed = (ah - (d - dd)) + (-bh - dd)
-    return d + (ed + (al - bl))
+def window_add(hi, lo, s, q):
+    """(hi, lo) + s - q as a renormalised pair: TwoSum(hi, s) = h + e and TwoSum(h, -q) =
+    h2 + e2 exactly, lo + (e + e2) folded in, then FastTwoSum(h2, .). hi is the pair rounded
+    once. Arrays or scalars; the compiled kernel's operations, in its order."""
+    h = hi + s
+    bb = h - hi
+    e = (hi - (h - bb)) + (s - bb)
+    h2 = h - q
+    b2 = h2 - h
+    e2 = (h - (h2 - b2)) + (-q - b2)
+    lo = lo + (e + e2)
+    H = h2 + lo
+    return H, lo - (H - h2)
 
 
-def prefix_rings(buf):
-    """(Ph, Pl) (m + 2, n): the prefix sums P_k = s_(-m) + ... + s_k, k = -m..0, of the
-    samples' ring ``buf`` (m + 1, n; row (-q) mod (m + 1) holds t = -q dt), row k mod (m + 2)."""
+def window_pair(buf):
+    """(Sh, Sl): the compensated sum of the samples' ring ``buf`` (m + 1, n; row (-q) mod
+    (m + 1) holds t = -q dt), added oldest first."""
     R, n = buf.shape
-    m = R - 1
-    Rp = m + 2
-    Ph, Pl = np.zeros((Rp, n)), np.zeros((Rp, n))
-    h, lo = buf[(-m) % R].copy(), np.zeros(n)
-    Ph[(-m) % Rp] = h
-    for k in range(-m + 1, 1):
+    h, lo = buf[(-(R - 1)) % R].copy(), np.zeros(n)
+    for k in range(-(R - 1) + 1, 1):
         h, lo = two_sum_add(h, lo, buf[k % R])
-        Ph[k % Rp], Pl[k % Rp] = h, lo
-    return Ph, Pl
+    return h, lo
 
 
 class ReintegrateState:
-    """The window of eq:itor0 integrated afresh each step from the stored history: the
-    trapezoidal integral dt (S - (u(t) + u(t - tau))/2), S = P_j - P_(j-m-1) the exact sum of
-    the window's m + 1 samples rounded once (module docstring), O(1) per bond-step.
+    """The window of eq:itor0 integrated exactly each step: the trapezoidal integral
+    dt (S - (u(t) + u(t - tau))/2), S the exact sum of the window's m + 1 samples rounded once
+    (module docstring), O(1) per bond-step.
 
-    Every bond from the window's start on has its prefix advanced every step (a bond at rest
-    has w = 0: its prefix stays 0, as in the compiled kernel, which skips it), so a bond that
-    enters the criterion window carries its whole history. Scaled by m like ``IncubationState``:
+    Every bond from the window's start on has its sum advanced every step (a bond at rest has
+    w = 0: its sum stays 0, as in the compiled kernel, which skips it), so a bond that enters
+    the criterion window carries its whole history. Scaled by m like ``IncubationState``:
     g = S - (u(t) + u(t - tau))/2 - m u_s.
     """
 
@@ -79,29 +90,26 @@ class ReintegrateState:
         m = steps_per(tau, dt)
         self.m, self.rows = m, m + 1
         self.k = 0  # row of the newest sample
-        self.count = 0  # committed steps: P_count in row count mod (m + 2)
         self.c = m * U_S
         if past is None:
             self.buf, _, self.g = rest_window(u_init, m)
         else:  # the window over [-tau, 0] holds the given past
             self.buf, _, self.g = incubation_past(past, n, u_init, dt, m)
-        self.Ph, self.Pl = prefix_rings(self.buf)
+        self.Sh, self.Sl = window_pair(self.buf)
+        self.Sh_new, self.Sl_new = self.Sh.copy(), self.Sl.copy()
         self.g_new = self.g.copy()
 
     def trial(self, u, v, lo, hi):
-        Rp = self.m + 2
-        jn, jo = (self.count + 1) % Rp, (self.count + 2) % Rp
         s = u[lo:]
-        jp = self.count % Rp
-        H, L = two_sum_add(self.Ph[jp, lo:], self.Pl[jp, lo:], s)
-        self.Ph[jn, lo:], self.Pl[jn, lo:] = H, L
+        out_row = self.buf[(self.k + 1) % self.rows, lo:]  # sample t_{n-m}: leaves the window
+        H, L = window_add(self.Sh[lo:], self.Sl[lo:], s, out_row)
+        self.Sh_new[lo:], self.Sl_new[lo:] = H, L
         w = hi - lo
-        Sn = two_sum_difference(H[:w], L[:w], self.Ph[jo, lo:hi], self.Pl[jo, lo:hi])
         end_row = self.buf[(self.k + 2) % self.rows, lo:hi]  # sample t_{n+1-m}
         gn = self.g_new[lo:hi]
         np.add(s[:w], end_row, out=gn)
         gn *= -0.5
-        gn += Sn
+        gn += H[:w]
         gn -= self.c
         return gn
 
@@ -116,8 +124,9 @@ class ReintegrateState:
         k1 = (self.k + 1) % self.rows
         self.buf[k1, lo:] = u[lo:]
         self.g, self.g_new = self.g_new, self.g
+        self.Sh, self.Sh_new = self.Sh_new, self.Sh
+        self.Sl, self.Sl_new = self.Sl_new, self.Sl
         self.k = k1
-        self.count += 1
 
     def on_failure(self, i, t, history):
         pass
@@ -131,7 +140,7 @@ class ReintegrateKernel(IncubationKernel):
         from atlas.criteria._compiled import incubation_reintegrate  # lazy on purpose: numba
 
         buf, _, g, m = self.window(n, u_init, dt, past)
-        return incubation_reintegrate.state(buf, *prefix_rings(buf), g, m)
+        return incubation_reintegrate.state(buf, *window_pair(buf), g, m)
 
 
 class IncubationReintegrate(IncubationTime):

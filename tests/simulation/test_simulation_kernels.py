@@ -205,27 +205,37 @@ def test_bad_input_names_the_parameter(kw, name):
         simulate_chain(force, **kw)
 
 
-def test_prefix_window_sum_is_the_window_rounded_once():
-    # the re-integrating IT kernel's window sum P_j - P_(j-m-1) of compensated prefix sums
-    # equals the exact sum of the window's samples rounded once (math.fsum), at every step of
-    # a long history with a large offset (|P| ~ 3e4 after 30,000 steps: the difference of the
-    # uncompensated prefixes is up to 459 ulp off); asserted to one ulp, measured 0 ulp
+def test_running_window_sum_is_the_window_rounded_once():
+    # the re-integrating IT kernel's window sum, a compensated pair advanced by the newest
+    # sample and the one leaving the window, equals the exact sum of the window's samples
+    # rounded once (math.fsum) at every step of a long history with a large offset (|S| ~ 51
+    # in a window of 51 samples; 30,000 steps, so a plain running sum drifts by many ulp);
+    # asserted to one ulp, measured 0 ulp. The plain running sum is checked to drift: the
+    # test could not pass on an uncompensated sum
     import math
 
-    from atlas.criteria.incubation_reintegrate import two_sum_add, two_sum_difference
+    from atlas.criteria.incubation_reintegrate import window_add, window_pair
 
     rng = np.random.default_rng(3)
     m, steps = 50, 30_000
-    s = 1.0 + 1e-3 * rng.standard_normal(steps)
-    hi, lo = np.zeros(steps + 1), np.zeros(steps + 1)  # P_k in slot k + 1, P_-1 = 0
-    for k in range(steps):
-        hi[k + 1], lo[k + 1] = two_sum_add(hi[k], lo[k], s[k])
-    worst = 0.0
-    for j in range(m, steps, 97):
-        got = two_sum_difference(hi[j + 1], lo[j + 1], hi[j - m], lo[j - m])
-        exact = math.fsum(s[j - m : j + 1])
-        worst = max(worst, abs(got - exact) / math.ulp(exact))
+    s = 1.0 + 1e-3 * rng.standard_normal(steps + m + 1)
+    ring = np.empty((m + 1, 1))  # the ring's layout: row (-q) mod (m + 1) holds s[m - q]
+    for q in range(m + 1):
+        ring[(-q) % (m + 1), 0] = s[m - q]
+    hi, lo = window_pair(ring)
+    hi, lo = float(hi[0]), float(lo[0])
+    assert hi == math.fsum(s[: m + 1])
+    plain = math.fsum(s[: m + 1])
+    worst = plain_worst = 0.0
+    for j in range(m + 1, steps + m + 1):
+        hi, lo = window_add(hi, lo, s[j], s[j - m - 1])
+        plain = plain + s[j] - s[j - m - 1]
+        if j % 97 == 0:
+            exact = math.fsum(s[j - m : j + 1])
+            worst = max(worst, abs(hi - exact) / math.ulp(exact))
+            plain_worst = max(plain_worst, abs(plain - exact) / math.ulp(exact))
     assert worst <= 1.0
+    assert plain_worst > 10.0
 
 
 def test_compiled_brittle_trial_flags_and_writes_g_only_on_a_crossing():

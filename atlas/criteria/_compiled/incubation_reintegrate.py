@@ -1,11 +1,15 @@
-"""Compiled re-integrating incubation-time kernel: the window sum of eq:itor0 as the difference
-of two compensated prefix sums of the stored history, P_j - P_(j-m-1), O(1) per bond-step
-(``atlas.criteria.incubation_reintegrate.ReintegrateState``, operation for operation).
+"""Compiled re-integrating incubation-time kernel: the window sum of eq:itor0 exact to rounding
+once, a compensated pair Sh + Sl advanced by the newest sample and the one leaving the window,
+O(1) per bond-step (``atlas.criteria.incubation_reintegrate.ReintegrateState``, operation for
+operation; its module docstring has the accuracy argument).
 
-P_j = s_(-m) + ... + s_j is kept as an unevaluated sum hi + lo of two doubles (Knuth's TwoSum,
-then Dekker's renormalisation): each addition is exact to ~2^-106 |P|, so the difference is
-the window's sum rounded once, not a running sum whose round-off accumulates. The running-sum
-kernel (``_compiled.incubation``) is measured against it."""
+One pass per bond reads the samples' ring once (the row leaving the window; the next row, its
+successor, is read again the step after, from the cache) and writes the pair and g: the trial
+and commit of 240 bonds at m = 500 took 0.26 us per step against 1.45 for the two passes over
+the prefix sums' rings they replace (three rows of 8 MB rings from m steps back). The loops
+index views that start at lo (a range from 0: numba's index wrap-around for negative indices
+otherwise made LLVM use gathers and scatters), and the flag is a count of g >= 0 (an integer sum
+vectorises; the conditional assignment of a float did not)."""
 
 from __future__ import annotations
 
@@ -16,68 +20,81 @@ from numba import njit
 from atlas.criteria._compiled.incubation import start_end
 from atlas.criteria.compiled import register_compiled
 
-#: buf (m + 1, n): the samples' ring (``IncubationState``'s layout; row k_row the newest); Ph,
-#: Pl (m + 2, n): the prefix sums' ring, row j % (m + 2) holding P_j = Ph + Pl; g, g_new: the
-#: functional (committed, trial); sig: the trial samples; c_m = m u_s; count: committed steps
+#: buf (m + 1, n): the samples' ring (``IncubationState``'s layout; row k_row the newest); Sh,
+#: Sl: the window sums' compensated pairs (committed), Sh_new, Sl_new: the trial's; g, g_new: the
+#: functional (committed, trial); c_m = m u_s; count: committed steps
 ReintegrateState = namedtuple(
-    "ReintegrateState", ["buf", "Ph", "Pl", "g", "g_new", "sig", "c_m", "k_row", "count"]
+    "ReintegrateState",
+    ["buf", "Sh", "Sl", "Sh_new", "Sl_new", "g", "g_new", "c_m", "k_row", "count"],
 )
 
 
-def state(buf, Ph, Pl, g, m: int) -> ReintegrateState:
+def state(buf, Sh, Sl, g, m: int) -> ReintegrateState:
     """The compiled state from the NumPy state's arrays (samples' newest row 0, no step yet)."""
-    return ReintegrateState(buf, Ph, Pl, g, g.copy(), buf[0].copy(), m * 1.0, 0, 0)
+    return ReintegrateState(buf, Sh, Sl, Sh.copy(), Sl.copy(), g, g.copy(), m * 1.0, 0, 0)
+
+
+@njit(cache=True, inline="always")
+def _advance(sh, sl, s, q):
+    """``window_add``: (sh, sl) + s - q, renormalised; returns (H, L)."""
+    h = sh + s  # TwoSum(sh, s) = h + e exactly
+    bb = h - sh
+    e = (sh - (h - bb)) + (s - bb)
+    h2 = h - q  # TwoSum(h, -q) = h2 + e2 exactly
+    b2 = h2 - h
+    e2 = (h - (h2 - b2)) + (-q - b2)
+    lo_ = sl + (e + e2)
+    H = h2 + lo_  # renormalised: |L| <= ulp(H)/2
+    return H, lo_ - (H - h2)
 
 
 @njit(cache=True, inline="always")
 def trial(cs, lo, hi, top, u):
-    """P_j on [lo, top) (every bond that moves: a bond's prefix must not miss a step), then
-    g = (P_j - P_(j-m-1)) - (s_j + s_(j-m))/2 - m u_s on [lo, hi)."""
-    buf, Ph, Pl, g_new, sig = cs.buf, cs.Ph, cs.Pl, cs.g_new, cs.sig
+    """The pairs on [lo, top) (every bond that moves: a bond's sum must not miss a step), and
+    g = S - (s_j + s_(j-m))/2 - m u_s on [lo, hi), S = Sh rounded once."""
+    buf = cs.buf
     R = buf.shape[0]
-    Rp = Ph.shape[0]
+    out_k = (cs.k_row + 1) % R  # s_(j-m-1), leaving the window
     end_k = (cs.k_row + 2) % R  # s_(j-m)
-    jp = cs.count % Rp  # P_(j-1)
-    jn = (cs.count + 1) % Rp  # P_j
-    jo = (cs.count + 2) % Rp  # P_(j-m-1)
-    for i in range(lo, top):
-        s = u[i]
-        sig[i] = s
-        a = Ph[jp, i]
-        h = a + s  # TwoSum(a, s) = h + e exactly
-        bb = h - a
-        e = (a - (h - bb)) + (s - bb)
-        lo_ = Pl[jp, i] + e
-        H = h + lo_  # renormalised: |L| <= ulp(H)/2
-        Ph[jn, i] = H
-        Pl[jn, i] = lo_ - (H - h)
     c_m = cs.c_m
-    hit = -1.0
-    for i in range(lo, hi):
-        H = Ph[jn, i]
-        oh = Ph[jo, i]
-        d = H - oh  # TwoSum(H, -oh) = d + ed exactly
-        dd = d - H
-        ed = (H - (d - dd)) + (-oh - dd)
-        Sn = d + (ed + (Pl[jn, i] - Pl[jo, i]))
-        x = (sig[i] + buf[end_k, i]) * -0.5
-        x += Sn
+    n = max(hi - lo, 0)
+    s_, q_, e_ = u[lo:hi], buf[out_k, lo:hi], buf[end_k, lo:hi]
+    sh_, sl_, hn_, ln_ = cs.Sh[lo:hi], cs.Sl[lo:hi], cs.Sh_new[lo:hi], cs.Sl_new[lo:hi]
+    g_ = cs.g_new[lo:hi]
+    count = 0
+    for k in range(n):
+        s = s_[k]
+        H, L = _advance(sh_[k], sl_[k], s, q_[k])
+        hn_[k] = H
+        ln_[k] = L
+        x = (s + e_[k]) * -0.5
+        x += H
         x -= c_m
-        g_new[i] = x
-        if x >= 0.0:
-            hit = 0.0
-    return hit, g_new
+        g_[k] = x
+        count += x >= 0.0
+    b = max(hi, lo)  # the moving bonds beyond the window: their sums only
+    s_, q_ = u[b:top], buf[out_k, b:top]
+    sh_, sl_, hn_, ln_ = cs.Sh[b:top], cs.Sl[b:top], cs.Sh_new[b:top], cs.Sl_new[b:top]
+    for k in range(max(top - b, 0)):
+        H, L = _advance(sh_[k], sl_[k], s_[k], q_[k])
+        hn_[k] = H
+        ln_[k] = L
+    return (0.0 if count > 0 else -1.0), cs.g_new
 
 
 @njit(cache=True, inline="always")
 def commit(cs, lo, hi, top, u):
-    """The newest samples into the ring (the prefix row is written by the trial)."""
-    buf, sig = cs.buf, cs.sig
+    """The newest samples into the ring (u: the step's final elongations, those of the last
+    trial), the trial's sums and functional become the state's."""
+    buf = cs.buf
     R = buf.shape[0]
     k1 = (cs.k_row + 1) % R
-    for i in range(lo, top):
-        buf[k1, i] = sig[i]
-    return ReintegrateState(buf, cs.Ph, cs.Pl, cs.g_new, cs.g, sig, cs.c_m, k1, cs.count + 1)
+    row, s_ = buf[k1, lo:top], u[lo:top]
+    for k in range(max(top - lo, 0)):
+        row[k] = s_[k]
+    return ReintegrateState(
+        buf, cs.Sh_new, cs.Sl_new, cs.Sh, cs.Sl, cs.g_new, cs.g, cs.c_m, k1, cs.count + 1
+    )
 
 
 register_compiled(ReintegrateState, trial=trial, start_end=start_end, commit=commit)
