@@ -23,18 +23,23 @@ def state(n: int) -> BrittleState:
 def trial(cs, lo, hi, top, u):
     """The flag: 0 if some g = u - threshold >= 0 on [lo, hi), else -1; and g, written on
     [lo, hi) only where the flag is 0 (the engine reads g only then). Most steps fail no bond:
-    the compare-only pass ran 0.12 against 0.17 us per step for the pass that also stores g
-    (300 bonds); a flag, not the max: the max reduction of floats does not vectorise."""
+    the pass only counts the bonds with g >= 0, on a view from lo (a loop from 0: numba's index
+    wrap-around for a negative start otherwise kept LLVM from vectorising it), an integer sum
+    that vectorises where the conditional assignment of a float flag did not: 20 against 102
+    ns for 256 bonds."""
     g = cs.g
     threshold = cs.threshold
-    hit = -1.0
-    for i in range(lo, hi):
-        if u[i] - threshold >= 0.0:
-            hit = 0.0
-    if hit >= 0.0:
-        for i in range(lo, hi):
-            g[i] = u[i] - threshold
-    return hit, g
+    n = max(hi - lo, 0)
+    u_ = u[lo:hi]
+    count = 0
+    for k in range(n):
+        count += u_[k] - threshold >= 0.0
+    if count == 0:
+        return -1.0, g
+    g_ = g[lo:hi]
+    for k in range(n):
+        g_[k] = u_[k] - threshold
+    return 0.0, g
 
 
 @njit(cache=True)
