@@ -176,9 +176,10 @@ def _rows_impl(x):
     return lambda x: x.shape[0]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _edge_force(u, diag, offsets, stiff, n_off, i):
-    """The spring force on mass i of a row near an end (a neighbour missing beyond 0 or N-1)."""
+    """The spring force on mass i of a row near an end (a neighbour missing beyond 0 or N-1).
+    Inlined: a call at each end cost ~25 ns of the 0.39 us step at N = 400."""
     N = u.size
     f = diag[i] * u[i]
     for q in range(n_off):
@@ -371,7 +372,7 @@ def _substep_row(
     step's operations in its order, in one function (measured 0.23 against 0.40 us per step
     at an active extent of 270 masses, the per-row form's fixed cost)."""
     N = u.size
-    for k in range(1, reach + 1):
+    for k in range(1, reach + 1 if C < N else 1):  # at C = N there is nothing to grow into
         j = C - k
         if j >= 0 and (us[j] != 0.0 or vs[j] != 0.0 or as_[j] != 0.0):
             C = min(N, j + 1 + reach)
