@@ -194,6 +194,48 @@ def _between_rows(C, D, x, i, r1, fa, a0, a1, fb, b0, b1, dt, scale):
     return x / scale - 1.0
 
 
+@njit(cache=True)
+def _fused(C, D, u_prev, u, g, lo, n, k, k1, r1, fa, a0, a1, fb, b0, b1, dt, scale):
+    """The one pass of ``trial`` over the n moving bonds of the window from lo: per bond
+    ``_integrate`` then ``_between_rows``, their operations in their order (the same bits),
+    on views of the ring rows that start at lo (a loop from 0: numba's wrap-around of a
+    possibly negative index, on 16 look-ups per bond, otherwise stays in the loop). Returns
+    the number of bonds with g >= 0 (an integer count; the engine asks only whether some
+    g >= 0). Rows may coincide (a look-back row is the one written): each bond's writes come
+    before its reads, as in the reference."""
+    Ck, Ck1, Dk, Dk1 = C[k, lo : lo + n], C[k1, lo : lo + n], D[k, lo : lo + n], D[k1, lo : lo + n]
+    Dr1 = D[r1, lo : lo + n]
+    Da0, Ca0, Da1, Ca1 = (
+        D[a0, lo : lo + n],
+        C[a0, lo : lo + n],
+        D[a1, lo : lo + n],
+        C[a1, lo : lo + n],
+    )
+    Db0, Cb0, Db1, Cb1 = (
+        D[b0, lo : lo + n],
+        C[b0, lo : lo + n],
+        D[b1, lo : lo + n],
+        C[b1, lo : lo + n],
+    )
+    up_, u_, g_ = u_prev[lo : lo + n], u[lo : lo + n], g[lo : lo + n]
+    count = 0
+    for q in range(n):
+        C0 = Ck[q]
+        up = up_[q]
+        un = u_[q]
+        cn = C0 + 0.5 * dt * (up + un)
+        Ck1[q] = cn
+        x = Dk[q] + 0.5 * dt * (C0 + cn) + (dt * dt / 12.0) * (up - un)
+        Dk1[q] = x
+        x -= Dr1[q]
+        x += -1.0 * hermite_scalar(fa, Da0[q], Ca0[q] * dt, Da1[q], Ca1[q] * dt)
+        x += 1.0 * hermite_scalar(fb, Db0[q], Cb0[q] * dt, Db1[q], Cb1[q] * dt)
+        x = x / scale - 1.0
+        g_[q] = x
+        count += x >= 0.0
+    return count
+
+
 @njit(cache=True, inline="always")
 def trial(cs, lo, hi, top, u):
     """The integrals of every mass moving (to the active extent ``top``: those at rest stay 0)
@@ -228,25 +270,9 @@ def trial(cs, lo, hi, top, u):
     r1 = (n_end - cs.m) % R
     a0, a1, b0, b1 = ja % R, (ja + 1) % R, jb % R, (jb + 1) % R
     mid = max(lo, min(hi, top))
-    for i in range(lo, mid):  # moving bonds of the window
-        x = _between_rows(
-            C,
-            D,
-            _integrate(C, D, u_prev, u, k, k1, i, dt),
-            i,
-            r1,
-            fa,
-            a0,
-            a1,
-            fb,
-            b0,
-            b1,
-            dt,
-            scale,
-        )
-        g[i] = x
-        if x >= 0.0:
-            hit = 0.0
+    n = mid - lo  # the moving bonds of the window
+    if _fused(C, D, u_prev, u, g, lo, n, k, k1, r1, fa, a0, a1, fb, b0, b1, dt, scale) > 0:
+        hit = 0.0
     for i in range(mid, top):  # moving bonds ahead of the window
         _integrate(C, D, u_prev, u, k, k1, i, dt)
     for i in range(mid, hi):  # bonds of the window at rest (their ring rows hold 0)
@@ -273,9 +299,10 @@ def start_end(cs, i, u0, v0, u, v, dt):
 
 @njit(cache=True, inline="always")
 def commit(cs, lo, hi, top, u):
-    u_prev = cs.u_prev  # the trial's C, D are in their ring row already
-    for i in range(lo, top):
-        u_prev[i] = u[i]
+    n = max(top - lo, 0)  # the trial's C, D are in their ring row already
+    p_, u_ = cs.u_prev[lo : lo + n], u[lo : lo + n]  # views: a loop from 0 (see _fused)
+    for q in range(n):
+        p_[q] = u_[q]
     cs.k[0] += 1
     return cs
 
