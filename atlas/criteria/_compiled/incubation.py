@@ -31,27 +31,31 @@ def state(buf, S, g, m: int) -> IncubationState:
 @njit(cache=True, inline="always")
 def update(cs, lo, hi, u, S_from):
     """S_new = S_from - s(t - tau) + s(t) (S_from: the window sum to update), g_new from it;
-    the samples into sig. The flag: 0 if some g >= 0, else -1."""
-    buf, S_new, g_new, sig = cs.buf, cs.S_new, cs.g_new, cs.sig
+    the samples into sig. The flag: 0 if some g >= 0, else -1. On views from lo (a loop from
+    0: numba's wrap-around of a possibly negative index kept LLVM from vectorising it), the
+    flag from a count of g >= 0 (an integer sum vectorises, a conditional float did not)."""
+    buf = cs.buf
     R = buf.shape[0]
     out_k = (cs.k_row + 1) % R
     end_k = (cs.k_row + 2) % R
     c_m = cs.c_m
-    hit = -1.0
-    for i in range(lo, hi):
-        s = u[i]
-        sig[i] = s
-        Sn = S_from[i]
-        Sn -= buf[out_k, i]
+    n = max(hi - lo, 0)
+    u_, sig_, S_, Sn_, g_ = u[lo:hi], cs.sig[lo:hi], S_from[lo:hi], cs.S_new[lo:hi], cs.g_new[lo:hi]
+    out_, end_ = buf[out_k, lo:hi], buf[end_k, lo:hi]
+    count = 0
+    for k in range(n):
+        s = u_[k]
+        sig_[k] = s
+        Sn = S_[k]
+        Sn -= out_[k]
         Sn += s
-        S_new[i] = Sn
-        x = (s + buf[end_k, i]) * -0.5
+        Sn_[k] = Sn
+        x = (s + end_[k]) * -0.5
         x += Sn
         x -= c_m
-        g_new[i] = x
-        if x >= 0.0:
-            hit = 0.0
-    return hit
+        g_[k] = x
+        count += x >= 0.0
+    return 0.0 if count > 0 else -1.0
 
 
 @njit(cache=True, inline="always")
@@ -73,8 +77,9 @@ def accept(cs, lo, hi):
     buf, sig = cs.buf, cs.sig
     R = buf.shape[0]
     k1 = (cs.k_row + 1) % R
-    for i in range(lo, hi):
-        buf[k1, i] = sig[i]
+    row, sig_ = buf[k1, lo:hi], sig[lo:hi]  # views: a loop from 0 (see update)
+    for k in range(max(hi - lo, 0)):
+        row[k] = sig_[k]
     return IncubationState(buf, cs.S_new, cs.S, cs.g_new, cs.g, sig, cs.c_m, k1, cs.count + 1)
 
 

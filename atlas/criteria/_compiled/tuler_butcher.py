@@ -39,22 +39,24 @@ def rate_of(p, x):
 def _damage(g, g_new, rate, rate_new, p, half_dt, lo, hi, u, square):
     """The trapezoid's step of the damage on [lo, hi); ``square``: p = 2, a constant where it
     is inlined (the loop has no branch on p: LLVM vectorises it). The flag: 0 if some g >= 0,
-    else -1."""
-    hit = -1.0
-    for i in range(lo, hi):
-        r = u[i] - 1.0
+    else -1, from a count of g >= 0 (an integer sum vectorises, a conditional float did not);
+    on views from lo (a loop from 0: no wrap-around of a possibly negative index)."""
+    n = max(hi - lo, 0)
+    u_, g_, gn_, r_, rn_ = u[lo:hi], g[lo:hi], g_new[lo:hi], rate[lo:hi], rate_new[lo:hi]
+    count = 0
+    for k in range(n):
+        r = u_[k] - 1.0
         if r < 0.0:
             r = 0.0
         if square:
             r = r * r
         elif r > 0.0:  # 0**p = 0 (p >= 1): pow only where the bond is over u_s
             r = r**p
-        rate_new[i] = r
-        x = (rate[i] + r) * half_dt + g[i]
-        g_new[i] = x
-        if x >= 0.0:
-            hit = 0.0
-    return hit
+        rn_[k] = r
+        x = (r_[k] + r) * half_dt + g_[k]
+        gn_[k] = x
+        count += x >= 0.0
+    return 0.0 if count > 0 else -1.0
 
 
 @njit(cache=True, inline="always")
