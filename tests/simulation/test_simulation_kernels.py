@@ -238,6 +238,44 @@ def test_running_window_sum_is_the_window_rounded_once():
     assert plain_worst > 10.0
 
 
+def test_compiled_reintegrating_trial_is_the_numpy_state_bit_for_bit():
+    """The compiled re-integrating IT trial and commit against the NumPy state, step by step
+    on a random history: g on the window [lo, hi) and the window sums on [lo, top), the
+    moving bonds beyond the window (hi < top) included, the same bits; the flag is 0 exactly
+    when some g >= 0 on [lo, hi)."""
+    from numba import njit
+
+    from atlas.criteria._compiled import incubation_reintegrate as compiled
+    from atlas.criteria.incubation_reintegrate import ReintegrateState, window_pair
+
+    @njit
+    def step(cs, lo, hi, top, u):
+        hit, g = compiled.trial(cs, lo, hi, top, u)
+        return hit, g.copy(), compiled.commit(cs, lo, hi, top, u)
+
+    n, dt, tau = 40, 0.1, 0.7  # m = 7
+    rng = np.random.default_rng(5)
+    u0 = np.zeros(n)
+    u0[:30] = 0.2 * rng.random(30)
+    ref = ReintegrateState(n, u0, dt, tau)
+    cs = compiled.state(ref.buf.copy(), *window_pair(ref.buf), ref.g.copy(), ref.m)
+    hits = 0
+    for k in range(200):
+        lo, top = 3 + k // 50, 30
+        hi = lo + 20  # < top: the sums of [hi, top) advance without g
+        u = np.zeros(n)
+        u[:top] = 0.9 + 0.3 * rng.standard_normal(top)  # about a third of g >= 0
+        g_ref = ref.trial(u, None, lo, hi).copy()
+        hit, g, cs = step(cs, lo, hi, top, u)
+        np.testing.assert_array_equal(g[lo:hi], g_ref)
+        assert hit == (0.0 if np.any(g_ref >= 0) else -1.0)
+        hits += hit == 0.0
+        ref.commit(u, None, lo, hi)  # the trial's sums are the committed ones now
+        np.testing.assert_array_equal(cs.Sh[lo:top], ref.Sh[lo:top])
+        np.testing.assert_array_equal(cs.Sl[lo:top], ref.Sl[lo:top])
+    assert 0 < hits < 200  # both branches of the flag were taken
+
+
 def test_compiled_brittle_trial_flags_and_writes_g_only_on_a_crossing():
     """The compiled brittle trial: flag -1 and g untouched when every u < threshold on
     [lo, hi); flag 0 and g = u - threshold exactly on [lo, hi) (nowhere else) when some
