@@ -28,7 +28,7 @@ __all__ = [
 ]
 
 #: ``hermite`` compiled for scalars (the same operations)
-hermite_scalar = njit(cache=True, inline="always")(hermite)
+hermite_scalar = njit(cache=True, error_model="numpy", inline="always")(hermite)
 
 
 _IMPLS: dict[str, dict[type, object]] = {
@@ -71,17 +71,17 @@ def restore(state, saved):
     raise NotImplementedError("compiled protocol: call it from a numba function")
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _same_advance(state, t):
     return state
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _same_on_failure(state, i, t, fail_i, fail_t, n_fail):
     return state
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _same_restore(state, saved):
     return state
 

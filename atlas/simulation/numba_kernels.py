@@ -74,8 +74,8 @@ class EngineCacheLocator(caching.InTreeCacheLocator):
 if EngineCacheLocator not in caching.CacheImpl._locator_classes:
     caching.CacheImpl._locator_classes.insert(0, EngineCacheLocator)
 
-_settled = njit(cache=True)(settled)  # the NumPy engine's own source, compiled
-_arrested = njit(cache=True)(arrested)
+_settled = njit(cache=True, error_model="numpy")(settled)  # the NumPy engine's own source, compiled
+_arrested = njit(cache=True, error_model="numpy")(arrested)
 
 __all__ = ["compile_all", "run_numba"]
 
@@ -176,7 +176,7 @@ def _rows_impl(x):
     return lambda x: x.shape[0]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _edge_force(u, diag, offsets, stiff, n_off, i):
     """The spring force on mass i of a row near an end (a neighbour missing beyond 0 or N-1).
     Inlined: a call at each end cost ~25 ns of the 0.39 us step at N = 400."""
@@ -192,7 +192,7 @@ def _edge_force(u, diag, offsets, stiff, n_off, i):
     return f
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _row_springs(u, a, diag, offsets, stiff, n_off, reach, C):
     """a = diag u + sum_d k_d (u_(i-d) + u_(i+d)) on [0, C) of one row. Bulk loops for unit
     nearest springs with and without a second offset (the chains; 1 u = u exactly, so skipping
@@ -220,7 +220,7 @@ def _row_springs(u, a, diag, offsets, stiff, n_off, reach, C):
         a[i] = _edge_force(u, diag, offsets, stiff, n_off, i)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _grow_extent(M, us, vs, as_, C):
     """The active extent after a step: C grown by the stencil's reach where the masses just
     below C move (in any row). Every mass i >= C is exactly at rest (u = v = a = 0)."""
@@ -284,7 +284,7 @@ def _substep_impl(M, load, us, vs, as_, u, v, a, fk, h, C):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _substep_rows(M, load, us, vs, as_, u, v, a, fk, h, C):
     """``substep`` of several rows: each row's kick, drift and springs, the couplings between
     rows, then each row's loads, dashpots and second kick."""
@@ -345,7 +345,7 @@ def _substep_rows(M, load, us, vs, as_, u, v, a, fk, h, C):
     return C
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _substep_row(
     us,
     vs,
@@ -406,7 +406,7 @@ def _substep_row(
     return C
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _couplings(M, u, a, C):
     """The intact springs between rows of a column and the two-row bond (its kappa b_i; the
     diagonal holds their -k x_(r,i) terms)."""
@@ -428,7 +428,7 @@ def _couplings(M, u, a, C):
             ar[i] += bk[i] * ub[i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def flush(u, v, a, lo, hi):
     """Set |x| < TINY to 0 on [lo, hi) of every row (see TINY)."""
     for r in range(rows(u)):
@@ -442,7 +442,7 @@ def flush(u, v, a, lo, hi):
                 ar[i] = 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def elongation(M, x, out, C):
     """The bond elongation the criterion reads: row a itself for the substrate bond (a view),
     x_a - x_b on [0, C) for a two-row bond (into ``out``; zero beyond C, at rest)."""
@@ -454,7 +454,7 @@ def elongation(M, x, out, C):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def break_bond(M, i, u, a):
     """Bond i fails: its stiffness leaves the diagonal (and the coupling), and its force leaves
     the acceleration computed at this instant."""
@@ -471,7 +471,7 @@ def break_bond(M, i, u, a):
     row(a, rb)[i] -= kappa * w * M.inv_mass[rb]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def restore_bond(M, i):
     M.intact[i] = True
     row(M.diag, M.bond_a)[i] -= M.kappa
@@ -480,7 +480,7 @@ def restore_bond(M, i):
         M.bondk[i] = M.kappa
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def opening(M, u, i):
     """w_i of the state u."""
     if M.bond_b < 0:
@@ -489,7 +489,7 @@ def opening(M, u, i):
 
 
 # ---- the failure events ------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def first_root(g0, d0, g1, d1):
     """``events.first_root`` for one event: scan, then bisection of the Hermite cubic."""
     if not g0 < 0:
@@ -514,7 +514,7 @@ def first_root(g0, d0, g1, d1):
     return hi
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _crossings(M, g, lo, hc, cross):
     """The intact bonds of [lo, hc) whose functional is >= 0, into ``cross``; their number."""
     n = 0
@@ -525,7 +525,7 @@ def _crossings(M, g, lo, hc, cross):
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sort_events(ev, n_ev):
     """Stable sort of the events by theta into ev.order (ties keep the order of discovery)."""
     order, theta = ev.order, ev.theta
@@ -540,7 +540,7 @@ def _sort_events(ev, n_ev):
         order[q + 1] = key
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _record_failure(M, load, fails, n_fail, tip, i, tf, u, a):
     """Bond i fails at tf (the state u, a at that instant): history, bond state, the tip (the
     first intact bond), the matched tension end's force. Returns (n_fail, tip)."""
@@ -562,7 +562,7 @@ def _record_failure(M, load, fails, n_fail, tip, i, tf, u, a):
     return n_fail, tip
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def locate_failures(M, load, cs, g, u, v, a, u0, v0, a0, buf, fails, ev, state, t, dt):
     """Failures inside the step just taken (from u0, v0, a0 to u, v, a; g the criterion's trial
     there, its crossing bonds in ev.cross): each crossing bond's failure time by the first root
@@ -640,7 +640,7 @@ def locate_failures(M, load, cs, g, u, v, a, u0, v0, a0, buf, fails, ev, state, 
 
 
 # ---- the run -------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_loop(M, load, stop, cs, u, v, a, u0, v0, a0, buf, fails, ev, n0, dt, C):
     """Every step of the run: advance the criterion, step the lattice (into the spare buffers
     u0, v0, a0: after the swap they hold the step's start), flush, the criterion's trial on the
@@ -887,7 +887,7 @@ def compile_all() -> None:
             run_numba(settings.with_dt(step_for_kernel(settings.dt, kernel)), kernel)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _bare_loop(n_steps, u, v, a, h):
     N = u.size
     hh = 0.5 * h

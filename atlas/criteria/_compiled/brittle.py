@@ -19,7 +19,7 @@ def state(n: int) -> BrittleState:
     return BrittleState(U_S, np.zeros(n))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def trial(cs, lo, hi, top, u):
     """The flag: 0 if some g = u - threshold >= 0 on [lo, hi), else -1; and g, written on
     [lo, hi) only where the flag is 0 (the engine reads g only then). Most steps fail no bond:
@@ -42,12 +42,12 @@ def trial(cs, lo, hi, top, u):
     return 0.0, g
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def start_end(cs, i, u0, v0, u, v, dt):
     return u0[i] - cs.threshold, v0[i] * dt, v[i] * dt
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def commit(cs, lo, hi, top, u):
     return cs
 

@@ -11,7 +11,7 @@ from numba import njit
 NONE, SAME_SPEED, NEW_SPEED = 0, 1, 2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def relaxed(v_last, t_last, t, grace):
     """v~ relaxed while no bond fails (``FailureSpeedEstimate.advance``): grace/(t - t_last)
     once the wait exceeds grace/v_last, else -1 (no estimate yet, or no change)."""
@@ -22,7 +22,7 @@ def relaxed(v_last, t_last, t, grace):
     return -1.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def after_failure(span, i, t, fail_i, fail_t, n_fail):
     """(what, v): v~ = |i - i_first|/(t - t_first) over the last ``span`` failure intervals
     (``FailureSpeedEstimate.on_failure``); ``what`` one of NONE, SAME_SPEED, NEW_SPEED."""

@@ -28,7 +28,7 @@ def state(buf, S, g, m: int) -> IncubationState:
     return IncubationState(buf, S, S.copy(), g, g.copy(), np.zeros(n), m * 1.0, 0, 0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def update(cs, lo, hi, u, S_from):
     """S_new = S_from - s(t - tau) + s(t) (S_from: the window sum to update), g_new from it;
     the samples into sig. The flag: 0 if some g >= 0, else -1. On views from lo (a loop from
@@ -58,12 +58,12 @@ def update(cs, lo, hi, u, S_from):
     return 0.0 if count > 0 else -1.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def trial(cs, lo, hi, top, u):
     return update(cs, lo, hi, u, cs.S), cs.g_new
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def start_end(cs, i, u0, v0, u, v, dt):
     # derivative of the window sum: (s(t) - s(t - tau))/dt per unit time, times dt
     buf = cs.buf
@@ -71,7 +71,7 @@ def start_end(cs, i, u0, v0, u, v, dt):
     return cs.g[i], u0[i] - buf[(cs.k_row + 1) % R, i], u[i] - buf[(cs.k_row + 2) % R, i]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def accept(cs, lo, hi):
     """The newest samples into the buffer, the trial sums and functional become the state's."""
     buf, sig = cs.buf, cs.sig
@@ -83,7 +83,7 @@ def accept(cs, lo, hi):
     return IncubationState(buf, cs.S_new, cs.S, cs.g_new, cs.g, sig, cs.c_m, k1, cs.count + 1)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def commit(cs, lo, hi, top, u):
     cs = accept(cs, lo, hi)
     if cs.count % RESUM == 0:

@@ -30,7 +30,7 @@ def state(n: int, table, span: int, *, grace: float, psi_floor: float) -> Pseudo
     )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _with(cs, threshold, v_last, t_last):
     """cs with new scalars (numba's namedtuples have no _replace)."""
     return PseudoState(
@@ -38,7 +38,7 @@ def _with(cs, threshold, v_last, t_last):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def threshold_at(speed, v_grid, psi_grid, psi_floor):
     """u_s/Psi(v~) with v~ clipped to the table (and Psi to psi_floor)."""
     if speed < v_grid[0]:
@@ -49,12 +49,12 @@ def threshold_at(speed, v_grid, psi_grid, psi_floor):
     return 1.0 / max(q, psi_floor)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _threshold(cs, speed):
     return threshold_at(speed, cs.v_grid, cs.psi_grid, cs.psi_floor)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def advance(cs, t):
     """Relax v~ while no bond fails (``crack_speed.relaxed``)."""
     speed = crack_speed.relaxed(cs.v_last, cs.t_last, t, cs.grace)
@@ -63,7 +63,7 @@ def advance(cs, t):
     return cs
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def on_failure(cs, i, t, fail_i, fail_t, n_fail):
     """v~ over the last ``span`` failure intervals (``crack_speed.after_failure``)."""
     what, v_last = crack_speed.after_failure(cs.span, i, t, fail_i, fail_t, n_fail)
@@ -74,7 +74,7 @@ def on_failure(cs, i, t, fail_i, fail_t, n_fail):
     return cs
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def restore(cs, saved):
     """A replayed step starts from the threshold of the step's start."""
     return _with(cs, saved.threshold, cs.v_last, cs.t_last)

@@ -34,7 +34,7 @@ def state(buf, Sh, Sl, g, m: int) -> ReintegrateState:
     return ReintegrateState(buf, Sh, Sl, Sh.copy(), Sl.copy(), g, g.copy(), m * 1.0, 0, 0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _advance(sh, sl, s, q):
     """``window_add``: (sh, sl) + s - q, renormalised; returns (H, L)."""
     h = sh + s  # TwoSum(sh, s) = h + e exactly
@@ -48,7 +48,7 @@ def _advance(sh, sl, s, q):
     return H, lo_ - (H - h2)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def trial(cs, lo, hi, top, u):
     """The pairs on [lo, top) (every bond that moves: a bond's sum must not miss a step), and
     g = S - (s_j + s_(j-m))/2 - m u_s on [lo, hi), S = Sh rounded once."""
@@ -82,7 +82,7 @@ def trial(cs, lo, hi, top, u):
     return (0.0 if count > 0 else -1.0), cs.g_new
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def commit(cs, lo, hi, top, u):
     """The newest samples into the ring (u: the step's final elongations, those of the last
     trial), the trial's sums and functional become the state's."""

@@ -78,7 +78,7 @@ def state(
     )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _with(cs, v_est, v_last, t_last):
     """cs with new scalars (numba's namedtuples have no _replace)."""
     return STState(
@@ -105,7 +105,7 @@ def _with(cs, v_est, v_last, t_last):
     )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _source(cs, j, want_d, lo, hi, slot):
     """(X, r): C or D at grid time t_j is row r of the 2-D array X: a ring row (the trial
     values at j = step + 1), the given past (row -j of pC, pD), or the rest history before
@@ -123,7 +123,7 @@ def _source(cs, j, want_d, lo, hi, slot):
     return (cs.D if want_d else cs.C), j % cs.C.shape[0]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _grid(time_, dt):
     """(j, f): time_ = (j + f) dt, f in [0, 1) (f < 1e-12: the grid time t_j itself)."""
     q = time_ / dt
@@ -131,7 +131,7 @@ def _grid(time_, dt):
     return j, q - j
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _add_at(cs, time_, want_d, sign, lo, hi, acc):
     """acc += sign * (D by Hermite on (D, C), or C linearly) at an arbitrary past time."""
     dt = cs.dt
@@ -153,7 +153,7 @@ def _add_at(cs, time_, want_d, sign, lo, hi, acc):
         acc[i] += sign * hermite_scalar(f, D0[q0, i], C0[r0, i] * dt, D1[q1, i], C1[r1, i] * dt)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _window(cs, n_end, want_d, lo, hi, acc, ell):
     """acc[lo:hi] = D(t) - D(t - tau) - D(t - l) + D(t - tau - l) (or the same of C), in the
     order of the NumPy state's operations, t = t_{n_end}. Compiled once, called (not inlined)
@@ -170,7 +170,7 @@ def _window(cs, n_end, want_d, lo, hi, acc, ell):
     _add_at(cs, t - cs.tau - ell, want_d, 1.0, lo, hi, acc)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _integrate(C, D, u_prev, u, k, k1, i, dt):
     """C, D of bond i at the trial time into ring row k1 (from row k, trapezoid with the end
     correction: D exact for a cubic C); returns the new D."""
@@ -184,7 +184,7 @@ def _integrate(C, D, u_prev, u, k, k1, i, dt):
     return dn
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _between_rows(C, D, x, i, r1, fa, a0, a1, fb, b0, b1, dt, scale):
     """g of bond i from x = D(t): ``_window``'s operations in its order, every look-up between
     two ring rows (rows a0, a1 at fraction fa; b0, b1 at fb; r1 at t - tau)."""
@@ -194,7 +194,7 @@ def _between_rows(C, D, x, i, r1, fa, a0, a1, fb, b0, b1, dt, scale):
     return x / scale - 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _fused(C, D, u_prev, u, g, lo, n, k, k1, r1, fa, a0, a1, fb, b0, b1, dt, scale):
     """The one pass of ``trial`` over the n moving bonds of the window from lo: per bond
     ``_integrate`` then ``_between_rows``, their operations in their order (the same bits),
@@ -236,7 +236,7 @@ def _fused(C, D, u_prev, u, g, lo, n, k, k1, r1, fa, a0, a1, fb, b0, b1, dt, sca
     return count
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def trial(cs, lo, hi, top, u):
     """The integrals of every mass moving (to the active extent ``top``: those at rest stay 0)
     and g on [lo, hi). Inlined into the engine, so it is kept small: the window's general
@@ -283,7 +283,7 @@ def trial(cs, lo, hi, top, u):
     return hit, g
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def start_end(cs, i, u0, v0, u, v, dt):
     ell = cs.d / cs.v_est
     scale = cs.tau * ell
@@ -297,7 +297,7 @@ def start_end(cs, i, u0, v0, u, v, dt):
     return x / scale - 1.0, dx / scale * dt, dx1 / scale * dt
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def commit(cs, lo, hi, top, u):
     n = max(top - lo, 0)  # the trial's C, D are in their ring row already
     p_, u_ = cs.u_prev[lo : lo + n], u[lo : lo + n]  # views: a loop from 0 (see _fused)
@@ -307,12 +307,12 @@ def commit(cs, lo, hi, top, u):
     return cs
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _clipped(cs, speed):
     return min(max(speed, cs.v_floor), 1.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def advance(cs, t):
     """Relax v~ while no bond fails (``crack_speed.relaxed``)."""
     speed = crack_speed.relaxed(cs.v_last, cs.t_last, t, cs.grace)
@@ -321,7 +321,7 @@ def advance(cs, t):
     return cs
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def on_failure(cs, i, t, fail_i, fail_t, n_fail):
     """v~ over the last ``span`` failure intervals (``crack_speed.after_failure``)."""
     what, v_last = crack_speed.after_failure(cs.span, i, t, fail_i, fail_t, n_fail)
@@ -332,7 +332,7 @@ def on_failure(cs, i, t, fail_i, fail_t, n_fail):
     return cs
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def restore(cs, saved):
     """A replayed step starts from the speed estimate of the step's start."""
     return _with(cs, saved.v_est, cs.v_last, cs.t_last)

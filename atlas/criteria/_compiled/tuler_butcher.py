@@ -24,7 +24,7 @@ def state(g, rate, p: float, dt: float) -> DamageState:
     )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def rate_of(p, x):
     """(x/u_s - 1)_+^p (p = 2: one multiplication, as the NumPy state)."""
     r = x - 1.0
@@ -35,7 +35,7 @@ def rate_of(p, x):
     return r**p
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _damage(g, g_new, rate, rate_new, p, half_dt, lo, hi, u, square):
     """The trapezoid's step of the damage on [lo, hi); ``square``: p = 2, a constant where it
     is inlined (the loop has no branch on p: LLVM vectorises it). The flag: 0 if some g >= 0,
@@ -59,7 +59,7 @@ def _damage(g, g_new, rate, rate_new, p, half_dt, lo, hi, u, square):
     return 0.0 if count > 0 else -1.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def trial(cs, lo, hi, top, u):
     s = cs.side[0]
     g, g_new, rate, rate_new = cs.gs[s], cs.gs[1 - s], cs.rates[s], cs.rates[1 - s]
@@ -70,13 +70,13 @@ def trial(cs, lo, hi, top, u):
     return hit, g_new
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def start_end(cs, i, u0, v0, u, v, dt):
     s = cs.side[0]
     return cs.gs[s, i], cs.rates[s, i] * dt, rate_of(cs.p, u[i]) * dt
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def commit(cs, lo, hi, top, u):
     # the trial row becomes the committed one: outside [lo, hi) both rows hold the same values
     cs.side[0] = 1 - cs.side[0]
