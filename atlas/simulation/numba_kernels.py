@@ -91,6 +91,11 @@ TINY = 1e-200
 FLUSH_BAND = 64
 FLUSH_EVERY = 1024
 
+# NONLITERAL: an integer constant passed to a compiled function (directly or in a tuple) is
+# typed Literal[int], and numba compiles the callee once for the literal and once more for
+# int64 when the variable later unifies: the failure search was compiled twice per criterion
+# (a third of the engine's cold compile). np.int64(0) is typed int64 from the start.
+
 #: the lattice laid out on N sites (``LatticeModel``): diag (R, N); row springs as offsets and
 #: stiffnesses (R, O), O the most springs of a row (stiffness 0 pads); intact springs within a
 #: column (pairs (P, 2) and stiffnesses (P,)); the breakable bond's rows (b = -1: the substrate),
@@ -570,7 +575,7 @@ def locate_failures(M, load, cs, g, u, v, a, u0, v0, a0, buf, fails, ev, state, 
     at the failures, and the failures that replay induces found by iterating. ``state``: (n_cross,
     n_fail, tip, lo, hi, C). Returns (cs, n_fail, tip, C)."""
     n_cross, n_fail, tip, lo, hi, C = state
-    n_ev = 0
+    n_ev = np.int64(0)  # not a literal 0: see NONLITERAL
     placed_n = -1
     placed_tip = 0
     cs0 = cs  # the criterion state at the step's start (a replay restores from it)
@@ -647,7 +652,7 @@ def run_loop(M, load, stop, cs, u, v, a, u0, v0, a0, buf, fails, ev, n0, dt, C):
     window [tip, tip + window) and the failures it finds, commit, the stopping rules.
     Returns (cs, n_fail, t, beyond, mass_steps, u, v, stop code, active mass-steps)."""
     N = M.intact.size
-    n_fail = 0
+    n_fail = np.int64(0)  # not a literal 0 (NONLITERAL)
     n_checked = 0
     active_steps = 0
     code = 0  # index into stopping.STOP_REASONS
@@ -665,7 +670,7 @@ def run_loop(M, load, stop, cs, u, v, a, u0, v0, a0, buf, fails, ev, n0, dt, C):
         v, v0 = v0, v
         a, a0 = a0, a
         if step % FLUSH_EVERY == 0:
-            flush(u, v, a, 0, C)
+            flush(u, v, a, np.int64(0), C)  # NONLITERAL
         elif C < N:  # the band guards the extent's growth: at C = N there is none (see TINY)
             flush(u, v, a, max(C - FLUSH_BAND, 0), C)
         w = elongation(M, u, buf.w, C)
@@ -681,7 +686,7 @@ def run_loop(M, load, stop, cs, u, v, a, u0, v0, a0, buf, fails, ev, n0, dt, C):
         # u = 0 do not change), so skipping it is exact
         hc = min(hi, C)
         gmax, g = protocol.trial(cs, lo, hc, C, w)
-        n_cross = 0
+        n_cross = np.int64(0)  # NONLITERAL
         if hc > lo and gmax >= 0:
             n_cross = _crossings(M, g, lo, hc, ev.cross)
         if n_cross > 0:

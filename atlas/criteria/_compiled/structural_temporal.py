@@ -158,7 +158,8 @@ def _window(cs, n_end, want_d, lo, hi, acc, ell):
     """acc[lo:hi] = D(t) - D(t - tau) - D(t - l) + D(t - tau - l) (or the same of C), in the
     order of the NumPy state's operations, t = t_{n_end}. Compiled once, called (not inlined)
     by the trial and the start values: inlined at each site, its look-ups made the engine's
-    first compile ~5x longer."""
+    first compile ~5x longer. want_d is passed as np.bool_, not a literal True/False: a literal
+    compiles this and ``_add_at`` once per value."""
     t = n_end * cs.dt
     X, r = _source(cs, n_end, want_d, lo, hi, 0)
     for i in range(lo, hi):
@@ -260,7 +261,7 @@ def trial(cs, lo, hi, top, u):
     if jb < 0 or n_end - cs.m < 0 or abs(fa) < 1e-12 or abs(fb) < 1e-12:
         for i in range(lo, top):
             _integrate(C, D, u_prev, u, k, k1, i, dt)
-        _window(cs, n_end, True, lo, hi, g, ell)  # the rest or the given past, grid times
+        _window(cs, n_end, np.bool_(True), lo, hi, g, ell)  # the rest or the given past, grid times
         for i in range(lo, hi):
             x = g[i] / scale - 1.0
             g[i] = x
@@ -288,11 +289,11 @@ def start_end(cs, i, u0, v0, u, v, dt):
     ell = cs.d / cs.v_est
     scale = cs.tau * ell
     acc = cs.acc
-    _window(cs, cs.k[0], True, i, i + 1, acc, ell)
+    _window(cs, cs.k[0], np.bool_(True), i, i + 1, acc, ell)
     x = acc[i]
-    _window(cs, cs.k[0], False, i, i + 1, acc, ell)
+    _window(cs, cs.k[0], np.bool_(False), i, i + 1, acc, ell)
     dx = acc[i]
-    _window(cs, cs.k[0] + 1, False, i, i + 1, acc, ell)
+    _window(cs, cs.k[0] + 1, np.bool_(False), i, i + 1, acc, ell)
     dx1 = acc[i]
     return x / scale - 1.0, dx / scale * dt, dx1 / scale * dt
 
