@@ -196,14 +196,17 @@ def _between_rows(C, D, x, i, r1, fa, a0, a1, fb, b0, b1, dt, scale):
 
 
 @njit(cache=True, error_model="numpy")
-def _fused(C, D, u_prev, u, g, lo, n, k, k1, r1, fa, a0, a1, fb, b0, b1, dt, scale):
-    """The one pass of ``trial`` over the n moving bonds of the window from lo: per bond
+def _fused(C, D, u_prev, u, g, lo, mid, top, hi, k, k1, r1, fa, a0, a1, fb, b0, b1, dt, scale):
+    """The one pass of ``trial`` over the n = mid - lo moving bonds of the window: per bond
     ``_integrate`` then ``_between_rows``, their operations in their order (the same bits),
     on views of the ring rows that start at lo (a loop from 0: numba's wrap-around of a
     possibly negative index, on 16 look-ups per bond, otherwise stays in the loop). Returns
     the number of bonds with g >= 0 (an integer count; the engine asks only whether some
     g >= 0). Rows may coincide (a look-back row is the one written): each bond's writes come
-    before its reads, as in the reference."""
+    before its reads, as in the reference. Then the moving bonds ahead of the window
+    [mid, top) are integrated and the window's bonds at rest [mid, hi) (their ring rows hold
+    0) evaluated, as separate loops in that order."""
+    n = mid - lo
     Ck, Ck1, Dk, Dk1 = C[k, lo : lo + n], C[k1, lo : lo + n], D[k, lo : lo + n], D[k1, lo : lo + n]
     Dr1 = D[r1, lo : lo + n]
     Da0, Ca0, Da1, Ca1 = (
@@ -234,14 +237,38 @@ def _fused(C, D, u_prev, u, g, lo, n, k, k1, r1, fa, a0, a1, fb, b0, b1, dt, sca
         x = x / scale - 1.0
         g_[q] = x
         count += x >= 0.0
+    for i in range(mid, top):  # moving bonds ahead of the window
+        _integrate(C, D, u_prev, u, k, k1, i, dt)
+    for i in range(mid, hi):  # bonds of the window at rest
+        x = _between_rows(C, D, D[k1, i], i, r1, fa, a0, a1, fb, b0, b1, dt, scale)
+        g[i] = x
+        count += x >= 0.0
+    return count
+
+
+@njit(cache=True, error_model="numpy")
+def _general(cs, lo, hi, top, u, k, k1, n_end, ell, scale):
+    """``trial`` while a look-up falls on the rest history, the given past or a grid time
+    (t < tau + l, coincidences): the integrals of the moving bonds, then the window's general
+    form; returns the number of bonds with g >= 0."""
+    C, D, g = cs.C, cs.D, cs.g
+    for i in range(lo, top):
+        _integrate(C, D, cs.u_prev, u, k, k1, i, cs.dt)
+    _window(cs, n_end, np.bool_(True), lo, hi, g, ell)  # the rest or the given past, grid times
+    count = 0
+    for i in range(lo, hi):
+        x = g[i] / scale - 1.0
+        g[i] = x
+        count += x >= 0.0
     return count
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def trial(cs, lo, hi, top, u):
     """The integrals of every mass moving (to the active extent ``top``: those at rest stay 0)
-    and g on [lo, hi). Inlined into the engine, so it is kept small: the window's general
-    form (``_window``) is a call. When its four look-ups all fall between ring rows (every step
+    and g on [lo, hi). Inlined into the engine (and its failure search), so it is kept small:
+    its two passes are calls (inlined, the general form made the structural-temporal engine's
+    cold compile 1.3x longer). When its four look-ups all fall between ring rows (every step
     after t = tau + l but grid-time coincidences) one pass per bond integrates and evaluates
     the window, the same operations in the same order per bond (the same bits; measured 1.4x
     faster per run than the five passes of the general form)."""
@@ -257,31 +284,17 @@ def trial(cs, lo, hi, top, u):
     t = n_end * dt
     ja, fa = _grid(t - ell, dt)
     jb, fb = _grid(t - cs.tau - ell, dt)
-    hit = -1.0  # a flag, not the max (the engine asks only whether some g >= 0)
     if jb < 0 or n_end - cs.m < 0 or abs(fa) < 1e-12 or abs(fb) < 1e-12:
-        for i in range(lo, top):
-            _integrate(C, D, u_prev, u, k, k1, i, dt)
-        _window(cs, n_end, np.bool_(True), lo, hi, g, ell)  # the rest or the given past, grid times
-        for i in range(lo, hi):
-            x = g[i] / scale - 1.0
-            g[i] = x
-            if x >= 0.0:
-                hit = 0.0
-        return hit, g
-    r1 = (n_end - cs.m) % R
-    a0, a1, b0, b1 = ja % R, (ja + 1) % R, jb % R, (jb + 1) % R
-    mid = max(lo, min(hi, top))
-    n = mid - lo  # the moving bonds of the window
-    if _fused(C, D, u_prev, u, g, lo, n, k, k1, r1, fa, a0, a1, fb, b0, b1, dt, scale) > 0:
-        hit = 0.0
-    for i in range(mid, top):  # moving bonds ahead of the window
-        _integrate(C, D, u_prev, u, k, k1, i, dt)
-    for i in range(mid, hi):  # bonds of the window at rest (their ring rows hold 0)
-        x = _between_rows(C, D, D[k1, i], i, r1, fa, a0, a1, fb, b0, b1, dt, scale)
-        g[i] = x
-        if x >= 0.0:
-            hit = 0.0
-    return hit, g
+        count = _general(cs, lo, hi, top, u, k, k1, n_end, ell, scale)
+    else:
+        r1 = (n_end - cs.m) % R
+        a0, a1, b0, b1 = ja % R, (ja + 1) % R, jb % R, (jb + 1) % R
+        mid = max(lo, min(hi, top))
+        count = _fused(
+            C, D, u_prev, u, g, lo, mid, top, hi, k, k1, r1, fa, a0, a1, fb, b0, b1, dt, scale
+        )
+    # a flag, not the max (the engine asks only whether some g >= 0)
+    return (0.0 if count > 0 else -1.0), g
 
 
 @njit(cache=True, error_model="numpy")
