@@ -27,13 +27,13 @@ ROOT_BLOCK = 2048
 
 
 @njit(cache=True, error_model="numpy")
-def bump_remainder(U_sub, AQr, AQi, Er, Ei, zero_bad):
+def bump_remainder(U_sub, AQr, AQi, Er, Ei, zero_bad, out):
     """U_sub - sum_c e^{ick} (AQr_c + i AQi_c) on the positive half (the jump bumps'
     transforms, ``_BumpBasis.transform``: AQ = A @ Q by BLAS, e^{ick} = Er + i Ei cached per
     grid); ``zero_bad``: the non-finite points (on a pole) set to 0. Per block of ROOT_BLOCK
-    points, centre by centre along the block (SIMD, the sums in the cache), no temporaries."""
+    points, centre by centre along the block (SIMD, the sums in the cache), no temporaries.
+    Written into ``out`` (complex, the size of U_sub; may be U_sub itself), returned."""
     nc, nh = AQr.shape
-    out = np.empty(nh, dtype=np.complex128)
     sr = np.empty(ROOT_BLOCK)
     si = np.empty(ROOT_BLOCK)
     for i0 in range(0, nh, ROOT_BLOCK):
@@ -66,14 +66,14 @@ def bump_remainder(U_sub, AQr, AQi, Er, Ei, zero_bad):
 
 
 @njit(cache=True, error_model="numpy")
-def bump_basis_rows(xh, ell, size):
+def bump_basis_rows(xh, ell, Qr, Qi):
     """(Re, Im) of ell n! q^(n+1), q = 1/(1 - ik ell) = (1 + ik ell)/(1 + (k ell)^2), rows
-    n = 0..size-1, on the positive half xh (``_BumpBasis``): per block of ROOT_BLOCK points q
-    once per point, then the powers row by row along the block (vector instructions; the same
-    operations per point as a pass point by point)."""
+    n = 0..size-1 (the rows of Qr and Qi, written in place and returned), on the positive half
+    xh (``_BumpBasis``): per block of ROOT_BLOCK points q once per point, then the powers row
+    by row along the block (vector instructions; the same operations per point as a pass point
+    by point)."""
     nh = xh.size
-    Qr = np.empty((size, nh))
-    Qi = np.empty((size, nh))
+    size = Qr.shape[0]
     fact = np.empty(size)
     f = 1.0
     for n in range(size):
@@ -849,12 +849,11 @@ def samples_uniform(eta0, h, n, m, beta, p, amp, side, B, C, bc, ba, bell, r0, d
 
 
 @njit(cache=True, error_model="numpy")
-def inversion_inputs(U, k):
+def inversion_inputs(U, k, re, im):
     """The real and imaginary parts of (-ik)^q U, q = 0..3, and U/(-ik) on the positive half
-    (rows 0..4 of re and im; ``invert_half``): with U = a + ib, a, b times powers of k."""
+    (rows 0..4 of re and im, shape (5, U.size), written in place and returned; ``invert_half``):
+    with U = a + ib, a, b times powers of k."""
     n = U.size
-    re = np.empty((5, n))
-    im = np.empty((5, n))
     for j in range(n):
         a = U[j].real
         b = U[j].imag
@@ -1380,7 +1379,7 @@ def warm_up_calls() -> dict:
     cut.flags.writeable = False  # ``_cutoff_parity_rows`` is cached read-only
     name = __name__
     return {
-        f"{name}.bump_remainder": (bump_remainder, (u, two, two, two, two, True)),
+        f"{name}.bump_remainder": (bump_remainder, (u, two, two, two, two, True, u.copy())),
         f"{name}.analytic_parts": (
             analytic_parts,
             (x, 0, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0, x[:2], two, x[:2]),
@@ -1408,8 +1407,8 @@ def warm_up_calls() -> dict:
             (x.copy(), x, x[:2], two, x[:2], x[:2]),
         ),
         f"{name}._complex_expm1": (_complex_expm1, (0.5, 1.0, 0.0, 0.0)),
-        f"{name}.inversion_inputs": (inversion_inputs, (u, xr)),
-        f"{name}.bump_basis_rows": (bump_basis_rows, (xr, 0.5, 8)),
+        f"{name}.inversion_inputs": (inversion_inputs, (u, xr, np.empty((5, 4)), np.empty((5, 4)))),
+        f"{name}.bump_basis_rows": (bump_basis_rows, (xr, 0.5, np.empty((8, 4)), np.empty((8, 4)))),
         f"{name}.inversion_outputs": (inversion_outputs, (two, two, 0.1, 2, 3)),
         f"{name}.root_product": (root_product, (x, x, np.array([1.0, -1.0, 1.0, -1.0]), 0, 4)),
         f"{name}.root_product_abs": (

@@ -54,6 +54,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 import threading
 import warnings
 from dataclasses import dataclass, field
@@ -875,10 +876,11 @@ def _complex_log_modulus(x2: np.ndarray, cplx: ComplexRoots) -> np.ndarray:
     return out
 
 
-def log_S_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
+def log_S_step(kr: KernelRoots, grid: Grid, scratch: bool = False) -> np.ndarray:
     """Step "ln S": ln S = ln|L0| - ln|T| on the grid (even, smooth: the roots are in T).
 
-    Computed on the positive half xi[:n/2] (increasing) and mirrored.
+    Computed on the positive half xi[:n/2] (increasing) and mirrored (``scratch``: into this
+    thread's scratch array, ``_work``, for a caller that keeps nothing of it).
     """
     v, r, e, cplx, lat = kr.v, kr.r, kr.e, kr.cplx, kr.lattice
     n, dxi = grid.n, grid.dxi
@@ -906,11 +908,23 @@ def log_S_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
     if np.any(bad):  # within 1e-9 of a root the two logs cancel badly: S is smooth, interpolate
         idx = np.flatnonzero(~bad)
         log_S[bad] = np.interp(xh[bad], xh[idx], log_S[idx])
-    return np.concatenate([log_S, log_S[::-1]])
+    out = _work("log_S", (n,)) if scratch else np.empty(n)
+    out[:half] = log_S
+    out[half:] = log_S[::-1]
+    return out
 
 
-def tail_model_step(kr: KernelRoots, grid: Grid, log_S: np.ndarray):
-    """(TailModel, rho = ln S - M on the grid, sigma_rho(0) before the devices c6, c8)."""
+def tail_model_step(kr: KernelRoots, grid: Grid, log_S: np.ndarray, scratch: bool = False):
+    """(TailModel, rho = ln S - M on the grid, sigma_rho(0) before the devices c6, c8).
+
+    The full-grid passes write into kept arrays (``scratch``: rho and the temporaries in this
+    thread's scratch arrays, ``_work``, for a caller that keeps nothing of rho; otherwise rho
+    is fresh): the operations of the NumPy expressions in their order, with out=."""
+    n = grid.n
+
+    def buf(tag):
+        return _work("tail_" + tag, (n,)) if scratch else np.empty(n)
+
     v, r, e, lat = kr.v, kr.r, kr.e, kr.lattice
     xi, dxi = grid.xi, grid.dxi
     # the model's scale: beyond sqrt(max Omega^2)/v there are no roots
@@ -920,8 +934,11 @@ def tail_model_step(kr: KernelRoots, grid: Grid, log_S: np.ndarray):
     a2 += _complex_moment(kr, 1)
     a4 += _complex_moment(kr, 2)
     b4 = a4 + a2 * lam**2
-    den = xi * xi + lam * lam
-    rho = log_S - a2 / den - b4 / den**2
+    xi2 = np.multiply(xi, xi, out=buf("xi2"))
+    den = np.add(xi2, lam * lam, out=buf("den"))  # xi * xi + lam * lam
+    tmp = buf("tmp")
+    rho = np.subtract(log_S, np.divide(a2, den, out=tmp), out=buf("rho"))
+    np.subtract(rho, np.divide(b4, np.square(den, out=tmp), out=tmp), out=rho)  # b4 / den**2
     # A third term c6/(k^2+l^2)^3 (O(k^-6), so the tail match is kept) makes sigma_rho(0) = 0:
     # otherwise H(eta) sigma_rho jumps at eta = 0 and the discrete projection (trapezoid on
     # eta >= 0) is only first-order accurate near the Nyquist wavenumber.
@@ -934,19 +951,23 @@ def tail_model_step(kr: KernelRoots, grid: Grid, log_S: np.ndarray):
         # shift of ln S+ that moved every residue by the same ~3e-8 at v = 0.0121 (sigma''(0)
         # ~ l^3 ~ (2.2/v)^3); zeroing sigma(0) and sigma''(0) of the grid sums removes it.
         wts = dxi / (2 * np.pi)
-        xi2w = xi * xi
+        xi2w = xi2  # xi * xi
         # den^3 and den^4 once each (NumPy's power per element, the costliest pass here)
-        powers = {p_: den**p_ for p_ in (3, 4)}
+        powers = {p_: np.power(den, p_, out=buf(f"den{p_}")) for p_ in (3, 4)}
         moments = [
-            [float(np.sum(1.0 / powers[p_])) * wts, -float(np.sum(xi2w / powers[p_])) * wts]
+            [
+                float(np.sum(np.divide(1.0, powers[p_], out=tmp))) * wts,
+                -float(np.sum(np.divide(xi2w, powers[p_], out=tmp))) * wts,
+            ]
             for p_ in (3, 4)
         ]
         lhs = np.array([[moments[0][0], moments[1][0]], [moments[0][1], moments[1][1]]])
-        rhs = np.array([sigma0_rho, -float(np.real(np.sum(xi2w * rho))) * wts])
+        rhs = np.array([sigma0_rho, -float(np.real(np.sum(np.multiply(xi2w, rho, out=tmp)))) * wts])
         c6, c8 = np.linalg.solve(lhs, rhs)
-        rho = rho - c6 / powers[3] - c8 / powers[4]
+        np.subtract(rho, np.divide(c6, powers[3], out=tmp), out=rho)  # rho - c6 / den**3
+        np.subtract(rho, np.divide(c8, powers[4], out=tmp), out=rho)  # ... - c8 / den**4
     else:
-        rho = rho - c6 / den**3
+        np.subtract(rho, np.divide(c6, np.power(den, 3, out=tmp), out=tmp), out=rho)
     return TailModel(float(lam), float(a2), float(b4), float(c6), float(c8)), rho, sigma0_rho
 
 
@@ -1129,6 +1150,29 @@ def mirror(half: np.ndarray) -> np.ndarray:
 #: guards the per-grid tables of ``_GridArrays`` (filled on first use; solves may run in threads)
 _GRID_TABLES_LOCK = threading.RLock()
 
+#: per-thread scratch arrays of the solve's large temporaries (``_work``)
+_WORK = threading.local()
+#: scratch arrays kept per thread (a solve uses ~5; a few grid sizes' worth)
+WORK_ARRAYS = 16
+
+
+def _work(tag: str, shape: tuple, dtype=float) -> np.ndarray:
+    """A scratch array of this thread for the temporary ``tag`` (contents undefined), the same
+    array on every call with that tag, shape and dtype: a large array written for the first
+    time costs a page fault per 4 kB (~7 ms per 16 MB at v = 0.005), so the solve's
+    full-grid temporaries are written into kept ones. Never returned or stored by the caller;
+    the oldest of more than WORK_ARRAYS is dropped."""
+    store = getattr(_WORK, "store", None)
+    if store is None:
+        store = _WORK.store = {}
+    key = (tag, shape, np.dtype(dtype).char)
+    out = store.get(key)
+    if out is None:
+        if len(store) >= WORK_ARRAYS:
+            store.pop(next(iter(store)))
+        out = store[key] = np.empty(shape, dtype)
+    return out
+
 
 @dataclass(frozen=True, eq=False)
 class _GridArrays:
@@ -1262,9 +1306,21 @@ class _GridArrays:
         rounds of one solve and its components share one, every v >= 0.5 shares ell = 1)."""
         with _GRID_TABLES_LOCK:
             if ell not in self._bases:
+                reuse = None
                 if len(self._bases) >= 2:
-                    self._bases.pop(next(iter(self._bases)))
-                self._bases[ell] = _BumpBasis(self, ell)
+                    old = self._bases.pop(next(iter(self._bases)))
+                    # its rows are rewritten only if nothing else holds them or it (no solve
+                    # in another thread is using that basis, no view of a row is kept): with
+                    # the dict's reference gone, the counts are the holder (the name old, the
+                    # basis's attribute) and getrefcount's argument
+                    if (
+                        sys.getrefcount(old) == 2
+                        and sys.getrefcount(old.Qr) == 2
+                        and sys.getrefcount(old.Qi) == 2
+                    ):
+                        reuse = old
+                    del old
+                self._bases[ell] = _BumpBasis(self, ell, reuse)
             return self._bases[ell]
 
     def kept(self, limit: float) -> np.ndarray:
@@ -1443,16 +1499,26 @@ def cauchy_split_step(grid: Grid, model: TailModel, rho: np.ndarray) -> CauchySp
     rho_+(k_m) = deta sum_j s_j e^{i pi j (2m+1)/n} with s = sigma (1/2 at j = 0) (a DCT-III and
     a DST-III), mirrored to k < 0 (rho_+(-k) = conj rho_+(k))."""
     n, half = grid.n, grid.n // 2
-    sigma = (grid.dxi / (2 * np.pi)) * scipy.fft.dct(rho[:half], type=2, workers=1)
-    sp = sigma.copy()
+    # the temporaries in this thread's scratch arrays (``_work``; transforms in place), the
+    # operations of the NumPy expressions in their order; sig_plus and rho_plus are fresh
+    sp = _work("split_s", (half,))
+    sp[:] = rho[:half]
+    sp = scipy.fft.dct(sp, type=2, workers=1, overwrite_x=True)
+    np.multiply(grid.dxi / (2 * np.pi), sp, out=sp)  # sigma; sp = sigma with sp[0] halved
     sp[0] *= 0.5
-    x = 0.5 * sp
+    x = np.multiply(0.5, sp, out=_work("split_x", (half,)))
     x[0] = sp[0]
-    re = scipy.fft.dct(x, type=3, workers=1)
-    y = np.zeros(half)
-    y[:-1] = 0.5 * sp[1:]
-    im = scipy.fft.dst(y, type=3, workers=1)
-    rho_plus = mirror(grid.deta * (re + 1j * im))
+    re = scipy.fft.dct(x, type=3, workers=1, overwrite_x=True)
+    y = _work("split_y", (half,))
+    np.multiply(0.5, sp[1:], out=y[:-1])
+    y[-1] = 0.0
+    im = scipy.fft.dst(y, type=3, workers=1, overwrite_x=True)
+    F = np.multiply(1j, im, out=_work("split_F", (half,), complex))  # re + 1j * im
+    np.add(re, F, out=F)
+    np.multiply(grid.deta, F, out=F)
+    rho_plus = np.empty(n, dtype=complex)  # mirror(F)
+    rho_plus[:half] = F
+    np.conjugate(F[::-1], out=rho_plus[half:])
     sig_plus = np.zeros(n)
     sig_plus[:half] = sp
     return CauchySplit(grid, model, sig_plus, rho_plus)
@@ -1948,20 +2014,39 @@ class _BumpBasis:
     e^{ick} and the probe weights e^{-ikd} (-ik)^q depend on the grid only and are kept with
     it (``_grid_arrays``); Q depends on ell = min(1, 2v) as well (every v >= 0.5 shares one)."""
 
-    def __init__(self, ga: _GridArrays, ell: float):
+    def __init__(self, ga: _GridArrays, ell: float, reuse: _BumpBasis | None = None):
         xh = ga.xh
         self.ga, self.ell = ga, ell
-        # q = 1/(1 - ik ell) = (1 + ik ell)/(1 + (k ell)^2) and its powers: one compiled pass
-        self.Qr, self.Qi = _kernels().bump_basis_rows(xh, float(ell), MAX_JUMP + 1)
+        shape = (MAX_JUMP + 1, xh.size)
+        # q = 1/(1 - ik ell) = (1 + ik ell)/(1 + (k ell)^2) and its powers: one compiled pass,
+        # into the rows of a dropped basis nothing else holds (``reuse``: no fresh 16 MB at
+        # v = 0.005, where every speed has its own ell)
+        Qr, Qi = (reuse.Qr, reuse.Qi) if reuse is not None else (np.empty(shape), np.empty(shape))
+        self.Qr, self.Qi = _kernels().bump_basis_rows(xh, float(ell), Qr, Qi)
+
+    def _products(self, A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A @ Qr and A @ Qi into this thread's scratch arrays (``_work``)."""
+        shape = (A.shape[0], self.Qr.shape[1])
+        AQr = np.matmul(A, self.Qr, out=_work("bump_AQr", shape))
+        AQi = np.matmul(A, self.Qi, out=_work("bump_AQi", shape))
+        return AQr, AQi
 
     def remainder_arrays(
-        self, U_sub_h: np.ndarray, centres: np.ndarray, A: np.ndarray, zero_bad: bool = False
+        self,
+        U_sub_h: np.ndarray,
+        centres: np.ndarray,
+        A: np.ndarray,
+        zero_bad: bool = False,
+        scratch: bool = False,
     ) -> np.ndarray:
         """``remainder`` of the bumps at the integer ``centres`` with coefficient rows A (scale
-        this ell)."""
+        this ell); ``scratch``: into this thread's scratch array (``_work``; the caller reads
+        it before the next such call and keeps nothing of it)."""
         U = np.ascontiguousarray(U_sub_h, dtype=complex)
         Er, Ei = self.ga.e_stack(tuple(int(c) for c in centres))
-        return _kernels().bump_remainder(U, A @ self.Qr, A @ self.Qi, Er, Ei, bool(zero_bad))
+        AQr, AQi = self._products(A)
+        out = _work("bump_rem", U.shape, complex) if scratch else np.empty(U.shape, complex)
+        return _kernels().bump_remainder(U, AQr, AQi, Er, Ei, bool(zero_bad), out)
 
     def remainder(self, U_sub_h: np.ndarray, bumps, zero_bad: bool = False) -> np.ndarray:
         """U_sub - the bumps' transforms, on the positive half (``zero_bad``: its non-finite
@@ -1977,7 +2062,9 @@ class _BumpBasis:
         for r, (_, coeffs, _) in enumerate(regular):
             A[r, : len(coeffs)] = coeffs
         Er, Ei = self.ga.e_stack(tuple(int(b[0]) for b in regular))
-        return _kernels().bump_remainder(U, A @ self.Qr, A @ self.Qi, Er, Ei, bool(zero_bad))
+        AQr, AQi = self._products(A)
+        out = np.empty(U.shape, complex)
+        return _kernels().bump_remainder(U, AQr, AQi, Er, Ei, bool(zero_bad), out)
 
     def transform(self, bumps) -> np.ndarray:
         """sum over bumps (c, coeffs, ell) of ell e^{ick} sum_n coeffs[n] n! q^(n+1)."""
@@ -2027,7 +2114,7 @@ def _jumps_from_equation(kr, U_sub_h, grid, poles, quasi_poles, B, C, tip, res):
     ell = min(1.0, 2.0 * v)
     for _ in range(N_ROUNDS):
         cen, A = _bump_arrays(sysm.jump_table(v, tip_vals, MAX_JUMP), bond, v)
-        U_reg = basis.remainder_arrays(U_sub_h, cen, A, zero_bad=True)
+        U_reg = basis.remainder_arrays(U_sub_h, cen, A, zero_bad=True, scratch=True)
         sums = _half_sums(W, U_reg, dxi)
         bumps_at = _bumps_at_arrays(cen, A, ell, at, 4)
         tip_vals = [1.0, tip]
@@ -2102,16 +2189,24 @@ def invert_half(U_h: np.ndarray, grid: Grid, res: Resolution) -> Inversion:
     ga = grid._arrays
     period, n = grid.period, grid.n
     half = n // 2
-    re, im = _kernels().inversion_inputs(np.ascontiguousarray(U_h, dtype=complex), ga.xh)
+    # the transforms' inputs and outputs in this thread's scratch arrays (``_work``: DCT and
+    # DST in place, overwrite_x; the kept profiles are copied out by inversion_outputs)
+    re, im = _kernels().inversion_inputs(
+        np.ascontiguousarray(U_h, dtype=complex),
+        ga.xh,
+        _work("inv_re", (5, half)),
+        _work("inv_im", (5, half)),
+    )
+    # int_0^eta: the transform of U/(-ik) less its value at eta = 0 (sum over the full grid)
+    re4_sum = float(np.sum(re[4]))
     wt = grid.dxi / (2 * np.pi)
     m = int(np.floor(min(res.keep, 0.45 * period) / grid.deta + 1e-9))  # ga.kept's range
-    C = scipy.fft.dct(re, type=2, axis=-1, workers=1)
-    D = scipy.fft.dst(im, type=2, axis=-1, workers=1)
+    C = scipy.fft.dct(re, type=2, axis=-1, workers=1, overwrite_x=True)
+    D = scipy.fft.dst(im, type=2, axis=-1, workers=1, overwrite_x=True)
     # the aliasing: |w_reg| where |eta| > 0.45 period (ga.edge)
     j0 = int(np.floor(0.45 * period / grid.deta)) + 1
     out, alias = _kernels().inversion_outputs(C, D, wt, m, j0)
-    # int_0^eta: the transform of U/(-ik) less its value at eta = 0 (sum over the full grid)
-    reg_int = out[4] - wt * (2.0 * float(np.sum(re[4])))
+    reg_int = out[4] - wt * (2.0 * re4_sum)
     tail = float(np.max(np.abs(U_h[ga.top[:half]]))) * ga.xi_max / (4 * np.pi)
     return Inversion(
         eta0=float(-m * grid.deta),
@@ -2189,7 +2284,9 @@ def _state(
 def _steady_state_cached(v: float, res: Resolution, lattice: Lattice = CHAIN) -> SteadyState:
     kr = kernel_roots_step(v, res, lattice)
     grid = grid_step(kr, res)
-    model, rho, sigma0_rho = tail_model_step(kr, grid, log_S_step(kr, grid))
+    # ln S and rho in scratch arrays: the split keeps transforms of rho, not rho
+    log_S = log_S_step(kr, grid, scratch=True)
+    model, rho, sigma0_rho = tail_model_step(kr, grid, log_S, scratch=True)
     split = cauchy_split_step(grid, model, rho)
     # U, U_sub and U_reg on the positive half of the grid only (the public steps mirror them)
     U_h = _u_half(kr, grid, split, _t_plus_half(kr, grid))
@@ -2229,7 +2326,7 @@ def _component_state(v: float, res: Resolution, lattice: Lattice, a: int) -> Ste
     base = _steady_state_cached(v, res, lattice)
     kr = kernel_roots_step(v, res, lattice)
     grid = grid_step(kr, res)
-    model, rho, _ = tail_model_step(kr, grid, log_S_step(kr, grid))
+    model, rho, _ = tail_model_step(kr, grid, log_S_step(kr, grid, scratch=True), scratch=True)
     split = cauchy_split_step(grid, model, rho)
     U_h = _u_half(kr, grid, split, _t_plus_half(kr, grid), component=a)
     poles = poles_step(kr, split, component=a)

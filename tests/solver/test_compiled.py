@@ -294,7 +294,9 @@ def test_bump_basis_rows_are_the_powers_of_q():
     den = 1.0 / (1.0 + t * t)
     qr, qi = den, t * den
     ar, ai = qr.copy(), qi.copy()
-    Qr, Qi = _compiled.bump_basis_rows(xh, ell, size)
+    Qr, Qi = _compiled.bump_basis_rows(
+        xh, ell, np.empty((size, xh.size)), np.empty((size, xh.size))
+    )
     f = 1.0
     for n in range(size):
         assert np.array_equal(Qr[n], (ell * f) * ar) and np.array_equal(Qi[n], (ell * f) * ai)
