@@ -116,6 +116,36 @@ class ChainBranch(Branch):
             s = np.sqrt(self.omega2(k))
         return (s - v * k) * (s + v * k)
 
+    def f_scalar(self, k: float, v: float) -> float:
+        """``f`` at one point, in scalar arithmetic (the root search's brentq calls: ~10x less
+        overhead than a 0-d array); the operations of ``f`` in their order, with libm's sin
+        (NumPy's float64 sin on x86-64 Linux: the same doubles, tests/lattices)."""
+        if self.acoustic and not self.gamma:
+            s = 2.0 * math.sin(0.5 * k)
+            if self.scale != 1.0:
+                s = math.sqrt(self.scale) * s
+        else:
+            h = math.sin(0.5 * k)
+            om2 = 4.0 * (h * h)
+            if self.gamma:
+                g = math.sin(k)
+                om2 = om2 + 4.0 * self.gamma * (g * g)
+            if self.scale != 1.0:
+                om2 = self.scale * om2
+            if self.shift:
+                om2 = om2 + self.shift
+            s = math.sqrt(om2)
+        return (s - v * k) * (s + v * k)
+
+    def df_scalar(self, k: float, v: float) -> float:
+        """``df`` at one point in scalar arithmetic (as ``f_scalar``)."""
+        out = 2.0 * math.sin(k)
+        if self.gamma:
+            out = out + 4.0 * self.gamma * math.sin(2.0 * k)
+        if self.scale != 1.0:
+            out = self.scale * out
+        return out - 2.0 * v * v * k
+
     def f_reduced(self, k, v):
         if not self.acoustic:
             return self.f(k, v)

@@ -73,8 +73,20 @@ def critical_points(branch, v: float, k_max: float) -> np.ndarray:
     vals = np.asarray(branch.df(pts, v), dtype=float)
     change = np.flatnonzero(vals[:-1] * vals[1:] < 0.0)
     return _refine_brackets(
-        lambda k: branch.df(k, v), pts[change], pts[change + 1], vals[change], vals[change + 1]
+        lambda k: branch.df(k, v),
+        pts[change],
+        pts[change + 1],
+        vals[change],
+        vals[change + 1],
+        _scalar(branch, "df_scalar", v),
     )
+
+
+def _scalar(branch, name: str, v: float):
+    """k -> branch.<name>(k, v) (a scalar form of f or f', the same doubles as the vectorised
+    one at one point), or None where the branch has none."""
+    fn = getattr(branch, name, None)
+    return None if fn is None else (lambda k: fn(k, v))
 
 
 _SLOPES: dict = {}
@@ -95,10 +107,10 @@ def _max_slope(branch) -> float:
 _MANY_BRACKETS = 32
 
 
-def _roots_between(f, pts: np.ndarray) -> np.ndarray:
+def _roots_between(f, pts: np.ndarray, f_scalar=None) -> np.ndarray:
     """The zeros of the vectorised f between consecutive points pts (a zero on a point kept,
     a sign change refined by scipy's brentq, or by ``_brentq_many`` for many brackets: the same
-    roots bit for bit, all brackets at once)."""
+    roots bit for bit, all brackets at once; ``f_scalar``: f at one float, for brentq)."""
     pts = np.asarray(pts, dtype=float)
     vals = np.asarray(f(pts), dtype=float)
     a, b, fa, fb = pts[:-1], pts[1:], vals[:-1], vals[1:]
@@ -106,19 +118,21 @@ def _roots_between(f, pts: np.ndarray) -> np.ndarray:
     change = ~on_point & (fa * fb < 0.0)
     out = np.empty(a.size)
     out[on_point] = a[on_point]
-    out[change] = _refine_brackets(f, a[change], b[change], fa[change], fb[change])
+    out[change] = _refine_brackets(f, a[change], b[change], fa[change], fb[change], f_scalar)
     return out[on_point | change]
 
 
-def _refine_brackets(f, a, b, fa, fb) -> np.ndarray:
+def _refine_brackets(f, a, b, fa, fb, f_scalar=None) -> np.ndarray:
     """The root of the vectorised f in each bracket [a_i, b_i] (fa, fb: f there, of opposite
-    signs) to 1e-15: scipy's brentq per bracket, or ``_brentq_many`` from _MANY_BRACKETS on
-    (the same roots bit for bit)."""
+    signs) to 1e-15: scipy's brentq per bracket (on ``f_scalar`` if given: f at one float,
+    the same doubles), or ``_brentq_many`` from _MANY_BRACKETS on (the same roots bit for
+    bit)."""
     if a.size >= _MANY_BRACKETS:
         return _brentq_many(f, a, b, fa, fb, 1e-15, 1e-15)
+    fs = f_scalar if f_scalar is not None else (lambda k: float(f(k)))
     return np.array(
         [
-            brentq(lambda k: float(f(k)), lo, hi, xtol=1e-15, rtol=1e-15)
+            brentq(fs, float(lo), float(hi), xtol=1e-15, rtol=1e-15)
             for lo, hi in zip(a, b, strict=True)
         ],
         dtype=float,
@@ -282,7 +296,7 @@ def lattice_real_roots(lattice, v: float) -> LatticeRoots:
             crit_cache[key] = critical_points(b, v, k_max)
         crit = crit_cache[key]
         pts = np.concatenate([[1e-8], crit, [k_max]])
-        rr = _roots_between(lambda k, b=b: b.f(k, v), pts)
+        rr = _roots_between(lambda k, b=b: b.f(k, v), pts, _scalar(b, "f_scalar", v))
         rs.append(rr)
         es.append(np.full(rr.size, e))
         sides.append(-np.sign(b.df(rr, v)).astype(int))

@@ -9,7 +9,7 @@ import pytest
 from scipy.optimize import brentq
 
 from atlas.lattices import roots
-from atlas.lattices.chain import chain
+from atlas.lattices.chain import ChainBranch, chain
 
 
 def _scipy_roots(f, a, b, xtol=1e-15, rtol=1e-15):
@@ -99,3 +99,26 @@ def test_real_roots_shared_read_only_and_equal_to_a_fresh_search():
     assert lat.energy_ratio(0.3) == float(
         np.exp(2.0 * np.sum(fresh.e * (-fresh.side) * np.log(fresh.r)))
     )
+
+
+@pytest.mark.parametrize(
+    "branch_args",
+    [
+        (0.0, 0.0, 1.0),
+        (0.0, 0.0, 0.7),
+        (0.1, 0.0, 1.0),
+        (-0.05, 0.0, 2.0),
+        (0.0, 1.5, 1.0),
+        (0.3, 2.0, 0.5),
+    ],
+)
+def test_scalar_forms_of_f_and_df_are_the_array_doubles(branch_args):
+    """ChainBranch.f_scalar / df_scalar (the root search's brentq callbacks) against f / df
+    on arrays, point by point: the same doubles (this machine's NumPy float64 sin is libm's)."""
+    b = ChainBranch(*branch_args)
+    k = np.random.default_rng(7).uniform(1e-8, 400.0, 4000)
+    for v in (0.005, 0.1, 0.6, 0.97):
+        f = b.f(k, v)
+        df = b.df(k, v)
+        assert all(b.f_scalar(float(x), v) == y for x, y in zip(k, f, strict=True))
+        assert all(b.df_scalar(float(x), v) == y for x, y in zip(k, df, strict=True))
