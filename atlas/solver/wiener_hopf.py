@@ -921,9 +921,12 @@ def tail_model_step(kr: KernelRoots, grid: Grid, log_S: np.ndarray, scratch: boo
     thread's scratch arrays, ``_work``, for a caller that keeps nothing of rho; otherwise rho
     is fresh): the operations of the NumPy expressions in their order, with out=."""
     n = grid.n
+    arena = _Scratch(n) if scratch else None
 
     def buf(tag):
-        return _work("tail_" + tag, (n,)) if scratch else np.empty(n)
+        if not scratch:
+            return np.empty(n)
+        return _work("tail_rho", (n,)) if tag == "rho" else arena.take((n,))
 
     v, r, e, lat = kr.v, kr.r, kr.e, kr.lattice
     xi, dxi = grid.xi, grid.dxi
@@ -1152,8 +1155,36 @@ _GRID_TABLES_LOCK = threading.RLock()
 
 #: per-thread scratch arrays of the solve's large temporaries (``_work``)
 _WORK = threading.local()
-#: scratch arrays kept per thread (a solve uses ~5; a few grid sizes' worth)
-WORK_ARRAYS = 16
+#: bytes of scratch arrays kept per thread, least recently used dropped first: a solve at
+#: v = 0.005 (n = 2^18) uses 41 MB, at 0.02 18.5 MB, at 0.1 4.6 MB, so a sweep's neighbouring
+#: grid sizes keep theirs (evicting them would page-fault the next solve on that grid again)
+WORK_BYTES = 64 << 20
+
+
+#: the scratch arena of a grid of n points holds ARENA_POINTS n doubles (a step's temporaries:
+#: the tail model 5 n, the jump rounds (centres + 1) n, the inversion 5 n)
+ARENA_POINTS = 8
+
+
+class _Scratch:
+    """The temporaries of one step carved one after another from this thread's arena of its
+    grid size (``_work``; beyond the arena fresh arrays): the steps run one after another and
+    none keeps a carved array past its own end, so each starts again at the arena's start and
+    the solve touches one arena's pages instead of every temporary's."""
+
+    def __init__(self, n: int):
+        self.buf = _work("arena", (ARENA_POINTS * n,))
+        self.at = 0
+
+    def take(self, shape: tuple, dtype=float) -> np.ndarray:
+        dt = np.dtype(dtype)
+        count = math.prod(shape) * (dt.itemsize // 8)
+        end = self.at + count
+        if end > self.buf.size:
+            return np.empty(shape, dt)
+        out = self.buf[self.at : end].view(dt).reshape(shape)
+        self.at = end + (-end) % 8  # the next one on 64 bytes
+        return out
 
 
 def _work(tag: str, shape: tuple, dtype=float) -> np.ndarray:
@@ -1161,16 +1192,18 @@ def _work(tag: str, shape: tuple, dtype=float) -> np.ndarray:
     array on every call with that tag, shape and dtype: a large array written for the first
     time costs a page fault per 4 kB (~7 ms per 16 MB at v = 0.005), so the solve's
     full-grid temporaries are written into kept ones. Never returned or stored by the caller;
-    the oldest of more than WORK_ARRAYS is dropped."""
+    beyond WORK_BYTES the least recently used are dropped."""
     store = getattr(_WORK, "store", None)
     if store is None:
         store = _WORK.store = {}
     key = (tag, shape, np.dtype(dtype).char)
-    out = store.get(key)
+    out = store.pop(key, None)
     if out is None:
-        if len(store) >= WORK_ARRAYS:
-            store.pop(next(iter(store)))
-        out = store[key] = np.empty(shape, dtype)
+        out = np.empty(shape, dtype)
+        total = out.nbytes + sum(a.nbytes for a in store.values())
+        while store and total > WORK_BYTES:
+            total -= store.pop(next(iter(store))).nbytes
+    store[key] = out  # the most recently used last
     return out
 
 
@@ -1501,19 +1534,20 @@ def cauchy_split_step(grid: Grid, model: TailModel, rho: np.ndarray) -> CauchySp
     n, half = grid.n, grid.n // 2
     # the temporaries in this thread's scratch arrays (``_work``; transforms in place), the
     # operations of the NumPy expressions in their order; sig_plus and rho_plus are fresh
-    sp = _work("split_s", (half,))
+    arena = _Scratch(n)
+    sp = arena.take((half,))
     sp[:] = rho[:half]
     sp = scipy.fft.dct(sp, type=2, workers=1, overwrite_x=True)
     np.multiply(grid.dxi / (2 * np.pi), sp, out=sp)  # sigma; sp = sigma with sp[0] halved
     sp[0] *= 0.5
-    x = np.multiply(0.5, sp, out=_work("split_x", (half,)))
+    x = np.multiply(0.5, sp, out=arena.take((half,)))
     x[0] = sp[0]
     re = scipy.fft.dct(x, type=3, workers=1, overwrite_x=True)
-    y = _work("split_y", (half,))
+    y = arena.take((half,))
     np.multiply(0.5, sp[1:], out=y[:-1])
     y[-1] = 0.0
     im = scipy.fft.dst(y, type=3, workers=1, overwrite_x=True)
-    F = np.multiply(1j, im, out=_work("split_F", (half,), complex))  # re + 1j * im
+    F = np.multiply(1j, im, out=arena.take((half,), complex))  # re + 1j * im
     np.add(re, F, out=F)
     np.multiply(grid.deta, F, out=F)
     rho_plus = np.empty(n, dtype=complex)  # mirror(F)
@@ -2024,11 +2058,11 @@ class _BumpBasis:
         Qr, Qi = (reuse.Qr, reuse.Qi) if reuse is not None else (np.empty(shape), np.empty(shape))
         self.Qr, self.Qi = _kernels().bump_basis_rows(xh, float(ell), Qr, Qi)
 
-    def _products(self, A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """A @ Qr and A @ Qi into this thread's scratch arrays (``_work``)."""
+    def _products(self, A: np.ndarray, arena: _Scratch) -> tuple[np.ndarray, np.ndarray]:
+        """A @ Qr and A @ Qi into scratch arrays."""
         shape = (A.shape[0], self.Qr.shape[1])
-        AQr = np.matmul(A, self.Qr, out=_work("bump_AQr", shape))
-        AQi = np.matmul(A, self.Qi, out=_work("bump_AQi", shape))
+        AQr = np.matmul(A, self.Qr, out=arena.take(shape))
+        AQi = np.matmul(A, self.Qi, out=arena.take(shape))
         return AQr, AQi
 
     def remainder_arrays(
@@ -2044,8 +2078,9 @@ class _BumpBasis:
         it before the next such call and keeps nothing of it)."""
         U = np.ascontiguousarray(U_sub_h, dtype=complex)
         Er, Ei = self.ga.e_stack(tuple(int(c) for c in centres))
-        AQr, AQi = self._products(A)
-        out = _work("bump_rem", U.shape, complex) if scratch else np.empty(U.shape, complex)
+        arena = _Scratch(2 * U.size)
+        AQr, AQi = self._products(A, arena)
+        out = arena.take(U.shape, complex) if scratch else np.empty(U.shape, complex)
         return _kernels().bump_remainder(U, AQr, AQi, Er, Ei, bool(zero_bad), out)
 
     def remainder(self, U_sub_h: np.ndarray, bumps, zero_bad: bool = False) -> np.ndarray:
@@ -2062,7 +2097,7 @@ class _BumpBasis:
         for r, (_, coeffs, _) in enumerate(regular):
             A[r, : len(coeffs)] = coeffs
         Er, Ei = self.ga.e_stack(tuple(int(b[0]) for b in regular))
-        AQr, AQi = self._products(A)
+        AQr, AQi = self._products(A, _Scratch(2 * U.size))
         out = np.empty(U.shape, complex)
         return _kernels().bump_remainder(U, AQr, AQi, Er, Ei, bool(zero_bad), out)
 
@@ -2191,11 +2226,12 @@ def invert_half(U_h: np.ndarray, grid: Grid, res: Resolution) -> Inversion:
     half = n // 2
     # the transforms' inputs and outputs in this thread's scratch arrays (``_work``: DCT and
     # DST in place, overwrite_x; the kept profiles are copied out by inversion_outputs)
+    arena = _Scratch(n)
     re, im = _kernels().inversion_inputs(
         np.ascontiguousarray(U_h, dtype=complex),
         ga.xh,
-        _work("inv_re", (5, half)),
-        _work("inv_im", (5, half)),
+        arena.take((5, half)),
+        arena.take((5, half)),
     )
     # int_0^eta: the transform of U/(-ik) less its value at eta = 0 (sum over the full grid)
     re4_sum = float(np.sum(re[4]))

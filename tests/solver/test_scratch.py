@@ -51,6 +51,16 @@ def test_work_arrays_are_per_tag_and_shape():
     assert wh._work("test_a", (7,), complex).dtype == np.complex128
 
 
+def test_work_arrays_beyond_the_byte_budget_drop_the_least_recently_used(monkeypatch):
+    monkeypatch.setattr(wh._WORK, "store", {}, raising=False)
+    monkeypatch.setattr(wh, "WORK_BYTES", 3 * 800)
+    a, b, c = (wh._work(t, (100,)) for t in ("a", "b", "c"))  # 800 bytes each
+    assert wh._work("a", (100,)) is a  # a used last: b is the oldest
+    wh._work("d", (100,))
+    assert wh._work("a", (100,)) is a and wh._work("c", (100,)) is c
+    assert wh._work("b", (100,)) is not b
+
+
 def test_recycled_basis_rows_are_the_fresh_rows_and_a_held_basis_is_kept():
     """Below v = 0.5 every speed has its own bump scale ell = 2v; a dropped basis's rows are
     rewritten for the new scale (the same doubles as fresh rows) unless something holds it."""
