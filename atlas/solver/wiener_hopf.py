@@ -908,7 +908,7 @@ def log_S_step(kr: KernelRoots, grid: Grid, scratch: bool = False) -> np.ndarray
     if np.any(bad):  # within 1e-9 of a root the two logs cancel badly: S is smooth, interpolate
         idx = np.flatnonzero(~bad)
         log_S[bad] = np.interp(xh[bad], xh[idx], log_S[idx])
-    out = _work("log_S", (n,)) if scratch else np.empty(n)
+    out = _work("log_S", (n,)) if scratch and n >= SCRATCH_MIN_POINTS else np.empty(n)
     out[:half] = log_S
     out[half:] = log_S[::-1]
     return out
@@ -921,6 +921,7 @@ def tail_model_step(kr: KernelRoots, grid: Grid, log_S: np.ndarray, scratch: boo
     thread's scratch arrays, ``_work``, for a caller that keeps nothing of rho; otherwise rho
     is fresh): the operations of the NumPy expressions in their order, with out=."""
     n = grid.n
+    scratch = scratch and n >= SCRATCH_MIN_POINTS
     arena = _Scratch(n) if scratch else None
 
     def buf(tag):
@@ -1161,6 +1162,11 @@ _WORK = threading.local()
 WORK_BYTES = 64 << 20
 
 
+#: grids of this many points and more write their steps' temporaries into scratch arrays
+#: (``_Scratch``, ``_work``); smaller ones allocate them fresh, as malloc hands back the
+#: blocks just freed, still in the cache (v = 0.1, n = 2^15: the jump rounds 0.81 ms fresh,
+#: 0.90 ms in scratch; matmul with out= 62 us against 32 us fresh for 5 x 16384)
+SCRATCH_MIN_POINTS = 1 << 16
 #: the scratch arena of a grid of n points holds ARENA_POINTS n doubles (a step's temporaries:
 #: the tail model 5 n, the jump rounds (centres + 1) n, the inversion 5 n)
 ARENA_POINTS = 8
@@ -1173,14 +1179,15 @@ class _Scratch:
     the solve touches one arena's pages instead of every temporary's."""
 
     def __init__(self, n: int):
-        self.buf = _work("arena", (ARENA_POINTS * n,))
+        self.active = n >= SCRATCH_MIN_POINTS  # else every take is a fresh array
+        self.buf = _work("arena", (ARENA_POINTS * n,)) if self.active else None
         self.at = 0
 
     def take(self, shape: tuple, dtype=float) -> np.ndarray:
         dt = np.dtype(dtype)
         count = math.prod(shape) * (dt.itemsize // 8)
         end = self.at + count
-        if end > self.buf.size:
+        if not self.active or end > self.buf.size:
             return np.empty(shape, dt)
         out = self.buf[self.at : end].view(dt).reshape(shape)
         self.at = end + (-end) % 8  # the next one on 64 bytes
@@ -1347,7 +1354,8 @@ class _GridArrays:
                     # the dict's reference gone, the counts are the holder (the name old, the
                     # basis's attribute) and getrefcount's argument
                     if (
-                        sys.getrefcount(old) == 2
+                        2 * self.xh.size >= SCRATCH_MIN_POINTS
+                        and sys.getrefcount(old) == 2
                         and sys.getrefcount(old.Qr) == 2
                         and sys.getrefcount(old.Qi) == 2
                     ):
@@ -2059,8 +2067,10 @@ class _BumpBasis:
         self.Qr, self.Qi = _kernels().bump_basis_rows(xh, float(ell), Qr, Qi)
 
     def _products(self, A: np.ndarray, arena: _Scratch) -> tuple[np.ndarray, np.ndarray]:
-        """A @ Qr and A @ Qi into scratch arrays."""
+        """A @ Qr and A @ Qi, into scratch arrays on large grids (the same doubles)."""
         shape = (A.shape[0], self.Qr.shape[1])
+        if not arena.active:
+            return A @ self.Qr, A @ self.Qi
         AQr = np.matmul(A, self.Qr, out=arena.take(shape))
         AQi = np.matmul(A, self.Qi, out=arena.take(shape))
         return AQr, AQi
