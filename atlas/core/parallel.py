@@ -66,6 +66,7 @@ __all__ = [
     "map_speeds",
     "pin_blas_threads",
     "progress_enabled",
+    "retain_freed_memory",
 ]
 
 _PINNED: set[int] = set()  # pids whose thread pools are pinned (forked children re-pin)
@@ -87,19 +88,58 @@ def pin_blas_threads() -> None:
     _PINNED.add(os.getpid())
 
 
+#: glibc's mallopt parameters (malloc.h) and the values a worker sets: arrays below 32 MB (glibc's
+#: largest mmap threshold on 64-bit) from the heap, and up to 128 MB of freed heap kept
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+WORKER_MMAP_THRESHOLD = 32 << 20
+WORKER_TRIM_THRESHOLD = 128 << 20
+
+
+def retain_freed_memory() -> bool:
+    """Keep this process's freed heap memory for its next arrays (glibc; a worker process of
+    ours only: it changes the whole process's allocator for good). Returns whether it was set.
+
+    By default glibc serves an array above a threshold that adapts to the sizes freed so far
+    (128 kB at start) with a fresh mmap, and gives freed memory at the heap's top back to the
+    kernel; the next array then page-faults on every 4 kB it writes (~1.5 us each on the
+    measuring machine). A solve's temporaries are 128 kB to 16 MB: in the benchmark's order of
+    speeds (0.3, 0.6, 0.9, 0.1, 0.005; median of 7 fresh speeds each, two processes per
+    side), one profile at v = 0.1 took 8.9-9.1 ms (600-1200 faults a solve) and 5.8-6.5 ms
+    kept, at v = 0.3 4.8-5.1 ms (270-300 faults) and 3.8-4.0 ms, v = 0.9 4.3-4.4 and 3.3-3.5,
+    v = 0.005 86-88 and 83-85 (its first solve 180-270 and 150-160); the same doubles. Left
+    alone where MALLOC_MMAP_THRESHOLD_ or MALLOC_TRIM_THRESHOLD_ is set."""
+    if not sys.platform.startswith("linux"):
+        return False
+    if os.environ.get("MALLOC_MMAP_THRESHOLD_") or os.environ.get("MALLOC_TRIM_THRESHOLD_"):
+        return False
+    import ctypes  # lazy: only worker processes on Linux need it
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):  # not glibc
+        return False
+    mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
+    mallopt.restype = ctypes.c_int
+    ok = mallopt(_M_MMAP_THRESHOLD, WORKER_MMAP_THRESHOLD) == 1
+    return mallopt(_M_TRIM_THRESHOLD, WORKER_TRIM_THRESHOLD) == 1 and ok
+
+
 def ignore_sigint() -> None:
     """Initializer of worker processes: Ctrl-C is the main process's to handle."""
     worker_signals()
     pin_blas_threads()
+    retain_freed_memory()
 
 
 def worker_init(parent_pid: int) -> None:
     """Initializer of every local worker process: SIGINT ignored (the main process handles
     Ctrl-C and ends the workers), SIGTERM and SIGHUP at their default action, no wakeup fd,
-    killed when ``parent_pid`` (the run) dies, BLAS pinned."""
+    killed when ``parent_pid`` (the run) dies, BLAS pinned, freed memory kept
+    (``retain_freed_memory``)."""
     worker_signals()
     die_with_parent(parent_pid)
     pin_blas_threads()
+    retain_freed_memory()
 
 
 def worker_signals() -> None:
@@ -171,6 +211,7 @@ def dask_setup(worker) -> None:
     if pid and pid.isdigit():
         die_with_parent(int(pid))
     pin_blas_threads()
+    retain_freed_memory()
 
 
 def kill_workers(pool) -> None:
