@@ -1162,11 +1162,18 @@ _WORK = threading.local()
 WORK_BYTES = 64 << 20
 
 
-#: grids of this many points and more write their steps' temporaries into scratch arrays
-#: (``_Scratch``, ``_work``); smaller ones allocate them fresh, as malloc hands back the
-#: blocks just freed, still in the cache (v = 0.1, n = 2^15: the jump rounds 0.81 ms fresh,
-#: 0.90 ms in scratch; matmul with out= 62 us against 32 us fresh for 5 x 16384)
-SCRATCH_MIN_POINTS = 1 << 16
+#: grids of this many points and more (Slepyan's chain: every speed, n >= 2^14) write their
+#: steps' temporaries into scratch arrays (``_Scratch``, ``_work``); smaller ones allocate them
+#: fresh. Fresh arrays of 128 kB and more page-fault whenever glibc's adaptive thresholds are
+#: still low (after solves at high speed: 600-1200 faults per solve at v = 0.1, 270 at
+#: v >= 0.3); in scratch a profile at v = 0.1 took 6.8-7.3 ms against 9.5-9.8 fresh, at
+#: v = 0.3 3.8 against 4.3-5.1 (benchmarks' order of speeds). Where malloc recycles hot blocks
+#: (the same solve repeated) fresh is a little faster: the jump rounds at v = 0.1 0.81 ms
+#: against 0.90, and matmul with out= takes 62 us against 32 us for 5 x 16384 (products
+#: therefore fresh below 2^16 points)
+SCRATCH_MIN_POINTS = 1 << 14
+#: below this many grid points the bump products A @ Q are fresh arrays (see above)
+SCRATCH_PRODUCT_POINTS = 1 << 16
 #: the scratch arena of a grid of n points holds ARENA_POINTS n doubles (a step's temporaries:
 #: the tail model 5 n, the jump rounds (centres + 1) n, the inversion 5 n)
 ARENA_POINTS = 8
@@ -2069,7 +2076,7 @@ class _BumpBasis:
     def _products(self, A: np.ndarray, arena: _Scratch) -> tuple[np.ndarray, np.ndarray]:
         """A @ Qr and A @ Qi, into scratch arrays on large grids (the same doubles)."""
         shape = (A.shape[0], self.Qr.shape[1])
-        if not arena.active:
+        if not arena.active or 2 * shape[1] < SCRATCH_PRODUCT_POINTS:
             return A @ self.Qr, A @ self.Qi
         AQr = np.matmul(A, self.Qr, out=arena.take(shape))
         AQi = np.matmul(A, self.Qi, out=arena.take(shape))
