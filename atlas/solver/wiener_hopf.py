@@ -54,6 +54,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 import threading
 import warnings
 from dataclasses import dataclass, field
@@ -875,10 +876,11 @@ def _complex_log_modulus(x2: np.ndarray, cplx: ComplexRoots) -> np.ndarray:
     return out
 
 
-def log_S_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
+def log_S_step(kr: KernelRoots, grid: Grid, scratch: bool = False) -> np.ndarray:
     """Step "ln S": ln S = ln|L0| - ln|T| on the grid (even, smooth: the roots are in T).
 
-    Computed on the positive half xi[:n/2] (increasing) and mirrored.
+    Computed on the positive half xi[:n/2] (increasing) and mirrored (``scratch``: into this
+    thread's scratch array, ``_work``, for a caller that keeps nothing of it).
     """
     v, r, e, cplx, lat = kr.v, kr.r, kr.e, kr.cplx, kr.lattice
     n, dxi = grid.n, grid.dxi
@@ -906,11 +908,27 @@ def log_S_step(kr: KernelRoots, grid: Grid) -> np.ndarray:
     if np.any(bad):  # within 1e-9 of a root the two logs cancel badly: S is smooth, interpolate
         idx = np.flatnonzero(~bad)
         log_S[bad] = np.interp(xh[bad], xh[idx], log_S[idx])
-    return np.concatenate([log_S, log_S[::-1]])
+    out = _work("log_S", (n,)) if scratch and n >= SCRATCH_MIN_POINTS else np.empty(n)
+    out[:half] = log_S
+    out[half:] = log_S[::-1]
+    return out
 
 
-def tail_model_step(kr: KernelRoots, grid: Grid, log_S: np.ndarray):
-    """(TailModel, rho = ln S - M on the grid, sigma_rho(0) before the devices c6, c8)."""
+def tail_model_step(kr: KernelRoots, grid: Grid, log_S: np.ndarray, scratch: bool = False):
+    """(TailModel, rho = ln S - M on the grid, sigma_rho(0) before the devices c6, c8).
+
+    The full-grid passes write into kept arrays (``scratch``: rho and the temporaries in this
+    thread's scratch arrays, ``_work``, for a caller that keeps nothing of rho; otherwise rho
+    is fresh): the operations of the NumPy expressions in their order, with out=."""
+    n = grid.n
+    scratch = scratch and n >= SCRATCH_MIN_POINTS
+    arena = _Scratch(n) if scratch else None
+
+    def buf(tag):
+        if not scratch:
+            return np.empty(n)
+        return _work("tail_rho", (n,)) if tag == "rho" else arena.take((n,))
+
     v, r, e, lat = kr.v, kr.r, kr.e, kr.lattice
     xi, dxi = grid.xi, grid.dxi
     # the model's scale: beyond sqrt(max Omega^2)/v there are no roots
@@ -920,8 +938,11 @@ def tail_model_step(kr: KernelRoots, grid: Grid, log_S: np.ndarray):
     a2 += _complex_moment(kr, 1)
     a4 += _complex_moment(kr, 2)
     b4 = a4 + a2 * lam**2
-    den = xi * xi + lam * lam
-    rho = log_S - a2 / den - b4 / den**2
+    xi2 = np.multiply(xi, xi, out=buf("xi2"))
+    den = np.add(xi2, lam * lam, out=buf("den"))  # xi * xi + lam * lam
+    tmp = buf("tmp")
+    rho = np.subtract(log_S, np.divide(a2, den, out=tmp), out=buf("rho"))
+    np.subtract(rho, np.divide(b4, np.square(den, out=tmp), out=tmp), out=rho)  # b4 / den**2
     # A third term c6/(k^2+l^2)^3 (O(k^-6), so the tail match is kept) makes sigma_rho(0) = 0:
     # otherwise H(eta) sigma_rho jumps at eta = 0 and the discrete projection (trapezoid on
     # eta >= 0) is only first-order accurate near the Nyquist wavenumber.
@@ -934,19 +955,23 @@ def tail_model_step(kr: KernelRoots, grid: Grid, log_S: np.ndarray):
         # shift of ln S+ that moved every residue by the same ~3e-8 at v = 0.0121 (sigma''(0)
         # ~ l^3 ~ (2.2/v)^3); zeroing sigma(0) and sigma''(0) of the grid sums removes it.
         wts = dxi / (2 * np.pi)
-        xi2w = xi * xi
+        xi2w = xi2  # xi * xi
         # den^3 and den^4 once each (NumPy's power per element, the costliest pass here)
-        powers = {p_: den**p_ for p_ in (3, 4)}
+        powers = {p_: np.power(den, p_, out=buf(f"den{p_}")) for p_ in (3, 4)}
         moments = [
-            [float(np.sum(1.0 / powers[p_])) * wts, -float(np.sum(xi2w / powers[p_])) * wts]
+            [
+                float(np.sum(np.divide(1.0, powers[p_], out=tmp))) * wts,
+                -float(np.sum(np.divide(xi2w, powers[p_], out=tmp))) * wts,
+            ]
             for p_ in (3, 4)
         ]
         lhs = np.array([[moments[0][0], moments[1][0]], [moments[0][1], moments[1][1]]])
-        rhs = np.array([sigma0_rho, -float(np.real(np.sum(xi2w * rho))) * wts])
+        rhs = np.array([sigma0_rho, -float(np.real(np.sum(np.multiply(xi2w, rho, out=tmp)))) * wts])
         c6, c8 = np.linalg.solve(lhs, rhs)
-        rho = rho - c6 / powers[3] - c8 / powers[4]
+        np.subtract(rho, np.divide(c6, powers[3], out=tmp), out=rho)  # rho - c6 / den**3
+        np.subtract(rho, np.divide(c8, powers[4], out=tmp), out=rho)  # ... - c8 / den**4
     else:
-        rho = rho - c6 / den**3
+        np.subtract(rho, np.divide(c6, np.power(den, 3, out=tmp), out=tmp), out=rho)
     return TailModel(float(lam), float(a2), float(b4), float(c6), float(c8)), rho, sigma0_rho
 
 
@@ -1129,6 +1154,72 @@ def mirror(half: np.ndarray) -> np.ndarray:
 #: guards the per-grid tables of ``_GridArrays`` (filled on first use; solves may run in threads)
 _GRID_TABLES_LOCK = threading.RLock()
 
+#: per-thread scratch arrays of the solve's large temporaries (``_work``)
+_WORK = threading.local()
+#: bytes of scratch arrays kept per thread, least recently used dropped first: a solve at
+#: v = 0.005 (n = 2^18) uses 41 MB, at 0.02 18.5 MB, at 0.1 4.6 MB, so a sweep's neighbouring
+#: grid sizes keep theirs (evicting them would page-fault the next solve on that grid again)
+WORK_BYTES = 64 << 20
+
+
+#: grids of this many points and more (Slepyan's chain: every speed, n >= 2^14) write their
+#: steps' temporaries into scratch arrays (``_Scratch``, ``_work``); smaller ones allocate them
+#: fresh. Fresh arrays of 128 kB and more page-fault whenever glibc's adaptive thresholds are
+#: still low (after solves at high speed: 600-1200 faults per solve at v = 0.1, 270 at
+#: v >= 0.3); in scratch a profile at v = 0.1 took 6.8-7.3 ms against 9.5-9.8 fresh, at
+#: v = 0.3 3.8 against 4.3-5.1 (benchmarks' order of speeds). Where malloc recycles hot blocks
+#: (the same solve repeated) fresh is a little faster: the jump rounds at v = 0.1 0.81 ms
+#: against 0.90, and matmul with out= takes 62 us against 32 us for 5 x 16384 (products
+#: therefore fresh below 2^16 points)
+SCRATCH_MIN_POINTS = 1 << 14
+#: below this many grid points the bump products A @ Q are fresh arrays (see above)
+SCRATCH_PRODUCT_POINTS = 1 << 16
+#: the scratch arena of a grid of n points holds ARENA_POINTS n doubles (a step's temporaries:
+#: the tail model 5 n, the jump rounds (centres + 1) n, the inversion 5 n)
+ARENA_POINTS = 8
+
+
+class _Scratch:
+    """The temporaries of one step carved one after another from this thread's arena of its
+    grid size (``_work``; beyond the arena fresh arrays): the steps run one after another and
+    none keeps a carved array past its own end, so each starts again at the arena's start and
+    the solve touches one arena's pages instead of every temporary's."""
+
+    def __init__(self, n: int):
+        self.active = n >= SCRATCH_MIN_POINTS  # else every take is a fresh array
+        self.buf = _work("arena", (ARENA_POINTS * n,)) if self.active else None
+        self.at = 0
+
+    def take(self, shape: tuple, dtype=float) -> np.ndarray:
+        dt = np.dtype(dtype)
+        count = math.prod(shape) * (dt.itemsize // 8)
+        end = self.at + count
+        if not self.active or end > self.buf.size:
+            return np.empty(shape, dt)
+        out = self.buf[self.at : end].view(dt).reshape(shape)
+        self.at = end + (-end) % 8  # the next one on 64 bytes
+        return out
+
+
+def _work(tag: str, shape: tuple, dtype=float) -> np.ndarray:
+    """A scratch array of this thread for the temporary ``tag`` (contents undefined), the same
+    array on every call with that tag, shape and dtype: a large array written for the first
+    time costs a page fault per 4 kB (~7 ms per 16 MB at v = 0.005), so the solve's
+    full-grid temporaries are written into kept ones. Never returned or stored by the caller;
+    beyond WORK_BYTES the least recently used are dropped."""
+    store = getattr(_WORK, "store", None)
+    if store is None:
+        store = _WORK.store = {}
+    key = (tag, shape, np.dtype(dtype).char)
+    out = store.pop(key, None)
+    if out is None:
+        out = np.empty(shape, dtype)
+        total = out.nbytes + sum(a.nbytes for a in store.values())
+        while store and total > WORK_BYTES:
+            total -= store.pop(next(iter(store))).nbytes
+    store[key] = out  # the most recently used last
+    return out
+
 
 @dataclass(frozen=True, eq=False)
 class _GridArrays:
@@ -1262,9 +1353,22 @@ class _GridArrays:
         rounds of one solve and its components share one, every v >= 0.5 shares ell = 1)."""
         with _GRID_TABLES_LOCK:
             if ell not in self._bases:
+                reuse = None
                 if len(self._bases) >= 2:
-                    self._bases.pop(next(iter(self._bases)))
-                self._bases[ell] = _BumpBasis(self, ell)
+                    old = self._bases.pop(next(iter(self._bases)))
+                    # its rows are rewritten only if nothing else holds them or it (no solve
+                    # in another thread is using that basis, no view of a row is kept): with
+                    # the dict's reference gone, the counts are the holder (the name old, the
+                    # basis's attribute) and getrefcount's argument
+                    if (
+                        2 * self.xh.size >= SCRATCH_MIN_POINTS
+                        and sys.getrefcount(old) == 2
+                        and sys.getrefcount(old.Qr) == 2
+                        and sys.getrefcount(old.Qi) == 2
+                    ):
+                        reuse = old
+                    del old
+                self._bases[ell] = _BumpBasis(self, ell, reuse)
             return self._bases[ell]
 
     def kept(self, limit: float) -> np.ndarray:
@@ -1443,16 +1547,27 @@ def cauchy_split_step(grid: Grid, model: TailModel, rho: np.ndarray) -> CauchySp
     rho_+(k_m) = deta sum_j s_j e^{i pi j (2m+1)/n} with s = sigma (1/2 at j = 0) (a DCT-III and
     a DST-III), mirrored to k < 0 (rho_+(-k) = conj rho_+(k))."""
     n, half = grid.n, grid.n // 2
-    sigma = (grid.dxi / (2 * np.pi)) * scipy.fft.dct(rho[:half], type=2, workers=1)
-    sp = sigma.copy()
+    # the temporaries in this thread's scratch arrays (``_work``; transforms in place), the
+    # operations of the NumPy expressions in their order; sig_plus and rho_plus are fresh
+    arena = _Scratch(n)
+    sp = arena.take((half,))
+    sp[:] = rho[:half]
+    sp = scipy.fft.dct(sp, type=2, workers=1, overwrite_x=True)
+    np.multiply(grid.dxi / (2 * np.pi), sp, out=sp)  # sigma; sp = sigma with sp[0] halved
     sp[0] *= 0.5
-    x = 0.5 * sp
+    x = np.multiply(0.5, sp, out=arena.take((half,)))
     x[0] = sp[0]
-    re = scipy.fft.dct(x, type=3, workers=1)
-    y = np.zeros(half)
-    y[:-1] = 0.5 * sp[1:]
-    im = scipy.fft.dst(y, type=3, workers=1)
-    rho_plus = mirror(grid.deta * (re + 1j * im))
+    re = scipy.fft.dct(x, type=3, workers=1, overwrite_x=True)
+    y = arena.take((half,))
+    np.multiply(0.5, sp[1:], out=y[:-1])
+    y[-1] = 0.0
+    im = scipy.fft.dst(y, type=3, workers=1, overwrite_x=True)
+    F = np.multiply(1j, im, out=arena.take((half,), complex))  # re + 1j * im
+    np.add(re, F, out=F)
+    np.multiply(grid.deta, F, out=F)
+    rho_plus = np.empty(n, dtype=complex)  # mirror(F)
+    rho_plus[:half] = F
+    np.conjugate(F[::-1], out=rho_plus[half:])
     sig_plus = np.zeros(n)
     sig_plus[:half] = sp
     return CauchySplit(grid, model, sig_plus, rho_plus)
@@ -1948,20 +2063,42 @@ class _BumpBasis:
     e^{ick} and the probe weights e^{-ikd} (-ik)^q depend on the grid only and are kept with
     it (``_grid_arrays``); Q depends on ell = min(1, 2v) as well (every v >= 0.5 shares one)."""
 
-    def __init__(self, ga: _GridArrays, ell: float):
+    def __init__(self, ga: _GridArrays, ell: float, reuse: _BumpBasis | None = None):
         xh = ga.xh
         self.ga, self.ell = ga, ell
-        # q = 1/(1 - ik ell) = (1 + ik ell)/(1 + (k ell)^2) and its powers: one compiled pass
-        self.Qr, self.Qi = _kernels().bump_basis_rows(xh, float(ell), MAX_JUMP + 1)
+        shape = (MAX_JUMP + 1, xh.size)
+        # q = 1/(1 - ik ell) = (1 + ik ell)/(1 + (k ell)^2) and its powers: one compiled pass,
+        # into the rows of a dropped basis nothing else holds (``reuse``: no fresh 16 MB at
+        # v = 0.005, where every speed has its own ell)
+        Qr, Qi = (reuse.Qr, reuse.Qi) if reuse is not None else (np.empty(shape), np.empty(shape))
+        self.Qr, self.Qi = _kernels().bump_basis_rows(xh, float(ell), Qr, Qi)
+
+    def _products(self, A: np.ndarray, arena: _Scratch) -> tuple[np.ndarray, np.ndarray]:
+        """A @ Qr and A @ Qi, into scratch arrays on large grids (the same doubles)."""
+        shape = (A.shape[0], self.Qr.shape[1])
+        if not arena.active or 2 * shape[1] < SCRATCH_PRODUCT_POINTS:
+            return A @ self.Qr, A @ self.Qi
+        AQr = np.matmul(A, self.Qr, out=arena.take(shape))
+        AQi = np.matmul(A, self.Qi, out=arena.take(shape))
+        return AQr, AQi
 
     def remainder_arrays(
-        self, U_sub_h: np.ndarray, centres: np.ndarray, A: np.ndarray, zero_bad: bool = False
+        self,
+        U_sub_h: np.ndarray,
+        centres: np.ndarray,
+        A: np.ndarray,
+        zero_bad: bool = False,
+        scratch: bool = False,
     ) -> np.ndarray:
         """``remainder`` of the bumps at the integer ``centres`` with coefficient rows A (scale
-        this ell)."""
+        this ell); ``scratch``: into this thread's scratch array (``_work``; the caller reads
+        it before the next such call and keeps nothing of it)."""
         U = np.ascontiguousarray(U_sub_h, dtype=complex)
         Er, Ei = self.ga.e_stack(tuple(int(c) for c in centres))
-        return _kernels().bump_remainder(U, A @ self.Qr, A @ self.Qi, Er, Ei, bool(zero_bad))
+        arena = _Scratch(2 * U.size)
+        AQr, AQi = self._products(A, arena)
+        out = arena.take(U.shape, complex) if scratch else np.empty(U.shape, complex)
+        return _kernels().bump_remainder(U, AQr, AQi, Er, Ei, bool(zero_bad), out)
 
     def remainder(self, U_sub_h: np.ndarray, bumps, zero_bad: bool = False) -> np.ndarray:
         """U_sub - the bumps' transforms, on the positive half (``zero_bad``: its non-finite
@@ -1977,7 +2114,9 @@ class _BumpBasis:
         for r, (_, coeffs, _) in enumerate(regular):
             A[r, : len(coeffs)] = coeffs
         Er, Ei = self.ga.e_stack(tuple(int(b[0]) for b in regular))
-        return _kernels().bump_remainder(U, A @ self.Qr, A @ self.Qi, Er, Ei, bool(zero_bad))
+        AQr, AQi = self._products(A, _Scratch(2 * U.size))
+        out = np.empty(U.shape, complex)
+        return _kernels().bump_remainder(U, AQr, AQi, Er, Ei, bool(zero_bad), out)
 
     def transform(self, bumps) -> np.ndarray:
         """sum over bumps (c, coeffs, ell) of ell e^{ick} sum_n coeffs[n] n! q^(n+1)."""
@@ -2027,7 +2166,7 @@ def _jumps_from_equation(kr, U_sub_h, grid, poles, quasi_poles, B, C, tip, res):
     ell = min(1.0, 2.0 * v)
     for _ in range(N_ROUNDS):
         cen, A = _bump_arrays(sysm.jump_table(v, tip_vals, MAX_JUMP), bond, v)
-        U_reg = basis.remainder_arrays(U_sub_h, cen, A, zero_bad=True)
+        U_reg = basis.remainder_arrays(U_sub_h, cen, A, zero_bad=True, scratch=True)
         sums = _half_sums(W, U_reg, dxi)
         bumps_at = _bumps_at_arrays(cen, A, ell, at, 4)
         tip_vals = [1.0, tip]
@@ -2102,16 +2241,25 @@ def invert_half(U_h: np.ndarray, grid: Grid, res: Resolution) -> Inversion:
     ga = grid._arrays
     period, n = grid.period, grid.n
     half = n // 2
-    re, im = _kernels().inversion_inputs(np.ascontiguousarray(U_h, dtype=complex), ga.xh)
+    # the transforms' inputs and outputs in this thread's scratch arrays (``_work``: DCT and
+    # DST in place, overwrite_x; the kept profiles are copied out by inversion_outputs)
+    arena = _Scratch(n)
+    re, im = _kernels().inversion_inputs(
+        np.ascontiguousarray(U_h, dtype=complex),
+        ga.xh,
+        arena.take((5, half)),
+        arena.take((5, half)),
+    )
+    # int_0^eta: the transform of U/(-ik) less its value at eta = 0 (sum over the full grid)
+    re4_sum = float(np.sum(re[4]))
     wt = grid.dxi / (2 * np.pi)
     m = int(np.floor(min(res.keep, 0.45 * period) / grid.deta + 1e-9))  # ga.kept's range
-    C = scipy.fft.dct(re, type=2, axis=-1, workers=1)
-    D = scipy.fft.dst(im, type=2, axis=-1, workers=1)
+    C = scipy.fft.dct(re, type=2, axis=-1, workers=1, overwrite_x=True)
+    D = scipy.fft.dst(im, type=2, axis=-1, workers=1, overwrite_x=True)
     # the aliasing: |w_reg| where |eta| > 0.45 period (ga.edge)
     j0 = int(np.floor(0.45 * period / grid.deta)) + 1
     out, alias = _kernels().inversion_outputs(C, D, wt, m, j0)
-    # int_0^eta: the transform of U/(-ik) less its value at eta = 0 (sum over the full grid)
-    reg_int = out[4] - wt * (2.0 * float(np.sum(re[4])))
+    reg_int = out[4] - wt * (2.0 * re4_sum)
     tail = float(np.max(np.abs(U_h[ga.top[:half]]))) * ga.xi_max / (4 * np.pi)
     return Inversion(
         eta0=float(-m * grid.deta),
@@ -2189,7 +2337,9 @@ def _state(
 def _steady_state_cached(v: float, res: Resolution, lattice: Lattice = CHAIN) -> SteadyState:
     kr = kernel_roots_step(v, res, lattice)
     grid = grid_step(kr, res)
-    model, rho, sigma0_rho = tail_model_step(kr, grid, log_S_step(kr, grid))
+    # ln S and rho in scratch arrays: the split keeps transforms of rho, not rho
+    log_S = log_S_step(kr, grid, scratch=True)
+    model, rho, sigma0_rho = tail_model_step(kr, grid, log_S, scratch=True)
     split = cauchy_split_step(grid, model, rho)
     # U, U_sub and U_reg on the positive half of the grid only (the public steps mirror them)
     U_h = _u_half(kr, grid, split, _t_plus_half(kr, grid))
@@ -2229,7 +2379,7 @@ def _component_state(v: float, res: Resolution, lattice: Lattice, a: int) -> Ste
     base = _steady_state_cached(v, res, lattice)
     kr = kernel_roots_step(v, res, lattice)
     grid = grid_step(kr, res)
-    model, rho, _ = tail_model_step(kr, grid, log_S_step(kr, grid))
+    model, rho, _ = tail_model_step(kr, grid, log_S_step(kr, grid, scratch=True), scratch=True)
     split = cauchy_split_step(grid, model, rho)
     U_h = _u_half(kr, grid, split, _t_plus_half(kr, grid), component=a)
     poles = poles_step(kr, split, component=a)
