@@ -27,6 +27,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
+try:  # scipy's compiled Brent loop itself (brentq less its argument checks and NaN guard)
+    from scipy.optimize._zeros import _brentq as _brentq_c
+except ImportError:  # pragma: no cover - a scipy without it: brentq
+    _brentq_c = None
+
 __all__ = [
     "ComplexRoots",
     "LatticeRoots",
@@ -129,6 +134,10 @@ def _refine_brackets(f, a, b, fa, fb, f_scalar=None) -> np.ndarray:
     bit)."""
     if a.size >= _MANY_BRACKETS:
         return _brentq_many(f, a, b, fa, fb, 1e-15, 1e-15)
+    if f_scalar is not None and _brentq_c is not None:
+        return np.array(
+            [_brent_scalar(f_scalar, float(lo), float(hi)) for lo, hi in zip(a, b, strict=True)]
+        )
     fs = f_scalar if f_scalar is not None else (lambda k: float(f(k)))
     return np.array(
         [
@@ -137,6 +146,21 @@ def _refine_brackets(f, a, b, fa, fb, f_scalar=None) -> np.ndarray:
         ],
         dtype=float,
     )
+
+
+def _brent_scalar(fs, lo: float, hi: float) -> float:
+    """brentq(fs, lo, hi, xtol=rtol=1e-15) by scipy's compiled loop called directly: the same
+    iteration and root bit for bit, without brentq's Python wrapper, whose NaN guard costs a
+    Python call per evaluation (~0.17 ms of a solve at v = 0.1). The loop itself does not see
+    a NaN (it returns a point next to it): fs is a branch's scalar form, whose math functions
+    raise where NumPy's would give NaN, and a root where fs is not finite, or a loop that fails,
+    goes to brentq itself, which raises its own error."""
+    try:
+        root = float(_brentq_c(fs, lo, hi, 1e-15, 1e-15, 100, (), False, True))
+        ok = math.isfinite(root) and math.isfinite(fs(root))
+    except (RuntimeError, ValueError):
+        ok = False
+    return root if ok else brentq(fs, lo, hi, xtol=1e-15, rtol=1e-15)
 
 
 def _brentq_many(

@@ -195,6 +195,21 @@ def analytic_parts(eta, d, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, b
     return out
 
 
+@njit(cache=True, error_model="numpy")
+def analytic_parts_orders(
+    eta, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, bump_qs, bump_ell
+):
+    """``analytic_parts`` of the orders d = 0..len(bump_qs) - 1 at eta, one row each (bump_qs[d]:
+    the bumps' coefficients of Q_d): one call for the jump iteration's few probe points instead
+    of one per order, the same pass per order (the same doubles)."""
+    out = np.empty((bump_qs.shape[0], eta.size))
+    for d in range(bump_qs.shape[0]):
+        out[d] = analytic_parts(
+            eta, d, m, beta, pole_p, pole_amp, pole_side, B, C, bump_c, bump_qs[d], bump_ell
+        )
+    return out
+
+
 #: a uniform-grid recurrence (``analytic_parts_uniform``, ``analytic_integral_uniform``) is
 #: re-based on a direct exponential every REBASE points: after r < REBASE products by the step
 #: factor e^{sh} the relative error is at most u_0 + r (u_s + u_x), u_0 <= 3u and u_s <= 3u the
@@ -1383,6 +1398,11 @@ def warm_up_calls() -> dict:
         f"{name}.analytic_parts": (
             analytic_parts,
             (x, 0, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0, x[:2], two, x[:2]),
+        ),
+        f"{name}.analytic_parts_orders": (
+            analytic_parts_orders,
+            (x, 6, 1.0, one_c, one_c, np.ones(1, np.int64), 1.0, 0.0, x[:2], np.zeros((4, 2, 4)))
+            + (x[:2],),
         ),
         f"{name}._cutoff_derivatives": (_cutoff_derivatives, (0.5, 0.5, 6, -1.0)),
         f"{name}._wave_shape": (_wave_shape, (0.5 + 0.1j, 2, 1.0, 0.5, 0.25, 0.125)),

@@ -260,6 +260,18 @@ class AnalyticParts:
         out = _kernels().analytic_parts(flat, int(derivative), *self._parts_args(int(derivative)))
         return out.reshape(eta.shape)
 
+    def analytic_orders(self, eta: np.ndarray, n_orders: int) -> np.ndarray:
+        """``analytic`` of the derivatives 0..n_orders-1 (n_orders <= 4) at the points eta (1-D),
+        rows (n_orders, len(eta)): one compiled call (``_compiled.analytic_parts_orders``), the
+        same doubles as n_orders calls of ``analytic``."""
+        if not 1 <= n_orders <= 4:
+            raise ValueError(f"n_orders must be 1..4 (derivatives 0..3), got {n_orders!r}")
+        flat = np.ascontiguousarray(np.asarray(eta, dtype=float).ravel())
+        pk = self._packed
+        qs = np.stack([pk.bump_q(d) for d in range(n_orders)])
+        args = self._parts_args(0)
+        return _kernels().analytic_parts_orders(flat, *args[:8], qs, args[9])
+
     def analytic_uniform(self, start: float, step: float, n: int, derivative: int = 0):
         """``analytic`` at eta = start + i step, i = 0..n-1 (step > 0). On a dyadic grid
         (``_is_dyadic``) the waves' exponentials run by recurrence (relative error of each <=
@@ -1966,17 +1978,18 @@ def _bumps_at_arrays(centres, A, ell: float, x: np.ndarray, n_orders: int) -> np
     len(x))): the compiled analytic parts with the bumps alone, e^{-y} Q(y) with Q = A M_q^T
     per order (``_derivative_matrix``)."""
     x = np.ascontiguousarray(x, dtype=float)
-    out = np.zeros((n_orders, x.size))
     if not len(centres):
-        return out
+        return np.zeros((n_orders, x.size))
     none_c, none_i = np.zeros(0, dtype=complex), np.zeros(0, dtype=np.int64)
     cs = np.asarray(centres, dtype=float)
     ells = np.full(cs.size, ell)
-    kern = _kernels().analytic_parts
+    Qs = np.empty((n_orders, *A.shape))
     for q in range(n_orders):
-        Q = np.ascontiguousarray(A @ _derivative_matrix(q, A.shape[1]).T)
-        out[q] = kern(x, q, 6, 1.0, none_c, none_c, none_i, 0.0, 0.0, cs, Q, ells)
-    return out
+        Qs[q] = A @ _derivative_matrix(q, A.shape[1]).T
+    # every order in one compiled call (the same doubles as one call per order)
+    return _kernels().analytic_parts_orders(
+        x, 6, 1.0, none_c, none_c, none_i, 0.0, 0.0, cs, Qs, ells
+    )
 
 
 _FACTORIALS = np.array([float(factorial(n)) for n in range(2 * MAX_JUMP + 2)])
@@ -2159,7 +2172,7 @@ def _jumps_from_equation(kr, U_sub_h, grid, poles, quasi_poles, B, C, tip, res):
         quasi_poles=tuple(quasi_poles),
     )
     at = pm + 1e-13
-    fixed_at = [fixed.analytic(at, q) for q in range(4)]
+    fixed_at = fixed.analytic_orders(at, 4)
     tip_vals = [1.0, tip]
     nd = len(offsets)
     bond = sysm.bond

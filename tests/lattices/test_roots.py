@@ -4,6 +4,8 @@ the same floating-point operations in the same order, so the roots are equal bit
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from scipy.optimize import brentq
@@ -46,6 +48,24 @@ def test_brentq_many_equals_scipy_bit_for_bit():
     a, b = np.array([0.5, -3.0, 1.00000005]), np.array([1.00000005, 0.0, 1.5])
     got = roots._brentq_many(g, a, b, g(a), g(b), 1e-15, 1e-15)
     np.testing.assert_array_equal(got, _scipy_roots(g, a, b))
+
+
+def test_compiled_brent_call_equals_scipy_brentq_bit_for_bit():
+    """_brent_scalar (scipy's compiled Brent loop without brentq's wrapper) gives brentq's
+    root exactly on brackets of sin(3x) + 0.3x - 0.5, and a NaN falls back to brentq's error."""
+
+    def f(x):
+        return math.sin(3.0 * x) + 0.3 * x - 0.5
+
+    grid = np.linspace(-3.0, 3.0, 61)
+    vals = [f(float(x)) for x in grid]
+    brackets = [(grid[i], grid[i + 1]) for i in range(60) if vals[i] * vals[i + 1] < 0]
+    assert len(brackets) >= 5
+    for lo, hi in brackets:
+        got = roots._brent_scalar(f, float(lo), float(hi))
+        assert got == brentq(f, float(lo), float(hi), xtol=1e-15, rtol=1e-15)
+    with pytest.raises(ValueError, match="NaN"):
+        roots._brent_scalar(lambda x: math.nan if x > 0.1 else x - 0.5, -1.0, 1.0)
 
 
 @pytest.mark.parametrize(

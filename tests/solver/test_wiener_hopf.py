@@ -483,3 +483,19 @@ def test_tip_values_by_the_equation_match_the_remainder(v):
     np.testing.assert_allclose(eq[:2], rem[:2], rtol=1e-9)
     np.testing.assert_allclose(eq[2:5], rem[2:5], rtol=1e-3)
     np.testing.assert_allclose(eq[5], rem[5], rtol=1.5e-2)
+
+
+@pytest.mark.parametrize("v", [0.1, 0.6])
+def test_analytic_orders_are_the_single_order_doubles(v):
+    """AnalyticParts.analytic_orders (the jump iteration's probe values, every derivative order
+    in one compiled call) against analytic one order at a time: equal bit for bit, with the
+    waves, the far field and the bumps on both sides of the tip and at the integers."""
+    st = steady_state(v)
+    eta = np.array([-3.0, -1.0 + 1e-13, -0.25, 1e-13, 0.5, 1.0 + 1e-13, 2.75, 7.0])
+    got = st.analytic_orders(eta, 4)
+    assert got.shape == (4, eta.size)
+    for d in range(4):
+        np.testing.assert_array_equal(got[d], st.analytic(eta, d))
+    np.testing.assert_array_equal(st.analytic_orders(eta, 2), got[:2])
+    with pytest.raises(ValueError, match="n_orders"):
+        st.analytic_orders(eta, 5)
