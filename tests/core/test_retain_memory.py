@@ -30,6 +30,11 @@ print(int(ok), *out)
 
 
 def _run(flag: str, env=None) -> list[int]:
+    """The probe in a fresh process; by default with this environment less its MALLOC_*
+    settings (a ``distributed.LocalCluster`` started earlier in the test process sets
+    MALLOC_TRIM_THRESHOLD_ in it for its workers, and the environment wins)."""
+    if env is None:
+        env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_")}
     p = subprocess.run(
         [sys.executable, "-c", PROBE, flag], capture_output=True, text=True, check=True, env=env
     )
