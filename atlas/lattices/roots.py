@@ -154,11 +154,12 @@ def _brent_scalar(fs, lo: float, hi: float) -> float:
     Python call per evaluation (~0.17 ms of a solve at v = 0.1). The loop itself does not see
     a NaN (it returns a point next to it): fs is a branch's scalar form, whose math functions
     raise where NumPy's would give NaN, and a root where fs is not finite, or a loop that fails,
-    goes to brentq itself, which raises its own error."""
+    goes to brentq itself, which raises its own error. The loop is private to SciPy: a SciPy
+    whose loop takes other arguments (TypeError) goes to brentq as well."""
     try:
         root = float(_brentq_c(fs, lo, hi, 1e-15, 1e-15, 100, (), False, True))
         ok = math.isfinite(root) and math.isfinite(fs(root))
-    except (RuntimeError, ValueError):
+    except (RuntimeError, ValueError, TypeError):
         ok = False
     return root if ok else brentq(fs, lo, hi, xtol=1e-15, rtol=1e-15)
 

@@ -68,6 +68,18 @@ def test_compiled_brent_call_equals_scipy_brentq_bit_for_bit():
         roots._brent_scalar(lambda x: math.nan if x > 0.1 else x - 0.5, -1.0, 1.0)
 
 
+def test_a_scipy_whose_private_brent_loop_changed_falls_back_to_brentq(monkeypatch):
+    """SciPy's compiled loop is private: one that takes other arguments (TypeError) gives
+    brentq's root, not an error."""
+
+    def changed(f, a, b, xtol, rtol):  # another signature
+        raise AssertionError("not reached: the call's arguments do not match")
+
+    monkeypatch.setattr(roots, "_brentq_c", changed)
+    f = math.cos
+    assert roots._brent_scalar(f, 1.0, 2.0) == brentq(f, 1.0, 2.0, xtol=1e-15, rtol=1e-15)
+
+
 @pytest.mark.parametrize(
     "lat, v_over_c",
     [(chain(), 0.005), (chain(), 0.3), (chain(gamma=0.1), 0.021), (chain(gamma=0.1), 0.3)],
