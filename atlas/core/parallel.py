@@ -565,7 +565,15 @@ def _start(ex: Executor, *, workers, address, threads, serial, processes) -> Non
 
 def _start_local_cluster(ex: Executor, workers: int) -> None:
     from distributed import Client, LocalCluster
+    from distributed.utils import silence_logging_cmgr
 
+    # the cluster silences distributed's log handlers only until its own close has begun; the
+    # scheduler here logs the closed comms of its client and workers after that (a traceback on
+    # stderr after a Ctrl-C, seen once in twenty suite runs): they stay silenced until the
+    # client and the cluster are closed (the closers run last in, first out)
+    quiet = contextlib.ExitStack()
+    quiet.enter_context(silence_logging_cmgr(logging.CRITICAL))
+    ex._closers.append(quiet.close)
     # host pinned to loopback (no network exposure); see ecosystem.md for the
     # processes=False + host pitfall avoided here by using worker processes.
     with sigint_ignored(), warnings.catch_warnings():  # nannies start with SIGINT blocked
