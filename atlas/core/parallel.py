@@ -131,15 +131,16 @@ def ignore_sigint() -> None:
     retain_freed_memory()
 
 
-def worker_init(parent_pid: int) -> None:
+def worker_init(parent_pid: int, keep_heap: bool = True) -> None:
     """Initializer of every local worker process: SIGINT ignored (the main process handles
     Ctrl-C and ends the workers), SIGTERM and SIGHUP at their default action, no wakeup fd,
-    killed when ``parent_pid`` (the run) dies, BLAS pinned, freed memory kept
-    (``retain_freed_memory``)."""
+    killed when ``parent_pid`` (the run) dies, BLAS pinned, and with ``keep_heap`` freed memory
+    kept (``retain_freed_memory``: for workers that solve; the figure workers do not)."""
     worker_signals()
     die_with_parent(parent_pid)
     pin_blas_threads()
-    retain_freed_memory()
+    if keep_heap:
+        retain_freed_memory()
 
 
 def worker_signals() -> None:
