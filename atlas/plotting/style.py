@@ -12,6 +12,8 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import io
+import os
+import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -167,6 +169,28 @@ _MATH_PARSES: dict = {}
 _MATH_PARSES_KEPT = 2048
 
 
+def _forget_fonts_after_fork() -> None:
+    """In a forked child: drop the mathtext layouts made before the fork (``_MATH_PARSES``
+    and matplotlib's own cache of them). A layout holds the FT2Font objects of its glyphs, and
+    an FT2Font reads its font file lazily through a file descriptor that the fork shares: the
+    children of one parent then share that file's offset, so a glyph loaded in two of them
+    at once reads another glyph's bytes (FreeType's "invalid outline", "too many hints", or a
+    wrong glyph). Measured before this hook: 15 of 48 saves of a mathtext figure failed in
+    two forked workers after the parent had saved it once. matplotlib empties its font cache
+    (``font_manager._get_font``) at a fork for the same reason; the child makes its fonts
+    and layouts again."""
+    _MATH_PARSES.clear()
+    mathtext = sys.modules.get("matplotlib.mathtext")  # nothing to clear if never imported
+    if mathtext is not None:
+        parse = mathtext.MathTextParser.__dict__.get("_parse_cached")
+        clear = getattr(parse, "cache_clear", None)  # patched by a save under way: its own
+        if clear is not None:
+            clear()
+
+
+os.register_at_fork(after_in_child=_forget_fonts_after_fork)
+
+
 @contextlib.contextmanager
 def _lasting_mathtext() -> Iterator[None]:
     """While saving: each mathtext layout is made once per process (``_MATH_PARSES``), keyed
@@ -190,6 +214,7 @@ def _lasting_mathtext() -> Iterator[None]:
             made = _MATH_PARSES[key] = parse(self, s, dpi, prop, antialiased, load_glyph_flags)
         return made
 
+    parse_cached.cache_clear = getattr(original, "cache_clear", _MATH_PARSES.clear)  # a fork
     MathTextParser._parse_cached = parse_cached
     try:
         yield

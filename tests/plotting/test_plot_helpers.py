@@ -248,3 +248,70 @@ def test_mathtext_layouts_are_made_once_per_process_while_saving(tmp_path):
         return st.save_figure(fig, tmp_path / name, formats=("png",))[0].read_bytes()
 
     assert saved("a") == saved("b")
+
+
+def _child_reports(report) -> dict:
+    """``report()`` evaluated in a forked child (sent back through a pipe)."""
+    import json
+    import os
+
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: report and leave without running the parent's cleanup
+        try:
+            os.write(w, json.dumps(report()).encode())
+        finally:
+            os._exit(0)
+    os.close(w)
+    with os.fdopen(r, "rb") as f:
+        out = f.read()
+    os.waitpid(pid, 0)
+    return json.loads(out)
+
+
+def test_a_forked_child_makes_its_own_mathtext_layouts():
+    """The layouts kept by ``_lasting_mathtext`` and by matplotlib's parse cache hold the
+    parent's FT2Font objects, which read their font file through a descriptor the fork
+    shares: a child starts with both caches empty, whether it is forked between saves or
+    during one."""
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.mathtext import MathTextParser
+
+    prop = FontProperties(size=9)
+
+    def sizes():
+        cached = MathTextParser.__dict__["_parse_cached"]
+        theirs = cached.cache_info().currsize if hasattr(cached, "cache_info") else None
+        return {"ours": len(st._MATH_PARSES), "theirs": theirs}
+
+    MathTextParser("path").parse(r"$\Psi(v, \tau)$", 300, prop)  # matplotlib's cache
+    with st._lasting_mathtext():
+        MathTextParser("agg").parse(r"$\Lambda(v, D)$", 300, prop)  # ours
+        parent = sizes()
+        during = _child_reports(sizes)
+    assert parent["ours"] >= 1  # there was something to forget
+    assert during == {"ours": 0, "theirs": None}  # matplotlib's method is patched meanwhile
+    assert sizes()["theirs"] >= 1
+    assert _child_reports(sizes) == {"ours": 0, "theirs": 0}
+
+
+def _mathtext_figure_png(stem: str) -> bytes:
+    fig = Figure(figsize=(2, 2))
+    ax = fig.add_subplot()
+    for i in range(24):
+        ax.text(0.02, i / 24, rf"$\Psi_{{{i}}} = \frac{{u_{i}}}{{\sqrt{{\eta^{i}}}}}$", fontsize=4)
+    ax.set_xlabel(r"$v/v_c$")
+    return st.save_figure(fig, stem, formats=("png",))[0].read_bytes()
+
+
+def test_forked_workers_draw_the_parents_mathtext_figure_byte_for_byte(tmp_path):
+    """Two forked workers saving a mathtext figure the parent saved before the fork get the
+    parent's bytes, every time. With the parent's layouts kept in the children, their
+    shared font-file offsets made 15 of 48 such saves fail (FreeType "invalid outline",
+    "too many hints")."""
+    import multiprocessing as mp
+
+    parent = _mathtext_figure_png(str(tmp_path / "parent"))
+    with mp.get_context("fork").Pool(2) as pool:
+        saved = pool.map(_mathtext_figure_png, [str(tmp_path / f"w{i}") for i in range(6)], 1)
+    assert all(png == parent for png in saved)
