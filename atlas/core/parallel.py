@@ -131,16 +131,15 @@ def ignore_sigint() -> None:
     retain_freed_memory()
 
 
-def worker_init(parent_pid: int, keep_heap: bool = True) -> None:
+def worker_init(parent_pid: int) -> None:
     """Initializer of every local worker process: SIGINT ignored (the main process handles
     Ctrl-C and ends the workers), SIGTERM and SIGHUP at their default action, no wakeup fd,
-    killed when ``parent_pid`` (the run) dies, BLAS pinned, and with ``keep_heap`` freed memory
-    kept (``retain_freed_memory``: for workers that solve; the figure workers do not)."""
+    killed when ``parent_pid`` (the run) dies, BLAS pinned, freed memory kept
+    (``retain_freed_memory``)."""
     worker_signals()
     die_with_parent(parent_pid)
     pin_blas_threads()
-    if keep_heap:
-        retain_freed_memory()
+    retain_freed_memory()
 
 
 def worker_signals() -> None:

@@ -146,11 +146,8 @@ def _render_all(specs, cubes, fig_dir) -> list[list[Path]]:
     _FORK_STATE.update(cubes=cubes, fig_dir=fig_dir, specs=specs)
     try:
         with sigint_ignored():  # the forked workers inherit an ignored SIGINT (Ctrl-C: parent)
-            # and die with this process, however it ends; they solve nothing, so they keep
-            # glibc's default heap (``retain_freed_memory`` is for the solving workers)
-            pool = mp.get_context("fork").Pool(
-                n, initializer=worker_init, initargs=(os.getpid(), False)
-            )
+            # and die with this process, however it ends
+            pool = mp.get_context("fork").Pool(n, initializer=worker_init, initargs=(os.getpid(),))
         with pool:
             done = pool.map(_render_forked, [specs[i].name for i in order], chunksize=1)
     finally:
