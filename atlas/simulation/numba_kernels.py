@@ -101,7 +101,8 @@ FLUSH_EVERY = 1024
 #: column (pairs (P, 2) and stiffnesses (P,)); the breakable bond's rows (b = -1: the substrate),
 #: stiffness kappa and per-site coupling bondk (N,) (kappa while intact, two-row bonds); the bond
 #: states; 1/m per row; the Kelvin-Voigt layer kv (L,) and the ground dashpots (sites (G,),
-#: coefficients over the mass (R, G)); reach: the longest spring offset
+#: coefficients over the mass (R, G); g_run: the first k of the run g_idx[k:] of consecutive
+#: sites, the absorbing layer); reach: the longest spring offset
 Model = namedtuple(
     "Model",
     [
@@ -120,6 +121,7 @@ Model = namedtuple(
         "kv",
         "g_idx",
         "g_c",
+        "g_run",
         "reach",
     ],
 )
@@ -241,6 +243,7 @@ def _grow_extent(M, us, vs, as_, C):
     return C
 
 
+@njit(cache=True, error_model="numpy", _nrt=False)
 def substep(M, load, us, vs, as_, u, v, a, fk, h, C):
     """Velocity Verlet of length h from the state (us, vs, as_) into (u, v, a) (the same
     arrays for an in-place step): ``LatticeModel.substep``, the same operations in the same
@@ -251,18 +254,20 @@ def substep(M, load, us, vs, as_, u, v, a, fk, h, C):
     of the precursor get exactly zero in the reference too (0 * diag + 0 + 0), so the result is
     bit for bit the full step's. Returns C'.
 
-    One loop per operation with two or three arrays each: LLVM vectorises these (with run-time
-    alias checks); fusing the kick-drift and the force-kick loops ran 1.4x slower (measured:
-    2.7 against 2.0 us per step at N = 2000), the many-array loop did not vectorise."""
-    raise NotImplementedError("compiled: call it from a numba function")
+    Few arrays per loop: LLVM vectorises these (with run-time alias checks). The kick and the
+    drift are one loop (two stores; 0.28 against 0.34 us per substep at 400 masses with the
+    layers' passes below); the springs, the load and the layers, the second kick are not
+    fused: fusing the springs with the kick ran 2.5x slower, fusing everything 1.4x slower
+    (2.7 against 2.0 us per step at N = 2000).
 
-
-@overload(substep, inline="always", jit_options={"cache": True})
-def _substep_impl(M, load, us, vs, as_, u, v, a, fk, h, C):
-    """One row (1-D arrays, the chains): the row's step in one call with its arrays passed one
-    by one (``_substep_row``); several rows: ``_substep_rows``."""
-    if u.ndim == 1:
-        return lambda M, load, us, vs, as_, u, v, a, fk, h, C: _substep_row(
+    One row (1-D arrays, the chains): the row's step in one call with its arrays passed one by
+    one (``_substep_row``); several rows: ``_substep_rows``. Compiled without reference
+    counts (``_nrt=False``, as ``_substep_row``: they return an integer and make no array that
+    outlives them): numba counts a reference per array argument on entry and per field taken
+    from the model's tuples, each an atomic increment and decrement, measured 21 % of the
+    brittle engine's time with every mass moving, 10 % after."""
+    if u.ndim == 1:  # a constant of the argument's type: the other branch is not compiled
+        return _substep_row(
             us,
             vs,
             as_,
@@ -281,15 +286,50 @@ def _substep_impl(M, load, us, vs, as_, u, v, a, fk, h, C):
             fk,
             M.g_idx,
             M.g_c,
+            M.g_run,
             h,
             C,
         )
-    return lambda M, load, us, vs, as_, u, v, a, fk, h, C: _substep_rows(
-        M, load, us, vs, as_, u, v, a, fk, h, C
-    )
+    return _substep_rows(M, load, us, vs, as_, u, v, a, fk, h, C)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
+def _kv_forces(a, fk, L):
+    """The Kelvin-Voigt layer's forces on a: + fk_j on mass j, - fk_j on mass j + 1, one pass
+    (each a_j gets + fk_j before - fk_(j-1), the order of the two loops it replaces)."""
+    if L > 0:
+        a[0] += fk[0]
+        for j in range(1, L):
+            a[j] = (a[j] + fk[j]) - fk[j - 1]
+        a[L] -= fk[L - 1]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _dashpots(v, a, g_idx, g_c, g_run, hh, C):
+    """The ground dashpots' implicit half kick of one row: v_i / (1 + hh c), then their force
+    on a. The scattered ones (k < g_run) one by one; the run of consecutive sites g_idx[g_run:]
+    (the right absorbing layer) as a loop over views of its sites, which LLVM vectorises: its
+    ~40 divisions as 5 vector divisions instead of one after the other (each dashpot is on its
+    own site: the same operations, the same bits). Sites at or beyond C are at rest (v = 0 /
+    (1 + hh c) = 0, a -= c 0): skipped."""
+    for k in range(g_run):
+        i = g_idx[k]
+        if i >= C:
+            continue
+        vg = v[i] / (1.0 + hh * g_c[k])
+        v[i] = vg
+        a[i] -= g_c[k] * vg
+    if g_run < g_idx.size:
+        i0 = g_idx[g_run]
+        n = max(min(g_idx.size - g_run, C - i0), 0)
+        v_, a_, c_ = v[i0 : i0 + n], a[i0 : i0 + n], g_c[g_run : g_run + n]
+        for q in range(n):
+            vg = v_[q] / (1.0 + hh * c_[q])
+            v_[q] = vg
+            a_[q] -= c_[q] * vg
+
+
+@njit(cache=True, error_model="numpy", _nrt=True)  # not inherited from substep: views per row
 def _substep_rows(M, load, us, vs, as_, u, v, a, fk, h, C):
     """``substep`` of several rows: each row's kick, drift and springs, the couplings between
     rows, then each row's loads, dashpots and second kick."""
@@ -308,10 +348,10 @@ def _substep_rows(M, load, us, vs, as_, u, v, a, fk, h, C):
             row(as_, r),
             row(fk, r),
         )
-        for i in range(C):
-            vr[i] = vsr[i] + asr[i] * hh
-        for i in range(C):
-            ur[i] = usr[i] + vr[i] * h
+        for i in range(C):  # kick and drift in one pass (see substep)
+            vi = vsr[i] + asr[i] * hh
+            vr[i] = vi
+            ur[i] = usr[i] + vi * h
         for j in range(L):
             fkr[j] = kv[j] * (vr[j + 1] - vr[j])
         _row_springs(
@@ -330,27 +370,18 @@ def _substep_rows(M, load, us, vs, as_, u, v, a, fk, h, C):
     for r in range(R):
         ur, vr, ar, fkr, g_c = row(u, r), row(v, r), row(a, r), row(fk, r), row(M.g_c, r)
         ar[load.site] += load.force[r]
-        for j in range(L):
-            ar[j] += fkr[j]
-        for j in range(L):
-            ar[j + 1] -= fkr[j]
+        _kv_forces(ar, fkr, L)
         im = M.inv_mass[r]
         if im != 1.0:
             for i in range(C):
                 ar[i] *= im
         for i in range(C):
             vr[i] += ar[i] * hh
-        for k in range(g_idx.size):
-            i = g_idx[k]
-            if i >= C:
-                continue  # at rest: v = 0 / (1 + hh c) = 0, a -= c 0
-            vg = vr[i] / (1.0 + hh * g_c[k])
-            vr[i] = vg
-            ar[i] -= g_c[k] * vg
+        _dashpots(vr, ar, g_idx, g_c, M.g_run, hh, C)
     return C
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _substep_row(
     us,
     vs,
@@ -370,6 +401,7 @@ def _substep_row(
     fk,
     g_idx,
     g_c,
+    g_run,
     h,
     C,
 ):
@@ -383,31 +415,22 @@ def _substep_row(
             C = min(N, j + 1 + reach)
             break
     hh = 0.5 * h
-    for i in range(C):
-        v[i] = vs[i] + as_[i] * hh
-    for i in range(C):
-        u[i] = us[i] + v[i] * h
+    for i in range(C):  # kick and drift in one pass (two stores: still vectorised)
+        vi = vs[i] + as_[i] * hh
+        v[i] = vi
+        u[i] = us[i] + vi * h
     L = kv.size
     for j in range(L):
         fk[j] = kv[j] * (v[j + 1] - v[j])
     _row_springs(u, a, diag, offsets, stiff, n_off, reach, C)
     a[site] += fload
-    for j in range(L):
-        a[j] += fk[j]
-    for j in range(L):
-        a[j + 1] -= fk[j]
+    _kv_forces(a, fk, L)
     if im != 1.0:
         for i in range(C):
             a[i] *= im
     for i in range(C):
         v[i] += a[i] * hh
-    for k in range(g_idx.size):
-        i = g_idx[k]
-        if i >= C:
-            continue  # at rest: v = 0 / (1 + hh c) = 0, a -= c 0
-        vg = v[i] / (1.0 + hh * g_c[k])
-        v[i] = vg
-        a[i] -= g_c[k] * vg
+    _dashpots(v, a, g_idx, g_c, g_run, hh, C)
     return C
 
 
@@ -778,8 +801,17 @@ def compiled_model(model: LatticeModel) -> Model:
         model.kv,
         model.ground_index,
         one(np.ascontiguousarray(model.ground_coef)),
+        _run_start(model.ground_index),
         int(offsets.max()),
     )
+
+
+def _run_start(idx):
+    """The first k from which idx[k:] are consecutive sites (idx.size when it is empty)."""
+    k = idx.size
+    while k > 0 and (k == idx.size or idx[k - 1] == idx[k] - 1):
+        k -= 1
+    return k if idx.size else 0
 
 
 def _one_row(x):
