@@ -19,8 +19,12 @@ from atlas.criteria.compiled import hermite_scalar, register_compiled
 #: start; u_init: u at t = 0 (the rest history before it); pC, pD: the
 #: given past at t = -q dt (rows q; 1 x 1 when the run has none); tmp (4, n), acc (n): scratch;
 #: g: the trial functional; k = [committed steps] (changed in place by commit: a new tuple per
-#: step would cost an atomic reference count per array); m = tau/dt; v_est: the speed estimate,
-#: v_last (< 0: none yet) and t_last its last failure; span: failure intervals of the estimate;
+#: step would cost an atomic reference count per array); m = tau/dt; speed: the crack-speed
+#: estimate's state, changed in place for the same reason (measured 20 % of the compiled
+#: samples were reference counts while a new tuple was made per relaxed step): [v_est the
+#: estimate, v_last (< 0: none yet) and t_last its last failure, v_est at the step's start (what
+#: a replayed step restores)]; rest: the run starts from rest with no given past (C = D = 0
+#: before t = 0); span: failure intervals of the estimate;
 #: grace, v_floor: the estimate's relaxation constants (``atlas.criteria.structural_temporal``
 #: GRACE, V_FLOOR, given by the criterion so that these pieces do not import it)
 STState = namedtuple(
@@ -40,9 +44,8 @@ STState = namedtuple(
         "m",
         "tau",
         "d",
-        "v_est",
-        "v_last",
-        "t_last",
+        "speed",
+        "rest",
         "span",
         "grace",
         "v_floor",
@@ -69,39 +72,11 @@ def state(
         int(m),
         float(tau),
         float(d),
-        float(speed),
-        -1.0,
-        0.0,
+        np.array([float(speed), -1.0, 0.0, float(speed)]),
+        bool(pC is None and not np.any(u_init)),
         int(span),
         float(grace),
         float(v_floor),
-    )
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _with(cs, v_est, v_last, t_last):
-    """cs with new scalars (numba's namedtuples have no _replace)."""
-    return STState(
-        cs.C,
-        cs.D,
-        cs.u_prev,
-        cs.u_init,
-        cs.pC,
-        cs.pD,
-        cs.tmp,
-        cs.acc,
-        cs.g,
-        cs.k,
-        cs.dt,
-        cs.m,
-        cs.tau,
-        cs.d,
-        v_est,
-        v_last,
-        t_last,
-        cs.span,
-        cs.grace,
-        cs.v_floor,
     )
 
 
@@ -131,7 +106,7 @@ def _grid(time_, dt):
     return j, q - j
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)  # see _fused
 def _add_at(cs, time_, want_d, sign, lo, hi, acc):
     """acc += sign * (D by Hermite on (D, C), or C linearly) at an arbitrary past time."""
     dt = cs.dt
@@ -153,7 +128,7 @@ def _add_at(cs, time_, want_d, sign, lo, hi, acc):
         acc[i] += sign * hermite_scalar(f, D0[q0, i], C0[r0, i] * dt, D1[q1, i], C1[r1, i] * dt)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)  # see _fused
 def _window(cs, n_end, want_d, lo, hi, acc, ell):
     """acc[lo:hi] = D(t) - D(t - tau) - D(t - l) + D(t - tau - l) (or the same of C), in the
     order of the NumPy state's operations, t = t_{n_end}. Compiled once, called (not inlined)
@@ -195,7 +170,7 @@ def _between_rows(C, D, x, i, r1, fa, a0, a1, fb, b0, b1, dt, scale):
     return x / scale - 1.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _fused(C, D, u_prev, u, g, lo, mid, top, hi, k, k1, r1, fa, a0, a1, fb, b0, b1, dt, scale):
     """The one pass of ``trial`` over the n = mid - lo moving bonds of the window: per bond
     ``_integrate`` then ``_between_rows``, their operations in their order (the same bits),
@@ -205,7 +180,9 @@ def _fused(C, D, u_prev, u, g, lo, mid, top, hi, k, k1, r1, fa, a0, a1, fb, b0, 
     g >= 0). Rows may coincide (a look-back row is the one written): each bond's writes come
     before its reads, as in the reference. Then the moving bonds ahead of the window
     [mid, top) are integrated and the window's bonds at rest [mid, hi) (their ring rows hold
-    0) evaluated, as separate loops in that order."""
+    0) evaluated, as separate loops in that order. Compiled without reference counts
+    (``_nrt=False``): its 19 views and its array arguments were an atomic increment and
+    decrement each per step; it returns an integer and no view outlives it."""
     n = mid - lo
     Ck, Ck1, Dk, Dk1 = C[k, lo : lo + n], C[k1, lo : lo + n], D[k, lo : lo + n], D[k1, lo : lo + n]
     Dr1 = D[r1, lo : lo + n]
@@ -246,7 +223,7 @@ def _fused(C, D, u_prev, u, g, lo, mid, top, hi, k, k1, r1, fa, a0, a1, fb, b0, 
     return count
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)  # see _fused
 def _general(cs, lo, hi, top, u, k, k1, n_end, ell, scale):
     """``trial`` while a look-up falls on the rest history, the given past or a grid time
     (t < tau + l, coincidences): the integrals of the moving bonds, then the window's general
@@ -277,14 +254,25 @@ def trial(cs, lo, hi, top, u):
     R = C.shape[0]
     k = cs.k[0] % R
     k1 = (cs.k[0] + 1) % R
-    ell = cs.d / cs.v_est
+    ell = cs.d / cs.speed[0]
     scale = cs.tau * ell
     g = cs.g
     n_end = cs.k[0] + 1
     t = n_end * dt
     ja, fa = _grid(t - ell, dt)
     jb, fb = _grid(t - cs.tau - ell, dt)
-    if jb < 0 or n_end - cs.m < 0 or abs(fa) < 1e-12 or abs(fb) < 1e-12:
+    # The fused pass also takes, with the same g bit for bit (measured: the general form ran
+    # on 17 % of the compiled samples): a look-up at a grid time t_j (|f| < 1e-12, every step
+    # while v~ = 1 or d/v~ is a multiple of dt), as the Hermite cubic at f = 0, which is D_j
+    # itself (1 D_j + 0 C_j dt + 0 D_(j+1) + 0 C_(j+1) dt) up to the sign of a zero; and from
+    # rest, a look-up before t = 0 (C = D = 0 there) on a ring row not yet written (row j % R,
+    # j < 0, stays 0 until step R + j), where the general form has u_init t = -0.0 for C. A
+    # zero's sign changes no nonzero sum, and g = M - 1 is -1.0 for either zero.
+    if abs(fa) < 1e-12:
+        fa = 0.0
+    if abs(fb) < 1e-12:
+        fb = 0.0
+    if (jb < 0 or n_end - cs.m < 0) and not (cs.rest and jb > n_end - R):
         count = _general(cs, lo, hi, top, u, k, k1, n_end, ell, scale)
     else:
         r1 = (n_end - cs.m) % R
@@ -299,7 +287,7 @@ def trial(cs, lo, hi, top, u):
 
 @njit(cache=True, error_model="numpy")
 def start_end(cs, i, u0, v0, u, v, dt):
-    ell = cs.d / cs.v_est
+    ell = cs.d / cs.speed[0]
     scale = cs.tau * ell
     acc = cs.acc
     _window(cs, cs.k[0], np.bool_(True), i, i + 1, acc, ell)
@@ -328,10 +316,12 @@ def _clipped(cs, speed):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def advance(cs, t):
-    """Relax v~ while no bond fails (``crack_speed.relaxed``)."""
-    speed = crack_speed.relaxed(cs.v_last, cs.t_last, t, cs.grace)
+    """Relax v~ while no bond fails (``crack_speed.relaxed``); v~ at the step's start kept."""
+    sp = cs.speed
+    speed = crack_speed.relaxed(sp[1], sp[2], t, cs.grace)
     if speed >= 0.0:
-        return _with(cs, _clipped(cs, speed), cs.v_last, cs.t_last)
+        sp[0] = _clipped(cs, speed)
+    sp[3] = sp[0]
     return cs
 
 
@@ -339,17 +329,23 @@ def advance(cs, t):
 def on_failure(cs, i, t, fail_i, fail_t, n_fail):
     """v~ over the last ``span`` failure intervals (``crack_speed.after_failure``)."""
     what, v_last = crack_speed.after_failure(cs.span, i, t, fail_i, fail_t, n_fail)
+    sp = cs.speed
     if what == crack_speed.NEW_SPEED:
-        return _with(cs, _clipped(cs, v_last), v_last, t)
-    if what == crack_speed.SAME_SPEED:
-        return _with(cs, cs.v_est, cs.v_last, t)
+        sp[0] = _clipped(cs, v_last)
+        sp[1] = v_last
+        sp[2] = t
+    elif what == crack_speed.SAME_SPEED:
+        sp[2] = t
     return cs
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def restore(cs, saved):
-    """A replayed step starts from the speed estimate of the step's start."""
-    return _with(cs, saved.v_est, cs.v_last, cs.t_last)
+    """A replayed step starts from the speed estimate of the step's start (kept by
+    ``advance``: ``saved`` is the same state, changed in place since)."""
+    sp = cs.speed
+    sp[0] = sp[3]
+    return cs
 
 
 register_compiled(
