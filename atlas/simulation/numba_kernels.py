@@ -456,18 +456,26 @@ def _couplings(M, u, a, C):
             ar[i] += bk[i] * ub[i]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def flush(u, v, a, lo, hi):
-    """Set |x| < TINY to 0 on [lo, hi) of every row (see TINY)."""
-    for r in range(rows(u)):
-        ur, vr, ar = row(u, r), row(v, r), row(a, r)
-        for i in range(lo, hi):
-            if abs(ur[i]) < TINY:
-                ur[i] = 0.0
-            if abs(vr[i]) < TINY:
-                vr[i] = 0.0
-            if abs(ar[i]) < TINY:
-                ar[i] = 0.0
+    """Set |x| < TINY to 0 on [lo, hi) of every row (see TINY). Without reference counts (as
+    ``substep``: it runs every step while the extent grows)."""
+    if u.ndim == 1:  # a constant of the argument's type
+        _flush_row(u, v, a, lo, hi)
+    else:
+        for r in range(u.shape[0]):
+            _flush_row(u[r], v[r], a[r], lo, hi)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _flush_row(u, v, a, lo, hi):
+    for i in range(lo, hi):
+        if abs(u[i]) < TINY:
+            u[i] = 0.0
+        if abs(v[i]) < TINY:
+            v[i] = 0.0
+        if abs(a[i]) < TINY:
+            a[i] = 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")

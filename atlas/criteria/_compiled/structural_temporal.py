@@ -240,15 +240,11 @@ def _general(cs, lo, hi, top, u, k, k1, n_end, ell, scale):
     return count
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def trial(cs, lo, hi, top, u):
-    """The integrals of every mass moving (to the active extent ``top``: those at rest stay 0)
-    and g on [lo, hi). Inlined into the engine (and its failure search), so it is kept small:
-    its two passes are calls (inlined, the general form made the structural-temporal engine's
-    cold compile 1.3x longer). When its four look-ups all fall between ring rows (every step
-    after t = tau + l but grid-time coincidences) one pass per bond integrates and evaluates
-    the window, the same operations in the same order per bond (the same bits; measured 1.4x
-    faster per run than the five passes of the general form)."""
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _trial_count(cs, lo, hi, top, u):
+    """``trial``'s passes; returns the number of bonds with g >= 0. A call compiled without
+    reference counts: inlined into the engine, each field taken from the state was an atomic
+    increment and decrement per step."""
     dt = cs.dt
     C, D, u_prev = cs.C, cs.D, cs.u_prev
     R = C.shape[0]
@@ -281,8 +277,21 @@ def trial(cs, lo, hi, top, u):
         count = _fused(
             C, D, u_prev, u, g, lo, mid, top, hi, k, k1, r1, fa, a0, a1, fb, b0, b1, dt, scale
         )
+    return count
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def trial(cs, lo, hi, top, u):
+    """The integrals of every mass moving (to the active extent ``top``: those at rest stay 0)
+    and g on [lo, hi). Inlined into the engine (and its failure search), so it is kept small:
+    its two passes are calls (inlined, the general form made the structural-temporal engine's
+    cold compile 1.3x longer). When its four look-ups all fall between ring rows (every step
+    after t = tau + l but grid-time coincidences) one pass per bond integrates and evaluates
+    the window, the same operations in the same order per bond (the same bits; measured 1.4x
+    faster per run than the five passes of the general form)."""
+    count = _trial_count(cs, lo, hi, top, u)
     # a flag, not the max (the engine asks only whether some g >= 0)
-    return (0.0 if count > 0 else -1.0), g
+    return (0.0 if count > 0 else -1.0), cs.g
 
 
 @njit(cache=True, error_model="numpy")
@@ -301,12 +310,19 @@ def start_end(cs, i, u0, v0, u, v, dt):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def commit(cs, lo, hi, top, u):
-    n = max(top - lo, 0)  # the trial's C, D are in their ring row already
+    _commit(cs, lo, top, u)  # the trial's C, D are in their ring row already
+    return cs
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _commit(cs, lo, top, u):
+    """u_prev = u on the moving bonds, one more step committed; a call without reference
+    counts (see ``_trial_count``)."""
+    n = max(top - lo, 0)
     p_, u_ = cs.u_prev[lo : lo + n], u[lo : lo + n]  # views: a loop from 0 (see _fused)
     for q in range(n):
         p_[q] = u_[q]
     cs.k[0] += 1
-    return cs
 
 
 @njit(cache=True, error_model="numpy", inline="always")
