@@ -54,11 +54,13 @@ def atomic_write(path: str | Path, data: bytes | str) -> Path:
 def _publish(data: memoryview | bytes, path: Path) -> None:
     """Write ``data`` to ``path`` atomically.
 
-    The bytes go to an anonymous file (O_TMPFILE) that gets a name only once it is complete
-    and synced, and is then renamed over the target: a process killed at any moment leaves
-    either the old cube or the new one, and no partial file. Where anonymous files are
-    unsupported, a hidden named temporary file is used instead (removed on any Python-level
-    error; a SIGKILL can leave it behind, and the next write of the same cube sweeps it).
+    The bytes go to an anonymous file (O_TMPFILE) that gets a hidden name only once it is
+    complete and synced, and that name is renamed over the target by the next system call: a
+    process killed at any moment leaves either the old file or the new one at ``path``, and
+    never a partial file. A SIGKILL between those two calls leaves the complete new file under
+    its hidden name as well; the next write of the same file sweeps it (``_sweep_stale``).
+    Where anonymous files are unsupported, the hidden named file is written in place (removed
+    on any Python-level error; a SIGKILL can leave it partial, and the next write sweeps it).
     """
     directory = path.parent
     directory.mkdir(parents=True, exist_ok=True)
@@ -66,9 +68,9 @@ def _publish(data: memoryview | bytes, path: Path) -> None:
     dfd = os.open(directory, os.O_RDONLY)
     try:
         try:
-            if not _publish_anonymous(data, dfd, tmp.name):
+            if not _publish_anonymous(data, dfd, tmp.name, path.name):
                 _publish_named(data, tmp)
-            os.replace(tmp, path)
+                os.replace(tmp, path)
         except BaseException:
             with contextlib.suppress(FileNotFoundError):
                 tmp.unlink()
@@ -85,8 +87,9 @@ def _write_all(fd: int, data: memoryview | bytes) -> None:
     os.fsync(fd)
 
 
-def _publish_anonymous(data, dfd: int, name: str) -> bool:
-    """Write into an O_TMPFILE and link it as ``name`` in ``dfd``; False if unsupported."""
+def _publish_anonymous(data, dfd: int, name: str, target: str) -> bool:
+    """Write into an O_TMPFILE, link it as ``name`` in ``dfd`` and rename that over
+    ``target`` at once (the file named only for the two calls); False if unsupported."""
     if not hasattr(os, "O_TMPFILE"):
         return False
     try:
@@ -101,6 +104,7 @@ def _publish_anonymous(data, dfd: int, name: str) -> bool:
             os.link(f"/proc/self/fd/{fd}", name, dst_dir_fd=dfd, follow_symlinks=True)
         except OSError:
             return False
+        os.replace(name, target, src_dir_fd=dfd, dst_dir_fd=dfd)
     finally:
         os.close(fd)
     return True

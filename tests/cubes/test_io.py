@@ -245,7 +245,10 @@ def test_killed_writer_never_leaves_a_partial_file(tmp_path):
 
     The writer reports each completed write; the kill lands a random fraction of one write
     period after a report, i.e. while the next cube is being encoded or written. After each
-    kill the target must be one of the two complete cubes and no other file may remain.
+    kill the target must be one of the two complete cubes. The only other file allowed is the
+    complete new cube under its hidden temporary name (a kill between naming it and renaming
+    it over the target, the next system call; seen once in a suite run under load), and
+    the next writer's first write must have swept it.
     """
     target = tmp_path / "profiles.nc"
     cfg = tiny_config(eta={"start": -50.0, "stop": 200.0, "step": 0.005})
@@ -259,21 +262,27 @@ def test_killed_writer_never_leaves_a_partial_file(tmp_path):
         stdout=subprocess.PIPE,
         text=True,
     ) as zygote:
+        left: list = []
         for fraction in rng.uniform(0.0, 1.0, 5):
             zygote.stdin.write("go\n")
             zygote.stdin.flush()
             pid = int(_next_line(zygote, "writer")[1])
             assert _next_line(zygote, "wrote") == ["wrote", "1"]
+            assert not any(p.exists() for p in left)  # swept by the new writer's first write
             t1 = time.perf_counter()
             assert _next_line(zygote, "wrote") == ["wrote", "2"]
             period = time.perf_counter() - t1
             time.sleep(fraction * period)
             os.kill(pid, signal.SIGKILL)
             _next_line(zygote, "reaped")
-            assert sorted(p.name for p in tmp_path.iterdir()) == ["profiles.nc"]
-            with xr.open_dataset(target) as ds:
-                w = ds["w"].values
-            assert any(np.array_equal(w, e) for e in expected)
+            left = [p for p in tmp_path.iterdir() if p != target]
+            assert len(left) <= 1, left
+            assert all(p.name.startswith(".profiles.nc.") for p in left), left
+            assert all(p.name.endswith(f".{pid}.tmp") for p in left), left
+            for path in [target, *left]:  # each one of the two complete cubes
+                with xr.open_dataset(path) as ds:
+                    w = ds["w"].values
+                assert any(np.array_equal(w, e) for e in expected), path
         zygote.stdin.close()
         assert zygote.wait(timeout=60) == 0
 
