@@ -9,19 +9,33 @@ import os
 import secrets
 from pathlib import Path
 
-__all__ = ["atomic_write"]
+__all__ = ["atomic_write", "sweep_stale", "temporary_name"]
 
 
-def _sweep_stale(path: Path) -> None:
-    """Remove temporary files left by writers of ``path`` that no longer run."""
+def temporary_name(path: Path, kind: str = "") -> Path:
+    """A hidden name beside ``path`` for a writer of this process:
+    ``.<name>.<kind><random>.<pid>.tmp``, which ``sweep_stale`` recognises once the process
+    has ended."""
+    return path.with_name(f".{path.name}.{kind}{secrets.token_hex(4)}.{os.getpid()}.tmp")
+
+
+def sweep_stale(path: Path) -> None:
+    """Remove what writers of ``path`` that no longer run left beside it: their hidden
+    temporary files and directories (``temporary_name``; a directory is a Zarr store being
+    written or set aside)."""
+    import shutil
+
     for tmp in path.parent.glob(f".{path.name}.*.tmp"):
         try:
             pid = int(tmp.name.split(".")[-2])
         except (ValueError, IndexError):
             continue
         if pid != os.getpid() and not _alive(pid):
-            with contextlib.suppress(FileNotFoundError):
-                tmp.unlink()
+            if tmp.is_dir() and not tmp.is_symlink():
+                shutil.rmtree(tmp, ignore_errors=True)
+            else:
+                with contextlib.suppress(FileNotFoundError):
+                    tmp.unlink()
 
 
 def _alive(pid: int) -> bool:
@@ -40,7 +54,7 @@ def atomic_write(path: str | Path, data: bytes | str) -> Path:
     path = Path(path)
     if isinstance(data, str):
         data = data.encode("utf-8")
-    _sweep_stale(path)
+    sweep_stale(path)
     try:
         _publish(data, path)
     except OSError as exc:
@@ -58,13 +72,13 @@ def _publish(data: memoryview | bytes, path: Path) -> None:
     complete and synced, and that name is renamed over the target by the next system call: a
     process killed at any moment leaves either the old file or the new one at ``path``, and
     never a partial file. A SIGKILL between those two calls leaves the complete new file under
-    its hidden name as well; the next write of the same file sweeps it (``_sweep_stale``).
+    its hidden name as well; the next write of the same file sweeps it (``sweep_stale``).
     Where anonymous files are unsupported, the hidden named file is written in place (removed
     on any Python-level error; a SIGKILL can leave it partial, and the next write sweeps it).
     """
     directory = path.parent
     directory.mkdir(parents=True, exist_ok=True)
-    tmp = directory / f".{path.name}.{secrets.token_hex(4)}.{os.getpid()}.tmp"
+    tmp = temporary_name(path)
     dfd = os.open(directory, os.O_RDONLY)
     try:
         try:

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from atlas.core.files import atomic_write
+from atlas.core.files import atomic_write, sweep_stale, temporary_name
 from atlas.core.version import __version__
 from atlas.cubes import schema as md
 from atlas.cubes.schema import criteria_from_specs, stored_criteria
@@ -490,13 +490,13 @@ def write_zarr(ds: xr.Dataset, path: str | Path, *, chunk_v: int = 32, ex=None) 
     Zarr 3 specification; a store's zarr.json files are all a reader needs). Values and
     attributes read back identical to the NetCDF cube's (``open_zarr``)."""
     import shutil
-    import uuid
 
     # absolute: the workers that write the blocks may run elsewhere (a dask cluster), where a
     # relative path would name a directory under their own working directory
     path = Path(path)
     where = path.absolute()
-    tmp = where.with_name(f".{path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}")
+    sweep_stale(where)  # the temporary and set-aside stores of killed writers
+    tmp = temporary_name(where)
     enc = _zarr_encoding(ds, chunk_v)
     along = _along_v(ds)
     big = sum(ds[n].nbytes for n in along) >= PARALLEL_WRITE_BYTES
@@ -533,16 +533,16 @@ def _publish_dir(tmp: Path, path: Path) -> None:
     """Put the complete directory ``tmp`` at ``path``: one rename onto a new name; over an
     existing store, the old one is renamed aside first and deleted after, so ``path`` is at
     every moment the old complete store, the new one, or (between two renames) absent; never
-    a partial store."""
+    a partial store. What a killed writer leaves (``tmp``, the store set aside) carries its
+    pid (``temporary_name``) and is swept by the next write of the store."""
     import shutil
-    import uuid
 
     if path.is_file():
         raise CubeError(f"refusing to write the Zarr store {path}: a file of that name exists")
     if not path.exists():
         os.replace(tmp, path)
         return
-    old = path.with_name(f".{path.name}.old-{uuid.uuid4().hex[:8]}")
+    old = temporary_name(path, "old")
     os.replace(path, old)
     os.replace(tmp, path)
     shutil.rmtree(old, ignore_errors=True)

@@ -165,6 +165,49 @@ def test_a_failed_write_leaves_the_previous_store(tmp_path, monkeypatch):
     assert [p.name for p in tmp_path.iterdir()] == ["profiles.zarr"]  # no temporary left
 
 
+@pytest.mark.parametrize("moment", ["writing", "between the renames"])
+def test_what_a_killed_writer_leaves_is_swept_by_the_next_write(tmp_path, moment):
+    """A writer SIGKILLed while it writes its temporary store, or between setting the old store
+    aside and renaming the new one into place (the store then absent), leaves hidden
+    directories; the next write of the store removes them and publishes the new store."""
+    import signal
+
+    cfg = tiny_config()
+    path = write_cube(synthetic_profiles(cfg, seed=1), tmp_path / "profiles.zarr", chunk_v=4)
+    pid = os.fork()
+    if pid == 0:  # the writer, killed at that moment
+        try:
+            if moment == "writing":
+                write = io._write_zarr_whole
+
+                def half_written(tmp, ds, enc):
+                    write(tmp, ds.isel(v=slice(0, 2)), enc)  # a part of the store on disk
+                    os.kill(os.getpid(), signal.SIGKILL)
+
+                io._write_zarr_whole = half_written
+            else:
+                rename = os.replace
+
+                def replace(src, dst, *args, **kwargs):
+                    rename(src, dst, *args, **kwargs)
+                    if ".old" in str(dst):  # the old store set aside, the new not yet in place
+                        os.kill(os.getpid(), signal.SIGKILL)
+
+                os.replace = replace
+            write_cube(synthetic_profiles(cfg, seed=2), path, chunk_v=4)
+        finally:
+            os._exit(1)  # not reached when killed
+    _, status = os.waitpid(pid, 0)
+    assert os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGKILL
+    left = sorted(p.name for p in tmp_path.iterdir() if p.name != "profiles.zarr")
+    assert left and all(n.startswith(".profiles.zarr.") and n.endswith(f".{pid}.tmp") for n in left)
+    assert path.exists() == (moment == "writing")
+    write_cube(synthetic_profiles(cfg, seed=3), path, chunk_v=4)
+    assert sorted(os.listdir(tmp_path)) == ["profiles.zarr"]
+    w = synthetic_profiles(cfg, seed=3)["w"].values
+    np.testing.assert_array_equal(read_cube(path, "profiles")["w"].values, w)
+
+
 def test_overwrite_and_the_cache_see_the_new_store(tmp_path):
     cfg = tiny_config()
     path = tmp_path / "profiles.zarr"
