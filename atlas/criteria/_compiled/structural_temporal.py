@@ -285,10 +285,10 @@ def trial(cs, lo, hi, top, u):
     """The integrals of every mass moving (to the active extent ``top``: those at rest stay 0)
     and g on [lo, hi). Inlined into the engine (and its failure search), so it is kept small:
     its two passes are calls (inlined, the general form made the structural-temporal engine's
-    cold compile 1.3x longer). When its four look-ups all fall between ring rows (every step
-    after t = tau + l but grid-time coincidences) one pass per bond integrates and evaluates
-    the window, the same operations in the same order per bond (the same bits; measured 1.4x
-    faster per run than the five passes of the general form)."""
+    cold compile 1.3x longer). When its four look-ups fall on ring rows (every step but those
+    before t = tau + l with a given past or a moving start: ``_trial_count``) one pass per bond
+    integrates and evaluates the window, the same operations in the same order per bond (the
+    same bits; measured 1.4x faster per run than the five passes of the general form)."""
     count = _trial_count(cs, lo, hi, top, u)
     # a flag, not the max (the engine asks only whether some g >= 0)
     return (0.0 if count > 0 else -1.0), cs.g
