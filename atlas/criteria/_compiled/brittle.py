@@ -26,20 +26,33 @@ def trial(cs, lo, hi, top, u):
     the pass only counts the bonds with g >= 0, on a view from lo (a loop from 0: numba's index
     wrap-around for a negative start otherwise kept LLVM from vectorising it), an integer sum
     that vectorises where the conditional assignment of a float flag did not: 20 against 102
-    ns for 256 bonds."""
-    g = cs.g
-    threshold = cs.threshold
+    ns for 256 bonds. Both passes are calls without reference counts (_nrt=False: they return
+    a number and no view outlives them); inlined, each view was an atomic increment and
+    decrement per step."""
+    if _count_over(u, lo, hi, cs.threshold) == 0:
+        return -1.0, cs.g
+    _fill(cs.g, u, lo, hi, cs.threshold)
+    return 0.0, cs.g
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _count_over(u, lo, hi, threshold):
+    """The number of bonds of [lo, hi) with u - threshold >= 0."""
     n = max(hi - lo, 0)
-    u_ = u[lo:hi]
+    u_ = u[lo : lo + n]
     count = 0
     for k in range(n):
         count += u_[k] - threshold >= 0.0
-    if count == 0:
-        return -1.0, g
-    g_ = g[lo:hi]
+    return count
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _fill(g, u, lo, hi, threshold):
+    """g = u - threshold on [lo, hi)."""
+    n = max(hi - lo, 0)
+    u_, g_ = u[lo : lo + n], g[lo : lo + n]
     for k in range(n):
         g_[k] = u_[k] - threshold
-    return 0.0, g
 
 
 @njit(cache=True, error_model="numpy")
