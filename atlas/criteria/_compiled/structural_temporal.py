@@ -13,7 +13,12 @@ from numba import njit
 from atlas.criteria._compiled import crack_speed
 from atlas.criteria.compiled import hermite_scalar, register_compiled
 
-#: C, D (rows, n): ring of the integrals, row j % rows at t_j; the trial values (j = step + 1)
+#: C, D: ring of the integrals, row j % rows at t_j, as rows of the first ``width[0]`` bonds in
+#: the head of a buffer of rows * n (``ring``; ``widen`` lays it out wider as the active extent
+#: grows: a bond beyond the width has never moved, its C = D = 0 at every time). The ring is
+#: sized for the slowest speed estimate (2504 rows at tau = 5, d = 1, dt = 0.01) while a run
+#: writes the bonds below its active extent only: in rows of all n bonds every page held some
+#: written bond and the whole ring was faulted in during the run. The trial values (j = step + 1)
 #: are written into their row in place (the ring holds 4 rows more than the longest look-back,
 #: so that row is no longer read: no copy at commit); u_prev: u at the step's
 #: start; u_init: u at t = 0 (the rest history before it); pC, pD: the
@@ -32,6 +37,8 @@ STState = namedtuple(
     [
         "C",
         "D",
+        "rows",
+        "width",
         "u_prev",
         "u_init",
         "pC",
@@ -58,8 +65,10 @@ def state(
 ) -> STState:
     dummy = np.zeros((1, 1))
     return STState(
-        np.zeros((rows, n)),
-        np.zeros((rows, n)),
+        np.zeros(rows * n),
+        np.zeros(rows * n),
+        int(rows),
+        np.array([ring_width(n, 0)], dtype=np.int64),
         u_init.copy(),
         u_init,
         dummy if pC is None else pC,
@@ -80,6 +89,48 @@ def state(
     )
 
 
+#: the ring's narrowest width (bonds); widths are a multiple of 64 plus 8, so that rows are not
+#: a multiple of 4 KB apart (rows 4 KB apart share their L1 sets: measured 1.1x slower)
+RING_MIN = 512
+
+
+def ring_width(n, need):
+    """The ring's width for ``need`` moving bonds: at least twice need (a widening copies the
+    ring: doubling keeps the copies to about one ring), capped at n."""
+    w = max(RING_MIN, 2 * need)
+    return min(n, ((w + 63) // 64) * 64 + 8)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _ring_width(n, need):
+    w = max(RING_MIN, 2 * need)
+    return min(n, ((w + 63) // 64) * 64 + 8)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def widen(cs, top):
+    """Lay the ring out on at least ``top`` bonds in place (rows from the last: a row's new
+    place starts at or after its old one; within a row from its end), the new bonds' C = D = 0."""
+    W = cs.width[0]
+    W1 = _ring_width(cs.u_prev.size, top)
+    for X in (cs.C, cs.D):
+        for r in range(cs.rows - 1, -1, -1):
+            src, dst = r * W, r * W1
+            for q in range(W - 1, -1, -1):
+                X[dst + q] = X[src + q]
+            for q in range(W, W1):
+                X[dst + q] = 0.0
+    cs.width[0] = W1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def ring(cs, want_d):
+    """C (or D) as rows (rows, width): a view of the buffer's head."""
+    W = cs.width[0]
+    X = cs.D if want_d else cs.C
+    return X[: cs.rows * W].reshape((cs.rows, W))
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def _source(cs, j, want_d, lo, hi, slot):
     """(X, r): C or D at grid time t_j is row r of the 2-D array X: a ring row (the trial
@@ -95,7 +146,7 @@ def _source(cs, j, want_d, lo, hi, slot):
         for i in range(lo, hi):
             tmp[slot, i] = u_init[i] * c
         return tmp, slot
-    return (cs.D if want_d else cs.C), j % cs.C.shape[0]
+    return ring(cs, want_d), j % cs.rows
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -228,7 +279,7 @@ def _general(cs, lo, hi, top, u, k, k1, n_end, ell, scale):
     """``trial`` while a look-up falls on the rest history, the given past or a grid time
     (t < tau + l, coincidences): the integrals of the moving bonds, then the window's general
     form; returns the number of bonds with g >= 0."""
-    C, D, g = cs.C, cs.D, cs.g
+    C, D, g = ring(cs, False), ring(cs, True), cs.g
     for i in range(lo, top):
         _integrate(C, D, cs.u_prev, u, k, k1, i, cs.dt)
     _window(cs, n_end, np.bool_(True), lo, hi, g, ell)  # the rest or the given past, grid times
@@ -246,8 +297,10 @@ def _trial_count(cs, lo, hi, top, u):
     reference counts: inlined into the engine, each field taken from the state was an atomic
     increment and decrement per step."""
     dt = cs.dt
-    C, D, u_prev = cs.C, cs.D, cs.u_prev
-    R = C.shape[0]
+    if top > cs.width[0]:
+        widen(cs, top)
+    C, D, u_prev = ring(cs, False), ring(cs, True), cs.u_prev
+    R = cs.rows
     k = cs.k[0] % R
     k1 = (cs.k[0] + 1) % R
     ell = cs.d / cs.speed[0]
