@@ -292,3 +292,29 @@ def test_compiled_brittle_trial_flags_and_writes_g_only_on_a_crossing():
     assert np.all(g[:2] == 7.0) and np.all(g[10:] == 7.0)
     u[9] = 1.0 + 1e-12
     assert trial(cs, 2, 9, 12, u)[0] == -1.0  # the crossing bond outside the window
+
+
+def test_structural_temporal_ring_widens_keeping_every_value():
+    # the compiled ST ring holds the first width[0] bonds of each row; widening it (the active
+    # extent passed the width) must keep every stored C, D of every row bit for bit and give
+    # the bonds beyond the old width C = D = 0 (they have never moved)
+    from atlas.criteria._compiled import structural_temporal as compiled_st
+
+    n, rows = 1500, 37
+    cs = compiled_st.state(n, np.zeros(n), 0.01, 5, 0.05, 0.02, 2, rows, grace=1.5, v_floor=0.05)
+    w0 = int(cs.width[0])
+    assert w0 == compiled_st.ring_width(n, 0) < n
+    rng = np.random.default_rng(3)
+    C0, D0 = rng.standard_normal((rows, w0)), rng.standard_normal((rows, w0))
+    cs.C[: rows * w0] = C0.ravel()
+    cs.D[: rows * w0] = D0.ravel()
+    cs.C[rows * w0 :] = np.nan  # stale memory beyond the ring's head must not leak in
+    cs.D[rows * w0 :] = np.nan
+    compiled_st.widen(cs, w0 + 1)
+    w1 = int(cs.width[0])
+    assert w1 == compiled_st.ring_width(n, w0 + 1) and w0 < w1 <= n
+    C1 = cs.C[: rows * w1].reshape(rows, w1)
+    D1 = cs.D[: rows * w1].reshape(rows, w1)
+    np.testing.assert_array_equal(C1[:, :w0], C0)
+    np.testing.assert_array_equal(D1[:, :w0], D0)
+    assert not np.any(C1[:, w0:]) and not np.any(D1[:, w0:])
