@@ -132,11 +132,12 @@ def ring(cs, want_d):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _source(cs, j, want_d, lo, hi, slot):
+def _source(cs, Cr, Dr, j, want_d, lo, hi, slot):
     """(X, r): C or D at grid time t_j is row r of the 2-D array X: a ring row (the trial
     values at j = step + 1), the given past (row -j of pC, pD), or the rest history before
     t = 0 (written into row ``slot`` of ``tmp`` on [lo, hi)). A row index, not a view: no
-    array is made per look-up."""
+    array is made per look-up. Cr, Dr: the ring as rows (``ring``), made once by the caller
+    (made here, at each inlined look-up, the cold compile took 1.5x longer)."""
     if j < 0:
         if cs.pC.shape[0] > 1:  # the given past (structural_past): row -j
             return (cs.pD if want_d else cs.pC), -j
@@ -146,7 +147,7 @@ def _source(cs, j, want_d, lo, hi, slot):
         for i in range(lo, hi):
             tmp[slot, i] = u_init[i] * c
         return tmp, slot
-    return ring(cs, want_d), j % cs.rows
+    return (Dr if want_d else Cr), j % cs.rows
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -158,43 +159,43 @@ def _grid(time_, dt):
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)  # see _fused
-def _add_at(cs, time_, want_d, sign, lo, hi, acc):
+def _add_at(cs, Cr, Dr, time_, want_d, sign, lo, hi, acc):
     """acc += sign * (D by Hermite on (D, C), or C linearly) at an arbitrary past time."""
     dt = cs.dt
     j, f = _grid(time_, dt)
     if abs(f) < 1e-12:
-        X, r = _source(cs, j, want_d, lo, hi, 0)
+        X, r = _source(cs, Cr, Dr, j, want_d, lo, hi, 0)
         for i in range(lo, hi):
             acc[i] += sign * X[r, i]
         return
-    C0, r0 = _source(cs, j, False, lo, hi, 0)
-    C1, r1 = _source(cs, j + 1, False, lo, hi, 1)
+    C0, r0 = _source(cs, Cr, Dr, j, False, lo, hi, 0)
+    C1, r1 = _source(cs, Cr, Dr, j + 1, False, lo, hi, 1)
     if not want_d:
         for i in range(lo, hi):
             acc[i] += sign * (C0[r0, i] + f * (C1[r1, i] - C0[r0, i]))
         return
-    D0, q0 = _source(cs, j, True, lo, hi, 2)
-    D1, q1 = _source(cs, j + 1, True, lo, hi, 3)
+    D0, q0 = _source(cs, Cr, Dr, j, True, lo, hi, 2)
+    D1, q1 = _source(cs, Cr, Dr, j + 1, True, lo, hi, 3)
     for i in range(lo, hi):
         acc[i] += sign * hermite_scalar(f, D0[q0, i], C0[r0, i] * dt, D1[q1, i], C1[r1, i] * dt)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)  # see _fused
-def _window(cs, n_end, want_d, lo, hi, acc, ell):
+def _window(cs, Cr, Dr, n_end, want_d, lo, hi, acc, ell):
     """acc[lo:hi] = D(t) - D(t - tau) - D(t - l) + D(t - tau - l) (or the same of C), in the
     order of the NumPy state's operations, t = t_{n_end}. Compiled once, called (not inlined)
     by the trial and the start values: inlined at each site, its look-ups made the engine's
     first compile ~5x longer. want_d is passed as np.bool_, not a literal True/False: a literal
     compiles this and ``_add_at`` once per value."""
     t = n_end * cs.dt
-    X, r = _source(cs, n_end, want_d, lo, hi, 0)
+    X, r = _source(cs, Cr, Dr, n_end, want_d, lo, hi, 0)
     for i in range(lo, hi):
         acc[i] = X[r, i]
-    X, r = _source(cs, n_end - cs.m, want_d, lo, hi, 1)
+    X, r = _source(cs, Cr, Dr, n_end - cs.m, want_d, lo, hi, 1)
     for i in range(lo, hi):
         acc[i] -= X[r, i]
-    _add_at(cs, t - ell, want_d, -1.0, lo, hi, acc)
-    _add_at(cs, t - cs.tau - ell, want_d, 1.0, lo, hi, acc)
+    _add_at(cs, Cr, Dr, t - ell, want_d, -1.0, lo, hi, acc)
+    _add_at(cs, Cr, Dr, t - cs.tau - ell, want_d, 1.0, lo, hi, acc)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -282,7 +283,9 @@ def _general(cs, lo, hi, top, u, k, k1, n_end, ell, scale):
     C, D, g = ring(cs, False), ring(cs, True), cs.g
     for i in range(lo, top):
         _integrate(C, D, cs.u_prev, u, k, k1, i, cs.dt)
-    _window(cs, n_end, np.bool_(True), lo, hi, g, ell)  # the rest or the given past, grid times
+    _window(
+        cs, C, D, n_end, np.bool_(True), lo, hi, g, ell
+    )  # the rest or the given past, grid times
     count = 0
     for i in range(lo, hi):
         x = g[i] / scale - 1.0
@@ -352,11 +355,12 @@ def start_end(cs, i, u0, v0, u, v, dt):
     ell = cs.d / cs.speed[0]
     scale = cs.tau * ell
     acc = cs.acc
-    _window(cs, cs.k[0], np.bool_(True), i, i + 1, acc, ell)
+    C, D = ring(cs, False), ring(cs, True)
+    _window(cs, C, D, cs.k[0], np.bool_(True), i, i + 1, acc, ell)
     x = acc[i]
-    _window(cs, cs.k[0], np.bool_(False), i, i + 1, acc, ell)
+    _window(cs, C, D, cs.k[0], np.bool_(False), i, i + 1, acc, ell)
     dx = acc[i]
-    _window(cs, cs.k[0] + 1, np.bool_(False), i, i + 1, acc, ell)
+    _window(cs, C, D, cs.k[0] + 1, np.bool_(False), i, i + 1, acc, ell)
     dx1 = acc[i]
     return x / scale - 1.0, dx / scale * dt, dx1 / scale * dt
 
