@@ -155,6 +155,15 @@ class Branch:
         a = np.sqrt(self.omega2_over_k2(np.asarray(k, dtype=float)))
         return (a - v) * (a + v)
 
+    def f_grid(self, k, v):
+        """``f`` on the solver's FFT grid (thousands of real points): ``f`` itself here; a branch
+        may give a faster form within a few ulp of it (ChainBranch: atlas.lattices.trig)."""
+        return self.f(k, v)
+
+    def f_reduced_grid(self, k, v):
+        """``f_reduced`` on the solver's FFT grid (as ``f_grid``)."""
+        return self.f_reduced(k, v)
+
     def f_complex(self, z, v):
         """f at complex z (the analytic continuation; needs complex_ok)."""
         z = np.asarray(z, dtype=complex)
@@ -675,12 +684,14 @@ class Lattice:
             out = out * f if e > 0 else out / f
         return out
 
-    def log_abs_L0(self, xi, v: float) -> np.ndarray:
-        """ln|L0| = ln|L (1 + k^2)/k^2| = sum_f e_f ln|f_reduced| + ln(1 + k^2)."""
+    def log_abs_L0(self, xi, v: float, grid: bool = False) -> np.ndarray:
+        """ln|L0| = ln|L (1 + k^2)/k^2| = sum_f e_f ln|f_reduced| + ln(1 + k^2) (``grid``: with
+        the branches' grid forms, ``Branch.f_reduced_grid``)."""
         xi = np.asarray(xi, dtype=float)
         out = np.log1p(xi * xi)
         for b, e in self.factors:
-            out = out + e * np.log(np.abs(b.f_reduced(xi, v)))
+            f = b.f_reduced_grid(xi, v) if grid else b.f_reduced(xi, v)
+            out = out + e * np.log(np.abs(f))
         return out
 
     def L0_at_zero(self, v: float) -> float:

@@ -23,6 +23,7 @@ from functools import cached_property
 
 import numpy as np
 
+from atlas.lattices import trig
 from atlas.lattices.base import (
     LOW_SPEED_FRACTION,
     MIN_SPEED,
@@ -51,6 +52,10 @@ __all__ = [
 #: the top supported speed (Chain._top_speed)
 TOP_DISTANCE = 0.4
 
+#: the grid forms of f (``ChainBranch.f_grid``) take libm's sine where |f| is below this
+#: fraction of v^2 k^2 (its two terms cancel to 1 %)
+NEAR_ROOT = 0.01
+
 
 class ChainBranch(Branch):
     """Omega^2(k) = scale [4 sin^2(k/2) + 4 gamma sin^2 k] + shift: the branch of a chain with
@@ -75,10 +80,12 @@ class ChainBranch(Branch):
         return ("chain", self.gamma, self.scale)
 
     def omega2(self, k):
-        k = np.asarray(k)
-        out = 4.0 * np.sin(0.5 * k) ** 2
+        return self._omega2(np.asarray(k), np.sin)
+
+    def _omega2(self, k, sin):
+        out = 4.0 * sin(0.5 * k) ** 2
         if self.gamma:
-            out = out + 4.0 * self.gamma * np.sin(k) ** 2
+            out = out + 4.0 * self.gamma * sin(k) ** 2
         if self.scale != 1.0:
             out = self.scale * out
         return out + self.shift if self.shift else out
@@ -98,22 +105,38 @@ class ChainBranch(Branch):
         return self.scale * out if self.scale != 1.0 else out
 
     def omega2_over_k2(self, k):
-        k = np.asarray(k, dtype=float)
-        out = np.sinc(k / (2.0 * np.pi)) ** 2
+        return self._omega2_over_k2(np.asarray(k, dtype=float), np.sinc)
+
+    def _omega2_over_k2(self, k, sinc):
+        out = sinc(k / (2.0 * np.pi)) ** 2
         if self.gamma:
-            out = out + 4.0 * self.gamma * np.sinc(k / np.pi) ** 2
+            out = out + 4.0 * self.gamma * sinc(k / np.pi) ** 2
         return self.scale * out if self.scale != 1.0 else out
 
     def f(self, k, v):
         """(Omega - v k)(Omega + v k); with gamma = 0 and no shift Omega = 2 sin(k/2) sqrt(scale)
         (signed: the product is the same and no square root is taken)."""
+        return self._f(np.asarray(k, dtype=float), v, np.sin)
+
+    def f_grid(self, k, v):
+        """``f`` with the grid passes' sine (atlas.lattices.trig: within 2 ulp of np.sin), and
+        libm's where f is within NEAR_ROOT of cancelling (|f| < NEAR_ROOT v^2 k^2, next to a
+        root): there an ulp of the sine is amplified by v^2 k^2/|f|, and those few points
+        carry the round-off of ln S's integrals (ln S+(0), G/G0: 1e-13 at v = 0.02 otherwise)."""
         k = np.asarray(k, dtype=float)
+        out = self._f(k, v, trig.sin)
+        near = np.flatnonzero(np.abs(out) < NEAR_ROOT * (v * k) ** 2)
+        if near.size:
+            out[near] = self._f(k[near], v, np.sin)
+        return out
+
+    def _f(self, k, v, sin):
         if self.acoustic and not self.gamma:
-            s = 2.0 * np.sin(0.5 * k)
+            s = 2.0 * sin(0.5 * k)
             if self.scale != 1.0:
                 s = math.sqrt(self.scale) * s
         else:
-            s = np.sqrt(self.omega2(k))
+            s = np.sqrt(self._omega2(k, sin))
         return (s - v * k) * (s + v * k)
 
     def f_scalar(self, k: float, v: float) -> float:
@@ -147,15 +170,29 @@ class ChainBranch(Branch):
         return out - 2.0 * v * v * k
 
     def f_reduced(self, k, v):
+        return self._f_reduced(np.asarray(k, dtype=float), v, np.sin, np.sinc)
+
+    def f_reduced_grid(self, k, v):
+        """``f_reduced`` with the grid passes' sine (atlas.lattices.trig), libm's next to a root
+        (|f/k^2| < NEAR_ROOT v^2, as ``f_grid``)."""
         if not self.acoustic:
-            return self.f(k, v)
+            return self.f_grid(k, v)
         k = np.asarray(k, dtype=float)
+        out = self._f_reduced(k, v, trig.sin, trig.sinc)
+        near = np.flatnonzero(np.abs(out) < NEAR_ROOT * (v * v))
+        if near.size:
+            out[near] = self._f_reduced(k[near], v, np.sin, np.sinc)
+        return out
+
+    def _f_reduced(self, k, v, sin, sinc):
+        if not self.acoustic:
+            return self._f(k, v, sin)
         if not self.gamma:
-            a = np.sinc(k / (2.0 * np.pi))  # sin(k/2)/(k/2)
+            a = sinc(k / (2.0 * np.pi))  # sin(k/2)/(k/2)
             if self.scale != 1.0:
                 a = math.sqrt(self.scale) * a
         else:
-            a = np.sqrt(self.omega2_over_k2(k))
+            a = np.sqrt(self._omega2_over_k2(k, sinc))
         return (a - v) * (a + v)
 
     def curvature_zeros(self, v: float) -> np.ndarray:

@@ -17,6 +17,8 @@ import math
 import numpy as np
 from numba import njit
 
+from atlas.lattices import _trig_compiled  # the grid passes' sine (warmed with these loops)
+
 #: points per block of the passes over the FFT grid that sweep it once per root or per power
 #: (``root_product``, ``bump_basis_rows``): the grid at low speed (2^17 points on the positive
 #: half at v = 0.005, 1 MB per array) does not stay in the cache over ~200 roots, a block of
@@ -1071,6 +1073,27 @@ def subtract_poles(sub, near, xh, dxi, window, p, amp, side, cut_pos, cut_neg, m
 
 
 @njit(cache=True, error_model="numpy")
+def tail_remainder(log_S, k, lam, a2, b4, rho):
+    """rho = ln S - a2/den - b4/den^2, den = k^2 + lam^2 (``_tail_model_half``; its sum is
+    NumPy's pairwise one: a sum in order over 1e5 points moved G/G0 by 2e-14 at low speed)."""
+    lam2 = lam * lam
+    for j in range(k.size):
+        x = k[j]
+        den = x * x + lam2
+        rho[j] = (log_S[j] - a2 / den) - b4 / (den * den)
+
+
+@njit(cache=True, error_model="numpy")
+def tail_device(rho, k, lam, c6):
+    """rho -= c6/den^3, den = k^2 + lam^2 (the device that zeroes sigma_rho(0))."""
+    lam2 = lam * lam
+    for j in range(k.size):
+        x = k[j]
+        den = x * x + lam2
+        rho[j] -= c6 / (den * den * den)
+
+
+@njit(cache=True, error_model="numpy")
 def log_plus_real(k, rho_plus, lam, a2, b4, c6, c8):
     """ln S+ = P+[M](k) + rho_+ at real k (``TailModel.plus`` with q = 1/(lam - ik) =
     (lam + ik)/(lam^2 + k^2), no complex division; ``CauchySplit.log_plus_half``)."""
@@ -1465,6 +1488,14 @@ def warm_up_calls() -> dict:
             ),
         ),
         f"{name}.log_plus_real": (log_plus_real, (xr, u, 2.0, 1.0, 0.5, 0.1, 0.0)),
+        f"{name}.tail_remainder": (tail_remainder, (x, xr, 2.0, 1.0, 0.5, x.copy())),
+        f"{name}.tail_device": (tail_device, (x.copy(), xr, 2.0, 1.0)),
+        f"{_trig_compiled.__name__}._sin_cos": (_trig_compiled._sin_cos, (0.5,)),
+        f"{_trig_compiled.__name__}.sin_into": (_trig_compiled.sin_into, (x, x.copy())),
+        f"{_trig_compiled.__name__}.sin_cos_into": (
+            _trig_compiled.sin_cos_into,
+            (x, x.copy(), x.copy()),
+        ),
         f"{name}.u_half": (u_half, (x, x, x, u, xr, x, x)),
         f"{name}.reg_interp": (reg_interp, (x, 0.5, 0.5, np.ones((4, 4)), 1)),
         f"{name}.reg_int_interp": (reg_int_interp, (x, 0.5, 0.5, np.ones((4, 4)), x)),

@@ -67,6 +67,7 @@ import scipy.fft
 from atlas.core.blas import one_blas_thread
 from atlas.core.errors import AccuracyError, SolverError
 from atlas.core.validation import as_derivative_order
+from atlas.lattices import trig
 from atlas.lattices.base import Lattice
 from atlas.lattices.chain import CHAIN
 from atlas.lattices.roots import (
@@ -855,6 +856,10 @@ def _complex_moment(kr: KernelRoots, m: int) -> float:
 #: (measured at v = 0.005: 6.9 ms at 1024, 8.0 at 4096, 12.4 at 8192)
 LOG_BLOCK = 1024
 
+#: ln S uses the lattice's grid forms of f (``Branch.f_reduced_grid``) on grids of at most
+#: these many points (v >~ 0.05 for the chain family), libm's sine on larger ones
+GRID_FORMS_POINTS = 1 << 15
+
 
 def _complex_log_modulus(x2: np.ndarray, cplx: ComplexRoots) -> np.ndarray:
     """sum over the complex roots of e ln|T's factor| on the real axis: a quadruple
@@ -891,14 +896,29 @@ def _complex_log_modulus(x2: np.ndarray, cplx: ComplexRoots) -> np.ndarray:
 def log_S_step(kr: KernelRoots, grid: Grid, scratch: bool = False) -> np.ndarray:
     """Step "ln S": ln S = ln|L0| - ln|T| on the grid (even, smooth: the roots are in T).
 
-    Computed on the positive half xi[:n/2] (increasing) and mirrored (``scratch``: into this
-    thread's scratch array, ``_work``, for a caller that keeps nothing of it).
+    Computed on the positive half xi[:n/2] (increasing, ``_log_S_half``) and mirrored
+    (``scratch``: into this thread's scratch array, ``_work``, for a caller that keeps nothing
+    of it).
     """
+    n = grid.n
+    half = n // 2
+    log_S = _log_S_half(kr, grid)
+    out = _work("log_S", (n,)) if scratch and n >= SCRATCH_MIN_POINTS else np.empty(n)
+    out[:half] = log_S
+    out[half:] = log_S[::-1]
+    return out
+
+
+def _log_S_half(kr: KernelRoots, grid: Grid) -> np.ndarray:
+    """ln S on the positive half of the grid (``log_S_step``: its other half is the mirror)."""
     v, r, e, cplx, lat = kr.v, kr.r, kr.e, kr.cplx, kr.lattice
     n, dxi = grid.n, grid.dxi
     half = n // 2
     xh = grid.xi[:half]
-    log_L0 = lat.log_abs_L0(xh, v)
+    # the branches' grid forms (a vectorised sine) up to GRID_FORMS_POINTS; larger grids (the
+    # low speeds) keep libm's doubles: their ln S+(0) sums ~1e5 points, and 2 ulp per point
+    # moved G/G0 (numeric) by 2e-14 at v = 0.005-0.02 (1e-15 at v >= 0.1)
+    log_L0 = lat.log_abs_L0(xh, v, grid=n <= GRID_FORMS_POINTS)
     # ln|T| = ln|prod (xi^2 - r^2)^e| - (sum e) ln(1 + xi^2); the product is formed in real
     # arithmetic (one log instead of three per root), alternating numerator and denominator
     # roots so that it stays far from overflow
@@ -920,14 +940,60 @@ def log_S_step(kr: KernelRoots, grid: Grid, scratch: bool = False) -> np.ndarray
     if np.any(bad):  # within 1e-9 of a root the two logs cancel badly: S is smooth, interpolate
         idx = np.flatnonzero(~bad)
         log_S[bad] = np.interp(xh[bad], xh[idx], log_S[idx])
-    out = _work("log_S", (n,)) if scratch and n >= SCRATCH_MIN_POINTS else np.empty(n)
-    out[:half] = log_S
-    out[half:] = log_S[::-1]
-    return out
+    return log_S
 
 
 def tail_model_step(kr: KernelRoots, grid: Grid, log_S: np.ndarray, scratch: bool = False):
     """(TailModel, rho = ln S - M on the grid, sigma_rho(0) before the devices c6, c8).
+
+    ``_tail_model_half`` on the positive half of the even ln S, rho mirrored (``scratch``:
+    accepted for the callers of the full-grid steps; rho is fresh)."""
+    half = grid.n // 2
+    model, rho_h, sigma0_rho = _tail_model_half(kr, grid, log_S[:half])
+    return model, mirror(rho_h).real, sigma0_rho
+
+
+def _tail_model_half(kr: KernelRoots, grid: Grid, log_S_h: np.ndarray):
+    """``tail_model_step`` on the positive half xh of the grid: (TailModel, rho there,
+    sigma_rho(0)). ln S and M are even and xi[n-1-j] = -xi[j], so rho on the full grid is the
+    half's mirror: above the low speeds rho = ln S - a2/den - b4/den^2 (den = k^2 + lam^2) and
+    the device c6/den^3 are two compiled passes over the half, sigma_rho(0) the pairwise sum of
+    the mirrored half (the full grid's doubles: G/G0 at low speed moves by 1e-14 with any
+    other order of that sum). The low speeds (device pair c6, c8) take the full grid's route,
+    ``_tail_model_full`` (its rho is a scratch array: the caller reads it at once)."""
+    half = grid.n // 2
+    if kr.low:
+        n = grid.n
+        log_S = _work("log_S", (n,)) if n >= SCRATCH_MIN_POINTS else np.empty(n)
+        log_S[:half] = log_S_h
+        log_S[half:] = log_S_h[::-1]
+        model, rho, sigma0_rho = _tail_model_full(kr, grid, log_S, scratch=True)
+        return model, rho[:half], sigma0_rho
+    v, r, e, lat = kr.v, kr.r, kr.e, kr.lattice
+    xh, dxi = grid.xh, grid.dxi
+    # the model's scale: beyond sqrt(max Omega^2)/v there are no roots
+    lam = lat.root_bound(v) + 1.0
+    a2 = 1.0 + lat.tail_coefficient(1, v) + float(np.sum(e * (r**2 + 1.0)))
+    a4 = -0.5 + lat.tail_coefficient(2, v) + float(np.sum(e * (r**4 - 1.0))) / 2.0
+    a2 += _complex_moment(kr, 1)
+    a4 += _complex_moment(kr, 2)
+    b4 = a4 + a2 * lam**2
+    rho = np.empty(half)
+    kern = _kernels()
+    kern.tail_remainder(np.ascontiguousarray(log_S_h, dtype=float), xh, lam, a2, b4, rho)
+    # c6/(k^2+l^2)^3 makes sigma_rho(0) = 0 (``_tail_model_full``)
+    sigma0_rho = float(np.sum(mirror(rho).real)) * dxi / (2 * np.pi)
+    c6 = sigma0_rho / (3.0 / (16.0 * lam**5))
+    if grid.n <= GRID_FORMS_POINTS:
+        kern.tail_device(rho, xh, lam, c6)
+    else:  # NumPy's power, as the full grid's route: c6/den^3 is large below v ~ 0.05, and
+        # den^3 as a product of three roundings moved G/G0 (numeric) by 1.4e-14 at v = 0.02
+        rho -= c6 / np.power(xh * xh + lam * lam, 3)
+    return TailModel(float(lam), float(a2), float(b4), float(c6)), rho, sigma0_rho
+
+
+def _tail_model_full(kr: KernelRoots, grid: Grid, log_S: np.ndarray, scratch: bool = False):
+    """``tail_model_step`` on the full grid, the low speeds' route (``_tail_model_half``).
 
     The full-grid passes write into kept arrays (``scratch``: rho and the temporaries in this
     thread's scratch arrays, ``_work``, for a caller that keeps nothing of rho; otherwise rho
@@ -1059,9 +1125,13 @@ def _T_plus_real(k: np.ndarray, r, e, side) -> np.ndarray:
     power = 2 * float(np.sum(e[sel]))
     with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
         num = _root_product(k * k, r[sel], e[sel])
-        out = num / (k + 1j) ** power
-        if np.all(np.isfinite(out)) and np.all(np.abs(num) > 1e-290):
-            return out
+        if power == 0.0:  # as many lower numerator as denominator roots: T+ is the product
+            if np.all(np.isfinite(num)) and np.all(np.abs(num) > 1e-290):
+                return num.astype(complex)
+        else:
+            out = num / (k + 1j) ** power
+            if np.all(np.isfinite(out)) and np.all(np.abs(num) > 1e-290):
+                return out
     log_num, sign = _log_abs_root_product(k * k, r[sel], e[sel])
     log_den = 0.5 * np.log1p(k * k) + 1j * np.arctan2(1.0, k)  # ln(k + i)
     return sign * np.exp(log_num - power * log_den)
@@ -1629,14 +1699,14 @@ def _t_plus_half(kr: KernelRoots, grid: Grid) -> np.ndarray:
     return mod * np.cos(lt_im) + 1j * (mod * np.sin(lt_im))
 
 
-def _numerator_product(lat: Lattice, k, v: float):
-    """prod over the numerator factors of f(k) (real k: the factorised forms; complex k: the
-    analytic continuation)."""
+def _numerator_product(lat: Lattice, k, v: float, grid: bool = False):
+    """prod over the numerator factors of f(k) (real k: the factorised forms, ``grid``: their
+    grid forms, ``Branch.f_grid``; complex k: the analytic continuation)."""
     k = np.asarray(k)
     cplx = np.iscomplexobj(k)
     out = None
     for b in lat.numerator:
-        f = b.f_complex(k, v) if cplx else b.f(k, v)
+        f = b.f_complex(k, v) if cplx else (b.f_grid(k, v) if grid else b.f(k, v))
         out = f if out is None else out * f
     return out
 
@@ -1669,10 +1739,12 @@ def _u_half(
     xh = grid.xh
     lsp = split.log_plus_half
     # S+ = e^{Re} (cos + i sin)(Im): three real (vectorised) functions, not a complex exp
-    mod, cs, sn = np.exp(lsp.real), np.cos(lsp.imag), np.sin(lsp.imag)
+    # (the grid passes' sine and cosine, atlas.lattices.trig: within 2 ulp of libm's, 10x faster)
+    mod = np.exp(lsp.real)
+    sn, cs = trig.sin_cos(lsp.imag)
     # fresh writable arrays: one compiled signature whatever the lattice returns
     P = np.array(np.broadcast_to(_P(kr, xh, component), xh.shape), dtype=float)
-    Q = np.array(_numerator_product(kr.lattice, xh, kr.v), dtype=float)
+    Q = np.array(_numerator_product(kr.lattice, xh, kr.v, grid=True), dtype=float)
     # 1/(1 - ik) = (1 + ik)/(1 + k^2): no complex division
     Tp_h = np.ascontiguousarray(Tp_h, dtype=complex)
     return _kernels().u_half(mod, cs, sn, Tp_h, xh, P, Q)
@@ -2350,10 +2422,9 @@ def _state(
 def _steady_state_cached(v: float, res: Resolution, lattice: Lattice = CHAIN) -> SteadyState:
     kr = kernel_roots_step(v, res, lattice)
     grid = grid_step(kr, res)
-    # ln S and rho in scratch arrays: the split keeps transforms of rho, not rho
-    log_S = log_S_step(kr, grid, scratch=True)
-    model, rho, sigma0_rho = tail_model_step(kr, grid, log_S, scratch=True)
-    split = cauchy_split_step(grid, model, rho)
+    # ln S and rho on the positive half of the grid (both even; the split reads that half)
+    model, rho_h, sigma0_rho = _tail_model_half(kr, grid, _log_S_half(kr, grid))
+    split = cauchy_split_step(grid, model, rho_h)
     # U, U_sub and U_reg on the positive half of the grid only (the public steps mirror them)
     U_h = _u_half(kr, grid, split, _t_plus_half(kr, grid))
     poles = poles_step(kr, split)
@@ -2392,8 +2463,8 @@ def _component_state(v: float, res: Resolution, lattice: Lattice, a: int) -> Ste
     base = _steady_state_cached(v, res, lattice)
     kr = kernel_roots_step(v, res, lattice)
     grid = grid_step(kr, res)
-    model, rho, _ = tail_model_step(kr, grid, log_S_step(kr, grid, scratch=True), scratch=True)
-    split = cauchy_split_step(grid, model, rho)
+    model, rho_h, _ = _tail_model_half(kr, grid, _log_S_half(kr, grid))
+    split = cauchy_split_step(grid, model, rho_h)
     U_h = _u_half(kr, grid, split, _t_plus_half(kr, grid), component=a)
     poles = poles_step(kr, split, component=a)
     quasi = quasi_poles_step(kr, split, component=a)

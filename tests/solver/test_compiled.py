@@ -305,12 +305,16 @@ def test_bump_basis_rows_are_the_powers_of_q():
 
 
 def test_warm_up_covers_every_kernel():
-    """atlas.pipeline.compiled warms every compiled loop of the solver (a kernel left out would
-    compile inside the first profile of each fresh machine)."""
+    """atlas.pipeline.compiled warms every compiled loop of the solver and of the grid passes'
+    sine (atlas.lattices._trig_compiled): a kernel left out would compile inside the first
+    profile of each fresh machine."""
+    trig = _compiled._trig_compiled
     kernels = {
-        f"{_compiled.__name__}.{name}"
-        for name in dir(_compiled)
-        if hasattr(getattr(_compiled, name), "signatures")
+        f"{mod.__name__}.{name}"
+        for mod in (_compiled, trig)
+        for name in dir(mod)
+        if hasattr(getattr(mod, name), "signatures")
+        and getattr(mod, name).__module__ == mod.__name__
     }
     assert kernels == set(_compiled.warm_up_calls())
 
