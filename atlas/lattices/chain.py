@@ -17,6 +17,7 @@ chain(0, 1) is Slepyan's chain, the paper's lattice.
 
 from __future__ import annotations
 
+import cmath
 import math
 from dataclasses import dataclass
 from functools import cached_property
@@ -159,6 +160,29 @@ class ChainBranch(Branch):
                 om2 = om2 + self.shift
             s = math.sqrt(om2)
         return (s - v * k) * (s + v * k)
+
+    def f_complex_scalar(self, z: complex, v: float) -> complex:
+        """``f_complex`` at one complex point (the Newton search for the imaginary pairs),
+        with cmath's sine: within an ulp or so of NumPy's complex sine."""
+        h = cmath.sin(0.5 * z)
+        om2 = 4.0 * (h * h)
+        if self.gamma:
+            g = cmath.sin(z)
+            om2 = om2 + 4.0 * self.gamma * (g * g)
+        if self.scale != 1.0:
+            om2 = self.scale * om2
+        if self.shift:
+            om2 = om2 + self.shift
+        return om2 - v * v * z * z
+
+    def df_complex_scalar(self, z: complex, v: float) -> complex:
+        """``df`` at one complex point (as ``f_complex_scalar``)."""
+        out = 2.0 * cmath.sin(z)
+        if self.gamma:
+            out = out + 4.0 * self.gamma * cmath.sin(2.0 * z)
+        if self.scale != 1.0:
+            out = self.scale * out
+        return out - 2.0 * v * v * z
 
     def df_scalar(self, k: float, v: float) -> float:
         """``df`` at one point in scalar arithmetic (as ``f_scalar``)."""

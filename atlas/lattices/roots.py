@@ -394,6 +394,9 @@ def _newton(branch, v: float, z0: np.ndarray, scale: np.ndarray, max_iter: int =
     Near a double root the attainable accuracy of z is limited by rounding (|f| ~ 1e-16 scale
     over |f'| ~ 2 Im z |f''|), so no step-size criterion: the best residual decides.
     """
+    if np.size(z0) == 1 and hasattr(branch, "f_complex_scalar"):
+        best1, ok1 = _newton_scalar(branch, v, complex(np.ravel(z0)[0]), float(np.ravel(scale)[0]))
+        return np.array([best1]), np.array([ok1])
     z = np.array(z0, dtype=complex)
     best = z.copy()
     best_f = np.full(z.shape, np.inf)
@@ -408,6 +411,25 @@ def _newton(branch, v: float, z0: np.ndarray, scale: np.ndarray, max_iter: int =
             break
         with np.errstate(divide="ignore", invalid="ignore"):
             z = np.where(done, z, z - fz / np.where(dz == 0, 1.0, dz))
+    return best, best_f < 1e-13 * scale
+
+
+def _newton_scalar(branch, v: float, z: complex, scale: float, max_iter: int = 60):
+    """``_newton`` from one start in scalar complex arithmetic (the imaginary pairs: one start
+    per factor), by the branch's ``f_complex_scalar`` and ``df_complex_scalar``: the same
+    iteration without a NumPy call per operation (~10x less overhead)."""
+    best, best_f = z, math.inf
+    for _ in range(max_iter):
+        try:
+            fz, dz = branch.f_complex_scalar(z, v), branch.df_complex_scalar(z, v)
+        except OverflowError:  # an iterate far off the axis (NumPy: inf, never a better one)
+            break
+        a = abs(fz)
+        if a < best_f:
+            best, best_f = z, a
+        if dz == 0 or best_f < 1e-16 * scale:
+            break
+        z = z - fz / dz
     return best, best_f < 1e-13 * scale
 
 

@@ -1335,6 +1335,13 @@ class _GridArrays:
         return 1.0 / self.xh
 
     @cached_property
+    def xi_sorted(self) -> np.ndarray:
+        """xi in increasing order (fftshift'ed: position i holds FFT index (i + n/2) mod n)."""
+        out = np.fft.fftshift(self.xi)
+        out.flags.writeable = False
+        return out
+
+    @cached_property
     def xi_max(self) -> float:
         return float(np.max(np.abs(self.xi)))
 
@@ -1564,20 +1571,18 @@ class CauchySplit:
         return self.log_plus_grid[::-1]
 
     @cached_property
-    def _sorted(self):
-        # xi is in FFT order (0.5, 1.5, ..., then the negatives): sorted, it is fftshift'ed
-        return np.fft.fftshift(self.grid.xi), np.fft.fftshift(self.rho_plus)
-
-    @cached_property
     def _direct(self):
-        # point values of ln S+: the direct sum over sigma_+ at k = 0 (value and slope)
-        sp = self.sig_plus
+        # point values of ln S+: the direct sum over sigma_+ at k = 0 (value and slope);
+        # sigma_+ is zero beyond the first half (eta < 0), which alone is read
+        sp = self.sig_plus[: self.grid.n // 2]
         keep_s = np.flatnonzero(np.abs(sp) > 1e-17 * np.max(np.abs(sp)))
         return self.grid.eta[keep_s], sp[keep_s] * self.grid.deta
 
     def log_plus_at(self, k) -> np.ndarray:
         """ln S+ at real k (barycentric interpolation of the grid values)."""
-        xi_sorted, rho_plus_sorted = self._sorted
+        # xi is in FFT order (0.5, 1.5, ..., then the negatives): sorted, it is fftshift'ed,
+        # sorted position i holding FFT index (i + n/2) mod n (the windows' values read there)
+        xi_sorted = self.grid._arrays.xi_sorted
         n = xi_sorted.size
         k = np.atleast_1d(np.asarray(k, dtype=float))
         out = np.empty(k.shape, dtype=complex)
@@ -1585,10 +1590,11 @@ class CauchySplit:
         inner = (c >= 10) & (c + 10 <= n)
         if np.any(inner):  # 20-point windows, all at once
             win = c[inner][:, None] + np.arange(-10, 10)[None, :]
-            out[inner] = _barycentric_many(xi_sorted[win], rho_plus_sorted[win], k[inner])
+            vals = self.rho_plus[(win + n // 2) % n]
+            out[inner] = _barycentric_many(xi_sorted[win], vals, k[inner])
         for i in np.flatnonzero(~inner):  # windows cut by the grid's ends
-            sl = slice(max(c[i] - 10, 0), min(c[i] + 10, n))
-            out[i] = _barycentric(xi_sorted[sl], rho_plus_sorted[sl], k[i])
+            sl = np.arange(max(c[i] - 10, 0), min(c[i] + 10, n))
+            out[i] = _barycentric(xi_sorted[sl], self.rho_plus[(sl + n // 2) % n], k[i])
         return self.model.plus(k) + out
 
     def log_plus_direct(self, k) -> np.ndarray:

@@ -154,3 +154,21 @@ def test_scalar_forms_of_f_and_df_are_the_array_doubles(branch_args):
         df = b.df(k, v)
         assert all(b.f_scalar(float(x), v) == y for x, y in zip(k, f, strict=True))
         assert all(b.df_scalar(float(x), v) == y for x, y in zip(k, df, strict=True))
+
+
+@pytest.mark.parametrize("branch_args", [(0.0, 1.0, 1.0), (0.1, 2.0, 1.0), (-0.1, 0.5, 0.7)])
+def test_scalar_newton_is_the_array_iteration(branch_args):
+    """roots._newton from one start (the imaginary pairs) runs in scalar complex arithmetic
+    (ChainBranch.f_complex_scalar, cmath's sine): the iterate and verdict of the NumPy
+    iteration (two equal starts take the array route), to round-off, on and off the imaginary
+    axis; a start far off the axis (cmath overflows where NumPy gives inf) finds no root."""
+    b = ChainBranch(*branch_args)
+    for v in (0.05, 0.3, 0.8):
+        for z0 in (0.9j, 0.4j, 1.3 + 0.2j, 400.0j):
+            scale = np.array([b.omega2_max + 1.0])
+            z1, ok1 = roots._newton(b, v, np.array([z0]), scale)
+            z2, ok2 = roots._newton(b, v, np.array([z0, z0]), np.repeat(scale, 2))
+            assert ok1[0] == ok2[0]
+            if ok1[0]:
+                assert abs(z1[0] - z2[0]) <= 1e-14 * abs(z2[0])
+    assert not roots._newton(b, 0.3, np.array([400.0j]), scale)[1][0]
