@@ -326,32 +326,25 @@ class EquationSystem:
         w^(n)(0+) = ``tip_values[n]`` at c = 0. Where that tip value is unknown
         (n >= len(tip_values)) the jumps it sets are left out (they stay in the remainder).
         """
+        # lazy: numba's import (~0.3 s) is paid by the first solve, never by the command line
+        from atlas.lattices._jumps_compiled import jump_recursion
+
         n_c = self.n
         C = 3 * self.reach
         nc = 2 * C + 1
-        op, scale_m = self._jump_operator
-        e = np.asarray(self.bond, dtype=float)
-        bt = self.bond_stiffness
-        scale = scale_m / (v * v)
-        tip_cols = np.arange(n_c) * nc + C  # the entries (a, c = 0)
-        bonded = tip_cols[e != 0.0]
+        op, scale_m, tip_cols, bte, bonded = self._jump_operator
+        # sum_d S_d [u^(n)](c + d) and -bond e_a [w^(n)](c) at c > 0, in one product per order;
+        # an unknown tip value (order >= len(tip_values)): that jump stays in the remainder
         J = np.zeros((max_order + 1, n_c * nc))
-        for n in range(max_order - 1):
-            # sum_d S_d [u^(n)](c + d) and -bond e_a [w^(n)](c) at c > 0, in one product
-            acc = op @ J[n]
-            known = n < len(tip_values)
-            if known:
-                acc[tip_cols] -= bt * e * tip_values[n]
-            nxt = acc * scale
-            if not known:
-                nxt[bonded] = 0.0  # an unknown tip value: that jump stays in the remainder
-            J[n + 2] = nxt
+        tips = np.asarray(tip_values, dtype=float).reshape(-1)
+        jump_recursion(op, scale_m / (v * v), tip_cols, bte, tips, bonded, J)
         return J.reshape(max_order + 1, n_c, nc)
 
     @cached_property
     def _jump_operator(self):
         """jump_table's recursion as one matrix on the flattened (component, centre) table:
-        sum_d S_d (x) shift_d minus bond (e e^T) (x) diag[c > 0]; and 1/m per entry."""
+        sum_d S_d (x) shift_d minus bond (e e^T) (x) diag[c > 0]; 1/m per entry; the entries
+        (a, c = 0) of the tip, bond e_a there, and those with e_a != 0."""
         C = 3 * self.reach
         nc = 2 * C + 1
         op = np.zeros((self.n * nc, self.n * nc))
@@ -360,7 +353,14 @@ class EquationSystem:
         e = np.asarray(self.bond, dtype=float)
         right = np.diag((np.arange(-C, C + 1) > 0).astype(float))
         op -= self.bond_stiffness * np.kron(np.outer(e, e), right)
-        return op, 1.0 / np.repeat(np.asarray(self.masses, dtype=float), nc)
+        tip_cols = np.arange(self.n) * nc + C
+        return (
+            op,
+            1.0 / np.repeat(np.asarray(self.masses, dtype=float), nc),
+            tip_cols,
+            self.bond_stiffness * e,
+            tip_cols[e != 0.0],
+        )
 
 
 @lru_cache(maxsize=32)

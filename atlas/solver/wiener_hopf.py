@@ -2035,14 +2035,24 @@ def _bumps_of(J: np.ndarray, weights, v: float) -> list:
 def _bump_arrays(J: np.ndarray, weights, v: float) -> tuple[np.ndarray, np.ndarray]:
     """``_bumps_of`` as arrays: the centres with a nonzero jump (int64) and the coefficients
     a_n of each bump (rows), scale ell = min(1, 2v)."""
-    jw = np.tensordot(np.asarray(weights, dtype=float), J, axes=([0], [1]))  # (n, nc)
-    C = (J.shape[2] - 1) // 2
-    ell = min(1.0, 2.0 * v)
-    nz = np.flatnonzero(np.any(jw != 0.0, axis=0))
-    order = np.arange(jw.shape[0])
-    t = jw[:, nz] * (ell**order / _FACTORIALS[: order.size])[:, None]  # Taylor coefficients
-    A = _EXP_TRUNC[: order.size, : order.size] @ t  # a_n = sum_{k<=n} t_k/(n-k)!
-    return (nz - C).astype(np.int64), np.ascontiguousarray(A.T)
+    # sum_a weights[a] J[n, a, c]: tensordot's own product, (1, comps) @ (comps, n nc)
+    n_ord, comps, n_c = J.shape
+    w = np.asarray(weights, dtype=float).reshape(1, comps)
+    jw = np.dot(w, J.transpose(1, 0, 2).reshape(comps, n_ord * n_c)).reshape(n_ord, n_c)
+    C = (n_c - 1) // 2
+    nz = np.flatnonzero(jw.any(axis=0))
+    t = jw[:, nz] * _taylor_scale(min(1.0, 2.0 * v), n_ord)  # Taylor coefficients
+    A = _EXP_TRUNC[:n_ord, :n_ord] @ t  # a_n = sum_{k<=n} t_k/(n-k)!
+    return nz - C, np.ascontiguousarray(A.T)
+
+
+@lru_cache(maxsize=16)
+def _taylor_scale(ell: float, size: int) -> np.ndarray:
+    """ell^n/n!, n = 0..size-1, as a column (read-only)."""
+    order = np.arange(size)
+    out = (ell**order / _FACTORIALS[:size])[:, None]
+    out.flags.writeable = False
+    return out
 
 
 def _bump_list(centres: np.ndarray, A: np.ndarray, v: float) -> list:
