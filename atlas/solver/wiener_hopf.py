@@ -1784,16 +1784,8 @@ def poles_step(kr: KernelRoots, split: CauchySplit, component: int | None = None
     idx = np.flatnonzero(behind | ahead)
     if not idx.size:
         return []
-    # ln T+ at +-r_j (the lower roots without their own factor)
-    if r.size > 8:
-        ltp = _log_T_plus_table(kr)[idx]
-    else:
-        ltp = np.array(
-            [
-                [_log_T_plus(sg * r[j], kr, skip=j if ahead[j] else None)[()] for sg in (1, -1)]
-                for j in idx
-            ]
-        )
+    # ln T+ at +-r_j (the lower roots without their own factor), every root at once
+    ltp = _log_T_plus_table(kr)[idx]
     p = np.stack([r[idx], -r[idx]], axis=1)  # (n, 2)
     pf = p.ravel()
     Sp = np.exp(split.log_plus_at(pf)).reshape(p.shape)
