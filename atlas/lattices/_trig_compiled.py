@@ -12,6 +12,8 @@ Imported lazily (numba costs ~0.3 s to import; the command line never needs it).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -71,3 +73,80 @@ def sin_into(x, s):
         s[i] = a
         out += abs(x[i]) <= TRIG_MAX
     return out == x.size
+
+
+@njit(cache=True, inline="always")
+def _sin(x):
+    s, _ = _sin_cos(x)
+    return s
+
+
+@njit(cache=True, inline="always")
+def _sinc(x):
+    """np.sinc(x) = sin(pi x)/(pi x) as atlas.lattices.trig.sinc: pi max(x, 1e-20 at 0)."""
+    y = np.pi * (1.0e-20 if x == 0 else x)
+    return _sin(y) / y
+
+
+@njit(cache=True, error_model="numpy")
+def chain_f_grid(k, v, gamma, scale, shift, mode, near_root, out):
+    """ChainBranch's f (mode 0: acoustic, gamma = 0, Omega = 2 sin(k/2) signed; 1: general,
+    sqrt Omega^2) or f/k^2 (mode 2: acoustic, gamma = 0, a = sinc; 3: acoustic general) on the
+    grid k, the operations of ``ChainBranch._f`` / ``_f_reduced`` in their order with this
+    module's sine, into ``out``; returns how many points have |f| < near_root times the
+    cancelling terms' size ((v k)^2, or v^2 for f/k^2), the caller redoing them with libm,
+    and whether every |k| <= TRIG_MAX (otherwise the caller takes NumPy's route)."""
+    sq = math.sqrt(scale)
+    count = 0
+    inside = 0
+    for i in range(k.size):
+        inside += abs(k[i]) <= TRIG_MAX
+    if inside != k.size:
+        return count, False
+    if mode == 0:
+        for i in range(k.size):
+            x = k[i]
+            s = 2.0 * _sin(0.5 * x)
+            if scale != 1.0:
+                s = sq * s
+            f = (s - v * x) * (s + v * x)
+            out[i] = f
+            vx = v * x
+            count += abs(f) < near_root * (vx * vx)
+    elif mode == 1:
+        for i in range(k.size):
+            x = k[i]
+            h = _sin(0.5 * x)
+            om2 = 4.0 * (h * h)
+            if gamma != 0.0:
+                g = _sin(x)
+                om2 = om2 + 4.0 * gamma * (g * g)
+            if scale != 1.0:
+                om2 = scale * om2
+            if shift != 0.0:
+                om2 = om2 + shift
+            s = math.sqrt(om2)
+            f = (s - v * x) * (s + v * x)
+            out[i] = f
+            vx = v * x
+            count += abs(f) < near_root * (vx * vx)
+    else:
+        for i in range(k.size):
+            x = k[i]
+            if mode == 2:
+                a = _sinc(x / (2.0 * np.pi))
+                if scale != 1.0:
+                    a = sq * a
+            else:
+                c1 = _sinc(x / (2.0 * np.pi))
+                o = c1 * c1
+                if gamma != 0.0:
+                    c2 = _sinc(x / np.pi)
+                    o = o + 4.0 * gamma * (c2 * c2)
+                if scale != 1.0:
+                    o = scale * o
+                a = math.sqrt(o)
+            f = (a - v) * (a + v)
+            out[i] = f
+            count += abs(f) < near_root * (v * v)
+    return count, True

@@ -124,12 +124,8 @@ class ChainBranch(Branch):
         libm's where f is within NEAR_ROOT of cancelling (|f| < NEAR_ROOT v^2 k^2, next to a
         root): there an ulp of the sine is amplified by v^2 k^2/|f|, and those few points
         carry the round-off of ln S's integrals (ln S+(0), G/G0: 1e-13 at v = 0.02 otherwise)."""
-        k = np.asarray(k, dtype=float)
-        out = self._f(k, v, trig.sin)
-        near = np.flatnonzero(np.abs(out) < NEAR_ROOT * (v * k) ** 2)
-        if near.size:
-            out[near] = self._f(k[near], v, np.sin)
-        return out
+        mode = 0 if self.acoustic and not self.gamma else 1
+        return self._grid_form(k, v, mode, lambda x: self._f(x, v, np.sin))
 
     def _f(self, k, v, sin):
         if self.acoustic and not self.gamma:
@@ -201,12 +197,27 @@ class ChainBranch(Branch):
         (|f/k^2| < NEAR_ROOT v^2, as ``f_grid``)."""
         if not self.acoustic:
             return self.f_grid(k, v)
+        mode = 2 if not self.gamma else 3
+        return self._grid_form(k, v, mode, lambda x: self._f_reduced(x, v, np.sin, np.sinc))
+
+    def _grid_form(self, k, v, mode: int, libm):
+        """The grid form ``mode`` (atlas.lattices._trig_compiled.chain_f_grid: the operations
+        of _f / _f_reduced with the compiled sine, one pass), libm's (``libm``) at the points
+        next to a root and for a grid beyond TRIG_MAX."""
         k = np.asarray(k, dtype=float)
-        out = self._f_reduced(k, v, trig.sin, trig.sinc)
-        near = np.flatnonzero(np.abs(out) < NEAR_ROOT * (v * v))
-        if near.size:
-            out[near] = self._f_reduced(k[near], v, np.sin, np.sinc)
-        return out
+        flat = np.ascontiguousarray(k).ravel()
+        out = np.empty(flat.shape)
+        kern = trig.kernels()
+        count, inside = kern.chain_f_grid(
+            flat, v, self.gamma, self.scale, self.shift, mode, NEAR_ROOT, out
+        )
+        if not inside:
+            return libm(k)
+        if count:
+            terms = v * v if mode >= 2 else (v * flat) ** 2
+            near = np.flatnonzero(np.abs(out) < NEAR_ROOT * terms)
+            out[near] = libm(flat[near])
+        return out.reshape(k.shape)
 
     def _f_reduced(self, k, v, sin, sinc):
         if not self.acoustic:

@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 
-def _kernels():
+def kernels():
+    """atlas.lattices._trig_compiled, imported on first use."""
     # lazy: numba's import (~0.3 s) is paid by the first solve, never by the command line
     from atlas.lattices import _trig_compiled
 
@@ -23,7 +24,7 @@ def sin(x) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     flat = np.ascontiguousarray(x).ravel()
     out = np.empty(flat.shape)
-    kern = _kernels()
+    kern = kernels()
     if not kern.sin_into(flat, out):  # a point beyond TRIG_MAX or NaN: NumPy decides
         return np.sin(x)
     return out.reshape(x.shape)
@@ -34,7 +35,7 @@ def sin_cos(x) -> tuple[np.ndarray, np.ndarray]:
     x = np.asarray(x, dtype=float)
     flat = np.ascontiguousarray(x).ravel()
     s, c = np.empty(flat.shape), np.empty(flat.shape)
-    kern = _kernels()
+    kern = kernels()
     if not kern.sin_cos_into(flat, s, c):
         return np.sin(x), np.cos(x)
     return s.reshape(x.shape), c.reshape(x.shape)

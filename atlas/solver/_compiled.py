@@ -1491,6 +1491,12 @@ def warm_up_calls() -> dict:
         f"{name}.tail_remainder": (tail_remainder, (x, xr, 2.0, 1.0, 0.5, x.copy())),
         f"{name}.tail_device": (tail_device, (x.copy(), xr, 2.0, 1.0)),
         f"{_trig_compiled.__name__}._sin_cos": (_trig_compiled._sin_cos, (0.5,)),
+        f"{_trig_compiled.__name__}._sin": (_trig_compiled._sin, (0.5,)),
+        f"{_trig_compiled.__name__}._sinc": (_trig_compiled._sinc, (0.5,)),
+        f"{_trig_compiled.__name__}.chain_f_grid": (
+            _trig_compiled.chain_f_grid,
+            (x, 0.5, 0.0, 1.0, 0.0, 0, 0.01, x.copy()),
+        ),
         f"{_trig_compiled.__name__}.sin_into": (_trig_compiled.sin_into, (x, x.copy())),
         f"{_trig_compiled.__name__}.sin_cos_into": (
             _trig_compiled.sin_cos_into,
