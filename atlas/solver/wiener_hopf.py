@@ -2378,7 +2378,12 @@ def _with_closure_residual(state: SteadyState) -> SteadyState:
     residual = abs(float(state.w(np.zeros(1))[0]) - 1.0)
     if not residual > state.error_estimate:
         return state
-    return dataclasses.replace(state, error_estimate=residual)
+    out = dataclasses.replace(state, error_estimate=residual)
+    # the packed analytic parts that w(0) built do not depend on the estimate: kept, so that
+    # the profile's first evaluation does not pack them again
+    if "_packed" in state.__dict__:
+        out.__dict__["_packed"] = state.__dict__["_packed"]
+    return out
 
 
 def _warn_accuracy(v: float, grid: Grid, err: float, lattice: Lattice = CHAIN) -> None:
