@@ -18,6 +18,7 @@ import numpy as np
 from numba import njit
 
 from atlas.lattices import _trig_compiled  # the grid passes' sine (warmed with these loops)
+from atlas.lattices._trig_compiled import TRIG_MAX, _sin_cos
 
 #: points per block of the passes over the FFT grid that sweep it once per root or per power
 #: (``root_product``, ``bump_basis_rows``): the grid at low speed (2^17 points on the positive
@@ -1073,6 +1074,20 @@ def subtract_poles(sub, near, xh, dxi, window, p, amp, side, cut_pos, cut_neg, m
 
 
 @njit(cache=True, error_model="numpy")
+def split_outputs(re, im, deta, out):
+    """out = the mirror of deta (re + i im) (``cauchy_split_step``'s rho_+: out[j] = F_j,
+    out[n-1-j] = conj F_j): the doubles of NumPy's deta * (re + 1j * im) and its mirror."""
+    half = re.size
+    n = out.size
+    for j in range(half):
+        a = deta * re[j]
+        b = deta * im[j]
+        out[j] = complex(a, b)
+        out[n - 1 - j] = complex(a, -b)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
 def tail_remainder(log_S, k, lam, a2, b4, rho):
     """rho = ln S - a2/den - b4/den^2, den = k^2 + lam^2 (``_tail_model_half``; its sum is
     NumPy's pairwise one: a sum in order over 1e5 points moved G/G0 by 2e-14 at low speed)."""
@@ -1117,15 +1132,22 @@ def log_plus_real(k, rho_plus, lam, a2, b4, c6, c8):
 
 
 @njit(cache=True, error_model="numpy")
-def u_half(mod, cs, sn, Tp, k, P, Q):
+def u_half(mod, phase, Tp, k, P, Q):
     """U = S+ T+ (1 + ik) P/(Q (1 + k^2)) on the positive half (``u_grid_step``), S+ =
-    mod (cos + i sin) from e^{Re ln S+} and the cosine and sine of Im ln S+."""
+    mod (cos + i sin)(phase) from e^{Re ln S+} and phase = Im ln S+, its cosine and sine by
+    atlas.lattices.trig's kernels inside the pass (the doubles of trig.sin_cos), libm's
+    beyond TRIG_MAX."""
     n = k.size
     out = np.empty(n, dtype=np.complex128)
     for j in range(n):
         x = k[j]
+        ph = phase[j]
+        if abs(ph) <= TRIG_MAX:
+            sn, cs = _sin_cos(ph)
+        else:
+            sn, cs = math.sin(ph), math.cos(ph)
         scale = P[j] / (Q[j] * (1.0 + x * x))
-        sp = complex(mod[j] * cs[j], mod[j] * sn[j])
+        sp = complex(mod[j] * cs, mod[j] * sn)
         out[j] = (sp * Tp[j]) * (complex(1.0, x) * scale)
     return out
 
@@ -1488,6 +1510,7 @@ def warm_up_calls() -> dict:
             ),
         ),
         f"{name}.log_plus_real": (log_plus_real, (xr, u, 2.0, 1.0, 0.5, 0.1, 0.0)),
+        f"{name}.split_outputs": (split_outputs, (x, x, 0.5, np.empty(8, np.complex128))),
         f"{name}.tail_remainder": (tail_remainder, (x, xr, 2.0, 1.0, 0.5, x.copy())),
         f"{name}.tail_device": (tail_device, (x.copy(), xr, 2.0, 1.0)),
         f"{_trig_compiled.__name__}._sin_cos": (_trig_compiled._sin_cos, (0.5,)),
@@ -1502,7 +1525,7 @@ def warm_up_calls() -> dict:
             _trig_compiled.sin_cos_into,
             (x, x.copy(), x.copy()),
         ),
-        f"{name}.u_half": (u_half, (x, x, x, u, xr, x, x)),
+        f"{name}.u_half": (u_half, (x, x, u, xr, x, x)),
         f"{name}.reg_interp": (reg_interp, (x, 0.5, 0.5, np.ones((4, 4)), 1)),
         f"{name}.reg_int_interp": (reg_int_interp, (x, 0.5, 0.5, np.ones((4, 4)), x)),
         f"{name}._reg_at": (_reg_at, (0.5, 0.5, 0.5, np.ones((4, 4)), 1)),

@@ -67,7 +67,6 @@ import scipy.fft
 from atlas.core.blas import one_blas_thread
 from atlas.core.errors import AccuracyError, SolverError
 from atlas.core.validation import as_derivative_order
-from atlas.lattices import trig
 from atlas.lattices.base import Lattice
 from atlas.lattices.chain import CHAIN
 from atlas.lattices.roots import (
@@ -1351,6 +1350,15 @@ class _GridArrays:
         return np.abs(self.xi) > 0.9 * self.xi_max
 
     @cached_property
+    def top_start(self) -> int:
+        """The first index of ``top`` on the positive half xh (increasing: top is xh[i:])."""
+        top_h = self.top[: self.xh.size]
+        start = int(np.argmax(top_h)) if np.any(top_h) else top_h.size
+        if not np.all(top_h[start:]):  # pragma: no cover - xh increases
+            raise AssertionError("the top tenth of |xi| is not a final range of xh")
+        return start
+
+    @cached_property
     def edge(self) -> np.ndarray:
         """|eta| > 0.45 period (the error estimate's aliasing)."""
         return np.abs(self.eta) > 0.45 * self.period
@@ -1650,12 +1658,8 @@ def cauchy_split_step(grid: Grid, model: TailModel, rho: np.ndarray) -> CauchySp
     np.multiply(0.5, sp[1:], out=y[:-1])
     y[-1] = 0.0
     im = scipy.fft.dst(y, type=3, workers=1, overwrite_x=True)
-    F = np.multiply(1j, im, out=arena.take((half,), complex))  # re + 1j * im
-    np.add(re, F, out=F)
-    np.multiply(grid.deta, F, out=F)
-    rho_plus = np.empty(n, dtype=complex)  # mirror(F)
-    rho_plus[:half] = F
-    np.conjugate(F[::-1], out=rho_plus[half:])
+    # rho_plus = mirror(deta (re + i im)), one compiled pass
+    rho_plus = _kernels().split_outputs(re, im, float(grid.deta), np.empty(n, dtype=complex))
     sig_plus = np.zeros(n)
     sig_plus[:half] = sp
     return CauchySplit(grid, model, sig_plus, rho_plus)
@@ -1744,16 +1748,16 @@ def _u_half(
     on the positive half, mirrored (U(-k) = conj U(k))."""
     xh = grid.xh
     lsp = split.log_plus_half
-    # S+ = e^{Re} (cos + i sin)(Im): three real (vectorised) functions, not a complex exp
-    # (the grid passes' sine and cosine, atlas.lattices.trig: within 2 ulp of libm's, 10x faster)
+    # S+ = e^{Re} (cos + i sin)(Im): NumPy's (vectorised) exp, and the grid passes' sine and
+    # cosine inside the compiled pass (atlas.lattices.trig: within 2 ulp of libm's, 10x faster)
     mod = np.exp(lsp.real)
-    sn, cs = trig.sin_cos(lsp.imag)
     # fresh writable arrays: one compiled signature whatever the lattice returns
     P = np.array(np.broadcast_to(_P(kr, xh, component), xh.shape), dtype=float)
     Q = np.array(_numerator_product(kr.lattice, xh, kr.v, grid=True), dtype=float)
     # 1/(1 - ik) = (1 + ik)/(1 + k^2): no complex division
     Tp_h = np.ascontiguousarray(Tp_h, dtype=complex)
-    return _kernels().u_half(mod, cs, sn, Tp_h, xh, P, Q)
+    phase = np.ascontiguousarray(lsp.imag)
+    return _kernels().u_half(mod, phase, Tp_h, xh, P, Q)
 
 
 def _factor_values(kr: KernelRoots, which: int, j: int, p, complex_arg: bool):
@@ -2353,7 +2357,8 @@ def invert_half(U_h: np.ndarray, grid: Grid, res: Resolution) -> Inversion:
     j0 = int(np.floor(0.45 * period / grid.deta)) + 1
     out, alias = _kernels().inversion_outputs(C, D, wt, m, j0)
     reg_int = out[4] - wt * (2.0 * re4_sum)
-    tail = float(np.max(np.abs(U_h[ga.top[:half]]))) * ga.xi_max / (4 * np.pi)
+    # the top tenth of |xi| on the half grid: its increasing xh from one index on
+    tail = float(np.max(np.abs(U_h[ga.top_start :]))) * ga.xi_max / (4 * np.pi)
     return Inversion(
         eta0=float(-m * grid.deta),
         reg=out[:4],
