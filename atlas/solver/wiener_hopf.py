@@ -2169,6 +2169,29 @@ class _BumpBasis:
         # v = 0.005, where every speed has its own ell)
         Qr, Qi = (reuse.Qr, reuse.Qi) if reuse is not None else (np.empty(shape), np.empty(shape))
         self.Qr, self.Qi = _kernels().bump_basis_rows(xh, float(ell), Qr, Qi)
+        self._probe_tables: dict = {}
+
+    def probe_table(self, offsets: tuple, centres: tuple) -> np.ndarray:
+        """R[r, (c, n)] = Re sum over the half grid of W_r e^{ick} (Qr_n + i Qi_n), W the probe
+        weights at ``offsets`` (``_GridArrays.probe_weights``): the probe sums of each centre's
+        unit bump rows, so that a set of bumps A (rows per centre) removes R @ A.ravel() from
+        the sums of U_sub without forming the remainder. Kept with the basis (built once)."""
+        key = (offsets, centres)
+        with _GRID_TABLES_LOCK:
+            got = self._probe_tables.get(key)
+            if got is not None:
+                return got
+        W = self.ga.probe_weights(offsets)
+        blocks = []
+        for c in centres:
+            er, ei = self.ga.e_int(int(c))
+            WE = W * (er + 1j * ei)
+            blocks.append(WE.real @ self.Qr.T - WE.imag @ self.Qi.T)  # (rows, n)
+        table = np.ascontiguousarray(np.concatenate(blocks, axis=1))
+        table.flags.writeable = False
+        with _GRID_TABLES_LOCK:
+            self._probe_tables[key] = table
+        return table
 
     def _products(self, A: np.ndarray, arena: _Scratch) -> tuple[np.ndarray, np.ndarray]:
         """A @ Qr and A @ Qi, into scratch arrays on large grids (the same doubles)."""
@@ -2220,6 +2243,12 @@ class _BumpBasis:
         return -self.remainder(np.zeros(self.ga.xh.size, dtype=complex), bumps)
 
 
+#: the bump scale whose basis carries the probe table of the jump iteration's sums
+#: (``_BumpBasis.probe_table``): ell = min(1, 2v) = 1 for every v >= 0.5, so one table per grid
+#: serves all those speeds (~2 ms to build, ~0.3 ms saved per solve)
+PROBE_TABLE_ELL = 1.0
+
+
 def _bump_basis(grid: Grid, v: float) -> _BumpBasis:
     """The basis of a grid and bump scale ell = min(1, 2v) (the last two kept per grid)."""
     return grid._arrays.bump_basis(min(1.0, 2.0 * v))
@@ -2261,10 +2290,25 @@ def _jumps_from_equation(kr, U_sub_h, grid, poles, quasi_poles, B, C, tip, res):
     nd = len(offsets)
     bond = sysm.bond
     ell = min(1.0, 2.0 * v)
+    # On the basis every v >= 0.5 shares (ell = 1: PROBE_TABLE_ELL) its probe table (every
+    # centre of the jump table, kept with the basis) gives the rounds' sums by linearity: W U_sub
+    # once, then per round the bumps' share (U_sub finite: nothing to zero; a point on a pole
+    # takes the remainder's route). Below v = 0.5 each speed has its own ell: the remainder.
+    reach = 3 * sysm.reach
+    sub_sums = None
+    if basis.ell == PROBE_TABLE_ELL and np.all(np.isfinite(U_sub_h)):
+        table = basis.probe_table(tuple(offsets), tuple(range(-reach, reach + 1)))
+        sub_sums = (W @ U_sub_h).real
     for _ in range(N_ROUNDS):
         cen, A = _bump_arrays(sysm.jump_table(v, tip_vals, MAX_JUMP), bond, v)
-        U_reg = basis.remainder_arrays(U_sub_h, cen, A, zero_bad=True, scratch=True)
-        sums = _half_sums(W, U_reg, dxi)
+        if sub_sums is not None:
+            # the same terms as the remainder's sums, grouped otherwise (round-off apart)
+            A_all = np.zeros((2 * reach + 1, A.shape[1]))
+            A_all[cen + reach] = A
+            sums = (2.0 * (dxi / (2 * np.pi))) * (sub_sums - table @ A_all.ravel())
+        else:
+            U_reg = basis.remainder_arrays(U_sub_h, cen, A, zero_bad=True, scratch=True)
+            sums = _half_sums(W, U_reg, dxi)
         bumps_at = _bumps_at_arrays(cen, A, ell, at, 4)
         tip_vals = [1.0, tip]
         for q in range(4):  # w^(q+2)(0+) from the equation at 0+
