@@ -18,7 +18,6 @@ import numpy as np
 from numba import njit
 
 from atlas.lattices import _trig_compiled  # the grid passes' sine (warmed with these loops)
-from atlas.lattices._trig_compiled import TRIG_MAX, _sin_cos
 
 #: points per block of the passes over the FFT grid that sweep it once per root or per power
 #: (``root_product``, ``bump_basis_rows``): the grid at low speed (2^17 points on the positive
@@ -1132,22 +1131,15 @@ def log_plus_real(k, rho_plus, lam, a2, b4, c6, c8):
 
 
 @njit(cache=True, error_model="numpy")
-def u_half(mod, phase, Tp, k, P, Q):
+def u_half(mod, cs, sn, Tp, k, P, Q):
     """U = S+ T+ (1 + ik) P/(Q (1 + k^2)) on the positive half (``u_grid_step``), S+ =
-    mod (cos + i sin)(phase) from e^{Re ln S+} and phase = Im ln S+, its cosine and sine by
-    atlas.lattices.trig's kernels inside the pass (the doubles of trig.sin_cos), libm's
-    beyond TRIG_MAX."""
+    mod (cos + i sin) from e^{Re ln S+} and the cosine and sine of Im ln S+."""
     n = k.size
     out = np.empty(n, dtype=np.complex128)
     for j in range(n):
         x = k[j]
-        ph = phase[j]
-        if abs(ph) <= TRIG_MAX:
-            sn, cs = _sin_cos(ph)
-        else:
-            sn, cs = math.sin(ph), math.cos(ph)
         scale = P[j] / (Q[j] * (1.0 + x * x))
-        sp = complex(mod[j] * cs, mod[j] * sn)
+        sp = complex(mod[j] * cs[j], mod[j] * sn[j])
         out[j] = (sp * Tp[j]) * (complex(1.0, x) * scale)
     return out
 
@@ -1525,7 +1517,7 @@ def warm_up_calls() -> dict:
             _trig_compiled.sin_cos_into,
             (x, x.copy(), x.copy()),
         ),
-        f"{name}.u_half": (u_half, (x, x, u, xr, x, x)),
+        f"{name}.u_half": (u_half, (x, x, x, u, xr, x, x)),
         f"{name}.reg_interp": (reg_interp, (x, 0.5, 0.5, np.ones((4, 4)), 1)),
         f"{name}.reg_int_interp": (reg_int_interp, (x, 0.5, 0.5, np.ones((4, 4)), x)),
         f"{name}._reg_at": (_reg_at, (0.5, 0.5, 0.5, np.ones((4, 4)), 1)),

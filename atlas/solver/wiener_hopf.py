@@ -67,6 +67,7 @@ import scipy.fft
 from atlas.core.blas import one_blas_thread
 from atlas.core.errors import AccuracyError, SolverError
 from atlas.core.validation import as_derivative_order
+from atlas.lattices import trig
 from atlas.lattices.base import Lattice
 from atlas.lattices.chain import CHAIN
 from atlas.lattices.roots import (
@@ -1748,16 +1749,17 @@ def _u_half(
     on the positive half, mirrored (U(-k) = conj U(k))."""
     xh = grid.xh
     lsp = split.log_plus_half
-    # S+ = e^{Re} (cos + i sin)(Im): NumPy's (vectorised) exp, and the grid passes' sine and
-    # cosine inside the compiled pass (atlas.lattices.trig: within 2 ulp of libm's, 10x faster)
+    # S+ = e^{Re} (cos + i sin)(Im): three real (vectorised) functions, not a complex exp
+    # (the grid passes' sine and cosine, atlas.lattices.trig: within 2 ulp of libm's, 10x faster;
+    # taken inside the compiled pass below they are not vectorised: 4x slower)
     mod = np.exp(lsp.real)
+    sn, cs = trig.sin_cos(lsp.imag)
     # fresh writable arrays: one compiled signature whatever the lattice returns
     P = np.array(np.broadcast_to(_P(kr, xh, component), xh.shape), dtype=float)
     Q = np.array(_numerator_product(kr.lattice, xh, kr.v, grid=True), dtype=float)
     # 1/(1 - ik) = (1 + ik)/(1 + k^2): no complex division
     Tp_h = np.ascontiguousarray(Tp_h, dtype=complex)
-    phase = np.ascontiguousarray(lsp.imag)
-    return _kernels().u_half(mod, phase, Tp_h, xh, P, Q)
+    return _kernels().u_half(mod, cs, sn, Tp_h, xh, P, Q)
 
 
 def _factor_values(kr: KernelRoots, which: int, j: int, p, complex_arg: bool):
