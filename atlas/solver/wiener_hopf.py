@@ -2173,6 +2173,30 @@ class _BumpBasis:
         self.Qr, self.Qi = _kernels().bump_basis_rows(xh, float(ell), Qr, Qi)
         self._probe_tables: dict = {}
 
+    def bumps_at_table(self, at: tuple, centres: tuple, n_orders: int) -> np.ndarray:
+        """D[(q, p), (c, n)]: derivative q at the point at[p] of the bump of centre c with the
+        single coefficient a_n = 1 (scale ell): a set of bumps A (rows per centre) has the
+        derivatives D @ A.ravel() there (``_bumps_at_arrays`` by linearity). Kept with the
+        basis (built once)."""
+        key = ("bumps_at", at, centres, n_orders)
+        with _GRID_TABLES_LOCK:
+            got = self._probe_tables.get(key)
+            if got is not None:
+                return got
+        x = np.array(at, dtype=float)
+        nq = self.Qr.shape[0]
+        cols = []
+        for c in centres:
+            for n in range(nq):
+                unit = np.zeros((1, nq))
+                unit[0, n] = 1.0
+                cols.append(_bumps_at_arrays([c], unit, self.ell, x, n_orders).ravel())
+        table = np.ascontiguousarray(np.stack(cols, axis=1))
+        table.flags.writeable = False
+        with _GRID_TABLES_LOCK:
+            self._probe_tables[key] = table
+        return table
+
     def probe_table(self, offsets: tuple, centres: tuple) -> np.ndarray:
         """R[r, (c, n)] = Re sum over the half grid of W_r e^{ick} (Qr_n + i Qi_n), W the probe
         weights at ``offsets`` (``_GridArrays.probe_weights``): the probe sums of each centre's
@@ -2299,7 +2323,10 @@ def _jumps_from_equation(kr, U_sub_h, grid, poles, quasi_poles, B, C, tip, res):
     reach = 3 * sysm.reach
     sub_sums = None
     if basis.ell == PROBE_TABLE_ELL and np.all(np.isfinite(U_sub_h)):
-        table = basis.probe_table(tuple(offsets), tuple(range(-reach, reach + 1)))
+        all_c = tuple(range(-reach, reach + 1))
+        table = basis.probe_table(tuple(offsets), all_c)
+        # the bumps' derivatives at the offsets by linearity as well (their own table)
+        d_table = basis.bumps_at_table(tuple(float(a) for a in at), all_c, 4)
         sub_sums = (W @ U_sub_h).real
     for _ in range(N_ROUNDS):
         cen, A = _bump_arrays(sysm.jump_table(v, tip_vals, MAX_JUMP), bond, v)
@@ -2307,11 +2334,13 @@ def _jumps_from_equation(kr, U_sub_h, grid, poles, quasi_poles, B, C, tip, res):
             # the same terms as the remainder's sums, grouped otherwise (round-off apart)
             A_all = np.zeros((2 * reach + 1, A.shape[1]))
             A_all[cen + reach] = A
-            sums = (2.0 * (dxi / (2 * np.pi))) * (sub_sums - table @ A_all.ravel())
+            a_all = A_all.ravel()
+            sums = (2.0 * (dxi / (2 * np.pi))) * (sub_sums - table @ a_all)
+            bumps_at = (d_table @ a_all).reshape(4, at.size)
         else:
             U_reg = basis.remainder_arrays(U_sub_h, cen, A, zero_bad=True, scratch=True)
             sums = _half_sums(W, U_reg, dxi)
-        bumps_at = _bumps_at_arrays(cen, A, ell, at, 4)
+            bumps_at = _bumps_at_arrays(cen, A, ell, at, 4)
         tip_vals = [1.0, tip]
         for q in range(4):  # w^(q+2)(0+) from the equation at 0+
             at_d = sums[q * nd : (q + 1) * nd] + (fixed_at[q] + bumps_at[q])

@@ -43,3 +43,24 @@ def test_probe_table_gives_the_remainders_sums(lattice):
     U_reg = basis.remainder_arrays(U_sub, cen, A, zero_bad=True)
     direct = wh._half_sums(W, U_reg, grid.dxi)
     assert np.max(np.abs(lin - direct)) <= 1e-12 * np.max(np.abs(direct))
+
+
+def test_bumps_at_table_gives_the_bumps_derivatives():
+    """D @ A (D: derivatives 0..3 of each centre's single-coefficient bumps at the offsets)
+    equals the compiled evaluation of the bumps A there (``_bumps_at_arrays``) to 1e-13 of the
+    largest value (the same terms summed in another order)."""
+    v = 0.7
+    kr = wh.kernel_roots_step(v, RES, CHAIN)
+    grid = wh.grid_step(kr, RES)
+    basis = wh._GridArrays.bump_basis(grid._arrays, 0.5)
+    at = (-1.0 + 1e-13, 1.0 + 1e-13)
+    centres = tuple(range(-3, 4))
+    table = basis.bumps_at_table(at, centres, 4)
+    assert table is basis.bumps_at_table(at, centres, 4)
+    tips = list(wh.steady_state(v).tip_values)
+    cen, A = wh._bump_arrays(CHAIN.system.jump_table(v, tips, wh.MAX_JUMP), CHAIN.system.bond, 0.25)
+    A_all = np.zeros((7, A.shape[1]))
+    A_all[cen + 3] = A
+    lin = (table @ A_all.ravel()).reshape(4, 2)
+    direct = wh._bumps_at_arrays(cen, A, 0.5, np.array(at), 4)
+    assert np.max(np.abs(lin - direct)) <= 1e-13 * np.max(np.abs(direct))
