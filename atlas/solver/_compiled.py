@@ -1087,6 +1087,42 @@ def split_outputs(re, im, deta, out):
 
 
 @njit(cache=True, error_model="numpy")
+def bump_coefficients(J, w, taylor, exp_trunc):
+    """``_bump_arrays`` in one pass: jw[n, c] = sum_a w[a] J[n, a, c], the centres c with a
+    nonzero jump (as c - C) and a_n = sum_{k<=n} exp_trunc[n, k] jw[k, c] taylor[k] per centre
+    (the sums in order)."""
+    n_ord, n_comp, n_c = J.shape
+    C = (n_c - 1) // 2
+    jw = np.zeros((n_ord, n_c))
+    keep = np.zeros(n_c, dtype=np.bool_)
+    for n in range(n_ord):
+        for c in range(n_c):
+            acc = 0.0
+            for a in range(n_comp):
+                acc += w[a] * J[n, a, c]
+            jw[n, c] = acc
+            if acc != 0.0:
+                keep[c] = True
+    m = 0
+    for c in range(n_c):
+        m += keep[c]
+    centres = np.empty(m, dtype=np.int64)
+    A = np.empty((m, n_ord))
+    i = 0
+    for c in range(n_c):
+        if not keep[c]:
+            continue
+        centres[i] = c - C
+        for n in range(n_ord):
+            acc = 0.0
+            for k in range(n_ord):
+                acc += exp_trunc[n, k] * (jw[k, c] * taylor[k])
+            A[i, n] = acc
+        i += 1
+    return centres, A
+
+
+@njit(cache=True, error_model="numpy")
 def tail_remainder(log_S, k, lam, a2, b4, rho):
     """rho = ln S - a2/den - b4/den^2, den = k^2 + lam^2 (``_tail_model_half``; its sum is
     NumPy's pairwise one: a sum in order over 1e5 points moved G/G0 by 2e-14 at low speed)."""
@@ -1503,6 +1539,10 @@ def warm_up_calls() -> dict:
         ),
         f"{name}.log_plus_real": (log_plus_real, (xr, u, 2.0, 1.0, 0.5, 0.1, 0.0)),
         f"{name}.split_outputs": (split_outputs, (x, x, 0.5, np.empty(8, np.complex128))),
+        f"{name}.bump_coefficients": (
+            bump_coefficients,
+            (np.ones((8, 1, 7)), np.ones(1), np.ones(8), np.ones((8, 8))),
+        ),
         f"{name}.tail_remainder": (tail_remainder, (x, xr, 2.0, 1.0, 0.5, x.copy())),
         f"{name}.tail_device": (tail_device, (x.copy(), xr, 2.0, 1.0)),
         f"{_trig_compiled.__name__}._sin_cos": (_trig_compiled._sin_cos, (0.5,)),

@@ -2033,15 +2033,15 @@ def _bumps_of(J: np.ndarray, weights, v: float) -> list:
 def _bump_arrays(J: np.ndarray, weights, v: float) -> tuple[np.ndarray, np.ndarray]:
     """``_bumps_of`` as arrays: the centres with a nonzero jump (int64) and the coefficients
     a_n of each bump (rows), scale ell = min(1, 2v)."""
-    # sum_a weights[a] J[n, a, c]: tensordot's own product, (1, comps) @ (comps, n nc)
-    n_ord, comps, n_c = J.shape
-    w = np.asarray(weights, dtype=float).reshape(1, comps)
-    jw = np.dot(w, J.transpose(1, 0, 2).reshape(comps, n_ord * n_c)).reshape(n_ord, n_c)
-    C = (n_c - 1) // 2
-    nz = np.flatnonzero(jw.any(axis=0))
-    t = jw[:, nz] * _taylor_scale(min(1.0, 2.0 * v), n_ord)  # Taylor coefficients
-    A = _EXP_TRUNC[:n_ord, :n_ord] @ t  # a_n = sum_{k<=n} t_k/(n-k)!
-    return nz - C, np.ascontiguousarray(A.T)
+    # sum_a weights[a] J[n, a, c], the Taylor coefficients t = jw ell^n/n! and
+    # a_n = sum_{k<=n} t_k/(n-k)!, in one compiled pass (~30 NumPy calls on a few entries)
+    n_ord = J.shape[0]
+    return _kernels().bump_coefficients(
+        np.ascontiguousarray(J, dtype=float),
+        np.ascontiguousarray(weights, dtype=float).reshape(-1),
+        _taylor_scale(min(1.0, 2.0 * v), n_ord).reshape(-1),
+        _EXP_TRUNC_C[n_ord],
+    )
 
 
 @lru_cache(maxsize=16)
@@ -2086,6 +2086,10 @@ _EXP_TRUNC = np.array(
         for n in range(MAX_JUMP + 1)
     ]
 )
+
+
+#: _EXP_TRUNC's leading blocks, contiguous, per size (the compiled bump coefficients')
+_EXP_TRUNC_C = {m: np.ascontiguousarray(_EXP_TRUNC[:m, :m]) for m in range(1, MAX_JUMP + 2)}
 
 
 @lru_cache(maxsize=8)
