@@ -1123,6 +1123,34 @@ def bump_coefficients(J, w, taylor, exp_trunc):
 
 
 @njit(cache=True, error_model="numpy")
+def barycentric_rows(x, y, x0, out):
+    """Barycentric Lagrange interpolation of each row (x[i] sorted, distinct; y[i] complex) at
+    x0[i] (``CauchySplit.log_plus_at``'s windows): weights 1/prod_{l != j} (x_j - x_l) as
+    NumPy's product, the two sums in order; a node hit exactly gives its value."""
+    m, p = x.shape
+    for i in range(m):
+        hit = -1
+        for j in range(p):
+            if x0[i] - x[i, j] == 0.0:
+                hit = j
+                break
+        if hit >= 0:
+            out[i] = y[i, hit]
+            continue
+        num = 0.0 + 0.0j
+        den = 0.0
+        for j in range(p):
+            w = 1.0
+            for k in range(p):
+                w *= (x[i, j] - x[i, k]) if k != j else 1.0
+            t = (1.0 / w) / (x0[i] - x[i, j])
+            num += t * y[i, j]
+            den += t
+        out[i] = num / den
+    return out
+
+
+@njit(cache=True, error_model="numpy")
 def tail_remainder(log_S, k, lam, a2, b4, rho):
     """rho = ln S - a2/den - b4/den^2, den = k^2 + lam^2 (``_tail_model_half``; its sum is
     NumPy's pairwise one: a sum in order over 1e5 points moved G/G0 by 2e-14 at low speed)."""
@@ -1542,6 +1570,10 @@ def warm_up_calls() -> dict:
         f"{name}.bump_coefficients": (
             bump_coefficients,
             (np.ones((8, 1, 7)), np.ones(1), np.ones(8), np.ones((8, 8))),
+        ),
+        f"{name}.barycentric_rows": (
+            barycentric_rows,
+            (np.ones((2, 4)), np.ones((2, 4), np.complex128), x[:2], np.empty(2, np.complex128)),
         ),
         f"{name}.tail_remainder": (tail_remainder, (x, xr, 2.0, 1.0, 0.5, x.copy())),
         f"{name}.tail_device": (tail_device, (x.copy(), xr, 2.0, 1.0)),

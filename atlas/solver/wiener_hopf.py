@@ -1137,22 +1137,6 @@ def _T_plus_real(k: np.ndarray, r, e, side) -> np.ndarray:
     return sign * np.exp(log_num - power * log_den)
 
 
-def _barycentric_many(x: np.ndarray, y: np.ndarray, x0: np.ndarray) -> np.ndarray:
-    """_barycentric for many points: rows of x (sorted, distinct), y and one x0 each."""
-    d = x0[:, None] - x
-    diff = x[:, :, None] - x[:, None, :]
-    diff[:, np.arange(x.shape[1]), np.arange(x.shape[1])] = 1.0
-    wts = 1.0 / np.prod(diff, axis=2)
-    hit = d == 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = wts / d
-        out = np.sum(t * y, axis=1) / np.sum(t, axis=1)
-    rows = np.flatnonzero(np.any(hit, axis=1))
-    for i in rows:
-        out[i] = y[i][np.flatnonzero(hit[i])[0]]
-    return out
-
-
 def _barycentric(x: np.ndarray, y: np.ndarray, x0: float) -> complex:
     """Barycentric Lagrange interpolation of (x, y) at x0 (x sorted, distinct)."""
     d = x0 - x
@@ -1599,8 +1583,10 @@ class CauchySplit:
         inner = (c >= 10) & (c + 10 <= n)
         if np.any(inner):  # 20-point windows, all at once
             win = c[inner][:, None] + np.arange(-10, 10)[None, :]
-            vals = self.rho_plus[(win + n // 2) % n]
-            out[inner] = _barycentric_many(xi_sorted[win], vals, k[inner])
+            vals = np.ascontiguousarray(self.rho_plus[(win + n // 2) % n])
+            xs = np.ascontiguousarray(xi_sorted[win])
+            res = np.empty(vals.shape[0], dtype=complex)
+            out[inner] = _kernels().barycentric_rows(xs, vals, k[inner], res)
         for i in np.flatnonzero(~inner):  # windows cut by the grid's ends
             sl = np.arange(max(c[i] - 10, 0), min(c[i] + 10, n))
             out[i] = _barycentric(xi_sorted[sl], self.rho_plus[(sl + n // 2) % n], k[i])

@@ -410,3 +410,18 @@ def test_analytic_derivative_order_out_of_range():
     s = wh.steady_state(0.6)
     with pytest.raises(ValueError, match=r"derivative must be one of \(0, 1, 2\); got 3"):
         s.w(np.zeros(1), 3)
+
+
+def test_barycentric_rows_match_the_scalar_barycentric():
+    """barycentric_rows (the 20-point windows of CauchySplit.log_plus_at) against
+    wiener_hopf._barycentric row by row: the same weights, the sums in another order (1e-14 of
+    the values), a node hit exactly returning its value."""
+    rng = np.random.default_rng(11)
+    x = np.sort(rng.uniform(0.0, 3.0, (6, 20)), axis=1)
+    y = np.exp(1j * x) * (1.0 + x)
+    x0 = x[:, 9] + 0.37 * (x[:, 10] - x[:, 9])
+    x0[2] = x[2, 4]  # on a node
+    got = _compiled.barycentric_rows(x, y, x0, np.empty(6, dtype=complex))
+    want = np.array([wh._barycentric(x[i], y[i], x0[i]) for i in range(6)])
+    assert np.max(np.abs(got - want)) <= 1e-14 * np.max(np.abs(want))
+    assert got[2] == y[2, 4]
