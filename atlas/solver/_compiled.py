@@ -1151,6 +1151,30 @@ def barycentric_rows(x, y, x0, out):
 
 
 @njit(cache=True, error_model="numpy")
+def direct_points(sp, eta, deta, rel):
+    """(eta_j, s_j deta) at the points with |s_j| > rel max |s| (``CauchySplit._direct``:
+    NumPy's selection and products, without the full-length temporaries)."""
+    big = 0.0
+    for j in range(sp.size):
+        a = abs(sp[j])
+        if a > big:
+            big = a
+    cut = rel * big
+    m = 0
+    for j in range(sp.size):
+        m += abs(sp[j]) > cut
+    e_out = np.empty(m)
+    v_out = np.empty(m)
+    i = 0
+    for j in range(sp.size):
+        if abs(sp[j]) > cut:
+            e_out[i] = eta[j]
+            v_out[i] = sp[j] * deta
+            i += 1
+    return e_out, v_out
+
+
+@njit(cache=True, error_model="numpy")
 def tail_remainder(log_S, k, lam, a2, b4, rho):
     """rho = ln S - a2/den - b4/den^2, den = k^2 + lam^2 (``_tail_model_half``; its sum is
     NumPy's pairwise one: a sum in order over 1e5 points moved G/G0 by 2e-14 at low speed)."""
@@ -1575,6 +1599,7 @@ def warm_up_calls() -> dict:
             barycentric_rows,
             (np.ones((2, 4)), np.ones((2, 4), np.complex128), x[:2], np.empty(2, np.complex128)),
         ),
+        f"{name}.direct_points": (direct_points, (x, xr, 0.5, 1e-17)),
         f"{name}.tail_remainder": (tail_remainder, (x, xr, 2.0, 1.0, 0.5, x.copy())),
         f"{name}.tail_device": (tail_device, (x.copy(), xr, 2.0, 1.0)),
         f"{_trig_compiled.__name__}._sin_cos": (_trig_compiled._sin_cos, (0.5,)),

@@ -1567,9 +1567,10 @@ class CauchySplit:
     def _direct(self):
         # point values of ln S+: the direct sum over sigma_+ at k = 0 (value and slope);
         # sigma_+ is zero beyond the first half (eta < 0), which alone is read
-        sp = self.sig_plus[: self.grid.n // 2]
-        keep_s = np.flatnonzero(np.abs(sp) > 1e-17 * np.max(np.abs(sp)))
-        return self.grid.eta[keep_s], sp[keep_s] * self.grid.deta
+        half = self.grid.n // 2
+        sp = np.ascontiguousarray(self.sig_plus[:half])
+        eta = np.ascontiguousarray(self.grid.eta[:half])
+        return _kernels().direct_points(sp, eta, float(self.grid.deta), 1e-17)
 
     def log_plus_at(self, k) -> np.ndarray:
         """ln S+ at real k (barycentric interpolation of the grid values)."""
