@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from atlas.lattices import _trig_compiled  # the grid passes' sine (warmed with these loops)
+from atlas.lattices import _jumps_compiled, _trig_compiled  # warmed with these loops
 
 #: points per block of the passes over the FFT grid that sweep it once per root or per power
 #: (``root_product``, ``bump_basis_rows``): the grid at low speed (2^17 points on the positive
@@ -1602,6 +1602,10 @@ def warm_up_calls() -> dict:
         f"{name}.direct_points": (direct_points, (x, xr, 0.5, 1e-17)),
         f"{name}.tail_remainder": (tail_remainder, (x, xr, 2.0, 1.0, 0.5, x.copy())),
         f"{name}.tail_device": (tail_device, (x.copy(), xr, 2.0, 1.0)),
+        f"{_jumps_compiled.__name__}.jump_recursion": (
+            _jumps_compiled.jump_recursion,
+            (np.eye(2), x[:2], np.zeros(1, np.int64), x[:1], x[:1], np.zeros(0, np.int64), two),
+        ),
         f"{_trig_compiled.__name__}._sin_cos": (_trig_compiled._sin_cos, (0.5,)),
         f"{_trig_compiled.__name__}._sin": (_trig_compiled._sin, (0.5,)),
         f"{_trig_compiled.__name__}._sinc": (_trig_compiled._sinc, (0.5,)),

@@ -305,13 +305,24 @@ def test_bump_basis_rows_are_the_powers_of_q():
 
 
 def test_warm_up_covers_every_kernel():
-    """atlas.pipeline.compiled warms every compiled loop of the solver and of the grid passes'
-    sine (atlas.lattices._trig_compiled): a kernel left out would compile inside the first
-    profile of each fresh machine."""
-    trig = _compiled._trig_compiled
+    """atlas.pipeline.compiled warms every compiled loop of the solve: the solver's and those
+    of every ``*_compiled`` module of the lattices (the grid passes' sine, the jump-table
+    recursion, ...): a kernel left out would compile inside the first profile of each fresh
+    machine."""
+    import importlib
+    import pkgutil
+
+    import atlas.lattices
+
+    modules = [_compiled] + [
+        importlib.import_module(f"atlas.lattices.{m.name}")
+        for m in pkgutil.iter_modules(atlas.lattices.__path__)
+        if m.name.endswith("_compiled")
+    ]
+    assert len(modules) >= 3  # the solver's, the sine's, the jump recursion's
     kernels = {
         f"{mod.__name__}.{name}"
-        for mod in (_compiled, trig)
+        for mod in modules
         for name in dir(mod)
         if hasattr(getattr(mod, name), "signatures")
         and getattr(mod, name).__module__ == mod.__name__
