@@ -155,6 +155,15 @@ class Branch:
         a = np.sqrt(self.omega2_over_k2(np.asarray(k, dtype=float)))
         return (a - v) * (a + v)
 
+    def f_grid(self, k, v):
+        """``f`` on the solver's FFT grid (thousands of real points): ``f`` itself here; a branch
+        may give a faster form within a few ulp of it (ChainBranch: atlas.lattices.trig)."""
+        return self.f(k, v)
+
+    def f_reduced_grid(self, k, v):
+        """``f_reduced`` on the solver's FFT grid (as ``f_grid``)."""
+        return self.f_reduced(k, v)
+
     def f_complex(self, z, v):
         """f at complex z (the analytic continuation; needs complex_ok)."""
         z = np.asarray(z, dtype=complex)
@@ -317,32 +326,25 @@ class EquationSystem:
         w^(n)(0+) = ``tip_values[n]`` at c = 0. Where that tip value is unknown
         (n >= len(tip_values)) the jumps it sets are left out (they stay in the remainder).
         """
+        # lazy: numba's import (~0.3 s) is paid by the first solve, never by the command line
+        from atlas.lattices._jumps_compiled import jump_recursion
+
         n_c = self.n
         C = 3 * self.reach
         nc = 2 * C + 1
-        op, scale_m = self._jump_operator
-        e = np.asarray(self.bond, dtype=float)
-        bt = self.bond_stiffness
-        scale = scale_m / (v * v)
-        tip_cols = np.arange(n_c) * nc + C  # the entries (a, c = 0)
-        bonded = tip_cols[e != 0.0]
+        op, scale_m, tip_cols, bte, bonded = self._jump_operator
+        # sum_d S_d [u^(n)](c + d) and -bond e_a [w^(n)](c) at c > 0, in one product per order;
+        # an unknown tip value (order >= len(tip_values)): that jump stays in the remainder
         J = np.zeros((max_order + 1, n_c * nc))
-        for n in range(max_order - 1):
-            # sum_d S_d [u^(n)](c + d) and -bond e_a [w^(n)](c) at c > 0, in one product
-            acc = op @ J[n]
-            known = n < len(tip_values)
-            if known:
-                acc[tip_cols] -= bt * e * tip_values[n]
-            nxt = acc * scale
-            if not known:
-                nxt[bonded] = 0.0  # an unknown tip value: that jump stays in the remainder
-            J[n + 2] = nxt
+        tips = np.asarray(tip_values, dtype=float).reshape(-1)
+        jump_recursion(op, scale_m / (v * v), tip_cols, bte, tips, bonded, J)
         return J.reshape(max_order + 1, n_c, nc)
 
     @cached_property
     def _jump_operator(self):
         """jump_table's recursion as one matrix on the flattened (component, centre) table:
-        sum_d S_d (x) shift_d minus bond (e e^T) (x) diag[c > 0]; and 1/m per entry."""
+        sum_d S_d (x) shift_d minus bond (e e^T) (x) diag[c > 0]; 1/m per entry; the entries
+        (a, c = 0) of the tip, bond e_a there, and those with e_a != 0."""
         C = 3 * self.reach
         nc = 2 * C + 1
         op = np.zeros((self.n * nc, self.n * nc))
@@ -351,7 +353,14 @@ class EquationSystem:
         e = np.asarray(self.bond, dtype=float)
         right = np.diag((np.arange(-C, C + 1) > 0).astype(float))
         op -= self.bond_stiffness * np.kron(np.outer(e, e), right)
-        return op, 1.0 / np.repeat(np.asarray(self.masses, dtype=float), nc)
+        tip_cols = np.arange(self.n) * nc + C
+        return (
+            op,
+            1.0 / np.repeat(np.asarray(self.masses, dtype=float), nc),
+            tip_cols,
+            self.bond_stiffness * e,
+            tip_cols[e != 0.0],
+        )
 
 
 @lru_cache(maxsize=32)
@@ -675,12 +684,14 @@ class Lattice:
             out = out * f if e > 0 else out / f
         return out
 
-    def log_abs_L0(self, xi, v: float) -> np.ndarray:
-        """ln|L0| = ln|L (1 + k^2)/k^2| = sum_f e_f ln|f_reduced| + ln(1 + k^2)."""
+    def log_abs_L0(self, xi, v: float, grid: bool = False) -> np.ndarray:
+        """ln|L0| = ln|L (1 + k^2)/k^2| = sum_f e_f ln|f_reduced| + ln(1 + k^2) (``grid``: with
+        the branches' grid forms, ``Branch.f_reduced_grid``)."""
         xi = np.asarray(xi, dtype=float)
         out = np.log1p(xi * xi)
         for b, e in self.factors:
-            out = out + e * np.log(np.abs(b.f_reduced(xi, v)))
+            f = b.f_reduced_grid(xi, v) if grid else b.f_reduced(xi, v)
+            out = out + e * np.log(np.abs(f))
         return out
 
     def L0_at_zero(self, v: float) -> float:

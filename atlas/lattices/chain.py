@@ -17,12 +17,14 @@ chain(0, 1) is Slepyan's chain, the paper's lattice.
 
 from __future__ import annotations
 
+import cmath
 import math
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 
+from atlas.lattices import trig
 from atlas.lattices.base import (
     LOW_SPEED_FRACTION,
     MIN_SPEED,
@@ -51,6 +53,10 @@ __all__ = [
 #: the top supported speed (Chain._top_speed)
 TOP_DISTANCE = 0.4
 
+#: the grid forms of f (``ChainBranch.f_grid``) take libm's sine where |f| is below this
+#: fraction of v^2 k^2 (its two terms cancel to 1 %)
+NEAR_ROOT = 0.01
+
 
 class ChainBranch(Branch):
     """Omega^2(k) = scale [4 sin^2(k/2) + 4 gamma sin^2 k] + shift: the branch of a chain with
@@ -75,10 +81,12 @@ class ChainBranch(Branch):
         return ("chain", self.gamma, self.scale)
 
     def omega2(self, k):
-        k = np.asarray(k)
-        out = 4.0 * np.sin(0.5 * k) ** 2
+        return self._omega2(np.asarray(k), np.sin)
+
+    def _omega2(self, k, sin):
+        out = 4.0 * sin(0.5 * k) ** 2
         if self.gamma:
-            out = out + 4.0 * self.gamma * np.sin(k) ** 2
+            out = out + 4.0 * self.gamma * sin(k) ** 2
         if self.scale != 1.0:
             out = self.scale * out
         return out + self.shift if self.shift else out
@@ -98,22 +106,34 @@ class ChainBranch(Branch):
         return self.scale * out if self.scale != 1.0 else out
 
     def omega2_over_k2(self, k):
-        k = np.asarray(k, dtype=float)
-        out = np.sinc(k / (2.0 * np.pi)) ** 2
+        return self._omega2_over_k2(np.asarray(k, dtype=float), np.sinc)
+
+    def _omega2_over_k2(self, k, sinc):
+        out = sinc(k / (2.0 * np.pi)) ** 2
         if self.gamma:
-            out = out + 4.0 * self.gamma * np.sinc(k / np.pi) ** 2
+            out = out + 4.0 * self.gamma * sinc(k / np.pi) ** 2
         return self.scale * out if self.scale != 1.0 else out
 
     def f(self, k, v):
         """(Omega - v k)(Omega + v k); with gamma = 0 and no shift Omega = 2 sin(k/2) sqrt(scale)
         (signed: the product is the same and no square root is taken)."""
-        k = np.asarray(k, dtype=float)
+        return self._f(np.asarray(k, dtype=float), v, np.sin)
+
+    def f_grid(self, k, v):
+        """``f`` with the grid passes' sine (atlas.lattices.trig: within 2 ulp of np.sin), and
+        libm's where f is within NEAR_ROOT of cancelling (|f| < NEAR_ROOT v^2 k^2, next to a
+        root): there an ulp of the sine is amplified by v^2 k^2/|f|, and those few points
+        carry the round-off of ln S's integrals (ln S+(0), G/G0: 1e-13 at v = 0.02 otherwise)."""
+        mode = 0 if self.acoustic and not self.gamma else 1
+        return self._grid_form(k, v, mode, lambda x: self._f(x, v, np.sin))
+
+    def _f(self, k, v, sin):
         if self.acoustic and not self.gamma:
-            s = 2.0 * np.sin(0.5 * k)
+            s = 2.0 * sin(0.5 * k)
             if self.scale != 1.0:
                 s = math.sqrt(self.scale) * s
         else:
-            s = np.sqrt(self.omega2(k))
+            s = np.sqrt(self._omega2(k, sin))
         return (s - v * k) * (s + v * k)
 
     def f_scalar(self, k: float, v: float) -> float:
@@ -137,6 +157,29 @@ class ChainBranch(Branch):
             s = math.sqrt(om2)
         return (s - v * k) * (s + v * k)
 
+    def f_complex_scalar(self, z: complex, v: float) -> complex:
+        """``f_complex`` at one complex point (the Newton search for the imaginary pairs),
+        with cmath's sine: within an ulp or so of NumPy's complex sine."""
+        h = cmath.sin(0.5 * z)
+        om2 = 4.0 * (h * h)
+        if self.gamma:
+            g = cmath.sin(z)
+            om2 = om2 + 4.0 * self.gamma * (g * g)
+        if self.scale != 1.0:
+            om2 = self.scale * om2
+        if self.shift:
+            om2 = om2 + self.shift
+        return om2 - v * v * z * z
+
+    def df_complex_scalar(self, z: complex, v: float) -> complex:
+        """``df`` at one complex point (as ``f_complex_scalar``)."""
+        out = 2.0 * cmath.sin(z)
+        if self.gamma:
+            out = out + 4.0 * self.gamma * cmath.sin(2.0 * z)
+        if self.scale != 1.0:
+            out = self.scale * out
+        return out - 2.0 * v * v * z
+
     def df_scalar(self, k: float, v: float) -> float:
         """``df`` at one point in scalar arithmetic (as ``f_scalar``)."""
         out = 2.0 * math.sin(k)
@@ -147,15 +190,44 @@ class ChainBranch(Branch):
         return out - 2.0 * v * v * k
 
     def f_reduced(self, k, v):
+        return self._f_reduced(np.asarray(k, dtype=float), v, np.sin, np.sinc)
+
+    def f_reduced_grid(self, k, v):
+        """``f_reduced`` with the grid passes' sine (atlas.lattices.trig), libm's next to a root
+        (|f/k^2| < NEAR_ROOT v^2, as ``f_grid``)."""
         if not self.acoustic:
-            return self.f(k, v)
+            return self.f_grid(k, v)
+        mode = 2 if not self.gamma else 3
+        return self._grid_form(k, v, mode, lambda x: self._f_reduced(x, v, np.sin, np.sinc))
+
+    def _grid_form(self, k, v, mode: int, libm):
+        """The grid form ``mode`` (atlas.lattices._trig_compiled.chain_f_grid: the operations
+        of _f / _f_reduced with the compiled sine, one pass), libm's (``libm``) at the points
+        next to a root and for a grid beyond TRIG_MAX."""
         k = np.asarray(k, dtype=float)
+        flat = np.ascontiguousarray(k).ravel()
+        out = np.empty(flat.shape)
+        kern = trig.kernels()
+        count, inside = kern.chain_f_grid(
+            flat, v, self.gamma, self.scale, self.shift, mode, NEAR_ROOT, out
+        )
+        if not inside:
+            return libm(k)
+        if count:
+            terms = v * v if mode >= 2 else (v * flat) ** 2
+            near = np.flatnonzero(np.abs(out) < NEAR_ROOT * terms)
+            out[near] = libm(flat[near])
+        return out.reshape(k.shape)
+
+    def _f_reduced(self, k, v, sin, sinc):
+        if not self.acoustic:
+            return self._f(k, v, sin)
         if not self.gamma:
-            a = np.sinc(k / (2.0 * np.pi))  # sin(k/2)/(k/2)
+            a = sinc(k / (2.0 * np.pi))  # sin(k/2)/(k/2)
             if self.scale != 1.0:
                 a = math.sqrt(self.scale) * a
         else:
-            a = np.sqrt(self.omega2_over_k2(k))
+            a = np.sqrt(self._omega2_over_k2(k, sinc))
         return (a - v) * (a + v)
 
     def curvature_zeros(self, v: float) -> np.ndarray:

@@ -17,6 +17,8 @@ import math
 import numpy as np
 from numba import njit
 
+from atlas.lattices import _jumps_compiled, _trig_compiled  # warmed with these loops
+
 #: points per block of the passes over the FFT grid that sweep it once per root or per power
 #: (``root_product``, ``bump_basis_rows``): the grid at low speed (2^17 points on the positive
 #: half at v = 0.005, 1 MB per array) does not stay in the cache over ~200 roots, a block of
@@ -1071,6 +1073,129 @@ def subtract_poles(sub, near, xh, dxi, window, p, amp, side, cut_pos, cut_neg, m
 
 
 @njit(cache=True, error_model="numpy")
+def split_outputs(re, im, deta, out):
+    """out = the mirror of deta (re + i im) (``cauchy_split_step``'s rho_+: out[j] = F_j,
+    out[n-1-j] = conj F_j): the doubles of NumPy's deta * (re + 1j * im) and its mirror."""
+    half = re.size
+    n = out.size
+    for j in range(half):
+        a = deta * re[j]
+        b = deta * im[j]
+        out[j] = complex(a, b)
+        out[n - 1 - j] = complex(a, -b)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def bump_coefficients(J, w, taylor, exp_trunc):
+    """``_bump_arrays`` in one pass: jw[n, c] = sum_a w[a] J[n, a, c], the centres c with a
+    nonzero jump (as c - C) and a_n = sum_{k<=n} exp_trunc[n, k] jw[k, c] taylor[k] per centre
+    (the sums in order)."""
+    n_ord, n_comp, n_c = J.shape
+    C = (n_c - 1) // 2
+    jw = np.zeros((n_ord, n_c))
+    keep = np.zeros(n_c, dtype=np.bool_)
+    for n in range(n_ord):
+        for c in range(n_c):
+            acc = 0.0
+            for a in range(n_comp):
+                acc += w[a] * J[n, a, c]
+            jw[n, c] = acc
+            if acc != 0.0:
+                keep[c] = True
+    m = 0
+    for c in range(n_c):
+        m += keep[c]
+    centres = np.empty(m, dtype=np.int64)
+    A = np.empty((m, n_ord))
+    i = 0
+    for c in range(n_c):
+        if not keep[c]:
+            continue
+        centres[i] = c - C
+        for n in range(n_ord):
+            acc = 0.0
+            for k in range(n_ord):
+                acc += exp_trunc[n, k] * (jw[k, c] * taylor[k])
+            A[i, n] = acc
+        i += 1
+    return centres, A
+
+
+@njit(cache=True, error_model="numpy")
+def barycentric_rows(x, y, x0, out):
+    """Barycentric Lagrange interpolation of each row (x[i] sorted, distinct; y[i] complex) at
+    x0[i] (``CauchySplit.log_plus_at``'s windows): weights 1/prod_{l != j} (x_j - x_l) as
+    NumPy's product, the two sums in order; a node hit exactly gives its value."""
+    m, p = x.shape
+    for i in range(m):
+        hit = -1
+        for j in range(p):
+            if x0[i] - x[i, j] == 0.0:
+                hit = j
+                break
+        if hit >= 0:
+            out[i] = y[i, hit]
+            continue
+        num = 0.0 + 0.0j
+        den = 0.0
+        for j in range(p):
+            w = 1.0
+            for k in range(p):
+                w *= (x[i, j] - x[i, k]) if k != j else 1.0
+            t = (1.0 / w) / (x0[i] - x[i, j])
+            num += t * y[i, j]
+            den += t
+        out[i] = num / den
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def direct_points(sp, eta, deta, rel):
+    """(eta_j, s_j deta) at the points with |s_j| > rel max |s| (``CauchySplit._direct``:
+    NumPy's selection and products, without the full-length temporaries)."""
+    big = 0.0
+    for j in range(sp.size):
+        a = abs(sp[j])
+        if a > big:
+            big = a
+    cut = rel * big
+    m = 0
+    for j in range(sp.size):
+        m += abs(sp[j]) > cut
+    e_out = np.empty(m)
+    v_out = np.empty(m)
+    i = 0
+    for j in range(sp.size):
+        if abs(sp[j]) > cut:
+            e_out[i] = eta[j]
+            v_out[i] = sp[j] * deta
+            i += 1
+    return e_out, v_out
+
+
+@njit(cache=True, error_model="numpy")
+def tail_remainder(log_S, k, lam, a2, b4, rho):
+    """rho = ln S - a2/den - b4/den^2, den = k^2 + lam^2 (``_tail_model_half``; its sum is
+    NumPy's pairwise one: a sum in order over 1e5 points moved G/G0 by 2e-14 at low speed)."""
+    lam2 = lam * lam
+    for j in range(k.size):
+        x = k[j]
+        den = x * x + lam2
+        rho[j] = (log_S[j] - a2 / den) - b4 / (den * den)
+
+
+@njit(cache=True, error_model="numpy")
+def tail_device(rho, k, lam, c6):
+    """rho -= c6/den^3, den = k^2 + lam^2 (the device that zeroes sigma_rho(0))."""
+    lam2 = lam * lam
+    for j in range(k.size):
+        x = k[j]
+        den = x * x + lam2
+        rho[j] -= c6 / (den * den * den)
+
+
+@njit(cache=True, error_model="numpy")
 def log_plus_real(k, rho_plus, lam, a2, b4, c6, c8):
     """ln S+ = P+[M](k) + rho_+ at real k (``TailModel.plus`` with q = 1/(lam - ik) =
     (lam + ik)/(lam^2 + k^2), no complex division; ``CauchySplit.log_plus_half``)."""
@@ -1465,6 +1590,34 @@ def warm_up_calls() -> dict:
             ),
         ),
         f"{name}.log_plus_real": (log_plus_real, (xr, u, 2.0, 1.0, 0.5, 0.1, 0.0)),
+        f"{name}.split_outputs": (split_outputs, (x, x, 0.5, np.empty(8, np.complex128))),
+        f"{name}.bump_coefficients": (
+            bump_coefficients,
+            (np.ones((8, 1, 7)), np.ones(1), np.ones(8), np.ones((8, 8))),
+        ),
+        f"{name}.barycentric_rows": (
+            barycentric_rows,
+            (np.ones((2, 4)), np.ones((2, 4), np.complex128), x[:2], np.empty(2, np.complex128)),
+        ),
+        f"{name}.direct_points": (direct_points, (x, xr, 0.5, 1e-17)),
+        f"{name}.tail_remainder": (tail_remainder, (x, xr, 2.0, 1.0, 0.5, x.copy())),
+        f"{name}.tail_device": (tail_device, (x.copy(), xr, 2.0, 1.0)),
+        f"{_jumps_compiled.__name__}.jump_recursion": (
+            _jumps_compiled.jump_recursion,
+            (np.eye(2), x[:2], np.zeros(1, np.int64), x[:1], x[:1], np.zeros(0, np.int64), two),
+        ),
+        f"{_trig_compiled.__name__}._sin_cos": (_trig_compiled._sin_cos, (0.5,)),
+        f"{_trig_compiled.__name__}._sin": (_trig_compiled._sin, (0.5,)),
+        f"{_trig_compiled.__name__}._sinc": (_trig_compiled._sinc, (0.5,)),
+        f"{_trig_compiled.__name__}.chain_f_grid": (
+            _trig_compiled.chain_f_grid,
+            (x, 0.5, 0.0, 1.0, 0.0, 0, 0.01, x.copy()),
+        ),
+        f"{_trig_compiled.__name__}.sin_into": (_trig_compiled.sin_into, (x, x.copy())),
+        f"{_trig_compiled.__name__}.sin_cos_into": (
+            _trig_compiled.sin_cos_into,
+            (x, x.copy(), x.copy()),
+        ),
         f"{name}.u_half": (u_half, (x, x, x, u, xr, x, x)),
         f"{name}.reg_interp": (reg_interp, (x, 0.5, 0.5, np.ones((4, 4)), 1)),
         f"{name}.reg_int_interp": (reg_int_interp, (x, 0.5, 0.5, np.ones((4, 4)), x)),

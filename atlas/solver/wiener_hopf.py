@@ -67,6 +67,7 @@ import scipy.fft
 from atlas.core.blas import one_blas_thread
 from atlas.core.errors import AccuracyError, SolverError
 from atlas.core.validation import as_derivative_order
+from atlas.lattices import trig
 from atlas.lattices.base import Lattice
 from atlas.lattices.chain import CHAIN
 from atlas.lattices.roots import (
@@ -855,6 +856,10 @@ def _complex_moment(kr: KernelRoots, m: int) -> float:
 #: (measured at v = 0.005: 6.9 ms at 1024, 8.0 at 4096, 12.4 at 8192)
 LOG_BLOCK = 1024
 
+#: ln S uses the lattice's grid forms of f (``Branch.f_reduced_grid``) on grids of at most
+#: these many points (v >~ 0.05 for the chain family), libm's sine on larger ones
+GRID_FORMS_POINTS = 1 << 15
+
 
 def _complex_log_modulus(x2: np.ndarray, cplx: ComplexRoots) -> np.ndarray:
     """sum over the complex roots of e ln|T's factor| on the real axis: a quadruple
@@ -891,14 +896,29 @@ def _complex_log_modulus(x2: np.ndarray, cplx: ComplexRoots) -> np.ndarray:
 def log_S_step(kr: KernelRoots, grid: Grid, scratch: bool = False) -> np.ndarray:
     """Step "ln S": ln S = ln|L0| - ln|T| on the grid (even, smooth: the roots are in T).
 
-    Computed on the positive half xi[:n/2] (increasing) and mirrored (``scratch``: into this
-    thread's scratch array, ``_work``, for a caller that keeps nothing of it).
+    Computed on the positive half xi[:n/2] (increasing, ``_log_S_half``) and mirrored
+    (``scratch``: into this thread's scratch array, ``_work``, for a caller that keeps nothing
+    of it).
     """
+    n = grid.n
+    half = n // 2
+    log_S = _log_S_half(kr, grid)
+    out = _work("log_S", (n,)) if scratch and n >= SCRATCH_MIN_POINTS else np.empty(n)
+    out[:half] = log_S
+    out[half:] = log_S[::-1]
+    return out
+
+
+def _log_S_half(kr: KernelRoots, grid: Grid) -> np.ndarray:
+    """ln S on the positive half of the grid (``log_S_step``: its other half is the mirror)."""
     v, r, e, cplx, lat = kr.v, kr.r, kr.e, kr.cplx, kr.lattice
     n, dxi = grid.n, grid.dxi
     half = n // 2
     xh = grid.xi[:half]
-    log_L0 = lat.log_abs_L0(xh, v)
+    # the branches' grid forms (a vectorised sine) up to GRID_FORMS_POINTS; larger grids (the
+    # low speeds) keep libm's doubles: their ln S+(0) sums ~1e5 points, and 2 ulp per point
+    # moved G/G0 (numeric) by 2e-14 at v = 0.005-0.02 (1e-15 at v >= 0.1)
+    log_L0 = lat.log_abs_L0(xh, v, grid=n <= GRID_FORMS_POINTS)
     # ln|T| = ln|prod (xi^2 - r^2)^e| - (sum e) ln(1 + xi^2); the product is formed in real
     # arithmetic (one log instead of three per root), alternating numerator and denominator
     # roots so that it stays far from overflow
@@ -920,14 +940,60 @@ def log_S_step(kr: KernelRoots, grid: Grid, scratch: bool = False) -> np.ndarray
     if np.any(bad):  # within 1e-9 of a root the two logs cancel badly: S is smooth, interpolate
         idx = np.flatnonzero(~bad)
         log_S[bad] = np.interp(xh[bad], xh[idx], log_S[idx])
-    out = _work("log_S", (n,)) if scratch and n >= SCRATCH_MIN_POINTS else np.empty(n)
-    out[:half] = log_S
-    out[half:] = log_S[::-1]
-    return out
+    return log_S
 
 
 def tail_model_step(kr: KernelRoots, grid: Grid, log_S: np.ndarray, scratch: bool = False):
     """(TailModel, rho = ln S - M on the grid, sigma_rho(0) before the devices c6, c8).
+
+    ``_tail_model_half`` on the positive half of the even ln S, rho mirrored (``scratch``:
+    accepted for the callers of the full-grid steps; rho is fresh)."""
+    half = grid.n // 2
+    model, rho_h, sigma0_rho = _tail_model_half(kr, grid, log_S[:half])
+    return model, mirror(rho_h).real, sigma0_rho
+
+
+def _tail_model_half(kr: KernelRoots, grid: Grid, log_S_h: np.ndarray):
+    """``tail_model_step`` on the positive half xh of the grid: (TailModel, rho there,
+    sigma_rho(0)). ln S and M are even and xi[n-1-j] = -xi[j], so rho on the full grid is the
+    half's mirror: above the low speeds rho = ln S - a2/den - b4/den^2 (den = k^2 + lam^2) and
+    the device c6/den^3 are two compiled passes over the half, sigma_rho(0) the pairwise sum of
+    the mirrored half (the full grid's doubles: G/G0 at low speed moves by 1e-14 with any
+    other order of that sum). The low speeds (device pair c6, c8) take the full grid's route,
+    ``_tail_model_full`` (its rho is a scratch array: the caller reads it at once)."""
+    half = grid.n // 2
+    if kr.low:
+        n = grid.n
+        log_S = _work("log_S", (n,)) if n >= SCRATCH_MIN_POINTS else np.empty(n)
+        log_S[:half] = log_S_h
+        log_S[half:] = log_S_h[::-1]
+        model, rho, sigma0_rho = _tail_model_full(kr, grid, log_S, scratch=True)
+        return model, rho[:half], sigma0_rho
+    v, r, e, lat = kr.v, kr.r, kr.e, kr.lattice
+    xh, dxi = grid.xh, grid.dxi
+    # the model's scale: beyond sqrt(max Omega^2)/v there are no roots
+    lam = lat.root_bound(v) + 1.0
+    a2 = 1.0 + lat.tail_coefficient(1, v) + float(np.sum(e * (r**2 + 1.0)))
+    a4 = -0.5 + lat.tail_coefficient(2, v) + float(np.sum(e * (r**4 - 1.0))) / 2.0
+    a2 += _complex_moment(kr, 1)
+    a4 += _complex_moment(kr, 2)
+    b4 = a4 + a2 * lam**2
+    rho = np.empty(half)
+    kern = _kernels()
+    kern.tail_remainder(np.ascontiguousarray(log_S_h, dtype=float), xh, lam, a2, b4, rho)
+    # c6/(k^2+l^2)^3 makes sigma_rho(0) = 0 (``_tail_model_full``)
+    sigma0_rho = float(np.sum(mirror(rho).real)) * dxi / (2 * np.pi)
+    c6 = sigma0_rho / (3.0 / (16.0 * lam**5))
+    if grid.n <= GRID_FORMS_POINTS:
+        kern.tail_device(rho, xh, lam, c6)
+    else:  # NumPy's power, as the full grid's route: c6/den^3 is large below v ~ 0.05, and
+        # den^3 as a product of three roundings moved G/G0 (numeric) by 1.4e-14 at v = 0.02
+        rho -= c6 / np.power(xh * xh + lam * lam, 3)
+    return TailModel(float(lam), float(a2), float(b4), float(c6)), rho, sigma0_rho
+
+
+def _tail_model_full(kr: KernelRoots, grid: Grid, log_S: np.ndarray, scratch: bool = False):
+    """``tail_model_step`` on the full grid, the low speeds' route (``_tail_model_half``).
 
     The full-grid passes write into kept arrays (``scratch``: rho and the temporaries in this
     thread's scratch arrays, ``_work``, for a caller that keeps nothing of rho; otherwise rho
@@ -1059,28 +1125,16 @@ def _T_plus_real(k: np.ndarray, r, e, side) -> np.ndarray:
     power = 2 * float(np.sum(e[sel]))
     with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
         num = _root_product(k * k, r[sel], e[sel])
-        out = num / (k + 1j) ** power
-        if np.all(np.isfinite(out)) and np.all(np.abs(num) > 1e-290):
-            return out
+        if power == 0.0:  # as many lower numerator as denominator roots: T+ is the product
+            if np.all(np.isfinite(num)) and np.all(np.abs(num) > 1e-290):
+                return num.astype(complex)
+        else:
+            out = num / (k + 1j) ** power
+            if np.all(np.isfinite(out)) and np.all(np.abs(num) > 1e-290):
+                return out
     log_num, sign = _log_abs_root_product(k * k, r[sel], e[sel])
     log_den = 0.5 * np.log1p(k * k) + 1j * np.arctan2(1.0, k)  # ln(k + i)
     return sign * np.exp(log_num - power * log_den)
-
-
-def _barycentric_many(x: np.ndarray, y: np.ndarray, x0: np.ndarray) -> np.ndarray:
-    """_barycentric for many points: rows of x (sorted, distinct), y and one x0 each."""
-    d = x0[:, None] - x
-    diff = x[:, :, None] - x[:, None, :]
-    diff[:, np.arange(x.shape[1]), np.arange(x.shape[1])] = 1.0
-    wts = 1.0 / np.prod(diff, axis=2)
-    hit = d == 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = wts / d
-        out = np.sum(t * y, axis=1) / np.sum(t, axis=1)
-    rows = np.flatnonzero(np.any(hit, axis=1))
-    for i in rows:
-        out[i] = y[i][np.flatnonzero(hit[i])[0]]
-    return out
 
 
 def _barycentric(x: np.ndarray, y: np.ndarray, x0: float) -> complex:
@@ -1265,6 +1319,13 @@ class _GridArrays:
         return 1.0 / self.xh
 
     @cached_property
+    def xi_sorted(self) -> np.ndarray:
+        """xi in increasing order (fftshift'ed: position i holds FFT index (i + n/2) mod n)."""
+        out = np.fft.fftshift(self.xi)
+        out.flags.writeable = False
+        return out
+
+    @cached_property
     def xi_max(self) -> float:
         return float(np.max(np.abs(self.xi)))
 
@@ -1272,6 +1333,15 @@ class _GridArrays:
     def top(self) -> np.ndarray:
         """The top tenth of |xi| (the error estimate's spectral tail)."""
         return np.abs(self.xi) > 0.9 * self.xi_max
+
+    @cached_property
+    def top_start(self) -> int:
+        """The first index of ``top`` on the positive half xh (increasing: top is xh[i:])."""
+        top_h = self.top[: self.xh.size]
+        start = int(np.argmax(top_h)) if np.any(top_h) else top_h.size
+        if not np.all(top_h[start:]):  # pragma: no cover - xh increases
+            raise AssertionError("the top tenth of |xi| is not a final range of xh")
+        return start
 
     @cached_property
     def edge(self) -> np.ndarray:
@@ -1494,20 +1564,19 @@ class CauchySplit:
         return self.log_plus_grid[::-1]
 
     @cached_property
-    def _sorted(self):
-        # xi is in FFT order (0.5, 1.5, ..., then the negatives): sorted, it is fftshift'ed
-        return np.fft.fftshift(self.grid.xi), np.fft.fftshift(self.rho_plus)
-
-    @cached_property
     def _direct(self):
-        # point values of ln S+: the direct sum over sigma_+ at k = 0 (value and slope)
-        sp = self.sig_plus
-        keep_s = np.flatnonzero(np.abs(sp) > 1e-17 * np.max(np.abs(sp)))
-        return self.grid.eta[keep_s], sp[keep_s] * self.grid.deta
+        # point values of ln S+: the direct sum over sigma_+ at k = 0 (value and slope);
+        # sigma_+ is zero beyond the first half (eta < 0), which alone is read
+        half = self.grid.n // 2
+        sp = np.ascontiguousarray(self.sig_plus[:half])
+        eta = np.ascontiguousarray(self.grid.eta[:half])
+        return _kernels().direct_points(sp, eta, float(self.grid.deta), 1e-17)
 
     def log_plus_at(self, k) -> np.ndarray:
         """ln S+ at real k (barycentric interpolation of the grid values)."""
-        xi_sorted, rho_plus_sorted = self._sorted
+        # xi is in FFT order (0.5, 1.5, ..., then the negatives): sorted, it is fftshift'ed,
+        # sorted position i holding FFT index (i + n/2) mod n (the windows' values read there)
+        xi_sorted = self.grid._arrays.xi_sorted
         n = xi_sorted.size
         k = np.atleast_1d(np.asarray(k, dtype=float))
         out = np.empty(k.shape, dtype=complex)
@@ -1515,10 +1584,13 @@ class CauchySplit:
         inner = (c >= 10) & (c + 10 <= n)
         if np.any(inner):  # 20-point windows, all at once
             win = c[inner][:, None] + np.arange(-10, 10)[None, :]
-            out[inner] = _barycentric_many(xi_sorted[win], rho_plus_sorted[win], k[inner])
+            vals = np.ascontiguousarray(self.rho_plus[(win + n // 2) % n])
+            xs = np.ascontiguousarray(xi_sorted[win])
+            res = np.empty(vals.shape[0], dtype=complex)
+            out[inner] = _kernels().barycentric_rows(xs, vals, k[inner], res)
         for i in np.flatnonzero(~inner):  # windows cut by the grid's ends
-            sl = slice(max(c[i] - 10, 0), min(c[i] + 10, n))
-            out[i] = _barycentric(xi_sorted[sl], rho_plus_sorted[sl], k[i])
+            sl = np.arange(max(c[i] - 10, 0), min(c[i] + 10, n))
+            out[i] = _barycentric(xi_sorted[sl], self.rho_plus[(sl + n // 2) % n], k[i])
         return self.model.plus(k) + out
 
     def log_plus_direct(self, k) -> np.ndarray:
@@ -1574,12 +1646,8 @@ def cauchy_split_step(grid: Grid, model: TailModel, rho: np.ndarray) -> CauchySp
     np.multiply(0.5, sp[1:], out=y[:-1])
     y[-1] = 0.0
     im = scipy.fft.dst(y, type=3, workers=1, overwrite_x=True)
-    F = np.multiply(1j, im, out=arena.take((half,), complex))  # re + 1j * im
-    np.add(re, F, out=F)
-    np.multiply(grid.deta, F, out=F)
-    rho_plus = np.empty(n, dtype=complex)  # mirror(F)
-    rho_plus[:half] = F
-    np.conjugate(F[::-1], out=rho_plus[half:])
+    # rho_plus = mirror(deta (re + i im)), one compiled pass
+    rho_plus = _kernels().split_outputs(re, im, float(grid.deta), np.empty(n, dtype=complex))
     sig_plus = np.zeros(n)
     sig_plus[:half] = sp
     return CauchySplit(grid, model, sig_plus, rho_plus)
@@ -1629,14 +1697,14 @@ def _t_plus_half(kr: KernelRoots, grid: Grid) -> np.ndarray:
     return mod * np.cos(lt_im) + 1j * (mod * np.sin(lt_im))
 
 
-def _numerator_product(lat: Lattice, k, v: float):
-    """prod over the numerator factors of f(k) (real k: the factorised forms; complex k: the
-    analytic continuation)."""
+def _numerator_product(lat: Lattice, k, v: float, grid: bool = False):
+    """prod over the numerator factors of f(k) (real k: the factorised forms, ``grid``: their
+    grid forms, ``Branch.f_grid``; complex k: the analytic continuation)."""
     k = np.asarray(k)
     cplx = np.iscomplexobj(k)
     out = None
     for b in lat.numerator:
-        f = b.f_complex(k, v) if cplx else b.f(k, v)
+        f = b.f_complex(k, v) if cplx else (b.f_grid(k, v) if grid else b.f(k, v))
         out = f if out is None else out * f
     return out
 
@@ -1669,10 +1737,13 @@ def _u_half(
     xh = grid.xh
     lsp = split.log_plus_half
     # S+ = e^{Re} (cos + i sin)(Im): three real (vectorised) functions, not a complex exp
-    mod, cs, sn = np.exp(lsp.real), np.cos(lsp.imag), np.sin(lsp.imag)
+    # (the grid passes' sine and cosine, atlas.lattices.trig: within 2 ulp of libm's, 10x faster;
+    # taken inside the compiled pass below they are not vectorised: 4x slower)
+    mod = np.exp(lsp.real)
+    sn, cs = trig.sin_cos(lsp.imag)
     # fresh writable arrays: one compiled signature whatever the lattice returns
     P = np.array(np.broadcast_to(_P(kr, xh, component), xh.shape), dtype=float)
-    Q = np.array(_numerator_product(kr.lattice, xh, kr.v), dtype=float)
+    Q = np.array(_numerator_product(kr.lattice, xh, kr.v, grid=True), dtype=float)
     # 1/(1 - ik) = (1 + ik)/(1 + k^2): no complex division
     Tp_h = np.ascontiguousarray(Tp_h, dtype=complex)
     return _kernels().u_half(mod, cs, sn, Tp_h, xh, P, Q)
@@ -1706,16 +1777,8 @@ def poles_step(kr: KernelRoots, split: CauchySplit, component: int | None = None
     idx = np.flatnonzero(behind | ahead)
     if not idx.size:
         return []
-    # ln T+ at +-r_j (the lower roots without their own factor)
-    if r.size > 8:
-        ltp = _log_T_plus_table(kr)[idx]
-    else:
-        ltp = np.array(
-            [
-                [_log_T_plus(sg * r[j], kr, skip=j if ahead[j] else None)[()] for sg in (1, -1)]
-                for j in idx
-            ]
-        )
+    # ln T+ at +-r_j (the lower roots without their own factor), every root at once
+    ltp = _log_T_plus_table(kr)[idx]
     p = np.stack([r[idx], -r[idx]], axis=1)  # (n, 2)
     pf = p.ravel()
     Sp = np.exp(split.log_plus_at(pf)).reshape(p.shape)
@@ -1957,14 +2020,24 @@ def _bumps_of(J: np.ndarray, weights, v: float) -> list:
 def _bump_arrays(J: np.ndarray, weights, v: float) -> tuple[np.ndarray, np.ndarray]:
     """``_bumps_of`` as arrays: the centres with a nonzero jump (int64) and the coefficients
     a_n of each bump (rows), scale ell = min(1, 2v)."""
-    jw = np.tensordot(np.asarray(weights, dtype=float), J, axes=([0], [1]))  # (n, nc)
-    C = (J.shape[2] - 1) // 2
-    ell = min(1.0, 2.0 * v)
-    nz = np.flatnonzero(np.any(jw != 0.0, axis=0))
-    order = np.arange(jw.shape[0])
-    t = jw[:, nz] * (ell**order / _FACTORIALS[: order.size])[:, None]  # Taylor coefficients
-    A = _EXP_TRUNC[: order.size, : order.size] @ t  # a_n = sum_{k<=n} t_k/(n-k)!
-    return (nz - C).astype(np.int64), np.ascontiguousarray(A.T)
+    # sum_a weights[a] J[n, a, c], the Taylor coefficients t = jw ell^n/n! and
+    # a_n = sum_{k<=n} t_k/(n-k)!, in one compiled pass (~30 NumPy calls on a few entries)
+    n_ord = J.shape[0]
+    return _kernels().bump_coefficients(
+        np.ascontiguousarray(J, dtype=float),
+        np.ascontiguousarray(weights, dtype=float).reshape(-1),
+        _taylor_scale(min(1.0, 2.0 * v), n_ord).reshape(-1),
+        _EXP_TRUNC_C[n_ord],
+    )
+
+
+@lru_cache(maxsize=16)
+def _taylor_scale(ell: float, size: int) -> np.ndarray:
+    """ell^n/n!, n = 0..size-1, as a column (read-only)."""
+    order = np.arange(size)
+    out = (ell**order / _FACTORIALS[:size])[:, None]
+    out.flags.writeable = False
+    return out
 
 
 def _bump_list(centres: np.ndarray, A: np.ndarray, v: float) -> list:
@@ -2000,6 +2073,10 @@ _EXP_TRUNC = np.array(
         for n in range(MAX_JUMP + 1)
     ]
 )
+
+
+#: _EXP_TRUNC's leading blocks, contiguous, per size (the compiled bump coefficients')
+_EXP_TRUNC_C = {m: np.ascontiguousarray(_EXP_TRUNC[:m, :m]) for m in range(1, MAX_JUMP + 2)}
 
 
 @lru_cache(maxsize=8)
@@ -2085,6 +2162,53 @@ class _BumpBasis:
         # v = 0.005, where every speed has its own ell)
         Qr, Qi = (reuse.Qr, reuse.Qi) if reuse is not None else (np.empty(shape), np.empty(shape))
         self.Qr, self.Qi = _kernels().bump_basis_rows(xh, float(ell), Qr, Qi)
+        self._probe_tables: dict = {}
+
+    def bumps_at_table(self, at: tuple, centres: tuple, n_orders: int) -> np.ndarray:
+        """D[(q, p), (c, n)]: derivative q at the point at[p] of the bump of centre c with the
+        single coefficient a_n = 1 (scale ell): a set of bumps A (rows per centre) has the
+        derivatives D @ A.ravel() there (``_bumps_at_arrays`` by linearity). Kept with the
+        basis (built once)."""
+        key = ("bumps_at", at, centres, n_orders)
+        with _GRID_TABLES_LOCK:
+            got = self._probe_tables.get(key)
+            if got is not None:
+                return got
+        x = np.array(at, dtype=float)
+        nq = self.Qr.shape[0]
+        cols = []
+        for c in centres:
+            for n in range(nq):
+                unit = np.zeros((1, nq))
+                unit[0, n] = 1.0
+                cols.append(_bumps_at_arrays([c], unit, self.ell, x, n_orders).ravel())
+        table = np.ascontiguousarray(np.stack(cols, axis=1))
+        table.flags.writeable = False
+        with _GRID_TABLES_LOCK:
+            self._probe_tables[key] = table
+        return table
+
+    def probe_table(self, offsets: tuple, centres: tuple) -> np.ndarray:
+        """R[r, (c, n)] = Re sum over the half grid of W_r e^{ick} (Qr_n + i Qi_n), W the probe
+        weights at ``offsets`` (``_GridArrays.probe_weights``): the probe sums of each centre's
+        unit bump rows, so that a set of bumps A (rows per centre) removes R @ A.ravel() from
+        the sums of U_sub without forming the remainder. Kept with the basis (built once)."""
+        key = (offsets, centres)
+        with _GRID_TABLES_LOCK:
+            got = self._probe_tables.get(key)
+            if got is not None:
+                return got
+        W = self.ga.probe_weights(offsets)
+        blocks = []
+        for c in centres:
+            er, ei = self.ga.e_int(int(c))
+            WE = W * (er + 1j * ei)
+            blocks.append(WE.real @ self.Qr.T - WE.imag @ self.Qi.T)  # (rows, n)
+        table = np.ascontiguousarray(np.concatenate(blocks, axis=1))
+        table.flags.writeable = False
+        with _GRID_TABLES_LOCK:
+            self._probe_tables[key] = table
+        return table
 
     def _products(self, A: np.ndarray, arena: _Scratch) -> tuple[np.ndarray, np.ndarray]:
         """A @ Qr and A @ Qi, into scratch arrays on large grids (the same doubles)."""
@@ -2136,6 +2260,12 @@ class _BumpBasis:
         return -self.remainder(np.zeros(self.ga.xh.size, dtype=complex), bumps)
 
 
+#: the bump scale whose basis carries the probe table of the jump iteration's sums
+#: (``_BumpBasis.probe_table``): ell = min(1, 2v) = 1 for every v >= 0.5, so one table per grid
+#: serves all those speeds (~2 ms to build, ~0.3 ms saved per solve)
+PROBE_TABLE_ELL = 1.0
+
+
 def _bump_basis(grid: Grid, v: float) -> _BumpBasis:
     """The basis of a grid and bump scale ell = min(1, 2v) (the last two kept per grid)."""
     return grid._arrays.bump_basis(min(1.0, 2.0 * v))
@@ -2177,11 +2307,31 @@ def _jumps_from_equation(kr, U_sub_h, grid, poles, quasi_poles, B, C, tip, res):
     nd = len(offsets)
     bond = sysm.bond
     ell = min(1.0, 2.0 * v)
+    # On the basis every v >= 0.5 shares (ell = 1: PROBE_TABLE_ELL) its probe table (every
+    # centre of the jump table, kept with the basis) gives the rounds' sums by linearity: W U_sub
+    # once, then per round the bumps' share (U_sub finite: nothing to zero; a point on a pole
+    # takes the remainder's route). Below v = 0.5 each speed has its own ell: the remainder.
+    reach = 3 * sysm.reach
+    sub_sums = None
+    if basis.ell == PROBE_TABLE_ELL and np.all(np.isfinite(U_sub_h)):
+        all_c = tuple(range(-reach, reach + 1))
+        table = basis.probe_table(tuple(offsets), all_c)
+        # the bumps' derivatives at the offsets by linearity as well (their own table)
+        d_table = basis.bumps_at_table(tuple(float(a) for a in at), all_c, 4)
+        sub_sums = (W @ U_sub_h).real
     for _ in range(N_ROUNDS):
         cen, A = _bump_arrays(sysm.jump_table(v, tip_vals, MAX_JUMP), bond, v)
-        U_reg = basis.remainder_arrays(U_sub_h, cen, A, zero_bad=True, scratch=True)
-        sums = _half_sums(W, U_reg, dxi)
-        bumps_at = _bumps_at_arrays(cen, A, ell, at, 4)
+        if sub_sums is not None:
+            # the same terms as the remainder's sums, grouped otherwise (round-off apart)
+            A_all = np.zeros((2 * reach + 1, A.shape[1]))
+            A_all[cen + reach] = A
+            a_all = A_all.ravel()
+            sums = (2.0 * (dxi / (2 * np.pi))) * (sub_sums - table @ a_all)
+            bumps_at = (d_table @ a_all).reshape(4, at.size)
+        else:
+            U_reg = basis.remainder_arrays(U_sub_h, cen, A, zero_bad=True, scratch=True)
+            sums = _half_sums(W, U_reg, dxi)
+            bumps_at = _bumps_at_arrays(cen, A, ell, at, 4)
         tip_vals = [1.0, tip]
         for q in range(4):  # w^(q+2)(0+) from the equation at 0+
             at_d = sums[q * nd : (q + 1) * nd] + (fixed_at[q] + bumps_at[q])
@@ -2273,7 +2423,8 @@ def invert_half(U_h: np.ndarray, grid: Grid, res: Resolution) -> Inversion:
     j0 = int(np.floor(0.45 * period / grid.deta)) + 1
     out, alias = _kernels().inversion_outputs(C, D, wt, m, j0)
     reg_int = out[4] - wt * (2.0 * re4_sum)
-    tail = float(np.max(np.abs(U_h[ga.top[:half]]))) * ga.xi_max / (4 * np.pi)
+    # the top tenth of |xi| on the half grid: its increasing xh from one index on
+    tail = float(np.max(np.abs(U_h[ga.top_start :]))) * ga.xi_max / (4 * np.pi)
     return Inversion(
         eta0=float(-m * grid.deta),
         reg=out[:4],
@@ -2298,7 +2449,12 @@ def _with_closure_residual(state: SteadyState) -> SteadyState:
     residual = abs(float(state.w(np.zeros(1))[0]) - 1.0)
     if not residual > state.error_estimate:
         return state
-    return dataclasses.replace(state, error_estimate=residual)
+    out = dataclasses.replace(state, error_estimate=residual)
+    # the packed analytic parts that w(0) built do not depend on the estimate: kept, so that
+    # the profile's first evaluation does not pack them again
+    if "_packed" in state.__dict__:
+        out.__dict__["_packed"] = state.__dict__["_packed"]
+    return out
 
 
 def _warn_accuracy(v: float, grid: Grid, err: float, lattice: Lattice = CHAIN) -> None:
@@ -2350,10 +2506,9 @@ def _state(
 def _steady_state_cached(v: float, res: Resolution, lattice: Lattice = CHAIN) -> SteadyState:
     kr = kernel_roots_step(v, res, lattice)
     grid = grid_step(kr, res)
-    # ln S and rho in scratch arrays: the split keeps transforms of rho, not rho
-    log_S = log_S_step(kr, grid, scratch=True)
-    model, rho, sigma0_rho = tail_model_step(kr, grid, log_S, scratch=True)
-    split = cauchy_split_step(grid, model, rho)
+    # ln S and rho on the positive half of the grid (both even; the split reads that half)
+    model, rho_h, sigma0_rho = _tail_model_half(kr, grid, _log_S_half(kr, grid))
+    split = cauchy_split_step(grid, model, rho_h)
     # U, U_sub and U_reg on the positive half of the grid only (the public steps mirror them)
     U_h = _u_half(kr, grid, split, _t_plus_half(kr, grid))
     poles = poles_step(kr, split)
@@ -2392,8 +2547,8 @@ def _component_state(v: float, res: Resolution, lattice: Lattice, a: int) -> Ste
     base = _steady_state_cached(v, res, lattice)
     kr = kernel_roots_step(v, res, lattice)
     grid = grid_step(kr, res)
-    model, rho, _ = tail_model_step(kr, grid, log_S_step(kr, grid, scratch=True), scratch=True)
-    split = cauchy_split_step(grid, model, rho)
+    model, rho_h, _ = _tail_model_half(kr, grid, _log_S_half(kr, grid))
+    split = cauchy_split_step(grid, model, rho_h)
     U_h = _u_half(kr, grid, split, _t_plus_half(kr, grid), component=a)
     poles = poles_step(kr, split, component=a)
     quasi = quasi_poles_step(kr, split, component=a)

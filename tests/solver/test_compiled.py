@@ -305,12 +305,27 @@ def test_bump_basis_rows_are_the_powers_of_q():
 
 
 def test_warm_up_covers_every_kernel():
-    """atlas.pipeline.compiled warms every compiled loop of the solver (a kernel left out would
-    compile inside the first profile of each fresh machine)."""
+    """atlas.pipeline.compiled warms every compiled loop of the solve: the solver's and those
+    of every ``*_compiled`` module of the lattices (the grid passes' sine, the jump-table
+    recursion, ...): a kernel left out would compile inside the first profile of each fresh
+    machine."""
+    import importlib
+    import pkgutil
+
+    import atlas.lattices
+
+    modules = [_compiled] + [
+        importlib.import_module(f"atlas.lattices.{m.name}")
+        for m in pkgutil.iter_modules(atlas.lattices.__path__)
+        if m.name.endswith("_compiled")
+    ]
+    assert len(modules) >= 3  # the solver's, the sine's, the jump recursion's
     kernels = {
-        f"{_compiled.__name__}.{name}"
-        for name in dir(_compiled)
-        if hasattr(getattr(_compiled, name), "signatures")
+        f"{mod.__name__}.{name}"
+        for mod in modules
+        for name in dir(mod)
+        if hasattr(getattr(mod, name), "signatures")
+        and getattr(mod, name).__module__ == mod.__name__
     }
     assert kernels == set(_compiled.warm_up_calls())
 
@@ -406,3 +421,18 @@ def test_analytic_derivative_order_out_of_range():
     s = wh.steady_state(0.6)
     with pytest.raises(ValueError, match=r"derivative must be one of \(0, 1, 2\); got 3"):
         s.w(np.zeros(1), 3)
+
+
+def test_barycentric_rows_match_the_scalar_barycentric():
+    """barycentric_rows (the 20-point windows of CauchySplit.log_plus_at) against
+    wiener_hopf._barycentric row by row: the same weights, the sums in another order (1e-14 of
+    the values), a node hit exactly returning its value."""
+    rng = np.random.default_rng(11)
+    x = np.sort(rng.uniform(0.0, 3.0, (6, 20)), axis=1)
+    y = np.exp(1j * x) * (1.0 + x)
+    x0 = x[:, 9] + 0.37 * (x[:, 10] - x[:, 9])
+    x0[2] = x[2, 4]  # on a node
+    got = _compiled.barycentric_rows(x, y, x0, np.empty(6, dtype=complex))
+    want = np.array([wh._barycentric(x[i], y[i], x0[i]) for i in range(6)])
+    assert np.max(np.abs(got - want)) <= 1e-14 * np.max(np.abs(want))
+    assert got[2] == y[2, 4]
