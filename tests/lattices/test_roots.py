@@ -167,7 +167,8 @@ def test_scalar_newton_is_the_array_iteration(branch_args):
         for z0 in (0.9j, 0.4j, 1.3 + 0.2j, 400.0j):
             scale = np.array([b.omega2_max + 1.0])
             z1, ok1 = roots._newton(b, v, np.array([z0]), scale)
-            z2, ok2 = roots._newton(b, v, np.array([z0, z0]), np.repeat(scale, 2))
+            with np.errstate(over="ignore", invalid="ignore"):  # NumPy's inf at the far start
+                z2, ok2 = roots._newton(b, v, np.array([z0, z0]), np.repeat(scale, 2))
             assert ok1[0] == ok2[0]
             if ok1[0]:
                 assert abs(z1[0] - z2[0]) <= 1e-14 * abs(z2[0])
