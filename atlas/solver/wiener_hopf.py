@@ -969,15 +969,8 @@ def _tail_model_half(kr: KernelRoots, grid: Grid, log_S_h: np.ndarray):
         log_S[half:] = log_S_h[::-1]
         model, rho, sigma0_rho = _tail_model_full(kr, grid, log_S, scratch=True)
         return model, rho[:half], sigma0_rho
-    v, r, e, lat = kr.v, kr.r, kr.e, kr.lattice
     xh, dxi = grid.xh, grid.dxi
-    # the model's scale: beyond sqrt(max Omega^2)/v there are no roots
-    lam = lat.root_bound(v) + 1.0
-    a2 = 1.0 + lat.tail_coefficient(1, v) + float(np.sum(e * (r**2 + 1.0)))
-    a4 = -0.5 + lat.tail_coefficient(2, v) + float(np.sum(e * (r**4 - 1.0))) / 2.0
-    a2 += _complex_moment(kr, 1)
-    a4 += _complex_moment(kr, 2)
-    b4 = a4 + a2 * lam**2
+    lam, a2, b4 = _tail_coefficients(kr)
     rho = np.empty(half)
     kern = _kernels()
     kern.tail_remainder(np.ascontiguousarray(log_S_h, dtype=float), xh, lam, a2, b4, rho)
@@ -990,6 +983,22 @@ def _tail_model_half(kr: KernelRoots, grid: Grid, log_S_h: np.ndarray):
         # den^3 as a product of three roundings moved G/G0 (numeric) by 1.4e-14 at v = 0.02
         rho -= c6 / np.power(xh * xh + lam * lam, 3)
     return TailModel(float(lam), float(a2), float(b4), float(c6)), rho, sigma0_rho
+
+
+def _tail_coefficients(kr: KernelRoots) -> tuple[float, float, float]:
+    """(lam, a2, b4) of the tail model a2/(k^2 + lam^2) + b4/(k^2 + lam^2)^2 of ln S
+    (``tail_model_step``): lam past the last root, a2 and a4 (b4 = a4 + a2 lam^2) from the
+    lattice's large-k coefficients and the roots' moments, so that the model matches ln S to
+    O(k^-6)."""
+    v, r, e, lat = kr.v, kr.r, kr.e, kr.lattice
+    # the model's scale: beyond sqrt(max Omega^2)/v there are no roots
+    lam = lat.root_bound(v) + 1.0
+    a2 = 1.0 + lat.tail_coefficient(1, v) + float(np.sum(e * (r**2 + 1.0)))
+    a4 = -0.5 + lat.tail_coefficient(2, v) + float(np.sum(e * (r**4 - 1.0))) / 2.0
+    a2 += _complex_moment(kr, 1)
+    a4 += _complex_moment(kr, 2)
+    b4 = a4 + a2 * lam**2
+    return lam, a2, b4
 
 
 def _tail_model_full(kr: KernelRoots, grid: Grid, log_S: np.ndarray, scratch: bool = False):
@@ -1007,15 +1016,8 @@ def _tail_model_full(kr: KernelRoots, grid: Grid, log_S: np.ndarray, scratch: bo
             return np.empty(n)
         return _work("tail_rho", (n,)) if tag == "rho" else arena.take((n,))
 
-    v, r, e, lat = kr.v, kr.r, kr.e, kr.lattice
     xi, dxi = grid.xi, grid.dxi
-    # the model's scale: beyond sqrt(max Omega^2)/v there are no roots
-    lam = lat.root_bound(v) + 1.0
-    a2 = 1.0 + lat.tail_coefficient(1, v) + float(np.sum(e * (r**2 + 1.0)))
-    a4 = -0.5 + lat.tail_coefficient(2, v) + float(np.sum(e * (r**4 - 1.0))) / 2.0
-    a2 += _complex_moment(kr, 1)
-    a4 += _complex_moment(kr, 2)
-    b4 = a4 + a2 * lam**2
+    lam, a2, b4 = _tail_coefficients(kr)
     xi2 = np.multiply(xi, xi, out=buf("xi2"))
     den = np.add(xi2, lam * lam, out=buf("den"))  # xi * xi + lam * lam
     tmp = buf("tmp")
