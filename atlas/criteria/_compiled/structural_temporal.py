@@ -68,7 +68,7 @@ def state(
         np.zeros(rows * n),
         np.zeros(rows * n),
         int(rows),
-        np.array([ring_width(n, 0)], dtype=np.int64),
+        np.array([ring_width.py_func(n, 0)], dtype=np.int64),
         u_init.copy(),
         u_init,
         dummy if pC is None else pC,
@@ -94,15 +94,11 @@ def state(
 RING_MIN = 512
 
 
+@njit(cache=True, error_model="numpy", inline="always")
 def ring_width(n, need):
     """The ring's width for ``need`` moving bonds: at least twice need (a widening copies the
-    ring: doubling keeps the copies to about one ring), capped at n."""
-    w = max(RING_MIN, 2 * need)
-    return min(n, ((w + 63) // 64) * 64 + 8)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _ring_width(n, need):
+    ring: doubling keeps the copies to about one ring), capped at n. ``state`` calls its
+    Python form (``ring_width.py_func``), ``widen`` the compiled one."""
     w = max(RING_MIN, 2 * need)
     return min(n, ((w + 63) // 64) * 64 + 8)
 
@@ -112,7 +108,7 @@ def widen(cs, top):
     """Lay the ring out on at least ``top`` bonds in place (rows from the last: a row's new
     place starts at or after its old one; within a row from its end), the new bonds' C = D = 0."""
     W = cs.width[0]
-    W1 = _ring_width(cs.u_prev.size, top)
+    W1 = ring_width(cs.u_prev.size, top)
     for X in (cs.C, cs.D):
         for r in range(cs.rows - 1, -1, -1):
             src, dst = r * W, r * W1
@@ -283,9 +279,8 @@ def _general(cs, lo, hi, top, u, k, k1, n_end, ell, scale):
     C, D, g = ring(cs, False), ring(cs, True), cs.g
     for i in range(lo, top):
         _integrate(C, D, cs.u_prev, u, k, k1, i, cs.dt)
-    _window(
-        cs, C, D, n_end, np.bool_(True), lo, hi, g, ell
-    )  # the rest or the given past, grid times
+    # the rest or the given past, grid times
+    _window(cs, C, D, n_end, np.bool_(True), lo, hi, g, ell)
     count = 0
     for i in range(lo, hi):
         x = g[i] / scale - 1.0
