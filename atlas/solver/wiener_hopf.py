@@ -946,8 +946,11 @@ def _log_S_half(kr: KernelRoots, grid: Grid) -> np.ndarray:
 def tail_model_step(kr: KernelRoots, grid: Grid, log_S: np.ndarray, scratch: bool = False):
     """(TailModel, rho = ln S - M on the grid, sigma_rho(0) before the devices c6, c8).
 
-    ``_tail_model_half`` on the positive half of the even ln S, rho mirrored (``scratch``:
-    accepted for the callers of the full-grid steps; rho is fresh)."""
+    ``_tail_model_half`` on the positive half of the even ln S, rho mirrored (fresh); the low
+    speeds take the full grid's route on the given ln S (``_tail_model_full``; ``scratch``: rho
+    in this thread's scratch array, for a caller that keeps nothing of it)."""
+    if kr.low:  # the half route would mirror ln S again into a scratch array, then rho back
+        return _tail_model_full(kr, grid, log_S, scratch=scratch)
     half = grid.n // 2
     model, rho_h, sigma0_rho = _tail_model_half(kr, grid, log_S[:half])
     return model, mirror(rho_h).real, sigma0_rho
