@@ -81,12 +81,10 @@ class ChainBranch(Branch):
         return ("chain", self.gamma, self.scale)
 
     def omega2(self, k):
-        return self._omega2(np.asarray(k), np.sin)
-
-    def _omega2(self, k, sin):
-        out = 4.0 * sin(0.5 * k) ** 2
+        k = np.asarray(k)
+        out = 4.0 * np.sin(0.5 * k) ** 2
         if self.gamma:
-            out = out + 4.0 * self.gamma * sin(k) ** 2
+            out = out + 4.0 * self.gamma * np.sin(k) ** 2
         if self.scale != 1.0:
             out = self.scale * out
         return out + self.shift if self.shift else out
@@ -106,18 +104,23 @@ class ChainBranch(Branch):
         return self.scale * out if self.scale != 1.0 else out
 
     def omega2_over_k2(self, k):
-        return self._omega2_over_k2(np.asarray(k, dtype=float), np.sinc)
-
-    def _omega2_over_k2(self, k, sinc):
-        out = sinc(k / (2.0 * np.pi)) ** 2
+        k = np.asarray(k, dtype=float)
+        out = np.sinc(k / (2.0 * np.pi)) ** 2
         if self.gamma:
-            out = out + 4.0 * self.gamma * sinc(k / np.pi) ** 2
+            out = out + 4.0 * self.gamma * np.sinc(k / np.pi) ** 2
         return self.scale * out if self.scale != 1.0 else out
 
     def f(self, k, v):
         """(Omega - v k)(Omega + v k); with gamma = 0 and no shift Omega = 2 sin(k/2) sqrt(scale)
         (signed: the product is the same and no square root is taken)."""
-        return self._f(np.asarray(k, dtype=float), v, np.sin)
+        k = np.asarray(k, dtype=float)
+        if self.acoustic and not self.gamma:
+            s = 2.0 * np.sin(0.5 * k)
+            if self.scale != 1.0:
+                s = math.sqrt(self.scale) * s
+        else:
+            s = np.sqrt(self.omega2(k))
+        return (s - v * k) * (s + v * k)
 
     def f_grid(self, k, v):
         """``f`` with the grid passes' sine (atlas.lattices.trig: within 2 ulp of np.sin), and
@@ -125,16 +128,7 @@ class ChainBranch(Branch):
         root): there an ulp of the sine is amplified by v^2 k^2/|f|, and those few points
         carry the round-off of ln S's integrals (ln S+(0), G/G0: 1e-13 at v = 0.02 otherwise)."""
         mode = 0 if self.acoustic and not self.gamma else 1
-        return self._grid_form(k, v, mode, lambda x: self._f(x, v, np.sin))
-
-    def _f(self, k, v, sin):
-        if self.acoustic and not self.gamma:
-            s = 2.0 * sin(0.5 * k)
-            if self.scale != 1.0:
-                s = math.sqrt(self.scale) * s
-        else:
-            s = np.sqrt(self._omega2(k, sin))
-        return (s - v * k) * (s + v * k)
+        return self._grid_form(k, v, mode, lambda x: self.f(x, v))
 
     def f_scalar(self, k: float, v: float) -> float:
         """``f`` at one point, in scalar arithmetic (the root search's brentq calls: ~10x less
@@ -190,7 +184,16 @@ class ChainBranch(Branch):
         return out - 2.0 * v * v * k
 
     def f_reduced(self, k, v):
-        return self._f_reduced(np.asarray(k, dtype=float), v, np.sin, np.sinc)
+        if not self.acoustic:
+            return self.f(k, v)
+        k = np.asarray(k, dtype=float)
+        if not self.gamma:
+            a = np.sinc(k / (2.0 * np.pi))  # sin(k/2)/(k/2)
+            if self.scale != 1.0:
+                a = math.sqrt(self.scale) * a
+        else:
+            a = np.sqrt(self.omega2_over_k2(k))
+        return (a - v) * (a + v)
 
     def f_reduced_grid(self, k, v):
         """``f_reduced`` with the grid passes' sine (atlas.lattices.trig), libm's next to a root
@@ -198,11 +201,11 @@ class ChainBranch(Branch):
         if not self.acoustic:
             return self.f_grid(k, v)
         mode = 2 if not self.gamma else 3
-        return self._grid_form(k, v, mode, lambda x: self._f_reduced(x, v, np.sin, np.sinc))
+        return self._grid_form(k, v, mode, lambda x: self.f_reduced(x, v))
 
     def _grid_form(self, k, v, mode: int, libm):
         """The grid form ``mode`` (atlas.lattices._trig_compiled.chain_f_grid: the operations
-        of _f / _f_reduced with the compiled sine, one pass), libm's (``libm``) at the points
+        of f / f_reduced with the compiled sine, one pass), libm's (``libm``) at the points
         next to a root and for a grid beyond TRIG_MAX."""
         k = np.asarray(k, dtype=float)
         flat = np.ascontiguousarray(k).ravel()
@@ -218,17 +221,6 @@ class ChainBranch(Branch):
             near = np.flatnonzero(np.abs(out) < NEAR_ROOT * terms)
             out[near] = libm(flat[near])
         return out.reshape(k.shape)
-
-    def _f_reduced(self, k, v, sin, sinc):
-        if not self.acoustic:
-            return self._f(k, v, sin)
-        if not self.gamma:
-            a = sinc(k / (2.0 * np.pi))  # sin(k/2)/(k/2)
-            if self.scale != 1.0:
-                a = math.sqrt(self.scale) * a
-        else:
-            a = np.sqrt(self._omega2_over_k2(k, sinc))
-        return (a - v) * (a + v)
 
     def curvature_zeros(self, v: float) -> np.ndarray:
         """Zeros in [0, 2 pi) of scale (2 cos k + 8 gamma cos 2k) - 2 v^2: with x = cos k,
